@@ -1,0 +1,138 @@
+"""Exceptions of forceobs.
+
+Every error a user can cause derives from :class:`ForceobsError`. Each subclass carries the
+offending value and its message says what to pass instead. The CLI turns any of them into one line
+on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+
+
+class ForceobsError(Exception):
+    """Base class of every error forceobs raises for a user mistake."""
+
+
+class InvalidParameter(ForceobsError, ValueError):
+    """A parameter has a value that cannot be used.
+
+    Attributes:
+        name: Name of the parameter.
+        value: The value that was given.
+    """
+
+    def __init__(self, name: str, value: object, hint: str) -> None:
+        self.name = name
+        self.value = value
+        super().__init__(f"{name}={value!r}: {hint}")
+
+
+class UnknownRobot(ForceobsError):
+    """A robot name that is neither shipped, in example-robot-data, nor a URDF path.
+
+    Attributes:
+        name: The name that was asked for.
+        available: The names that exist.
+    """
+
+    def __init__(self, name: str, available: Iterable[str]) -> None:
+        self.name = name
+        self.available = sorted(available)
+        super().__init__(
+            f"unknown robot {name!r}: give a URDF path or one of {', '.join(self.available)}"
+        )
+
+
+class RobotModelError(ForceobsError):
+    """A URDF that cannot be loaded (missing file, broken XML, missing mesh).
+
+    Attributes:
+        path: The file at fault.
+    """
+
+    def __init__(self, path: object, reason: str) -> None:
+        self.path = path
+        super().__init__(f"{path}: {reason}")
+
+
+class FrameNotFound(ForceobsError):
+    """A frame name that the model does not have.
+
+    Attributes:
+        frame: The name that was asked for.
+        close: The model's frame names closest to it.
+    """
+
+    def __init__(self, frame: str, names: Iterable[str], robot: str = "") -> None:
+        names = list(names)
+        self.frame = frame
+        self.close = difflib.get_close_matches(frame, names, n=5, cutoff=0.3)
+        where = f" in robot {robot!r}" if robot else ""
+        hint = (
+            f"closest frames: {', '.join(self.close)}"
+            if self.close
+            else f"frames are: {', '.join(names[:20])}"
+        )
+        super().__init__(f"no frame {frame!r}{where}; {hint}")
+
+
+class LogError(ForceobsError):
+    """A log file or array that does not match the model or the format.
+
+    Attributes:
+        column: The column (array) at fault, or ``None``.
+        row: The first offending row, or ``None``.
+    """
+
+    def __init__(self, message: str, *, column: str | None = None, row: int | None = None,
+                 path: object = None) -> None:
+        self.column = column
+        self.row = row
+        self.path = path
+        where = []
+        if path is not None:
+            where.append(str(path))
+        if column is not None:
+            where.append(f"column {column!r}")
+        if row is not None:
+            where.append(f"row {row}")
+        prefix = ", ".join(where)
+        super().__init__(f"{prefix}: {message}" if prefix else message)
+
+
+class ConvergenceError(ForceobsError):
+    """An iterative solver (IK, forward kinematics, fit) did not converge.
+
+    Attributes:
+        residual: The last residual norm.
+        iterations: The iterations spent.
+    """
+
+    def __init__(self, what: str, residual: float, iterations: int, hint: str) -> None:
+        self.residual = residual
+        self.iterations = iterations
+        super().__init__(
+            f"{what} did not converge (residual {residual:.3g} after {iterations} iterations): {hint}"
+        )
+
+
+def require_finite(name: str, array: object) -> None:
+    """Raise :class:`LogError` naming the first non-finite row of ``array``.
+
+    Args:
+        name: Name of the array in the message.
+        array: Array-like of any shape; rows are along the first axis.
+    """
+    import numpy as np
+
+    a = np.asarray(array, dtype=float)
+    if a.ndim == 0:
+        if not np.isfinite(a):
+            raise InvalidParameter(name, float(a), "must be a finite number")
+        return
+    bad = ~np.isfinite(a.reshape(a.shape[0], -1)).all(axis=1)
+    if bad.any():
+        raise LogError("contains NaN or infinite values; clean or drop those samples",
+                       column=name, row=int(np.argmax(bad)))
