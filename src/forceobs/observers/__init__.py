@@ -1,0 +1,21 @@
+"""Force observers: the momentum residual observer and the sensor-based estimators."""
+
+from .momentum import (
+    MomentumObserver,
+    MomentumTerms,
+    filter_residual,
+    momentum_increments,
+    momentum_residual,
+)
+from .wrench import WrenchEstimate, WrenchEstimator, estimate_wrench
+
+__all__ = [
+    "MomentumObserver",
+    "MomentumTerms",
+    "WrenchEstimate",
+    "WrenchEstimator",
+    "estimate_wrench",
+    "filter_residual",
+    "momentum_increments",
+    "momentum_residual",
+]

@@ -1,0 +1,254 @@
+"""Generalized-momentum residual observer (thesis 001, eq. 2.5-2.11 and 3.3).
+
+With ``p = M(q) qd`` and the equation of motion of DESIGN.md, ``dp/dt = tau + tau_ext - tau_f +
+C(q, qd)^T qd - g(q)`` (eq. 2.5/3.3 with the slip ``C^T`` -> ``C^T qd`` fixed). The residual
+
+    r(t) = K [ p(t) - p(0) - int_0^t (tau - tau_f + C^T qd - g + r) ds ]
+
+obeys ``dr/dt = K (tau_ext - r)`` (eq. 2.11): a first-order low-pass of the external torque.
+
+Discretisation. Over ``[t_k, t_k+1]`` (``h = t_k+1 - t_k``) the increment of the bracket without
+``r`` is ``dy_k = p_k+1 - p_k - int (tau - tau_f + C^T qd - g) ds`` (``tau`` by its hold, the
+state terms by the trapezoid). Taking ``tau_ext`` constant over the interval:
+
+- ``exact``: ``r_k+1 = e^{-K h} r_k + (1 - e^{-K h}) dy_k / h`` -- stable for any ``K h``;
+- ``euler`` (the thesis' forward Euler, App. A.1): ``r_k+1 = (1 - K h) r_k + K dy_k``, which
+  diverges for ``K h > 2``.
+
+The residual is linear in ``dy``, and ``dy`` is linear in the friction and inertial parameters:
+:func:`momentum_increments` and :func:`filter_residual` are public so that the sensitivity sweeps
+can superpose contributions instead of re-running the observer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+from scipy.signal import lfilter
+
+from ..errors import InvalidParameter, require_finite
+from ..friction import FrictionModel, load_friction
+
+if TYPE_CHECKING:
+    from ..log import JointLog
+    from ..robot import Robot
+
+METHODS = ("exact", "euler")
+TORQUE_HOLDS = ("zoh", "linear")
+
+FrictionSpec = FrictionModel | str | Path | dict | None
+
+
+def resolve_friction(robot: Robot, friction: FrictionSpec) -> FrictionModel | None:
+    """The friction model an observer compensates: ``"robot"`` means the robot's preset."""
+    if isinstance(friction, str) and friction == "robot":
+        return robot.friction
+    return load_friction(friction, robot)
+
+
+def gains_vector(gain: float | np.ndarray, nv: int) -> np.ndarray:
+    """Per-joint observer gains K in 1/s, shape (nv,); positive and finite."""
+    K = np.asarray(gain, float)
+    K = np.full(nv, float(K)) if K.ndim == 0 else K.copy()
+    if K.shape != (nv,) or not np.isfinite(K).all() or (K <= 0).any():
+        raise InvalidParameter("gain", gain, f"give a positive number or {nv} positive numbers (1/s)")
+    return K
+
+
+def _check_choice(name: str, value: str, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise InvalidParameter(name, value, f"use one of {', '.join(choices)}")
+    return value
+
+
+def integrate_torque(tau: np.ndarray, h: np.ndarray, torque_hold: str) -> np.ndarray:
+    """``int tau dt`` over each interval, shape (N - 1, nv), for the hold ``zoh`` or ``linear``."""
+    _check_choice("torque_hold", torque_hold, TORQUE_HOLDS)
+    if torque_hold == "zoh":
+        return tau[:-1] * h[:, None]
+    return 0.5 * (tau[:-1] + tau[1:]) * h[:, None]
+
+
+def trapezoid(w: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """Trapezoidal integral of samples ``w (N, n)`` over each interval, shape (N - 1, n)."""
+    return 0.5 * (w[:-1] + w[1:]) * h[:, None]
+
+
+@dataclass
+class MomentumTerms:
+    """The model terms of the observer over a log (all shape (N, nv), N m or kg m^2/s).
+
+    Attributes:
+        p: Generalized momentum ``M(q) qd``.
+        ctv: ``C(q, qd)^T qd``.
+        g: Gravity torque ``g(q)``.
+    """
+
+    p: np.ndarray
+    ctv: np.ndarray
+    g: np.ndarray
+
+    @classmethod
+    def compute(cls, robot: Robot, q: np.ndarray, v: np.ndarray) -> MomentumTerms:
+        """Evaluate the terms for a whole series with the batched dynamics."""
+        dyn = robot.dynamics
+        return cls(dyn.momentum_batch(q, v), dyn.coriolis_transpose_v_batch(q, v),
+                   dyn.gravity_batch(q))
+
+
+def momentum_increments(terms: MomentumTerms, t: np.ndarray, v: np.ndarray, tau: np.ndarray,
+                        friction: FrictionModel | None, torque_hold: str = "zoh") -> np.ndarray:
+    """Per-interval increments ``dy_k`` of the residual's bracket, shape (N - 1, nv), in N m s.
+
+    Args:
+        terms: Model terms over the log (:class:`MomentumTerms`).
+        t: Time in s, (N,).
+        v: Joint velocities, (N, nv) (for the friction model).
+        tau: Actuator torques in N m, (N, nv).
+        friction: Friction the observer compensates, or ``None``.
+        torque_hold: ``zoh`` or ``linear``.
+    """
+    h = np.diff(t)
+    w = terms.ctv - terms.g
+    if friction is not None:
+        w = w - friction.torque(v)
+    return np.diff(terms.p, axis=0) - integrate_torque(tau, h, torque_hold) - trapezoid(w, h)
+
+
+def filter_residual(dy: np.ndarray, h: np.ndarray, gain: np.ndarray, method: str = "exact",
+                    r0: np.ndarray | None = None) -> np.ndarray:
+    """Run the residual recursion over increments ``dy (N - 1, nv)``; returns ``r (N, nv)``.
+
+    Linear in ``dy`` (and in ``r0``). ``h`` are the intervals in s, ``gain`` K per joint in 1/s.
+    """
+    _check_choice("method", method, METHODS)
+    n1, nv = dy.shape
+    K = np.asarray(gain, float)
+    r = np.empty((n1 + 1, nv))
+    r[0] = 0.0 if r0 is None else r0
+    if n1 == 0:
+        return r
+    uniform = np.allclose(h, h[0], rtol=1e-12, atol=0.0)
+    if method == "exact":
+        a = np.exp(-np.outer(h, K))                   # (N-1, nv)
+        x = (1.0 - a) * dy / h[:, None]
+    else:
+        a = np.broadcast_to(1.0 - np.outer(h, K), dy.shape)
+        x = K * dy
+    if uniform:
+        for j in range(nv):
+            r[1:, j], _ = lfilter([1.0], [1.0, -a[0, j]], x[:, j], zi=[a[0, j] * r[0, j]])
+    else:
+        for k in range(n1):
+            r[k + 1] = a[k] * r[k] + x[k]
+    return r
+
+
+def momentum_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray = 1000.0,
+                      friction: FrictionSpec = "robot", method: str = "exact",
+                      torque_hold: str = "zoh", terms: MomentumTerms | None = None) -> np.ndarray:
+    """Residual ``r (N, nv)`` in N m of the momentum observer over a whole log.
+
+    Args:
+        robot: The observer's model.
+        log: Joint log (``t, q, v, tau``); validated against the robot.
+        gain: Observer gain K in 1/s, one value or one per joint.
+        friction: ``"robot"`` (the robot's preset), ``None``, a model, a preset name or a JSON path.
+        method: ``exact`` (exact first-order filter) or ``euler`` (thesis' forward Euler).
+        torque_hold: ``zoh`` (``tau[k]`` held over ``[t_k, t_k+1)``) or ``linear``.
+        terms: Precomputed :class:`MomentumTerms` for this log (reuse across gains).
+
+    Returns:
+        The residual, an estimate of ``tau_ext`` low-passed at K; ``r[0] = 0``.
+    """
+    log.validate(robot)
+    K = gains_vector(gain, robot.nv)
+    _check_choice("method", method, METHODS)
+    fr = resolve_friction(robot, friction)
+    if terms is None:
+        terms = MomentumTerms.compute(robot, log.q, log.v)
+    dy = momentum_increments(terms, log.t, log.v, log.tau, fr, torque_hold)
+    return filter_residual(dy, np.diff(log.t), K, method)
+
+
+@dataclass
+class MomentumObserver:
+    """Streaming momentum observer: ``update(t, q, v, tau)`` returns the residual in N m.
+
+    Gives the same numbers as :func:`momentum_residual` (to rounding) on the same samples. The
+    first update seeds the observer (residual zero, no kick when the log starts while moving).
+
+    Attributes:
+        robot: The observer's model.
+        gain: K in 1/s (scalar or per joint).
+        friction: Friction spec as in :func:`momentum_residual`.
+        method: ``exact`` or ``euler``.
+        torque_hold: ``zoh`` or ``linear``.
+    """
+
+    robot: Robot
+    gain: float | np.ndarray = 1000.0
+    friction: Any = "robot"
+    method: str = "exact"
+    torque_hold: str = "zoh"
+    _state: dict[str, Any] = field(default_factory=dict, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self._K = gains_vector(self.gain, self.robot.nv)
+        _check_choice("method", self.method, METHODS)
+        _check_choice("torque_hold", self.torque_hold, TORQUE_HOLDS)
+        self._friction = resolve_friction(self.robot, self.friction)
+        self._model = self.robot.model
+        self._data = self._model.createData()
+        self._nog = self._model.copy()
+        self._nog.gravity = pin.Motion.Zero()
+        self._nog_data = self._nog.createData()
+        self._zero = np.zeros(self.robot.nv)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all samples; the next update seeds the observer again."""
+        self._state = {}
+        self.residual = np.zeros(self.robot.nv)
+
+    def _terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p = pin.rnea(self._nog, self._nog_data, q, self._zero, v).copy()
+        C = pin.computeCoriolisMatrix(self._model, self._data, q, v)
+        w = C.T @ v - pin.computeGeneralizedGravity(self._model, self._data, q)
+        if self._friction is not None:
+            w = w - self._friction.torque(v)
+        return p, w
+
+    def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Feed one sample; returns the residual (nv,) in N m at time ``t``.
+
+        Raises:
+            InvalidParameter: ``t`` does not increase, or a signal is not finite / wrong size.
+        """
+        q = np.asarray(q, float)
+        v = np.asarray(v, float)
+        tau = np.asarray(tau, float)
+        for name, x, n in (("q", q, self.robot.nq), ("v", v, self.robot.nv),
+                           ("tau", tau, self.robot.nv)):
+            if x.shape != (n,):
+                raise InvalidParameter(name, x.shape, f"needs shape ({n},)")
+            require_finite(name, x[None])
+        p, w = self._terms(q, v)
+        st = self._state
+        if st:
+            h = float(t) - st["t"]
+            if not h > 0:
+                raise InvalidParameter("t", t, f"must increase (previous sample at {st['t']})")
+            held = st["tau"] if self.torque_hold == "zoh" else 0.5 * (st["tau"] + tau)
+            dy = p - st["p"] - h * held - 0.5 * h * (st["w"] + w)
+            if self.method == "exact":
+                a = np.exp(-self._K * h)
+                self.residual = a * self.residual + (1.0 - a) * dy / h
+            else:
+                self.residual = (1.0 - self._K * h) * self.residual + self._K * dy
+        st.update(t=float(t), p=p, w=w, tau=tau.copy())
+        return self.residual.copy()

@@ -1,0 +1,137 @@
+"""Contact wrench at a frame from the joint-space residual (thesis 001, eq. 2.12-2.13).
+
+``tau_ext = J(q)^T w`` with ``J`` the frame Jacobian in a Pinocchio reference and ``w`` the wrench
+in the dual reference (``LOCAL_WORLD_ALIGNED``: world axes, moment about the frame origin). The
+estimate solves it in the least-squares sense with optional damping ``lambda``:
+
+    w = (J J^T + lambda^2 I)^{-1} J r            (eq. 2.13 for lambda = 0)
+
+For ``components="force"`` only the linear rows of the frame-origin Jacobian are used (a pure
+force at the frame origin). The condition number of the rows used is reported per sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..dynamics import reference_name
+from ..errors import InvalidParameter
+
+if TYPE_CHECKING:
+    from ..robot import Robot
+
+COMPONENTS = ("force", "wrench")
+
+
+@dataclass
+class WrenchEstimate:
+    """Contact force or wrench estimated from a residual.
+
+    Attributes:
+        values: Force (N, 3) in N or wrench (N, 6) in N, N m, ``[fx, fy, fz, mx, my, mz]``.
+        condition: Condition number of the Jacobian rows used, (N,); large = poorly observable.
+        frame: Contact frame name.
+        reference: ``world``, ``local`` or ``local_world_aligned``.
+        components: ``force`` or ``wrench``.
+        settings: What produced the estimate.
+    """
+
+    values: np.ndarray
+    condition: np.ndarray
+    frame: str
+    reference: str
+    components: str
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def force(self) -> np.ndarray:
+        """The force part (N, 3) in N."""
+        return self.values[:, :3]
+
+
+class WrenchEstimator:
+    """Maps residuals to a contact force/wrench at one frame (per sample or batched).
+
+    Args:
+        robot: The model giving the frame Jacobians.
+        frame: Contact frame name (default: the robot's tool frame).
+        components: ``force`` (3) or ``wrench`` (6).
+        reference: Pinocchio reference of the result (default ``local_world_aligned``).
+        damping: Damping ``lambda`` of the pseudo-inverse (0 = Moore-Penrose, eq. 2.13).
+    """
+
+    def __init__(self, robot: Robot, frame: str | None = None, *, components: str = "force",
+                 reference: str = "local_world_aligned", damping: float = 0.0) -> None:
+        if components not in COMPONENTS:
+            raise InvalidParameter("components", components, f"use one of {', '.join(COMPONENTS)}")
+        if not (np.isfinite(damping) and damping >= 0):
+            raise InvalidParameter("damping", damping, "must be a finite number >= 0")
+        self.robot = robot
+        self.frame_id = robot.frame_id(frame)
+        self.frame = robot.model.frames[self.frame_id].name
+        self.components = components
+        self.reference = reference_name(reference)
+        self.damping = float(damping)
+        # forces are the same vector at any point: take the frame-origin Jacobian in world axes
+        self._jac_ref = ("local_world_aligned" if components == "force" and self.reference == "world"
+                         else self.reference)
+
+    def _rows(self, J: np.ndarray) -> np.ndarray:
+        return J[..., :3, :] if self.components == "force" else J
+
+    def jacobians(self, Q: np.ndarray) -> np.ndarray:
+        """Jacobian rows used, shape (N, 3 or 6, nv)."""
+        return self._rows(self.robot.dynamics.frame_jacobian_batch(Q, self.frame_id, self._jac_ref))
+
+    def solve(self, J: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Wrenches (N, m) and condition numbers (N,) from Jacobian rows (N, m, nv) and residuals."""
+        JJt = J @ np.swapaxes(J, -1, -2)
+        m = JJt.shape[-1]
+        if self.damping > 0:
+            JJt = JJt + (self.damping ** 2) * np.eye(m)
+        Jr = np.einsum("nij,nj->ni", J, R)
+        sv = np.linalg.svd(J, compute_uv=False)
+        with np.errstate(divide="ignore"):
+            cond = np.where(sv[:, -1] > 0, sv[:, 0] / sv[:, -1], np.inf)
+        try:
+            w = np.linalg.solve(JJt, Jr[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            w = np.einsum("nij,nj->ni", np.linalg.pinv(J.transpose(0, 2, 1)), R)
+        return w, cond
+
+    def __call__(self, q: np.ndarray, residual: np.ndarray) -> np.ndarray:
+        """Force (3,) or wrench (6,) for one configuration and residual."""
+        w, _ = self.solve(self.jacobians(np.asarray(q, float)[None]),
+                          np.asarray(residual, float)[None])
+        return w[0]
+
+    def batch(self, Q: np.ndarray, R: np.ndarray) -> WrenchEstimate:
+        """Estimate over a series ``Q (N, nq)``, ``R (N, nv)``."""
+        Q = np.asarray(Q, float)
+        R = np.asarray(R, float)
+        if R.ndim != 2 or R.shape != (len(Q), self.robot.nv):
+            raise InvalidParameter("residual", R.shape, f"needs shape ({len(Q)}, {self.robot.nv})")
+        w, cond = self.solve(self.jacobians(Q), R)
+        return WrenchEstimate(w, cond, self.frame, self.reference, self.components,
+                              {"damping": self.damping})
+
+
+def estimate_wrench(robot: Robot, q: np.ndarray, residual: np.ndarray, frame: str | None = None,
+                    *, components: str = "force", reference: str = "local_world_aligned",
+                    damping: float = 0.0) -> WrenchEstimate:
+    """Contact force/wrench at ``frame`` from residuals over a series (see :class:`WrenchEstimator`).
+
+    Args:
+        robot: The observer's model.
+        q: Joint positions (N, nq).
+        residual: Residuals (N, nv) in N m (e.g. from :func:`momentum_residual`).
+        frame: Contact frame (default: the tool frame).
+        components: ``force`` or ``wrench``.
+        reference: ``world``, ``local`` or ``local_world_aligned`` (default).
+        damping: Pseudo-inverse damping (0 = Moore-Penrose).
+    """
+    return WrenchEstimator(robot, frame, components=components, reference=reference,
+                           damping=damping).batch(q, residual)
