@@ -207,3 +207,5 @@ def load_friction(spec: str | Path | dict | FrictionModel | None, robot: Robot
         return friction_from_dict(data, robot.dof_names)
     except ForceobsError as exc:
         raise ForceobsError(f"{path}: {exc}") from None
+
+from . import friction_models as _friction_models  # noqa: E402,F401  (registers tanh, stribeck, gaz)

@@ -46,7 +46,7 @@ class RobotSpec:
 ROBOTS: dict[str, RobotSpec] = {
     "ulna7": RobotSpec("ulna7/ulna7.urdf", "shipped", "tool", friction="ulna7"),
     "panda": RobotSpec("panda_description/urdf/panda.urdf", "erd", "panda_hand_tcp",
-                       ("panda_finger_joint1", "panda_finger_joint2")),
+                       ("panda_finger_joint1", "panda_finger_joint2"), friction="panda"),
     "ur5": RobotSpec("ur_description/urdf/ur5_robot.urdf", "erd", "tool0"),
     "ur10": RobotSpec("ur_description/urdf/ur10_robot.urdf", "erd", "tool0"),
     "kinova": RobotSpec("kinova_description/robots/kinova.urdf", "erd", "j2s6s200_end_effector"),

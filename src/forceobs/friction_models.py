@@ -1,0 +1,282 @@
+"""Nonlinear joint friction shapes and the published presets (Panda, UR10e).
+
+Same convention as :mod:`forceobs.friction`: ``tau_f(qd)`` is the friction torque in N m that the
+actuators must overcome, ``M qdd + C qd + g = tau + tau_ext - tau_f(qd)``; every model here is
+zero-mean dissipative (``tau_f qd >= 0`` up to the offset ``F0``).
+
+- :class:`TanhFriction` (``kind="tanh"``): ``Fc tanh(qd / vs) + Fv qd + F0``, ``vs`` per joint.
+- :class:`StribeckFriction` (``kind="stribeck"``):
+  ``(Fc + (Fs - Fc) exp(-|qd / vs|^delta)) s(qd) + Fv qd + F0``.
+- :class:`GazSigmoid` (``kind="gaz"``), Gaz, Cognetti, Oliva, Robuffo Giordano, De Luca, RA-L 2019:
+  ``phi1 / (1 + exp(-phi2 (qd + phi3))) - phi1 / (1 + exp(-phi2 phi3))``.
+
+Subclassing :class:`~forceobs.friction.FrictionModel` with a ``kind`` registers the class, so their
+JSON files load through :func:`forceobs.load_friction`. Sources of the presets: docs/friction.md.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+from .errors import InvalidParameter
+from .friction import PRESETS, CoulombViscous, FrictionModel, _joints_table, _per_joint
+
+if TYPE_CHECKING:
+    from .robot import Robot
+
+
+class PerJointModel(FrictionModel):
+    """Shared plumbing of models with named per-joint parameter arrays (``PARAMS``)."""
+
+    PARAMS: ClassVar[tuple[str, ...]] = ()
+    DEFAULTS: ClassVar[dict[str, float]] = {}
+    POSITIVE: ClassVar[tuple[str, ...]] = ()
+
+    def _check(self) -> None:
+        n = len(self.joint_names)
+        for name in self.PARAMS:
+            value = getattr(self, name)
+            if value is None:
+                value = self.DEFAULTS.get(name, 0.0)
+            setattr(self, name, _per_joint(name, value, n))
+        for name in self.POSITIVE:
+            a = getattr(self, name)
+            if (a <= 0).any():
+                raise InvalidParameter(name, a.tolist(), "must be > 0 on every joint")
+
+    def params(self) -> dict[str, np.ndarray]:
+        """Per-joint parameter arrays by name."""
+        return {p: getattr(self, p) for p in self.PARAMS}
+
+    def to_dict(self) -> dict[str, Any]:
+        extra = {k: float(getattr(self, k)) for k in getattr(self, "SCALARS", ())}
+        return {"kind": self.kind, **extra,
+                "joints": {n: {p: float(getattr(self, p)[i]) for p in self.PARAMS}
+                           for i, n in enumerate(self.joint_names)}}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], joint_names: Sequence[str] | None = None
+                  ) -> FrictionModel:
+        joints = _joints_table(data, joint_names)
+        names = list(joints)
+        kw = {p: np.array([float(joints[n].get(p, cls.DEFAULTS.get(p, 0.0))) for n in names])
+              for p in cls.PARAMS}
+        for s in getattr(cls, "SCALARS", ()):
+            if s in data:
+                kw[s] = float(data[s])
+        return cls(names, **kw)
+
+
+@dataclass
+class TanhFriction(PerJointModel):
+    """Tanh-smoothed Coulomb + viscous friction with a per-joint smoothing velocity.
+
+    ``tau_f = Fc tanh(qd / vs) + Fv qd + F0``.
+
+    Attributes:
+        joint_names: One name per joint (velocity order).
+        Fc: Coulomb level in N m, (nv,).
+        Fv: Viscous coefficient in N m s/rad, (nv,).
+        vs: Smoothing velocity in rad/s, (nv,), > 0.
+        F0: Constant offset in N m, (nv,).
+    """
+
+    kind: ClassVar[str] = "tanh"
+    PARAMS: ClassVar[tuple[str, ...]] = ("Fc", "Fv", "vs", "F0")
+    DEFAULTS: ClassVar[dict[str, float]] = {"vs": 0.01, "F0": 0.0}
+    POSITIVE: ClassVar[tuple[str, ...]] = ("vs",)
+    joint_names: list[str]
+    Fc: np.ndarray
+    Fv: np.ndarray
+    vs: np.ndarray = field(default=None)  # type: ignore[assignment]
+    F0: np.ndarray = field(default=None)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        self._check()
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, float)
+        return self.Fc * np.tanh(v / self.vs) + self.Fv * v + self.F0
+
+
+@dataclass
+class StribeckFriction(PerJointModel):
+    """Stribeck friction: Coulomb level rising to a static level ``Fs`` near zero velocity.
+
+    ``tau_f = (Fc + (Fs - Fc) exp(-|qd / vs|^delta)) s(qd) + Fv qd + F0`` with ``s = sign`` or
+    ``tanh(qd / velocity_scale)``.
+
+    Attributes:
+        joint_names: One name per joint.
+        Fc: Coulomb (kinetic) level in N m.
+        Fs: Static (breakaway) level in N m.
+        vs: Stribeck velocity in rad/s, > 0.
+        Fv: Viscous coefficient in N m s/rad.
+        F0: Constant offset in N m.
+        delta: Stribeck exponent (2 is the Gaussian shape).
+        velocity_scale: Smoothing of the sign in rad/s; 0 for the exact sign.
+    """
+
+    kind: ClassVar[str] = "stribeck"
+    PARAMS: ClassVar[tuple[str, ...]] = ("Fc", "Fs", "vs", "Fv", "F0")
+    SCALARS: ClassVar[tuple[str, ...]] = ("delta", "velocity_scale")
+    DEFAULTS: ClassVar[dict[str, float]] = {"vs": 0.1, "Fv": 0.0, "F0": 0.0}
+    POSITIVE: ClassVar[tuple[str, ...]] = ("vs",)
+    joint_names: list[str]
+    Fc: np.ndarray
+    Fs: np.ndarray
+    vs: np.ndarray = field(default=None)  # type: ignore[assignment]
+    Fv: np.ndarray = field(default=None)  # type: ignore[assignment]
+    F0: np.ndarray = field(default=None)  # type: ignore[assignment]
+    delta: float = 2.0
+    velocity_scale: float = 0.0
+
+    def __post_init__(self) -> None:
+        self._check()
+        if not (np.isfinite(self.delta) and self.delta > 0):
+            raise InvalidParameter("delta", self.delta, "must be > 0 (2 for the Gaussian shape)")
+        if not (np.isfinite(self.velocity_scale) and self.velocity_scale >= 0):
+            raise InvalidParameter("velocity_scale", self.velocity_scale, "must be >= 0 rad/s")
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, float)
+        s = np.tanh(v / self.velocity_scale) if self.velocity_scale > 0 else np.sign(v)
+        level = self.Fc + (self.Fs - self.Fc) * np.exp(-np.abs(v / self.vs) ** self.delta)
+        return level * s + self.Fv * v + self.F0
+
+
+@dataclass
+class GazSigmoid(PerJointModel):
+    """The sigmoid joint friction identified for the Franka Emika Panda by Gaz et al. (RA-L 2019).
+
+    ``tau_f = phi1 / (1 + exp(-phi2 (qd + phi3))) - phi1 / (1 + exp(-phi2 phi3))``: zero at rest,
+    saturating at about ``+-phi1 / 2`` (no viscous growth), shifted by ``phi3`` in rad/s.
+
+    Attributes:
+        joint_names: One name per joint.
+        phi1: Amplitude in N m (> 0).
+        phi2: Steepness in s/rad (> 0).
+        phi3: Velocity shift in rad/s.
+    """
+
+    kind: ClassVar[str] = "gaz"
+    PARAMS: ClassVar[tuple[str, ...]] = ("phi1", "phi2", "phi3")
+    POSITIVE: ClassVar[tuple[str, ...]] = ("phi2",)
+    joint_names: list[str]
+    phi1: np.ndarray
+    phi2: np.ndarray
+    phi3: np.ndarray
+
+    def __post_init__(self) -> None:
+        self._check()
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, float)
+        return gaz_curve(v, self.phi1, self.phi2, self.phi3)
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    """``1 / (1 + exp(-x))`` without overflow warnings."""
+    return 0.5 * (1.0 + np.tanh(0.5 * np.asarray(x, float)))
+
+
+def gaz_curve(v: np.ndarray, phi1: np.ndarray, phi2: np.ndarray, phi3: np.ndarray) -> np.ndarray:
+    """Gaz et al. 2019 friction torque in N m for velocities ``v`` in rad/s (broadcasting)."""
+    return phi1 * (_sigmoid(phi2 * (v + phi3)) - _sigmoid(phi2 * phi3))
+
+
+def fit_coulomb_viscous(model: FrictionModel, v_max: np.ndarray, *, v_min: float = 0.0,
+                        n: int = 2001, offset: bool = True) -> CoulombViscous:
+    """Least-squares Coulomb-viscous(-offset) approximation of any friction curve.
+
+    Minimises ``sum (Fc sign(v) + Fv v + F0 - tau_f(v))^2`` per joint over ``n`` velocities
+    uniformly spaced in ``[-v_max, -v_min] U [v_min, v_max]``, with ``Fc, Fv >= 0``.
+
+    Args:
+        model: The curve to approximate.
+        v_max: Largest velocity per joint in rad/s (e.g. the joint velocity limits), (nv,).
+        v_min: Velocities below this magnitude are left out, rad/s.
+        n: Grid points per joint.
+        offset: Fit the constant ``F0`` too.
+    """
+    from scipy.optimize import lsq_linear
+
+    v_max = _per_joint("v_max", v_max, len(model.joint_names))
+    Fc, Fv, F0 = (np.zeros(len(v_max)) for _ in range(3))
+    u = np.linspace(-1.0, 1.0, n)
+    for j, vm in enumerate(v_max):
+        v = np.sign(u) * (v_min + np.abs(u) * (vm - v_min))
+        v = v[np.abs(v) > 0]
+        V = np.zeros((len(v), len(v_max)))
+        V[:, j] = v
+        y = model.torque(V)[:, j]
+        A = np.column_stack([np.sign(v), v] + ([np.ones_like(v)] if offset else []))
+        lb = [0.0, 0.0] + ([-np.inf] if offset else [])
+        sol = lsq_linear(A, y, bounds=(lb, np.inf)).x
+        Fc[j], Fv[j] = sol[0], sol[1]
+        F0[j] = sol[2] if offset else 0.0
+    return CoulombViscous(list(model.joint_names), Fc, Fv, F0)
+
+
+# ------------------------------------------------------------------------------- presets
+#: Gaz et al., RA-L 2019, Table of friction parameters, joints 1..7 of the Panda.
+GAZ_PANDA_2019 = {
+    "phi1": (0.54615, 0.87224, 0.64068, 1.2794, 0.83904, 0.30301, 0.56489),
+    "phi2": (5.1181, 9.0657, 10.136, 5.5903, 8.3469, 17.133, 10.336),
+    "phi3": (0.039533, 0.025882, -0.04607, 0.036194, 0.026226, -0.021047, 0.0035526),
+}
+PANDA_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
+#: Panda joint velocity limits in rad/s (the range over which the "panda" preset is fitted).
+PANDA_VELOCITY_LIMITS = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
+
+#: UR10e values published with the dynamic_calibration project (Fv, Fc, F0 per joint).
+UR10E_DYNAMIC_CALIBRATION = {
+    "Fv": (21.256, 20.221, 10.378, 3.575, 2.491, 3.026),
+    "Fc": (12.548, 13.266, 4.994, 1.998, 2.690, 2.298),
+    "F0": (0.196, -0.754, 0.198, 0.055, -0.010, 0.043),
+}
+UR_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
+             "wrist_2_joint", "wrist_3_joint")
+
+
+def _matching_names(robot: Robot, names: Sequence[str], preset: str) -> list[str]:
+    """The robot's DoF names if they match ``names`` (also with a prefix like ``ur10e_``)."""
+    dof = robot.dof_names
+    if len(dof) == len(names) and all(d == n or d.endswith("_" + n)
+                                      for d, n in zip(dof, names)):
+        return list(dof)
+    raise InvalidParameter("friction", preset,
+                           f"is for joints {list(names)}; robot {robot.name!r} has {dof}. "
+                           "Identify its friction with `forceobs identify` instead")
+
+
+def panda_gaz2019(robot: Robot | None = None) -> GazSigmoid:
+    """The Gaz et al. 2019 sigmoid friction of the Panda (exact published values)."""
+    names = list(PANDA_JOINTS) if robot is None else \
+        _matching_names(robot, PANDA_JOINTS, "panda-gaz2019")
+    return GazSigmoid(names, *(np.array(GAZ_PANDA_2019[k]) for k in ("phi1", "phi2", "phi3")))
+
+
+def panda_coulomb_viscous(robot: Robot | None = None) -> CoulombViscous:
+    """Coulomb-viscous-offset least-squares fit of the Gaz 2019 curves over the velocity limits.
+
+    Fitted on ``0.005 <= |qd| <= v_limit`` (uniform grid), ``Fc, Fv >= 0``: see docs/friction.md.
+    """
+    return fit_coulomb_viscous(panda_gaz2019(robot), np.array(PANDA_VELOCITY_LIMITS),
+                               v_min=0.005)
+
+
+def ur10e_dynamic_calibration(robot: Robot | None = None) -> CoulombViscous:
+    """UR10e Coulomb, viscous and offset values of the dynamic_calibration project."""
+    names = list(UR_JOINTS) if robot is None else _matching_names(robot, UR_JOINTS, "ur10e")
+    d = UR10E_DYNAMIC_CALIBRATION
+    return CoulombViscous(names, np.array(d["Fc"]), np.array(d["Fv"]), np.array(d["F0"]))
+
+
+PRESETS.setdefault("panda-gaz2019", panda_gaz2019)
+PRESETS.setdefault("panda", panda_coulomb_viscous)
+PRESETS.setdefault("ur10e", ur10e_dynamic_calibration)
