@@ -56,6 +56,7 @@ ROBOTS: dict[str, RobotSpec] = {
                        ("gripper",)),
     "double_pendulum": RobotSpec("double_pendulum_description/urdf/double_pendulum.urdf", "erd",
                                  "link2"),
+    "stewart6": RobotSpec("stewart6/stewart6.urdf", "shipped", "shell"),
 }
 
 

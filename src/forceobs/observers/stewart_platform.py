@@ -1,0 +1,280 @@
+"""Stewart platform kinematics from a robot model (paper 003_601787e99828aefe, sec. II and IV).
+
+The platform is a :class:`~forceobs.Robot` whose moving plate hangs on a 6-DoF chain with joint
+vector ``h = [x, y, z, phi, theta, psi]`` (m, rad; ``R = Rz(phi) Ry(theta) Rx(psi)``, the order of
+eq. (12)) and that has frames at the six base (``base_a..f``) and six plate (``plate_a..f``)
+attachment points. A leg's piston displacement is ``l_i = |p_i - b_i| - l_min`` (m), between 0 and
+the stroke. Everything (placements, Jacobians) comes from Pinocchio on the robot's model:
+
+* inverse kinematics: ``l(h)`` from the attachment frames' placements;
+* leg Jacobian ``dl/dt = J dh/dt`` (eq. (9)): row i is ``u_i^T (J_p_i - J_b_i)`` with the linear
+  rows of the frames' LOCAL_WORLD_ALIGNED Jacobians and the unit leg vector ``u_i``;
+* forward kinematics by Newton-Raphson on ``l(h) = l`` (sec. IV), with convergence checks;
+* the twist Jacobian at any frame or point of the plate, ``dl/dt = J_c [v_c; omega]``, which maps
+  leg forces to the wrench at that point (eq. (8)).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ConvergenceError, ForceobsError, InvalidParameter
+from ..robot import Robot, load_robot
+
+LEG_NAMES = ("a", "b", "c", "d", "e", "f")
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+class SingularPose(ForceobsError):
+    """A pose where the legs cannot hold the plate (the leg Jacobian loses rank).
+
+    Attributes:
+        h: The pose (m, rad).
+        measure: The singularity measure (smallest over largest scaled singular value).
+    """
+
+    def __init__(self, h: np.ndarray, measure: float, tol: float) -> None:
+        self.h = np.asarray(h, float)
+        self.measure = float(measure)
+        super().__init__(
+            f"pose h={np.array2string(self.h, precision=4)} is singular (measure {measure:.3g} < "
+            f"{tol:.3g}): the legs cannot resist every wrench there; move the plate back towards "
+            "h = 0")
+
+
+@dataclass(frozen=True)
+class LegState:
+    """Legs at one pose.
+
+    Attributes:
+        base: Base attachment points, world, shape (6, 3), m.
+        plate: Plate attachment points, world, shape (6, 3), m.
+        length: Joint-to-joint leg lengths, shape (6,), m.
+        unit: Unit leg vectors base -> plate, world, shape (6, 3).
+    """
+
+    base: np.ndarray
+    plate: np.ndarray
+    length: np.ndarray
+    unit: np.ndarray
+
+
+class StewartPlatform:
+    """A 6-6 Stewart platform described by a robot model.
+
+    Args:
+        robot: A :class:`~forceobs.Robot`, a registry name (``"stewart6"``) or a URDF path.
+        stroke: Piston stroke in m (paper: 35 mm).
+        retracted_length: Leg length (joint to joint) at zero piston displacement, m; default:
+            the home (``h = 0``) length minus half the stroke (home at mid-stroke).
+        platform_frame: Frame of the origin of ``h`` on the plate.
+        shell_frame: Frame of the spherical shell's centre (the compliance centre).
+        singular_tol: Poses whose scaled leg Jacobian has ``sigma_min / sigma_max`` below this
+            are singular.
+
+    Raises:
+        FrameNotFound: The model lacks one of the attachment frames.
+        InvalidParameter: The model is not a 6-DoF chain, or the home pose is outside the stroke.
+    """
+
+    def __init__(self, robot: Robot | str | Path = "stewart6", *, stroke: float = 0.035,
+                 retracted_length: float | None = None, platform_frame: str = "platform",
+                 shell_frame: str = "shell", singular_tol: float = 1e-3) -> None:
+        self.robot = robot if isinstance(robot, Robot) else load_robot(robot)
+        if self.robot.nq != 6 or self.robot.nv != 6:
+            raise InvalidParameter("robot", self.robot.name,
+                                   f"needs a 6-DoF chain h = [x, y, z, phi, theta, psi], it has "
+                                   f"nq={self.robot.nq}; use robots/stewart6 as a template")
+        if not stroke > 0:
+            raise InvalidParameter("stroke", stroke, "must be a positive length in m")
+        self.model = self.robot.model
+        self.data = self.model.createData()
+        self.base_ids = [self.robot.frame_id(f"base_{n}") for n in LEG_NAMES]
+        self.plate_ids = [self.robot.frame_id(f"plate_{n}") for n in LEG_NAMES]
+        self.platform_frame = platform_frame
+        self.platform_id = self.robot.frame_id(platform_frame)
+        self.shell_frame = shell_frame if shell_frame in self.robot.frame_names else None
+        self.stroke = float(stroke)
+        self.singular_tol = float(singular_tol)
+        home = self.legs(np.zeros(6)).length
+        self.retracted_length = (home - stroke / 2 if retracted_length is None
+                                 else np.broadcast_to(np.asarray(retracted_length, float), (6,)).copy())
+        plate = np.array([self.data.oMf[i].translation for i in self.plate_ids])
+        centre = self.data.oMf[self.platform_id].translation
+        #: Characteristic length (m) that scales rotations in the singularity measure.
+        self.scale = float(np.mean(np.linalg.norm(plate - centre, axis=1)))
+        home_l = home - self.retracted_length
+        if np.any(home_l < 0) or np.any(home_l > stroke):
+            raise InvalidParameter("retracted_length", retracted_length,
+                                   f"puts the home pose at l = {np.round(home_l * 1e3, 2)} mm, "
+                                   f"outside the stroke 0..{stroke * 1e3:g} mm")
+
+    def __repr__(self) -> str:
+        return f"StewartPlatform({self.robot.name!r}, stroke={self.stroke * 1e3:g} mm)"
+
+    # ------------------------------------------------------------------ kinematics
+    def _pose(self, h: np.ndarray) -> np.ndarray:
+        h = np.asarray(h, float)
+        if h.shape != (6,) or not np.all(np.isfinite(h)):
+            raise InvalidParameter("h", h, "must be 6 finite numbers [x, y, z, phi, theta, psi] "
+                                           "in m and rad")
+        return h
+
+    def legs(self, h: np.ndarray) -> LegState:
+        """Attachment points and leg vectors at pose ``h`` (Pinocchio frame placements)."""
+        h = self._pose(h)
+        pin.framesForwardKinematics(self.model, self.data, h)
+        b = np.array([self.data.oMf[i].translation for i in self.base_ids])
+        p = np.array([self.data.oMf[i].translation for i in self.plate_ids])
+        d = p - b
+        length = np.linalg.norm(d, axis=1)
+        return LegState(b, p, length, d / length[:, None])
+
+    def inverse_kinematics(self, h: np.ndarray, *, check: bool = True) -> np.ndarray:
+        """Piston displacements ``l`` (m, shape (6,)) that put the plate at ``h``.
+
+        Raises:
+            InvalidParameter: ``check`` and a leg would leave its stroke.
+        """
+        l = self.legs(h).length - self.retracted_length
+        if check:
+            self.check_stroke(l, name="h", value=h)
+        return l
+
+    def check_stroke(self, l: np.ndarray, *, name: str = "l", value: object = None,
+                     tol: float = 1e-12) -> None:
+        """Raise :class:`InvalidParameter` if a displacement is outside ``[0, stroke]``."""
+        l = np.asarray(l, float)
+        bad = (l < -tol) | (l > self.stroke + tol)
+        if np.any(bad):
+            i = int(np.argmax(bad))
+            raise InvalidParameter(
+                name, np.round(np.asarray(l if value is None else value, float), 6).tolist(),
+                f"leg {LEG_NAMES[i]} would need l = {l[i] * 1e3:.2f} mm, beyond the stroke "
+                f"0..{self.stroke * 1e3:g} mm; keep the plate closer to h = 0")
+
+    def leg_jacobian(self, h: np.ndarray) -> np.ndarray:
+        """``J = dl/dh`` (eq. (9)), shape (6, 6); rows legs a..f, columns x, y, z, phi, theta, psi.
+
+        Built from the LOCAL_WORLD_ALIGNED Jacobians of the attachment-point frames.
+        """
+        h = self._pose(h)
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, h)
+        pin.updateFramePlacements(model, data)
+        J = np.empty((6, 6))
+        for i, (bi, pi) in enumerate(zip(self.base_ids, self.plate_ids)):
+            d = data.oMf[pi].translation - data.oMf[bi].translation
+            u = d / np.linalg.norm(d)
+            Jp = pin.getFrameJacobian(model, data, pi, LWA)[:3]
+            Jb = pin.getFrameJacobian(model, data, bi, LWA)[:3]
+            J[i] = u @ (Jp - Jb)
+        return J
+
+    def point_jacobian(self, h: np.ndarray, frame: str | None = None,
+                       offset: np.ndarray | None = None) -> np.ndarray:
+        """Jacobian (6, 6) of the twist ``[v; omega]`` (world axes) of a plate point w.r.t. ``h``.
+
+        Args:
+            h: Pose (m, rad).
+            frame: Plate frame (default: the shell frame if the model has one, else the plate).
+            offset: Point in that frame's axes relative to its origin, m (default: the origin).
+        """
+        h = self._pose(h)
+        fid = self.robot.frame_id(frame or self.shell_frame or self.platform_frame)
+        pin.computeJointJacobians(self.model, self.data, h)
+        pin.updateFramePlacements(self.model, self.data)
+        J = pin.getFrameJacobian(self.model, self.data, fid, LWA)
+        if offset is not None:
+            # the point c = o + R offset moves with v_c = v_o + omega x (c - o)
+            R = self.data.oMf[fid].rotation
+            J = pin.SE3(np.eye(3), -R @ np.asarray(offset, float)).toActionMatrix() @ J
+        return J
+
+    def twist_jacobian(self, h: np.ndarray, frame: str | None = None,
+                       offset: np.ndarray | None = None) -> np.ndarray:
+        """``J_c`` with ``dl/dt = J_c [v_c; omega]`` at a plate point (world axes), shape (6, 6).
+
+        ``J_c^T`` maps leg forces (N, along each leg, positive pulling it out) to the wrench at
+        that point (eq. (8)). Arguments as in :meth:`point_jacobian`.
+        """
+        return self.leg_jacobian(h) @ np.linalg.inv(self.point_jacobian(h, frame, offset))
+
+    def singularity_measure(self, h: np.ndarray) -> float:
+        """``sigma_min / sigma_max`` of the twist Jacobian at the plate, rotations scaled by
+        :attr:`scale` (1: isotropic, 0: singular)."""
+        Jc = self.twist_jacobian(h, self.platform_frame)
+        s = np.linalg.svd(Jc @ np.diag([1, 1, 1, 1 / self.scale, 1 / self.scale, 1 / self.scale]),
+                          compute_uv=False)
+        return float(s[-1] / s[0]) if s[0] > 0 else 0.0
+
+    def check_singular(self, h: np.ndarray) -> None:
+        """Raise :class:`SingularPose` if the pose is (near) singular."""
+        m = self.singularity_measure(h)
+        if not m >= self.singular_tol:
+            raise SingularPose(h, m, self.singular_tol)
+
+    def forward_kinematics(self, l: np.ndarray, h0: np.ndarray | None = None, *,
+                           tol: float = 1e-13, max_iter: int = 30) -> np.ndarray:
+        """Pose ``h`` (m, rad) from piston displacements ``l`` (m) by Newton-Raphson (sec. IV).
+
+        Args:
+            l: Piston displacements of legs a..f, m, shape (6,).
+            h0: Initial guess (default ``h = 0``); warm-start with the previous sample's pose.
+            tol: Stop when the largest leg-length residual is below this, m.
+            max_iter: Iterations before giving up.
+
+        Raises:
+            InvalidParameter: ``l`` is not 6 finite numbers within the stroke.
+            SingularPose: An iterate reaches a singular pose.
+            ConvergenceError: No convergence within ``max_iter`` iterations.
+        """
+        l = np.asarray(l, float)
+        if l.shape != (6,) or not np.all(np.isfinite(l)):
+            raise InvalidParameter("l", l, "must be 6 finite piston displacements in m")
+        self.check_stroke(l)
+        h = np.zeros(6) if h0 is None else self._pose(h0).copy()
+        target = l + self.retracted_length
+        res = np.inf
+        for it in range(1, max_iter + 1):
+            err = self.legs(h).length - target
+            res = float(np.max(np.abs(err)))
+            if res < tol:
+                return h
+            J = self.leg_jacobian(h)
+            step = np.linalg.lstsq(J, err, rcond=None)[0]
+            h = h - step
+            if not np.all(np.isfinite(h)) or np.max(np.abs(h[3:])) > 1.2:
+                raise ConvergenceError("Stewart forward kinematics", res, it,
+                                       "the legs admit no nearby pose; check l and h0")
+            if it % 5 == 0:
+                self.check_singular(h)
+        err = self.legs(h).length - target
+        res = float(np.max(np.abs(err)))
+        if res < max(tol, 1e-10):
+            return h
+        raise ConvergenceError("Stewart forward kinematics", res, max_iter,
+                               "start closer (h0 = previous pose) or raise max_iter")
+
+    # ------------------------------------------------------------------ statics
+    def wrench_from_leg_forces(self, h: np.ndarray, leg_force: np.ndarray,
+                               frame: str | None = None) -> np.ndarray:
+        """Wrench ``[f; m]`` (N, N m; world axes, moment about the frame origin) that leg forces
+        balance, eq. (8): ``w = J_c^T f_leg``; ``leg_force`` positive pulls a leg out."""
+        return self.twist_jacobian(h, frame).T @ np.asarray(leg_force, float)
+
+    def leg_forces_from_wrench(self, h: np.ndarray, wrench: np.ndarray,
+                               frame: str | None = None) -> np.ndarray:
+        """Leg forces (N, positive pulling out) that an applied wrench puts on the legs.
+
+        Solves ``J_c^T f_leg = w`` (the platform is statically determinate).
+
+        Raises:
+            SingularPose: The pose is singular.
+        """
+        self.check_singular(h)
+        return np.linalg.solve(self.twist_jacobian(h, frame).T, np.asarray(wrench, float))
