@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/forceobs demo
+	$(VENV)/bin/forceobs sweep
 
 test: $(STAMP)
 	$(PY) -m pytest

@@ -34,6 +34,8 @@ class RobotSpec:
         tool_frame: Default contact / end-effector frame.
         locked: Joints held at their neutral value (grippers), removed from the model.
         friction: Name of the default friction preset, or ``None`` for no friction.
+        armature: Reflected rotor inertia per joint in kg m^2 (Pinocchio ``model.armature``),
+            or ``None`` to keep the URDF's (none). URDF has no field for it.
     """
 
     urdf: str
@@ -41,10 +43,13 @@ class RobotSpec:
     tool_frame: str
     locked: tuple[str, ...] = ()
     friction: str | None = None
+    armature: tuple[float, ...] | None = None
 
 
 ROBOTS: dict[str, RobotSpec] = {
-    "ulna7": RobotSpec("ulna7/ulna7.urdf", "shipped", "tool", friction="ulna7"),
+    # harmonic-drive arm: reflected rotor inertia (see robots/ulna7/README.md)
+    "ulna7": RobotSpec("ulna7/ulna7.urdf", "shipped", "tool", friction="ulna7",
+                       armature=(0.4, 0.4, 0.25, 0.25, 0.1, 0.05, 0.05)),
     "panda": RobotSpec("panda_description/urdf/panda.urdf", "erd", "panda_hand_tcp",
                        ("panda_finger_joint1", "panda_finger_joint2"), friction="panda"),
     "ur5": RobotSpec("ur_description/urdf/ur5_robot.urdf", "erd", "tool0"),
@@ -332,6 +337,8 @@ def load_robot(name_or_path: str | Path, *, package_dirs: list[str | Path] | Non
     dirs = _urdf_package_dirs(urdf, extra)
     _resolve_package_uris(urdf, dirs)
     model = _build_model(urdf, lock)
+    if spec is not None and spec.armature is not None:
+        model.armature = np.array(spec.armature, dtype=float)
     if tool is None:
         tool = _guess_tool_frame(model)
     robot = Robot(model, name=name, urdf_path=urdf, package_dirs=dirs, tool_frame=tool,

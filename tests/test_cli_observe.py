@@ -1,0 +1,111 @@
+"""``forceobs observe`` end to end on NPZ and CSV logs, and its answers to bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import forceobs
+from forceobs.cli import main
+from forceobs.friction import CoulombViscous
+from groundtruth import moving_torque, simulate_rk4
+
+FORCE = np.array([2.0, 1.0, -5.0])
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory, ulna7):
+    fr = CoulombViscous(ulna7.dof_names, 0.0, 1.0)
+    q0 = ulna7.neutral() + np.array([0.2, 0.5, -0.3, 0.9, 0.2, 0.4, 0.1])
+    sim = simulate_rk4(ulna7.model, q0, moving_torque(ulna7.model, amplitude=0.2, settle=True),
+                       duration=1.0, control_dt=2e-3, substeps=4, frame_id=ulna7.frame_id("tool"),
+                       wrench=np.r_[FORCE, 0, 0, 0], friction=fr.torque)
+    d = tmp_path_factory.mktemp("logs")
+    log = forceobs.JointLog(sim["t"], sim["q"], sim["v"], sim["tau"],
+                            joint_names=ulna7.dof_names)
+    fr_path = d / "friction.json"
+    fr.save(fr_path)
+    return {"npz": log.save(d / "run.npz"), "csv": log.save(d / "run.csv"), "friction": fr_path,
+            "dir": d}
+
+
+@pytest.mark.parametrize("fmt", ["npz", "csv"])
+def test_observe_end_to_end(logs, tmp_path, fmt, capsys):
+    out = tmp_path / f"est.{fmt}"
+    rc = main(["observe", str(logs[fmt]), "--robot", "ulna7", "--frame", "tool",
+               "--friction", str(logs["friction"]), "--gain", "500", "--out", str(out)])
+    assert rc == 0
+    if fmt == "npz":
+        est = np.load(out, allow_pickle=False)
+        force = est["force"]
+        settings = json.loads(str(est["settings"]))
+        assert settings["gain"] == 500 and settings["reference"] == "local_world_aligned"
+        assert est["residual"].shape == (len(force), 7) and est["condition"].shape == (len(force),)
+    else:
+        lines = out.read_text().splitlines()
+        assert lines[0].startswith("# settings:") and lines[1].startswith("t,residual_joint1")
+        data = np.loadtxt(out, delimiter=",", skiprows=2)
+        force = data[:, 8:11]
+    assert np.abs(force[-50:] - FORCE).max() < 1e-3 * np.linalg.norm(FORCE)
+    assert "wrote" in capsys.readouterr().err
+
+
+def test_observe_wrench_in_local_frame(logs, tmp_path, ulna7):
+    out = tmp_path / "w.npz"
+    assert main(["observe", str(logs["npz"]), "--robot", "ulna7", "--components", "wrench",
+                 "--reference", "local", "--friction", str(logs["friction"]),
+                 "--out", str(out)]) == 0
+    w = np.load(out)["wrench"][-1]
+    q = forceobs.load_log(logs["npz"]).q[-1]
+    R = ulna7.dynamics.frame_placement(q, "tool").rotation
+    assert np.allclose(w[:3], R.T @ FORCE, atol=5e-3) and np.abs(w[3:]).max() < 5e-3
+
+
+def test_observe_via_subprocess(logs, tmp_path):
+    out = tmp_path / "sub.npz"
+    res = subprocess.run([sys.executable, "-m", "forceobs", "observe", str(logs["npz"]),
+                          "--robot", "ulna7", "--out", str(out)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    assert out.exists()
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--robot", "ulna8"], "unknown robot 'ulna8'"),
+    (["--robot", "ulna7", "--frame", "tol"], "no frame 'tol'"),
+    (["--robot", "ulna7", "--gain", "-5"], "gain"),
+    (["--robot", "ulna7", "--friction", "nope"], "friction='nope'"),
+    (["--robot", "ulna7", "--components", "torque"], "invalid choice"),
+    (["--robot", "panda"], "needs 7"),
+])
+def test_observe_bad_input_exits_2_with_one_line(logs, tmp_path, capsys, args, needle):
+    out = tmp_path / "bad.npz"
+    log = logs["npz"]
+    if needle == "needs 7":  # a 6-DoF log for a 7-DoF robot
+        log = tmp_path / "six.npz"
+        forceobs.JointLog(np.arange(5.0), np.zeros((5, 6)), np.zeros((5, 6)),
+                          np.zeros((5, 6))).save(log)
+    rc = main(["observe", str(log), *args, "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2
+    assert len(err.splitlines()) == 1 and needle in err
+    assert not out.exists() and not list(tmp_path.glob(".bad*"))
+
+
+def test_observe_bad_log_names_row(logs, tmp_path, capsys):
+    log = forceobs.load_log(logs["npz"])
+    log.v[12, 3] = np.nan
+    np.savez(tmp_path / "nan.npz", t=log.t, q=log.q, v=log.v, tau=log.tau)
+    rc = main(["observe", str(tmp_path / "nan.npz"), "--robot", "ulna7",
+               "--out", str(tmp_path / "o.npz")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "column 'v'" in err and "row 12" in err
+    assert not (tmp_path / "o.npz").exists()
+    rc = main(["observe", str(tmp_path / "missing.npz"), "--robot", "ulna7",
+               "--out", str(tmp_path / "o.npz")])
+    assert rc == 2 and "no such file" in capsys.readouterr().err
+    rc = main(["observe", str(logs["npz"]), "--robot", "ulna7", "--out", str(tmp_path / "o.txt")])
+    assert rc == 2 and "--out" in capsys.readouterr().err

@@ -1,0 +1,113 @@
+"""Dynamics core: Coriolis identities by finite differences, batched = single-sample, frames."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import forceobs
+from forceobs.spatial import change_reference, shift_wrench, transform_wrench
+
+
+def _random_state(robot, rng):
+    q = pin.randomConfiguration(robot.model, -np.ones(robot.nq) * 1.5, np.ones(robot.nq) * 1.5) \
+        if robot.nq == robot.nv else pin.randomConfiguration(robot.model)
+    return q, rng.normal(size=robot.nv)
+
+
+@pytest.mark.parametrize("name", ["ulna7", "panda", "ur5", "kinova"])
+def test_coriolis_identities_by_finite_differences(name, rng):
+    """C + C^T = dM/dt and C^T v = dM/dt v - C v, with dM/dt from central differences of CRBA."""
+    robot = forceobs.load_robot(name)
+    dyn = robot.dynamics
+    for _ in range(3):
+        q, v = _random_state(robot, rng)
+        eps = 1e-6
+        Mp = dyn.mass_matrix(pin.integrate(robot.model, q, eps * v))
+        Mm = dyn.mass_matrix(pin.integrate(robot.model, q, -eps * v))
+        Mdot = (Mp - Mm) / (2 * eps)
+        C = dyn.coriolis_matrix(q, v)
+        scale = max(1.0, np.abs(Mdot).max())
+        assert np.abs(C + C.T - Mdot).max() < 1e-6 * scale
+        ctv = dyn.coriolis_transpose_v(q, v)
+        assert np.allclose(ctv, Mdot @ v - C @ v, atol=1e-6 * scale)
+        # kinetic-energy gradient: C^T v = d/dq (v^T M v / 2)
+        grad = np.zeros(robot.nv)
+        for i in range(robot.nv):
+            e = np.zeros(robot.nv)
+            e[i] = eps
+            Tp = 0.5 * v @ dyn.mass_matrix(pin.integrate(robot.model, q, e)) @ v
+            Tm = 0.5 * v @ dyn.mass_matrix(pin.integrate(robot.model, q, -e)) @ v
+            grad[i] = (Tp - Tm) / (2 * eps)
+        assert np.allclose(ctv, grad, atol=1e-6 * scale)
+
+
+def test_batched_terms_equal_single_sample(ulna7, rng):
+    dyn = ulna7.dynamics
+    Q = np.array([_random_state(ulna7, rng)[0] for _ in range(20)])
+    V = rng.normal(size=(20, ulna7.nv))
+    A = rng.normal(size=(20, ulna7.nv))
+    p = dyn.momentum_batch(Q, V)
+    g = dyn.gravity_batch(Q)
+    ctv = dyn.coriolis_transpose_v_batch(Q, V)
+    tau = dyn.rnea_batch(Q, V, A)
+    J = dyn.frame_jacobian_batch(Q, "tool", "world")
+    pos, rot = dyn.frame_placement_batch(Q, "tool")
+    for i in range(20):
+        assert np.allclose(p[i], dyn.mass_matrix(Q[i]) @ V[i], atol=1e-12)
+        assert np.allclose(g[i], dyn.gravity(Q[i]), atol=1e-12)
+        assert np.allclose(ctv[i], dyn.coriolis_transpose_v(Q[i], V[i]), atol=1e-12)
+        assert np.allclose(tau[i], dyn.mass_matrix(Q[i]) @ A[i]
+                           + dyn.nonlinear_effects(Q[i], V[i]), atol=1e-10)
+        assert np.allclose(J[i], dyn.frame_jacobian(Q[i], "tool", "world"))
+        M = dyn.frame_placement(Q[i], "tool")
+        assert np.allclose(pos[i], M.translation) and np.allclose(rot[i], M.rotation)
+
+
+def test_gravity_is_the_potential_energy_gradient(pendulum):
+    """g(q) is the gradient of the potential energy (by central differences)."""
+    dyn = pendulum.dynamics
+    m = pendulum.model
+    q = np.array([np.pi / 2, 0.3])
+    # potential energy finite difference is the gravity torque
+    eps = 1e-6
+    U = lambda x: pin.computePotentialEnergy(m, m.createData(), x)  # noqa: E731
+    expected = [(U(q + eps * e) - U(q - eps * e)) / (2 * eps) for e in np.eye(2)]
+    assert np.allclose(dyn.gravity(q), expected, atol=1e-6)
+
+
+def test_frame_velocity_and_acceleration_by_finite_differences(ulna7, rng):
+    dyn = ulna7.dynamics
+    q, v = _random_state(ulna7, rng)
+    a = rng.normal(size=ulna7.nv)
+    h = 1e-6
+    x = lambda qq: dyn.frame_placement(qq, "tool").translation  # noqa: E731
+    vel = dyn.frame_velocity(q, v, "tool")
+    fd = (x(pin.integrate(ulna7.model, q, h * v)) - x(pin.integrate(ulna7.model, q, -h * v))) / (2 * h)
+    assert np.allclose(vel[:3], fd, atol=1e-6)
+    acc = dyn.frame_acceleration(q, v, a, "tool")
+    lin_vel = lambda qq, vv: dyn.frame_velocity(qq, vv, "tool")[:3]  # noqa: E731
+    fd_acc = (lin_vel(pin.integrate(ulna7.model, q, h * v), v + h * a)
+              - lin_vel(pin.integrate(ulna7.model, q, -h * v), v - h * a)) / (2 * h)
+    assert np.allclose(acc[:3], fd_acc, atol=1e-5)
+
+
+def test_wrench_algebra_by_hand():
+    f = np.array([1.0, 2.0, 3.0])
+    w = np.r_[f, 0.0, 0.0, 0.0]
+    r = np.array([0.5, 0.0, 0.0])
+    # the same force about a point 0.5 m along +x: m = -r x f
+    assert np.allclose(shift_wrench(w, r)[3:], -np.cross(r, f))
+    R = pin.rpy.rpyToMatrix(0.3, -0.2, 0.9)
+    p = np.array([0.1, 0.2, 0.3])
+    aMb = pin.SE3(R, p)
+    assert np.allclose(transform_wrench(w, aMb), transform_wrench(w, (R, p)))
+    assert np.allclose(transform_wrench(np.tile(w, (4, 1)), (np.tile(R, (4, 1, 1)), np.tile(p, (4, 1)))),
+                       aMb.act(pin.Force(w)).vector)
+    local = change_reference(w, R, p, "local_world_aligned", "local")
+    assert np.allclose(local[:3], R.T @ f)
+    world = change_reference(w, R, p, "local_world_aligned", "world")
+    assert np.allclose(world[3:], np.cross(p, f))
+    back = change_reference(world, R, p, "world", "local")
+    assert np.allclose(back, local)

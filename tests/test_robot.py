@@ -1,0 +1,98 @@
+"""Robot loading: registry names, shipped URDFs, and the errors users see."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yourdfpy
+
+import forceobs
+from forceobs.robot import ROBOTS, shipped_robots_dir
+
+
+@pytest.mark.parametrize("name", sorted(ROBOTS))
+def test_every_registry_name_loads_with_its_tool_frame(name):
+    robot = forceobs.load_robot(name)
+    assert robot.nv >= 2
+    fid = robot.frame_id()
+    assert robot.model.frames[fid].name == ROBOTS[name].tool_frame
+
+
+def test_required_names_exist():
+    for name in ("panda", "ur5", "ur10", "kinova", "z1", "xarm7", "so101", "double_pendulum",
+                 "ulna7"):
+        assert name in forceobs.available_robots()
+
+
+def test_panda_fingers_are_locked(panda):
+    assert panda.nv == 7 and "panda_finger_joint1" not in panda.joint_names
+
+
+@pytest.mark.parametrize("urdf", sorted(shipped_robots_dir().rglob("*.urdf")), ids=lambda p: p.name)
+def test_shipped_urdfs_are_valid(urdf):
+    model = yourdfpy.URDF.load(str(urdf), build_scene_graph=False, load_meshes=False)
+    assert model.validate()
+
+
+def test_ulna7_matches_the_thesis_figures(ulna7):
+    """9 kg arm with a 1 kg payload; A = 620 mm, C = 280 mm, B = 150 mm (thesis fig. 3.1)."""
+    masses = [ulna7.model.inertias[j].mass for j in range(1, ulna7.model.njoints)]
+    assert sum(masses) == pytest.approx(10.0)  # 9 kg arm + 1 kg payload on the last body
+    q = ulna7.neutral()
+    shoulder = ulna7.dynamics.frame_placement(q, "link2").translation
+    elbow = ulna7.dynamics.frame_placement(q, "link4").translation
+    wrist = ulna7.dynamics.frame_placement(q, "link6").translation
+    tool = ulna7.dynamics.frame_placement(q, "tool").translation
+    assert shoulder[2] == pytest.approx(0.620)
+    assert np.linalg.norm(elbow - shoulder) == pytest.approx(0.280)
+    assert np.linalg.norm(wrist - elbow) == pytest.approx(0.280)
+    assert np.linalg.norm(tool - wrist) == pytest.approx(0.150)
+    assert ulna7.friction is not None and np.allclose(ulna7.friction.Fc, 3.0)
+
+
+def test_unknown_robot_lists_names():
+    with pytest.raises(forceobs.UnknownRobot) as exc:
+        forceobs.load_robot("pandda")
+    assert "panda" in str(exc.value) and "ulna7" in str(exc.value)
+
+
+def test_missing_urdf_path(tmp_path):
+    with pytest.raises(forceobs.RobotModelError, match="no such file"):
+        forceobs.load_robot(tmp_path / "nothere.urdf")
+
+
+def test_broken_urdf_names_the_file(tmp_path):
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'></robot>")
+    with pytest.raises(forceobs.RobotModelError, match="bad.urdf"):
+        forceobs.load_robot(bad)
+
+
+def test_missing_mesh_names_the_mesh(tmp_path):
+    urdf = tmp_path / "mesh.urdf"
+    urdf.write_text("""<robot name="m"><link name="base"/>
+      <joint name="j" type="revolute"><parent link="base"/><child link="l"/>
+      <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+      <link name="l"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>
+      <visual><geometry><mesh filename="package://nopkg/meshes/arm.stl"/></geometry></visual></link>
+    </robot>""")
+    with pytest.raises(forceobs.RobotModelError, match="arm.stl"):
+        forceobs.load_robot(urdf)
+
+
+def test_urdf_path_loads_and_guesses_tool_frame(tmp_path):
+    robot = forceobs.load_robot(shipped_robots_dir() / "ulna7" / "ulna7.urdf")
+    assert robot.nv == 7 and robot.tool_frame is not None
+
+
+def test_unknown_frame_suggests_close_names(ulna7):
+    with pytest.raises(forceobs.FrameNotFound) as exc:
+        ulna7.frame_id("tol")
+    assert "tool" in exc.value.close
+    with pytest.raises(forceobs.FrameNotFound):
+        forceobs.load_robot("ulna7", tool_frame="nope")
+
+
+def test_visual_model_resolves_example_robot_data_meshes(panda):
+    geom = panda.visual_model()
+    assert geom.ngeoms > 5
