@@ -1,0 +1,252 @@
+"""Point-surface contact detection for a compliant sensor at the flange (paper 002, sec. 4.1).
+
+Two conditions (eq. 17-27): the torque at the TCP vanishes, and the measured rotational
+deflection at the TCP is the one a *pure force* at the TCP would cause. The latter is derived
+here numerically for any sensor offset ``d``, any TCP orientation and any (full) compliance:
+a force ``f`` at the TCP loads the sensor with ``X f`` (eq. 17-18), deflects it by ``C X f``
+(eq. 19-20) and displaces the TCP by ``Ad(a_T_s) C X f`` (eq. 23-24), so the measured translation
+``a_p_a'`` fixes ``f`` and therefore the rotation ``phi_0`` (the paper's eq. 25-27 are the
+special case ``d_y = 0``, ``C`` diagonal, ``s_R_a = I``).
+
+A Kalman filter tracks the object (surface) orientation from the poses measured while a torque
+is present (full contact); its covariance says how certain that orientation is. The detector
+combines both into ``delta`` in [0, 1] (1: point-surface contact).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import InvalidParameter
+from ..spatial import transform_wrench
+from .flange_compliance import CompliantSensor, _finite
+from .flange_pose import ToolGeometry, displaced_tcp, tcp_displacement
+
+
+def tcp_wrench(geometry: ToolGeometry, sensor_wrench: np.ndarray) -> np.ndarray:
+    """Wrench at the TCP (TCP axes, moment about the TCP) from the sensor's, (6,) or (N, 6).
+
+    Eq. (17)-(18) read backwards: ``f_t = f_s``, ``m_t = m_s - d x f_s`` (for ``s_R_a = I``).
+    """
+    return transform_wrench(_finite("sensor_wrench", sensor_wrench),
+                            geometry.sensor_T_tcp.inverse())
+
+
+def pure_force_map(geometry: ToolGeometry, sensor: CompliantSensor) -> np.ndarray:
+    """TCP displacement ``[a_p_a'; a_phi_a']`` per unit force at the TCP, shape (6, 3) (m/N, rad/N)."""
+    X = geometry.sensor_T_tcp.toDualActionMatrix()[:, :3]       # TCP force -> sensor wrench
+    Ad = geometry.sensor_T_tcp.inverse().toActionMatrix()        # sensor twist -> TCP twist
+    return Ad @ sensor.compliance @ X
+
+
+def predicted_rotation(geometry: ToolGeometry, sensor: CompliantSensor,
+                       tcp_translation: np.ndarray) -> np.ndarray:
+    """Rotational deflection ``phi_0`` (rad, TCP axes) a pure TCP force would give (eq. 25-27).
+
+    Args:
+        tcp_translation: Measured ``a_p_a'`` in m, shape (3,) or (N, 3).
+
+    Raises:
+        InvalidParameter: The translational map is singular (no force explains the motion).
+    """
+    A = pure_force_map(geometry, sensor)
+    Ap, Aphi = A[:3], A[3:]
+    if np.linalg.cond(Ap) > 1e12:
+        raise InvalidParameter("compliance", np.diag(sensor.compliance).tolist(),
+                               "the TCP translation does not determine a TCP force; check the "
+                               "translational compliance")
+    G = Aphi @ np.linalg.inv(Ap)
+    return _finite("tcp_translation", tcp_translation) @ G.T
+
+
+@dataclass
+class SurfaceOrientationKF:
+    """Kalman filter of the object (surface) orientation, a random walk in rotation-vector form.
+
+    State: ``x = log3(R_n^T R_obj)`` (rad), the orientation relative to a nominal ``R_n``
+    (world). Measurements: ``log3(R_n^T R_o)`` with ``R_o = T_a . a_T_o`` (eq. 10-13), weighted
+    by the torque at the TCP (without torque the orientation is not measured, sec. 4.1).
+
+    Attributes:
+        nominal: ``R_n`` (3, 3), world.
+        sigma0: Initial standard deviation in rad (large: contact begins at a single point).
+        process: Random-walk density in rad^2/s.
+        measurement: Standard deviation of one orientation measurement at ``torque_ref``, rad.
+        torque_ref: TCP torque (N m) at which a measurement has its nominal weight.
+        torque_min: Below this TCP torque (N m) no update is made.
+    """
+
+    nominal: np.ndarray = field(default_factory=lambda: np.eye(3))
+    sigma0: float = 0.1
+    process: float = 1e-6
+    measurement: float = 2e-4
+    torque_ref: float = 2.0
+    torque_min: float = 1.0
+    x: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    P: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("sigma0", "measurement", "torque_ref", "torque_min"):
+            v = getattr(self, name)
+            if not np.isfinite(v) or v <= 0:
+                raise InvalidParameter(name, v, "must be a positive finite number")
+        if self.P is None:
+            self.P = np.eye(3) * self.sigma0**2
+
+    @property
+    def sigma(self) -> float:
+        """Largest standard deviation of the estimate, rad."""
+        assert self.P is not None
+        return float(np.sqrt(np.linalg.eigvalsh(self.P).max()))
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """Estimated object orientation (3, 3), world."""
+        return np.asarray(self.nominal) @ pin.exp3(self.x)
+
+    def predict(self, dt: float) -> None:
+        """Time update over ``dt`` s."""
+        assert self.P is not None
+        self.P = self.P + np.eye(3) * self.process * dt
+
+    def update(self, object_rotation: np.ndarray, torque: float) -> bool:
+        """Measurement update with the object orientation seen under a TCP torque (N m).
+
+        Returns:
+            Whether an update was made (``torque >= torque_min``).
+        """
+        if not np.isfinite(torque) or torque < self.torque_min:
+            return False
+        assert self.P is not None
+        z = pin.log3(np.asarray(self.nominal).T @ np.asarray(object_rotation))
+        r2 = self.measurement**2 * (self.torque_ref / torque) ** 2
+        S = self.P + np.eye(3) * r2
+        K = self.P @ np.linalg.inv(S)
+        self.x = self.x + K @ (z - self.x)
+        self.P = (np.eye(3) - K) @ self.P
+        self.P = 0.5 * (self.P + self.P.T)
+        return True
+
+    def deviation(self, rotation: np.ndarray) -> float:
+        """Angle (rad) between the estimated object orientation and ``rotation``."""
+        return float(np.linalg.norm(pin.log3(self.rotation.T @ np.asarray(rotation))))
+
+
+@dataclass
+class Detection:
+    """One sample of the point-surface detector (TCP axes unless said).
+
+    Attributes:
+        delta: 1 for point-surface contact, 0 for full contact or a real torque.
+        torque: ``|m_t|`` at the TCP, N m.
+        phi_measured: Measured rotational deflection ``a_phi_a'``, rad (3,).
+        phi_predicted: ``phi_0`` of eq. (25)-(27), rad (3,).
+        residual: ``|a_phi_a' - phi_0|``, rad.
+        sigma: Kalman standard deviation of the object orientation, rad.
+        deviation: Angle between estimated object and measured TCP orientation, rad.
+        object_pose: ``T_o`` (eq. 10), world.
+    """
+
+    delta: float
+    torque: float
+    phi_measured: np.ndarray
+    phi_predicted: np.ndarray
+    residual: float
+    sigma: float
+    deviation: float
+    object_pose: pin.SE3
+
+
+class PointSurfaceDetector:
+    """Sample-by-sample point-surface detection, giving the factor ``delta`` (paper 002 sec. 4.1).
+
+    ``delta = d_torque * max(d_uncertain, d_deviation)`` with
+    ``d_torque = clip(1 - |m_t| / torque_threshold)``,
+    ``d_uncertain = clip((sigma - sigma_certain) / (sigma_uncertain - sigma_certain))`` and
+    ``d_deviation = clip(deviation / deviation_threshold)``.
+    """
+
+    def __init__(self, geometry: ToolGeometry, sensor: CompliantSensor, *,
+                 torque_threshold: float = 1.0, sigma_certain: float = 1e-3,
+                 sigma_uncertain: float = 5e-3, deviation_threshold: float = 5e-3,
+                 method: str = "exact", kalman: SurfaceOrientationKF | None = None) -> None:
+        """Args:
+            geometry: Sensor-to-TCP placement (from the URDF).
+            sensor: The compliant sensor.
+            torque_threshold: TCP torque (N m) above which the contact is a full one.
+            sigma_certain: Kalman sigma (rad) below which the surface orientation is known.
+            sigma_uncertain: Kalman sigma (rad) above which it is unknown.
+            deviation_threshold: Deviation (rad) of the TCP from the estimated surface
+                orientation that counts as "big".
+            method: ``exact`` (eq. 11) or ``twist`` (eq. 23-24) TCP displacement.
+            kalman: The orientation filter (default: :class:`SurfaceOrientationKF` with
+                ``torque_min = torque_threshold``).
+        """
+        for name, v in (("torque_threshold", torque_threshold), ("sigma_certain", sigma_certain),
+                        ("deviation_threshold", deviation_threshold)):
+            if not np.isfinite(v) or v <= 0:
+                raise InvalidParameter(name, v, "must be a positive finite number")
+        if not sigma_uncertain > sigma_certain:
+            raise InvalidParameter("sigma_uncertain", sigma_uncertain,
+                                   f"must exceed sigma_certain={sigma_certain}")
+        self.geometry = geometry
+        self.sensor = sensor
+        self.torque_threshold = float(torque_threshold)
+        self.sigma_certain = float(sigma_certain)
+        self.sigma_uncertain = float(sigma_uncertain)
+        self.deviation_threshold = float(deviation_threshold)
+        self.method = method
+        self.kalman = kalman or SurfaceOrientationKF(torque_min=torque_threshold)
+
+    def step(self, tcp_pose: pin.SE3, deflection: np.ndarray, dt: float) -> Detection:
+        """Process one measured deflection (6,) at the forward-kinematics TCP pose ``T_a``."""
+        xi = _finite("deflection", deflection).reshape(6)
+        w_t = tcp_wrench(self.geometry, self.sensor.wrench(xi))
+        torque = float(np.linalg.norm(w_t[3:]))
+        disp = tcp_displacement(self.geometry.sensor_T_tcp, xi, self.method)
+        phi0 = predicted_rotation(self.geometry, self.sensor, disp[:3])
+        residual = float(np.linalg.norm(disp[3:] - phi0))
+        T_o = tcp_pose * displaced_tcp(self.geometry.sensor_T_tcp, xi, self.method)
+        kf = self.kalman
+        kf.predict(dt)
+        kf.update(T_o.rotation, torque)
+        sigma = kf.sigma
+        deviation = kf.deviation(T_o.rotation)
+        d_torque = np.clip(1.0 - torque / self.torque_threshold, 0.0, 1.0)
+        d_unc = np.clip((sigma - self.sigma_certain) / (self.sigma_uncertain - self.sigma_certain),
+                        0.0, 1.0)
+        d_dev = np.clip(deviation / self.deviation_threshold, 0.0, 1.0)
+        delta = float(d_torque * max(d_unc, d_dev))
+        return Detection(delta, torque, disp[3:].copy(), phi0, residual, sigma, deviation, T_o)
+
+
+def detect_point_surface(geometry: ToolGeometry, sensor: CompliantSensor,
+                         tcp_poses: list[pin.SE3], deflections: np.ndarray, t: np.ndarray,
+                         **options: object) -> dict[str, np.ndarray]:
+    """Run :class:`PointSurfaceDetector` over a recorded series.
+
+    Args:
+        tcp_poses: ``T_a`` per sample (forward kinematics, world).
+        deflections: Measured deflections (N, 6), m and rad.
+        t: Time (N,) in s.
+        **options: Keyword arguments of :class:`PointSurfaceDetector`.
+
+    Returns:
+        Arrays ``delta``, ``torque``, ``residual``, ``sigma``, ``deviation`` (N,).
+    """
+    xi = _finite("deflections", deflections)
+    t = _finite("t", t)
+    if len(tcp_poses) != len(xi) or len(t) != len(xi):
+        raise InvalidParameter("deflections", xi.shape,
+                               f"needs one row per pose ({len(tcp_poses)}) and time ({len(t)})")
+    det = PointSurfaceDetector(geometry, sensor, **options)  # type: ignore[arg-type]
+    out = {k: np.empty(len(t)) for k in ("delta", "torque", "residual", "sigma", "deviation")}
+    dts = np.diff(t, prepend=t[0])
+    for i, (M, x) in enumerate(zip(tcp_poses, xi)):
+        d = det.step(M, x, float(dts[i]))
+        for k in out:
+            out[k][i] = getattr(d, k)
+    return out
