@@ -208,6 +208,7 @@ class MomentumObserver:
         self._nog.gravity = pin.Motion.Zero()
         self._nog_data = self._nog.createData()
         self._zero = np.zeros(self.robot.nv)
+        self._shape_q, self._shape_v = (self.robot.nq,), (self.robot.nv,)
         self.reset()
 
     def reset(self) -> None:
@@ -215,40 +216,43 @@ class MomentumObserver:
         self._state = {}
         self.residual = np.zeros(self.robot.nv)
 
-    def _terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        p = pin.rnea(self._nog, self._nog_data, q, self._zero, v).copy()
-        C = pin.computeCoriolisMatrix(self._model, self._data, q, v)
-        w = C.T @ v - pin.computeGeneralizedGravity(self._model, self._data, q)
-        if self._friction is not None:
-            w = w - self._friction.torque(v)
-        return p, w
-
     def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Feed one sample; returns the residual (nv,) in N m at time ``t``.
 
         Raises:
-            InvalidParameter: ``t`` does not increase, or a signal is not finite / wrong size.
+            InvalidParameter: ``t`` does not increase, or a signal has the wrong size.
+            LogError: A signal is not finite.
         """
         q = np.asarray(q, float)
         v = np.asarray(v, float)
         tau = np.asarray(tau, float)
-        for name, x, n in (("q", q, self.robot.nq), ("v", v, self.robot.nv),
-                           ("tau", tau, self.robot.nv)):
-            if x.shape != (n,):
-                raise InvalidParameter(name, x.shape, f"needs shape ({n},)")
-            require_finite(name, x[None])
-        p, w = self._terms(q, v)
+        if q.shape != self._shape_q or v.shape != self._shape_v or tau.shape != self._shape_v:
+            for name, x, shape in (("q", q, self._shape_q), ("v", v, self._shape_v),
+                                   ("tau", tau, self._shape_v)):
+                if x.shape != shape:
+                    raise InvalidParameter(name, x.shape, f"needs shape {shape}")
+        if not np.isfinite(q.sum() + v.sum() + tau.sum()):
+            for name, x in (("q", q), ("v", v), ("tau", tau)):
+                require_finite(name, x[None])
+        # the model terms of one sample: M v, C^T v - g (- tau_f)
+        p = pin.rnea(self._nog, self._nog_data, q, self._zero, v).copy()
+        w = pin.computeCoriolisMatrix(self._model, self._data, q, v).T @ v
+        w -= pin.computeGeneralizedGravity(self._model, self._data, q)
+        if self._friction is not None:
+            w -= self._friction.torque(v)
         st = self._state
         if st:
             h = float(t) - st["t"]
             if not h > 0:
                 raise InvalidParameter("t", t, f"must increase (previous sample at {st['t']})")
             held = st["tau"] if self.torque_hold == "zoh" else 0.5 * (st["tau"] + tau)
-            dy = p - st["p"] - h * held - 0.5 * h * (st["w"] + w)
+            dy = p - st["p"] - h * (held + 0.5 * (st["w"] + w))
             if self.method == "exact":
-                a = np.exp(-self._K * h)
-                self.residual = a * self.residual + (1.0 - a) * dy / h
+                if h != st.get("h"):
+                    st["h"], st["a"] = h, np.exp(-self._K * h)
+                a = st["a"]
+                self.residual = a * self.residual + (1.0 - a) * (dy / h)
             else:
                 self.residual = (1.0 - self._K * h) * self.residual + self._K * dy
-        st.update(t=float(t), p=p, w=w, tau=tau.copy())
+        st["t"], st["p"], st["w"], st["tau"] = float(t), p, w, tau.copy()
         return self.residual.copy()

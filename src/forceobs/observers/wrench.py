@@ -93,9 +93,11 @@ class WrenchEstimator:
         if self.damping > 0:
             JJt = JJt + (self.damping ** 2) * np.eye(m)
         Jr = np.einsum("nij,nj->ni", J, R)
-        sv = np.linalg.svd(J, compute_uv=False)
-        with np.errstate(divide="ignore"):
-            cond = np.where(sv[:, -1] > 0, sv[:, 0] / sv[:, -1], np.inf)
+        # singular values of J are the square roots of the eigenvalues of J J^T (m x m, small)
+        ev = np.linalg.eigvalsh(J @ np.swapaxes(J, -1, -2))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cond = np.where(ev[:, 0] > 1e-300, np.sqrt(ev[:, -1] / np.maximum(ev[:, 0], 1e-300)),
+                            np.inf)
         try:
             w = np.linalg.solve(JJt, Jr[..., None])[..., 0]
         except np.linalg.LinAlgError:
