@@ -1,0 +1,40 @@
+"""Wiping-task simulator: ground truth for every observer (thesis 001, chapters 3-4).
+
+``simulate(robot, "wipe1")`` returns a :class:`~forceobs.JointLog` with the measured signals and
+the true contact wrench, ``tau_ext``, contact flag and task phase.
+"""
+
+from __future__ import annotations
+
+from .contact import Table, rotation_about_z
+from .control import ComputedTorque
+from .ik import plan_reference, solve_ik, start_posture
+from .integrate import INTEGRATORS, Plant
+from .noise import NOISE_PRESETS, Noise, parse_noise
+from .simulate import SimResult, default_table, run_simulation, simulate, simulate_reference
+from .trajectory import BUILTIN_TASKS, PHASES, Reference, WipingTask, builtin_task, min_jerk
+
+__all__ = [
+    "BUILTIN_TASKS",
+    "INTEGRATORS",
+    "NOISE_PRESETS",
+    "PHASES",
+    "ComputedTorque",
+    "Noise",
+    "Plant",
+    "Reference",
+    "SimResult",
+    "Table",
+    "WipingTask",
+    "builtin_task",
+    "default_table",
+    "min_jerk",
+    "parse_noise",
+    "plan_reference",
+    "rotation_about_z",
+    "run_simulation",
+    "simulate",
+    "simulate_reference",
+    "solve_ik",
+    "start_posture",
+]

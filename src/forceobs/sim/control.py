@@ -1,0 +1,64 @@
+"""Computed-torque control with joint PD feedback (thesis 001, eq. 2.4, plus feedback).
+
+At every control instant ``t_k`` the controller measures ``q, v`` and the contact torque
+``tau_ext`` (known in simulation, as eq. 2.4 assumes) and holds::
+
+    tau = M(q) (a_ref + Kp (q_ref - q) + Kd (v_ref - v)) + C(q, v) v + g(q)
+          + tau_f(v_ref) - tau_ext
+
+over ``[t_k, t_k+1)`` (zero-order hold). The friction model is fed forward on the reference
+velocity, which does not chatter when a joint stops; ``Kp = w^2``, ``Kd = 2 zeta w``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import InvalidParameter
+from ..friction import FrictionModel
+
+
+@dataclass
+class ComputedTorque:
+    """Computed torque + PD on a Pinocchio model.
+
+    Attributes:
+        model: Pinocchio model used for ``M``, ``C v`` and ``g`` (the true one in the thesis).
+        friction: Friction model fed forward, or ``None``.
+        bandwidth: PD natural frequency ``w`` in rad/s.
+        damping_ratio: PD damping ratio ``zeta``.
+        contact_feedforward: Subtract the measured ``tau_ext`` (eq. 2.4).
+    """
+
+    model: pin.Model
+    friction: FrictionModel | None = None
+    bandwidth: float = 50.0
+    damping_ratio: float = 1.0
+    contact_feedforward: bool = True
+
+    def __post_init__(self) -> None:
+        if not self.bandwidth > 0 or not self.damping_ratio > 0:
+            raise InvalidParameter("bandwidth", (self.bandwidth, self.damping_ratio),
+                                   "PD bandwidth (rad/s) and damping ratio must be > 0")
+        self.data = self.model.createData()
+        self.kp = self.bandwidth ** 2
+        self.kd = 2.0 * self.damping_ratio * self.bandwidth
+        self._same_space = self.model.nq == self.model.nv
+
+    def torque(self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray,
+               a_ref: np.ndarray, tau_ext: np.ndarray | None = None) -> np.ndarray:
+        """Joint torque in N m to hold over the next control interval, shape (nv,)."""
+        if self._same_space:
+            e = q_ref - q
+        else:
+            e = pin.difference(self.model, q, q_ref)
+        a_cmd = a_ref + self.kp * e + self.kd * (v_ref - v)
+        tau = pin.rnea(self.model, self.data, q, v, a_cmd).copy()   # M a + C v + g
+        if self.friction is not None:
+            tau += self.friction.torque(v_ref)
+        if self.contact_feedforward and tau_ext is not None:
+            tau -= tau_ext
+        return tau

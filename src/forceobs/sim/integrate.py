@@ -1,0 +1,216 @@
+"""The plant: ABA forward dynamics with joint friction and the table contact, one step at a time.
+
+Equation of motion (DESIGN.md): ``M qdd + C qd + g = tau + tau_ext - tau_f(qd)``, solved for
+``qdd`` by Pinocchio's ABA with the contact force passed as an external force on the tool's
+parent joint. Integrators:
+
+- ``euler``: semi-implicit (symplectic) Euler, ``v+ = v + h a(q, v)``, ``q+ = q (+) h v+``;
+- ``rk4``: classical Runge-Kutta 4 on ``(q, v)``, the contact recomputed at every stage.
+
+Exact-sign Coulomb friction (``CoulombViscous`` with ``velocity_scale = 0``) is treated as a
+set-valued force in each Euler step: the Coulomb torque ``f`` in ``[-Fc, Fc]`` is chosen so that
+joints which would change direction within the step stop instead (maximal dissipation; the box
+problem ``v+ = v_free - h M^-1 f`` is solved with an active set). This removes the step-size
+chatter of ``Fc sign(v)``. RK4 holds that Coulomb torque over the step; viscous and offset parts
+are evaluated at every stage. Any other friction model is evaluated explicitly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..friction import CoulombViscous, FrictionModel
+from .contact import Table
+
+INTEGRATORS = ("euler", "rk4")
+
+
+class Plant:
+    """Forward dynamics of a robot touching a table.
+
+    Args:
+        robot: The robot (its model is used as the true plant).
+        frame: Index of the contact frame (its origin is the contact point).
+        table: The table, or ``None`` for free motion.
+        friction: True joint friction, or ``None``.
+    """
+
+    def __init__(self, robot, frame: int, table: Table | None,  # noqa: ANN001
+                 friction: FrictionModel | None) -> None:
+        self.model = model = robot.model
+        self.data = model.createData()
+        self.jdata = model.createData()
+        self.frame = frame
+        self.joint = model.frames[frame].parentJoint
+        self.jMf = model.frames[frame].placement
+        self.contact = table.kernel() if table is not None else None
+        self.fext = pin.StdVec_Force()
+        for _ in range(model.njoints):
+            self.fext.append(pin.Force.Zero())
+        self._zero_force = pin.Force.Zero()
+        self._zero3 = np.zeros(3)
+        self.same_space = model.nq == model.nv
+        self.friction = friction
+        self.coulomb = None
+        if isinstance(friction, CoulombViscous) and friction.velocity_scale == 0:
+            self.coulomb = friction.Fc.copy()
+            self.viscous = friction.Fv.copy()
+            self.offset = friction.F0.copy()
+            self.sticky = self.coulomb > 0
+            if not self.sticky.any():
+                self.coulomb = None
+        self.force = self._zero3
+        self.in_contact = False
+        self.stick_steps = 0
+
+    # ------------------------------------------------------------------ contact
+    def update_contact(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Contact force at state ``(q, v)`` into :attr:`force` / :attr:`fext` (world axes)."""
+        if self.contact is None:
+            return
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, q, v)
+        oMf = pin.updateFramePlacement(model, data, self.frame)
+        vel = pin.getFrameVelocity(model, data, self.frame,
+                                   pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
+        f, touching = self.contact(oMf.translation, vel)
+        self.in_contact = touching
+        if f is self._zero3:
+            if self.force is not self._zero3:
+                self.fext[self.joint] = self._zero_force
+            self.force = self._zero3
+            return
+        self.force = f
+        # point force at the frame origin: in frame axes, then moved to the parent joint
+        self.fext[self.joint] = self.jMf.act(pin.Force(oMf.rotation.T @ f, self._zero3))
+
+    def tau_ext(self, q: np.ndarray) -> np.ndarray:
+        """True external joint torque ``J^T [f; 0]`` in N m for the current :attr:`force`."""
+        if self.force is self._zero3:
+            return np.zeros(self.model.nv)
+        J = pin.computeFrameJacobian(self.model, self.jdata, q, self.frame,
+                                     pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        return J[:3].T @ self.force
+
+    # ------------------------------------------------------------------ friction
+    def explicit_friction(self, v: np.ndarray) -> np.ndarray:
+        """Friction torque that is evaluated as a function of ``v`` (all but stiction)."""
+        if self.coulomb is not None:
+            return self.viscous * v + self.offset
+        if self.friction is None:
+            return np.zeros_like(v)
+        return self.friction.torque(v)
+
+    def _coulomb_step(self, q: np.ndarray, v: np.ndarray, tau_other: np.ndarray, h: float
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """Coulomb torque ``f`` and ``v+`` of one semi-implicit step (set-valued friction)."""
+        s = np.sign(v)
+        f = self.coulomb * s
+        a = pin.aba(self.model, self.data, q, v, tau_other - f, self.fext)
+        v_new = v + h * a
+        s_new = np.sign(v_new)
+        sticky = self.sticky
+        if np.array_equal(s_new[sticky], s[sticky]) and s[sticky].all():
+            return f, v_new
+        self.stick_steps += 1
+        Minv = pin.computeMinverse(self.model, self.data, q)
+        Minv = np.triu(Minv) + np.triu(Minv, 1).T
+        A = h * Minv
+        v_free = v_new + A @ f
+        f = _box_friction(A, v_free, self.coulomb, sticky, s_new)
+        return f, v_free - A @ f
+
+    # ------------------------------------------------------------------ steps
+    def _advance(self, q: np.ndarray, v: np.ndarray, h: float) -> np.ndarray:
+        if self.same_space:
+            return q + h * v
+        return pin.integrate(self.model, q, h * v)
+
+    def euler(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, fresh: bool = False
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One semi-implicit Euler step; returns ``q+, v+`` and the friction torque used.
+
+        ``fresh``: the contact at ``(q, v)`` was already computed (:meth:`update_contact`).
+        """
+        if not fresh:
+            self.update_contact(q, v)
+        tf = self.explicit_friction(v)
+        if self.coulomb is not None:
+            f, v_new = self._coulomb_step(q, v, tau - tf, h)
+            tf = tf + f
+        else:
+            v_new = v + h * pin.aba(self.model, self.data, q, v, tau - tf, self.fext)
+        return self._advance(q, v_new, h), v_new, tf
+
+    def rk4(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, fresh: bool = False
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One RK4 step (contact at each stage, Coulomb torque held from the step start)."""
+        if not fresh:
+            self.update_contact(q, v)
+        f = 0.0
+        if self.coulomb is not None:
+            f, _ = self._coulomb_step(q, v, tau - self.explicit_friction(v), h)
+        model, data, fext = self.model, self.data, self.fext
+        tf0 = self.explicit_friction(v) + f
+
+        def acc(qs: np.ndarray, vs: np.ndarray, first: bool = False) -> np.ndarray:
+            if not first:
+                self.update_contact(qs, vs)
+            tf = tf0 if first else self.explicit_friction(vs) + f
+            return pin.aba(model, data, qs, vs, tau - tf, fext).copy()
+
+        force0, fext0, contact0 = self.force, self.fext[self.joint], self.in_contact
+        k1v, k1a = v, acc(q, v, True)
+        q2, v2 = self._advance(q, k1v, 0.5 * h), v + 0.5 * h * k1a
+        k2a = acc(q2, v2)
+        q3, v3 = self._advance(q, v2, 0.5 * h), v + 0.5 * h * k2a
+        k3a = acc(q3, v3)
+        q4, v4 = self._advance(q, v3, h), v + h * k3a
+        k4a = acc(q4, v4)
+        v_new = v + h / 6.0 * (k1a + 2 * k2a + 2 * k3a + k4a)
+        dq = (k1v + 2 * v2 + 2 * v3 + v4) / 6.0
+        # restore the start-of-step contact (what a log at this instant shows)
+        self.force, self.in_contact = force0, contact0
+        self.fext[self.joint] = fext0
+        return self._advance(q, dq, h), v_new, tf0
+
+
+def _box_friction(A: np.ndarray, v_free: np.ndarray, fmax: np.ndarray, sticky: np.ndarray,
+                  s_guess: np.ndarray) -> np.ndarray:
+    """Coulomb torques ``f``, ``|f| <= fmax``, with ``v+ = v_free - A f`` (maximal dissipation).
+
+    Active set: joints in ``S`` stick (``v+_j = 0``), the others slide with ``f_j = fmax_j
+    sign(v+_j)``. Falls back to projected Gauss-Seidel if the set does not settle.
+    """
+    n = len(v_free)
+    f = fmax * s_guess
+    S = sticky & ((s_guess == 0) | (np.sign(v_free) != s_guess))
+    for _ in range(2 * n + 2):
+        free = ~S
+        if S.any():
+            rhs = v_free[S] - A[np.ix_(S, free)] @ f[free]
+            f[S] = np.linalg.solve(A[np.ix_(S, S)], rhs)
+        v_new = v_free - A @ f
+        over = S & (np.abs(f) > fmax)
+        wrong = sticky & ~S & (np.sign(v_new) * np.sign(f) < 0)
+        if not over.any() and not wrong.any():
+            return f
+        if over.any():
+            j = np.flatnonzero(over)[np.argmax(np.abs(f[over]) - fmax[over])]
+            f[j] = fmax[j] * np.sign(f[j])
+            S[j] = False
+        if wrong.any():
+            S[np.flatnonzero(wrong)] = True
+    # projected Gauss-Seidel on 0.5 f^T A f - f^T v_free over the box
+    for _ in range(200):
+        delta = 0.0
+        for j in range(n):
+            if not sticky[j]:
+                continue
+            fj = min(max(f[j] + (v_free[j] - A[j] @ f) / A[j, j], -fmax[j]), fmax[j])
+            delta = max(delta, abs(fj - f[j]))
+            f[j] = fj
+        if delta < 1e-12:
+            break
+    return f

@@ -1,0 +1,258 @@
+"""Run a simulation: reference, control at the control rate, plant at the (finer) step, log.
+
+``simulate(robot, "wipe1")`` plans the wiping task's joint reference once (IK at knots, spline at
+the control rate), then for every control instant ``t_k`` measures the state, computes the
+computed-torque command, holds it (zero-order hold) over ``control_dt / dt`` plant steps, and
+logs ``t_k, q_k, v_k, tau_k`` with the ground truth at ``t_k`` (contact wrench, ``tau_ext``,
+contact flag, task phase).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import InvalidParameter
+from ..friction import FrictionModel, load_friction
+from ..log import JointLog
+from ..robot import ROBOTS
+from .contact import Table, rotation_about_z
+from .control import ComputedTorque
+from .ik import plan_reference, start_posture
+from .integrate import INTEGRATORS, Plant
+from .noise import Noise, parse_noise
+from .trajectory import PHASES, SETUPS, Reference, WipingTask, builtin_task
+
+
+@dataclass
+class SimResult:
+    """A simulation's log plus extras that do not fit a :class:`~forceobs.JointLog`.
+
+    Attributes:
+        log: The joint log (control rate).
+        reference: The joint reference the controller tracked.
+        ideal_residual: ``{K: r (N, nv)}``: the true ``tau_ext`` through the ideal first-order
+            filter ``r' = K (tau_ext - r)``, integrated exactly at the plant step (``tau_ext``
+            held over each step) and sampled at the log times.
+        stick_steps: Plant steps that needed the stick/slip friction solve.
+    """
+
+    log: JointLog
+    reference: Reference
+    ideal_residual: dict[float, np.ndarray] = field(default_factory=dict)
+    stick_steps: int = 0
+
+
+def resolve_friction(spec: Any, robot) -> FrictionModel | None:  # noqa: ANN001
+    """``"robot"`` -> the robot's preset; otherwise :func:`forceobs.friction.load_friction`."""
+    if isinstance(spec, str) and spec == "robot":
+        return robot.friction
+    return load_friction(spec, robot)
+
+
+def default_table(robot, frame: str | int | None = None,  # noqa: ANN001
+                  posture: np.ndarray | None = None) -> Table:
+    """The built-in table for ``robot``; for other robots one 0.15 m below the start tool pose."""
+    setup = SETUPS.get(robot.name)
+    if setup is not None:
+        return Table(origin=setup.table_origin, rotation=rotation_about_z(setup.table_yaw),
+                     size=setup.table_size)
+    q = start_posture(robot) if posture is None else np.asarray(posture, float)
+    p = robot.dynamics.frame_placement(q, frame).translation
+    return Table(origin=p - np.array([0.0, 0.0, 0.15]), size=(0.6, 0.6))
+
+
+def _robot_id(robot) -> str:  # noqa: ANN001
+    return robot.name if robot.name in ROBOTS else str(robot.urdf_path)
+
+
+def _check_steps(dt: float, control_dt: float) -> int:
+    for name, val in (("dt", dt), ("control_dt", control_dt)):
+        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
+            raise InvalidParameter(name, val, "must be a step > 0 s, e.g. 1e-4")
+    ratio = control_dt / dt
+    sub = int(round(ratio))
+    if sub < 1 or abs(ratio - sub) > 1e-6 * ratio:
+        raise InvalidParameter("dt", dt, f"control_dt={control_dt} must be a whole multiple of "
+                                         "the simulation step dt")
+    return sub
+
+
+def run_simulation(robot, trajectory: str | WipingTask = "wipe1", *,  # noqa: ANN001, PLR0913
+                   dt: float = 1e-4, control_dt: float = 1e-3, force: float = 10.0,
+                   friction: Any = "robot", table: Table | None = None,
+                   integrator: str = "euler", noise: Any = None, seed: int = 0,
+                   progress: bool = False, frame: str | int | None = None,
+                   posture: np.ndarray | None = None, bandwidth: float = 50.0,
+                   ideal_filter_gains: tuple[float, ...] = ()) -> SimResult:
+    """Simulate a wiping task; see :func:`simulate` (this also returns the reference and the
+    ideal-filter residuals for ``ideal_filter_gains``)."""
+    sub = _check_steps(dt, control_dt)
+    if not (math.isfinite(force) and force > 0):
+        raise InvalidParameter("force", force, "the requested normal force must be > 0 N")
+    task = builtin_task(trajectory, robot) if isinstance(trajectory, str) else trajectory
+    if not isinstance(task, WipingTask):
+        raise InvalidParameter("trajectory", trajectory, "use wipe1, wipe2 or a WipingTask")
+    fid = robot.frame_id(frame)
+    table = default_table(robot, fid, posture) if table is None else table
+    ref = plan_reference(robot, task, table, force, control_dt, frame=fid, posture=posture)
+    settings = {"trajectory": task.name if isinstance(trajectory, str) else task.to_dict(),
+                "task": task.to_dict(), "force": float(force), "table": table.to_dict(),
+                "phases": list(PHASES)}
+    return _run(robot, ref, table, fid, dt=dt, sub=sub, friction=friction,
+                integrator=integrator, noise=noise, seed=seed, progress=progress,
+                bandwidth=bandwidth, gains=ideal_filter_gains, settings=settings)
+
+
+def simulate(robot, trajectory: str | WipingTask = "wipe1", **kw: Any) -> JointLog:  # noqa: ANN001
+    """Simulate a wiping task and return its :class:`~forceobs.JointLog` (ground truth included).
+
+    Args:
+        robot: The :class:`~forceobs.Robot` (its model is the true plant and the control model).
+        trajectory: ``"wipe1"``, ``"wipe2"`` or a :class:`WipingTask` with your waypoints.
+        dt: Plant integration step in s (1e-2, 1e-3, 1e-4 in thesis app. A.1).
+        control_dt: Control and log period in s, a whole multiple of ``dt``.
+        force: Requested normal force in N (sets the penetration depth, eq. 4.2).
+        friction: True joint friction: ``"robot"`` (the robot's preset; ulna7: Fc = 3 N m,
+            Fv = 3 N m s/rad), ``None``, a FrictionModel, a preset name or a JSON path.
+        table: The :class:`Table`; default the robot's built-in one.
+        integrator: ``"euler"`` (semi-implicit) or ``"rk4"``.
+        noise: Measurement noise on the logged q, v, tau: ``None``, a :class:`Noise`, a dict,
+            a preset name (``"encoder"``) or ``"q_std=1e-4,tau_std=0.01"``.
+        seed: Seed of the noise generator.
+        progress: Show a progress bar on stderr.
+        frame: Contact (tool) frame, default the robot's tool frame.
+        posture: IK start guess and null-space posture (nq,).
+        bandwidth: PD bandwidth in rad/s of the tracking controller.
+
+    Returns:
+        The log at the control rate: ``t, q, v, tau`` (``tau[k]`` held over ``[t_k, t_k+1)``),
+        ``tau_ext``, ``wrench`` (tool frame origin, world axes), ``contact``, ``phase`` (1..5),
+        ``frame`` and ``settings``.
+
+    Raises:
+        InvalidParameter: Bad step sizes, force, trajectory name, friction, noise, or a reference
+            that leaves the joint limits.
+        ConvergenceError: The inverse kinematics could not reach the path.
+    """
+    return run_simulation(robot, trajectory, **kw).log
+
+
+def simulate_reference(robot, t: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray,  # noqa: ANN001
+                       a_ref: np.ndarray, *, dt: float = 1e-4, friction: Any = "robot",
+                       integrator: str = "euler", noise: Any = None, seed: int = 0,
+                       progress: bool = False, bandwidth: float = 50.0,
+                       table: Table | None = None, frame: str | int | None = None) -> JointLog:
+    """Track a given joint reference in free motion (e.g. friction-identification excitation).
+
+    Args:
+        t: Uniform control instants in s, shape (N,); their spacing is the control period.
+        q_ref: Joint positions (N, nq); v_ref, a_ref: velocities and accelerations (N, nv).
+        dt: Plant step in s (the control period must be a whole multiple of it).
+        table: Optional table (default: none, free motion).
+
+    Returns:
+        A :class:`~forceobs.JointLog` as :func:`simulate` (``phase`` is 0).
+    """
+    t = np.asarray(t, float)
+    if t.ndim != 1 or len(t) < 2:
+        raise InvalidParameter("t", t.shape, "needs at least 2 uniform time samples (s)")
+    steps = np.diff(t)
+    control_dt = float(steps.mean())
+    if np.abs(steps - control_dt).max() > 1e-9 * max(1.0, control_dt) + 1e-12:
+        raise InvalidParameter("t", "non-uniform", "control instants must be evenly spaced")
+    sub = _check_steps(dt, control_dt)
+    q_ref, v_ref, a_ref = (np.asarray(x, float) for x in (q_ref, v_ref, a_ref))
+    for name, x, w in (("q_ref", q_ref, robot.nq), ("v_ref", v_ref, robot.nv),
+                       ("a_ref", a_ref, robot.nv)):
+        if x.shape != (len(t), w):
+            raise InvalidParameter(name, x.shape, f"needs shape ({len(t)}, {w})")
+    ref = Reference(t - t[0], q_ref, v_ref, a_ref)
+    fid = robot.frame_id(frame)
+    settings: dict[str, Any] = {"trajectory": "reference", "force": 0.0,
+                                "table": table.to_dict() if table is not None else None}
+    res = _run(robot, ref, table, fid, dt=dt, sub=sub, friction=friction, integrator=integrator,
+               noise=noise, seed=seed, progress=progress, bandwidth=bandwidth, gains=(),
+               settings=settings)
+    res.log.t = res.log.t + t[0]
+    return res.log
+
+
+def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub: int,  # noqa: ANN001, C901, PLR0913, PLR0915
+         friction: Any, integrator: str, noise: Any, seed: int, progress: bool,
+         bandwidth: float, gains: tuple[float, ...], settings: dict[str, Any]) -> SimResult:
+    if integrator not in INTEGRATORS:
+        raise InvalidParameter("integrator", integrator, f"use one of {', '.join(INTEGRATORS)}")
+    fr = resolve_friction(friction, robot)
+    noise_model: Noise | None = parse_noise(noise)
+    plant = Plant(robot, fid, table, fr)
+    ctrl = ComputedTorque(robot.model, fr, bandwidth=bandwidth)
+    step = plant.euler if integrator == "euler" else plant.rk4
+    n, nv = len(ref.t), robot.nv
+    Q = np.empty((n, robot.nq))
+    V = np.empty((n, nv))
+    TAU = np.empty((n, nv))
+    TEXT = np.zeros((n, nv))
+    W = np.zeros((n, 6))
+    C = np.zeros(n, dtype=bool)
+    gains = tuple(float(g) for g in gains)
+    decay = [math.exp(-g * dt) for g in gains]
+    R = [np.zeros((n, nv)) for _ in gains]
+    r = [np.zeros(nv) for _ in gains]
+    q, v = ref.q[0].copy(), ref.v[0].copy()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n, file=sys.stderr, unit="step", desc="simulate", mininterval=0.5)
+    rq, rv, ra = ref.q, ref.v, ref.a
+    update_contact, tau_ext_of, torque = plant.update_contact, plant.tau_ext, ctrl.torque
+    for k in range(n):
+        update_contact(q, v)
+        te = tau_ext_of(q)
+        tau = torque(q, v, rq[k], rv[k], ra[k], te)
+        Q[k], V[k], TAU[k], TEXT[k] = q, v, tau, te
+        W[k, :3] = plant.force
+        C[k] = plant.in_contact
+        for j in range(len(gains)):
+            R[j][k] = r[j]
+        if bar is not None and k % 200 == 0:
+            bar.update(min(200, n - bar.n))
+        if k == n - 1:
+            break
+        for i in range(sub):
+            if gains:
+                if i:
+                    update_contact(q, v)
+                te_i = te if i == 0 else tau_ext_of(q)
+                for j, e in enumerate(decay):
+                    r[j] = e * r[j] + (1.0 - e) * te_i
+                q, v, _ = step(q, v, tau, dt, True)
+            else:
+                q, v, _ = step(q, v, tau, dt, i == 0)
+            if not (np.isfinite(v).all() and np.abs(v).max() < 1e3):
+                raise InvalidParameter("dt", dt, f"the simulation diverged at t = "
+                                                 f"{ref.t[k] + (i + 1) * dt:.4f} s; use a "
+                                                 "smaller step or the rk4 integrator")
+    if bar is not None:
+        bar.update(n - bar.n)
+        bar.close()
+    # the moment of a point force about the frame origin is zero: W[:, 3:] stays 0
+    Qm, Vm, TAUm = Q, V, TAU
+    if noise_model is not None:
+        Qm, Vm, TAUm = noise_model.apply(Q, V, TAU, np.random.default_rng(seed))
+    settings = {"robot": _robot_id(robot), **settings,
+                "friction": fr.to_dict() if fr is not None else None,
+                "dt": dt, "control_dt": dt * sub, "integrator": integrator,
+                "controller": {"kind": "computed-torque+pd", "bandwidth": bandwidth,
+                               "damping_ratio": ctrl.damping_ratio, "contact_feedforward": True},
+                "noise": noise_model.to_dict() if noise_model is not None else None,
+                "seed": seed, "frame": robot.model.frames[fid].name, "torque_hold": "zoh"}
+    log = JointLog(ref.t.copy(), Qm, Vm, TAUm, TEXT, W, C, ref.phase.copy(),
+                   joint_names=robot.dof_names, frame=robot.model.frames[fid].name,
+                   settings=settings)
+    return SimResult(log, ref, dict(zip(gains, R)), plant.stick_steps)
