@@ -1,0 +1,22 @@
+"""Browser view on Meshcat: robot runs, contact trails, true and estimated forces, rig scenes.
+
+``View`` draws a run (``show_log``, ``show_estimate``, ``animate``) and writes it as a
+self-contained page (``save_html``); ``save_run_html`` does all of it in one call for reports.
+Live viewing goes through a Meshcat server bound to 127.0.0.1 (:func:`start_server`).
+"""
+
+from .errors import PortInUse, ViewerError
+from .estimate import EstimateTrack, load_estimate
+from .server import ViewerServer, start_server
+from .view import View, save_run_html
+
+__all__ = [
+    "EstimateTrack",
+    "PortInUse",
+    "View",
+    "ViewerError",
+    "ViewerServer",
+    "load_estimate",
+    "save_run_html",
+    "start_server",
+]

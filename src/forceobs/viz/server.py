@@ -1,0 +1,127 @@
+"""Start (or stop) a Meshcat server bound to 127.0.0.1 in a child process.
+
+The server never listens on a public interface: both its web/websocket port and its ZMQ port are
+bound to the loopback address. A port that is taken gives :class:`PortInUse` when it was asked
+for explicitly, or the next free port when it was left to the default.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from .errors import PortInUse, ViewerError
+
+DEFAULT_PORT = 7000
+DEFAULT_ZMQ_PORT = 6000
+
+
+class ViewerServer:
+    """A running Meshcat server process.
+
+    Attributes:
+        zmq_url: Where views send their commands (``tcp://127.0.0.1:6000``).
+        web_url: The page to open in a browser (``http://127.0.0.1:7000/static/``).
+        port: The web (HTTP and websocket) port.
+    """
+
+    def __init__(self, proc: subprocess.Popen, zmq_url: str, web_url: str, log: Path) -> None:
+        self.proc = proc
+        self.zmq_url = zmq_url
+        self.web_url = web_url
+        self.port = int(web_url.rsplit(":", 1)[1].split("/", 1)[0])
+        self._log = log
+
+    def __repr__(self) -> str:
+        return f"ViewerServer(web_url={self.web_url!r}, zmq_url={self.zmq_url!r})"
+
+    @property
+    def alive(self) -> bool:
+        """Whether the server process still runs."""
+        return self.proc.poll() is None
+
+    def wait(self) -> int:
+        """Block until the server process ends (Ctrl-C in the terminal ends it)."""
+        return self.proc.wait()
+
+    def close(self) -> None:
+        """Stop the server process (only the one this object started)."""
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        if self.proc.stdout is not None:
+            self.proc.stdout.close()
+        self._log.unlink(missing_ok=True)
+
+    def __enter__(self) -> ViewerServer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def start_server(port: int | None = None, zmq_port: int | None = None,
+                 timeout: float = 20.0) -> ViewerServer:
+    """Start a Meshcat server on 127.0.0.1.
+
+    Args:
+        port: Web port. ``None``: the first free port from 7000 on; a number: exactly that port
+            (:class:`PortInUse` if it is taken).
+        zmq_port: ZMQ port, same rule (default search from 6000).
+        timeout: Seconds to wait for the server to come up.
+
+    Returns:
+        The running :class:`ViewerServer` (close it with :meth:`ViewerServer.close`).
+
+    Raises:
+        PortInUse: An explicitly requested port is taken.
+        ViewerError: The server did not start.
+    """
+    for name, value in (("port", port), ("zmq_port", zmq_port)):
+        if value is not None and not 1 <= int(value) <= 65535:
+            from ..errors import InvalidParameter
+
+            raise InvalidParameter(name, value, "a TCP port is 1..65535")
+    args = [sys.executable, "-u", "-m", "forceobs.viz._bridge",
+            "--port", str(DEFAULT_PORT if port is None else int(port)),
+            "--zmq-port", str(DEFAULT_ZMQ_PORT if zmq_port is None else int(zmq_port))]
+    if port is not None:
+        args.append("--strict-port")
+    if zmq_port is not None:
+        args.append("--strict-zmq-port")
+    fd, name = tempfile.mkstemp(prefix="forceobs-meshcat-", suffix=".log")
+    log = Path(name)
+    with os.fdopen(fd, "w") as err:
+        proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=err, stdin=subprocess.DEVNULL,
+                                start_new_session=True, text=True)
+    urls: dict[str, str] = {}
+    deadline = time.monotonic() + timeout
+    assert proc.stdout is not None
+    while len(urls) < 2:
+        line = proc.stdout.readline().strip()
+        if line.startswith("error=busy"):
+            _, what, p = line.split()
+            proc.wait()
+            proc.stdout.close()
+            log.unlink(missing_ok=True)
+            raise PortInUse(int(p), what)
+        if "=" in line:
+            key, val = line.split("=", 1)
+            urls[key] = val
+            continue
+        if proc.poll() is not None or time.monotonic() > deadline:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait()
+            tail = log.read_text(errors="replace")[-400:].strip()
+            log.unlink(missing_ok=True)
+            raise ViewerError(f"the Meshcat server did not start ({tail or 'no output'})")
+    return ViewerServer(proc, urls["zmq_url"], urls["web_url"], log)
