@@ -18,6 +18,7 @@ from .errors import ForceobsError
 #: Modules of forceobs.commands, one per sub-command (or group), in help order.
 COMMAND_MODULES: tuple[str, ...] = (
     "observe",
+    "view",
 )
 
 
