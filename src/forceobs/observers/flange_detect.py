@@ -164,19 +164,21 @@ class PointSurfaceDetector:
     """Sample-by-sample point-surface detection, giving the factor ``delta`` (paper 002 sec. 4.1).
 
     ``delta = d_torque * max(d_uncertain, d_deviation)`` with
-    ``d_torque = clip(1 - |m_t| / torque_threshold)``,
+    ``d_torque = clip((torque_threshold - |m_t|) / (torque_threshold - torque_floor))`` (1 below
+    the noise floor, 0 above the threshold),
     ``d_uncertain = clip((sigma - sigma_certain) / (sigma_uncertain - sigma_certain))`` and
     ``d_deviation = clip(deviation / deviation_threshold)``.
     """
 
     def __init__(self, geometry: ToolGeometry, sensor: CompliantSensor, *,
-                 torque_threshold: float = 1.0, sigma_certain: float = 1e-3,
+                 torque_threshold: float = 2.0, torque_floor: float = 0.5, sigma_certain: float = 1e-3,
                  sigma_uncertain: float = 5e-3, deviation_threshold: float = 5e-3,
                  method: str = "exact", kalman: SurfaceOrientationKF | None = None) -> None:
         """Args:
             geometry: Sensor-to-TCP placement (from the URDF).
             sensor: The compliant sensor.
             torque_threshold: TCP torque (N m) above which the contact is a full one.
+            torque_floor: TCP torque (N m) below which the torque counts as zero (noise).
             sigma_certain: Kalman sigma (rad) below which the surface orientation is known.
             sigma_uncertain: Kalman sigma (rad) above which it is unknown.
             deviation_threshold: Deviation (rad) of the TCP from the estimated surface
@@ -189,12 +191,16 @@ class PointSurfaceDetector:
                         ("deviation_threshold", deviation_threshold)):
             if not np.isfinite(v) or v <= 0:
                 raise InvalidParameter(name, v, "must be a positive finite number")
+        if not 0.0 <= torque_floor < torque_threshold:
+            raise InvalidParameter("torque_floor", torque_floor,
+                                   f"must lie in [0, torque_threshold={torque_threshold})")
         if not sigma_uncertain > sigma_certain:
             raise InvalidParameter("sigma_uncertain", sigma_uncertain,
                                    f"must exceed sigma_certain={sigma_certain}")
         self.geometry = geometry
         self.sensor = sensor
         self.torque_threshold = float(torque_threshold)
+        self.torque_floor = float(torque_floor)
         self.sigma_certain = float(sigma_certain)
         self.sigma_uncertain = float(sigma_uncertain)
         self.deviation_threshold = float(deviation_threshold)
@@ -215,7 +221,8 @@ class PointSurfaceDetector:
         kf.update(T_o.rotation, torque)
         sigma = kf.sigma
         deviation = kf.deviation(T_o.rotation)
-        d_torque = np.clip(1.0 - torque / self.torque_threshold, 0.0, 1.0)
+        d_torque = np.clip((self.torque_threshold - torque)
+                           / (self.torque_threshold - self.torque_floor), 0.0, 1.0)
         d_unc = np.clip((sigma - self.sigma_certain) / (self.sigma_uncertain - self.sigma_certain),
                         0.0, 1.0)
         d_dev = np.clip(deviation / self.deviation_threshold, 0.0, 1.0)

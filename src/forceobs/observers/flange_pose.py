@@ -122,24 +122,37 @@ def object_pose(tcp_pose: pin.SE3, displacement: pin.SE3) -> pin.SE3:
     return tcp_pose * displacement
 
 
+OFFSETS = ("paper", "tcp", "tcp_diagonal")
+
+
 def desired_offset(sensor: CompliantSensor, wrench_td: np.ndarray,
-                   geometry: ToolGeometry | None = None) -> pin.SE3:
+                   geometry: ToolGeometry | None = None, mode: str = "paper") -> pin.SE3:
     """Offset ``o_T_d`` of the desired from the object pose for a desired TCP wrench (eq. 5-6).
 
     Args:
         sensor: The compliant sensor.
         wrench_td: Desired ``[f_td; m_td]`` the tool exerts on the object, N and N m, TCP axes.
-        geometry: ``None`` applies the paper's ``C_p``, ``C_phi`` blocks directly (eq. 5-6);
-            with a geometry the compliance seen at the TCP is used instead (exact for a
-            sensor far from the TCP, :meth:`ToolGeometry.compliance_at_tcp`).
+        geometry: Sensor-to-TCP placement, needed by the ``tcp`` modes.
+        mode: ``paper``: the sensor's ``C_p``, ``C_phi`` blocks as they are (eq. 5-6);
+            ``tcp``: the full compliance seen at the TCP (:meth:`ToolGeometry.compliance_at_tcp`,
+            exact for full contact); ``tcp_diagonal``: its diagonal, i.e. eq. (5)-(6) with
+            uncoupled compliances referred to the TCP (the right normal force, and a force
+            gives no desired rotation).
     """
     w = _finite("wrench_td", wrench_td).reshape(6)
-    if geometry is None:
+    if mode not in OFFSETS:
+        raise InvalidParameter("mode", mode, f"use one of {', '.join(OFFSETS)}")
+    if mode == "paper":
         C = sensor.compliance.copy()
+    else:
+        if geometry is None:
+            raise InvalidParameter("geometry", None, f"mode={mode!r} needs the tool geometry")
+        C = geometry.compliance_at_tcp(sensor)
+    if mode == "paper":
         C[:3, 3:] = 0.0
         C[3:, :3] = 0.0
-    else:
-        C = geometry.compliance_at_tcp(sensor)
+    elif mode == "tcp_diagonal":
+        C = np.diag(np.diag(C))
     xi = C @ w
     return pin.SE3(pin.exp3(xi[3:]), xi[:3])
 
