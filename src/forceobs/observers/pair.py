@@ -1,0 +1,260 @@
+"""Hybrid contact-state estimator of a cylindrical pair (paper 000, sec. 4-6, Table 1).
+
+The d_value approach decides the contact type (robust to friction errors, sec. 4); for two-point
+contact the force-based approach adds the contact forces and the sense of the misalignment.
+Controller actions follow Table 1: none / translational / translational + rotational, with the
+translational correction from the smaller of ``f_a, f_b`` and the rotational one from
+``|f_a - f_b| d`` (sec. 6); ambiguous states get a translational correction along the resultant.
+
+Sign conventions of the outputs (contact plane, see :mod:`.pair_model`): ``translation`` is a
+force in N along the contact-plane lateral ``n`` (move the tool along it to relieve the contact);
+``rotation`` is a moment in N m about the contact-plane normal ``m`` (turn the tool about it; it
+always opposes the identified misalignment).
+
+Example::
+
+    est = PairEstimator(environment="static")
+    out = est.estimate(readings)             # whole log, (N, 6) -> PairEstimate
+    for w in readings: s = est.update(w)     # streaming, same numbers sample by sample
+"""
+
+from __future__ import annotations
+
+import collections
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..errors import InvalidParameter
+from .pair_bands import PairBands
+from .pair_dynamic import forces_spatial, resultant_spatial, sense_spatial
+from .pair_model import AMBIGUOUS, STATES, PairGeometry, level_readings
+from .pair_static import as_readings, forces_planar, moments_planar, sense_from_moments
+
+ENVIRONMENTS = ("static", "dynamic")
+ACTIONS = ("none", "translate", "translate_rotate", "translate_resultant")
+
+
+@dataclass
+class PairEstimate:
+    """Per-sample output of the hybrid estimator (arrays of length N).
+
+    Attributes:
+        state: Contact type: ``null``, ``single``, ``line``, ``two_point`` or ``ambiguous``.
+        d_value: Line of action of the resultant below the sensor origin, m (NaN when undefined).
+        F_R, M_R: Resultant contact force (N) and moment (N m) on the contact plane.
+        f_a, f_b: Force-based contact forces at A and B, N (eq. 3-4 or 17-18).
+        sense: Misalignment sense from the moments, +1/-1, 0 when not identifiable.
+        identifiable: False where the computed moments coincide (``f_a = -f_b``, eq. 8, 33).
+        force_state: Contact type of the force-based approach alone (``single`` = single or line).
+        action: ``none``, ``translate``, ``translate_rotate`` or ``translate_resultant``.
+        translation: Translational correction, N along the contact-plane lateral ``n``.
+        rotation: Rotational correction, N m about the contact-plane normal ``m``.
+        settings: Geometry, bands and options that produced the estimate.
+    """
+
+    state: np.ndarray
+    d_value: np.ndarray
+    F_R: np.ndarray
+    M_R: np.ndarray
+    f_a: np.ndarray
+    f_b: np.ndarray
+    sense: np.ndarray
+    identifiable: np.ndarray
+    force_state: np.ndarray
+    action: np.ndarray
+    translation: np.ndarray
+    rotation: np.ndarray
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.state)
+
+    def sample(self, k: int) -> dict[str, Any]:
+        """One sample as a dict of scalars."""
+        names = ("state", "d_value", "F_R", "M_R", "f_a", "f_b", "sense", "identifiable",
+                 "force_state", "action", "translation", "rotation")
+        return {n: getattr(self, n)[k].item() for n in names}
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The per-sample arrays by name (for ``numpy.savez``)."""
+        return {k: v for k, v in self.__dict__.items() if isinstance(v, np.ndarray)}
+
+
+def classify_d(F_R: np.ndarray, M_R: np.ndarray, d_value: np.ndarray, bands: PairBands
+               ) -> np.ndarray:
+    """Contact type from the resultant and the d_value (sec. 3; bands: :class:`PairBands`)."""
+    F, M, d = (np.asarray(x, float) for x in (F_R, M_R, d_value))
+    f_in = (F >= bands.a1) & (F <= bands.a2)
+    m_in = (M >= bands.b1) & (M <= bands.b2)
+    state = np.full(F.shape, AMBIGUOUS, dtype=object)
+    dd = np.where(np.isfinite(d), d, np.inf)
+    single = ((dd >= bands.d1) & (dd <= bands.d2)) | ((dd >= bands.d3) & (dd <= bands.d4))
+    line = (dd > bands.d2) & (dd < bands.d3)
+    two = (dd < bands.d1 - bands.guard) | (dd > bands.d4 + bands.guard)
+    state[single] = "single"
+    state[line] = "line"
+    state[two] = "two_point"
+    state[f_in & ~m_in] = "two_point"   # a couple without a net force: f_a = f_b, d -> infinity
+    state[f_in & m_in] = "null"         # eq. (13)-(14)
+    return state.astype(str)
+
+
+def classify_forces(f_a: np.ndarray, f_b: np.ndarray, min_force: float) -> np.ndarray:
+    """Force-based contact type alone (sec. 2.2): both small -> null, one -> single, both -> two."""
+    a = np.asarray(f_a, float) > min_force
+    b = np.asarray(f_b, float) > min_force
+    return np.where(a & b, "two_point", np.where(a | b, "single", "null")).astype(str)
+
+
+def controller_actions(state: np.ndarray, F_R: np.ndarray, f_a: np.ndarray, f_b: np.ndarray,
+                       d_value: np.ndarray, sense: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Controller actions of Table 1 (paper 000).
+
+    Returns:
+        ``action`` (N,) names, ``translation`` (N,) in N along ``n``, ``rotation`` (N,) in N m
+        about ``m``. Two-point contact without an identified sense is treated as ambiguous.
+    """
+    state = np.asarray(state, dtype=str)
+    F, fa, fb, d = (np.asarray(x, float) for x in (F_R, f_a, f_b, d_value))
+    sense = np.asarray(sense, int)
+    action = np.full(state.shape, "translate_resultant", dtype=object)
+    translation = F.copy()                                   # along the resultant (ambiguous)
+    rotation = np.zeros(state.shape)
+    action[state == "null"] = "none"
+    translation[state == "null"] = 0.0
+    action[(state == "single") | (state == "line")] = "translate"
+    two = (state == "two_point") & (sense != 0)
+    action[two] = "translate_rotate"
+    fmin = np.minimum(np.clip(fa, 0, None), np.clip(fb, 0, None))
+    translation[two] = (np.sign(F) * fmin)[two]
+    lever = np.where(np.isfinite(d), np.abs(d), 0.0)
+    rotation[two] = (-sense * np.abs(fa - fb) * lever)[two]
+    return action.astype(str), translation, rotation
+
+
+class PairEstimator:
+    """Hybrid contact-state estimator, on whole logs (:meth:`estimate`) or streams (:meth:`update`).
+
+    Args:
+        geometry: The pair (default: the paper's rig).
+        bands: Classifier tolerances (default :meth:`PairBands.default`).
+        environment: ``static`` (planar, eq. 3-6 and 12) or ``dynamic`` (spatial, eq. 17-18,
+            21-30, 34-36).
+        alpha, beta: Contact-plane angle and sensor turn, rad (the planar case uses 0).
+        spin: Sign of the tool's axial rotation in the tangential friction (dynamic, eq. 20-26).
+        window: Causal moving average over this many readings before estimating (1: raw data).
+        min_separation: Sense identification margin ``|M(+) - M(-)|`` in N m.
+    """
+
+    def __init__(self, geometry: PairGeometry | None = None, bands: PairBands | None = None, *,
+                 environment: str = "static", alpha: float = 0.0, beta: float = 0.0,
+                 spin: float = 1.0, window: int = 1, min_separation: float = 0.05) -> None:
+        if environment not in ENVIRONMENTS:
+            raise InvalidParameter("environment", environment, f"use one of {', '.join(ENVIRONMENTS)}")
+        if int(window) != window or window < 1:
+            raise InvalidParameter("window", window, "give a whole number of samples >= 1")
+        for name, v in (("alpha", alpha), ("beta", beta), ("spin", spin),
+                        ("min_separation", min_separation)):
+            if not np.isfinite(v):
+                raise InvalidParameter(name, v, "must be a finite number")
+        self.geometry = geometry or PairGeometry()
+        self.bands = bands or PairBands.default(self.geometry)
+        self.environment = environment
+        self.alpha, self.beta, self.spin = float(alpha), float(beta), float(spin)
+        self.window = int(window)
+        self.min_separation = float(min_separation)
+        self._buffer: collections.deque[np.ndarray] = collections.deque(maxlen=self.window)
+
+    def settings(self) -> dict[str, Any]:
+        """JSON-able description of the estimator."""
+        return {"geometry": self.geometry.as_dict(), "bands": self.bands.as_dict(),
+                "environment": self.environment, "alpha": self.alpha, "beta": self.beta,
+                "spin": self.spin, "window": self.window, "min_separation": self.min_separation}
+
+    def reset(self) -> None:
+        """Forget the streaming filter's past readings."""
+        self._buffer.clear()
+
+    def _smooth(self, w: np.ndarray) -> np.ndarray:
+        if self.window == 1:
+            return w
+        c = np.cumsum(np.vstack([np.zeros((1, 6)), w]), axis=0)
+        k = np.arange(1, len(w) + 1)
+        lo = np.maximum(k - self.window, 0)
+        return (c[k] - c[lo]) / (k - lo)[:, None]
+
+    def _estimate(self, w: np.ndarray, platform_acc: object, ee_z_acc: object) -> PairEstimate:
+        geo, b = self.geometry, self.bands
+        if self.environment == "static":
+            f_a, f_b = forces_planar(w, geo, z_acc=ee_z_acc)                       # eq. (3)-(4)
+            F_R, M_R = w[:, 1].copy(), w[:, 5].copy()                              # eq. (9)-(10)
+            plus, minus = moments_planar(f_a, f_b, geo)                            # eq. (5)-(6)
+            sense, ident = sense_from_moments(M_R, plus, minus, np.abs(plus - minus),
+                                              min_separation=self.min_separation)
+        else:
+            kw = {"alpha": self.alpha, "beta": self.beta, "platform_acc": platform_acc}
+            f_a, f_b = forces_spatial(w, geo, ee_z_acc=ee_z_acc, **kw)             # eq. (17)-(18)
+            F_R, M_R = resultant_spatial(w, geo, **kw)                             # eq. (35)-(36)
+            sense, ident = sense_spatial(w, f_a, f_b, geo, spin=self.spin,         # eq. (27)-(30)
+                                         min_separation=self.min_separation, **kw)
+        d = np.full(len(w), np.nan)
+        ok = F_R != 0
+        d[ok] = geo.mu * geo.R - M_R[ok] / F_R[ok]                                 # eq. (12), (34)
+        state = classify_d(F_R, M_R, d, b)
+        action, translation, rotation = controller_actions(state, F_R, f_a, f_b, d, sense)
+        return PairEstimate(state=state, d_value=d, F_R=F_R, M_R=M_R, f_a=f_a, f_b=f_b,
+                            sense=sense, identifiable=ident,
+                            force_state=classify_forces(f_a, f_b, b.min_force), action=action,
+                            translation=translation, rotation=rotation, settings=self.settings())
+
+    def estimate(self, readings: object, *, platform_acc: object = None,
+                 ee_z_acc: object = 0.0, sensor_rotation: object = None) -> PairEstimate:
+        """Estimate a whole log (the streaming filter state is neither used nor changed).
+
+        Args:
+            readings: F/T readings ``[F1, F2, F3, M1, M2, M3]``, (N, 6), sensor axes (N, N m).
+            platform_acc: Platform accelerations (N, 3) or (3,), world axes, m/s^2 (dynamic).
+            ee_z_acc: End-effector height acceleration ``Z_e''`` relative to the platform, m/s^2.
+            sensor_rotation: World rotation of the sensor axes (N, 3, 3) or (3, 3), e.g. from
+                ``robot.dynamics.frame_placement_batch``. Given, the weight a tilt leaks into
+                ``F2, F3, M1..M3`` is removed first (:func:`.pair_model.level_readings`; ours, the
+                paper neglects it with ``theta ~ 0``).
+        """
+        w = as_readings(readings, "readings")
+        if sensor_rotation is not None:
+            w = level_readings(w, self.geometry, sensor_rotation)
+        return self._estimate(self._smooth(w), platform_acc, ee_z_acc)
+
+    def update(self, reading: object, *, platform_acc: object = None,
+               ee_z_acc: float = 0.0, sensor_rotation: object = None) -> dict[str, Any]:
+        """Estimate one new sample of a stream; returns :meth:`PairEstimate.sample` of it.
+
+        Arguments as :meth:`estimate`, for one sample (``reading`` (6,), rotation (3, 3)).
+        """
+        w = as_readings(reading, "reading")
+        if len(w) != 1:
+            raise InvalidParameter("reading", w.shape, "update() takes one reading (6,)")
+        if sensor_rotation is not None:
+            w = level_readings(w, self.geometry, sensor_rotation)
+        self._buffer.append(w[0])
+        avg = np.mean(np.asarray(self._buffer), axis=0)[None, :]
+        return self._estimate(avg, platform_acc, ee_z_acc).sample(0)
+
+
+def estimate_pair(readings: object, geometry: PairGeometry | None = None,
+                  bands: PairBands | None = None, **options: Any) -> PairEstimate:
+    """One-call batch estimate: ``PairEstimator(geometry, bands, **options).estimate(readings)``.
+
+    ``platform_acc``, ``ee_z_acc``, ``sensor_rotation`` in ``options`` go to
+    :meth:`PairEstimator.estimate`.
+    """
+    acc = {k: options.pop(k) for k in ("platform_acc", "ee_z_acc", "sensor_rotation")
+           if k in options}
+    return PairEstimator(geometry, bands, **options).estimate(readings, **acc)
+
+
+__all__ = ["ACTIONS", "ENVIRONMENTS", "STATES", "PairEstimate", "PairEstimator",
+           "classify_d", "classify_forces", "controller_actions", "estimate_pair"]

@@ -1,0 +1,170 @@
+"""Spatial analysis of the cylindrical pair in a dynamic environment, eq. (15)-(36) of paper 000.
+
+The inner link rides a 3-axis Cartesian stage (accelerations ``X_p'', Y_p'', Z_p''``); the end
+effector follows it laterally and adjusts the height (``Z_e''``, relative to the platform). The
+contact plane makes the angle ``alpha`` with ``X_p``; the sensor is turned by ``beta`` about its
+axis from it (see :mod:`forceobs.observers.pair_model`).
+
+Slips of the printed text fixed here (docs/pair.md): eq. (35) adds ``m a l_g`` to a force; the
+resultant contact force is ``F_R = F2 cos(beta) - F3 sin(beta) + m a`` with
+``a = X'' cos(alpha) + Y'' sin(alpha)``; its moment is ``M_R = M3 cos(beta) + M2 sin(beta) - m a l_g``
+and ``d = mu R - M_R / F_R`` (the ``M3`` sign of eq. 12, see :mod:`.pair_static`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InvalidParameter
+from .pair_model import PairGeometry
+from .pair_static import _per_sample, as_readings, sense_from_moments
+
+
+def lateral_acceleration(acc: object, alpha: object, n: int) -> np.ndarray:
+    """``X'' cos(alpha) + Y'' sin(alpha)`` (N,) from world accelerations (3,) / (N, 3), m/s^2."""
+    if acc is None:
+        return np.zeros(n)
+    a = np.asarray(acc, dtype=float)
+    if a.shape == (3,):
+        a = a[None, :]
+    if a.ndim != 2 or a.shape[1] != 3 or len(a) not in (1, n):
+        raise InvalidParameter("acceleration", a.shape, f"give (3,) or ({n}, 3) in m/s^2")
+    if not np.isfinite(a).all():
+        raise InvalidParameter("acceleration", "NaN", "accelerations must be finite")
+    al = _per_sample("alpha", alpha, n)
+    a = np.broadcast_to(a, (n, 3))
+    return a[:, 0] * np.cos(al) + a[:, 1] * np.sin(al)
+
+
+def _vertical(acc: object, n: int) -> np.ndarray:
+    if acc is None:
+        return np.zeros(n)
+    a = np.asarray(acc, dtype=float)
+    if a.shape == (3,):
+        a = a[None, :]
+    if a.ndim != 2 or a.shape[1] != 3 or len(a) not in (1, n):
+        raise InvalidParameter("acceleration", a.shape, f"give (3,) or ({n}, 3) in m/s^2")
+    return np.broadcast_to(a[:, 2], (n,)).astype(float)
+
+
+def in_plane_force(reading: np.ndarray, beta: object) -> np.ndarray:
+    """``F2 cos(beta) - F3 sin(beta)``: the sensor force along the contact-plane lateral ``n``."""
+    w = as_readings(reading)
+    be = _per_sample("beta", beta, len(w))
+    return w[:, 1] * np.cos(be) - w[:, 2] * np.sin(be)
+
+
+def forces_spatial(reading: object, geometry: PairGeometry, *, theta: object = 0.0,
+                   alpha: object = 0.0, beta: object = 0.0, platform_acc: object = None,
+                   ee_z_acc: object = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Contact forces in a dynamic environment (eq. 15-16; ``theta = 0`` gives eq. 17-18).
+
+    Args:
+        reading: F/T readings (N, 6).
+        geometry: The pair.
+        theta, alpha, beta: Angles in rad (scalars or (N,)).
+        platform_acc: Platform acceleration ``(X_p'', Y_p'', Z_p'')`` in world axes, (3,) / (N, 3).
+        ee_z_acc: End-effector height acceleration relative to the platform, ``Z_e''`` (m/s^2).
+
+    Returns:
+        ``f_a, f_b`` in N, (N,) each.
+    """
+    w = as_readings(reading)
+    n = len(w)
+    th = _per_sample("theta", theta, n)
+    a_lat = lateral_acceleration(platform_acc, alpha, n)
+    zp = _vertical(platform_acc, n)
+    ze = _per_sample("ee_z_acc", ee_z_acc, n)
+    mu, m, g = geometry.mu, geometry.m, geometry.g
+    Fn = in_plane_force(w, beta)
+    F1 = w[:, 0]
+    s, c = np.sin(th), np.cos(th)
+    rest = m * g + m * zp + m * ze
+    f_a = (Fn * (s - mu * c) - F1 * (c + mu * s) - mu * m * a_lat - rest) / (2 * mu)   # eq. (15)
+    f_b = (Fn * (s + mu * c) - F1 * (c - mu * s) + mu * m * a_lat - rest) / (2 * mu)   # eq. (16)
+    return f_a, f_b
+
+
+def moments_spatial(f_a: object, f_b: object, geometry: PairGeometry, *, beta: object = 0.0,
+                    spin: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Moments ``(M1, M2, M3)`` computed for ``+theta`` and ``-theta`` by eq. (19) / (23).
+
+    ``sum r x F`` over the normal force, the sliding friction ``mu f`` (down) and the tangential
+    friction ``mu f`` of the axial rotation (sign ``spin``; the paper's eq. 20-26 are ``spin=1``),
+    with ``theta ~ 0`` (contact points at depths ``l_t``, ``l_t + l_w`` on the sensor axis), in
+    sensor axes.
+
+    Returns:
+        ``plus``, ``minus``: (N, 3) in N m.
+    """
+    fa = np.atleast_1d(np.asarray(f_a, float))
+    fb = np.atleast_1d(np.asarray(f_b, float))
+    n = max(len(fa), len(fb))
+    fa, fb = np.broadcast_to(fa, (n,)), np.broadcast_to(fb, (n,))
+    be = _per_sample("beta", beta, n)
+    # sensor axes: e1 = (1,0,0); contact-plane lateral n and normal m (eq. 35-36)
+    nv = np.stack([np.zeros(n), np.cos(be), -np.sin(be)], axis=-1)
+    mv = np.stack([np.zeros(n), np.sin(be), np.cos(be)], axis=-1)
+    e1 = np.array([1.0, 0.0, 0.0])
+    mu, R = geometry.mu, geometry.R
+    near, far = geometry.l_t, geometry.l_t + geometry.l_w
+    out = []
+    for d_a, d_b in ((near, far), (far, near)):        # eq. (19) then eq. (23)
+        total = np.zeros((n, 3))
+        for f, d, side, tang in ((fa, d_a, -1.0, 1.0), (fb, d_b, 1.0, -1.0)):
+            r = -d * e1 + side * R * nv
+            F = (side * f)[:, None] * nv + (mu * f)[:, None] * (-e1) \
+                + (tang * spin * mu * f)[:, None] * mv
+            total += np.cross(r, F)
+        out.append(total)
+    return out[0], out[1]
+
+
+def sense_spatial(reading: object, f_a: object, f_b: object, geometry: PairGeometry, *,
+                  alpha: object = 0.0, beta: object = 0.0, platform_acc: object = None,
+                  spin: float = 1.0, min_separation: float = 0.05
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Sense of theta from the measured ``M2, M3`` against eq. (21)-(22) and (25)-(26) (eq. 27-30).
+
+    The moment of the tool's inertia ``m a l_g`` about the contact-plane normal (the term of
+    eq. 36) is removed from the measured moments first; with ``platform_acc=None`` nothing is
+    removed, as in the paper. Fails (sense 0, ``identifiable`` False) when the computed moments
+    for both senses coincide, i.e. ``f_a = -f_b`` (eq. 31-33).
+    """
+    w = as_readings(reading)
+    n = len(w)
+    be = _per_sample("beta", beta, n)
+    inertial = geometry.m * lateral_acceleration(platform_acc, alpha, n) * geometry.l_g
+    measured = w[:, 4:6] - inertial[:, None] * np.stack([np.sin(be), np.cos(be)], axis=-1)
+    plus, minus = moments_spatial(f_a, f_b, geometry, beta=be, spin=spin)
+    sep = np.linalg.norm(plus[:, 1:] - minus[:, 1:], axis=1)
+    return sense_from_moments(measured, plus[:, 1:], minus[:, 1:], sep,
+                              min_separation=min_separation)
+
+
+def resultant_spatial(reading: object, geometry: PairGeometry, *, alpha: object = 0.0,
+                      beta: object = 0.0, platform_acc: object = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """Resultant contact force ``F_R`` (N) and its moment ``M_R`` (N m) on the contact plane.
+
+    Eq. (35)-(36) with the slips fixed (module docstring): ``F_R = F2 cos b - F3 sin b + m a``,
+    ``M_R = M3 cos b + M2 sin b - m a l_g``.
+    """
+    w = as_readings(reading)
+    n = len(w)
+    be = _per_sample("beta", beta, n)
+    a_lat = lateral_acceleration(platform_acc, alpha, n)
+    m = geometry.m
+    F_R = w[:, 1] * np.cos(be) - w[:, 2] * np.sin(be) + m * a_lat            # eq. (35)
+    M_R = w[:, 5] * np.cos(be) + w[:, 4] * np.sin(be) - m * a_lat * geometry.l_g  # eq. (36)
+    return F_R, M_R
+
+
+def d_value_spatial(F_R: np.ndarray, M_R: np.ndarray, geometry: PairGeometry, *,
+                    min_force: float = 1e-9) -> np.ndarray:
+    """``d = mu R - M_R / F_R`` (eq. 34, sign as eq. 12); NaN where ``|F_R| <= min_force``."""
+    F_R, M_R = np.asarray(F_R, float), np.asarray(M_R, float)
+    out = np.full(F_R.shape, np.nan)
+    ok = np.abs(F_R) > min_force
+    out[ok] = geometry.mu * geometry.R - M_R[ok] / F_R[ok]   # eq. (34)
+    return out

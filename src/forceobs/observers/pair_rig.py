@@ -1,0 +1,147 @@
+"""The cylindrical-pair rig as Pinocchio models: tool on an arm's flange, inner link on a stage.
+
+``robots/cylindrical_pair/pair_tool.urdf`` (F/T sensor frame ``ft_sensor``, outer link, frames at
+its edges and at the tool's centre of mass) mounts on any arm with :func:`mount_tool`;
+``robots/cylindrical_pair/pair_stage.urdf`` is the dynamic environment (3-axis Cartesian stage).
+The accelerations of eq. (15)-(18), (35)-(36) come from these models through
+``robot.dynamics.frame_acceleration_batch`` (:func:`rig_accelerations`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ConvergenceError, InvalidParameter
+from ..robot import Robot, load_robot, shipped_robots_dir
+
+SENSOR_FRAME = "ft_sensor"
+COM_FRAME = "tool_com"
+PLATFORM_FRAME = "platform"
+
+
+def tool_urdf() -> Path:
+    """Path of the shipped tool URDF (``pair_tool.urdf``)."""
+    return shipped_robots_dir() / "cylindrical_pair" / "pair_tool.urdf"
+
+
+def stage_urdf() -> Path:
+    """Path of the shipped stage URDF (``pair_stage.urdf``)."""
+    return shipped_robots_dir() / "cylindrical_pair" / "pair_stage.urdf"
+
+
+def load_stage() -> Robot:
+    """The 3-axis Cartesian stage with the inner link (tool frame ``platform``)."""
+    return load_robot(stage_urdf(), tool_frame=PLATFORM_FRAME)
+
+
+def mount_tool(arm: Robot, tool: Robot | None = None, flange: str | None = None) -> Robot:
+    """A new Robot: ``arm`` with the (joint-less) ``tool`` fixed on its ``flange`` frame.
+
+    The tool's frames are added to the arm's model under the flange's joint, and its inertia is
+    added to that joint's body, so the combined model's dynamics include the tool.
+
+    Args:
+        arm: The carrying robot.
+        tool: A robot without joints whose root link is the mounting face (default: the shipped
+            pair tool).
+        flange: Frame of ``arm`` to mount on (default: the arm's tool frame).
+
+    Returns:
+        The combined robot, tool frame ``ft_sensor`` when the tool has one.
+    """
+    tool = tool or load_robot(tool_urdf())
+    if tool.nq != 0:
+        raise InvalidParameter("tool", tool.name, "the tool must have no joints (fixed links only)")
+    model = arm.model.copy()
+    fid = arm.frame_id(flange)
+    parent = model.frames[fid]
+    joint = parent.parentJoint
+    base = parent.placement
+    names = set(arm.frame_names)
+    for frame in list(tool.model.frames)[1:]:
+        name = frame.name if frame.name not in names else f"tool_{frame.name}"
+        new = pin.Frame(name, joint, fid, base * frame.placement, frame.type)
+        model.addFrame(new, False)
+    inertia = tool.model.inertias[0]
+    if inertia.mass > 0:
+        model.appendBodyToJoint(joint, inertia, base)
+    frames = [f.name for f in model.frames]
+    tool_frame = SENSOR_FRAME if SENSOR_FRAME in frames else arm.tool_frame
+    return Robot(model, name=f"{arm.name}+{tool.name}", urdf_path=arm.urdf_path,
+                 package_dirs=arm.package_dirs, tool_frame=tool_frame,
+                 friction=arm.friction, locked=arm.locked)
+
+
+def solve_pose(robot: Robot, target: pin.SE3, q0: np.ndarray, frame: str | None = None, *,
+               iterations: int = 200, tol: float = 1e-10, damping: float = 1e-6) -> np.ndarray:
+    """Configuration that puts ``frame`` at ``target`` (damped Gauss-Newton on ``log6``)."""
+    q = np.asarray(q0, float).copy()
+    fid = robot.frame_id(frame)
+    err = np.inf
+    for _ in range(iterations):
+        M = robot.dynamics.frame_placement(q, fid)
+        e = pin.log6(M.actInv(target)).vector
+        err = float(np.linalg.norm(e))
+        if err < tol:
+            return q
+        J = robot.dynamics.frame_jacobian(q, fid, "local")
+        dq = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(6), e)
+        q = pin.integrate(robot.model, q, dq)
+    raise ConvergenceError("pose IK", err, iterations, "start closer or pick a reachable target")
+
+
+def track(robot: Robot, poses: list[pin.SE3], twists: np.ndarray, q0: np.ndarray, dt: float,
+          frame: str | None = None, *, gain: float = 50.0) -> tuple[np.ndarray, np.ndarray,
+                                                                    np.ndarray]:
+    """Resolved-rate tracking of a frame trajectory: ``v = J^+ (twist + K log(M^-1 target))``.
+
+    Args:
+        poses: Target placements (N,) of ``frame``.
+        twists: Target spatial velocities (N, 6), ``[v; w]`` in the frame's local axes.
+        q0: Start configuration (on the first pose).
+        dt: Sample time, s.
+
+    Returns:
+        ``Q (N, nq)``, ``V (N, nv)``, ``A (N, nv)`` (A by central differences of V).
+    """
+    fid = robot.frame_id(frame)
+    n = len(poses)
+    Q = np.empty((n, robot.nq))
+    V = np.empty((n, robot.nv))
+    q = np.asarray(q0, float).copy()
+    for k in range(n):
+        M = robot.dynamics.frame_placement(q, fid)
+        e = pin.log6(M.actInv(poses[k])).vector
+        J = robot.dynamics.frame_jacobian(q, fid, "local")
+        v = np.linalg.pinv(J, rcond=1e-6) @ (twists[k] + gain * e)
+        Q[k], V[k] = q, v
+        q = pin.integrate(robot.model, q, v * dt)
+    A = np.gradient(V, dt, axis=0)
+    return Q, V, A
+
+
+def rig_accelerations(arm: Robot, Q: np.ndarray, V: np.ndarray, A: np.ndarray,
+                      stage: Robot | None = None, Qs: np.ndarray | None = None,
+                      Vs: np.ndarray | None = None, As: np.ndarray | None = None
+                      ) -> dict[str, np.ndarray]:
+    """Accelerations the estimator needs, from the models (classical, world axes, m/s^2).
+
+    Returns:
+        ``tool`` (N, 3): the tool's centre of mass; ``platform`` (N, 3): the stage top (zeros
+        without a stage); ``ee_z`` (N,): ``Z_e''``, the tool's vertical acceleration relative to
+        the platform; ``sensor_rotation`` (N, 3, 3): world axes of the F/T sensor.
+    """
+    frame = COM_FRAME if COM_FRAME in arm.frame_names else None
+    tool = arm.dynamics.frame_acceleration_batch(Q, V, A, frame, "local_world_aligned")[:, :3]
+    if stage is not None:
+        plat = stage.dynamics.frame_acceleration_batch(Qs, Vs, As, PLATFORM_FRAME,
+                                                       "local_world_aligned")[:, :3]
+    else:
+        plat = np.zeros_like(tool)
+    sensor = SENSOR_FRAME if SENSOR_FRAME in arm.frame_names else None
+    _, rot = arm.dynamics.frame_placement_batch(Q, sensor)
+    return {"tool": tool, "platform": plat, "ee_z": tool[:, 2] - plat[:, 2],
+            "sensor_rotation": rot}
