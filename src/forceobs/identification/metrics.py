@@ -35,7 +35,7 @@ def rmse(error: np.ndarray) -> np.ndarray:
 
 
 def mape(estimate: np.ndarray, truth: np.ndarray, window: np.ndarray | None = None, *,
-         rel_floor: float = 1e-3) -> np.ndarray:
+         rel_floor: float = 0.1) -> np.ndarray:
     """Mean absolute percentage error in % inside a window (eq. 4.5); ``(..., N, m) -> (..., m)``.
 
     Args:

@@ -1,0 +1,481 @@
+"""The sweep's report: metrics.csv, summary.json, PNG figures and index.html, written atomically.
+
+Figures in the style of thesis 001, ch. 4: estimate vs truth in the ideal case (Fig. 4.10), all
+joints at the extreme levels (4.15/4.16), error vs uncertainty for one joint with the fitted
+sensitivity (4.19/4.20), sensitivity bars per joint and axis (4.21/4.22), MAPE vs all-joint
+uncertainty with the 10 % threshold (4.23/4.24). The whole report is built in a temporary folder
+and moved into place at the end, ``summary.json`` and ``index.html`` last: an interrupted sweep
+leaves no half-written file (finished parts stay in ``cache/`` for ``--resume``).
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import json
+import math
+import os
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .sweep import AXES, SweepResult
+
+#: The thesis' findings (001, sec. 4.2) to print beside ours.
+THESIS = {
+    "table_4_2_mae_traj1": {"x": 0.0039, "y": 0.0023, "z": 0.0082},
+    "table_4_2_rms_traj1": {"x": 0.0502, "y": 0.0500, "z": 0.0128},
+    "table_4_2_mae_traj2": {"x": 0.0018, "y": 0.0015, "z": 0.0062},
+    "table_4_2_rms_traj2": {"x": 0.0500, "y": 0.0500, "z": 0.0118},
+    "residual_error_10pct_coulomb_Nm": 0.3,
+    "S_max": "about 0.3 (x, y: joint 3, trajectory 1); about 0.5 (z: joint 4, trajectory 2)",
+    "mape_10pct_threshold_pct": {"x": 1.0, "y": 1.0, "z_traj1": 5.0, "z_traj2": 3.0},
+}
+
+COLORS = {"x": "#1f77b4", "y": "#2ca02c", "z": "#d62728", "truth": "#222222"}
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        f = float(obj)
+        return f if math.isfinite(f) else None
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+# ------------------------------------------------------------------ tables
+def metric_rows(result: SweepResult) -> list[dict[str, Any]]:
+    """Rows of metrics.csv: the ideal case, then every trajectory/parameter/target/level."""
+    rows: list[dict[str, Any]] = []
+    names = result.robot.dof_names
+    for tr in result.trajectories.values():
+        ic = tr.ideal
+        for a, ax in enumerate(AXES):
+            rows.append(dict(trajectory=tr.name, parameter="none", target="", level=0.0, unit="",
+                             quantity="force", component=ax, mae=ic.force_mae[a],
+                             rmse=ic.force_rmse[a], mape=ic.force_mape[a], moving_error=""))
+        for j, n in enumerate(names):
+            rows.append(dict(trajectory=tr.name, parameter="none", target="", level=0.0, unit="",
+                             quantity="residual", component=n, mae=ic.residual_mae[j],
+                             rmse=ic.residual_rmse[j], mape="", moving_error=""))
+        for pr in tr.parameters.values():
+            for i, target in enumerate(pr.targets):
+                for k, lv in enumerate(pr.levels):
+                    base = dict(trajectory=tr.name, parameter=pr.parameter, target=target,
+                                level=float(lv), unit=pr.unit)
+                    for a, ax in enumerate(AXES):
+                        rows.append(dict(base, quantity="force", component=ax,
+                                         mae=pr.force_mae[i, k, a], rmse=pr.force_rmse[i, k, a],
+                                         mape=pr.force_mape[i, k, a], moving_error=""))
+                    for j, n in enumerate(names):
+                        mv = pr.residual_moving[i, k, j]
+                        rows.append(dict(base, quantity="residual", component=n,
+                                         mae=pr.residual_mae[i, k, j],
+                                         rmse=pr.residual_rmse[i, k, j], mape="",
+                                         moving_error="" if not np.isfinite(mv) else mv))
+    return rows
+
+
+def write_metrics_csv(result: SweepResult, path: Path) -> None:
+    """metrics.csv: one row per (trajectory, parameter, target, level, quantity, component).
+
+    Force rows: ``mae``/``rmse`` in N over the whole run, ``mape`` in % in the contact window.
+    Residual rows: ``mae``/``rmse`` of ``r - tau_ext`` in N m; ``moving_error`` the median
+    ``|r - tau_ext|`` while the joint moves (friction parameters, extreme levels).
+    """
+    cols = ["trajectory", "parameter", "target", "level", "unit", "quantity", "component",
+            "mae", "rmse", "mape", "moving_error"]
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=cols)
+        w.writeheader()
+        for row in metric_rows(result):
+            w.writerow({k: (f"{v:.9g}" if isinstance(v, (float, np.floating)) else v)
+                        for k, v in row.items()})
+
+
+def summary(result: SweepResult, files: list[str]) -> dict[str, Any]:
+    """summary.json content: settings, ideal tables, S, thresholds, residual check, timings."""
+    from .. import __version__
+
+    s = result.settings
+    names = result.robot.dof_names
+    ideal = {}
+    parts = {}
+    for tr in result.trajectories.values():
+        ic = tr.ideal
+        ideal[tr.name] = {
+            "table_4_1_residual": {n: {"mae": ic.residual_mae[j], "rmse": ic.residual_rmse[j]}
+                                   for j, n in enumerate(names)},
+            "table_4_2_force": {ax: {"mae": ic.force_mae[a], "rmse": ic.force_rmse[a],
+                                     "mape": ic.force_mape[a]} for a, ax in enumerate(AXES)},
+            "mape_window_s": list(ic.window), "samples": tr.samples,
+        }
+        parts[tr.name] = {p: {"how": pr.how, "seconds": pr.seconds, "featured": pr.featured,
+                              "rerun_deviation": pr.rerun_deviation, "targets": pr.targets}
+                          for p, pr in tr.parameters.items()}
+    return _jsonable({
+        "forceobs": __version__,
+        "study": "sensitivity of the momentum-observer force estimate to model errors "
+                 "(thesis 001, ch. 4)",
+        "settings": s.to_dict(),
+        "robot": {"name": result.robot.name, "nv": result.robot.nv, "joints": names,
+                  "frame": next(iter(result.trajectories.values())).sim_settings.get("frame")
+                  if result.trajectories else None},
+        "simulation": {t: tr.sim_settings for t, tr in result.trajectories.items()},
+        "units": {"force_mae": "N", "force_rmse": "N", "force_mape": "%", "residual": "N m",
+                  "S": "N per % (N per mm for offset)", "levels": "% (mm for offset)"},
+        "ideal": ideal,
+        "sensitivity": result.sensitivities(),
+        "thresholds": result.thresholds(),
+        "residual_check": result.residual_check(),
+        "parts": parts,
+        "timings": result.timings,
+        "notes": result.notes,
+        "thesis": THESIS,
+        "files": files,
+    })
+
+
+# ------------------------------------------------------------------ figures
+def _fig(nrows: int, ncols: int, w: float = 5.2, h: float = 2.3):  # noqa: ANN202
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axs = plt.subplots(nrows, ncols, figsize=(w * ncols, h * nrows), squeeze=False,
+                            constrained_layout=True)
+    for ax in axs.flat:
+        ax.grid(True, alpha=0.3)
+        ax.spines[["top", "right"]].set_visible(False)
+    return fig, axs
+
+
+def _save(fig, path: Path) -> None:  # noqa: ANN001
+    import matplotlib.pyplot as plt
+
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def plot_estimate(result: SweepResult, path: Path) -> None:
+    """Fig. 4.10: estimated vs true contact force, ideal case, one column per trajectory."""
+    trs = list(result.trajectories.values())
+    fig, axs = _fig(3, len(trs))
+    for c, tr in enumerate(trs):
+        for a, ax_name in enumerate(AXES):
+            ax = axs[a, c]
+            ax.plot(tr.t, tr.truth[:, a], color=COLORS["truth"], lw=2.2, label="true")
+            ax.plot(tr.t, tr.nominal[:, a], color=COLORS[ax_name], lw=1.2, ls="--",
+                    label="estimate")
+            ax.set_ylabel(f"$F_{ax_name}$ [N]")
+            if a == 0:
+                ax.set_title(f"{tr.name}: ideal case (exact model)")
+                ax.legend(loc="upper right", fontsize=8, frameon=False)
+        axs[-1, c].set_xlabel("time [s]")
+    fig.suptitle("Estimated vs true contact force (cf. thesis Fig. 4.10)", fontsize=11)
+    _save(fig, path)
+
+
+def plot_all_targets(result: SweepResult, parameter: str, which: str, path: Path) -> None:
+    """Fig. 4.15/4.16 (``which="all"``) or 4.17/4.18 (``"one"``): estimates at the extreme levels."""
+    trs = [tr for tr in result.trajectories.values() if parameter in tr.parameters]
+    fig, axs = _fig(3, len(trs))
+    for c, tr in enumerate(trs):
+        pr = tr.parameters[parameter]
+        s = pr.series
+        lo, hi = pr.levels.min(), pr.levels.max()
+        who = "all joints" if which == "all" else pr.featured
+        if parameter == "offset":
+            who = "x, y and z" if which == "all" else f"axis {pr.featured}"
+        for a, ax_name in enumerate(AXES):
+            ax = axs[a, c]
+            ax.plot(tr.t, tr.truth[:, a], color=COLORS["truth"], lw=2.2, label="true")
+            ax.plot(s["t"], s[f"{which}_hi"][:, a], color=COLORS[ax_name], lw=1.1, ls="--",
+                    label=f"{hi:+g} {pr.unit}")
+            ax.plot(s["t"], s[f"{which}_lo"][:, a], color=COLORS[ax_name], lw=1.1, ls=":",
+                    alpha=0.8, label=f"{lo:+g} {pr.unit}")
+            ax.set_ylabel(f"$F_{ax_name}$ [N]")
+            if a == 0:
+                ax.set_title(f"{tr.name}: {parameter} error on {who}")
+                ax.legend(loc="upper right", fontsize=8, frameon=False, ncol=3)
+        axs[-1, c].set_xlabel("time [s]")
+    ref = "4.15/4.16" if which == "all" else "4.17/4.18"
+    fig.suptitle(f"Force estimate with a {parameter} error (cf. thesis Fig. {ref})", fontsize=11)
+    _save(fig, path)
+
+
+def plot_error_vs_uncertainty(result: SweepResult, parameter: str, path: Path) -> None:
+    """Fig. 4.19/4.20: MAE and RMSE per axis vs the uncertainty of one target, with the fit."""
+    from . import metrics
+
+    trs = [tr for tr in result.trajectories.values() if parameter in tr.parameters]
+    fig, axs = _fig(2, len(trs), h=2.9)
+    for c, tr in enumerate(trs):
+        pr = tr.parameters[parameter]
+        i = pr.targets.index(pr.featured)
+        u = pr.levels
+        for r, (name, arr) in enumerate((("MAE", pr.force_mae), ("RMSE", pr.force_rmse))):
+            ax = axs[r, c]
+            for a, ax_name in enumerate(AXES):
+                y = arr[i, :, a]
+                fit = metrics.sensitivity(u, y)
+                ax.plot(u, y, "o", ms=3.5, color=COLORS[ax_name])
+                uu = np.linspace(u.min(), u.max(), 101)
+                ax.plot(uu, fit["S"] * np.abs(uu) + fit["E0"], "-", lw=1, color=COLORS[ax_name],
+                        label=f"{ax_name}: S = {fit['S']:.3g} N/{pr.unit} (R² {fit['r2']:.3f})")
+            ax.set_ylabel(f"$E_{{{name.lower()}}}$ [N]")
+            ax.legend(fontsize=7.5, frameon=False, loc="upper center")
+            if r == 0:
+                ax.set_title(f"{tr.name}: {parameter} error on {pr.featured}")
+        axs[-1, c].set_xlabel(f"uncertainty [{pr.unit}]")
+    fig.suptitle(f"Force error vs {parameter} uncertainty, one target (cf. thesis Fig. "
+                 "4.19/4.20)", fontsize=11)
+    _save(fig, path)
+
+
+def plot_sensitivity(result: SweepResult, parameter: str, path: Path) -> None:
+    """Fig. 4.21/4.22: |S| per target and axis (MAE bars solid, RMSE hatched)."""
+    sens = [r for r in result.sensitivities() if r["parameter"] == parameter
+            and r["target"] != "all"]
+    trs = [tr for tr in result.trajectories.values() if parameter in tr.parameters]
+    fig, axs = _fig(1, len(trs), w=max(5.2, 0.75 * len(trs[0].parameters[parameter].targets)),
+                    h=3.4)
+    for c, tr in enumerate(trs):
+        pr = tr.parameters[parameter]
+        targets = pr.targets[:-1]
+        x = np.arange(len(targets))
+        ax = axs[0, c]
+        width = 0.13
+        for a, ax_name in enumerate(AXES):
+            for m, (metric, hatch) in enumerate((("mae", None), ("rmse", "///"))):
+                vals = [abs(next(r["S"] for r in sens if r["trajectory"] == tr.name and
+                                 r["target"] == t and r["axis"] == ax_name and
+                                 r["metric"] == metric) or 0.0) for t in targets]
+                off = (a * 2 + m - 2.5) * width
+                ax.bar(x + off, vals, width, color=COLORS[ax_name], hatch=hatch,
+                       alpha=0.9 if m == 0 else 0.55, edgecolor="white" if m == 0 else
+                       COLORS[ax_name], label=f"$S_{{{metric}}}$ {ax_name}")
+        ax.set_xticks(x, [t.replace("joint", "j") for t in targets])
+        ax.set_ylabel(f"|S| [N/{pr.unit}]")
+        ax.set_title(f"{tr.name}: sensitivity to {parameter}")
+        ax.legend(fontsize=7, frameon=False, ncol=3)
+    fig.suptitle("Sensitivity S per joint and axis (cf. thesis Fig. 4.21/4.22)", fontsize=11)
+    _save(fig, path)
+
+
+def plot_mape(result: SweepResult, parameter: str, path: Path) -> None:
+    """Fig. 4.23/4.24: MAPE in the contact window vs the all-joint uncertainty."""
+    lim = result.settings.mape_limit
+    th = [r for r in result.thresholds() if r["parameter"] == parameter]
+    trs = [tr for tr in result.trajectories.values() if parameter in tr.parameters]
+    fig, axs = _fig(1, len(trs), h=3.4)
+    for c, tr in enumerate(trs):
+        pr = tr.parameters[parameter]
+        i = pr.targets.index("all")
+        ax = axs[0, c]
+        for a, ax_name in enumerate(AXES):
+            lvl = next(r["level"] for r in th if r["trajectory"] == tr.name
+                       and r["axis"] == ax_name)
+            lab = f"{ax_name}: 10 % at {lvl:.2g} {pr.unit}" if lvl is not None and \
+                np.isfinite(lvl) else f"{ax_name}: < {lim:g} % in range"
+            ax.plot(pr.levels, pr.force_mape[i, :, a], "o-", ms=3, lw=1.2,
+                    color=COLORS[ax_name], label=lab)
+        ax.axhline(lim, color="k", ls="--", lw=0.9)
+        ax.set_xlabel(f"uncertainty on all joints [{pr.unit}]")
+        ax.set_ylabel("$E_{mape}$ [%]")
+        w0, w1 = tr.ideal.window
+        ax.set_title(f"{tr.name}: MAPE in {w0:.2f}-{w1:.2f} s")
+        ax.legend(fontsize=8, frameon=False)
+    fig.suptitle(f"MAPE vs {parameter} uncertainty on all joints (cf. thesis Fig. 4.23/4.24)",
+                 fontsize=11)
+    _save(fig, path)
+
+
+def figure_jobs(result: SweepResult) -> list[tuple[str, str, tuple]]:
+    """``(file name, function name, extra args)`` of every figure of the report."""
+    jobs: list[tuple[str, str, tuple]] = [("fig_4_10_estimate.png", "plot_estimate", ())]
+    for p in result.settings.parameters:
+        jobs += [
+            (f"fig_4_15_{p}_all.png", "plot_all_targets", (p, "all")),
+            (f"fig_4_17_{p}_one.png", "plot_all_targets", (p, "one")),
+            (f"fig_4_19_{p}_error.png", "plot_error_vs_uncertainty", (p,)),
+            (f"fig_4_21_{p}_sensitivity.png", "plot_sensitivity", (p,)),
+            (f"fig_4_23_{p}_mape.png", "plot_mape", (p,)),
+        ]
+    return jobs
+
+
+def _render(result: SweepResult, jobs: list[tuple[str, str, tuple]], folder: str) -> None:
+    for name, func, extra in jobs:
+        globals()[func](result, *extra, Path(folder) / name)
+
+
+def render_figures(result: SweepResult, folder: Path, *, processes: int = 1) -> list[str]:
+    """Draw every figure into ``folder``; with ``processes > 1`` split over forked workers."""
+    jobs = figure_jobs(result)
+    if processes > 1 and len(jobs) > 2 and hasattr(os, "fork"):
+        import multiprocessing as mp
+
+        ctx = mp.get_context("fork")
+        chunks = [jobs[k::processes] for k in range(processes)]
+        procs = [ctx.Process(target=_render, args=(result, ch, str(folder))) for ch in chunks[1:]]
+        for p in procs:
+            p.start()
+        _render(result, chunks[0], str(folder))
+        for p in procs:
+            p.join()
+        bad = [p.exitcode for p in procs if p.exitcode != 0]
+        if bad:
+            raise RuntimeError(f"figure worker failed with exit code {bad[0]}")
+    else:
+        _render(result, jobs, str(folder))
+    return [name for name, _, _ in jobs]
+
+
+# ------------------------------------------------------------------ html
+def _fmt(v: Any, digits: int = 4) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "–"
+    if isinstance(v, float):
+        return f"{v:.{digits}g}"
+    return html.escape(str(v))
+
+
+def _table(header: list[str], rows: list[list[Any]]) -> str:
+    head = "".join(f"<th>{html.escape(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td>{_fmt(c)}</td>" for c in r) + "</tr>" for r in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def index_html(summ: dict[str, Any], images: list[str], extra: list[str]) -> str:
+    """The report page: settings, ideal tables, thresholds, sensitivities, figures."""
+    s = summ["settings"]
+    parts = []
+    parts.append(f"<h1>Sensitivity sweep: {html.escape(str(s['robot']))}</h1>")
+    parts.append("<p>How wrong the momentum observer's contact-force estimate gets when its model "
+                 "is wrong (thesis 001, ch. 4). The simulated robot never changes; only the "
+                 "observer's model does.</p>")
+    parts.append("<h2>Settings</h2>" + _table(["setting", "value"],
+                                              [[k, json.dumps(v)] for k, v in s.items()]))
+    for traj, ic in summ["ideal"].items():
+        t41 = [[j, d["mae"], d["rmse"]] for j, d in ic["table_4_1_residual"].items()]
+        t42 = [[a, d["mae"], d["rmse"], d["mape"]] for a, d in ic["table_4_2_force"].items()]
+        w = ic["mape_window_s"]
+        parts.append(f"<h2>Ideal case, {html.escape(traj)}</h2><div class='row'>"
+                     "<div><h3>Table 4.1: residual r - τ<sub>ext</sub> [N m]</h3>"
+                     + _table(["joint", "MAE", "RMSE"], t41) + "</div><div>"
+                     f"<h3>Table 4.2: force [N], MAPE [%] in {w[0]:.3f}-{w[1]:.3f} s</h3>"
+                     + _table(["axis", "MAE", "RMSE", "MAPE"], t42) + "</div></div>")
+    th = [[r["trajectory"], r["parameter"], r["axis"], r["level"], r["level_neg"], r["level_pos"],
+           r["unit"]] for r in summ["thresholds"]]
+    parts.append(f"<h2>Uncertainty on all joints at which MAPE reaches {s['mape_limit']:g} %</h2>"
+                 "<p>Thesis (Coulomb): about 1 % for x and y, 5 % (trajectory 1) and 3 % "
+                 "(trajectory 2) for z. – : not reached in the swept range.</p>"
+                 + _table(["trajectory", "parameter", "axis", "level", "negative side",
+                           "positive side", "unit"], th))
+    rc = summ["residual_check"]
+    if rc:
+        parts.append("<h2>Residual error = injected Coulomb error</h2>"
+                     "<p>Median |r - τ<sub>ext</sub>| while the joint moves, all joints at the "
+                     "largest level (thesis: 0.3 N m for 10 % of 3 N m).</p>"
+                     + _table(["trajectory", "joint", "level %", "injected N m",
+                               "residual error N m"],
+                              [[r["trajectory"], r["joint"], r["level_pct"], r["injected"],
+                                r["residual_error"]] for r in rc]))
+    sens = [[r["trajectory"], r["parameter"], r["target"], r["axis"], r["metric"], r["S"],
+             r["r2"], r["S_neg"], r["S_pos"], r["unit"]] for r in summ["sensitivity"]]
+    parts.append("<h2>Sensitivity S (slope of the error against |uncertainty|)</h2>"
+                 "<p>Thesis: S up to about 0.3 N/% (x, y, joint 3, trajectory 1) and 0.5 N/% "
+                 "(z, joint 4, trajectory 2).</p><details><summary>all fits</summary>"
+                 + _table(["trajectory", "parameter", "target", "axis", "metric", "S", "R²",
+                           "S (neg)", "S (pos)", "unit"], sens) + "</details>")
+    parts.append("<h2>Figures</h2>" + "".join(
+        f"<figure><img src='{html.escape(im)}' alt='{html.escape(im)}'>"
+        f"<figcaption>{html.escape(im)}</figcaption></figure>" for im in images))
+    parts += extra
+    if summ.get("notes"):
+        parts.append("<h2>Notes</h2><ul>" + "".join(f"<li>{html.escape(n)}</li>"
+                                                    for n in summ["notes"]) + "</ul>")
+    t = summ.get("timings", {})
+    parts.append("<p class='small'>Files: metrics.csv, summary.json. Wall time: "
+                 + ", ".join(f"{k} {v:.2f} s" for k, v in t.items()) + ".</p>")
+    style = ("body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;color:#222}"
+             "table{border-collapse:collapse;font-size:13px;margin:.5em 0}"
+             "td,th{border:1px solid #ccc;padding:2px 8px;text-align:right}"
+             "th{background:#f2f2f2}.row{display:flex;gap:2em;flex-wrap:wrap}"
+             "img{max-width:100%;border:1px solid #eee}.small{color:#777;font-size:12px}")
+    return ("<!doctype html><html><head><meta charset='utf-8'><title>forceobs sweep</title>"
+            f"<style>{style}</style></head><body>" + "\n".join(parts) + "</body></html>\n")
+
+
+# ------------------------------------------------------------------ writer
+def write_report(result: SweepResult, out: Path, *, processes: int = 1,
+                 run_html: bool = True) -> dict[str, Any]:
+    """Write metrics.csv, summary.json, the PNGs and index.html into ``out`` atomically.
+
+    Everything is built in a temporary folder inside ``out`` and moved in at the end
+    (``summary.json`` and ``index.html`` last). Returns the summary.
+
+    Args:
+        processes: Forked processes drawing the figures.
+        run_html: Also write the browser view of the nominal run (first trajectory) when
+            :func:`forceobs.viz.save_run_html` is available.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=out, prefix=".report-", suffix=".tmp"))
+    try:
+        write_metrics_csv(result, tmp / "metrics.csv")
+        images = render_figures(result, tmp, processes=processes)
+        extra: list[str] = []
+        files = ["metrics.csv", *images]
+        if run_html:
+            view = _run_view(result, tmp)
+            if view:
+                files.append(view)
+                extra.append(f"<h2>Nominal run in the browser</h2><p><a href='{view}'>{view}</a>"
+                             " (robot, contact trail, true and estimated force).</p>")
+        files += ["summary.json", "index.html"]
+        summ = summary(result, files)
+        (tmp / "summary.json").write_text(json.dumps(summ, indent=1) + "\n")
+        (tmp / "index.html").write_text(index_html(summ, images, extra))
+        for name in files:                      # summary.json, index.html last
+            os.replace(tmp / name, out / name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return summ
+
+
+def _run_view(result: SweepResult, folder: Path) -> str | None:
+    """The nominal run's browser page via the view engineer's ``save_run_html``, if present."""
+    try:
+        from ..viz import save_run_html
+    except ImportError:
+        result.notes.append("browser view of the nominal run skipped: forceobs.viz.save_run_html "
+                            "is not available")
+        return None
+    log = getattr(result, "nominal_log", None)
+    est = getattr(result, "nominal_estimate", None)
+    if log is None:
+        return None
+    name = f"run_{next(iter(result.trajectories))}.html"
+    try:
+        save_run_html(result.robot, log, est, path=folder / name)
+    except Exception as exc:  # noqa: BLE001 - the view is optional, the report is not
+        result.notes.append(f"browser view of the nominal run skipped: {type(exc).__name__}: "
+                            f"{exc}")
+        return None
+    return name
