@@ -9,7 +9,7 @@ CONTACT = 0xD62728
 #: Ground-truth contact force (from the log).
 TRUE_FORCE = 0x1F77B4
 #: Estimated contact force (observer output).
-ESTIMATE = 0xFF7F0E
+ESTIMATE = 0xE040C0
 #: Per-joint residual arrows.
 RESIDUAL = 0x9467BD
 #: Table / contact surface.

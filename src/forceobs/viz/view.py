@@ -34,6 +34,7 @@ TRAIL_CHUNKS = 60
 MAX_TRAIL_POINTS = 3000
 ARROW_TARGET = 0.25  # m: length of the largest force arrow
 RESIDUAL_TARGET = 0.15  # m: length of the largest residual arrow
+RESIDUAL_OFFSET = 0.08  # m: residual arrows start this far along the joint axis
 CAMERA_DIRECTION = np.array([0.45, -1.0, 0.5])  # eye offset direction from the scene centre
 
 
@@ -178,7 +179,7 @@ class View:
             self._draw_trail()
         self.vis["tool"].set_object(mg.Sphere(0.012), shapes.material(0x222222))
         if true_force and log.wrench is not None:
-            shapes.set_arrow(self.vis["forces/true"], colors.TRUE_FORCE, radius=0.008)
+            shapes.set_arrow(self.vis["forces/true"], colors.TRUE_FORCE, radius=0.005)
         self.title = f"forceobs view: {robot.name}"
         self._frame_camera()
         self.show_sample(self._default_sample())
@@ -232,8 +233,8 @@ class View:
                 raise ViewerError(f"estimate reference {track.reference!r}; use world, local or "
                                   "local_world_aligned")
             self._est_force = f
-            shapes.set_arrow(self.vis["forces/estimate"], colors.ESTIMATE, radius=0.006,
-                             opacity=0.9)
+            shapes.set_arrow(self.vis["forces/estimate"], colors.ESTIMATE, radius=0.011,
+                             opacity=0.55)
         self._est_residual = None
         if residual_arrows and track.residual is not None:
             r = resample(track.residual, track.t, log_t)
@@ -317,8 +318,10 @@ class View:
                 continue
             col = pin.getJointJacobian(model, data, jid, pin.LOCAL_WORLD_ALIGNED)[:, joint.idx_v]
             axis = col[3:] if np.linalg.norm(col[3:]) > 1e-9 else col[:3]
-            out[f"residual/j{joint.idx_v}"] = shapes.arrow_pose(
-                data.oMi[jid].translation, axis * self._est_residual[k, joint.idx_v] * m_per)
+            r = self._est_residual[k, joint.idx_v]
+            # start just outside the link (arrows along the axis would hide inside it)
+            start = data.oMi[jid].translation + axis * np.sign(r) * RESIDUAL_OFFSET
+            out[f"residual/j{joint.idx_v}"] = shapes.arrow_pose(start, axis * r * m_per)
         return out
 
     def show_sample(self, k: int) -> None:

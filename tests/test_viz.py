@@ -1,0 +1,208 @@
+"""Browser view without a browser: geometry of arrows, animation keys, HTML export, server, CLI."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import umsgpack
+
+import forceobs
+from forceobs.cli import main
+from forceobs.viz import PortInUse, View, save_run_html, start_server
+from forceobs.viz.animation import sample_times
+from forceobs.viz.shapes import arrow_pose, homogeneous, rotation_y_to
+from forceobs.viz.view import nice_step
+
+from browser import synthetic_log
+
+
+def _decoded(view: View) -> list[dict]:
+    return [umsgpack.unpackb(c) for c in view.recorder.packed_commands()]
+
+
+def test_rotation_y_to_is_a_rotation_onto_the_direction(rng):
+    for _ in range(20):
+        d = rng.normal(size=3)
+        R = rotation_y_to(d)
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+        assert np.linalg.det(R) == pytest.approx(1.0)
+        np.testing.assert_allclose(R[:, 1], d / np.linalg.norm(d), atol=1e-12)
+
+
+def test_arrow_spans_origin_to_tip(rng):
+    for _ in range(10):
+        o, v = rng.normal(size=3), rng.normal(size=3) * 0.2
+        p = arrow_pose(o, v)
+        G = p.group
+        # the unit cylinders are centred on their origin and Y-aligned
+        tail = G @ homogeneous(None, p.shaft_position, p.shaft_scale) @ [0, -0.5, 0, 1]
+        tip = G @ homogeneous(None, p.head_position, p.head_scale) @ [0, 0.5, 0, 1]
+        np.testing.assert_allclose(tail[:3], o, atol=1e-12)
+        np.testing.assert_allclose(tip[:3], o + v, atol=1e-12)
+    hidden = arrow_pose(np.zeros(3), np.zeros(3))
+    assert hidden.shaft_scale.max() < 1e-5 and hidden.head_scale.max() < 1e-5
+
+
+def test_nice_step_is_the_next_1_2_5_number():
+    assert [nice_step(x) for x in (0.7, 1.0, 1.3, 3.0, 7.0, 12.0, 0.004)] == \
+        [1.0, 1.0, 2.0, 5.0, 10.0, 20.0, 0.005]
+
+
+def test_sample_times_real_speed_and_slow_motion():
+    t = np.arange(0, 2.0005, 1e-3)
+    idx, fps = sample_times(t, 30.0, 1.0, 10_000)
+    assert fps == 30.0 and len(idx) == 61
+    np.testing.assert_allclose(t[idx], np.arange(61) / 30.0, atol=5e-4)
+    idx, fps = sample_times(t, 30.0, 0.5, 10_000)  # half speed: twice the frames
+    assert len(idx) == 121
+    np.testing.assert_allclose(t[idx], np.arange(121) * 0.5 / 30.0, atol=5e-4)
+    idx, fps = sample_times(t, 30.0, 1.0, 11)  # capped: fps lowered to fit
+    assert len(idx) == 11 and fps == pytest.approx(5.0)
+
+
+@pytest.fixture(scope="module")
+def ulna_log(ulna7):
+    return synthetic_log(ulna7, duration=2.0, dt=0.01)
+
+
+def test_scene_has_robot_table_trail_and_arrows(ulna7, ulna_log):
+    view = View(ulna7)
+    view.show_log(ulna_log)
+    paths = {c["path"] for c in _decoded(view) if c["type"] == "set_object"}
+    n_visuals = ulna7.visual_model().ngeoms
+    assert sum(p.startswith("/meshcat/robot/visuals/") for p in paths) == n_visuals
+    assert {"/meshcat/table", "/meshcat/forces/true/shaft", "/meshcat/tool"} <= paths
+    assert any(p.startswith("/meshcat/trail/") for p in paths)
+    # the trail is red exactly where the log is in contact (thesis fig. 3.2)
+    dots = [c for c in _decoded(view) if c["path"].endswith("/dots")]
+    colors = np.concatenate([np.frombuffer(c["object"]["geometries"][0]["data"]["attributes"]
+                                           ["color"]["array"].data, np.float32).reshape(-1, 3)
+                             for c in dots])
+    red = colors[:, 0] > 0.6
+    assert 0.2 < red.mean() < 0.45  # contact is the middle third of the run (chunk ends repeat)
+    # table: top face at the settings' origin
+    table = next(c for c in _decoded(view) if c["path"] == "/meshcat/table"
+                 and c["type"] == "set_transform")
+    T = np.array(table["matrix"]).reshape(4, 4).T
+    top = T @ [0, 0, 0.01, 1]
+    np.testing.assert_allclose(top[:3], ulna_log.settings["table"]["origin"], atol=1e-9)
+
+
+def test_animation_keys_follow_the_forward_kinematics(ulna7, ulna_log):
+    view = View(ulna7)
+    view.show_log(ulna_log)
+    anim = view.animate(speed=0.5, fps=20.0)
+    clip = anim.clips["/meshcat/tool"]["position"]
+    assert anim.fps == 20.0 and len(clip.times) == int(np.floor(ulna_log.t[-1] / 0.5 * 20)) + 1
+    data = ulna7.model.createData()
+    fid = ulna7.frame_id()
+    for f in (0, 7, len(clip.times) - 1):
+        k = int(np.argmin(np.abs(ulna_log.t - f * 0.5 / 20.0)))
+        pin.framesForwardKinematics(ulna7.model, data, ulna_log.q[k])
+        np.testing.assert_allclose(clip.values[3 * f:3 * f + 3], data.oMf[fid].translation,
+                                   atol=1e-12)
+    # every robot visual is animated, and the page gets a set_animation command
+    vis = [p for p in anim.clips if p.startswith("/meshcat/robot/visuals/")]
+    assert len(vis) == ulna7.visual_model().ngeoms
+    assert any(c["type"] == "set_animation" for c in _decoded(view))
+
+
+def test_estimate_in_local_axes_is_drawn_in_world_axes(ulna7, ulna_log):
+    view = View(ulna7)
+    view.show_log(ulna_log)
+    f_world = ulna_log.wrench[:, :3] + np.array([1.0, -2.0, 0.5])
+    data = ulna7.model.createData()
+    fid = ulna7.frame_id()
+    f_local = np.empty_like(f_world)
+    for k, q in enumerate(ulna_log.q):
+        pin.framesForwardKinematics(ulna7.model, data, q)
+        f_local[k] = data.oMf[fid].rotation.T @ f_world[k]
+    est = forceobs.viz.EstimateTrack(ulna_log.t, f_local, reference="local")
+    view.show_estimate(est)
+    np.testing.assert_allclose(view._est_force, f_world, atol=1e-9)
+
+
+def test_estimate_file_at_other_times_is_resampled(ulna7, ulna_log, tmp_path):
+    t2 = ulna_log.t[::2]
+    force = np.column_stack([t2, 2 * t2, np.ones_like(t2)])
+    np.savez(tmp_path / "est.npz", t=t2, force=force, residual=np.zeros((len(t2), 7)),
+             condition=np.ones(len(t2)), settings='{"frame": "tool"}')
+    view = View(ulna7)
+    view.show_log(ulna_log)
+    view.show_estimate(tmp_path / "est.npz", residual_arrows=True)
+    np.testing.assert_allclose(view._est_force[:-1, 0], np.minimum(ulna_log.t[:-1], t2[-1]))
+    assert any(c["path"].startswith("/meshcat/residual/j6") for c in _decoded(view))
+
+
+def test_save_html_is_self_contained(ulna7, ulna_log, tmp_path):
+    out = save_run_html(ulna7, ulna_log, ulna_log.wrench * 1.1, path=tmp_path / "r" / "run.html")
+    text = out.read_text()
+    assert "MeshCat.Viewer" in text and "handle_command_bytearray" in text
+    assert "src=\"main.min.js\"" not in text and "http://" not in text.split("<script>")[0]
+    assert "estimated contact force" not in text  # legend travels as an embedded command
+    assert not list(out.parent.glob(".*"))  # atomic: no temporary left behind
+
+
+def test_server_binds_loopback_only_and_reports_taken_ports():
+    def listeners(port):
+        rows = []
+        for name in ("/proc/net/tcp", "/proc/net/tcp6"):
+            with open(name) as fh:
+                for line in fh.readlines()[1:]:
+                    local, state = line.split()[1], line.split()[3]
+                    addr, p = local.rsplit(":", 1)
+                    if state == "0A" and int(p, 16) == port:
+                        rows.append(addr)
+        return rows
+
+    with start_server() as srv:
+        assert srv.web_url.startswith("http://127.0.0.1:")
+        assert listeners(srv.port) == ["0100007F"]  # 127.0.0.1, no 0.0.0.0 or ::
+        zport = int(srv.zmq_url.rsplit(":", 1)[1])
+        assert listeners(zport) == ["0100007F"]
+        with pytest.raises(PortInUse, match=str(srv.port)):
+            start_server(port=srv.port)
+        with start_server() as other:  # default: the next free port
+            assert other.port != srv.port and other.alive
+    assert not srv.alive
+
+
+def test_view_sends_to_a_live_server(ulna7, ulna_log):
+    with View(ulna7, serve=True) as view:
+        assert view.url.startswith("http://127.0.0.1:")
+        view.show_log(ulna_log)
+        with socket.create_connection(("127.0.0.1", view.server.port), timeout=5) as s:
+            s.sendall(b"GET /static/ HTTP/1.0\r\n\r\n")
+            page = s.recv(65536).decode(errors="replace")
+        assert "200 OK" in page and "forceobs-legend" in page
+    with pytest.raises(forceobs.viz.ViewerError, match="no Meshcat server"):
+        from forceobs.viz.recorder import ZmqLink
+
+        ZmqLink("tcp://127.0.0.1:5", timeout=0.3)
+
+
+def test_cli_html_and_errors(ulna7, ulna_log, tmp_path, capsys):
+    ulna_log.save(tmp_path / "run.npz")
+    out = tmp_path / "run.html"
+    assert main(["view", str(tmp_path / "run.npz"), "--html", str(out), "--speed", "0.5"]) == 0
+    assert out.stat().st_size > 100_000
+    capsys.readouterr()
+    assert main(["view", str(tmp_path / "missing.npz"), "--html", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "missing.npz" in err[0]
+    assert main(["view", str(tmp_path / "run.npz"), "--html", str(out), "--port", "7000"]) == 2
+    assert main(["view", str(tmp_path / "run.npz"), "--html", str(out), "--speed", "0"]) == 2
+    bare = forceobs.JointLog(ulna_log.t, ulna_log.q, ulna_log.v, ulna_log.tau)
+    bare.save(tmp_path / "bare.npz")
+    assert main(["view", str(tmp_path / "bare.npz"), "--html", str(out)]) == 2
+    assert "--robot" in capsys.readouterr().err
+    proc = subprocess.run([sys.executable, "-m", "forceobs", "view", str(tmp_path / "bare.npz"),
+                           "--robot", "ulna7", "--html", str(tmp_path / "bare.html")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "bare.html").is_file()
