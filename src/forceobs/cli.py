@@ -18,7 +18,9 @@ from .errors import ForceobsError
 #: Modules of forceobs.commands, one per sub-command (or group), in help order.
 COMMAND_MODULES: tuple[str, ...] = (
     "observe",
+    "simulate",
     "view",
+    "sweep",
 )
 
 

@@ -119,13 +119,14 @@ class Table:
         zero = np.zeros(3)
 
         def contact(p: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, bool]:
-            dx, dy, dz = p[0] - ox, p[1] - oy, p[2] - oz
+            px, py, pz = p.tolist()
+            dx, dy, dz = px - ox, py - oy, pz - oz
             x = -(nx * dx + ny * dy + nz * dz)            # penetration depth, m
             if x <= 0.0:
                 return zero, False
             if abs(ax * dx + ay * dy + az * dz) > hx or abs(bx * dx + by * dy + bz * dz) > hy:
                 return zero, False
-            vx, vy, vz = v[0], v[1], v[2]
+            vx, vy, vz = v.tolist()
             vn = nx * vx + ny * vy + nz * vz              # outward normal velocity
             xa = x ** alpha
             fn = k * xa - lam * xa * vn                   # eq. 3.1, xdot = -vn

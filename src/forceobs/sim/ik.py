@@ -36,7 +36,7 @@ def start_posture(robot) -> np.ndarray:  # noqa: ANN001
 
 def solve_ik(robot, frame: int, positions: np.ndarray, rotation: np.ndarray | None,  # noqa: ANN001
              q_init: np.ndarray, posture: np.ndarray | None = None, *, damping: float = 1e-4,
-             null_gain: float = 0.2, tol: float = 1e-10, max_iter: int = 200,
+             null_gain: float = 1.0, tol: float = 1e-9, max_iter: int = 200,
              times: np.ndarray | None = None) -> np.ndarray:
     """Joint positions that put ``frame`` at each target, warm-started along the path.
 
@@ -48,7 +48,8 @@ def solve_ik(robot, frame: int, positions: np.ndarray, rotation: np.ndarray | No
         q_init: Start guess for the first target, shape (nq,).
         posture: Null-space posture (nq,), default ``q_init``.
         damping: Damping ``lambda`` of the pseudo-inverse.
-        null_gain: Gain of the posture task per iteration.
+        null_gain: Gain of the posture task per iteration (1: Newton step on
+            ``min |q - posture|^2`` in the task's null space).
         tol: Stop when the task error norm is below this (m, rad).
         max_iter: Iterations per target (the first one gets 10x more).
         times: Time of each target in s, for error messages.
@@ -69,6 +70,8 @@ def solve_ik(robot, frame: int, positions: np.ndarray, rotation: np.ndarray | No
     LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
     for i, target in enumerate(np.asarray(positions, float)):
         err_norm = np.inf
+        if i >= 2 and model.nq == model.nv:   # predict along the path: fewer iterations
+            q = 2.0 * out[i - 1] - out[i - 2]
         limit = max_iter * (10 if i == 0 else 1)
         for it in range(limit):
             pin.framesForwardKinematics(model, data, q)
@@ -78,19 +81,23 @@ def solve_ik(robot, frame: int, positions: np.ndarray, rotation: np.ndarray | No
             if rotation is not None:
                 e[3:] = oMf.rotation @ pin.log3(oMf.rotation.T @ rotation)
             err_norm = float(np.linalg.norm(e))
-            if err_norm < tol:
-                break
             J = pin.computeFrameJacobian(model, data, q, frame, LWA)[:m]
             JJt = J @ J.T
             step = J.T @ np.linalg.solve(JJt + lam2 * np.eye(m), e)
+            null = 0.0
             if model.nv > m:  # projector of the (undamped) pseudo-inverse: no leak into the task
                 P = eye - J.T @ np.linalg.solve(JJt + 1e-12 * np.eye(m), J)
-                step += P @ (null_gain * pin.difference(model, q, posture))
+                dn = P @ (null_gain * pin.difference(model, q, posture))
+                null = float(np.abs(dn).max())
+                step += dn
+            # converged on the task AND on the posture (a unique, smooth redundancy resolution)
+            if err_norm < tol and null < 10 * tol:
+                break
             big = np.abs(step).max()
             if big > 0.2:                                 # keep far-away first solves stable
                 step *= 0.2 / big
             q = pin.integrate(model, q, step)
-        if err_norm >= max(tol * 100, 1e-8):
+        if err_norm >= max(tol * 10, 1e-8):
             when = f" at t = {times[i]:.3f} s" if times is not None else f" (sample {i})"
             raise ConvergenceError(
                 f"inverse kinematics of frame {model.frames[frame].name!r}{when}", err_norm,
@@ -136,7 +143,7 @@ def tool_rotation(robot, frame: int, table: Table, task: WipingTask,  # noqa: AN
 
 def plan_reference(robot, task: WipingTask, table: Table, force: float,  # noqa: ANN001
                    control_dt: float, *, frame: str | int | None = None,
-                   posture: np.ndarray | None = None, knot_dt: float = 0.005) -> Reference:
+                   posture: np.ndarray | None = None, knot_dt: float = 0.01) -> Reference:
     """Joint reference of a wiping task at the control rate (IK on knots + cubic spline).
 
     Args:

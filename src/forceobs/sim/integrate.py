@@ -45,6 +45,10 @@ class Plant:
         self.joint = model.frames[frame].parentJoint
         self.jMf = model.frames[frame].placement
         self.contact = table.kernel() if table is not None else None
+        if table is not None:
+            n_, o_ = table.normal, table.origin.copy()
+            self._height = lambda p: float(n_ @ (p - o_))
+        self._tool_velocity = np.zeros(3)
         self.fext = pin.StdVec_Force()
         for _ in range(model.njoints):
             self.fext.append(pin.Force.Zero())
@@ -63,27 +67,38 @@ class Plant:
         self.force = self._zero3
         self.in_contact = False
         self.stick_steps = 0
+        if self.contact is not None:
+            self._update = self._make_update()
 
     # ------------------------------------------------------------------ contact
     def update_contact(self, q: np.ndarray, v: np.ndarray) -> None:
         """Contact force at state ``(q, v)`` into :attr:`force` / :attr:`fext` (world axes)."""
-        if self.contact is None:
-            return
-        model, data = self.model, self.data
-        pin.forwardKinematics(model, data, q, v)
-        oMf = pin.updateFramePlacement(model, data, self.frame)
-        vel = pin.getFrameVelocity(model, data, self.frame,
-                                   pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
-        f, touching = self.contact(oMf.translation, vel)
-        self.in_contact = touching
-        if f is self._zero3:
-            if self.force is not self._zero3:
-                self.fext[self.joint] = self._zero_force
-            self.force = self._zero3
-            return
-        self.force = f
-        # point force at the frame origin: in frame axes, then moved to the parent joint
-        self.fext[self.joint] = self.jMf.act(pin.Force(oMf.rotation.T @ f, self._zero3))
+        if self.contact is not None:
+            self._update(q, v)
+
+    def _make_update(self):  # noqa: ANN202 - the contact update with every lookup bound once
+        model, data, fid, joint = self.model, self.data, self.frame, self.joint
+        fk, ufp, gfv = pin.forwardKinematics, pin.updateFramePlacement, pin.getFrameVelocity
+        lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        Force, act = pin.Force, self.jMf.act
+        contact, fext, zero3, zero_force = self.contact, self.fext, self._zero3, self._zero_force
+
+        def update(q: np.ndarray, v: np.ndarray) -> None:
+            fk(model, data, q, v)
+            oMf = ufp(model, data, fid)
+            vel = gfv(model, data, fid, lwa).linear
+            self._tool_velocity = vel
+            f, self.in_contact = contact(oMf.translation, vel)
+            if f is zero3:
+                if self.force is not zero3:
+                    fext[joint] = zero_force
+                    self.force = zero3
+                return
+            self.force = f
+            # point force at the frame origin: in frame axes, then moved to the parent joint
+            fext[joint] = act(Force(oMf.rotation.T @ f, zero3))
+
+        return update
 
     def tau_ext(self, q: np.ndarray) -> np.ndarray:
         """True external joint torque ``J^T [f; 0]`` in N m for the current :attr:`force`."""
@@ -120,6 +135,51 @@ class Plant:
         v_free = v_new + A @ f
         f = _box_friction(A, v_free, self.coulomb, sticky, s_new)
         return f, v_free - A @ f
+
+    # ------------------------------------------------------------------ fast path
+    def euler_interval(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, n: int
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """``n`` semi-implicit Euler steps under a held torque (the lean inner loop).
+
+        The contact at ``(q, v)`` must be current (:meth:`update_contact`). When the tool is
+        more than 1 cm above the table at the start, and too slow to close that gap within the
+        interval, the contact checks of the interval are skipped.
+        """
+        model, data, fext = self.model, self.data, self.fext
+        aba, sign = pin.aba, np.sign
+        update = self._update if self.contact is not None else None
+        coulomb = self.coulomb
+        check = self.contact is not None and not self._far(h * n)
+        if coulomb is not None:
+            Fv = self.viscous
+            tau_c = tau - self.offset
+            all_sticky = bool(self.sticky.all())
+        base = None      # tau - F0 - Fc sign(v): constant while no joint changes direction
+        for i in range(n):
+            if i and check:
+                update(q, v)
+            if coulomb is None:
+                v = v + h * aba(model, data, q, v, tau - self.explicit_friction(v), fext)
+            else:
+                if base is None:
+                    base = tau_c - coulomb * sign(v)
+                v_new = v + h * aba(model, data, q, v, base - Fv * v, fext)
+                prod = v_new * v
+                if (prod.min() if all_sticky else prod[self.sticky].min()) <= 0.0:
+                    _, v_new = self._coulomb_step(q, v, tau_c - Fv * v, h)
+                    base = None
+                v = v_new
+            q = q + h * v if self.same_space else pin.integrate(model, q, h * v)
+        return q, v
+
+    def _far(self, horizon: float) -> bool:
+        """Tool at least 1 cm above the table and unable to reach it within ``horizon`` s."""
+        if self.in_contact or self.contact is None:
+            return False
+        oMf = self.data.oMf[self.frame]
+        height = self._height(oMf.translation)
+        speed = float(np.linalg.norm(self._tool_velocity))
+        return height > 0.01 and speed * horizon < 0.5 * height
 
     # ------------------------------------------------------------------ steps
     def _advance(self, q: np.ndarray, v: np.ndarray, h: float) -> np.ndarray:

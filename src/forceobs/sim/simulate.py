@@ -211,6 +211,8 @@ def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub
         bar = tqdm(total=n, file=sys.stderr, unit="step", desc="simulate", mininterval=0.5)
     rq, rv, ra = ref.q, ref.v, ref.a
     update_contact, tau_ext_of, torque = plant.update_contact, plant.tau_ext, ctrl.torque
+    fast = integrator == "euler" and not gains
+    euler_interval = plant.euler_interval
     for k in range(n):
         update_contact(q, v)
         te = tau_ext_of(q)
@@ -224,6 +226,12 @@ def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub
             bar.update(min(200, n - bar.n))
         if k == n - 1:
             break
+        if fast:
+            q, v = euler_interval(q, v, tau, dt, sub)
+            if not (np.isfinite(v).all() and np.abs(v).max() < 1e3):
+                raise InvalidParameter("dt", dt, f"the simulation diverged near t = "
+                                                 f"{ref.t[k]:.4f} s; use a smaller step")
+            continue
         for i in range(sub):
             if gains:
                 if i:

@@ -159,7 +159,7 @@ class BuiltinSetup:
 
 #: Per-robot choices: tables well inside the workspace, away from singularities.
 SETUPS: dict[str, BuiltinSetup] = {
-    "ulna7": BuiltinSetup((0.42, 0.0, 0.30), 0.0, (0.0, 0.5, 0.0, 1.6, 0.0, 1.04, 0.0)),
+    "ulna7": BuiltinSetup((0.36, 0.0, 0.25), 0.0, (0.0, 0.5, 0.0, 1.6, 0.0, 1.04, 0.0)),
     "panda": BuiltinSetup((0.50, 0.0, 0.20), 0.0, (0.0, -0.2, 0.0, -2.2, 0.0, 2.0, 0.785)),
 }
 
