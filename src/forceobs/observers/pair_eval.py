@@ -85,19 +85,22 @@ def grid_accuracy(geometry: PairGeometry | None = None, *,
 
 
 def friction_sensitivity(geometry: PairGeometry | None = None, *, f_a: float = 100.0,
-                         mu: np.ndarray | None = None) -> dict[str, np.ndarray]:
-    """Single-point contact at A (near edge): estimates when the true friction is ``mu``.
-
-    The estimator keeps ``geometry.mu`` (fig. 6-7: d_value barely moves, ``f_a`` does).
+                         assumed_mu: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """Single-point contact at A (near edge) with the true ``geometry.mu``, estimated with a
+    wrong (``assumed_mu``) friction coefficient: fig. 6-7 / sec. 4 of paper 000.
 
     Returns:
-        ``mu`` (K,), ``f_a_error`` (K,) in N (estimated - true), ``d_value`` (K,) in m.
+        ``mu`` (K,) assumed, ``f_a_error`` (K,) in N (eq. 3 estimate - true), ``d_value`` (K,) m.
     """
     geo = geometry or PairGeometry()
-    mus = np.linspace(0.1, 0.2, 11) if mu is None else np.asarray(mu, float)
-    w = ft_reading(geo, f_a, 0.0, geo.l_t, geo.l_t + geo.l_w, theta=0.0 * mus, mu=mus)
-    fa, _ = forces_planar(w, geo)
-    return {"mu": mus, "f_a_error": fa - f_a, "d_value": d_value_planar(w, geo)}
+    mus = np.linspace(0.1, 0.2, 11) if assumed_mu is None else np.asarray(assumed_mu, float)
+    w = ft_reading(geo, f_a, 0.0, geo.l_t, geo.l_t + geo.l_w, theta=0.0)
+    err, d = np.empty(len(mus)), np.empty(len(mus))
+    for i, mu in enumerate(mus):
+        wrong = geo.replace(mu=float(mu))
+        err[i] = forces_planar(w, wrong)[0][0] - f_a
+        d[i] = d_value_planar(w, wrong)[0]
+    return {"mu": mus, "f_a_error": err, "d_value": d}
 
 
 def small_angle_deviation(geometry: PairGeometry | None = None, *, theta: float | None = None,

@@ -1,0 +1,139 @@
+"""``forceobs pair demo`` and ``forceobs pair table``: the cylindrical-pair estimator (paper 000)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import InvalidParameter
+from ..files import atomic_path
+
+
+def register(sub: Any) -> None:
+    """Add the ``pair`` command group."""
+    p = sub.add_parser("pair", help="cylindrical-pair contact-state estimator (paper 000)")
+    s = p.add_subparsers(dest="pair_command", metavar="ACTION", parser_class=type(p))
+    d = s.add_parser("demo", help="simulated height adjustment: classify, close the loop, plot")
+    d.add_argument("--out", default="results/pair-demo", help="output folder")
+    d.add_argument("--phase-duration", type=float, default=2.0, help="seconds per contact phase")
+    d.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
+    d.add_argument("--environment", choices=("static", "dynamic", "both"), default="both")
+    d.add_argument("--no-plots", action="store_true", help="skip the PNGs")
+    d.set_defaults(func=_run_demo)
+    t = s.add_parser("table", help="accuracy on a grid of forward-model states; paper's figures")
+    t.set_defaults(func=_run_table)
+
+
+def _fmt_confusion(mat: np.ndarray, rows: list[str], cols: list[str]) -> str:
+    w = max(len(c) for c in cols) + 1
+    lines = ["true \\ est".ljust(11) + "".join(c.rjust(w) for c in cols)]
+    for r, row in zip(rows, mat):
+        lines.append(r.ljust(11) + "".join(str(v).rjust(w) for v in row))
+    return "\n".join(lines)
+
+
+def _plot(path: Path, run: dict[str, Any], closed: dict[str, Any], title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..observers.pair_model import AMBIGUOUS, STATES
+
+    t = run["t"]
+    fig, ax = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
+    ax[0].plot(t, run["f_a"], "C0", label="f_a true")
+    ax[0].plot(t, run["f_b"], "C1", label="f_b true")
+    ax[0].plot(t, run["est_f_a"], "C0", alpha=0.35, lw=0.6, label="f_a estimated (eq. 3/17)")
+    ax[0].plot(t, run["est_f_b"], "C1", alpha=0.35, lw=0.6, label="f_b estimated (eq. 4/18)")
+    ax[0].set_ylabel("open loop\nforce (N)")
+    ax[0].legend(loc="upper left", fontsize=8, ncol=2)
+    ax[1].plot(t, run["f_a"] + run["f_b"], "C3", label="open loop")
+    ax[1].plot(t, closed["f_a"] + closed["f_b"], "C2", label="closed loop (Table 1 actions)")
+    ax[1].set_ylabel("f_a + f_b (N)")
+    ax[1].legend(loc="upper left", fontsize=8)
+    geo = run["settings"]["geometry"]
+    ax[2].plot(t, run["est_d_value"], "k.", ms=1)
+    for d in (geo["l_t"], geo["l_t"] + geo["l_w"]):
+        ax[2].axhline(d, color="C2", ls="--", lw=0.8)
+    ax[2].set_ylim(geo["l_t"] - 0.04, geo["l_t"] + geo["l_w"] + 0.04)
+    ax[2].set_ylabel("d_value (m)")
+    names = list(STATES) + [AMBIGUOUS]
+    code = {s: i for i, s in enumerate(names)}
+    ax[3].plot(t, [code[s] for s in run["state"]], "C0", lw=3, alpha=0.5, label="true")
+    ax[3].plot(t, [code[s] for s in run["est_state"]], "k.", ms=1, label="estimated")
+    ax[3].set_yticks(range(len(names)), names)
+    ax[3].set_xlabel("time (s)")
+    ax[3].legend(loc="upper left", fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _run_demo(args: Any) -> int:
+    from ..observers.pair_sim import PHASES, PairScenario, confusion, simulate
+
+    if not np.isfinite(args.phase_duration) or args.phase_duration < 0.4:
+        raise InvalidParameter("--phase-duration", args.phase_duration, "give at least 0.4 s")
+    envs = ("static", "dynamic") if args.environment == "both" else (args.environment,)
+    summary: dict[str, Any] = {}
+    with atomic_path(args.out, directory=True) as tmp:
+        for env in envs:
+            sc = PairScenario(environment=env, phase_duration=args.phase_duration, seed=args.seed)
+            open_run = simulate(sc, progress=True)
+            closed = simulate(sc, closed_loop=True, progress=True)
+            mat, rows, cols = confusion(open_run["state"], open_run["est_state"])
+            acc = float(np.trace(mat[:, :4]) / mat.sum())
+            print(f"{env} environment: {len(open_run['t'])} samples at {sc.rate:g} Hz, "
+                  f"{sc.speed * 1e3:g} mm/s; state accuracy {acc:.1%}")
+            print(_fmt_confusion(mat, rows, cols))
+            forces = {}
+            for k, name in enumerate(PHASES):
+                sel = open_run["phase"] == k
+                fo = float(np.mean(open_run["f_a"][sel] + open_run["f_b"][sel]))
+                fc = float(np.mean(closed["f_a"][sel] + closed["f_b"][sel]))
+                forces[name] = {"open_loop": fo, "closed_loop": fc}
+                print(f"  phase {name:9s}: mean f_a+f_b open loop {fo:6.1f} N, "
+                      f"closed loop {fc:6.1f} N")
+            summary[env] = {"accuracy": acc, "confusion": mat.tolist(), "rows": rows,
+                            "columns": cols, "mean_contact_force": forces}
+            np.savez(tmp / f"{env}.npz", **{f"open_{k}": v for k, v in open_run.items()
+                                             if isinstance(v, np.ndarray)},
+                     **{f"closed_{k}": v for k, v in closed.items() if isinstance(v, np.ndarray)},
+                     settings=json.dumps(open_run["settings"]))
+            if not args.no_plots:
+                _plot(tmp / f"{env}.png", open_run, closed,
+                      f"Cylindrical pair, {env} environment: forces, d_value, contact state")
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=2))
+    print(f"wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+def _run_table(args: Any) -> int:
+    from ..observers.pair_eval import friction_sensitivity, grid_accuracy, small_angle_deviation
+    from ..observers.pair_model import PairGeometry
+
+    geo = PairGeometry()
+    print(f"critical d_value: {geo.l_t:.3f} and {geo.l_t + geo.l_w:.3f} m (paper 0.287, 0.337)")
+    fs = friction_sensitivity(geo, assumed_mu=np.array([0.1, 0.2]), f_a=120.0)
+    print(f"single-point d_value, assumed mu 0.1..0.2: {fs['d_value'][0]:.5f}..{fs['d_value'][1]:.5f}"
+          " m (paper 0.28633-0.28783)")
+    print(f"f_a deviation (f_a = 120 N), assumed mu 0.1..0.2: {fs['f_a_error'][0]:+.1f}.."
+          f"{fs['f_a_error'][1]:+.1f} N (paper about +27..-17 N)")
+    sa = small_angle_deviation(geo)
+    print(f"theta ~ 0 error at {np.degrees(geo.theta_max):.2f} deg, forces 0-100 N: f_a "
+          f"{sa['da'].min():+.1f}..{sa['da'].max():+.1f} N, f_b {sa['db'].min():+.1f}.."
+          f"{sa['db'].max():+.1f} N (paper about +-8 N)")
+    for level in (True, False):
+        print(f"\ngrid of forward-model states, sensor rotation {'used' if level else 'unused'}"
+              " (weight leveling):")
+        print("true mu | d_value correct | force-based correct | sense correct (two-point)")
+        for row in grid_accuracy(geo, level=level):
+            print(f"{row['mu']:7.3f} | {row['d_value']:15.1%} | {row['force_based']:19.1%} | "
+                  f"{row['sense']:.1%}")
+    return 0
