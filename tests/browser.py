@@ -33,7 +33,7 @@ def chromium_path() -> Path | None:
     return CHROMIUM if CHROMIUM.exists() else None
 
 
-def screenshot(url: str, out: Path, *, size: tuple[int, int] = (800, 600),
+def screenshot(url: str, out: Path, *, size: tuple[int, int] = (640, 480),
                wait_ms: int = 6000, timeout: float = 120.0) -> np.ndarray:
     """Open ``url`` in headless Chromium, wait ``wait_ms`` of page time, return RGB (H, W, 3).
 

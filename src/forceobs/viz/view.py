@@ -363,8 +363,8 @@ class View:
         radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.3)
         dist = margin * radius / math.tan(math.radians(75 / 2)) + radius * 0.6
         shift = shapes.homogeneous(None, -c)
-        for path in (ROOT, "/Axes"):
-            self.vis[path].set_transform(shift)
+        self.vis[ROOT].set_transform(shift)
+        self.vis["/Axes"].set_property("visible", False)
         # Meshcat's own grid does not follow the shift: draw a floor grid in the content instead
         self.vis["/Grid"].set_property("visible", False)
         half = max(1.0, math.ceil(max(abs(lo[0]), abs(hi[0]), abs(lo[1]), abs(hi[1])) * 1.5 * 2) / 2)

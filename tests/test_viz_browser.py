@@ -1,0 +1,105 @@
+"""End to end in a real browser: a simulated run drawn by headless Chromium (software WebGL).
+
+The page is opened at a time in the middle of the contact (``page.html#t=...`` stops the
+animation there), photographed, and compared with an empty scene: enough pixels must change
+(robot, table, trail) and the arrows must show in their colours (true force blue, estimate
+magenta). Same for the live server page (websocket) and the static HTML export.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import forceobs
+from forceobs.cli import main
+from forceobs.viz import View
+
+from browser import changed_fraction, chromium_path, screenshot
+
+pytestmark = pytest.mark.skipif(chromium_path() is None,
+                                reason="chromium missing and apt-get not usable")
+
+
+def _masks(img: np.ndarray) -> tuple[int, int]:
+    """(magenta-ish, blue-ish) pixel counts: the estimate's and the true force's colours."""
+    r, g, b = (img[..., i].astype(int) for i in range(3))
+    magenta = (r > 150) & (b > 120) & (g < r - 60) & (g < b - 40)
+    blue = (b > r + 60) & (b > g + 25)
+    return int(magenta.sum()), int(blue.sum())
+
+
+@pytest.fixture(scope="module")
+def run(ulna7, tmp_path_factory):
+    """A short simulated wipe of ulna7 with the momentum observer's estimate."""
+    from forceobs.observers import estimate_wrench, momentum_residual
+
+    d = tmp_path_factory.mktemp("browser")
+    try:
+        from forceobs.sim import simulate
+    except ImportError:  # the simulator is not there yet: a synthetic run
+        from browser import synthetic_log
+
+        log = synthetic_log(ulna7, duration=3.0, dt=1e-3)
+    else:
+        log = simulate(ulna7, "wipe1", dt=1e-3, control_dt=1e-3)
+    r = momentum_residual(ulna7, log, gain=1000.0)
+    est = estimate_wrench(ulna7, log.q, r)
+    log.save(d / "run.npz")
+    np.savez(d / "est.npz", t=log.t, residual=r, force=est.values, condition=est.condition,
+             settings='{"frame": "tool", "reference": "local_world_aligned"}')
+    contact = np.flatnonzero(log.contact)
+    assert contact.size > 100, "the run must touch the table"
+    t_show = float(log.t[contact[len(contact) // 2]] - log.t[0])
+    View().save_html(d / "empty.html")
+    empty = screenshot((d / "empty.html").as_uri(), d / "empty.png")
+    return {"dir": d, "log": log, "t": t_show, "empty": empty}
+
+
+def test_static_html_shows_robot_and_both_arrows(ulna7, run):
+    d = run["dir"]
+    out = d / "run.html"
+    assert main(["view", str(d / "run.npz"), "--estimate", str(d / "est.npz"),
+                              "--html", str(out)]) == 0
+    img = screenshot(f"{out.as_uri()}#t={run['t']:.3f}", d / "run.png")
+    assert changed_fraction(img, run["empty"]) > 0.05  # robot, table, trail: not a blank page
+    magenta, _ = _masks(img)
+    assert magenta > 150  # the estimated force arrow
+    assert _masks(run["empty"])[0] == 0
+
+
+def test_static_html_true_force_arrow(ulna7, run):
+    d = run["dir"]
+    out = forceobs.viz.save_run_html(ulna7, run["log"], path=d / "truth.html")
+    img = screenshot(f"{out.as_uri()}#t={run['t']:.3f}", d / "truth.png")
+    assert changed_fraction(img, run["empty"]) > 0.05
+    assert _masks(img)[1] > 250  # the blue true-force arrow (the scene hides Meshcat's axes)
+
+
+def test_live_server_page_shows_robot_and_arrows(run):
+    d = run["dir"]
+    proc = subprocess.Popen([sys.executable, "-m", "forceobs", "view", str(d / "run.npz"),
+                             "--estimate", str(d / "est.npz")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline().strip()
+        assert line.startswith("open http://127.0.0.1:"), (line, proc.stderr.read()
+                                                           if proc.poll() is not None else "")
+        url = line.split()[1]
+        img = screenshot(f"{url}#t={run['t']:.3f}", d / "live.png")
+        assert changed_fraction(img, run["empty"]) > 0.05
+        assert _masks(img)[0] > 150
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            rc = proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            rc = proc.wait()
+    assert rc == 0
