@@ -22,6 +22,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "view",
     "sweep",
     "pair",
+    "flange",
 )
 
 

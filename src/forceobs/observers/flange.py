@@ -1,0 +1,90 @@
+"""FLANGE estimator: force control through a compliant F/T sensor at the flange (paper 002).
+
+One import for the pieces, each in its own module:
+
+* :mod:`.flange_compliance`: sensor model, deflection <-> wrench (eq. 19-20);
+* :mod:`.flange_pose`: displaced TCP, object and desired poses (eq. 4-16, 23-24);
+* :mod:`.flange_detect`: point-surface detection and the surface-orientation Kalman filter
+  (eq. 17-27);
+* :mod:`.flange_inhibit`: inhibition of the evasive motion (eq. 28-30);
+* :mod:`.flange_design`: large-scale sensor from two units and three spring pairs (eq. 31-36);
+* :mod:`.flange_sim`: the pressing experiment (figs. 9-12), :mod:`.flange_plot` its figures.
+"""
+
+from __future__ import annotations
+
+from .flange_compliance import CompliantSensor
+from .flange_design import (
+    LargeSensorDesign,
+    design_large_sensor,
+    spring_positions,
+    spring_stiffness_matrix,
+)
+from .flange_detect import (
+    Detection,
+    PointSurfaceDetector,
+    SurfaceOrientationKF,
+    detect_point_surface,
+    predicted_rotation,
+    pure_force_map,
+    tcp_wrench,
+)
+from .flange_inhibit import inhibit_rotation, inhibit_translation, inhibition_weight
+from .flange_pose import (
+    ToolGeometry,
+    desired_offset,
+    desired_pose,
+    desired_pose_eq15,
+    desired_pose_point_surface,
+    displaced_tcp,
+    object_pose,
+    tcp_displacement,
+    twist_error,
+)
+from .flange_sim import (
+    SCENARIOS,
+    VARIANTS,
+    FlangeRun,
+    FlangeSimConfig,
+    default_robot,
+    default_sensor,
+    drift_table,
+    run_experiment,
+    simulate_flange,
+)
+
+__all__ = [
+    "SCENARIOS",
+    "VARIANTS",
+    "CompliantSensor",
+    "Detection",
+    "FlangeRun",
+    "FlangeSimConfig",
+    "LargeSensorDesign",
+    "PointSurfaceDetector",
+    "SurfaceOrientationKF",
+    "ToolGeometry",
+    "default_robot",
+    "default_sensor",
+    "design_large_sensor",
+    "desired_offset",
+    "desired_pose",
+    "desired_pose_eq15",
+    "desired_pose_point_surface",
+    "detect_point_surface",
+    "displaced_tcp",
+    "drift_table",
+    "inhibit_rotation",
+    "inhibit_translation",
+    "inhibition_weight",
+    "object_pose",
+    "predicted_rotation",
+    "pure_force_map",
+    "run_experiment",
+    "simulate_flange",
+    "spring_positions",
+    "spring_stiffness_matrix",
+    "tcp_displacement",
+    "tcp_wrench",
+    "twist_error",
+]

@@ -1,0 +1,181 @@
+"""Sensor matrix, wrench shift and contact point of a 6-axis F/T sensor (thesis 001, sec. 3.2.3).
+
+The sensor measures ``s_w = [s_f; s_tau]`` (N, N m) about its origin. A contact at ``r`` (m,
+sensor axes) with contact wrench ``c_w = [c_f; c_tau]`` gives ``s_f = c_f`` and
+``s_tau = c_tau + r x c_f`` (eq. 3.9-3.10). Hence ``c_w = A_s s_w`` with
+``A_s = [[I, 0], [-R, I]]``, ``R = [r]x`` (eq. 3.11). The thesis prints ``+R`` in eq. (3.8) and
+(3.12); with its own eq. (3.9) the sign must be minus (the test of this module checks it on
+loads built by hand). ``A_s`` is Pinocchio's dual action of ``c_M_s = SE3(I, r)^-1``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ...errors import InvalidParameter
+from ...spatial import se3, shift_wrench, transform_wrench
+from ..flange_compliance import _finite
+
+
+def sensor_matrix(r: np.ndarray) -> np.ndarray:
+    """``A_s`` (6, 6) mapping the sensor wrench to the contact wrench at ``r`` (eq. 3.5-3.11, sign fixed)."""
+    return se3(None, _finite("r", r).reshape(3)).inverse().toDualActionMatrix()
+
+
+def sensor_to_contact(sensor_wrench: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Contact wrench at point ``r`` (m, sensor axes) from sensor wrench(es) (6,) or (N, 6)."""
+    return shift_wrench(_finite("sensor_wrench", sensor_wrench), _finite("r", r))
+
+
+def contact_to_sensor(contact_wrench: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Sensor wrench from a contact wrench at ``r``: ``s_tau = c_tau + r x c_f`` (eq. 3.9)."""
+    return shift_wrench(_finite("contact_wrench", contact_wrench), -_finite("r", r))
+
+
+def _force_ok(f: np.ndarray, min_force: float) -> np.ndarray:
+    return np.linalg.norm(f, axis=-1) >= min_force
+
+
+def line_of_action(wrench: np.ndarray, min_force: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Line of action of the force of a wrench (about the sensor origin): ``x = p + s f``.
+
+    Returns:
+        ``point`` (closest to the origin, m), ``direction`` (unit), ``pitch`` (m, the torque
+        about the line per unit force; 0 for a pure force), shapes (3,) or (N, 3), (N,).
+
+    Raises:
+        InvalidParameter: A force smaller than ``min_force`` N (no line can be located).
+    """
+    w = _finite("wrench", wrench)
+    f, m = w[..., :3], w[..., 3:]
+    ok = _force_ok(f, min_force)
+    if not np.all(ok):
+        i = int(np.argmin(ok)) if w.ndim > 1 else 0
+        raise InvalidParameter("wrench", w[i].tolist() if w.ndim > 1 else w.tolist(),
+                               f"force below min_force={min_force} N cannot be located; "
+                               "drop those samples or lower min_force")
+    f2 = np.sum(f * f, axis=-1)
+    point = np.cross(f, m) / f2[..., None]
+    pitch = np.sum(f * m, axis=-1) / f2
+    return point, f / np.sqrt(f2)[..., None], pitch
+
+
+@dataclass
+class ContactPoints:
+    """Contact points located on a plane.
+
+    Attributes:
+        points: Contact points in m, sensor axes, (N, 3) (NaN where not valid).
+        torque: Free contact torque about the plane normal in N m (N,) (0 with ``pure_force``).
+        valid: Force large enough and not parallel to the plane (N,).
+    """
+
+    points: np.ndarray
+    torque: np.ndarray
+    valid: np.ndarray
+
+
+def contact_point_on_plane(wrench: np.ndarray, plane_point: np.ndarray, plane_normal: np.ndarray,
+                           *, free_torque: bool = True, min_force: float = 0.5,
+                           strict: bool = True) -> ContactPoints:
+    """Where the force of a (pure) contact wrench meets a known plane (eq. 3.12).
+
+    With ``free_torque`` the contact may also apply a torque about the plane normal (a wiping
+    pad, the plate's T_z): ``s_tau = r x f + tau n`` is solved for the point ``r`` in the plane
+    and ``tau``. Without it, the line of action of a pure force is intersected with the plane.
+
+    Args:
+        wrench: Sensor wrench(es) (6,) or (N, 6), N and N m, about the sensor origin.
+        plane_point: A point of the plane, m, sensor axes.
+        plane_normal: The plane normal (need not be unit).
+        free_torque: Allow a contact torque about the normal.
+        min_force: Smallest force (N) that is located.
+        strict: Raise for an unlocatable sample instead of marking it invalid.
+
+    Raises:
+        InvalidParameter: Force too small, or parallel to the plane (with ``strict``).
+    """
+    w = _finite("wrench", wrench)
+    single = w.ndim == 1
+    W = np.atleast_2d(w)
+    p0 = _finite("plane_point", plane_point).reshape(3)
+    n = _finite("plane_normal", plane_normal).reshape(3)
+    if np.linalg.norm(n) == 0:
+        raise InvalidParameter("plane_normal", n.tolist(), "must be a non-zero vector")
+    n = n / np.linalg.norm(n)
+    a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(n, a)
+    Wp = shift_wrench(W, p0)          # moments about the plane point
+    f, m = Wp[:, :3], Wp[:, 3:]
+    fn = f @ n
+    valid = _force_ok(f, min_force) & (np.abs(fn) >= 1e-3 * np.maximum(np.linalg.norm(f, axis=1), 1e-300))
+    pts = np.full((len(W), 3), np.nan)
+    tau = np.full(len(W), np.nan)
+    for i in np.flatnonzero(valid):
+        if free_torque:
+            A = np.column_stack([np.cross(a, f[i]), np.cross(b, f[i]), n])
+            u, v, t_ = np.linalg.solve(A, m[i])
+        else:
+            p_line = np.cross(f[i], m[i]) / (f[i] @ f[i])
+            s = -(p_line @ n) / fn[i]
+            x = p_line + s * f[i]
+            u, v, t_ = x @ a, x @ b, 0.0
+        pts[i] = p0 + u * a + v * b
+        tau[i] = t_
+    if strict and not valid.all():
+        i = int(np.argmin(valid))
+        raise InvalidParameter("wrench", W[i].round(6).tolist(),
+                               f"cannot locate the contact: force below min_force={min_force} N "
+                               "or parallel to the plane; drop the sample or pass strict=False")
+    if single:
+        return ContactPoints(pts[0], tau[:1], valid[:1])
+    return ContactPoints(pts, tau, valid)
+
+
+@dataclass(frozen=True)
+class ForcePlate:
+    """The thesis force plate: a top plate on one 6-axis sensor (sec. 3.2.3, Table 3.2).
+
+    Attributes:
+        size: ``(L, W)`` of the top plate in m (thesis: 0.3 x 0.3).
+        surface_height: Height of the top surface above the sensor origin, m.
+        sensor_placement: Placement of the sensor (and plate) frame in the world.
+    """
+
+    size: tuple[float, float] = (0.3, 0.3)
+    surface_height: float = 0.0205
+    sensor_placement: pin.SE3 = pin.SE3.Identity()
+
+    def contact_wrench_to_sensor(self, force: np.ndarray, point: np.ndarray,
+                                 torque_z: np.ndarray | float = 0.0) -> np.ndarray:
+        """Sensor reading (N, 6) for forces (N, 3) applied at surface points (N, 2 or 3), plate axes."""
+        f = np.atleast_2d(_finite("force", force))
+        p = np.atleast_2d(_finite("point", point))
+        if p.shape[1] == 2:
+            p = np.column_stack([p, np.full(len(p), self.surface_height)])
+        cw = np.zeros((max(len(f), len(p)), 6))
+        cw[:, :3] = f
+        cw[:, 5] = torque_z
+        return contact_to_sensor(cw, p)
+
+    def locate(self, wrench: np.ndarray, *, free_torque: bool = True, min_force: float = 0.5,
+               strict: bool = False) -> ContactPoints:
+        """Contact points on the top surface (plate axes) from sensor wrenches; points off the
+        plate are marked invalid."""
+        cp = contact_point_on_plane(wrench, [0.0, 0.0, self.surface_height], [0.0, 0.0, 1.0],
+                                    free_torque=free_torque, min_force=min_force, strict=strict)
+        pts = np.atleast_2d(cp.points)
+        with np.errstate(invalid="ignore"):
+            inside = (np.abs(pts[:, 0]) <= self.size[0] / 2) & (np.abs(pts[:, 1]) <= self.size[1] / 2)
+        cp.valid = cp.valid & inside
+        return cp
+
+    def contact_wrench_world(self, wrench: np.ndarray, point: np.ndarray) -> np.ndarray:
+        """Contact wrench at ``point`` (plate axes) expressed in world axes at that point."""
+        cw = sensor_to_contact(wrench, point)
+        R = self.sensor_placement.rotation
+        return transform_wrench(cw, (R, np.zeros(3)))
