@@ -379,7 +379,7 @@ def _observer_friction(robot: Robot, settings: SweepSettings):  # noqa: ANN202
 
 
 # ------------------------------------------------------------------ the study
-def _downsample(n: int, limit: int = 1500) -> np.ndarray:
+def _downsample(n: int, limit: int = 1000) -> np.ndarray:
     return np.arange(0, n, max(1, int(np.ceil(n / limit))))
 
 

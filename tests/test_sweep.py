@@ -1,0 +1,261 @@
+"""Sweeps: superposition against brute-force observer re-runs, the study and its report.
+
+Ground truth comes from a short forward simulation written here (``pinocchio.aba``, semi-implicit
+Euler at 0.1 ms, PD control logged at 1 ms with the torque held, Coulomb + viscous joint friction
+and a known force at the tool), so nothing is checked against the code under test itself.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from forceobs.identification import metrics, perturb
+from forceobs.identification.report import write_report
+from forceobs.identification.superposition import Superposition, rerun
+from forceobs.identification.sweep import ParameterResult, SweepSettings, run_sweep
+from forceobs.log import JointLog
+
+T_END, DT, SUB = 0.8, 1e-3, 10
+CONTACT = (0.25, 0.7)
+
+
+def _force(t: float) -> np.ndarray:
+    """True contact force in N, world axes at the tool origin."""
+    if not CONTACT[0] <= t <= CONTACT[1]:
+        return np.zeros(3)
+    return np.array([2.0 + np.sin(9 * t), -1.5 + np.cos(7 * t), -8.0 - 2.0 * np.sin(11 * t)])
+
+
+def simulate_arm(robot) -> JointLog:  # noqa: ANN001
+    """PD tracking of sines with joint friction and a tool force; log at 1 ms (tau held)."""
+    model = robot.model
+    data = model.createData()
+    fid = robot.frame_id()
+    fr = robot.friction
+    q = pin.neutral(model) + 0.3
+    v = np.zeros(model.nv)
+    w = 2 * np.pi * np.array([0.9, 0.7, 1.1, 0.8, 1.3, 1.0, 0.6])
+    amp = np.array([0.4, 0.3, 0.4, 0.3, 0.5, 0.4, 0.5])
+    q0 = q.copy()
+    kp, kd = 400.0, 40.0
+    n = int(round(T_END / DT)) + 1
+    rec = {k: [] for k in ("t", "q", "v", "tau", "tau_ext", "wrench", "contact")}
+    h = DT / SUB
+    for k in range(n):
+        t = k * DT
+        q_ref = q0 + amp * np.sin(w * t) + 0.05 * t
+        v_ref = amp * w * np.cos(w * t) + 0.05
+        tau = kp * (q_ref - q) + kd * (v_ref - v) + pin.computeGeneralizedGravity(model, data, q)
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+        F = _force(t)
+        rec["t"].append(t)
+        rec["q"].append(q.copy())
+        rec["v"].append(v.copy())
+        rec["tau"].append(tau.copy())
+        rec["tau_ext"].append(J.T @ F)
+        rec["wrench"].append(np.r_[F, 0.0, 0.0, 0.0])
+        rec["contact"].append(bool(np.any(F != 0)))
+        if k == n - 1:
+            break
+        for s in range(SUB):
+            ts = t + s * h
+            Js = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+            tau_f = fr.Fc * np.sign(v) + fr.Fv * v
+            a = pin.aba(model, data, q, v, tau + Js.T @ _force(ts) - tau_f)
+            v = v + h * a
+            q = pin.integrate(model, q, h * v)
+    return JointLog(**{k: np.array(x) for k, x in rec.items()}, frame=robot.tool_frame,
+                    joint_names=robot.dof_names, settings={"trajectory": "mine"})
+
+
+@pytest.fixture(scope="module")
+def arm_log(ulna7) -> JointLog:  # noqa: ANN001
+    return simulate_arm(ulna7)
+
+
+@pytest.fixture(scope="module")
+def sup(ulna7, arm_log) -> Superposition:  # noqa: ANN001
+    return Superposition(ulna7, arm_log)
+
+
+def _rel(a: np.ndarray, b: np.ndarray, ref: np.ndarray) -> float:
+    return float(np.abs(a - b).max() / np.abs(ref).max())
+
+
+@pytest.mark.parametrize("parameter,target,unit", [
+    ("coulomb", "joint2", 1), ("coulomb", "all", None), ("viscous", "joint4", 3),
+    ("mass", "joint3", 2), ("mass", "all", None), ("payload", "payload", 0),
+])
+def test_superposition_equals_brute_force(ulna7, arm_log, sup, parameter, target, unit) -> None:  # noqa: ANN001, E501
+    levels = np.array([-10.0, -3.0, 4.0, 10.0])
+    R, F = sup.one_at_a_time(parameter, levels, unit)
+    for k, lv in enumerate(levels):
+        rb, fb = rerun(ulna7, arm_log, parameter, target, lv)
+        # relative to the change the perturbation makes (a much stricter scale than |F|)
+        assert _rel(R[k], rb, rb - sup.r0) < 1e-9
+        assert _rel(F[k], fb, fb - sup.f0) < 1e-9
+
+
+def test_nominal_superposition_is_the_observer(ulna7, arm_log, sup) -> None:  # noqa: ANN001
+    from forceobs.observers import estimate_wrench, momentum_residual
+
+    r = momentum_residual(ulna7, arm_log)
+    np.testing.assert_allclose(sup.r0, r, atol=1e-12)
+    np.testing.assert_allclose(sup.f0, estimate_wrench(ulna7, arm_log.q, r).values, atol=1e-9)
+
+
+def test_ideal_case_tracks_the_true_force(arm_log, sup) -> None:  # noqa: ANN001
+    # after the observer's time constant (1 ms) the residual follows J^T F of the simulation
+    settle = arm_log.t > 0.01
+    err = sup.r0[settle] - arm_log.tau_ext[settle]
+    assert np.median(np.abs(err)) < 0.02                     # N m
+    win = metrics.contact_window(arm_log.t, arm_log.contact, "contact", margin=0.05)
+    # the force estimate too, except for spikes where a joint's friction sticks and slips
+    ef = np.abs(sup.f0 - arm_log.wrench[:, :3])[win]
+    assert np.all(np.median(ef, axis=0) < 0.05)              # N
+
+
+def test_ten_percent_coulomb_shows_as_point_three_newton_metre(ulna7, arm_log, sup) -> None:  # noqa: ANN001, E501
+    R, _ = sup.one_at_a_time("coulomb", np.array([10.0]), None)
+    err = metrics.moving_error(R[0] - arm_log.tau_ext, arm_log.v, arm_log.t, settle=0.01,
+                               v_min=0.05)
+    np.testing.assert_allclose(err, 0.1 * 3.0, atol=0.01)    # thesis: exactly 0.3 N m
+
+
+def test_force_error_grows_linearly_with_one_joint(sup, arm_log) -> None:  # noqa: ANN001
+    levels = np.arange(-10.0, 11.0, 2.0)
+    _, F = sup.one_at_a_time("coulomb", levels, 1)
+    mae = metrics.mae(F - arm_log.wrench[:, :3])
+    fit = metrics.sensitivity(levels, mae[:, 2])
+    assert fit["S"] > 0 and fit["r2"] > 0.99
+
+
+def test_offset_moves_the_jacobian_point(ulna7, arm_log) -> None:  # noqa: ANN001
+    moved = perturb.with_frame_offset(ulna7, None, np.array([0.0, 0.0, 0.02]))
+    q = arm_log.q[100]
+    p0 = ulna7.dynamics.frame_placement(q)
+    p1 = moved.dynamics.frame_placement(q)
+    np.testing.assert_allclose(p1.translation, p0.translation + p0.rotation @ [0, 0, 0.02],
+                               atol=1e-12)
+    r0, f0 = rerun(ulna7, arm_log, "offset", "z", 0.0)
+    r1, f1 = rerun(ulna7, arm_log, "offset", "z", 20.0)
+    np.testing.assert_allclose(r0, r1)                       # residual unchanged
+    assert np.abs(f1 - f0).max() > 0.01                     # the force estimate is not
+
+
+def test_mass_inertia_scales_consistently(ulna7) -> None:  # noqa: ANN001
+    parts = perturb.link_parts(ulna7)
+    pay = perturb.payload_part(ulna7)
+    assert pay.mass == pytest.approx(1.0)                   # ulna7's 1 kg payload
+    assert parts[6].mass == pytest.approx(0.6)              # link7 without the payload
+    heavy = perturb.with_inertia_changes(ulna7, [(parts[2], 0.1)])
+    a, b = ulna7.model.inertias[3], heavy.model.inertias[3]
+    assert b.mass == pytest.approx(1.1 * a.mass)
+    np.testing.assert_allclose(b.lever, a.lever, atol=1e-12)
+    np.testing.assert_allclose(b.inertia, 1.1 * a.inertia, atol=1e-12)
+
+
+def test_perturbation_errors(ulna7) -> None:  # noqa: ANN001
+    from forceobs.errors import InvalidParameter
+
+    with pytest.raises(InvalidParameter, match="parameter"):
+        perturb.check_parameter("stiffness")
+    with pytest.raises(InvalidParameter, match="target"):
+        perturb.perturbed_observer(ulna7, ulna7.friction, "coulomb", "joint9", 1.0)
+    with pytest.raises(InvalidParameter, match="coulomb-viscous"):
+        perturb.perturbed_observer(ulna7, None, "coulomb", "joint1", 1.0)
+
+
+# ------------------------------------------------------------------ study + report
+@pytest.fixture(scope="module")
+def study(ulna7, arm_log, tmp_path_factory):  # noqa: ANN001, ANN201
+    out = tmp_path_factory.mktemp("sweep")
+    s = SweepSettings(trajectories=("mine",), parameters=("coulomb", "offset"),
+                      levels=(-4.0, -2.0, 0.0, 2.0, 4.0), window_margin=0.05)
+    res = run_sweep(s, out, logs={"mine": arm_log}, robot=ulna7)
+    summ = write_report(res, out, processes=1, run_html=False)
+    return out, res, summ
+
+
+def test_study_numbers(study, ulna7) -> None:  # noqa: ANN001
+    _, res, summ = study
+    pr = res.trajectories["mine"].parameters["coulomb"]
+    assert pr.targets == ulna7.dof_names + ["all"] and pr.how == "superposition"
+    assert pr.force_mae.shape == (8, 5, 3)
+    assert res.trajectories["mine"].parameters["offset"].how == "brute-force"
+    zero = list(pr.levels).index(0.0)
+    ideal = res.trajectories["mine"].ideal
+    np.testing.assert_allclose(pr.force_mae[:, zero], np.broadcast_to(ideal.force_mae, (8, 3)))
+    rc = summ["residual_check"]
+    assert len(rc) == 7 and all(r["injected"] == pytest.approx(0.12) for r in rc)
+    th = [r for r in summ["thresholds"] if r["parameter"] == "coulomb"]
+    assert [r["axis"] for r in th] == ["x", "y", "z"]
+
+
+def test_report_files(study) -> None:  # noqa: ANN001
+    from PIL import Image
+
+    out, res, summ = study
+    names = {p.name for p in out.iterdir()}
+    for f in ("metrics.csv", "summary.json", "index.html", "fig_4_10_estimate.png",
+              "fig_4_21_coulomb_sensitivity.png", "fig_4_23_coulomb_mape.png"):
+        assert f in names
+    assert not [n for n in names if n.endswith(".tmp")]
+    with open(out / "metrics.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    force = [r for r in rows if r["parameter"] == "coulomb" and r["quantity"] == "force"]
+    assert len(force) == 8 * 5 * 3
+    ideal = [r for r in rows if r["parameter"] == "none" and r["quantity"] == "force"]
+    assert float(ideal[2]["mae"]) == pytest.approx(res.trajectories["mine"].ideal.force_mae[2])
+    data = json.loads((out / "summary.json").read_text())
+    assert data["settings"]["levels"] == [-4.0, -2.0, 0.0, 2.0, 4.0]
+    assert "table_4_1_residual" in data["ideal"]["mine"]
+    html = (out / "index.html").read_text()
+    for png in [n for n in names if n.endswith(".png")]:
+        assert png in html
+        with Image.open(out / png) as im:
+            assert im.size[0] > 400 and im.size[1] > 200
+
+
+def test_resume_reuses_parts(study, ulna7, arm_log, monkeypatch) -> None:  # noqa: ANN001
+    out, res, _ = study
+    from forceobs.identification import sweep as sweep_mod
+
+    def boom(*a, **k):  # noqa: ANN002, ANN003, ANN202
+        raise AssertionError("recomputed a finished part")
+
+    monkeypatch.setattr(sweep_mod, "sweep_parameter", boom)
+    again = run_sweep(res.settings, out, resume=True, logs={"mine": arm_log}, robot=ulna7)
+    a = res.trajectories["mine"].parameters["coulomb"]
+    b = again.trajectories["mine"].parameters["coulomb"]
+    np.testing.assert_array_equal(a.force_mape, b.force_mape)
+    assert ParameterResult.load(next((out / "cache").glob("part-mine-coulomb-*.npz")),
+                                "other settings") is None
+
+
+def test_interrupted_report_leaves_nothing(study, tmp_path, monkeypatch) -> None:  # noqa: ANN001
+    from forceobs.identification import report
+
+    _, res, _ = study
+
+    def interrupted(*a, **k):  # noqa: ANN002, ANN003, ANN202
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(report, "plot_mape", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        write_report(res, tmp_path, processes=1, run_html=False)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_exact_rerun_agrees(ulna7, arm_log) -> None:  # noqa: ANN001
+    s = SweepSettings(trajectories=("mine",), parameters=("viscous",), levels=(-5.0, 5.0),
+                      window_margin=0.05, exact_rerun=True)
+    res = run_sweep(s, None, logs={"mine": arm_log}, robot=ulna7)
+    pr = res.trajectories["mine"].parameters["viscous"]
+    assert pr.how == "brute-force" and pr.rerun_deviation < 1e-9
