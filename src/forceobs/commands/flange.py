@@ -100,7 +100,7 @@ def _run_demo(args: argparse.Namespace) -> int:
     terr = twist_error(geom.sensor_T_tcp, xi)
     plate = ft.ForcePlate()
     tables = ft.calibration_tables(ft.simulate_calibration(plate, np.random.default_rng(args.seed)))
-    on = full.t > 1.0
+    on = full.t >= min(1.0, full.t[-1] / 2)
     summary = {
         "settings": config_dict(cfg), "drift": rows,
         "design": {"s_x": design.s_x, "s_yz": design.s_yz, "radius": design.radius,
@@ -109,7 +109,7 @@ def _run_demo(args: argparse.Namespace) -> int:
         "twist_error": {"translation_m": terr[0], "rotation_rad": terr[1]},
         "detection": {"surface_delta_mean": float(runs[("surface", "translation")].delta[
             runs[("surface", "translation")].contact].mean()),
-            "full_delta_max_after_1s": float(full.delta[on].max())},
+            "full_delta_max_second_half_or_after_1s": float(full.delta[on].max())},
     }
     report = ["# forceobs flange demo", "", "Final drift of the desired pose after contact "
               "(paper 002, figs. 9-12):", "", _fmt_rows(rows), "",
