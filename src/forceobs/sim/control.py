@@ -38,6 +38,7 @@ class ComputedTorque:
     bandwidth: float = 50.0
     damping_ratio: float = 1.0
     contact_feedforward: bool = True
+    friction_feedforward: str = "measured"
 
     def __post_init__(self) -> None:
         if not self.bandwidth > 0 or not self.damping_ratio > 0:
@@ -58,7 +59,7 @@ class ComputedTorque:
         a_cmd = a_ref + self.kp * e + self.kd * (v_ref - v)
         tau = pin.rnea(self.model, self.data, q, v, a_cmd).copy()   # M a + C v + g
         if self.friction is not None:
-            tau += self.friction.torque(v_ref)
+            tau += self.friction.torque(v if self.friction_feedforward == "measured" else v_ref)
         if self.contact_feedforward and tau_ext is not None:
             tau -= tau_ext
         return tau

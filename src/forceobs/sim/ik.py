@@ -8,7 +8,8 @@ error ``log3(R^T R_d)``), and redundant arms follow a posture in the null space 
     dq = J# e + (I - J# J) k_n (q_posture - q)
 
 Each path sample starts from the previous solution. The solutions on a coarse grid of knots are
-joined by a cubic spline that gives smooth position, velocity and acceleration references.
+joined, phase by phase, by cubic splines with zero end velocity (every phase of the wiping task
+starts and ends at rest), which give smooth position, velocity and acceleration references.
 """
 
 from __future__ import annotations
@@ -166,21 +167,25 @@ def plan_reference(robot, task: WipingTask, table: Table, force: float,  # noqa:
         raise InvalidParameter("posture", posture.tolist(), f"needs {robot.nq} joint values")
     depth = table.penetration_for_force(force)
     T = task.duration
-    n_knots = max(int(round(T / knot_dt)), 10)
-    tk = np.linspace(0.0, T, n_knots + 1)
+    starts = task.phase_starts
+    # knots per phase, phase boundaries included: every phase starts and ends at rest
+    pieces = [np.linspace(starts[i], starts[i + 1],
+                          max(int(np.ceil(task.durations[i] / knot_dt)), 4) + 1) for i in range(5)]
+    tk = np.unique(np.concatenate(pieces))
     pk, _, _, _ = task.cartesian(tk, depth)
     R = tool_rotation(robot, fid, table, task, posture)
     Qk = solve_ik(robot, fid, table.to_world(pk), R, posture, posture, times=tk)
     n = int(round(T / control_dt))
     t = np.arange(n + 1) * control_dt
-    if robot.nq == robot.nv:
-        spline = CubicSpline(tk, Qk, axis=0, bc_type="clamped")
-        q, v, a = spline(t), spline(t, 1), spline(t, 2)
-    else:  # configuration manifold: spline the tangent offsets from the first knot
-        D = np.array([pin.difference(robot.model, Qk[0], qk) for qk in Qk])
-        spline = CubicSpline(tk, D, axis=0, bc_type="clamped")
-        q = np.array([pin.integrate(robot.model, Qk[0], d) for d in spline(t)])
-        v, a = spline(t, 1), spline(t, 2)
+    same = robot.nq == robot.nv
+    D = Qk if same else np.array([pin.difference(robot.model, Qk[0], qk) for qk in Qk])
+    d, v, a = (np.zeros((len(t), robot.nv)) for _ in range(3))
+    for i, knots in enumerate(pieces):
+        sel = np.searchsorted(tk, knots)
+        spline = CubicSpline(knots, D[sel], axis=0, bc_type="clamped")   # v = 0 at both ends
+        m = (t >= starts[i]) & ((t < starts[i + 1]) if i < 4 else (t <= starts[5] + 1e-12))
+        d[m], v[m], a[m] = spline(t[m]), spline(t[m], 1), spline(t[m], 2)
+    q = d if same else np.array([pin.integrate(robot.model, Qk[0], x) for x in d])
     check_limits(robot, q, t)
     p, _, _, phase = task.cartesian(t, depth)
     return Reference(t, q, v, a, phase, table.to_world(p))

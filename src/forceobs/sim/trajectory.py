@@ -4,9 +4,10 @@ Phases (numbered 1-5 as the thesis' parts, fig. 4.2), defaults 1 + 0.5 + 2 + 0.5
 
 1. descend from ``height`` above the first waypoint to the surface (no contact yet);
 2. penetrate to the depth that gives the requested normal force, ``x_p = (F/k)^(1/alpha)``
-   (eq. 4.2);
+   (eq. 4.2), along ``x(t) = x_p s(u)^(2/3)`` so that the force itself ramps smoothly
+   (:func:`press`);
 3. wipe along the straight segments through the waypoints at that depth (stopping at each);
-4. leave: rise back to the surface height;
+4. leave: rise back to the surface height (the press profile reversed);
 5. rise to ``height`` and stop.
 
 Every segment follows a minimum-jerk time law ``s = 10 u^3 - 15 u^4 + 6 u^5``, so position,
@@ -33,6 +34,24 @@ def min_jerk(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     ds = 30 * u * u * (1 - u) ** 2
     dds = 60 * u * (1 - u) * (1 - 2 * u)
     return s, ds, dds
+
+
+def press(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Depth fraction of the press phase, ``x / x_p = s(u)^(2/3)``, and its u-derivatives.
+
+    With ``F = k x^alpha`` the normal force follows ``F_d s(u)^(alpha / 1.5)``: for the Hertz
+    exponent 1.5 the *force* is a minimum-jerk ramp (its lag behind an observer is smallest),
+    while the depth keeps a finite acceleration at the touch-down for any exponent.
+    """
+    s, ds, dds = min_jerk(u)
+    pos = s > 0.0
+    x = np.cbrt(s) ** 2
+    sp = np.where(pos, s, 1.0)
+    dx = np.where(pos, (2.0 / 3.0) * ds / np.cbrt(sp), 0.0)
+    ddx_lim = 2.0 * np.cbrt(10.0) ** 2          # limit at u -> 0 (s ~ 10 u^3)
+    ddx = np.where(pos, (2.0 / 3.0) * (dds / np.cbrt(sp) - ds * ds / (3.0 * sp * np.cbrt(sp))),
+                   ddx_lim)
+    return x, dx, ddx
 
 
 @dataclass
@@ -122,6 +141,14 @@ class WipingTask:
                 continue
             T = self.durations[k]
             u = (t[m] - starts[k]) / T
+            if k in (1, 3):  # press / release: depth (F(t)/k)^(1/alpha), eq. 4.2
+                xs, dxs, ddxs = press(u if k == 1 else 1.0 - u)
+                sgn = 1.0 if k == 1 else -1.0
+                p[m, :2] = w[0] if k == 1 else w[-1]
+                p[m, 2] = -depth * xs
+                v[m, 2] = -depth * sgn * dxs / T
+                a[m, 2] = -depth * ddxs / T ** 2
+                continue
             if k != 2:
                 xy = w[0] if k < 2 else w[-1]
                 z0, z1 = z_levels[k]
