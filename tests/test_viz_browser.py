@@ -69,8 +69,9 @@ def test_static_html_shows_robot_and_both_arrows(ulna7, run):
                               "--html", str(out)]) == 0
     img = screenshot(f"{out.as_uri()}#t={run['t']:.3f}", d / "run.png")
     assert changed_fraction(img, run["empty"]) > 0.05  # robot, table, trail: not a blank page
-    magenta, _ = _masks(img)
-    assert magenta > 150  # the estimated force arrow
+    magenta, blue = _masks(img)
+    assert magenta > 40  # the estimated force arrow (thin, opaque)
+    assert blue > 200  # the true force arrow around it (wide, translucent)
     assert _masks(run["empty"])[0] == 0
 
 
@@ -94,7 +95,8 @@ def test_live_server_page_shows_robot_and_arrows(run):
         url = line.split()[1]
         img = screenshot(f"{url}#t={run['t']:.3f}", d / "live.png")
         assert changed_fraction(img, run["empty"]) > 0.05
-        assert _masks(img)[0] > 150
+        magenta, blue = _masks(img)
+        assert magenta > 40 and blue > 200
     finally:
         proc.send_signal(signal.SIGINT)
         try:

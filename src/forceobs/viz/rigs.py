@@ -78,13 +78,16 @@ def _scale(force: np.ndarray, length: float) -> tuple[float, float]:
 
 
 def show_stewart(view: View, q: np.ndarray | None = None, *, contact_point: np.ndarray | None = None,
-                 force: np.ndarray | None = None, arrow_length: float = 0.12) -> Robot:
+                 force: np.ndarray | None = None, shell_radius: float | None = None,
+                 arrow_length: float = 0.12) -> Robot:
     """Stewart platform: plates, six legs, shell, estimated contact point and force.
 
     Args:
         q: Hand coordinates ``[x, y, z, phi, theta, psi]`` (m, rad) of ``stewart6``.
         contact_point: Estimated contact point on the shell (m, world).
         force: Estimated contact force in N (world axes), drawn at the contact point.
+        shell_radius: Radius in m of the spherical shell centred on the ``shell`` frame (the
+            compliance centre, eq. (15) of 003); default: the contact point's distance to it.
         arrow_length: Length in m of the force arrow (the legend gives the scale).
     """
     urdf = rig_urdf("stewart6/stewart6.urdf")
@@ -99,6 +102,14 @@ def show_stewart(view: View, q: np.ndarray | None = None, *, contact_point: np.n
     add_points(view, "rig/joints", np.vstack([base, top]), 0x333333, 0.01)
     view.title = "forceobs view: Stewart platform"
     pts = [base, top]
+    centre = _frame_positions(robot, q, ["shell"])[0] if "shell" in robot.frame_names else None
+    if shell_radius is None and contact_point is not None and centre is not None:
+        shell_radius = float(np.linalg.norm(np.asarray(contact_point, float) - centre))
+    if shell_radius and centre is not None:
+        shapes.set_sphere(view.vis["rig/shell"], centre, shell_radius, 0x7FB2F0, opacity=0.25)
+        view.add_legend_row(f"shell around the compliance centre, r = {shell_radius * 1e3:.0f} mm",
+                            0x7FB2F0)
+        pts.append(centre + shell_radius * np.vstack([np.eye(3), -np.eye(3)]))
     if contact_point is not None:
         add_points(view, "rig/contact", contact_point, colors.CONTACT, 0.008)
         view.add_legend_row("estimated contact point", colors.CONTACT)

@@ -179,7 +179,7 @@ class View:
             self._draw_trail()
         self.vis["tool"].set_object(mg.Sphere(0.012), shapes.material(0x222222))
         if true_force and log.wrench is not None:
-            shapes.set_arrow(self.vis["forces/true"], colors.TRUE_FORCE, radius=0.005)
+            shapes.set_arrow(self.vis["forces/true"], colors.TRUE_FORCE, radius=0.011, opacity=0.45)
         self.title = f"forceobs view: {robot.name}"
         self._frame_camera()
         self.show_sample(self._default_sample())
@@ -199,7 +199,7 @@ class View:
             sel = slice(a, b + 1)
             node = self.vis[f"trail/c{c:03d}"]
             node["line"].set_object(shapes.polyline(self._tool[keep][sel], cols[sel]))
-            node["dots"].set_object(shapes.colored_points(self._tool[keep][sel], cols[sel], 0.007))
+            node["dots"].set_object(shapes.colored_points(self._tool[keep][sel], cols[sel], 0.012))
             self._chunks.append(int(keep[a]))
 
     def _default_sample(self) -> int:
@@ -233,8 +233,7 @@ class View:
                 raise ViewerError(f"estimate reference {track.reference!r}; use world, local or "
                                   "local_world_aligned")
             self._est_force = f
-            shapes.set_arrow(self.vis["forces/estimate"], colors.ESTIMATE, radius=0.011,
-                             opacity=0.55)
+            shapes.set_arrow(self.vis["forces/estimate"], colors.ESTIMATE, radius=0.005)
         self._est_residual = None
         if residual_arrows and track.residual is not None:
             r = resample(track.residual, track.t, log_t)
