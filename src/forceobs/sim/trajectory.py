@@ -4,13 +4,13 @@ Phases (numbered 1-5 as the thesis' parts, fig. 4.2), defaults 1 + 0.5 + 2 + 0.5
 
 1. descend from ``height`` above the first waypoint to the surface (no contact yet);
 2. penetrate to the depth that gives the requested normal force, ``x_p = (F/k)^(1/alpha)``
-   (eq. 4.2), along ``x(t) = x_p s(u)^(2/3)`` so that the force itself ramps smoothly
-   (:func:`press`);
+   (eq. 4.2), along ``x(t) = x_p c(u)^(2/3)`` so that the force itself ramps as a cubic
+   smoothstep (:func:`press`);
 3. wipe along the straight segments through the waypoints at that depth (stopping at each);
 4. leave: rise back to the surface height (the press profile reversed);
 5. rise to ``height`` and stop.
 
-Every segment follows a minimum-jerk time law ``s = 10 u^3 - 15 u^4 + 6 u^5``, so position,
+Every other segment follows a minimum-jerk time law ``s = 10 u^3 - 15 u^4 + 6 u^5``, so position,
 velocity and acceleration are continuous and the task starts and ends at rest. Points are in the
 table frame (x, y on the surface, z along its outward normal).
 """
@@ -37,20 +37,24 @@ def min_jerk(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def press(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Depth fraction of the press phase, ``x / x_p = s(u)^(2/3)``, and its u-derivatives.
+    """Depth fraction of the press phase and its u-derivatives: ``x / x_p = c(u)^(1/alpha)``.
 
-    With ``F = k x^alpha`` the normal force follows ``F_d s(u)^(alpha / 1.5)``: for the Hertz
-    exponent 1.5 the *force* is a minimum-jerk ramp (its lag behind an observer is smallest),
-    while the depth keeps a finite acceleration at the touch-down for any exponent.
+    The normal force ``F = k x^alpha`` (eq. 4.1) then follows ``F_d c(u)`` with the cubic
+    smoothstep ``c = 3 u^2 - 2 u^3``: the ramp that starts and ends with zero force rate and has
+    the least ``integral of Fdot^2``, hence the smallest lag error of a first-order observer
+    (``e ~ Fdot / K``). Written for the Hertz exponent 1.5 (``x / x_p = c^(2/3)``); the depth
+    acceleration is unbounded only at the touch-down instant (reported as 0 there).
     """
-    s, ds, dds = min_jerk(u)
-    pos = s > 0.0
-    x = np.cbrt(s) ** 2
-    sp = np.where(pos, s, 1.0)
-    dx = np.where(pos, (2.0 / 3.0) * ds / np.cbrt(sp), 0.0)
-    ddx_lim = 2.0 * np.cbrt(10.0) ** 2          # limit at u -> 0 (s ~ 10 u^3)
-    ddx = np.where(pos, (2.0 / 3.0) * (dds / np.cbrt(sp) - ds * ds / (3.0 * sp * np.cbrt(sp))),
-                   ddx_lim)
+    u = np.clip(np.asarray(u, float), 0.0, 1.0)
+    c = u * u * (3.0 - 2.0 * u)
+    dc = 6.0 * u * (1.0 - u)
+    ddc = 6.0 - 12.0 * u
+    pos = c > 0.0
+    cs = np.where(pos, c, 1.0)
+    r = np.cbrt(cs)
+    x = np.where(pos, r * r, 0.0)
+    dx = np.where(pos, (2.0 / 3.0) * dc / r, 0.0)
+    ddx = np.where(pos, (2.0 / 3.0) * (ddc / r - dc * dc / (3.0 * cs * r)), 0.0)
     return x, dx, ddx
 
 
