@@ -144,7 +144,7 @@ def test_desired_pose_full_and_point_surface_eq_7_8_15(geom, sensor):
     T_o = object_pose(T_a, displaced_tcp(geom.sensor_T_tcp, xi))
     oTd = desired_offset(sensor, np.r_[f_td, 0, 0, 0])
     assert np.allclose(oTd.translation, C_DIAG[:3] * f_td)                        # eq. (5)
-    assert np.allclose(oTd.rotation, np.eye(3))                                   # eq. (6), m_td = 0
+    assert np.allclose(oTd.rotation, np.eye(3))                        # eq. (6) with m_td = 0
     T_d = desired_pose(T_o, oTd)
     assert np.allclose(T_d.homogeneous, T_o.homogeneous @ oTd.homogeneous)        # eq. (7)
     R_r = rodrigues(np.array([0.0, 0.1, 0.0]))

@@ -165,7 +165,7 @@ def test_compare_with_sensor_on_the_same_run(arm, rng):
     Q = rng.uniform(arm.lower_limits, arm.upper_limits, (N, arm.nq))
     f_world = rng.normal(0, 10, (N, 3))                  # contact force on the robot at the TCP
     S = []
-    for q, f in zip(Q, f_world):
+    for q, f in zip(Q, f_world, strict=True):
         Ms = arm.dynamics.frame_placement(q, "ft_sensor")
         Ma = arm.dynamics.frame_placement(q, "tcp")
         r = Ma.translation - Ms.translation
@@ -180,7 +180,7 @@ def test_compare_with_sensor_on_the_same_run(arm, rng):
     # a force plate under the tool measures the reaction, at a fixed world placement
     plate_M = pin.SE3(np.eye(3), np.array([0.4, 0.0, 0.1]))
     P = []
-    for q, f in zip(Q, f_world):
+    for q, f in zip(Q, f_world, strict=True):
         r = arm.dynamics.frame_placement(q, "tcp").translation - plate_M.translation
         P.append(np.r_[-f, np.cross(r, -f)])
     cmp2 = ft.compare_with_sensor(arm, Q, f_world, np.array(P), frame="tcp",

@@ -1,4 +1,4 @@
-"""Generate the URDFs of the compliant-flange tool of paper 002 (figs. 1, 4: heavy tool, long lever).
+"""Generate the URDFs of the compliant-flange tool of paper 002 (figs. 1, 4: heavy tool, lever).
 
 Run ``python robots/flange_tool/make_urdf.py`` after changing a number here. It writes
 

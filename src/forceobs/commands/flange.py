@@ -1,4 +1,4 @@
-"""``forceobs flange``: the compliant-flange experiment (paper 002) and the sensor design calculator."""
+"""``forceobs flange``: the compliant-flange experiment (paper 002) and the sensor designer."""
 
 from __future__ import annotations
 
@@ -60,7 +60,8 @@ def _run_design(args: argparse.Namespace) -> int:
 
 
 def _fmt_rows(rows: list[dict]) -> str:
-    out = ["| scenario | variant | x drift [mm] | beta drift [mrad] | real beta [mrad] | x / none | beta / none |",
+    out = ["| scenario | variant | x drift [mm] | beta drift [mrad] | real beta [mrad] "
+           "| x / none | beta / none |",
            "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         out.append(f"| {r['scenario']} | {r['variant']} | {r['x_mm']:.4f} | {r['beta_mrad']:.4f} | "

@@ -23,8 +23,8 @@ def _finite(name: str, a: np.ndarray) -> np.ndarray:
     a = np.asarray(a, float)
     if not np.isfinite(a).all():
         bad = np.argwhere(~np.isfinite(a))[0]
-        raise InvalidParameter(name, a.tolist() if a.size <= 6 else f"array with NaN at {bad.tolist()}",
-                               "contains NaN or infinite values; pass finite numbers")
+        shown = a.tolist() if a.size <= 6 else f"array with NaN at {bad.tolist()}"
+        raise InvalidParameter(name, shown, "contains NaN or infinite values; pass finite numbers")
     return a
 
 
@@ -99,7 +99,7 @@ class CompliantSensor:
 
     # ------------------------------------------------------------------ eq. (19)-(20)
     def deflection(self, wrench: np.ndarray) -> np.ndarray:
-        """Deflection ``[p; phi]`` (m, rad) for a wrench (6,) or (N, 6) at the sensor (eq. 19-20)."""
+        """Deflection ``[p; phi]`` (m, rad) for a sensor wrench (6,) or (N, 6) (eq. 19-20)."""
         w = _finite("wrench", wrench)
         return w @ self.compliance.T
 

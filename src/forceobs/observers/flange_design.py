@@ -67,7 +67,7 @@ class LargeSensorDesign:
         unit_range: Deflection range of one small unit, m and rad.
         force_range: ``[fx, fy, fz]`` at full deflection, N.
         moment_range: ``[mx, my, mz]`` at full deflection, N m.
-        moment_factors: ``m / (r^2 s angle)`` of eq. (34)-(36): ``[6, 3, 3]`` for the paper's layout.
+        moment_factors: ``m / (r^2 s angle)`` of eq. (34)-(36), ``[6, 3, 3]`` for the paper.
     """
 
     s_x: float
@@ -99,7 +99,8 @@ class LargeSensorDesign:
     def table(self) -> str:
         """Markdown summary of the design."""
         f, m, xr = self.force_range, self.moment_range, self.deflection_range
-        rows = [("s_x (one spring)", f"{self.s_x:.4g} N/m"), ("s_yz (one spring)", f"{self.s_yz:.4g} N/m"),
+        rows = [("s_x (one spring)", f"{self.s_x:.4g} N/m"),
+                ("s_yz (one spring)", f"{self.s_yz:.4g} N/m"),
                 ("radius r", f"{self.radius * 1e3:.4g} mm"),
                 ("deflection range", f"+-{xr[0] * 1e3:.3g} mm, +-{np.rad2deg(xr[3]):.3g} deg "
                                      f"({self.range_ratio[0]:.3g}x one unit)"),
@@ -107,7 +108,8 @@ class LargeSensorDesign:
                 ("moment range mx, my, mz", ", ".join(f"{v:.4g}" for v in m) + " N m"),
                 ("factors eq. 34-36", ", ".join(f"{v:.4g}" for v in self.moment_factors)),
                 ("isotropic in yz (eq. 35 = 36)", str(self.yz_isotropic))]
-        return "| quantity | value |\n| --- | --- |\n" + "\n".join(f"| {a} | {b} |" for a, b in rows)
+        body = "\n".join(f"| {a} | {b} |" for a, b in rows)
+        return "| quantity | value |\n| --- | --- |\n" + body
 
 
 def design_large_sensor(axial_force: float, lateral_force: float, radius: float, *,

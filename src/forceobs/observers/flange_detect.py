@@ -36,7 +36,7 @@ def tcp_wrench(geometry: ToolGeometry, sensor_wrench: np.ndarray) -> np.ndarray:
 
 
 def pure_force_map(geometry: ToolGeometry, sensor: CompliantSensor) -> np.ndarray:
-    """TCP displacement ``[a_p_a'; a_phi_a']`` per unit force at the TCP, shape (6, 3) (m/N, rad/N)."""
+    """TCP displacement ``[a_p_a'; a_phi_a']`` per unit TCP force, (6, 3) in m/N and rad/N."""
     X = geometry.sensor_T_tcp.toDualActionMatrix()[:, :3]       # TCP force -> sensor wrench
     Ad = geometry.sensor_T_tcp.inverse().toActionMatrix()        # sensor twist -> TCP twist
     return Ad @ sensor.compliance @ X
@@ -171,7 +171,8 @@ class PointSurfaceDetector:
     """
 
     def __init__(self, geometry: ToolGeometry, sensor: CompliantSensor, *,
-                 torque_threshold: float = 2.0, torque_floor: float = 0.5, sigma_certain: float = 1e-3,
+                 torque_threshold: float = 2.0, torque_floor: float = 0.5,
+                 sigma_certain: float = 1e-3,
                  sigma_uncertain: float = 5e-3, deviation_threshold: float = 5e-3,
                  method: str = "exact", kalman: SurfaceOrientationKF | None = None) -> None:
         """Args:
@@ -252,7 +253,7 @@ def detect_point_surface(geometry: ToolGeometry, sensor: CompliantSensor,
     det = PointSurfaceDetector(geometry, sensor, **options)  # type: ignore[arg-type]
     out = {k: np.empty(len(t)) for k in ("delta", "torque", "residual", "sigma", "deviation")}
     dts = np.diff(t, prepend=t[0])
-    for i, (M, x) in enumerate(zip(tcp_poses, xi)):
+    for i, (M, x) in enumerate(zip(tcp_poses, xi, strict=True)):
         d = det.step(M, x, float(dts[i]))
         for k in out:
             out[k][i] = getattr(d, k)

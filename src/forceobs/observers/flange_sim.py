@@ -117,7 +117,8 @@ class FlangeSimConfig:
         if not np.isfinite(self.force) or self.force <= 0:
             raise InvalidParameter("force", self.force, "press with a positive force in N")
         if self.dt * 10 > self.duration:
-            raise InvalidParameter("duration", self.duration, f"needs at least 10 steps of {self.dt} s")
+            raise InvalidParameter("duration", self.duration,
+                                   f"needs at least 10 steps of {self.dt} s")
 
 
 @dataclass
@@ -290,7 +291,7 @@ def simulate_flange(config: FlangeSimConfig | None = None, variant: str = "none"
         oMs = pin.updateFramePlacement(robot.model, data, fs).copy()
         T_a = pin.updateFramePlacement(robot.model, data, fa).copy()
 
-        def residual(x: np.ndarray) -> np.ndarray:
+        def residual(x: np.ndarray, oMs: pin.SE3 = oMs) -> np.ndarray:
             real = oMs * CompliantSensor.pose(x) * sTa
             w_world = env.wrench(real)
             w_local = np.concatenate([real.rotation.T @ w_world[:3], real.rotation.T @ w_world[3:]])

@@ -99,7 +99,8 @@ def bias_drift(t: np.ndarray, wrench: np.ndarray, window: float = 8.0,
     t, w = _series(t, wrench)
     if t[-1] - t[0] < 2 * window:
         raise InvalidParameter("window", window,
-                               f"the record lasts {t[-1] - t[0]:g} s, needs two windows; shorten it")
+                               f"the record lasts {t[-1] - t[0]:g} s, needs two windows; "
+                               "shorten the window")
     a = estimate_bias(t, w, float(t[0]), window)
     b = estimate_bias(t, w, float(t[-1]) - window + 1e-12, window)
     change = b.mean - a.mean

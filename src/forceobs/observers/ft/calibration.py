@@ -138,7 +138,7 @@ def format_calibration_table(table: np.ndarray, mass: float, reference: np.ndarr
     head = f"**F = {mass * G:.4g} N** (m = {mass} kg)\n\n| | " + " | ".join(
         str(i + 1) for i in range(n)) + " |\n|" + " --- |" * (n + 1) + "\n"
     rows = []
-    for name, row in zip(("cf_x", "cf_y", "cf_z"), table):
+    for name, row in zip(("cf_x", "cf_y", "cf_z"), table, strict=True):
         rows.append(f"| {name} | " + " | ".join(f"{v:.4f}" for v in row) + " |")
         if reference is not None:
             k = ("cf_x", "cf_y", "cf_z").index(name)

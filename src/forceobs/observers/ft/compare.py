@@ -69,7 +69,8 @@ def sensor_wrench_at_frame(robot: Robot, q: np.ndarray, sensor_wrench: np.ndarra
         raise LogError(f"{len(W)} sensor rows for {len(Q)} configurations", column="sensor_wrench")
     if (sensor_frame is None) == (sensor_placement is None):
         raise InvalidParameter("sensor_frame", sensor_frame,
-                               "give exactly one of sensor_frame (on the robot) or sensor_placement")
+                               "give exactly one of sensor_frame (on the robot) or "
+                               "sensor_placement (fixed in the world)")
     pF, RF = robot.dynamics.frame_placement_batch(Q, frame)
     if sensor_frame is not None:
         pS, RS = robot.dynamics.frame_placement_batch(Q, sensor_frame)

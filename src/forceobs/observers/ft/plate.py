@@ -21,7 +21,7 @@ from ..flange_compliance import _finite
 
 
 def sensor_matrix(r: np.ndarray) -> np.ndarray:
-    """``A_s`` (6, 6) mapping the sensor wrench to the contact wrench at ``r`` (eq. 3.5-3.11, sign fixed)."""
+    """``A_s`` (6, 6): sensor wrench -> contact wrench at ``r`` (eq. 3.5-3.11, sign fixed)."""
     return se3(None, _finite("r", r).reshape(3)).inverse().toDualActionMatrix()
 
 
@@ -39,7 +39,8 @@ def _force_ok(f: np.ndarray, min_force: float) -> np.ndarray:
     return np.linalg.norm(f, axis=-1) >= min_force
 
 
-def line_of_action(wrench: np.ndarray, min_force: float = 0.5) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def line_of_action(wrench: np.ndarray, min_force: float = 0.5
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Line of action of the force of a wrench (about the sensor origin): ``x = p + s f``.
 
     Returns:
@@ -112,7 +113,8 @@ def contact_point_on_plane(wrench: np.ndarray, plane_point: np.ndarray, plane_no
     Wp = shift_wrench(W, p0)          # moments about the plane point
     f, m = Wp[:, :3], Wp[:, 3:]
     fn = f @ n
-    valid = _force_ok(f, min_force) & (np.abs(fn) >= 1e-3 * np.maximum(np.linalg.norm(f, axis=1), 1e-300))
+    fmag = np.maximum(np.linalg.norm(f, axis=1), 1e-300)
+    valid = _force_ok(f, min_force) & (np.abs(fn) >= 1e-3 * fmag)
     pts = np.full((len(W), 3), np.nan)
     tau = np.full(len(W), np.nan)
     for i in np.flatnonzero(valid):
@@ -152,7 +154,7 @@ class ForcePlate:
 
     def contact_wrench_to_sensor(self, force: np.ndarray, point: np.ndarray,
                                  torque_z: np.ndarray | float = 0.0) -> np.ndarray:
-        """Sensor reading (N, 6) for forces (N, 3) applied at surface points (N, 2 or 3), plate axes."""
+        """Sensor reading (N, 6) for forces (N, 3) at surface points (N, 2 or 3), plate axes."""
         f = np.atleast_2d(_finite("force", force))
         p = np.atleast_2d(_finite("point", point))
         if p.shape[1] == 2:
@@ -170,7 +172,8 @@ class ForcePlate:
                                     free_torque=free_torque, min_force=min_force, strict=strict)
         pts = np.atleast_2d(cp.points)
         with np.errstate(invalid="ignore"):
-            inside = (np.abs(pts[:, 0]) <= self.size[0] / 2) & (np.abs(pts[:, 1]) <= self.size[1] / 2)
+            inside = ((np.abs(pts[:, 0]) <= self.size[0] / 2)
+                      & (np.abs(pts[:, 1]) <= self.size[1] / 2))
         cp.valid = cp.valid & inside
         return cp
 
