@@ -84,25 +84,44 @@ def _span(x: np.ndarray, coverage: float) -> tuple[float, float]:
     return float(np.quantile(x, q)), float(np.quantile(x, 1.0 - q))
 
 
+def _threshold(below: np.ndarray, above: np.ndarray) -> float:
+    """Threshold ``t`` with the fewest ``below >= t`` plus ``above < t`` (ties: the middle)."""
+    x = np.concatenate([below, above])
+    is_above = np.concatenate([np.zeros(len(below), bool), np.ones(len(above), bool)])
+    order = np.argsort(x, kind="stable")
+    x, is_above = x[order], is_above[order]
+    # threshold between x[i-1] and x[i]: errors = below at >= i + above at < i
+    below_right = np.concatenate([[len(below)], len(below) - np.cumsum(~is_above)])
+    above_left = np.concatenate([[0], np.cumsum(is_above)])
+    err = below_right + above_left
+    best = np.flatnonzero(err == err.min())
+    i = int(best[len(best) // 2])
+    if i == 0:
+        return float(x[0])
+    if i == len(x):
+        return float(x[-1])
+    return float((x[i - 1] + x[i]) / 2)
+
+
 def calibrate_bands(labels: object, F_R: object, M_R: object, d_value: object,
                     geometry: PairGeometry | None = None, *, coverage: float = 0.995,
                     margin: float = 1.5) -> PairBands:
     """Tolerance bands from labelled samples (e.g. a run with known contact phases).
 
-    The null band is the ``coverage`` span of ``F_R``, ``M_R`` in null samples widened by
-    ``margin``; each d window edge lies half-way between the single-point span and the span of the
-    neighbouring class (line inside, two-point outside), or ``margin`` times the single span's
-    half-width beyond it when that class has no samples.
+    The null band is the ``coverage`` span of ``F_R``, ``M_R`` over null samples, widened by
+    ``margin``. Each d window edge is the threshold with the fewest misclassified samples between
+    the single-point samples and their neighbours (line inside, two-point outside); without
+    neighbours it lies ``margin`` times the single span's half-width beyond that span.
 
     Args:
         labels: (N,) true states (``null``, ``single``, ``line``, ``two_point``).
         F_R, M_R, d_value: (N,) resultant force (N), moment (N m) and d_value (m).
-        geometry: The pair (to split near and far single-point samples).
-        coverage: Fraction of each class kept inside its span.
+        geometry: The pair (to split near and far single-point samples at ``l_t + l_w / 2``).
+        coverage: Fraction of the null (and lone single) samples kept inside their span.
         margin: Widening factor (>= 1).
 
     Returns:
-        The calibrated :class:`PairBands` (falls back to the defaults for classes without data).
+        The calibrated :class:`PairBands` (defaults for classes with fewer than 10 samples).
     """
     geo = geometry or PairGeometry()
     lab = np.asarray(labels, dtype=str)
@@ -112,8 +131,7 @@ def calibrate_bands(labels: object, F_R: object, M_R: object, d_value: object,
     if not 0.5 < coverage <= 1.0 or margin < 1.0:
         raise InvalidParameter("coverage/margin", (coverage, margin),
                                "coverage in (0.5, 1], margin >= 1")
-    base = PairBands.default(geo)
-    out = base.as_dict()
+    out = PairBands.default(geo).as_dict()
     null = lab == "null"
     if null.sum() >= 10:
         for key, x in (("a", F[null]), ("b", M[null])):
@@ -121,25 +139,25 @@ def calibrate_bands(labels: object, F_R: object, M_R: object, d_value: object,
             mid, half = (lo + hi) / 2, max((hi - lo) / 2, 1e-9) * margin
             out[f"{key}1"], out[f"{key}2"] = mid - half, mid + half
     mid_edge = geo.l_t + geo.l_w / 2
-    ok = np.isfinite(d)
+    ok = np.isfinite(d) & ~null
     single, line, two = (lab == "single") & ok, (lab == "line") & ok, (lab == "two_point") & ok
-    for near, (k_out, k_in) in ((True, ("d1", "d2")), (False, ("d4", "d3"))):
-        sel = single & ((d < mid_edge) if near else (d >= mid_edge))
+    for near, k_out, k_in in ((True, "d1", "d2"), (False, "d4", "d3")):
+        side = (d < mid_edge) if near else (d >= mid_edge)
+        sel = single & side
         if sel.sum() < 10:
             continue
         lo, hi = _span(d[sel], coverage)
         half = max((hi - lo) / 2, 1e-5) * margin
-        inner = line & ((d < mid_edge) if near else (d >= mid_edge))
-        outer = two & ((d < lo) if near else (d > hi))
-        s_in, s_out = (hi, lo) if near else (lo, hi)
+        inner = line & side
+        outer = two & ((d < geo.l_t) if near else (d > geo.l_t + geo.l_w))
         if inner.sum() >= 10:
-            l_lo, l_hi = _span(d[inner], coverage)
-            out[k_in] = (s_in + (l_lo if near else l_hi)) / 2
+            out[k_in] = (_threshold(d[sel], d[inner]) if near
+                         else _threshold(d[inner], d[sel]))
         else:
-            out[k_in] = s_in + (half if near else -half)
+            out[k_in] = hi + half if near else lo - half
         if outer.sum() >= 10:
-            t_lo, t_hi = _span(d[outer], coverage)
-            out[k_out] = (s_out + (t_hi if near else t_lo)) / 2
+            out[k_out] = (_threshold(d[outer], d[sel]) if near
+                          else _threshold(d[sel], d[outer]))
         else:
-            out[k_out] = s_out + (-half if near else half)
-    return PairBands(**out)
+            out[k_out] = lo - half if near else hi + half
+    return PairBands(**{**out, "guard": 0.0 if (two.sum() >= 10) else out["guard"]})

@@ -7,7 +7,8 @@ origin, tilt ``theta``) walks through null, single-point, line and two-point con
 four springs (A/B wall x near/far edge) on the penetration ``c(d) = u - d sin(theta)`` beyond the
 clearance; the F/T reading comes from :func:`.pair_model.ft_reading` with the tool's acceleration
 from the arm model plus Gaussian sensor noise. With ``closed_loop`` the estimator's actions
-(:mod:`.pair`) are integrated into corrections of ``u`` and ``theta``.
+(:mod:`.pair`) are integrated into corrections of ``u`` and ``theta``; rotations turn the tool
+about the middle of the sleeve (depth ``l_t + l_w / 2``, where a compliance centre would sit).
 """
 
 from __future__ import annotations
@@ -181,6 +182,7 @@ def simulate(scenario: PairScenario | None = None, geometry: PairGeometry | None
     states, reading = [], np.zeros((n, 6))
     tool_acc = np.zeros((n, 3))
     du = dth = 0.0
+    pivot = geo.l_t + geo.l_w / 2
     v_prev = np.zeros(robot.nv)
     gain = 50.0
     it = range(n)
@@ -206,8 +208,10 @@ def simulate(scenario: PairScenario | None = None, geometry: PairGeometry | None
         ee_z = acc[2] - plat[k, 2]
         s = est.update(w, platform_acc=plat[k], ee_z_acc=ee_z, sensor_rotation=rot)
         if closed_loop:
-            du += sc.gain_translation * s["translation"] * dt
-            dth += sc.gain_rotation * s["rotation"] * dt
+            # rotate about the middle of the sleeve (a compliance centre), not the sensor origin
+            step = sc.gain_rotation * s["rotation"] * dt
+            du += sc.gain_translation * s["translation"] * dt + pivot * step
+            dth += step
         for key in keys:
             out[f"est_{key}"].append(s[key])
         rec["u"][k], rec["theta"][k], rec["f_a"][k], rec["f_b"][k] = u, th, f_a, f_b

@@ -1,0 +1,125 @@
+"""Cylindrical-pair rig models, simulation and CLI (``forceobs pair demo``, ``pair table``)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import forceobs
+from forceobs.cli import main
+from forceobs.observers.pair_model import PairGeometry, sensor_rotation
+from forceobs.observers.pair_rig import mount_tool, rig_accelerations, stage_urdf, tool_urdf
+from forceobs.observers.pair_sim import PairScenario, contact_forces, simulate
+
+GEO = PairGeometry()
+
+
+def test_tool_urdf_frames():
+    tool = forceobs.load_robot(tool_urdf())
+    assert tool.nq == 0
+    q = tool.neutral()
+    sensor = tool.dynamics.frame_placement(q, "ft_sensor")
+    far = tool.dynamics.frame_placement(q, "outer_far_edge")
+    near = tool.dynamics.frame_placement(q, "outer_near_edge")
+    # the sensor's F1 axis points back to the flange (-z of the flange)
+    np.testing.assert_allclose(sensor.rotation[:, 0], [0, 0, -1], atol=1e-12)
+    np.testing.assert_allclose(near.translation - sensor.translation, [0, 0, 0.287], atol=1e-12)
+    np.testing.assert_allclose(far.translation - sensor.translation, [0, 0, 0.337], atol=1e-12)
+    assert tool.model.inertias[0].mass == pytest.approx(9.513)
+    stage = forceobs.load_robot(stage_urdf())
+    assert stage.nq == 3
+
+
+def test_mounted_tool_accelerations_from_models(ulna7):
+    robot = mount_tool(ulna7)
+    assert robot.tool_frame == "ft_sensor" and robot.nq == ulna7.nq
+    q = np.array([0.1, 0.5, 0.0, 1.5, 0.0, 1.14, 0.2])
+    # the tool frames ride on the flange: fixed offset in the flange's axes
+    flange = robot.dynamics.frame_placement(q, "tool")
+    com = robot.dynamics.frame_placement(q, "tool_com")
+    np.testing.assert_allclose(flange.actInv(com).translation, [0, 0, 0.135], atol=1e-12)
+    # acceleration of the centre of mass by finite differences of its position (independent)
+    rng = np.random.default_rng(3)
+    v, a = rng.normal(size=7) * 0.2, rng.normal(size=7) * 0.5
+    h = 1e-4
+
+    def pos(s):
+        qs = pin.integrate(robot.model, q, v * s + 0.5 * a * s * s)
+        return robot.dynamics.frame_placement(qs, "tool_com").translation
+
+    fd = (pos(h) - 2 * pos(0.0) + pos(-h)) / h**2
+    acc = rig_accelerations(robot, q[None], v[None], a[None])
+    np.testing.assert_allclose(acc["tool"][0], fd, atol=1e-4)
+    assert acc["sensor_rotation"].shape == (1, 3, 3)
+
+
+def test_contact_model_states():
+    d = GEO.clearance
+    assert contact_forces(GEO, 0.0, 0.0, 2e5)[4] == "null"
+    f_a, f_b, d_a, _, state = contact_forces(GEO, d + 1e-4, 0.0, 2e5)   # whole A wall
+    assert state == "line" and f_a == pytest.approx(40.0) and d_a == pytest.approx(0.312)
+    th = 0.5 * GEO.theta_max
+    f_a, f_b, d_a, _, state = contact_forces(GEO, d + 1e-4 + GEO.l_t * np.sin(th), th, 2e5)
+    assert state == "single" and f_a == pytest.approx(20.0) and d_a == GEO.l_t
+    th = -1.3 * GEO.theta_max
+    assert contact_forces(GEO, 0.337 * np.sin(th) + d + 1e-4, th, 2e5)[4] == "two_point"
+
+
+def test_sensor_rotation_matches_arm_pose(ulna7):
+    # the rotation the estimator levels with equals the arm's sensor placement after IK
+    from forceobs.observers.pair_rig import solve_pose
+
+    robot = mount_tool(ulna7)
+    q0 = np.array([0.0, 0.5, 0.0, 1.5, 0.0, 1.14, 0.0])
+    Rt = sensor_rotation(0.01, 0.4, 0.2)[0]
+    p = robot.dynamics.frame_placement(q0, "ft_sensor").translation
+    q = solve_pose(robot, pin.SE3(Rt, p), q0, "ft_sensor")
+    np.testing.assert_allclose(robot.dynamics.frame_placement(q, "ft_sensor").rotation, Rt,
+                               atol=1e-8)
+
+
+def test_closed_loop_lowers_contact_forces():
+    sc = PairScenario(phase_duration=0.5, seed=1)
+    open_run = simulate(sc)
+    closed = simulate(sc, closed_loop=True)
+    acc = np.mean(open_run["state"] == open_run["est_state"])
+    assert acc > 0.85
+    for k in (1, 2, 3):   # single, line, two-point phases
+        sel = open_run["phase"] == k
+        fo = np.mean(open_run["f_a"][sel] + open_run["f_b"][sel])
+        fc = np.mean(closed["f_a"][sel] + closed["f_b"][sel])
+        assert fc < 0.9 * fo
+
+
+def test_cli_demo(tmp_path):
+    out = tmp_path / "demo"
+    status = main(["pair", "demo", "--out", str(out), "--phase-duration", "0.4",
+                   "--environment", "dynamic"])
+    assert status == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["dynamic"]["accuracy"] > 0.8
+    assert (out / "dynamic.png").stat().st_size > 10_000
+    with np.load(out / "dynamic.npz", allow_pickle=False) as z:
+        assert z["open_reading"].shape[1] == 6
+
+
+def test_cli_errors(tmp_path, capsys):
+    out = tmp_path / "bad"
+    assert main(["pair", "demo", "--out", str(out), "--phase-duration", "0.1"]) == 2
+    assert not out.exists()
+    err = capsys.readouterr().err
+    assert "phase-duration" in err and "Traceback" not in err
+    assert main(["pair", "demo", "--environment", "moon"]) == 2
+
+
+def test_cli_table_subprocess():
+    res = subprocess.run([sys.executable, "-m", "forceobs", "pair", "table"], capture_output=True,
+                         text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert "0.287 and 0.337" in res.stdout
+    assert "0.28632..0.28782" in res.stdout
