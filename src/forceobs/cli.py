@@ -21,6 +21,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "simulate",
     "view",
     "sweep",
+    "campaign",
     "pair",
     "flange",
 )

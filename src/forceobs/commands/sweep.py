@@ -7,7 +7,7 @@ on each joint and on all joints, report in ``results/sweep-ulna7-<time>/``.
 from __future__ import annotations
 
 import argparse
-import sys
+import re
 import time
 from pathlib import Path
 
@@ -25,6 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "with a perturbed model at each level (one joint at a time and all joints), "
                     "and report MAE/RMSE/MAPE, the sensitivity S per joint and axis and the "
                     "uncertainty at which MAPE reaches 10 %% (thesis 001, ch. 4).")
+    # let "--levels -20:20:2" through: values that start like a negative number are not options
+    p._negative_number_matcher = re.compile(r"^-\d[\d.:,eE+-]*$")
     p.add_argument("--robot", default="ulna7", help="robot name or URDF path (ulna7)")
     p.add_argument("--trajectory", action="append", default=None, metavar="NAME",
                    help="trajectory (repeat or comma-separate; default wipe1,wipe2)")

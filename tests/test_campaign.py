@@ -1,0 +1,110 @@
+"""Campaigns: spec files, Monte-Carlo draws against a brute-force observer, Dask == in-process."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from forceobs.cli import main
+from forceobs.errors import ForceobsError
+from forceobs.identification.campaign import CampaignSpec, run_campaign, run_task, task_rng
+
+
+@pytest.fixture(scope="module")
+def spec(tmp_path_factory) -> CampaignSpec:  # noqa: ANN001
+    cache = tmp_path_factory.mktemp("campaign-cache")
+    return CampaignSpec(robots=["ulna7"], trajectories=["wipe1"], seeds=[0, 1], draws=4,
+                        parameters=["coulomb", "viscous", "mass", "payload"], spread=5.0,
+                        sim={"dt": 1e-3}, cache=str(cache))
+
+
+@pytest.fixture(scope="module")
+def in_process(spec) -> list[dict]:  # noqa: ANN001
+    return run_campaign(spec, in_process=True)
+
+
+def test_spec_files(tmp_path) -> None:  # noqa: ANN001
+    toml = tmp_path / "c.toml"
+    toml.write_text('robots = ["ulna7"]\nseeds = [3, 4]\ndraws = 7\n[sim]\ndt = 1e-3\n')
+    s = CampaignSpec.load(toml)
+    assert s.seeds == [3, 4] and s.draws == 7 and s.sim == {"dt": 1e-3}
+    assert len(s.tasks()) == 2 * 2                           # 2 trajectories x 2 seeds
+    js = tmp_path / "c.json"
+    js.write_text(json.dumps({"robots": ["ulna7"], "draws": 2, "distribution": "normal"}))
+    assert CampaignSpec.load(js).distribution == "normal"
+    js.write_text(json.dumps({"robotz": ["ulna7"]}))
+    with pytest.raises(ForceobsError, match="robotz"):
+        CampaignSpec.load(js)
+    with pytest.raises(ForceobsError, match="distribution"):
+        CampaignSpec(distribution="cauchy")
+    with pytest.raises(ForceobsError, match="sim"):
+        CampaignSpec(sim={"dtt": 1.0})
+
+
+def test_draw_equals_brute_force_observer(spec, in_process) -> None:  # noqa: ANN001
+    """Re-run the observer with every parameter of one draw perturbed at once."""
+    from forceobs.identification import metrics, perturb
+    from forceobs.log import load_log
+    from forceobs.observers import estimate_wrench, momentum_residual
+    from forceobs.robot import load_robot
+
+    robot = load_robot("ulna7")
+    res = in_process[1]
+    c = {k: np.asarray(v) for k, v in res["coeffs"].items()}
+    d = 2
+    changes = [(p, c["mass"][d, k] / 100) for k, p in enumerate(perturb.link_parts(robot))]
+    changes.append((perturb.payload_part(robot), c["payload"][d, 0] / 100))
+    model = perturb.with_inertia_changes(robot, changes)
+    fr = robot.friction.scaled(fc=1 + c["coulomb"][d] / 100, fv=1 + c["viscous"][d] / 100)
+    log = load_log(next(Path(spec.cache).glob("sim-wipe1-*.npz")), robot)
+    r = momentum_residual(model, log, friction=fr)
+    f = estimate_wrench(model, log.q, r).values
+    np.testing.assert_allclose(res["force_mae"][d], metrics.mae(f - log.wrench[:, :3]),
+                               rtol=1e-9)
+
+
+def test_draws_follow_the_seed(spec, in_process) -> None:  # noqa: ANN001
+    a, b = in_process
+    assert a["seed"] == 0 and b["seed"] == 1
+    assert not np.allclose(a["coeffs"]["coulomb"], b["coeffs"]["coulomb"])
+    again = run_task(spec.tasks()[0])
+    assert again == a
+    u = np.asarray(a["coeffs"]["coulomb"])
+    assert np.all(np.abs(u) <= spec.spread)
+    np.testing.assert_array_equal(u, task_rng(0, "ulna7", "wipe1").uniform(-5, 5, (4, 7)))
+
+
+def test_local_cluster_gives_the_in_process_results(spec, in_process) -> None:  # noqa: ANN001
+    on_dask = run_campaign(spec, workers=2)
+    assert on_dask == in_process
+
+
+def test_cli_campaign(spec, tmp_path, capsys) -> None:  # noqa: ANN001
+    path = tmp_path / "spec.json"
+    path.write_text(json.dumps(asdict(spec)))
+    out = tmp_path / "out"
+    assert main(["campaign", str(path), "--in-process", "--quiet", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "MAPE mean" in text and "report:" in text
+    summ = json.loads((out / "campaign.json").read_text())
+    assert {r["axis"] for r in summ["statistics"]} == {"x", "y", "z"}
+    lines = (out / "campaign.csv").read_text().splitlines()
+    assert len(lines) == 1 + 2 * 4
+
+
+@pytest.mark.parametrize("argv,word", [
+    (["missing.toml"], "missing.toml"),
+    (["SPEC", "--workers", "0"], "--workers"),
+    (["SPEC", "--in-process", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
+])
+def test_cli_campaign_errors(argv, word, spec, tmp_path, capsys) -> None:  # noqa: ANN001
+    path = tmp_path / "spec.json"
+    path.write_text(json.dumps(asdict(spec)))
+    argv = [str(path) if a == "SPEC" else a for a in argv]
+    assert main(["campaign", *argv, "--quiet", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and word in err

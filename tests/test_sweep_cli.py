@@ -1,0 +1,126 @@
+"""``forceobs sweep`` end to end with tiny settings (coarse step, short level lists)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from forceobs.cli import build_parser, main
+
+TINY = ["--dt", "1e-3", "--levels", "-2:2:2", "--quiet", "--jobs", "2"]
+
+
+@pytest.fixture(scope="module")
+def sim_log(ulna7, tmp_path_factory) -> Path:  # noqa: ANN001
+    """One coarse simulation of wipe1, shared by the tests of this module."""
+    from forceobs.sim import simulate
+
+    path = tmp_path_factory.mktemp("sim") / "wipe1.npz"
+    simulate(ulna7, "wipe1", dt=1e-3, control_dt=1e-3, force=10.0, friction="robot",
+             progress=False).save(path)
+    return path
+
+
+@pytest.fixture(scope="module")
+def simulated_run(tmp_path_factory) -> tuple[Path, str]:
+    """A sweep that simulates by itself (ground truth cached in its out folder)."""
+    import contextlib
+    import io
+
+    out = tmp_path_factory.mktemp("run") / "sweep"
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["sweep", "--trajectory", "wipe1", *TINY, "--no-view", "--out",
+                     str(out)]) == 0
+    return out, buf.getvalue()
+
+
+def test_defaults_are_the_thesis_study() -> None:
+    from forceobs.commands.sweep import settings_from_args
+
+    args = build_parser().parse_args(["sweep"])
+    s = settings_from_args(args)
+    assert s.robot == "ulna7" and s.trajectories == ("wipe1", "wipe2")
+    assert s.parameters == ("coulomb",) and s.levels == tuple(float(x) for x in range(-10, 11))
+    assert (s.dt, s.control_dt, s.force, s.gain) == (1e-4, 1e-3, 10.0, 1000.0)
+    assert 7 * len(s.levels) == 147                      # per-joint runs per trajectory
+    args = build_parser().parse_args(["sweep", "--parameter", "all", "--levels", "-20:20:2"])
+    s = settings_from_args(args)
+    assert set(s.parameters) == {"coulomb", "viscous", "mass", "payload", "offset"}
+    assert len(s.levels) == 21 and s.levels[0] == -20.0
+
+
+def test_cli_simulates_and_reports(simulated_run) -> None:  # noqa: ANN001
+    out, stdout = simulated_run
+    for name in ("metrics.csv", "summary.json", "index.html", "fig_4_23_coulomb_mape.png"):
+        assert (out / name).is_file()
+    assert len(list((out / "cache").glob("sim-wipe1-*.npz"))) == 1
+    assert "sensitivity S_mae to coulomb" in stdout and f"report: {out}" in stdout
+    summ = json.loads((out / "summary.json").read_text())
+    assert summ["settings"]["dt"] == 1e-3 and summ["settings"]["levels"] == [-2.0, 0.0, 2.0]
+    # the residual error equals the injected Coulomb error (2 % of 3 N m) on every joint
+    for row in summ["residual_check"]:
+        assert row["residual_error"] == pytest.approx(0.06, abs=0.005)
+
+
+def test_cli_resume_reuses_simulation_and_parts(simulated_run, monkeypatch, capsys) -> None:  # noqa: ANN001, E501
+    from forceobs.identification import sweep as sweep_mod
+
+    out, _ = simulated_run
+
+    def nope(*a, **k):  # noqa: ANN002, ANN003, ANN202
+        raise AssertionError("recomputed")
+
+    monkeypatch.setattr(sweep_mod, "simulate_ground_truth", nope)
+    monkeypatch.setattr(sweep_mod, "sweep_parameter", nope)
+    assert main(["sweep", "--trajectory", "wipe1", *TINY, "--no-view", "--out", str(out),
+                 "--resume"]) == 0
+    assert "report:" in capsys.readouterr().out
+
+
+def test_cli_options_with_a_log(sim_log, tmp_path, capsys) -> None:  # noqa: ANN001
+    out = tmp_path / "opts"
+    assert main(["sweep", "--log", str(sim_log), "--parameter", "coulomb,payload",
+                 "--levels=-4,0,4", "--window", "1.5:3.5", "--joint", "joint3",
+                 "--quiet", "--jobs", "1", "--out", str(out)]) == 0
+    summ = json.loads((out / "summary.json").read_text())
+    assert summ["settings"]["parameters"] == ["coulomb", "payload"]
+    assert summ["settings"]["window"] == [1.5, 3.5]
+    assert summ["parts"]["wipe1"]["coulomb"]["featured"] == "joint3"
+    w = summ["ideal"]["wipe1"]["mape_window_s"]
+    assert w[0] >= 1.5 and w[1] <= 3.5
+    # the nominal run's browser view, or a note saying why it was skipped
+    assert (out / "run_wipe1.html").is_file() or any("skipped" in n for n in summ["notes"])
+    assert "payload" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv,word", [
+    (["--levels", "5:1:1"], "--levels"),
+    (["--levels", "3"], "--levels"),
+    (["--parameter", "stiffness"], "stiffness"),
+    (["--robot", "nosuchbot"], "nosuchbot"),
+    (["--window", "3:1"], "--window"),
+    (["--joint", "joint99"], "joint99"),
+    (["--gain", "-1"], "--gain"),
+    (["--log", "missing.npz"], "missing.npz"),
+    (["--method", "rk9"], "rk9"),
+])
+def test_cli_bad_options_exit_2_with_one_line(argv, word, tmp_path, capsys) -> None:  # noqa: ANN001, E501
+    code = main(["sweep", *argv, "--quiet", "--no-view", "--out", str(tmp_path / "x")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and err.startswith("forceobs") and word in err
+    assert not (tmp_path / "x" / "summary.json").exists()
+
+
+def test_cli_subprocess(sim_log, tmp_path) -> None:  # noqa: ANN001
+    out = tmp_path / "sub"
+    p = subprocess.run([sys.executable, "-m", "forceobs", "sweep", "--log", str(sim_log),
+                        "--levels", "-2:2:2", "--quiet", "--no-view", "--jobs", "1",
+                        "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "report:" in p.stdout and (out / "index.html").is_file()
