@@ -196,3 +196,33 @@ def test_compare_with_sensor_on_the_same_run(arm, rng):
     assert np.abs(cmp3.error).max() < 1e-9
     with pytest.raises(InvalidParameter, match="exactly one"):
         ft.compare_with_sensor(arm, Q, f_world, S)
+
+
+def test_observer_against_a_force_plate_on_a_simulated_wipe(ulna7, rng):
+    """The thesis' verification use: momentum observer vs the force plate on one run."""
+    from forceobs.observers import estimate_wrench, momentum_residual
+    from forceobs.sim.simulate import simulate
+
+    log = simulate(ulna7, "wipe1", dt=5e-4, control_dt=1e-3)
+    tab = log.settings["table"]
+    plate_M = pin.SE3(np.asarray(tab["rotation"], float), np.asarray(tab["origin"], float))
+    noise = np.array([0.0125, 0.0125, 0.025, 7.5e-4, 7.5e-4, 7.5e-4])
+    bias = ft.calibration.THESIS_BIAS
+    readings = ft.plate_readings(ulna7, log.q, log.wrench, plate_M, frame=log.frame, rng=rng,
+                                 noise=noise, bias=bias)
+    quiet = ~log.contact
+    b = ft.estimate_bias(log.t[quiet], readings[quiet], duration=0.2)
+    readings = b.remove(readings)
+    # the plate locates the tool tip where the forward kinematics puts it
+    on = log.contact & (np.linalg.norm(log.wrench[:, :3], axis=1) > 5.0)
+    cp = ft.contact_point_on_plane(readings[on], [0, 0, 0], [0, 0, 1])
+    p_tool, _ = ulna7.dynamics.frame_placement_batch(log.q[on], log.frame)
+    p_plate = (p_tool - plate_M.translation) @ plate_M.rotation
+    assert np.median(np.linalg.norm(cp.points[:, :2] - p_plate[:, :2], axis=1)) < 1e-3
+    r = momentum_residual(ulna7, log, gain=1000.0)
+    est = estimate_wrench(ulna7, log.q, r, frame=log.frame)
+    cmp_ = ft.compare_with_sensor(ulna7, log.q, est.values, readings, t=log.t, frame=log.frame,
+                                  sensor_placement=plate_M, sign=-1.0)
+    truth_err = est.values - log.wrench[:, :3]
+    assert np.abs(cmp_.error - truth_err)[on].max() < 0.2     # plate noise and bias only
+    assert cmp_.frame == log.frame and cmp_.reference == "local_world_aligned"

@@ -21,7 +21,12 @@ from .calibration import (
     format_calibration_table,
     simulate_calibration,
 )
-from .compare import SensorComparison, compare_with_sensor, sensor_wrench_at_frame
+from .compare import (
+    SensorComparison,
+    compare_with_sensor,
+    plate_readings,
+    sensor_wrench_at_frame,
+)
 from .plate import (
     ContactPoints,
     ForcePlate,
@@ -54,6 +59,7 @@ __all__ = [
     "format_calibration_table",
     "identify_tool_load",
     "line_of_action",
+    "plate_readings",
     "sensor_matrix",
     "sensor_to_contact",
     "sensor_wrench_at_frame",

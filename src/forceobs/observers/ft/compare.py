@@ -134,3 +134,38 @@ def compare_with_sensor(robot: Robot, q: np.ndarray, estimate: np.ndarray,
     return SensorComparison(tt, E, Sw, err, np.mean(np.abs(err), axis=0),
                             np.sqrt(np.mean(err**2, axis=0)), np.max(np.abs(err), axis=0),
                             fname, reference_name(reference))
+
+
+def plate_readings(robot: Robot, q: np.ndarray, wrench: np.ndarray, plate_placement: pin.SE3, *,
+                   frame: str | None = None, rng: np.random.Generator | None = None,
+                   noise: np.ndarray | None = None, bias: np.ndarray | None = None) -> np.ndarray:
+    """What a force plate under the tool reads for a known contact wrench on the robot.
+
+    Turns a simulated log's ground truth (``log.wrench``: on the robot, world axes at the tool
+    frame origin) into plate readings (plate axes, moment about the plate sensor origin): the
+    plate feels the reaction ``-w`` (Newton's third law).
+
+    Args:
+        robot: The robot.
+        q: Configurations (N, nq).
+        wrench: Contact wrench on the robot (N, 6), world axes at ``frame``'s origin.
+        plate_placement: World placement of the plate's sensor frame.
+        frame: The contact frame (default: the tool frame).
+        rng: Generator for ``noise`` (needed when ``noise`` is given).
+        noise: Standard deviations (6,) of white sensor noise.
+        bias: Constant sensor bias (6,).
+    """
+    W = np.atleast_2d(np.asarray(wrench, float))
+    pF, _ = robot.dynamics.frame_placement_batch(np.atleast_2d(q), frame)
+    if len(pF) != len(W):
+        raise LogError(f"{len(W)} wrench rows for {len(pF)} configurations", column="wrench")
+    R = plate_placement.rotation
+    out = transform_wrench(-W, (np.broadcast_to(R.T, (len(W), 3, 3)),
+                                (pF - plate_placement.translation) @ R))
+    if noise is not None:
+        if rng is None:
+            raise InvalidParameter("rng", None, "pass a seeded numpy Generator with noise=")
+        out = out + rng.standard_normal(out.shape) * np.asarray(noise, float)
+    if bias is not None:
+        out = out + np.asarray(bias, float)
+    return out
