@@ -206,3 +206,13 @@ def test_cli_html_and_errors(ulna7, ulna_log, tmp_path, capsys):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "bare.html").is_file()
+
+
+def test_cli_connects_to_a_running_server(ulna7, ulna_log, tmp_path, capsys):
+    ulna_log.save(tmp_path / "run.npz")
+    with start_server() as srv:
+        assert main(["view", str(tmp_path / "run.npz"), "--zmq-url", srv.zmq_url]) == 0
+        assert srv.web_url in capsys.readouterr().out
+        # the server now holds the scene: a page load gets the robot over the websocket
+        assert srv.alive
+    assert main(["view", str(tmp_path / "run.npz"), "--zmq-url", "tcp://127.0.0.1:9"]) == 2

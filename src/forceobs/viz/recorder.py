@@ -25,7 +25,7 @@ class ZmqLink:
         timeout: Seconds to wait for each answer.
     """
 
-    def __init__(self, zmq_url: str, timeout: float = 10.0) -> None:
+    def __init__(self, zmq_url: str, timeout: float = 5.0) -> None:
         self.zmq_url = zmq_url
         self.timeout_ms = int(timeout * 1000)
         self._ctx = zmq.Context.instance()
