@@ -1,0 +1,204 @@
+"""Force and contact point from the leg position errors of a pneumatic Stewart platform.
+
+Paper 003_601787e99828aefe: under position control each leg behaves like an impedance, so the
+applied wrench follows from the position errors (eq. (6)-(10)):
+
+* leg forces ``f_leg = I_mp (L - alpha Lr)`` (eq. (6), (17); :class:`LegImpedance`);
+* wrench at the shell centre ``w = J_c(h)^T f_leg`` (eq. (8)), with ``h`` from the measured legs
+  by Newton-Raphson and ``J_c`` the twist Jacobian from the attachment-point frame Jacobians
+  (``method="full"``), or the paper's eq. (10) ``F_m = I_mp diag(J^T J) (H - alpha Hr)`` with the
+  off-diagonal terms of ``J^T J`` dropped at the compliance centre (``method="diagonal"``).
+
+:func:`simulate_platform` produces the legs' positions under an applied wrench with the pneumatic
+leg model of :mod:`.stewart_pneumatic` for the estimator to work on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ..errors import InvalidParameter, require_finite
+from .stewart_impedance import LegImpedance, target_response
+from .stewart_platform import StewartPlatform
+from .stewart_pneumatic import LegParameters, PneumaticLegs
+
+METHODS = ("full", "diagonal")
+
+
+@dataclass(frozen=True)
+class StewartRun:
+    """A simulated run (ground truth and sensor signals).
+
+    Attributes:
+        t: Time, s, (N,).
+        l: Measured piston displacements of legs a..f, m, (N, 6).
+        l_ref: Reference displacements, m, (N, 6).
+        pressure: Head-side pressure deviations, Pa, (N, 6).
+        h: True pose, m and rad, (N, 6).
+        wrench: Applied wrench at ``frame``, world axes (N, N m), (N, 6).
+        leg_force: True loads along the legs (N, positive pulling out), (N, 6).
+        frame: Frame the wrench is given at.
+        settings: Parameters of the run.
+    """
+
+    t: np.ndarray
+    l: np.ndarray
+    l_ref: np.ndarray
+    pressure: np.ndarray
+    h: np.ndarray
+    wrench: np.ndarray
+    leg_force: np.ndarray
+    frame: str
+    settings: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class StewartEstimate:
+    """Estimated wrench over time.
+
+    Attributes:
+        t: Time, s, (N,).
+        wrench: Estimated applied wrench at ``frame``, world axes (N, N m), (N, 6).
+        h: Pose from the measured legs, (N, 6).
+        leg_force: Estimated leg loads, N, (N, 6).
+        frame: Frame of the wrench (moment about its origin).
+        method: ``"full"`` or ``"diagonal"``.
+    """
+
+    t: np.ndarray
+    wrench: np.ndarray
+    h: np.ndarray
+    leg_force: np.ndarray
+    frame: str
+    method: str
+
+    @property
+    def force(self) -> np.ndarray:
+        """Estimated force (eq. (11)), N, (N, 3)."""
+        return self.wrench[:, :3]
+
+    @property
+    def magnitude(self) -> np.ndarray:
+        """``|f|``, N, (N,)."""
+        return np.linalg.norm(self.wrench[:, :3], axis=1)
+
+
+def _frame(platform: StewartPlatform, frame: str | None) -> str:
+    name = frame or platform.shell_frame or platform.platform_frame
+    platform.robot.frame_id(name)
+    return name
+
+
+def forward_kinematics_series(platform: StewartPlatform, l: np.ndarray,
+                              h0: np.ndarray | None = None) -> np.ndarray:
+    """Poses (N, 6) from displacements (N, 6), each Newton-Raphson warm-started at the last."""
+    out = np.empty_like(l)
+    h = h0
+    for k in range(len(l)):
+        h = platform.forward_kinematics(l[k], h)
+        out[k] = h
+    return out
+
+
+def estimate_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndarray, l_ref: np.ndarray,
+                    *, impedance: LegImpedance | None = None, frame: str | None = None,
+                    method: str = "full", omega_n: float = 8.0, zeta: float = 1.0
+                    ) -> StewartEstimate:
+    """Applied wrench from the measured legs (eq. (6)-(10)).
+
+    Args:
+        platform: The platform.
+        t: Uniformly sampled time, s, (N,).
+        l: Measured piston displacements, m, (N, 6).
+        l_ref: Reference displacements given to the position controllers, m, (N, 6) or (6,).
+        impedance: Leg impedance (default: eq. (17), K = 6.0e4 N/m, T1 = 0.13 s).
+        frame: Plate frame to give the wrench at (default: the shell frame).
+        method: ``"full"`` (``J^T f_leg`` at the measured pose) or ``"diagonal"`` (eq. (10) with
+            only the diagonal of ``J^T J``, as the paper did).
+        omega_n: Natural frequency of the target response (eq. (4)), rad/s.
+        zeta: Damping ratio of the target response.
+
+    Raises:
+        InvalidParameter: Bad shapes, non-uniform time, unknown method, legs beyond the stroke.
+        LogError: NaN in the signals.
+        SingularPose, ConvergenceError: From the forward kinematics.
+    """
+    if method not in METHODS:
+        raise InvalidParameter("method", method, f"use one of {', '.join(METHODS)}")
+    t = np.asarray(t, float)
+    l = np.asarray(l, float)
+    if l.ndim != 2 or l.shape[1] != 6 or len(l) != len(t) or len(t) < 2:
+        raise InvalidParameter("l", l.shape, f"must have shape ({len(t)}, 6), one row per time")
+    l_ref = np.broadcast_to(np.asarray(l_ref, float), l.shape)
+    require_finite("l", l)
+    require_finite("l_ref", l_ref)
+    dt = float(np.mean(np.diff(t)))
+    if not dt > 0 or np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt + 1e-12:
+        raise InvalidParameter("t", "non-uniform", "the impedance filter needs uniform sampling")
+    impedance = impedance or LegImpedance()
+    name = _frame(platform, frame)
+    h = forward_kinematics_series(platform, l)
+    err = l - target_response(l_ref, dt, omega_n, zeta)                   # L - alpha Lr
+    f_leg = impedance.force(err, dt)                                      # eq. (6), (17)
+    W = np.empty_like(l)
+    for k in range(len(t)):
+        Jc = platform.twist_jacobian(h[k], name)
+        if method == "full":
+            W[k] = Jc.T @ f_leg[k]                                         # eq. (8)
+        else:
+            W[k] = np.diag(Jc.T @ Jc) * np.linalg.solve(Jc, f_leg[k])     # eq. (10), diag J^T J
+    return StewartEstimate(t, W, h, f_leg, name, method)
+
+
+def simulate_platform(platform: StewartPlatform, t: np.ndarray, wrench: np.ndarray, *,
+                      params: LegParameters | None = None, h_ref: np.ndarray | None = None,
+                      frame: str | None = None) -> StewartRun:
+    """Legs under an applied wrench, each leg position-controlled (eq. (1)-(5)).
+
+    The plate is taken as massless (its inertia is lumped into each leg's ``m``; its weight is
+    balanced at rest), so the legs carry ``f_leg = J_c(h)^-T w`` at the current pose (the platform
+    is statically determinate) and each leg responds through its own pressure and position loops.
+
+    Args:
+        platform: The platform.
+        t: Time, s, (N,), uniformly sampled at ``params.dt``.
+        wrench: Applied wrench at ``frame``, world axes, (N, 6), held over each sample.
+        params: Leg parameters (default: :class:`LegParameters`, 2.5 ms sampling).
+        h_ref: Pose the controllers hold (default: home).
+        frame: Frame of the wrench (default: the shell frame).
+
+    Raises:
+        InvalidParameter: Bad shapes or sampling, or legs driven beyond the stroke.
+        SingularPose: The pose is singular.
+    """
+    params = params or LegParameters()
+    t = np.asarray(t, float)
+    W = np.asarray(wrench, float)
+    if W.shape != (len(t), 6):
+        raise InvalidParameter("wrench", W.shape, f"must have shape ({len(t)}, 6)")
+    require_finite("wrench", W)
+    if len(t) > 1 and np.max(np.abs(np.diff(t) - params.dt)) > 1e-9:
+        raise InvalidParameter("t", "sampling", f"must be sampled at params.dt = {params.dt} s")
+    h_ref = np.zeros(6) if h_ref is None else np.asarray(h_ref, float)
+    name = _frame(platform, frame)
+    platform.check_singular(h_ref)
+    l0 = platform.inverse_kinematics(h_ref)
+    legs = PneumaticLegs(params, 6)
+    n = len(t)
+    L = np.empty((n, 6))
+    P = np.empty((n, 6))
+    H = np.empty((n, 6))
+    F = np.empty((n, 6))
+    h = h_ref.copy()
+    for k in range(n):
+        l_meas, p_meas = legs.measure()
+        L[k], P[k] = l0 + l_meas, p_meas
+        h = platform.forward_kinematics(l0 + legs.displacement, h)
+        H[k] = h
+        F[k] = platform.leg_forces_from_wrench(h, W[k], name)
+        legs.step(np.zeros(6), F[k])
+    settings = {"params": asdict(params), "h_ref": h_ref.tolist(), "frame": name,
+                "robot": platform.robot.name}
+    return StewartRun(t, L, np.broadcast_to(l0, (n, 6)).copy(), P, H, W.copy(), F, name, settings)

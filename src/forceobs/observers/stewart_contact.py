@@ -1,0 +1,238 @@
+"""Contact point on a spherical shell from a wrench (paper 003_601787e99828aefe, eq. (11)-(16)).
+
+The wrench ``[f; m]`` applied to the plate (N, N m; world axes, moment about the shell centre)
+comes from one force ``f`` at the contact point ``R = r [cos(b) cos(a), cos(b) sin(a), sin(b)]``
+(azimuth ``a`` = alpha, elevation ``b`` = beta), so ``m = R x f`` (eq. (12)). Three ways to get the
+point:
+
+* :func:`contact_normal`: the force is normal to the shell, so it passes through the centre and
+  the direction alone gives ``(alpha, beta)`` (eq. (16)). Our ``f`` is the force *applied*
+  (pointing into the shell), the outward normal is ``-f / |f|``;
+* :func:`contact_on_shell`: fixed ``r``, Gauss-Newton with the pseudo-inverse of the 3x2 Jacobian
+  ``J_e = d(R x f)/d(alpha, beta)`` (eq. (13)-(14), with the slip of eq. (14) fixed), started from
+  both points where the line of action meets the shell; the entry point (``R . f < 0``) wins;
+* :func:`contact_free`: ``r`` free too, a constrained least squares in CasADi over one or more
+  wrenches. One wrench only fixes the line of action (the 3x3 problem of eq. (12) has rank 2, the
+  "irregular" Jacobian of the paper), so it needs wrenches with different directions applied at
+  the same point; it reports when the problem is ill-posed (parallel forces, or forces through
+  the centre, where the angles are undefined).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ConvergenceError, InvalidParameter
+from ..spatial import skew
+
+
+@dataclass(frozen=True)
+class ContactPoint:
+    """A contact point on (or near) the shell.
+
+    Attributes:
+        alpha: Azimuth, rad (``atan2(y, x)`` of the point, world axes at the shell centre).
+        beta: Elevation above the x-y plane, rad.
+        radius: Distance from the shell centre, m.
+        point: The point, m, world axes relative to the shell centre, shape (3,).
+        residual: ``|R x f - m|`` (N m) left over (largest over the wrenches used).
+        iterations: Solver iterations (0 for the direct formula).
+        well_posed: False when the data do not determine the point (see :func:`contact_free`).
+        condition: Ratio of the smallest to the largest singular value of the moment equations
+            that determine the point (1 best, 0 undetermined); ``nan`` where not used.
+    """
+
+    alpha: float
+    beta: float
+    radius: float
+    point: np.ndarray
+    residual: float
+    iterations: int = 0
+    well_posed: bool = True
+    condition: float = float("nan")
+
+    @property
+    def alpha_deg(self) -> float:
+        """Azimuth in degrees."""
+        return float(np.degrees(self.alpha))
+
+    @property
+    def beta_deg(self) -> float:
+        """Elevation in degrees."""
+        return float(np.degrees(self.beta))
+
+
+def shell_point(alpha: float, beta: float, radius: float) -> np.ndarray:
+    """``R = r [cos b cos a, cos b sin a, sin b]`` (m), the contact point of eq. (12)."""
+    cb = np.cos(beta)
+    return radius * np.array([cb * np.cos(alpha), cb * np.sin(alpha), np.sin(beta)])
+
+
+def _split(wrench: np.ndarray, min_force: float) -> tuple[np.ndarray, np.ndarray]:
+    w = np.asarray(wrench, float)
+    if w.shape != (6,) or not np.all(np.isfinite(w)):
+        raise InvalidParameter("wrench", w, "must be 6 finite numbers [fx, fy, fz, mx, my, mz]")
+    f, m = w[:3], w[3:]
+    if not np.linalg.norm(f) > min_force:
+        raise InvalidParameter("wrench", np.round(w, 6).tolist(),
+                               f"force {np.linalg.norm(f):.3g} N is not above min_force="
+                               f"{min_force:g} N: nobody pushes, there is no contact point")
+    return f, m
+
+
+def _angles(p: np.ndarray) -> tuple[float, float]:
+    return float(np.arctan2(p[1], p[0])), float(np.arctan2(p[2], np.hypot(p[0], p[1])))
+
+
+def contact_normal(wrench: np.ndarray, radius: float, *, min_force: float = 0.5
+                   ) -> ContactPoint:
+    """Contact point for a force normal to the shell, eq. (16), from the force alone.
+
+    Args:
+        wrench: Applied wrench at the shell centre, world axes (N, N m), shape (6,).
+        radius: Shell radius, m (only places the point).
+        min_force: Forces not above this (N) have no contact point.
+
+    Raises:
+        InvalidParameter: The force is (close to) zero.
+    """
+    f, m = _split(wrench, min_force)
+    n = -f / np.linalg.norm(f)
+    a, b = _angles(n)
+    p = radius * n
+    return ContactPoint(a, b, float(radius), p, float(np.linalg.norm(np.cross(p, f) - m)))
+
+
+def _moment_jacobian(alpha: float, beta: float, radius: float, f: np.ndarray) -> np.ndarray:
+    """``J_e = d(R x f)/d(alpha, beta)``, shape (3, 2) (eq. (14), subscripts fixed)."""
+    ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
+    dR_da = radius * np.array([-cb * sa, cb * ca, 0.0])
+    dR_db = radius * np.array([-sb * ca, -sb * sa, cb])
+    return np.column_stack([np.cross(dR_da, f), np.cross(dR_db, f)])
+
+
+def _gauss_newton(alpha: float, beta: float, radius: float, f: np.ndarray, m: np.ndarray,
+                  tol: float, max_iter: int) -> tuple[float, float, float, int]:
+    res = np.inf
+    for it in range(max_iter + 1):
+        e = np.cross(shell_point(alpha, beta, radius), f) - m      # eq. (13), moments minus data
+        res = float(np.linalg.norm(e))
+        Je = _moment_jacobian(alpha, beta, radius, f)
+        step = np.linalg.pinv(Je) @ e                              # J_e^* = (Je^T Je)^-1 Je^T
+        if np.linalg.norm(step) < tol or it == max_iter:
+            return alpha, beta, res, it
+        alpha, beta = alpha - step[0], beta - step[1]
+    return alpha, beta, res, max_iter
+
+
+def contact_on_shell(wrench: np.ndarray, radius: float, *, guess: tuple[float, float] | None = None,
+                     min_force: float = 0.5, tol: float = 1e-12, max_iter: int = 50
+                     ) -> ContactPoint:
+    """Contact point on a shell of fixed radius from force and moment, eq. (12)-(14).
+
+    Gauss-Newton ``[a, b] <- [a, b] - J_e^+ (R(a, b) x f - m)``. Without ``guess`` it starts from
+    both points where the line of action meets the shell (or its closest point, if the line misses
+    the shell) and keeps the point where the force enters the shell (``R . f < 0``).
+
+    Args:
+        wrench: Applied wrench at the shell centre, world axes (N, N m), shape (6,).
+        radius: Shell radius, m.
+        guess: Initial ``(alpha, beta)`` in rad (e.g. :func:`contact_normal`'s), one start only.
+        min_force: Forces not above this (N) have no contact point.
+        tol: Step size (rad) that ends the iteration.
+        max_iter: Iterations before :class:`ConvergenceError`.
+
+    Raises:
+        InvalidParameter: Zero force or a non-positive radius.
+        ConvergenceError: Gauss-Newton did not settle.
+    """
+    if not radius > 0:
+        raise InvalidParameter("radius", radius, "must be a positive shell radius in m")
+    f, m = _split(wrench, min_force)
+    fn = np.linalg.norm(f)
+    u = f / fn
+    p0 = np.cross(f, m) / fn ** 2          # point of the line of action closest to the centre
+    d = np.sqrt(max(radius ** 2 - p0 @ p0, 0.0))
+    starts = [_angles(p0 - d * u), _angles(p0 + d * u)] if guess is None else [guess]
+    best: tuple | None = None
+    for a0, b0 in starts:
+        a, b, res, it = _gauss_newton(a0, b0, radius, f, m, tol, max_iter)
+        if it >= max_iter:
+            continue
+        p = shell_point(a, b, radius)
+        key = (p @ f >= 0, res)             # prefer entry points, then the smaller residual
+        if best is None or key < best[0]:
+            best = (key, a, b, p, res, it)
+    if best is None:
+        raise ConvergenceError("shell contact point (Gauss-Newton)", float("nan"), max_iter,
+                               "give a guess=(alpha, beta) near the point or check the wrench")
+    _, a, b, p, res, it = best
+    a = float(np.arctan2(np.sin(a), np.cos(a)))
+    Je = _moment_jacobian(a, b, radius, f)
+    s = np.linalg.svd(Je, compute_uv=False)
+    return ContactPoint(a, float(b), float(radius), p, res, it, True,
+                        float(s[-1] / s[0]) if s[0] > 0 else 0.0)
+
+
+def contact_free(wrenches: np.ndarray, *, radius_bounds: tuple[float, float] = (0.0, 1.0),
+                 min_force: float = 0.5, min_condition: float = 0.05, min_radius: float = 1e-3
+                 ) -> ContactPoint:
+    """Contact point with the radius free: constrained least squares over wrenches (CasADi).
+
+    Solves ``min_p sum_k |p x f_k - m_k|^2`` subject to ``r_lo <= |p| <= r_hi`` and
+    ``p . f_k <= 0`` (every force pushes into the body) with IPOPT. The moment equations stacked
+    over the wrenches, ``-[f_k]x p = m_k``, determine ``p`` only if the forces are not all
+    parallel; one wrench leaves the line of action (``well_posed`` False, the point returned is the
+    one of the line closest to the centre within the bounds).
+
+    Args:
+        wrenches: Applied wrenches at the shell centre, world axes, shape (K, 6) or (6,), all from
+            the same contact point (e.g. the peaks of successive pushes).
+        radius_bounds: Allowed distance of the point from the centre, m.
+        min_force: Wrenches whose force is not above this (N) are rejected.
+        min_condition: Below this ratio of the smallest to the largest singular value of the
+            stacked equations, the point is reported as ill-posed.
+        min_radius: A point closer to the centre than this (m) has no defined angles (forces
+            through the centre): ill-posed.
+
+    Raises:
+        InvalidParameter: A zero force, or bounds that are not ``0 <= lo < hi``.
+    """
+    import casadi as ca
+
+    W = np.atleast_2d(np.asarray(wrenches, float))
+    if W.ndim != 2 or W.shape[1] != 6:
+        raise InvalidParameter("wrenches", W.shape, "must have shape (K, 6)")
+    lo, hi = (float(v) for v in radius_bounds)
+    if not 0 <= lo < hi:
+        raise InvalidParameter("radius_bounds", radius_bounds, "need 0 <= lo < hi (m)")
+    fs, ms = zip(*(_split(w, min_force) for w in W))
+    F, Mo = np.array(fs), np.array(ms)
+    A = np.vstack([-skew(f) for f in F])            # p x f = -[f]x p
+    b = Mo.ravel()
+    scale = float(np.max(np.linalg.norm(F, axis=1)))
+    sv = np.linalg.svd(A / scale, compute_uv=False)
+    condition = float(sv[-1] / sv[0])
+    p = ca.SX.sym("p", 3)
+    r2 = ca.dot(p, p)
+    # tiny pull towards the centre picks the closest point of the line when the data leave a line
+    obj = ca.sumsqr((ca.DM(A) @ p - ca.DM(b)) / scale) + 1e-10 * r2 / max(hi, 1e-9) ** 2
+    g = ca.vertcat(r2, ca.DM(F / scale) @ p)
+    nlp = {"x": p, "f": obj, "g": g}
+    opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-14,
+            "ipopt.acceptable_tol": 1e-12}
+    solver = ca.nlpsol("contact_free", "ipopt", nlp, opts)
+    x0, *_ = np.linalg.lstsq(A, b, rcond=None)
+    n0 = np.linalg.norm(x0)
+    if not lo <= n0 <= hi:
+        x0 = x0 / n0 * 0.5 * (lo + hi) if n0 > 0 else np.array([0.0, 0.0, 0.5 * (lo + hi)])
+    sol = solver(x0=x0, lbg=[lo ** 2] + [-np.inf] * len(F), ubg=[hi ** 2] + [0.0] * len(F))
+    pt = np.asarray(sol["x"], float).ravel()
+    res = float(np.max(np.linalg.norm(np.cross(pt, F) - Mo, axis=1)))
+    r = float(np.linalg.norm(pt))
+    a, bb = _angles(pt) if r > 0 else (float("nan"), float("nan"))
+    ok = condition >= min_condition and r >= min_radius
+    return ContactPoint(a, bb, r, pt, res, int(solver.stats().get("iter_count", 0)), bool(ok),
+                        condition)

@@ -1,0 +1,183 @@
+"""Mechanical impedance of a position-controlled pneumatic leg (003_601787e99828aefe, eq. (6), (17)).
+
+Under position control a leg obeys eq. (6), ``L = alpha Lr - I_mp^-1 F``: the applied load follows
+from the position error through the leg's mechanical impedance. The paper identifies eq. (17),
+``I_mp = K (1 + T1 s) / s`` with ``K = 6.0e4 N/m`` and ``T1 = 0.13 s``, from the frequency response
+of a leg under a random force (its fig. 7). Here:
+
+* :class:`LegImpedance` turns displacement errors into leg forces, ``f = K T1 e + K int(e) dt``,
+  discretised with the trapezoidal (Tustin) rule, the exact discretisation of the integral for a
+  piecewise linear error;
+* :func:`target_response` is ``alpha Lr`` (eq. (4)), discretised the same way;
+* :func:`identify_impedance` fits ``K`` and ``T1`` to a measured force/displacement record (Welch
+  cross-spectra via FFT, then a linear least squares on the relative error);
+* :func:`impedance_experiment` produces such a record from the simulated leg (fig. 7 in silico).
+
+Sign convention: ``f`` is the load applied along the leg, positive pulling it out, and
+``e = L - alpha Lr``, so pulling a leg out gives ``e > 0`` and ``f > 0`` (the paper's ``F_e`` of
+eq. (2) is ``-f``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from ..errors import InvalidParameter
+from .stewart_pneumatic import LegParameters, simulate_legs
+
+K_PAPER = 6.0e4
+T1_PAPER = 0.13
+
+
+@dataclass(frozen=True)
+class LegImpedance:
+    """``I_mp = K (1 + T1 s) / s`` (eq. (17)).
+
+    Attributes:
+        K: Integral stiffness, N/m (paper: 6.0e4).
+        T1: Time constant, s (paper: 0.13); ``K T1`` is the stiffness at high frequency, N/m.
+    """
+
+    K: float = K_PAPER
+    T1: float = T1_PAPER
+
+    def __post_init__(self) -> None:
+        for name in ("K", "T1"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise InvalidParameter(name, v, "must be a positive number (K in N/m, T1 in s)")
+
+    def response(self, freq: np.ndarray) -> np.ndarray:
+        """Complex impedance at frequencies ``freq`` (Hz), N/m."""
+        s = 2j * np.pi * np.asarray(freq, float)
+        return self.K * (1 + self.T1 * s) / s
+
+    def force(self, error: np.ndarray, dt: float) -> np.ndarray:
+        """Leg forces (N) from displacement errors ``e = L - alpha Lr`` (m), eq. (6) and (17).
+
+        Args:
+            error: Errors, shape (N,) or (N, n); the integral starts at zero at the first sample.
+            dt: Sampling period, s.
+        """
+        e = np.asarray(error, float)
+        if not dt > 0:
+            raise InvalidParameter("dt", dt, "must be a positive sampling period in s")
+        integral = np.zeros_like(e)
+        integral[1:] = np.cumsum(0.5 * (e[1:] + e[:-1]), axis=0) * dt
+        return self.K * (self.T1 * e + integral)
+
+
+def target_response(l_ref: np.ndarray, dt: float, omega_n: float = 8.0, zeta: float = 1.0
+                    ) -> np.ndarray:
+    """``alpha Lr``: the references through ``wn^2 / (s^2 + 2 zeta wn s + wn^2)`` (eq. (4)).
+
+    Args:
+        l_ref: Reference displacements (deviations from the start, which is taken as at rest),
+            m, shape (N,) or (N, n).
+        dt: Sampling period, s.
+        omega_n: Natural frequency, rad/s.
+        zeta: Damping ratio.
+    """
+    r = np.asarray(l_ref, float)
+    num, den, _ = signal.cont2discrete(([omega_n ** 2], [1.0, 2 * zeta * omega_n, omega_n ** 2]),
+                                       dt, method="bilinear")
+    r0 = r[:1]
+    return signal.lfilter(np.ravel(num), den, r - r0, axis=0) + r0
+
+
+@dataclass(frozen=True)
+class ImpedanceFit:
+    """Result of :func:`identify_impedance`.
+
+    Attributes:
+        impedance: The fitted model.
+        freq: Frequencies of the measured response, Hz.
+        measured: Measured impedance ``F / L`` at ``freq``, N/m (complex).
+        coherence: Magnitude-squared coherence of force and displacement at ``freq``.
+        band: Frequency band (Hz) the fit used.
+        rel_error: Median relative error ``|model / measured - 1|`` inside the band.
+    """
+
+    impedance: LegImpedance
+    freq: np.ndarray
+    measured: np.ndarray
+    coherence: np.ndarray
+    band: tuple[float, float]
+    rel_error: float
+
+
+def identify_impedance(force: np.ndarray, displacement: np.ndarray, dt: float, *,
+                       band: tuple[float, float] = (0.04, 0.4), nperseg: int = 32768
+                       ) -> ImpedanceFit:
+    """Fit ``K`` and ``T1`` of eq. (17) to a force/displacement record (fig. 7).
+
+    The impedance ``F(jw) / L(jw) = S_ff / S_fl`` (Welch, FFT segments of ``nperseg`` samples) is
+    fitted in ``band`` by linear least squares on ``|(K / jw + K T1) / I_meas - 1|^2``, each bin
+    weighted by ``1 / f`` (every octave counts the same).
+
+    Args:
+        force: Applied load along the leg, N (positive pulling out), shape (N,).
+        displacement: Piston displacement deviation, m, shape (N,).
+        dt: Sampling period, s.
+        band: Frequencies (Hz) to fit.
+        nperseg: FFT segment length.
+
+    Raises:
+        InvalidParameter: Too short a record for the band, or a fit that is not physical.
+    """
+    f = np.asarray(force, float).ravel()
+    x = np.asarray(displacement, float).ravel()
+    if f.shape != x.shape:
+        raise InvalidParameter("displacement", x.shape, f"must match force {f.shape}")
+    nperseg = min(nperseg, len(f))
+    if nperseg * dt * band[0] < 1.0:
+        raise InvalidParameter("band", band, f"the lowest frequency needs segments of at least "
+                                             f"{1 / (band[0] * dt):.0f} samples; record longer")
+    fq, s_ff = signal.welch(f, fs=1 / dt, nperseg=nperseg)
+    _, s_fx = signal.csd(f, x, fs=1 / dt, nperseg=nperseg)
+    _, coh = signal.coherence(f, x, fs=1 / dt, nperseg=nperseg)
+    keep = fq > 0
+    fq, meas, coh = fq[keep], s_ff[keep] / s_fx[keep], coh[keep]
+    sel = (fq >= band[0]) & (fq <= band[1])
+    if sel.sum() < 3:
+        raise InvalidParameter("band", band, "contains fewer than 3 FFT bins; widen it")
+    w, m = 2 * np.pi * fq[sel], meas[sel]
+    wt = 1 / np.sqrt(w)  # equal weight per octave on linearly spaced FFT bins
+    A = np.column_stack([1 / (1j * w) / m, 1 / m]) * wt[:, None]
+    rows = np.vstack([A.real, A.imag])
+    rhs = np.concatenate([wt, np.zeros(len(w))])
+    k, c = np.linalg.lstsq(rows, rhs, rcond=None)[0]
+    if not (k > 0 and c > 0):
+        raise InvalidParameter("force", "record", f"fit gave K={k:.3g}, K*T1={c:.3g}: not a "
+                                                  "K(1+T1 s)/s leg; check the signals and band")
+    model = LegImpedance(float(k), float(c / k))
+    err = float(np.median(np.abs(model.response(fq[sel]) / m - 1)))
+    return ImpedanceFit(model, fq, meas, coh, (float(band[0]), float(band[1])), err)
+
+
+def impedance_experiment(params: LegParameters | None = None, *, duration: float = 330.0,
+                         force_rms: float = 10.0, cutoff: float = 3.0, seed: int = 0
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Random force on one simulated leg held in position (the experiment of fig. 7).
+
+    Args:
+        params: Leg parameters.
+        duration: Record length, s.
+        force_rms: RMS of the random force, N.
+        cutoff: Corner of the 2nd-order low-pass that shapes the white noise, Hz.
+        seed: Seed of the noise.
+
+    Returns:
+        ``(t, force, displacement)``: s, N, m; shape (N,) each.
+    """
+    p = params or LegParameters()
+    n = int(round(duration / p.dt))
+    rng = np.random.default_rng(seed)
+    b, a = signal.butter(2, cutoff * 2 * p.dt)
+    f = signal.lfilter(b, a, rng.standard_normal(n))
+    f *= force_rms / np.std(f)
+    x, _ = simulate_legs(np.zeros((n, 1)), f[:, None], p)
+    return np.arange(n) * p.dt, f, x[:, 0]
