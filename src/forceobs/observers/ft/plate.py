@@ -10,7 +10,7 @@ loads built by hand). ``A_s`` is Pinocchio's dual action of ``c_M_s = SE3(I, r)^
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -150,7 +150,7 @@ class ForcePlate:
 
     size: tuple[float, float] = (0.3, 0.3)
     surface_height: float = 0.0205
-    sensor_placement: pin.SE3 = pin.SE3.Identity()
+    sensor_placement: pin.SE3 = field(default_factory=pin.SE3.Identity)
 
     def contact_wrench_to_sensor(self, force: np.ndarray, point: np.ndarray,
                                  torque_z: np.ndarray | float = 0.0) -> np.ndarray:
