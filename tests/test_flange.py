@@ -22,6 +22,7 @@ from forceobs.observers.flange import (
     desired_pose,
     desired_pose_eq15,
     desired_pose_point_surface,
+    detect_point_surface,
     displaced_tcp,
     inhibit_rotation,
     inhibit_translation,
@@ -328,3 +329,17 @@ def test_design_rejects_bad_input():
         design_large_sensor(1000, 1000, 0.0)
     with pytest.raises(InvalidParameter, match="units"):
         design_large_sensor(1000, 1000, 0.2, units=0)
+
+
+def test_detect_point_surface_over_a_series(geom, sensor):
+    f = np.array([0, 0, -60.0])
+    point = sensor.deflection(np.r_[f, np.cross(D, f)])
+    torqued = sensor.deflection(np.r_[f, np.array([3.0, 0, 0]) + np.cross(D, f)])
+    xi = np.vstack([np.tile(point, (10, 1)), np.tile(torqued, (10, 1))])
+    t = np.arange(20) * 0.01
+    out = detect_point_surface(geom, sensor, [pin.SE3.Identity()] * 20, xi, t)
+    assert np.all(out["delta"][:10] == 1.0) and np.all(out["delta"][10:] == 0.0)
+    assert np.allclose(out["torque"][10:], 3.0)
+    assert out["sigma"][-1] < out["sigma"][9]        # the torque made the surface known
+    with pytest.raises(InvalidParameter, match="one row per pose"):
+        detect_point_surface(geom, sensor, [pin.SE3.Identity()] * 3, xi, t)
