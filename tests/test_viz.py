@@ -10,6 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import umsgpack
+from browser import synthetic_log
 
 import forceobs
 from forceobs.cli import main
@@ -17,8 +18,6 @@ from forceobs.viz import PortInUse, View, save_run_html, start_server
 from forceobs.viz.animation import sample_times
 from forceobs.viz.shapes import arrow_pose, homogeneous, rotation_y_to
 from forceobs.viz.view import nice_step
-
-from browser import synthetic_log
 
 
 def _decoded(view: View) -> list[dict]:

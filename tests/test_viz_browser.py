@@ -8,20 +8,17 @@ magenta). Same for the live server page (websocket) and the static HTML export.
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from browser import changed_fraction, chromium_path, screenshot
 
 import forceobs
 from forceobs.cli import main
 from forceobs.viz import View
-
-from browser import changed_fraction, chromium_path, screenshot
 
 pytestmark = pytest.mark.skipif(chromium_path() is None,
                                 reason="chromium missing and apt-get not usable")

@@ -105,7 +105,8 @@ class SetSceneAnimation:
                 "options": {"play": bool(self.play), "repetitions": int(self.repetitions)}}
 
 
-def sample_times(t: np.ndarray, fps: float, speed: float, max_frames: int) -> tuple[np.ndarray, float]:
+def sample_times(t: np.ndarray, fps: float, speed: float,
+                 max_frames: int) -> tuple[np.ndarray, float]:
     """Log sample index of every animation frame, and the fps actually used.
 
     Frame ``k`` plays at ``k / fps`` seconds and shows the sample nearest to

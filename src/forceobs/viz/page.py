@@ -111,6 +111,8 @@ def legend_html(rows: list[tuple[int | None, str]], title: str = "") -> str:
 
     parts = [f"<div class=\"title\">{html.escape(title)}</div>"] if title else []
     for color, text in rows:
-        sw = f"<span class=\"sw\" style=\"background:{css(color)}\"></span>" if color is not None else ""
+        sw = ""
+        if color is not None:
+            sw = f"<span class=\"sw\" style=\"background:{css(color)}\"></span>"
         parts.append(f"<div>{sw}{html.escape(text)}</div>")
     return "".join(parts)

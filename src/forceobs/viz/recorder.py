@@ -57,7 +57,8 @@ class ZmqLink:
         except zmq.Again:
             self._connect()  # a REQ socket that missed its answer cannot be reused
             raise ViewerError(
-                f"no Meshcat server answers at {self.zmq_url} (waited {self.timeout_ms / 1000:g} s); "
+                f"no Meshcat server answers at {self.zmq_url} "
+                f"(waited {self.timeout_ms / 1000:g} s); "
                 "start one with `forceobs view RUN.npz` or drop --zmq-url") from None
 
     def send_packed(self, kind: str, path: str, packed: bytes) -> None:

@@ -51,7 +51,8 @@ def add_urdf(view: View, robot: Robot | str | Path, q: np.ndarray | None = None,
     return robot
 
 
-def add_points(view: View, name: str, points: np.ndarray, color: int, radius: float = 0.006) -> None:
+def add_points(view: View, name: str, points: np.ndarray, color: int,
+               radius: float = 0.006) -> None:
     """Spheres at ``points (M, 3)`` m."""
     for i, p in enumerate(np.asarray(points, float).reshape(-1, 3)):
         shapes.set_sphere(view.vis[f"{name}/p{i}"], p, radius, color)
@@ -77,7 +78,8 @@ def _scale(force: np.ndarray, length: float) -> tuple[float, float]:
     return 0.1 / per_dm, per_dm
 
 
-def show_stewart(view: View, q: np.ndarray | None = None, *, contact_point: np.ndarray | None = None,
+def show_stewart(view: View, q: np.ndarray | None = None, *,
+                 contact_point: np.ndarray | None = None,
                  force: np.ndarray | None = None, shell_radius: float | None = None,
                  arrow_length: float = 0.12) -> Robot:
     """Stewart platform: plates, six legs, shell, estimated contact point and force.
@@ -97,7 +99,7 @@ def show_stewart(view: View, q: np.ndarray | None = None, *, contact_point: np.n
     legs = "abcdef"
     base = _frame_positions(robot, q, [f"base_{c}" for c in legs])
     top = _frame_positions(robot, q, [f"plate_{c}" for c in legs])
-    for i, (a, b) in enumerate(zip(base, top)):
+    for i, (a, b) in enumerate(zip(base, top, strict=True)):
         shapes.set_cylinder_between(view.vis[f"rig/legs/l{i}"], a, b, 0.008, colors.PART)
     add_points(view, "rig/joints", np.vstack([base, top]), 0x333333, 0.01)
     view.title = "forceobs view: Stewart platform"
@@ -116,7 +118,8 @@ def show_stewart(view: View, q: np.ndarray | None = None, *, contact_point: np.n
         pts.append(np.asarray(contact_point, float).reshape(1, 3))
     if force is not None and contact_point is not None:
         m_per, per_dm = _scale(force, arrow_length)
-        add_arrow(view, "rig/force", contact_point, np.asarray(force, float) * m_per, colors.ESTIMATE)
+        add_arrow(view, "rig/force", contact_point, np.asarray(force, float) * m_per,
+                  colors.ESTIMATE)
         view.add_legend_row(f"estimated force: 0.1 m = {per_dm:g} N", colors.ESTIMATE)
         pts.append((np.asarray(contact_point, float) + np.asarray(force, float) * m_per)[None])
     view.frame_points(np.vstack(pts + [np.zeros((1, 3)), top + [0, 0, 0.15]]), margin=1.0)

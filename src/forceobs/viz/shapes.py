@@ -124,11 +124,13 @@ def set_table(vis, origin, rotation, size, thickness: float = 0.02, color: int =
 
 def colored_points(points: np.ndarray, colors: np.ndarray, size: float = 0.008) -> mg.Points:
     """A point cloud object: ``points (N, 3)`` m, ``colors (N, 3)`` in [0, 1]; size in m."""
-    geom = mg.PointsGeometry(np.asarray(points, np.float32).T, color=np.asarray(colors, np.float32).T)
+    geom = mg.PointsGeometry(np.asarray(points, np.float32).T,
+                             color=np.asarray(colors, np.float32).T)
     return mg.Points(geom, mg.PointsMaterial(size=size, color=0xFFFFFF))
 
 
-def polyline(points: np.ndarray, colors: np.ndarray | None = None, color: int = 0x000000) -> mg.Line:
+def polyline(points: np.ndarray, colors: np.ndarray | None = None,
+             color: int = 0x000000) -> mg.Line:
     """A line through ``points (N, 3)``; per-vertex ``colors (N, 3)`` or one colour."""
     P = np.asarray(points, np.float32).T
     if colors is not None:

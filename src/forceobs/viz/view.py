@@ -192,7 +192,8 @@ class View:
         if keep[-1] != n - 1:
             keep = np.append(keep, n - 1)
         cols = shapes.state_colors(self._contact[keep], colors.CONTACT, colors.FREE)
-        bounds = np.linspace(0, len(keep) - 1, min(TRAIL_CHUNKS, len(keep) - 1) + 1).round().astype(int)
+        n_chunks = min(TRAIL_CHUNKS, len(keep) - 1)
+        bounds = np.linspace(0, len(keep) - 1, n_chunks + 1).round().astype(int)
         self._chunks = []
         for c in range(len(bounds) - 1):
             a, b = bounds[c], bounds[c + 1]
@@ -265,7 +266,8 @@ class View:
     def _legend(self, speed: float | None = None) -> None:
         rows: list[tuple[int | None, str]] = []
         if self._chunks:
-            rows += [(colors.FREE, "tool trail, free air"), (colors.CONTACT, "tool trail, in contact")]
+            rows += [(colors.FREE, "tool trail, free air"),
+                     (colors.CONTACT, "tool trail, in contact")]
         _, n_per = self._force_scale()
         if self.log is not None and self.log.wrench is not None:
             rows.append((colors.TRUE_FORCE, "true contact force (log)"))
@@ -366,12 +368,14 @@ class View:
         self.vis["/Axes"].set_property("visible", False)
         # Meshcat's own grid does not follow the shift: draw a floor grid in the content instead
         self.vis["/Grid"].set_property("visible", False)
-        half = max(1.0, math.ceil(max(abs(lo[0]), abs(hi[0]), abs(lo[1]), abs(hi[1])) * 1.5 * 2) / 2)
+        reach = max(abs(lo[0]), abs(hi[0]), abs(lo[1]), abs(hi[1]))
+        half = max(1.0, math.ceil(reach * 1.5 * 2) / 2)  # m, a whole half-metre
         ticks = np.arange(-half, half + 1e-9, 0.1)
-        starts = np.vstack([np.column_stack([ticks, np.full_like(ticks, -half), np.zeros_like(ticks)]),
-                            np.column_stack([np.full_like(ticks, -half), ticks, np.zeros_like(ticks)])])
-        ends = np.vstack([np.column_stack([ticks, np.full_like(ticks, half), np.zeros_like(ticks)]),
-                          np.column_stack([np.full_like(ticks, half), ticks, np.zeros_like(ticks)])])
+        zero, edge = np.zeros_like(ticks), np.full_like(ticks, half)
+        starts = np.vstack([np.column_stack([ticks, -edge, zero]),
+                            np.column_stack([-edge, ticks, zero])])
+        ends = np.vstack([np.column_stack([ticks, edge, zero]),
+                          np.column_stack([edge, ticks, zero])])
         self.vis["floor"].set_object(shapes.segments(starts, ends, 0xB0B0B0))
         d = CAMERA_DIRECTION / np.linalg.norm(CAMERA_DIRECTION) * dist
         # the camera sits in Meshcat's Y-up "rotated" frame: (x, y, z)_world -> (x, z, -y)
