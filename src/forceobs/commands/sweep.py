@@ -124,6 +124,13 @@ def settings_from_args(args: argparse.Namespace):  # noqa: ANN201
     return SweepSettings(**kw)
 
 
+def _import_plotting() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # noqa: F401
+
+
 def run(args: argparse.Namespace) -> int:
     from ..identification.report import console_summary, write_report
     from ..identification.sweep import run_sweep
@@ -151,7 +158,7 @@ def run(args: argparse.Namespace) -> int:
             settings.trajectories = tuple(logs)
     out = _out_dir(args, robot.name)
     result = run_sweep(settings, out, resume=args.resume, logs=logs, robot=robot,
-                       progress=not args.quiet, jobs=args.jobs)
+                       progress=not args.quiet, jobs=args.jobs, warmup=_import_plotting)
     t_rep = time.perf_counter()
     summ = write_report(result, out, processes=args.jobs, run_html=not args.no_view)
     result.timings["report_s"] = time.perf_counter() - t_rep

@@ -307,45 +307,95 @@ def plot_mape(result: SweepResult, parameter: str, path: Path) -> None:
     _save(fig, path)
 
 
-def figure_jobs(result: SweepResult) -> list[tuple[str, str, tuple]]:
-    """``(file name, function name, extra args)`` of every figure of the report."""
-    jobs: list[tuple[str, str, tuple]] = [("fig_4_10_estimate.png", "plot_estimate", ())]
+def figure_jobs(result: SweepResult) -> list[tuple[str, str, tuple, float]]:
+    """``(file name, function name, extra args, cost)`` of every figure of the report."""
+    jobs: list[tuple[str, str, tuple, float]] = [("fig_4_10_estimate.png", "plot_estimate", (),
+                                                  1.0)]
     for p in result.settings.parameters:
         jobs += [
-            (f"fig_4_15_{p}_all.png", "plot_all_targets", (p, "all")),
-            (f"fig_4_17_{p}_one.png", "plot_all_targets", (p, "one")),
-            (f"fig_4_19_{p}_error.png", "plot_error_vs_uncertainty", (p,)),
-            (f"fig_4_21_{p}_sensitivity.png", "plot_sensitivity", (p,)),
-            (f"fig_4_23_{p}_mape.png", "plot_mape", (p,)),
+            (f"fig_4_15_{p}_all.png", "plot_all_targets", (p, "all"), 1.0),
+            (f"fig_4_17_{p}_one.png", "plot_all_targets", (p, "one"), 1.0),
+            (f"fig_4_19_{p}_error.png", "plot_error_vs_uncertainty", (p,), 1.0),
+            (f"fig_4_21_{p}_sensitivity.png", "plot_sensitivity", (p,), 0.6),
+            (f"fig_4_23_{p}_mape.png", "plot_mape", (p,), 0.6),
         ]
     return jobs
 
 
-def _render(result: SweepResult, jobs: list[tuple[str, str, tuple]], folder: str) -> None:
-    for name, func, extra in jobs:
+def view_job(result: SweepResult, path: Path) -> None:
+    """The nominal run's browser page (``forceobs.viz.save_run_html``), or a ``.skipped`` note."""
+    note = path.with_suffix(".skipped")
+    try:
+        from ..viz import save_run_html
+    except ImportError:
+        note.write_text("forceobs.viz.save_run_html is not available")
+        return
+    if result.nominal_log is None:
+        note.write_text("no nominal run")
+        return
+    try:
+        save_run_html(result.robot, result.nominal_log, result.nominal_estimate, path=path)
+    except Exception as exc:  # noqa: BLE001 - the view is optional, the report is not
+        note.write_text(f"{type(exc).__name__}: {exc}")
+
+
+def _render(result: SweepResult, jobs: list[tuple[str, str, tuple, float]], folder: str) -> None:
+    for name, func, extra, _ in jobs:
         globals()[func](result, *extra, Path(folder) / name)
 
 
-def render_figures(result: SweepResult, folder: Path, *, processes: int = 1) -> list[str]:
-    """Draw every figure into ``folder``; with ``processes > 1`` split over forked workers."""
+def _split(jobs: list[tuple[str, str, tuple, float]], n: int) -> list[list]:
+    """Greedy split by cost into ``n`` chunks (the biggest jobs first)."""
+    chunks: list[list] = [[] for _ in range(n)]
+    load = [0.0] * n
+    for job in sorted(jobs, key=lambda j: -j[3]):
+        k = int(np.argmin(load))
+        chunks[k].append(job)
+        load[k] += job[3]
+    return chunks
+
+
+def render_figures(result: SweepResult, folder: Path, *, processes: int = 1,
+                   run_html: bool = False) -> tuple[list[str], str | None]:
+    """Draw every figure (and the run's browser page) into ``folder``.
+
+    With ``processes > 1`` the work is split over forked workers. Returns the figure names and
+    the page's name (``None`` when skipped; the reason goes to ``result.notes``).
+    """
     jobs = figure_jobs(result)
+    page = None
+    if run_html and result.trajectories:
+        page = f"run_{next(iter(result.trajectories))}.html"
+        jobs.append((page, "view_job", (), 1.6))
     if processes > 1 and len(jobs) > 2 and hasattr(os, "fork"):
         import multiprocessing as mp
 
         ctx = mp.get_context("fork")
-        chunks = [jobs[k::processes] for k in range(processes)]
-        procs = [ctx.Process(target=_render, args=(result, ch, str(folder))) for ch in chunks[1:]]
+        chunks = _split(jobs, processes)
+        procs = [ctx.Process(target=_render, args=(result, ch, str(folder)))
+                 for ch in chunks[1:] if ch]
         for p in procs:
             p.start()
-        _render(result, chunks[0], str(folder))
-        for p in procs:
-            p.join()
+        try:
+            _render(result, chunks[0], str(folder))
+        finally:
+            for p in procs:
+                p.join()
         bad = [p.exitcode for p in procs if p.exitcode != 0]
         if bad:
             raise RuntimeError(f"figure worker failed with exit code {bad[0]}")
     else:
         _render(result, jobs, str(folder))
-    return [name for name, _, _ in jobs]
+    names = [j[0] for j in jobs if j[1] != "view_job"]
+    if page is not None:
+        skipped = (Path(folder) / page).with_suffix(".skipped")
+        if skipped.is_file():
+            result.notes.append(f"browser view of the nominal run skipped: "
+                                f"{skipped.read_text()}")
+            page = None
+        elif not (Path(folder) / page).is_file():
+            page = None
+    return names, page
 
 
 # ------------------------------------------------------------------ html
@@ -442,15 +492,13 @@ def write_report(result: SweepResult, out: Path, *, processes: int = 1,
     tmp = Path(tempfile.mkdtemp(dir=out, prefix=".report-", suffix=".tmp"))
     try:
         write_metrics_csv(result, tmp / "metrics.csv")
-        images = render_figures(result, tmp, processes=processes)
+        images, view = render_figures(result, tmp, processes=processes, run_html=run_html)
         extra: list[str] = []
         files = ["metrics.csv", *images]
-        if run_html:
-            view = _run_view(result, tmp)
-            if view:
-                files.append(view)
-                extra.append(f"<h2>Nominal run in the browser</h2><p><a href='{view}'>{view}</a>"
-                             " (robot, contact trail, true and estimated force).</p>")
+        if view:
+            files.append(view)
+            extra.append(f"<h2>Nominal run in the browser</h2><p><a href='{view}'>{view}</a>"
+                         " (robot, contact trail, true and estimated force).</p>")
         files += ["summary.json", "index.html"]
         summ = summary(result, files)
         (tmp / "summary.json").write_text(json.dumps(summ, indent=1) + "\n")
@@ -460,28 +508,6 @@ def write_report(result: SweepResult, out: Path, *, processes: int = 1,
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return summ
-
-
-def _run_view(result: SweepResult, folder: Path) -> str | None:
-    """The nominal run's browser page via the view engineer's ``save_run_html``, if present."""
-    try:
-        from ..viz import save_run_html
-    except ImportError:
-        result.notes.append("browser view of the nominal run skipped: forceobs.viz.save_run_html "
-                            "is not available")
-        return None
-    log = getattr(result, "nominal_log", None)
-    est = getattr(result, "nominal_estimate", None)
-    if log is None:
-        return None
-    name = f"run_{next(iter(result.trajectories))}.html"
-    try:
-        save_run_html(result.robot, log, est, path=folder / name)
-    except Exception as exc:  # noqa: BLE001 - the view is optional, the report is not
-        result.notes.append(f"browser view of the nominal run skipped: {type(exc).__name__}: "
-                            f"{exc}")
-        return None
-    return name
 
 
 # ------------------------------------------------------------------ console

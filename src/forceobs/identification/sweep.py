@@ -167,12 +167,13 @@ def _simulate_to(settings: SweepSettings, trajectory: str, path: str) -> str:
 
 
 def ground_truth(settings: SweepSettings, cache_dir: Path | None, robot: Robot, *,
-                 jobs: int = 1, progress: Callable[[str], None] | None = None
-                 ) -> dict[str, JointLog]:
+                 jobs: int = 1, progress: Callable[[str], None] | None = None,
+                 warmup: Callable[[], Any] | None = None) -> dict[str, JointLog]:
     """The simulated log of each trajectory, from ``cache_dir`` when already simulated.
 
     Logs are cached as ``cache_dir/sim-<trajectory>-<hash>.npz`` keyed by
-    :meth:`SweepSettings.sim_key`; missing ones are simulated (in ``jobs`` processes).
+    :meth:`SweepSettings.sim_key`; missing ones are simulated (in ``jobs`` forked processes,
+    while ``warmup`` runs here).
     """
     logs: dict[str, JointLog] = {}
     todo: list[tuple[str, Path | None]] = []
@@ -185,10 +186,15 @@ def ground_truth(settings: SweepSettings, cache_dir: Path | None, robot: Robot, 
                 continue
         todo.append((traj, path))
     if jobs > 1 and len(todo) > 1 and all(p is not None for _, p in todo):
+        import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor
 
-        with ProcessPoolExecutor(max_workers=min(jobs, len(todo))) as pool:
+        # fork: the workers start with everything imported (no second import of pinocchio)
+        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+        with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx) as pool:
             futs = {traj: pool.submit(_simulate_to, settings, traj, str(p)) for traj, p in todo}
+            if warmup is not None:
+                warmup()                                   # while the workers simulate
             for traj, fut in futs.items():
                 logs[traj] = load_log(fut.result(), robot)
                 if progress:
@@ -452,7 +458,8 @@ def sweep_parameter(sup: Superposition, log: JointLog, parameter: str, settings:
 
 def run_sweep(settings: SweepSettings, out: Path | None = None, *, resume: bool = False,
               logs: dict[str, JointLog] | None = None, robot: Robot | None = None,
-              progress: bool = False, jobs: int = 2) -> SweepResult:
+              progress: bool = False, jobs: int = 2,
+              warmup: Callable[[], Any] | None = None) -> SweepResult:
     """Run the study; cache the ground truth and finished parts under ``out/cache``.
 
     Args:
@@ -463,6 +470,7 @@ def run_sweep(settings: SweepSettings, out: Path | None = None, *, resume: bool 
         robot: The loaded robot (default: load ``settings.robot``).
         progress: Show a progress bar on stderr.
         jobs: Processes for simulating several trajectories.
+        warmup: Called while the simulations run elsewhere (e.g. to import the plotting).
     """
     from tqdm import tqdm
 
@@ -480,7 +488,7 @@ def run_sweep(settings: SweepSettings, out: Path | None = None, *, resume: bool 
     timings: dict[str, float] = {}
     t_sim = time.perf_counter()
     if logs is None:
-        logs = ground_truth(settings, cache, robot, jobs=jobs,
+        logs = ground_truth(settings, cache, robot, jobs=jobs, warmup=warmup,
                             progress=lambda s: bar.set_postfix_str(s))
     else:
         missing = [t for t in settings.trajectories if t not in logs]
