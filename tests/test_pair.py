@@ -233,7 +233,8 @@ def test_calibrate_bands(rng):
     lambda: PairBands(-1, 1, -1, 1, 0.3, 0.29, 0.33, 0.34),
     lambda: PairEstimator(environment="space"),
     lambda: PairEstimator(window=0),
-    lambda: PairEstimator(environment="dynamic").estimate(np.zeros((3, 6)), platform_acc=np.zeros((2, 3))),
+    lambda: PairEstimator(environment="dynamic").estimate(np.zeros((3, 6)),
+                                                          platform_acc=np.zeros((2, 3))),
 ])
 def test_bad_input_raises(call):
     with pytest.raises(ForceobsError) as info:

@@ -1,4 +1,4 @@
-"""``forceobs pair demo`` and ``forceobs pair table``: the cylindrical-pair estimator (paper 000)."""
+"""``forceobs pair demo`` and ``forceobs pair table``: cylindrical-pair estimator (paper 000)."""
 
 from __future__ import annotations
 
@@ -31,7 +31,7 @@ def register(sub: Any) -> None:
 def _fmt_confusion(mat: np.ndarray, rows: list[str], cols: list[str]) -> str:
     w = max(len(c) for c in cols) + 1
     lines = ["true \\ est".ljust(11) + "".join(c.rjust(w) for c in cols)]
-    for r, row in zip(rows, mat):
+    for r, row in zip(rows, mat, strict=True):
         lines.append(r.ljust(11) + "".join(str(v).rjust(w) for v in row))
     return "\n".join(lines)
 
@@ -57,11 +57,16 @@ def _plot(path: Path, run: dict[str, Any], closed: dict[str, Any], title: str) -
     ax[1].set_ylabel("f_a + f_b (N)")
     ax[1].legend(loc="upper left", fontsize=8)
     geo = run["settings"]["geometry"]
-    ax[2].plot(t, run["est_d_value"], "k.", ms=1)
+    touching = run["est_state"] != "null"
+    ax[2].plot(t[touching], run["est_d_value"][touching], "k.", ms=1, label="d_value (eq. 12/34)")
     for d in (geo["l_t"], geo["l_t"] + geo["l_w"]):
         ax[2].axhline(d, color="C2", ls="--", lw=0.8)
-    ax[2].set_ylim(geo["l_t"] - 0.04, geo["l_t"] + geo["l_w"] + 0.04)
-    ax[2].set_ylabel("d_value (m)")
+    b = run["settings"]["bands"]
+    for lo, hi in ((b["d1"], b["d2"]), (b["d3"], b["d4"])):
+        ax[2].axhspan(lo, hi, color="C2", alpha=0.15)
+    ax[2].set_ylim(geo["l_t"] - 0.08, geo["l_t"] + geo["l_w"] + 0.15)
+    ax[2].set_ylabel("d_value (m)\n(not null)")
+    ax[2].legend(loc="upper left", fontsize=8)
     names = list(STATES) + [AMBIGUOUS]
     code = {s: i for i, s in enumerate(names)}
     ax[3].plot(t, [code[s] for s in run["state"]], "C0", lw=3, alpha=0.5, label="true")
@@ -121,7 +126,8 @@ def _run_table(args: Any) -> int:
     geo = PairGeometry()
     print(f"critical d_value: {geo.l_t:.3f} and {geo.l_t + geo.l_w:.3f} m (paper 0.287, 0.337)")
     fs = friction_sensitivity(geo, assumed_mu=np.array([0.1, 0.2]), f_a=120.0)
-    print(f"single-point d_value, assumed mu 0.1..0.2: {fs['d_value'][0]:.5f}..{fs['d_value'][1]:.5f}"
+    d_lo, d_hi = fs["d_value"]
+    print(f"single-point d_value, assumed mu 0.1..0.2: {d_lo:.5f}..{d_hi:.5f}"
           " m (paper 0.28633-0.28783)")
     print(f"f_a deviation (f_a = 120 N), assumed mu 0.1..0.2: {fs['f_a_error'][0]:+.1f}.."
           f"{fs['f_a_error'][1]:+.1f} N (paper about +27..-17 N)")

@@ -30,7 +30,13 @@ from ..errors import InvalidParameter
 from .pair_bands import PairBands
 from .pair_dynamic import forces_spatial, resultant_spatial, sense_spatial
 from .pair_model import AMBIGUOUS, STATES, PairGeometry, level_readings
-from .pair_static import as_readings, forces_planar, moments_planar, sense_from_moments
+from .pair_static import (
+    as_readings,
+    forces_planar,
+    moments_planar,
+    null_contact,
+    sense_from_moments,
+)
 
 ENVIRONMENTS = ("static", "dynamic")
 ACTIONS = ("none", "translate", "translate_rotate", "translate_resultant")
@@ -88,6 +94,7 @@ def classify_d(F_R: np.ndarray, M_R: np.ndarray, d_value: np.ndarray, bands: Pai
     F, M, d = (np.asarray(x, float) for x in (F_R, M_R, d_value))
     f_in = (F >= bands.a1) & (F <= bands.a2)
     m_in = (M >= bands.b1) & (M <= bands.b2)
+    null = null_contact(F, M, force_band=(bands.a1, bands.a2), moment_band=(bands.b1, bands.b2))
     state = np.full(F.shape, AMBIGUOUS, dtype=object)
     dd = np.where(np.isfinite(d), d, np.inf)
     single = ((dd >= bands.d1) & (dd <= bands.d2)) | ((dd >= bands.d3) & (dd <= bands.d4))
@@ -97,7 +104,7 @@ def classify_d(F_R: np.ndarray, M_R: np.ndarray, d_value: np.ndarray, bands: Pai
     state[line] = "line"
     state[two] = "two_point"
     state[f_in & ~m_in] = "two_point"   # a couple without a net force: f_a = f_b, d -> infinity
-    state[f_in & m_in] = "null"         # eq. (13)-(14)
+    state[null] = "null"                # eq. (13)-(14)
     return state.astype(str)
 
 
@@ -153,7 +160,8 @@ class PairEstimator:
                  environment: str = "static", alpha: float = 0.0, beta: float = 0.0,
                  spin: float = 1.0, window: int = 1, min_separation: float = 0.05) -> None:
         if environment not in ENVIRONMENTS:
-            raise InvalidParameter("environment", environment, f"use one of {', '.join(ENVIRONMENTS)}")
+            raise InvalidParameter("environment", environment,
+                                   f"use one of {', '.join(ENVIRONMENTS)}")
         if int(window) != window or window < 1:
             raise InvalidParameter("window", window, "give a whole number of samples >= 1")
         for name, v in (("alpha", alpha), ("beta", beta), ("spin", spin),

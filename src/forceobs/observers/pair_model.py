@@ -13,12 +13,13 @@ Conventions (chosen so that eq. (1)-(8) and (15)-(33) hold exactly as printed, s
   mass ``m`` with its centre ``l_g`` below the sensor origin) exerts on the sensor, in sensor axes,
   moment about the sensor origin: contact + gravity - inertia of the tool.
 * Contact plane: contains the shaft axis ``Z``; ``n = (cos alpha, sin alpha, 0)`` is its lateral
-  direction, ``m = Z x n`` its normal. Point ``A`` lies on the ``-n`` wall, point ``B`` on the ``+n``
-  wall; the shaft pushes the sleeve with ``-f_a n`` at A and ``+f_b n`` at B.
+  direction, ``m = Z x n`` its normal. Point ``A`` lies on the ``-n`` wall, point ``B`` on the
+  ``+n`` wall; the shaft pushes the sleeve with ``-f_a n`` at A and ``+f_b n`` at B.
 * Misalignment: the sleeve is rotated by ``theta`` about ``m``. For ``theta > 0`` ("positive
   sense") A touches at the near edge (depth ``l_t``) and B at the far edge (``l_t + l_w``); for
   ``theta < 0`` the other way round (eq. (5)-(6)).
-* ``beta``: the sensor is turned about its own ``F1`` axis so that ``n = cos(beta) F2 - sin(beta) F3``
+* ``beta``: the sensor is turned about its own ``F1`` axis so that
+  ``n = cos(beta) F2 - sin(beta) F3``
   (eq. (35)-(36)).
 """
 
@@ -68,7 +69,8 @@ class PairGeometry:
             if not np.isfinite(value) or value <= 0:
                 raise InvalidParameter(name, value, "must be a positive length/mass in SI units")
         if not np.isfinite(self.mu) or self.mu <= 0:
-            raise InvalidParameter("mu", self.mu, "friction coefficient must be > 0 (eq. 1 divides by it)")
+            raise InvalidParameter("mu", self.mu,
+                                   "friction coefficient must be > 0 (eq. 1 divides by it)")
         if not np.isfinite(self.l_g) or self.l_g < 0:
             raise InvalidParameter("l_g", self.l_g, "centre-of-mass distance must be >= 0 m")
         if self.r_inner >= self.R:
@@ -118,7 +120,8 @@ def _accel(name: str, value: object, n: int) -> np.ndarray:
     if a.shape == (3,):
         a = np.broadcast_to(a, (n, 3))
     if a.ndim != 2 or a.shape[1] != 3 or len(a) not in (1, n):
-        raise InvalidParameter(name, a.shape, f"give a world acceleration (3,) or ({n}, 3) in m/s^2")
+        raise InvalidParameter(name, a.shape,
+                               f"give a world acceleration (3,) or ({n}, 3) in m/s^2")
     if not np.isfinite(a).all():
         raise InvalidParameter(name, "NaN/inf", "accelerations must be finite")
     return np.broadcast_to(a, (n, 3)).astype(float)
@@ -240,7 +243,8 @@ def ft_reading(geometry: PairGeometry, f_a: object, f_b: object, d_a: object, d_
         raise InvalidParameter("mu", float(mu_.min()), "friction coefficient must be >= 0")
     fa, fb = b("f_a", f_a), b("f_b", f_b)
     if (fa < 0).any() or (fb < 0).any():
-        raise InvalidParameter("f_a/f_b", float(min(fa.min(), fb.min())), "normal forces are >= 0 N")
+        raise InvalidParameter("f_a/f_b", float(min(fa.min(), fb.min())),
+                               "normal forces are >= 0 N")
     da, db = b("d_a", d_a), b("d_b", d_b)
     if (da < 0).any() or (db < 0).any():
         raise InvalidParameter("d_a/d_b", float(min(da.min(), db.min())), "depths are >= 0 m")
@@ -274,7 +278,8 @@ def gravity_wrench(geometry: PairGeometry, rotation: object) -> np.ndarray:
     if Rs.shape == (3, 3):
         Rs = Rs[None]
     if Rs.ndim != 3 or Rs.shape[1:] != (3, 3) or not np.isfinite(Rs).all():
-        raise InvalidParameter("sensor_rotation", Rs.shape, "give finite rotations (3, 3) or (N, 3, 3)")
+        raise InvalidParameter("sensor_rotation", Rs.shape,
+                               "give finite rotations (3, 3) or (N, 3, 3)")
     n = len(Rs)
     weight = np.zeros((n, 6))
     weight[:, 2] = -geometry.m * geometry.g

@@ -93,7 +93,9 @@ def script(geometry: PairGeometry, t: np.ndarray, phase_duration: float
     u[3] = delta + 0.6 * overlap + (lt + lw) * s[3]
     k = np.minimum((t // phase_duration).astype(int), 3)
     frac = t / phase_duration - k
-    ramp = 0.15  # fraction of a phase spent moving to the next pose
+    # fraction of a phase spent moving to the next pose: 0.3 s at most 30 % (a gentle move keeps
+    # the tool's lateral inertia, which the static equations ignore, under the null band)
+    ramp = min(0.3, 0.3 * phase_duration) / phase_duration
     w = np.clip(frac / ramp, 0.0, 1.0)
     w = 0.5 - 0.5 * np.cos(np.pi * w)
     prev = np.maximum(k - 1, 0)
@@ -175,7 +177,8 @@ def simulate(scenario: PairScenario | None = None, geometry: PairGeometry | None
     z_h = _height(sc, t)
     est = PairEstimator(geo, bands, environment=sc.environment, alpha=alpha, beta=beta,
                         spin=0.0)
-    noise = np.hstack([rng.normal(0, sc.noise_force, (n, 3)), rng.normal(0, sc.noise_moment, (n, 3))])
+    noise = np.hstack([rng.normal(0, sc.noise_force, (n, 3)),
+                       rng.normal(0, sc.noise_moment, (n, 3))])
     keys = ("state", "d_value", "f_a", "f_b", "sense", "action", "translation", "rotation")
     out: dict[str, Any] = {f"est_{k}": [] for k in keys}
     rec = {k: np.zeros(n) for k in ("u", "theta", "f_a", "f_b", "ee_z_acc")}

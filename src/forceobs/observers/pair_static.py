@@ -26,7 +26,8 @@ def as_readings(reading: object, name: str = "reading") -> np.ndarray:
     if a.ndim == 1:
         a = a[None, :]
     if a.ndim != 2 or a.shape[1] != 6:
-        raise InvalidParameter(name, a.shape, "give F/T readings [F1,F2,F3,M1,M2,M3] of shape (6,) or (N, 6)")
+        raise InvalidParameter(name, a.shape,
+                               "give F/T readings [F1,F2,F3,M1,M2,M3] of shape (6,) or (N, 6)")
     bad = ~np.isfinite(a).all(axis=1)
     if bad.any():
         raise InvalidParameter(name, f"NaN at row {int(np.argmax(bad))}",
@@ -137,12 +138,13 @@ def d_value_planar(reading: object, geometry: PairGeometry, *, min_force: float 
 
 def null_contact(force: np.ndarray, moment: np.ndarray, *, force_band: tuple[float, float],
                  moment_band: tuple[float, float]) -> np.ndarray:
-    """Null contact: ``F2`` (or ``F_R``) and ``M3`` (or ``M_R``) both inside their bands (eq. 13-14).
+    """Null contact: ``F2`` (``F_R``) and ``M3`` (``M_R``) both inside their bands (eq. 13-14).
 
     Eq. (14) shows ``M3 = 0`` with ``F2 = 0`` forces ``f_a = f_b = 0``, so no division is needed.
     """
     f, m = np.asarray(force, float), np.asarray(moment, float)
-    return (f >= force_band[0]) & (f <= force_band[1]) & (m >= moment_band[0]) & (m <= moment_band[1])
+    f_in = (f >= force_band[0]) & (f <= force_band[1])
+    return f_in & (m >= moment_band[0]) & (m <= moment_band[1])
 
 
 def null_ratio(geometry: PairGeometry) -> float:
