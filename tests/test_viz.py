@@ -215,3 +215,17 @@ def test_cli_connects_to_a_running_server(ulna7, ulna_log, tmp_path, capsys):
         # the server now holds the scene: a page load gets the robot over the websocket
         assert srv.alive
     assert main(["view", str(tmp_path / "run.npz"), "--zmq-url", "tcp://127.0.0.1:9"]) == 2
+
+
+def test_estimate_at_another_frame_is_drawn_at_that_frame(ulna7, ulna_log):
+    view = View(ulna7)
+    view.show_log(ulna_log)
+    other = ulna7.model.frames[ulna7.model.getFrameId("link5")].name
+    est = forceobs.viz.EstimateTrack(None, ulna_log.wrench[:, :3] + 1.0, frame=other)
+    view.show_estimate(est)
+    data = ulna7.model.createData()
+    k = len(ulna_log.t) // 2
+    pin.framesForwardKinematics(ulna7.model, data, ulna_log.q[k])
+    p = view._arrow_keys(k)["forces/estimate"]
+    np.testing.assert_allclose(p.group[:3, 3], data.oMf[ulna7.frame_id(other)].translation,
+                               atol=1e-12)

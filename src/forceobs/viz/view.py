@@ -88,6 +88,7 @@ class View:
         self.estimate: EstimateTrack | None = None
         self._est_force: np.ndarray | None = None  # (N_log, 3) world axes
         self._est_residual: np.ndarray | None = None  # (N_log, nv)
+        self._est_origin: np.ndarray | None = None  # (N_log, 3) where the estimate is drawn
         self._tool: np.ndarray | None = None  # (N_log, 3) tool positions
         self._rot: np.ndarray | None = None  # (N_log, 3, 3) tool rotations
         self._chunks: list[int] = []
@@ -225,11 +226,22 @@ class View:
         self.estimate = track
         log_t = self.log.t
         self._est_force = None
+        self._est_origin = self._tool
+        rot = self._rot
+        if track.frame and track.frame != self.frame:  # estimated at another frame: draw it there
+            fid = self.robot.frame_id(track.frame)
+            data = self.robot.model.createData()
+            self._est_origin = np.empty_like(self._tool)
+            rot = np.empty_like(self._rot)
+            for k, q in enumerate(self.log.q):
+                pin.framesForwardKinematics(self.robot.model, data, q)
+                self._est_origin[k] = data.oMf[fid].translation
+                rot[k] = data.oMf[fid].rotation
         if track.force is not None:
             f = resample(track.force, track.t, log_t)
             ref = track.reference.lower()
             if ref == "local":
-                f = np.einsum("nij,nj->ni", self._rot, f)
+                f = np.einsum("nij,nj->ni", rot, f)
             elif ref not in ("world", "local_world_aligned"):
                 raise ViewerError(f"estimate reference {track.reference!r}; use world, local or "
                                   "local_world_aligned")
@@ -301,7 +313,8 @@ class View:
         if self.log.wrench is not None:
             out["forces/true"] = shapes.arrow_pose(origin, self.log.wrench[k, :3] * m_per_n)
         if self._est_force is not None:
-            out["forces/estimate"] = shapes.arrow_pose(origin, self._est_force[k] * m_per_n)
+            out["forces/estimate"] = shapes.arrow_pose(self._est_origin[k],
+                                                       self._est_force[k] * m_per_n)
         if self._est_residual is not None:
             out.update(self._residual_keys(k))
         return out
