@@ -229,3 +229,12 @@ def test_estimate_at_another_frame_is_drawn_at_that_frame(ulna7, ulna_log):
     p = view._arrow_keys(k)["forces/estimate"]
     np.testing.assert_allclose(p.group[:3, 3], data.oMf[ulna7.frame_id(other)].translation,
                                atol=1e-12)
+
+
+def test_force_error_in_legend_is_rms_over_contact(ulna7, ulna_log):
+    view = View(ulna7)
+    view.show_log(ulna_log)
+    view.show_estimate(ulna_log.wrench[:, :3] + np.array([3.0, 4.0, 0.0]))  # |error| = 5 N
+    assert view.force_error() == pytest.approx(5.0)
+    legend = next(c for c in _decoded(view) if c["path"] == "/forceobs/legend")
+    assert "RMS force error in contact: 5 N" in legend["value"]

@@ -285,6 +285,9 @@ class View:
             rows.append((colors.TRUE_FORCE, "true contact force (log)"))
         if self._est_force is not None:
             rows.append((colors.ESTIMATE, "estimated contact force"))
+            err = self.force_error()
+            if err is not None:
+                rows.append((None, f"RMS force error in contact: {err:.3g} N"))
         if len(rows) > 2 or self._est_force is not None:
             rows.append((None, f"force arrows: 0.1 m = {n_per:g} N"))
         if self._est_residual is not None:
@@ -297,6 +300,14 @@ class View:
         if self.frame:
             title += f" (frame {self.frame})"
         self.vis[LEGEND_PATH].set_property("html", legend_html(rows, title))
+
+    def force_error(self) -> float | None:
+        """RMS of ``|F_est - F_true|`` in N over the samples in contact (``None`` without both)."""
+        if self._est_force is None or self.log is None or self.log.wrench is None:
+            return None
+        sel = self._contact if self._contact.any() else np.ones(len(self._contact), bool)
+        diff = self._est_force[sel] - self.log.wrench[sel, :3]
+        return float(np.sqrt(np.mean(np.sum(diff**2, axis=1))))
 
     def add_legend_row(self, text: str, color: int | None = None) -> None:
         """Add a line to the legend box (rig scenes use it for their states)."""
