@@ -24,6 +24,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "campaign",
     "pair",
     "flange",
+    "stewart",
 )
 
 

@@ -197,7 +197,7 @@ def simulate_platform(platform: StewartPlatform, t: np.ndarray, wrench: np.ndarr
         L[k], P[k] = l0 + l_meas, p_meas
         h = platform.forward_kinematics(l0 + legs.displacement, h)
         H[k] = h
-        F[k] = platform.leg_forces_from_wrench(h, W[k], name)
+        F[k] = platform.leg_forces_from_wrench(h, W[k], name, check=False)
         legs.step(np.zeros(6), F[k])
     settings = {"params": asdict(params), "h_ref": h_ref.tolist(), "frame": name,
                 "robot": platform.robot.name}

@@ -95,6 +95,8 @@ class StewartPlatform:
         self.data = self.model.createData()
         self.base_ids = [self.robot.frame_id(f"base_{n}") for n in LEG_NAMES]
         self.plate_ids = [self.robot.frame_id(f"plate_{n}") for n in LEG_NAMES]
+        self._base_moves = [self.model.frames[i].parentJoint != 0 for i in self.base_ids]
+        self._fids: dict[str, int] = {}
         self.platform_frame = platform_frame
         self.platform_id = self.robot.frame_id(platform_frame)
         self.shell_frame = shell_frame if shell_frame in self.robot.frame_names else None
@@ -157,22 +159,43 @@ class StewartPlatform:
                 f"leg {LEG_NAMES[i]} would need l = {l[i] * 1e3:.2f} mm, beyond the stroke "
                 f"0..{self.stroke * 1e3:g} mm; keep the plate closer to h = 0")
 
-    def leg_jacobian(self, h: np.ndarray) -> np.ndarray:
-        """``J = dl/dh`` (eq. (9)), shape (6, 6); rows legs a..f, columns x, y, z, phi, theta, psi.
+    def _fid(self, frame: str | None) -> int:
+        name = frame or self.shell_frame or self.platform_frame
+        fid = self._fids.get(name)
+        if fid is None:
+            fid = self._fids[name] = self.robot.frame_id(name)
+        return fid
 
-        Built from the LOCAL_WORLD_ALIGNED Jacobians of the attachment-point frames.
-        """
-        h = self._pose(h)
+    def _jacobians(self, h: np.ndarray) -> None:
+        pin.computeJointJacobians(self.model, self.data, self._pose(h))
+        pin.updateFramePlacements(self.model, self.data)
+
+    def _leg_jacobian_now(self) -> np.ndarray:
         model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, h)
-        pin.updateFramePlacements(model, data)
         J = np.empty((6, 6))
         for i, (bi, pi) in enumerate(zip(self.base_ids, self.plate_ids)):
             d = data.oMf[pi].translation - data.oMf[bi].translation
-            u = d / np.linalg.norm(d)
-            Jp = pin.getFrameJacobian(model, data, pi, LWA)[:3]
-            Jb = pin.getFrameJacobian(model, data, bi, LWA)[:3]
-            J[i] = u @ (Jp - Jb)
+            Jd = pin.getFrameJacobian(model, data, pi, LWA)[:3]
+            if self._base_moves[i]:  # a base frame on the universe does not move
+                Jd = Jd - pin.getFrameJacobian(model, data, bi, LWA)[:3]
+            J[i] = (d / np.linalg.norm(d)) @ Jd
+        return J
+
+    def leg_jacobian(self, h: np.ndarray) -> np.ndarray:
+        """``J = dl/dh`` (eq. (9)), shape (6, 6); rows legs a..f, columns x, y, z, phi, theta, psi.
+
+        Row i is ``u_i^T (J_p_i - J_b_i)``, the linear rows of the attachment-point frames'
+        LOCAL_WORLD_ALIGNED Jacobians projected on the unit leg vector.
+        """
+        self._jacobians(h)
+        return self._leg_jacobian_now()
+
+    def _point_jacobian_now(self, fid: int, offset: np.ndarray | None) -> np.ndarray:
+        J = pin.getFrameJacobian(self.model, self.data, fid, LWA)
+        if offset is not None:
+            # the point c = o + R offset moves with v_c = v_o + omega x (c - o)
+            R = self.data.oMf[fid].rotation
+            J = pin.SE3(np.eye(3), -R @ np.asarray(offset, float)).toActionMatrix() @ J
         return J
 
     def point_jacobian(self, h: np.ndarray, frame: str | None = None,
@@ -184,16 +207,9 @@ class StewartPlatform:
             frame: Plate frame (default: the shell frame if the model has one, else the plate).
             offset: Point in that frame's axes relative to its origin, m (default: the origin).
         """
-        h = self._pose(h)
-        fid = self.robot.frame_id(frame or self.shell_frame or self.platform_frame)
-        pin.computeJointJacobians(self.model, self.data, h)
-        pin.updateFramePlacements(self.model, self.data)
-        J = pin.getFrameJacobian(self.model, self.data, fid, LWA)
-        if offset is not None:
-            # the point c = o + R offset moves with v_c = v_o + omega x (c - o)
-            R = self.data.oMf[fid].rotation
-            J = pin.SE3(np.eye(3), -R @ np.asarray(offset, float)).toActionMatrix() @ J
-        return J
+        fid = self._fid(frame)
+        self._jacobians(h)
+        return self._point_jacobian_now(fid, offset)
 
     def twist_jacobian(self, h: np.ndarray, frame: str | None = None,
                        offset: np.ndarray | None = None) -> np.ndarray:
@@ -202,7 +218,9 @@ class StewartPlatform:
         ``J_c^T`` maps leg forces (N, along each leg, positive pulling it out) to the wrench at
         that point (eq. (8)). Arguments as in :meth:`point_jacobian`.
         """
-        return self.leg_jacobian(h) @ np.linalg.inv(self.point_jacobian(h, frame, offset))
+        fid = self._fid(frame)
+        self._jacobians(h)
+        return self._leg_jacobian_now() @ np.linalg.inv(self._point_jacobian_now(fid, offset))
 
     def singularity_measure(self, h: np.ndarray) -> float:
         """``sigma_min / sigma_max`` of the twist Jacobian at the plate, rotations scaled by
@@ -268,7 +286,7 @@ class StewartPlatform:
         return self.twist_jacobian(h, frame).T @ np.asarray(leg_force, float)
 
     def leg_forces_from_wrench(self, h: np.ndarray, wrench: np.ndarray,
-                               frame: str | None = None) -> np.ndarray:
+                               frame: str | None = None, *, check: bool = True) -> np.ndarray:
         """Leg forces (N, positive pulling out) that an applied wrench puts on the legs.
 
         Solves ``J_c^T f_leg = w`` (the platform is statically determinate).
@@ -276,5 +294,6 @@ class StewartPlatform:
         Raises:
             SingularPose: The pose is singular.
         """
-        self.check_singular(h)
+        if check:
+            self.check_singular(h)
         return np.linalg.solve(self.twist_jacobian(h, frame).T, np.asarray(wrench, float))
