@@ -1,0 +1,420 @@
+"""Joint friction identification from a contact-free robot log.
+
+With the equation of motion of DESIGN.md and no contact (``tau_ext = 0``),
+
+    y = tau - (M(q) qdd + C(q, qd) qd + g(q)) = tau_f(qd) = Fc sign(qd) + Fv qd + F0     (eq. 3.4,
+                                                                                 thesis 001)
+
+so each joint's friction is a small least-squares problem in ``(Fc, Fv, F0)`` once the rigid-body
+torque is known (Pinocchio RNEA on the logged ``q``, the smoothed ``qd`` and ``qdd`` from a
+zero-phase differentiator). ``Fc, Fv >= 0`` is enforced (bounded least squares). Samples slower
+than ``v_min`` and within half a differentiator window of a velocity reversal are left out: the
+Coulomb term is ill-posed there and the smoothed acceleration is biased by the friction jump.
+
+With ``with_inertia`` the rigid-body torque is not trusted: ``tau = Y(q, qd, qdd) beta + tau_f``
+is solved for the base parameters ``beta`` (see :mod:`.regressor`) and the friction together.
+
+Standard errors are Newey-West (HAC) so that the correlation the smoothing window puts between
+neighbouring samples does not make the intervals falsely narrow (:mod:`.lsq_stats`).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from scipy.optimize import lsq_linear
+
+from ..errors import InvalidParameter, LogError
+from ..files import write_text_atomic
+from ..friction import CoulombViscous, FrictionModel
+from .differentiate import Differentiator, uniform_step
+from .lsq_stats import hac_covariance, long_run_scores, t_quantile
+from .regressor import base_columns, condition_number, regressor_batch, structural_base_columns
+
+if TYPE_CHECKING:
+    from ..log import JointLog
+    from ..robot import Robot
+
+MODELS = ("coulomb-viscous", "tanh", "stribeck", "gaz")
+MIN_SAMPLES = 30
+
+
+@dataclass
+class InertiaFit:
+    """Rigid-body base parameters identified together with friction.
+
+    Attributes:
+        names: Names of the base columns (``<joint>.<param>``, see :mod:`.regressor`).
+        values: Their coefficients (combinations of masses, first and second moments), SI.
+        stderr: Standard errors of ``values``.
+        rank: How many base parameters the data excites.
+        structural_rank: How many a generic motion would excite.
+        n_params: Size of the full parameter vector (10 per body).
+        condition: Condition number of the column-normalised base + friction regressor.
+    """
+
+    names: list[str]
+    values: np.ndarray
+    stderr: np.ndarray
+    rank: int
+    structural_rank: int
+    n_params: int
+    condition: float
+
+
+@dataclass
+class FrictionFit:
+    """Identified joint friction with its uncertainty.
+
+    Attributes:
+        model: The identified friction model (loads into the observer).
+        params: Parameter arrays (nv,) by name (``Fc``, ``Fv``, ``F0`` or the model's names).
+        stderr: Standard errors by name, (nv,).
+        ci_low: Lower bounds of the ``confidence`` intervals, (nv,) by name.
+        ci_high: Upper bounds, (nv,) by name.
+        confidence: Confidence level of the intervals (0.95).
+        residual_rms: RMS of the fit residual per joint in N m, (nv,).
+        velocity_range: Smallest and largest velocity used per joint in rad/s, (nv, 2).
+        samples: Samples used per joint, (nv,).
+        inertia: Base parameters when identified together with friction, else ``None``.
+        settings: The options of the fit.
+    """
+
+    model: FrictionModel
+    params: dict[str, np.ndarray]
+    stderr: dict[str, np.ndarray]
+    ci_low: dict[str, np.ndarray]
+    ci_high: dict[str, np.ndarray]
+    confidence: float
+    residual_rms: np.ndarray
+    velocity_range: np.ndarray
+    samples: np.ndarray
+    inertia: InertiaFit | None = None
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def joint_names(self) -> list[str]:
+        return list(self.model.joint_names)
+
+    def table(self) -> str:
+        """Plain-text table: one row per joint, each parameter with its interval."""
+        pct = int(round(100 * self.confidence))
+        names = list(self.params)
+        head = f"{'joint':<20}" + "".join(f"{p + f' [{pct}% CI]':>30}" for p in names) + \
+            f"{'rms N m':>10}{'v range rad/s':>18}{'n':>7}"
+        rows = [head]
+        for j, jn in enumerate(self.joint_names):
+            cells = "".join(f"{self.params[p][j]:>10.4g} [{self.ci_low[p][j]:>8.4g},"
+                            f"{self.ci_high[p][j]:>8.4g}]" for p in names)
+            lo, hi = self.velocity_range[j]
+            rows.append(f"{jn:<20}{cells}{self.residual_rms[j]:>10.3g}"
+                        f"{f'{lo:.2f}..{hi:.2f}':>18}{int(self.samples[j]):>7}")
+        if self.inertia is not None:
+            i = self.inertia
+            rows.append(f"rigid body: {i.rank} of {i.structural_rank} base parameters excited "
+                        f"({i.n_params} in the URDF), condition number {i.condition:.3g}")
+        return "\n".join(rows)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The model's friction dictionary plus an ``identification`` section (ignored on load)."""
+        out = self.model.to_dict()
+        ident: dict[str, Any] = {
+            "confidence": self.confidence,
+            "joints": {jn: {
+                **{f"{p}_stderr": float(self.stderr[p][j]) for p in self.params},
+                **{f"{p}_ci": [float(self.ci_low[p][j]), float(self.ci_high[p][j])]
+                   for p in self.params},
+                "residual_rms": float(self.residual_rms[j]),
+                "velocity_range": [float(x) for x in self.velocity_range[j]],
+                "samples": int(self.samples[j]),
+            } for j, jn in enumerate(self.joint_names)},
+            "settings": self.settings,
+        }
+        if self.inertia is not None:
+            i = self.inertia
+            ident["inertia"] = {"names": i.names, "values": i.values.tolist(),
+                                "stderr": i.stderr.tolist(), "rank": i.rank,
+                                "structural_rank": i.structural_rank, "n_params": i.n_params,
+                                "condition": i.condition}
+        out["identification"] = ident
+        return out
+
+    def save(self, path: str | Path) -> Path:
+        """Write :meth:`to_dict` as JSON atomically; loads with ``forceobs.load_friction``."""
+        write_text_atomic(Path(path), json.dumps(self.to_dict(), indent=2) + "\n")
+        return Path(path)
+
+
+@dataclass
+class Prepared:
+    """Signals of a log ready for regression (smoothed, differentiated, trimmed)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    tau: np.ndarray
+    mask: np.ndarray  # (N, nv) samples usable per joint
+    dt: float
+    window: int
+
+
+def prepare(robot: Robot, log: JointLog, *, v_min: float, differentiator: Differentiator,
+            reversal_guard: bool = True, torque_hold: str = "zoh") -> Prepared:
+    """Validate a contact-free log and return smoothed signals and the per-joint sample mask.
+
+    Raises:
+        LogError: Too short, NaN, non-uniform sampling, or too few moving samples.
+    """
+    log.validate(robot)
+    n = len(log.t)
+    if n < MIN_SAMPLES:
+        raise LogError(f"only {n} samples; friction identification needs at least "
+                       f"{MIN_SAMPLES} (a few seconds of motion)", column="t")
+    dt = uniform_step(log.t)
+    w = differentiator.samples(dt) if differentiator.method == "savgol" else 3
+    if n < 3 * w:
+        raise LogError(f"{n} samples is too short for the {w}-sample differentiator window; "
+                       "record a longer log or pass a shorter window", column="t")
+    if torque_hold not in ("zoh", "linear"):
+        raise InvalidParameter("torque_hold", torque_hold, "use zoh or linear")
+    vs = differentiator.smooth(log.v, dt)
+    tau = differentiator.smooth(log.tau, dt)
+    qs = differentiator.smooth(log.q, dt) if robot.nq == robot.nv else log.q.copy()
+    t = log.t
+    if torque_hold == "zoh":
+        # tau_k acts over [t_k, t_k+1): regress at the interval midpoints, where the difference
+        # of the smoothed velocity is the mean acceleration the held torque produced
+        a = np.diff(vs, axis=0) / dt
+        v = 0.5 * (vs[1:] + vs[:-1])
+        q = 0.5 * (qs[1:] + qs[:-1]) if robot.nq == robot.nv else qs[:-1]
+        tau, t, raw_v = tau[:-1], t[:-1] + 0.5 * dt, 0.5 * (log.v[1:] + log.v[:-1])
+        n -= 1
+    else:
+        a = differentiator.derivative(log.v, dt)
+        v, q, raw_v = vs, qs, log.v
+    mask = np.abs(v) > v_min
+    half = w // 2 + 1
+    mask[:half] = False
+    mask[n - half:] = False
+    if reversal_guard:
+        s = np.sign(raw_v)
+        for j in range(robot.nv):
+            flips = np.flatnonzero(s[1:, j] != s[:-1, j])
+            if flips.size:
+                near = np.zeros(n, bool)
+                lo = np.clip(flips - half + 1, 0, n)
+                hi = np.clip(flips + half + 1, 0, n)
+                d = np.zeros(n + 1, int)
+                np.add.at(d, lo, 1)
+                np.add.at(d, hi, -1)
+                near = np.cumsum(d[:n]) > 0
+                mask[:, j] &= ~near
+    if log.contact is not None:
+        mask &= ~log.contact[:n, None]
+    if not (np.abs(log.v) > v_min).any():
+        raise LogError(f"the robot never moves faster than v_min={v_min} rad/s; friction needs "
+                       "motion (record an excitation run: forceobs excite)", column="v")
+    return Prepared(t, q, v, a, tau, mask, dt, w)
+
+
+def _check_coverage(robot: Robot, prep: Prepared, offset: bool) -> None:
+    names = robot.dof_names
+    few = [names[j] for j in range(robot.nv) if prep.mask[:, j].sum() < MIN_SAMPLES]
+    if few:
+        raise LogError(f"joints {few} have fewer than {MIN_SAMPLES} usable samples above v_min; "
+                       "move them (forceobs excite) or lower --v-min", column="v")
+    if offset:
+        one_way = [names[j] for j in range(robot.nv)
+                   if min((prep.v[prep.mask[:, j], j] > 0).sum(),
+                          (prep.v[prep.mask[:, j], j] < 0).sum()) < MIN_SAMPLES // 3]
+        if one_way:
+            raise LogError(f"joints {one_way} move in one direction only, so Coulomb friction and "
+                           "offset cannot be told apart; move both ways or pass offset=False "
+                           "(--no-offset)", column="v")
+
+
+def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-viscous",
+                      offset: bool = True, with_inertia: bool = False, v_min: float | None = None,
+                      differentiator: Differentiator | None = None, confidence: float = 0.95,
+                      hac_lags: int | None = None, decimate: int | None = None,
+                      torque_hold: str = "zoh") -> FrictionFit:
+    """Identify joint friction (and optionally base inertial parameters) from a contact-free log.
+
+    Args:
+        robot: The robot model (its URDF inertias give the rigid-body torque unless
+            ``with_inertia``).
+        log: Contact-free log with ``t, q, v, tau`` (uniform sampling). Samples flagged in
+            ``log.contact`` are left out.
+        model: ``coulomb-viscous`` (linear, no CasADi), or ``tanh``, ``stribeck``, ``gaz``
+            (nonlinear least squares with CasADi, :mod:`.nonlinear`).
+        offset: Fit a constant torque offset ``F0`` per joint.
+        with_inertia: Identify the rigid-body base parameters together with friction.
+        v_min: Samples slower than this (rad/s) are left out; default 0.05 for
+            ``coulomb-viscous`` and ``stribeck``, 0.0 for the continuous ``tanh``/``gaz``.
+        differentiator: How ``qdd`` is obtained (default Savitzky-Golay, 50 ms, order 3).
+        confidence: Level of the reported intervals.
+        hac_lags: Lags of the Newey-West covariance, samples (default: twice the window).
+        decimate: Use every n-th sample in the regression (default: 1, or about 2000 samples
+            per joint with ``with_inertia``).
+        torque_hold: ``zoh`` when ``tau[k]`` is the torque held over ``[t_k, t_k+1)`` (as a
+            controller logs it, and the simulator does): the regression is then done at the
+            interval midpoints. ``linear`` for instantaneous torque samples.
+
+    Returns:
+        The :class:`FrictionFit`.
+
+    Raises:
+        InvalidParameter: Unknown model or bad option.
+        LogError: The log is too short, contains NaN, is not uniformly sampled, or does not move
+            the joints enough (the message says which).
+    """
+    if model not in MODELS:
+        raise InvalidParameter("model", model, f"use one of {', '.join(MODELS)}")
+    if not 0 < confidence < 1:
+        raise InvalidParameter("confidence", confidence, "must be in (0, 1), e.g. 0.95")
+    smooth_model = model in ("tanh", "gaz")
+    if v_min is None:
+        v_min = 0.0 if smooth_model else 0.05
+    if not (np.isfinite(v_min) and v_min >= 0):
+        raise InvalidParameter("v_min", v_min, "must be >= 0 rad/s")
+    diff = differentiator or Differentiator()
+    prep = prepare(robot, log, v_min=v_min, differentiator=diff,
+                   reversal_guard=not smooth_model, torque_hold=torque_hold)
+    _check_coverage(robot, prep, offset and model != "gaz")
+    n = len(prep.t)
+    if decimate is None:
+        decimate = max(1, n // 2000) if with_inertia else 1
+    if decimate < 1:
+        raise InvalidParameter("decimate", decimate, "must be a positive integer")
+    sel = np.arange(0, n, decimate)
+    lags = hac_lags if hac_lags is not None else max(1, (2 * prep.window) // decimate)
+    settings = {"model": model, "offset": offset, "with_inertia": with_inertia, "v_min": v_min,
+                "differentiator": {"method": diff.method, "window": diff.window,
+                                   "order": diff.order},
+                "confidence": confidence, "hac_lags": lags, "decimate": decimate,
+                "torque_hold": torque_hold,
+                "robot": robot.name}
+
+    inertia = None
+    if with_inertia:
+        y, inertia, inertia_friction_se = _fit_rigid_body(robot, prep, sel, offset, lags)
+    else:
+        rb = robot.dynamics.rnea_batch(prep.q[sel], prep.v[sel], prep.a[sel])
+        y = prep.tau[sel] - rb
+    mask = prep.mask[sel]
+    v = prep.v[sel]
+    if model == "coulomb-viscous":
+        fit = _fit_linear(robot, v, y, mask, offset, confidence, lags)
+    else:
+        from .nonlinear import fit_nonlinear
+
+        fit = fit_nonlinear(robot, model, v, y, mask, offset=offset, confidence=confidence,
+                            lags=lags)
+    if inertia is not None and model == "coulomb-viscous":
+        # friction errors from the joint fit, which include the base parameters' uncertainty
+        se = inertia_friction_se.reshape(robot.nv, -1)
+        k = t_quantile(confidence, int(mask.sum(0).min()) - se.shape[1])
+        for i, name in enumerate(fit.params):
+            fit.stderr[name] = se[:, i].copy()
+            fit.ci_low[name] = fit.params[name] - k * se[:, i]
+            fit.ci_high[name] = fit.params[name] + k * se[:, i]
+    fit.inertia = inertia
+    fit.settings = settings
+    return fit
+
+
+def _velocity_range(v: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    return np.array([[v[m, j].min(), v[m, j].max()] for j, m in enumerate(mask.T)])
+
+
+def _coulomb_columns(v: np.ndarray, offset: bool) -> np.ndarray:
+    cols = [np.sign(v), v] + ([np.ones_like(v)] if offset else [])
+    return np.column_stack(cols)
+
+
+def _fit_linear(robot: Robot, v: np.ndarray, y: np.ndarray, mask: np.ndarray, offset: bool,
+                confidence: float, lags: int) -> FrictionFit:
+    """Per-joint bounded LS of ``y_j = Fc sign(v_j) + Fv v_j (+ F0)`` with HAC errors."""
+    nv = robot.nv
+    p = 3 if offset else 2
+    est = np.zeros((nv, 3))
+    se = np.zeros((nv, 3))
+    rms = np.zeros(nv)
+    for j in range(nv):
+        m = mask[:, j]
+        A = _coulomb_columns(v[:, j], offset)
+        A[~m] = 0.0
+        b = np.where(m, y[:, j], 0.0)
+        lb = [0.0, 0.0] + ([-np.inf] if offset else [])
+        x = lsq_linear(A[m], b[m], bounds=(lb, np.inf), method="bvls").x
+        e = np.where(m, b - A @ x, 0.0)
+        cov = hac_covariance([(A, e)], lags)
+        dof = int(m.sum()) - p
+        cov *= m.sum() / max(dof, 1)
+        est[j, :p] = x
+        se[j, :p] = np.sqrt(np.clip(np.diag(cov), 0, None))
+        rms[j] = float(np.sqrt(np.mean(e[m] ** 2)))
+    names = ["Fc", "Fv", "F0"][:p]
+    model = CoulombViscous(robot.dof_names, est[:, 0], est[:, 1], est[:, 2])
+    return _assemble(model, names, est, se, confidence, int(mask.sum(0).min()) - p, rms,
+                     _velocity_range(v, mask), mask.sum(0))
+
+
+def _assemble(model: FrictionModel, names: list[str], est: np.ndarray, se: np.ndarray,
+              confidence: float, dof: int, rms: np.ndarray, vrange: np.ndarray,
+              samples: np.ndarray) -> FrictionFit:
+    k = t_quantile(confidence, dof)
+    params = {p: est[:, i].copy() for i, p in enumerate(names)}
+    stderr = {p: se[:, i].copy() for i, p in enumerate(names)}
+    return FrictionFit(model, params, stderr, {p: params[p] - k * stderr[p] for p in names},
+                       {p: params[p] + k * stderr[p] for p in names}, confidence, rms, vrange,
+                       np.asarray(samples, int))
+
+
+def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool, lags: int
+                    ) -> tuple[np.ndarray, InertiaFit, np.ndarray]:
+    """Joint LS of base parameters and Coulomb-viscous friction.
+
+    Returns ``tau - Y beta`` (n, nv), the base parameters and the friction standard errors.
+    """
+    nv = robot.nv
+    Yfull = regressor_batch(robot, prep.q[sel], prep.v[sel], prep.a[sel])  # (n, nv, P)
+    mask = prep.mask[sel]
+    n = len(sel)
+    rows = Yfull[mask]  # (rows, P), only usable samples
+    base = base_columns(robot, rows)
+    structural = structural_base_columns(robot)
+    Yb = Yfull[:, :, base.index]  # (n, nv, nb)
+    nb = base.rank
+    pf = 3 if offset else 2
+    F = np.zeros((n, nv, nv * pf))
+    for j in range(nv):
+        F[:, j, j * pf:(j + 1) * pf] = _coulomb_columns(prep.v[sel, j], offset)
+    A = np.concatenate([Yb, F], axis=2)  # (n, nv, nb + nv pf)
+    b = prep.tau[sel]
+    # weight each joint by its residual level (first pass unweighted)
+    Am, bm = A[mask], b[mask]
+    lb = np.full(A.shape[2], -np.inf)
+    for j in range(nv):
+        lb[nb + j * pf: nb + j * pf + 2] = 0.0
+    x = lsq_linear(Am, bm, bounds=(lb, np.inf), method="trf").x
+    e = np.where(mask, b - A @ x, 0.0)
+    sigma = np.array([np.sqrt(np.mean(e[mask[:, j], j] ** 2)) + 1e-12 for j in range(nv)])
+    Aw, bw = A / sigma[None, :, None], b / sigma
+    x = lsq_linear(Aw[mask], bw[mask], bounds=(lb, np.inf), method="trf").x
+    ew = np.where(mask, bw - Aw @ x, 0.0)
+    Awm = np.where(mask[:, :, None], Aw, 0.0)
+    inv = np.linalg.pinv(np.einsum("nja,njb->ab", Awm, Awm))
+    scores = np.einsum("nja,nj->na", Awm, ew)  # joints share beta: sum their scores per sample
+    cov = inv @ long_run_scores(scores, lags) @ inv
+    se = np.sqrt(np.clip(np.diag(cov), 0, None))
+    cond = condition_number(Am)
+    inertia = InertiaFit(base.names, x[:nb].copy(), se[:nb].copy(), base.rank, structural.rank,
+                         base.n_params, cond)
+    y = b - np.einsum("nja,a->nj", Yb, x[:nb])
+    return y, inertia, se[nb:].copy()

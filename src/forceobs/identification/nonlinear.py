@@ -1,0 +1,161 @@
+"""Nonlinear friction shapes (tanh, Stribeck, Gaz sigmoid) fitted by least squares with CasADi.
+
+Per joint, with ``y = tau - (M qdd + C qd + g)`` from :mod:`.friction_id`, minimise
+``sum_k (tau_f(qd_k; theta) - y_k)^2`` over the shape parameters ``theta`` with bounds (IPOPT
+through ``casadi.nlpsol``). The start comes from the linear Coulomb-viscous fit. Standard errors
+use the Gauss-Newton Jacobian at the optimum in the same Newey-West sandwich as the linear fit.
+Only these models need CasADi; the Coulomb-viscous identifier does not import it.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy.optimize import lsq_linear
+
+from ..errors import ConvergenceError, InvalidParameter
+from ..friction_models import GazSigmoid, StribeckFriction, TanhFriction
+from .lsq_stats import hac_covariance
+
+if TYPE_CHECKING:
+    from ..robot import Robot
+    from .friction_id import FrictionFit
+
+#: Largest number of samples per joint handed to IPOPT (the rest is thinned out evenly).
+MAX_POINTS = 1500
+
+#: Parameter names, lower and upper bounds and start of each shape (``None``: from linear fit).
+SHAPES = {
+    "tanh": {"params": ("Fc", "Fv", "vs", "F0"), "lb": (0.0, 0.0, 1e-4, -np.inf),
+             "ub": (np.inf, np.inf, 1.0, np.inf)},
+    "stribeck": {"params": ("Fc", "Fs", "vs", "Fv", "F0"), "lb": (0.0, 0.0, 1e-3, 0.0, -np.inf),
+                 "ub": (np.inf, np.inf, 2.0, np.inf, np.inf)},
+    "gaz": {"params": ("phi1", "phi2", "phi3"), "lb": (0.0, 0.1, -0.5),
+            "ub": (np.inf, 200.0, 0.5)},
+}
+
+
+def _expression(model: str, x, v):  # noqa: ANN001, ANN202  (casadi symbols)
+    import casadi as cs
+
+    if model == "tanh":
+        Fc, Fv, vs, F0 = (x[i] for i in range(4))
+        return Fc * cs.tanh(v / vs) + Fv * v + F0
+    if model == "stribeck":
+        Fc, Fs, vs, Fv, F0 = (x[i] for i in range(5))
+        return (Fc + (Fs - Fc) * cs.exp(-(v / vs) ** 2)) * cs.sign(v) + Fv * v + F0
+    phi1, phi2, phi3 = (x[i] for i in range(3))
+    sig = lambda z: 0.5 * (1 + cs.tanh(0.5 * z))  # noqa: E731
+    return phi1 * (sig(phi2 * (v + phi3)) - sig(phi2 * phi3))
+
+
+def _start(model: str, v: np.ndarray, y: np.ndarray) -> np.ndarray:
+    A = np.column_stack([np.sign(v), v, np.ones_like(v)])
+    Fc, Fv, F0 = lsq_linear(A, y, bounds=([0, 0, -np.inf], np.inf)).x
+    if model == "tanh":
+        return np.array([Fc, Fv, 0.02, F0])
+    if model == "stribeck":
+        return np.array([Fc, 1.2 * Fc, 0.1, Fv, F0])
+    # Gaz: saturation at about phi1/2 each way; include what viscous growth the data shows
+    span = np.percentile(y, 99) - np.percentile(y, 1)
+    return np.array([max(span, 1e-3), 10.0, 0.0])
+
+
+def fit_shape(model: str, v: np.ndarray, y: np.ndarray, *, offset: bool = True,
+              max_iter: int = 300) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Fit one joint's friction shape.
+
+    Args:
+        model: ``tanh``, ``stribeck`` or ``gaz``.
+        v: Velocities in rad/s, (n,).
+        y: Friction torques in N m, (n,).
+        offset: Fit ``F0`` (``tanh``/``stribeck``); otherwise it is held at zero.
+        max_iter: IPOPT iterations.
+
+    Returns:
+        The parameters (p,), the residual (n,), and the Jacobian of the model (n, p).
+
+    Raises:
+        ConvergenceError: IPOPT failed.
+    """
+    import casadi as cs
+
+    shape = SHAPES[model]
+    p = len(shape["params"])
+    lb, ub = np.array(shape["lb"], float), np.array(shape["ub"], float)
+    if not offset and "F0" in shape["params"]:
+        k = shape["params"].index("F0")
+        lb[k] = ub[k] = 0.0
+    x0 = np.clip(_start(model, v, y), lb, ub)
+    scale = max(float(np.std(y)), 1e-6)
+    xs_ = cs.SX.sym("x", p)
+    vs_ = cs.SX.sym("v")
+    point = cs.Function("point", [xs_, vs_], [_expression(model, xs_, vs_)])
+    x = cs.MX.sym("x", p)
+    pred = point.map(len(v))(x, cs.DM(v).T).T  # (n, 1), one graph node per shape, not per sample
+    res = (pred - cs.DM(y)) / scale
+    f = 0.5 * cs.sumsqr(res) / len(v)
+    solver = cs.nlpsol("fit", "ipopt", {"x": x, "f": f},
+                       {"ipopt.print_level": 0, "ipopt.sb": "yes", "print_time": False,
+                        "ipopt.max_iter": max_iter, "ipopt.tol": 1e-12})
+    sol = solver(x0=x0, lbx=lb, ubx=ub)
+    status = solver.stats()["return_status"]
+    xs = np.asarray(sol["x"]).ravel()
+    if status not in ("Solve_Succeeded", "Solved_To_Acceptable_Level") or not np.isfinite(xs).all():
+        raise ConvergenceError(f"{model} friction fit", float(np.sqrt(2 * float(sol["f"]))),
+                               int(solver.stats()["iter_count"]),
+                               f"IPOPT says {status}; try --model coulomb-viscous or more data")
+    J = cs.Function("J", [x], [cs.jacobian(pred, x)])
+    P = cs.Function("P", [x], [pred])
+    jac = np.asarray(J(xs))
+    r = np.asarray(P(xs)).ravel() - y
+    return xs, r, jac
+
+
+def fit_nonlinear(robot: Robot, model: str, v: np.ndarray, y: np.ndarray, mask: np.ndarray, *,
+                  offset: bool, confidence: float, lags: int) -> FrictionFit:
+    """Per-joint nonlinear friction fit on prepared data; see :func:`identify_friction`.
+
+    The samples are thinned evenly to at most :data:`MAX_POINTS` per joint (the smoothing window
+    already correlates neighbours, so little information is lost) and the HAC lags with them.
+    """
+    from .friction_id import _assemble, _velocity_range
+
+    if model not in SHAPES:
+        raise InvalidParameter("model", model, f"use one of {', '.join(SHAPES)}")
+    shape = SHAPES[model]
+    names = list(shape["params"])
+    if model != "gaz" and not offset:
+        names.remove("F0")
+    keep = [shape["params"].index(n) for n in names]
+    nv = robot.nv
+    est = np.zeros((nv, len(shape["params"])))
+    se = np.zeros_like(est)
+    rms = np.zeros(nv)
+    # densely sampled, smoothed logs are oversampled: thin to about MAX_POINTS per joint
+    stride = max(1, int(np.ceil(mask.sum(0).max() / MAX_POINTS)))
+    v, y, mask = v[::stride], y[::stride], mask[::stride]
+    lags = max(1, int(np.ceil(lags / stride)))
+    for j in range(nv):
+        m = mask[:, j]
+        xs, r, jac = fit_shape(model, v[m, j], y[m, j], offset=offset)
+        A = np.zeros((len(m), jac.shape[1]))
+        e = np.zeros(len(m))
+        A[m], e[m] = jac, r
+        free = [i for i in range(jac.shape[1]) if i in keep]
+        cov = hac_covariance([(A[:, free], e)], lags) * m.sum() / max(m.sum() - len(free), 1)
+        est[j] = xs
+        se[j, free] = np.sqrt(np.clip(np.diag(cov), 0, None))
+        rms[j] = float(np.sqrt(np.mean(r ** 2)))
+    cols = {n: est[:, i] for i, n in enumerate(shape["params"])}
+    dof = robot.dof_names
+    if model == "tanh":
+        fm = TanhFriction(dof, cols["Fc"], cols["Fv"], cols["vs"], cols["F0"])
+    elif model == "stribeck":
+        fm = StribeckFriction(dof, cols["Fc"], cols["Fs"], cols["vs"], cols["Fv"], cols["F0"])
+    else:
+        fm = GazSigmoid(dof, cols["phi1"], cols["phi2"], cols["phi3"])
+    return _assemble(fm, names, est[:, keep], se[:, keep], confidence,
+                     int(mask.sum(0).min()) - len(names), rms, _velocity_range(v, mask),
+                     mask.sum(0))
