@@ -179,7 +179,7 @@ def study(ulna7, arm_log, tmp_path_factory):  # noqa: ANN001, ANN201
     s = SweepSettings(trajectories=("mine",), parameters=("coulomb", "offset"),
                       levels=(-4.0, -2.0, 0.0, 2.0, 4.0), window_margin=0.05)
     res = run_sweep(s, out, logs={"mine": arm_log}, robot=ulna7)
-    summ = write_report(res, out, processes=1, run_html=False)
+    summ = write_report(res, out, processes=2, run_html=False)
     return out, res, summ
 
 
@@ -247,7 +247,7 @@ def test_interrupted_report_leaves_nothing(study, tmp_path, monkeypatch) -> None
     def interrupted(*a, **k):  # noqa: ANN002, ANN003, ANN202
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(report, "plot_mape", interrupted)
+    monkeypatch.setattr(report, "plot_estimate", interrupted)
     with pytest.raises(KeyboardInterrupt):
         write_report(res, tmp_path, processes=1, run_html=False)
     assert list(tmp_path.iterdir()) == []
