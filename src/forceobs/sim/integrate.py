@@ -146,7 +146,7 @@ class Plant:
         interval, the contact checks of the interval are skipped.
         """
         model, data, fext = self.model, self.data, self.fext
-        aba, sign = pin.aba, np.sign
+        aba, sign, umin = pin.aba, np.sign, np.minimum.reduce
         update = self._update if self.contact is not None else None
         coulomb = self.coulomb
         check = self.contact is not None and not self._far(h * n)
@@ -165,7 +165,7 @@ class Plant:
                     base = tau_c - coulomb * sign(v)
                 v_new = v + h * aba(model, data, q, v, base - Fv * v, fext)
                 prod = v_new * v
-                if (prod.min() if all_sticky else prod[self.sticky].min()) <= 0.0:
+                if (umin(prod) if all_sticky else umin(prod[self.sticky])) <= 0.0:
                     _, v_new = self._coulomb_step(q, v, tau_c - Fv * v, h)
                     base = None
                 v = v_new
