@@ -123,3 +123,27 @@ def test_cli_table_subprocess():
     assert res.returncode == 0, res.stderr
     assert "0.287 and 0.337" in res.stdout
     assert "0.28632..0.28782" in res.stdout
+
+
+def test_cli_estimate_roundtrip(tmp_path):
+    from forceobs.observers.pair import PairEstimator
+    from forceobs.observers.pair_model import state_reading
+
+    states = np.array(["null"] * 5 + ["single"] * 5 + ["line"] * 5 + ["two_point"] * 5)
+    sense = np.where(np.arange(20) % 2 == 0, 1, -1)
+    w = state_reading(states, sense, 60.0, theta=0.01 * (states != "line"), ratio=0.5,
+                      line_position=0.4)
+    rot = sensor_rotation(0.01 * sense * (states != "line"))
+    log = tmp_path / "ft.npz"
+    np.savez(log, reading=w, sensor_rotation=rot, t=np.arange(20) * 0.002)
+    out = tmp_path / "est.npz"
+    assert main(["pair", "estimate", str(log), "--out", str(out)]) == 0
+    with np.load(out, allow_pickle=False) as z:
+        assert list(z["state"]) == list(states)
+        two = states == "two_point"
+        np.testing.assert_array_equal(z["sense"][two], sense[two])
+        ref = PairEstimator().estimate(w, sensor_rotation=rot)
+        np.testing.assert_allclose(z["d_value"], ref.d_value, equal_nan=True)
+    np.savez(log, wrench=w)
+    assert main(["pair", "estimate", str(log), "--out", str(tmp_path / "x.npz")]) == 2
+    assert not (tmp_path / "x.npz").exists()

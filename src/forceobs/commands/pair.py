@@ -1,4 +1,4 @@
-"""``forceobs pair demo`` and ``forceobs pair table``: cylindrical-pair estimator (paper 000)."""
+"""``forceobs pair demo | estimate | table``: the cylindrical-pair estimator (paper 000)."""
 
 from __future__ import annotations
 
@@ -24,6 +24,17 @@ def register(sub: Any) -> None:
     d.add_argument("--environment", choices=("static", "dynamic", "both"), default="both")
     d.add_argument("--no-plots", action="store_true", help="skip the PNGs")
     d.set_defaults(func=_run_demo)
+    e = s.add_parser("estimate", help="estimate contact states of an F/T log (.npz)")
+    e.add_argument("log", help=".npz with 'reading' (N, 6) [F1 F2 F3 M1 M2 M3] in N, N m; "
+                   "optional 't', 'platform_acc' (N, 3), 'ee_z_acc' (N,), 'sensor_rotation'")
+    e.add_argument("--out", required=True, help="output .npz")
+    e.add_argument("--prefix", default="", help="key prefix in the log (e.g. open_ for a demo npz)")
+    e.add_argument("--environment", choices=("static", "dynamic"), default="static")
+    e.add_argument("--alpha-deg", type=float, default=0.0, help="contact-plane angle, deg")
+    e.add_argument("--beta-deg", type=float, default=0.0, help="sensor turn about F1, deg")
+    e.add_argument("--mu", type=float, default=None, help="friction coefficient (0.145)")
+    e.add_argument("--window", type=int, default=1, help="moving average, samples")
+    e.set_defaults(func=_run_estimate)
     t = s.add_parser("table", help="accuracy on a grid of forward-model states; paper's figures")
     t.set_defaults(func=_run_table)
 
@@ -115,6 +126,42 @@ def _run_demo(args: Any) -> int:
                 _plot(tmp / f"{env}.png", open_run, closed,
                       f"Cylindrical pair, {env} environment: forces, d_value, contact state")
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2))
+    print(f"wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+def _run_estimate(args: Any) -> int:
+    from ..errors import LogError
+    from ..observers.pair import PairEstimator
+    from ..observers.pair_model import PairGeometry
+
+    path = Path(args.log)
+    if not path.is_file():
+        raise LogError("no such file; give an .npz F/T log", path=path)
+    try:
+        z = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise LogError(f"not a readable .npz ({exc})", path=path) from None
+    with z:
+        key = f"{args.prefix}reading"
+        if key not in z.files:
+            raise LogError(f"no array {key!r}; arrays are {', '.join(z.files)}", path=path,
+                           column=key)
+        data = {k: z[f"{args.prefix}{k}"] for k in ("reading", "t", "platform_acc", "ee_z_acc",
+                                                   "sensor_rotation")
+                if f"{args.prefix}{k}" in z.files}
+    geo = PairGeometry() if args.mu is None else PairGeometry(mu=args.mu)
+    est = PairEstimator(geo, environment=args.environment, alpha=np.radians(args.alpha_deg),
+                        beta=np.radians(args.beta_deg), window=args.window)
+    out = est.estimate(data["reading"], platform_acc=data.get("platform_acc"),
+                       ee_z_acc=data.get("ee_z_acc", 0.0),
+                       sensor_rotation=data.get("sensor_rotation"))
+    n = len(out)
+    t = data.get("t", np.arange(n, dtype=float))
+    with atomic_path(args.out) as tmp, open(tmp, "wb") as fh:
+        np.savez(fh, t=t, **out.arrays(), settings=json.dumps(out.settings))
+    states, counts = np.unique(out.state, return_counts=True)
+    print(f"{n} samples: " + ", ".join(f"{s} {c}" for s, c in zip(states, counts, strict=True)))
     print(f"wrote {args.out}", file=sys.stderr)
     return 0
 

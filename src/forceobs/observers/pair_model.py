@@ -303,3 +303,30 @@ def level_readings(readings: np.ndarray, geometry: PairGeometry, rotation: objec
     out = w - G
     out[:, 0] -= geometry.m * geometry.g
     return out
+
+
+def state_reading(state: str | np.ndarray, sense: object, force: object, *, theta: object = 0.0,
+                  alpha: object = 0.0, beta: object = 0.0, ratio: object = 0.5,
+                  side: object = -1, line_position: object = 0.5,
+                  tool_acceleration: object = None, spin: object = 0.0,
+                  mu: object = None, geometry: PairGeometry | None = None) -> np.ndarray:
+    """F/T reading of a contact state: :func:`layout` then :func:`ft_reading`.
+
+    Args:
+        state, sense, force, ratio, side, line_position: As :func:`layout`.
+        theta: Size of the misalignment in rad (>= 0); the tilt is ``sense * theta``.
+        alpha, beta, tool_acceleration, spin, mu: As :func:`ft_reading`.
+        geometry: The pair (default :class:`PairGeometry`).
+
+    Returns:
+        Readings (N, 6) ``[F1, F2, F3, M1, M2, M3]`` in N and N m, sensor axes.
+    """
+    geo = geometry or PairGeometry()
+    th = _series("theta", theta)
+    if (th < 0).any():
+        raise InvalidParameter("theta", float(th.min()), "give the size (>= 0); the sign is sense")
+    lay = layout(state, sense, force, ratio=ratio, side=side, line_position=line_position,
+                 geometry=geo)
+    tilt = np.sign(_series("sense", sense)) * th
+    return ft_reading(geo, **lay, theta=tilt, alpha=alpha, beta=beta,
+                      tool_acceleration=tool_acceleration, spin=spin, mu=mu)

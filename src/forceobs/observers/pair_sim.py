@@ -153,7 +153,8 @@ def simulate(scenario: PairScenario | None = None, geometry: PairGeometry | None
 
     Keys: ``t``, ``phase``, ``state`` (true), ``u``, ``theta``, ``f_a``, ``f_b`` (true, N),
     ``reading`` (N, 6), ``est_*`` (estimator outputs: state, d_value, f_a, f_b, sense, action,
-    translation, rotation), ``platform_acc`` (N, 3), ``ee_z_acc`` (N,), ``settings``.
+    translation, rotation), ``platform_acc`` (N, 3), ``ee_z_acc`` (N,), ``sensor_rotation``
+    (N, 3, 3) (from the arm model), ``tool_acc`` (N, 3), ``settings``.
     """
     sc = scenario or PairScenario()
     geo = geometry or PairGeometry()
@@ -184,6 +185,7 @@ def simulate(scenario: PairScenario | None = None, geometry: PairGeometry | None
     rec = {k: np.zeros(n) for k in ("u", "theta", "f_a", "f_b", "ee_z_acc")}
     states, reading = [], np.zeros((n, 6))
     tool_acc = np.zeros((n, 3))
+    rotations = np.zeros((n, 3, 3))
     du = dth = 0.0
     pivot = geo.l_t + geo.l_w / 2
     v_prev = np.zeros(robot.nv)
@@ -220,13 +222,13 @@ def simulate(scenario: PairScenario | None = None, geometry: PairGeometry | None
         rec["u"][k], rec["theta"][k], rec["f_a"][k], rec["f_b"][k] = u, th, f_a, f_b
         rec["ee_z_acc"][k] = ee_z
         states.append(state)
-        reading[k], tool_acc[k] = w, acc
+        reading[k], tool_acc[k], rotations[k] = w, acc, rot
         q = pin.integrate(robot.model, q, v * dt)
         v_prev = v
     result: dict[str, Any] = {k: np.asarray(v) for k, v in out.items()}
     result.update(rec)
     result.update({"t": t, "phase": phase, "state": np.asarray(states), "reading": reading,
-                   "platform_acc": plat, "tool_acc": tool_acc,
+                   "platform_acc": plat, "tool_acc": tool_acc, "sensor_rotation": rotations,
                    "settings": {"scenario": asdict(sc), "geometry": geo.as_dict(),
                                 "closed_loop": closed_loop, "robot": robot.name,
                                 "bands": est.bands.as_dict()}})
