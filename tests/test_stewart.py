@@ -1,0 +1,211 @@
+"""Stewart estimator (paper 003): kinematics, leg model, impedance, contact point, CLI."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from scipy import signal
+
+import forceobs
+from forceobs.cli import main
+from forceobs.errors import ConvergenceError, InvalidParameter
+from forceobs.observers.stewart import estimate_wrench, simulate_platform
+from forceobs.observers.stewart_centre import compliance_centre
+from forceobs.observers.stewart_contact import (contact_free, contact_normal, contact_on_shell,
+                                                shell_point)
+from forceobs.observers.stewart_demo import smooth_bump
+from forceobs.observers.stewart_impedance import LegImpedance, identify_impedance
+from forceobs.observers.stewart_platform import SingularPose, StewartPlatform
+from forceobs.observers.stewart_pneumatic import LegParameters, simulate_legs
+
+
+@pytest.fixture(scope="module")
+def platform() -> StewartPlatform:
+    return StewartPlatform("stewart6")
+
+
+def _poses(rng: np.random.Generator, n: int) -> np.ndarray:
+    return np.column_stack([rng.uniform(-0.008, 0.008, (n, 3)), rng.uniform(-0.06, 0.06, (n, 3))])
+
+
+def _rpy(phi: float, theta: float, psi: float) -> np.ndarray:
+    """``Rz(phi) Ry(theta) Rx(psi)``, written out here as independent truth."""
+    cz, sz, cy, sy, cx, sx = (np.cos(phi), np.sin(phi), np.cos(theta), np.sin(theta),
+                              np.cos(psi), np.sin(psi))
+    Rz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    Ry = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    Rx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    return Rz @ Ry @ Rx
+
+
+def test_leg_lengths_match_the_documented_geometry(platform: StewartPlatform, rng) -> None:
+    # robots/stewart6/README.md: radii 160 / 110 mm, half angles 6.5 deg, height 110 mm
+    base, plate = [], []
+    for k in range(3):
+        for s in (-1, 1):
+            a = np.radians(120 * k + s * 6.5)
+            base.append([0.16 * np.cos(a), 0.16 * np.sin(a), 0])
+            a = np.radians(120 * k + s * 53.5)
+            plate.append([0.11 * np.cos(a), 0.11 * np.sin(a), 0])
+    base, plate = np.array(base), np.array(plate)
+    for h in _poses(rng, 5):
+        p = (_rpy(*h[3:]) @ plate.T).T + h[:3] + [0, 0, 0.11]
+        np.testing.assert_allclose(platform.legs(h).length, np.linalg.norm(p - base, axis=1),
+                                   atol=1e-12)
+    home = platform.inverse_kinematics(np.zeros(6))
+    np.testing.assert_allclose(home, 0.0175, atol=1e-12)        # home at mid-stroke
+
+
+def test_ik_fk_round_trip_over_the_workspace(platform: StewartPlatform, rng) -> None:
+    worst = 0.0
+    for h in _poses(rng, 40):
+        l = platform.inverse_kinematics(h)
+        worst = max(worst, np.max(np.abs(platform.forward_kinematics(l) - h)))
+    assert worst < 1e-9
+
+
+def test_leg_jacobian_matches_finite_differences(platform: StewartPlatform, rng) -> None:
+    for h in _poses(rng, 5):
+        J = platform.leg_jacobian(h)
+        eps = 1e-6
+        fd = np.column_stack([
+            (platform.inverse_kinematics(h + eps * e, check=False)
+             - platform.inverse_kinematics(h - eps * e, check=False)) / (2 * eps)
+            for e in np.eye(6)])
+        np.testing.assert_allclose(J, fd, atol=1e-8)
+
+
+def test_twist_jacobian_is_the_classical_leg_formula_at_home(platform: StewartPlatform) -> None:
+    st = platform.legs(np.zeros(6))
+    c = platform.robot.dynamics.frame_placement(np.zeros(6), "shell").translation
+    classical = np.hstack([st.unit, np.cross(st.plate - c, st.unit)])
+    np.testing.assert_allclose(platform.twist_jacobian(np.zeros(6), "shell"), classical, atol=1e-12)
+
+
+def test_compliance_centre_diagonalises_jtj(platform: StewartPlatform) -> None:
+    cc = compliance_centre(platform)
+    assert cc.off_diagonal < 0.01
+    # the shipped shell frame sits at it; diagonal close to eq. (15) of the paper
+    shell = platform.robot.dynamics.frame_placement(np.zeros(6), "shell").translation
+    np.testing.assert_allclose(cc.position, shell, atol=1e-6)
+    np.testing.assert_allclose(cc.diagonal_h_order, [1.6, 1.6, 2.9, 3.7e-2, 1.7e-2, 1.7e-2],
+                               rtol=0.05)
+
+
+def test_bad_poses_and_legs_raise_clear_errors(platform: StewartPlatform) -> None:
+    with pytest.raises(InvalidParameter, match="beyond the stroke"):
+        platform.inverse_kinematics(np.array([0, 0, 0.03, 0, 0, 0]))
+    with pytest.raises(InvalidParameter, match="beyond the stroke"):
+        platform.forward_kinematics(np.full(6, 0.04))
+    with pytest.raises(InvalidParameter):
+        platform.forward_kinematics(np.full(5, 0.01))
+    with pytest.raises(ConvergenceError):
+        platform.forward_kinematics(np.array([0, 0.035, 0, 0.035, 0, 0.035]), max_iter=1)
+    strict = StewartPlatform(platform.robot, singular_tol=0.99)
+    with pytest.raises(SingularPose, match="singular"):
+        strict.leg_forces_from_wrench(np.zeros(6), np.ones(6))
+
+
+def test_contact_point_from_a_known_force(rng) -> None:
+    r = 0.15
+    R = shell_point(np.radians(120), np.radians(42), r)
+    for g in (20, 40, 60):
+        g = np.radians(g)
+        f = -15 * np.array([np.cos(g) * np.cos(np.radians(120)),
+                            np.cos(g) * np.sin(np.radians(120)), np.sin(g)])
+        cp = contact_on_shell(np.hstack([f, np.cross(R, f)]), r)
+        assert abs(cp.alpha_deg - 120) < 1e-6 and abs(cp.beta_deg - 42) < 1e-6
+    n = R / r
+    cp = contact_normal(np.hstack([-10 * n, 0, 0, 0]), r)
+    assert abs(cp.alpha_deg - 120) < 1e-9 and abs(cp.beta_deg - 42) < 1e-9
+    with pytest.raises(InvalidParameter, match="no contact point"):
+        contact_on_shell(np.zeros(6), r)
+    with pytest.raises(InvalidParameter):
+        contact_normal(np.array([0.1, 0, 0, 0, 0, 0]), r)
+
+
+def test_free_radius_least_squares_and_ill_posed_cases() -> None:
+    P = shell_point(np.radians(-30), np.radians(25), 0.12)
+    dirs = [np.array([-1.0, 0.3, -0.4]), np.array([-0.5, 0.6, -0.9]), np.array([-0.8, -0.2, -1.0])]
+    W = np.array([np.hstack([d, np.cross(P, d)]) * 10 for d in dirs])
+    cp = contact_free(W, radius_bounds=(0.0, 0.3))
+    assert cp.well_posed
+    np.testing.assert_allclose(cp.point, P, atol=1e-6)
+    one = contact_free(W[0], radius_bounds=(0.0, 0.3))
+    assert not one.well_posed
+    centre = np.array([np.hstack([d, 0, 0, 0]) * 10 for d in dirs])   # forces through the centre
+    assert not contact_free(centre, radius_bounds=(0.0, 0.3)).well_posed
+
+
+def test_impedance_force_and_identification_on_synthetic_data(rng) -> None:
+    dt = 0.0025
+    t = np.arange(2000) * dt
+    e = 1e-3 * t                                        # ramp: f = K (T1 e + e t / 2)
+    f = LegImpedance(5e4, 0.2).force(e, dt)
+    np.testing.assert_allclose(f, 5e4 * (0.2 * e + 1e-3 * t ** 2 / 2), rtol=1e-9, atol=1e-12)
+    # displacement of a K (1 + T1 s)/s leg under a random force: X = s F / (K (1 + T1 s))
+    K, T1 = 6.0e4, 0.13
+    force = signal.lfilter(*signal.butter(2, 3 * 2 * dt), rng.standard_normal(2 ** 17)) * 10
+    num, den, _ = signal.cont2discrete(([1.0, 0.0], [K * T1, K]), dt, method="bilinear")
+    x = signal.lfilter(np.ravel(num), den, force)
+    fit = identify_impedance(force, x, dt)
+    assert abs(fit.impedance.K / K - 1) < 0.02 and abs(fit.impedance.T1 / T1 - 1) < 0.02
+    with pytest.raises(InvalidParameter):
+        LegImpedance(-1.0, 0.1)
+
+
+def test_position_control_follows_the_target_response() -> None:
+    p = LegParameters()
+    t = np.arange(1200) * p.dt
+    l, _ = simulate_legs(np.full((len(t), 1), 1e-3), np.zeros((len(t), 1)), p)
+    w = p.omega_n
+    target = 1e-3 * (1 - (1 + w * t) * np.exp(-w * t))  # eq. (4) step, zeta = 1
+    assert np.max(np.abs(l[:, 0] - target)) < 0.05e-3
+    # a constant load is rejected in the end (integral action of the observers)
+    f = np.zeros((len(t), 1))
+    f[100:] = 10.0
+    l, _ = simulate_legs(np.zeros((len(t), 1)), f, p)
+    assert np.max(np.abs(l)) > 1e-4 and abs(l[-1, 0]) < 1e-7
+
+
+def test_normal_push_gives_magnitude_and_contact_point(platform: StewartPlatform) -> None:
+    dt = 0.0025
+    t = np.arange(int(3.5 / dt)) * dt
+    r, a, b = 0.15, np.radians(120), np.radians(42)
+    n = shell_point(a, b, 1.0)
+    mag = 20 * smooth_bump(t, 0.5, 0.5, 2.0)
+    W = np.column_stack([-mag[:, None] * n, np.zeros((len(t), 3))])   # through the centre
+    run = simulate_platform(platform, t, W)
+    est = estimate_wrench(platform, run.t, run.l, run.l_ref)          # eq. (17) defaults
+    settled = (t > 1.0 + 4 * 0.13) & (mag > 19.99)
+    assert np.max(np.abs(est.magnitude[settled] / mag[settled] - 1)) < 0.02
+    k = int(np.argmax(mag))
+    cp = contact_normal(est.wrench[k], r)
+    assert abs(cp.alpha_deg - 120) < 1 and abs(cp.beta_deg - 42) < 1
+    # a push at 20 deg elevation, same point: beta from eq. (12)-(14) with r fixed
+    g = np.radians(20)
+    u = -np.array([np.cos(g) * np.cos(a), np.cos(g) * np.sin(a), np.sin(g)])
+    W2 = np.column_stack([mag[:, None] * u, np.cross(r * n, mag[:, None] * u)])
+    est2 = estimate_wrench(platform, t, simulate_platform(platform, t, W2).l, run.l_ref)
+    cp2 = contact_on_shell(est2.wrench[k], r)
+    assert abs(cp2.alpha_deg - 120) < 1 and abs(cp2.beta_deg - 42) < 1
+    with pytest.raises(InvalidParameter, match="method"):
+        estimate_wrench(platform, run.t, run.l, run.l_ref, method="nope")
+
+
+def test_registry_and_cli(tmp_path) -> None:
+    assert "stewart6" in forceobs.available_robots()
+    out = tmp_path / "demo"
+    assert main(["stewart", "demo", "--out", str(out), "--no-identify", "--no-plots"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert abs(s["fig8_normal"]["beta_deg_eq16"] - 42) < 1
+    assert all(abs(r["beta_deg"] - 42) < 1 for r in s["fig9_arbitrary"])
+    assert s["free_radius"]["well_posed"] and not s["free_radius_single_wrench"]["well_posed"]
+    bad = subprocess.run([sys.executable, "-m", "forceobs", "stewart", "demo", "--force", "0",
+                          "--out", str(tmp_path / "bad")], capture_output=True, text=True)
+    assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "Traceback" not in bad.stderr
+    assert not (tmp_path / "bad").exists()
