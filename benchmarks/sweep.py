@@ -53,13 +53,13 @@ def main() -> int:
     for traj, log in logs.items():
         est = WrenchEstimator(robot, log.frame or None, components="force")
 
-        def floor() -> None:
+        def floor(log=log, est=est) -> None:  # noqa: ANN001
             r = momentum_residual(robot, log)
             est.solve(est.jacobians(log.q), r)
 
         t_floor = _best(floor)
 
-        def superpose() -> list:
+        def superpose(log=log) -> list:  # noqa: ANN001
             sup = Superposition(robot, log)
             return [sup.one_at_a_time("coulomb", levels, u) for u in [*range(robot.nv), None]]
 
@@ -67,7 +67,7 @@ def main() -> int:
         sup = Superposition(robot, log)
         targets = [*robot.dof_names, "all"]
 
-        def brute() -> list:
+        def brute(log=log, sup=sup, targets=targets) -> list:  # noqa: ANN001
             return [rerun(robot, log, "coulomb", tg, lv, terms=sup.terms)
                     for tg in targets for lv in levels]
 

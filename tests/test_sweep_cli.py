@@ -108,6 +108,7 @@ def test_cli_options_with_a_log(sim_log, tmp_path, capsys) -> None:  # noqa: ANN
     (["--gain", "-1"], "--gain"),
     (["--log", "missing.npz"], "missing.npz"),
     (["--method", "rk9"], "rk9"),
+    (["--trajectory", "nosuch,wipe1", "--dt", "1e-3", "--levels", "-1,1"], "nosuch"),
 ])
 def test_cli_bad_options_exit_2_with_one_line(argv, word, tmp_path, capsys) -> None:  # noqa: ANN001, E501
     code = main(["sweep", *argv, "--quiet", "--no-view", "--out", str(tmp_path / "x")])

@@ -1,4 +1,4 @@
-"""Error metrics of an estimate against ground truth (thesis 001, eq. 4.3-4.5) and the contact window.
+"""Error metrics against ground truth (thesis 001, eq. 4.3-4.5) and the contact window.
 
 For an error series ``e(t) = estimate(t) - truth(t)`` over ``n`` samples:
 

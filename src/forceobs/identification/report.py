@@ -193,7 +193,7 @@ def plot_estimate(result: SweepResult, path: Path) -> None:
 
 
 def plot_all_targets(result: SweepResult, parameter: str, which: str, path: Path) -> None:
-    """Fig. 4.15/4.16 (``which="all"``) or 4.17/4.18 (``"one"``): estimates at the extreme levels."""
+    """Fig. 4.15/4.16 (``which="all"``) or 4.17/4.18 (``"one"``): estimates at extreme levels."""
     trs = [tr for tr in result.trajectories.values() if parameter in tr.parameters]
     fig, axs = _fig(3, len(trs))
     for c, tr in enumerate(trs):
