@@ -1,0 +1,116 @@
+"""Acceleration-free friction identification from the momentum form of the dynamics.
+
+The generalized momentum ``p = M(q) qd`` obeys ``dp/dt = tau + tau_ext - tau_f + C^T qd - g``
+(thesis 001, eq. 2.5/3.3 with ``C^T`` -> ``C^T qd``). Integrated over a window ``[t_a, t_b]``
+without contact:
+
+    p(t_b) - p(t_a) - int (tau + C^T qd - g) dt = - Fc int sign(qd) dt - Fv (q(t_b) - q(t_a))
+                                                 - F0 (t_b - t_a)
+
+No acceleration appears, so velocity noise is integrated instead of differentiated; the left side
+is the sum of the observer's increments (:func:`forceobs.observers.momentum_increments`), and each
+window gives one regression row per joint. The integrals of ``sign(qd)`` and ``qd`` use the same
+trapezoid as the observer.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+from scipy.optimize import lsq_linear
+
+from ..errors import InvalidParameter, LogError
+from ..friction import CoulombViscous
+from .friction_id import MIN_SAMPLES, FrictionFit, _assemble
+from .lsq_stats import hac_covariance
+
+if TYPE_CHECKING:
+    from ..log import JointLog
+    from ..robot import Robot
+
+
+def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0.1,
+                               offset: bool = True, v_min: float = 0.05,
+                               confidence: float = 0.95,
+                               torque_hold: str = "zoh", hac_lags: int = 2) -> FrictionFit:
+    """Identify Coulomb, viscous (and offset) friction by window-integrated momentum.
+
+    Args:
+        robot: The robot model (its URDF inertias are trusted).
+        log: Contact-free log ``t, q, v, tau``; windows touching ``log.contact`` are left out.
+        window: Window length in s (rows of the regression).
+        offset: Fit a constant offset ``F0`` per joint.
+        v_min: A joint's window is left out when the joint is slower than this (rad/s) anywhere
+            in it: around reversals the joint may stick, and stiction is not ``Fc sign(qd)``.
+        confidence: Level of the reported intervals.
+        torque_hold: ``zoh`` (``tau[k]`` held over ``[t_k, t_k+1)``) or ``linear``.
+        hac_lags: Newey-West lags in windows.
+
+    Returns:
+        A :class:`~forceobs.identification.friction_id.FrictionFit` (``samples`` counts windows).
+
+    Raises:
+        LogError: The log is too short for a handful of windows, NaN, or never moves.
+    """
+    from ..observers.momentum import MomentumTerms, momentum_increments, trapezoid
+
+    log.validate(robot)
+    if not (np.isfinite(window) and window > 0):
+        raise InvalidParameter("window", window, "must be a positive duration in s")
+    t = log.t
+    h = np.diff(t)
+    edges = np.searchsorted(t, np.arange(t[0], t[-1] + 1e-12, window))
+    edges = np.unique(np.append(edges, len(t) - 1))
+    if len(edges) - 1 < MIN_SAMPLES // 3:
+        raise LogError(f"{t[-1] - t[0]:.3g} s gives only {len(edges) - 1} windows of {window} s; "
+                       "record a longer log or shorten --window", column="t")
+    if not (np.abs(log.v) > 1e-3).any():
+        raise LogError("the robot never moves; friction needs motion (forceobs excite)", column="v")
+    terms = MomentumTerms.compute(robot, log.q, log.v)
+    dy = momentum_increments(terms, t, log.v, log.tau, None, torque_hold)  # (N-1, nv)
+    sgn = trapezoid(np.sign(log.v), h)
+    vel = trapezoid(log.v, h)
+    starts, stops = edges[:-1], edges[1:]
+    csum = lambda a: np.vstack([np.zeros((1, a.shape[1])), np.cumsum(a, axis=0)])  # noqa: E731
+    Y, S, V = csum(dy), csum(sgn), csum(vel)
+    y = -(Y[stops] - Y[starts])  # int tau_f over each window, (W, nv)
+    s_int = S[stops] - S[starts]
+    v_int = V[stops] - V[starts]
+    T = (t[stops] - t[starts])
+    keep = np.ones(len(starts), bool)
+    if log.contact is not None:
+        c = np.concatenate([[0], np.cumsum(log.contact.astype(int))])
+        keep &= (c[stops + 1] - c[starts]) == 0
+    nv = robot.nv
+    p = 3 if offset else 2
+    est = np.zeros((nv, 3))
+    se = np.zeros((nv, 3))
+    rms = np.zeros(nv)
+    slow = np.abs(log.v) <= v_min
+    c_slow = np.vstack([np.zeros((1, nv), int), np.cumsum(slow, axis=0)])
+    moving = (c_slow[stops + 1] - c_slow[starts]) == 0  # (W, nv)
+    used = keep[:, None] & moving
+    few = [robot.dof_names[j] for j in range(nv) if used[:, j].sum() < max(p + 2, 8)]
+    if few:
+        raise LogError(f"joints {few} have too few {window} s windows moving faster than "
+                       f"v_min={v_min} rad/s; move them more (forceobs excite)", column="v")
+    for j in range(nv):
+        kj = used[:, j]
+        A = np.column_stack([s_int[:, j], v_int[:, j]] + ([T] if offset else []))[kj]
+        b = y[kj, j]
+        lb = [0.0, 0.0] + ([-np.inf] if offset else [])
+        x = lsq_linear(A, b, bounds=(lb, np.inf), method="bvls").x
+        e = b - A @ x
+        cov = hac_covariance([(A, e)], hac_lags) * len(b) / max(len(b) - p, 1)
+        est[j, :p] = x
+        se[j, :p] = np.sqrt(np.clip(np.diag(cov), 0, None))
+        rms[j] = float(np.sqrt(np.mean((e / T[kj]) ** 2)))  # as a mean torque, N m
+    model = CoulombViscous(robot.dof_names, est[:, 0], est[:, 1], est[:, 2])
+    vrange = np.column_stack([log.v.min(0), log.v.max(0)])
+    fit = _assemble(model, ["Fc", "Fv", "F0"][:p], est[:, :p], se[:, :p], confidence,
+                    int(used.sum(0).min()) - p, rms, vrange, used.sum(0))
+    fit.settings = {"method": "momentum", "window": window, "offset": offset, "v_min": v_min,
+                    "confidence": confidence, "torque_hold": torque_hold, "hac_lags": hac_lags,
+                    "robot": robot.name}
+    return fit
