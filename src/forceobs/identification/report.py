@@ -220,6 +220,46 @@ def plot_all_targets(result: SweepResult, parameter: str, which: str, path: Path
     _save(fig, path)
 
 
+def plot_residual_error(result: SweepResult, parameter: str, path: Path) -> None:
+    """Fig. 4.12-4.14: residual error per joint with the parameter wrong on all joints.
+
+    For friction the error equals the injected one while a joint moves: ``u Fc_j sign(qd_j)``
+    (dashed lines at ``+-|u| Fc_j``) -- 0.3 N m for 10 % of 3 N m in the thesis.
+    """
+    from ..observers.momentum import resolve_friction
+
+    trs = [tr for tr in result.trajectories.values() if parameter in tr.parameters
+           and "res_hi" in tr.parameters[parameter].series]
+    fr = resolve_friction(result.robot, result.settings.friction)
+    names = result.robot.dof_names
+    fig, axs = _fig(2, max(1, len(trs)), h=2.6)
+    colors = [f"C{j % 10}" for j in range(len(names))]
+    for c, tr in enumerate(trs):
+        pr = tr.parameters[parameter]
+        s = pr.series
+        for r, (key, lv) in enumerate((("res_hi", pr.levels.max()), ("res_lo", pr.levels.min()))):
+            ax = axs[r, c]
+            top = 0.0
+            for j, n in enumerate(names):
+                ax.plot(s["t"], s[key][:, j], color=colors[j], lw=0.9, label=n)
+                nominal = getattr(fr, "Fc", None)
+                if parameter == "coulomb" and nominal is not None:
+                    ref = abs(lv) / 100 * nominal[j]
+                    top = max(top, ref)
+                    ax.axhline(ref, color=colors[j], ls="--", lw=0.6, alpha=0.6)
+                    ax.axhline(-ref, color=colors[j], ls="--", lw=0.6, alpha=0.6)
+            if top > 0:                  # the plateaus, not the spikes where joints stop
+                ax.set_ylim(-2.5 * top, 2.5 * top)
+            ax.set_ylabel("$r - \\tau_{ext}$ [N m]")
+            ax.set_title(f"{tr.name}: {parameter} {lv:+g} {pr.unit} on all joints")
+            if r == 0 and c == 0:
+                ax.legend(fontsize=7, frameon=False, ncol=4, loc="lower right")
+        axs[-1, c].set_xlabel("time [s]")
+    fig.suptitle(f"Residual error with a {parameter} error on all joints (cf. thesis Fig. "
+                 "4.12-4.14)", fontsize=11)
+    _save(fig, path)
+
+
 def plot_error_vs_uncertainty(result: SweepResult, parameter: str, path: Path) -> None:
     """Fig. 4.19/4.20: MAE and RMSE per axis vs the uncertainty of one target, with the fit."""
     from . import metrics
@@ -312,6 +352,8 @@ def figure_jobs(result: SweepResult) -> list[tuple[str, str, tuple, float]]:
     jobs: list[tuple[str, str, tuple, float]] = [("fig_4_10_estimate.png", "plot_estimate", (),
                                                   1.0)]
     for p in result.settings.parameters:
+        if p in ("coulomb", "viscous"):
+            jobs.append((f"fig_4_12_{p}_residual.png", "plot_residual_error", (p,), 1.0))
         jobs += [
             (f"fig_4_15_{p}_all.png", "plot_all_targets", (p, "all"), 1.0),
             (f"fig_4_17_{p}_one.png", "plot_all_targets", (p, "one"), 1.0),

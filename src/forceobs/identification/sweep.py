@@ -35,6 +35,7 @@ from .superposition import Superposition, rerun
 AXES = ("x", "y", "z")
 DEFAULT_LEVELS = tuple(float(x) for x in range(-10, 11))
 CACHE_VERSION = 1
+PART_VERSION = 2
 
 
 def parse_levels(text: str) -> tuple[float, ...]:
@@ -138,7 +139,8 @@ class SweepSettings:
         d = self.to_dict()
         for k in ("trajectories", "parameters", "mape_limit", "joint"):
             d.pop(k)
-        d.update(trajectory=trajectory, parameter=parameter, sim=self.sim_key(trajectory))
+        d.update(trajectory=trajectory, parameter=parameter, sim=self.sim_key(trajectory),
+                 part_version=PART_VERSION)
         return d
 
 
@@ -264,7 +266,8 @@ class ParameterResult:
         residual_mae, residual_rmse: (T, L, nv) in N m.
         residual_moving: (T, L, nv) median ``|r - tau_ext|`` while each joint moves, N m.
         series: Downsampled time series for the plots (``t``; ``all_lo/all_hi``, ``one_lo/
-            one_hi``: force estimates (n, 3) at the extreme levels, all targets / the featured one).
+            one_hi``: force estimates (n, 3) at the extreme levels, all targets / the featured one;
+            ``res_lo/res_hi``: residual errors (n, nv) at the extreme levels, all targets).
         featured: The target of the one-joint figures.
         how: ``superposition`` or ``brute-force``.
         rerun_deviation: Largest relative deviation superposition vs brute force (exact_rerun).
@@ -464,6 +467,7 @@ def sweep_parameter(sup: Superposition, log: JointLog, parameter: str, settings:
                 out["residual_moving"][i, k, cols] = mv[cols]
         if target == "all":
             series["all_lo"], series["all_hi"] = F[lo][keep], F[hi][keep]
+            series["res_lo"], series["res_hi"] = ER[lo][keep], ER[hi][keep]
         if target == featured:
             series["one_lo"], series["one_hi"] = F[lo][keep], F[hi][keep]
     series["t"] = log.t[keep]
