@@ -492,9 +492,28 @@ def index_html(summ: dict[str, Any], images: list[str], extra: list[str]) -> str
                                 r["residual_error"]] for r in rc]))
     sens = [[r["trajectory"], r["parameter"], r["target"], r["axis"], r["metric"], r["S"],
              r["r2"], r["S_neg"], r["S_pos"], r["unit"]] for r in summ["sensitivity"]]
+    pivots = []
+    for traj in summ["ideal"]:
+        for p in s["parameters"]:
+            rows = [r for r in summ["sensitivity"] if r["trajectory"] == traj
+                    and r["parameter"] == p and r["metric"] == "mae"]
+            if not rows:
+                continue
+            table = []
+            for tgt in dict.fromkeys(r["target"] for r in rows):
+                cells: list[Any] = [tgt]
+                for ax in AXES:
+                    x = next(r for r in rows if r["target"] == tgt and r["axis"] == ax)
+                    cells += [x["S"], x["r2"]]
+                table.append(cells)
+            pivots.append(f"<div><h3>{html.escape(traj)}: S<sub>mae</sub> to {html.escape(p)} "
+                          f"[{html.escape(rows[0]['unit'])}]</h3>"
+                          + _table(["target", "S x", "R² x", "S y", "R² y", "S z", "R² z"],
+                                   table) + "</div>")
     parts.append("<h2>Sensitivity S (slope of the error against |uncertainty|)</h2>"
                  "<p>Thesis: S up to about 0.3 N/% (x, y, joint 3, trajectory 1) and 0.5 N/% "
-                 "(z, joint 4, trajectory 2).</p><details><summary>all fits</summary>"
+                 "(z, joint 4, trajectory 2).</p><div class='row'>" + "".join(pivots)
+                 + "</div><details><summary>all fits (MAE and RMSE, one-sided slopes)</summary>"
                  + _table(["trajectory", "parameter", "target", "axis", "metric", "S", "R²",
                            "S (neg)", "S (pos)", "unit"], sens) + "</details>")
     parts.append("<h2>Figures</h2>" + "".join(
