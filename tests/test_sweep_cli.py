@@ -125,3 +125,15 @@ def test_cli_subprocess(sim_log, tmp_path) -> None:  # noqa: ANN001
                         "--out", str(out)], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     assert "report:" in p.stdout and (out / "index.html").is_file()
+
+
+def test_cli_default_out_and_resume_without_out(sim_log, tmp_path, monkeypatch, capsys) -> None:  # noqa: ANN001, E501
+    monkeypatch.chdir(tmp_path)
+    args = ["sweep", "--log", str(sim_log), "--levels", "-1,1", "--quiet", "--no-view"]
+    assert main(args) == 0
+    made = sorted(Path("results").glob("sweep-ulna7-*"))
+    assert len(made) == 1 and (made[0] / "summary.json").is_file()
+    capsys.readouterr()
+    assert main([*args, "--resume"]) == 0               # picks the newest folder
+    assert f"report: {made[0]}" in capsys.readouterr().out
+    assert sorted(Path("results").glob("sweep-ulna7-*")) == made
