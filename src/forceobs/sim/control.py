@@ -59,7 +59,14 @@ class ComputedTorque:
         a_cmd = a_ref + self.kp * e + self.kd * (v_ref - v)
         tau = pin.rnea(self.model, self.data, q, v, a_cmd).copy()   # M a + C v + g
         if self.friction is not None:
-            tau += self.friction.torque(v if self.friction_feedforward == "measured" else v_ref)
+            mode = self.friction_feedforward
+            if mode == "measured":
+                tau += self.friction.torque(v)
+            elif mode == "reference":
+                tau += self.friction.torque(v_ref)
+            else:  # hybrid: measured, but a joint at rest is pushed the way the reference goes
+                vv = np.where(v == 0.0, np.sign(v_ref) * 1e-9, v)
+                tau += self.friction.torque(vv)
         if self.contact_feedforward and tau_ext is not None:
             tau -= tau_ext
         return tau

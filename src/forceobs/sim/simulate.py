@@ -39,12 +39,15 @@ class SimResult:
             filter ``r' = K (tau_ext - r)``, integrated exactly at the plant step (``tau_ext``
             held over each step) and sampled at the log times.
         stick_steps: Plant steps that needed the stick/slip friction solve.
+        friction_impulse: With ``record_friction=True``: the integral of the true joint friction
+            torque over each log interval ``[t_k, t_k+1)`` in N m s, shape (N, nv) (last row 0).
     """
 
     log: JointLog
     reference: Reference
     ideal_residual: dict[float, np.ndarray] = field(default_factory=dict)
     stick_steps: int = 0
+    friction_impulse: np.ndarray | None = None
 
 
 def resolve_friction(spec: Any, robot) -> FrictionModel | None:  # noqa: ANN001
@@ -88,9 +91,11 @@ def run_simulation(robot, trajectory: str | WipingTask = "wipe1", *,  # noqa: AN
                    integrator: str = "euler", noise: Any = None, seed: int = 0,
                    progress: bool = False, frame: str | int | None = None,
                    posture: np.ndarray | None = None, bandwidth: float = 50.0,
-                   ideal_filter_gains: tuple[float, ...] = ()) -> SimResult:
-    """Simulate a wiping task; see :func:`simulate` (this also returns the reference and the
-    ideal-filter residuals for ``ideal_filter_gains``)."""
+                   ideal_filter_gains: tuple[float, ...] = (),
+                   record_friction: bool = False) -> SimResult:
+    """Simulate a wiping task; see :func:`simulate` (this also returns the reference, the
+    ideal-filter residuals for ``ideal_filter_gains`` and, with ``record_friction``, the true
+    friction impulse per log interval; both take the slower, per-step path)."""
     sub = _check_steps(dt, control_dt)
     if not (math.isfinite(force) and force > 0):
         raise InvalidParameter("force", force, "the requested normal force must be > 0 N")
@@ -105,7 +110,8 @@ def run_simulation(robot, trajectory: str | WipingTask = "wipe1", *,  # noqa: AN
                 "phases": list(PHASES)}
     return _run(robot, ref, table, fid, dt=dt, sub=sub, friction=friction,
                 integrator=integrator, noise=noise, seed=seed, progress=progress,
-                bandwidth=bandwidth, gains=ideal_filter_gains, settings=settings)
+                bandwidth=bandwidth, gains=ideal_filter_gains, settings=settings,
+                record_friction=record_friction)
 
 
 def simulate(robot, trajectory: str | WipingTask = "wipe1", **kw: Any) -> JointLog:  # noqa: ANN001
@@ -184,7 +190,8 @@ def simulate_reference(robot, t: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarra
 
 def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub: int,  # noqa: ANN001, C901, PLR0913, PLR0915
          friction: Any, integrator: str, noise: Any, seed: int, progress: bool,
-         bandwidth: float, gains: tuple[float, ...], settings: dict[str, Any]) -> SimResult:
+         bandwidth: float, gains: tuple[float, ...], settings: dict[str, Any],
+         record_friction: bool = False) -> SimResult:
     if integrator not in INTEGRATORS:
         raise InvalidParameter("integrator", integrator, f"use one of {', '.join(INTEGRATORS)}")
     fr = resolve_friction(friction, robot)
@@ -211,7 +218,8 @@ def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub
         bar = tqdm(total=n, file=sys.stderr, unit="step", desc="simulate", mininterval=0.5)
     rq, rv, ra = ref.q, ref.v, ref.a
     update_contact, tau_ext_of, torque = plant.update_contact, plant.tau_ext, ctrl.torque
-    fast = integrator == "euler" and not gains
+    fast = integrator == "euler" and not gains and not record_friction
+    FI = np.zeros((n, nv)) if record_friction else None
     euler_interval = plant.euler_interval
     for k in range(n):
         update_contact(q, v)
@@ -239,9 +247,11 @@ def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub
                 te_i = te if i == 0 else tau_ext_of(q)
                 for j, e in enumerate(decay):
                     r[j] = e * r[j] + (1.0 - e) * te_i
-                q, v, _ = step(q, v, tau, dt, True)
+                q, v, tf = step(q, v, tau, dt, True)
             else:
-                q, v, _ = step(q, v, tau, dt, i == 0)
+                q, v, tf = step(q, v, tau, dt, i == 0)
+            if FI is not None:
+                FI[k] += tf * dt
             if not (np.isfinite(v).all() and np.abs(v).max() < 1e3):
                 raise InvalidParameter("dt", dt, f"the simulation diverged at t = "
                                                  f"{ref.t[k] + (i + 1) * dt:.4f} s; use a "
@@ -263,4 +273,4 @@ def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub
     log = JointLog(ref.t.copy(), Qm, Vm, TAUm, TEXT, W, C, ref.phase.copy(),
                    joint_names=robot.dof_names, frame=robot.model.frames[fid].name,
                    settings=settings)
-    return SimResult(log, ref, dict(zip(gains, R)), plant.stick_steps)
+    return SimResult(log, ref, dict(zip(gains, R)), plant.stick_steps, FI)
