@@ -99,6 +99,12 @@ def test_linear_fit_r2_by_hand() -> None:
     assert r2 == pytest.approx(1 - 4.0 / ss_tot)
 
 
+def test_flat_errors_have_no_slope() -> None:
+    u = np.arange(-3.0, 4.0)
+    s, b, r2 = metrics.linear_fit(np.abs(u), 0.5 + 1e-18 * u)
+    assert s == 0.0 and b == pytest.approx(0.5) and np.isnan(r2)
+
+
 def test_threshold_interpolates_between_levels() -> None:
     u = np.array([-4.0, -2.0, 0.0, 2.0, 4.0])
     m = np.array([20.0, 8.0, 1.0, 6.0, 14.0])

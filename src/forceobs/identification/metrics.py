@@ -137,8 +137,9 @@ def moving_error(error: np.ndarray, v: np.ndarray, t: np.ndarray, *, settle: flo
 def linear_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
     """Least-squares line ``y = slope x + intercept``; returns ``(slope, intercept, r2)``.
 
-    ``r2`` is the coefficient of determination (1 for a perfect line; 1 when ``y`` is constant and
-    fitted exactly).
+    ``r2`` is the coefficient of determination (1 for a perfect line). A flat ``y`` (constant to
+    rounding, e.g. a joint whose error cannot reach the contact force) gives slope 0 and ``r2``
+    NaN.
     """
     x = np.asarray(x, float)
     y = np.asarray(y, float)
@@ -146,12 +147,14 @@ def linear_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
     x, y = x[ok], y[ok]
     if len(x) < 2 or np.ptp(x) == 0:
         return float("nan"), float("nan"), float("nan")
+    if np.ptp(y) <= 1e-12 * max(1.0, float(np.abs(y).max())):
+        return 0.0, float(y.mean()), float("nan")         # flat: no slope, no fit quality
     A = np.column_stack([x, np.ones_like(x)])
     (slope, icpt), *_ = np.linalg.lstsq(A, y, rcond=None)
     res = y - (slope * x + icpt)
     ss_tot = float(np.sum((y - y.mean()) ** 2))
     ss_res = float(np.sum(res ** 2))
-    r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else (1.0 if ss_res < 1e-24 else 0.0)
+    r2 = 1.0 - ss_res / ss_tot
     return float(slope), float(icpt), float(r2)
 
 
