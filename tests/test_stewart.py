@@ -18,7 +18,8 @@ from forceobs.observers.stewart_centre import compliance_centre
 from forceobs.observers.stewart_contact import (contact_free, contact_normal, contact_on_shell,
                                                 shell_point)
 from forceobs.observers.stewart_demo import smooth_bump
-from forceobs.observers.stewart_impedance import LegImpedance, identify_impedance
+from forceobs.observers.stewart_impedance import (LegImpedance, RationalImpedance,
+                                                  identify_impedance, impedance_experiment)
 from forceobs.observers.stewart_platform import SingularPose, StewartPlatform
 from forceobs.observers.stewart_pneumatic import LegParameters, simulate_legs
 
@@ -158,6 +159,26 @@ def test_impedance_force_and_identification_on_synthetic_data(rng) -> None:
         LegImpedance(-1.0, 0.1)
 
 
+def test_second_order_impedance_fit_on_synthetic_data(rng) -> None:
+    dt = 0.0025
+    true = RationalImpedance(c2=500.0, c1=13000.0, c0=6.0e4, a1=0.02)
+    force = signal.lfilter(*signal.butter(2, 3 * 2 * dt), rng.standard_normal(2 ** 17)) * 10
+    # X = F s (1 + a1 s) / (c2 s^2 + c1 s + c0), the inverse of the model, by Tustin
+    num, den, _ = signal.cont2discrete(([true.a1, 1.0, 0.0], [true.c2, true.c1, true.c0]), dt,
+                                       method="bilinear")
+    x = signal.lfilter(np.ravel(num), den, force)
+    fit = identify_impedance(force, x, dt, order=2).impedance
+    band = np.linspace(0.05, 2.0, 50)
+    assert np.max(np.abs(fit.response(band) / true.response(band) - 1)) < 0.01
+    assert abs(fit.K / true.K - 1) < 0.01
+    # its force filter inverts the same model: a ramp error gives c0 t^2/2 + (c1 - a1 c0) t + ...
+    e = np.arange(4000) * dt * 1e-3
+    f = fit.force(e, dt)
+    assert abs(f[-1] / (true.c0 * 1e-3 * (e[-1] / 1e-3) ** 2 / 2) - 1) < 0.05
+    with pytest.raises(InvalidParameter):
+        identify_impedance(force, x, dt, order=3)
+
+
 def test_position_control_follows_the_target_response() -> None:
     p = LegParameters()
     t = np.arange(1200) * p.dt
@@ -193,6 +214,12 @@ def test_normal_push_gives_magnitude_and_contact_point(platform: StewartPlatform
     est2 = estimate_wrench(platform, t, simulate_platform(platform, t, W2).l, run.l_ref)
     cp2 = contact_on_shell(est2.wrench[k], r)
     assert abs(cp2.alpha_deg - 120) < 1 and abs(cp2.beta_deg - 42) < 1
+    # the leg model identified on the simulated leg (fig. 7, eq. (7) shape): whole push within 2 %
+    _, f_id, x_id = impedance_experiment(duration=170.0)
+    model = identify_impedance(f_id, x_id, dt, order=2).impedance
+    est3 = estimate_wrench(platform, run.t, run.l, run.l_ref, impedance=model)
+    push = mag > 10
+    assert np.max(np.abs(est3.magnitude[push] / mag[push] - 1)) < 0.02
     with pytest.raises(InvalidParameter, match="method"):
         estimate_wrench(platform, run.t, run.l, run.l_ref, method="nope")
 
@@ -200,7 +227,7 @@ def test_normal_push_gives_magnitude_and_contact_point(platform: StewartPlatform
 def test_registry_and_cli(tmp_path) -> None:
     assert "stewart6" in forceobs.available_robots()
     out = tmp_path / "demo"
-    assert main(["stewart", "demo", "--out", str(out), "--no-identify", "--no-plots"]) == 0
+    assert main(["stewart", "demo", "--out", str(out), "--impedance", "eq17", "--no-plots"]) == 0
     s = json.loads((out / "summary.json").read_text())
     assert abs(s["fig8_normal"]["beta_deg_eq16"] - 42) < 1
     assert all(abs(r["beta_deg"] - 42) < 1 for r in s["fig9_arbitrary"])

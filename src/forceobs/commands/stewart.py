@@ -20,8 +20,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--beta-deg", type=float, default=42.0, help="contact elevation in deg")
     d.add_argument("--quantize", action="store_true",
                    help="quantise sensors like the paper's (12.2 um, 29.4 Pa)")
-    d.add_argument("--no-identify", action="store_true",
-                   help="use eq. 17's K, T1 instead of identifying them on the simulated leg")
+    d.add_argument("--impedance", choices=("rational", "eq17-fit", "eq17"), default="rational",
+                   help="leg model: identified 2nd-order (eq. 7 shape, default), identified eq. 17,"
+                        " or eq. 17 with the paper's K, T1 (no identification, fast)")
     d.add_argument("--no-plots", action="store_true", help="skip the PNGs")
     d.add_argument("--seed", type=int, default=0, help="seed of the identification force")
     d.set_defaults(func=_run_demo)
@@ -32,7 +33,7 @@ def _run_demo(args: argparse.Namespace) -> int:
 
     summary = run_demo(args.out, radius=args.radius, force=args.force, alpha_deg=args.alpha_deg,
                        beta_deg=args.beta_deg, quantize=args.quantize,
-                       identify=not args.no_identify, seed=args.seed, plots=not args.no_plots,
+                       impedance=args.impedance, seed=args.seed, plots=not args.no_plots,
                        progress=sys.stderr.isatty())
     print(format_summary(summary))
     print(f"wrote {args.out}/summary.json, runs.npz"

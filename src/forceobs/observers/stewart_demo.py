@@ -24,6 +24,10 @@ from ..files import atomic_path
 from .stewart import estimate_wrench, simulate_platform
 from .stewart_contact import contact_free, contact_normal, contact_on_shell, shell_point
 from .stewart_impedance import LegImpedance, identify_impedance, impedance_experiment
+
+#: Impedance models the demo can use: identified eq. (7)-shaped model, identified eq. (17),
+#: eq. (17) with the paper's K and T1.
+IMPEDANCES = ("rational", "eq17-fit", "eq17")
 from .stewart_platform import StewartPlatform
 from .stewart_pneumatic import LegParameters
 
@@ -49,7 +53,7 @@ def _err_deg(a: float, b: float) -> float:
 def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: float = 20.0,
              alpha_deg: float = 120.0, beta_deg: float = 42.0,
              angles_deg: tuple[float, ...] = (20.0, 40.0, 60.0), quantize: bool = False,
-             identify: bool = True, seed: int = 0, plots: bool = True,
+             impedance: str = "rational", seed: int = 0, plots: bool = True,
              progress: bool = False) -> dict:
     """Run the fig. 7-9 experiments on the shipped platform.
 
@@ -60,14 +64,17 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
         alpha_deg, beta_deg: Contact point, deg.
         angles_deg: Elevations of the fig. 9 impulses above the x-y plane, deg.
         quantize: Quantise the sensors like the paper's (12.2 um, 29.4 Pa).
-        identify: Identify ``K``, ``T1`` on the simulated leg (fig. 7) and use them; otherwise use
-            eq. (17)'s values.
+        impedance: Leg model of the estimate: ``"rational"`` (identified on the simulated leg,
+            fig. 7, with the shape of eq. (7)), ``"eq17-fit"`` (eq. (17) with identified ``K``,
+            ``T1``) or ``"eq17"`` (the paper's ``K = 6.0e4 N/m``, ``T1 = 0.13 s``).
         seed: Seed of the identification's random force.
         plots: Write the PNGs (with ``out``).
         progress: Show a progress bar on stderr.
     """
     if not (radius > 0 and force > 0):
         raise InvalidParameter("radius/force", (radius, force), "must be positive (m, N)")
+    if impedance not in IMPEDANCES:
+        raise InvalidParameter("impedance", impedance, f"use one of {', '.join(IMPEDANCES)}")
     from tqdm import tqdm
 
     bar = tqdm(total=4, desc="stewart demo", disable=not progress, leave=False)
@@ -82,11 +89,14 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
 
     # fig. 7: identification
     paper = LegImpedance()
-    fit = None
-    if identify:
+    fit = fit2 = None
+    models = {"eq17": paper}
+    if impedance != "eq17":
         _, f_id, x_id = impedance_experiment(params, seed=seed)
         fit = identify_impedance(f_id, x_id, dt)
-    impedance = fit.impedance if fit is not None else paper
+        fit2 = identify_impedance(f_id, x_id, dt, order=2)
+        models.update({"eq17-fit": fit.impedance, "rational": fit2.impedance})
+    model = models[impedance]
     bar.update()
 
     # fig. 8: normal push
@@ -94,11 +104,21 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
     mag8 = force * smooth_bump(t8, 1.0, 0.5, 2.0)
     W8 = np.array([_wrench_at_centre(point, -m * normal) for m in mag8])
     run8 = simulate_platform(platform, t8, W8, params=params)
-    est8 = estimate_wrench(platform, run8.t, run8.l, run8.l_ref, impedance=impedance)
+    est8 = estimate_wrench(platform, run8.t, run8.l, run8.l_ref, impedance=model)
     bar.update()
     k8 = int(np.argmax(mag8))
     hold = mag8 > 0.999 * force
-    settled = hold & (t8 >= t8[k8] + 4 * impedance.T1)   # 4 T1 into the hold
+    settled = hold & (t8 >= t8[k8] + 4 * max(model.T1, 0.0))   # 4 T1 into the hold
+    pushing8 = mag8 > 0.5 * force
+    by_model = {}
+    for name, imp in models.items():
+        rel = estimate_wrench(platform, run8.t, run8.l, run8.l_ref, impedance=imp).magnitude
+        rel = rel / np.maximum(mag8, 1e-12) - 1
+        by_model[name] = {"K": imp.K, "T1": imp.T1,
+                          "error_pct_at_peak": float(100 * rel[k8]),
+                          "error_pct_max_during_hold": float(100 * np.max(np.abs(rel[hold]))),
+                          "error_pct_max_above_half_force": float(
+                              100 * np.max(np.abs(rel[pushing8])))}
     cp8 = contact_normal(est8.wrench[k8], radius)
     gn8 = contact_on_shell(est8.wrench[k8], radius)
     pushing = est8.magnitude > 0.1 * force
@@ -119,6 +139,7 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
         "alpha_deg_eq13": gn8.alpha_deg, "beta_deg_eq13": gn8.beta_deg,
         "contact_error_deg_max_during_hold": float(max(
             np.nanmax(np.abs(a8[hold] - alpha_deg)), np.nanmax(np.abs(b8[hold] - beta_deg)))),
+        "force_error_by_impedance": by_model,
     }
 
     # fig. 9: three impulses, arbitrary directions in the vertical plane through the point
@@ -134,8 +155,8 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
         mag9 += m
         W9 += np.array([_wrench_at_centre(point, mi * u) for mi in m])
     run9 = simulate_platform(platform, t9, W9, params=params)
-    est9 = estimate_wrench(platform, run9.t, run9.l, run9.l_ref, impedance=impedance)
-    dia9 = estimate_wrench(platform, run9.t, run9.l, run9.l_ref, impedance=impedance,
+    est9 = estimate_wrench(platform, run9.t, run9.l, run9.l_ref, impedance=model)
+    dia9 = estimate_wrench(platform, run9.t, run9.l, run9.l_ref, impedance=model,
                            method="diagonal")
     bar.update()
     rows = []
@@ -166,9 +187,15 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
     summary = {
         "platform": platform.robot.name, "radius_m": radius, "force_N": force,
         "contact_deg": [alpha_deg, beta_deg], "quantized_sensors": quantize,
-        "impedance": {"used": asdict(impedance), "paper": asdict(paper),
-                      "fit_median_rel_error": None if fit is None else fit.rel_error,
-                      "fit_band_Hz": None if fit is None else list(fit.band)},
+        "impedance": {"model": impedance, "used": {"type": type(model).__name__, **asdict(model),
+                                                    "K_lowfreq": model.K, "T1_lowfreq": model.T1},
+                      "paper": asdict(paper),
+                      "eq17_fit": None if fit is None else {
+                          **asdict(fit.impedance), "median_rel_error": fit.rel_error,
+                          "band_Hz": list(fit.band)},
+                      "rational_fit": None if fit2 is None else {
+                          **asdict(fit2.impedance), "median_rel_error": fit2.rel_error,
+                          "band_Hz": list(fit2.band)}},
         "fig8_normal": fig8,
         "fig9_arbitrary": rows,
         "free_radius": {"alpha_deg": free.alpha_deg, "beta_deg": free.beta_deg,
@@ -189,8 +216,8 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
             if plots:
                 from .stewart_plots import plot_fig7, plot_fig8, plot_fig9
 
-                if fit is not None:
-                    plot_fig7(fit, paper, tmp / "fig7_impedance.png")
+                if fit is not None and fit2 is not None:
+                    plot_fig7(fit, paper, tmp / "fig7_impedance.png", fit2.impedance)
                 plot_fig8(t8, mag8, est8.magnitude, a8, b8, alpha_deg, beta_deg,
                           tmp / "fig8_normal.png")
                 plot_fig9(t9, mag9, est9.magnitude, rows, free, radius, point, dirs,
@@ -204,14 +231,19 @@ def format_summary(s: dict) -> str:
     f8 = s["fig8_normal"]
     a, b = s["contact_deg"]
     lines = [
-        f"impedance used: K = {imp['K']:.4g} N/m, T1 = {imp['T1']:.3g} s "
-        f"(paper eq. 17: K = 6.0e4 N/m, T1 = 0.13 s)",
+        f"impedance used: {s['impedance']['model']} ({imp['type']}), K = {imp['K_lowfreq']:.4g} "
+        f"N/m, T1 = {imp['T1_lowfreq']:.3g} s at low frequency (paper eq. 17: K = 6.0e4 N/m, "
+        "T1 = 0.13 s)",
         f"fig. 8 (normal push at alpha = {a:g}, beta = {b:g} deg):",
         f"  force  true {f8['true_force_N']:.2f} N  est {f8['estimated_force_N']:.2f} N "
         f"({f8['force_error_pct_at_peak']:+.2f} % at peak, max {f8['force_error_pct_max_during_hold']:.2f} % "
         f"during the hold, {f8['force_error_pct_settled']:.2f} % once settled, 4 T1 into it)",
         f"  contact eq. 16: alpha {f8['alpha_deg_eq16']:.2f}  beta {f8['beta_deg_eq16']:.2f} deg "
         f"(max error {f8['contact_error_deg_max_during_hold']:.3f} deg during the hold)",
+        "  |f| error by leg model (at peak / max during hold / max while |f| > half):",
+        *(f"    {n:9s} K = {m['K']:.4g} N/m, T1 = {m['T1']:.3g} s: {m['error_pct_at_peak']:+.2f} %"
+          f" / {m['error_pct_max_during_hold']:.2f} % / {m['error_pct_max_above_half_force']:.2f} %"
+          for n, m in f8["force_error_by_impedance"].items()),
         "fig. 9 (impulses at the same point; ours with r fixed | diagonal J^T J | eq. 16 | paper):",
     ]
     for r in s["fig9_arbitrary"]:

@@ -70,6 +70,52 @@ class LegImpedance:
         return self.K * (self.T1 * e + integral)
 
 
+@dataclass(frozen=True)
+class RationalImpedance:
+    """``I_mp = (c2 s^2 + c1 s + c0) / (s (1 + a1 s))``: eq. (17) with one more zero and pole.
+
+    The shape of the full eq. (7) in the band of a human push (a double zero near ``omega_n``, a
+    pole near ``2 omega_n``), which eq. (17) approximates with a single zero.
+
+    Attributes:
+        c2: N s/m. c1: N/m. c0: N/(m s) (``K`` of the integral term). a1: s.
+    """
+
+    c2: float
+    c1: float
+    c0: float
+    a1: float
+
+    def __post_init__(self) -> None:
+        v = (self.c2, self.c1, self.c0, self.a1)
+        if not (all(np.isfinite(v)) and self.c0 > 0 and self.a1 > 0):
+            raise InvalidParameter("impedance", v, "needs c0 > 0 and a1 > 0 (a stable leg model)")
+
+    @property
+    def K(self) -> float:
+        """Integral stiffness (low-frequency ``K / s``), N/m."""
+        return self.c0
+
+    @property
+    def T1(self) -> float:
+        """Time constant of the equivalent eq. (17) at low frequency, s."""
+        return (self.c1 - self.a1 * self.c0) / self.c0
+
+    def response(self, freq: np.ndarray) -> np.ndarray:
+        """Complex impedance at frequencies ``freq`` (Hz), N/m."""
+        s = 2j * np.pi * np.asarray(freq, float)
+        return (self.c2 * s ** 2 + self.c1 * s + self.c0) / (s * (1 + self.a1 * s))
+
+    def force(self, error: np.ndarray, dt: float) -> np.ndarray:
+        """Leg forces (N) from displacement errors (m), Tustin-discretised; see
+        :meth:`LegImpedance.force`."""
+        if not dt > 0:
+            raise InvalidParameter("dt", dt, "must be a positive sampling period in s")
+        num, den, _ = signal.cont2discrete(([self.c2, self.c1, self.c0], [self.a1, 1.0, 0.0]), dt,
+                                           method="bilinear")
+        return signal.lfilter(np.ravel(num), den, np.asarray(error, float), axis=0)
+
+
 def target_response(l_ref: np.ndarray, dt: float, omega_n: float = 8.0, zeta: float = 1.0
                     ) -> np.ndarray:
     """``alpha Lr``: the references through ``wn^2 / (s^2 + 2 zeta wn s + wn^2)`` (eq. (4)).
@@ -101,7 +147,7 @@ class ImpedanceFit:
         rel_error: Median relative error ``|model / measured - 1|`` inside the band.
     """
 
-    impedance: LegImpedance
+    impedance: LegImpedance | RationalImpedance
     freq: np.ndarray
     measured: np.ndarray
     coherence: np.ndarray
@@ -110,24 +156,31 @@ class ImpedanceFit:
 
 
 def identify_impedance(force: np.ndarray, displacement: np.ndarray, dt: float, *,
-                       band: tuple[float, float] = (0.04, 0.4), nperseg: int = 32768
-                       ) -> ImpedanceFit:
-    """Fit ``K`` and ``T1`` of eq. (17) to a force/displacement record (fig. 7).
+                       band: tuple[float, float] | None = None, nperseg: int = 32768,
+                       order: int = 1) -> ImpedanceFit:
+    """Fit an impedance model to a force/displacement record (fig. 7).
 
     The impedance ``F(jw) / L(jw) = S_ff / S_fl`` (Welch, FFT segments of ``nperseg`` samples) is
-    fitted in ``band`` by linear least squares on ``|(K / jw + K T1) / I_meas - 1|^2``, each bin
-    weighted by ``1 / f`` (every octave counts the same).
+    fitted in ``band`` by linear least squares on the relative error, each bin weighted by
+    ``1 / f`` (every octave counts the same). ``order=1``: ``K`` and ``T1`` of eq. (17), on
+    ``|(K / jw + K T1) / I_meas - 1|^2``. ``order=2``: :class:`RationalImpedance` by Levy's
+    linearisation with Sanathanan-Koerner reweighting.
 
     Args:
         force: Applied load along the leg, N (positive pulling out), shape (N,).
         displacement: Piston displacement deviation, m, shape (N,).
         dt: Sampling period, s.
-        band: Frequencies (Hz) to fit.
+        band: Frequencies (Hz) to fit (default 0.04-0.4 for order 1, 0.04-2 for order 2).
         nperseg: FFT segment length.
+        order: 1 (eq. (17)) or 2 (:class:`RationalImpedance`).
 
     Raises:
         InvalidParameter: Too short a record for the band, or a fit that is not physical.
     """
+    if order not in (1, 2):
+        raise InvalidParameter("order", order, "use 1 (eq. 17) or 2 (RationalImpedance)")
+    if band is None:
+        band = (0.04, 0.4) if order == 1 else (0.04, 2.0)
     f = np.asarray(force, float).ravel()
     x = np.asarray(displacement, float).ravel()
     if f.shape != x.shape:
@@ -146,6 +199,10 @@ def identify_impedance(force: np.ndarray, displacement: np.ndarray, dt: float, *
         raise InvalidParameter("band", band, "contains fewer than 3 FFT bins; widen it")
     w, m = 2 * np.pi * fq[sel], meas[sel]
     wt = 1 / np.sqrt(w)  # equal weight per octave on linearly spaced FFT bins
+    if order == 2:
+        model2 = _fit_rational(w, m, wt)
+        err = float(np.median(np.abs(model2.response(fq[sel]) / m - 1)))
+        return ImpedanceFit(model2, fq, meas, coh, (float(band[0]), float(band[1])), err)
     A = np.column_stack([1 / (1j * w) / m, 1 / m]) * wt[:, None]
     rows = np.vstack([A.real, A.imag])
     rhs = np.concatenate([wt, np.zeros(len(w))])
@@ -156,6 +213,26 @@ def identify_impedance(force: np.ndarray, displacement: np.ndarray, dt: float, *
     model = LegImpedance(float(k), float(c / k))
     err = float(np.median(np.abs(model.response(fq[sel]) / m - 1)))
     return ImpedanceFit(model, fq, meas, coh, (float(band[0]), float(band[1])), err)
+
+
+def _fit_rational(w: np.ndarray, m: np.ndarray, wt: np.ndarray) -> RationalImpedance:
+    """Levy / Sanathanan-Koerner fit of ``(c2 s^2 + c1 s + c0) / (s (1 + a1 s))`` to ``m``."""
+    s = 1j * w
+    a1 = 0.0
+    for _ in range(8):
+        # c0 + c1 s + c2 s^2 - a1 s^2 m = s m, each row scaled to a relative error
+        scale = wt / np.abs(s * m * (1 + a1 * s))
+        A = np.column_stack([np.ones_like(s), s, s ** 2, -s ** 2 * m]) * scale[:, None]
+        rhs = s * m * scale
+        sol = np.linalg.lstsq(np.vstack([A.real, A.imag]), np.concatenate([rhs.real, rhs.imag]),
+                              rcond=None)[0]
+        c0, c1, c2, a1 = (float(v) for v in sol)
+    try:
+        return RationalImpedance(c2, c1, c0, a1)
+    except InvalidParameter:
+        raise InvalidParameter("force", "record", f"order-2 fit gave c0={c0:.3g}, a1={a1:.3g}: "
+                                                  "not a stable leg; use order=1 or another band"
+                               ) from None
 
 
 def impedance_experiment(params: LegParameters | None = None, *, duration: float = 330.0,

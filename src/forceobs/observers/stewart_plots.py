@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .stewart_contact import ContactPoint
-from .stewart_impedance import ImpedanceFit, LegImpedance
+from .stewart_impedance import ImpedanceFit, LegImpedance, RationalImpedance
 
 
 def _plt():
@@ -19,13 +19,17 @@ def _plt():
     return plt
 
 
-def plot_fig7(fit: ImpedanceFit, paper: LegImpedance, path: str | Path) -> None:
+def plot_fig7(fit: ImpedanceFit, paper: LegImpedance, path: str | Path,
+              rational: RationalImpedance | None = None) -> None:
     """Bode diagram of the identified leg impedance (fig. 7)."""
     plt = _plt()
     sel = (fit.freq > 0.02) & (fit.freq < 20)
     fq = fit.freq[sel]
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for model, style, label in ((fit.impedance, "-", "fit"), (paper, "--", "paper eq. 17")):
+    models = [(fit.impedance, "-", "eq. 17 fit"), (paper, "--", "paper eq. 17")]
+    if rational is not None:
+        models.append((rational, "-.", "2nd-order fit"))
+    for model, style, label in models:
         r = model.response(fq)
         ax1.loglog(fq, np.abs(r), style, label=f"{label}: K={model.K:.3g} N/m, T1={model.T1:.3g} s")
         ax2.semilogx(fq, np.degrees(np.angle(r)), style)
@@ -36,7 +40,7 @@ def plot_fig7(fit: ImpedanceFit, paper: LegImpedance, path: str | Path) -> None:
         ax.grid(True, which="both", alpha=0.3)
     ax1.set_ylabel("|I_mp| (N/m)")
     ax2.set_ylabel("phase (deg)")
-    ax2.set_xlabel("frequency (Hz); shaded: fitted band")
+    ax2.set_xlabel("frequency (Hz); shaded: band of the eq. 17 fit")
     ax1.legend(fontsize=8)
     ax1.set_title("Leg mechanical impedance (fig. 7)")
     fig.tight_layout()
