@@ -12,7 +12,8 @@ set-valued force in each Euler step: the Coulomb torque ``f`` in ``[-Fc, Fc]`` i
 joints which would change direction within the step stop instead (maximal dissipation; the box
 problem ``v+ = v_free - h M^-1 f`` is solved with an active set). This removes the step-size
 chatter of ``Fc sign(v)``. RK4 holds that Coulomb torque over the step; viscous and offset parts
-are evaluated at every stage. Any other friction model is evaluated explicitly.
+are evaluated at every stage, and joints that torque holds end the step at rest. Any other
+friction model is evaluated explicitly.
 """
 
 from __future__ import annotations
@@ -209,8 +210,10 @@ class Plant:
         if not fresh:
             self.update_contact(q, v)
         f = 0.0
+        stuck = None
         if self.coulomb is not None:
-            f, _ = self._coulomb_step(q, v, tau - self.explicit_friction(v), h)
+            f, v_eu = self._coulomb_step(q, v, tau - self.explicit_friction(v), h)
+            stuck = self.sticky & (v_eu == 0.0)   # joints the friction holds over this step
         model, data, fext = self.model, self.data, self.fext
         tf0 = self.explicit_friction(v) + f
 
@@ -229,6 +232,8 @@ class Plant:
         q4, v4 = self._advance(q, v3, h), v + h * k3a
         k4a = acc(q4, v4)
         v_new = v + h / 6.0 * (k1a + 2 * k2a + 2 * k3a + k4a)
+        if stuck is not None and stuck.any():
+            v_new[stuck] = 0.0
         dq = (k1v + 2 * v2 + 2 * v3 + v4) / 6.0
         # restore the start-of-step contact (what a log at this instant shows)
         self.force, self.in_contact = force0, contact0
