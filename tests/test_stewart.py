@@ -15,11 +15,19 @@ from forceobs.cli import main
 from forceobs.errors import ConvergenceError, InvalidParameter
 from forceobs.observers.stewart import estimate_wrench, simulate_platform
 from forceobs.observers.stewart_centre import compliance_centre
-from forceobs.observers.stewart_contact import (contact_free, contact_normal, contact_on_shell,
-                                                shell_point)
+from forceobs.observers.stewart_contact import (
+    contact_free,
+    contact_normal,
+    contact_on_shell,
+    shell_point,
+)
 from forceobs.observers.stewart_demo import smooth_bump
-from forceobs.observers.stewart_impedance import (LegImpedance, RationalImpedance,
-                                                  identify_impedance, impedance_experiment)
+from forceobs.observers.stewart_impedance import (
+    LegImpedance,
+    RationalImpedance,
+    identify_impedance,
+    impedance_experiment,
+)
 from forceobs.observers.stewart_platform import SingularPose, StewartPlatform
 from forceobs.observers.stewart_pneumatic import LegParameters, simulate_legs
 

@@ -28,7 +28,10 @@ TRAVEL = 0.03           # m, limits of the x, y, z chain joints (the stroke limi
 TILT = 0.35             # rad, limits of the phi, theta, psi chain joints
 
 
-def attachment_points() -> tuple[list[tuple[float, float, float]], list[tuple[float, float, float]]]:
+Point = tuple[float, float, float]
+
+
+def attachment_points() -> tuple[list[Point], list[Point]]:
     """Base points (base frame) and plate points (plate frame, its origin at the joint plane)."""
     base, plate = [], []
     for k in range(3):
@@ -70,10 +73,11 @@ def build(shell_offset: float = 0.0) -> str:
            '  <material name="shell"><color rgba="0.5 0.7 0.95 0.25"/></material>',
            '  <link name="base">',
            '    <visual>\n      <origin xyz="0 0 -0.006" rpy="0 0 0"/>',
-           f'      <geometry><cylinder radius="{BASE_RADIUS * 1.1:.6g}" length="0.012"/></geometry>',
+           f'      <geometry><cylinder radius="{BASE_RADIUS * 1.1:.6g}" length="0.012"/>'
+           "</geometry>",
            '      <material name="dark"/>\n    </visual>',
            "  </link>"]
-    out += [_fixed(f"base_{n}", "base", p) for n, p in zip(LEGS, base)]
+    out += [_fixed(f"base_{n}", "base", p) for n, p in zip(LEGS, base, strict=True)]
     chain = [("h_x", "prismatic", "1 0 0", TRAVEL), ("h_y", "prismatic", "0 1 0", TRAVEL),
              ("h_z", "prismatic", "0 0 1", TRAVEL), ("h_phi", "revolute", "0 0 1", TILT),
              ("h_theta", "revolute", "0 1 0", TILT), ("h_psi", "revolute", "1 0 0", TILT)]
@@ -94,7 +98,7 @@ def build(shell_offset: float = 0.0) -> str:
                 "  </link>"]))
         out.append(joint)
         parent = child
-    out += [_fixed(f"plate_{n}", "platform", p) for n, p in zip(LEGS, plate)]
+    out += [_fixed(f"plate_{n}", "platform", p) for n, p in zip(LEGS, plate, strict=True)]
     out.append(_fixed("shell", "platform", (0.0, 0.0, shell_offset)))
     out += ["</robot>"]
     return "\n".join(out) + "\n"
@@ -112,7 +116,8 @@ def main() -> None:
         cc = compliance_centre(StewartPlatform(draft), frame="platform")
     path = here / "stewart6.urdf"
     path.write_text(build(float(cc.offset[2])))
-    print(f"wrote {path}; shell (compliance centre) at z = {cc.offset[2] * 1e3:+.3f} mm in the plate "
+    print(f"wrote {path}; shell (compliance centre) at z = {cc.offset[2] * 1e3:+.3f} mm in the "
+          "plate "
           f"frame, off-diagonal ratio {cc.off_diagonal:.2e}")
 
 

@@ -20,7 +20,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ..errors import InvalidParameter, require_finite
-from .stewart_impedance import LegImpedance, target_response
+from .stewart_impedance import LegImpedance, RationalImpedance, target_response
 from .stewart_platform import StewartPlatform
 from .stewart_pneumatic import LegParameters, PneumaticLegs
 
@@ -65,6 +65,7 @@ class StewartEstimate:
         leg_force: Estimated leg loads, N, (N, 6).
         frame: Frame of the wrench (moment about its origin).
         method: ``"full"`` or ``"diagonal"``.
+        reference: ``"local_world_aligned"``: world axes at the frame origin.
     """
 
     t: np.ndarray
@@ -73,6 +74,7 @@ class StewartEstimate:
     leg_force: np.ndarray
     frame: str
     method: str
+    reference: str = "local_world_aligned"
 
     @property
     def force(self) -> np.ndarray:
@@ -103,7 +105,8 @@ def forward_kinematics_series(platform: StewartPlatform, l: np.ndarray,
 
 
 def estimate_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndarray, l_ref: np.ndarray,
-                    *, impedance: LegImpedance | None = None, frame: str | None = None,
+                    *, impedance: LegImpedance | RationalImpedance | None = None,
+                    frame: str | None = None,
                     method: str = "full", omega_n: float = 8.0, zeta: float = 1.0
                     ) -> StewartEstimate:
     """Applied wrench from the measured legs (eq. (6)-(10)).
@@ -113,7 +116,8 @@ def estimate_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndarray, l_r
         t: Uniformly sampled time, s, (N,).
         l: Measured piston displacements, m, (N, 6).
         l_ref: Reference displacements given to the position controllers, m, (N, 6) or (6,).
-        impedance: Leg impedance (default: eq. (17), K = 6.0e4 N/m, T1 = 0.13 s).
+        impedance: Leg impedance, :class:`LegImpedance` (default: eq. (17), K = 6.0e4 N/m,
+            T1 = 0.13 s) or a :class:`~.stewart_impedance.RationalImpedance`.
         frame: Plate frame to give the wrench at (default: the shell frame).
         method: ``"full"`` (``J^T f_leg`` at the measured pose) or ``"diagonal"`` (eq. (10) with
             only the diagonal of ``J^T J``, as the paper did).

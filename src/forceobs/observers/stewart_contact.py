@@ -208,7 +208,7 @@ def contact_free(wrenches: np.ndarray, *, radius_bounds: tuple[float, float] = (
     lo, hi = (float(v) for v in radius_bounds)
     if not 0 <= lo < hi:
         raise InvalidParameter("radius_bounds", radius_bounds, "need 0 <= lo < hi (m)")
-    fs, ms = zip(*(_split(w, min_force) for w in W))
+    fs, ms = zip(*(_split(w, min_force) for w in W), strict=True)
     F, Mo = np.array(fs), np.array(ms)
     A = np.vstack([-skew(f) for f in F])            # p x f = -[f]x p
     b = Mo.ravel()

@@ -24,12 +24,12 @@ from ..files import atomic_path
 from .stewart import estimate_wrench, simulate_platform
 from .stewart_contact import contact_free, contact_normal, contact_on_shell, shell_point
 from .stewart_impedance import LegImpedance, identify_impedance, impedance_experiment
+from .stewart_platform import StewartPlatform
+from .stewart_pneumatic import LegParameters
 
 #: Impedance models the demo can use: identified eq. (7)-shaped model, identified eq. (17),
 #: eq. (17) with the paper's K and T1.
 IMPEDANCES = ("rational", "eq17-fit", "eq17")
-from .stewart_platform import StewartPlatform
-from .stewart_pneumatic import LegParameters
 
 #: Contact points the paper reports for the three impulses of fig. 9 (alpha, beta in deg).
 PAPER_FIG9 = {20: (125.0, 32.0), 40: (120.0, 42.0), 60: (121.0, 51.0)}
@@ -148,7 +148,7 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
     W9 = np.zeros((len(t9), 6))
     mag9 = np.zeros(len(t9))
     dirs = []
-    for s, g in zip(starts, np.radians(angles_deg)):
+    for s, g in zip(starts, np.radians(angles_deg), strict=True):
         u = -np.array([np.cos(g) * np.cos(a0), np.cos(g) * np.sin(a0), np.sin(g)])
         dirs.append(u)
         m = force * smooth_bump(t9, s, 0.3, 0.0)
@@ -161,7 +161,7 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
     bar.update()
     rows = []
     peaks = []
-    for s, g, u in zip(starts, angles_deg, dirs):
+    for s, g, u in zip(starts, angles_deg, dirs, strict=True):
         win = (t9 >= s) & (t9 < s + 0.6)
         k = int(np.flatnonzero(win)[np.argmax(mag9[win])])
         peaks.append(k)
@@ -236,7 +236,8 @@ def format_summary(s: dict) -> str:
         "T1 = 0.13 s)",
         f"fig. 8 (normal push at alpha = {a:g}, beta = {b:g} deg):",
         f"  force  true {f8['true_force_N']:.2f} N  est {f8['estimated_force_N']:.2f} N "
-        f"({f8['force_error_pct_at_peak']:+.2f} % at peak, max {f8['force_error_pct_max_during_hold']:.2f} % "
+        f"({f8['force_error_pct_at_peak']:+.2f} % at peak, "
+        f"max {f8['force_error_pct_max_during_hold']:.2f} % "
         f"during the hold, {f8['force_error_pct_settled']:.2f} % once settled, 4 T1 into it)",
         f"  contact eq. 16: alpha {f8['alpha_deg_eq16']:.2f}  beta {f8['beta_deg_eq16']:.2f} deg "
         f"(max error {f8['contact_error_deg_max_during_hold']:.3f} deg during the hold)",
@@ -255,7 +256,8 @@ def format_summary(s: dict) -> str:
             f"({r['alpha_deg_eq16']:.1f}, {r['beta_deg_eq16']:.1f}) | "
             f"({r['alpha_deg_paper']:.0f}, {r['beta_deg_paper']:.0f})")
     fr = s["free_radius"]
-    lines.append(f"r free (CasADi, 3 peaks): (a, b) = ({fr['alpha_deg']:.2f}, {fr['beta_deg']:.2f}) deg,"
+    lines.append(f"r free (CasADi, 3 peaks): (a, b) = ({fr['alpha_deg']:.2f}, "
+                 f"{fr['beta_deg']:.2f}) deg,"
                  f" r = {fr['radius_m'] * 1e3:.1f} mm (shell {s['radius_m'] * 1e3:.0f} mm), "
                  f"well posed: {fr['well_posed']}")
     sw = s["free_radius_single_wrench"]

@@ -1,4 +1,4 @@
-"""Mechanical impedance of a position-controlled pneumatic leg (003_601787e99828aefe, eq. (6), (17)).
+"""Mechanical impedance of a position-controlled pneumatic leg (003_601787e99828aefe, eq. 6, 17).
 
 Under position control a leg obeys eq. (6), ``L = alpha Lr - I_mp^-1 F``: the applied load follows
 from the position error through the leg's mechanical impedance. The paper identifies eq. (17),

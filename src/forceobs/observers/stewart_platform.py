@@ -104,7 +104,8 @@ class StewartPlatform:
         self.singular_tol = float(singular_tol)
         home = self.legs(np.zeros(6)).length
         self.retracted_length = (home - stroke / 2 if retracted_length is None
-                                 else np.broadcast_to(np.asarray(retracted_length, float), (6,)).copy())
+                                 else np.broadcast_to(np.asarray(retracted_length, float),
+                                                      (6,)).copy())
         plate = np.array([self.data.oMf[i].translation for i in self.plate_ids])
         centre = self.data.oMf[self.platform_id].translation
         #: Characteristic length (m) that scales rotations in the singularity measure.
@@ -173,7 +174,7 @@ class StewartPlatform:
     def _leg_jacobian_now(self) -> np.ndarray:
         model, data = self.model, self.data
         J = np.empty((6, 6))
-        for i, (bi, pi) in enumerate(zip(self.base_ids, self.plate_ids)):
+        for i, (bi, pi) in enumerate(zip(self.base_ids, self.plate_ids, strict=True)):
             d = data.oMf[pi].translation - data.oMf[bi].translation
             Jd = pin.getFrameJacobian(model, data, pi, LWA)[:3]
             if self._base_moves[i]:  # a base frame on the universe does not move

@@ -91,7 +91,7 @@ def plot_fig9(t: np.ndarray, true: np.ndarray, est: np.ndarray, rows: list[dict]
     th = np.linspace(-0.2, np.pi / 2, 100)
     ax2.plot(radius * np.cos(th), radius * np.sin(th), color="0.6", lw=1, label="shell")
     ph = np.hypot(point[0], point[1])
-    for i, (r, u) in enumerate(zip(rows, dirs)):
+    for i, (r, u) in enumerate(zip(rows, dirs, strict=True)):
         uh = np.hypot(u[0], u[1]) * np.sign(u[0] * point[0] + u[1] * point[1])
         ax2.annotate("", xy=(ph, point[2]), xytext=(ph - 0.08 * uh, point[2] - 0.08 * u[2]),
                      arrowprops={"arrowstyle": "->", "color": f"C{i}"})

@@ -120,14 +120,16 @@ class PneumaticLegs:
         A1, dt = p.area, p.dt
         wn, z = p.omega_n, p.zeta
         # plant x = [p1, l, dl/dt], inputs [u, f_leg]; exact ZOH over one sample
-        Ac = np.array([[-1 / p.Tp, 0.0, -p.Kv / p.Tp], [0.0, 0.0, 1.0], [A1 / p.m, 0.0, -p.b / p.m]])
+        Ac = np.array([[-1 / p.Tp, 0.0, -p.Kv / p.Tp], [0.0, 0.0, 1.0],
+                       [A1 / p.m, 0.0, -p.b / p.m]])
         Bc = np.array([[p.Kp / p.Tp, 0.0], [0.0, 0.0], [0.0, 1.0 / p.m]])
         M = np.zeros((5, 5))
         M[:3, :3], M[:3, 3:] = Ac, Bc
         E = expm(M * dt)
         self._Ad, self._Bd = E[:3, :3], E[:3, 3:]
         # eq. (5.b): position controller
-        self._C = _Filter([wn ** 2 * p.bn * p.Tpn / A1, wn ** 2 * p.bn / A1], [1.0, 2 * z * wn], dt, n)
+        self._C = _Filter([wn ** 2 * p.bn * p.Tpn / A1, wn ** 2 * p.bn / A1], [1.0, 2 * z * wn],
+                          dt, n)
         # mechanical disturbance observer, eq. (3): D = Qk (P1 - (mn s + bn) s L / A1)
         gk2 = p.gk ** 2
         qk_den = [1.0, 2 * p.gk, gk2]
