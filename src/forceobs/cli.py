@@ -25,6 +25,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "pair",
     "flange",
     "stewart",
+    "identify",
+    "excite",
 )
 
 

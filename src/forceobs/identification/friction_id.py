@@ -104,19 +104,24 @@ class FrictionFit:
         """Plain-text table: one row per joint, each parameter with its interval."""
         pct = int(round(100 * self.confidence))
         names = list(self.params)
-        head = f"{'joint':<20}" + "".join(f"{p + f' [{pct}% CI]':>30}" for p in names) + \
-            f"{'rms N m':>10}{'v range rad/s':>18}{'n':>7}"
+        cell = 32
+        head = f"{'joint':<22}" + "".join(f"{f'{p}  [{pct}% CI]':<{cell}}" for p in names) + \
+            f"{'rms N m':>9}  {'v range rad/s':<14}{'n':>6}"
         rows = [head]
         for j, jn in enumerate(self.joint_names):
-            cells = "".join(f"{self.params[p][j]:>10.4g} [{self.ci_low[p][j]:>8.4g},"
-                            f"{self.ci_high[p][j]:>8.4g}]" for p in names)
+            cells = "".join(
+                f"{f'{self.params[p][j]:.4g}  [{self.ci_low[p][j]:.3g}, {self.ci_high[p][j]:.3g}]':<{cell}}"
+                for p in names)
             lo, hi = self.velocity_range[j]
-            rows.append(f"{jn:<20}{cells}{self.residual_rms[j]:>10.3g}"
-                        f"{f'{lo:.2f}..{hi:.2f}':>18}{int(self.samples[j]):>7}")
+            rows.append(f"{jn:<22}{cells}{self.residual_rms[j]:>9.3g}  "
+                        f"{f'{lo:+.2f}..{hi:+.2f}':<14}{int(self.samples[j]):>6}")
+        units = {"Fc": "N m", "Fv": "N m s/rad", "F0": "N m", "Fs": "N m", "vs": "rad/s",
+                 "phi1": "N m", "phi2": "s/rad", "phi3": "rad/s"}
+        rows.append("units: " + ", ".join(f"{p} {units.get(p, '')}" for p in names))
         if self.inertia is not None:
             i = self.inertia
             rows.append(f"rigid body: {i.rank} of {i.structural_rank} base parameters excited "
-                        f"({i.n_params} in the URDF), condition number {i.condition:.3g}")
+                        f"({i.n_params} in the model), condition number {i.condition:.3g}")
         return "\n".join(rows)
 
     def to_dict(self) -> dict[str, Any]:

@@ -1,0 +1,221 @@
+"""Friction identifier against logs from an independent forward simulation with known friction.
+
+The ground truth is simulated here: Pinocchio ABA, explicit midpoint (RK2) steps of 1 ms, a
+computed-torque PD around an excitation trajectory, the torque held over each step (zoh, as the
+identifier assumes) and a known friction model. Nothing of the identifier is reused in it.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import forceobs
+from forceobs.cli import main
+from forceobs.identification.excitation import FourierTrajectory, design_excitation
+from forceobs.identification.friction_id import identify_friction
+from forceobs.identification.momentum_id import identify_friction_momentum
+
+NOISE = (1e-4, 2e-3, 0.05)  # q rad, v rad/s, tau N m (encoder, velocity estimate, torque sensor)
+
+
+def simulate_free(robot, traj, duration, friction, *, dt=1e-3, wn=30.0, noise=None, seed=0,
+                  tau_ext=None):
+    """Free-motion log: RK2 plant, computed-torque PD on ``traj``; tau[k] held over the step."""
+    model = robot.model
+    data = model.createData()
+    n = int(round(duration / dt)) + 1
+    t = np.arange(n) * dt
+    qr, vr, ar = traj.sample(t)
+    q, v = qr[0].copy(), vr[0].copy()
+    Q, V, T = (np.empty((n, robot.nv)) for _ in range(3))
+    E = np.zeros((n, robot.nv))
+    for k in range(n):
+        Q[k], V[k] = q, v
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        tau = M @ (ar[k] + wn**2 * (qr[k] - q) + 2 * wn * (vr[k] - v)) + \
+            pin.nonLinearEffects(model, data, q, v)
+        T[k] = tau
+        ext = tau_ext(t[k]) if tau_ext is not None else np.zeros(robot.nv)
+        E[k] = ext
+        a1 = pin.aba(model, data, q, v, tau + ext - friction.torque(v))
+        qm, vm = q + 0.5 * dt * v, v + 0.5 * dt * a1
+        a2 = pin.aba(model, data, qm, vm, tau + ext - friction.torque(vm))
+        q, v = q + dt * vm, v + dt * a2
+    if noise is not None:
+        rng = np.random.default_rng(seed)
+        Q = Q + rng.normal(0, noise[0], Q.shape)
+        V = V + rng.normal(0, noise[1], V.shape)
+        T = T + rng.normal(0, noise[2], T.shape)
+    contact = np.abs(E).sum(1) > 0 if tau_ext is not None else None
+    return forceobs.JointLog(t, Q, V, T, tau_ext=E if tau_ext is not None else None,
+                             contact=contact, joint_names=robot.dof_names)
+
+
+_TRAJ: dict[str, FourierTrajectory] = {}
+
+
+def excitation(robot, seed=0) -> FourierTrajectory:
+    key = f"{robot.name}-{seed}"
+    if key not in _TRAJ:
+        _TRAJ[key] = design_excitation(robot, period=4.0, harmonics=3, samples=60, maxiter=3,
+                                       seed=seed).trajectory
+    return _TRAJ[key]
+
+
+@pytest.fixture(scope="module")
+def ulna_logs(ulna7):
+    traj = excitation(ulna7)
+    clean = simulate_free(ulna7, traj, 4.0, ulna7.friction)
+    noisy = simulate_free(ulna7, traj, 4.0, ulna7.friction, noise=NOISE, seed=1)
+    return clean, noisy
+
+
+@pytest.fixture(scope="module")
+def panda_logs(panda):
+    traj = excitation(panda)
+    clean = simulate_free(panda, traj, 4.0, panda.friction)
+    noisy = simulate_free(panda, traj, 4.0, panda.friction, noise=NOISE, seed=1)
+    return clean, noisy
+
+
+def rel_err(fit, truth, name):
+    return np.abs(fit.params[name] - getattr(truth, name)) / getattr(truth, name)
+
+
+def coverage(fit, truth):
+    inside = []
+    for p in ("Fc", "Fv"):
+        x = getattr(truth, p)
+        inside.append((fit.ci_low[p] <= x) & (x <= fit.ci_high[p]))
+    return np.concatenate(inside)
+
+
+@pytest.mark.parametrize("name", ["ulna7", "panda"])
+def test_clean_log_within_two_percent(name, ulna_logs, panda_logs, ulna7, panda) -> None:
+    robot, (clean, _) = (ulna7, ulna_logs) if name == "ulna7" else (panda, panda_logs)
+    fit = identify_friction(robot, clean)
+    assert rel_err(fit, robot.friction, "Fc").max() < 0.02
+    assert rel_err(fit, robot.friction, "Fv").max() < 0.02
+    np.testing.assert_allclose(fit.params["F0"], robot.friction.F0, atol=0.02)
+    # the velocity range covers the excitation (90 % of the limits)
+    assert (fit.velocity_range[:, 1] > 1.0).all() and (fit.velocity_range[:, 0] < -1.0).all()
+
+
+@pytest.mark.parametrize("name", ["ulna7", "panda"])
+def test_noisy_log_inside_own_intervals(name, ulna_logs, panda_logs, ulna7, panda) -> None:
+    robot, (_, noisy) = (ulna7, ulna_logs) if name == "ulna7" else (panda, panda_logs)
+    fit = identify_friction(robot, noisy)
+    inside = coverage(fit, robot.friction)
+    # 95 % intervals: with 14 parameters, at most one may miss by chance, and not by much
+    assert inside.sum() >= 13, inside
+    for p in ("Fc", "Fv"):
+        half = fit.ci_high[p] - fit.params[p]
+        assert (np.abs(fit.params[p] - getattr(robot.friction, p)) < 1.5 * half).all()
+    assert (fit.stderr["Fc"] > 0).all() and (fit.residual_rms > 0).all()
+
+
+def test_with_inertia_recovers_friction_despite_a_wrong_urdf(ulna7, ulna_logs) -> None:
+    clean, _ = ulna_logs
+    wrong = ulna7.copy()
+    for j in range(1, wrong.model.njoints):
+        I = wrong.model.inertias[j]
+        wrong.model.inertias[j] = pin.Inertia(1.3 * I.mass, I.lever * 0.9, I.inertia * 1.3)
+    wrong.dynamics.invalidate()
+    naive = identify_friction(wrong, clean)
+    fit = identify_friction(wrong, clean, with_inertia=True)
+    assert rel_err(naive, ulna7.friction, "Fc").max() > 0.05  # the wrong URDF does show
+    assert rel_err(fit, ulna7.friction, "Fc").max() < 0.02
+    assert rel_err(fit, ulna7.friction, "Fv").max() < 0.02
+    assert fit.inertia.rank == fit.inertia.structural_rank == 48
+    assert fit.inertia.n_params == 10 * 7 + 7
+    assert 1 < fit.inertia.condition < 1e3
+    assert "base parameters excited" in fit.table()
+
+
+def test_momentum_method_needs_no_acceleration(ulna7, ulna_logs, panda, panda_logs) -> None:
+    for robot, (clean, noisy) in ((ulna7, ulna_logs), (panda, panda_logs)):
+        fit = identify_friction_momentum(robot, clean)
+        assert rel_err(fit, robot.friction, "Fc").max() < 0.02
+        assert rel_err(fit, robot.friction, "Fv").max() < 0.02
+    fit = identify_friction_momentum(ulna7, ulna_logs[1])
+    assert coverage(fit, ulna7.friction).sum() >= 12
+
+
+def test_bad_logs_raise_clear_errors(ulna7, ulna_logs) -> None:
+    clean, _ = ulna_logs
+    with pytest.raises(forceobs.LogError, match="samples"):
+        identify_friction(ulna7, clean.slice(0, 20))
+    still = forceobs.JointLog(clean.t, np.tile(clean.q[0], (len(clean), 1)),
+                              np.zeros_like(clean.v), clean.tau)
+    with pytest.raises(forceobs.LogError, match="never moves"):
+        identify_friction(ulna7, still)
+    with pytest.raises(forceobs.LogError, match="never moves"):
+        identify_friction_momentum(ulna7, still)
+    with pytest.raises(forceobs.InvalidParameter, match="model"):
+        identify_friction(ulna7, clean, model="lugre")
+
+
+def _write_npz(path: Path, log: forceobs.JointLog, **override) -> None:
+    arrays = {"t": log.t, "q": log.q, "v": log.v, "tau": log.tau,
+              "joint_names": np.array(log.joint_names)}
+    arrays.update(override)
+    np.savez(path, **arrays)
+
+
+def test_cli_identify_writes_json_that_the_observer_loads(tmp_path, ulna7, ulna_logs,
+                                                          capsys) -> None:
+    _, noisy = ulna_logs
+    log_path = tmp_path / "free.npz"
+    noisy.save(log_path)
+    out = tmp_path / "friction.json"
+    assert main(["identify", str(log_path), "--robot", "ulna7", "--out", str(out)]) == 0
+    table = capsys.readouterr().out
+    assert "Fc  [95% CI]" in table and "joint7" in table
+    data = json.loads(out.read_text())
+    assert data["kind"] == "coulomb-viscous" and "identification" in data
+    model = forceobs.load_friction(str(out), ulna7)
+    np.testing.assert_allclose(model.Fc, 3.0, rtol=0.02)
+    lo, hi = data["identification"]["joints"]["joint1"]["Fc_ci"]
+    assert lo < model.Fc[0] < hi
+    est = tmp_path / "est.npz"
+    assert main(["observe", str(log_path), "--robot", "ulna7", "--friction", str(out),
+                 "--out", str(est)]) == 0
+
+
+def test_cli_bad_logs_exit_2_without_output(tmp_path, ulna_logs, capsys) -> None:
+    clean, _ = ulna_logs
+    out = tmp_path / "f.json"
+    cases = {
+        "short.npz": clean.slice(0, 20),
+        "still.npz": forceobs.JointLog(clean.t, np.tile(clean.q[0], (len(clean), 1)),
+                                       np.zeros_like(clean.v), clean.tau),
+    }
+    for name, log in cases.items():
+        log.save(tmp_path / name)
+    bad_v = clean.v.copy()
+    bad_v[100, 2] = np.nan
+    _write_npz(tmp_path / "nan.npz", clean, v=bad_v)
+    for name in ("short.npz", "still.npz", "nan.npz", "missing.npz"):
+        capsys.readouterr()
+        rc = main(["identify", str(tmp_path / name), "--robot", "ulna7", "--out", str(out)])
+        err = capsys.readouterr().err
+        assert rc == 2, name
+        assert err.startswith("forceobs: error:") and err.count("\n") == 1, err
+        assert not out.exists()
+    assert "row 100" in _run_cli_nan(tmp_path, out)
+
+
+def _run_cli_nan(tmp_path, out) -> str:
+    proc = subprocess.run([sys.executable, "-m", "forceobs", "identify", str(tmp_path / "nan.npz"),
+                           "--robot", "ulna7", "--out", str(out)], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    return proc.stderr
