@@ -25,7 +25,7 @@ def sinusoid(robot, T=0.4, dt=1e-3, amp=0.4, w=6.0):
 def energy(robot, q, v):
     m, d = robot.model, robot.model.createData()
     return np.array([pin.computeKineticEnergy(m, d, qi, vi) + pin.computePotentialEnergy(m, d, qi)
-                     for qi, vi in zip(q, v)])
+                     for qi, vi in zip(q, v, strict=True)])
 
 
 def test_free_motion_energy_bookkeeping(ulna7):
@@ -60,8 +60,9 @@ def test_box_friction_matches_a_bounded_qp():
         v_free = rng.normal(scale=0.01, size=5)
         fmax = rng.uniform(0.5, 4.0, size=5)
         f = _box_friction(A, v_free, fmax, np.ones(5, bool), np.sign(v_free))
-        ref = minimize(lambda x: 0.5 * x @ A @ x - x @ v_free, np.zeros(5),
-                       jac=lambda x: A @ x - v_free, bounds=list(zip(-fmax, fmax)),
+        ref = minimize(lambda x, A=A, b=v_free: 0.5 * x @ A @ x - x @ b, np.zeros(5),
+                       jac=lambda x, A=A, b=v_free: A @ x - b,
+                       bounds=list(zip(-fmax, fmax, strict=True)),
                        method="L-BFGS-B", options={"ftol": 1e-15, "gtol": 1e-12})
         np.testing.assert_allclose(f, ref.x, atol=1e-6)
         v_new = v_free - A @ f

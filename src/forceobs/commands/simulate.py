@@ -1,4 +1,4 @@
-"""``forceobs simulate``: run the wiping-task simulator and write the joint log with ground truth."""
+"""``forceobs simulate``: run the wiping-task simulator, write the joint log with ground truth."""
 
 from __future__ import annotations
 

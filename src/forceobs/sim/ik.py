@@ -74,7 +74,7 @@ def solve_ik(robot, frame: int, positions: np.ndarray, rotation: np.ndarray | No
         if i >= 2 and model.nq == model.nv:   # predict along the path: fewer iterations
             q = 2.0 * out[i - 1] - out[i - 2]
         limit = max_iter * (10 if i == 0 else 1)
-        for it in range(limit):
+        for _ in range(limit):
             pin.framesForwardKinematics(model, data, q)
             oMf = data.oMf[frame]
             e = np.empty(m)

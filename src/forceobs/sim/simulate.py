@@ -273,4 +273,4 @@ def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub
     log = JointLog(ref.t.copy(), Qm, Vm, TAUm, TEXT, W, C, ref.phase.copy(),
                    joint_names=robot.dof_names, frame=robot.model.frames[fid].name,
                    settings=settings)
-    return SimResult(log, ref, dict(zip(gains, R)), plant.stick_steps, FI)
+    return SimResult(log, ref, dict(zip(gains, R, strict=True)), plant.stick_steps, FI)
