@@ -137,7 +137,7 @@ class SweepSettings:
     def part_key(self, trajectory: str, parameter: str) -> dict[str, Any]:
         """What the results of one trajectory and parameter depend on."""
         d = self.to_dict()
-        for k in ("trajectories", "parameters", "mape_limit", "joint"):
+        for k in ("trajectories", "parameters", "mape_limit"):
             d.pop(k)
         d.update(trajectory=trajectory, parameter=parameter, sim=self.sim_key(trajectory),
                  part_version=PART_VERSION)
