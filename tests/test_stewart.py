@@ -13,12 +13,12 @@ from scipy import signal
 import forceobs
 from forceobs.cli import main
 from forceobs.errors import ConvergenceError, InvalidParameter
-from forceobs.observers.stewart import estimate_wrench, simulate_platform
+from forceobs.observers.stewart import estimate_stewart_wrench, simulate_stewart
 from forceobs.observers.stewart_centre import compliance_centre
 from forceobs.observers.stewart_contact import (
-    contact_free,
-    contact_normal,
-    contact_on_shell,
+    shell_contact,
+    shell_contact_free,
+    shell_contact_normal,
     shell_point,
 )
 from forceobs.observers.stewart_demo import smooth_bump
@@ -126,28 +126,28 @@ def test_contact_point_from_a_known_force(rng) -> None:
         g = np.radians(g)
         f = -15 * np.array([np.cos(g) * np.cos(np.radians(120)),
                             np.cos(g) * np.sin(np.radians(120)), np.sin(g)])
-        cp = contact_on_shell(np.hstack([f, np.cross(R, f)]), r)
+        cp = shell_contact(np.hstack([f, np.cross(R, f)]), r)
         assert abs(cp.alpha_deg - 120) < 1e-6 and abs(cp.beta_deg - 42) < 1e-6
     n = R / r
-    cp = contact_normal(np.hstack([-10 * n, 0, 0, 0]), r)
+    cp = shell_contact_normal(np.hstack([-10 * n, 0, 0, 0]), r)
     assert abs(cp.alpha_deg - 120) < 1e-9 and abs(cp.beta_deg - 42) < 1e-9
     with pytest.raises(InvalidParameter, match="no contact point"):
-        contact_on_shell(np.zeros(6), r)
+        shell_contact(np.zeros(6), r)
     with pytest.raises(InvalidParameter):
-        contact_normal(np.array([0.1, 0, 0, 0, 0, 0]), r)
+        shell_contact_normal(np.array([0.1, 0, 0, 0, 0, 0]), r)
 
 
 def test_free_radius_least_squares_and_ill_posed_cases() -> None:
     P = shell_point(np.radians(-30), np.radians(25), 0.12)
     dirs = [np.array([-1.0, 0.3, -0.4]), np.array([-0.5, 0.6, -0.9]), np.array([-0.8, -0.2, -1.0])]
     W = np.array([np.hstack([d, np.cross(P, d)]) * 10 for d in dirs])
-    cp = contact_free(W, radius_bounds=(0.0, 0.3))
+    cp = shell_contact_free(W, radius_bounds=(0.0, 0.3))
     assert cp.well_posed
     np.testing.assert_allclose(cp.point, P, atol=1e-6)
-    one = contact_free(W[0], radius_bounds=(0.0, 0.3))
+    one = shell_contact_free(W[0], radius_bounds=(0.0, 0.3))
     assert not one.well_posed
     centre = np.array([np.hstack([d, 0, 0, 0]) * 10 for d in dirs])   # forces through the centre
-    assert not contact_free(centre, radius_bounds=(0.0, 0.3)).well_posed
+    assert not shell_contact_free(centre, radius_bounds=(0.0, 0.3)).well_posed
 
 
 def test_impedance_force_and_identification_on_synthetic_data(rng) -> None:
@@ -208,28 +208,28 @@ def test_normal_push_gives_magnitude_and_contact_point(platform: StewartPlatform
     n = shell_point(a, b, 1.0)
     mag = 20 * smooth_bump(t, 0.5, 0.5, 2.0)
     W = np.column_stack([-mag[:, None] * n, np.zeros((len(t), 3))])   # through the centre
-    run = simulate_platform(platform, t, W)
-    est = estimate_wrench(platform, run.t, run.l, run.l_ref)          # eq. (17) defaults
+    run = simulate_stewart(platform, t, W)
+    est = estimate_stewart_wrench(platform, run.t, run.l, run.l_ref)          # eq. (17) defaults
     settled = (t > 1.0 + 4 * 0.13) & (mag > 19.99)
     assert np.max(np.abs(est.magnitude[settled] / mag[settled] - 1)) < 0.02
     k = int(np.argmax(mag))
-    cp = contact_normal(est.wrench[k], r)
+    cp = shell_contact_normal(est.wrench[k], r)
     assert abs(cp.alpha_deg - 120) < 1 and abs(cp.beta_deg - 42) < 1
     # a push at 20 deg elevation, same point: beta from eq. (12)-(14) with r fixed
     g = np.radians(20)
     u = -np.array([np.cos(g) * np.cos(a), np.cos(g) * np.sin(a), np.sin(g)])
     W2 = np.column_stack([mag[:, None] * u, np.cross(r * n, mag[:, None] * u)])
-    est2 = estimate_wrench(platform, t, simulate_platform(platform, t, W2).l, run.l_ref)
-    cp2 = contact_on_shell(est2.wrench[k], r)
+    est2 = estimate_stewart_wrench(platform, t, simulate_stewart(platform, t, W2).l, run.l_ref)
+    cp2 = shell_contact(est2.wrench[k], r)
     assert abs(cp2.alpha_deg - 120) < 1 and abs(cp2.beta_deg - 42) < 1
     # the leg model identified on the simulated leg (fig. 7, eq. (7) shape): whole push within 2 %
     _, f_id, x_id = impedance_experiment(duration=170.0)
     model = identify_impedance(f_id, x_id, dt, order=2).impedance
-    est3 = estimate_wrench(platform, run.t, run.l, run.l_ref, impedance=model)
+    est3 = estimate_stewart_wrench(platform, run.t, run.l, run.l_ref, impedance=model)
     push = mag > 10
     assert np.max(np.abs(est3.magnitude[push] / mag[push] - 1)) < 0.02
     with pytest.raises(InvalidParameter, match="method"):
-        estimate_wrench(platform, run.t, run.l, run.l_ref, method="nope")
+        estimate_stewart_wrench(platform, run.t, run.l, run.l_ref, method="nope")
 
 
 def test_registry_and_cli(tmp_path) -> None:

@@ -9,7 +9,7 @@ applied wrench follows from the position errors (eq. (6)-(10)):
   (``method="full"``), or the paper's eq. (10) ``F_m = I_mp diag(J^T J) (H - alpha Hr)`` with the
   off-diagonal terms of ``J^T J`` dropped at the compliance centre (``method="diagonal"``).
 
-:func:`simulate_platform` produces the legs' positions under an applied wrench with the pneumatic
+:func:`simulate_stewart` produces the legs' positions under an applied wrench with the pneumatic
 leg model of :mod:`.stewart_pneumatic` for the estimator to work on.
 """
 
@@ -104,11 +104,12 @@ def forward_kinematics_series(platform: StewartPlatform, l: np.ndarray,
     return out
 
 
-def estimate_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndarray, l_ref: np.ndarray,
-                    *, impedance: LegImpedance | RationalImpedance | None = None,
-                    frame: str | None = None,
-                    method: str = "full", omega_n: float = 8.0, zeta: float = 1.0
-                    ) -> StewartEstimate:
+def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndarray,
+                            l_ref: np.ndarray, *,
+                            impedance: LegImpedance | RationalImpedance | None = None,
+                            frame: str | None = None, method: str = "full",
+                            omega_n: float = 8.0, zeta: float = 1.0
+                            ) -> StewartEstimate:
     """Applied wrench from the measured legs (eq. (6)-(10)).
 
     Args:
@@ -156,9 +157,9 @@ def estimate_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndarray, l_r
     return StewartEstimate(t, W, h, f_leg, name, method)
 
 
-def simulate_platform(platform: StewartPlatform, t: np.ndarray, wrench: np.ndarray, *,
-                      params: LegParameters | None = None, h_ref: np.ndarray | None = None,
-                      frame: str | None = None) -> StewartRun:
+def simulate_stewart(platform: StewartPlatform, t: np.ndarray, wrench: np.ndarray, *,
+                     params: LegParameters | None = None, h_ref: np.ndarray | None = None,
+                     frame: str | None = None) -> StewartRun:
     """Legs under an applied wrench, each leg position-controlled (eq. (1)-(5)).
 
     The plate is taken as massless (its inertia is lumped into each leg's ``m``; its weight is

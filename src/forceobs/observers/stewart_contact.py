@@ -5,13 +5,13 @@ comes from one force ``f`` at the contact point ``R = r [cos(b) cos(a), cos(b) s
 (azimuth ``a`` = alpha, elevation ``b`` = beta), so ``m = R x f`` (eq. (12)). Three ways to get the
 point:
 
-* :func:`contact_normal`: the force is normal to the shell, so it passes through the centre and
-  the direction alone gives ``(alpha, beta)`` (eq. (16)). Our ``f`` is the force *applied*
-  (pointing into the shell), the outward normal is ``-f / |f|``;
-* :func:`contact_on_shell`: fixed ``r``, Gauss-Newton with the pseudo-inverse of the 3x2 Jacobian
+* :func:`shell_contact_normal`: the force is normal to the shell, so it passes through the
+  centre and the direction alone gives ``(alpha, beta)`` (eq. (16)). Our ``f`` is the force
+  *applied* (pointing into the shell), the outward normal is ``-f / |f|``;
+* :func:`shell_contact`: fixed ``r``, Gauss-Newton with the pseudo-inverse of the 3x2 Jacobian
   ``J_e = d(R x f)/d(alpha, beta)`` (eq. (13)-(14), with the slip of eq. (14) fixed), started from
   both points where the line of action meets the shell; the entry point (``R . f < 0``) wins;
-* :func:`contact_free`: ``r`` free too, a constrained least squares in CasADi over one or more
+* :func:`shell_contact_free`: ``r`` free too, a constrained least squares in CasADi over one or more
   wrenches. One wrench only fixes the line of action (the 3x3 problem of eq. (12) has rank 2, the
   "irregular" Jacobian of the paper), so it needs wrenches with different directions applied at
   the same point; it reports when the problem is ill-posed (parallel forces, or forces through
@@ -29,7 +29,7 @@ from ..spatial import skew
 
 
 @dataclass(frozen=True)
-class ContactPoint:
+class ShellContact:
     """A contact point on (or near) the shell.
 
     Attributes:
@@ -39,7 +39,7 @@ class ContactPoint:
         point: The point, m, world axes relative to the shell centre, shape (3,).
         residual: ``|R x f - m|`` (N m) left over (largest over the wrenches used).
         iterations: Solver iterations (0 for the direct formula).
-        well_posed: False when the data do not determine the point (see :func:`contact_free`).
+        well_posed: False when the data do not determine the point (see :func:`shell_contact_free`).
         condition: Ratio of the smallest to the largest singular value of the moment equations
             that determine the point (1 best, 0 undetermined); ``nan`` where not used.
     """
@@ -86,8 +86,8 @@ def _angles(p: np.ndarray) -> tuple[float, float]:
     return float(np.arctan2(p[1], p[0])), float(np.arctan2(p[2], np.hypot(p[0], p[1])))
 
 
-def contact_normal(wrench: np.ndarray, radius: float, *, min_force: float = 0.5
-                   ) -> ContactPoint:
+def shell_contact_normal(wrench: np.ndarray, radius: float, *, min_force: float = 0.5
+                         ) -> ShellContact:
     """Contact point for a force normal to the shell, eq. (16), from the force alone.
 
     Args:
@@ -102,7 +102,7 @@ def contact_normal(wrench: np.ndarray, radius: float, *, min_force: float = 0.5
     n = -f / np.linalg.norm(f)
     a, b = _angles(n)
     p = radius * n
-    return ContactPoint(a, b, float(radius), p, float(np.linalg.norm(np.cross(p, f) - m)))
+    return ShellContact(a, b, float(radius), p, float(np.linalg.norm(np.cross(p, f) - m)))
 
 
 def _moment_jacobian(alpha: float, beta: float, radius: float, f: np.ndarray) -> np.ndarray:
@@ -127,9 +127,9 @@ def _gauss_newton(alpha: float, beta: float, radius: float, f: np.ndarray, m: np
     return alpha, beta, res, max_iter
 
 
-def contact_on_shell(wrench: np.ndarray, radius: float, *, guess: tuple[float, float] | None = None,
-                     min_force: float = 0.5, tol: float = 1e-12, max_iter: int = 50
-                     ) -> ContactPoint:
+def shell_contact(wrench: np.ndarray, radius: float, *, guess: tuple[float, float] | None = None,
+                  min_force: float = 0.5, tol: float = 1e-12, max_iter: int = 50
+                  ) -> ShellContact:
     """Contact point on a shell of fixed radius from force and moment, eq. (12)-(14).
 
     Gauss-Newton ``[a, b] <- [a, b] - J_e^+ (R(a, b) x f - m)``. Without ``guess`` it starts from
@@ -139,7 +139,8 @@ def contact_on_shell(wrench: np.ndarray, radius: float, *, guess: tuple[float, f
     Args:
         wrench: Applied wrench at the shell centre, world axes (N, N m), shape (6,).
         radius: Shell radius, m.
-        guess: Initial ``(alpha, beta)`` in rad (e.g. :func:`contact_normal`'s), one start only.
+        guess: Initial ``(alpha, beta)`` in rad (e.g. from :func:`shell_contact_normal`), one
+            start only.
         min_force: Forces not above this (N) have no contact point.
         tol: Step size (rad) that ends the iteration.
         max_iter: Iterations before :class:`ConvergenceError`.
@@ -172,13 +173,13 @@ def contact_on_shell(wrench: np.ndarray, radius: float, *, guess: tuple[float, f
     a = float(np.arctan2(np.sin(a), np.cos(a)))
     Je = _moment_jacobian(a, b, radius, f)
     s = np.linalg.svd(Je, compute_uv=False)
-    return ContactPoint(a, float(b), float(radius), p, res, it, True,
+    return ShellContact(a, float(b), float(radius), p, res, it, True,
                         float(s[-1] / s[0]) if s[0] > 0 else 0.0)
 
 
-def contact_free(wrenches: np.ndarray, *, radius_bounds: tuple[float, float] = (0.0, 1.0),
-                 min_force: float = 0.5, min_condition: float = 0.05, min_radius: float = 1e-3
-                 ) -> ContactPoint:
+def shell_contact_free(wrenches: np.ndarray, *,
+                       radius_bounds: tuple[float, float] = (0.0, 1.0), min_force: float = 0.5,
+                       min_condition: float = 0.05, min_radius: float = 1e-3) -> ShellContact:
     """Contact point with the radius free: constrained least squares over wrenches (CasADi).
 
     Solves ``min_p sum_k |p x f_k - m_k|^2`` subject to ``r_lo <= |p| <= r_hi`` and
@@ -234,5 +235,5 @@ def contact_free(wrenches: np.ndarray, *, radius_bounds: tuple[float, float] = (
     r = float(np.linalg.norm(pt))
     a, bb = _angles(pt) if r > 0 else (float("nan"), float("nan"))
     ok = condition >= min_condition and r >= min_radius
-    return ContactPoint(a, bb, r, pt, res, int(solver.stats().get("iter_count", 0)), bool(ok),
+    return ShellContact(a, bb, r, pt, res, int(solver.stats().get("iter_count", 0)), bool(ok),
                         condition)

@@ -21,8 +21,8 @@ import numpy as np
 
 from ..errors import InvalidParameter
 from ..files import atomic_path
-from .stewart import estimate_wrench, simulate_platform
-from .stewart_contact import contact_free, contact_normal, contact_on_shell, shell_point
+from .stewart import estimate_stewart_wrench, simulate_stewart
+from .stewart_contact import shell_contact, shell_contact_free, shell_contact_normal, shell_point
 from .stewart_impedance import LegImpedance, identify_impedance, impedance_experiment
 from .stewart_platform import StewartPlatform
 from .stewart_pneumatic import LegParameters
@@ -103,8 +103,8 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
     t8 = np.arange(int(round(6.0 / dt))) * dt
     mag8 = force * smooth_bump(t8, 1.0, 0.5, 2.0)
     W8 = np.array([_wrench_at_centre(point, -m * normal) for m in mag8])
-    run8 = simulate_platform(platform, t8, W8, params=params)
-    est8 = estimate_wrench(platform, run8.t, run8.l, run8.l_ref, impedance=model)
+    run8 = simulate_stewart(platform, t8, W8, params=params)
+    est8 = estimate_stewart_wrench(platform, run8.t, run8.l, run8.l_ref, impedance=model)
     bar.update()
     k8 = int(np.argmax(mag8))
     hold = mag8 > 0.999 * force
@@ -112,20 +112,20 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
     pushing8 = mag8 > 0.5 * force
     by_model = {}
     for name, imp in models.items():
-        rel = estimate_wrench(platform, run8.t, run8.l, run8.l_ref, impedance=imp).magnitude
+        rel = estimate_stewart_wrench(platform, run8.t, run8.l, run8.l_ref, impedance=imp).magnitude
         rel = rel / np.maximum(mag8, 1e-12) - 1
         by_model[name] = {"K": imp.K, "T1": imp.T1,
                           "error_pct_at_peak": float(100 * rel[k8]),
                           "error_pct_max_during_hold": float(100 * np.max(np.abs(rel[hold]))),
                           "error_pct_max_above_half_force": float(
                               100 * np.max(np.abs(rel[pushing8])))}
-    cp8 = contact_normal(est8.wrench[k8], radius)
-    gn8 = contact_on_shell(est8.wrench[k8], radius)
+    cp8 = shell_contact_normal(est8.wrench[k8], radius)
+    gn8 = shell_contact(est8.wrench[k8], radius)
     pushing = est8.magnitude > 0.1 * force
     a8 = np.full(len(t8), np.nan)
     b8 = np.full(len(t8), np.nan)
     for k in np.flatnonzero(pushing):
-        c = contact_normal(est8.wrench[k], radius)
+        c = shell_contact_normal(est8.wrench[k], radius)
         a8[k], b8[k] = c.alpha_deg, c.beta_deg
     fig8 = {
         "true_force_N": float(mag8[k8]),
@@ -154,9 +154,9 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
         m = force * smooth_bump(t9, s, 0.3, 0.0)
         mag9 += m
         W9 += np.array([_wrench_at_centre(point, mi * u) for mi in m])
-    run9 = simulate_platform(platform, t9, W9, params=params)
-    est9 = estimate_wrench(platform, run9.t, run9.l, run9.l_ref, impedance=model)
-    dia9 = estimate_wrench(platform, run9.t, run9.l, run9.l_ref, impedance=model,
+    run9 = simulate_stewart(platform, t9, W9, params=params)
+    est9 = estimate_stewart_wrench(platform, run9.t, run9.l, run9.l_ref, impedance=model)
+    dia9 = estimate_stewart_wrench(platform, run9.t, run9.l, run9.l_ref, impedance=model,
                            method="diagonal")
     bar.update()
     rows = []
@@ -165,9 +165,9 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
         win = (t9 >= s) & (t9 < s + 0.6)
         k = int(np.flatnonzero(win)[np.argmax(mag9[win])])
         peaks.append(k)
-        ours = contact_on_shell(est9.wrench[k], radius)
-        diag = contact_on_shell(dia9.wrench[k], radius)
-        eq16 = contact_normal(est9.wrench[k], radius)
+        ours = shell_contact(est9.wrench[k], radius)
+        diag = shell_contact(dia9.wrench[k], radius)
+        eq16 = shell_contact_normal(est9.wrench[k], radius)
         fdir = est9.force[k] / np.linalg.norm(est9.force[k])
         pa, pb = PAPER_FIG9.get(int(round(g)), (float("nan"), float("nan")))
         rows.append({
@@ -180,8 +180,8 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
             "alpha_deg_eq16": eq16.alpha_deg, "beta_deg_eq16": eq16.beta_deg,
             "alpha_deg_paper": pa, "beta_deg_paper": pb,
         })
-    free = contact_free(est9.wrench[peaks], radius_bounds=(0.0, 2 * radius))
-    single = contact_free(est9.wrench[peaks[0]], radius_bounds=(0.0, 2 * radius))
+    free = shell_contact_free(est9.wrench[peaks], radius_bounds=(0.0, 2 * radius))
+    single = shell_contact_free(est9.wrench[peaks[0]], radius_bounds=(0.0, 2 * radius))
     bar.update()
     bar.close()
     summary = {

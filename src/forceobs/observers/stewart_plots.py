@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .stewart_contact import ContactPoint
+from .stewart_contact import ShellContact
 from .stewart_impedance import ImpedanceFit, LegImpedance, RationalImpedance
 
 
@@ -73,7 +73,7 @@ def plot_fig8(t: np.ndarray, true: np.ndarray, est: np.ndarray, alpha: np.ndarra
 
 
 def plot_fig9(t: np.ndarray, true: np.ndarray, est: np.ndarray, rows: list[dict],
-              free: ContactPoint, radius: float, point: np.ndarray, dirs: list[np.ndarray],
+              free: ShellContact, radius: float, point: np.ndarray, dirs: list[np.ndarray],
               path: str | Path) -> None:
     """Magnitudes of the impulses and the estimated contact points (fig. 9 b, c)."""
     plt = _plt()
