@@ -26,6 +26,7 @@ PLATE_MASS = 1.2        # kg (visual and inertial only; the estimator does not u
 LEGS = "abcdef"
 TRAVEL = 0.03           # m, limits of the x, y, z chain joints (the stroke limits come first)
 TILT = 0.35             # rad, limits of the phi, theta, psi chain joints
+SHELL_RADIUS = 0.15     # m, the spherical shell (visual only; the estimators take r as an argument)
 
 
 Point = tuple[float, float, float]
@@ -99,7 +100,11 @@ def build(shell_offset: float = 0.0) -> str:
         out.append(joint)
         parent = child
     out += [_fixed(f"plate_{n}", "platform", p) for n, p in zip(LEGS, plate, strict=True)]
-    out.append(_fixed("shell", "platform", (0.0, 0.0, shell_offset)))
+    out.append(_fixed("shell", "platform", (0.0, 0.0, shell_offset)).replace(
+        '  <link name="shell"/>',
+        f'  <link name="shell">\n    <visual>\n      <geometry>'
+        f'<sphere radius="{SHELL_RADIUS:.6g}"/></geometry>\n'
+        '      <material name="shell"/>\n    </visual>\n  </link>'))
     out += ["</robot>"]
     return "\n".join(out) + "\n"
 

@@ -147,5 +147,10 @@
     <child link="shell"/>
     <origin xyz="0 0 -0.000777818003" rpy="0 0 0"/>
   </joint>
-  <link name="shell"/>
+  <link name="shell">
+    <visual>
+      <geometry><sphere radius="0.15"/></geometry>
+      <material name="shell"/>
+    </visual>
+  </link>
 </robot>
