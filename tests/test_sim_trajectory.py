@@ -71,3 +71,16 @@ def test_unreachable_table_gives_a_clear_error(ulna7):
     far = Table(origin=[2.0, 0.0, 0.3])
     with pytest.raises(ConvergenceError, match="move the table"):
         plan_reference(ulna7, builtin_task("wipe1"), far, 10.0, 1e-3)
+
+
+def test_other_robots_get_a_reachable_table():
+    import forceobs
+
+    robot = forceobs.load_robot("ur5")
+    table = default_table(robot)
+    ref = plan_reference(robot, builtin_task("wipe1", robot), table, 10.0, 1e-3)
+    pos, rot = robot.dynamics.frame_placement_batch(ref.q[::25])
+    np.testing.assert_allclose(pos, ref.x[::25], atol=1e-6)
+    np.testing.assert_allclose(rot[:, :, 2] @ table.normal, -1.0, atol=1e-6)
+    corners = table.to_table(ref.x[ref.phase == 3])[:, :2]
+    assert np.abs(corners).max() > 0.05                 # a real wipe, not a degenerate one

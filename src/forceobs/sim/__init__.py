@@ -11,6 +11,7 @@ from .control import ComputedTorque
 from .ik import plan_reference, solve_ik, start_posture
 from .integrate import INTEGRATORS, Plant
 from .noise import NOISE_PRESETS, Noise, parse_noise
+from .setup import robot_setup
 from .simulate import SimResult, default_table, run_simulation, simulate, simulate_reference
 from .trajectory import BUILTIN_TASKS, PHASES, Reference, WipingTask, builtin_task, min_jerk
 
@@ -31,6 +32,7 @@ __all__ = [
     "min_jerk",
     "parse_noise",
     "plan_reference",
+    "robot_setup",
     "rotation_about_z",
     "run_simulation",
     "simulate",

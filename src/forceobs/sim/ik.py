@@ -20,19 +20,14 @@ from scipy.interpolate import CubicSpline
 
 from ..errors import ConvergenceError, InvalidParameter
 from .contact import Table
-from .trajectory import SETUPS, Reference, WipingTask
+from .trajectory import Reference, WipingTask
 
 
 def start_posture(robot) -> np.ndarray:  # noqa: ANN001
-    """A bent, well-conditioned start guess: the built-in one, else mid-range of the limits."""
-    setup = SETUPS.get(robot.name)
-    if setup is not None and len(setup.posture) == robot.nq:
-        return np.array(setup.posture, float)
-    lo, hi = robot.lower_limits, robot.upper_limits
-    q = robot.neutral()
-    ok = np.isfinite(lo) & np.isfinite(hi) & (hi - lo < 20)
-    q[ok] = 0.5 * (lo[ok] + hi[ok])
-    return q
+    """IK start guess and null-space posture: the robot's set-up (built-in or automatic)."""
+    from .setup import robot_setup
+
+    return np.array(robot_setup(robot).posture, float)
 
 
 def solve_ik(robot, frame: int, positions: np.ndarray, rotation: np.ndarray | None,  # noqa: ANN001

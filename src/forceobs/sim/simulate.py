@@ -22,10 +22,10 @@ from ..log import JointLog
 from ..robot import ROBOTS
 from .contact import Table, rotation_about_z
 from .control import ComputedTorque
-from .ik import plan_reference, start_posture
+from .ik import plan_reference
 from .integrate import INTEGRATORS, Plant
 from .noise import Noise, parse_noise
-from .trajectory import PHASES, SETUPS, Reference, WipingTask, builtin_task
+from .trajectory import PHASES, Reference, WipingTask, builtin_task
 
 
 @dataclass
@@ -57,16 +57,13 @@ def resolve_friction(spec: Any, robot) -> FrictionModel | None:  # noqa: ANN001
     return load_friction(spec, robot)
 
 
-def default_table(robot, frame: str | int | None = None,  # noqa: ANN001
-                  posture: np.ndarray | None = None) -> Table:
-    """The built-in table for ``robot``; for other robots one 0.15 m below the start tool pose."""
-    setup = SETUPS.get(robot.name)
-    if setup is not None:
-        return Table(origin=setup.table_origin, rotation=rotation_about_z(setup.table_yaw),
-                     size=setup.table_size)
-    q = start_posture(robot) if posture is None else np.asarray(posture, float)
-    p = robot.dynamics.frame_placement(q, frame).translation
-    return Table(origin=p - np.array([0.0, 0.0, 0.15]), size=(0.6, 0.6))
+def default_table(robot, frame: str | int | None = None) -> Table:  # noqa: ANN001
+    """The table of ``robot``'s set-up: built-in (ulna7, panda) or placed automatically."""
+    from .setup import robot_setup
+
+    setup = robot_setup(robot, frame)
+    return Table(origin=setup.table_origin, rotation=rotation_about_z(setup.table_yaw),
+                 size=setup.table_size)
 
 
 def _robot_id(robot) -> str:  # noqa: ANN001
@@ -103,7 +100,7 @@ def run_simulation(robot, trajectory: str | WipingTask = "wipe1", *,  # noqa: AN
     if not isinstance(task, WipingTask):
         raise InvalidParameter("trajectory", trajectory, "use wipe1, wipe2 or a WipingTask")
     fid = robot.frame_id(frame)
-    table = default_table(robot, fid, posture) if table is None else table
+    table = default_table(robot, fid) if table is None else table
     ref = plan_reference(robot, task, table, force, control_dt, frame=fid, posture=posture)
     settings = {"trajectory": task.name if isinstance(trajectory, str) else task.to_dict(),
                 "task": task.to_dict(), "force": float(force), "table": table.to_dict(),

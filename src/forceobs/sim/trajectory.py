@@ -186,9 +186,11 @@ class BuiltinSetup:
     posture: tuple[float, ...]
     table_size: tuple[float, float] = (0.6, 0.6)
     half_span: float = 0.10
+    height: float = 0.10
 
 
-#: Per-robot choices: tables well inside the workspace, away from singularities.
+#: Hand-picked set-ups: tables well inside the workspace, away from singularities (other robots
+#: get one placed automatically by :func:`forceobs.sim.setup.robot_setup`).
 SETUPS: dict[str, BuiltinSetup] = {
     "ulna7": BuiltinSetup((0.36, 0.0, 0.25), 0.0, (0.0, 0.5, 0.0, 1.6, 0.0, 1.04, 0.0)),
     "panda": BuiltinSetup((0.50, 0.0, 0.20), 0.0, (0.0, -0.2, 0.0, -2.2, 0.0, 2.0, 0.785)),
@@ -201,7 +203,8 @@ def builtin_task(name: str, robot: Any = None) -> WipingTask:
     """One of the built-in wiping tasks (thesis fig. 4.1: two wiping directions).
 
     ``wipe1`` wipes along the table diagonal from (-s, -s) to (+s, +s), ``wipe2`` along the
-    other diagonal from (+s, -s) to (-s, +s), with ``s`` = 0.1 m (``robot`` picks ``s``).
+    other diagonal from (+s, -s) to (-s, +s), with ``s`` = 0.1 m; with ``robot``, ``s`` and the
+    start height come from its set-up (:func:`forceobs.sim.setup.robot_setup`).
 
     Raises:
         InvalidParameter: Unknown task name (lists the built-in ones).
@@ -210,9 +213,14 @@ def builtin_task(name: str, robot: Any = None) -> WipingTask:
     if key not in BUILTIN_TASKS:
         raise InvalidParameter("trajectory", name, f"use one of {', '.join(BUILTIN_TASKS)}, or "
                                                    "a WipingTask / JSON file with waypoints")
-    s = SETUPS.get(getattr(robot, "name", ""), BuiltinSetup((0, 0, 0), 0.0, ())).half_span
+    s, height = 0.10, 0.10
+    if robot is not None:
+        from .setup import robot_setup
+
+        setup = robot_setup(robot)
+        s, height = setup.half_span, setup.height
     pts = [[-s, -s], [s, s]] if key == "wipe1" else [[s, -s], [-s, s]]
-    return WipingTask(np.array(pts), name=key)
+    return WipingTask(np.array(pts), height=height, name=key)
 
 
 @dataclass

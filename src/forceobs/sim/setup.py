@@ -1,0 +1,108 @@
+"""Where the built-in tasks put the table, and the start posture, for any robot.
+
+``ulna7`` and ``panda`` have hand-picked set-ups (:data:`~forceobs.sim.trajectory.SETUPS`). For
+any other robot (a registry name or a URDF) :func:`robot_setup` places the table itself: it
+estimates the reach from sampled configurations, tries a small grid of table positions in front
+of the arm and below its shoulder, and keeps the one where the tool reaches the wipe square's
+corners (pointing into the table when the arm has 6 or more joints) with the best-conditioned
+Jacobian and a margin to the joint limits. The result is cached per robot and frame.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ForceobsError, InvalidParameter
+from .contact import Table, rotation_about_z
+from .trajectory import SETUPS, BuiltinSetup
+
+_CACHE: dict[tuple, BuiltinSetup] = {}
+
+
+def mid_posture(robot) -> np.ndarray:  # noqa: ANN001
+    """Mid-range of the finite joint limits (neutral elsewhere)."""
+    lo, hi = robot.lower_limits, robot.upper_limits
+    q = robot.neutral()
+    ok = np.isfinite(lo) & np.isfinite(hi) & (hi - lo < 20)
+    q[ok] = 0.5 * (lo[ok] + hi[ok])
+    return q
+
+
+def robot_setup(robot, frame: str | int | None = None) -> BuiltinSetup:  # noqa: ANN001
+    """The built-in set-up of ``robot``, or one placed automatically (cached).
+
+    Raises:
+        InvalidParameter: No table position of the search grid is reachable; pass your own
+            ``Table`` and ``posture``.
+    """
+    fixed = SETUPS.get(robot.name)
+    if fixed is not None and len(fixed.posture) == robot.nq:
+        return fixed
+    fid = robot.frame_id(frame)
+    key = (robot.name, str(robot.urdf_path), fid, robot.nq)
+    if key not in _CACHE:
+        _CACHE[key] = _auto_setup(robot, fid)
+    return _CACHE[key]
+
+
+def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
+    from .ik import solve_ik
+
+    model, data = robot.model, robot.model.createData()
+    lo, hi = robot.lower_limits, robot.upper_limits
+    lo_s = np.where(np.isfinite(lo), lo, -np.pi)
+    hi_s = np.where(np.isfinite(hi), hi, np.pi)
+    rng = np.random.default_rng(0)
+    q_mid = mid_posture(robot)
+    pin.framesForwardKinematics(model, data, q_mid)
+    base = data.oMi[1].translation.copy()
+    shoulder = data.oMi[min(2, model.njoints - 1)].translation.copy()
+    tool_mid = data.oMf[fid].translation.copy()
+    reach = 0.0
+    if robot.nq == robot.nv:
+        for q in rng.uniform(lo_s, hi_s, size=(300, robot.nq)):
+            pin.framesForwardKinematics(model, data, q)
+            reach = max(reach, float(np.linalg.norm(data.oMf[fid].translation - base)))
+    reach = max(reach, float(np.linalg.norm(tool_mid - base)), 1e-3)
+    heading = tool_mid[:2] - base[:2]
+    yaw = float(np.arctan2(heading[1], heading[0])) if np.linalg.norm(heading) > 1e-6 else 0.0
+    R_yaw = rotation_about_z(yaw)
+    s = min(0.10, 0.12 * reach)
+    height = min(0.10, 0.15 * reach)
+    down = np.diag([1.0, -1.0, -1.0]) if robot.nv >= 6 else None
+    m = 6 if down is not None else 3
+    corners = np.array([[-s, -s], [s, s], [s, -s], [-s, s]])
+    best: tuple[float, BuiltinSetup] | None = None
+    for psi in (0.0, 0.5 * np.pi, np.pi, -0.5 * np.pi):     # tool headings about the normal
+        for d, dz in [(d, dz) for d in (0.45, 0.55, 0.35, 0.65) for dz in (-0.3, -0.1, -0.5)]:
+            origin = shoulder + R_yaw @ np.array([d * reach, 0.0, 0.0])
+            origin[2] = shoulder[2] + dz * reach
+            table = Table(origin=origin, rotation=R_yaw, size=(max(4 * s, 0.1),) * 2)
+            pts = [table.to_world([0, 0, height])]
+            for c in corners:
+                pts += [table.to_world([c[0], c[1], height]), table.to_world([c[0], c[1], 0.0])]
+            rot = None if down is None else R_yaw @ rotation_about_z(psi) @ down
+            try:
+                Q = solve_ik(robot, fid, np.array(pts), rot, q_mid, q_mid, max_iter=300)
+            except ForceobsError:
+                continue
+            margin = float(np.min(np.minimum(Q - lo, hi - Q)))
+            if margin < 0.05:
+                continue
+            sigma = min(np.linalg.svd(pin.computeFrameJacobian(
+                model, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:m],
+                compute_uv=False)[-1] for q in Q)
+            score = float(sigma) * min(1.0, margin / 0.3)
+            if best is None or score > best[0]:
+                best = (score, BuiltinSetup(tuple(float(x) for x in origin), yaw,
+                                            tuple(float(x) for x in Q[0]), (4 * s, 4 * s), s,
+                                            height))
+        if best is not None or down is None:
+            break
+    if best is None:
+        raise InvalidParameter(
+            "table", f"automatic for {robot.name!r}",
+            "no table position in front of the arm is reachable with the tool pointing down; "
+            "pass table=Table(origin=..., rotation=...) and posture=... (CLI: --table FILE)")
+    return best[1]
