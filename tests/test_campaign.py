@@ -108,3 +108,11 @@ def test_cli_campaign_errors(argv, word, spec, tmp_path, capsys) -> None:  # noq
     assert main(["campaign", *argv, "--quiet", "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and word in err
+
+
+def test_existing_scheduler_address(spec, in_process) -> None:  # noqa: ANN001
+    from dask.distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        assert run_campaign(spec, scheduler=cluster.scheduler_address) == in_process
