@@ -106,8 +106,12 @@ class Table:
         """
         return self.kernel()(np.asarray(position, float), np.asarray(velocity, float))[0]
 
-    def kernel(self):  # noqa: ANN201 - returns a closure tuned for the simulation loop
-        """A fast ``(p, v) -> (force (3,), in_contact)`` for the simulation inner loop."""
+    def kernel(self, zero: np.ndarray | None = None):  # noqa: ANN201 - a closure for the loop
+        """A fast ``(p, v) -> (force (3,), in_contact)`` for the simulation inner loop.
+
+        Off contact it returns the array ``zero`` itself (default a new zero array), so callers
+        can test ``force is zero`` instead of comparing values.
+        """
         R = self.rotation
         nx, ny, nz = (float(c) for c in R[:, 2])
         ax, ay, az = (float(c) for c in R[:, 0])
@@ -116,7 +120,8 @@ class Table:
         hx, hy = 0.5 * self.size[0], 0.5 * self.size[1]
         k, alpha, lam = float(self.stiffness), float(self.exponent), float(self.damping)
         mu_s, mu_k, vs2 = float(self.mu_s), float(self.mu_k), float(self.slip_velocity) ** 2
-        zero = np.zeros(3)
+        if zero is None:
+            zero = np.zeros(3)
 
         def contact(p: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, bool]:
             px, py, pz = p.tolist()

@@ -45,7 +45,8 @@ class Plant:
         self.frame = frame
         self.joint = model.frames[frame].parentJoint
         self.jMf = model.frames[frame].placement
-        self.contact = table.kernel() if table is not None else None
+        self._zero3 = np.zeros(3)
+        self.contact = table.kernel(self._zero3) if table is not None else None
         if table is not None:
             n_, o_ = table.normal, table.origin.copy()
             self._height = lambda p: float(n_ @ (p - o_))
@@ -54,7 +55,6 @@ class Plant:
         for _ in range(model.njoints):
             self.fext.append(pin.Force.Zero())
         self._zero_force = pin.Force.Zero()
-        self._zero3 = np.zeros(3)
         self.same_space = model.nq == model.nv
         self.friction = friction
         self.coulomb = None
