@@ -175,7 +175,7 @@ def test_perturbation_errors(ulna7) -> None:  # noqa: ANN001
 @pytest.fixture(scope="module")
 def study(ulna7, arm_log, tmp_path_factory):  # noqa: ANN001, ANN201
     out = tmp_path_factory.mktemp("sweep")
-    s = SweepSettings(trajectories=("mine",), parameters=("coulomb", "offset"),
+    s = SweepSettings(trajectories=("mine",), parameters=("coulomb",),
                       levels=(-4.0, -2.0, 0.0, 2.0, 4.0), window_margin=0.05)
     res = run_sweep(s, out, logs={"mine": arm_log}, robot=ulna7)
     summ = write_report(res, out, processes=2, run_html=False)
@@ -187,7 +187,6 @@ def test_study_numbers(study, ulna7) -> None:  # noqa: ANN001
     pr = res.trajectories["mine"].parameters["coulomb"]
     assert pr.targets == ulna7.dof_names + ["all"] and pr.how == "superposition"
     assert pr.force_mae.shape == (8, 5, 3)
-    assert res.trajectories["mine"].parameters["offset"].how == "brute-force"
     zero = list(pr.levels).index(0.0)
     ideal = res.trajectories["mine"].ideal
     np.testing.assert_allclose(pr.force_mae[:, zero], np.broadcast_to(ideal.force_mae, (8, 3)))
@@ -253,8 +252,10 @@ def test_interrupted_report_leaves_nothing(study, tmp_path, monkeypatch) -> None
 
 
 def test_exact_rerun_agrees(ulna7, arm_log) -> None:  # noqa: ANN001
-    s = SweepSettings(trajectories=("mine",), parameters=("viscous",), levels=(-5.0, 5.0),
-                      window_margin=0.05, exact_rerun=True)
+    s = SweepSettings(trajectories=("mine",), parameters=("viscous", "offset"),
+                      levels=(-5.0, 5.0), window_margin=0.05, exact_rerun=True)
     res = run_sweep(s, None, logs={"mine": arm_log}, robot=ulna7)
     pr = res.trajectories["mine"].parameters["viscous"]
     assert pr.how == "brute-force" and pr.rerun_deviation < 1e-9
+    off = res.trajectories["mine"].parameters["offset"]
+    assert off.how == "brute-force" and off.unit == "mm" and off.targets == ["x", "y", "z", "all"]

@@ -84,13 +84,17 @@ def test_cli_resume_reuses_simulation_and_parts(simulated_run, monkeypatch, caps
 
 def test_cli_options_with_a_log(sim_log, tmp_path, capsys) -> None:  # noqa: ANN001
     out = tmp_path / "opts"
-    assert main(["sweep", "--log", str(sim_log), "--parameter", "coulomb,payload",
+    assert main(["sweep", "--log", str(sim_log), "--parameter", "payload,mass",
                  "--levels=-4,0,4", "--window", "1.5:3.5", "--joint", "joint3",
                  "--quiet", "--jobs", "1", "--out", str(out)]) == 0
     summ = json.loads((out / "summary.json").read_text())
-    assert summ["settings"]["parameters"] == ["coulomb", "payload"]
+    assert summ["settings"]["parameters"] == ["payload", "mass"]
     assert summ["settings"]["window"] == [1.5, 3.5]
-    assert summ["parts"]["wipe1"]["coulomb"]["featured"] == "joint3"
+    assert summ["parts"]["wipe1"]["mass"]["featured"] == "joint3"
+    # a payload error shows in z as its weight: S_z about 1 kg x g per 100 %
+    s_z = next(r["S"] for r in summ["sensitivity"] if r["parameter"] == "payload"
+               and r["axis"] == "z" and r["metric"] == "mae")
+    assert s_z == pytest.approx(9.81 / 100, rel=0.1)
     w = summ["ideal"]["wipe1"]["mape_window_s"]
     assert w[0] >= 1.5 and w[1] <= 3.5
     # the nominal run's browser view, or a note saying why it was skipped
