@@ -109,7 +109,7 @@ def _scaled(traj: FourierTrajectory, center, half, vlim, alim, t_check) -> Fouri
     q, v, acc = traj.sample(t_check)
     dq = np.abs(q - center).max(0)
     s = np.min(np.stack([half / np.maximum(dq, 1e-12), vlim / np.maximum(np.abs(v).max(0), 1e-12),
-                         alim / np.maximum(np.abs(acc).max(0), 1e-12)]), axis=0)
+                         alim / np.maximum(np.abs(acc).max(0), 1e-12)]), axis=0) * (1 - 1e-3)
     return FourierTrajectory(center.copy(), traj.a * s[:, None], traj.b * s[:, None],
                              traj.period, traj.joint_names)
 
@@ -144,7 +144,8 @@ def design_excitation(robot: Robot, *, period: float = 10.0, harmonics: int = 5,
     center, half, vlim, alim = _limits(robot, margin, a_max)
     base = structural_base_columns(robot)
     t = np.arange(samples) * period / samples
-    t_check = np.linspace(0, period, 8 * samples, endpoint=False)
+    # dense enough that the peaks between check points exceed the limits by < 1e-3 (relative)
+    t_check = np.linspace(0, period, max(8 * samples, 256 * harmonics), endpoint=False)
     rng = np.random.default_rng(seed)
     names = robot.dof_names
 

@@ -107,5 +107,11 @@ def condition_number(A: np.ndarray) -> float:
     norms = np.linalg.norm(A, axis=0)
     if (norms == 0).any():
         return float("inf")
-    s = np.linalg.svd(A / norms, compute_uv=False)
+    An = A / norms
+    if An.shape[0] > 4 * An.shape[1]:
+        # tall: eigenvalues of the small Gram matrix (exact enough below cond ~ 1e7, and far
+        # cheaper than the SVD of the tall matrix)
+        lam = np.linalg.eigvalsh(An.T @ An)
+        return float(np.sqrt(lam[-1] / lam[0])) if lam[0] > 1e-14 * lam[-1] else float("inf")
+    s = np.linalg.svd(An, compute_uv=False)
     return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")

@@ -1,0 +1,58 @@
+"""Fourier excitation: derivatives, limits, conditioning and the `forceobs excite` command."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import forceobs
+from forceobs.cli import main
+from forceobs.identification.excitation import FourierTrajectory, design_excitation
+
+
+def test_fourier_derivatives_by_finite_differences() -> None:
+    rng = np.random.default_rng(0)
+    traj = FourierTrajectory(np.array([0.1, -0.2]), rng.normal(size=(2, 3)),
+                             rng.normal(size=(2, 3)), 2.5)
+    t = np.linspace(0, 5, 20001)
+    q, v, a = traj.sample(t)
+    h = t[1] - t[0]
+    np.testing.assert_allclose(np.gradient(q, h, axis=0)[1:-1], v[1:-1], atol=1e-6)
+    np.testing.assert_allclose(np.gradient(v, h, axis=0)[1:-1], a[1:-1], atol=1e-5)
+    # periodic, centred on q0
+    np.testing.assert_allclose(traj.sample([0.0])[0], traj.sample([2.5])[0], atol=1e-12)
+    np.testing.assert_allclose(q[t < 2.5].mean(0), [0.1, -0.2], atol=1e-3)
+
+
+def test_design_respects_limits_and_improves_conditioning(panda) -> None:
+    ex = design_excitation(panda, period=4.0, harmonics=2, samples=30, maxiter=2, a_max=8.0)
+    q, v, a = ex.trajectory.sample(np.linspace(0, 4, 4001))
+    lo, hi = panda.lower_limits, panda.upper_limits
+    mid, half = 0.5 * (lo + hi), 0.45 * (hi - lo)
+    assert (np.abs(q - mid) <= half + 1e-9).all()
+    assert (np.abs(v) <= 0.9 * panda.velocity_limits + 1e-9).all()
+    assert (np.abs(a) <= 8.0 + 1e-9).all()
+    # every joint reaches one of its limits (the amplitude is used, not wasted)
+    used = np.max(np.stack([np.abs(q - mid).max(0) / half,
+                            np.abs(v).max(0) / (0.9 * panda.velocity_limits),
+                            np.abs(a).max(0) / 8.0]), axis=0)
+    np.testing.assert_allclose(used, 1.0, rtol=3e-3)
+    assert ex.condition <= ex.initial_condition
+    assert ex.condition < 500 and ex.base_rank == 48
+
+
+def test_cli_excite_writes_a_log_the_identifier_reads(tmp_path, ulna7, capsys) -> None:
+    out = tmp_path / "exc.npz"
+    rc = main(["excite", "--robot", "ulna7", "--period", "3", "--harmonics", "2",
+               "--samples", "30", "--maxiter", "1", "--out", str(out)])
+    assert rc == 0
+    assert "condition number" in capsys.readouterr().out
+    log = forceobs.load_log(out, ulna7)
+    traj = FourierTrajectory.from_dict(log.settings["trajectory"])
+    q, v, a = traj.sample(log.t)
+    np.testing.assert_allclose(log.q, q)
+    np.testing.assert_allclose(np.load(out)["a"], a)
+    # tau is the rigid-body feedforward M a + C v + g of the reference
+    k = 123
+    np.testing.assert_allclose(log.tau[k], ulna7.dynamics.inverse_dynamics(q[k], v[k], a[k]),
+                               atol=1e-9)
+    assert main(["excite", "--robot", "ulna7", "--period", "-1", "--out", str(out)]) == 2

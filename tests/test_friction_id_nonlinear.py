@@ -1,0 +1,53 @@
+"""Nonlinear friction shapes (CasADi) recovered from simulated logs with known parameters."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_friction_id import NOISE, excitation, simulate_free
+
+import forceobs
+from forceobs.friction_models import GazSigmoid, TanhFriction
+from forceobs.identification.friction_id import identify_friction
+
+
+@pytest.fixture(scope="module")
+def gaz_logs(panda):
+    truth = forceobs.load_friction("panda-gaz2019", panda)
+    traj = excitation(panda)
+    return truth, simulate_free(panda, traj, 4.0, truth), \
+        simulate_free(panda, traj, 4.0, truth, noise=NOISE, seed=3)
+
+
+def test_gaz_fit_recovers_the_published_parameters(panda, gaz_logs) -> None:
+    truth, clean, _ = gaz_logs
+    fit = identify_friction(panda, clean, model="gaz")
+    assert isinstance(fit.model, GazSigmoid)
+    np.testing.assert_allclose(fit.params["phi1"], truth.phi1, rtol=0.01)
+    np.testing.assert_allclose(fit.params["phi2"], truth.phi2, rtol=0.02)
+    np.testing.assert_allclose(fit.params["phi3"], truth.phi3, atol=1e-3)
+    v = np.linspace(-2, 2, 41)[:, None].repeat(7, 1)
+    np.testing.assert_allclose(fit.model.torque(v), truth.torque(v), atol=5e-3)
+
+
+def test_gaz_fit_with_noise_stays_close(panda, gaz_logs) -> None:
+    truth, _, noisy = gaz_logs
+    fit = identify_friction(panda, noisy, model="gaz")
+    np.testing.assert_allclose(fit.params["phi1"], truth.phi1, rtol=0.03)
+    np.testing.assert_allclose(fit.params["phi3"], truth.phi3, atol=6e-3)
+    # the friction curve itself (what the observer uses) within 0.02 N m
+    v = np.linspace(-2, 2, 41)[:, None].repeat(7, 1)
+    np.testing.assert_allclose(fit.model.torque(v), truth.torque(v), atol=0.02)
+    inside = (fit.ci_low["phi1"] <= truth.phi1) & (truth.phi1 <= fit.ci_high["phi1"])
+    assert inside.sum() >= 5
+
+
+def test_tanh_fit_on_ulna7(ulna7) -> None:
+    names = ulna7.dof_names
+    truth = TanhFriction(names, np.full(7, 3.0), np.full(7, 3.0), np.full(7, 0.05))
+    log = simulate_free(ulna7, excitation(ulna7), 3.0, truth)
+    fit = identify_friction(ulna7, log, model="tanh")
+    np.testing.assert_allclose(fit.params["Fc"], 3.0, rtol=0.02)
+    np.testing.assert_allclose(fit.params["Fv"], 3.0, rtol=0.02)
+    # the smoothing velocity is set by the few samples in the fast transition near reversals
+    np.testing.assert_allclose(fit.params["vs"], 0.05, rtol=0.15)
