@@ -4,10 +4,13 @@ At every control instant ``t_k`` the controller measures ``q, v`` and the contac
 ``tau_ext`` (known in simulation, as eq. 2.4 assumes) and holds::
 
     tau = M(q) (a_ref + Kp (q_ref - q) + Kd (v_ref - v)) + C(q, v) v + g(q)
-          + tau_f(v_ref) - tau_ext
+          + tau_f(v) - tau_ext
 
-over ``[t_k, t_k+1)`` (zero-order hold). The friction model is fed forward on the reference
-velocity, which does not chatter when a joint stops; ``Kp = w^2``, ``Kd = 2 zeta w``.
+over ``[t_k, t_k+1)`` (zero-order hold), ``Kp = w^2``, ``Kd = 2 zeta w``. The friction model
+is evaluated on the measured velocity by default (a joint at rest gets no Coulomb push; this
+gave the smallest observer error of the three variants tried on the wiping task with
+exact-sign friction); ``"reference"`` uses ``v_ref``, ``"hybrid"`` the measured velocity but
+``sign(v_ref)`` for a joint at rest.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ class ComputedTorque:
         bandwidth: PD natural frequency ``w`` in rad/s.
         damping_ratio: PD damping ratio ``zeta``.
         contact_feedforward: Subtract the measured ``tau_ext`` (eq. 2.4).
+        friction_feedforward: ``"measured"``, ``"reference"`` or ``"hybrid"`` (see above).
     """
 
     model: pin.Model
@@ -47,6 +51,9 @@ class ComputedTorque:
         self.data = self.model.createData()
         self.kp = self.bandwidth ** 2
         self.kd = 2.0 * self.damping_ratio * self.bandwidth
+        if self.friction_feedforward not in ("measured", "reference", "hybrid"):
+            raise InvalidParameter("friction_feedforward", self.friction_feedforward,
+                                   "use measured, reference or hybrid")
         self._same_space = self.model.nq == self.model.nv
 
     def torque(self, q: np.ndarray, v: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray,
