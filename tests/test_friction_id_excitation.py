@@ -56,3 +56,15 @@ def test_cli_excite_writes_a_log_the_identifier_reads(tmp_path, ulna7, capsys) -
     np.testing.assert_allclose(log.tau[k], ulna7.dynamics.inverse_dynamics(q[k], v[k], a[k]),
                                atol=1e-9)
     assert main(["excite", "--robot", "ulna7", "--period", "-1", "--out", str(out)]) == 2
+
+
+def test_cli_excite_simulate_identify_loop(tmp_path, ulna7, capsys) -> None:
+    """excite -> the project's simulator (forceobs.sim, RK4) -> identify, all from the CLI."""
+    ref, meas, out = tmp_path / "ref.npz", tmp_path / "meas.npz", tmp_path / "f.json"
+    assert main(["excite", "--robot", "ulna7", "--period", "3", "--harmonics", "3",
+                 "--samples", "40", "--maxiter", "2", "--out", str(ref), "--simulate", str(meas),
+                 "--sim-dt", "1e-3", "--integrator", "rk4"]) == 0
+    assert main(["identify", str(meas), "--robot", "ulna7", "--out", str(out)]) == 0
+    fit = forceobs.load_friction(str(out), ulna7)
+    np.testing.assert_allclose(fit.Fc, ulna7.friction.Fc, rtol=0.02)
+    np.testing.assert_allclose(fit.Fv, ulna7.friction.Fv, rtol=0.02)

@@ -31,6 +31,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--friction", default=None,
                    help="add this friction's feedforward to tau (preset or JSON; default none)")
     p.add_argument("--out", type=Path, required=True, help="trajectory log to write (.npz/.csv)")
+    p.add_argument("--simulate", type=Path, default=None, metavar="LOG",
+                   help="also run the trajectory through the simulator (forceobs.sim, free "
+                        "motion) and write the measured log here, ready for forceobs identify")
+    p.add_argument("--sim-friction", default="robot",
+                   help="true friction of the simulated robot (preset or JSON; 'robot')")
+    p.add_argument("--integrator", choices=("euler", "rk4"), default="rk4",
+                   help="simulator integrator (rk4: its O(h) bias stays below 0.1 %% of Fv)")
+    p.add_argument("--sim-dt", type=float, default=1e-4, help="simulator plant step in s")
+    p.add_argument("--noise", default=None, help="simulator measurement noise (see simulate)")
     p.set_defaults(func=run)
 
 
@@ -62,6 +71,19 @@ def run(args: argparse.Namespace) -> int:
             np.savez(fh, **arrays)
     else:
         log.save(args.out)
+    if args.simulate is not None:
+        from ..sim import simulate_reference
+
+        if args.simulate.suffix.lower() not in (".npz", ".csv"):
+            raise InvalidParameter("--simulate", str(args.simulate), "use a .npz or .csv name")
+        _, _, acc = ex.trajectory.sample(log.t)
+        meas = simulate_reference(robot, log.t, log.q, log.v, acc, dt=args.sim_dt,
+                                  friction=args.sim_friction, integrator=args.integrator,
+                                  noise=args.noise, seed=args.seed)
+        meas.settings["trajectory"] = ex.trajectory.to_dict()
+        meas.save(args.simulate)
+        print(f"wrote {args.simulate} (simulated, {args.integrator}, friction "
+              f"{args.sim_friction})", file=sys.stderr)
     q, v = log.q, log.v
     print(f"excitation for {robot.name}: period {args.period} s, {args.harmonics} harmonics, "
           f"condition number {ex.initial_condition:.3g} -> {ex.condition:.3g} "
