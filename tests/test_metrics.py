@@ -42,6 +42,10 @@ def test_mape_leaves_out_near_zero_truth() -> None:
     assert np.isnan(out[1])                   # no usable sample on an all-zero axis
     out = metrics.mape(est, truth, rel_floor=0.01)
     np.testing.assert_allclose(out[0], 100 * (0.2 + 0.0 + 5.0) / 3)
+    # an axis whose true force is tiny next to the others has no meaningful MAPE
+    side = np.column_stack([truth[:, 0], [0.02, -0.01, 0.03]])
+    out = metrics.mape(side + 0.5, side)
+    assert np.isfinite(out[0]) and np.isnan(out[1])
 
 
 def test_mape_rejects_a_window_of_the_wrong_size() -> None:

@@ -43,7 +43,9 @@ def mape(estimate: np.ndarray, truth: np.ndarray, window: np.ndarray | None = No
         truth: True values, (N, m).
         window: Boolean mask (N,) of the samples to use (default: all).
         rel_floor: Samples of an axis whose ``|truth|`` is below ``rel_floor`` times that axis'
-            largest ``|truth|`` in the window are left out (the ratio is undefined at zero force).
+            largest ``|truth|`` in the window are left out (the ratio is undefined at zero force),
+            and so is a whole axis whose largest ``|truth|`` is below ``rel_floor`` times that of
+            the strongest axis (e.g. the sideways force of a wipe along x).
 
     Returns:
         MAPE per axis in %; NaN for an axis with no usable sample.
@@ -58,6 +60,7 @@ def mape(estimate: np.ndarray, truth: np.ndarray, window: np.ndarray | None = No
     E = est[..., mask, :]
     big = np.abs(T).max(axis=0, initial=0.0)                  # (m,)
     use = (np.abs(T) > rel_floor * big) & (np.abs(T) > 0)     # (n_w, m)
+    use &= big >= rel_floor * big.max(initial=0.0)             # an axis with (almost) no force
     count = use.sum(axis=0)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(use, np.abs((E - T) / np.where(use, T, 1.0)), 0.0)

@@ -332,8 +332,12 @@ def plot_mape(result: SweepResult, parameter: str, path: Path) -> None:
         for a, ax_name in enumerate(AXES):
             lvl = next(r["level"] for r in th if r["trajectory"] == tr.name
                        and r["axis"] == ax_name)
-            lab = f"{ax_name}: 10 % at {lvl:.2g} {pr.unit}" if lvl is not None and \
-                np.isfinite(lvl) else f"{ax_name}: < {lim:g} % in range"
+            if not np.isfinite(pr.force_mape[i, :, a]).any():
+                lab = f"{ax_name}: no force on this axis"
+            elif lvl is not None and np.isfinite(lvl):
+                lab = f"{ax_name}: {lim:g} % at {lvl:.2g} {pr.unit}"
+            else:
+                lab = f"{ax_name}: < {lim:g} % in range"
             ax.plot(pr.levels, pr.force_mape[i, :, a], "o-", ms=3, lw=1.2,
                     color=COLORS[ax_name], label=lab)
         ax.axhline(lim, color="k", ls="--", lw=0.9)
@@ -619,7 +623,8 @@ def console_summary(summ: dict[str, Any], out: Path | None = None) -> str:
                 if rows:
                     cells = ", ".join(
                         f"{r['axis']} {_num(r['level'], 3)}" if r["level"] is not None else
-                        f"{r['axis']} > range" for r in rows)
+                        f"{r['axis']} > range" if r.get("mape_defined", True) else
+                        f"{r['axis']} n/a (no force)" for r in rows)
                     lines.append(f"  [{traj}] {p} ({rows[0]['unit']}): {cells}")
     rc = summ["residual_check"]
     if rc:

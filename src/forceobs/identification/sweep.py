@@ -371,7 +371,8 @@ class SweepResult:
                     rows.append({"trajectory": tr.name, "parameter": pr.parameter,
                                  "axis": axis, "limit_pct": lim, "unit": pr.unit,
                                  "level": th["min"], "level_neg": th["neg"],
-                                 "level_pos": th["pos"]})
+                                 "level_pos": th["pos"],
+                                 "mape_defined": bool(np.isfinite(pr.force_mape[i, :, a]).any())})
         return rows
 
     def residual_check(self) -> list[dict[str, Any]]:
