@@ -39,7 +39,8 @@ def test_json_round_trip_by_joint_name(tmp_path, ulna7):
 
 def test_thesis_preset(ulna7):
     f = load_friction("ulna7", ulna7)
-    assert np.allclose(f.Fc, 3.0) and np.allclose(f.Fv, 3.0)
+    assert np.allclose(f.Fc, 3.0) and np.allclose(f.Fv, 3.0) and f.velocity_scale == 0.01
+    assert load_friction("ulna7-exact", ulna7).velocity_scale == 0.0
 
 
 def test_bad_friction_inputs(tmp_path, ulna7):

@@ -154,16 +154,21 @@ def _joints_table(data: dict[str, Any], joint_names: Sequence[str] | None) -> di
     return {n: joints[n] for n in joint_names}
 
 
-def _uniform(fc: float, fv: float) -> Callable[[Robot], FrictionModel]:
+def _uniform(fc: float, fv: float, velocity_scale: float = 0.0
+             ) -> Callable[[Robot], FrictionModel]:
     def make(robot: Robot) -> FrictionModel:
-        return CoulombViscous(robot.dof_names, np.full(robot.nv, fc), np.full(robot.nv, fv))
+        return CoulombViscous(robot.dof_names, np.full(robot.nv, fc), np.full(robot.nv, fv),
+                              velocity_scale=velocity_scale)
     return make
 
 
 #: Named presets: ``name -> factory(robot)``. Sources are in docs/friction.md.
 PRESETS: dict[str, Callable[[Robot], FrictionModel]] = {
-    # thesis 001, sec. 3.1.4: Coulomb 3 N m and viscous 3 N m s/rad on every joint
-    "ulna7": _uniform(3.0, 3.0),
+    # thesis 001, sec. 3.1.4: Coulomb 3 N m and viscous 3 N m s/rad on every joint. The sign is
+    # smoothed over 0.01 rad/s: with an exact sign a joint that sticks between two 1 ms samples
+    # holds any friction in [-Fc, Fc], which no sampled observer can see (docs/friction.md).
+    "ulna7": _uniform(3.0, 3.0, velocity_scale=0.01),
+    "ulna7-exact": _uniform(3.0, 3.0),
     "none": _uniform(0.0, 0.0),
 }
 
