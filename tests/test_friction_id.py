@@ -141,7 +141,7 @@ def test_with_inertia_recovers_friction_despite_a_wrong_urdf(ulna7, ulna_logs) -
 
 
 def test_momentum_method_needs_no_acceleration(ulna7, ulna_logs, panda, panda_logs) -> None:
-    for robot, (clean, noisy) in ((ulna7, ulna_logs), (panda, panda_logs)):
+    for robot, (clean, _) in ((ulna7, ulna_logs), (panda, panda_logs)):
         fit = identify_friction_momentum(robot, clean)
         assert rel_err(fit, robot.friction, "Fc").max() < 0.02
         assert rel_err(fit, robot.friction, "Fv").max() < 0.02

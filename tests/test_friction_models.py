@@ -33,7 +33,7 @@ def test_gaz_preset_is_the_published_curve(panda: forceobs.Robot) -> None:
     np.testing.assert_array_equal(g.phi2, PHI2)
     np.testing.assert_array_equal(g.phi3, PHI3)
     for v in (-2.0, -0.3, 0.0, 0.05, 1.0):
-        want = [gaz_by_hand(v, *p) for p in zip(PHI1, PHI2, PHI3)]
+        want = [gaz_by_hand(v, *p) for p in zip(PHI1, PHI2, PHI3, strict=True)]
         np.testing.assert_allclose(g.torque(np.full(7, v)), want, rtol=1e-12, atol=1e-15)
     # series shape (N, nv)
     assert g.torque(np.zeros((5, 7))).shape == (5, 7)

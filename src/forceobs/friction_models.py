@@ -247,7 +247,7 @@ def _matching_names(robot: Robot, names: Sequence[str], preset: str) -> list[str
     """The robot's DoF names if they match ``names`` (also with a prefix like ``ur10e_``)."""
     dof = robot.dof_names
     if len(dof) == len(names) and all(d == n or d.endswith("_" + n)
-                                      for d, n in zip(dof, names)):
+                                      for d, n in zip(dof, names, strict=True)):
         return list(dof)
     raise InvalidParameter("friction", preset,
                            f"is for joints {list(names)}; robot {robot.name!r} has {dof}. "

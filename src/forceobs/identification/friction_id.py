@@ -109,9 +109,9 @@ class FrictionFit:
             f"{'rms N m':>9}  {'v range rad/s':<14}{'n':>6}"
         rows = [head]
         for j, jn in enumerate(self.joint_names):
-            cells = "".join(
-                f"{f'{self.params[p][j]:.4g}  [{self.ci_low[p][j]:.3g}, {self.ci_high[p][j]:.3g}]':<{cell}}"
-                for p in names)
+            texts = [f"{self.params[p][j]:.4g}  [{self.ci_low[p][j]:.3g}, "
+                     f"{self.ci_high[p][j]:.3g}]" for p in names]
+            cells = "".join(f"{x:<{cell}}" for x in texts)
             lo, hi = self.velocity_range[j]
             rows.append(f"{jn:<22}{cells}{self.residual_rms[j]:>9.3g}  "
                         f"{f'{lo:+.2f}..{hi:+.2f}':<14}{int(self.samples[j]):>6}")
@@ -211,7 +211,6 @@ def prepare(robot: Robot, log: JointLog, *, v_min: float, differentiator: Differ
         for j in range(robot.nv):
             flips = np.flatnonzero(s[1:, j] != s[:-1, j])
             if flips.size:
-                near = np.zeros(n, bool)
                 lo = np.clip(flips - half + 1, 0, n)
                 hi = np.clip(flips + half + 1, 0, n)
                 d = np.zeros(n + 1, int)

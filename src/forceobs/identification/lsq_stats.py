@@ -54,5 +54,6 @@ def long_run_scores(U: np.ndarray, lags: int) -> np.ndarray:
 
 
 def t_quantile(confidence: float, dof: int) -> float:
-    """Two-sided Student-t quantile for a ``confidence`` interval with ``dof`` degrees of freedom."""
+    """Two-sided Student-t quantile for a ``confidence`` interval with ``dof`` degrees of
+    freedom."""
     return float(stats.t.ppf(0.5 * (1.0 + confidence), max(dof, 1)))

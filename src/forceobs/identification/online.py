@@ -2,19 +2,21 @@
 
 The thesis (001, sec. 5.2) notes that "the residual method directly returns the error in the
 Coulomb joint friction": in free motion, with the observer compensating ``Fc_hat sign(qd) + Fv qd
-+ F0``, the residual settles at ``r = (Fc_hat - Fc) sign(qd)`` (eq. 2.11 with
-``tau_ext = 0``; a 10 % error on ``Fc = 3`` shows as 0.3 N m). A gradient law drives that to zero:
++ F0``, the residual settles at ``r = (Fc_hat - Fc) sign(qd)`` (eq. 2.11 with ``tau_ext = 0``; a
+10 % error on ``Fc = 3`` shows as 0.3 N m). A gradient law drives that to zero:
 
     d Fc_hat_j / dt = - gamma r_j sign(qd_j),        Fc_hat_j >= 0,
 
-held still where it would learn the wrong thing: joints slower than ``v_min`` or within ``settle``
-s of a velocity reversal (the sign is ill-defined and the joint may stick), and samples in contact (a mask, or any ``|r_j|`` above
-``contact_threshold``, kept held for ``settle`` s after the condition clears).
+held still where it would learn the wrong thing: joints slower than ``v_min`` or within
+``settle`` s of a velocity reversal (the sign is ill-defined and the joint may stick), and samples
+in contact (a mask, or any ``|r_j|`` above ``contact_threshold``, kept held for ``settle`` s after
+the condition clears).
 
 The observer is Pinocchio-based (:class:`forceobs.observers.MomentumObserver`) and runs without
 friction compensation; the compensation by the *changing* estimate is added exactly by linearity:
 the observer maps the compensated friction through the same first-order filter, so
-``r = r_nofriction + z`` with ``z_k+1 = e^{-K h} z_k + (1 - e^{-K h}) (tau_f_hat,k + tau_f_hat,k+1) / 2``.
+``r = r_nofriction + z`` with
+``z_k+1 = e^{-K h} z_k + (1 - e^{-K h}) (tau_f_hat,k + tau_f_hat,k+1) / 2``.
 """
 
 from __future__ import annotations

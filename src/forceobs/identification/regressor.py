@@ -3,9 +3,10 @@
 Pinocchio's ``computeJointTorqueRegressor`` gives ``Y(q, qd, qdd)`` with ``M qdd + C qd + g =
 Y pi``, where ``pi`` stacks 10 parameters per body ``[m, m c_x, m c_y, m c_z, Ixx, Ixy, Iyy, Ixz,
 Iyz, Izz]`` (inertia about the joint frame origin); we append one column per DoF for the rotor
-inertia (``model.armature``, which RNEA adds as ``armature * qdd``). Many columns are zero or linearly dependent
-for a fixed-base chain; a column-pivoted QR of the stacked regressor picks an independent subset,
-the *base* columns, whose coefficients are the identifiable combinations of ``pi``.
+inertia (``model.armature``, which RNEA adds as ``armature * qdd``). Many columns are zero or
+linearly dependent for a fixed-base chain; a column-pivoted QR of the stacked regressor picks an
+independent subset, the *base* columns, whose coefficients are the identifiable combinations of
+``pi``.
 """
 
 from __future__ import annotations
@@ -52,7 +53,10 @@ def parameter_names(robot: Robot) -> list[str]:
 
 
 def inertial_parameters(robot: Robot) -> np.ndarray:
-    """The model's parameter vector ``pi`` (10 per body, then armatures), matching :func:`regressor_batch`."""
+    """The model's parameter vector ``pi`` (10 per body, then armatures).
+
+    Ordered as the columns of :func:`regressor_batch`.
+    """
     return np.concatenate([robot.model.inertias[j].toDynamicParameters()
                            for j in range(1, robot.model.njoints)] + [robot.model.armature])
 
@@ -103,7 +107,7 @@ def structural_base_columns(robot: Robot, n: int = 200, seed: int = 0) -> BaseCo
 
 
 def condition_number(A: np.ndarray) -> float:
-    """2-norm condition number of ``A`` with unit-norm columns (scale-free), inf if rank deficient."""
+    """2-norm condition number of ``A`` with unit-norm columns (scale-free); inf if deficient."""
     norms = np.linalg.norm(A, axis=0)
     if (norms == 0).any():
         return float("inf")
