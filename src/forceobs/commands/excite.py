@@ -29,7 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--maxiter", type=int, default=30, help="optimiser iterations (30)")
     p.add_argument("--seed", type=int, default=0, help="seed of the random start (0)")
     p.add_argument("--friction", default=None,
-                   help="add this friction's feedforward to tau (preset or JSON; default none)")
+                   help="add this friction's feedforward to tau (preset, JSON or 'robot'; "
+                        "default none)")
     p.add_argument("--out", type=Path, required=True, help="trajectory log to write (.npz/.csv)")
     p.add_argument("--simulate", type=Path, default=None, metavar="LOG",
                    help="also run the trajectory through the simulator (forceobs.sim, free "

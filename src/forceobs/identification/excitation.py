@@ -183,6 +183,9 @@ def excitation_log(robot: Robot, traj: FourierTrajectory, duration: float, dt: f
                    friction: Any = None) -> JointLog:
     """The reference as a :class:`~forceobs.JointLog` (``tau`` = rigid-body + friction feedforward).
 
+    ``friction`` is ``None`` (no friction feedforward), ``"robot"`` (the robot's default), a
+    preset name, a JSON path or a model.
+
     The log's ``settings["trajectory"]`` holds the Fourier coefficients so that the simulator can
     regenerate ``q_ref, v_ref, a_ref`` exactly.
     """
@@ -194,7 +197,7 @@ def excitation_log(robot: Robot, traj: FourierTrajectory, duration: float, dt: f
     t = np.arange(int(round(duration / dt)) + 1) * dt
     q, v, acc = traj.sample(t)
     tau = robot.dynamics.rnea_batch(q, v, acc)
-    fr = load_friction(friction, robot) if friction is not None else None
+    fr = robot.friction if friction == "robot" else load_friction(friction, robot)
     if fr is not None:
         tau = tau + fr.torque(v)
     return JointLog(t, q, v, tau, joint_names=robot.dof_names,
