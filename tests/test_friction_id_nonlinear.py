@@ -7,7 +7,7 @@ import pytest
 from test_friction_id import NOISE, excitation, simulate_free
 
 import forceobs
-from forceobs.friction_models import GazSigmoid, TanhFriction
+from forceobs.friction_models import GazSigmoid, StribeckFriction, TanhFriction
 from forceobs.identification.friction_id import identify_friction
 
 
@@ -51,3 +51,16 @@ def test_tanh_fit_on_ulna7(ulna7) -> None:
     np.testing.assert_allclose(fit.params["Fv"], 3.0, rtol=0.02)
     # the smoothing velocity is set by the few samples in the fast transition near reversals
     np.testing.assert_allclose(fit.params["vs"], 0.05, rtol=0.15)
+
+
+def test_stribeck_fit_on_ulna7(ulna7) -> None:
+    names = ulna7.dof_names
+    truth = StribeckFriction(names, np.full(7, 3.0), np.full(7, 4.0), np.full(7, 0.2),
+                             np.full(7, 3.0), np.zeros(7))
+    log = simulate_free(ulna7, excitation(ulna7), 3.0, truth)
+    fit = identify_friction(ulna7, log, model="stribeck")
+    assert isinstance(fit.model, StribeckFriction)
+    np.testing.assert_allclose(fit.params["Fc"], 3.0, rtol=0.01)
+    np.testing.assert_allclose(fit.params["Fv"], 3.0, rtol=0.01)
+    np.testing.assert_allclose(fit.params["Fs"], 4.0, rtol=0.05)
+    np.testing.assert_allclose(fit.params["vs"], 0.2, rtol=0.1)

@@ -134,7 +134,8 @@ def fit_nonlinear(robot: Robot, model: str, v: np.ndarray, y: np.ndarray, mask: 
     se = np.zeros_like(est)
     rms = np.zeros(nv)
     # densely sampled, smoothed logs are oversampled: thin to about MAX_POINTS per joint
-    stride = max(1, int(np.ceil(mask.sum(0).max() / MAX_POINTS)))
+    samples = mask.sum(0)
+    stride = max(1, int(np.ceil(samples.max() / MAX_POINTS)))
     v, y, mask = v[::stride], y[::stride], mask[::stride]
     lags = max(1, int(np.ceil(lags / stride)))
     for j in range(nv):
@@ -158,4 +159,4 @@ def fit_nonlinear(robot: Robot, model: str, v: np.ndarray, y: np.ndarray, mask: 
         fm = GazSigmoid(dof, cols["phi1"], cols["phi2"], cols["phi3"])
     return _assemble(fm, names, est[:, keep], se[:, keep], confidence,
                      int(mask.sum(0).min()) - len(names), rms, _velocity_range(v, mask),
-                     mask.sum(0))
+                     samples)
