@@ -203,7 +203,9 @@ def builtin_task(name: str, robot: Any = None) -> WipingTask:
     """One of the built-in wiping tasks (thesis fig. 4.1: two wiping directions).
 
     ``wipe1`` wipes along the table diagonal from (-s, -s) to (+s, +s), ``wipe2`` along the
-    other diagonal from (+s, -s) to (-s, +s), with ``s`` = 0.1 m; with ``robot``, ``s`` and the
+    other diagonal, shifted towards the base, from (+s/2, -s) to (-3s/2, +s), with ``s`` = 0.1 m
+    (centred, the second diagonal would be the mirror image of the first for an arm that is
+    symmetric about its x-z plane, and would give the same sensitivities); with ``robot``, ``s`` and the
     start height come from its set-up (:func:`forceobs.sim.setup.robot_setup`).
 
     Raises:
@@ -219,7 +221,7 @@ def builtin_task(name: str, robot: Any = None) -> WipingTask:
 
         setup = robot_setup(robot)
         s, height = setup.half_span, setup.height
-    pts = [[-s, -s], [s, s]] if key == "wipe1" else [[s, -s], [-s, s]]
+    pts = [[-s, -s], [s, s]] if key == "wipe1" else [[0.5 * s, -s], [-1.5 * s, s]]
     return WipingTask(np.array(pts), height=height, name=key)
 
 
