@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from test_friction_id import NOISE, excitation, simulate_free
 
@@ -64,3 +65,18 @@ def test_stribeck_fit_on_ulna7(ulna7) -> None:
     np.testing.assert_allclose(fit.params["Fv"], 3.0, rtol=0.01)
     np.testing.assert_allclose(fit.params["Fs"], 4.0, rtol=0.05)
     np.testing.assert_allclose(fit.params["vs"], 0.2, rtol=0.1)
+
+
+def test_gaz_with_inertia_on_a_wrong_urdf(panda, gaz_logs) -> None:
+    truth, clean, _ = gaz_logs
+    wrong = panda.copy()
+    for j in range(1, wrong.model.njoints):
+        I = wrong.model.inertias[j]
+        wrong.model.inertias[j] = pin.Inertia(1.2 * I.mass, I.lever, I.inertia * 1.2)
+    wrong.dynamics.invalidate()
+    naive = identify_friction(wrong, clean, model="gaz")
+    fit = identify_friction(wrong, clean, model="gaz", with_inertia=True)
+    assert np.abs(naive.params["phi1"] / truth.phi1 - 1).max() > 0.2
+    np.testing.assert_allclose(fit.params["phi1"], truth.phi1, rtol=0.01)
+    np.testing.assert_allclose(fit.params["phi3"], truth.phi3, atol=2e-3)
+    assert fit.inertia.rank == 48

@@ -306,7 +306,7 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
 
     inertia = None
     if with_inertia:
-        y, inertia, inertia_friction_se = _fit_rigid_body(robot, prep, sel, offset, lags)
+        y, inertia, inertia_friction_se, Yb = _fit_rigid_body(robot, prep, sel, offset, lags)
     else:
         rb = robot.dynamics.rnea_batch(prep.q[sel], prep.v[sel], prep.a[sel])
         y = prep.tau[sel] - rb
@@ -319,6 +319,18 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
 
         fit = fit_nonlinear(robot, model, v, y, mask, offset=offset, confidence=confidence,
                             lags=lags)
+        if inertia is not None:
+            # the Coulomb-viscous start leaves the shape's misfit in beta: solve shape and beta
+            # together (variable projection), then report the shape's errors given beta
+            from .nonlinear import fit_shape_with_base
+
+            tau = prep.tau[sel]
+            fm, beta = fit_shape_with_base(robot, model, v, tau, Yb, mask, fit.model,
+                                           offset=offset)
+            y = tau - np.einsum("nja,a->nj", Yb, beta)
+            fit = fit_nonlinear(robot, model, v, y, mask, offset=offset, confidence=confidence,
+                                lags=lags)
+            inertia.values = beta
     if inertia is not None and model == "coulomb-viscous":
         # friction errors from the joint fit, which include the base parameters' uncertainty
         se = inertia_friction_se.reshape(robot.nv, -1)
@@ -381,10 +393,11 @@ def _assemble(model: FrictionModel, names: list[str], est: np.ndarray, se: np.nd
 
 
 def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool, lags: int
-                    ) -> tuple[np.ndarray, InertiaFit, np.ndarray]:
+                    ) -> tuple[np.ndarray, InertiaFit, np.ndarray, np.ndarray]:
     """Joint LS of base parameters and Coulomb-viscous friction.
 
-    Returns ``tau - Y beta`` (n, nv), the base parameters and the friction standard errors.
+    Returns ``tau - Y beta`` (n, nv), the base parameters, the friction standard errors and the
+    base regressor (n, nv, n_base).
     """
     nv = robot.nv
     Yfull = regressor_batch(robot, prep.q[sel], prep.v[sel], prep.a[sel])  # (n, nv, P)
@@ -421,4 +434,4 @@ def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool,
     inertia = InertiaFit(base.names, x[:nb].copy(), se[:nb].copy(), base.rank, structural.rank,
                          base.n_params, cond)
     y = b - np.einsum("nja,a->nj", Yb, x[:nb])
-    return y, inertia, se[nb:].copy()
+    return y, inertia, se[nb:].copy(), Yb

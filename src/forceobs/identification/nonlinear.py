@@ -15,6 +15,7 @@ import numpy as np
 from scipy.optimize import lsq_linear
 
 from ..errors import ConvergenceError, InvalidParameter
+from ..friction import FrictionModel
 from ..friction_models import GazSigmoid, StribeckFriction, TanhFriction
 from .lsq_stats import hac_covariance
 
@@ -149,14 +150,74 @@ def fit_nonlinear(robot: Robot, model: str, v: np.ndarray, y: np.ndarray, mask: 
         est[j] = xs
         se[j, free] = np.sqrt(np.clip(np.diag(cov), 0, None))
         rms[j] = float(np.sqrt(np.mean(r ** 2)))
-    cols = {n: est[:, i] for i, n in enumerate(shape["params"])}
-    dof = robot.dof_names
-    if model == "tanh":
-        fm = TanhFriction(dof, cols["Fc"], cols["Fv"], cols["vs"], cols["F0"])
-    elif model == "stribeck":
-        fm = StribeckFriction(dof, cols["Fc"], cols["Fs"], cols["vs"], cols["Fv"], cols["F0"])
-    else:
-        fm = GazSigmoid(dof, cols["phi1"], cols["phi2"], cols["phi3"])
+    fm = make_model(model, robot.dof_names, est)
     return _assemble(fm, names, est[:, keep], se[:, keep], confidence,
                      int(mask.sum(0).min()) - len(names), rms, _velocity_range(v, mask),
                      samples)
+
+
+def make_model(model: str, names: list[str], est: np.ndarray) -> FrictionModel:
+    """The friction model of shape ``model`` from a parameter table (nv, p) in SHAPES order."""
+    cols = {n: est[:, i] for i, n in enumerate(SHAPES[model]["params"])}
+    if model == "tanh":
+        return TanhFriction(names, cols["Fc"], cols["Fv"], cols["vs"], cols["F0"])
+    if model == "stribeck":
+        return StribeckFriction(names, cols["Fc"], cols["Fs"], cols["vs"], cols["Fv"], cols["F0"])
+    return GazSigmoid(names, cols["phi1"], cols["phi2"], cols["phi3"])
+
+
+def fit_shape_with_base(robot: Robot, model: str, v: np.ndarray, tau: np.ndarray,
+                        Yb: np.ndarray, mask: np.ndarray, start: FrictionModel, *,
+                        offset: bool) -> tuple[FrictionModel, np.ndarray]:
+    """Nonlinear shape and rigid-body base parameters together, by variable projection.
+
+    For fixed shape parameters ``theta`` the base parameters are linear, so the problem is
+    ``min_theta |(I - Q Q^T)(tau - tau_f(theta))|^2`` over the usable rows (``Q`` an orthonormal
+    basis of the base regressor's columns), solved with bounds by SciPy's trust-region least
+    squares; then ``beta`` follows by linear least squares.
+
+    Args:
+        robot: The robot.
+        model: ``tanh``, ``stribeck`` or ``gaz``.
+        v: Velocities (n, nv); tau: torques (n, nv); Yb: base regressor (n, nv, nb).
+        mask: Usable samples (n, nv).
+        start: A model of the same shape to start from (e.g. the fit with beta held).
+        offset: Fit ``F0`` (tanh/stribeck).
+
+    Returns:
+        The friction model and ``beta`` (nb,).
+    """
+    from scipy.linalg import qr
+    from scipy.optimize import least_squares
+
+    shape = SHAPES[model]
+    names = shape["params"]
+    nv = robot.nv
+    p = len(names)
+    lb = np.tile(np.array(shape["lb"], float), (nv, 1))
+    ub = np.tile(np.array(shape["ub"], float), (nv, 1))
+    x0 = np.column_stack([getattr(start, n) for n in names]).astype(float)
+    fixed = np.zeros((nv, p), bool)
+    if not offset and "F0" in names:
+        fixed[:, names.index("F0")] = True
+    free = ~fixed.ravel()
+    x0 = np.clip(x0, lb + 1e-12 * np.isfinite(lb), ub - 1e-12 * np.isfinite(ub))
+    A = Yb[mask]
+    Q, _ = qr(A, mode="economic")
+    b = tau[mask]
+    scale = max(float(np.std(b)), 1e-9)
+
+    def full(z: np.ndarray) -> np.ndarray:
+        x = x0.ravel().copy()
+        x[free] = z
+        return x.reshape(nv, p)
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        e = b - make_model(model, list(robot.dof_names), full(z)).torque(v)[mask]
+        return (e - Q @ (Q.T @ e)) / scale
+
+    sol = least_squares(residual, x0.ravel()[free], bounds=(lb.ravel()[free], ub.ravel()[free]),
+                        method="trf", x_scale="jac", max_nfev=200)
+    fm = make_model(model, list(robot.dof_names), full(sol.x))
+    beta = np.linalg.lstsq(A, b - fm.torque(v)[mask], rcond=None)[0]
+    return fm, beta
