@@ -12,7 +12,21 @@ from collections.abc import Iterable
 
 
 class ForceobsError(Exception):
-    """Base class of every error forceobs raises for a user mistake."""
+    """Base class of every error forceobs raises for a user mistake.
+
+    Subclasses take their own constructor arguments; pickling (worker processes, Dask) restores
+    them with their message and attributes without calling ``__init__`` again.
+    """
+
+    def __reduce__(self) -> tuple:
+        return (_restore, (type(self), self.args, self.__dict__))
+
+
+def _restore(cls: type[ForceobsError], args: tuple, state: dict) -> ForceobsError:
+    obj = cls.__new__(cls, *args)
+    Exception.__init__(obj, *args)
+    obj.__dict__.update(state)
+    return obj
 
 
 class InvalidParameter(ForceobsError, ValueError):

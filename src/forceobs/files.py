@@ -30,6 +30,7 @@ def atomic_path(path: str | Path, *, directory: bool = False) -> Iterator[Path]:
         tmp = Path(name)
     try:
         yield tmp
+        _public_mode(tmp)
         if directory and path.exists():
             shutil.rmtree(path)
         os.replace(tmp, path)
@@ -39,6 +40,18 @@ def atomic_path(path: str | Path, *, directory: bool = False) -> Iterator[Path]:
         else:
             tmp.unlink(missing_ok=True)
         raise
+
+
+def _public_mode(tmp: Path) -> None:
+    """Give a temporary file/folder the mode a plain ``open`` would (mkstemp makes it 0600)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    if tmp.is_dir():
+        tmp.chmod(0o777 & ~mask)
+        for p in tmp.rglob("*"):
+            p.chmod((0o777 if p.is_dir() else 0o666) & ~mask)
+    else:
+        tmp.chmod(0o666 & ~mask)
 
 
 def write_text_atomic(path: str | Path, text: str) -> None:

@@ -132,9 +132,6 @@ def _run_demo(args: argparse.Namespace) -> int:
         np.savez(tmp / "runs.npz", settings=json.dumps(config_dict(cfg)), **arrays)
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2))
         (tmp / "report.md").write_text("\n".join(report) + "\n")
-        tmp.chmod(0o755)
-        for f in tmp.iterdir():
-            f.chmod(0o644)
     print(_fmt_rows(rows))
     print(f"wrote {args.out}/ (flange_surface.png, flange_hole.png, flange_detection.png, "
           "runs.npz, summary.json, report.md)", file=sys.stderr)

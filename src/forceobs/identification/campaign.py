@@ -149,12 +149,11 @@ def task_rng(seed: int, robot: str, trajectory: str) -> np.random.Generator:
 def prepare_truth(task: dict[str, Any]) -> str:
     """Simulate (or find in the cache) the ground truth of a task; returns the robot's name."""
     from ..robot import load_robot
-    from .sweep import ground_truth, portable_errors
+    from .sweep import ground_truth
 
-    with portable_errors():
-        spec = CampaignSpec(**task["spec"])
-        robot = load_robot(task["robot"])
-        ground_truth(_settings(spec, task["robot"], task["trajectory"]), Path(spec.cache), robot)
+    spec = CampaignSpec(**task["spec"])
+    robot = load_robot(task["robot"])
+    ground_truth(_settings(spec, task["robot"], task["trajectory"]), Path(spec.cache), robot)
     return robot.name
 
 
@@ -167,13 +166,6 @@ def _unique_truths(tasks: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def run_task(task: dict[str, Any]) -> dict[str, Any]:
     """One (robot, trajectory, seed): per-draw coefficients and metrics (plain arrays)."""
-    from .sweep import portable_errors
-
-    with portable_errors():
-        return _run_task(task)
-
-
-def _run_task(task: dict[str, Any]) -> dict[str, Any]:
     from ..observers.wrench import WrenchEstimator
     from ..robot import load_robot
     from .superposition import Superposition

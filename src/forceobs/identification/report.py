@@ -568,10 +568,7 @@ def write_report(result: SweepResult, out: Path, *, processes: int = 1,
         summ = summary(result, files)
         (tmp / "summary.json").write_text(json.dumps(summ, indent=1) + "\n")
         (tmp / "index.html").write_text(index_html(summ, images, extra))
-        mask = os.umask(0)
-        os.umask(mask)
         for name in files:                      # summary.json, index.html last
-            os.chmod(tmp / name, 0o666 & ~mask)   # temp files are created private (0600)
             os.replace(tmp / name, out / name)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -13,19 +13,18 @@ target, parameter and axis, and the all-joint uncertainty at which MAPE reaches 
 
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import json
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..errors import ForceobsError, InvalidParameter
+from ..errors import InvalidParameter
 from ..files import atomic_path
 from ..log import JointLog, load_log
 from ..robot import Robot, load_robot
@@ -165,24 +164,8 @@ def simulate_ground_truth(settings: SweepSettings, trajectory: str,
 
 def _simulate_to(settings: SweepSettings, trajectory: str, path: str) -> str:
     """Worker: simulate and save the log atomically (runs in a subprocess)."""
-    with portable_errors():
-        simulate_ground_truth(settings, trajectory).save(path)
+    simulate_ground_truth(settings, trajectory).save(path)
     return path
-
-
-@contextlib.contextmanager
-def portable_errors() -> Iterator[None]:
-    """Re-raise a :class:`ForceobsError` as the base class with the same message.
-
-    The subclasses take several constructor arguments and do not survive pickling; a worker
-    process (or Dask worker) raising them would crash the pool instead of reporting the mistake.
-    """
-    try:
-        yield
-    except ForceobsError as exc:
-        if type(exc) is ForceobsError:
-            raise
-        raise ForceobsError(str(exc)) from None
 
 
 def ground_truth(settings: SweepSettings, cache_dir: Path | None, robot: Robot, *,

@@ -28,7 +28,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
-from scipy.signal import lfilter
 
 from ..errors import InvalidParameter, require_finite
 from ..friction import FrictionModel, load_friction
@@ -125,6 +124,8 @@ def filter_residual(dy: np.ndarray, h: np.ndarray, gain: np.ndarray, method: str
 
     Linear in ``dy`` (and in ``r0``). ``h`` are the intervals in s, ``gain`` K per joint in 1/s.
     """
+    from scipy.signal import lfilter  # imported here: scipy.signal costs ~1 s at start-up
+
     _check_choice("method", method, METHODS)
     n1, nv = dy.shape
     K = np.asarray(gain, float)

@@ -1,0 +1,46 @@
+"""Errors carry their values, say what to do, and survive pickling (worker processes)."""
+
+from __future__ import annotations
+
+import os
+import pickle
+
+import pytest
+
+import forceobs
+from forceobs.errors import ConvergenceError, InvalidParameter, LogError, UnknownRobot
+from forceobs.files import atomic_path, write_text_atomic
+
+
+@pytest.mark.parametrize("exc", [
+    InvalidParameter("gain", -1.0, "must be positive"),
+    UnknownRobot("pandda", ["panda", "ulna7"]),
+    LogError("NaN", column="q", row=3, path="run.npz"),
+    ConvergenceError("IK", 1e-3, 200, "move the table"),
+])
+def test_errors_pickle_with_message_and_attributes(exc):
+    back = pickle.loads(pickle.dumps(exc))
+    assert type(back) is type(exc) and str(back) == str(exc)
+    assert back.__dict__ == exc.__dict__
+    assert isinstance(back, forceobs.ForceobsError)
+
+
+def test_atomic_files_get_the_usual_mode(tmp_path):
+    mask = os.umask(0o022)
+    try:
+        write_text_atomic(tmp_path / "a.txt", "x")
+        with atomic_path(tmp_path / "d", directory=True) as d:
+            (d / "f.txt").write_text("y")
+        assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o644
+        assert (tmp_path / "d").stat().st_mode & 0o777 == 0o755
+        assert (tmp_path / "d" / "f.txt").read_text() == "y"
+    finally:
+        os.umask(mask)
+
+
+def test_atomic_path_leaves_nothing_on_failure(tmp_path):
+    with pytest.raises(RuntimeError):
+        with atomic_path(tmp_path / "out.npz") as tmp:
+            tmp.write_text("half")
+            raise RuntimeError("interrupted")
+    assert list(tmp_path.iterdir()) == []
