@@ -46,10 +46,13 @@ class RobotSpec:
     armature: tuple[float, ...] | None = None
 
 
+#: Reflected rotor inertia of the ulna7's harmonic drives in kg m^2 (robots/ulna7/README.md).
+ULNA7_ARMATURE = (0.4, 0.4, 0.25, 0.25, 0.1, 0.05, 0.05)
+
 ROBOTS: dict[str, RobotSpec] = {
     # harmonic-drive arm: reflected rotor inertia (see robots/ulna7/README.md)
     "ulna7": RobotSpec("ulna7/ulna7.urdf", "shipped", "tool", friction="ulna7",
-                       armature=(0.4, 0.4, 0.25, 0.25, 0.1, 0.05, 0.05)),
+                       armature=ULNA7_ARMATURE),
     "panda": RobotSpec("panda_description/urdf/panda.urdf", "erd", "panda_hand_tcp",
                        ("panda_finger_joint1", "panda_finger_joint2"), friction="panda"),
     "ur5": RobotSpec("ur_description/urdf/ur5_robot.urdf", "erd", "tool0"),
@@ -62,6 +65,12 @@ ROBOTS: dict[str, RobotSpec] = {
     "double_pendulum": RobotSpec("double_pendulum_description/urdf/double_pendulum.urdf", "erd",
                                  "link2"),
     "stewart6": RobotSpec("stewart6/stewart6.urdf", "shipped", "shell"),
+    # the compliant-sensor tool of paper 002, on a Cartesian carrier and on ulna7
+    "flange_tool": RobotSpec("flange_tool/flange_tool.urdf", "shipped", "tcp"),
+    "ulna7_flange": RobotSpec("flange_tool/ulna7_flange.urdf", "shipped", "tcp", friction="ulna7",
+                              armature=ULNA7_ARMATURE),
+    # the 3-axis stage carrying the inner link of the cylindrical pair (paper 000)
+    "pair_stage": RobotSpec("cylindrical_pair/pair_stage.urdf", "shipped", "platform"),
 }
 
 
