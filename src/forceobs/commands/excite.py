@@ -38,7 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sim-friction", default="robot",
                    help="true friction of the simulated robot (preset or JSON; 'robot')")
     p.add_argument("--integrator", choices=("euler", "rk4"), default="rk4",
-                   help="simulator integrator (rk4: its O(h) bias stays below 0.1 %% of Fv)")
+                   help="simulator integrator (rk4 avoids the O(h) pseudo-viscous term of "
+                        "semi-implicit Euler)")
     p.add_argument("--sim-dt", type=float, default=1e-4, help="simulator plant step in s")
     p.add_argument("--noise", default=None, help="simulator measurement noise (see simulate)")
     p.set_defaults(func=run)

@@ -13,7 +13,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "identify", help="identify joint friction from a contact-free joint log",
         description="Least squares on tau - (M qdd + C qd + g) (or window-integrated momentum) "
-                    "for Coulomb, viscous and offset friction per joint, with 95%% intervals. "
+                    "for Coulomb, viscous and offset friction per joint, with 95% intervals. "
                     "OUT loads straight into `forceobs observe --friction OUT`.")
     p.add_argument("log", type=Path, help="contact-free joint log (.npz or .csv)")
     p.add_argument("--robot", required=True, help="robot name or URDF path")
