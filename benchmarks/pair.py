@@ -10,9 +10,9 @@ import time
 
 import numpy as np
 
-from forceobs.observers.pair import PairEstimator
-from forceobs.observers.pair_eval import state_grid
-from forceobs.observers.pair_model import PairGeometry, ft_reading, sensor_rotation
+from forceobs.observers.pair.estimator import PairEstimator
+from forceobs.observers.pair.evaluation import state_grid
+from forceobs.observers.pair.model import PairGeometry, ft_reading, sensor_rotation
 
 
 def best_of(fn, repeat: int = 5) -> float:

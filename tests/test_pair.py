@@ -6,23 +6,23 @@ import numpy as np
 import pytest
 
 from forceobs.errors import ForceobsError, InvalidParameter
-from forceobs.observers.pair import PairEstimator, controller_actions
-from forceobs.observers.pair_bands import PairBands, calibrate_bands
-from forceobs.observers.pair_dynamic import (
+from forceobs.observers.pair.estimator import PairEstimator, controller_actions
+from forceobs.observers.pair.bands import PairBands, calibrate_bands
+from forceobs.observers.pair.dynamic import (
     d_value_spatial,
     forces_spatial,
     moments_spatial,
     resultant_spatial,
     sense_spatial,
 )
-from forceobs.observers.pair_eval import (
+from forceobs.observers.pair.evaluation import (
     friction_sensitivity,
     grid_accuracy,
     small_angle_deviation,
     state_grid,
 )
-from forceobs.observers.pair_model import PairGeometry, ft_reading, layout, sensor_rotation
-from forceobs.observers.pair_static import (
+from forceobs.observers.pair.model import PairGeometry, ft_reading, layout, sensor_rotation
+from forceobs.observers.pair.static import (
     d_value_planar,
     forces_planar,
     moments_planar,
@@ -131,7 +131,7 @@ def test_spatial_moments_match_eq20_to_26():
 
 
 def test_spatial_roundtrip_with_stage_accelerations():
-    from forceobs.observers.pair_rig import load_stage
+    from forceobs.observers.pair.rig import load_stage
 
     stage = load_stage()
     n = 5

@@ -12,9 +12,9 @@ import pytest
 
 import forceobs
 from forceobs.cli import main
-from forceobs.observers.pair_model import PairGeometry, sensor_rotation
-from forceobs.observers.pair_rig import mount_tool, rig_accelerations, stage_urdf, tool_urdf
-from forceobs.observers.pair_sim import PairScenario, contact_forces, simulate
+from forceobs.observers.pair.model import PairGeometry, sensor_rotation
+from forceobs.observers.pair.rig import mount_tool, rig_accelerations, stage_urdf, tool_urdf
+from forceobs.observers.pair.sim import PairScenario, contact_forces, simulate
 
 GEO = PairGeometry()
 
@@ -72,7 +72,7 @@ def test_contact_model_states():
 
 def test_sensor_rotation_matches_arm_pose(ulna7):
     # the rotation the estimator levels with equals the arm's sensor placement after IK
-    from forceobs.observers.pair_rig import solve_pose
+    from forceobs.observers.pair.rig import solve_pose
 
     robot = mount_tool(ulna7)
     q0 = np.array([0.0, 0.5, 0.0, 1.5, 0.0, 1.14, 0.0])
@@ -126,8 +126,8 @@ def test_cli_table_subprocess():
 
 
 def test_cli_estimate_roundtrip(tmp_path):
-    from forceobs.observers.pair import PairEstimator
-    from forceobs.observers.pair_model import state_reading
+    from forceobs.observers.pair.estimator import PairEstimator
+    from forceobs.observers.pair.model import state_reading
 
     states = np.array(["null"] * 5 + ["single"] * 5 + ["line"] * 5 + ["two_point"] * 5)
     sense = np.where(np.arange(20) % 2 == 0, 1, -1)

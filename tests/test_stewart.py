@@ -13,23 +13,23 @@ from scipy import signal
 import forceobs
 from forceobs.cli import main
 from forceobs.errors import ConvergenceError, InvalidParameter
-from forceobs.observers.stewart import estimate_stewart_wrench, simulate_stewart
-from forceobs.observers.stewart_centre import compliance_centre
-from forceobs.observers.stewart_contact import (
+from forceobs.observers.stewart.estimate import estimate_stewart_wrench, simulate_stewart
+from forceobs.observers.stewart.centre import compliance_centre
+from forceobs.observers.stewart.contact import (
     shell_contact,
     shell_contact_free,
     shell_contact_normal,
     shell_point,
 )
-from forceobs.observers.stewart_demo import smooth_bump
-from forceobs.observers.stewart_impedance import (
+from forceobs.observers.stewart.demo import smooth_bump
+from forceobs.observers.stewart.impedance import (
     LegImpedance,
     RationalImpedance,
     identify_impedance,
     impedance_experiment,
 )
-from forceobs.observers.stewart_platform import SingularPose, StewartPlatform
-from forceobs.observers.stewart_pneumatic import LegParameters, simulate_legs
+from forceobs.observers.stewart.platform import SingularPose, StewartPlatform
+from forceobs.observers.stewart.pneumatic import LegParameters, simulate_legs
 
 
 @pytest.fixture(scope="module")

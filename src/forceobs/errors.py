@@ -132,6 +132,18 @@ class ConvergenceError(ForceobsError):
         )
 
 
+def finite_array(name: str, a: object) -> "np.ndarray":
+    """``a`` as a float array; raise :class:`InvalidParameter` naming it if it has NaN or inf."""
+    import numpy as np
+
+    arr = np.asarray(a, float)
+    if not np.isfinite(arr).all():
+        bad = np.argwhere(~np.isfinite(arr))[0]
+        shown = arr.tolist() if arr.size <= 6 else f"array with NaN at {bad.tolist()}"
+        raise InvalidParameter(name, shown, "contains NaN or infinite values; pass finite numbers")
+    return arr
+
+
 def require_finite(name: str, array: object) -> None:
     """Raise :class:`LogError` naming the first non-finite row of ``array``.
 

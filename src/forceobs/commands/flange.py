@@ -44,7 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_design(args: argparse.Namespace) -> int:
-    from ..observers.flange_design import design_large_sensor
+    from ..observers.flange.design import design_large_sensor
 
     d = design_large_sensor(args.axial_force, args.lateral_force, args.radius, units=args.units)
     if args.json:
@@ -72,10 +72,10 @@ def _fmt_rows(rows: list[dict]) -> str:
 def _run_demo(args: argparse.Namespace) -> int:
     from ..files import atomic_path
     from ..observers import ft
-    from ..observers.flange_design import design_large_sensor
-    from ..observers.flange_plot import plot_detection, plot_scenario
-    from ..observers.flange_pose import ToolGeometry, twist_error
-    from ..observers.flange_sim import (
+    from ..observers.flange.design import design_large_sensor
+    from ..observers.flange.plot import plot_detection, plot_scenario
+    from ..observers.flange.pose import ToolGeometry, twist_error
+    from ..observers.flange.sim import (
         FlangeSimConfig,
         config_dict,
         default_robot,

@@ -53,7 +53,7 @@ def _plot(path: Path, run: dict[str, Any], closed: dict[str, Any], title: str) -
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from ..observers.pair_model import AMBIGUOUS, STATES
+    from ..observers.pair.model import AMBIGUOUS, STATES
 
     t = run["t"]
     fig, ax = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
@@ -92,7 +92,7 @@ def _plot(path: Path, run: dict[str, Any], closed: dict[str, Any], title: str) -
 
 
 def _run_demo(args: Any) -> int:
-    from ..observers.pair_sim import PHASES, PairScenario, confusion, simulate
+    from ..observers.pair.sim import PHASES, PairScenario, confusion, simulate
 
     if not np.isfinite(args.phase_duration) or args.phase_duration < 0.4:
         raise InvalidParameter("--phase-duration", args.phase_duration, "give at least 0.4 s")
@@ -132,8 +132,8 @@ def _run_demo(args: Any) -> int:
 
 def _run_estimate(args: Any) -> int:
     from ..errors import LogError
-    from ..observers.pair import PairEstimator
-    from ..observers.pair_model import PairGeometry
+    from ..observers.pair.estimator import PairEstimator
+    from ..observers.pair.model import PairGeometry
 
     path = Path(args.log)
     if not path.is_file():
@@ -167,8 +167,8 @@ def _run_estimate(args: Any) -> int:
 
 
 def _run_table(args: Any) -> int:
-    from ..observers.pair_eval import friction_sensitivity, grid_accuracy, small_angle_deviation
-    from ..observers.pair_model import PairGeometry
+    from ..observers.pair.evaluation import friction_sensitivity, grid_accuracy, small_angle_deviation
+    from ..observers.pair.model import PairGeometry
 
     geo = PairGeometry()
     print(f"critical d_value: {geo.l_t:.3f} and {geo.l_t + geo.l_w:.3f} m (paper 0.287, 0.337)")

@@ -29,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _run_demo(args: argparse.Namespace) -> int:
-    from ..observers.stewart_demo import format_summary, run_demo
+    from ..observers.stewart.demo import format_summary, run_demo
 
     summary = run_demo(args.out, radius=args.radius, force=args.force, alpha_deg=args.alpha_deg,
                        beta_deg=args.beta_deg, quantize=args.quantize,

@@ -54,7 +54,8 @@ def gains_vector(gain: float | np.ndarray, nv: int) -> np.ndarray:
     K = np.asarray(gain, float)
     K = np.full(nv, float(K)) if K.ndim == 0 else K.copy()
     if K.shape != (nv,) or not np.isfinite(K).all() or (K <= 0).any():
-        raise InvalidParameter("gain", gain, f"give a positive number or {nv} positive numbers (1/s)")
+        raise InvalidParameter("gain", gain,
+                               f"give a positive number or {nv} positive numbers (1/s)")
     return K
 
 

@@ -66,7 +66,8 @@ class WrenchEstimator:
     def __init__(self, robot: Robot, frame: str | None = None, *, components: str = "force",
                  reference: str = "local_world_aligned", damping: float = 0.0) -> None:
         if components not in COMPONENTS:
-            raise InvalidParameter("components", components, f"use one of {', '.join(COMPONENTS)}")
+            raise InvalidParameter("components", components,
+                                   f"use one of {', '.join(COMPONENTS)}")
         if not (np.isfinite(damping) and damping >= 0):
             raise InvalidParameter("damping", damping, "must be a finite number >= 0")
         self.robot = robot
@@ -76,15 +77,16 @@ class WrenchEstimator:
         self.reference = reference_name(reference)
         self.damping = float(damping)
         # forces are the same vector at any point: take the frame-origin Jacobian in world axes
-        self._jac_ref = ("local_world_aligned" if components == "force" and self.reference == "world"
-                         else self.reference)
+        world_force = components == "force" and self.reference == "world"
+        self._jac_ref = "local_world_aligned" if world_force else self.reference
 
     def _rows(self, J: np.ndarray) -> np.ndarray:
         return J[..., :3, :] if self.components == "force" else J
 
     def jacobians(self, Q: np.ndarray) -> np.ndarray:
         """Jacobian rows used, shape (N, 3 or 6, nv)."""
-        return self._rows(self.robot.dynamics.frame_jacobian_batch(Q, self.frame_id, self._jac_ref))
+        J = self.robot.dynamics.frame_jacobian_batch(Q, self.frame_id, self._jac_ref)
+        return self._rows(J)
 
     def solve(self, J: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Wrenches (N, m) and condition numbers (N,) from Jacobian rows (N, m, nv) and residuals."""

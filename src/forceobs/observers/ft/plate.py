@@ -15,24 +15,23 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ...errors import InvalidParameter
+from ...errors import InvalidParameter, finite_array
 from ...spatial import se3, shift_wrench, transform_wrench
-from ..flange_compliance import _finite
 
 
 def sensor_matrix(r: np.ndarray) -> np.ndarray:
     """``A_s`` (6, 6): sensor wrench -> contact wrench at ``r`` (eq. 3.5-3.11, sign fixed)."""
-    return se3(None, _finite("r", r).reshape(3)).inverse().toDualActionMatrix()
+    return se3(None, finite_array("r", r).reshape(3)).inverse().toDualActionMatrix()
 
 
 def sensor_to_contact(sensor_wrench: np.ndarray, r: np.ndarray) -> np.ndarray:
     """Contact wrench at point ``r`` (m, sensor axes) from sensor wrench(es) (6,) or (N, 6)."""
-    return shift_wrench(_finite("sensor_wrench", sensor_wrench), _finite("r", r))
+    return shift_wrench(finite_array("sensor_wrench", sensor_wrench), finite_array("r", r))
 
 
 def contact_to_sensor(contact_wrench: np.ndarray, r: np.ndarray) -> np.ndarray:
     """Sensor wrench from a contact wrench at ``r``: ``s_tau = c_tau + r x c_f`` (eq. 3.9)."""
-    return shift_wrench(_finite("contact_wrench", contact_wrench), -_finite("r", r))
+    return shift_wrench(finite_array("contact_wrench", contact_wrench), -finite_array("r", r))
 
 
 def _force_ok(f: np.ndarray, min_force: float) -> np.ndarray:
@@ -50,7 +49,7 @@ def line_of_action(wrench: np.ndarray, min_force: float = 0.5
     Raises:
         InvalidParameter: A force smaller than ``min_force`` N (no line can be located).
     """
-    w = _finite("wrench", wrench)
+    w = finite_array("wrench", wrench)
     f, m = w[..., :3], w[..., 3:]
     ok = _force_ok(f, min_force)
     if not np.all(ok):
@@ -99,11 +98,11 @@ def contact_point_on_plane(wrench: np.ndarray, plane_point: np.ndarray, plane_no
     Raises:
         InvalidParameter: Force too small, or parallel to the plane (with ``strict``).
     """
-    w = _finite("wrench", wrench)
+    w = finite_array("wrench", wrench)
     single = w.ndim == 1
     W = np.atleast_2d(w)
-    p0 = _finite("plane_point", plane_point).reshape(3)
-    n = _finite("plane_normal", plane_normal).reshape(3)
+    p0 = finite_array("plane_point", plane_point).reshape(3)
+    n = finite_array("plane_normal", plane_normal).reshape(3)
     if np.linalg.norm(n) == 0:
         raise InvalidParameter("plane_normal", n.tolist(), "must be a non-zero vector")
     n = n / np.linalg.norm(n)
@@ -155,8 +154,8 @@ class ForcePlate:
     def contact_wrench_to_sensor(self, force: np.ndarray, point: np.ndarray,
                                  torque_z: np.ndarray | float = 0.0) -> np.ndarray:
         """Sensor reading (N, 6) for forces (N, 3) at surface points (N, 2 or 3), plate axes."""
-        f = np.atleast_2d(_finite("force", force))
-        p = np.atleast_2d(_finite("point", point))
+        f = np.atleast_2d(finite_array("force", force))
+        p = np.atleast_2d(finite_array("point", point))
         if p.shape[1] == 2:
             p = np.column_stack([p, np.full(len(p), self.surface_height)])
         cw = np.zeros((max(len(f), len(p)), 6))

@@ -6,7 +6,7 @@ when ``f_a = -f_b`` (eq. 7-8). d_value approach (sec. 3): the distance from the 
 the line of action of the resultant contact force (eq. 9-12), null contact from ``F2 ~ 0`` and
 ``M3 ~ 0`` without dividing (eq. 13-14).
 
-Readings follow :mod:`forceobs.observers.pair_model` (sensor axes, the wrench the tool puts on the
+Readings follow :mod:`forceobs.observers.pair.model` (sensor axes, the wrench the tool puts on the
 sensor). With that convention eq. (5)-(6) hold as printed and eq. (11)-(12) need ``M3 -> -M3``:
 ``d = mu R - M3 / F2`` (the printed eq. 12 and eq. 13 use the opposite sign of ``M3`` from eq. 5;
 one sensor convention cannot satisfy both, see docs/pair.md).
@@ -16,8 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InvalidParameter
-from .pair_model import PairGeometry
+from ...errors import InvalidParameter
+from .model import PairGeometry
 
 
 def as_readings(reading: object, name: str = "reading") -> np.ndarray:

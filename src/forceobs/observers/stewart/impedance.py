@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import signal
 
-from ..errors import InvalidParameter
-from .stewart_pneumatic import LegParameters, simulate_legs
+from ...errors import InvalidParameter
+from .pneumatic import LegParameters, simulate_legs
 
 K_PAPER = 6.0e4
 T1_PAPER = 0.13

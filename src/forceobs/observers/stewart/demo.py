@@ -19,13 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InvalidParameter
-from ..files import atomic_path
-from .stewart import estimate_stewart_wrench, simulate_stewart
-from .stewart_contact import shell_contact, shell_contact_free, shell_contact_normal, shell_point
-from .stewart_impedance import LegImpedance, identify_impedance, impedance_experiment
-from .stewart_platform import StewartPlatform
-from .stewart_pneumatic import LegParameters
+from ...errors import InvalidParameter
+from ...files import atomic_path
+from .contact import shell_contact, shell_contact_free, shell_contact_normal, shell_point
+from .estimate import estimate_stewart_wrench, simulate_stewart
+from .impedance import LegImpedance, identify_impedance, impedance_experiment
+from .platform import StewartPlatform
+from .pneumatic import LegParameters
 
 #: Impedance models the demo can use: identified eq. (7)-shaped model, identified eq. (17),
 #: eq. (17) with the paper's K and T1.
@@ -214,7 +214,7 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
                      est_wrench9=est9.wrench, est_wrench9_diagonal=dia9.wrench, l9=run9.l,
                      settings=json.dumps(run8.settings))
             if plots:
-                from .stewart_plots import plot_fig7, plot_fig8, plot_fig9
+                from .plots import plot_fig7, plot_fig8, plot_fig9
 
                 if fit is not None and fit2 is not None:
                     plot_fig7(fit, paper, tmp / "fig7_impedance.png", fit2.impedance)

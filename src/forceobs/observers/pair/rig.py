@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..errors import ConvergenceError, InvalidParameter
-from ..robot import Robot, load_robot, shipped_robots_dir
+from ...errors import ConvergenceError, InvalidParameter
+from ...robot import Robot, load_robot, shipped_robots_dir
 
 SENSOR_FRAME = "ft_sensor"
 COM_FRAME = "tool_com"

@@ -28,7 +28,7 @@ import numpy as np
 from scipy.linalg import expm
 from scipy.signal import cont2discrete, tf2ss
 
-from ..errors import InvalidParameter
+from ...errors import InvalidParameter
 
 
 @dataclass(frozen=True)

@@ -14,11 +14,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InvalidParameter
-from .flange_compliance import CompliantSensor, _finite
+from ...errors import InvalidParameter, finite_array
+from .compliance import CompliantSensor
 
 if TYPE_CHECKING:
-    from ..robot import Robot
+    from ...robot import Robot
 
 METHODS = ("exact", "twist")
 
@@ -87,7 +87,7 @@ def displaced_tcp(sensor_T_tcp: pin.SE3, deflection: np.ndarray, method: str = "
         deflection: ``[p; phi]`` of the sensor (m, rad), shape (6,).
         method: ``exact`` or ``twist``.
     """
-    xi = _finite("deflection", deflection).reshape(6)
+    xi = finite_array("deflection", deflection).reshape(6)
     if _method(method) == "exact":
         return sensor_T_tcp.actInv(CompliantSensor.pose(xi) * sensor_T_tcp)
     tw = sensor_T_tcp.actInv(pin.Motion(xi[:3], xi[3:]))
@@ -98,7 +98,7 @@ def tcp_displacement(sensor_T_tcp: pin.SE3, deflection: np.ndarray, method: str 
                      ) -> np.ndarray:
     """TCP displacement ``[a_p_a'; a_phi_a']`` (m, rad; TCP axes) for a sensor deflection (6,)."""
     if _method(method) == "twist":
-        xi = _finite("deflection", deflection).reshape(6)
+        xi = finite_array("deflection", deflection).reshape(6)
         return sensor_T_tcp.actInv(pin.Motion(xi[:3], xi[3:])).vector.copy()
     M = displaced_tcp(sensor_T_tcp, deflection, "exact")
     return np.concatenate([M.translation, pin.log3(M.rotation)])
@@ -139,7 +139,7 @@ def desired_offset(sensor: CompliantSensor, wrench_td: np.ndarray,
             uncoupled compliances referred to the TCP (the right normal force, and a force
             gives no desired rotation).
     """
-    w = _finite("wrench_td", wrench_td).reshape(6)
+    w = finite_array("wrench_td", wrench_td).reshape(6)
     if mode not in OFFSETS:
         raise InvalidParameter("mode", mode, f"use one of {', '.join(OFFSETS)}")
     if mode == "paper":
@@ -192,7 +192,7 @@ def desired_pose_eq15(tcp_pose: pin.SE3, sensor_T_tcp: pin.SE3, deflection: np.n
 
     ``p_d = p_a + R_a s_p_s' + R_a (s_R_s' - I) s_p_a + R_r C_p f_td``, ``R_d = R_r``.
     """
-    xi = _finite("deflection", deflection).reshape(6)
+    xi = finite_array("deflection", deflection).reshape(6)
     R_a, p_a = tcp_pose.rotation, tcp_pose.translation
     Rs = pin.exp3(xi[3:])
     d = sensor_T_tcp.translation

@@ -13,14 +13,14 @@ One import for the pieces, each in its own module:
 
 from __future__ import annotations
 
-from .flange_compliance import CompliantSensor
-from .flange_design import (
+from .compliance import CompliantSensor
+from .design import (
     LargeSensorDesign,
     design_large_sensor,
     spring_positions,
     spring_stiffness_matrix,
 )
-from .flange_detect import (
+from .detect import (
     Detection,
     PointSurfaceDetector,
     SurfaceOrientationKF,
@@ -29,8 +29,8 @@ from .flange_detect import (
     pure_force_map,
     tcp_wrench,
 )
-from .flange_inhibit import inhibit_rotation, inhibit_translation, inhibition_weight
-from .flange_pose import (
+from .inhibit import inhibit_rotation, inhibit_translation, inhibition_weight
+from .pose import (
     ToolGeometry,
     desired_offset,
     desired_pose,
@@ -41,7 +41,7 @@ from .flange_pose import (
     tcp_displacement,
     twist_error,
 )
-from .flange_sim import (
+from .sim import (
     SCENARIOS,
     VARIANTS,
     FlangeRun,

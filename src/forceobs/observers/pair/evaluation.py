@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from .pair import PairEstimator
-from .pair_bands import PairBands
-from .pair_model import STATES, PairGeometry, ft_reading, layout, sensor_rotation
-from .pair_static import d_value_planar, forces_planar
+from .bands import PairBands
+from .estimator import PairEstimator
+from .model import STATES, PairGeometry, ft_reading, layout, sensor_rotation
+from .static import d_value_planar, forces_planar
 
 
 def state_grid(geometry: PairGeometry | None = None, *,

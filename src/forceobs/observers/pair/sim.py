@@ -5,7 +5,7 @@ while its height rises at 2.5 mm/s (sec. 6 of paper 000); in the dynamic environ
 link moves with the 3-axis stage. A scripted relative pose (lateral offset ``u`` at the sensor
 origin, tilt ``theta``) walks through null, single-point, line and two-point contact. Contacts are
 four springs (A/B wall x near/far edge) on the penetration ``c(d) = u - d sin(theta)`` beyond the
-clearance; the F/T reading comes from :func:`.pair_model.ft_reading` with the tool's acceleration
+clearance; the F/T reading comes from :func:`.model.ft_reading` with the tool's acceleration
 from the arm model plus Gaussian sensor noise. With ``closed_loop`` the estimator's actions
 (:mod:`.pair`) are integrated into corrections of ``u`` and ``theta``; rotations turn the tool
 about the middle of the sleeve (depth ``l_t + l_w / 2``, where a compliance centre would sit).
@@ -19,11 +19,11 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InvalidParameter
-from .pair import PairEstimator
-from .pair_bands import PairBands
-from .pair_model import STATES, PairGeometry, contact_frame, ft_reading, sensor_rotation
-from .pair_rig import COM_FRAME, SENSOR_FRAME, load_stage, mount_tool, solve_pose
+from ...errors import InvalidParameter
+from .bands import PairBands
+from .estimator import PairEstimator
+from .model import STATES, PairGeometry, contact_frame, ft_reading, sensor_rotation
+from .rig import COM_FRAME, SENSOR_FRAME, load_stage, mount_tool, solve_pose
 
 PHASES = ("null", "single", "line", "two_point")
 
@@ -167,7 +167,7 @@ def simulate(scenario: PairScenario | None = None, geometry: PairGeometry | None
     xs, vs, as_ = _stage_motion(sc, t)
     stage = load_stage()
     plat = stage.dynamics.frame_acceleration_batch(xs, vs, as_, "platform")[:, :3]
-    from ..robot import load_robot
+    from ...robot import load_robot
 
     robot = mount_tool(load_robot("ulna7"))
     sensor, com = robot.frame_id(SENSOR_FRAME), robot.frame_id(COM_FRAME)

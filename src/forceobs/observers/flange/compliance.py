@@ -16,16 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InvalidParameter
-
-
-def _finite(name: str, a: np.ndarray) -> np.ndarray:
-    a = np.asarray(a, float)
-    if not np.isfinite(a).all():
-        bad = np.argwhere(~np.isfinite(a))[0]
-        shown = a.tolist() if a.size <= 6 else f"array with NaN at {bad.tolist()}"
-        raise InvalidParameter(name, shown, "contains NaN or infinite values; pass finite numbers")
-    return a
+from ...errors import InvalidParameter, finite_array
 
 
 class CompliantSensor:
@@ -48,7 +39,7 @@ class CompliantSensor:
         Raises:
             InvalidParameter: Not finite, wrong shape, not symmetric or not positive definite.
         """
-        C = _finite("compliance", compliance)
+        C = finite_array("compliance", compliance)
         if C.shape == (6,):
             C = np.diag(C)
         if C.shape != (6, 6):
@@ -65,7 +56,7 @@ class CompliantSensor:
         self.compliance = C
         self.stiffness = np.linalg.inv(C)
         self.stiffness = 0.5 * (self.stiffness + self.stiffness.T)
-        self.ranges = None if ranges is None else _finite("ranges", ranges).reshape(6)
+        self.ranges = None if ranges is None else finite_array("ranges", ranges).reshape(6)
 
     def __repr__(self) -> str:
         d = np.diag(self.compliance)
@@ -100,12 +91,12 @@ class CompliantSensor:
     # ------------------------------------------------------------------ eq. (19)-(20)
     def deflection(self, wrench: np.ndarray) -> np.ndarray:
         """Deflection ``[p; phi]`` (m, rad) for a sensor wrench (6,) or (N, 6) (eq. 19-20)."""
-        w = _finite("wrench", wrench)
+        w = finite_array("wrench", wrench)
         return w @ self.compliance.T
 
     def wrench(self, deflection: np.ndarray) -> np.ndarray:
         """Wrench (N, N m) at the sensor from a measured deflection (6,) or (N, 6)."""
-        xi = _finite("deflection", deflection)
+        xi = finite_array("deflection", deflection)
         return xi @ self.stiffness.T
 
     def saturation(self, deflection: np.ndarray) -> np.ndarray:
@@ -117,7 +108,7 @@ class CompliantSensor:
     @staticmethod
     def pose(deflection: np.ndarray) -> pin.SE3:
         """Exact pose ``s_T_s'`` of the tool-side flange: ``(exp3(phi), p)`` as a ``pin.SE3``."""
-        xi = _finite("deflection", deflection).reshape(6)
+        xi = finite_array("deflection", deflection).reshape(6)
         return pin.SE3(pin.exp3(xi[3:]), xi[:3].copy())
 
     @staticmethod

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import ConvergenceError, InvalidParameter
-from ..spatial import skew
+from ...errors import ConvergenceError, InvalidParameter
+from ...spatial import skew
 
 
 @dataclass(frozen=True)

@@ -29,8 +29,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..errors import InvalidParameter
-from ..spatial import shift_wrench, transform_wrench
+from ...errors import InvalidParameter
+from ...spatial import shift_wrench, transform_wrench
 
 #: Contact types, in the order used for integer codes and confusion matrices.
 STATES: tuple[str, ...] = ("null", "single", "line", "two_point")

@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..files import atomic_path
-from .flange_sim import VARIANTS, FlangeRun
+from ...files import atomic_path
+from .sim import VARIANTS, FlangeRun
 
 _COLORS = {"none": "#d62728", "rotation": "#ff7f0e", "translation": "#2ca02c", "nominal": "#1f77b4"}
 _STYLES = {"none": "-", "rotation": "--", "translation": "-", "nominal": "-."}

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from .stewart_platform import StewartPlatform
+from .platform import StewartPlatform
 
 _OFF = ~np.eye(6, dtype=bool)
 

@@ -3,7 +3,7 @@
 The inner link rides a 3-axis Cartesian stage (accelerations ``X_p'', Y_p'', Z_p''``); the end
 effector follows it laterally and adjusts the height (``Z_e''``, relative to the platform). The
 contact plane makes the angle ``alpha`` with ``X_p``; the sensor is turned by ``beta`` about its
-axis from it (see :mod:`forceobs.observers.pair_model`).
+axis from it (see :mod:`forceobs.observers.pair.model`).
 
 Slips of the printed text fixed here (docs/pair.md): eq. (35) adds ``m a l_g`` to a force; the
 resultant contact force is ``F_R = F2 cos(beta) - F3 sin(beta) + m a`` with
@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InvalidParameter
-from .pair_model import PairGeometry
-from .pair_static import _per_sample, as_readings, sense_from_moments
+from ...errors import InvalidParameter
+from .model import PairGeometry
+from .static import _per_sample, as_readings, sense_from_moments
 
 
 def lateral_acceleration(acc: object, alpha: object, n: int) -> np.ndarray:

@@ -20,10 +20,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InvalidParameter
-from ..spatial import transform_wrench
-from .flange_compliance import CompliantSensor, _finite
-from .flange_pose import ToolGeometry, displaced_tcp, tcp_displacement
+from ...errors import InvalidParameter, finite_array
+from ...spatial import transform_wrench
+from .compliance import CompliantSensor
+from .pose import ToolGeometry, displaced_tcp, tcp_displacement
 
 
 def tcp_wrench(geometry: ToolGeometry, sensor_wrench: np.ndarray) -> np.ndarray:
@@ -31,7 +31,7 @@ def tcp_wrench(geometry: ToolGeometry, sensor_wrench: np.ndarray) -> np.ndarray:
 
     Eq. (17)-(18) read backwards: ``f_t = f_s``, ``m_t = m_s - d x f_s`` (for ``s_R_a = I``).
     """
-    return transform_wrench(_finite("sensor_wrench", sensor_wrench),
+    return transform_wrench(finite_array("sensor_wrench", sensor_wrench),
                             geometry.sensor_T_tcp.inverse())
 
 
@@ -59,7 +59,7 @@ def predicted_rotation(geometry: ToolGeometry, sensor: CompliantSensor,
                                "the TCP translation does not determine a TCP force; check the "
                                "translational compliance")
     G = Aphi @ np.linalg.inv(Ap)
-    return _finite("tcp_translation", tcp_translation) @ G.T
+    return finite_array("tcp_translation", tcp_translation) @ G.T
 
 
 @dataclass
@@ -210,7 +210,7 @@ class PointSurfaceDetector:
 
     def step(self, tcp_pose: pin.SE3, deflection: np.ndarray, dt: float) -> Detection:
         """Process one measured deflection (6,) at the forward-kinematics TCP pose ``T_a``."""
-        xi = _finite("deflection", deflection).reshape(6)
+        xi = finite_array("deflection", deflection).reshape(6)
         w_t = tcp_wrench(self.geometry, self.sensor.wrench(xi))
         torque = float(np.linalg.norm(w_t[3:]))
         disp = tcp_displacement(self.geometry.sensor_T_tcp, xi, self.method)
@@ -245,8 +245,8 @@ def detect_point_surface(geometry: ToolGeometry, sensor: CompliantSensor,
     Returns:
         Arrays ``delta``, ``torque``, ``residual``, ``sigma``, ``deviation`` (N,).
     """
-    xi = _finite("deflections", deflections)
-    t = _finite("t", t)
+    xi = finite_array("deflections", deflections)
+    t = finite_array("t", t)
     if len(tcp_poses) != len(xi) or len(t) != len(xi):
         raise InvalidParameter("deflections", xi.shape,
                                f"needs one row per pose ({len(tcp_poses)}) and time ({len(t)})")

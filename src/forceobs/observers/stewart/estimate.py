@@ -19,10 +19,10 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from ..errors import InvalidParameter, require_finite
-from .stewart_impedance import LegImpedance, RationalImpedance, target_response
-from .stewart_platform import StewartPlatform
-from .stewart_pneumatic import LegParameters, PneumaticLegs
+from ...errors import InvalidParameter, require_finite
+from .impedance import LegImpedance, RationalImpedance, target_response
+from .platform import StewartPlatform
+from .pneumatic import LegParameters, PneumaticLegs
 
 METHODS = ("full", "diagonal")
 

@@ -19,8 +19,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..errors import InvalidParameter
-from .pair_model import PairGeometry
+from ...errors import InvalidParameter
+from .model import PairGeometry
 
 
 @dataclass(frozen=True)

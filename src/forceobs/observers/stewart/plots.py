@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .stewart_contact import ShellContact
-from .stewart_impedance import ImpedanceFit, LegImpedance, RationalImpedance
+from .contact import ShellContact
+from .impedance import ImpedanceFit, LegImpedance, RationalImpedance
 
 
 def _plt():

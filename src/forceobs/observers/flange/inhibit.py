@@ -1,6 +1,6 @@
 """Inhibition of the evasive motion in point-surface contact (paper 002, eq. 28-30).
 
-With ``delta`` from :mod:`forceobs.observers.flange_detect`, the desired pose computed by eq. (7)
+With ``delta`` from :mod:`forceobs.observers.flange.detect`, the desired pose computed by eq. (7)
 is pulled back towards the programmed reference ``T_r`` in the components the sensor cannot
 observe in point-surface contact: the orientation (eq. 28, or eq. 30 which also removes the
 rotational deflection so the real tool reaches the nominal orientation) and the position
@@ -15,7 +15,7 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InvalidParameter
+from ...errors import InvalidParameter
 
 
 def _check(name: str, v: float) -> float:

@@ -6,7 +6,7 @@ Controller actions follow Table 1: none / translational / translational + rotati
 translational correction from the smaller of ``f_a, f_b`` and the rotational one from
 ``|f_a - f_b| d`` (sec. 6); ambiguous states get a translational correction along the resultant.
 
-Sign conventions of the outputs (contact plane, see :mod:`.pair_model`): ``translation`` is a
+Sign conventions of the outputs (contact plane, see :mod:`.model`): ``translation`` is a
 force in N along the contact-plane lateral ``n`` (move the tool along it to relieve the contact);
 ``rotation`` is a moment in N m about the contact-plane normal ``m`` (turn the tool about it; it
 always opposes the identified misalignment).
@@ -26,11 +26,11 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InvalidParameter
-from .pair_bands import PairBands
-from .pair_dynamic import forces_spatial, resultant_spatial, sense_spatial
-from .pair_model import AMBIGUOUS, STATES, PairGeometry, level_readings
-from .pair_static import (
+from ...errors import InvalidParameter
+from .bands import PairBands
+from .dynamic import forces_spatial, resultant_spatial, sense_spatial
+from .model import AMBIGUOUS, STATES, PairGeometry, level_readings
+from .static import (
     as_readings,
     forces_planar,
     moments_planar,
@@ -228,7 +228,7 @@ class PairEstimator:
             ee_z_acc: End-effector height acceleration ``Z_e''`` relative to the platform, m/s^2.
             sensor_rotation: World rotation of the sensor axes (N, 3, 3) or (3, 3), e.g. from
                 ``robot.dynamics.frame_placement_batch``. Given, the weight a tilt leaks into
-                ``F2, F3, M1..M3`` is removed first (:func:`.pair_model.level_readings`; ours, the
+                ``F2, F3, M1..M3`` is removed first (:func:`.model.level_readings`; ours, the
                 paper neglects it with ``theta ~ 0``).
         """
         w = as_readings(readings, "readings")

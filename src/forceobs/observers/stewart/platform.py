@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ..errors import ConvergenceError, ForceobsError, InvalidParameter
-from ..robot import Robot, load_robot
+from ...errors import ConvergenceError, ForceobsError, InvalidParameter
+from ...robot import Robot, load_robot
 
 LEG_NAMES = ("a", "b", "c", "d", "e", "f")
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED

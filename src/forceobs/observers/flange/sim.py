@@ -22,16 +22,16 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import root
 
-from ..errors import ConvergenceError, InvalidParameter
-from ..spatial import transform_wrench
-from .flange_compliance import CompliantSensor
-from .flange_design import design_large_sensor
-from .flange_detect import PointSurfaceDetector
-from .flange_inhibit import inhibit_rotation, inhibit_translation
-from .flange_pose import ToolGeometry, desired_offset, desired_pose, displaced_tcp
+from ...errors import ConvergenceError, InvalidParameter
+from ...spatial import transform_wrench
+from .compliance import CompliantSensor
+from .design import design_large_sensor
+from .detect import PointSurfaceDetector
+from .inhibit import inhibit_rotation, inhibit_translation
+from .pose import ToolGeometry, desired_offset, desired_pose, displaced_tcp
 
 if TYPE_CHECKING:
-    from ..robot import Robot
+    from ...robot import Robot
 
 SCENARIOS = ("surface", "hole", "full")
 #: Compensation variants, as the curves of the paper's figs. 9-12.
@@ -45,7 +45,7 @@ VARIANTS = {
 
 def default_robot() -> Robot:
     """The stand-alone tool on its ideal Cartesian carrier (``robots/flange_tool``)."""
-    from ..robot import load_robot, shipped_robots_dir
+    from ...robot import load_robot, shipped_robots_dir
 
     return load_robot(shipped_robots_dir() / "flange_tool" / "flange_tool.urdf", tool_frame="tcp")
 
@@ -77,7 +77,7 @@ class FlangeSimConfig:
         x_1: Band of eq. (29), m.
         method: TCP displacement ``exact`` (eq. 11) or ``twist`` (eq. 23-24).
         offset: Compliance of the desired offset (eq. 5-6), see
-            :func:`~forceobs.observers.flange_pose.desired_offset`; ``tcp_diagonal`` (default)
+            :func:`~forceobs.observers.flange.pose.desired_offset`; ``tcp_diagonal`` (default)
             reaches the desired force at the TCP, ``paper`` uses the sensor's own blocks (with a
             long lever the force then falls short), ``tcp`` removes the drift by itself when
             the compliance is exact.

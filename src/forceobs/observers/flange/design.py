@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InvalidParameter
-from ..spatial import skew
-from .flange_compliance import CompliantSensor
+from ...errors import InvalidParameter
+from ...spatial import skew
+from .compliance import CompliantSensor
 
 
 def _pos(name: str, v: float) -> float:

@@ -1,0 +1,53 @@
+"""Stewart-platform estimator (paper 003): force vector and contact point from the position
+errors of the six pneumatic legs, with the platform as a Pinocchio robot model.
+
+Modules: :mod:`.platform` (kinematics, leg Jacobian from frame Jacobians), :mod:`.centre`
+(compliance centre), :mod:`.pneumatic` (leg and position control, eq. 1-5), :mod:`.impedance`
+(leg impedance, eq. 17, and its identification), :mod:`.estimate` (wrench estimate, eq. 6-10),
+:mod:`.contact` (contact point on the shell, eq. 11-16), :mod:`.demo` (figs. 7-9).
+"""
+
+from .centre import ComplianceCentre, compliance_centre
+from .contact import (
+    ShellContact,
+    shell_contact,
+    shell_contact_free,
+    shell_contact_normal,
+    shell_point,
+)
+from .estimate import StewartEstimate, StewartRun, estimate_stewart_wrench, simulate_stewart
+from .impedance import (
+    ImpedanceFit,
+    LegImpedance,
+    RationalImpedance,
+    identify_impedance,
+    impedance_experiment,
+    target_response,
+)
+from .platform import SingularPose, StewartPlatform
+from .pneumatic import LegParameters, PneumaticLegs, simulate_legs
+
+__all__ = [
+    "ComplianceCentre",
+    "ImpedanceFit",
+    "LegImpedance",
+    "LegParameters",
+    "PneumaticLegs",
+    "RationalImpedance",
+    "ShellContact",
+    "SingularPose",
+    "StewartEstimate",
+    "StewartPlatform",
+    "StewartRun",
+    "compliance_centre",
+    "estimate_stewart_wrench",
+    "identify_impedance",
+    "impedance_experiment",
+    "shell_contact",
+    "shell_contact_free",
+    "shell_contact_normal",
+    "shell_point",
+    "simulate_legs",
+    "simulate_stewart",
+    "target_response",
+]
