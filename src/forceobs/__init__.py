@@ -16,27 +16,99 @@ from .errors import (
 )
 from .friction import PRESETS, CoulombViscous, FrictionModel, load_friction
 from .log import JointLog, load_log
+from .observers import (
+    MomentumObserver,
+    WrenchEstimate,
+    WrenchEstimator,
+    estimate_wrench,
+    momentum_residual,
+)
 from .robot import Robot, available_robots, load_robot
 
 __version__ = "0.1.0"
 
+#: Public names of the heavier parts, imported on first use (``forceobs.simulate`` loads the
+#: simulator, ``forceobs.View`` loads Meshcat) so that ``import forceobs`` stays light.
+_LAZY = {
+    "simulate": "sim", "simulate_reference": "sim", "Table": "sim", "WipingTask": "sim",
+    "builtin_task": "sim",
+    "run_sweep": "identification", "SweepSettings": "identification",
+    "SweepResult": "identification", "identify_friction": "identification",
+    "FrictionFit": "identification", "design_excitation": "identification",
+    "adapt_coulomb": "identification",
+    "View": "viz", "save_run_html": "viz",
+    "PairEstimator": "observers.pair", "PairGeometry": "observers.pair",
+    "CompliantSensor": "observers.flange", "PointSurfaceDetector": "observers.flange",
+    "design_large_sensor": "observers.flange",
+    "ForcePlate": "observers.ft", "compare_with_sensor": "observers.ft",
+    "identify_tool_load": "observers.ft",
+    "StewartPlatform": "observers.stewart", "estimate_stewart_wrench": "observers.stewart",
+    "shell_contact": "observers.stewart",
+}
+
+
+def __getattr__(name: str) -> object:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'forceobs' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
+
 __all__ = [
-    "PRESETS",
+    "CompliantSensor",
     "ConvergenceError",
     "CoulombViscous",
     "Dynamics",
+    "ForcePlate",
     "ForceobsError",
     "FrameNotFound",
+    "FrictionFit",
     "FrictionModel",
     "InvalidParameter",
     "JointLog",
     "LogError",
+    "MomentumObserver",
+    "PRESETS",
+    "PairEstimator",
+    "PairGeometry",
+    "PointSurfaceDetector",
     "Robot",
     "RobotModelError",
+    "StewartPlatform",
+    "SweepResult",
+    "SweepSettings",
+    "Table",
     "UnknownRobot",
+    "View",
+    "WipingTask",
+    "WrenchEstimate",
+    "WrenchEstimator",
     "__version__",
+    "adapt_coulomb",
     "available_robots",
+    "builtin_task",
+    "compare_with_sensor",
+    "design_excitation",
+    "design_large_sensor",
+    "estimate_stewart_wrench",
+    "estimate_wrench",
+    "identify_friction",
+    "identify_tool_load",
     "load_friction",
     "load_log",
     "load_robot",
+    "momentum_residual",
+    "run_sweep",
+    "save_run_html",
+    "shell_contact",
+    "simulate",
+    "simulate_reference",
 ]
