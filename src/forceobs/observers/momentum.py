@@ -22,7 +22,8 @@ can superpose contributions instead of re-running the observer.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -197,7 +198,6 @@ class MomentumObserver:
     friction: Any = "robot"
     method: str = "exact"
     torque_hold: str = "zoh"
-    _state: dict[str, Any] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self._K = gains_vector(self.gain, self.robot.nv)
@@ -215,8 +215,20 @@ class MomentumObserver:
 
     def reset(self) -> None:
         """Forget all samples; the next update seeds the observer again."""
-        self._state = {}
         self.residual = np.zeros(self.robot.nv)
+        self._t: float | None = None
+        self._h = None
+
+    def _coefficients(self, h: float) -> None:
+        """Per-interval constants: r+ = a r + c (p+ - p) - ch tau_held - ch2 (w + w+)."""
+        self._h = h
+        if self.method == "exact":
+            a = np.exp(-self._K * h)
+            c = (1.0 - a) / h
+        else:
+            a = 1.0 - self._K * h
+            c = self._K.copy()
+        self._a, self._c, self._ch, self._ch2 = a, c, c * h, 0.5 * c * h
 
     def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Feed one sample; returns the residual (nv,) in N m at time ``t``.
@@ -233,28 +245,27 @@ class MomentumObserver:
                                    ("tau", tau, self._shape_v)):
                 if x.shape != shape:
                     raise InvalidParameter(name, x.shape, f"needs shape {shape}")
-        if not np.isfinite(q.sum() + v.sum() + tau.sum()):
-            for name, x in (("q", q), ("v", v), ("tau", tau)):
-                require_finite(name, x[None])
         # the model terms of one sample: M v, C^T v - g (- tau_f)
-        p = pin.rnea(self._nog, self._nog_data, q, self._zero, v).copy()
+        p = pin.rnea(self._nog, self._nog_data, q, self._zero, v)
         w = pin.computeCoriolisMatrix(self._model, self._data, q, v).T @ v
         w -= pin.computeGeneralizedGravity(self._model, self._data, q)
         if self._friction is not None:
             w -= self._friction.torque(v)
-        st = self._state
-        if st:
-            h = float(t) - st["t"]
+        # NaN/inf in q, v reach p or w; in tau, the dot product
+        if not math.isfinite(p.dot(p) + w.dot(w) + tau.dot(tau)):
+            for name, x in (("q", q), ("v", v), ("tau", tau)):
+                require_finite(name, x[None])
+        if self._t is not None:
+            h = float(t) - self._t
             if not h > 0:
-                raise InvalidParameter("t", t, f"must increase (previous sample at {st['t']})")
-            held = st["tau"] if self.torque_hold == "zoh" else 0.5 * (st["tau"] + tau)
-            dy = p - st["p"] - h * (held + 0.5 * (st["w"] + w))
-            if self.method == "exact":
-                if h != st.get("h"):
-                    st["h"], st["a"] = h, np.exp(-self._K * h)
-                a = st["a"]
-                self.residual = a * self.residual + (1.0 - a) * (dy / h)
-            else:
-                self.residual = (1.0 - self._K * h) * self.residual + self._K * dy
-        st["t"], st["p"], st["w"], st["tau"] = float(t), p, w, tau.copy()
+                raise InvalidParameter("t", t, f"must increase (previous sample at {self._t})")
+            if h != self._h:
+                self._coefficients(h)
+            held = self._tau if self.torque_hold == "zoh" else 0.5 * (self._tau + tau)
+            r = self._a * self.residual
+            r += self._c * (p - self._p)
+            r -= self._ch * held
+            r -= self._ch2 * (self._w + w)
+            self.residual = r
+        self._t, self._p, self._w, self._tau = float(t), p, w, tau.copy()
         return self.residual.copy()
