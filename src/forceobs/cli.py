@@ -17,16 +17,16 @@ from .errors import ForceobsError
 
 #: Modules of forceobs.commands, one per sub-command (or group), in help order.
 COMMAND_MODULES: tuple[str, ...] = (
-    "observe",
-    "simulate",
-    "view",
     "sweep",
     "campaign",
+    "observe",
+    "simulate",
+    "identify",
+    "excite",
+    "view",
     "pair",
     "flange",
     "stewart",
-    "identify",
-    "excite",
 )
 
 
