@@ -58,6 +58,27 @@ def test_mounted_tool_accelerations_from_models(ulna7):
     assert acc["sensor_rotation"].shape == (1, 3, 3)
 
 
+def test_mounted_tool_dynamics_add_the_tool(ulna7):
+    # independent: the tool adds m_tool g at its centre of mass to g(q) and J^T I J to M(q)
+    robot = mount_tool(ulna7)
+    q = np.array([0.1, 0.5, -0.3, 1.5, 0.2, 1.14, 0.2])
+    np.testing.assert_allclose(robot.model.armature, ulna7.model.armature)
+    assert pin.computeTotalMass(robot.model) == pytest.approx(
+        pin.computeTotalMass(ulna7.model) + GEO.m)
+    J = robot.dynamics.frame_jacobian(q, "tool_com", "local")
+    dg = robot.dynamics.gravity(q) - ulna7.dynamics.gravity(q)
+    np.testing.assert_allclose(dg, J[:3].T @ (GEO.m * 9.81 * robot.dynamics.frame_placement(
+        q, "tool_com").rotation.T @ [0, 0, 1]), atol=1e-9)
+    # inertia of the outer link about its centre of mass (pair_tool.urdf, axis along F1 = x)
+    inertia = pin.Inertia(GEO.m, np.zeros(3), np.diag([0.00251619, 0.05324, 0.05324]))
+    Rcs = robot.dynamics.frame_placement(q, "tool_com").rotation.T @ \
+        robot.dynamics.frame_placement(q, "ft_sensor").rotation
+    I6 = pin.SE3(Rcs, np.zeros(3)).act(inertia).matrix()
+    dM = robot.dynamics.mass_matrix(q) - ulna7.dynamics.mass_matrix(q)
+    np.testing.assert_allclose(dM, J.T @ I6 @ J, atol=1e-9)
+    assert "tool_flange" in robot.frame_names      # the tool's root, renamed (ulna7 has 'flange')
+
+
 def test_contact_model_states():
     d = GEO.clearance
     assert contact_forces(GEO, 0.0, 0.0, 2e5)[4] == "null"

@@ -40,8 +40,9 @@ def load_stage() -> Robot:
 def mount_tool(arm: Robot, tool: Robot | None = None, flange: str | None = None) -> Robot:
     """A new Robot: ``arm`` with the (joint-less) ``tool`` fixed on its ``flange`` frame.
 
-    The tool's frames are added to the arm's model under the flange's joint, and its inertia is
-    added to that joint's body, so the combined model's dynamics include the tool.
+    ``pinocchio.appendModel`` puts the tool's frames under the flange's joint and adds its inertia
+    to that joint's body, so the combined model's dynamics include the tool. Tool frames whose
+    names the arm already has become ``tool_<name>``; the arm's armature is kept.
 
     Args:
         arm: The carrying robot.
@@ -55,19 +56,17 @@ def mount_tool(arm: Robot, tool: Robot | None = None, flange: str | None = None)
     tool = tool or load_robot(tool_urdf())
     if tool.nq != 0:
         raise InvalidParameter("tool", tool.name, "the tool must have no joints (fixed links only)")
-    model = arm.model.copy()
     fid = arm.frame_id(flange)
-    parent = model.frames[fid]
-    joint = parent.parentJoint
-    base = parent.placement
+    # pin.appendModel refuses frame names both models have (always ``universe``, here also the
+    # tool's root ``flange``): rename the tool's clashing frames to ``tool_<name>`` first
     names = set(arm.frame_names)
-    for frame in list(tool.model.frames)[1:]:
-        name = frame.name if frame.name not in names else f"tool_{frame.name}"
-        new = pin.Frame(name, joint, fid, base * frame.placement, frame.type)
-        model.addFrame(new, False)
-    inertia = tool.model.inertias[0]
-    if inertia.mass > 0:
-        model.appendBodyToJoint(joint, inertia, base)
+    tool_model = tool.model.copy()
+    for frame in tool_model.frames:
+        if frame.name in names:
+            frame.name = f"tool_{frame.name}"
+    model = pin.appendModel(arm.model, tool_model, fid, pin.SE3.Identity())
+    model.name = arm.model.name
+    model.armature = arm.model.armature.copy()     # appendModel resets the rotor inertias
     frames = [f.name for f in model.frames]
     tool_frame = SENSOR_FRAME if SENSOR_FRAME in frames else arm.tool_frame
     return Robot(model, name=f"{arm.name}+{tool.name}", urdf_path=arm.urdf_path,
