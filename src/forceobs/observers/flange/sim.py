@@ -23,7 +23,7 @@ import pinocchio as pin
 from scipy.optimize import root
 
 from ...errors import ConvergenceError, InvalidParameter
-from ...spatial import transform_wrench
+from ...spatial import change_reference, transform_wrench
 from .compliance import CompliantSensor
 from .design import design_large_sensor
 from .detect import PointSurfaceDetector
@@ -202,21 +202,19 @@ class _Environment:
         return w
 
 
-def _ik(robot: Robot, data: pin.Data, fid: int, q: np.ndarray, target: pin.SE3,
+def _ik(robot: Robot, fid: int, q: np.ndarray, target: pin.SE3,
         iters: int = 20, tol: float = 1e-11) -> np.ndarray:
-    """Damped Newton CLIK on frame ``fid`` (Pinocchio Jacobians, LOCAL twist error)."""
-    model = robot.model
+    """Damped Newton CLIK on frame ``fid`` (the Robot's placements and LOCAL Jacobians)."""
+    dyn = robot.dynamics
     err = np.inf
     for _ in range(iters):
-        pin.forwardKinematics(model, data, q)
-        M = pin.updateFramePlacement(model, data, fid)
-        e = pin.log6(M.actInv(target)).vector
+        e = pin.log6(dyn.frame_placement(q, fid).actInv(target)).vector
         err = float(np.linalg.norm(e))
         if err < tol:
             return q
-        J = pin.computeFrameJacobian(model, data, q, fid, pin.ReferenceFrame.LOCAL)
+        J = dyn.frame_jacobian(q, fid, "local")
         dq = J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(6), e)
-        q = pin.integrate(model, q, dq)
+        q = pin.integrate(robot.model, q, dq)
     if err > 1e-8:
         raise ConvergenceError("flange tool IK", err, iters,
                                "the commanded TCP pose is out of reach; reduce the motion")
@@ -265,11 +263,11 @@ def simulate_flange(config: FlangeSimConfig | None = None, variant: str = "none"
     geom = ToolGeometry.from_robot(robot, sensor_frame, tcp_frame)
     sTa = geom.sensor_T_tcp
     fs, fa = robot.frame_id(sensor_frame), robot.frame_id(tcp_frame)
-    data = robot.model.createData()
+    dyn = robot.dynamics
     rng = np.random.default_rng(cfg.seed)
 
     q = robot.neutral()
-    T_r = robot.dynamics.frame_placement(q, fa)
+    T_r = dyn.frame_placement(q, fa)
     env = _Environment(cfg, T_r)
     w_td = np.concatenate([[0.0, 0.0, cfg.force], np.asarray(cfg.torque, float)])
     oTd = desired_offset(sensor, w_td, geom, cfg.offset)
@@ -287,14 +285,13 @@ def simulate_flange(config: FlangeSimConfig | None = None, variant: str = "none"
     xi = np.zeros(6)
 
     for k in range(n):
-        pin.forwardKinematics(robot.model, data, q)
-        oMs = pin.updateFramePlacement(robot.model, data, fs).copy()
-        T_a = pin.updateFramePlacement(robot.model, data, fa).copy()
+        oMs = dyn.frame_placement(q, fs)
+        T_a = dyn.frame_placement(q, fa)
 
         def residual(x: np.ndarray, oMs: pin.SE3 = oMs) -> np.ndarray:
             real = oMs * CompliantSensor.pose(x) * sTa
-            w_world = env.wrench(real)
-            w_local = np.concatenate([real.rotation.T @ w_world[:3], real.rotation.T @ w_world[3:]])
+            w_local = change_reference(env.wrench(real), real.rotation, real.translation,
+                                       "local_world_aligned", "local")
             return (x - C @ transform_wrench(w_local, sTa)) / np.diag(C) ** 0.5
 
         xi = _equilibrium(residual, xi)
@@ -324,7 +321,7 @@ def simulate_flange(config: FlangeSimConfig | None = None, variant: str = "none"
         defl[k] = xi_m
 
         T_cmd = T_a * pin.exp6(kappa * pin.log6(T_a.actInv(T_d)))
-        q = _ik(robot, data, fa, q, T_cmd)
+        q = _ik(robot, fa, q, T_cmd)
 
     t = np.arange(n) * cfg.dt
     return FlangeRun(t, out["pd"], out["rd"], out["pr"], out["rr"], delta, out["f"], torque,
