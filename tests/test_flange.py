@@ -343,3 +343,19 @@ def test_detect_point_surface_over_a_series(geom, sensor):
     assert out["sigma"][-1] < out["sigma"][9]        # the torque made the surface known
     with pytest.raises(InvalidParameter, match="one row per pose"):
         detect_point_surface(geom, sensor, [pin.SE3.Identity()] * 3, xi, t)
+
+
+def test_a_kalman_prior_is_not_carried_from_one_run_to_the_next(geom, sensor):
+    f = np.array([0, 0, -60.0])
+    torqued = sensor.deflection(np.r_[f, np.array([3.0, 0, 0]) + np.cross(D, f)])
+    xi = np.tile(torqued, (10, 1))
+    t = np.arange(10) * 0.01
+    prior = SurfaceOrientationKF(sigma0=0.05, torque_min=2.0)
+    first = detect_point_surface(geom, sensor, [pin.SE3.Identity()] * 10, xi, t, kalman=prior)
+    again = detect_point_surface(geom, sensor, [pin.SE3.Identity()] * 10, xi, t, kalman=prior)
+    assert prior.sigma == pytest.approx(0.05)           # the prior itself is left alone
+    assert np.array_equal(first["sigma"], again["sigma"])
+    with pytest.raises(InvalidParameter, match="must not decrease"):
+        detect_point_surface(geom, sensor, [pin.SE3.Identity()] * 10, xi, t[::-1])
+    with pytest.raises(InvalidParameter, match="dt"):
+        prior.predict(float("nan"))

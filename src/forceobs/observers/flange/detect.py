@@ -15,6 +15,7 @@ combines both into ``delta`` in [0, 1] (1: point-surface contact).
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -110,6 +111,8 @@ class SurfaceOrientationKF:
     def predict(self, dt: float) -> None:
         """Time update over ``dt`` s."""
         assert self.P is not None
+        if not (np.isfinite(dt) and dt >= 0):
+            raise InvalidParameter("dt", dt, "must be a finite time step >= 0 s")
         self.P = self.P + np.eye(3) * self.process * dt
 
     def update(self, object_rotation: np.ndarray, torque: float) -> bool:
@@ -185,8 +188,9 @@ class PointSurfaceDetector:
             deviation_threshold: Deviation (rad) of the TCP from the estimated surface
                 orientation that counts as "big".
             method: ``exact`` (eq. 11) or ``twist`` (eq. 23-24) TCP displacement.
-            kalman: The orientation filter (default: :class:`SurfaceOrientationKF` with
-                ``torque_min = torque_threshold``).
+            kalman: Prior of the orientation filter (default: :class:`SurfaceOrientationKF`
+                with ``torque_min = torque_threshold``). The detector works on a copy, so one
+                prior can start many runs; the running filter is :attr:`kalman`.
         """
         for name, v in (("torque_threshold", torque_threshold), ("sigma_certain", sigma_certain),
                         ("deviation_threshold", deviation_threshold)):
@@ -206,7 +210,8 @@ class PointSurfaceDetector:
         self.sigma_uncertain = float(sigma_uncertain)
         self.deviation_threshold = float(deviation_threshold)
         self.method = method
-        self.kalman = kalman or SurfaceOrientationKF(torque_min=torque_threshold)
+        self.kalman = (copy.deepcopy(kalman) if kalman is not None
+                       else SurfaceOrientationKF(torque_min=torque_threshold))
 
     def step(self, tcp_pose: pin.SE3, deflection: np.ndarray, dt: float) -> Detection:
         """Process one measured deflection (6,) at the forward-kinematics TCP pose ``T_a``."""
@@ -250,6 +255,10 @@ def detect_point_surface(geometry: ToolGeometry, sensor: CompliantSensor,
     if len(tcp_poses) != len(xi) or len(t) != len(xi):
         raise InvalidParameter("deflections", xi.shape,
                                f"needs one row per pose ({len(tcp_poses)}) and time ({len(t)})")
+    if len(t) > 1 and not (np.diff(t) >= 0).all():
+        row = int(np.argmax(np.diff(t) < 0)) + 1
+        raise InvalidParameter("t", f"t[{row}] = {t[row]:g} s after {t[row - 1]:g} s",
+                               "time must not decrease; sort the samples")
     det = PointSurfaceDetector(geometry, sensor, **options)  # type: ignore[arg-type]
     out = {k: np.empty(len(t)) for k in ("delta", "torque", "residual", "sigma", "deviation")}
     dts = np.diff(t, prepend=t[0])
