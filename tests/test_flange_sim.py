@@ -114,6 +114,12 @@ def test_cli_bad_input_exits_2_without_output(tmp_path, capsys):
     assert "duration" in capsys.readouterr().err
     assert not dest.exists()
     assert main(["flange", "design", "--radius", "0"]) == 2
+    taken = tmp_path / "a_file"
+    taken.write_text("keep")
+    capsys.readouterr()
+    assert main(["flange", "demo", "--duration", "0.6", "--out", str(taken)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--out" in err[0] and taken.read_text() == "keep"
 
 
 def test_cli_subprocess():

@@ -84,8 +84,9 @@ def _run_demo(args: argparse.Namespace) -> int:
         simulate_flange,
     )
 
-    if not np.isfinite(args.duration) or args.duration <= 0:
-        raise InvalidParameter("--duration", args.duration, "give a positive time in s")
+    if args.out.exists() and not args.out.is_dir():
+        raise InvalidParameter("--out", str(args.out),
+                               "is a file; give a folder (it is replaced as a whole)")
     cfg = FlangeSimConfig(duration=args.duration, force=args.force, method=args.method,
                           offset=args.offset, seed=args.seed)
     cfg.check()
