@@ -88,7 +88,7 @@ def carrier() -> str:
     axes = [("cart_x", "prismatic", "1 0 0"), ("cart_y", "prismatic", "0 1 0"),
             ("cart_z", "prismatic", "0 0 1"), ("rot_z", "revolute", "0 0 1"),
             ("rot_y", "revolute", "0 1 0"), ("rot_x", "revolute", "1 0 0")]
-    for i, (name, kind, axis) in enumerate(axes):
+    for name, kind, axis in axes:
         child = f"{name}_link"
         lim = "2.0" if kind == "prismatic" else "3.1"
         out += [f'  <joint name="{name}" type="{kind}">',
@@ -102,7 +102,6 @@ def carrier() -> str:
                 '      <inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/>',
                 '    </inertial>', "  </link>"]
         parent = child
-        del i
     out += tool_chain(parent, TOOL_MASS)
     out += ["</robot>"]
     return "\n".join(out) + "\n"
