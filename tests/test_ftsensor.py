@@ -158,6 +158,10 @@ def test_tool_gravity_identification_within_1_percent(arm, rng):
     with pytest.raises(InvalidParameter, match="span"):
         ft.identify_tool_load(arm, np.repeat(Q[:1], 5, axis=0), np.repeat(W[:1], 5, axis=0),
                               "ft_sensor")
+    Qbad = Q.copy()
+    Qbad[3, 2] = np.nan
+    with pytest.raises(InvalidParameter, match="NaN"):
+        ft.identify_tool_load(arm, Qbad, W, "ft_sensor")
 
 
 def test_compare_with_sensor_on_the_same_run(arm, rng):

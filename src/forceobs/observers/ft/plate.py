@@ -116,17 +116,17 @@ def contact_point_on_plane(wrench: np.ndarray, plane_point: np.ndarray, plane_no
     valid = _force_ok(f, min_force) & (np.abs(fn) >= 1e-3 * fmag)
     pts = np.full((len(W), 3), np.nan)
     tau = np.full(len(W), np.nan)
-    for i in np.flatnonzero(valid):
-        if free_torque:
-            A = np.column_stack([np.cross(a, f[i]), np.cross(b, f[i]), n])
-            u, v, t_ = np.linalg.solve(A, m[i])
-        else:
-            p_line = np.cross(f[i], m[i]) / (f[i] @ f[i])
-            s = -(p_line @ n) / fn[i]
-            x = p_line + s * f[i]
-            u, v, t_ = x @ a, x @ b, 0.0
-        pts[i] = p0 + u * a + v * b
-        tau[i] = t_
+    fv, mv = f[valid], m[valid]
+    if free_torque:
+        # u (a x f) + v (b x f) + tau n = m, one 3x3 system per sample
+        A = np.stack([np.cross(a, fv), np.cross(b, fv), np.broadcast_to(n, fv.shape)], axis=-1)
+        u, v, t_ = np.linalg.solve(A, mv[..., None])[..., 0].T
+    else:
+        p_line = np.cross(fv, mv) / np.sum(fv * fv, axis=1)[:, None]
+        x = p_line - ((p_line @ n) / fn[valid])[:, None] * fv
+        u, v, t_ = x @ a, x @ b, np.zeros(len(fv))
+    pts[valid] = p0 + u[:, None] * a + v[:, None] * b
+    tau[valid] = t_
     if strict and not valid.all():
         i = int(np.argmin(valid))
         raise InvalidParameter("wrench", W[i].round(6).tolist(),

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ...errors import InvalidParameter
+from ...errors import InvalidParameter, finite_array
 from ...spatial import skew
 from .bias import _series
 
@@ -42,8 +42,8 @@ class ToolLoad:
 
 
 def _gravity_in_sensor(robot: Robot, Q: np.ndarray, sensor_frame: str) -> np.ndarray:
-    Q = np.atleast_2d(np.asarray(Q, float))
-    if Q.shape[1] != robot.nq:
+    Q = np.atleast_2d(finite_array("q", Q))
+    if Q.ndim != 2 or Q.shape[1] != robot.nq:
         raise InvalidParameter("q", Q.shape, f"needs {robot.nq} columns for robot {robot.name!r}")
     _, R = robot.dynamics.frame_placement_batch(Q, sensor_frame)
     g = np.asarray(robot.model.gravity.linear, float)
@@ -81,13 +81,9 @@ def identify_tool_load(robot: Robot, Q: np.ndarray, wrench: np.ndarray, sensor_f
     if len(gs) != len(w):
         raise InvalidParameter("wrench", w.shape, f"needs one row per pose ({len(gs)})")
     K = len(w)
-    Af = np.zeros((3 * K, 4))
-    At = np.zeros((3 * K, 6))
-    for k in range(K):
-        Af[3 * k:3 * k + 3, 0] = gs[k]
-        Af[3 * k:3 * k + 3, 1:] = np.eye(3)
-        At[3 * k:3 * k + 3, :3] = -skew(gs[k])
-        At[3 * k:3 * k + 3, 3:] = np.eye(3)
+    eye = np.broadcast_to(np.eye(3), (K, 3, 3))
+    Af = np.concatenate([gs[:, :, None], eye], axis=2).reshape(3 * K, 4)
+    At = np.concatenate([-skew(gs), eye], axis=2).reshape(3 * K, 6)
     if np.linalg.matrix_rank(At, tol=1e-6 * np.abs(At).max()) < 6:
         raise InvalidParameter("Q", f"{K} poses",
                                "the gravity directions in the sensor frame do not span space; "
