@@ -196,6 +196,8 @@ def test_cli_html_and_errors(ulna7, ulna_log, tmp_path, capsys):
     assert len(err) == 1 and "missing.npz" in err[0]
     assert main(["view", str(tmp_path / "run.npz"), "--html", str(out), "--port", "7000"]) == 2
     assert main(["view", str(tmp_path / "run.npz"), "--html", str(out), "--speed", "0"]) == 2
+    assert main(["view", str(tmp_path / "run.npz"), "--html", str(out), "--fps", "inf"]) == 2
+    assert "fps" in capsys.readouterr().err
     bare = forceobs.JointLog(ulna_log.t, ulna_log.q, ulna_log.v, ulna_log.tau)
     bare.save(tmp_path / "bare.npz")
     assert main(["view", str(tmp_path / "bare.npz"), "--html", str(out)]) == 2

@@ -16,7 +16,6 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 
 from ..robot import Robot, load_robot, shipped_robots_dir
 from . import colors, shapes
@@ -66,9 +65,7 @@ def add_arrow(view: View, name: str, origin: np.ndarray, vector: np.ndarray, col
 
 
 def _frame_positions(robot: Robot, q: np.ndarray, names: list[str]) -> np.ndarray:
-    data = robot.model.createData()
-    pin.framesForwardKinematics(robot.model, data, q)
-    return np.array([data.oMf[robot.frame_id(n)].translation for n in names])
+    return np.array([robot.dynamics.frame_placement(q, n).translation for n in names])
 
 
 def _scale(force: np.ndarray, length: float) -> tuple[float, float]:

@@ -158,15 +158,8 @@ class View:
         log.validate(robot)
         self.log = log
         self.frame = frame or log.frame or robot.tool_frame
-        fid = robot.frame_id(self.frame)
-        model, data = robot.model, robot.model.createData()
         n = len(log.t)
-        self._tool = np.empty((n, 3))
-        self._rot = np.empty((n, 3, 3))
-        for k in range(n):
-            pin.framesForwardKinematics(model, data, log.q[k])
-            self._tool[k] = data.oMf[fid].translation
-            self._rot[k] = data.oMf[fid].rotation
+        self._tool, self._rot = robot.dynamics.frame_placement_batch(log.q, self.frame)
         tab = log.settings.get("table") if table else None
         if tab:
             try:
@@ -229,14 +222,8 @@ class View:
         self._est_origin = self._tool
         rot = self._rot
         if track.frame and track.frame != self.frame:  # estimated at another frame: draw it there
-            fid = self.robot.frame_id(track.frame)
-            data = self.robot.model.createData()
-            self._est_origin = np.empty_like(self._tool)
-            rot = np.empty_like(self._rot)
-            for k, q in enumerate(self.log.q):
-                pin.framesForwardKinematics(self.robot.model, data, q)
-                self._est_origin[k] = data.oMf[fid].translation
-                rot[k] = data.oMf[fid].rotation
+            self._est_origin, rot = self.robot.dynamics.frame_placement_batch(self.log.q,
+                                                                              track.frame)
         if track.force is not None:
             f = resample(track.force, track.t, log_t)
             ref = track.reference.lower()
@@ -427,10 +414,10 @@ class View:
             from ..errors import InvalidParameter
 
             raise InvalidParameter("speed", speed, "must be > 0 (1 = real time, 0.5 = half speed)")
-        if not fps > 0:
+        if not fps > 0 or not math.isfinite(fps):
             from ..errors import InvalidParameter
 
-            raise InvalidParameter("fps", fps, "must be > 0")
+            raise InvalidParameter("fps", fps, "must be a finite number > 0 (30 is smooth)")
         idx, fps = sample_times(self.log.t, fps, speed, max_frames)
         anim = SceneAnimation(fps)
         model, viz = self.robot.model, self._viz
