@@ -168,3 +168,18 @@ def test_cli_estimate_roundtrip(tmp_path):
     np.savez(log, wrench=w)
     assert main(["pair", "estimate", str(log), "--out", str(tmp_path / "x.npz")]) == 2
     assert not (tmp_path / "x.npz").exists()
+
+
+@pytest.mark.parametrize("arrays, column", [
+    ({"reading": np.array([["a"] * 6])}, "reading"),          # not numeric
+    ({"reading": np.zeros((0, 6))}, "reading"),               # no samples
+    ({"reading": np.float64(1.0)}, "reading"),                # not (N, 6)
+    ({"reading": np.zeros((5, 6)), "t": np.arange(3.0)}, "t"),  # t of another length
+])
+def test_cli_estimate_bad_logs(tmp_path, capsys, arrays, column):
+    log, out = tmp_path / "bad.npz", tmp_path / "est.npz"
+    np.savez(log, **arrays)
+    assert main(["pair", "estimate", str(log), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"column {column!r}" in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not out.exists()

@@ -147,16 +147,29 @@ def _run_estimate(args: Any) -> int:
         if key not in z.files:
             raise LogError(f"no array {key!r}; arrays are {', '.join(z.files)}", path=path,
                            column=key)
-        data = {k: z[f"{args.prefix}{k}"] for k in ("reading", "t", "platform_acc", "ee_z_acc",
-                                                   "sensor_rotation")
-                if f"{args.prefix}{k}" in z.files}
+        data = {}
+        for k in ("reading", "t", "platform_acc", "ee_z_acc", "sensor_rotation"):
+            name = f"{args.prefix}{k}"
+            if name in z.files:
+                try:
+                    data[k] = np.asarray(z[name], dtype=float)
+                except (TypeError, ValueError):
+                    raise LogError(f"not numeric (dtype {z[name].dtype})", path=path,
+                                   column=name) from None
+    shape = data["reading"].shape
+    if len(shape) != 2 or shape[1] != 6 or shape[0] == 0:
+        raise LogError(f"shape {shape}: give (N, 6) readings [F1 F2 F3 M1 M2 M3], N >= 1",
+                       path=path, column=key)
+    n = shape[0]
+    if "t" in data and data["t"].shape != (n,):
+        raise LogError(f"shape {data['t'].shape}, the readings need ({n},)", path=path,
+                       column=f"{args.prefix}t")
     geo = PairGeometry() if args.mu is None else PairGeometry(mu=args.mu)
     est = PairEstimator(geo, environment=args.environment, alpha=np.radians(args.alpha_deg),
                         beta=np.radians(args.beta_deg), window=args.window)
     out = est.estimate(data["reading"], platform_acc=data.get("platform_acc"),
                        ee_z_acc=data.get("ee_z_acc", 0.0),
                        sensor_rotation=data.get("sensor_rotation"))
-    n = len(out)
     t = data.get("t", np.arange(n, dtype=float))
     with atomic_path(args.out) as tmp, open(tmp, "wb") as fh:
         np.savez(fh, t=t, **out.arrays(), settings=json.dumps(out.settings))
