@@ -21,6 +21,7 @@ import numpy as np
 
 from ...errors import InvalidParameter
 from ...files import atomic_path
+from ...spatial import shift_wrench
 from .contact import shell_contact, shell_contact_free, shell_contact_normal, shell_point
 from .estimate import estimate_stewart_wrench, simulate_stewart
 from .impedance import LegImpedance, identify_impedance, impedance_experiment
@@ -43,7 +44,8 @@ def smooth_bump(t: np.ndarray, start: float, rise: float, hold: float) -> np.nda
 
 
 def _wrench_at_centre(point: np.ndarray, force: np.ndarray) -> np.ndarray:
-    return np.hstack([force, np.cross(point, force)])
+    """Wrenches (N, 6) at the shell centre of forces (N, 3) applied at ``point`` (m)."""
+    return shift_wrench(np.hstack([force, np.zeros_like(force)]), -np.asarray(point, float))
 
 
 def _err_deg(a: float, b: float) -> float:
@@ -71,8 +73,13 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
         plots: Write the PNGs (with ``out``).
         progress: Show a progress bar on stderr.
     """
-    if not (radius > 0 and force > 0):
-        raise InvalidParameter("radius/force", (radius, force), "must be positive (m, N)")
+    for name, value in (("radius", radius), ("force", force)):
+        if not (np.isfinite(value) and value > 0):
+            raise InvalidParameter(name, value, "must be a positive finite number (m, N)")
+    for name, value in (("alpha_deg", alpha_deg), ("beta_deg", beta_deg),
+                        *((f"angles_deg[{i}]", a) for i, a in enumerate(angles_deg))):
+        if not np.isfinite(value):
+            raise InvalidParameter(name, value, "give a finite angle in deg")
     if impedance not in IMPEDANCES:
         raise InvalidParameter("impedance", impedance, f"use one of {', '.join(IMPEDANCES)}")
     from tqdm import tqdm
@@ -102,7 +109,7 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
     # fig. 8: normal push
     t8 = np.arange(int(round(6.0 / dt))) * dt
     mag8 = force * smooth_bump(t8, 1.0, 0.5, 2.0)
-    W8 = np.array([_wrench_at_centre(point, -m * normal) for m in mag8])
+    W8 = _wrench_at_centre(point, -mag8[:, None] * normal)
     run8 = simulate_stewart(platform, t8, W8, params=params)
     est8 = estimate_stewart_wrench(platform, run8.t, run8.l, run8.l_ref, impedance=model)
     bar.update()
@@ -153,7 +160,7 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
         dirs.append(u)
         m = force * smooth_bump(t9, s, 0.3, 0.0)
         mag9 += m
-        W9 += np.array([_wrench_at_centre(point, mi * u) for mi in m])
+        W9 += _wrench_at_centre(point, m[:, None] * u)
     run9 = simulate_stewart(platform, t9, W9, params=params)
     est9 = estimate_stewart_wrench(platform, run9.t, run9.l, run9.l_ref, impedance=model)
     dia9 = estimate_stewart_wrench(platform, run9.t, run9.l, run9.l_ref, impedance=model,
