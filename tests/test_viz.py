@@ -240,3 +240,20 @@ def test_force_error_in_legend_is_rms_over_contact(ulna7, ulna_log):
     assert view.force_error() == pytest.approx(5.0)
     legend = next(c for c in _decoded(view) if c["path"] == "/forceobs/legend")
     assert "RMS force error in contact: 5 N" in legend["value"]
+
+
+def test_server_start_up_times_out_instead_of_hanging(monkeypatch):
+    import time
+
+    from forceobs.viz import ViewerError, server
+
+    silent = [sys.executable, "-c", "import time; time.sleep(60)"]
+    monkeypatch.setattr(server, "_bridge_command", lambda port, zmq_port: silent)
+    t0 = time.monotonic()
+    with pytest.raises(ViewerError, match="no address within 1 s"):
+        start_server(timeout=1.0)
+    assert time.monotonic() - t0 < 10.0
+    dead = [sys.executable, "-c", "import sys; sys.stderr.write('boom'); sys.exit(1)"]
+    monkeypatch.setattr(server, "_bridge_command", lambda port, zmq_port: dead)
+    with pytest.raises(ViewerError, match="did not start.*boom"):
+        start_server(timeout=5.0)

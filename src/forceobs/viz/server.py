@@ -8,11 +8,14 @@ for explicitly, or the next free port when it was left to the default.
 from __future__ import annotations
 
 import os
+import queue
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
+from typing import IO
 
 from .errors import PortInUse, ViewerError
 
@@ -90,13 +93,7 @@ def start_server(port: int | None = None, zmq_port: int | None = None,
             from ..errors import InvalidParameter
 
             raise InvalidParameter(name, value, "a TCP port is 1..65535")
-    args = [sys.executable, "-u", "-m", "forceobs.viz._bridge",
-            "--port", str(DEFAULT_PORT if port is None else int(port)),
-            "--zmq-port", str(DEFAULT_ZMQ_PORT if zmq_port is None else int(zmq_port))]
-    if port is not None:
-        args.append("--strict-port")
-    if zmq_port is not None:
-        args.append("--strict-zmq-port")
+    args = _bridge_command(port, zmq_port)
     fd, name = tempfile.mkstemp(prefix="forceobs-meshcat-", suffix=".log")
     log = Path(name)
     with os.fdopen(fd, "w") as err:
@@ -105,23 +102,60 @@ def start_server(port: int | None = None, zmq_port: int | None = None,
     urls: dict[str, str] = {}
     deadline = time.monotonic() + timeout
     assert proc.stdout is not None
+    # read the start-up lines in a thread: a blocking readline would ignore the timeout
+    lines: queue.Queue[str | None] = queue.Queue()
+    threading.Thread(target=_read_startup, args=(proc.stdout, lines), daemon=True).start()
     while len(urls) < 2:
-        line = proc.stdout.readline().strip()
+        hung = False
+        try:
+            line = lines.get(timeout=max(deadline - time.monotonic(), 0.0))
+        except queue.Empty:
+            line, hung = None, True
+        if line is None:  # end of output, or the time is up
+            if not hung:
+                try:
+                    proc.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    pass
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait()
+            proc.stdout.close()
+            tail = log.read_text(errors="replace")[-400:].strip()
+            log.unlink(missing_ok=True)
+            what = f"gave no address within {timeout:g} s" if hung else "did not start"
+            raise ViewerError(f"the Meshcat server {what} ({tail or 'no output'})")
         if line.startswith("error=busy"):
             _, what, p = line.split()
             proc.wait()
             proc.stdout.close()
             log.unlink(missing_ok=True)
             raise PortInUse(int(p), what)
-        if "=" in line:
+        if line.startswith(("zmq_url=", "web_url=")):
             key, val = line.split("=", 1)
             urls[key] = val
-            continue
-        if proc.poll() is not None or time.monotonic() > deadline:
-            if proc.poll() is None:
-                proc.kill()
-            proc.wait()
-            tail = log.read_text(errors="replace")[-400:].strip()
-            log.unlink(missing_ok=True)
-            raise ViewerError(f"the Meshcat server did not start ({tail or 'no output'})")
     return ViewerServer(proc, urls["zmq_url"], urls["web_url"], log)
+
+
+def _bridge_command(port: int | None, zmq_port: int | None) -> list[str]:
+    """Command line of the server process (:mod:`forceobs.viz._bridge`)."""
+    args = [sys.executable, "-u", "-m", "forceobs.viz._bridge",
+            "--port", str(DEFAULT_PORT if port is None else int(port)),
+            "--zmq-port", str(DEFAULT_ZMQ_PORT if zmq_port is None else int(zmq_port))]
+    if port is not None:
+        args.append("--strict-port")
+    if zmq_port is not None:
+        args.append("--strict-zmq-port")
+    return args
+
+
+def _read_startup(stream: IO[str], lines: queue.Queue[str | None]) -> None:
+    """Queue the server's stdout lines until both addresses (or an error) came; ``None`` at EOF."""
+    found = 0
+    for raw in iter(stream.readline, ""):
+        line = raw.strip()
+        lines.put(line)
+        found += line.startswith(("zmq_url=", "web_url="))
+        if found == 2 or line.startswith("error="):
+            return
+    lines.put(None)
