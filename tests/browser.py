@@ -1,12 +1,14 @@
 """Test helpers for the browser view: headless Chromium screenshots and a synthetic run.
 
-Chromium is Debian's ``chromium`` package; :func:`chromium_path` installs it with apt-get when
-``/usr/bin/chromium`` is missing (CI starts from a clean machine and runs as root). WebGL renders
+Chromium is Debian's ``chromium`` package; :func:`chromium_path` installs it with apt-get (update
+first) only when it is missing (CI starts from a clean machine and runs as root), and gives
+``None`` when that cannot be done, so the browser tests skip. WebGL renders
 in software (SwiftShader) with the flags of issue 9.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import subprocess
@@ -21,15 +23,26 @@ FLAGS = ["--headless", "--no-sandbox", "--use-gl=angle", "--use-angle=swiftshade
          "--disable-component-update", "--no-first-run"]
 
 
+@functools.lru_cache(maxsize=1)
 def chromium_path() -> Path | None:
-    """``/usr/bin/chromium``, installing Debian's package when missing; ``None`` if impossible."""
-    if CHROMIUM.exists():
-        return CHROMIUM
+    """Chromium's executable, installing Debian's package when missing; ``None`` if impossible.
+
+    Looked up once per session: ``/usr/bin/chromium`` or ``chromium`` on PATH. Only when neither
+    exists, and only as root with apt-get: ``apt-get update``, then ``apt-get install -y
+    chromium``. A failed or timed-out install gives ``None`` (the browser tests skip).
+    """
+    found = shutil.which("chromium")
+    if CHROMIUM.exists() or found:
+        return CHROMIUM if CHROMIUM.exists() else Path(found)
     if shutil.which("apt-get") is None or os.geteuid() != 0:
         return None
     env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
-    subprocess.run("apt-get update && apt-get install -y chromium", shell=True, env=env,
-                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=900, check=False)
+    try:
+        for cmd in (["apt-get", "update"], ["apt-get", "install", "-y", "chromium"]):
+            subprocess.run(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                           stdin=subprocess.DEVNULL, timeout=900, check=False)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
     return CHROMIUM if CHROMIUM.exists() else None
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import signal
 import subprocess
 import sys
+import threading
 
 import numpy as np
 import pytest
@@ -30,6 +31,22 @@ def _masks(img: np.ndarray) -> tuple[int, int]:
     magenta = (r > 150) & (b > 120) & (g < r - 60) & (g < b - 40)
     blue = (b > r + 60) & (b > g + 25)
     return int(magenta.sum()), int(blue.sum())
+
+
+def _shows_run(img: np.ndarray, empty: np.ndarray, *, estimate: bool = True) -> bool:
+    """The checks of a drawn run: the scene changed (robot, table, trail) and the arrows show."""
+    magenta, blue = _masks(img)
+    arrows = magenta > 40 and blue > 200 if estimate else blue > 250
+    return changed_fraction(img, empty) > 0.05 and arrows
+
+
+def _first_line(proc: subprocess.Popen, timeout: float = 60.0) -> str:
+    """First stdout line of ``proc``, or "" after ``timeout`` s (no hang on a silent child)."""
+    out: list[str] = []
+    reader = threading.Thread(target=lambda: out.append(proc.stdout.readline()), daemon=True)
+    reader.start()
+    reader.join(timeout)
+    return out[0].strip() if out else ""
 
 
 @pytest.fixture(scope="module")
@@ -59,6 +76,19 @@ def run(ulna7, tmp_path_factory):
     return {"dir": d, "log": log, "t": t_show, "empty": empty}
 
 
+def test_the_checks_fail_on_a_blank_page(run):
+    """A page that draws nothing (white, or the empty scene) must not pass the checks below."""
+    d = run["dir"]
+    (d / "blank.html").write_text("<!DOCTYPE html><html><body style='background:#fff'>"
+                                  "</body></html>")
+    blank = screenshot((d / "blank.html").as_uri(), d / "blank.png")
+    for img in (blank, run["empty"]):
+        assert not _shows_run(img, run["empty"])
+        assert not _shows_run(img, run["empty"], estimate=False)
+    # the empty scene itself rendered (Meshcat's background gradient, not a white page)
+    assert changed_fraction(blank, run["empty"]) > 0.05
+
+
 def test_static_html_shows_robot_and_both_arrows(ulna7, run):
     d = run["dir"]
     out = d / "run.html"
@@ -70,6 +100,7 @@ def test_static_html_shows_robot_and_both_arrows(ulna7, run):
     assert magenta > 40  # the estimated force arrow (thin, opaque)
     assert blue > 200  # the true force arrow around it (wide, translucent)
     assert _masks(run["empty"])[0] == 0
+    assert _shows_run(img, run["empty"])
 
 
 def test_static_html_true_force_arrow(ulna7, run):
@@ -78,6 +109,7 @@ def test_static_html_true_force_arrow(ulna7, run):
     img = screenshot(f"{out.as_uri()}#t={run['t']:.3f}", d / "truth.png")
     assert changed_fraction(img, run["empty"]) > 0.05
     assert _masks(img)[1] > 250  # the blue true-force arrow (the scene hides Meshcat's axes)
+    assert _shows_run(img, run["empty"], estimate=False)
 
 
 def test_live_server_page_shows_robot_and_arrows(run):
@@ -86,7 +118,7 @@ def test_live_server_page_shows_robot_and_arrows(run):
                              "--estimate", str(d / "est.npz")],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        line = proc.stdout.readline().strip()
+        line = _first_line(proc)
         assert line.startswith("open http://127.0.0.1:"), (line, proc.stderr.read()
                                                            if proc.poll() is not None else "")
         url = line.split()[1]
