@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from forceobs.errors import ForceobsError, InvalidParameter
-from forceobs.observers.pair.estimator import PairEstimator, controller_actions
 from forceobs.observers.pair.bands import PairBands, calibrate_bands
 from forceobs.observers.pair.dynamic import (
     d_value_spatial,
@@ -15,6 +14,7 @@ from forceobs.observers.pair.dynamic import (
     resultant_spatial,
     sense_spatial,
 )
+from forceobs.observers.pair.estimator import PairEstimator, controller_actions
 from forceobs.observers.pair.evaluation import (
     friction_sensitivity,
     grid_accuracy,
@@ -179,14 +179,25 @@ def test_stream_equals_batch(rng):
     w = ft_reading(GEO, grid["f_a"][idx], grid["f_b"][idx], grid["d_a"][idx], grid["d_b"][idx],
                    theta=grid["theta"][idx]) + rng.normal(0, 0.05, (60, 6))
     rot = sensor_rotation(grid["theta"][idx])
+    plat, ze = rng.normal(0, 0.5, (60, 3)), rng.normal(0, 0.2, 60)
     for env in ("static", "dynamic"):
         est = PairEstimator(environment=env, window=4, alpha=0.2, beta=0.1)
-        batch = est.estimate(w, sensor_rotation=rot)
-        stream = [est.update(w[k], sensor_rotation=rot[k]) for k in range(len(w))]
+        batch = est.estimate(w, sensor_rotation=rot, platform_acc=plat, ee_z_acc=ze)
+        stream = [est.update(w[k], sensor_rotation=rot[k], platform_acc=plat[k], ee_z_acc=ze[k])
+                  for k in range(len(w))]
         assert [s["state"] for s in stream] == list(batch.state)
-        np.testing.assert_allclose([s["f_a"] for s in stream], batch.f_a, rtol=1e-9, atol=1e-9)
+        for key in ("f_a", "f_b", "F_R", "M_R", "translation", "rotation"):
+            np.testing.assert_allclose([s[key] for s in stream], getattr(batch, key),
+                                       rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose([s["d_value"] for s in stream], batch.d_value, rtol=1e-9)
-        assert [s["action"] for s in stream] == list(batch.action)
+        for key in ("action", "sense", "identifiable", "force_state"):
+            assert [s[key] for s in stream] == getattr(batch, key).tolist()
+        # a changed angle is picked up by the streaming path too
+        est.reset()
+        est.beta = -0.3
+        first = est.update(w[0], platform_acc=plat[0], ee_z_acc=ze[0])
+        ref = est.estimate(w[:1], platform_acc=plat[:1], ee_z_acc=ze[:1])
+        assert first["f_a"] == pytest.approx(ref.f_a[0], rel=1e-9)
 
 
 def test_actions_table1():

@@ -13,7 +13,6 @@ from scipy import signal
 import forceobs
 from forceobs.cli import main
 from forceobs.errors import ConvergenceError, InvalidParameter
-from forceobs.observers.stewart.estimate import estimate_stewart_wrench, simulate_stewart
 from forceobs.observers.stewart.centre import compliance_centre
 from forceobs.observers.stewart.contact import (
     shell_contact,
@@ -22,6 +21,7 @@ from forceobs.observers.stewart.contact import (
     shell_point,
 )
 from forceobs.observers.stewart.demo import smooth_bump
+from forceobs.observers.stewart.estimate import estimate_stewart_wrench, simulate_stewart
 from forceobs.observers.stewart.impedance import (
     LegImpedance,
     RationalImpedance,

@@ -180,7 +180,11 @@ def _run_estimate(args: Any) -> int:
 
 
 def _run_table(args: Any) -> int:
-    from ..observers.pair.evaluation import friction_sensitivity, grid_accuracy, small_angle_deviation
+    from ..observers.pair.evaluation import (
+        friction_sensitivity,
+        grid_accuracy,
+        small_angle_deviation,
+    )
     from ..observers.pair.model import PairGeometry
 
     geo = PairGeometry()

@@ -16,36 +16,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...errors import InvalidParameter
-from .model import PairGeometry
+from .model import PairGeometry, _accel
 from .static import _per_sample, as_readings, sense_from_moments
 
 
 def lateral_acceleration(acc: object, alpha: object, n: int) -> np.ndarray:
     """``X'' cos(alpha) + Y'' sin(alpha)`` (N,) from world accelerations (3,) / (N, 3), m/s^2."""
-    if acc is None:
-        return np.zeros(n)
-    a = np.asarray(acc, dtype=float)
-    if a.shape == (3,):
-        a = a[None, :]
-    if a.ndim != 2 or a.shape[1] != 3 or len(a) not in (1, n):
-        raise InvalidParameter("acceleration", a.shape, f"give (3,) or ({n}, 3) in m/s^2")
-    if not np.isfinite(a).all():
-        raise InvalidParameter("acceleration", "NaN", "accelerations must be finite")
+    a = _accel("platform_acc", acc, n)
     al = _per_sample("alpha", alpha, n)
-    a = np.broadcast_to(a, (n, 3))
     return a[:, 0] * np.cos(al) + a[:, 1] * np.sin(al)
-
-
-def _vertical(acc: object, n: int) -> np.ndarray:
-    if acc is None:
-        return np.zeros(n)
-    a = np.asarray(acc, dtype=float)
-    if a.shape == (3,):
-        a = a[None, :]
-    if a.ndim != 2 or a.shape[1] != 3 or len(a) not in (1, n):
-        raise InvalidParameter("acceleration", a.shape, f"give (3,) or ({n}, 3) in m/s^2")
-    return np.broadcast_to(a[:, 2], (n,)).astype(float)
 
 
 def in_plane_force(reading: np.ndarray, beta: object) -> np.ndarray:
@@ -74,7 +53,7 @@ def forces_spatial(reading: object, geometry: PairGeometry, *, theta: object = 0
     n = len(w)
     th = _per_sample("theta", theta, n)
     a_lat = lateral_acceleration(platform_acc, alpha, n)
-    zp = _vertical(platform_acc, n)
+    zp = _accel("platform_acc", platform_acc, n)[:, 2]
     ze = _per_sample("ee_z_acc", ee_z_acc, n)
     mu, m, g = geometry.mu, geometry.m, geometry.g
     Fn = in_plane_force(w, beta)
@@ -109,16 +88,30 @@ def moments_spatial(f_a: object, f_b: object, geometry: PairGeometry, *, beta: o
     e1 = np.array([1.0, 0.0, 0.0])
     mu, R = geometry.mu, geometry.R
     near, far = geometry.l_t, geometry.l_t + geometry.l_w
-    out = []
-    for d_a, d_b in ((near, far), (far, near)):        # eq. (19) then eq. (23)
-        total = np.zeros((n, 3))
-        for f, d, side, tang in ((fa, d_a, -1.0, 1.0), (fb, d_b, 1.0, -1.0)):
-            r = -d * e1 + side * R * nv
-            F = (side * f)[:, None] * nv + (mu * f)[:, None] * (-e1) \
-                + (tang * spin * mu * f)[:, None] * mv
-            total += np.cross(r, F)
-        out.append(total)
-    return out[0], out[1]
+    # r x F per unit contact force for A (side -1) and B (side +1), at both edges; F is linear
+    # in f, so one cross product (4, n, 3) serves eq. (19) and eq. (23)
+    side = np.array([-1.0, 1.0, -1.0, 1.0])[:, None, None]
+    depth = np.array([near, far, far, near])[:, None, None]     # (A, B) for +theta, then -theta
+    r = -depth * e1 + side * R * nv
+    unit = side * nv - mu * e1 - side * spin * mu * mv           # tangential: +A, -B
+    lever = np.cross(r, unit)
+    plus = fa[:, None] * lever[0] + fb[:, None] * lever[1]      # eq. (19)
+    minus = fa[:, None] * lever[2] + fb[:, None] * lever[3]     # eq. (23)
+    return plus, minus
+
+
+def sense_moments_spatial(reading: object, f_a: object, f_b: object, geometry: PairGeometry, *,
+                          alpha: object = 0.0, beta: object = 0.0, platform_acc: object = None,
+                          spin: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The moments :func:`sense_spatial` compares: measured ``M2, M3`` without the tool's inertia
+    moment, and eq. (21)-(22) / (25)-(26) for ``+theta`` / ``-theta``; each (N, 2), N m."""
+    w = as_readings(reading)
+    n = len(w)
+    be = _per_sample("beta", beta, n)
+    inertial = geometry.m * lateral_acceleration(platform_acc, alpha, n) * geometry.l_g
+    measured = w[:, 4:6] - inertial[:, None] * np.stack([np.sin(be), np.cos(be)], axis=-1)
+    plus, minus = moments_spatial(f_a, f_b, geometry, beta=be, spin=spin)
+    return measured, plus[:, 1:], minus[:, 1:]
 
 
 def sense_spatial(reading: object, f_a: object, f_b: object, geometry: PairGeometry, *,
@@ -132,15 +125,10 @@ def sense_spatial(reading: object, f_a: object, f_b: object, geometry: PairGeome
     removed, as in the paper. Fails (sense 0, ``identifiable`` False) when the computed moments
     for both senses coincide, i.e. ``f_a = -f_b`` (eq. 31-33).
     """
-    w = as_readings(reading)
-    n = len(w)
-    be = _per_sample("beta", beta, n)
-    inertial = geometry.m * lateral_acceleration(platform_acc, alpha, n) * geometry.l_g
-    measured = w[:, 4:6] - inertial[:, None] * np.stack([np.sin(be), np.cos(be)], axis=-1)
-    plus, minus = moments_spatial(f_a, f_b, geometry, beta=be, spin=spin)
-    sep = np.linalg.norm(plus[:, 1:] - minus[:, 1:], axis=1)
-    return sense_from_moments(measured, plus[:, 1:], minus[:, 1:], sep,
-                              min_separation=min_separation)
+    measured, plus, minus = sense_moments_spatial(reading, f_a, f_b, geometry, alpha=alpha,
+                                                  beta=beta, platform_acc=platform_acc, spin=spin)
+    sep = np.linalg.norm(plus - minus, axis=1)
+    return sense_from_moments(measured, plus, minus, sep, min_separation=min_separation)
 
 
 def resultant_spatial(reading: object, geometry: PairGeometry, *, alpha: object = 0.0,

@@ -28,9 +28,10 @@ import numpy as np
 
 from ...errors import InvalidParameter
 from .bands import PairBands
-from .dynamic import forces_spatial, resultant_spatial, sense_spatial
-from .model import AMBIGUOUS, STATES, PairGeometry, level_readings
+from .dynamic import forces_spatial, resultant_spatial, sense_moments_spatial
+from .model import AMBIGUOUS, STATES, PairGeometry, _accel, level_readings
 from .static import (
+    _per_sample,
     as_readings,
     forces_planar,
     moments_planar,
@@ -175,6 +176,7 @@ class PairEstimator:
         self.window = int(window)
         self.min_separation = float(min_separation)
         self._buffer: collections.deque[np.ndarray] = collections.deque(maxlen=self.window)
+        self._map: tuple | None = None
 
     def settings(self) -> dict[str, Any]:
         """JSON-able description of the estimator."""
@@ -194,29 +196,51 @@ class PairEstimator:
         lo = np.maximum(k - self.window, 0)
         return (c[k] - c[lo]) / (k - lo)[:, None]
 
-    def _estimate(self, w: np.ndarray, platform_acc: object, ee_z_acc: object) -> PairEstimate:
-        geo, b = self.geometry, self.bands
+    def _linear(self, w: np.ndarray, platform_acc: object, ee_z_acc: object) -> np.ndarray:
+        """The part of the estimate that is affine in the readings and accelerations, (N, 4 + 3k):
+        ``f_a, f_b, F_R, M_R``, then the measured, ``+theta`` and ``-theta`` moments (k each)."""
+        geo = self.geometry
         if self.environment == "static":
             f_a, f_b = forces_planar(w, geo, z_acc=ee_z_acc)                       # eq. (3)-(4)
-            F_R, M_R = w[:, 1].copy(), w[:, 5].copy()                              # eq. (9)-(10)
+            F_R, M_R = w[:, 1], w[:, 5]                                            # eq. (9)-(10)
             plus, minus = moments_planar(f_a, f_b, geo)                            # eq. (5)-(6)
-            sense, ident = sense_from_moments(M_R, plus, minus, np.abs(plus - minus),
-                                              min_separation=self.min_separation)
+            moments = [M_R, plus, minus]
         else:
             kw = {"alpha": self.alpha, "beta": self.beta, "platform_acc": platform_acc}
             f_a, f_b = forces_spatial(w, geo, ee_z_acc=ee_z_acc, **kw)             # eq. (17)-(18)
             F_R, M_R = resultant_spatial(w, geo, **kw)                             # eq. (35)-(36)
-            sense, ident = sense_spatial(w, f_a, f_b, geo, spin=self.spin,         # eq. (27)-(30)
-                                         min_separation=self.min_separation, **kw)
-        d = np.full(len(w), np.nan)
+            moments = sense_moments_spatial(w, f_a, f_b, geo, spin=self.spin, **kw)  # (21)-(26)
+        return np.column_stack([f_a, f_b, F_R, M_R, *moments])
+
+    def _affine_map(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(c, A)`` with ``_linear(x) = c + x A`` for one sample ``x = [reading (6),
+        platform_acc (3), ee_z_acc]``, found by evaluating the batch code on the unit vectors
+        (cached; recomputed when the geometry or an angle changes)."""
+        key = (self.geometry, self.environment, self.alpha, self.beta, self.spin)
+        if self._map is None or self._map[0] != key:
+            X = np.vstack([np.zeros(10), np.eye(10)])
+            Y = self._linear(X[:, :6], X[:, 6:9], X[:, 9])
+            self._map = (key, Y[0], Y[1:] - Y[0])
+        return self._map[1], self._map[2]
+
+    def _finish(self, lin: np.ndarray, settings: dict[str, Any] | None) -> PairEstimate:
+        """Classification and actions from the columns of :meth:`_linear`."""
+        b = self.bands
+        f_a, f_b, F_R, M_R = (lin[:, i] for i in range(4))
+        k = (lin.shape[1] - 4) // 3
+        measured, plus, minus = lin[:, 4:4 + k], lin[:, 4 + k:4 + 2 * k], lin[:, 4 + 2 * k:]
+        sense, ident = sense_from_moments(measured, plus, minus,                   # eq. (7)-(8),
+                                          np.linalg.norm(plus - minus, axis=1),    # (27)-(33)
+                                          min_separation=self.min_separation)
+        d = np.full(len(lin), np.nan)
         ok = F_R != 0
-        d[ok] = geo.mu * geo.R - M_R[ok] / F_R[ok]                                 # eq. (12), (34)
+        d[ok] = self.geometry.mu * self.geometry.R - M_R[ok] / F_R[ok]             # eq. (12), (34)
         state = classify_d(F_R, M_R, d, b)
         action, translation, rotation = controller_actions(state, F_R, f_a, f_b, d, sense)
         return PairEstimate(state=state, d_value=d, F_R=F_R, M_R=M_R, f_a=f_a, f_b=f_b,
                             sense=sense, identifiable=ident,
                             force_state=classify_forces(f_a, f_b, b.min_force), action=action,
-                            translation=translation, rotation=rotation, settings=self.settings())
+                            translation=translation, rotation=rotation, settings=settings or {})
 
     def estimate(self, readings: object, *, platform_acc: object = None,
                  ee_z_acc: object = 0.0, sensor_rotation: object = None) -> PairEstimate:
@@ -234,7 +258,8 @@ class PairEstimator:
         w = as_readings(readings, "readings")
         if sensor_rotation is not None:
             w = level_readings(w, self.geometry, sensor_rotation)
-        return self._estimate(self._smooth(w), platform_acc, ee_z_acc)
+        lin = self._linear(self._smooth(w), platform_acc, ee_z_acc)
+        return self._finish(lin, self.settings())
 
     def update(self, reading: object, *, platform_acc: object = None,
                ee_z_acc: float = 0.0, sensor_rotation: object = None) -> dict[str, Any]:
@@ -248,8 +273,12 @@ class PairEstimator:
         if sensor_rotation is not None:
             w = level_readings(w, self.geometry, sensor_rotation)
         self._buffer.append(w[0])
-        avg = np.mean(np.asarray(self._buffer), axis=0)[None, :]
-        return self._estimate(avg, platform_acc, ee_z_acc).sample(0)
+        avg = sum(self._buffer) / len(self._buffer)
+        acc = _accel("platform_acc", platform_acc, 1)[0]
+        ze = _per_sample("ee_z_acc", ee_z_acc, 1)
+        c, A = self._affine_map()           # the batch equations as one (10, m) map: no per-call
+        lin = c + np.concatenate([avg, acc, ze]) @ A           # numpy overhead of the pipeline
+        return self._finish(lin[None, :], None).sample(0)
 
 
 def estimate_pair(readings: object, geometry: PairGeometry | None = None,

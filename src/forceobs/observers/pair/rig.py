@@ -92,36 +92,6 @@ def solve_pose(robot: Robot, target: pin.SE3, q0: np.ndarray, frame: str | None 
     raise ConvergenceError("pose IK", err, iterations, "start closer or pick a reachable target")
 
 
-def track(robot: Robot, poses: list[pin.SE3], twists: np.ndarray, q0: np.ndarray, dt: float,
-          frame: str | None = None, *, gain: float = 50.0) -> tuple[np.ndarray, np.ndarray,
-                                                                    np.ndarray]:
-    """Resolved-rate tracking of a frame trajectory: ``v = J^+ (twist + K log(M^-1 target))``.
-
-    Args:
-        poses: Target placements (N,) of ``frame``.
-        twists: Target spatial velocities (N, 6), ``[v; w]`` in the frame's local axes.
-        q0: Start configuration (on the first pose).
-        dt: Sample time, s.
-
-    Returns:
-        ``Q (N, nq)``, ``V (N, nv)``, ``A (N, nv)`` (A by central differences of V).
-    """
-    fid = robot.frame_id(frame)
-    n = len(poses)
-    Q = np.empty((n, robot.nq))
-    V = np.empty((n, robot.nv))
-    q = np.asarray(q0, float).copy()
-    for k in range(n):
-        M = robot.dynamics.frame_placement(q, fid)
-        e = pin.log6(M.actInv(poses[k])).vector
-        J = robot.dynamics.frame_jacobian(q, fid, "local")
-        v = np.linalg.pinv(J, rcond=1e-6) @ (twists[k] + gain * e)
-        Q[k], V[k] = q, v
-        q = pin.integrate(robot.model, q, v * dt)
-    A = np.gradient(V, dt, axis=0)
-    return Q, V, A
-
-
 def rig_accelerations(arm: Robot, Q: np.ndarray, V: np.ndarray, A: np.ndarray,
                       stage: Robot | None = None, Qs: np.ndarray | None = None,
                       Vs: np.ndarray | None = None, As: np.ndarray | None = None
