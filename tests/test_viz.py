@@ -198,6 +198,8 @@ def test_cli_html_and_errors(ulna7, ulna_log, tmp_path, capsys):
     assert main(["view", str(tmp_path / "run.npz"), "--html", str(out), "--speed", "0"]) == 2
     assert main(["view", str(tmp_path / "run.npz"), "--html", str(out), "--fps", "inf"]) == 2
     assert "fps" in capsys.readouterr().err
+    assert main(["view", str(tmp_path / "run.npz"), "--html", str(tmp_path)]) == 2
+    assert "is a folder" in capsys.readouterr().err
     bare = forceobs.JointLog(ulna_log.t, ulna_log.q, ulna_log.v, ulna_log.tau)
     bare.save(tmp_path / "bare.npz")
     assert main(["view", str(tmp_path / "bare.npz"), "--html", str(out)]) == 2

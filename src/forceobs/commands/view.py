@@ -45,6 +45,8 @@ def run(args: argparse.Namespace) -> int:
     if args.html is not None and (args.zmq_url or args.port is not None):
         raise InvalidParameter("--html", str(args.html),
                                "writes a page without a server; drop --zmq-url/--port")
+    if args.html is not None and args.html.is_dir():
+        raise InvalidParameter("--html", str(args.html), "is a folder; give a file name OUT.html")
     log = load_log(args.log)
     name = args.robot or log.settings.get("robot")
     if not name:
