@@ -35,11 +35,11 @@ from .static import (
     as_readings,
     forces_planar,
     moments_planar,
-    null_contact,
     sense_from_moments,
 )
 
 ENVIRONMENTS = ("static", "dynamic")
+_LABELS = np.array((*STATES, AMBIGUOUS))
 ACTIONS = ("none", "translate", "translate_rotate", "translate_resultant")
 
 
@@ -95,18 +95,14 @@ def classify_d(F_R: np.ndarray, M_R: np.ndarray, d_value: np.ndarray, bands: Pai
     F, M, d = (np.asarray(x, float) for x in (F_R, M_R, d_value))
     f_in = (F >= bands.a1) & (F <= bands.a2)
     m_in = (M >= bands.b1) & (M <= bands.b2)
-    null = null_contact(F, M, force_band=(bands.a1, bands.a2), moment_band=(bands.b1, bands.b2))
-    state = np.full(F.shape, AMBIGUOUS, dtype=object)
     dd = np.where(np.isfinite(d), d, np.inf)
-    single = ((dd >= bands.d1) & (dd <= bands.d2)) | ((dd >= bands.d3) & (dd <= bands.d4))
+    # first match wins: null (eq. 13-14, no division), a couple without a net force (f_a = f_b,
+    # d -> infinity) or d beyond the guards: two-point, line, single-point, else ambiguous
+    two = f_in | (dd < bands.d1 - bands.guard) | (dd > bands.d4 + bands.guard)
     line = (dd > bands.d2) & (dd < bands.d3)
-    two = (dd < bands.d1 - bands.guard) | (dd > bands.d4 + bands.guard)
-    state[single] = "single"
-    state[line] = "line"
-    state[two] = "two_point"
-    state[f_in & ~m_in] = "two_point"   # a couple without a net force: f_a = f_b, d -> infinity
-    state[null] = "null"                # eq. (13)-(14)
-    return state.astype(str)
+    single = ((dd >= bands.d1) & (dd <= bands.d2)) | ((dd >= bands.d3) & (dd <= bands.d4))
+    code = np.where(f_in & m_in, 0, np.where(two, 3, np.where(line, 2, np.where(single, 1, 4))))
+    return _LABELS[code]
 
 
 def classify_forces(f_a: np.ndarray, f_b: np.ndarray, min_force: float) -> np.ndarray:
@@ -128,19 +124,16 @@ def controller_actions(state: np.ndarray, F_R: np.ndarray, f_a: np.ndarray, f_b:
     state = np.asarray(state, dtype=str)
     F, fa, fb, d = (np.asarray(x, float) for x in (F_R, f_a, f_b, d_value))
     sense = np.asarray(sense, int)
-    action = np.full(state.shape, "translate_resultant", dtype=object)
-    translation = F.copy()                                   # along the resultant (ambiguous)
-    rotation = np.zeros(state.shape)
-    action[state == "null"] = "none"
-    translation[state == "null"] = 0.0
-    action[(state == "single") | (state == "line")] = "translate"
+    null = state == "null"
+    one = (state == "single") | (state == "line")
     two = (state == "two_point") & (sense != 0)
-    action[two] = "translate_rotate"
+    action = np.where(null, "none", np.where(one, "translate", np.where(
+        two, "translate_rotate", "translate_resultant")))              # else: along the resultant
     fmin = np.minimum(np.clip(fa, 0, None), np.clip(fb, 0, None))
-    translation[two] = (np.sign(F) * fmin)[two]
+    translation = np.where(null, 0.0, np.where(two, np.sign(F) * fmin, F))
     lever = np.where(np.isfinite(d), np.abs(d), 0.0)
-    rotation[two] = (-sense * np.abs(fa - fb) * lever)[two]
-    return action.astype(str), translation, rotation
+    rotation = np.where(two, -sense * np.abs(fa - fb) * lever, 0.0)
+    return action, translation, rotation
 
 
 class PairEstimator:
