@@ -54,3 +54,14 @@ def test_flange_scene_has_contact_and_force():
     paths = {c["path"] for c in _commands(view)}
     assert "/meshcat/rig/force/shaft" in paths and "/meshcat/rig/contact/p0" in paths
     assert robot.tool_frame == "tcp"
+    # by hand from robots/flange_tool/make_urdf.py at q = 0: sensor 0.08 m below the flange
+    # (x is the main axis), pin tip d = (-0.25, 0, 0.35) m further
+    tcp = np.array([-0.08 - 0.25, 0.0, 0.35])
+    T = {c["path"]: np.array(c["matrix"]).reshape(4, 4).T for c in _commands(view)
+         if c["type"] == "set_transform"}
+    np.testing.assert_allclose(T["/meshcat/rig/contact/p0"][:3, 3], tcp, atol=1e-12)
+    # 30 N with a 0.1 m arrow target: legend step 50 N per 0.1 m, so a 0.06 m arrow down -z
+    head = T["/meshcat/rig/force/head"]
+    tip = T["/meshcat/rig/force"] @ head @ [0, 0.5, 0, 1]      # top of the unit cone
+    np.testing.assert_allclose(T["/meshcat/rig/force"][:3, 3], tcp, atol=1e-12)
+    np.testing.assert_allclose(tip[:3], tcp + [0, 0, -0.06], atol=1e-12)

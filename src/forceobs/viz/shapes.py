@@ -58,8 +58,8 @@ def homogeneous(rotation: np.ndarray | None = None, translation: np.ndarray | No
 def set_arrow(vis, color: int, radius: float = 0.008, opacity: float = 1.0) -> None:
     """Create an arrow group at ``vis``: unit-length shaft and head, both along +Y.
 
-    The shaft is a cylinder from y=0 to y=1, the head a cone from y=0 to y=1; :func:`arrow_pose`
-    scales and places them.
+    The shaft is a unit cylinder, the head a unit cone, both centred on their origin
+    (y from -0.5 to 0.5, tip of the cone at +0.5); :func:`arrow_pose` scales and places them.
     """
     shaft = mg.Cylinder(1.0, radius)
     head = mg.Cylinder(1.0, radiusTop=0.0, radiusBottom=2.5 * radius)
