@@ -230,3 +230,29 @@ def test_observer_against_a_force_plate_on_a_simulated_wipe(ulna7, rng):
     truth_err = est.values - log.wrench[:, :3]
     assert np.abs(cmp_.error - truth_err)[on].max() < 0.2     # plate noise and bias only
     assert cmp_.frame == log.frame and cmp_.reference == "local_world_aligned"
+
+
+def test_contact_wrench_in_world_axes_on_a_turned_plate():
+    th = np.deg2rad(30.0)
+    R = np.array([[np.cos(th), -np.sin(th), 0], [np.sin(th), np.cos(th), 0], [0, 0, 1]])
+    plate = ft.ForcePlate(sensor_placement=pin.SE3(R, np.array([0.5, 0.1, 0.7])))
+    f, xy, tz = np.array([2.0, -1.0, -15.0]), np.array([0.05, -0.08]), 0.03
+    p = np.r_[xy, plate.surface_height]
+    reading = np.r_[f, np.cross(p, f) + [0, 0, tz]]            # s_tau = r x f + T_z (by hand)
+    expect = np.r_[R @ f, R @ [0, 0, tz]]
+    np.testing.assert_allclose(plate.contact_wrench_world(reading, xy)[0], expect, atol=1e-12)
+    np.testing.assert_allclose(plate.contact_wrench_world(reading, p)[0], expect, atol=1e-12)
+    with pytest.raises(InvalidParameter, match="point"):
+        plate.contact_wrench_world(reading, [0.1])
+
+
+def test_compare_rejects_a_sensor_clock_that_does_not_increase(arm, rng):
+    Q = rng.uniform(arm.lower_limits, arm.upper_limits, (4, arm.nq))
+    S = np.zeros((4, 6))
+    t = np.arange(4) * 0.01
+    with pytest.raises(LogError, match="row 2"):
+        ft.compare_with_sensor(arm, Q, np.zeros((4, 3)), S, t=t, t_sensor=[0.0, 0.01, 0.01, 0.03],
+                               sensor_frame="ft_sensor")
+    with pytest.raises(LogError, match="3 times for 4"):
+        ft.compare_with_sensor(arm, Q, np.zeros((4, 3)), S, t=t[:3], t_sensor=t,
+                               sensor_frame="ft_sensor")

@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from ...dynamics import reference_name
-from ...errors import InvalidParameter, LogError
+from ...errors import InvalidParameter, LogError, require_finite
 from ...spatial import change_reference, transform_wrench
 
 if TYPE_CHECKING:
@@ -118,6 +118,13 @@ def compare_with_sensor(robot: Robot, q: np.ndarray, estimate: np.ndarray,
         te = np.asarray(t, float)
         if len(ts) != len(S):
             raise LogError(f"{len(S)} sensor rows for {len(ts)} times", column="t_sensor")
+        if len(te) != len(E):
+            raise LogError(f"{len(te)} times for {len(E)} estimate rows", column="t")
+        require_finite("t_sensor", ts)
+        if len(ts) > 1 and not (np.diff(ts) > 0).all():
+            raise LogError("time must increase (the sensor is interpolated on it); sort the "
+                           "samples or drop repeated ones", column="t_sensor",
+                           row=int(np.argmax(np.diff(ts) <= 0)) + 1)
         if te[0] < ts[0] - 1e-9 or te[-1] > ts[-1] + 1e-9:
             raise InvalidParameter("t_sensor", (float(ts[0]), float(ts[-1])),
                                    f"does not cover the estimate's [{te[0]:g}, {te[-1]:g}] s")

@@ -155,13 +155,20 @@ class ForcePlate:
                                  torque_z: np.ndarray | float = 0.0) -> np.ndarray:
         """Sensor reading (N, 6) for forces (N, 3) at surface points (N, 2 or 3), plate axes."""
         f = np.atleast_2d(finite_array("force", force))
-        p = np.atleast_2d(finite_array("point", point))
-        if p.shape[1] == 2:
-            p = np.column_stack([p, np.full(len(p), self.surface_height)])
+        p = self._surface_points(point)
         cw = np.zeros((max(len(f), len(p)), 6))
         cw[:, :3] = f
         cw[:, 5] = torque_z
         return contact_to_sensor(cw, p)
+
+    def _surface_points(self, point: np.ndarray) -> np.ndarray:
+        """Points (N, 3) in m, plate axes; ``(x, y)`` pairs are put on the top surface."""
+        p = np.atleast_2d(finite_array("point", point))
+        if p.shape[1] == 2:
+            p = np.column_stack([p, np.full(len(p), self.surface_height)])
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise InvalidParameter("point", p.shape, "give (x, y) on the surface or (x, y, z), m")
+        return p
 
     def locate(self, wrench: np.ndarray, *, free_torque: bool = True, min_force: float = 0.5,
                strict: bool = False) -> ContactPoints:
@@ -177,7 +184,9 @@ class ForcePlate:
         return cp
 
     def contact_wrench_world(self, wrench: np.ndarray, point: np.ndarray) -> np.ndarray:
-        """Contact wrench at ``point`` (plate axes) expressed in world axes at that point."""
-        cw = sensor_to_contact(wrench, point)
+        """Contact wrench at ``point`` (plate axes; ``(x, y)`` on the surface) expressed in world
+        axes at that point, (N, 6)."""
+        cw = sensor_to_contact(np.atleast_2d(finite_array("wrench", wrench)),
+                               self._surface_points(point))
         R = self.sensor_placement.rotation
         return transform_wrench(cw, (R, np.zeros(3)))
