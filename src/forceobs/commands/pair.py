@@ -101,8 +101,9 @@ def _run_demo(args: Any) -> int:
     with atomic_path(args.out, directory=True) as tmp:
         for env in envs:
             sc = PairScenario(environment=env, phase_duration=args.phase_duration, seed=args.seed)
-            open_run = simulate(sc, progress=True)
-            closed = simulate(sc, closed_loop=True, progress=True)
+            bar = sys.stderr.isatty()
+            open_run = simulate(sc, progress=bar)
+            closed = simulate(sc, closed_loop=True, progress=bar)
             mat, rows, cols = confusion(open_run["state"], open_run["est_state"])
             acc = float(np.trace(mat[:, :4]) / mat.sum())
             print(f"{env} environment: {len(open_run['t'])} samples at {sc.rate:g} Hz, "

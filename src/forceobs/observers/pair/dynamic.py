@@ -9,7 +9,7 @@ Slips of the printed text fixed here (docs/pair.md): eq. (35) adds ``m a l_g`` t
 resultant contact force is ``F_R = F2 cos(beta) - F3 sin(beta) + m a`` with
 ``a = X'' cos(alpha) + Y'' sin(alpha)``; its moment is
 ``M_R = M3 cos(beta) + M2 sin(beta) - m a l_g``
-and ``d = mu R - M_R / F_R`` (the ``M3`` sign of eq. 12, see :mod:`.pair_static`).
+and ``d = mu R - M_R / F_R`` (the ``M3`` sign of eq. 12, see :mod:`.static`).
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ origin, tilt ``theta``) walks through null, single-point, line and two-point con
 four springs (A/B wall x near/far edge) on the penetration ``c(d) = u - d sin(theta)`` beyond the
 clearance; the F/T reading comes from :func:`.model.ft_reading` with the tool's acceleration
 from the arm model plus Gaussian sensor noise. With ``closed_loop`` the estimator's actions
-(:mod:`.pair`) are integrated into corrections of ``u`` and ``theta``; rotations turn the tool
+(:mod:`.estimator`) are integrated into corrections of ``u`` and ``theta``; rotations turn the tool
 about the middle of the sleeve (depth ``l_t + l_w / 2``, where a compliance centre would sit).
 """
 
@@ -206,7 +206,7 @@ def simulate(scenario: PairScenario | None = None, geometry: PairGeometry | None
         v = np.linalg.pinv(J, rcond=1e-6) @ (gain * e)
         a = (v - v_prev) / dt if k else np.zeros(robot.nv)
         acc = robot.dynamics.frame_acceleration(q, v, a, com, "local_world_aligned")[:3]
-        rot = robot.dynamics.frame_placement(q, sensor).rotation
+        rot = M.rotation
         f_a, f_b, d_a, d_b, state = contact_forces(geo, u, th, sc.stiffness)
         w = ft_reading(geo, f_a, f_b, d_a, d_b, theta=th, alpha=alpha, beta=beta,
                        tool_acceleration=acc)[0] + noise[k]

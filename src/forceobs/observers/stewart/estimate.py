@@ -10,7 +10,7 @@ applied wrench follows from the position errors (eq. (6)-(10)):
   off-diagonal terms of ``J^T J`` dropped at the compliance centre (``method="diagonal"``).
 
 :func:`simulate_stewart` produces the legs' positions under an applied wrench with the pneumatic
-leg model of :mod:`.stewart_pneumatic` for the estimator to work on.
+leg model of :mod:`.pneumatic` for the estimator to work on.
 """
 
 from __future__ import annotations
@@ -118,7 +118,7 @@ def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndar
         l: Measured piston displacements, m, (N, 6).
         l_ref: Reference displacements given to the position controllers, m, (N, 6) or (6,).
         impedance: Leg impedance, :class:`LegImpedance` (default: eq. (17), K = 6.0e4 N/m,
-            T1 = 0.13 s) or a :class:`~.stewart_impedance.RationalImpedance`.
+            T1 = 0.13 s) or a :class:`~.impedance.RationalImpedance`.
         frame: Plate frame to give the wrench at (default: the shell frame).
         method: ``"full"`` (``J^T f_leg`` at the measured pose) or ``"diagonal"`` (eq. (10) with
             only the diagonal of ``J^T J``, as the paper did).
