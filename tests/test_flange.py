@@ -155,6 +155,12 @@ def test_desired_pose_full_and_point_surface_eq_7_8_15(geom, sensor):
     assert np.allclose(ps.rotation, R_r) and np.allclose(eq15.rotation, R_r)      # eq. (16)
     mixed = desired_pose(T_o, oTd, pin.SE3(R_r, np.zeros(3)), sensed=[1, 1, 1, 0, 0, 0])
     assert np.allclose(mixed.rotation, R_r, atol=1e-12)
+    assert np.allclose(mixed.translation, T_d.translation, atol=1e-15)   # sensed x, y, z kept
+    T_r = pin.SE3(R_r, np.array([0.31, -0.18, 0.95]))
+    depth = desired_pose(T_o, oTd, T_r, sensed=[0, 0, 1, 1, 1, 1])         # only z and rotation
+    e = R_r.T @ (depth.translation - T_r.translation)
+    assert np.allclose(e, [0, 0, (R_r.T @ (T_d.translation - T_r.translation))[2]], atol=1e-15)
+    assert np.allclose(depth.rotation, T_d.rotation, atol=1e-14)
 
 
 def test_desired_offset_at_tcp_is_the_inverse_of_the_tcp_stiffness(geom, sensor):

@@ -165,8 +165,9 @@ def desired_pose(object_pose_: pin.SE3, offset: pin.SE3, reference: pin.SE3 | No
         object_pose_: ``T_o`` (eq. 10).
         offset: ``o_T_d`` (eq. 5-6).
         reference: ``T_r``, needed when some component is not sensed.
-        sensed: Mask over ``[x, y, z, alpha, beta, gamma]`` of the reference frame's twist
-            coordinates; unsensed components keep the reference's value.
+        sensed: Mask over ``[x, y, z, alpha, beta, gamma]``: the position in reference-frame
+            coordinates ``R_r^T (p - p_r)`` and the rotation vector ``log3(R_r^T R)`` (the
+            convention of :mod:`.inhibit`); unsensed components keep the reference's value.
     """
     full = object_pose_ * offset
     mask = np.asarray(sensed, bool).reshape(6)
@@ -174,9 +175,12 @@ def desired_pose(object_pose_: pin.SE3, offset: pin.SE3, reference: pin.SE3 | No
         return full
     if reference is None:
         raise InvalidParameter("reference", None, "give T_r when some component is not sensed")
-    e = pin.log6(reference.actInv(full)).vector
+    # not log6: its linear part mixes position and rotation, so a sensed x, y, z would move
+    R_r = reference.rotation
+    e = np.concatenate([R_r.T @ (full.translation - reference.translation),
+                        pin.log3(R_r.T @ full.rotation)])
     e[~mask] = 0.0
-    return reference * pin.exp6(pin.Motion(e))
+    return pin.SE3(R_r @ pin.exp3(e[3:]), reference.translation + R_r @ e[:3])
 
 
 def desired_pose_point_surface(object_pose_: pin.SE3, offset: pin.SE3,
