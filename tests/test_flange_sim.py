@@ -91,6 +91,10 @@ def test_bad_settings_are_rejected():
         simulate_flange(CFG, "everything")
     with pytest.raises(InvalidParameter, match="force"):
         simulate_flange(replace(CFG, force=float("nan")))
+    with pytest.raises(InvalidParameter, match="noise"):
+        simulate_flange(replace(CFG, noise=(float("nan"), 1e-6)))
+    with pytest.raises(InvalidParameter, match="bias"):
+        simulate_flange(replace(CFG, bias=(0.0,) * 5))
 
 
 def test_cli_design_and_demo(tmp_path, capsys):

@@ -22,7 +22,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import root
 
-from ...errors import ConvergenceError, InvalidParameter
+from ...errors import ConvergenceError, InvalidParameter, finite_array
 from ...spatial import change_reference, transform_wrench
 from .compliance import CompliantSensor
 from .design import design_large_sensor
@@ -116,6 +116,14 @@ class FlangeSimConfig:
                 raise InvalidParameter(name, v, "must be a positive finite number")
         if not np.isfinite(self.force) or self.force <= 0:
             raise InvalidParameter("force", self.force, "press with a positive force in N")
+        for name, size in (("torque", 3), ("misalignment", 3), ("noise", 2), ("bias", 6)):
+            v = finite_array(name, getattr(self, name))
+            if v.size != size:
+                raise InvalidParameter(name, getattr(self, name), f"give {size} numbers")
+        if (np.asarray(self.noise, float) < 0).any():
+            raise InvalidParameter("noise", self.noise, "give standard deviations >= 0 (m, rad)")
+        if not np.isfinite(self.gap):
+            raise InvalidParameter("gap", self.gap, "give a finite distance in m")
         if self.dt * 10 > self.duration:
             raise InvalidParameter("duration", self.duration,
                                    f"needs at least 10 steps of {self.dt} s")
