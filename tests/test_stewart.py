@@ -219,9 +219,16 @@ def test_normal_push_gives_magnitude_and_contact_point(platform: StewartPlatform
     g = np.radians(20)
     u = -np.array([np.cos(g) * np.cos(a), np.cos(g) * np.sin(a), np.sin(g)])
     W2 = np.column_stack([mag[:, None] * u, np.cross(r * n, mag[:, None] * u)])
-    est2 = estimate_stewart_wrench(platform, t, simulate_stewart(platform, t, W2).l, run.l_ref)
+    run2 = simulate_stewart(platform, t, W2)
+    est2 = estimate_stewart_wrench(platform, t, run2.l, run.l_ref)
     cp2 = shell_contact(est2.wrench[k], r)
     assert abs(cp2.alpha_deg - 120) < 1 and abs(cp2.beta_deg - 42) < 1
+    # eq. (10): dropping the off-diagonal of J^T J at the compliance centre costs little but not 0
+    dia = estimate_stewart_wrench(platform, t, run2.l, run.l_ref, method="diagonal")
+    assert np.max(np.abs(dia.magnitude[settled] / mag[settled] - 1)) < 0.02
+    cpd = shell_contact(dia.wrench[k], r)
+    assert abs(cpd.alpha_deg - 120) < 0.5 and abs(cpd.beta_deg - 42) < 0.5
+    assert not np.allclose(dia.wrench[k], est2.wrench[k], rtol=1e-6, atol=1e-9)
     # the leg model identified on the simulated leg (fig. 7, eq. (7) shape): whole push within 2 %
     _, f_id, x_id = impedance_experiment(duration=170.0)
     model = identify_impedance(f_id, x_id, dt, order=2).impedance
