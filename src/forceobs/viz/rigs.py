@@ -12,14 +12,13 @@ loads the rig's URDF from ``robots/`` when it is there; every input is in SI uni
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
 
 from ..robot import Robot, load_robot, shipped_robots_dir
 from . import colors, shapes
-from .view import ROOT, View
+from .view import ROOT, View, load_visuals
 
 
 def rig_urdf(rel: str) -> Path | None:
@@ -35,15 +34,9 @@ def add_urdf(view: View, robot: Robot | str | Path, q: np.ndarray | None = None,
     Args:
         placement: 4x4 world placement of the model's base (default identity).
     """
-    from pinocchio.visualize import MeshcatVisualizer
-
     if not isinstance(robot, Robot):
         robot = load_robot(str(robot))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        viz = MeshcatVisualizer(robot.model, None, robot.visual_model())
-        viz.initViewer(viewer=view.vis)
-        viz.loadViewerModel(rootNodeName=node)
+    viz = load_visuals(view.vis, robot, node)
     viz.display(robot.neutral() if q is None else np.asarray(q, float))
     if placement is not None:
         view.vis[node].set_transform(np.asarray(placement, float))

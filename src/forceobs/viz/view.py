@@ -49,6 +49,18 @@ def nice_step(x: float) -> float:
     return 10.0 ** (e + 1)
 
 
+def load_visuals(vis: meshcat.Visualizer, robot: Robot, node: str) -> Any:
+    """Pinocchio's ``MeshcatVisualizer`` of ``robot`` with its URDF visuals under ``node``."""
+    from pinocchio.visualize import MeshcatVisualizer
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        viz = MeshcatVisualizer(robot.model, None, robot.visual_model())
+        viz.initViewer(viewer=vis)
+        viz.loadViewerModel(rootNodeName=node)
+    return viz
+
+
 class View:
     """A Meshcat scene of one robot run, usable from scripts and notebooks.
 
@@ -111,17 +123,10 @@ class View:
 
     def set_robot(self, robot: Robot | str) -> Robot:
         """Load the robot's URDF visuals (meshes or primitives) into the scene."""
-        from pinocchio.visualize import MeshcatVisualizer
-
         if not isinstance(robot, Robot):
             robot = load_robot(robot)
         self.robot = robot
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            viz = MeshcatVisualizer(robot.model, None, robot.visual_model())
-            viz.initViewer(viewer=self.vis)
-            viz.loadViewerModel(rootNodeName=ROBOT_NODE)
-        self._viz = viz
+        self._viz = load_visuals(self.vis, robot, ROBOT_NODE)
         self.display(robot.neutral())
         return robot
 
