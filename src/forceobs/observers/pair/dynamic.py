@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .model import PairGeometry, _accel
-from .static import _per_sample, as_readings, sense_from_moments
+from .static import _per_sample, as_readings, d_value, sense_from_moments
 
 
 def lateral_acceleration(acc: object, alpha: object, n: int) -> np.ndarray:
@@ -152,8 +152,4 @@ def resultant_spatial(reading: object, geometry: PairGeometry, *, alpha: object 
 def d_value_spatial(F_R: np.ndarray, M_R: np.ndarray, geometry: PairGeometry, *,
                     min_force: float = 1e-9) -> np.ndarray:
     """``d = mu R - M_R / F_R`` (eq. 34, sign as eq. 12); NaN where ``|F_R| <= min_force``."""
-    F_R, M_R = np.asarray(F_R, float), np.asarray(M_R, float)
-    out = np.full(F_R.shape, np.nan)
-    ok = np.abs(F_R) > min_force
-    out[ok] = geometry.mu * geometry.R - M_R[ok] / F_R[ok]   # eq. (34)
-    return out
+    return d_value(F_R, M_R, geometry, min_force=min_force)   # eq. (34)

@@ -33,6 +33,7 @@ from .model import AMBIGUOUS, STATES, PairGeometry, _accel, level_readings
 from .static import (
     _per_sample,
     as_readings,
+    d_value,
     forces_planar,
     moments_planar,
     sense_from_moments,
@@ -225,9 +226,7 @@ class PairEstimator:
         sense, ident = sense_from_moments(measured, plus, minus,                   # eq. (7)-(8),
                                           np.linalg.norm(plus - minus, axis=1),    # (27)-(33)
                                           min_separation=self.min_separation)
-        d = np.full(len(lin), np.nan)
-        ok = F_R != 0
-        d[ok] = self.geometry.mu * self.geometry.R - M_R[ok] / F_R[ok]             # eq. (12), (34)
+        d = d_value(F_R, M_R, self.geometry)                                       # eq. (12), (34)
         state = classify_d(F_R, M_R, d, b)
         action, translation, rotation = controller_actions(state, F_R, f_a, f_b, d, sense)
         return PairEstimate(state=state, d_value=d, F_R=F_R, M_R=M_R, f_a=f_a, f_b=f_b,

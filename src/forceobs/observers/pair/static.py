@@ -120,20 +120,29 @@ def sense_planar(reading: object, f_a: object, f_b: object, geometry: PairGeomet
     return sense_from_moments(w[:, 5], plus, minus, sep, min_separation=min_separation)
 
 
+def d_value(F_R: object, M_R: object, geometry: PairGeometry, *, min_force: float = 1e-9
+            ) -> np.ndarray:
+    """``d = mu R - M_R / F_R`` in m (eq. 12, 34 with this package's sign of the moment).
+
+    Samples with ``|F_R| <= min_force`` get NaN (the singularity at null contact, sec. 3);
+    decide null contact with :func:`null_contact` instead.
+    """
+    F, M = np.asarray(F_R, float), np.asarray(M_R, float)
+    out = np.full(F.shape, np.nan)
+    ok = np.abs(F) > min_force
+    out[ok] = geometry.mu * geometry.R - M[ok] / F[ok]
+    return out
+
+
 def d_value_planar(reading: object, geometry: PairGeometry, *, min_force: float = 1e-9
                    ) -> np.ndarray:
     """d_value, m: distance to the line of action of the resultant contact force (eq. 9-12).
 
-    ``d = mu R - M3 / F2`` (eq. 12 with this package's sign of ``M3``). Samples with
-    ``|F2| <= min_force`` get NaN (the singularity at null contact, sec. 3); decide null contact
-    with :func:`null_contact` instead.
+    ``d = mu R - M3 / F2`` (eq. 12 with this package's sign of ``M3``), NaN where
+    ``|F2| <= min_force`` (:func:`d_value`).
     """
     w = as_readings(reading)
-    F2, M3 = w[:, 1], w[:, 5]
-    out = np.full(len(w), np.nan)
-    ok = np.abs(F2) > min_force
-    out[ok] = geometry.mu * geometry.R - M3[ok] / F2[ok]   # eq. (12)
-    return out
+    return d_value(w[:, 1], w[:, 5], geometry, min_force=min_force)   # eq. (12)
 
 
 def null_contact(force: np.ndarray, moment: np.ndarray, *, force_band: tuple[float, float],
