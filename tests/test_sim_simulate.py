@@ -156,3 +156,12 @@ def test_bad_settings_raise(ulna7):
         simulate(ulna7, "wipe1", friction="no-such-preset")
     with pytest.raises(InvalidParameter, match="noise"):
         simulate(ulna7, "wipe1", noise="q_std=abc")
+
+
+def test_fast_interval_loop_matches_the_per_step_path(ulna7, wipe):
+    # record_friction takes the per-step Plant.euler path, the default run (fixture) the
+    # interval loop Plant.euler_interval with its own friction code and skipped contact checks
+    slow = run_simulation(ulna7, "wipe1", record_friction=True).log
+    np.testing.assert_allclose(wipe.log.q, slow.q, atol=1e-12)
+    np.testing.assert_allclose(wipe.log.wrench, slow.wrench, atol=1e-9)
+    np.testing.assert_array_equal(wipe.log.contact, slow.contact)

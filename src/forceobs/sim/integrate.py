@@ -58,13 +58,21 @@ class Plant:
         self.same_space = model.nq == model.nv
         self.friction = friction
         self.coulomb = None
-        if isinstance(friction, CoulombViscous) and friction.velocity_scale == 0:
-            self.coulomb = friction.Fc.copy()
-            self.viscous = friction.Fv.copy()
-            self.offset = friction.F0.copy()
-            self.sticky = self.coulomb > 0
-            if not self.sticky.any():
-                self.coulomb = None
+        self.offset: np.ndarray | float = 0.0
+        # explicit friction as ``v -> tau_f(v) - offset`` (None: zero), every lookup bound once
+        self._fric = None if friction is None else friction.torque
+        if isinstance(friction, CoulombViscous):
+            Fc, Fv, self.offset = friction.Fc.copy(), friction.Fv.copy(), friction.F0.copy()
+            if friction.velocity_scale > 0:
+                tanh, inv = np.tanh, np.full(len(Fc), 1.0 / friction.velocity_scale)
+                self._fric = lambda v: Fc * tanh(v * inv) + Fv * v
+            else:
+                self._fric = lambda v: Fv * v
+                self.sticky = Fc > 0
+                if self.sticky.any():
+                    self.coulomb, self.viscous = Fc, Fv
+                else:
+                    self._fric = lambda v: Fc * np.sign(v) + Fv * v
         self.force = self._zero3
         self.in_contact = False
         self.stick_steps = 0
@@ -97,7 +105,7 @@ class Plant:
                 return
             self.force = f
             # point force at the frame origin: in frame axes, then moved to the parent joint
-            fext[joint] = act(Force(oMf.rotation.T @ f, zero3))
+            fext[joint] = act(Force(f @ oMf.rotation, zero3))
 
         return update
 
@@ -112,11 +120,9 @@ class Plant:
     # ------------------------------------------------------------------ friction
     def explicit_friction(self, v: np.ndarray) -> np.ndarray:
         """Friction torque that is evaluated as a function of ``v`` (all but stiction)."""
-        if self.coulomb is not None:
-            return self.viscous * v + self.offset
-        if self.friction is None:
+        if self._fric is None:
             return np.zeros_like(v)
-        return self.friction.torque(v)
+        return self._fric(v) + self.offset
 
     def _coulomb_step(self, q: np.ndarray, v: np.ndarray, tau_other: np.ndarray, h: float
                       ) -> tuple[np.ndarray, np.ndarray]:
@@ -146,31 +152,34 @@ class Plant:
         more than 1 cm above the table at the start, and too slow to close that gap within the
         interval, the contact checks of the interval are skipped.
         """
-        model, data, fext = self.model, self.data, self.fext
-        aba, sign, umin = pin.aba, np.sign, np.minimum.reduce
+        model, data, fext, same, aba = self.model, self.data, self.fext, self.same_space, pin.aba
         update = self._update if self.contact is not None else None
-        coulomb = self.coulomb
         check = self.contact is not None and not self._far(h * n)
-        if coulomb is not None:
-            Fv = self.viscous
-            tau_c = tau - self.offset
-            all_sticky = bool(self.sticky.all())
+        tau_c = tau - self.offset
+        fric, coulomb = self._fric, self.coulomb
+        if coulomb is None:
+            for i in range(n):
+                if i and check:
+                    update(q, v)
+                v = v + h * aba(model, data, q, v, tau_c if fric is None else tau_c - fric(v),
+                                fext)
+                q = q + h * v if same else pin.integrate(model, q, h * v)
+            return q, v
+        sign, umin, sticky, Fv = np.sign, np.minimum.reduce, self.sticky, self.viscous
+        all_sticky = bool(sticky.all())
         base = None      # tau - F0 - Fc sign(v): constant while no joint changes direction
         for i in range(n):
             if i and check:
                 update(q, v)
-            if coulomb is None:
-                v = v + h * aba(model, data, q, v, tau - self.explicit_friction(v), fext)
-            else:
-                if base is None:
-                    base = tau_c - coulomb * sign(v)
-                v_new = v + h * aba(model, data, q, v, base - Fv * v, fext)
-                prod = v_new * v
-                if (umin(prod) if all_sticky else umin(prod[self.sticky])) <= 0.0:
-                    _, v_new = self._coulomb_step(q, v, tau_c - Fv * v, h)
-                    base = None
-                v = v_new
-            q = q + h * v if self.same_space else pin.integrate(model, q, h * v)
+            if base is None:
+                base = tau_c - coulomb * sign(v)
+            v_new = v + h * aba(model, data, q, v, base - Fv * v, fext)
+            prod = v_new * v
+            if (umin(prod) if all_sticky else umin(prod[sticky])) <= 0.0:
+                _, v_new = self._coulomb_step(q, v, tau_c - Fv * v, h)
+                base = None
+            v = v_new
+            q = q + h * v if same else pin.integrate(model, q, h * v)
         return q, v
 
     def _far(self, horizon: float) -> bool:
