@@ -54,6 +54,14 @@ def test_defaults_are_the_thesis_study() -> None:
     assert len(s.levels) == 21 and s.levels[0] == -20.0
 
 
+def test_help_shows_single_percent_signs(capsys) -> None:  # noqa: ANN001
+    # argparse %-formats help strings but not the description: neither may show "%%"
+    with pytest.raises(SystemExit):
+        main(["sweep", "--help"])
+    text = capsys.readouterr().out
+    assert "MAPE reaches 10 % (thesis" in text and "%%" not in text
+
+
 def test_cli_simulates_and_reports(simulated_run) -> None:  # noqa: ANN001
     out, stdout = simulated_run
     for name in ("metrics.csv", "summary.json", "index.html", "fig_4_23_coulomb_mape.png"):

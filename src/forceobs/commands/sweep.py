@@ -24,7 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Simulate the true robot once per trajectory, run the momentum observer "
                     "with a perturbed model at each level (one joint at a time and all joints), "
                     "and report MAE/RMSE/MAPE, the sensitivity S per joint and axis and the "
-                    "uncertainty at which MAPE reaches 10 %% (thesis 001, ch. 4).")
+                    "uncertainty at which MAPE reaches 10 % (thesis 001, ch. 4).")
     # let "--levels -20:20:2" through: values that start like a negative number are not options
     p._negative_number_matcher = re.compile(r"^-\d[\d.:,eE+-]*$")
     p.add_argument("--robot", default="ulna7", help="robot name or URDF path (ulna7)")
