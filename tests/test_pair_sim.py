@@ -93,13 +93,13 @@ def test_contact_model_states():
 
 def test_sensor_rotation_matches_arm_pose(ulna7):
     # the rotation the estimator levels with equals the arm's sensor placement after IK
-    from forceobs.observers.pair.rig import solve_pose
+    from forceobs.sim.ik import solve_ik
 
     robot = mount_tool(ulna7)
     q0 = np.array([0.0, 0.5, 0.0, 1.5, 0.0, 1.14, 0.0])
     Rt = sensor_rotation(0.01, 0.4, 0.2)[0]
     p = robot.dynamics.frame_placement(q0, "ft_sensor").translation
-    q = solve_pose(robot, pin.SE3(Rt, p), q0, "ft_sensor")
+    q = solve_ik(robot, robot.frame_id("ft_sensor"), p[None], Rt, q0)[0]
     np.testing.assert_allclose(robot.dynamics.frame_placement(q, "ft_sensor").rotation, Rt,
                                atol=1e-8)
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from ...errors import ConvergenceError, InvalidParameter
+from ...errors import InvalidParameter
 from ...robot import Robot, load_robot, shipped_robots_dir
 
 SENSOR_FRAME = "ft_sensor"
@@ -72,24 +72,6 @@ def mount_tool(arm: Robot, tool: Robot | None = None, flange: str | None = None)
     return Robot(model, name=f"{arm.name}+{tool.name}", urdf_path=arm.urdf_path,
                  package_dirs=arm.package_dirs, tool_frame=tool_frame,
                  friction=arm.friction, locked=arm.locked)
-
-
-def solve_pose(robot: Robot, target: pin.SE3, q0: np.ndarray, frame: str | None = None, *,
-               iterations: int = 200, tol: float = 1e-10, damping: float = 1e-6) -> np.ndarray:
-    """Configuration that puts ``frame`` at ``target`` (damped Gauss-Newton on ``log6``)."""
-    q = np.asarray(q0, float).copy()
-    fid = robot.frame_id(frame)
-    err = np.inf
-    for _ in range(iterations):
-        M = robot.dynamics.frame_placement(q, fid)
-        e = pin.log6(M.actInv(target)).vector
-        err = float(np.linalg.norm(e))
-        if err < tol:
-            return q
-        J = robot.dynamics.frame_jacobian(q, fid, "local")
-        dq = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(6), e)
-        q = pin.integrate(robot.model, q, dq)
-    raise ConvergenceError("pose IK", err, iterations, "start closer or pick a reachable target")
 
 
 def rig_accelerations(arm: Robot, Q: np.ndarray, V: np.ndarray, A: np.ndarray,

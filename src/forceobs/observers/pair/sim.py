@@ -23,7 +23,7 @@ from ...errors import InvalidParameter
 from .bands import PairBands
 from .estimator import PairEstimator
 from .model import STATES, PairGeometry, contact_frame, ft_reading, sensor_rotation
-from .rig import COM_FRAME, SENSOR_FRAME, load_stage, mount_tool, solve_pose
+from .rig import COM_FRAME, SENSOR_FRAME, load_stage, mount_tool
 
 PHASES = ("null", "single", "line", "two_point")
 
@@ -168,13 +168,14 @@ def simulate(scenario: PairScenario | None = None, geometry: PairGeometry | None
     stage = load_stage()
     plat = stage.dynamics.frame_acceleration_batch(xs, vs, as_, "platform")[:, :3]
     from ...robot import load_robot
+    from ...sim.ik import solve_ik
 
     robot = mount_tool(load_robot("ulna7"))
     sensor, com = robot.frame_id(SENSOR_FRAME), robot.frame_id(COM_FRAME)
     q_guess = np.array([0.0, 0.5, 0.0, 1.5, 0.0, 1.14, 0.0])
     p0 = robot.dynamics.frame_placement(q_guess, sensor).translation.copy()
     n0 = contact_frame(np.array([alpha]))[0][0]
-    q = solve_pose(robot, pin.SE3(sensor_rotation(th_s[0], alpha, beta)[0], p0), q_guess, sensor)
+    q = solve_ik(robot, sensor, p0[None], sensor_rotation(th_s[0], alpha, beta)[0], q_guess)[0]
     z_h = _height(sc, t)
     est = PairEstimator(geo, bands, environment=sc.environment, alpha=alpha, beta=beta,
                         spin=0.0)
