@@ -41,6 +41,17 @@ def test_cli_user_errors_exit_2_without_output(tmp_path, capsys):
                  "--out", str(out)]) == 2
     assert "wipe1" in capsys.readouterr().err and not out.exists()
     assert main(["simulate", "--robot", "ulna7", "--out", str(tmp_path / "x.txt")]) == 2
+    capsys.readouterr()
+    # non-numeric values in the JSON files: one line naming the file, no traceback
+    for opt, text in (("--trajectory", '{"waypoints": "abc"}'),
+                      ("--trajectory", '{"waypoints": [[0, 0], [0.1, 0]], "height": "x"}'),
+                      ("--table", '{"origin": "x"}')):
+        bad = tmp_path / "bad.json"
+        bad.write_text(text)
+        assert main(["simulate", "--robot", "ulna7", opt, str(bad), "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert "bad.json: bad value" in err and len(err.strip().splitlines()) == 1
+        assert not out.exists()
 
 
 def test_cli_as_a_subprocess(tmp_path):

@@ -80,13 +80,18 @@ def run(args: argparse.Namespace) -> int:
     else:
         data = _json_file(args.trajectory, "trajectory")
         data.setdefault("name", Path(args.trajectory).stem)
-        trajectory = task_from_dict(data)
+        try:
+            trajectory = task_from_dict(data)
+        except (TypeError, ValueError) as exc:     # e.g. "waypoints": "abc", "height": "x"
+            raise ForceobsError(f"{args.trajectory}: bad value ({exc}); waypoints [[x, y], "
+                                "...] and height in m, durations 5 numbers in s") from None
     table = None
     if args.table is not None:
         try:
             table = Table.from_dict(_json_file(args.table, "table"))
-        except TypeError as exc:
-            raise ForceobsError(f"{args.table}: {exc}") from None
+        except (TypeError, ValueError) as exc:
+            raise ForceobsError(f"{args.table}: bad value ({exc}); origin [x, y, z] m, "
+                                "rotation 3x3, size [lx, ly] m, numbers elsewhere") from None
     friction = None if str(args.friction).lower() == "none" else args.friction
     log = simulate(robot, trajectory, dt=args.dt, control_dt=args.control_dt, force=args.force,
                    friction=friction, table=table, integrator=args.integrator, noise=args.noise,
