@@ -200,6 +200,13 @@ def test_cli_html_and_errors(ulna7, ulna_log, tmp_path, capsys):
     assert "fps" in capsys.readouterr().err
     assert main(["view", str(tmp_path / "run.npz"), "--html", str(tmp_path)]) == 2
     assert "is a folder" in capsys.readouterr().err
+    np.savez(tmp_path / "flat.npz", force=np.zeros((len(ulna_log.t), 2)))
+    np.savez(tmp_path / "back.npz", force=np.zeros((3, 3)), t=[0.2, 0.1, 0.0])
+    for bad, why in (("flat.npz", "needs (N, 3)"), ("back.npz", "must increase")):
+        assert main(["view", str(tmp_path / "run.npz"), "--estimate", str(tmp_path / bad),
+                     "--html", str(out)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and why in err[0]
     bare = forceobs.JointLog(ulna_log.t, ulna_log.q, ulna_log.v, ulna_log.tau)
     bare.save(tmp_path / "bare.npz")
     assert main(["view", str(tmp_path / "bare.npz"), "--html", str(out)]) == 2

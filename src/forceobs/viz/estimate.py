@@ -55,10 +55,11 @@ def load_estimate(path: str | Path) -> EstimateTrack:
         files = set(npz.files)
         force = None
         if "force" in files:
-            force = np.asarray(npz["force"], float)
+            force = _columns(npz["force"], (3,), "force", path)
         elif "wrench" in files:
-            force = np.asarray(npz["wrench"], float)[:, :3]
-        residual = np.asarray(npz["residual"], float) if "residual" in files else None
+            force = _columns(npz["wrench"], (6,), "wrench", path)[:, :3]
+        residual = (_columns(npz["residual"], None, "residual", path) if "residual" in files
+                    else None)
         if force is None and residual is None:
             raise LogError("needs a 'force', 'wrench' or 'residual' array", path=path,
                            column="force")
@@ -71,6 +72,15 @@ def load_estimate(path: str | Path) -> EstimateTrack:
                 settings = {}
     return EstimateTrack(t, force, residual, str(settings.get("frame", "") or ""),
                          str(settings.get("reference", "local_world_aligned")))
+
+
+def _columns(a: np.ndarray, widths: tuple[int, ...] | None, name: str, path: Path) -> np.ndarray:
+    """``a`` as a float (N, k) array, ``k`` in ``widths`` (any k for ``None``), else LogError."""
+    a = np.asarray(a, float)
+    if a.ndim != 2 or (widths is not None and a.shape[1] not in widths):
+        want = f"(N, {' or '.join(map(str, widths))})" if widths else "(N, nv)"
+        raise LogError(f"has shape {a.shape}, needs {want}", path=path, column=name)
+    return a
 
 
 def as_estimate(estimate: Any, t: np.ndarray | None = None,
@@ -118,4 +128,7 @@ def resample(values: np.ndarray, t_src: np.ndarray | None, t_dst: np.ndarray) ->
     t_src = np.asarray(t_src, float)
     if len(t_src) != len(values):
         raise ViewerError(f"estimate has {len(values)} values but {len(t_src)} times")
+    if not (np.diff(t_src) > 0).all():
+        raise ViewerError("estimate times must increase (they are interpolated on the log's); "
+                          "sort the samples or drop repeated ones")
     return np.column_stack([np.interp(t_dst, t_src, values[:, j]) for j in range(values.shape[1])])
