@@ -136,6 +136,9 @@ def test_cli_errors(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "phase-duration" in err and "Traceback" not in err
     assert main(["pair", "demo", "--environment", "moon"]) == 2
+    for bad in (["--seed", "-1"], ["--phase-duration", "1e9"], ["--phase-duration", "nan"]):
+        assert main(["pair", "demo", "--out", str(out), *bad]) == 2
+        assert not out.exists()
 
 
 def test_cli_table_subprocess():

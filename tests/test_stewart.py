@@ -252,4 +252,5 @@ def test_registry_and_cli(tmp_path) -> None:
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "Traceback" not in bad.stderr
     assert not (tmp_path / "bad").exists()
     assert main(["stewart", "demo", "--alpha-deg", "nan", "--out", str(tmp_path / "bad")]) == 2
+    assert main(["stewart", "demo", "--seed", "-1", "--out", str(tmp_path / "bad")]) == 2
     assert not (tmp_path / "bad").exists()

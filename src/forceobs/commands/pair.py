@@ -94,8 +94,8 @@ def _plot(path: Path, run: dict[str, Any], closed: dict[str, Any], title: str) -
 def _run_demo(args: Any) -> int:
     from ..observers.pair.sim import PHASES, PairScenario, confusion, simulate
 
-    if not np.isfinite(args.phase_duration) or args.phase_duration < 0.4:
-        raise InvalidParameter("--phase-duration", args.phase_duration, "give at least 0.4 s")
+    if not 0.4 <= args.phase_duration <= 600:       # also rejects NaN
+        raise InvalidParameter("--phase-duration", args.phase_duration, "give 0.4 to 600 s")
     envs = ("static", "dynamic") if args.environment == "both" else (args.environment,)
     summary: dict[str, Any] = {}
     with atomic_path(args.out, directory=True) as tmp:

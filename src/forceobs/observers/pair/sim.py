@@ -73,6 +73,8 @@ class PairScenario:
             v = getattr(self, name)
             if not np.isfinite(v) or v < 0:
                 raise InvalidParameter(name, v, "must be >= 0")
+        if int(self.seed) != self.seed or self.seed < 0:
+            raise InvalidParameter("seed", self.seed, "give a whole number >= 0")
 
 
 def script(geometry: PairGeometry, t: np.ndarray, phase_duration: float

@@ -76,6 +76,8 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
     for name, value in (("radius", radius), ("force", force)):
         if not (np.isfinite(value) and value > 0):
             raise InvalidParameter(name, value, "must be a positive finite number (m, N)")
+    if int(seed) != seed or seed < 0:
+        raise InvalidParameter("seed", seed, "give a whole number >= 0")
     for name, value in (("alpha_deg", alpha_deg), ("beta_deg", beta_deg),
                         *((f"angles_deg[{i}]", a) for i, a in enumerate(angles_deg))):
         if not np.isfinite(value):
