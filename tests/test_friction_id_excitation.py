@@ -56,6 +56,12 @@ def test_cli_excite_writes_a_log_the_identifier_reads(tmp_path, ulna7, capsys) -
     np.testing.assert_allclose(log.tau[k], ulna7.dynamics.inverse_dynamics(q[k], v[k], a[k]),
                                atol=1e-9)
     assert main(["excite", "--robot", "ulna7", "--period", "-1", "--out", str(out)]) == 2
+    # a bad --simulate name is refused before anything is written
+    other = tmp_path / "other.npz"
+    assert main(["excite", "--robot", "ulna7", "--period", "3", "--harmonics", "2",
+                 "--samples", "30", "--maxiter", "1", "--out", str(other),
+                 "--simulate", str(tmp_path / "meas.txt")]) == 2
+    assert "--simulate" in capsys.readouterr().err and not other.exists()
 
 
 def test_cli_excite_simulate_identify_loop(tmp_path, ulna7, capsys) -> None:

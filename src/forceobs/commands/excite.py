@@ -56,6 +56,8 @@ def run(args: argparse.Namespace) -> int:
 
     if args.out.suffix.lower() not in (".npz", ".csv"):
         raise InvalidParameter("--out", str(args.out), "use a .npz or .csv file name")
+    if args.simulate is not None and args.simulate.suffix.lower() not in (".npz", ".csv"):
+        raise InvalidParameter("--simulate", str(args.simulate), "use a .npz or .csv name")
     robot = load_robot(args.robot)
     ex = design_excitation(robot, period=args.period, harmonics=args.harmonics,
                            samples=args.samples, margin=args.margin, a_max=args.a_max,
@@ -76,8 +78,6 @@ def run(args: argparse.Namespace) -> int:
     if args.simulate is not None:
         from ..sim import simulate_reference
 
-        if args.simulate.suffix.lower() not in (".npz", ".csv"):
-            raise InvalidParameter("--simulate", str(args.simulate), "use a .npz or .csv name")
         _, _, acc = ex.trajectory.sample(log.t)
         meas = simulate_reference(robot, log.t, log.q, log.v, acc, dt=args.sim_dt,
                                   friction=args.sim_friction, integrator=args.integrator,
