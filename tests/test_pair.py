@@ -14,7 +14,7 @@ from forceobs.observers.pair.dynamic import (
     resultant_spatial,
     sense_spatial,
 )
-from forceobs.observers.pair.estimator import PairEstimator, controller_actions
+from forceobs.observers.pair.estimator import PairEstimator, classify_d, controller_actions
 from forceobs.observers.pair.evaluation import (
     friction_sensitivity,
     grid_accuracy,
@@ -198,6 +198,20 @@ def test_stream_equals_batch(rng):
         first = est.update(w[0], platform_acc=plat[0], ee_z_acc=ze[0])
         ref = est.estimate(w[:1], platform_acc=plat[:1], ee_z_acc=ze[:1])
         assert first["f_a"] == pytest.approx(ref.f_a[0], rel=1e-9)
+
+
+def test_classify_d_every_branch():
+    b = PairBands.default(GEO)          # null +-3 N / +-0.3 N m, windows +-4 mm, guard 1 mm
+    F = np.array([1.0, 1.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0, 20.0])
+    M = np.array([0.1, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    d = np.array([np.nan, np.nan, LT + 0.003, LT + LW - 0.003, LT + 0.02, LT - 0.0045,
+                  LT - 0.02, LT + LW + 0.02, np.nan])
+    assert list(classify_d(F, M, d, b)) == [
+        "null",        # both inside the null bands, d not needed (eq. 13-14)
+        "two_point",   # a couple without a net force: f_a = f_b
+        "single", "single", "line",
+        "ambiguous",   # 0.5 mm into the guard below d1
+        "two_point", "two_point", "two_point"]   # outside the guards; d undefined (F_R -> 0)
 
 
 def test_actions_table1():
