@@ -266,3 +266,18 @@ def test_server_start_up_times_out_instead_of_hanging(monkeypatch):
     monkeypatch.setattr(server, "_bridge_command", lambda port, zmq_port: dead)
     with pytest.raises(ViewerError, match="did not start.*boom"):
         start_server(timeout=5.0)
+
+
+def test_a_second_run_does_not_keep_the_first_runs_estimate(ulna7, ulna_log):
+    view = View(ulna7)
+    view.show_log(ulna_log)
+    view.show_estimate(ulna_log.wrench[:, :3] + 1.0, residual=np.ones((len(ulna_log.t), 7)),
+                       residual_arrows=True)
+    short = synthetic_log(ulna7, duration=1.0, dt=0.01)
+    view.show_log(short, trail=False)      # used to keep drawing the old run's arrows
+    view.animate()
+    paths = {c["path"] for c in _decoded(view)}
+    assert view.estimate is None and view.force_error() is None
+    assert not any(p.startswith(("/meshcat/forces/estimate", "/meshcat/residual",
+                                 "/meshcat/trail")) for p in paths)
+    assert "/meshcat/forces/true/shaft" in paths

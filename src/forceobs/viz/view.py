@@ -161,6 +161,12 @@ class View:
         robot = self.robot
         assert robot is not None
         log.validate(robot)
+        # a new run: nothing of the previous run's trail, arrows or estimate stays behind
+        for node in ("trail", "forces", "residual"):
+            self.vis[node].delete()
+        self._chunks = []
+        self.estimate = None
+        self._est_force = self._est_residual = self._est_origin = None
         self.log = log
         self.frame = frame or log.frame or robot.tool_frame
         n = len(log.t)
