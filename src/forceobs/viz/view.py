@@ -162,7 +162,7 @@ class View:
         assert robot is not None
         log.validate(robot)
         # a new run: nothing of the previous run's trail, arrows or estimate stays behind
-        for node in ("trail", "forces", "residual"):
+        for node in ("table", "trail", "forces", "residual"):
             self.vis[node].delete()
         self._chunks = []
         self.estimate = None
