@@ -365,3 +365,5 @@ def test_a_kalman_prior_is_not_carried_from_one_run_to_the_next(geom, sensor):
         detect_point_surface(geom, sensor, [pin.SE3.Identity()] * 10, xi, t[::-1])
     with pytest.raises(InvalidParameter, match="dt"):
         prior.predict(float("nan"))
+    with pytest.raises(InvalidParameter, match="process"):
+        SurfaceOrientationKF(process=-1e-6)

@@ -94,6 +94,9 @@ class SurfaceOrientationKF:
             v = getattr(self, name)
             if not np.isfinite(v) or v <= 0:
                 raise InvalidParameter(name, v, "must be a positive finite number")
+        if not (np.isfinite(self.process) and self.process >= 0):
+            raise InvalidParameter("process", self.process, "give a random-walk density >= 0 "
+                                   "in rad^2/s (0: a fixed surface)")
         if self.P is None:
             self.P = np.eye(3) * self.sigma0**2
 
