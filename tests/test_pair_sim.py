@@ -77,6 +77,9 @@ def test_mounted_tool_dynamics_add_the_tool(ulna7):
     dM = robot.dynamics.mass_matrix(q) - ulna7.dynamics.mass_matrix(q)
     np.testing.assert_allclose(dM, J.T @ I6 @ J, atol=1e-9)
     assert "tool_flange" in robot.frame_names      # the tool's root, renamed (ulna7 has 'flange')
+    twice = mount_tool(robot, flange="outer_far_edge")   # every clash renamed until it is free
+    assert {"tool_tool_flange", "tool_ft_sensor"} <= set(twice.frame_names)
+    assert len(set(twice.frame_names)) == len(twice.frame_names)
 
 
 def test_contact_model_states():

@@ -62,8 +62,9 @@ def mount_tool(arm: Robot, tool: Robot | None = None, flange: str | None = None)
     names = set(arm.frame_names)
     tool_model = tool.model.copy()
     for frame in tool_model.frames:
-        if frame.name in names:
+        while frame.name in names:
             frame.name = f"tool_{frame.name}"
+        names.add(frame.name)
     model = pin.appendModel(arm.model, tool_model, fid, pin.SE3.Identity())
     model.name = arm.model.name
     model.armature = arm.model.armature.copy()     # appendModel resets the rotor inertias
