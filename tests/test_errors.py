@@ -44,3 +44,14 @@ def test_atomic_path_leaves_nothing_on_failure(tmp_path):
             tmp.write_text("half")
             raise RuntimeError("interrupted")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_unwritable_output_is_a_clear_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(InvalidParameter, match="cannot be written"):
+        with atomic_path(blocker / "sub" / "out.npz"):
+            pass
+    with pytest.raises(InvalidParameter, match="is a folder"):
+        with atomic_path(tmp_path):
+            pass

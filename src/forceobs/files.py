@@ -9,6 +9,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from .errors import InvalidParameter
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | Path, *, directory: bool = False) -> Iterator[Path]:
@@ -21,13 +23,22 @@ def atomic_path(path: str | Path, *, directory: bool = False) -> Iterator[Path]:
         directory: Yield an empty temporary folder instead of a file name.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if directory:
-        tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
-    else:
-        fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-        os.close(fd)
-        tmp = Path(name)
+    if path.is_dir() and not directory:
+        raise InvalidParameter("output", str(path), "is a folder; give a file name")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if directory:
+            tmp = Path(tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"))
+        else:
+            fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.",
+                                        suffix=path.suffix)
+            os.close(fd)
+            tmp = Path(name)
+    except OSError as exc:
+        why = exc.strerror or str(exc)
+        raise InvalidParameter("output", str(path),
+                               f"cannot be written here ({why}); choose a writable location"
+                               ) from None
     try:
         yield tmp
         _public_mode(tmp)
