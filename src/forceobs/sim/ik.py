@@ -126,9 +126,7 @@ def tool_rotation(robot, frame: int, table: Table, task: WipingTask,  # noqa: AN
         return table.rotation @ o
     # "down": tool z against the normal, tool x = start posture's x projected on the surface
     n = table.normal
-    data = robot.model.createData()
-    pin.framesForwardKinematics(robot.model, data, posture)
-    x = data.oMf[frame].rotation[:, 0]
+    x = robot.dynamics.frame_placement(posture, frame).rotation[:, 0]
     x = x - n * (x @ n)
     if np.linalg.norm(x) < 1e-6:
         x = table.rotation[:, 0]

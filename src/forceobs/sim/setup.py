@@ -61,9 +61,9 @@ def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
     tool_mid = data.oMf[fid].translation.copy()
     reach = 0.0
     if robot.nq == robot.nv:
-        for q in rng.uniform(lo_s, hi_s, size=(300, robot.nq)):
-            pin.framesForwardKinematics(model, data, q)
-            reach = max(reach, float(np.linalg.norm(data.oMf[fid].translation - base)))
+        tips, _ = robot.dynamics.frame_placement_batch(rng.uniform(lo_s, hi_s, (300, robot.nq)),
+                                                       fid)
+        reach = float(np.linalg.norm(tips - base, axis=1).max())
     reach = max(reach, float(np.linalg.norm(tool_mid - base)), 1e-3)
     heading = tool_mid[:2] - base[:2]
     yaw = float(np.arctan2(heading[1], heading[0])) if np.linalg.norm(heading) > 1e-6 else 0.0
@@ -90,9 +90,8 @@ def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
             margin = float(np.min(np.minimum(Q - lo, hi - Q)))
             if margin < 0.05:
                 continue
-            sigma = min(np.linalg.svd(pin.computeFrameJacobian(
-                model, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:m],
-                compute_uv=False)[-1] for q in Q)
+            J = robot.dynamics.frame_jacobian_batch(Q, fid)[:, :m]
+            sigma = np.linalg.svd(J, compute_uv=False)[:, -1].min()
             score = float(sigma) * min(1.0, margin / 0.3)
             if best is None or score > best[0]:
                 best = (score, BuiltinSetup(tuple(float(x) for x in origin), yaw,
