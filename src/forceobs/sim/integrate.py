@@ -149,7 +149,7 @@ class Plant:
         """``n`` semi-implicit Euler steps under a held torque (the lean inner loop).
 
         The contact at ``(q, v)`` must be current (:meth:`update_contact`). When the tool is
-        more than 1 cm above the table at the start, and too slow to close that gap within the
+        more than 1 mm above the table at the start, and too slow to close that gap within the
         interval, the contact checks of the interval are skipped.
         """
         model, data, fext, same, aba = self.model, self.data, self.fext, self.same_space, pin.aba
@@ -183,13 +183,13 @@ class Plant:
         return q, v
 
     def _far(self, horizon: float) -> bool:
-        """Tool at least 1 cm above the table and unable to reach it within ``horizon`` s."""
+        """Tool at least 1 mm above the table and unable to reach it within ``horizon`` s."""
         if self.in_contact or self.contact is None:
             return False
         oMf = self.data.oMf[self.frame]
         height = self._height(oMf.translation)
         speed = float(np.linalg.norm(self._tool_velocity))
-        return height > 0.01 and speed * horizon < 0.5 * height
+        return height > 1e-3 and speed * horizon < 0.5 * height
 
     # ------------------------------------------------------------------ steps
     def _advance(self, q: np.ndarray, v: np.ndarray, h: float) -> np.ndarray:

@@ -233,7 +233,7 @@ def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub
             break
         if fast:
             q, v = euler_interval(q, v, tau, dt, sub)
-            if not (np.isfinite(v).all() and np.abs(v).max() < 1e3):
+            if not np.abs(v).max() < 1e3:     # also catches NaN (max propagates it)
                 raise InvalidParameter("dt", dt, f"the simulation diverged near t = "
                                                  f"{ref.t[k]:.4f} s; use a smaller step")
             continue
@@ -249,7 +249,7 @@ def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub
                 q, v, tf = step(q, v, tau, dt, i == 0)
             if FI is not None:
                 FI[k] += tf * dt
-            if not (np.isfinite(v).all() and np.abs(v).max() < 1e3):
+            if not np.abs(v).max() < 1e3:     # also catches NaN (max propagates it)
                 raise InvalidParameter("dt", dt, f"the simulation diverged at t = "
                                                  f"{ref.t[k] + (i + 1) * dt:.4f} s; use a "
                                                  "smaller step or the rk4 integrator")
