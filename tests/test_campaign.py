@@ -43,6 +43,12 @@ def test_spec_files(tmp_path) -> None:  # noqa: ANN001
         CampaignSpec(distribution="cauchy")
     with pytest.raises(ForceobsError, match="sim"):
         CampaignSpec(sim={"dtt": 1.0})
+    # wrong types: a clear error naming the file and value, not a TypeError from deep inside
+    for text, word in (({"robots": 3}, "robots"), ({"seeds": ["a"]}, "seeds"),
+                       ({"spread": "ten"}, "bad value")):
+        js.write_text(json.dumps(text))
+        with pytest.raises(ForceobsError, match=word):
+            CampaignSpec.load(js)
 
 
 def test_draw_equals_brute_force_observer(spec, in_process) -> None:  # noqa: ANN001

@@ -76,6 +76,13 @@ class CampaignSpec:
     cache: str = "results/campaign-cache"
 
     def __post_init__(self) -> None:
+        for name in ("robots", "trajectories", "seeds", "parameters"):
+            val = getattr(self, name)
+            if not isinstance(val, (list, tuple)) or not all(
+                    isinstance(x, int if name == "seeds" else str) for x in val):
+                kind = "whole numbers" if name == "seeds" else "names"
+                raise InvalidParameter(name, val, f"must be a list of {kind}, e.g. "
+                                       + ("[0, 1]" if name == "seeds" else '["ulna7"]'))
         for p in self.parameters:
             perturb.check_parameter(p)
         if self.distribution not in DISTRIBUTIONS:
@@ -123,7 +130,13 @@ class CampaignSpec:
         extra = sorted(set(data) - known)
         if extra:
             raise ForceobsError(f"{path}: unknown keys {extra}; known: {', '.join(sorted(known))}")
-        return cls(**data)
+        try:
+            return cls(**data)
+        except ForceobsError as exc:              # names the value already: add the file
+            raise ForceobsError(f"{path}: {exc}") from None
+        except (TypeError, ValueError) as exc:    # e.g. "robots": 3, "spread": "ten"
+            raise ForceobsError(f"{path}: bad value ({exc}); lists for robots, trajectories, "
+                                "seeds and parameters, numbers for draws and spread") from None
 
     def tasks(self) -> list[dict[str, Any]]:
         """One task per (robot, trajectory, seed), in a fixed order."""
