@@ -205,8 +205,8 @@ def builtin_task(name: str, robot: Any = None) -> WipingTask:
     ``wipe1`` wipes along the table diagonal from (-s, -s) to (+s, +s), ``wipe2`` along the
     other diagonal, shifted towards the base, from (+s/2, -s) to (-3s/2, +s), with ``s`` = 0.1 m
     (centred, the second diagonal would be the mirror image of the first for an arm that is
-    symmetric about its x-z plane, and would give the same sensitivities); with ``robot``, ``s`` and the
-    start height come from its set-up (:func:`forceobs.sim.setup.robot_setup`).
+    symmetric about its x-z plane, and would give the same sensitivities); with ``robot``, ``s``
+    and the start height come from its set-up (:func:`forceobs.sim.setup.robot_setup`).
 
     Raises:
         InvalidParameter: Unknown task name (lists the built-in ones).
