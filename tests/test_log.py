@@ -70,6 +70,9 @@ def test_file_errors(tmp_path, ulna7):
     np.savez(tmp_path / "partial.npz", t=np.arange(3.0), q=np.zeros((3, 7)))
     with pytest.raises(LogError, match="missing arrays"):
         load_log(tmp_path / "partial.npz")
+    (tmp_path / "empty.csv").write_text("t,q_0,v_0,tau_0\n")
+    with pytest.raises(LogError, match="no data rows"):
+        load_log(tmp_path / "empty.csv")
     (tmp_path / "text.csv").write_text("t,q_0,v_0,tau_0\n0,a,1,1\n")
     with pytest.raises(LogError, match="non-numeric"):
         load_log(tmp_path / "text.csv")

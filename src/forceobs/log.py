@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -250,9 +251,13 @@ def _read_csv(path: Path, robot: Robot | None) -> JointLog:
         raise LogError("empty file; a CSV log needs a header t,q_0..,v_0..,tau_0..", path=path)
     header = [h.strip() for h in header]
     try:
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # an empty body is reported below, in one line
+            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     except ValueError as exc:
         raise LogError(f"non-numeric value ({exc})", path=path) from None
+    if data.size == 0:
+        raise LogError("no data rows below the header", path=path)
     if data.shape[1] != len(header):
         raise LogError(f"{data.shape[1]} values per row but {len(header)} header columns",
                        path=path)
