@@ -10,22 +10,14 @@ same run; ratios against it are what to compare across machines.
 from __future__ import annotations
 
 import argparse
-import time
+
+from _timing import best_of
 
 import forceobs
 from forceobs.identification.excitation import design_excitation, excitation_log
 from forceobs.identification.friction_id import identify_friction
 from forceobs.identification.momentum_id import identify_friction_momentum
 from forceobs.identification.online import adapt_coulomb
-
-
-def best_of(fn, repeat: int) -> float:  # noqa: ANN001
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def main() -> None:

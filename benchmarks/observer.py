@@ -10,22 +10,13 @@ streaming <= 10 us per update.
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 import pinocchio as pin
+from _timing import best_of
 
 import forceobs
 from forceobs.observers import MomentumObserver, WrenchEstimator, momentum_residual
-
-
-def _best(fn, repeat: int = 5) -> float:
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def _log(robot: forceobs.Robot, n: int) -> forceobs.JointLog:
@@ -81,10 +72,10 @@ def bench(name: str, n: int) -> dict[str, float]:
 
     def stream() -> None:
         obs = MomentumObserver(robot)
-        for s in zip(log.t, Q, V, log.tau):
+        for s in zip(log.t, Q, V, log.tau, strict=True):
             obs.update(*s)
 
-    us = lambda f, reps=5: _best(f, reps) / n * 1e6  # noqa: E731
+    us = lambda f, reps=5: best_of(f, reps) / n * 1e6  # noqa: E731
     out = {
         "floor_batch": us(floor_batch), "floor_jacobian": us(floor_jac),
         "floor_stream": us(floor_stream, 3),
@@ -98,7 +89,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=5000)
     args = ap.parse_args()
-    print(f"{'robot':8s} {'what':24s} {'us/sample':>10s} {'floor':>8s} {'ratio':>6s} {'target':>7s}")
+    head = ("robot", "what", "us/sample", "floor", "ratio", "target")
+    print("{:8s} {:24s} {:>10s} {:>8s} {:>6s} {:>7s}".format(*head))
     for name in ("panda", "ulna7"):
         r = bench(name, args.samples)
         fb, fj, fs = r["floor_batch"], r["floor_jacobian"], r["floor_stream"]

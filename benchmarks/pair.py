@@ -6,22 +6,12 @@ Run: `.venv/bin/python benchmarks/pair.py`. The floor is one numpy pass over the
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
+from _timing import best_of
 
 from forceobs.observers.pair.estimator import PairEstimator
 from forceobs.observers.pair.evaluation import state_grid
 from forceobs.observers.pair.model import PairGeometry, ft_reading, sensor_rotation
-
-
-def best_of(fn, repeat: int = 5) -> float:
-    times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main() -> None:

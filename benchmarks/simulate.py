@@ -11,23 +11,14 @@ of a few repeats is reported (the machine is shared).
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 import pinocchio as pin
+from _timing import best_of
 
 import forceobs
 from forceobs.sim import builtin_task, default_table, plan_reference
 from forceobs.sim.simulate import _run
-
-
-def _best(fn, repeat: int) -> float:
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def main() -> None:
@@ -47,7 +38,7 @@ def main() -> None:
     sub = int(round(args.control_dt / args.dt))
     fid = robot.frame_id()
 
-    plan = _best(lambda: plan_reference(robot, task, table, 10.0, args.control_dt), args.repeat)
+    plan = best_of(lambda: plan_reference(robot, task, table, 10.0, args.control_dt), args.repeat)
     ref = plan_reference(robot, task, table, 10.0, args.control_dt)
 
     def loop(integrator: str) -> None:
@@ -55,8 +46,8 @@ def main() -> None:
              integrator=integrator, noise=None, seed=0, progress=False, bandwidth=50.0,
              gains=(), settings={})
 
-    euler = _best(lambda: loop("euler"), args.repeat)
-    rk4 = _best(lambda: loop("rk4"), 1)
+    euler = best_of(lambda: loop("euler"), args.repeat)
+    rk4 = best_of(lambda: loop("rk4"), 1)
 
     m, d = robot.model, robot.model.createData()
     q, v, tau = ref.q[len(ref.q) // 2].copy(), ref.v[len(ref.q) // 2].copy(), np.zeros(robot.nv)
@@ -72,7 +63,7 @@ def main() -> None:
             pin.getFrameVelocity(m, d, fid, lwa)
             pin.aba(m, d, q, v, tau, fext)
 
-    fl = _best(floor, args.repeat)
+    fl = best_of(floor, args.repeat)
     total = plan + euler
     print(f"{args.robot} {args.trajectory}: {T:.1f} s simulated, step {args.dt:g} s "
           f"({steps} steps), control {args.control_dt:g} s")

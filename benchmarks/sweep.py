@@ -20,20 +20,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _timing import best_of
 
 import forceobs
 from forceobs.identification.superposition import Superposition, rerun
 from forceobs.identification.sweep import SweepSettings, ground_truth
 from forceobs.observers import WrenchEstimator, momentum_residual
-
-
-def _best(fn, repeat: int = 3) -> float:  # noqa: ANN001
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def main() -> int:
@@ -57,13 +49,13 @@ def main() -> int:
             r = momentum_residual(robot, log)
             est.solve(est.jacobians(log.q), r)
 
-        t_floor = _best(floor)
+        t_floor = best_of(floor)
 
         def superpose(log=log) -> list:  # noqa: ANN001
             sup = Superposition(robot, log)
             return [sup.one_at_a_time("coulomb", levels, u) for u in [*range(robot.nv), None]]
 
-        t_sup = _best(superpose)
+        t_sup = best_of(superpose)
         sup = Superposition(robot, log)
         targets = [*robot.dof_names, "all"]
 
