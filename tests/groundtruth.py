@@ -12,11 +12,14 @@ from collections.abc import Callable
 import numpy as np
 import pinocchio as pin
 
+Torque = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
-def simulate_rk4(model: pin.Model, q0: np.ndarray, torque: Callable[[float, np.ndarray, np.ndarray], np.ndarray],
+
+def simulate_rk4(model: pin.Model, q0: np.ndarray, torque: Torque,
                  *, duration: float, control_dt: float, substeps: int,
                  frame_id: int | None = None, wrench: np.ndarray | None = None,
-                 friction: Callable[[np.ndarray], np.ndarray] | None = None) -> dict[str, np.ndarray]:
+                 friction: Callable[[np.ndarray], np.ndarray] | None = None
+                 ) -> dict[str, np.ndarray]:
     """Simulate ``M qdd + C qd + g = tau + J^T w - tau_f(qd)``; log at the control rate.
 
     Returns arrays t, q, v, tau (held torque of each interval) and tau_ext (J^T w at the sample).
@@ -47,11 +50,14 @@ def simulate_rk4(model: pin.Model, q0: np.ndarray, torque: Callable[[float, np.n
             out[key].append(val)
         for _ in range(substeps):
             k1q, k1v = v, acc(q, v, tau)
-            q2 = pin.integrate(model, q, 0.5 * h * k1q); v2 = v + 0.5 * h * k1v
+            q2 = pin.integrate(model, q, 0.5 * h * k1q)
+            v2 = v + 0.5 * h * k1v
             k2q, k2v = v2, acc(q2, v2, tau)
-            q3 = pin.integrate(model, q, 0.5 * h * k2q); v3 = v + 0.5 * h * k2v
+            q3 = pin.integrate(model, q, 0.5 * h * k2q)
+            v3 = v + 0.5 * h * k2v
             k3q, k3v = v3, acc(q3, v3, tau)
-            q4 = pin.integrate(model, q, h * k3q); v4 = v + h * k3v
+            q4 = pin.integrate(model, q, h * k3q)
+            v4 = v + h * k3v
             k4q, k4v = v4, acc(q4, v4, tau)
             q = pin.integrate(model, q, h / 6.0 * (k1q + 2 * k2q + 2 * k3q + k4q))
             v = v + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)

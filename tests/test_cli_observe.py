@@ -8,11 +8,11 @@ import sys
 
 import numpy as np
 import pytest
+from groundtruth import moving_torque, simulate_rk4
 
 import forceobs
 from forceobs.cli import main
 from forceobs.friction import CoulombViscous
-from groundtruth import moving_torque, simulate_rk4
 
 FORCE = np.array([2.0, 1.0, -5.0])
 

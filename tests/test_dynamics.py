@@ -84,7 +84,8 @@ def test_frame_velocity_and_acceleration_by_finite_differences(ulna7, rng):
     h = 1e-6
     x = lambda qq: dyn.frame_placement(qq, "tool").translation  # noqa: E731
     vel = dyn.frame_velocity(q, v, "tool")
-    fd = (x(pin.integrate(ulna7.model, q, h * v)) - x(pin.integrate(ulna7.model, q, -h * v))) / (2 * h)
+    ahead, behind = pin.integrate(ulna7.model, q, h * v), pin.integrate(ulna7.model, q, -h * v)
+    fd = (x(ahead) - x(behind)) / (2 * h)
     assert np.allclose(vel[:3], fd, atol=1e-6)
     acc = dyn.frame_acceleration(q, v, a, "tool")
     lin_vel = lambda qq, vv: dyn.frame_velocity(qq, vv, "tool")[:3]  # noqa: E731
@@ -103,7 +104,8 @@ def test_wrench_algebra_by_hand():
     p = np.array([0.1, 0.2, 0.3])
     aMb = pin.SE3(R, p)
     assert np.allclose(transform_wrench(w, aMb), transform_wrench(w, (R, p)))
-    assert np.allclose(transform_wrench(np.tile(w, (4, 1)), (np.tile(R, (4, 1, 1)), np.tile(p, (4, 1)))),
+    series = (np.tile(R, (4, 1, 1)), np.tile(p, (4, 1)))
+    assert np.allclose(transform_wrench(np.tile(w, (4, 1)), series),
                        aMb.act(pin.Force(w)).vector)
     local = change_reference(w, R, p, "local_world_aligned", "local")
     assert np.allclose(local[:3], R.T @ f)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from groundtruth import moving_torque, simulate_rk4
 
 import forceobs
 from forceobs.friction import CoulombViscous
@@ -13,7 +14,6 @@ from forceobs.observers import (
     filter_residual,
     momentum_residual,
 )
-from groundtruth import moving_torque, simulate_rk4
 
 WRENCH = np.array([4.0, -3.0, 6.0, 0.0, 0.0, 0.0])
 
@@ -101,7 +101,7 @@ def test_variable_sample_time(ulna7, viscous, free_run):
     # integral of the held torque by giving each kept sample the mean torque until the next one
     tau = np.empty_like(sub.tau)
     idx = np.flatnonzero(keep)
-    for j, (a, b) in enumerate(zip(idx[:-1], idx[1:])):
+    for j, (a, b) in enumerate(zip(idx[:-1], idx[1:], strict=True)):
         tau[j] = free_run.tau[a:b].mean(axis=0)
     tau[-1] = free_run.tau[idx[-1]]
     sub = forceobs.JointLog(sub.t, sub.q, sub.v, tau)
@@ -118,7 +118,8 @@ def test_streaming_equals_batch(ulna7, pushed_run):
             obs = MomentumObserver(ulna7, gain=300.0, friction=fr, method=method,
                                    torque_hold=hold)
             stream = np.array([obs.update(*s) for s in
-                               zip(pushed_run.t, pushed_run.q, pushed_run.v, pushed_run.tau)])
+                               zip(pushed_run.t, pushed_run.q, pushed_run.v, pushed_run.tau,
+                                       strict=True)])
             assert np.abs(stream - batch).max() <= 1e-12 * max(1.0, np.abs(batch).max())
 
 

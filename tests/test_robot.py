@@ -73,7 +73,8 @@ def test_missing_mesh_names_the_mesh(tmp_path):
     urdf.write_text("""<robot name="m"><link name="base"/>
       <joint name="j" type="revolute"><parent link="base"/><child link="l"/>
       <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
-      <link name="l"><inertial><mass value="1"/><inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>
+      <link name="l"><inertial><mass value="1"/>
+        <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>
       <visual><geometry><mesh filename="package://nopkg/meshes/arm.stl"/></geometry></visual></link>
     </robot>""")
     with pytest.raises(forceobs.RobotModelError, match="arm.stl"):

@@ -7,7 +7,8 @@ Links are solid cylinders (inertia from mass, radius and length); see README.md 
 from pathlib import Path
 
 A, B, C = 0.620, 0.150, 0.280  # m, fig. 3.1 of the thesis (see README.md for the reading)
-# name, parent offset along z (m), axis, mass (kg), radius (m), length (m), limit (rad), effort (N m)
+# name, offset along z from the parent (m), axis, mass (kg), radius (m), length (m),
+# limit (rad), effort (N m)
 LINKS = [
     ("link1", A, "0 0 1", 1.8, 0.055, 0.12, 2.97, 60.0),   # shoulder yaw
     ("link2", 0.0, "0 1 0", 1.6, 0.050, 0.10, 2.09, 60.0),  # shoulder pitch
@@ -27,7 +28,8 @@ def inertial(m: float, r: float, length: float) -> str:
     return (
         f'    <inertial>\n      <origin xyz="0 0 {length / 2:.6g}" rpy="0 0 0"/>\n'
         f'      <mass value="{m:.6g}"/>\n'
-        f'      <inertia ixx="{ixx:.6g}" ixy="0" ixz="0" iyy="{ixx:.6g}" iyz="0" izz="{izz:.6g}"/>\n'
+        f'      <inertia ixx="{ixx:.6g}" ixy="0" ixz="0" iyy="{ixx:.6g}" iyz="0"'
+        f' izz="{izz:.6g}"/>\n'
         "    </inertial>\n"
     )
 

@@ -111,7 +111,8 @@ class Dynamics:
         """Spatial velocity ``[v; omega]`` of a frame in m/s and rad/s, shape (6,)."""
         fid = self.robot.frame_id(frame)
         pin.forwardKinematics(self.model, self.data, np.asarray(q, float), np.asarray(v, float))
-        return pin.getFrameVelocity(self.model, self.data, fid, reference_frame(reference)).vector.copy()
+        vel = pin.getFrameVelocity(self.model, self.data, fid, reference_frame(reference))
+        return vel.vector.copy()
 
     def frame_acceleration(self, q: np.ndarray, v: np.ndarray, a: np.ndarray,
                            frame: str | int | None = None,

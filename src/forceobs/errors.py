@@ -10,6 +10,8 @@ from __future__ import annotations
 import difflib
 from collections.abc import Iterable
 
+import numpy as np
+
 
 class ForceobsError(Exception):
     """Base class of every error forceobs raises for a user mistake.
@@ -128,11 +130,12 @@ class ConvergenceError(ForceobsError):
         self.residual = residual
         self.iterations = iterations
         super().__init__(
-            f"{what} did not converge (residual {residual:.3g} after {iterations} iterations): {hint}"
+            f"{what} did not converge (residual {residual:.3g} after {iterations} "
+            f"iterations): {hint}"
         )
 
 
-def finite_array(name: str, a: object) -> "np.ndarray":
+def finite_array(name: str, a: object) -> np.ndarray:
     """``a`` as a float array; raise :class:`InvalidParameter` naming it if it has NaN or inf."""
     import numpy as np
 

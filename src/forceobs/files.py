@@ -9,7 +9,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from .errors import InvalidParameter
+from .errors import ForceobsError, InvalidParameter
 
 
 @contextlib.contextmanager
@@ -69,3 +69,28 @@ def write_text_atomic(path: str | Path, text: str) -> None:
     """Write a text file atomically."""
     with atomic_path(path) as tmp:
         tmp.write_text(text)
+
+
+def read_json_object(path: str | Path, what: str) -> dict:
+    """A JSON file holding an object (dictionary), with one-line errors.
+
+    Args:
+        path: The file.
+        what: What the file is for, in the messages (``"friction file"``, ``"--table"``).
+
+    Raises:
+        InvalidParameter: No such file.
+        ForceobsError: Not valid JSON, or not an object.
+    """
+    import json
+
+    file = Path(path).expanduser()
+    if not file.is_file():
+        raise InvalidParameter(what, str(path), "no such file; give a JSON file")
+    try:
+        data = json.loads(file.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ForceobsError(f"{file}: not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise ForceobsError(f"{file}: a {what} is a JSON object, got {type(data).__name__}")
+    return data

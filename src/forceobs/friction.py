@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from .errors import ForceobsError, InvalidParameter
-from .files import write_text_atomic
+from .files import read_json_object, write_text_atomic
 
 if TYPE_CHECKING:
     from .robot import Robot
@@ -117,7 +117,8 @@ class CoulombViscous(FrictionModel):
             "kind": self.kind,
             "velocity_scale": float(self.velocity_scale),
             "joints": {n: {"Fc": float(c), "Fv": float(v), "F0": float(o)}
-                       for n, c, v, o in zip(self.joint_names, self.Fc, self.Fv, self.F0)},
+                       for n, c, v, o in zip(self.joint_names, self.Fc, self.Fv, self.F0,
+                                             strict=True)},
         }
 
     @classmethod
@@ -179,7 +180,8 @@ def friction_from_dict(data: dict[str, Any], joint_names: Sequence[str] | None =
     kind = data.get("kind", CoulombViscous.kind)
     cls = FrictionModel.registry.get(kind)
     if cls is None:
-        raise InvalidParameter("kind", kind, f"use one of {', '.join(sorted(FrictionModel.registry))}")
+        kinds = ", ".join(sorted(FrictionModel.registry))
+        raise InvalidParameter("kind", kind, f"use one of {kinds}")
     return cls.from_dict(data, joint_names)
 
 
@@ -202,12 +204,7 @@ def load_friction(spec: str | Path | dict | FrictionModel | None, robot: Robot
     if not path.is_file():
         raise InvalidParameter("friction", key, f"not a file; use a JSON file or a preset "
                                                 f"({', '.join(sorted(PRESETS))})")
-    try:
-        data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ForceobsError(f"{path}: not valid JSON ({exc})") from None
-    if not isinstance(data, dict):
-        raise ForceobsError(f"{path}: a friction file is a JSON object with 'kind' and 'joints'")
+    data = read_json_object(path, "friction file")
     try:
         return friction_from_dict(data, robot.dof_names)
     except ForceobsError as exc:

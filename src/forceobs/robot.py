@@ -10,7 +10,7 @@ import functools
 import importlib.metadata
 import re
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -75,7 +75,7 @@ ROBOTS: dict[str, RobotSpec] = {
 
 
 def shipped_robots_dir() -> Path:
-    """The folder of the URDFs this project ships (inside the wheel, or the checkout's ``robots/``)."""
+    """The folder of the URDFs this project ships (in the wheel, or the checkout's ``robots/``)."""
     here = Path(__file__).resolve().parent
     inside = here / "robots"
     if inside.is_dir():
@@ -100,7 +100,7 @@ def available_robots() -> list[str]:
 
 
 def _resolve_package_uris(urdf: Path, package_dirs: list[Path]) -> None:
-    """Check every ``package://`` and relative mesh of ``urdf`` exists; raise naming the first missing."""
+    """Check that every mesh of ``urdf`` exists; raise naming the first missing one."""
     try:
         root = ET.parse(urdf).getroot()
     except ET.ParseError as exc:
@@ -292,7 +292,8 @@ def _guess_tool_frame(model: pin.Model) -> str | None:
     last_joint = model.njoints - 1
     best = None
     for f in model.frames:
-        if f.parentJoint == last_joint and f.type in (pin.FrameType.BODY, pin.FrameType.FIXED_JOINT):
+        kinds = (pin.FrameType.BODY, pin.FrameType.FIXED_JOINT)
+        if f.parentJoint == last_joint and f.type in kinds:
             best = f.name
     return best
 

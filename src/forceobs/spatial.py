@@ -22,7 +22,7 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 
 def se3(rotation: np.ndarray | None = None, translation: np.ndarray | None = None) -> pin.SE3:
-    """``pinocchio.SE3`` from a rotation (3, 3) and a translation (3,) (defaults: identity, zero)."""
+    """``pinocchio.SE3`` from a rotation (3, 3) and a translation (3,) (default identity, zero)."""
     R = np.eye(3) if rotation is None else np.asarray(rotation, float)
     p = np.zeros(3) if translation is None else np.asarray(translation, float)
     return pin.SE3(R, p)
@@ -43,7 +43,8 @@ def dual_action(rotation: np.ndarray, translation: np.ndarray) -> np.ndarray:
     return X
 
 
-def transform_wrench(wrench: np.ndarray, aMb: pin.SE3 | tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+def transform_wrench(wrench: np.ndarray, aMb: pin.SE3 | tuple[np.ndarray, np.ndarray]
+                     ) -> np.ndarray:
     """Express a wrench given in frame B in frame A (``aMb``), shape (6,) or (N, 6).
 
     Args:

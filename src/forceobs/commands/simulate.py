@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
@@ -11,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ForceobsError, InvalidParameter
+from ..files import read_json_object
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -43,17 +43,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _json_file(path: str, what: str) -> dict[str, Any]:
-    file = Path(path).expanduser()
-    if not file.is_file():
-        raise InvalidParameter(f"--{what}", path, "no such file; give a JSON file" +
-                               (" or wipe1 / wipe2" if what == "trajectory" else ""))
-    try:
-        data = json.loads(file.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ForceobsError(f"{file}: not valid JSON ({exc})") from None
-    if not isinstance(data, dict):
-        raise ForceobsError(f"{file}: expected a JSON object")
-    return data
+    if not Path(path).expanduser().is_file() and what == "trajectory":
+        raise InvalidParameter("--trajectory", path, "no such file; give wipe1, wipe2 or a JSON "
+                                                     "file of waypoints")
+    return read_json_object(path, f"--{what}")
 
 
 def task_from_dict(data: dict[str, Any]):  # noqa: ANN201

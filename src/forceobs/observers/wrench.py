@@ -89,7 +89,7 @@ class WrenchEstimator:
         return self._rows(J)
 
     def solve(self, J: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Wrenches (N, m) and condition numbers (N,) from Jacobian rows (N, m, nv) and residuals."""
+        """Wrenches (N, m) and condition numbers (N,) from Jacobian rows (N, m, nv), residuals."""
         JJt = J @ np.swapaxes(J, -1, -2)
         m = JJt.shape[-1]
         if self.damping > 0:
@@ -126,7 +126,7 @@ class WrenchEstimator:
 def estimate_wrench(robot: Robot, q: np.ndarray, residual: np.ndarray, frame: str | None = None,
                     *, components: str = "force", reference: str = "local_world_aligned",
                     damping: float = 0.0) -> WrenchEstimate:
-    """Contact force/wrench at ``frame`` from residuals over a series (see :class:`WrenchEstimator`).
+    """Contact force/wrench at ``frame`` from residuals over a series (:class:`WrenchEstimator`).
 
     Args:
         robot: The observer's model.
