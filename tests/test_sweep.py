@@ -259,3 +259,19 @@ def test_exact_rerun_agrees(ulna7, arm_log) -> None:  # noqa: ANN001
     assert pr.how == "brute-force" and pr.rerun_deviation < 1e-9
     off = res.trajectories["mine"].parameters["offset"]
     assert off.how == "brute-force" and off.unit == "mm" and off.targets == ["x", "y", "z", "all"]
+
+
+def test_report_without_matplotlib_says_how_to_get_the_figures(monkeypatch, tmp_path):
+    """Without the plots extra the sweep still writes its tables, and says what is missing."""
+    from forceobs.identification import report
+
+    monkeypatch.setattr(report, "plots_available", lambda: False)
+
+    class _Result:
+        trajectories: dict = {}
+        notes: list = []
+
+    res = _Result()
+    names, page = report.render_figures(res, tmp_path)
+    assert names == [] and page is None
+    assert any("forceobs[plots]" in n for n in res.notes)

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..errors import InvalidParameter
 from ..files import atomic_path
+from ..plotting import pyplot
 
 
 def register(sub: Any) -> None:
@@ -48,10 +49,7 @@ def _fmt_confusion(mat: np.ndarray, rows: list[str], cols: list[str]) -> str:
 
 
 def _plot(path: Path, run: dict[str, Any], closed: dict[str, Any], title: str) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     from ..observers.pair.model import AMBIGUOUS, STATES
 

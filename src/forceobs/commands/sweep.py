@@ -125,10 +125,10 @@ def settings_from_args(args: argparse.Namespace):  # noqa: ANN201
 
 
 def _import_plotting() -> None:
-    import matplotlib
+    from ..plotting import plots_available, pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot  # noqa: F401
+    if plots_available():
+        pyplot()
 
 
 def run(args: argparse.Namespace) -> int:

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ..plotting import plots_available, pyplot
 from .sweep import AXES, SweepResult
 
 #: The thesis' findings (001, sec. 4.2) to print beside ours.
@@ -150,10 +151,7 @@ def summary(result: SweepResult, files: list[str]) -> dict[str, Any]:
 
 # ------------------------------------------------------------------ figures
 def _fig(nrows: int, ncols: int, w: float = 5.2, h: float = 2.3):  # noqa: ANN202
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axs = plt.subplots(nrows, ncols, figsize=(w * ncols, h * nrows + 0.5), squeeze=False)
     # fixed margins (constrained_layout doubles the drawing time)
@@ -167,10 +165,8 @@ def _fig(nrows: int, ncols: int, w: float = 5.2, h: float = 2.3):  # noqa: ANN20
 
 
 def _save(fig, path: Path) -> None:  # noqa: ANN001
-    import matplotlib.pyplot as plt
-
     fig.savefig(path, dpi=100)
-    plt.close(fig)
+    pyplot().close(fig)
 
 
 def plot_estimate(result: SweepResult, path: Path) -> None:
@@ -408,7 +404,10 @@ def render_figures(result: SweepResult, folder: Path, *, processes: int = 1,
     With ``processes > 1`` the work is split over forked workers. Returns the figure names and
     the page's name (``None`` when skipped; the reason goes to ``result.notes``).
     """
-    jobs = figure_jobs(result)
+    jobs = figure_jobs(result) if plots_available() else []
+    if not jobs:
+        result.notes.append("figures skipped: matplotlib is not installed "
+                            "(pip install 'forceobs[plots]')")
     page = None
     if run_html and result.trajectories:
         page = f"run_{next(iter(result.trajectories))}.html"

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ...files import atomic_path
+from ...plotting import pyplot
 from .sim import VARIANTS, FlangeRun
 
 _COLORS = {"none": "#d62728", "rotation": "#ff7f0e", "translation": "#2ca02c", "nominal": "#1f77b4"}
@@ -18,10 +19,7 @@ _TITLES = {"surface": "pin pressed on a surface, no lateral force (figs. 9-10)",
 
 def plot_scenario(runs: dict[tuple[str, str], FlangeRun], scenario: str, path: str | Path) -> Path:
     """PNG with x_d, beta_d (desired pose against the reference), real beta and delta over time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(4, 1, figsize=(8.5, 10), sharex=True,
                              gridspec_kw={"height_ratios": [3, 3, 2, 1.4]})
@@ -53,10 +51,7 @@ def plot_scenario(runs: dict[tuple[str, str], FlangeRun], scenario: str, path: s
 
 def plot_detection(surface: FlangeRun, full: FlangeRun, path: str | Path) -> Path:
     """PNG of delta and TCP torque in point-surface contact against full contact."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     fig, axes = plt.subplots(2, 1, figsize=(8.5, 5.5), sharex=True)
     for run, name, c in ((surface, "point-surface contact", "#d62728"),

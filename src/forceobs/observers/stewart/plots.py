@@ -6,15 +6,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ...plotting import pyplot
 from .contact import ShellContact
 from .impedance import ImpedanceFit, LegImpedance, RationalImpedance
 
 
 def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    plt = pyplot()
 
     return plt
 
