@@ -113,3 +113,17 @@ def test_wrench_algebra_by_hand():
     assert np.allclose(world[3:], np.cross(p, f))
     back = change_reference(world, R, p, "world", "local")
     assert np.allclose(back, local)
+
+
+def test_line_of_action_by_hand():
+    """A 4 N force along y through (0.2, 0, 0.1), plus 0.3 N m about its own line."""
+    from forceobs.spatial import line_of_action
+
+    f = np.array([0.0, 4.0, 0.0])
+    r = np.array([0.2, 0.0, 0.1])
+    w = np.r_[f, np.cross(r, f) + 0.3 * f / 4.0]
+    point, direction, pitch = line_of_action(w)
+    assert np.allclose(point, r) and np.allclose(direction, [0, 1, 0])
+    assert pitch == pytest.approx(0.3 / 4.0)
+    with pytest.raises(forceobs.InvalidParameter, match="min_force"):
+        line_of_action(np.r_[0.0, 0.0, 0.1, 1.0, 0.0, 0.0])

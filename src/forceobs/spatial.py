@@ -106,5 +106,36 @@ def change_reference(wrench: np.ndarray, rotation: np.ndarray, translation: np.n
     return w
 
 
+def line_of_action(wrench: np.ndarray, min_force: float = 0.5
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Line of action of the force of a wrench: ``x = point + s direction``.
+
+    Args:
+        wrench: (6,) or (N, 6), moment about the origin of the frame it is expressed in.
+        min_force: Smallest force in N whose line is located.
+
+    Returns:
+        ``point`` (on the line, closest to the origin, m), ``direction`` (unit), ``pitch`` (m,
+        the torque about the line per unit force; 0 for a pure force): shapes (3,) or (N, 3), (N,).
+
+    Raises:
+        InvalidParameter: NaN, or a force below ``min_force`` (no line can be located).
+    """
+    from .errors import InvalidParameter, finite_array
+
+    w = finite_array("wrench", wrench)
+    f, m = w[..., :3], w[..., 3:]
+    ok = np.linalg.norm(f, axis=-1) >= max(min_force, 1e-300)
+    if not np.all(ok):
+        i = int(np.argmin(ok)) if w.ndim > 1 else 0
+        raise InvalidParameter("wrench", w[i].tolist() if w.ndim > 1 else w.tolist(),
+                               f"force below min_force={min_force} N cannot be located; "
+                               "drop those samples or lower min_force")
+    f2 = np.sum(f * f, axis=-1)
+    point = np.cross(f, m) / f2[..., None]
+    pitch = np.sum(f * m, axis=-1) / f2
+    return point, f / np.sqrt(f2)[..., None], pitch
+
+
 def _rot(R: np.ndarray, x: np.ndarray) -> np.ndarray:
     return np.einsum("...ij,...j->...i", R, x)

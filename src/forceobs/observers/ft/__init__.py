@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+from ...spatial import line_of_action  # general wrench algebra, re-exported here
 from .bias import BiasEstimate, bias_drift, estimate_bias
 from .calibration import (
     THESIS_GRID,
@@ -32,7 +33,6 @@ from .plate import (
     ForcePlate,
     contact_point_on_plane,
     contact_to_sensor,
-    line_of_action,
     sensor_matrix,
     sensor_to_contact,
 )

@@ -16,7 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from ...errors import InvalidParameter, finite_array
-from ...spatial import se3, shift_wrench, transform_wrench
+from ...spatial import line_of_action, se3, shift_wrench, transform_wrench
 
 
 def sensor_matrix(r: np.ndarray) -> np.ndarray:
@@ -36,31 +36,6 @@ def contact_to_sensor(contact_wrench: np.ndarray, r: np.ndarray) -> np.ndarray:
 
 def _force_ok(f: np.ndarray, min_force: float) -> np.ndarray:
     return np.linalg.norm(f, axis=-1) >= min_force
-
-
-def line_of_action(wrench: np.ndarray, min_force: float = 0.5
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Line of action of the force of a wrench (about the sensor origin): ``x = p + s f``.
-
-    Returns:
-        ``point`` (closest to the origin, m), ``direction`` (unit), ``pitch`` (m, the torque
-        about the line per unit force; 0 for a pure force), shapes (3,) or (N, 3), (N,).
-
-    Raises:
-        InvalidParameter: A force smaller than ``min_force`` N (no line can be located).
-    """
-    w = finite_array("wrench", wrench)
-    f, m = w[..., :3], w[..., 3:]
-    ok = _force_ok(f, min_force)
-    if not np.all(ok):
-        i = int(np.argmin(ok)) if w.ndim > 1 else 0
-        raise InvalidParameter("wrench", w[i].tolist() if w.ndim > 1 else w.tolist(),
-                               f"force below min_force={min_force} N cannot be located; "
-                               "drop those samples or lower min_force")
-    f2 = np.sum(f * f, axis=-1)
-    point = np.cross(f, m) / f2[..., None]
-    pitch = np.sum(f * m, axis=-1) / f2
-    return point, f / np.sqrt(f2)[..., None], pitch
 
 
 @dataclass
@@ -122,7 +97,7 @@ def contact_point_on_plane(wrench: np.ndarray, plane_point: np.ndarray, plane_no
         A = np.stack([np.cross(a, fv), np.cross(b, fv), np.broadcast_to(n, fv.shape)], axis=-1)
         u, v, t_ = np.linalg.solve(A, mv[..., None])[..., 0].T
     else:
-        p_line = np.cross(fv, mv) / np.sum(fv * fv, axis=1)[:, None]
+        p_line, _, _ = line_of_action(np.hstack([fv, mv]), min_force=0.0)
         x = p_line - ((p_line @ n) / fn[valid])[:, None] * fv
         u, v, t_ = x @ a, x @ b, np.zeros(len(fv))
     pts[valid] = p0 + u[:, None] * a + v[:, None] * b

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import ConvergenceError, InvalidParameter
-from ...spatial import skew
+from ...spatial import line_of_action, skew
 
 
 @dataclass(frozen=True)
@@ -152,9 +152,7 @@ def shell_contact(wrench: np.ndarray, radius: float, *, guess: tuple[float, floa
     if not radius > 0:
         raise InvalidParameter("radius", radius, "must be a positive shell radius in m")
     f, m = _split(wrench, min_force)
-    fn = np.linalg.norm(f)
-    u = f / fn
-    p0 = np.cross(f, m) / fn ** 2          # point of the line of action closest to the centre
+    p0, u, _ = line_of_action(np.r_[f, m], min_force=0.0)   # line point closest to the centre
     d = np.sqrt(max(radius ** 2 - p0 @ p0, 0.0))
     starts = [_angles(p0 - d * u), _angles(p0 + d * u)] if guess is None else [guess]
     best: tuple | None = None
