@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -26,3 +28,16 @@ def pendulum() -> forceobs.Robot:
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)
+
+
+#: The real UR10e logs beside the checkout (``../shared/data/ur10e``); CI lays shared/ beside
+#: its clone as well. Tests that need them skip when the folder is absent.
+UR10E_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ur10e"
+
+
+@pytest.fixture(scope="session")
+def ur10e_data() -> Path:
+    """The folder of the real UR10e logs; skips the test when it is not there."""
+    if not (UR10E_DATA / "ur10e.urdf").is_file():
+        pytest.skip(f"real UR10e logs not found at {UR10E_DATA}")
+    return UR10E_DATA
