@@ -68,13 +68,18 @@ def test_json_round_trip_through_load_friction(model, tmp_path, pendulum) -> Non
     np.testing.assert_allclose(back.torque(v), model.torque(v), rtol=1e-14)
 
 
-def test_ur10e_preset(panda: forceobs.Robot) -> None:
-    ur = forceobs.load_robot("ur10")
-    f = load_friction("ur10e", ur)
-    np.testing.assert_array_equal(f.Fv, [21.256, 20.221, 10.378, 3.575, 2.491, 3.026])
-    np.testing.assert_array_equal(f.Fc, [12.548, 13.266, 4.994, 1.998, 2.690, 2.298])
-    np.testing.assert_array_equal(f.F0, [0.196, -0.754, 0.198, 0.055, -0.010, 0.043])
-    with pytest.raises(forceobs.InvalidParameter, match="shoulder_pan_joint"):
+def test_ur10e_preset_is_the_ur10e_default_and_warns_elsewhere(panda: forceobs.Robot) -> None:
+    """Published pi_frcn of UR10E_parameters.txt (Fv, Fc, F0 per joint), on its own robot."""
+    f = forceobs.load_robot("ur10e").friction
+    np.testing.assert_allclose(f.Fv, [21.256, 20.221, 10.378, 3.575, 2.491, 3.026], atol=6e-4)
+    np.testing.assert_allclose(f.Fc, [12.548, 13.266, 4.994, 1.998, 2.690, 2.298], atol=6e-4)
+    np.testing.assert_allclose(f.F0, [0.196, -0.754, 0.198, 0.055, -0.010, 0.043], atol=6e-4)
+    ur = forceobs.load_robot("ur10")          # CB3 kinematics: not the robot it was fitted on
+    assert ur.friction is None
+    with pytest.warns(forceobs.ForceobsWarning, match="belongs to robot 'ur10e'"):
+        load_friction("ur10e", ur)
+    with pytest.raises(forceobs.InvalidParameter, match="shoulder_pan_joint"), \
+            pytest.warns(forceobs.ForceobsWarning):
         load_friction("ur10e", panda)
 
 

@@ -4,10 +4,13 @@ Estimate the forces a robot feels from its own model and joint signals, measure 
 estimate can be trusted when the model is wrong, and show it in the browser.
 """
 
+from .description import RobotDescription
 from .dynamics import Dynamics
 from .errors import (
     ConvergenceError,
+    DescriptionError,
     ForceobsError,
+    ForceobsWarning,
     FrameNotFound,
     InvalidParameter,
     LogError,
@@ -66,9 +69,11 @@ __all__ = [
     "CompliantSensor",
     "ConvergenceError",
     "CoulombViscous",
+    "DescriptionError",
     "Dynamics",
     "ForcePlate",
     "ForceobsError",
+    "ForceobsWarning",
     "FrameNotFound",
     "FrictionFit",
     "FrictionModel",
@@ -81,6 +86,7 @@ __all__ = [
     "PairGeometry",
     "PointSurfaceDetector",
     "Robot",
+    "RobotDescription",
     "RobotModelError",
     "StewartPlatform",
     "SweepResult",

@@ -73,6 +73,27 @@ class RobotModelError(ForceobsError):
         super().__init__(f"{path}: {reason}")
 
 
+class DescriptionError(RobotModelError):
+    """A robot description file (TOML) with a missing, unknown or bad key.
+
+    Attributes:
+        path: The description file.
+        key: The key at fault (dotted, e.g. ``armature.joint2``), or ``None``.
+        value: The value that was given.
+    """
+
+    def __init__(self, path: object, key: str | None, value: object, hint: str) -> None:
+        self.key = key
+        self.value = value
+        what = "" if key is None else (f"{key} = {value!r}: " if value is not None
+                                       else f"{key}: ")
+        super().__init__(path, what + hint)
+
+
+class ForceobsWarning(UserWarning):
+    """Something forceobs works around but the user should know (the CLI prints one line)."""
+
+
 class FrameNotFound(ForceobsError):
     """A frame name that the model does not have.
 

@@ -173,6 +173,15 @@ PRESETS: dict[str, Callable[[Robot], FrictionModel]] = {
     "none": _uniform(0.0, 0.0),
 }
 
+#: The robots each preset was identified on or written for (loaded with them by default, see
+#: their description files in ``robots/``); an empty tuple: any robot. Loading a preset on
+#: another robot warns (``forceobs.ForceobsWarning``): its kinematics and drives differ.
+PRESET_ROBOTS: dict[str, tuple[str, ...]] = {
+    "ulna7": ("ulna7", "ulna7_flange"),
+    "ulna7-exact": ("ulna7", "ulna7_flange"),
+    "none": (),
+}
+
 
 def friction_from_dict(data: dict[str, Any], joint_names: Sequence[str] | None = None
                        ) -> FrictionModel:
@@ -185,9 +194,12 @@ def friction_from_dict(data: dict[str, Any], joint_names: Sequence[str] | None =
     return cls.from_dict(data, joint_names)
 
 
-def load_friction(spec: str | Path | dict | FrictionModel | None, robot: Robot
-                  ) -> FrictionModel | None:
+def load_friction(spec: str | Path | dict | FrictionModel | None, robot: Robot, *,
+                  check_robot: bool = True) -> FrictionModel | None:
     """Friction for ``robot`` from a preset name, a JSON path, a dictionary or a model.
+
+    A preset meant for another robot (:data:`PRESET_ROBOTS`) is loaded with a
+    :class:`~forceobs.errors.ForceobsWarning` unless ``check_robot`` is false.
 
     Raises:
         InvalidParameter: Neither a preset nor an existing JSON file; lists the presets.
@@ -199,6 +211,16 @@ def load_friction(spec: str | Path | dict | FrictionModel | None, robot: Robot
         return friction_from_dict(spec, robot.dof_names)
     key = str(spec)
     if key in PRESETS:
+        owners = PRESET_ROBOTS.get(key, ())
+        if check_robot and owners and robot.name not in owners:
+            import warnings
+
+            from .errors import ForceobsWarning
+
+            warnings.warn(f"friction preset {key!r} belongs to robot {owners[0]!r}, not "
+                          f"{robot.name!r}: its kinematics and drives differ; identify this "
+                          "robot's friction with `forceobs identify`", ForceobsWarning,
+                          stacklevel=2)
         return PRESETS[key](robot)
     path = Path(key).expanduser()
     if not path.is_file():

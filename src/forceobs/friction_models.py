@@ -23,7 +23,14 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from .errors import InvalidParameter
-from .friction import PRESETS, CoulombViscous, FrictionModel, _joints_table, _per_joint
+from .friction import (
+    PRESET_ROBOTS,
+    PRESETS,
+    CoulombViscous,
+    FrictionModel,
+    _joints_table,
+    _per_joint,
+)
 
 if TYPE_CHECKING:
     from .robot import Robot
@@ -233,11 +240,16 @@ PANDA_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 #: Panda joint velocity limits in rad/s (the range over which the "panda" preset is fitted).
 PANDA_VELOCITY_LIMITS = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
 
-#: UR10e values published with the dynamic_calibration project (Fv, Fc, F0 per joint).
+#: UR10e values published with the dynamic_calibration project (``pi_frcn`` of
+#: UR10E_parameters.txt: Fv, Fc, F0 per joint), identified with the rigid-body parameters and
+#: rotor inertias of robots/ur10e/ur10e.toml.
 UR10E_DYNAMIC_CALIBRATION = {
-    "Fv": (21.256, 20.221, 10.378, 3.575, 2.491, 3.026),
-    "Fc": (12.548, 13.266, 4.994, 1.998, 2.690, 2.298),
-    "F0": (0.196, -0.754, 0.198, 0.055, -0.010, 0.043),
+    "Fv": (21.2560035178975, 20.2209078488147, 10.3777424977617, 3.57505079619634,
+           2.49090134851989, 3.02555317117942),
+    "Fc": (12.5483919746119, 13.2656448586672, 4.99431320112810, 1.99785409182665,
+           2.69046065664555, 2.29785428883088),
+    "F0": (0.196127531079290, -0.753542068699768, 0.197915175643975, 0.0548203669462869,
+           -0.00961090201631413, 0.0425285989157143),
 }
 UR_JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
              "wrist_2_joint", "wrist_3_joint")
@@ -280,3 +292,8 @@ def ur10e_dynamic_calibration(robot: Robot | None = None) -> CoulombViscous:
 PRESETS.setdefault("panda-gaz2019", panda_gaz2019)
 PRESETS.setdefault("panda", panda_coulomb_viscous)
 PRESETS.setdefault("ur10e", ur10e_dynamic_calibration)
+# Gaz et al. identified the Panda without its hand; the hand does not change the joints' friction
+PRESET_ROBOTS.setdefault("panda-gaz2019", ("panda-nohand", "panda"))
+PRESET_ROBOTS.setdefault("panda", ("panda-nohand", "panda"))
+# dynamic_calibration's UR10e (not example-robot-data's UR10: other kinematics and drives)
+PRESET_ROBOTS.setdefault("ur10e", ("ur10e",))

@@ -1,7 +1,9 @@
-"""Robot models: URDFs shipped here, in example-robot-data, or anywhere on disk.
+"""Robot models: description files shipped here, your own, or any URDF on disk.
 
 ``load_robot("panda")`` gives a :class:`Robot`: the Pinocchio model with its frames, the default
-tool frame, the default friction and the batched dynamics (:attr:`Robot.dynamics`).
+tool frame, the default friction and the batched dynamics (:attr:`Robot.dynamics`). Every name is
+a robot description file in ``robots/`` (:mod:`forceobs.description`); a URDF path uses the
+description beside it that points at it, so a robot is the same by name and by path.
 """
 
 from __future__ import annotations
@@ -9,69 +11,30 @@ from __future__ import annotations
 import functools
 import importlib.metadata
 import re
+import warnings
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+import tomllib
 
-from .errors import FrameNotFound, RobotModelError, UnknownRobot
+from .description import LinkInertia, RobotDescription, close_names, sym
+from .errors import (
+    DescriptionError,
+    ForceobsError,
+    ForceobsWarning,
+    FrameNotFound,
+    InvalidParameter,
+    RobotModelError,
+    UnknownRobot,
+)
 
 if TYPE_CHECKING:
     from .dynamics import Dynamics
     from .friction import FrictionModel
-
-
-@dataclass(frozen=True)
-class RobotSpec:
-    """Where a named robot's URDF is and how to use it.
-
-    Attributes:
-        urdf: Path relative to the robots folder of its source.
-        source: ``"shipped"`` (this project's ``robots/``) or ``"erd"`` (example-robot-data).
-        tool_frame: Default contact / end-effector frame.
-        locked: Joints held at their neutral value (grippers), removed from the model.
-        friction: Name of the default friction preset, or ``None`` for no friction.
-        armature: Reflected rotor inertia per joint in kg m^2 (Pinocchio ``model.armature``),
-            or ``None`` to keep the URDF's (none). URDF has no field for it.
-    """
-
-    urdf: str
-    source: str
-    tool_frame: str
-    locked: tuple[str, ...] = ()
-    friction: str | None = None
-    armature: tuple[float, ...] | None = None
-
-
-#: Reflected rotor inertia of the ulna7's harmonic drives in kg m^2 (robots/ulna7/README.md).
-ULNA7_ARMATURE = (0.4, 0.4, 0.25, 0.25, 0.1, 0.05, 0.05)
-
-ROBOTS: dict[str, RobotSpec] = {
-    # harmonic-drive arm: reflected rotor inertia (see robots/ulna7/README.md)
-    "ulna7": RobotSpec("ulna7/ulna7.urdf", "shipped", "tool", friction="ulna7",
-                       armature=ULNA7_ARMATURE),
-    "panda": RobotSpec("panda_description/urdf/panda.urdf", "erd", "panda_hand_tcp",
-                       ("panda_finger_joint1", "panda_finger_joint2"), friction="panda"),
-    "ur5": RobotSpec("ur_description/urdf/ur5_robot.urdf", "erd", "tool0"),
-    "ur10": RobotSpec("ur_description/urdf/ur10_robot.urdf", "erd", "tool0"),
-    "kinova": RobotSpec("kinova_description/robots/kinova.urdf", "erd", "j2s6s200_end_effector"),
-    "z1": RobotSpec("z1_description/urdf/z1.urdf", "erd", "gripperStator", ("jointGripper",)),
-    "xarm7": RobotSpec("xarm_description/urdf/xarm7.urdf", "erd", "link_eef"),
-    "so101": RobotSpec("so_arm_description/urdf/so101.urdf", "erd", "gripper_frame_link",
-                       ("gripper",)),
-    "double_pendulum": RobotSpec("double_pendulum_description/urdf/double_pendulum.urdf", "erd",
-                                 "link2"),
-    "stewart6": RobotSpec("stewart6/stewart6.urdf", "shipped", "shell"),
-    # the compliant-sensor tool of paper 002, on a Cartesian carrier and on ulna7
-    "flange_tool": RobotSpec("flange_tool/flange_tool.urdf", "shipped", "tcp"),
-    "ulna7_flange": RobotSpec("flange_tool/ulna7_flange.urdf", "shipped", "tcp", friction="ulna7",
-                              armature=ULNA7_ARMATURE),
-    # the 3-axis stage carrying the inner link of the cylindrical pair (paper 000)
-    "pair_stage": RobotSpec("cylindrical_pair/pair_stage.urdf", "shipped", "platform"),
-}
 
 
 def shipped_robots_dir() -> Path:
@@ -94,24 +57,25 @@ def erd_share_dir() -> Path | None:
     return share if share.is_dir() else None
 
 
+def _shipped_descriptions() -> dict[str, RobotDescription]:
+    """Every description file under the shipped robots folder, by robot name."""
+    out: dict[str, RobotDescription] = {}
+    root = shipped_robots_dir()
+    for path in sorted(root.rglob("*.toml")):
+        desc = RobotDescription.load(path)
+        if desc.name in out:
+            raise DescriptionError(path, "name", desc.name, f"also used by {out[desc.name].path}")
+        out[desc.name] = desc
+    return out
+
+
+#: The robots known by name: their description files in ``robots/`` (name -> description).
+ROBOTS: dict[str, RobotDescription] = _shipped_descriptions()
+
+
 def available_robots() -> list[str]:
-    """Names :func:`load_robot` accepts besides URDF paths."""
+    """Names :func:`load_robot` accepts besides description and URDF paths."""
     return sorted(ROBOTS)
-
-
-def _resolve_package_uris(urdf: Path, package_dirs: list[Path]) -> None:
-    """Check that every mesh of ``urdf`` exists; raise naming the first missing one."""
-    try:
-        root = ET.parse(urdf).getroot()
-    except ET.ParseError as exc:
-        raise RobotModelError(urdf, f"not valid XML ({exc}); fix the file") from None
-    if root.tag != "robot":
-        raise RobotModelError(urdf, f"root element is <{root.tag}>, a URDF needs <robot>")
-    for mesh in root.iter("mesh"):
-        name = mesh.get("filename", "")
-        if resolve_mesh_path(name, urdf, package_dirs) is None:
-            raise RobotModelError(
-                urdf, f"mesh {name!r} not found; pass package_dirs= with the folder that holds it")
 
 
 def resolve_mesh_path(uri: str, urdf: Path, package_dirs: list[Path]) -> Path | None:
@@ -152,25 +116,32 @@ class Robot:
     """A Pinocchio model with its frames, default tool frame, friction and dynamics.
 
     Attributes:
-        name: Robot name (registry name, or the URDF's file stem).
-        model: The Pinocchio model (locked joints removed).
+        name: Robot name (the description's, or the URDF's file stem).
+        model: The Pinocchio model (locked joints removed, the description's inertias,
+            payload and armature applied).
         data: A Pinocchio data for single-sample calls.
         urdf_path: The URDF the model came from.
         package_dirs: Folders used to resolve ``package://`` URIs.
         tool_frame: Default contact frame name.
         friction: Default joint friction (the robot's preset) or ``None``.
+        locked: Names of the joints removed from the model; ``locked_values`` their values.
+        description: The description it was built from (``None`` for a bare URDF).
     """
 
     def __init__(self, model: pin.Model, *, name: str, urdf_path: Path,
                  package_dirs: list[Path], tool_frame: str | None,
                  friction: FrictionModel | None = None,
-                 locked: tuple[str, ...] = ()) -> None:
+                 locked: tuple[str, ...] | Mapping[str, float] = (),
+                 description: RobotDescription | None = None) -> None:
         self.model = model
         self.data = model.createData()
         self.name = name
         self.urdf_path = Path(urdf_path)
         self.package_dirs = list(package_dirs)
-        self.locked = tuple(locked)
+        values = dict(locked) if isinstance(locked, Mapping) else {n: None for n in locked}
+        self.locked = tuple(values)
+        self.locked_values: dict[str, float | None] = values
+        self.description = description
         self.tool_frame = tool_frame
         self.friction = friction
         self._dynamics: Dynamics | None = None
@@ -236,6 +207,42 @@ class Robot:
         """The neutral configuration, shape (nq,)."""
         return np.asarray(pin.neutral(self.model), dtype=float)
 
+    def configuration(self, values: Sequence[float] | Mapping[str, float],
+                      base: np.ndarray | None = None) -> np.ndarray:
+        """Configuration ``q`` (nq,) from one value per joint (rad or m, velocity order) or a
+        ``{joint: value}`` table on top of ``base`` (default neutral); a continuous joint's angle
+        becomes its ``(cos, sin)`` pair.
+
+        Raises:
+            InvalidParameter: Wrong count, an unknown joint (close names listed), a joint with
+                more than one DoF.
+        """
+        q = self.neutral() if base is None else np.array(base, float)
+        if isinstance(values, Mapping):
+            table = dict(values)
+        else:
+            vals = np.asarray(values, float).ravel()
+            singles = [jid for jid in range(1, self.model.njoints)
+                       if self.model.joints[jid].nv == 1]
+            if vals.shape != (len(singles),):
+                raise InvalidParameter("posture", vals.tolist(), f"needs one value per joint "
+                                       f"({', '.join(self.model.names[j] for j in singles)})")
+            table = {self.model.names[j]: float(v) for j, v in zip(singles, vals, strict=True)}
+        for name, val in table.items():
+            if not self.model.existJointName(name):
+                close = close_names(name, self.joint_names)
+                raise InvalidParameter("posture", f"{name}={val}", "no such joint" + (
+                    f"; did you mean {', '.join(close)}?" if close
+                    else f"; joints: {', '.join(self.joint_names)}"))
+            j = self.model.joints[self.model.getJointId(name)]
+            if j.nq == 1:
+                q[j.idx_q] = val
+            elif j.nq == 2 and j.nv == 1:
+                q[j.idx_q:j.idx_q + 2] = np.cos(val), np.sin(val)
+            else:
+                raise InvalidParameter("posture", name, "only 1-DoF joints take a value")
+        return q
+
     def frame_id(self, frame: str | int | None = None) -> int:
         """Index of a frame by name (default: the tool frame).
 
@@ -257,34 +264,201 @@ class Robot:
         return (bodies or matches)[0]
 
     def visual_model(self) -> pin.GeometryModel:
-        """The URDF's visual geometry (meshes resolved through :attr:`package_dirs`)."""
+        """The URDF's visual geometry (meshes resolved through :attr:`package_dirs`).
+
+        Visuals whose mesh file cannot be found are left out (``load_robot`` warned about them);
+        the view draws the rest.
+        """
         full = pin.buildModelFromUrdf(str(self.urdf_path))
-        geom = pin.buildGeomFromUrdf(full, str(self.urdf_path), pin.GeometryType.VISUAL,
-                                     package_dirs=[str(p) for p in self.package_dirs])
+        xml = urdf_without_missing_meshes(self.urdf_path, self.package_dirs)
+        geom = pin.buildGeomFromUrdfString(full, xml, pin.GeometryType.VISUAL,
+                                           package_dirs=[str(p) for p in self.package_dirs])
         if self.locked:
             ids = [full.getJointId(n) for n in self.locked]
-            _, geom = pin.buildReducedModel(full, geom, ids, pin.neutral(full))
+            _, geom = pin.buildReducedModel(full, geom, ids, _lock_configuration(
+                full, self.locked_values))
         return geom
 
     def copy(self) -> Robot:
         """An independent copy (its own model and data), e.g. to perturb parameters."""
         return Robot(self.model.copy(), name=self.name, urdf_path=self.urdf_path,
                      package_dirs=self.package_dirs, tool_frame=self.tool_frame,
-                     friction=self.friction, locked=self.locked)
+                     friction=self.friction, locked=dict(self.locked_values),
+                     description=self.description)
 
 
-def _build_model(urdf: Path, locked: tuple[str, ...]) -> pin.Model:
+
+
+# ------------------------------------------------------------------ URDF checks and meshes
+def _parse_urdf(urdf: Path) -> ET.Element:
+    try:
+        root = ET.parse(urdf).getroot()
+    except ET.ParseError as exc:
+        raise RobotModelError(urdf, f"not valid XML ({exc}); fix the file") from None
+    if root.tag != "robot":
+        raise RobotModelError(urdf, f"root element is <{root.tag}>, a URDF needs <robot>")
+    return root
+
+
+def missing_meshes(urdf: Path, package_dirs: list[Path]) -> list[str]:
+    """Mesh URIs of ``urdf`` that resolve to no file (in document order, unique)."""
+    root = _parse_urdf(urdf)
+    out: list[str] = []
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename", "")
+        if resolve_mesh_path(name, urdf, package_dirs) is None and name not in out:
+            out.append(name)
+    return out
+
+
+def urdf_without_missing_meshes(urdf: Path, package_dirs: list[Path]) -> str:
+    """The URDF's XML with every visual/collision whose mesh cannot be found removed."""
+    root = _parse_urdf(urdf)
+    for link in root.iter("link"):
+        for kind in ("visual", "collision"):
+            for el in list(link.findall(kind)):
+                mesh = el.find("geometry/mesh")
+                if mesh is not None and resolve_mesh_path(mesh.get("filename", ""), urdf,
+                                                          package_dirs) is None:
+                    link.remove(el)
+    return ET.tostring(root, encoding="unicode")
+
+
+def _link_inertias(urdf: Path) -> dict[str, LinkInertia]:
+    """The ``<inertial>`` of every URDF link, in the link frame (missing: zero)."""
+    out: dict[str, LinkInertia] = {}
+    for link in _parse_urdf(urdf).iter("link"):
+        el = link.find("inertial")
+        name = link.get("name", "")
+        if el is None:
+            out[name] = LinkInertia(0.0, np.zeros(3), np.zeros(6))
+            continue
+        mass_el, org, ine = el.find("mass"), el.find("origin"), el.find("inertia")
+        m = float(mass_el.get("value", 0.0)) if mass_el is not None else 0.0
+        xyz = np.fromstring(org.get("xyz", "0 0 0"), sep=" ") if org is not None else np.zeros(3)
+        rpy = np.fromstring(org.get("rpy", "0 0 0"), sep=" ") if org is not None else np.zeros(3)
+        keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+        six = [float(ine.get(k, 0.0)) for k in keys] if ine is not None else [0.0] * 6
+        R = pin.rpy.rpyToMatrix(*rpy)
+        Ic = R @ sym(six) @ R.T
+        out[name] = LinkInertia.about_com(m, xyz, [Ic[0, 0], Ic[0, 1], Ic[0, 2], Ic[1, 1],
+                                                   Ic[1, 2], Ic[2, 2]])
+    return out
+
+
+# ------------------------------------------------------------------ building a robot
+def _lock_configuration(model: pin.Model, values: Mapping[str, float | None]) -> np.ndarray:
+    """Neutral configuration with the locked joints at their values."""
+    q = pin.neutral(model)
+    for name, val in values.items():
+        if val is None:
+            continue
+        j = model.joints[model.getJointId(name)]
+        if j.nq == 1:
+            q[j.idx_q] = val
+        elif j.nq == 2:                       # continuous joint: (cos, sin)
+            q[j.idx_q:j.idx_q + 2] = np.cos(val), np.sin(val)
+    return q
+
+
+def _joint_error(desc: RobotDescription | None, key: str, name: str, value: object,
+                 names: Sequence[str], what: str) -> ForceobsError:
+    close = close_names(name, names)
+    hint = f"no joint {name!r} in the URDF" + (
+        f"; did you mean {', '.join(repr(c) for c in close)}?" if close
+        else f"; its joints: {', '.join(names)}")
+    if desc is not None and desc.path is not None:
+        return DescriptionError(desc.path, f"{key}.{name}", value, hint)
+    return InvalidParameter(key, f"{name}={value}", hint + f" ({what})")
+
+
+def _build_model(urdf: Path, desc: RobotDescription | None, locked: Mapping[str, float | None]
+                 ) -> pin.Model:
     try:
         model = pin.buildModelFromUrdf(str(urdf))
     except (RuntimeError, ValueError) as exc:
         raise RobotModelError(urdf, f"Pinocchio cannot parse it ({exc})") from None
-    if locked:
-        missing = [n for n in locked if not model.existJointName(n)]
-        if missing:
-            raise RobotModelError(urdf, f"joints to lock not in the model: {missing}")
-        ids = [model.getJointId(n) for n in locked]
-        model = pin.buildReducedModel(model, ids, pin.neutral(model))
-    return model
+    if not locked:
+        return model
+    names = list(model.names)[1:]
+    for n, val in locked.items():
+        if not model.existJointName(n):
+            raise _joint_error(desc if desc is not None and n in desc.locked else None,
+                               "locked", n, val, names, "joints to lock")
+        j = model.joints[model.getJointId(n)]
+        if val is not None and j.nq == 1:
+            lo, hi = model.lowerPositionLimit[j.idx_q], model.upperPositionLimit[j.idx_q]
+            if not lo - 1e-9 <= val <= hi + 1e-9:
+                hint = f"outside the joint's limits [{lo:g}, {hi:g}]"
+                if desc is not None and desc.path is not None and n in desc.locked:
+                    raise DescriptionError(desc.path, f"locked.{n}", val, hint)
+                raise InvalidParameter("locked", f"{n}={val}", hint)
+    ids = [model.getJointId(n) for n in locked]
+    return pin.buildReducedModel(model, ids, _lock_configuration(model, locked))
+
+
+def _body_frame(model: pin.Model, name: str) -> pin.Frame | None:
+    for f in model.frames:
+        if f.name == name and f.type == pin.FrameType.BODY:
+            return f
+    return None
+
+
+def _apply_inertias(model: pin.Model, urdf: Path, desc: RobotDescription) -> None:
+    """Replace the URDF's inertial parameters of the description's links (and add its payload).
+
+    A link's inertia sits in the body of the joint that moves it (fixed links merged): the body
+    gets ``- X old + X new`` with ``X`` the link's placement in that joint's frame.
+    """
+    if desc.links:
+        urdf_links = _link_inertias(urdf)
+        for name, new in desc.links.items():
+            frame = _body_frame(model, name)
+            if frame is None:
+                close = close_names(name, list(urdf_links))
+                raise DescriptionError(desc.path, f"inertia.links.{name}", None,
+                                       f"no link {name!r} in the URDF" + (
+                                           f"; did you mean {', '.join(map(repr, close))}?"
+                                           if close else ""))
+            jid = frame.parentJoint
+            if jid == 0:
+                raise DescriptionError(desc.path, f"inertia.links.{name}", None,
+                                       "this link is fixed to the base: no joint moves it, its "
+                                       "inertia has no effect; leave it out")
+            X = frame.placement
+            old = pin.Inertia.FromDynamicParameters(urdf_links[name].dynamic_parameters())
+            new_i = pin.Inertia.FromDynamicParameters(new.dynamic_parameters())
+            p = (model.inertias[jid].toDynamicParameters() - X.act(old).toDynamicParameters()
+                 + X.act(new_i).toDynamicParameters())
+            model.inertias[jid] = pin.Inertia.FromDynamicParameters(p)
+    if desc.payload is not None:
+        pl = desc.payload
+        matches = [f for f in model.frames if f.name == pl.frame]
+        if not matches:
+            close = close_names(pl.frame, [f.name for f in model.frames])
+            raise DescriptionError(desc.path, "payload.frame", pl.frame, "no such frame" + (
+                f"; did you mean {', '.join(map(repr, close))}?" if close else ""))
+        f = matches[0]
+        if f.parentJoint == 0:
+            raise DescriptionError(desc.path, "payload.frame", pl.frame,
+                                   "is fixed to the base; put the payload on a moving link")
+        inertia = pin.Inertia(pl.mass, np.asarray(pl.com, float), sym(pl.inertia))
+        model.inertias[f.parentJoint] = model.inertias[f.parentJoint] + f.placement.act(inertia)
+
+
+def _apply_armature(model: pin.Model, desc: RobotDescription | None,
+                    armature: Mapping[str, float], from_description: bool) -> None:
+    names = list(model.names)[1:]
+    arm = np.array(model.armature, dtype=float)
+    for n, val in armature.items():
+        if not model.existJointName(n):
+            raise _joint_error(desc if from_description else None, "armature", n, val, names,
+                               "rotor inertias")
+        if not (np.isfinite(val) and val >= 0):
+            raise InvalidParameter("armature", f"{n}={val}", "a rotor inertia is >= 0 kg m^2")
+        j = model.joints[model.getJointId(n)]
+        arm[j.idx_v:j.idx_v + j.nv] = val
+    model.armature = arm
 
 
 def _guess_tool_frame(model: pin.Model) -> str | None:
@@ -298,64 +472,180 @@ def _guess_tool_frame(model: pin.Model) -> str | None:
     return best
 
 
-def load_robot(name_or_path: str | Path, *, package_dirs: list[str | Path] | None = None,
-               tool_frame: str | None = None, locked: tuple[str, ...] | None = None) -> Robot:
-    """Load a robot by registry name or URDF path.
+def description_beside(urdf: Path) -> RobotDescription | None:
+    """The description file next to ``urdf`` whose ``urdf`` key points at it, if any.
+
+    With several, the one with the URDF's stem wins. Other TOML files there are ignored.
+    """
+    urdf = urdf.resolve()
+    found: list[Path] = []
+    for cand in sorted(urdf.parent.glob("*.toml")):
+        try:
+            data = tomllib.loads(cand.read_text(encoding="utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError):
+            continue
+        ref = data.get("urdf")
+        if isinstance(ref, str) and not ref.startswith("package://") and \
+                (cand.parent / Path(ref).expanduser()).resolve() == urdf:
+            found.append(cand)
+    if not found:
+        return None
+    found.sort(key=lambda p: p.stem != urdf.stem)
+    return RobotDescription.load(found[0])
+
+
+def _resolve_urdf(desc: RobotDescription, dirs: list[Path]) -> Path:
+    if not desc.urdf.startswith("package://"):
+        urdf = Path(desc.urdf)
+        if not urdf.is_file():
+            if desc.path is not None:
+                raise DescriptionError(desc.path, "urdf", desc.urdf, "no such file")
+            raise RobotModelError(urdf, "no such file; give an existing URDF path or a robot "
+                                        f"name ({', '.join(available_robots())})")
+        return urdf
+    found = resolve_mesh_path(desc.urdf, Path(desc.path or "."), dirs)
+    if found is not None:
+        return found
+    if erd_share_dir() is None and desc.path is not None and \
+            desc.path.is_relative_to(shipped_robots_dir()):
+        raise UnknownRobot(desc.name, [n for n, d in ROBOTS.items()
+                                       if not d.urdf.startswith("package://")])
+    raise DescriptionError(desc.path or "<description>", "urdf", desc.urdf,
+                           "not found in the package folders; add the folder holding the "
+                           "package to package_dirs (CLI: --package-dir DIR)")
+
+
+def _as_lock_table(locked: Sequence[str] | Mapping[str, float] | None
+                   ) -> dict[str, float | None] | None:
+    if locked is None:
+        return None
+    if isinstance(locked, Mapping):
+        return {str(k): float(v) for k, v in locked.items()}
+    return {str(n): None for n in locked}
+
+
+def load_robot(name_or_path: str | Path | RobotDescription, *,
+               package_dirs: Sequence[str | Path] | None = None,
+               tool_frame: str | None = None,
+               locked: Sequence[str] | Mapping[str, float] | None = None,
+               armature: Mapping[str, float] | Sequence[float] | None = None,
+               extra_locked: Mapping[str, float] | None = None,
+               description: bool = True) -> Robot:
+    """Load a robot by name, description file (``.toml``) or URDF path.
 
     Args:
-        name_or_path: A name from :func:`available_robots` (``ulna7``, ``panda``, ``ur5``, ...)
-            or the path of a URDF file.
-        package_dirs: Extra folders to resolve ``package://`` mesh URIs.
+        name_or_path: A name from :func:`available_robots` (``ulna7``, ``ur10e``, ``panda``,
+            ...), a robot description file (:mod:`forceobs.description`), a URDF path, or a
+            :class:`~forceobs.description.RobotDescription`.
+        package_dirs: Extra folders to resolve ``package://`` URIs (meshes, the URDF itself).
         tool_frame: Override the default tool (contact) frame.
-        locked: Joints to remove (held at neutral); default: the registry's choice (grippers).
+        locked: Joints to remove instead of the description's: names (held at neutral) or
+            ``{name: value}``.
+        armature: Rotor inertias in kg m^2 to set on top of the description's: ``{joint: value}``
+            or one value per DoF.
+        extra_locked: Joints to lock in addition to the description's (or ``locked``'s),
+            ``{name: value}`` (e.g. a gripper the URDF has and the log does not).
+        description: For a URDF path, use the description file beside it that points at it
+            (``False``: the bare URDF).
 
     Returns:
-        The loaded :class:`Robot`.
+        The loaded :class:`Robot`. A URDF whose meshes are missing loads for dynamics with one
+        :class:`~forceobs.errors.ForceobsWarning` (the view draws what it has).
 
     Raises:
         UnknownRobot: ``name_or_path`` is neither a known name nor an existing file.
-        RobotModelError: The URDF is broken or references a missing mesh.
+        RobotModelError: The URDF is broken or missing.
+        DescriptionError: The description file has a bad key or value (named in the message).
         FrameNotFound: ``tool_frame`` is not a frame of the model.
     """
+    extra = [Path(p).expanduser() for p in (package_dirs or [])]
+    for d in extra:
+        if not d.is_dir():
+            raise InvalidParameter("package_dirs", str(d), "not a folder; give the folder that "
+                                   "holds the package (the parent of <package>/meshes)")
+    desc: RobotDescription | None
+    if isinstance(name_or_path, RobotDescription):
+        desc = name_or_path
+    else:
+        key = str(name_or_path)
+        path = Path(key).expanduser()
+        if path.suffix.lower() == ".toml":
+            desc = RobotDescription.load(path)
+        elif key in ROBOTS or key.lower() in ROBOTS:
+            desc = ROBOTS[key] if key in ROBOTS else ROBOTS[key.lower()]
+        else:
+            if not (path.suffix.lower() in (".urdf", ".xml") or path.exists()):
+                raise UnknownRobot(key, ROBOTS)
+            if not path.is_file():
+                raise RobotModelError(path, "no such file; give an existing URDF path or a robot "
+                                            f"name ({', '.join(available_robots())})")
+            desc = description_beside(path) if description else None
+            if desc is None:
+                desc = RobotDescription(name=re.sub(r"\W+", "_", path.stem),
+                                        urdf=str(path.resolve()))
+                bare = True
+            else:
+                bare = False
+            return _build(desc, extra, tool_frame, locked, armature, extra_locked, bare=bare)
+    return _build(desc, extra, tool_frame, locked, armature, extra_locked, bare=False)
+
+
+def _build(desc: RobotDescription, extra: list[Path], tool_frame: str | None,
+           locked: Sequence[str] | Mapping[str, float] | None,
+           armature: Mapping[str, float] | Sequence[float] | None,
+           extra_locked: Mapping[str, float] | None, *, bare: bool) -> Robot:
     from .friction import load_friction
 
-    extra = [Path(p) for p in (package_dirs or [])]
-    key = str(name_or_path)
-    spec = ROBOTS.get(key.lower())
-    friction = None
-    if spec is not None:
-        if spec.source == "shipped":
-            urdf = shipped_robots_dir() / spec.urdf
+    dirs0 = list(desc.package_dirs) + extra
+    share = erd_share_dir()
+    if share is not None:
+        dirs0 += [share.parent, share / "robots"]
+    urdf = _resolve_urdf(desc, dirs0 + [shipped_robots_dir()])
+    dirs = _urdf_package_dirs(urdf, list(desc.package_dirs) + extra)
+    missing = missing_meshes(urdf, dirs)
+    if missing and desc.missing_meshes == "warn":
+        warnings.warn(
+            f"{urdf.name}: {len(missing)} mesh file(s) not found (first: {missing[0]}); the "
+            "dynamics do not need them, the view draws the rest. Pass the folder holding the "
+            "package with --package-dir DIR (package_dirs=)", ForceobsWarning, stacklevel=3)
+    lock = _as_lock_table(locked)
+    if lock is None:
+        lock = dict(desc.locked)
+    lock.update({str(k): float(v) for k, v in (extra_locked or {}).items()})
+    model = _build_model(urdf, desc, lock)
+    _apply_inertias(model, urdf, desc)
+    _apply_armature(model, desc, desc.armature, True)
+    if armature is not None:
+        if isinstance(armature, Mapping):
+            table = {str(k): float(v) for k, v in armature.items()}
         else:
-            share = erd_share_dir()
-            if share is None:
-                raise UnknownRobot(key, [n for n, s in ROBOTS.items() if s.source == "shipped"])
-            urdf = share / "robots" / spec.urdf
-        name = key.lower()
-        lock = spec.locked if locked is None else tuple(locked)
-        tool = tool_frame or spec.tool_frame
-    else:
-        urdf = Path(key).expanduser()
-        if not (urdf.suffix.lower() in (".urdf", ".xml") or urdf.exists()):
-            raise UnknownRobot(key, ROBOTS)
-        if not urdf.is_file():
-            raise RobotModelError(urdf, "no such file; give an existing URDF path or a robot name "
-                                        f"({', '.join(available_robots())})")
-        name = re.sub(r"\W+", "_", urdf.stem)
-        lock = tuple(locked or ())
-        tool = tool_frame
-    dirs = _urdf_package_dirs(urdf, extra)
-    _resolve_package_uris(urdf, dirs)
-    model = _build_model(urdf, lock)
-    if spec is not None and spec.armature is not None:
-        model.armature = np.array(spec.armature, dtype=float)
+            vals = np.asarray(armature, float).ravel()
+            if vals.shape != (model.nv,):
+                raise InvalidParameter("armature", list(vals), f"needs one value per DoF "
+                                       f"({model.nv}) or joint=value pairs")
+            table = {}
+            for jid in range(1, model.njoints):
+                j = model.joints[jid]
+                if j.nv == 1:
+                    table[model.names[jid]] = float(vals[j.idx_v])
+        _apply_armature(model, desc, table, False)
+    tool = tool_frame or desc.tool_frame
     if tool is None:
         tool = _guess_tool_frame(model)
-    robot = Robot(model, name=name, urdf_path=urdf, package_dirs=dirs, tool_frame=tool,
-                  locked=lock)
+    robot = Robot(model, name=desc.name, urdf_path=urdf, package_dirs=dirs, tool_frame=tool,
+                  locked=lock, description=None if bare else desc)
     if tool is not None:
-        robot.frame_id(tool)  # raises FrameNotFound with close names
-    if spec is not None and spec.friction is not None:
-        friction = load_friction(spec.friction, robot)
-    robot.friction = friction
+        try:
+            robot.frame_id(tool)  # raises FrameNotFound with close names
+        except FrameNotFound as exc:
+            if tool_frame is None and desc.path is not None:
+                raise DescriptionError(desc.path, "tool_frame", tool, str(exc)) from None
+            raise
+    if desc.friction is not None:
+        try:
+            robot.friction = load_friction(desc.friction, robot, check_robot=False)
+        except ForceobsError as exc:
+            if desc.path is None:
+                raise
+            raise DescriptionError(desc.path, "friction", desc.friction, str(exc)) from None
     return robot

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InvalidParameter
+from .robot_options import add_robot_options, robot_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -16,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "limits that minimises the condition number of the friction + base-parameter "
                     "regressor. Writes a joint log (t, q, v, tau feedforward, and the "
                     "acceleration a) whose settings hold the Fourier coefficients.")
-    p.add_argument("--robot", required=True, help="robot name or URDF path")
+    add_robot_options(p)
     p.add_argument("--period", type=float, default=10.0, help="period in s (10)")
     p.add_argument("--harmonics", type=int, default=5, help="harmonics per joint (5)")
     p.add_argument("--duration", type=float, default=None, help="log length in s (one period)")
@@ -52,13 +53,12 @@ def run(args: argparse.Namespace) -> int:
 
     from ..files import atomic_path
     from ..identification.excitation import design_excitation, excitation_log
-    from ..robot import load_robot
 
     if args.out.suffix.lower() not in (".npz", ".csv"):
         raise InvalidParameter("--out", str(args.out), "use a .npz or .csv file name")
     if args.simulate is not None and args.simulate.suffix.lower() not in (".npz", ".csv"):
         raise InvalidParameter("--simulate", str(args.simulate), "use a .npz or .csv name")
-    robot = load_robot(args.robot)
+    robot = robot_from_args(args)
     ex = design_excitation(robot, period=args.period, harmonics=args.harmonics,
                            samples=args.samples, margin=args.margin, a_max=args.a_max,
                            maxiter=args.maxiter, seed=args.seed)

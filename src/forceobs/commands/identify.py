@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InvalidParameter
+from .robot_options import add_robot_options, robot_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -16,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "for Coulomb, viscous and offset friction per joint, with 95% intervals. "
                     "OUT loads straight into `forceobs observe --friction OUT`.")
     p.add_argument("log", type=Path, help="contact-free joint log (.npz or .csv)")
-    p.add_argument("--robot", required=True, help="robot name or URDF path")
+    add_robot_options(p)
     p.add_argument("--model", choices=("coulomb-viscous", "tanh", "stribeck", "gaz"),
                    default="coulomb-viscous",
                    help="friction shape (the nonlinear ones are fitted with CasADi/IPOPT)")
@@ -42,11 +43,10 @@ def run(args: argparse.Namespace) -> int:
     from ..identification.friction_id import identify_friction
     from ..identification.momentum_id import identify_friction_momentum
     from ..log import load_log
-    from ..robot import load_robot
 
     if args.out.suffix.lower() != ".json":
         raise InvalidParameter("--out", str(args.out), "use a .json file name")
-    robot = load_robot(args.robot)
+    robot = robot_from_args(args)
     log = load_log(args.log, robot)
     if args.method == "momentum":
         if args.model != "coulomb-viscous" or args.with_inertia:

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidParameter
+from .robot_options import add_robot_options, robot_from_args, robot_reference
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Momentum residual observer over LOG (.npz or .csv); writes t, residual, "
                     "force or wrench, condition and the settings to OUT (.npz or .csv).")
     p.add_argument("log", type=Path, help="joint log (.npz or .csv, DESIGN.md format)")
-    p.add_argument("--robot", required=True, help="robot name or URDF path")
+    add_robot_options(p)
     p.add_argument("--frame", default=None, help="contact frame (default: the robot's tool frame)")
     p.add_argument("--gain", type=float, default=1000.0, help="observer gain K in 1/s (1000)")
     p.add_argument("--friction", default="robot",
@@ -39,12 +40,11 @@ def run(args: argparse.Namespace) -> int:
     from ..log import load_log
     from ..observers import estimate_wrench, momentum_residual
     from ..observers.momentum import resolve_friction
-    from ..robot import load_robot
 
     out = Path(args.out)
     if out.suffix.lower() not in (".npz", ".csv"):
         raise InvalidParameter("--out", str(out), "use a .npz or .csv file name")
-    robot = load_robot(args.robot)
+    robot = robot_from_args(args)
     frame = args.frame or robot.tool_frame
     robot.frame_id(frame)
     log = load_log(args.log, robot)
@@ -54,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
     est = estimate_wrench(robot, log.q, residual, frame, components=args.components,
                           reference=args.reference, damping=args.damping)
     settings = {
-        "log": str(args.log), "robot": args.robot, "frame": est.frame, "gain": args.gain,
+        "log": str(args.log), "robot": robot_reference(args, robot), "frame": est.frame,
+        "gain": args.gain,
         "friction": None if friction is None else friction.to_dict(),
         "components": args.components, "reference": est.reference,
         "torque_hold": args.torque_hold, "method": args.method, "damping": args.damping,

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..errors import ForceobsError, InvalidParameter
 from ..files import read_json_object
+from .robot_options import add_robot_options, robot_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,13 +20,17 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Forward simulation of the 5-phase wiping task (thesis 001, sec. 4.1): "
                     "computed-torque control at --control-dt, ABA plant at --dt, Hunt-Crossley "
                     "table. Writes t, q, v, tau and the true tau_ext, wrench, contact, phase.")
-    p.add_argument("--robot", required=True, help="robot name (ulna7, panda, ...) or URDF path")
+    add_robot_options(p)
     p.add_argument("--trajectory", default="wipe1",
                    help="wipe1, wipe2, or a JSON file {\"waypoints\": [[x, y], ...], "
                         "\"height\": m, \"durations\": [5 x s]} in the table frame")
     p.add_argument("--table", default=None,
-                   help="JSON file with the table: origin [m], rotation (3x3), size [lx, ly], "
-                        "stiffness, exponent, damping, mu_s, mu_k (default: built-in)")
+                   help="JSON file with the table you place: origin [x, y, z] m (world), "
+                        "rotation (3x3), size [lx, ly], stiffness, exponent, damping, mu_s, mu_k "
+                        "(default: built-in for ulna7/panda, placed automatically otherwise)")
+    p.add_argument("--posture", default=None, metavar="Q",
+                   help="IK start and null-space posture: one value per joint (rad or m, "
+                        "comma-separated) or joint=value pairs (the rest mid-range)")
     p.add_argument("--dt", type=float, default=1e-4, help="plant step in s (1e-4)")
     p.add_argument("--control-dt", type=float, default=1e-3, help="control/log period in s (1e-3)")
     p.add_argument("--force", type=float, default=10.0, help="requested normal force in N (10)")
@@ -60,14 +65,45 @@ def task_from_dict(data: dict[str, Any]):  # noqa: ANN201
     return WipingTask(np.asarray(data["waypoints"], float), **kw)
 
 
+def parse_posture(text: str | None, robot) -> np.ndarray | None:  # noqa: ANN001
+    """``--posture``: one value per joint or ``joint=value,...`` (others as the default start)."""
+    if text is None:
+        return None
+    from ..sim.setup import start_guess
+    from .robot_options import parse_joint_values
+
+    items = [x.strip() for x in text.split(",") if x.strip()]
+    try:
+        if items and all("=" in x for x in items):
+            q = robot.configuration(parse_joint_values(text, "--posture") or {},
+                                    start_guess(robot))
+        else:
+            try:
+                vals = [float(x) for x in items]
+            except ValueError:
+                raise InvalidParameter("--posture", text, "numbers in rad (or m), "
+                                       "comma-separated, or joint=value pairs") from None
+            q = robot.configuration(vals)
+    except InvalidParameter as exc:
+        raise InvalidParameter("--posture", text, str(exc)) from None
+    lo, hi = robot.lower_limits, robot.upper_limits
+    for jid in range(1, robot.model.njoints):
+        j = robot.model.joints[jid]
+        k = j.idx_q
+        if j.nq == 1 and not lo[k] - 1e-9 <= q[k] <= hi[k] + 1e-9:
+            raise InvalidParameter("--posture", f"{robot.model.names[jid]}={q[k]:g}",
+                                   f"outside the joint limits [{lo[k]:g}, {hi[k]:g}]")
+    return q
+
+
 def run(args: argparse.Namespace) -> int:
-    from ..robot import load_robot
     from ..sim import BUILTIN_TASKS, Table, simulate
 
     out = Path(args.out)
     if out.suffix.lower() not in (".npz", ".csv"):
         raise InvalidParameter("--out", str(out), "use a .npz or .csv file name")
-    robot = load_robot(args.robot)
+    robot = robot_from_args(args)
+    posture = parse_posture(args.posture, robot)
     if args.trajectory.lower() in BUILTIN_TASKS:
         trajectory: Any = args.trajectory.lower()
     else:
@@ -88,7 +124,8 @@ def run(args: argparse.Namespace) -> int:
     friction = None if str(args.friction).lower() == "none" else args.friction
     log = simulate(robot, trajectory, dt=args.dt, control_dt=args.control_dt, force=args.force,
                    friction=friction, table=table, integrator=args.integrator, noise=args.noise,
-                   seed=args.seed, progress=not args.no_progress, frame=args.frame)
+                   seed=args.seed, progress=not args.no_progress, frame=args.frame,
+                   posture=posture)
     log.save(out)
     fz = log.wrench[log.phase == 3, 2] if log.phase is not None else log.wrench[:, 2]
     print(f"wrote {out}: {len(log)} samples, {log.t[-1]:.2f} s, contact {log.contact.mean():.0%}"

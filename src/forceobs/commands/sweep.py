@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from ..errors import InvalidParameter
+from .robot_options import add_robot_options, robot_from_args
 
 
 def _list(text: str) -> list[str]:
@@ -27,7 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "uncertainty at which MAPE reaches 10 % (thesis 001, ch. 4).")
     # let "--levels -20:20:2" through: values that start like a negative number are not options
     p._negative_number_matcher = re.compile(r"^-\d[\d.:,eE+-]*$")
-    p.add_argument("--robot", default="ulna7", help="robot name or URDF path (ulna7)")
+    add_robot_options(p, default="ulna7", help_suffix=" (ulna7)")
     p.add_argument("--trajectory", action="append", default=None, metavar="NAME",
                    help="trajectory (repeat or comma-separate; default wipe1,wipe2)")
     p.add_argument("--parameter", action="append", default=None, metavar="NAME",
@@ -135,11 +136,10 @@ def run(args: argparse.Namespace) -> int:
     from ..identification.report import console_summary, write_report
     from ..identification.sweep import run_sweep
     from ..log import load_log
-    from ..robot import load_robot
 
     t0 = time.perf_counter()
     settings = settings_from_args(args)
-    robot = load_robot(settings.robot)
+    robot = robot_from_args(args, settings.robot)
     if settings.joint is not None:
         from ..identification import perturb
 

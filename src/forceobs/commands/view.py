@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .robot_options import add_robot_options, robot_from_args
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -17,8 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("log", type=Path, metavar="RUN", help="joint log (.npz or .csv)")
     p.add_argument("--estimate", type=Path, default=None, metavar="EST",
                    help="output of `forceobs observe` (.npz) to draw beside the truth")
-    p.add_argument("--robot", default=None,
-                   help="robot name or URDF path (default: the log's settings['robot'])")
+    add_robot_options(p, required=False, help_suffix=" (default: the log's settings['robot'])")
     p.add_argument("--frame", default=None, help="contact frame (default: the log's frame)")
     p.add_argument("--html", type=Path, default=None, metavar="OUT.html",
                    help="write a self-contained animated page and exit (no server)")
@@ -39,7 +40,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..errors import InvalidParameter
     from ..log import load_log
-    from ..robot import load_robot
     from ..viz import View
 
     if args.html is not None and (args.zmq_url or args.port is not None):
@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     if not name:
         raise InvalidParameter("--robot", None, f"{args.log} names no robot in its settings; "
                                                 "pass --robot NAME or a URDF path")
-    robot = load_robot(str(name))
+    robot = robot_from_args(args, str(name))
     log.validate(robot)
     serve = args.html is None and args.zmq_url is None
     view = View(robot, serve=serve, zmq_url=args.zmq_url, port=args.port)

@@ -98,7 +98,9 @@ def solve_ik(robot, frame: int, positions: np.ndarray, rotation: np.ndarray | No
             raise ConvergenceError(
                 f"inverse kinematics of frame {model.frames[frame].name!r}{when}", err_norm,
                 limit, "the target is out of reach or singular; move the table "
-                       "(table=Table(origin=...)) or the waypoints, or pass another posture")
+                       "(table=Table(origin=...), CLI --table FILE) or the waypoints, pass "
+                       "another posture (--posture), or drop the tool orientation "
+                       "(\"orientation\": null in the --trajectory file)")
         out[i] = q
     return out
 

@@ -21,12 +21,25 @@ _CACHE: dict[tuple, BuiltinSetup] = {}
 
 
 def mid_posture(robot) -> np.ndarray:  # noqa: ANN001
-    """Mid-range of the finite joint limits (neutral elsewhere)."""
+    """Mid-range of the finite joint limits of 1-DoF joints (neutral elsewhere: continuous
+    joints keep their unit ``(cos, sin)`` pair)."""
     lo, hi = robot.lower_limits, robot.upper_limits
     q = robot.neutral()
     ok = np.isfinite(lo) & np.isfinite(hi) & (hi - lo < 20)
+    for jid in range(1, robot.model.njoints):
+        j = robot.model.joints[jid]
+        if j.nq != 1:
+            ok[j.idx_q:j.idx_q + j.nq] = False
     q[ok] = 0.5 * (lo[ok] + hi[ok])
     return q
+
+
+def start_guess(robot) -> np.ndarray:  # noqa: ANN001
+    """IK start for a table the user placed: the built-in set-up's posture, else mid-range."""
+    fixed = SETUPS.get(robot.name)
+    if fixed is not None and len(fixed.posture) == robot.nq:
+        return np.array(fixed.posture, float)
+    return mid_posture(robot)
 
 
 def robot_setup(robot, frame: str | int | None = None) -> BuiltinSetup:  # noqa: ANN001
@@ -100,8 +113,15 @@ def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
         if best is not None or down is None:
             break
     if best is None:
+        tip = data.oMf[fid].translation
         raise InvalidParameter(
             "table", f"automatic for {robot.name!r}",
-            "no table position in front of the arm is reachable with the tool pointing down; "
-            "pass table=Table(origin=..., rotation=...) and posture=... (CLI: --table FILE)")
+            "no table position in front of the arm is reachable with the tool pointing down. "
+            "Place the table yourself: --table FILE with {\"origin\": [x, y, z], \"size\": "
+            "[lx, ly]} (m, world frame) a little below a pose the tool reaches, and --posture "
+            "q1,...,qn (rad) of that pose as the IK start; at the mid-range posture the tool is "
+            f"at [{tip[0]:.2f}, {tip[1]:.2f}, {tip[2]:.2f}] m. An arm that cannot hold the tool "
+            "down along the path: add --trajectory FILE with {\"waypoints\": [[-0.05, -0.05], "
+            "[0.05, 0.05]], \"height\": 0.05, \"orientation\": null} (position only). Python: "
+            "simulate(robot, table=Table(origin=...), posture=q)")
     return best[1]

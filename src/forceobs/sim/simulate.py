@@ -67,7 +67,14 @@ def default_table(robot, frame: str | int | None = None) -> Table:  # noqa: ANN0
 
 
 def _robot_id(robot) -> str:  # noqa: ANN001
-    return robot.name if robot.name in ROBOTS else str(robot.urdf_path)
+    """What a log's settings name its robot by: the registry name, else its description file or
+    URDF (so that ``forceobs view`` and ``observe`` load the same robot)."""
+    desc = getattr(robot, "description", None)
+    if robot.name in ROBOTS and ROBOTS[robot.name] is desc:
+        return robot.name
+    if desc is not None and desc.path is not None:
+        return str(desc.path)
+    return str(robot.urdf_path)
 
 
 def _check_steps(dt: float, control_dt: float) -> int:
@@ -96,11 +103,21 @@ def run_simulation(robot, trajectory: str | WipingTask = "wipe1", *,  # noqa: AN
     sub = _check_steps(dt, control_dt)
     if not (math.isfinite(force) and force > 0):
         raise InvalidParameter("force", force, "the requested normal force must be > 0 N")
-    task = builtin_task(trajectory, robot) if isinstance(trajectory, str) else trajectory
+    if isinstance(trajectory, str):
+        # a table the user placed: the built-in square fits it, no automatic set-up needed
+        task = builtin_task(trajectory, robot) if table is None else builtin_task(
+            trajectory, half_span=min(0.10, 0.25 * min(table.size)))
+    else:
+        task = trajectory
     if not isinstance(task, WipingTask):
         raise InvalidParameter("trajectory", trajectory, "use wipe1, wipe2 or a WipingTask")
     fid = robot.frame_id(frame)
-    table = default_table(robot, fid) if table is None else table
+    if table is None:
+        table = default_table(robot, fid)
+    elif posture is None:
+        from .setup import start_guess
+
+        posture = start_guess(robot)
     ref = plan_reference(robot, task, table, force, control_dt, frame=fid, posture=posture)
     settings = {"trajectory": task.name if isinstance(trajectory, str) else task.to_dict(),
                 "task": task.to_dict(), "force": float(force), "table": table.to_dict(),

@@ -199,7 +199,7 @@ SETUPS: dict[str, BuiltinSetup] = {
 BUILTIN_TASKS = ("wipe1", "wipe2")
 
 
-def builtin_task(name: str, robot: Any = None) -> WipingTask:
+def builtin_task(name: str, robot: Any = None, *, half_span: float | None = None) -> WipingTask:
     """One of the built-in wiping tasks (thesis fig. 4.1: two wiping directions).
 
     ``wipe1`` wipes along the table diagonal from (-s, -s) to (+s, +s), ``wipe2`` along the
@@ -216,7 +216,11 @@ def builtin_task(name: str, robot: Any = None) -> WipingTask:
         raise InvalidParameter("trajectory", name, f"use one of {', '.join(BUILTIN_TASKS)}, or "
                                                    "a WipingTask / JSON file with waypoints")
     s, height = 0.10, 0.10
-    if robot is not None:
+    if half_span is not None:
+        if not (np.isfinite(half_span) and half_span > 0):
+            raise InvalidParameter("half_span", half_span, "must be > 0 m")
+        s = height = float(half_span)
+    elif robot is not None:
         from .setup import robot_setup
 
         setup = robot_setup(robot)
