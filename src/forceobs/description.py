@@ -122,6 +122,29 @@ class LinkInertia:
         return bool(lam[0] >= -tol and 2 * lam.max() <= lam.sum() + tol)
 
 
+def _skew(v: np.ndarray) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def transform_parameters(p: Sequence[float], rotation: np.ndarray, translation: np.ndarray
+                         ) -> np.ndarray:
+    """Dynamic parameters (Pinocchio order, about the origin) of a body moved by ``(R, t)``.
+
+    The body's points ``r`` become ``R r + t``: ``m`` stays, ``h = m c`` becomes ``R h + m t``,
+    the inertia about the origin ``R I R^T - [R h][t] - [t][R h] - m [t]^2`` (``[.]``: cross
+    product matrix). Linear in ``p``, so it holds for differences and massless entries too
+    (where ``pinocchio.Inertia`` would divide by the mass).
+    """
+    p = np.asarray(p, float)
+    R, t = np.asarray(rotation, float), np.asarray(translation, float)
+    m, h = p[0], p[1:4]
+    Io = np.array([[p[4], p[5], p[7]], [p[5], p[6], p[8]], [p[7], p[8], p[9]]])
+    Rh, T = R @ h, _skew(t)
+    I2 = R @ Io @ R.T - _skew(Rh) @ T - T @ _skew(Rh) - m * T @ T
+    return np.array([m, *(Rh + m * t), I2[0, 0], I2[0, 1], I2[1, 1], I2[0, 2], I2[1, 2],
+                     I2[2, 2]])
+
+
 def sym(six: Sequence[float]) -> np.ndarray:
     """3x3 symmetric matrix from ``[xx, xy, xz, yy, yz, zz]``."""
     xx, xy, xz, yy, yz, zz = (float(x) for x in six)
@@ -280,8 +303,10 @@ class RobotDescription:
             try:
                 import os
 
-                return Path(os.path.relpath(Path(s).resolve(), Path(relative_to).resolve())
-                            ).as_posix()
+                target, here = Path(s).resolve(), Path(relative_to).resolve()
+                if os.path.commonpath([target, here]) == target.anchor:
+                    return str(target)              # nothing in common: keep it absolute
+                return Path(os.path.relpath(target, here)).as_posix()
             except ValueError:                  # another drive
                 return s
 

@@ -21,7 +21,13 @@ import numpy as np
 import pinocchio as pin
 import tomllib
 
-from .description import LinkInertia, RobotDescription, close_names, sym
+from .description import (
+    LinkInertia,
+    RobotDescription,
+    close_names,
+    sym,
+    transform_parameters,
+)
 from .errors import (
     DescriptionError,
     ForceobsError,
@@ -426,10 +432,13 @@ def _apply_inertias(model: pin.Model, urdf: Path, desc: RobotDescription) -> Non
                                        "this link is fixed to the base: no joint moves it, its "
                                        "inertia has no effect; leave it out")
             X = frame.placement
-            old = pin.Inertia.FromDynamicParameters(urdf_links[name].dynamic_parameters())
-            new_i = pin.Inertia.FromDynamicParameters(new.dynamic_parameters())
-            p = (model.inertias[jid].toDynamicParameters() - X.act(old).toDynamicParameters()
-                 + X.act(new_i).toDynamicParameters())
+            delta = new.dynamic_parameters() - urdf_links[name].dynamic_parameters()
+            p = model.inertias[jid].toDynamicParameters() + transform_parameters(
+                delta, X.rotation, X.translation)
+            if not p[0] > 0:
+                raise DescriptionError(desc.path, f"inertia.links.{name}.mass", new.mass,
+                                       f"leaves the body moved by {model.names[jid]!r} with mass "
+                                       f"{p[0]:.3g} kg; a body needs a positive mass")
             model.inertias[jid] = pin.Inertia.FromDynamicParameters(p)
     if desc.payload is not None:
         pl = desc.payload
@@ -492,6 +501,19 @@ def description_beside(urdf: Path) -> RobotDescription | None:
         return None
     found.sort(key=lambda p: p.stem != urdf.stem)
     return RobotDescription.load(found[0])
+
+
+def _shipped_for(urdf: Path) -> RobotDescription | None:
+    """The shipped description whose URDF is this file (e.g. example-robot-data's panda)."""
+    urdf = urdf.resolve()
+    share = erd_share_dir()
+    dirs = [] if share is None else [share.parent, share / "robots"]
+    for desc in ROBOTS.values():
+        if desc.urdf.startswith("package://"):
+            found = resolve_mesh_path(desc.urdf, urdf, dirs)
+            if found is not None and found.resolve() == urdf:
+                return desc
+    return None
 
 
 def _resolve_urdf(desc: RobotDescription, dirs: list[Path]) -> Path:
@@ -579,7 +601,7 @@ def load_robot(name_or_path: str | Path | RobotDescription, *,
             if not path.is_file():
                 raise RobotModelError(path, "no such file; give an existing URDF path or a robot "
                                             f"name ({', '.join(available_robots())})")
-            desc = description_beside(path) if description else None
+            desc = (description_beside(path) or _shipped_for(path)) if description else None
             if desc is None:
                 desc = RobotDescription(name=re.sub(r"\W+", "_", path.stem),
                                         urdf=str(path.resolve()))
@@ -649,3 +671,58 @@ def _build(desc: RobotDescription, extra: list[Path], tool_frame: str | None,
                 raise
             raise DescriptionError(desc.path, "friction", desc.friction, str(exc)) from None
     return robot
+
+
+def description_from_parameters(robot: Robot, parameters: np.ndarray, *,
+                                friction: str | Path | None = None, name: str | None = None,
+                                source: str = "") -> RobotDescription:
+    """A description of ``robot`` whose model has these inertial parameters.
+
+    Args:
+        robot: The robot the parameters belong to (its URDF, locks, tool frame, package dirs).
+        parameters: 10 per body (Pinocchio order, about each joint frame's origin), then one
+            armature per DoF: the layout of :func:`forceobs.identification.regressor.
+            inertial_parameters` (e.g. ``InertiaFit.full_parameters``).
+        friction: The friction to pair them with (a preset or a JSON path), or ``None``.
+        name: Robot name of the description (default: ``robot.name`` + ``-identified``).
+        source: Free text saved in the file.
+
+    Each body's parameters go to its joint's own link (the URDF link the joint moves): that
+    link gets the URDF's value plus the change of the whole body, so that loading the
+    description rebuilds exactly these bodies (links merged into a body keep their values). A
+    payload of ``robot``'s description is folded into the bodies, so it is not repeated.
+    """
+    model = robot.model
+    nb = 10 * (model.njoints - 1)
+    p = np.asarray(parameters, float)
+    if p.shape != (nb + model.nv,):
+        raise InvalidParameter("parameters", p.shape, f"needs {nb + model.nv} values (10 per "
+                               "body, then one armature per DoF)")
+    bare = _build_model(robot.urdf_path, None, dict(robot.locked_values))
+    urdf_links = _link_inertias(robot.urdf_path)
+    old = robot.description
+    links: dict[str, LinkInertia] = {}
+    for jid in range(1, model.njoints):
+        frame = next((f for f in model.frames
+                      if f.parentJoint == jid and f.type == pin.FrameType.BODY), None)
+        if frame is None:
+            raise RobotModelError(robot.urdf_path, f"joint {model.names[jid]!r} moves no link")
+        delta = p[10 * (jid - 1):10 * jid] - bare.inertias[jid].toDynamicParameters()
+        X = frame.placement
+        back = transform_parameters(delta, X.rotation.T, -X.rotation.T @ X.translation)
+        links[frame.name] = LinkInertia.from_dynamic_parameters(
+            urdf_links[frame.name].dynamic_parameters() + back)
+    armature = {}
+    for jid in range(1, model.njoints):
+        j = model.joints[jid]
+        if j.nv == 1:
+            armature[model.names[jid]] = float(p[nb + j.idx_v])
+    locked = {n: (0.0 if v is None else float(v)) for n, v in robot.locked_values.items()}
+    return RobotDescription(
+        name=name or f"{robot.name}-identified",
+        urdf=old.urdf if old is not None and old.urdf.startswith("package://")
+        else str(robot.urdf_path), path=None,
+        tool_frame=robot.tool_frame, friction=None if friction is None else str(friction),
+        package_dirs=list(old.package_dirs) if old is not None else [],
+        locked=locked, armature=armature, links=links, payload=None,
+        missing_meshes=old.missing_meshes if old is not None else "warn", source=source)

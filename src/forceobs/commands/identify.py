@@ -25,7 +25,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="regress on smoothed accelerations, or on momentum over windows "
                         "(acceleration-free, coulomb-viscous only)")
     p.add_argument("--with-inertia", action="store_true",
-                   help="identify the rigid-body base parameters too (URDF inertias not trusted)")
+                   help="identify the rigid-body base parameters too (URDF inertias not "
+                        "trusted) and write a robot description with them and this friction")
+    p.add_argument("--description", type=Path, default=None, metavar="ROBOT.toml",
+                   help="with --with-inertia: the robot description to write (default: OUT "
+                        "with .toml); load it with --robot ROBOT.toml in observe, sweep, "
+                        "simulate")
     p.add_argument("--no-offset", action="store_true", help="no constant torque offset F0")
     p.add_argument("--v-min", type=float, default=None,
                    help="leave out samples slower than this, rad/s (0.05; 0 for tanh/gaz)")
@@ -46,6 +51,14 @@ def run(args: argparse.Namespace) -> int:
 
     if args.out.suffix.lower() != ".json":
         raise InvalidParameter("--out", str(args.out), "use a .json file name")
+    description = None
+    if args.with_inertia:
+        description = args.description or args.out.with_suffix(".toml")
+        if description.suffix.lower() != ".toml":
+            raise InvalidParameter("--description", str(description), "use a .toml file name")
+    elif args.description is not None:
+        raise InvalidParameter("--description", str(args.description),
+                               "needs --with-inertia (only then are inertias identified)")
     robot = robot_from_args(args)
     log = load_log(args.log, robot)
     if args.method == "momentum":
@@ -63,8 +76,23 @@ def run(args: argparse.Namespace) -> int:
                                 differentiator=diff, confidence=args.confidence,
                                 torque_hold=args.torque_hold)
     fit.settings["log"] = str(args.log)
+    desc = None
+    if description is not None and fit.inertia is not None:
+        from ..robot import description_from_parameters
+
+        desc = description_from_parameters(
+            robot, fit.inertia.full_parameters(robot), friction=args.out.resolve(),
+            name=description.stem,
+            source=f"forceobs identify --with-inertia on {args.log} (robot {args.robot}): "
+                   f"{fit.inertia.rank} base parameters and the friction of {args.out.name}")
     fit.save(args.out)
+    if desc is not None:
+        desc.save(description)
     print(fit.table())
-    print(f"wrote {args.out} (use: forceobs observe LOG --robot {args.robot} "
-          f"--friction {args.out})", file=sys.stderr)
+    if desc is not None:
+        print(f"wrote {args.out} and {description} (identified inertia with this friction; "
+              f"use: forceobs observe LOG --robot {description})", file=sys.stderr)
+    else:
+        print(f"wrote {args.out} (use: forceobs observe LOG --robot {args.robot} "
+              f"--friction {args.out})", file=sys.stderr)
     return 0

@@ -33,7 +33,13 @@ from ..files import write_text_atomic
 from ..friction import CoulombViscous, FrictionModel
 from .differentiate import Differentiator, uniform_step
 from .lsq_stats import hac_covariance, long_run_scores, t_quantile
-from .regressor import base_columns, condition_number, regressor_batch, structural_base_columns
+from .regressor import (
+    base_columns,
+    condition_number,
+    inertial_parameters,
+    regressor_batch,
+    structural_base_columns,
+)
 
 if TYPE_CHECKING:
     from ..log import JointLog
@@ -55,6 +61,9 @@ class InertiaFit:
         structural_rank: How many a generic motion would excite.
         n_params: Size of the full parameter vector (10 per body).
         condition: Condition number of the column-normalised base + friction regressor.
+        index: Indices of the base columns in the full parameter vector.
+        nominal: The base parameters of the model the fit started from (its URDF /
+            description), on the same data: ``values - nominal`` is what identification changed.
     """
 
     names: list[str]
@@ -64,6 +73,23 @@ class InertiaFit:
     structural_rank: int
     n_params: int
     condition: float
+    index: np.ndarray | None = None
+    nominal: np.ndarray | None = None
+
+    def full_parameters(self, robot: Robot) -> np.ndarray:
+        """A full parameter vector (10 per body, then armatures, see :mod:`.regressor`) with
+        these base parameters: ``robot``'s own, each base column shifted by ``values -
+        nominal``. On the identification data its torques equal the fitted ones exactly;
+        parameters the data cannot tell apart keep their nominal share."""
+        from .regressor import inertial_parameters
+
+        if self.index is None or self.nominal is None:
+            raise ValueError("this fit carries no base-column index (made by an older version)")
+        pi = inertial_parameters(robot)
+        if pi.shape != (self.n_params,):
+            raise ValueError(f"robot has {pi.size} parameters, the fit {self.n_params}")
+        pi[self.index] += self.values - self.nominal
+        return pi
 
 
 @dataclass
@@ -431,7 +457,10 @@ def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool,
     cov = inv @ long_run_scores(scores, lags) @ inv
     se = np.sqrt(np.clip(np.diag(cov), 0, None))
     cond = condition_number(Am)
+    # the starting model's base parameters on this data (dependent columns folded in)
+    Ybm = rows[:, base.index]
+    nominal = np.linalg.lstsq(Ybm, rows @ inertial_parameters(robot), rcond=None)[0]
     inertia = InertiaFit(base.names, x[:nb].copy(), se[:nb].copy(), base.rank, structural.rank,
-                         base.n_params, cond)
+                         base.n_params, cond, base.index.copy(), nominal)
     y = b - np.einsum("nja,a->nj", Yb, x[:nb])
     return y, inertia, se[nb:].copy(), Yb

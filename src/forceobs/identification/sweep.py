@@ -162,9 +162,15 @@ def simulate_ground_truth(settings: SweepSettings, trajectory: str,
                     force=settings.force, friction=settings.friction, progress=False)
 
 
+#: The robot the forked simulation workers use (set by :func:`ground_truth` before forking), so
+#: that options given at load time (package dirs, armature, locks) reach them.
+_FORK_ROBOT: list[Robot] = []
+
+
 def _simulate_to(settings: SweepSettings, trajectory: str, path: str) -> str:
     """Worker: simulate and save the log atomically (runs in a subprocess)."""
-    simulate_ground_truth(settings, trajectory).save(path)
+    simulate_ground_truth(settings, trajectory, _FORK_ROBOT[0] if _FORK_ROBOT else None
+                          ).save(path)
     return path
 
 
@@ -193,6 +199,7 @@ def ground_truth(settings: SweepSettings, cache_dir: Path | None, robot: Robot, 
 
         # fork: the workers start with everything imported (no second import of pinocchio)
         ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+        _FORK_ROBOT[:] = [robot] if ctx is not None else []
         with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx) as pool:
             futs = {traj: pool.submit(_simulate_to, settings, traj, str(p)) for traj, p in todo}
             if warmup is not None:
