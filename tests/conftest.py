@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +33,9 @@ def rng() -> np.random.Generator:
 
 #: The real UR10e logs beside the checkout (``../shared/data/ur10e``); CI lays shared/ beside
 #: its clone as well. Tests that need them skip when the folder is absent.
-UR10E_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ur10e"
+#: ``FORCEOBS_UR10E_DATA`` points elsewhere (e.g. from a git worktree).
+UR10E_DATA = Path(os.environ.get("FORCEOBS_UR10E_DATA") or
+                  Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ur10e")
 
 
 @pytest.fixture(scope="session")

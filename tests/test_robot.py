@@ -16,11 +16,12 @@ def test_every_registry_name_loads_with_its_tool_frame(name):
     assert robot.nv >= 2
     fid = robot.frame_id()
     assert robot.model.frames[fid].name == ROBOTS[name].tool_frame
+    assert robot.description is ROBOTS[name]
 
 
 def test_required_names_exist():
     for name in ("panda", "ur5", "ur10", "kinova", "z1", "xarm7", "so101", "double_pendulum",
-                 "ulna7"):
+                 "ulna7", "ur10e", "panda-nohand"):
         assert name in forceobs.available_robots()
 
 
@@ -68,22 +69,28 @@ def test_broken_urdf_names_the_file(tmp_path):
         forceobs.load_robot(bad)
 
 
-def test_missing_mesh_names_the_mesh(tmp_path):
+def test_missing_mesh_loads_for_dynamics_with_one_warning(tmp_path):
     urdf = tmp_path / "mesh.urdf"
     urdf.write_text("""<robot name="m"><link name="base"/>
       <joint name="j" type="revolute"><parent link="base"/><child link="l"/>
       <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
       <link name="l"><inertial><mass value="1"/>
         <inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial>
-      <visual><geometry><mesh filename="package://nopkg/meshes/arm.stl"/></geometry></visual></link>
+      <visual><geometry><mesh filename="package://nopkg/meshes/arm.stl"/></geometry></visual>
+      <visual><geometry><box size="0.1 0.1 0.1"/></geometry></visual></link>
     </robot>""")
-    with pytest.raises(forceobs.RobotModelError, match="arm.stl"):
-        forceobs.load_robot(urdf)
+    with pytest.warns(forceobs.ForceobsWarning, match="arm.stl") as rec:
+        robot = forceobs.load_robot(urdf)
+    assert len([w for w in rec if issubclass(w.category, forceobs.ForceobsWarning)]) == 1
+    assert robot.nv == 1 and robot.model.inertias[1].mass == pytest.approx(1.0)
+    assert robot.visual_model().ngeoms == 1          # the box; the missing mesh is left out
 
 
 def test_urdf_path_loads_and_guesses_tool_frame(tmp_path):
-    robot = forceobs.load_robot(shipped_robots_dir() / "ulna7" / "ulna7.urdf")
-    assert robot.nv == 7 and robot.tool_frame is not None
+    robot = forceobs.load_robot(shipped_robots_dir() / "ulna7" / "ulna7.urdf",
+                                description=False)
+    assert robot.nv == 7 and robot.tool_frame is not None and robot.description is None
+    assert not robot.model.armature.any() and robot.friction is None
 
 
 def test_unknown_frame_suggests_close_names(ulna7):
