@@ -435,10 +435,10 @@ def _apply_inertias(model: pin.Model, urdf: Path, desc: RobotDescription) -> Non
             delta = new.dynamic_parameters() - urdf_links[name].dynamic_parameters()
             p = model.inertias[jid].toDynamicParameters() + transform_parameters(
                 delta, X.rotation, X.translation)
-            if not p[0] > 0:
+            if not abs(p[0]) > 1e-12:      # identified sets may be unphysical, not massless
                 raise DescriptionError(desc.path, f"inertia.links.{name}.mass", new.mass,
-                                       f"leaves the body moved by {model.names[jid]!r} with mass "
-                                       f"{p[0]:.3g} kg; a body needs a positive mass")
+                                       f"leaves the body moved by {model.names[jid]!r} without "
+                                       "mass; Pinocchio needs a non-zero body mass")
             model.inertias[jid] = pin.Inertia.FromDynamicParameters(p)
     if desc.payload is not None:
         pl = desc.payload
