@@ -153,7 +153,10 @@ class Robot:
         self._dynamics: Dynamics | None = None
 
     def __repr__(self) -> str:
-        return f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, tool_frame={self.tool_frame!r})"
+        src = (self.description.path if self.description is not None
+               and self.description.path is not None else self.urdf_path)
+        return (f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, tool_frame={self.tool_frame!r}"
+                f", from={str(src)!r})")
 
     @property
     def nq(self) -> int:
