@@ -212,3 +212,18 @@ def test_package_dir_resolves_meshes_without_warning(tmp_path, recwarn):
     assert robot.visual_model().ngeoms == 1
     with pytest.raises(forceobs.InvalidParameter, match="not a folder"):
         forceobs.load_robot(urdf, package_dirs=[tmp_path / "nope"])
+
+
+def test_fingerprint_follows_the_model_not_the_name():
+    """Sweep caches are keyed by it: an armature or a lock changes it, the path does not."""
+    from forceobs.identification.sweep import SweepSettings, digest
+
+    a = forceobs.load_robot("ulna7")
+    assert forceobs.load_robot(shipped_robots_dir() / "ulna7" / "ulna7.urdf").fingerprint() == \
+        a.fingerprint()
+    b = forceobs.load_robot("ulna7", armature={"joint2": 0.5})
+    c = forceobs.load_robot("ulna7", extra_locked={"joint7": 0.0})
+    assert len({a.fingerprint(), b.fingerprint(), c.fingerprint()}) == 3
+    keys = {digest(SweepSettings(robot="ulna7", robot_model=r.fingerprint()).sim_key("wipe1"))
+            for r in (a, b)}
+    assert len(keys) == 2

@@ -288,6 +288,23 @@ class Robot:
                 full, self.locked_values))
         return geom
 
+    def fingerprint(self) -> str:
+        """Short hash of what the dynamics depend on (joint placements and types, inertias,
+        armature, limits, friction), e.g. to key caches: editing a description changes it."""
+        import hashlib
+        import json
+
+        m = self.model
+        parts = [list(m.names), [m.joints[j].shortname() for j in range(1, m.njoints)],
+                 [m.jointPlacements[j].homogeneous.round(15).tolist() for j in range(m.njoints)],
+                 [m.inertias[j].toDynamicParameters().round(15).tolist()
+                  for j in range(m.njoints)],
+                 np.asarray(m.armature).round(15).tolist(), self.lower_limits.tolist(),
+                 self.upper_limits.tolist(), self.tool_frame,
+                 None if self.friction is None else self.friction.to_dict()]
+        text = json.dumps(parts, default=str, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
+
     def copy(self) -> Robot:
         """An independent copy (its own model and data), e.g. to perturb parameters."""
         return Robot(self.model.copy(), name=self.name, urdf_path=self.urdf_path,

@@ -82,6 +82,9 @@ class SweepSettings:
         joint: Target shown in the one-joint figures (default: the second, joint 2 as in the
             thesis, or the first when there is one).
         exact_rerun: Re-run the observer at every level instead of superposing (cross-check).
+        robot_model: :meth:`forceobs.Robot.fingerprint` of the loaded robot (set by
+            :func:`run_sweep`): cached simulations follow the model (an edited description,
+            ``--armature``, ``--lock``), not only the robot's name.
     """
 
     robot: str = "ulna7"
@@ -102,6 +105,7 @@ class SweepSettings:
     payload_mass: float = 1.0
     joint: str | None = None
     exact_rerun: bool = False
+    robot_model: str = ""
 
     def __post_init__(self) -> None:
         self.trajectories = tuple(self.trajectories)
@@ -131,7 +135,7 @@ class SweepSettings:
         """What the ground truth of one trajectory depends on."""
         return {"robot": self.robot, "trajectory": trajectory, "dt": self.dt,
                 "control_dt": self.control_dt, "force": self.force, "friction": self.friction,
-                "v": CACHE_VERSION}
+                "v": CACHE_VERSION, **({"model": self.robot_model} if self.robot_model else {})}
 
     def part_key(self, trajectory: str, parameter: str) -> dict[str, Any]:
         """What the results of one trajectory and parameter depend on."""
@@ -489,6 +493,8 @@ def run_sweep(settings: SweepSettings, out: Path | None = None, *, resume: bool 
 
     t_start = time.perf_counter()
     robot = robot or load_robot(settings.robot)
+    if not settings.robot_model:       # the cache follows the model, not only the robot's name
+        settings.robot_model = robot.fingerprint()
     if settings.frame is not None:
         robot.frame_id(settings.frame)
     for p in settings.parameters:
