@@ -656,7 +656,8 @@ def _build(desc: RobotDescription, extra: list[Path], tool_frame: str | None,
     lock.update({str(k): float(v) for k, v in (extra_locked or {}).items()})
     model = _build_model(urdf, desc, lock)
     _apply_inertias(model, urdf, desc)
-    _apply_armature(model, desc, desc.armature, True)
+    # a joint locked here has no rotor inertia left to set
+    _apply_armature(model, desc, {k: v for k, v in desc.armature.items() if k not in lock}, True)
     if armature is not None:
         if isinstance(armature, Mapping):
             table = {str(k): float(v) for k, v in armature.items()}
