@@ -153,13 +153,13 @@ def test_missing_meshes_warn_in_one_line_at_the_cli(tmp_path, capsys):
 
 @pytest.mark.skipif(erd_share_dir() is None, reason="example-robot-data not installed")
 def test_simulate_kinova_on_a_table_the_user_places(tmp_path, capsys):
-    """The automatic placement fails on the Kinova (it stands straight up at mid-range); the
-    advice of its message (a --table below a pose the tool reaches, --posture of that pose)
-    works."""
+    """The Kinova stands straight up at mid-range (continuous joints: cos/sin kept unit); the
+    automatic placement falls back to sampled tool-down postures, and a table the user places
+    with --posture works as well."""
     out = tmp_path / "k.npz"
-    assert main(["simulate", "--robot", "kinova", "--out", str(out), "--no-progress"]) == 2
-    err = capsys.readouterr().err
-    assert "--table FILE" in err and "--posture" in err
+    assert main(["simulate", "--robot", "kinova", "--out", str(out), "--no-progress"]) == 0
+    auto = forceobs.load_log(out)
+    assert auto.wrench[auto.phase == 3, 2].mean() == pytest.approx(10.0, abs=0.2)
     table = tmp_path / "table.json"
     table.write_text(json.dumps({"origin": [0.551, 0.193, 0.34], "size": [0.4, 0.4]}))
     assert main(["simulate", "--robot", "kinova", "--table", str(table), "--posture",
@@ -172,14 +172,21 @@ def test_simulate_kinova_on_a_table_the_user_places(tmp_path, capsys):
 
 
 @pytest.mark.skipif(erd_share_dir() is None, reason="example-robot-data not installed")
-def test_simulate_a_talos_arm_with_its_gripper_locked(tmp_path):
+def test_simulate_a_talos_arm_with_its_gripper_locked(tmp_path, capsys):
+    """No automatic table for this arm: the advice of the message (a --table below a pose the
+    tool reaches, --posture of that pose, a position-only --trajectory) works."""
     urdf = erd_share_dir() / "robots" / "talos_data" / "robots" / "talos_left_arm.urdf"
+    out = tmp_path / "t.npz"
+    assert main(["simulate", "--robot", str(urdf), "--lock", "gripper_left_joint=0",
+                 "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "--table FILE" in err and "--posture" in err
+    assert '"orientation": null' in err and not out.exists()
     table = tmp_path / "table.json"
     table.write_text(json.dumps({"origin": [0.189, 0.44, 0.352], "size": [0.2, 0.2]}))
     traj = tmp_path / "wipe.json"
     traj.write_text(json.dumps({"waypoints": [[-0.05, -0.05], [0.05, 0.05]], "height": 0.05,
                                 "orientation": None}))
-    out = tmp_path / "t.npz"
     assert main(["simulate", "--robot", str(urdf), "--lock", "gripper_left_joint=0",
                  "--frame", "gripper_left_base_link", "--table", str(table), "--trajectory",
                  str(traj), "--posture", "1.715,0.910,-1.469,0.247,0.556,0.135",

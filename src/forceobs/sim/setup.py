@@ -20,6 +20,46 @@ from .trajectory import SETUPS, BuiltinSetup
 _CACHE: dict[tuple, BuiltinSetup] = {}
 
 
+def _bounded_coordinates(robot) -> np.ndarray:  # noqa: ANN001
+    """Mask over ``q`` of the coordinates of 1-DoF joints with finite limits."""
+    lo, hi = robot.lower_limits, robot.upper_limits
+    mask = np.isfinite(lo) & np.isfinite(hi)
+    for jid in range(1, robot.model.njoints):
+        j = robot.model.joints[jid]
+        if j.nq != 1:
+            mask[j.idx_q:j.idx_q + j.nq] = False
+    return mask
+
+
+def _tool_down_postures(robot, fid: int, rng: np.random.Generator, base: np.ndarray,  # noqa: ANN001
+                        n: int = 400, keep: int = 6) -> list[tuple[np.ndarray, pin.SE3]]:
+    """Sampled postures (within the middle of the joint ranges) whose tool z-axis points within
+    25 deg of straight down with the tool 5 cm or more above ``base``, best-conditioned first."""
+    model = robot.model
+    lo, hi = robot.lower_limits, robot.upper_limits
+    found: list[tuple[float, np.ndarray, pin.SE3]] = []
+    for _ in range(n):
+        vals = {}
+        for jid in range(1, model.njoints):
+            j = model.joints[jid]
+            if j.nv != 1:
+                continue
+            if j.nq == 1 and np.isfinite(lo[j.idx_q]) and np.isfinite(hi[j.idx_q]) and \
+                    hi[j.idx_q] - lo[j.idx_q] < 20:
+                a, b = lo[j.idx_q], hi[j.idx_q]
+                vals[model.names[jid]] = rng.uniform(a + 0.25 * (b - a), b - 0.25 * (b - a))
+            else:
+                vals[model.names[jid]] = rng.uniform(-np.pi, np.pi)
+        q = robot.configuration(vals)
+        M = robot.dynamics.frame_placement(q, fid)
+        if M.rotation[2, 2] > -np.cos(np.radians(25)) or M.translation[2] < base[2] + 0.05:
+            continue
+        J = robot.dynamics.frame_jacobian(q, fid)
+        found.append((float(np.linalg.svd(J, compute_uv=False)[-1]), q, M))
+    found.sort(key=lambda x: -x[0])
+    return [(q, M) for _, q, M in found[:keep]]
+
+
 def mid_posture(robot) -> np.ndarray:  # noqa: ANN001
     """Mid-range of the finite joint limits of 1-DoF joints (neutral elsewhere: continuous
     joints keep their unit ``(cos, sin)`` pair)."""
@@ -86,32 +126,54 @@ def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
     down = np.diag([1.0, -1.0, -1.0]) if robot.nv >= 6 else None
     m = 6 if down is not None else 3
     corners = np.array([[-s, -s], [s, s], [s, -s], [-s, s]])
+    bounded = _bounded_coordinates(robot)
     best: tuple[float, BuiltinSetup] | None = None
+
+    def attempt(origin: np.ndarray, yaw_t: float, rot: np.ndarray | None,
+                q0: np.ndarray) -> None:
+        nonlocal best
+        R_t = rotation_about_z(yaw_t)
+        table = Table(origin=origin, rotation=R_t, size=(max(4 * s, 0.1),) * 2)
+        pts = [table.to_world([0, 0, height])]
+        for c in corners:
+            pts += [table.to_world([c[0], c[1], height]), table.to_world([c[0], c[1], 0.0])]
+        try:
+            Q = solve_ik(robot, fid, np.array(pts), rot, q0, q0, max_iter=300)
+        except ForceobsError:
+            return
+        # margin to the limits of 1-DoF joints (a continuous joint's cos/sin have none)
+        margin = float(np.min(np.minimum(Q - lo, hi - Q)[:, bounded])) if bounded.any() \
+            else 1.0
+        if margin < 0.05:
+            return
+        J = robot.dynamics.frame_jacobian_batch(Q, fid)[:, :m]
+        sigma = np.linalg.svd(J, compute_uv=False)[:, -1].min()
+        score = float(sigma) * min(1.0, margin / 0.3)
+        if best is None or score > best[0]:
+            best = (score, BuiltinSetup(tuple(float(x) for x in origin), yaw_t,
+                                        tuple(float(x) for x in Q[0]), (4 * s, 4 * s), s,
+                                        height))
+
     for psi in (0.0, 0.5 * np.pi, np.pi, -0.5 * np.pi):     # tool headings about the normal
         for d, dz in [(d, dz) for d in (0.45, 0.55, 0.35, 0.65) for dz in (-0.3, -0.1, -0.5)]:
             origin = shoulder + R_yaw @ np.array([d * reach, 0.0, 0.0])
             origin[2] = shoulder[2] + dz * reach
-            table = Table(origin=origin, rotation=R_yaw, size=(max(4 * s, 0.1),) * 2)
-            pts = [table.to_world([0, 0, height])]
-            for c in corners:
-                pts += [table.to_world([c[0], c[1], height]), table.to_world([c[0], c[1], 0.0])]
             rot = None if down is None else R_yaw @ rotation_about_z(psi) @ down
-            try:
-                Q = solve_ik(robot, fid, np.array(pts), rot, q_mid, q_mid, max_iter=300)
-            except ForceobsError:
-                continue
-            margin = float(np.min(np.minimum(Q - lo, hi - Q)))
-            if margin < 0.05:
-                continue
-            J = robot.dynamics.frame_jacobian_batch(Q, fid)[:, :m]
-            sigma = np.linalg.svd(J, compute_uv=False)[:, -1].min()
-            score = float(sigma) * min(1.0, margin / 0.3)
-            if best is None or score > best[0]:
-                best = (score, BuiltinSetup(tuple(float(x) for x in origin), yaw,
-                                            tuple(float(x) for x in Q[0]), (4 * s, 4 * s), s,
-                                            height))
+            attempt(origin, yaw, rot, q_mid)
         if best is not None or down is None:
             break
+    if best is None and down is not None:
+        # arms that stand up straight at mid-range (kinova): start from sampled postures whose
+        # tool already points down, the table just below the tool
+        for q0, M in _tool_down_postures(robot, fid, rng, base):
+            z = np.array([0.0, 0.0, -1.0])
+            x = M.rotation[:, 0] - z * (M.rotation[:, 0] @ z)
+            x /= np.linalg.norm(x)
+            origin = M.translation - np.array([0.0, 0.0, height])
+            yaw_t = float(np.arctan2(*(M.translation[1::-1] - base[1::-1])))
+            attempt(origin, yaw_t, np.column_stack([x, np.cross(z, x), z]), q0)
+            if best is not None:
+                break
     if best is None:
         tip = data.oMf[fid].translation
         raise InvalidParameter(
