@@ -56,8 +56,11 @@ class UnknownRobot(ForceobsError):
     def __init__(self, name: str, available: Iterable[str]) -> None:
         self.name = name
         self.available = sorted(available)
+        close = difflib.get_close_matches(str(name), self.available, n=3, cutoff=0.6)
+        hint = f" (did you mean {', '.join(close)}?)" if close else ""
         super().__init__(
-            f"unknown robot {name!r}: give a URDF path or one of {', '.join(self.available)}"
+            f"unknown robot {name!r}{hint}: give a robot description (.toml) or URDF path, or "
+            f"one of {', '.join(self.available)}"
         )
 
 

@@ -90,8 +90,12 @@ def run(args: argparse.Namespace) -> int:
         desc.save(description)
     print(fit.table())
     if desc is not None:
+        odd = [n for n, li in desc.links.items() if not li.is_physical()]
+        note = (f"; {len(odd)} of {len(desc.links)} links ({', '.join(odd)}) are not physically "
+                "consistent on their own: only the identifiable combinations are meaningful"
+                if odd else "")
         print(f"wrote {args.out} and {description} (identified inertia with this friction; "
-              f"use: forceobs observe LOG --robot {description})", file=sys.stderr)
+              f"use: forceobs observe LOG --robot {description}){note}", file=sys.stderr)
     else:
         print(f"wrote {args.out} (use: forceobs observe LOG --robot {args.robot} "
               f"--friction {args.out})", file=sys.stderr)
