@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 import tomllib
+from numpy.typing import ArrayLike
 
 from .errors import DescriptionError
 
@@ -89,8 +90,7 @@ class LinkInertia:
     inertia: np.ndarray
 
     @classmethod
-    def about_com(cls, mass: float, com: Sequence[float], inertia_com: Sequence[float]
-                  ) -> LinkInertia:
+    def about_com(cls, mass: float, com: ArrayLike, inertia_com: ArrayLike) -> LinkInertia:
         """From the COM (m) and the inertia about the COM (six values, link-frame axes)."""
         c = np.asarray(com, float)
         Ic = sym(inertia_com)
@@ -103,7 +103,7 @@ class LinkInertia:
         return np.array([self.mass, *self.first_moment, i[0], i[1], i[3], i[2], i[4], i[5]])
 
     @classmethod
-    def from_dynamic_parameters(cls, p: Sequence[float]) -> LinkInertia:
+    def from_dynamic_parameters(cls, p: ArrayLike) -> LinkInertia:
         p = np.asarray(p, float)
         return cls(float(p[0]), p[1:4].copy(), np.array([p[4], p[5], p[7], p[6], p[8], p[9]]))
 
@@ -126,7 +126,7 @@ def _skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
-def transform_parameters(p: Sequence[float], rotation: np.ndarray, translation: np.ndarray
+def transform_parameters(p: ArrayLike, rotation: ArrayLike, translation: ArrayLike
                          ) -> np.ndarray:
     """Dynamic parameters (Pinocchio order, about the origin) of a body moved by ``(R, t)``.
 
@@ -145,9 +145,9 @@ def transform_parameters(p: Sequence[float], rotation: np.ndarray, translation: 
                      I2[2, 2]])
 
 
-def sym(six: Sequence[float]) -> np.ndarray:
+def sym(six: ArrayLike) -> np.ndarray:
     """3x3 symmetric matrix from ``[xx, xy, xz, yy, yz, zz]``."""
-    xx, xy, xz, yy, yz, zz = (float(x) for x in six)
+    xx, xy, xz, yy, yz, zz = (float(x) for x in np.asarray(six, float).ravel())
     return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
 
 
@@ -258,7 +258,7 @@ class RobotDescription:
                 if not fp.is_file():
                     raise err("friction", friction, "neither a preset nor an existing file "
                               f"next to the description; presets: {', '.join(sorted(PRESETS))}"
-                              + _did_you_mean(friction, PRESETS))
+                              + _did_you_mean(friction, list(PRESETS)))
                 friction = str(fp.resolve())
         dirs = data.get("package_dirs", [])
         if isinstance(dirs, str):
@@ -464,5 +464,5 @@ def _toml_float(x: float) -> str:
     return repr(x)
 
 
-def _toml_list(a: Sequence[float]) -> str:
-    return "[" + ", ".join(_toml_float(x) for x in a) + "]"
+def _toml_list(a: ArrayLike) -> str:
+    return "[" + ", ".join(_toml_float(x) for x in np.asarray(a, float).ravel()) + "]"

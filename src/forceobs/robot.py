@@ -137,14 +137,15 @@ class Robot:
     def __init__(self, model: pin.Model, *, name: str, urdf_path: Path,
                  package_dirs: list[Path], tool_frame: str | None,
                  friction: FrictionModel | None = None,
-                 locked: tuple[str, ...] | Mapping[str, float] = (),
+                 locked: tuple[str, ...] | Mapping[str, float | None] = (),
                  description: RobotDescription | None = None) -> None:
         self.model = model
         self.data = model.createData()
         self.name = name
         self.urdf_path = Path(urdf_path)
         self.package_dirs = list(package_dirs)
-        values = dict(locked) if isinstance(locked, Mapping) else {n: None for n in locked}
+        values: dict[str, float | None] = (dict(locked) if isinstance(locked, Mapping)
+                                           else {n: None for n in locked})
         self.locked = tuple(values)
         self.locked_values: dict[str, float | None] = values
         self.description = description

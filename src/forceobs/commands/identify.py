@@ -86,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
             source=f"forceobs identify --with-inertia on {args.log} (robot {args.robot}): "
                    f"{fit.inertia.rank} base parameters and the friction of {args.out.name}")
     fit.save(args.out)
-    if desc is not None:
+    if desc is not None and description is not None:
         desc.save(description)
     print(fit.table())
     if desc is not None:

@@ -8,8 +8,12 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import InvalidParameter
+
+if TYPE_CHECKING:
+    from ..robot import Robot
 
 ROBOT_HELP = ("robot name (ulna7, ur10e, panda-nohand, panda, kinova, ...: docs/robots.md), robot "
               "description file (.toml, see docs/robots.md) or URDF path")
@@ -69,18 +73,18 @@ def parse_joint_values(text: str | list[str] | None, option: str) -> dict[str, f
     return out
 
 
-def robot_from_args(args: argparse.Namespace, name: str | None = None, **kw: object):  # noqa: ANN201
-    """Load the robot named by ``--robot`` (or ``name``) with ``--package-dir``/``--armature``."""
+def robot_from_args(args: argparse.Namespace, name: str | None = None) -> Robot:
+    """Load the robot named by ``--robot`` (or ``name``) with ``--package-dir``, ``--lock`` and
+    ``--armature``."""
     from ..robot import load_robot
 
     target = name if name is not None else args.robot
     return load_robot(str(target), package_dirs=getattr(args, "package_dir", None),
                       armature=parse_armature(getattr(args, "armature", None)),
-                      extra_locked=parse_joint_values(getattr(args, "lock", None), "--lock"),
-                      **kw)
+                      extra_locked=parse_joint_values(getattr(args, "lock", None), "--lock"))
 
 
-def robot_reference(args: argparse.Namespace, robot) -> str:  # noqa: ANN001
+def robot_reference(args: argparse.Namespace, robot: Robot) -> str:
     """What to write into output settings so that a later command loads the same robot."""
     desc = robot.description
     if desc is not None and desc.path is not None:

@@ -134,9 +134,10 @@ def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
         nonlocal best
         R_t = rotation_about_z(yaw_t)
         table = Table(origin=origin, rotation=R_t, size=(max(4 * s, 0.1),) * 2)
-        pts = [table.to_world([0, 0, height])]
+        pts = [table.to_world(np.array([0.0, 0.0, height]))]
         for c in corners:
-            pts += [table.to_world([c[0], c[1], height]), table.to_world([c[0], c[1], 0.0])]
+            pts += [table.to_world(np.array([c[0], c[1], height])),
+                    table.to_world(np.array([c[0], c[1], 0.0]))]
         try:
             Q = solve_ik(robot, fid, np.array(pts), rot, q0, q0, max_iter=300)
         except ForceobsError:
@@ -150,7 +151,8 @@ def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
         sigma = np.linalg.svd(J, compute_uv=False)[:, -1].min()
         score = float(sigma) * min(1.0, margin / 0.3)
         if best is None or score > best[0]:
-            best = (score, BuiltinSetup(tuple(float(x) for x in origin), yaw_t,
+            ox, oy, oz = (float(x) for x in origin)
+            best = (score, BuiltinSetup((ox, oy, oz), yaw_t,
                                         tuple(float(x) for x in Q[0]), (4 * s, 4 * s), s,
                                         height))
 
