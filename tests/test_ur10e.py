@@ -109,3 +109,31 @@ def test_identified_parameters_explain_the_real_torques(ur10e_data, models):
     best = np.sqrt(((T.reshape(-1) - X @ x).reshape(n, nv) ** 2).mean(0))
     assert (e_id[:3] < 1.2 * best[:3]).all()
     assert (e_nom[1] > 1.9 * best[1])
+
+
+def test_ghost_force_on_the_validation_run_needs_the_ur10e_model(ur10e_data, models):
+    """Contact-free point-to-point run, observer K = 50 1/s, force at tool0 where the Jacobian
+    condition is below 20, after 200 samples of start-up: RMS |f| is 15.0 N with the shipped
+    ur10e, 24.4 N with its bare URDF (same friction) and 26.5 N with example-robot-data's UR10
+    carrying the ur10e friction (the pairing the preset had before)."""
+    import warnings
+
+    from forceobs.observers import estimate_wrench, momentum_residual
+
+    ident, nominal = models
+    t, q, qd, tau = _read(ur10e_data, "ur-20_01_17-ptp_10_points.csv")
+    log = forceobs.JointLog(t, q, qd, tau)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", forceobs.ForceobsWarning)   # ur10e friction on ur10
+        ur10 = forceobs.load_robot("ur10")
+        ur10_friction = forceobs.load_friction("ur10e", ur10)
+    ghost = {}
+    for key, robot, fr in (("ur10e", ident, ident.friction), ("bare", nominal, ident.friction),
+                           ("ur10", ur10, ur10_friction)):
+        r = momentum_residual(robot, log, gain=50.0, friction=fr)
+        est = estimate_wrench(robot, log.q, r, "tool0")
+        f = np.linalg.norm(est.values, axis=1)[200:]
+        ok = est.condition[200:] < 20
+        ghost[key] = float(np.sqrt(np.mean(f[ok] ** 2)))
+    assert ghost["ur10e"] == pytest.approx(15.0, abs=0.5)
+    assert ghost["ur10e"] < 0.65 * ghost["bare"] and ghost["ur10e"] < 0.6 * ghost["ur10"]
