@@ -9,7 +9,7 @@ import pytest
 
 import forceobs
 from forceobs.errors import ConvergenceError, InvalidParameter, LogError, UnknownRobot
-from forceobs.files import atomic_path, write_text_atomic
+from forceobs.files import atomic_path, output_folder, write_text_atomic
 
 
 @pytest.mark.parametrize("exc", [
@@ -29,7 +29,7 @@ def test_atomic_files_get_the_usual_mode(tmp_path):
     mask = os.umask(0o022)
     try:
         write_text_atomic(tmp_path / "a.txt", "x")
-        with atomic_path(tmp_path / "d", directory=True) as d:
+        with output_folder(tmp_path / "d") as d:
             (d / "f.txt").write_text("y")
         assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o644
         assert (tmp_path / "d").stat().st_mode & 0o777 == 0o755

@@ -36,7 +36,10 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameter("--scheduler", args.scheduler, "cannot be combined with "
                                "--in-process")
     spec = CampaignSpec.load(args.spec)
-    out = args.out or Path("results") / f"campaign-{time.strftime('%Y%m%d-%H%M%S')}"
+    from ..files import check_output_folder
+
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    out = check_output_folder(args.out or Path("results") / f"campaign-{stamp}")
     t0 = time.perf_counter()
     results = run_campaign(spec, scheduler=args.scheduler, workers=args.workers,
                            in_process=args.in_process, progress=not args.quiet)

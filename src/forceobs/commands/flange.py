@@ -10,8 +10,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InvalidParameter
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("flange", help="compliant F/T sensor at the flange (paper 002)",
@@ -70,7 +68,7 @@ def _fmt_rows(rows: list[dict]) -> str:
 
 
 def _run_demo(args: argparse.Namespace) -> int:
-    from ..files import atomic_path
+    from ..files import check_output_folder, output_folder
     from ..observers import ft
     from ..observers.flange.design import design_large_sensor
     from ..observers.flange.plot import plot_detection, plot_scenario
@@ -84,9 +82,7 @@ def _run_demo(args: argparse.Namespace) -> int:
         simulate_flange,
     )
 
-    if args.out.exists() and not args.out.is_dir():
-        raise InvalidParameter("--out", str(args.out),
-                               "is a file; give a folder (it is replaced as a whole)")
+    check_output_folder(args.out)
     cfg = FlangeSimConfig(duration=args.duration, force=args.force, method=args.method,
                           offset=args.offset, seed=args.seed)
     cfg.check()
@@ -121,7 +117,7 @@ def _run_demo(args: argparse.Namespace) -> int:
               "## Force plate calibration (thesis Tables 3.3-3.5, simulated ideal sensor)", ""]
     for m, tab in tables.items():
         report.append(ft.format_calibration_table(tab, m, ft.THESIS_TABLES.get(m)))
-    with atomic_path(args.out, directory=True) as tmp:
+    with output_folder(args.out) as tmp:
         for s in ("surface", "hole"):
             plot_scenario(runs, s, tmp / f"flange_{s}.png")
         plot_detection(runs[("surface", "translation")], full, tmp / "flange_detection.png")

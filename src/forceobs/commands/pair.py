@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InvalidParameter
-from ..files import atomic_path
+from ..files import atomic_path, check_output_folder, output_folder
 from ..plotting import pyplot
 
 
@@ -94,9 +94,10 @@ def _run_demo(args: Any) -> int:
 
     if not 0.4 <= args.phase_duration <= 600:       # also rejects NaN
         raise InvalidParameter("--phase-duration", args.phase_duration, "give 0.4 to 600 s")
+    check_output_folder(args.out)
     envs = ("static", "dynamic") if args.environment == "both" else (args.environment,)
     summary: dict[str, Any] = {}
-    with atomic_path(args.out, directory=True) as tmp:
+    with output_folder(args.out) as tmp:
         for env in envs:
             sc = PairScenario(environment=env, phase_duration=args.phase_duration, seed=args.seed)
             bar = sys.stderr.isatty()

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from ..errors import InvalidParameter
+from ..files import check_output_folder
 
 
 def _list(text: str) -> list[str]:
@@ -75,9 +76,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _out_dir(args: argparse.Namespace, robot_name: str) -> Path:
     if args.out is not None:
-        if args.out.exists() and not args.out.is_dir():
-            raise InvalidParameter("--out", str(args.out), "is a file; give a folder")
-        return args.out
+        return check_output_folder(args.out)
     base = Path("results")
     stem = f"sweep-{robot_name}-"
     if args.resume:

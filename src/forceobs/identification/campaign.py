@@ -296,22 +296,22 @@ def aggregate(spec: CampaignSpec, results: list[dict[str, Any]]) -> list[dict[st
 
 def write_campaign(spec: CampaignSpec, results: list[dict[str, Any]], out: Path) -> Path:
     """``campaign.csv`` (one row per draw) and ``campaign.json`` (spec, statistics), atomically."""
-    from ..files import atomic_path, write_text_atomic
+    from ..files import output_folder
 
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     cols = ["robot", "trajectory", "seed", "draw"] + [f"{m}_{a}" for m in ("mae", "rmse", "mape")
                                                       for a in "xyz"]
-    with atomic_path(out / "campaign.csv") as tmp, open(tmp, "w") as fh:
-        fh.write(",".join(cols) + "\n")
-        for r in results:
-            for d in range(len(r["force_mae"])):
-                vals = [*r["force_mae"][d], *r["force_rmse"][d], *r["force_mape"][d]]
-                fh.write(f"{r['robot']},{r['trajectory']},{r['seed']},{d},"
-                         + ",".join(f"{v:.9g}" for v in vals) + "\n")
     from .report import _jsonable
 
     summary = {"spec": asdict(spec), "statistics": aggregate(spec, results),
                "units": {"mae": "N", "mape": "%", "spread": "% (mm for offset)"}}
-    write_text_atomic(out / "campaign.json", json.dumps(_jsonable(summary), indent=1) + "\n")
+    with output_folder(out) as tmp:
+        with open(tmp / "campaign.csv", "w") as fh:
+            fh.write(",".join(cols) + "\n")
+            for r in results:
+                for d in range(len(r["force_mae"])):
+                    vals = [*r["force_mae"][d], *r["force_rmse"][d], *r["force_mape"][d]]
+                    fh.write(f"{r['robot']},{r['trajectory']},{r['seed']},{d},"
+                             + ",".join(f"{v:.9g}" for v in vals) + "\n")
+        (tmp / "campaign.json").write_text(json.dumps(_jsonable(summary), indent=1) + "\n")
     return out

@@ -15,13 +15,12 @@ import html
 import json
 import math
 import os
-import shutil
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..files import output_folder
 from ..plotting import plots_available, pyplot
 from .sweep import AXES, SweepResult
 
@@ -543,18 +542,16 @@ def write_report(result: SweepResult, out: Path, *, processes: int = 1,
                  run_html: bool = True) -> dict[str, Any]:
     """Write metrics.csv, summary.json, the PNGs and index.html into ``out`` atomically.
 
-    Everything is built in a temporary folder inside ``out`` and moved in at the end
-    (``summary.json`` and ``index.html`` last). Returns the summary.
+    Everything is built in a temporary folder and moved in at the end through
+    :func:`forceobs.files.output_folder` (files of the user's in ``out`` stay; figures an earlier
+    report wrote and this one does not are removed). Returns the summary.
 
     Args:
         processes: Forked processes drawing the figures.
         run_html: Also write the browser view of the nominal run (first trajectory) when
             :func:`forceobs.viz.save_run_html` is available.
     """
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out, prefix=".report-", suffix=".tmp"))
-    try:
+    with output_folder(out) as tmp:
         write_metrics_csv(result, tmp / "metrics.csv")
         images, view = render_figures(result, tmp, processes=processes, run_html=run_html)
         extra: list[str] = []
@@ -567,10 +564,6 @@ def write_report(result: SweepResult, out: Path, *, processes: int = 1,
         summ = summary(result, files)
         (tmp / "summary.json").write_text(json.dumps(summ, indent=1) + "\n")
         (tmp / "index.html").write_text(index_html(summ, images, extra))
-        for name in files:                      # summary.json, index.html last
-            os.replace(tmp / name, out / name)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     return summ
 
 

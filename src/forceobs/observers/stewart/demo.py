@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import InvalidParameter
-from ...files import atomic_path
+from ...files import check_output_folder, output_folder
 from ...spatial import shift_wrench
 from .contact import shell_contact, shell_contact_free, shell_contact_normal, shell_point
 from .estimate import estimate_stewart_wrench, simulate_stewart
@@ -82,6 +82,8 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
                         *((f"angles_deg[{i}]", a) for i, a in enumerate(angles_deg))):
         if not np.isfinite(value):
             raise InvalidParameter(name, value, "give a finite angle in deg")
+    if out is not None:
+        out = check_output_folder(out)
     if impedance not in IMPEDANCES:
         raise InvalidParameter("impedance", impedance, f"use one of {', '.join(IMPEDANCES)}")
     from tqdm import tqdm
@@ -216,7 +218,7 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
     }
     if out is not None:
         out = Path(out)
-        with atomic_path(out, directory=True) as tmp:
+        with output_folder(out) as tmp:
             (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
             np.savez(tmp / "runs.npz", t8=t8, true_force8=mag8, est_wrench8=est8.wrench,
                      l8=run8.l, t9=t9, true_force9=mag9, true_wrench9=W9,
