@@ -70,7 +70,9 @@ def test_mounted_tool_dynamics_add_the_tool(ulna7):
     np.testing.assert_allclose(dg, J[:3].T @ (GEO.m * 9.81 * robot.dynamics.frame_placement(
         q, "tool_com").rotation.T @ [0, 0, 1]), atol=1e-9)
     # inertia of the outer link about its centre of mass (pair_tool.urdf, axis along F1 = x)
-    inertia = pin.Inertia(GEO.m, np.zeros(3), np.diag([0.00251619, 0.05324, 0.05324]))
+    r_out = 0.015 + 0.008                          # bore + wall (robots/cylindrical_pair)
+    axial, transverse = GEO.m * r_out**2 / 2, GEO.m * (3 * r_out**2 + 0.05**2) / 12 + 0.05
+    inertia = pin.Inertia(GEO.m, np.zeros(3), np.diag([axial, transverse, transverse]))
     Rcs = robot.dynamics.frame_placement(q, "tool_com").rotation.T @ \
         robot.dynamics.frame_placement(q, "ft_sensor").rotation
     I6 = pin.SE3(Rcs, np.zeros(3)).act(inertia).matrix()
@@ -96,7 +98,7 @@ def test_contact_model_states():
 
 def test_sensor_rotation_matches_arm_pose(ulna7):
     # the rotation the estimator levels with equals the arm's sensor placement after IK
-    from forceobs.sim.ik import solve_ik
+    from forceobs.kinematics import solve_ik
 
     robot = mount_tool(ulna7)
     q0 = np.array([0.0, 0.5, 0.0, 1.5, 0.0, 1.14, 0.0])

@@ -82,7 +82,7 @@ def test_stewart_urdf_is_its_script_at_the_shipped_shell_offset():
     text = (ROBOTS / "stewart6" / "stewart6.urdf").read_text()
     model = pin.buildModelFromUrdf(str(ROBOTS / "stewart6" / "stewart6.urdf"))
     z = model.frames[model.getFrameId("shell")].placement.translation[2]
-    assert text == mod.build(float(f"{z:.9g}"))
+    assert text == mod.build(float(f"{z:.15g}"))
 
 
 def test_replace_inertials_changes_only_the_named_link(tmp_path):

@@ -19,7 +19,7 @@
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0" />
       <mass value="4" />
-      <inertia ixx="0.0136333333" ixy="0" ixz="0" iyy="0.0136333333" iyz="0" izz="0.0266666667" />
+      <inertia ixx="0.0136333333333333" ixy="0" ixz="0" iyy="0.0136333333333333" iyz="0" izz="0.0266666666666667" />
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0" />
@@ -40,7 +40,7 @@
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0" />
       <mass value="4" />
-      <inertia ixx="0.0136333333" ixy="0" ixz="0" iyy="0.0136333333" iyz="0" izz="0.0266666667" />
+      <inertia ixx="0.0136333333333333" ixy="0" ixz="0" iyy="0.0136333333333333" iyz="0" izz="0.0266666666666667" />
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0" />
@@ -61,7 +61,7 @@
     <inertial>
       <origin xyz="0 0 0" rpy="0 0 0" />
       <mass value="4" />
-      <inertia ixx="0.0136333333" ixy="0" ixz="0" iyy="0.0136333333" iyz="0" izz="0.0266666667" />
+      <inertia ixx="0.0136333333333333" ixy="0" ixz="0" iyy="0.0136333333333333" iyz="0" izz="0.0266666666666667" />
     </inertial>
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0" />
@@ -86,7 +86,7 @@
     <inertial>
       <origin xyz="0 0 0.2" rpy="0 0 0" />
       <mass value="0.5" />
-      <inertia ixx="0.00670170833" ixy="0" ixz="0" iyy="0.00670170833" iyz="0" izz="7.00833333e-05" />
+      <inertia ixx="0.00670170833333333" ixy="0" ixz="0" iyy="0.00670170833333333" iyz="0" izz="7.00833333333333e-05" />
     </inertial>
     <visual>
       <origin xyz="0 0 0.2" rpy="0 0 0" />

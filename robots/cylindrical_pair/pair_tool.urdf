@@ -11,11 +11,11 @@
   <joint name="ft_mount" type="fixed">
     <parent link="flange" />
     <child link="ft_sensor" />
-    <origin xyz="0 0 0.035" rpy="1.57079633 1.57079633 0" />
+    <origin xyz="0 0 0.035" rpy="1.5707963267949 1.5707963267949 0" />
   </joint>
   <link name="ft_sensor">
     <visual>
-      <origin xyz="0.0175 0 0" rpy="0 1.57079633 0" />
+      <origin xyz="0.0175 0 0" rpy="0 1.5707963267949 0" />
       <geometry>
         <cylinder radius="0.045" length="0.035" />
       </geometry>
@@ -31,17 +31,17 @@
     <inertial>
       <origin xyz="-0.1 0 0" rpy="0 0 0" />
       <mass value="9.513" />
-      <inertia ixx="0.0025161885" ixy="0" ixz="0" iyy="0.0532399693" iyz="0" izz="0.0532399693" />
+      <inertia ixx="0.0025161885" ixy="0" ixz="0" iyy="0.05323996925" iyz="0" izz="0.05323996925" />
     </inertial>
     <visual>
-      <origin xyz="-0.1435 0 0" rpy="0 1.57079633 0" />
+      <origin xyz="-0.1435 0 0" rpy="0 1.5707963267949 0" />
       <geometry>
         <cylinder radius="0.012" length="0.287" />
       </geometry>
       <material name="steel" />
     </visual>
     <visual>
-      <origin xyz="-0.312 0 0" rpy="0 1.57079633 0" />
+      <origin xyz="-0.312 0 0" rpy="0 1.5707963267949 0" />
       <geometry>
         <cylinder radius="0.023" length="0.05" />
       </geometry>

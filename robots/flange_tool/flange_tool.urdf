@@ -121,7 +121,7 @@
     <inertial>
       <origin xyz="-0.15 0 0.15" rpy="0 0 0" />
       <mass value="40" />
-      <inertia ixx="0.666666667" ixy="0" ixz="0" iyy="0.833333333" iyz="0" izz="0.433333333" />
+      <inertia ixx="0.666666666666667" ixy="0" ixz="0" iyy="0.833333333333333" iyz="0" izz="0.433333333333333" />
     </inertial>
     <visual>
       <origin xyz="-0.15 0 0.15" rpy="0 0 0" />

@@ -22,37 +22,37 @@
   <joint name="base_a_joint" type="fixed">
     <parent link="base" />
     <child link="base_a" />
-    <origin xyz="0.158971497 -0.0181125142 0" rpy="0 0 0" />
+    <origin xyz="0.158971496908254 -0.0181125142028651 0" rpy="0 0 0" />
   </joint>
   <link name="base_a" />
   <joint name="base_b_joint" type="fixed">
     <parent link="base" />
     <child link="base_b" />
-    <origin xyz="0.158971497 0.0181125142 0" rpy="0 0 0" />
+    <origin xyz="0.158971496908254 0.0181125142028651 0" rpy="0 0 0" />
   </joint>
   <link name="base_b" />
   <joint name="base_c_joint" type="fixed">
     <parent link="base" />
     <child link="base_c" />
-    <origin xyz="-0.063799851 0.146729612 0" rpy="0 0 0" />
+    <origin xyz="-0.0637998510280394 0.14672961190162 0" rpy="0 0 0" />
   </joint>
   <link name="base_c" />
   <joint name="base_d_joint" type="fixed">
     <parent link="base" />
     <child link="base_d" />
-    <origin xyz="-0.0951716459 0.128617098 0" rpy="0 0 0" />
+    <origin xyz="-0.0951716458802146 0.128617097698755 0" rpy="0 0 0" />
   </joint>
   <link name="base_d" />
   <joint name="base_e_joint" type="fixed">
     <parent link="base" />
     <child link="base_e" />
-    <origin xyz="-0.0951716459 -0.128617098 0" rpy="0 0 0" />
+    <origin xyz="-0.0951716458802147 -0.128617097698755 0" rpy="0 0 0" />
   </joint>
   <link name="base_e" />
   <joint name="base_f_joint" type="fixed">
     <parent link="base" />
     <child link="base_f" />
-    <origin xyz="-0.063799851 -0.146729612 0" rpy="0 0 0" />
+    <origin xyz="-0.0637998510280395 -0.14672961190162 0" rpy="0 0 0" />
   </joint>
   <link name="base_f" />
   <joint name="h_x" type="prismatic">
@@ -119,43 +119,43 @@
   <joint name="plate_a_joint" type="fixed">
     <parent link="platform" />
     <child link="plate_a" />
-    <origin xyz="0.0654305065 -0.0884242547 0" rpy="0 0 0" />
+    <origin xyz="0.0654305065426476 -0.0884242546678939 0" rpy="0 0 0" />
   </joint>
   <link name="plate_a" />
   <joint name="plate_b_joint" type="fixed">
     <parent link="platform" />
     <child link="plate_b" />
-    <origin xyz="0.0654305065 0.0884242547 0" rpy="0 0 0" />
+    <origin xyz="0.0654305065426476 0.0884242546678939 0" rpy="0 0 0" />
   </joint>
   <link name="plate_b" />
   <joint name="plate_c_joint" type="fixed">
     <parent link="platform" />
     <child link="plate_c" />
-    <origin xyz="0.0438623976 0.100876608 0" rpy="0 0 0" />
+    <origin xyz="0.0438623975817771 0.100876608182364 0" rpy="0 0 0" />
   </joint>
   <link name="plate_c" />
   <joint name="plate_d_joint" type="fixed">
     <parent link="platform" />
     <child link="plate_d" />
-    <origin xyz="-0.109292904 0.0124523535 0" rpy="0 0 0" />
+    <origin xyz="-0.109292904124425 0.0124523535144698 0" rpy="0 0 0" />
   </joint>
   <link name="plate_d" />
   <joint name="plate_e_joint" type="fixed">
     <parent link="platform" />
     <child link="plate_e" />
-    <origin xyz="-0.109292904 -0.0124523535 0" rpy="0 0 0" />
+    <origin xyz="-0.109292904124425 -0.0124523535144697 0" rpy="0 0 0" />
   </joint>
   <link name="plate_e" />
   <joint name="plate_f_joint" type="fixed">
     <parent link="platform" />
     <child link="plate_f" />
-    <origin xyz="0.0438623976 -0.100876608 0" rpy="0 0 0" />
+    <origin xyz="0.0438623975817771 -0.100876608182364 0" rpy="0 0 0" />
   </joint>
   <link name="plate_f" />
   <joint name="shell_joint" type="fixed">
     <parent link="platform" />
     <child link="shell" />
-    <origin xyz="0 0 -0.000777818003" rpy="0 0 0" />
+    <origin xyz="0 0 -0.000777818106183319" rpy="0 0 0" />
   </joint>
   <link name="shell">
     <visual>

@@ -14,7 +14,7 @@
     <inertial>
       <origin xyz="0 0 0.31" rpy="0 0 0" />
       <mass value="5" />
-      <inertia ixx="0.168166667" ixy="0" ixz="0" iyy="0.168166667" iyz="0" izz="0.016" />
+      <inertia ixx="0.168166666666667" ixy="0" ixz="0" iyy="0.168166666666667" iyz="0" izz="0.016" />
     </inertial>
     <visual>
       <origin xyz="0 0 0.31" rpy="0 0 0" />
@@ -68,7 +68,7 @@
     <inertial>
       <origin xyz="0 0 0.05" rpy="0 0 0" />
       <mass value="1.6" />
-      <inertia ixx="0.00233333333" ixy="0" ixz="0" iyy="0.00233333333" iyz="0" izz="0.002" />
+      <inertia ixx="0.00233333333333333" ixy="0" ixz="0" iyy="0.00233333333333333" iyz="0" izz="0.002" />
     </inertial>
     <visual>
       <origin xyz="0 0 0.05" rpy="0 0 0" />
@@ -95,7 +95,7 @@
     <inertial>
       <origin xyz="0 0 0.14" rpy="0 0 0" />
       <mass value="1.7" />
-      <inertia ixx="0.0119672917" ixy="0" ixz="0" iyy="0.0119672917" iyz="0" izz="0.00172125" />
+      <inertia ixx="0.0119672916666667" ixy="0" ixz="0" iyy="0.0119672916666667" iyz="0" izz="0.00172125" />
     </inertial>
     <visual>
       <origin xyz="0 0 0.14" rpy="0 0 0" />
@@ -122,7 +122,7 @@
     <inertial>
       <origin xyz="0 0 0.04" rpy="0 0 0" />
       <mass value="1.3" />
-      <inertia ixx="0.00126663333" ixy="0" ixz="0" iyy="0.00126663333" iyz="0" izz="0.0011466" />
+      <inertia ixx="0.00126663333333333" ixy="0" ixz="0" iyy="0.00126663333333333" iyz="0" izz="0.0011466" />
     </inertial>
     <visual>
       <origin xyz="0 0 0.04" rpy="0 0 0" />

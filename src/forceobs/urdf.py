@@ -1,7 +1,7 @@
 """Write URDF files: one builder for the robots this project ships and for identified models.
 
 Inertias come from :class:`pinocchio.Inertia` (``FromCylinder``, ``FromBox``, ``FromSphere`` or
-identified values), so no script carries its own inertia formulas; numbers are written with 9
+identified values), so no script carries its own inertia formulas; numbers are written with 15
 significant digits. :func:`replace_inertials` rewrites the ``<inertial>`` elements of an existing
 URDF (identified parameters) and keeps everything else of the file as it was.
 """
@@ -23,7 +23,7 @@ Vec3 = Sequence[float]
 
 def _num(x: float) -> str:
     x = float(x)
-    return "0" if x == 0.0 else f"{x:.9g}"
+    return "0" if x == 0.0 else f"{x:.15g}"
 
 
 def _vec(v: Iterable[float]) -> str:

@@ -6,12 +6,13 @@ the true contact wrench, ``tau_ext``, contact flag and task phase.
 
 from __future__ import annotations
 
+from ..kinematics import solve_ik
 from .contact import Table, rotation_about_z
 from .control import ComputedTorque
-from .ik import plan_reference, solve_ik, start_posture
+from .ik import plan_reference
 from .integrate import INTEGRATORS, Plant
 from .noise import NOISE_PRESETS, Noise, parse_noise
-from .setup import robot_setup
+from .setup import robot_setup, start_posture
 from .simulate import SimResult, default_table, run_simulation, simulate, simulate_reference
 from .trajectory import BUILTIN_TASKS, PHASES, Reference, WipingTask, builtin_task, min_jerk
 

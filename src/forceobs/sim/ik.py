@@ -1,11 +1,5 @@
-"""Joint reference from a Cartesian tool path: the Jacobian-inverse iteration of thesis Alg. 1.
-
-Alg. 1 (thesis 001, sec. 3.1.5) iterates ``theta += J^+ (x_d - FK(theta))`` until the error is
-below a threshold. Here the pseudo-inverse is damped (``J^T (J J^T + lambda^2 I)^-1``) so it stays
-bounded near singular poses, the task is the tool position (and, when asked, its orientation,
-error ``log3(R^T R_d)``), and redundant arms follow a posture in the null space of the task::
-
-    dq = J# e + (I - J# J) k_n (q_posture - q)
+"""Joint reference from a Cartesian tool path, through the one IK solver (thesis Alg. 1,
+:func:`forceobs.kinematics.solve_ik`).
 
 Each path sample starts from the previous solution. The solutions on a coarse grid of knots are
 joined, phase by phase, by cubic splines with zero end velocity (every phase of the wiping task
@@ -18,89 +12,11 @@ import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
-from ..errors import ConvergenceError, InvalidParameter
+from ..errors import InvalidParameter
+from ..kinematics import solve_ik
 from .contact import Table
+from .setup import start_posture
 from .trajectory import Reference, WipingTask
-
-
-def start_posture(robot) -> np.ndarray:  # noqa: ANN001
-    """IK start guess and null-space posture: the robot's set-up (built-in or automatic)."""
-    from .setup import robot_setup
-
-    return np.array(robot_setup(robot).posture, float)
-
-
-def solve_ik(robot, frame: int, positions: np.ndarray, rotation: np.ndarray | None,  # noqa: ANN001
-             q_init: np.ndarray, posture: np.ndarray | None = None, *, damping: float = 1e-4,
-             null_gain: float = 1.0, tol: float = 1e-9, max_iter: int = 200,
-             times: np.ndarray | None = None) -> np.ndarray:
-    """Joint positions that put ``frame`` at each target, warm-started along the path.
-
-    Args:
-        robot: The :class:`~forceobs.Robot`.
-        frame: Frame index of the tool.
-        positions: Targets in m, world frame, shape (N, 3).
-        rotation: Target orientation (3, 3) in world, or ``None`` for a position-only task.
-        q_init: Start guess for the first target, shape (nq,).
-        posture: Null-space posture (nq,), default ``q_init``.
-        damping: Damping ``lambda`` of the pseudo-inverse.
-        null_gain: Gain of the posture task per iteration (1: Newton step on
-            ``min |q - posture|^2`` in the task's null space).
-        tol: Stop when the task error norm is below this (m, rad).
-        max_iter: Iterations per target (the first one gets 10x more).
-        times: Time of each target in s, for error messages.
-
-    Returns:
-        Joint positions, shape (N, nq).
-
-    Raises:
-        ConvergenceError: A target was not reached (out of reach or singular); says which one.
-    """
-    model, data = robot.model, robot.model.createData()
-    posture = np.asarray(q_init if posture is None else posture, float)
-    q = np.asarray(q_init, float).copy()
-    m = 3 if rotation is None else 6
-    eye = np.eye(model.nv)
-    out = np.empty((len(positions), model.nq))
-    lam2 = damping ** 2
-    LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    for i, target in enumerate(np.asarray(positions, float)):
-        err_norm = np.inf
-        if i >= 2 and model.nq == model.nv:   # predict along the path: fewer iterations
-            q = 2.0 * out[i - 1] - out[i - 2]
-        limit = max_iter * (10 if i == 0 else 1)
-        for _ in range(limit):
-            pin.framesForwardKinematics(model, data, q)
-            oMf = data.oMf[frame]
-            e = np.empty(m)
-            e[:3] = target - oMf.translation
-            if rotation is not None:
-                e[3:] = oMf.rotation @ pin.log3(oMf.rotation.T @ rotation)
-            err_norm = float(np.linalg.norm(e))
-            J = pin.computeFrameJacobian(model, data, q, frame, LWA)[:m]
-            JJt = J @ J.T
-            step = J.T @ np.linalg.solve(JJt + lam2 * np.eye(m), e)
-            null = 0.0
-            if model.nv > m:  # projector of the (undamped) pseudo-inverse: no leak into the task
-                P = eye - J.T @ np.linalg.solve(JJt + 1e-12 * np.eye(m), J)
-                dn = P @ (null_gain * pin.difference(model, q, posture))
-                null = float(np.abs(dn).max())
-                step += dn
-            # converged on the task AND on the posture (a unique, smooth redundancy resolution)
-            if err_norm < tol and null < 10 * tol:
-                break
-            big = np.abs(step).max()
-            if big > 0.2:                                 # keep far-away first solves stable
-                step *= 0.2 / big
-            q = pin.integrate(model, q, step)
-        if err_norm >= max(tol * 10, 1e-8):
-            when = f" at t = {times[i]:.3f} s" if times is not None else f" (sample {i})"
-            raise ConvergenceError(
-                f"inverse kinematics of frame {model.frames[frame].name!r}{when}", err_norm,
-                limit, "the target is out of reach or singular; move the table "
-                       "(table=Table(origin=...)) or the waypoints, or pass another posture")
-        out[i] = q
-    return out
 
 
 def check_limits(robot, Q: np.ndarray, times: np.ndarray) -> None:  # noqa: ANN001

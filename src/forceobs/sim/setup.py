@@ -47,7 +47,7 @@ def robot_setup(robot, frame: str | int | None = None) -> BuiltinSetup:  # noqa:
 
 
 def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
-    from .ik import solve_ik
+    from ..kinematics import solve_ik
 
     model, data = robot.model, robot.model.createData()
     lo, hi = robot.lower_limits, robot.upper_limits
@@ -105,3 +105,8 @@ def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
             "no table position in front of the arm is reachable with the tool pointing down; "
             "pass table=Table(origin=..., rotation=...) and posture=... (CLI: --table FILE)")
     return best[1]
+
+
+def start_posture(robot) -> np.ndarray:  # noqa: ANN001
+    """IK start guess and null-space posture: the robot's set-up (built-in or automatic)."""
+    return np.array(robot_setup(robot).posture, float)

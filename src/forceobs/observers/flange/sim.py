@@ -23,6 +23,7 @@ import pinocchio as pin
 from scipy.optimize import root
 
 from ...errors import ConvergenceError, InvalidParameter, finite_array
+from ...kinematics import solve_pose
 from ...spatial import change_reference, transform_wrench
 from .compliance import CompliantSensor
 from .design import design_large_sensor
@@ -210,25 +211,6 @@ class _Environment:
         return w
 
 
-def _ik(robot: Robot, fid: int, q: np.ndarray, target: pin.SE3,
-        iters: int = 20, tol: float = 1e-11) -> np.ndarray:
-    """Damped Newton CLIK on frame ``fid`` (the Robot's placements and LOCAL Jacobians)."""
-    dyn = robot.dynamics
-    err = np.inf
-    for _ in range(iters):
-        e = pin.log6(dyn.frame_placement(q, fid).actInv(target)).vector
-        err = float(np.linalg.norm(e))
-        if err < tol:
-            return q
-        J = dyn.frame_jacobian(q, fid, "local")
-        dq = J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(6), e)
-        q = pin.integrate(robot.model, q, dq)
-    if err > 1e-8:
-        raise ConvergenceError("flange tool IK", err, iters,
-                               "the commanded TCP pose is out of reach; reduce the motion")
-    return q
-
-
 def _equilibrium(residual: Any, x0: np.ndarray) -> np.ndarray:
     """Root of the quasi-static sensor equilibrium, from the last deflection, then from rest."""
     best = None
@@ -329,7 +311,7 @@ def simulate_flange(config: FlangeSimConfig | None = None, variant: str = "none"
         defl[k] = xi_m
 
         T_cmd = T_a * pin.exp6(kappa * pin.log6(T_a.actInv(T_d)))
-        q = _ik(robot, fa, q, T_cmd)
+        q = solve_pose(robot, fa, T_cmd, q)
 
     t = np.arange(n) * cfg.dt
     return FlangeRun(t, out["pd"], out["rd"], out["pr"], out["rr"], delta, out["f"], torque,

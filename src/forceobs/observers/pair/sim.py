@@ -20,6 +20,7 @@ import numpy as np
 import pinocchio as pin
 
 from ...errors import InvalidParameter
+from ...kinematics import dls_step
 from .bands import PairBands
 from .estimator import PairEstimator
 from .model import STATES, PairGeometry, contact_frame, ft_reading, sensor_rotation
@@ -169,8 +170,8 @@ def simulate(scenario: PairScenario | None = None, geometry: PairGeometry | None
     xs, vs, as_ = _stage_motion(sc, t)
     stage = load_stage()
     plat = stage.dynamics.frame_acceleration_batch(xs, vs, as_, "platform")[:, :3]
+    from ...kinematics import solve_ik
     from ...robot import load_robot
-    from ...sim.ik import solve_ik
 
     robot = mount_tool(load_robot("ulna7"))
     sensor, com = robot.frame_id(SENSOR_FRAME), robot.frame_id(COM_FRAME)
@@ -206,7 +207,7 @@ def simulate(scenario: PairScenario | None = None, geometry: PairGeometry | None
         M = robot.dynamics.frame_placement(q, sensor)
         e = pin.log6(M.actInv(target)).vector
         J = robot.dynamics.frame_jacobian(q, sensor, "local")
-        v = np.linalg.pinv(J, rcond=1e-6) @ (gain * e)
+        v = dls_step(J, gain * e, 1e-6)           # resolved-rate control of the sensor pose
         a = (v - v_prev) / dt if k else np.zeros(robot.nv)
         acc = robot.dynamics.frame_acceleration(q, v, a, com, "local_world_aligned")[:3]
         rot = M.rotation
