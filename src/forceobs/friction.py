@@ -101,6 +101,16 @@ class CoulombViscous(FrictionModel):
         v = np.asarray(v, float)
         return self.Fc * self.sign(v) + self.Fv * v + self.F0
 
+    def dissipative(self) -> Callable[[np.ndarray], np.ndarray]:
+        """``v -> Fc s(v) + Fv v`` (no offset) with the parameters bound once: the same law as
+        :meth:`torque`, for the simulator's inner loop (no attribute lookups per call)."""
+        Fc, Fv = self.Fc.copy(), self.Fv.copy()
+        if self.velocity_scale > 0:
+            tanh, inv = np.tanh, np.full(len(Fc), 1.0 / self.velocity_scale)
+            return lambda v: Fc * tanh(v * inv) + Fv * v
+        sign = np.sign
+        return lambda v: Fc * sign(v) + Fv * v
+
     def regressor(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The columns of ``tau_f`` linear in Fc and Fv: ``(s(v), v)``, each shaped like ``v``."""
         v = np.asarray(v, float)
@@ -187,7 +197,8 @@ def friction_from_dict(data: dict[str, Any], joint_names: Sequence[str] | None =
 
 def load_friction(spec: str | Path | dict | FrictionModel | None, robot: Robot
                   ) -> FrictionModel | None:
-    """Friction for ``robot`` from a preset name, a JSON path, a dictionary or a model.
+    """Friction for ``robot`` from a preset name, a JSON path, a dictionary or a model;
+    ``"robot"`` is the robot's own friction (its preset, or ``None``).
 
     Raises:
         InvalidParameter: Neither a preset nor an existing JSON file; lists the presets.
@@ -195,6 +206,8 @@ def load_friction(spec: str | Path | dict | FrictionModel | None, robot: Robot
     """
     if spec is None or isinstance(spec, FrictionModel):
         return spec
+    if isinstance(spec, str) and spec == "robot":
+        return robot.friction
     if isinstance(spec, dict):
         return friction_from_dict(spec, robot.dof_names)
     key = str(spec)

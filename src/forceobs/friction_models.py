@@ -98,9 +98,13 @@ class TanhFriction(PerJointModel):
     def __post_init__(self) -> None:
         self._check()
 
+    @staticmethod
+    def law(v: Any, Fc: Any, Fv: Any, vs: Any, F0: Any, xp: Any = np) -> Any:
+        """The shape on numbers or symbols (``xp``: numpy, or :data:`CASADI_MATH`)."""
+        return Fc * xp.tanh(v / vs) + Fv * v + F0
+
     def torque(self, v: np.ndarray) -> np.ndarray:
-        v = np.asarray(v, float)
-        return self.Fc * np.tanh(v / self.vs) + self.Fv * v + self.F0
+        return self.law(np.asarray(v, float), self.Fc, self.Fv, self.vs, self.F0)
 
 
 @dataclass
@@ -142,11 +146,17 @@ class StribeckFriction(PerJointModel):
         if not (np.isfinite(self.velocity_scale) and self.velocity_scale >= 0):
             raise InvalidParameter("velocity_scale", self.velocity_scale, "must be >= 0 rad/s")
 
+    @staticmethod
+    def law(v: Any, Fc: Any, Fs: Any, vs: Any, Fv: Any, F0: Any, delta: float = 2.0,
+            velocity_scale: float = 0.0, xp: Any = np) -> Any:
+        """The shape on numbers or symbols (``xp``: numpy, or :data:`CASADI_MATH`)."""
+        s = xp.tanh(v / velocity_scale) if velocity_scale > 0 else xp.sign(v)
+        level = Fc + (Fs - Fc) * xp.exp(-xp.abs(v / vs) ** delta)
+        return level * s + Fv * v + F0
+
     def torque(self, v: np.ndarray) -> np.ndarray:
-        v = np.asarray(v, float)
-        s = np.tanh(v / self.velocity_scale) if self.velocity_scale > 0 else np.sign(v)
-        level = self.Fc + (self.Fs - self.Fc) * np.exp(-np.abs(v / self.vs) ** self.delta)
-        return level * s + self.Fv * v + self.F0
+        return self.law(np.asarray(v, float), self.Fc, self.Fs, self.vs, self.Fv, self.F0,
+                        self.delta, self.velocity_scale)
 
 
 @dataclass
@@ -174,19 +184,37 @@ class GazSigmoid(PerJointModel):
     def __post_init__(self) -> None:
         self._check()
 
+    @staticmethod
+    def law(v: Any, phi1: Any, phi2: Any, phi3: Any, xp: Any = np) -> Any:
+        """The shape on numbers or symbols; the logistic function as ``(1 + tanh(x / 2)) / 2``
+        (no overflow for large ``phi2 v``)."""
+        def sig(x: Any) -> Any:
+            return 0.5 * (1.0 + xp.tanh(0.5 * x))
+        return phi1 * (sig(phi2 * (v + phi3)) - sig(phi2 * phi3))
+
     def torque(self, v: np.ndarray) -> np.ndarray:
-        v = np.asarray(v, float)
-        return gaz_curve(v, self.phi1, self.phi2, self.phi3)
-
-
-def _sigmoid(x: np.ndarray) -> np.ndarray:
-    """``1 / (1 + exp(-x))`` without overflow warnings."""
-    return 0.5 * (1.0 + np.tanh(0.5 * np.asarray(x, float)))
+        return self.law(np.asarray(v, float), self.phi1, self.phi2, self.phi3)
 
 
 def gaz_curve(v: np.ndarray, phi1: np.ndarray, phi2: np.ndarray, phi3: np.ndarray) -> np.ndarray:
     """Gaz et al. 2019 friction torque in N m for velocities ``v`` in rad/s (broadcasting)."""
-    return phi1 * (_sigmoid(phi2 * (v + phi3)) - _sigmoid(phi2 * phi3))
+    return GazSigmoid.law(np.asarray(v, float), phi1, phi2, phi3)
+
+
+class _CasadiMath:
+    """The four functions the friction laws use, on CasADi symbols (imported on first use)."""
+
+    def __getattr__(self, name: str) -> Any:
+        import casadi as cs
+
+        return {"tanh": cs.tanh, "exp": cs.exp, "sign": cs.sign, "abs": cs.fabs}[name]
+
+
+#: ``xp`` for the ``law`` functions on CasADi symbols (the nonlinear identifier).
+CASADI_MATH = _CasadiMath()
+
+#: The nonlinear shapes by ``kind``.
+SHAPE_MODELS: dict[str, type[PerJointModel]] = {}
 
 
 def fit_coulomb_viscous(model: FrictionModel, v_max: np.ndarray, *, v_min: float = 0.0,
@@ -276,6 +304,8 @@ def ur10e_dynamic_calibration(robot: Robot | None = None) -> CoulombViscous:
     d = UR10E_DYNAMIC_CALIBRATION
     return CoulombViscous(names, np.array(d["Fc"]), np.array(d["Fv"]), np.array(d["F0"]))
 
+
+SHAPE_MODELS.update(tanh=TanhFriction, stribeck=StribeckFriction, gaz=GazSigmoid)
 
 PRESETS.setdefault("panda-gaz2019", panda_gaz2019)
 PRESETS.setdefault("panda", panda_coulomb_viscous)

@@ -38,17 +38,11 @@ SHAPES = {
 
 
 def _expression(model: str, x, v):  # noqa: ANN001, ANN202  (casadi symbols)
-    import casadi as cs
+    """The shape of ``model`` on symbols: the friction class's own law, evaluated by CasADi."""
+    from ..friction_models import CASADI_MATH, SHAPE_MODELS
 
-    if model == "tanh":
-        Fc, Fv, vs, F0 = (x[i] for i in range(4))
-        return Fc * cs.tanh(v / vs) + Fv * v + F0
-    if model == "stribeck":
-        Fc, Fs, vs, Fv, F0 = (x[i] for i in range(5))
-        return (Fc + (Fs - Fc) * cs.exp(-(v / vs) ** 2)) * cs.sign(v) + Fv * v + F0
-    phi1, phi2, phi3 = (x[i] for i in range(3))
-    sig = lambda z: 0.5 * (1 + cs.tanh(0.5 * z))  # noqa: E731
-    return phi1 * (sig(phi2 * (v + phi3)) - sig(phi2 * phi3))
+    params = [x[i] for i in range(len(SHAPES[model]["params"]))]
+    return SHAPE_MODELS[model].law(v, *params, xp=CASADI_MATH)
 
 
 def _start(model: str, v: np.ndarray, y: np.ndarray) -> np.ndarray:

@@ -45,8 +45,6 @@ FrictionSpec = FrictionModel | str | Path | dict | None
 
 def resolve_friction(robot: Robot, friction: FrictionSpec) -> FrictionModel | None:
     """The friction model an observer compensates: ``"robot"`` means the robot's preset."""
-    if isinstance(friction, str) and friction == "robot":
-        return robot.friction
     return load_friction(friction, robot)
 
 

@@ -63,16 +63,13 @@ class Plant:
         self._fric = None if friction is None else friction.torque
         if isinstance(friction, CoulombViscous):
             Fc, Fv, self.offset = friction.Fc.copy(), friction.Fv.copy(), friction.F0.copy()
-            if friction.velocity_scale > 0:
-                tanh, inv = np.tanh, np.full(len(Fc), 1.0 / friction.velocity_scale)
-                self._fric = lambda v: Fc * tanh(v * inv) + Fv * v
-            else:
-                self._fric = lambda v: Fv * v
+            self._fric = friction.dissipative()
+            if friction.velocity_scale == 0 and (Fc > 0).any():
+                # exact sign: the Coulomb part is a set-valued stick/slip force solved per step
+                # (_coulomb_step); only the viscous part stays explicit
+                self._fric = friction.scaled(fc=0.0).dissipative()
                 self.sticky = Fc > 0
-                if self.sticky.any():
-                    self.coulomb, self.viscous = Fc, Fv
-                else:
-                    self._fric = lambda v: Fc * np.sign(v) + Fv * v
+                self.coulomb, self.viscous = Fc, Fv
         self.force = self._zero3
         self.in_contact = False
         self.stick_steps = 0

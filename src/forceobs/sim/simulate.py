@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InvalidParameter
-from ..friction import FrictionModel, load_friction
+from ..friction import load_friction
 from ..log import JointLog
 from ..robot import ROBOTS
 from .contact import Table, rotation_about_z
@@ -48,13 +48,6 @@ class SimResult:
     ideal_residual: dict[float, np.ndarray] = field(default_factory=dict)
     stick_steps: int = 0
     friction_impulse: np.ndarray | None = None
-
-
-def resolve_friction(spec: Any, robot) -> FrictionModel | None:  # noqa: ANN001
-    """``"robot"`` -> the robot's preset; otherwise :func:`forceobs.friction.load_friction`."""
-    if isinstance(spec, str) and spec == "robot":
-        return robot.friction
-    return load_friction(spec, robot)
 
 
 def default_table(robot, frame: str | int | None = None) -> Table:  # noqa: ANN001
@@ -191,7 +184,7 @@ def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub
          record_friction: bool = False) -> SimResult:
     if integrator not in INTEGRATORS:
         raise InvalidParameter("integrator", integrator, f"use one of {', '.join(INTEGRATORS)}")
-    fr = resolve_friction(friction, robot)
+    fr = load_friction(friction, robot)
     noise_model: Noise | None = parse_noise(noise)
     plant = Plant(robot, fid, table, fr)
     ctrl = ComputedTorque(robot.model, fr, bandwidth=bandwidth)
