@@ -14,7 +14,8 @@ import csv
 import html
 import json
 import math
-import os
+import multiprocessing as mp
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -346,19 +347,23 @@ def plot_mape(result: SweepResult, parameter: str, path: Path) -> None:
     _save(fig, path)
 
 
-def figure_jobs(result: SweepResult) -> list[tuple[str, str, tuple, float]]:
-    """``(file name, function name, extra args, cost)`` of every figure of the report."""
-    jobs: list[tuple[str, str, tuple, float]] = [("fig_4_10_estimate.png", "plot_estimate", (),
-                                                  1.0)]
+#: A figure of the report: file name, drawing function ``f(result, *extra, path)``, extra
+#: arguments, relative cost (the costly ones are started first).
+FigureJob = tuple[str, Callable[..., None], tuple, float]
+
+
+def figure_jobs(result: SweepResult) -> list[FigureJob]:
+    """Every figure of the report."""
+    jobs: list[FigureJob] = [("fig_4_10_estimate.png", plot_estimate, (), 1.0)]
     for p in result.settings.parameters:
         if p in ("coulomb", "viscous"):
-            jobs.append((f"fig_4_12_{p}_residual.png", "plot_residual_error", (p,), 1.0))
+            jobs.append((f"fig_4_12_{p}_residual.png", plot_residual_error, (p,), 1.0))
         jobs += [
-            (f"fig_4_15_{p}_all.png", "plot_all_targets", (p, "all"), 1.0),
-            (f"fig_4_17_{p}_one.png", "plot_all_targets", (p, "one"), 1.0),
-            (f"fig_4_19_{p}_error.png", "plot_error_vs_uncertainty", (p,), 1.0),
-            (f"fig_4_21_{p}_sensitivity.png", "plot_sensitivity", (p,), 0.6),
-            (f"fig_4_23_{p}_mape.png", "plot_mape", (p,), 0.6),
+            (f"fig_4_15_{p}_all.png", plot_all_targets, (p, "all"), 1.0),
+            (f"fig_4_17_{p}_one.png", plot_all_targets, (p, "one"), 1.0),
+            (f"fig_4_19_{p}_error.png", plot_error_vs_uncertainty, (p,), 1.0),
+            (f"fig_4_21_{p}_sensitivity.png", plot_sensitivity, (p,), 0.6),
+            (f"fig_4_23_{p}_mape.png", plot_mape, (p,), 0.6),
         ]
     return jobs
 
@@ -380,28 +385,24 @@ def view_job(result: SweepResult, path: Path) -> None:
         note.write_text(f"{type(exc).__name__}: {exc}")
 
 
-def _render(result: SweepResult, jobs: list[tuple[str, str, tuple, float]], folder: str) -> None:
-    for name, func, extra, _ in jobs:
-        globals()[func](result, *extra, Path(folder) / name)
+_WORKER_RESULT: list[SweepResult] = []
 
 
-def _split(jobs: list[tuple[str, str, tuple, float]], n: int) -> list[list]:
-    """Greedy split by cost into ``n`` chunks (the biggest jobs first)."""
-    chunks: list[list] = [[] for _ in range(n)]
-    load = [0.0] * n
-    for job in sorted(jobs, key=lambda j: -j[3]):
-        k = int(np.argmin(load))
-        chunks[k].append(job)
-        load[k] += job[3]
-    return chunks
+def _hold(result: SweepResult) -> None:
+    """Pool initializer: the forked worker keeps the result it inherited (never pickled)."""
+    _WORKER_RESULT[:] = [result]
+
+
+def _draw(func: Callable[..., None], extra: tuple, path: Path) -> None:
+    func(_WORKER_RESULT[0], *extra, path)
 
 
 def render_figures(result: SweepResult, folder: Path, *, processes: int = 1,
                    run_html: bool = False) -> tuple[list[str], str | None]:
     """Draw every figure (and the run's browser page) into ``folder``.
 
-    With ``processes > 1`` the work is split over forked workers. Returns the figure names and
-    the page's name (``None`` when skipped; the reason goes to ``result.notes``).
+    With ``processes > 1`` the figures are drawn by a pool of forked workers. Returns the figure
+    names and the page's name (``None`` when skipped; the reason goes to ``result.notes``).
     """
     jobs = figure_jobs(result) if plots_available() else []
     if not jobs:
@@ -410,27 +411,21 @@ def render_figures(result: SweepResult, folder: Path, *, processes: int = 1,
     page = None
     if run_html and result.trajectories:
         page = f"run_{next(iter(result.trajectories))}.html"
-        jobs.append((page, "view_job", (), 1.6))
-    if processes > 1 and len(jobs) > 2 and hasattr(os, "fork"):
-        import multiprocessing as mp
+        jobs.append((page, view_job, (), 1.6))
+    fork = "fork" in mp.get_all_start_methods()
+    if processes > 1 and len(jobs) > 2 and fork:
+        from concurrent.futures import ProcessPoolExecutor
 
-        ctx = mp.get_context("fork")
-        chunks = _split(jobs, processes)
-        procs = [ctx.Process(target=_render, args=(result, ch, str(folder)))
-                 for ch in chunks[1:] if ch]
-        for p in procs:
-            p.start()
-        try:
-            _render(result, chunks[0], str(folder))
-        finally:
-            for p in procs:
-                p.join()
-        bad = [p.exitcode for p in procs if p.exitcode != 0]
-        if bad:
-            raise RuntimeError(f"figure worker failed with exit code {bad[0]}")
+        with ProcessPoolExecutor(max_workers=processes, mp_context=mp.get_context("fork"),
+                                 initializer=_hold, initargs=(result,)) as pool:
+            done = [pool.submit(_draw, func, extra, Path(folder) / name)
+                    for name, func, extra, _ in sorted(jobs, key=lambda j: -j[3])]
+            for future in done:
+                future.result()                   # a worker's error is raised here
     else:
-        _render(result, jobs, str(folder))
-    names = [j[0] for j in jobs if j[1] != "view_job"]
+        for name, func, extra, _ in jobs:
+            func(result, *extra, Path(folder) / name)
+    names = [j[0] for j in jobs if j[1] is not view_job]
     if page is not None:
         skipped = (Path(folder) / page).with_suffix(".skipped")
         if skipped.is_file():
