@@ -7,7 +7,7 @@ the true contact wrench, ``tau_ext``, contact flag and task phase.
 from __future__ import annotations
 
 from ..kinematics import solve_ik
-from .contact import Table, rotation_about_z
+from .contact import Table
 from .control import ComputedTorque
 from .ik import plan_reference
 from .integrate import INTEGRATORS, Plant
@@ -34,7 +34,6 @@ __all__ = [
     "parse_noise",
     "plan_reference",
     "robot_setup",
-    "rotation_about_z",
     "run_simulation",
     "simulate",
     "simulate_reference",

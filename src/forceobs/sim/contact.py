@@ -156,9 +156,3 @@ class Table:
         known = {k: data[k] for k in ("origin", "rotation", "size", "stiffness", "exponent",
                                       "damping", "mu_s", "mu_k", "slip_velocity") if k in data}
         return cls(**known)
-
-
-def rotation_about_z(angle: float) -> np.ndarray:
-    """Rotation matrix about the world z-axis by ``angle`` rad."""
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ForceobsError, InvalidParameter
-from .contact import Table, rotation_about_z
+from .contact import Table
 from .trajectory import SETUPS, BuiltinSetup
 
 _CACHE: dict[tuple, BuiltinSetup] = {}
@@ -67,7 +67,7 @@ def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
     reach = max(reach, float(np.linalg.norm(tool_mid - base)), 1e-3)
     heading = tool_mid[:2] - base[:2]
     yaw = float(np.arctan2(heading[1], heading[0])) if np.linalg.norm(heading) > 1e-6 else 0.0
-    R_yaw = rotation_about_z(yaw)
+    R_yaw = pin.rpy.rpyToMatrix(0.0, 0.0, yaw)
     s = min(0.10, 0.12 * reach)
     height = min(0.10, 0.15 * reach)
     down = np.diag([1.0, -1.0, -1.0]) if robot.nv >= 6 else None
@@ -82,7 +82,7 @@ def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
             pts = [table.to_world([0, 0, height])]
             for c in corners:
                 pts += [table.to_world([c[0], c[1], height]), table.to_world([c[0], c[1], 0.0])]
-            rot = None if down is None else R_yaw @ rotation_about_z(psi) @ down
+            rot = None if down is None else R_yaw @ pin.rpy.rpyToMatrix(0.0, 0.0, psi) @ down
             try:
                 Q = solve_ik(robot, fid, np.array(pts), rot, q_mid, q_mid, max_iter=300)
             except ForceobsError:

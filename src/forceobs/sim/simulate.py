@@ -15,12 +15,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from ..errors import InvalidParameter
 from ..friction import load_friction
 from ..log import JointLog
 from ..robot import ROBOTS
-from .contact import Table, rotation_about_z
+from .contact import Table
 from .control import ComputedTorque
 from .ik import plan_reference
 from .integrate import INTEGRATORS, Plant
@@ -55,7 +56,7 @@ def default_table(robot, frame: str | int | None = None) -> Table:  # noqa: ANN0
     from .setup import robot_setup
 
     setup = robot_setup(robot, frame)
-    return Table(origin=setup.table_origin, rotation=rotation_about_z(setup.table_yaw),
+    return Table(origin=setup.table_origin, rotation=pin.rpy.rpyToMatrix(0.0, 0.0, setup.table_yaw),
                  size=setup.table_size)
 
 

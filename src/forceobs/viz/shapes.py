@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import meshcat.geometry as mg
 import numpy as np
+import pinocchio as pin
 
 from .colors import rgb01
 
@@ -29,17 +30,12 @@ def material(color: int, opacity: float = 1.0) -> mg.MeshPhongMaterial:
 
 
 def rotation_y_to(direction: np.ndarray) -> np.ndarray:
-    """Rotation matrix (3, 3) that turns the local +Y axis onto ``direction`` (any length > 0)."""
+    """Rotation matrix (3, 3) that turns the local +Y axis onto ``direction`` (any length > 0):
+    the shortest such rotation (``pinocchio.Quaternion.FromTwoVectors``)."""
     d = np.asarray(direction, float)
-    n = np.linalg.norm(d)
-    if n < 1e-12:
+    if np.linalg.norm(d) < 1e-12:
         return np.eye(3)
-    y = d / n
-    helper = np.array([1.0, 0.0, 0.0]) if abs(y[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
-    x = np.cross(y, helper)
-    x /= np.linalg.norm(x)
-    z = np.cross(x, y)
-    return np.column_stack([x, y, z])
+    return pin.Quaternion.FromTwoVectors(np.array([0.0, 1.0, 0.0]), d).matrix()
 
 
 def homogeneous(rotation: np.ndarray | None = None, translation: np.ndarray | None = None,
