@@ -16,7 +16,8 @@ def tilted_table() -> Table:
     # normal tilted 0.3 rad about world x, yawed 0.5 rad: nothing is axis-aligned
     c, s = math.cos(0.3), math.sin(0.3)
     Rx = np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-    return Table(origin=[0.4, -0.1, 0.2], rotation=pin.rpy.rpyToMatrix(0.0, 0.0, 0.5) @ Rx, size=(0.5, 0.3),
+    Rz = pin.rpy.rpyToMatrix(0.0, 0.0, 0.5)
+    return Table(origin=[0.4, -0.1, 0.2], rotation=Rz @ Rx, size=(0.5, 0.3),
                  stiffness=2e5, exponent=1.5, damping=1e5, mu_s=0.4, mu_k=0.3,
                  slip_velocity=1e-3)
 
