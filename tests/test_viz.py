@@ -16,8 +16,8 @@ import forceobs
 from forceobs.cli import main
 from forceobs.viz import PortInUse, View, save_run_html, start_server
 from forceobs.viz.animation import sample_times
+from forceobs.viz.overlays import nice_step
 from forceobs.viz.shapes import arrow_pose, homogeneous, rotation_y_to
-from forceobs.viz.view import nice_step
 
 
 def _decoded(view: View) -> list[dict]:

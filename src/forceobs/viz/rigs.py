@@ -62,7 +62,7 @@ def _frame_positions(robot: Robot, q: np.ndarray, names: list[str]) -> np.ndarra
 
 
 def _scale(force: np.ndarray, length: float) -> tuple[float, float]:
-    from .view import nice_step
+    from .overlays import nice_step
 
     per_dm = nice_step(max(float(np.linalg.norm(force)), 1e-9) * 0.1 / length)
     return 0.1 / per_dm, per_dm

@@ -21,32 +21,17 @@ from ..files import write_text_atomic
 from ..log import JointLog
 from ..robot import Robot, load_robot
 from . import colors, shapes
-from .animation import SceneAnimation, SetSceneAnimation, sample_times
 from .errors import ViewerError
 from .estimate import EstimateTrack, as_estimate, resample
-from .page import LEGEND_PATH, legend_html, static_page
+from .keyframes import ROOT, Keyframes
+from .overlays import Overlays
+from .page import static_page
 from .recorder import SceneRecorder, ZmqLink
 from .server import ViewerServer, start_server
 
-ROOT = "/meshcat"
 ROBOT_NODE = "robot"
 TRAIL_CHUNKS = 60
 MAX_TRAIL_POINTS = 3000
-ARROW_TARGET = 0.25  # m: length of the largest force arrow
-RESIDUAL_TARGET = 0.15  # m: length of the largest residual arrow
-RESIDUAL_OFFSET = 0.08  # m: residual arrows start this far along the joint axis
-CAMERA_DIRECTION = np.array([0.45, -1.0, 0.5])  # eye offset direction from the scene centre
-
-
-def nice_step(x: float) -> float:
-    """The 1-2-5 number closest above ``x`` (legend units)."""
-    if x <= 0 or not math.isfinite(x):
-        return 1.0
-    e = math.floor(math.log10(x))
-    for m in (1.0, 2.0, 5.0, 10.0):
-        if m * 10**e >= x * 0.999:
-            return m * 10**e
-    return 10.0 ** (e + 1)
 
 
 def load_visuals(vis: meshcat.Visualizer, robot: Robot, node: str) -> Any:
@@ -61,7 +46,7 @@ def load_visuals(vis: meshcat.Visualizer, robot: Robot, node: str) -> Any:
     return viz
 
 
-class View:
+class View(Overlays, Keyframes):
     """A Meshcat scene of one robot run, usable from scripts and notebooks.
 
     Args:
@@ -255,206 +240,6 @@ class View:
             for j in range(self.robot.nv):
                 shapes.set_arrow(self.vis[f"residual/j{j}"], colors.RESIDUAL, radius=0.005)
         self.show_sample(self._default_sample())
-
-    # ------------------------------------------------------------------ scales, legend
-    def _force_scale(self) -> tuple[float, float]:
-        """(m per N, N per legend bar of 0.1 m) so the largest arrow is about ARROW_TARGET."""
-        peaks = [1e-9]
-        if self.log is not None and self.log.wrench is not None:
-            peaks.append(float(np.linalg.norm(self.log.wrench[:, :3], axis=1).max()))
-        if self._est_force is not None:
-            peaks.append(float(np.percentile(np.linalg.norm(self._est_force, axis=1), 99.5)))
-        newton_per_dm = nice_step(max(peaks) * 0.1 / ARROW_TARGET)
-        return 0.1 / newton_per_dm, newton_per_dm
-
-    def _residual_scale(self) -> tuple[float, float]:
-        assert self._est_residual is not None
-        peak = float(np.abs(self._est_residual).max()) or 1e-9
-        nm_per_dm = nice_step(peak * 0.1 / RESIDUAL_TARGET)
-        return 0.1 / nm_per_dm, nm_per_dm
-
-    def _legend(self, speed: float | None = None) -> None:
-        rows: list[tuple[int | None, str]] = []
-        if self._chunks:
-            rows += [(colors.FREE, "tool trail, free air"),
-                     (colors.CONTACT, "tool trail, in contact")]
-        _, n_per = self._force_scale()
-        if self.log is not None and self.log.wrench is not None:
-            rows.append((colors.TRUE_FORCE, "true contact force (log)"))
-        if self._est_force is not None:
-            rows.append((colors.ESTIMATE, "estimated contact force"))
-            err = self.force_error()
-            if err is not None:
-                rows.append((None, f"RMS force error in contact: {err:.3g} N"))
-        if len(rows) > 2 or self._est_force is not None:
-            rows.append((None, f"force arrows: 0.1 m = {n_per:g} N"))
-        if self._est_residual is not None:
-            _, nm = self._residual_scale()
-            rows.append((colors.RESIDUAL, f"residual per joint axis: 0.1 m = {nm:g} N m"))
-        rows += self._extra_rows
-        if speed is not None:
-            rows.append((None, "playback: real speed" if speed == 1 else f"playback: {speed:g}x"))
-        title = self.title
-        if self.frame:
-            title += f" (frame {self.frame})"
-        self.vis[LEGEND_PATH].set_property("html", legend_html(rows, title))
-
-    def force_error(self) -> float | None:
-        """RMS of ``|F_est - F_true|`` in N over the samples in contact (``None`` without both)."""
-        if self._est_force is None or self.log is None or self.log.wrench is None:
-            return None
-        sel = self._contact if self._contact.any() else np.ones(len(self._contact), bool)
-        diff = self._est_force[sel] - self.log.wrench[sel, :3]
-        return float(np.sqrt(np.mean(np.sum(diff**2, axis=1))))
-
-    def add_legend_row(self, text: str, color: int | None = None) -> None:
-        """Add a line to the legend box (rig scenes use it for their states)."""
-        self._extra_rows.append((color, text))
-        self._legend()
-
-    # ------------------------------------------------------------------ poses
-    def _arrow_keys(self, k: int) -> dict[str, shapes.ArrowPose]:
-        """Arrow poses at log sample ``k`` by scene path (relative to ROOT)."""
-        assert self.log is not None and self._tool is not None
-        m_per_n, _ = self._force_scale()
-        origin = self._tool[k]
-        out: dict[str, shapes.ArrowPose] = {}
-        if self.log.wrench is not None:
-            out["forces/true"] = shapes.arrow_pose(origin, self.log.wrench[k, :3] * m_per_n)
-        if self._est_force is not None:
-            out["forces/estimate"] = shapes.arrow_pose(self._est_origin[k],
-                                                       self._est_force[k] * m_per_n)
-        if self._est_residual is not None:
-            out.update(self._residual_keys(k))
-        return out
-
-    def _residual_keys(self, k: int) -> dict[str, shapes.ArrowPose]:
-        assert self.robot is not None and self.log is not None and self._est_residual is not None
-        model = self.robot.model
-        data = self._viz.data
-        pin.computeJointJacobians(model, data, self.log.q[k])
-        m_per, _ = self._residual_scale()
-        out = {}
-        for jid in range(1, model.njoints):
-            joint = model.joints[jid]
-            if joint.nv != 1:
-                continue
-            col = pin.getJointJacobian(model, data, jid, pin.LOCAL_WORLD_ALIGNED)[:, joint.idx_v]
-            axis = col[3:] if np.linalg.norm(col[3:]) > 1e-9 else col[:3]
-            r = self._est_residual[k, joint.idx_v]
-            # start just outside the link (arrows along the axis would hide inside it)
-            start = data.oMi[jid].translation + axis * np.sign(r) * RESIDUAL_OFFSET
-            out[f"residual/j{joint.idx_v}"] = shapes.arrow_pose(start, axis * r * m_per)
-        return out
-
-    def show_sample(self, k: int) -> None:
-        """Show log sample ``k`` as a still: robot, tool marker and arrows."""
-        if self.log is None or self._tool is None:
-            raise ViewerError("show_log(log) first")
-        k = int(np.clip(k, 0, len(self.log.t) - 1))
-        self.display(self.log.q[k])
-        self.vis["tool"].set_transform(shapes.homogeneous(None, self._tool[k]))
-        for path, p in self._arrow_keys(k).items():
-            node = self.vis[path]
-            node.set_transform(p.group)
-            node["shaft"].set_transform(shapes.homogeneous(None, p.shaft_position, p.shaft_scale))
-            node["head"].set_transform(shapes.homogeneous(None, p.head_position, p.head_scale))
-        self._legend()
-
-    def _frame_camera(self) -> None:
-        """Centre the content on the orbit target and put the camera at a distance that fits."""
-        assert self._tool is not None
-        pts = [self._tool, np.zeros((1, 3))]
-        tab = self.log.settings.get("table") if self.log is not None else None
-        if tab:
-            try:
-                o = np.asarray(tab["origin"], float)
-                R = np.asarray(tab["rotation"], float).reshape(3, 3)
-                lx, ly = np.asarray(tab["size"], float)
-                pts.append(np.array([o + R @ [sx * lx / 2, sy * ly / 2, 0]
-                                     for sx in (-1, 1) for sy in (-1, 1)]))
-            except (KeyError, ValueError, TypeError):
-                pass
-        self.frame_points(np.vstack(pts))
-
-    def frame_points(self, points: np.ndarray, margin: float = 1.15) -> None:
-        """Point the camera at the box around ``points`` (m, world)."""
-        P = np.asarray(points, float).reshape(-1, 3)
-        lo, hi = P.min(axis=0), P.max(axis=0)
-        c = (lo + hi) / 2
-        c[2] = max(c[2], 0.3 * hi[2])
-        radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.3)
-        dist = margin * radius / math.tan(math.radians(75 / 2)) + radius * 0.6
-        shift = shapes.homogeneous(None, -c)
-        self.vis[ROOT].set_transform(shift)
-        self.vis["/Axes"].set_property("visible", False)
-        # Meshcat's own grid does not follow the shift: draw a floor grid in the content instead
-        self.vis["/Grid"].set_property("visible", False)
-        reach = max(abs(lo[0]), abs(hi[0]), abs(lo[1]), abs(hi[1]))
-        half = max(1.0, math.ceil(reach * 1.5 * 2) / 2)  # m, a whole half-metre
-        ticks = np.arange(-half, half + 1e-9, 0.1)
-        zero, edge = np.zeros_like(ticks), np.full_like(ticks, half)
-        starts = np.vstack([np.column_stack([ticks, -edge, zero]),
-                            np.column_stack([-edge, ticks, zero])])
-        ends = np.vstack([np.column_stack([ticks, edge, zero]),
-                          np.column_stack([edge, ticks, zero])])
-        self.vis["floor"].set_object(shapes.segments(starts, ends, 0xB0B0B0))
-        d = CAMERA_DIRECTION / np.linalg.norm(CAMERA_DIRECTION) * dist
-        # the camera sits in Meshcat's Y-up "rotated" frame: (x, y, z)_world -> (x, z, -y)
-        self.vis["/Cameras/default/rotated/<object>"].set_property(
-            "position", [float(d[0]), float(d[2]), float(-d[1])])
-
-    # ------------------------------------------------------------------ animation
-    def animate(self, speed: float = 1.0, fps: float = 30.0, *, play: bool = True,
-                repetitions: int = 1, max_frames: int = 1500) -> SceneAnimation:
-        """Load the whole run as a Meshcat animation (play, pause, scrub, time scale in the page).
-
-        Args:
-            speed: Playback speed; 1 is real time, 0.25 four times slower.
-            fps: Animation frames per second (fewer frames when ``max_frames`` would be exceeded).
-            play: Start playing when the page loads.
-            repetitions: How many times to play.
-            max_frames: Cap on frames (keeps the HTML small).
-
-        Returns:
-            The keyframes that were sent.
-        """
-        if self.log is None or self._tool is None or self.robot is None:
-            raise ViewerError("show_log(log) must come before animate")
-        if not speed > 0 or not math.isfinite(speed):
-            from ..errors import InvalidParameter
-
-            raise InvalidParameter("speed", speed, "must be > 0 (1 = real time, 0.5 = half speed)")
-        if not fps > 0 or not math.isfinite(fps):
-            from ..errors import InvalidParameter
-
-            raise InvalidParameter("fps", fps, "must be a finite number > 0 (30 is smooth)")
-        idx, fps = sample_times(self.log.t, fps, speed, max_frames)
-        anim = SceneAnimation(fps)
-        model, viz = self.robot.model, self._viz
-        vpaths = self._visual_paths()
-        for f, k in enumerate(idx):
-            pin.forwardKinematics(model, viz.data, self.log.q[k])
-            pin.updateGeometryPlacements(model, viz.data, viz.visual_model, viz.visual_data)
-            for path, gid in vpaths:
-                anim.set_pose(path, f, viz.visual_data.oMg[gid].homogeneous)
-            anim.set_value(f"{ROOT}/tool", f, "position", "vector3", self._tool[k])
-            for rel, p in self._arrow_keys(k).items():
-                base = f"{ROOT}/{rel}"
-                anim.set_pose(base, f, p.group)
-                anim.set_value(f"{base}/shaft", f, "position", "vector3", p.shaft_position)
-                anim.set_scale(f"{base}/shaft", f, p.shaft_scale)
-                anim.set_value(f"{base}/head", f, "position", "vector3", p.head_position)
-                anim.set_scale(f"{base}/head", f, p.head_scale)
-        for c, start in enumerate(self._chunks):
-            path = f"{ROOT}/trail/c{c:03d}"
-            first = int(np.searchsorted(idx, start))
-            anim.set_visible(path, 0, first == 0)
-            if 0 < first < len(idx):
-                anim.set_visible(path, first, True)
-        self.recorder.send(SetSceneAnimation(anim, play=play, repetitions=repetitions))
-        self._legend(speed)
-        return anim
 
     # ------------------------------------------------------------------ output
     def static_html(self) -> str:
