@@ -99,7 +99,8 @@ class LogError(ForceobsError):
 
     Attributes:
         column: The column (array) at fault, or ``None``.
-        row: The first offending row, or ``None``.
+        row: The first offending row, or ``None``; for joint logs the 1-based data row (sample
+            index + 1, header lines not counted).
     """
 
     def __init__(self, message: str, *, column: str | None = None, row: int | None = None,

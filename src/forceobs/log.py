@@ -1,14 +1,26 @@
-"""Joint logs: the time series every observer reads and the simulator writes (DESIGN.md format).
+"""Joint logs: the time series every observer reads and the simulator writes (docs/logs.md).
 
-NPZ: arrays ``t (N,)``, ``q (N, nq)``, ``v (N, nv)``, ``tau (N, nv)``; optional ground truth
-``tau_ext (N, nv)``, ``wrench (N, 6)``, ``contact (N,)``, ``phase (N,)``; strings ``joint_names``,
-``frame`` and ``settings`` (JSON). CSV: header ``t,q_0..,v_0..,tau_0..`` (or with joint names,
-``q_panda_joint1``), extra columns ``tau_ext_*``, ``wrench_*``, ``contact``.
+Formats read by :func:`load_log`:
+
+- NPZ: arrays ``t (N,)``, ``q (N, nq)``, ``v (N, nv)``, ``tau (N, nv)``; optional ground truth
+  ``tau_ext (N, nv)``, ``wrench (N, 6)``, ``contact (N,)``, ``phase (N,)``; strings
+  ``joint_names``, ``frame`` and ``settings`` (JSON).
+- CSV with a header ``t,q_0..,v_0..,tau_0..`` (columns in the robot's order) or with joint names
+  (``q_panda_joint1``, ...: matched to the robot by name), extra columns ``tau_ext_*``,
+  ``wrench_*``, ``contact``, ``phase``.
+- Header-less vendor CSVs through a column map (:mod:`forceobs.columns`, ``columns=``).
+- ROS 2 bags (a bag folder, ``.db3`` or ``.mcap``) with ``sensor_msgs/msg/JointState``
+  (:mod:`forceobs.bags`, ``topic=``).
+
+Logs come as they are recorded: exact repeats of a time stamp are dropped on loading (the first
+sample kept, the count in :attr:`JointLog.source`); time that goes back is an error naming the
+1-based data row. Joint names, when the log has them, are matched to the robot's by name.
 """
 
 from __future__ import annotations
 
 import csv
+import difflib
 import json
 import warnings
 from dataclasses import dataclass, field
@@ -26,6 +38,9 @@ if TYPE_CHECKING:
 WRENCH_AXES = ("fx", "fy", "fz", "mx", "my", "mz")
 _OPTIONAL_2D = ("tau_ext", "wrench")
 _OPTIONAL_1D = ("contact", "phase")
+_SERIES = ("t", "q", "v", "tau") + _OPTIONAL_2D + _OPTIONAL_1D
+#: Suffixes read as bag folders / bag storage files.
+BAG_SUFFIXES = (".db3", ".mcap")
 
 
 @dataclass
@@ -33,7 +48,7 @@ class JointLog:
     """Measured joint signals of one run, with optional ground truth.
 
     Attributes:
-        t: Time in s, shape (N,), strictly increasing.
+        t: Time in s, shape (N,), strictly increasing (steps may be uneven).
         q: Joint positions (rad or m), shape (N, nq).
         v: Joint velocities (rad/s), shape (N, nv).
         tau: Joint torques in N m applied by the actuators, shape (N, nv). Sample ``k`` is the
@@ -43,9 +58,11 @@ class JointLog:
             shape (N, 6), or ``None``.
         contact: True contact flag, shape (N,), or ``None``.
         phase: Trajectory phase index per sample, shape (N,), or ``None``.
-        joint_names: Names of the velocity coordinates, or empty.
+        joint_names: Names of the velocity coordinates, or empty (columns in the robot's order).
         frame: Name of the contact frame of :attr:`wrench`, or empty.
         settings: What produced the log (robot, trajectory, parameters), JSON-serialisable.
+        source: How the log was read (file, format, column map, bag topic and time base, repeated
+            time stamps dropped, joints matched by name), JSON-serialisable; not saved.
     """
 
     t: np.ndarray
@@ -59,6 +76,7 @@ class JointLog:
     joint_names: list[str] = field(default_factory=list)
     frame: str = ""
     settings: dict[str, Any] = field(default_factory=dict)
+    source: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.t = np.asarray(self.t, float)
@@ -84,47 +102,44 @@ class JointLog:
         """Sample intervals in s, shape (N - 1,)."""
         return np.diff(self.t)
 
+    @property
+    def repeats_dropped(self) -> int:
+        """Samples dropped on loading because they repeated the time stamp before them."""
+        return int(self.source.get("repeats_dropped", 0))
+
     def validate(self, robot: Robot | None = None) -> None:
         """Check shapes, finiteness and time; against ``robot``'s nq/nv when given.
 
         Raises:
-            LogError: Names the column and the first offending row.
+            LogError: Names the column and the first offending row (1-based data row: sample
+                index + 1).
         """
-        t = self.t
-        if t.ndim != 1:
-            raise LogError(f"must be 1-D, got shape {t.shape}", column="t")
-        n = len(t)
-        if n < 2:
-            raise LogError(f"needs at least 2 samples, got {n}", column="t")
-        if not np.isfinite(t).all():
-            raise LogError("NaN or infinite time", column="t", row=int(np.argmax(~np.isfinite(t))))
-        bad = np.flatnonzero(np.diff(t) <= 0)
-        if bad.size:
-            raise LogError("time must strictly increase; sort or de-duplicate the samples",
-                           column="t", row=int(bad[0]) + 1)
-        widths = {"q": robot.nq if robot else None, "v": robot.nv if robot else None,
-                  "tau": robot.nv if robot else None, "tau_ext": robot.nv if robot else None,
-                  "wrench": 6}
-        for name, width in widths.items():
-            a = getattr(self, name)
-            if a is None:
-                continue
-            if a.ndim != 2 or a.shape[0] != n:
-                raise LogError(f"shape {a.shape} does not match {n} time samples", column=name)
-            if width is not None and a.shape[1] != width:
-                what = f"robot {robot.name!r}" if robot and name != "wrench" else "the format"
-                raise LogError(f"has {a.shape[1]} columns, {what} needs {width}", column=name)
-            finite = np.isfinite(a).all(axis=1)
-            if not finite.all():
-                raise LogError("NaN or infinite value; clean or drop those samples", column=name,
-                               row=int(np.argmax(~finite)))
-        if self.v.shape[1] != self.tau.shape[1]:
-            raise LogError(f"has {self.tau.shape[1]} columns but v has {self.v.shape[1]}",
-                           column="tau")
-        for name in _OPTIONAL_1D:
-            a = getattr(self, name)
-            if a is not None and a.shape != (n,):
-                raise LogError(f"shape {a.shape} does not match {n} time samples", column=name)
+        _check_arrays({k: getattr(self, k) for k in _SERIES}, robot, repeats_ok=False)
+        if self.joint_names and len(self.joint_names) != self.v.shape[1]:
+            raise LogError(f"{len(self.joint_names)} joint names for {self.v.shape[1]} columns "
+                           "of v; give one name per velocity coordinate", column="joint_names")
+
+    @classmethod
+    def without_repeats(cls, t: Any, q: Any, v: Any, tau: Any, **kw: Any) -> JointLog:
+        """Build a log from arrays whose time may repeat: exact repeats are dropped (first kept).
+
+        Takes the arguments of :class:`JointLog`; the counts go to ``source``
+        (``repeats_dropped``, ``repeats_differing``: repeats whose q, v or tau differ from the kept
+        sample).
+
+        Raises:
+            LogError: Time goes back, NaN, wrong shapes (rows of the arrays as given, 1-based).
+        """
+        arrays = {"t": t, "q": q, "v": v, "tau": tau}
+        arrays.update({k: kw.pop(k) for k in _OPTIONAL_2D + _OPTIONAL_1D if k in kw})
+        arrays = {k: None if a is None else np.asarray(a) for k, a in arrays.items()}
+        arrays = {k: np.atleast_2d(a) if k in ("q", "v", "tau") + _OPTIONAL_2D and a is not None
+                  else a for k, a in arrays.items()}
+        _check_arrays({k: arrays.get(k) for k in _SERIES}, None, repeats_ok=True)
+        arrays, info = drop_repeats(arrays)
+        source = dict(kw.pop("source", {}) or {})
+        source.update(info)
+        return cls(**arrays, **kw, source=source)
 
     def slice(self, start: int, stop: int) -> JointLog:
         """Samples ``start:stop`` as a new log (same settings)."""
@@ -132,7 +147,65 @@ class JointLog:
         pick = lambda a: None if a is None else a[sl]  # noqa: E731
         return JointLog(self.t[sl], self.q[sl], self.v[sl], self.tau[sl], pick(self.tau_ext),
                         pick(self.wrench), pick(self.contact), pick(self.phase),
-                        list(self.joint_names), self.frame, dict(self.settings))
+                        list(self.joint_names), self.frame, dict(self.settings),
+                        dict(self.source))
+
+    def for_robot(self, robot: Robot) -> JointLog:
+        """This log with its joint columns in ``robot``'s order, checked against the robot.
+
+        A log with joint names is matched by name (any column order; joints the robot locks,
+        such as gripper fingers, are left out and listed in ``source['ignored_joints']``). A log
+        without names must have the robot's number of joints, in its order.
+
+        Raises:
+            LogError: A joint name the robot does not have (with the closest of its joints), a
+                robot joint the log lacks, or another number of joints (both counts named).
+        """
+        dof = robot.dof_names
+        names = self.joint_names
+        source = dict(self.source)
+        if not names:
+            _check_counts(self, robot)
+            self.validate(robot)
+            source["joints"] = "column order (the log names no joints)"
+            out = self._replace(joint_names=list(dof), source=source)
+            return out
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise LogError(f"joint names {dup} appear more than once; each joint needs one column",
+                           column="joint_names")
+        locked = set(getattr(robot, "locked", ()))
+        unknown = [n for n in names if n not in dof and n not in locked]
+        missing = [n for n in dof if n not in names]
+        if unknown or missing:
+            raise LogError(_mismatch_message(robot, names, unknown, missing),
+                           column="joint_names")
+        idx = [names.index(n) for n in dof]
+        ignored = [n for n in names if n not in dof]
+        reorder = lambda a: None if a is None else a[:, idx]  # noqa: E731
+        if self.q.shape[1] == len(names) and robot.nq == robot.nv:
+            q = self.q[:, idx]
+        elif idx == list(range(len(names))) and not ignored:
+            q = self.q  # nq != nv: q is in the model's configuration order already
+        else:
+            raise LogError(f"q has {self.q.shape[1]} columns for the {len(names)} named joints; "
+                           f"robot {robot.name!r} has nq={robot.nq}, nv={robot.nv}: write q in "
+                           "the robot's configuration order with v, tau in its joint order",
+                           column="q")
+        source["joints"] = "matched by name"
+        if ignored:
+            source["ignored_joints"] = ignored
+        out = self._replace(q=q, v=self.v[:, idx], tau=self.tau[:, idx],
+                            tau_ext=reorder(self.tau_ext), joint_names=list(dof), source=source)
+        out.validate(robot)
+        return out
+
+    def _replace(self, **kw: Any) -> JointLog:
+        fields = {k: getattr(self, k) for k in _SERIES}
+        fields.update(joint_names=list(self.joint_names), frame=self.frame,
+                      settings=dict(self.settings), source=dict(self.source))
+        fields.update(kw)
+        return JointLog(**fields)
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> Path:
@@ -191,31 +264,193 @@ def _json_default(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
-def load_log(path: str | Path, robot: Robot | None = None) -> JointLog:
-    """Read a ``.npz`` or ``.csv`` joint log and validate it (against ``robot`` when given).
+
+
+# ---------------------------------------------------------------------- checks shared by readers
+def _check_arrays(arrays: dict[str, Any], robot: Robot | None, *, repeats_ok: bool) -> None:
+    """Shapes, finiteness and time of a log's arrays; rows in messages are 1-based."""
+    t = arrays["t"]
+    if t is None:
+        raise LogError("no time column", column="t")
+    t = np.asarray(t, float)
+    if t.ndim != 1:
+        raise LogError(f"must be 1-D, got shape {t.shape}", column="t")
+    n = len(t)
+    if n < 2:
+        raise LogError(f"needs at least 2 samples, got {n}", column="t")
+    if not np.isfinite(t).all():
+        raise LogError("NaN or infinite time", column="t",
+                       row=int(np.argmax(~np.isfinite(t))) + 1)
+    h = np.diff(t)
+    back = np.flatnonzero(h < 0)
+    if back.size:
+        k = int(back[0])
+        raise LogError(f"time goes back (t = {t[k + 1]:.9g} s after {t[k]:.9g} s in row {k + 1});"
+                       " sort the samples by time or cut the log there", column="t", row=k + 2)
+    if not repeats_ok:
+        rep = np.flatnonzero(h == 0)
+        if rep.size:
+            k = int(rep[0])
+            raise LogError(f"repeats the time stamp t = {t[k]:.9g} s of row {k + 1}; "
+                           "forceobs.load_log drops repeated samples, or build the log with "
+                           "JointLog.without_repeats(...)", column="t", row=k + 2)
+    widths = {"q": robot.nq if robot else None, "v": robot.nv if robot else None,
+              "tau": robot.nv if robot else None, "tau_ext": robot.nv if robot else None,
+              "wrench": 6}
+    for name, width in widths.items():
+        a = arrays.get(name)
+        if a is None:
+            if name in ("q", "v", "tau"):
+                raise LogError("missing; a log needs t, q, v, tau", column=name)
+            continue
+        a = np.asarray(a, float)
+        if a.ndim != 2 or a.shape[0] != n:
+            raise LogError(f"shape {a.shape} does not match {n} time samples", column=name)
+        if width is not None and a.shape[1] != width:
+            if name == "wrench":
+                raise LogError(f"has {a.shape[1]} columns, the format needs 6", column=name)
+            what = "joints" if name != "q" else "configuration coordinates"
+            raise LogError(f"the log has {a.shape[1]} {what}, robot {robot.name!r} has "
+                           f"{width}; is this log from another robot?", column=name)
+        finite = np.isfinite(a).all(axis=1)
+        if not finite.all():
+            raise LogError("NaN or infinite value; clean or drop those samples", column=name,
+                           row=int(np.argmax(~finite)) + 1)
+    if arrays["v"].shape[1] != arrays["tau"].shape[1]:
+        raise LogError(f"has {arrays['tau'].shape[1]} columns but v has {arrays['v'].shape[1]}",
+                       column="tau")
+    for name in _OPTIONAL_1D:
+        a = arrays.get(name)
+        if a is not None and np.shape(a) != (n,):
+            raise LogError(f"shape {np.shape(a)} does not match {n} time samples", column=name)
+
+
+def _check_counts(log: JointLog, robot: Robot) -> None:
+    if log.v.shape[1] != robot.nv:
+        raise LogError(f"the log has {log.v.shape[1]} joints, robot {robot.name!r} has "
+                       f"{robot.nv} ({', '.join(robot.dof_names)}); is this log from another "
+                       "robot?", column="v")
+
+
+def _mismatch_message(robot: Robot, names: list[str], unknown: list[str],
+                      missing: list[str]) -> str:
+    dof = robot.dof_names
+    parts = [f"joint names do not match robot {robot.name!r}"]
+    if len(names) != len(dof):
+        parts[0] += f" (the log has {len(names)} joints, the robot {len(dof)})"
+    if unknown:
+        hints = []
+        for n in unknown:
+            close = difflib.get_close_matches(n, dof, n=2, cutoff=0.3)
+            hints.append(f"{n!r} (closest: {', '.join(close)})" if close else repr(n))
+        parts.append("not joints of the robot: " + ", ".join(hints))
+    if missing:
+        parts.append("robot joints missing from the log: " + ", ".join(missing))
+    parts.append(f"the robot's joints are {', '.join(dof)}; rename the log's joints "
+                 "(CSV header, joint_names, column map) or pass the robot it was recorded on")
+    return "; ".join(parts)
+
+
+def drop_repeats(arrays: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Drop samples whose time stamp equals the one before (the first of a run is kept).
+
+    Args:
+        arrays: ``t`` and the per-sample arrays (``q, v, tau`` and any optional series; ``None``
+            values are passed through).
+
+    Returns:
+        The arrays without the repeats, and ``{"repeats_dropped": n, "repeats_differing": m}``
+        where ``m`` counts the dropped samples whose q, v or tau differ from the kept one.
+    """
+    t = np.asarray(arrays["t"], float)
+    rep = np.concatenate([[False], np.diff(t) == 0])
+    n_rep = int(rep.sum())
+    info: dict[str, Any] = {"repeats_dropped": n_rep, "repeats_differing": 0}
+    if not n_rep:
+        return dict(arrays), info
+    keep = ~rep
+    first = np.flatnonzero(keep)[np.cumsum(keep) - 1]  # index of the kept sample of each run
+    differ = np.zeros(len(t), bool)
+    for k in ("q", "v", "tau"):
+        a = np.asarray(arrays[k], float).reshape(len(t), -1)
+        differ |= (a != a[first]).any(axis=1)
+    info["repeats_differing"] = int((differ & rep).sum())
+    return {k: None if a is None else np.asarray(a)[keep] for k, a in arrays.items()}, info
+
+
+# --------------------------------------------------------------------------------- readers
+def load_log(path: str | Path, robot: Robot | None = None, *, columns: Any = None,
+             topic: str | None = None, stamp: str = "header") -> JointLog:
+    """Read a joint log and check it (against ``robot`` when given: joints matched by name).
+
+    Args:
+        path: ``.npz``, ``.csv`` (with a header, or header-less with ``columns``), or a ROS 2
+            bag (folder, ``.db3`` or ``.mcap``).
+        robot: Check the log against this robot and put its columns in the robot's joint order.
+        columns: A column map (TOML/JSON path or :class:`~forceobs.columns.ColumnMap`) for
+            vendor CSVs without the forceobs header.
+        topic: The ``sensor_msgs/msg/JointState`` topic of a bag (needed when it has several).
+        stamp: Time base of a bag: ``header`` (the message's header stamp, default) or
+            ``receive`` (when the recorder received it).
+
+    Returns:
+        The log; exact repeats of a time stamp are dropped (counted in ``source``).
 
     Raises:
-        LogError: Missing file, unknown format, missing column, wrong shape, NaN, time not
-            increasing; the message names the file, the column and the row.
+        LogError: Missing file, unknown format, missing column, wrong shape, NaN, time going
+            back, joint names or counts that do not match the robot; the message names the file,
+            the column and the 1-based data row.
     """
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise LogError("no such file", path=path)
     suffix = path.suffix.lower()
+    is_bag = path.is_dir() or suffix in BAG_SUFFIXES
+    if topic is not None and not is_bag:
+        raise LogError(f"--topic {topic!r} is for ROS 2 bags (a bag folder, .db3 or .mcap); "
+                       "drop it for this file", path=path)
+    if columns is not None and suffix != ".csv":
+        raise LogError("a column map (--columns) reads .csv files only; drop it for this file",
+                       path=path)
     try:
-        if suffix == ".npz":
+        if is_bag:
+            from .bags import read_joint_states
+
+            log = read_joint_states(path, topic=topic, stamp=stamp)
+        elif columns is not None:
+            from .columns import read_mapped_csv
+
+            log = read_mapped_csv(path, columns)
+        elif suffix == ".npz":
             log = _read_npz(path)
         elif suffix == ".csv":
-            log = _read_csv(path, robot)
+            log = _read_csv(path)
         else:
-            raise LogError(f"unknown log format {path.suffix!r}; use .npz or .csv", path=path)
+            raise LogError(f"unknown log format {path.suffix!r}; use .npz, .csv (with --columns "
+                           "for vendor CSVs) or a ROS 2 bag (folder, .db3, .mcap)", path=path)
+        log.source = {"path": str(path), **log.source}
         if robot is not None:
-            log.validate(robot)
+            log = log.for_robot(robot)
     except LogError as exc:
         if exc.path is None:
-            raise LogError(str(exc), column=None, row=None, path=path) from None
+            raise LogError(_bare(exc), column=exc.column, row=exc.row, path=path) from None
         raise
     return log
+
+
+def _bare(exc: LogError) -> str:
+    """The message of ``exc`` without its ``column ..., row ...`` prefix (it is re-added)."""
+    text = str(exc)
+    where = [f"column {exc.column!r}"] if exc.column is not None else []
+    if exc.row is not None:
+        where.append(f"row {exc.row}")
+    prefix = ", ".join(where)
+    return text[len(prefix) + 2:] if prefix and text.startswith(prefix + ": ") else text
+
+
+def from_raw(arrays: dict[str, Any], **kw: Any) -> JointLog:
+    """A log from freshly read arrays: checked with file rows, then repeats dropped."""
+    return JointLog.without_repeats(**arrays, **kw)
 
 
 def _read_npz(path: Path) -> JointLog:
@@ -241,21 +476,18 @@ def _read_npz(path: Path) -> JointLog:
                 kw["settings"] = json.loads(str(npz["settings"]))
             except json.JSONDecodeError:
                 kw["settings"] = {}
-    return JointLog(**kw)
+    return from_raw(kw, source={"format": "npz"})
 
 
-def _read_csv(path: Path, robot: Robot | None) -> JointLog:
-    with open(path, newline="") as fh:
-        header = next(csv.reader(fh), None)
-    if not header:
-        raise LogError("empty file; a CSV log needs a header t,q_0..,v_0..,tau_0..", path=path)
-    header = [h.strip() for h in header]
+def _read_csv(path: Path) -> JointLog:
+    header, skip = _csv_header(path)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # an empty body is reported below, in one line
-            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+            data = np.loadtxt(path, delimiter=",", skiprows=skip, ndmin=2, comments="#")
     except ValueError as exc:
-        raise LogError(f"non-numeric value ({exc})", path=path) from None
+        raise LogError(f"non-numeric value ({exc}); a header-less vendor CSV needs a column "
+                       "map (--columns MAP, docs/logs.md)", path=path) from None
     if data.size == 0:
         raise LogError("no data rows below the header", path=path)
     if data.shape[1] != len(header):
@@ -263,42 +495,79 @@ def _read_csv(path: Path, robot: Robot | None) -> JointLog:
                        path=path)
     col = {h: i for i, h in enumerate(header)}
     if "t" not in col:
-        raise LogError("no 't' column", path=path, column="t")
-
-    def block(prefix: str, width: int | None, names: list[str] | None) -> np.ndarray | None:
-        keys = [h for h in header if h.startswith(prefix + "_")
-                and not (prefix == "tau" and h.startswith("tau_ext_"))]
-        if not keys:
-            return None
-        if names is not None and all(f"{prefix}_{n}" in col for n in names):
-            idx = [col[f"{prefix}_{n}"] for n in names]
+        raise LogError("no 't' column; the header needs t,q_0..,v_0..,tau_0.. (a header-less "
+                       "vendor CSV needs a column map: --columns MAP)", path=path, column="t")
+    groups: dict[str, list[tuple[str, int]]] = {k: [] for k in ("q", "v", "tau", "tau_ext")}
+    ignored = []
+    for i, h in enumerate(header):
+        for key in ("tau_ext", "tau", "q", "v"):
+            if h.startswith(key + "_"):
+                groups[key].append((h[len(key) + 1:], i))
+                break
         else:
-            numbered = [f"{prefix}_{i}" for i in range(len(keys))]
-            if all(k in col for k in numbered):
-                idx = [col[k] for k in numbered]
-            else:
-                idx = [col[k] for k in keys]
-        if width is not None and len(idx) != width:
-            raise LogError(f"{len(idx)} '{prefix}_*' columns, robot needs {width}", path=path,
-                           column=f"{prefix}_*")
-        return data[:, idx]
-
-    dof = robot.dof_names if robot else None
-    qn = dof if robot is not None and robot.nq == robot.nv else None
-    arrays = {}
-    for key, width, names in (("q", robot.nq if robot else None, qn),
-                              ("v", robot.nv if robot else None, dof),
-                              ("tau", robot.nv if robot else None, dof)):
-        arr = block(key, width, names)
-        if arr is None:
+            if h not in ("t", "contact", "phase") and not h.startswith("wrench_"):
+                ignored.append(h)
+    for key in ("q", "v", "tau"):
+        if not groups[key]:
             raise LogError(f"no '{key}_*' columns; header needs t,q_0..,v_0..,tau_0..",
                            path=path, column=f"{key}_0")
-        arrays[key] = arr
-    tau_ext = block("tau_ext", robot.nv if robot else None, dof)
+    vnames, vidx = _column_group(path, "v", groups["v"])
+    blocks = {"v": data[:, vidx]}
+    for key in ("q", "tau", "tau_ext"):
+        if not groups[key]:
+            continue
+        names, idx = _column_group(path, key, groups[key])
+        if names is None and vnames is not None and key != "q":
+            raise LogError(f"'{key}_*' columns are numbered but 'v_*' are named; name both the "
+                           "same way", path=path, column=f"{key}_0")
+        if names is not None:
+            if vnames is None:
+                raise LogError(f"'{key}_*' columns are named but 'v_*' are numbered; name both "
+                               "the same way", path=path, column=f"{key}_{names[0]}")
+            if set(names) != set(vnames):
+                odd = [f"{key}_{n}" for n in names if n not in vnames]
+                lack = [f"{key}_{n}" for n in vnames if n not in names]
+                what = [f"{', '.join(odd)} without a matching v_ column" if odd else "",
+                        f"{', '.join(lack)} missing" if lack else ""]
+                raise LogError("joint names differ between the column groups: "
+                               + "; ".join(w for w in what if w)
+                               + "; spell each joint the same in its q_, v_ and tau_ columns",
+                               path=path, column=(odd or lack)[0])
+            idx = [idx[names.index(n)] for n in vnames]
+        blocks[key] = data[:, idx]
+    names = vnames
     wrench = None
     if all(f"wrench_{a}" in col for a in WRENCH_AXES):
         wrench = data[:, [col[f"wrench_{a}"] for a in WRENCH_AXES]]
-    contact = data[:, col["contact"]] if "contact" in col else None
-    phase = data[:, col["phase"]] if "phase" in col else None
-    return JointLog(data[:, col["t"]], arrays["q"], arrays["v"], arrays["tau"], tau_ext, wrench,
-                    contact, phase, joint_names=list(dof) if dof else [])
+    arrays = {"t": data[:, col["t"]], "q": blocks["q"], "v": blocks["v"], "tau": blocks["tau"],
+              "tau_ext": blocks.get("tau_ext"), "wrench": wrench,
+              "contact": data[:, col["contact"]] if "contact" in col else None,
+              "phase": data[:, col["phase"]] if "phase" in col else None}
+    source: dict[str, Any] = {"format": "csv"}
+    if ignored:
+        source["ignored_columns"] = ignored
+    return from_raw(arrays, joint_names=names or [], source=source)
+
+
+def _column_group(path: Path, key: str,
+                  cols: list[tuple[str, int]]) -> tuple[list[str] | None, list[int]]:
+    """Joint names (``None`` when numbered ``_0, _1, ..``) and column indices of a group."""
+    suffixes = [s for s, _ in cols]
+    if all(s.isdigit() for s in suffixes):
+        if sorted(int(s) for s in suffixes) != list(range(len(cols))):
+            raise LogError(f"numbered columns {', '.join(key + '_' + s for s in suffixes)} must "
+                           f"run 0..{len(cols) - 1} without gaps or repeats", path=path,
+                           column=f"{key}_*")
+        return None, [i for _, i in sorted(cols, key=lambda c: int(c[0]))]
+    return suffixes, [i for _, i in cols]
+
+
+def _csv_header(path: Path) -> tuple[list[str], int]:
+    """The header of a forceobs CSV (after ``#`` comment lines) and the lines it spans."""
+    with open(path, newline="") as fh:
+        for i, line in enumerate(fh):
+            if line.lstrip().startswith("#") or not line.strip():
+                continue
+            header = [h.strip() for h in next(csv.reader([line]))]
+            return header, i + 1
+    raise LogError("empty file; a CSV log needs a header t,q_0..,v_0..,tau_0..", path=path)
