@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InvalidParameter
+from .logopts import LOG_HELP, add_log_options, read_log
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -15,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Least squares on tau - (M qdd + C qd + g) (or window-integrated momentum) "
                     "for Coulomb, viscous and offset friction per joint, with 95% intervals. "
                     "OUT loads straight into `forceobs observe --friction OUT`.")
-    p.add_argument("log", type=Path, help="contact-free joint log (.npz or .csv)")
+    p.add_argument("log", type=Path, help="contact-free " + LOG_HELP)
     p.add_argument("--robot", required=True, help="robot name or URDF path")
     p.add_argument("--model", choices=("coulomb-viscous", "tanh", "stribeck", "gaz"),
                    default="coulomb-viscous",
@@ -34,6 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh")
     p.add_argument("--confidence", type=float, default=0.95, help="interval level (0.95)")
     p.add_argument("--out", type=Path, required=True, help="friction JSON to write")
+    add_log_options(p)
     p.set_defaults(func=run)
 
 
@@ -41,13 +43,12 @@ def run(args: argparse.Namespace) -> int:
     from ..identification.differentiate import Differentiator
     from ..identification.friction_id import identify_friction
     from ..identification.momentum_id import identify_friction_momentum
-    from ..log import load_log
     from ..robot import load_robot
 
     if args.out.suffix.lower() != ".json":
         raise InvalidParameter("--out", str(args.out), "use a .json file name")
     robot = load_robot(args.robot)
-    log = load_log(args.log, robot)
+    log = read_log(args, args.log, robot)
     if args.method == "momentum":
         if args.model != "coulomb-viscous" or args.with_inertia:
             raise InvalidParameter("--method", "momentum",
@@ -63,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
                                 differentiator=diff, confidence=args.confidence,
                                 torque_hold=args.torque_hold)
     fit.settings["log"] = str(args.log)
+    fit.settings["log_source"] = log.source
     fit.save(args.out)
     print(fit.table())
     print(f"wrote {args.out} (use: forceobs observe LOG --robot {args.robot} "

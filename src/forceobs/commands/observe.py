@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidParameter
+from .logopts import LOG_HELP, add_log_options, read_log
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -17,7 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "observe", help="estimate the contact force/wrench from a joint log",
         description="Momentum residual observer over LOG (.npz or .csv); writes t, residual, "
                     "force or wrench, condition and the settings to OUT (.npz or .csv).")
-    p.add_argument("log", type=Path, help="joint log (.npz or .csv, DESIGN.md format)")
+    p.add_argument("log", type=Path, help=LOG_HELP)
     p.add_argument("--robot", required=True, help="robot name or URDF path")
     p.add_argument("--frame", default=None, help="contact frame (default: the robot's tool frame)")
     p.add_argument("--gain", type=float, default=1000.0, help="observer gain K in 1/s (1000)")
@@ -31,12 +32,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="discretisation: exact first-order filter or the thesis' forward Euler")
     p.add_argument("--damping", type=float, default=0.0, help="pseudo-inverse damping (0)")
     p.add_argument("--out", type=Path, required=True, help="output .npz or .csv")
+    add_log_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..files import atomic_path
-    from ..log import load_log
     from ..observers import estimate_wrench, momentum_residual
     from ..observers.momentum import resolve_friction
     from ..robot import load_robot
@@ -47,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     frame = args.frame or robot.tool_frame
     robot.frame_id(frame)
-    log = load_log(args.log, robot)
+    log = read_log(args, args.log, robot)
     friction = resolve_friction(robot, args.friction)
     residual = momentum_residual(robot, log, gain=args.gain, friction=friction,
                                  method=args.method, torque_hold=args.torque_hold)
@@ -58,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
         "friction": None if friction is None else friction.to_dict(),
         "components": args.components, "reference": est.reference,
         "torque_hold": args.torque_hold, "method": args.method, "damping": args.damping,
+        "log_source": log.source,
     }
     key = "force" if args.components == "force" else "wrench"
     with atomic_path(out) as tmp:

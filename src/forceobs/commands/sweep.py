@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from ..errors import InvalidParameter
+from .logopts import add_log_options, read_log
 
 
 def _list(text: str) -> list[str]:
@@ -70,6 +71,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-view", action="store_true",
                    help="skip the browser view of the nominal run")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_log_options(p)
     p.set_defaults(func=run)
 
 
@@ -134,7 +136,6 @@ def _import_plotting() -> None:
 def run(args: argparse.Namespace) -> int:
     from ..identification.report import console_summary, write_report
     from ..identification.sweep import run_sweep
-    from ..log import load_log
     from ..robot import load_robot
 
     t0 = time.perf_counter()
@@ -151,7 +152,7 @@ def run(args: argparse.Namespace) -> int:
     if args.log:
         logs = {}
         for path in args.log:
-            log = load_log(path, robot)
+            log = read_log(args, path, robot)
             name = str(log.settings.get("trajectory") or Path(path).stem)
             logs[name] = log
         if args.trajectory is None:

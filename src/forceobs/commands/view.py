@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .logopts import LOG_HELP, add_log_options, read_log
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -14,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "contact), true force and, with --estimate, the estimated force; animate it. "
                     "Serves it on 127.0.0.1 until Ctrl-C, or writes a self-contained page with "
                     "--html.")
-    p.add_argument("log", type=Path, metavar="RUN", help="joint log (.npz or .csv)")
+    p.add_argument("log", type=Path, metavar="RUN", help=LOG_HELP)
     p.add_argument("--estimate", type=Path, default=None, metavar="EST",
                    help="output of `forceobs observe` (.npz) to draw beside the truth")
     p.add_argument("--robot", default=None,
@@ -33,12 +35,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--residual", action="store_true",
                    help="also draw the estimate's residual as arrows along the joint axes")
     p.add_argument("--no-play", action="store_true", help="load the animation paused")
+    add_log_options(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import InvalidParameter
-    from ..log import load_log
     from ..robot import load_robot
     from ..viz import View
 
@@ -47,13 +49,13 @@ def run(args: argparse.Namespace) -> int:
                                "writes a page without a server; drop --zmq-url/--port")
     if args.html is not None and args.html.is_dir():
         raise InvalidParameter("--html", str(args.html), "is a folder; give a file name OUT.html")
-    log = load_log(args.log)
+    log = read_log(args, args.log)
     name = args.robot or log.settings.get("robot")
     if not name:
         raise InvalidParameter("--robot", None, f"{args.log} names no robot in its settings; "
                                                 "pass --robot NAME or a URDF path")
     robot = load_robot(str(name))
-    log.validate(robot)
+    log = log.for_robot(robot)
     serve = args.html is None and args.zmq_url is None
     view = View(robot, serve=serve, zmq_url=args.zmq_url, port=args.port)
     try:

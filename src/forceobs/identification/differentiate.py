@@ -1,9 +1,16 @@
-"""Zero-phase smoothing and differentiation of logged joint signals.
+"""Zero-phase smoothing and differentiation of logged joint signals, on even or uneven clocks.
 
 Joint accelerations are not logged; the identifier takes them from the velocities with a
 Savitzky-Golay differentiator (a local least-squares polynomial, symmetric, hence zero phase) or,
 for clean data, central differences. The same window smooths ``v`` and ``tau`` so that every
 column of the regression sees the same filter.
+
+Real controller clocks jitter (8-12 ms around 10 ms on a UR10e). Given the time stamps instead of
+a step, the Savitzky-Golay filter becomes what it is by definition: at each sample a polynomial
+of the given order is fitted by least squares, in time, to the window's samples (the same number
+of samples as on the even clock, centred where the log allows, one-sided at its ends as scipy's
+``mode="interp"``), and its value or slope at the sample is taken. On an even clock this is the
+scipy filter (to round-off); on an uneven one nothing is resampled.
 """
 
 from __future__ import annotations
@@ -47,20 +54,37 @@ class Differentiator:
         n += 1 - n % 2
         return max(n, self.order + 2 + (self.order + 1) % 2)
 
-    def smooth(self, x: np.ndarray, dt: float) -> np.ndarray:
-        """Zero-phase smoothed copy of ``x`` (N, n) (unchanged for ``central``)."""
+    def smooth(self, x: np.ndarray, dt: float | np.ndarray) -> np.ndarray:
+        """Zero-phase smoothed copy of ``x`` (N, n) (unchanged for ``central``).
+
+        Args:
+            x: Samples, (N,) or (N, n).
+            dt: The sample interval in s, or the time stamps (N,) of a possibly uneven clock.
+        """
         x = np.asarray(x, float)
         if self.method == "central":
             return x.copy()
-        return savgol_filter(x, self._checked(len(x), dt), self.order, axis=0, mode="interp")
+        step, t = _clock(dt, len(x))
+        if t is None:
+            return savgol_filter(x, self._checked(len(x), step), self.order, axis=0,
+                                 mode="interp")
+        return local_polynomial(x, t, self._checked(len(x), step), self.order, deriv=0)
 
-    def derivative(self, x: np.ndarray, dt: float) -> np.ndarray:
-        """Time derivative of ``x`` (N, n) sampled every ``dt`` s, same shape."""
+    def derivative(self, x: np.ndarray, dt: float | np.ndarray) -> np.ndarray:
+        """Time derivative of ``x`` (N, n), same shape.
+
+        Args:
+            x: Samples, (N,) or (N, n).
+            dt: The sample interval in s, or the time stamps (N,) of a possibly uneven clock.
+        """
         x = np.asarray(x, float)
+        step, t = _clock(dt, len(x))
         if self.method == "central":
-            return np.gradient(x, dt, axis=0)
-        return savgol_filter(x, self._checked(len(x), dt), self.order, deriv=1, delta=dt,
-                             axis=0, mode="interp")
+            return np.gradient(x, step if t is None else t, axis=0)
+        if t is None:
+            return savgol_filter(x, self._checked(len(x), step), self.order, deriv=1,
+                                 delta=step, axis=0, mode="interp")
+        return local_polynomial(x, t, self._checked(len(x), step), self.order, deriv=1)
 
     def _checked(self, n: int, dt: float) -> int:
         w = self.samples(dt)
@@ -68,6 +92,83 @@ class Differentiator:
             raise LogError(f"{n} samples are fewer than the {w}-sample differentiator window "
                            f"({self.window} s); log longer or pass a shorter window", column="t")
         return w
+
+
+#: Relative spread of the sample intervals below which a clock counts as even.
+EVEN_TOLERANCE = 1e-3
+
+
+def _clock(dt: float | np.ndarray, n: int) -> tuple[float, np.ndarray | None]:
+    """(step, None) for an even clock or a scalar step; (median step, t) for an uneven one."""
+    arr = np.asarray(dt, float)
+    if arr.ndim == 0:
+        return float(arr), None
+    if arr.shape != (n,):
+        raise InvalidParameter("t", f"shape {arr.shape}", f"needs one time stamp per sample ({n})")
+    h = np.diff(arr)
+    bad = np.flatnonzero(~(h > 0))
+    if bad.size or not np.isfinite(arr).all():
+        raise LogError("time must be finite and strictly increasing", column="t",
+                       row=int(bad[0]) + 2 if bad.size else None)
+    step = float(np.median(h))
+    even = bool(np.all(np.abs(h - step) <= EVEN_TOLERANCE * step))
+    return step, None if even else arr
+
+
+def clock_summary(t: np.ndarray) -> dict[str, float | bool]:
+    """Median, smallest and largest step of a clock in s, and whether it counts as even."""
+    h = np.diff(np.asarray(t, float))
+    step = float(np.median(h))
+    return {"even": bool(np.all(np.abs(h - step) <= EVEN_TOLERANCE * step)), "median_dt": step,
+            "min_dt": float(h.min()), "max_dt": float(h.max())}
+
+
+def local_polynomial(x: np.ndarray, t: np.ndarray, window: int, order: int, *,
+                     deriv: int = 0, chunk: int = 4096) -> np.ndarray:
+    """Savitzky-Golay on an uneven clock: a least-squares polynomial in time per sample.
+
+    At sample ``k`` the polynomial of degree ``order`` is fitted to the ``window`` samples
+    centred on ``k`` (shifted inwards at the log's ends) and its value (``deriv=0``) or first
+    derivative (``deriv=1``) at ``t_k`` returned.
+
+    Args:
+        x: Samples, (N,) or (N, n).
+        t: Time stamps in s, (N,), strictly increasing.
+        window: Samples per fit (``order + 1 <= window <= N``).
+        order: Polynomial degree.
+        deriv: 0 or 1.
+        chunk: Samples per vectorised block (memory ~ chunk x window x (order + 1)).
+
+    Returns:
+        Array of the shape of ``x``.
+    """
+    x = np.asarray(x, float)
+    t = np.asarray(t, float)
+    flat = x.reshape(len(x), -1)
+    n = len(t)
+    if not order + 1 <= window <= n:
+        raise InvalidParameter("window", window, f"needs {order + 1} <= window <= {n} samples")
+    if deriv not in (0, 1):
+        raise InvalidParameter("deriv", deriv, "use 0 (value) or 1 (first derivative)")
+    start = np.clip(np.arange(n) - window // 2, 0, n - window)
+    powers = np.arange(order + 1)
+    unit = np.zeros(order + 1)
+    unit[deriv] = 1.0
+    out = np.empty_like(flat)
+    for a in range(0, n, chunk):
+        b = min(a + chunk, n)
+        idx = start[a:b, None] + np.arange(window)               # (B, w)
+        tw = t[idx]
+        scale = 0.5 * (tw[:, -1] - tw[:, 0])                     # conditioning: u in ~[-1, 1]
+        u = (tw - t[a:b, None]) / scale[:, None]
+        V = u[..., None] ** powers                               # (B, w, p + 1)
+        G = np.einsum("bwi,bwj->bij", V, V)
+        sol = np.linalg.solve(G, np.broadcast_to(unit, (b - a, order + 1))[..., None])[..., 0]
+        weights = np.einsum("bwi,bi->bw", V, sol)                # coefficient ``deriv`` of the fit
+        if deriv:
+            weights /= scale[:, None]
+        out[a:b] = np.einsum("bw,bwn->bn", weights, flat[idx])
+    return out.reshape(x.shape)
 
 
 def uniform_step(t: np.ndarray, tolerance: float = 1e-3) -> float:

@@ -31,7 +31,7 @@ from scipy.optimize import lsq_linear
 from ..errors import InvalidParameter, LogError
 from ..files import write_text_atomic
 from ..friction import CoulombViscous, FrictionModel
-from .differentiate import Differentiator, uniform_step
+from .differentiate import Differentiator, clock_summary
 from .lsq_stats import hac_covariance, long_run_scores, t_quantile
 from .regressor import base_columns, condition_number, regressor_batch, structural_base_columns
 
@@ -164,8 +164,9 @@ class Prepared:
     a: np.ndarray
     tau: np.ndarray
     mask: np.ndarray  # (N, nv) samples usable per joint
-    dt: float
+    dt: float  # median sample interval, s
     window: int
+    clock: dict = field(default_factory=dict)  # even or not, median/min/max step
 
 
 def prepare(robot: Robot, log: JointLog, *, v_min: float, differentiator: Differentiator,
@@ -173,34 +174,38 @@ def prepare(robot: Robot, log: JointLog, *, v_min: float, differentiator: Differ
     """Validate a contact-free log and return smoothed signals and the per-joint sample mask.
 
     Raises:
-        LogError: Too short, NaN, non-uniform sampling, or too few moving samples.
+        LogError: Too short, NaN, or too few moving samples.
     """
     log.validate(robot)
     n = len(log.t)
     if n < MIN_SAMPLES:
         raise LogError(f"only {n} samples; friction identification needs at least "
                        f"{MIN_SAMPLES} (a few seconds of motion)", column="t")
-    dt = uniform_step(log.t)
+    clock = clock_summary(log.t)
+    dt = clock["median_dt"]
+    # an uneven clock: the filters fit their polynomials in time (differentiate.py)
+    ck = dt if clock["even"] else log.t
     w = differentiator.samples(dt) if differentiator.method == "savgol" else 3
     if n < 3 * w:
         raise LogError(f"{n} samples is too short for the {w}-sample differentiator window; "
                        "record a longer log or pass a shorter window", column="t")
     if torque_hold not in ("zoh", "linear"):
         raise InvalidParameter("torque_hold", torque_hold, "use zoh or linear")
-    vs = differentiator.smooth(log.v, dt)
-    tau = differentiator.smooth(log.tau, dt)
-    qs = differentiator.smooth(log.q, dt) if robot.nq == robot.nv else log.q.copy()
+    vs = differentiator.smooth(log.v, ck)
+    tau = differentiator.smooth(log.tau, ck)
+    qs = differentiator.smooth(log.q, ck) if robot.nq == robot.nv else log.q.copy()
     t = log.t
     if torque_hold == "zoh":
         # tau_k acts over [t_k, t_k+1): regress at the interval midpoints, where the difference
         # of the smoothed velocity is the mean acceleration the held torque produced
-        a = np.diff(vs, axis=0) / dt
+        h = np.diff(t)[:, None]
+        a = np.diff(vs, axis=0) / h
         v = 0.5 * (vs[1:] + vs[:-1])
         q = 0.5 * (qs[1:] + qs[:-1]) if robot.nq == robot.nv else qs[:-1]
-        tau, t, raw_v = tau[:-1], t[:-1] + 0.5 * dt, 0.5 * (log.v[1:] + log.v[:-1])
+        tau, t, raw_v = tau[:-1], t[:-1] + 0.5 * h[:, 0], 0.5 * (log.v[1:] + log.v[:-1])
         n -= 1
     else:
-        a = differentiator.derivative(log.v, dt)
+        a = differentiator.derivative(log.v, ck)
         v, q, raw_v = vs, qs, log.v
     mask = np.abs(v) > v_min
     half = w // 2 + 1
@@ -223,7 +228,7 @@ def prepare(robot: Robot, log: JointLog, *, v_min: float, differentiator: Differ
     if not (np.abs(log.v) > v_min).any():
         raise LogError(f"the robot never moves faster than v_min={v_min} rad/s; friction needs "
                        "motion (record an excitation run: forceobs excite)", column="v")
-    return Prepared(t, q, v, a, tau, mask, dt, w)
+    return Prepared(t, q, v, a, tau, mask, dt, w, clock)
 
 
 def _check_coverage(robot: Robot, prep: Prepared, offset: bool) -> None:
@@ -252,8 +257,9 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
     Args:
         robot: The robot model (its URDF inertias give the rigid-body torque unless
             ``with_inertia``).
-        log: Contact-free log with ``t, q, v, tau`` (uniform sampling). Samples flagged in
-            ``log.contact`` are left out.
+        log: Contact-free log with ``t, q, v, tau``; the clock may be uneven (the
+            Savitzky-Golay fits are then taken in time, see :mod:`.differentiate`). Samples
+            flagged in ``log.contact`` are left out.
         model: ``coulomb-viscous`` (linear, no CasADi), or ``tanh``, ``stribeck``, ``gaz``
             (nonlinear least squares with CasADi, :mod:`.nonlinear`).
         offset: Fit a constant torque offset ``F0`` per joint.
@@ -274,7 +280,7 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
 
     Raises:
         InvalidParameter: Unknown model or bad option.
-        LogError: The log is too short, contains NaN, is not uniformly sampled, or does not move
+        LogError: The log is too short, contains NaN, or does not move
             the joints enough (the message says which).
     """
     if model not in MODELS:
@@ -301,7 +307,7 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
                 "differentiator": {"method": diff.method, "window": diff.window,
                                    "order": diff.order},
                 "confidence": confidence, "hac_lags": lags, "decimate": decimate,
-                "torque_hold": torque_hold,
+                "torque_hold": torque_hold, "clock": prep.clock,
                 "robot": robot.name}
 
     inertia = None
