@@ -48,13 +48,13 @@ def test_validation_names_column_and_row(tmp_path, ulna7):
     log.q[7, 2] = np.nan
     with pytest.raises(LogError) as exc:
         log.validate()
-    assert exc.value.column == "q" and exc.value.row == 7
+    assert exc.value.column == "q" and exc.value.row == 8  # 1-based data row
     t = np.arange(10) * 1e-3
     t[4] = t[3]
-    with pytest.raises(LogError, match="strictly increase") as exc:
+    with pytest.raises(LogError, match="repeats the time stamp") as exc:
         JointLog(t, np.zeros((10, 7)), np.zeros((10, 7)), np.zeros((10, 7)))
-    assert exc.value.row == 4
-    with pytest.raises(LogError, match="needs 7"):
+    assert exc.value.row == 5
+    with pytest.raises(LogError, match="robot 'ulna7' has 7"):
         JointLog(t + np.arange(10), np.zeros((10, 6)), np.zeros((10, 6)),
                  np.zeros((10, 6))).validate(ulna7)
     with pytest.raises(LogError, match="shape"):
@@ -85,3 +85,114 @@ def test_failed_save_leaves_no_file(tmp_path):
         log.save(tmp_path / "run.npz")
     assert list(tmp_path.iterdir()) == []
     assert isinstance(forceobs.JointLog, type)
+
+
+# ------------------------------------------------------------------ logs as they come
+def _csv(path, header, rows):
+    path.write_text(",".join(header) + "\n" + "\n".join(",".join(repr(float(x)) for x in r)
+                                                      for r in rows) + "\n")
+    return path
+
+
+def _named_rows(n=6, nj=7):
+    """Rows t, q_j, v_j, tau_j with values that say which joint and sample they are."""
+    t = np.arange(n) * 0.01
+    q = 1.0 + np.arange(nj)[None, :] + 0.001 * np.arange(n)[:, None]
+    return t, q, q + 10.0, q + 20.0
+
+
+def test_repeated_time_stamps_dropped_and_counted(tmp_path, ulna7):
+    t, q, v, tau = _named_rows(8)
+    # rows 3 and 4 repeat row 2's time; row 4 with other signals, row 3 an exact copy
+    t2 = np.r_[t[:2], t[1], t[1], t[2:]]
+    q2 = np.r_[q[:2], q[1:2], q[1:2] + 0.5, q[2:]]
+    v2 = np.r_[v[:2], v[1:2], v[1:2], v[2:]]
+    tau2 = np.r_[tau[:2], tau[1:2], tau[1:2], tau[2:]]
+    header = ["t"] + [f"{k}_{i}" for k in ("q", "v", "tau") for i in range(7)]
+    path = _csv(tmp_path / "rep.csv", header, np.column_stack([t2, q2, v2, tau2]))
+    log = load_log(path, ulna7)
+    assert len(log) == 8 and np.array_equal(log.t, t)
+    assert np.array_equal(log.q, q) and np.array_equal(log.tau, tau)  # the first one kept
+    assert log.repeats_dropped == 2 and log.source["repeats_differing"] == 1
+    # same through the Python API, and in NPZ files
+    back = JointLog.without_repeats(t2, q2, v2, tau2)
+    assert back.repeats_dropped == 2 and np.array_equal(back.q, q)
+    np.savez(tmp_path / "rep.npz", t=t2, q=q2, v=v2, tau=tau2)
+    assert load_log(tmp_path / "rep.npz", ulna7).repeats_dropped == 2
+
+
+def test_time_going_back_names_the_1_based_row(tmp_path, ulna7):
+    t, q, v, tau = _named_rows(8)
+    t = t.copy()
+    t[5] = t[3] - 0.001  # data row 6 goes back
+    header = ["t"] + [f"{k}_{i}" for k in ("q", "v", "tau") for i in range(7)]
+    path = _csv(tmp_path / "back.csv", header, np.column_stack([t, q, v, tau]))
+    with pytest.raises(LogError, match="time goes back") as exc:
+        load_log(path, ulna7)
+    assert exc.value.row == 6 and "row 6" in str(exc.value) and "back.csv" in str(exc.value)
+    # rows count the file's samples, repeats included
+    t3 = np.r_[0.0, 0.0, 0.0, 0.01, 0.005]
+    np.savez(tmp_path / "b.npz", t=t3, q=np.zeros((5, 7)), v=np.zeros((5, 7)),
+             tau=np.zeros((5, 7)))
+    with pytest.raises(LogError, match="time goes back") as exc:
+        load_log(tmp_path / "b.npz")
+    assert exc.value.row == 5
+
+
+def test_csv_header_names_matched_by_name(tmp_path, ulna7):
+    t, q, v, tau = _named_rows()
+    names = ulna7.dof_names
+    perm = [3, 0, 6, 1, 5, 2, 4]  # columns in another order than the robot's
+    header = (["t"] + [f"q_{names[j]}" for j in perm] + [f"tau_{names[j]}" for j in perm[::-1]]
+              + [f"v_{names[j]}" for j in perm])
+    rows = np.column_stack([t, q[:, perm], tau[:, perm[::-1]], v[:, perm]])
+    log = load_log(_csv(tmp_path / "named.csv", header, rows), ulna7)
+    assert np.array_equal(log.q, q) and np.array_equal(log.v, v) and np.array_equal(log.tau, tau)
+    assert log.joint_names == names and log.source["joints"] == "matched by name"
+
+
+def test_misspelled_joint_name_is_an_error_not_column_order(tmp_path, ulna7):
+    t, q, v, tau = _named_rows()
+    names = list(ulna7.dof_names)
+    bad = names.copy()
+    bad[2] = "jiont3"  # one misspelled name, consistently in q_, v_ and tau_
+    header = ["t"] + [f"{k}_{n}" for k in ("q", "v", "tau") for n in bad]
+    path = _csv(tmp_path / "typo.csv", header, np.column_stack([t, q, v, tau]))
+    with pytest.raises(LogError) as exc:
+        load_log(path, ulna7)
+    msg = str(exc.value)
+    assert "'jiont3' (closest: joint3" in msg and "missing from the log: joint3" in msg
+    # a typo in one group only is caught without a robot
+    header = ["t"] + [f"q_{n}" for n in names] + [f"v_{n}" for n in names] + \
+             [f"tau_{n}" for n in bad]
+    path = _csv(tmp_path / "typo2.csv", header, np.column_stack([t, q, v, tau]))
+    with pytest.raises(LogError, match="tau_jiont3 without a matching v_ column"):
+        load_log(path)
+
+
+def test_log_of_another_robot_exits_with_names_or_counts(tmp_path, ulna7, panda):
+    t, q, v, tau = _named_rows()
+    ulna_log = JointLog(t, q, v, tau, joint_names=ulna7.dof_names)
+    ulna_log.save(tmp_path / "ulna.npz")
+    with pytest.raises(LogError) as exc:
+        load_log(tmp_path / "ulna.npz", panda)
+    msg = str(exc.value)
+    assert "'joint1' (closest: panda_joint1" in msg and "panda_joint7" in msg
+    # no names: the counts decide
+    JointLog(t, q[:, :6], v[:, :6], tau[:, :6]).save(tmp_path / "six.npz")
+    with pytest.raises(LogError, match="the log has 6 joints, robot 'ulna7' has 7"):
+        load_log(tmp_path / "six.npz", ulna7)
+    named6 = JointLog(t, q[:, :6], v[:, :6], tau[:, :6], joint_names=ulna7.dof_names[:6])
+    named6.save(tmp_path / "named6.npz")
+    with pytest.raises(LogError, match="6 joints, the robot 7.*missing from the log: joint7"):
+        load_log(tmp_path / "named6.npz", ulna7)
+
+
+def test_locked_joints_in_the_log_are_left_out(tmp_path, panda):
+    names = panda.dof_names + list(panda.locked)  # a JointState with the fingers
+    n = 5
+    q = np.arange(n * 9, dtype=float).reshape(n, 9)
+    log = JointLog(np.arange(n) * 0.01, q, q + 100, q + 200, joint_names=names)
+    back = log.for_robot(panda)
+    assert np.array_equal(back.q, q[:, :7]) and np.array_equal(back.tau, q[:, :7] + 200)
+    assert back.source["ignored_joints"] == list(panda.locked)

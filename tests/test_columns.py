@@ -1,0 +1,112 @@
+"""Column maps: header-less vendor CSVs read by hand-written maps, values checked by hand."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from forceobs import LogError, load_log
+from forceobs.cli import main
+from forceobs.columns import ColumnMapError, load_column_map
+
+UR10E_MAP = Path(__file__).resolve().parents[1] / "robots" / "ur10e" / "ur10e_csv.toml"
+
+# a vendor file: time in ms, then for 2 joints (written in the order joint2, joint1):
+# position in deg, velocity in deg/s, an unused column, motor current in mA
+VENDOR = """\
+# exported by a controller
+time_ms;p2;p1;v2;v1;junk;i2;i1
+0;90;-45;10;20;7;1000;-500
+10;90.5;-44;10;20;7;1000;-500
+10;90.5;-44;10;20;7;1000;-500
+21;91;-43;10;20;7;2000;-250
+"""
+
+MAP = """\
+delimiter = ";"
+skip_rows = 2
+joint_names = ["joint2", "joint1"]
+torque_gain = [3.0, 2.0]
+
+[columns]
+t = 0
+q = [1, 2]
+v = "3:5"
+current = "6:8"
+
+[units]
+t = "ms"
+q = "deg"
+v = "deg/s"
+current = "mA"
+"""
+
+
+def test_vendor_csv_by_map(tmp_path, pendulum):
+    (tmp_path / "run.csv").write_text(VENDOR)
+    (tmp_path / "map.toml").write_text(MAP)
+    log = load_log(tmp_path / "run.csv", pendulum, columns=tmp_path / "map.toml")
+    d = math.pi / 180
+    # by hand: rows 2 and 3 repeat t = 10 ms (one dropped); columns swapped into joint1, joint2
+    np.testing.assert_allclose(log.t, [0.0, 0.010, 0.021], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(log.q, [[-45 * d, 90 * d], [-44 * d, 90.5 * d],
+                                       [-43 * d, 91 * d]], rtol=1e-15)
+    np.testing.assert_allclose(log.v, np.tile([20 * d, 10 * d], (3, 1)), rtol=1e-15)
+    # tau = gain x current: joint1 2 N m/A x -0.5 A, joint2 3 N m/A x 1 A
+    np.testing.assert_allclose(log.tau, [[-1.0, 3.0], [-1.0, 3.0], [-0.5, 6.0]], rtol=1e-15)
+    assert log.repeats_dropped == 1 and log.source["torque"] == "current x torque_gain"
+    # the same map as JSON
+    import tomllib
+
+    (tmp_path / "map.json").write_text(json.dumps(tomllib.loads(MAP)))
+    back = load_log(tmp_path / "run.csv", pendulum, columns=tmp_path / "map.json")
+    assert np.array_equal(back.tau, log.tau)
+
+
+@pytest.mark.parametrize("edit, key, value", [
+    (('current = "6:8"', 'current = "6:9"'), "columns.current", "6:9"),  # 3 for 2 joints
+    (('v = "3:5"', 'v = "3-5"'), "columns.v", "3-5"),
+    (('q = "deg"', 'q = "degree"'), "units.q", "degree"),
+    (("torque_gain = [3.0, 2.0]", "torque_gain = [3.0]"), "torque_gain", [3.0]),
+    (("skip_rows = 2", "skip_row = 2"), "skip_row", 2),
+    (('current = "6:8"\n', 'current = "6:8"\ntau = "8:10"\n'), "columns.tau", "8:10"),
+    (('v = "3:5"', 'v = "2:4"'), "columns.v", "2:4"),  # column 2 is q's too
+])
+def test_map_errors_name_file_key_value(tmp_path, edit, key, value):
+    text = MAP.replace(*edit)
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ColumnMapError) as exc:
+        load_column_map(path)
+    assert exc.value.key == key and exc.value.value == value
+    assert str(path) in str(exc.value) and repr(key) in str(exc.value)
+
+
+def test_map_and_file_that_disagree(tmp_path, pendulum, capsys):
+    (tmp_path / "run.csv").write_text("0,1,2\n1,1,2\n")
+    (tmp_path / "map.toml").write_text(MAP.replace('delimiter = ";"\nskip_rows = 2\n', ""))
+    with pytest.raises(LogError, match=r"3 columns per row.*'columns.current' needs column 7"):
+        load_log(tmp_path / "run.csv", pendulum, columns=tmp_path / "map.toml")
+    rc = main(["observe", str(tmp_path / "run.csv"), "--robot", "double_pendulum",
+               "--columns", str(tmp_path / "nope.toml"), "--out", str(tmp_path / "o.npz")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "nope.toml" in err and err.count("\n") == 1
+    np.savez(tmp_path / "x.npz", t=[0.0, 1.0])
+    with pytest.raises(LogError, match="reads .csv files only"):
+        load_log(tmp_path / "x.npz", columns=tmp_path / "map.toml")
+
+
+def test_ur10e_map_on_the_real_log(ur10e_data):
+    path = ur10e_data / "ur-20_01_17-ptp_10_points.csv"
+    log = load_log(path, columns=UR10E_MAP)
+    first = np.array(path.read_text().splitlines()[0].split(","), float)
+    gains = np.array([10.0000, 10.6956, 8.4566, 9.0029, 9.4800, 10.1232])  # drvGains, README
+    assert log.t[0] == first[0] and np.array_equal(log.q[0], first[1:7])
+    np.testing.assert_allclose(log.tau[0], gains * first[13:19], rtol=1e-15)
+    assert log.joint_names[0] == "shoulder_pan_joint" and log.q.shape[1] == 6
+    h = np.diff(log.t)
+    assert 0.0079 < h.min() and h.max() < 0.0131  # the uneven ~100 Hz clock of the README
