@@ -79,12 +79,12 @@ def test_observe_via_subprocess(logs, tmp_path):
     (["--robot", "ulna7", "--gain", "-5"], "gain"),
     (["--robot", "ulna7", "--friction", "nope"], "friction='nope'"),
     (["--robot", "ulna7", "--components", "torque"], "invalid choice"),
-    (["--robot", "panda"], "needs 7"),
+    (["--robot", "panda"], "the log has 6 joints, robot 'panda' has 7"),
 ])
 def test_observe_bad_input_exits_2_with_one_line(logs, tmp_path, capsys, args, needle):
     out = tmp_path / "bad.npz"
     log = logs["npz"]
-    if needle == "needs 7":  # a 6-DoF log for a 7-DoF robot
+    if "has 7" in needle:  # a 6-DoF log for a 7-DoF robot
         log = tmp_path / "six.npz"
         forceobs.JointLog(np.arange(5.0), np.zeros((5, 6)), np.zeros((5, 6)),
                           np.zeros((5, 6))).save(log)
