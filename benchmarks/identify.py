@@ -4,16 +4,20 @@ Run: ``.venv/bin/python benchmarks/identify.py [--robot ulna7] [--seconds 5]``. 
 reference of an excitation trajectory (1 kHz) with the robot's friction added to the feedforward
 torque, so every method sees a contact-free log with known friction. The floor is one RNEA over
 the log in C++ threads (the rigid-body torque every acceleration-based fit needs), measured in the
-same run; ratios against it are what to compare across machines.
+same run; ratios against it are what to compare across machines. The "jittered clock" row times
+the same log with its time stamps moved by up to +-0.3 ms (a real controller's clock): the
+Savitzky-Golay filters then fit their polynomials in time (identification/differentiate.py).
 """
 
 from __future__ import annotations
 
 import argparse
 
+import numpy as np
 from _timing import best_of
 
 import forceobs
+from forceobs.identification.differentiate import _WEIGHTS
 from forceobs.identification.excitation import design_excitation, excitation_log
 from forceobs.identification.friction_id import identify_friction
 from forceobs.identification.momentum_id import identify_friction_momentum
@@ -30,9 +34,14 @@ def main() -> None:
     ex = design_excitation(robot, period=args.seconds, harmonics=3, samples=60, maxiter=3)
     log = excitation_log(robot, ex.trajectory, args.seconds, 1e-3, friction="robot")
     n = len(log)
+    rng = np.random.default_rng(0)
+    jittered = forceobs.JointLog(log.t + rng.uniform(-3e-4, 3e-4, n), log.q, log.v, log.tau,
+                                 joint_names=log.joint_names)
     floor = best_of(lambda: robot.dynamics.rnea_batch(log.q, log.v, log.v), args.repeat)
     rows = [
         ("coulomb-viscous (acceleration)", lambda: identify_friction(robot, log)),
+        ("coulomb-viscous, jittered clock", lambda: (_WEIGHTS.clear(),  # no reuse across runs
+                                                     identify_friction(robot, jittered))),
         ("coulomb-viscous (momentum)", lambda: identify_friction_momentum(robot, log)),
         ("with inertia (base parameters)", lambda: identify_friction(robot, log,
                                                                       with_inertia=True)),

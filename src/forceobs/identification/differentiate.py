@@ -124,7 +124,7 @@ def clock_summary(t: np.ndarray) -> dict[str, float | bool]:
 
 
 def local_polynomial(x: np.ndarray, t: np.ndarray, window: int, order: int, *,
-                     deriv: int = 0, chunk: int = 4096) -> np.ndarray:
+                     deriv: int = 0, chunk: int = 1024) -> np.ndarray:
     """Savitzky-Golay on an uneven clock: a least-squares polynomial in time per sample.
 
     At sample ``k`` the polynomial of degree ``order`` is fitted to the ``window`` samples
@@ -150,25 +150,48 @@ def local_polynomial(x: np.ndarray, t: np.ndarray, window: int, order: int, *,
         raise InvalidParameter("window", window, f"needs {order + 1} <= window <= {n} samples")
     if deriv not in (0, 1):
         raise InvalidParameter("deriv", deriv, "use 0 (value) or 1 (first derivative)")
-    start = np.clip(np.arange(n) - window // 2, 0, n - window)
-    powers = np.arange(order + 1)
-    unit = np.zeros(order + 1)
-    unit[deriv] = 1.0
+    start, weights = _weights(t, window, order, deriv, chunk)
     out = np.empty_like(flat)
     for a in range(0, n, chunk):
         b = min(a + chunk, n)
-        idx = start[a:b, None] + np.arange(window)               # (B, w)
-        tw = t[idx]
+        idx = start[a:b, None] + np.arange(window)
+        out[a:b] = np.einsum("bw,bwn->bn", weights[a:b], flat[idx])
+    return out.reshape(x.shape)
+
+
+#: The last few weight sets (one log's v, tau and q share them); key: clock bytes and filter.
+_WEIGHTS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _weights(t: np.ndarray, window: int, order: int, deriv: int,
+             chunk: int) -> tuple[np.ndarray, np.ndarray]:
+    """First sample (N,) and weights (N, window) of each sample's local polynomial fit."""
+    key = (t.tobytes(), window, order, deriv)  # the bytes themselves: no false hit
+    if key in _WEIGHTS:
+        return _WEIGHTS[key]
+    n = len(t)
+    start = np.clip(np.arange(n) - window // 2, 0, n - window)
+    unit = np.zeros(order + 1)
+    unit[deriv] = 1.0
+    weights = np.empty((n, window))
+    for a in range(0, n, chunk):
+        b = min(a + chunk, n)
+        tw = t[start[a:b, None] + np.arange(window)]              # (B, w)
         scale = 0.5 * (tw[:, -1] - tw[:, 0])                     # conditioning: u in ~[-1, 1]
         u = (tw - t[a:b, None]) / scale[:, None]
-        V = u[..., None] ** powers                               # (B, w, p + 1)
+        V = np.empty(u.shape + (order + 1,))                     # (B, w, p + 1): u^0..u^p
+        V[..., 0] = 1.0
+        for i in range(1, order + 1):
+            V[..., i] = V[..., i - 1] * u
         G = np.einsum("bwi,bwj->bij", V, V)
         sol = np.linalg.solve(G, np.broadcast_to(unit, (b - a, order + 1))[..., None])[..., 0]
-        weights = np.einsum("bwi,bi->bw", V, sol)                # coefficient ``deriv`` of the fit
+        weights[a:b] = np.einsum("bwi,bi->bw", V, sol)           # coefficient ``deriv``
         if deriv:
-            weights /= scale[:, None]
-        out[a:b] = np.einsum("bw,bwn->bn", weights, flat[idx])
-    return out.reshape(x.shape)
+            weights[a:b] /= scale[:, None]
+    if len(_WEIGHTS) >= 4:
+        _WEIGHTS.pop(next(iter(_WEIGHTS)))
+    _WEIGHTS[key] = (start, weights)
+    return start, weights
 
 
 def uniform_step(t: np.ndarray, tolerance: float = 1e-3) -> float:
