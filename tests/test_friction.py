@@ -56,3 +56,76 @@ def test_bad_friction_inputs(tmp_path, ulna7):
         load_friction(partial, ulna7)
     with pytest.raises(forceobs.InvalidParameter, match="Fc"):
         CoulombViscous(["a", "b"], [1.0, 2.0, 3.0], 0.0)
+
+
+def _file(tmp_path, joint7, top=None, kind="coulomb-viscous"):
+    joints = {f"joint{i}": {"Fc": 1.0, "Fv": 0.5} for i in range(1, 7)}
+    joints["joint7"] = joint7
+    path = tmp_path / "friction.json"
+    path.write_text(json.dumps({"kind": kind, **(top or {}), "joints": joints}))
+    return path
+
+
+@pytest.mark.parametrize("joint7, top, kind, words", [
+    ({"Fc": "abc"}, None, "coulomb-viscous", ("joint 'joint7'", "'Fc'", "'abc'", "not a number")),
+    ([1.0, 2.0], None, "coulomb-viscous", ("joint 'joint7'", "list", "object")),
+    ({"Fc": 1.0}, {"velocity_scale": "x"}, "coulomb-viscous", ("'velocity_scale'", "'x'")),
+    ({"Fc": 1.0}, {"velocity_scale": -0.1}, "coulomb-viscous", ("'velocity_scale'", ">= 0")),
+    ({"Fc": -1.0}, None, "coulomb-viscous", ("joint 'joint7'", "'Fc'", "< 0")),
+    ({"Fc": 1.0, "Fv": -0.2}, None, "coulomb-viscous", ("joint 'joint7'", "'Fv'", "< 0")),
+    ({"Fc": 1.0, "fv": 0.3}, None, "coulomb-viscous", ("joint 'joint7'", "'fv'", "'Fv'")),
+    ({"Fc": 1.0}, {"velocity_scal": 0.1}, "coulomb-viscous", ("'velocity_scal'",
+                                                              "'velocity_scale'")),
+    ({"Fc": None}, None, "coulomb-viscous", ("joint 'joint7'", "'Fc'", "None")),
+    ({"Fc": True}, None, "coulomb-viscous", ("joint 'joint7'", "'Fc'", "True")),
+    ({"Fc": 1.0, "Fv": 1.0, "vs": "slow"}, None, "tanh", ("joint 'joint7'", "'vs'")),
+    ({"Fc": -2.0, "Fs": 3.0}, None, "stribeck", ("joint 'joint7'", "'Fc'", "< 0")),
+    ({"phi1": 1.0, "phi2": 1.0, "phi4": 0.0}, None, "gaz", ("'phi4'", "'phi3'")),
+])
+def test_friction_file_errors_name_file_joint_and_key(tmp_path, ulna7, joint7, top, kind, words):
+    if kind == "gaz":
+        path = tmp_path / "friction.json"
+        joints = {f"joint{i}": {"phi1": 1.0, "phi2": 1.0, "phi3": 0.0} for i in range(1, 7)}
+        joints["joint7"] = joint7
+        path.write_text(json.dumps({"kind": kind, "joints": joints}))
+    elif kind == "stribeck":
+        path = tmp_path / "friction.json"
+        joints = {f"joint{i}": {"Fc": 1.0, "Fs": 1.5} for i in range(1, 7)}
+        joints["joint7"] = joint7
+        path.write_text(json.dumps({"kind": kind, "joints": joints}))
+    else:
+        path = _file(tmp_path, joint7, top, kind)
+    with pytest.raises(forceobs.ForceobsError) as exc:
+        load_friction(path, ulna7)
+    msg = str(exc.value)
+    assert type(exc.value) is not ValueError and "\n" not in msg
+    assert str(path) in msg
+    for w in words:
+        assert w in msg, (w, msg)
+
+
+def test_friction_file_cli_exit_2(tmp_path):
+    import subprocess
+    import sys
+
+    from forceobs.log import JointLog
+
+    n = 20
+    JointLog(np.arange(n) * 1e-3, np.zeros((n, 7)), np.zeros((n, 7)),
+             np.zeros((n, 7))).save(tmp_path / "run.npz")
+    path = _file(tmp_path, {"Fc": "abc"})
+    proc = subprocess.run([sys.executable, "-m", "forceobs", "observe", str(tmp_path / "run.npz"),
+                           "--robot", "ulna7", "--friction", str(path), "--out",
+                           str(tmp_path / "e.npz")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.count("\n") == 1 and "'abc'" in proc.stderr
+    assert not (tmp_path / "e.npz").exists()
+
+
+def test_friction_file_values_are_read_exactly(tmp_path, ulna7):
+    # omitted parameters are 0 (and F0), given ones are kept exactly, identification is ignored
+    path = _file(tmp_path, {"Fc": 2.5}, {"velocity_scale": 0.02, "identification": {"x": 1}})
+    f = load_friction(path, ulna7)
+    assert f.Fc.tolist() == [1.0] * 6 + [2.5]
+    assert f.Fv.tolist() == [0.5] * 6 + [0.0]
+    assert f.velocity_scale == 0.02 and not f.F0.any()

@@ -124,11 +124,10 @@ class CoulombViscous(FrictionModel):
     @classmethod
     def from_dict(cls, data: dict[str, Any], joint_names: Sequence[str] | None = None
                   ) -> CoulombViscous:
-        joints = _joints_table(data, joint_names)
-        names = list(joints)
-        get = lambda key: [float(joints[n].get(key, 0.0)) for n in names]  # noqa: E731
-        return cls(names, np.array(get("Fc")), np.array(get("Fv")), np.array(get("F0")),
-                   float(data.get("velocity_scale", 0.0)))
+        names, p, s = joint_parameters(data, joint_names, ("Fc", "Fv", "F0"),
+                                       {"Fc": 0.0, "Fv": 0.0, "F0": 0.0}, nonnegative=("Fc", "Fv"),
+                                       scalars={"velocity_scale": 0.0})
+        return cls(names, p["Fc"], p["Fv"], p["F0"], s["velocity_scale"])
 
 
 def _per_joint(name: str, value: Any, n: int) -> np.ndarray:
@@ -139,6 +138,93 @@ def _per_joint(name: str, value: Any, n: int) -> np.ndarray:
     if not np.isfinite(a).all():
         raise InvalidParameter(name, value, "must be finite")
     return a
+
+
+#: Top-level keys of a friction file besides the model's scalars (``identification`` is written
+#: by ``forceobs identify`` and ignored on load).
+FILE_KEYS = ("kind", "joints", "identification")
+
+
+def _number(value: Any, where: str, key: str) -> float:
+    """``value`` as a finite float, or a one-line error naming the joint/place and the key."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ForceobsError(f"{where}: {key!r} is {value!r}, not a number; give a number "
+                            f"(e.g. \"{key}\": 0.5)")
+    x = float(value)
+    if not np.isfinite(x):
+        raise ForceobsError(f"{where}: {key!r} is {value!r}; give a finite number")
+    return x
+
+
+def _unknown_key(key: str, known: Sequence[str], where: str) -> ForceobsError:
+    import difflib
+
+    close = difflib.get_close_matches(key, known, n=1, cutoff=0.5)
+    close = close or [k for k in known if k.lower() == key.lower()]
+    hint = f"did you mean {close[0]!r}? " if close else ""
+    return ForceobsError(f"{where}: unknown key {key!r}; {hint}keys are {', '.join(known)}")
+
+
+def joint_parameters(data: Any, joint_names: Sequence[str] | None, params: Sequence[str],
+                     defaults: dict[str, float], *, nonnegative: Sequence[str] = (),
+                     positive: Sequence[str] = (), scalars: dict[str, float] | None = None
+                     ) -> tuple[list[str], dict[str, np.ndarray], dict[str, float]]:
+    """Validated per-joint parameters and scalars of a friction dictionary.
+
+    Every problem is one line naming the joint and the key: a joint entry that is not an object,
+    a value that is not a finite number, a negative value of a ``nonnegative`` parameter, a
+    misspelt key (with the closest valid one), a missing parameter without a default.
+
+    Args:
+        data: The friction dictionary (``{"kind": ..., "joints": {name: {param: value}}}``).
+        joint_names: Order (and required set) of the joints, or ``None`` for the file's order.
+        params: Per-joint parameter names.
+        defaults: Values of optional parameters; the others are required.
+        nonnegative: Parameters that must be >= 0 (friction dissipates).
+        positive: Parameters that must be > 0.
+        scalars: Top-level numbers with their defaults (``velocity_scale``: >= 0).
+
+    Returns:
+        Joint names, ``{param: (nv,) array}``, ``{scalar: value}``.
+    """
+    scalars = dict(scalars or {})
+    if not isinstance(data, dict):
+        raise ForceobsError(f"a friction model is a JSON object, got {type(data).__name__}")
+    top = (*FILE_KEYS, *scalars)
+    for key in data:
+        if key not in top:
+            raise _unknown_key(str(key), top, "top level")
+    joints = _joints_table(data, joint_names)
+    values: dict[str, list[float]] = {p: [] for p in params}
+    for name, entry in joints.items():
+        where = f"joint {name!r}"
+        if not isinstance(entry, dict):
+            raise ForceobsError(f"{where}: the entry is a {type(entry).__name__} "
+                                f"({entry!r}); give an object like {{\"{params[0]}\": 1.0}}")
+        for key in entry:
+            if key not in params:
+                raise _unknown_key(str(key), params, where)
+        for p in params:
+            if p in entry:
+                x = _number(entry[p], where, p)
+            elif p in defaults:
+                x = float(defaults[p])
+            else:
+                raise ForceobsError(f"{where}: no {p!r}; give it (keys are {', '.join(params)})")
+            if p in nonnegative and x < 0:
+                raise ForceobsError(f"{where}: {p!r} is {x:g} < 0; friction dissipates, give a "
+                                    "value >= 0")
+            if p in positive and x <= 0:
+                raise ForceobsError(f"{where}: {p!r} is {x:g}; give a value > 0")
+            values[p].append(x)
+    out_s: dict[str, float] = {}
+    for key, default in scalars.items():
+        x = _number(data[key], "top level", key) if key in data else float(default)
+        if key == "velocity_scale" and x < 0:
+            raise ForceobsError(f"top level: 'velocity_scale' is {x:g}; give a value >= 0 "
+                                "rad/s (0 = exact sign)")
+        out_s[key] = x
+    return list(joints), {p: np.array(v, float) for p, v in values.items()}, out_s
 
 
 def _joints_table(data: dict[str, Any], joint_names: Sequence[str] | None) -> dict[str, dict]:

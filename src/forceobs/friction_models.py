@@ -17,13 +17,13 @@ JSON files load through :func:`forceobs.load_friction`. Sources of the presets: 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from .errors import InvalidParameter
-from .friction import PRESETS, CoulombViscous, FrictionModel, _joints_table, _per_joint
+from .friction import PRESETS, CoulombViscous, FrictionModel, _per_joint, joint_parameters
 
 if TYPE_CHECKING:
     from .robot import Robot
@@ -35,6 +35,7 @@ class PerJointModel(FrictionModel):
     PARAMS: ClassVar[tuple[str, ...]] = ()
     DEFAULTS: ClassVar[dict[str, float]] = {}
     POSITIVE: ClassVar[tuple[str, ...]] = ()
+    NONNEGATIVE: ClassVar[tuple[str, ...]] = ()
 
     def _check(self) -> None:
         n = len(self.joint_names)
@@ -61,14 +62,13 @@ class PerJointModel(FrictionModel):
     @classmethod
     def from_dict(cls, data: dict[str, Any], joint_names: Sequence[str] | None = None
                   ) -> FrictionModel:
-        joints = _joints_table(data, joint_names)
-        names = list(joints)
-        kw = {p: np.array([float(joints[n].get(p, cls.DEFAULTS.get(p, 0.0))) for n in names])
-              for p in cls.PARAMS}
-        for s in getattr(cls, "SCALARS", ()):
-            if s in data:
-                kw[s] = float(data[s])
-        return cls(names, **kw)
+        defaults = {f.name: f.default for f in fields(cls)}
+        scalars = {s: defaults[s] for s in getattr(cls, "SCALARS", ())}
+        optional = {p: cls.DEFAULTS.get(p, 0.0) for p in cls.PARAMS}  # as before: omitted = 0
+        names, kw, sc = joint_parameters(data, joint_names, cls.PARAMS, optional,
+                                         nonnegative=cls.NONNEGATIVE, positive=cls.POSITIVE,
+                                         scalars=scalars)
+        return cls(names, **kw, **sc)
 
 
 @dataclass
@@ -89,6 +89,7 @@ class TanhFriction(PerJointModel):
     PARAMS: ClassVar[tuple[str, ...]] = ("Fc", "Fv", "vs", "F0")
     DEFAULTS: ClassVar[dict[str, float]] = {"vs": 0.01, "F0": 0.0}
     POSITIVE: ClassVar[tuple[str, ...]] = ("vs",)
+    NONNEGATIVE: ClassVar[tuple[str, ...]] = ("Fc", "Fv")
     joint_names: list[str]
     Fc: np.ndarray
     Fv: np.ndarray
@@ -126,6 +127,7 @@ class StribeckFriction(PerJointModel):
     SCALARS: ClassVar[tuple[str, ...]] = ("delta", "velocity_scale")
     DEFAULTS: ClassVar[dict[str, float]] = {"vs": 0.1, "Fv": 0.0, "F0": 0.0}
     POSITIVE: ClassVar[tuple[str, ...]] = ("vs",)
+    NONNEGATIVE: ClassVar[tuple[str, ...]] = ("Fc", "Fs", "Fv")
     joint_names: list[str]
     Fc: np.ndarray
     Fs: np.ndarray
@@ -166,6 +168,7 @@ class GazSigmoid(PerJointModel):
     kind: ClassVar[str] = "gaz"
     PARAMS: ClassVar[tuple[str, ...]] = ("phi1", "phi2", "phi3")
     POSITIVE: ClassVar[tuple[str, ...]] = ("phi2",)
+    NONNEGATIVE: ClassVar[tuple[str, ...]] = ("phi1",)
     joint_names: list[str]
     phi1: np.ndarray
     phi2: np.ndarray
