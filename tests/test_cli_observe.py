@@ -102,7 +102,7 @@ def test_observe_bad_log_names_row(logs, tmp_path, capsys):
     rc = main(["observe", str(tmp_path / "nan.npz"), "--robot", "ulna7",
                "--out", str(tmp_path / "o.npz")])
     err = capsys.readouterr().err
-    assert rc == 2 and "column 'v'" in err and "row 12" in err
+    assert rc == 2 and "column 'v'" in err and "row 13" in err  # 1-based: index 12
     assert not (tmp_path / "o.npz").exists()
     rc = main(["observe", str(tmp_path / "missing.npz"), "--robot", "ulna7",
                "--out", str(tmp_path / "o.npz")])

@@ -210,7 +210,7 @@ def test_cli_bad_logs_exit_2_without_output(tmp_path, ulna_logs, capsys) -> None
         assert rc == 2, name
         assert err.startswith("forceobs: error:") and err.count("\n") == 1, err
         assert not out.exists()
-    assert "row 100" in _run_cli_nan(tmp_path, out)
+    assert "row 101" in _run_cli_nan(tmp_path, out)
 
 
 def _run_cli_nan(tmp_path, out) -> str:

@@ -104,7 +104,7 @@ def test_bias_window_and_drift(rng):
         ft.estimate_bias(t, w, 40.0, 1.0)
     bad = w.copy()
     bad[123, 2] = np.nan
-    with pytest.raises(LogError, match="row 123"):
+    with pytest.raises(LogError, match="row 124"):
         ft.estimate_bias(t, bad)
 
 
@@ -250,7 +250,7 @@ def test_compare_rejects_a_sensor_clock_that_does_not_increase(arm, rng):
     Q = rng.uniform(arm.lower_limits, arm.upper_limits, (4, arm.nq))
     S = np.zeros((4, 6))
     t = np.arange(4) * 0.01
-    with pytest.raises(LogError, match="row 2"):
+    with pytest.raises(LogError, match="row 3"):
         ft.compare_with_sensor(arm, Q, np.zeros((4, 3)), S, t=t, t_sensor=[0.0, 0.01, 0.01, 0.03],
                                sensor_frame="ft_sensor")
     with pytest.raises(LogError, match="3 times for 4"):

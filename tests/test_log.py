@@ -27,7 +27,7 @@ def test_round_trip(tmp_path, ulna7, suffix):
         assert np.array_equal(getattr(back, name), getattr(log, name)), name
     if suffix == ".npz":
         assert back.settings == log.settings and back.frame == "tool"
-    header = path.read_text().splitlines()[0] if suffix == ".csv" else ""
+    header = path.read_text().splitlines()[1] if suffix == ".csv" else ""  # after # settings
     if suffix == ".csv":
         assert header.startswith("t,q_joint1,")
 
@@ -85,3 +85,62 @@ def test_failed_save_leaves_no_file(tmp_path):
         log.save(tmp_path / "run.npz")
     assert list(tmp_path.iterdir()) == []
     assert isinstance(forceobs.JointLog, type)
+
+
+def test_npz_with_an_object_array_is_a_log_error(tmp_path, capsys):
+    from forceobs.cli import main
+
+    log = _log()
+    arrays = {"t": log.t, "q": np.array([list(r) for r in log.q] + [[1.0]], dtype=object)[:-1],
+              "v": log.v, "tau": log.tau}
+    np.savez(tmp_path / "obj.npz", **arrays)       # numpy pickles an object array
+    with pytest.raises(LogError) as exc:
+        load_log(tmp_path / "obj.npz")
+    assert exc.value.column == "q" and "dtype object" in str(exc.value)
+    rc = main(["observe", str(tmp_path / "obj.npz"), "--robot", "ulna7",
+               "--out", str(tmp_path / "e.npz")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "obj.npz" in err and "'q'" in err
+    assert not (tmp_path / "e.npz").exists()
+    np.savez(tmp_path / "text.npz", t=log.t, q=log.q.astype(str).astype(object).astype(str),
+             v=log.v, tau=log.tau)
+    # strings are not pickled: they are read and rejected as non-numeric, naming the array
+    back = load_log(tmp_path / "text.npz")          # numeric strings convert exactly
+    assert np.array_equal(back.q, log.q)
+    np.savez(tmp_path / "word.npz", t=log.t, q=np.full(log.q.shape, "abc"), v=log.v, tau=log.tau)
+    with pytest.raises(LogError, match="'q'.*not numeric"):
+        load_log(tmp_path / "word.npz")
+
+
+def test_csv_carries_the_settings_frame_and_joint_names(tmp_path):
+    log = _log()
+    log.settings["table"] = {"origin": [0.5, 0.0, 0.1]}
+    path = log.save(tmp_path / "run.csv")
+    back = load_log(path)                            # no robot: names come from the file
+    assert back.settings == log.settings and back.frame == "tool"
+    assert back.joint_names == log.joint_names
+
+
+def test_csv_errors_count_rows_as_the_file_shows_them(tmp_path):
+    path = tmp_path / "nan.csv"
+    good = _log()
+    good.save(path)
+    lines = path.read_text().splitlines()
+    header = next(i for i, line in enumerate(lines) if not line.startswith("#"))
+    cells = lines[header + 8].split(",")                # the 8th data row (index 7)
+    col = lines[header].split(",").index("v_joint3")
+    cells[col] = "nan"
+    lines[header + 8] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(LogError, match="row 8:") as exc:
+        load_log(path)
+    assert exc.value.row == 7 and exc.value.column == "v"
+    cells[col] = "abc"
+    lines[header + 8] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(LogError, match="column 'v_joint3', row 8: non-numeric value 'abc'"):
+        load_log(path)
+    lines[header + 8] = ",".join(cells[:5])
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(LogError, match="row 8: 5 values"):
+        load_log(path)

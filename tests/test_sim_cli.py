@@ -60,5 +60,10 @@ def test_cli_as_a_subprocess(tmp_path):
                            "--trajectory", str(short_task(tmp_path)), "--control-dt", "2e-3",
                            "--out", str(out)], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
-    header = out.read_text().splitlines()[0].split(",")
+    first, header = out.read_text().splitlines()[:2]
+    header = header.split(",")
     assert header[0] == "t" and "tau_ext_joint1" in header and "wrench_fz" in header
+    # the settings travel on the first line, so `view run.csv` finds the robot and the table
+    back = load_log(out)
+    assert first.startswith("# settings: ") and back.settings["robot"] == "ulna7"
+    assert "origin" in back.settings["table"] and back.frame == "tool"

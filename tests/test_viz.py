@@ -281,3 +281,30 @@ def test_a_second_run_does_not_keep_the_first_runs_estimate(ulna7, ulna_log):
     assert not any(p.startswith(("/meshcat/forces/estimate", "/meshcat/residual",
                                  "/meshcat/trail")) for p in paths)
     assert "/meshcat/forces/true/shaft" in paths
+
+
+def test_view_reads_the_csv_estimates_and_logs_the_cli_writes(ulna7, ulna_log, tmp_path):
+    # an observe-format CSV written here by hand: the force the view draws is the file's
+    from forceobs.log import write_csv_settings
+
+    t2 = ulna_log.t[::2]
+    force = np.column_stack([t2, 2 * t2, np.ones_like(t2)])
+    with open(tmp_path / "est.csv", "w") as fh:
+        write_csv_settings(fh, {"frame": "tool", "reference": "local_world_aligned"})
+        fh.write("t," + ",".join(f"residual_{n}" for n in ulna7.dof_names)
+                 + ",force_fx,force_fy,force_fz,condition\n")
+        np.savetxt(fh, np.column_stack([t2, np.zeros((len(t2), 7)), force, np.ones(len(t2))]),
+                   delimiter=",")
+    view = View(ulna7)
+    view.show_log(ulna_log)
+    view.show_estimate(tmp_path / "est.csv")
+    np.testing.assert_allclose(view._est_force[:-1, 1], 2 * np.minimum(ulna_log.t[:-1], t2[-1]))
+    # the CLI's own CSVs: a CSV run keeps its table, and observe's CSV is drawn
+    ulna_log.save(tmp_path / "run.csv")
+    view = View(ulna7)
+    view.show_log(forceobs.load_log(tmp_path / "run.csv"))
+    assert any(c["path"] == "/meshcat/table" for c in _decoded(view))
+    assert main(["observe", str(tmp_path / "run.csv"), "--robot", "ulna7",
+                 "--out", str(tmp_path / "obs.csv")]) == 0
+    assert main(["view", str(tmp_path / "run.csv"), "--estimate", str(tmp_path / "obs.csv"),
+                 "--html", str(tmp_path / "v.html")]) == 0

@@ -97,9 +97,12 @@ class FrameNotFound(ForceobsError):
 class LogError(ForceobsError):
     """A log file or array that does not match the model or the format.
 
+    The message counts rows from 1 (row 1 is the first sample, in a CSV the first data line
+    below the header); :attr:`row` is the 0-based index of that sample in the arrays.
+
     Attributes:
         column: The column (array) at fault, or ``None``.
-        row: The first offending row, or ``None``.
+        row: 0-based index of the first offending sample, or ``None``.
     """
 
     def __init__(self, message: str, *, column: str | None = None, row: int | None = None,
@@ -107,13 +110,14 @@ class LogError(ForceobsError):
         self.column = column
         self.row = row
         self.path = path
+        self.message = message
         where = []
         if path is not None:
             where.append(str(path))
         if column is not None:
             where.append(f"column {column!r}")
         if row is not None:
-            where.append(f"row {row}")
+            where.append(f"row {row + 1}")
         prefix = ", ".join(where)
         super().__init__(f"{prefix}: {message}" if prefix else message)
 

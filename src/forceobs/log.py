@@ -177,6 +177,8 @@ class JointLog:
                 blocks.append(arr.astype(float)[:, None])
         data = np.hstack(blocks)
         with open(path, "w", newline="") as fh:
+            write_csv_settings(fh, {"joint_names": list(self.joint_names), "frame": self.frame,
+                                    "settings": self.settings})
             fh.write(",".join(cols) + "\n")
             np.savetxt(fh, data, delimiter=",", fmt="%.17g")
 
@@ -213,25 +215,79 @@ def load_log(path: str | Path, robot: Robot | None = None) -> JointLog:
             log.validate(robot)
     except LogError as exc:
         if exc.path is None:
-            raise LogError(str(exc), column=None, row=None, path=path) from None
+            raise LogError(getattr(exc, "message", str(exc)), column=exc.column, row=exc.row,
+                           path=path) from None
         raise
     return log
 
 
-def _read_npz(path: Path) -> JointLog:
+#: First line of a CSV file that carries its settings (``log.py`` and ``observe`` write it).
+CSV_SETTINGS_PREFIX = "# settings: "
+
+
+def write_csv_settings(fh: Any, settings: dict[str, Any]) -> None:
+    """Write the ``# settings: {json}`` comment line that :func:`read_csv_table` reads back."""
+    fh.write(CSV_SETTINGS_PREFIX + json.dumps(settings, default=_json_default) + "\n")
+
+
+def open_npz(path: Path) -> Any:
+    """``np.load(path, allow_pickle=False)`` whose arrays raise :class:`LogError`, not ValueError.
+
+    An array saved as Python objects (``dtype=object``, e.g. a list of strings of unequal
+    lengths or a ragged list) cannot be read without unpickling, which forceobs never does: the
+    error names the array and says how to save it instead.
+    """
     try:
         npz = np.load(path, allow_pickle=False)
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, EOFError) as exc:
         raise LogError(f"not a readable .npz file ({exc})", path=path) from None
+    if not hasattr(npz, "files"):
+        raise LogError("holds a single array, not named arrays; save it with np.savez(path, "
+                       "t=..., q=...)", path=path)
+    return _SafeNpz(npz, path)
+
+
+class _SafeNpz:
+    """An open NpzFile whose item access turns unreadable arrays into one-line LogErrors."""
+
+    def __init__(self, npz: Any, path: Path) -> None:
+        self._npz, self._path = npz, path
+        self.files = list(npz.files)
+
+    def __contains__(self, key: str) -> bool:
+        return key in self._npz.files
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        try:
+            return self._npz[key]
+        except ValueError as exc:
+            if "pickle" in str(exc) or "Object arrays" in str(exc):
+                raise LogError("is saved as Python objects (dtype object), which forceobs does "
+                               "not unpickle; save it as numbers (np.asarray(x, dtype=float)) "
+                               "or strings (dtype=str)", path=self._path, column=key) from None
+            raise LogError(f"cannot be read ({exc})", path=self._path, column=key) from None
+        except (OSError, EOFError) as exc:
+            raise LogError(f"cannot be read ({exc}); the file may be truncated",
+                           path=self._path, column=key) from None
+
+    def __enter__(self) -> _SafeNpz:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._npz.close()
+
+
+def _read_npz(path: Path) -> JointLog:
+    npz = open_npz(path)
     with npz:
         missing = [k for k in ("t", "q", "v", "tau") if k not in npz.files]
         if missing:
             raise LogError(f"missing arrays {missing}; a log needs t, q, v, tau", path=path,
                            column=missing[0])
-        kw: dict[str, Any] = {k: npz[k] for k in ("t", "q", "v", "tau")}
+        kw: dict[str, Any] = {k: _numeric(npz[k], k, path) for k in ("t", "q", "v", "tau")}
         for k in _OPTIONAL_2D + _OPTIONAL_1D:
             if k in npz.files:
-                kw[k] = npz[k]
+                kw[k] = _numeric(npz[k], k, path)
         if "joint_names" in npz.files:
             kw["joint_names"] = [str(s) for s in np.atleast_1d(npz["joint_names"])]
         if "frame" in npz.files:
@@ -244,23 +300,87 @@ def _read_npz(path: Path) -> JointLog:
     return JointLog(**kw)
 
 
-def _read_csv(path: Path, robot: Robot | None) -> JointLog:
+def _numeric(a: np.ndarray, name: str, path: Path) -> np.ndarray:
+    """``a`` as floats, or a LogError naming the array (strings where numbers belong)."""
+    try:
+        return np.asarray(a, dtype=float)
+    except (TypeError, ValueError):
+        raise LogError(f"is not numeric (dtype {a.dtype}); save numbers", path=path,
+                       column=name) from None
+
+
+def read_csv_table(path: str | Path, what: str = "a CSV log needs a header t,q_0..,v_0..,tau_0.."
+                   ) -> tuple[list[str], np.ndarray, dict[str, Any]]:
+    """A numeric CSV file with one header line, after optional ``#`` comment lines.
+
+    A first line ``# settings: {json}`` (written by ``forceobs simulate``/``observe`` and
+    :meth:`JointLog.save`) is returned as the settings; other comment lines are skipped.
+
+    Args:
+        path: The file.
+        what: What the header should be, for the messages.
+
+    Returns:
+        The header names, the data (N, columns) and the settings (``{}`` without the line).
+
+    Raises:
+        LogError: Empty file, no data, non-numeric value (with its row), ragged rows.
+    """
+    path = Path(path)
+    settings: dict[str, Any] = {}
+    skip = 0
+    header = None
     with open(path, newline="") as fh:
-        header = next(csv.reader(fh), None)
+        for line in fh:
+            skip += 1
+            if line.startswith(CSV_SETTINGS_PREFIX) and skip == 1:
+                try:
+                    got = json.loads(line[len(CSV_SETTINGS_PREFIX):])
+                except json.JSONDecodeError:
+                    raise LogError("the '# settings:' line is not valid JSON; fix or delete it",
+                                   path=path) from None
+                settings = got if isinstance(got, dict) else {}
+                continue
+            if line.startswith("#") or not line.strip():
+                continue
+            header = next(csv.reader([line]))
+            break
     if not header:
-        raise LogError("empty file; a CSV log needs a header t,q_0..,v_0..,tau_0..", path=path)
+        raise LogError(f"empty file; {what}", path=path)
     header = [h.strip() for h in header]
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # an empty body is reported below, in one line
-            data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+            data = np.loadtxt(path, delimiter=",", skiprows=skip, ndmin=2, comments="#")
     except ValueError as exc:
-        raise LogError(f"non-numeric value ({exc})", path=path) from None
+        raise _csv_value_error(str(exc), header, path) from None
     if data.size == 0:
         raise LogError("no data rows below the header", path=path)
     if data.shape[1] != len(header):
         raise LogError(f"{data.shape[1]} values per row but {len(header)} header columns",
                        path=path)
+    return header, data, settings
+
+
+def _csv_value_error(msg: str, header: list[str], path: Path) -> LogError:
+    """numpy's loadtxt message as a LogError with the data row (from 1) and the column name."""
+    import re
+
+    m = re.search(r"could not convert string '(.*)' to \w+ at row (\d+), column (\d+)", msg, re.I)
+    if m:                                   # numpy: row 0-based, column 1-based
+        j = int(m.group(3)) - 1
+        name = header[j] if 0 <= j < len(header) else None
+        return LogError(f"non-numeric value {m.group(1)!r}; give numbers", path=path,
+                        column=name, row=int(m.group(2)))
+    m = re.search(r"number of columns changed from (\d+) to (\d+) at row (\d+)", msg)
+    if m:                                   # numpy: row 1-based
+        return LogError(f"{m.group(2)} values where the header has {len(header)} columns",
+                        path=path, row=int(m.group(3)) - 1)
+    return LogError(f"not a numeric CSV table ({msg})", path=path)
+
+
+def _read_csv(path: Path, robot: Robot | None) -> JointLog:
+    header, data, meta = read_csv_table(path)
     col = {h: i for i, h in enumerate(header)}
     if "t" not in col:
         raise LogError("no 't' column", path=path, column="t")
@@ -300,5 +420,8 @@ def _read_csv(path: Path, robot: Robot | None) -> JointLog:
         wrench = data[:, [col[f"wrench_{a}"] for a in WRENCH_AXES]]
     contact = data[:, col["contact"]] if "contact" in col else None
     phase = data[:, col["phase"]] if "phase" in col else None
+    names = list(dof) if dof else [str(n) for n in meta.get("joint_names") or []]
+    settings = meta.get("settings")
     return JointLog(data[:, col["t"]], arrays["q"], arrays["v"], arrays["tau"], tau_ext, wrench,
-                    contact, phase, joint_names=list(dof) if dof else [])
+                    contact, phase, joint_names=names, frame=str(meta.get("frame") or ""),
+                    settings=settings if isinstance(settings, dict) else {})

@@ -36,7 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..files import atomic_path
-    from ..log import load_log
+    from ..log import load_log, write_csv_settings
     from ..observers import estimate_wrench, momentum_residual
     from ..observers.momentum import resolve_friction
     from ..robot import load_robot
@@ -71,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
                     + [f"{key}_{a}" for a in axes] + ["condition"])
             data = np.column_stack([log.t, residual, est.values, est.condition])
             with open(tmp, "w") as fh:
-                fh.write("# settings: " + json.dumps(settings) + "\n")
+                write_csv_settings(fh, settings)
                 fh.write(",".join(cols) + "\n")
                 np.savetxt(fh, data, delimiter=",", fmt="%.17g")
     worst = float(np.nanmax(est.condition)) if len(est.condition) else float("nan")

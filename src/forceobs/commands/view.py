@@ -16,7 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "--html.")
     p.add_argument("log", type=Path, metavar="RUN", help="joint log (.npz or .csv)")
     p.add_argument("--estimate", type=Path, default=None, metavar="EST",
-                   help="output of `forceobs observe` (.npz) to draw beside the truth")
+                   help="output of `forceobs observe` (.npz or .csv) to draw beside the truth")
     p.add_argument("--robot", default=None,
                    help="robot name or URDF path (default: the log's settings['robot'])")
     p.add_argument("--frame", default=None, help="contact frame (default: the log's frame)")

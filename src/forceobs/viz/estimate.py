@@ -1,8 +1,9 @@
 """Estimates as the view needs them: time, force in world axes (or local), residual, frame.
 
 Accepts an ``observe`` output file (``EST.npz``: ``t``, ``residual``, ``force`` or ``wrench``,
-``condition``, ``settings`` JSON), a :class:`~forceobs.observers.WrenchEstimate`-like object
-(``values``, ``frame``, ``reference``), or a bare array.
+``condition``, ``settings`` JSON; or the same as ``EST.csv``), a
+:class:`~forceobs.observers.WrenchEstimate`-like object (``values``, ``frame``, ``reference``),
+or a bare array.
 """
 
 from __future__ import annotations
@@ -38,40 +39,67 @@ class EstimateTrack:
 
 
 def load_estimate(path: str | Path) -> EstimateTrack:
-    """Read an ``observe`` output file.
+    """Read an ``observe`` output file (``.npz`` or ``.csv``, as ``forceobs observe`` writes).
 
     Raises:
-        LogError: Missing file, not an npz, or no ``force``/``wrench``/``residual`` array.
+        LogError: Missing file, unreadable, or no ``force``/``wrench``/``residual`` data.
     """
     path = Path(path)
     if not path.is_file():
         raise LogError("no such estimate file; give the --out file of `forceobs observe`",
                        path=path)
-    try:
-        npz = np.load(path, allow_pickle=False)
-    except (ValueError, OSError) as exc:
-        raise LogError(f"not a readable .npz file ({exc})", path=path) from None
-    with npz:
-        files = set(npz.files)
-        force = None
-        if "force" in files:
-            force = _columns(npz["force"], (3,), "force", path)
-        elif "wrench" in files:
-            force = _columns(npz["wrench"], (6,), "wrench", path)[:, :3]
-        residual = (_columns(npz["residual"], None, "residual", path) if "residual" in files
-                    else None)
-        if force is None and residual is None:
-            raise LogError("needs a 'force', 'wrench' or 'residual' array", path=path,
-                           column="force")
-        t = np.asarray(npz["t"], float) if "t" in files else None
-        settings: dict[str, Any] = {}
-        if "settings" in files:
-            try:
-                settings = json.loads(str(npz["settings"]))
-            except json.JSONDecodeError:
-                settings = {}
+    if path.suffix.lower() == ".csv":
+        arrays, settings = _read_csv_estimate(path)
+    else:
+        arrays, settings = _read_npz_estimate(path)
+    force = None
+    if "force" in arrays:
+        force = _columns(arrays["force"], (3,), "force", path)
+    elif "wrench" in arrays:
+        force = _columns(arrays["wrench"], (6,), "wrench", path)[:, :3]
+    residual = (_columns(arrays["residual"], None, "residual", path) if "residual" in arrays
+                else None)
+    if force is None and residual is None:
+        raise LogError("needs a 'force', 'wrench' or 'residual' array", path=path,
+                       column="force")
+    t = np.asarray(arrays["t"], float) if "t" in arrays else None
     return EstimateTrack(t, force, residual, str(settings.get("frame", "") or ""),
                          str(settings.get("reference", "local_world_aligned")))
+
+
+def _read_npz_estimate(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    from ..log import open_npz
+
+    with open_npz(path) as npz:
+        arrays = {k: npz[k] for k in ("t", "force", "wrench", "residual") if k in npz}
+        settings: dict[str, Any] = {}
+        if "settings" in npz:
+            try:
+                got = json.loads(str(npz["settings"]))
+                settings = got if isinstance(got, dict) else {}
+            except json.JSONDecodeError:
+                settings = {}
+    return arrays, settings
+
+
+def _read_csv_estimate(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Columns ``t, residual_*, force_fx.. | wrench_fx.., condition`` of an observe CSV."""
+    from ..log import WRENCH_AXES, read_csv_table
+
+    header, data, settings = read_csv_table(
+        path, "an estimate CSV needs a header t,residual_*,force_fx,force_fy,force_fz")
+    col = {h: i for i, h in enumerate(header)}
+    arrays: dict[str, np.ndarray] = {}
+    if "t" in col:
+        arrays["t"] = data[:, col["t"]]
+    for key, width in (("force", 3), ("wrench", 6)):
+        names = [f"{key}_{a}" for a in WRENCH_AXES[:width]]
+        if all(n in col for n in names):
+            arrays[key] = data[:, [col[n] for n in names]]
+    res = [i for i, h in enumerate(header) if h.startswith("residual_")]
+    if res:
+        arrays["residual"] = data[:, res]
+    return arrays, settings
 
 
 def _columns(a: np.ndarray, widths: tuple[int, ...] | None, name: str, path: Path) -> np.ndarray:
