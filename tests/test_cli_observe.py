@@ -109,3 +109,47 @@ def test_observe_bad_log_names_row(logs, tmp_path, capsys):
     assert rc == 2 and "no such file" in capsys.readouterr().err
     rc = main(["observe", str(logs["npz"]), "--robot", "ulna7", "--out", str(tmp_path / "o.txt")])
     assert rc == 2 and "--out" in capsys.readouterr().err
+
+
+def test_forward_euler_is_refused_where_it_diverges(logs, tmp_path, capsys):
+    # r_k+1 = (1 - K h) r_k + K dy_k is stable iff K h < 2; the log's step is h = 2 ms
+    out = tmp_path / "e.npz"
+    for gain in ("1000", "10000"):                       # K h = 2 and 20
+        rc = main(["observe", str(logs["npz"]), "--robot", "ulna7", "--method", "euler",
+                   "--gain", gain, "--friction", str(logs["friction"]), "--out", str(out)])
+        err = capsys.readouterr().err
+        assert rc == 2 and err.count("\n") == 1 and "K h = " in err and "--method exact" in err
+        assert not out.exists()
+    assert main(["observe", str(logs["npz"]), "--robot", "ulna7", "--method", "euler",
+                 "--gain", "900", "--friction", str(logs["friction"]), "--out", str(out)]) == 0
+    force = np.load(out)["force"]                        # K h = 1.8: oscillates, converges
+    assert np.isfinite(force).all()
+    assert np.abs(force[-50:] - FORCE).max() < 1e-2 * np.linalg.norm(FORCE)
+
+
+def test_non_finite_results_are_never_written(logs, tmp_path, capsys):
+    log = forceobs.load_log(logs["npz"])
+    log.tau[40:, 2] = 1e308                               # finite, but its momentum overflows
+    log.save(tmp_path / "huge.npz")
+    out = tmp_path / "e.csv"
+    rc = main(["observe", str(tmp_path / "huge.npz"), "--robot", "ulna7", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "not finite from row" in err and "nothing written" in err
+    assert not out.exists() and not list(tmp_path.glob(".e*"))
+
+
+def test_observe_says_when_friction_compensation_is_off(logs, tmp_path, capsys):
+    out = tmp_path / "e.npz"
+    assert main(["observe", str(logs["npz"]), "--robot", "ulna7", "--friction", "none",
+                 "--out", str(out)]) == 0
+    assert "friction compensation is off (--friction none)" in capsys.readouterr().err
+    two = forceobs.load_robot("double_pendulum")          # no friction preset
+    n = 50
+    forceobs.JointLog(np.arange(n) * 1e-3, np.tile(two.neutral(), (n, 1)), np.zeros((n, 2)),
+                      np.zeros((n, 2))).save(tmp_path / "two.npz")
+    assert main(["observe", str(tmp_path / "two.npz"), "--robot", "double_pendulum",
+                 "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert "friction compensation is off" in err and "no friction preset" in err
+    assert main(["observe", str(logs["npz"]), "--robot", "ulna7", "--out", str(out)]) == 0
+    assert "friction compensation is off" not in capsys.readouterr().err

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InvalidParameter
+from . import TORQUE_HOLD_HELP
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -31,7 +32,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--window", type=float, default=None,
                    help="Savitzky-Golay window in s (0.05), or the momentum window (0.1)")
     p.add_argument("--order", type=int, default=3, help="Savitzky-Golay polynomial order (3)")
-    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh")
+    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh",
+                   help=TORQUE_HOLD_HELP)
     p.add_argument("--confidence", type=float, default=0.95, help="interval level (0.95)")
     p.add_argument("--out", type=Path, required=True, help="friction JSON to write")
     p.set_defaults(func=run)

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidParameter
+from . import TORQUE_HOLD_HELP
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,12 +27,43 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--components", choices=("force", "wrench"), default="force")
     p.add_argument("--reference", choices=("world", "local", "local_world_aligned"),
                    default="local_world_aligned")
-    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh")
+    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh",
+                   help=TORQUE_HOLD_HELP)
     p.add_argument("--method", choices=("exact", "euler"), default="exact",
                    help="discretisation: exact first-order filter or the thesis' forward Euler")
     p.add_argument("--damping", type=float, default=0.0, help="pseudo-inverse damping (0)")
     p.add_argument("--out", type=Path, required=True, help="output .npz or .csv")
     p.set_defaults(func=run)
+
+
+def check_euler_gain(gain: float, h: float, method: str) -> None:
+    """Refuse a forward-Euler observer that diverges: ``r_k+1 = (1 - K h) r_k + ...`` needs
+    ``|1 - K h| < 1``, i.e. ``K h < 2`` at the longest sample interval ``h`` (thesis App. A.1).
+
+    Raises:
+        InvalidParameter: ``--gain`` with ``K h >= 2`` under ``--method euler``.
+    """
+    if method != "euler" or not (np.isfinite(gain) and np.isfinite(h)):
+        return
+    if gain * h >= 2.0:
+        raise InvalidParameter(
+            "--gain", gain, f"with --method euler and a {h * 1e3:.4g} ms sample interval K h = "
+            f"{gain * h:.3g}; forward Euler diverges for K h >= 2: use --gain below "
+            f"{2.0 / h:.4g} or --method exact (stable for any gain)")
+
+
+def finite_output(t: np.ndarray, **arrays: np.ndarray) -> None:
+    """Raise instead of writing a result with NaN or infinite values (names the first one)."""
+    from ..errors import ForceobsError
+
+    for name, a in arrays.items():
+        bad = ~np.isfinite(np.asarray(a, float).reshape(len(t), -1)).all(axis=1)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise ForceobsError(
+                f"the {name} is not finite from row {k + 1} (t = {t[k]:.6g} s) on: nothing "
+                "written; check the log's torques and velocities there, the gain and the "
+                "friction model")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -48,7 +80,16 @@ def run(args: argparse.Namespace) -> int:
     frame = args.frame or robot.tool_frame
     robot.frame_id(frame)
     log = load_log(args.log, robot)
+    if not (np.isfinite(args.gain) and args.gain > 0):
+        raise InvalidParameter("--gain", args.gain, "give a positive gain in 1/s (e.g. 1000)")
+    check_euler_gain(args.gain, float(np.max(log.dt)), args.method)
     friction = resolve_friction(robot, args.friction)
+    if friction is None or str(args.friction).lower() == "none":
+        why = (f"robot {robot.name!r} has no friction preset" if args.friction == "robot"
+               else "--friction none")
+        print(f"note: friction compensation is off ({why}); the estimate then includes the "
+              "joint friction: identify it with `forceobs identify` and pass --friction FILE",
+              file=sys.stderr)
     residual = momentum_residual(robot, log, gain=args.gain, friction=friction,
                                  method=args.method, torque_hold=args.torque_hold)
     est = estimate_wrench(robot, log.q, residual, frame, components=args.components,
@@ -60,6 +101,7 @@ def run(args: argparse.Namespace) -> int:
         "torque_hold": args.torque_hold, "method": args.method, "damping": args.damping,
     }
     key = "force" if args.components == "force" else "wrench"
+    finite_output(log.t, residual=residual, **{key: est.values})
     with atomic_path(out) as tmp:
         if out.suffix.lower() == ".npz":
             with open(tmp, "wb") as fh:

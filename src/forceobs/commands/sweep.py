@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from ..errors import InvalidParameter
+from . import TORQUE_HOLD_HELP
 
 
 def _list(text: str) -> list[str]:
@@ -38,7 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gain", type=float, default=1000.0, help="observer gain K in 1/s (1000)")
     p.add_argument("--method", choices=("exact", "euler"), default="exact",
                    help="observer discretisation (exact)")
-    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh")
+    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh",
+                   help=TORQUE_HOLD_HELP)
     p.add_argument("--friction", default="robot",
                    help="true friction of the simulation = nominal of the observer ('robot')")
     p.add_argument("--window", default="contact",
