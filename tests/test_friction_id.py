@@ -219,3 +219,31 @@ def _run_cli_nan(tmp_path, out) -> str:
                           timeout=120)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     return proc.stderr
+
+
+def test_cli_identify_options_name_the_real_cause(tmp_path, ulna_logs, capsys) -> None:
+    clean, _ = ulna_logs
+    clean.save(tmp_path / "free.npz")
+    out = tmp_path / "f.json"
+    cases = (
+        (["--window", "0"], "--window=0.0"),          # was silently the default window
+        (["--method", "momentum", "--window", "0"], "--window=0.0"),
+        (["--order", "0"], "--order=0"),
+        (["--v-min", "-1"], "--v-min=-1.0"),
+        (["--confidence", "1.5"], "--confidence=1.5"),
+        # order 20 on a 51-sample window: scipy's fit is ill-conditioned and the "smoothed"
+        # velocity is about zero; the error says so instead of "fewer than 30 usable samples"
+        (["--order", "20"], "ill-conditioned"),
+    )
+    for args, needle in cases:
+        rc = main(["identify", str(tmp_path / "free.npz"), "--robot", "ulna7", *args,
+                   "--out", str(out)])
+        err = capsys.readouterr().err
+        assert rc == 2 and err.count("\n") == 1 and needle in err, (args, err)
+        assert "usable samples" not in err
+        assert not out.exists()
+    # an order that fits the window still identifies the simulated friction (Fc = 3 N m)
+    assert main(["identify", str(tmp_path / "free.npz"), "--robot", "ulna7", "--order", "5",
+                 "--out", str(out)]) == 0
+    np.testing.assert_allclose(forceobs.load_friction(str(out), forceobs.load_robot("ulna7")).Fc,
+                               3.0, rtol=0.02)

@@ -74,3 +74,29 @@ def test_cli_excite_simulate_identify_loop(tmp_path, ulna7, capsys) -> None:
     fit = forceobs.load_friction(str(out), ulna7)
     np.testing.assert_allclose(fit.Fc, ulna7.friction.Fc, rtol=0.02)
     np.testing.assert_allclose(fit.Fv, ulna7.friction.Fv, rtol=0.02)
+
+
+def test_excite_options_are_checked_before_any_work(tmp_path, capsys) -> None:
+    out = tmp_path / "exc.npz"
+    for opt, value, needle in (("--seed", "-1", "--seed=-1"), ("--a-max", "0", "--a-max=0.0"),
+                               ("--duration", "0", "--duration=0.0"),
+                               ("--a-max", "nan", "--a-max=nan"), ("--dt", "0", "--dt=0.0"),
+                               ("--period", "-2", "--period=-2.0"),
+                               ("--margin", "1.5", "--margin=1.5")):
+        rc = main(["excite", "--robot", "ur5", opt, value, "--out", str(out)])
+        err = capsys.readouterr().err
+        assert rc == 2 and err.count("\n") == 1 and needle in err, err
+        assert not out.exists()
+
+
+def test_excite_refuses_a_trajectory_that_cannot_move(tmp_path, capsys) -> None:
+    # example-robot-data's double pendulum has position limits [0, 0]: any admissible trajectory
+    # is still, so the regressor is singular; this must not be written as an excitation
+    robot = forceobs.load_robot("double_pendulum")
+    assert (robot.upper_limits == robot.lower_limits).all()
+    out = tmp_path / "exc.npz"
+    rc = main(["excite", "--robot", "double_pendulum", "--harmonics", "2", "--samples", "20",
+               "--maxiter", "1", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "does not excite" in err and "no position range" in err
+    assert not out.exists()

@@ -19,7 +19,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--robot", required=True, help="robot name or URDF path")
     p.add_argument("--period", type=float, default=10.0, help="period in s (10)")
     p.add_argument("--harmonics", type=int, default=5, help="harmonics per joint (5)")
-    p.add_argument("--duration", type=float, default=None, help="log length in s (one period)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="log length in s, > 0 (default: one period)")
     p.add_argument("--dt", type=float, default=0.001, help="sample interval in s (0.001)")
     p.add_argument("--margin", type=float, default=0.9,
                    help="fraction of the position range and velocity limits to use (0.9)")
@@ -45,6 +46,61 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+#: Largest regressor condition number accepted: beyond it the trajectory leaves parameters
+#: unidentifiable (well-designed excitations are at 10-1000).
+MAX_CONDITION = 1e8
+
+
+def check_args(args: argparse.Namespace) -> None:
+    """The options' ranges, before any work (one-line InvalidParameter naming the option)."""
+    import numpy as np
+
+    def positive(name: str, value: float, unit: str) -> None:
+        if not (np.isfinite(value) and value > 0):
+            raise InvalidParameter(name, value, f"must be a positive number of {unit}")
+
+    positive("--period", args.period, "s")
+    positive("--dt", args.dt, "s")
+    positive("--sim-dt", args.sim_dt, "s")
+    positive("--a-max", args.a_max, "rad/s^2 (an acceleration limit of 0 allows no motion)")
+    if args.duration is not None:
+        positive("--duration", args.duration, "s (leave it out for one period)")
+        if args.duration < 2 * args.dt:
+            raise InvalidParameter("--duration", args.duration,
+                                   f"is shorter than two samples of --dt {args.dt:g} s")
+    if args.dt >= args.period:
+        raise InvalidParameter("--dt", args.dt, f"must be below the period {args.period:g} s")
+    if not 0 < args.margin <= 1:
+        raise InvalidParameter("--margin", args.margin, "must be in (0, 1]")
+    if args.harmonics < 1:
+        raise InvalidParameter("--harmonics", args.harmonics, "must be >= 1")
+    if args.samples < 10:
+        raise InvalidParameter("--samples", args.samples, "use at least 10 per period")
+    if args.maxiter < 0:
+        raise InvalidParameter("--maxiter", args.maxiter, "must be >= 0 (0: no optimisation)")
+    if not 0 <= args.seed < 2**32:
+        raise InvalidParameter("--seed", args.seed, "must be an integer in 0..2^32-1")
+
+
+def check_excites(robot, condition: float, q, v) -> None:  # noqa: ANN001
+    """Refuse a trajectory that cannot identify friction: still joints or a singular regressor."""
+    import numpy as np
+
+    from ..errors import ForceobsError
+
+    still = [n for j, n in enumerate(robot.dof_names) if np.ptp(q[:, j]) < 1e-6
+             or np.abs(v[:, j]).max() < 1e-6]
+    if still or not (np.isfinite(condition) and condition <= MAX_CONDITION):
+        lo, hi = robot.lower_limits, robot.upper_limits
+        closed = [n for j, n in enumerate(robot.dof_names) if not hi[j] > lo[j]]
+        why = (f"joints {', '.join(closed)} have no position range in the model (limits "
+               "lower = upper); give a URDF with their limits" if closed else
+               f"joints {', '.join(still)} do not move; raise --a-max or --margin"
+               if still else "raise --a-max, --margin or --harmonics")
+        raise ForceobsError(f"the excitation does not excite {robot.name!r}: regressor condition "
+                            f"number {condition:.3g} (limit {MAX_CONDITION:g}); {why}")
+
+
 def run(args: argparse.Namespace) -> int:
     import json
 
@@ -58,12 +114,15 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameter("--out", str(args.out), "use a .npz or .csv file name")
     if args.simulate is not None and args.simulate.suffix.lower() not in (".npz", ".csv"):
         raise InvalidParameter("--simulate", str(args.simulate), "use a .npz or .csv name")
+    check_args(args)
     robot = load_robot(args.robot)
     ex = design_excitation(robot, period=args.period, harmonics=args.harmonics,
                            samples=args.samples, margin=args.margin, a_max=args.a_max,
                            maxiter=args.maxiter, seed=args.seed)
-    log = excitation_log(robot, ex.trajectory, args.duration or args.period, args.dt,
+    log = excitation_log(robot, ex.trajectory,
+                         args.period if args.duration is None else args.duration, args.dt,
                          friction=args.friction)
+    check_excites(robot, ex.condition, log.q, log.v)
     log.settings.update({"condition": ex.condition, "initial_condition": ex.initial_condition,
                          "base_rank": ex.base_rank, "margin": args.margin, "a_max": args.a_max})
     if args.out.suffix.lower() == ".npz":

@@ -31,12 +31,69 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="leave out samples slower than this, rad/s (0.05; 0 for tanh/gaz)")
     p.add_argument("--window", type=float, default=None,
                    help="Savitzky-Golay window in s (0.05), or the momentum window (0.1)")
-    p.add_argument("--order", type=int, default=3, help="Savitzky-Golay polynomial order (3)")
+    p.add_argument("--order", type=int, default=3,
+                   help="Savitzky-Golay polynomial order (3; 2-5 suit a derivative)")
     p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh",
                    help=TORQUE_HOLD_HELP)
     p.add_argument("--confidence", type=float, default=0.95, help="interval level (0.95)")
     p.add_argument("--out", type=Path, required=True, help="friction JSON to write")
     p.set_defaults(func=run)
+
+
+def check_args(args: argparse.Namespace) -> None:
+    """The options' ranges, before any work (one-line InvalidParameter naming the option)."""
+    import numpy as np
+
+    if args.window is not None and not (np.isfinite(args.window) and args.window > 0):
+        raise InvalidParameter("--window", args.window, "must be a positive duration in s "
+                               "(leave it out for the default, 0.05 s or 0.1 s for momentum)")
+    if args.order < 1:
+        raise InvalidParameter("--order", args.order, "must be >= 1 (2-5 suit derivatives)")
+    if args.v_min is not None and not (np.isfinite(args.v_min) and args.v_min >= 0):
+        raise InvalidParameter("--v-min", args.v_min, "must be >= 0 rad/s")
+    if not 0 < args.confidence < 1:
+        raise InvalidParameter("--confidence", args.confidence, "must be in (0, 1), e.g. 0.95")
+
+
+#: Largest RMS difference between the smoothed and the logged velocity, relative to the
+#: velocity's RMS, that a differentiator may leave (a good one leaves about 1 %).
+MAX_SMOOTHING_ERROR = 0.5
+
+
+def check_smoothing(diff, log) -> None:  # noqa: ANN001
+    """Refuse a Savitzky-Golay order/window that does not reproduce the logged velocity.
+
+    A polynomial order close to the window length makes the least-squares fit of the filter
+    ill-conditioned: the "smoothed" velocity comes out near zero and every sample then looks
+    still. Compared away from the ends, where the filter is symmetric.
+    """
+    import numpy as np
+
+    from ..identification.differentiate import uniform_step
+
+    dt = uniform_step(log.t)
+    w = diff.samples(dt)
+    if len(log.t) < 3 * w:
+        return                                   # the identifier reports a too short log
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")          # scipy's RankWarning: reported below
+        vs = diff.smooth(log.v, dt)
+    h = w // 2 + 1
+    raw = log.v[h:-h]
+    scale = np.sqrt(np.mean(raw**2, axis=0))
+    moving = scale > 1e-9
+    if not moving.any():
+        return
+    err = np.sqrt(np.mean((vs[h:-h] - raw) ** 2, axis=0))[moving] / scale[moving]
+    worst = float(np.max(err))
+    if not worst <= MAX_SMOOTHING_ERROR:
+        raise InvalidParameter(
+            "--order", diff.order,
+            f"with a {w}-sample window ({diff.window:g} s) the Savitzky-Golay filter does not "
+            f"reproduce the velocity (RMS difference {worst:.0%} of it): a fit of this order is "
+            "ill-conditioned and smooths the velocity away; use a lower --order (2..5)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -48,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.out.suffix.lower() != ".json":
         raise InvalidParameter("--out", str(args.out), "use a .json file name")
+    check_args(args)
     robot = load_robot(args.robot)
     log = load_log(args.log, robot)
     if args.method == "momentum":
@@ -55,11 +113,14 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidParameter("--method", "momentum",
                                    "supports --model coulomb-viscous without --with-inertia")
         fit = identify_friction_momentum(
-            robot, log, window=args.window or 0.1, offset=not args.no_offset,
+            robot, log, window=0.1 if args.window is None else args.window,
+            offset=not args.no_offset,
             v_min=0.05 if args.v_min is None else args.v_min, confidence=args.confidence,
             torque_hold=args.torque_hold)
     else:
-        diff = Differentiator("savgol", args.window or 0.05, args.order)
+        diff = Differentiator("savgol", 0.05 if args.window is None else args.window,
+                              args.order)
+        check_smoothing(diff, log)
         fit = identify_friction(robot, log, model=args.model, offset=not args.no_offset,
                                 with_inertia=args.with_inertia, v_min=args.v_min,
                                 differentiator=diff, confidence=args.confidence,
