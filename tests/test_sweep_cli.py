@@ -149,3 +149,89 @@ def test_cli_default_out_and_resume_without_out(sim_log, tmp_path, monkeypatch, 
     assert main([*args, "--resume"]) == 0               # picks the newest folder
     assert f"report: {made[0]}" in capsys.readouterr().out
     assert sorted(Path("results").glob("sweep-ulna7-*")) == made
+
+
+def test_resume_refuses_a_study_with_other_settings(sim_log, tmp_path, capsys) -> None:  # noqa: ANN001, E501
+    out = tmp_path / "s1"
+    base = ["sweep", "--log", str(sim_log), "--quiet", "--no-view", "--jobs", "1"]
+    assert main([*base, "--levels", "-1,1", "--out", str(out)]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    capsys.readouterr()
+    assert main([*base, "--levels", "-2,2", "--out", str(out), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "other settings" in err and "levels" in err
+    after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert after == before                              # the first study is untouched
+    assert main([*base, "--levels", "-1,1", "--out", str(tmp_path / "none"), "--resume"]) == 2
+    assert "no earlier sweep" in capsys.readouterr().err
+    assert main([*base, "--levels", "-1,1", "--out", str(out), "--resume"]) == 0
+
+
+def test_resume_without_out_takes_the_newest_matching_folder(sim_log, tmp_path, monkeypatch,  # noqa: ANN001
+                                                             capsys) -> None:  # noqa: ANN001
+    import os
+    import time
+
+    monkeypatch.chdir(tmp_path)
+    base = ["sweep", "--log", str(sim_log), "--quiet", "--no-view", "--jobs", "1"]
+    assert main([*base, "--levels", "-1,1", "--out", "results/sweep-ulna7-a"]) == 0
+    assert main([*base, "--levels", "-3,3", "--out", "results/sweep-ulna7-b"]) == 0
+    now = time.time()
+    os.utime("results/sweep-ulna7-a", (now - 100, now - 100))   # b is the newest
+    capsys.readouterr()
+    assert main([*base, "--levels", "-1,1", "--resume"]) == 0    # matches a, not b
+    assert "report: results/sweep-ulna7-a" in capsys.readouterr().out
+    assert main([*base, "--levels", "-5,5", "--resume"]) == 2    # matches neither
+    err = capsys.readouterr().err
+    assert "2 earlier" in err and "other settings" in err
+    assert json.loads(Path("results/sweep-ulna7-b/summary.json").read_text())[
+        "settings"]["levels"] == [-3.0, 3.0]
+
+
+def test_json_trajectory_names_the_cache_files(ulna7, tmp_path) -> None:  # noqa: ANN001
+    from forceobs.sim import WipingTask, simulate
+
+    task = WipingTask([[-0.05, 0.0], [0.05, 0.0]], height=0.1,
+                      durations=[0.4, 0.3, 0.5, 0.3, 0.3], name="my_traj")
+    log = simulate(ulna7, task, dt=1e-3, control_dt=1e-3, progress=False)
+    assert isinstance(log.settings["trajectory"], dict)  # a JSON task is stored whole
+    log.save(tmp_path / "mt.npz")
+    out = tmp_path / "s"
+    assert main(["sweep", "--log", str(tmp_path / "mt.npz"), "--levels", "-1,1", "--quiet",
+                 "--no-view", "--jobs", "1", "--window-margin", "0.1", "--out", str(out)]) == 0
+    names = [p.name for p in (out / "cache").glob("part-*.npz")]
+    assert len(names) == 1 and names[0].startswith("part-my_traj-coulomb-"), names
+    assert json.loads((out / "summary.json").read_text())["settings"]["trajectories"] == [
+        "my_traj"]
+
+
+def test_printed_and_reported_timings_agree(sim_log, tmp_path, capsys) -> None:  # noqa: ANN001
+    import re
+
+    out = tmp_path / "t"
+    assert main(["sweep", "--log", str(sim_log), "--levels", "-1,1", "--quiet", "--no-view",
+                 "--jobs", "1", "--out", str(out)]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("time: "))
+    printed = {k: float(v) for k, v in re.findall(r"(\w+) ([\d.]+) s", line)}
+    timings = json.loads((out / "summary.json").read_text())["timings"]
+    assert set(printed) == {k[:-2] for k in timings}
+    for key, value in timings.items():
+        assert printed[key[:-2]] == pytest.approx(value, abs=0.006)
+    assert timings["total_s"] >= timings["sweep_s"] + timings["report_s"] - 1e-6
+    html = (out / "index.html").read_text()
+    assert f"total_s {timings['total_s']:.2f} s" in html
+
+
+def test_friction_studies_on_a_robot_without_preset_say_what_to_pass(tmp_path, capsys) -> None:  # noqa: ANN001, E501
+    assert main(["sweep", "--robot", "double_pendulum", "--quiet", "--no-view",
+                 "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "'double_pendulum' has no friction preset" in err
+    assert "--parameter mass" in err and "e.g. --friction robot on ulna7" not in err
+    assert not (tmp_path / "x").exists()
+
+
+def test_sweep_refuses_a_diverging_forward_euler(tmp_path, capsys) -> None:  # noqa: ANN001
+    assert main(["sweep", "--method", "euler", "--gain", "10000", "--quiet", "--no-view",
+                 "--out", str(tmp_path / "x")]) == 2
+    assert "K h = 10" in capsys.readouterr().err

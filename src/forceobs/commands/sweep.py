@@ -75,20 +75,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _out_dir(args: argparse.Namespace, robot_name: str) -> Path:
+def _out_dir(args: argparse.Namespace, robot_name: str, settings) -> Path:  # noqa: ANN001
+    from ..identification.sweep import check_resume, newest_matching
+
     if args.out is not None:
         if args.out.exists() and not args.out.is_dir():
             raise InvalidParameter("--out", str(args.out), "is a file; give a folder")
+        if args.resume:
+            check_resume(args.out, settings)        # before any work
         return args.out
     base = Path("results")
     stem = f"sweep-{robot_name}-"
     if args.resume:
-        found = sorted((d for d in base.glob(stem + "*") if (d / "cache").is_dir()),
-                       key=lambda d: d.stat().st_mtime)
-        if not found:
-            raise InvalidParameter("--resume", True, f"no earlier {base / (stem + '*')} folder; "
-                                   "give --out DIR")
-        return found[-1]
+        return newest_matching(base, stem, settings)
     return base / (stem + time.strftime("%Y%m%d-%H%M%S"))
 
 
@@ -114,6 +113,9 @@ def settings_from_args(args: argparse.Namespace):  # noqa: ANN201
         raise InvalidParameter("--window-margin", args.window_margin, "must be >= 0 s")
     if args.jobs < 1:
         raise InvalidParameter("--jobs", args.jobs, "must be >= 1")
+    from .observe import check_euler_gain
+
+    check_euler_gain(args.gain, args.control_dt, args.method)
     kw = dict(robot=args.robot, parameters=tuple(dict.fromkeys(params)),
               levels=parse_levels(args.levels), gain=args.gain, method=args.method,
               torque_hold=args.torque_hold, friction=args.friction,
@@ -152,19 +154,23 @@ def run(args: argparse.Namespace) -> int:
     logs = None
     if args.log:
         logs = {}
+        from ..identification.sweep import trajectory_name
+
         for path in args.log:
             log = load_log(path, robot)
-            name = str(log.settings.get("trajectory") or Path(path).stem)
+            name = trajectory_name(log.settings.get("trajectory"), Path(path).stem)
+            if name in logs:
+                raise InvalidParameter("--log", str(path), f"is a second log of trajectory "
+                                       f"{name!r}; give one log per trajectory")
+            log.settings["trajectory"] = name
             logs[name] = log
         if args.trajectory is None:
             settings.trajectories = tuple(logs)
-    out = _out_dir(args, robot.name)
+    out = _out_dir(args, robot.name, settings)
     result = run_sweep(settings, out, resume=args.resume, logs=logs, robot=robot,
                        progress=not args.quiet, jobs=args.jobs, warmup=_import_plotting)
-    t_rep = time.perf_counter()
-    summ = write_report(result, out, processes=args.jobs, run_html=not args.no_view)
-    result.timings["report_s"] = time.perf_counter() - t_rep
-    result.timings["total_s"] = time.perf_counter() - t0
-    summ["timings"] = result.timings
+    # the report records (and we print) the same timings: study, report, command total
+    summ = write_report(result, out, processes=args.jobs, run_html=not args.no_view,
+                        started=t0)
     print(console_summary(summ, out))
     return 0

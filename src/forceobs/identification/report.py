@@ -17,6 +17,7 @@ import math
 import os
 import shutil
 import tempfile
+import time
 from pathlib import Path
 from typing import Any
 
@@ -540,7 +541,7 @@ def index_html(summ: dict[str, Any], images: list[str], extra: list[str]) -> str
 
 # ------------------------------------------------------------------ writer
 def write_report(result: SweepResult, out: Path, *, processes: int = 1,
-                 run_html: bool = True) -> dict[str, Any]:
+                 run_html: bool = True, started: float | None = None) -> dict[str, Any]:
     """Write metrics.csv, summary.json, the PNGs and index.html into ``out`` atomically.
 
     Everything is built in a temporary folder inside ``out`` and moved in at the end
@@ -550,7 +551,11 @@ def write_report(result: SweepResult, out: Path, *, processes: int = 1,
         processes: Forked processes drawing the figures.
         run_html: Also write the browser view of the nominal run (first trajectory) when
             :func:`forceobs.viz.save_run_html` is available.
+        started: ``time.perf_counter()`` at the start of the command: the timings then get
+            ``report_s`` (figures and files) and ``total_s`` (whole command, up to writing
+            summary.json), the same numbers in summary.json, index.html and on the console.
     """
+    t_report = time.perf_counter()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=out, prefix=".report-", suffix=".tmp"))
@@ -564,6 +569,12 @@ def write_report(result: SweepResult, out: Path, *, processes: int = 1,
             extra.append(f"<h2>Nominal run in the browser</h2><p><a href='{view}'>{view}</a>"
                          " (robot, contact trail, true and estimated force).</p>")
         files += ["summary.json", "index.html"]
+        if started is not None:
+            now = time.perf_counter()
+            result.timings["sweep_s"] = result.timings.pop("total_s",
+                                                           result.timings.get("sweep_s", 0.0))
+            result.timings["report_s"] = now - t_report
+            result.timings["total_s"] = now - started
         summ = summary(result, files)
         (tmp / "summary.json").write_text(json.dumps(summ, indent=1) + "\n")
         (tmp / "index.html").write_text(index_html(summ, images, extra))

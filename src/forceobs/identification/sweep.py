@@ -213,7 +213,98 @@ def ground_truth(settings: SweepSettings, cache_dir: Path | None, robot: Robot, 
 
 
 def _safe(name: str) -> str:
-    return "".join(c if c.isalnum() or c in "-_" else "_" for c in Path(name).stem or name)
+    """A short file-name-safe form of a trajectory name (cache files)."""
+    text = "".join(c if c.isalnum() or c in "-_" else "_" for c in Path(name).stem or name)
+    return text[:40] or "trajectory"
+
+
+def trajectory_name(setting: Any, fallback: str) -> str:
+    """The name of a log's trajectory: ``settings["trajectory"]`` is a built-in name or, for
+    waypoints given as JSON, the task's dictionary with its ``name``; else ``fallback``."""
+    if isinstance(setting, dict):
+        setting = setting.get("name")
+    name = str(setting).strip() if isinstance(setting, str) else ""
+    return name or fallback
+
+
+# ------------------------------------------------------------------ resume
+SETTINGS_FILE = "settings.json"
+
+
+def _canonical(obj: Any) -> Any:
+    return json.loads(json.dumps(obj, sort_keys=True, default=str))
+
+
+def stored_settings(folder: Path) -> dict[str, Any] | None:
+    """The sweep settings a report folder was made with (``cache/settings.json``, written when
+    the run starts, else ``summary.json``); ``None`` when the folder holds neither."""
+    folder = Path(folder)
+    for path, key in ((folder / "cache" / SETTINGS_FILE, None), (folder / "summary.json",
+                                                                 "settings")):
+        if path.is_file():
+            try:
+                data = json.loads(path.read_text())
+            except (OSError, json.JSONDecodeError, UnicodeDecodeError):
+                continue
+            data = data.get(key) if key else data
+            if isinstance(data, dict):
+                return data
+    return None
+
+
+def settings_difference(settings: SweepSettings, stored: dict[str, Any]) -> list[str]:
+    """The settings that differ, as ``name: there -> here`` (empty when they match)."""
+    here = _canonical(settings.to_dict())
+    there = _canonical(stored)
+    out = []
+    for key in sorted(set(here) | set(there)):
+        if here.get(key) != there.get(key):
+            out.append(f"{key} {_short(there.get(key))} there, {_short(here.get(key))} here")
+    return out
+
+
+def _short(value: Any) -> str:
+    text = json.dumps(value)
+    if isinstance(value, list) and len(value) > 4 and all(isinstance(v, (int, float))
+                                                         for v in value):
+        text = f"[{value[0]:g}..{value[-1]:g}, {len(value)} values]"
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def check_resume(folder: Path, settings: SweepSettings) -> None:
+    """Refuse to resume ``folder`` unless it holds a study with exactly these settings.
+
+    Raises:
+        InvalidParameter: No earlier study there, or one made with other settings (named).
+    """
+    stored = stored_settings(folder)
+    if stored is None:
+        raise InvalidParameter("--resume", str(folder), "holds no earlier sweep (no "
+                               "cache/settings.json or summary.json); drop --resume to start one")
+    diff = settings_difference(settings, stored)
+    if diff:
+        raise InvalidParameter("--resume", str(folder), "holds a study with other settings ("
+                               + "; ".join(diff[:3]) + (f"; {len(diff) - 3} more" if len(diff) > 3
+                                                        else "")
+                               + "): give the same options, or a new --out without --resume")
+
+
+def newest_matching(base: Path, stem: str, settings: SweepSettings) -> Path:
+    """The newest ``base/stem*`` folder whose study has these settings (for ``--resume``)."""
+    found = sorted((d for d in Path(base).glob(stem + "*") if d.is_dir()),
+                   key=lambda d: d.stat().st_mtime, reverse=True)
+    others = 0
+    for d in found:
+        stored = stored_settings(d)
+        if stored is None:
+            continue
+        if not settings_difference(settings, stored):
+            return d
+        others += 1
+    why = (f"{others} earlier {base / (stem + '*')} folders hold studies with other settings"
+           if others else f"there is no earlier {base / (stem + '*')} folder")
+    raise InvalidParameter("--resume", True, f"{why}; give the same options as the run to "
+                           "resume, or --out DIR")
 
 
 # ------------------------------------------------------------------ results
@@ -382,6 +473,22 @@ class SweepResult:
         return rows
 
 
+def _presets_for(robot: Robot) -> list[str]:
+    """Coulomb-viscous presets with non-zero friction that build for ``robot``'s joints."""
+    from ..errors import ForceobsError
+    from ..friction import PRESETS, CoulombViscous
+
+    names = []
+    for name, make in sorted(PRESETS.items()):
+        try:
+            model = make(robot)
+        except (ForceobsError, KeyError, ValueError):
+            continue
+        if isinstance(model, CoulombViscous) and model.Fc.any():
+            names.append(name)
+    return names
+
+
 def _observer_friction(robot: Robot, settings: SweepSettings):  # noqa: ANN202
     from ..observers.momentum import resolve_friction
 
@@ -486,8 +593,23 @@ def run_sweep(settings: SweepSettings, out: Path | None = None, *, resume: bool 
         robot.frame_id(settings.frame)
     for p in settings.parameters:
         if p in ("coulomb", "viscous"):
-            perturb.coulomb_viscous(_observer_friction(robot, settings), p)
+            friction = _observer_friction(robot, settings)
+            if friction is None and settings.friction == "robot":
+                fits = _presets_for(robot)
+                also = f" or a preset that fits it ({', '.join(fits)})" if fits else ""
+                raise InvalidParameter(
+                    "--friction", "robot", f"robot {robot.name!r} has no friction preset, so "
+                    f"there is no {p} friction to perturb: pass --friction with a "
+                    f"coulomb-viscous JSON for its joints (from `forceobs identify`){also}, or "
+                    "sweep --parameter mass, payload or offset, which need no friction model")
+            perturb.coulomb_viscous(friction, p)
     cache = None if out is None else Path(out) / "cache"
+    if cache is not None:
+        if resume:
+            check_resume(Path(out), settings)
+        cache.mkdir(parents=True, exist_ok=True)
+        with atomic_path(cache / SETTINGS_FILE) as tmp:
+            tmp.write_text(json.dumps(settings.to_dict(), indent=1, default=str) + "\n")
     steps = len(settings.trajectories) * (1 + len(settings.parameters))
     bar = tqdm(total=steps, desc="sweep", unit="step", file=sys.stderr, disable=not progress,
                leave=False)
