@@ -308,3 +308,75 @@ def test_view_reads_the_csv_estimates_and_logs_the_cli_writes(ulna7, ulna_log, t
                  "--out", str(tmp_path / "obs.csv")]) == 0
     assert main(["view", str(tmp_path / "run.csv"), "--estimate", str(tmp_path / "obs.csv"),
                  "--html", str(tmp_path / "v.html")]) == 0
+
+
+def _listening_ports(pid):
+    """TCP ports process ``pid`` listens on (its socket inodes matched in /proc/net/tcp)."""
+    import os
+
+    inodes = set()
+    for fd in os.listdir(f"/proc/{pid}/fd"):
+        try:
+            link = os.readlink(f"/proc/{pid}/fd/{fd}")
+        except OSError:
+            continue
+        if link.startswith("socket:["):
+            inodes.add(link[8:-1])
+    ports = set()
+    for name in ("/proc/net/tcp", "/proc/net/tcp6"):
+        with open(name) as fh:
+            for line in fh.readlines()[1:]:
+                cols = line.split()
+                if cols[3] == "0A" and cols[9] in inodes:
+                    ports.add(int(cols[1].rsplit(":", 1)[1], 16))
+    return ports
+
+
+def _listening(port):
+    for name in ("/proc/net/tcp", "/proc/net/tcp6"):
+        with open(name) as fh:
+            for line in fh.readlines()[1:]:
+                cols = line.split()
+                if cols[3] == "0A" and int(cols[1].rsplit(":", 1)[1], 16) == port:
+                    return True
+    return False
+
+
+def _gone(pid):
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            return any(line.startswith("State:") and "Z" in line.split()[1] for line in fh)
+    except FileNotFoundError:
+        return True
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGHUP", "SIGKILL"])
+def test_view_killed_by_a_signal_stops_its_meshcat_server(ulna_log, tmp_path, sig):
+    import signal
+    import time
+
+    ulna_log.save(tmp_path / "run.npz")
+    proc = subprocess.Popen([sys.executable, "-m", "forceobs", "view", str(tmp_path / "run.npz"),
+                             "--no-play"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        line = proc.stdout.readline()                     # "open http://127.0.0.1:P/static/"
+        assert line.startswith("open http://127.0.0.1:"), proc.stderr.read()
+        with open(f"/proc/{proc.pid}/task/{proc.pid}/children") as fh:
+            (child,) = [int(x) for x in fh.read().split()]
+        ports = _listening_ports(child)
+        assert len(ports) == 2                            # web and ZMQ
+        proc.send_signal(getattr(signal, sig))
+        rc = proc.wait(timeout=20)
+        if sig != "SIGKILL":
+            assert rc == 128 + getattr(signal, sig)
+            assert f"stopped ({sig})" in proc.stderr.read()
+        deadline = time.monotonic() + 10                  # SIGKILL: the child notices in 0.5 s
+        while time.monotonic() < deadline and not (_gone(child) and
+                                                   not any(map(_listening, ports))):
+            time.sleep(0.1)
+        assert _gone(child) and not any(map(_listening, ports))
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

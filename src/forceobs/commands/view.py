@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import InvalidParameter
     from ..log import load_log
     from ..robot import load_robot
-    from ..viz import View
+    from ..viz.server import Stopped, stop_on_signals
 
     if args.html is not None and (args.zmq_url or args.port is not None):
         raise InvalidParameter("--html", str(args.html),
@@ -55,6 +55,18 @@ def run(args: argparse.Namespace) -> int:
     robot = load_robot(str(name))
     log.validate(robot)
     serve = args.html is None and args.zmq_url is None
+    with stop_on_signals():                # kill / closed terminal stop the server like Ctrl-C
+        try:
+            return _show(args, log, robot, serve)
+        except Stopped as stop:
+            print(f"stopped ({stop})", file=sys.stderr)
+            return 128 + stop.signum
+
+
+def _show(args: argparse.Namespace, log, robot, serve: bool) -> int:  # noqa: ANN001
+    from ..viz import View
+    from ..viz.server import Stopped
+
     view = View(robot, serve=serve, zmq_url=args.zmq_url, port=args.port)
     try:
         view.show_log(log, frame=args.frame)
@@ -71,6 +83,8 @@ def run(args: argparse.Namespace) -> int:
         print("serving on 127.0.0.1 only; Ctrl-C to stop", file=sys.stderr, flush=True)
         try:
             view.server.wait()
+        except Stopped:
+            raise
         except KeyboardInterrupt:
             print("stopped", file=sys.stderr)
         return 0

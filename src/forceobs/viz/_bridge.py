@@ -78,12 +78,25 @@ class _Busy(Exception):
         self.port = port
 
 
+def _watch_parent(bridge: LoopbackBridge, parent: int, period_ms: int = 500) -> None:
+    """Stop serving once the process that started the server is gone (its ports are freed)."""
+    import os
+
+    def check() -> None:
+        if os.getppid() != parent:          # re-parented: the starter has exited or was killed
+            bridge.ioloop.stop()
+
+    tornado.ioloop.PeriodicCallback(check, period_ms).start()
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="forceobs-meshcat-server")
     ap.add_argument("--port", type=int, default=7000)
     ap.add_argument("--zmq-port", type=int, default=6000)
     ap.add_argument("--strict-port", action="store_true")
     ap.add_argument("--strict-zmq-port", action="store_true")
+    ap.add_argument("--parent", type=int, default=None,
+                    help="stop when this process is gone (even after a SIGKILL of it)")
     a = ap.parse_args(argv)
     try:
         bridge = LoopbackBridge(a.port, a.zmq_port, a.strict_port, a.strict_zmq_port)
@@ -92,6 +105,8 @@ def main(argv: list[str] | None = None) -> int:
         return 3
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
+    if a.parent is not None:
+        _watch_parent(bridge, a.parent)
     try:
         bridge.run()
     except KeyboardInterrupt:

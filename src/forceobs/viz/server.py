@@ -7,13 +7,16 @@ for explicitly, or the next free port when it was left to the default.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import queue
+import signal
 import subprocess
 import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
@@ -137,11 +140,59 @@ def start_server(port: int | None = None, zmq_port: int | None = None,
     return ViewerServer(proc, urls["zmq_url"], urls["web_url"], log)
 
 
+class Stopped(KeyboardInterrupt):
+    """SIGTERM or SIGHUP arrived (``kill``, the terminal closed): stop like Ctrl-C.
+
+    Attributes:
+        signum: The signal number.
+    """
+
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
+        super().__init__(signal.Signals(signum).name)
+
+
+#: Signals that end a viewer session the way Ctrl-C does.
+STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+@contextlib.contextmanager
+def stop_on_signals() -> Iterator[None]:
+    """Within the block, SIGTERM and SIGHUP raise :class:`Stopped` (a KeyboardInterrupt).
+
+    The server child runs in its own session (Ctrl-C in the terminal does not reach it), so it
+    is the parent that must stop it: with this, ``finally: server.close()`` runs on a ``kill`` or
+    when the terminal closes, as it does on Ctrl-C. The previous handlers come back at the end.
+    Outside the main thread (where Python cannot install handlers) it does nothing.
+    """
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    fired: list[int] = []
+
+    def handler(signum: int, frame: object) -> None:
+        if fired:                            # a second signal must not interrupt the clean-up
+            return
+        fired.append(signum)
+        raise Stopped(signum)
+
+    old = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
 def _bridge_command(port: int | None, zmq_port: int | None) -> list[str]:
     """Command line of the server process (:mod:`forceobs.viz._bridge`)."""
     args = [sys.executable, "-u", "-m", "forceobs.viz._bridge",
             "--port", str(DEFAULT_PORT if port is None else int(port)),
-            "--zmq-port", str(DEFAULT_ZMQ_PORT if zmq_port is None else int(zmq_port))]
+            "--zmq-port", str(DEFAULT_ZMQ_PORT if zmq_port is None else int(zmq_port)),
+            "--parent", str(os.getpid())]
     if port is not None:
         args.append("--strict-port")
     if zmq_port is not None:
