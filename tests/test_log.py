@@ -27,7 +27,7 @@ def test_round_trip(tmp_path, ulna7, suffix):
         assert np.array_equal(getattr(back, name), getattr(log, name)), name
     if suffix == ".npz":
         assert back.settings == log.settings and back.frame == "tool"
-    header = path.read_text().splitlines()[0] if suffix == ".csv" else ""
+    header = path.read_text().splitlines()[1] if suffix == ".csv" else ""  # after # settings
     if suffix == ".csv":
         assert header.startswith("t,q_joint1,")
 
@@ -48,12 +48,12 @@ def test_validation_names_column_and_row(tmp_path, ulna7):
     log.q[7, 2] = np.nan
     with pytest.raises(LogError) as exc:
         log.validate()
-    assert exc.value.column == "q" and exc.value.row == 8  # 1-based data row
+    assert exc.value.column == "q" and exc.value.row == 7 and "row 8:" in str(exc.value)
     t = np.arange(10) * 1e-3
     t[4] = t[3]
     with pytest.raises(LogError, match="repeats the time stamp") as exc:
         JointLog(t, np.zeros((10, 7)), np.zeros((10, 7)), np.zeros((10, 7)))
-    assert exc.value.row == 5
+    assert exc.value.row == 4 and "row 5:" in str(exc.value)
     with pytest.raises(LogError, match="robot 'ulna7' has 7"):
         JointLog(t + np.arange(10), np.zeros((10, 6)), np.zeros((10, 6)),
                  np.zeros((10, 6))).validate(ulna7)
@@ -85,6 +85,65 @@ def test_failed_save_leaves_no_file(tmp_path):
         log.save(tmp_path / "run.npz")
     assert list(tmp_path.iterdir()) == []
     assert isinstance(forceobs.JointLog, type)
+
+
+def test_npz_with_an_object_array_is_a_log_error(tmp_path, capsys):
+    from forceobs.cli import main
+
+    log = _log()
+    arrays = {"t": log.t, "q": np.array([list(r) for r in log.q] + [[1.0]], dtype=object)[:-1],
+              "v": log.v, "tau": log.tau}
+    np.savez(tmp_path / "obj.npz", **arrays)       # numpy pickles an object array
+    with pytest.raises(LogError) as exc:
+        load_log(tmp_path / "obj.npz")
+    assert exc.value.column == "q" and "dtype object" in str(exc.value)
+    rc = main(["observe", str(tmp_path / "obj.npz"), "--robot", "ulna7",
+               "--out", str(tmp_path / "e.npz")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "obj.npz" in err and "'q'" in err
+    assert not (tmp_path / "e.npz").exists()
+    np.savez(tmp_path / "text.npz", t=log.t, q=log.q.astype(str).astype(object).astype(str),
+             v=log.v, tau=log.tau)
+    # strings are not pickled: they are read and rejected as non-numeric, naming the array
+    back = load_log(tmp_path / "text.npz")          # numeric strings convert exactly
+    assert np.array_equal(back.q, log.q)
+    np.savez(tmp_path / "word.npz", t=log.t, q=np.full(log.q.shape, "abc"), v=log.v, tau=log.tau)
+    with pytest.raises(LogError, match="'q'.*not numeric"):
+        load_log(tmp_path / "word.npz")
+
+
+def test_csv_carries_the_settings_frame_and_joint_names(tmp_path):
+    log = _log()
+    log.settings["table"] = {"origin": [0.5, 0.0, 0.1]}
+    path = log.save(tmp_path / "run.csv")
+    back = load_log(path)                            # no robot: names come from the file
+    assert back.settings == log.settings and back.frame == "tool"
+    assert back.joint_names == log.joint_names
+
+
+def test_csv_errors_count_rows_as_the_file_shows_them(tmp_path):
+    path = tmp_path / "nan.csv"
+    good = _log()
+    good.save(path)
+    lines = path.read_text().splitlines()
+    header = next(i for i, line in enumerate(lines) if not line.startswith("#"))
+    cells = lines[header + 8].split(",")                # the 8th data row (index 7)
+    col = lines[header].split(",").index("v_joint3")
+    cells[col] = "nan"
+    lines[header + 8] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(LogError, match="row 8:") as exc:
+        load_log(path)
+    assert exc.value.row == 7 and exc.value.column == "v"
+    cells[col] = "abc"
+    lines[header + 8] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(LogError, match="column 'v_joint3', row 8: non-numeric value 'abc'"):
+        load_log(path)
+    lines[header + 8] = ",".join(cells[:5])
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(LogError, match="row 8: 5 values"):
+        load_log(path)
 
 
 # ------------------------------------------------------------------ logs as they come
@@ -129,14 +188,14 @@ def test_time_going_back_names_the_1_based_row(tmp_path, ulna7):
     path = _csv(tmp_path / "back.csv", header, np.column_stack([t, q, v, tau]))
     with pytest.raises(LogError, match="time goes back") as exc:
         load_log(path, ulna7)
-    assert exc.value.row == 6 and "row 6" in str(exc.value) and "back.csv" in str(exc.value)
+    assert exc.value.row == 5 and "row 6:" in str(exc.value) and "back.csv" in str(exc.value)
     # rows count the file's samples, repeats included
     t3 = np.r_[0.0, 0.0, 0.0, 0.01, 0.005]
     np.savez(tmp_path / "b.npz", t=t3, q=np.zeros((5, 7)), v=np.zeros((5, 7)),
              tau=np.zeros((5, 7)))
     with pytest.raises(LogError, match="time goes back") as exc:
         load_log(tmp_path / "b.npz")
-    assert exc.value.row == 5
+    assert exc.value.row == 4 and "row 5:" in str(exc.value)  # index 4, the file's 5th row
 
 
 def test_csv_header_names_matched_by_name(tmp_path, ulna7):

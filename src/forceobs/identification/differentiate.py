@@ -109,7 +109,7 @@ def _clock(dt: float | np.ndarray, n: int) -> tuple[float, np.ndarray | None]:
     bad = np.flatnonzero(~(h > 0))
     if bad.size or not np.isfinite(arr).all():
         raise LogError("time must be finite and strictly increasing", column="t",
-                       row=int(bad[0]) + 2 if bad.size else None)
+                       row=int(bad[0]) + 1 if bad.size else None)
     step = float(np.median(h))
     even = bool(np.all(np.abs(h - step) <= EVEN_TOLERANCE * step))
     return step, None if even else arr
