@@ -114,3 +114,13 @@ def test_observe_a_bag_at_rest(tmp_path, pendulum, capsys):
         assert np.abs(est["residual"]).max() < 1e-9
         settings = json.loads(str(est["settings"]))
     assert settings["log_source"]["topic"] == "/b/joint_states"
+
+
+def test_header_stamps_that_go_back(tmp_path):
+    s = _samples()
+    s[3] = (s[3][0] - 2_000_000, *s[3][1:])  # message 4 stamped before message 3
+    bag = write_bag(tmp_path / "back", "sqlite3", {"/joint_states": s})
+    with pytest.raises(LogError, match="row 4: time goes back.*--stamp receive") as exc:
+        load_log(bag)
+    assert exc.value.row == 3
+    assert len(load_log(bag, stamp="receive")) == 6  # the recorder's clock is in order

@@ -157,5 +157,12 @@ def read_joint_states(path: str | Path, *, topic: str | None = None, stamp: str 
     q = np.array([r[2] for r in rows])
     v = np.array([r[3] for r in rows])
     tau = np.array([r[4] for r in rows])
-    return from_raw({"t": t, "q": q, "v": v, "tau": tau}, joint_names=names or [],
-                    source=source)
+    try:
+        return from_raw({"t": t, "q": q, "v": v, "tau": tau}, joint_names=names or [],
+                        source=source)
+    except LogError as exc:
+        if exc.column == "t" and source["stamp"] == "header":  # rows are message numbers
+            raise LogError(f"{exc.message} (messages in the order recorded; --stamp receive "
+                           "uses the recorder's clock)", column="t", row=exc.row,
+                           path=path) from None
+        raise
