@@ -65,6 +65,10 @@ def test_vendor_csv_by_map(tmp_path, pendulum):
     (tmp_path / "map.json").write_text(json.dumps(tomllib.loads(MAP)))
     back = load_log(tmp_path / "run.csv", pendulum, columns=tmp_path / "map.json")
     assert np.array_equal(back.tau, log.tau)
+    # the map's joint names are checked against the robot like any other
+    (tmp_path / "other.toml").write_text(MAP.replace('"joint2", "joint1"', '"elbow", "joint1"'))
+    with pytest.raises(LogError, match="'elbow'.*missing from the log: joint2"):
+        load_log(tmp_path / "run.csv", pendulum, columns=tmp_path / "other.toml")
 
 
 @pytest.mark.parametrize("edit, key, value", [
