@@ -15,6 +15,7 @@ message; the absolute start is kept in ``source['t0_ns']``.
 from __future__ import annotations
 
 import difflib
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -108,39 +109,53 @@ def read_joint_states(path: str | Path, *, topic: str | None = None, stamp: str 
         conns = [c for c in conns if c.topic == topic]
         names: list[str] | None = None
         rows: list[tuple[int, int, np.ndarray, np.ndarray, np.ndarray]] = []
-        for k, (conn, t_recv, raw) in enumerate(reader.messages(connections=conns)):
-            msg = reader.deserialize(raw, conn.msgtype)
-            msg_names = list(msg.name)
-            if names is None:
-                names = msg_names
-                if not names:
-                    raise LogError(f"message 1 on {topic} names no joints", path=path)
-                order = np.arange(len(names))
-            elif msg_names != names:
-                if sorted(msg_names) != sorted(names):
-                    extra = sorted(set(msg_names) - set(names))
-                    lack = sorted(set(names) - set(msg_names))
-                    raise LogError(
-                        f"message {k + 1} on {topic} has other joints than message 1 "
-                        f"(extra {extra}, missing {lack}); record one publisher per topic or "
-                        "choose another --topic", path=path)
-                order = np.array([msg_names.index(n) for n in names])
-            else:
-                order = np.arange(len(names))
-            n = len(names)
-            for field, arr in (("position", msg.position), ("velocity", msg.velocity),
-                               ("effort", msg.effort)):
-                if len(arr) != n:
-                    what = "no" if len(arr) == 0 else f"{len(arr)} values of"
-                    raise LogError(f"message {k + 1} on {topic} carries {what} {field} for its "
-                                   f"{n} joints; forceobs needs position, velocity and measured "
-                                   "effort (joint torque) of every joint", path=path,
-                                   column={"position": "q", "velocity": "v",
-                                           "effort": "tau"}[field])
-            t_head = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-            rows.append((t_head, int(t_recv), np.asarray(msg.position, float)[order],
-                         np.asarray(msg.velocity, float)[order],
-                         np.asarray(msg.effort, float)[order]))
+        total = sum(int(c.msgcount) for c in conns)
+        bar = None
+        if total > 20000 and sys.stderr.isatty():  # ~60 us per message: a bar past ~1 s
+            from tqdm import tqdm
+
+            bar = tqdm(total=total, file=sys.stderr, unit="msg", desc=f"reading {topic}",
+                       mininterval=0.5, leave=False)
+        try:
+            for k, (conn, t_recv, raw) in enumerate(reader.messages(connections=conns)):
+                if bar is not None:
+                    bar.update()
+                msg = reader.deserialize(raw, conn.msgtype)
+                msg_names = list(msg.name)
+                if names is None:
+                    names = msg_names
+                    if not names:
+                        raise LogError(f"message 1 on {topic} names no joints", path=path)
+                    order = np.arange(len(names))
+                elif msg_names != names:
+                    if sorted(msg_names) != sorted(names):
+                        extra = sorted(set(msg_names) - set(names))
+                        lack = sorted(set(names) - set(msg_names))
+                        raise LogError(
+                            f"message {k + 1} on {topic} has other joints than message 1 "
+                            f"(extra {extra}, missing {lack}); record one publisher per topic or "
+                            "choose another --topic", path=path)
+                    order = np.array([msg_names.index(n) for n in names])
+                else:
+                    order = np.arange(len(names))
+                n = len(names)
+                for field, arr in (("position", msg.position), ("velocity", msg.velocity),
+                                   ("effort", msg.effort)):
+                    if len(arr) != n:
+                        what = "no" if len(arr) == 0 else f"{len(arr)} values of"
+                        raise LogError(f"message {k + 1} on {topic} carries {what} {field} "
+                                       f"for its {n} joints; forceobs needs position, velocity "
+                                       "and measured effort (joint torque) of every joint",
+                                       path=path,
+                                       column={"position": "q", "velocity": "v",
+                                               "effort": "tau"}[field])
+                t_head = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+                rows.append((t_head, int(t_recv), np.asarray(msg.position, float)[order],
+                             np.asarray(msg.velocity, float)[order],
+                             np.asarray(msg.effort, float)[order]))
+        finally:
+            if bar is not None:
+                bar.close()
     if len(rows) < 2:
         raise LogError(f"{len(rows)} JointState message on {topic}; a log needs at least 2",
                        path=path)
