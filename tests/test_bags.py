@@ -124,3 +124,15 @@ def test_header_stamps_that_go_back(tmp_path):
         load_log(bag)
     assert exc.value.row == 3
     assert len(load_log(bag, stamp="receive")) == 6  # the recorder's clock is in order
+
+
+def test_locked_joints_with_nan_effort_are_left_out(tmp_path, panda):
+    """A Panda JointState with its fingers, which carry no effort sensor (NaN)."""
+    names = panda.dof_names + list(panda.locked)
+    rows = [(T0 + k * 1_000_000, T0 + k * 1_000_000, names, np.r_[np.full(7, 0.1 * k), 0.02, 0.02],
+             np.r_[np.ones(7), 0.0, 0.0], np.r_[np.arange(7.0), np.nan, np.nan]) for k in range(5)]
+    log = load_log(write_bag(tmp_path / "panda", "mcap", {"/joint_states": rows}), panda)
+    assert log.q.shape == (5, 7) and np.array_equal(log.tau[3], np.arange(7.0))
+    assert log.source["ignored_joints"] == list(panda.locked)
+    with pytest.raises(LogError, match="NaN"):  # without the robot nothing is left out
+        load_log(tmp_path / "panda")

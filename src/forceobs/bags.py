@@ -67,13 +67,16 @@ class _open:
         self.reader.close()
 
 
-def read_joint_states(path: str | Path, *, topic: str | None = None, stamp: str = "header"):
+def read_joint_states(path: str | Path, *, topic: str | None = None, stamp: str = "header",
+                      drop: tuple[str, ...] = ()):
     """Read the JointState messages of one topic into a :class:`~forceobs.JointLog`.
 
     Args:
         path: Bag folder, ``.db3`` or ``.mcap`` file.
         topic: The topic; may be left out when the bag has one JointState topic.
         stamp: ``header`` (``header.stamp``, default) or ``receive`` (recorder time).
+        drop: Joints to leave out (those the robot locks, such as gripper fingers, whose
+            JointState entries may be NaN); listed in ``source['ignored_joints']``.
 
     Returns:
         The log (``t`` from 0 s, joints in the first message's order with their names; repeated
@@ -169,9 +172,13 @@ def read_joint_states(path: str | Path, *, topic: str | None = None, stamp: str 
         source["note"] = "header stamps are all zero; used the receive time"
     source["t0_ns"] = int(ns[0])
     t = (ns - ns[0]).astype(float) * 1e-9
-    q = np.array([r[2] for r in rows])
-    v = np.array([r[3] for r in rows])
-    tau = np.array([r[4] for r in rows])
+    keep = [j for j, n in enumerate(names or []) if n not in drop]
+    if names and len(keep) < len(names):
+        source["ignored_joints"] = [n for n in names if n in drop]
+        names = [names[j] for j in keep]
+    q = np.array([r[2][keep] for r in rows])
+    v = np.array([r[3][keep] for r in rows])
+    tau = np.array([r[4][keep] for r in rows])
     try:
         return from_raw({"t": t, "q": q, "v": v, "tau": tau}, joint_names=names or [],
                         source=source)

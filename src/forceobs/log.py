@@ -194,7 +194,7 @@ class JointLog:
                            column="q")
         source["joints"] = "matched by name"
         if ignored:
-            source["ignored_joints"] = ignored
+            source["ignored_joints"] = list(source.get("ignored_joints", [])) + ignored
         out = self._replace(q=q, v=self.v[:, idx], tau=self.tau[:, idx],
                             tau_ext=reorder(self.tau_ext), joint_names=list(dof), source=source)
         out.validate(robot)
@@ -418,7 +418,8 @@ def load_log(path: str | Path, robot: Robot | None = None, *, columns: Any = Non
         if is_bag:
             from .bags import read_joint_states
 
-            log = read_joint_states(path, topic=topic, stamp=stamp)
+            log = read_joint_states(path, topic=topic, stamp=stamp,
+                                    drop=tuple(getattr(robot, "locked", ())) if robot else ())
         elif columns is not None:
             from .columns import read_mapped_csv
 
