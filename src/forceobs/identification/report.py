@@ -15,6 +15,7 @@ import html
 import json
 import math
 import multiprocessing as mp
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -534,7 +535,7 @@ def index_html(summ: dict[str, Any], images: list[str], extra: list[str]) -> str
 
 # ------------------------------------------------------------------ writer
 def write_report(result: SweepResult, out: Path, *, processes: int = 1,
-                 run_html: bool = True) -> dict[str, Any]:
+                 run_html: bool = True, started: float | None = None) -> dict[str, Any]:
     """Write metrics.csv, summary.json, the PNGs and index.html into ``out`` atomically.
 
     Everything is built in a temporary folder and moved in at the end through
@@ -545,7 +546,11 @@ def write_report(result: SweepResult, out: Path, *, processes: int = 1,
         processes: Forked processes drawing the figures.
         run_html: Also write the browser view of the nominal run (first trajectory) when
             :func:`forceobs.viz.save_run_html` is available.
+        started: ``time.perf_counter()`` at the start of the command: the timings then get
+            ``report_s`` (figures and files) and ``total_s`` (whole command, up to writing
+            summary.json), the same numbers in summary.json, index.html and on the console.
     """
+    t_report = time.perf_counter()
     with output_folder(out) as tmp:
         write_metrics_csv(result, tmp / "metrics.csv")
         images, view = render_figures(result, tmp, processes=processes, run_html=run_html)
@@ -556,6 +561,12 @@ def write_report(result: SweepResult, out: Path, *, processes: int = 1,
             extra.append(f"<h2>Nominal run in the browser</h2><p><a href='{view}'>{view}</a>"
                          " (robot, contact trail, true and estimated force).</p>")
         files += ["summary.json", "index.html"]
+        if started is not None:
+            now = time.perf_counter()
+            result.timings["sweep_s"] = result.timings.pop("total_s",
+                                                           result.timings.get("sweep_s", 0.0))
+            result.timings["report_s"] = now - t_report
+            result.timings["total_s"] = now - started
         summ = summary(result, files)
         (tmp / "summary.json").write_text(json.dumps(summ, indent=1) + "\n")
         (tmp / "index.html").write_text(index_html(summ, images, extra))
