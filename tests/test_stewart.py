@@ -114,9 +114,11 @@ def test_bad_poses_and_legs_raise_clear_errors(platform: StewartPlatform) -> Non
         platform.forward_kinematics(np.full(5, 0.01))
     with pytest.raises(ConvergenceError):
         platform.forward_kinematics(np.array([0, 0.035, 0, 0.035, 0, 0.035]), max_iter=1)
-    strict = StewartPlatform(platform.robot, singular_tol=0.99)
-    with pytest.raises(SingularPose, match="singular"):
-        strict.leg_forces_from_wrench(np.zeros(6), np.ones(6))
+    with pytest.raises(SingularPose, match="singular"):       # home itself fails the strict tol
+        StewartPlatform(platform.robot, singular_tol=0.99)
+    strict = StewartPlatform(platform.robot, singular_tol=0.6)
+    with pytest.raises(SingularPose, match="move the plate back"):
+        strict.leg_forces_from_wrench(np.array([0, 0, 0, 0, 0.3, 0]), np.ones(6))
 
 
 def test_contact_point_from_a_known_force(rng) -> None:
@@ -254,3 +256,135 @@ def test_registry_and_cli(tmp_path) -> None:
     assert main(["stewart", "demo", "--alpha-deg", "nan", "--out", str(tmp_path / "bad")]) == 2
     assert main(["stewart", "demo", "--seed", "-1", "--out", str(tmp_path / "bad")]) == 2
     assert not (tmp_path / "bad").exists()
+
+
+def _follow_eq4(l0: np.ndarray, l_ref: np.ndarray, dt: float, w: float = 8.0) -> np.ndarray:
+    """Legs that follow eq. (4) exactly for a reference held over each sample: the continuous
+    ODE ``x'' + 2 w x' + w^2 x = w^2 r`` integrated by RK4, 20 substeps a sample."""
+    x, v = np.zeros(l0.shape), np.zeros(l0.shape)
+    out = np.empty_like(l_ref)
+
+    def f(x, v, r):
+        return v, w * w * (r - x) - 2 * w * v
+    h = dt / 20
+    for k in range(len(l_ref)):
+        out[k] = l0 + x
+        r = l_ref[k] - l0
+        for _ in range(20):
+            a1 = f(x, v, r)
+            a2 = f(x + h / 2 * a1[0], v + h / 2 * a1[1], r)
+            a3 = f(x + h / 2 * a2[0], v + h / 2 * a2[1], r)
+            a4 = f(x + h * a3[0], v + h * a3[1], r)
+            x = x + h / 6 * (a1[0] + 2 * a2[0] + 2 * a3[0] + a4[0])
+            v = v + h / 6 * (a1[1] + 2 * a2[1] + 2 * a3[1] + a4[1])
+    return out
+
+
+def test_moving_reference_makes_no_ghost_force_with_a_held_reference(platform) -> None:
+    dt = 0.0025
+    t = np.arange(1600) * dt
+    ramp = 0.5 - 0.5 * np.cos(np.pi * np.clip(t / 2.0, 0, 1))
+    l0 = platform.inverse_kinematics(np.zeros(6))
+    l_ref = l0 + ramp[:, None] * 0.007                      # every leg 7 mm up over 2 s
+    legs = _follow_eq4(l0, l_ref, dt)                       # no load at all
+    zoh = estimate_stewart_wrench(platform, t, legs, l_ref)            # default: held
+    assert np.max(zoh.magnitude) < 1e-6
+    tustin = estimate_stewart_wrench(platform, t, legs, l_ref, hold="tustin")
+    # the half-sample lag integrated by K / s: K dt / 2 per metre on each leg (7 mm -> 0.525 N)
+    # (the Tustin target runs half a sample ahead of the legs: they seem pushed in)
+    np.testing.assert_allclose(tustin.leg_force[-1], -6.0e4 * dt / 2 * 0.007, rtol=0.01)
+    assert tustin.magnitude[-1] > 2.0
+    with pytest.raises(InvalidParameter, match="hold"):
+        estimate_stewart_wrench(platform, t, legs, l_ref, hold="foh")
+
+
+def _vertical_legs_urdf(tmp_path) -> str:
+    """stewart6 with every plate point straight above its base point: all legs parallel."""
+    import re
+    from pathlib import Path
+
+    text = (Path(forceobs.__file__).parents[2] / "robots/stewart6/stewart6.urdf").read_text()
+    base = dict(re.findall(r'<joint name="base_(\w)_joint".*?xyz="([^"]+)"', text, re.S))
+    for leg, xyz in base.items():
+        text = re.sub(rf'(<joint name="plate_{leg}_joint".*?xyz=")[^"]+', rf"\g<1>{xyz}", text,
+                      flags=re.S)
+    path = tmp_path / "vertical.urdf"
+    path.write_text(text)
+    return str(path)
+
+
+def test_singular_user_platform_and_bad_inputs_are_refused(platform, tmp_path) -> None:
+    with pytest.raises(SingularPose, match="home pose h = 0 itself") as exc:
+        StewartPlatform(_vertical_legs_urdf(tmp_path))
+    assert "move the plate back" not in str(exc.value) and "\n" not in str(exc.value)
+    t = np.arange(4) * 0.0025
+    l = np.tile(platform.inverse_kinematics(np.zeros(6)), (4, 1))
+    with pytest.raises(InvalidParameter, match="l_ref"):
+        estimate_stewart_wrench(platform, t, l, np.zeros(5))
+    nan = np.array([np.nan, 1.23456789e-3, 2.0, 3.0, 4.0, 5.0])
+    for call in (lambda: shell_contact(nan, 0.15),
+                 lambda: platform.leg_forces_from_wrench(np.zeros(6), nan)):
+        with pytest.raises(InvalidParameter) as exc:
+            call()
+        assert "\n" not in str(exc.value) and "nan" in str(exc.value)
+
+
+def test_shell_contact_validity_from_the_residual_and_pulls() -> None:
+    import warnings
+
+    from forceobs.observers.stewart.contact import PullWarning
+
+    r = 0.15
+    p = shell_point(np.radians(120), np.radians(42), r)
+    n = p / r
+    f = -20 * n + 5 * np.cross(n, [0, 0, 1])
+    push = shell_contact(np.r_[f, np.cross(p, f)], r)
+    assert push.well_posed and not push.pull and abs(push.beta_deg - 42) < 1e-6
+    # a line of action 0.3 m from the centre misses the 0.15 m shell: 3 N m cannot be explained
+    f = np.array([0.0, 0.0, -20.0])
+    miss = shell_contact(np.r_[f, np.cross([0.3, 0.0, 0.0], f)], r)
+    assert miss.residual > 1.0 and not miss.well_posed
+    # a pull on the dome: without the dome's extent it reads as a push low on the far side
+    f = 20 * n + 5 * np.cross(n, [0, 0, 1])
+    w = np.r_[f, np.cross(p, f)]
+    assert shell_contact(w, r).beta_deg < 0
+    with pytest.warns(PullWarning):
+        pull = shell_contact(w, r, min_beta=0.0)
+    assert pull.pull and not pull.well_posed and abs(pull.beta_deg - 42) < 1e-6
+    # three outward pulls at one point 10 mm from the centre: not well posed, warned
+    p2 = shell_point(0.3, 0.2, 0.01)
+    pulls = []
+    for g in np.radians([20, 40, 60]):
+        f = 10 * np.array([np.cos(g), 0.3, np.sin(g)])
+        pulls.append(np.r_[f, np.cross(p2, f)])
+    with pytest.warns(PullWarning):
+        c = shell_contact_free(np.array(pulls), radius_bounds=(0.0, 0.3))
+    assert c.pull and not c.well_posed
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        c = shell_contact_free(-np.array(pulls), radius_bounds=(0.0, 0.3))
+    assert c.well_posed and abs(c.radius - 0.01) < 1e-6
+
+
+def test_streaming_estimator_equals_the_batch_and_gives_plate_axes(platform) -> None:
+    from forceobs.observers.stewart.estimate import StewartStream
+
+    dt = 0.0025
+    t = np.arange(int(1.5 / dt)) * dt
+    a, b = np.radians(120), np.radians(42)
+    n = shell_point(a, b, 1.0)
+    mag = 20 * smooth_bump(t, 0.2, 0.3, 0.4)
+    W = np.column_stack([-mag[:, None] * n, np.zeros((len(t), 3))])
+    run = simulate_stewart(platform, t, W, h_ref=np.array([0.002, -0.001, 0.003, 0.05, 0.03,
+                                                           -0.04]))
+    model = RationalImpedance(2.0e3, 1.0e4, 6.0e4, 0.05)
+    for imp in (None, model):
+        est = estimate_stewart_wrench(platform, t, run.l, run.l_ref, impedance=imp)
+        stream = StewartStream(platform, dt, impedance=imp)
+        S = [stream.update(run.l[k], run.l_ref[k]) for k in range(len(t))]
+        np.testing.assert_allclose([s.wrench for s in S], est.wrench, atol=1e-9)
+        np.testing.assert_allclose([s.wrench_local for s in S], est.wrench_local, atol=1e-9)
+    # plate axes: the tilted plate's own rotation, written out here (Rz Ry Rx of h)
+    k = int(np.argmax(mag))
+    R = _rpy(*run.h[k, 3:])
+    np.testing.assert_allclose(est.wrench_local[k, :3], R.T @ est.wrench[k, :3], atol=1e-6)

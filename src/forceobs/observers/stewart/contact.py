@@ -20,6 +20,7 @@ point:
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,9 +40,13 @@ class ShellContact:
         point: The point, m, world axes relative to the shell centre, shape (3,).
         residual: ``|R x f - m|`` (N m) left over (largest over the wrenches used).
         iterations: Solver iterations (0 for the direct formula).
-        well_posed: False when the data do not determine the point (see :func:`shell_contact_free`).
+        well_posed: False when the data do not determine the point: the equations are
+            ill-conditioned, the residual is above the tolerance (no point of the shell explains
+            the moment: the line of action misses the shell), or the force pulls.
         condition: Ratio of the smallest to the largest singular value of the moment equations
             that determine the point (1 best, 0 undetermined); ``nan`` where not used.
+        pull: The force points out of the body (nobody can pull on a shell they push; the point
+            returned is where that force would leave it). A :class:`PullWarning` is issued.
     """
 
     alpha: float
@@ -52,6 +57,7 @@ class ShellContact:
     iterations: int = 0
     well_posed: bool = True
     condition: float = float("nan")
+    pull: bool = False
 
     @property
     def alpha_deg(self) -> float:
@@ -64,6 +70,16 @@ class ShellContact:
         return float(np.degrees(self.beta))
 
 
+class PullWarning(UserWarning):
+    """The wrench's force points out of the shell: a pull, not a push."""
+
+
+def _warn_pull(where: str) -> None:
+    warnings.warn(f"{where}: the force points out of the shell (a pull, not a push); the point "
+                  "returned is not a contact point, check the sign of the wrench", PullWarning,
+                  stacklevel=3)
+
+
 def shell_point(alpha: float, beta: float, radius: float) -> np.ndarray:
     """``R = r [cos b cos a, cos b sin a, sin b]`` (m), the contact point of eq. (12)."""
     cb = np.cos(beta)
@@ -73,7 +89,9 @@ def shell_point(alpha: float, beta: float, radius: float) -> np.ndarray:
 def _split(wrench: np.ndarray, min_force: float) -> tuple[np.ndarray, np.ndarray]:
     w = np.asarray(wrench, float)
     if w.shape != (6,) or not np.all(np.isfinite(w)):
-        raise InvalidParameter("wrench", w, "must be 6 finite numbers [fx, fy, fz, mx, my, mz]")
+        shown = np.round(w, 6).tolist() if w.size <= 6 else f"shape {w.shape}"
+        raise InvalidParameter("wrench", shown,
+                               "must be 6 finite numbers [fx, fy, fz, mx, my, mz] (N, N m)")
     f, m = w[:3], w[3:]
     if not np.linalg.norm(f) > min_force:
         raise InvalidParameter("wrench", np.round(w, 6).tolist(),
@@ -128,8 +146,8 @@ def _gauss_newton(alpha: float, beta: float, radius: float, f: np.ndarray, m: np
 
 
 def shell_contact(wrench: np.ndarray, radius: float, *, guess: tuple[float, float] | None = None,
-                  min_force: float = 0.5, tol: float = 1e-12, max_iter: int = 50
-                  ) -> ShellContact:
+                  min_force: float = 0.5, tol: float = 1e-12, max_iter: int = 50,
+                  max_residual: float = 0.02, min_beta: float | None = None) -> ShellContact:
     """Contact point on a shell of fixed radius from force and moment, eq. (12)-(14).
 
     Gauss-Newton ``[a, b] <- [a, b] - J_e^+ (R(a, b) x f - m)``. Without ``guess`` it starts from
@@ -144,10 +162,21 @@ def shell_contact(wrench: np.ndarray, radius: float, *, guess: tuple[float, floa
         min_force: Forces not above this (N) have no contact point.
         tol: Step size (rad) that ends the iteration.
         max_iter: Iterations before :class:`ConvergenceError`.
+        max_residual: ``well_posed`` is False when the moment left over exceeds this fraction of
+            ``|f| r`` (the largest moment a force on the shell can have): the line of action
+            misses the shell, or the wrench is not one force on it.
+        min_beta: Lowest elevation of the shell's surface, rad (e.g. 0 for a dome on the
+            plate). A pull at a point of the dome and a push where its line enters the sphere
+            give the same wrench; with ``min_beta`` the entry point below the surface is ruled
+            out, so a pull is recognised. Without it the whole sphere counts (a pull then reads
+            as a push on the opposite side; nothing can tell them apart).
 
     Raises:
         InvalidParameter: Zero force or a non-positive radius.
         ConvergenceError: Gauss-Newton did not settle.
+
+    Warns:
+        PullWarning: The force points out of the shell at every solution (``pull`` True).
     """
     if not radius > 0:
         raise InvalidParameter("radius", radius, "must be a positive shell radius in m")
@@ -161,23 +190,31 @@ def shell_contact(wrench: np.ndarray, radius: float, *, guess: tuple[float, floa
         if it >= max_iter:
             continue
         p = shell_point(a, b, radius)
-        key = (p @ f >= 0, res)             # prefer entry points, then the smaller residual
+        if min_beta is not None and b < min_beta - 1e-9:
+            continue                        # not on the shell's surface
+        # prefer entry points (force into the shell), then the smaller residual
+        key = (bool(p @ f > 1e-6 * radius * np.linalg.norm(f)), res)
         if best is None or key < best[0]:
             best = (key, a, b, p, res, it)
     if best is None:
         raise ConvergenceError("shell contact point (Gauss-Newton)", float("nan"), max_iter,
-                               "give a guess=(alpha, beta) near the point or check the wrench")
-    _, a, b, p, res, it = best
+                               "give a guess=(alpha, beta) near the point or check the wrench"
+                               + ("" if min_beta is None else " and min_beta"))
+    (pull, _), a, b, p, res, it = best
     a = float(np.arctan2(np.sin(a), np.cos(a)))
     Je = _moment_jacobian(a, b, radius, f)
     s = np.linalg.svd(Je, compute_uv=False)
-    return ShellContact(a, float(b), float(radius), p, res, it, True,
-                        float(s[-1] / s[0]) if s[0] > 0 else 0.0)
+    if pull:
+        _warn_pull("shell_contact")
+    ok = res <= max_residual * np.linalg.norm(f) * radius and not pull
+    return ShellContact(a, float(b), float(radius), p, res, it, bool(ok),
+                        float(s[-1] / s[0]) if s[0] > 0 else 0.0, bool(pull))
 
 
 def shell_contact_free(wrenches: np.ndarray, *,
                        radius_bounds: tuple[float, float] = (0.0, 1.0), min_force: float = 0.5,
-                       min_condition: float = 0.05, min_radius: float = 1e-3) -> ShellContact:
+                       min_condition: float = 0.05, min_radius: float = 1e-3,
+                       max_residual: float = 0.02, min_beta: float | None = None) -> ShellContact:
     """Contact point with the radius free: constrained least squares over wrenches (CasADi).
 
     Solves ``min_p sum_k |p x f_k - m_k|^2`` subject to ``r_lo <= |p| <= r_hi`` and
@@ -195,9 +232,15 @@ def shell_contact_free(wrenches: np.ndarray, *,
             stacked equations, the point is reported as ill-posed.
         min_radius: A point closer to the centre than this (m) has no defined angles (forces
             through the centre): ill-posed.
+        max_residual: Ill-posed when the largest moment left over exceeds this fraction of
+            ``|f_k| |p|`` (no single point explains every wrench).
 
     Raises:
         InvalidParameter: A zero force, or bounds that are not ``0 <= lo < hi``.
+
+    Warns:
+        PullWarning: The unconstrained least-squares point has ``p . f_k > 0`` for a wrench
+            (the force pulls out of the body; ``pull`` True, not well posed).
     """
     import casadi as ca
 
@@ -224,14 +267,22 @@ def shell_contact_free(wrenches: np.ndarray, *,
             "ipopt.acceptable_tol": 1e-12}
     solver = ca.nlpsol("contact_free", "ipopt", nlp, opts)
     x0, *_ = np.linalg.lstsq(A, b, rcond=None)
+    x0_free = x0.copy()
     n0 = np.linalg.norm(x0)
     if not lo <= n0 <= hi:
         x0 = x0 / n0 * 0.5 * (lo + hi) if n0 > 0 else np.array([0.0, 0.0, 0.5 * (lo + hi)])
     sol = solver(x0=x0, lbg=[lo ** 2] + [-np.inf] * len(F), ubg=[hi ** 2] + [0.0] * len(F))
     pt = np.asarray(sol["x"], float).ravel()
-    res = float(np.max(np.linalg.norm(np.cross(pt, F) - Mo, axis=1)))
+    res_k = np.linalg.norm(np.cross(pt, F) - Mo, axis=1)
+    res = float(np.max(res_k))
     r = float(np.linalg.norm(pt))
     a, bb = _angles(pt) if r > 0 else (float("nan"), float("nan"))
-    ok = condition >= min_condition and r >= min_radius
+    # a pull: the point the data alone give (no sign constraint) has the force leaving the body
+    pull = bool(condition >= min_condition and np.any(F @ x0_free > 1e-9 * np.linalg.norm(
+        F, axis=1) * max(np.linalg.norm(x0_free), 1e-300)))
+    if pull:
+        _warn_pull("shell_contact_free")
+    fit = bool(np.all(res_k <= max_residual * np.linalg.norm(F, axis=1) * max(r, min_radius)))
+    ok = condition >= min_condition and r >= min_radius and fit and not pull
     return ShellContact(a, bb, r, pt, res, int(solver.stats().get("iter_count", 0)), bool(ok),
-                        condition)
+                        condition, pull)

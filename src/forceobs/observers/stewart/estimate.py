@@ -20,8 +20,8 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ...errors import InvalidParameter, require_finite
-from .impedance import LegImpedance, RationalImpedance, target_response
-from .platform import StewartPlatform
+from .impedance import LegImpedance, RationalImpedance, target_filter, target_response
+from .platform import SingularPose, StewartPlatform
 from .pneumatic import LegParameters, PneumaticLegs
 
 METHODS = ("full", "diagonal")
@@ -66,6 +66,7 @@ class StewartEstimate:
         frame: Frame of the wrench (moment about its origin).
         method: ``"full"`` or ``"diagonal"``.
         reference: ``"local_world_aligned"``: world axes at the frame origin.
+        rotation: World rotation of ``frame`` per sample, (N, 3, 3) (plate axes -> world).
     """
 
     t: np.ndarray
@@ -75,6 +76,16 @@ class StewartEstimate:
     frame: str
     method: str
     reference: str = "local_world_aligned"
+    rotation: np.ndarray | None = None
+
+    @property
+    def wrench_local(self) -> np.ndarray:
+        """The wrench in the axes of ``frame`` (plate axes), moment about its origin, (N, 6)."""
+        if self.rotation is None:
+            raise InvalidParameter("rotation", None, "this estimate carries no frame rotations")
+        Rt = np.swapaxes(self.rotation, 1, 2)
+        return np.concatenate([np.einsum("nij,nj->ni", Rt, self.wrench[:, :3]),
+                               np.einsum("nij,nj->ni", Rt, self.wrench[:, 3:])], axis=1)
 
     @property
     def force(self) -> np.ndarray:
@@ -108,7 +119,7 @@ def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndar
                             l_ref: np.ndarray, *,
                             impedance: LegImpedance | RationalImpedance | None = None,
                             frame: str | None = None, method: str = "full",
-                            omega_n: float = 8.0, zeta: float = 1.0
+                            omega_n: float = 8.0, zeta: float = 1.0, hold: str = "zoh"
                             ) -> StewartEstimate:
     """Applied wrench from the measured legs (eq. (6)-(10)).
 
@@ -124,6 +135,9 @@ def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndar
             only the diagonal of ``J^T J``, as the paper did).
         omega_n: Natural frequency of the target response (eq. (4)), rad/s.
         zeta: Damping ratio of the target response.
+        hold: How the controllers apply ``l_ref`` between samples (:func:`.target_response`):
+            ``zoh`` (default, held over each sample), ``linear`` or ``tustin`` (the paper's
+            discretisation; a moving reference then leaves a ghost force).
 
     Raises:
         InvalidParameter: Bad shapes, non-uniform time, unknown method, legs beyond the stroke.
@@ -136,7 +150,7 @@ def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndar
     l = np.asarray(l, float)
     if l.ndim != 2 or l.shape[1] != 6 or len(l) != len(t) or len(t) < 2:
         raise InvalidParameter("l", l.shape, f"must have shape ({len(t)}, 6), one row per time")
-    l_ref = np.broadcast_to(np.asarray(l_ref, float), l.shape)
+    l_ref = _reference(l_ref, l.shape)
     require_finite("l", l)
     require_finite("l_ref", l_ref)
     dt = float(np.mean(np.diff(t)))
@@ -145,16 +159,144 @@ def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndar
     impedance = impedance or LegImpedance()
     name = _frame(platform, frame)
     h = forward_kinematics_series(platform, l)
-    err = l - target_response(l_ref, dt, omega_n, zeta)                   # L - alpha Lr
+    err = l - target_response(l_ref, dt, omega_n, zeta, hold)                  # L - alpha Lr
     f_leg = impedance.force(err, dt)                                      # eq. (6), (17)
     W = np.empty_like(l)
+    rot = np.empty((len(t), 3, 3))
     for k in range(len(t)):
-        Jc = platform.twist_jacobian(h[k], name)
-        if method == "full":
-            W[k] = Jc.T @ f_leg[k]                                         # eq. (8)
+        W[k], rot[k] = _wrench(platform, h[k], f_leg[k], name, method)
+    return StewartEstimate(t, W, h, f_leg, name, method, rotation=rot)
+
+
+def _reference(l_ref: object, shape: tuple[int, ...]) -> np.ndarray:
+    """``l_ref`` as (N, 6): one reference (6,) for the whole log or one row per sample."""
+    r = np.asarray(l_ref, float)
+    if r.shape not in ((6,), (1, 6), shape):
+        raise InvalidParameter("l_ref", r.shape, f"give the six leg references (6,) in m, or one "
+                               f"row per sample {shape}")
+    return np.broadcast_to(r, shape)
+
+
+def _wrench(platform: StewartPlatform, h: np.ndarray, f_leg: np.ndarray, frame: str,
+            method: str) -> tuple[np.ndarray, np.ndarray]:
+    """Wrench at ``frame`` (world axes) and the frame's rotation at pose ``h``, one sample.
+
+    Raises:
+        SingularPose: The measured pose is singular (the legs do not determine the wrench).
+    """
+    fid = platform._fid(frame)
+    platform._jacobians(h)
+    measure = platform._measure_now()
+    if not measure >= platform.singular_tol:
+        raise SingularPose(h, measure, platform.singular_tol)
+    Jc = platform._leg_jacobian_now() @ np.linalg.inv(platform._point_jacobian_now(fid, None))
+    if method == "full":
+        w = Jc.T @ f_leg                                                    # eq. (8)
+    else:
+        w = np.diag(Jc.T @ Jc) * np.linalg.solve(Jc, f_leg)                # eq. (10), diag J^T J
+    return w, platform.data.oMf[fid].rotation.copy()
+
+
+@dataclass
+class StewartSample:
+    """One sample of :class:`StewartStream` (same quantities as :class:`StewartEstimate`).
+
+    Attributes:
+        wrench: Applied wrench at the frame, world axes (N, N m), (6,).
+        wrench_local: The same in the frame's (plate) axes, (6,).
+        h: Pose from the measured legs, (6,).
+        leg_force: Estimated leg loads, N, (6,).
+    """
+
+    wrench: np.ndarray
+    wrench_local: np.ndarray
+    h: np.ndarray
+    leg_force: np.ndarray
+
+
+class _Recursion:
+    """``scipy.signal.lfilter(b, a, x)`` one sample at a time (transposed direct form II)."""
+
+    def __init__(self, b: np.ndarray, a: np.ndarray, n: int) -> None:
+        b, a = np.ravel(b).astype(float), np.ravel(a).astype(float)
+        m = max(len(a), len(b))
+        self.b = np.pad(b, (0, m - len(b))) / a[0]
+        self.a = np.pad(a, (0, m - len(a))) / a[0]
+        self.z = np.zeros((m - 1, n))
+
+    def step(self, x: np.ndarray) -> np.ndarray:
+        b, a, z = self.b, self.a, self.z
+        y = b[0] * x + (z[0] if len(z) else 0.0)
+        for i in range(len(z)):
+            z[i] = b[i + 1] * x - a[i + 1] * y + (z[i + 1] if i + 1 < len(z) else 0.0)
+        return y
+
+
+class StewartStream:
+    """Online version of :func:`estimate_stewart_wrench`: one sample per :meth:`update`, equal to
+    the batch estimate of the samples so far (to rounding).
+
+    Args:
+        platform: The platform.
+        dt: Sampling period of the legs, s.
+        impedance, frame, method, omega_n, zeta, hold: As :func:`estimate_stewart_wrench`.
+
+    The first update fixes the start: the plate must be unloaded there (the impedance's integral
+    starts at zero), as in the batch estimate.
+    """
+
+    def __init__(self, platform: StewartPlatform, dt: float, *,
+                 impedance: LegImpedance | RationalImpedance | None = None,
+                 frame: str | None = None, method: str = "full", omega_n: float = 8.0,
+                 zeta: float = 1.0, hold: str = "zoh") -> None:
+        if method not in METHODS:
+            raise InvalidParameter("method", method, f"use one of {', '.join(METHODS)}")
+        if not (np.isfinite(dt) and dt > 0):
+            raise InvalidParameter("dt", dt, "must be a positive sampling period in s")
+        self.platform = platform
+        self.dt = float(dt)
+        self.impedance = impedance or LegImpedance()
+        self.frame = _frame(platform, frame)
+        self.method = method
+        self._target = _Recursion(*target_filter(self.dt, omega_n, zeta, hold), 6)
+        self._leg = (None if isinstance(self.impedance, LegImpedance)
+                     else _Recursion(*self.impedance.filter(self.dt), 6))
+        self.reset()
+
+    def reset(self) -> None:
+        """Start again (the next sample is the unloaded start)."""
+        self._r0: np.ndarray | None = None
+        self._h: np.ndarray | None = None
+        self._e_prev = np.zeros(6)
+        self._integral = np.zeros(6)
+        self._target.z[:] = 0.0
+        if self._leg is not None:
+            self._leg.z[:] = 0.0
+
+    def update(self, l: object, l_ref: object) -> StewartSample:
+        """One sample: measured displacements ``l`` (6,) and references ``l_ref`` (6,), m."""
+        lm = np.asarray(l, float)
+        r = np.asarray(l_ref, float)
+        for name, v in (("l", lm), ("l_ref", r)):
+            if v.shape != (6,) or not np.isfinite(v).all():
+                raise InvalidParameter(name, np.round(v, 6).tolist() if v.size <= 6 else v.shape,
+                                       "give 6 finite leg displacements in m")
+        first = self._r0 is None
+        if first:
+            self._r0 = r.copy()
+        h = self.platform.forward_kinematics(lm, self._h)
+        self._h = h
+        e = lm - (self._target.step(r - self._r0) + self._r0)              # L - alpha Lr
+        if self._leg is None:                                              # eq. (17), trapezoid
+            if not first:
+                self._integral = self._integral + 0.5 * (e + self._e_prev) * self.dt
+            self._e_prev = e
+            f_leg = self.impedance.K * (self.impedance.T1 * e + self._integral)
         else:
-            W[k] = np.diag(Jc.T @ Jc) * np.linalg.solve(Jc, f_leg[k])     # eq. (10), diag J^T J
-    return StewartEstimate(t, W, h, f_leg, name, method)
+            f_leg = self._leg.step(e)
+        w, R = _wrench(self.platform, h, f_leg, self.frame, self.method)
+        local = np.concatenate([R.T @ w[:3], R.T @ w[3:]])
+        return StewartSample(w, local, h.copy(), np.asarray(f_leg, float).copy())
 
 
 def simulate_stewart(platform: StewartPlatform, t: np.ndarray, wrench: np.ndarray, *,

@@ -109,15 +109,23 @@ class RationalImpedance:
     def force(self, error: np.ndarray, dt: float) -> np.ndarray:
         """Leg forces (N) from displacement errors (m), Tustin-discretised; see
         :meth:`LegImpedance.force`."""
-        if not dt > 0:
+        return signal.lfilter(*self.filter(dt), np.asarray(error, float), axis=0)
+
+    def filter(self, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Tustin coefficients ``(b, a)`` of the impedance at sampling period ``dt`` (s)."""
+        if not (np.isfinite(dt) and dt > 0):
             raise InvalidParameter("dt", dt, "must be a positive sampling period in s")
         num, den, _ = signal.cont2discrete(([self.c2, self.c1, self.c0], [self.a1, 1.0, 0.0]), dt,
                                            method="bilinear")
-        return signal.lfilter(np.ravel(num), den, np.asarray(error, float), axis=0)
+        return np.ravel(num), np.ravel(den)
 
 
-def target_response(l_ref: np.ndarray, dt: float, omega_n: float = 8.0, zeta: float = 1.0
-                    ) -> np.ndarray:
+#: How the position controller applies the reference between samples (:func:`target_response`).
+HOLDS = ("zoh", "linear", "tustin")
+
+
+def target_response(l_ref: np.ndarray, dt: float, omega_n: float = 8.0, zeta: float = 1.0,
+                    hold: str = "zoh") -> np.ndarray:
     """``alpha Lr``: the references through ``wn^2 / (s^2 + 2 zeta wn s + wn^2)`` (eq. (4)).
 
     Args:
@@ -126,12 +134,31 @@ def target_response(l_ref: np.ndarray, dt: float, omega_n: float = 8.0, zeta: fl
         dt: Sampling period, s.
         omega_n: Natural frequency, rad/s.
         zeta: Damping ratio.
+        hold: How the reference acts between samples: ``zoh`` (default: sample ``k`` held over
+            ``[t_k, t_k+1)``, what a digital position controller does; exact for it), ``linear``
+            (piecewise linear between samples, a first-order hold) or ``tustin`` (the bilinear
+            rule; with a held reference it lags by half a sample, which the leg's integral
+            ``K / s`` turns into a ghost force of about ``K dt / 2`` per metre of reference travel).
     """
     r = np.asarray(l_ref, float)
-    num, den, _ = signal.cont2discrete(([omega_n ** 2], [1.0, 2 * zeta * omega_n, omega_n ** 2]),
-                                       dt, method="bilinear")
     r0 = r[:1]
-    return signal.lfilter(np.ravel(num), den, r - r0, axis=0) + r0
+    return signal.lfilter(*target_filter(dt, omega_n, zeta, hold), r - r0, axis=0) + r0
+
+
+def target_filter(dt: float, omega_n: float = 8.0, zeta: float = 1.0, hold: str = "zoh"
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Discrete ``(b, a)`` of eq. (4) for :func:`target_response` (same arguments)."""
+    if hold not in HOLDS:
+        raise InvalidParameter("hold", hold, f"use one of {', '.join(HOLDS)}")
+    if not (np.isfinite(dt) and dt > 0):
+        raise InvalidParameter("dt", dt, "must be a positive sampling period in s")
+    for name, v in (("omega_n", omega_n), ("zeta", zeta)):
+        if not (np.isfinite(v) and v > 0):
+            raise InvalidParameter(name, v, "must be a positive finite number")
+    method = {"zoh": "zoh", "linear": "foh", "tustin": "bilinear"}[hold]
+    num, den, _ = signal.cont2discrete(([omega_n ** 2], [1.0, 2 * zeta * omega_n, omega_n ** 2]),
+                                       dt, method=method)
+    return np.ravel(num), np.ravel(den)
 
 
 @dataclass(frozen=True)

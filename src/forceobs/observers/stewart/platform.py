@@ -37,13 +37,19 @@ class SingularPose(ForceobsError):
         measure: The singularity measure (smallest over largest scaled singular value).
     """
 
-    def __init__(self, h: np.ndarray, measure: float, tol: float) -> None:
+    def __init__(self, h: np.ndarray, measure: float, tol: float, *,
+                 home_singular: bool = False, robot: str = "") -> None:
         self.h = np.asarray(h, float)
         self.measure = float(measure)
-        super().__init__(
-            f"pose h={np.array2string(self.h, precision=4)} is singular (measure {measure:.3g} < "
-            f"{tol:.3g}): the legs cannot resist every wrench there; move the plate back towards "
-            "h = 0")
+        if home_singular:
+            hint = (f"the platform {robot!r} is singular at its home pose h = 0 itself: its legs "
+                    "cannot resist every wrench (e.g. all legs parallel cannot hold a sideways "
+                    "push); check the base_* and plate_* attachment frames of the model")
+        else:
+            hint = "the legs cannot resist every wrench there; move the plate back towards h = 0"
+        shown = np.array2string(self.h, precision=4, max_line_width=10_000)
+        super().__init__(f"pose h={shown} is singular (measure {measure:.3g} < {tol:.3g}): "
+                         f"{hint}")
 
 
 @dataclass(frozen=True)
@@ -111,6 +117,12 @@ class StewartPlatform:
         #: Characteristic length (m) that scales rotations in the singularity measure.
         self.scale = float(np.mean(np.linalg.norm(plate - centre, axis=1)))
         home_l = home - self.retracted_length
+        if not (np.isfinite(singular_tol) and 0 < singular_tol < 1):
+            raise InvalidParameter("singular_tol", singular_tol, "give a ratio in (0, 1)")
+        measure = self.singularity_measure(np.zeros(6))
+        if not measure >= self.singular_tol:
+            raise SingularPose(np.zeros(6), measure, self.singular_tol, home_singular=True,
+                               robot=self.robot.name)
         if np.any(home_l < 0) or np.any(home_l > stroke):
             raise InvalidParameter("retracted_length", retracted_length,
                                    f"puts the home pose at l = {np.round(home_l * 1e3, 2)} mm, "
@@ -226,9 +238,15 @@ class StewartPlatform:
     def singularity_measure(self, h: np.ndarray) -> float:
         """``sigma_min / sigma_max`` of the twist Jacobian at the plate, rotations scaled by
         :attr:`scale` (1: isotropic, 0: singular)."""
-        Jc = self.twist_jacobian(h, self.platform_frame)
-        s = np.linalg.svd(Jc @ np.diag([1, 1, 1, 1 / self.scale, 1 / self.scale, 1 / self.scale]),
-                          compute_uv=False)
+        self._jacobians(h)
+        return self._measure_now()
+
+    def _measure_now(self) -> float:
+        """:meth:`singularity_measure` at the pose of the last :meth:`_jacobians` call."""
+        Jc = self._leg_jacobian_now() @ np.linalg.inv(
+            self._point_jacobian_now(self.platform_id, None))
+        s = np.linalg.svd(Jc * np.array([1, 1, 1, 1 / self.scale, 1 / self.scale,
+                                         1 / self.scale]), compute_uv=False)
         return float(s[-1] / s[0]) if s[0] > 0 else 0.0
 
     def check_singular(self, h: np.ndarray) -> None:
@@ -295,6 +313,10 @@ class StewartPlatform:
         Raises:
             SingularPose: The pose is singular.
         """
+        w = np.asarray(wrench, float)
+        if w.shape != (6,) or not np.isfinite(w).all():
+            raise InvalidParameter("wrench", np.round(w, 6).tolist() if w.size <= 6 else w.shape,
+                                   "must be 6 finite numbers [fx, fy, fz, mx, my, mz] (N, N m)")
         if check:
             self.check_singular(h)
-        return np.linalg.solve(self.twist_jacobian(h, frame).T, np.asarray(wrench, float))
+        return np.linalg.solve(self.twist_jacobian(h, frame).T, w)
