@@ -388,3 +388,32 @@ def test_streaming_estimator_equals_the_batch_and_gives_plate_axes(platform) -> 
     k = int(np.argmax(mag))
     R = _rpy(*run.h[k, 3:])
     np.testing.assert_allclose(est.wrench_local[k, :3], R.T @ est.wrench[k, :3], atol=1e-6)
+
+
+def test_cli_estimate_on_a_user_log(platform, tmp_path) -> None:
+    dt = 0.0025
+    t = np.arange(800) * dt
+    n = shell_point(np.radians(120), np.radians(42), 1.0)
+    mag = 20 * smooth_bump(t, 0.3, 0.3, 0.5)
+    W = np.column_stack([-mag[:, None] * n, np.zeros((len(t), 3))])
+    run = simulate_stewart(platform, t, W)
+    log = tmp_path / "legs.npz"
+    np.savez(log, t=t, l=run.l, l_ref=run.l_ref)
+    out = tmp_path / "est.npz"
+    assert main(["stewart", "estimate", str(log), "--robot", "stewart6", "--radius", "0.15",
+                 "--out", str(out)]) == 0
+    with np.load(out) as z:
+        k = int(np.argmax(mag))
+        assert abs(np.linalg.norm(z["wrench"][k, :3]) / mag[k] - 1) < 0.03
+        p = z["contact_point"][k]
+        assert z["contact_valid"][k] and np.linalg.norm(p - 0.15 * n) < 0.005
+        np.testing.assert_allclose(z["contact_point_plate"][k], p, atol=1e-9)   # plate at home
+        assert json.loads(str(z["settings"]))["frame"] == "shell"
+    for argv in (["stewart", "estimate", str(tmp_path / "none.npz"), "--out", str(out)],
+                 ["stewart", "estimate", str(log), "--robot", _vertical_legs_urdf(tmp_path),
+                  "--out", str(tmp_path / "v.npz")],
+                 ["stewart", "estimate", str(log), "--K", "-1", "--out", str(tmp_path / "v.npz")],
+                 ["stewart", "demo", "--beta-deg", "120", "--out", str(tmp_path / "d")],
+                 ["stewart", "demo", "--radius", "0", "--out", str(tmp_path / "d")]):
+        assert main(argv) == 2
+    assert not (tmp_path / "v.npz").exists() and not (tmp_path / "d").exists()
