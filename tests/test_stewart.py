@@ -392,9 +392,9 @@ def test_streaming_estimator_equals_the_batch_and_gives_plate_axes(platform) -> 
 
 def test_cli_estimate_on_a_user_log(platform, tmp_path) -> None:
     dt = 0.0025
-    t = np.arange(800) * dt
+    t = np.arange(1000) * dt
     n = shell_point(np.radians(120), np.radians(42), 1.0)
-    mag = 20 * smooth_bump(t, 0.3, 0.3, 0.5)
+    mag = 20 * smooth_bump(t, 0.3, 0.3, 1.2)
     W = np.column_stack([-mag[:, None] * n, np.zeros((len(t), 3))])
     run = simulate_stewart(platform, t, W)
     log = tmp_path / "legs.npz"
@@ -403,7 +403,7 @@ def test_cli_estimate_on_a_user_log(platform, tmp_path) -> None:
     assert main(["stewart", "estimate", str(log), "--robot", "stewart6", "--radius", "0.15",
                  "--out", str(out)]) == 0
     with np.load(out) as z:
-        k = int(np.argmax(mag))
+        k = int(np.flatnonzero(mag > 19.99)[-1])            # end of the hold: settled
         assert abs(np.linalg.norm(z["wrench"][k, :3]) / mag[k] - 1) < 0.03
         p = z["contact_point"][k]
         assert z["contact_valid"][k] and np.linalg.norm(p - 0.15 * n) < 0.005
