@@ -25,6 +25,7 @@ Conventions (chosen so that eq. (1)-(8) and (15)-(33) hold exactly as printed, s
 
 from __future__ import annotations
 
+import copy
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -191,9 +192,8 @@ def sensor_rotation(theta: object, alpha: object = 0.0, beta: object = 0.0) -> n
     The sleeve is rotated by ``theta`` about the contact-plane normal ``m`` and the sensor by
     ``beta`` about its own axis, so that ``n = cos(beta) F2 - sin(beta) F3``.
     """
-    th = np.atleast_1d(np.asarray(theta, float))
-    al = np.broadcast_to(np.atleast_1d(np.asarray(alpha, float)), th.shape)
-    be = np.broadcast_to(np.atleast_1d(np.asarray(beta, float)), th.shape)
+    th, al, be = np.broadcast_arrays(*(np.atleast_1d(np.asarray(x, float))
+                                       for x in (theta, alpha, beta)))
     n0, m0 = contact_frame(al)
     z = np.broadcast_to([0.0, 0.0, 1.0], n0.shape)
     c, s = np.cos(th)[:, None], np.sin(th)[:, None]
@@ -209,7 +209,7 @@ def sensor_rotation(theta: object, alpha: object = 0.0, beta: object = 0.0) -> n
 def ft_reading(geometry: PairGeometry, f_a: object, f_b: object, d_a: object, d_b: object, *,
                theta: object, alpha: object = 0.0, beta: object = 0.0,
                tool_acceleration: object = None, spin: object = 0.0,
-               mu: float | None = None) -> np.ndarray:
+               mu: float | None = None, motion: object = 1.0) -> np.ndarray:
     """F/T reading ``[F1, F2, F3, M1, M2, M3]`` produced by given contact forces (ground truth).
 
     Exact rigid-body statics plus the tool's inertia; no small-angle approximation: contact normals
@@ -228,6 +228,8 @@ def ft_reading(geometry: PairGeometry, f_a: object, f_b: object, d_a: object, d_
         tool_acceleration: Linear acceleration of the tool (world, m/s^2), (3,) or (N, 3).
         spin: Sign (or any factor in [-1, 1]) of the sleeve's rotation about its axis.
         mu: True friction coefficient, scalar or (N,) (default ``geometry.mu``).
+        motion: Sign of the sleeve's axial motion along the shaft, ``+1`` up (the paper's case,
+            friction points down on the sleeve) or ``-1`` down (friction points up).
 
     Returns:
         The reading, (N, 6), in N and N m, sensor axes, about the sensor origin.
@@ -249,6 +251,10 @@ def ft_reading(geometry: PairGeometry, f_a: object, f_b: object, d_a: object, d_
     if (da < 0).any() or (db < 0).any():
         raise InvalidParameter("d_a/d_b", float(min(da.min(), db.min())), "depths are >= 0 m")
     th, al, be, sp = b("theta", theta), b("alpha", alpha), b("beta", beta), b("spin", spin)
+    mo = b("motion", motion)
+    if not np.isin(mo, (-1.0, 1.0)).all():
+        raise InvalidParameter("motion", float(mo[~np.isin(mo, (-1.0, 1.0))][0]),
+                               "give +1 (sleeve moving up) or -1 (down)")
     acc = _accel("tool_acceleration", tool_acceleration, n)
     Rs = sensor_rotation(th, al, be)
     e1 = Rs[:, :, 0]
@@ -259,7 +265,7 @@ def ft_reading(geometry: PairGeometry, f_a: object, f_b: object, d_a: object, d_
     total = np.zeros((n, 6))
     for f, d, side, tang in ((fa, da, -1.0, 1.0), (fb, db, 1.0, -1.0)):
         r = -d[:, None] * e1 + side * geometry.R * nt          # contact point, world axes
-        force = (side * f)[:, None] * n0 - mu_ * f[:, None] * z \
+        force = (side * f)[:, None] * n0 - (mo[:, None] * mu_) * f[:, None] * z \
             + mu_ * (tang * sp * f)[:, None] * m0
         total += shift_wrench(np.hstack([force, np.zeros((n, 3))]), -r)
     r_g = -geometry.l_g * e1
@@ -267,6 +273,44 @@ def ft_reading(geometry: PairGeometry, f_a: object, f_b: object, d_a: object, d_
     total += shift_wrench(np.hstack([body, np.zeros((n, 3))]), -r_g)
     # world axes at the sensor origin -> sensor axes: sMw = (R^T, 0)
     return transform_wrench(total, (np.swapaxes(Rs, 1, 2), np.zeros((n, 3))))
+
+
+def check_rotations(rotation: object, name: str = "sensor_rotation", tol: float = 1e-6
+                    ) -> np.ndarray:
+    """Validate rotation matrices (3, 3) or (N, 3, 3): finite, orthonormal, determinant +1.
+
+    Returns:
+        (N, 3, 3) floats.
+    """
+    Rs = np.asarray(rotation, dtype=float)
+    if Rs.shape == (3, 3):
+        Rs = Rs[None]
+    if Rs.ndim != 3 or Rs.shape[1:] != (3, 3) or not np.isfinite(Rs).all():
+        raise InvalidParameter(name, Rs.shape, "give finite rotations (3, 3) or (N, 3, 3)")
+    err = np.abs(np.einsum("nki,nkj->nij", Rs, Rs) - np.eye(3)).max(axis=(1, 2))
+    bad = (err > tol) | (np.linalg.det(Rs) < 0)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise InvalidParameter(f"{name}[{k}]", np.round(Rs[k], 6).tolist(),
+                               "is not a rotation (R^T R = I, det R = +1); pass the sensor's "
+                               "world rotation, e.g. from robot.dynamics.frame_placement_batch")
+    return Rs
+
+
+def signed_geometry(geometry: PairGeometry, motion: float) -> PairGeometry:
+    """The pair with the sliding friction signed by the motion: ``mu -> motion * mu``.
+
+    The equations of paper 000 assume the sleeve moves up (friction ``mu f`` down on it); moving
+    down flips that force, which is the same as a negative ``mu`` in eq. (1)-(36). Internal: the
+    copy bypasses the ``mu > 0`` check on purpose.
+    """
+    if motion == 1.0:
+        return geometry
+    if motion != -1.0:
+        raise InvalidParameter("motion", motion, "give +1 (sleeve moving up) or -1 (down)")
+    g = copy.copy(geometry)
+    object.__setattr__(g, "mu", -geometry.mu)
+    return g
 
 
 def gravity_wrench(geometry: PairGeometry, rotation: object) -> np.ndarray:
@@ -277,9 +321,7 @@ def gravity_wrench(geometry: PairGeometry, rotation: object) -> np.ndarray:
     Rs = np.asarray(rotation, dtype=float)
     if Rs.shape == (3, 3):
         Rs = Rs[None]
-    if Rs.ndim != 3 or Rs.shape[1:] != (3, 3) or not np.isfinite(Rs).all():
-        raise InvalidParameter("sensor_rotation", Rs.shape,
-                               "give finite rotations (3, 3) or (N, 3, 3)")
+    Rs = check_rotations(Rs)
     n = len(Rs)
     weight = np.zeros((n, 6))
     weight[:, 2] = -geometry.m * geometry.g

@@ -120,18 +120,72 @@ def sense_planar(reading: object, f_a: object, f_b: object, geometry: PairGeomet
     return sense_from_moments(w[:, 5], plus, minus, sep, min_separation=min_separation)
 
 
-def d_value(F_R: object, M_R: object, geometry: PairGeometry, *, min_force: float = 1e-9
-            ) -> np.ndarray:
+def d_value(F_R: object, M_R: object, geometry: PairGeometry, *, min_force: float = 1e-9,
+            motion: object = 1.0) -> np.ndarray:
     """``d = mu R - M_R / F_R`` in m (eq. 12, 34 with this package's sign of the moment).
 
     Samples with ``|F_R| <= min_force`` get NaN (the singularity at null contact, sec. 3);
-    decide null contact with :func:`null_contact` instead.
+    decide null contact with :func:`null_contact` instead. ``motion`` (+1 up, -1 down, scalar or
+    per sample) signs the friction's moment arm ``mu R``.
     """
     F, M = np.asarray(F_R, float), np.asarray(M_R, float)
+    mo = np.broadcast_to(np.asarray(motion, float), F.shape)
     out = np.full(F.shape, np.nan)
     ok = np.abs(F) > min_force
-    out[ok] = geometry.mu * geometry.R - M[ok] / F[ok]
+    out[ok] = mo[ok] * geometry.mu * geometry.R - M[ok] / F[ok]
     return out
+
+
+def forces_mu_free(lateral: object, moment: object, state: object, sense: object,
+                   geometry: PairGeometry, *, sin_theta: object = 0.0, cos_theta: object = 1.0,
+                   motion: object = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Contact forces ``f_a, f_b`` from the lateral balance, without the friction coefficient.
+
+    Ours, beyond the paper. The normal forces are horizontal, so the contact force along the
+    contact-plane lateral ``n`` (world axes) is exactly ``f_b - f_a``: it carries no friction.
+    Single and line contact: the one force is ``|lateral|``, at A when ``lateral < 0``. Two-point
+    contact: the moment about the contact-plane normal ``m`` at the sensor origin,
+    ``M = f_a (d_a c - mu d_a s - R s - mu R c) + f_b (-d_b c - mu d_b s - R s + mu R c)``
+    (contact points at depths ``d_a, d_b`` from the identified sense, tilt ``theta``), gives the
+    second equation; ``mu`` enters only through the ``R`` and ``s`` terms (millimetre levers), so a
+    wrong ``mu`` hardly matters. Null contact gives zeros; two-point without a sense and
+    ambiguous samples are treated as single.
+
+    Args:
+        lateral: Contact force along ``n`` in world axes, N (N,) (``F_R`` when ``theta = 0``).
+        moment: Contact moment about ``m`` at the sensor origin, N m (N,) (``M_R``).
+        state: Contact states (N,).
+        sense: Misalignment sense (N,), +1/-1 (0: unknown).
+        geometry: The pair.
+        sin_theta, cos_theta: The tilt (N,) or scalars.
+        motion: Friction direction, +1 up, -1 down.
+
+    Returns:
+        ``f_a, f_b`` in N (N,) each, >= 0.
+    """
+    L, M = np.asarray(lateral, float), np.asarray(moment, float)
+    n = len(L)
+    st = np.asarray(state, dtype=str)
+    se = np.broadcast_to(np.asarray(sense, float), (n,))
+    s = np.broadcast_to(np.asarray(sin_theta, float), (n,))
+    c = np.broadcast_to(np.asarray(cos_theta, float), (n,))
+    mu = np.broadcast_to(np.asarray(motion, float), (n,)) * geometry.mu
+    R, lt, lf = geometry.R, geometry.l_t, geometry.l_t + geometry.l_w
+    d_a = np.where(se >= 0, lt, lf)
+    d_b = np.where(se >= 0, lf, lt)
+    A_a = d_a * c - mu * d_a * s - R * s - mu * R * c
+    A_b = -d_b * c - mu * d_b * s - R * s + mu * R * c
+    det = A_a + A_b                       # L = f_b - f_a, M = A_a f_a + A_b f_b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        fa2 = (M - A_b * L) / det
+        fb2 = (M + A_a * L) / det
+    two = (st == "two_point") & (se != 0)
+    null = st == "null"
+    f_a = np.where(two, fa2, np.where(L < 0, -L, 0.0))
+    f_b = np.where(two, fb2, np.where(L > 0, L, 0.0))
+    f_a = np.where(null, 0.0, np.clip(f_a, 0.0, None))
+    f_b = np.where(null, 0.0, np.clip(f_b, 0.0, None))
+    return f_a, f_b
 
 
 def d_value_planar(reading: object, geometry: PairGeometry, *, min_force: float = 1e-9
