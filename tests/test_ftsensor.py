@@ -80,8 +80,9 @@ def test_unlocatable_forces_raise():
         ft.line_of_action([0, 0, 0.1, 0, 0, 0])
     with pytest.raises(InvalidParameter, match="parallel to the plane"):
         ft.contact_point_on_plane([5.0, 0, 0, 0, 0, 0.1], [0, 0, 0], [0, 0, 1])
+    assert not plate.locate([0, 0, np.nan, 0, 0, 0]).valid[0]      # marked, not raised
     with pytest.raises(InvalidParameter, match="NaN"):
-        plate.locate([0, 0, np.nan, 0, 0, 0])
+        plate.locate([0, 0, np.nan, 0, 0, 0], strict=True)
     cp = plate.locate(np.array([[0, 0, -0.1, 0, 0, 0], [0, 0, -10, 0.5, 0.5, 0]]))
     assert list(cp.valid) == [False, True]
     off = plate.locate(plate.contact_wrench_to_sensor([0, 0, -10.0], [0.3, 0.0]))
@@ -256,3 +257,54 @@ def test_compare_rejects_a_sensor_clock_that_does_not_increase(arm, rng):
     with pytest.raises(LogError, match="3 times for 4"):
         ft.compare_with_sensor(arm, Q, np.zeros((4, 3)), S, t=t[:3], t_sensor=t,
                                sensor_frame="ft_sensor")
+
+
+def test_tool_load_reports_its_uncertainty_and_refuses_near_identical_poses(arm, rng):
+    m, c = 1.8, np.array([0.01, -0.02, 0.06])
+    bias = np.array([0.3, -0.2, 1.0, 0.02, -0.01, 0.03])
+    Q = rng.uniform(arm.lower_limits, arm.upper_limits, (25, arm.nq))
+    W = _tool_readings(arm, Q, m, c, bias, rng)
+    load = ft.identify_tool_load(arm, Q, W, "ft_sensor")
+    # the true values lie within 4 standard errors; the errors are small but not zero
+    assert abs(load.mass - m) < 4 * load.mass_std and 0 < load.mass_std < 0.01
+    assert np.all(np.abs(load.com - c) < 4 * load.com_std + 1e-6)
+    assert load.spread_deg > 60 and max(load.condition) < 100
+    # poses within 0.5 deg of each other: the CoM cannot be told from the offsets
+    near = Q[:1] + rng.uniform(-np.radians(0.25), np.radians(0.25), (8, arm.nq))
+    Wn = _tool_readings(arm, near, m, c, bias, rng)
+    with pytest.raises(InvalidParameter, match="too similar") as exc:
+        ft.identify_tool_load(arm, near, Wn, "ft_sensor")
+    assert "condition number" in str(exc.value)
+    with pytest.raises(InvalidParameter, match=r"\(K, 6\)"):
+        ft.identify_tool_load(arm, Q, W[:, :3], "ft_sensor")
+
+
+def test_shapes_and_bad_values_get_clear_errors_not_tracebacks():
+    from forceobs.observers.flange import CompliantSensor, PointSurfaceDetector, ToolGeometry
+
+    g = ToolGeometry(np.eye(4))                      # a 4x4 matrix is a placement too
+    assert isinstance(g.sensor_T_tcp, pin.SE3)
+    sensor = CompliantSensor.schunk_unit()
+    det = PointSurfaceDetector(g, sensor)
+    assert det.step(np.eye(4), np.zeros(6), 0.01).torque == 0.0
+    for call in (lambda: ToolGeometry(np.zeros((4, 4))),
+                 lambda: det.step(np.ones((4, 4)), np.zeros(6), 0.01),
+                 lambda: det.step(pin.SE3.Identity(), np.zeros(5), 0.01),
+                 lambda: sensor.wrench(np.zeros(5)),
+                 lambda: ft.ForcePlate().locate(np.zeros((3, 5))),
+                 lambda: ft.ForcePlate(size=(-0.3, 0.3))):
+        with pytest.raises(InvalidParameter):
+            call()
+
+
+def test_force_plate_marks_a_nan_row_instead_of_failing_the_series():
+    plate = ft.ForcePlate()
+    f = np.array([[1.0, 2.0, -20.0]] * 3)
+    pts = np.array([[0.05, 0.02], [0.0, 0.0], [-0.1, 0.07]])
+    w = plate.contact_wrench_to_sensor(f, pts)
+    w[1, 2] = np.nan
+    cp = plate.locate(w)
+    assert cp.valid.tolist() == [True, False, True]
+    np.testing.assert_allclose(cp.points[[0, 2], :2], pts[[0, 2]], atol=1e-12)
+    with pytest.raises(InvalidParameter, match="NaN"):
+        plate.locate(w, strict=True)

@@ -19,6 +19,15 @@ import pinocchio as pin
 from ...errors import InvalidParameter, finite_array
 
 
+def _six(name: str, value: object) -> np.ndarray:
+    """(6,) or (N, 6) finite floats, else a clear error naming ``name``."""
+    a = finite_array(name, value)
+    if a.ndim not in (1, 2) or a.shape[-1] != 6:
+        raise InvalidParameter(name, a.shape, "give 6 components (6,) or (N, 6): "
+                               "[x, y, z, alpha, beta, gamma] in m, rad or [f; m] in N, N m")
+    return a
+
+
 class CompliantSensor:
     """A compliant 6-axis sensor that measures its deflection (SCHUNK-type, paper 002 sec. 3).
 
@@ -91,24 +100,24 @@ class CompliantSensor:
     # ------------------------------------------------------------------ eq. (19)-(20)
     def deflection(self, wrench: np.ndarray) -> np.ndarray:
         """Deflection ``[p; phi]`` (m, rad) for a sensor wrench (6,) or (N, 6) (eq. 19-20)."""
-        w = finite_array("wrench", wrench)
-        return w @ self.compliance.T
+        return _six("wrench", wrench) @ self.compliance.T
 
     def wrench(self, deflection: np.ndarray) -> np.ndarray:
         """Wrench (N, N m) at the sensor from a measured deflection (6,) or (N, 6)."""
-        xi = finite_array("deflection", deflection)
-        return xi @ self.stiffness.T
+        return _six("deflection", deflection) @ self.stiffness.T
 
     def saturation(self, deflection: np.ndarray) -> np.ndarray:
         """Fraction of the range used per axis, ``|xi| / range`` (needs :attr:`ranges`)."""
         if self.ranges is None:
             raise InvalidParameter("ranges", None, "construct the sensor with ranges= first")
-        return np.abs(np.asarray(deflection, float)) / self.ranges
+        return np.abs(_six("deflection", deflection)) / self.ranges
 
     @staticmethod
     def pose(deflection: np.ndarray) -> pin.SE3:
         """Exact pose ``s_T_s'`` of the tool-side flange: ``(exp3(phi), p)`` as a ``pin.SE3``."""
-        xi = finite_array("deflection", deflection).reshape(6)
+        xi = _six("deflection", deflection).reshape(-1)
+        if xi.shape != (6,):
+            raise InvalidParameter("deflection", xi.shape, "give one deflection (6,)")
         return pin.SE3(pin.exp3(xi[3:]), xi[:3].copy())
 
     @staticmethod

@@ -24,7 +24,7 @@ import pinocchio as pin
 from ...errors import InvalidParameter, finite_array
 from ...spatial import transform_wrench
 from .compliance import CompliantSensor
-from .pose import ToolGeometry, displaced_tcp, tcp_displacement
+from .pose import ToolGeometry, as_pose, displaced_tcp, one_deflection, tcp_displacement
 
 
 def tcp_wrench(geometry: ToolGeometry, sensor_wrench: np.ndarray) -> np.ndarray:
@@ -218,7 +218,8 @@ class PointSurfaceDetector:
 
     def step(self, tcp_pose: pin.SE3, deflection: np.ndarray, dt: float) -> Detection:
         """Process one measured deflection (6,) at the forward-kinematics TCP pose ``T_a``."""
-        xi = finite_array("deflection", deflection).reshape(6)
+        xi = one_deflection(deflection)
+        tcp_pose = as_pose("tcp_pose", tcp_pose)
         w_t = tcp_wrench(self.geometry, self.sensor.wrench(xi))
         torque = float(np.linalg.norm(w_t[3:]))
         disp = tcp_displacement(self.geometry.sensor_T_tcp, xi, self.method)

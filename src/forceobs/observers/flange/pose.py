@@ -23,6 +23,32 @@ if TYPE_CHECKING:
 METHODS = ("exact", "twist")
 
 
+def as_pose(name: str, value: object) -> pin.SE3:
+    """A placement as ``pinocchio.SE3``: an SE3 or a 4x4 homogeneous matrix (rotation checked)."""
+    if isinstance(value, pin.SE3):
+        return value
+    T = np.asarray(value, dtype=float) if not isinstance(value, str) else np.zeros(0)
+    if T.shape != (4, 4) or not np.isfinite(T).all():
+        raise InvalidParameter(name, T.shape if T.size != 1 else value,
+                               "give a pinocchio.SE3 or a finite 4x4 homogeneous matrix (m)")
+    R = T[:3, :3]
+    if (np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0
+            or np.abs(T[3] - [0, 0, 0, 1]).max() > 1e-12):
+        raise InvalidParameter(name, np.round(T, 6).tolist(),
+                               "is not a rigid transform (rotation block R^T R = I, det +1, "
+                               "last row 0 0 0 1)")
+    return pin.SE3(R.copy(), T[:3, 3].copy())
+
+
+def one_deflection(value: object, name: str = "deflection") -> np.ndarray:
+    """One deflection ``[p; phi]`` (6,), finite, else a clear error."""
+    xi = finite_array(name, value)
+    if xi.size != 6:
+        raise InvalidParameter(name, xi.shape, "give one deflection [x, y, z, alpha, beta, "
+                               "gamma] (6,) in m and rad")
+    return xi.reshape(6)
+
+
 @dataclass(frozen=True)
 class ToolGeometry:
     """Where the TCP sits on the tool side of the sensor, read from a Robot's frames.
@@ -36,6 +62,9 @@ class ToolGeometry:
     sensor_T_tcp: pin.SE3
     sensor_frame: str = "ft_sensor"
     tcp_frame: str = "tcp"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "sensor_T_tcp", as_pose("sensor_T_tcp", self.sensor_T_tcp))
 
     @property
     def d(self) -> np.ndarray:
@@ -87,7 +116,8 @@ def displaced_tcp(sensor_T_tcp: pin.SE3, deflection: np.ndarray, method: str = "
         deflection: ``[p; phi]`` of the sensor (m, rad), shape (6,).
         method: ``exact`` or ``twist``.
     """
-    xi = finite_array("deflection", deflection).reshape(6)
+    xi = one_deflection(deflection)
+    sensor_T_tcp = as_pose("sensor_T_tcp", sensor_T_tcp)
     if _method(method) == "exact":
         return sensor_T_tcp.actInv(CompliantSensor.pose(xi) * sensor_T_tcp)
     tw = sensor_T_tcp.actInv(pin.Motion(xi[:3], xi[3:]))
@@ -98,7 +128,7 @@ def tcp_displacement(sensor_T_tcp: pin.SE3, deflection: np.ndarray, method: str 
                      ) -> np.ndarray:
     """TCP displacement ``[a_p_a'; a_phi_a']`` (m, rad; TCP axes) for a sensor deflection (6,)."""
     if _method(method) == "twist":
-        xi = finite_array("deflection", deflection).reshape(6)
+        xi = one_deflection(deflection)
         return sensor_T_tcp.actInv(pin.Motion(xi[:3], xi[3:])).vector.copy()
     M = displaced_tcp(sensor_T_tcp, deflection, "exact")
     return np.concatenate([M.translation, pin.log3(M.rotation)])
@@ -196,7 +226,7 @@ def desired_pose_eq15(tcp_pose: pin.SE3, sensor_T_tcp: pin.SE3, deflection: np.n
 
     ``p_d = p_a + R_a s_p_s' + R_a (s_R_s' - I) s_p_a + R_r C_p f_td``, ``R_d = R_r``.
     """
-    xi = finite_array("deflection", deflection).reshape(6)
+    xi = one_deflection(deflection)
     R_a, p_a = tcp_pose.rotation, tcp_pose.translation
     Rs = pin.exp3(xi[3:])
     d = sensor_T_tcp.translation

@@ -73,7 +73,12 @@ def contact_point_on_plane(wrench: np.ndarray, plane_point: np.ndarray, plane_no
     Raises:
         InvalidParameter: Force too small, or parallel to the plane (with ``strict``).
     """
-    w = finite_array("wrench", wrench)
+    w = np.asarray(wrench, float)
+    if w.shape[-1:] != (6,) or w.ndim > 2:
+        raise InvalidParameter("wrench", w.shape, "give sensor wrenches [fx fy fz mx my mz] of "
+                               "shape (6,) or (N, 6), N and N m")
+    if strict:
+        w = finite_array("wrench", w)
     single = w.ndim == 1
     W = np.atleast_2d(w)
     p0 = finite_array("plane_point", plane_point).reshape(3)
@@ -88,7 +93,9 @@ def contact_point_on_plane(wrench: np.ndarray, plane_point: np.ndarray, plane_no
     f, m = Wp[:, :3], Wp[:, 3:]
     fn = f @ n
     fmag = np.maximum(np.linalg.norm(f, axis=1), 1e-300)
-    valid = _force_ok(f, min_force) & (np.abs(fn) >= 1e-3 * fmag)
+    with np.errstate(invalid="ignore"):
+        valid = (np.isfinite(W).all(axis=1) & _force_ok(f, min_force)
+                 & (np.abs(fn) >= 1e-3 * fmag))
     pts = np.full((len(W), 3), np.nan)
     tau = np.full(len(W), np.nan)
     fv, mv = f[valid], m[valid]
@@ -105,8 +112,9 @@ def contact_point_on_plane(wrench: np.ndarray, plane_point: np.ndarray, plane_no
     if strict and not valid.all():
         i = int(np.argmin(valid))
         raise InvalidParameter("wrench", W[i].round(6).tolist(),
-                               f"cannot locate the contact: force below min_force={min_force} N "
-                               "or parallel to the plane; drop the sample or pass strict=False")
+                               f"row {i}: cannot locate the contact: force below min_force="
+                               f"{min_force} N or parallel to the plane; drop the sample or pass "
+                               "strict=False")
     if single:
         return ContactPoints(pts[0], tau[:1], valid[:1])
     return ContactPoints(pts, tau, valid)
@@ -125,6 +133,18 @@ class ForcePlate:
     size: tuple[float, float] = (0.3, 0.3)
     surface_height: float = 0.0205
     sensor_placement: pin.SE3 = field(default_factory=pin.SE3.Identity)
+
+    def __post_init__(self) -> None:
+        size = np.asarray(self.size, float)
+        if size.shape != (2,) or not (np.isfinite(size).all() and (size > 0).all()):
+            raise InvalidParameter("size", self.size, "give the plate's (L, W) as two positive "
+                                   "lengths in m")
+        if not np.isfinite(self.surface_height):
+            raise InvalidParameter("surface_height", self.surface_height,
+                                   "give the top surface's height above the sensor in m")
+        if not isinstance(self.sensor_placement, pin.SE3):
+            raise InvalidParameter("sensor_placement", type(self.sensor_placement).__name__,
+                                   "give a pinocchio.SE3 (forceobs.spatial.se3(R, p))")
 
     def contact_wrench_to_sensor(self, force: np.ndarray, point: np.ndarray,
                                  torque_z: np.ndarray | float = 0.0) -> np.ndarray:
