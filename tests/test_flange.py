@@ -62,7 +62,8 @@ def tool_robot():
 
 @pytest.fixture
 def sensor() -> CompliantSensor:
-    return CompliantSensor(C_DIAG)
+    # the hand-built deflections below put the load on the tool-side flange (lever d)
+    return CompliantSensor(C_DIAG, frame="tool")
 
 
 @pytest.fixture
@@ -367,3 +368,35 @@ def test_a_kalman_prior_is_not_carried_from_one_run_to_the_next(geom, sensor):
         prior.predict(float("nan"))
     with pytest.raises(InvalidParameter, match="process"):
         SurfaceOrientationKF(process=-1e-6)
+
+
+def _push_on_the_pin(C: np.ndarray, d: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Spring model of the flange, independent of the package: a pure force ``f`` (robot-side
+    axes) at the displaced TCP ``p + R(phi) d``; the springs hold ``xi = C [f; r x f]`` about the
+    robot-side origin. Fixed-point iteration to machine precision."""
+    xi = np.zeros(6)
+    for _ in range(200):
+        r = xi[:3] + rodrigues(xi[3:]) @ d
+        new = C @ np.r_[f, np.cross(r, f)]
+        if np.abs(new - xi).max() < 1e-16:
+            break
+        xi = new
+    return xi
+
+
+def test_a_pure_push_reads_as_point_contact_at_any_force():
+    C = np.diag(C_DIAG)
+    geom = ToolGeometry(pin.SE3(np.eye(3), D.copy()))
+    robot_side = CompliantSensor(C_DIAG)                       # default: calibrated at s
+    assert robot_side.frame == "robot"
+    torques = {}
+    for F in (60.0, 200.0, 600.0):
+        xi = _push_on_the_pin(C, D, np.array([0.0, 0.0, -F]))
+        d = PointSurfaceDetector(geom, robot_side).step(pin.SE3.Identity(), xi, 0.012)
+        assert d.torque < 1e-9 * F and d.delta == pytest.approx(1.0)
+        # the paper's undeflected lever d (eq. 18) leaves a torque growing with F^2
+        torques[F] = PointSurfaceDetector(geom, CompliantSensor(C_DIAG, frame="tool")).step(
+            pin.SE3.Identity(), xi, 0.012).torque
+    assert torques[600.0] > 0.5 and torques[600.0] / torques[200.0] == pytest.approx(9, rel=0.05)
+    with pytest.raises(InvalidParameter, match="frame"):
+        CompliantSensor(C_DIAG, frame="flange")

@@ -7,6 +7,13 @@ frame ``s``: translation ``p`` and rotation vector ``phi`` (``s_R_s' = exp(phi)`
 
 Sign convention: ``wrench`` is what the environment exerts on the tool, in N and N m, in sensor
 axes with the moment about the sensor origin; the tool side yields along it (``xi = C w``).
+
+Which flange the calibration ``w = K xi`` refers to (``frame``): ``robot`` (default) is the
+robot-side frame ``s``, the ``ft_sensor`` frame of the URDF that the forward kinematics knows: the
+wrench is in ``s`` axes about ``s``'s origin, so a force at the TCP has the lever of the
+*displaced* TCP, ``p + R(phi) d``. ``tool`` is the deflected tool-side flange ``s'``: the lever is
+the rigid tool's ``d``. The two differ by terms of order ``|xi| |w|`` (for a 600 N push on a 0.4 m
+lever, about 1.7 N m); name the one the sensor was calibrated in.
 """
 
 from __future__ import annotations
@@ -17,6 +24,9 @@ import numpy as np
 import pinocchio as pin
 
 from ...errors import InvalidParameter, finite_array
+
+#: Flanges a calibration can refer to: robot side ``s`` or tool side ``s'``.
+FRAMES = ("robot", "tool")
 
 
 def _six(name: str, value: object) -> np.ndarray:
@@ -38,16 +48,22 @@ class CompliantSensor:
     """
 
     def __init__(self, compliance: Sequence[float] | np.ndarray, *,
-                 ranges: Sequence[float] | None = None) -> None:
+                 ranges: Sequence[float] | None = None, frame: str = "robot") -> None:
         """Build from a diagonal (6,) ``[c_x, c_y, c_z, c_alpha, c_beta, c_gamma]`` or a 6x6 matrix.
 
         Args:
             compliance: In m/N (translation) and rad/(N m) (rotation).
             ranges: Optional deflection ranges (6,) in m and rad, used by :meth:`saturation`.
+            frame: The flange the calibration refers to: ``robot`` (``s``, the URDF's sensor
+                frame) or ``tool`` (the deflected ``s'``); see the module docstring.
 
         Raises:
             InvalidParameter: Not finite, wrong shape, not symmetric or not positive definite.
         """
+        if frame not in FRAMES:
+            raise InvalidParameter("frame", frame, f"use one of {', '.join(FRAMES)}: the flange "
+                                   "the sensor's calibration refers to")
+        self.frame = frame
         C = finite_array("compliance", compliance)
         if C.shape == (6,):
             C = np.diag(C)
@@ -69,12 +85,12 @@ class CompliantSensor:
 
     def __repr__(self) -> str:
         d = np.diag(self.compliance)
-        return f"CompliantSensor(diag={np.array2string(d, precision=3)})"
+        return f"CompliantSensor(diag={np.array2string(d, precision=3)}, frame={self.frame!r})"
 
     @classmethod
     def from_ranges(cls, force_range: Sequence[float], moment_range: Sequence[float],
-                    translation_range: Sequence[float], rotation_range: Sequence[float]
-                    ) -> CompliantSensor:
+                    translation_range: Sequence[float], rotation_range: Sequence[float], *,
+                    frame: str = "robot") -> CompliantSensor:
         """Uncoupled sensor whose full force range gives its full deflection range.
 
         Args:
@@ -89,7 +105,7 @@ class CompliantSensor:
                              np.broadcast_to(np.asarray(rotation_range, float), 3)])
         if (w <= 0).any() or not np.isfinite(w).all():
             raise InvalidParameter("force/moment range", w.tolist(), "must be positive and finite")
-        return cls(xi / w, ranges=xi)
+        return cls(xi / w, ranges=xi, frame=frame)
 
     @classmethod
     def schunk_unit(cls) -> CompliantSensor:

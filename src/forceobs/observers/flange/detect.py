@@ -27,13 +27,26 @@ from .compliance import CompliantSensor
 from .pose import ToolGeometry, as_pose, displaced_tcp, one_deflection, tcp_displacement
 
 
-def tcp_wrench(geometry: ToolGeometry, sensor_wrench: np.ndarray) -> np.ndarray:
+def tcp_wrench(geometry: ToolGeometry, sensor_wrench: np.ndarray,
+               deflection: np.ndarray | None = None, frame: str = "tool") -> np.ndarray:
     """Wrench at the TCP (TCP axes, moment about the TCP) from the sensor's, (6,) or (N, 6).
 
-    Eq. (17)-(18) read backwards: ``f_t = f_s``, ``m_t = m_s - d x f_s`` (for ``s_R_a = I``).
+    Eq. (17)-(18) read backwards: ``f_t = f_s``, ``m_t = m_s - d x f_s`` (for ``s_R_a = I``),
+    exact when the wrench refers to the tool-side flange ``s'`` (``frame="tool"``). For a
+    calibration in the robot-side frame ``s`` (``frame="robot"``) pass the deflection (6,): the
+    moment is then taken about the *displaced* TCP ``s_T_s'(xi) s_T_a`` (the undeflected lever
+    would leave a false TCP torque of order ``|xi| |f|``, growing with the force squared).
     """
-    return transform_wrench(finite_array("sensor_wrench", sensor_wrench),
-                            geometry.sensor_T_tcp.inverse())
+    w = finite_array("sensor_wrench", sensor_wrench)
+    if frame not in ("robot", "tool"):
+        raise InvalidParameter("frame", frame, "use robot or tool (the calibration's flange)")
+    if frame == "tool":
+        return transform_wrench(w, geometry.sensor_T_tcp.inverse())
+    if deflection is None:
+        raise InvalidParameter("deflection", None, "a robot-side calibration needs the "
+                               "deflection to place the displaced TCP")
+    sTa_ = CompliantSensor.pose(one_deflection(deflection)) * geometry.sensor_T_tcp
+    return transform_wrench(w, sTa_.inverse())
 
 
 def pure_force_map(geometry: ToolGeometry, sensor: CompliantSensor) -> np.ndarray:
@@ -220,7 +233,7 @@ class PointSurfaceDetector:
         """Process one measured deflection (6,) at the forward-kinematics TCP pose ``T_a``."""
         xi = one_deflection(deflection)
         tcp_pose = as_pose("tcp_pose", tcp_pose)
-        w_t = tcp_wrench(self.geometry, self.sensor.wrench(xi))
+        w_t = tcp_wrench(self.geometry, self.sensor.wrench(xi), xi, self.sensor.frame)
         torque = float(np.linalg.norm(w_t[3:]))
         disp = tcp_displacement(self.geometry.sensor_T_tcp, xi, self.method)
         phi0 = predicted_rotation(self.geometry, self.sensor, disp[:3])

@@ -297,10 +297,13 @@ def simulate_flange(config: FlangeSimConfig | None = None, variant: str = "none"
         T_a = dyn.frame_placement(q, fa)
 
         def residual(x: np.ndarray, oMs: pin.SE3 = oMs) -> np.ndarray:
-            real = oMs * CompliantSensor.pose(x) * sTa
+            # the calibration's flange: robot side s (lever of the displaced TCP) or tool side
+            sTa_real = CompliantSensor.pose(x) * sTa
+            real = oMs * sTa_real
             w_local = change_reference(env.wrench(real), real.rotation, real.translation,
                                        "local_world_aligned", "local")
-            return (x - C @ transform_wrench(w_local, sTa)) / np.diag(C) ** 0.5
+            w_s = transform_wrench(w_local, sTa_real if sensor.frame == "robot" else sTa)
+            return (x - C @ w_s) / np.diag(C) ** 0.5
 
         xi = _equilibrium(residual, xi)
         real = oMs * CompliantSensor.pose(xi) * sTa
