@@ -400,3 +400,47 @@ def test_a_pure_push_reads_as_point_contact_at_any_force():
     assert torques[600.0] > 0.5 and torques[600.0] / torques[200.0] == pytest.approx(9, rel=0.05)
     with pytest.raises(InvalidParameter, match="frame"):
         CompliantSensor(C_DIAG, frame="flange")
+
+
+def test_full_contact_at_zero_torque_is_not_forgotten(geom, sensor):
+    f = np.array([0, 0, -80.0])
+    m_t = np.array([0.0, 5.0, 0.0])
+    loaded = sensor.deflection(np.r_[f, m_t + np.cross(D, f)])
+    flush = sensor.deflection(np.r_[f, np.cross(D, f)])          # pure force: zero TCP torque
+
+    def run(det):
+        for _ in range(50):                                      # full contact with a torque
+            det.step(pin.SE3.Identity(), loaded, 0.012)
+        T_goal = pin.SE3(det.kalman.rotation, np.zeros(3)) * displaced_tcp(
+            geom.sensor_T_tcp, flush).inverse()                  # the pad flush on the object
+        return [det.step(T_goal, flush, 0.012).delta for _ in range(2000)]   # 24 s
+    held = run(PointSurfaceDetector(geom, sensor))
+    assert max(held) < 0.05
+    # the random walk alone (contact not used) forgets the surface within seconds
+    forgot = run(PointSurfaceDetector(geom, sensor, contact_force=1e9))
+    assert forgot[-1] > 0.5
+
+
+def test_thresholds_from_the_noise_keep_point_contact_detection():
+    from dataclasses import replace
+
+    from forceobs.observers.flange import FlangeSimConfig, detector_thresholds, simulate_flange
+    from forceobs.observers.flange.sim import default_robot, default_sensor
+
+    geom = ToolGeometry.from_robot(default_robot())
+    sensor = default_sensor()
+    th = detector_thresholds(geom, sensor, (2e-7, 5e-6))
+    # by hand: TCP torque = (Ad* K)[3:] xi; its largest standard deviation times the chi(3)
+    # 99.9 % quantile 4.0331
+    G = (geom.sensor_T_tcp.inverse().toDualActionMatrix() @ sensor.stiffness)[3:]
+    cov = G @ np.diag([2e-7] * 3 + [5e-6] * 3) ** 2 @ G.T
+    assert th["torque_floor"] == pytest.approx(4.0331 * np.sqrt(np.linalg.eigvalsh(cov)[-1]),
+                                               rel=1e-4)
+    assert th["torque_threshold"] == pytest.approx(4 * th["torque_floor"])
+    cfg = FlangeSimConfig(duration=2.0, noise=(6e-7, 1.5e-5))          # three times the noise
+    for det, want in (({}, 0.99), ({"torque_floor": 0.5, "torque_threshold": 2.0}, 0.5)):
+        run = simulate_flange(replace(cfg, detector=det), "translation")
+        sel = run.contact.copy()
+        sel[:run.settle_index()] = False
+        acc = np.mean(run.delta[sel] > 0.5)
+        assert acc >= want if not det else acc < want

@@ -25,9 +25,11 @@ from .detect import (
     PointSurfaceDetector,
     SurfaceOrientationKF,
     detect_point_surface,
+    detector_thresholds,
     predicted_rotation,
     pure_force_map,
     tcp_wrench,
+    torque_noise,
 )
 from .inhibit import inhibit_rotation, inhibit_translation, inhibition_weight
 from .pose import (
@@ -72,6 +74,7 @@ __all__ = [
     "desired_pose_eq15",
     "desired_pose_point_surface",
     "detect_point_surface",
+    "detector_thresholds",
     "displaced_tcp",
     "drift_table",
     "inhibit_rotation",
@@ -86,5 +89,6 @@ __all__ = [
     "spring_stiffness_matrix",
     "tcp_displacement",
     "tcp_wrench",
+    "torque_noise",
     "twist_error",
 ]

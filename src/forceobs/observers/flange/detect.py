@@ -49,6 +49,49 @@ def tcp_wrench(geometry: ToolGeometry, sensor_wrench: np.ndarray,
     return transform_wrench(w, sTa_.inverse())
 
 
+def torque_noise(geometry: ToolGeometry, sensor: CompliantSensor, noise: np.ndarray
+                 ) -> np.ndarray:
+    """Covariance (3, 3) of the TCP torque, (N m)^2, from the deflection noise.
+
+    Args:
+        noise: Standard deviations of the measured deflection, (6,) ``[x, y, z, alpha, beta,
+            gamma]`` in m and rad, or ``(translation, rotation)``.
+    """
+    sd = finite_array("noise", noise).reshape(-1)
+    if sd.shape == (2,):
+        sd = np.repeat(sd, 3)
+    if sd.shape != (6,) or (sd < 0).any():
+        raise InvalidParameter("noise", sd.tolist(), "give 6 (or translation, rotation) "
+                               "standard deviations >= 0 in m and rad")
+    G = (geometry.sensor_T_tcp.inverse().toDualActionMatrix() @ sensor.stiffness)[3:]
+    return G @ np.diag(sd ** 2) @ G.T
+
+
+def detector_thresholds(geometry: ToolGeometry, sensor: CompliantSensor, noise: np.ndarray, *,
+                        coverage: float = 0.999, ratio: float = 4.0) -> dict[str, float]:
+    """Torque floor and threshold of :class:`PointSurfaceDetector` from the sensor's noise.
+
+    The floor is the ``coverage`` quantile of ``|m_t|`` under the noise alone (a chi distribution
+    with 3 degrees of freedom on the largest standard deviation, a bound for any anisotropy):
+    below it a torque is indistinguishable from zero. The threshold, above which the contact is
+    a full one, is ``ratio`` times the floor (0.5 and 2 N m for the simulator's default noise).
+
+    Returns:
+        ``{"torque_floor": ..., "torque_threshold": ...}`` in N m, keyword arguments of the
+        detector.
+    """
+    from scipy.stats import chi
+
+    if not 0.5 < coverage < 1:
+        raise InvalidParameter("coverage", coverage, "give a probability in (0.5, 1)")
+    if not (np.isfinite(ratio) and ratio > 1):
+        raise InvalidParameter("ratio", ratio, "the threshold must exceed the floor: ratio > 1")
+    sigma = float(np.sqrt(max(np.linalg.eigvalsh(torque_noise(geometry, sensor, noise)).max(),
+                              0.0)))
+    floor = max(float(chi.ppf(coverage, 3)) * sigma, 1e-9)
+    return {"torque_floor": floor, "torque_threshold": ratio * floor}
+
+
 def pure_force_map(geometry: ToolGeometry, sensor: CompliantSensor) -> np.ndarray:
     """TCP displacement ``[a_p_a'; a_phi_a']`` per unit TCP force, (6, 3) in m/N and rad/N."""
     X = geometry.sensor_T_tcp.toDualActionMatrix()[:, :3]       # TCP force -> sensor wrench
@@ -193,7 +236,8 @@ class PointSurfaceDetector:
                  torque_threshold: float = 2.0, torque_floor: float = 0.5,
                  sigma_certain: float = 1e-3,
                  sigma_uncertain: float = 5e-3, deviation_threshold: float = 5e-3,
-                 method: str = "exact", kalman: SurfaceOrientationKF | None = None) -> None:
+                 method: str = "exact", kalman: SurfaceOrientationKF | None = None,
+                 contact_force: float = 5.0) -> None:
         """Args:
             geometry: Sensor-to-TCP placement (from the URDF).
             sensor: The compliant sensor.
@@ -207,6 +251,12 @@ class PointSurfaceDetector:
             kalman: Prior of the orientation filter (default: :class:`SurfaceOrientationKF`
                 with ``torque_min = torque_threshold``). The detector works on a copy, so one
                 prior can start many runs; the running filter is :attr:`kalman`.
+            contact_force: TCP force (N) above which the tool touches. While it touches and
+                its orientation stays within ``deviation_threshold`` of the estimated surface,
+                the surface cannot have turned away from it (the pad is held flush), so the
+                filter's random walk is paused: a full contact at zero torque is not forgotten.
+
+        Thresholds from the sensor's noise: :func:`detector_thresholds`.
         """
         for name, v in (("torque_threshold", torque_threshold), ("sigma_certain", sigma_certain),
                         ("deviation_threshold", deviation_threshold)):
@@ -218,6 +268,9 @@ class PointSurfaceDetector:
         if not sigma_uncertain > sigma_certain:
             raise InvalidParameter("sigma_uncertain", sigma_uncertain,
                                    f"must exceed sigma_certain={sigma_certain}")
+        if not (np.isfinite(contact_force) and contact_force >= 0):
+            raise InvalidParameter("contact_force", contact_force, "give a force >= 0 in N")
+        self.contact_force = float(contact_force)
         self.geometry = geometry
         self.sensor = sensor
         self.torque_threshold = float(torque_threshold)
@@ -240,7 +293,10 @@ class PointSurfaceDetector:
         residual = float(np.linalg.norm(disp[3:] - phi0))
         T_o = tcp_pose * displaced_tcp(self.geometry.sensor_T_tcp, xi, self.method)
         kf = self.kalman
-        kf.predict(dt)
+        held = (np.linalg.norm(w_t[:3]) >= self.contact_force
+                and kf.deviation(T_o.rotation) < self.deviation_threshold
+                and kf.sigma < self.sigma_uncertain)
+        kf.predict(0.0 if held else dt)      # a pad held flush keeps the surface's orientation
         kf.update(T_o.rotation, torque)
         sigma = kf.sigma
         deviation = kf.deviation(T_o.rotation)

@@ -26,7 +26,7 @@ from ...errors import ConvergenceError, InvalidParameter, finite_array
 from ...spatial import change_reference, transform_wrench
 from .compliance import CompliantSensor
 from .design import design_large_sensor
-from .detect import PointSurfaceDetector
+from .detect import PointSurfaceDetector, detector_thresholds
 from .inhibit import inhibit_rotation, inhibit_translation
 from .pose import ToolGeometry, desired_offset, desired_pose, displaced_tcp
 
@@ -81,7 +81,8 @@ class FlangeSimConfig:
             reaches the desired force at the TCP, ``paper`` uses the sensor's own blocks (with a
             long lever the force then falls short), ``tcp`` removes the drift by itself when
             the compliance is exact.
-        detector: Keyword arguments of :class:`PointSurfaceDetector`.
+        detector: Keyword arguments of :class:`PointSurfaceDetector` (the torque floor and
+            threshold default to :func:`~.detect.detector_thresholds` of ``noise``).
         seed: Seed of the measurement noise.
     """
 
@@ -279,7 +280,9 @@ def simulate_flange(config: FlangeSimConfig | None = None, variant: str = "none"
     env = _Environment(cfg, T_r)
     w_td = np.concatenate([[0.0, 0.0, cfg.force], np.asarray(cfg.torque, float)])
     oTd = desired_offset(sensor, w_td, geom, cfg.offset)
-    detector = PointSurfaceDetector(geom, sensor, method=cfg.method, **cfg.detector)
+    # torque floor / threshold from the measurement noise unless given (detector_thresholds)
+    opts = {**detector_thresholds(geom, sensor, np.asarray(cfg.noise, float)), **cfg.detector}
+    detector = PointSurfaceDetector(geom, sensor, method=cfg.method, **opts)
     kappa = 1.0 - np.exp(-cfg.dt / cfg.robot_lag)
     noise = np.array([cfg.noise[0]] * 3 + [cfg.noise[1]] * 3)
     bias = np.asarray(cfg.bias, float).reshape(6)
