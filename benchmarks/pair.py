@@ -1,7 +1,9 @@
 """Speed of the cylindrical-pair estimator: microseconds per sample, batch and streaming.
 
-Run: `.venv/bin/python benchmarks/pair.py`. The floor is one numpy pass over the same readings
-(a copy plus a (N, 6) @ (6, 6) product), measured on the same run.
+Run: `.venv/bin/python benchmarks/pair.py`. Floors measured in the same run: for the batch, one
+numpy pass over the same readings (a copy plus a (N, 6) @ (6, 6) product); for the streaming
+update, the batch pipeline applied to one sample (what ``update`` cost before it had its own
+float path) and a bare Python call that converts the reading to six floats.
 """
 
 from __future__ import annotations
@@ -24,17 +26,23 @@ def main() -> None:
     n = len(w)
     X = np.eye(6)
     floor = best_of(lambda: (w.copy() @ X).sum()) / n
-    print(f"{n} samples; floor {floor * 1e6:.3f} us/sample")
+    m = 500
+    call = best_of(lambda: [[float(x) for x in w[k].tolist()] for k in range(m)], repeat=3) / m
+    print(f"{n} samples; batch floor {floor * 1e6:.3f} us/sample; "
+          f"per-sample call floor {call * 1e6:.2f} us")
     for env in ("static", "dynamic"):
         est = PairEstimator(environment=env)
         batch = best_of(lambda est=est: est.estimate(w)) / n
         level = best_of(lambda est=est: est.estimate(w, sensor_rotation=rot)) / n
-        m = 500
-        stream = best_of(lambda est=est, m=m: [est.update(w[k]) for k in range(m)],
-                         repeat=3) / m
-        print(f"{env:8s} batch {batch * 1e6:8.2f} us/sample ({batch / floor:6.0f} x floor), "
-              f"with leveling {level * 1e6:8.2f} us ({level / floor:6.0f} x), "
-              f"stream {stream * 1e6:8.1f} us/sample ({stream / floor:8.0f} x)")
+        stream = best_of(lambda est=est: [est.update(w[k], sensor_rotation=rot[k])
+                                          for k in range(m)], repeat=3) / m
+        one = best_of(lambda est=est: [est.estimate(w[k:k + 1], sensor_rotation=rot[k])
+                                       for k in range(100)], repeat=3) / 100
+        print(f"{env:8s} batch {batch * 1e6:6.2f} us/sample ({batch / floor:4.0f} x floor), "
+              f"with leveling {level * 1e6:6.2f} us; stream with leveling "
+              f"{stream * 1e6:6.1f} us/update ({stream / call:4.1f} x the call floor, "
+              f"{one / stream:4.0f} x faster than the batch code on one sample: "
+              f"{one * 1e3:.2f} ms)")
 
 
 if __name__ == "__main__":

@@ -162,3 +162,42 @@ def test_rotations_are_checked_and_angles_vary_per_sample():
         assert abs(one.f_a[0] - both.f_a[k]) < 1e-9 and abs(both.f_a[k] - 40.0) < 1.0
         s = est.update(W[k], sensor_rotation=rot[k], alpha=al[k], beta=be[k])
         assert abs(s["f_a"] - both.f_a[k]) < 1e-9
+
+
+def test_stream_equals_batch_on_every_branch(rng):
+    from forceobs.observers.pair.evaluation import state_grid
+
+    grid = state_grid(GEO)
+    n = len(grid["state"])
+    mot = rng.choice([-1.0, 1.0], n)
+    al, be = rng.uniform(-0.5, 0.5, n), rng.uniform(-0.4, 0.4, n)
+    vel = np.where(rng.random(n) < 0.2, 0.0, mot * 0.002)       # standstills hold the direction
+    plat, ze = rng.normal(0, 0.5, (n, 3)), rng.normal(0, 0.2, n)
+    for env in ("static", "dynamic"):
+        a_ = al if env == "dynamic" else np.zeros(n)
+        b_ = be if env == "dynamic" else np.zeros(n)
+        w = ft_reading(GEO, grid["f_a"], grid["f_b"], grid["d_a"], grid["d_b"],
+                       theta=grid["theta"], alpha=a_, beta=b_, motion=mot)
+        w += rng.normal(0, 0.05, w.shape)
+        rot = sensor_rotation(grid["theta"], a_, b_)
+        for window in (1, 3):
+            est = PairEstimator(environment=env, window=window, ranges=(900, 400, 400, 25, 25, 25))
+            kw = {"platform_acc": plat, "ee_z_acc": ze} if env == "dynamic" else {}
+            batch = est.estimate(w, sensor_rotation=rot, ee_z_vel=vel, alpha=a_, beta=b_, **kw)
+            stream = [est.update(w[k], sensor_rotation=rot[k], ee_z_vel=vel[k], alpha=a_[k],
+                                 beta=b_[k], **{k_: v[k] for k_, v in kw.items()})
+                      for k in range(n)]
+            assert {"saturated", "two_point", "single", "line", "null"} <= set(batch.state)
+            for key in ("state", "action", "sense", "identifiable", "force_state", "motion",
+                        "moving", "saturated"):
+                assert [s[key] for s in stream] == getattr(batch, key).tolist(), key
+            for key in ("f_a", "f_b", "F_R", "M_R", "translation", "rotation", "f_a_eq",
+                        "f_b_eq", "theta", "d_value"):
+                np.testing.assert_allclose([s[key] for s in stream], getattr(batch, key),
+                                           rtol=1e-9, atol=1e-9, err_msg=key)
+    with pytest.raises(InvalidParameter, match="not a rotation"):
+        PairEstimator().update(w[0], sensor_rotation=np.zeros((3, 3)))
+    with pytest.raises(InvalidParameter, match="reading"):
+        PairEstimator().update(np.zeros(5))
+    with pytest.raises(InvalidParameter, match="reading"):
+        PairEstimator().update(np.zeros((2, 6)))

@@ -20,7 +20,6 @@ Example::
 
 from __future__ import annotations
 
-import collections
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -48,6 +47,7 @@ from .static import (
     moments_planar,
     sense_from_moments,
 )
+from .stream import StreamState, update_sample
 
 ENVIRONMENTS = ("static", "dynamic")
 #: State of a sample whose reading reached the sensor's range (its numbers are clipped).
@@ -259,8 +259,7 @@ class PairEstimator:
                                        "in N and N m")
             ranges = r
         self.ranges: np.ndarray | None = ranges
-        self._buffer: collections.deque[np.ndarray] = collections.deque(maxlen=self.window)
-        self._last_motion = 1.0
+        self._stream = StreamState()
 
     def settings(self) -> dict[str, Any]:
         """JSON-able description of the estimator."""
@@ -272,8 +271,7 @@ class PairEstimator:
 
     def reset(self) -> None:
         """Forget the streaming filter's past readings and the held friction direction."""
-        self._buffer.clear()
-        self._last_motion = 1.0
+        self._stream.reset()
 
     def _smooth(self, w: np.ndarray) -> np.ndarray:
         if self.window == 1:
@@ -418,21 +416,12 @@ class PairEstimator:
         """Estimate one new sample of a stream; returns :meth:`PairEstimate.sample` of it.
 
         Arguments as :meth:`estimate`, for one sample (``reading`` (6,), rotation (3, 3)).
+        Evaluated in plain floats (:mod:`.stream`, about 30x faster than the batch code on one
+        sample); equal to the batch estimate of the same samples.
         """
-        w = as_readings(reading, "reading")
-        if len(w) != 1:
-            raise InvalidParameter("reading", w.shape, "update() takes one reading (6,)")
-
-        def smooth(x: np.ndarray) -> np.ndarray:
-            self._buffer.append(x[0])
-            return (sum(self._buffer) / len(self._buffer))[None, :]
-        if motion is None and ee_z_vel is not None and abs(float(ee_z_vel)) < self.min_speed:
-            motion = self._last_motion
-        out = self._run(w, platform_acc=platform_acc, ee_z_acc=ee_z_acc,
-                        sensor_rotation=sensor_rotation, motion=motion, ee_z_vel=ee_z_vel,
-                        alpha=alpha, beta=beta, smooth=smooth, settings=None)
-        self._last_motion = float(out.motion[0])
-        return out.sample(0)
+        return update_sample(self, self._stream, reading, platform_acc=platform_acc,
+                             ee_z_acc=ee_z_acc, sensor_rotation=sensor_rotation, motion=motion,
+                             ee_z_vel=ee_z_vel, alpha=alpha, beta=beta)
 
 
 def estimate_pair(readings: object, geometry: PairGeometry | None = None,
