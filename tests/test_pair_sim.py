@@ -189,3 +189,32 @@ def test_cli_estimate_bad_logs(tmp_path, capsys, arrays, column):
     err = capsys.readouterr().err
     assert f"column {column!r}" in err and err.count("\n") == 1 and "Traceback" not in err
     assert not out.exists()
+
+
+def test_lowering_and_a_limited_sensor_in_the_simulated_adjustment():
+    from forceobs.observers.pair.estimator import SENSOR_RANGES, PairEstimator
+
+    down = simulate(PairScenario(phase_duration=0.5, speed=-0.0025, seed=2))
+    raise_ = simulate(PairScenario(phase_duration=0.5, seed=2))
+    acc = np.mean(down["est_state"] == down["state"])
+    # lowering is classified as well as raising (the short phases' onsets cost both the same)
+    assert acc > np.mean(raise_["est_state"] == raise_["state"]) - 0.01
+    both = (down["state"] == down["est_state"]) & (down["state"] != "null")
+    total = down["f_a"] + down["f_b"]
+    assert np.median(np.abs(down["est_f_a"] + down["est_f_b"] - total)[both]) < 2.0
+    # the paper's fixed upward friction on the same readings
+    up = PairEstimator(environment="static").estimate(
+        down["reading"], sensor_rotation=down["sensor_rotation"], ee_z_acc=down["ee_z_acc"])
+    assert np.mean(up.state == down["state"]) < acc - 0.1
+    # a Mini45 saturates on part of the run: exactly those samples are flagged
+    sat = simulate(PairScenario(phase_duration=0.5, seed=2, sensor="mini45"))
+    limit = 0.98 * np.asarray(SENSOR_RANGES["mini45"])
+    clipped = (np.abs(sat["reading"]) >= limit).any(axis=1)
+    assert 0.05 < clipped.mean() < 0.9
+    assert np.array_equal(sat["est_state"] == "saturated", clipped)
+    ok = ~clipped                 # elsewhere: the unlimited sensor's estimate, sample for sample
+    assert np.array_equal(sat["est_state"][ok], raise_["est_state"][ok])
+    with pytest.raises(forceobs.errors.InvalidParameter, match="sensor"):
+        PairScenario(sensor="mini99")
+    with pytest.raises(forceobs.errors.InvalidParameter, match="speed"):
+        PairScenario(speed=0.0)

@@ -21,7 +21,7 @@ import pinocchio as pin
 
 from ...errors import InvalidParameter
 from .bands import PairBands
-from .estimator import PairEstimator
+from .estimator import SENSOR_RANGES, PairEstimator
 from .model import STATES, PairGeometry, contact_frame, ft_reading, sensor_rotation
 from .rig import COM_FRAME, SENSOR_FRAME, load_stage, mount_tool
 
@@ -36,7 +36,8 @@ class PairScenario:
         environment: ``static`` or ``dynamic`` (inner link on the moving stage).
         phase_duration: Seconds per contact phase (four phases).
         rate: F/T sample rate, Hz (500, sec. 6).
-        speed: Height-adjustment speed, m/s (2.5 mm/s, sec. 6).
+        speed: Height-adjustment speed, m/s (2.5 mm/s, sec. 6); negative lowers the sleeve
+            (the sliding friction then points up; the estimator is given the axial velocity).
         stiffness: Contact stiffness per edge spring, N/m.
         noise_force, noise_moment: Sensor noise (standard deviation), N and N m.
         stage_amplitude, stage_frequency: Stage motion (dynamic), m and Hz.
@@ -44,6 +45,9 @@ class PairScenario:
         gain_translation: Closed loop: m/s of lateral correction per N of ``translation``.
         gain_rotation: Closed loop: rad/s of tilt correction per N m of ``rotation``.
         seed: Seed of the noise generator.
+        sensor: Name of the F/T sensor's ranges (:data:`.estimator.SENSOR_RANGES`, e.g.
+            ``mini45``) or None (unlimited): readings are clipped at its range, as a real sensor
+            does, and the estimator flags them.
     """
 
     environment: str = "static"
@@ -60,14 +64,18 @@ class PairScenario:
     gain_translation: float = 2.5e-5
     gain_rotation: float = 4.0e-3
     seed: int = 0
+    sensor: str | None = None
 
     def __post_init__(self) -> None:
         if self.environment not in ("static", "dynamic"):
             raise InvalidParameter("environment", self.environment, "use static or dynamic")
-        for name in ("phase_duration", "rate", "speed", "stiffness"):
+        for name in ("phase_duration", "rate", "stiffness"):
             v = getattr(self, name)
             if not np.isfinite(v) or v <= 0:
                 raise InvalidParameter(name, v, "must be > 0")
+        if not np.isfinite(self.speed) or self.speed == 0:
+            raise InvalidParameter("speed", self.speed, "give a non-zero speed in m/s (> 0 "
+                                   "raises the sleeve, < 0 lowers it)")
         for name in ("noise_force", "noise_moment", "stage_amplitude", "stage_frequency",
                      "gain_translation", "gain_rotation"):
             v = getattr(self, name)
@@ -75,6 +83,9 @@ class PairScenario:
                 raise InvalidParameter(name, v, "must be >= 0")
         if int(self.seed) != self.seed or self.seed < 0:
             raise InvalidParameter("seed", self.seed, "give a whole number >= 0")
+        if self.sensor is not None and self.sensor not in SENSOR_RANGES:
+            raise InvalidParameter("sensor", self.sensor,
+                                   f"use one of {', '.join(SENSOR_RANGES)} or None")
 
 
 def script(geometry: PairGeometry, t: np.ndarray, phase_duration: float
@@ -142,10 +153,13 @@ def _stage_motion(sc: PairScenario, t: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return x - x[0], v, a
 
 
-def _height(sc: PairScenario, t: np.ndarray) -> np.ndarray:
+def _height(sc: PairScenario, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Height of the sleeve above its start (m) and its rate (m/s)."""
     t0 = 0.3  # s of smooth start (velocity ramps up)
-    return np.where(t < t0, sc.speed * (t - t0 / np.pi * np.sin(np.pi * t / t0)) / 2,
-                    sc.speed * (t - t0 / 2))
+    z = np.where(t < t0, sc.speed * (t - t0 / np.pi * np.sin(np.pi * t / t0)) / 2,
+                 sc.speed * (t - t0 / 2))
+    v = np.where(t < t0, sc.speed * (1 - np.cos(np.pi * t / t0)) / 2, sc.speed)
+    return z, v
 
 
 def simulate(scenario: PairScenario | None = None, geometry: PairGeometry | None = None, *,
@@ -156,7 +170,8 @@ def simulate(scenario: PairScenario | None = None, geometry: PairGeometry | None
     Keys: ``t``, ``phase``, ``state`` (true), ``u``, ``theta``, ``f_a``, ``f_b`` (true, N),
     ``reading`` (N, 6), ``est_*`` (estimator outputs: state, d_value, f_a, f_b, sense, action,
     translation, rotation), ``platform_acc`` (N, 3), ``ee_z_acc`` (N,), ``sensor_rotation``
-    (N, 3, 3) (from the arm model), ``tool_acc`` (N, 3), ``settings``.
+    (N, 3, 3) (from the arm model), ``tool_acc`` (N, 3), ``ee_z_vel`` (N,) the sleeve's axial
+    velocity, ``settings``.
     """
     sc = scenario or PairScenario()
     geo = geometry or PairGeometry()
@@ -178,14 +193,17 @@ def simulate(scenario: PairScenario | None = None, geometry: PairGeometry | None
     p0 = robot.dynamics.frame_placement(q_guess, sensor).translation.copy()
     n0 = contact_frame(np.array([alpha]))[0][0]
     q = solve_ik(robot, sensor, p0[None], sensor_rotation(th_s[0], alpha, beta)[0], q_guess)[0]
-    z_h = _height(sc, t)
+    z_h, v_h = _height(sc, t)
+    direction = float(np.sign(sc.speed))
     est = PairEstimator(geo, bands, environment=sc.environment, alpha=alpha, beta=beta,
-                        spin=0.0)
+                        spin=0.0, ranges=sc.sensor)
+    limit = None if sc.sensor is None else np.asarray(SENSOR_RANGES[sc.sensor], float)
     noise = np.hstack([rng.normal(0, sc.noise_force, (n, 3)),
                        rng.normal(0, sc.noise_moment, (n, 3))])
     keys = ("state", "d_value", "f_a", "f_b", "sense", "action", "translation", "rotation")
     out: dict[str, Any] = {f"est_{k}": [] for k in keys}
     rec = {k: np.zeros(n) for k in ("u", "theta", "f_a", "f_b", "ee_z_acc")}
+    rec["ee_z_vel"] = v_h
     states, reading = [], np.zeros((n, 6))
     tool_acc = np.zeros((n, 3))
     rotations = np.zeros((n, 3, 3))
@@ -212,9 +230,12 @@ def simulate(scenario: PairScenario | None = None, geometry: PairGeometry | None
         rot = M.rotation
         f_a, f_b, d_a, d_b, state = contact_forces(geo, u, th, sc.stiffness)
         w = ft_reading(geo, f_a, f_b, d_a, d_b, theta=th, alpha=alpha, beta=beta,
-                       tool_acceleration=acc)[0] + noise[k]
+                       tool_acceleration=acc, motion=direction)[0] + noise[k]
+        if limit is not None:
+            w = np.clip(w, -limit, limit)             # a real sensor reads at most its range
         ee_z = acc[2] - plat[k, 2]
-        s = est.update(w, platform_acc=plat[k], ee_z_acc=ee_z, sensor_rotation=rot)
+        s = est.update(w, platform_acc=plat[k], ee_z_acc=ee_z, sensor_rotation=rot,
+                       ee_z_vel=v_h[k], motion=direction)
         if closed_loop:
             # rotate about the middle of the sleeve (a compliance centre), not the sensor origin
             step = sc.gain_rotation * s["rotation"] * dt
