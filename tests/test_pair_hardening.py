@@ -18,7 +18,7 @@ GEO = PairGeometry()
 LT, LW, MU, R, M, G, LG = 0.287, 0.050, 0.145, 0.015, 9.513, 9.81, 0.10
 
 
-def sleeve_reading(f_a, f_b, d_a, d_b, theta, *, mu=MU, motion=1.0):
+def sleeve_reading(f_a, f_b, d_a, d_b, theta, *, mu=MU, motion=1.0, l_g=LG, mass=M):
     """What the sensor reads (sensor axes, moment about its origin) for normal forces ``f_a``
     (pushing +x... on the -x wall: the shaft pushes the sleeve towards -x) and ``f_b`` (towards
     +x) at depths ``d_a, d_b`` on the sleeve tilted by ``theta`` about world y; sliding friction
@@ -34,9 +34,9 @@ def sleeve_reading(f_a, f_b, d_a, d_b, theta, *, mu=MU, motion=1.0):
         force = np.array([side * f, 0.0, -motion * mu * f])
         f_tot += force
         m_tot += np.cross(point, force)
-    weight = np.array([0.0, 0.0, -M * G])
+    weight = np.array([0.0, 0.0, -mass * G])
     f_tot += weight
-    m_tot += np.cross(-LG * e1, weight)
+    m_tot += np.cross(-l_g * e1, weight)
     Rs = np.column_stack([e1, e2, e3])
     return np.r_[Rs.T @ f_tot, Rs.T @ m_tot], Rs
 
@@ -201,3 +201,39 @@ def test_stream_equals_batch_on_every_branch(rng):
         PairEstimator().update(np.zeros(5))
     with pytest.raises(InvalidParameter, match="reading"):
         PairEstimator().update(np.zeros((2, 6)))
+
+
+def test_cli_estimate_takes_the_tool_the_bands_the_sensor_and_the_motion(tmp_path):
+    from forceobs.cli import main
+
+    tm = GEO.theta_max
+    rows = [(12.0, 0.0, LT, LT + LW, tm), (0.0, 12.0, LT, LT + LW, -tm),
+            (15.0, 0.0, LT + LW, LT, -tm), (0.0, 15.0, LT + LW, LT, tm)]
+    truth = ["single"] * 4
+    W, Rs = zip(*(sleeve_reading(*r, l_g=0.25, mass=6.0, motion=-1.0) for r in rows),
+                strict=True)
+    log = tmp_path / "ft.npz"
+    np.savez(log, reading=np.array(W), sensor_rotation=np.array(Rs),
+             ee_z_vel=np.full(4, -0.002))
+    out = tmp_path / "est.npz"
+    assert main(["pair", "estimate", str(log), "--out", str(out), "--mass", "6", "--l-g",
+                 "0.25"]) == 0
+    with np.load(out) as z:
+        assert z["state"].tolist() == truth
+        np.testing.assert_allclose(z["f_a"] + z["f_b"], [12, 12, 15, 15], atol=0.5)
+        assert z["motion"].tolist() == [-1.0] * 4
+    # the default tool (9.513 kg, l_g 0.10 m) levels the wrong weight: the states go wrong
+    assert main(["pair", "estimate", str(log), "--out", str(out)]) == 0
+    with np.load(out) as z:
+        assert z["state"].tolist() != truth
+    # a sensor range and narrower bands
+    assert main(["pair", "estimate", str(log), "--out", str(out), "--mass", "6", "--l-g",
+                 "0.25", "--sensor", "mini45-si-290-10", "--band-force", "1",
+                 "--d-window", "0.002", "--min-force", "2"]) == 0
+    with np.load(out) as z:
+        assert z["saturated"].tolist() == [False] * 4
+    for bad in (["--l-g", "-1"], ["--mass", "0"], ["--band-force", "nan"],
+                ["--d-window", "0.1"], ["--sensor", "mini99"]):
+        assert main(["pair", "estimate", str(log), "--out", str(tmp_path / "x.npz"), *bad]) == 2
+    assert not (tmp_path / "x.npz").exists()
+

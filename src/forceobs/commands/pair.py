@@ -23,11 +23,17 @@ def register(sub: Any) -> None:
     d.add_argument("--phase-duration", type=float, default=2.0, help="seconds per contact phase")
     d.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
     d.add_argument("--environment", choices=("static", "dynamic", "both"), default="both")
+    d.add_argument("--speed", type=float, default=0.0025,
+                   help="height-adjustment speed in m/s; negative lowers the sleeve (0.0025)")
+    d.add_argument("--sensor", choices=tuple(_ranges()), default=None,
+                   help="limit the F/T sensor to these ranges (readings clip, flagged)")
     d.add_argument("--no-plots", action="store_true", help="skip the PNGs")
     d.set_defaults(func=_run_demo)
     e = s.add_parser("estimate", help="estimate contact states of an F/T log (.npz)")
     e.add_argument("log", help=".npz with 'reading' (N, 6) [F1 F2 F3 M1 M2 M3] in N, N m; "
-                   "optional 't', 'platform_acc' (N, 3), 'ee_z_acc' (N,), 'sensor_rotation'")
+                   "optional 't', 'platform_acc' (N, 3), 'ee_z_acc' (N,), 'sensor_rotation' "
+                   "(N, 3, 3), 'ee_z_vel' (N,) axial velocity of the sleeve in m/s (sets the "
+                   "friction direction; default: moving up)")
     e.add_argument("--out", required=True, help="output .npz")
     e.add_argument("--prefix", default="", help="key prefix in the log (e.g. open_ for a demo npz)")
     e.add_argument("--environment", choices=("static", "dynamic"), default="static")
@@ -35,9 +41,31 @@ def register(sub: Any) -> None:
     e.add_argument("--beta-deg", type=float, default=0.0, help="sensor turn about F1, deg")
     e.add_argument("--mu", type=float, default=None, help="friction coefficient (0.145)")
     e.add_argument("--window", type=int, default=1, help="moving average, samples")
+    e.add_argument("--mass", type=float, default=None,
+                   help="mass of the tool below the sensor, kg (9.513)")
+    e.add_argument("--l-g", type=float, default=None,
+                   help="sensor origin to the tool's centre of mass along the axis, m (0.10)")
+    e.add_argument("--band-force", type=float, default=3.0,
+                   help="null band of the resultant force F_R, +-N (3)")
+    e.add_argument("--band-moment", type=float, default=0.3,
+                   help="null band of the resultant moment M_R, +-N m (0.3)")
+    e.add_argument("--d-window", type=float, default=0.004,
+                   help="half-width of the single-point d_value windows, m (0.004)")
+    e.add_argument("--min-force", type=float, default=5.0,
+                   help="force-based approach: a contact force below this is none, N (5)")
+    e.add_argument("--sensor", choices=tuple(_ranges()), default=None,
+                   help="flag readings at the sensor's range (state 'saturated')")
+    e.add_argument("--direction", choices=("up", "down"), default=None,
+                   help="the sleeve's motion when the log has no 'ee_z_vel' (default up)")
     e.set_defaults(func=_run_estimate)
     t = s.add_parser("table", help="accuracy on a grid of forward-model states; paper's figures")
     t.set_defaults(func=_run_table)
+
+
+def _ranges() -> dict:
+    from ..observers.pair.estimator import SENSOR_RANGES
+
+    return SENSOR_RANGES
 
 
 def _fmt_confusion(mat: np.ndarray, rows: list[str], cols: list[str]) -> str:
@@ -98,7 +126,8 @@ def _run_demo(args: Any) -> int:
     summary: dict[str, Any] = {}
     with atomic_path(args.out, directory=True) as tmp:
         for env in envs:
-            sc = PairScenario(environment=env, phase_duration=args.phase_duration, seed=args.seed)
+            sc = PairScenario(environment=env, phase_duration=args.phase_duration, seed=args.seed,
+                              speed=args.speed, sensor=args.sensor)
             bar = sys.stderr.isatty()
             open_run = simulate(sc, progress=bar)
             closed = simulate(sc, closed_loop=True, progress=bar)
@@ -131,6 +160,7 @@ def _run_demo(args: Any) -> int:
 
 def _run_estimate(args: Any) -> int:
     from ..errors import LogError
+    from ..observers.pair.bands import PairBands
     from ..observers.pair.estimator import PairEstimator
     from ..observers.pair.model import PairGeometry
 
@@ -147,7 +177,7 @@ def _run_estimate(args: Any) -> int:
             raise LogError(f"no array {key!r}; arrays are {', '.join(z.files)}", path=path,
                            column=key)
         data = {}
-        for k in ("reading", "t", "platform_acc", "ee_z_acc", "sensor_rotation"):
+        for k in ("reading", "t", "platform_acc", "ee_z_acc", "sensor_rotation", "ee_z_vel"):
             name = f"{args.prefix}{k}"
             if name in z.files:
                 try:
@@ -163,12 +193,28 @@ def _run_estimate(args: Any) -> int:
     if "t" in data and data["t"].shape != (n,):
         raise LogError(f"shape {data['t'].shape}, the readings need ({n},)", path=path,
                        column=f"{args.prefix}t")
-    geo = PairGeometry() if args.mu is None else PairGeometry(mu=args.mu)
-    est = PairEstimator(geo, environment=args.environment, alpha=np.radians(args.alpha_deg),
-                        beta=np.radians(args.beta_deg), window=args.window)
+    for k in ("ee_z_vel", "ee_z_acc"):
+        if k in data and data[k].shape != (n,):
+            raise LogError(f"shape {data[k].shape}, the readings need ({n},)", path=path,
+                           column=f"{args.prefix}{k}")
+    changes = {k: v for k, v in (("mu", args.mu), ("m", args.mass), ("l_g", args.l_g))
+               if v is not None}
+    geo = PairGeometry(**changes)
+    for name, v in (("--band-force", args.band_force), ("--band-moment", args.band_moment),
+                    ("--min-force", args.min_force)):
+        if not (np.isfinite(v) and v > 0):
+            raise InvalidParameter(name, v, "must be a positive finite number (N, N m)")
+    bands = PairBands.default(geo, window=args.d_window, force=args.band_force,
+                              moment=args.band_moment)
+    bands = PairBands(**{**bands.as_dict(), "min_force": args.min_force})
+    est = PairEstimator(geo, bands, environment=args.environment,
+                        alpha=np.radians(args.alpha_deg), beta=np.radians(args.beta_deg),
+                        window=args.window, ranges=args.sensor)
+    motion = None if args.direction is None else (1.0 if args.direction == "up" else -1.0)
     out = est.estimate(data["reading"], platform_acc=data.get("platform_acc"),
                        ee_z_acc=data.get("ee_z_acc", 0.0),
-                       sensor_rotation=data.get("sensor_rotation"))
+                       sensor_rotation=data.get("sensor_rotation"), motion=motion,
+                       ee_z_vel=data.get("ee_z_vel"))
     t = data.get("t", np.arange(n, dtype=float))
     with atomic_path(args.out) as tmp, open(tmp, "wb") as fh:
         np.savez(fh, t=t, **out.arrays(), settings=json.dumps(out.settings))
