@@ -247,8 +247,10 @@ def _run_table(args: Any) -> int:
     for level in (True, False):
         print(f"\ngrid of forward-model states, sensor rotation {'used' if level else 'unused'}"
               " (weight leveling):")
-        print("true mu | d_value correct | force-based correct | sense correct (two-point)")
+        print("true mu | d_value correct | force-based correct | sense correct (two-point) | "
+              "largest f_a/f_b error: eq. 1-4 / mu-free split")
         for row in grid_accuracy(geo, level=level):
             print(f"{row['mu']:7.3f} | {row['d_value']:15.1%} | {row['force_based']:19.1%} | "
-                  f"{row['sense']:.1%}")
+                  f"{row['sense']:25.1%} | {row['force_error_eq']:6.1f} / "
+                  f"{row['force_error_split']:.1f} N")
     return 0

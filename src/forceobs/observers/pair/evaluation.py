@@ -60,7 +60,9 @@ def grid_accuracy(geometry: PairGeometry | None = None, *,
         One row per ``true_mu``: ``mu``, ``n``, ``d_value`` (fraction of states right),
         ``force_based`` (fraction right, line counted as single since it cannot tell them apart),
         ``sense`` (fraction right over two-point cases with ``f_a != -f_b``), ``per_state``
-        (d_value accuracy per state). ``level``: pass the sensor rotation (weight removal).
+        (d_value accuracy per state), ``force_error_eq`` and ``force_error_split``: the largest
+        error (N) of ``f_a, f_b`` over the contact cases, by the paper's eq. 1-4 at the nominal
+        mu and by the mu-free split. ``level``: pass the sensor rotation (weight removal).
     """
     geo = geometry or PairGeometry()
     grid = state_grid(geo)
@@ -74,12 +76,17 @@ def grid_accuracy(geometry: PairGeometry | None = None, *,
         truth = grid["state"]
         coarse = np.where(truth == "line", "single", truth)
         two = truth == "two_point"
+        touch = truth != "null"
         rows.append({
             "mu": mu, "n": len(truth),
             "d_value": float(np.mean(out.state == truth)),
             "force_based": float(np.mean(out.force_state == coarse)),
             "sense": float(np.mean(out.sense[two] == grid["sense"][two])),
             "per_state": {s: float(np.mean(out.state[truth == s] == s)) for s in STATES},
+            "force_error_eq": float(max(np.abs(out.f_a_eq - grid["f_a"])[touch].max(),
+                                        np.abs(out.f_b_eq - grid["f_b"])[touch].max())),
+            "force_error_split": float(max(np.abs(out.f_a - grid["f_a"])[touch].max(),
+                                           np.abs(out.f_b - grid["f_b"])[touch].max())),
         })
     return rows
 
