@@ -417,3 +417,13 @@ def test_cli_estimate_on_a_user_log(platform, tmp_path) -> None:
                  ["stewart", "demo", "--radius", "0", "--out", str(tmp_path / "d")]):
         assert main(argv) == 2
     assert not (tmp_path / "v.npz").exists() and not (tmp_path / "d").exists()
+
+
+def test_a_singular_measured_pose_stops_both_methods(platform) -> None:
+    strict = StewartPlatform(platform.robot, singular_tol=0.6)     # home 0.665, tilted 0.58
+    h = np.array([0, 0, 0, 0, 0.3, 0])
+    l = np.tile(platform.inverse_kinematics(h), (3, 1))
+    t = np.arange(3) * 0.0025
+    for method in ("full", "diagonal"):
+        with pytest.raises(SingularPose, match="move the plate back"):
+            estimate_stewart_wrench(strict, t, l, l[0], method=method)
