@@ -420,8 +420,8 @@ def test_cli_estimate_on_a_user_log(platform, tmp_path) -> None:
 
 
 def test_a_singular_measured_pose_stops_both_methods(platform) -> None:
-    strict = StewartPlatform(platform.robot, singular_tol=0.6)     # home 0.665, tilted 0.58
-    h = np.array([0, 0, 0, 0, 0.3, 0])
+    strict = StewartPlatform(platform.robot, singular_tol=0.6)     # home 0.665, this pose 0.57
+    h = np.array([0, 0, -0.012, 0, 0.15, 0])
     l = np.tile(platform.inverse_kinematics(h), (3, 1))
     t = np.arange(3) * 0.0025
     for method in ("full", "diagonal"):
