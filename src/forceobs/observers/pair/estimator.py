@@ -416,7 +416,7 @@ class PairEstimator:
         """Estimate one new sample of a stream; returns :meth:`PairEstimate.sample` of it.
 
         Arguments as :meth:`estimate`, for one sample (``reading`` (6,), rotation (3, 3)).
-        Evaluated in plain floats (:mod:`.stream`, about 30x faster than the batch code on one
+        Evaluated in plain floats (:mod:`.stream`, about 50x faster than the batch code on one
         sample); equal to the batch estimate of the same samples.
         """
         return update_sample(self, self._stream, reading, platform_acc=platform_acc,
