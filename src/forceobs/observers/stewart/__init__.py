@@ -9,19 +9,28 @@ Modules: :mod:`.platform` (kinematics, leg Jacobian from frame Jacobians), :mod:
 
 from .centre import ComplianceCentre, compliance_centre
 from .contact import (
+    PullWarning,
     ShellContact,
     shell_contact,
     shell_contact_free,
     shell_contact_normal,
     shell_point,
 )
-from .estimate import StewartEstimate, StewartRun, estimate_stewart_wrench, simulate_stewart
+from .estimate import (
+    StewartEstimate,
+    StewartRun,
+    StewartSample,
+    StewartStream,
+    estimate_stewart_wrench,
+    simulate_stewart,
+)
 from .impedance import (
     ImpedanceFit,
     LegImpedance,
     RationalImpedance,
     identify_impedance,
     impedance_experiment,
+    target_filter,
     target_response,
 )
 from .platform import SingularPose, StewartPlatform
@@ -33,12 +42,15 @@ __all__ = [
     "LegImpedance",
     "LegParameters",
     "PneumaticLegs",
+    "PullWarning",
     "RationalImpedance",
     "ShellContact",
     "SingularPose",
     "StewartEstimate",
     "StewartPlatform",
     "StewartRun",
+    "StewartSample",
+    "StewartStream",
     "compliance_centre",
     "estimate_stewart_wrench",
     "identify_impedance",
@@ -49,5 +61,6 @@ __all__ = [
     "shell_point",
     "simulate_legs",
     "simulate_stewart",
+    "target_filter",
     "target_response",
 ]
