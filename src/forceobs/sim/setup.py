@@ -14,7 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import ForceobsError, InvalidParameter
-from .contact import Table, rotation_about_z
+from .contact import Table
 from .trajectory import SETUPS, BuiltinSetup
 
 _CACHE: dict[tuple, BuiltinSetup] = {}
@@ -100,7 +100,7 @@ def robot_setup(robot, frame: str | int | None = None) -> BuiltinSetup:  # noqa:
 
 
 def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
-    from .ik import solve_ik
+    from ..kinematics import solve_ik
 
     model, data = robot.model, robot.model.createData()
     lo, hi = robot.lower_limits, robot.upper_limits
@@ -120,7 +120,7 @@ def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
     reach = max(reach, float(np.linalg.norm(tool_mid - base)), 1e-3)
     heading = tool_mid[:2] - base[:2]
     yaw = float(np.arctan2(heading[1], heading[0])) if np.linalg.norm(heading) > 1e-6 else 0.0
-    R_yaw = rotation_about_z(yaw)
+    R_yaw = pin.rpy.rpyToMatrix(0.0, 0.0, yaw)
     s = min(0.10, 0.12 * reach)
     height = min(0.10, 0.15 * reach)
     down = np.diag([1.0, -1.0, -1.0]) if robot.nv >= 6 else None
@@ -132,7 +132,7 @@ def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
     def attempt(origin: np.ndarray, yaw_t: float, rot: np.ndarray | None,
                 q0: np.ndarray) -> None:
         nonlocal best
-        R_t = rotation_about_z(yaw_t)
+        R_t = pin.rpy.rpyToMatrix(0.0, 0.0, yaw_t)
         table = Table(origin=origin, rotation=R_t, size=(max(4 * s, 0.1),) * 2)
         pts = [table.to_world(np.array([0.0, 0.0, height]))]
         for c in corners:
@@ -160,7 +160,7 @@ def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
         for d, dz in [(d, dz) for d in (0.45, 0.55, 0.35, 0.65) for dz in (-0.3, -0.1, -0.5)]:
             origin = shoulder + R_yaw @ np.array([d * reach, 0.0, 0.0])
             origin[2] = shoulder[2] + dz * reach
-            rot = None if down is None else R_yaw @ rotation_about_z(psi) @ down
+            rot = None if down is None else R_yaw @ pin.rpy.rpyToMatrix(0.0, 0.0, psi) @ down
             attempt(origin, yaw, rot, q_mid)
         if best is not None or down is None:
             break
@@ -189,3 +189,8 @@ def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
             "[0.05, 0.05]], \"height\": 0.05, \"orientation\": null} (position only). Python: "
             "simulate(robot, table=Table(origin=...), posture=q)")
     return best[1]
+
+
+def start_posture(robot) -> np.ndarray:  # noqa: ANN001
+    """IK start guess and null-space posture: the robot's set-up (built-in or automatic)."""
+    return np.array(robot_setup(robot).posture, float)

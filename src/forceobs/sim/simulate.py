@@ -15,12 +15,13 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from ..errors import InvalidParameter
-from ..friction import FrictionModel, load_friction
+from ..friction import load_friction
 from ..log import JointLog
 from ..robot import ROBOTS
-from .contact import Table, rotation_about_z
+from .contact import Table
 from .control import ComputedTorque
 from .ik import plan_reference
 from .integrate import INTEGRATORS, Plant
@@ -50,19 +51,12 @@ class SimResult:
     friction_impulse: np.ndarray | None = None
 
 
-def resolve_friction(spec: Any, robot) -> FrictionModel | None:  # noqa: ANN001
-    """``"robot"`` -> the robot's preset; otherwise :func:`forceobs.friction.load_friction`."""
-    if isinstance(spec, str) and spec == "robot":
-        return robot.friction
-    return load_friction(spec, robot)
-
-
 def default_table(robot, frame: str | int | None = None) -> Table:  # noqa: ANN001
     """The table of ``robot``'s set-up: built-in (ulna7, panda) or placed automatically."""
     from .setup import robot_setup
 
     setup = robot_setup(robot, frame)
-    return Table(origin=setup.table_origin, rotation=rotation_about_z(setup.table_yaw),
+    return Table(origin=setup.table_origin, rotation=pin.rpy.rpyToMatrix(0.0, 0.0, setup.table_yaw),
                  size=setup.table_size)
 
 
@@ -208,7 +202,7 @@ def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub
          record_friction: bool = False) -> SimResult:
     if integrator not in INTEGRATORS:
         raise InvalidParameter("integrator", integrator, f"use one of {', '.join(INTEGRATORS)}")
-    fr = resolve_friction(friction, robot)
+    fr = load_friction(friction, robot)
     noise_model: Noise | None = parse_noise(noise)
     plant = Plant(robot, fid, table, fr)
     ctrl = ComputedTorque(robot.model, fr, bandwidth=bandwidth)
