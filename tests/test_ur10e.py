@@ -137,3 +137,34 @@ def test_ghost_force_on_the_validation_run_needs_the_ur10e_model(ur10e_data, mod
         ghost[key] = float(np.sqrt(np.mean(f[ok] ** 2)))
     assert ghost["ur10e"] == pytest.approx(15.0, abs=0.5)
     assert ghost["ur10e"] < 0.65 * ghost["bare"] and ghost["ur10e"] < 0.6 * ghost["ur10"]
+
+
+def test_identify_with_inertia_on_the_real_excitation_keeps_the_better_model(ur10e_data,
+                                                                             tmp_path):
+    """From the bare nominal URDF, CLI only: friction alone leaves a 25.1 N ghost force on the
+    validation run; `identify --with-inertia` writes a description whose model leaves 15.4 N,
+    as good as the published identified model (15.0 N)."""
+    from forceobs.cli import main
+    from forceobs.observers import estimate_wrench, momentum_residual
+
+    bare = tmp_path / "bare.toml"
+    bare.write_text(f'urdf = "{(shipped_robots_dir() / "ur10e" / "ur10e.urdf").as_posix()}"\n'
+                    'tool_frame = "tool0"\nmissing_meshes = "ignore"\n')
+    columns = shipped_robots_dir() / "ur10e" / "ur10e_csv.toml"
+    run = str(ur10e_data / "ur-20_02_10-30sec_12harm.csv")
+    for extra, out in (([], "f.json"), (["--with-inertia"], "fi.json")):
+        assert main(["identify", run, "--columns", str(columns), "--robot", str(bare), *extra,
+                     "--out", str(tmp_path / out)]) == 0
+    t, q, qd, tau = _read(ur10e_data, "ur-20_01_17-ptp_10_points.csv")
+    log = forceobs.JointLog(t, q, qd, tau)
+    ghost = {}
+    for key, robot, friction in (("friction only", bare, tmp_path / "f.json"),
+                                 ("with inertia", tmp_path / "fi.toml", None)):
+        r = forceobs.load_robot(robot)
+        fr = r.friction if friction is None else forceobs.load_friction(str(friction), r)
+        est = estimate_wrench(r, log.q, momentum_residual(r, log, gain=50.0, friction=fr),
+                              "tool0")
+        f = np.linalg.norm(est.values, axis=1)[200:]
+        ghost[key] = float(np.sqrt(np.mean(f[est.condition[200:] < 20] ** 2)))
+    assert ghost["friction only"] > 23.0
+    assert ghost["with inertia"] < 16.0 and ghost["with inertia"] < 0.65 * ghost["friction only"]
