@@ -194,3 +194,6 @@ def test_simulate_a_talos_arm_with_its_gripper_locked(tmp_path, capsys):
     log = forceobs.load_log(out)
     assert log.q.shape[1] == 6                     # the gripper is not a joint of the model
     assert log.wrench[log.phase == 3, 2].mean() == pytest.approx(10.0, abs=0.2)
+    assert log.settings["robot_locked"] == {"gripper_left_joint": 0.0}
+    page = tmp_path / "t.html"                     # the view rebuilds the same 6-joint model
+    assert main(["view", str(out), "--html", str(page)]) == 0 and page.stat().st_size > 1000

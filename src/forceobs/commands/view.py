@@ -53,6 +53,9 @@ def run(args: argparse.Namespace) -> int:
     if not name:
         raise InvalidParameter("--robot", None, f"{args.log} names no robot in its settings; "
                                                 "pass --robot NAME or a URDF path")
+    if args.robot is None and args.lock is None and log.settings.get("robot_locked"):
+        # a simulated log of a robot with joints locked at the CLI (--lock): the same model
+        args.lock = [f"{k}={v}" for k, v in dict(log.settings["robot_locked"]).items()]
     robot = robot_from_args(args, str(name))
     log = log.for_robot(robot)
     serve = args.html is None and args.zmq_url is None

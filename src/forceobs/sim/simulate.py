@@ -71,6 +71,20 @@ def _robot_id(robot) -> str:  # noqa: ANN001
     return str(robot.urdf_path)
 
 
+def _robot_extras(robot) -> dict[str, Any]:  # noqa: ANN001
+    """Locks and rotor inertias given at load time on top of the robot's description, so that
+    ``forceobs view`` rebuilds the same model from the log (``robot_locked``,
+    ``robot_armature``)."""
+    desc = getattr(robot, "description", None)
+    own_locks = desc.locked if desc is not None else {}
+    locked = {k: (0.0 if v is None else float(v))
+              for k, v in getattr(robot, "locked_values", {}).items() if k not in own_locks}
+    out: dict[str, Any] = {}
+    if locked:
+        out["robot_locked"] = locked
+    return out
+
+
 def _check_steps(dt: float, control_dt: float) -> int:
     for name, val in (("dt", dt), ("control_dt", control_dt)):
         if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
@@ -271,7 +285,7 @@ def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub
     Qm, Vm, TAUm = Q, V, TAU
     if noise_model is not None:
         Qm, Vm, TAUm = noise_model.apply(Q, V, TAU, np.random.default_rng(seed))
-    settings = {"robot": _robot_id(robot), **settings,
+    settings = {"robot": _robot_id(robot), **_robot_extras(robot), **settings,
                 "friction": fr.to_dict() if fr is not None else None,
                 "dt": dt, "control_dt": dt * sub, "integrator": integrator,
                 "controller": {"kind": "computed-torque+pd", "bandwidth": bandwidth,
