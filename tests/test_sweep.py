@@ -238,14 +238,14 @@ def test_resume_reuses_parts(study, ulna7, arm_log, monkeypatch) -> None:  # noq
 
 
 def test_interrupted_report_leaves_nothing(study, tmp_path, monkeypatch) -> None:  # noqa: ANN001
-    from forceobs.identification import report
+    from forceobs.identification.report import figures
 
     _, res, _ = study
 
     def interrupted(*a, **k):  # noqa: ANN002, ANN003, ANN202
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(report, "plot_estimate", interrupted)
+    monkeypatch.setattr(figures, "plot_estimate", interrupted)
     with pytest.raises(KeyboardInterrupt):
         write_report(res, tmp_path, processes=1, run_html=False)
     assert list(tmp_path.iterdir()) == []
@@ -263,15 +263,15 @@ def test_exact_rerun_agrees(ulna7, arm_log) -> None:  # noqa: ANN001
 
 def test_report_without_matplotlib_says_how_to_get_the_figures(monkeypatch, tmp_path):
     """Without the plots extra the sweep still writes its tables, and says what is missing."""
-    from forceobs.identification import report
+    from forceobs.identification.report import figures
 
-    monkeypatch.setattr(report, "plots_available", lambda: False)
+    monkeypatch.setattr(figures, "plots_available", lambda: False)
 
     class _Result:
         trajectories: dict = {}
         notes: list = []
 
     res = _Result()
-    names, page = report.render_figures(res, tmp_path)
+    names, page = figures.render_figures(res, tmp_path)
     assert names == [] and page is None
     assert any("forceobs[plots]" in n for n in res.notes)

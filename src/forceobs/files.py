@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from .errors import ForceobsError, InvalidParameter
 
@@ -203,3 +207,32 @@ def read_json_object(path: str | Path, what: str) -> dict:
     if not isinstance(data, dict):
         raise ForceobsError(f"{file}: a {what} is a JSON object, got {type(data).__name__}")
     return data
+
+
+def jsonable(obj: Any) -> Any:
+    """``obj`` as plain JSON types: numpy arrays and scalars to lists and numbers, paths to
+    strings, tuples to lists, dictionary keys to strings, and non-finite floats to ``None``
+    (strict JSON has no NaN; every file forceobs writes is readable by any JSON parser)."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        x = float(obj)
+        return x if math.isfinite(x) else None
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def to_json(obj: Any, **kw: Any) -> str:
+    """``json.dumps`` of :func:`jsonable` ``(obj)`` (strict: ``allow_nan=False``)."""
+    import json
+
+    return json.dumps(jsonable(obj), allow_nan=False, **kw)

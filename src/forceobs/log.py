@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import LogError
-from .files import atomic_path
+from .files import atomic_path, to_json
 
 if TYPE_CHECKING:
     from .robot import Robot
@@ -222,7 +222,7 @@ class JointLog:
                         arrays[name] = getattr(self, name)
                 arrays["joint_names"] = np.array(self.joint_names, dtype=str)
                 arrays["frame"] = np.array(self.frame)
-                arrays["settings"] = np.array(json.dumps(self.settings, default=_json_default))
+                arrays["settings"] = np.array(to_json(self.settings))
                 with open(tmp, "wb") as fh:
                     np.savez(fh, **arrays)
             else:
@@ -254,16 +254,6 @@ class JointLog:
                                     "settings": self.settings})
             fh.write(",".join(cols) + "\n")
             np.savetxt(fh, data, delimiter=",", fmt="%.17g")
-
-
-def _json_default(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, (np.floating, np.integer)):
-        return obj.item()
-    if isinstance(obj, Path):
-        return str(obj)
-    raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
 
@@ -453,7 +443,7 @@ CSV_SETTINGS_PREFIX = "# settings: "
 
 def write_csv_settings(fh: Any, settings: dict[str, Any]) -> None:
     """Write the ``# settings: {json}`` comment line that :func:`read_csv_table` reads back."""
-    fh.write(CSV_SETTINGS_PREFIX + json.dumps(settings, default=_json_default) + "\n")
+    fh.write(CSV_SETTINGS_PREFIX + to_json(settings) + "\n")
 
 
 def open_npz(path: Path) -> Any:

@@ -296,13 +296,11 @@ def aggregate(spec: CampaignSpec, results: list[dict[str, Any]]) -> list[dict[st
 
 def write_campaign(spec: CampaignSpec, results: list[dict[str, Any]], out: Path) -> Path:
     """``campaign.csv`` (one row per draw) and ``campaign.json`` (spec, statistics), atomically."""
-    from ..files import output_folder
+    from ..files import output_folder, to_json
 
     out = Path(out)
     cols = ["robot", "trajectory", "seed", "draw"] + [f"{m}_{a}" for m in ("mae", "rmse", "mape")
                                                       for a in "xyz"]
-    from .report import _jsonable
-
     summary = {"spec": asdict(spec), "statistics": aggregate(spec, results),
                "units": {"mae": "N", "mape": "%", "spread": "% (mm for offset)"}}
     with output_folder(out) as tmp:
@@ -313,5 +311,5 @@ def write_campaign(spec: CampaignSpec, results: list[dict[str, Any]], out: Path)
                     vals = [*r["force_mae"][d], *r["force_rmse"][d], *r["force_mape"][d]]
                     fh.write(f"{r['robot']},{r['trajectory']},{r['seed']},{d},"
                              + ",".join(f"{v:.9g}" for v in vals) + "\n")
-        (tmp / "campaign.json").write_text(json.dumps(_jsonable(summary), indent=1) + "\n")
+        (tmp / "campaign.json").write_text(to_json(summary, indent=1) + "\n")
     return out
