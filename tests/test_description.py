@@ -176,16 +176,22 @@ def test_bad_values_are_named(arm, text, key):
         forceobs.load_robot(path)
 
 
-def test_description_written_from_parameters_rebuilds_the_same_bodies(tmp_path):
-    """Round trip through TOML: the UR10e's identified bodies and armature survive to 1e-12."""
-    ur = forceobs.load_robot("ur10e")
-    pi = inertial_parameters(ur)
-    desc = description_from_parameters(ur, pi, friction="ur10e", name="copy")
+@pytest.mark.parametrize("name", ["ur10e", "panda"])
+def test_description_written_from_parameters_rebuilds_the_same_bodies(tmp_path, name):
+    """Round trip through TOML of shifted parameters: every body and armature to 1e-12, also
+    where fixed links (the Panda's hand, fingers locked) are merged into the last body."""
+    robot = forceobs.load_robot(name)
+    rng = np.random.default_rng(7)
+    pi = inertial_parameters(robot)
+    pi[:-robot.nv] *= 1.0 + 0.1 * rng.uniform(-1, 1, pi.size - robot.nv)
+    pi[-robot.nv:] += 0.05
+    desc = description_from_parameters(robot, pi, friction="panda" if name == "panda" else None,
+                                       name="copy")
     path = tmp_path / "copy.toml"
     desc.save(path)
     back = forceobs.load_robot(path)
     np.testing.assert_allclose(inertial_parameters(back), pi, rtol=1e-12, atol=1e-12)
-    assert back.tool_frame == "tool0" and back.friction is not None
+    assert back.tool_frame == robot.tool_frame and back.nv == robot.nv
     assert RobotDescription.load(path).links.keys() == desc.links.keys()
 
 
