@@ -67,3 +67,12 @@ def test_cli_as_a_subprocess(tmp_path):
     back = load_log(out)
     assert first.startswith("# settings: ") and back.settings["robot"] == "ulna7"
     assert "origin" in back.settings["table"] and back.frame == "tool"
+
+
+def test_frame_typo_on_an_arm_with_an_automatic_table_names_the_frame(tmp_path, capsys):
+    # z1 has no hand-picked set-up: the table search used to run first and report "no table"
+    rc = main(["simulate", "--robot", "z1", "--frame", "lnk06", "--dt", "1e-3",
+               "--no-progress", "--out", str(tmp_path / "z.npz")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1
+    assert "no frame 'lnk06'" in err and "link06" in err and "table" not in err

@@ -96,10 +96,11 @@ def run_simulation(robot, trajectory: str | WipingTask = "wipe1", *,  # noqa: AN
     sub = _check_steps(dt, control_dt)
     if not (math.isfinite(force) and force > 0):
         raise InvalidParameter("force", force, "the requested normal force must be > 0 N")
-    task = builtin_task(trajectory, robot) if isinstance(trajectory, str) else trajectory
+    fid = robot.frame_id(frame)          # first: a typo is FrameNotFound, not "no table"
+    task = (builtin_task(trajectory, robot, frame=fid) if isinstance(trajectory, str)
+            else trajectory)
     if not isinstance(task, WipingTask):
         raise InvalidParameter("trajectory", trajectory, "use wipe1, wipe2 or a WipingTask")
-    fid = robot.frame_id(frame)
     table = default_table(robot, fid) if table is None else table
     ref = plan_reference(robot, task, table, force, control_dt, frame=fid, posture=posture)
     settings = {"trajectory": task.name if isinstance(trajectory, str) else task.to_dict(),

@@ -199,14 +199,15 @@ SETUPS: dict[str, BuiltinSetup] = {
 BUILTIN_TASKS = ("wipe1", "wipe2")
 
 
-def builtin_task(name: str, robot: Any = None) -> WipingTask:
+def builtin_task(name: str, robot: Any = None, frame: str | int | None = None) -> WipingTask:
     """One of the built-in wiping tasks (thesis fig. 4.1: two wiping directions).
 
     ``wipe1`` wipes along the table diagonal from (-s, -s) to (+s, +s), ``wipe2`` along the
     other diagonal, shifted towards the base, from (+s/2, -s) to (-3s/2, +s), with ``s`` = 0.1 m
     (centred, the second diagonal would be the mirror image of the first for an arm that is
     symmetric about its x-z plane, and would give the same sensitivities); with ``robot``, ``s``
-    and the start height come from its set-up (:func:`forceobs.sim.setup.robot_setup`).
+    and the start height come from its set-up (:func:`forceobs.sim.setup.robot_setup`) for the
+    contact ``frame`` (default: its tool frame).
 
     Raises:
         InvalidParameter: Unknown task name (lists the built-in ones).
@@ -219,7 +220,7 @@ def builtin_task(name: str, robot: Any = None) -> WipingTask:
     if robot is not None:
         from .setup import robot_setup
 
-        setup = robot_setup(robot)
+        setup = robot_setup(robot, frame)
         s, height = setup.half_span, setup.height
     pts = [[-s, -s], [s, s]] if key == "wipe1" else [[0.5 * s, -s], [-1.5 * s, s]]
     return WipingTask(np.array(pts), height=height, name=key)
