@@ -25,14 +25,19 @@ def register(sub: Any) -> None:
     d.add_argument("--environment", choices=("static", "dynamic", "both"), default="both")
     d.add_argument("--no-plots", action="store_true", help="skip the PNGs")
     d.set_defaults(func=_run_demo)
-    e = s.add_parser("estimate", help="estimate contact states of an F/T log (.npz)")
+    e = s.add_parser("estimate", help="estimate contact states of an F/T log (.npz or .csv)")
     e.add_argument("log", help=".npz with 'reading' (N, 6) [F1 F2 F3 M1 M2 M3] in N, N m; "
-                   "optional 't', 'platform_acc' (N, 3), 'ee_z_acc' (N,), 'sensor_rotation'")
+                   "optional 't', 'platform_acc' (N, 3), 'ee_z_acc' (N,), 'sensor_rotation' "
+                   "(N, 3, 3); or a .csv with columns t, reading_0..5, platform_acc_0..2, "
+                   "ee_z_acc, sensor_rotation_0..8 (row-major)")
     e.add_argument("--out", required=True, help="output .npz")
     e.add_argument("--prefix", default="", help="key prefix in the log (e.g. open_ for a demo npz)")
-    e.add_argument("--environment", choices=("static", "dynamic"), default="static")
-    e.add_argument("--alpha-deg", type=float, default=0.0, help="contact-plane angle, deg")
-    e.add_argument("--beta-deg", type=float, default=0.0, help="sensor turn about F1, deg")
+    e.add_argument("--environment", choices=("static", "dynamic"), default=None,
+                   help="static or moving stage (default: the log's settings, else static)")
+    e.add_argument("--alpha-deg", type=float, default=None,
+                   help="contact-plane angle, deg (default: the log's settings, else 0)")
+    e.add_argument("--beta-deg", type=float, default=None,
+                   help="sensor turn about F1, deg (default: the log's settings, else 0)")
     e.add_argument("--mu", type=float, default=None, help="friction coefficient (0.145)")
     e.add_argument("--window", type=int, default=1, help="moving average, samples")
     e.set_defaults(func=_run_estimate)
@@ -129,6 +134,80 @@ def _run_demo(args: Any) -> int:
     return 0
 
 
+#: Arrays of an F/T log for ``pair estimate`` and their widths (CSV: ``name_0..name_{k-1}``).
+PAIR_LOG_ARRAYS = {"reading": 6, "t": 1, "platform_acc": 3, "ee_z_acc": 1, "sensor_rotation": 9}
+
+
+def read_pair_log(path: Path, prefix: str = "") -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """The arrays of an F/T log (``.npz``, or ``.csv`` with ``reading_0..5``, ``t``,
+    ``platform_acc_0..2``, ``ee_z_acc``, ``sensor_rotation_0..8`` row-major, after an optional
+    ``# settings: {json}`` line) and its settings.
+
+    Raises:
+        LogError: Unreadable file, object or non-numeric arrays, no readings (names the column).
+    """
+    from ..errors import LogError
+    from ..log import open_npz, read_csv_table
+
+    key = f"{prefix}reading"
+    data: dict[str, np.ndarray] = {}
+    settings: Any = {}
+    if path.suffix.lower() == ".csv":
+        header, table, settings = read_csv_table(
+            path, "an F/T log CSV needs a header t,reading_0,...,reading_5")
+        col = {h: i for i, h in enumerate(header)}
+        for k, width in PAIR_LOG_ARRAYS.items():
+            name = f"{prefix}{k}"
+            names = [name] if width == 1 else [f"{name}_{i}" for i in range(width)]
+            if all(n in col for n in names):
+                a = table[:, [col[n] for n in names]]
+                data[k] = a[:, 0] if width == 1 else (a.reshape(-1, 3, 3) if width == 9 else a)
+        if "reading" not in data:
+            raise LogError(f"no columns {key}_0..{key}_5; columns are {', '.join(header)}",
+                           path=path, column=f"{key}_0")
+    else:
+        with open_npz(path) as z:
+            if key not in z.files:
+                raise LogError(f"no array {key!r}; arrays are {', '.join(z.files)}", path=path,
+                               column=key)
+            for k in PAIR_LOG_ARRAYS:
+                name = f"{prefix}{k}"
+                if name in z.files:
+                    try:
+                        data[k] = np.asarray(z[name], dtype=float)
+                    except (TypeError, ValueError):
+                        raise LogError(f"not numeric (dtype {z[name].dtype})", path=path,
+                                       column=name) from None
+            if "settings" in z.files:
+                try:
+                    settings = json.loads(str(z["settings"]))
+                except json.JSONDecodeError:
+                    settings = {}
+    return data, settings if isinstance(settings, dict) else {}
+
+
+def _log_geometry(args: Any, stored: dict[str, Any]) -> tuple[str, float, float]:
+    """Environment and alpha, beta (rad): the options when given, else the log's settings
+    (``pair demo`` logs keep them in ``scenario`` and use them only in the dynamic
+    environment; ``pair estimate`` outputs keep the ones used at the top), else static, 0, 0."""
+    scenario = stored.get("scenario")
+    if isinstance(scenario, dict):
+        env_log = scenario.get("environment")
+        moving = env_log == "dynamic"
+        defaults = [float(scenario.get(k, 0.0)) if moving else 0.0 for k in ("alpha", "beta")]
+    else:
+        env_log = stored.get("environment")
+        defaults = [float(stored.get(k, 0.0) or 0.0) for k in ("alpha", "beta")]
+    env = args.environment or (env_log if env_log in ("static", "dynamic") else "static")
+    out = []
+    for name, given, default in (("--alpha-deg", args.alpha_deg, defaults[0]),
+                                 ("--beta-deg", args.beta_deg, defaults[1])):
+        if given is not None and not np.isfinite(given):
+            raise InvalidParameter(name, given, "give a finite angle in degrees")
+        out.append(float(np.radians(given)) if given is not None else default)
+    return env, out[0], out[1]
+
+
 def _run_estimate(args: Any) -> int:
     from ..errors import LogError
     from ..observers.pair.estimator import PairEstimator
@@ -136,25 +215,9 @@ def _run_estimate(args: Any) -> int:
 
     path = Path(args.log)
     if not path.is_file():
-        raise LogError("no such file; give an .npz F/T log", path=path)
-    try:
-        z = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise LogError(f"not a readable .npz ({exc})", path=path) from None
-    with z:
-        key = f"{args.prefix}reading"
-        if key not in z.files:
-            raise LogError(f"no array {key!r}; arrays are {', '.join(z.files)}", path=path,
-                           column=key)
-        data = {}
-        for k in ("reading", "t", "platform_acc", "ee_z_acc", "sensor_rotation"):
-            name = f"{args.prefix}{k}"
-            if name in z.files:
-                try:
-                    data[k] = np.asarray(z[name], dtype=float)
-                except (TypeError, ValueError):
-                    raise LogError(f"not numeric (dtype {z[name].dtype})", path=path,
-                                   column=name) from None
+        raise LogError("no such file; give an .npz or .csv F/T log", path=path)
+    data, stored = read_pair_log(path, args.prefix)
+    key = f"{args.prefix}reading"
     shape = data["reading"].shape
     if len(shape) != 2 or shape[1] != 6 or shape[0] == 0:
         raise LogError(f"shape {shape}: give (N, 6) readings [F1 F2 F3 M1 M2 M3], N >= 1",
@@ -163,9 +226,10 @@ def _run_estimate(args: Any) -> int:
     if "t" in data and data["t"].shape != (n,):
         raise LogError(f"shape {data['t'].shape}, the readings need ({n},)", path=path,
                        column=f"{args.prefix}t")
+    environment, alpha, beta = _log_geometry(args, stored)
     geo = PairGeometry() if args.mu is None else PairGeometry(mu=args.mu)
-    est = PairEstimator(geo, environment=args.environment, alpha=np.radians(args.alpha_deg),
-                        beta=np.radians(args.beta_deg), window=args.window)
+    est = PairEstimator(geo, environment=environment, alpha=alpha, beta=beta,
+                        window=args.window)
     out = est.estimate(data["reading"], platform_acc=data.get("platform_acc"),
                        ee_z_acc=data.get("ee_z_acc", 0.0),
                        sensor_rotation=data.get("sensor_rotation"))
