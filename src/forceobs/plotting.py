@@ -14,8 +14,30 @@ def plots_available() -> bool:
     return importlib.util.find_spec("matplotlib") is not None
 
 
-def pyplot() -> ModuleType:
+def _missing(skip: str | None) -> ForceobsError:
+    also = f", or pass {skip} to skip them" if skip else ""
+    return ForceobsError(f"plots need matplotlib: pip install 'forceobs[plots]'{also}")
+
+
+def require_plots(skip: str | None = None) -> None:
+    """Check up front (before any work) that figures can be drawn.
+
+    Args:
+        skip: The command's option that skips the figures (``"--no-plots"``), named in the
+            message; ``None`` when the command has none.
+
+    Raises:
+        ForceobsError: matplotlib is missing.
+    """
+    if not plots_available():
+        raise _missing(skip)
+
+
+def pyplot(skip: str | None = None) -> ModuleType:
     """``matplotlib.pyplot`` on the Agg backend (PNG files, no display needed).
+
+    Args:
+        skip: The option that skips the figures, named in the error (see :func:`require_plots`).
 
     Raises:
         ForceobsError: matplotlib is missing; says how to install it.
@@ -23,8 +45,7 @@ def pyplot() -> ModuleType:
     try:
         import matplotlib
     except ImportError:
-        raise ForceobsError("plots need matplotlib: pip install 'forceobs[plots]' "
-                            "(or pass the command's option that skips plots)") from None
+        raise _missing(skip) from None
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 

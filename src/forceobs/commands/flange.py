@@ -31,6 +31,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--offset", choices=("paper", "tcp_diagonal", "tcp"), default="tcp_diagonal",
                    help="compliance of the desired offset, eq. (5)-(6)")
     d.add_argument("--seed", type=int, default=0, help="seed of the sensor noise (0)")
+    d.add_argument("--no-plots", action="store_true",
+                   help="skip the PNGs (figures need the plots extra, matplotlib)")
     d.set_defaults(func=_run_demo)
     g = s.add_parser("design", help="large-scale compliant sensor from springs (sec. 5)",
                      description="Spring stiffnesses and resulting ranges of the two-unit, "
@@ -87,6 +89,10 @@ def _run_demo(args: argparse.Namespace) -> int:
     if args.out.exists() and not args.out.is_dir():
         raise InvalidParameter("--out", str(args.out),
                                "is a file; give a folder (it is replaced as a whole)")
+    if not args.no_plots:
+        from ..plotting import require_plots
+
+        require_plots("--no-plots")                 # before the simulations, not after
     cfg = FlangeSimConfig(duration=args.duration, force=args.force, method=args.method,
                           offset=args.offset, seed=args.seed)
     cfg.check()
@@ -122,9 +128,10 @@ def _run_demo(args: argparse.Namespace) -> int:
     for m, tab in tables.items():
         report.append(ft.format_calibration_table(tab, m, ft.THESIS_TABLES.get(m)))
     with atomic_path(args.out, directory=True) as tmp:
-        for s in ("surface", "hole"):
-            plot_scenario(runs, s, tmp / f"flange_{s}.png")
-        plot_detection(runs[("surface", "translation")], full, tmp / "flange_detection.png")
+        if not args.no_plots:
+            for s in ("surface", "hole"):
+                plot_scenario(runs, s, tmp / f"flange_{s}.png")
+            plot_detection(runs[("surface", "translation")], full, tmp / "flange_detection.png")
         arrays = {}
         for (s, v), r in list(runs.items()) + [(("full", "nominal"), full)]:
             for k in ("t", "desired_position", "desired_rotation", "real_position",
@@ -134,6 +141,6 @@ def _run_demo(args: argparse.Namespace) -> int:
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2))
         (tmp / "report.md").write_text("\n".join(report) + "\n")
     print(_fmt_rows(rows))
-    print(f"wrote {args.out}/ (flange_surface.png, flange_hole.png, flange_detection.png, "
-          "runs.npz, summary.json, report.md)", file=sys.stderr)
+    pngs = "" if args.no_plots else "flange_surface.png, flange_hole.png, flange_detection.png, "
+    print(f"wrote {args.out}/ ({pngs}runs.npz, summary.json, report.md)", file=sys.stderr)
     return 0

@@ -99,6 +99,10 @@ def _run_demo(args: Any) -> int:
 
     if not 0.4 <= args.phase_duration <= 600:       # also rejects NaN
         raise InvalidParameter("--phase-duration", args.phase_duration, "give 0.4 to 600 s")
+    if not args.no_plots:
+        from ..plotting import require_plots
+
+        require_plots("--no-plots")
     envs = ("static", "dynamic") if args.environment == "both" else (args.environment,)
     summary: dict[str, Any] = {}
     with atomic_path(args.out, directory=True) as tmp:

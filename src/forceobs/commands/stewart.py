@@ -31,6 +31,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def _run_demo(args: argparse.Namespace) -> int:
     from ..observers.stewart.demo import format_summary, run_demo
 
+    if not args.no_plots:
+        from ..plotting import require_plots
+
+        require_plots("--no-plots")
     summary = run_demo(args.out, radius=args.radius, force=args.force, alpha_deg=args.alpha_deg,
                        beta_deg=args.beta_deg, quantize=args.quantize,
                        impedance=args.impedance, seed=args.seed, plots=not args.no_plots,
