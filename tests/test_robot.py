@@ -97,3 +97,22 @@ def test_unknown_frame_suggests_close_names(ulna7):
 def test_visual_model_resolves_example_robot_data_meshes(panda):
     geom = panda.visual_model()
     assert geom.ngeoms > 5
+
+
+def test_broken_urdf_is_one_line_with_urdfdoms_reason(tmp_path):
+    import subprocess
+    import sys
+
+    urdf = tmp_path / "nolimits.urdf"
+    urdf.write_text('<robot name="x"><link name="a"/><link name="b"/><joint name="j" '
+                    'type="revolute"><parent link="a"/><child link="b"/></joint></robot>')
+    log = tmp_path / "run.npz"
+    forceobs.JointLog(np.arange(3.0), np.zeros((3, 1)), np.zeros((3, 1)),
+                      np.zeros((3, 1))).save(log)
+    proc = subprocess.run([sys.executable, "-m", "forceobs", "observe", str(log), "--robot",
+                           str(urdf), "--out", str(tmp_path / "e.npz")], capture_output=True,
+                          text=True, timeout=120)
+    assert proc.returncode == 2
+    # urdfdom's own "Error: ... at line N in joint.cpp" lines no longer precede ours
+    assert proc.stderr.count("\n") == 1 and proc.stderr.startswith("forceobs: error:")
+    assert "nolimits.urdf" in proc.stderr and "does not specify limits" in proc.stderr

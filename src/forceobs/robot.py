@@ -6,10 +6,15 @@ tool frame, the default friction and the batched dynamics (:attr:`Robot.dynamics
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import importlib.metadata
+import os
 import re
+import sys
+import tempfile
 import xml.etree.ElementTree as ET
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -273,11 +278,48 @@ class Robot:
                      friction=self.friction, locked=self.locked)
 
 
+@contextlib.contextmanager
+def _stderr_captured() -> Iterator[list[str]]:
+    """Collect what C++ code (urdfdom) writes to file descriptor 2 inside the block.
+
+    The text is appended to the yielded list when the block ends, so that a parse error becomes
+    one line of forceobs instead of urdfdom's multi-line print followed by ours.
+    """
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        out: list[str] = []
+        try:
+            yield out
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            out.append(tmp.read().decode(errors="replace"))
+
+
+def _urdfdom_reason(text: str) -> str:
+    """The first ``Error:`` line of urdfdom's output, without its source location."""
+    for line in text.splitlines():
+        if line.strip().startswith("Error:"):
+            return line.split("Error:", 1)[1].strip()
+    return ""
+
+
 def _build_model(urdf: Path, locked: tuple[str, ...]) -> pin.Model:
-    try:
-        model = pin.buildModelFromUrdf(str(urdf))
-    except (RuntimeError, ValueError) as exc:
-        raise RobotModelError(urdf, f"Pinocchio cannot parse it ({exc})") from None
+    with _stderr_captured() as said:
+        try:
+            model = pin.buildModelFromUrdf(str(urdf))
+            exc = None
+        except (RuntimeError, ValueError) as err:
+            model, exc = None, err
+    if exc is not None:
+        reason = _urdfdom_reason(said[0]) if said else ""
+        raise RobotModelError(urdf, f"Pinocchio cannot parse it ({reason or exc}); fix the "
+                                    "file") from None
+    if said and said[0].strip():                  # warnings of a file that loaded: keep them
+        sys.stderr.write(said[0])
     if locked:
         missing = [n for n in locked if not model.existJointName(n)]
         if missing:
