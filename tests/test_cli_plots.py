@@ -34,3 +34,13 @@ def test_flange_demo_runs_without_plots(no_matplotlib, tmp_path, capsys):
     assert main(["flange", "demo", "--duration", "0.5", "--no-plots", "--out", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["report.md", "runs.npz", "summary.json"]
     assert ".png" not in capsys.readouterr().err
+
+
+def test_stewart_demo_lists_the_figures_it_wrote(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "st"
+    assert main(["stewart", "demo", "--impedance", "eq17", "--out", str(out)]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    written = sorted(p.name for p in out.glob("*.png"))
+    assert written == ["fig8_normal.png", "fig9_arbitrary.png"]   # eq17: no identification
+    assert line == f"wrote {out}/summary.json, runs.npz, {', '.join(written)}"

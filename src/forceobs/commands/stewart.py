@@ -40,6 +40,8 @@ def _run_demo(args: argparse.Namespace) -> int:
                        impedance=args.impedance, seed=args.seed, plots=not args.no_plots,
                        progress=sys.stderr.isatty())
     print(format_summary(summary))
-    print(f"wrote {args.out}/summary.json, runs.npz"
-          + ("" if args.no_plots else " and fig7/8/9 PNGs"))
+    from pathlib import Path
+
+    pngs = sorted(p.name for p in Path(args.out).glob("fig*.png"))   # no fig7 under eq17
+    print(f"wrote {args.out}/summary.json, runs.npz" + (f", {', '.join(pngs)}" if pngs else ""))
     return 0
