@@ -32,7 +32,8 @@ def test_demos_name_their_real_skip_option_before_any_work(no_matplotlib, group,
 def test_flange_demo_runs_without_plots(no_matplotlib, tmp_path, capsys):
     out = tmp_path / "flange"
     assert main(["flange", "demo", "--duration", "0.5", "--no-plots", "--out", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["report.md", "runs.npz", "summary.json"]
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == [
+        "report.md", "runs.npz", "summary.json"]
     assert ".png" not in capsys.readouterr().err
 
 

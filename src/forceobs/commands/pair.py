@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import InvalidParameter
-from ..files import atomic_path
+from ..files import atomic_path, check_output_folder, output_folder
 from ..plotting import pyplot
 
 
@@ -23,13 +23,19 @@ def register(sub: Any) -> None:
     d.add_argument("--phase-duration", type=float, default=2.0, help="seconds per contact phase")
     d.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
     d.add_argument("--environment", choices=("static", "dynamic", "both"), default="both")
+    d.add_argument("--speed", type=float, default=0.0025,
+                   help="height-adjustment speed in m/s; negative lowers the sleeve (0.0025)")
+    d.add_argument("--sensor", choices=tuple(_ranges()), default=None,
+                   help="limit the F/T sensor to these ranges (readings clip, flagged)")
     d.add_argument("--no-plots", action="store_true", help="skip the PNGs")
     d.set_defaults(func=_run_demo)
     e = s.add_parser("estimate", help="estimate contact states of an F/T log (.npz or .csv)")
     e.add_argument("log", help=".npz with 'reading' (N, 6) [F1 F2 F3 M1 M2 M3] in N, N m; "
                    "optional 't', 'platform_acc' (N, 3), 'ee_z_acc' (N,), 'sensor_rotation' "
-                   "(N, 3, 3); or a .csv with columns t, reading_0..5, platform_acc_0..2, "
-                   "ee_z_acc, sensor_rotation_0..8 (row-major)")
+                   "(N, 3, 3), 'ee_z_vel' (N,) axial velocity of the sleeve in m/s (sets the "
+                   "friction direction; default: moving up); or a .csv with columns t, "
+                   "reading_0..5, platform_acc_0..2, ee_z_acc, ee_z_vel, sensor_rotation_0..8 "
+                   "(row-major)")
     e.add_argument("--out", required=True, help="output .npz")
     e.add_argument("--prefix", default="", help="key prefix in the log (e.g. open_ for a demo npz)")
     e.add_argument("--environment", choices=("static", "dynamic"), default=None,
@@ -40,9 +46,31 @@ def register(sub: Any) -> None:
                    help="sensor turn about F1, deg (default: the log's settings, else 0)")
     e.add_argument("--mu", type=float, default=None, help="friction coefficient (0.145)")
     e.add_argument("--window", type=int, default=1, help="moving average, samples")
+    e.add_argument("--mass", type=float, default=None,
+                   help="mass of the tool below the sensor, kg (9.513)")
+    e.add_argument("--l-g", type=float, default=None,
+                   help="sensor origin to the tool's centre of mass along the axis, m (0.10)")
+    e.add_argument("--band-force", type=float, default=3.0,
+                   help="null band of the resultant force F_R, +-N (3)")
+    e.add_argument("--band-moment", type=float, default=0.3,
+                   help="null band of the resultant moment M_R, +-N m (0.3)")
+    e.add_argument("--d-window", type=float, default=0.004,
+                   help="half-width of the single-point d_value windows, m (0.004)")
+    e.add_argument("--min-force", type=float, default=5.0,
+                   help="force-based approach: a contact force below this is none, N (5)")
+    e.add_argument("--sensor", choices=tuple(_ranges()), default=None,
+                   help="flag readings at the sensor's range (state 'saturated')")
+    e.add_argument("--direction", choices=("up", "down"), default=None,
+                   help="the sleeve's motion when the log has no 'ee_z_vel' (default up)")
     e.set_defaults(func=_run_estimate)
     t = s.add_parser("table", help="accuracy on a grid of forward-model states; paper's figures")
     t.set_defaults(func=_run_table)
+
+
+def _ranges() -> dict:
+    from ..observers.pair.estimator import SENSOR_RANGES
+
+    return SENSOR_RANGES
 
 
 def _fmt_confusion(mat: np.ndarray, rows: list[str], cols: list[str]) -> str:
@@ -62,8 +90,8 @@ def _plot(path: Path, run: dict[str, Any], closed: dict[str, Any], title: str) -
     fig, ax = plt.subplots(4, 1, figsize=(10, 10), sharex=True)
     ax[0].plot(t, run["f_a"], "C0", label="f_a true")
     ax[0].plot(t, run["f_b"], "C1", label="f_b true")
-    ax[0].plot(t, run["est_f_a"], "C0", alpha=0.35, lw=0.6, label="f_a estimated (eq. 3/17)")
-    ax[0].plot(t, run["est_f_b"], "C1", alpha=0.35, lw=0.6, label="f_b estimated (eq. 4/18)")
+    ax[0].plot(t, run["est_f_a"], "C0", alpha=0.35, lw=0.6, label="f_a estimated (mu-free split)")
+    ax[0].plot(t, run["est_f_b"], "C1", alpha=0.35, lw=0.6, label="f_b estimated (mu-free split)")
     ax[0].set_ylabel("open loop\nforce (N)")
     ax[0].legend(loc="upper left", fontsize=8, ncol=2)
     ax[1].plot(t, run["f_a"] + run["f_b"], "C3", label="open loop")
@@ -99,15 +127,17 @@ def _run_demo(args: Any) -> int:
 
     if not 0.4 <= args.phase_duration <= 600:       # also rejects NaN
         raise InvalidParameter("--phase-duration", args.phase_duration, "give 0.4 to 600 s")
+    check_output_folder(args.out)
     if not args.no_plots:
         from ..plotting import require_plots
 
         require_plots("--no-plots")
     envs = ("static", "dynamic") if args.environment == "both" else (args.environment,)
     summary: dict[str, Any] = {}
-    with atomic_path(args.out, directory=True) as tmp:
+    with output_folder(args.out) as tmp:
         for env in envs:
-            sc = PairScenario(environment=env, phase_duration=args.phase_duration, seed=args.seed)
+            sc = PairScenario(environment=env, phase_duration=args.phase_duration, seed=args.seed,
+                              speed=args.speed, sensor=args.sensor)
             bar = sys.stderr.isatty()
             open_run = simulate(sc, progress=bar)
             closed = simulate(sc, closed_loop=True, progress=bar)
@@ -139,13 +169,14 @@ def _run_demo(args: Any) -> int:
 
 
 #: Arrays of an F/T log for ``pair estimate`` and their widths (CSV: ``name_0..name_{k-1}``).
-PAIR_LOG_ARRAYS = {"reading": 6, "t": 1, "platform_acc": 3, "ee_z_acc": 1, "sensor_rotation": 9}
+PAIR_LOG_ARRAYS = {"reading": 6, "t": 1, "platform_acc": 3, "ee_z_acc": 1, "ee_z_vel": 1,
+                   "sensor_rotation": 9}
 
 
 def read_pair_log(path: Path, prefix: str = "") -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """The arrays of an F/T log (``.npz``, or ``.csv`` with ``reading_0..5``, ``t``,
-    ``platform_acc_0..2``, ``ee_z_acc``, ``sensor_rotation_0..8`` row-major, after an optional
-    ``# settings: {json}`` line) and its settings.
+    ``platform_acc_0..2``, ``ee_z_acc``, ``ee_z_vel``, ``sensor_rotation_0..8`` row-major, after
+    an optional ``# settings: {json}`` line) and its settings.
 
     Raises:
         LogError: Unreadable file, object or non-numeric arrays, no readings (names the column).
@@ -190,6 +221,15 @@ def read_pair_log(path: Path, prefix: str = "") -> tuple[dict[str, np.ndarray], 
     return data, settings if isinstance(settings, dict) else {}
 
 
+def _scalar(value: Any) -> float:
+    """A stored angle in rad, 0 when absent or not one finite number."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        return 0.0
+    return x if np.isfinite(x) else 0.0
+
+
 def _log_geometry(args: Any, stored: dict[str, Any]) -> tuple[str, float, float]:
     """Environment and alpha, beta (rad): the options when given, else the log's settings
     (``pair demo`` logs keep them in ``scenario`` and use them only in the dynamic
@@ -198,10 +238,10 @@ def _log_geometry(args: Any, stored: dict[str, Any]) -> tuple[str, float, float]
     if isinstance(scenario, dict):
         env_log = scenario.get("environment")
         moving = env_log == "dynamic"
-        defaults = [float(scenario.get(k, 0.0)) if moving else 0.0 for k in ("alpha", "beta")]
+        defaults = [_scalar(scenario.get(k)) if moving else 0.0 for k in ("alpha", "beta")]
     else:
         env_log = stored.get("environment")
-        defaults = [float(stored.get(k, 0.0) or 0.0) for k in ("alpha", "beta")]
+        defaults = [_scalar(stored.get(k)) for k in ("alpha", "beta")]
     env = args.environment or (env_log if env_log in ("static", "dynamic") else "static")
     out = []
     for name, given, default in (("--alpha-deg", args.alpha_deg, defaults[0]),
@@ -214,6 +254,7 @@ def _log_geometry(args: Any, stored: dict[str, Any]) -> tuple[str, float, float]
 
 def _run_estimate(args: Any) -> int:
     from ..errors import LogError
+    from ..observers.pair.bands import PairBands
     from ..observers.pair.estimator import PairEstimator
     from ..observers.pair.model import PairGeometry
 
@@ -230,13 +271,28 @@ def _run_estimate(args: Any) -> int:
     if "t" in data and data["t"].shape != (n,):
         raise LogError(f"shape {data['t'].shape}, the readings need ({n},)", path=path,
                        column=f"{args.prefix}t")
+    for k in ("ee_z_vel", "ee_z_acc"):
+        if k in data and data[k].shape != (n,):
+            raise LogError(f"shape {data[k].shape}, the readings need ({n},)", path=path,
+                           column=f"{args.prefix}{k}")
+    changes = {k: v for k, v in (("mu", args.mu), ("m", args.mass), ("l_g", args.l_g))
+               if v is not None}
+    geo = PairGeometry(**changes)
+    for name, v in (("--band-force", args.band_force), ("--band-moment", args.band_moment),
+                    ("--min-force", args.min_force)):
+        if not (np.isfinite(v) and v > 0):
+            raise InvalidParameter(name, v, "must be a positive finite number (N, N m)")
+    bands = PairBands.default(geo, window=args.d_window, force=args.band_force,
+                              moment=args.band_moment)
+    bands = PairBands(**{**bands.as_dict(), "min_force": args.min_force})
     environment, alpha, beta = _log_geometry(args, stored)
-    geo = PairGeometry() if args.mu is None else PairGeometry(mu=args.mu)
-    est = PairEstimator(geo, environment=environment, alpha=alpha, beta=beta,
-                        window=args.window)
+    est = PairEstimator(geo, bands, environment=environment, alpha=alpha, beta=beta,
+                        window=args.window, ranges=args.sensor)
+    motion = None if args.direction is None else (1.0 if args.direction == "up" else -1.0)
     out = est.estimate(data["reading"], platform_acc=data.get("platform_acc"),
                        ee_z_acc=data.get("ee_z_acc", 0.0),
-                       sensor_rotation=data.get("sensor_rotation"))
+                       sensor_rotation=data.get("sensor_rotation"), motion=motion,
+                       ee_z_vel=data.get("ee_z_vel"))
     t = data.get("t", np.arange(n, dtype=float))
     with atomic_path(args.out) as tmp, open(tmp, "wb") as fh:
         np.savez(fh, t=t, **out.arrays(), settings=json.dumps(out.settings))
@@ -269,8 +325,10 @@ def _run_table(args: Any) -> int:
     for level in (True, False):
         print(f"\ngrid of forward-model states, sensor rotation {'used' if level else 'unused'}"
               " (weight leveling):")
-        print("true mu | d_value correct | force-based correct | sense correct (two-point)")
+        print("true mu | d_value correct | force-based correct | sense correct (two-point) | "
+              "largest f_a/f_b error: eq. 1-4 / mu-free split")
         for row in grid_accuracy(geo, level=level):
             print(f"{row['mu']:7.3f} | {row['d_value']:15.1%} | {row['force_based']:19.1%} | "
-                  f"{row['sense']:.1%}")
+                  f"{row['sense']:25.1%} | {row['force_error_eq']:6.1f} / "
+                  f"{row['force_error_split']:.1f} N")
     return 0

@@ -12,7 +12,9 @@ import time
 from pathlib import Path
 
 from ..errors import InvalidParameter
+from ..files import check_output_folder
 from . import TORQUE_HOLD_HELP
+from .logopts import add_log_options, read_log
 
 
 def _list(text: str) -> list[str]:
@@ -72,6 +74,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-view", action="store_true",
                    help="skip the browser view of the nominal run")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_log_options(p)
     p.set_defaults(func=run)
 
 
@@ -79,11 +82,10 @@ def _out_dir(args: argparse.Namespace, robot_name: str, settings) -> Path:  # no
     from ..identification.sweep import check_resume, newest_matching
 
     if args.out is not None:
-        if args.out.exists() and not args.out.is_dir():
-            raise InvalidParameter("--out", str(args.out), "is a file; give a folder")
+        out = check_output_folder(args.out)
         if args.resume:
-            check_resume(args.out, settings)        # before any work
-        return args.out
+            check_resume(out, settings)             # before any work
+        return out
     base = Path("results")
     stem = f"sweep-{robot_name}-"
     if args.resume:
@@ -138,7 +140,6 @@ def _import_plotting() -> None:
 def run(args: argparse.Namespace) -> int:
     from ..identification.report import console_summary, write_report
     from ..identification.sweep import run_sweep
-    from ..log import load_log
     from ..robot import load_robot
 
     t0 = time.perf_counter()
@@ -157,7 +158,7 @@ def run(args: argparse.Namespace) -> int:
         from ..identification.sweep import trajectory_name
 
         for path in args.log:
-            log = load_log(path, robot)
+            log = read_log(args, path, robot)
             name = trajectory_name(log.settings.get("trajectory"), Path(path).stem)
             if name in logs:
                 raise InvalidParameter("--log", str(path), f"is a second log of trajectory "
