@@ -427,3 +427,15 @@ def test_a_singular_measured_pose_stops_both_methods(platform) -> None:
     for method in ("full", "diagonal"):
         with pytest.raises(SingularPose, match="move the plate back"):
             estimate_stewart_wrench(strict, t, l, l[0], method=method)
+
+
+def test_cli_estimate_object_array_is_one_line(tmp_path, capsys):
+    from forceobs.cli import main as cli_main
+
+    np.savez(tmp_path / "obj.npz", t=np.arange(3.0), l=np.array([[1.0] * 6, [1.0]], dtype=object),
+             l_ref=np.zeros(6))
+    rc = cli_main(["stewart", "estimate", str(tmp_path / "obj.npz"), "--robot", "stewart6",
+                   "--out", str(tmp_path / "e.npz")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "column 'l'" in err and "dtype object" in err
+    assert not (tmp_path / "e.npz").exists()
