@@ -111,15 +111,15 @@ def run_simulation(robot, trajectory: str | WipingTask = "wipe1", *,  # noqa: AN
     sub = _check_steps(dt, control_dt)
     if not (math.isfinite(force) and force > 0):
         raise InvalidParameter("force", force, "the requested normal force must be > 0 N")
+    fid = robot.frame_id(frame)          # first: a typo is FrameNotFound, not "no table"
     if isinstance(trajectory, str):
         # a table the user placed: the built-in square fits it, no automatic set-up needed
-        task = builtin_task(trajectory, robot) if table is None else builtin_task(
+        task = builtin_task(trajectory, robot, frame=fid) if table is None else builtin_task(
             trajectory, half_span=min(0.10, 0.25 * min(table.size)))
     else:
         task = trajectory
     if not isinstance(task, WipingTask):
         raise InvalidParameter("trajectory", trajectory, "use wipe1, wipe2 or a WipingTask")
-    fid = robot.frame_id(frame)
     if table is None:
         table = default_table(robot, fid)
     elif posture is None:
