@@ -25,6 +25,12 @@ if TYPE_CHECKING:
     from .robot import Robot
 
 
+def smooth_sign(v: np.ndarray, velocity_scale: float) -> np.ndarray:
+    """``sign(v)``, or ``tanh(v / velocity_scale)`` when ``velocity_scale > 0`` (rad/s)."""
+    v = np.asarray(v, float)
+    return np.tanh(v / velocity_scale) if velocity_scale > 0 else np.sign(v)
+
+
 class FrictionModel:
     """Base of joint friction models: ``torque(v)`` is the friction torque ``tau_f`` in N m.
 
@@ -92,10 +98,7 @@ class CoulombViscous(FrictionModel):
 
     def sign(self, v: np.ndarray) -> np.ndarray:
         """``sign(v)``, or ``tanh(v / velocity_scale)`` when smoothing is on."""
-        v = np.asarray(v, float)
-        if self.velocity_scale > 0:
-            return np.tanh(v / self.velocity_scale)
-        return np.sign(v)
+        return smooth_sign(v, self.velocity_scale)
 
     def torque(self, v: np.ndarray) -> np.ndarray:
         v = np.asarray(v, float)

@@ -23,7 +23,14 @@ from typing import TYPE_CHECKING, Any, ClassVar
 import numpy as np
 
 from .errors import InvalidParameter
-from .friction import PRESETS, CoulombViscous, FrictionModel, _joints_table, _per_joint
+from .friction import (
+    PRESETS,
+    CoulombViscous,
+    FrictionModel,
+    _joints_table,
+    _per_joint,
+    smooth_sign,
+)
 
 if TYPE_CHECKING:
     from .robot import Robot
@@ -144,7 +151,7 @@ class StribeckFriction(PerJointModel):
 
     def torque(self, v: np.ndarray) -> np.ndarray:
         v = np.asarray(v, float)
-        s = np.tanh(v / self.velocity_scale) if self.velocity_scale > 0 else np.sign(v)
+        s = smooth_sign(v, self.velocity_scale)
         level = self.Fc + (self.Fs - self.Fc) * np.exp(-np.abs(v / self.vs) ** self.delta)
         return level * s + self.Fv * v + self.F0
 

@@ -31,6 +31,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--window", type=float, default=None,
                    help="Savitzky-Golay window in s (0.05), or the momentum window (0.1)")
     p.add_argument("--order", type=int, default=3, help="Savitzky-Golay polynomial order (3)")
+    p.add_argument("--velocity-scale", default="robot", metavar="robot|fit|RAD_S",
+                   help="sign smoothing tanh(qd / vs) of the coulomb-viscous shape: 'robot' keeps "
+                        "the robot's preset (the shape the observer compensates), 'fit' fits it, "
+                        "or a number (0 = exact sign)")
     p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh")
     p.add_argument("--confidence", type=float, default=0.95, help="interval level (0.95)")
     p.add_argument("--out", type=Path, required=True, help="friction JSON to write")
@@ -55,13 +59,13 @@ def run(args: argparse.Namespace) -> int:
         fit = identify_friction_momentum(
             robot, log, window=args.window or 0.1, offset=not args.no_offset,
             v_min=0.05 if args.v_min is None else args.v_min, confidence=args.confidence,
-            torque_hold=args.torque_hold)
+            torque_hold=args.torque_hold, velocity_scale=args.velocity_scale)
     else:
         diff = Differentiator("savgol", args.window or 0.05, args.order)
         fit = identify_friction(robot, log, model=args.model, offset=not args.no_offset,
                                 with_inertia=args.with_inertia, v_min=args.v_min,
                                 differentiator=diff, confidence=args.confidence,
-                                torque_hold=args.torque_hold)
+                                torque_hold=args.torque_hold, velocity_scale=args.velocity_scale)
     fit.settings["log"] = str(args.log)
     fit.save(args.out)
     print(fit.table())

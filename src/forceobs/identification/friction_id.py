@@ -30,7 +30,7 @@ from scipy.optimize import lsq_linear
 
 from ..errors import InvalidParameter, LogError
 from ..files import write_text_atomic
-from ..friction import CoulombViscous, FrictionModel
+from ..friction import CoulombViscous, FrictionModel, smooth_sign
 from .differentiate import Differentiator, uniform_step
 from .lsq_stats import hac_covariance, long_run_scores, t_quantile
 from .regressor import base_columns, condition_number, regressor_batch, structural_base_columns
@@ -118,6 +118,13 @@ class FrictionFit:
         units = {"Fc": "N m", "Fv": "N m s/rad", "F0": "N m", "Fs": "N m", "vs": "rad/s",
                  "phi1": "N m", "phi2": "s/rad", "phi3": "rad/s"}
         rows.append("units: " + ", ".join(f"{p} {units.get(p, '')}" for p in names))
+        vs = getattr(self.model, "velocity_scale", None)
+        if isinstance(self.model, CoulombViscous) and vs is not None:
+            how = {"fit": "fitted"}.get(str(self.settings.get("velocity_scale")), "given")
+            if self.settings.get("velocity_scale_source") == "robot":
+                how = "the robot's preset"
+            rows.append("sign: exact (velocity_scale 0)" if vs == 0 else
+                        f"sign: tanh(qd / {vs:.4g} rad/s), {how}")
         if self.inertia is not None:
             i = self.inertia
             rows.append(f"rigid body: {i.rank} of {i.structural_rank} base parameters excited "
@@ -246,7 +253,8 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
                       offset: bool = True, with_inertia: bool = False, v_min: float | None = None,
                       differentiator: Differentiator | None = None, confidence: float = 0.95,
                       hac_lags: int | None = None, decimate: int | None = None,
-                      torque_hold: str = "zoh") -> FrictionFit:
+                      torque_hold: str = "zoh", velocity_scale: float | str = "robot"
+                      ) -> FrictionFit:
     """Identify joint friction (and optionally base inertial parameters) from a contact-free log.
 
     Args:
@@ -268,6 +276,12 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
         torque_hold: ``zoh`` when ``tau[k]`` is the torque held over ``[t_k, t_k+1)`` (as a
             controller logs it, and the simulator does): the regression is then done at the
             interval midpoints. ``linear`` for instantaneous torque samples.
+        velocity_scale: Sign smoothing of the ``coulomb-viscous`` shape, ``tanh(qd / vs)``:
+            ``"robot"`` keeps the robot's preset (0, the exact sign, when the robot has none or a
+            preset of another kind), ``"fit"`` fits one scale shared by all joints (then
+            ``v_min`` defaults to 0 and samples near reversals are kept: the smoothing lives
+            there), or a number in rad/s. The fitted model uses the same shape the regression
+            used, so the observer compensates what was identified.
 
     Returns:
         The :class:`FrictionFit`.
@@ -281,7 +295,8 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
         raise InvalidParameter("model", model, f"use one of {', '.join(MODELS)}")
     if not 0 < confidence < 1:
         raise InvalidParameter("confidence", confidence, "must be in (0, 1), e.g. 0.95")
-    smooth_model = model in ("tanh", "gaz")
+    shape = scale_spec(robot, velocity_scale, model)
+    smooth_model = model in ("tanh", "gaz") or shape == "fit"
     if v_min is None:
         v_min = 0.0 if smooth_model else 0.05
     if not (np.isfinite(v_min) and v_min >= 0):
@@ -303,17 +318,26 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
                 "confidence": confidence, "hac_lags": lags, "decimate": decimate,
                 "torque_hold": torque_hold,
                 "robot": robot.name}
+    if model == "coulomb-viscous":
+        settings["velocity_scale"] = shape
+        settings["velocity_scale_source"] = velocity_scale if isinstance(velocity_scale, str) \
+            else "given"
 
     inertia = None
+    mask = prep.mask[sel]
+    v = prep.v[sel]
+    if shape == "fit":
+        vs = fit_velocity_scale(robot, prep, sel, offset)
+    else:
+        vs = 0.0 if model != "coulomb-viscous" else float(shape)
     if with_inertia:
-        y, inertia, inertia_friction_se, Yb = _fit_rigid_body(robot, prep, sel, offset, lags)
+        y, inertia, inertia_friction_se, Yb = _fit_rigid_body(robot, prep, sel, offset, lags, vs)
     else:
         rb = robot.dynamics.rnea_batch(prep.q[sel], prep.v[sel], prep.a[sel])
         y = prep.tau[sel] - rb
-    mask = prep.mask[sel]
-    v = prep.v[sel]
     if model == "coulomb-viscous":
-        fit = _fit_linear(robot, v, y, mask, offset, confidence, lags)
+        settings["velocity_scale_value"] = vs
+        fit = _fit_linear(robot, v, y, mask, offset, confidence, lags, vs)
     else:
         from .nonlinear import fit_nonlinear
 
@@ -348,14 +372,77 @@ def _velocity_range(v: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return np.array([[v[m, j].min(), v[m, j].max()] for j, m in enumerate(mask.T)])
 
 
-def _coulomb_columns(v: np.ndarray, offset: bool) -> np.ndarray:
-    cols = [np.sign(v), v] + ([np.ones_like(v)] if offset else [])
+def scale_spec(robot: Robot, velocity_scale: float | str, model: str) -> float | str:
+    """``"fit"`` or the sign smoothing in rad/s the ``coulomb-viscous`` fit uses."""
+    if velocity_scale == "fit":
+        if model != "coulomb-viscous":
+            raise InvalidParameter("velocity_scale", velocity_scale,
+                                   f"is fitted only for coulomb-viscous; {model} has its own "
+                                   "shape parameters")
+        return "fit"
+    if velocity_scale == "robot":
+        return float(getattr(robot.friction, "velocity_scale", 0.0) or 0.0) \
+            if isinstance(robot.friction, CoulombViscous) else 0.0
+    try:
+        vs = float(velocity_scale)
+    except (TypeError, ValueError):
+        vs = float("nan")
+    if not (np.isfinite(vs) and vs >= 0):
+        raise InvalidParameter("velocity_scale", velocity_scale,
+                               "use 'robot', 'fit' or a number >= 0 in rad/s (0 = exact sign)")
+    return vs
+
+
+def _coulomb_columns(v: np.ndarray, offset: bool, velocity_scale: float = 0.0) -> np.ndarray:
+    cols = [smooth_sign(v, velocity_scale), v] + ([np.ones_like(v)] if offset else [])
     return np.column_stack(cols)
 
 
+#: Search range of a fitted sign smoothing, rad/s.
+SCALE_RANGE = (1e-4, 0.5)
+
+
+def fit_velocity_scale(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool) -> float:
+    """One sign smoothing ``vs`` shared by all joints: minimises the summed, per-joint
+    normalised residual of the linear fit (a bounded 1-D search over ``log vs``).
+
+    Only samples with ``|qd| < 20 vs`` tell the shapes apart, so the log must move slowly
+    through its reversals for the fit to mean anything; the exact sign (``vs`` at the lower end)
+    is what a log without such samples gives.
+    """
+    from scipy.optimize import minimize_scalar
+
+    rb = robot.dynamics.rnea_batch(prep.q[sel], prep.v[sel], prep.a[sel])
+    y = prep.tau[sel] - rb
+    v, mask = prep.v[sel], prep.mask[sel]
+    scale = np.array([max(float(np.std(y[mask[:, j], j])), 1e-12) for j in range(robot.nv)])
+
+    def cost(log_vs: float) -> float:
+        vs = float(np.exp(log_vs))
+        total = 0.0
+        for j in range(robot.nv):
+            m = mask[:, j]
+            A = _coulomb_columns(v[m, j], offset, vs)
+            lb = [0.0, 0.0] + ([-np.inf] if offset else [])
+            x = lsq_linear(A, y[m, j], bounds=(lb, np.inf), method="bvls").x
+            total += float(np.mean((y[m, j] - A @ x) ** 2)) / scale[j] ** 2
+        return total
+
+    lo, hi = np.log(SCALE_RANGE[0]), np.log(SCALE_RANGE[1])
+    grid = np.linspace(lo, hi, 15)
+    costs = [cost(g) for g in grid]
+    i = int(np.argmin(costs))
+    a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+    if a == b:
+        return float(np.exp(grid[i]))
+    res = minimize_scalar(cost, bounds=(a, b), method="bounded", options={"xatol": 1e-3})
+    return float(np.exp(res.x if res.fun <= costs[i] else grid[i]))
+
+
 def _fit_linear(robot: Robot, v: np.ndarray, y: np.ndarray, mask: np.ndarray, offset: bool,
-                confidence: float, lags: int) -> FrictionFit:
-    """Per-joint bounded LS of ``y_j = Fc sign(v_j) + Fv v_j (+ F0)`` with HAC errors."""
+                confidence: float, lags: int, velocity_scale: float = 0.0) -> FrictionFit:
+    """Per-joint bounded LS of ``y_j = Fc s(v_j) + Fv v_j (+ F0)`` with HAC errors
+    (``s = sign`` or ``tanh(v / velocity_scale)``)."""
     nv = robot.nv
     p = 3 if offset else 2
     est = np.zeros((nv, 3))
@@ -363,7 +450,7 @@ def _fit_linear(robot: Robot, v: np.ndarray, y: np.ndarray, mask: np.ndarray, of
     rms = np.zeros(nv)
     for j in range(nv):
         m = mask[:, j]
-        A = _coulomb_columns(v[:, j], offset)
+        A = _coulomb_columns(v[:, j], offset, velocity_scale)
         A[~m] = 0.0
         b = np.where(m, y[:, j], 0.0)
         lb = [0.0, 0.0] + ([-np.inf] if offset else [])
@@ -376,7 +463,8 @@ def _fit_linear(robot: Robot, v: np.ndarray, y: np.ndarray, mask: np.ndarray, of
         se[j, :p] = np.sqrt(np.clip(np.diag(cov), 0, None))
         rms[j] = float(np.sqrt(np.mean(e[m] ** 2)))
     names = ["Fc", "Fv", "F0"][:p]
-    model = CoulombViscous(robot.dof_names, est[:, 0], est[:, 1], est[:, 2])
+    model = CoulombViscous(robot.dof_names, est[:, 0], est[:, 1], est[:, 2],
+                           velocity_scale=velocity_scale)
     return _assemble(model, names, est, se, confidence, int(mask.sum(0).min()) - p, rms,
                      _velocity_range(v, mask), mask.sum(0))
 
@@ -392,7 +480,8 @@ def _assemble(model: FrictionModel, names: list[str], est: np.ndarray, se: np.nd
                        np.asarray(samples, int))
 
 
-def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool, lags: int
+def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool, lags: int,
+                    velocity_scale: float = 0.0
                     ) -> tuple[np.ndarray, InertiaFit, np.ndarray, np.ndarray]:
     """Joint LS of base parameters and Coulomb-viscous friction.
 
@@ -411,7 +500,7 @@ def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool,
     pf = 3 if offset else 2
     F = np.zeros((n, nv, nv * pf))
     for j in range(nv):
-        F[:, j, j * pf:(j + 1) * pf] = _coulomb_columns(prep.v[sel, j], offset)
+        F[:, j, j * pf:(j + 1) * pf] = _coulomb_columns(prep.v[sel, j], offset, velocity_scale)
     A = np.concatenate([Yb, F], axis=2)  # (n, nv, nb + nv pf)
     b = prep.tau[sel]
     # weight each joint by its residual level (first pass unweighted)

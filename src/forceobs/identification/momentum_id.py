@@ -21,8 +21,8 @@ import numpy as np
 from scipy.optimize import lsq_linear
 
 from ..errors import InvalidParameter, LogError
-from ..friction import CoulombViscous
-from .friction_id import MIN_SAMPLES, FrictionFit, _assemble
+from ..friction import CoulombViscous, smooth_sign
+from .friction_id import MIN_SAMPLES, FrictionFit, _assemble, scale_spec
 from .lsq_stats import hac_covariance
 
 if TYPE_CHECKING:
@@ -33,7 +33,8 @@ if TYPE_CHECKING:
 def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0.1,
                                offset: bool = True, v_min: float = 0.05,
                                confidence: float = 0.95,
-                               torque_hold: str = "zoh", hac_lags: int = 2) -> FrictionFit:
+                               torque_hold: str = "zoh", hac_lags: int = 2,
+                               velocity_scale: float | str = "robot") -> FrictionFit:
     """Identify Coulomb, viscous (and offset) friction by window-integrated momentum.
 
     Args:
@@ -46,6 +47,8 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
         confidence: Level of the reported intervals.
         torque_hold: ``zoh`` (``tau[k]`` held over ``[t_k, t_k+1)``) or ``linear``.
         hac_lags: Newey-West lags in windows.
+        velocity_scale: Sign smoothing of the fitted shape: ``"robot"`` (the robot's preset) or
+            a number in rad/s, as in :func:`~.friction_id.identify_friction` (no ``"fit"``).
 
     Returns:
         A :class:`~forceobs.identification.friction_id.FrictionFit` (``samples`` counts windows).
@@ -56,6 +59,10 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
     from ..observers.momentum import MomentumTerms, momentum_increments, trapezoid
 
     log.validate(robot)
+    vs = scale_spec(robot, velocity_scale, "coulomb-viscous")
+    if vs == "fit":
+        raise InvalidParameter("velocity_scale", "fit", "is not fitted by the momentum method; "
+                               "use the acceleration method or give a number in rad/s")
     if not (np.isfinite(window) and window > 0):
         raise InvalidParameter("window", window, "must be a positive duration in s")
     t = log.t
@@ -69,7 +76,7 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
         raise LogError("the robot never moves; friction needs motion (forceobs excite)", column="v")
     terms = MomentumTerms.compute(robot, log.q, log.v)
     dy = momentum_increments(terms, t, log.v, log.tau, None, torque_hold)  # (N-1, nv)
-    sgn = trapezoid(np.sign(log.v), h)
+    sgn = trapezoid(smooth_sign(log.v, vs), h)
     vel = trapezoid(log.v, h)
     starts, stops = edges[:-1], edges[1:]
     csum = lambda a: np.vstack([np.zeros((1, a.shape[1])), np.cumsum(a, axis=0)])  # noqa: E731
@@ -106,11 +113,12 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
         est[j, :p] = x
         se[j, :p] = np.sqrt(np.clip(np.diag(cov), 0, None))
         rms[j] = float(np.sqrt(np.mean((e / T[kj]) ** 2)))  # as a mean torque, N m
-    model = CoulombViscous(robot.dof_names, est[:, 0], est[:, 1], est[:, 2])
+    model = CoulombViscous(robot.dof_names, est[:, 0], est[:, 1], est[:, 2], velocity_scale=vs)
     vrange = np.column_stack([log.v.min(0), log.v.max(0)])
     fit = _assemble(model, ["Fc", "Fv", "F0"][:p], est[:, :p], se[:, :p], confidence,
                     int(used.sum(0).min()) - p, rms, vrange, used.sum(0))
     fit.settings = {"method": "momentum", "window": window, "offset": offset, "v_min": v_min,
                     "confidence": confidence, "torque_hold": torque_hold, "hac_lags": hac_lags,
+                    "velocity_scale": vs, "velocity_scale_source": str(velocity_scale),
                     "robot": robot.name}
     return fit
