@@ -65,6 +65,16 @@ class FrictionModel:
         """Write the model as JSON, atomically."""
         write_text_atomic(Path(path), json.dumps(self.to_dict(), indent=2) + "\n")
 
+    def static_level(self) -> np.ndarray:
+        """Half-width in N m of the friction a joint at rest may hold (the breakaway level),
+        per joint: at standstill the static friction lies anywhere in ``tau_f(0) +- level``.
+
+        The default is half the model's jump across zero velocity; models override it with
+        their Coulomb (or Stribeck static) parameter.
+        """
+        v = np.full(len(self.joint_names), 1e-3)
+        return 0.5 * np.abs(self.torque(v) - self.torque(-v))
+
 
 @dataclass
 class CoulombViscous(FrictionModel):
@@ -104,6 +114,9 @@ class CoulombViscous(FrictionModel):
         v = np.asarray(v, float)
         return self.Fc * self.sign(v) + self.Fv * v + self.F0
 
+    def static_level(self) -> np.ndarray:
+        return np.abs(self.Fc).copy()
+
     def regressor(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The columns of ``tau_f`` linear in Fc and Fv: ``(s(v), v)``, each shaped like ``v``."""
         v = np.asarray(v, float)
@@ -132,6 +145,84 @@ class CoulombViscous(FrictionModel):
         get = lambda key: [float(joints[n].get(key, 0.0)) for n in names]  # noqa: E731
         return cls(names, np.array(get("Fc")), np.array(get("Fv")), np.array(get("F0")),
                    float(data.get("velocity_scale", 0.0)))
+
+
+class Deadband(FrictionModel):
+    """A friction model that compensates nothing velocity-dependent at standstill.
+
+    Inside ``|qd_j| < deadband_j`` Coulomb friction is undefined (the joint sticks and holds any
+    torque in ``tau_f(0) +- Fc``): the torque there is the base model's ``tau_f(0)`` (its offset
+    F0), and :meth:`uncertainty` gives the ``+- level`` the residual cannot be blamed for.
+    Outside the band it is the base model. ``deadband`` in rad/s, one value or one per joint.
+    """
+
+    kind: ClassVar[str] = "deadband"
+
+    def __init__(self, base: FrictionModel, deadband: float | np.ndarray) -> None:
+        if isinstance(base, Deadband):
+            base = base.base
+        self.base = base
+        self.joint_names = list(base.joint_names)
+        band = np.asarray(deadband, float)
+        n = len(self.joint_names)
+        band = np.full(n, float(band)) if band.ndim == 0 else band.copy()
+        if band.shape != (n,) or not np.isfinite(band).all() or (band < 0).any():
+            raise InvalidParameter("deadband", deadband,
+                                   f"give one or {n} velocities >= 0 in rad/s (0 = off)")
+        self.deadband = band
+        self._rest = base.torque(np.zeros(n))
+        self._level = base.static_level()
+
+    def __repr__(self) -> str:
+        return f"Deadband({self.base!r}, deadband={self.deadband.tolist()})"
+
+    def inside(self, v: np.ndarray) -> np.ndarray:
+        """Where a joint is inside its deadband, boolean like ``v``."""
+        return np.abs(np.asarray(v, float)) < self.deadband
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, float)
+        return np.where(self.inside(v), self._rest, self.base.torque(v))
+
+    def uncertainty(self, v: np.ndarray) -> np.ndarray:
+        """``+-`` half-width in N m of the friction the model cannot know, like ``v``: the
+        static level inside the deadband, 0 outside."""
+        return np.where(self.inside(v), self._level, 0.0)
+
+    def static_level(self) -> np.ndarray:
+        return self._level.copy()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind,
+                "deadband": {n: float(b) for n, b in zip(self.joint_names, self.deadband,
+                                                         strict=True)},
+                "model": self.base.to_dict()}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], joint_names: Sequence[str] | None = None
+                  ) -> Deadband:
+        inner = data.get("model")
+        if not isinstance(inner, dict):
+            raise ForceobsError("a deadband friction file needs a 'model' table (the friction "
+                                "model outside the band)")
+        base = friction_from_dict(inner, joint_names)
+        band = data.get("deadband", 0.0)
+        if isinstance(band, dict):
+            missing = [n for n in base.joint_names if n not in band]
+            if missing:
+                raise ForceobsError(f"deadband has no entry for joints {missing}")
+            band = [float(band[n]) for n in base.joint_names]
+        return cls(base, band)
+
+
+def with_deadband(friction: FrictionModel | None, deadband: float | np.ndarray | None
+                  ) -> FrictionModel | None:
+    """``friction`` without compensation inside ``deadband`` (rad/s); unchanged for 0/None."""
+    if friction is None or deadband is None or not np.any(np.asarray(deadband, float) != 0):
+        if deadband is not None and np.any(np.asarray(deadband, float) < 0):
+            raise InvalidParameter("deadband", deadband, "must be >= 0 rad/s (0 = off)")
+        return friction
+    return Deadband(friction, deadband)
 
 
 def _per_joint(name: str, value: Any, n: int) -> np.ndarray:

@@ -109,6 +109,9 @@ class TanhFriction(PerJointModel):
         v = np.asarray(v, float)
         return self.Fc * np.tanh(v / self.vs) + self.Fv * v + self.F0
 
+    def static_level(self) -> np.ndarray:
+        return np.abs(self.Fc).copy()
+
 
 @dataclass
 class StribeckFriction(PerJointModel):
@@ -155,6 +158,9 @@ class StribeckFriction(PerJointModel):
         level = self.Fc + (self.Fs - self.Fc) * np.exp(-np.abs(v / self.vs) ** self.delta)
         return level * s + self.Fv * v + self.F0
 
+    def static_level(self) -> np.ndarray:
+        return np.maximum(np.abs(self.Fc), np.abs(self.Fs))
+
 
 @dataclass
 class GazSigmoid(PerJointModel):
@@ -184,6 +190,9 @@ class GazSigmoid(PerJointModel):
     def torque(self, v: np.ndarray) -> np.ndarray:
         v = np.asarray(v, float)
         return gaz_curve(v, self.phi1, self.phi2, self.phi3)
+
+    def static_level(self) -> np.ndarray:
+        return 0.5 * np.abs(self.phi1)   # the sigmoid's half range
 
 
 def _sigmoid(x: np.ndarray) -> np.ndarray:

@@ -20,7 +20,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("log", type=Path, help="joint log (.npz or .csv, DESIGN.md format)")
     p.add_argument("--robot", required=True, help="robot name or URDF path")
     p.add_argument("--frame", default=None, help="contact frame (default: the robot's tool frame)")
-    p.add_argument("--gain", type=float, default=1000.0, help="observer gain K in 1/s (1000)")
+    p.add_argument("--gain", default="1000", metavar="K|K1,..,Kn|auto",
+                   help="observer gain K in 1/s, one or one per joint (1000); 'auto' picks it "
+                        "per joint from the noise on a contact-free stretch (see --free)")
+    p.add_argument("--bandwidth", type=float, default=None, metavar="HZ",
+                   help="force bandwidth asked of --gain auto, Hz (10)")
+    p.add_argument("--free", default=None, metavar="START:END",
+                   help="contact-free stretch in s for --gain auto and --deadband auto "
+                        "(the first 3 s)")
+    p.add_argument("--deadband", default="0", metavar="RAD_S|auto",
+                   help="no friction compensation for joints slower than this (Coulomb friction "
+                        "is undefined at standstill; +-Fc reported per sample); 'auto' = 3x the "
+                        "velocity noise of the stretch; 0 = off (default)")
     p.add_argument("--friction", default="robot",
                    help="friction JSON or preset name; 'robot' = the robot's preset, 'none'")
     p.add_argument("--components", choices=("force", "wrench"), default="force")
@@ -36,9 +47,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..files import atomic_path
+    from ..friction import Deadband, with_deadband
     from ..log import load_log
-    from ..observers import estimate_wrench, momentum_residual
+    from ..observers import WrenchEstimator, momentum_residual
+    from ..observers.gain import DEFAULT_BANDWIDTH, choose_gain
     from ..observers.momentum import resolve_friction
+    from ..observers.uncertainty import force_bound
     from ..robot import load_robot
 
     out = Path(args.out)
@@ -48,13 +62,34 @@ def run(args: argparse.Namespace) -> int:
     frame = args.frame or robot.tool_frame
     robot.frame_id(frame)
     log = load_log(args.log, robot)
-    friction = resolve_friction(robot, args.friction)
-    residual = momentum_residual(robot, log, gain=args.gain, friction=friction,
+    free = parse_span(args.free, "--free")
+    if args.bandwidth is not None and args.gain != "auto":
+        raise InvalidParameter("--bandwidth", args.bandwidth, "is used with --gain auto only")
+    friction = with_deadband(resolve_friction(robot, args.friction),
+                             deadband_option(args.deadband, log, free, robot.nv))
+    choice = None
+    if args.gain == "auto":
+        choice = choose_gain(robot, log, bandwidth=args.bandwidth or DEFAULT_BANDWIDTH, free=free,
+                             friction=friction, frame=frame, torque_hold=args.torque_hold)
+        print(choice.summary(), file=sys.stderr)
+        gain = choice.gain
+    else:
+        gain = gain_option(args.gain, robot.nv)
+    residual = momentum_residual(robot, log, gain=gain, friction=friction,
                                  method=args.method, torque_hold=args.torque_hold)
-    est = estimate_wrench(robot, log.q, residual, frame, components=args.components,
-                          reference=args.reference, damping=args.damping)
+    estimator = WrenchEstimator(robot, frame, components=args.components,
+                                reference=args.reference, damping=args.damping)
+    est = estimator.batch(log.q, residual)
+    extra = {}
+    if isinstance(friction, Deadband):
+        band = friction.uncertainty(log.v)
+        extra = {"residual_uncertainty": band,
+                 f"{'force' if args.components == 'force' else 'wrench'}_uncertainty":
+                     force_bound(estimator, log.q, band)}
     settings = {
-        "log": str(args.log), "robot": args.robot, "frame": est.frame, "gain": args.gain,
+        "log": str(args.log), "robot": args.robot, "frame": est.frame,
+        "gain": gain.tolist() if np.ndim(gain) else float(gain),
+        "gain_auto": None if choice is None else choice.to_dict(),
         "friction": None if friction is None else friction.to_dict(),
         "components": args.components, "reference": est.reference,
         "torque_hold": args.torque_hold, "method": args.method, "damping": args.damping,
@@ -64,12 +99,18 @@ def run(args: argparse.Namespace) -> int:
         if out.suffix.lower() == ".npz":
             with open(tmp, "wb") as fh:
                 np.savez(fh, t=log.t, residual=residual, **{key: est.values},
-                         condition=est.condition, settings=np.array(json.dumps(settings)))
+                         condition=est.condition, settings=np.array(json.dumps(settings)),
+                         **extra)
         else:
             axes = ("fx", "fy", "fz", "mx", "my", "mz")[: est.values.shape[1]]
             cols = (["t"] + [f"residual_{n}" for n in robot.dof_names]
                     + [f"{key}_{a}" for a in axes] + ["condition"])
-            data = np.column_stack([log.t, residual, est.values, est.condition])
+            blocks = [log.t, residual, est.values, est.condition]
+            if extra:
+                cols += [f"residual_uncertainty_{n}" for n in robot.dof_names]
+                cols += [f"{key}_uncertainty_{a}" for a in axes]
+                blocks += list(extra.values())
+            data = np.column_stack(blocks)
             with open(tmp, "w") as fh:
                 fh.write("# settings: " + json.dumps(settings) + "\n")
                 fh.write(",".join(cols) + "\n")
@@ -77,4 +118,54 @@ def run(args: argparse.Namespace) -> int:
     worst = float(np.nanmax(est.condition)) if len(est.condition) else float("nan")
     print(f"wrote {out}: {len(log)} samples, {key} at {est.frame} ({est.reference}), "
           f"worst Jacobian condition {worst:.3g}", file=sys.stderr)
+    if extra:
+        still = friction.inside(log.v).any(axis=1)
+        print(f"standstill: {still.mean():.1%} of the samples have a joint inside the deadband "
+              f"({', '.join(f'{b:.3g}' for b in friction.deadband)} rad/s); their friction is "
+              f"reported as +-Fc in residual_uncertainty and {key}_uncertainty", file=sys.stderr)
     return 0
+
+
+def parse_span(text: str | None, option: str) -> tuple[float, float] | None:
+    """``START:END`` in s as two floats (``None`` stays ``None``)."""
+    if text is None:
+        return None
+    parts = str(text).split(":")
+    try:
+        t0, t1 = (float(x) for x in parts)
+    except ValueError:
+        raise InvalidParameter(option, text, "give START:END in seconds, e.g. 0:3") from None
+    if not t0 < t1:
+        raise InvalidParameter(option, text, "START must be before END")
+    return t0, t1
+
+
+def gain_option(text: str, nv: int) -> float | np.ndarray:
+    """``--gain``: one number or one per joint (comma separated), in 1/s."""
+    from ..observers.momentum import gains_vector
+
+    try:
+        values = [float(x) for x in str(text).split(",")]
+    except ValueError:
+        raise InvalidParameter("--gain", text, f"give K in 1/s, {nv} comma-separated values, "
+                                               "or auto") from None
+    if len(values) == 1:
+        gains_vector(values[0], nv)  # validates
+        return values[0]
+    return gains_vector(np.array(values), nv)
+
+
+def deadband_option(text: str, log, free: tuple[float, float] | None, nv: int  # noqa: ANN001
+                    ) -> np.ndarray:
+    """``--deadband``: a velocity in rad/s, or ``auto`` (3x the velocity noise per joint)."""
+    from ..observers.gain import estimate_noise
+
+    if str(text) == "auto":
+        return 3.0 * estimate_noise(log, free).sigma_v
+    try:
+        band = float(text)
+    except ValueError:
+        band = float("nan")
+    if not (np.isfinite(band) and band >= 0):
+        raise InvalidParameter("--deadband", text, "give a velocity >= 0 in rad/s or auto")
+    return np.full(nv, band)

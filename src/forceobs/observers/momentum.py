@@ -31,7 +31,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import InvalidParameter, require_finite
-from ..friction import FrictionModel, load_friction
+from ..friction import FrictionModel, load_friction, with_deadband
 
 if TYPE_CHECKING:
     from ..log import JointLog
@@ -52,7 +52,11 @@ def resolve_friction(robot: Robot, friction: FrictionSpec) -> FrictionModel | No
 
 def gains_vector(gain: float | np.ndarray, nv: int) -> np.ndarray:
     """Per-joint observer gains K in 1/s, shape (nv,); positive and finite."""
-    K = np.asarray(gain, float)
+    try:
+        K = np.asarray(gain, float)
+    except (TypeError, ValueError):
+        raise InvalidParameter("gain", gain, f"give a positive number or {nv} positive numbers "
+                                             "(1/s), or 'auto' for momentum_residual") from None
     K = np.full(nv, float(K)) if K.ndim == 0 else K.copy()
     if K.shape != (nv,) or not np.isfinite(K).all() or (K <= 0).any():
         raise InvalidParameter("gain", gain,
@@ -151,16 +155,22 @@ def filter_residual(dy: np.ndarray, h: np.ndarray, gain: np.ndarray, method: str
     return r
 
 
-def momentum_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray = 1000.0,
+def momentum_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = 1000.0,
                       friction: FrictionSpec = "robot", method: str = "exact",
-                      torque_hold: str = "zoh", terms: MomentumTerms | None = None) -> np.ndarray:
+                      torque_hold: str = "zoh", terms: MomentumTerms | None = None,
+                      deadband: float | np.ndarray = 0.0) -> np.ndarray:
     """Residual ``r (N, nv)`` in N m of the momentum observer over a whole log.
 
     Args:
         robot: The observer's model.
         log: Joint log (``t, q, v, tau``); validated against the robot.
-        gain: Observer gain K in 1/s, one value or one per joint.
+        gain: Observer gain K in 1/s, one value or one per joint, or ``"auto"``: picked from the
+            noise of the first seconds (:func:`forceobs.observers.gain.choose_gain`, 10 Hz;
+            call it yourself for another bandwidth or stretch).
         friction: ``"robot"`` (the robot's preset), ``None``, a model, a preset name or a JSON path.
+        deadband: No friction compensation for joints slower than this, rad/s (one value or
+            per joint; 0 = off): Coulomb friction is undefined at standstill
+            (:class:`~forceobs.friction.Deadband`).
         method: ``exact`` (exact first-order filter) or ``euler`` (thesis' forward Euler).
         torque_hold: ``zoh`` (``tau[k]`` held over ``[t_k, t_k+1)``) or ``linear``.
         terms: Precomputed :class:`MomentumTerms` for this log (reuse across gains).
@@ -169,9 +179,13 @@ def momentum_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray =
         The residual, an estimate of ``tau_ext`` low-passed at K; ``r[0] = 0``.
     """
     log.validate(robot)
-    K = gains_vector(gain, robot.nv)
     _check_choice("method", method, METHODS)
-    fr = resolve_friction(robot, friction)
+    fr = with_deadband(resolve_friction(robot, friction), deadband)
+    if isinstance(gain, str) and gain == "auto":
+        from .gain import choose_gain
+
+        gain = choose_gain(robot, log, friction=fr, torque_hold=torque_hold).gain
+    K = gains_vector(gain, robot.nv)
     if terms is None:
         terms = MomentumTerms.compute(robot, log.q, log.v)
     dy = momentum_increments(terms, log.t, log.v, log.tau, fr, torque_hold)
@@ -191,6 +205,7 @@ class MomentumObserver:
         friction: Friction spec as in :func:`momentum_residual`.
         method: ``exact`` or ``euler``.
         torque_hold: ``zoh`` or ``linear``.
+        deadband: No friction compensation below this velocity, rad/s (0 = off).
     """
 
     robot: Robot
@@ -198,12 +213,13 @@ class MomentumObserver:
     friction: Any = "robot"
     method: str = "exact"
     torque_hold: str = "zoh"
+    deadband: float | np.ndarray = 0.0
 
     def __post_init__(self) -> None:
         self._K = gains_vector(self.gain, self.robot.nv)
         _check_choice("method", self.method, METHODS)
         _check_choice("torque_hold", self.torque_hold, TORQUE_HOLDS)
-        self._friction = resolve_friction(self.robot, self.friction)
+        self._friction = with_deadband(resolve_friction(self.robot, self.friction), self.deadband)
         self._model = self.robot.model
         self._data = self._model.createData()
         self._nog = self._model.copy()

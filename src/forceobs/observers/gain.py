@@ -1,0 +1,264 @@
+"""Observer gain from the measured noise of a log (``--gain auto``).
+
+The residual is a first-order low-pass of ``tau_ext`` with bandwidth ``K / 2 pi`` (exact
+discretisation), so the bandwidth a user asks fixes the largest useful gain ``K_max = 2 pi f``.
+On measured signals the gain also sets how much noise reaches the residual. With white velocity
+noise ``sigma_v`` and torque noise ``sigma_tau`` per joint, a step ``h`` and ``a = exp(-K h)``,
+the recursion ``r+ = a r + (1 - a) / h (p+ - p - h tau - ...)`` gives (derivation in
+docs/observer.md)
+
+    var r_j = ((1 - a) / h)^2 * 2 / (1 + a) * sum_k <M_jk^2> sigma_v,k^2      (p = M v)
+            + (1 - a) / (1 + a) * sigma_tau,j^2
+
+which grows like ``K^2`` (velocity) and ``K`` (torque). What the model gets wrong does not
+shrink with ``K``: the residual's RMS at a low gain on a contact-free stretch is the joint's
+*model floor*. Each joint's gain is the largest ``K <= K_max`` at which the predicted noise stays
+below ``noise_share`` (one half) of ``max(floor_j, sigma_tau,j)``: noise then adds at most 12 %
+to what is there anyway. A noise-free log gets ``K_max`` on every joint.
+
+The noise is measured on the stretch as the residual of a local cubic fit (Savitzky-Golay, 11
+samples), divided by ``1 - S_ii`` (the fit's leverage) so that it estimates the white part of
+the noise; coloured noise or a signal rougher than a cubic over 11 samples is not separated.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import InvalidParameter, LogError
+
+if TYPE_CHECKING:
+    from ..log import JointLog
+    from ..robot import Robot
+
+#: Default force bandwidth of ``--gain auto`` in Hz (K = 62.8 1/s).
+DEFAULT_BANDWIDTH = 10.0
+#: Default contact-free stretch: the first seconds of the log.
+FIRST_SECONDS = 3.0
+#: Share of the model floor (or of the torque noise) the residual noise may take.
+NOISE_SHARE = 0.5
+#: Samples of the local cubic fit of the noise estimate.
+NOISE_WINDOW = 11
+MIN_STRETCH = 3 * NOISE_WINDOW
+
+
+@dataclass
+class NoiseEstimate:
+    """White noise of the measured signals on a stretch of a log.
+
+    Attributes:
+        sigma_v: Velocity noise per joint, rad/s, (nv,).
+        sigma_tau: Torque noise per joint, N m, (nv,).
+        dt: Median sample step in s.
+        span: First and last time of the stretch, s.
+        samples: Samples of the stretch.
+    """
+
+    sigma_v: np.ndarray
+    sigma_tau: np.ndarray
+    dt: float
+    span: tuple[float, float]
+    samples: int
+
+
+def stretch_indices(log: JointLog, free: tuple[float, float] | None = None) -> slice:
+    """The contact-free stretch ``[t0, t1]`` s of ``log`` (default: the first
+    :data:`FIRST_SECONDS`) as a slice of samples.
+
+    Raises:
+        InvalidParameter: ``free`` is not ``t0 < t1`` inside the log, or holds too few samples.
+    """
+    t = log.t
+    if free is None:
+        t0, t1 = float(t[0]), float(t[0]) + FIRST_SECONDS
+    else:
+        t0, t1 = (float(x) for x in free)
+        if not (math.isfinite(t0) and math.isfinite(t1) and t0 < t1):
+            raise InvalidParameter("free", free, "give START:END in s with START < END")
+    i0, i1 = int(np.searchsorted(t, t0, "left")), int(np.searchsorted(t, t1, "right"))
+    if i1 - i0 < MIN_STRETCH:
+        raise InvalidParameter(
+            "free", f"{t0:g}:{t1:g}",
+            f"holds {i1 - i0} samples of the log ({t[0]:g}..{t[-1]:g} s); the noise estimate "
+            f"needs at least {MIN_STRETCH}: give a longer contact-free stretch")
+    return slice(i0, i1)
+
+
+def estimate_noise(log: JointLog, free: tuple[float, float] | None = None) -> NoiseEstimate:
+    """Velocity and torque white noise per joint on the stretch ``free`` (s) of ``log``."""
+    from scipy.signal import savgol_coeffs, savgol_filter
+
+    sl = stretch_indices(log, free)
+    t = log.t[sl]
+    leverage = float(savgol_coeffs(NOISE_WINDOW, 3)[NOISE_WINDOW // 2])
+    inner = slice(NOISE_WINDOW // 2, len(t) - NOISE_WINDOW // 2)
+
+    def sigma(x: np.ndarray) -> np.ndarray:
+        e = (x - savgol_filter(x, NOISE_WINDOW, 3, axis=0, mode="interp"))[inner]
+        return np.sqrt(np.mean(e ** 2, axis=0) / (1.0 - leverage))
+
+    return NoiseEstimate(sigma(log.v[sl]), sigma(log.tau[sl]), float(np.median(np.diff(t))),
+                         (float(t[0]), float(t[-1])), len(t))
+
+
+def predicted_noise(noise: NoiseEstimate, m2: np.ndarray, gain: np.ndarray) -> np.ndarray:
+    """Predicted residual noise (nv,) in N m at gains ``gain`` (nv,) (module docstring).
+
+    ``m2`` is the mean of ``M_jk^2`` over the stretch, (nv, nv).
+    """
+    K = np.asarray(gain, float)
+    h = noise.dt
+    a = np.exp(-K * h)
+    var_v = ((1 - a) / h) ** 2 * 2 / (1 + a) * (m2 @ noise.sigma_v ** 2)
+    var_tau = (1 - a) / (1 + a) * noise.sigma_tau ** 2
+    return np.sqrt(var_v + var_tau)
+
+
+@dataclass
+class GainChoice:
+    """The gains ``--gain auto`` picked, and why.
+
+    Attributes:
+        gain: K per joint, 1/s, (nv,).
+        requested_hz: The bandwidth asked, Hz.
+        noise: The measured noise.
+        floor: Residual RMS per joint at a tenth of the asked gain (the model floor), N m.
+        predicted: Predicted residual noise per joint at :attr:`gain`, N m.
+        ghost: Measured ghost force (RMS |f|, Jacobian condition < 20) on the stretch at
+            :attr:`gain`, N.
+        ghost_requested: The same at ``2 pi requested_hz`` on every joint, N.
+        ghost_noise: RMS force of the predicted residual noise at :attr:`gain`, N.
+        frame: Frame of the ghost figures.
+        joint_names: Joint names.
+    """
+
+    gain: np.ndarray
+    requested_hz: float
+    noise: NoiseEstimate
+    floor: np.ndarray
+    predicted: np.ndarray
+    ghost: float
+    ghost_requested: float
+    ghost_noise: float
+    frame: str
+    joint_names: list[str] = field(default_factory=list)
+
+    @property
+    def bandwidth_hz(self) -> np.ndarray:
+        """Residual bandwidth per joint, Hz."""
+        return self.gain / (2 * np.pi)
+
+    def summary(self) -> str:
+        """Plain-text report: one row per joint and the expected ghost force."""
+        n = self.noise
+        k_req = 2 * np.pi * self.requested_hz
+        rows = [f"gain auto on {n.span[0]:.3g}..{n.span[1]:.3g} s ({n.samples} samples, step "
+                f"{n.dt * 1e3:.3g} ms), asked {self.requested_hz:.3g} Hz (K = {k_req:.3g} 1/s)",
+                f"{'joint':<22}{'sigma_v rad/s':>14}{'sigma_tau N m':>15}{'floor N m':>11}"
+                f"{'K 1/s':>9}{'f Hz':>7}{'noise N m':>11}"]
+        for j, name in enumerate(self.joint_names):
+            rows.append(f"{name:<22}{n.sigma_v[j]:>14.3g}{n.sigma_tau[j]:>15.3g}"
+                        f"{self.floor[j]:>11.3g}{self.gain[j]:>9.3g}{self.bandwidth_hz[j]:>7.3g}"
+                        f"{self.predicted[j]:>11.3g}")
+        rows.append(f"expected ghost force at {self.frame}: {self.ghost:.3g} N RMS on the stretch "
+                    f"(noise {self.ghost_noise:.3g} N); {self.ghost_requested:.3g} N at "
+                    f"K = {k_req:.3g} on every joint")
+        return "\n".join(rows)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready record (for the settings of an estimate)."""
+        return {"gain": self.gain.tolist(), "requested_hz": self.requested_hz,
+                "span": list(self.noise.span), "sigma_v": self.noise.sigma_v.tolist(),
+                "sigma_tau": self.noise.sigma_tau.tolist(), "floor": self.floor.tolist(),
+                "predicted_noise": self.predicted.tolist(), "ghost": self.ghost,
+                "ghost_requested": self.ghost_requested, "ghost_noise": self.ghost_noise,
+                "frame": self.frame}
+
+
+def _largest_gain(noise: NoiseEstimate, m2: np.ndarray, budget: np.ndarray, k_max: float
+                  ) -> np.ndarray:
+    """Per joint, the largest K <= k_max whose predicted noise is within ``budget``."""
+    grid = np.geomspace(k_max * 1e-3, k_max, 301)
+    pred = np.array([predicted_noise(noise, m2, np.full(len(budget), k)) for k in grid])
+    out = np.empty(len(budget))
+    for j in range(len(budget)):
+        ok = np.flatnonzero(pred[:, j] <= budget[j])
+        out[j] = grid[ok[-1]] if ok.size else grid[0]
+    return out
+
+
+def choose_gain(robot: Robot, log: JointLog, *, bandwidth: float = DEFAULT_BANDWIDTH,
+                free: tuple[float, float] | None = None, friction: Any = "robot",
+                frame: str | None = None, torque_hold: str = "zoh",
+                noise_share: float = NOISE_SHARE) -> GainChoice:
+    """Pick the observer gain per joint from the noise of a contact-free stretch of ``log``.
+
+    Args:
+        robot: The observer's model.
+        log: The log (the stretch must be free of contact; samples flagged in ``log.contact``
+            are left out of the floor and ghost figures).
+        bandwidth: Force bandwidth asked, Hz (the largest gain is ``2 pi bandwidth``).
+        free: Contact-free stretch ``(t0, t1)`` in s; default the first :data:`FIRST_SECONDS`.
+        friction: Friction the observer compensates (as in ``momentum_residual``).
+        frame: Frame of the ghost force (default: the tool frame).
+        torque_hold: ``zoh`` or ``linear``.
+        noise_share: Share of ``max(floor, sigma_tau)`` the residual noise may take.
+
+    Raises:
+        InvalidParameter: Bandwidth not positive or above a quarter of the sample rate, or a
+            stretch too short.
+    """
+    from .momentum import (
+        MomentumTerms,
+        filter_residual,
+        momentum_increments,
+        resolve_friction,
+    )
+    from .uncertainty import force_noise_rms, ghost_force
+    from .wrench import WrenchEstimator
+
+    log.validate(robot)
+    noise = estimate_noise(log, free)
+    h_max = 0.25 / noise.dt
+    if not (math.isfinite(bandwidth) and 0 < bandwidth < h_max):
+        raise InvalidParameter("bandwidth", bandwidth,
+                               f"give a bandwidth in Hz between 0 and {h_max:.3g} (a quarter of "
+                               f"the {1 / noise.dt:.3g} Hz sample rate)")
+    if not (math.isfinite(noise_share) and noise_share > 0):
+        raise InvalidParameter("noise_share", noise_share, "must be > 0 (0.5 by default)")
+    if not (np.isfinite(noise.sigma_v).all() and np.isfinite(noise.sigma_tau).all()):
+        raise LogError("the noise estimate is not finite on the stretch", column="v")
+    sl = stretch_indices(log, free)
+    t, q, v, tau = log.t[sl], log.q[sl], log.v[sl], log.tau[sl]
+    fr = resolve_friction(robot, friction)
+    terms = MomentumTerms.compute(robot, q, v)
+    dy = momentum_increments(terms, t, v, tau, fr, torque_hold)
+    h = np.diff(t)
+    k_max = 2 * np.pi * bandwidth
+    k_low = 0.1 * k_max
+    # skip the start-up of the low-gain residual (seeded at zero): 3 time constants, or half
+    settle = min(3.0 / k_low, 0.5 * (t[-1] - t[0]))
+    use = t >= t[0] + settle
+    if log.contact is not None:
+        use &= ~log.contact[sl]
+    if use.sum() < 2:
+        raise InvalidParameter("free", free, "the stretch has no contact-free samples")
+    r_low = filter_residual(dy, h, np.full(robot.nv, k_low))
+    floor = np.sqrt(np.mean(r_low[use] ** 2, axis=0))
+    sub = np.linspace(0, len(q) - 1, min(len(q), 200)).astype(int)
+    m2 = np.mean(robot.dynamics.mass_matrix_batch(q[sub]) ** 2, axis=0)
+    budget = noise_share * np.maximum(floor, noise.sigma_tau)
+    K = _largest_gain(noise, m2, budget, k_max)
+    est = WrenchEstimator(robot, frame)
+    r = filter_residual(dy, h, K)
+    ghost = ghost_force(est.batch(q, r), use)
+    r_req = filter_residual(dy, h, np.full(robot.nv, k_max))
+    ghost_req = ghost_force(est.batch(q, r_req), use)
+    pred = predicted_noise(noise, m2, K)
+    noise_f = force_noise_rms(est, q[use], pred)
+    return GainChoice(K, float(bandwidth), noise, floor, pred, ghost, ghost_req,
+                      float(np.sqrt(np.mean(noise_f ** 2))), est.frame, list(robot.dof_names))
