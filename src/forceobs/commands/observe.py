@@ -157,11 +157,11 @@ def gain_option(text: str, nv: int) -> float | np.ndarray:
 
 def deadband_option(text: str, log, free: tuple[float, float] | None, nv: int  # noqa: ANN001
                     ) -> np.ndarray:
-    """``--deadband``: a velocity in rad/s, or ``auto`` (3x the velocity noise per joint)."""
+    """``--deadband``: a velocity in rad/s, or ``auto`` (5x the velocity noise per joint)."""
     from ..observers.gain import estimate_noise
 
     if str(text) == "auto":
-        return 3.0 * estimate_noise(log, free).sigma_v
+        return 5.0 * estimate_noise(log, free).sigma_v
     try:
         band = float(text)
     except ValueError:
