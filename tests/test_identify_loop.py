@@ -61,3 +61,18 @@ def test_bad_velocity_scale_is_a_user_error(loop, capsys):
                "-1", "--out", str(loop / "x.json")])
     assert rc == 2 and "velocity_scale" in capsys.readouterr().err
     assert not (loop / "x.json").exists()
+
+
+def test_friction_level_is_pinned_down_where_fc_and_fv_trade_off(loop):
+    from forceobs import load_log, load_robot
+    from forceobs.identification.friction_id import identify_friction
+
+    robot = load_robot("ulna7")
+    fit = identify_friction(robot, load_log(loop / "free.npz", robot))
+    # true friction: Fc = Fv = 3 with tanh(qd / 0.01): level = mean(3 |tanh| + 3 |qd|)
+    assert np.allclose(fit.level, 3.0 + 3.0 * fit.level_velocity, rtol=5e-3)
+    assert (fit.correlation < -0.9).all()
+    rel_level = fit.level_stderr / fit.level
+    rel_fc = fit.stderr["Fc"] / fit.params["Fc"]
+    assert (rel_level < 0.5 * rel_fc).all()
+    assert "corr(Fc, Fv)" in fit.table()

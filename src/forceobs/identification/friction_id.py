@@ -82,6 +82,15 @@ class FrictionFit:
         samples: Samples used per joint, (nv,).
         inertia: Base parameters when identified together with friction, else ``None``.
         settings: The options of the fit.
+        level: Mean friction magnitude over the excited velocity range per joint, N m:
+            ``mean |tau_f(qd) - tau_f(0)|`` over the samples used. The data pin this down far
+            better than Fc and Fv apart, which trade off against each other (see
+            :attr:`correlation`).
+        level_stderr: Its standard error (NaN for the nonlinear shapes), N m.
+        level_velocity: Mean ``|qd|`` of the samples used per joint, rad/s.
+        correlation: Correlation of the Fc and Fv estimates per joint (NaN when not linear):
+            close to -1 means the interval of each alone says little about how another method,
+            weighting the velocities differently, will split the same level.
     """
 
     model: FrictionModel
@@ -95,6 +104,49 @@ class FrictionFit:
     samples: np.ndarray
     inertia: InertiaFit | None = None
     settings: dict[str, Any] = field(default_factory=dict)
+    level: np.ndarray | None = None
+    level_stderr: np.ndarray | None = None
+    level_velocity: np.ndarray | None = None
+    correlation: np.ndarray | None = None
+
+    def set_level(self, v: np.ndarray, mask: np.ndarray,
+                  covariances: list[np.ndarray] | None = None) -> None:
+        """Fill :attr:`level` (and, from the per-joint covariances of a linear Fc, Fv (, F0)
+        fit, :attr:`level_stderr` and :attr:`correlation`) from the samples ``v[mask]``."""
+        nv = len(self.joint_names)
+        rest = self.model.torque(np.zeros(nv))
+        tf = self.model.torque(v)
+        self.level = np.array([np.mean(np.abs(tf[m, j] - rest[j])) if m.any() else np.nan
+                               for j, m in enumerate(mask.T)])
+        self.level_velocity = np.array([np.mean(np.abs(v[m, j])) if m.any() else np.nan
+                                        for j, m in enumerate(mask.T)])
+        self.level_stderr = np.full(nv, np.nan)
+        self.correlation = np.full(nv, np.nan)
+        if covariances is None or not isinstance(self.model, CoulombViscous):
+            return
+        for j, cov in enumerate(covariances):
+            m = mask[:, j]
+            g = np.zeros(len(cov))
+            g[0] = np.mean(np.abs(self.model.sign(v[m, j])))
+            g[1] = self.level_velocity[j]
+            self.level_stderr[j] = float(np.sqrt(max(g @ cov @ g, 0.0)))
+            d = np.sqrt(cov[0, 0] * cov[1, 1])
+            self.correlation[j] = float(cov[0, 1] / d) if d > 0 else np.nan
+
+    def level_table(self) -> str:
+        """The friction level per joint beside Fc, Fv and their correlation (plain text)."""
+        if self.level is None:
+            return ""
+        pct = int(round(100 * self.confidence))
+        k = t_quantile(self.confidence, int(np.min(self.samples)) - len(self.params))
+        rows = [f"{'joint':<22}{f'level N m [{pct}% CI]':<30}{'at mean |v| rad/s':>18}"
+                f"{'corr(Fc, Fv)':>14}"]
+        for j, jn in enumerate(self.joint_names):
+            lv, se = self.level[j], self.level_stderr[j]
+            ci = f"[{lv - k * se:.4g}, {lv + k * se:.4g}]" if np.isfinite(se) else ""
+            rows.append(f"{jn:<22}{f'{lv:.4g}  {ci}':<30}{self.level_velocity[j]:>18.3g}"
+                        f"{self.correlation[j]:>14.3f}")
+        return "\n".join(rows)
 
     @property
     def joint_names(self) -> list[str]:
@@ -118,6 +170,10 @@ class FrictionFit:
         units = {"Fc": "N m", "Fv": "N m s/rad", "F0": "N m", "Fs": "N m", "vs": "rad/s",
                  "phi1": "N m", "phi2": "s/rad", "phi3": "rad/s"}
         rows.append("units: " + ", ".join(f"{p} {units.get(p, '')}" for p in names))
+        if self.level is not None:
+            rows.append("friction level over the excited velocities (what the data pin down; "
+                        "Fc and Fv trade off):")
+            rows.append(self.level_table())
         vs = getattr(self.model, "velocity_scale", None)
         if isinstance(self.model, CoulombViscous) and vs is not None:
             how = {"fit": "fitted"}.get(str(self.settings.get("velocity_scale")), "given")
@@ -141,6 +197,10 @@ class FrictionFit:
                 **{f"{p}_ci": [float(self.ci_low[p][j]), float(self.ci_high[p][j])]
                    for p in self.params},
                 "residual_rms": float(self.residual_rms[j]),
+                **({} if self.level is None else {
+                    "level": float(self.level[j]), "level_stderr": float(self.level_stderr[j]),
+                    "level_velocity": float(self.level_velocity[j]),
+                    "corr_Fc_Fv": float(self.correlation[j])}),
                 "velocity_range": [float(x) for x in self.velocity_range[j]],
                 "samples": int(self.samples[j]),
             } for j, jn in enumerate(self.joint_names)},
@@ -363,6 +423,8 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
             fit.stderr[name] = se[:, i].copy()
             fit.ci_low[name] = fit.params[name] - k * se[:, i]
             fit.ci_high[name] = fit.params[name] + k * se[:, i]
+    if fit.level is None:
+        fit.set_level(v, mask)
     fit.inertia = inertia
     fit.settings = settings
     return fit
@@ -448,6 +510,7 @@ def _fit_linear(robot: Robot, v: np.ndarray, y: np.ndarray, mask: np.ndarray, of
     est = np.zeros((nv, 3))
     se = np.zeros((nv, 3))
     rms = np.zeros(nv)
+    covs = []
     for j in range(nv):
         m = mask[:, j]
         A = _coulomb_columns(v[:, j], offset, velocity_scale)
@@ -459,14 +522,17 @@ def _fit_linear(robot: Robot, v: np.ndarray, y: np.ndarray, mask: np.ndarray, of
         cov = hac_covariance([(A, e)], lags)
         dof = int(m.sum()) - p
         cov *= m.sum() / max(dof, 1)
+        covs.append(cov)
         est[j, :p] = x
         se[j, :p] = np.sqrt(np.clip(np.diag(cov), 0, None))
         rms[j] = float(np.sqrt(np.mean(e[m] ** 2)))
     names = ["Fc", "Fv", "F0"][:p]
     model = CoulombViscous(robot.dof_names, est[:, 0], est[:, 1], est[:, 2],
                            velocity_scale=velocity_scale)
-    return _assemble(model, names, est, se, confidence, int(mask.sum(0).min()) - p, rms,
-                     _velocity_range(v, mask), mask.sum(0))
+    fit = _assemble(model, names, est, se, confidence, int(mask.sum(0).min()) - p, rms,
+                    _velocity_range(v, mask), mask.sum(0))
+    fit.set_level(v, mask, covs)
+    return fit
 
 
 def _assemble(model: FrictionModel, names: list[str], est: np.ndarray, se: np.ndarray,

@@ -94,6 +94,7 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
     est = np.zeros((nv, 3))
     se = np.zeros((nv, 3))
     rms = np.zeros(nv)
+    covs = []
     slow = np.abs(log.v) <= v_min
     c_slow = np.vstack([np.zeros((1, nv), int), np.cumsum(slow, axis=0)])
     moving = (c_slow[stops + 1] - c_slow[starts]) == 0  # (W, nv)
@@ -110,6 +111,7 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
         x = lsq_linear(A, b, bounds=(lb, np.inf), method="bvls").x
         e = b - A @ x
         cov = hac_covariance([(A, e)], hac_lags) * len(b) / max(len(b) - p, 1)
+        covs.append(cov)
         est[j, :p] = x
         se[j, :p] = np.sqrt(np.clip(np.diag(cov), 0, None))
         rms[j] = float(np.sqrt(np.mean((e / T[kj]) ** 2)))  # as a mean torque, N m
@@ -117,6 +119,12 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
     vrange = np.column_stack([log.v.min(0), log.v.max(0)])
     fit = _assemble(model, ["Fc", "Fv", "F0"][:p], est[:, :p], se[:, :p], confidence,
                     int(used.sum(0).min()) - p, rms, vrange, used.sum(0))
+    # the level of the samples in the windows used (the window sums weight them equally)
+    in_used = np.zeros((len(t), nv), bool)
+    for j in range(nv):
+        for a, b in zip(starts[used[:, j]], stops[used[:, j]], strict=True):
+            in_used[a:b + 1, j] = True
+    fit.set_level(log.v, in_used, covs)
     fit.settings = {"method": "momentum", "window": window, "offset": offset, "v_min": v_min,
                     "confidence": confidence, "torque_hold": torque_hold, "hac_lags": hac_lags,
                     "velocity_scale": vs, "velocity_scale_source": str(velocity_scale),
