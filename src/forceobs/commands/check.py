@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from .logopts import LOG_HELP, add_log_options
+from .robot_options import add_robot_options, robot_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "at the chosen gain, and the suggested gain. One line per check; exit "
                     "status 0 when nothing is wrong, 1 when something is, 2 on a usage error.")
     p.add_argument("log", type=Path, help=LOG_HELP)
-    p.add_argument("--robot", required=True, help="robot name or URDF path")
+    add_robot_options(p)
     p.add_argument("--frame", default=None, help="frame of the ghost force (the tool frame)")
     p.add_argument("--gain", default="auto", metavar="K|K1,..,Kn|auto",
                    help="the gain the estimate will use ('auto': the suggested one)")
@@ -41,10 +42,9 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import ForceobsError, InvalidParameter, LogError
     from ..log import load_log
     from ..observers.preflight import MAX_GHOST, Finding, preflight
-    from ..robot import load_robot
     from .observe import deadband_option, gain_option, parse_span
 
-    robot = load_robot(args.robot)
+    robot = robot_from_args(args)
     frame = args.frame or robot.tool_frame
     robot.frame_id(frame)
     free = parse_span(args.free, "--free")

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..errors import InvalidParameter
 from .logopts import LOG_HELP, add_log_options, read_log
+from .robot_options import add_robot_options, robot_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -17,7 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "for Coulomb, viscous and offset friction per joint, with 95% intervals. "
                     "OUT loads straight into `forceobs observe --friction OUT`.")
     p.add_argument("log", type=Path, help="contact-free " + LOG_HELP)
-    p.add_argument("--robot", required=True, help="robot name or URDF path")
+    add_robot_options(p)
     p.add_argument("--model", choices=("coulomb-viscous", "tanh", "stribeck", "gaz"),
                    default="coulomb-viscous",
                    help="friction shape (the nonlinear ones are fitted with CasADi/IPOPT)")
@@ -25,7 +26,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="regress on smoothed accelerations, or on momentum over windows "
                         "(acceleration-free, coulomb-viscous only)")
     p.add_argument("--with-inertia", action="store_true",
-                   help="identify the rigid-body base parameters too (URDF inertias not trusted)")
+                   help="identify the rigid-body base parameters too (URDF inertias not "
+                        "trusted) and write a robot description with them and this friction")
+    p.add_argument("--description", type=Path, default=None, metavar="ROBOT.toml",
+                   help="with --with-inertia: the robot description to write (default: OUT "
+                        "with .toml); load it with --robot ROBOT.toml in observe, sweep, "
+                        "simulate")
     p.add_argument("--no-offset", action="store_true", help="no constant torque offset F0")
     p.add_argument("--v-min", type=float, default=None,
                    help="leave out samples slower than this, rad/s (0.05; 0 for tanh/gaz)")
@@ -47,11 +53,17 @@ def run(args: argparse.Namespace) -> int:
     from ..identification.differentiate import Differentiator
     from ..identification.friction_id import identify_friction
     from ..identification.momentum_id import identify_friction_momentum
-    from ..robot import load_robot
-
     if args.out.suffix.lower() != ".json":
         raise InvalidParameter("--out", str(args.out), "use a .json file name")
-    robot = load_robot(args.robot)
+    description = None
+    if args.with_inertia:
+        description = args.description or args.out.with_suffix(".toml")
+        if description.suffix.lower() != ".toml":
+            raise InvalidParameter("--description", str(description), "use a .toml file name")
+    elif args.description is not None:
+        raise InvalidParameter("--description", str(args.description),
+                               "needs --with-inertia (only then are inertias identified)")
+    robot = robot_from_args(args)
     log = read_log(args, args.log, robot)
     if args.method == "momentum":
         if args.model != "coulomb-viscous" or args.with_inertia:
@@ -69,8 +81,23 @@ def run(args: argparse.Namespace) -> int:
                                 torque_hold=args.torque_hold, velocity_scale=args.velocity_scale)
     fit.settings["log"] = str(args.log)
     fit.settings["log_source"] = log.source
+    desc = None
+    if description is not None and fit.inertia is not None:
+        from ..robot import description_from_parameters
+
+        desc = description_from_parameters(
+            robot, fit.inertia.full_parameters(robot), friction=args.out.resolve(),
+            name=description.stem,
+            source=f"forceobs identify --with-inertia on {args.log} (robot {args.robot}): "
+                   f"{fit.inertia.rank} base parameters and the friction of {args.out.name}")
     fit.save(args.out)
+    if desc is not None:
+        desc.save(description)
     print(fit.table())
-    print(f"wrote {args.out} (use: forceobs observe LOG --robot {args.robot} "
-          f"--friction {args.out})", file=sys.stderr)
+    if desc is not None:
+        print(f"wrote {args.out} and {description} (identified inertia with this friction; "
+              f"use: forceobs observe LOG --robot {description})", file=sys.stderr)
+    else:
+        print(f"wrote {args.out} (use: forceobs observe LOG --robot {args.robot} "
+              f"--friction {args.out})", file=sys.stderr)
     return 0

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..errors import InvalidParameter
 from .logopts import LOG_HELP, add_log_options, read_log
+from .robot_options import add_robot_options, robot_from_args, robot_reference
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,7 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Momentum residual observer over LOG (.npz or .csv); writes t, residual, "
                     "force or wrench, condition and the settings to OUT (.npz or .csv).")
     p.add_argument("log", type=Path, help=LOG_HELP)
-    p.add_argument("--robot", required=True, help="robot name or URDF path")
+    add_robot_options(p)
     p.add_argument("--frame", default=None, help="contact frame (default: the robot's tool frame)")
     p.add_argument("--gain", default="1000", metavar="K|K1,..,Kn|auto",
                    help="observer gain K in 1/s, one or one per joint (1000); 'auto' picks it "
@@ -54,12 +55,11 @@ def run(args: argparse.Namespace) -> int:
     from ..observers.gain import DEFAULT_BANDWIDTH, choose_gain
     from ..observers.momentum import resolve_friction
     from ..observers.uncertainty import force_bound
-    from ..robot import load_robot
 
     out = Path(args.out)
     if out.suffix.lower() not in (".npz", ".csv"):
         raise InvalidParameter("--out", str(out), "use a .npz or .csv file name")
-    robot = load_robot(args.robot)
+    robot = robot_from_args(args)
     frame = args.frame or robot.tool_frame
     robot.frame_id(frame)
     log = read_log(args, args.log, robot)
@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
                  f"{'force' if args.components == 'force' else 'wrench'}_uncertainty":
                      force_bound(estimator, log.q, band)}
     settings = {
-        "log": str(args.log), "robot": args.robot, "frame": est.frame,
+        "log": str(args.log), "robot": robot_reference(args, robot), "frame": est.frame,
         "gain": gain.tolist() if np.ndim(gain) else float(gain),
         "gain_auto": None if choice is None else choice.to_dict(),
         "friction": None if friction is None else friction.to_dict(),

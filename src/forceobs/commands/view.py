@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from .logopts import LOG_HELP, add_log_options, read_log
+from .robot_options import add_robot_options, robot_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -19,8 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("log", type=Path, metavar="RUN", help=LOG_HELP)
     p.add_argument("--estimate", type=Path, default=None, metavar="EST",
                    help="output of `forceobs observe` (.npz) to draw beside the truth")
-    p.add_argument("--robot", default=None,
-                   help="robot name or URDF path (default: the log's settings['robot'])")
+    add_robot_options(p, required=False, help_suffix=" (default: the log's settings['robot'])")
     p.add_argument("--frame", default=None, help="contact frame (default: the log's frame)")
     p.add_argument("--html", type=Path, default=None, metavar="OUT.html",
                    help="write a self-contained animated page and exit (no server)")
@@ -41,7 +41,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import InvalidParameter
-    from ..robot import load_robot
     from ..viz import View
 
     if args.html is not None and (args.zmq_url or args.port is not None):
@@ -54,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     if not name:
         raise InvalidParameter("--robot", None, f"{args.log} names no robot in its settings; "
                                                 "pass --robot NAME or a URDF path")
-    robot = load_robot(str(name))
+    robot = robot_from_args(args, str(name))
     log = log.for_robot(robot)
     serve = args.html is None and args.zmq_url is None
     view = View(robot, serve=serve, zmq_url=args.zmq_url, port=args.port)
