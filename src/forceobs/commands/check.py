@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--bandwidth", type=float, default=None, metavar="HZ",
                    help="bandwidth of the suggested gain, Hz (10)")
     p.add_argument("--free", default=None, metavar="START:END",
-                   help="contact-free stretch in s (the first 3 s)")
+                   help="contact-free stretch in s from the log's first sample (the first 3 s)")
     p.add_argument("--friction", default="robot",
                    help="friction JSON or preset name; 'robot' = the robot's preset, 'none'")
     p.add_argument("--deadband", default="0", metavar="RAD_S|auto",

@@ -28,8 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--bandwidth", type=float, default=None, metavar="HZ",
                    help="force bandwidth asked of --gain auto, Hz (10)")
     p.add_argument("--free", default=None, metavar="START:END",
-                   help="contact-free stretch in s for --gain auto and --deadband auto "
-                        "(the first 3 s)")
+                   help="contact-free stretch for --gain auto and --deadband auto, in s from "
+                        "the log's first sample (the first 3 s)")
     p.add_argument("--deadband", default="0", metavar="RAD_S|auto",
                    help="no friction compensation for joints slower than this (Coulomb friction "
                         "is undefined at standstill; +-Fc reported per sample); 'auto' = 5x the "

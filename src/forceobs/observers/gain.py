@@ -54,7 +54,7 @@ class NoiseEstimate:
         sigma_v: Velocity noise per joint, rad/s, (nv,).
         sigma_tau: Torque noise per joint, N m, (nv,).
         dt: Median sample step in s.
-        span: First and last time of the stretch, s.
+        span: First and last time of the stretch, s from the log's first sample.
         samples: Samples of the stretch.
     """
 
@@ -66,15 +66,15 @@ class NoiseEstimate:
 
 
 def stretch_indices(log: JointLog, free: tuple[float, float] | None = None) -> slice:
-    """The contact-free stretch ``[t0, t1]`` s of ``log`` (default: the first
-    :data:`FIRST_SECONDS`) as a slice of samples.
+    """The contact-free stretch ``[t0, t1]`` of ``log`` as a slice of samples; times in s from
+    the log's first sample (default: the first :data:`FIRST_SECONDS`).
 
     Raises:
         InvalidParameter: ``free`` is not ``t0 < t1`` inside the log, or holds too few samples.
     """
-    t = log.t
+    t = log.t - log.t[0]
     if free is None:
-        t0, t1 = float(t[0]), float(t[0]) + FIRST_SECONDS
+        t0, t1 = 0.0, FIRST_SECONDS
     else:
         t0, t1 = (float(x) for x in free)
         if not (math.isfinite(t0) and math.isfinite(t1) and t0 < t1):
@@ -83,8 +83,8 @@ def stretch_indices(log: JointLog, free: tuple[float, float] | None = None) -> s
     if i1 - i0 < MIN_STRETCH:
         raise InvalidParameter(
             "free", f"{t0:g}:{t1:g}",
-            f"holds {i1 - i0} samples of the log ({t[0]:g}..{t[-1]:g} s); the noise estimate "
-            f"needs at least {MIN_STRETCH}: give a longer contact-free stretch")
+            f"holds {i1 - i0} samples of the log (0..{t[-1]:.4g} s from its first sample); the "
+            f"noise estimate needs at least {MIN_STRETCH}: give a longer contact-free stretch")
     return slice(i0, i1)
 
 
@@ -102,7 +102,7 @@ def estimate_noise(log: JointLog, free: tuple[float, float] | None = None) -> No
         return np.sqrt(np.mean(e ** 2, axis=0) / (1.0 - leverage))
 
     return NoiseEstimate(sigma(log.v[sl]), sigma(log.tau[sl]), float(np.median(np.diff(t))),
-                         (float(t[0]), float(t[-1])), len(t))
+                         (float(t[0] - log.t[0]), float(t[-1] - log.t[0])), len(t))
 
 
 def predicted_noise(noise: NoiseEstimate, m2: np.ndarray, gain: np.ndarray) -> np.ndarray:
@@ -156,7 +156,7 @@ class GainChoice:
         """Plain-text report: one row per joint and the expected ghost force."""
         n = self.noise
         k_req = 2 * np.pi * self.requested_hz
-        rows = [f"gain auto on {n.span[0]:.3g}..{n.span[1]:.3g} s ({n.samples} samples, step "
+        rows = [f"gain auto on {n.span[0]:.4g}..{n.span[1]:.4g} s ({n.samples} samples, step "
                 f"{n.dt * 1e3:.3g} ms), asked {self.requested_hz:.3g} Hz (K = {k_req:.3g} 1/s)",
                 f"{'joint':<22}{'sigma_v rad/s':>14}{'sigma_tau N m':>15}{'floor N m':>11}"
                 f"{'K 1/s':>9}{'f Hz':>7}{'noise N m':>11}"]
@@ -202,7 +202,8 @@ def choose_gain(robot: Robot, log: JointLog, *, bandwidth: float = DEFAULT_BANDW
         log: The log (the stretch must be free of contact; samples flagged in ``log.contact``
             are left out of the floor and ghost figures).
         bandwidth: Force bandwidth asked, Hz (the largest gain is ``2 pi bandwidth``).
-        free: Contact-free stretch ``(t0, t1)`` in s; default the first :data:`FIRST_SECONDS`.
+        free: Contact-free stretch ``(t0, t1)`` in s from the log's first sample; default the
+            first :data:`FIRST_SECONDS`.
         friction: Friction the observer compensates (as in ``momentum_residual``).
         frame: Frame of the ghost force (default: the tool frame).
         torque_hold: ``zoh`` or ``linear``.

@@ -36,6 +36,10 @@ MAX_GHOST = 5.0
 FROZEN_RUN = 50
 #: A run at a channel's extreme this long is saturation.
 SATURATED_RUN = 5
+#: Distinct values a channel needs before a run at its extreme can be told from quantisation.
+MIN_LEVELS = 20
+#: RMS joint speed (rad/s) below which v and dq/dt are not compared.
+MIN_MOTION = 0.01
 
 
 @dataclass
@@ -122,8 +126,8 @@ def check_velocity(report: Report, robot: Robot, log: JointLog, sigma_v: np.ndar
     bad = []
     for j in range(robot.nv):
         x, y = dq[:, j], log.v[:, j]
-        if np.std(x) < 1e-6 and np.std(y) < 1e-6:
-            continue                                   # the joint does not move
+        if np.sqrt(np.mean(x ** 2)) < MIN_MOTION and np.sqrt(np.mean(y ** 2)) < MIN_MOTION:
+            continue            # the joint barely moves: encoder steps, nothing to compare
         if np.std(y) == 0 or np.std(x) == 0:
             bad.append(f"{robot.dof_names[j]} (v constant while q moves)" if np.std(y) == 0
                        else f"{robot.dof_names[j]} (v moves, q does not)")
@@ -151,8 +155,8 @@ def check_saturation(report: Report, robot: Robot, log: JointLog) -> None:
         for j in range(robot.nv):
             c = x[:, j]
             span = float(c.max() - c.min())
-            if span == 0:
-                continue
+            if span == 0 or len(np.unique(c)) < MIN_LEVELS:
+                continue        # constant, or a few quantisation steps at rest
             for ext, label in ((c.max(), "max"), (c.min(), "min")):
                 at = np.abs(c - ext) <= 1e-9 * span
                 runs = _runs(at)
@@ -205,14 +209,15 @@ def preflight(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = "
         log: The log, its joints in the robot's order (``JointLog.for_robot``).
         gain: The gain the estimate will use (``auto``: the suggested one).
         bandwidth: Bandwidth for the suggested gain, Hz (default of :mod:`.gain`).
-        free: Contact-free stretch ``(t0, t1)`` s (default: the first seconds).
+        free: Contact-free stretch ``(t0, t1)`` s from the log's first sample (default: the
+            first seconds).
         friction: Friction the observer compensates.
         deadband: Standstill deadband of the observer, rad/s.
         frame: Frame of the ghost force (default: the tool frame).
         torque_hold: ``zoh`` or ``linear``.
         max_ghost: Ghost force above this (N) is a problem.
     """
-    from ..friction import with_deadband
+    from ..friction import Deadband, with_deadband
     from .gain import DEFAULT_BANDWIDTH, choose_gain, stretch_indices
     from .momentum import gains_vector, momentum_residual, resolve_friction
     from .uncertainty import ghost_force
@@ -253,9 +258,15 @@ def preflight(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = "
     use = t >= t[0] + settle
     if part.contact is not None:
         use &= ~part.contact
-    ghost = ghost_force(estimate_wrench(robot, part.q, r, frame), use)
+    est = estimate_wrench(robot, part.q, r, frame)
+    still, use_still = None, np.zeros_like(use)
+    if isinstance(fr, Deadband):
+        still = fr.inside(part.v).any(axis=1)
+        if (use & ~still).any():
+            use_still, use = use & still, use & ~still
+    ghost = ghost_force(est, use)
     report.ghost = ghost
-    where = f"{t[0]:.6g}..{t[-1]:.6g} s"
+    where = f"{t[0] - log.t[0]:.4g}..{t[-1] - log.t[0]:.4g} s from the start"
     k_text = ("the suggested gain" if isinstance(gain, str)
               else f"K = {', '.join(f'{k:.3g}' for k in np.atleast_1d(K))}")
     if not np.isfinite(ghost):
@@ -265,7 +276,21 @@ def preflight(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = "
         report.add("ghost", "problem" if ghost > max_ghost else "ok",
                    f"{ghost:.3g} N RMS at {choice.frame} on the contact-free stretch {where} at "
                    f"{k_text} (limit {max_ghost:g} N; predicted from noise alone "
-                   f"{choice.ghost_noise:.3g} N)")
+                   f"{choice.ghost_noise:.3g} N)"
+                   + ("" if still is None or not use_still.any() else
+                      f"; outside the standstill deadband, {use_still.mean():.0%} of the stretch "
+                      "is at standstill: see the standstill line"))
+    if still is not None and use_still.any():
+        from .uncertainty import force_bound
+        from .wrench import WrenchEstimator
+
+        bound = force_bound(WrenchEstimator(robot, frame), part.q, fr.uncertainty(part.v))
+        f = est.values[use_still]
+        inside = (np.abs(f) <= bound[use_still] + 1e-9).all(axis=1).mean()
+        report.add("standstill", "ok" if inside >= 0.9 else "warning",
+                   f"{ghost_force(est, use_still):.3g} N RMS at standstill, {inside:.0%} of it "
+                   "inside the +-Fc band the stuck joints' friction can hold (reported per "
+                   "sample by observe)")
     slow = (np.abs(choice.gain - 2 * np.pi * choice.requested_hz) > 1e-9)
     report.add("gain", "ok", "suggested --gain " + ",".join(f"{k:.4g}" for k in choice.gain)
                + f" ({choice.requested_hz:g} Hz asked"
