@@ -70,7 +70,8 @@ def ghost(est: Path) -> dict[str, float]:
     """Ghost figures of an ``observe`` output: moving (outside the deadband) and standstill."""
     e = np.load(est, allow_pickle=False)
     f, ok = e["force"], e["condition"] < 20
-    band = e["residual_uncertainty"] if "residual_uncertainty" in e else np.zeros_like(e["residual"])
+    band = e["residual_uncertainty"] if "residual_uncertainty" in e else \
+        np.zeros_like(e["residual"])
     still = (band > 0).any(axis=1)
     rms = lambda m: float(np.sqrt(np.mean(np.sum(f[m] ** 2, axis=1)))) if m.any() else np.nan  # noqa: E731
     out = {"moving": rms(ok & ~still), "all": rms(ok), "standstill": rms(ok & still),
