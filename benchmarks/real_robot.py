@@ -186,8 +186,11 @@ def main() -> None:
     t0 = time.perf_counter()
     summary: dict = {"deadband": float(DEADBAND)}
 
+    # contact-free stretches: the whole of the two contact-free runs, the held pose after the
+    # last push
+    free = {IDENT: "0:40", PTP: "0:58", PUSH: "14:18"}
     for name in (IDENT, PTP, PUSH):
-        extra = ("--free", "14:18") if name == PUSH else ()
+        extra = ("--free", free[name])
         res = forceobs("check", d / name, *cols, "--robot", "ur10e", "--max-ghost",
                        str(PUBLISHED_BOUND), "--deadband", DEADBAND, *extra, check=False)
         print(res.stdout, end="")

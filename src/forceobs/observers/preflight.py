@@ -220,7 +220,7 @@ def preflight(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = "
     from ..friction import Deadband, with_deadband
     from .gain import DEFAULT_BANDWIDTH, choose_gain, stretch_indices
     from .momentum import gains_vector, momentum_residual, resolve_friction
-    from .uncertainty import ghost_force
+    from .uncertainty import MAX_CONDITION, ghost_force
     from .wrench import estimate_wrench
 
     report = Report()
@@ -259,28 +259,33 @@ def preflight(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = "
     if part.contact is not None:
         use &= ~part.contact
     est = estimate_wrench(robot, part.q, r, frame)
-    still, use_still = None, np.zeros_like(use)
+    use &= est.condition < MAX_CONDITION
+    use_still = np.zeros_like(use)
     if isinstance(fr, Deadband):
         still = fr.inside(part.v).any(axis=1)
-        if (use & ~still).any():
-            use_still, use = use & still, use & ~still
-    ghost = ghost_force(est, use)
-    report.ghost = ghost
+        use_still, use = use & still, use & ~still
     where = f"{t[0] - log.t[0]:.4g}..{t[-1] - log.t[0]:.4g} s from the start"
     k_text = ("the suggested gain" if isinstance(gain, str)
               else f"K = {', '.join(f'{k:.3g}' for k in np.atleast_1d(K))}")
-    if not np.isfinite(ghost):
+    if not (use | use_still).any():
         report.add("ghost", "problem", f"no sample on {where} has a Jacobian condition below 20 "
                    "at the frame: the force is not observable there; pick another --free")
-    else:
+    elif use.any():
+        share_still = use_still.sum() / (use | use_still).sum()
+        ghost = ghost_force(est, use)
+        report.ghost = ghost
         report.add("ghost", "problem" if ghost > max_ghost else "ok",
                    f"{ghost:.3g} N RMS at {choice.frame} on the contact-free stretch {where} at "
                    f"{k_text} (limit {max_ghost:g} N; predicted from noise alone "
                    f"{choice.ghost_noise:.3g} N)"
-                   + ("" if still is None or not use_still.any() else
-                      f"; outside the standstill deadband, {use_still.mean():.0%} of the stretch "
-                      "is at standstill: see the standstill line"))
-    if still is not None and use_still.any():
+                   + ("" if not use_still.any() else
+                      f"; outside the standstill deadband ({share_still:.0%} of the stretch is "
+                      "at standstill: see the standstill line)"))
+    else:
+        report.add("ghost", "warning", f"the stretch {where} is all at standstill: no ghost "
+                   "force outside the deadband to measure (see the standstill line); give a "
+                   "--free stretch where the arm moves")
+    if use_still.any():
         from .uncertainty import force_bound
         from .wrench import WrenchEstimator
 
