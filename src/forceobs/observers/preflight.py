@@ -289,13 +289,17 @@ def preflight(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = "
         from .uncertainty import force_bound
         from .wrench import WrenchEstimator
 
-        bound = force_bound(WrenchEstimator(robot, frame), part.q, fr.uncertainty(part.v))
+        band = fr.uncertainty(part.v)
+        bound = force_bound(WrenchEstimator(robot, frame), part.q, band)
         f = est.values[use_still]
         inside = (np.abs(f) <= bound[use_still] + 1e-9).all(axis=1).mean()
-        report.add("standstill", "ok" if inside >= 0.9 else "warning",
-                   f"{ghost_force(est, use_still):.3g} N RMS at standstill, {inside:.0%} of it "
-                   "inside the +-Fc band the stuck joints' friction can hold (reported per "
-                   "sample by observe)")
+        stuck = band > 0
+        joints_in = np.all((np.abs(r) <= band + 1e-9) | ~stuck, axis=1)[use_still].mean()
+        report.add("standstill", "ok" if joints_in >= 0.9 else "warning",
+                   f"{ghost_force(est, use_still):.3g} N RMS at standstill; the stuck joints' "
+                   f"residuals are inside their +-Fc band on {joints_in:.0%} of those samples, "
+                   f"the force inside its band (reported per sample by observe) on {inside:.0%}"
+                   " (the moving joints' model error is not in the band)")
     slow = (np.abs(choice.gain - 2 * np.pi * choice.requested_hz) > 1e-9)
     report.add("gain", "ok", "suggested --gain " + ",".join(f"{k:.4g}" for k in choice.gain)
                + f" ({choice.requested_hz:g} Hz asked"
