@@ -180,7 +180,8 @@ def main() -> None:
     args = ap.parse_args()
     d, out = args.data, args.out
     if not (d / PTP).is_file():
-        sys.exit(f"the UR10e logs are not at {d} (pass --data)")
+        print(f"skipped: the UR10e logs are not at {d} (pass --data or set FORCEOBS_UR10E_DATA)")
+        return
     out.mkdir(parents=True, exist_ok=True)
     cols = ("--columns", COLUMNS)
     t0 = time.perf_counter()
