@@ -76,3 +76,15 @@ def test_friction_level_is_pinned_down_where_fc_and_fv_trade_off(loop):
     rel_fc = fit.stderr["Fc"] / fit.params["Fc"]
     assert (rel_level < 0.5 * rel_fc).all()
     assert "corr(Fc, Fv)" in fit.table()
+
+
+def test_fitted_sign_smoothing_is_near_the_simulated_one(loop):
+    fr = loop / "fit.json"
+    assert main(["identify", str(loop / "free.npz"), "--robot", "ulna7", "--velocity-scale", "fit",
+                 "--out", str(fr)]) == 0
+    data = json.loads(fr.read_text())
+    # the plant's friction is tanh(qd / 0.01); the exact sign would sit at the 1e-4 bound. On
+    # this short log the fit lands within a factor of 3 (docs/friction.md: prefer the preset)
+    assert 0.0033 < data["velocity_scale"] < 0.03
+    assert data["identification"]["settings"]["velocity_scale"] == "fit"
+    assert np.allclose([j["Fc"] for j in data["joints"].values()], 3.0, rtol=5e-3)

@@ -370,10 +370,11 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
             interval midpoints. ``linear`` for instantaneous torque samples.
         velocity_scale: Sign smoothing of the ``coulomb-viscous`` shape, ``tanh(qd / vs)``:
             ``"robot"`` keeps the robot's preset (0, the exact sign, when the robot has none or a
-            preset of another kind), ``"fit"`` fits one scale shared by all joints (then
-            ``v_min`` defaults to 0 and samples near reversals are kept: the smoothing lives
-            there), or a number in rad/s. The fitted model uses the same shape the regression
-            used, so the observer compensates what was identified.
+            preset of another kind), ``"fit"`` fits one scale shared by all joints (searched on
+            all samples, reversals and low speeds included, where the smoothing lives; Fc, Fv
+            and F0 are then fitted with it on the usual samples), or a number in rad/s. The
+            fitted model uses the same shape the regression used, so the observer compensates
+            what was identified.
 
     Returns:
         The :class:`FrictionFit`.
@@ -388,7 +389,7 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
     if not 0 < confidence < 1:
         raise InvalidParameter("confidence", confidence, "must be in (0, 1), e.g. 0.95")
     shape = scale_spec(robot, velocity_scale, model)
-    smooth_model = model in ("tanh", "gaz") or shape == "fit"
+    smooth_model = model in ("tanh", "gaz")
     if v_min is None:
         v_min = 0.0 if smooth_model else 0.05
     if not (np.isfinite(v_min) and v_min >= 0):
@@ -419,7 +420,11 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
     mask = prep.mask[sel]
     v = prep.v[sel]
     if shape == "fit":
-        vs = fit_velocity_scale(robot, prep, sel, offset)
+        # the shape lives at low speed and at the reversals: search it on every sample, then
+        # fit Fc, Fv (, F0) with it on the usual samples (away from reversals, above v_min)
+        low = prepare(robot, log, v_min=0.0, differentiator=diff, reversal_guard=False,
+                      torque_hold=torque_hold)
+        vs = fit_velocity_scale(robot, low, sel, offset)
     else:
         vs = 0.0 if model != "coulomb-viscous" else float(shape)
     if with_inertia:
