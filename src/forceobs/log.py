@@ -111,8 +111,8 @@ class JointLog:
         """Check shapes, finiteness and time; against ``robot``'s nq/nv when given.
 
         Raises:
-            LogError: Names the column and the first offending row (1-based data row: sample
-                index + 1).
+            LogError: Names the column and the first offending row (counted from 1 in the
+                message; :attr:`LogError.row` is the 0-based sample index).
         """
         _check_arrays({k: getattr(self, k) for k in _SERIES}, robot, repeats_ok=False)
         if self.joint_names and len(self.joint_names) != self.v.shape[1]:
@@ -194,7 +194,7 @@ class JointLog:
                            column="q")
         source["joints"] = "matched by name"
         if ignored:
-            source["ignored_joints"] = ignored
+            source["ignored_joints"] = list(source.get("ignored_joints", [])) + ignored
         out = self._replace(q=q, v=self.v[:, idx], tau=self.tau[:, idx],
                             tau_ext=reorder(self.tau_ext), joint_names=list(dof), source=source)
         out.validate(robot)
@@ -250,6 +250,8 @@ class JointLog:
                 blocks.append(arr.astype(float)[:, None])
         data = np.hstack(blocks)
         with open(path, "w", newline="") as fh:
+            write_csv_settings(fh, {"joint_names": list(self.joint_names), "frame": self.frame,
+                                    "settings": self.settings})
             fh.write(",".join(cols) + "\n")
             np.savetxt(fh, data, delimiter=",", fmt="%.17g")
 
@@ -268,7 +270,7 @@ def _json_default(obj: Any) -> Any:
 
 # ---------------------------------------------------------------------- checks shared by readers
 def _check_arrays(arrays: dict[str, Any], robot: Robot | None, *, repeats_ok: bool) -> None:
-    """Shapes, finiteness and time of a log's arrays; rows in messages are 1-based."""
+    """Shapes, finiteness and time of a log's arrays (``row=`` the 0-based sample index)."""
     t = arrays["t"]
     if t is None:
         raise LogError("no time column", column="t")
@@ -280,20 +282,20 @@ def _check_arrays(arrays: dict[str, Any], robot: Robot | None, *, repeats_ok: bo
         raise LogError(f"needs at least 2 samples, got {n}", column="t")
     if not np.isfinite(t).all():
         raise LogError("NaN or infinite time", column="t",
-                       row=int(np.argmax(~np.isfinite(t))) + 1)
+                       row=int(np.argmax(~np.isfinite(t))))
     h = np.diff(t)
     back = np.flatnonzero(h < 0)
     if back.size:
         k = int(back[0])
         raise LogError(f"time goes back (t = {t[k + 1]:.9g} s after {t[k]:.9g} s in row {k + 1});"
-                       " sort the samples by time or cut the log there", column="t", row=k + 2)
+                       " sort the samples by time or cut the log there", column="t", row=k + 1)
     if not repeats_ok:
         rep = np.flatnonzero(h == 0)
         if rep.size:
             k = int(rep[0])
             raise LogError(f"repeats the time stamp t = {t[k]:.9g} s of row {k + 1}; "
                            "forceobs.load_log drops repeated samples, or build the log with "
-                           "JointLog.without_repeats(...)", column="t", row=k + 2)
+                           "JointLog.without_repeats(...)", column="t", row=k + 1)
     widths = {"q": robot.nq if robot else None, "v": robot.nv if robot else None,
               "tau": robot.nv if robot else None, "tau_ext": robot.nv if robot else None,
               "wrench": 6}
@@ -315,7 +317,7 @@ def _check_arrays(arrays: dict[str, Any], robot: Robot | None, *, repeats_ok: bo
         finite = np.isfinite(a).all(axis=1)
         if not finite.all():
             raise LogError("NaN or infinite value; clean or drop those samples", column=name,
-                           row=int(np.argmax(~finite)) + 1)
+                           row=int(np.argmax(~finite)))
     if arrays["v"].shape[1] != arrays["tau"].shape[1]:
         raise LogError(f"has {arrays['tau'].shape[1]} columns but v has {arrays['v'].shape[1]}",
                        column="tau")
@@ -416,7 +418,8 @@ def load_log(path: str | Path, robot: Robot | None = None, *, columns: Any = Non
         if is_bag:
             from .bags import read_joint_states
 
-            log = read_joint_states(path, topic=topic, stamp=stamp)
+            log = read_joint_states(path, topic=topic, stamp=stamp,
+                                    drop=tuple(getattr(robot, "locked", ())) if robot else ())
         elif columns is not None:
             from .columns import read_mapped_csv
 
@@ -433,19 +436,10 @@ def load_log(path: str | Path, robot: Robot | None = None, *, columns: Any = Non
             log = log.for_robot(robot)
     except LogError as exc:
         if exc.path is None:
-            raise LogError(_bare(exc), column=exc.column, row=exc.row, path=path) from None
+            raise LogError(getattr(exc, "message", str(exc)), column=exc.column, row=exc.row,
+                           path=path) from None
         raise
     return log
-
-
-def _bare(exc: LogError) -> str:
-    """The message of ``exc`` without its ``column ..., row ...`` prefix (it is re-added)."""
-    text = str(exc)
-    where = [f"column {exc.column!r}"] if exc.column is not None else []
-    if exc.row is not None:
-        where.append(f"row {exc.row}")
-    prefix = ", ".join(where)
-    return text[len(prefix) + 2:] if prefix and text.startswith(prefix + ": ") else text
 
 
 def from_raw(arrays: dict[str, Any], **kw: Any) -> JointLog:
@@ -453,20 +447,73 @@ def from_raw(arrays: dict[str, Any], **kw: Any) -> JointLog:
     return JointLog.without_repeats(**arrays, **kw)
 
 
-def _read_npz(path: Path) -> JointLog:
+#: First line of a CSV file that carries its settings (``log.py`` and ``observe`` write it).
+CSV_SETTINGS_PREFIX = "# settings: "
+
+
+def write_csv_settings(fh: Any, settings: dict[str, Any]) -> None:
+    """Write the ``# settings: {json}`` comment line that :func:`read_csv_table` reads back."""
+    fh.write(CSV_SETTINGS_PREFIX + json.dumps(settings, default=_json_default) + "\n")
+
+
+def open_npz(path: Path) -> Any:
+    """``np.load(path, allow_pickle=False)`` whose arrays raise :class:`LogError`, not ValueError.
+
+    An array saved as Python objects (``dtype=object``, e.g. a list of strings of unequal
+    lengths or a ragged list) cannot be read without unpickling, which forceobs never does: the
+    error names the array and says how to save it instead.
+    """
     try:
         npz = np.load(path, allow_pickle=False)
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, EOFError) as exc:
         raise LogError(f"not a readable .npz file ({exc})", path=path) from None
+    if not hasattr(npz, "files"):
+        raise LogError("holds a single array, not named arrays; save it with np.savez(path, "
+                       "t=..., q=...)", path=path)
+    return _SafeNpz(npz, path)
+
+
+class _SafeNpz:
+    """An open NpzFile whose item access turns unreadable arrays into one-line LogErrors."""
+
+    def __init__(self, npz: Any, path: Path) -> None:
+        self._npz, self._path = npz, path
+        self.files = list(npz.files)
+
+    def __contains__(self, key: str) -> bool:
+        return key in self._npz.files
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        try:
+            return self._npz[key]
+        except ValueError as exc:
+            if "pickle" in str(exc) or "Object arrays" in str(exc):
+                raise LogError("is saved as Python objects (dtype object), which forceobs does "
+                               "not unpickle; save it as numbers (np.asarray(x, dtype=float)) "
+                               "or strings (dtype=str)", path=self._path, column=key) from None
+            raise LogError(f"cannot be read ({exc})", path=self._path, column=key) from None
+        except (OSError, EOFError) as exc:
+            raise LogError(f"cannot be read ({exc}); the file may be truncated",
+                           path=self._path, column=key) from None
+
+    def __enter__(self) -> _SafeNpz:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._npz.close()
+
+
+def _read_npz(path: Path) -> JointLog:
+    npz = open_npz(path)
     with npz:
         missing = [k for k in ("t", "q", "v", "tau") if k not in npz.files]
         if missing:
             raise LogError(f"missing arrays {missing}; a log needs t, q, v, tau", path=path,
                            column=missing[0])
-        kw: dict[str, Any] = {k: npz[k] for k in ("t", "q", "v", "tau")}
+        kw: dict[str, Any] = {k: _numeric(npz[k], k, path) for k in ("t", "q", "v", "tau")}
         for k in _OPTIONAL_2D + _OPTIONAL_1D:
             if k in npz.files:
-                kw[k] = npz[k]
+                kw[k] = _numeric(npz[k], k, path)
         if "joint_names" in npz.files:
             kw["joint_names"] = [str(s) for s in np.atleast_1d(npz["joint_names"])]
         if "frame" in npz.files:
@@ -479,20 +526,87 @@ def _read_npz(path: Path) -> JointLog:
     return from_raw(kw, source={"format": "npz"})
 
 
-def _read_csv(path: Path) -> JointLog:
-    header, skip = _csv_header(path)
+def _numeric(a: np.ndarray, name: str, path: Path) -> np.ndarray:
+    """``a`` as floats, or a LogError naming the array (strings where numbers belong)."""
+    try:
+        return np.asarray(a, dtype=float)
+    except (TypeError, ValueError):
+        raise LogError(f"is not numeric (dtype {a.dtype}); save numbers", path=path,
+                       column=name) from None
+
+
+def read_csv_table(path: str | Path, what: str = "a CSV log needs a header t,q_0..,v_0..,tau_0.."
+                   ) -> tuple[list[str], np.ndarray, dict[str, Any]]:
+    """A numeric CSV file with one header line, after optional ``#`` comment lines.
+
+    A first line ``# settings: {json}`` (written by ``forceobs simulate``/``observe`` and
+    :meth:`JointLog.save`) is returned as the settings; other comment lines are skipped.
+
+    Args:
+        path: The file.
+        what: What the header should be, for the messages.
+
+    Returns:
+        The header names, the data (N, columns) and the settings (``{}`` without the line).
+
+    Raises:
+        LogError: Empty file, no data, non-numeric value (with its row), ragged rows.
+    """
+    path = Path(path)
+    settings: dict[str, Any] = {}
+    skip = 0
+    header = None
+    with open(path, newline="") as fh:
+        for line in fh:
+            skip += 1
+            if line.startswith(CSV_SETTINGS_PREFIX) and skip == 1:
+                try:
+                    got = json.loads(line[len(CSV_SETTINGS_PREFIX):])
+                except json.JSONDecodeError:
+                    raise LogError("the '# settings:' line is not valid JSON; fix or delete it",
+                                   path=path) from None
+                settings = got if isinstance(got, dict) else {}
+                continue
+            if line.startswith("#") or not line.strip():
+                continue
+            header = next(csv.reader([line]))
+            break
+    if not header:
+        raise LogError(f"empty file; {what}", path=path)
+    header = [h.strip() for h in header]
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # an empty body is reported below, in one line
             data = np.loadtxt(path, delimiter=",", skiprows=skip, ndmin=2, comments="#")
     except ValueError as exc:
-        raise LogError(f"non-numeric value ({exc}); a header-less vendor CSV needs a column "
-                       "map (--columns MAP, docs/logs.md)", path=path) from None
+        raise _csv_value_error(str(exc), header, path) from None
     if data.size == 0:
         raise LogError("no data rows below the header", path=path)
     if data.shape[1] != len(header):
         raise LogError(f"{data.shape[1]} values per row but {len(header)} header columns",
                        path=path)
+    return header, data, settings
+
+
+def _csv_value_error(msg: str, header: list[str], path: Path) -> LogError:
+    """numpy's loadtxt message as a LogError with the data row (from 1) and the column name."""
+    import re
+
+    m = re.search(r"could not convert string '(.*)' to \w+ at row (\d+), column (\d+)", msg, re.I)
+    if m:                                   # numpy: row 0-based, column 1-based
+        j = int(m.group(3)) - 1
+        name = header[j] if 0 <= j < len(header) else None
+        return LogError(f"non-numeric value {m.group(1)!r}; give numbers", path=path,
+                        column=name, row=int(m.group(2)))
+    m = re.search(r"number of columns changed from (\d+) to (\d+) at row (\d+)", msg)
+    if m:                                   # numpy: row 1-based
+        return LogError(f"{m.group(2)} values where the header has {len(header)} columns",
+                        path=path, row=int(m.group(3)) - 1)
+    return LogError(f"not a numeric CSV table ({msg})", path=path)
+
+
+def _read_csv(path: Path) -> JointLog:
+    header, data, meta = read_csv_table(path)
     col = {h: i for i, h in enumerate(header)}
     if "t" not in col:
         raise LogError("no 't' column; the header needs t,q_0..,v_0..,tau_0.. (a header-less "
@@ -536,6 +650,8 @@ def _read_csv(path: Path) -> JointLog:
             idx = [idx[names.index(n)] for n in vnames]
         blocks[key] = data[:, idx]
     names = vnames
+    if names is None and len(meta.get("joint_names") or []) == blocks["v"].shape[1]:
+        names = [str(n) for n in meta["joint_names"]]  # numbered columns, names in the settings
     wrench = None
     if all(f"wrench_{a}" in col for a in WRENCH_AXES):
         wrench = data[:, [col[f"wrench_{a}"] for a in WRENCH_AXES]]
@@ -546,7 +662,9 @@ def _read_csv(path: Path) -> JointLog:
     source: dict[str, Any] = {"format": "csv"}
     if ignored:
         source["ignored_columns"] = ignored
-    return from_raw(arrays, joint_names=names or [], source=source)
+    settings = meta.get("settings")
+    return from_raw(arrays, joint_names=names or [], frame=str(meta.get("frame") or ""),
+                    settings=settings if isinstance(settings, dict) else {}, source=source)
 
 
 def _column_group(path: Path, key: str,
@@ -562,12 +680,14 @@ def _column_group(path: Path, key: str,
     return suffixes, [i for _, i in cols]
 
 
-def _csv_header(path: Path) -> tuple[list[str], int]:
-    """The header of a forceobs CSV (after ``#`` comment lines) and the lines it spans."""
-    with open(path, newline="") as fh:
-        for i, line in enumerate(fh):
-            if line.lstrip().startswith("#") or not line.strip():
-                continue
-            header = [h.strip() for h in next(csv.reader([line]))]
-            return header, i + 1
-    raise LogError("empty file; a CSV log needs a header t,q_0..,v_0..,tau_0..", path=path)
+def _column_group(path: Path, key: str,
+                  cols: list[tuple[str, int]]) -> tuple[list[str] | None, list[int]]:
+    """Joint names (``None`` when numbered ``_0, _1, ..``) and column indices of a group."""
+    suffixes = [s for s, _ in cols]
+    if all(s.isdigit() for s in suffixes):
+        if sorted(int(s) for s in suffixes) != list(range(len(cols))):
+            raise LogError(f"numbered columns {', '.join(key + '_' + s for s in suffixes)} must "
+                           f"run 0..{len(cols) - 1} without gaps or repeats", path=path,
+                           column=f"{key}_*")
+        return None, [i for _, i in sorted(cols, key=lambda c: int(c[0]))]
+    return suffixes, [i for _, i in cols]

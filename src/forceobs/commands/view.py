@@ -19,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "--html.")
     p.add_argument("log", type=Path, metavar="RUN", help=LOG_HELP)
     p.add_argument("--estimate", type=Path, default=None, metavar="EST",
-                   help="output of `forceobs observe` (.npz) to draw beside the truth")
+                   help="output of `forceobs observe` (.npz or .csv) to draw beside the truth")
     add_robot_options(p, required=False, help_suffix=" (default: the log's settings['robot'])")
     p.add_argument("--frame", default=None, help="contact frame (default: the log's frame)")
     p.add_argument("--html", type=Path, default=None, metavar="OUT.html",
@@ -41,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import InvalidParameter
-    from ..viz import View
+    from ..viz.server import Stopped, stop_on_signals
 
     if args.html is not None and (args.zmq_url or args.port is not None):
         raise InvalidParameter("--html", str(args.html),
@@ -56,6 +56,18 @@ def run(args: argparse.Namespace) -> int:
     robot = robot_from_args(args, str(name))
     log = log.for_robot(robot)
     serve = args.html is None and args.zmq_url is None
+    with stop_on_signals():                # kill / closed terminal stop the server like Ctrl-C
+        try:
+            return _show(args, log, robot, serve)
+        except Stopped as stop:
+            print(f"stopped ({stop})", file=sys.stderr)
+            return 128 + stop.signum
+
+
+def _show(args: argparse.Namespace, log, robot, serve: bool) -> int:  # noqa: ANN001
+    from ..viz import View
+    from ..viz.server import Stopped
+
     view = View(robot, serve=serve, zmq_url=args.zmq_url, port=args.port)
     try:
         view.show_log(log, frame=args.frame)
@@ -72,6 +84,8 @@ def run(args: argparse.Namespace) -> int:
         print("serving on 127.0.0.1 only; Ctrl-C to stop", file=sys.stderr, flush=True)
         try:
             view.server.wait()
+        except Stopped:
+            raise
         except KeyboardInterrupt:
             print("stopped", file=sys.stderr)
         return 0
