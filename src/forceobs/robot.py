@@ -139,14 +139,15 @@ class Robot:
     def __init__(self, model: pin.Model, *, name: str, urdf_path: Path,
                  package_dirs: list[Path], tool_frame: str | None,
                  friction: FrictionModel | None = None,
-                 locked: tuple[str, ...] | Mapping[str, float] = (),
+                 locked: tuple[str, ...] | Mapping[str, float | None] = (),
                  description: RobotDescription | None = None) -> None:
         self.model = model
         self.data = model.createData()
         self.name = name
         self.urdf_path = Path(urdf_path)
         self.package_dirs = list(package_dirs)
-        values = dict(locked) if isinstance(locked, Mapping) else {n: None for n in locked}
+        values: dict[str, float | None] = (dict(locked) if isinstance(locked, Mapping)
+                                           else {n: None for n in locked})
         self.locked = tuple(values)
         self.locked_values: dict[str, float | None] = values
         self.description = description
@@ -155,7 +156,10 @@ class Robot:
         self._dynamics: Dynamics | None = None
 
     def __repr__(self) -> str:
-        return f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, tool_frame={self.tool_frame!r})"
+        src = (self.description.path if self.description is not None
+               and self.description.path is not None else self.urdf_path)
+        return (f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, tool_frame={self.tool_frame!r}"
+                f", from={str(src)!r})")
 
     @property
     def nq(self) -> int:
@@ -286,6 +290,23 @@ class Robot:
             _, geom = pin.buildReducedModel(full, geom, ids, _lock_configuration(
                 full, self.locked_values))
         return geom
+
+    def fingerprint(self) -> str:
+        """Short hash of what the dynamics depend on (joint placements and types, inertias,
+        armature, limits, friction), e.g. to key caches: editing a description changes it."""
+        import hashlib
+        import json
+
+        m = self.model
+        parts = [list(m.names), [m.joints[j].shortname() for j in range(1, m.njoints)],
+                 [m.jointPlacements[j].homogeneous.round(15).tolist() for j in range(m.njoints)],
+                 [m.inertias[j].toDynamicParameters().round(15).tolist()
+                  for j in range(m.njoints)],
+                 np.asarray(m.armature).round(15).tolist(), self.lower_limits.tolist(),
+                 self.upper_limits.tolist(), self.tool_frame,
+                 None if self.friction is None else self.friction.to_dict()]
+        text = json.dumps(parts, default=str, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
 
     def copy(self) -> Robot:
         """An independent copy (its own model and data), e.g. to perturb parameters."""
@@ -437,10 +458,10 @@ def _apply_inertias(model: pin.Model, urdf: Path, desc: RobotDescription) -> Non
             delta = new.dynamic_parameters() - urdf_links[name].dynamic_parameters()
             p = model.inertias[jid].toDynamicParameters() + transform_parameters(
                 delta, X.rotation, X.translation)
-            if not p[0] > 0:
+            if not abs(p[0]) > 1e-12:      # identified sets may be unphysical, not massless
                 raise DescriptionError(desc.path, f"inertia.links.{name}.mass", new.mass,
-                                       f"leaves the body moved by {model.names[jid]!r} with mass "
-                                       f"{p[0]:.3g} kg; a body needs a positive mass")
+                                       f"leaves the body moved by {model.names[jid]!r} without "
+                                       "mass; Pinocchio needs a non-zero body mass")
             model.inertias[jid] = pin.Inertia.FromDynamicParameters(p)
     if desc.payload is not None:
         pl = desc.payload
@@ -638,7 +659,8 @@ def _build(desc: RobotDescription, extra: list[Path], tool_frame: str | None,
     lock.update({str(k): float(v) for k, v in (extra_locked or {}).items()})
     model = _build_model(urdf, desc, lock)
     _apply_inertias(model, urdf, desc)
-    _apply_armature(model, desc, desc.armature, True)
+    # a joint locked here has no rotor inertia left to set
+    _apply_armature(model, desc, {k: v for k, v in desc.armature.items() if k not in lock}, True)
     if armature is not None:
         if isinstance(armature, Mapping):
             table = {str(k): float(v) for k, v in armature.items()}

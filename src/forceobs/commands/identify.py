@@ -156,12 +156,16 @@ def run(args: argparse.Namespace) -> int:
             source=f"forceobs identify --with-inertia on {args.log} (robot {args.robot}): "
                    f"{fit.inertia.rank} base parameters and the friction of {args.out.name}")
     fit.save(args.out)
-    if desc is not None:
+    if desc is not None and description is not None:
         desc.save(description)
     print(fit.table())
     if desc is not None:
+        odd = [n for n, li in desc.links.items() if not li.is_physical()]
+        note = (f"; {len(odd)} of {len(desc.links)} links ({', '.join(odd)}) are not physically "
+                "consistent on their own: only the identifiable combinations are meaningful"
+                if odd else "")
         print(f"wrote {args.out} and {description} (identified inertia with this friction; "
-              f"use: forceobs observe LOG --robot {description})", file=sys.stderr)
+              f"use: forceobs observe LOG --robot {description}){note}", file=sys.stderr)
     else:
         print(f"wrote {args.out} (use: forceobs observe LOG --robot {args.robot} "
               f"--friction {args.out})", file=sys.stderr)
