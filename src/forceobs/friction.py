@@ -117,6 +117,16 @@ class CoulombViscous(FrictionModel):
     def static_level(self) -> np.ndarray:
         return np.abs(self.Fc).copy()
 
+    def dissipative(self) -> Callable[[np.ndarray], np.ndarray]:
+        """``v -> Fc s(v) + Fv v`` (no offset) with the parameters bound once: the same law as
+        :meth:`torque`, for the simulator's inner loop (no attribute lookups per call)."""
+        Fc, Fv = self.Fc.copy(), self.Fv.copy()
+        if self.velocity_scale > 0:
+            tanh, inv = np.tanh, np.full(len(Fc), 1.0 / self.velocity_scale)
+            return lambda v: Fc * tanh(v * inv) + Fv * v
+        sign = np.sign
+        return lambda v: Fc * sign(v) + Fv * v
+
     def regressor(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The columns of ``tau_f`` linear in Fc and Fv: ``(s(v), v)``, each shaped like ``v``."""
         v = np.asarray(v, float)
@@ -376,7 +386,8 @@ def friction_from_dict(data: dict[str, Any], joint_names: Sequence[str] | None =
 
 def load_friction(spec: str | Path | dict | FrictionModel | None, robot: Robot, *,
                   check_robot: bool = True) -> FrictionModel | None:
-    """Friction for ``robot`` from a preset name, a JSON path, a dictionary or a model.
+    """Friction for ``robot`` from a preset name, a JSON path, a dictionary or a model;
+    ``"robot"`` is the robot's own friction (its preset, or ``None``).
 
     A preset meant for another robot (:data:`PRESET_ROBOTS`) is loaded with a
     :class:`~forceobs.errors.ForceobsWarning` unless ``check_robot`` is false.
@@ -387,6 +398,8 @@ def load_friction(spec: str | Path | dict | FrictionModel | None, robot: Robot, 
     """
     if spec is None or isinstance(spec, FrictionModel):
         return spec
+    if isinstance(spec, str) and spec == "robot":
+        return robot.friction
     if isinstance(spec, dict):
         return friction_from_dict(spec, robot.dof_names)
     key = str(spec)

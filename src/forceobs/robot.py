@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import importlib.metadata
 import re
+import tomllib
 import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
@@ -19,7 +20,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
-import tomllib
 
 from .description import (
     LinkInertia,
@@ -63,13 +63,25 @@ def erd_share_dir() -> Path | None:
     return share if share.is_dir() else None
 
 
+def _is_description(path: Path) -> bool:
+    """A TOML file with a top-level ``urdf`` key (a robot description, not a column map)."""
+    try:
+        return "urdf" in tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError):
+        return True          # let the loader name the broken file
+
+
 def _shipped_descriptions() -> dict[str, RobotDescription]:
-    """Every description file under the shipped robots folder, by robot name."""
+    """Every description file under the shipped robots folder, by robot name.
+
+    A description is a TOML file with a top-level ``urdf`` key; other TOML files there (column
+    maps such as ``robots/ur10e/ur10e_csv.toml``) are not robots.
+    """
     out: dict[str, RobotDescription] = {}
     root = shipped_robots_dir()
     for path in sorted(root.rglob("*.toml")):
-        if "urdf" not in tomllib.loads(path.read_text(encoding="utf-8")):
-            continue  # not a robot description (e.g. a CSV column map beside it)
+        if not _is_description(path):
+            continue
         desc = RobotDescription.load(path)
         if desc.name in out:
             raise DescriptionError(path, "name", desc.name, f"also used by {out[desc.name].path}")

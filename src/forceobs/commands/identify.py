@@ -116,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
 
     if args.out.suffix.lower() != ".json":
         raise InvalidParameter("--out", str(args.out), "use a .json file name")
+    check_args(args)
     description = None
     if args.with_inertia:
         description = args.description or args.out.with_suffix(".toml")
@@ -124,7 +125,6 @@ def run(args: argparse.Namespace) -> int:
     elif args.description is not None:
         raise InvalidParameter("--description", str(args.description),
                                "needs --with-inertia (only then are inertias identified)")
-    check_args(args)
     robot = robot_from_args(args)
     log = read_log(args, args.log, robot)
     if args.method == "momentum":

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from ..errors import InvalidParameter
+from ..files import check_output_folder
 from . import TORQUE_HOLD_HELP
 from .logopts import add_log_options, read_log
 from .robot_options import add_robot_options, robot_from_args
@@ -82,11 +83,10 @@ def _out_dir(args: argparse.Namespace, robot_name: str, settings) -> Path:  # no
     from ..identification.sweep import check_resume, newest_matching
 
     if args.out is not None:
-        if args.out.exists() and not args.out.is_dir():
-            raise InvalidParameter("--out", str(args.out), "is a file; give a folder")
+        out = check_output_folder(args.out)
         if args.resume:
-            check_resume(args.out, settings)        # before any work
-        return args.out
+            check_resume(out, settings)             # before any work
+        return out
     base = Path("results")
     stem = f"sweep-{robot_name}-"
     if args.resume:
@@ -145,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     settings = settings_from_args(args)
     robot = robot_from_args(args, settings.robot)
+    settings.robot_model = robot.fingerprint()     # --resume needs the same model, not only name
     if settings.joint is not None:
         from ..identification import perturb
 

@@ -23,10 +23,11 @@ import pinocchio as pin
 from scipy.optimize import root
 
 from ...errors import ConvergenceError, InvalidParameter, finite_array
+from ...kinematics import solve_pose
 from ...spatial import change_reference, transform_wrench
 from .compliance import CompliantSensor
 from .design import design_large_sensor
-from .detect import PointSurfaceDetector
+from .detect import PointSurfaceDetector, detector_thresholds
 from .inhibit import inhibit_rotation, inhibit_translation
 from .pose import ToolGeometry, desired_offset, desired_pose, displaced_tcp
 
@@ -81,7 +82,8 @@ class FlangeSimConfig:
             reaches the desired force at the TCP, ``paper`` uses the sensor's own blocks (with a
             long lever the force then falls short), ``tcp`` removes the drift by itself when
             the compliance is exact.
-        detector: Keyword arguments of :class:`PointSurfaceDetector`.
+        detector: Keyword arguments of :class:`PointSurfaceDetector` (the torque floor and
+            threshold default to :func:`~.detect.detector_thresholds` of ``noise``).
         seed: Seed of the measurement noise.
     """
 
@@ -210,25 +212,6 @@ class _Environment:
         return w
 
 
-def _ik(robot: Robot, fid: int, q: np.ndarray, target: pin.SE3,
-        iters: int = 20, tol: float = 1e-11) -> np.ndarray:
-    """Damped Newton CLIK on frame ``fid`` (the Robot's placements and LOCAL Jacobians)."""
-    dyn = robot.dynamics
-    err = np.inf
-    for _ in range(iters):
-        e = pin.log6(dyn.frame_placement(q, fid).actInv(target)).vector
-        err = float(np.linalg.norm(e))
-        if err < tol:
-            return q
-        J = dyn.frame_jacobian(q, fid, "local")
-        dq = J.T @ np.linalg.solve(J @ J.T + 1e-12 * np.eye(6), e)
-        q = pin.integrate(robot.model, q, dq)
-    if err > 1e-8:
-        raise ConvergenceError("flange tool IK", err, iters,
-                               "the commanded TCP pose is out of reach; reduce the motion")
-    return q
-
-
 def _equilibrium(residual: Any, x0: np.ndarray) -> np.ndarray:
     """Root of the quasi-static sensor equilibrium, from the last deflection, then from rest."""
     best = None
@@ -279,7 +262,9 @@ def simulate_flange(config: FlangeSimConfig | None = None, variant: str = "none"
     env = _Environment(cfg, T_r)
     w_td = np.concatenate([[0.0, 0.0, cfg.force], np.asarray(cfg.torque, float)])
     oTd = desired_offset(sensor, w_td, geom, cfg.offset)
-    detector = PointSurfaceDetector(geom, sensor, method=cfg.method, **cfg.detector)
+    # torque floor / threshold from the measurement noise unless given (detector_thresholds)
+    opts = {**detector_thresholds(geom, sensor, np.asarray(cfg.noise, float)), **cfg.detector}
+    detector = PointSurfaceDetector(geom, sensor, method=cfg.method, **opts)
     kappa = 1.0 - np.exp(-cfg.dt / cfg.robot_lag)
     noise = np.array([cfg.noise[0]] * 3 + [cfg.noise[1]] * 3)
     bias = np.asarray(cfg.bias, float).reshape(6)
@@ -297,10 +282,13 @@ def simulate_flange(config: FlangeSimConfig | None = None, variant: str = "none"
         T_a = dyn.frame_placement(q, fa)
 
         def residual(x: np.ndarray, oMs: pin.SE3 = oMs) -> np.ndarray:
-            real = oMs * CompliantSensor.pose(x) * sTa
+            # the calibration's flange: robot side s (lever of the displaced TCP) or tool side
+            sTa_real = CompliantSensor.pose(x) * sTa
+            real = oMs * sTa_real
             w_local = change_reference(env.wrench(real), real.rotation, real.translation,
                                        "local_world_aligned", "local")
-            return (x - C @ transform_wrench(w_local, sTa)) / np.diag(C) ** 0.5
+            w_s = transform_wrench(w_local, sTa_real if sensor.frame == "robot" else sTa)
+            return (x - C @ w_s) / np.diag(C) ** 0.5
 
         xi = _equilibrium(residual, xi)
         real = oMs * CompliantSensor.pose(xi) * sTa
@@ -329,7 +317,7 @@ def simulate_flange(config: FlangeSimConfig | None = None, variant: str = "none"
         defl[k] = xi_m
 
         T_cmd = T_a * pin.exp6(kappa * pin.log6(T_a.actInv(T_d)))
-        q = _ik(robot, fa, q, T_cmd)
+        q = solve_pose(robot, fa, T_cmd, q)
 
     t = np.arange(n) * cfg.dt
     return FlangeRun(t, out["pd"], out["rd"], out["pr"], out["rr"], delta, out["f"], torque,
