@@ -56,8 +56,11 @@ class UnknownRobot(ForceobsError):
     def __init__(self, name: str, available: Iterable[str]) -> None:
         self.name = name
         self.available = sorted(available)
+        close = difflib.get_close_matches(str(name), self.available, n=3, cutoff=0.6)
+        hint = f" (did you mean {', '.join(close)}?)" if close else ""
         super().__init__(
-            f"unknown robot {name!r}: give a URDF path or one of {', '.join(self.available)}"
+            f"unknown robot {name!r}{hint}: give a robot description (.toml) or URDF path, or "
+            f"one of {', '.join(self.available)}"
         )
 
 
@@ -71,6 +74,27 @@ class RobotModelError(ForceobsError):
     def __init__(self, path: object, reason: str) -> None:
         self.path = path
         super().__init__(f"{path}: {reason}")
+
+
+class DescriptionError(RobotModelError):
+    """A robot description file (TOML) with a missing, unknown or bad key.
+
+    Attributes:
+        path: The description file.
+        key: The key at fault (dotted, e.g. ``armature.joint2``), or ``None``.
+        value: The value that was given.
+    """
+
+    def __init__(self, path: object, key: str | None, value: object, hint: str) -> None:
+        self.key = key
+        self.value = value
+        what = "" if key is None else (f"{key} = {value!r}: " if value is not None
+                                       else f"{key}: ")
+        super().__init__(path, what + hint)
+
+
+class ForceobsWarning(UserWarning):
+    """Something forceobs works around but the user should know (the CLI prints one line)."""
 
 
 class FrameNotFound(ForceobsError):

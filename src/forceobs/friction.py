@@ -25,6 +25,12 @@ if TYPE_CHECKING:
     from .robot import Robot
 
 
+def smooth_sign(v: np.ndarray, velocity_scale: float) -> np.ndarray:
+    """``sign(v)``, or ``tanh(v / velocity_scale)`` when ``velocity_scale > 0`` (rad/s)."""
+    v = np.asarray(v, float)
+    return np.tanh(v / velocity_scale) if velocity_scale > 0 else np.sign(v)
+
+
 class FrictionModel:
     """Base of joint friction models: ``torque(v)`` is the friction torque ``tau_f`` in N m.
 
@@ -59,6 +65,16 @@ class FrictionModel:
         """Write the model as JSON, atomically."""
         write_text_atomic(Path(path), json.dumps(self.to_dict(), indent=2) + "\n")
 
+    def static_level(self) -> np.ndarray:
+        """Half-width in N m of the friction a joint at rest may hold (the breakaway level),
+        per joint: at standstill the static friction lies anywhere in ``tau_f(0) +- level``.
+
+        The default is half the model's jump across zero velocity; models override it with
+        their Coulomb (or Stribeck static) parameter.
+        """
+        v = np.full(len(self.joint_names), 1e-3)
+        return 0.5 * np.abs(self.torque(v) - self.torque(-v))
+
 
 @dataclass
 class CoulombViscous(FrictionModel):
@@ -92,14 +108,14 @@ class CoulombViscous(FrictionModel):
 
     def sign(self, v: np.ndarray) -> np.ndarray:
         """``sign(v)``, or ``tanh(v / velocity_scale)`` when smoothing is on."""
-        v = np.asarray(v, float)
-        if self.velocity_scale > 0:
-            return np.tanh(v / self.velocity_scale)
-        return np.sign(v)
+        return smooth_sign(v, self.velocity_scale)
 
     def torque(self, v: np.ndarray) -> np.ndarray:
         v = np.asarray(v, float)
         return self.Fc * self.sign(v) + self.Fv * v + self.F0
+
+    def static_level(self) -> np.ndarray:
+        return np.abs(self.Fc).copy()
 
     def dissipative(self) -> Callable[[np.ndarray], np.ndarray]:
         """``v -> Fc s(v) + Fv v`` (no offset) with the parameters bound once: the same law as
@@ -138,6 +154,84 @@ class CoulombViscous(FrictionModel):
                                        {"Fc": 0.0, "Fv": 0.0, "F0": 0.0}, nonnegative=("Fc", "Fv"),
                                        scalars={"velocity_scale": 0.0})
         return cls(names, p["Fc"], p["Fv"], p["F0"], s["velocity_scale"])
+
+
+class Deadband(FrictionModel):
+    """A friction model that compensates nothing velocity-dependent at standstill.
+
+    Inside ``|qd_j| < deadband_j`` Coulomb friction is undefined (the joint sticks and holds any
+    torque in ``tau_f(0) +- Fc``): the torque there is the base model's ``tau_f(0)`` (its offset
+    F0), and :meth:`uncertainty` gives the ``+- level`` the residual cannot be blamed for.
+    Outside the band it is the base model. ``deadband`` in rad/s, one value or one per joint.
+    """
+
+    kind: ClassVar[str] = "deadband"
+
+    def __init__(self, base: FrictionModel, deadband: float | np.ndarray) -> None:
+        if isinstance(base, Deadband):
+            base = base.base
+        self.base = base
+        self.joint_names = list(base.joint_names)
+        band = np.asarray(deadband, float)
+        n = len(self.joint_names)
+        band = np.full(n, float(band)) if band.ndim == 0 else band.copy()
+        if band.shape != (n,) or not np.isfinite(band).all() or (band < 0).any():
+            raise InvalidParameter("deadband", deadband,
+                                   f"give one or {n} velocities >= 0 in rad/s (0 = off)")
+        self.deadband = band
+        self._rest = base.torque(np.zeros(n))
+        self._level = base.static_level()
+
+    def __repr__(self) -> str:
+        return f"Deadband({self.base!r}, deadband={self.deadband.tolist()})"
+
+    def inside(self, v: np.ndarray) -> np.ndarray:
+        """Where a joint is inside its deadband, boolean like ``v``."""
+        return np.abs(np.asarray(v, float)) < self.deadband
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, float)
+        return np.where(self.inside(v), self._rest, self.base.torque(v))
+
+    def uncertainty(self, v: np.ndarray) -> np.ndarray:
+        """``+-`` half-width in N m of the friction the model cannot know, like ``v``: the
+        static level inside the deadband, 0 outside."""
+        return np.where(self.inside(v), self._level, 0.0)
+
+    def static_level(self) -> np.ndarray:
+        return self._level.copy()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind,
+                "deadband": {n: float(b) for n, b in zip(self.joint_names, self.deadband,
+                                                         strict=True)},
+                "model": self.base.to_dict()}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], joint_names: Sequence[str] | None = None
+                  ) -> Deadband:
+        inner = data.get("model")
+        if not isinstance(inner, dict):
+            raise ForceobsError("a deadband friction file needs a 'model' table (the friction "
+                                "model outside the band)")
+        base = friction_from_dict(inner, joint_names)
+        band = data.get("deadband", 0.0)
+        if isinstance(band, dict):
+            missing = [n for n in base.joint_names if n not in band]
+            if missing:
+                raise ForceobsError(f"deadband has no entry for joints {missing}")
+            band = [float(band[n]) for n in base.joint_names]
+        return cls(base, band)
+
+
+def with_deadband(friction: FrictionModel | None, deadband: float | np.ndarray | None
+                  ) -> FrictionModel | None:
+    """``friction`` without compensation inside ``deadband`` (rad/s); unchanged for 0/None."""
+    if friction is None or deadband is None or not np.any(np.asarray(deadband, float) != 0):
+        if deadband is not None and np.any(np.asarray(deadband, float) < 0):
+            raise InvalidParameter("deadband", deadband, "must be >= 0 rad/s (0 = off)")
+        return friction
+    return Deadband(friction, deadband)
 
 
 def _per_joint(name: str, value: Any, n: int) -> np.ndarray:
@@ -269,6 +363,15 @@ PRESETS: dict[str, Callable[[Robot], FrictionModel]] = {
     "none": _uniform(0.0, 0.0),
 }
 
+#: The robots each preset was identified on or written for (loaded with them by default, see
+#: their description files in ``robots/``); an empty tuple: any robot. Loading a preset on
+#: another robot warns (``forceobs.ForceobsWarning``): its kinematics and drives differ.
+PRESET_ROBOTS: dict[str, tuple[str, ...]] = {
+    "ulna7": ("ulna7", "ulna7_flange"),
+    "ulna7-exact": ("ulna7", "ulna7_flange"),
+    "none": (),
+}
+
 
 def friction_from_dict(data: dict[str, Any], joint_names: Sequence[str] | None = None
                        ) -> FrictionModel:
@@ -281,10 +384,13 @@ def friction_from_dict(data: dict[str, Any], joint_names: Sequence[str] | None =
     return cls.from_dict(data, joint_names)
 
 
-def load_friction(spec: str | Path | dict | FrictionModel | None, robot: Robot
-                  ) -> FrictionModel | None:
+def load_friction(spec: str | Path | dict | FrictionModel | None, robot: Robot, *,
+                  check_robot: bool = True) -> FrictionModel | None:
     """Friction for ``robot`` from a preset name, a JSON path, a dictionary or a model;
     ``"robot"`` is the robot's own friction (its preset, or ``None``).
+
+    A preset meant for another robot (:data:`PRESET_ROBOTS`) is loaded with a
+    :class:`~forceobs.errors.ForceobsWarning` unless ``check_robot`` is false.
 
     Raises:
         InvalidParameter: Neither a preset nor an existing JSON file; lists the presets.
@@ -298,6 +404,16 @@ def load_friction(spec: str | Path | dict | FrictionModel | None, robot: Robot
         return friction_from_dict(spec, robot.dof_names)
     key = str(spec)
     if key in PRESETS:
+        owners = PRESET_ROBOTS.get(key, ())
+        if check_robot and owners and robot.name not in owners:
+            import warnings
+
+            from .errors import ForceobsWarning
+
+            warnings.warn(f"friction preset {key!r} belongs to robot {owners[0]!r}, not "
+                          f"{robot.name!r}: its kinematics and drives differ; identify this "
+                          "robot's friction with `forceobs identify`", ForceobsWarning,
+                          stacklevel=2)
         return PRESETS[key](robot)
     path = Path(key).expanduser()
     if not path.is_file():

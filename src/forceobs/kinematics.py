@@ -124,8 +124,9 @@ def solve_ik(robot: Robot, frame: int, positions: np.ndarray, rotation: np.ndarr
                     why = f"the target needs joint(s) {names} past their limits"
             raise ConvergenceError(
                 f"inverse kinematics of frame {model.frames[frame].name!r}{when}", err_norm,
-                limit, f"{why}; move the table (table=Table(origin=...)) or the waypoints, "
-                       "or pass another posture")
+                limit, f"{why}; move the table (table=Table(origin=...), CLI --table FILE) "
+                       "or the waypoints, pass another posture (--posture), or drop the tool "
+                       "orientation (\"orientation\": null in the --trajectory file)")
         out[i] = q
     return out
 

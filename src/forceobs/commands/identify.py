@@ -9,6 +9,7 @@ from pathlib import Path
 from ..errors import InvalidParameter
 from . import TORQUE_HOLD_HELP
 from .logopts import LOG_HELP, add_log_options, read_log
+from .robot_options import add_robot_options, robot_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "for Coulomb, viscous and offset friction per joint, with 95% intervals. "
                     "OUT loads straight into `forceobs observe --friction OUT`.")
     p.add_argument("log", type=Path, help="contact-free " + LOG_HELP)
-    p.add_argument("--robot", required=True, help="robot name or URDF path")
+    add_robot_options(p)
     p.add_argument("--model", choices=("coulomb-viscous", "tanh", "stribeck", "gaz"),
                    default="coulomb-viscous",
                    help="friction shape (the nonlinear ones are fitted with CasADi/IPOPT)")
@@ -26,7 +27,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="regress on smoothed accelerations, or on momentum over windows "
                         "(acceleration-free, coulomb-viscous only)")
     p.add_argument("--with-inertia", action="store_true",
-                   help="identify the rigid-body base parameters too (URDF inertias not trusted)")
+                   help="identify the rigid-body base parameters too (URDF inertias not "
+                        "trusted) and write a robot description with them and this friction")
+    p.add_argument("--description", type=Path, default=None, metavar="ROBOT.toml",
+                   help="with --with-inertia: the robot description to write (default: OUT "
+                        "with .toml); load it with --robot ROBOT.toml in observe, sweep, "
+                        "simulate")
     p.add_argument("--no-offset", action="store_true", help="no constant torque offset F0")
     p.add_argument("--v-min", type=float, default=None,
                    help="leave out samples slower than this, rad/s (0.05; 0 for tanh/gaz)")
@@ -34,6 +40,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="Savitzky-Golay window in s (0.05), or the momentum window (0.1)")
     p.add_argument("--order", type=int, default=3,
                    help="Savitzky-Golay polynomial order (3; 2-5 suit a derivative)")
+    p.add_argument("--velocity-scale", default="robot", metavar="robot|fit|RAD_S",
+                   help="sign smoothing tanh(qd / vs) of the coulomb-viscous shape: 'robot' keeps "
+                        "the robot's preset (the shape the observer compensates), 'fit' fits it, "
+                        "or a number (0 = exact sign)")
     p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh",
                    help=TORQUE_HOLD_HELP)
     p.add_argument("--confidence", type=float, default=0.95, help="interval level (0.95)")
@@ -103,12 +113,19 @@ def run(args: argparse.Namespace) -> int:
     from ..identification.differentiate import Differentiator
     from ..identification.friction_id import identify_friction
     from ..identification.momentum_id import identify_friction_momentum
-    from ..robot import load_robot
 
     if args.out.suffix.lower() != ".json":
         raise InvalidParameter("--out", str(args.out), "use a .json file name")
     check_args(args)
-    robot = load_robot(args.robot)
+    description = None
+    if args.with_inertia:
+        description = args.description or args.out.with_suffix(".toml")
+        if description.suffix.lower() != ".toml":
+            raise InvalidParameter("--description", str(description), "use a .toml file name")
+    elif args.description is not None:
+        raise InvalidParameter("--description", str(args.description),
+                               "needs --with-inertia (only then are inertias identified)")
+    robot = robot_from_args(args)
     log = read_log(args, args.log, robot)
     if args.method == "momentum":
         if args.model != "coulomb-viscous" or args.with_inertia:
@@ -118,7 +135,7 @@ def run(args: argparse.Namespace) -> int:
             robot, log, window=0.1 if args.window is None else args.window,
             offset=not args.no_offset,
             v_min=0.05 if args.v_min is None else args.v_min, confidence=args.confidence,
-            torque_hold=args.torque_hold)
+            torque_hold=args.torque_hold, velocity_scale=args.velocity_scale)
     else:
         diff = Differentiator("savgol", 0.05 if args.window is None else args.window,
                               args.order)
@@ -126,11 +143,30 @@ def run(args: argparse.Namespace) -> int:
         fit = identify_friction(robot, log, model=args.model, offset=not args.no_offset,
                                 with_inertia=args.with_inertia, v_min=args.v_min,
                                 differentiator=diff, confidence=args.confidence,
-                                torque_hold=args.torque_hold)
+                                torque_hold=args.torque_hold, velocity_scale=args.velocity_scale)
     fit.settings["log"] = str(args.log)
     fit.settings["log_source"] = log.source
+    desc = None
+    if description is not None and fit.inertia is not None:
+        from ..robot import description_from_parameters
+
+        desc = description_from_parameters(
+            robot, fit.inertia.full_parameters(robot), friction=args.out.resolve(),
+            name=description.stem,
+            source=f"forceobs identify --with-inertia on {args.log} (robot {args.robot}): "
+                   f"{fit.inertia.rank} base parameters and the friction of {args.out.name}")
     fit.save(args.out)
+    if desc is not None and description is not None:
+        desc.save(description)
     print(fit.table())
-    print(f"wrote {args.out} (use: forceobs observe LOG --robot {args.robot} "
-          f"--friction {args.out})", file=sys.stderr)
+    if desc is not None:
+        odd = [n for n, li in desc.links.items() if not li.is_physical()]
+        note = (f"; {len(odd)} of {len(desc.links)} links ({', '.join(odd)}) are not physically "
+                "consistent on their own: only the identifiable combinations are meaningful"
+                if odd else "")
+        print(f"wrote {args.out} and {description} (identified inertia with this friction; "
+              f"use: forceobs observe LOG --robot {description}){note}", file=sys.stderr)
+    else:
+        print(f"wrote {args.out} (use: forceobs observe LOG --robot {args.robot} "
+              f"--friction {args.out})", file=sys.stderr)
     return 0

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidParameter, LogError
+from .robot_options import add_robot_options, robot_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -37,9 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("log", help=".npz with 't' (N,) in s (uniform), 'l' (N, 6) measured piston "
                    "displacements in m, 'l_ref' (N, 6) or (6,) their references; the log must "
                    "start unloaded")
-    e.add_argument("--robot", default="stewart6",
-                   help="platform model: name or URDF with frames base_a..f, plate_a..f, "
-                        "platform and optionally shell (default stewart6)")
+    add_robot_options(e, default="stewart6",
+                      help_suffix=" of the platform, with frames base_a..f, plate_a..f, platform "
+                                  "and optionally shell (default stewart6)")
     e.add_argument("--out", required=True, help="output .npz")
     e.add_argument("--stroke", type=float, default=0.035, help="piston stroke in m (0.035)")
     e.add_argument("--K", type=float, default=6.0e4, help="leg integral stiffness K, N/m (eq. 17)")
@@ -122,7 +123,7 @@ def _run_estimate(args: argparse.Namespace) -> int:
         raise InvalidParameter("--radius", args.radius, "give the shell radius in m, 0 < r <= 1")
     path = Path(args.log)
     data = _load(path)
-    platform = StewartPlatform(args.robot, stroke=args.stroke)
+    platform = StewartPlatform(robot_from_args(args), stroke=args.stroke)
     t, l = data["t"], data["l"]
     if t.ndim != 1 or len(t) < 2:
         raise LogError(f"shape {t.shape}: give (N,) times, N >= 2", path=path, column="t")

@@ -30,10 +30,16 @@ from scipy.optimize import lsq_linear
 
 from ..errors import InvalidParameter, LogError
 from ..files import write_text_atomic
-from ..friction import CoulombViscous, FrictionModel
+from ..friction import CoulombViscous, FrictionModel, smooth_sign
 from .differentiate import Differentiator, clock_summary
 from .lsq_stats import hac_covariance, long_run_scores, t_quantile
-from .regressor import base_columns, condition_number, regressor_batch, structural_base_columns
+from .regressor import (
+    base_columns,
+    condition_number,
+    inertial_parameters,
+    regressor_batch,
+    structural_base_columns,
+)
 
 if TYPE_CHECKING:
     from ..log import JointLog
@@ -55,6 +61,9 @@ class InertiaFit:
         structural_rank: How many a generic motion would excite.
         n_params: Size of the full parameter vector (10 per body).
         condition: Condition number of the column-normalised base + friction regressor.
+        index: Indices of the base columns in the full parameter vector.
+        nominal: The base parameters of the model the fit started from (its URDF /
+            description), on the same data: ``values - nominal`` is what identification changed.
     """
 
     names: list[str]
@@ -64,6 +73,23 @@ class InertiaFit:
     structural_rank: int
     n_params: int
     condition: float
+    index: np.ndarray | None = None
+    nominal: np.ndarray | None = None
+
+    def full_parameters(self, robot: Robot) -> np.ndarray:
+        """A full parameter vector (10 per body, then armatures, see :mod:`.regressor`) with
+        these base parameters: ``robot``'s own, each base column shifted by ``values -
+        nominal``. On the identification data its torques equal the fitted ones exactly;
+        parameters the data cannot tell apart keep their nominal share."""
+        from .regressor import inertial_parameters
+
+        if self.index is None or self.nominal is None:
+            raise ValueError("this fit carries no base-column index (made by an older version)")
+        pi = inertial_parameters(robot)
+        if pi.shape != (self.n_params,):
+            raise ValueError(f"robot has {pi.size} parameters, the fit {self.n_params}")
+        pi[self.index] += self.values - self.nominal
+        return pi
 
 
 @dataclass
@@ -82,6 +108,15 @@ class FrictionFit:
         samples: Samples used per joint, (nv,).
         inertia: Base parameters when identified together with friction, else ``None``.
         settings: The options of the fit.
+        level: Mean friction magnitude over the excited velocity range per joint, N m:
+            ``mean |tau_f(qd) - tau_f(0)|`` over the samples used. The data pin this down far
+            better than Fc and Fv apart, which trade off against each other (see
+            :attr:`correlation`).
+        level_stderr: Its standard error (NaN for the nonlinear shapes), N m.
+        level_velocity: Mean ``|qd|`` of the samples used per joint, rad/s.
+        correlation: Correlation of the Fc and Fv estimates per joint (NaN when not linear):
+            close to -1 means the interval of each alone says little about how another method,
+            weighting the velocities differently, will split the same level.
     """
 
     model: FrictionModel
@@ -95,6 +130,49 @@ class FrictionFit:
     samples: np.ndarray
     inertia: InertiaFit | None = None
     settings: dict[str, Any] = field(default_factory=dict)
+    level: np.ndarray | None = None
+    level_stderr: np.ndarray | None = None
+    level_velocity: np.ndarray | None = None
+    correlation: np.ndarray | None = None
+
+    def set_level(self, v: np.ndarray, mask: np.ndarray,
+                  covariances: list[np.ndarray] | None = None) -> None:
+        """Fill :attr:`level` (and, from the per-joint covariances of a linear Fc, Fv (, F0)
+        fit, :attr:`level_stderr` and :attr:`correlation`) from the samples ``v[mask]``."""
+        nv = len(self.joint_names)
+        rest = self.model.torque(np.zeros(nv))
+        tf = self.model.torque(v)
+        self.level = np.array([np.mean(np.abs(tf[m, j] - rest[j])) if m.any() else np.nan
+                               for j, m in enumerate(mask.T)])
+        self.level_velocity = np.array([np.mean(np.abs(v[m, j])) if m.any() else np.nan
+                                        for j, m in enumerate(mask.T)])
+        self.level_stderr = np.full(nv, np.nan)
+        self.correlation = np.full(nv, np.nan)
+        if covariances is None or not isinstance(self.model, CoulombViscous):
+            return
+        for j, cov in enumerate(covariances):
+            m = mask[:, j]
+            g = np.zeros(len(cov))
+            g[0] = np.mean(np.abs(self.model.sign(v[m, j])))
+            g[1] = self.level_velocity[j]
+            self.level_stderr[j] = float(np.sqrt(max(g @ cov @ g, 0.0)))
+            d = np.sqrt(cov[0, 0] * cov[1, 1])
+            self.correlation[j] = float(cov[0, 1] / d) if d > 0 else np.nan
+
+    def level_table(self) -> str:
+        """The friction level per joint beside Fc, Fv and their correlation (plain text)."""
+        if self.level is None:
+            return ""
+        pct = int(round(100 * self.confidence))
+        k = t_quantile(self.confidence, int(np.min(self.samples)) - len(self.params))
+        rows = [f"{'joint':<22}{f'level N m [{pct}% CI]':<30}{'at mean |v| rad/s':>18}"
+                f"{'corr(Fc, Fv)':>14}"]
+        for j, jn in enumerate(self.joint_names):
+            lv, se = self.level[j], self.level_stderr[j]
+            ci = f"[{lv - k * se:.4g}, {lv + k * se:.4g}]" if np.isfinite(se) else ""
+            rows.append(f"{jn:<22}{f'{lv:.4g}  {ci}':<30}{self.level_velocity[j]:>18.3g}"
+                        f"{self.correlation[j]:>14.3f}")
+        return "\n".join(rows)
 
     @property
     def joint_names(self) -> list[str]:
@@ -118,6 +196,17 @@ class FrictionFit:
         units = {"Fc": "N m", "Fv": "N m s/rad", "F0": "N m", "Fs": "N m", "vs": "rad/s",
                  "phi1": "N m", "phi2": "s/rad", "phi3": "rad/s"}
         rows.append("units: " + ", ".join(f"{p} {units.get(p, '')}" for p in names))
+        if self.level is not None:
+            rows.append("friction level over the excited velocities (what the data pin down; "
+                        "Fc and Fv trade off):")
+            rows.append(self.level_table())
+        vs = getattr(self.model, "velocity_scale", None)
+        if isinstance(self.model, CoulombViscous) and vs is not None:
+            how = {"fit": "fitted"}.get(str(self.settings.get("velocity_scale")), "given")
+            if self.settings.get("velocity_scale_source") == "robot":
+                how = "the robot's preset"
+            rows.append("sign: exact (velocity_scale 0)" if vs == 0 else
+                        f"sign: tanh(qd / {vs:.4g} rad/s), {how}")
         if self.inertia is not None:
             i = self.inertia
             rows.append(f"rigid body: {i.rank} of {i.structural_rank} base parameters excited "
@@ -134,6 +223,10 @@ class FrictionFit:
                 **{f"{p}_ci": [float(self.ci_low[p][j]), float(self.ci_high[p][j])]
                    for p in self.params},
                 "residual_rms": float(self.residual_rms[j]),
+                **({} if self.level is None else {
+                    "level": float(self.level[j]), "level_stderr": float(self.level_stderr[j]),
+                    "level_velocity": float(self.level_velocity[j]),
+                    "corr_Fc_Fv": float(self.correlation[j])}),
                 "velocity_range": [float(x) for x in self.velocity_range[j]],
                 "samples": int(self.samples[j]),
             } for j, jn in enumerate(self.joint_names)},
@@ -251,7 +344,8 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
                       offset: bool = True, with_inertia: bool = False, v_min: float | None = None,
                       differentiator: Differentiator | None = None, confidence: float = 0.95,
                       hac_lags: int | None = None, decimate: int | None = None,
-                      torque_hold: str = "zoh") -> FrictionFit:
+                      torque_hold: str = "zoh", velocity_scale: float | str = "robot"
+                      ) -> FrictionFit:
     """Identify joint friction (and optionally base inertial parameters) from a contact-free log.
 
     Args:
@@ -274,6 +368,13 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
         torque_hold: ``zoh`` when ``tau[k]`` is the torque held over ``[t_k, t_k+1)`` (as a
             controller logs it, and the simulator does): the regression is then done at the
             interval midpoints. ``linear`` for instantaneous torque samples.
+        velocity_scale: Sign smoothing of the ``coulomb-viscous`` shape, ``tanh(qd / vs)``:
+            ``"robot"`` keeps the robot's preset (0, the exact sign, when the robot has none or a
+            preset of another kind), ``"fit"`` fits one scale shared by all joints (searched on
+            all samples, reversals and low speeds included, where the smoothing lives; Fc, Fv
+            and F0 are then fitted with it on the usual samples), or a number in rad/s. The
+            fitted model uses the same shape the regression used, so the observer compensates
+            what was identified.
 
     Returns:
         The :class:`FrictionFit`.
@@ -287,6 +388,7 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
         raise InvalidParameter("model", model, f"use one of {', '.join(MODELS)}")
     if not 0 < confidence < 1:
         raise InvalidParameter("confidence", confidence, "must be in (0, 1), e.g. 0.95")
+    shape = scale_spec(robot, velocity_scale, model)
     smooth_model = model in ("tanh", "gaz")
     if v_min is None:
         v_min = 0.0 if smooth_model else 0.05
@@ -309,17 +411,30 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
                 "confidence": confidence, "hac_lags": lags, "decimate": decimate,
                 "torque_hold": torque_hold, "clock": prep.clock,
                 "robot": robot.name}
+    if model == "coulomb-viscous":
+        settings["velocity_scale"] = shape
+        settings["velocity_scale_source"] = velocity_scale if isinstance(velocity_scale, str) \
+            else "given"
 
     inertia = None
+    mask = prep.mask[sel]
+    v = prep.v[sel]
+    if shape == "fit":
+        # the shape lives at low speed and at the reversals: search it on every sample, then
+        # fit Fc, Fv (, F0) with it on the usual samples (away from reversals, above v_min)
+        low = prepare(robot, log, v_min=0.0, differentiator=diff, reversal_guard=False,
+                      torque_hold=torque_hold)
+        vs = fit_velocity_scale(robot, low, sel, offset)
+    else:
+        vs = 0.0 if model != "coulomb-viscous" else float(shape)
     if with_inertia:
-        y, inertia, inertia_friction_se, Yb = _fit_rigid_body(robot, prep, sel, offset, lags)
+        y, inertia, inertia_friction_se, Yb = _fit_rigid_body(robot, prep, sel, offset, lags, vs)
     else:
         rb = robot.dynamics.rnea_batch(prep.q[sel], prep.v[sel], prep.a[sel])
         y = prep.tau[sel] - rb
-    mask = prep.mask[sel]
-    v = prep.v[sel]
     if model == "coulomb-viscous":
-        fit = _fit_linear(robot, v, y, mask, offset, confidence, lags)
+        settings["velocity_scale_value"] = vs
+        fit = _fit_linear(robot, v, y, mask, offset, confidence, lags, vs)
     else:
         from .nonlinear import fit_nonlinear
 
@@ -345,6 +460,8 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
             fit.stderr[name] = se[:, i].copy()
             fit.ci_low[name] = fit.params[name] - k * se[:, i]
             fit.ci_high[name] = fit.params[name] + k * se[:, i]
+    if fit.level is None:
+        fit.set_level(v, mask)
     fit.inertia = inertia
     fit.settings = settings
     return fit
@@ -354,22 +471,86 @@ def _velocity_range(v: np.ndarray, mask: np.ndarray) -> np.ndarray:
     return np.array([[v[m, j].min(), v[m, j].max()] for j, m in enumerate(mask.T)])
 
 
-def _coulomb_columns(v: np.ndarray, offset: bool) -> np.ndarray:
-    cols = [np.sign(v), v] + ([np.ones_like(v)] if offset else [])
+def scale_spec(robot: Robot, velocity_scale: float | str, model: str) -> float | str:
+    """``"fit"`` or the sign smoothing in rad/s the ``coulomb-viscous`` fit uses."""
+    if velocity_scale == "fit":
+        if model != "coulomb-viscous":
+            raise InvalidParameter("velocity_scale", velocity_scale,
+                                   f"is fitted only for coulomb-viscous; {model} has its own "
+                                   "shape parameters")
+        return "fit"
+    if velocity_scale == "robot":
+        return float(getattr(robot.friction, "velocity_scale", 0.0) or 0.0) \
+            if isinstance(robot.friction, CoulombViscous) else 0.0
+    try:
+        vs = float(velocity_scale)
+    except (TypeError, ValueError):
+        vs = float("nan")
+    if not (np.isfinite(vs) and vs >= 0):
+        raise InvalidParameter("velocity_scale", velocity_scale,
+                               "use 'robot', 'fit' or a number >= 0 in rad/s (0 = exact sign)")
+    return vs
+
+
+def _coulomb_columns(v: np.ndarray, offset: bool, velocity_scale: float = 0.0) -> np.ndarray:
+    cols = [smooth_sign(v, velocity_scale), v] + ([np.ones_like(v)] if offset else [])
     return np.column_stack(cols)
 
 
+#: Search range of a fitted sign smoothing, rad/s.
+SCALE_RANGE = (1e-4, 0.5)
+
+
+def fit_velocity_scale(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool) -> float:
+    """One sign smoothing ``vs`` shared by all joints: minimises the summed, per-joint
+    normalised residual of the linear fit (a bounded 1-D search over ``log vs``).
+
+    Only samples with ``|qd| < 20 vs`` tell the shapes apart, so the log must move slowly
+    through its reversals for the fit to mean anything; the exact sign (``vs`` at the lower end)
+    is what a log without such samples gives.
+    """
+    from scipy.optimize import minimize_scalar
+
+    rb = robot.dynamics.rnea_batch(prep.q[sel], prep.v[sel], prep.a[sel])
+    y = prep.tau[sel] - rb
+    v, mask = prep.v[sel], prep.mask[sel]
+    scale = np.array([max(float(np.std(y[mask[:, j], j])), 1e-12) for j in range(robot.nv)])
+
+    def cost(log_vs: float) -> float:
+        vs = float(np.exp(log_vs))
+        total = 0.0
+        for j in range(robot.nv):
+            m = mask[:, j]
+            A = _coulomb_columns(v[m, j], offset, vs)
+            lb = [0.0, 0.0] + ([-np.inf] if offset else [])
+            x = lsq_linear(A, y[m, j], bounds=(lb, np.inf), method="bvls").x
+            total += float(np.mean((y[m, j] - A @ x) ** 2)) / scale[j] ** 2
+        return total
+
+    lo, hi = np.log(SCALE_RANGE[0]), np.log(SCALE_RANGE[1])
+    grid = np.linspace(lo, hi, 15)
+    costs = [cost(g) for g in grid]
+    i = int(np.argmin(costs))
+    a, b = grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)]
+    if a == b:
+        return float(np.exp(grid[i]))
+    res = minimize_scalar(cost, bounds=(a, b), method="bounded", options={"xatol": 1e-3})
+    return float(np.exp(res.x if res.fun <= costs[i] else grid[i]))
+
+
 def _fit_linear(robot: Robot, v: np.ndarray, y: np.ndarray, mask: np.ndarray, offset: bool,
-                confidence: float, lags: int) -> FrictionFit:
-    """Per-joint bounded LS of ``y_j = Fc sign(v_j) + Fv v_j (+ F0)`` with HAC errors."""
+                confidence: float, lags: int, velocity_scale: float = 0.0) -> FrictionFit:
+    """Per-joint bounded LS of ``y_j = Fc s(v_j) + Fv v_j (+ F0)`` with HAC errors
+    (``s = sign`` or ``tanh(v / velocity_scale)``)."""
     nv = robot.nv
     p = 3 if offset else 2
     est = np.zeros((nv, 3))
     se = np.zeros((nv, 3))
     rms = np.zeros(nv)
+    covs = []
     for j in range(nv):
         m = mask[:, j]
-        A = _coulomb_columns(v[:, j], offset)
+        A = _coulomb_columns(v[:, j], offset, velocity_scale)
         A[~m] = 0.0
         b = np.where(m, y[:, j], 0.0)
         lb = [0.0, 0.0] + ([-np.inf] if offset else [])
@@ -378,13 +559,17 @@ def _fit_linear(robot: Robot, v: np.ndarray, y: np.ndarray, mask: np.ndarray, of
         cov = hac_covariance([(A, e)], lags)
         dof = int(m.sum()) - p
         cov *= m.sum() / max(dof, 1)
+        covs.append(cov)
         est[j, :p] = x
         se[j, :p] = np.sqrt(np.clip(np.diag(cov), 0, None))
         rms[j] = float(np.sqrt(np.mean(e[m] ** 2)))
     names = ["Fc", "Fv", "F0"][:p]
-    model = CoulombViscous(robot.dof_names, est[:, 0], est[:, 1], est[:, 2])
-    return _assemble(model, names, est, se, confidence, int(mask.sum(0).min()) - p, rms,
-                     _velocity_range(v, mask), mask.sum(0))
+    model = CoulombViscous(robot.dof_names, est[:, 0], est[:, 1], est[:, 2],
+                           velocity_scale=velocity_scale)
+    fit = _assemble(model, names, est, se, confidence, int(mask.sum(0).min()) - p, rms,
+                    _velocity_range(v, mask), mask.sum(0))
+    fit.set_level(v, mask, covs)
+    return fit
 
 
 def _assemble(model: FrictionModel, names: list[str], est: np.ndarray, se: np.ndarray,
@@ -398,7 +583,8 @@ def _assemble(model: FrictionModel, names: list[str], est: np.ndarray, se: np.nd
                        np.asarray(samples, int))
 
 
-def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool, lags: int
+def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool, lags: int,
+                    velocity_scale: float = 0.0
                     ) -> tuple[np.ndarray, InertiaFit, np.ndarray, np.ndarray]:
     """Joint LS of base parameters and Coulomb-viscous friction.
 
@@ -417,7 +603,7 @@ def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool,
     pf = 3 if offset else 2
     F = np.zeros((n, nv, nv * pf))
     for j in range(nv):
-        F[:, j, j * pf:(j + 1) * pf] = _coulomb_columns(prep.v[sel, j], offset)
+        F[:, j, j * pf:(j + 1) * pf] = _coulomb_columns(prep.v[sel, j], offset, velocity_scale)
     A = np.concatenate([Yb, F], axis=2)  # (n, nv, nb + nv pf)
     b = prep.tau[sel]
     # weight each joint by its residual level (first pass unweighted)
@@ -437,7 +623,10 @@ def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool,
     cov = inv @ long_run_scores(scores, lags) @ inv
     se = np.sqrt(np.clip(np.diag(cov), 0, None))
     cond = condition_number(Am)
+    # the starting model's base parameters on this data (dependent columns folded in)
+    Ybm = rows[:, base.index]
+    nominal = np.linalg.lstsq(Ybm, rows @ inertial_parameters(robot), rcond=None)[0]
     inertia = InertiaFit(base.names, x[:nb].copy(), se[:nb].copy(), base.rank, structural.rank,
-                         base.n_params, cond)
+                         base.n_params, cond, base.index.copy(), nominal)
     y = b - np.einsum("nja,a->nj", Yb, x[:nb])
     return y, inertia, se[nb:].copy(), Yb

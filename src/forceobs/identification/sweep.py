@@ -82,6 +82,9 @@ class SweepSettings:
         joint: Target shown in the one-joint figures (default: the second, joint 2 as in the
             thesis, or the first when there is one).
         exact_rerun: Re-run the observer at every level instead of superposing (cross-check).
+        robot_model: :meth:`forceobs.Robot.fingerprint` of the loaded robot (set by
+            :func:`run_sweep`): cached simulations follow the model (an edited description,
+            ``--armature``, ``--lock``), not only the robot's name.
     """
 
     robot: str = "ulna7"
@@ -102,6 +105,7 @@ class SweepSettings:
     payload_mass: float = 1.0
     joint: str | None = None
     exact_rerun: bool = False
+    robot_model: str = ""
 
     def __post_init__(self) -> None:
         self.trajectories = tuple(self.trajectories)
@@ -131,7 +135,7 @@ class SweepSettings:
         """What the ground truth of one trajectory depends on."""
         return {"robot": self.robot, "trajectory": trajectory, "dt": self.dt,
                 "control_dt": self.control_dt, "force": self.force, "friction": self.friction,
-                "v": CACHE_VERSION}
+                "v": CACHE_VERSION, **({"model": self.robot_model} if self.robot_model else {})}
 
     def part_key(self, trajectory: str, parameter: str) -> dict[str, Any]:
         """What the results of one trajectory and parameter depend on."""
@@ -162,9 +166,15 @@ def simulate_ground_truth(settings: SweepSettings, trajectory: str,
                     force=settings.force, friction=settings.friction, progress=False)
 
 
+#: The robot the forked simulation workers use (set by :func:`ground_truth` before forking), so
+#: that options given at load time (package dirs, armature, locks) reach them.
+_FORK_ROBOT: list[Robot] = []
+
+
 def _simulate_to(settings: SweepSettings, trajectory: str, path: str) -> str:
     """Worker: simulate and save the log atomically (runs in a subprocess)."""
-    simulate_ground_truth(settings, trajectory).save(path)
+    simulate_ground_truth(settings, trajectory, _FORK_ROBOT[0] if _FORK_ROBOT else None
+                          ).save(path)
     return path
 
 
@@ -193,6 +203,7 @@ def ground_truth(settings: SweepSettings, cache_dir: Path | None, robot: Robot, 
 
         # fork: the workers start with everything imported (no second import of pinocchio)
         ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
+        _FORK_ROBOT[:] = [robot] if ctx is not None else []
         with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx) as pool:
             futs = {traj: pool.submit(_simulate_to, settings, traj, str(p)) for traj, p in todo}
             if warmup is not None:
@@ -589,6 +600,8 @@ def run_sweep(settings: SweepSettings, out: Path | None = None, *, resume: bool 
 
     t_start = time.perf_counter()
     robot = robot or load_robot(settings.robot)
+    if not settings.robot_model:       # the cache follows the model, not only the robot's name
+        settings.robot_model = robot.fingerprint()
     if settings.frame is not None:
         robot.frame_id(settings.frame)
     for p in settings.parameters:

@@ -61,7 +61,28 @@ def default_table(robot, frame: str | int | None = None) -> Table:  # noqa: ANN0
 
 
 def _robot_id(robot) -> str:  # noqa: ANN001
-    return robot.name if robot.name in ROBOTS else str(robot.urdf_path)
+    """What a log's settings name its robot by: the registry name, else its description file or
+    URDF (so that ``forceobs view`` and ``observe`` load the same robot)."""
+    desc = getattr(robot, "description", None)
+    if robot.name in ROBOTS and ROBOTS[robot.name] is desc:
+        return robot.name
+    if desc is not None and desc.path is not None:
+        return str(desc.path)
+    return str(robot.urdf_path)
+
+
+def _robot_extras(robot) -> dict[str, Any]:  # noqa: ANN001
+    """Locks and rotor inertias given at load time on top of the robot's description, so that
+    ``forceobs view`` rebuilds the same model from the log (``robot_locked``,
+    ``robot_armature``)."""
+    desc = getattr(robot, "description", None)
+    own_locks = desc.locked if desc is not None else {}
+    locked = {k: (0.0 if v is None else float(v))
+              for k, v in getattr(robot, "locked_values", {}).items() if k not in own_locks}
+    out: dict[str, Any] = {}
+    if locked:
+        out["robot_locked"] = locked
+    return out
 
 
 def _check_steps(dt: float, control_dt: float) -> int:
@@ -91,11 +112,20 @@ def run_simulation(robot, trajectory: str | WipingTask = "wipe1", *,  # noqa: AN
     if not (math.isfinite(force) and force > 0):
         raise InvalidParameter("force", force, "the requested normal force must be > 0 N")
     fid = robot.frame_id(frame)          # first: a typo is FrameNotFound, not "no table"
-    task = (builtin_task(trajectory, robot, frame=fid) if isinstance(trajectory, str)
-            else trajectory)
+    if isinstance(trajectory, str):
+        # a table the user placed: the built-in square fits it, no automatic set-up needed
+        task = builtin_task(trajectory, robot, frame=fid) if table is None else builtin_task(
+            trajectory, half_span=min(0.10, 0.25 * min(table.size)))
+    else:
+        task = trajectory
     if not isinstance(task, WipingTask):
         raise InvalidParameter("trajectory", trajectory, "use wipe1, wipe2 or a WipingTask")
-    table = default_table(robot, fid) if table is None else table
+    if table is None:
+        table = default_table(robot, fid)
+    elif posture is None:
+        from .setup import start_guess
+
+        posture = start_guess(robot)
     ref = plan_reference(robot, task, table, force, control_dt, frame=fid, posture=posture)
     settings = {"trajectory": task.name if isinstance(trajectory, str) else task.to_dict(),
                 "task": task.to_dict(), "force": float(force), "table": table.to_dict(),
@@ -255,7 +285,7 @@ def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub
     Qm, Vm, TAUm = Q, V, TAU
     if noise_model is not None:
         Qm, Vm, TAUm = noise_model.apply(Q, V, TAU, np.random.default_rng(seed))
-    settings = {"robot": _robot_id(robot), **settings,
+    settings = {"robot": _robot_id(robot), **_robot_extras(robot), **settings,
                 "friction": fr.to_dict() if fr is not None else None,
                 "dt": dt, "control_dt": dt * sub, "integrator": integrator,
                 "controller": {"kind": "computed-torque+pd", "bandwidth": bandwidth,
