@@ -247,3 +247,19 @@ class Dynamics:
                                   np.asarray(A[i], float))
             out[i] = get(model, data, fid, ref).vector
         return out
+
+    # ---------------------------------------------------------------- snapshot
+    if TYPE_CHECKING:
+        from .snapshot import KinematicsSnapshot
+
+    def at(self, q: np.ndarray, *, jacobians: bool = False) -> KinematicsSnapshot:
+        """Kinematics at ``q`` computed once: then placements and Jacobians of any frames are
+        reads (:class:`~forceobs.snapshot.KinematicsSnapshot`, with its own ``pinocchio.Data``).
+
+        Args:
+            q: Configuration, shape (nq,).
+            jacobians: Compute the joint Jacobians in the same pass (else on the first read).
+        """
+        from .snapshot import KinematicsSnapshot
+
+        return KinematicsSnapshot(self.robot, q, jacobians=jacobians)
