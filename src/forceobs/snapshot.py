@@ -115,15 +115,23 @@ class KinematicsSnapshot:
         """World rotation of a frame's axes (columns), shape (3, 3)."""
         return np.array(self.data.oMf[self.robot.frame_id(frame)].rotation)
 
+    def _ids(self, frames: Sequence[str | int]) -> list[int]:
+        """Frame indices of names or indices (a list of valid indices passes as it is)."""
+        ids = [f for f in frames if isinstance(f, int)]
+        if len(ids) == len(frames) and (not ids or (min(ids) >= 0
+                                                    and max(ids) < self.model.nframes)):
+            return ids
+        return [self.robot.frame_id(f) for f in frames]
+
     def translations(self, frames: Sequence[str | int]) -> np.ndarray:
         """World positions of several frames' origins in m, shape (k, 3)."""
-        oMf, fid = self.data.oMf, self.robot.frame_id
-        return np.array([oMf[fid(f)].translation for f in frames], float).reshape(-1, 3)
+        oMf = self.data.oMf
+        return np.array([oMf[i].translation for i in self._ids(frames)], float).reshape(-1, 3)
 
     def rotations(self, frames: Sequence[str | int]) -> np.ndarray:
         """World rotations of several frames, shape (k, 3, 3)."""
-        oMf, fid = self.data.oMf, self.robot.frame_id
-        return np.array([oMf[fid(f)].rotation for f in frames], float).reshape(-1, 3, 3)
+        oMf = self.data.oMf
+        return np.array([oMf[i].rotation for i in self._ids(frames)], float).reshape(-1, 3, 3)
 
     def relative_placement(self, frame: Frame, relative_to: Frame) -> pin.SE3:
         """Placement ``aMb`` of ``frame`` (b) in the axes and origin of ``relative_to`` (a)."""
@@ -144,7 +152,7 @@ class KinematicsSnapshot:
                   reference: str | pin.ReferenceFrame = "local_world_aligned") -> np.ndarray:
         """Jacobians of several frames in one reference, shape (k, 6, nv)."""
         ref = reference_frame(reference)
-        ids = [self.robot.frame_id(f) for f in frames]
+        ids = self._ids(frames)
         self._need_jacobians()
         model, data = self.model, self.data
         out = np.empty((len(ids), 6, model.nv))

@@ -86,10 +86,8 @@ class ToolGeometry:
             raise InvalidParameter("tcp_frame", tcp_frame,
                                    f"is not rigidly attached to {sensor_frame!r}; pick frames of "
                                    "the same tool body")
-        q = robot.neutral()
-        oMs = robot.dynamics.frame_placement(q, fs)
-        oMa = robot.dynamics.frame_placement(q, fa)
-        return cls(oMs.actInv(oMa), robot.model.frames[fs].name, robot.model.frames[fa].name)
+        sTa = robot.dynamics.at(robot.neutral()).relative_placement(fa, fs)
+        return cls(sTa, robot.model.frames[fs].name, robot.model.frames[fa].name)
 
     def compliance_at_tcp(self, sensor: CompliantSensor) -> np.ndarray:
         """Compliance seen at the TCP, ``C_a = Ad(a_T_s) C Ad(a_T_s)^T`` (6x6, TCP axes)."""

@@ -254,11 +254,11 @@ def simulate_flange(config: FlangeSimConfig | None = None, variant: str = "none"
     geom = ToolGeometry.from_robot(robot, sensor_frame, tcp_frame)
     sTa = geom.sensor_T_tcp
     fs, fa = robot.frame_id(sensor_frame), robot.frame_id(tcp_frame)
-    dyn = robot.dynamics
     rng = np.random.default_rng(cfg.seed)
 
     q = robot.neutral()
-    T_r = dyn.frame_placement(q, fa)
+    kin = robot.dynamics.at(q)      # one kinematics pass per step serves the sensor and the TCP
+    T_r = kin.placement(fa)
     env = _Environment(cfg, T_r)
     w_td = np.concatenate([[0.0, 0.0, cfg.force], np.asarray(cfg.torque, float)])
     oTd = desired_offset(sensor, w_td, geom, cfg.offset)
@@ -278,8 +278,8 @@ def simulate_flange(config: FlangeSimConfig | None = None, variant: str = "none"
     xi = np.zeros(6)
 
     for k in range(n):
-        oMs = dyn.frame_placement(q, fs)
-        T_a = dyn.frame_placement(q, fa)
+        kin.update(q)
+        oMs, T_a = kin.placement(fs), kin.placement(fa)
 
         def residual(x: np.ndarray, oMs: pin.SE3 = oMs) -> np.ndarray:
             # the calibration's flange: robot side s (lever of the displaced TCP) or tool side

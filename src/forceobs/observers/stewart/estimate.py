@@ -184,17 +184,15 @@ def _wrench(platform: StewartPlatform, h: np.ndarray, f_leg: np.ndarray, frame: 
     Raises:
         SingularPose: The measured pose is singular (the legs do not determine the wrench).
     """
-    fid = platform._fid(frame)
-    platform._jacobians(h)
-    measure = platform._measure_now()
-    if not measure >= platform.singular_tol:
-        raise SingularPose(h, measure, platform.singular_tol)
-    Jc = platform._leg_jacobian_now() @ np.linalg.inv(platform._point_jacobian_now(fid, None))
+    pose = platform.at(h, frame)                        # one kinematics pass for all of it
+    if not pose.measure >= platform.singular_tol:
+        raise SingularPose(h, pose.measure, platform.singular_tol)
+    Jc = pose.twist_jacobian
     if method == "full":
         w = Jc.T @ f_leg                                                    # eq. (8)
     else:
         w = np.diag(Jc.T @ Jc) * np.linalg.solve(Jc, f_leg)                # eq. (10), diag J^T J
-    return w, platform.data.oMf[fid].rotation.copy()
+    return w, pose.placement.rotation.copy()
 
 
 @dataclass

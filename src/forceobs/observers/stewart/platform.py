@@ -24,6 +24,7 @@ import pinocchio as pin
 
 from ...errors import ConvergenceError, ForceobsError, InvalidParameter
 from ...robot import Robot, load_robot
+from ...snapshot import KinematicsSnapshot
 
 LEG_NAMES = ("a", "b", "c", "d", "e", "f")
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -69,6 +70,30 @@ class LegState:
     unit: np.ndarray
 
 
+@dataclass(frozen=True)
+class PlatformPose:
+    """The platform at one pose, from one kinematics pass (:meth:`StewartPlatform.at`).
+
+    Attributes:
+        h: The pose (m, rad), (6,).
+        frame: The plate frame of ``twist_jacobian`` and ``placement``.
+        legs: Attachment points and leg vectors.
+        leg_jacobian: ``J = dl/dh`` (eq. (9)), (6, 6).
+        twist_jacobian: ``J_c`` with ``dl/dt = J_c [v; omega]`` at the frame origin (world axes),
+            (6, 6); ``J_c^T`` maps leg forces to the wrench there (eq. (8)).
+        measure: Singularity measure (:meth:`StewartPlatform.singularity_measure`).
+        placement: World placement of the frame.
+    """
+
+    h: np.ndarray
+    frame: str
+    legs: LegState
+    leg_jacobian: np.ndarray
+    twist_jacobian: np.ndarray
+    measure: float
+    placement: pin.SE3
+
+
 class StewartPlatform:
     """A 6-6 Stewart platform described by a robot model.
 
@@ -98,22 +123,25 @@ class StewartPlatform:
         if not stroke > 0:
             raise InvalidParameter("stroke", stroke, "must be a positive length in m")
         self.model = self.robot.model
-        self.data = self.model.createData()
         self.base_ids = [self.robot.frame_id(f"base_{n}") for n in LEG_NAMES]
         self.plate_ids = [self.robot.frame_id(f"plate_{n}") for n in LEG_NAMES]
-        self._base_moves = [self.model.frames[i].parentJoint != 0 for i in self.base_ids]
+        self._moving_bases = [i for i, b in enumerate(self.base_ids)
+                              if self.model.frames[b].parentJoint != 0]
+        # the platform's own snapshot, moved to each pose it is asked about
+        self._kin = self.robot.dynamics.at(np.zeros(6))
         self._fids: dict[str, int] = {}
         self.platform_frame = platform_frame
         self.platform_id = self.robot.frame_id(platform_frame)
         self.shell_frame = shell_frame if shell_frame in self.robot.frame_names else None
         self.stroke = float(stroke)
         self.singular_tol = float(singular_tol)
-        home = self.legs(np.zeros(6)).length
+        home_legs = self.legs(np.zeros(6))
+        home = home_legs.length
         self.retracted_length = (home - stroke / 2 if retracted_length is None
                                  else np.broadcast_to(np.asarray(retracted_length, float),
                                                       (6,)).copy())
-        plate = np.array([self.data.oMf[i].translation for i in self.plate_ids])
-        centre = self.data.oMf[self.platform_id].translation
+        plate = home_legs.plate
+        centre = self._kin.translation(self.platform_id)
         #: Characteristic length (m) that scales rotations in the singularity measure.
         self.scale = float(np.mean(np.linalg.norm(plate - centre, axis=1)))
         home_l = home - self.retracted_length
@@ -139,15 +167,42 @@ class StewartPlatform:
                                            "in m and rad")
         return h
 
+    def _kinematics(self, h: np.ndarray, jacobians: bool) -> KinematicsSnapshot:
+        """The platform's snapshot moved to pose ``h``: one Pinocchio pass for every frame."""
+        return self._kin.update(self._pose(h), jacobians=jacobians)
+
+    def _legs_of(self, kin: KinematicsSnapshot) -> LegState:
+        b = kin.translations(self.base_ids)
+        p = kin.translations(self.plate_ids)
+        d = p - b
+        length = np.sqrt(np.einsum("ij,ij->i", d, d))
+        return LegState(b, p, length, d / length[:, None])
+
+    def _leg_jacobian_of(self, kin: KinematicsSnapshot, legs: LegState) -> np.ndarray:
+        Jd = kin.jacobians(self.plate_ids, LWA)[:, :3]
+        if self._moving_bases:  # a base frame on the universe does not move
+            Jd[self._moving_bases] -= kin.jacobians(
+                [self.base_ids[i] for i in self._moving_bases], LWA)[:, :3]
+        return np.einsum("ki,kij->kj", legs.unit, Jd)
+
+    def _point_jacobian_of(self, kin: KinematicsSnapshot, fid: int,
+                           offset: np.ndarray | None) -> np.ndarray:
+        J = kin.jacobian(fid, LWA)
+        if offset is not None:
+            # the point c = o + R offset moves with v_c = v_o + omega x (c - o)
+            J = pin.SE3(np.eye(3), -kin.rotation(fid) @ np.asarray(offset, float)
+                        ).toActionMatrix() @ J
+        return J
+
+    def _measure_of(self, leg_jacobian: np.ndarray, kin: KinematicsSnapshot) -> float:
+        Jc = leg_jacobian @ np.linalg.inv(self._point_jacobian_of(kin, self.platform_id, None))
+        s = np.linalg.svd(Jc * np.array([1, 1, 1, 1 / self.scale, 1 / self.scale,
+                                         1 / self.scale]), compute_uv=False)
+        return float(s[-1] / s[0]) if s[0] > 0 else 0.0
+
     def legs(self, h: np.ndarray) -> LegState:
         """Attachment points and leg vectors at pose ``h`` (Pinocchio frame placements)."""
-        h = self._pose(h)
-        pin.framesForwardKinematics(self.model, self.data, h)
-        b = np.array([self.data.oMf[i].translation for i in self.base_ids])
-        p = np.array([self.data.oMf[i].translation for i in self.plate_ids])
-        d = p - b
-        length = np.linalg.norm(d, axis=1)
-        return LegState(b, p, length, d / length[:, None])
+        return self._legs_of(self._kinematics(h, False))
 
     def inverse_kinematics(self, h: np.ndarray, *, check: bool = True) -> np.ndarray:
         """Piston displacements ``l`` (m, shape (6,)) that put the plate at ``h``.
@@ -179,37 +234,14 @@ class StewartPlatform:
             fid = self._fids[name] = self.robot.frame_id(name)
         return fid
 
-    def _jacobians(self, h: np.ndarray) -> None:
-        pin.computeJointJacobians(self.model, self.data, self._pose(h))
-        pin.updateFramePlacements(self.model, self.data)
-
-    def _leg_jacobian_now(self) -> np.ndarray:
-        model, data = self.model, self.data
-        J = np.empty((6, 6))
-        for i, (bi, pi) in enumerate(zip(self.base_ids, self.plate_ids, strict=True)):
-            d = data.oMf[pi].translation - data.oMf[bi].translation
-            Jd = pin.getFrameJacobian(model, data, pi, LWA)[:3]
-            if self._base_moves[i]:  # a base frame on the universe does not move
-                Jd = Jd - pin.getFrameJacobian(model, data, bi, LWA)[:3]
-            J[i] = (d / np.linalg.norm(d)) @ Jd
-        return J
-
     def leg_jacobian(self, h: np.ndarray) -> np.ndarray:
         """``J = dl/dh`` (eq. (9)), shape (6, 6); rows legs a..f, columns x, y, z, phi, theta, psi.
 
         Row i is ``u_i^T (J_p_i - J_b_i)``, the linear rows of the attachment-point frames'
         LOCAL_WORLD_ALIGNED Jacobians projected on the unit leg vector.
         """
-        self._jacobians(h)
-        return self._leg_jacobian_now()
-
-    def _point_jacobian_now(self, fid: int, offset: np.ndarray | None) -> np.ndarray:
-        J = pin.getFrameJacobian(self.model, self.data, fid, LWA)
-        if offset is not None:
-            # the point c = o + R offset moves with v_c = v_o + omega x (c - o)
-            R = self.data.oMf[fid].rotation
-            J = pin.SE3(np.eye(3), -R @ np.asarray(offset, float)).toActionMatrix() @ J
-        return J
+        kin = self._kinematics(h, True)
+        return self._leg_jacobian_of(kin, self._legs_of(kin))
 
     def point_jacobian(self, h: np.ndarray, frame: str | None = None,
                        offset: np.ndarray | None = None) -> np.ndarray:
@@ -221,8 +253,7 @@ class StewartPlatform:
             offset: Point in that frame's axes relative to its origin, m (default: the origin).
         """
         fid = self._fid(frame)
-        self._jacobians(h)
-        return self._point_jacobian_now(fid, offset)
+        return self._point_jacobian_of(self._kinematics(h, True), fid, offset)
 
     def twist_jacobian(self, h: np.ndarray, frame: str | None = None,
                        offset: np.ndarray | None = None) -> np.ndarray:
@@ -232,22 +263,33 @@ class StewartPlatform:
         that point (eq. (8)). Arguments as in :meth:`point_jacobian`.
         """
         fid = self._fid(frame)
-        self._jacobians(h)
-        return self._leg_jacobian_now() @ np.linalg.inv(self._point_jacobian_now(fid, offset))
+        kin = self._kinematics(h, True)
+        return (self._leg_jacobian_of(kin, self._legs_of(kin))
+                @ np.linalg.inv(self._point_jacobian_of(kin, fid, offset)))
 
     def singularity_measure(self, h: np.ndarray) -> float:
         """``sigma_min / sigma_max`` of the twist Jacobian at the plate, rotations scaled by
         :attr:`scale` (1: isotropic, 0: singular)."""
-        self._jacobians(h)
-        return self._measure_now()
+        kin = self._kinematics(h, True)
+        return self._measure_of(self._leg_jacobian_of(kin, self._legs_of(kin)), kin)
 
-    def _measure_now(self) -> float:
-        """:meth:`singularity_measure` at the pose of the last :meth:`_jacobians` call."""
-        Jc = self._leg_jacobian_now() @ np.linalg.inv(
-            self._point_jacobian_now(self.platform_id, None))
-        s = np.linalg.svd(Jc * np.array([1, 1, 1, 1 / self.scale, 1 / self.scale,
-                                         1 / self.scale]), compute_uv=False)
-        return float(s[-1] / s[0]) if s[0] > 0 else 0.0
+    def at(self, h: np.ndarray, frame: str | None = None) -> PlatformPose:
+        """Everything the statics need at pose ``h``, from one Pinocchio kinematics pass.
+
+        Args:
+            h: Pose (m, rad).
+            frame: Plate frame of :attr:`PlatformPose.twist_jacobian` and
+                :attr:`PlatformPose.placement` (default: the shell frame, else the plate).
+        """
+        fid = self._fid(frame)
+        kin = self._kinematics(h, True)
+        legs = self._legs_of(kin)
+        J = self._leg_jacobian_of(kin, legs)
+        return PlatformPose(h=kin.q, frame=self.model.frames[fid].name, legs=legs,
+                            leg_jacobian=J,
+                            twist_jacobian=J @ np.linalg.inv(self._point_jacobian_of(kin, fid,
+                                                                                     None)),
+                            measure=self._measure_of(J, kin), placement=kin.placement(fid))
 
     def check_singular(self, h: np.ndarray) -> None:
         """Raise :class:`SingularPose` if the pose is (near) singular."""
@@ -278,11 +320,13 @@ class StewartPlatform:
         target = l + self.retracted_length
         res = np.inf
         for it in range(1, max_iter + 1):
-            err = self.legs(h).length - target
+            kin = self._kinematics(h, True)     # one pass: leg lengths and their Jacobian
+            legs = self._legs_of(kin)
+            err = legs.length - target
             res = float(np.max(np.abs(err)))
             if res < tol:
                 return h
-            J = self.leg_jacobian(h)
+            J = self._leg_jacobian_of(kin, legs)
             step = np.linalg.lstsq(J, err, rcond=None)[0]
             h = h - step
             if not np.all(np.isfinite(h)) or np.max(np.abs(h[3:])) > 1.2:
