@@ -95,6 +95,32 @@ def test_twist_jacobian_is_the_classical_leg_formula_at_home(platform: StewartPl
     np.testing.assert_allclose(platform.twist_jacobian(np.zeros(6), "shell"), classical, atol=1e-12)
 
 
+def test_pose_from_one_pass_matches_the_classical_formulas(platform: StewartPlatform,
+                                                           rng) -> None:
+    """``platform.at(h)``: the twist Jacobian is ``[u_i, (p_i - c) x u_i]`` at any pose, the leg
+    Jacobian the finite differences of the leg lengths, the rest as the separate calls."""
+    for h in _poses(rng, 4):
+        pose = platform.at(h)
+        assert pose.frame == "shell"
+        ref = platform.robot.dynamics.frame_placement(h, "shell")
+        np.testing.assert_allclose(pose.placement.homogeneous, ref.homogeneous, atol=1e-12)
+        c = ref.translation
+        st = pose.legs
+        np.testing.assert_allclose(st.length, platform.legs(h).length, atol=1e-14)
+        classical = np.hstack([st.unit, np.cross(st.plate - c, st.unit)])
+        np.testing.assert_allclose(pose.twist_jacobian, classical, atol=1e-12)
+        eps = 1e-6
+        fd = np.column_stack([
+            (platform.inverse_kinematics(h + eps * e, check=False)
+             - platform.inverse_kinematics(h - eps * e, check=False)) / (2 * eps)
+            for e in np.eye(6)])
+        np.testing.assert_allclose(pose.leg_jacobian, fd, atol=1e-8)
+        assert pose.measure == pytest.approx(platform.singularity_measure(h), rel=1e-12)
+        plate = platform.at(h, "platform")
+        np.testing.assert_allclose(plate.twist_jacobian, platform.twist_jacobian(h, "platform"),
+                                   atol=1e-12)
+
+
 def test_compliance_centre_diagonalises_jtj(platform: StewartPlatform) -> None:
     cc = compliance_centre(platform)
     assert cc.off_diagonal < 0.01

@@ -33,7 +33,7 @@ from .impedance import (
     target_filter,
     target_response,
 )
-from .platform import SingularPose, StewartPlatform
+from .platform import LegState, PlatformPose, SingularPose, StewartPlatform
 from .pneumatic import LegParameters, PneumaticLegs, simulate_legs
 
 __all__ = [
@@ -41,6 +41,8 @@ __all__ = [
     "ImpedanceFit",
     "LegImpedance",
     "LegParameters",
+    "LegState",
+    "PlatformPose",
     "PneumaticLegs",
     "PullWarning",
     "RationalImpedance",
