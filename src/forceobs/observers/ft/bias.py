@@ -41,7 +41,13 @@ class BiasEstimate:
         return np.asarray(wrench, float) - self.mean
 
 
-def _series(t: np.ndarray, wrench: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def check_wrench_series(t: np.ndarray, wrench: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Time (N,) and readings (N, k) as float arrays, one reading per time sample.
+
+    Raises:
+        LogError: The readings do not match the time samples, or a NaN/inf in ``t`` or
+            ``wrench`` (:func:`~forceobs.errors.require_finite` names the row).
+    """
     t = np.asarray(t, float)
     w = np.atleast_2d(np.asarray(wrench, float))
     if t.ndim != 1 or len(t) != len(w):
@@ -66,7 +72,7 @@ def estimate_bias(t: np.ndarray, wrench: np.ndarray, start: float | None = None,
         InvalidParameter: The window holds fewer than ``min_samples`` samples.
         LogError: NaN in the readings (names the row).
     """
-    t, w = _series(t, wrench)
+    t, w = check_wrench_series(t, wrench)
     t0 = float(t[0]) if start is None else float(start)
     if not np.isfinite(duration) or duration <= 0:
         raise InvalidParameter("duration", duration, "must be a positive number of seconds")
@@ -96,7 +102,7 @@ def bias_drift(t: np.ndarray, wrench: np.ndarray, window: float = 8.0,
     Returns:
         ``change`` (6,), ``rate`` (6,) per s, ``tolerance`` (6,) and ``ok`` (6,) bool.
     """
-    t, w = _series(t, wrench)
+    t, w = check_wrench_series(t, wrench)
     if t[-1] - t[0] < 2 * window:
         raise InvalidParameter("window", window,
                                f"the record lasts {t[-1] - t[0]:g} s, needs two windows; "

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import InvalidParameter
-from .bias import _series, estimate_bias
+from .bias import check_wrench_series, estimate_bias
 from .plate import ForcePlate
 
 G = 9.81
@@ -65,7 +65,7 @@ def calibration_mae(t: np.ndarray, wrench: np.ndarray, true_force: np.ndarray, *
                     bias_window: tuple[float, float] = (0.0, 8.0),
                     measure_window: tuple[float, float] = (12.0, 20.0)) -> np.ndarray:
     """MAE (eq. 3.17) of the bias-corrected force (3,) against the true contact force (3,), N."""
-    t, w = _series(t, wrench)
+    t, w = check_wrench_series(t, wrench)
     bias = estimate_bias(t, w, bias_window[0], bias_window[1] - bias_window[0])
     sel = (t >= measure_window[0]) & (t <= measure_window[1])
     if sel.sum() < 2:

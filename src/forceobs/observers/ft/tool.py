@@ -16,7 +16,7 @@ import numpy as np
 
 from ...errors import InvalidParameter, finite_array
 from ...spatial import skew
-from .bias import _series
+from .bias import check_wrench_series
 
 if TYPE_CHECKING:
     from ...robot import Robot
@@ -105,7 +105,7 @@ def identify_tool_load(robot: Robot, Q: np.ndarray, wrench: np.ndarray, sensor_f
     if w.ndim != 2 or w.shape[1] != 6:
         raise InvalidParameter("wrench", w.shape, "give one mean reading [fx fy fz mx my mz] "
                                "per pose, shape (K, 6), in N and N m")
-    _series(np.arange(len(w), dtype=float), w)
+    check_wrench_series(np.arange(len(w), dtype=float), w)
     gs = _gravity_in_sensor(robot, Q, sensor_frame)
     if len(gs) != len(w):
         raise InvalidParameter("wrench", w.shape, f"needs one row per pose ({len(gs)})")

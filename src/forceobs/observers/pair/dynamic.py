@@ -16,21 +16,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import PairGeometry, _accel
-from .static import _per_sample, as_readings, d_value, sense_from_moments
+from .model import PairGeometry, broadcast_acceleration
+from .static import as_readings, broadcast_series, d_value, sense_from_moments
 
 
 def lateral_acceleration(acc: object, alpha: object, n: int) -> np.ndarray:
     """``X'' cos(alpha) + Y'' sin(alpha)`` (N,) from world accelerations (3,) / (N, 3), m/s^2."""
-    a = _accel("platform_acc", acc, n)
-    al = _per_sample("alpha", alpha, n)
+    a = broadcast_acceleration("platform_acc", acc, n)
+    al = broadcast_series("alpha", alpha, n)
     return a[:, 0] * np.cos(al) + a[:, 1] * np.sin(al)
 
 
 def in_plane_force(reading: np.ndarray, beta: object) -> np.ndarray:
     """``F2 cos(beta) - F3 sin(beta)``: the sensor force along the contact-plane lateral ``n``."""
     w = as_readings(reading)
-    be = _per_sample("beta", beta, len(w))
+    be = broadcast_series("beta", beta, len(w))
     return w[:, 1] * np.cos(be) - w[:, 2] * np.sin(be)
 
 
@@ -51,10 +51,10 @@ def forces_spatial(reading: object, geometry: PairGeometry, *, theta: object = 0
     """
     w = as_readings(reading)
     n = len(w)
-    th = _per_sample("theta", theta, n)
+    th = broadcast_series("theta", theta, n)
     a_lat = lateral_acceleration(platform_acc, alpha, n)
-    zp = _accel("platform_acc", platform_acc, n)[:, 2]
-    ze = _per_sample("ee_z_acc", ee_z_acc, n)
+    zp = broadcast_acceleration("platform_acc", platform_acc, n)[:, 2]
+    ze = broadcast_series("ee_z_acc", ee_z_acc, n)
     mu, m, g = geometry.mu, geometry.m, geometry.g
     Fn = in_plane_force(w, beta)
     F1 = w[:, 0]
@@ -81,7 +81,7 @@ def moments_spatial(f_a: object, f_b: object, geometry: PairGeometry, *, beta: o
     fb = np.atleast_1d(np.asarray(f_b, float))
     n = max(len(fa), len(fb))
     fa, fb = np.broadcast_to(fa, (n,)), np.broadcast_to(fb, (n,))
-    be = _per_sample("beta", beta, n)
+    be = broadcast_series("beta", beta, n)
     # sensor axes: e1 = (1,0,0); contact-plane lateral n and normal m (eq. 35-36)
     nv = np.stack([np.zeros(n), np.cos(be), -np.sin(be)], axis=-1)
     mv = np.stack([np.zeros(n), np.sin(be), np.cos(be)], axis=-1)
@@ -107,7 +107,7 @@ def sense_moments_spatial(reading: object, f_a: object, f_b: object, geometry: P
     moment, and eq. (21)-(22) / (25)-(26) for ``+theta`` / ``-theta``; each (N, 2), N m."""
     w = as_readings(reading)
     n = len(w)
-    be = _per_sample("beta", beta, n)
+    be = broadcast_series("beta", beta, n)
     inertial = geometry.m * lateral_acceleration(platform_acc, alpha, n) * geometry.l_g
     measured = w[:, 4:6] - inertial[:, None] * np.stack([np.sin(be), np.cos(be)], axis=-1)
     plus, minus = moments_spatial(f_a, f_b, geometry, beta=be, spin=spin)
@@ -141,7 +141,7 @@ def resultant_spatial(reading: object, geometry: PairGeometry, *, alpha: object 
     """
     w = as_readings(reading)
     n = len(w)
-    be = _per_sample("beta", beta, n)
+    be = broadcast_series("beta", beta, n)
     a_lat = lateral_acceleration(platform_acc, alpha, n)
     m = geometry.m
     F_R = w[:, 1] * np.cos(be) - w[:, 2] * np.sin(be) + m * a_lat            # eq. (35)

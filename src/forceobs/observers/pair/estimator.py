@@ -32,15 +32,15 @@ from .model import (
     AMBIGUOUS,
     STATES,
     PairGeometry,
-    _accel,
+    broadcast_acceleration,
     check_rotations,
     contact_frame,
     level_readings,
     signed_geometry,
 )
 from .static import (
-    _per_sample,
     as_readings,
+    broadcast_series,
     d_value,
     forces_mu_free,
     forces_planar,
@@ -182,13 +182,13 @@ def _motion(motion: object, velocity: object, n: int, min_speed: float
     until the motion reverses) and ``moving`` is False.
     """
     if velocity is None:
-        m = _per_sample("motion", 1.0 if motion is None else motion, n)
+        m = broadcast_series("motion", 1.0 if motion is None else motion, n)
         if not np.isin(m, (-1.0, 1.0)).all():
             raise InvalidParameter("motion", float(m[~np.isin(m, (-1.0, 1.0))][0]),
                                    "give +1 (sleeve moving up) or -1 (down) per sample, or the "
                                    "axial velocity ee_z_vel")
         return m, np.ones(n, bool)
-    v = _per_sample("ee_z_vel", velocity, n)
+    v = broadcast_series("ee_z_vel", velocity, n)
     moving = np.abs(v) >= min_speed
     sign = np.where(moving, np.sign(v), 0.0)
     first = 1.0 if motion is None else float(np.atleast_1d(motion)[0])
@@ -293,14 +293,14 @@ class PairEstimator:
         geo = signed_geometry(self.geometry, motion)
         n = len(w)
         if self.environment == "static":
-            ze = _per_sample("ee_z_acc", ee_z_acc, n)
+            ze = broadcast_series("ee_z_acc", ee_z_acc, n)
             F_R, M_R = w[:, 1], w[:, 5]                                            # eq. (9)-(10)
             load = geo.m * (geo.g + ze)
         else:
             kw = {"alpha": alpha, "beta": beta, "platform_acc": platform_acc}
             F_R, M_R = resultant_spatial(w, geo, **kw)                             # eq. (35)-(36)
-            zp = _accel("platform_acc", platform_acc, n)[:, 2]
-            load = geo.m * (geo.g + zp + _per_sample("ee_z_acc", ee_z_acc, n))
+            zp = broadcast_acceleration("platform_acc", platform_acc, n)[:, 2]
+            load = geo.m * (geo.g + zp + broadcast_series("ee_z_acc", ee_z_acc, n))
         return {"geo": geo, "F_R": F_R, "M_R": M_R, "load": load}
 
     def _paper_forces(self, w: np.ndarray, geo: PairGeometry, theta: np.ndarray,
@@ -321,8 +321,8 @@ class PairEstimator:
              beta: object, smooth: Any, settings: dict[str, Any] | None) -> PairEstimate:
         geo0 = self.geometry
         n = len(w_raw)
-        al = self.alpha if alpha is None else _per_sample("alpha", alpha, n)
-        be = self.beta if beta is None else _per_sample("beta", beta, n)
+        al = self.alpha if alpha is None else broadcast_series("alpha", alpha, n)
+        be = self.beta if beta is None else broadcast_series("beta", beta, n)
         mot, moving = _motion(motion, ee_z_vel, n, self.min_speed)
         sat = self._saturated(w_raw)
         w = w_raw

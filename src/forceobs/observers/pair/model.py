@@ -114,7 +114,14 @@ def _series(name: str, value: object, n: int | None = None) -> np.ndarray:
     return a
 
 
-def _accel(name: str, value: object, n: int) -> np.ndarray:
+def broadcast_acceleration(name: str, value: object, n: int) -> np.ndarray:
+    """A world acceleration in m/s^2, one (3,) for all samples or one row per sample, as (n, 3).
+
+    ``None`` is no acceleration (zeros).
+
+    Raises:
+        InvalidParameter: Another shape, or a NaN/inf; the message names ``name``.
+    """
     if value is None:
         return np.zeros((n, 3))
     a = np.asarray(value, dtype=float)
@@ -255,7 +262,7 @@ def ft_reading(geometry: PairGeometry, f_a: object, f_b: object, d_a: object, d_
     if not np.isin(mo, (-1.0, 1.0)).all():
         raise InvalidParameter("motion", float(mo[~np.isin(mo, (-1.0, 1.0))][0]),
                                "give +1 (sleeve moving up) or -1 (down)")
-    acc = _accel("tool_acceleration", tool_acceleration, n)
+    acc = broadcast_acceleration("tool_acceleration", tool_acceleration, n)
     Rs = sensor_rotation(th, al, be)
     e1 = Rs[:, :, 0]
     n0, m0 = contact_frame(al)

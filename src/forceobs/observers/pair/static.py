@@ -35,7 +35,12 @@ def as_readings(reading: object, name: str = "reading") -> np.ndarray:
     return a
 
 
-def _per_sample(name: str, value: object, n: int) -> np.ndarray:
+def broadcast_series(name: str, value: object, n: int) -> np.ndarray:
+    """A per-sample quantity given as a scalar or a series of length ``n``, as (n,) floats.
+
+    Raises:
+        InvalidParameter: Another length or shape, or a NaN/inf; the message names ``name``.
+    """
     a = np.atleast_1d(np.asarray(value, dtype=float))
     if a.ndim != 1 or len(a) not in (1, n):
         raise InvalidParameter(name, a.shape, f"give a scalar or a series of length {n}")
@@ -59,8 +64,8 @@ def forces_planar(reading: object, geometry: PairGeometry, *, theta: object = 0.
     """
     w = as_readings(reading)
     n = len(w)
-    th = _per_sample("theta", theta, n)
-    za = _per_sample("z_acc", z_acc, n)
+    th = broadcast_series("theta", theta, n)
+    za = broadcast_series("z_acc", z_acc, n)
     F1, F2 = w[:, 0], w[:, 1]
     mu, m, g = geometry.mu, geometry.m, geometry.g
     s, c = np.sin(th), np.cos(th)
