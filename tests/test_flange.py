@@ -323,6 +323,21 @@ def test_design_relations_31_36():
     assert np.allclose(s.stiffness, K, rtol=1e-9)
 
 
+def test_spring_stiffness_is_the_springs_energy(rng):
+    """``xi^T K xi`` is twice the energy ``sum u^T S u`` of the springs, ``u = v + omega x p``
+    written out here, and ``K xi`` the sum of their wrenches ``[f; p x f]`` about the centre."""
+    pos = spring_positions(0.2, (10.0, 130.0, 250.0), per_site=1) + [0.03, 0.0, 0.0]
+    S = np.diag([2e5, 7e4, 7e4])
+    K = spring_stiffness_matrix(pos, 2e5, 7e4)
+    for _ in range(5):
+        xi = rng.normal(size=6) * [1e-3, 1e-3, 1e-3, 1e-2, 1e-2, 1e-2]
+        u = [xi[:3] + np.cross(xi[3:], p) for p in pos]
+        assert xi @ K @ xi == pytest.approx(sum(ui @ S @ ui for ui in u), rel=1e-12)
+        f = [S @ ui for ui in u]
+        w = sum(np.r_[fi, np.cross(p, fi)] for fi, p in zip(f, pos, strict=True))
+        np.testing.assert_allclose(K @ xi, w, rtol=1e-12, atol=1e-9)
+
+
 def test_an_asymmetric_layout_is_not_isotropic():
     pos = spring_positions(0.2, (0.0, 90.0, 180.0))
     K = spring_stiffness_matrix(pos, 1e5, 1e5)

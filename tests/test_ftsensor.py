@@ -142,6 +142,17 @@ def _tool_readings(arm, Q, m, c, bias, rng, noise=(0.02, 1e-3)):
     return np.array(out)
 
 
+def test_tool_wrench_is_the_weight_at_the_com(arm, rng):
+    m, c = 1.3, np.array([-0.12, 0.04, 0.15])
+    bias = np.array([0.3, -0.2, 1.0, 0.02, -0.01, 0.03])
+    Q = rng.uniform(arm.lower_limits, arm.upper_limits, (6, arm.nq))
+    load = ft.ToolLoad(m, c, bias[:3], bias[3:])
+    W = _tool_readings(arm, Q, m, c, bias, rng, noise=(0, 0))
+    np.testing.assert_allclose(ft.tool_wrench(arm, Q, load, "ft_sensor"), W, atol=1e-12)
+    np.testing.assert_allclose(ft.tool_wrench(arm, Q, load, "ft_sensor", with_offsets=False),
+                               W - bias, atol=1e-12)
+
+
 def test_tool_gravity_identification_within_1_percent(arm, rng):
     m, c = 1.0, np.array([-0.15, 0.0, 0.15])        # robots/flange_tool ULNA7_TOOL_MASS, TOOL_COM
     bias = np.array([0.3, -0.2, 1.0, 0.02, -0.01, 0.03])

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ...errors import InvalidParameter
-from ...spatial import skew
+from ...spatial import se3
 from .compliance import CompliantSensor
 
 
@@ -43,13 +43,17 @@ def spring_stiffness_matrix(positions: np.ndarray, s_x: float, s_yz: float) -> n
     """6x6 stiffness ``K`` (``w = K xi``) of linear springs at ``positions`` (n, 3).
 
     A spring at ``p`` sees the displacement ``u = v + omega x p`` of the tool flange and pushes
-    back with ``diag(s_x, s_yz, s_yz) u``; its wrench about the centre is ``[f; p x f]``.
+    back with ``diag(s_x, s_yz, s_yz) u``; its wrench about the centre is ``[f; p x f]``. With
+    ``cMp`` the spring's point frame (axes of the centre, origin ``p``), ``u`` is the linear part
+    of the flange twist moved to ``p`` (the SE(3) action of ``pMc``) and ``[f; p x f]`` the force
+    moved back to the centre (the dual action of ``cMp``).
     """
     S = np.diag([_pos("s_x", s_x), _pos("s_yz", s_yz), _pos("s_yz", s_yz)])
     K = np.zeros((6, 6))
     for p in np.asarray(positions, float):
-        B = np.hstack([np.eye(3), -skew(p)])   # u = B [v; omega]
-        G = np.vstack([np.eye(3), skew(p)])    # wrench = G f
+        cMp = se3(None, p)
+        B = cMp.inverse().toActionMatrix()[:3]     # u = B [v; omega]
+        G = cMp.toDualActionMatrix()[:, :3]        # wrench = G f
         K += G @ S @ B
     return 0.5 * (K + K.T)
 

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ...errors import InvalidParameter, finite_array
-from ...spatial import skew
+from ...spatial import skew, transform_wrench
 from .bias import check_wrench_series
 
 if TYPE_CHECKING:
@@ -63,8 +63,9 @@ def tool_wrench(robot: Robot, Q: np.ndarray, load: ToolLoad, sensor_frame: str,
                 with_offsets: bool = True) -> np.ndarray:
     """Predicted sensor reading (N, 6) of the tool's weight (plus offsets) at poses ``Q``."""
     gs = _gravity_in_sensor(robot, Q, sensor_frame)
-    f = load.mass * gs
-    w = np.concatenate([f, np.cross(load.com, f)], axis=1)
+    weight = np.concatenate([load.mass * gs, np.zeros_like(gs)], axis=1)   # at the CoM
+    # from the centre of mass to the sensor origin (sensor axes): moment c x f
+    w = transform_wrench(weight, (np.eye(3), load.com))
     if with_offsets:
         w = w + np.concatenate([load.force_offset, load.torque_offset])
     return w

@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ...errors import InvalidParameter, require_finite
+from ...spatial import change_reference
 from .impedance import LegImpedance, RationalImpedance, target_filter, target_response
 from .platform import SingularPose, StewartPlatform
 from .pneumatic import LegParameters, PneumaticLegs
@@ -83,9 +84,9 @@ class StewartEstimate:
         """The wrench in the axes of ``frame`` (plate axes), moment about its origin, (N, 6)."""
         if self.rotation is None:
             raise InvalidParameter("rotation", None, "this estimate carries no frame rotations")
-        Rt = np.swapaxes(self.rotation, 1, 2)
-        return np.concatenate([np.einsum("nij,nj->ni", Rt, self.wrench[:, :3]),
-                               np.einsum("nij,nj->ni", Rt, self.wrench[:, 3:])], axis=1)
+        # the frame's origin does not enter a change of axes at that origin
+        return change_reference(self.wrench, self.rotation, np.zeros((len(self.wrench), 3)),
+                                self.reference, "local")
 
     @property
     def force(self) -> np.ndarray:
@@ -293,7 +294,7 @@ class StewartStream:
         else:
             f_leg = self._leg.step(e)
         w, R = _wrench(self.platform, h, f_leg, self.frame, self.method)
-        local = np.concatenate([R.T @ w[:3], R.T @ w[3:]])
+        local = change_reference(w, R, np.zeros(3), "local_world_aligned", "local")
         return StewartSample(w, local, h.copy(), np.asarray(f_leg, float).copy())
 
 
