@@ -53,7 +53,8 @@ class KinematicsSnapshot:
         self.model = robot.model
         #: The snapshot's own Pinocchio data (read only; :meth:`update` rewrites it).
         self.data = self.model.createData()
-        self._q = np.zeros(self.model.nq)
+        self._shape = (self.model.nq,)
+        self._q = np.zeros(self._shape)
         self._jacobians = False
         self.update(q, jacobians=jacobians)
 
@@ -72,17 +73,18 @@ class KinematicsSnapshot:
         Raises:
             InvalidParameter: ``q`` has the wrong size or is not finite.
         """
-        q = np.asarray(q, float)
-        if q.shape != (self.model.nq,) or not np.isfinite(q).all():
+        q = np.array(q, dtype=float)             # the snapshot's own copy
+        if q.shape != self._shape or not np.isfinite(q).all():
             shown = q.tolist() if q.size <= 32 else f"array of shape {q.shape}"
-            raise InvalidParameter("q", shown, f"give {self.model.nq} finite joint positions "
+            raise InvalidParameter("q", shown, f"give {self._shape[0]} finite joint positions "
                                                f"of robot {self.robot.name!r}")
-        self._q[:] = q
+        model, data = self.model, self.data
         if jacobians:
-            pin.computeJointJacobians(self.model, self.data, self._q)
+            pin.computeJointJacobians(model, data, q)
         else:
-            pin.forwardKinematics(self.model, self.data, self._q)
-        pin.updateFramePlacements(self.model, self.data)
+            pin.forwardKinematics(model, data, q)
+        pin.updateFramePlacements(model, data)
+        self._q = q
         self._jacobians = bool(jacobians)
         return self
 
@@ -105,7 +107,7 @@ class KinematicsSnapshot:
     # ------------------------------------------------------------------ placements
     def placement(self, frame: Frame = None) -> pin.SE3:
         """World placement ``oMf`` of a frame (default: the tool frame), a copy."""
-        return pin.SE3(self.data.oMf[self.robot.frame_id(frame)])
+        return self.data.oMf[self.robot.frame_id(frame)].copy()
 
     def translation(self, frame: Frame = None) -> np.ndarray:
         """World position of a frame's origin in m, shape (3,)."""

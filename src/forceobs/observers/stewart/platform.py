@@ -125,6 +125,7 @@ class StewartPlatform:
         self.model = self.robot.model
         self.base_ids = [self.robot.frame_id(f"base_{n}") for n in LEG_NAMES]
         self.plate_ids = [self.robot.frame_id(f"plate_{n}") for n in LEG_NAMES]
+        self._leg_ids = self.base_ids + self.plate_ids
         self._moving_bases = [i for i, b in enumerate(self.base_ids)
                               if self.model.frames[b].parentJoint != 0]
         # the platform's own snapshot, moved to each pose it is asked about
@@ -162,7 +163,7 @@ class StewartPlatform:
     # ------------------------------------------------------------------ kinematics
     def _pose(self, h: np.ndarray) -> np.ndarray:
         h = np.asarray(h, float)
-        if h.shape != (6,) or not np.all(np.isfinite(h)):
+        if h.shape != (6,) or not np.isfinite(h).all():
             raise InvalidParameter("h", h, "must be 6 finite numbers [x, y, z, phi, theta, psi] "
                                            "in m and rad")
         return h
@@ -172,8 +173,8 @@ class StewartPlatform:
         return self._kin.update(self._pose(h), jacobians=jacobians)
 
     def _legs_of(self, kin: KinematicsSnapshot) -> LegState:
-        b = kin.translations(self.base_ids)
-        p = kin.translations(self.plate_ids)
+        points = kin.translations(self._leg_ids)
+        b, p = points[:6], points[6:]
         d = p - b
         length = np.sqrt(np.einsum("ij,ij->i", d, d))
         return LegState(b, p, length, d / length[:, None])
