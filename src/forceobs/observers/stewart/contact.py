@@ -252,7 +252,7 @@ def shell_contact_free(wrenches: np.ndarray, *,
         raise InvalidParameter("radius_bounds", radius_bounds, "need 0 <= lo < hi (m)")
     fs, ms = zip(*(_split(w, min_force) for w in W), strict=True)
     F, Mo = np.array(fs), np.array(ms)
-    A = np.vstack([-skew(f) for f in F])            # p x f = -[f]x p
+    A = -skew(F).reshape(-1, 3)                     # p x f = -[f]x p, stacked per wrench
     b = Mo.ravel()
     scale = float(np.max(np.linalg.norm(F, axis=1)))
     sv = np.linalg.svd(A / scale, compute_uv=False)
