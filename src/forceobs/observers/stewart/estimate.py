@@ -20,6 +20,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ...errors import InvalidParameter, require_finite
+from ...spatial import change_reference
 from .impedance import LegImpedance, RationalImpedance, target_filter, target_response
 from .platform import SingularPose, StewartPlatform
 from .pneumatic import LegParameters, PneumaticLegs
@@ -83,9 +84,9 @@ class StewartEstimate:
         """The wrench in the axes of ``frame`` (plate axes), moment about its origin, (N, 6)."""
         if self.rotation is None:
             raise InvalidParameter("rotation", None, "this estimate carries no frame rotations")
-        Rt = np.swapaxes(self.rotation, 1, 2)
-        return np.concatenate([np.einsum("nij,nj->ni", Rt, self.wrench[:, :3]),
-                               np.einsum("nij,nj->ni", Rt, self.wrench[:, 3:])], axis=1)
+        # the frame's origin does not enter a change of axes at that origin
+        return change_reference(self.wrench, self.rotation, np.zeros((len(self.wrench), 3)),
+                                self.reference, "local")
 
     @property
     def force(self) -> np.ndarray:
@@ -184,17 +185,15 @@ def _wrench(platform: StewartPlatform, h: np.ndarray, f_leg: np.ndarray, frame: 
     Raises:
         SingularPose: The measured pose is singular (the legs do not determine the wrench).
     """
-    fid = platform._fid(frame)
-    platform._jacobians(h)
-    measure = platform._measure_now()
-    if not measure >= platform.singular_tol:
-        raise SingularPose(h, measure, platform.singular_tol)
-    Jc = platform._leg_jacobian_now() @ np.linalg.inv(platform._point_jacobian_now(fid, None))
+    pose = platform.at(h, frame)                        # one kinematics pass for all of it
+    if not pose.measure >= platform.singular_tol:
+        raise SingularPose(h, pose.measure, platform.singular_tol)
+    Jc = pose.twist_jacobian
     if method == "full":
         w = Jc.T @ f_leg                                                    # eq. (8)
     else:
         w = np.diag(Jc.T @ Jc) * np.linalg.solve(Jc, f_leg)                # eq. (10), diag J^T J
-    return w, platform.data.oMf[fid].rotation.copy()
+    return w, pose.placement.rotation.copy()
 
 
 @dataclass
@@ -295,7 +294,7 @@ class StewartStream:
         else:
             f_leg = self._leg.step(e)
         w, R = _wrench(self.platform, h, f_leg, self.frame, self.method)
-        local = np.concatenate([R.T @ w[:3], R.T @ w[3:]])
+        local = change_reference(w, R, np.zeros(3), "local_world_aligned", "local")
         return StewartSample(w, local, h.copy(), np.asarray(f_leg, float).copy())
 
 
