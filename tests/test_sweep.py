@@ -228,7 +228,7 @@ def test_resume_reuses_parts(study, ulna7, arm_log, monkeypatch) -> None:  # noq
     def boom(*a, **k):  # noqa: ANN002, ANN003, ANN202
         raise AssertionError("recomputed a finished part")
 
-    monkeypatch.setattr(sweep_mod, "sweep_parameter", boom)
+    monkeypatch.setattr(sweep_mod.run, "sweep_parameter", boom)
     again = run_sweep(res.settings, out, resume=True, logs={"mine": arm_log}, robot=ulna7)
     a = res.trajectories["mine"].parameters["coulomb"]
     b = again.trajectories["mine"].parameters["coulomb"]

@@ -83,8 +83,8 @@ def test_cli_resume_reuses_simulation_and_parts(simulated_run, monkeypatch, caps
     def nope(*a, **k):  # noqa: ANN002, ANN003, ANN202
         raise AssertionError("recomputed")
 
-    monkeypatch.setattr(sweep_mod, "simulate_ground_truth", nope)
-    monkeypatch.setattr(sweep_mod, "sweep_parameter", nope)
+    monkeypatch.setattr(sweep_mod.cache, "simulate_ground_truth", nope)
+    monkeypatch.setattr(sweep_mod.run, "sweep_parameter", nope)
     assert main(["sweep", "--trajectory", "wipe1", *TINY, "--no-view", "--out", str(out),
                  "--resume"]) == 0
     assert "report:" in capsys.readouterr().out
