@@ -99,9 +99,9 @@ class CoulombViscous(FrictionModel):
 
     def __post_init__(self) -> None:
         n = len(self.joint_names)
-        self.Fc = _per_joint("Fc", self.Fc, n)
-        self.Fv = _per_joint("Fv", self.Fv, n)
-        self.F0 = np.zeros(n) if self.F0 is None else _per_joint("F0", self.F0, n)
+        self.Fc = per_joint_array("Fc", self.Fc, n)
+        self.Fv = per_joint_array("Fv", self.Fv, n)
+        self.F0 = np.zeros(n) if self.F0 is None else per_joint_array("F0", self.F0, n)
         if self.velocity_scale < 0 or not np.isfinite(self.velocity_scale):
             raise InvalidParameter("velocity_scale", self.velocity_scale,
                                    "must be >= 0 rad/s (0 = exact sign)")
@@ -234,7 +234,8 @@ def with_deadband(friction: FrictionModel | None, deadband: float | np.ndarray |
     return Deadband(friction, deadband)
 
 
-def _per_joint(name: str, value: Any, n: int) -> np.ndarray:
+def per_joint_array(name: str, value: Any, n: int) -> np.ndarray:
+    """``value`` (a scalar or one number per joint) as a float array of ``n`` joints."""
     a = np.broadcast_to(np.asarray(value, float), (n,)).copy() if np.ndim(value) == 0 else \
         np.asarray(value, float).copy()
     if a.shape != (n,):
@@ -298,7 +299,7 @@ def joint_parameters(data: Any, joint_names: Sequence[str] | None, params: Seque
     for key in data:
         if key not in top:
             raise _unknown_key(str(key), top, "top level")
-    joints = _joints_table(data, joint_names)
+    joints = joints_table(data, joint_names)
     values: dict[str, list[float]] = {p: [] for p in params}
     for name, entry in joints.items():
         where = f"joint {name!r}"
@@ -331,7 +332,7 @@ def joint_parameters(data: Any, joint_names: Sequence[str] | None, params: Seque
     return list(joints), {p: np.array(v, float) for p, v in values.items()}, out_s
 
 
-def _joints_table(data: dict[str, Any], joint_names: Sequence[str] | None) -> dict[str, dict]:
+def joints_table(data: dict[str, Any], joint_names: Sequence[str] | None) -> dict[str, dict]:
     """The ``joints`` table ordered as ``joint_names``, with a clear error on a mismatch."""
     joints = data.get("joints")
     if not isinstance(joints, dict) or not joints:

@@ -28,8 +28,8 @@ from .friction import (
     PRESETS,
     CoulombViscous,
     FrictionModel,
-    _per_joint,
     joint_parameters,
+    per_joint_array,
 )
 
 if TYPE_CHECKING:
@@ -50,7 +50,7 @@ class PerJointModel(FrictionModel):
             value = getattr(self, name)
             if value is None:
                 value = self.DEFAULTS.get(name, 0.0)
-            setattr(self, name, _per_joint(name, value, n))
+            setattr(self, name, per_joint_array(name, value, n))
         for name in self.POSITIVE:
             a = getattr(self, name)
             if (a <= 0).any():
@@ -252,7 +252,7 @@ def fit_coulomb_viscous(model: FrictionModel, v_max: np.ndarray, *, v_min: float
     """
     from scipy.optimize import lsq_linear
 
-    v_max = _per_joint("v_max", v_max, len(model.joint_names))
+    v_max = per_joint_array("v_max", v_max, len(model.joint_names))
     Fc, Fv, F0 = (np.zeros(len(v_max)) for _ in range(3))
     u = np.linspace(-1.0, 1.0, n)
     for j, vm in enumerate(v_max):

@@ -467,7 +467,8 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
     return fit
 
 
-def _velocity_range(v: np.ndarray, mask: np.ndarray) -> np.ndarray:
+def excited_velocity_range(v: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Per joint, the smallest and largest velocity of the samples used, (nv, 2) in rad/s."""
     return np.array([[v[m, j].min(), v[m, j].max()] for j, m in enumerate(mask.T)])
 
 
@@ -566,15 +567,17 @@ def _fit_linear(robot: Robot, v: np.ndarray, y: np.ndarray, mask: np.ndarray, of
     names = ["Fc", "Fv", "F0"][:p]
     model = CoulombViscous(robot.dof_names, est[:, 0], est[:, 1], est[:, 2],
                            velocity_scale=velocity_scale)
-    fit = _assemble(model, names, est, se, confidence, int(mask.sum(0).min()) - p, rms,
-                    _velocity_range(v, mask), mask.sum(0))
+    fit = assemble_fit(model, names, est, se, confidence, int(mask.sum(0).min()) - p, rms,
+                    excited_velocity_range(v, mask), mask.sum(0))
     fit.set_level(v, mask, covs)
     return fit
 
 
-def _assemble(model: FrictionModel, names: list[str], est: np.ndarray, se: np.ndarray,
+def assemble_fit(model: FrictionModel, names: list[str], est: np.ndarray, se: np.ndarray,
               confidence: float, dof: int, rms: np.ndarray, vrange: np.ndarray,
               samples: np.ndarray) -> FrictionFit:
+    """The :class:`FrictionFit` of per-joint estimates and standard errors (shared by the
+    linear, acceleration-free and nonlinear identifiers)."""
     k = t_quantile(confidence, dof)
     params = {p: est[:, i].copy() for i, p in enumerate(names)}
     stderr = {p: se[:, i].copy() for i, p in enumerate(names)}

@@ -22,7 +22,7 @@ from scipy.optimize import lsq_linear
 
 from ..errors import InvalidParameter, LogError
 from ..friction import CoulombViscous, smooth_sign
-from .friction_id import MIN_SAMPLES, FrictionFit, _assemble, scale_spec
+from .friction_id import MIN_SAMPLES, FrictionFit, assemble_fit, scale_spec
 from .lsq_stats import hac_covariance
 
 if TYPE_CHECKING:
@@ -117,7 +117,7 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
         rms[j] = float(np.sqrt(np.mean((e / T[kj]) ** 2)))  # as a mean torque, N m
     model = CoulombViscous(robot.dof_names, est[:, 0], est[:, 1], est[:, 2], velocity_scale=vs)
     vrange = np.column_stack([log.v.min(0), log.v.max(0)])
-    fit = _assemble(model, ["Fc", "Fv", "F0"][:p], est[:, :p], se[:, :p], confidence,
+    fit = assemble_fit(model, ["Fc", "Fv", "F0"][:p], est[:, :p], se[:, :p], confidence,
                     int(used.sum(0).min()) - p, rms, vrange, used.sum(0))
     # the level of the samples in the windows used (the window sums weight them equally)
     in_used = np.zeros((len(t), nv), bool)

@@ -115,7 +115,7 @@ def fit_nonlinear(robot: Robot, model: str, v: np.ndarray, y: np.ndarray, mask: 
     The samples are thinned evenly to at most :data:`MAX_POINTS` per joint (the smoothing window
     already correlates neighbours, so little information is lost) and the HAC lags with them.
     """
-    from .friction_id import _assemble, _velocity_range
+    from .friction_id import assemble_fit, excited_velocity_range
 
     if model not in SHAPES:
         raise InvalidParameter("model", model, f"use one of {', '.join(SHAPES)}")
@@ -145,8 +145,8 @@ def fit_nonlinear(robot: Robot, model: str, v: np.ndarray, y: np.ndarray, mask: 
         se[j, free] = np.sqrt(np.clip(np.diag(cov), 0, None))
         rms[j] = float(np.sqrt(np.mean(r ** 2)))
     fm = make_model(model, robot.dof_names, est)
-    return _assemble(fm, names, est[:, keep], se[:, keep], confidence,
-                     int(mask.sum(0).min()) - len(names), rms, _velocity_range(v, mask),
+    return assemble_fit(fm, names, est[:, keep], se[:, keep], confidence,
+                     int(mask.sum(0).min()) - len(names), rms, excited_velocity_range(v, mask),
                      samples)
 
 
