@@ -57,7 +57,7 @@ def test_batched_terms_equal_single_sample(ulna7, rng):
     for i in range(20):
         assert np.allclose(p[i], dyn.mass_matrix(Q[i]) @ V[i], atol=1e-12)
         assert np.allclose(g[i], dyn.gravity(Q[i]), atol=1e-12)
-        assert np.allclose(ctv[i], dyn.coriolis_transpose_v(Q[i], V[i]), atol=1e-12)
+        assert np.allclose(ctv[i], dyn.coriolis_transpose_v(Q[i], V[i]), rtol=0, atol=1e-9)
         assert np.allclose(tau[i], dyn.mass_matrix(Q[i]) @ A[i]
                            + dyn.nonlinear_effects(Q[i], V[i]), atol=1e-10)
         assert np.allclose(J[i], dyn.frame_jacobian(Q[i], "tool", "world"))
@@ -127,3 +127,58 @@ def test_line_of_action_by_hand():
     assert pitch == pytest.approx(0.3 / 4.0)
     with pytest.raises(forceobs.InvalidParameter, match="min_force"):
         line_of_action(np.r_[0.0, 0.0, 0.1, 1.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("name", ["ulna7", "panda", "kinova"])
+def test_batched_coriolis_transpose_v_against_the_coriolis_matrix(name, rng):
+    """The O(n) batched C^T v (no Coriolis matrix) equals computeCoriolisMatrix(q, v)^T v.
+
+    Independent truth: Pinocchio's Coriolis matrix times v, a sample at a time. kinova has
+    continuous joints (nq != nv): the directional derivative then goes through pin.integrate.
+    """
+    robot = forceobs.load_robot(name)
+    m, d = robot.model, robot.model.createData()
+    Q = np.array([_random_state(robot, rng)[0] for _ in range(50)])
+    V = 2.0 * rng.normal(size=(50, robot.nv))
+    V[0] = 0.0                                    # standstill: exactly zero
+    V[1] = 1e-9 * V[1]                            # creeping: scaled step, no 0/0
+    ctv = robot.dynamics.coriolis_transpose_v_batch(Q, V)
+    p, w = robot.dynamics.momentum_terms_batch(Q, V)
+    for i in range(50):
+        ref = pin.computeCoriolisMatrix(m, d, Q[i], V[i]).T @ V[i]
+        g = pin.computeGeneralizedGravity(m, d, Q[i])
+        scale = np.abs(pin.crba(m, d, Q[i])).max() * max(np.abs(V[i]).max() ** 2, 1e-300)
+        # plus rounding of the gravity the batched terms carry along (w = C^T v - g)
+        tol = 1e-8 * scale + 1e-12 * np.abs(g).max()
+        assert np.abs(ctv[i] - ref).max() <= tol
+        assert np.abs(w[i] - (ref - g)).max() <= tol
+        assert np.allclose(p[i], dyn_M(robot, Q[i]) @ V[i], rtol=0, atol=1e-12)
+    assert np.abs(ctv[0]).max() <= 1e-12 * np.abs(robot.dynamics.gravity(Q[0])).max()
+
+
+def dyn_M(robot, q):
+    return robot.dynamics.mass_matrix(q)
+
+
+def test_batched_dynamics_follow_an_in_place_inertia_change(rng):
+    """After model.inertias[k] is changed in place, batched == single sample (no stale pool)."""
+    robot = forceobs.load_robot("ulna7")
+    dyn = robot.dynamics
+    Q = np.array([_random_state(robot, rng)[0] for _ in range(5)])
+    V = rng.normal(size=(5, robot.nv))
+    before = dyn.gravity_batch(Q)                 # builds the pools
+    inertia = robot.model.inertias[4]
+    robot.model.inertias[4] = pin.Inertia(inertia.mass + 2.0, inertia.lever + 0.05,
+                                          inertia.inertia * 1.5)
+    after = dyn.gravity_batch(Q)
+    p = dyn.momentum_batch(Q, V)
+    _, w = dyn.momentum_terms_batch(Q, V)
+    for i in range(5):
+        assert np.allclose(after[i], dyn.gravity(Q[i]), rtol=0, atol=1e-10)
+        assert np.allclose(p[i], dyn.mass_matrix(Q[i]) @ V[i], rtol=0, atol=1e-10)
+        ref = dyn.coriolis_transpose_v(Q[i], V[i]) - dyn.gravity(Q[i])
+        assert np.allclose(w[i], ref, rtol=0, atol=1e-7)
+    assert np.abs(after - before).max() > 0.1     # the change is visible, not a no-op
+    robot.model.armature[2] += 0.5                # armature too
+    p2 = dyn.momentum_batch(Q, V)
+    assert np.allclose(p2[:, 2] - p[:, 2], 0.5 * V[:, 2], rtol=0, atol=1e-10)

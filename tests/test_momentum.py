@@ -120,7 +120,9 @@ def test_streaming_equals_batch(ulna7, pushed_run):
             stream = np.array([obs.update(*s) for s in
                                zip(pushed_run.t, pushed_run.q, pushed_run.v, pushed_run.tau,
                                        strict=True)])
-            assert np.abs(stream - batch).max() <= 1e-12 * max(1.0, np.abs(batch).max())
+            # the stream takes C^T v from the Coriolis matrix, the batch from a directional
+            # derivative of M(q) v (error ~1e-10 of |M| |v|^2): equal to far below any noise
+            assert np.abs(stream - batch).max() <= 1e-9 * max(1.0, np.abs(batch).max())
 
 
 @pytest.mark.parametrize("kh", [0.1, 1.0, 10.0, 100.0])
@@ -174,3 +176,56 @@ def test_bad_observer_settings_raise(ulna7, pushed_run):
         obs.update(0.0, pushed_run.q[1], pushed_run.v[1], pushed_run.tau[1])
     with pytest.raises(forceobs.LogError, match="row"):
         obs.update(1.0, pushed_run.q[1] * np.nan, pushed_run.v[1], pushed_run.tau[1])
+
+
+def _recursion_by_hand(a, x, r0):
+    r = np.empty((len(x) + 1, x.shape[1]))
+    r[0] = r0
+    for k in range(len(x)):
+        r[k + 1] = a[k] * r[k] + x[k]
+    return r
+
+
+@pytest.mark.parametrize("method", ["exact", "euler"])
+def test_uneven_clock_filter_equals_the_per_sample_recursion(method, rng):
+    """Jittered clock (0.7-8.8 ms as on a real Panda, plus a 0.3 s gap): the vectorised filter
+    equals the recursion r+ = a r + b dy written out sample by sample."""
+    n, K = 3001, np.array([5.0, 50.0, 300.0])
+    h = 1e-3 * rng.uniform(0.7, 8.8, n - 1)
+    h[1234] = 0.3                                  # a dropout: e^{-K h} underflows to ~0
+    if method == "euler":
+        h = np.minimum(h, 1.5 / K.max())           # a stable Euler step
+    dy = rng.normal(size=(n - 1, 3)) * 1e-3
+    r0 = np.array([0.5, -1.0, 2.0])
+    if method == "exact":
+        a = np.exp(-np.outer(h, K))
+        x = (1.0 - a) * dy / h[:, None]
+    else:
+        a = 1.0 - np.outer(h, K)
+        x = K * dy
+    ref = _recursion_by_hand(a, x, r0)
+    r = filter_residual(dy, h, K, method, r0)
+    assert np.abs(r - ref).max() <= 1e-12 * np.abs(ref).max()
+
+
+def test_chunked_residual_equals_one_pass(ulna7, pushed_run):
+    """The chunked batch observer (state carried across chunk seams) equals a single chunk."""
+    from forceobs.observers.momentum import iter_residual
+
+    whole = momentum_residual(ulna7, pushed_run, gain=300.0)
+    parts = list(iter_residual(ulna7, pushed_run, gain=300.0, chunk=97))
+    assert [s for s, _ in parts][:3] == [0, 97, 193]
+    chunked = np.concatenate([r for _, r in parts])
+    assert chunked.shape == whole.shape
+    assert np.abs(chunked - whole).max() <= 1e-12 * np.abs(whole).max()
+
+
+def test_uneven_clock_batch_equals_the_streaming_observer(ulna7, pushed_run, rng):
+    """On a jittered, resampled log the batch and the per-sample observer agree."""
+    keep = np.sort(rng.choice(len(pushed_run), size=len(pushed_run) // 2, replace=False))
+    log = pushed_run.slice(0, len(pushed_run))
+    log = forceobs.JointLog(log.t[keep], log.q[keep], log.v[keep], log.tau[keep])
+    batch = momentum_residual(ulna7, log, gain=500.0, friction=None)
+    obs = MomentumObserver(ulna7, gain=500.0, friction=None)
+    stream = np.array([obs.update(*s) for s in zip(log.t, log.q, log.v, log.tau, strict=True)])
+    assert np.abs(stream - batch).max() <= 1e-9 * np.abs(batch).max()

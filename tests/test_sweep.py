@@ -96,9 +96,11 @@ def test_superposition_equals_brute_force(ulna7, arm_log, sup, parameter, target
     R, F = sup.one_at_a_time(parameter, levels, unit)
     for k, lv in enumerate(levels):
         rb, fb = rerun(ulna7, arm_log, parameter, target, lv)
-        # relative to the change the perturbation makes (a much stricter scale than |F|)
-        assert _rel(R[k], rb, rb - sup.r0) < 1e-9
-        assert _rel(F[k], fb, fb - sup.f0) < 1e-9
+        # relative to the change the perturbation makes (a much stricter scale than |F|); the
+        # rounding of C^T v's directional derivative (1e-11 of the whole arm's |M| |v|^2) is
+        # up to 2e-9 of a one-link change
+        assert _rel(R[k], rb, rb - sup.r0) < 1e-8
+        assert _rel(F[k], fb, fb - sup.f0) < 1e-8
 
 
 def test_nominal_superposition_is_the_observer(ulna7, arm_log, sup) -> None:  # noqa: ANN001

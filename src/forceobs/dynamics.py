@@ -4,7 +4,17 @@ Equation of motion (SI units, DESIGN.md):
 ``M(q) qdd + C(q, qd) qd + g(q) = tau + tau_ext - tau_f(qd)``, with ``tau_ext = J(q)^T w_ext``.
 
 The batched calls take ``Q (N, nq)`` and ``V (N, nv)`` and run the RNEA terms in C++ over the whole
-series (``pinocchio.rneaInParallel``); only the Coriolis matrix needs one Pinocchio call a sample.
+series (``pinocchio.rneaInParallel``). ``C(q, v)^T v`` of a series needs no Coriolis matrix: it is
+the gradient of the kinetic energy at fixed ``v``, ``C^T v = (dM/dt) v - C v``, where ``(dM/dt) v``
+is the directional derivative of ``M(q) v`` along ``v`` (a central difference of two RNEA calls at
+``q -/+ e v``, ``e |v|_inf = 1e-5``) and ``C v`` the velocity part of the RNEA: four RNEA passes a
+sample, O(n), no (N, nv, nv) array. Its error against ``computeCoriolisMatrix(q, v)^T v`` is below
+``1e-9`` of ``|M| |v|^2`` (``tests/test_dynamics.py``, docs/observer.md).
+
+The batched calls keep their own copies of the model (one per C++ thread, ``pinocchio.ModelPool``);
+a fingerprint of the model's dynamic parameters (inertias, joint placements, armature, rotor
+inertias, gravity) is checked on every batched call, so an in-place change of the model (e.g.
+``model.inertias[3] = ...``) reaches the batched terms as it reaches the single-sample ones.
 """
 
 from __future__ import annotations
@@ -44,6 +54,18 @@ def reference_name(ref: str | pin.ReferenceFrame) -> str:
 
 
 _THREADS = max(1, min(2, os.cpu_count() or 1))
+# displacement |e v|_inf of the central difference for (dM/dt) v: truncation ~ 1e-10 / 6 and
+# rounding ~ 1e-16 / 1e-5 of |M| |v|^2 -- both far below any model or sensor error
+_FD_STEP = 1e-5
+
+
+def model_fingerprint(model: pin.Model) -> np.ndarray:
+    """The dynamic parameters of a model as one vector (what the batched RNEA terms depend on)."""
+    parts = [np.asarray(model.gravity.vector, float), np.asarray(model.armature, float),
+             np.asarray(model.rotorInertia, float), np.asarray(model.rotorGearRatio, float)]
+    parts += [I.toDynamicParameters() for I in model.inertias]
+    parts += [M.homogeneous[:3].ravel() for M in model.jointPlacements]
+    return np.concatenate(parts)
 
 
 class Dynamics:
@@ -58,6 +80,13 @@ class Dynamics:
         self.model = robot.model
         self.data = self.model.createData()
         self._pools: dict[bool, pin.ModelPool] = {}
+        self._fingerprint: np.ndarray | None = None
+        # q (+) e v is q + e v when every joint's configuration space is a vector space
+        q0 = pin.neutral(self.model)
+        dv = np.linspace(0.1, 0.7, self.model.nv)
+        self._euclidean = (self.model.nq == self.model.nv
+                           and np.allclose(pin.integrate(self.model, q0, dv), q0 + dv,
+                                           rtol=0.0, atol=1e-14))
 
     # ---------------------------------------------------------------- single sample
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -136,6 +165,11 @@ class Dynamics:
 
     # ---------------------------------------------------------------- batched
     def _pool(self, gravity: bool) -> pin.ModelPool:
+        fp = model_fingerprint(self.model)
+        if self._fingerprint is None or fp.shape != self._fingerprint.shape \
+                or not np.array_equal(fp, self._fingerprint):
+            self._pools.clear()            # the model changed in place since the pools were made
+            self._fingerprint = fp
         pool = self._pools.get(gravity)
         if pool is None:
             model = self.model.copy()
@@ -146,8 +180,10 @@ class Dynamics:
         return pool
 
     def invalidate(self) -> None:
-        """Forget cached pools after the model's parameters were changed in place."""
+        """Forget cached pools and data (not needed after an in-place parameter change: the
+        batched calls notice it; kept for a change of the model's structure)."""
         self._pools.clear()
+        self._fingerprint = None
         self.data = self.model.createData()
 
     def rnea_batch(self, Q: np.ndarray, V: np.ndarray, A: np.ndarray, *,
@@ -169,16 +205,39 @@ class Dynamics:
         """Generalized momentum ``p = M(q) v`` in kg m^2/s for a series, shape (N, nv)."""
         return self.rnea_batch(Q, np.zeros_like(V, dtype=float), V, gravity=False)
 
-    def coriolis_transpose_v_batch(self, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
-        """``C(q, v)^T v`` for a series, shape (N, nv)."""
+    def _displaced(self, Q: np.ndarray, V: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """``q (+) e v`` per sample, shape (N, nq)."""
+        if self._euclidean:
+            return Q + e[:, None] * V
+        out = np.empty_like(Q)
+        for i in range(len(Q)):
+            out[i] = pin.integrate(self.model, Q[i], e[i] * V[i])
+        return out
+
+    def momentum_terms_batch(self, Q: np.ndarray, V: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """``p = M(q) v`` and ``w = C(q, v)^T v - g(q)`` for a series, both (N, nv).
+
+        Two batched RNEA calls: ``M v`` at ``q`` and ``q -/+ e v`` (``(dM/dt) v`` by a central
+        difference) and ``C v + g`` at ``q``; no Coriolis matrix (module docstring).
+        """
         Q = np.asarray(Q, float)
         V = np.asarray(V, float)
         n = len(Q)
-        C = np.empty((n, self.model.nv, self.model.nv))
-        model, data = self.model, self.data
-        for i in range(n):
-            C[i] = pin.computeCoriolisMatrix(model, data, Q[i], V[i])
-        return np.einsum("nij,ni->nj", C, V)
+        vmax = np.abs(V).max(axis=1) if n else np.zeros(0)
+        e = _FD_STEP / np.where(vmax > 0, vmax, 1.0)
+        QQ = np.concatenate([Q, self._displaced(Q, V, e), self._displaced(Q, V, -e)])
+        VV = np.concatenate([V, V, V])
+        pm = self.rnea_batch(QQ, np.zeros_like(VV), VV, gravity=False)
+        p = pm[:n]
+        mdot_v = (pm[n:2 * n] - pm[2 * n:]) / (2.0 * e[:, None])
+        nle = self.rnea_batch(Q, V, np.zeros_like(V))
+        return p, mdot_v - nle
+
+    def coriolis_transpose_v_batch(self, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+        """``C(q, v)^T v`` for a series, shape (N, nv), O(n) a sample (module docstring)."""
+        _, w = self.momentum_terms_batch(Q, V)
+        return w + self.gravity_batch(Q)
 
     def mass_matrix_batch(self, Q: np.ndarray) -> np.ndarray:
         """``M(q)`` for a series, shape (N, nv, nv)."""

@@ -81,24 +81,20 @@ def trapezoid(w: np.ndarray, h: np.ndarray) -> np.ndarray:
 
 @dataclass
 class MomentumTerms:
-    """The model terms of the observer over a log (all shape (N, nv), N m or kg m^2/s).
+    """The model terms of the observer over a log (both shape (N, nv)).
 
     Attributes:
-        p: Generalized momentum ``M(q) qd``.
-        ctv: ``C(q, qd)^T qd``.
-        g: Gravity torque ``g(q)``.
+        p: Generalized momentum ``M(q) qd`` in kg m^2/s.
+        w: ``C(q, qd)^T qd - g(q)`` in N m (Coriolis-transpose term minus gravity).
     """
 
     p: np.ndarray
-    ctv: np.ndarray
-    g: np.ndarray
+    w: np.ndarray
 
     @classmethod
     def compute(cls, robot: Robot, q: np.ndarray, v: np.ndarray) -> MomentumTerms:
-        """Evaluate the terms for a whole series with the batched dynamics."""
-        dyn = robot.dynamics
-        return cls(dyn.momentum_batch(q, v), dyn.coriolis_transpose_v_batch(q, v),
-                   dyn.gravity_batch(q))
+        """Evaluate the terms for a whole series with the batched dynamics (O(N nv) memory)."""
+        return cls(*robot.dynamics.momentum_terms_batch(q, v))
 
 
 def momentum_increments(terms: MomentumTerms, t: np.ndarray, v: np.ndarray, tau: np.ndarray,
@@ -114,41 +110,116 @@ def momentum_increments(terms: MomentumTerms, t: np.ndarray, v: np.ndarray, tau:
         torque_hold: ``zoh`` or ``linear``.
     """
     h = np.diff(t)
-    w = terms.ctv - terms.g
+    w = terms.w
     if friction is not None:
         w = w - friction.torque(v)
     return np.diff(terms.p, axis=0) - integrate_torque(tau, h, torque_hold) - trapezoid(w, h)
+
+
+_SCAN_BLOCK = 32
+
+
+def first_order_scan(a: np.ndarray, x: np.ndarray, r0: np.ndarray) -> np.ndarray:
+    """``r[k+1] = a[k] r[k] + x[k]`` for ``a, x (n, m)`` with per-sample coefficients.
+
+    Vectorised (no loop over samples): blocks of 32 samples are composed by recursive doubling,
+    ``(a2, x2) o (a1, x1) = (a2 a1, a2 x1 + x2)``, and the states at the block starts by the same
+    recursion one level up. Products of decaying coefficients underflow to 0, which is exact for
+    the terms they weight; a diverging recursion (forward Euler with ``K h > 2``) ends in inf/NaN.
+
+    Returns:
+        ``r (n + 1, m)`` with ``r[0] = r0``.
+    """
+    n, m = x.shape
+    r = np.empty((n + 1, m))
+    r[0] = r0
+    if n <= _SCAN_BLOCK:
+        s = np.array(r[0])
+        for k in range(n):
+            s = a[k] * s + x[k]
+            r[k + 1] = s
+        return r
+    L = _SCAN_BLOCK
+    nb = -(-n // L)
+    A = np.empty((nb * L, m))
+    X = np.empty((nb * L, m))
+    A[:n], X[:n] = a, x
+    A[n:], X[n:] = 1.0, 0.0
+    A, X = A.reshape(nb, L, m), X.reshape(nb, L, m)
+    tmp = np.empty((nb, L, m))
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+        d = 1
+        while d < L:
+            t = tmp[:, d:]
+            np.multiply(A[:, d:], X[:, :-d], out=t)
+            X[:, d:] += t
+            np.multiply(A[:, d:], A[:, :-d], out=t)
+            A[:, d:] = t
+            d *= 2
+        c = first_order_scan(A[:, -1], X[:, -1], r[0])      # state at each block's start
+        A *= c[:-1, None, :]
+        X += A
+    r[1:] = X.reshape(nb * L, m)[:n]
+    return r
+
+
+def filter_coefficients(h: np.ndarray, gain: np.ndarray, method: str = "exact"
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """Per-interval ``a (N - 1, nv)`` and ``b`` with ``r_k+1 = a_k r_k + b_k dy_k``."""
+    _check_choice("method", method, METHODS)
+    K = np.asarray(gain, float)
+    if method == "exact":
+        a = np.exp(-np.outer(h, K))
+        return a, (1.0 - a) / h[:, None]
+    return 1.0 - np.outer(h, K), np.broadcast_to(K, (len(h), len(K)))
 
 
 def filter_residual(dy: np.ndarray, h: np.ndarray, gain: np.ndarray, method: str = "exact",
                     r0: np.ndarray | None = None) -> np.ndarray:
     """Run the residual recursion over increments ``dy (N - 1, nv)``; returns ``r (N, nv)``.
 
-    Linear in ``dy`` (and in ``r0``). ``h`` are the intervals in s, ``gain`` K per joint in 1/s.
+    Linear in ``dy`` (and in ``r0``). ``h`` are the intervals in s (uniform or not: the same
+    vectorised recursion, :func:`first_order_scan`), ``gain`` K per joint in 1/s.
     """
-    from scipy.signal import lfilter  # imported here: scipy.signal costs ~1 s at start-up
+    a, b = filter_coefficients(np.asarray(h, float), gain, method)
+    r0 = np.zeros(dy.shape[1]) if r0 is None else np.asarray(r0, float)
+    return first_order_scan(a, b * dy, r0)
 
+
+CHUNK = 65536     # samples per chunk of the batch observer: memory O(CHUNK nv) beyond the log
+
+
+def iter_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray = 1000.0,
+                  friction: FrictionSpec = "robot", method: str = "exact",
+                  torque_hold: str = "zoh", chunk: int = CHUNK):
+    """The batch residual in consecutive chunks: yields ``(start, r)``, ``r`` the rows of samples
+    ``start .. start + len(r) - 1``.
+
+    The same numbers as :func:`momentum_residual` (which concatenates them); the model terms,
+    increments and filter state live one chunk at a time, so a long log costs O(chunk nv)
+    memory beyond itself.
+    """
+    log.validate(robot)
+    K = gains_vector(gain, robot.nv)
     _check_choice("method", method, METHODS)
-    n1, nv = dy.shape
-    K = np.asarray(gain, float)
-    r = np.empty((n1 + 1, nv))
-    r[0] = 0.0 if r0 is None else r0
-    if n1 == 0:
-        return r
-    uniform = np.allclose(h, h[0], rtol=1e-12, atol=0.0)
-    if method == "exact":
-        a = np.exp(-np.outer(h, K))                   # (N-1, nv)
-        x = (1.0 - a) * dy / h[:, None]
-    else:
-        a = np.broadcast_to(1.0 - np.outer(h, K), dy.shape)
-        x = K * dy
-    if uniform:
-        for j in range(nv):
-            r[1:, j], _ = lfilter([1.0], [1.0, -a[0, j]], x[:, j], zi=[a[0, j] * r[0, j]])
-    else:
-        for k in range(n1):
-            r[k + 1] = a[k] * r[k] + x[k]
-    return r
+    _check_choice("torque_hold", torque_hold, TORQUE_HOLDS)
+    fr = resolve_friction(robot, friction)
+    if int(chunk) < 2:
+        raise InvalidParameter("chunk", chunk, "needs at least 2 samples")
+    n = len(log)
+    r_last = np.zeros(robot.nv)
+    start = 0
+    while True:
+        stop = min(n, start + int(chunk))          # samples start..stop-1, one shared at the seam
+        sl = slice(start, stop)
+        terms = MomentumTerms.compute(robot, log.q[sl], log.v[sl])
+        dy = momentum_increments(terms, log.t[sl], log.v[sl], log.tau[sl], fr, torque_hold)
+        r = filter_residual(dy, np.diff(log.t[sl]), K, method, r_last)
+        yield (0, r) if start == 0 else (start + 1, r[1:])
+        r_last = r[-1]
+        if stop >= n:
+            break
+        start = stop - 1
 
 
 def momentum_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray = 1000.0,
@@ -168,12 +239,14 @@ def momentum_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray =
     Returns:
         The residual, an estimate of ``tau_ext`` low-passed at K; ``r[0] = 0``.
     """
+    if terms is None:
+        parts = [r for _, r in iter_residual(robot, log, gain=gain, friction=friction,
+                                             method=method, torque_hold=torque_hold)]
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
     log.validate(robot)
     K = gains_vector(gain, robot.nv)
     _check_choice("method", method, METHODS)
     fr = resolve_friction(robot, friction)
-    if terms is None:
-        terms = MomentumTerms.compute(robot, log.q, log.v)
     dy = momentum_increments(terms, log.t, log.v, log.tau, fr, torque_hold)
     return filter_residual(dy, np.diff(log.t), K, method)
 
@@ -182,8 +255,12 @@ def momentum_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray =
 class MomentumObserver:
     """Streaming momentum observer: ``update(t, q, v, tau)`` returns the residual in N m.
 
-    Gives the same numbers as :func:`momentum_residual` (to rounding) on the same samples. The
-    first update seeds the observer (residual zero, no kick when the log starts while moving).
+    Gives the numbers of :func:`momentum_residual` on the same samples to 1e-9 of the residual's
+    scale: the update takes ``C^T v`` from Pinocchio's Coriolis matrix (exact; cheaper than four
+    RNEA passes for one sample), the batch from a directional derivative (error ~1e-10, see
+    :mod:`forceobs.dynamics`). The first update seeds the observer (residual zero, no kick when the
+    log starts while moving). The model is read at construction and by :meth:`reset`: after an
+    in-place change of the robot's parameters call ``reset()``.
 
     Attributes:
         robot: The observer's model.
@@ -204,34 +281,34 @@ class MomentumObserver:
         _check_choice("method", self.method, METHODS)
         _check_choice("torque_hold", self.torque_hold, TORQUE_HOLDS)
         self._friction = resolve_friction(self.robot, self.friction)
-        self._model = self.robot.model
-        self._data = self._model.createData()
-        self._nog = self._model.copy()
-        self._nog.gravity = pin.Motion.Zero()
-        self._nog_data = self._nog.createData()
+        self._zoh = self.torque_hold == "zoh"
         self._zero = np.zeros(self.robot.nv)
         self._shape_q, self._shape_v = (self.robot.nq,), (self.robot.nv,)
         self.reset()
 
     def reset(self) -> None:
-        """Forget all samples; the next update seeds the observer again."""
+        """Forget all samples (the next update seeds the observer again) and re-read the model."""
+        self._model = self.robot.model
+        self._data = self._model.createData()
+        self._nog = self._model.copy()
+        self._nog.gravity = pin.Motion.Zero()
+        self._nog_data = self._nog.createData()
         self.residual = np.zeros(self.robot.nv)
         self._t: float | None = None
-        self._h = None
+        self._h = -1.0
 
     def _coefficients(self, h: float) -> None:
-        """Per-interval constants: r+ = a r + c (p+ - p) - ch tau_held - ch2 (w + w+)."""
+        """Per-interval constants of ``r+ = a r + c dy``."""
         self._h = h
         if self.method == "exact":
-            a = np.exp(-self._K * h)
-            c = (1.0 - a) / h
+            self._a = np.exp(-self._K * h)
+            self._c = (1.0 - self._a) / h
         else:
-            a = 1.0 - self._K * h
-            c = self._K.copy()
-        self._a, self._c, self._ch, self._ch2 = a, c, c * h, 0.5 * c * h
+            self._a = 1.0 - self._K * h
+            self._c = self._K.copy()
 
     def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """Feed one sample; returns the residual (nv,) in N m at time ``t``.
+        """Feed one sample; returns the residual (nv,) in N m at time ``t`` (a new array).
 
         Raises:
             InvalidParameter: ``t`` does not increase, or a signal has the wrong size.
@@ -239,33 +316,42 @@ class MomentumObserver:
         """
         q = np.asarray(q, float)
         v = np.asarray(v, float)
-        tau = np.asarray(tau, float)
+        tau = np.array(tau, float)
         if q.shape != self._shape_q or v.shape != self._shape_v or tau.shape != self._shape_v:
             for name, x, shape in (("q", q, self._shape_q), ("v", v, self._shape_v),
                                    ("tau", tau, self._shape_v)):
                 if x.shape != shape:
                     raise InvalidParameter(name, x.shape, f"needs shape {shape}")
-        # the model terms of one sample: M v, C^T v - g (- tau_f)
+        # the model terms of one sample: p = M v, w = C^T v - g (- tau_f)
+        model, data = self._model, self._data
         p = pin.rnea(self._nog, self._nog_data, q, self._zero, v)
-        w = pin.computeCoriolisMatrix(self._model, self._data, q, v).T @ v
-        w -= pin.computeGeneralizedGravity(self._model, self._data, q)
+        w = v @ pin.computeCoriolisMatrix(model, data, q, v)
+        w -= pin.computeGeneralizedGravity(model, data, q)
         if self._friction is not None:
             w -= self._friction.torque(v)
         # NaN/inf in q, v reach p or w; in tau, the dot product
         if not math.isfinite(p.dot(p) + w.dot(w) + tau.dot(tau)):
             for name, x in (("q", q), ("v", v), ("tau", tau)):
                 require_finite(name, x[None])
-        if self._t is not None:
+        if self._t is None:
+            r = self._zero.copy()
+        else:
             h = float(t) - self._t
             if not h > 0:
                 raise InvalidParameter("t", t, f"must increase (previous sample at {self._t})")
-            if h != self._h:
+            # a step within 1e-12 of the last one reuses its coefficients (clock rounding)
+            if abs(h - self._h) > 1e-12 * h:
                 self._coefficients(h)
-            held = self._tau if self.torque_hold == "zoh" else 0.5 * (self._tau + tau)
+            # dy = p+ - p - h (held torque + (w + w+) / 2)
+            y = w + self._w
+            y *= 0.5
+            y += self._tau if self._zoh else 0.5 * (self._tau + tau)
+            y *= h
+            y += self._p
+            np.subtract(p, y, out=y)
+            y *= self._c
             r = self._a * self.residual
-            r += self._c * (p - self._p)
-            r -= self._ch * held
-            r -= self._ch2 * (self._w + w)
-            self.residual = r
-        self._t, self._p, self._w, self._tau = float(t), p, w, tau.copy()
-        return self.residual.copy()
+            r += y
+        self.residual = r
+        self._t, self._p, self._w, self._tau = float(t), p, w, tau
+        return r.copy()
