@@ -189,6 +189,27 @@ def gaz_curve(v: np.ndarray, phi1: np.ndarray, phi2: np.ndarray, phi3: np.ndarra
     return phi1 * (_sigmoid(phi2 * (v + phi3)) - _sigmoid(phi2 * phi3))
 
 
+def _bounded_lsq(A: np.ndarray, y: np.ndarray, n_nonneg: int) -> np.ndarray:
+    """``min |A x - y|`` with ``x[:n_nonneg] >= 0`` (the rest free), exactly, for a few columns.
+
+    A convex problem with bounds: the optimum is the unconstrained optimum on one face (a subset
+    of the bounded variables held at 0); every face is solved and the best feasible one kept.
+    (No scipy.optimize: its import is a third of the CLI's start-up.)
+    """
+    best, best_cost = np.zeros(A.shape[1]), np.inf
+    for mask in range(2 ** n_nonneg):
+        free = [i for i in range(A.shape[1]) if i >= n_nonneg or mask >> i & 1]
+        x = np.zeros(A.shape[1])
+        if free:
+            x[free] = np.linalg.lstsq(A[:, free], y, rcond=None)[0]
+        if (x[:n_nonneg] < 0).any():
+            continue
+        cost = float(np.sum((A @ x - y) ** 2))
+        if cost < best_cost:
+            best, best_cost = x, cost
+    return best
+
+
 def fit_coulomb_viscous(model: FrictionModel, v_max: np.ndarray, *, v_min: float = 0.0,
                         n: int = 2001, offset: bool = True) -> CoulombViscous:
     """Least-squares Coulomb-viscous(-offset) approximation of any friction curve.
@@ -203,8 +224,6 @@ def fit_coulomb_viscous(model: FrictionModel, v_max: np.ndarray, *, v_min: float
         n: Grid points per joint.
         offset: Fit the constant ``F0`` too.
     """
-    from scipy.optimize import lsq_linear
-
     v_max = _per_joint("v_max", v_max, len(model.joint_names))
     Fc, Fv, F0 = (np.zeros(len(v_max)) for _ in range(3))
     u = np.linspace(-1.0, 1.0, n)
@@ -215,8 +234,7 @@ def fit_coulomb_viscous(model: FrictionModel, v_max: np.ndarray, *, v_min: float
         V[:, j] = v
         y = model.torque(V)[:, j]
         A = np.column_stack([np.sign(v), v] + ([np.ones_like(v)] if offset else []))
-        lb = [0.0, 0.0] + ([-np.inf] if offset else [])
-        sol = lsq_linear(A, y, bounds=(lb, np.inf)).x
+        sol = _bounded_lsq(A, y, 2)
         Fc[j], Fv[j] = sol[0], sol[1]
         F0[j] = sol[2] if offset else 0.0
     return CoulombViscous(list(model.joint_names), Fc, Fv, F0)

@@ -37,8 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..files import atomic_path
     from ..log import load_log
-    from ..observers import estimate_wrench, momentum_residual
-    from ..observers.momentum import resolve_friction
+    from ..observers.momentum import iter_residual, resolve_friction
+    from ..observers.wrench import WrenchEstimator
     from ..robot import load_robot
 
     out = Path(args.out)
@@ -49,32 +49,65 @@ def run(args: argparse.Namespace) -> int:
     robot.frame_id(frame)
     log = load_log(args.log, robot)
     friction = resolve_friction(robot, args.friction)
-    residual = momentum_residual(robot, log, gain=args.gain, friction=friction,
-                                 method=args.method, torque_hold=args.torque_hold)
-    est = estimate_wrench(robot, log.q, residual, frame, components=args.components,
-                          reference=args.reference, damping=args.damping)
+    estimator = WrenchEstimator(robot, frame, components=args.components,
+                                reference=args.reference, damping=args.damping)
     settings = {
-        "log": str(args.log), "robot": args.robot, "frame": est.frame, "gain": args.gain,
+        "log": str(args.log), "robot": args.robot, "frame": estimator.frame, "gain": args.gain,
         "friction": None if friction is None else friction.to_dict(),
-        "components": args.components, "reference": est.reference,
+        "components": args.components, "reference": estimator.reference,
         "torque_hold": args.torque_hold, "method": args.method, "damping": args.damping,
     }
     key = "force" if args.components == "force" else "wrench"
-    with atomic_path(out) as tmp:
-        if out.suffix.lower() == ".npz":
-            with open(tmp, "wb") as fh:
-                np.savez(fh, t=log.t, residual=residual, **{key: est.values},
-                         condition=est.condition, settings=np.array(json.dumps(settings)))
-        else:
-            axes = ("fx", "fy", "fz", "mx", "my", "mz")[: est.values.shape[1]]
-            cols = (["t"] + [f"residual_{n}" for n in robot.dof_names]
-                    + [f"{key}_{a}" for a in axes] + ["condition"])
-            data = np.column_stack([log.t, residual, est.values, est.condition])
-            with open(tmp, "w") as fh:
-                fh.write("# settings: " + json.dumps(settings) + "\n")
-                fh.write(",".join(cols) + "\n")
-                np.savetxt(fh, data, delimiter=",", fmt="%.17g")
-    worst = float(np.nanmax(est.condition)) if len(est.condition) else float("nan")
-    print(f"wrote {out}: {len(log)} samples, {key} at {est.frame} ({est.reference}), "
+    chunks = iter_residual(robot, log, gain=args.gain, friction=friction, method=args.method,
+                           torque_hold=args.torque_hold)
+    worst = _write_chunked(out, log, robot, estimator, chunks, key, settings)
+    print(f"wrote {out}: {len(log)} samples, {key} at {estimator.frame} ({estimator.reference}), "
           f"worst Jacobian condition {worst:.3g}", file=sys.stderr)
     return 0
+
+
+def _write_chunked(out: Path, log, robot, estimator, chunks, key: str,  # noqa: ANN001
+                   settings: dict) -> float:
+    """Residual and estimate chunk by chunk straight into ``out`` (memory O(chunk) beyond the
+    log); returns the worst Jacobian condition number."""
+    from ..chunked import ChunkedCsv, ChunkedNpz
+    from ..files import atomic_path
+
+    n = len(log)
+    axes = ("fx", "fy", "fz", "mx", "my", "mz")[: estimator.width]
+    worst = -np.inf
+    bar = None
+    if sys.stderr.isatty() and n > 1_000_000:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n, desc="observe", unit="sample", unit_scale=True, file=sys.stderr,
+                   leave=False)
+    with atomic_path(out) as tmp:
+        if out.suffix.lower() == ".npz":
+            writer = ChunkedNpz(tmp, n, {"residual": robot.nv, key: estimator.width,
+                                         "condition": None},
+                                {"t": log.t, "settings": np.array(json.dumps(settings))})
+        else:
+            cols = (["t"] + [f"residual_{d}" for d in robot.dof_names]
+                    + [f"{key}_{a}" for a in axes] + ["condition"])
+            writer = ChunkedCsv(tmp, cols, settings)
+        try:
+            for start, r in chunks:
+                stop = start + len(r)
+                est = estimator.batch(log.q[start:stop], r)
+                if len(est.condition):
+                    worst = max(worst, float(np.nanmax(est.condition)))
+                if isinstance(writer, ChunkedNpz):
+                    writer.write(residual=r, **{key: est.values}, condition=est.condition)
+                else:
+                    writer.write(log.t[start:stop], r, est.values, est.condition)
+                if bar is not None:
+                    bar.update(len(r))
+            writer.close()
+        except BaseException:
+            writer.abort()
+            raise
+        finally:
+            if bar is not None:
+                bar.close()
+    return worst if np.isfinite(worst) or worst == np.inf else float("nan")

@@ -191,7 +191,7 @@ CHUNK = 65536     # samples per chunk of the batch observer: memory O(CHUNK nv) 
 
 def iter_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray = 1000.0,
                   friction: FrictionSpec = "robot", method: str = "exact",
-                  torque_hold: str = "zoh", chunk: int = CHUNK):
+                  torque_hold: str = "zoh", chunk: int | None = None):
     """The batch residual in consecutive chunks: yields ``(start, r)``, ``r`` the rows of samples
     ``start .. start + len(r) - 1``.
 
@@ -204,6 +204,7 @@ def iter_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray = 100
     _check_choice("method", method, METHODS)
     _check_choice("torque_hold", torque_hold, TORQUE_HOLDS)
     fr = resolve_friction(robot, friction)
+    chunk = CHUNK if chunk is None else chunk
     if int(chunk) < 2:
         raise InvalidParameter("chunk", chunk, "needs at least 2 samples")
     n = len(log)

@@ -90,18 +90,18 @@ class WrenchEstimator:
 
     def solve(self, J: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Wrenches (N, m) and condition numbers (N,) from Jacobian rows (N, m, nv), residuals."""
-        JJt = J @ np.swapaxes(J, -1, -2)
-        m = JJt.shape[-1]
-        if self.damping > 0:
-            JJt = JJt + (self.damping ** 2) * np.eye(m)
-        Jr = np.einsum("nij,nj->ni", J, R)
+        G = J @ np.swapaxes(J, -1, -2)
+        m = G.shape[-1]
         # singular values of J are the square roots of the eigenvalues of J J^T (m x m, small)
-        ev = np.linalg.eigvalsh(J @ np.swapaxes(J, -1, -2))
+        ev = np.linalg.eigvalsh(G)
         with np.errstate(divide="ignore", invalid="ignore"):
             cond = np.where(ev[:, 0] > 1e-300, np.sqrt(ev[:, -1] / np.maximum(ev[:, 0], 1e-300)),
                             np.inf)
+        if self.damping > 0:
+            G += (self.damping ** 2) * np.eye(m)
+        Jr = np.einsum("nij,nj->ni", J, R)
         try:
-            w = np.linalg.solve(JJt, Jr[..., None])[..., 0]
+            w = np.linalg.solve(G, Jr[..., None])[..., 0]
         except np.linalg.LinAlgError:
             w = np.einsum("nij,nj->ni", np.linalg.pinv(J.transpose(0, 2, 1)), R)
         return w, cond
@@ -112,13 +112,27 @@ class WrenchEstimator:
                           np.asarray(residual, float)[None])
         return w[0]
 
-    def batch(self, Q: np.ndarray, R: np.ndarray) -> WrenchEstimate:
-        """Estimate over a series ``Q (N, nq)``, ``R (N, nv)``."""
+    @property
+    def width(self) -> int:
+        """Components of the result: 3 (force) or 6 (wrench)."""
+        return 3 if self.components == "force" else 6
+
+    def batch(self, Q: np.ndarray, R: np.ndarray, *, chunk: int = 65536) -> WrenchEstimate:
+        """Estimate over a series ``Q (N, nq)``, ``R (N, nv)``.
+
+        The Jacobians are formed ``chunk`` samples at a time: memory O(N m) for the result and
+        O(chunk m nv) for the work, never (N, 6, nv).
+        """
         Q = np.asarray(Q, float)
         R = np.asarray(R, float)
         if R.ndim != 2 or R.shape != (len(Q), self.robot.nv):
             raise InvalidParameter("residual", R.shape, f"needs shape ({len(Q)}, {self.robot.nv})")
-        w, cond = self.solve(self.jacobians(Q), R)
+        n = len(Q)
+        w = np.empty((n, self.width))
+        cond = np.empty(n)
+        for s in range(0, n, max(1, int(chunk))):
+            e = min(n, s + int(chunk))
+            w[s:e], cond[s:e] = self.solve(self.jacobians(Q[s:e]), R[s:e])
         return WrenchEstimate(w, cond, self.frame, self.reference, self.components,
                               {"damping": self.damping})
 
