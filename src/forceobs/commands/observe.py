@@ -35,7 +35,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..files import atomic_path
     from ..log import load_log
     from ..observers.momentum import iter_residual, resolve_friction
     from ..observers.wrench import WrenchEstimator
