@@ -1,15 +1,30 @@
-"""Observer speed: microseconds per sample, batch and streaming, against the Pinocchio floor.
+"""Observer speed per sample: batch, CLI, streaming, uneven clock -- against floors and KDL's C++.
 
-Run: ``.venv/bin/python benchmarks/observer.py [--samples 5000]``. The floor is the cost of the
-Pinocchio calls the observer needs (M v and g by RNEA in C++ threads, the Coriolis matrix and the
-frame Jacobian per sample) measured in the same run; ratios against it are what to compare across
-machines. Targets on a 7-DoF arm (issue 2): batch residual <= 3 us, residual + wrench <= 5 us,
-streaming <= 10 us per update.
+Run: ``.venv/bin/python benchmarks/observer.py [--samples 20000] [--no-kdl]``. Every figure is a
+ratio measured in the same run:
+
+- against the Pinocchio floor (the C++ calls the observer needs, timed here: the four RNEA passes
+  of ``M v``, ``(dM/dt) v`` and ``C v + g`` in threads, the frame Jacobian a sample);
+- against orocos KDL's ``ChainExternalWrenchEstimator`` (C++, ``benchmarks/kdl/harness.cpp``,
+  built with g++ against Debian's ``liborocos-kdl-dev``, apt-get installed when missing and
+  possible, skipped otherwise) on the same Panda log, its chain written from the same Pinocchio
+  model. Both estimate the same constant tool force; their errors are printed beside the times.
+- ``forceobs observe`` through the CLI: start-up removed by differencing a long and a short log.
+- uneven clock (0.7-8.8 ms jitter, as on a real Panda) against the uniform one.
+
+Targets (issue 16): CLI residual + force <= 0.5x KDL, streaming update <= 10 us and below KDL,
+uneven within 10 % of uniform.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -18,38 +33,133 @@ from _timing import best_of
 import forceobs
 from forceobs.observers import MomentumObserver, WrenchEstimator, momentum_residual
 
+HERE = Path(__file__).resolve().parent
+SRC = str(HERE.parent / "src")
+FORCE = np.array([6.0, -4.0, 9.0])          # N, constant, at the tool, world axes
 
-def _log(robot: forceobs.Robot, n: int) -> forceobs.JointLog:
+
+def make_log(robot: forceobs.Robot, n: int, dt: float = 1e-3, jitter: bool = False
+             ) -> forceobs.JointLog:
+    """Multi-sine motion inside the limits, tau = M a + C v + g - J^T F exactly (no friction)."""
     rng = np.random.default_rng(0)
-    t = np.arange(n) * 1e-3
+    h = dt * (rng.uniform(0.7, 8.8, n - 1) if jitter else np.ones(n - 1))
+    t = np.concatenate([[0.0], np.cumsum(h)])
     lo = np.where(np.isfinite(robot.lower_limits), robot.lower_limits, -np.pi)
     hi = np.where(np.isfinite(robot.upper_limits), robot.upper_limits, np.pi)
-    mid, amp = 0.5 * (lo + hi), 0.3 * (hi - lo)
-    phase = rng.uniform(0, 2 * np.pi, robot.nq)
-    q = mid + amp * np.sin(2 * np.pi * 0.3 * t[:, None] + phase)
-    v = np.gradient(q, t, axis=0)[:, : robot.nv]
-    tau = robot.dynamics.gravity_batch(q) + rng.normal(size=(n, robot.nv))
+    mid, amp = 0.5 * (lo + hi), 0.25 * (hi - lo)
+    w = 2 * np.pi * rng.uniform(0.1, 0.4, robot.nq)
+    ph = rng.uniform(0, 2 * np.pi, robot.nq)
+    q = mid + amp * np.sin(w * t[:, None] + ph)
+    v = amp * w * np.cos(w * t[:, None] + ph)
+    a = -amp * w ** 2 * np.sin(w * t[:, None] + ph)
+    J = robot.dynamics.frame_jacobian_batch(q, robot.tool_frame, "local_world_aligned")[:, :3]
+    # tau_ext = J^T F acts on the arm: the motors supply M a + C v + g - J^T F
+    tau = robot.dynamics.rnea_batch(q, v, a) - np.einsum("nij,i->nj", J, FORCE)
     return forceobs.JointLog(t, q, v, tau)
 
 
-def bench(name: str, n: int) -> dict[str, float]:
-    robot = forceobs.load_robot(name)
-    log = _log(robot, n)
-    dyn = robot.dynamics
-    m, d = robot.model, robot.model.createData()
+# --------------------------------------------------------------------------------------- KDL
+def chain_file(robot: forceobs.Robot, path: Path) -> None:
+    """The serial revolute chain of a Pinocchio model as the harness' text format."""
+    m = robot.model
+    axes = {"JointModelRX": (1, 0, 0), "JointModelRY": (0, 1, 0), "JointModelRZ": (0, 0, 1)}
+    lines = [str(m.njoints - 1), " ".join(f"{x:.17g}" for x in m.gravity.linear)]
+    for i in range(1, m.njoints):
+        jm = m.joints[i]
+        if m.parents[i] != i - 1:
+            raise SystemExit(f"KDL peer needs a serial chain; joint {m.names[i]} is a branch")
+        name = jm.shortname()
+        if name in axes:
+            ax = axes[name]
+        elif name == "JointModelRevoluteUnaligned":
+            ax = tuple(jm.extract().axis)
+        else:
+            raise SystemExit(f"KDL peer handles revolute joints only, not {name}")
+        M, I = m.jointPlacements[i], m.inertias[i]
+        Ic = I.inertia
+        vals = [*M.translation, *M.rotation.ravel(), *ax, I.mass, *I.lever,
+                Ic[0, 0], Ic[0, 1], Ic[0, 2], Ic[1, 1], Ic[1, 2], Ic[2, 2]]
+        lines.append(" ".join(f"{x:.17g}" for x in vals))
+    f = m.frames[robot.frame_id()]
+    if f.parentJoint != m.njoints - 1:
+        raise SystemExit("the tool frame must hang on the last joint for the KDL chain")
+    lines.append(" ".join(f"{x:.17g}" for x in [*f.placement.translation,
+                                                *f.placement.rotation.ravel()]))
+    path.write_text("\n".join(lines) + "\n")
+
+
+def build_kdl(workdir: Path) -> Path | None:
+    """Compile the harness; install liborocos-kdl-dev with apt-get if missing (as root)."""
+    header = Path("/usr/include/kdl/chainexternalwrenchestimator.hpp")
+    if not header.exists() and shutil.which("apt-get") and os.geteuid() == 0:
+        subprocess.run(["apt-get", "install", "-y", "-qq", "liborocos-kdl-dev",
+                        "libeigen3-dev"], check=False, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL, env=dict(os.environ,
+                                                           DEBIAN_FRONTEND="noninteractive"))
+    if not header.exists() or not shutil.which("g++"):
+        print("KDL peer skipped: needs g++ and liborocos-kdl-dev (apt-get install "
+              "liborocos-kdl-dev)", file=sys.stderr)
+        return None
+    exe = workdir / "kdl_harness"
+    cmd = ["g++", "-O2", "-std=c++17", "-I/usr/include/eigen3", str(HERE / "kdl" / "harness.cpp"),
+           "-o", str(exe), "-lorocos-kdl"]
+    res = subprocess.run(cmd, capture_output=True, text=True)
+    if res.returncode != 0:
+        print(f"KDL peer skipped: build failed:\n{res.stderr[-2000:]}", file=sys.stderr)
+        return None
+    return exe
+
+
+def run_kdl(exe: Path, robot: forceobs.Robot, log: forceobs.JointLog, gain: float,
+            workdir: Path, repeat: int = 3) -> tuple[float, np.ndarray]:
+    """Best us/sample of the harness loop and its wrench estimates (N, 6)."""
+    chain_file(robot, workdir / "chain.txt")
+    np.column_stack([log.t, log.q, log.v, log.tau]).astype(float).tofile(workdir / "log.bin")
+    best = np.inf
+    for _ in range(repeat):
+        out = subprocess.run([str(exe), str(workdir / "chain.txt"), str(workdir / "log.bin"),
+                              str(workdir / "out.bin"), str(gain)],
+                             capture_output=True, text=True, check=True).stdout.split()
+        best = min(best, float(out[2]))
+    return best, np.fromfile(workdir / "out.bin").reshape(-1, 6)
+
+
+# --------------------------------------------------------------------------------------- CLI
+def cli_seconds(log_path: Path, out: Path, robot: str, gain: float, repeat: int) -> float:
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    cmd = [sys.executable, "-m", "forceobs", "observe", str(log_path), "--robot", robot,
+           "--friction", "none", "--gain", str(gain), "--components", "wrench",
+           "--reference", "local", "--out", str(out)]
+
+    def once() -> None:
+        subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL)
+    return best_of(once, repeat)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=20000)
+    ap.add_argument("--robot", default="panda")
+    ap.add_argument("--no-kdl", action="store_true")
+    args = ap.parse_args()
+    n, gain = args.samples, 100.0
+    robot = forceobs.load_robot(args.robot)
+    log = make_log(robot, n)
+    jit = make_log(robot, n, jitter=True)
+    dyn, m, d = robot.dynamics, robot.model, robot.model.createData()
     fid = robot.frame_id()
     Q, V = log.q, log.v
+    us = lambda f, reps=5: best_of(f, reps) / n * 1e6  # noqa: E731
 
-    def floor_batch() -> None:
-        dyn.momentum_batch(Q, V)
-        dyn.gravity_batch(Q)
-        for i in range(n):
-            pin.computeCoriolisMatrix(m, d, Q[i], V[i])
-
-    def floor_jac() -> None:
-        for i in range(n):
-            pin.computeFrameJacobian(m, d, Q[i], fid, pin.LOCAL_WORLD_ALIGNED)
-
+    # floors: the C++ work the observer needs, timed in this run
+    Z = np.zeros_like(V)
+    QQ = np.concatenate([Q, Q, Q])
+    VV = np.concatenate([V, V, V])
+    floor_terms = us(lambda: (dyn.rnea_batch(QQ, np.zeros_like(VV), VV, gravity=False),
+                              dyn.rnea_batch(Q, V, Z)))
+    floor_jac = us(lambda: [pin.computeFrameJacobian(m, d, Q[i], fid, pin.LOCAL_WORLD_ALIGNED)
+                            for i in range(n)])
     nog = m.copy()
     nog.gravity = pin.Motion.Zero()
     dn = nog.createData()
@@ -61,44 +171,60 @@ def bench(name: str, n: int) -> dict[str, float]:
             pin.computeCoriolisMatrix(m, d, Q[i], V[i])
             pin.computeGeneralizedGravity(m, d, Q[i])
 
-    est = WrenchEstimator(robot)
-    res = momentum_residual(robot, log)
-
-    def batch() -> None:
-        momentum_residual(robot, log)
-
-    def batch_wrench() -> None:
-        est.batch(Q, momentum_residual(robot, log))
+    # KDL's estimator gives the 6-D wrench in end-effector axes: the same work here
+    est = WrenchEstimator(robot, components="wrench", reference="local")
+    t_batch = us(lambda: momentum_residual(robot, log, gain=gain, friction=None))
+    t_batch_jit = us(lambda: momentum_residual(robot, jit, gain=gain, friction=None))
+    t_wrench = us(lambda: est.batch(Q, momentum_residual(robot, log, gain=gain, friction=None)))
 
     def stream() -> None:
-        obs = MomentumObserver(robot)
+        obs = MomentumObserver(robot, gain=gain, friction=None)
         for s in zip(log.t, Q, V, log.tau, strict=True):
             obs.update(*s)
+    t_stream = us(stream, 3)
+    t_floor_stream = us(floor_stream, 3)
 
-    us = lambda f, reps=5: best_of(f, reps) / n * 1e6  # noqa: E731
-    out = {
-        "floor_batch": us(floor_batch), "floor_jacobian": us(floor_jac),
-        "floor_stream": us(floor_stream, 3),
-        "batch": us(batch), "batch_wrench": us(batch_wrench), "stream": us(stream, 3),
-    }
-    assert res.shape == (n, robot.nv)
-    return out
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        short = 1000
+        log.save(work / "long.npz")
+        log.slice(0, short).save(work / "short.npz")
+        t_long = cli_seconds(work / "long.npz", work / "e.npz", args.robot, gain, 3)
+        t_short = cli_seconds(work / "short.npz", work / "e.npz", args.robot, gain, 3)
+        t_cli = (t_long - t_short) / (n - short) * 1e6
+        kdl, kdl_w = np.nan, None
+        if not args.no_kdl:
+            exe = build_kdl(work)
+            if exe is not None:
+                kdl, kdl_w = run_kdl(exe, robot, log, gain, work)
 
-
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--samples", type=int, default=5000)
-    args = ap.parse_args()
-    head = ("robot", "what", "us/sample", "floor", "ratio", "target")
-    print("{:8s} {:24s} {:>10s} {:>8s} {:>6s} {:>7s}".format(*head))
-    for name in ("panda", "ulna7"):
-        r = bench(name, args.samples)
-        fb, fj, fs = r["floor_batch"], r["floor_jacobian"], r["floor_stream"]
-        rows = [("batch residual", r["batch"], fb, 3.0),
-                ("batch residual + wrench", r["batch_wrench"], fb + fj, 5.0),
-                ("streaming update", r["stream"], fs, 10.0)]
-        for what, val, floor, target in rows:
-            print(f"{name:8s} {what:24s} {val:10.2f} {floor:8.2f} {val / floor:6.2f} {target:7.1f}")
+    r = momentum_residual(robot, log, gain=gain, friction=None)
+    f = est.batch(Q, r).values[:, :3]
+    _, rot = dyn.frame_placement_batch(Q)
+    true_local = np.einsum("nji,j->ni", rot, FORCE)          # R^T F: the force in tool axes
+    settle = log.t > 10.0 / gain
+    err_fo = np.abs(f[settle] - true_local[settle]).max()
+    rows.append(("batch residual", t_batch, floor_terms, np.nan, "<= floor x 1.3"))
+    rows.append(("batch residual, uneven clock", t_batch_jit, t_batch, np.nan,
+                 "<= uniform x 1.1"))
+    rows.append(("batch residual + wrench", t_wrench, floor_terms + floor_jac, kdl, ""))
+    rows.append(("CLI observe residual + wrench", t_cli, floor_terms + floor_jac, kdl,
+                 "<= 0.5 KDL"))
+    rows.append(("streaming update", t_stream, t_floor_stream, kdl, "<= 10 us"))
+    print(f"{args.robot}, {n} samples at 1 kHz, K = {gain:g}/s, friction none; "
+          f"us per sample, ratios measured in this run")
+    head = ("what", "us", "floor", "x floor", "KDL", "x KDL", "target")
+    print("{:30s} {:>7s} {:>7s} {:>7s} {:>7s} {:>6s}  {}".format(*head))
+    for what, val, floor, ref, target in rows:
+        kd = f"{ref:7.2f} {val / ref:6.2f}" if np.isfinite(ref) else f"{'-':>7s} {'-':>6s}"
+        print(f"{what:30s} {val:7.2f} {floor:7.2f} {val / floor:7.2f} {kd}  {target}")
+    print(f"force error after 10/K s, max |f - F| in tool axes: forceobs {err_fo:.2e} N", end="")
+    if kdl_w is not None:
+        err_kdl = np.abs(kdl_w[settle, :3] - true_local[settle]).max()
+        print(f", KDL {err_kdl:.2e} N (its dM/dt by a backward difference, forward Euler)")
+    else:
+        print()
 
 
 if __name__ == "__main__":

@@ -152,7 +152,9 @@ def test_batched_coriolis_transpose_v_against_the_coriolis_matrix(name, rng):
         tol = 1e-8 * scale + 1e-12 * np.abs(g).max()
         assert np.abs(ctv[i] - ref).max() <= tol
         assert np.abs(w[i] - (ref - g)).max() <= tol
-        assert np.allclose(p[i], dyn_M(robot, Q[i]) @ V[i], rtol=0, atol=1e-12)
+        # p is the mean of M v at q -/+ e v: error e^2/2 d2(M v), ~1e-10 of |M| |v|
+        Mv = dyn_M(robot, Q[i]) @ V[i]
+        assert np.abs(p[i] - Mv).max() <= 1e-9 * np.abs(Mv).max() + 1e-300
     assert np.abs(ctv[0]).max() <= 1e-12 * np.abs(robot.dynamics.gravity(Q[0])).max()
 
 
@@ -172,12 +174,13 @@ def test_batched_dynamics_follow_an_in_place_inertia_change(rng):
                                           inertia.inertia * 1.5)
     after = dyn.gravity_batch(Q)
     p = dyn.momentum_batch(Q, V)
-    _, w = dyn.momentum_terms_batch(Q, V)
+    pt, w = dyn.momentum_terms_batch(Q, V)
     for i in range(5):
         assert np.allclose(after[i], dyn.gravity(Q[i]), rtol=0, atol=1e-10)
         assert np.allclose(p[i], dyn.mass_matrix(Q[i]) @ V[i], rtol=0, atol=1e-10)
         ref = dyn.coriolis_transpose_v(Q[i], V[i]) - dyn.gravity(Q[i])
         assert np.allclose(w[i], ref, rtol=0, atol=1e-7)
+        assert np.allclose(pt[i], p[i], rtol=0, atol=1e-8)
     assert np.abs(after - before).max() > 0.1     # the change is visible, not a no-op
     robot.model.armature[2] += 0.5                # armature too
     p2 = dyn.momentum_batch(Q, V)

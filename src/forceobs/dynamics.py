@@ -7,8 +7,8 @@ The batched calls take ``Q (N, nq)`` and ``V (N, nv)`` and run the RNEA terms in
 series (``pinocchio.rneaInParallel``). ``C(q, v)^T v`` of a series needs no Coriolis matrix: it is
 the gradient of the kinetic energy at fixed ``v``, ``C^T v = (dM/dt) v - C v``, where ``(dM/dt) v``
 is the directional derivative of ``M(q) v`` along ``v`` (a central difference of two RNEA calls at
-``q -/+ e v``, ``e |v|_inf = 1e-5``) and ``C v`` the velocity part of the RNEA: four RNEA passes a
-sample, O(n), no (N, nv, nv) array. Its error against ``computeCoriolisMatrix(q, v)^T v`` is below
+``q -/+ e v``, ``e |v|_inf = 1e-5``, whose mean is ``M(q) v``) and ``C v`` the velocity part of
+the RNEA: three RNEA passes a sample, O(n), no (N, nv, nv) array. Its error against ``computeCoriolisMatrix(q, v)^T v`` is below
 ``1e-9`` of ``|M| |v|^2`` (``tests/test_dynamics.py``, docs/observer.md).
 
 The batched calls keep their own copies of the model (one per C++ thread, ``pinocchio.ModelPool``);
@@ -218,19 +218,21 @@ class Dynamics:
                              ) -> tuple[np.ndarray, np.ndarray]:
         """``p = M(q) v`` and ``w = C(q, v)^T v - g(q)`` for a series, both (N, nv).
 
-        Two batched RNEA calls: ``M v`` at ``q`` and ``q -/+ e v`` (``(dM/dt) v`` by a central
-        difference) and ``C v + g`` at ``q``; no Coriolis matrix (module docstring).
+        Three RNEA passes a sample, in C++ threads: ``M v`` at ``q -/+ e v`` gives ``(dM/dt) v``
+        (their central difference) and ``p`` (their mean, error ``e^2/2`` times the second
+        derivative: ~1e-10 relative, smooth in time), and ``C v + g`` at ``q``; no Coriolis
+        matrix (module docstring).
         """
         Q = np.asarray(Q, float)
         V = np.asarray(V, float)
         n = len(Q)
         vmax = np.abs(V).max(axis=1) if n else np.zeros(0)
         e = _FD_STEP / np.where(vmax > 0, vmax, 1.0)
-        QQ = np.concatenate([Q, self._displaced(Q, V, e), self._displaced(Q, V, -e)])
-        VV = np.concatenate([V, V, V])
+        QQ = np.concatenate([self._displaced(Q, V, e), self._displaced(Q, V, -e)])
+        VV = np.concatenate([V, V])
         pm = self.rnea_batch(QQ, np.zeros_like(VV), VV, gravity=False)
-        p = pm[:n]
-        mdot_v = (pm[n:2 * n] - pm[2 * n:]) / (2.0 * e[:, None])
+        p = 0.5 * (pm[:n] + pm[n:])
+        mdot_v = (pm[:n] - pm[n:]) / (2.0 * e[:, None])
         nle = self.rnea_batch(Q, V, np.zeros_like(V))
         return p, mdot_v - nle
 

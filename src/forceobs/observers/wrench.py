@@ -26,6 +26,37 @@ if TYPE_CHECKING:
 COMPONENTS = ("force", "wrench")
 
 
+def symmetric_eigenvalues(G: np.ndarray) -> np.ndarray:
+    """Eigenvalues (N, m), ascending, of symmetric positive semi-definite matrices ``G (N, m, m)``.
+
+    For ``m = 3`` in closed form (the trigonometric solution of the characteristic cubic,
+    vectorised: ~10x faster than LAPACK a matrix), with LAPACK for the matrices whose closed form
+    loses digits (smallest eigenvalue below 1e-6 of the largest, or a near double root);
+    ``numpy.linalg.eigvalsh`` otherwise.
+    """
+    if G.shape[-1] != 3 or len(G) == 0:
+        return np.linalg.eigvalsh(G)
+    a, b, c = G[:, 0, 0], G[:, 1, 1], G[:, 2, 2]
+    d, e, f = G[:, 0, 1], G[:, 1, 2], G[:, 0, 2]
+    m = (a + b + c) / 3.0
+    a0, b0, c0 = a - m, b - m, c - m
+    p = np.sqrt((a0 * a0 + b0 * b0 + c0 * c0 + 2.0 * (d * d + e * e + f * f)) / 6.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # det((G - m I) / p) / 2, in [-1, 1] up to rounding
+        det = (a0 * (b0 * c0 - e * e) - d * (d * c0 - e * f) + f * (d * e - b0 * f))
+        r = np.clip(det / (2.0 * p ** 3), -1.0, 1.0)
+    phi = np.arccos(r) / 3.0
+    hi = m + 2.0 * p * np.cos(phi)
+    lo = m + 2.0 * p * np.cos(phi + 2.0 * np.pi / 3.0)
+    ev = np.stack([lo, 3.0 * m - hi - lo, hi], axis=1)
+    # LAPACK where the closed form loses digits: a tiny smallest eigenvalue, a (near) double
+    # root (arccos near +-1 amplifies rounding to sqrt(eps)), or a multiple of the identity
+    redo = ~(lo > 1e-6 * hi) | ~(np.abs(r) < 1.0 - 1e-6) | ~(p > 1e-12 * np.abs(m))
+    if redo.any():
+        ev[redo] = np.linalg.eigvalsh(G[redo])
+    return ev
+
+
 @dataclass
 class WrenchEstimate:
     """Contact force or wrench estimated from a residual.
@@ -93,7 +124,7 @@ class WrenchEstimator:
         G = J @ np.swapaxes(J, -1, -2)
         m = G.shape[-1]
         # singular values of J are the square roots of the eigenvalues of J J^T (m x m, small)
-        ev = np.linalg.eigvalsh(G)
+        ev = symmetric_eigenvalues(G)
         with np.errstate(divide="ignore", invalid="ignore"):
             cond = np.where(ev[:, 0] > 1e-300, np.sqrt(ev[:, -1] / np.maximum(ev[:, 0], 1e-300)),
                             np.inf)

@@ -1,4 +1,4 @@
-"""`forceobs observe` writes its result chunk by chunk; the files equal the in-memory estimate."""
+"""Fast paths of the observer: chunked `forceobs observe` files, closed-form 3x3 eigenvalues, bounded LSQ."""
 
 from __future__ import annotations
 
@@ -82,3 +82,19 @@ def test_bounded_least_squares_by_hand():
     x = _bounded_lsq(A, 2.0 * np.sign(v) - v, 2)
     assert x[1] == 0.0
     assert np.isclose(x[0], 2.0 - np.abs(v).mean(), atol=1e-12) and abs(x[2]) < 1e-12
+
+
+def test_closed_form_eigenvalues_against_known_spectra(rng):
+    """R diag(l) R^T with chosen l (well and ill conditioned, repeated, zero) gives back l."""
+    from forceobs.observers.wrench import symmetric_eigenvalues
+
+    spectra = np.array([[1.0, 2.0, 3.0], [1e-9, 1.0, 5.0], [2.0, 2.0, 2.0], [0.0, 0.0, 4.0],
+                        [0.0, 0.0, 0.0], [0.3, 7.0, 7.0], [1e-3, 1e-3, 10.0]])
+    lam = np.repeat(spectra, 40, axis=0) * rng.uniform(0.1, 10.0, (len(spectra) * 40, 1))
+    Rq, _ = np.linalg.qr(rng.normal(size=(len(lam), 3, 3)))
+    G = Rq @ (lam[:, :, None] * np.swapaxes(Rq, 1, 2))
+    ev = symmetric_eigenvalues(G)
+    assert np.abs(ev - lam).max(axis=1).max() <= 1e-12 * lam.max()
+    # the smallest eigenvalue (the condition number) to relative precision where it is > 0
+    pos = lam[:, 0] > 0
+    assert np.abs(ev[pos, 0] / lam[pos, 0] - 1).max() < 1e-6
