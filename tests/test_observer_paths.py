@@ -1,4 +1,4 @@
-"""Fast paths of the observer: chunked `forceobs observe` files, closed-form 3x3 eigenvalues, bounded LSQ."""
+"""Fast paths of the observer: chunked `observe` files, closed-form eigenvalues, bounded LSQ."""
 
 from __future__ import annotations
 

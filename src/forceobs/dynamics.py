@@ -8,8 +8,9 @@ series (``pinocchio.rneaInParallel``). ``C(q, v)^T v`` of a series needs no Cori
 the gradient of the kinetic energy at fixed ``v``, ``C^T v = (dM/dt) v - C v``, where ``(dM/dt) v``
 is the directional derivative of ``M(q) v`` along ``v`` (a central difference of two RNEA calls at
 ``q -/+ e v``, ``e |v|_inf = 1e-5``, whose mean is ``M(q) v``) and ``C v`` the velocity part of
-the RNEA: three RNEA passes a sample, O(n), no (N, nv, nv) array. Its error against ``computeCoriolisMatrix(q, v)^T v`` is below
-``1e-9`` of ``|M| |v|^2`` (``tests/test_dynamics.py``, docs/observer.md).
+the RNEA: three RNEA passes a sample, O(n), no (N, nv, nv) array. Its error against
+``computeCoriolisMatrix(q, v)^T v`` is below ``1e-9`` of ``|M| |v|^2`` (``tests/test_dynamics.py``,
+docs/observer.md).
 
 The batched calls keep their own copies of the model (one per C++ thread, ``pinocchio.ModelPool``);
 a fingerprint of the model's dynamic parameters (inertias, joint placements, armature, rotor
