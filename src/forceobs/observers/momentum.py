@@ -299,7 +299,7 @@ class MomentumObserver:
         self._h = -1.0
 
     def _coefficients(self, h: float) -> None:
-        """Per-interval constants of ``r+ = a r + c dy``."""
+        """Per-interval constants of ``r+ = a r + c dy`` (and ``c h``, ``c h / 2``)."""
         self._h = h
         if self.method == "exact":
             self._a = np.exp(-self._K * h)
@@ -307,6 +307,15 @@ class MomentumObserver:
         else:
             self._a = 1.0 - self._K * h
             self._c = self._K.copy()
+        self._ch = self._c * h
+        self._ch2 = 0.5 * self._ch
+
+    def _carry(self, p: np.ndarray, w: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """What a sample leaves to the next step: ``c p + c h tau_held_part + c h/2 w``."""
+        z = self._c * p
+        z += self._ch2 * w
+        z += (self._ch if self._zoh else self._ch2) * tau
+        return z
 
     def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Feed one sample; returns the residual (nv,) in N m at time ``t`` (a new array).
@@ -323,6 +332,7 @@ class MomentumObserver:
                                    ("tau", tau, self._shape_v)):
                 if x.shape != shape:
                     raise InvalidParameter(name, x.shape, f"needs shape {shape}")
+        t = float(t)
         # the model terms of one sample: p = M v, w = C^T v - g (- tau_f)
         model, data = self._model, self._data
         p = pin.rnea(self._nog, self._nog_data, q, self._zero, v)
@@ -330,29 +340,46 @@ class MomentumObserver:
         w -= pin.computeGeneralizedGravity(model, data, q)
         if self._friction is not None:
             w -= self._friction.torque(v)
-        # NaN/inf in q, v reach p or w; in tau, the dot product
-        if not math.isfinite(p.dot(p) + w.dot(w) + tau.dot(tau)):
-            for name, x in (("q", q), ("v", v), ("tau", tau)):
-                require_finite(name, x[None])
         if self._t is None:
+            if not math.isfinite(p.sum() + w.sum() + tau.sum()):
+                self._not_finite(q, v, tau)
             r = self._zero.copy()
+            self._z = None
         else:
-            h = float(t) - self._t
+            h = t - self._t
             if not h > 0:
                 raise InvalidParameter("t", t, f"must increase (previous sample at {self._t})")
-            # a step within 1e-12 of the last one reuses its coefficients (clock rounding)
+            # r+ = a r + c (p+ - p) - c h tau_held - c h/2 (w + w+); the previous sample's part
+            # is carried; a step within 1e-12 of the last one reuses its constants (clock
+            # rounding), another recomputes them and the carry
             if abs(h - self._h) > 1e-12 * h:
                 self._coefficients(h)
-            # dy = p+ - p - h (held torque + (w + w+) / 2)
-            y = w + self._w
-            y *= 0.5
-            y += self._tau if self._zoh else 0.5 * (self._tau + tau)
-            y *= h
-            y += self._p
-            np.subtract(p, y, out=y)
-            y *= self._c
+                self._z = None
+            if self._z is None:
+                self._z = self._carry(self._p, self._w, self._tau)
+            cp = self._c * p
+            u = self._ch2 * w
+            if not self._zoh:
+                u += self._ch2 * tau
             r = self._a * self.residual
-            r += y
+            r += cp
+            r -= u
+            r -= self._z
+            z = cp
+            z += u
+            if self._zoh:
+                z += self._ch * tau
+            # NaN/inf in q, v reach p or w; in tau, the carry
+            if not math.isfinite(z.sum()):
+                self._not_finite(q, v, tau)
+            self._z = z
         self.residual = r
-        self._t, self._p, self._w, self._tau = float(t), p, w, tau
+        self._t, self._p, self._w, self._tau = t, p, w, tau
         return r.copy()
+
+    @staticmethod
+    def _not_finite(q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> None:
+        for name, x in (("q", q), ("v", v), ("tau", tau)):
+            require_finite(name, x[None])
+        raise InvalidParameter("sample", "q, v, tau", "gives non-finite dynamics terms; check "
+                               "the values against the robot's limits")
