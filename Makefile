@@ -17,10 +17,10 @@ demo: $(STAMP)
 	$(VENV)/bin/forceobs sweep
 
 test: $(STAMP)
-	$(PY) -m pytest
+	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest
 
 bench: $(STAMP)
-	for f in benchmarks/*.py; do echo "== $$f"; $(PY) $$f || exit 1; done
+	for f in benchmarks/*.py; do echo "== $$f"; OPENBLAS_NUM_THREADS=1 $(PY) $$f || exit 1; done
 
 lint: $(STAMP)
 	$(PY) -m pip install --quiet ruff
