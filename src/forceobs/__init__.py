@@ -4,16 +4,7 @@ Estimate the forces a robot feels from its own model and joint signals, measure 
 estimate can be trusted when the model is wrong, and show it in the browser.
 """
 
-import os as _os
-
-# forceobs' dense linear algebra is on small matrices (Gram matrices of ~100 columns, 3x3 and
-# 6x6 stacks), where OpenBLAS threads cost more than they give -- 100-400x more on a loaded
-# machine (a 700 x 75 Gram matrix: 50 ms threaded, 0.2 ms on one thread). One BLAS thread
-# unless the user chose otherwise; it takes effect when forceobs is imported before numpy (the
-# CLI, `python -m forceobs`); scripts that import numpy first can set OPENBLAS_NUM_THREADS=1.
-for _var in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-    _os.environ.setdefault(_var, "1")
-
+from . import _threads  # noqa: F401  (first: one BLAS thread before numpy loads)
 from .dynamics import Dynamics
 from .errors import (
     ConvergenceError,
