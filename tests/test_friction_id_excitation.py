@@ -24,7 +24,9 @@ def test_fourier_derivatives_by_finite_differences() -> None:
 
 
 def test_design_respects_limits_and_improves_conditioning(panda) -> None:
-    ex = design_excitation(panda, period=4.0, harmonics=2, samples=30, maxiter=2, a_max=8.0)
+    # without the clearance checks every joint reaches one of its limits
+    ex = design_excitation(panda, period=4.0, harmonics=2, samples=30, maxiter=2, a_max=8.0,
+                           floor=None, self_collision=False)
     q, v, a = ex.trajectory.sample(np.linspace(0, 4, 4001))
     lo, hi = panda.lower_limits, panda.upper_limits
     mid, half = 0.5 * (lo + hi), 0.45 * (hi - lo)

@@ -14,8 +14,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "excite", help="design a Fourier excitation trajectory for friction identification",
         description="Fourier-series joint trajectory within the position/velocity/acceleration "
                     "limits that minimises the condition number of the friction + base-parameter "
-                    "regressor. Writes a joint log (t, q, v, tau feedforward, and the "
-                    "acceleration a) whose settings hold the Fourier coefficients.")
+                    "regressor, kept --clearance away from a floor plane and between the links "
+                    "(the robot's collision geometry). Writes a joint log (t, q, v, tau "
+                    "feedforward, and the acceleration a) whose settings hold the Fourier "
+                    "coefficients, the clearance and the limits used.")
     p.add_argument("--robot", required=True, help="robot name or URDF path")
     p.add_argument("--period", type=float, default=10.0, help="period in s (10)")
     p.add_argument("--harmonics", type=int, default=5, help="harmonics per joint (5)")
@@ -26,7 +28,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--a-max", type=float, default=8.0, help="acceleration limit, rad/s^2 (8)")
     p.add_argument("--samples", type=int, default=100,
                    help="time samples per period in the condition number (100)")
-    p.add_argument("--maxiter", type=int, default=30, help="optimiser iterations (30)")
+    p.add_argument("--maxiter", type=int, default=60, help="optimiser iterations (60)")
+    p.add_argument("--floor", type=float, default=0.0,
+                   help="height in m (world z) of the floor to keep clear of (0: the base plane)")
+    p.add_argument("--no-floor", action="store_true", help="do not check a floor")
+    p.add_argument("--clearance", type=float, default=0.03,
+                   help="smallest distance in m to the floor and between links (0.03)")
+    p.add_argument("--no-self-collision", action="store_true",
+                   help="do not keep the links apart (e.g. a URDF without collision geometry)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--seed", type=int, default=0, help="seed of the random start (0)")
     p.add_argument("--friction", default=None,
                    help="add this friction's feedforward to tau (preset, JSON or 'robot'; "
@@ -61,11 +71,16 @@ def run(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     ex = design_excitation(robot, period=args.period, harmonics=args.harmonics,
                            samples=args.samples, margin=args.margin, a_max=args.a_max,
-                           maxiter=args.maxiter, seed=args.seed)
+                           maxiter=args.maxiter, seed=args.seed,
+                           floor=None if args.no_floor else args.floor,
+                           self_collision=not args.no_self_collision, clearance=args.clearance,
+                           progress=sys.stderr.isatty() and not args.no_progress)
     log = excitation_log(robot, ex.trajectory, args.duration or args.period, args.dt,
                          friction=args.friction)
     log.settings.update({"condition": ex.condition, "initial_condition": ex.initial_condition,
-                         "base_rank": ex.base_rank, "margin": args.margin, "a_max": args.a_max})
+                         "base_rank": ex.base_rank, "margin": args.margin, "a_max": args.a_max,
+                         "floor": None if args.no_floor else args.floor,
+                         "clearance_required": args.clearance, "design": ex.summary()})
     if args.out.suffix.lower() == ".npz":
         _, _, acc = ex.trajectory.sample(log.t)
         arrays = {"t": log.t, "q": log.q, "v": log.v, "tau": log.tau, "a": acc,
@@ -89,7 +104,23 @@ def run(args: argparse.Namespace) -> int:
     q, v = log.q, log.v
     print(f"excitation for {robot.name}: period {args.period} s, {args.harmonics} harmonics, "
           f"condition number {ex.initial_condition:.3g} -> {ex.condition:.3g} "
-          f"({ex.base_rank} base parameters + friction)")
+          f"({ex.base_rank} base parameters + friction, {ex.iterations} iterations, "
+          f"{ex.seconds:.1f} s)")
+    c = ex.clearance
+    if c is None:
+        print("  clearance not checked (--no-floor --no-self-collision)")
+    else:
+        if not args.no_floor:
+            print(f"  floor z = {args.floor:g} m: closest {c.floor_min:.3f} m ({c.floor_geometry})")
+        if not args.no_self_collision:
+            print(f"  self-collision: closest {c.self_min:.3f} m "
+                  f"({' / '.join(c.self_pair) if c.self_pair[0] else 'no pairs checked'})")
+        if ex.shrink < 1.0:
+            print(f"  amplitude shrunk to {ex.shrink:.3f} towards the middle posture to keep "
+                  f"{args.clearance:g} m clearance")
+    u = ex.limits_used
+    print(f"  limits used (checked on {len(log.t)}+ samples): position {u['position']:.3f}, "
+          f"velocity {u['velocity']:.3f}, acceleration {u['acceleration']:.3f}")
     for j, n in enumerate(robot.dof_names):
         print(f"  {n:<22} q {q[:, j].min():+.2f}..{q[:, j].max():+.2f} rad   "
               f"|v| <= {np.abs(v[:, j]).max():.2f} rad/s")
