@@ -140,6 +140,8 @@ def cli_seconds(log_path: Path, out: Path, robot: str, gain: float, repeat: int,
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=20000)
+    ap.add_argument("--cli-samples", type=int, default=200000,
+                    help="long log of the CLI timing (start-up removed against 1000 samples)")
     ap.add_argument("--robot", default="panda")
     ap.add_argument("--no-kdl", action="store_true")
     args = ap.parse_args()
@@ -174,8 +176,13 @@ def main() -> None:
     est3 = WrenchEstimator(robot)            # the CLI's default: force at the tool, world axes
     # KDL's estimator gives the 6-D wrench in end-effector axes: the same work here
     est = WrenchEstimator(robot, components="wrench", reference="local")
-    t_batch = us(lambda: momentum_residual(robot, log, gain=gain, friction=None))
-    t_batch_jit = us(lambda: momentum_residual(robot, jit, gain=gain, friction=None))
+    # uniform and jittered clocks timed alternately (the same load for both)
+    t_batch, t_batch_jit = np.inf, np.inf
+    for _ in range(7):
+        t_batch = min(t_batch, us(lambda: momentum_residual(robot, log, gain=gain,
+                                                            friction=None), 1))
+        t_batch_jit = min(t_batch_jit, us(lambda: momentum_residual(robot, jit, gain=gain,
+                                                                    friction=None), 1))
     t_force = us(lambda: est3.batch(Q, momentum_residual(robot, log, gain=gain, friction=None)))
     t_wrench = us(lambda: est.batch(Q, momentum_residual(robot, log, gain=gain, friction=None)))
 
@@ -189,15 +196,15 @@ def main() -> None:
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        short = 1000
-        log.save(work / "long.npz")
+        short, n_cli = 1000, max(args.cli_samples, 2000)
+        make_log(robot, n_cli).save(work / "long.npz")
         log.slice(0, short).save(work / "short.npz")
         per = {}
         for what, extra in (("force", ()), ("wrench", ("--components", "wrench",
                                                        "--reference", "local"))):
-            t_long = cli_seconds(work / "long.npz", work / "e.npz", args.robot, gain, 5, extra)
+            t_long = cli_seconds(work / "long.npz", work / "e.npz", args.robot, gain, 3, extra)
             t_short = cli_seconds(work / "short.npz", work / "e.npz", args.robot, gain, 5, extra)
-            per[what] = (t_long - t_short) / (n - short) * 1e6
+            per[what] = (t_long - t_short) / (n_cli - short) * 1e6
         t_start = t_short
         kdl, kdl_w = np.nan, None
         if not args.no_kdl:

@@ -109,6 +109,8 @@ def run(args: argparse.Namespace) -> int:
     c = ex.clearance
     if c is None:
         print("  clearance not checked (--no-floor --no-self-collision)")
+    elif not (np.isfinite(c.floor_min) or np.isfinite(c.self_min)):
+        print(f"  clearance not checked: {robot.name}'s URDF has no collision geometry")
     else:
         if not args.no_floor:
             print(f"  floor z = {args.floor:g} m: closest {c.floor_min:.3f} m ({c.floor_geometry})")
