@@ -3,8 +3,8 @@
 Run: ``.venv/bin/python benchmarks/observer.py [--samples 20000] [--no-kdl]``. Every figure is a
 ratio measured in the same run:
 
-- against the Pinocchio floor (the C++ calls the observer needs, timed here: the four RNEA passes
-  of ``M v``, ``(dM/dt) v`` and ``C v + g`` in threads, the frame Jacobian a sample);
+- against the Pinocchio floor (the C++ calls the observer needs, timed here: the three RNEA
+  passes of ``M v`` at ``q -/+ e v`` and ``C v + g`` in threads, the frame Jacobian a sample);
 - against orocos KDL's ``ChainExternalWrenchEstimator`` (C++, ``benchmarks/kdl/harness.cpp``,
   built with g++ against Debian's ``liborocos-kdl-dev``, apt-get installed when missing and
   possible, skipped otherwise) on the same Panda log, its chain written from the same Pinocchio
@@ -14,6 +14,11 @@ ratio measured in the same run:
 
 Targets (issue 16): CLI residual + force <= 0.5x KDL, streaming update <= 10 us and below KDL,
 uneven within 10 % of uniform.
+
+Times are CPU time (``time.process_time``, the child's rusage, ``std::clock`` in the harness): on a
+machine shared with other jobs wall times swing 3x between runs, CPU time does not. It counts
+both of forceobs' RNEA threads, so it is the conservative side for forceobs against KDL's single
+thread.
 """
 
 from __future__ import annotations
@@ -24,11 +29,11 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from _timing import best_of
 
 import forceobs
 from forceobs.observers import MomentumObserver, WrenchEstimator, momentum_residual
@@ -112,7 +117,7 @@ def build_kdl(workdir: Path) -> Path | None:
 
 def run_kdl(exe: Path, robot: forceobs.Robot, log: forceobs.JointLog, gain: float,
             workdir: Path, repeat: int = 3) -> tuple[float, np.ndarray]:
-    """Best us/sample of the harness loop and its wrench estimates (N, 6)."""
+    """Best CPU us/sample of the harness loop and its wrench estimates (N, 6)."""
     chain_file(robot, workdir / "chain.txt")
     np.column_stack([log.t, log.q, log.v, log.tau]).astype(float).tofile(workdir / "log.bin")
     best = np.inf
@@ -120,21 +125,39 @@ def run_kdl(exe: Path, robot: forceobs.Robot, log: forceobs.JointLog, gain: floa
         out = subprocess.run([str(exe), str(workdir / "chain.txt"), str(workdir / "log.bin"),
                               str(workdir / "out.bin"), str(gain)],
                              capture_output=True, text=True, check=True).stdout.split()
-        best = min(best, float(out[2]))
+        best = min(best, float(out[3]))
     return best, np.fromfile(workdir / "out.bin").reshape(-1, 6)
 
 
 # --------------------------------------------------------------------------------------- CLI
 def cli_seconds(log_path: Path, out: Path, robot: str, gain: float, repeat: int,
-                extra: tuple[str, ...] = ()) -> float:
+                extra: tuple[str, ...] = ()) -> tuple[float, float]:
+    """Best CPU and best wall seconds of ``forceobs observe`` in a child process."""
     env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
     cmd = [sys.executable, "-m", "forceobs", "observe", str(log_path), "--robot", robot,
            "--friction", "none", "--gain", str(gain), "--out", str(out), *extra]
 
-    def once() -> None:
-        subprocess.run(cmd, env=env, check=True, stdout=subprocess.DEVNULL,
-                       stderr=subprocess.DEVNULL)
-    return best_of(once, repeat)
+    best, wall = np.inf, np.inf
+    for _ in range(repeat):                     # CPU seconds of the child (all its threads)
+        t0 = time.perf_counter()
+        pid = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL,
+                               stderr=subprocess.DEVNULL).pid
+        _, status, ru = os.wait4(pid, 0)
+        if status != 0:
+            raise SystemExit(f"{' '.join(cmd)} failed")
+        best = min(best, ru.ru_utime + ru.ru_stime)
+        wall = min(wall, time.perf_counter() - t0)
+    return best, wall
+
+
+def cpu_best_of(fn, repeat: int) -> float:  # noqa: ANN001
+    """Best CPU seconds of ``repeat`` calls (process time: every thread, immune to other load)."""
+    best = np.inf
+    for _ in range(max(1, repeat)):
+        t0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t0)
+    return best
 
 
 def main() -> None:
@@ -152,12 +175,12 @@ def main() -> None:
     dyn, m, d = robot.dynamics, robot.model, robot.model.createData()
     fid = robot.frame_id()
     Q, V = log.q, log.v
-    us = lambda f, reps=5: best_of(f, reps) / n * 1e6  # noqa: E731
+    us = lambda f, reps=5: cpu_best_of(f, reps) / n * 1e6  # noqa: E731
 
     # floors: the C++ work the observer needs, timed in this run
     Z = np.zeros_like(V)
-    QQ = np.concatenate([Q, Q, Q])
-    VV = np.concatenate([V, V, V])
+    QQ = np.concatenate([Q, Q])
+    VV = np.concatenate([V, V])
     floor_terms = us(lambda: (dyn.rnea_batch(QQ, np.zeros_like(VV), VV, gravity=False),
                               dyn.rnea_batch(Q, V, Z)))
     floor_jac = us(lambda: [pin.computeFrameJacobian(m, d, Q[i], fid, pin.LOCAL_WORLD_ALIGNED)
@@ -202,10 +225,12 @@ def main() -> None:
         per = {}
         for what, extra in (("force", ()), ("wrench", ("--components", "wrench",
                                                        "--reference", "local"))):
-            t_long = cli_seconds(work / "long.npz", work / "e.npz", args.robot, gain, 3, extra)
-            t_short = cli_seconds(work / "short.npz", work / "e.npz", args.robot, gain, 5, extra)
+            t_long, _ = cli_seconds(work / "long.npz", work / "e.npz", args.robot, gain, 3,
+                                    extra)
+            t_short, w_short = cli_seconds(work / "short.npz", work / "e.npz", args.robot, gain,
+                                           5, extra)
             per[what] = (t_long - t_short) / (n_cli - short) * 1e6
-        t_start = t_short
+        t_start = (t_short, w_short)
         kdl, kdl_w = np.nan, None
         if not args.no_kdl:
             exe = build_kdl(work)
@@ -229,14 +254,14 @@ def main() -> None:
                  kdl, ""))
     rows.append(("streaming update", t_stream, t_floor_stream, kdl, "<= 10 us"))
     print(f"{args.robot}, {n} samples at 1 kHz, K = {gain:g}/s, friction none; "
-          f"us per sample, ratios measured in this run")
+          f"CPU us per sample, ratios measured in this run")
     head = ("what", "us", "floor", "x floor", "KDL", "x KDL", "target")
     print("{:32s} {:>7s} {:>7s} {:>7s} {:>7s} {:>6s}  {}".format(*head))
     for what, val, floor, ref, target in rows:
         kd = f"{ref:7.2f} {val / ref:6.2f}" if np.isfinite(ref) else f"{'-':>7s} {'-':>6s}"
         print(f"{what:32s} {val:7.2f} {floor:7.2f} {val / floor:7.2f} {kd}  {target}")
-    print(f"CLI on a {short}-sample log (start-up included): {t_start:.2f} s wall "
-          "(target < 0.6 s)")
+    print(f"CLI on a {short}-sample log (start-up included): {t_start[1]:.2f} s wall, "
+          f"{t_start[0]:.2f} s CPU (target < 0.6 s wall)")
     print(f"force error after 10/K s, max |f - F| in tool axes: forceobs {err_fo:.2e} N", end="")
     if kdl_w is not None:
         err_kdl = np.abs(kdl_w[settle, :3] - true_local[settle]).max()

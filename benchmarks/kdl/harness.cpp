@@ -13,13 +13,14 @@
 //     1 line: px py pz r00 .. r22                the tool frame in the last joint's frame
 //   LOG.bin: N rows of 1 + 3 nj doubles (t, q, v, tau), uniform clock.
 //   OUT.bin: N rows of 6 doubles, the estimated wrench [f; m] (base axes, at the tool point).
-// Prints: samples, loop seconds, microseconds per sample.
+// Prints: samples, loop seconds, wall and CPU microseconds per sample.
 #include <kdl/chain.hpp>
 #include <kdl/chaindynparam.hpp>
 #include <kdl/chainexternalwrenchestimator.hpp>
 
 #include <chrono>
 #include <cstdio>
+#include <ctime>
 #include <fstream>
 #include <iostream>
 #include <vector>
@@ -108,6 +109,7 @@ int main(int argc, char** argv) {
     return 0;
   }
   auto t0 = std::chrono::steady_clock::now();
+  const std::clock_t c0 = std::clock();
   est.setInitialMomentum(q, v);
   for (std::size_t k = 0; k < n; ++k) {
     load(k);
@@ -122,9 +124,11 @@ int main(int argc, char** argv) {
     }
   }
   auto t1 = std::chrono::steady_clock::now();
+  const double cpu = static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
   const double secs = std::chrono::duration<double>(t1 - t0).count();
   std::ofstream of(argv[3], std::ios::binary);
   of.write(reinterpret_cast<const char*>(out.data()), static_cast<std::streamsize>(out.size() * sizeof(double)));
-  std::printf("%zu %.6f %.4f\n", n, secs, secs / static_cast<double>(n) * 1e6);
+  std::printf("%zu %.6f %.4f %.4f\n", n, secs, secs / static_cast<double>(n) * 1e6,
+              cpu / static_cast<double>(n) * 1e6);
   return 0;
 }
