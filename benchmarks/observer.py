@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from _timing import best_of
 
 import forceobs
 from forceobs.observers import MomentumObserver, WrenchEstimator, momentum_residual
@@ -116,17 +117,31 @@ def build_kdl(workdir: Path) -> Path | None:
 
 
 def run_kdl(exe: Path, robot: forceobs.Robot, log: forceobs.JointLog, gain: float,
-            workdir: Path, repeat: int = 3) -> tuple[float, np.ndarray]:
-    """Best CPU us/sample of the harness loop and its wrench estimates (N, 6)."""
+            workdir: Path, repeat: int = 3) -> tuple[float, float, np.ndarray]:
+    """Best CPU and wall us/sample of the harness loop and its wrench estimates (N, 6)."""
     chain_file(robot, workdir / "chain.txt")
     np.column_stack([log.t, log.q, log.v, log.tau]).astype(float).tofile(workdir / "log.bin")
-    best = np.inf
+    # the chain is the same robot: KDL's M, C v and g at the first sample against Pinocchio's
+    dyn = subprocess.run([str(exe), str(workdir / "chain.txt"), str(workdir / "log.bin"),
+                          str(workdir / "out.bin"), str(gain), "dynamics"],
+                         capture_output=True, text=True, check=True).stdout.splitlines()
+    nv = robot.nv
+    M = np.array(dyn[0].split(), float).reshape(nv, nv)
+    cv, g = np.array(dyn[1].split(), float), np.array(dyn[2].split(), float)
+    q0, v0 = log.q[0], log.v[0]
+    d = robot.dynamics
+    err = max(np.abs(M - d.mass_matrix(q0)).max(), np.abs(g - d.gravity(q0)).max(),
+              np.abs(cv - (d.nonlinear_effects(q0, v0) - d.gravity(q0))).max())
+    print(f"KDL chain vs Pinocchio at sample 0: max |M, C v, g| difference {err:.1e}")
+    if err > 1e-9:
+        raise SystemExit("the KDL chain does not match the Pinocchio model")
+    best, wall = np.inf, np.inf
     for _ in range(repeat):
         out = subprocess.run([str(exe), str(workdir / "chain.txt"), str(workdir / "log.bin"),
                               str(workdir / "out.bin"), str(gain)],
                              capture_output=True, text=True, check=True).stdout.split()
-        best = min(best, float(out[3]))
-    return best, np.fromfile(workdir / "out.bin").reshape(-1, 6)
+        best, wall = min(best, float(out[3])), min(wall, float(out[2]))
+    return best, wall, np.fromfile(workdir / "out.bin").reshape(-1, 6)
 
 
 # --------------------------------------------------------------------------------------- CLI
@@ -207,6 +222,8 @@ def main() -> None:
         t_batch_jit = min(t_batch_jit, us(lambda: momentum_residual(robot, jit, gain=gain,
                                                                     friction=None), 1))
     t_force = us(lambda: est3.batch(Q, momentum_residual(robot, log, gain=gain, friction=None)))
+    w_force = best_of(lambda: est3.batch(Q, momentum_residual(robot, log, gain=gain,
+                                                              friction=None)), 5) / n * 1e6
     t_wrench = us(lambda: est.batch(Q, momentum_residual(robot, log, gain=gain, friction=None)))
 
     def stream() -> None:
@@ -231,11 +248,11 @@ def main() -> None:
                                            5, extra)
             per[what] = (t_long - t_short) / (n_cli - short) * 1e6
         t_start = (t_short, w_short)
-        kdl, kdl_w = np.nan, None
+        kdl, kdl_wall, kdl_w = np.nan, np.nan, None
         if not args.no_kdl:
             exe = build_kdl(work)
             if exe is not None:
-                kdl, kdl_w = run_kdl(exe, robot, log, gain, work)
+                kdl, kdl_wall, kdl_w = run_kdl(exe, robot, log, gain, work)
 
     r = momentum_residual(robot, log, gain=gain, friction=None)
     f = est.batch(Q, r).values[:, :3]
@@ -247,6 +264,7 @@ def main() -> None:
     rows.append(("batch residual, uneven clock", t_batch_jit, t_batch, np.nan,
                  "<= uniform x 1.1"))
     rows.append(("batch residual + force", t_force, floor_terms + floor_jac, kdl, ""))
+    rows.append(("batch residual + force, wall", w_force, np.nan, kdl_wall, "(2 RNEA threads)"))
     rows.append(("batch residual + 6-D wrench", t_wrench, floor_terms + floor_jac, kdl, ""))
     rows.append(("CLI observe, force", per["force"], floor_terms + floor_jac, kdl,
                  "<= 0.5 KDL"))
@@ -259,7 +277,8 @@ def main() -> None:
     print("{:32s} {:>7s} {:>7s} {:>7s} {:>7s} {:>6s}  {}".format(*head))
     for what, val, floor, ref, target in rows:
         kd = f"{ref:7.2f} {val / ref:6.2f}" if np.isfinite(ref) else f"{'-':>7s} {'-':>6s}"
-        print(f"{what:32s} {val:7.2f} {floor:7.2f} {val / floor:7.2f} {kd}  {target}")
+        fl = f"{floor:7.2f} {val / floor:7.2f}" if np.isfinite(floor) else f"{'-':>7s} {'-':>7s}"
+        print(f"{what:32s} {val:7.2f} {fl} {kd}  {target}")
     print(f"CLI on a {short}-sample log (start-up included): {t_start[1]:.2f} s wall, "
           f"{t_start[0]:.2f} s CPU (target < 0.6 s wall)")
     print(f"force error after 10/K s, max |f - F| in tool axes: forceobs {err_fo:.2e} N", end="")
