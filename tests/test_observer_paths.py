@@ -98,3 +98,12 @@ def test_closed_form_eigenvalues_against_known_spectra(rng):
     # the smallest eigenvalue (the condition number) to relative precision where it is > 0
     pos = lam[:, 0] > 0
     assert np.abs(ev[pos, 0] / lam[pos, 0] - 1).max() < 1e-6
+
+
+def test_a_diverging_euler_observer_writes_nothing(jittered_log, tmp_path, capsys):
+    """K h up to 9 with forward Euler diverges (thesis App. A.1): exit 2, no file."""
+    _, path = jittered_log
+    out = tmp_path / "est.npz"
+    assert main(["observe", str(path), "--robot", "ulna7", "--gain", "3000", "--method", "euler",
+                 "--out", str(out)]) == 2
+    assert "not finite" in capsys.readouterr().err and list(tmp_path.iterdir()) == []

@@ -65,6 +65,19 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _refuse_non_finite(t: np.ndarray, r: np.ndarray, values: np.ndarray, key: str) -> None:
+    """A chunk with NaN/inf (e.g. a diverging forward Euler) stops the output: nothing written."""
+    from ..errors import ForceobsError
+
+    for name, a in (("residual", r), (key, values)):
+        bad = ~np.isfinite(a).all(axis=1)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise ForceobsError(f"the {name} is not finite from t = {t[k]:.6g} s on: nothing "
+                                "written; check the log there, the gain (--method euler needs "
+                                "K h < 2) and the friction model")
+
+
 def _write_chunked(out: Path, log, robot, estimator, chunks, key: str,  # noqa: ANN001
                    settings: dict) -> float:
     """Residual and estimate chunk by chunk straight into ``out`` (memory O(chunk) beyond the
@@ -94,6 +107,7 @@ def _write_chunked(out: Path, log, robot, estimator, chunks, key: str,  # noqa: 
             for start, r in chunks:
                 stop = start + len(r)
                 est = estimator.batch(log.q[start:stop], r)
+                _refuse_non_finite(log.t[start:stop], r, est.values, key)
                 if len(est.condition):
                     worst = max(worst, float(np.nanmax(est.condition)))
                 if isinstance(writer, ChunkedNpz):
