@@ -100,10 +100,27 @@ def test_closed_form_eigenvalues_against_known_spectra(rng):
     assert np.abs(ev[pos, 0] / lam[pos, 0] - 1).max() < 1e-6
 
 
-def test_a_diverging_euler_observer_writes_nothing(jittered_log, tmp_path, capsys):
-    """K h up to 9 with forward Euler diverges (thesis App. A.1): exit 2, no file."""
-    _, path = jittered_log
-    out = tmp_path / "est.npz"
-    assert main(["observe", str(path), "--robot", "ulna7", "--gain", "3000", "--method", "euler",
-                 "--out", str(out)]) == 2
-    assert "not finite" in capsys.readouterr().err and list(tmp_path.iterdir()) == []
+def test_a_non_finite_chunk_writes_nothing(ulna7, jittered_log, tmp_path, monkeypatch, capsys):
+    """NaN in the third chunk's estimate: exit 2 naming its first row and time, no file."""
+    log, path = jittered_log
+    monkeypatch.setattr("forceobs.observers.momentum.CHUNK", 200)
+    from forceobs.observers import wrench
+
+    real = wrench.WrenchEstimator.solve
+    calls = []
+
+    def nan_in_chunk_3(self, J, R):  # noqa: ANN001
+        calls.append(1)
+        w, c = real(self, J, R)
+        if len(calls) == 3:
+            w[17] = np.nan
+        return w, c
+
+    monkeypatch.setattr(wrench.WrenchEstimator, "solve", nan_in_chunk_3)
+    out = tmp_path / "est.csv"
+    assert main(["observe", str(path), "--robot", "ulna7", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    row = 2 * 199 + 1 + 17            # chunks of 200 samples share one sample at each seam
+    assert "not finite" in err and f"row {row + 1} " in err
+    assert f"t = {log.t[row]:.6g} s" in err
+    assert list(tmp_path.iterdir()) == []

@@ -9,7 +9,6 @@ so that nothing half-written is left when a chunk fails.
 
 from __future__ import annotations
 
-import json
 import shutil
 import tempfile
 import zipfile
@@ -106,8 +105,10 @@ class ChunkedCsv:
     """
 
     def __init__(self, path: str | Path, columns: list[str], settings: dict[str, Any]) -> None:
+        from .log import write_csv_settings
+
         self._fh = open(path, "w")  # noqa: SIM115 -- closed by close()/abort()
-        self._fh.write("# settings: " + json.dumps(settings) + "\n")
+        write_csv_settings(self._fh, settings)
         self._fh.write(",".join(columns) + "\n")
         self._ncol = len(columns)
         self._row = ",".join(["%.17g"] * self._ncol) + "\n"

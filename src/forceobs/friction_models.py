@@ -17,13 +17,13 @@ JSON files load through :func:`forceobs.load_friction`. Sources of the presets: 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from .errors import InvalidParameter
-from .friction import PRESETS, CoulombViscous, FrictionModel, _joints_table, _per_joint
+from .friction import PRESETS, CoulombViscous, FrictionModel, _per_joint, joint_parameters
 
 if TYPE_CHECKING:
     from .robot import Robot
@@ -35,6 +35,7 @@ class PerJointModel(FrictionModel):
     PARAMS: ClassVar[tuple[str, ...]] = ()
     DEFAULTS: ClassVar[dict[str, float]] = {}
     POSITIVE: ClassVar[tuple[str, ...]] = ()
+    NONNEGATIVE: ClassVar[tuple[str, ...]] = ()
 
     def _check(self) -> None:
         n = len(self.joint_names)
@@ -61,14 +62,13 @@ class PerJointModel(FrictionModel):
     @classmethod
     def from_dict(cls, data: dict[str, Any], joint_names: Sequence[str] | None = None
                   ) -> FrictionModel:
-        joints = _joints_table(data, joint_names)
-        names = list(joints)
-        kw = {p: np.array([float(joints[n].get(p, cls.DEFAULTS.get(p, 0.0))) for n in names])
-              for p in cls.PARAMS}
-        for s in getattr(cls, "SCALARS", ()):
-            if s in data:
-                kw[s] = float(data[s])
-        return cls(names, **kw)
+        defaults = {f.name: f.default for f in fields(cls)}
+        scalars = {s: defaults[s] for s in getattr(cls, "SCALARS", ())}
+        optional = {p: cls.DEFAULTS.get(p, 0.0) for p in cls.PARAMS}  # as before: omitted = 0
+        names, kw, sc = joint_parameters(data, joint_names, cls.PARAMS, optional,
+                                         nonnegative=cls.NONNEGATIVE, positive=cls.POSITIVE,
+                                         scalars=scalars)
+        return cls(names, **kw, **sc)
 
 
 @dataclass
@@ -89,6 +89,7 @@ class TanhFriction(PerJointModel):
     PARAMS: ClassVar[tuple[str, ...]] = ("Fc", "Fv", "vs", "F0")
     DEFAULTS: ClassVar[dict[str, float]] = {"vs": 0.01, "F0": 0.0}
     POSITIVE: ClassVar[tuple[str, ...]] = ("vs",)
+    NONNEGATIVE: ClassVar[tuple[str, ...]] = ("Fc", "Fv")
     joint_names: list[str]
     Fc: np.ndarray
     Fv: np.ndarray
@@ -98,9 +99,13 @@ class TanhFriction(PerJointModel):
     def __post_init__(self) -> None:
         self._check()
 
+    @staticmethod
+    def law(v: Any, Fc: Any, Fv: Any, vs: Any, F0: Any, xp: Any = np) -> Any:
+        """The shape on numbers or symbols (``xp``: numpy, or :data:`CASADI_MATH`)."""
+        return Fc * xp.tanh(v / vs) + Fv * v + F0
+
     def torque(self, v: np.ndarray) -> np.ndarray:
-        v = np.asarray(v, float)
-        return self.Fc * np.tanh(v / self.vs) + self.Fv * v + self.F0
+        return self.law(np.asarray(v, float), self.Fc, self.Fv, self.vs, self.F0)
 
 
 @dataclass
@@ -126,6 +131,7 @@ class StribeckFriction(PerJointModel):
     SCALARS: ClassVar[tuple[str, ...]] = ("delta", "velocity_scale")
     DEFAULTS: ClassVar[dict[str, float]] = {"vs": 0.1, "Fv": 0.0, "F0": 0.0}
     POSITIVE: ClassVar[tuple[str, ...]] = ("vs",)
+    NONNEGATIVE: ClassVar[tuple[str, ...]] = ("Fc", "Fs", "Fv")
     joint_names: list[str]
     Fc: np.ndarray
     Fs: np.ndarray
@@ -142,11 +148,17 @@ class StribeckFriction(PerJointModel):
         if not (np.isfinite(self.velocity_scale) and self.velocity_scale >= 0):
             raise InvalidParameter("velocity_scale", self.velocity_scale, "must be >= 0 rad/s")
 
+    @staticmethod
+    def law(v: Any, Fc: Any, Fs: Any, vs: Any, Fv: Any, F0: Any, delta: float = 2.0,
+            velocity_scale: float = 0.0, xp: Any = np) -> Any:
+        """The shape on numbers or symbols (``xp``: numpy, or :data:`CASADI_MATH`)."""
+        s = xp.tanh(v / velocity_scale) if velocity_scale > 0 else xp.sign(v)
+        level = Fc + (Fs - Fc) * xp.exp(-xp.abs(v / vs) ** delta)
+        return level * s + Fv * v + F0
+
     def torque(self, v: np.ndarray) -> np.ndarray:
-        v = np.asarray(v, float)
-        s = np.tanh(v / self.velocity_scale) if self.velocity_scale > 0 else np.sign(v)
-        level = self.Fc + (self.Fs - self.Fc) * np.exp(-np.abs(v / self.vs) ** self.delta)
-        return level * s + self.Fv * v + self.F0
+        return self.law(np.asarray(v, float), self.Fc, self.Fs, self.vs, self.Fv, self.F0,
+                        self.delta, self.velocity_scale)
 
 
 @dataclass
@@ -166,6 +178,7 @@ class GazSigmoid(PerJointModel):
     kind: ClassVar[str] = "gaz"
     PARAMS: ClassVar[tuple[str, ...]] = ("phi1", "phi2", "phi3")
     POSITIVE: ClassVar[tuple[str, ...]] = ("phi2",)
+    NONNEGATIVE: ClassVar[tuple[str, ...]] = ("phi1",)
     joint_names: list[str]
     phi1: np.ndarray
     phi2: np.ndarray
@@ -174,19 +187,37 @@ class GazSigmoid(PerJointModel):
     def __post_init__(self) -> None:
         self._check()
 
+    @staticmethod
+    def law(v: Any, phi1: Any, phi2: Any, phi3: Any, xp: Any = np) -> Any:
+        """The shape on numbers or symbols; the logistic function as ``(1 + tanh(x / 2)) / 2``
+        (no overflow for large ``phi2 v``)."""
+        def sig(x: Any) -> Any:
+            return 0.5 * (1.0 + xp.tanh(0.5 * x))
+        return phi1 * (sig(phi2 * (v + phi3)) - sig(phi2 * phi3))
+
     def torque(self, v: np.ndarray) -> np.ndarray:
-        v = np.asarray(v, float)
-        return gaz_curve(v, self.phi1, self.phi2, self.phi3)
-
-
-def _sigmoid(x: np.ndarray) -> np.ndarray:
-    """``1 / (1 + exp(-x))`` without overflow warnings."""
-    return 0.5 * (1.0 + np.tanh(0.5 * np.asarray(x, float)))
+        return self.law(np.asarray(v, float), self.phi1, self.phi2, self.phi3)
 
 
 def gaz_curve(v: np.ndarray, phi1: np.ndarray, phi2: np.ndarray, phi3: np.ndarray) -> np.ndarray:
     """Gaz et al. 2019 friction torque in N m for velocities ``v`` in rad/s (broadcasting)."""
-    return phi1 * (_sigmoid(phi2 * (v + phi3)) - _sigmoid(phi2 * phi3))
+    return GazSigmoid.law(np.asarray(v, float), phi1, phi2, phi3)
+
+
+class _CasadiMath:
+    """The four functions the friction laws use, on CasADi symbols (imported on first use)."""
+
+    def __getattr__(self, name: str) -> Any:
+        import casadi as cs
+
+        return {"tanh": cs.tanh, "exp": cs.exp, "sign": cs.sign, "abs": cs.fabs}[name]
+
+
+#: ``xp`` for the ``law`` functions on CasADi symbols (the nonlinear identifier).
+CASADI_MATH = _CasadiMath()
+
+#: The nonlinear shapes by ``kind``.
+SHAPE_MODELS: dict[str, type[PerJointModel]] = {}
 
 
 def _bounded_lsq(A: np.ndarray, y: np.ndarray, n_nonneg: int) -> np.ndarray:
@@ -294,6 +325,8 @@ def ur10e_dynamic_calibration(robot: Robot | None = None) -> CoulombViscous:
     d = UR10E_DYNAMIC_CALIBRATION
     return CoulombViscous(names, np.array(d["Fc"]), np.array(d["Fv"]), np.array(d["F0"]))
 
+
+SHAPE_MODELS.update(tanh=TanhFriction, stribeck=StribeckFriction, gaz=GazSigmoid)
 
 PRESETS.setdefault("panda-gaz2019", panda_gaz2019)
 PRESETS.setdefault("panda", panda_coulomb_viscous)

@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidParameter
+from . import TORQUE_HOLD_HELP
+from .logopts import LOG_HELP, add_log_options, read_log
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -17,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "observe", help="estimate the contact force/wrench from a joint log",
         description="Momentum residual observer over LOG (.npz or .csv); writes t, residual, "
                     "force or wrench, condition and the settings to OUT (.npz or .csv).")
-    p.add_argument("log", type=Path, help="joint log (.npz or .csv, DESIGN.md format)")
+    p.add_argument("log", type=Path, help=LOG_HELP)
     p.add_argument("--robot", required=True, help="robot name or URDF path")
     p.add_argument("--frame", default=None, help="contact frame (default: the robot's tool frame)")
     p.add_argument("--gain", type=float, default=1000.0, help="observer gain K in 1/s (1000)")
@@ -26,16 +28,50 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--components", choices=("force", "wrench"), default="force")
     p.add_argument("--reference", choices=("world", "local", "local_world_aligned"),
                    default="local_world_aligned")
-    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh")
+    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh",
+                   help=TORQUE_HOLD_HELP)
     p.add_argument("--method", choices=("exact", "euler"), default="exact",
                    help="discretisation: exact first-order filter or the thesis' forward Euler")
     p.add_argument("--damping", type=float, default=0.0, help="pseudo-inverse damping (0)")
     p.add_argument("--out", type=Path, required=True, help="output .npz or .csv")
+    add_log_options(p)
     p.set_defaults(func=run)
 
 
+def check_euler_gain(gain: float, h: float, method: str) -> None:
+    """Refuse a forward-Euler observer that diverges: ``r_k+1 = (1 - K h) r_k + ...`` needs
+    ``|1 - K h| < 1``, i.e. ``K h < 2`` at the longest sample interval ``h`` (thesis App. A.1).
+
+    Raises:
+        InvalidParameter: ``--gain`` with ``K h >= 2`` under ``--method euler``.
+    """
+    if method != "euler" or not (np.isfinite(gain) and np.isfinite(h)):
+        return
+    if gain * h >= 2.0:
+        raise InvalidParameter(
+            "--gain", gain, f"with --method euler and a {h * 1e3:.4g} ms sample interval K h = "
+            f"{gain * h:.3g}; forward Euler diverges for K h >= 2: use --gain below "
+            f"{2.0 / h:.4g} or --method exact (stable for any gain)")
+
+
+def finite_output(t: np.ndarray, *, row0: int = 0, **arrays: np.ndarray) -> None:
+    """Raise instead of writing a result with NaN or infinite values (names the first one).
+
+    ``row0``: the row of ``t[0]`` in the whole result (a chunk of it).
+    """
+    from ..errors import ForceobsError
+
+    for name, a in arrays.items():
+        bad = ~np.isfinite(np.asarray(a, float).reshape(len(t), -1)).all(axis=1)
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise ForceobsError(
+                f"the {name} is not finite from row {row0 + k + 1} (t = {t[k]:.6g} s) on: nothing "
+                "written; check the log's torques and velocities there, the gain and the "
+                "friction model")
+
+
 def run(args: argparse.Namespace) -> int:
-    from ..log import load_log
     from ..observers.momentum import iter_residual, resolve_friction
     from ..observers.wrench import WrenchEstimator
     from ..robot import load_robot
@@ -46,8 +82,17 @@ def run(args: argparse.Namespace) -> int:
     robot = load_robot(args.robot)
     frame = args.frame or robot.tool_frame
     robot.frame_id(frame)
-    log = load_log(args.log, robot)
+    log = read_log(args, args.log, robot)
+    if not (np.isfinite(args.gain) and args.gain > 0):
+        raise InvalidParameter("--gain", args.gain, "give a positive gain in 1/s (e.g. 1000)")
+    check_euler_gain(args.gain, float(np.max(log.dt)), args.method)
     friction = resolve_friction(robot, args.friction)
+    if friction is None or str(args.friction).lower() == "none":
+        why = (f"robot {robot.name!r} has no friction preset" if args.friction == "robot"
+               else "--friction none")
+        print(f"note: friction compensation is off ({why}); the estimate then includes the "
+              "joint friction: identify it with `forceobs identify` and pass --friction FILE",
+              file=sys.stderr)
     estimator = WrenchEstimator(robot, frame, components=args.components,
                                 reference=args.reference, damping=args.damping)
     settings = {
@@ -55,6 +100,7 @@ def run(args: argparse.Namespace) -> int:
         "friction": None if friction is None else friction.to_dict(),
         "components": args.components, "reference": estimator.reference,
         "torque_hold": args.torque_hold, "method": args.method, "damping": args.damping,
+        "log_source": log.source,
     }
     key = "force" if args.components == "force" else "wrench"
     chunks = iter_residual(robot, log, gain=args.gain, friction=friction, method=args.method,
@@ -63,19 +109,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {out}: {len(log)} samples, {key} at {estimator.frame} ({estimator.reference}), "
           f"worst Jacobian condition {worst:.3g}", file=sys.stderr)
     return 0
-
-
-def _refuse_non_finite(t: np.ndarray, r: np.ndarray, values: np.ndarray, key: str) -> None:
-    """A chunk with NaN/inf (e.g. a diverging forward Euler) stops the output: nothing written."""
-    from ..errors import ForceobsError
-
-    for name, a in (("residual", r), (key, values)):
-        bad = ~np.isfinite(a).all(axis=1)
-        if bad.any():
-            k = int(np.argmax(bad))
-            raise ForceobsError(f"the {name} is not finite from t = {t[k]:.6g} s on: nothing "
-                                "written; check the log there, the gain (--method euler needs "
-                                "K h < 2) and the friction model")
 
 
 def _write_chunked(out: Path, log, robot, estimator, chunks, key: str,  # noqa: ANN001
@@ -107,7 +140,7 @@ def _write_chunked(out: Path, log, robot, estimator, chunks, key: str,  # noqa: 
             for start, r in chunks:
                 stop = start + len(r)
                 est = estimator.batch(log.q[start:stop], r)
-                _refuse_non_finite(log.t[start:stop], r, est.values, key)
+                finite_output(log.t[start:stop], row0=start, residual=r, **{key: est.values})
                 if len(est.condition):
                     worst = max(worst, float(np.nanmax(est.condition)))
                 if isinstance(writer, ChunkedNpz):

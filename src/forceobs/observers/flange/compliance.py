@@ -7,6 +7,13 @@ frame ``s``: translation ``p`` and rotation vector ``phi`` (``s_R_s' = exp(phi)`
 
 Sign convention: ``wrench`` is what the environment exerts on the tool, in N and N m, in sensor
 axes with the moment about the sensor origin; the tool side yields along it (``xi = C w``).
+
+Which flange the calibration ``w = K xi`` refers to (``frame``): ``robot`` (default) is the
+robot-side frame ``s``, the ``ft_sensor`` frame of the URDF that the forward kinematics knows: the
+wrench is in ``s`` axes about ``s``'s origin, so a force at the TCP has the lever of the
+*displaced* TCP, ``p + R(phi) d``. ``tool`` is the deflected tool-side flange ``s'``: the lever is
+the rigid tool's ``d``. The two differ by terms of order ``|xi| |w|`` (for a 600 N push on a 0.4 m
+lever, about 1.7 N m); name the one the sensor was calibrated in.
 """
 
 from __future__ import annotations
@@ -17,6 +24,18 @@ import numpy as np
 import pinocchio as pin
 
 from ...errors import InvalidParameter, finite_array
+
+#: Flanges a calibration can refer to: robot side ``s`` or tool side ``s'``.
+FRAMES = ("robot", "tool")
+
+
+def _six(name: str, value: object) -> np.ndarray:
+    """(6,) or (N, 6) finite floats, else a clear error naming ``name``."""
+    a = finite_array(name, value)
+    if a.ndim not in (1, 2) or a.shape[-1] != 6:
+        raise InvalidParameter(name, a.shape, "give 6 components (6,) or (N, 6): "
+                               "[x, y, z, alpha, beta, gamma] in m, rad or [f; m] in N, N m")
+    return a
 
 
 class CompliantSensor:
@@ -29,16 +48,22 @@ class CompliantSensor:
     """
 
     def __init__(self, compliance: Sequence[float] | np.ndarray, *,
-                 ranges: Sequence[float] | None = None) -> None:
+                 ranges: Sequence[float] | None = None, frame: str = "robot") -> None:
         """Build from a diagonal (6,) ``[c_x, c_y, c_z, c_alpha, c_beta, c_gamma]`` or a 6x6 matrix.
 
         Args:
             compliance: In m/N (translation) and rad/(N m) (rotation).
             ranges: Optional deflection ranges (6,) in m and rad, used by :meth:`saturation`.
+            frame: The flange the calibration refers to: ``robot`` (``s``, the URDF's sensor
+                frame) or ``tool`` (the deflected ``s'``); see the module docstring.
 
         Raises:
             InvalidParameter: Not finite, wrong shape, not symmetric or not positive definite.
         """
+        if frame not in FRAMES:
+            raise InvalidParameter("frame", frame, f"use one of {', '.join(FRAMES)}: the flange "
+                                   "the sensor's calibration refers to")
+        self.frame = frame
         C = finite_array("compliance", compliance)
         if C.shape == (6,):
             C = np.diag(C)
@@ -60,12 +85,12 @@ class CompliantSensor:
 
     def __repr__(self) -> str:
         d = np.diag(self.compliance)
-        return f"CompliantSensor(diag={np.array2string(d, precision=3)})"
+        return f"CompliantSensor(diag={np.array2string(d, precision=3)}, frame={self.frame!r})"
 
     @classmethod
     def from_ranges(cls, force_range: Sequence[float], moment_range: Sequence[float],
-                    translation_range: Sequence[float], rotation_range: Sequence[float]
-                    ) -> CompliantSensor:
+                    translation_range: Sequence[float], rotation_range: Sequence[float], *,
+                    frame: str = "robot") -> CompliantSensor:
         """Uncoupled sensor whose full force range gives its full deflection range.
 
         Args:
@@ -80,7 +105,7 @@ class CompliantSensor:
                              np.broadcast_to(np.asarray(rotation_range, float), 3)])
         if (w <= 0).any() or not np.isfinite(w).all():
             raise InvalidParameter("force/moment range", w.tolist(), "must be positive and finite")
-        return cls(xi / w, ranges=xi)
+        return cls(xi / w, ranges=xi, frame=frame)
 
     @classmethod
     def schunk_unit(cls) -> CompliantSensor:
@@ -91,24 +116,24 @@ class CompliantSensor:
     # ------------------------------------------------------------------ eq. (19)-(20)
     def deflection(self, wrench: np.ndarray) -> np.ndarray:
         """Deflection ``[p; phi]`` (m, rad) for a sensor wrench (6,) or (N, 6) (eq. 19-20)."""
-        w = finite_array("wrench", wrench)
-        return w @ self.compliance.T
+        return _six("wrench", wrench) @ self.compliance.T
 
     def wrench(self, deflection: np.ndarray) -> np.ndarray:
         """Wrench (N, N m) at the sensor from a measured deflection (6,) or (N, 6)."""
-        xi = finite_array("deflection", deflection)
-        return xi @ self.stiffness.T
+        return _six("deflection", deflection) @ self.stiffness.T
 
     def saturation(self, deflection: np.ndarray) -> np.ndarray:
         """Fraction of the range used per axis, ``|xi| / range`` (needs :attr:`ranges`)."""
         if self.ranges is None:
             raise InvalidParameter("ranges", None, "construct the sensor with ranges= first")
-        return np.abs(np.asarray(deflection, float)) / self.ranges
+        return np.abs(_six("deflection", deflection)) / self.ranges
 
     @staticmethod
     def pose(deflection: np.ndarray) -> pin.SE3:
         """Exact pose ``s_T_s'`` of the tool-side flange: ``(exp3(phi), p)`` as a ``pin.SE3``."""
-        xi = finite_array("deflection", deflection).reshape(6)
+        xi = _six("deflection", deflection).reshape(-1)
+        if xi.shape != (6,):
+            raise InvalidParameter("deflection", xi.shape, "give one deflection (6,)")
         return pin.SE3(pin.exp3(xi[3:]), xi[:3].copy())
 
     @staticmethod
