@@ -282,6 +282,7 @@ class MomentumObserver:
         self._friction = resolve_friction(self.robot, self.friction)
         self._zoh = self.torque_hold == "zoh"
         self._zero = np.zeros(self.robot.nv)
+        self._ones = np.ones(self.robot.nv)
         self._shape_q, self._shape_v = (self.robot.nq,), (self.robot.nv,)
         self.reset()
 
@@ -334,7 +335,7 @@ class MomentumObserver:
         # the model terms of one sample: p = M v, w = C^T v - g (- tau_f)
         model, data = self._model, self._data
         p = pin.rnea(self._nog, self._nog_data, q, self._zero, v)
-        w = v @ pin.computeCoriolisMatrix(model, data, q, v)
+        w = v.dot(pin.computeCoriolisMatrix(model, data, q, v))       # C^T v
         w -= pin.computeGeneralizedGravity(model, data, q)
         if self._friction is not None:
             w -= self._friction.torque(v)
@@ -368,7 +369,7 @@ class MomentumObserver:
             if self._zoh:
                 z += self._ch * tau
             # NaN/inf in q, v reach p or w; in tau, the carry
-            if not math.isfinite(z.sum()):
+            if not math.isfinite(z.dot(self._ones)):
                 self._not_finite(q, v, tau)
             self._z = z
         self.residual = r
