@@ -439,10 +439,14 @@ def design_excitation(robot: Robot, *, period: float = 10.0, harmonics: int = 5,
 
 def _keep_clear(traj: FourierTrajectory, prob: _Design, check: Any, clearance: float
                 ) -> tuple[FourierTrajectory, float, Any]:
-    """Check the trajectory on the dense grid; shrink it towards the middle posture until its
-    clearance is at least ``clearance`` (bisection on the amplitude)."""
+    """Check the trajectory on a dense grid (>= 4x the design's, <= 2 ms); shrink it towards the
+    middle posture until its clearance is at least ``clearance`` (bisection on the amplitude)."""
+    # at least 4x the design's check grid and every 2 ms (a 1 m lever at 2 rad/s moves 4 mm)
+    n = max(4 * len(prob.t_check), int(math.ceil(prob.period / 2e-3)))
+    t = np.linspace(0.0, prob.period, n, endpoint=False)
+
     def worst(alpha: float):
-        q, _, _ = _shrunk(traj, alpha).sample(prob.t_check)
+        q, _, _ = _shrunk(traj, alpha).sample(t)
         rep = check.report(q)
         return min(rep.self_min, rep.floor_min), rep
 
