@@ -195,7 +195,8 @@ def iter_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray = 100
 
     The same numbers as :func:`momentum_residual` (which concatenates them); the model terms,
     increments and filter state live one chunk at a time, so a long log costs O(chunk nv)
-    memory beyond itself.
+    memory beyond itself. The log and the settings are checked when called (not on the first
+    chunk).
     """
     log.validate(robot)
     K = gains_vector(gain, robot.nv)
@@ -205,11 +206,16 @@ def iter_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray = 100
     chunk = CHUNK if chunk is None else chunk
     if int(chunk) < 2:
         raise InvalidParameter("chunk", chunk, "needs at least 2 samples")
+    return _chunks(robot, log, K, fr, method, torque_hold, int(chunk))
+
+
+def _chunks(robot: Robot, log: JointLog, K: np.ndarray, fr: FrictionModel | None, method: str,
+            torque_hold: str, chunk: int):
     n = len(log)
     r_last = np.zeros(robot.nv)
     start = 0
     while True:
-        stop = min(n, start + int(chunk))          # samples start..stop-1, one shared at the seam
+        stop = min(n, start + chunk)               # samples start..stop-1, one shared at the seam
         sl = slice(start, stop)
         terms = MomentumTerms.compute(robot, log.q[sl], log.v[sl])
         dy = momentum_increments(terms, log.t[sl], log.v[sl], log.tau[sl], fr, torque_hold)
