@@ -29,16 +29,21 @@ def register(sub: Any) -> None:
                    help="limit the F/T sensor to these ranges (readings clip, flagged)")
     d.add_argument("--no-plots", action="store_true", help="skip the PNGs")
     d.set_defaults(func=_run_demo)
-    e = s.add_parser("estimate", help="estimate contact states of an F/T log (.npz)")
+    e = s.add_parser("estimate", help="estimate contact states of an F/T log (.npz or .csv)")
     e.add_argument("log", help=".npz with 'reading' (N, 6) [F1 F2 F3 M1 M2 M3] in N, N m; "
                    "optional 't', 'platform_acc' (N, 3), 'ee_z_acc' (N,), 'sensor_rotation' "
                    "(N, 3, 3), 'ee_z_vel' (N,) axial velocity of the sleeve in m/s (sets the "
-                   "friction direction; default: moving up)")
+                   "friction direction; default: moving up); or a .csv with columns t, "
+                   "reading_0..5, platform_acc_0..2, ee_z_acc, ee_z_vel, sensor_rotation_0..8 "
+                   "(row-major)")
     e.add_argument("--out", required=True, help="output .npz")
     e.add_argument("--prefix", default="", help="key prefix in the log (e.g. open_ for a demo npz)")
-    e.add_argument("--environment", choices=("static", "dynamic"), default="static")
-    e.add_argument("--alpha-deg", type=float, default=0.0, help="contact-plane angle, deg")
-    e.add_argument("--beta-deg", type=float, default=0.0, help="sensor turn about F1, deg")
+    e.add_argument("--environment", choices=("static", "dynamic"), default=None,
+                   help="static or moving stage (default: the log's settings, else static)")
+    e.add_argument("--alpha-deg", type=float, default=None,
+                   help="contact-plane angle, deg (default: the log's settings, else 0)")
+    e.add_argument("--beta-deg", type=float, default=None,
+                   help="sensor turn about F1, deg (default: the log's settings, else 0)")
     e.add_argument("--mu", type=float, default=None, help="friction coefficient (0.145)")
     e.add_argument("--window", type=int, default=1, help="moving average, samples")
     e.add_argument("--mass", type=float, default=None,
@@ -123,6 +128,10 @@ def _run_demo(args: Any) -> int:
     if not 0.4 <= args.phase_duration <= 600:       # also rejects NaN
         raise InvalidParameter("--phase-duration", args.phase_duration, "give 0.4 to 600 s")
     check_output_folder(args.out)
+    if not args.no_plots:
+        from ..plotting import require_plots
+
+        require_plots("--no-plots")
     envs = ("static", "dynamic") if args.environment == "both" else (args.environment,)
     summary: dict[str, Any] = {}
     with output_folder(args.out) as tmp:
@@ -159,6 +168,90 @@ def _run_demo(args: Any) -> int:
     return 0
 
 
+#: Arrays of an F/T log for ``pair estimate`` and their widths (CSV: ``name_0..name_{k-1}``).
+PAIR_LOG_ARRAYS = {"reading": 6, "t": 1, "platform_acc": 3, "ee_z_acc": 1, "ee_z_vel": 1,
+                   "sensor_rotation": 9}
+
+
+def read_pair_log(path: Path, prefix: str = "") -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """The arrays of an F/T log (``.npz``, or ``.csv`` with ``reading_0..5``, ``t``,
+    ``platform_acc_0..2``, ``ee_z_acc``, ``ee_z_vel``, ``sensor_rotation_0..8`` row-major, after
+    an optional ``# settings: {json}`` line) and its settings.
+
+    Raises:
+        LogError: Unreadable file, object or non-numeric arrays, no readings (names the column).
+    """
+    from ..errors import LogError
+    from ..log import open_npz, read_csv_table
+
+    key = f"{prefix}reading"
+    data: dict[str, np.ndarray] = {}
+    settings: Any = {}
+    if path.suffix.lower() == ".csv":
+        header, table, settings = read_csv_table(
+            path, "an F/T log CSV needs a header t,reading_0,...,reading_5")
+        col = {h: i for i, h in enumerate(header)}
+        for k, width in PAIR_LOG_ARRAYS.items():
+            name = f"{prefix}{k}"
+            names = [name] if width == 1 else [f"{name}_{i}" for i in range(width)]
+            if all(n in col for n in names):
+                a = table[:, [col[n] for n in names]]
+                data[k] = a[:, 0] if width == 1 else (a.reshape(-1, 3, 3) if width == 9 else a)
+        if "reading" not in data:
+            raise LogError(f"no columns {key}_0..{key}_5; columns are {', '.join(header)}",
+                           path=path, column=f"{key}_0")
+    else:
+        with open_npz(path) as z:
+            if key not in z.files:
+                raise LogError(f"no array {key!r}; arrays are {', '.join(z.files)}", path=path,
+                               column=key)
+            for k in PAIR_LOG_ARRAYS:
+                name = f"{prefix}{k}"
+                if name in z.files:
+                    try:
+                        data[k] = np.asarray(z[name], dtype=float)
+                    except (TypeError, ValueError):
+                        raise LogError(f"not numeric (dtype {z[name].dtype})", path=path,
+                                       column=name) from None
+            if "settings" in z.files:
+                try:
+                    settings = json.loads(str(z["settings"]))
+                except json.JSONDecodeError:
+                    settings = {}
+    return data, settings if isinstance(settings, dict) else {}
+
+
+def _scalar(value: Any) -> float:
+    """A stored angle in rad, 0 when absent or not one finite number."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        return 0.0
+    return x if np.isfinite(x) else 0.0
+
+
+def _log_geometry(args: Any, stored: dict[str, Any]) -> tuple[str, float, float]:
+    """Environment and alpha, beta (rad): the options when given, else the log's settings
+    (``pair demo`` logs keep them in ``scenario`` and use them only in the dynamic
+    environment; ``pair estimate`` outputs keep the ones used at the top), else static, 0, 0."""
+    scenario = stored.get("scenario")
+    if isinstance(scenario, dict):
+        env_log = scenario.get("environment")
+        moving = env_log == "dynamic"
+        defaults = [_scalar(scenario.get(k)) if moving else 0.0 for k in ("alpha", "beta")]
+    else:
+        env_log = stored.get("environment")
+        defaults = [_scalar(stored.get(k)) for k in ("alpha", "beta")]
+    env = args.environment or (env_log if env_log in ("static", "dynamic") else "static")
+    out = []
+    for name, given, default in (("--alpha-deg", args.alpha_deg, defaults[0]),
+                                 ("--beta-deg", args.beta_deg, defaults[1])):
+        if given is not None and not np.isfinite(given):
+            raise InvalidParameter(name, given, "give a finite angle in degrees")
+        out.append(float(np.radians(given)) if given is not None else default)
+    return env, out[0], out[1]
+
+
 def _run_estimate(args: Any) -> int:
     from ..errors import LogError
     from ..observers.pair.bands import PairBands
@@ -167,25 +260,9 @@ def _run_estimate(args: Any) -> int:
 
     path = Path(args.log)
     if not path.is_file():
-        raise LogError("no such file; give an .npz F/T log", path=path)
-    try:
-        z = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise LogError(f"not a readable .npz ({exc})", path=path) from None
-    with z:
-        key = f"{args.prefix}reading"
-        if key not in z.files:
-            raise LogError(f"no array {key!r}; arrays are {', '.join(z.files)}", path=path,
-                           column=key)
-        data = {}
-        for k in ("reading", "t", "platform_acc", "ee_z_acc", "sensor_rotation", "ee_z_vel"):
-            name = f"{args.prefix}{k}"
-            if name in z.files:
-                try:
-                    data[k] = np.asarray(z[name], dtype=float)
-                except (TypeError, ValueError):
-                    raise LogError(f"not numeric (dtype {z[name].dtype})", path=path,
-                                   column=name) from None
+        raise LogError("no such file; give an .npz or .csv F/T log", path=path)
+    data, stored = read_pair_log(path, args.prefix)
+    key = f"{args.prefix}reading"
     shape = data["reading"].shape
     if len(shape) != 2 or shape[1] != 6 or shape[0] == 0:
         raise LogError(f"shape {shape}: give (N, 6) readings [F1 F2 F3 M1 M2 M3], N >= 1",
@@ -208,8 +285,8 @@ def _run_estimate(args: Any) -> int:
     bands = PairBands.default(geo, window=args.d_window, force=args.band_force,
                               moment=args.band_moment)
     bands = PairBands(**{**bands.as_dict(), "min_force": args.min_force})
-    est = PairEstimator(geo, bands, environment=args.environment,
-                        alpha=np.radians(args.alpha_deg), beta=np.radians(args.beta_deg),
+    environment, alpha, beta = _log_geometry(args, stored)
+    est = PairEstimator(geo, bands, environment=environment, alpha=alpha, beta=beta,
                         window=args.window, ranges=args.sensor)
     motion = None if args.direction is None else (1.0 if args.direction == "up" else -1.0)
     out = est.estimate(data["reading"], platform_acc=data.get("platform_acc"),

@@ -71,26 +71,29 @@ def _run_demo(args: argparse.Namespace) -> int:
     _angle_ok("--alpha-deg", args.alpha_deg, 360.0)
     if not (np.isfinite(args.radius) and 0 < args.radius <= 1.0):
         raise InvalidParameter("--radius", args.radius, "give the shell radius in m, 0 < r <= 1")
+    if not args.no_plots:
+        from ..plotting import require_plots
 
+        require_plots("--no-plots")
     summary = run_demo(args.out, radius=args.radius, force=args.force, alpha_deg=args.alpha_deg,
                        beta_deg=args.beta_deg, quantize=args.quantize,
                        impedance=args.impedance, seed=args.seed, plots=not args.no_plots,
                        progress=sys.stderr.isatty())
     print(format_summary(summary))
-    print(f"wrote {args.out}/summary.json, runs.npz"
-          + ("" if args.no_plots else " and fig7/8/9 PNGs"))
+    from pathlib import Path
+
+    pngs = sorted(p.name for p in Path(args.out).glob("fig*.png"))   # no fig7 under eq17
+    print(f"wrote {args.out}/summary.json, runs.npz" + (f", {', '.join(pngs)}" if pngs else ""))
     return 0
 
 
 def _load(path: Path) -> dict[str, np.ndarray]:
+    from ..log import open_npz
+
     if not path.is_file():
         raise LogError("no such file; give an .npz log with t, l, l_ref", path=path)
-    try:
-        z = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise LogError(f"not a readable .npz ({exc})", path=path) from None
     out = {}
-    with z:
+    with open_npz(path) as z:           # object arrays are one-line LogErrors naming them
         for key in ("t", "l", "l_ref"):
             if key not in z.files:
                 raise LogError(f"no array {key!r}; arrays are {', '.join(z.files)}", path=path,
