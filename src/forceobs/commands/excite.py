@@ -186,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"  amplitude shrunk to {ex.shrink:.3f} towards the middle posture to keep "
                   f"{args.clearance:g} m clearance")
     u = ex.limits_used
-    print(f"  limits used (checked on {len(log.t)}+ samples): position {u['position']:.3f}, "
+    print(f"  limits used (checked on the dense grid): position {u['position']:.3f}, "
           f"velocity {u['velocity']:.3f}, acceleration {u['acceleration']:.3f}")
     for j, n in enumerate(robot.dof_names):
         print(f"  {n:<22} q {q[:, j].min():+.2f}..{q[:, j].max():+.2f} rad   "
