@@ -66,8 +66,11 @@ def check_euler_gain(gain: float, h: float, method: str) -> None:
             f"{2.0 / h:.4g} or --method exact (stable for any gain)")
 
 
-def finite_output(t: np.ndarray, **arrays: np.ndarray) -> None:
-    """Raise instead of writing a result with NaN or infinite values (names the first one)."""
+def finite_output(t: np.ndarray, *, row0: int = 0, **arrays: np.ndarray) -> None:
+    """Raise instead of writing a result with NaN or infinite values (names the first one).
+
+    ``row0``: the row of ``t[0]`` in the whole result (a chunk of it).
+    """
     from ..errors import ForceobsError
 
     for name, a in arrays.items():
@@ -75,19 +78,16 @@ def finite_output(t: np.ndarray, **arrays: np.ndarray) -> None:
         if bad.any():
             k = int(np.argmax(bad))
             raise ForceobsError(
-                f"the {name} is not finite from row {k + 1} (t = {t[k]:.6g} s) on: nothing "
+                f"the {name} is not finite from row {row0 + k + 1} (t = {t[k]:.6g} s) on: nothing "
                 "written; check the log's torques and velocities there, the gain and the "
                 "friction model")
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..files import atomic_path
     from ..friction import Deadband, with_deadband
-    from ..log import write_csv_settings
-    from ..observers import WrenchEstimator, momentum_residual
     from ..observers.gain import DEFAULT_BANDWIDTH, choose_gain
-    from ..observers.momentum import resolve_friction
-    from ..observers.uncertainty import force_bound
+    from ..observers.momentum import iter_residual, resolve_friction
+    from ..observers.wrench import WrenchEstimator
 
     out = Path(args.out)
     if out.suffix.lower() not in (".npz", ".csv"):
@@ -116,52 +116,25 @@ def run(args: argparse.Namespace) -> int:
     else:
         gain = gain_option(args.gain, robot.nv)
     check_euler_gain(float(np.max(gain)), float(np.max(log.dt)), args.method)
-    residual = momentum_residual(robot, log, gain=gain, friction=friction,
-                                 method=args.method, torque_hold=args.torque_hold)
     estimator = WrenchEstimator(robot, frame, components=args.components,
                                 reference=args.reference, damping=args.damping)
-    est = estimator.batch(log.q, residual)
-    extra = {}
-    if isinstance(friction, Deadband):
-        band = friction.uncertainty(log.v)
-        extra = {"residual_uncertainty": band,
-                 f"{'force' if args.components == 'force' else 'wrench'}_uncertainty":
-                     force_bound(estimator, log.q, band)}
     settings = {
-        "log": str(args.log), "robot": robot_reference(args, robot), "frame": est.frame,
+        "log": str(args.log), "robot": robot_reference(args, robot), "frame": estimator.frame,
         "gain": gain.tolist() if np.ndim(gain) else float(gain),
         "gain_auto": None if choice is None else choice.to_dict(),
         "friction": None if friction is None else friction.to_dict(),
-        "components": args.components, "reference": est.reference,
+        "components": args.components, "reference": estimator.reference,
         "torque_hold": args.torque_hold, "method": args.method, "damping": args.damping,
         "log_source": log.source,
     }
     key = "force" if args.components == "force" else "wrench"
-    finite_output(log.t, residual=residual, **{key: est.values})
-    with atomic_path(out) as tmp:
-        if out.suffix.lower() == ".npz":
-            with open(tmp, "wb") as fh:
-                np.savez(fh, t=log.t, residual=residual, **{key: est.values},
-                         condition=est.condition, settings=np.array(json.dumps(settings)),
-                         **extra)
-        else:
-            axes = ("fx", "fy", "fz", "mx", "my", "mz")[: est.values.shape[1]]
-            cols = (["t"] + [f"residual_{n}" for n in robot.dof_names]
-                    + [f"{key}_{a}" for a in axes] + ["condition"])
-            blocks = [log.t, residual, est.values, est.condition]
-            if extra:
-                cols += [f"residual_uncertainty_{n}" for n in robot.dof_names]
-                cols += [f"{key}_uncertainty_{a}" for a in axes]
-                blocks += list(extra.values())
-            data = np.column_stack(blocks)
-            with open(tmp, "w") as fh:
-                write_csv_settings(fh, settings)
-                fh.write(",".join(cols) + "\n")
-                np.savetxt(fh, data, delimiter=",", fmt="%.17g")
-    worst = float(np.nanmax(est.condition)) if len(est.condition) else float("nan")
-    print(f"wrote {out}: {len(log)} samples, {key} at {est.frame} ({est.reference}), "
+    chunks = iter_residual(robot, log, gain=gain, friction=friction, method=args.method,
+                           torque_hold=args.torque_hold)
+    band = friction if isinstance(friction, Deadband) else None
+    worst = _write_chunked(out, log, robot, estimator, chunks, key, settings, band)
+    print(f"wrote {out}: {len(log)} samples, {key} at {estimator.frame} ({estimator.reference}), "
           f"worst Jacobian condition {worst:.3g}", file=sys.stderr)
-    if extra:
+    if isinstance(friction, Deadband):
         still = friction.inside(log.v).any(axis=1)
         print(f"standstill: {still.mean():.1%} of the samples have a joint inside the deadband "
               f"({', '.join(f'{b:.3g}' for b in friction.deadband)} rad/s); their friction is "
@@ -212,3 +185,66 @@ def deadband_option(text: str, log, free: tuple[float, float] | None, nv: int  #
     if not (np.isfinite(band) and band >= 0):
         raise InvalidParameter("--deadband", text, "give a velocity >= 0 in rad/s or auto")
     return np.full(nv, band)
+
+
+def _write_chunked(out: Path, log, robot, estimator, chunks, key: str,  # noqa: ANN001
+                   settings: dict, deadband=None) -> float:  # noqa: ANN001
+    """Residual and estimate chunk by chunk straight into ``out`` (memory O(chunk) beyond the
+    log); with a :class:`~forceobs.friction.Deadband` also the ``+-Fc`` bands of the residual and
+    of the estimate. Returns the worst Jacobian condition number."""
+    from ..chunked import ChunkedCsv, ChunkedNpz
+    from ..files import atomic_path
+    from ..observers.uncertainty import force_bound
+
+    n = len(log)
+    axes = ("fx", "fy", "fz", "mx", "my", "mz")[: estimator.width]
+    worst = -np.inf
+    bar = None
+    if sys.stderr.isatty() and n > 1_000_000:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n, desc="observe", unit="sample", unit_scale=True, file=sys.stderr,
+                   leave=False)
+    with atomic_path(out) as tmp:
+        if out.suffix.lower() == ".npz":
+            widths = {"residual": robot.nv, key: estimator.width, "condition": None}
+            if deadband is not None:
+                widths.update({"residual_uncertainty": robot.nv,
+                               f"{key}_uncertainty": estimator.width})
+            writer = ChunkedNpz(tmp, n, widths,
+                                {"t": log.t, "settings": np.array(json.dumps(settings))})
+        else:
+            cols = (["t"] + [f"residual_{d}" for d in robot.dof_names]
+                    + [f"{key}_{a}" for a in axes] + ["condition"])
+            if deadband is not None:
+                cols += [f"residual_uncertainty_{d}" for d in robot.dof_names]
+                cols += [f"{key}_uncertainty_{a}" for a in axes]
+            writer = ChunkedCsv(tmp, cols, settings)
+        try:
+            for start, r in chunks:
+                stop = start + len(r)
+                est = estimator.batch(log.q[start:stop], r)
+                finite_output(log.t[start:stop], row0=start, residual=r, **{key: est.values})
+                if len(est.condition):
+                    worst = max(worst, float(np.nanmax(est.condition)))
+                extra: dict[str, np.ndarray] = {}
+                if deadband is not None:
+                    b = deadband.uncertainty(log.v[start:stop])
+                    extra = {"residual_uncertainty": b,
+                             f"{key}_uncertainty": force_bound(estimator, log.q[start:stop], b)}
+                if isinstance(writer, ChunkedNpz):
+                    writer.write(residual=r, **{key: est.values}, condition=est.condition,
+                                 **extra)
+                else:
+                    writer.write(log.t[start:stop], r, est.values, est.condition,
+                                 *extra.values())
+                if bar is not None:
+                    bar.update(len(r))
+            writer.close()
+        except BaseException:
+            writer.abort()
+            raise
+        finally:
+            if bar is not None:
+                bar.close()
+    return worst if np.isfinite(worst) or worst == np.inf else float("nan")
