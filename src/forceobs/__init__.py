@@ -4,6 +4,7 @@ Estimate the forces a robot feels from its own model and joint signals, measure 
 estimate can be trusted when the model is wrong, and show it in the browser.
 """
 
+from . import _threads  # noqa: F401  (first: one BLAS thread before numpy loads)
 from .description import RobotDescription
 from .dynamics import Dynamics
 from .errors import (

@@ -21,6 +21,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "sweep",
     "campaign",
     "observe",
+    "check",
     "simulate",
     "identify",
     "excite",

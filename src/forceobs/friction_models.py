@@ -28,8 +28,8 @@ from .friction import (
     PRESETS,
     CoulombViscous,
     FrictionModel,
-    _per_joint,
     joint_parameters,
+    per_joint_array,
 )
 
 if TYPE_CHECKING:
@@ -50,7 +50,7 @@ class PerJointModel(FrictionModel):
             value = getattr(self, name)
             if value is None:
                 value = self.DEFAULTS.get(name, 0.0)
-            setattr(self, name, _per_joint(name, value, n))
+            setattr(self, name, per_joint_array(name, value, n))
         for name in self.POSITIVE:
             a = getattr(self, name)
             if (a <= 0).any():
@@ -114,6 +114,9 @@ class TanhFriction(PerJointModel):
     def torque(self, v: np.ndarray) -> np.ndarray:
         return self.law(np.asarray(v, float), self.Fc, self.Fv, self.vs, self.F0)
 
+    def static_level(self) -> np.ndarray:
+        return np.abs(self.Fc).copy()
+
 
 @dataclass
 class StribeckFriction(PerJointModel):
@@ -167,6 +170,9 @@ class StribeckFriction(PerJointModel):
         return self.law(np.asarray(v, float), self.Fc, self.Fs, self.vs, self.Fv, self.F0,
                         self.delta, self.velocity_scale)
 
+    def static_level(self) -> np.ndarray:
+        return np.maximum(np.abs(self.Fc), np.abs(self.Fs))
+
 
 @dataclass
 class GazSigmoid(PerJointModel):
@@ -205,6 +211,9 @@ class GazSigmoid(PerJointModel):
     def torque(self, v: np.ndarray) -> np.ndarray:
         return self.law(np.asarray(v, float), self.phi1, self.phi2, self.phi3)
 
+    def static_level(self) -> np.ndarray:
+        return 0.5 * np.abs(self.phi1)   # the sigmoid's half range
+
 
 def gaz_curve(v: np.ndarray, phi1: np.ndarray, phi2: np.ndarray, phi3: np.ndarray) -> np.ndarray:
     """Gaz et al. 2019 friction torque in N m for velocities ``v`` in rad/s (broadcasting)."""
@@ -227,6 +236,27 @@ CASADI_MATH = _CasadiMath()
 SHAPE_MODELS: dict[str, type[PerJointModel]] = {}
 
 
+def _bounded_lsq(A: np.ndarray, y: np.ndarray, n_nonneg: int) -> np.ndarray:
+    """``min |A x - y|`` with ``x[:n_nonneg] >= 0`` (the rest free), exactly, for a few columns.
+
+    A convex problem with bounds: the optimum is the unconstrained optimum on one face (a subset
+    of the bounded variables held at 0); every face is solved and the best feasible one kept.
+    (No scipy.optimize: its import is a third of the CLI's start-up.)
+    """
+    best, best_cost = np.zeros(A.shape[1]), np.inf
+    for mask in range(2 ** n_nonneg):
+        free = [i for i in range(A.shape[1]) if i >= n_nonneg or mask >> i & 1]
+        x = np.zeros(A.shape[1])
+        if free:
+            x[free] = np.linalg.lstsq(A[:, free], y, rcond=None)[0]
+        if (x[:n_nonneg] < 0).any():
+            continue
+        cost = float(np.sum((A @ x - y) ** 2))
+        if cost < best_cost:
+            best, best_cost = x, cost
+    return best
+
+
 def fit_coulomb_viscous(model: FrictionModel, v_max: np.ndarray, *, v_min: float = 0.0,
                         n: int = 2001, offset: bool = True) -> CoulombViscous:
     """Least-squares Coulomb-viscous(-offset) approximation of any friction curve.
@@ -241,9 +271,7 @@ def fit_coulomb_viscous(model: FrictionModel, v_max: np.ndarray, *, v_min: float
         n: Grid points per joint.
         offset: Fit the constant ``F0`` too.
     """
-    from scipy.optimize import lsq_linear
-
-    v_max = _per_joint("v_max", v_max, len(model.joint_names))
+    v_max = per_joint_array("v_max", v_max, len(model.joint_names))
     Fc, Fv, F0 = (np.zeros(len(v_max)) for _ in range(3))
     u = np.linspace(-1.0, 1.0, n)
     for j, vm in enumerate(v_max):
@@ -253,8 +281,7 @@ def fit_coulomb_viscous(model: FrictionModel, v_max: np.ndarray, *, v_min: float
         V[:, j] = v
         y = model.torque(V)[:, j]
         A = np.column_stack([np.sign(v), v] + ([np.ones_like(v)] if offset else []))
-        lb = [0.0, 0.0] + ([-np.inf] if offset else [])
-        sol = lsq_linear(A, y, bounds=(lb, np.inf)).x
+        sol = _bounded_lsq(A, y, 2)
         Fc[j], Fv[j] = sol[0], sol[1]
         F0[j] = sol[2] if offset else 0.0
     return CoulombViscous(list(model.joint_names), Fc, Fv, F0)

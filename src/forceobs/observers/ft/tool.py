@@ -15,8 +15,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ...errors import InvalidParameter, finite_array
-from ...spatial import skew
-from .bias import _series
+from ...spatial import skew, transform_wrench
+from .bias import check_wrench_series
 
 if TYPE_CHECKING:
     from ...robot import Robot
@@ -63,8 +63,9 @@ def tool_wrench(robot: Robot, Q: np.ndarray, load: ToolLoad, sensor_frame: str,
                 with_offsets: bool = True) -> np.ndarray:
     """Predicted sensor reading (N, 6) of the tool's weight (plus offsets) at poses ``Q``."""
     gs = _gravity_in_sensor(robot, Q, sensor_frame)
-    f = load.mass * gs
-    w = np.concatenate([f, np.cross(load.com, f)], axis=1)
+    weight = np.concatenate([load.mass * gs, np.zeros_like(gs)], axis=1)   # at the CoM
+    # from the centre of mass to the sensor origin (sensor axes): moment c x f
+    w = transform_wrench(weight, (np.eye(3), load.com))
     if with_offsets:
         w = w + np.concatenate([load.force_offset, load.torque_offset])
     return w
@@ -105,7 +106,7 @@ def identify_tool_load(robot: Robot, Q: np.ndarray, wrench: np.ndarray, sensor_f
     if w.ndim != 2 or w.shape[1] != 6:
         raise InvalidParameter("wrench", w.shape, "give one mean reading [fx fy fz mx my mz] "
                                "per pose, shape (K, 6), in N and N m")
-    _series(np.arange(len(w), dtype=float), w)
+    check_wrench_series(np.arange(len(w), dtype=float), w)
     gs = _gravity_in_sensor(robot, Q, sensor_frame)
     if len(gs) != len(w):
         raise InvalidParameter("wrench", w.shape, f"needs one row per pose ({len(gs)})")
