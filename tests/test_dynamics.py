@@ -185,3 +185,24 @@ def test_batched_dynamics_follow_an_in_place_inertia_change(rng):
     robot.model.armature[2] += 0.5                # armature too
     p2 = dyn.momentum_batch(Q, V)
     assert np.allclose(p2[:, 2] - p[:, 2], 0.5 * V[:, 2], rtol=0, atol=1e-10)
+
+
+def test_one_joint_robot_jacobians_by_hand(tmp_path):
+    """A single revolute joint about y with a tip at L on z: J = [L cos q, 0, -L sin q, 0, 1, 0]
+    (eigenpy hands a 6x1 matrix over as a vector; every path must still give (6, 1))."""
+
+    from forceobs.urdf import UrdfBuilder
+
+    L = 0.7
+    b = UrdfBuilder("one")
+    b.link("base")
+    b.joint("j", "revolute", "base", "rod", axis=(0, 1, 0), limit=(-3, 3, 10, 1))
+    b.link("rod", pin.Inertia.FromCylinder(1.0, 0.02, L))
+    b.frame("tip", "rod", (0, 0, L))
+    robot = forceobs.load_robot(b.write(tmp_path / "one.urdf"))
+    Q = np.array([[0.0], [0.4], [-1.1]])
+    expect = np.array([[L * np.cos(q), 0, -L * np.sin(q), 0, 1, 0] for (q,) in Q])[:, :, None]
+    np.testing.assert_allclose(robot.dynamics.frame_jacobian_batch(Q, "tip"), expect, atol=1e-12)
+    np.testing.assert_allclose(robot.dynamics.frame_jacobian(Q[1], "tip"), expect[1], atol=1e-12)
+    np.testing.assert_allclose(robot.dynamics.at(Q[2]).jacobian("tip", "local_world_aligned"),
+                               expect[2], atol=1e-12)

@@ -134,7 +134,7 @@ class Dynamics:
         """Frame Jacobian (rows ``[v; omega]``) in the given reference, shape (6, nv)."""
         fid = self.robot.frame_id(frame)
         return pin.computeFrameJacobian(self.model, self.data, np.asarray(q, float), fid,
-                                        reference_frame(reference)).copy()
+                                        reference_frame(reference)).reshape(6, -1).copy()
 
     def frame_velocity(self, q: np.ndarray, v: np.ndarray, frame: str | int | None = None,
                        reference: str | pin.ReferenceFrame = "local_world_aligned") -> np.ndarray:
@@ -261,7 +261,8 @@ class Dynamics:
         out = np.empty((len(Q), 6, self.model.nv))
         model, data = self.model, self.data
         for i in range(len(Q)):
-            out[i] = pin.computeFrameJacobian(model, data, Q[i], fid, ref)
+            # reshape: for a single joint eigenpy hands the 6x1 matrix over as a (6,) vector
+            out[i] = pin.computeFrameJacobian(model, data, Q[i], fid, ref).reshape(6, -1)
         return out
 
     def frame_placement_batch(self, Q: np.ndarray, frame: str | int | None = None

@@ -148,7 +148,7 @@ class KinematicsSnapshot:
         ref = reference_frame(reference)
         fid = self.robot.frame_id(frame)
         self._need_jacobians()
-        return pin.getFrameJacobian(self.model, self.data, fid, ref)
+        return pin.getFrameJacobian(self.model, self.data, fid, ref).reshape(6, -1)
 
     def jacobians(self, frames: Sequence[str | int],
                   reference: str | pin.ReferenceFrame = "local_world_aligned") -> np.ndarray:
@@ -159,5 +159,5 @@ class KinematicsSnapshot:
         model, data = self.model, self.data
         out = np.empty((len(ids), 6, model.nv))
         for i, fid in enumerate(ids):
-            out[i] = pin.getFrameJacobian(model, data, fid, ref)
+            out[i] = pin.getFrameJacobian(model, data, fid, ref).reshape(6, -1)
         return out
