@@ -6,8 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import TORQUE_HOLD_HELP
-from .logopts import LOG_HELP, add_log_options
+from .logopts import LOG_HELP, TORQUE_HOLD_HELP, add_log_options
 from .robot_options import add_robot_options, robot_from_args
 
 

@@ -7,8 +7,7 @@ import sys
 from pathlib import Path
 
 from ..errors import InvalidParameter
-from . import TORQUE_HOLD_HELP
-from .logopts import LOG_HELP, add_log_options, read_log
+from .logopts import LOG_HELP, TORQUE_HOLD_HELP, add_log_options, read_log
 from .robot_options import add_robot_options, robot_from_args
 
 

@@ -20,6 +20,10 @@ LOG_HELP = ("joint log: .npz, .csv (with a header, or header-less with --columns
             "bag (folder, .db3, .mcap) with sensor_msgs/msg/JointState")
 
 
+#: Help of every ``--torque-hold`` option (observe, identify, sweep, check).
+TORQUE_HOLD_HELP = ("how torque sample k acts: held over [t_k, t_k+1) as controllers apply it "
+                    "(zoh, the default) or a measured sample, linear between samples (linear)")
+
 def add_log_options(p: argparse.ArgumentParser) -> None:
     """Add ``--columns``, ``--topic`` and ``--stamp`` to a sub-command's parser."""
     g = p.add_argument_group("reading the log (docs/logs.md)")

@@ -13,8 +13,7 @@ from pathlib import Path
 
 from ..errors import InvalidParameter
 from ..files import check_output_folder
-from . import TORQUE_HOLD_HELP
-from .logopts import add_log_options, read_log
+from .logopts import TORQUE_HOLD_HELP, add_log_options, read_log
 from .robot_options import add_robot_options, robot_from_args
 
 
