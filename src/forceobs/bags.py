@@ -17,17 +17,22 @@ from __future__ import annotations
 import difflib
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .errors import LogError
 
+if TYPE_CHECKING:
+    from rosbags.highlevel import AnyReader
+
+    from .log import JointLog
+
 JOINT_STATE = "sensor_msgs/msg/JointState"
 STAMPS = ("header", "receive")
 
 
-def _reader(path: Path):  # noqa: ANN202
+def _reader(path: Path) -> AnyReader:
     try:
         from rosbags.highlevel import AnyReader
         from rosbags.typesys import Stores, get_typestore
@@ -51,7 +56,7 @@ class _open:
         self.path = path
         self.reader: Any = None
 
-    def __enter__(self):  # noqa: ANN204
+    def __enter__(self) -> AnyReader:
         try:
             self.reader = _reader(self.path)
             self.reader.open()
@@ -68,7 +73,7 @@ class _open:
 
 
 def read_joint_states(path: str | Path, *, topic: str | None = None, stamp: str = "header",
-                      drop: tuple[str, ...] = ()):
+                      drop: tuple[str, ...] = ()) -> JointLog:
     """Read the JointState messages of one topic into a :class:`~forceobs.JointLog`.
 
     Args:

@@ -30,11 +30,14 @@ import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .errors import ForceobsError, LogError
+
+if TYPE_CHECKING:
+    from .log import JointLog
 
 SIGNALS = ("t", "q", "v", "tau", "current")
 UNITS: dict[str, dict[str, float]] = {
@@ -271,7 +274,8 @@ def load_column_map(path: str | Path) -> ColumnMap:
     return ColumnMap.from_dict(data, origin=path)
 
 
-def read_mapped_csv(path: str | Path, columns: ColumnMap | str | Path | dict):
+def read_mapped_csv(path: str | Path, columns: ColumnMap | str | Path | dict[str, Any]
+                    ) -> JointLog:
     """Read a header-less CSV with a column map into a :class:`~forceobs.JointLog`.
 
     Repeated time stamps are dropped (counted in ``source``), units converted to SI, torque taken

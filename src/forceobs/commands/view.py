@@ -5,9 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .logopts import LOG_HELP, add_log_options, read_log
 from .robot_options import add_robot_options, robot_from_args
+
+if TYPE_CHECKING:
+    from ..log import JointLog
+    from ..robot import Robot
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -67,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
             return 128 + stop.signum
 
 
-def _show(args: argparse.Namespace, log, robot, serve: bool) -> int:  # noqa: ANN001
+def _show(args: argparse.Namespace, log: JointLog, robot: Robot, serve: bool) -> int:
     from ..viz import View
     from ..viz.server import Stopped
 

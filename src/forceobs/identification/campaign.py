@@ -33,12 +33,15 @@ import json
 import zlib
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import ForceobsError, InvalidParameter
 from . import metrics, perturb
+
+if TYPE_CHECKING:
+    from .sweep import SweepSettings
 
 DISTRIBUTIONS = ("uniform", "normal")
 
@@ -144,7 +147,7 @@ class CampaignSpec:
                 for r in self.robots for t in self.trajectories for s in self.seeds]
 
 
-def _settings(spec: CampaignSpec, robot: str, trajectory: str):  # noqa: ANN202
+def _settings(spec: CampaignSpec, robot: str, trajectory: str) -> SweepSettings:
     from .sweep import SweepSettings
 
     window = spec.window if isinstance(spec.window, str) else tuple(spec.window)

@@ -19,6 +19,7 @@ surface does not chatter. ``mu_k`` multiplies the sliding velocity, as in the th
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -106,7 +107,8 @@ class Table:
         """
         return self.kernel()(np.asarray(position, float), np.asarray(velocity, float))[0]
 
-    def kernel(self, zero: np.ndarray | None = None):  # noqa: ANN201 - a closure for the loop
+    def kernel(self, zero: np.ndarray | None = None
+               ) -> Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, bool]]:
         """A fast ``(p, v) -> (force (3,), in_contact)`` for the simulation inner loop.
 
         Off contact it returns the array ``zero`` itself (default a new zero array), so callers

@@ -8,6 +8,8 @@ starts and ends at rest), which give smooth position, velocity and acceleration 
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline
@@ -18,8 +20,11 @@ from .contact import Table
 from .setup import start_posture
 from .trajectory import Reference, WipingTask
 
+if TYPE_CHECKING:
+    from ..robot import Robot
 
-def check_limits(robot, Q: np.ndarray, times: np.ndarray) -> None:  # noqa: ANN001
+
+def check_limits(robot: Robot, Q: np.ndarray, times: np.ndarray) -> None:
     """Raise a clear error when the reference leaves the joint position limits."""
     lo, hi = robot.lower_limits, robot.upper_limits
     bad = (Q < lo - 1e-9) | (Q > hi + 1e-9)
@@ -32,7 +37,7 @@ def check_limits(robot, Q: np.ndarray, times: np.ndarray) -> None:  # noqa: ANN0
             "waypoints, or pass another posture")
 
 
-def tool_rotation(robot, frame: int, table: Table, task: WipingTask,  # noqa: ANN001
+def tool_rotation(robot: Robot, frame: int, table: Table, task: WipingTask,
                   posture: np.ndarray) -> np.ndarray | None:
     """Target tool orientation in world for the task (``None``: position-only task)."""
     o = task.orientation
@@ -51,7 +56,7 @@ def tool_rotation(robot, frame: int, table: Table, task: WipingTask,  # noqa: AN
     return np.column_stack([x, np.cross(z, x), z])
 
 
-def plan_reference(robot, task: WipingTask, table: Table, force: float,  # noqa: ANN001
+def plan_reference(robot: Robot, task: WipingTask, table: Table, force: float,
                    control_dt: float, *, frame: str | int | None = None,
                    posture: np.ndarray | None = None, knot_dt: float = 0.01) -> Reference:
     """Joint reference of a wiping task at the control rate (IK on knots + cubic spline).

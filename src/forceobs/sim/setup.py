@@ -10,6 +10,8 @@ Jacobian and a margin to the joint limits. The result is cached per robot and fr
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pinocchio as pin
 
@@ -17,10 +19,13 @@ from ..errors import ForceobsError, InvalidParameter
 from .contact import Table
 from .trajectory import SETUPS, BuiltinSetup
 
+if TYPE_CHECKING:
+    from ..robot import Robot
+
 _CACHE: dict[tuple, BuiltinSetup] = {}
 
 
-def _bounded_coordinates(robot) -> np.ndarray:  # noqa: ANN001
+def _bounded_coordinates(robot: Robot) -> np.ndarray:
     """Mask over ``q`` of the coordinates of 1-DoF joints with finite limits."""
     lo, hi = robot.lower_limits, robot.upper_limits
     mask = np.isfinite(lo) & np.isfinite(hi)
@@ -31,7 +36,7 @@ def _bounded_coordinates(robot) -> np.ndarray:  # noqa: ANN001
     return mask
 
 
-def _tool_down_postures(robot, fid: int, rng: np.random.Generator, base: np.ndarray,  # noqa: ANN001
+def _tool_down_postures(robot: Robot, fid: int, rng: np.random.Generator, base: np.ndarray,
                         n: int = 400, keep: int = 6) -> list[tuple[np.ndarray, pin.SE3]]:
     """Sampled postures (within the middle of the joint ranges) whose tool z-axis points within
     25 deg of straight down with the tool 5 cm or more above ``base``, best-conditioned first."""
@@ -60,7 +65,7 @@ def _tool_down_postures(robot, fid: int, rng: np.random.Generator, base: np.ndar
     return [(q, M) for _, q, M in found[:keep]]
 
 
-def mid_posture(robot) -> np.ndarray:  # noqa: ANN001
+def mid_posture(robot: Robot) -> np.ndarray:
     """Mid-range of the finite joint limits of 1-DoF joints (neutral elsewhere: continuous
     joints keep their unit ``(cos, sin)`` pair)."""
     lo, hi = robot.lower_limits, robot.upper_limits
@@ -74,7 +79,7 @@ def mid_posture(robot) -> np.ndarray:  # noqa: ANN001
     return q
 
 
-def start_guess(robot) -> np.ndarray:  # noqa: ANN001
+def start_guess(robot: Robot) -> np.ndarray:
     """IK start for a table the user placed: the built-in set-up's posture, else mid-range."""
     fixed = SETUPS.get(robot.name)
     if fixed is not None and len(fixed.posture) == robot.nq:
@@ -82,7 +87,7 @@ def start_guess(robot) -> np.ndarray:  # noqa: ANN001
     return mid_posture(robot)
 
 
-def robot_setup(robot, frame: str | int | None = None) -> BuiltinSetup:  # noqa: ANN001
+def robot_setup(robot: Robot, frame: str | int | None = None) -> BuiltinSetup:
     """The built-in set-up of ``robot``, or one placed automatically (cached).
 
     Raises:
@@ -99,7 +104,7 @@ def robot_setup(robot, frame: str | int | None = None) -> BuiltinSetup:  # noqa:
     return _CACHE[key]
 
 
-def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
+def _auto_setup(robot: Robot, fid: int) -> BuiltinSetup:  # noqa: C901
     from ..kinematics import solve_ik
 
     model, data = robot.model, robot.model.createData()
@@ -191,6 +196,6 @@ def _auto_setup(robot, fid: int) -> BuiltinSetup:  # noqa: ANN001, C901
     return best[1]
 
 
-def start_posture(robot) -> np.ndarray:  # noqa: ANN001
+def start_posture(robot: Robot) -> np.ndarray:
     """IK start guess and null-space posture: the robot's set-up (built-in or automatic)."""
     return np.array(robot_setup(robot).posture, float)

@@ -18,11 +18,14 @@ table frame (x, y on the surface, z along its outward normal).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import InvalidParameter
+
+if TYPE_CHECKING:
+    from ..robot import Robot
 
 PHASES = ("descend", "penetrate", "wipe", "leave", "rise")
 
@@ -199,7 +202,7 @@ SETUPS: dict[str, BuiltinSetup] = {
 BUILTIN_TASKS = ("wipe1", "wipe2")
 
 
-def builtin_task(name: str, robot: Any = None, frame: str | int | None = None, *,
+def builtin_task(name: str, robot: Robot | None = None, frame: str | int | None = None, *,
                  half_span: float | None = None) -> WipingTask:
     """One of the built-in wiping tasks (thesis fig. 4.1: two wiping directions).
 

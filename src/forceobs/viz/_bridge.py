@@ -19,6 +19,7 @@ from meshcat.servers.zmqserver import (
     WebSocketHandler,
     ZMQWebSocketBridge,
 )
+from zmq.eventloop.zmqstream import ZMQStream
 
 from .page import VIEWER_DIST, live_page
 
@@ -54,7 +55,7 @@ class LoopbackBridge(ZMQWebSocketBridge):
             (r"/", WebSocketHandler, {"bridge": self}),
         ])
 
-    def _bind_zmq(self, port: int, strict: bool):
+    def _bind_zmq(self, port: int, strict: bool) -> tuple[zmq.Socket, ZMQStream, str]:
         for p in [port] if strict else range(port, port + SEARCH):
             try:
                 return self.setup_zmq(f"tcp://{HOST}:{p}")

@@ -9,9 +9,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import meshcat
 import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .colors import rgb01
 
@@ -38,8 +40,8 @@ def rotation_y_to(direction: np.ndarray) -> np.ndarray:
     return pin.Quaternion.FromTwoVectors(np.array([0.0, 1.0, 0.0]), d).matrix()
 
 
-def homogeneous(rotation: np.ndarray | None = None, translation: np.ndarray | None = None,
-                scale: np.ndarray | None = None) -> np.ndarray:
+def homogeneous(rotation: ArrayLike | None = None, translation: ArrayLike | None = None,
+                scale: ArrayLike | None = None) -> np.ndarray:
     """4x4 matrix ``[R diag(s), p; 0, 1]``."""
     T = np.eye(4)
     R = np.eye(3) if rotation is None else np.asarray(rotation, float)
@@ -51,7 +53,8 @@ def homogeneous(rotation: np.ndarray | None = None, translation: np.ndarray | No
     return T
 
 
-def set_arrow(vis, color: int, radius: float = 0.008, opacity: float = 1.0) -> None:
+def set_arrow(vis: meshcat.Visualizer, color: int, radius: float = 0.008,
+              opacity: float = 1.0) -> None:
     """Create an arrow group at ``vis``: unit-length shaft and head, both along +Y.
 
     The shaft is a unit cylinder, the head a unit cone, both centred on their origin
@@ -92,7 +95,7 @@ def arrow_pose(origin: np.ndarray, vector: np.ndarray, min_length: float = 1e-4)
                      np.array([0.0, s + h / 2, 0.0]), np.array([1.0, h, 1.0]))
 
 
-def set_arrow_pose(vis, origin: np.ndarray, vector: np.ndarray) -> None:
+def set_arrow_pose(vis: meshcat.Visualizer, origin: np.ndarray, vector: np.ndarray) -> None:
     """Place an arrow made by :func:`set_arrow` (a single, static pose)."""
     p = arrow_pose(origin, vector)
     vis.set_transform(p.group)
@@ -100,7 +103,8 @@ def set_arrow_pose(vis, origin: np.ndarray, vector: np.ndarray) -> None:
     vis["head"].set_transform(homogeneous(None, p.head_position, p.head_scale))
 
 
-def set_table(vis, origin, rotation, size, thickness: float = 0.02, color: int = 0,
+def set_table(vis: meshcat.Visualizer, origin: ArrayLike, rotation: ArrayLike,
+              size: ArrayLike, thickness: float = 0.02, color: int = 0,
               opacity: float = 0.6) -> None:
     """A box whose top face is the table surface.
 
@@ -152,16 +156,18 @@ def state_colors(flags: np.ndarray, on: int, off: int) -> np.ndarray:
     return out
 
 
-def set_sphere(vis, center, radius: float, color: int, opacity: float = 1.0) -> None:
+def set_sphere(vis: meshcat.Visualizer, center: ArrayLike, radius: float, color: int,
+               opacity: float = 1.0) -> None:
     """A sphere (m, world)."""
     vis.set_object(mg.Sphere(float(radius)), material(color, opacity))
     vis.set_transform(homogeneous(None, center))
 
 
-def set_cylinder_between(vis, a, b, radius: float, color: int, opacity: float = 1.0) -> None:
+def set_cylinder_between(vis: meshcat.Visualizer, a: ArrayLike, b: ArrayLike, radius: float,
+                         color: int, opacity: float = 1.0) -> None:
     """A cylinder from point ``a`` to point ``b`` (m, world)."""
-    a = np.asarray(a, float)
-    b = np.asarray(b, float)
-    L = max(float(np.linalg.norm(b - a)), 1e-6)
+    pa = np.asarray(a, float)
+    pb = np.asarray(b, float)
+    L = max(float(np.linalg.norm(pb - pa)), 1e-6)
     vis.set_object(mg.Cylinder(L, radius), material(color, opacity))
-    vis.set_transform(homogeneous(rotation_y_to(b - a), (a + b) / 2))
+    vis.set_transform(homogeneous(rotation_y_to(pb - pa), (pa + pb) / 2))

@@ -11,17 +11,21 @@ from __future__ import annotations
 import multiprocessing as mp
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ...plotting import plots_available, pyplot
 from ..sweep import AXES, SweepResult
 
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
 COLORS = {"x": "#1f77b4", "y": "#2ca02c", "z": "#d62728", "truth": "#222222"}
 
 
 
-def _fig(nrows: int, ncols: int, w: float = 5.2, h: float = 2.3):  # noqa: ANN202
+def _fig(nrows: int, ncols: int, w: float = 5.2, h: float = 2.3) -> tuple[Figure, np.ndarray]:
     plt = pyplot()
 
     fig, axs = plt.subplots(nrows, ncols, figsize=(w * ncols, h * nrows + 0.5), squeeze=False)
@@ -35,7 +39,7 @@ def _fig(nrows: int, ncols: int, w: float = 5.2, h: float = 2.3):  # noqa: ANN20
     return fig, axs
 
 
-def _save(fig, path: Path) -> None:  # noqa: ANN001
+def _save(fig: Figure, path: Path) -> None:
     fig.savefig(path, dpi=100)
     pyplot().close(fig)
 

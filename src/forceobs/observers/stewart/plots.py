@@ -11,16 +11,10 @@ from .contact import ShellContact
 from .impedance import ImpedanceFit, LegImpedance, RationalImpedance
 
 
-def _plt():
-    plt = pyplot()
-
-    return plt
-
-
 def plot_fig7(fit: ImpedanceFit, paper: LegImpedance, path: str | Path,
               rational: RationalImpedance | None = None) -> None:
     """Bode diagram of the identified leg impedance (fig. 7)."""
-    plt = _plt()
+    plt = pyplot()
     sel = (fit.freq > 0.02) & (fit.freq < 20)
     fq = fit.freq[sel]
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
@@ -49,7 +43,7 @@ def plot_fig7(fit: ImpedanceFit, paper: LegImpedance, path: str | Path,
 def plot_fig8(t: np.ndarray, true: np.ndarray, est: np.ndarray, alpha: np.ndarray,
               beta: np.ndarray, alpha0: float, beta0: float, path: str | Path) -> None:
     """Force magnitude and contact point of the normal push (fig. 8 b, c)."""
-    plt = _plt()
+    plt = pyplot()
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
     ax1.plot(t, true, ":", color="k", label="applied")
     ax1.plot(t, est, "-", color="C0", label="estimated (eq. 11)")
@@ -74,7 +68,7 @@ def plot_fig9(t: np.ndarray, true: np.ndarray, est: np.ndarray, rows: list[dict]
               free: ShellContact, radius: float, point: np.ndarray, dirs: list[np.ndarray],
               path: str | Path) -> None:
     """Magnitudes of the impulses and the estimated contact points (fig. 9 b, c)."""
-    plt = _plt()
+    plt = pyplot()
     fig = plt.figure(figsize=(11, 4.5))
     ax1 = fig.add_subplot(1, 2, 1)
     ax1.plot(t, true, ":", color="k", label="applied")
