@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import difflib
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
 
@@ -30,6 +31,25 @@ if TYPE_CHECKING:
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 STAMPS = ("header", "receive")
+
+
+class _Stamp(Protocol):
+    sec: int
+    nanosec: int
+
+
+class _Header(Protocol):
+    stamp: _Stamp
+
+
+class _JointState(Protocol):
+    """The fields of ``sensor_msgs/msg/JointState`` read here (any rosbags type store)."""
+
+    header: _Header
+    name: Sequence[str]
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
 
 
 def _reader(path: Path) -> AnyReader:
@@ -128,7 +148,7 @@ def read_joint_states(path: str | Path, *, topic: str | None = None, stamp: str 
             for k, (conn, t_recv, raw) in enumerate(reader.messages(connections=conns)):
                 if bar is not None:
                     bar.update()
-                msg = reader.deserialize(raw, conn.msgtype)
+                msg = cast(_JointState, reader.deserialize(raw, conn.msgtype))
                 msg_names = list(msg.name)
                 if names is None:
                     names = msg_names

@@ -23,11 +23,13 @@ import csv
 import difflib
 import json
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import LogError
 from .files import atomic_path, to_json
@@ -120,7 +122,12 @@ class JointLog:
                            "of v; give one name per velocity coordinate", column="joint_names")
 
     @classmethod
-    def without_repeats(cls, t: Any, q: Any, v: Any, tau: Any, **kw: Any) -> JointLog:
+    def without_repeats(cls, t: ArrayLike, q: ArrayLike, v: ArrayLike, tau: ArrayLike, *,
+                        tau_ext: ArrayLike | None = None, wrench: ArrayLike | None = None,
+                        contact: ArrayLike | None = None, phase: ArrayLike | None = None,
+                        joint_names: Sequence[str] = (), frame: str = "",
+                        settings: dict[str, Any] | None = None,
+                        source: dict[str, Any] | None = None) -> JointLog:
         """Build a log from arrays whose time may repeat: exact repeats are dropped (first kept).
 
         Takes the arguments of :class:`JointLog`; the counts go to ``source``
@@ -130,16 +137,17 @@ class JointLog:
         Raises:
             LogError: Time goes back, NaN, wrong shapes (rows of the arrays as given, 1-based).
         """
-        arrays = {"t": t, "q": q, "v": v, "tau": tau}
-        arrays.update({k: kw.pop(k) for k in _OPTIONAL_2D + _OPTIONAL_1D if k in kw})
-        arrays = {k: None if a is None else np.asarray(a) for k, a in arrays.items()}
+        given = {"t": t, "q": q, "v": v, "tau": tau, "tau_ext": tau_ext, "wrench": wrench,
+                 "contact": contact, "phase": phase}
+        arrays = {k: None if a is None else np.asarray(a) for k, a in given.items()}
         arrays = {k: np.atleast_2d(a) if k in ("q", "v", "tau") + _OPTIONAL_2D and a is not None
                   else a for k, a in arrays.items()}
         _check_arrays({k: arrays.get(k) for k in _SERIES}, None, repeats_ok=True)
         arrays, info = drop_repeats(arrays)
-        source = dict(kw.pop("source", {}) or {})
+        source = dict(source or {})
         source.update(info)
-        return cls(**arrays, **kw, source=source)
+        return cls(**arrays, joint_names=list(joint_names), frame=frame,
+                   settings={} if settings is None else settings, source=source)
 
     def slice(self, start: int, stop: int) -> JointLog:
         """Samples ``start:stop`` as a new log (same settings)."""
@@ -302,7 +310,8 @@ def _check_arrays(arrays: dict[str, Any], robot: Robot | None, *, repeats_ok: bo
             if name == "wrench":
                 raise LogError(f"has {a.shape[1]} columns, the format needs 6", column=name)
             what = "joints" if name != "q" else "configuration coordinates"
-            raise LogError(f"the log has {a.shape[1]} {what}, robot {robot.name!r} has "
+            owner = f"robot {robot.name!r}" if robot is not None else "the format"
+            raise LogError(f"the log has {a.shape[1]} {what}, {owner} has "
                            f"{width}; is this log from another robot?", column=name)
         finite = np.isfinite(a).all(axis=1)
         if not finite.all():
@@ -432,9 +441,13 @@ def load_log(path: str | Path, robot: Robot | None = None, *, columns: Any = Non
     return log
 
 
-def from_raw(arrays: dict[str, Any], **kw: Any) -> JointLog:
-    """A log from freshly read arrays: checked with file rows, then repeats dropped."""
-    return JointLog.without_repeats(**arrays, **kw)
+def from_raw(arrays: dict[str, Any], *, joint_names: Sequence[str] = (), frame: str = "",
+             settings: dict[str, Any] | None = None,
+             source: dict[str, Any] | None = None) -> JointLog:
+    """A log from freshly read arrays (``t, q, v, tau`` and any optional series, by name):
+    checked with file rows, then repeats dropped."""
+    return JointLog.without_repeats(**arrays, joint_names=joint_names, frame=frame,
+                                    settings=settings, source=source)
 
 
 #: First line of a CSV file that carries its settings (``log.py`` and ``observe`` write it).
@@ -500,20 +513,22 @@ def _read_npz(path: Path) -> JointLog:
         if missing:
             raise LogError(f"missing arrays {missing}; a log needs t, q, v, tau", path=path,
                            column=missing[0])
-        kw: dict[str, Any] = {k: _numeric(npz[k], k, path) for k in ("t", "q", "v", "tau")}
+        arrays = {k: _numeric(npz[k], k, path) for k in ("t", "q", "v", "tau")}
         for k in _OPTIONAL_2D + _OPTIONAL_1D:
             if k in npz.files:
-                kw[k] = _numeric(npz[k], k, path)
+                arrays[k] = _numeric(npz[k], k, path)
+        names: list[str] = []
         if "joint_names" in npz.files:
-            kw["joint_names"] = [str(s) for s in np.atleast_1d(npz["joint_names"])]
-        if "frame" in npz.files:
-            kw["frame"] = str(npz["frame"])
+            names = [str(s) for s in np.atleast_1d(npz["joint_names"])]
+        frame = str(npz["frame"]) if "frame" in npz.files else ""
+        settings: dict[str, Any] = {}
         if "settings" in npz.files:
             try:
-                kw["settings"] = json.loads(str(npz["settings"]))
+                settings = json.loads(str(npz["settings"]))
             except json.JSONDecodeError:
-                kw["settings"] = {}
-    return from_raw(kw, source={"format": "npz"})
+                settings = {}
+    return from_raw(arrays, joint_names=names, frame=frame, settings=settings,
+                    source={"format": "npz"})
 
 
 def _numeric(a: np.ndarray, name: str, path: Path) -> np.ndarray:
@@ -655,19 +670,6 @@ def _read_csv(path: Path) -> JointLog:
     settings = meta.get("settings")
     return from_raw(arrays, joint_names=names or [], frame=str(meta.get("frame") or ""),
                     settings=settings if isinstance(settings, dict) else {}, source=source)
-
-
-def _column_group(path: Path, key: str,
-                  cols: list[tuple[str, int]]) -> tuple[list[str] | None, list[int]]:
-    """Joint names (``None`` when numbered ``_0, _1, ..``) and column indices of a group."""
-    suffixes = [s for s, _ in cols]
-    if all(s.isdigit() for s in suffixes):
-        if sorted(int(s) for s in suffixes) != list(range(len(cols))):
-            raise LogError(f"numbered columns {', '.join(key + '_' + s for s in suffixes)} must "
-                           f"run 0..{len(cols) - 1} without gaps or repeats", path=path,
-                           column=f"{key}_*")
-        return None, [i for _, i in sorted(cols, key=lambda c: int(c[0]))]
-    return suffixes, [i for _, i in cols]
 
 
 def _column_group(path: Path, key: str,

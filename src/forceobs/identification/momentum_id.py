@@ -59,10 +59,11 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
     from ..observers.momentum import MomentumTerms, momentum_increments, trapezoid
 
     log.validate(robot)
-    vs = scale_spec(robot, velocity_scale, "coulomb-viscous")
-    if vs == "fit":
-        raise InvalidParameter("velocity_scale", "fit", "is not fitted by the momentum method; "
+    spec = scale_spec(robot, velocity_scale, "coulomb-viscous")
+    if isinstance(spec, str):  # "fit"
+        raise InvalidParameter("velocity_scale", spec, "is not fitted by the momentum method; "
                                "use the acceleration method or give a number in rad/s")
+    vs = spec
     if not (np.isfinite(window) and window > 0):
         raise InvalidParameter("window", window, "must be a positive duration in s")
     t = log.t

@@ -9,7 +9,7 @@ Only these models need CasADi; the Coulomb-viscous identifier does not import it
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
 from scipy.optimize import lsq_linear
@@ -20,14 +20,24 @@ from ..friction_models import GazSigmoid, StribeckFriction, TanhFriction
 from .lsq_stats import hac_covariance
 
 if TYPE_CHECKING:
+    import casadi
+
     from ..robot import Robot
     from .friction_id import FrictionFit
 
 #: Largest number of samples per joint handed to IPOPT (the rest is thinned out evenly).
 MAX_POINTS = 1500
 
-#: Parameter names, lower and upper bounds and start of each shape (``None``: from linear fit).
-SHAPES = {
+class Shape(TypedDict):
+    """One friction shape's parameter names and their lower and upper bounds."""
+
+    params: tuple[str, ...]
+    lb: tuple[float, ...]
+    ub: tuple[float, ...]
+
+
+#: Parameter names, lower and upper bounds of each shape (the start comes from the linear fit).
+SHAPES: dict[str, Shape] = {
     "tanh": {"params": ("Fc", "Fv", "vs", "F0"), "lb": (0.0, 0.0, 1e-4, -np.inf),
              "ub": (np.inf, np.inf, 1.0, np.inf)},
     "stribeck": {"params": ("Fc", "Fs", "vs", "Fv", "F0"), "lb": (0.0, 0.0, 1e-3, 0.0, -np.inf),
@@ -37,7 +47,7 @@ SHAPES = {
 }
 
 
-def _expression(model: str, x, v):  # noqa: ANN001, ANN202  (casadi symbols)
+def _expression(model: str, x: casadi.SX, v: casadi.SX) -> casadi.SX:
     """The shape of ``model`` on symbols: the friction class's own law, evaluated by CasADi."""
     from ..friction_models import CASADI_MATH, SHAPE_MODELS
 

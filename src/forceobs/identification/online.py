@@ -22,15 +22,17 @@ the observer maps the compensated friction through the same first-order filter, 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ..errors import InvalidParameter
-from ..friction import CoulombViscous, load_friction
+from ..friction import CoulombViscous, FrictionModel, load_friction
 
 if TYPE_CHECKING:
     from ..log import JointLog
+    from ..observers.momentum import MomentumObserver
     from ..robot import Robot
 
 
@@ -73,14 +75,14 @@ class AdaptiveCoulomb:
     """
 
     robot: Robot
-    base: object = "robot"
+    base: FrictionModel | str | Path = "robot"
     gain: float = 50.0
     rate: float = 2.0
     v_min: float = 0.05
     contact_threshold: float | None = None
     settle: float | None = None
     fc0: float | np.ndarray | None = None
-    _obs: object = field(default=None, init=False, repr=False)
+    _obs: MomentumObserver = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         from ..observers.momentum import MomentumObserver
@@ -105,6 +107,7 @@ class AdaptiveCoulomb:
             self.model.Fc = np.broadcast_to(np.asarray(self.fc0, float), (nv,)).copy()
         if self.settle is None:
             self.settle = 5.0 / self.gain
+        self._settle = float(self.settle)
         self._obs = MomentumObserver(self.robot, gain=self.gain, friction=None, method="exact")
         self.reset()
 
@@ -133,12 +136,12 @@ class AdaptiveCoulomb:
         self.residual = r = r0 + self._z
         if contact or (self.contact_threshold is not None
                        and np.abs(r).max() > self.contact_threshold):
-            self._hold_until = float(t) + self.settle
+            self._hold_until = float(t) + self._settle
         sign = np.sign(v)
         self._last_flip = np.where(sign != self._sign, float(t), self._last_flip)
         self._sign = sign
         held = (np.abs(v) <= self.v_min) | (float(t) <= self._hold_until) | \
-            (float(t) <= self._last_flip + self.settle)
+            (float(t) <= self._last_flip + self._settle)
         if self._prev is not None:
             h = float(t) - self._prev[0]
             step = -self.rate * h * r * np.sign(v)
@@ -149,8 +152,9 @@ class AdaptiveCoulomb:
         return self.model.Fc.copy()
 
 
-def adapt_coulomb(robot: Robot, log: JointLog, *, base: object = "robot", gain: float = 50.0,
-                  rate: float = 2.0, v_min: float = 0.05, contact_threshold: float | None = None,
+def adapt_coulomb(robot: Robot, log: JointLog, *, base: FrictionModel | str | Path = "robot",
+                  gain: float = 50.0, rate: float = 2.0, v_min: float = 0.05,
+                  contact_threshold: float | None = None,
                   settle: float | None = None, fc0: float | np.ndarray | None = None,
                   use_log_contact: bool = False) -> OnlineCoulombResult:
     """Run :class:`AdaptiveCoulomb` over a log.
