@@ -143,10 +143,10 @@ class JointLog:
         arrays = {k: np.atleast_2d(a) if k in ("q", "v", "tau") + _OPTIONAL_2D and a is not None
                   else a for k, a in arrays.items()}
         _check_arrays({k: arrays.get(k) for k in _SERIES}, None, repeats_ok=True)
-        arrays, info = drop_repeats(arrays)
+        kept, info = drop_repeats(arrays)
         source = dict(source or {})
         source.update(info)
-        return cls(**arrays, joint_names=list(joint_names), frame=frame,
+        return cls(**kept, joint_names=list(joint_names), frame=frame,
                    settings={} if settings is None else settings, source=source)
 
     def slice(self, start: int, stop: int) -> JointLog:

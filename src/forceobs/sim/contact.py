@@ -71,7 +71,7 @@ class Table:
         size = tuple(float(s) for s in np.atleast_1d(self.size))
         if len(size) != 2 or min(size) <= 0:
             raise InvalidParameter("size", self.size, "must be [lx, ly], both > 0 m")
-        self.size = size  # type: ignore[assignment]
+        self.size = (size[0], size[1])
         for name in ("stiffness", "exponent", "slip_velocity"):
             if not getattr(self, name) > 0:
                 raise InvalidParameter(name, getattr(self, name), "must be > 0")

@@ -141,7 +141,6 @@ class WipingTask:
         starts = self.phase_starts
         phase = np.clip(np.searchsorted(starts, t, side="right"), 1, 5)
         w = self.waypoints
-        z_levels = [(self.height, 0.0), (0.0, -depth), None, (-depth, 0.0), (0.0, self.height)]
         for k in range(5):
             m = phase == k + 1
             if not m.any():
@@ -158,7 +157,7 @@ class WipingTask:
                 continue
             if k != 2:
                 xy = w[0] if k < 2 else w[-1]
-                z0, z1 = z_levels[k]
+                z0, z1 = (self.height, 0.0) if k == 0 else (0.0, self.height)  # approach, lift
                 s, ds, dds = min_jerk(u)
                 p[m, :2] = xy
                 p[m, 2] = z0 + (z1 - z0) * s
@@ -251,9 +250,9 @@ class Reference:
     q: np.ndarray
     v: np.ndarray
     a: np.ndarray
-    phase: np.ndarray = field(default=None)  # type: ignore[assignment]
+    phase: np.ndarray = field(default_factory=lambda: np.zeros(0, int))
     x: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        if self.phase is None:
+        if self.phase.size == 0:  # not given: a free-motion reference
             self.phase = np.zeros(len(self.t), dtype=int)

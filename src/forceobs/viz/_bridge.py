@@ -39,7 +39,7 @@ class LoopbackBridge(ZMQWebSocketBridge):
 
     def __init__(self, port: int, zmq_port: int, strict_port: bool, strict_zmq: bool) -> None:
         self.host = HOST
-        self.websocket_pool = set()
+        self.websocket_pool: set[WebSocketHandler] = set()
         self.app = self.make_app()
         self.ioloop = tornado.ioloop.IOLoop.current()
         self.zmq_socket, self.zmq_stream, self.zmq_url = self._bind_zmq(zmq_port, strict_zmq)

@@ -6,6 +6,7 @@ A mixin of :class:`forceobs.viz.view.View` (the scene state lives there).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -39,6 +40,11 @@ class Keyframes:
     _extra_rows: list[tuple[int | None, str]]
     _contact: np.ndarray
     recorder: Any
+    # methods of the View (display, _visual_paths) and of Overlays (_arrow_keys, _legend)
+    display: Callable[[np.ndarray], None]
+    _visual_paths: Callable[[], list[tuple[str, int]]]
+    _arrow_keys: Callable[[int], dict[str, shapes.ArrowPose]]
+    _legend: Callable[..., None]
 
     def show_sample(self, k: int) -> None:
         """Show log sample ``k`` as a still: robot, tool marker and arrows."""

@@ -114,7 +114,7 @@ class Overlays:
         out: dict[str, shapes.ArrowPose] = {}
         if self.log.wrench is not None:
             out["forces/true"] = shapes.arrow_pose(origin, self.log.wrench[k, :3] * m_per_n)
-        if self._est_force is not None:
+        if self._est_force is not None and self._est_origin is not None:
             out["forces/estimate"] = shapes.arrow_pose(self._est_origin[k],
                                                        self._est_force[k] * m_per_n)
         if self._est_residual is not None:

@@ -28,7 +28,7 @@ class ZmqLink:
     def __init__(self, zmq_url: str, timeout: float = 5.0) -> None:
         self.zmq_url = zmq_url
         self.timeout_ms = int(timeout * 1000)
-        self._ctx = zmq.Context.instance()
+        self._ctx: zmq.Context[zmq.Socket] = zmq.Context.instance()
         self._sock: zmq.Socket | None = None
         self._connect()
         self.web_url = self.request(b"url").decode("utf-8")

@@ -12,6 +12,7 @@ loads the rig's URDF from ``robots/`` when it is there; every input is in SI uni
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -57,7 +58,8 @@ def add_arrow(view: View, name: str, origin: np.ndarray, vector: np.ndarray, col
     shapes.set_arrow_pose(view.vis[name], np.asarray(origin, float), np.asarray(vector, float))
 
 
-def _frame_positions(robot: Robot, q: np.ndarray, names: list[str]) -> np.ndarray:
+def _frame_positions(robot: Robot, q: np.ndarray, names: Sequence[str | int | None]) -> np.ndarray:
+    """World positions (k, 3) m of frames by name (``None``: the tool frame)."""
     return np.array([robot.dynamics.frame_placement(q, n).translation for n in names])
 
 

@@ -106,7 +106,7 @@ class View(Overlays, Keyframes):
         """The page of the live server, or ``None`` when offline."""
         return self.recorder.web_url
 
-    def set_robot(self, robot: Robot | str) -> Robot:
+    def set_robot(self, robot: Robot | str | Path) -> Robot:
         """Load the robot's URDF visuals (meshes or primitives) into the scene."""
         if not isinstance(robot, Robot):
             robot = load_robot(robot)
