@@ -18,6 +18,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ...errors import InvalidParameter
 from .model import PairGeometry
@@ -103,7 +104,7 @@ def _threshold(below: np.ndarray, above: np.ndarray) -> float:
     return float((x[i - 1] + x[i]) / 2)
 
 
-def calibrate_bands(labels: object, F_R: object, M_R: object, d_value: object,
+def calibrate_bands(labels: ArrayLike, F_R: ArrayLike, M_R: ArrayLike, d_value: ArrayLike,
                     geometry: PairGeometry | None = None, *, coverage: float = 0.995,
                     margin: float = 1.5) -> PairBands:
     """Tolerance bands from labelled samples (e.g. a run with known contact phases).

@@ -15,28 +15,30 @@ and ``d = mu R - M_R / F_R`` (the ``M3`` sign of eq. 12, see :mod:`.static`).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .model import PairGeometry, broadcast_acceleration
 from .static import as_readings, broadcast_series, d_value, sense_from_moments
 
 
-def lateral_acceleration(acc: object, alpha: object, n: int) -> np.ndarray:
+def lateral_acceleration(acc: ArrayLike | None, alpha: ArrayLike, n: int) -> np.ndarray:
     """``X'' cos(alpha) + Y'' sin(alpha)`` (N,) from world accelerations (3,) / (N, 3), m/s^2."""
     a = broadcast_acceleration("platform_acc", acc, n)
     al = broadcast_series("alpha", alpha, n)
     return a[:, 0] * np.cos(al) + a[:, 1] * np.sin(al)
 
 
-def in_plane_force(reading: np.ndarray, beta: object) -> np.ndarray:
+def in_plane_force(reading: np.ndarray, beta: ArrayLike) -> np.ndarray:
     """``F2 cos(beta) - F3 sin(beta)``: the sensor force along the contact-plane lateral ``n``."""
     w = as_readings(reading)
     be = broadcast_series("beta", beta, len(w))
     return w[:, 1] * np.cos(be) - w[:, 2] * np.sin(be)
 
 
-def forces_spatial(reading: object, geometry: PairGeometry, *, theta: object = 0.0,
-                   alpha: object = 0.0, beta: object = 0.0, platform_acc: object = None,
-                   ee_z_acc: object = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def forces_spatial(reading: ArrayLike, geometry: PairGeometry, *, theta: ArrayLike = 0.0,
+                   alpha: ArrayLike = 0.0, beta: ArrayLike = 0.0,
+                   platform_acc: ArrayLike | None = None, ee_z_acc: ArrayLike = 0.0
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """Contact forces in a dynamic environment (eq. 15-16; ``theta = 0`` gives eq. 17-18).
 
     Args:
@@ -65,8 +67,8 @@ def forces_spatial(reading: object, geometry: PairGeometry, *, theta: object = 0
     return f_a, f_b
 
 
-def moments_spatial(f_a: object, f_b: object, geometry: PairGeometry, *, beta: object = 0.0,
-                    spin: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+def moments_spatial(f_a: ArrayLike, f_b: ArrayLike, geometry: PairGeometry, *,
+                    beta: ArrayLike = 0.0, spin: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Moments ``(M1, M2, M3)`` computed for ``+theta`` and ``-theta`` by eq. (19) / (23).
 
     ``sum r x F`` over the normal force, the sliding friction ``mu f`` (down) and the tangential
@@ -100,9 +102,10 @@ def moments_spatial(f_a: object, f_b: object, geometry: PairGeometry, *, beta: o
     return plus, minus
 
 
-def sense_moments_spatial(reading: object, f_a: object, f_b: object, geometry: PairGeometry, *,
-                          alpha: object = 0.0, beta: object = 0.0, platform_acc: object = None,
-                          spin: float = 1.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def sense_moments_spatial(reading: ArrayLike, f_a: ArrayLike, f_b: ArrayLike,
+                          geometry: PairGeometry, *, alpha: ArrayLike = 0.0, beta: ArrayLike = 0.0,
+                          platform_acc: ArrayLike | None = None, spin: float = 1.0
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The moments :func:`sense_spatial` compares: measured ``M2, M3`` without the tool's inertia
     moment, and eq. (21)-(22) / (25)-(26) for ``+theta`` / ``-theta``; each (N, 2), N m."""
     w = as_readings(reading)
@@ -114,10 +117,10 @@ def sense_moments_spatial(reading: object, f_a: object, f_b: object, geometry: P
     return measured, plus[:, 1:], minus[:, 1:]
 
 
-def sense_spatial(reading: object, f_a: object, f_b: object, geometry: PairGeometry, *,
-                  alpha: object = 0.0, beta: object = 0.0, platform_acc: object = None,
-                  spin: float = 1.0, min_separation: float = 0.05
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def sense_spatial(reading: ArrayLike, f_a: ArrayLike, f_b: ArrayLike, geometry: PairGeometry, *,
+                  alpha: ArrayLike = 0.0, beta: ArrayLike = 0.0,
+                  platform_acc: ArrayLike | None = None, spin: float = 1.0,
+                  min_separation: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
     """Sense of theta from the measured ``M2, M3`` against eq. (21)-(22) and (25)-(26) (eq. 27-30).
 
     The moment of the tool's inertia ``m a l_g`` about the contact-plane normal (the term of
@@ -131,8 +134,8 @@ def sense_spatial(reading: object, f_a: object, f_b: object, geometry: PairGeome
     return sense_from_moments(measured, plus, minus, sep, min_separation=min_separation)
 
 
-def resultant_spatial(reading: object, geometry: PairGeometry, *, alpha: object = 0.0,
-                      beta: object = 0.0, platform_acc: object = None
+def resultant_spatial(reading: ArrayLike, geometry: PairGeometry, *, alpha: ArrayLike = 0.0,
+                      beta: ArrayLike = 0.0, platform_acc: ArrayLike | None = None
                       ) -> tuple[np.ndarray, np.ndarray]:
     """Resultant contact force ``F_R`` (N) and its moment ``M_R`` (N m) on the contact plane.
 

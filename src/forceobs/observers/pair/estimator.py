@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ...errors import InvalidParameter
 from .bands import PairBands
@@ -173,7 +174,7 @@ SENSOR_RANGES = {
 }
 
 
-def _motion(motion: object, velocity: object, n: int, min_speed: float
+def _motion(motion: ArrayLike | None, velocity: ArrayLike | None, n: int, min_speed: float
             ) -> tuple[np.ndarray, np.ndarray]:
     """Signs of the sleeve's axial motion (N,) and whether it moves (N,).
 
@@ -222,7 +223,7 @@ class PairEstimator:
     def __init__(self, geometry: PairGeometry | None = None, bands: PairBands | None = None, *,
                  environment: str = "static", alpha: float = 0.0, beta: float = 0.0,
                  spin: float = 1.0, window: int = 1, min_separation: float = 0.05,
-                 ranges: object = None, saturation: float = 0.98,
+                 ranges: ArrayLike | None = None, saturation: float = 0.98,
                  min_speed: float = 1e-4) -> None:
         if environment not in ENVIRONMENTS:
             raise InvalidParameter("environment", environment,
@@ -286,8 +287,8 @@ class PairEstimator:
             return np.zeros(len(raw), bool)
         return (np.abs(raw) >= self.saturation * self.ranges).any(axis=1)
 
-    def _linear(self, w: np.ndarray, platform_acc: object, ee_z_acc: object, alpha: object,
-                beta: object, motion: float) -> dict[str, Any]:
+    def _linear(self, w: np.ndarray, platform_acc: ArrayLike | None, ee_z_acc: ArrayLike,
+                alpha: ArrayLike, beta: ArrayLike, motion: float) -> dict[str, Any]:
         """Forces of the paper (eq. 3-4 / 17-18 with the tilt), resultant and sense moments, for
         one friction direction."""
         geo = signed_geometry(self.geometry, motion)
@@ -297,28 +298,30 @@ class PairEstimator:
             F_R, M_R = w[:, 1], w[:, 5]                                            # eq. (9)-(10)
             load = geo.m * (geo.g + ze)
         else:
-            kw = {"alpha": alpha, "beta": beta, "platform_acc": platform_acc}
-            F_R, M_R = resultant_spatial(w, geo, **kw)                             # eq. (35)-(36)
+            F_R, M_R = resultant_spatial(w, geo, alpha=alpha, beta=beta,           # eq. (35)-(36)
+                                         platform_acc=platform_acc)
             zp = broadcast_acceleration("platform_acc", platform_acc, n)[:, 2]
             load = geo.m * (geo.g + zp + broadcast_series("ee_z_acc", ee_z_acc, n))
         return {"geo": geo, "F_R": F_R, "M_R": M_R, "load": load}
 
     def _paper_forces(self, w: np.ndarray, geo: PairGeometry, theta: np.ndarray,
-                      platform_acc: object, ee_z_acc: object, alpha: object, beta: object,
-                      motion: float) -> tuple[np.ndarray, ...]:
+                      platform_acc: ArrayLike | None, ee_z_acc: ArrayLike, alpha: ArrayLike,
+                      beta: ArrayLike, motion: float) -> tuple[np.ndarray, ...]:
         if self.environment == "static":
             f_a, f_b = forces_planar(w, geo, theta=theta, z_acc=ee_z_acc)          # eq. (1)-(4)
             plus, minus = moments_planar(f_a, f_b, geo)                            # eq. (5)-(6)
             return f_a, f_b, w[:, 5], plus, minus
-        kw = {"alpha": alpha, "beta": beta, "platform_acc": platform_acc}
-        f_a, f_b = forces_spatial(w, geo, theta=theta, ee_z_acc=ee_z_acc, **kw)    # (15)-(18)
+        f_a, f_b = forces_spatial(w, geo, theta=theta, ee_z_acc=ee_z_acc,          # (15)-(18)
+                                  alpha=alpha, beta=beta, platform_acc=platform_acc)
         measured, plus, minus = sense_moments_spatial(w, f_a, f_b, geo,            # (21)-(26)
-                                                      spin=self.spin * motion, **kw)
+                                                      spin=self.spin * motion, alpha=alpha,
+                                                      beta=beta, platform_acc=platform_acc)
         return f_a, f_b, measured, plus, minus
 
-    def _run(self, w_raw: np.ndarray, *, platform_acc: object, ee_z_acc: object,
-             sensor_rotation: object, motion: object, ee_z_vel: object, alpha: object,
-             beta: object, smooth: Any, settings: dict[str, Any] | None) -> PairEstimate:
+    def _run(self, w_raw: np.ndarray, *, platform_acc: ArrayLike | None, ee_z_acc: ArrayLike,
+             sensor_rotation: ArrayLike | None, motion: ArrayLike | None,
+             ee_z_vel: ArrayLike | None, alpha: ArrayLike | None, beta: ArrayLike | None,
+             smooth: Any, settings: dict[str, Any] | None) -> PairEstimate:
         geo0 = self.geometry
         n = len(w_raw)
         al = self.alpha if alpha is None else broadcast_series("alpha", alpha, n)
@@ -383,10 +386,10 @@ class PairEstimator:
                             f_a_eq=f_a_eq, f_b_eq=f_b_eq, theta=theta, motion=mot,
                             moving=moving, saturated=sat, settings=settings or {})
 
-    def estimate(self, readings: object, *, platform_acc: object = None,
-                 ee_z_acc: object = 0.0, sensor_rotation: object = None, motion: object = None,
-                 ee_z_vel: object = None, alpha: object = None, beta: object = None
-                 ) -> PairEstimate:
+    def estimate(self, readings: ArrayLike, *, platform_acc: ArrayLike | None = None,
+                 ee_z_acc: ArrayLike = 0.0, sensor_rotation: ArrayLike | None = None,
+                 motion: ArrayLike | None = None, ee_z_vel: ArrayLike | None = None,
+                 alpha: ArrayLike | None = None, beta: ArrayLike | None = None) -> PairEstimate:
         """Estimate a whole log (the streaming filter state is neither used nor changed).
 
         Args:
@@ -409,10 +412,10 @@ class PairEstimator:
                          sensor_rotation=sensor_rotation, motion=motion, ee_z_vel=ee_z_vel,
                          alpha=alpha, beta=beta, smooth=self._smooth, settings=self.settings())
 
-    def update(self, reading: object, *, platform_acc: object = None,
-               ee_z_acc: float = 0.0, sensor_rotation: object = None, motion: object = None,
-               ee_z_vel: object = None, alpha: object = None, beta: object = None
-               ) -> dict[str, Any]:
+    def update(self, reading: ArrayLike, *, platform_acc: ArrayLike | None = None,
+               ee_z_acc: float = 0.0, sensor_rotation: ArrayLike | None = None,
+               motion: ArrayLike | None = None, ee_z_vel: ArrayLike | None = None,
+               alpha: ArrayLike | None = None, beta: ArrayLike | None = None) -> dict[str, Any]:
         """Estimate one new sample of a stream; returns :meth:`PairEstimate.sample` of it.
 
         Arguments as :meth:`estimate`, for one sample (``reading`` (6,), rotation (3, 3)).
@@ -424,16 +427,25 @@ class PairEstimator:
                              ee_z_vel=ee_z_vel, alpha=alpha, beta=beta)
 
 
-def estimate_pair(readings: object, geometry: PairGeometry | None = None,
-                  bands: PairBands | None = None, **options: Any) -> PairEstimate:
-    """One-call batch estimate: ``PairEstimator(geometry, bands, **options).estimate(readings)``.
+def estimate_pair(readings: ArrayLike, geometry: PairGeometry | None = None,
+                  bands: PairBands | None = None, *, environment: str = "static",
+                  alpha: float = 0.0, beta: float = 0.0, spin: float = 1.0, window: int = 1,
+                  min_separation: float = 0.05, ranges: ArrayLike | None = None,
+                  saturation: float = 0.98, min_speed: float = 1e-4,
+                  platform_acc: ArrayLike | None = None, ee_z_acc: ArrayLike = 0.0,
+                  sensor_rotation: ArrayLike | None = None, motion: ArrayLike | None = None,
+                  ee_z_vel: ArrayLike | None = None) -> PairEstimate:
+    """One-call batch estimate: ``PairEstimator(geometry, bands, ...).estimate(readings, ...)``.
 
-    ``platform_acc``, ``ee_z_acc``, ``sensor_rotation`` in ``options`` go to
-    :meth:`PairEstimator.estimate`.
+    The estimator's settings (``environment`` ... ``min_speed``) are those of
+    :class:`PairEstimator`; ``platform_acc``, ``ee_z_acc``, ``sensor_rotation``, ``motion`` and
+    ``ee_z_vel`` go to :meth:`PairEstimator.estimate`.
     """
-    acc = {k: options.pop(k) for k in ("platform_acc", "ee_z_acc", "sensor_rotation")
-           if k in options}
-    return PairEstimator(geometry, bands, **options).estimate(readings, **acc)
+    est = PairEstimator(geometry, bands, environment=environment, alpha=alpha, beta=beta,
+                        spin=spin, window=window, min_separation=min_separation, ranges=ranges,
+                        saturation=saturation, min_speed=min_speed)
+    return est.estimate(readings, platform_acc=platform_acc, ee_z_acc=ee_z_acc,
+                        sensor_rotation=sensor_rotation, motion=motion, ee_z_vel=ee_z_vel)
 
 
 __all__ = ["ACTIONS", "ENVIRONMENTS", "SATURATED", "SENSOR_RANGES", "STATES", "PairEstimate",

@@ -44,8 +44,8 @@ def state_grid(geometry: PairGeometry | None = None, *,
             rows.append(("two_point", sense, tilt, f / max(k, 1.0), k, -1, 0.5))
     for sense, f, side, lp in itertools.product((1, -1), forces, (-1, 1), line_positions):
         rows.append(("line", sense, 0.0, f, 1.0, side, lp))
-    st, se, ti, fo, ra, si, lp = (np.array(c) for c in zip(*rows, strict=True))
-    lay = layout(st, se, fo, ratio=ra, side=si, line_position=lp, geometry=geo)
+    st, se, ti, fo, ra, si, lpos = (np.array(c) for c in zip(*rows, strict=True))
+    lay = layout(st, se, fo, ratio=ra, side=si, line_position=lpos, geometry=geo)
     return {"state": st, "sense": se, "theta": se * ti * geo.theta_max, **lay}
 
 

@@ -29,6 +29,7 @@ import copy
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ...errors import InvalidParameter
 from ...spatial import shift_wrench, transform_wrench
@@ -102,7 +103,7 @@ class PairGeometry:
         return asdict(self)
 
 
-def _series(name: str, value: object, n: int | None = None) -> np.ndarray:
+def _series(name: str, value: ArrayLike, n: int | None = None) -> np.ndarray:
     a = np.atleast_1d(np.asarray(value, dtype=float))
     if a.ndim != 1:
         raise InvalidParameter(name, a.shape, "give a scalar or a 1-D series (N,)")
@@ -114,7 +115,7 @@ def _series(name: str, value: object, n: int | None = None) -> np.ndarray:
     return a
 
 
-def broadcast_acceleration(name: str, value: object, n: int) -> np.ndarray:
+def broadcast_acceleration(name: str, value: ArrayLike | None, n: int) -> np.ndarray:
     """A world acceleration in m/s^2, one (3,) for all samples or one row per sample, as (n, 3).
 
     ``None`` is no acceleration (zeros).
@@ -135,8 +136,8 @@ def broadcast_acceleration(name: str, value: object, n: int) -> np.ndarray:
     return np.broadcast_to(a, (n, 3)).astype(float)
 
 
-def layout(state: str | np.ndarray, sense: object, force: object, *, ratio: object = 0.5,
-           side: object = -1, line_position: object = 0.5,
+def layout(state: str | np.ndarray, sense: ArrayLike, force: ArrayLike, *, ratio: ArrayLike = 0.5,
+           side: ArrayLike = -1, line_position: ArrayLike = 0.5,
            geometry: PairGeometry | None = None) -> dict[str, np.ndarray]:
     """Contact forces and depths of a contact state (the forward model's input).
 
@@ -193,7 +194,7 @@ def contact_frame(alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return n, m
 
 
-def sensor_rotation(theta: object, alpha: object = 0.0, beta: object = 0.0) -> np.ndarray:
+def sensor_rotation(theta: ArrayLike, alpha: ArrayLike = 0.0, beta: ArrayLike = 0.0) -> np.ndarray:
     """World rotation of the sensor axes ``[F1 F2 F3]`` (columns), shape (N, 3, 3).
 
     The sleeve is rotated by ``theta`` about the contact-plane normal ``m`` and the sensor by
@@ -213,10 +214,10 @@ def sensor_rotation(theta: object, alpha: object = 0.0, beta: object = 0.0) -> n
     return np.stack([e1, e2, e3], axis=-1)
 
 
-def ft_reading(geometry: PairGeometry, f_a: object, f_b: object, d_a: object, d_b: object, *,
-               theta: object, alpha: object = 0.0, beta: object = 0.0,
-               tool_acceleration: object = None, spin: object = 0.0,
-               mu: float | None = None, motion: object = 1.0) -> np.ndarray:
+def ft_reading(geometry: PairGeometry, f_a: ArrayLike, f_b: ArrayLike, d_a: ArrayLike,
+               d_b: ArrayLike, *, theta: ArrayLike, alpha: ArrayLike = 0.0, beta: ArrayLike = 0.0,
+               tool_acceleration: ArrayLike | None = None, spin: ArrayLike = 0.0,
+               mu: float | None = None, motion: ArrayLike = 1.0) -> np.ndarray:
     """F/T reading ``[F1, F2, F3, M1, M2, M3]`` produced by given contact forces (ground truth).
 
     Exact rigid-body statics plus the tool's inertia; no small-angle approximation: contact normals
@@ -282,7 +283,7 @@ def ft_reading(geometry: PairGeometry, f_a: object, f_b: object, d_a: object, d_
     return transform_wrench(total, (np.swapaxes(Rs, 1, 2), np.zeros((n, 3))))
 
 
-def check_rotations(rotation: object, name: str = "sensor_rotation", tol: float = 1e-6
+def check_rotations(rotation: ArrayLike, name: str = "sensor_rotation", tol: float = 1e-6
                     ) -> np.ndarray:
     """Validate rotation matrices (3, 3) or (N, 3, 3): finite, orthonormal, determinant +1.
 
@@ -320,7 +321,7 @@ def signed_geometry(geometry: PairGeometry, motion: float) -> PairGeometry:
     return g
 
 
-def gravity_wrench(geometry: PairGeometry, rotation: object) -> np.ndarray:
+def gravity_wrench(geometry: PairGeometry, rotation: ArrayLike) -> np.ndarray:
     """The tool's weight as the sensor reads it, (N, 6), for sensor world rotations (N, 3, 3).
 
     Weight ``-m g Z`` at the centre of mass ``l_g`` below the sensor on the ``F1`` axis.
@@ -336,7 +337,7 @@ def gravity_wrench(geometry: PairGeometry, rotation: object) -> np.ndarray:
     return transform_wrench(w, (np.swapaxes(Rs, 1, 2), np.zeros((n, 3))))
 
 
-def level_readings(readings: np.ndarray, geometry: PairGeometry, rotation: object) -> np.ndarray:
+def level_readings(readings: np.ndarray, geometry: PairGeometry, rotation: ArrayLike) -> np.ndarray:
     """Readings as a vertical sensor would give them: remove the weight seen at ``rotation``,
     add it back along ``-F1`` (so eq. 1-4, 15-18 still see ``-m g`` in ``F1``).
 
@@ -354,11 +355,11 @@ def level_readings(readings: np.ndarray, geometry: PairGeometry, rotation: objec
     return out
 
 
-def state_reading(state: str | np.ndarray, sense: object, force: object, *, theta: object = 0.0,
-                  alpha: object = 0.0, beta: object = 0.0, ratio: object = 0.5,
-                  side: object = -1, line_position: object = 0.5,
-                  tool_acceleration: object = None, spin: object = 0.0,
-                  mu: object = None, geometry: PairGeometry | None = None) -> np.ndarray:
+def state_reading(state: str | np.ndarray, sense: ArrayLike, force: ArrayLike, *,
+                  theta: ArrayLike = 0.0, alpha: ArrayLike = 0.0, beta: ArrayLike = 0.0,
+                  ratio: ArrayLike = 0.5, side: ArrayLike = -1, line_position: ArrayLike = 0.5,
+                  tool_acceleration: ArrayLike | None = None, spin: ArrayLike = 0.0,
+                  mu: float | None = None, geometry: PairGeometry | None = None) -> np.ndarray:
     """F/T reading of a contact state: :func:`layout` then :func:`ft_reading`.
 
     Args:

@@ -89,6 +89,9 @@ def rig_accelerations(arm: Robot, Q: np.ndarray, V: np.ndarray, A: np.ndarray,
     frame = COM_FRAME if COM_FRAME in arm.frame_names else None
     tool = arm.dynamics.frame_acceleration_batch(Q, V, A, frame, "local_world_aligned")[:, :3]
     if stage is not None:
+        if Qs is None or Vs is None or As is None:
+            raise InvalidParameter("Qs/Vs/As", None, "give the stage's positions, velocities "
+                                   "and accelerations with stage=")
         plat = stage.dynamics.frame_acceleration_batch(Qs, Vs, As, PLATFORM_FRAME,
                                                        "local_world_aligned")[:, :3]
     else:

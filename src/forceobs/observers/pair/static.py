@@ -15,12 +15,13 @@ one sensor convention cannot satisfy both, see docs/pair.md).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ...errors import InvalidParameter
 from .model import PairGeometry
 
 
-def as_readings(reading: object, name: str = "reading") -> np.ndarray:
+def as_readings(reading: ArrayLike, name: str = "reading") -> np.ndarray:
     """Validate F/T readings: (6,) or (N, 6), finite; returns (N, 6) floats."""
     a = np.asarray(reading, dtype=float)
     if a.ndim == 1:
@@ -35,7 +36,7 @@ def as_readings(reading: object, name: str = "reading") -> np.ndarray:
     return a
 
 
-def broadcast_series(name: str, value: object, n: int) -> np.ndarray:
+def broadcast_series(name: str, value: ArrayLike, n: int) -> np.ndarray:
     """A per-sample quantity given as a scalar or a series of length ``n``, as (n,) floats.
 
     Raises:
@@ -49,8 +50,8 @@ def broadcast_series(name: str, value: object, n: int) -> np.ndarray:
     return np.broadcast_to(a, (n,)).astype(float)
 
 
-def forces_planar(reading: object, geometry: PairGeometry, *, theta: object = 0.0,
-                  z_acc: object = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def forces_planar(reading: ArrayLike, geometry: PairGeometry, *, theta: ArrayLike = 0.0,
+                  z_acc: ArrayLike = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Contact forces from ``F1, F2`` (eq. 1-2; with ``theta = 0`` exactly eq. 3-4).
 
     Args:
@@ -75,7 +76,7 @@ def forces_planar(reading: object, geometry: PairGeometry, *, theta: object = 0.
     return f_a, f_b
 
 
-def moments_planar(f_a: object, f_b: object, geometry: PairGeometry
+def moments_planar(f_a: ArrayLike, f_b: ArrayLike, geometry: PairGeometry
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Moments ``M3`` expected for a positive and a negative misalignment (eq. 5-6), N m."""
     fa, fb = np.asarray(f_a, float), np.asarray(f_b, float)
@@ -109,7 +110,7 @@ def sense_from_moments(measured: np.ndarray, plus: np.ndarray, minus: np.ndarray
     return np.where(ok, sense, 0).astype(int), ok
 
 
-def sense_planar(reading: object, f_a: object, f_b: object, geometry: PairGeometry, *,
+def sense_planar(reading: ArrayLike, f_a: ArrayLike, f_b: ArrayLike, geometry: PairGeometry, *,
                  min_separation: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
     """Sense of theta from the measured ``M3`` (eq. 5-8).
 
@@ -125,8 +126,8 @@ def sense_planar(reading: object, f_a: object, f_b: object, geometry: PairGeomet
     return sense_from_moments(w[:, 5], plus, minus, sep, min_separation=min_separation)
 
 
-def d_value(F_R: object, M_R: object, geometry: PairGeometry, *, min_force: float = 1e-9,
-            motion: object = 1.0) -> np.ndarray:
+def d_value(F_R: ArrayLike, M_R: ArrayLike, geometry: PairGeometry, *, min_force: float = 1e-9,
+            motion: ArrayLike = 1.0) -> np.ndarray:
     """``d = mu R - M_R / F_R`` in m (eq. 12, 34 with this package's sign of the moment).
 
     Samples with ``|F_R| <= min_force`` get NaN (the singularity at null contact, sec. 3);
@@ -141,9 +142,10 @@ def d_value(F_R: object, M_R: object, geometry: PairGeometry, *, min_force: floa
     return out
 
 
-def forces_mu_free(lateral: object, moment: object, state: object, sense: object,
-                   geometry: PairGeometry, *, sin_theta: object = 0.0, cos_theta: object = 1.0,
-                   motion: object = 1.0) -> tuple[np.ndarray, np.ndarray]:
+def forces_mu_free(lateral: ArrayLike, moment: ArrayLike, state: ArrayLike, sense: ArrayLike,
+                   geometry: PairGeometry, *, sin_theta: ArrayLike = 0.0,
+                   cos_theta: ArrayLike = 1.0, motion: ArrayLike = 1.0
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """Contact forces ``f_a, f_b`` from the lateral balance, without the friction coefficient.
 
     Ours, beyond the paper. The normal forces are horizontal, so the contact force along the
@@ -193,7 +195,7 @@ def forces_mu_free(lateral: object, moment: object, state: object, sense: object
     return f_a, f_b
 
 
-def d_value_planar(reading: object, geometry: PairGeometry, *, min_force: float = 1e-9
+def d_value_planar(reading: ArrayLike, geometry: PairGeometry, *, min_force: float = 1e-9
                    ) -> np.ndarray:
     """d_value, m: distance to the line of action of the resultant contact force (eq. 9-12).
 

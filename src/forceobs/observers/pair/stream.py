@@ -11,9 +11,11 @@ tests compare the two on every state, sense, friction direction, environment and
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ...errors import InvalidParameter
 from .dynamic import moments_spatial
@@ -25,13 +27,11 @@ if TYPE_CHECKING:
 _NAN = float("nan")
 
 
-def _floats(name: str, value: object, n: int) -> list[float]:
+def _floats(name: str, value: ArrayLike, n: int) -> list[float]:
     """``value`` as ``n`` finite Python floats (fast path for lists and numpy rows)."""
-    try:
-        seq = value.tolist() if hasattr(value, "tolist") else list(value)  # type: ignore[union-attr]
-    except TypeError:
-        seq = None
-    if seq is None or len(seq) != n or any(isinstance(x, list) for x in seq):
+    seq = value.tolist() if isinstance(value, (np.ndarray, np.generic)) else value
+    if (not isinstance(seq, Sequence) or isinstance(seq, (str, bytes)) or len(seq) != n
+            or any(isinstance(x, (list, tuple)) for x in seq)):
         raise InvalidParameter(name, np.shape(value), f"give {n} numbers for one sample")
     out = [float(x) for x in seq]
     if not all(math.isfinite(x) for x in out):
@@ -39,20 +39,19 @@ def _floats(name: str, value: object, n: int) -> list[float]:
     return out
 
 
-def _scalar(name: str, value: object) -> float:
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
+def _scalar(name: str, value: ArrayLike) -> float:
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        v = float(value)
+    else:
         if np.size(value) != 1:
-            raise InvalidParameter(name, np.shape(value), "give one number for one sample"
-                                   ) from None
+            raise InvalidParameter(name, np.shape(value), "give one number for one sample")
         v = float(np.asarray(value, float).reshape(-1)[0])
     if not math.isfinite(v):
         raise InvalidParameter(name, v, f"{name} must be finite")
     return v
 
 
-def _rotation(value: object) -> list[list[float]]:
+def _rotation(value: ArrayLike) -> list[list[float]]:
     """A (3, 3) rotation as nested floats, checked like :func:`.model.check_rotations`."""
     R = value if isinstance(value, np.ndarray) else np.asarray(value, float)
     if R.shape == (1, 3, 3):
@@ -104,9 +103,10 @@ def _levers(est: PairEstimator, st: StreamState, beta: float, motion: float
     return st.levers[key]
 
 
-def update_sample(est: PairEstimator, st: StreamState, reading: object, *,
-                  platform_acc: object, ee_z_acc: object, sensor_rotation: object,
-                  motion: object, ee_z_vel: object, alpha: object, beta: object
+def update_sample(est: PairEstimator, st: StreamState, reading: ArrayLike, *,
+                  platform_acc: ArrayLike | None, ee_z_acc: ArrayLike,
+                  sensor_rotation: ArrayLike | None, motion: ArrayLike | None,
+                  ee_z_vel: ArrayLike | None, alpha: ArrayLike | None, beta: ArrayLike | None
                   ) -> dict[str, Any]:
     """One sample, as :meth:`PairEstimate.sample` of the batch estimate."""
     geo, b = est.geometry, est.bands
