@@ -22,6 +22,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ...errors import InvalidParameter, finite_array
 
@@ -48,7 +49,7 @@ class CompliantSensor:
     """
 
     def __init__(self, compliance: Sequence[float] | np.ndarray, *,
-                 ranges: Sequence[float] | None = None, frame: str = "robot") -> None:
+                 ranges: ArrayLike | None = None, frame: str = "robot") -> None:
         """Build from a diagonal (6,) ``[c_x, c_y, c_z, c_alpha, c_beta, c_gamma]`` or a 6x6 matrix.
 
         Args:

@@ -310,15 +310,19 @@ class PointSurfaceDetector:
 
 
 def detect_point_surface(geometry: ToolGeometry, sensor: CompliantSensor,
-                         tcp_poses: list[pin.SE3], deflections: np.ndarray, t: np.ndarray,
-                         **options: object) -> dict[str, np.ndarray]:
+                         tcp_poses: list[pin.SE3], deflections: np.ndarray, t: np.ndarray, *,
+                         torque_threshold: float = 2.0, torque_floor: float = 0.5,
+                         sigma_certain: float = 1e-3, sigma_uncertain: float = 5e-3,
+                         deviation_threshold: float = 5e-3, method: str = "exact",
+                         kalman: SurfaceOrientationKF | None = None,
+                         contact_force: float = 5.0) -> dict[str, np.ndarray]:
     """Run :class:`PointSurfaceDetector` over a recorded series.
 
     Args:
         tcp_poses: ``T_a`` per sample (forward kinematics, world).
         deflections: Measured deflections (N, 6), m and rad.
         t: Time (N,) in s.
-        **options: Keyword arguments of :class:`PointSurfaceDetector`.
+        torque_threshold ... contact_force: The settings of :class:`PointSurfaceDetector`.
 
     Returns:
         Arrays ``delta``, ``torque``, ``residual``, ``sigma``, ``deviation`` (N,).
@@ -332,7 +336,11 @@ def detect_point_surface(geometry: ToolGeometry, sensor: CompliantSensor,
         row = int(np.argmax(np.diff(t) < 0)) + 1
         raise InvalidParameter("t", f"t[{row}] = {t[row]:g} s after {t[row - 1]:g} s",
                                "time must not decrease; sort the samples")
-    det = PointSurfaceDetector(geometry, sensor, **options)  # type: ignore[arg-type]
+    det = PointSurfaceDetector(geometry, sensor, torque_threshold=torque_threshold,
+                               torque_floor=torque_floor, sigma_certain=sigma_certain,
+                               sigma_uncertain=sigma_uncertain,
+                               deviation_threshold=deviation_threshold, method=method,
+                               kalman=kalman, contact_force=contact_force)
     out = {k: np.empty(len(t)) for k in ("delta", "torque", "residual", "sigma", "deviation")}
     dts = np.diff(t, prepend=t[0])
     for i, (M, x) in enumerate(zip(tcp_poses, xi, strict=True)):

@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ...errors import InvalidParameter
 from .bias import check_wrench_series, estimate_bias
@@ -61,9 +62,14 @@ class CalibrationRecord:
     index: int
 
 
-def calibration_mae(t: np.ndarray, wrench: np.ndarray, true_force: np.ndarray, *,
-                    bias_window: tuple[float, float] = (0.0, 8.0),
-                    measure_window: tuple[float, float] = (12.0, 20.0)) -> np.ndarray:
+#: Default windows (s) of a calibration record: unloaded (bias) and loaded (measured).
+BIAS_WINDOW = (0.0, 8.0)
+MEASURE_WINDOW = (12.0, 20.0)
+
+
+def calibration_mae(t: np.ndarray, wrench: np.ndarray, true_force: ArrayLike, *,
+                    bias_window: tuple[float, float] = BIAS_WINDOW,
+                    measure_window: tuple[float, float] = MEASURE_WINDOW) -> np.ndarray:
     """MAE (eq. 3.17) of the bias-corrected force (3,) against the true contact force (3,), N."""
     t, w = check_wrench_series(t, wrench)
     bias = estimate_bias(t, w, bias_window[0], bias_window[1] - bias_window[0])
@@ -118,16 +124,23 @@ def simulate_calibration(plate: ForcePlate, rng: np.random.Generator, *,
     return recs
 
 
-def calibration_tables(records: Sequence[CalibrationRecord], **windows: tuple[float, float]
+def calibration_tables(records: Sequence[CalibrationRecord], *,
+                       bias_window: tuple[float, float] = BIAS_WINDOW,
+                       measure_window: tuple[float, float] = MEASURE_WINDOW
                        ) -> dict[float, np.ndarray]:
-    """MAE tables ``{mass: (3, positions)}`` (rows cf_x, cf_y, cf_z), like Tables 3.3-3.5."""
+    """MAE tables ``{mass: (3, positions)}`` (rows cf_x, cf_y, cf_z), like Tables 3.3-3.5.
+
+    ``bias_window`` and ``measure_window`` (s) are those of :func:`calibration_mae`.
+    """
     if not records:
         raise InvalidParameter("records", [], "give at least one calibration record")
     npos = max(r.index for r in records)
     out: dict[float, np.ndarray] = {}
     for r in records:
         tab = out.setdefault(r.mass, np.full((3, npos), np.nan))
-        tab[:, r.index - 1] = calibration_mae(r.t, r.wrench, [0.0, 0.0, -r.mass * G], **windows)
+        tab[:, r.index - 1] = calibration_mae(r.t, r.wrench, [0.0, 0.0, -r.mass * G],
+                                              bias_window=bias_window,
+                                              measure_window=measure_window)
     return out
 
 

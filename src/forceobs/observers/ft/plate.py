@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ...errors import InvalidParameter, finite_array
 from ...spatial import line_of_action, se3, shift_wrench, transform_wrench
@@ -53,7 +54,7 @@ class ContactPoints:
     valid: np.ndarray
 
 
-def contact_point_on_plane(wrench: np.ndarray, plane_point: np.ndarray, plane_normal: np.ndarray,
+def contact_point_on_plane(wrench: np.ndarray, plane_point: ArrayLike, plane_normal: ArrayLike,
                            *, free_torque: bool = True, min_force: float = 0.5,
                            strict: bool = True) -> ContactPoints:
     """Where the force of a (pure) contact wrench meets a known plane (eq. 3.12).
@@ -146,8 +147,8 @@ class ForcePlate:
             raise InvalidParameter("sensor_placement", type(self.sensor_placement).__name__,
                                    "give a pinocchio.SE3 (forceobs.spatial.se3(R, p))")
 
-    def contact_wrench_to_sensor(self, force: np.ndarray, point: np.ndarray,
-                                 torque_z: np.ndarray | float = 0.0) -> np.ndarray:
+    def contact_wrench_to_sensor(self, force: ArrayLike, point: ArrayLike,
+                                 torque_z: ArrayLike = 0.0) -> np.ndarray:
         """Sensor reading (N, 6) for forces (N, 3) at surface points (N, 2 or 3), plate axes."""
         f = np.atleast_2d(finite_array("force", force))
         p = self._surface_points(point)
@@ -156,7 +157,7 @@ class ForcePlate:
         cw[:, 5] = torque_z
         return contact_to_sensor(cw, p)
 
-    def _surface_points(self, point: np.ndarray) -> np.ndarray:
+    def _surface_points(self, point: ArrayLike) -> np.ndarray:
         """Points (N, 3) in m, plate axes; ``(x, y)`` pairs are put on the top surface."""
         p = np.atleast_2d(finite_array("point", point))
         if p.shape[1] == 2:
