@@ -156,10 +156,12 @@ def _run_demo(args: Any) -> int:
                       f"closed loop {fc:6.1f} N")
             summary[env] = {"accuracy": acc, "confusion": mat.tolist(), "rows": rows,
                             "columns": cols, "mean_contact_force": forces}
-            np.savez(tmp / f"{env}.npz", **{f"open_{k}": v for k, v in open_run.items()
-                                             if isinstance(v, np.ndarray)},
-                     **{f"closed_{k}": v for k, v in closed.items() if isinstance(v, np.ndarray)},
-                     settings=json.dumps(open_run["settings"]))
+            saved: dict[str, Any] = {f"open_{k}": v for k, v in open_run.items()
+                                     if isinstance(v, np.ndarray)}
+            saved.update({f"closed_{k}": v for k, v in closed.items()
+                          if isinstance(v, np.ndarray)})
+            saved["settings"] = json.dumps(open_run["settings"])
+            np.savez(tmp / f"{env}.npz", **saved)
             if not args.no_plots:
                 _plot(tmp / f"{env}.png", open_run, closed,
                       f"Cylindrical pair, {env} environment: forces, d_value, contact state")
@@ -295,7 +297,8 @@ def _run_estimate(args: Any) -> int:
                        ee_z_vel=data.get("ee_z_vel"))
     t = data.get("t", np.arange(n, dtype=float))
     with atomic_path(args.out) as tmp, open(tmp, "wb") as fh:
-        np.savez(fh, t=t, **out.arrays(), settings=json.dumps(out.settings))
+        saved: dict[str, Any] = {"t": t, **out.arrays(), "settings": json.dumps(out.settings)}
+        np.savez(fh, **saved)
     states, counts = np.unique(out.state, return_counts=True)
     print(f"{n} samples: " + ", ".join(f"{s} {c}" for s, c in zip(states, counts, strict=True)))
     print(f"wrote {args.out}", file=sys.stderr)

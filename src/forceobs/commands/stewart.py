@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -134,15 +135,16 @@ def _run_estimate(args: argparse.Namespace) -> int:
                                   impedance=LegImpedance(args.K, args.T1), frame=args.frame,
                                   method=args.method, omega_n=args.omega_n, zeta=args.zeta,
                                   hold=args.hold)
-    arrays = {"t": t, "wrench": est.wrench, "wrench_plate": est.wrench_local, "h": est.h,
-              "leg_force": est.leg_force}
+    arrays: dict[str, Any] = {"t": t, "wrench": est.wrench, "wrench_plate": est.wrench_local,
+                              "h": est.h, "leg_force": est.leg_force}
     if args.radius is not None:
         point = np.full((len(t), 3), np.nan)
         valid = np.zeros(len(t), bool)
-        for k in np.flatnonzero(est.magnitude > args.min_force):
-            c = shell_contact(est.wrench[k], args.radius, min_force=args.min_force)
-            point[k], valid[k] = c.point, c.well_posed
+        for i in np.flatnonzero(est.magnitude > args.min_force):
+            c = shell_contact(est.wrench[i], args.radius, min_force=args.min_force)
+            point[i], valid[i] = c.point, c.well_posed
         R = est.rotation
+        assert R is not None  # est.wrench_local above has checked it
         arrays.update(contact_point=point, contact_valid=valid,
                       contact_point_plate=np.einsum("nji,nj->ni", R, point))
     where = est.frame

@@ -263,8 +263,9 @@ def shell_contact_free(wrenches: np.ndarray, *,
     obj = ca.sumsqr((ca.DM(A) @ p - ca.DM(b)) / scale) + 1e-10 * r2 / max(hi, 1e-9) ** 2
     g = ca.vertcat(r2, ca.DM(F / scale) @ p)
     nlp = {"x": p, "f": obj, "g": g}
-    opts = {"ipopt.print_level": 0, "print_time": 0, "ipopt.sb": "yes", "ipopt.tol": 1e-14,
-            "ipopt.acceptable_tol": 1e-12}
+    opts: dict[str, str | int | float] = {"ipopt.print_level": 0, "print_time": 0,
+                                          "ipopt.sb": "yes", "ipopt.tol": 1e-14,
+                                          "ipopt.acceptable_tol": 1e-12}
     solver = ca.nlpsol("contact_free", "ipopt", nlp, opts)
     x0, *_ = np.linalg.lstsq(A, b, rcond=None)
     x0_free = x0.copy()

@@ -24,7 +24,12 @@ from ...files import check_output_folder, output_folder
 from ...spatial import shift_wrench
 from .contact import shell_contact, shell_contact_free, shell_contact_normal, shell_point
 from .estimate import estimate_stewart_wrench, simulate_stewart
-from .impedance import LegImpedance, identify_impedance, impedance_experiment
+from .impedance import (
+    LegImpedance,
+    RationalImpedance,
+    identify_impedance,
+    impedance_experiment,
+)
 from .platform import StewartPlatform
 from .pneumatic import LegParameters
 
@@ -101,7 +106,7 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
     # fig. 7: identification
     paper = LegImpedance()
     fit = fit2 = None
-    models = {"eq17": paper}
+    models: dict[str, LegImpedance | RationalImpedance] = {"eq17": paper}
     if impedance != "eq17":
         _, f_id, x_id = impedance_experiment(params, seed=seed)
         fit = identify_impedance(f_id, x_id, dt)
@@ -135,9 +140,9 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
     pushing = est8.magnitude > 0.1 * force
     a8 = np.full(len(t8), np.nan)
     b8 = np.full(len(t8), np.nan)
-    for k in np.flatnonzero(pushing):
-        c = shell_contact_normal(est8.wrench[k], radius)
-        a8[k], b8[k] = c.alpha_deg, c.beta_deg
+    for i in np.flatnonzero(pushing):
+        c = shell_contact_normal(est8.wrench[i], radius)
+        a8[i], b8[i] = c.alpha_deg, c.beta_deg
     fig8 = {
         "true_force_N": float(mag8[k8]),
         "estimated_force_N": float(est8.magnitude[k8]),

@@ -12,7 +12,7 @@ from .impedance import ImpedanceFit, LegImpedance, RationalImpedance
 
 
 def plot_fig7(fit: ImpedanceFit, paper: LegImpedance, path: str | Path,
-              rational: RationalImpedance | None = None) -> None:
+              rational: LegImpedance | RationalImpedance | None = None) -> None:
     """Bode diagram of the identified leg impedance (fig. 7)."""
     plt = pyplot()
     sel = (fit.freq > 0.02) & (fit.freq < 20)
