@@ -231,8 +231,8 @@ def jsonable(obj: Any) -> Any:
     return obj
 
 
-def to_json(obj: Any, **kw: Any) -> str:
+def to_json(obj: Any, *, indent: int | None = None) -> str:
     """``json.dumps`` of :func:`jsonable` ``(obj)`` (strict: ``allow_nan=False``)."""
     import json
 
-    return json.dumps(jsonable(obj), allow_nan=False, **kw)
+    return json.dumps(jsonable(obj), allow_nan=False, indent=indent)

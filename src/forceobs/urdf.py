@@ -177,7 +177,7 @@ def replace_inertials(urdf_text: str, inertias: Mapping[str, pin.Inertia]) -> st
         ForceobsError: A link name that the URDF does not have.
     """
     root = ET.fromstring(urdf_text)
-    links = {el.get("name"): el for el in root.iter("link")}
+    links = {name: el for el in root.iter("link") if (name := el.get("name")) is not None}
     missing = sorted(set(inertias) - set(links))
     if missing:
         raise ForceobsError(f"the URDF has no link {missing[0]!r}; links: {', '.join(links)}")

@@ -216,6 +216,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
             moved = perturb.with_frame_offset(robot, sup.frame, coeffs["offset"][d] * 1e-3)
             est = WrenchEstimator(moved, sup.frame, components="force")
             F[d] = est.solve(est.jacobians(log.q), R[d])[0]
+    assert log.wrench is not None  # a simulated log carries its true wrench
     truth = log.wrench[:, :3]
     E = F - truth
     return {"robot": task["robot"], "trajectory": task["trajectory"], "seed": task["seed"],

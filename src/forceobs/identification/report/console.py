@@ -50,11 +50,11 @@ def console_summary(summ: dict[str, Any], out: Path | None = None) -> str:
             for p in s["parameters"]:
                 rows = [x for x in th if x["trajectory"] == traj and x["parameter"] == p]
                 if rows:
-                    cells = ", ".join(
+                    levels = ", ".join(
                         f"{r['axis']} {_num(r['level'], 3)}" if r["level"] is not None else
                         f"{r['axis']} > range" if r.get("mape_defined", True) else
                         f"{r['axis']} n/a (no force)" for r in rows)
-                    lines.append(f"  [{traj}] {p} ({rows[0]['unit']}): {cells}")
+                    lines.append(f"  [{traj}] {p} ({rows[0]['unit']}): {levels}")
     rc = summ["residual_check"]
     if rc:
         worst = max(abs(r["residual_error"] - r["injected"]) for r in rc
