@@ -35,6 +35,7 @@ from .errors import LogError
 from .files import atomic_path, to_json
 
 if TYPE_CHECKING:
+    from .columns import ColumnMap
     from .robot import Robot
 
 WRENCH_AXES = ("fx", "fy", "fz", "mx", "my", "mz")
@@ -380,7 +381,8 @@ def drop_repeats(arrays: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]
 
 
 # --------------------------------------------------------------------------------- readers
-def load_log(path: str | Path, robot: Robot | None = None, *, columns: Any = None,
+def load_log(path: str | Path, robot: Robot | None = None, *,
+             columns: ColumnMap | str | Path | dict[str, Any] | None = None,
              topic: str | None = None, stamp: str = "header") -> JointLog:
     """Read a joint log and check it (against ``robot`` when given: joints matched by name).
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -14,7 +15,7 @@ from ..files import atomic_path, check_output_folder, output_folder
 from ..plotting import pyplot
 
 
-def register(sub: Any) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``pair`` command group."""
     p = sub.add_parser("pair", help="cylindrical-pair contact-state estimator (paper 000)")
     s = p.add_subparsers(dest="pair_command", metavar="ACTION", parser_class=type(p))
@@ -122,7 +123,7 @@ def _plot(path: Path, run: dict[str, Any], closed: dict[str, Any], title: str) -
     plt.close(fig)
 
 
-def _run_demo(args: Any) -> int:
+def _run_demo(args: argparse.Namespace) -> int:
     from ..observers.pair.sim import PHASES, PairScenario, confusion, simulate
 
     if not 0.4 <= args.phase_duration <= 600:       # also rejects NaN
@@ -232,7 +233,7 @@ def _scalar(value: Any) -> float:
     return x if np.isfinite(x) else 0.0
 
 
-def _log_geometry(args: Any, stored: dict[str, Any]) -> tuple[str, float, float]:
+def _log_geometry(args: argparse.Namespace, stored: dict[str, Any]) -> tuple[str, float, float]:
     """Environment and alpha, beta (rad): the options when given, else the log's settings
     (``pair demo`` logs keep them in ``scenario`` and use them only in the dynamic
     environment; ``pair estimate`` outputs keep the ones used at the top), else static, 0, 0."""
@@ -254,7 +255,7 @@ def _log_geometry(args: Any, stored: dict[str, Any]) -> tuple[str, float, float]
     return env, out[0], out[1]
 
 
-def _run_estimate(args: Any) -> int:
+def _run_estimate(args: argparse.Namespace) -> int:
     from ..errors import LogError
     from ..observers.pair.bands import PairBands
     from ..observers.pair.estimator import PairEstimator
@@ -305,7 +306,7 @@ def _run_estimate(args: Any) -> int:
     return 0
 
 
-def _run_table(args: Any) -> int:
+def _run_table(args: argparse.Namespace) -> int:
     from ..observers.pair.evaluation import (
         friction_sensitivity,
         grid_accuracy,

@@ -11,9 +11,10 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol, TypeAlias, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..errors import LogError
 from .errors import ViewerError
@@ -111,7 +112,20 @@ def _columns(a: np.ndarray, widths: tuple[int, ...] | None, name: str, path: Pat
     return a
 
 
-def as_estimate(estimate: Any, t: np.ndarray | None = None,
+@runtime_checkable
+class EstimateLike(Protocol):
+    """What :func:`as_estimate` reads of an estimate object (a ``WrenchEstimate``): its
+    ``values`` (N, 3 or 6) and ``reference`` (and ``frame`` when it has one)."""
+
+    values: np.ndarray
+    reference: str
+
+
+#: Anything :func:`as_estimate` takes: a track, an estimate object, a file, an array or nothing.
+EstimateInput: TypeAlias = "EstimateTrack | EstimateLike | str | Path | ArrayLike | None"
+
+
+def as_estimate(estimate: EstimateInput, t: np.ndarray | None = None,
                 residual: np.ndarray | None = None) -> EstimateTrack:
     """Coerce a path, an estimate object, an :class:`EstimateTrack` or an array.
 
@@ -124,7 +138,7 @@ def as_estimate(estimate: Any, t: np.ndarray | None = None,
         track = estimate
     elif isinstance(estimate, (str, Path)):
         track = load_estimate(estimate)
-    elif hasattr(estimate, "values") and hasattr(estimate, "reference"):
+    elif isinstance(estimate, EstimateLike):
         track = EstimateTrack(None, np.asarray(estimate.values, float)[:, :3], None,
                               str(getattr(estimate, "frame", "") or ""), str(estimate.reference))
     elif estimate is None:

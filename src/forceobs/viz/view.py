@@ -22,7 +22,7 @@ from ..log import JointLog
 from ..robot import Robot, load_robot
 from . import colors, shapes
 from .errors import ViewerError
-from .estimate import EstimateTrack, as_estimate, resample
+from .estimate import EstimateInput, EstimateTrack, as_estimate, resample
 from .keyframes import ROOT, Keyframes
 from .overlays import Overlays
 from .page import static_page
@@ -198,7 +198,7 @@ class View(Overlays, Keyframes):
         return int(c[len(c) // 2]) if c.size else 0
 
     # ------------------------------------------------------------------ estimate
-    def show_estimate(self, estimate: Any, *, t: np.ndarray | None = None,
+    def show_estimate(self, estimate: EstimateInput, *, t: np.ndarray | None = None,
                       residual: np.ndarray | None = None, residual_arrows: bool = False) -> None:
         """Add the estimated force (and optionally the residual per joint) to the run.
 
@@ -276,7 +276,7 @@ class View(Overlays, Keyframes):
         self.close()
 
 
-def save_run_html(robot: Robot | str | None, log: JointLog, estimate: Any = None, *,
+def save_run_html(robot: Robot | str | None, log: JointLog, estimate: EstimateInput = None, *,
                   path: str | Path, speed: float = 1.0, residual_arrows: bool = False) -> Path:
     """Write the animated scene of one run as a self-contained HTML page (for reports).
 
