@@ -16,18 +16,43 @@ from __future__ import annotations
 
 import difflib
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
 
 from .errors import LogError
 
+if TYPE_CHECKING:
+    from rosbags.highlevel import AnyReader
+
+    from .log import JointLog
+
 JOINT_STATE = "sensor_msgs/msg/JointState"
 STAMPS = ("header", "receive")
 
 
-def _reader(path: Path):  # noqa: ANN202
+class _Stamp(Protocol):
+    sec: int
+    nanosec: int
+
+
+class _Header(Protocol):
+    stamp: _Stamp
+
+
+class _JointState(Protocol):
+    """The fields of ``sensor_msgs/msg/JointState`` read here (any rosbags type store)."""
+
+    header: _Header
+    name: Sequence[str]
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+def _reader(path: Path) -> AnyReader:
     try:
         from rosbags.highlevel import AnyReader
         from rosbags.typesys import Stores, get_typestore
@@ -51,7 +76,7 @@ class _open:
         self.path = path
         self.reader: Any = None
 
-    def __enter__(self):  # noqa: ANN204
+    def __enter__(self) -> AnyReader:
         try:
             self.reader = _reader(self.path)
             self.reader.open()
@@ -68,7 +93,7 @@ class _open:
 
 
 def read_joint_states(path: str | Path, *, topic: str | None = None, stamp: str = "header",
-                      drop: tuple[str, ...] = ()):
+                      drop: tuple[str, ...] = ()) -> JointLog:
     """Read the JointState messages of one topic into a :class:`~forceobs.JointLog`.
 
     Args:
@@ -123,7 +148,7 @@ def read_joint_states(path: str | Path, *, topic: str | None = None, stamp: str 
             for k, (conn, t_recv, raw) in enumerate(reader.messages(connections=conns)):
                 if bar is not None:
                     bar.update()
-                msg = reader.deserialize(raw, conn.msgtype)
+                msg = cast(_JointState, reader.deserialize(raw, conn.msgtype))
                 msg_names = list(msg.name)
                 if names is None:
                     names = msg_names

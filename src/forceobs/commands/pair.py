@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -14,7 +15,7 @@ from ..files import atomic_path, check_output_folder, output_folder
 from ..plotting import pyplot
 
 
-def register(sub: Any) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``pair`` command group."""
     p = sub.add_parser("pair", help="cylindrical-pair contact-state estimator (paper 000)")
     s = p.add_subparsers(dest="pair_command", metavar="ACTION", parser_class=type(p))
@@ -122,7 +123,7 @@ def _plot(path: Path, run: dict[str, Any], closed: dict[str, Any], title: str) -
     plt.close(fig)
 
 
-def _run_demo(args: Any) -> int:
+def _run_demo(args: argparse.Namespace) -> int:
     from ..observers.pair.sim import PHASES, PairScenario, confusion, simulate
 
     if not 0.4 <= args.phase_duration <= 600:       # also rejects NaN
@@ -156,10 +157,12 @@ def _run_demo(args: Any) -> int:
                       f"closed loop {fc:6.1f} N")
             summary[env] = {"accuracy": acc, "confusion": mat.tolist(), "rows": rows,
                             "columns": cols, "mean_contact_force": forces}
-            np.savez(tmp / f"{env}.npz", **{f"open_{k}": v for k, v in open_run.items()
-                                             if isinstance(v, np.ndarray)},
-                     **{f"closed_{k}": v for k, v in closed.items() if isinstance(v, np.ndarray)},
-                     settings=json.dumps(open_run["settings"]))
+            saved: dict[str, Any] = {f"open_{k}": v for k, v in open_run.items()
+                                     if isinstance(v, np.ndarray)}
+            saved.update({f"closed_{k}": v for k, v in closed.items()
+                          if isinstance(v, np.ndarray)})
+            saved["settings"] = json.dumps(open_run["settings"])
+            np.savez(tmp / f"{env}.npz", **saved)
             if not args.no_plots:
                 _plot(tmp / f"{env}.png", open_run, closed,
                       f"Cylindrical pair, {env} environment: forces, d_value, contact state")
@@ -230,7 +233,7 @@ def _scalar(value: Any) -> float:
     return x if np.isfinite(x) else 0.0
 
 
-def _log_geometry(args: Any, stored: dict[str, Any]) -> tuple[str, float, float]:
+def _log_geometry(args: argparse.Namespace, stored: dict[str, Any]) -> tuple[str, float, float]:
     """Environment and alpha, beta (rad): the options when given, else the log's settings
     (``pair demo`` logs keep them in ``scenario`` and use them only in the dynamic
     environment; ``pair estimate`` outputs keep the ones used at the top), else static, 0, 0."""
@@ -252,7 +255,7 @@ def _log_geometry(args: Any, stored: dict[str, Any]) -> tuple[str, float, float]
     return env, out[0], out[1]
 
 
-def _run_estimate(args: Any) -> int:
+def _run_estimate(args: argparse.Namespace) -> int:
     from ..errors import LogError
     from ..observers.pair.bands import PairBands
     from ..observers.pair.estimator import PairEstimator
@@ -295,14 +298,15 @@ def _run_estimate(args: Any) -> int:
                        ee_z_vel=data.get("ee_z_vel"))
     t = data.get("t", np.arange(n, dtype=float))
     with atomic_path(args.out) as tmp, open(tmp, "wb") as fh:
-        np.savez(fh, t=t, **out.arrays(), settings=json.dumps(out.settings))
+        saved: dict[str, Any] = {"t": t, **out.arrays(), "settings": json.dumps(out.settings)}
+        np.savez(fh, **saved)
     states, counts = np.unique(out.state, return_counts=True)
     print(f"{n} samples: " + ", ".join(f"{s} {c}" for s, c in zip(states, counts, strict=True)))
     print(f"wrote {args.out}", file=sys.stderr)
     return 0
 
 
-def _run_table(args: Any) -> int:
+def _run_table(args: argparse.Namespace) -> int:
     from ..observers.pair.evaluation import (
         friction_sensitivity,
         grid_accuracy,

@@ -19,6 +19,7 @@ surface does not chatter. ``mu_k`` multiplies the sliding velocity, as in the th
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -70,7 +71,7 @@ class Table:
         size = tuple(float(s) for s in np.atleast_1d(self.size))
         if len(size) != 2 or min(size) <= 0:
             raise InvalidParameter("size", self.size, "must be [lx, ly], both > 0 m")
-        self.size = size  # type: ignore[assignment]
+        self.size = (size[0], size[1])
         for name in ("stiffness", "exponent", "slip_velocity"):
             if not getattr(self, name) > 0:
                 raise InvalidParameter(name, getattr(self, name), "must be > 0")
@@ -106,7 +107,8 @@ class Table:
         """
         return self.kernel()(np.asarray(position, float), np.asarray(velocity, float))[0]
 
-    def kernel(self, zero: np.ndarray | None = None):  # noqa: ANN201 - a closure for the loop
+    def kernel(self, zero: np.ndarray | None = None
+               ) -> Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, bool]]:
         """A fast ``(p, v) -> (force (3,), in_contact)`` for the simulation inner loop.
 
         Off contact it returns the array ``zero`` itself (default a new zero array), so callers

@@ -19,6 +19,7 @@ from meshcat.servers.zmqserver import (
     WebSocketHandler,
     ZMQWebSocketBridge,
 )
+from zmq.eventloop.zmqstream import ZMQStream
 
 from .page import VIEWER_DIST, live_page
 
@@ -38,7 +39,7 @@ class LoopbackBridge(ZMQWebSocketBridge):
 
     def __init__(self, port: int, zmq_port: int, strict_port: bool, strict_zmq: bool) -> None:
         self.host = HOST
-        self.websocket_pool = set()
+        self.websocket_pool: set[WebSocketHandler] = set()
         self.app = self.make_app()
         self.ioloop = tornado.ioloop.IOLoop.current()
         self.zmq_socket, self.zmq_stream, self.zmq_url = self._bind_zmq(zmq_port, strict_zmq)
@@ -54,7 +55,7 @@ class LoopbackBridge(ZMQWebSocketBridge):
             (r"/", WebSocketHandler, {"bridge": self}),
         ])
 
-    def _bind_zmq(self, port: int, strict: bool):
+    def _bind_zmq(self, port: int, strict: bool) -> tuple[zmq.Socket, ZMQStream, str]:
         for p in [port] if strict else range(port, port + SEARCH):
             try:
                 return self.setup_zmq(f"tcp://{HOST}:{p}")
