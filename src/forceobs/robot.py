@@ -258,8 +258,15 @@ class Robot:
 
     def visual_model(self) -> pin.GeometryModel:
         """The URDF's visual geometry (meshes resolved through :attr:`package_dirs`)."""
+        return self._geometry(pin.GeometryType.VISUAL)
+
+    def collision_model(self) -> pin.GeometryModel:
+        """The URDF's collision geometry (coal primitives and meshes), on this model's joints."""
+        return self._geometry(pin.GeometryType.COLLISION)
+
+    def _geometry(self, kind: pin.GeometryType) -> pin.GeometryModel:
         full = pin.buildModelFromUrdf(str(self.urdf_path))
-        geom = pin.buildGeomFromUrdf(full, str(self.urdf_path), pin.GeometryType.VISUAL,
+        geom = pin.buildGeomFromUrdf(full, str(self.urdf_path), kind,
                                      package_dirs=[str(p) for p in self.package_dirs])
         if self.locked:
             ids = [full.getJointId(n) for n in self.locked]

@@ -9,6 +9,7 @@ contact flag, task phase).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from dataclasses import dataclass, field
@@ -149,7 +150,8 @@ def simulate_reference(robot, t: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarra
                        a_ref: np.ndarray, *, dt: float = 1e-4, friction: Any = "robot",
                        integrator: str = "euler", noise: Any = None, seed: int = 0,
                        progress: bool = False, bandwidth: float = 50.0,
-                       table: Table | None = None, frame: str | int | None = None) -> JointLog:
+                       table: Table | None = None, frame: str | int | None = None,
+                       pushes: list | None = None) -> JointLog:
     """Track a given joint reference in free motion (e.g. friction-identification excitation).
 
     Args:
@@ -157,6 +159,8 @@ def simulate_reference(robot, t: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarra
         q_ref: Joint positions (N, nq); v_ref, a_ref: velocities and accelerations (N, nv).
         dt: Plant step in s (the control period must be a whole multiple of it).
         table: Optional table (default: none, free motion).
+        pushes: Point forces on links (:class:`~forceobs.sim.pushes.Push` or their dicts); the
+            controller does not know them; the truth goes to ``settings["pushes"]``.
 
     Returns:
         A :class:`~forceobs.JointLog` as :func:`simulate` (``phase`` is 0).
@@ -178,9 +182,16 @@ def simulate_reference(robot, t: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarra
     fid = robot.frame_id(frame)
     settings: dict[str, Any] = {"trajectory": "reference", "force": 0.0,
                                 "table": table.to_dict() if table is not None else None}
+    if pushes:
+        from .pushes import parse_pushes
+
+        pushes = parse_pushes(pushes)
+        settings["pushes"] = [p.to_dict() for p in pushes]
+        # the run's clock starts at 0; the pushes' times are on the reference's clock
+        pushes = [dataclasses.replace(p, start=p.start - float(t[0])) for p in pushes]
     res = _run(robot, ref, table, fid, dt=dt, sub=sub, friction=friction, integrator=integrator,
                noise=noise, seed=seed, progress=progress, bandwidth=bandwidth, gains=(),
-               settings=settings)
+               settings=settings, pushes=pushes or None)
     res.log.t = res.log.t + t[0]
     return res.log
 
@@ -188,12 +199,17 @@ def simulate_reference(robot, t: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarra
 def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub: int,  # noqa: ANN001, C901, PLR0913, PLR0915
          friction: Any, integrator: str, noise: Any, seed: int, progress: bool,
          bandwidth: float, gains: tuple[float, ...], settings: dict[str, Any],
-         record_friction: bool = False) -> SimResult:
+         record_friction: bool = False, pushes: list | None = None) -> SimResult:
     if integrator not in INTEGRATORS:
         raise InvalidParameter("integrator", integrator, f"use one of {', '.join(INTEGRATORS)}")
     fr = resolve_friction(friction, robot)
     noise_model: Noise | None = parse_noise(noise)
     plant = Plant(robot, fid, table, fr)
+    load = None
+    if pushes:
+        from .pushes import PushLoad
+
+        load = PushLoad(robot, pushes, plant.joint if table is not None else None)
     ctrl = ComputedTorque(robot.model, fr, bandwidth=bandwidth)
     step = plant.euler if integrator == "euler" else plant.rk4
     n, nv = len(ref.t), robot.nv
@@ -225,6 +241,10 @@ def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub
         Q[k], V[k], TAU[k], TEXT[k] = q, v, tau, te
         W[k, :3] = plant.force
         C[k] = plant.in_contact
+        if load is not None:    # pushes: held over the interval, unknown to the controller
+            te_push, pushing = load.apply(plant.fext, float(ref.t[k]), q)
+            TEXT[k] += te_push
+            C[k] |= pushing
         for j in range(len(gains)):
             R[j][k] = r[j]
         if bar is not None and k % 200 == 0:

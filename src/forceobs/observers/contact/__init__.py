@@ -1,0 +1,1 @@
+"""Contact anywhere on the arm: detection, isolation, localization and force (issue 15)."""

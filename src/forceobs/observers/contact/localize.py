@@ -1,0 +1,587 @@
+"""Where on the arm, and how hard: a contact particle filter on the momentum residual.
+
+A single point force ``f`` (world axes) at a point ``p`` of a link gives the joint torque
+``tau_ext = J_p(q)^T f`` with the point's linear Jacobian ``J_p = J_lin - [p - o]x J_ang`` (the
+link's parent joint ``o``, Pinocchio ``LOCAL_WORLD_ALIGNED`` joint Jacobian). The residual ``r``
+of the momentum observer estimates ``tau_ext``. For each candidate point on the collision surface
+(:mod:`.surface`) the best push through it is the small constrained least squares
+
+    min_f  || S^-1 (J_p^T f - r) ||^2   with  f in the friction cone about the inward normal,
+
+(``S``: the residual's noise per joint), the cone a polyhedron of ``m`` edges ``d_k`` (``f = sum
+lambda_k d_k, lambda >= 0``). :func:`cone_lsq` solves it for many points at once and exactly: the
+optimum of this convex problem is the unconstrained one, or the optimum on one facet
+``{d_k, d_k+1}``, or on one edge, or zero; the least cost feasible candidate is the answer (the
+tests check it against ``scipy.optimize.nnls`` on the same cone).
+
+The particle filter (after Manuelli & Tedrake, IROS 2016) keeps ``n_particles`` surface points.
+At the onset of a contact it scores a coarse sample of the candidate links' surfaces and keeps
+the best; at every sample each particle may move to a neighbouring surface point, its log weight
+gains ``-cost / (2 n_corr)`` (``n_corr`` samples of the residual are correlated through the
+observer's filter, ``n_corr = 1 / (K h)``), and the set is resampled when its effective size
+falls below half. The estimate is the link with the largest weight and the weighted mean of its
+particles, put back on the surface; the force is re-solved there. Its uncertainty is the
+weighted RMS distance of the particles to it.
+
+What cannot be told apart is said, not guessed: points on the line of action of the estimated
+force where that force also pushes into the surface give the same torques (same link) or nearly
+(``ambiguous`` when their cost is within ``ambiguity_cost`` of the estimate's). So does a
+spread of the particles over more than ``ambiguity_radius`` (a link too close to the base to
+constrain the point: the residual has fewer equations than the force and the point unknowns).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from ...errors import InvalidParameter
+from ..momentum import MomentumObserver
+from .surface import DEFAULT_SPACING, Surface, surface_from_robot
+
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+# ---------------------------------------------------------------------- the cone least squares
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product over the last axis (numpy.cross without its axis bookkeeping)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def cone_generators(normals: np.ndarray, mu: float, m: int) -> np.ndarray:
+    """Edges of the polyhedral friction cones about the inward normals ``-normals``.
+
+    Args:
+        normals: Outward unit normals, shape (P, 3).
+        mu: Friction coefficient (the edges lie on the circular cone of half-angle atan(mu)).
+        m: Number of edges (>= 3).
+
+    Returns:
+        Unit edge directions, shape (P, m, 3), counter-clockwise about ``-n``.
+    """
+    n = np.asarray(normals, float)
+    # a tangent basis per normal
+    a = np.where((np.abs(n[:, 0]) < 0.9)[:, None], [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    t1 = np.cross(n, a)
+    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+    t2 = np.cross(-n, t1)
+    th = 2 * np.pi * np.arange(m) / m
+    D = (-n[:, None, :] + mu * (np.cos(th)[None, :, None] * t1[:, None, :]
+                                + np.sin(th)[None, :, None] * t2[:, None, :]))
+    return D / math.sqrt(1.0 + mu * mu)
+
+
+def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """``min_f f^T H f - 2 b^T f + c0`` over ``f = D^T lambda, lambda >= 0``, for many problems.
+
+    Args:
+        H: (P, 3, 3) symmetric positive semi-definite.
+        b: (P, 3).
+        c0: Constant term, scalar or (P,).
+        D: Cone edges (P, m, 3), ordered around the axis (adjacent edges span the facets).
+
+    Returns:
+        ``f`` (P, 3) and the minimum cost (P,) (>= 0 when the cost is a sum of squares).
+    """
+    P, m, _ = D.shape
+    c0 = np.broadcast_to(np.asarray(c0, float), (P,))
+    DH = D @ H
+    G = DH @ D.transpose(0, 2, 1)                         # (P, m, m)
+    g = (D @ b[:, :, None])[..., 0]                       # (P, m)
+    best_cost = c0.copy()
+    best_lam = np.zeros((P, m))
+    # edges
+    Gd = np.diagonal(G, axis1=1, axis2=2)
+    s = np.where(Gd > 1e-300, np.maximum(g, 0.0) / np.maximum(Gd, 1e-300), 0.0)
+    cost = c0[:, None] - s * g                            # c0 - 2 s g + s^2 G = c0 - s g
+    k = np.argmin(cost, axis=1)
+    ck = cost[np.arange(P), k]
+    better = ck < best_cost
+    best_cost = np.where(better, ck, best_cost)
+    best_lam[better, k[better]] = s[better, k[better]]
+    # facets {k, k+1}
+    k0 = np.arange(m)
+    k1 = (k0 + 1) % m
+    a11, a22, a12 = G[:, k0, k0], G[:, k1, k1], G[:, k0, k1]
+    g1, g2 = g[:, k0], g[:, k1]
+    det = a11 * a22 - a12 * a12
+    ok = det > 1e-12 * (a11 * a22 + 1e-300)
+    safe = np.where(ok, det, 1.0)
+    l1 = (a22 * g1 - a12 * g2) / safe
+    l2 = (a11 * g2 - a12 * g1) / safe
+    feas = ok & (l1 >= 0) & (l2 >= 0)
+    cost = np.where(feas, c0[:, None] - (l1 * g1 + l2 * g2), np.inf)
+    k = np.argmin(cost, axis=1)
+    ck = cost[np.arange(P), k]
+    better = ck < best_cost
+    if better.any():
+        rows = np.flatnonzero(better)
+        best_lam[rows] = 0.0
+        best_lam[rows, k0[k[rows]]] = l1[rows, k[rows]]
+        best_lam[rows, k1[k[rows]]] = l2[rows, k[rows]]
+        best_cost = np.where(better, ck, best_cost)
+    # interior: the unconstrained optimum when it lies inside the cone
+    tr = np.trace(H, axis1=1, axis2=2)
+    f0 = np.linalg.solve(H + (1e-12 * tr + 1e-300)[:, None, None] * np.eye(3),
+                         b[..., None])[..., 0]
+    facet_n = _cross(D[:, k0], D[:, k1])                  # (P, m, 3), inward for ccw edges
+    inside = ((facet_n @ f0[:, :, None])[..., 0] >= 0).all(axis=1)
+    cost_in = c0 - np.sum(b * f0, axis=1)
+    better = inside & (cost_in < best_cost)
+    f = (best_lam[:, None, :] @ D)[:, 0]
+    f[better] = f0[better]
+    best_cost = np.where(better, cost_in, best_cost)
+    return f, np.maximum(best_cost, 0.0)
+
+
+# ---------------------------------------------------------------------- results
+@dataclass
+class ContactEstimate:
+    """The localizer's answer at one sample.
+
+    Attributes:
+        detected: A contact is detected.
+        link: Index into :attr:`Surface.names` of the estimated link, or -1.
+        link_name: Its name, or ``""``.
+        point_link: Estimated point in m in the link's frame (NaN when not detected).
+        point_world: The same point in world coordinates.
+        force: Estimated force in N, world axes (zero when not detected).
+        uncertainty: Weighted RMS distance in m of the particles to the estimate (NaN when not
+            detected).
+        ambiguous: The contact cannot be told apart from other surface points (see module doc).
+        alternatives: World points that explain the residual as well (line of action), (n, 3).
+        cost: Normalised squared residual misfit at the estimate.
+    """
+
+    detected: bool = False
+    link: int = -1
+    link_name: str = ""
+    point_link: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    point_world: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    force: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    uncertainty: float = math.nan
+    ambiguous: bool = False
+    alternatives: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    cost: float = math.nan
+
+
+@dataclass
+class Localization:
+    """The localizer over a log (one row per sample).
+
+    Attributes:
+        t: Time in s (N,).
+        detected: (N,) bool.
+        link: (N,) link index into ``links`` or -1.
+        links: Link names.
+        point_link: (N, 3) m in the link frame (NaN when not detected).
+        point_world: (N, 3) m, world.
+        force: (N, 3) N, world axes.
+        uncertainty: (N,) m.
+        ambiguous: (N,) bool.
+        cost: (N,) normalised misfit.
+        residual: (N, nv) the residual used, N m.
+        particles: (N, n_particles, 3) world positions of the particles when recorded, else None.
+        settings: How it was made.
+    """
+
+    t: np.ndarray
+    detected: np.ndarray
+    link: np.ndarray
+    links: list[str]
+    point_link: np.ndarray
+    point_world: np.ndarray
+    force: np.ndarray
+    uncertainty: np.ndarray
+    ambiguous: np.ndarray
+    cost: np.ndarray
+    residual: np.ndarray
+    particles: np.ndarray | None = None
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    def link_names(self) -> list[str]:
+        """Per-sample link name (``""`` when none)."""
+        return [self.links[i] if i >= 0 else "" for i in self.link]
+
+
+# ---------------------------------------------------------------------- the filter
+def _check_positive(name: str, value: Any, hint: str) -> float:
+    if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value > 0):
+        raise InvalidParameter(name, value, hint)
+    return float(value)
+
+
+class ContactLocalizer:
+    """Streaming single-contact localizer: :meth:`update` ``(t, q, v, tau)`` like the observer,
+    or :meth:`step` ``(q, residual)`` when the residual comes from elsewhere.
+
+    Args:
+        robot: The observer's model.
+        links: Candidate links (default: every link with collision geometry).
+        surface: A sampled :class:`Surface` (default: sampled from the URDF at ``spacing``).
+        spacing: Surface sampling in m.
+        mu: Friction coefficient of the cone (pushes only: the force points into the surface).
+        n_facets: Edges of the polyhedral cone.
+        n_particles: Particles kept.
+        noise_std: Residual noise per joint in N m (scalar or (nv,)); the cost is normalised by
+            it. ``None``: estimated from the residual while no contact is detected.
+        threshold: Detection when ``max_j |r_j| > threshold`` (N m; scalar or (nv,)): the
+            stand-in until the uncertainty-aware thresholds of ``detect`` are passed per sample
+            to :meth:`step`.
+        gain, friction, method, torque_hold: The momentum observer of :meth:`update`.
+        n_corr: Residual samples per independent measurement (default ``1 / (K h)``, at least 1).
+        ambiguity_radius: Particle spread in m above which the contact is called ambiguous.
+        ambiguity_cost: Cost margin under which a point on the line of action is as good.
+        seed: Seed of the particle moves and resampling.
+    """
+
+    def __init__(self, robot, links: list[str] | None = None, *,  # noqa: ANN001, PLR0913
+                 surface: Surface | None = None, spacing: float = DEFAULT_SPACING,
+                 mu: float = 0.5, n_facets: int = 8, n_particles: int = 100,
+                 noise_std: Any = None, threshold: Any = 2.0, gain: Any = 200.0,
+                 friction: Any = "robot", method: str = "exact", torque_hold: str = "zoh",
+                 n_corr: float | None = None, ambiguity_radius: float = 0.02,
+                 ambiguity_cost: float = 4.0, n_init: int = 2000, seed: int = 0) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.data = self.model.createData()
+        nv = robot.nv
+        self.mu = _check_positive("mu", mu, "friction coefficient must be > 0 (e.g. 0.5)")
+        if not (isinstance(n_facets, (int, np.integer)) and n_facets >= 3):
+            raise InvalidParameter("n_facets", n_facets, "the cone needs >= 3 edges")
+        if not (isinstance(n_particles, (int, np.integer)) and n_particles >= 4):
+            raise InvalidParameter("n_particles", n_particles, "use at least 4 particles")
+        self.n_particles = int(n_particles)
+        self.ambiguity_radius = _check_positive("ambiguity_radius", ambiguity_radius,
+                                                "a distance > 0 m, e.g. 0.02")
+        self.ambiguity_cost = _check_positive("ambiguity_cost", ambiguity_cost,
+                                              "a cost margin > 0, e.g. 4")
+        self.threshold = self._per_joint("threshold", threshold, nv)
+        self.noise_std = None if noise_std is None else self._per_joint("noise_std",
+                                                                        noise_std, nv)
+        self.n_corr = None if n_corr is None else _check_positive("n_corr", n_corr, "> 0")
+        self.surface = surface if surface is not None else surface_from_robot(
+            robot, links, spacing=spacing, seed=seed)
+        S = self.surface
+        self.names = S.names
+        # each candidate link's joint, in a compact index over the joints used
+        self._joint_ids = np.unique(S.joints)
+        self._jslot = np.searchsorted(self._joint_ids, S.joints)     # per link -> joint slot
+        self._pslot = self._jslot[S.link]                             # per point
+        self._D = cone_generators(S.normals, self.mu, int(n_facets))   # joint frame
+        self._neighbours = self._neighbour_table(S, k=8)
+        self._rng = np.random.default_rng(seed)
+        n_init = max(self.n_particles, int(n_init))
+        self._coarse = (np.arange(len(S)) if len(S) <= n_init else
+                        np.sort(self._rng.choice(len(S), n_init, replace=False)))
+        from scipy.spatial import cKDTree
+
+        self._tree = [cKDTree(S.points[S.link == li]) for li in range(len(S.names))]
+        self._index = [np.flatnonzero(S.link == li) for li in range(len(S.names))]
+        self._link_pts = S.in_link_frame(self.model, np.arange(len(S)))
+        self.ambiguity_every = 10
+        self.observer = MomentumObserver(robot, gain=gain, friction=friction, method=method,
+                                         torque_hold=torque_hold)
+        self._gain = float(np.min(np.atleast_1d(gain)))
+        self.reset()
+
+    # ------------------------------------------------------------------ set-up
+    @staticmethod
+    def _per_joint(name: str, value: Any, nv: int) -> np.ndarray:
+        a = np.asarray(value, float)
+        a = np.full(nv, float(a)) if a.ndim == 0 else a
+        if a.shape != (nv,) or not np.isfinite(a).all() or (a <= 0).any():
+            raise InvalidParameter(name, value, f"give one value > 0 or {nv} values > 0 (N m)")
+        return a
+
+    @staticmethod
+    def _neighbour_table(S: Surface, k: int) -> np.ndarray:
+        """Indices of the ``k`` nearest points of the same link, shape (S, k)."""
+        from scipy.spatial import cKDTree
+
+        shifted = S.points + (S.link * 1e3)[:, None] * np.array([1.0, 0.0, 0.0])
+        k = min(k, len(S) - 1) if len(S) > 1 else 1
+        _, idx = cKDTree(shifted).query(shifted, k=k + 1)
+        return np.atleast_2d(idx)[:, 1:] if k >= 1 else idx[:, None]
+
+    def reset(self) -> None:
+        """Forget everything: the observer restarts and the particles are dropped."""
+        self.observer.reset()
+        self.particles: np.ndarray | None = None
+        self.logw: np.ndarray | None = None
+        self._var = np.zeros(self.robot.nv)
+        self._nvar = 0
+        self._t_prev: float | None = None
+        self._h = None
+        self.last = ContactEstimate()
+
+    # ------------------------------------------------------------------ core
+    def _kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                  np.ndarray]:
+        """Per used joint: rotation (J,3,3), origin (J,3), linear and angular Jacobians."""
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, q)
+        ids = self._joint_ids
+        R = np.empty((len(ids), 3, 3))
+        o = np.empty((len(ids), 3))
+        J = np.empty((len(ids), 6, model.nv))
+        for s, j in enumerate(ids):
+            M = data.oMi[int(j)]
+            R[s], o[s] = M.rotation, M.translation
+            J[s] = pin.getJointJacobian(model, data, int(j), LWA)
+        return R, o, J[:, :3], J[:, 3:]
+
+    def _scores(self, idx: np.ndarray, kin: tuple, r: np.ndarray, sigma: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Best push force (P, 3), normalised cost (P,) and world positions (P, 3) of points."""
+        R, o, JL, JA = kin
+        slot = self._pslot[idx]
+        Rp = R[slot]
+        d = (Rp @ self.surface.points[idx][:, :, None])[..., 0]      # offset from the joint
+        # J_p = JL - [d]x JA, weighted by 1/sigma (columns): row i of [d]x JA is d x (JA col)
+        Jl, Ja = (JL / sigma)[slot], (JA / sigma)[slot]                # (P, 3, nv)
+        d0, d1, d2 = d[:, 0, None], d[:, 1, None], d[:, 2, None]
+        A = np.stack([Jl[:, 0] - (d1 * Ja[:, 2] - d2 * Ja[:, 1]),
+                      Jl[:, 1] - (d2 * Ja[:, 0] - d0 * Ja[:, 2]),
+                      Jl[:, 2] - (d0 * Ja[:, 1] - d1 * Ja[:, 0])], axis=1)
+        rw = r / sigma
+        H = A @ A.transpose(0, 2, 1)
+        b = A @ rw
+        D = self._D[idx] @ Rp.transpose(0, 2, 1)                      # cone edges, world
+        f, cost = cone_lsq(H, b, float(rw @ rw), D)
+        return f, cost, d + o[slot]
+
+    def _sigma(self) -> np.ndarray:
+        if self.noise_std is not None:
+            return self.noise_std
+        if self._nvar < 20:
+            floor = 0.05 * self.threshold
+            return np.maximum(np.sqrt(self._var) if self._nvar else floor, floor)
+        return np.maximum(np.sqrt(self._var), 1e-3 * self.threshold)
+
+    def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+               detected: bool | None = None, candidates: list[int] | None = None
+               ) -> ContactEstimate:
+        """Feed one sample of the joint log; returns the :class:`ContactEstimate` at ``t``."""
+        r = self.observer.update(t, q, v, tau)
+        if self._t_prev is not None:
+            self._h = float(t) - self._t_prev
+        self._t_prev = float(t)
+        return self.step(np.asarray(q, float), r, detected=detected, candidates=candidates)
+
+    def step(self, q: np.ndarray, residual: np.ndarray, detected: bool | None = None,
+             candidates: list[int] | None = None, h: float | None = None) -> ContactEstimate:
+        """One localization step from a residual ``(nv,)`` N m at configuration ``q``.
+
+        Args:
+            detected: Contact detected at this sample (default ``max |r| > threshold``).
+            candidates: Link indices allowed (e.g. from an isolation), default all.
+            h: Sample interval in s (for the residual's correlation), default the last seen.
+        """
+        r = np.asarray(residual, float)
+        if detected is None:
+            detected = bool((np.abs(r) > self.threshold).any())
+        if h is not None:
+            self._h = float(h)
+        if not detected:
+            if self.noise_std is None:        # running noise estimate on contact-free samples
+                self._nvar += 1
+                a = 1.0 / min(self._nvar, 2000)
+                self._var += a * (r * r - self._var)
+            self.particles = self.logw = None
+            self.last = ContactEstimate()
+            return self.last
+        sigma = self._sigma()
+        kin = self._kinematics(q)
+        S = self.surface
+        if self.particles is None:
+            pool = self._coarse
+            if candidates is not None:
+                allowed = np.isin(S.link[pool], np.asarray(candidates, int))
+                pool = pool[allowed] if allowed.any() else pool
+            _, cost, _ = self._scores(pool, kin, r, sigma)
+            keep = np.argsort(cost)[: self.n_particles]
+            self.particles = pool[keep]
+            self.logw = -0.5 * (cost[keep] - cost[keep].min()) / self._ncorr()
+        else:
+            move = self._rng.random(self.n_particles) < 0.5
+            nb = self._neighbours[self.particles[move],
+                                  self._rng.integers(0, self._neighbours.shape[1], move.sum())]
+            self.particles = self.particles.copy()
+            self.particles[move] = nb
+        f, cost, pw = self._scores(self.particles, kin, r, sigma)
+        self.logw = self.logw - 0.5 * cost / self._ncorr()
+        self.logw -= self.logw.max()
+        w = np.exp(self.logw)
+        w /= w.sum()
+        if 1.0 / np.sum(w * w) < 0.5 * self.n_particles:
+            pick = _systematic(w, self._rng)
+            self.particles, pw, f, cost = self.particles[pick], pw[pick], f[pick], cost[pick]
+            self.logw = np.zeros(self.n_particles)
+            w = np.full(self.n_particles, 1.0 / self.n_particles)
+        self.last = self._estimate(w, pw, f, cost, kin, r, sigma)
+        self._pw = pw
+        return self.last
+
+    def _ncorr(self) -> float:
+        if self.n_corr is not None:
+            return self.n_corr
+        if self._h is None:
+            return 1.0
+        return max(1.0, 1.0 / (self._gain * self._h))
+
+    def _estimate(self, w: np.ndarray, pw: np.ndarray, f: np.ndarray, cost: np.ndarray,
+                  kin: tuple, r: np.ndarray, sigma: np.ndarray) -> ContactEstimate:
+        """The link with the largest weight, its particle nearest the weighted mean."""
+        S = self.surface
+        links = S.link[self.particles]
+        lw = np.bincount(links, weights=w, minlength=len(S.names))
+        li = int(np.argmax(lw))
+        sel = np.flatnonzero(links == li)
+        wl = w[sel] / w[sel].sum()
+        mean = wl @ pw[sel]
+        i = int(sel[np.argmin(np.sum((pw[sel] - mean) ** 2, axis=1))])
+        p, fi, ci = pw[i], f[i], float(cost[i])
+        spread = float(np.sqrt(w @ np.sum((pw - p) ** 2, axis=1)))
+        self._since_alt = getattr(self, "_since_alt", 0) + 1
+        if self.last.link != li or self._since_alt >= self.ambiguity_every:
+            self._alts = self._alternatives(fi, p, ci, kin, r, sigma)
+            self._since_alt = 0
+        alts = self._alts
+        ambiguous = spread > self.ambiguity_radius or len(alts) > 0
+        best = int(self.particles[i])
+        return ContactEstimate(True, li, S.names[li], self._link_pts[best].copy(), p.copy(),
+                               fi.copy(), spread, ambiguous, alts, ci)
+
+    def _alternatives(self, f: np.ndarray, p: np.ndarray, cost: float, kin: tuple,
+                      r: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        """Coarse surface points on the line of action of ``f`` through ``p`` (more than
+        ``ambiguity_radius`` away) into which ``f`` also pushes and whose best push explains the
+        residual within ``ambiguity_cost``."""
+        fn = float(np.linalg.norm(f))
+        if fn < 1e-9:
+            return np.zeros((0, 3))
+        u = f / fn
+        R, o = kin[0], kin[1]
+        pool = self._coarse
+        slot = self._pslot[pool]
+        Rs = R[slot]
+        pos = (Rs @ self.surface.points[pool][:, :, None])[..., 0] + o[slot]
+        nrm = (Rs @ self.surface.normals[pool][:, :, None])[..., 0]
+        rel = pos - p
+        along = rel @ u
+        off = np.linalg.norm(rel - along[:, None] * u, axis=1)
+        tol = max(1.5 * self.surface.spacing * math.sqrt(len(self.surface) / len(pool)), 0.005)
+        near = (off < tol) & (np.abs(along) > self.ambiguity_radius) & (nrm @ u < 0)
+        if not near.any():
+            return np.zeros((0, 3))
+        cand = pool[near]
+        _, c, pc = self._scores(cand, kin, r, sigma)
+        good = c <= cost + self.ambiguity_cost
+        if not good.any():
+            return np.zeros((0, 3))
+        # one representative per cluster (within ambiguity_radius)
+        out: list[np.ndarray] = []
+        for x in pc[good][np.argsort(c[good])]:
+            if all(np.linalg.norm(x - y) > self.ambiguity_radius for y in out):
+                out.append(x)
+        return np.array(out)
+
+    @property
+    def particle_positions(self) -> np.ndarray:
+        """World positions (P, 3) of the particles at the last step (empty when none)."""
+        return getattr(self, "_pw", np.zeros((0, 3))) if self.particles is not None else \
+            np.zeros((0, 3))
+
+
+def _systematic(w: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    n = len(w)
+    c = np.cumsum(w)
+    c[-1] = 1.0
+    return np.searchsorted(c, (rng.random() + np.arange(n)) / n)
+
+
+# ---------------------------------------------------------------------- batch
+def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray | None = None,  # noqa: ANN001, PLR0913
+             detected: np.ndarray | None = None, record_particles: bool = False,
+             progress: bool = False, **kw: Any) -> Localization:
+    """Localize the contact at every sample of a log (the streaming filter run over it).
+
+    Args:
+        robot: The observer's model.
+        log: The :class:`~forceobs.JointLog`.
+        links: Candidate links (default every link with collision geometry).
+        residual: The momentum residual (N, nv) (default: computed with ``gain``/``friction``).
+        detected: Contact flags (N,) (default: the ``detect`` module's uncertainty-aware
+            thresholds when available, else ``max |r| > threshold``).
+        record_particles: Keep the particles' world positions per sample (for the view).
+        progress: Progress bar on stderr (only on a terminal).
+        **kw: :class:`ContactLocalizer` options (``gain``, ``friction``, ``mu``, ``noise_std``,
+            ``threshold``, ``n_particles``, ``spacing``, ``seed``, ...).
+    """
+    from .. import momentum_residual
+
+    log.validate(robot)
+    loc = ContactLocalizer(robot, links, **kw)
+    if residual is None:
+        residual = momentum_residual(robot, log, gain=kw.get("gain", 200.0),
+                                     friction=kw.get("friction", "robot"),
+                                     method=kw.get("method", "exact"),
+                                     torque_hold=kw.get("torque_hold", "zoh"))
+    residual = np.asarray(residual, float)
+    n, nv = len(log.t), robot.nv
+    if residual.shape != (n, nv):
+        raise InvalidParameter("residual", residual.shape, f"needs shape ({n}, {nv})")
+    if detected is None:
+        detected = detect_contact(robot, log, residual, loc.threshold)
+    detected = np.asarray(detected, bool)
+    if detected.shape != (n,):
+        raise InvalidParameter("detected", detected.shape, f"needs shape ({n},)")
+    out = Localization(log.t.copy(), detected.copy(), np.full(n, -1), list(loc.names),
+                       np.full((n, 3), np.nan), np.full((n, 3), np.nan), np.zeros((n, 3)),
+                       np.full(n, np.nan), np.zeros(n, bool), np.full(n, np.nan), residual,
+                       np.full((n, loc.n_particles, 3), np.nan) if record_particles else None)
+    h = np.diff(log.t)
+    it = range(n)
+    if progress:
+        import sys
+
+        from tqdm import tqdm
+
+        it = tqdm(it, file=sys.stderr, unit="sample", desc="localize", mininterval=0.5,
+                  disable=not sys.stderr.isatty())
+    for k in it:
+        e = loc.step(log.q[k], residual[k], detected=bool(detected[k]),
+                     h=float(h[k - 1]) if k else (float(h[0]) if len(h) else None))
+        if not e.detected:
+            continue
+        out.link[k] = e.link
+        out.point_link[k], out.point_world[k], out.force[k] = e.point_link, e.point_world, e.force
+        out.uncertainty[k], out.ambiguous[k], out.cost[k] = e.uncertainty, e.ambiguous, e.cost
+        if record_particles:
+            out.particles[k] = loc.particle_positions
+    out.settings = {"links": list(loc.names), "mu": loc.mu, "n_particles": loc.n_particles,
+                    "spacing": loc.surface.spacing, "threshold": loc.threshold.tolist(),
+                    "noise_std": None if loc.noise_std is None else loc.noise_std.tolist(),
+                    "ambiguity_radius": loc.ambiguity_radius}
+    return out
+
+
+def detect_contact(robot, log, residual: np.ndarray, threshold: np.ndarray) -> np.ndarray:  # noqa: ANN001
+    """Contact flags per sample: the ``detect`` module's thresholds when it is there, else the
+    constant ``max_j |r_j| > threshold_j``."""
+    try:
+        from . import detect as _detect   # the uncertainty-aware thresholds (issue 15, item 2)
+    except ImportError:
+        _detect = None
+    if _detect is not None and hasattr(_detect, "thresholds") and hasattr(_detect, "detect"):
+        th = _detect.thresholds(robot, log, residual)
+        return np.asarray(_detect.detect(residual, th).detected, bool)
+    return (np.abs(residual) > threshold).any(axis=1)

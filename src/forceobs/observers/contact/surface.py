@@ -1,0 +1,287 @@
+"""Surface points with outward normals sampled from a robot's URDF collision geometry.
+
+The candidate contact points of the localizer (:mod:`.localize`) and the push points of the
+simulator (:mod:`forceobs.sim.pushes`) come from here. The collision geometry is the robot's
+``pinocchio.GeometryModel`` (coal shapes): boxes, cylinders, spheres, capsules and triangle meshes
+are sampled uniformly by area; the normals of a mesh are its triangles' normals turned away from
+the mesh's centre (the URDF collision meshes of arms are convex hulls). Points that lie inside
+another collision body of the same joint (the hand inside the flange, overlapping primitives) are
+dropped: nothing can touch them. Points are stored in the frame of their parent *joint* (what the
+Jacobians need) and reported in the frame of their *link* (the URDF link = Pinocchio body frame).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ...errors import InvalidParameter
+
+#: Default spacing of the sampled surface points in m.
+DEFAULT_SPACING = 0.005
+
+
+@dataclass
+class Surface:
+    """Sampled collision surface of some links of a robot.
+
+    Attributes:
+        names: Link (body frame) names; ``link[i]`` indexes into it.
+        frames: Pinocchio frame id of each link, shape (L,).
+        joints: Parent joint id of each link, shape (L,).
+        link: Link index of each point, shape (S,).
+        points: Points in m in their parent joint's frame, shape (S, 3).
+        normals: Outward unit normals in the parent joint's frame, shape (S, 3).
+        spacing: Nominal spacing of the points in m.
+    """
+
+    names: list[str]
+    frames: np.ndarray
+    joints: np.ndarray
+    link: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    spacing: float
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def link_index(self, name: str) -> int:
+        """Index of a link by name.
+
+        Raises:
+            InvalidParameter: Not one of :attr:`names`.
+        """
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise InvalidParameter("link", name, "not a link with collision geometry here; use "
+                                   "one of " + ", ".join(self.names)) from None
+
+    def in_link_frame(self, model: pin.Model, idx: np.ndarray | int,
+                      points: np.ndarray | None = None) -> np.ndarray:
+        """Points ``idx`` (or given joint-frame ``points`` of those links) in their link frames."""
+        idx = np.atleast_1d(np.asarray(idx, int))
+        pts = self.points[idx] if points is None else np.atleast_2d(points)
+        out = np.empty_like(pts, dtype=float)
+        for li in np.unique(self.link[idx]):
+            sel = self.link[idx] == li
+            jMb = model.frames[int(self.frames[li])].placement
+            out[sel] = (pts[sel] - jMb.translation) @ jMb.rotation
+        return out
+
+    def to_joint_frame(self, model: pin.Model, link: int, point_link: np.ndarray
+                       ) -> np.ndarray:
+        """A point (3,) given in link ``link``'s frame, in its parent joint's frame."""
+        jMb = model.frames[int(self.frames[link])].placement
+        return jMb.rotation @ np.asarray(point_link, float) + jMb.translation
+
+    def world(self, data: pin.Data, idx: np.ndarray | None = None) -> tuple[np.ndarray,
+                                                                              np.ndarray]:
+        """World positions and normals of points ``idx`` (all by default) from ``data.oMi``
+        (after ``pinocchio.forwardKinematics``)."""
+        idx = np.arange(len(self.points)) if idx is None else np.atleast_1d(idx)
+        pos = np.empty((len(idx), 3))
+        nrm = np.empty((len(idx), 3))
+        for li in np.unique(self.link[idx]):
+            sel = self.link[idx] == li
+            oMi = data.oMi[int(self.joints[li])]
+            pos[sel] = self.points[idx[sel]] @ oMi.rotation.T + oMi.translation
+            nrm[sel] = self.normals[idx[sel]] @ oMi.rotation.T
+        return pos, nrm
+
+    def subset(self, keep: np.ndarray) -> Surface:
+        """The points where ``keep`` (bool (S,) or indices) holds, same links."""
+        return Surface(list(self.names), self.frames.copy(), self.joints.copy(),
+                       self.link[keep], self.points[keep], self.normals[keep], self.spacing)
+
+
+def surface_from_robot(robot, links: list[str] | None = None, *,  # noqa: ANN001
+                       spacing: float = DEFAULT_SPACING, seed: int = 0,
+                       geometry: pin.GeometryModel | None = None) -> Surface:
+    """Sample the collision surface of ``links`` (default: every link with collision geometry).
+
+    Args:
+        robot: The :class:`~forceobs.Robot`.
+        links: Link (body frame) names, e.g. ``["panda_link5", "panda_link6"]``.
+        spacing: Mean spacing of the points in m (one point per ``spacing**2`` of area).
+        seed: Seed of the sampling.
+        geometry: A collision ``GeometryModel`` to use instead of the URDF's.
+
+    Raises:
+        InvalidParameter: A bad spacing, a link without collision geometry (the message lists
+            the links that have some), or a shape this sampler does not know.
+    """
+    if not (isinstance(spacing, (int, float)) and np.isfinite(spacing) and spacing > 0):
+        raise InvalidParameter("spacing", spacing, "must be a distance > 0 m, e.g. 0.005")
+    model = robot.model
+    geom = robot.collision_model() if geometry is None else geometry
+    objects: dict[str, list[pin.GeometryObject]] = {}
+    for obj in geom.geometryObjects:
+        fname = model.frames[obj.parentFrame].name if obj.parentFrame < model.nframes else ""
+        if obj.parentJoint == 0:
+            continue  # fixed to the world: the base never feels a push through the joints
+        objects.setdefault(fname, []).append(obj)
+    if not objects:
+        raise InvalidParameter("robot", robot.name, "has no collision geometry on moving links; "
+                               "add <collision> elements to its URDF")
+    if links is None:
+        names = list(objects)
+    else:
+        names = [str(n) for n in links]
+        for n in names:
+            if n not in objects:
+                raise InvalidParameter("links", n, "no collision geometry on this link; use "
+                                       "some of " + ", ".join(objects))
+    rng = np.random.default_rng(seed)
+    frames, joints, L, P, N = [], [], [], [], []
+    by_joint: dict[int, list[pin.GeometryObject]] = {}
+    for objs in objects.values():
+        for obj in objs:
+            by_joint.setdefault(int(obj.parentJoint), []).append(obj)
+    for li, name in enumerate(names):
+        objs = objects[name]
+        frames.append(int(objs[0].parentFrame))
+        joints.append(int(objs[0].parentJoint))
+        for obj in objs:
+            p, n = _sample_object(obj, spacing, rng)
+            p = p @ obj.placement.rotation.T + obj.placement.translation
+            n = n @ obj.placement.rotation.T
+            others = [o for o in by_joint[int(obj.parentJoint)] if o is not obj]
+            keep = np.ones(len(p), bool)
+            for o in others:
+                keep &= ~_inside(o, p, margin=1e-4)
+            P.append(p[keep])
+            N.append(n[keep])
+            L.append(np.full(int(keep.sum()), li))
+    pts = np.concatenate(P) if P else np.zeros((0, 3))
+    if len(pts) == 0:
+        raise InvalidParameter("spacing", spacing, "no surface point was sampled; use a "
+                               "smaller spacing")
+    nrm = np.concatenate(N)
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    return Surface(names, np.array(frames), np.array(joints), np.concatenate(L), pts, nrm,
+                   float(spacing))
+
+
+# ---------------------------------------------------------------------- shapes
+def _sample_object(obj: pin.GeometryObject, spacing: float, rng: np.random.Generator
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Points and outward normals on one shape, in the shape's own frame."""
+    import coal
+
+    g = obj.geometry
+    if isinstance(g, coal.BVHModelBase):
+        V = np.array(g.vertices(), float)
+        T = np.array([[t[0], t[1], t[2]] for t in (g.tri_indices(i) for i in range(g.num_tris))])
+        return _sample_mesh(V, T, spacing, rng)
+    if isinstance(g, coal.Box):
+        return _sample_box(np.asarray(g.halfSide, float), spacing, rng)
+    if isinstance(g, coal.Sphere):
+        return _sample_capsule(float(g.radius), 0.0, spacing, rng)
+    if isinstance(g, coal.Capsule):
+        return _sample_capsule(float(g.radius), float(g.halfLength), spacing, rng)
+    if isinstance(g, coal.Cylinder):
+        return _sample_cylinder(float(g.radius), float(g.halfLength), spacing, rng)
+    raise InvalidParameter("geometry", f"{obj.name} ({type(g).__name__})",
+                           "shape not supported for surface sampling; use a box, cylinder, "
+                           "sphere, capsule or triangle mesh")
+
+
+def _count(area: float, spacing: float) -> int:
+    return max(1, int(np.ceil(area / spacing ** 2)))
+
+
+def _sample_mesh(V: np.ndarray, T: np.ndarray, spacing: float, rng: np.random.Generator
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    a, b, c = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
+    cross = np.cross(b - a, c - a)
+    area2 = np.linalg.norm(cross, axis=1)
+    ok = area2 > 1e-14
+    a, b, c, cross, area2 = a[ok], b[ok], c[ok], cross[ok], area2[ok]
+    normal = cross / area2[:, None]
+    centre = V.mean(axis=0)
+    flip = np.einsum("ij,ij->i", normal, (a + b + c) / 3.0 - centre) < 0
+    normal[flip] *= -1
+    n = _count(0.5 * area2.sum(), spacing)
+    tri = rng.choice(len(a), size=n, p=area2 / area2.sum())
+    u, v = rng.random(n), rng.random(n)
+    over = u + v > 1
+    u[over], v[over] = 1 - u[over], 1 - v[over]
+    pts = a[tri] + u[:, None] * (b[tri] - a[tri]) + v[:, None] * (c[tri] - a[tri])
+    return pts, normal[tri]
+
+
+def _sample_box(h: np.ndarray, spacing: float, rng: np.random.Generator
+                ) -> tuple[np.ndarray, np.ndarray]:
+    areas = np.array([4 * h[1] * h[2], 4 * h[0] * h[2], 4 * h[0] * h[1]] * 2)
+    n = _count(areas.sum(), spacing)
+    face = rng.choice(6, size=n, p=areas / areas.sum())
+    pts = (rng.random((n, 3)) * 2 - 1) * h
+    axis, sign = face % 3, np.where(face < 3, 1.0, -1.0)
+    pts[np.arange(n), axis] = sign * h[axis]
+    nrm = np.zeros((n, 3))
+    nrm[np.arange(n), axis] = sign
+    return pts, nrm
+
+
+def _sample_cylinder(r: float, hl: float, spacing: float, rng: np.random.Generator
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    side, cap = 2 * np.pi * r * 2 * hl, np.pi * r * r
+    n = _count(side + 2 * cap, spacing)
+    kind = rng.choice(3, size=n, p=np.array([side, cap, cap]) / (side + 2 * cap))
+    th = rng.random(n) * 2 * np.pi
+    rad = np.where(kind == 0, r, r * np.sqrt(rng.random(n)))
+    z = np.where(kind == 0, (rng.random(n) * 2 - 1) * hl, np.where(kind == 1, hl, -hl))
+    pts = np.column_stack([rad * np.cos(th), rad * np.sin(th), z])
+    nrm = np.where((kind == 0)[:, None], np.column_stack([np.cos(th), np.sin(th), 0 * th]),
+                   np.column_stack([0 * th, 0 * th, np.where(kind == 1, 1.0, -1.0)]))
+    return pts, nrm
+
+
+def _sample_capsule(r: float, hl: float, spacing: float, rng: np.random.Generator
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    side, ball = 2 * np.pi * r * 2 * hl, 4 * np.pi * r * r
+    n = _count(side + ball, spacing)
+    on_side = rng.random(n) < side / (side + ball)
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    th = rng.random(n) * 2 * np.pi
+    d[on_side] = np.column_stack([np.cos(th), np.sin(th), np.zeros(n)])[on_side]
+    z = np.where(on_side, (rng.random(n) * 2 - 1) * hl, np.sign(d[:, 2]) * hl)
+    pts = r * d
+    pts[:, 2] += z
+    return pts, d
+
+
+def _inside(obj: pin.GeometryObject, pts: np.ndarray, margin: float) -> np.ndarray:
+    """Which points (joint frame) lie strictly inside ``obj`` (by more than ``margin``)."""
+    import coal
+
+    x = (pts - obj.placement.translation) @ obj.placement.rotation
+    g = obj.geometry
+    if isinstance(g, coal.Box):
+        return (np.abs(x) < np.asarray(g.halfSide) - margin).all(axis=1)
+    if isinstance(g, coal.Sphere):
+        return np.linalg.norm(x, axis=1) < g.radius - margin
+    if isinstance(g, coal.Capsule):
+        z = np.clip(x[:, 2], -g.halfLength, g.halfLength)
+        return np.linalg.norm(x - np.column_stack([0 * z, 0 * z, z]), axis=1) < g.radius - margin
+    if isinstance(g, coal.Cylinder):
+        return (np.hypot(x[:, 0], x[:, 1]) < g.radius - margin) & \
+            (np.abs(x[:, 2]) < g.halfLength - margin)
+    if isinstance(g, coal.BVHModelBase):   # convex hull of the mesh's vertices
+        V = np.array(g.vertices(), float)
+        T = np.array([[t[0], t[1], t[2]] for t in (g.tri_indices(i) for i in range(g.num_tris))])
+        a, b, c = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
+        nrm = np.cross(b - a, c - a)
+        ln = np.linalg.norm(nrm, axis=1)
+        ok = ln > 1e-14
+        a, nrm = a[ok], nrm[ok] / ln[ok, None]
+        flip = np.einsum("ij,ij->i", nrm, a - V.mean(axis=0)) < 0
+        nrm[flip] *= -1
+        off = np.einsum("ij,ij->i", nrm, a)
+        return (x @ nrm.T - off < -margin).all(axis=1)
+    return np.zeros(len(pts), bool)
