@@ -23,11 +23,12 @@ falls below half. The estimate is the link with the largest weight and the weigh
 particles, put back on the surface; the force is re-solved there. Its uncertainty is the
 weighted RMS distance of the particles to it.
 
-What cannot be told apart is said, not guessed: points on the line of action of the estimated
-force where that force also pushes into the surface give the same torques (same link) or nearly
-(``ambiguous`` when their cost is within ``ambiguity_cost`` of the estimate's). So does a
-spread of the particles over more than ``ambiguity_radius`` (a link too close to the base to
-constrain the point: the residual has fewer equations than the force and the point unknowns).
+What cannot be told apart is said, not guessed (``ambiguous``): a link moved by fewer than four
+joints (its force and point have more unknowns than the residual has equations); surface points
+on the line of action of the estimated force into which that force also pushes, when their best
+push explains the residual within ``ambiguity_cost`` of the estimate's (``alternatives``: on one
+link they give the same torques exactly); a spread of the particles over more than
+``ambiguity_radius``.
 """
 
 from __future__ import annotations
@@ -154,7 +155,7 @@ class ContactEstimate:
         point_world: The same point in world coordinates.
         force: Estimated force in N, world axes (zero when not detected).
         uncertainty: Weighted RMS distance in m of the particles to the estimate (NaN when not
-            detected).
+            detected); on a link moved by fewer than four joints at least the link's RMS radius.
         ambiguous: The contact cannot be told apart from other surface points (see module doc).
         alternatives: World points that explain the residual as well (line of action), (n, 3).
         cost: Normalised squared residual misfit at the estimate.
@@ -248,7 +249,8 @@ class ContactLocalizer:
                  noise_std: Any = None, threshold: Any = 2.0, gain: Any = 200.0,
                  friction: Any = "robot", method: str = "exact", torque_hold: str = "zoh",
                  n_corr: float | None = None, ambiguity_radius: float = 0.02,
-                 ambiguity_cost: float = 4.0, n_init: int = 2000, seed: int = 0) -> None:
+                 ambiguity_cost: float = 4.0, n_init: int = 2000, memory: float | None = 1.0,
+                 grid_chunk: int = 40, seed: int = 0) -> None:
         self.robot = robot
         self.model = robot.model
         self.data = self.model.createData()
@@ -259,6 +261,11 @@ class ContactLocalizer:
         if not (isinstance(n_particles, (int, np.integer)) and n_particles >= 4):
             raise InvalidParameter("n_particles", n_particles, "use at least 4 particles")
         self.n_particles = int(n_particles)
+        self.memory = None if memory is None else _check_positive(
+            "memory", memory, "the evidence time constant in s must be > 0 (or None)")
+        if not (isinstance(grid_chunk, (int, np.integer)) and grid_chunk >= 1):
+            raise InvalidParameter("grid_chunk", grid_chunk, "grid points per step, >= 1")
+        self.grid_chunk = int(grid_chunk)
         self.ambiguity_radius = _check_positive("ambiguity_radius", ambiguity_radius,
                                                 "a distance > 0 m, e.g. 0.02")
         self.ambiguity_cost = _check_positive("ambiguity_cost", ambiguity_cost,
@@ -286,6 +293,14 @@ class ContactLocalizer:
         self._tree = [cKDTree(S.points[S.link == li]) for li in range(len(S.names))]
         self._index = [np.flatnonzero(S.link == li) for li in range(len(S.names))]
         self._link_pts = S.in_link_frame(self.model, np.arange(len(S)))
+        # joints that move each link: with fewer than 4 the residual's equations cannot fix the
+        # three force components and a point on the surface (always ambiguous)
+        self._moving = np.array([self.model.joints[int(j)].idx_v + self.model.joints[int(j)].nv
+                                 for j in S.joints])
+        self._extent = np.array([np.sqrt(np.mean(np.sum((S.points[S.link == li]
+                                                         - S.points[S.link == li].mean(0)) ** 2,
+                                                        axis=1)))
+                                 for li in range(len(S.names))])
         self.ambiguity_every = 10
         self.observer = MomentumObserver(robot, gain=gain, friction=friction, method=method,
                                          torque_hold=torque_hold)
@@ -315,7 +330,7 @@ class ContactLocalizer:
         """Forget everything: the observer restarts and the particles are dropped."""
         self.observer.reset()
         self.particles: np.ndarray | None = None
-        self.logw: np.ndarray | None = None
+        self.acc: np.ndarray | None = None
         self._var = np.zeros(self.robot.nv)
         self._nvar = 0
         self._t_prev: float | None = None
@@ -338,13 +353,17 @@ class ContactLocalizer:
             J[s] = pin.getJointJacobian(model, data, int(j), LWA)
         return R, o, J[:, :3], J[:, 3:]
 
-    def _scores(self, idx: np.ndarray, kin: tuple, r: np.ndarray, sigma: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Best push force (P, 3), normalised cost (P,) and world positions (P, 3) of points."""
+    def _scores(self, idx: np.ndarray, kin: tuple, r: np.ndarray, sigma: np.ndarray,
+                at: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Best push force (P, 3), normalised cost (P,) and world positions (P, 3) of points
+        ``idx`` (or of the world points ``at`` with the links and normals of ``idx``)."""
         R, o, JL, JA = kin
         slot = self._pslot[idx]
         Rp = R[slot]
-        d = (Rp @ self.surface.points[idx][:, :, None])[..., 0]      # offset from the joint
+        if at is None:
+            d = (Rp @ self.surface.points[idx][:, :, None])[..., 0]  # offset from the joint
+        else:
+            d = at - o[slot]
         # J_p = JL - [d]x JA, weighted by 1/sigma (columns): row i of [d]x JA is d x (JA col)
         Jl, Ja = (JL / sigma)[slot], (JA / sigma)[slot]                # (P, 3, nv)
         d0, d1, d2 = d[:, 0, None], d[:, 1, None], d[:, 2, None]
@@ -395,37 +414,60 @@ class ContactLocalizer:
                 self._nvar += 1
                 a = 1.0 / min(self._nvar, 2000)
                 self._var += a * (r * r - self._var)
-            self.particles = self.logw = None
+            self.particles = None
             self.last = ContactEstimate()
             return self.last
         sigma = self._sigma()
         kin = self._kinematics(q)
         S = self.surface
-        if self.particles is None:
+        nc = self._ncorr()
+        P = self.n_particles
+        rng = self._rng
+        if self.particles is None:            # onset: score the whole coarse grid once
             pool = self._coarse
             if candidates is not None:
                 allowed = np.isin(S.link[pool], np.asarray(candidates, int))
                 pool = pool[allowed] if allowed.any() else pool
-            _, cost, _ = self._scores(pool, kin, r, sigma)
-            keep = np.argsort(cost)[: self.n_particles]
-            self.particles = pool[keep]
-            self.logw = -0.5 * (cost[keep] - cost[keep].min()) / self._ncorr()
+            self._pool = pool
+            f_all, cost, pw_all = self._scores(pool, kin, r, sigma)
+            self._grid_acc = cost.copy()
+            self._rr = 0
+            pick = rng.choice(len(pool), P, p=_softmin(cost, nc))
+            self.particles, self.acc = pool[pick], cost[pick]
+            f, cost, pw = f_all[pick], cost[pick], pw_all[pick]
         else:
-            move = self._rng.random(self.n_particles) < 0.5
-            nb = self._neighbours[self.particles[move],
-                                  self._rng.integers(0, self._neighbours.shape[1], move.sum())]
-            self.particles = self.particles.copy()
-            self.particles[move] = nb
-        f, cost, pw = self._scores(self.particles, kin, r, sigma)
-        self.logw = self.logw - 0.5 * cost / self._ncorr()
-        self.logw -= self.logw.max()
-        w = np.exp(self.logw)
-        w /= w.sum()
-        if 1.0 / np.sum(w * w) < 0.5 * self.n_particles:
-            pick = _systematic(w, self._rng)
-            self.particles, pw, f, cost = self.particles[pick], pw[pick], f[pick], cost[pick]
-            self.logw = np.zeros(self.n_particles)
-            w = np.full(self.n_particles, 1.0 / self.n_particles)
+            decay = math.exp(-(self._h or 0.0) / self.memory) if self.memory else 1.0
+            move = rng.random(P) < 0.5        # a step to a neighbouring surface point
+            parts = self.particles.copy()
+            parts[move] = self._neighbours[parts[move],
+                                           rng.integers(0, self._neighbours.shape[1],
+                                                        int(move.sum()))]
+            pool = self._pool
+            m = min(self.grid_chunk, len(pool))
+            chunk = (self._rr + np.arange(m)) % len(pool)
+            self._rr = int((self._rr + m) % len(pool))
+            f, cost, pw = self._scores(np.concatenate([parts, pool[chunk]]), kin, r, sigma)
+            self._grid_acc *= decay
+            self._grid_acc[chunk] += cost[P:] * (len(pool) / m)
+            f, cost, pw = f[:P], cost[:P], pw[:P]
+            self.particles, self.acc = parts, self.acc * decay + cost
+            # resampling: particles of negligible weight are replaced, half by copies of good
+            # particles, half by grid points drawn from the grid's accumulated evidence
+            w = _softmin(self.acc, nc)
+            bad = np.flatnonzero(w < 1e-3 / P)
+            if len(bad):
+                nb = len(bad)
+                half = nb // 2
+                src = rng.choice(P, nb - half, p=w)
+                g = rng.choice(len(pool), half, p=_softmin(self._grid_acc, nc))
+                self.particles[bad] = np.concatenate([self.particles[src], pool[g]])
+                self.acc[bad] = np.concatenate([self.acc[src], self._grid_acc[g]])
+                f[bad[: nb - half]], cost[bad[: nb - half]] = f[src], cost[src]
+                pw[bad[: nb - half]] = pw[src]
+                if half:                          # fresh grid points: their pose this sample
+                    fg, cg, pg = self._scores(pool[g], kin, r, sigma)
+                    f[bad[nb - half:]], cost[bad[nb - half:]], pw[bad[nb - half:]] = fg, cg, pg
+        w = _softmin(self.acc, nc)
         self.last = self._estimate(w, pw, f, cost, kin, r, sigma)
         self._pw = pw
         return self.last
@@ -455,35 +497,39 @@ class ContactLocalizer:
             self._alts = self._alternatives(fi, p, ci, kin, r, sigma)
             self._since_alt = 0
         alts = self._alts
-        ambiguous = spread > self.ambiguity_radius or len(alts) > 0
+        ambiguous = (spread > self.ambiguity_radius or len(alts) > 0
+                     or self._moving[li] < 4)
+        if self._moving[li] < 4:       # anywhere on the link: its RMS radius, not the particles'
+            spread = max(spread, float(self._extent[li]))
         best = int(self.particles[i])
         return ContactEstimate(True, li, S.names[li], self._link_pts[best].copy(), p.copy(),
                                fi.copy(), spread, ambiguous, alts, ci)
 
     def _alternatives(self, f: np.ndarray, p: np.ndarray, cost: float, kin: tuple,
                       r: np.ndarray, sigma: np.ndarray) -> np.ndarray:
-        """Coarse surface points on the line of action of ``f`` through ``p`` (more than
-        ``ambiguity_radius`` away) into which ``f`` also pushes and whose best push explains the
-        residual within ``ambiguity_cost``."""
+        """Surface points on the line of action of ``f`` through ``p`` (more than
+        ``ambiguity_radius`` away, within the sampling) into which ``f`` also pushes and whose
+        best push explains the residual within ``ambiguity_cost``."""
         fn = float(np.linalg.norm(f))
         if fn < 1e-9:
             return np.zeros((0, 3))
         u = f / fn
         R, o = kin[0], kin[1]
-        pool = self._coarse
-        slot = self._pslot[pool]
+        S = self.surface
+        slot = self._pslot
         Rs = R[slot]
-        pos = (Rs @ self.surface.points[pool][:, :, None])[..., 0] + o[slot]
-        nrm = (Rs @ self.surface.normals[pool][:, :, None])[..., 0]
+        pos = (Rs @ S.points[:, :, None])[..., 0] + o[slot]
+        nrm = (Rs @ S.normals[:, :, None])[..., 0]
         rel = pos - p
         along = rel @ u
         off = np.linalg.norm(rel - along[:, None] * u, axis=1)
-        tol = max(1.5 * self.surface.spacing * math.sqrt(len(self.surface) / len(pool)), 0.005)
-        near = (off < tol) & (np.abs(along) > self.ambiguity_radius) & (nrm @ u < 0)
+        near = (off < 1.5 * S.spacing) & (np.abs(along) > self.ambiguity_radius) & (nrm @ u < 0)
         if not near.any():
             return np.zeros((0, 3))
-        cand = pool[near]
-        _, c, pc = self._scores(cand, kin, r, sigma)
+        cand = np.flatnonzero(near)
+        # each candidate moved onto the line (the surface crosses it within the sampling)
+        on_line = p + along[cand, None] * u
+        _, c, pc = self._scores(cand, kin, r, sigma, at=on_line)
         good = c <= cost + self.ambiguity_cost
         if not good.any():
             return np.zeros((0, 3))
@@ -501,11 +547,10 @@ class ContactLocalizer:
             np.zeros((0, 3))
 
 
-def _systematic(w: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    n = len(w)
-    c = np.cumsum(w)
-    c[-1] = 1.0
-    return np.searchsorted(c, (rng.random() + np.arange(n)) / n)
+def _softmin(cost: np.ndarray, n_corr: float) -> np.ndarray:
+    """Normalised weights ``exp(-cost / (2 n_corr))``."""
+    w = np.exp(-0.5 * (cost - cost.min()) / n_corr)
+    return w / w.sum()
 
 
 # ---------------------------------------------------------------------- batch
@@ -578,7 +623,7 @@ def detect_contact(robot, log, residual: np.ndarray, threshold: np.ndarray) -> n
     """Contact flags per sample: the ``detect`` module's thresholds when it is there, else the
     constant ``max_j |r_j| > threshold_j``."""
     try:
-        from . import detect as _detect   # the uncertainty-aware thresholds (issue 15, item 2)
+        from . import detect as _detect  # the uncertainty-aware thresholds (issue 15, item 2)
     except ImportError:
         _detect = None
     if _detect is not None and hasattr(_detect, "thresholds") and hasattr(_detect, "detect"):

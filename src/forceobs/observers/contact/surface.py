@@ -6,8 +6,10 @@ simulator (:mod:`forceobs.sim.pushes`) come from here. The collision geometry is
 are sampled uniformly by area; the normals of a mesh are its triangles' normals turned away from
 the mesh's centre (the URDF collision meshes of arms are convex hulls). Points that lie inside
 another collision body of the same joint (the hand inside the flange, overlapping primitives) are
-dropped: nothing can touch them. Points are stored in the frame of their parent *joint* (what the
-Jacobians need) and reported in the frame of their *link* (the URDF link = Pinocchio body frame).
+dropped: nothing can touch them; so are points inside the bodies of other joints at a reference
+posture (a link turning inside its neighbour's shell, the overlap at a joint). Points are stored
+in the frame of their parent *joint* (what the Jacobians need) and reported in the frame of their
+*link* (the URDF link = Pinocchio body frame).
 """
 
 from __future__ import annotations
@@ -100,7 +102,8 @@ class Surface:
 
 def surface_from_robot(robot, links: list[str] | None = None, *,  # noqa: ANN001
                        spacing: float = DEFAULT_SPACING, seed: int = 0,
-                       geometry: pin.GeometryModel | None = None) -> Surface:
+                       geometry: pin.GeometryModel | None = None,
+                       q_ref: np.ndarray | None = None) -> Surface:
     """Sample the collision surface of ``links`` (default: every link with collision geometry).
 
     Args:
@@ -109,6 +112,8 @@ def surface_from_robot(robot, links: list[str] | None = None, *,  # noqa: ANN001
         spacing: Mean spacing of the points in m (one point per ``spacing**2`` of area).
         seed: Seed of the sampling.
         geometry: A collision ``GeometryModel`` to use instead of the URDF's.
+        q_ref: Posture at which points inside other links' bodies are dropped (default the
+            neutral one).
 
     Raises:
         InvalidParameter: A bad spacing, a link without collision geometry (the message lists
@@ -157,13 +162,29 @@ def surface_from_robot(robot, links: list[str] | None = None, *,  # noqa: ANN001
             N.append(n[keep])
             L.append(np.full(int(keep.sum()), li))
     pts = np.concatenate(P) if P else np.zeros((0, 3))
+    lnk = np.concatenate(L) if L else np.zeros(0, int)
+    nrm = np.concatenate(N) if N else np.zeros((0, 3))
+    # drop points inside the bodies of other joints at the reference posture (a link turning
+    # inside its neighbour's shell, the overlap at a joint): nothing can touch them there
+    data = model.createData()
+    pin.forwardKinematics(model, data, robot.neutral() if q_ref is None
+                          else np.asarray(q_ref, float))
+    keep = np.ones(len(pts), bool)
+    for li, j in enumerate(joints):
+        sel = np.flatnonzero(lnk == li)
+        for obj in geom.geometryObjects:
+            jo = int(obj.parentJoint)
+            if jo == j:
+                continue
+            M = data.oMi[jo].actInv(data.oMi[j])
+            x = pts[sel] @ M.rotation.T + M.translation
+            keep[sel] &= ~_inside(obj, x, margin=1e-4)
+    pts, nrm, lnk = pts[keep], nrm[keep], lnk[keep]
     if len(pts) == 0:
         raise InvalidParameter("spacing", spacing, "no surface point was sampled; use a "
                                "smaller spacing")
-    nrm = np.concatenate(N)
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
-    return Surface(names, np.array(frames), np.array(joints), np.concatenate(L), pts, nrm,
-                   float(spacing))
+    return Surface(names, np.array(frames), np.array(joints), lnk, pts, nrm, float(spacing))
 
 
 # ---------------------------------------------------------------------- shapes

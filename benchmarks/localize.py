@@ -1,0 +1,283 @@
+"""Contact localization on simulated pushes: isolation, point and force errors, speed (issue 15).
+
+Run: ``.venv/bin/python benchmarks/localize.py [--cases 100] [--robots panda,ulna7]
+[--figures docs/contact]``. Each case: a random posture, the arm moving (every joint a sinusoid
+of 0.1-0.25 rad at 0.3-0.6 Hz), one push on a random link from the third joint outward at a
+random point of its collision surface (sampled with another seed than the localizer's surface),
+10-50 N into the surface inside the friction cone (mu = 0.5), 0.6 s with 50 ms ramps, the
+``encoder`` noise preset; the momentum observer at K = 200 1/s, the batch localizer.
+
+Per case, over the hold part of the push from 0.1 s after its ramp: the link (the most frequent
+estimate), the median point error and the median relative force-magnitude error. Observability
+is decided from the truth, not by the estimator: the point is locally identifiable when the
+Fisher information of its two tangential coordinates (the force free at every sample, the
+residual noise measured on the free-motion part) gives a standard deviation below 1 cm; and it
+is globally unique unless another surface point on the true line of action, pushed by the same
+force, gives the same joint torques (to the noise). Unobservable cases are counted and reported;
+the localizer's own ``ambiguous`` flag is compared with that classification.
+
+Speed: ``ContactLocalizer.update`` (observer + filter) per sample during a contact on a 7-DoF
+arm, against the floor of the Pinocchio calls it needs (the observer's three, the joint
+Jacobians) measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from _timing import best_of
+
+import forceobs
+from forceobs.observers import momentum_residual
+from forceobs.observers.contact.localize import ContactLocalizer, localize
+from forceobs.observers.contact.surface import surface_from_robot
+from forceobs.sim.pushes import Push, push_truth, simulate_pushes
+
+MU = 0.5
+GAIN = 200.0
+START, DURATION, RISE, RUN = 0.3, 0.6, 0.05, 1.0
+
+
+def _links(surface, model):  # noqa: ANN001, ANN202
+    """Links whose parent joint is the third or later (velocity index >= 2)."""
+    return [n for li, n in enumerate(surface.names)
+            if model.joints[int(surface.joints[li])].idx_v >= 2]
+
+
+def make_case(robot, surf, links, rng):  # noqa: ANN001, ANN201
+    li = surf.names.index(links[rng.integers(len(links))])
+    idx = rng.choice(np.flatnonzero(surf.link == li))
+    point = surf.in_link_frame(robot.model, idx)[0]
+    jMb = robot.model.frames[int(surf.frames[li])].placement
+    n = jMb.rotation.T @ surf.normals[idx]             # outward normal, link frame
+    t = np.cross(n, rng.normal(size=3))
+    t /= np.linalg.norm(t)
+    tilt = rng.uniform(0, 0.8 * math.atan(MU))
+    u = -math.cos(tilt) * n + math.sin(tilt) * t
+    mag = rng.uniform(10, 50)
+    lo, hi = robot.lower_limits, robot.upper_limits
+    q0 = lo + (hi - lo) * rng.uniform(0.25, 0.75, robot.nq)
+    push = Push(surf.names[li], point, mag * u, start=START, duration=DURATION, rise=RISE)
+    motion = {"amplitude": rng.uniform(0.1, 0.25, robot.nq),
+              "frequency": rng.uniform(0.3, 0.6, robot.nq),
+              "phase": rng.uniform(0, 2 * np.pi, robot.nq)}
+    return push, q0, motion
+
+
+def observability(robot, log, truth, sigma, surf, eval_k):  # noqa: ANN001, ANN201
+    """(local std in m of the point, globally unique) from the truth at the evaluation samples."""
+    model, data = robot.model, robot.model.createData()
+    fid = robot.model.getFrameId(truth.pushes[0].link, pin.FrameType.BODY)
+    j = model.frames[fid].parentJoint
+    p_link = truth.pushes[0].point
+    info = np.zeros((2, 2))
+    n_corr = 1.0 / (GAIN * float(np.mean(np.diff(log.t))))
+    # tangent basis at the point: from the surface normal of the nearest sample
+    jMb = model.frames[fid].placement
+    li = surf.names.index(truth.pushes[0].link)
+    pts = surf.in_link_frame(model, np.flatnonzero(surf.link == li))
+    nn = np.flatnonzero(surf.link == li)[np.argmin(np.linalg.norm(pts - p_link, axis=1))]
+    n_l = jMb.rotation.T @ surf.normals[nn]
+    t1 = np.cross(n_l, [1.0, 0, 0] if abs(n_l[0]) < 0.9 else [0, 1.0, 0])
+    t1 /= np.linalg.norm(t1)
+    T_l = np.column_stack([t1, np.cross(n_l, t1)])
+    for k in eval_k[::5]:
+        pin.computeJointJacobians(model, data, log.q[k])
+        pin.updateFramePlacements(model, data)
+        oMf = data.oMf[fid]
+        p = oMf.act(p_link)
+        J = pin.getJointJacobian(model, data, j, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        d = p - data.oMi[j].translation
+        A = (J[:3] - np.cross(d, J[3:].T).T).T / sigma[:, None]          # (nv, 3) = J_p^T
+        f = truth.force[k, 0]
+        T = oMf.rotation @ T_l
+        G = -(J[3:].T @ pin.skew(f) @ T) / sigma[:, None]                # d tau / d tangent
+        Q, _ = np.linalg.qr(A)
+        Gp = G - Q @ (Q.T @ G)
+        info += 5.0 * Gp.T @ Gp / n_corr
+    lam = np.linalg.eigvalsh(info)[0]
+    std = 1.0 / math.sqrt(lam) if lam > 0 else math.inf
+    # global: other surface points on the true line of action giving the same torques
+    k = eval_k[len(eval_k) // 2]
+    pin.computeJointJacobians(model, data, log.q[k])
+    pin.updateFramePlacements(model, data)
+    p = data.oMf[fid].act(p_link)
+    f = truth.force[k, 0]
+    u = f / np.linalg.norm(f)
+    pos, nrm = surf.world(data)
+    rel = pos - p
+    along = rel @ u
+    near = (np.linalg.norm(rel - along[:, None] * u, axis=1) < 0.005) & \
+        (np.abs(along) > 0.02) & (nrm @ u < 0)
+    tau = log.tau_ext[k]
+    unique = True
+    for i in np.flatnonzero(near):
+        jj = int(surf.joints[surf.link[i]])
+        J = pin.getJointJacobian(model, data, jj, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        d = pos[i] - data.oMi[jj].translation
+        tau_i = J[:3].T @ f + J[3:].T @ np.cross(d, f)
+        if np.linalg.norm((tau_i - tau) / sigma) < 3.0:
+            unique = False
+            break
+    return std, unique
+
+
+def run_case(robot, surf, links, seed):  # noqa: ANN001, ANN201
+    rng = np.random.default_rng(seed)
+    push, q0, motion = make_case(robot, surf, links, rng)
+    log = simulate_pushes(robot, [push], q0=q0, duration=RUN, noise="encoder", seed=seed,
+                          **motion)
+    truth = push_truth(robot, log)
+    r = momentum_residual(robot, log, gain=GAIN)
+    free = log.t < START - 0.02
+    sigma = np.maximum(r[free][20:].std(axis=0), 1e-3)
+    thr = np.maximum(6.0 * sigma, 0.3)
+    res = localize(robot, log, residual=r, threshold=thr, noise_std=sigma, gain=GAIN, mu=MU,
+                   seed=seed)
+    t = log.t
+    ev = np.flatnonzero((t >= START + RISE + 0.1) & (t <= START + DURATION - RISE))
+    ok = res.detected[ev]
+    link_true = res.links.index(push.link)
+    links_est = res.link[ev][ok]
+    link_mode = int(np.bincount(links_est).argmax()) if len(links_est) else -1
+    err = np.linalg.norm(res.point_world[ev] - truth.point[ev, 0], axis=1)
+    fe = np.abs(np.linalg.norm(res.force[ev], axis=1) / np.linalg.norm(truth.force[ev, 0],
+                                                                       axis=1) - 1)
+    std, unique = observability(robot, log, truth, sigma, surf, ev)
+    return {"link": push.link, "link_ok": link_mode == link_true,
+            "detected": float(ok.mean()), "err": float(np.median(err[ok])) if ok.any() else
+            math.inf, "force_err": float(np.median(fe[ok])) if ok.any() else math.inf,
+            "ambiguous": float(res.ambiguous[ev].mean()) > 0.5, "std": std, "unique": unique,
+            "observable": std <= 0.01 and unique,
+            "false_alarms": int((res.detected & ~truth.active[:, 0]).sum()),
+            "magnitude": float(np.linalg.norm(push.force))}
+
+
+def speed(robot, n: int = 600) -> tuple[float, float]:  # noqa: ANN001
+    """(us per update during a contact, floor us) on one simulated push."""
+    surf = surface_from_robot(robot, seed=99)
+    links = _links(surf, robot.model)
+    rng = np.random.default_rng(3)
+    push, q0, motion = make_case(robot, surf, links, rng)
+    push.start, push.duration = 0.05, 0.9
+    log = simulate_pushes(robot, [push], q0=q0, duration=RUN, noise="encoder", seed=3, **motion)
+    loc = ContactLocalizer(robot, gain=GAIN, threshold=0.5, noise_std=0.05, mu=MU)
+    k0 = 150
+    for k in range(k0):
+        loc.update(log.t[k], log.q[k], log.v[k], log.tau[k])
+
+    state = {"k": k0}
+
+    def stream() -> None:          # every repeat continues the same contact (time increases)
+        k1 = state["k"]
+        for k in range(k1, k1 + n // 3):
+            loc.update(log.t[k], log.q[k], log.v[k], log.tau[k])
+        state["k"] = k1 + n // 3
+
+    t_upd = best_of(stream, 3) / (n // 3)
+    model, data = robot.model, robot.model.createData()
+    nog = model.copy()
+    nog.gravity = pin.Motion.Zero()
+    nd = nog.createData()
+    z = np.zeros(robot.nv)
+    joints = [int(j) for j in np.unique(surf.joints)]
+
+    def floor() -> None:
+        for k in range(k0, k0 + n):
+            q, v = log.q[k], log.v[k]
+            pin.rnea(nog, nd, q, z, v)
+            pin.computeCoriolisMatrix(model, data, q, v)
+            pin.computeGeneralizedGravity(model, data, q)
+            pin.computeJointJacobians(model, data, q)
+            for j in joints:
+                pin.getJointJacobian(model, data, j, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+
+    return t_upd * 1e6, best_of(floor, 3) / n * 1e6
+
+
+def figures(results: dict[str, list[dict]], folder: Path) -> None:
+    from forceobs.plotting import pyplot
+
+    plt = pyplot()
+    folder.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.8))
+    for name, rows in results.items():
+        obs = [r for r in rows if r["observable"]]
+        e = np.sort([r["err"] * 1000 for r in obs])
+        f = np.sort([r["force_err"] * 100 for r in obs])
+        y = (np.arange(len(e)) + 1) / max(1, len(e))
+        ax[0].step(e, y, where="post", label=f"{name} ({len(obs)} observable)")
+        ax[1].step(f, y, where="post", label=name)
+    ax[0].axvline(10, ls=":", c="k")
+    ax[0].axvline(30, ls="--", c="k")
+    ax[1].axvline(5, ls="--", c="k")
+    ax[0].set(xlabel="point error (mm)", ylabel="fraction of pushes", xscale="log",
+              title="localization, observable pushes")
+    ax[1].set(xlabel="force magnitude error (%)", xscale="log", title="force")
+    ax[0].legend()
+    fig.tight_layout()
+    fig.savefig(folder / "errors.png", dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", type=int, default=100, help="pushes per robot (100)")
+    ap.add_argument("--robots", default="panda,ulna7")
+    ap.add_argument("--figures", type=Path, default=None, help="folder for errors.png")
+    args = ap.parse_args()
+    results: dict[str, list[dict]] = {}
+    for name in args.robots.split(","):
+        robot = forceobs.load_robot(name)
+        surf = surface_from_robot(robot, seed=99)      # push points: not the localizer's samples
+        links = _links(surf, robot.model)
+        rows = []
+        t0 = time.perf_counter()
+        for c in range(args.cases):
+            rows.append(run_case(robot, surf, links, 1000 + c))
+        results[name] = rows
+        obs = [r for r in rows if r["observable"]]
+        un = [r for r in rows if not r["observable"]]
+        iso = np.mean([r["link_ok"] for r in rows]) * 100
+        iso_obs = np.mean([r["link_ok"] for r in obs]) * 100 if obs else math.nan
+        e = np.array([r["err"] for r in obs]) * 1000
+        fe = np.array([r["force_err"] for r in obs]) * 100
+        amb_un = np.mean([r["ambiguous"] for r in un]) * 100 if un else math.nan
+        amb_obs = np.mean([r["ambiguous"] for r in obs]) * 100 if obs else math.nan
+        fa = sum(r["false_alarms"] for r in rows)
+        print(f"{name}: {len(rows)} pushes on {', '.join(links)} in "
+              f"{time.perf_counter() - t0:.0f} s")
+        print(f"  observable {len(obs)}, unobservable {len(un)} (local std > 1 cm: "
+              f"{sum(r['std'] > 0.01 for r in un)}, not unique on the line of action: "
+              f"{sum(not r['unique'] for r in un)})")
+        print(f"  link right: {iso:.1f} % of all, {iso_obs:.1f} % of observable")
+        if len(e):
+            print(f"  point error (observable): median {np.median(e):.1f} mm, "
+                  f"95th pct {np.percentile(e, 95):.1f} mm, max {e.max():.1f} mm")
+            print(f"  force magnitude error (observable): median {np.median(fe):.2f} %, "
+                  f"95th pct {np.percentile(fe, 95):.2f} %")
+        print(f"  flagged ambiguous by the localizer: {amb_un:.0f} % of unobservable, "
+              f"{amb_obs:.0f} % of observable; false alarms {fa} samples")
+        by_link: dict[str, list[int]] = {}
+        for r in rows:
+            by_link.setdefault(r["link"], [0, 0])
+            by_link[r["link"]][0 if r["observable"] else 1] += 1
+        print("  observable / unobservable per link: " + ", ".join(
+            f"{k} {v[0]}/{v[1]}" for k, v in by_link.items()))
+    for name in ("panda", "ulna7"):
+        if name in results:
+            us, fl = speed(forceobs.load_robot(name))
+            print(f"{name} single-contact update: {us:.0f} us ({1e3 / us:.2f} kHz), "
+                  f"floor {fl:.0f} us, ratio {us / fl:.1f}")
+    if args.figures is not None:
+        figures(results, args.figures)
+        print(f"wrote {args.figures / 'errors.png'}")
+
+
+if __name__ == "__main__":
+    main()

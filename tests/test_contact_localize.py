@@ -1,0 +1,233 @@
+"""Contact localization (observers/contact): surface sampling, the cone least squares, the
+particle filter against simulated pushes, ambiguity along a line of action, the CLI."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+from scipy.optimize import nnls
+
+import forceobs
+from forceobs.cli import main
+from forceobs.errors import InvalidParameter
+from forceobs.observers.contact.localize import (
+    ContactLocalizer,
+    cone_generators,
+    cone_lsq,
+    localize,
+)
+from forceobs.observers.contact.surface import surface_from_robot
+from forceobs.sim.pushes import Push, push_truth, simulate_pushes
+
+Q0 = np.array([0.3, 0.5, 0.2, -1.0, 0.3, 0.6, 0.0])
+MOTION = {"amplitude": 0.2, "frequency": 0.5}
+
+
+# ---------------------------------------------------------------------- surface
+def test_cylinder_surface_points_and_normals(ulna7):
+    # ulna7 link5: cylinder r = 0.038 m, length 0.28 m, centred at z = 0.14 (URDF)
+    s = surface_from_robot(ulna7, ["link5"], spacing=0.004, seed=1)
+    p = s.in_link_frame(ulna7.model, np.arange(len(s)))
+    rho = np.hypot(p[:, 0], p[:, 1])
+    side = np.abs(rho - 0.038) < 1e-9
+    cap = (np.abs(p[:, 2]) < 1e-9) | (np.abs(p[:, 2] - 0.28) < 1e-9)
+    assert np.all(side | cap)
+    # link4 (r = 0.042 m, z in [0, 0.08] about the same origin) hides the side below z = 0.08
+    assert not np.any(side & (p[:, 2] > 1e-4) & (p[:, 2] < 0.08 - 1e-4))
+    assert np.any(side & (p[:, 2] > 0.08)) and np.any(cap)
+    # one point per spacing^2 of the kept area (side above 0.08 m and both caps)
+    area = 2 * np.pi * 0.038 * 0.20 + 2 * np.pi * 0.038 ** 2
+    assert len(s) == pytest.approx(area / 0.004 ** 2, rel=0.15)
+    n = s.normals
+    np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0)
+    radial = np.column_stack([p[side, 0], p[side, 1], 0 * rho[side]]) / 0.038
+    np.testing.assert_allclose(n[side], radial, atol=1e-9)
+
+
+def test_mesh_surface_points_lie_on_the_convex_hull(panda):
+    from scipy.spatial import ConvexHull
+
+    geom = panda.collision_model()
+    obj = next(o for o in geom.geometryObjects if o.name.startswith("panda_link4"))
+    V = np.array(obj.geometry.vertices())
+    s = surface_from_robot(panda, ["panda_link4"], spacing=0.01)
+    x = (s.points - obj.placement.translation) @ obj.placement.rotation
+    hull = ConvexHull(V)
+    dist = x @ hull.equations[:, :3].T + hull.equations[:, 3]     # <= 0 inside
+    # the URDF meshes are convex to 0.2 mm: every point lies on the hull within 0.5 mm
+    assert np.all(np.abs(dist.max(axis=1)) < 5e-4)
+    # normals point outwards: a small step along them leaves the hull
+    out = x + 2e-3 * (s.normals @ obj.placement.rotation)
+    assert np.all((out @ hull.equations[:, :3].T + hull.equations[:, 3]).max(axis=1) > 0)
+
+
+def test_surface_errors_name_the_value(ulna7):
+    with pytest.raises(InvalidParameter, match="link9"):
+        surface_from_robot(ulna7, ["link9"])
+    with pytest.raises(InvalidParameter, match="spacing"):
+        surface_from_robot(ulna7, spacing=-1.0)
+
+
+# ---------------------------------------------------------------------- cone least squares
+def test_cone_lsq_equals_nnls_on_the_same_cone(rng):
+    P, nv = 200, 7
+    A = rng.normal(size=(P, nv, 3)) * rng.random((P, 1, 3))      # J_p^T, some ill-conditioned
+    r = rng.normal(size=(P, nv)) * 3
+    n = rng.normal(size=(P, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    D = cone_generators(n, 0.4, 6)
+    H = np.einsum("pni,pnj->pij", A, A)
+    b = np.einsum("pni,pn->pi", A, r)
+    f, cost = cone_lsq(H, b, np.sum(r * r, axis=1), D)
+    for p in range(P):
+        lam, res = nnls(A[p] @ D[p].T, r[p])
+        assert cost[p] == pytest.approx(res ** 2, rel=1e-7, abs=1e-9)
+        np.testing.assert_allclose(A[p] @ f[p], A[p] @ (D[p].T @ lam), atol=1e-6)
+    # the force stays in the cone: its angle to the inward normal is at most atan(mu)
+    fn = np.linalg.norm(f, axis=1)
+    ok = fn > 1e-9
+    cosang = -np.sum(f[ok] * n[ok], axis=1) / fn[ok]
+    assert np.all(cosang >= math.cos(math.atan(0.4)) - 1e-9)
+
+
+# ---------------------------------------------------------------------- the filter
+@pytest.fixture(scope="module")
+def ulna7_push(ulna7):
+    push = Push("link6", [0.0331, 0.0114, 0.03], [-30.0, -4.0, 5.0], start=0.1, duration=0.4,
+                rise=0.05)
+    log = simulate_pushes(ulna7, [push], q0=Q0, duration=0.6, noise="encoder", seed=3,
+                          **MOTION)
+    return push, log
+
+
+def test_a_push_at_a_known_point_is_found(ulna7, ulna7_push):
+    push, log = ulna7_push
+    res = localize(ulna7, log, gain=200.0, threshold=1.0, noise_std=0.2, seed=1)
+    truth = push_truth(ulna7, log)
+    t = log.t
+    hold = (t > 0.25) & (t < 0.45)
+    assert res.detected[hold].all()
+    assert not res.detected[t < 0.09].any() and not res.detected[t > 0.55].any()
+    assert set(np.array(res.link_names())[hold]) == {"link6"}
+    err = np.linalg.norm(res.point_world[hold] - truth.point[hold, 0], axis=1)
+    assert np.median(err) < 0.01
+    fe = np.linalg.norm(res.force[hold], axis=1) / np.linalg.norm(truth.force[hold, 0], axis=1)
+    assert abs(np.median(fe) - 1) < 0.05
+    # the point in the link frame is the one pushed (to the surface sampling)
+    assert np.linalg.norm(np.median(res.point_link[hold], axis=0) - push.point) < 0.01
+    assert np.median(res.uncertainty[hold]) < 0.01 and not res.ambiguous[hold].mean() > 0.5
+
+
+def test_streaming_update_finds_the_same_contact(ulna7, ulna7_push):
+    push, log = ulna7_push
+    loc = ContactLocalizer(ulna7, gain=200.0, threshold=1.0, noise_std=0.2, seed=2)
+    truth = push_truth(ulna7, log)
+    errs = []
+    for k in range(len(log.t)):
+        e = loc.update(log.t[k], log.q[k], log.v[k], log.tau[k])
+        if 0.25 < log.t[k] < 0.45:
+            assert e.detected and e.link_name == "link6"
+            errs.append(np.linalg.norm(e.point_world - truth.point[k, 0]))
+            assert loc.particle_positions.shape == (loc.n_particles, 3)
+    assert np.median(errs) < 0.01
+    assert not e.detected and len(loc.particle_positions) == 0      # the push has ended
+
+
+def test_a_link_near_the_base_is_reported_ambiguous(ulna7):
+    # link3 moves with joints 1-3: three residual equations cannot fix a 3-D force and a point
+    push = Push("link3", [0.045, 0.0, 0.2], [-40.0, 8.0, 0.0], start=0.05, duration=0.25)
+    log = simulate_pushes(ulna7, [push], q0=Q0, duration=0.35, noise="encoder", seed=4,
+                          **MOTION)
+    res = localize(ulna7, log, gain=200.0, threshold=1.0, noise_std=0.2, seed=1)
+    hold = (log.t > 0.12) & (log.t < 0.25)
+    assert res.detected[hold].all() and res.ambiguous[hold].mean() > 0.9
+    assert np.median(res.uncertainty[hold]) > 0.02
+
+
+def test_a_force_through_a_line_of_surface_points_is_ambiguous(tmp_path):
+    """A plate beside link5: a push on it along -x has the same line of action as a push on the
+    link's cylinder behind it (same link, same torques): both are reported, not one guessed."""
+    from forceobs.robot import shipped_robots_dir
+
+    text = (shipped_robots_dir() / "ulna7" / "ulna7.urdf").read_text()
+    plate = ('<collision><origin xyz="0.12 0 0.14" rpy="0 0 0"/>'
+             '<geometry><box size="0.02 0.08 0.08"/></geometry></collision>')
+    pat = re.compile(r'(<link name="link5">.*?)(</link>)', re.S)
+    text = pat.sub(lambda m: m.group(1) + plate + m.group(2), text, count=1)
+    urdf = tmp_path / "ulna7_plate.urdf"
+    urdf.write_text(text)
+    robot = forceobs.load_robot(urdf)
+    push = Push("link5", [0.13, 0.0, 0.14], [-25.0, 0.0, 0.0], start=0.05, duration=0.3)
+    log = simulate_pushes(robot, [push], q0=Q0, duration=0.4, friction=None, **MOTION)
+    loc = ContactLocalizer(robot, ["link4", "link5", "link6"], gain=200.0, friction=None,
+                           threshold=1.0, noise_std=0.05, seed=0)
+    truth = push_truth(robot, log)
+    hits = 0
+    for k in range(len(log.t)):
+        e = loc.update(log.t[k], log.q[k], log.v[k], log.tau[k])
+        if 0.15 < log.t[k] < 0.3:
+            assert e.detected and e.ambiguous
+            # the two candidates: the plate's face and the cylinder at x = 0.038 behind it
+            pts = np.vstack([e.point_world[None], e.alternatives])
+            fid = robot.frame_id("link5")
+            oMf = robot.dynamics.frame_placement(log.q[k], fid)
+            local = (pts - oMf.translation) @ oMf.rotation
+            near_plate = np.linalg.norm(local - [0.13, 0, 0.14], axis=1).min()
+            near_cyl = np.linalg.norm(local - [0.038, 0, 0.14], axis=1).min()
+            hits += near_plate < 0.015 and near_cyl < 0.015
+            # the force is the same for both: the push
+            assert np.linalg.norm(e.force - truth.force[k, 0]) < 0.05 * 25
+    assert hits >= 100
+
+
+def test_localizer_options_are_checked(ulna7):
+    with pytest.raises(InvalidParameter, match="mu"):
+        ContactLocalizer(ulna7, ["link6"], mu=0.0)
+    with pytest.raises(InvalidParameter, match="n_particles"):
+        ContactLocalizer(ulna7, ["link6"], n_particles=2)
+    with pytest.raises(InvalidParameter, match="threshold"):
+        ContactLocalizer(ulna7, ["link6"], threshold=[1.0, 2.0])
+
+
+# ---------------------------------------------------------------------- CLI
+def test_cli_localize_writes_per_sample_results(tmp_path, ulna7, ulna7_push, capsys):
+    _, log = ulna7_push
+    run = tmp_path / "push.npz"
+    log.save(run)
+    out = tmp_path / "loc.npz"
+    assert main(["localize", str(run), "--robot", "ulna7", "--links", "link5,link6,link7",
+                 "--threshold", "1.0", "--noise-std", "0.2", "--out", str(out)]) == 0
+    assert "link6" in capsys.readouterr().err
+    with np.load(out, allow_pickle=False) as z:
+        assert list(z["links"]) == ["link5", "link6", "link7"]
+        for key, shape in (("detected", (len(log),)), ("point_link", (len(log), 3)),
+                           ("point_world", (len(log), 3)), ("force", (len(log), 3)),
+                           ("uncertainty", (len(log),)), ("ambiguous", (len(log),))):
+            assert z[key].shape == shape
+        hold = (z["t"] > 0.25) & (z["t"] < 0.45)
+        assert (z["link"][hold] == 1).all()
+    csv = tmp_path / "loc.csv"
+    assert main(["localize", str(run), "--robot", "ulna7", "--links", "link6",
+                 "--threshold", "1.0", "--out", str(csv)]) == 0
+    lines = csv.read_text().splitlines()
+    assert lines[0].startswith("# settings:") and lines[1].startswith("t,detected,link,")
+    assert len(lines) == len(log) + 2
+
+
+def test_cli_localize_user_errors_exit_2_without_output(tmp_path, ulna7_push, capsys):
+    _, log = ulna7_push
+    run = tmp_path / "push.npz"
+    log.save(run)
+    out = tmp_path / "loc.npz"
+    for extra, word in ((["--links", "link99"], "link99"), (["--threshold", "1,2"], "threshold"),
+                        (["--mu", "-1"], "mu"), (["--gain", "0"], "gain")):
+        assert main(["localize", str(run), "--robot", "ulna7", *extra, "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert word in err and len(err.strip().splitlines()) == 1 and not out.exists()
+    assert main(["localize", str(run), "--robot", "ulna7", "--out", str(tmp_path / "x.txt")]) == 2
+    assert main(["localize", str(run), "--robot", "ulna7", "--record-particles",
+                 "--out", str(tmp_path / "x.csv")]) == 2
+    assert not (tmp_path / "x.csv").exists()
