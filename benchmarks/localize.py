@@ -225,12 +225,62 @@ def figures(results: dict[str, list[dict]], folder: Path) -> None:
     plt.close(fig)
 
 
+def picture(out: Path) -> None:
+    """A localized push on the Panda's fifth link, facing the view's camera, as a screenshot
+    of ``forceobs view --localize`` in headless Chromium (tests/browser.py)."""
+    import sys
+    import tempfile
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    import browser
+
+    from forceobs.viz import View
+    from forceobs.viz.contact import show_localization
+    from forceobs.viz.view import CAMERA_DIRECTION
+
+    robot = forceobs.load_robot("panda")
+    q0 = np.array([0.2, -0.3, 0.1, -2.0, 0.1, 1.9, 0.6])
+    surf = surface_from_robot(robot, ["panda_link5"], seed=7)
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, q0)
+    pos, nrm = surf.world(data)
+    cam = CAMERA_DIRECTION / np.linalg.norm(CAMERA_DIRECTION)
+    i = int(np.argmax(nrm @ cam - 2.0 * np.abs(pos[:, 2] - pos[:, 2].mean())))
+    point = surf.in_link_frame(robot.model, i)[0]
+    jMb = robot.model.frames[int(surf.frames[0])].placement
+    n = jMb.rotation.T @ surf.normals[i]
+    push = Push("panda_link5", point, -35.0 * n, start=0.2, duration=0.8, rise=0.05)
+    log = simulate_pushes(robot, [push], q0=q0, duration=1.2, amplitude=0.1, frequency=0.4,
+                          noise="encoder", seed=2)
+    res = localize(robot, log, gain=GAIN, threshold=1.5, record_particles=True, seed=1)
+    view = View(robot)
+    view.show_log(log)
+    show_localization(view, res)
+    view.animate(play=False)
+    with tempfile.TemporaryDirectory() as tmp:
+        html = Path(tmp) / "push.html"
+        view.save_html(html)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        browser.screenshot(html.as_uri(), out, size=(900, 600))
+    k = np.flatnonzero(res.detected)
+    k = k[len(k) // 2]
+    truth = push_truth(robot, log)
+    err = np.linalg.norm(res.point_world[k] - truth.point[k, 0]) * 1000
+    print(f"wrote {out}: push of {np.linalg.norm(push.force):.0f} N on panda_link5, "
+          f"estimate {err:.1f} mm from it, force {np.linalg.norm(res.force[k]):.1f} N")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=100, help="pushes per robot (100)")
     ap.add_argument("--robots", default="panda,ulna7")
-    ap.add_argument("--figures", type=Path, default=None, help="folder for errors.png")
+    ap.add_argument("--figures", type=Path, default=None,
+                    help="folder for errors.png and push.png (the view, needs chromium)")
+    ap.add_argument("--picture-only", action="store_true", help="only write push.png")
     args = ap.parse_args()
+    if args.picture_only:
+        picture((args.figures or Path(".")) / "push.png")
+        return
     results: dict[str, list[dict]] = {}
     for name in args.robots.split(","):
         robot = forceobs.load_robot(name)
@@ -277,6 +327,7 @@ def main() -> None:
     if args.figures is not None:
         figures(results, args.figures)
         print(f"wrote {args.figures / 'errors.png'}")
+        picture(args.figures / "push.png")
 
 
 if __name__ == "__main__":

@@ -17,6 +17,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("log", type=Path, metavar="RUN", help="joint log (.npz or .csv)")
     p.add_argument("--estimate", type=Path, default=None, metavar="EST",
                    help="output of `forceobs observe` (.npz) to draw beside the truth")
+    p.add_argument("--localize", type=Path, default=None, metavar="LOC",
+                   help="output of `forceobs localize` (.npz): particles, estimated contact "
+                        "point and force, and the log's true pushes")
     p.add_argument("--robot", default=None,
                    help="robot name or URDF path (default: the log's settings['robot'])")
     p.add_argument("--frame", default=None, help="contact frame (default: the log's frame)")
@@ -60,6 +63,10 @@ def run(args: argparse.Namespace) -> int:
         view.show_log(log, frame=args.frame)
         if args.estimate is not None:
             view.show_estimate(args.estimate, residual_arrows=args.residual)
+        if args.localize is not None:
+            from ..viz.contact import show_localization
+
+            show_localization(view, args.localize)
         view.animate(speed=args.speed, fps=args.fps, play=not args.no_play)
         if args.html is not None:
             view.save_html(args.html)

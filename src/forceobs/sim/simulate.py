@@ -193,6 +193,8 @@ def simulate_reference(robot, t: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarra
                noise=noise, seed=seed, progress=progress, bandwidth=bandwidth, gains=(),
                settings=settings, pushes=pushes or None)
     res.log.t = res.log.t + t[0]
+    if pushes and table is None:     # no table: no wrench at the tool frame to speak of
+        res.log.wrench = None
     return res.log
 
 

@@ -105,6 +105,7 @@ class View:
         self._rot: np.ndarray | None = None  # (N_log, 3, 3) tool rotations
         self._chunks: list[int] = []
         self._extra_rows: list[tuple[int | None, str]] = []
+        self.overlays: list[Any] = []   # e.g. viz.contact.ContactOverlay: arrows and markers
         self.title = "forceobs view"
         if robot is not None:
             self.set_robot(robot)
@@ -162,8 +163,9 @@ class View:
         assert robot is not None
         log.validate(robot)
         # a new run: nothing of the previous run's trail, arrows or estimate stays behind
-        for node in ("table", "trail", "forces", "residual"):
+        for node in ("table", "trail", "forces", "residual", "overlay"):
             self.vis[node].delete()
+        self.overlays = []
         self._chunks = []
         self.estimate = None
         self._est_force = self._est_residual = self._est_origin = None
@@ -264,6 +266,7 @@ class View:
             peaks.append(float(np.linalg.norm(self.log.wrench[:, :3], axis=1).max()))
         if self._est_force is not None:
             peaks.append(float(np.percentile(np.linalg.norm(self._est_force, axis=1), 99.5)))
+        peaks += [ov.force_peak() for ov in self.overlays]
         newton_per_dm = nice_step(max(peaks) * 0.1 / ARROW_TARGET)
         return 0.1 / newton_per_dm, newton_per_dm
 
@@ -326,6 +329,15 @@ class View:
                                                        self._est_force[k] * m_per_n)
         if self._est_residual is not None:
             out.update(self._residual_keys(k))
+        for ov in self.overlays:
+            out.update(ov.arrows(k, m_per_n))
+        return out
+
+    def _marker_keys(self, k: int) -> dict[str, np.ndarray | None]:
+        """Overlay markers at log sample ``k``: scene path -> position (None: hidden)."""
+        out: dict[str, np.ndarray | None] = {}
+        for ov in self.overlays:
+            out.update(ov.markers(k))
         return out
 
     def _residual_keys(self, k: int) -> dict[str, shapes.ArrowPose]:
@@ -359,6 +371,10 @@ class View:
             node.set_transform(p.group)
             node["shaft"].set_transform(shapes.homogeneous(None, p.shaft_position, p.shaft_scale))
             node["head"].set_transform(shapes.homogeneous(None, p.head_position, p.head_scale))
+        for path, x in self._marker_keys(k).items():
+            self.vis[path].set_property("visible", x is not None)
+            if x is not None:
+                self.vis[path].set_transform(shapes.homogeneous(None, x))
         self._legend()
 
     def _frame_camera(self) -> None:
@@ -446,6 +462,10 @@ class View:
                 anim.set_scale(f"{base}/shaft", f, p.shaft_scale)
                 anim.set_value(f"{base}/head", f, "position", "vector3", p.head_position)
                 anim.set_scale(f"{base}/head", f, p.head_scale)
+            for rel, x in self._marker_keys(k).items():
+                anim.set_visible(f"{ROOT}/{rel}", f, x is not None)
+                if x is not None:
+                    anim.set_value(f"{ROOT}/{rel}", f, "position", "vector3", x)
         for c, start in enumerate(self._chunks):
             path = f"{ROOT}/trail/c{c:03d}"
             first = int(np.searchsorted(idx, start))

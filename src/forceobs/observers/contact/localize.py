@@ -93,25 +93,44 @@ def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray
     """
     P, m, _ = D.shape
     c0 = np.broadcast_to(np.asarray(c0, float), (P,))
-    DH = D @ H
-    G = DH @ D.transpose(0, 2, 1)                         # (P, m, m)
+    # interior: the unconstrained optimum, which is the answer wherever it lies in the cone
+    tr = np.trace(H, axis1=1, axis2=2)
+    f = np.linalg.solve(H + (1e-12 * tr + 1e-300)[:, None, None] * np.eye(3),
+                        b[..., None])[..., 0]
+    cost = c0 - np.sum(b * f, axis=1)
+    k0 = np.arange(m)
+    k1 = (k0 + 1) % m
+    facet_n = _cross(D[:, k0], D[:, k1])                  # (P, m, 3), inward for ccw edges
+    out = np.flatnonzero(((facet_n @ f[:, :, None])[..., 0] < 0).any(axis=1))
+    if len(out):
+        f[out], cost[out] = _cone_boundary(H[out], b[out], c0[out], D[out])
+    return f, np.maximum(cost, 0.0)
+
+
+def _cone_boundary(H: np.ndarray, b: np.ndarray, c0: np.ndarray, D: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The best of the cone's edges, facets and apex (the optimum when the unconstrained one
+    is outside the cone)."""
+    P, m, _ = D.shape
+    G = (D @ H) @ D.transpose(0, 2, 1)                    # (P, m, m)
     g = (D @ b[:, :, None])[..., 0]                       # (P, m)
-    best_cost = c0.copy()
+    best_cost = c0.copy()                                 # the apex, f = 0
     best_lam = np.zeros((P, m))
-    # edges
+    rows = np.arange(P)
+    # edges: lambda_k = max(0, g_k / G_kk), cost c0 - 2 s g + s^2 G = c0 - s g
     Gd = np.diagonal(G, axis1=1, axis2=2)
     s = np.where(Gd > 1e-300, np.maximum(g, 0.0) / np.maximum(Gd, 1e-300), 0.0)
-    cost = c0[:, None] - s * g                            # c0 - 2 s g + s^2 G = c0 - s g
+    cost = c0[:, None] - s * g
     k = np.argmin(cost, axis=1)
-    ck = cost[np.arange(P), k]
+    ck = cost[rows, k]
     better = ck < best_cost
     best_cost = np.where(better, ck, best_cost)
     best_lam[better, k[better]] = s[better, k[better]]
-    # facets {k, k+1}
+    # facets {k, k+1}: a 2x2 least squares, kept where both multipliers are >= 0
     k0 = np.arange(m)
     k1 = (k0 + 1) % m
-    a11, a22, a12 = G[:, k0, k0], G[:, k1, k1], G[:, k0, k1]
-    g1, g2 = g[:, k0], g[:, k1]
+    a11, a22, a12 = Gd, Gd[:, k1], G[:, k0, k1]
+    g1, g2 = g, g[:, k1]
     det = a11 * a22 - a12 * a12
     ok = det > 1e-12 * (a11 * a22 + 1e-300)
     safe = np.where(ok, det, 1.0)
@@ -120,26 +139,15 @@ def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray
     feas = ok & (l1 >= 0) & (l2 >= 0)
     cost = np.where(feas, c0[:, None] - (l1 * g1 + l2 * g2), np.inf)
     k = np.argmin(cost, axis=1)
-    ck = cost[np.arange(P), k]
-    better = ck < best_cost
-    if better.any():
-        rows = np.flatnonzero(better)
-        best_lam[rows] = 0.0
-        best_lam[rows, k0[k[rows]]] = l1[rows, k[rows]]
-        best_lam[rows, k1[k[rows]]] = l2[rows, k[rows]]
-        best_cost = np.where(better, ck, best_cost)
-    # interior: the unconstrained optimum when it lies inside the cone
-    tr = np.trace(H, axis1=1, axis2=2)
-    f0 = np.linalg.solve(H + (1e-12 * tr + 1e-300)[:, None, None] * np.eye(3),
-                         b[..., None])[..., 0]
-    facet_n = _cross(D[:, k0], D[:, k1])                  # (P, m, 3), inward for ccw edges
-    inside = ((facet_n @ f0[:, :, None])[..., 0] >= 0).all(axis=1)
-    cost_in = c0 - np.sum(b * f0, axis=1)
-    better = inside & (cost_in < best_cost)
-    f = (best_lam[:, None, :] @ D)[:, 0]
-    f[better] = f0[better]
-    best_cost = np.where(better, cost_in, best_cost)
-    return f, np.maximum(best_cost, 0.0)
+    ck = cost[rows, k]
+    better = np.flatnonzero(ck < best_cost)
+    if len(better):
+        kb = k[better]
+        best_lam[better] = 0.0
+        best_lam[better, k0[kb]] = l1[better, kb]
+        best_lam[better, k1[kb]] = l2[better, kb]
+        best_cost[better] = ck[better]
+    return (best_lam[:, None, :] @ D)[:, 0], best_cost
 
 
 # ---------------------------------------------------------------------- results
@@ -240,6 +248,8 @@ class ContactLocalizer:
         n_corr: Residual samples per independent measurement (default ``1 / (K h)``, at least 1).
         ambiguity_radius: Particle spread in m above which the contact is called ambiguous.
         ambiguity_cost: Cost margin under which a point on the line of action is as good.
+        refine: Score each surface sample by the best point of its cell (a linearised shift
+            along the surface of at most 0.6 ``spacing``), and report that point.
         seed: Seed of the particle moves and resampling.
     """
 
@@ -250,7 +260,7 @@ class ContactLocalizer:
                  friction: Any = "robot", method: str = "exact", torque_hold: str = "zoh",
                  n_corr: float | None = None, ambiguity_radius: float = 0.02,
                  ambiguity_cost: float = 4.0, n_init: int = 2000, memory: float | None = 1.0,
-                 grid_chunk: int = 40, seed: int = 0) -> None:
+                 grid_chunk: int = 40, refine: bool = True, seed: int = 0) -> None:
         self.robot = robot
         self.model = robot.model
         self.data = self.model.createData()
@@ -266,6 +276,7 @@ class ContactLocalizer:
         if not (isinstance(grid_chunk, (int, np.integer)) and grid_chunk >= 1):
             raise InvalidParameter("grid_chunk", grid_chunk, "grid points per step, >= 1")
         self.grid_chunk = int(grid_chunk)
+        self.n_explore = max(2, self.n_particles // 20)
         self.ambiguity_radius = _check_positive("ambiguity_radius", ambiguity_radius,
                                                 "a distance > 0 m, e.g. 0.02")
         self.ambiguity_cost = _check_positive("ambiguity_cost", ambiguity_cost,
@@ -283,6 +294,12 @@ class ContactLocalizer:
         self._jslot = np.searchsorted(self._joint_ids, S.joints)     # per link -> joint slot
         self._pslot = self._jslot[S.link]                             # per point
         self._D = cone_generators(S.normals, self.mu, int(n_facets))   # joint frame
+        # tangent basis per point (joint frame) and the half-size of a sample's cell
+        t1 = np.cross(S.normals, np.where((np.abs(S.normals[:, 0]) < 0.9)[:, None],
+                                          [[1.0, 0, 0]], [[0, 1.0, 0]]))
+        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+        self._tangent = np.stack([t1, np.cross(S.normals, t1)], axis=2)   # (S, 3, 2)
+        self.cell = 0.6 * S.spacing if refine else 0.0
         self._neighbours = self._neighbour_table(S, k=8)
         self._rng = np.random.default_rng(seed)
         n_init = max(self.n_particles, int(n_init))
@@ -301,7 +318,7 @@ class ContactLocalizer:
                                                          - S.points[S.link == li].mean(0)) ** 2,
                                                         axis=1)))
                                  for li in range(len(S.names))])
-        self.ambiguity_every = 10
+        self.ambiguity_every = 25
         self.observer = MomentumObserver(robot, gain=gain, friction=friction, method=method,
                                          torque_hold=torque_hold)
         self._gain = float(np.min(np.atleast_1d(gain)))
@@ -375,7 +392,25 @@ class ContactLocalizer:
         b = A @ rw
         D = self._D[idx] @ Rp.transpose(0, 2, 1)                      # cone edges, world
         f, cost = cone_lsq(H, b, float(rw @ rw), D)
-        return f, cost, d + o[slot]
+        pos = d + o[slot]
+        if at is not None or self.cell == 0:
+            return f, cost, pos
+        # each sample stands for its cell: the best tangent shift |delta| <= cell with the
+        # force held (linearised: d tau = -J_ang^T [f]x T delta), and the cost there
+        Tw = Rp @ self._tangent[idx]                                  # (P, 3, 2)
+        e = rw - (f[:, None, :] @ A)[:, 0]                            # (P, nv)
+        fxT = _cross(f[:, None, :], Tw.transpose(0, 2, 1))            # (P, 2, 3)
+        G = -(fxT @ Ja)                                               # (P, 2, nv) = G^T
+        H2 = G @ G.transpose(0, 2, 1)
+        b2 = (G @ e[:, :, None])[..., 0]
+        tr = H2[:, 0, 0] + H2[:, 1, 1]
+        delta = np.linalg.solve(H2 + (1e-9 * tr + 1e-300)[:, None, None] * np.eye(2),
+                                b2[..., None])[..., 0]
+        n = np.sqrt(np.sum(delta * delta, axis=1))
+        delta *= np.minimum(1.0, self.cell / np.maximum(n, 1e-300))[:, None]
+        cost = cost - 2.0 * np.sum(delta * b2, axis=1) + np.einsum("pi,pij,pj->p", delta, H2,
+                                                                     delta)
+        return f, np.maximum(cost, 0.0), pos + (Tw @ delta[:, :, None])[..., 0]
 
     def _sigma(self) -> np.ndarray:
         if self.noise_std is not None:
@@ -383,7 +418,10 @@ class ContactLocalizer:
         if self._nvar < 20:
             floor = 0.05 * self.threshold
             return np.maximum(np.sqrt(self._var) if self._nvar else floor, floor)
-        return np.maximum(np.sqrt(self._var), 1e-3 * self.threshold)
+        sd = np.sqrt(self._var)
+        # a floor at a tenth of the median: the quietest joints' free-motion noise understates
+        # their misfit in contact (quantisation, lag) and would outweigh every other joint
+        return np.maximum(sd, np.maximum(0.1 * np.median(sd), 1e-3 * self.threshold))
 
     def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
                detected: bool | None = None, candidates: list[int] | None = None
@@ -455,13 +493,21 @@ class ContactLocalizer:
             # particles, half by grid points drawn from the grid's accumulated evidence
             w = _softmin(self.acc, nc)
             bad = np.flatnonzero(w < 1e-3 / P)
+            # explorers: the worst few are always redrawn from the grid, so that a better
+            # region found by the grid's evidence is reached even when no particle is bad
+            worst = np.argsort(self.acc)[-self.n_explore:]
+            bad = np.union1d(bad, worst)
             if len(bad):
                 nb = len(bad)
-                half = nb // 2
+                half = max(nb // 2, min(nb, self.n_explore))
                 src = rng.choice(P, nb - half, p=w)
                 g = rng.choice(len(pool), half, p=_softmin(self._grid_acc, nc))
                 self.particles[bad] = np.concatenate([self.particles[src], pool[g]])
-                self.acc[bad] = np.concatenate([self.acc[src], self._grid_acc[g]])
+                # a grid point enters as good as the best particle plus its deficit on the grid
+                # (the grid's evidence is coarse: it must get the chance to settle)
+                ga = self._grid_acc
+                entry = self.acc.min() + (ga[g] - ga.min())
+                self.acc[bad] = np.concatenate([self.acc[src], entry])
                 f[bad[: nb - half]], cost[bad[: nb - half]] = f[src], cost[src]
                 pw[bad[: nb - half]] = pw[src]
                 if half:                          # fresh grid points: their pose this sample
@@ -517,13 +563,14 @@ class ContactLocalizer:
         R, o = kin[0], kin[1]
         S = self.surface
         slot = self._pslot
-        Rs = R[slot]
-        pos = (Rs @ S.points[:, :, None])[..., 0] + o[slot]
-        nrm = (Rs @ S.normals[:, :, None])[..., 0]
-        rel = pos - p
-        along = rel @ u
-        off = np.linalg.norm(rel - along[:, None] * u, axis=1)
-        near = (off < 1.5 * S.spacing) & (np.abs(along) > self.ambiguity_radius) & (nrm @ u < 0)
+        # the line in each joint's frame (no per-point rotation of the whole surface)
+        p_j = np.einsum("sji,sj->si", R, p - o)[slot]
+        u_j = np.einsum("sji,j->si", R, u)[slot]
+        rel = S.points - p_j
+        along = np.sum(rel * u_j, axis=1)
+        off2 = np.sum(rel * rel, axis=1) - along * along
+        near = ((off2 < (1.5 * S.spacing) ** 2) & (np.abs(along) > self.ambiguity_radius)
+                & (np.sum(S.normals * u_j, axis=1) < 0))
         if not near.any():
             return np.zeros((0, 3))
         cand = np.flatnonzero(near)

@@ -294,15 +294,32 @@ def _inside(obj: pin.GeometryObject, pts: np.ndarray, margin: float) -> np.ndarr
         return (np.hypot(x[:, 0], x[:, 1]) < g.radius - margin) & \
             (np.abs(x[:, 2]) < g.halfLength - margin)
     if isinstance(g, coal.BVHModelBase):   # convex hull of the mesh's vertices
-        V = np.array(g.vertices(), float)
-        T = np.array([[t[0], t[1], t[2]] for t in (g.tri_indices(i) for i in range(g.num_tris))])
-        a, b, c = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
-        nrm = np.cross(b - a, c - a)
-        ln = np.linalg.norm(nrm, axis=1)
-        ok = ln > 1e-14
-        a, nrm = a[ok], nrm[ok] / ln[ok, None]
-        flip = np.einsum("ij,ij->i", nrm, a - V.mean(axis=0)) < 0
-        nrm[flip] *= -1
-        off = np.einsum("ij,ij->i", nrm, a)
-        return (x @ nrm.T - off < -margin).all(axis=1)
+        nrm, off, lo, hi = _hull_planes(g)
+        inside = ((x > lo + margin) & (x < hi - margin)).all(axis=1)    # bounding box first
+        if inside.any():
+            inside[inside] = (x[inside] @ nrm.T - off < -margin).all(axis=1)
+        return inside
     return np.zeros(len(pts), bool)
+
+
+_HULLS: dict[int, tuple] = {}
+
+
+def _hull_planes(g) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # noqa: ANN001
+    """Outward unit normals (T, 3), offsets (T,) of a convex mesh's faces and its bounding box
+    (cached per mesh)."""
+    hit = _HULLS.get(id(g))
+    if hit is not None and hit[0] is g:
+        return hit[1:]
+    V = np.array(g.vertices(), float)
+    T = np.array([[t[0], t[1], t[2]] for t in (g.tri_indices(i) for i in range(g.num_tris))])
+    a, b, c = V[T[:, 0]], V[T[:, 1]], V[T[:, 2]]
+    nrm = np.cross(b - a, c - a)
+    ln = np.linalg.norm(nrm, axis=1)
+    ok = ln > 1e-14
+    a, nrm = a[ok], nrm[ok] / ln[ok, None]
+    flip = np.einsum("ij,ij->i", nrm, a - V.mean(axis=0)) < 0
+    nrm[flip] *= -1
+    off = np.einsum("ij,ij->i", nrm, a)
+    _HULLS[id(g)] = (g, nrm, off, V.min(axis=0), V.max(axis=0))
+    return nrm, off, V.min(axis=0), V.max(axis=0)

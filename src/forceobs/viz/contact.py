@@ -1,0 +1,169 @@
+"""Contact localization in the browser view: particles, estimated point and force, the truth.
+
+``show_localization(view, loc)`` adds to a :class:`~forceobs.viz.view.View` that shows the run
+(``view.show_log(log)`` first): the particles of the filter (small orange dots, when they were
+recorded), the estimated contact point (magenta ball, orange when ``ambiguous``) with its push
+force as an arrow ending at the point, and, when the log carries pushes
+(``settings["pushes"]``), the true points (translucent blue balls) and forces (wide translucent
+blue arrows). Everything follows the animation; markers hide while there is no contact.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import meshcat.geometry as mg
+import numpy as np
+
+from . import colors, shapes
+from .errors import ViewerError
+
+NODE = "overlay/contact"
+PARTICLE = 0xFF8C00
+AMBIGUOUS = 0xFFBF00
+
+
+def load_localization(path: str | Path):  # noqa: ANN201
+    """A :class:`~forceobs.observers.contact.localize.Localization` from ``forceobs localize``'s
+    ``.npz`` output.
+
+    Raises:
+        ViewerError: Not such a file (missing arrays are named).
+    """
+    import json
+
+    from ..observers.contact.localize import Localization
+
+    path = Path(path)
+    if not path.is_file():
+        raise ViewerError(f"{path}: no such file; give the .npz of forceobs localize")
+    try:
+        z = np.load(path, allow_pickle=False)
+    except (ValueError, OSError) as exc:
+        raise ViewerError(f"{path}: not a readable .npz ({exc})") from None
+    need = ("t", "detected", "link", "links", "point_link", "point_world", "force",
+            "uncertainty", "ambiguous")
+    with z:
+        missing = [k for k in need if k not in z.files]
+        if missing:
+            raise ViewerError(f"{path}: missing arrays {missing}; is it forceobs localize "
+                              "output (.npz)?")
+        return Localization(
+            z["t"], z["detected"].astype(bool), z["link"].astype(int), [str(s) for s in
+                                                                         z["links"]],
+            z["point_link"], z["point_world"], z["force"], z["uncertainty"],
+            z["ambiguous"].astype(bool), z["cost"] if "cost" in z.files else
+            np.full(len(z["t"]), np.nan), z["residual"] if "residual" in z.files else
+            np.zeros((len(z["t"]), 0)), z["particles"] if "particles" in z.files else None,
+            json.loads(str(z["settings"])) if "settings" in z.files else {})
+
+
+class ContactOverlay:
+    """The localizer's output and the pushes' truth as arrows and markers of a view."""
+
+    def __init__(self, view, loc, *, truth: bool = True, max_particles: int = 40) -> None:  # noqa: ANN001
+        if view.log is None or view.robot is None:
+            raise ViewerError("show_log(log) must come before show_localization")
+        log = view.log
+        if len(loc.t) != len(log.t) or not np.allclose(loc.t, log.t, atol=1e-9):
+            raise ViewerError(f"the localization has {len(loc.t)} samples, the log "
+                              f"{len(log.t)}; give the localization of this log")
+        self.view, self.loc = view, loc
+        vis = view.vis[NODE]
+        self.vis = vis
+        self.detected = np.asarray(loc.detected, bool)
+        self.truth = None
+        if truth:
+            from ..sim.pushes import push_truth
+
+            self.truth = push_truth(view.robot, log)
+        shapes.set_arrow(vis["est_force"], colors.ESTIMATE, radius=0.006)
+        vis["est_point"].set_object(mg.Sphere(0.014), shapes.material(colors.ESTIMATE))
+        vis["est_amb"].set_object(mg.Sphere(0.016), shapes.material(AMBIGUOUS))
+        self.n_true = 0
+        if self.truth is not None:
+            self.n_true = self.truth.force.shape[1]
+            for i in range(self.n_true):
+                shapes.set_arrow(vis[f"true_force{i}"], colors.TRUE_FORCE, radius=0.011,
+                                 opacity=0.45)
+                vis[f"true_point{i}"].set_object(mg.Sphere(0.02),
+                                                 shapes.material(colors.TRUE_FORCE, 0.45))
+        self.particles = None
+        if loc.particles is not None:
+            P = loc.particles.shape[1]
+            self.pick = np.linspace(0, P - 1, min(P, max_particles)).round().astype(int)
+            self.particles = loc.particles[:, self.pick]
+            for j in range(len(self.pick)):
+                vis[f"particle{j}"].set_object(mg.Sphere(0.004), shapes.material(PARTICLE))
+
+    def force_peak(self) -> float:
+        """Largest force drawn in N (for the view's arrow scale)."""
+        peaks = [0.0]
+        if self.detected.any():
+            peaks.append(float(np.percentile(np.linalg.norm(self.loc.force[self.detected],
+                                                            axis=1), 99.5)))
+        if self.truth is not None:
+            peaks.append(float(np.linalg.norm(self.truth.force, axis=2).max()))
+        return max(peaks)
+
+    def arrows(self, k: int, m_per_n: float) -> dict[str, shapes.ArrowPose]:
+        """Arrow poses at sample ``k``; each force arrow ends at its point (a push)."""
+        out = {}
+        rel = NODE
+        f = self.loc.force[k] * m_per_n if self.detected[k] else np.zeros(3)
+        p = self.loc.point_world[k] if self.detected[k] else np.zeros(3)
+        out[f"{rel}/est_force"] = shapes.arrow_pose(p - f, f)
+        for i in range(self.n_true):
+            ft = self.truth.force[k, i] * m_per_n
+            out[f"{rel}/true_force{i}"] = shapes.arrow_pose(self.truth.point[k, i] - ft, ft)
+        return out
+
+    def markers(self, k: int) -> dict[str, np.ndarray | None]:
+        """Marker positions at sample ``k`` (None: hidden)."""
+        det = bool(self.detected[k])
+        amb = det and bool(self.loc.ambiguous[k])
+        p = self.loc.point_world[k]
+        out: dict[str, np.ndarray | None] = {
+            f"{NODE}/est_point": p if det and not amb else None,
+            f"{NODE}/est_amb": p if amb else None}
+        for i in range(self.n_true):
+            out[f"{NODE}/true_point{i}"] = (self.truth.point[k, i] if self.truth.active[k, i]
+                                            else None)
+        if self.particles is not None:
+            for j in range(self.particles.shape[1]):
+                x = self.particles[k, j]
+                out[f"{NODE}/particle{j}"] = x if det and np.isfinite(x).all() else None
+        return out
+
+
+def show_localization(view, loc: Any, *, truth: bool = True, max_particles: int = 40  # noqa: ANN001
+                      ) -> ContactOverlay:
+    """Add a localization (a ``Localization`` or the ``.npz`` of ``forceobs localize``) to a
+    view that shows its log; returns the overlay.
+
+    Args:
+        view: The :class:`~forceobs.viz.view.View` (``show_log`` done).
+        loc: The localization, same samples as the log.
+        truth: Also draw the pushes recorded in the log's settings.
+        max_particles: Particles drawn (an evenly spaced subset).
+    """
+    if not hasattr(loc, "point_world"):
+        loc = load_localization(loc)
+    ov = ContactOverlay(view, loc, truth=truth, max_particles=max_particles)
+    view.overlays.append(ov)
+    rows = [(colors.ESTIMATE, "estimated contact point and push force"),
+            (AMBIGUOUS, "estimate that cannot be told apart from other points")]
+    if ov.particles is not None:
+        rows.append((PARTICLE, "particles of the contact filter"))
+    if ov.n_true:
+        rows.append((colors.TRUE_FORCE, "true push point and force (log)"))
+    for color, text in rows:
+        view._extra_rows.append((color, text))
+    k = np.flatnonzero(ov.detected)
+    pts = [view._tool, np.zeros((1, 3)), ov.loc.point_world[ov.detected]]
+    if ov.n_true:
+        pts.append(ov.truth.point[ov.truth.active])
+    view.frame_points(np.vstack(pts))
+    view.show_sample(int(k[len(k) // 2]) if k.size else 0)
+    return ov

@@ -1,0 +1,94 @@
+"""The contact overlay of the browser view (viz/contact.py): arrows end at their points, markers
+follow the localization and the truth, the page shows them in headless Chromium."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from forceobs.cli import main
+from forceobs.observers.contact.localize import localize
+from forceobs.sim.pushes import Push, push_truth, simulate_pushes
+from forceobs.viz import View
+from forceobs.viz.contact import NODE, show_localization
+from forceobs.viz.errors import ViewerError
+
+Q0 = np.array([0.3, 0.5, 0.2, -1.0, 0.3, 0.6, 0.0])
+
+
+@pytest.fixture(scope="module")
+def pushed(ulna7, tmp_path_factory):
+    d = tmp_path_factory.mktemp("contact_view")
+    push = Push("link6", [0.0331, 0.0114, 0.03], [-30.0, -4.0, 5.0], start=0.1, duration=0.4)
+    log = simulate_pushes(ulna7, [push], q0=Q0, duration=0.6, noise="encoder", seed=3,
+                          amplitude=0.2, frequency=0.5)
+    res = localize(ulna7, log, ["link5", "link6", "link7"], gain=200.0, threshold=1.0,
+                   noise_std=0.2, record_particles=True, seed=1)
+    log.save(d / "push.npz")
+    return {"dir": d, "log": log, "loc": res, "truth": push_truth(ulna7, log)}
+
+
+def test_arrows_end_at_the_points_and_markers_follow(ulna7, pushed):
+    view = View(ulna7)
+    view.show_log(pushed["log"])
+    ov = show_localization(view, pushed["loc"])
+    m_per_n, _ = view._force_scale()
+    loc, truth = pushed["loc"], pushed["truth"]
+    k = int(np.argmin(np.abs(pushed["log"].t - 0.3)))
+    arrows = ov.arrows(k, m_per_n)
+    for key, point, force in ((f"{NODE}/est_force", loc.point_world[k], loc.force[k]),
+                              (f"{NODE}/true_force0", truth.point[k, 0], truth.force[k, 0])):
+        a = arrows[key]
+        tip = a.group[:3, 3] + a.group[:3, :3] @ np.array([0.0, a.shaft_scale[1]
+                                                           + a.head_scale[1], 0.0])
+        np.testing.assert_allclose(tip, point, atol=1e-9)
+        np.testing.assert_allclose(point - a.group[:3, 3], force * m_per_n, atol=1e-9)
+    marks = ov.markers(k)
+    np.testing.assert_allclose(marks[f"{NODE}/true_point0"], truth.point[k, 0])
+    shown = [marks[f"{NODE}/est_point"], marks[f"{NODE}/est_amb"]]
+    assert sum(x is not None for x in shown) == 1
+    assert sum(key.startswith(f"{NODE}/particle") for key in marks) == 40
+    # before the push: nothing shown
+    quiet = ov.markers(5)
+    assert all(v is None for v in quiet.values())
+    anim = view.animate()
+    assert f"/meshcat/{NODE}/est_point" in anim.clips
+    assert "visible" in anim.clips[f"/meshcat/{NODE}/particle0"]
+
+
+def test_a_localization_of_another_log_is_refused(ulna7, pushed):
+    view = View(ulna7)
+    view.show_log(pushed["log"].slice(0, 100))
+    with pytest.raises(ViewerError, match="samples"):
+        show_localization(view, pushed["loc"])
+    with pytest.raises(ViewerError, match="no such file"):
+        show_localization(view, pushed["dir"] / "nothing.npz")
+
+
+def test_cli_view_with_localize_in_the_browser(ulna7, pushed):
+    from browser import chromium_path, screenshot
+
+    if chromium_path() is None:
+        pytest.skip("chromium missing and apt-get not usable")
+    d = pushed["dir"]
+    assert main(["localize", str(d / "push.npz"), "--robot", "ulna7", "--links",
+                 "link5,link6,link7", "--threshold", "1.0", "--noise-std", "0.2",
+                 "--record-particles", "--out", str(d / "loc.npz")]) == 0
+    with_loc, without = d / "with.html", d / "without.html"
+    assert main(["view", str(d / "push.npz"), "--localize", str(d / "loc.npz"),
+                 "--html", str(with_loc)]) == 0
+    assert main(["view", str(d / "push.npz"), "--html", str(without)]) == 0
+    a = screenshot(f"{with_loc.as_uri()}#t=0.300", d / "with.png")
+    b = screenshot(f"{without.as_uri()}#t=0.300", d / "without.png")
+
+    def counts(img):
+        r, g, bl = (img[..., i].astype(int) for i in range(3))
+        magenta = (r > 150) & (bl > 120) & (g < r - 60) & (g < bl - 40)
+        blue = (bl > r + 60) & (bl > g + 25)
+        orange = (r > 200) & (g > 100) & (g < 200) & (bl < 80)
+        return int(magenta.sum()), int(blue.sum()), int(orange.sum())
+
+    (ma, ba, oa), (mb, bb, ob) = counts(a), counts(b)
+    assert ma > mb + 30          # the estimated point and push arrow
+    assert ba > bb + 100         # the true point and force (wide, translucent)
+    assert oa > ob               # the particles (or the ambiguity marker)
