@@ -475,44 +475,36 @@ class ContactLocalizer:
             f, cost, pw = f_all[pick], cost[pick], pw_all[pick]
         else:
             decay = math.exp(-(self._h or 0.0) / self.memory) if self.memory else 1.0
-            move = rng.random(P) < 0.5        # a step to a neighbouring surface point
-            parts = self.particles.copy()
+            pool = self._pool
+            parts, acc = self.particles.copy(), self.acc.copy()
+            # resampling on the evidence so far: particles of negligible weight, and always the
+            # worst few (explorers), are replaced, half by copies of good particles, half by
+            # grid points drawn from the grid's accumulated evidence; a grid point enters as
+            # good as the best particle plus its deficit on the grid (its evidence is coarse:
+            # it must get the chance to settle)
+            w = _softmin(acc, nc)
+            bad = np.union1d(np.flatnonzero(w < 1e-3 / P),
+                             np.argsort(acc)[-self.n_explore:])
+            nb = len(bad)
+            half = max(nb // 2, min(nb, self.n_explore))
+            src = rng.choice(P, nb - half, p=w)
+            ga = self._grid_acc
+            g = rng.choice(len(pool), half, p=_softmin(ga, nc))
+            parts[bad] = np.concatenate([parts[src], pool[g]])
+            acc[bad] = np.concatenate([acc[src], acc.min() + (ga[g] - ga.min())])
+            # a step to a neighbouring surface point
+            move = rng.random(P) < 0.5
             parts[move] = self._neighbours[parts[move],
                                            rng.integers(0, self._neighbours.shape[1],
                                                         int(move.sum()))]
-            pool = self._pool
             m = min(self.grid_chunk, len(pool))
             chunk = (self._rr + np.arange(m)) % len(pool)
             self._rr = int((self._rr + m) % len(pool))
             f, cost, pw = self._scores(np.concatenate([parts, pool[chunk]]), kin, r, sigma)
-            self._grid_acc *= decay
-            self._grid_acc[chunk] += cost[P:] * (len(pool) / m)
+            ga *= decay
+            ga[chunk] += cost[P:] * (len(pool) / m)
             f, cost, pw = f[:P], cost[:P], pw[:P]
-            self.particles, self.acc = parts, self.acc * decay + cost
-            # resampling: particles of negligible weight are replaced, half by copies of good
-            # particles, half by grid points drawn from the grid's accumulated evidence
-            w = _softmin(self.acc, nc)
-            bad = np.flatnonzero(w < 1e-3 / P)
-            # explorers: the worst few are always redrawn from the grid, so that a better
-            # region found by the grid's evidence is reached even when no particle is bad
-            worst = np.argsort(self.acc)[-self.n_explore:]
-            bad = np.union1d(bad, worst)
-            if len(bad):
-                nb = len(bad)
-                half = max(nb // 2, min(nb, self.n_explore))
-                src = rng.choice(P, nb - half, p=w)
-                g = rng.choice(len(pool), half, p=_softmin(self._grid_acc, nc))
-                self.particles[bad] = np.concatenate([self.particles[src], pool[g]])
-                # a grid point enters as good as the best particle plus its deficit on the grid
-                # (the grid's evidence is coarse: it must get the chance to settle)
-                ga = self._grid_acc
-                entry = self.acc.min() + (ga[g] - ga.min())
-                self.acc[bad] = np.concatenate([self.acc[src], entry])
-                f[bad[: nb - half]], cost[bad[: nb - half]] = f[src], cost[src]
-                pw[bad[: nb - half]] = pw[src]
-                if half:                          # fresh grid points: their pose this sample
-                    fg, cg, pg = self._scores(pool[g], kin, r, sigma)
-                    f[bad[nb - half:]], cost[bad[nb - half:]], pw[bad[nb - half:]] = fg, cg, pg
+            self.particles, self.acc = parts, acc * decay + cost
         w = _softmin(self.acc, nc)
         self.last = self._estimate(w, pw, f, cost, kin, r, sigma)
         self._pw = pw
