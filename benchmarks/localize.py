@@ -119,12 +119,23 @@ def observability(robot, log, truth, sigma, surf, eval_k):  # noqa: ANN001, ANN2
     for i in np.flatnonzero(near):
         jj = int(surf.joints[surf.link[i]])
         J = pin.getJointJacobian(model, data, jj, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        d = pos[i] - data.oMi[jj].translation
+        x = p + along[i] * u                       # where the line crosses the surface there
+        d = x - data.oMi[jj].translation
         tau_i = J[:3].T @ f + J[3:].T @ np.cross(d, f)
         if np.linalg.norm((tau_i - tau) / sigma) < 3.0:
             unique = False
             break
     return std, unique
+
+
+_SURFACES: dict[str, object] = {}
+
+
+def loc_surface(robot):  # noqa: ANN001, ANN202
+    """The localizer's surface (seed 0, sampled once per robot)."""
+    if robot.name not in _SURFACES:
+        _SURFACES[robot.name] = surface_from_robot(robot, seed=0)
+    return _SURFACES[robot.name]
 
 
 def run_case(robot, surf, links, seed):  # noqa: ANN001, ANN201
@@ -137,19 +148,21 @@ def run_case(robot, surf, links, seed):  # noqa: ANN001, ANN201
     free = log.t < START - 0.02
     sigma = np.maximum(r[free][20:].std(axis=0), 1e-3)
     thr = np.maximum(6.0 * sigma, 0.3)
-    res = localize(robot, log, residual=r, threshold=thr, noise_std=sigma, gain=GAIN, mu=MU,
-                   seed=seed)
+    res = localize(robot, log, residual=r, threshold=thr, gain=GAIN, mu=MU, seed=seed,
+                   surface=loc_surface(robot))
     t = log.t
     ev = np.flatnonzero((t >= START + RISE + 0.1) & (t <= START + DURATION - RISE))
     ok = res.detected[ev]
     link_true = res.links.index(push.link)
     links_est = res.link[ev][ok]
     link_mode = int(np.bincount(links_est).argmax()) if len(links_est) else -1
+    joints = loc_surface(robot).joints
+    body_ok = link_mode >= 0 and joints[link_mode] == joints[link_true]
     err = np.linalg.norm(res.point_world[ev] - truth.point[ev, 0], axis=1)
     fe = np.abs(np.linalg.norm(res.force[ev], axis=1) / np.linalg.norm(truth.force[ev, 0],
                                                                        axis=1) - 1)
     std, unique = observability(robot, log, truth, sigma, surf, ev)
-    return {"link": push.link, "link_ok": link_mode == link_true,
+    return {"link": push.link, "link_ok": link_mode == link_true, "body_ok": bool(body_ok),
             "detected": float(ok.mean()), "err": float(np.median(err[ok])) if ok.any() else
             math.inf, "force_err": float(np.median(fe[ok])) if ok.any() else math.inf,
             "ambiguous": float(res.ambiguous[ev].mean()) > 0.5, "std": std, "unique": unique,
@@ -277,6 +290,7 @@ def main() -> None:
     ap.add_argument("--figures", type=Path, default=None,
                     help="folder for errors.png and push.png (the view, needs chromium)")
     ap.add_argument("--picture-only", action="store_true", help="only write push.png")
+    ap.add_argument("--verbose", action="store_true", help="one line per push")
     args = ap.parse_args()
     if args.picture_only:
         picture((args.figures or Path(".")) / "push.png")
@@ -290,11 +304,19 @@ def main() -> None:
         t0 = time.perf_counter()
         for c in range(args.cases):
             rows.append(run_case(robot, surf, links, 1000 + c))
+            if args.verbose:
+                r = rows[-1]
+                print(f"  case {c}: {r['link']} {r['magnitude']:.0f} N, observable "
+                      f"{r['observable']} (std {r['std'] * 1000:.1f} mm, unique {r['unique']}),"
+                      f" link {r['link_ok']}, error {r['err'] * 1000:.1f} mm, force "
+                      f"{r['force_err'] * 100:.1f} %, ambiguous {r['ambiguous']}", flush=True)
         results[name] = rows
         obs = [r for r in rows if r["observable"]]
         un = [r for r in rows if not r["observable"]]
         iso = np.mean([r["link_ok"] for r in rows]) * 100
         iso_obs = np.mean([r["link_ok"] for r in obs]) * 100 if obs else math.nan
+        body = np.mean([r["body_ok"] for r in rows]) * 100
+        body_obs = np.mean([r["body_ok"] for r in obs]) * 100 if obs else math.nan
         e = np.array([r["err"] for r in obs]) * 1000
         fe = np.array([r["force_err"] for r in obs]) * 100
         amb_un = np.mean([r["ambiguous"] for r in un]) * 100 if un else math.nan
@@ -305,7 +327,9 @@ def main() -> None:
         print(f"  observable {len(obs)}, unobservable {len(un)} (local std > 1 cm: "
               f"{sum(r['std'] > 0.01 for r in un)}, not unique on the line of action: "
               f"{sum(not r['unique'] for r in un)})")
-        print(f"  link right: {iso:.1f} % of all, {iso_obs:.1f} % of observable")
+        print(f"  link right: {iso:.1f} % of all, {iso_obs:.1f} % of observable; body right "
+              f"(a link of the same joint, one rigid body for the residual): {body:.1f} % of "
+              f"all, {body_obs:.1f} % of observable")
         if len(e):
             print(f"  point error (observable): median {np.median(e):.1f} mm, "
                   f"95th pct {np.percentile(e, 95):.1f} mm, max {e.max():.1f} mm")

@@ -418,10 +418,7 @@ class ContactLocalizer:
         if self._nvar < 20:
             floor = 0.05 * self.threshold
             return np.maximum(np.sqrt(self._var) if self._nvar else floor, floor)
-        sd = np.sqrt(self._var)
-        # a floor at a tenth of the median: the quietest joints' free-motion noise understates
-        # their misfit in contact (quantisation, lag) and would outweigh every other joint
-        return np.maximum(sd, np.maximum(0.1 * np.median(sd), 1e-3 * self.threshold))
+        return np.maximum(np.sqrt(self._var), 1e-3 * self.threshold)
 
     def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
                detected: bool | None = None, candidates: list[int] | None = None
@@ -579,6 +576,25 @@ class ContactLocalizer:
                 out.append(x)
         return np.array(out)
 
+    def event_point(self, Q: np.ndarray, Rr: np.ndarray, seeds: np.ndarray, sigma: np.ndarray,
+                    radius: float = 0.03, stride: int = 5) -> tuple[np.ndarray, np.ndarray]:
+        """Surface points near ``seeds`` (within ``radius`` on the same link) and their misfit
+        summed over a whole event (samples ``Q (n, nq)``, residuals ``Rr (n, nv)``; every
+        ``stride``-th sample, scaled back): the batch search for a contact that stays put."""
+        S = self.surface
+        cand: set[int] = set()
+        for i in np.unique(seeds):
+            li = int(S.link[i])
+            near = self._tree[li].query_ball_point(S.points[i], radius)
+            cand.update(int(x) for x in self._index[li][near])
+        idx = np.array(sorted(cand))
+        acc = np.zeros(len(idx))
+        ks = range(0, len(Q), max(1, int(stride)))
+        for k in ks:
+            _, c, _ = self._scores(idx, self._kinematics(Q[k]), Rr[k], sigma)
+            acc += c
+        return idx, acc * (len(Q) / max(1, len(ks)))
+
     @property
     def particle_positions(self) -> np.ndarray:
         """World positions (P, 3) of the particles at the last step (empty when none)."""
@@ -595,7 +611,7 @@ def _softmin(cost: np.ndarray, n_corr: float) -> np.ndarray:
 # ---------------------------------------------------------------------- batch
 def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray | None = None,  # noqa: ANN001, PLR0913
              detected: np.ndarray | None = None, record_particles: bool = False,
-             progress: bool = False, **kw: Any) -> Localization:
+             refine_events: bool = True, progress: bool = False, **kw: Any) -> Localization:
     """Localize the contact at every sample of a log (the streaming filter run over it).
 
     Args:
@@ -606,6 +622,10 @@ def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray
         detected: Contact flags (N,) (default: the ``detect`` module's uncertainty-aware
             thresholds when available, else ``max |r| > threshold``).
         record_particles: Keep the particles' world positions per sample (for the view).
+        refine_events: Batch answer per event (a run of detected samples): the surface point
+            with the least misfit summed over the whole event, searched within 3 cm of the
+            filter's best particles at its end, then its force per sample. For a contact that
+            stays at one point (a push); ``False`` keeps the filter's causal answer per sample.
         progress: Progress bar on stderr (only on a terminal).
         **kw: :class:`ContactLocalizer` options (``gain``, ``friction``, ``mu``, ``noise_std``,
             ``threshold``, ``n_particles``, ``spacing``, ``seed``, ...).
@@ -641,21 +661,76 @@ def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray
 
         it = tqdm(it, file=sys.stderr, unit="sample", desc="localize", mininterval=0.5,
                   disable=not sys.stderr.isatty())
+    events: list[tuple[int, int, np.ndarray, np.ndarray]] = []   # start, stop, seeds, sigma
+    start = None
     for k in it:
         e = loc.step(log.q[k], residual[k], detected=bool(detected[k]),
                      h=float(h[k - 1]) if k else (float(h[0]) if len(h) else None))
         if not e.detected:
             continue
+        if start is None or not detected[k - 1]:
+            start = k
+        if k == n - 1 or not detected[k + 1]:
+            order = np.argsort(loc.acc)
+            events.append((start, k + 1, loc.particles[order], loc._sigma().copy()))
         out.link[k] = e.link
         out.point_link[k], out.point_world[k], out.force[k] = e.point_link, e.point_world, e.force
         out.uncertainty[k], out.ambiguous[k], out.cost[k] = e.uncertainty, e.ambiguous, e.cost
         if record_particles:
             out.particles[k] = loc.particle_positions
+    if refine_events:
+        for a, b, seeds, sigma in events:
+            _refine_event(loc, log, residual, out, a, b, seeds, sigma)
     out.settings = {"links": list(loc.names), "mu": loc.mu, "n_particles": loc.n_particles,
+                    "refine_events": bool(refine_events),
                     "spacing": loc.surface.spacing, "threshold": loc.threshold.tolist(),
                     "noise_std": None if loc.noise_std is None else loc.noise_std.tolist(),
                     "ambiguity_radius": loc.ambiguity_radius}
     return out
+
+
+def _refine_event(loc: ContactLocalizer, log, residual: np.ndarray, out: Localization,  # noqa: ANN001, PLR0913
+                  a: int, b: int, seeds: np.ndarray, sigma: np.ndarray) -> None:
+    """Batch answer for one event (samples ``a:b``): the surface point with the least misfit
+    summed over the event, searched around the filter's best particles; per sample its force
+    (and cell shift); the uncertainty from the event's evidence around it."""
+    S = loc.surface
+    if b - a < 5:
+        return
+    # a handful of distinct seeds, best first
+    picked: list[int] = []
+    for i in seeds:
+        if len(picked) >= 8:
+            break
+        if all(S.link[i] != S.link[j] or np.linalg.norm(S.points[i] - S.points[j]) > 0.01
+               for j in picked):
+            picked.append(int(i))
+    Q, Rr = log.q[a:b], residual[a:b]
+    idx, acc = loc.event_point(Q, Rr, np.array(picked), sigma)
+    best = int(idx[np.argmin(acc)])
+    h = float(np.median(np.diff(log.t[a:b]))) if b - a > 1 else 1e-3
+    nc = loc.n_corr if loc.n_corr is not None else max(1.0, 1.0 / (loc._gain * h))
+    w = _softmin(acc, nc)
+    d = S.points[idx] - S.points[best]           # same joint frame within one link
+    same = S.link[idx] == S.link[best]
+    spread = float(np.sqrt(np.sum(w * np.where(same, np.sum(d * d, axis=1), 1.0))))
+    li = int(S.link[best])
+    if loc._moving[li] < 4:
+        spread = max(spread, float(loc._extent[li]))
+    alts = np.zeros((0, 3))
+    for j, k in enumerate(range(a, b)):
+        kin = loc._kinematics(log.q[k])
+        f, c, p = loc._scores(np.array([best]), kin, residual[k], sigma)
+        if j % loc.ambiguity_every == 0:
+            alts = loc._alternatives(f[0], p[0], float(c[0]), kin, residual[k], sigma)
+        jMi = kin[0][loc._pslot[best]], kin[1][loc._pslot[best]]
+        p_joint = jMi[0].T @ (p[0] - jMi[1])
+        out.link[k] = li
+        out.point_world[k], out.force[k], out.cost[k] = p[0], f[0], float(c[0])
+        out.point_link[k] = S.in_link_frame(loc.model, np.array([best]), p_joint[None])[0]
+        out.uncertainty[k] = spread
+        out.ambiguous[k] = (spread > loc.ambiguity_radius or len(alts) > 0
+                            or loc._moving[li] < 4)
 
 
 def detect_contact(robot, log, residual: np.ndarray, threshold: np.ndarray) -> np.ndarray:  # noqa: ANN001
