@@ -40,6 +40,7 @@ from forceobs.sim.pushes import Push, push_truth, simulate_pushes
 
 MU = 0.5
 GAIN = 200.0
+OPTIONS: dict[str, object] = {}      # extra localize() options (--causal)
 START, DURATION, RISE, RUN = 0.3, 0.6, 0.05, 1.0
 
 
@@ -149,7 +150,7 @@ def run_case(robot, surf, links, seed):  # noqa: ANN001, ANN201
     sigma = np.maximum(r[free][20:].std(axis=0), 1e-3)
     thr = np.maximum(6.0 * sigma, 0.3)
     res = localize(robot, log, residual=r, threshold=thr, gain=GAIN, mu=MU, seed=seed,
-                   surface=loc_surface(robot))
+                   surface=loc_surface(robot), **OPTIONS)
     t = log.t
     ev = np.flatnonzero((t >= START + RISE + 0.1) & (t <= START + DURATION - RISE))
     ok = res.detected[ev]
@@ -162,7 +163,9 @@ def run_case(robot, surf, links, seed):  # noqa: ANN001, ANN201
     fe = np.abs(np.linalg.norm(res.force[ev], axis=1) / np.linalg.norm(truth.force[ev, 0],
                                                                        axis=1) - 1)
     std, unique = observability(robot, log, truth, sigma, surf, ev)
+    err_med = float(np.median(err[ok])) if ok.any() else math.inf
     return {"link": push.link, "link_ok": link_mode == link_true, "body_ok": bool(body_ok),
+            "near_ok": link_mode == link_true or err_med < 0.005,
             "detected": float(ok.mean()), "err": float(np.median(err[ok])) if ok.any() else
             math.inf, "force_err": float(np.median(fe[ok])) if ok.any() else math.inf,
             "ambiguous": float(res.ambiguous[ev].mean()) > 0.5, "std": std, "unique": unique,
@@ -238,9 +241,9 @@ def figures(results: dict[str, list[dict]], folder: Path) -> None:
     plt.close(fig)
 
 
-def picture(out: Path) -> None:
-    """A localized push on the Panda's fifth link, facing the view's camera, as a screenshot
-    of ``forceobs view --localize`` in headless Chromium (tests/browser.py)."""
+def picture(out: Path, link: str = "panda_link6") -> None:
+    """A localized push on a link of the Panda, facing the view's camera, as a screenshot of
+    ``forceobs view --localize`` in headless Chromium (tests/browser.py)."""
     import sys
     import tempfile
 
@@ -253,7 +256,7 @@ def picture(out: Path) -> None:
 
     robot = forceobs.load_robot("panda")
     q0 = np.array([0.2, -0.3, 0.1, -2.0, 0.1, 1.9, 0.6])
-    surf = surface_from_robot(robot, ["panda_link5"], seed=7)
+    surf = surface_from_robot(robot, [link], seed=7)
     data = robot.model.createData()
     pin.forwardKinematics(robot.model, data, q0)
     pos, nrm = surf.world(data)
@@ -262,7 +265,7 @@ def picture(out: Path) -> None:
     point = surf.in_link_frame(robot.model, i)[0]
     jMb = robot.model.frames[int(surf.frames[0])].placement
     n = jMb.rotation.T @ surf.normals[i]
-    push = Push("panda_link5", point, -35.0 * n, start=0.2, duration=0.8, rise=0.05)
+    push = Push(link, point, -35.0 * n, start=0.2, duration=0.8, rise=0.05)
     log = simulate_pushes(robot, [push], q0=q0, duration=1.2, amplitude=0.1, frequency=0.4,
                           noise="encoder", seed=2)
     res = localize(robot, log, gain=GAIN, threshold=1.5, record_particles=True, seed=1)
@@ -279,7 +282,7 @@ def picture(out: Path) -> None:
     k = k[len(k) // 2]
     truth = push_truth(robot, log)
     err = np.linalg.norm(res.point_world[k] - truth.point[k, 0]) * 1000
-    print(f"wrote {out}: push of {np.linalg.norm(push.force):.0f} N on panda_link5, "
+    print(f"wrote {out}: push of {np.linalg.norm(push.force):.0f} N on {link}, "
           f"estimate {err:.1f} mm from it, force {np.linalg.norm(res.force[k]):.1f} N")
 
 
@@ -291,7 +294,11 @@ def main() -> None:
                     help="folder for errors.png and push.png (the view, needs chromium)")
     ap.add_argument("--picture-only", action="store_true", help="only write push.png")
     ap.add_argument("--verbose", action="store_true", help="one line per push")
+    ap.add_argument("--causal", action="store_true",
+                    help="the streaming filter's answer (no per-event batch search)")
     args = ap.parse_args()
+    if args.causal:
+        OPTIONS["refine_events"] = False
     if args.picture_only:
         picture((args.figures or Path(".")) / "push.png")
         return
@@ -315,6 +322,8 @@ def main() -> None:
         un = [r for r in rows if not r["observable"]]
         iso = np.mean([r["link_ok"] for r in rows]) * 100
         iso_obs = np.mean([r["link_ok"] for r in obs]) * 100 if obs else math.nan
+        near = np.mean([r["near_ok"] for r in rows]) * 100
+        near_obs = np.mean([r["near_ok"] for r in obs]) * 100 if obs else math.nan
         body = np.mean([r["body_ok"] for r in rows]) * 100
         body_obs = np.mean([r["body_ok"] for r in obs]) * 100 if obs else math.nan
         e = np.array([r["err"] for r in obs]) * 1000
@@ -329,7 +338,9 @@ def main() -> None:
               f"{sum(not r['unique'] for r in un)})")
         print(f"  link right: {iso:.1f} % of all, {iso_obs:.1f} % of observable; body right "
               f"(a link of the same joint, one rigid body for the residual): {body:.1f} % of "
-              f"all, {body_obs:.1f} % of observable")
+              f"all, {body_obs:.1f} % of observable; link right or the point within 5 mm "
+              f"(on the boundary of two links): {near:.1f} % of all, {near_obs:.1f} % of "
+              "observable")
         if len(e):
             print(f"  point error (observable): median {np.median(e):.1f} mm, "
                   f"95th pct {np.percentile(e, 95):.1f} mm, max {e.max():.1f} mm")

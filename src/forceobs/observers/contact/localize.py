@@ -611,7 +611,8 @@ def _softmin(cost: np.ndarray, n_corr: float) -> np.ndarray:
 # ---------------------------------------------------------------------- batch
 def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray | None = None,  # noqa: ANN001, PLR0913
              detected: np.ndarray | None = None, record_particles: bool = False,
-             refine_events: bool = True, progress: bool = False, **kw: Any) -> Localization:
+             refine_events: bool = True, force_smoothing: float = 0.02, progress: bool = False,
+             **kw: Any) -> Localization:
     """Localize the contact at every sample of a log (the streaming filter run over it).
 
     Args:
@@ -626,6 +627,8 @@ def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray
             with the least misfit summed over the whole event, searched within 3 cm of the
             filter's best particles at its end, then its force per sample. For a contact that
             stays at one point (a push); ``False`` keeps the filter's causal answer per sample.
+        force_smoothing: With ``refine_events``: window in s of a zero-phase moving average of
+            the event's force (0: none).
         progress: Progress bar on stderr (only on a terminal).
         **kw: :class:`ContactLocalizer` options (``gain``, ``friction``, ``mu``, ``noise_std``,
             ``threshold``, ``n_particles``, ``spacing``, ``seed``, ...).
@@ -633,6 +636,8 @@ def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray
     from .. import momentum_residual
 
     log.validate(robot)
+    if not (isinstance(force_smoothing, (int, float)) and force_smoothing >= 0):
+        raise InvalidParameter("force_smoothing", force_smoothing, "a window >= 0 s, e.g. 0.02")
     loc = ContactLocalizer(robot, links, **kw)
     if residual is None:
         residual = momentum_residual(robot, log, gain=kw.get("gain", 200.0),
@@ -671,8 +676,12 @@ def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray
         if start is None or not detected[k - 1]:
             start = k
         if k == n - 1 or not detected[k + 1]:
+            # seeds: the particles, best first, then the grid's best (other regions the
+            # evidence supports as well must enter the event's search and its spread)
             order = np.argsort(loc.acc)
-            events.append((start, k + 1, loc.particles[order], loc._sigma().copy()))
+            grid = loc._pool[np.argsort(loc._grid_acc)[:40]]
+            events.append((start, k + 1, np.concatenate([loc.particles[order], grid]),
+                           loc._sigma().copy()))
         out.link[k] = e.link
         out.point_link[k], out.point_world[k], out.force[k] = e.point_link, e.point_world, e.force
         out.uncertainty[k], out.ambiguous[k], out.cost[k] = e.uncertainty, e.ambiguous, e.cost
@@ -680,7 +689,7 @@ def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray
             out.particles[k] = loc.particle_positions
     if refine_events:
         for a, b, seeds, sigma in events:
-            _refine_event(loc, log, residual, out, a, b, seeds, sigma)
+            _refine_event(loc, log, residual, out, a, b, seeds, sigma, force_smoothing)
     out.settings = {"links": list(loc.names), "mu": loc.mu, "n_particles": loc.n_particles,
                     "refine_events": bool(refine_events),
                     "spacing": loc.surface.spacing, "threshold": loc.threshold.tolist(),
@@ -690,7 +699,8 @@ def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray
 
 
 def _refine_event(loc: ContactLocalizer, log, residual: np.ndarray, out: Localization,  # noqa: ANN001, PLR0913
-                  a: int, b: int, seeds: np.ndarray, sigma: np.ndarray) -> None:
+                  a: int, b: int, seeds: np.ndarray, sigma: np.ndarray,
+                  force_smoothing: float) -> None:
     """Batch answer for one event (samples ``a:b``): the surface point with the least misfit
     summed over the event, searched around the filter's best particles; per sample its force
     (and cell shift); the uncertainty from the event's evidence around it."""
@@ -699,10 +709,13 @@ def _refine_event(loc: ContactLocalizer, log, residual: np.ndarray, out: Localiz
         return
     # a handful of distinct seeds, best first
     picked: list[int] = []
-    for i in seeds:
-        if len(picked) >= 8:
+    n_part = loc.n_particles
+    for n, i in enumerate(seeds):
+        if len(picked) >= (8 if n < n_part else 16):
+            if n < n_part:
+                continue
             break
-        if all(S.link[i] != S.link[j] or np.linalg.norm(S.points[i] - S.points[j]) > 0.01
+        if all(S.link[i] != S.link[j] or np.linalg.norm(S.points[i] - S.points[j]) > 0.02
                for j in picked):
             picked.append(int(i))
     Q, Rr = log.q[a:b], residual[a:b]
@@ -731,6 +744,13 @@ def _refine_event(loc: ContactLocalizer, log, residual: np.ndarray, out: Localiz
         out.uncertainty[k] = spread
         out.ambiguous[k] = (spread > loc.ambiguity_radius or len(alts) > 0
                             or loc._moving[li] < 4)
+    # zero-phase moving average of the force over force_smoothing s (batch: past and future)
+    n_win = int(round(force_smoothing / h)) | 1
+    if n_win > 1 and b - a > n_win:
+        ker = np.ones(n_win)
+        norm = np.convolve(np.ones(b - a), ker, mode="same")
+        out.force[a:b] = np.column_stack([np.convolve(out.force[a:b, i], ker, mode="same")
+                                          for i in range(3)]) / norm[:, None]
 
 
 def detect_contact(robot, log, residual: np.ndarray, threshold: np.ndarray) -> np.ndarray:  # noqa: ANN001
