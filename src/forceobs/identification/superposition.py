@@ -106,13 +106,7 @@ class Superposition:
         else:
             parts = (perturb.link_parts(self.robot, self.payload_mass) if parameter == "mass"
                      else [perturb.payload_part(self.robot, self.payload_mass)])
-            zero_tau = np.zeros_like(log.tau)
-            dr = np.empty((len(parts), N, nv))
-            for k, part in enumerate(parts):
-                sub = perturb.only_part(self.robot, part)
-                terms = MomentumTerms.compute(sub, log.q, log.v)
-                dy = momentum_increments(terms, log.t, log.v, zero_tau, None, self.torque_hold)
-                dr[k] = filter_residual(dy, self.h, self.K, self.method)
+            dr = part_responses(self.robot, log, parts, self.K, self.method, self.torque_hold)
         dF = np.stack([self.estimator.solve(self.J, d)[0] for d in dr])
         self._bases[parameter] = (dr, dF)
         return dr, dF
@@ -138,6 +132,25 @@ class Superposition:
         else:
             c[:, unit] = np.asarray(levels_pct, float) / 100.0
         return self.evaluate(parameter, c)
+
+
+def part_responses(robot: Robot, log: JointLog, parts: list[perturb.InertialPart],
+                   gain: np.ndarray, method: str = "exact", torque_hold: str = "zoh"
+                   ) -> np.ndarray:
+    """Residual responses ``(len(parts), N, nv)`` in N m to a +100 % change of each inertia part.
+
+    Each is the observer run on a model whose only non-zero inertia is that part (no torque, no
+    friction, no rotor inertia): the residual change when the part's spatial inertia is added.
+    """
+    zero_tau = np.zeros_like(log.tau)
+    h = np.diff(log.t)
+    dr = np.empty((len(parts), len(log), robot.nv))
+    for k, part in enumerate(parts):
+        sub = perturb.only_part(robot, part)
+        terms = MomentumTerms.compute(sub, log.q, log.v)
+        dy = momentum_increments(terms, log.t, log.v, zero_tau, None, torque_hold)
+        dr[k] = filter_residual(dy, h, gain, method)
+    return dr
 
 
 def rerun(robot: Robot, log: JointLog, parameter: str, target: str, level: float, *,

@@ -1,0 +1,391 @@
+"""Contact detection with residual thresholds that know the model is wrong (docs/detection.md).
+
+On contact-free motion the momentum residual of a perfect model is only noise. A real model is
+wrong, and the residual then carries the model error, which moves with the motion: large when the
+arm accelerates through its heavy joints, or when a joint stands still and holds any friction
+between ``-Fc`` and ``Fc``. A constant threshold is either blind during quiet phases or raises
+false alarms during fast ones. :func:`thresholds` bounds the model error sample by sample:
+
+- inertial parameters (each link's spatial inertia within ``+-mass``, the rotor inertias within
+  ``+-armature``): the residual is linear in them, so the error is ``sum_k c_k dr_k(t)`` with
+  ``dr_k`` the observer's response to that part alone (:func:`~forceobs.identification.
+  superposition.part_responses`); ``|sum c_k dr_k| <= sum |c_k| |dr_k|``;
+- friction (``Fc``, ``Fv``, ``F0`` within their bands, and a stuck joint holding any friction in
+  ``[-(Fc + dFc), Fc + dFc]``): a per-sample bound ``b(t) >= 0`` of the friction torque error. The
+  observer's filter has a positive impulse response, so the residual error is at most the
+  filtered ``b`` (the same recursion as the residual);
+- noise measured on free motion: the per-joint noise of the residual times ``n_sigma``.
+
+:func:`detect` raises an alarm where any joint's residual leaves its bound for ``min_samples``
+consecutive samples; alarms closer than ``merge`` s are one event.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ...errors import ForceobsError, InvalidParameter
+from ...friction import CoulombViscous, FrictionModel
+from ..momentum import (
+    METHODS,
+    FrictionSpec,
+    MomentumTerms,
+    filter_residual,
+    gains_vector,
+    momentum_increments,
+    momentum_residual,
+    resolve_friction,
+    trapezoid,
+)
+
+if TYPE_CHECKING:
+    from ...log import JointLog
+    from ...robot import Robot
+
+#: Normal-distribution factor turning a median absolute deviation into a standard deviation.
+MAD_TO_SIGMA = 1.4826
+
+
+def _band(name: str, value: Any, n: int, unit: str) -> np.ndarray:
+    a = np.asarray(value, float)
+    a = np.full(n, float(a)) if a.ndim == 0 else a.copy()
+    if a.shape != (n,) or not np.isfinite(a).all() or (a < 0).any():
+        raise InvalidParameter(name, value, f"give one number >= 0 or {n} of them ({unit})")
+    return a
+
+
+@dataclass
+class Uncertainty:
+    """How wrong the observer's model may be: half-widths of the parameter bands.
+
+    Relative bands are fractions of the model's value (0.1 = +-10 %); absolute ones are in the
+    parameter's unit and add to the relative ones. Scalars apply to every joint (or link).
+
+    Attributes:
+        coulomb: Coulomb friction ``Fc`` band, fraction.
+        viscous: Viscous friction ``Fv`` band, fraction.
+        mass: Each link's spatial inertia (mass, first moment and rotational inertia scaled
+            together), fraction, one value or one per joint body.
+        armature: Rotor inertias (``model.armature``), fraction.
+        coulomb_abs: Absolute ``Fc`` band in N m (e.g. an identification interval).
+        viscous_abs: Absolute ``Fv`` band in N m s/rad.
+        offset: Absolute band of the constant friction offset ``F0`` in N m.
+        stiction: A joint slower than ``still_velocity`` may hold any friction in
+            ``[-(Fc + dFc), Fc + dFc]`` (static friction is not a function of the velocity).
+        still_velocity: Speed in rad/s (m/s) under which a joint counts as stuck.
+    """
+
+    coulomb: Any = 0.1
+    viscous: Any = 0.1
+    mass: Any = 0.05
+    armature: Any = 0.1
+    coulomb_abs: Any = 0.0
+    viscous_abs: Any = 0.0
+    offset: Any = 0.0
+    stiction: bool = True
+    still_velocity: float = 0.01
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.still_velocity) and self.still_velocity >= 0):
+            raise InvalidParameter("still_velocity", self.still_velocity,
+                                   "must be a finite speed >= 0 (rad/s)")
+
+    @classmethod
+    def from_intervals(cls, friction_file: str | Path | dict, robot: Robot, *,
+                       mass: Any = 0.05, armature: Any = 0.1, **kw: Any) -> Uncertainty:
+        """Friction bands from the 95 % intervals ``forceobs identify`` writes in its JSON.
+
+        The half-width of each interval (the larger side) becomes the absolute band of that
+        parameter; the relative friction bands are zero. Inertial bands as given.
+
+        Raises:
+            ForceobsError: The file has no ``identification`` section or misses a joint.
+        """
+        from ...files import read_json_object
+
+        data = friction_file if isinstance(friction_file, dict) else \
+            read_json_object(friction_file, "friction file")
+        joints = (data.get("identification") or {}).get("joints")
+        nominal = data.get("joints") or {}
+        if not isinstance(joints, dict):
+            raise ForceobsError(f"{friction_file}: no 'identification' intervals; give the JSON "
+                                "written by `forceobs identify`, or relative bands instead")
+        half: dict[str, list[float]] = {"Fc": [], "Fv": [], "F0": []}
+        for name in robot.dof_names:
+            if name not in joints:
+                raise ForceobsError(f"{friction_file}: no intervals for joint {name!r}; it has "
+                                    f"{sorted(joints)}")
+            for p in half:
+                ci = joints[name].get(f"{p}_ci")
+                value = float((nominal.get(name) or {}).get(p, 0.0))
+                half[p].append(0.0 if ci is None else
+                               max(abs(float(ci[1]) - value), abs(value - float(ci[0]))))
+        return cls(coulomb=0.0, viscous=0.0, mass=mass, armature=armature,
+                   coulomb_abs=np.array(half["Fc"]), viscous_abs=np.array(half["Fv"]),
+                   offset=np.array(half["F0"]), **kw)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready description (arrays as lists)."""
+        conv = lambda x: np.asarray(x, float).tolist()  # noqa: E731
+        return {"coulomb": conv(self.coulomb), "viscous": conv(self.viscous),
+                "mass": conv(self.mass), "armature": conv(self.armature),
+                "coulomb_abs": conv(self.coulomb_abs), "viscous_abs": conv(self.viscous_abs),
+                "offset": conv(self.offset), "stiction": bool(self.stiction),
+                "still_velocity": float(self.still_velocity)}
+
+
+@dataclass
+class Thresholds:
+    """Per-joint, per-sample bounds of the contact-free residual.
+
+    Attributes:
+        bound: Total bound (N, nv) in N m: ``model + noise``.
+        model: Model-error part (N, nv) in N m.
+        parts: The model-error bound split by source (``friction``, ``stiction``, ``mass``,
+            ``armature``), each (N, nv) in N m; they add up to :attr:`model`.
+        noise: Noise part per joint (nv,) in N m (``n_sigma`` times :attr:`sigma`).
+        sigma: Standard deviation of the residual's noise per joint (nv,) in N m.
+        t: Time in s (N,).
+        settings: What produced the bounds (uncertainty, gain, noise source).
+    """
+
+    bound: np.ndarray
+    model: np.ndarray
+    parts: dict[str, np.ndarray]
+    noise: np.ndarray
+    sigma: np.ndarray
+    t: np.ndarray
+    settings: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class Detection:
+    """Where the residual leaves its bounds.
+
+    Attributes:
+        detected: Contact flag per sample (N,).
+        onset: Sample index of the first alarm of each event (E,).
+        end: Sample index one past the last alarm of each event (E,).
+        ratio: ``|r| / bound`` per sample and joint (N, nv); > 1 is outside.
+        joint: Joint (velocity index) with the largest ratio per sample (N,), -1 when none.
+        t: Time in s (N,).
+    """
+
+    detected: np.ndarray
+    onset: np.ndarray
+    end: np.ndarray
+    ratio: np.ndarray
+    joint: np.ndarray
+    t: np.ndarray
+
+    @property
+    def events(self) -> list[tuple[float, float]]:
+        """``(start, end)`` times in s of each event (end: the last alarm sample)."""
+        return [(float(self.t[a]), float(self.t[b - 1])) for a, b in zip(self.onset, self.end,
+                                                                           strict=True)]
+
+
+def _friction_bound(friction: FrictionModel | None, v: np.ndarray, unc: Uncertainty
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Per-sample friction error bounds ``(sliding (N, nv), stuck (N, nv))`` in N m."""
+    nv = v.shape[1]
+    zero = np.zeros_like(v)
+    rel = np.any(_band("coulomb", unc.coulomb, nv, "fraction") > 0) or \
+        np.any(_band("viscous", unc.viscous, nv, "fraction") > 0)
+    if friction is None:
+        Fc = Fv = np.zeros(nv)
+        s = zero
+    elif isinstance(friction, CoulombViscous):
+        Fc, Fv = np.abs(friction.Fc), np.abs(friction.Fv)
+        s = friction.sign(v)
+    elif rel or unc.stiction:
+        raise InvalidParameter("friction", friction.kind,
+                               "relative friction bands and stiction need a coulomb-viscous "
+                               "model; give absolute bands (coulomb_abs, viscous_abs) and "
+                               "stiction=False, or identify a coulomb-viscous model")
+    else:
+        Fc = Fv = np.zeros(nv)
+        s = zero
+    dFc = _band("coulomb", unc.coulomb, nv, "fraction") * Fc + \
+        _band("coulomb_abs", unc.coulomb_abs, nv, "N m")
+    dFv = _band("viscous", unc.viscous, nv, "fraction") * Fv + \
+        _band("viscous_abs", unc.viscous_abs, nv, "N m s/rad")
+    dF0 = _band("offset", unc.offset, nv, "N m")
+    sliding = dFc * np.abs(s) + dFv * np.abs(v) + dF0
+    if not unc.stiction:
+        return sliding, zero
+    still = np.abs(v) < unc.still_velocity
+    # stuck: the model compensates Fc s(v) (+ Fv v), the joint holds anything in +-(Fc + dFc)
+    stuck = np.where(still, Fc * np.abs(s) + Fc + dFc, 0.0)
+    return sliding, stuck
+
+
+def _positive_filter(b: np.ndarray, h: np.ndarray, K: np.ndarray, method: str) -> np.ndarray:
+    """The observer's recursion applied to a per-sample bound ``b >= 0`` (trapezoid inputs)."""
+    if method == "euler" and (np.outer(h, K) > 1).any():
+        method = "exact"   # forward Euler with K h > 1 has a negative pole: bound it exactly
+    return filter_residual(trapezoid(b, h), h, K, method)
+
+
+def noise_sigma(residual: np.ndarray, t: np.ndarray, gain: float | np.ndarray) -> np.ndarray:
+    """Standard deviation (nv,) of the residual's noise, robust to contact and slow model error.
+
+    The residual is inverted to the per-interval torque mismatch ``e_k`` it filters
+    (``r_k+1 = a r_k + (1 - a) e_k``). ``e`` is averaged over blocks of ``m`` samples, about half
+    the filter's time constant ``1/K`` (so noise correlated over a few samples, e.g. a linear
+    torque hold, counts at the level the filter sees), and the differences of consecutive block
+    means give the noise's long-run variance ``m var(diff) / 2`` by their median absolute
+    deviation, insensitive to slow content (contact, model error). Mapped back through the filter:
+    ``sigma_r = sigma_e sqrt((1 - a) / (1 + a))``.
+    """
+    r = np.asarray(residual, float)
+    h = np.diff(t)
+    K = gains_vector(gain, r.shape[1])
+    a = np.exp(-np.outer(h, K))
+    e = (r[1:] - a * r[:-1]) / (1.0 - a)
+    hm = float(np.median(h))
+    sigma = np.empty(r.shape[1])
+    for j, k in enumerate(K):
+        m = int(np.clip(round(0.5 / (k * hm)), 1, 50))
+        nb = len(e) // m
+        if nb < 4:
+            raise InvalidParameter("residual", r.shape, f"needs at least {4 * m + 1} samples to "
+                                   "measure its noise; give noise= levels instead")
+        means = e[: nb * m, j].reshape(nb, m).mean(axis=1)
+        d = np.diff(means)
+        mad = np.median(np.abs(d - np.median(d)))
+        sigma[j] = MAD_TO_SIGMA * mad * np.sqrt(m / 2.0)
+    am = np.exp(-hm * K)
+    return sigma * np.sqrt((1.0 - am) / (1.0 + am))
+
+
+def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
+               uncertainty: Uncertainty | None = None, gain: float | np.ndarray = 1000.0,
+               friction: FrictionSpec = "robot", method: str = "exact",
+               torque_hold: str = "zoh", noise: JointLog | np.ndarray | None = None,
+               n_sigma: float = 4.0, payload_mass: float = 1.0) -> Thresholds:
+    """Bounds of the contact-free residual along the motion of ``log``.
+
+    Args:
+        robot: The observer's model (the same one that produced ``residual``).
+        log: The joint log the residual was computed on.
+        residual: The observer's residual (N, nv) in N m.
+        uncertainty: Parameter bands (default :class:`Uncertainty`()).
+        gain: Observer gain K in 1/s used for the residual.
+        friction: The friction the observer compensated (as :func:`momentum_residual`).
+        method: Observer discretisation (``exact`` or ``euler``).
+        torque_hold: ``zoh`` or ``linear``.
+        noise: Where the noise level comes from: a contact-free :class:`JointLog` (the observer
+            is run on it), per-joint residual standard deviations (nv,) in N m, or ``None`` to
+            measure it on ``residual`` itself (robust to contact, see :func:`noise_sigma`).
+        n_sigma: Noise margin in standard deviations.
+        payload_mass: Point payload in kg for the mass parts of robots without a payload frame.
+
+    Raises:
+        InvalidParameter: A band, the gain, ``n_sigma`` or the residual's shape is unusable.
+    """
+    from ...identification import perturb
+    from ...identification.superposition import part_responses
+
+    log.validate(robot)
+    unc = Uncertainty() if uncertainty is None else uncertainty
+    nv = robot.nv
+    K = gains_vector(gain, nv)
+    if method not in METHODS:
+        raise InvalidParameter("method", method, f"use one of {', '.join(METHODS)}")
+    r = np.asarray(residual, float)
+    if r.shape != (len(log), nv):
+        raise InvalidParameter("residual", r.shape, f"needs shape ({len(log)}, {nv}) for this log")
+    if not (np.isfinite(n_sigma) and n_sigma >= 0):
+        raise InvalidParameter("n_sigma", n_sigma, "must be a finite number >= 0")
+    fr = resolve_friction(robot, friction)
+    h = np.diff(log.t)
+
+    sliding, stuck = _friction_bound(fr, log.v, unc)
+    parts = {"friction": _positive_filter(sliding, h, K, method),
+             "stiction": _positive_filter(stuck, h, K, method)}
+
+    links = perturb.link_parts(robot, payload_mass)
+    c_mass = _band("mass", unc.mass, len(links), "fraction")
+    mass = np.zeros_like(r)
+    if (c_mass > 0).any():
+        chosen = [p for p, c in zip(links, c_mass, strict=True) if c > 0]
+        dr = part_responses(robot, log, chosen, K, method, torque_hold)
+        mass = np.einsum("k,kni->ni", c_mass[c_mass > 0], np.abs(dr))
+    parts["mass"] = mass
+
+    arm = np.asarray(robot.model.armature, float)
+    c_arm = _band("armature", unc.armature, nv, "fraction") * arm
+    armature = np.zeros_like(r)
+    if (c_arm > 0).any():
+        # rotor inertia enters only the momentum (p = I_a qd), on its own joint
+        terms = MomentumTerms(log.v * c_arm, np.zeros_like(r), np.zeros_like(r))
+        dy = momentum_increments(terms, log.t, log.v, np.zeros_like(r), None, torque_hold)
+        armature = np.abs(filter_residual(dy, h, K, method))
+    parts["armature"] = armature
+    model = sum(parts.values())
+
+    if noise is None:
+        sigma, source = noise_sigma(r, log.t, K), "residual"
+    elif isinstance(noise, np.ndarray) or np.ndim(noise) == 1:
+        sigma, source = _band("noise", noise, nv, "N m"), "given"
+    else:
+        free = momentum_residual(robot, noise, gain=K, friction=fr, method=method,
+                                 torque_hold=torque_hold)
+        sigma, source = noise_sigma(free, noise.t, K), "free-motion log"
+    margin = n_sigma * sigma
+    settings = {"uncertainty": unc.to_dict(), "gain": K.tolist(), "method": method,
+                "torque_hold": torque_hold, "n_sigma": float(n_sigma), "noise_source": source,
+                "friction": None if fr is None else fr.to_dict()}
+    return Thresholds(model + margin, model, parts, margin, sigma, log.t.copy(), settings)
+
+
+def _runs(flag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Start and end (exclusive) indices of the runs of True in ``flag``."""
+    d = np.diff(np.concatenate([[0], flag.astype(np.int8), [0]]))
+    return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+
+
+def detect(residual: np.ndarray, thresholds: Thresholds, *, min_samples: int = 2,
+           merge: float = 0.2) -> Detection:
+    """Contact where any joint's residual leaves its bound.
+
+    Args:
+        residual: Residual (N, nv) in N m.
+        thresholds: From :func:`thresholds` on the same log.
+        min_samples: Consecutive samples outside the bounds before an alarm (debounce; the
+            first of them is the onset).
+        merge: Alarms separated by less than this many seconds are one event.
+
+    Raises:
+        InvalidParameter: Shapes do not match, or a setting is out of range.
+    """
+    r = np.asarray(residual, float)
+    B = thresholds.bound
+    if r.shape != B.shape:
+        raise InvalidParameter("residual", r.shape, f"needs the thresholds' shape {B.shape}")
+    if int(min_samples) != min_samples or min_samples < 1:
+        raise InvalidParameter("min_samples", min_samples, "must be an integer >= 1")
+    if not (np.isfinite(merge) and merge >= 0):
+        raise InvalidParameter("merge", merge, "must be a finite time >= 0 s")
+    t = thresholds.t
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(B > 0, np.abs(r) / B, np.where(np.abs(r) > 0, np.inf, 0.0))
+    outside = (ratio > 1.0).any(axis=1)
+    start, end = _runs(outside)
+    keep = (end - start) >= min_samples
+    start, end = start[keep], end[keep]
+    if len(start) > 1:        # merge events closer than `merge`
+        gap = t[start[1:]] - t[end[:-1] - 1]
+        cut = np.flatnonzero(gap >= merge)
+        start = start[np.concatenate([[0], cut + 1])]
+        end = end[np.concatenate([cut, [len(end) - 1]])]
+    detected = np.zeros(len(r), bool)
+    for a, b in zip(start, end, strict=True):
+        detected[a:b] = True
+    joint = np.where(outside, np.argmax(ratio, axis=1), -1)
+    return Detection(detected, start, end, ratio, joint, t)

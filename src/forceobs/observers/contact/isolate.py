@@ -1,0 +1,173 @@
+"""Contact isolation: which link is touched, from the residual's support along the chain.
+
+A contact wrench ``w`` on the body of joint ``k`` reaches the joints as ``tau_ext = J_k(q)^T w``,
+where ``J_k`` (6 x nv, at the joint's origin, world axes) has non-zero columns only for the joints
+that support body ``k`` (the path from the base to joint ``k``): the joints beyond ``k`` feel
+nothing. The hypothesis "link ``k``" is tested by the best wrench through ``J_k``, weighted by the
+residual's bounds (:class:`~forceobs.observers.contact.detect.Thresholds`):
+
+    w_k = argmin_w sum_j ((r_j - (J_k^T w)_j) / B_j)^2,    m_k = max_j |r_j - (J_k^T w_k)_j| / B_j
+
+``m_k <= 1`` means link ``k`` explains the residual within the bounds of the model error. Deeper
+links explain at least as much (their support is larger), so the answer is the most proximal link
+that fits. On a serial arm of up to six joints this is the deepest joint whose residual leaves its
+bound. The confidence is how clearly the next more proximal explanation, the parent link, fails:
+``1 - 1 / m_parent``, the fraction by which the residual could shrink before the parent fits too
+(the parent of the first link is "no contact", ``w = 0``, whose misfit is the largest ``|r| / B``);
+0 when no single link fits (``m_k > 1``: two contacts, or a model error beyond its bands).
+
+What no residual can tell: a force whose torque vanishes on the joints beyond link ``k`` (a push
+along their axes, or through them) excites only up to ``k`` although it acts on a deeper link; the
+isolation then names ``k``, the most proximal link consistent with the residual.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from ...errors import InvalidParameter
+from .detect import Detection, Thresholds, _runs
+
+if TYPE_CHECKING:
+    from ...robot import Robot
+
+
+@dataclass
+class Isolation:
+    """The touched link per sample.
+
+    Attributes:
+        link: Pinocchio joint index whose body is touched (1..njoints-1, the index
+            ``frame.parentJoint`` gives), -1 where no contact is detected (N,).
+        confidence: In [0, 1] (N,), 0 where no contact is detected.
+        misfit: Misfit ``m_k`` of every link hypothesis (N, njoints) (column 0: no contact), NaN
+            where no contact is detected.
+        names: Link (body) name of each joint index; ``names[0]`` is the base.
+    """
+
+    link: np.ndarray
+    confidence: np.ndarray
+    misfit: np.ndarray
+    names: list[str]
+
+    def link_name(self, k: int) -> str:
+        """Name of sample ``k``'s link, or ``""`` when none."""
+        i = int(self.link[k])
+        return self.names[i] if i >= 0 else ""
+
+
+def link_names(robot: Robot) -> list[str]:
+    """Body name carried by each joint index (the first body frame of that joint)."""
+    model = robot.model
+    names = [str(model.names[0])] * model.njoints
+    found = [False] * model.njoints
+    for f in model.frames:
+        j = int(f.parentJoint)
+        if f.type == pin.FrameType.BODY and not found[j]:
+            names[j], found[j] = f.name, True
+    for j in range(1, model.njoints):
+        if not found[j]:
+            names[j] = str(model.names[j])
+    return names
+
+
+def _joint_frame(robot: Robot, j: int) -> int:
+    model = robot.model
+    for i, f in enumerate(model.frames):
+        if f.type == pin.FrameType.JOINT and int(f.parentJoint) == j:
+            return i
+    raise InvalidParameter("robot", robot.name, f"joint {model.names[j]!r} has no joint frame")
+
+
+def _misfit(J: np.ndarray, r: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``max_j |r - J^T w|_j / B_j`` for the bound-weighted least-squares ``w``; (n,)."""
+    A = np.swapaxes(J, 1, 2) / B[:, :, None]                  # (n, nv, 6)
+    b = r / B
+    w = np.einsum("nij,nj->ni", np.linalg.pinv(A, rcond=1e-10), b)
+    return np.abs(b - np.einsum("nij,nj->ni", A, w)).max(axis=1)
+
+
+def isolate(robot: Robot, q: np.ndarray, residual: np.ndarray,
+            detected: Detection | np.ndarray, thresholds: Thresholds | None = None, *,
+            hold: bool = True) -> Isolation:
+    """Which link is touched, per sample where contact is detected.
+
+    Args:
+        robot: The observer's model.
+        q: Joint positions (N, nq).
+        residual: Residual (N, nv) in N m.
+        detected: A :class:`Detection`, or a contact flag (N,) with ``thresholds``.
+        thresholds: The residual's bounds (from :func:`~.detect.thresholds`); needed with a flag.
+        hold: Within one run of detected samples (an event), test each link against every
+            sample of the event so far (causal, usable online): the answer only moves outward as
+            the residual of the deeper joints builds up through the observer's lag. ``False``
+            decides each sample alone.
+
+    Raises:
+        InvalidParameter: Shapes do not match, or a flag is given without thresholds.
+    """
+    r = np.asarray(residual, float)
+    Q = np.asarray(q, float)
+    N, nv = r.shape if r.ndim == 2 else (len(r), -1)
+    if r.ndim != 2 or nv != robot.nv:
+        raise InvalidParameter("residual", r.shape, f"needs shape (N, {robot.nv})")
+    if Q.shape != (N, robot.nq):
+        raise InvalidParameter("q", Q.shape, f"needs shape ({N}, {robot.nq}) like the residual")
+    if thresholds is None:
+        if not isinstance(detected, Detection):
+            raise InvalidParameter("thresholds", None, "pass the Thresholds with a contact flag "
+                                   "(or pass the Detection from detect())")
+        ratio = detected.ratio
+        if ratio.shape != r.shape:
+            raise InvalidParameter("detected", ratio.shape, f"needs the residual's shape {r.shape}")
+        with np.errstate(divide="ignore", invalid="ignore"):
+            B = np.where(ratio > 0, np.abs(r) / ratio, np.inf)
+    else:
+        B = thresholds.bound
+        if B.shape != r.shape:
+            raise InvalidParameter("thresholds", B.shape, f"needs the residual's shape {r.shape}")
+    flag = np.asarray(detected.detected if isinstance(detected, Detection) else detected, bool)
+    if flag.shape != (N,):
+        raise InvalidParameter("detected", flag.shape, f"needs shape ({N},)")
+
+    model = robot.model
+    nj = model.njoints
+    names = link_names(robot)
+    link = np.full(N, -1)
+    conf = np.zeros(N)
+    misfit = np.full((N, nj), np.nan)
+    idx = np.flatnonzero(flag)
+    if idx.size == 0:
+        return Isolation(link, conf, misfit, names)
+    Bd = np.maximum(B[idx], 1e-12)
+    rd = r[idx]
+    m = np.empty((idx.size, nj))
+    m[:, 0] = (np.abs(rd) / Bd).max(axis=1)                  # no contact: w = 0
+    for j in range(1, nj):
+        J = robot.dynamics.frame_jacobian_batch(Q[idx], _joint_frame(robot, j),
+                                                "local_world_aligned")
+        m[:, j] = _misfit(J, rd, Bd)
+    misfit[idx] = m
+    if hold:          # evidence accumulates over an event: the worst misfit so far per link
+        starts, ends = _runs(flag)
+        for a, b in zip(starts, ends, strict=True):
+            sel = slice(np.searchsorted(idx, a), np.searchsorted(idx, b))
+            m[sel] = np.maximum.accumulate(m[sel], axis=0)
+    depth = np.array([len(model.supports[j]) for j in range(nj)])
+    order = np.lexsort((np.arange(nj), depth))[1:]           # links, most proximal first
+    parent = np.array([int(model.parents[j]) for j in range(nj)])
+    fits = m[:, order] <= 1.0
+    first = np.where(fits.any(axis=1), np.argmax(fits, axis=1), -1)
+    best = np.where(first >= 0, order[np.maximum(first, 0)], order[np.argmin(m[:, order], axis=1)])
+    rows = np.arange(idx.size)
+    mk = m[rows, best]
+    mp = m[rows, parent[best]]
+    c = np.clip(1.0 - 1.0 / np.maximum(mp, 1e-12), 0.0, 1.0)
+    c[(first < 0) | (mk > 1.0)] = 0.0                        # no single link explains it
+    link[idx] = best
+    conf[idx] = c
+    return Isolation(link, conf, misfit, names)

@@ -1,0 +1,185 @@
+"""Detection thresholds and isolation against logs built in the test from the true dynamics.
+
+The true arm differs from the observer's model inside the uncertainty bands; its joint torques
+come from Pinocchio's RNEA of the true model plus the true friction minus a known external torque
+``J^T f`` (a push of known link, point, window), so every number is checked against a truth that
+does not go through the observer or the bounds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import forceobs
+from forceobs.errors import InvalidParameter
+from forceobs.friction import CoulombViscous
+from forceobs.identification import perturb
+from forceobs.log import JointLog
+from forceobs.observers import momentum_residual
+from forceobs.observers.contact import Uncertainty, detect, isolate, thresholds
+
+GAIN = 50.0
+
+
+def _motion(robot: forceobs.Robot, T: float, dt: float, seed: int = 3):
+    """A smooth multi-sine joint motion around the middle of the joint range."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, T, dt)
+    lo, hi = robot.lower_limits, robot.upper_limits
+    mid = np.where(np.isfinite(lo + hi), 0.5 * (lo + hi), 0.0)
+    amp = rng.uniform(0.2, 0.4, robot.nv)
+    w = rng.uniform(1.0, 2.5, robot.nv)
+    ph = rng.uniform(0, 2 * np.pi, robot.nv)
+    q = mid + amp * np.sin(np.outer(t, w) + ph)
+    v = amp * w * np.cos(np.outer(t, w) + ph)
+    a = -amp * w ** 2 * np.sin(np.outer(t, w) + ph)
+    return t, q, v, a
+
+
+def _push_torque(true_model: pin.Model, q: np.ndarray, joint: int, point: np.ndarray,
+                 force: np.ndarray) -> np.ndarray:
+    """``J^T f`` of a world force at a point given in joint ``joint``'s frame."""
+    data = true_model.createData()
+    pin.forwardKinematics(true_model, data, q)
+    pin.computeJointJacobians(true_model, data, q)
+    oMj = data.oMi[joint]
+    J = pin.getJointJacobian(true_model, data, joint, pin.LOCAL_WORLD_ALIGNED)
+    lever = oMj.rotation @ point
+    return J.T @ np.concatenate([force, np.cross(lever, force)])
+
+
+def make_log(robot: forceobs.Robot, true_robot: forceobs.Robot, true_friction, *,
+             T: float = 4.0, dt: float = 1e-3, push=None, rng=None,
+             tau_std: float = 0.0) -> JointLog:
+    """Sampled log of the true arm: ``tau = RNEA_true + tau_f_true - J^T f`` (+ noise)."""
+    t, q, v, a = _motion(robot, T, dt)
+    model, data = true_robot.model, true_robot.model.createData()
+    tau = np.array([pin.rnea(model, data, q[k], v[k], a[k]) for k in range(len(t))])
+    tau += true_friction.torque(v)
+    tau_ext = np.zeros_like(tau)
+    contact = np.zeros(len(t), bool)
+    if push is not None:
+        joint, point, force, t0, t1 = push
+        contact = (t >= t0) & (t < t1)
+        for k in np.flatnonzero(contact):
+            tau_ext[k] = _push_torque(model, q[k], joint, point, force)
+    tau -= tau_ext
+    if tau_std:
+        tau += rng.normal(0.0, tau_std, tau.shape)
+    return JointLog(t, q, v, tau, tau_ext=tau_ext, contact=contact)
+
+
+@pytest.fixture(scope="module")
+def arm() -> forceobs.Robot:
+    return forceobs.load_robot("ulna7")
+
+
+@pytest.fixture(scope="module")
+def wrong(arm):
+    """The true arm: every link +4 % inertia, Fc +8 %, Fv -8 % (inside 5 % / 10 % bands)."""
+    parts = perturb.link_parts(arm)
+    true_robot = perturb.with_inertia_changes(arm, [(p, 0.04) for p in parts])
+    fr = arm.friction
+    assert isinstance(fr, CoulombViscous)
+    true_fr = fr.scaled(fc=1.08, fv=0.92)
+    return true_robot, true_fr
+
+
+def test_bound_holds_and_is_tight_for_a_friction_error(arm) -> None:
+    """Fc of one joint off by exactly its band: the residual reaches the bound but stays inside."""
+    fr = arm.friction
+    fc = np.ones(arm.nv)
+    fc[1] = 1.1
+    log = make_log(arm, arm, fr.scaled(fc=fc), T=3.0)
+    r = momentum_residual(arm, log, gain=GAIN, torque_hold="linear")
+    unc = Uncertainty(coulomb=0.1, viscous=0.0, mass=0.0, armature=0.0, stiction=False)
+    th = thresholds(arm, log, r, uncertainty=unc, gain=GAIN, torque_hold="linear",
+                    noise=np.full(arm.nv, 1e-4))
+    ratio = np.abs(r[:, 1]) / th.bound[:, 1]
+    assert ratio.max() < 1.0
+    assert ratio.max() > 0.95          # the bound is the worst case, not a loose envelope
+    assert not detect(r, th).detected.any()
+
+
+def test_no_false_alarm_with_the_model_wrong_inside_its_bands(arm, wrong, rng) -> None:
+    true_robot, true_fr = wrong
+    log = make_log(arm, true_robot, true_fr, rng=rng, tau_std=0.05)
+    r = momentum_residual(arm, log, gain=GAIN, torque_hold="linear")
+    th = thresholds(arm, log, r, gain=GAIN, torque_hold="linear",
+                    uncertainty=Uncertainty(coulomb=0.1, viscous=0.1, mass=0.05, armature=0.0))
+    det = detect(r, th)
+    assert det.detected.sum() == 0
+    # the model error is real: a constant threshold at the noise level would alarm all along
+    assert (np.abs(r) > 5 * th.sigma).mean() > 0.3
+    # the noise estimate recovers the torque noise mapped through the filter (sigma_r)
+    a = np.exp(-GAIN * 1e-3)
+    expect = 0.05 * np.sqrt((1 - a) / (1 + a))
+    np.testing.assert_allclose(th.sigma, expect, rtol=0.25)
+
+
+@pytest.mark.parametrize("joint", [3, 5, 7])
+def test_push_detected_quickly_and_isolated(arm, wrong, rng, joint) -> None:
+    """A 30 N push on link `joint` from 1.5 s to 2.5 s: one event, short delay, right link."""
+    true_robot, true_fr = wrong
+    force = 30.0 * np.array([0.6, -0.48, 0.64])
+    push = (joint, np.array([0.02, 0.03, 0.05]), force, 1.5, 2.5)
+    log = make_log(arm, true_robot, true_fr, push=push, rng=rng, tau_std=0.05)
+    r = momentum_residual(arm, log, gain=GAIN, torque_hold="linear")
+    th = thresholds(arm, log, r, gain=GAIN, torque_hold="linear",
+                    uncertainty=Uncertainty(coulomb=0.1, viscous=0.1, mass=0.05, armature=0.0))
+    det = detect(r, th)
+    assert len(det.onset) == 1
+    delay = log.t[det.onset[0]] - 1.5
+    assert 0.0 <= delay < 0.1               # K = 50 1/s: about one time constant at most
+    assert not det.detected[log.t < 1.5].any()
+    assert not det.detected[log.t > 2.5 + 0.2].any()      # the residual decays within ~5/K
+    iso = isolate(arm, log.q, r, det)
+    inside = det.detected & log.contact
+    assert (iso.link[inside] == joint).mean() > 0.95
+    assert (iso.link[~det.detected] == -1).all()
+    assert (iso.confidence[inside] > 0).mean() > 0.95
+    assert ((iso.confidence >= 0) & (iso.confidence <= 1)).all()
+    assert (iso.misfit[inside, joint] <= 1).all()
+    assert iso.names[joint] == [f.name for f in arm.model.frames
+                                if f.parentJoint == joint and f.type == pin.FrameType.BODY][0]
+
+
+def test_stuck_joint_band(arm) -> None:
+    """A joint at rest may hold any friction up to Fc: its bound covers Fc, a moving one not."""
+    t = np.arange(0.0, 1.0, 1e-3)
+    q = np.tile(arm.neutral(), (len(t), 1))
+    v = np.zeros_like(q)
+    data = arm.model.createData()
+    g = pin.computeGeneralizedGravity(arm.model, data, q[0])
+    fr = arm.friction
+    tau = np.tile(g + 0.9 * fr.Fc, (len(t), 1))          # static friction holds 0.9 Fc
+    log = JointLog(t, q, v, tau)
+    r = momentum_residual(arm, log, gain=GAIN)
+    th = thresholds(arm, log, r, gain=GAIN, noise=np.zeros(arm.nv),
+                    uncertainty=Uncertainty(coulomb=0.1, viscous=0.0, mass=0.0, armature=0.0))
+    assert not detect(r, th).detected.any()
+    np.testing.assert_allclose(th.bound[-1], 1.1 * fr.Fc, rtol=1e-6)
+    th0 = thresholds(arm, log, r, gain=GAIN, noise=np.zeros(arm.nv),
+                     uncertainty=Uncertainty(coulomb=0.1, viscous=0.0, mass=0.0, armature=0.0,
+                                             stiction=False))
+    assert detect(r, th0).detected.any()
+
+
+def test_bad_input_is_named(arm) -> None:
+    t = np.arange(0.0, 0.1, 1e-3)
+    q = np.tile(arm.neutral(), (len(t), 1))
+    log = JointLog(t, q, np.zeros_like(q), np.zeros_like(q))
+    r = np.zeros_like(q)
+    with pytest.raises(InvalidParameter, match="coulomb"):
+        thresholds(arm, log, r, uncertainty=Uncertainty(coulomb=-0.1))
+    with pytest.raises(InvalidParameter, match="residual"):
+        thresholds(arm, log, r[:, :3])
+    with pytest.raises(InvalidParameter, match="still_velocity"):
+        Uncertainty(still_velocity=float("nan"))
+    th = thresholds(arm, log, r, noise=np.ones(arm.nv))
+    with pytest.raises(InvalidParameter, match="min_samples"):
+        detect(r, th, min_samples=0)
+    with pytest.raises(InvalidParameter, match="thresholds"):
+        isolate(arm, q, r, np.zeros(len(t), bool))
