@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -31,8 +32,11 @@ def rng() -> np.random.Generator:
 
 
 #: The real UR10e logs beside the checkout (``../shared/data/ur10e``); CI lays shared/ beside
-#: its clone as well. Tests that need them skip when the folder is absent.
-UR10E_DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ur10e"
+#: its clone as well. Tests that need them skip when the folder is absent. FORCEOBS_UR10E_DATA
+#: points elsewhere (a git worktree two levels below shared/).
+UR10E_DATA = Path(os.environ.get(
+    "FORCEOBS_UR10E_DATA",
+    Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ur10e"))
 
 
 @pytest.fixture(scope="session")

@@ -1,0 +1,98 @@
+"""Detection on the real UR10e logs (Mamedov & Mikhel 2020, ../shared/data/ur10e).
+
+The robot: the dataset's URDF with the published identified rigid-body parameters (pi_rgd), rotor
+inertias (pi_drvs) as armature and friction (pi_frcn, the ``ur10e`` preset); torque = drive gain x
+measured current. The bands: friction +-20 % (it drifts with temperature), link inertias +-10 %,
+rotor inertias +-20 %, friction offset +-0.5 N m; the noise is measured on the 30 s excitation
+run (contact-free, the run the parameters were identified on). The push windows were counted by
+hand on the residual and joint velocity plots (docs/detection.md shows them).
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import forceobs
+from forceobs.friction import load_friction
+from forceobs.log import JointLog
+from forceobs.observers import momentum_residual
+from forceobs.observers.contact import Uncertainty, detect, isolate, thresholds
+
+DRIVE_GAINS = np.array([10.0, 10.6956, 8.4566, 9.0029, 9.4800, 10.1232])
+ROTOR_INERTIA = np.array([0.0, 3.7434, 0.0, 0.0708, 0.2342, 0.4365])
+GAIN = 10.0
+BANDS = Uncertainty(coulomb=0.2, viscous=0.2, mass=0.1, armature=0.2, offset=0.5)
+#: Hand-counted push windows in ur-20_01_22-push_pose_1.csv, s (controller clock).
+PUSHES = [(202.4, 204.0), (205.0, 206.7), (208.5, 210.4), (212.3, 214.3)]
+
+
+def ur10e_robot(folder: Path) -> forceobs.Robot:
+    """The dataset's UR10e with its published identified parameters (see the module doc)."""
+    model = pin.buildModelFromUrdf(str(folder / "ur10e.urdf"))
+    model.armature = ROTOR_INERTIA.copy()
+    text = (folder / "UR10E_parameters.txt").read_text(encoding="utf-8")
+    rgd = np.array(re.search(r"pi_rgd = \[([^\]]*)\]", text).group(1).split(), float)
+    for j, (ixx, ixy, ixz, iyy, iyz, izz, mx, my, mz, m) in enumerate(rgd.reshape(6, 10)):
+        # pinocchio's order: m, m c, Ixx Ixy Iyy Ixz Iyz Izz (about the joint frame origin)
+        model.inertias[j + 1] = pin.Inertia.FromDynamicParameters(
+            np.array([m, mx, my, mz, ixx, ixy, iyy, ixz, iyz, izz]))
+    robot = forceobs.Robot(model, name="ur10e", urdf_path=folder / "ur10e.urdf",
+                           package_dirs=[], tool_frame="tool0")
+    friction = load_friction("ur10e", robot)
+    # a joint creeping at the 0.1 mrad/s velocity quantum does not slide: smooth the sign
+    friction.velocity_scale = 0.01
+    robot.friction = friction
+    return robot
+
+
+def ur10e_log(path: Path) -> JointLog:
+    a = np.loadtxt(path, delimiter=",")
+    return JointLog(a[:, 0], a[:, 1:7], a[:, 7:13], a[:, 13:19] * DRIVE_GAINS)
+
+
+@pytest.fixture(scope="module")
+def setup(ur10e_data):
+    robot = ur10e_robot(ur10e_data)
+    free = ur10e_log(ur10e_data / "ur-20_02_10-30sec_12harm.csv")
+    return robot, free
+
+
+def _run(robot, free, log):
+    r = momentum_residual(robot, log, gain=GAIN)
+    th = thresholds(robot, log, r, uncertainty=BANDS, gain=GAIN, noise=free)
+    return r, th, detect(r, th)
+
+
+def test_no_alarm_on_contact_free_motion(setup, ur10e_data) -> None:
+    robot, free = setup
+    for name in ("ur-20_01_17-ptp_10_points.csv", "ur-20_02_10-30sec_12harm.csv"):
+        log = ur10e_log(ur10e_data / name)
+        r, th, det = _run(robot, free, log)
+        assert not det.detected.any(), (name, det.events)
+        # the bounds move with the motion: not one constant per joint
+        assert (th.bound.max(axis=0) > 1.5 * th.bound.min(axis=0)).all()
+
+
+def test_every_push_detected(setup, ur10e_data) -> None:
+    robot, free = setup
+    log = ur10e_log(ur10e_data / "ur-20_01_22-push_pose_1.csv")
+    r, th, det = _run(robot, free, log)
+    onsets = log.t[det.onset]
+    for a, b in PUSHES:
+        assert ((onsets >= a) & (onsets < b)).sum() == 1, (a, b, det.events)
+    inside = np.zeros(len(log), bool)
+    for a, b in PUSHES:
+        inside |= (log.t >= a) & (log.t < b)
+    assert not det.detected[~inside].any(), det.events
+    # each push leaves the bound by a margin (push 1, sideways on the shoulder, by the least)
+    for a, b in PUSHES:
+        w = (log.t >= a) & (log.t < b)
+        assert det.ratio[w].max() > 1.15
+    iso = isolate(robot, log.q, r, det)
+    assert (iso.link[det.detected] >= 1).all()
+    assert (iso.link[~det.detected] == -1).all()
