@@ -20,6 +20,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "sweep",
     "campaign",
     "observe",
+    "detect",
     "simulate",
     "identify",
     "excite",

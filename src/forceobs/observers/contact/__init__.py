@@ -1,7 +1,16 @@
 """Contact anywhere on the arm: detection (:mod:`.detect`) and isolation (:mod:`.isolate`)."""
 
-from .detect import Detection, Thresholds, Uncertainty, detect, noise_sigma, thresholds
+from .detect import (
+    Detection,
+    Score,
+    Thresholds,
+    Uncertainty,
+    detect,
+    noise_sigma,
+    score,
+    thresholds,
+)
 from .isolate import Isolation, isolate, link_names
 
-__all__ = ["Detection", "Isolation", "Thresholds", "Uncertainty", "detect", "isolate",
-           "link_names", "noise_sigma", "thresholds"]
+__all__ = ["Detection", "Isolation", "Score", "Thresholds", "Uncertainty", "detect", "isolate",
+           "link_names", "noise_sigma", "score", "thresholds"]

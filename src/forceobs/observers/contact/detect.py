@@ -389,3 +389,68 @@ def detect(residual: np.ndarray, thresholds: Thresholds, *, min_samples: int = 2
         detected[a:b] = True
     joint = np.where(outside, np.argmax(ratio, axis=1), -1)
     return Detection(detected, start, end, ratio, joint, t)
+
+
+@dataclass
+class Score:
+    """A detection against the true contact flag.
+
+    Attributes:
+        delays: Per true contact window, time in s from its start to the first alarm inside it
+            (NaN when missed) (W,).
+        releases: Per true contact window, time in s from its end to the end of the alarm
+            event that detected it (the residual's decay through the observer's lag; NaN when
+            missed) (W,).
+        missed: Number of true contact windows without an alarm.
+        false_events: Alarm events that overlap no true contact window.
+        false_alarm_rate: Fraction of the contact-free samples inside false events (the decay
+            of a detected contact after its window is in ``releases``, not here).
+        windows: ``(start, end)`` in s of the true contact windows.
+    """
+
+    delays: np.ndarray
+    releases: np.ndarray
+    missed: int
+    false_events: int
+    false_alarm_rate: float
+    windows: list[tuple[float, float]]
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready (NaN as ``None``)."""
+        conv = lambda a: [None if not np.isfinite(d) else float(d) for d in a]  # noqa: E731
+        return {"delays_s": conv(self.delays), "releases_s": conv(self.releases),
+                "missed": self.missed, "false_events": self.false_events,
+                "false_alarm_rate": self.false_alarm_rate, "windows_s": self.windows}
+
+
+def score(detection: Detection, contact: np.ndarray) -> Score:
+    """Delays, misses and false alarms of ``detection`` against the true ``contact`` (N,) flag.
+
+    Raises:
+        InvalidParameter: ``contact`` does not have one flag per sample.
+    """
+    truth = np.asarray(contact, bool)
+    t = detection.t
+    if truth.shape != detection.detected.shape:
+        raise InvalidParameter("contact", truth.shape,
+                               f"needs one flag per sample {detection.detected.shape}")
+    ts, te = _runs(truth)
+    delays = np.full(len(ts), np.nan)
+    releases = np.full(len(ts), np.nan)
+    for i, (a, b) in enumerate(zip(ts, te, strict=True)):
+        hit = np.flatnonzero(detection.detected[a:b])
+        if hit.size:
+            k = a + hit[0]
+            delays[i] = t[k] - t[a]
+            e = int(np.searchsorted(detection.onset, k, side="right")) - 1
+            releases[i] = max(0.0, t[detection.end[e] - 1] - t[b - 1])
+    false = np.zeros(len(truth), bool)
+    n_false = 0
+    for a, b in zip(detection.onset, detection.end, strict=True):
+        if not truth[a:b].any():
+            false[a:b] = True
+            n_false += 1
+    free = ~truth
+    rate = float(false[free].mean()) if free.any() else 0.0
+    windows = [(float(t[a]), float(t[b - 1])) for a, b in zip(ts, te, strict=True)]
+    return Score(delays, releases, int(np.isnan(delays).sum()), n_false, rate, windows)
