@@ -13,12 +13,12 @@ import pinocchio as pin
 import pytest
 
 import forceobs
-from forceobs.errors import InvalidParameter
+from forceobs.errors import ForceobsError, InvalidParameter
 from forceobs.friction import CoulombViscous
 from forceobs.identification import perturb
 from forceobs.log import JointLog
 from forceobs.observers import momentum_residual
-from forceobs.observers.contact import Uncertainty, detect, isolate, thresholds
+from forceobs.observers.contact import Uncertainty, calibrate, detect, isolate, thresholds
 
 GAIN = 50.0
 
@@ -183,3 +183,22 @@ def test_bad_input_is_named(arm) -> None:
         detect(r, th, min_samples=0)
     with pytest.raises(InvalidParameter, match="thresholds"):
         isolate(arm, q, r, np.zeros(len(t), bool))
+
+
+def test_calibration_recovers_the_size_of_the_model_error(arm) -> None:
+    """Fc 8 % too low in the model, the bands' shape +-10 % Fc: the smallest clean factor is
+    close to 0.8 (a little less, the noise margin takes some)."""
+    fr = arm.friction
+    log = make_log(arm, arm, fr.scaled(fc=1.08), T=3.0, rng=np.random.default_rng(5),
+                   tau_std=0.02)
+    shape = Uncertainty(coulomb=0.1, viscous=0.0, mass=0.0, armature=0.0)
+    bands, factor = calibrate(arm, log, uncertainty=shape, gain=GAIN, torque_hold="linear",
+                              margin=1.0)
+    assert 0.65 < factor <= 0.8
+    np.testing.assert_allclose(bands.coulomb, 0.1 * factor)
+    # a contact in the "free" log cannot be calibrated away
+    push = (4, np.array([0.0, 0.05, 0.05]), np.array([0.0, 30.0, 20.0]), 1.0, 2.0)
+    pushed = make_log(arm, arm, fr, T=3.0, push=push)
+    with pytest.raises(ForceobsError, match="no contact"):
+        calibrate(arm, pushed, uncertainty=shape, gain=GAIN, torque_hold="linear",
+                  max_factor=5.0)

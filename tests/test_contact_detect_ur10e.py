@@ -21,7 +21,7 @@ import forceobs
 from forceobs.friction import load_friction
 from forceobs.log import JointLog
 from forceobs.observers import momentum_residual
-from forceobs.observers.contact import Uncertainty, detect, isolate, thresholds
+from forceobs.observers.contact import Uncertainty, calibrate, detect, isolate, thresholds
 
 DRIVE_GAINS = np.array([10.0, 10.6956, 8.4566, 9.0029, 9.4800, 10.1232])
 ROTOR_INERTIA = np.array([0.0, 3.7434, 0.0, 0.0708, 0.2342, 0.4365])
@@ -96,3 +96,23 @@ def test_every_push_detected(setup, ur10e_data) -> None:
     iso = isolate(robot, log.q, r, det)
     assert (iso.link[det.detected] >= 1).all()
     assert (iso.link[~det.detected] == -1).all()
+
+
+def test_bands_calibrated_on_the_excitation_run_carry_over(setup, ur10e_data) -> None:
+    """One factor on the bands' shape, the smallest that keeps the excitation run clean (x 1.1):
+    the validation run stays clean and every push is still detected."""
+    robot, free = setup
+    shape = Uncertainty(coulomb=0.1, viscous=0.1, mass=0.1, armature=0.2, offset=0.5)
+    bands, factor = calibrate(robot, free, uncertainty=shape, gain=GAIN)
+    assert 1.0 < factor < 3.0          # the 10 % shape is too narrow for the fast excitation
+    r = momentum_residual(robot, free, gain=GAIN)
+    assert detect(r, thresholds(robot, free, r, uncertainty=shape, gain=GAIN)).detected.any()
+    for name, pushes in (("ur-20_01_17-ptp_10_points.csv", []),
+                         ("ur-20_01_22-push_pose_1.csv", PUSHES)):
+        log = ur10e_log(ur10e_data / name)
+        r = momentum_residual(robot, log, gain=GAIN)
+        det = detect(r, thresholds(robot, log, r, uncertainty=bands, gain=GAIN, noise=free))
+        onsets = log.t[det.onset]
+        assert len(onsets) == len(pushes)
+        for a, b in pushes:
+            assert ((onsets >= a) & (onsets < b)).sum() == 1

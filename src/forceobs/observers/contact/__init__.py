@@ -5,6 +5,7 @@ from .detect import (
     Score,
     Thresholds,
     Uncertainty,
+    calibrate,
     detect,
     noise_sigma,
     score,
@@ -12,5 +13,5 @@ from .detect import (
 )
 from .isolate import Isolation, isolate, link_names
 
-__all__ = ["Detection", "Isolation", "Score", "Thresholds", "Uncertainty", "detect", "isolate",
-           "link_names", "noise_sigma", "score", "thresholds"]
+__all__ = ["Detection", "Isolation", "Score", "Thresholds", "Uncertainty", "calibrate", "detect",
+           "isolate", "link_names", "noise_sigma", "score", "thresholds"]

@@ -128,6 +128,15 @@ class Uncertainty:
                    coulomb_abs=np.array(half["Fc"]), viscous_abs=np.array(half["Fv"]),
                    offset=np.array(half["F0"]), **kw)
 
+    def scaled(self, factor: float) -> Uncertainty:
+        """Every band times ``factor`` (the stuck-joint friction ``Fc`` itself is not a band)."""
+        if not (np.isfinite(factor) and factor >= 0):
+            raise InvalidParameter("factor", factor, "must be a finite number >= 0")
+        mul = lambda x: np.asarray(x, float) * factor  # noqa: E731
+        return Uncertainty(mul(self.coulomb), mul(self.viscous), mul(self.mass),
+                           mul(self.armature), mul(self.coulomb_abs), mul(self.viscous_abs),
+                           mul(self.offset), self.stiction, self.still_velocity)
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description (arrays as lists)."""
         conv = lambda x: np.asarray(x, float).tolist()  # noqa: E731
@@ -342,6 +351,55 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
                 "torque_hold": torque_hold, "n_sigma": float(n_sigma), "noise_source": source,
                 "friction": None if fr is None else fr.to_dict()}
     return Thresholds(model + margin, model, parts, margin, sigma, log.t.copy(), settings)
+
+
+def calibrate(robot: Robot, free: JointLog, *, uncertainty: Uncertainty | None = None,
+              gain: float | np.ndarray = 1000.0, friction: FrictionSpec = "robot",
+              method: str = "exact", torque_hold: str = "zoh", n_sigma: float = 4.0,
+              min_samples: int = 2, margin: float = 1.1, max_factor: float = 50.0,
+              payload_mass: float = 1.0) -> tuple[Uncertainty, float]:
+    """Scale the bands until a contact-free log raises no alarm: ``(bands, factor)``.
+
+    The shape of the uncertainty (which parameters, their relative sizes) comes from
+    ``uncertainty``; one common factor is found by bisection as the smallest that keeps every
+    sample of ``free`` inside its bounds (with ``min_samples`` debouncing), times ``margin``. The
+    bound is affine in the factor (the stuck-joint ``Fc`` and the noise stay), so two threshold
+    evaluations suffice. Factor 0 when the noise and stiction alone already explain ``free``.
+
+    Raises:
+        ForceobsError: Even ``max_factor`` times the bands leaves ``free`` outside its bounds
+            (a contact in the "free" log, or a model error of another kind).
+    """
+    unc = Uncertainty() if uncertainty is None else uncertainty
+    if not (np.isfinite(margin) and margin >= 1):
+        raise InvalidParameter("margin", margin, "must be a number >= 1")
+    if not (np.isfinite(max_factor) and max_factor > 0):
+        raise InvalidParameter("max_factor", max_factor, "must be a number > 0")
+    r = momentum_residual(robot, free, gain=gain, friction=friction, method=method,
+                          torque_hold=torque_hold)
+    kw = {"gain": gain, "friction": friction, "method": method, "torque_hold": torque_hold,
+          "n_sigma": n_sigma, "payload_mass": payload_mass, "noise": None}
+    th0 = thresholds(robot, free, r, uncertainty=unc.scaled(0.0), **kw)
+    th1 = thresholds(robot, free, r, uncertainty=unc, **kw)
+    slope = th1.bound - th0.bound
+
+    def clean(f: float) -> bool:
+        trial = Thresholds(th0.bound + f * slope, th0.model, th0.parts, th0.noise, th0.sigma,
+                           th0.t)
+        return not detect(r, trial, min_samples=min_samples, merge=0.0).detected.any()
+
+    if clean(0.0):
+        return unc.scaled(0.0), 0.0
+    if not clean(max_factor):
+        raise ForceobsError(f"the contact-free log leaves its bounds even with the bands x "
+                            f"{max_factor:g}; check that it has no contact, or widen the kinds "
+                            "of uncertainty (e.g. the friction offset)")
+    lo, hi = 0.0, float(max_factor)
+    while hi - lo > 1e-3 * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if clean(mid) else (mid, hi)
+    factor = hi * margin
+    return unc.scaled(factor), factor
 
 
 def _runs(flag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
