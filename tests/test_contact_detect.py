@@ -202,3 +202,22 @@ def test_calibration_recovers_the_size_of_the_model_error(arm) -> None:
     with pytest.raises(ForceobsError, match="no contact"):
         calibrate(arm, pushed, uncertainty=shape, gain=GAIN, torque_hold="linear",
                   max_factor=5.0)
+
+
+def test_missing_payload_band(panda) -> None:
+    """A 2 kg tool the model does not know: inside the bounds with a 2 kg payload band, far
+    outside without it."""
+    true_robot = panda.copy()
+    f = true_robot.model.frames[true_robot.frame_id()]
+    tool = f.placement.act(pin.Inertia(2.0, np.zeros(3), np.zeros((3, 3))))
+    true_robot.model.inertias[f.parentJoint] = true_robot.model.inertias[f.parentJoint] + tool
+    log = make_log(panda, true_robot, panda.friction, T=2.0, rng=np.random.default_rng(2),
+                   tau_std=0.02)
+    r = momentum_residual(panda, log, gain=GAIN, torque_hold="linear")
+    kw = {"gain": GAIN, "torque_hold": "linear", "payload_mass": 2.0}
+    none = Uncertainty(coulomb=0.0, viscous=0.0, mass=0.0, armature=0.0, payload=0.0)
+    assert detect(r, thresholds(panda, log, r, uncertainty=none, **kw)).detected.mean() > 0.5
+    band = Uncertainty(coulomb=0.0, viscous=0.0, mass=0.0, armature=0.0, payload=1.0)
+    th = thresholds(panda, log, r, uncertainty=band, **kw)
+    assert not detect(r, th).detected.any()
+    assert (np.abs(r) / th.bound).max() > 0.9       # the whole band is used: it is the error

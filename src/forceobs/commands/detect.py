@@ -39,6 +39,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--mass", type=float, default=5.0,
                    help="each link's inertia (mass, first moment, rotational) band in %% (5)")
     g.add_argument("--armature", type=float, default=10.0, help="rotor inertia band in %% (10)")
+    g.add_argument("--payload", type=float, default=0.0,
+                   help="payload band in %% of the payload frame's inertia, or of a "
+                        "--payload-mass point mass at the tool frame the model may miss (0)")
+    g.add_argument("--payload-mass", type=float, default=1.0,
+                   help="point payload in kg for robots without a payload frame (1)")
     g.add_argument("--offset", type=float, default=0.0,
                    help="friction offset F0 band in N m (0)")
     g.add_argument("--intervals", type=Path, default=None,
@@ -92,7 +97,10 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameter("--merge", args.merge, "give a time >= 0 s")
     mass, armature = _percent("--mass", args.mass), _percent("--armature", args.armature)
     robot = load_robot(args.robot)
-    common = {"stiction": not args.no_stiction, "still_velocity": args.still_velocity}
+    if not (np.isfinite(args.payload_mass) and args.payload_mass > 0):
+        raise InvalidParameter("--payload-mass", args.payload_mass, "give a mass > 0 kg")
+    common = {"stiction": not args.no_stiction, "still_velocity": args.still_velocity,
+              "payload": _percent("--payload", args.payload)}
     if args.intervals is not None:
         unc = Uncertainty.from_intervals(args.intervals, robot, mass=mass, armature=armature,
                                          **common)
@@ -107,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
                                  method=args.method, torque_hold=args.torque_hold)
     th = thresholds(robot, log, residual, uncertainty=unc, gain=args.gain, friction=friction,
                     method=args.method, torque_hold=args.torque_hold, noise=free,
-                    n_sigma=args.n_sigma)
+                    n_sigma=args.n_sigma, payload_mass=args.payload_mass)
     det = detect(residual, th, min_samples=args.min_samples, merge=args.merge)
     iso = isolate(robot, log.q, residual, det)
     onset = np.zeros(len(log), bool)

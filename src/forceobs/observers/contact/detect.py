@@ -71,6 +71,10 @@ class Uncertainty:
         mass: Each link's spatial inertia (mass, first moment and rotational inertia scaled
             together), fraction, one value or one per joint body.
         armature: Rotor inertias (``model.armature``), fraction.
+        payload: The payload's spatial inertia, fraction: the inertia of a ``payload*`` frame
+            (e.g. ulna7's 1 kg, not part of ``mass``), else a point mass of ``payload_mass`` kg
+            at the tool frame that the model may miss (``payload=1`` with ``payload_mass=2``:
+            up to 2 kg unknown at the tool).
         coulomb_abs: Absolute ``Fc`` band in N m (e.g. an identification interval).
         viscous_abs: Absolute ``Fv`` band in N m s/rad.
         offset: Absolute band of the constant friction offset ``F0`` in N m.
@@ -83,6 +87,7 @@ class Uncertainty:
     viscous: Any = 0.1
     mass: Any = 0.05
     armature: Any = 0.1
+    payload: float = 0.0
     coulomb_abs: Any = 0.0
     viscous_abs: Any = 0.0
     offset: Any = 0.0
@@ -90,6 +95,8 @@ class Uncertainty:
     still_velocity: float = 0.01
 
     def __post_init__(self) -> None:
+        if not (np.isfinite(self.payload) and self.payload >= 0):
+            raise InvalidParameter("payload", self.payload, "must be a fraction >= 0")
         if not (np.isfinite(self.still_velocity) and self.still_velocity >= 0):
             raise InvalidParameter("still_velocity", self.still_velocity,
                                    "must be a finite speed >= 0 (rad/s)")
@@ -134,14 +141,16 @@ class Uncertainty:
             raise InvalidParameter("factor", factor, "must be a finite number >= 0")
         mul = lambda x: np.asarray(x, float) * factor  # noqa: E731
         return Uncertainty(mul(self.coulomb), mul(self.viscous), mul(self.mass),
-                           mul(self.armature), mul(self.coulomb_abs), mul(self.viscous_abs),
-                           mul(self.offset), self.stiction, self.still_velocity)
+                           mul(self.armature), float(self.payload * factor),
+                           mul(self.coulomb_abs), mul(self.viscous_abs), mul(self.offset),
+                           self.stiction, self.still_velocity)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready description (arrays as lists)."""
         conv = lambda x: np.asarray(x, float).tolist()  # noqa: E731
         return {"coulomb": conv(self.coulomb), "viscous": conv(self.viscous),
                 "mass": conv(self.mass), "armature": conv(self.armature),
+                "payload": float(self.payload),
                 "coulomb_abs": conv(self.coulomb_abs), "viscous_abs": conv(self.viscous_abs),
                 "offset": conv(self.offset), "stiction": bool(self.stiction),
                 "still_velocity": float(self.still_velocity)}
@@ -154,8 +163,9 @@ class Thresholds:
     Attributes:
         bound: Total bound (N, nv) in N m: ``model + noise``.
         model: Model-error part (N, nv) in N m.
-        parts: The model-error bound split by source (``friction``, ``stiction``, ``mass``,
-            ``armature``), each (N, nv) in N m; they add up to :attr:`model`.
+        parts: The model-error bound split by source (``friction``, ``stiction``, ``mass``
+            (links and payload), ``armature``), each (N, nv) in N m; they add up to
+            :attr:`model`.
         noise: Noise part per joint (nv,) in N m (``n_sigma`` times :attr:`sigma`).
         sigma: Standard deviation of the residual's noise per joint (nv,) in N m.
         t: Time in s (N,).
@@ -325,6 +335,10 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
         chosen = [p for p, c in zip(links, c_mass, strict=True) if c > 0]
         dr = part_responses(robot, log, chosen, K, method, torque_hold)
         mass = np.einsum("k,kni->ni", c_mass[c_mass > 0], np.abs(dr))
+    if unc.payload > 0:
+        dr = part_responses(robot, log, [perturb.payload_part(robot, payload_mass)], K, method,
+                            torque_hold)
+        mass = mass + unc.payload * np.abs(dr[0])
     parts["mass"] = mass
 
     arm = np.asarray(robot.model.armature, float)
