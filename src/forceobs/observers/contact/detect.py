@@ -192,6 +192,7 @@ class Detection:
         ratio: ``|r| / bound`` per sample and joint (N, nv); > 1 is outside.
         joint: Joint (velocity index) with the largest ratio per sample (N,), -1 when none.
         t: Time in s (N,).
+        bound: The bounds used (N, nv) in N m.
     """
 
     detected: np.ndarray
@@ -200,6 +201,7 @@ class Detection:
     ratio: np.ndarray
     joint: np.ndarray
     t: np.ndarray
+    bound: np.ndarray
 
     @property
     def events(self) -> list[tuple[float, float]]:
@@ -211,7 +213,7 @@ class Detection:
 def _friction_bound(friction: FrictionModel | None, v: np.ndarray, unc: Uncertainty
                     ) -> tuple[np.ndarray, np.ndarray]:
     """Per-sample friction error bounds ``(sliding (N, nv), stuck (N, nv))`` in N m."""
-    nv = v.shape[1]
+    nv = v.shape[-1]
     zero = np.zeros_like(v)
     rel = np.any(_band("coulomb", unc.coulomb, nv, "fraction") > 0) or \
         np.any(_band("viscous", unc.viscous, nv, "fraction") > 0)
@@ -460,7 +462,7 @@ def detect(residual: np.ndarray, thresholds: Thresholds, *, min_samples: int = 2
     for a, b in zip(start, end, strict=True):
         detected[a:b] = True
     joint = np.where(outside, np.argmax(ratio, axis=1), -1)
-    return Detection(detected, start, end, ratio, joint, t)
+    return Detection(detected, start, end, ratio, joint, t, B)
 
 
 @dataclass

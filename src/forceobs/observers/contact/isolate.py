@@ -91,6 +91,43 @@ def _misfit(J: np.ndarray, r: np.ndarray, B: np.ndarray) -> np.ndarray:
     return np.abs(b - np.einsum("nij,nj->ni", A, w)).max(axis=1)
 
 
+def link_misfits(robot: Robot, Q: np.ndarray, r: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """Misfit ``m_k`` of every link hypothesis, (n, njoints); column 0 is "no contact".
+
+    Args:
+        robot: The observer's model.
+        Q: Joint positions (n, nq).
+        r: Residuals (n, nv) in N m.
+        B: Their bounds (n, nv) in N m.
+    """
+    nj = robot.model.njoints
+    Bd = np.maximum(B, 1e-12)
+    m = np.empty((len(r), nj))
+    m[:, 0] = (np.abs(r) / Bd).max(axis=1)                   # no contact: w = 0
+    for j in range(1, nj):
+        J = robot.dynamics.frame_jacobian_batch(Q, _joint_frame(robot, j), "local_world_aligned")
+        m[:, j] = _misfit(J, r, Bd)
+    return m
+
+
+def decide(robot: Robot, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The most proximal link that fits (``m_k <= 1``) and its confidence, per row of ``m``."""
+    model = robot.model
+    nj = model.njoints
+    depth = np.array([len(model.supports[j]) for j in range(nj)])
+    order = np.lexsort((np.arange(nj), depth))[1:]           # links, most proximal first
+    parent = np.array([int(model.parents[j]) for j in range(nj)])
+    fits = m[:, order] <= 1.0
+    first = np.where(fits.any(axis=1), np.argmax(fits, axis=1), -1)
+    best = np.where(first >= 0, order[np.maximum(first, 0)], order[np.argmin(m[:, order], axis=1)])
+    rows = np.arange(len(m))
+    mk = m[rows, best]
+    mp = m[rows, parent[best]]
+    c = np.clip(1.0 - 1.0 / np.maximum(mp, 1e-12), 0.0, 1.0)
+    c[(first < 0) | (mk > 1.0)] = 0.0                        # no single link explains it
+    return best, c
+
+
 def isolate(robot: Robot, q: np.ndarray, residual: np.ndarray,
             detected: Detection | np.ndarray, thresholds: Thresholds | None = None, *,
             hold: bool = True) -> Isolation:
@@ -121,11 +158,9 @@ def isolate(robot: Robot, q: np.ndarray, residual: np.ndarray,
         if not isinstance(detected, Detection):
             raise InvalidParameter("thresholds", None, "pass the Thresholds with a contact flag "
                                    "(or pass the Detection from detect())")
-        ratio = detected.ratio
-        if ratio.shape != r.shape:
-            raise InvalidParameter("detected", ratio.shape, f"needs the residual's shape {r.shape}")
-        with np.errstate(divide="ignore", invalid="ignore"):
-            B = np.where(ratio > 0, np.abs(r) / ratio, np.inf)
+        B = detected.bound
+        if B.shape != r.shape:
+            raise InvalidParameter("detected", B.shape, f"needs the residual's shape {r.shape}")
     else:
         B = thresholds.bound
         if B.shape != r.shape:
@@ -143,31 +178,12 @@ def isolate(robot: Robot, q: np.ndarray, residual: np.ndarray,
     idx = np.flatnonzero(flag)
     if idx.size == 0:
         return Isolation(link, conf, misfit, names)
-    Bd = np.maximum(B[idx], 1e-12)
-    rd = r[idx]
-    m = np.empty((idx.size, nj))
-    m[:, 0] = (np.abs(rd) / Bd).max(axis=1)                  # no contact: w = 0
-    for j in range(1, nj):
-        J = robot.dynamics.frame_jacobian_batch(Q[idx], _joint_frame(robot, j),
-                                                "local_world_aligned")
-        m[:, j] = _misfit(J, rd, Bd)
+    m = link_misfits(robot, Q[idx], r[idx], B[idx])
     misfit[idx] = m
     if hold:          # evidence accumulates over an event: the worst misfit so far per link
         starts, ends = _runs(flag)
         for a, b in zip(starts, ends, strict=True):
             sel = slice(np.searchsorted(idx, a), np.searchsorted(idx, b))
             m[sel] = np.maximum.accumulate(m[sel], axis=0)
-    depth = np.array([len(model.supports[j]) for j in range(nj)])
-    order = np.lexsort((np.arange(nj), depth))[1:]           # links, most proximal first
-    parent = np.array([int(model.parents[j]) for j in range(nj)])
-    fits = m[:, order] <= 1.0
-    first = np.where(fits.any(axis=1), np.argmax(fits, axis=1), -1)
-    best = np.where(first >= 0, order[np.maximum(first, 0)], order[np.argmin(m[:, order], axis=1)])
-    rows = np.arange(idx.size)
-    mk = m[rows, best]
-    mp = m[rows, parent[best]]
-    c = np.clip(1.0 - 1.0 / np.maximum(mp, 1e-12), 0.0, 1.0)
-    c[(first < 0) | (mk > 1.0)] = 0.0                        # no single link explains it
-    link[idx] = best
-    conf[idx] = c
+    link[idx], conf[idx] = decide(robot, m)
     return Isolation(link, conf, misfit, names)
