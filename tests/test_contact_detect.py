@@ -221,3 +221,32 @@ def test_missing_payload_band(panda) -> None:
     th = thresholds(panda, log, r, uncertainty=band, **kw)
     assert not detect(r, th).detected.any()
     assert (np.abs(r) / th.bound).max() > 0.9       # the whole band is used: it is the error
+
+
+def test_streaming_detector_equals_the_batch(arm, wrong) -> None:
+    """ContactDetector.update gives the batch bounds and links; its alarm comes at the
+    min_samples-th sample outside (the batch flags the run back to its first sample)."""
+    from forceobs.observers.contact.online import ContactDetector
+
+    true_robot, true_fr = wrong
+    push = (6, np.array([0.03, 0.0, 0.04]), np.array([-15.0, 20.0, 10.0]), 0.6, 1.1)
+    log = make_log(arm, true_robot, true_fr, push=push, T=1.5, rng=np.random.default_rng(9),
+                   tau_std=0.05)
+    unc = Uncertainty(coulomb=0.1, viscous=0.1, mass=0.05, armature=0.1, payload=0.1)
+    sigma = np.full(arm.nv, 0.01)
+    kw = {"gain": GAIN, "torque_hold": "linear", "uncertainty": unc}
+    r = momentum_residual(arm, log, gain=GAIN, torque_hold="linear")
+    th = thresholds(arm, log, r, noise=sigma, **kw)
+    det = detect(r, th, merge=0.0)
+    iso = isolate(arm, log.q, r, det)
+    online = ContactDetector(arm, sigma, **kw).run(log)
+    np.testing.assert_allclose(online["residual"], r, atol=1e-9)
+    np.testing.assert_allclose(online["bound"], th.bound, rtol=1e-9, atol=1e-9)
+    late = det.detected.copy()
+    for a in det.onset:
+        late[a:a + 1] = False                      # min_samples = 2: one sample later
+    np.testing.assert_array_equal(online["detected"], late)
+    np.testing.assert_array_equal(np.flatnonzero(online["onset"]), det.onset + 1)
+    np.testing.assert_array_equal(online["link"][late], iso.link[late])
+    np.testing.assert_allclose(online["confidence"][late], iso.confidence[late], atol=1e-9)
+    assert (online["link"][late & log.contact] == 6).mean() > 0.9

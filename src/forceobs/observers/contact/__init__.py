@@ -1,4 +1,5 @@
-"""Contact anywhere on the arm: detection (:mod:`.detect`) and isolation (:mod:`.isolate`)."""
+"""Contact anywhere on the arm: detection (:mod:`.detect`), isolation (:mod:`.isolate`), and
+both streaming (:mod:`.online`)."""
 
 from .detect import (
     Detection,
@@ -12,6 +13,21 @@ from .detect import (
     thresholds,
 )
 from .isolate import Isolation, isolate, link_names
+from .online import ContactDetector, ContactStatus
 
-__all__ = ["Detection", "Isolation", "Score", "Thresholds", "Uncertainty", "calibrate", "detect",
-           "isolate", "link_names", "noise_sigma", "score", "thresholds"]
+__all__ = [
+    "ContactDetector",
+    "ContactStatus",
+    "Detection",
+    "Isolation",
+    "Score",
+    "Thresholds",
+    "Uncertainty",
+    "calibrate",
+    "detect",
+    "isolate",
+    "link_names",
+    "noise_sigma",
+    "score",
+    "thresholds",
+]

@@ -210,39 +210,51 @@ class Detection:
                                                                            strict=True)]
 
 
-def _friction_bound(friction: FrictionModel | None, v: np.ndarray, unc: Uncertainty
-                    ) -> tuple[np.ndarray, np.ndarray]:
-    """Per-sample friction error bounds ``(sliding (N, nv), stuck (N, nv))`` in N m."""
-    nv = v.shape[-1]
-    zero = np.zeros_like(v)
-    rel = np.any(_band("coulomb", unc.coulomb, nv, "fraction") > 0) or \
-        np.any(_band("viscous", unc.viscous, nv, "fraction") > 0)
-    if friction is None:
-        Fc = Fv = np.zeros(nv)
-        s = zero
-    elif isinstance(friction, CoulombViscous):
-        Fc, Fv = np.abs(friction.Fc), np.abs(friction.Fv)
-        s = friction.sign(v)
-    elif rel or unc.stiction:
-        raise InvalidParameter("friction", friction.kind,
-                               "relative friction bands and stiction need a coulomb-viscous "
-                               "model; give absolute bands (coulomb_abs, viscous_abs) and "
-                               "stiction=False, or identify a coulomb-viscous model")
-    else:
-        Fc = Fv = np.zeros(nv)
-        s = zero
-    dFc = _band("coulomb", unc.coulomb, nv, "fraction") * Fc + \
-        _band("coulomb_abs", unc.coulomb_abs, nv, "N m")
-    dFv = _band("viscous", unc.viscous, nv, "fraction") * Fv + \
-        _band("viscous_abs", unc.viscous_abs, nv, "N m s/rad")
-    dF0 = _band("offset", unc.offset, nv, "N m")
-    sliding = dFc * np.abs(s) + dFv * np.abs(v) + dF0
-    if not unc.stiction:
-        return sliding, zero
-    still = np.abs(v) < unc.still_velocity
-    # stuck: the model compensates Fc s(v) (+ Fv v), the joint holds anything in +-(Fc + dFc)
-    stuck = np.where(still, Fc * np.abs(s) + Fc + dFc, 0.0)
-    return sliding, stuck
+@dataclass
+class _FrictionBands:
+    """The friction bands resolved per joint: nominal ``Fc, Fv`` and half-widths, N m (s/rad)."""
+
+    model: CoulombViscous | None
+    Fc: np.ndarray
+    Fv: np.ndarray
+    dFc: np.ndarray
+    dFv: np.ndarray
+    dF0: np.ndarray
+    stiction: bool
+    still_velocity: float
+
+    @classmethod
+    def resolve(cls, friction: FrictionModel | None, nv: int, unc: Uncertainty
+                ) -> _FrictionBands:
+        rel_c = _band("coulomb", unc.coulomb, nv, "fraction")
+        rel_v = _band("viscous", unc.viscous, nv, "fraction")
+        zeros = np.zeros(nv)
+        if isinstance(friction, CoulombViscous):
+            model, Fc, Fv = friction, np.abs(friction.Fc), np.abs(friction.Fv)
+        elif friction is None:
+            model, Fc, Fv = None, zeros, zeros
+        elif (rel_c > 0).any() or (rel_v > 0).any() or unc.stiction:
+            raise InvalidParameter("friction", friction.kind,
+                                   "relative friction bands and stiction need a coulomb-viscous "
+                                   "model; give absolute bands (coulomb_abs, viscous_abs) and "
+                                   "stiction=False, or identify a coulomb-viscous model")
+        else:
+            model, Fc, Fv = None, zeros, zeros
+        return cls(model, Fc, Fv,
+                   rel_c * Fc + _band("coulomb_abs", unc.coulomb_abs, nv, "N m"),
+                   rel_v * Fv + _band("viscous_abs", unc.viscous_abs, nv, "N m s/rad"),
+                   _band("offset", unc.offset, nv, "N m"), bool(unc.stiction),
+                   float(unc.still_velocity))
+
+    def errors(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per-sample friction error bounds ``(sliding, stuck)`` shaped like ``v``, in N m."""
+        s = np.abs(self.model.sign(v)) if self.model is not None else np.zeros_like(v)
+        sliding = self.dFc * s + self.dFv * np.abs(v) + self.dF0
+        if not self.stiction:
+            return sliding, np.zeros_like(v)
+        # stuck: the model compensates Fc s(v) (+ Fv v), the joint holds anything in +-(Fc + dFc)
+        stuck = np.where(np.abs(v) < self.still_velocity, self.Fc * s + self.Fc + self.dFc, 0.0)
+        return sliding, stuck
 
 
 def _positive_filter(b: np.ndarray, h: np.ndarray, K: np.ndarray, method: str) -> np.ndarray:
@@ -326,7 +338,7 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
     fr = resolve_friction(robot, friction)
     h = np.diff(log.t)
 
-    sliding, stuck = _friction_bound(fr, log.v, unc)
+    sliding, stuck = _FrictionBands.resolve(fr, nv, unc).errors(log.v)
     parts = {"friction": _positive_filter(sliding, h, K, method),
              "stiction": _positive_filter(stuck, h, K, method)}
 
