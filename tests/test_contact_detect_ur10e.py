@@ -1,52 +1,42 @@
 """Detection on the real UR10e logs (Mamedov & Mikhel 2020, ../shared/data/ur10e).
 
-The robot: the dataset's URDF with the published identified rigid-body parameters (pi_rgd), rotor
-inertias (pi_drvs) as armature and friction (pi_frcn, the ``ur10e`` preset); torque = drive gain x
-measured current. The bands: friction +-20 % (it drifts with temperature), link inertias +-10 %,
-rotor inertias +-20 %, friction offset +-0.5 N m; the noise is measured on the 30 s excitation
-run (contact-free, the run the parameters were identified on). The push windows were counted by
-hand on the residual and joint velocity plots (docs/detection.md shows them).
-"""
+The robot: the shipped ``ur10e`` (the dataset's URDF with the published identified rigid-body
+parameters pi_rgd, rotor inertias pi_drvs as armature and friction pi_frcn); torque = drive gain
+x measured current (read with numpy; the README of the data gives the columns). The bands:
+friction +-20 % (it drifts with temperature), link inertias +-10 %, rotor inertias +-20 %,
+friction offset +-0.5 N m; the noise is measured on the 30 s excitation run (contact-free, the
+run the parameters were identified on). The push windows were counted by hand on the residual
+and joint velocity plots (docs/detection.md shows them)."""
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import pytest
 
 import forceobs
-from forceobs.friction import load_friction
+from forceobs.friction import CoulombViscous
 from forceobs.log import JointLog
 from forceobs.observers import momentum_residual
 from forceobs.observers.contact import Uncertainty, calibrate, detect, isolate, thresholds
 
 DRIVE_GAINS = np.array([10.0, 10.6956, 8.4566, 9.0029, 9.4800, 10.1232])
-ROTOR_INERTIA = np.array([0.0, 3.7434, 0.0, 0.0708, 0.2342, 0.4365])
 GAIN = 10.0
 BANDS = Uncertainty(coulomb=0.2, viscous=0.2, mass=0.1, armature=0.2, offset=0.5)
 #: Hand-counted push windows in ur-20_01_22-push_pose_1.csv, s (controller clock).
 PUSHES = [(202.4, 204.0), (205.0, 206.7), (208.5, 210.4), (212.3, 214.3)]
 
 
-def ur10e_robot(folder: Path) -> forceobs.Robot:
-    """The dataset's UR10e with its published identified parameters (see the module doc)."""
-    model = pin.buildModelFromUrdf(str(folder / "ur10e.urdf"))
-    model.armature = ROTOR_INERTIA.copy()
-    text = (folder / "UR10E_parameters.txt").read_text(encoding="utf-8")
-    rgd = np.array(re.search(r"pi_rgd = \[([^\]]*)\]", text).group(1).split(), float)
-    for j, (ixx, ixy, ixz, iyy, iyz, izz, mx, my, mz, m) in enumerate(rgd.reshape(6, 10)):
-        # pinocchio's order: m, m c, Ixx Ixy Iyy Ixz Iyz Izz (about the joint frame origin)
-        model.inertias[j + 1] = pin.Inertia.FromDynamicParameters(
-            np.array([m, mx, my, mz, ixx, ixy, iyy, ixz, iyz, izz]))
-    robot = forceobs.Robot(model, name="ur10e", urdf_path=folder / "ur10e.urdf",
-                           package_dirs=[], tool_frame="tool0")
-    friction = load_friction("ur10e", robot)
-    # a joint creeping at the 0.1 mrad/s velocity quantum does not slide: smooth the sign
-    friction.velocity_scale = 0.01
-    robot.friction = friction
+def ur10e_robot() -> forceobs.Robot:
+    """The shipped ur10e (the dataset's URDF with its published parameters), its friction's
+    sign smoothed over 0.01 rad/s: a joint creeping at the 0.1 mrad/s velocity quantum does not
+    slide, and an exact sign would compensate a full Coulomb torque on that noise."""
+    robot = forceobs.load_robot("ur10e")
+    friction = robot.friction
+    assert isinstance(friction, CoulombViscous)
+    robot.friction = CoulombViscous(friction.joint_names, friction.Fc, friction.Fv, friction.F0,
+                                    velocity_scale=0.01)
     return robot
 
 
@@ -57,7 +47,7 @@ def ur10e_log(path: Path) -> JointLog:
 
 @pytest.fixture(scope="module")
 def setup(ur10e_data):
-    robot = ur10e_robot(ur10e_data)
+    robot = ur10e_robot()
     free = ur10e_log(ur10e_data / "ur-20_02_10-30sec_12harm.csv")
     return robot, free
 
