@@ -1,0 +1,105 @@
+"""Contact detection on the real UR10e logs: the numbers and figures of docs/detection.md.
+
+The shipped ``ur10e`` (published identified parameters), its friction's sign smoothed over
+0.01 rad/s, K = 10 1/s on the 100 Hz logs, torque = drive gain x current, bands 20 % friction,
+10 % link inertia, 20 % rotor inertia, 0.5 N m friction offset, noise measured on the 30 s
+excitation run. Prints per log the alarm events, the largest |r|/bound per joint, the range of
+the bounds, the events of one constant threshold per joint (the excitation run's largest |r|),
+the isolated links, and the factor `calibrate` finds; writes the figures.
+
+    python benchmarks/detection_ur10e.py [--data ../shared/data/ur10e] [--figures docs/figures]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+import numpy as np
+
+import forceobs
+from forceobs.friction import CoulombViscous
+from forceobs.log import JointLog
+from forceobs.observers import momentum_residual
+from forceobs.observers.contact import (
+    Thresholds,
+    Uncertainty,
+    calibrate,
+    detect,
+    isolate,
+    thresholds,
+)
+from forceobs.observers.contact.plot import plot_detection
+
+#: Drive gains in N m/A (UR10E_parameters.txt, drvGains): torque = gain x current.
+DRIVE_GAINS = np.array([10.0, 10.6956, 8.4566, 9.0029, 9.4800, 10.1232])
+GAIN = 10.0
+BANDS = Uncertainty(coulomb=0.2, viscous=0.2, mass=0.1, armature=0.2, offset=0.5)
+PUSHES = [(202.4, 204.0), (205.0, 206.7), (208.5, 210.4), (212.3, 214.3)]
+LOGS = ("ur-20_02_10-30sec_12harm.csv", "ur-20_01_17-ptp_10_points.csv",
+        "ur-20_01_22-push_pose_1.csv")
+
+
+def read(path: Path) -> JointLog:
+    """t, q (6), qd (6), current (6), ... without a header (the data's README)."""
+    a = np.loadtxt(path, delimiter=",")
+    return JointLog(a[:, 0], a[:, 1:7], a[:, 7:13], a[:, 13:19] * DRIVE_GAINS)
+
+
+def main() -> int:
+    default = Path(os.environ.get("FORCEOBS_UR10E_DATA") or
+                   Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ur10e")
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=default)
+    ap.add_argument("--figures", type=Path, default=Path(__file__).resolve().parents[1] /
+                    "docs" / "figures")
+    args = ap.parse_args()
+    if not (args.data / LOGS[0]).is_file():
+        print(f"UR10e logs not found in {args.data}; pass --data")
+        return 2
+    robot = forceobs.load_robot("ur10e")
+    fr = robot.friction
+    robot.friction = CoulombViscous(fr.joint_names, fr.Fc, fr.Fv, fr.F0, velocity_scale=0.01)
+    free = read(args.data / LOGS[0])
+    r_free = momentum_residual(robot, free, gain=GAIN)
+    constant = np.abs(r_free).max(axis=0)
+    print(f"constant thresholds (largest |r| of the excitation run): {np.round(constant, 1)} N m")
+    for name in LOGS:
+        log = read(args.data / name)
+        r = momentum_residual(robot, log, gain=GAIN)
+        th = thresholds(robot, log, r, uncertainty=BANDS, gain=GAIN, noise=free)
+        det = detect(r, th)
+        iso = isolate(robot, log.q, r, det)
+        flat = Thresholds(np.tile(constant, (len(log), 1)), th.model, th.parts, th.noise,
+                          th.sigma, log.t)
+        const = detect(r, flat)
+        print(f"\n{name}: {log.t[-1] - log.t[0]:.1f} s, {len(det.onset)} alarm event(s) "
+              f"{[(round(a, 2), round(b, 2)) for a, b in det.events]}")
+        print(f"  largest |r|/bound per joint: {np.round(det.ratio.max(axis=0), 2)}")
+        print(f"  bound range per joint: {np.round(th.bound.min(axis=0), 1)} .. "
+              f"{np.round(th.bound.max(axis=0), 1)} N m; noise sigma {np.round(th.sigma, 2)}")
+        print(f"  constant thresholds: {len(const.onset)} event(s) "
+              f"{[(round(a, 2), round(b, 2)) for a, b in const.events]}")
+        for a, b in zip(det.onset, det.end, strict=True):
+            links, counts = np.unique(iso.link[a:b], return_counts=True)
+            k = int(links[np.argmax(counts)])
+            print(f"  event at {log.t[a]:.2f} s: link {iso.names[k]}, confidence up to "
+                  f"{iso.confidence[a:b].max():.2f}, first joint {det.joint[a] + 1}")
+        if name != LOGS[0]:
+            stem = "push" if "push" in name else "ptp"
+            path = args.figures / f"detection_ur10e_{stem}.png"
+            path.parent.mkdir(parents=True, exist_ok=True)
+            plot_detection(path, r, th, det, joint_names=robot.dof_names,
+                           windows=PUSHES if stem == "push" else (),
+                           title=f"UR10e, {name} (K = {GAIN:g} 1/s)")
+            print(f"  wrote {path}")
+    shape = Uncertainty(coulomb=0.1, viscous=0.1, mass=0.1, armature=0.2, offset=0.5)
+    _, factor = calibrate(robot, free, uncertainty=shape, gain=GAIN)
+    print(f"\ncalibrate on the excitation run (shape 10 % friction, 10 % inertia, 20 % rotor, "
+          f"0.5 N m offset): factor {factor:.3f} (margin x 1.1 included)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
