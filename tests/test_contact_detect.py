@@ -141,7 +141,11 @@ def test_push_detected_quickly_and_isolated(arm, wrong, rng, joint) -> None:
     assert (iso.link[~det.detected] == -1).all()
     assert (iso.confidence[inside] > 0).mean() > 0.95
     assert ((iso.confidence >= 0) & (iso.confidence <= 1)).all()
-    assert (iso.misfit[inside, joint] <= 1).all()
+    settled = inside & (log.t > 1.55)
+    assert (iso.misfit[settled, joint] <= 1).all()
+    k = int(np.flatnonzero(settled)[0])
+    assert iso.candidates(k)[0] == joint and set(iso.candidates(k)) <= set(range(joint, 8))
+    assert iso.candidates(int(np.flatnonzero(~det.detected)[0])) == []
     assert iso.names[joint] == [f.name for f in arm.model.frames
                                 if f.parentJoint == joint and f.type == pin.FrameType.BODY][0]
 

@@ -44,8 +44,9 @@ class Isolation:
         link: Pinocchio joint index whose body is touched (1..njoints-1, the index
             ``frame.parentJoint`` gives), -1 where no contact is detected (N,).
         confidence: In [0, 1] (N,), 0 where no contact is detected.
-        misfit: Misfit ``m_k`` of every link hypothesis (N, njoints) (column 0: no contact), NaN
-            where no contact is detected.
+        misfit: Misfit ``m_k`` of every link hypothesis (N, njoints) (column 0: no contact) as
+            the decision used it (with ``hold``: the worst over the event so far), NaN where no
+            contact is detected.
         names: Link (body) name of each joint index; ``names[0]`` is the base.
     """
 
@@ -53,6 +54,14 @@ class Isolation:
     confidence: np.ndarray
     misfit: np.ndarray
     names: list[str]
+
+    def candidates(self, k: int) -> list[int]:
+        """Links (joint indices) that explain sample ``k``'s residual within its bounds: the
+        isolated link and the deeper ones a force could touch without loading their own joints
+        beyond the bounds (a localizer can search them all). Empty when none is detected."""
+        if self.link[k] < 0:
+            return []
+        return [int(j) for j in np.flatnonzero(self.misfit[k, 1:] <= 1.0) + 1]
 
     def link_name(self, k: int) -> str:
         """Name of sample ``k``'s link, or ``""`` when none."""
@@ -179,11 +188,11 @@ def isolate(robot: Robot, q: np.ndarray, residual: np.ndarray,
     if idx.size == 0:
         return Isolation(link, conf, misfit, names)
     m = link_misfits(robot, Q[idx], r[idx], B[idx])
-    misfit[idx] = m
     if hold:          # evidence accumulates over an event: the worst misfit so far per link
         starts, ends = _runs(flag)
         for a, b in zip(starts, ends, strict=True):
             sel = slice(np.searchsorted(idx, a), np.searchsorted(idx, b))
             m[sel] = np.maximum.accumulate(m[sel], axis=0)
+    misfit[idx] = m
     link[idx], conf[idx] = decide(robot, m)
     return Isolation(link, conf, misfit, names)

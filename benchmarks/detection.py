@@ -1,0 +1,155 @@
+"""Detection on simulated arms: false-alarm rate, detection delay, isolation (docs/detection.md).
+
+Per robot (Panda, ulna7): the true arm has every link's inertia off by a random +-3 % and its
+Coulomb and viscous friction by a random +-8 %; the simulator (ABA plant with stick/slip joint
+friction, computed torque + PD) moves it along a multi-sine around its set-up posture, logged at
+1 kHz with the ``encoder`` noise preset. The observer (K = 50 1/s) has the nominal model; the
+bands are 10 % friction, 5 % inertia, 10 % rotor inertia; the noise is measured on a separate
+8 s free run. On a 20 s free run: alarm events and the false-alarm rate. Then random pushes
+(a link from the third joint outward, a point within 8 cm of the link's joint origin, a random
+direction, 10-50 N, 0.5 s) are added to that run as ``tau_ext = J_point^T f`` with the arm's
+motion unchanged (the logged torque carries ``-tau_ext``: a controller that holds the path):
+per push detected or not, delay, the isolated link.
+
+    python benchmarks/detection.py [--pushes 100] [--seed 0]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import pinocchio as pin
+
+import forceobs
+from forceobs.identification import perturb
+from forceobs.log import JointLog
+from forceobs.observers.contact import Uncertainty, detect, isolate, score, thresholds
+from forceobs.observers.momentum import MomentumTerms, momentum_residual
+from forceobs.sim.ik import start_posture
+from forceobs.sim.simulate import simulate_reference
+
+GAIN = 50.0
+BANDS = Uncertainty(coulomb=0.1, viscous=0.1, mass=0.05, armature=0.1)
+
+
+def reference(robot, q0, duration, seed):  # noqa: ANN001, ANN201
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, duration, 1e-3)
+    amp = rng.uniform(0.15, 0.35, robot.nv)
+    w = 2 * np.pi * rng.uniform(0.2, 0.5, robot.nv)
+    ph = rng.uniform(0, 2 * np.pi, robot.nv)
+    arg = np.outer(t, w) + ph
+    q = q0 + amp * (np.sin(arg) - np.sin(ph))
+    return t, q, amp * w * np.cos(arg), -amp * w ** 2 * np.sin(arg)
+
+
+def true_arm(robot, rng):  # noqa: ANN001, ANN201
+    parts = perturb.link_parts(robot)
+    arm = perturb.with_inertia_changes(robot, [(p, rng.uniform(-0.03, 0.03)) for p in parts])
+    fr = robot.friction.scaled(fc=1 + rng.uniform(-0.08, 0.08, robot.nv),
+                               fv=1 + rng.uniform(-0.08, 0.08, robot.nv))
+    return arm, fr
+
+
+def push_torque(robot, Q, joint, point, force):  # noqa: ANN001, ANN201
+    """``J^T f`` per sample of a world force at a point fixed in joint ``joint``'s frame."""
+    model, data = robot.model, robot.model.createData()
+    out = np.empty((len(Q), robot.nv))
+    for k, q in enumerate(Q):
+        pin.forwardKinematics(model, data, q)
+        pin.computeJointJacobians(model, data, q)
+        J = pin.getJointJacobian(model, data, joint, pin.LOCAL_WORLD_ALIGNED)
+        lever = data.oMi[joint].rotation @ point
+        out[k] = J.T @ np.concatenate([force, np.cross(lever, force)])
+    return out
+
+
+def study(name: str, n_pushes: int, seed: int) -> None:
+    robot = forceobs.load_robot(name)
+    rng = np.random.default_rng(seed)
+    arm, fr = true_arm(robot, rng)
+    q0 = start_posture(robot)
+    t0 = time.perf_counter()
+    logs = [simulate_reference(arm, *reference(robot, q0, T, seed + i), friction=fr,
+                               noise="encoder", seed=seed + i)
+            for i, T in enumerate((8.0, 20.0))]
+    calib, free = (JointLog(lg.t, lg.q, lg.v, lg.tau) for lg in logs)
+    t_sim = time.perf_counter() - t0
+    terms = MomentumTerms.compute(robot, free.q, free.v)
+    r = momentum_residual(robot, free, gain=GAIN, terms=terms)
+    t1 = time.perf_counter()
+    th = thresholds(robot, free, r, uncertainty=BANDS, gain=GAIN, noise=calib)
+    t_th = time.perf_counter() - t1
+    det = detect(r, th)
+    minutes = (free.t[-1] - free.t[0]) / 60
+    print(f"\n{name}: {len(free)} samples ({free.t[-1] - free.t[0]:.0f} s) simulated in "
+          f"{t_sim:.1f} s; thresholds in {1e3 * t_th:.0f} ms "
+          f"({1e6 * t_th / len(free):.1f} us/sample)")
+    print(f"  contact-free: {len(det.onset)} alarm event(s) ({len(det.onset) / minutes:.2f} per "
+          f"minute), {100 * det.detected.mean():.3f} % of the samples, largest |r|/bound "
+          f"{det.ratio.max():.2f}; noise sigma {np.round(th.sigma, 3)} N m")
+    first = 3 if robot.nv >= 3 else 1
+    delays, hits, iso_ok, iso_n, false, missed_small = [], 0, 0, 0, 0, []
+    seen_ok = seen_n = proximal = distal = 0
+    for _ in range(n_pushes):
+        joint = int(rng.integers(first, robot.model.njoints))
+        point = rng.normal(size=3)
+        point *= rng.uniform(0.0, 0.08) / np.linalg.norm(point)
+        f = rng.normal(size=3)
+        f *= rng.uniform(10.0, 50.0) / np.linalg.norm(f)
+        start = rng.uniform(2.0, free.t[-1] - 1.5)
+        win = (free.t >= start) & (free.t < start + 0.5)
+        tau_ext = np.zeros_like(free.tau)
+        tau_ext[win] = push_torque(robot, free.q[win], joint, point, f)
+        log = JointLog(free.t, free.q, free.v, free.tau - tau_ext, tau_ext=tau_ext, contact=win)
+        rp = momentum_residual(robot, log, gain=GAIN, terms=terms)
+        d = detect(rp, th)
+        sc = score(d, win)
+        false += sc.false_events
+        if sc.missed:
+            missed_small.append(float(np.max(np.abs(tau_ext[win]) / th.bound[win])))
+            continue
+        hits += 1
+        delays.append(sc.delays[0])
+        iso = isolate(robot, log.q, rp, d)
+        settled = d.detected & win & (free.t >= start + 0.05)
+        iso_ok += int((iso.link[settled] == joint).sum())
+        iso_n += int(settled.sum())
+        # can the link be told at all: does its own joint feel more than its bound?
+        dof = robot.model.idx_vs[joint]
+        own = np.abs(tau_ext[settled, dof]) > th.bound[settled, dof]
+        seen_ok += int((iso.link[settled][own] == joint).sum())
+        seen_n += int(own.sum())
+        proximal += int((iso.link[settled] < joint).sum())
+        distal += int((iso.link[settled] > joint).sum())
+    delays = 1e3 * np.array(delays)
+    print(f"  {n_pushes} pushes of 10-50 N on links {first}..{robot.model.njoints - 1}: "
+          f"{hits} detected, {n_pushes - hits} missed, {false} false event(s) beside them")
+    if hits:
+        print(f"  delay median {np.median(delays):.1f} ms, 95th percentile "
+              f"{np.percentile(delays, 95):.1f} ms, max {delays.max():.1f} ms")
+        print(f"  isolation right on {100 * iso_ok / max(iso_n, 1):.1f} % of the detected "
+              f"contact samples 50 ms after the push starts ({100 * proximal / max(iso_n, 1):.1f}"
+              f" % a more proximal link, {100 * distal / max(iso_n, 1):.1f} % a deeper one); "
+              f"{100 * seen_ok / max(seen_n, 1):.1f} % of the samples where the pushed link's "
+              f"own joint feels more than its bound ({100 * seen_n / max(iso_n, 1):.0f} % of them)")
+    if missed_small:
+        print(f"  missed pushes: largest |tau_ext| / bound {np.round(sorted(missed_small), 2)} "
+              "(their torque never exceeds the model's uncertainty)")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--pushes", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--robot", action="append", default=None)
+    args = ap.parse_args()
+    for name in args.robot or ["panda", "ulna7"]:
+        study(name, args.pushes, args.seed)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
