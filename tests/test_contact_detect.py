@@ -254,3 +254,27 @@ def test_streaming_detector_equals_the_batch(arm, wrong) -> None:
     np.testing.assert_array_equal(online["link"][late], iso.link[late])
     np.testing.assert_allclose(online["confidence"][late], iso.confidence[late], atol=1e-9)
     assert (online["link"][late & log.contact] == 6).mean() > 0.9
+
+
+def test_bands_from_identification_intervals(arm, tmp_path) -> None:
+    """The larger side of each 95 % interval becomes the absolute band (hand-made file)."""
+    import json
+
+    names = arm.dof_names
+    data = {"kind": "coulomb-viscous",
+            "joints": {n: {"Fc": 3.0, "Fv": 3.0, "F0": 0.0} for n in names},
+            "identification": {"confidence": 0.95, "joints": {
+                n: {"Fc_ci": [2.8, 3.3], "Fv_ci": [2.9, 3.05], "F0_ci": [-0.1, 0.2]}
+                for n in names}}}
+    path = tmp_path / "friction.json"
+    path.write_text(json.dumps(data))
+    unc = Uncertainty.from_intervals(path, arm, mass=0.0, armature=0.0)
+    np.testing.assert_allclose(unc.coulomb_abs, 0.3)
+    np.testing.assert_allclose(unc.viscous_abs, 0.1)
+    np.testing.assert_allclose(unc.offset, 0.2)
+    assert np.all(np.asarray(unc.coulomb) == 0) and np.all(np.asarray(unc.viscous) == 0)
+    del data["identification"]["joints"][names[2]]
+    with pytest.raises(ForceobsError, match=names[2]):
+        Uncertainty.from_intervals(data, arm)
+    with pytest.raises(ForceobsError, match="identify"):
+        Uncertainty.from_intervals({"joints": data["joints"]}, arm)
