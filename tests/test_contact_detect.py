@@ -180,6 +180,10 @@ def test_bad_input_is_named(arm) -> None:
         thresholds(arm, log, r, uncertainty=Uncertainty(coulomb=-0.1))
     with pytest.raises(InvalidParameter, match="residual"):
         thresholds(arm, log, r[:, :3])
+    moving = make_log(arm, arm, arm.friction, T=0.3)
+    r50 = momentum_residual(arm, moving, gain=50.0)
+    with pytest.raises(InvalidParameter, match="gain, friction"):
+        thresholds(arm, moving, r50, gain=200.0)          # bounds of another filter
     with pytest.raises(InvalidParameter, match="still_velocity"):
         Uncertainty(still_velocity=float("nan"))
     th = thresholds(arm, log, r, noise=np.ones(arm.nv))

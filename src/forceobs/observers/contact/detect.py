@@ -337,6 +337,15 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
         raise InvalidParameter("n_sigma", n_sigma, "must be a finite number >= 0")
     fr = resolve_friction(robot, friction)
     h = np.diff(log.t)
+    # the bounds are only valid for the residual of these settings: check it is that residual
+    own = momentum_residual(robot, log, gain=K, friction=fr, method=method,
+                            torque_hold=torque_hold)
+    gap = float(np.abs(own - r).max())
+    if gap > 1e-6 * max(1.0, float(np.abs(own).max())):
+        raise InvalidParameter("residual", f"differs by {gap:.3g} N m",
+                               "is not the observer's residual of this log with the given "
+                               "gain, friction, method and torque_hold; pass the settings "
+                               "it was computed with")
 
     sliding, stuck = _FrictionBands.resolve(fr, nv, unc).errors(log.v)
     parts = {"friction": _positive_filter(sliding, h, K, method),
