@@ -5,7 +5,7 @@ Coulomb and viscous friction by a random +-8 %; the simulator (ABA plant with st
 friction, computed torque + PD) moves it along a multi-sine around its set-up posture, logged at
 1 kHz with the ``encoder`` noise preset. The observer (K = 50 1/s) has the nominal model; the
 bands are 10 % friction, 5 % inertia, 10 % rotor inertia; the noise is measured on a separate
-8 s free run. On a 20 s free run: alarm events and the false-alarm rate. Then random pushes
+8 s free run. On a 60 s free run: alarm events and the false-alarm rate. Then random pushes
 (a link from the third joint outward, a point within 8 cm of the link's joint origin, a random
 direction, 10-50 N, 0.5 s) are added to that run as ``tau_ext = J_point^T f`` with the arm's
 motion unchanged (the logged torque carries ``-tau_ext``: a controller that holds the path):
@@ -74,7 +74,7 @@ def study(name: str, n_pushes: int, seed: int) -> None:
     t0 = time.perf_counter()
     logs = [simulate_reference(arm, *reference(robot, q0, T, seed + i), friction=fr,
                                noise="encoder", seed=seed + i)
-            for i, T in enumerate((8.0, 20.0))]
+            for i, T in enumerate((8.0, 60.0))]
     calib, free = (JointLog(lg.t, lg.q, lg.v, lg.tau) for lg in logs)
     t_sim = time.perf_counter() - t0
     terms = MomentumTerms.compute(robot, free.q, free.v)
@@ -136,8 +136,9 @@ def study(name: str, n_pushes: int, seed: int) -> None:
               f"{100 * seen_ok / max(seen_n, 1):.1f} % of the samples where the pushed link's "
               f"own joint feels more than its bound ({100 * seen_n / max(iso_n, 1):.0f} % of them)")
     if missed_small:
-        print(f"  missed pushes: largest |tau_ext| / bound {np.round(sorted(missed_small), 2)} "
-              "(their torque never exceeds the model's uncertainty)")
+        print(f"  missed pushes: largest |tau_ext| / bound in their window "
+              f"{np.round(sorted(missed_small), 2)} (a push is only seen where its torque "
+              "clears the model's uncertainty, through the observer's lag)")
 
 
 def main() -> int:
