@@ -117,9 +117,10 @@ def study(name: str, n_pushes: int, seed: int) -> None:
         settled = d.detected & win & (free.t >= start + 0.05)
         iso_ok += int((iso.link[settled] == joint).sum())
         iso_n += int(settled.sum())
-        # can the link be told at all: does its own joint feel more than its bound?
+        # can the link be told at all: does its own joint feel more than twice its bound
+        # (then the residual clears the bound whatever the model error, within the bands)?
         dof = robot.model.idx_vs[joint]
-        own = np.abs(tau_ext[settled, dof]) > th.bound[settled, dof]
+        own = np.abs(tau_ext[settled, dof]) > 2 * th.bound[settled, dof]
         seen_ok += int((iso.link[settled][own] == joint).sum())
         seen_n += int(own.sum())
         proximal += int((iso.link[settled] < joint).sum())
@@ -134,7 +135,8 @@ def study(name: str, n_pushes: int, seed: int) -> None:
               f"contact samples 50 ms after the push starts ({100 * proximal / max(iso_n, 1):.1f}"
               f" % a more proximal link, {100 * distal / max(iso_n, 1):.1f} % a deeper one); "
               f"{100 * seen_ok / max(seen_n, 1):.1f} % of the samples where the pushed link's "
-              f"own joint feels more than its bound ({100 * seen_n / max(iso_n, 1):.0f} % of them)")
+              f"own joint feels more than twice its bound ({100 * seen_n / max(iso_n, 1):.0f} % "
+              "of them)")
     if missed_small:
         print(f"  missed pushes: largest |tau_ext| / bound in their window "
               f"{np.round(sorted(missed_small), 2)} (a push is only seen where its torque "
