@@ -21,12 +21,20 @@ import time
 
 import numpy as np
 import pinocchio as pin
+from _timing import best_of
 
 import forceobs
 from forceobs.identification import perturb
 from forceobs.log import JointLog
-from forceobs.observers.contact import Uncertainty, detect, isolate, score, thresholds
-from forceobs.observers.momentum import MomentumTerms, momentum_residual
+from forceobs.observers.contact import (
+    ContactDetector,
+    Uncertainty,
+    detect,
+    isolate,
+    score,
+    thresholds,
+)
+from forceobs.observers.momentum import MomentumObserver, MomentumTerms, momentum_residual
 from forceobs.sim.ik import start_posture
 from forceobs.sim.simulate import simulate_reference
 
@@ -82,11 +90,25 @@ def study(name: str, n_pushes: int, seed: int) -> None:
     t1 = time.perf_counter()
     th = thresholds(robot, free, r, uncertainty=BANDS, gain=GAIN, noise=calib)
     t_th = time.perf_counter() - t1
+    floor = best_of(lambda: momentum_residual(robot, free, gain=GAIN), 2)
     det = detect(r, th)
     minutes = (free.t[-1] - free.t[0]) / 60
     print(f"\n{name}: {len(free)} samples ({free.t[-1] - free.t[0]:.0f} s) simulated in "
-          f"{t_sim:.1f} s; thresholds in {1e3 * t_th:.0f} ms "
-          f"({1e6 * t_th / len(free):.1f} us/sample)")
+          f"{t_sim:.1f} s; thresholds {1e6 * t_th / len(free):.1f} us/sample, one observer run "
+          f"(the floor) {1e6 * floor / len(free):.1f} us/sample: ratio {t_th / floor:.1f}")
+    part = calib.slice(0, 2000)
+    online = ContactDetector(robot, th.sigma, uncertainty=BANDS, gain=GAIN)
+    obs = MomentumObserver(robot, GAIN)
+    t_on = best_of(lambda: online.run(part), 2)
+
+    def observe() -> None:
+        obs.reset()
+        for k in range(len(part)):
+            obs.update(part.t[k], part.q[k], part.v[k], part.tau[k])
+
+    t_obs = best_of(observe, 2)
+    print(f"  streaming: ContactDetector.update {1e6 * t_on / len(part):.0f} us, "
+          f"MomentumObserver.update {1e6 * t_obs / len(part):.0f} us: ratio {t_on / t_obs:.1f}")
     print(f"  contact-free: {len(det.onset)} alarm event(s) ({len(det.onset) / minutes:.2f} per "
           f"minute), {100 * det.detected.mean():.3f} % of the samples, largest |r|/bound "
           f"{det.ratio.max():.2f}; noise sigma {np.round(th.sigma, 3)} N m")

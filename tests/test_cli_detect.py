@@ -67,6 +67,7 @@ def test_detect_csv(push_log, tmp_path) -> None:
 @pytest.mark.parametrize(("extra", "needle"), [
     (["--coulomb", "-5"], "--coulomb"),
     (["--mass", "nan"], "--mass"),
+    (["--rotor", "-1"], "--rotor"),
     (["--still-velocity", "-1"], "--still-velocity"),
     (["--min-samples", "0"], "--min-samples"),
     (["--plot", "fig.jpg"], "--plot"),

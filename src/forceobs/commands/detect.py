@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidParameter
+from .robot_options import add_robot_options, robot_from_args, robot_reference
 
 
 def _percent(name: str, value: float) -> float:
@@ -26,7 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "noise, alarms where the residual leaves them, and the touched link. Writes "
                     "t, detected, onset, link, confidence (and residual, bound) per sample.")
     p.add_argument("log", type=Path, help="joint log (.npz or .csv, DESIGN.md format)")
-    p.add_argument("--robot", required=True, help="robot name or URDF path")
+    add_robot_options(p)
     p.add_argument("--out", type=Path, required=True, help="output .npz or .csv")
     p.add_argument("--gain", type=float, default=1000.0, help="observer gain K in 1/s (1000)")
     p.add_argument("--friction", default="robot",
@@ -38,7 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--viscous", type=float, default=10.0, help="viscous friction band in %% (10)")
     g.add_argument("--mass", type=float, default=5.0,
                    help="each link's inertia (mass, first moment, rotational) band in %% (5)")
-    g.add_argument("--armature", type=float, default=10.0, help="rotor inertia band in %% (10)")
+    g.add_argument("--rotor", type=float, default=10.0,
+                   help="rotor inertia (model armature) band in %% (10)")
     g.add_argument("--payload", type=float, default=0.0,
                    help="payload band in %% of the payload frame's inertia, or of a "
                         "--payload-mass point mass at the tool frame the model may miss (0)")
@@ -74,7 +76,6 @@ def run(args: argparse.Namespace) -> int:
     from ..observers.contact import Uncertainty, detect, isolate, score, thresholds
     from ..observers.momentum import resolve_friction
     from ..plotting import plots_available
-    from ..robot import load_robot
 
     out = Path(args.out)
     if out.suffix.lower() not in (".npz", ".csv"):
@@ -95,8 +96,8 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameter("--min-samples", args.min_samples, "give an integer >= 1")
     if not (np.isfinite(args.merge) and args.merge >= 0):
         raise InvalidParameter("--merge", args.merge, "give a time >= 0 s")
-    mass, armature = _percent("--mass", args.mass), _percent("--armature", args.armature)
-    robot = load_robot(args.robot)
+    mass, armature = _percent("--mass", args.mass), _percent("--rotor", args.rotor)
+    robot = robot_from_args(args)
     if not (np.isfinite(args.payload_mass) and args.payload_mass > 0):
         raise InvalidParameter("--payload-mass", args.payload_mass, "give a mass > 0 kg")
     common = {"stiction": not args.no_stiction, "still_velocity": args.still_velocity,
@@ -120,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     iso = isolate(robot, log.q, residual, det)
     onset = np.zeros(len(log), bool)
     onset[det.onset] = True
-    settings = {"log": str(args.log), "robot": args.robot, "free": None if free is None else
+    settings = {"log": str(args.log), "robot": robot_reference(args, robot), "free": None if free is None else
                 str(args.free), "min_samples": args.min_samples, "merge": args.merge,
                 "link_names": iso.names, **th.settings}
     truth = score(det, log.contact) if log.contact is not None else None
