@@ -121,9 +121,10 @@ def run(args: argparse.Namespace) -> int:
     iso = isolate(robot, log.q, residual, det)
     onset = np.zeros(len(log), bool)
     onset[det.onset] = True
-    settings = {"log": str(args.log), "robot": robot_reference(args, robot), "free": None if free is None else
-                str(args.free), "min_samples": args.min_samples, "merge": args.merge,
-                "link_names": iso.names, **th.settings}
+    settings = {"log": str(args.log), "robot": robot_reference(args, robot),
+                "free": None if free is None else str(args.free),
+                "min_samples": args.min_samples, "merge": args.merge, "link_names": iso.names,
+                **th.settings}
     truth = score(det, log.contact) if log.contact is not None else None
     if truth is not None:
         settings["score"] = truth.to_dict()
