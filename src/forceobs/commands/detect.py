@@ -72,9 +72,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..files import atomic_path
     from ..log import load_log
-    from ..observers import momentum_residual
-    from ..observers.contact import Uncertainty, detect, isolate, score, thresholds
-    from ..observers.momentum import resolve_friction
+    from ..observers.contact import Uncertainty, detect_log, score
     from ..plotting import plots_available
 
     out = Path(args.out)
@@ -111,14 +109,11 @@ def run(args: argparse.Namespace) -> int:
                           armature=armature, offset=args.offset, **common)
     log = load_log(args.log, robot)
     free = load_log(args.free, robot) if args.free is not None else None
-    friction = resolve_friction(robot, args.friction)
-    residual = momentum_residual(robot, log, gain=args.gain, friction=friction,
-                                 method=args.method, torque_hold=args.torque_hold)
-    th = thresholds(robot, log, residual, uncertainty=unc, gain=args.gain, friction=friction,
-                    method=args.method, torque_hold=args.torque_hold, noise=free,
-                    n_sigma=args.n_sigma, payload_mass=args.payload_mass)
-    det = detect(residual, th, min_samples=args.min_samples, merge=args.merge)
-    iso = isolate(robot, log.q, residual, det)
+    run = detect_log(robot, log, gain=args.gain, friction=args.friction, method=args.method,
+                     torque_hold=args.torque_hold, uncertainty=unc, noise=free,
+                     n_sigma=args.n_sigma, payload_mass=args.payload_mass,
+                     min_samples=args.min_samples, merge=args.merge)
+    residual, th, det, iso = run.residual, run.thresholds, run.detection, run.isolation
     onset = np.zeros(len(log), bool)
     onset[det.onset] = True
     settings = {"log": str(args.log), "robot": robot_reference(args, robot),

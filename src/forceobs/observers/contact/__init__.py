@@ -12,11 +12,12 @@ from .detect import (
     score,
     thresholds,
 )
-from .isolate import Isolation, isolate, link_names
+from .isolate import ContactRun, Isolation, detect_log, isolate, link_names
 from .online import ContactDetector, ContactStatus
 
 __all__ = [
     "ContactDetector",
+    "ContactRun",
     "ContactStatus",
     "Detection",
     "Isolation",
@@ -25,6 +26,7 @@ __all__ = [
     "Uncertainty",
     "calibrate",
     "detect",
+    "detect_log",
     "isolate",
     "link_names",
     "noise_sigma",

@@ -196,3 +196,37 @@ def isolate(robot: Robot, q: np.ndarray, residual: np.ndarray,
     misfit[idx] = m
     link[idx], conf[idx] = decide(robot, m)
     return Isolation(link, conf, misfit, names)
+
+
+@dataclass
+class ContactRun:
+    """The whole pipeline over one log: residual, bounds, alarms, links (:func:`detect_log`)."""
+
+    residual: np.ndarray
+    thresholds: Thresholds
+    detection: Detection
+    isolation: Isolation
+
+
+def detect_log(robot: Robot, log, *, gain: float | np.ndarray = 1000.0,  # noqa: ANN001
+               friction: object = "robot", method: str = "exact", torque_hold: str = "zoh",
+               uncertainty: object = None, noise: object = None, n_sigma: float = 4.0,
+               payload_mass: float = 1.0, min_samples: int = 2, merge: float = 0.2
+               ) -> ContactRun:
+    """Residual, thresholds, detection and isolation over ``log`` with one set of settings.
+
+    The observer settings (``gain``, ``friction``, ``method``, ``torque_hold``) are used for the
+    residual and for its bounds alike; the rest as :func:`~.detect.thresholds` and
+    :func:`~.detect.detect`.
+    """
+    from ..momentum import momentum_residual, resolve_friction
+    from .detect import detect, thresholds
+
+    fr = resolve_friction(robot, friction)
+    r = momentum_residual(robot, log, gain=gain, friction=fr, method=method,
+                          torque_hold=torque_hold)
+    th = thresholds(robot, log, r, uncertainty=uncertainty, gain=gain, friction=fr,
+                    method=method, torque_hold=torque_hold, noise=noise, n_sigma=n_sigma,
+                    payload_mass=payload_mass)
+    det = detect(r, th, min_samples=min_samples, merge=merge)
+    return ContactRun(r, th, det, isolate(robot, log.q, r, det))
