@@ -282,3 +282,23 @@ def test_bands_from_identification_intervals(arm, tmp_path) -> None:
         Uncertainty.from_intervals(data, arm)
     with pytest.raises(ForceobsError, match="identify"):
         Uncertainty.from_intervals({"joints": data["joints"]}, arm)
+
+
+def test_euler_observer_bound_with_an_alternating_pole(arm) -> None:
+    """Forward Euler at K h = 1.5: the residual rings in sign; the friction bound still holds
+    it (one Coulomb error, exactly its band) and the streaming bound is the batch one."""
+    from forceobs.observers.contact.online import ContactDetector
+
+    fr = arm.friction
+    fc = np.ones(arm.nv)
+    fc[3] = 1.1
+    log = make_log(arm, arm, fr.scaled(fc=fc), T=1.0, dt=1e-3)
+    K = 1500.0
+    kw = {"gain": K, "method": "euler", "torque_hold": "linear",
+          "uncertainty": Uncertainty(coulomb=0.1, viscous=0.0, mass=0.0, armature=0.0,
+                                     stiction=False)}
+    r = momentum_residual(arm, log, gain=K, method="euler", torque_hold="linear")
+    th = thresholds(arm, log, r, noise=np.full(arm.nv, 1e-5), **kw)
+    assert (np.abs(r[:, 3]) <= th.bound[:, 3]).all()
+    online = ContactDetector(arm, np.full(arm.nv, 1e-5), **kw).run(log)
+    np.testing.assert_allclose(online["bound"], th.bound, rtol=1e-9, atol=1e-12)

@@ -258,10 +258,20 @@ class _FrictionBands:
 
 
 def _positive_filter(b: np.ndarray, h: np.ndarray, K: np.ndarray, method: str) -> np.ndarray:
-    """The observer's recursion applied to a per-sample bound ``b >= 0`` (trapezoid inputs)."""
-    if method == "euler" and (np.outer(h, K) > 1).any():
-        method = "exact"   # forward Euler with K h > 1 has a negative pole: bound it exactly
-    return filter_residual(trapezoid(b, h), h, K, method)
+    """A bound of the observer's recursion driven by an input within ``+-b`` (trapezoid inputs).
+
+    The exact recursion (and forward Euler with ``K h <= 1``) has a positive impulse response:
+    the bound is the recursion of ``b`` itself. Forward Euler with ``1 < K h < 2`` alternates in
+    sign; ``|r+| <= |1 - K h| |r| + K |dy|`` bounds it.
+    """
+    dy = trapezoid(b, h)
+    if method != "euler" or not (np.outer(h, K) > 1).any():
+        return filter_residual(dy, h, K, method)
+    a = np.abs(1.0 - np.outer(h, K))
+    out = np.zeros((len(b), b.shape[1]))
+    for k in range(len(dy)):
+        out[k + 1] = a[k] * out[k] + K * dy[k]
+    return out
 
 
 def noise_sigma(residual: np.ndarray, t: np.ndarray, gain: float | np.ndarray) -> np.ndarray:

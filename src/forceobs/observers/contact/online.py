@@ -122,9 +122,11 @@ class ContactDetector:
         self._m: np.ndarray | None = None
 
     def _coeffs(self, h: float, positive: bool) -> tuple[np.ndarray, np.ndarray]:
+        """``r+ = a r + c dy``; ``positive``: the bound of a band (``|a|``, see the batch)."""
         K = self._K
-        if self.method == "euler" and not (positive and (K * h > 1).any()):
-            return 1.0 - K * h, K.copy()
+        if self.method == "euler":
+            a = 1.0 - K * h
+            return (np.abs(a) if positive else a), K.copy()
         a = np.exp(-K * h)
         return a, (1.0 - a) / h
 
