@@ -86,3 +86,16 @@ def test_bad_out_suffix(push_log, tmp_path, capsys) -> None:
     path, _ = push_log
     assert main(["detect", str(path), *ARGS, "--out", str(tmp_path / "x.txt")]) == 2
     assert "--out" in capsys.readouterr().err
+
+
+def test_plot_without_matplotlib_says_how_and_writes_nothing(push_log, tmp_path, capsys,
+                                                             monkeypatch) -> None:
+    import forceobs.plotting
+
+    monkeypatch.setattr(forceobs.plotting, "plots_available", lambda: False)
+    path, _ = push_log
+    out = tmp_path / "det.npz"
+    assert main(["detect", str(path), *ARGS, "--out", str(out),
+                 "--plot", str(tmp_path / "f.png")]) == 2
+    assert "forceobs[plots]" in capsys.readouterr().err
+    assert not out.exists()
