@@ -106,3 +106,14 @@ def test_bands_calibrated_on_the_excitation_run_carry_over(setup, ur10e_data) ->
         assert len(onsets) == len(pushes)
         for a, b in pushes:
             assert ((onsets >= a) & (onsets < b)).sum() == 1
+
+
+def test_noise_measured_on_the_log_itself(setup, ur10e_data) -> None:
+    """Without a free run the noise is measured on the monitored log (robust to the pushes):
+    the same four alarms, none on the ptp run."""
+    robot, _ = setup
+    for name, n in (("ur-20_01_17-ptp_10_points.csv", 0), ("ur-20_01_22-push_pose_1.csv", 4)):
+        log = ur10e_log(ur10e_data / name)
+        r = momentum_residual(robot, log, gain=GAIN)
+        det = detect(r, thresholds(robot, log, r, uncertainty=BANDS, gain=GAIN))
+        assert len(det.onset) == n, (name, det.events)
