@@ -149,7 +149,8 @@ def run_case(robot, surf, links, seed):  # noqa: ANN001, ANN201
     free = log.t < START - 0.02
     sigma = np.maximum(r[free][20:].std(axis=0), 1e-3)
     thr = np.maximum(6.0 * sigma, 0.3)
-    res = localize(robot, log, residual=r, threshold=thr, gain=GAIN, mu=MU, seed=seed,
+    res = localize(robot, log, residual=r, detection="constant", threshold=thr, gain=GAIN, mu=MU,
+                   seed=seed,
                    surface=loc_surface(robot), **OPTIONS)
     t = log.t
     ev = np.flatnonzero((t >= START + RISE + 0.1) & (t <= START + DURATION - RISE))
@@ -268,7 +269,8 @@ def picture(out: Path, link: str = "panda_link6") -> None:
     push = Push(link, point, -35.0 * n, start=0.2, duration=0.8, rise=0.05)
     log = simulate_pushes(robot, [push], q0=q0, duration=1.2, amplitude=0.1, frequency=0.4,
                           noise="encoder", seed=2)
-    res = localize(robot, log, gain=GAIN, threshold=1.5, record_particles=True, seed=1)
+    res = localize(robot, log, gain=GAIN, detection="constant", threshold=1.5,
+                   record_particles=True, seed=1)
     view = View(robot)
     view.show_log(log)
     show_localization(view, res)

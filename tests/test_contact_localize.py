@@ -105,7 +105,8 @@ def ulna7_push(ulna7):
 
 def test_a_push_at_a_known_point_is_found(ulna7, ulna7_push):
     push, log = ulna7_push
-    res = localize(ulna7, log, gain=200.0, threshold=1.0, noise_std=0.2, seed=1)
+    res = localize(ulna7, log, gain=200.0, detection="constant", threshold=1.0, noise_std=0.2,
+                   seed=1)
     truth = push_truth(ulna7, log)
     t = log.t
     hold = (t > 0.25) & (t < 0.45)
@@ -141,7 +142,8 @@ def test_a_link_near_the_base_is_reported_ambiguous(ulna7):
     push = Push("link3", [0.045, 0.0, 0.2], [-40.0, 8.0, 0.0], start=0.05, duration=0.25)
     log = simulate_pushes(ulna7, [push], q0=Q0, duration=0.35, noise="encoder", seed=4,
                           **MOTION)
-    res = localize(ulna7, log, gain=200.0, threshold=1.0, noise_std=0.2, seed=1)
+    res = localize(ulna7, log, gain=200.0, detection="constant", threshold=1.0, noise_std=0.2,
+                   seed=1)
     hold = (log.t > 0.12) & (log.t < 0.25)
     assert res.detected[hold].all() and res.ambiguous[hold].mean() > 0.9
     assert np.median(res.uncertainty[hold]) > 0.02
@@ -199,7 +201,8 @@ def test_cli_localize_writes_per_sample_results(tmp_path, ulna7, ulna7_push, cap
     log.save(run)
     out = tmp_path / "loc.npz"
     assert main(["localize", str(run), "--robot", "ulna7", "--links", "link5,link6,link7",
-                 "--threshold", "1.0", "--noise-std", "0.2", "--out", str(out)]) == 0
+                 "--detection", "constant", "--threshold", "1.0", "--noise-std", "0.2",
+                 "--out", str(out)]) == 0
     assert "link6" in capsys.readouterr().err
     with np.load(out, allow_pickle=False) as z:
         assert list(z["links"]) == ["link5", "link6", "link7"]
@@ -211,7 +214,7 @@ def test_cli_localize_writes_per_sample_results(tmp_path, ulna7, ulna7_push, cap
         assert (z["link"][hold] == 1).all()
     csv = tmp_path / "loc.csv"
     assert main(["localize", str(run), "--robot", "ulna7", "--links", "link6",
-                 "--threshold", "1.0", "--out", str(csv)]) == 0
+                 "--detection", "constant", "--threshold", "1.0", "--out", str(csv)]) == 0
     lines = csv.read_text().splitlines()
     assert lines[0].startswith("# settings:") and lines[1].startswith("t,detected,link,")
     assert len(lines) == len(log) + 2
@@ -231,3 +234,38 @@ def test_cli_localize_user_errors_exit_2_without_output(tmp_path, ulna7_push, ca
     assert main(["localize", str(run), "--robot", "ulna7", "--record-particles",
                  "--out", str(tmp_path / "x.csv")]) == 2
     assert not (tmp_path / "x.csv").exists()
+
+
+# ---------------------------------------------------------------------- with forceobs detect
+def test_model_detection_and_isolation_bound_the_search(ulna7, ulna7_push):
+    """The default batch: the uncertainty-aware thresholds of detect flag the push (and nothing
+    before it), their isolation's candidate links bound the search, the point is found."""
+    push, log = ulna7_push
+    res = localize(ulna7, log, gain=200.0, seed=1)
+    truth = push_truth(ulna7, log)
+    t = log.t
+    hold = (t > 0.25) & (t < 0.45)
+    assert res.settings["detection"] == "model"
+    assert res.detected[hold].all() and not res.detected[t < 0.09].any()
+    assert set(np.array(res.link_names())[hold]) == {"link6"}
+    err = np.linalg.norm(res.point_world[hold] - truth.point[hold, 0], axis=1)
+    assert np.median(err) < 0.01
+
+
+def test_streaming_with_a_contact_detector(ulna7, ulna7_push):
+    from forceobs.observers.contact import ContactDetector
+
+    push, log = ulna7_push
+    free = log.slice(0, 90)                                  # before the push: contact-free
+    det = ContactDetector(ulna7, free, gain=200.0)
+    loc = ContactLocalizer(ulna7, gain=200.0, detector=det, seed=3)
+    truth = push_truth(ulna7, log)
+    errs = []
+    for k in range(len(log.t)):
+        e = loc.update(log.t[k], log.q[k], log.v[k], log.tau[k])
+        if 0.3 < log.t[k] < 0.45:
+            assert e.detected and e.link_name == "link6"
+            errs.append(np.linalg.norm(e.point_world - truth.point[k, 0]))
+        if log.t[k] < 0.09:
+            assert not e.detected
+    assert np.median(errs) < 0.01

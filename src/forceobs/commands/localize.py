@@ -38,9 +38,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--friction", default="robot",
                    help="friction JSON or preset name; 'robot' = the robot's preset, 'none'")
     p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh")
+    p.add_argument("--detection", choices=("model", "constant"), default="model",
+                   help="model: uncertainty-aware thresholds and isolation of forceobs detect "
+                        "(default); constant: |r_j| > --threshold on some joint")
     p.add_argument("--threshold", type=_floats, default=[2.0],
-                   help="detection when |r_j| exceeds it on a joint, N m (one value or one per "
-                        "joint; 2); used when the detect module's thresholds are not available")
+                   help="with --detection constant: N m, one value or one per joint (2)")
     p.add_argument("--noise-std", type=_floats, default=None,
                    help="residual noise per joint in N m (default: measured while no contact "
                         "is detected)")
@@ -92,7 +94,8 @@ def run(args: argparse.Namespace) -> int:
                                                                      args.threshold),
                    noise_std=per_joint("--noise-std", args.noise_std), mu=args.mu,
                    n_particles=args.particles, spacing=args.spacing, seed=args.seed,
-                   record_particles=args.record_particles, progress=True)
+                   record_particles=args.record_particles, detection=args.detection,
+                   progress=True)
     settings = {"log": str(args.log), "robot": args.robot, "gain": args.gain,
                 "friction": None if friction is None else friction.to_dict(),
                 "torque_hold": args.torque_hold, **res.settings}

@@ -6,6 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from .robot_options import add_robot_options, robot_from_args
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -20,8 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--localize", type=Path, default=None, metavar="LOC",
                    help="output of `forceobs localize` (.npz): particles, estimated contact "
                         "point and force, and the log's true pushes")
-    p.add_argument("--robot", default=None,
-                   help="robot name or URDF path (default: the log's settings['robot'])")
+    add_robot_options(p, required=False, help_suffix=" (default: the log's settings['robot'])")
     p.add_argument("--frame", default=None, help="contact frame (default: the log's frame)")
     p.add_argument("--html", type=Path, default=None, metavar="OUT.html",
                    help="write a self-contained animated page and exit (no server)")
@@ -42,7 +43,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from ..errors import InvalidParameter
     from ..log import load_log
-    from ..robot import load_robot
     from ..viz import View
 
     if args.html is not None and (args.zmq_url or args.port is not None):
@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
     if not name:
         raise InvalidParameter("--robot", None, f"{args.log} names no robot in its settings; "
                                                 "pass --robot NAME or a URDF path")
-    robot = load_robot(str(name))
+    robot = robot_from_args(args, str(name))
     log.validate(robot)
     serve = args.html is None and args.zmq_url is None
     view = View(robot, serve=serve, zmq_url=args.zmq_url, port=args.port)

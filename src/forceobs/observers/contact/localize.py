@@ -241,15 +241,17 @@ class ContactLocalizer:
         n_particles: Particles kept.
         noise_std: Residual noise per joint in N m (scalar or (nv,)); the cost is normalised by
             it. ``None``: estimated from the residual while no contact is detected.
-        threshold: Detection when ``max_j |r_j| > threshold`` (N m; scalar or (nv,)): the
-            stand-in until the uncertainty-aware thresholds of ``detect`` are passed per sample
-            to :meth:`step`.
+        threshold: Detection by :meth:`step` when no flag is given and no ``detector``:
+            ``max_j |r_j| > threshold`` (N m; scalar or (nv,)).
         gain, friction, method, torque_hold: The momentum observer of :meth:`update`.
         n_corr: Residual samples per independent measurement (default ``1 / (K h)``, at least 1).
         ambiguity_radius: Particle spread in m above which the contact is called ambiguous.
         ambiguity_cost: Cost margin under which a point on the line of action is as good.
         refine: Score each surface sample by the best point of its cell (a linearised shift
             along the surface of at most 0.6 ``spacing``), and report that point.
+        detector: A :class:`~forceobs.observers.contact.online.ContactDetector` (same gain and
+            friction) whose uncertainty-aware alarm, isolation and noise :meth:`update` uses
+            instead of the constant ``threshold`` (it runs its own observer).
         seed: Seed of the particle moves and resampling.
     """
 
@@ -260,7 +262,8 @@ class ContactLocalizer:
                  friction: Any = "robot", method: str = "exact", torque_hold: str = "zoh",
                  n_corr: float | None = None, ambiguity_radius: float = 0.02,
                  ambiguity_cost: float = 4.0, n_init: int = 2000, memory: float | None = 1.0,
-                 grid_chunk: int = 40, refine: bool = True, seed: int = 0) -> None:
+                 grid_chunk: int = 40, refine: bool = True, detector: Any = None,
+                 seed: int = 0) -> None:
         self.robot = robot
         self.model = robot.model
         self.data = self.model.createData()
@@ -319,6 +322,7 @@ class ContactLocalizer:
                                                         axis=1)))
                                  for li in range(len(S.names))])
         self.ambiguity_every = 25
+        self.detector = detector
         self.observer = MomentumObserver(robot, gain=gain, friction=friction, method=method,
                                          torque_hold=torque_hold)
         self._gain = float(np.min(np.atleast_1d(gain)))
@@ -346,6 +350,8 @@ class ContactLocalizer:
     def reset(self) -> None:
         """Forget everything: the observer restarts and the particles are dropped."""
         self.observer.reset()
+        if self.detector is not None:
+            self.detector.reset()
         self.particles: np.ndarray | None = None
         self.acc: np.ndarray | None = None
         self._var = np.zeros(self.robot.nv)
@@ -423,8 +429,23 @@ class ContactLocalizer:
     def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
                detected: bool | None = None, candidates: list[int] | None = None
                ) -> ContactEstimate:
-        """Feed one sample of the joint log; returns the :class:`ContactEstimate` at ``t``."""
-        r = self.observer.update(t, q, v, tau)
+        """Feed one sample of the joint log; returns the :class:`ContactEstimate` at ``t``.
+
+        With a ``detector`` (:class:`~forceobs.observers.contact.online.ContactDetector`) its
+        residual, alarm and isolated link are used: the search starts on that link and the
+        deeper ones (a push through the deeper joints' axes loads only up to it).
+        """
+        if self.detector is not None:
+            st = self.detector.update(t, q, v, tau)
+            r = st.residual
+            if detected is None:
+                detected = bool(st.detected)
+            if candidates is None and st.link > 0:
+                candidates = [li for li, j in enumerate(self.surface.joints) if j >= st.link]
+            if self.noise_std is None:
+                self.noise_std = np.maximum(np.asarray(self.detector.sigma, float), 1e-6)
+        else:
+            r = self.observer.update(t, q, v, tau)
         if self._t_prev is not None:
             self._h = float(t) - self._t_prev
         self._t_prev = float(t)
@@ -611,7 +632,8 @@ def _softmin(cost: np.ndarray, n_corr: float) -> np.ndarray:
 # ---------------------------------------------------------------------- batch
 def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray | None = None,  # noqa: ANN001, PLR0913
              detected: np.ndarray | None = None, record_particles: bool = False,
-             refine_events: bool = True, force_smoothing: float = 0.02, progress: bool = False,
+             refine_events: bool = True, force_smoothing: float = 0.02,
+             detection: str = "model", uncertainty: Any = None, progress: bool = False,
              **kw: Any) -> Localization:
     """Localize the contact at every sample of a log (the streaming filter run over it).
 
@@ -620,8 +642,13 @@ def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray
         log: The :class:`~forceobs.JointLog`.
         links: Candidate links (default every link with collision geometry).
         residual: The momentum residual (N, nv) (default: computed with ``gain``/``friction``).
-        detected: Contact flags (N,) (default: the ``detect`` module's uncertainty-aware
-            thresholds when available, else ``max |r| > threshold``).
+        detected: Contact flags (N,); default from ``detection``.
+        detection: ``"model"``: the uncertainty-aware thresholds of :mod:`.detect` (friction
+            and mass bands, noise measured on the residual) and the isolation of
+            :mod:`.isolate` (its candidate links bound the search, its noise weights the
+            misfit); ``"constant"``: ``max_j |r_j| > threshold``.
+        uncertainty: The :class:`~forceobs.observers.contact.detect.Uncertainty` bands of the
+            ``"model"`` detection (default its defaults).
         record_particles: Keep the particles' world positions per sample (for the view).
         refine_events: Batch answer per event (a run of detected samples): the surface point
             with the least misfit summed over the whole event, searched within 3 cm of the
@@ -636,6 +663,9 @@ def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray
     from .. import momentum_residual
 
     log.validate(robot)
+    if detection not in ("model", "constant"):
+        raise InvalidParameter("detection", detection, "use 'model' (uncertainty-aware "
+                               "thresholds) or 'constant' (max |r| > threshold)")
     if not (isinstance(force_smoothing, (int, float)) and force_smoothing >= 0):
         raise InvalidParameter("force_smoothing", force_smoothing, "a window >= 0 s, e.g. 0.02")
     loc = ContactLocalizer(robot, links, **kw)
@@ -648,11 +678,43 @@ def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray
     n, nv = len(log.t), robot.nv
     if residual.shape != (n, nv):
         raise InvalidParameter("residual", residual.shape, f"needs shape ({n}, {nv})")
-    if detected is None:
-        detected = detect_contact(robot, log, residual, loc.threshold)
+    iso = None
+    if detected is None and detection == "model":
+        from .detect import detect as _detect
+        from .detect import thresholds as _thresholds
+        from .isolate import isolate as _isolate
+
+        th = _thresholds(robot, log, residual, gain=kw.get("gain", 200.0),
+                         friction=kw.get("friction", "robot"), method=kw.get("method", "exact"),
+                         torque_hold=kw.get("torque_hold", "zoh"), uncertainty=uncertainty)
+        det = _detect(residual, th)
+        detected = det.detected
+        iso = _isolate(robot, log.q, residual, det)
+        if loc.noise_std is None:
+            loc.noise_std = np.maximum(np.asarray(th.sigma, float), 1e-6)
+    elif detected is None:
+        detected = (np.abs(residual) > loc.threshold).any(axis=1)
     detected = np.asarray(detected, bool)
     if detected.shape != (n,):
         raise InvalidParameter("detected", detected.shape, f"needs shape ({n},)")
+    # per event: the links the isolation finds consistent (union over the event), as the
+    # candidates of the search (the batch knows the whole event at its onset)
+    cands = [None] * n
+    if iso is not None:
+        joints = loc.surface.joints
+        k = 0
+        while k < n:
+            if not detected[k]:
+                k += 1
+                continue
+            e = k
+            while e < n and detected[e]:
+                e += 1
+            allowed = sorted({int(j) for kk in range(k, e) for j in iso.candidates(kk)})
+            links = [li for li, j in enumerate(joints) if j in allowed]
+            for kk in range(k, e):
+                cands[kk] = links or None
+            k = e
     out = Localization(log.t.copy(), detected.copy(), np.full(n, -1), list(loc.names),
                        np.full((n, 3), np.nan), np.full((n, 3), np.nan), np.zeros((n, 3)),
                        np.full(n, np.nan), np.zeros(n, bool), np.full(n, np.nan), residual,
@@ -669,7 +731,7 @@ def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray
     events: list[tuple[int, int, np.ndarray, np.ndarray]] = []   # start, stop, seeds, sigma
     start = None
     for k in it:
-        e = loc.step(log.q[k], residual[k], detected=bool(detected[k]),
+        e = loc.step(log.q[k], residual[k], detected=bool(detected[k]), candidates=cands[k],
                      h=float(h[k - 1]) if k else (float(h[0]) if len(h) else None))
         if not e.detected:
             continue
@@ -691,7 +753,7 @@ def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray
         for a, b, seeds, sigma in events:
             _refine_event(loc, log, residual, out, a, b, seeds, sigma, force_smoothing)
     out.settings = {"links": list(loc.names), "mu": loc.mu, "n_particles": loc.n_particles,
-                    "refine_events": bool(refine_events),
+                    "refine_events": bool(refine_events), "detection": detection,
                     "spacing": loc.surface.spacing, "threshold": loc.threshold.tolist(),
                     "noise_std": None if loc.noise_std is None else loc.noise_std.tolist(),
                     "ambiguity_radius": loc.ambiguity_radius}
@@ -751,16 +813,3 @@ def _refine_event(loc: ContactLocalizer, log, residual: np.ndarray, out: Localiz
         norm = np.convolve(np.ones(b - a), ker, mode="same")
         out.force[a:b] = np.column_stack([np.convolve(out.force[a:b, i], ker, mode="same")
                                           for i in range(3)]) / norm[:, None]
-
-
-def detect_contact(robot, log, residual: np.ndarray, threshold: np.ndarray) -> np.ndarray:  # noqa: ANN001
-    """Contact flags per sample: the ``detect`` module's thresholds when it is there, else the
-    constant ``max_j |r_j| > threshold_j``."""
-    try:
-        from . import detect as _detect  # the uncertainty-aware thresholds (issue 15, item 2)
-    except ImportError:
-        _detect = None
-    if _detect is not None and hasattr(_detect, "thresholds") and hasattr(_detect, "detect"):
-        th = _detect.thresholds(robot, log, residual)
-        return np.asarray(_detect.detect(residual, th).detected, bool)
-    return (np.abs(residual) > threshold).any(axis=1)
