@@ -149,9 +149,10 @@ def run_case(robot, surf, links, seed):  # noqa: ANN001, ANN201
     free = log.t < START - 0.02
     sigma = np.maximum(r[free][20:].std(axis=0), 1e-3)
     thr = np.maximum(6.0 * sigma, 0.3)
-    res = localize(robot, log, residual=r, detection="constant", threshold=thr, gain=GAIN, mu=MU,
-                   seed=seed,
-                   surface=loc_surface(robot), **OPTIONS)
+    res = localize(robot, log, residual=r, detection=OPTIONS.get("detection", "constant"),
+                   threshold=thr, gain=GAIN, mu=MU, seed=seed,
+                   surface=loc_surface(robot),
+                   **{k: v for k, v in OPTIONS.items() if k != "detection"})
     t = log.t
     ev = np.flatnonzero((t >= START + RISE + 0.1) & (t <= START + DURATION - RISE))
     ok = res.detected[ev]
@@ -296,11 +297,15 @@ def main() -> None:
                     help="folder for errors.png and push.png (the view, needs chromium)")
     ap.add_argument("--picture-only", action="store_true", help="only write push.png")
     ap.add_argument("--verbose", action="store_true", help="one line per push")
+    ap.add_argument("--detection", choices=("constant", "model"), default="constant",
+                    help="constant: 6 x the free-motion noise; model: forceobs detect's "
+                         "thresholds and isolation")
     ap.add_argument("--causal", action="store_true",
                     help="the streaming filter's answer (no per-event batch search)")
     args = ap.parse_args()
     if args.causal:
         OPTIONS["refine_events"] = False
+    OPTIONS["detection"] = args.detection
     if args.picture_only:
         picture((args.figures or Path(".")) / "push.png")
         return

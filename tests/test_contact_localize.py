@@ -185,7 +185,14 @@ def test_a_force_through_a_line_of_surface_points_is_ambiguous(tmp_path):
     assert hits >= 100
 
 
-def test_localizer_options_are_checked(ulna7):
+def test_localizer_options_are_checked(ulna7, ulna7_push):
+    _, log = ulna7_push
+    with pytest.raises(InvalidParameter, match="detection"):
+        localize(ulna7, log, detection="sometimes")
+    with pytest.raises(InvalidParameter, match="force_smoothing"):
+        localize(ulna7, log, force_smoothing=-1.0)
+    with pytest.raises(InvalidParameter, match="residual"):
+        localize(ulna7, log, residual=np.zeros((3, 7)), detection="constant")
     with pytest.raises(InvalidParameter, match="mu"):
         ContactLocalizer(ulna7, ["link6"], mu=0.0)
     with pytest.raises(InvalidParameter, match="n_particles"):
