@@ -165,14 +165,74 @@ def study(name: str, n_pushes: int, seed: int) -> None:
               "clears the model's uncertainty, through the observer's lag)")
 
 
+def study_surface(name: str, n_pushes: int, seed: int) -> None:
+    """Pushes simulated by the plant (sim/pushes.py: the arm yields, the controller does not
+    know them) at random points of the links' collision surfaces, into the surface inside a
+    friction cone (the cases of benchmarks/localize.py), on the true arm off inside the bands."""
+    from localize import DURATION, RISE, RUN, START, _links, make_case
+
+    from forceobs.observers.contact.surface import surface_from_robot
+    from forceobs.sim.pushes import simulate_pushes
+
+    robot = forceobs.load_robot(name)
+    rng = np.random.default_rng(seed)
+    arm, fr = true_arm(robot, rng)
+    calib = simulate_reference(arm, *reference(robot, start_posture(robot), 8.0, seed),
+                               friction=fr, noise="encoder", seed=seed)
+    calib = JointLog(calib.t, calib.q, calib.v, calib.tau)
+    sigma = thresholds(robot, calib, momentum_residual(robot, calib, gain=GAIN),
+                       uncertainty=BANDS, gain=GAIN).sigma
+    surf = surface_from_robot(robot, seed=99)
+    links = _links(surf, robot.model)
+    delays, missed, false, right, cand, n_iso, proximal, deeper = [], 0, 0, 0, 0, 0, 0, 0
+    for i in range(n_pushes):
+        push, q0, motion = make_case(robot, surf, links, np.random.default_rng(seed + 1000 + i))
+        log = simulate_pushes(arm, [push], q0=q0, duration=RUN, noise="encoder",
+                              seed=seed + i, friction=fr, **motion)
+        r = momentum_residual(robot, log, gain=GAIN)
+        th = thresholds(robot, log, r, uncertainty=BANDS, gain=GAIN, noise=sigma)
+        d = detect(r, th)
+        win = (log.t >= START) & (log.t < START + DURATION)
+        sc = score(d, win)
+        false += sc.false_events
+        if sc.missed:
+            missed += 1
+            continue
+        delays.append(sc.delays[0])
+        joint = int(robot.model.frames[robot.frame_id(push.link)].parentJoint)
+        iso = isolate(robot, log.q, r, d)
+        ev = np.flatnonzero(d.detected & (log.t >= START + RISE + 0.05)
+                            & (log.t <= START + DURATION - RISE))
+        n_iso += len(ev)
+        right += int((iso.link[ev] == joint).sum())
+        proximal += int((iso.link[ev] < joint).sum())
+        deeper += int((iso.link[ev] > joint).sum())
+        cand += sum(joint in iso.candidates(int(k)) for k in ev)
+    delays = 1e3 * np.array(delays)
+    print(f"\n{name}, surface pushes: {n_pushes} pushes of 10-50 N into random surface points "
+          f"of links from the third joint, {RUN:g} s runs: {n_pushes - missed} detected, "
+          f"{missed} missed, {false} false event(s)")
+    if len(delays):
+        print(f"  delay from the push start (its {1e3 * RISE:.0f} ms ramp included): median "
+              f"{np.median(delays):.1f} ms, 95th percentile {np.percentile(delays, 95):.1f} ms")
+        print(f"  isolation on the detected samples of the held push: right "
+              f"{100 * right / max(n_iso, 1):.1f} %, more proximal "
+              f"{100 * proximal / max(n_iso, 1):.1f} %, deeper {100 * deeper / max(n_iso, 1):.1f} "
+              f"%; the pushed link among the candidates {100 * cand / max(n_iso, 1):.1f} %")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pushes", type=int, default=100)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--robot", action="append", default=None)
+    ap.add_argument("--surface", action="store_true",
+                    help="also simulate each push in the plant at a collision-surface point")
     args = ap.parse_args()
     for name in args.robot or ["panda", "ulna7"]:
         study(name, args.pushes, args.seed)
+        if args.surface:
+            study_surface(name, args.pushes, args.seed)
     return 0
 
 
