@@ -11,7 +11,10 @@ direction, 10-50 N, 0.5 s) are added to that run as ``tau_ext = J_point^T f`` wi
 motion unchanged (the logged torque carries ``-tau_ext``: a controller that holds the path):
 per push detected or not, delay, the isolated link.
 
-    python benchmarks/detection.py [--pushes 100] [--seed 0]
+    python benchmarks/detection.py [--pushes 100] [--seed 0] [--robot NAME] [--surface]
+
+With ``--surface`` each push is also simulated in the plant at a collision-surface point (the
+cases of benchmarks/localize.py, whose ``make_case`` it imports).
 """
 
 from __future__ import annotations
