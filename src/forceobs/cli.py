@@ -22,6 +22,8 @@ COMMAND_MODULES: tuple[str, ...] = (
     "campaign",
     "observe",
     "check",
+    "detect",
+    "localize",
     "simulate",
     "identify",
     "excite",

@@ -297,9 +297,19 @@ class Robot:
         Visuals whose mesh file cannot be found are left out (``load_robot`` warned about them);
         the view draws the rest.
         """
+        return self._geometry(pin.GeometryType.VISUAL)
+
+    def collision_model(self) -> pin.GeometryModel:
+        """The URDF's collision geometry (coal primitives and meshes), on this model's joints.
+
+        Collision meshes whose file cannot be found are left out, as for the visuals.
+        """
+        return self._geometry(pin.GeometryType.COLLISION)
+
+    def _geometry(self, kind: pin.GeometryType) -> pin.GeometryModel:
         full = pin.buildModelFromUrdf(str(self.urdf_path))
         xml = urdf_without_missing_meshes(self.urdf_path, self.package_dirs)
-        geom = pin.buildGeomFromUrdfString(full, xml, pin.GeometryType.VISUAL,
+        geom = pin.buildGeomFromUrdfString(full, xml, kind,
                                            package_dirs=[str(p) for p in self.package_dirs])
         if self.locked:
             ids = [full.getJointId(n) for n in self.locked]

@@ -25,6 +25,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("log", type=Path, metavar="RUN", help=LOG_HELP)
     p.add_argument("--estimate", type=Path, default=None, metavar="EST",
                    help="output of `forceobs observe` (.npz or .csv) to draw beside the truth")
+    p.add_argument("--localize", type=Path, default=None, metavar="LOC",
+                   help="output of `forceobs localize` (.npz): particles, estimated contact "
+                        "point and force, and the log's true pushes")
     add_robot_options(p, required=False, help_suffix=" (default: the log's settings['robot'])")
     p.add_argument("--frame", default=None, help="contact frame (default: the log's frame)")
     p.add_argument("--html", type=Path, default=None, metavar="OUT.html",
@@ -81,6 +84,10 @@ def _show(args: argparse.Namespace, log: JointLog, robot: Robot, serve: bool) ->
         view.show_log(log, frame=args.frame)
         if args.estimate is not None:
             view.show_estimate(args.estimate, residual_arrows=args.residual)
+        if args.localize is not None:
+            from ..viz.contact import show_localization
+
+            show_localization(view, args.localize)
         view.animate(speed=args.speed, fps=args.fps, play=not args.no_play)
         if args.html is not None:
             view.save_html(args.html)

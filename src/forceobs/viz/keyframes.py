@@ -58,6 +58,10 @@ class Keyframes:
             node.set_transform(p.group)
             node["shaft"].set_transform(shapes.homogeneous(None, p.shaft_position, p.shaft_scale))
             node["head"].set_transform(shapes.homogeneous(None, p.head_position, p.head_scale))
+        for path, x in self._marker_keys(k).items():
+            self.vis[path].set_property("visible", x is not None)
+            if x is not None:
+                self.vis[path].set_transform(shapes.homogeneous(None, x))
         self._legend()
 
     def _frame_camera(self) -> None:
@@ -144,6 +148,10 @@ class Keyframes:
                 anim.set_scale(f"{base}/shaft", f, p.shaft_scale)
                 anim.set_value(f"{base}/head", f, "position", "vector3", p.head_position)
                 anim.set_scale(f"{base}/head", f, p.head_scale)
+            for rel, x in self._marker_keys(k).items():
+                anim.set_visible(f"{ROOT}/{rel}", f, x is not None)
+                if x is not None:
+                    anim.set_value(f"{ROOT}/{rel}", f, "position", "vector3", x)
         for c, start in enumerate(self._chunks):
             path = f"{ROOT}/trail/c{c:03d}"
             first = int(np.searchsorted(idx, start))

@@ -49,6 +49,7 @@ class Overlays:
     _tool: np.ndarray | None
     _chunks: list[int]
     _extra_rows: list[tuple[int | None, str]]
+    overlays: list[Any]
     _contact: np.ndarray
 
     def _force_scale(self) -> tuple[float, float]:
@@ -58,6 +59,7 @@ class Overlays:
             peaks.append(float(np.linalg.norm(self.log.wrench[:, :3], axis=1).max()))
         if self._est_force is not None:
             peaks.append(float(np.percentile(np.linalg.norm(self._est_force, axis=1), 99.5)))
+        peaks += [ov.force_peak() for ov in self.overlays]
         newton_per_dm = nice_step(max(peaks) * 0.1 / ARROW_TARGET)
         return 0.1 / newton_per_dm, newton_per_dm
 
@@ -119,6 +121,15 @@ class Overlays:
                                                        self._est_force[k] * m_per_n)
         if self._est_residual is not None:
             out.update(self._residual_keys(k))
+        for ov in self.overlays:
+            out.update(ov.arrows(k, m_per_n))
+        return out
+
+    def _marker_keys(self, k: int) -> dict[str, np.ndarray | None]:
+        """Overlay markers at log sample ``k``: scene path -> position (None: hidden)."""
+        out: dict[str, np.ndarray | None] = {}
+        for ov in self.overlays:
+            out.update(ov.markers(k))
         return out
 
     def _residual_keys(self, k: int) -> dict[str, shapes.ArrowPose]:

@@ -90,6 +90,7 @@ class View(Overlays, Keyframes):
         self._rot: np.ndarray | None = None  # (N_log, 3, 3) tool rotations
         self._chunks: list[int] = []
         self._extra_rows: list[tuple[int | None, str]] = []
+        self.overlays: list[Any] = []   # e.g. viz.contact.ContactOverlay: arrows and markers
         self.title = "forceobs view"
         if robot is not None:
             self.set_robot(robot)
@@ -147,8 +148,9 @@ class View(Overlays, Keyframes):
         assert robot is not None
         log.validate(robot)
         # a new run: nothing of the previous run's trail, arrows or estimate stays behind
-        for node in ("table", "trail", "forces", "residual"):
+        for node in ("table", "trail", "forces", "residual", "overlay"):
             self.vis[node].delete()
+        self.overlays = []
         self._chunks = []
         self.estimate = None
         self._est_force = self._est_residual = self._est_origin = None

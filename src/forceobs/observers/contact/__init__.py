@@ -1,0 +1,45 @@
+"""Contact anywhere on the arm: detection (:mod:`.detect`), isolation (:mod:`.isolate`), and
+both streaming (:mod:`.online`); the contact point on the surface and its force
+(:mod:`.localize`, candidate points from :mod:`.surface`)."""
+
+from .detect import (
+    Detection,
+    Score,
+    Thresholds,
+    Uncertainty,
+    calibrate,
+    detect,
+    noise_sigma,
+    score,
+    thresholds,
+)
+from .isolate import ContactRun, Isolation, detect_log, isolate, link_names
+from .localize import ContactEstimate, ContactLocalizer, Localization, cone_lsq, localize
+from .online import ContactDetector, ContactStatus
+from .surface import Surface, surface_from_robot
+
+__all__ = [
+    "ContactDetector",
+    "ContactEstimate",
+    "ContactLocalizer",
+    "ContactRun",
+    "ContactStatus",
+    "Detection",
+    "Isolation",
+    "Localization",
+    "Score",
+    "Surface",
+    "Thresholds",
+    "Uncertainty",
+    "calibrate",
+    "cone_lsq",
+    "detect",
+    "detect_log",
+    "isolate",
+    "link_names",
+    "localize",
+    "noise_sigma",
+    "score",
+    "surface_from_robot",
+    "thresholds",
+]
