@@ -379,7 +379,7 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
     armature = np.zeros_like(r)
     if (c_arm > 0).any():
         # rotor inertia enters only the momentum (p = I_a qd), on its own joint
-        terms = MomentumTerms(log.v * c_arm, np.zeros_like(r), np.zeros_like(r))
+        terms = MomentumTerms(log.v * c_arm, np.zeros_like(r))
         dy = momentum_increments(terms, log.t, log.v, np.zeros_like(r), None, torque_hold)
         armature = np.abs(filter_residual(dy, h, K, method))
     parts["armature"] = armature
