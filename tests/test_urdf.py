@@ -1,6 +1,5 @@
 """URDF builder: inertias from pinocchio's shapes land in the file as a hand calculation says, the
-shipped URDFs are what their make_urdf.py scripts write, and identified inertials replace only
-what they name."""
+shipped URDFs are what their make_urdf.py scripts write, and removing links keeps the rest."""
 
 from __future__ import annotations
 
@@ -12,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 from forceobs.errors import ForceobsError
-from forceobs.urdf import UrdfBuilder, box, cylinder, offset, replace_inertials
+from forceobs.urdf import UrdfBuilder, box, cylinder, offset, without_links
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 
@@ -85,16 +84,17 @@ def test_stewart_urdf_is_its_script_at_the_shipped_shell_offset():
     assert text == mod.build(float(f"{z:.15g}"))
 
 
-def test_replace_inertials_changes_only_the_named_link(tmp_path):
+def test_without_links_removes_a_hand_and_keeps_the_rest(tmp_path):
     path = _two_link(tmp_path)
-    new = pin.Inertia(3.0, np.array([0.0, 0.0, 0.25]), np.diag([0.1, 0.2, 0.3]))
-    out = tmp_path / "identified.urdf"
-    out.write_text(replace_inertials(path.read_text(), {"rod": new}))
+    out = tmp_path / "nohand.urdf"
+    out.write_text(without_links(path.read_text(), ["tip"], name="two_nohand"))
     before, after = pin.buildModelFromUrdf(str(path)), pin.buildModelFromUrdf(str(out))
-    tip = offset(pin.Inertia.FromBox(0.5, 0.1, 0.2, 0.3), (0.01, 0, 0.4))
-    assert np.allclose(after.inertias[1].toDynamicParameters(),
-                       (new + tip).toDynamicParameters(), rtol=1e-8, atol=1e-12)
+    assert after.name == "two_nohand" and not after.existFrame("tip")
+    rod = offset(pin.Inertia.FromCylinder(2.0, 0.05, 0.4), (0, 0, 0.2))    # the tip box is gone
+    assert np.allclose(after.inertias[1].toDynamicParameters(), rod.toDynamicParameters())
     assert after.jointPlacements[1].isApprox(before.jointPlacements[1])
-    assert len(pin.buildGeomFromUrdf(after, str(out), pin.GeometryType.VISUAL).geometryObjects) == 2
-    with pytest.raises(ForceobsError, match="no link 'rodd'"):
-        replace_inertials(path.read_text(), {"rodd": new})
+    assert np.allclose(after.lowerPositionLimit, before.lowerPositionLimit)
+    with pytest.raises(ForceobsError, match="no link 'tipp'"):
+        without_links(path.read_text(), ["tipp"])
+    with pytest.raises(ForceobsError, match="'tip' hangs from 'rod'"):
+        without_links(path.read_text(), ["rod"])

@@ -2,14 +2,14 @@
 
 Inertias come from :class:`pinocchio.Inertia` (``FromCylinder``, ``FromBox``, ``FromSphere`` or
 identified values), so no script carries its own inertia formulas; numbers are written with 15
-significant digits. :func:`replace_inertials` rewrites the ``<inertial>`` elements of an existing
-URDF (identified parameters) and keeps everything else of the file as it was.
+significant digits. :func:`without_links` takes links out of an existing URDF (the Panda's hand)
+and keeps everything else of the file as it was.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -170,21 +170,35 @@ class UrdfBuilder:
         return Path(path)
 
 
-def replace_inertials(urdf_text: str, inertias: Mapping[str, pin.Inertia]) -> str:
-    """The URDF with the ``<inertial>`` of each named link replaced (identified parameters).
+def without_links(urdf_text: str, links: Iterable[str], name: str | None = None) -> str:
+    """The URDF with the named links removed, and the joints that lead to them (everything else
+    as it was), optionally renamed: an arm without its hand, say.
 
     Raises:
-        ForceobsError: A link name that the URDF does not have.
+        ForceobsError: A link name that the URDF does not have, or a link that other links hang
+            from (removing it would cut the tree).
     """
     root = ET.fromstring(urdf_text)
-    links = {name: el for el in root.iter("link") if (name := el.get("name")) is not None}
-    missing = sorted(set(inertias) - set(links))
+    drop = set(links)
+    have = {el.get("name") for el in root.findall("link")}
+    missing = sorted(drop - have)
     if missing:
-        raise ForceobsError(f"the URDF has no link {missing[0]!r}; links: {', '.join(links)}")
-    for name, inertia in inertias.items():
-        el = links[name]
-        for old in el.findall("inertial"):
-            el.remove(old)
-        el.insert(0, inertial_element(inertia))
+        raise ForceobsError(f"the URDF has no link {missing[0]!r}; "
+                            f"links: {', '.join(sorted(str(n) for n in have))}")
+
+    def end(joint: ET.Element, tag: str) -> str | None:
+        el = joint.find(tag)
+        return None if el is None else el.get("link")
+
+    for joint in root.findall("joint"):
+        parent, child = end(joint, "parent"), end(joint, "child")
+        if parent in drop and child not in drop:
+            raise ForceobsError(f"link {child!r} hangs from {parent!r}; remove it too")
+    for el in list(root):
+        if (el.tag == "link" and el.get("name") in drop) or (
+                el.tag == "joint" and end(el, "child") in drop):
+            root.remove(el)
+    if name is not None:
+        root.set("name", name)
     ET.indent(root, space="  ")
     return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
