@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidParameter
+from .logopts import LOG_HELP, TORQUE_HOLD_HELP, add_log_options, read_log
 from .robot_options import add_robot_options, robot_from_args, robot_reference
 
 
@@ -26,13 +27,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "model's uncertainty (friction, stiction, link and rotor inertias) plus the "
                     "noise, alarms where the residual leaves them, and the touched link. Writes "
                     "t, detected, onset, link, confidence (and residual, bound) per sample.")
-    p.add_argument("log", type=Path, help="joint log (.npz or .csv, DESIGN.md format)")
+    p.add_argument("log", type=Path, help=LOG_HELP)
     add_robot_options(p)
+    add_log_options(p)
     p.add_argument("--out", type=Path, required=True, help="output .npz or .csv")
     p.add_argument("--gain", type=float, default=1000.0, help="observer gain K in 1/s (1000)")
     p.add_argument("--friction", default="robot",
                    help="friction JSON or preset the observer compensates ('robot', 'none')")
-    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh")
+    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh", help=TORQUE_HOLD_HELP)
     p.add_argument("--method", choices=("exact", "euler"), default="exact")
     g = p.add_argument_group("model uncertainty (half-widths of the bands)")
     g.add_argument("--coulomb", type=float, default=10.0, help="Coulomb friction band in %% (10)")
@@ -71,7 +73,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..files import atomic_path
-    from ..log import load_log
     from ..observers.contact import Uncertainty, detect_log, score
     from ..plotting import plots_available
 
@@ -107,8 +108,8 @@ def run(args: argparse.Namespace) -> int:
         unc = Uncertainty(coulomb=_percent("--coulomb", args.coulomb),
                           viscous=_percent("--viscous", args.viscous), mass=mass,
                           armature=armature, offset=args.offset, **common)
-    log = load_log(args.log, robot)
-    free = load_log(args.free, robot) if args.free is not None else None
+    log = read_log(args, args.log, robot)
+    free = read_log(args, args.free, robot) if args.free is not None else None
     run = detect_log(robot, log, gain=args.gain, friction=args.friction, method=args.method,
                      torque_hold=args.torque_hold, uncertainty=unc, noise=free,
                      n_sigma=args.n_sigma, payload_mass=args.payload_mass,
