@@ -38,8 +38,10 @@ def test_cylinder_surface_points_and_normals(ulna7):
     # link4 (r = 0.042 m, z in [0, 0.08] about the same origin) hides the side below z = 0.08
     assert not np.any(side & (p[:, 2] > 1e-4) & (p[:, 2] < 0.08 - 1e-4))
     assert np.any(side & (p[:, 2] > 0.08)) and np.any(cap)
-    # one point per spacing^2 of the kept area (side above 0.08 m and both caps)
-    area = 2 * np.pi * 0.038 * 0.20 + 2 * np.pi * 0.038 ** 2
+    # the bottom cap faces link3's top (link4's joint, same plane): covered, dropped
+    assert not np.any(cap & (p[:, 2] < 0.14))
+    # one point per spacing^2 of the kept area (side above 0.08 m and the top cap)
+    area = 2 * np.pi * 0.038 * 0.20 + np.pi * 0.038 ** 2
     assert len(s) == pytest.approx(area / 0.004 ** 2, rel=0.15)
     n = s.normals
     np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0)
@@ -65,6 +67,10 @@ def test_mesh_surface_points_lie_on_the_convex_hull(panda):
 
 
 def test_surface_errors_name_the_value(ulna7):
+    # ulna7's link7 turns inside link6's shell: nothing can touch it
+    assert "link7" not in surface_from_robot(ulna7).names
+    with pytest.raises(InvalidParameter, match="link7"):
+        surface_from_robot(ulna7, ["link6", "link7"])
     with pytest.raises(InvalidParameter, match="link9"):
         surface_from_robot(ulna7, ["link9"])
     with pytest.raises(InvalidParameter, match="spacing"):
@@ -180,8 +186,8 @@ def test_a_force_through_a_line_of_surface_points_is_ambiguous(tmp_path):
             near_plate = np.linalg.norm(local - [0.13, 0, 0.14], axis=1).min()
             near_cyl = np.linalg.norm(local - [0.038, 0, 0.14], axis=1).min()
             hits += near_plate < 0.015 and near_cyl < 0.015
-            # the force is the same for both: the push
-            assert np.linalg.norm(e.force - truth.force[k, 0]) < 0.05 * 25
+            # the force is the same for both: the push (to the surface sampling off the line)
+            assert np.linalg.norm(e.force - truth.force[k, 0]) < 0.08 * 25
     assert hits >= 100
 
 
@@ -207,18 +213,18 @@ def test_cli_localize_writes_per_sample_results(tmp_path, ulna7, ulna7_push, cap
     run = tmp_path / "push.npz"
     log.save(run)
     out = tmp_path / "loc.npz"
-    assert main(["localize", str(run), "--robot", "ulna7", "--links", "link5,link6,link7",
+    assert main(["localize", str(run), "--robot", "ulna7", "--links", "link4,link5,link6",
                  "--detection", "constant", "--threshold", "1.0", "--noise-std", "0.2",
                  "--out", str(out)]) == 0
     assert "link6" in capsys.readouterr().err
     with np.load(out, allow_pickle=False) as z:
-        assert list(z["links"]) == ["link5", "link6", "link7"]
+        assert list(z["links"]) == ["link4", "link5", "link6"]
         for key, shape in (("detected", (len(log),)), ("point_link", (len(log), 3)),
                            ("point_world", (len(log), 3)), ("force", (len(log), 3)),
                            ("uncertainty", (len(log),)), ("ambiguous", (len(log),))):
             assert z[key].shape == shape
         hold = (z["t"] > 0.25) & (z["t"] < 0.45)
-        assert (z["link"][hold] == 1).all()
+        assert (z["link"][hold] == 2).all()
     csv = tmp_path / "loc.csv"
     assert main(["localize", str(run), "--robot", "ulna7", "--links", "link6",
                  "--detection", "constant", "--threshold", "1.0", "--out", str(csv)]) == 0

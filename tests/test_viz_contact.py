@@ -22,7 +22,7 @@ def pushed(ulna7, tmp_path_factory):
     push = Push("link6", [0.0331, 0.0114, 0.03], [-30.0, -4.0, 5.0], start=0.1, duration=0.4)
     log = simulate_pushes(ulna7, [push], q0=Q0, duration=0.6, noise="encoder", seed=3,
                           amplitude=0.2, frequency=0.5)
-    res = localize(ulna7, log, ["link5", "link6", "link7"], gain=200.0, detection="constant",
+    res = localize(ulna7, log, ["link4", "link5", "link6"], gain=200.0, detection="constant",
                    threshold=1.0, noise_std=0.2, record_particles=True, seed=1)
     log.save(d / "push.npz")
     return {"dir": d, "log": log, "loc": res, "truth": push_truth(ulna7, log)}
@@ -72,7 +72,7 @@ def test_cli_view_with_localize_in_the_browser(ulna7, pushed):
         pytest.skip("chromium missing and apt-get not usable")
     d = pushed["dir"]
     assert main(["localize", str(d / "push.npz"), "--robot", "ulna7", "--links",
-                 "link5,link6,link7", "--detection", "constant", "--threshold", "1.0",
+                 "link4,link5,link6", "--detection", "constant", "--threshold", "1.0",
                  "--noise-std", "0.2", "--record-particles", "--out", str(d / "loc.npz")]) == 0
     with_loc, without = d / "with.html", d / "without.html"
     assert main(["view", str(d / "push.npz"), "--localize", str(d / "loc.npz"),

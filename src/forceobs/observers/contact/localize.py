@@ -24,7 +24,8 @@ particles, put back on the surface; the force is re-solved there. Its uncertaint
 weighted RMS distance of the particles to it.
 
 What cannot be told apart is said, not guessed (``ambiguous``): a link moved by fewer than four
-joints (its force and point have more unknowns than the residual has equations); surface points
+joints, or a residual that stands out of its noise on fewer than four joints from the base (a
+force and a point have more unknowns than the residual has equations); surface points
 on the line of action of the estimated force into which that force also pushes, when their best
 push explains the residual within ``ambiguity_cost`` of the estimate's (``alternatives``: on one
 link they give the same torques exactly); a spread of the particles over more than
@@ -553,9 +554,9 @@ class ContactLocalizer:
             self._alts = self._alternatives(fi, p, ci, kin, r, sigma)
             self._since_alt = 0
         alts = self._alts
-        ambiguous = (spread > self.ambiguity_radius or len(alts) > 0
-                     or self._moving[li] < 4)
-        if self._moving[li] < 4:       # anywhere on the link: its RMS radius, not the particles'
+        few = min(self._moving[li], _loaded_joints(r, sigma)) < 4
+        ambiguous = spread > self.ambiguity_radius or len(alts) > 0 or few
+        if few:                        # anywhere on the link: its RMS radius, not the particles'
             spread = max(spread, float(self._extent[li]))
         best = int(self.particles[i])
         return ContactEstimate(True, li, S.names[li], self._link_pts[best].copy(), p.copy(),
@@ -621,6 +622,14 @@ class ContactLocalizer:
         """World positions (P, 3) of the particles at the last step (empty when none)."""
         return getattr(self, "_pw", np.zeros((0, 3))) if self.particles is not None else \
             np.zeros((0, 3))
+
+
+def _loaded_joints(r: np.ndarray, sigma: np.ndarray, n_sigma: float = 3.0) -> int:
+    """Joints from the base up to the last one whose residual stands out of its noise: the
+    residual equations that carry the contact (a push through the axes of the joints beyond
+    its link loads only up to it, and a deeper point on that line explains it as well)."""
+    loud = np.flatnonzero(np.abs(r) > n_sigma * sigma)
+    return int(loud[-1]) + 1 if len(loud) else 0
 
 
 def _softmin(cost: np.ndarray, n_corr: float) -> np.ndarray:
@@ -790,7 +799,8 @@ def _refine_event(loc: ContactLocalizer, log, residual: np.ndarray, out: Localiz
     same = S.link[idx] == S.link[best]
     spread = float(np.sqrt(np.sum(w * np.where(same, np.sum(d * d, axis=1), 1.0))))
     li = int(S.link[best])
-    if loc._moving[li] < 4:
+    few = min(loc._moving[li], _loaded_joints(np.mean(np.abs(Rr), axis=0), sigma)) < 4
+    if few:
         spread = max(spread, float(loc._extent[li]))
     alts = np.zeros((0, 3))
     for j, k in enumerate(range(a, b)):
@@ -804,8 +814,7 @@ def _refine_event(loc: ContactLocalizer, log, residual: np.ndarray, out: Localiz
         out.point_world[k], out.force[k], out.cost[k] = p[0], f[0], float(c[0])
         out.point_link[k] = S.in_link_frame(loc.model, np.array([best]), p_joint[None])[0]
         out.uncertainty[k] = spread
-        out.ambiguous[k] = (spread > loc.ambiguity_radius or len(alts) > 0
-                            or loc._moving[li] < 4)
+        out.ambiguous[k] = spread > loc.ambiguity_radius or len(alts) > 0 or few
     # zero-phase moving average of the force over force_smoothing s (batch: past and future)
     n_win = int(round(force_smoothing / h)) | 1
     if n_win > 1 and b - a > n_win:

@@ -7,7 +7,9 @@ are sampled uniformly by area; the normals of a mesh are its triangles' normals 
 the mesh's centre (the URDF collision meshes of arms are convex hulls). Points that lie inside
 another collision body of the same joint (the hand inside the flange, overlapping primitives) are
 dropped: nothing can touch them; so are points inside the bodies of other joints at a reference
-posture (a link turning inside its neighbour's shell, the overlap at a joint). Points are stored
+posture (a link turning inside its neighbour's shell, the overlap at a joint), and points whose
+face another body covers within 1 mm along the normal (caps touching at a joint); a link left
+without points is left out. Points are stored
 in the frame of their parent *joint* (what the Jacobians need) and reported in the frame of their
 *link* (the URDF link = Pinocchio body frame).
 """
@@ -23,6 +25,9 @@ from ...errors import InvalidParameter
 
 #: Default spacing of the sampled surface points in m.
 DEFAULT_SPACING = 0.005
+#: A point whose face is covered within this distance along its normal by another body (two
+#: caps touching at a joint) is hidden too, in m.
+COVER = 1e-3
 
 
 @dataclass
@@ -156,8 +161,9 @@ def surface_from_robot(robot, links: list[str] | None = None, *,  # noqa: ANN001
             n = n @ obj.placement.rotation.T
             others = [o for o in by_joint[int(obj.parentJoint)] if o is not obj]
             keep = np.ones(len(p), bool)
+            lift = p + COVER * n                  # just outside the face, along its normal
             for o in others:
-                keep &= ~_inside(o, p, margin=1e-4)
+                keep &= ~(_inside(o, p, margin=1e-4) | _inside(o, lift, margin=0.0))
             P.append(p[keep])
             N.append(n[keep])
             L.append(np.full(int(keep.sum()), li))
@@ -178,8 +184,23 @@ def surface_from_robot(robot, links: list[str] | None = None, *,  # noqa: ANN001
                 continue
             M = data.oMi[jo].actInv(data.oMi[j])
             x = pts[sel] @ M.rotation.T + M.translation
-            keep[sel] &= ~_inside(obj, x, margin=1e-4)
+            lift = (pts[sel] + COVER * nrm[sel]) @ M.rotation.T + M.translation
+            keep[sel] &= ~(_inside(obj, x, margin=1e-4) | _inside(obj, lift, margin=0.0))
     pts, nrm, lnk = pts[keep], nrm[keep], lnk[keep]
+    # links left without a point: covered by their neighbours, nothing can touch them
+    counts = np.bincount(lnk, minlength=len(names))
+    empty = [names[i] for i in np.flatnonzero(counts == 0)]
+    if empty and links is not None:
+        raise InvalidParameter("links", ", ".join(empty), "their collision surface lies inside "
+                               "other links' bodies (nothing can touch it); leave them out")
+    if empty:
+        used = np.flatnonzero(counts > 0)
+        remap = np.full(len(names), -1)
+        remap[used] = np.arange(len(used))
+        names = [names[i] for i in used]
+        frames = [frames[i] for i in used]
+        joints = [joints[i] for i in used]
+        lnk = remap[lnk]
     if len(pts) == 0:
         raise InvalidParameter("spacing", spacing, "no surface point was sampled; use a "
                                "smaller spacing")
