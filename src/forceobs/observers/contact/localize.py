@@ -79,8 +79,8 @@ def cone_generators(normals: np.ndarray, mu: float, m: int) -> np.ndarray:
     return D / math.sqrt(1.0 + mu * mu)
 
 
-def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray
-             ) -> tuple[np.ndarray, np.ndarray]:
+def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray,
+             facet_normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``min_f f^T H f - 2 b^T f + c0`` over ``f = D^T lambda, lambda >= 0``, for many problems.
 
     Args:
@@ -88,6 +88,7 @@ def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray
         b: (P, 3).
         c0: Constant term, scalar or (P,).
         D: Cone edges (P, m, 3), ordered around the axis (adjacent edges span the facets).
+        facet_normals: ``d_k x d_k+1`` (P, m, 3) when known (they turn with the edges).
 
     Returns:
         ``f`` (P, 3) and the minimum cost (P,) (>= 0 when the cost is a sum of squares).
@@ -101,8 +102,8 @@ def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray
     cost = c0 - np.sum(b * f, axis=1)
     k0 = np.arange(m)
     k1 = (k0 + 1) % m
-    facet_n = _cross(D[:, k0], D[:, k1])                  # (P, m, 3), inward for ccw edges
-    out = np.flatnonzero(((facet_n @ f[:, :, None])[..., 0] < 0).any(axis=1))
+    facet_n = _cross(D[:, k0], D[:, k1]) if facet_normals is None else facet_normals
+    out = np.flatnonzero(((facet_n @ f[:, :, None])[..., 0] < 0).any(axis=1))   # inward normals
     if len(out):
         f[out], cost[out] = _cone_boundary(H[out], b[out], c0[out], D[out])
     return f, np.maximum(cost, 0.0)
@@ -298,6 +299,8 @@ class ContactLocalizer:
         self._jslot = np.searchsorted(self._joint_ids, S.joints)     # per link -> joint slot
         self._pslot = self._jslot[S.link]                             # per point
         self._D = cone_generators(S.normals, self.mu, int(n_facets))   # joint frame
+        k1 = (np.arange(int(n_facets)) + 1) % int(n_facets)
+        self._facets = _cross(self._D, self._D[:, k1])                    # their facet normals
         # tangent basis per point (joint frame) and the half-size of a sample's cell
         t1 = np.cross(S.normals, np.where((np.abs(S.normals[:, 0]) < 0.9)[:, None],
                                           [[1.0, 0, 0]], [[0, 1.0, 0]]))
@@ -397,8 +400,9 @@ class ContactLocalizer:
         rw = r / sigma
         H = A @ A.transpose(0, 2, 1)
         b = A @ rw
-        D = self._D[idx] @ Rp.transpose(0, 2, 1)                      # cone edges, world
-        f, cost = cone_lsq(H, b, float(rw @ rw), D)
+        RpT = Rp.transpose(0, 2, 1)
+        D = self._D[idx] @ RpT                                        # cone edges, world
+        f, cost = cone_lsq(H, b, float(rw @ rw), D, self._facets[idx] @ RpT)
         pos = d + o[slot]
         if at is not None or self.cell == 0:
             return f, cost, pos
