@@ -24,7 +24,8 @@ particles, put back on the surface; the force is re-solved there. Its uncertaint
 weighted RMS distance of the particles to it.
 
 What cannot be told apart is said, not guessed (``ambiguous``): a link moved by fewer than four
-joints (its force and point have more unknowns than the residual has equations); surface points
+joints, or a residual that stands out of its noise on fewer than four joints from the base (a
+force and a point have more unknowns than the residual has equations); surface points
 on the line of action of the estimated force into which that force also pushes, when their best
 push explains the residual within ``ambiguity_cost`` of the estimate's (``alternatives``: on one
 link they give the same torques exactly); a spread of the particles over more than
@@ -78,8 +79,8 @@ def cone_generators(normals: np.ndarray, mu: float, m: int) -> np.ndarray:
     return D / math.sqrt(1.0 + mu * mu)
 
 
-def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray
-             ) -> tuple[np.ndarray, np.ndarray]:
+def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray,
+             facet_normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``min_f f^T H f - 2 b^T f + c0`` over ``f = D^T lambda, lambda >= 0``, for many problems.
 
     Args:
@@ -87,6 +88,7 @@ def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray
         b: (P, 3).
         c0: Constant term, scalar or (P,).
         D: Cone edges (P, m, 3), ordered around the axis (adjacent edges span the facets).
+        facet_normals: ``d_k x d_k+1`` (P, m, 3) when known (they turn with the edges).
 
     Returns:
         ``f`` (P, 3) and the minimum cost (P,) (>= 0 when the cost is a sum of squares).
@@ -100,8 +102,8 @@ def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray
     cost = c0 - np.sum(b * f, axis=1)
     k0 = np.arange(m)
     k1 = (k0 + 1) % m
-    facet_n = _cross(D[:, k0], D[:, k1])                  # (P, m, 3), inward for ccw edges
-    out = np.flatnonzero(((facet_n @ f[:, :, None])[..., 0] < 0).any(axis=1))
+    facet_n = _cross(D[:, k0], D[:, k1]) if facet_normals is None else facet_normals
+    out = np.flatnonzero(((facet_n @ f[:, :, None])[..., 0] < 0).any(axis=1))   # inward normals
     if len(out):
         f[out], cost[out] = _cone_boundary(H[out], b[out], c0[out], D[out])
     return f, np.maximum(cost, 0.0)
@@ -297,6 +299,8 @@ class ContactLocalizer:
         self._jslot = np.searchsorted(self._joint_ids, S.joints)     # per link -> joint slot
         self._pslot = self._jslot[S.link]                             # per point
         self._D = cone_generators(S.normals, self.mu, int(n_facets))   # joint frame
+        k1 = (np.arange(int(n_facets)) + 1) % int(n_facets)
+        self._facets = _cross(self._D, self._D[:, k1])                    # their facet normals
         # tangent basis per point (joint frame) and the half-size of a sample's cell
         t1 = np.cross(S.normals, np.where((np.abs(S.normals[:, 0]) < 0.9)[:, None],
                                           [[1.0, 0, 0]], [[0, 1.0, 0]]))
@@ -396,8 +400,9 @@ class ContactLocalizer:
         rw = r / sigma
         H = A @ A.transpose(0, 2, 1)
         b = A @ rw
-        D = self._D[idx] @ Rp.transpose(0, 2, 1)                      # cone edges, world
-        f, cost = cone_lsq(H, b, float(rw @ rw), D)
+        RpT = Rp.transpose(0, 2, 1)
+        D = self._D[idx] @ RpT                                        # cone edges, world
+        f, cost = cone_lsq(H, b, float(rw @ rw), D, self._facets[idx] @ RpT)
         pos = d + o[slot]
         if at is not None or self.cell == 0:
             return f, cost, pos
@@ -553,9 +558,9 @@ class ContactLocalizer:
             self._alts = self._alternatives(fi, p, ci, kin, r, sigma)
             self._since_alt = 0
         alts = self._alts
-        ambiguous = (spread > self.ambiguity_radius or len(alts) > 0
-                     or self._moving[li] < 4)
-        if self._moving[li] < 4:       # anywhere on the link: its RMS radius, not the particles'
+        few = min(self._moving[li], _loaded_joints(r, sigma)) < 4
+        ambiguous = spread > self.ambiguity_radius or len(alts) > 0 or few
+        if few:                        # anywhere on the link: its RMS radius, not the particles'
             spread = max(spread, float(self._extent[li]))
         best = int(self.particles[i])
         return ContactEstimate(True, li, S.names[li], self._link_pts[best].copy(), p.copy(),
@@ -621,6 +626,14 @@ class ContactLocalizer:
         """World positions (P, 3) of the particles at the last step (empty when none)."""
         return getattr(self, "_pw", np.zeros((0, 3))) if self.particles is not None else \
             np.zeros((0, 3))
+
+
+def _loaded_joints(r: np.ndarray, sigma: np.ndarray, n_sigma: float = 3.0) -> int:
+    """Joints from the base up to the last one whose residual stands out of its noise: the
+    residual equations that carry the contact (a push through the axes of the joints beyond
+    its link loads only up to it, and a deeper point on that line explains it as well)."""
+    loud = np.flatnonzero(np.abs(r) > n_sigma * sigma)
+    return int(loud[-1]) + 1 if len(loud) else 0
 
 
 def _softmin(cost: np.ndarray, n_corr: float) -> np.ndarray:
@@ -790,7 +803,8 @@ def _refine_event(loc: ContactLocalizer, log, residual: np.ndarray, out: Localiz
     same = S.link[idx] == S.link[best]
     spread = float(np.sqrt(np.sum(w * np.where(same, np.sum(d * d, axis=1), 1.0))))
     li = int(S.link[best])
-    if loc._moving[li] < 4:
+    few = min(loc._moving[li], _loaded_joints(np.mean(np.abs(Rr), axis=0), sigma)) < 4
+    if few:
         spread = max(spread, float(loc._extent[li]))
     alts = np.zeros((0, 3))
     for j, k in enumerate(range(a, b)):
@@ -804,8 +818,7 @@ def _refine_event(loc: ContactLocalizer, log, residual: np.ndarray, out: Localiz
         out.point_world[k], out.force[k], out.cost[k] = p[0], f[0], float(c[0])
         out.point_link[k] = S.in_link_frame(loc.model, np.array([best]), p_joint[None])[0]
         out.uncertainty[k] = spread
-        out.ambiguous[k] = (spread > loc.ambiguity_radius or len(alts) > 0
-                            or loc._moving[li] < 4)
+        out.ambiguous[k] = spread > loc.ambiguity_radius or len(alts) > 0 or few
     # zero-phase moving average of the force over force_smoothing s (batch: past and future)
     n_win = int(round(force_smoothing / h)) | 1
     if n_win > 1 and b - a > n_win:
