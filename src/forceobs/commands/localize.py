@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidParameter
+from .logopts import LOG_HELP, TORQUE_HOLD_HELP, add_log_options, read_log
+from .robot_options import add_robot_options, robot_from_args
 
 
 def _floats(text: str) -> list[float]:
@@ -30,14 +32,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "whether a contact is detected, on which link, where (link and world "
                     "frames), the push force (world axes), its uncertainty and whether it "
                     "cannot be told apart from other surface points. Writes OUT (.npz or .csv).")
-    p.add_argument("log", type=Path, help="joint log (.npz or .csv)")
-    p.add_argument("--robot", required=True, help="robot name or URDF path")
+    p.add_argument("log", type=Path, help=LOG_HELP)
+    add_robot_options(p)
+    add_log_options(p)
     p.add_argument("--links", default=None,
                    help="comma-separated candidate links (default: all with collision geometry)")
     p.add_argument("--gain", type=float, default=200.0, help="observer gain K in 1/s (200)")
     p.add_argument("--friction", default="robot",
                    help="friction JSON or preset name; 'robot' = the robot's preset, 'none'")
-    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh")
+    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh", help=TORQUE_HOLD_HELP)
     p.add_argument("--detection", choices=("model", "constant"), default="model",
                    help="model: uncertainty-aware thresholds and isolation of forceobs detect "
                         "(default); constant: |r_j| > --threshold on some joint")
@@ -59,11 +62,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..files import atomic_path
-    from ..log import load_log
     from ..observers import momentum_residual
     from ..observers.contact.localize import localize
     from ..observers.momentum import resolve_friction
-    from ..robot import load_robot
 
     out = Path(args.out)
     suffix = out.suffix.lower()
@@ -73,11 +74,11 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameter("--record-particles", str(out), "particles go into .npz only")
     if not args.gain > 0:
         raise InvalidParameter("--gain", args.gain, "the observer gain must be > 0 1/s")
-    robot = load_robot(args.robot)
+    robot = robot_from_args(args)
     links = [s.strip() for s in args.links.split(",") if s.strip()] if args.links else None
     if links is not None and not links:
         raise InvalidParameter("--links", args.links, "give link names separated by commas")
-    log = load_log(args.log, robot)
+    log = read_log(args, args.log, robot)
     friction = resolve_friction(robot, args.friction)
 
     def per_joint(name: str, vals: list[float] | None):  # noqa: ANN202
