@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -99,3 +100,29 @@ def test_plot_without_matplotlib_says_how_and_writes_nothing(push_log, tmp_path,
                  "--plot", str(tmp_path / "f.png")]) == 2
     assert "forceobs[plots]" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_cli_on_the_real_ur10e_logs(ur10e_data, tmp_path, capsys):
+    """From the raw CSVs with CLI options only: one alarm per hand push (hand-counted windows
+    202.4-204.0, 205.0-206.7, 208.5-210.4, 212.3-214.3 s), none on the contact-free ptp run."""
+
+    repo = Path(__file__).resolve().parents[1]
+    args = ["--columns", str(repo / "robots/ur10e/ur10e_csv.toml"), "--robot", "ur10e",
+            "--friction", str(repo / "robots/ur10e/ur10e_friction_smooth.json"), "--gain", "10",
+            "--coulomb", "20", "--viscous", "20", "--mass", "10", "--rotor", "20",
+            "--offset", "0.5"]
+    windows = [(202.4, 204.0), (205.0, 206.7), (208.5, 210.4), (212.3, 214.3)]
+    out = tmp_path / "push.npz"
+    assert main(["detect", str(ur10e_data / "ur-20_01_22-push_pose_1.csv"), *args,
+                 "--out", str(out)]) == 0
+    with np.load(out) as z:
+        t, onset = z["t"], z["onset"].astype(bool)
+    starts = t[onset]
+    assert len(starts) == 4
+    assert all(lo <= s <= hi for s, (lo, hi) in zip(starts, windows, strict=True))
+    out = tmp_path / "ptp.npz"
+    assert main(["detect", str(ur10e_data / "ur-20_01_17-ptp_10_points.csv"), *args,
+                 "--out", str(out)]) == 0
+    with np.load(out) as z:
+        assert not z["detected"].any()
+
