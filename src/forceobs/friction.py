@@ -31,6 +31,22 @@ def smooth_sign(v: np.ndarray, velocity_scale: float) -> np.ndarray:
     return np.tanh(v / velocity_scale) if velocity_scale > 0 else np.sign(v)
 
 
+_UNSET = np.empty(0)
+_UNSET.flags.writeable = False
+
+
+def unset_array() -> np.ndarray:
+    """Default of an optional per-joint array field: a marker that :func:`is_unset` recognises
+    (by identity, so an explicit empty array is still checked as a value). ``None`` is accepted
+    as "not given" as well."""
+    return _UNSET
+
+
+def is_unset(value: object) -> bool:
+    """Whether an optional per-joint array field was left at its default (or given as None)."""
+    return value is None or value is _UNSET
+
+
 class FrictionModel:
     """Base of joint friction models: ``torque(v)`` is the friction torque ``tau_f`` in N m.
 
@@ -94,14 +110,14 @@ class CoulombViscous(FrictionModel):
     joint_names: list[str]
     Fc: np.ndarray
     Fv: np.ndarray
-    F0: np.ndarray = field(default=None)  # type: ignore[assignment]
+    F0: np.ndarray = field(default_factory=unset_array)
     velocity_scale: float = 0.0
 
     def __post_init__(self) -> None:
         n = len(self.joint_names)
         self.Fc = per_joint_array("Fc", self.Fc, n)
         self.Fv = per_joint_array("Fv", self.Fv, n)
-        self.F0 = np.zeros(n) if self.F0 is None else per_joint_array("F0", self.F0, n)
+        self.F0 = np.zeros(n) if is_unset(self.F0) else per_joint_array("F0", self.F0, n)
         if self.velocity_scale < 0 or not np.isfinite(self.velocity_scale):
             raise InvalidParameter("velocity_scale", self.velocity_scale,
                                    "must be >= 0 rad/s (0 = exact sign)")
@@ -166,6 +182,8 @@ class Deadband(FrictionModel):
     """
 
     kind: ClassVar[str] = "deadband"
+    base: FrictionModel
+    deadband: np.ndarray
 
     def __init__(self, base: FrictionModel, deadband: float | np.ndarray) -> None:
         if isinstance(base, Deadband):

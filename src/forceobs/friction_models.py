@@ -16,8 +16,8 @@ JSON files load through :func:`forceobs.load_friction`. Sources of the presets: 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field, fields
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, fields, is_dataclass
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -28,8 +28,10 @@ from .friction import (
     PRESETS,
     CoulombViscous,
     FrictionModel,
+    is_unset,
     joint_parameters,
     per_joint_array,
+    unset_array,
 )
 
 if TYPE_CHECKING:
@@ -43,12 +45,16 @@ class PerJointModel(FrictionModel):
     DEFAULTS: ClassVar[dict[str, float]] = {}
     POSITIVE: ClassVar[tuple[str, ...]] = ()
     NONNEGATIVE: ClassVar[tuple[str, ...]] = ()
+    #: Scalar (not per-joint) fields written beside ``joints`` in the JSON file.
+    SCALARS: ClassVar[tuple[str, ...]] = ()
+    #: The shape ``law(v, *PARAMS, [scalars,] xp=np)`` on numbers or symbols (a staticmethod).
+    law: ClassVar[Callable[..., Any]]
 
     def _check(self) -> None:
         n = len(self.joint_names)
         for name in self.PARAMS:
             value = getattr(self, name)
-            if value is None:
+            if is_unset(value):
                 value = self.DEFAULTS.get(name, 0.0)
             setattr(self, name, per_joint_array(name, value, n))
         for name in self.POSITIVE:
@@ -61,7 +67,7 @@ class PerJointModel(FrictionModel):
         return {p: getattr(self, p) for p in self.PARAMS}
 
     def to_dict(self) -> dict[str, Any]:
-        extra = {k: float(getattr(self, k)) for k in getattr(self, "SCALARS", ())}
+        extra = {k: float(getattr(self, k)) for k in self.SCALARS}
         return {"kind": self.kind, **extra,
                 "joints": {n: {p: float(getattr(self, p)[i]) for p in self.PARAMS}
                            for i, n in enumerate(self.joint_names)}}
@@ -69,13 +75,17 @@ class PerJointModel(FrictionModel):
     @classmethod
     def from_dict(cls, data: dict[str, Any], joint_names: Sequence[str] | None = None
                   ) -> FrictionModel:
-        defaults = {f.name: f.default for f in fields(cls)}
-        scalars = {s: defaults[s] for s in getattr(cls, "SCALARS", ())}
+        if not is_dataclass(cls):
+            raise TypeError(f"{cls.__name__} must be a dataclass to load from a dictionary")
+        defaults = {f.name: float(f.default) for f in fields(cls)
+                    if isinstance(f.default, (int, float))}
+        scalars = {s: defaults[s] for s in cls.SCALARS}
         optional = {p: cls.DEFAULTS.get(p, 0.0) for p in cls.PARAMS}  # as before: omitted = 0
         names, kw, sc = joint_parameters(data, joint_names, cls.PARAMS, optional,
                                          nonnegative=cls.NONNEGATIVE, positive=cls.POSITIVE,
                                          scalars=scalars)
-        return cls(names, **kw, **sc)
+        make: Callable[..., FrictionModel] = cls   # each subclass's dataclass __init__
+        return make(names, **kw, **sc)
 
 
 @dataclass
@@ -100,8 +110,8 @@ class TanhFriction(PerJointModel):
     joint_names: list[str]
     Fc: np.ndarray
     Fv: np.ndarray
-    vs: np.ndarray = field(default=None)  # type: ignore[assignment]
-    F0: np.ndarray = field(default=None)  # type: ignore[assignment]
+    vs: np.ndarray = field(default_factory=unset_array)
+    F0: np.ndarray = field(default_factory=unset_array)
 
     def __post_init__(self) -> None:
         self._check()
@@ -145,9 +155,9 @@ class StribeckFriction(PerJointModel):
     joint_names: list[str]
     Fc: np.ndarray
     Fs: np.ndarray
-    vs: np.ndarray = field(default=None)  # type: ignore[assignment]
-    Fv: np.ndarray = field(default=None)  # type: ignore[assignment]
-    F0: np.ndarray = field(default=None)  # type: ignore[assignment]
+    vs: np.ndarray = field(default_factory=unset_array)
+    Fv: np.ndarray = field(default_factory=unset_array)
+    F0: np.ndarray = field(default_factory=unset_array)
     delta: float = 2.0
     velocity_scale: float = 0.0
 

@@ -159,19 +159,29 @@ class FrictionFit:
             d = np.sqrt(cov[0, 0] * cov[1, 1])
             self.correlation[j] = float(cov[0, 1] / d) if d > 0 else np.nan
 
+    def level_arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+        """``(level, level_stderr, level_velocity, correlation)``, or None before
+        :meth:`set_level` (which fills all four together)."""
+        if self.level is None or self.level_stderr is None or self.level_velocity is None \
+                or self.correlation is None:
+            return None
+        return self.level, self.level_stderr, self.level_velocity, self.correlation
+
     def level_table(self) -> str:
         """The friction level per joint beside Fc, Fv and their correlation (plain text)."""
-        if self.level is None:
+        arrays = self.level_arrays()
+        if arrays is None:
             return ""
+        level, level_stderr, level_velocity, correlation = arrays
         pct = int(round(100 * self.confidence))
         k = t_quantile(self.confidence, int(np.min(self.samples)) - len(self.params))
         rows = [f"{'joint':<22}{f'level N m [{pct}% CI]':<30}{'at mean |v| rad/s':>18}"
                 f"{'corr(Fc, Fv)':>14}"]
         for j, jn in enumerate(self.joint_names):
-            lv, se = self.level[j], self.level_stderr[j]
+            lv, se = level[j], level_stderr[j]
             ci = f"[{lv - k * se:.4g}, {lv + k * se:.4g}]" if np.isfinite(se) else ""
-            rows.append(f"{jn:<22}{f'{lv:.4g}  {ci}':<30}{self.level_velocity[j]:>18.3g}"
-                        f"{self.correlation[j]:>14.3f}")
+            rows.append(f"{jn:<22}{f'{lv:.4g}  {ci}':<30}{level_velocity[j]:>18.3g}"
+                        f"{correlation[j]:>14.3f}")
         return "\n".join(rows)
 
     @property
@@ -216,6 +226,7 @@ class FrictionFit:
     def to_dict(self) -> dict[str, Any]:
         """The model's friction dictionary plus an ``identification`` section (ignored on load)."""
         out = self.model.to_dict()
+        arrays = self.level_arrays()
         ident: dict[str, Any] = {
             "confidence": self.confidence,
             "joints": {jn: {
@@ -223,10 +234,10 @@ class FrictionFit:
                 **{f"{p}_ci": [float(self.ci_low[p][j]), float(self.ci_high[p][j])]
                    for p in self.params},
                 "residual_rms": float(self.residual_rms[j]),
-                **({} if self.level is None else {
-                    "level": float(self.level[j]), "level_stderr": float(self.level_stderr[j]),
-                    "level_velocity": float(self.level_velocity[j]),
-                    "corr_Fc_Fv": float(self.correlation[j])}),
+                **({} if arrays is None else {
+                    "level": float(arrays[0][j]), "level_stderr": float(arrays[1][j]),
+                    "level_velocity": float(arrays[2][j]),
+                    "corr_Fc_Fv": float(arrays[3][j])}),
                 "velocity_range": [float(x) for x in self.velocity_range[j]],
                 "samples": int(self.samples[j]),
             } for j, jn in enumerate(self.joint_names)},
