@@ -18,6 +18,8 @@ friction model is evaluated explicitly.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pinocchio as pin
 
@@ -57,10 +59,15 @@ class Plant:
         self._zero_force = pin.Force.Zero()
         self.same_space = model.nq == model.nv
         self.friction = friction
-        self.coulomb = None
+        # exact-sign Coulomb levels solved per step (None: no set-valued part), the joints they
+        # act on and the viscous coefficients beside them
+        self.coulomb: np.ndarray | None = None
+        self.sticky = np.zeros(model.nv, bool)
+        self.viscous = np.zeros(model.nv)
         self.offset: np.ndarray | float = 0.0
         # explicit friction as ``v -> tau_f(v) - offset`` (None: zero), every lookup bound once
-        self._fric = None if friction is None else friction.torque
+        self._fric: Callable[[np.ndarray], np.ndarray] | None = \
+            None if friction is None else friction.torque
         if isinstance(friction, CoulombViscous):
             Fc, Fv, self.offset = friction.Fc.copy(), friction.Fv.copy(), friction.F0.copy()
             self._fric = friction.dissipative()
@@ -73,8 +80,8 @@ class Plant:
         self.force = self._zero3
         self.in_contact = False
         self.stick_steps = 0
-        if self.contact is not None:
-            self._update = self._make_update()
+        self._update: Callable[[np.ndarray, np.ndarray], None] = \
+            self._make_update() if self.contact is not None else _no_contact
 
     # ------------------------------------------------------------------ contact
     def update_contact(self, q: np.ndarray, v: np.ndarray) -> None:
@@ -82,7 +89,9 @@ class Plant:
         if self.contact is not None:
             self._update(q, v)
 
-    def _make_update(self):  # noqa: ANN202 - the contact update with every lookup bound once
+    def _make_update(self) -> Callable[[np.ndarray, np.ndarray], None]:
+        """The contact update with every lookup bound once (needs a table)."""
+        assert self.contact is not None, "a contact update needs a table"
         model, data, fid, joint = self.model, self.data, self.frame, self.joint
         fk, ufp, gfv = pin.forwardKinematics, pin.updateFramePlacement, pin.getFrameVelocity
         lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -124,8 +133,10 @@ class Plant:
     def _coulomb_step(self, q: np.ndarray, v: np.ndarray, tau_other: np.ndarray, h: float
                       ) -> tuple[np.ndarray, np.ndarray]:
         """Coulomb torque ``f`` and ``v+`` of one semi-implicit step (set-valued friction)."""
+        coulomb = self.coulomb
+        assert coulomb is not None, "the set-valued step needs exact-sign Coulomb friction"
         s = np.sign(v)
-        f = self.coulomb * s
+        f = coulomb * s
         a = pin.aba(self.model, self.data, q, v, tau_other - f, self.fext)
         v_new = v + h * a
         s_new = np.sign(v_new)
@@ -137,7 +148,7 @@ class Plant:
         Minv = np.triu(Minv) + np.triu(Minv, 1).T
         A = h * Minv
         v_free = v_new + A @ f
-        f = _box_friction(A, v_free, self.coulomb, sticky, s_new)
+        f = _box_friction(A, v_free, coulomb, sticky, s_new)
         return f, v_free - A @ f
 
     # ------------------------------------------------------------------ fast path
@@ -150,7 +161,7 @@ class Plant:
         interval, the contact checks of the interval are skipped.
         """
         model, data, fext, same, aba = self.model, self.data, self.fext, self.same_space, pin.aba
-        update = self._update if self.contact is not None else None
+        update = self._update
         check = self.contact is not None and not self._far(h * n)
         tau_c = tau - self.offset
         fric, coulomb = self._fric, self.coulomb
@@ -215,7 +226,7 @@ class Plant:
         """One RK4 step (contact at each stage, Coulomb torque held from the step start)."""
         if not fresh:
             self.update_contact(q, v)
-        f = 0.0
+        f: np.ndarray | float = 0.0
         stuck = None
         if self.coulomb is not None:
             f, v_eu = self._coulomb_step(q, v, tau - self.explicit_friction(v), h)
@@ -245,6 +256,10 @@ class Plant:
         self.force, self.in_contact = force0, contact0
         self.fext[self.joint] = fext0
         return self._advance(q, dq, h), v_new, tf0
+
+
+def _no_contact(q: np.ndarray, v: np.ndarray) -> None:
+    """The contact update of free motion: nothing touches."""
 
 
 def _box_friction(A: np.ndarray, v_free: np.ndarray, fmax: np.ndarray, sticky: np.ndarray,
