@@ -122,7 +122,8 @@ class Clearance:
         posture: such links touch by design, as a setup assistant would mark them); returns them.
         """
         d = self.distances(q)
-        keep, drop = [], []
+        keep: list[pin.CollisionPair] = []
+        drop: list[pin.CollisionPair] = []
         for p, dist, fl in zip(self.geom.collisionPairs, d, self._is_floor, strict=True):
             (keep if fl or dist >= distance else drop).append(p)
         if drop:

@@ -415,7 +415,9 @@ def design_excitation(robot: Robot, *, period: float = 10.0, harmonics: int = 5,
         it = int(res.nit)
         # up to three rounds more: where the dense check finds the trajectory closer than the
         # clearance (between the penalised samples), penalise there too, harder, and go on
-        for _ in range(3 if check is not None else 0):
+        for _ in range(3):
+            if check is None:
+                break
             q, _, _ = prob.trajectory(x).sample(prob.t_check)
             D = np.array([check.distances(qk) for qk in q])
             close = D.min(axis=1) < clearance

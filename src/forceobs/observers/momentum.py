@@ -48,8 +48,9 @@ def resolve_friction(robot: Robot, friction: FrictionSpec) -> FrictionModel | No
     return load_friction(friction, robot)
 
 
-def gains_vector(gain: float | np.ndarray, nv: int) -> np.ndarray:
-    """Per-joint observer gains K in 1/s, shape (nv,); positive and finite."""
+def gains_vector(gain: float | np.ndarray | str, nv: int) -> np.ndarray:
+    """Per-joint observer gains K in 1/s, shape (nv,); positive and finite (any other value,
+    a string included, is an InvalidParameter naming it)."""
     try:
         K = np.asarray(gain, float)
     except (TypeError, ValueError):
@@ -325,6 +326,10 @@ class MomentumObserver:
         self.residual = np.zeros(self.robot.nv)
         self._t: float | None = None
         self._h = -1.0
+        # the previous sample's p, w and tau (read only once _t is set) and its carry
+        nv = self.robot.nv
+        self._p, self._w, self._tau = np.zeros(nv), np.zeros(nv), np.zeros(nv)
+        self._z: np.ndarray | None = None
 
     def _coefficients(self, h: float) -> None:
         """Per-interval constants of ``r+ = a r + c dy`` (and ``c h``, ``c h / 2``)."""

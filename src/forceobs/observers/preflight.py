@@ -285,7 +285,7 @@ def preflight(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = "
         report.add("ghost", "warning", f"the stretch {where} is all at standstill: no ghost "
                    "force outside the deadband to measure (see the standstill line); give a "
                    "--free stretch where the arm moves")
-    if use_still.any():
+    if isinstance(fr, Deadband) and use_still.any():   # only a deadband has standstill samples
         from .uncertainty import force_bound
         from .wrench import WrenchEstimator
 
