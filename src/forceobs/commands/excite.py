@@ -5,9 +5,27 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING, TypedDict
 
 from ..errors import InvalidParameter
 from .robot_options import add_robot_options, robot_from_args
+
+if TYPE_CHECKING:
+    import numpy as np
+
+
+class ExcitationArrays(TypedDict):
+    """The members of the ``.npz`` that ``excite`` writes: a log plus the planned accelerations
+    ``a`` (N, nv) in rad/s^2."""
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+    a: np.ndarray
+    joint_names: np.ndarray
+    frame: np.ndarray
+    settings: np.ndarray
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -148,9 +166,10 @@ def run(args: argparse.Namespace) -> int:
                          "clearance_required": args.clearance, "design": ex.summary()})
     if args.out.suffix.lower() == ".npz":
         _, _, acc = ex.trajectory.sample(log.t)
-        arrays = {"t": log.t, "q": log.q, "v": log.v, "tau": log.tau, "a": acc,
-                  "joint_names": np.array(log.joint_names, dtype=str),
-                  "frame": np.array(""), "settings": np.array(json.dumps(log.settings))}
+        arrays = ExcitationArrays(t=log.t, q=log.q, v=log.v, tau=log.tau, a=acc,
+                                  joint_names=np.array(log.joint_names, dtype=str),
+                                  frame=np.array(""),
+                                  settings=np.array(json.dumps(log.settings)))
         with atomic_path(args.out) as tmp, open(tmp, "wb") as fh:
             np.savez(fh, **arrays)
     else:

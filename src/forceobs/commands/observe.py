@@ -107,6 +107,7 @@ def run(args: argparse.Namespace) -> int:
               file=sys.stderr)
     friction = with_deadband(friction, deadband_option(args.deadband, log, free, robot.nv))
     choice = None
+    gain: float | np.ndarray
     if args.gain == "auto":
         choice = choose_gain(robot, log, bandwidth=args.bandwidth or DEFAULT_BANDWIDTH, free=free,
                              friction=friction, frame=frame, torque_hold=args.torque_hold)
@@ -119,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
                                 reference=args.reference, damping=args.damping)
     settings = {
         "log": str(args.log), "robot": robot_reference(args, robot), "frame": estimator.frame,
-        "gain": gain.tolist() if np.ndim(gain) else float(gain),
+        "gain": gain.tolist() if isinstance(gain, np.ndarray) and gain.ndim else float(gain),
         "gain_auto": None if choice is None else choice.to_dict(),
         "friction": None if friction is None else friction.to_dict(),
         "components": args.components, "reference": estimator.reference,
@@ -210,7 +211,7 @@ def _write_chunked(out: Path, log, robot, estimator, chunks, key: str,  # noqa: 
             if deadband is not None:
                 widths.update({"residual_uncertainty": robot.nv,
                                f"{key}_uncertainty": estimator.width})
-            writer = ChunkedNpz(tmp, n, widths,
+            writer: ChunkedNpz | ChunkedCsv = ChunkedNpz(tmp, n, widths,
                                 {"t": log.t, "settings": np.array(json.dumps(settings))})
         else:
             cols = (["t"] + [f"residual_{d}" for d in robot.dof_names]

@@ -127,6 +127,8 @@ def run(args: argparse.Namespace) -> int:
                    seed=args.seed, progress=not args.no_progress, frame=args.frame,
                    posture=posture)
     log.save(out)
+    assert log.wrench is not None and log.contact is not None, \
+        "simulate records the true wrench and contact"
     fz = log.wrench[log.phase == 3, 2] if log.phase is not None else log.wrench[:, 2]
     print(f"wrote {out}: {len(log)} samples, {log.t[-1]:.2f} s, contact {log.contact.mean():.0%}"
           f" of the time, wipe normal force {fz.mean():.3f} N (asked {args.force:g})",

@@ -8,13 +8,14 @@ import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 
-from ...errors import InvalidParameter
+from ...errors import InvalidParameter, LogError
 from ...files import atomic_path
 from ...log import JointLog
+from ...observers.momentum import FrictionSpec, MomentumTerms
 from ...robot import Robot, load_robot
 from .. import metrics, perturb
 from ..superposition import Superposition, rerun
@@ -34,9 +35,31 @@ def _downsample(n: int, limit: int = 1000) -> np.ndarray:
     return np.arange(0, n, max(1, int(np.ceil(n / limit))))
 
 
+class RerunOptions(TypedDict):
+    """The keyword arguments of :func:`~forceobs.identification.superposition.rerun` that every
+    level of a sweep shares."""
+
+    gain: float | np.ndarray
+    friction: FrictionSpec
+    method: str
+    torque_hold: str
+    frame: str | None
+    payload_mass: float
+    terms: MomentumTerms | None
+
+
+def true_force(log: JointLog) -> np.ndarray:
+    """The simulated contact force (N, 3) in N, world axes: the sweep's ground truth."""
+    if log.wrench is None:
+        raise LogError("the sweep compares against the true contact wrench, and this log has "
+                       "none: sweep simulated logs (forceobs simulate writes it)",
+                       column="wrench")
+    return log.wrench[:, :3]
+
+
 def ideal_case(sup: Superposition, log: JointLog, window: np.ndarray) -> IdealCase:
     """Tables 4.1 and 4.2 for the nominal observer run."""
-    truth = log.wrench[:, :3]
+    truth = true_force(log)
     er = sup.r0 - log.tau_ext
     ef = sup.f0 - truth
     tw = log.t[window]
@@ -52,7 +75,7 @@ def sweep_parameter(sup: Superposition, log: JointLog, parameter: str, settings:
     levels = np.asarray(settings.levels, float)
     units = perturb.targets(robot, parameter)
     tnames = units + ["all"]
-    truth = log.wrench[:, :3]
+    truth = true_force(log)
     settle = 5.0 / float(np.min(sup.K))
     featured = settings.joint if settings.joint in units else units[min(1, len(units) - 1)]
     linear = parameter in perturb.LINEAR and not settings.exact_rerun
@@ -64,8 +87,9 @@ def sweep_parameter(sup: Superposition, log: JointLog, parameter: str, settings:
     series: dict[str, np.ndarray] = {}
     deviation = 0.0 if settings.exact_rerun and parameter in perturb.LINEAR else None
     lo, hi = int(np.argmin(levels)), int(np.argmax(levels))
-    kw = dict(gain=sup.K, friction=sup.friction, method=sup.method, torque_hold=sup.torque_hold,
-              frame=sup.frame, payload_mass=settings.payload_mass, terms=sup.terms)
+    kw = RerunOptions(gain=sup.K, friction=sup.friction, method=sup.method,
+                      torque_hold=sup.torque_hold, frame=sup.frame,
+                      payload_mass=settings.payload_mass, terms=sup.terms)
     for i, target in enumerate(tnames):
         unit = None if target == "all" else units.index(target)
         if linear:
@@ -142,7 +166,7 @@ def run_sweep(settings: SweepSettings, out: Path | None = None, *, resume: bool 
     cache = None if out is None else Path(out) / "cache"
     if cache is not None:
         if resume:
-            check_resume(Path(out), settings)
+            check_resume(cache.parent, settings)
         cache.mkdir(parents=True, exist_ok=True)
         with atomic_path(cache / SETTINGS_FILE) as tmp:
             tmp.write_text(json.dumps(settings.to_dict(), indent=1, default=str) + "\n")
@@ -179,7 +203,7 @@ def run_sweep(settings: SweepSettings, out: Path | None = None, *, resume: bool 
         if first is None:
             first = (log, sup.f0)
         keep = _downsample(len(log))
-        tr = TrajectoryResult(traj, log.t[keep], log.wrench[keep, :3], sup.f0[keep],
+        tr = TrajectoryResult(traj, log.t[keep], true_force(log)[keep], sup.f0[keep],
                               ideal_case(sup, log, window),
                               sim_settings=dict(log.settings), samples=len(log))
         bar.update(1)

@@ -93,7 +93,7 @@ class SweepSettings:
         self.parameters = tuple(perturb.check_parameter(p) for p in self.parameters)
         self.levels = tuple(float(x) for x in self.levels)
         if isinstance(self.window, list):
-            self.window = tuple(self.window)  # type: ignore[assignment]
+            self.window = tuple(self.window)
         if not self.trajectories:
             raise InvalidParameter("trajectories", self.trajectories, "give at least one")
         if len(set(self.levels)) < 2:
