@@ -23,8 +23,9 @@ bench: $(STAMP)
 	for f in benchmarks/*.py; do echo "== $$f"; OPENBLAS_NUM_THREADS=1 $(PY) $$f || exit 1; done
 
 lint: $(STAMP)
-	$(PY) -m pip install --quiet ruff
+	$(PY) -m pip install --quiet 'ruff>=0.4' 'mypy>=2.4'
 	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/mypy src/forceobs
 
 clean:
 	rm -rf $(VENV) build dist .pytest_cache
