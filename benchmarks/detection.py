@@ -27,8 +27,7 @@ import pinocchio as pin
 from _timing import best_of
 
 import forceobs
-from forceobs.identification import perturb
-from forceobs.log import JointLog
+from forceobs.io.log import JointLog
 from forceobs.observers.contact import (
     ContactDetector,
     Uncertainty,
@@ -38,6 +37,7 @@ from forceobs.observers.contact import (
     thresholds,
 )
 from forceobs.observers.momentum import MomentumObserver, MomentumTerms, momentum_residual
+from forceobs.sensitivity import perturb
 from forceobs.sim.ik import start_posture
 from forceobs.sim.simulate import simulate_reference
 
@@ -45,7 +45,7 @@ GAIN = 50.0
 BANDS = Uncertainty(coulomb=0.1, viscous=0.1, mass=0.05, armature=0.1)
 
 
-def reference(robot, q0, duration, seed):  # noqa: ANN001, ANN201
+def reference(robot, q0, duration, seed):
     rng = np.random.default_rng(seed)
     t = np.arange(0.0, duration, 1e-3)
     amp = rng.uniform(0.15, 0.35, robot.nv)
@@ -56,7 +56,7 @@ def reference(robot, q0, duration, seed):  # noqa: ANN001, ANN201
     return t, q, amp * w * np.cos(arg), -amp * w ** 2 * np.sin(arg)
 
 
-def true_arm(robot, rng):  # noqa: ANN001, ANN201
+def true_arm(robot, rng):
     parts = perturb.link_parts(robot)
     arm = perturb.with_inertia_changes(robot, [(p, rng.uniform(-0.03, 0.03)) for p in parts])
     fr = robot.friction.scaled(fc=1 + rng.uniform(-0.08, 0.08, robot.nv),
@@ -64,7 +64,7 @@ def true_arm(robot, rng):  # noqa: ANN001, ANN201
     return arm, fr
 
 
-def push_torque(robot, Q, joint, point, force):  # noqa: ANN001, ANN201
+def push_torque(robot, Q, joint, point, force):
     """``J^T f`` per sample of a world force at a point fixed in joint ``joint``'s frame."""
     model, data = robot.model, robot.model.createData()
     out = np.empty((len(Q), robot.nv))

@@ -19,8 +19,8 @@ from pathlib import Path
 import numpy as np
 
 import forceobs
-from forceobs.friction import CoulombViscous
-from forceobs.log import JointLog
+from forceobs.friction.law import CoulombViscous
+from forceobs.io.log import JointLog
 from forceobs.observers import momentum_residual
 from forceobs.observers.contact import (
     Thresholds,

@@ -27,7 +27,7 @@ from forceobs.identification import excitation as E
 from forceobs.identification.clearance import Clearance
 
 
-def timed(fn):  # noqa: ANN001, ANN201
+def timed(fn):
     w0, c0 = time.perf_counter(), time.process_time()
     out = fn()
     return out, time.perf_counter() - w0, time.process_time() - c0

@@ -44,13 +44,13 @@ OPTIONS: dict[str, object] = {}      # extra localize() options (--causal)
 START, DURATION, RISE, RUN = 0.3, 0.6, 0.05, 1.0
 
 
-def _links(surface, model):  # noqa: ANN001, ANN202
+def _links(surface, model):
     """Links whose parent joint is the third or later (velocity index >= 2)."""
     return [n for li, n in enumerate(surface.names)
             if model.joints[int(surface.joints[li])].idx_v >= 2]
 
 
-def make_case(robot, surf, links, rng):  # noqa: ANN001, ANN201
+def make_case(robot, surf, links, rng):
     li = surf.names.index(links[rng.integers(len(links))])
     idx = rng.choice(np.flatnonzero(surf.link == li))
     point = surf.in_link_frame(robot.model, idx)[0]
@@ -70,7 +70,7 @@ def make_case(robot, surf, links, rng):  # noqa: ANN001, ANN201
     return push, q0, motion
 
 
-def observability(robot, log, truth, sigma, surf, eval_k):  # noqa: ANN001, ANN201
+def observability(robot, log, truth, sigma, surf, eval_k):
     """(local std in m of the point, globally unique) from the truth at the evaluation samples."""
     model, data = robot.model, robot.model.createData()
     fid = robot.model.getFrameId(truth.pushes[0].link, pin.FrameType.BODY)
@@ -132,14 +132,14 @@ def observability(robot, log, truth, sigma, surf, eval_k):  # noqa: ANN001, ANN2
 _SURFACES: dict[str, object] = {}
 
 
-def loc_surface(robot):  # noqa: ANN001, ANN202
+def loc_surface(robot):
     """The localizer's surface (seed 0, sampled once per robot)."""
     if robot.name not in _SURFACES:
         _SURFACES[robot.name] = surface_from_robot(robot, seed=0)
     return _SURFACES[robot.name]
 
 
-def run_case(robot, surf, links, seed):  # noqa: ANN001, ANN201
+def run_case(robot, surf, links, seed):
     rng = np.random.default_rng(seed)
     push, q0, motion = make_case(robot, surf, links, rng)
     log = simulate_pushes(robot, [push], q0=q0, duration=RUN, noise="encoder", seed=seed,
@@ -176,7 +176,7 @@ def run_case(robot, surf, links, seed):  # noqa: ANN001, ANN201
             "magnitude": float(np.linalg.norm(push.force))}
 
 
-def speed(robot, n: int = 600) -> tuple[float, float]:  # noqa: ANN001
+def speed(robot, n: int = 600) -> tuple[float, float]:
     """(us per update during a contact, floor us) on one simulated push."""
     surf = surface_from_robot(robot, seed=99)
     links = _links(surf, robot.model)

@@ -165,7 +165,7 @@ def cli_seconds(log_path: Path, out: Path, robot: str, gain: float, repeat: int,
     return best, wall
 
 
-def cpu_best_of(fn, repeat: int) -> float:  # noqa: ANN001
+def cpu_best_of(fn, repeat: int) -> float:
     """Best CPU seconds of ``repeat`` calls (process time: every thread, immune to other load)."""
     best = np.inf
     for _ in range(max(1, repeat)):

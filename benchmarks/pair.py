@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 from _timing import best_of
 
-from forceobs.observers.pair.estimator import PairEstimator
-from forceobs.observers.pair.evaluation import state_grid
-from forceobs.observers.pair.model import PairGeometry, ft_reading, sensor_rotation
+from forceobs.demos.pair_evaluation import state_grid
+from forceobs.sensors.pair.estimator import PairEstimator
+from forceobs.sensors.pair.model import PairGeometry, ft_reading, sensor_rotation
 
 
 def main() -> None:

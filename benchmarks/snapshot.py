@@ -21,7 +21,7 @@ import pinocchio as pin
 from _timing import best_of
 
 import forceobs
-from forceobs.observers.stewart.platform import StewartPlatform
+from forceobs.sensors.stewart.platform import StewartPlatform
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 

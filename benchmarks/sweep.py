@@ -23,9 +23,9 @@ import numpy as np
 from _timing import best_of
 
 import forceobs
-from forceobs.identification.superposition import Superposition, rerun
-from forceobs.identification.sweep import SweepSettings, ground_truth
 from forceobs.observers import WrenchEstimator, momentum_residual
+from forceobs.sensitivity.superposition import Superposition, rerun
+from forceobs.sensitivity.sweep import SweepSettings, ground_truth
 
 
 def main() -> int:
@@ -45,13 +45,13 @@ def main() -> int:
     for traj, log in logs.items():
         est = WrenchEstimator(robot, log.frame or None, components="force")
 
-        def floor(log=log, est=est) -> None:  # noqa: ANN001
+        def floor(log=log, est=est) -> None:
             r = momentum_residual(robot, log)
             est.solve(est.jacobians(log.q), r)
 
         t_floor = best_of(floor)
 
-        def superpose(log=log) -> list:  # noqa: ANN001
+        def superpose(log=log) -> list:
             sup = Superposition(robot, log)
             return [sup.one_at_a_time("coulomb", levels, u) for u in [*range(robot.nv), None]]
 
@@ -59,7 +59,7 @@ def main() -> int:
         sup = Superposition(robot, log)
         targets = [*robot.dof_names, "all"]
 
-        def brute(log=log, sup=sup, targets=targets) -> list:  # noqa: ANN001
+        def brute(log=log, sup=sup, targets=targets) -> list:
             return [rerun(robot, log, "coulomb", tg, lv, terms=sup.terms)
                     for tg in targets for lv in levels]
 

@@ -11,11 +11,11 @@ import pytest
 
 from forceobs.cli import main
 from forceobs.errors import ForceobsError
-from forceobs.identification.campaign import CampaignSpec, run_campaign, run_task, task_rng
+from forceobs.sensitivity.campaign import CampaignSpec, run_campaign, run_task, task_rng
 
 
 @pytest.fixture(scope="module")
-def spec(tmp_path_factory) -> CampaignSpec:  # noqa: ANN001
+def spec(tmp_path_factory) -> CampaignSpec:
     cache = tmp_path_factory.mktemp("campaign-cache")
     return CampaignSpec(robots=["ulna7"], trajectories=["wipe1"], seeds=[0, 1], draws=4,
                         parameters=["coulomb", "viscous", "mass", "payload"], spread=5.0,
@@ -23,11 +23,11 @@ def spec(tmp_path_factory) -> CampaignSpec:  # noqa: ANN001
 
 
 @pytest.fixture(scope="module")
-def in_process(spec) -> list[dict]:  # noqa: ANN001
+def in_process(spec) -> list[dict]:
     return run_campaign(spec, in_process=True)
 
 
-def test_spec_files(tmp_path) -> None:  # noqa: ANN001
+def test_spec_files(tmp_path) -> None:
     toml = tmp_path / "c.toml"
     toml.write_text('robots = ["ulna7"]\nseeds = [3, 4]\ndraws = 7\n[sim]\ndt = 1e-3\n')
     s = CampaignSpec.load(toml)
@@ -51,12 +51,12 @@ def test_spec_files(tmp_path) -> None:  # noqa: ANN001
             CampaignSpec.load(js)
 
 
-def test_draw_equals_brute_force_observer(spec, in_process) -> None:  # noqa: ANN001
+def test_draw_equals_brute_force_observer(spec, in_process) -> None:
     """Re-run the observer with every parameter of one draw perturbed at once."""
-    from forceobs.identification import metrics, perturb
-    from forceobs.log import load_log
+    from forceobs.io.log import load_log
+    from forceobs.model.robot import load_robot
     from forceobs.observers import estimate_wrench, momentum_residual
-    from forceobs.robot import load_robot
+    from forceobs.sensitivity import metrics, perturb
 
     robot = load_robot("ulna7")
     res = in_process[1]
@@ -73,7 +73,7 @@ def test_draw_equals_brute_force_observer(spec, in_process) -> None:  # noqa: AN
                                rtol=1e-9)
 
 
-def test_draws_follow_the_seed(spec, in_process) -> None:  # noqa: ANN001
+def test_draws_follow_the_seed(spec, in_process) -> None:
     a, b = in_process
     assert a["seed"] == 0 and b["seed"] == 1
     assert not np.allclose(a["coeffs"]["coulomb"], b["coeffs"]["coulomb"])
@@ -84,12 +84,12 @@ def test_draws_follow_the_seed(spec, in_process) -> None:  # noqa: ANN001
     np.testing.assert_array_equal(u, task_rng(0, "ulna7", "wipe1").uniform(-5, 5, (4, 7)))
 
 
-def test_local_cluster_gives_the_in_process_results(spec, in_process) -> None:  # noqa: ANN001
+def test_local_cluster_gives_the_in_process_results(spec, in_process) -> None:
     on_dask = run_campaign(spec, workers=2)
     assert on_dask == in_process
 
 
-def test_cli_campaign(spec, tmp_path, capsys) -> None:  # noqa: ANN001
+def test_cli_campaign(spec, tmp_path, capsys) -> None:
     path = tmp_path / "spec.json"
     path.write_text(json.dumps(asdict(spec)))
     out = tmp_path / "out"
@@ -107,7 +107,7 @@ def test_cli_campaign(spec, tmp_path, capsys) -> None:  # noqa: ANN001
     (["SPEC", "--workers", "0"], "--workers"),
     (["SPEC", "--in-process", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler"),
 ])
-def test_cli_campaign_errors(argv, word, spec, tmp_path, capsys) -> None:  # noqa: ANN001
+def test_cli_campaign_errors(argv, word, spec, tmp_path, capsys) -> None:
     path = tmp_path / "spec.json"
     path.write_text(json.dumps(asdict(spec)))
     argv = [str(path) if a == "SPEC" else a for a in argv]
@@ -116,7 +116,7 @@ def test_cli_campaign_errors(argv, word, spec, tmp_path, capsys) -> None:  # noq
     assert err.count("\n") == 1 and word in err
 
 
-def test_existing_scheduler_address(spec, in_process) -> None:  # noqa: ANN001
+def test_existing_scheduler_address(spec, in_process) -> None:
     from dask.distributed import LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,

@@ -11,7 +11,7 @@ from test_contact_detect import make_log
 
 import forceobs
 from forceobs.cli import main
-from forceobs.identification import perturb
+from forceobs.sensitivity import perturb
 
 
 @pytest.fixture(scope="module")

@@ -12,7 +12,7 @@ from groundtruth import moving_torque, simulate_rk4
 
 import forceobs
 from forceobs.cli import main
-from forceobs.friction import CoulombViscous
+from forceobs.friction.law import CoulombViscous
 
 FORCE = np.array([2.0, 1.0, -5.0])
 

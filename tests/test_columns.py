@@ -11,7 +11,7 @@ import pytest
 
 from forceobs import LogError, load_log
 from forceobs.cli import main
-from forceobs.columns import ColumnMapError, load_column_map
+from forceobs.io.columns import ColumnMapError, load_column_map
 
 UR10E_MAP = Path(__file__).resolve().parents[1] / "robots" / "ur10e" / "ur10e_csv.toml"
 

@@ -14,11 +14,11 @@ import pytest
 
 import forceobs
 from forceobs.errors import ForceobsError, InvalidParameter
-from forceobs.friction import CoulombViscous
-from forceobs.identification import perturb
-from forceobs.log import JointLog
+from forceobs.friction.law import CoulombViscous
+from forceobs.io.log import JointLog
 from forceobs.observers import momentum_residual
 from forceobs.observers.contact import Uncertainty, calibrate, detect, isolate, thresholds
+from forceobs.sensitivity import perturb
 
 GAIN = 50.0
 

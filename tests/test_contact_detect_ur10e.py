@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 import forceobs
-from forceobs.friction import CoulombViscous
-from forceobs.log import JointLog
+from forceobs.friction.law import CoulombViscous
+from forceobs.io.log import JointLog
 from forceobs.observers import momentum_residual
 from forceobs.observers.contact import Uncertainty, calibrate, detect, isolate, thresholds
 

@@ -7,9 +7,9 @@ import pinocchio as pin
 import pytest
 
 import forceobs
-from forceobs.description import LinkInertia, RobotDescription, transform_parameters
 from forceobs.identification.regressor import inertial_parameters
-from forceobs.robot import description_from_parameters, shipped_robots_dir
+from forceobs.model.description import LinkInertia, RobotDescription, transform_parameters
+from forceobs.model.robot import description_from_parameters, shipped_robots_dir
 
 G = 9.81
 
@@ -222,7 +222,7 @@ def test_package_dir_resolves_meshes_without_warning(tmp_path, recwarn):
 
 def test_fingerprint_follows_the_model_not_the_name():
     """Sweep caches are keyed by it: an armature or a lock changes it, the path does not."""
-    from forceobs.identification.sweep import SweepSettings, digest
+    from forceobs.sensitivity.sweep import SweepSettings, digest
 
     a = forceobs.load_robot("ulna7")
     assert forceobs.load_robot(shipped_robots_dir() / "ulna7" / "ulna7.urdf").fingerprint() == \

@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 import forceobs
-from forceobs.spatial import change_reference, shift_wrench, transform_wrench
+from forceobs.model.spatial import change_reference, shift_wrench, transform_wrench
 
 
 def _random_state(robot, rng):
@@ -117,7 +117,7 @@ def test_wrench_algebra_by_hand():
 
 def test_line_of_action_by_hand():
     """A 4 N force along y through (0.2, 0, 0.1), plus 0.3 N m about its own line."""
-    from forceobs.spatial import line_of_action
+    from forceobs.model.spatial import line_of_action
 
     f = np.array([0.0, 4.0, 0.0])
     r = np.array([0.2, 0.0, 0.1])
@@ -191,7 +191,7 @@ def test_one_joint_robot_jacobians_by_hand(tmp_path):
     """A single revolute joint about y with a tip at L on z: J = [L cos q, 0, -L sin q, 0, 1, 0]
     (eigenpy hands a 6x1 matrix over as a vector; every path must still give (6, 1))."""
 
-    from forceobs.urdf import UrdfBuilder
+    from forceobs.model.urdf import UrdfBuilder
 
     L = 0.7
     b = UrdfBuilder("one")

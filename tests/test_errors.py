@@ -9,7 +9,7 @@ import pytest
 
 import forceobs
 from forceobs.errors import ConvergenceError, InvalidParameter, LogError, UnknownRobot
-from forceobs.files import atomic_path, output_folder, write_text_atomic
+from forceobs.io.files import atomic_path, output_folder, write_text_atomic
 
 
 @pytest.mark.parametrize("exc", [

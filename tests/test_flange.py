@@ -11,12 +11,11 @@ import pinocchio as pin
 import pytest
 
 from forceobs.errors import FrameNotFound, InvalidParameter
-from forceobs.observers.flange import (
+from forceobs.sensors.flange import (
     CompliantSensor,
     PointSurfaceDetector,
     SurfaceOrientationKF,
     ToolGeometry,
-    default_robot,
     design_large_sensor,
     desired_offset,
     desired_pose,
@@ -35,6 +34,7 @@ from forceobs.observers.flange import (
     tcp_wrench,
     twist_error,
 )
+from forceobs.sim.rigs import default_robot
 
 C_DIAG = np.array([3e-6, 4e-6, 5e-6, 2e-4, 3e-4, 4e-4])
 D = np.array([-0.25, 0.0, 0.35])
@@ -186,7 +186,7 @@ def test_tool_geometry_from_the_urdf(tool_robot, ulna7):
 
 
 def test_tool_mounted_on_ulna7_has_the_same_geometry():
-    from forceobs.robot import load_robot, shipped_robots_dir
+    from forceobs.model.robot import load_robot, shipped_robots_dir
 
     r = load_robot(shipped_robots_dir() / "flange_tool" / "ulna7_flange.urdf", tool_frame="tcp")
     g = ToolGeometry.from_robot(r)
@@ -439,8 +439,9 @@ def test_full_contact_at_zero_torque_is_not_forgotten(geom, sensor):
 def test_thresholds_from_the_noise_keep_point_contact_detection():
     from dataclasses import replace
 
-    from forceobs.observers.flange import FlangeSimConfig, detector_thresholds, simulate_flange
-    from forceobs.observers.flange.sim import default_robot, default_sensor
+    from forceobs.sensors.flange import detector_thresholds
+    from forceobs.sim.rigs import FlangeSimConfig, simulate_flange
+    from forceobs.sim.rigs.flange import default_robot, default_sensor
 
     geom = ToolGeometry.from_robot(default_robot())
     sensor = default_sensor()

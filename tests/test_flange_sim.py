@@ -16,7 +16,7 @@ import pytest
 
 from forceobs.cli import main
 from forceobs.errors import InvalidParameter
-from forceobs.observers.flange import (
+from forceobs.sim.rigs import (
     FlangeSimConfig,
     default_robot,
     default_sensor,

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import forceobs
-from forceobs.friction import CoulombViscous, load_friction
+from forceobs.friction.law import CoulombViscous
+from forceobs.friction.presets import load_friction
 
 
 def test_coulomb_viscous_by_hand():
@@ -108,7 +109,7 @@ def test_friction_file_cli_exit_2(tmp_path):
     import subprocess
     import sys
 
-    from forceobs.log import JointLog
+    from forceobs.io.log import JointLog
 
     n = 20
     JointLog(np.arange(n) * 1e-3, np.zeros((n, 7)), np.zeros((n, 7)),

@@ -8,7 +8,7 @@ import pytest
 from test_friction_id import NOISE, excitation, simulate_free
 
 import forceobs
-from forceobs.friction_models import GazSigmoid, StribeckFriction, TanhFriction
+from forceobs.friction.models import GazSigmoid, StribeckFriction, TanhFriction
 from forceobs.identification.friction_id import identify_friction
 
 

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 import forceobs
-from forceobs.friction import PRESETS, CoulombViscous, load_friction
-from forceobs.friction_models import GazSigmoid, StribeckFriction, TanhFriction
+from forceobs.friction.law import CoulombViscous
+from forceobs.friction.models import GazSigmoid, StribeckFriction, TanhFriction
+from forceobs.friction.presets import PRESETS, load_friction
 
 # issue 5 / Gaz et al. RA-L 2019
 PHI1 = (0.54615, 0.87224, 0.64068, 1.2794, 0.83904, 0.30301, 0.56489)

@@ -12,8 +12,8 @@ import pinocchio as pin
 import pytest
 
 from forceobs.errors import InvalidParameter, LogError
-from forceobs.observers import ft
-from forceobs.robot import load_robot, shipped_robots_dir
+from forceobs.model.robot import load_robot, shipped_robots_dir
+from forceobs.sensors import ft
 
 G = 9.81
 
@@ -291,7 +291,7 @@ def test_tool_load_reports_its_uncertainty_and_refuses_near_identical_poses(arm,
 
 
 def test_shapes_and_bad_values_get_clear_errors_not_tracebacks():
-    from forceobs.observers.flange import CompliantSensor, PointSurfaceDetector, ToolGeometry
+    from forceobs.sensors.flange import CompliantSensor, PointSurfaceDetector, ToolGeometry
 
     g = ToolGeometry(np.eye(4))                      # a 4x4 matrix is a placement too
     assert isinstance(g.sensor_T_tcp, pin.SE3)

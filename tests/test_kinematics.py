@@ -9,8 +9,8 @@ import pytest
 
 import forceobs
 from forceobs.errors import ConvergenceError
-from forceobs.kinematics import dls_step, solve_ik, solve_pose
-from forceobs.urdf import UrdfBuilder
+from forceobs.model.kinematics import dls_step, solve_ik, solve_pose
+from forceobs.model.urdf import UrdfBuilder
 
 L1, L2 = 0.5, 0.4
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from forceobs.errors import InvalidParameter
-from forceobs.identification import metrics
+from forceobs.sensitivity import metrics
 
 
 def test_mae_rmse_by_hand() -> None:
@@ -66,7 +66,7 @@ def test_contact_window_from_the_flag_is_the_thesis_window() -> None:
 
 @pytest.mark.parametrize("window,flag", [("contact", None), ((6.0, 7.0), None),
                                          ("bogus", None), ((2.0, 1.0), None)])
-def test_contact_window_errors(window, flag) -> None:  # noqa: ANN001
+def test_contact_window_errors(window, flag) -> None:
     t = np.linspace(0, 5, 501)
     with pytest.raises(InvalidParameter):
         metrics.contact_window(t, flag, window)

@@ -7,7 +7,7 @@ import pytest
 from groundtruth import moving_torque, simulate_rk4
 
 import forceobs
-from forceobs.friction import CoulombViscous
+from forceobs.friction.law import CoulombViscous
 from forceobs.observers import (
     MomentumObserver,
     estimate_wrench,

@@ -7,7 +7,7 @@ import pytest
 
 import forceobs
 from forceobs.cli import main
-from forceobs.friction_models import _bounded_lsq
+from forceobs.friction.models import _bounded_lsq
 from forceobs.observers import estimate_wrench, momentum_residual
 
 
@@ -58,7 +58,7 @@ def test_a_failing_chunk_leaves_no_file(ulna7, jittered_log, tmp_path, monkeypat
     calls = []
     real = wrench.WrenchEstimator.solve
 
-    def failing(self, J, R):  # noqa: ANN001
+    def failing(self, J, R):
         calls.append(1)
         if len(calls) == 3:
             raise forceobs.ForceobsError("simulated failure in chunk 3")
@@ -109,7 +109,7 @@ def test_a_non_finite_chunk_writes_nothing(ulna7, jittered_log, tmp_path, monkey
     real = wrench.WrenchEstimator.solve
     calls = []
 
-    def nan_in_chunk_3(self, J, R):  # noqa: ANN001
+    def nan_in_chunk_3(self, J, R):
         calls.append(1)
         w, c = real(self, J, R)
         if len(calls) == 3:

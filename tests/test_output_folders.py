@@ -12,7 +12,7 @@ import pytest
 
 from forceobs.cli import main
 from forceobs.errors import InvalidParameter
-from forceobs.files import MARKER, atomic_path, output_folder
+from forceobs.io.files import MARKER, atomic_path, output_folder
 
 
 def _users_things(folder: Path) -> None:
@@ -116,14 +116,14 @@ def test_a_file_is_not_a_folder_and_a_folder_not_a_file(tmp_path):
 #: must not be reached when --out is refused).
 FOLDER_COMMANDS = {
     "stewart": (["stewart", "demo", "--impedance", "eq17", "--no-plots"],
-                "forceobs.observers.stewart.demo.simulate_stewart"),
+                "forceobs.demos.stewart.simulate_stewart"),
     "pair": (["pair", "demo", "--phase-duration", "0.4", "--environment", "static",
-              "--no-plots"], "forceobs.observers.pair.sim.simulate"),
+              "--no-plots"], "forceobs.sim.rigs.pair.simulate"),
     "flange": (["flange", "demo", "--duration", "0.6"],
-               "forceobs.observers.flange.sim.run_experiment"),
+               "forceobs.sim.rigs.flange.run_experiment"),
     "sweep": (["sweep", "--trajectory", "wipe1", "--dt", "1e-3", "--levels", "-2:2:2",
                "--quiet", "--jobs", "1", "--no-view"],
-              "forceobs.identification.sweep.run_sweep"),
+              "forceobs.sensitivity.sweep.run_sweep"),
 }
 
 
@@ -146,7 +146,7 @@ def test_folder_commands_refuse_a_file_before_any_work(name, tmp_path, capsys, m
     argv, work = FOLDER_COMMANDS[name]
     module, func = work.rsplit(".", 1)
 
-    def _must_not_run(*a, **k):  # noqa: ANN002, ANN003, ANN202
+    def _must_not_run(*a, **k):
         raise AssertionError(f"{work} ran although --out is a file")
 
     monkeypatch.setattr(module + "." + func, _must_not_run)
@@ -175,7 +175,7 @@ def test_campaign_keeps_the_users_files(tmp_path):
 
 
 def test_file_commands_refuse_a_folder_and_leave_it_alone(tmp_path, ulna7, capsys):
-    from forceobs.log import JointLog
+    from forceobs.io.log import JointLog
 
     n = 200
     t = np.arange(n) * 1e-3

@@ -5,24 +5,24 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from forceobs.demos.pair_evaluation import (
+    friction_sensitivity,
+    grid_accuracy,
+    small_angle_deviation,
+    state_grid,
+)
 from forceobs.errors import ForceobsError, InvalidParameter
-from forceobs.observers.pair.bands import PairBands, calibrate_bands
-from forceobs.observers.pair.dynamic import (
+from forceobs.sensors.pair.bands import PairBands, calibrate_bands
+from forceobs.sensors.pair.dynamic import (
     d_value_spatial,
     forces_spatial,
     moments_spatial,
     resultant_spatial,
     sense_spatial,
 )
-from forceobs.observers.pair.estimator import PairEstimator, classify_d, controller_actions
-from forceobs.observers.pair.evaluation import (
-    friction_sensitivity,
-    grid_accuracy,
-    small_angle_deviation,
-    state_grid,
-)
-from forceobs.observers.pair.model import PairGeometry, ft_reading, layout, sensor_rotation
-from forceobs.observers.pair.static import (
+from forceobs.sensors.pair.estimator import PairEstimator, classify_d, controller_actions
+from forceobs.sensors.pair.model import PairGeometry, ft_reading, layout, sensor_rotation
+from forceobs.sensors.pair.static import (
     d_value_planar,
     forces_planar,
     moments_planar,
@@ -131,7 +131,7 @@ def test_spatial_moments_match_eq20_to_26():
 
 
 def test_spatial_roundtrip_with_stage_accelerations():
-    from forceobs.observers.pair.rig import load_stage
+    from forceobs.sim.rigs.pair_rig import load_stage
 
     stage = load_stage()
     n = 5

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from forceobs.errors import InvalidParameter
-from forceobs.observers.pair.estimator import PairEstimator
-from forceobs.observers.pair.model import PairGeometry, ft_reading, sensor_rotation
+from forceobs.sensors.pair.estimator import PairEstimator
+from forceobs.sensors.pair.model import PairGeometry, ft_reading, sensor_rotation
 
 GEO = PairGeometry()
 LT, LW, MU, R, M, G, LG = 0.287, 0.050, 0.145, 0.015, 9.513, 9.81, 0.10
@@ -165,7 +165,7 @@ def test_rotations_are_checked_and_angles_vary_per_sample():
 
 
 def test_stream_equals_batch_on_every_branch(rng):
-    from forceobs.observers.pair.evaluation import state_grid
+    from forceobs.demos.pair_evaluation import state_grid
 
     grid = state_grid(GEO)
     n = len(grid["state"])

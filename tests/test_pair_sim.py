@@ -12,9 +12,9 @@ import pytest
 
 import forceobs
 from forceobs.cli import main
-from forceobs.observers.pair.model import PairGeometry, sensor_rotation
-from forceobs.observers.pair.rig import mount_tool, rig_accelerations, stage_urdf, tool_urdf
-from forceobs.observers.pair.sim import PairScenario, contact_forces, simulate
+from forceobs.sensors.pair.model import PairGeometry, sensor_rotation
+from forceobs.sim.rigs.pair import PairScenario, contact_forces, simulate
+from forceobs.sim.rigs.pair_rig import mount_tool, rig_accelerations, stage_urdf, tool_urdf
 
 GEO = PairGeometry()
 
@@ -98,7 +98,7 @@ def test_contact_model_states():
 
 def test_sensor_rotation_matches_arm_pose(ulna7):
     # the rotation the estimator levels with equals the arm's sensor placement after IK
-    from forceobs.kinematics import solve_ik
+    from forceobs.model.kinematics import solve_ik
 
     robot = mount_tool(ulna7)
     q0 = np.array([0.0, 0.5, 0.0, 1.5, 0.0, 1.14, 0.0])
@@ -155,8 +155,8 @@ def test_cli_table_subprocess():
 
 
 def test_cli_estimate_roundtrip(tmp_path):
-    from forceobs.observers.pair.estimator import PairEstimator
-    from forceobs.observers.pair.model import state_reading
+    from forceobs.sensors.pair.estimator import PairEstimator
+    from forceobs.sensors.pair.model import state_reading
 
     states = np.array(["null"] * 5 + ["single"] * 5 + ["line"] * 5 + ["two_point"] * 5)
     sense = np.where(np.arange(20) % 2 == 0, 1, -1)
@@ -194,7 +194,7 @@ def test_cli_estimate_bad_logs(tmp_path, capsys, arrays, column):
 
 
 def test_lowering_and_a_limited_sensor_in_the_simulated_adjustment():
-    from forceobs.observers.pair.estimator import SENSOR_RANGES, PairEstimator
+    from forceobs.sensors.pair.estimator import SENSOR_RANGES, PairEstimator
 
     down = simulate(PairScenario(phase_duration=0.5, speed=-0.0025, seed=2))
     raise_ = simulate(PairScenario(phase_duration=0.5, seed=2))

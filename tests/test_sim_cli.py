@@ -9,7 +9,7 @@ import sys
 import numpy as np
 
 from forceobs.cli import main
-from forceobs.log import load_log
+from forceobs.io.log import load_log
 
 
 def short_task(tmp_path):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from forceobs.friction import CoulombViscous
+from forceobs.friction.law import CoulombViscous
 from forceobs.observers import estimate_wrench, momentum_residual
 from forceobs.sim import run_simulation
 

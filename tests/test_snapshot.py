@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 from forceobs.errors import FrameNotFound, InvalidParameter
-from forceobs.snapshot import KinematicsSnapshot
+from forceobs.model.snapshot import KinematicsSnapshot
 
 REFERENCES = ("world", "local", "local_world_aligned")
 

@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 import forceobs
-from forceobs.friction import CoulombViscous, Deadband, friction_from_dict, with_deadband
+from forceobs.friction.law import CoulombViscous, Deadband, friction_from_dict, with_deadband
 from forceobs.observers import WrenchEstimator, momentum_residual
 from forceobs.observers.uncertainty import force_bound, force_noise_rms, ghost_force
 
@@ -33,7 +33,7 @@ def test_deadband_torque_and_uncertainty():
 
 
 def test_static_levels_of_the_shapes(panda):
-    from forceobs.friction import load_friction
+    from forceobs.friction.presets import load_friction
 
     gaz = load_friction("panda-gaz2019", panda)
     # the Gaz sigmoid saturates at phi1 / 2 on each side of its centre

@@ -12,24 +12,24 @@ from scipy import signal
 
 import forceobs
 from forceobs.cli import main
+from forceobs.demos.stewart import smooth_bump
 from forceobs.errors import ConvergenceError, InvalidParameter
-from forceobs.observers.stewart.centre import compliance_centre
-from forceobs.observers.stewart.contact import (
+from forceobs.sensors.stewart.centre import compliance_centre
+from forceobs.sensors.stewart.contact import (
     shell_contact,
     shell_contact_free,
     shell_contact_normal,
     shell_point,
 )
-from forceobs.observers.stewart.demo import smooth_bump
-from forceobs.observers.stewart.estimate import estimate_stewart_wrench, simulate_stewart
-from forceobs.observers.stewart.impedance import (
+from forceobs.sensors.stewart.estimate import estimate_stewart_wrench, simulate_stewart
+from forceobs.sensors.stewart.impedance import (
     LegImpedance,
     RationalImpedance,
     identify_impedance,
     impedance_experiment,
 )
-from forceobs.observers.stewart.platform import SingularPose, StewartPlatform
-from forceobs.observers.stewart.pneumatic import LegParameters, simulate_legs
+from forceobs.sensors.stewart.platform import SingularPose, StewartPlatform
+from forceobs.sim.rigs.stewart import LegParameters, simulate_legs
 
 
 @pytest.fixture(scope="module")
@@ -358,7 +358,7 @@ def test_singular_user_platform_and_bad_inputs_are_refused(platform, tmp_path) -
 def test_shell_contact_validity_from_the_residual_and_pulls() -> None:
     import warnings
 
-    from forceobs.observers.stewart.contact import PullWarning
+    from forceobs.sensors.stewart.contact import PullWarning
 
     r = 0.15
     p = shell_point(np.radians(120), np.radians(42), r)
@@ -393,7 +393,7 @@ def test_shell_contact_validity_from_the_residual_and_pulls() -> None:
 
 
 def test_streaming_estimator_equals_the_batch_and_gives_plate_axes(platform) -> None:
-    from forceobs.observers.stewart.estimate import StewartStream
+    from forceobs.sensors.stewart.estimate import StewartStream
 
     dt = 0.0025
     t = np.arange(int(1.5 / dt)) * dt

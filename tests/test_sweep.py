@@ -14,11 +14,11 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from forceobs.identification import metrics, perturb
-from forceobs.identification.report import write_report
-from forceobs.identification.superposition import Superposition, rerun
-from forceobs.identification.sweep import ParameterResult, SweepSettings, run_sweep
-from forceobs.log import JointLog
+from forceobs.io.log import JointLog
+from forceobs.sensitivity import metrics, perturb
+from forceobs.sensitivity.report import write_report
+from forceobs.sensitivity.superposition import Superposition, rerun
+from forceobs.sensitivity.sweep import ParameterResult, SweepSettings, run_sweep
 
 T_END, DT, SUB = 0.8, 1e-3, 10
 CONTACT = (0.25, 0.7)
@@ -31,7 +31,7 @@ def _force(t: float) -> np.ndarray:
     return np.array([2.0 + np.sin(9 * t), -1.5 + np.cos(7 * t), -8.0 - 2.0 * np.sin(11 * t)])
 
 
-def simulate_arm(robot) -> JointLog:  # noqa: ANN001
+def simulate_arm(robot) -> JointLog:
     """PD tracking of sines with joint friction and a tool force; log at 1 ms (tau held)."""
     model = robot.model
     data = model.createData()
@@ -74,12 +74,12 @@ def simulate_arm(robot) -> JointLog:  # noqa: ANN001
 
 
 @pytest.fixture(scope="module")
-def arm_log(ulna7) -> JointLog:  # noqa: ANN001
+def arm_log(ulna7) -> JointLog:
     return simulate_arm(ulna7)
 
 
 @pytest.fixture(scope="module")
-def sup(ulna7, arm_log) -> Superposition:  # noqa: ANN001
+def sup(ulna7, arm_log) -> Superposition:
     return Superposition(ulna7, arm_log)
 
 
@@ -91,7 +91,7 @@ def _rel(a: np.ndarray, b: np.ndarray, ref: np.ndarray) -> float:
     ("coulomb", "joint2", 1), ("coulomb", "all", None), ("viscous", "joint4", 3),
     ("mass", "joint3", 2), ("mass", "all", None), ("payload", "payload", 0),
 ])
-def test_superposition_equals_brute_force(ulna7, arm_log, sup, parameter, target, unit) -> None:  # noqa: ANN001, E501
+def test_superposition_equals_brute_force(ulna7, arm_log, sup, parameter, target, unit) -> None:  # noqa: E501
     levels = np.array([-10.0, -3.0, 4.0, 10.0])
     R, F = sup.one_at_a_time(parameter, levels, unit)
     for k, lv in enumerate(levels):
@@ -103,7 +103,7 @@ def test_superposition_equals_brute_force(ulna7, arm_log, sup, parameter, target
         assert _rel(F[k], fb, fb - sup.f0) < 1e-8
 
 
-def test_nominal_superposition_is_the_observer(ulna7, arm_log, sup) -> None:  # noqa: ANN001
+def test_nominal_superposition_is_the_observer(ulna7, arm_log, sup) -> None:
     from forceobs.observers import estimate_wrench, momentum_residual
 
     r = momentum_residual(ulna7, arm_log)
@@ -111,7 +111,7 @@ def test_nominal_superposition_is_the_observer(ulna7, arm_log, sup) -> None:  # 
     np.testing.assert_allclose(sup.f0, estimate_wrench(ulna7, arm_log.q, r).values, atol=1e-9)
 
 
-def test_ideal_case_tracks_the_true_force(arm_log, sup) -> None:  # noqa: ANN001
+def test_ideal_case_tracks_the_true_force(arm_log, sup) -> None:
     # after the observer's time constant (1 ms) the residual follows J^T F of the simulation
     settle = arm_log.t > 0.01
     err = sup.r0[settle] - arm_log.tau_ext[settle]
@@ -122,14 +122,14 @@ def test_ideal_case_tracks_the_true_force(arm_log, sup) -> None:  # noqa: ANN001
     assert np.all(np.median(ef, axis=0) < 0.05)              # N
 
 
-def test_ten_percent_coulomb_shows_as_point_three_newton_metre(ulna7, arm_log, sup) -> None:  # noqa: ANN001, E501
+def test_ten_percent_coulomb_shows_as_point_three_newton_metre(ulna7, arm_log, sup) -> None:  # noqa: E501
     R, _ = sup.one_at_a_time("coulomb", np.array([10.0]), None)
     err = metrics.moving_error(R[0] - arm_log.tau_ext, arm_log.v, arm_log.t, settle=0.01,
                                v_min=0.05)
     np.testing.assert_allclose(err, 0.1 * 3.0, atol=0.01)    # thesis: exactly 0.3 N m
 
 
-def test_force_error_grows_linearly_with_one_joint(sup, arm_log) -> None:  # noqa: ANN001
+def test_force_error_grows_linearly_with_one_joint(sup, arm_log) -> None:
     levels = np.arange(-10.0, 11.0, 2.0)
     _, F = sup.one_at_a_time("coulomb", levels, 1)
     mae = metrics.mae(F - arm_log.wrench[:, :3])
@@ -137,7 +137,7 @@ def test_force_error_grows_linearly_with_one_joint(sup, arm_log) -> None:  # noq
     assert fit["S"] > 0 and fit["r2"] > 0.99
 
 
-def test_offset_moves_the_jacobian_point(ulna7, arm_log) -> None:  # noqa: ANN001
+def test_offset_moves_the_jacobian_point(ulna7, arm_log) -> None:
     moved = perturb.with_frame_offset(ulna7, None, np.array([0.0, 0.0, 0.02]))
     q = arm_log.q[100]
     p0 = ulna7.dynamics.frame_placement(q)
@@ -150,7 +150,7 @@ def test_offset_moves_the_jacobian_point(ulna7, arm_log) -> None:  # noqa: ANN00
     assert np.abs(f1 - f0).max() > 0.01                     # the force estimate is not
 
 
-def test_mass_inertia_scales_consistently(ulna7) -> None:  # noqa: ANN001
+def test_mass_inertia_scales_consistently(ulna7) -> None:
     parts = perturb.link_parts(ulna7)
     pay = perturb.payload_part(ulna7)
     assert pay.mass == pytest.approx(1.0)                   # ulna7's 1 kg payload
@@ -162,7 +162,7 @@ def test_mass_inertia_scales_consistently(ulna7) -> None:  # noqa: ANN001
     np.testing.assert_allclose(b.inertia, 1.1 * a.inertia, atol=1e-12)
 
 
-def test_perturbation_errors(ulna7) -> None:  # noqa: ANN001
+def test_perturbation_errors(ulna7) -> None:
     from forceobs.errors import InvalidParameter
 
     with pytest.raises(InvalidParameter, match="parameter"):
@@ -175,7 +175,7 @@ def test_perturbation_errors(ulna7) -> None:  # noqa: ANN001
 
 # ------------------------------------------------------------------ study + report
 @pytest.fixture(scope="module")
-def study(ulna7, arm_log, tmp_path_factory):  # noqa: ANN001, ANN201
+def study(ulna7, arm_log, tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
     s = SweepSettings(trajectories=("mine",), parameters=("coulomb",),
                       levels=(-4.0, -2.0, 0.0, 2.0, 4.0), window_margin=0.05)
@@ -184,7 +184,7 @@ def study(ulna7, arm_log, tmp_path_factory):  # noqa: ANN001, ANN201
     return out, res, summ
 
 
-def test_study_numbers(study, ulna7) -> None:  # noqa: ANN001
+def test_study_numbers(study, ulna7) -> None:
     _, res, summ = study
     pr = res.trajectories["mine"].parameters["coulomb"]
     assert pr.targets == ulna7.dof_names + ["all"] and pr.how == "superposition"
@@ -198,7 +198,7 @@ def test_study_numbers(study, ulna7) -> None:  # noqa: ANN001
     assert [r["axis"] for r in th] == ["x", "y", "z"]
 
 
-def test_report_files(study) -> None:  # noqa: ANN001
+def test_report_files(study) -> None:
     from PIL import Image
 
     out, res, summ = study
@@ -223,11 +223,11 @@ def test_report_files(study) -> None:  # noqa: ANN001
             assert im.size[0] > 400 and im.size[1] > 200
 
 
-def test_resume_reuses_parts(study, ulna7, arm_log, monkeypatch) -> None:  # noqa: ANN001
+def test_resume_reuses_parts(study, ulna7, arm_log, monkeypatch) -> None:
     out, res, _ = study
-    from forceobs.identification import sweep as sweep_mod
+    from forceobs.sensitivity import sweep as sweep_mod
 
-    def boom(*a, **k):  # noqa: ANN002, ANN003, ANN202
+    def boom(*a, **k):
         raise AssertionError("recomputed a finished part")
 
     monkeypatch.setattr(sweep_mod.run, "sweep_parameter", boom)
@@ -239,12 +239,12 @@ def test_resume_reuses_parts(study, ulna7, arm_log, monkeypatch) -> None:  # noq
                                 "other settings") is None
 
 
-def test_interrupted_report_leaves_nothing(study, tmp_path, monkeypatch) -> None:  # noqa: ANN001
-    from forceobs.identification.report import figures
+def test_interrupted_report_leaves_nothing(study, tmp_path, monkeypatch) -> None:
+    from forceobs.sensitivity.report import figures
 
     _, res, _ = study
 
-    def interrupted(*a, **k):  # noqa: ANN002, ANN003, ANN202
+    def interrupted(*a, **k):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(figures, "plot_estimate", interrupted)
@@ -253,7 +253,7 @@ def test_interrupted_report_leaves_nothing(study, tmp_path, monkeypatch) -> None
     assert list(tmp_path.iterdir()) == []
 
 
-def test_exact_rerun_agrees(ulna7, arm_log) -> None:  # noqa: ANN001
+def test_exact_rerun_agrees(ulna7, arm_log) -> None:
     s = SweepSettings(trajectories=("mine",), parameters=("viscous", "offset"),
                       levels=(-5.0, 5.0), window_margin=0.05, exact_rerun=True)
     res = run_sweep(s, None, logs={"mine": arm_log}, robot=ulna7)
@@ -265,7 +265,7 @@ def test_exact_rerun_agrees(ulna7, arm_log) -> None:  # noqa: ANN001
 
 def test_report_without_matplotlib_says_how_to_get_the_figures(monkeypatch, tmp_path):
     """Without the plots extra the sweep still writes its tables, and says what is missing."""
-    from forceobs.identification.report import figures
+    from forceobs.sensitivity.report import figures
 
     monkeypatch.setattr(figures, "plots_available", lambda: False)
 

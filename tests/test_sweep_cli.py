@@ -15,7 +15,7 @@ TINY = ["--dt", "1e-3", "--levels", "-2:2:2", "--quiet", "--jobs", "2"]
 
 
 @pytest.fixture(scope="module")
-def sim_log(ulna7, tmp_path_factory) -> Path:  # noqa: ANN001
+def sim_log(ulna7, tmp_path_factory) -> Path:
     """One coarse simulation of wipe1, shared by the tests of this module."""
     from forceobs.sim import simulate
 
@@ -40,7 +40,7 @@ def simulated_run(tmp_path_factory) -> tuple[Path, str]:
 
 
 def test_defaults_are_the_thesis_study() -> None:
-    from forceobs.commands.sweep import settings_from_args
+    from forceobs.cli.sweep import settings_from_args
 
     args = build_parser().parse_args(["sweep"])
     s = settings_from_args(args)
@@ -54,7 +54,7 @@ def test_defaults_are_the_thesis_study() -> None:
     assert len(s.levels) == 21 and s.levels[0] == -20.0
 
 
-def test_help_shows_single_percent_signs(capsys) -> None:  # noqa: ANN001
+def test_help_shows_single_percent_signs(capsys) -> None:
     # argparse %-formats help strings but not the description: neither may show "%%"
     with pytest.raises(SystemExit):
         main(["sweep", "--help"])
@@ -62,7 +62,7 @@ def test_help_shows_single_percent_signs(capsys) -> None:  # noqa: ANN001
     assert "MAPE reaches 10 % (thesis" in text and "%%" not in text
 
 
-def test_cli_simulates_and_reports(simulated_run) -> None:  # noqa: ANN001
+def test_cli_simulates_and_reports(simulated_run) -> None:
     out, stdout = simulated_run
     for name in ("metrics.csv", "summary.json", "index.html", "fig_4_23_coulomb_mape.png"):
         assert (out / name).is_file()
@@ -75,12 +75,12 @@ def test_cli_simulates_and_reports(simulated_run) -> None:  # noqa: ANN001
         assert row["residual_error"] == pytest.approx(0.06, abs=0.005)
 
 
-def test_cli_resume_reuses_simulation_and_parts(simulated_run, monkeypatch, capsys) -> None:  # noqa: ANN001, E501
-    from forceobs.identification import sweep as sweep_mod
+def test_cli_resume_reuses_simulation_and_parts(simulated_run, monkeypatch, capsys) -> None:  # noqa: E501
+    from forceobs.sensitivity import sweep as sweep_mod
 
     out, _ = simulated_run
 
-    def nope(*a, **k):  # noqa: ANN002, ANN003, ANN202
+    def nope(*a, **k):
         raise AssertionError("recomputed")
 
     monkeypatch.setattr(sweep_mod.cache, "simulate_ground_truth", nope)
@@ -90,7 +90,7 @@ def test_cli_resume_reuses_simulation_and_parts(simulated_run, monkeypatch, caps
     assert "report:" in capsys.readouterr().out
 
 
-def test_cli_options_with_a_log(sim_log, tmp_path, capsys) -> None:  # noqa: ANN001
+def test_cli_options_with_a_log(sim_log, tmp_path, capsys) -> None:
     out = tmp_path / "opts"
     assert main(["sweep", "--log", str(sim_log), "--parameter", "payload,mass",
                  "--levels=-4,0,4", "--window", "1.5:3.5", "--joint", "joint3",
@@ -122,7 +122,7 @@ def test_cli_options_with_a_log(sim_log, tmp_path, capsys) -> None:  # noqa: ANN
     (["--method", "rk9"], "rk9"),
     (["--trajectory", "nosuch,wipe1", "--dt", "1e-3", "--levels", "-1,1"], "nosuch"),
 ])
-def test_cli_bad_options_exit_2_with_one_line(argv, word, tmp_path, capsys) -> None:  # noqa: ANN001, E501
+def test_cli_bad_options_exit_2_with_one_line(argv, word, tmp_path, capsys) -> None:  # noqa: E501
     code = main(["sweep", *argv, "--quiet", "--no-view", "--out", str(tmp_path / "x")])
     err = capsys.readouterr().err
     assert code == 2
@@ -130,7 +130,7 @@ def test_cli_bad_options_exit_2_with_one_line(argv, word, tmp_path, capsys) -> N
     assert not (tmp_path / "x" / "summary.json").exists()
 
 
-def test_cli_subprocess(sim_log, tmp_path) -> None:  # noqa: ANN001
+def test_cli_subprocess(sim_log, tmp_path) -> None:
     out = tmp_path / "sub"
     p = subprocess.run([sys.executable, "-m", "forceobs", "sweep", "--log", str(sim_log),
                         "--levels", "-2:2:2", "--quiet", "--no-view", "--jobs", "1",
@@ -139,7 +139,7 @@ def test_cli_subprocess(sim_log, tmp_path) -> None:  # noqa: ANN001
     assert "report:" in p.stdout and (out / "index.html").is_file()
 
 
-def test_cli_default_out_and_resume_without_out(sim_log, tmp_path, monkeypatch, capsys) -> None:  # noqa: ANN001, E501
+def test_cli_default_out_and_resume_without_out(sim_log, tmp_path, monkeypatch, capsys) -> None:  # noqa: E501
     monkeypatch.chdir(tmp_path)
     args = ["sweep", "--log", str(sim_log), "--levels", "-1,1", "--quiet", "--no-view"]
     assert main(args) == 0
@@ -151,7 +151,7 @@ def test_cli_default_out_and_resume_without_out(sim_log, tmp_path, monkeypatch, 
     assert sorted(Path("results").glob("sweep-ulna7-*")) == made
 
 
-def test_resume_refuses_a_study_with_other_settings(sim_log, tmp_path, capsys) -> None:  # noqa: ANN001, E501
+def test_resume_refuses_a_study_with_other_settings(sim_log, tmp_path, capsys) -> None:  # noqa: E501
     out = tmp_path / "s1"
     base = ["sweep", "--log", str(sim_log), "--quiet", "--no-view", "--jobs", "1"]
     assert main([*base, "--levels", "-1,1", "--out", str(out)]) == 0
@@ -167,8 +167,8 @@ def test_resume_refuses_a_study_with_other_settings(sim_log, tmp_path, capsys) -
     assert main([*base, "--levels", "-1,1", "--out", str(out), "--resume"]) == 0
 
 
-def test_resume_without_out_takes_the_newest_matching_folder(sim_log, tmp_path, monkeypatch,  # noqa: ANN001
-                                                             capsys) -> None:  # noqa: ANN001
+def test_resume_without_out_takes_the_newest_matching_folder(sim_log, tmp_path, monkeypatch,
+                                                             capsys) -> None:
     import os
     import time
 
@@ -188,7 +188,7 @@ def test_resume_without_out_takes_the_newest_matching_folder(sim_log, tmp_path, 
         "settings"]["levels"] == [-3.0, 3.0]
 
 
-def test_json_trajectory_names_the_cache_files(ulna7, tmp_path) -> None:  # noqa: ANN001
+def test_json_trajectory_names_the_cache_files(ulna7, tmp_path) -> None:
     from forceobs.sim import WipingTask, simulate
 
     task = WipingTask([[-0.05, 0.0], [0.05, 0.0]], height=0.1,
@@ -205,7 +205,7 @@ def test_json_trajectory_names_the_cache_files(ulna7, tmp_path) -> None:  # noqa
         "my_traj"]
 
 
-def test_printed_and_reported_timings_agree(sim_log, tmp_path, capsys) -> None:  # noqa: ANN001
+def test_printed_and_reported_timings_agree(sim_log, tmp_path, capsys) -> None:
     import re
 
     out = tmp_path / "t"
@@ -222,7 +222,7 @@ def test_printed_and_reported_timings_agree(sim_log, tmp_path, capsys) -> None: 
     assert f"total_s {timings['total_s']:.2f} s" in html
 
 
-def test_friction_studies_on_a_robot_without_preset_say_what_to_pass(tmp_path, capsys) -> None:  # noqa: ANN001, E501
+def test_friction_studies_on_a_robot_without_preset_say_what_to_pass(tmp_path, capsys) -> None:  # noqa: E501
     assert main(["sweep", "--robot", "double_pendulum", "--quiet", "--no-view",
                  "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
@@ -231,7 +231,7 @@ def test_friction_studies_on_a_robot_without_preset_say_what_to_pass(tmp_path, c
     assert not (tmp_path / "x").exists()
 
 
-def test_sweep_refuses_a_diverging_forward_euler(tmp_path, capsys) -> None:  # noqa: ANN001
+def test_sweep_refuses_a_diverging_forward_euler(tmp_path, capsys) -> None:
     assert main(["sweep", "--method", "euler", "--gain", "10000", "--quiet", "--no-view",
                  "--out", str(tmp_path / "x")]) == 2
     assert "K h = 10" in capsys.readouterr().err

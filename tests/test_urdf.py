@@ -11,12 +11,12 @@ import pinocchio as pin
 import pytest
 
 from forceobs.errors import ForceobsError
-from forceobs.urdf import UrdfBuilder, box, cylinder, offset, without_links
+from forceobs.model.urdf import UrdfBuilder, box, cylinder, offset, without_links
 
 ROBOTS = Path(__file__).resolve().parents[1] / "robots"
 
 
-def _script(folder: str):  # noqa: ANN202
+def _script(folder: str):
     script = ROBOTS / folder / "make_urdf.py"
     spec = importlib.util.spec_from_file_location(f"make_{folder}", script)
     mod = importlib.util.module_from_spec(spec)
@@ -55,7 +55,7 @@ def test_builder_inertias_match_the_hand_formulas(tmp_path):
     bx = 0.5 * np.array([0.2**2 + 0.3**2, 0.1**2 + 0.3**2, 0.1**2 + 0.2**2]) / 12
     # parallel axis to the common COM
     d_rod, d_box = np.array([0, 0, 0.2]) - com, np.array([0.01, 0, 0.4]) - com
-    def shift(m, d):  # noqa: ANN001, ANN202
+    def shift(m, d):
         return m * (d @ d * np.eye(3) - np.outer(d, d))
     expect = np.diag([rod_t, rod_t, rod_a]) + np.diag(bx) + shift(2.0, d_rod) + shift(0.5, d_box)
     assert np.allclose(body.inertia, expect, atol=1e-12)

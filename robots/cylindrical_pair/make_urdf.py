@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
-from forceobs.urdf import UrdfBuilder, box, cylinder, offset  # noqa: E402
+from forceobs.model.urdf import UrdfBuilder, box, cylinder, offset  # noqa: E402
 
 L_T, L_W, R, R_INNER = 0.287, 0.050, 0.015, 0.0145  # m, paper 000 sec. 2.1
 MASS, L_G = 9.513, 0.10  # kg (paper), m (ours: centre of mass below the sensor origin)

@@ -26,7 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
-from forceobs.urdf import UrdfBuilder, box, cylinder, offset  # noqa: E402
+from forceobs.model.urdf import UrdfBuilder, box, cylinder, offset  # noqa: E402
 
 FLANGE_TO_SENSOR = (-0.08, 0.0, 0.0)   # m, sensor below the flange (main axis x up)
 SENSOR_TO_TCP = (-0.25, 0.0, 0.35)      # m, d = s_p_a: down 0.25 m and forward 0.35 m

@@ -7,7 +7,7 @@ chain whose joint vector is the paper's hand coordinate vector ``h = [x, y, z, p
 eq. (12), 003_601787e99828aefe, ``R = Rz(phi) Ry(theta) Rx(psi)``). The legs are not links: they
 are the twelve attachment-point frames ``base_a..base_f`` and ``plate_a..plate_f``. The ``shell``
 frame (centre of the spherical shell) is placed at the compliance centre found numerically by
-:func:`forceobs.observers.stewart.centre.compliance_centre` on the plate frame (eq. (15)).
+:func:`forceobs.sensors.stewart.centre.compliance_centre` on the plate frame (eq. (15)).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from pathlib import Path
 import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
-from forceobs.urdf import UrdfBuilder, cylinder, offset, sphere  # noqa: E402
+from forceobs.model.urdf import UrdfBuilder, cylinder, offset, sphere  # noqa: E402
 
 BASE_RADIUS = 0.160     # m, circle of the base (lower) joint centres
 PLATE_RADIUS = 0.110    # m, circle of the plate (upper) joint centres
@@ -84,8 +84,8 @@ def build(shell_offset: float = 0.0) -> str:
 
 def main() -> None:
     here = Path(__file__).resolve().parent
-    from forceobs.observers.stewart.centre import compliance_centre
-    from forceobs.observers.stewart.platform import StewartPlatform
+    from forceobs.sensors.stewart.centre import compliance_centre
+    from forceobs.sensors.stewart.platform import StewartPlatform
 
     with tempfile.TemporaryDirectory() as tmp:
         draft = Path(tmp) / "stewart6.urdf"

@@ -2,7 +2,7 @@
 
 Run `python robots/ulna7/make_urdf.py` to regenerate the URDF after changing a number here.
 Links are solid cylinders (``pin.Inertia.FromCylinder``), written by
-:class:`forceobs.urdf.UrdfBuilder`; see README.md beside this file.
+:class:`forceobs.model.urdf.UrdfBuilder`; see README.md beside this file.
 """
 
 import sys
@@ -11,7 +11,7 @@ from pathlib import Path
 import pinocchio as pin
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
-from forceobs.urdf import UrdfBuilder, cylinder, offset  # noqa: E402
+from forceobs.model.urdf import UrdfBuilder, cylinder, offset  # noqa: E402
 
 A, B, C = 0.620, 0.150, 0.280  # m, fig. 3.1 of the thesis (see README.md for the reading)
 # name, offset along z from the parent (m), axis, mass (kg), radius (m), length (m),

@@ -4,10 +4,8 @@ Estimate the forces a robot feels from its own model and joint signals, measure 
 estimate can be trusted when the model is wrong, and show it in the browser.
 """
 
-from . import _threads  # noqa: F401  (first: one BLAS thread before numpy loads)
-from .description import RobotDescription
-from .dynamics import Dynamics
-from .errors import (
+from forceobs import _threads  # noqa: F401  (first: one BLAS thread before numpy loads)
+from forceobs.errors import (
     ConvergenceError,
     DescriptionError,
     ForceobsError,
@@ -18,16 +16,19 @@ from .errors import (
     RobotModelError,
     UnknownRobot,
 )
-from .friction import PRESETS, CoulombViscous, FrictionModel, load_friction
-from .log import JointLog, load_log
-from .observers import (
+from forceobs.friction.law import CoulombViscous, FrictionModel
+from forceobs.friction.presets import PRESETS, load_friction
+from forceobs.io.log import JointLog, load_log
+from forceobs.model.description import RobotDescription
+from forceobs.model.dynamics import Dynamics
+from forceobs.model.robot import Robot, available_robots, load_robot
+from forceobs.observers import (
     MomentumObserver,
     WrenchEstimate,
     WrenchEstimator,
     estimate_wrench,
     momentum_residual,
 )
-from .robot import Robot, available_robots, load_robot
 
 __version__ = "0.1.0"
 
@@ -36,18 +37,18 @@ __version__ = "0.1.0"
 _LAZY = {
     "simulate": "sim", "simulate_reference": "sim", "Table": "sim", "WipingTask": "sim",
     "builtin_task": "sim",
-    "run_sweep": "identification", "SweepSettings": "identification",
-    "SweepResult": "identification", "identify_friction": "identification",
+    "run_sweep": "sensitivity", "SweepSettings": "sensitivity",
+    "SweepResult": "sensitivity", "identify_friction": "identification",
     "FrictionFit": "identification", "design_excitation": "identification",
     "adapt_coulomb": "identification",
     "View": "viz", "save_run_html": "viz",
-    "PairEstimator": "observers.pair", "PairGeometry": "observers.pair",
-    "CompliantSensor": "observers.flange", "PointSurfaceDetector": "observers.flange",
-    "design_large_sensor": "observers.flange",
-    "ForcePlate": "observers.ft", "compare_with_sensor": "observers.ft",
-    "identify_tool_load": "observers.ft",
-    "StewartPlatform": "observers.stewart", "estimate_stewart_wrench": "observers.stewart",
-    "shell_contact": "observers.stewart",
+    "PairEstimator": "sensors.pair", "PairGeometry": "sensors.pair",
+    "CompliantSensor": "sensors.flange", "PointSurfaceDetector": "sensors.flange",
+    "design_large_sensor": "sensors.flange",
+    "ForcePlate": "sensors.ft", "compare_with_sensor": "sensors.ft",
+    "identify_tool_load": "sensors.ft",
+    "StewartPlatform": "sensors.stewart", "estimate_stewart_wrench": "sensors.stewart",
+    "shell_contact": "sensors.stewart",
 }
 
 

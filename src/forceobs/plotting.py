@@ -6,7 +6,7 @@ from __future__ import annotations
 import importlib.util
 from types import ModuleType
 
-from .errors import ForceobsError
+from forceobs.errors import ForceobsError
 
 
 def plots_available() -> bool:

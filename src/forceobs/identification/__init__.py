@@ -8,12 +8,15 @@ Sweeps: :mod:`.metrics`, :mod:`.perturb`, :mod:`.superposition`, :mod:`.sweep`, 
 :mod:`.campaign` (Dask). Heavy optional parts (CasADi, Dask, matplotlib) load on use.
 """
 
-from .excitation import Excitation, FourierTrajectory, design_excitation, excitation_log
-from .friction_id import FrictionFit, InertiaFit, identify_friction
-from .momentum_id import identify_friction_momentum
-from .online import AdaptiveCoulomb, OnlineCoulombResult, adapt_coulomb
-from .superposition import Superposition
-from .sweep import SweepResult, SweepSettings, run_sweep
+from forceobs.identification.excitation import (
+    Excitation,
+    FourierTrajectory,
+    design_excitation,
+    excitation_log,
+)
+from forceobs.identification.friction_id import FrictionFit, InertiaFit, identify_friction
+from forceobs.identification.momentum_id import identify_friction_momentum
+from forceobs.identification.online import AdaptiveCoulomb, OnlineCoulombResult, adapt_coulomb
 
 __all__ = [
     "AdaptiveCoulomb",
@@ -22,13 +25,9 @@ __all__ = [
     "FrictionFit",
     "InertiaFit",
     "OnlineCoulombResult",
-    "Superposition",
-    "SweepResult",
-    "SweepSettings",
     "adapt_coulomb",
     "design_excitation",
     "excitation_log",
     "identify_friction",
     "identify_friction_momentum",
-    "run_sweep",
 ]

@@ -20,10 +20,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InvalidParameter
+from forceobs.errors import InvalidParameter
 
 if TYPE_CHECKING:
-    from ..robot import Robot
+    from forceobs.model.robot import Robot
 
 
 def find_srdf(urdf: Path) -> Path | None:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import savgol_filter
 
-from ..errors import InvalidParameter, LogError
+from forceobs.errors import InvalidParameter, LogError
 
 METHODS = ("savgol", "central")
 

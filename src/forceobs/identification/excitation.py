@@ -37,12 +37,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from ..errors import ForceobsError, InvalidParameter
-from .regressor import condition_number, regressor_batch, structural_base_columns
+from forceobs.errors import ForceobsError, InvalidParameter
+from forceobs.identification.regressor import (
+    condition_number,
+    regressor_batch,
+    structural_base_columns,
+)
 
 if TYPE_CHECKING:
-    from ..log import JointLog
-    from ..robot import Robot
+    from forceobs.io.log import JointLog
+    from forceobs.model.robot import Robot
 
 
 @dataclass
@@ -380,7 +384,7 @@ def design_excitation(robot: Robot, *, period: float = 10.0, harmonics: int = 5,
         raise InvalidParameter("robot", robot.name, "excitation needs one coordinate per DoF")
     check = None
     if floor is not None or self_collision:
-        from .clearance import Clearance
+        from forceobs.identification.clearance import Clearance
 
         check = Clearance(robot, floor=0.0 if floor is None else floor,
                           self_pairs=self_collision, with_floor=floor is not None)
@@ -487,8 +491,8 @@ def excitation_log(robot: Robot, traj: FourierTrajectory, duration: float, dt: f
     The log's ``settings["trajectory"]`` holds the Fourier coefficients so that the simulator can
     regenerate ``q_ref, v_ref, a_ref`` exactly.
     """
-    from ..friction import load_friction
-    from ..log import JointLog
+    from forceobs.friction.presets import load_friction
+    from forceobs.io.log import JointLog
 
     if not (np.isfinite(duration) and duration > 0 and np.isfinite(dt) and 0 < dt < duration):
         raise InvalidParameter("duration/dt", (duration, dt), "need 0 < dt < duration (s)")

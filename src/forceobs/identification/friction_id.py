@@ -1,6 +1,6 @@
 """Joint friction identification from a contact-free robot log.
 
-With the equation of motion of DESIGN.md and no contact (``tau_ext = 0``),
+With the equation of motion of docs/design.md and no contact (``tau_ext = 0``),
 
     y = tau - (M(q) qdd + C(q, qd) qd + g(q)) = tau_f(qd) = Fc sign(qd) + Fv qd + F0     (eq. 3.4,
                                                                                  thesis 001)
@@ -28,22 +28,22 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from scipy.optimize import lsq_linear
 
-from ..errors import InvalidParameter, LogError
-from ..files import write_text_atomic
-from ..friction import CoulombViscous, FrictionModel, smooth_sign
-from .differentiate import Differentiator, clock_summary
-from .lsq_stats import hac_covariance, long_run_scores, t_quantile
-from .regressor import (
+from forceobs.errors import InvalidParameter, LogError
+from forceobs.friction.law import CoulombViscous, FrictionModel, smooth_sign
+from forceobs.identification.differentiate import Differentiator, clock_summary
+from forceobs.identification.lsq_stats import hac_covariance, long_run_scores, t_quantile
+from forceobs.identification.regressor import (
     base_columns,
     condition_number,
     inertial_parameters,
     regressor_batch,
     structural_base_columns,
 )
+from forceobs.io.files import write_text_atomic
 
 if TYPE_CHECKING:
-    from ..log import JointLog
-    from ..robot import Robot
+    from forceobs.io.log import JointLog
+    from forceobs.model.robot import Robot
 
 MODELS = ("coulomb-viscous", "tanh", "stribeck", "gaz")
 MIN_SAMPLES = 30
@@ -81,7 +81,7 @@ class InertiaFit:
         these base parameters: ``robot``'s own, each base column shifted by ``values -
         nominal``. On the identification data its torques equal the fitted ones exactly;
         parameters the data cannot tell apart keep their nominal share."""
-        from .regressor import inertial_parameters
+        from forceobs.identification.regressor import inertial_parameters
 
         if self.index is None or self.nominal is None:
             raise ValueError("this fit carries no base-column index (made by an older version)")
@@ -447,14 +447,14 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
         settings["velocity_scale_value"] = vs
         fit = _fit_linear(robot, v, y, mask, offset, confidence, lags, vs)
     else:
-        from .nonlinear import fit_nonlinear
+        from forceobs.identification.nonlinear import fit_nonlinear
 
         fit = fit_nonlinear(robot, model, v, y, mask, offset=offset, confidence=confidence,
                             lags=lags)
         if inertia is not None:
             # the Coulomb-viscous start leaves the shape's misfit in beta: solve shape and beta
             # together (variable projection), then report the shape's errors given beta
-            from .nonlinear import fit_shape_with_base
+            from forceobs.identification.nonlinear import fit_shape_with_base
 
             tau = prep.tau[sel]
             fm, beta = fit_shape_with_base(robot, model, v, tau, Yb, mask, fit.model,

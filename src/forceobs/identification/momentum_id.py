@@ -20,14 +20,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 from scipy.optimize import lsq_linear
 
-from ..errors import InvalidParameter, LogError
-from ..friction import CoulombViscous, smooth_sign
-from .friction_id import MIN_SAMPLES, FrictionFit, assemble_fit, scale_spec
-from .lsq_stats import hac_covariance
+from forceobs.errors import InvalidParameter, LogError
+from forceobs.friction.law import CoulombViscous, smooth_sign
+from forceobs.identification.friction_id import MIN_SAMPLES, FrictionFit, assemble_fit, scale_spec
+from forceobs.identification.lsq_stats import hac_covariance
 
 if TYPE_CHECKING:
-    from ..log import JointLog
-    from ..robot import Robot
+    from forceobs.io.log import JointLog
+    from forceobs.model.robot import Robot
 
 
 def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0.1,
@@ -56,7 +56,7 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
     Raises:
         LogError: The log is too short for a handful of windows, NaN, or never moves.
     """
-    from ..observers.momentum import MomentumTerms, momentum_increments, trapezoid
+    from forceobs.observers.momentum import MomentumTerms, momentum_increments, trapezoid
 
     log.validate(robot)
     spec = scale_spec(robot, velocity_scale, "coulomb-viscous")

@@ -14,16 +14,16 @@ from typing import TYPE_CHECKING, TypedDict
 import numpy as np
 from scipy.optimize import lsq_linear
 
-from ..errors import ConvergenceError, InvalidParameter
-from ..friction import FrictionModel
-from ..friction_models import GazSigmoid, StribeckFriction, TanhFriction
-from .lsq_stats import hac_covariance
+from forceobs.errors import ConvergenceError, InvalidParameter
+from forceobs.friction.law import FrictionModel
+from forceobs.friction.models import GazSigmoid, StribeckFriction, TanhFriction
+from forceobs.identification.lsq_stats import hac_covariance
 
 if TYPE_CHECKING:
     import casadi
 
-    from ..robot import Robot
-    from .friction_id import FrictionFit
+    from forceobs.identification.friction_id import FrictionFit
+    from forceobs.model.robot import Robot
 
 #: Largest number of samples per joint handed to IPOPT (the rest is thinned out evenly).
 MAX_POINTS = 1500
@@ -49,7 +49,7 @@ SHAPES: dict[str, Shape] = {
 
 def _expression(model: str, x: casadi.SX, v: casadi.SX) -> casadi.SX:
     """The shape of ``model`` on symbols: the friction class's own law, evaluated by CasADi."""
-    from ..friction_models import CASADI_MATH, SHAPE_MODELS
+    from forceobs.friction.models import CASADI_MATH, SHAPE_MODELS
 
     params = [x[i] for i in range(len(SHAPES[model]["params"]))]
     return SHAPE_MODELS[model].law(v, *params, xp=CASADI_MATH)
@@ -125,7 +125,7 @@ def fit_nonlinear(robot: Robot, model: str, v: np.ndarray, y: np.ndarray, mask: 
     The samples are thinned evenly to at most :data:`MAX_POINTS` per joint (the smoothing window
     already correlates neighbours, so little information is lost) and the HAC lags with them.
     """
-    from .friction_id import assemble_fit, excited_velocity_range
+    from forceobs.identification.friction_id import assemble_fit, excited_velocity_range
 
     if model not in SHAPES:
         raise InvalidParameter("model", model, f"use one of {', '.join(SHAPES)}")

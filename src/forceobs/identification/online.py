@@ -27,13 +27,14 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..errors import InvalidParameter
-from ..friction import CoulombViscous, FrictionModel, load_friction
+from forceobs.errors import InvalidParameter
+from forceobs.friction.law import CoulombViscous, FrictionModel
+from forceobs.friction.presets import load_friction
 
 if TYPE_CHECKING:
-    from ..log import JointLog
-    from ..observers.momentum import MomentumObserver
-    from ..robot import Robot
+    from forceobs.io.log import JointLog
+    from forceobs.model.robot import Robot
+    from forceobs.observers.momentum import MomentumObserver
 
 
 @dataclass
@@ -85,7 +86,7 @@ class AdaptiveCoulomb:
     _obs: MomentumObserver = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        from ..observers.momentum import MomentumObserver
+        from forceobs.observers.momentum import MomentumObserver
 
         for name in ("gain", "rate"):
             val = getattr(self, name)

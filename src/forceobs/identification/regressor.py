@@ -19,7 +19,7 @@ import pinocchio as pin
 from scipy.linalg import qr
 
 if TYPE_CHECKING:
-    from ..robot import Robot
+    from forceobs.model.robot import Robot
 
 PARAM_NAMES = ("m", "mcx", "mcy", "mcz", "Ixx", "Ixy", "Iyy", "Ixz", "Iyz", "Izz")
 

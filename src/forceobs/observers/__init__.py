@@ -1,13 +1,13 @@
 """Force observers: the momentum residual observer and the sensor-based estimators."""
 
-from .momentum import (
+from forceobs.observers.momentum import (
     MomentumObserver,
     MomentumTerms,
     filter_residual,
     momentum_increments,
     momentum_residual,
 )
-from .wrench import WrenchEstimate, WrenchEstimator, estimate_wrench
+from forceobs.observers.wrench import WrenchEstimate, WrenchEstimator, estimate_wrench
 
 __all__ = [
     "MomentumObserver",

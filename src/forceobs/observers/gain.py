@@ -29,11 +29,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import InvalidParameter, LogError
+from forceobs.errors import InvalidParameter, LogError
 
 if TYPE_CHECKING:
-    from ..log import JointLog
-    from ..robot import Robot
+    from forceobs.io.log import JointLog
+    from forceobs.model.robot import Robot
 
 #: Default force bandwidth of ``--gain auto`` in Hz (K = 62.8 1/s).
 DEFAULT_BANDWIDTH = 10.0
@@ -213,14 +213,10 @@ def choose_gain(robot: Robot, log: JointLog, *, bandwidth: float = DEFAULT_BANDW
         InvalidParameter: Bandwidth not positive or above a quarter of the sample rate, or a
             stretch too short.
     """
-    from .momentum import (
-        MomentumTerms,
-        filter_residual,
-        momentum_increments,
-        resolve_friction,
-    )
-    from .uncertainty import force_noise_rms, ghost_force
-    from .wrench import WrenchEstimator
+    from forceobs.friction import load_friction
+    from forceobs.observers.momentum import MomentumTerms, filter_residual, momentum_increments
+    from forceobs.observers.uncertainty import force_noise_rms, ghost_force
+    from forceobs.observers.wrench import WrenchEstimator
 
     log.validate(robot)
     noise = estimate_noise(log, free)
@@ -235,7 +231,7 @@ def choose_gain(robot: Robot, log: JointLog, *, bandwidth: float = DEFAULT_BANDW
         raise LogError("the noise estimate is not finite on the stretch", column="v")
     sl = stretch_indices(log, free)
     t, q, v, tau = log.t[sl], log.q[sl], log.v[sl], log.tau[sl]
-    fr = resolve_friction(robot, friction)
+    fr = load_friction(friction, robot)
     terms = MomentumTerms.compute(robot, q, v)
     dy = momentum_increments(terms, t, v, tau, fr, torque_hold)
     h = np.diff(t)

@@ -1,6 +1,6 @@
 """Generalized-momentum residual observer (thesis 001, eq. 2.5-2.11 and 3.3).
 
-With ``p = M(q) qd`` and the equation of motion of DESIGN.md, ``dp/dt = tau + tau_ext - tau_f +
+With ``p = M(q) qd`` and the equation of motion of docs/design.md, ``dp/dt = tau + tau_ext - tau_f +
 C(q, qd)^T qd - g(q)`` (eq. 2.5/3.3 with the slip ``C^T`` -> ``C^T qd`` fixed). The residual
 
     r(t) = K [ p(t) - p(0) - int_0^t (tau - tau_f + C^T qd - g + r) ds ]
@@ -30,12 +30,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InvalidParameter, require_finite
-from ..friction import FrictionModel, load_friction, with_deadband
+from forceobs.errors import InvalidParameter, require_finite
+from forceobs.friction.law import FrictionModel, with_deadband
+from forceobs.friction.presets import load_friction
 
 if TYPE_CHECKING:
-    from ..log import JointLog
-    from ..robot import Robot
+    from forceobs.io.log import JointLog
+    from forceobs.model.robot import Robot
 
 METHODS = ("exact", "euler")
 TORQUE_HOLDS = ("zoh", "linear")
@@ -43,9 +44,6 @@ TORQUE_HOLDS = ("zoh", "linear")
 FrictionSpec = FrictionModel | str | Path | dict | None
 
 
-def resolve_friction(robot: Robot, friction: FrictionSpec) -> FrictionModel | None:
-    """The friction model an observer compensates: ``"robot"`` means the robot's preset."""
-    return load_friction(friction, robot)
 
 
 def gains_vector(gain: float | np.ndarray | str, nv: int) -> np.ndarray:
@@ -207,9 +205,9 @@ def iter_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str
     log.validate(robot)
     _check_choice("method", method, METHODS)
     _check_choice("torque_hold", torque_hold, TORQUE_HOLDS)
-    fr = with_deadband(resolve_friction(robot, friction), deadband)
+    fr = with_deadband(load_friction(friction, robot), deadband)
     if isinstance(gain, str) and gain == "auto":
-        from .gain import choose_gain
+        from forceobs.observers.gain import choose_gain
 
         gain = choose_gain(robot, log, friction=fr, torque_hold=torque_hold).gain
     K = gains_vector(gain, robot.nv)
@@ -252,7 +250,7 @@ def momentum_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray |
         friction: ``"robot"`` (the robot's preset), ``None``, a model, a preset name or a JSON path.
         deadband: No friction compensation for joints slower than this, rad/s (one value or
             per joint; 0 = off): Coulomb friction is undefined at standstill
-            (:class:`~forceobs.friction.Deadband`).
+            (:class:`~forceobs.friction.law.Deadband`).
         method: ``exact`` (exact first-order filter) or ``euler`` (thesis' forward Euler).
         torque_hold: ``zoh`` (``tau[k]`` held over ``[t_k, t_k+1)``) or ``linear``.
         terms: Precomputed :class:`MomentumTerms` for this log (reuse across gains).
@@ -267,9 +265,9 @@ def momentum_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray |
         return parts[0] if len(parts) == 1 else np.concatenate(parts)
     log.validate(robot)
     _check_choice("method", method, METHODS)
-    fr = with_deadband(resolve_friction(robot, friction), deadband)
+    fr = with_deadband(load_friction(friction, robot), deadband)
     if isinstance(gain, str) and gain == "auto":
-        from .gain import choose_gain
+        from forceobs.observers.gain import choose_gain
 
         gain = choose_gain(robot, log, friction=fr, torque_hold=torque_hold).gain
     K = gains_vector(gain, robot.nv)
@@ -284,9 +282,9 @@ class MomentumObserver:
     Gives the numbers of :func:`momentum_residual` on the same samples to 1e-9 of the residual's
     scale: the update takes ``C^T v`` from Pinocchio's Coriolis matrix (exact; cheaper than four
     RNEA passes for one sample), the batch from a directional derivative (error ~1e-10, see
-    :mod:`forceobs.dynamics`). The first update seeds the observer (residual zero, no kick when the
-    log starts while moving). The model is read at construction and by :meth:`reset`: after an
-    in-place change of the robot's parameters call ``reset()``.
+    :mod:`forceobs.model.dynamics`). The first update seeds the observer (residual zero, no kick
+    when the log starts while moving). The model is read at construction and by :meth:`reset`:
+    after an in-place change of the robot's parameters call ``reset()``.
 
     Attributes:
         robot: The observer's model.
@@ -308,7 +306,7 @@ class MomentumObserver:
         self._K = gains_vector(self.gain, self.robot.nv)
         _check_choice("method", self.method, METHODS)
         _check_choice("torque_hold", self.torque_hold, TORQUE_HOLDS)
-        self._friction = with_deadband(resolve_friction(self.robot, self.friction),
+        self._friction = with_deadband(load_friction(self.friction, self.robot),
                                        self.deadband)
         self._zoh = self.torque_hold == "zoh"
         self._zero = np.zeros(self.robot.nv)

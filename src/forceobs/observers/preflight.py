@@ -23,11 +23,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import InvalidParameter
+from forceobs.errors import InvalidParameter
 
 if TYPE_CHECKING:
-    from ..log import JointLog
-    from ..robot import Robot
+    from forceobs.io.log import JointLog
+    from forceobs.model.robot import Robot
 
 LEVELS = ("ok", "warning", "problem")
 #: Default limit of the ghost force on the contact-free stretch, N.
@@ -217,11 +217,12 @@ def preflight(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = "
         torque_hold: ``zoh`` or ``linear``.
         max_ghost: Ghost force above this (N) is a problem.
     """
-    from ..friction import Deadband, with_deadband
-    from .gain import DEFAULT_BANDWIDTH, choose_gain, stretch_indices
-    from .momentum import gains_vector, momentum_residual, resolve_friction
-    from .uncertainty import MAX_CONDITION, ghost_force
-    from .wrench import estimate_wrench
+    from forceobs.friction import load_friction
+    from forceobs.friction.law import Deadband, with_deadband
+    from forceobs.observers.gain import DEFAULT_BANDWIDTH, choose_gain, stretch_indices
+    from forceobs.observers.momentum import gains_vector, momentum_residual
+    from forceobs.observers.uncertainty import MAX_CONDITION, ghost_force
+    from forceobs.observers.wrench import estimate_wrench
 
     report = Report()
     names = log.source.get("joints", "")
@@ -233,7 +234,7 @@ def preflight(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = "
         report.add("joints", "ok", f"left out the locked joints {log.source['ignored_joints']}")
     check_clock(report, log)
     check_repeats(report, log)
-    fr = with_deadband(resolve_friction(robot, friction), deadband)
+    fr = with_deadband(load_friction(friction, robot), deadband)
     try:
         choice = choose_gain(robot, log, bandwidth=bandwidth or DEFAULT_BANDWIDTH, free=free,
                              friction=fr, frame=frame, torque_hold=torque_hold)
@@ -286,8 +287,8 @@ def preflight(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = "
                    "force outside the deadband to measure (see the standstill line); give a "
                    "--free stretch where the arm moves")
     if isinstance(fr, Deadband) and use_still.any():   # only a deadband has standstill samples
-        from .uncertainty import force_bound
-        from .wrench import WrenchEstimator
+        from forceobs.observers.uncertainty import force_bound
+        from forceobs.observers.wrench import WrenchEstimator
 
         band = fr.uncertainty(part.v)
         bound = force_bound(WrenchEstimator(robot, frame), part.q, band)

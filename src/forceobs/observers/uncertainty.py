@@ -4,7 +4,7 @@
   condition is below a limit (20 by default): the force the observer "sees" where there is
   none, the figure of merit of a model on a real log.
 - :func:`force_bound`: a per-sample, per-joint residual band ``+- b_j`` (e.g. the Coulomb level
-  of a joint at standstill, :class:`~forceobs.friction.Deadband`) mapped to a worst-case band
+  of a joint at standstill, :class:`~forceobs.friction.law.Deadband`) mapped to a worst-case band
   per force axis, ``sum_j |P_ij| b_j`` with ``P`` the estimator's (pseudo-)inverse.
 - :func:`force_noise_rms`: independent per-joint residual noise ``sigma_j`` mapped to the RMS of
   the force noise, ``sqrt(sum_ij P_ij^2 sigma_j^2)`` per sample.
@@ -17,8 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import InvalidParameter
-from .wrench import WrenchEstimate, WrenchEstimator
+from forceobs.errors import InvalidParameter
+from forceobs.observers.wrench import WrenchEstimate, WrenchEstimator
 
 #: Samples whose Jacobian condition number is at or above this are left out of ghost figures.
 MAX_CONDITION = 20.0

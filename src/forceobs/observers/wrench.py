@@ -17,11 +17,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..dynamics import reference_name
-from ..errors import InvalidParameter
+from forceobs.errors import InvalidParameter
+from forceobs.model.dynamics import reference_name
 
 if TYPE_CHECKING:
-    from ..robot import Robot
+    from forceobs.model.robot import Robot
 
 COMPONENTS = ("force", "wrench")
 

@@ -6,15 +6,28 @@ the true contact wrench, ``tau_ext``, contact flag and task phase.
 
 from __future__ import annotations
 
-from ..kinematics import solve_ik
-from .contact import Table
-from .control import ComputedTorque
-from .ik import plan_reference
-from .integrate import INTEGRATORS, Plant
-from .noise import NOISE_PRESETS, Noise, parse_noise
-from .setup import robot_setup, start_posture
-from .simulate import SimResult, default_table, run_simulation, simulate, simulate_reference
-from .trajectory import BUILTIN_TASKS, PHASES, Reference, WipingTask, builtin_task, min_jerk
+from forceobs.model.kinematics import solve_ik
+from forceobs.sim.contact import Table
+from forceobs.sim.control import ComputedTorque
+from forceobs.sim.ik import plan_reference
+from forceobs.sim.integrate import INTEGRATORS, Plant
+from forceobs.sim.noise import NOISE_PRESETS, Noise, parse_noise
+from forceobs.sim.setup import robot_setup, start_posture
+from forceobs.sim.simulate import (
+    SimResult,
+    default_table,
+    run_simulation,
+    simulate,
+    simulate_reference,
+)
+from forceobs.sim.trajectory import (
+    BUILTIN_TASKS,
+    PHASES,
+    Reference,
+    WipingTask,
+    builtin_task,
+    min_jerk,
+)
 
 __all__ = [
     "BUILTIN_TASKS",

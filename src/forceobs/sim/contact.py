@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InvalidParameter
+from forceobs.errors import InvalidParameter
 
 
 def _rotation(value: Any) -> np.ndarray:

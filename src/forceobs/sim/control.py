@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InvalidParameter
-from ..friction import FrictionModel
+from forceobs.errors import InvalidParameter
+from forceobs.friction.law import FrictionModel
 
 
 @dataclass

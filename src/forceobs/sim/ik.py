@@ -1,5 +1,5 @@
 """Joint reference from a Cartesian tool path, through the one IK solver (thesis Alg. 1,
-:func:`forceobs.kinematics.solve_ik`).
+:func:`forceobs.model.kinematics.solve_ik`).
 
 Each path sample starts from the previous solution. The solutions on a coarse grid of knots are
 joined, phase by phase, by cubic splines with zero end velocity (every phase of the wiping task
@@ -14,14 +14,14 @@ import numpy as np
 import pinocchio as pin
 from scipy.interpolate import CubicSpline
 
-from ..errors import InvalidParameter
-from ..kinematics import solve_ik
-from .contact import Table
-from .setup import start_posture
-from .trajectory import Reference, WipingTask
+from forceobs.errors import InvalidParameter
+from forceobs.model.kinematics import solve_ik
+from forceobs.sim.contact import Table
+from forceobs.sim.setup import start_posture
+from forceobs.sim.trajectory import Reference, WipingTask
 
 if TYPE_CHECKING:
-    from ..robot import Robot
+    from forceobs.model.robot import Robot
 
 
 def check_limits(robot: Robot, Q: np.ndarray, times: np.ndarray) -> None:

@@ -1,6 +1,6 @@
 """The plant: ABA forward dynamics with joint friction and the table contact, one step at a time.
 
-Equation of motion (DESIGN.md): ``M qdd + C qd + g = tau + tau_ext - tau_f(qd)``, solved for
+Equation of motion (docs/design.md): ``M qdd + C qd + g = tau + tau_ext - tau_f(qd)``, solved for
 ``qdd`` by Pinocchio's ABA with the contact force passed as an external force on the tool's
 parent joint. Integrators:
 
@@ -19,12 +19,16 @@ friction model is evaluated explicitly.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
-from ..friction import CoulombViscous, FrictionModel
-from .contact import Table
+from forceobs.friction.law import CoulombViscous, FrictionModel
+from forceobs.sim.contact import Table
+
+if TYPE_CHECKING:
+    from forceobs.model.robot import Robot
 
 INTEGRATORS = ("euler", "rk4")
 
@@ -39,7 +43,7 @@ class Plant:
         friction: True joint friction, or ``None``.
     """
 
-    def __init__(self, robot, frame: int, table: Table | None,  # noqa: ANN001
+    def __init__(self, robot: Robot, frame: int, table: Table | None,
                  friction: FrictionModel | None) -> None:
         self.model = model = robot.model
         self.data = model.createData()

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import InvalidParameter
+from forceobs.errors import InvalidParameter
 
 
 @dataclass

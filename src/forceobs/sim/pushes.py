@@ -22,12 +22,15 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InvalidParameter
+from forceobs.errors import InvalidParameter
+
+if TYPE_CHECKING:
+    from forceobs.model.robot import Robot
 
 FRAMES = ("link", "world")
 
@@ -125,7 +128,7 @@ class PushLoad:
         table_joint: Joint of the table contact when there is a table (pushes may not share it).
     """
 
-    def __init__(self, robot, pushes: Sequence[Push], table_joint: int | None = None  # noqa: ANN001
+    def __init__(self, robot: Robot, pushes: Sequence[Push], table_joint: int | None = None
                  ) -> None:
         self.model = model = robot.model
         self.data = model.createData()
@@ -174,9 +177,9 @@ class PushLoad:
         return tau, active
 
 
-def _link_frame(robot, link: str) -> int:  # noqa: ANN001
+def _link_frame(robot: Robot, link: str) -> int:
     """Body frame id of a link, with the closest names when it does not exist."""
-    from ..errors import FrameNotFound
+    from forceobs.errors import FrameNotFound
 
     ids = [i for i, f in enumerate(robot.model.frames)
            if f.name == link and f.type == pin.FrameType.BODY]
@@ -212,7 +215,7 @@ class PushTruth:
     active: np.ndarray
 
 
-def push_truth(robot, log) -> PushTruth | None:  # noqa: ANN001
+def push_truth(robot: Robot, log) -> PushTruth | None:
     """Per-sample truth of the pushes recorded in ``log.settings["pushes"]`` (``None``: none)."""
     spec = (log.settings or {}).get("pushes")
     if not spec:
@@ -258,10 +261,10 @@ def sinusoid_reference(q0: np.ndarray, amplitude: np.ndarray, frequency: np.ndar
     return t, q, v, acc
 
 
-def simulate_pushes(robot, pushes: Sequence[Push | dict], *, q0: np.ndarray,  # noqa: ANN001
+def simulate_pushes(robot: Robot, pushes: Sequence[Push | dict], *, q0: np.ndarray,
                     duration: float, amplitude: Any = 0.0, frequency: Any = 0.25,
                     phase: np.ndarray | None = None, control_dt: float = 1e-3,
-                    dt: float = 1e-4, **kw: Any):  # noqa: ANN201
+                    dt: float = 1e-4, **kw: Any):
     """Simulate pushes while the arm holds ``q0`` (``amplitude = 0``) or moves sinusoidally.
 
     Args:
@@ -280,7 +283,7 @@ def simulate_pushes(robot, pushes: Sequence[Push | dict], *, q0: np.ndarray,  # 
     Returns:
         The :class:`~forceobs.JointLog`; ``settings["pushes"]`` holds the truth.
     """
-    from .simulate import simulate_reference
+    from forceobs.sim.simulate import simulate_reference
 
     t, q, v, a = sinusoid_reference(q0, amplitude, frequency, duration, control_dt, phase)
     return simulate_reference(robot, t, q, v, a, dt=dt, pushes=list(pushes), **kw)

@@ -15,12 +15,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from ..errors import ForceobsError, InvalidParameter
-from .contact import Table
-from .trajectory import SETUPS, BuiltinSetup
+from forceobs.errors import ForceobsError, InvalidParameter
+from forceobs.sim.contact import Table
+from forceobs.sim.trajectory import SETUPS, BuiltinSetup
 
 if TYPE_CHECKING:
-    from ..robot import Robot
+    from forceobs.model.robot import Robot
 
 _CACHE: dict[tuple, BuiltinSetup] = {}
 
@@ -105,7 +105,7 @@ def robot_setup(robot: Robot, frame: str | int | None = None) -> BuiltinSetup:
 
 
 def _auto_setup(robot: Robot, fid: int) -> BuiltinSetup:  # noqa: C901
-    from ..kinematics import solve_ik
+    from forceobs.model.kinematics import solve_ik
 
     model, data = robot.model, robot.model.createData()
     lo, hi = robot.lower_limits, robot.upper_limits

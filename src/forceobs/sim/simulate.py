@@ -13,21 +13,24 @@ import dataclasses
 import math
 import sys
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
-from ..errors import InvalidParameter
-from ..friction import load_friction
-from ..log import JointLog
-from ..robot import ROBOTS
-from .contact import Table
-from .control import ComputedTorque
-from .ik import plan_reference
-from .integrate import INTEGRATORS, Plant
-from .noise import Noise, parse_noise
-from .trajectory import PHASES, Reference, WipingTask, builtin_task
+from forceobs.errors import InvalidParameter
+from forceobs.friction.presets import load_friction
+from forceobs.io.log import JointLog
+from forceobs.model.robot import ROBOTS
+from forceobs.sim.contact import Table
+from forceobs.sim.control import ComputedTorque
+from forceobs.sim.ik import plan_reference
+from forceobs.sim.integrate import INTEGRATORS, Plant
+from forceobs.sim.noise import Noise, parse_noise
+from forceobs.sim.trajectory import PHASES, Reference, WipingTask, builtin_task
+
+if TYPE_CHECKING:
+    from forceobs.model.robot import Robot
 
 
 @dataclass
@@ -52,16 +55,16 @@ class SimResult:
     friction_impulse: np.ndarray | None = None
 
 
-def default_table(robot, frame: str | int | None = None) -> Table:  # noqa: ANN001
+def default_table(robot: Robot, frame: str | int | None = None) -> Table:
     """The table of ``robot``'s set-up: built-in (ulna7, panda) or placed automatically."""
-    from .setup import robot_setup
+    from forceobs.sim.setup import robot_setup
 
     setup = robot_setup(robot, frame)
-    return Table(origin=setup.table_origin, rotation=pin.rpy.rpyToMatrix(0.0, 0.0, setup.table_yaw),
-                 size=setup.table_size)
+    return Table(origin=np.array(setup.table_origin, float),
+                 rotation=pin.rpy.rpyToMatrix(0.0, 0.0, setup.table_yaw), size=setup.table_size)
 
 
-def _robot_id(robot) -> str:  # noqa: ANN001
+def _robot_id(robot: Robot) -> str:
     """What a log's settings name its robot by: the registry name, else its description file or
     URDF (so that ``forceobs view`` and ``observe`` load the same robot)."""
     desc = getattr(robot, "description", None)
@@ -72,7 +75,7 @@ def _robot_id(robot) -> str:  # noqa: ANN001
     return str(robot.urdf_path)
 
 
-def _robot_extras(robot) -> dict[str, Any]:  # noqa: ANN001
+def _robot_extras(robot: Robot) -> dict[str, Any]:
     """Locks and rotor inertias given at load time on top of the robot's description, so that
     ``forceobs view`` rebuilds the same model from the log (``robot_locked``,
     ``robot_armature``)."""
@@ -98,7 +101,7 @@ def _check_steps(dt: float, control_dt: float) -> int:
     return sub
 
 
-def run_simulation(robot, trajectory: str | WipingTask = "wipe1", *,  # noqa: ANN001, PLR0913
+def run_simulation(robot: Robot, trajectory: str | WipingTask = "wipe1", *,  # noqa: PLR0913
                    dt: float = 1e-4, control_dt: float = 1e-3, force: float = 10.0,
                    friction: Any = "robot", table: Table | None = None,
                    integrator: str = "euler", noise: Any = None, seed: int = 0,
@@ -124,7 +127,7 @@ def run_simulation(robot, trajectory: str | WipingTask = "wipe1", *,  # noqa: AN
     if table is None:
         table = default_table(robot, fid)
     elif posture is None:
-        from .setup import start_guess
+        from forceobs.sim.setup import start_guess
 
         posture = start_guess(robot)
     ref = plan_reference(robot, task, table, force, control_dt, frame=fid, posture=posture)
@@ -137,7 +140,7 @@ def run_simulation(robot, trajectory: str | WipingTask = "wipe1", *,  # noqa: AN
                 record_friction=record_friction)
 
 
-def simulate(robot, trajectory: str | WipingTask = "wipe1", **kw: Any) -> JointLog:  # noqa: ANN001
+def simulate(robot: Robot, trajectory: str | WipingTask = "wipe1", **kw: Any) -> JointLog:
     """Simulate a wiping task and return its :class:`~forceobs.JointLog` (ground truth included).
 
     Args:
@@ -171,7 +174,7 @@ def simulate(robot, trajectory: str | WipingTask = "wipe1", **kw: Any) -> JointL
     return run_simulation(robot, trajectory, **kw).log
 
 
-def simulate_reference(robot, t: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray,  # noqa: ANN001
+def simulate_reference(robot: Robot, t: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarray,
                        a_ref: np.ndarray, *, dt: float = 1e-4, friction: Any = "robot",
                        integrator: str = "euler", noise: Any = None, seed: int = 0,
                        progress: bool = False, bandwidth: float = 50.0,
@@ -208,7 +211,7 @@ def simulate_reference(robot, t: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarra
     settings: dict[str, Any] = {"trajectory": "reference", "force": 0.0,
                                 "table": table.to_dict() if table is not None else None}
     if pushes:
-        from .pushes import parse_pushes
+        from forceobs.sim.pushes import parse_pushes
 
         pushes = parse_pushes(pushes)
         settings["pushes"] = [p.to_dict() for p in pushes]
@@ -223,7 +226,7 @@ def simulate_reference(robot, t: np.ndarray, q_ref: np.ndarray, v_ref: np.ndarra
     return res.log
 
 
-def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub: int,  # noqa: ANN001, C901, PLR0913, PLR0915
+def _run(robot: Robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub: int,  # noqa: C901, PLR0913, PLR0915
          friction: Any, integrator: str, noise: Any, seed: int, progress: bool,
          bandwidth: float, gains: tuple[float, ...], settings: dict[str, Any],
          record_friction: bool = False, pushes: list | None = None) -> SimResult:
@@ -234,7 +237,7 @@ def _run(robot, ref: Reference, table: Table | None, fid: int, *, dt: float, sub
     plant = Plant(robot, fid, table, fr)
     load = None
     if pushes:
-        from .pushes import PushLoad
+        from forceobs.sim.pushes import PushLoad
 
         load = PushLoad(robot, pushes, plant.joint if table is not None else None)
     ctrl = ComputedTorque(robot.model, fr, bandwidth=bandwidth)

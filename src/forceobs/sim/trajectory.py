@@ -22,10 +22,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import InvalidParameter
+from forceobs.errors import InvalidParameter
 
 if TYPE_CHECKING:
-    from ..robot import Robot
+    from forceobs.model.robot import Robot
 
 PHASES = ("descend", "penetrate", "wipe", "leave", "rise")
 
@@ -226,7 +226,7 @@ def builtin_task(name: str, robot: Robot | None = None, frame: str | int | None 
             raise InvalidParameter("half_span", half_span, "must be > 0 m")
         s = height = float(half_span)
     elif robot is not None:
-        from .setup import robot_setup
+        from forceobs.sim.setup import robot_setup
 
         setup = robot_setup(robot, frame)
         s, height = setup.half_span, setup.height

@@ -5,10 +5,10 @@ self-contained page (``save_html``); ``save_run_html`` does all of it in one cal
 Live viewing goes through a Meshcat server bound to 127.0.0.1 (:func:`start_server`).
 """
 
-from .errors import PortInUse, ViewerError
-from .estimate import EstimateTrack, load_estimate
-from .server import ViewerServer, start_server
-from .view import View, save_run_html
+from forceobs.viz.errors import PortInUse, ViewerError
+from forceobs.viz.estimate import EstimateTrack, load_estimate
+from forceobs.viz.server import ViewerServer, start_server
+from forceobs.viz.view import View, save_run_html
 
 __all__ = [
     "EstimateTrack",

@@ -21,7 +21,7 @@ from meshcat.servers.zmqserver import (
 )
 from zmq.eventloop.zmqstream import ZMQStream
 
-from .page import VIEWER_DIST, live_page
+from forceobs.viz.page import VIEWER_DIST, live_page
 
 HOST = "127.0.0.1"
 SEARCH = 100

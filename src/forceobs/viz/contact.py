@@ -16,15 +16,15 @@ from typing import Any
 import meshcat.geometry as mg
 import numpy as np
 
-from . import colors, shapes
-from .errors import ViewerError
+from forceobs.viz import colors, shapes
+from forceobs.viz.errors import ViewerError
 
 NODE = "overlay/contact"
 PARTICLE = 0xFF8C00
 AMBIGUOUS = 0xFFBF00
 
 
-def load_localization(path: str | Path):  # noqa: ANN201
+def load_localization(path: str | Path):
     """A :class:`~forceobs.observers.contact.localize.Localization` from ``forceobs localize``'s
     ``.npz`` output.
 
@@ -33,7 +33,7 @@ def load_localization(path: str | Path):  # noqa: ANN201
     """
     import json
 
-    from ..observers.contact.localize import Localization
+    from forceobs.observers.contact.localize import Localization
 
     path = Path(path)
     if not path.is_file():
@@ -62,7 +62,7 @@ def load_localization(path: str | Path):  # noqa: ANN201
 class ContactOverlay:
     """The localizer's output and the pushes' truth as arrows and markers of a view."""
 
-    def __init__(self, view, loc, *, truth: bool = True, max_particles: int = 40) -> None:  # noqa: ANN001
+    def __init__(self, view, loc, *, truth: bool = True, max_particles: int = 40) -> None:
         if view.log is None or view.robot is None:
             raise ViewerError("show_log(log) must come before show_localization")
         log = view.log
@@ -75,7 +75,7 @@ class ContactOverlay:
         self.detected = np.asarray(loc.detected, bool)
         self.truth = None
         if truth:
-            from ..sim.pushes import push_truth
+            from forceobs.sim.pushes import push_truth
 
             self.truth = push_truth(view.robot, log)
         shapes.set_arrow(vis["est_force"], colors.ESTIMATE, radius=0.006)
@@ -137,7 +137,7 @@ class ContactOverlay:
         return out
 
 
-def show_localization(view, loc: Any, *, truth: bool = True, max_particles: int = 40  # noqa: ANN001
+def show_localization(view, loc: Any, *, truth: bool = True, max_particles: int = 40
                       ) -> ContactOverlay:
     """Add a localization (a ``Localization`` or the ``.npz`` of ``forceobs localize``) to a
     view that shows its log; returns the overlay.

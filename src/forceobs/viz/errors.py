@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ..errors import ForceobsError
+from forceobs.errors import ForceobsError
 
 
 class ViewerError(ForceobsError):

@@ -16,8 +16,8 @@ from typing import Any, Protocol, TypeAlias, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..errors import LogError
-from .errors import ViewerError
+from forceobs.errors import LogError
+from forceobs.viz.errors import ViewerError
 
 
 @dataclass
@@ -69,7 +69,7 @@ def load_estimate(path: str | Path) -> EstimateTrack:
 
 
 def _read_npz_estimate(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    from ..log import open_npz
+    from forceobs.io.log import open_npz
 
     with open_npz(path) as npz:
         arrays = {k: npz[k] for k in ("t", "force", "wrench", "residual") if k in npz}
@@ -85,7 +85,7 @@ def _read_npz_estimate(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any
 
 def _read_csv_estimate(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
     """Columns ``t, residual_*, force_fx.. | wrench_fx.., condition`` of an observe CSV."""
-    from ..log import WRENCH_AXES, read_csv_table
+    from forceobs.io.log import WRENCH_AXES, read_csv_table
 
     header, data, settings = read_csv_table(
         path, "an estimate CSV needs a header t,residual_*,force_fx,force_fy,force_fz")

@@ -12,11 +12,11 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..log import JointLog
-from ..robot import Robot
-from . import shapes
-from .animation import SceneAnimation, SetSceneAnimation, sample_times
-from .errors import ViewerError
+from forceobs.io.log import JointLog
+from forceobs.model.robot import Robot
+from forceobs.viz import shapes
+from forceobs.viz.animation import SceneAnimation, SetSceneAnimation, sample_times
+from forceobs.viz.errors import ViewerError
 
 ROOT = "/meshcat"
 CAMERA_DIRECTION = np.array([0.45, -1.0, 0.5])  # eye offset direction from the scene centre
@@ -124,11 +124,11 @@ class Keyframes:
         if self.log is None or self._tool is None or self.robot is None:
             raise ViewerError("show_log(log) must come before animate")
         if not speed > 0 or not math.isfinite(speed):
-            from ..errors import InvalidParameter
+            from forceobs.errors import InvalidParameter
 
             raise InvalidParameter("speed", speed, "must be > 0 (1 = real time, 0.5 = half speed)")
         if not fps > 0 or not math.isfinite(fps):
-            from ..errors import InvalidParameter
+            from forceobs.errors import InvalidParameter
 
             raise InvalidParameter("fps", fps, "must be a finite number > 0 (30 is smooth)")
         idx, fps = sample_times(self.log.t, fps, speed, max_frames)

@@ -11,10 +11,10 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ..log import JointLog
-from ..robot import Robot
-from . import colors, shapes
-from .page import LEGEND_PATH, legend_html
+from forceobs.io.log import JointLog
+from forceobs.model.robot import Robot
+from forceobs.viz import colors, shapes
+from forceobs.viz.page import LEGEND_PATH, legend_html
 
 ARROW_TARGET = 0.25  # m: length of the largest force arrow
 RESIDUAL_TARGET = 0.15  # m: length of the largest residual arrow

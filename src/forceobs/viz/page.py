@@ -107,7 +107,7 @@ def live_page(title: str = "forceobs view") -> str:
 
 def legend_html(rows: list[tuple[int | None, str]], title: str = "") -> str:
     """Legend box content: one row per (colour or ``None``, text); text is escaped."""
-    from .colors import css
+    from forceobs.viz.colors import css
 
     parts = [f"<div class=\"title\">{html.escape(title)}</div>"] if title else []
     for color, text in rows:

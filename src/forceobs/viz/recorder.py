@@ -14,7 +14,7 @@ from typing import Any
 import umsgpack
 import zmq
 
-from .errors import ViewerError
+from forceobs.viz.errors import ViewerError
 
 
 class ZmqLink:

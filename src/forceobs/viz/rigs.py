@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..robot import Robot, load_robot, shipped_robots_dir
-from . import colors, shapes
-from .view import ROOT, View, load_visuals
+from forceobs.model.robot import Robot, load_robot, shipped_robots_dir
+from forceobs.viz import colors, shapes
+from forceobs.viz.view import ROOT, View, load_visuals
 
 
 def rig_urdf(rel: str) -> Path | None:
@@ -64,7 +64,7 @@ def _frame_positions(robot: Robot, q: np.ndarray, names: Sequence[str | int | No
 
 
 def _scale(force: np.ndarray, length: float) -> tuple[float, float]:
-    from .overlays import nice_step
+    from forceobs.viz.overlays import nice_step
 
     per_dm = nice_step(max(float(np.linalg.norm(force)), 1e-9) * 0.1 / length)
     return 0.1 / per_dm, per_dm

@@ -20,7 +20,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
-from .errors import PortInUse, ViewerError
+from forceobs.viz.errors import PortInUse, ViewerError
 
 DEFAULT_PORT = 7000
 DEFAULT_ZMQ_PORT = 6000
@@ -93,7 +93,7 @@ def start_server(port: int | None = None, zmq_port: int | None = None,
     """
     for name, value in (("port", port), ("zmq_port", zmq_port)):
         if value is not None and not 1 <= int(value) <= 65535:
-            from ..errors import InvalidParameter
+            from forceobs.errors import InvalidParameter
 
             raise InvalidParameter(name, value, "a TCP port is 1..65535")
     args = _bridge_command(port, zmq_port)

@@ -15,7 +15,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
-from .colors import rgb01
+from forceobs.viz.colors import rgb01
 
 HEAD_FRACTION = 0.25  # head length as a fraction of the arrow, capped by HEAD_MAX
 HEAD_MAX = 0.06  # m
@@ -113,7 +113,7 @@ def set_table(vis: meshcat.Visualizer, origin: ArrayLike, rotation: ArrayLike,
         rotation: 3x3, columns = table axes in world; z is the surface normal.
         size: ``[lx, ly]`` of the surface in m.
     """
-    from .colors import TABLE
+    from forceobs.viz.colors import TABLE
 
     R = np.asarray(rotation, float).reshape(3, 3)
     o = np.asarray(origin, float).reshape(3)

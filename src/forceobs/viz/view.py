@@ -17,17 +17,17 @@ import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 
-from ..files import write_text_atomic
-from ..log import JointLog
-from ..robot import Robot, load_robot
-from . import colors, shapes
-from .errors import ViewerError
-from .estimate import EstimateInput, EstimateTrack, as_estimate, resample
-from .keyframes import ROOT, Keyframes
-from .overlays import Overlays
-from .page import static_page
-from .recorder import SceneRecorder, ZmqLink
-from .server import ViewerServer, start_server
+from forceobs.io.files import write_text_atomic
+from forceobs.io.log import JointLog
+from forceobs.model.robot import Robot, load_robot
+from forceobs.viz import colors, shapes
+from forceobs.viz.errors import ViewerError
+from forceobs.viz.estimate import EstimateInput, EstimateTrack, as_estimate, resample
+from forceobs.viz.keyframes import ROOT, Keyframes
+from forceobs.viz.overlays import Overlays
+from forceobs.viz.page import static_page
+from forceobs.viz.recorder import SceneRecorder, ZmqLink
+from forceobs.viz.server import ViewerServer, start_server
 
 ROBOT_NODE = "robot"
 TRAIL_CHUNKS = 60

@@ -2,7 +2,7 @@
 both streaming (:mod:`.online`); the contact point on the surface and its force
 (:mod:`.localize`, candidate points from :mod:`.surface`)."""
 
-from .detect import (
+from forceobs.observers.contact.detect import (
     Detection,
     Score,
     Thresholds,
@@ -13,10 +13,22 @@ from .detect import (
     score,
     thresholds,
 )
-from .isolate import ContactRun, Isolation, detect_log, isolate, link_names
-from .localize import ContactEstimate, ContactLocalizer, Localization, cone_lsq, localize
-from .online import ContactDetector, ContactStatus
-from .surface import Surface, surface_from_robot
+from forceobs.observers.contact.isolate import (
+    ContactRun,
+    Isolation,
+    detect_log,
+    isolate,
+    link_names,
+)
+from forceobs.observers.contact.localize import (
+    ContactEstimate,
+    ContactLocalizer,
+    Localization,
+    cone_lsq,
+    localize,
+)
+from forceobs.observers.contact.online import ContactDetector, ContactStatus
+from forceobs.observers.contact.surface import Surface, surface_from_robot
 
 __all__ = [
     "ContactDetector",

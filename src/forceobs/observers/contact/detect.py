@@ -28,9 +28,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ...errors import ForceobsError, InvalidParameter
-from ...friction import CoulombViscous, FrictionModel
-from ..momentum import (
+from forceobs.errors import ForceobsError, InvalidParameter
+from forceobs.friction import load_friction
+from forceobs.friction.law import CoulombViscous, FrictionModel
+from forceobs.observers.momentum import (
     METHODS,
     FrictionSpec,
     MomentumTerms,
@@ -38,13 +39,12 @@ from ..momentum import (
     gains_vector,
     momentum_increments,
     momentum_residual,
-    resolve_friction,
     trapezoid,
 )
 
 if TYPE_CHECKING:
-    from ...log import JointLog
-    from ...robot import Robot
+    from forceobs.io.log import JointLog
+    from forceobs.model.robot import Robot
 
 #: Normal-distribution factor turning a median absolute deviation into a standard deviation.
 MAD_TO_SIGMA = 1.4826
@@ -112,7 +112,7 @@ class Uncertainty:
         Raises:
             ForceobsError: The file has no ``identification`` section or misses a joint.
         """
-        from ...files import read_json_object
+        from forceobs.io.files import read_json_object
 
         data = friction_file if isinstance(friction_file, dict) else \
             read_json_object(friction_file, "friction file")
@@ -331,8 +331,8 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
     Raises:
         InvalidParameter: A band, the gain, ``n_sigma`` or the residual's shape is unusable.
     """
-    from ...identification import perturb
-    from ...identification.superposition import part_responses
+    from forceobs.sensitivity import perturb
+    from forceobs.sensitivity.superposition import part_responses
 
     log.validate(robot)
     unc = Uncertainty() if uncertainty is None else uncertainty
@@ -345,7 +345,7 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
         raise InvalidParameter("residual", r.shape, f"needs shape ({len(log)}, {nv}) for this log")
     if not (np.isfinite(n_sigma) and n_sigma >= 0):
         raise InvalidParameter("n_sigma", n_sigma, "must be a finite number >= 0")
-    fr = resolve_friction(robot, friction)
+    fr = load_friction(friction, robot)
     h = np.diff(log.t)
     # the bounds are only valid for the residual of these settings: check it is that residual
     own = momentum_residual(robot, log, gain=K, friction=fr, method=method,

@@ -29,11 +29,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from ...errors import InvalidParameter
-from .detect import Detection, Thresholds, _runs
+from forceobs.errors import InvalidParameter
+from forceobs.observers.contact.detect import Detection, Thresholds, _runs
 
 if TYPE_CHECKING:
-    from ...robot import Robot
+    from forceobs.model.robot import Robot
 
 
 @dataclass
@@ -208,7 +208,7 @@ class ContactRun:
     isolation: Isolation
 
 
-def detect_log(robot: Robot, log, *, gain: float | np.ndarray = 1000.0,  # noqa: ANN001
+def detect_log(robot: Robot, log, *, gain: float | np.ndarray = 1000.0,
                friction: object = "robot", method: str = "exact", torque_hold: str = "zoh",
                uncertainty: object = None, noise: object = None, n_sigma: float = 4.0,
                payload_mass: float = 1.0, min_samples: int = 2, merge: float = 0.2
@@ -219,10 +219,11 @@ def detect_log(robot: Robot, log, *, gain: float | np.ndarray = 1000.0,  # noqa:
     residual and for its bounds alike; the rest as :func:`~.detect.thresholds` and
     :func:`~.detect.detect`.
     """
-    from ..momentum import momentum_residual, resolve_friction
-    from .detect import detect, thresholds
+    from forceobs.friction import load_friction
+    from forceobs.observers.contact.detect import detect, thresholds
+    from forceobs.observers.momentum import momentum_residual
 
-    fr = resolve_friction(robot, friction)
+    fr = load_friction(friction, robot)
     r = momentum_residual(robot, log, gain=gain, friction=fr, method=method,
                           torque_hold=torque_hold)
     th = thresholds(robot, log, r, uncertainty=uncertainty, gain=gain, friction=fr,

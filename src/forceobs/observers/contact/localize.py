@@ -36,14 +36,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
-from ...errors import InvalidParameter
-from ..momentum import MomentumObserver
-from .surface import DEFAULT_SPACING, Surface, surface_from_robot
+from forceobs.errors import InvalidParameter
+from forceobs.observers.contact.surface import DEFAULT_SPACING, Surface, surface_from_robot
+from forceobs.observers.momentum import MomentumObserver
+
+if TYPE_CHECKING:
+    from forceobs.model.robot import Robot
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -257,7 +260,7 @@ class ContactLocalizer:
         seed: Seed of the particle moves and resampling.
     """
 
-    def __init__(self, robot, links: list[str] | None = None, *,  # noqa: ANN001, PLR0913
+    def __init__(self, robot: Robot, links: list[str] | None = None, *,  # noqa: PLR0913
                  surface: Surface | None = None, spacing: float = DEFAULT_SPACING,
                  mu: float = 0.5, n_facets: int = 8, n_particles: int = 100,
                  noise_std: Any = None, threshold: Any = 2.0, gain: Any = 200.0,
@@ -643,7 +646,8 @@ def _softmin(cost: np.ndarray, n_corr: float) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- batch
-def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray | None = None,  # noqa: ANN001, PLR0913
+def localize(robot: Robot, log, links: list[str] | None = None, *,  # noqa: PLR0913
+             residual: np.ndarray | None = None,
              detected: np.ndarray | None = None, record_particles: bool = False,
              refine_events: bool = True, force_smoothing: float = 0.02,
              detection: str = "model", uncertainty: Any = None, progress: bool = False,
@@ -673,7 +677,7 @@ def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray
         **kw: :class:`ContactLocalizer` options (``gain``, ``friction``, ``mu``, ``noise_std``,
             ``threshold``, ``n_particles``, ``spacing``, ``seed``, ...).
     """
-    from .. import momentum_residual
+    from forceobs.observers import momentum_residual
 
     log.validate(robot)
     if detection not in ("model", "constant"):
@@ -693,9 +697,9 @@ def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray
         raise InvalidParameter("residual", residual.shape, f"needs shape ({n}, {nv})")
     iso = None
     if detected is None and detection == "model":
-        from .detect import detect as _detect
-        from .detect import thresholds as _thresholds
-        from .isolate import isolate as _isolate
+        from forceobs.observers.contact.detect import detect as _detect
+        from forceobs.observers.contact.detect import thresholds as _thresholds
+        from forceobs.observers.contact.isolate import isolate as _isolate
 
         th = _thresholds(robot, log, residual, gain=kw.get("gain", 200.0),
                          friction=kw.get("friction", "robot"), method=kw.get("method", "exact"),
@@ -773,7 +777,7 @@ def localize(robot, log, links: list[str] | None = None, *, residual: np.ndarray
     return out
 
 
-def _refine_event(loc: ContactLocalizer, log, residual: np.ndarray, out: Localization,  # noqa: ANN001, PLR0913
+def _refine_event(loc: ContactLocalizer, log, residual: np.ndarray, out: Localization,  # noqa: PLR0913
                   a: int, b: int, seeds: np.ndarray, sigma: np.ndarray,
                   force_smoothing: float) -> None:
     """Batch answer for one event (samples ``a:b``): the surface point with the least misfit

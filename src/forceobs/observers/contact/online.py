@@ -17,14 +17,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ...errors import InvalidParameter
-from ..momentum import METHODS, FrictionSpec, MomentumObserver, gains_vector, resolve_friction
-from .detect import Uncertainty, _band, _FrictionBands, noise_sigma
-from .isolate import decide, link_misfits, link_names
+from forceobs.errors import InvalidParameter
+from forceobs.friction import load_friction
+from forceobs.observers.contact.detect import Uncertainty, _band, _FrictionBands, noise_sigma
+from forceobs.observers.contact.isolate import decide, link_misfits, link_names
+from forceobs.observers.momentum import METHODS, FrictionSpec, MomentumObserver, gains_vector
 
 if TYPE_CHECKING:
-    from ...log import JointLog
-    from ...robot import Robot
+    from forceobs.io.log import JointLog
+    from forceobs.model.robot import Robot
 
 
 @dataclass
@@ -70,8 +71,8 @@ class ContactDetector:
                  friction: FrictionSpec = "robot", method: str = "exact",
                  torque_hold: str = "zoh", n_sigma: float = 4.0, min_samples: int = 2,
                  payload_mass: float = 1.0, isolate: bool = True) -> None:
-        from ...identification import perturb
-        from ..momentum import momentum_residual
+        from forceobs.observers.momentum import momentum_residual
+        from forceobs.sensitivity import perturb
 
         if method not in METHODS:
             raise InvalidParameter("method", method, f"use one of {', '.join(METHODS)}")
@@ -83,7 +84,7 @@ class ContactDetector:
         self.unc = Uncertainty() if uncertainty is None else uncertainty
         nv = robot.nv
         self._K = gains_vector(gain, nv)
-        self._friction = resolve_friction(robot, friction)
+        self._friction = load_friction(friction, robot)
         self.method, self.torque_hold = method, torque_hold
         self.min_samples = int(min_samples)
         self.isolate = isolate

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .detect import Detection, Thresholds, _runs
+from forceobs.observers.contact.detect import Detection, Thresholds, _runs
 
 
 def plot_detection(path: str | Path, residual: np.ndarray, thresholds: Thresholds,
@@ -26,8 +26,8 @@ def plot_detection(path: str | Path, residual: np.ndarray, thresholds: Threshold
         title: Figure title.
         windows: Extra ``(start, end)`` spans in s to mark (e.g. hand-counted pushes).
     """
-    from ...files import atomic_path
-    from ...plotting import pyplot
+    from forceobs.io.files import atomic_path
+    from forceobs.plotting import pyplot
 
     plt = pyplot()
     r = np.asarray(residual, float)

@@ -17,11 +17,15 @@ in the frame of their parent *joint* (what the Jacobians need) and reported in t
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
-from ...errors import InvalidParameter
+from forceobs.errors import InvalidParameter
+
+if TYPE_CHECKING:
+    from forceobs.model.robot import Robot
 
 #: Default spacing of the sampled surface points in m.
 DEFAULT_SPACING = 0.005
@@ -105,7 +109,7 @@ class Surface:
                        self.link[keep], self.points[keep], self.normals[keep], self.spacing)
 
 
-def surface_from_robot(robot, links: list[str] | None = None, *,  # noqa: ANN001
+def surface_from_robot(robot: Robot, links: list[str] | None = None, *,
                        spacing: float = DEFAULT_SPACING, seed: int = 0,
                        geometry: pin.GeometryModel | None = None,
                        q_ref: np.ndarray | None = None) -> Surface:
@@ -326,7 +330,7 @@ def _inside(obj: pin.GeometryObject, pts: np.ndarray, margin: float) -> np.ndarr
 _HULLS: dict[int, tuple] = {}
 
 
-def _hull_planes(g) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # noqa: ANN001
+def _hull_planes(g) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Outward unit normals (T, 3), offsets (T,) of a convex mesh's faces and its bounding box
     (cached per mesh)."""
     hit = _HULLS.get(id(g))

@@ -1,0 +1,170 @@
+"""``forceobs detect``: is something touching the arm, when, and which link (docs/detection.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from forceobs.cli.logopts import LOG_HELP, TORQUE_HOLD_HELP, add_log_options, read_log
+from forceobs.cli.robot_options import add_robot_options, robot_from_args, robot_reference
+from forceobs.errors import InvalidParameter
+
+
+def _percent(name: str, value: float) -> float:
+    if not (np.isfinite(value) and 0 <= value <= 1000):
+        raise InvalidParameter(name, value, "give a band in % between 0 and 1000")
+    return value / 100.0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "detect", help="detect and isolate contacts with model-uncertainty thresholds",
+        description="Momentum residual over LOG, per-joint bounds along the motion from the "
+                    "model's uncertainty (friction, stiction, link and rotor inertias) plus the "
+                    "noise, alarms where the residual leaves them, and the touched link. Writes "
+                    "t, detected, onset, link, confidence (and residual, bound) per sample.")
+    p.add_argument("log", type=Path, help=LOG_HELP)
+    add_robot_options(p)
+    add_log_options(p)
+    p.add_argument("--out", type=Path, required=True, help="output .npz or .csv")
+    p.add_argument("--gain", type=float, default=1000.0, help="observer gain K in 1/s (1000)")
+    p.add_argument("--friction", default="robot",
+                   help="friction JSON or preset the observer compensates ('robot', 'none')")
+    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh", help=TORQUE_HOLD_HELP)
+    p.add_argument("--method", choices=("exact", "euler"), default="exact")
+    g = p.add_argument_group("model uncertainty (half-widths of the bands)")
+    g.add_argument("--coulomb", type=float, default=10.0, help="Coulomb friction band in %% (10)")
+    g.add_argument("--viscous", type=float, default=10.0, help="viscous friction band in %% (10)")
+    g.add_argument("--mass", type=float, default=5.0,
+                   help="each link's inertia (mass, first moment, rotational) band in %% (5)")
+    g.add_argument("--rotor", type=float, default=10.0,
+                   help="rotor inertia (model armature) band in %% (10)")
+    g.add_argument("--payload", type=float, default=0.0,
+                   help="payload band in %% of the payload frame's inertia, or of a "
+                        "--payload-mass point mass at the tool frame the model may miss (0)")
+    g.add_argument("--payload-mass", type=float, default=1.0,
+                   help="point payload in kg for robots without a payload frame (1)")
+    g.add_argument("--offset", type=float, default=0.0,
+                   help="friction offset F0 band in N m (0)")
+    g.add_argument("--intervals", type=Path, default=None,
+                   help="friction JSON from `forceobs identify`: its 95 %% intervals replace "
+                        "--coulomb/--viscous/--offset")
+    g.add_argument("--no-stiction", action="store_true",
+                   help="do not let a joint at rest hold any friction up to Fc")
+    g.add_argument("--still-velocity", type=float, default=0.01,
+                   help="speed in rad/s under which a joint counts as at rest (0.01)")
+    n = p.add_argument_group("noise and alarms")
+    n.add_argument("--free", type=Path, default=None,
+                   help="contact-free log of the same robot to measure the noise on (default: "
+                        "measured on LOG itself, robust to contact)")
+    n.add_argument("--n-sigma", type=float, default=4.0, help="noise margin in sigmas (4)")
+    n.add_argument("--min-samples", type=int, default=2,
+                   help="consecutive samples outside the bounds for an alarm (2)")
+    n.add_argument("--merge", type=float, default=0.2,
+                   help="alarms closer than this many s are one event (0.2)")
+    p.add_argument("--plot", type=Path, default=None,
+                   help="PNG of the residual and its bounds against time")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from forceobs.io.files import atomic_path
+    from forceobs.observers.contact import Uncertainty, detect_log, score
+    from forceobs.plotting import plots_available
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".npz", ".csv"):
+        raise InvalidParameter("--out", str(out), "use a .npz or .csv file name")
+    if args.plot is not None:
+        if args.plot.suffix.lower() != ".png":
+            raise InvalidParameter("--plot", str(args.plot), "use a .png file name")
+        if not plots_available():
+            raise InvalidParameter("--plot", str(args.plot),
+                                   "needs matplotlib: pip install 'forceobs[plots]'")
+    if not (np.isfinite(args.still_velocity) and args.still_velocity >= 0):
+        raise InvalidParameter("--still-velocity", args.still_velocity, "give a speed >= 0 rad/s")
+    if not (np.isfinite(args.offset) and args.offset >= 0):
+        raise InvalidParameter("--offset", args.offset, "give a band >= 0 N m")
+    if not (np.isfinite(args.n_sigma) and args.n_sigma >= 0):
+        raise InvalidParameter("--n-sigma", args.n_sigma, "give a number >= 0")
+    if args.min_samples < 1:
+        raise InvalidParameter("--min-samples", args.min_samples, "give an integer >= 1")
+    if not (np.isfinite(args.merge) and args.merge >= 0):
+        raise InvalidParameter("--merge", args.merge, "give a time >= 0 s")
+    mass, armature = _percent("--mass", args.mass), _percent("--rotor", args.rotor)
+    robot = robot_from_args(args)
+    if not (np.isfinite(args.payload_mass) and args.payload_mass > 0):
+        raise InvalidParameter("--payload-mass", args.payload_mass, "give a mass > 0 kg")
+    common = {"stiction": not args.no_stiction, "still_velocity": args.still_velocity,
+              "payload": _percent("--payload", args.payload)}
+    if args.intervals is not None:
+        unc = Uncertainty.from_intervals(args.intervals, robot, mass=mass, armature=armature,
+                                         **common)
+    else:
+        unc = Uncertainty(coulomb=_percent("--coulomb", args.coulomb),
+                          viscous=_percent("--viscous", args.viscous), mass=mass,
+                          armature=armature, offset=args.offset, **common)
+    log = read_log(args, args.log, robot)
+    free = read_log(args, args.free, robot) if args.free is not None else None
+    run = detect_log(robot, log, gain=args.gain, friction=args.friction, method=args.method,
+                     torque_hold=args.torque_hold, uncertainty=unc, noise=free,
+                     n_sigma=args.n_sigma, payload_mass=args.payload_mass,
+                     min_samples=args.min_samples, merge=args.merge)
+    residual, th, det, iso = run.residual, run.thresholds, run.detection, run.isolation
+    onset = np.zeros(len(log), bool)
+    onset[det.onset] = True
+    settings = {"log": str(args.log), "robot": robot_reference(args, robot),
+                "free": None if free is None else str(args.free),
+                "min_samples": args.min_samples, "merge": args.merge, "link_names": iso.names,
+                **th.settings}
+    truth = score(det, log.contact) if log.contact is not None else None
+    if truth is not None:
+        settings["score"] = truth.to_dict()
+
+    with atomic_path(out) as tmp:
+        if out.suffix.lower() == ".npz":
+            with open(tmp, "wb") as fh:
+                np.savez(fh, t=log.t, detected=det.detected, onset=onset, link=iso.link,
+                         confidence=iso.confidence, residual=residual, bound=th.bound,
+                         settings=np.array(json.dumps(settings)))
+        else:
+            cols = (["t", "detected", "onset", "link", "confidence"]
+                    + [f"residual_{n}" for n in robot.dof_names]
+                    + [f"bound_{n}" for n in robot.dof_names])
+            data = np.column_stack([log.t, det.detected, onset, iso.link, iso.confidence,
+                                    residual, th.bound])
+            with open(tmp, "w") as fh:
+                fh.write("# settings: " + json.dumps(settings) + "\n")
+                fh.write(",".join(cols) + "\n")
+                np.savetxt(fh, data, delimiter=",", fmt="%.10g")
+        if args.plot is not None:     # inside: a failed figure leaves no --out file either
+            from forceobs.observers.contact.plot import plot_detection
+
+            plot_detection(args.plot, residual, th, det, joint_names=robot.dof_names,
+                           contact=log.contact, title=f"{args.log.name} on {args.robot}")
+
+    print(f"{len(det.onset)} alarm event(s) in {log.t[-1] - log.t[0]:.2f} s, "
+          f"{100 * det.detected.mean():.2f} % of the samples flagged")
+    for a, b in zip(det.onset, det.end, strict=True):
+        links, counts = np.unique(iso.link[a:b], return_counts=True)
+        k = int(links[np.argmax(counts)])
+        j = int(det.joint[a])
+        print(f"  {log.t[a]:.3f} - {log.t[b - 1]:.3f} s: first out of bounds "
+              f"{robot.dof_names[j]} ({det.ratio[a, j]:.2f} x bound), peak "
+              f"{det.ratio[a:b].max():.2f} x, link {iso.names[k]} "
+              f"(confidence up to {iso.confidence[a:b].max():.2f})")
+    if truth is not None:
+        hit = truth.delays[np.isfinite(truth.delays)]
+        rel = truth.releases[np.isfinite(truth.releases)]
+        delay = (f"detection delay median {1e3 * np.median(hit):.1f} ms, max "
+                 f"{1e3 * hit.max():.1f} ms, alarm held {1e3 * rel.max():.0f} ms at most after "
+                 "a contact ends" if hit.size else "no contact detected")
+        print(f"against the log's contact flag: {len(truth.delays)} contact window(s), "
+              f"{truth.missed} missed, {delay}; {truth.false_events} false alarm event(s), "
+              f"false-alarm rate {100 * truth.false_alarm_rate:.3f} % of contact-free samples")
+    print(f"wrote {out}" + (f" and {args.plot}" if args.plot else ""), file=sys.stderr)
+    return 0

@@ -1,0 +1,378 @@
+"""Joint friction models, presets and their JSON files.
+
+Convention (docs/design.md): friction dissipates,
+``M qdd + C qd + g = tau + tau_ext - tau_f(qd)`` with
+``tau_f = Fc sign(qd) + Fv qd (+ F0)`` (thesis 001, eq. 3.4). The sign can be smoothed with
+``tanh(qd / v_s)``. Models are looked up by ``kind`` in JSON files keyed by joint name::
+
+    {"kind": "coulomb-viscous", "velocity_scale": 0.0,
+     "joints": {"joint1": {"Fc": 3.0, "Fv": 3.0, "F0": 0.0}, ...}}
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+from forceobs.errors import ForceobsError, InvalidParameter
+from forceobs.io.files import write_text_atomic
+
+if TYPE_CHECKING:
+    pass
+
+
+def smooth_sign(v: np.ndarray, velocity_scale: float) -> np.ndarray:
+    """``sign(v)``, or ``tanh(v / velocity_scale)`` when ``velocity_scale > 0`` (rad/s)."""
+    v = np.asarray(v, float)
+    return np.tanh(v / velocity_scale) if velocity_scale > 0 else np.sign(v)
+
+
+_UNSET = np.empty(0)
+_UNSET.flags.writeable = False
+
+
+def unset_array() -> np.ndarray:
+    """Default of an optional per-joint array field: a marker that :func:`is_unset` recognises
+    (by identity, so an explicit empty array is still checked as a value). ``None`` is accepted
+    as "not given" as well."""
+    return _UNSET
+
+
+def is_unset(value: object) -> bool:
+    """Whether an optional per-joint array field was left at its default (or given as None)."""
+    return value is None or value is _UNSET
+
+
+class FrictionModel:
+    """Base of joint friction models: ``torque(v)`` is the friction torque ``tau_f`` in N m.
+
+    Subclasses register by ``kind`` and implement :meth:`torque`, :meth:`to_dict` and
+    :meth:`from_dict`. ``joint_names`` gives the order of the per-joint arrays.
+    """
+
+    kind: ClassVar[str] = ""
+    registry: ClassVar[dict[str, type[FrictionModel]]] = {}
+    joint_names: list[str]
+
+    def __init_subclass__(cls, **kw: Any) -> None:
+        super().__init_subclass__(**kw)
+        if cls.kind:
+            FrictionModel.registry[cls.kind] = cls
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        """Friction torque in N m for velocities ``v`` (nv,) or (N, nv)."""
+        raise NotImplementedError
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary with ``kind`` and per-joint parameters by joint name."""
+        raise NotImplementedError
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], joint_names: Sequence[str] | None = None
+                  ) -> FrictionModel:
+        """Build from :meth:`to_dict` output, ordered as ``joint_names`` when given."""
+        raise NotImplementedError
+
+    def save(self, path: str | Path) -> None:
+        """Write the model as JSON, atomically."""
+        write_text_atomic(Path(path), json.dumps(self.to_dict(), indent=2) + "\n")
+
+    def static_level(self) -> np.ndarray:
+        """Half-width in N m of the friction a joint at rest may hold (the breakaway level),
+        per joint: at standstill the static friction lies anywhere in ``tau_f(0) +- level``.
+
+        The default is half the model's jump across zero velocity; models override it with
+        their Coulomb (or Stribeck static) parameter.
+        """
+        v = np.full(len(self.joint_names), 1e-3)
+        return 0.5 * np.abs(self.torque(v) - self.torque(-v))
+
+
+@dataclass
+class CoulombViscous(FrictionModel):
+    """Coulomb + viscous (+ constant offset) joint friction, per joint.
+
+    ``tau_f = Fc * s(v) + Fv * v + F0`` with ``s = sign`` or ``tanh(v / velocity_scale)``.
+
+    Attributes:
+        joint_names: One name per joint (velocity order).
+        Fc: Coulomb friction in N m, shape (nv,), non-negative.
+        Fv: Viscous friction in N m s/rad, shape (nv,), non-negative.
+        F0: Constant offset in N m, shape (nv,) (zero by default).
+        velocity_scale: Smoothing velocity of the sign in rad/s; 0 for the exact sign.
+    """
+
+    kind: ClassVar[str] = "coulomb-viscous"
+    joint_names: list[str]
+    Fc: np.ndarray
+    Fv: np.ndarray
+    F0: np.ndarray = field(default_factory=unset_array)
+    velocity_scale: float = 0.0
+
+    def __post_init__(self) -> None:
+        n = len(self.joint_names)
+        self.Fc = per_joint_array("Fc", self.Fc, n)
+        self.Fv = per_joint_array("Fv", self.Fv, n)
+        self.F0 = np.zeros(n) if is_unset(self.F0) else per_joint_array("F0", self.F0, n)
+        if self.velocity_scale < 0 or not np.isfinite(self.velocity_scale):
+            raise InvalidParameter("velocity_scale", self.velocity_scale,
+                                   "must be >= 0 rad/s (0 = exact sign)")
+
+    def sign(self, v: np.ndarray) -> np.ndarray:
+        """``sign(v)``, or ``tanh(v / velocity_scale)`` when smoothing is on."""
+        return smooth_sign(v, self.velocity_scale)
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, float)
+        return self.Fc * self.sign(v) + self.Fv * v + self.F0
+
+    def static_level(self) -> np.ndarray:
+        return np.abs(self.Fc).copy()
+
+    def dissipative(self) -> Callable[[np.ndarray], np.ndarray]:
+        """``v -> Fc s(v) + Fv v`` (no offset) with the parameters bound once: the same law as
+        :meth:`torque`, for the simulator's inner loop (no attribute lookups per call)."""
+        Fc, Fv = self.Fc.copy(), self.Fv.copy()
+        if self.velocity_scale > 0:
+            tanh, inv = np.tanh, np.full(len(Fc), 1.0 / self.velocity_scale)
+            return lambda v: Fc * tanh(v * inv) + Fv * v
+        sign = np.sign
+        return lambda v: Fc * sign(v) + Fv * v
+
+    def regressor(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The columns of ``tau_f`` linear in Fc and Fv: ``(s(v), v)``, each shaped like ``v``."""
+        v = np.asarray(v, float)
+        return self.sign(v), v
+
+    def scaled(self, fc: float | np.ndarray = 1.0, fv: float | np.ndarray = 1.0
+               ) -> CoulombViscous:
+        """A copy with Fc and Fv multiplied by factors (scalars or per joint)."""
+        return CoulombViscous(list(self.joint_names), self.Fc * fc, self.Fv * fv, self.F0.copy(),
+                              self.velocity_scale)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "kind": self.kind,
+            "velocity_scale": float(self.velocity_scale),
+            "joints": {n: {"Fc": float(c), "Fv": float(v), "F0": float(o)}
+                       for n, c, v, o in zip(self.joint_names, self.Fc, self.Fv, self.F0,
+                                             strict=True)},
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], joint_names: Sequence[str] | None = None
+                  ) -> CoulombViscous:
+        names, p, s = joint_parameters(data, joint_names, ("Fc", "Fv", "F0"),
+                                       {"Fc": 0.0, "Fv": 0.0, "F0": 0.0}, nonnegative=("Fc", "Fv"),
+                                       scalars={"velocity_scale": 0.0})
+        return cls(names, p["Fc"], p["Fv"], p["F0"], s["velocity_scale"])
+
+
+class Deadband(FrictionModel):
+    """A friction model that compensates nothing velocity-dependent at standstill.
+
+    Inside ``|qd_j| < deadband_j`` Coulomb friction is undefined (the joint sticks and holds any
+    torque in ``tau_f(0) +- Fc``): the torque there is the base model's ``tau_f(0)`` (its offset
+    F0), and :meth:`uncertainty` gives the ``+- level`` the residual cannot be blamed for.
+    Outside the band it is the base model. ``deadband`` in rad/s, one value or one per joint.
+    """
+
+    kind: ClassVar[str] = "deadband"
+    base: FrictionModel
+    deadband: np.ndarray
+
+    def __init__(self, base: FrictionModel, deadband: float | np.ndarray) -> None:
+        if isinstance(base, Deadband):
+            base = base.base
+        self.base = base
+        self.joint_names = list(base.joint_names)
+        band = np.asarray(deadband, float)
+        n = len(self.joint_names)
+        band = np.full(n, float(band)) if band.ndim == 0 else band.copy()
+        if band.shape != (n,) or not np.isfinite(band).all() or (band < 0).any():
+            raise InvalidParameter("deadband", deadband,
+                                   f"give one or {n} velocities >= 0 in rad/s (0 = off)")
+        self.deadband = band
+        self._rest = base.torque(np.zeros(n))
+        self._level = base.static_level()
+
+    def __repr__(self) -> str:
+        return f"Deadband({self.base!r}, deadband={self.deadband.tolist()})"
+
+    def inside(self, v: np.ndarray) -> np.ndarray:
+        """Where a joint is inside its deadband, boolean like ``v``."""
+        return np.abs(np.asarray(v, float)) < self.deadband
+
+    def torque(self, v: np.ndarray) -> np.ndarray:
+        v = np.asarray(v, float)
+        return np.where(self.inside(v), self._rest, self.base.torque(v))
+
+    def uncertainty(self, v: np.ndarray) -> np.ndarray:
+        """``+-`` half-width in N m of the friction the model cannot know, like ``v``: the
+        static level inside the deadband, 0 outside."""
+        return np.where(self.inside(v), self._level, 0.0)
+
+    def static_level(self) -> np.ndarray:
+        return self._level.copy()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind,
+                "deadband": {n: float(b) for n, b in zip(self.joint_names, self.deadband,
+                                                         strict=True)},
+                "model": self.base.to_dict()}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], joint_names: Sequence[str] | None = None
+                  ) -> Deadband:
+        inner = data.get("model")
+        if not isinstance(inner, dict):
+            raise ForceobsError("a deadband friction file needs a 'model' table (the friction "
+                                "model outside the band)")
+        base = friction_from_dict(inner, joint_names)
+        band = data.get("deadband", 0.0)
+        if isinstance(band, dict):
+            missing = [n for n in base.joint_names if n not in band]
+            if missing:
+                raise ForceobsError(f"deadband has no entry for joints {missing}")
+            band = [float(band[n]) for n in base.joint_names]
+        return cls(base, band)
+
+
+def with_deadband(friction: FrictionModel | None, deadband: float | np.ndarray | None
+                  ) -> FrictionModel | None:
+    """``friction`` without compensation inside ``deadband`` (rad/s); unchanged for 0/None."""
+    if friction is None or deadband is None or not np.any(np.asarray(deadband, float) != 0):
+        if deadband is not None and np.any(np.asarray(deadband, float) < 0):
+            raise InvalidParameter("deadband", deadband, "must be >= 0 rad/s (0 = off)")
+        return friction
+    return Deadband(friction, deadband)
+
+
+def per_joint_array(name: str, value: Any, n: int) -> np.ndarray:
+    """``value`` (a scalar or one number per joint) as a float array of ``n`` joints."""
+    a = np.broadcast_to(np.asarray(value, float), (n,)).copy() if np.ndim(value) == 0 else \
+        np.asarray(value, float).copy()
+    if a.shape != (n,):
+        raise InvalidParameter(name, value, f"needs one value per joint ({n})")
+    if not np.isfinite(a).all():
+        raise InvalidParameter(name, value, "must be finite")
+    return a
+
+
+#: Top-level keys of a friction file besides the model's scalars (``identification`` is written
+#: by ``forceobs identify`` and ignored on load).
+FILE_KEYS = ("kind", "joints", "identification")
+
+
+def _number(value: Any, where: str, key: str) -> float:
+    """``value`` as a finite float, or a one-line error naming the joint/place and the key."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ForceobsError(f"{where}: {key!r} is {value!r}, not a number; give a number "
+                            f"(e.g. \"{key}\": 0.5)")
+    x = float(value)
+    if not np.isfinite(x):
+        raise ForceobsError(f"{where}: {key!r} is {value!r}; give a finite number")
+    return x
+
+
+def _unknown_key(key: str, known: Sequence[str], where: str) -> ForceobsError:
+    import difflib
+
+    close = difflib.get_close_matches(key, known, n=1, cutoff=0.5)
+    close = close or [k for k in known if k.lower() == key.lower()]
+    hint = f"did you mean {close[0]!r}? " if close else ""
+    return ForceobsError(f"{where}: unknown key {key!r}; {hint}keys are {', '.join(known)}")
+
+
+def joint_parameters(data: Any, joint_names: Sequence[str] | None, params: Sequence[str],
+                     defaults: dict[str, float], *, nonnegative: Sequence[str] = (),
+                     positive: Sequence[str] = (), scalars: dict[str, float] | None = None
+                     ) -> tuple[list[str], dict[str, np.ndarray], dict[str, float]]:
+    """Validated per-joint parameters and scalars of a friction dictionary.
+
+    Every problem is one line naming the joint and the key: a joint entry that is not an object,
+    a value that is not a finite number, a negative value of a ``nonnegative`` parameter, a
+    misspelt key (with the closest valid one), a missing parameter without a default.
+
+    Args:
+        data: The friction dictionary (``{"kind": ..., "joints": {name: {param: value}}}``).
+        joint_names: Order (and required set) of the joints, or ``None`` for the file's order.
+        params: Per-joint parameter names.
+        defaults: Values of optional parameters; the others are required.
+        nonnegative: Parameters that must be >= 0 (friction dissipates).
+        positive: Parameters that must be > 0.
+        scalars: Top-level numbers with their defaults (``velocity_scale``: >= 0).
+
+    Returns:
+        Joint names, ``{param: (nv,) array}``, ``{scalar: value}``.
+    """
+    scalars = dict(scalars or {})
+    if not isinstance(data, dict):
+        raise ForceobsError(f"a friction model is a JSON object, got {type(data).__name__}")
+    top = (*FILE_KEYS, *scalars)
+    for key in data:
+        if key not in top:
+            raise _unknown_key(str(key), top, "top level")
+    joints = joints_table(data, joint_names)
+    values: dict[str, list[float]] = {p: [] for p in params}
+    for name, entry in joints.items():
+        where = f"joint {name!r}"
+        if not isinstance(entry, dict):
+            raise ForceobsError(f"{where}: the entry is a {type(entry).__name__} "
+                                f"({entry!r}); give an object like {{\"{params[0]}\": 1.0}}")
+        for key in entry:
+            if key not in params:
+                raise _unknown_key(str(key), params, where)
+        for p in params:
+            if p in entry:
+                x = _number(entry[p], where, p)
+            elif p in defaults:
+                x = float(defaults[p])
+            else:
+                raise ForceobsError(f"{where}: no {p!r}; give it (keys are {', '.join(params)})")
+            if p in nonnegative and x < 0:
+                raise ForceobsError(f"{where}: {p!r} is {x:g} < 0; friction dissipates, give a "
+                                    "value >= 0")
+            if p in positive and x <= 0:
+                raise ForceobsError(f"{where}: {p!r} is {x:g}; give a value > 0")
+            values[p].append(x)
+    out_s: dict[str, float] = {}
+    for key, default in scalars.items():
+        x = _number(data[key], "top level", key) if key in data else float(default)
+        if key == "velocity_scale" and x < 0:
+            raise ForceobsError(f"top level: 'velocity_scale' is {x:g}; give a value >= 0 "
+                                "rad/s (0 = exact sign)")
+        out_s[key] = x
+    return list(joints), {p: np.array(v, float) for p, v in values.items()}, out_s
+
+
+def joints_table(data: dict[str, Any], joint_names: Sequence[str] | None) -> dict[str, dict]:
+    """The ``joints`` table ordered as ``joint_names``, with a clear error on a mismatch."""
+    joints = data.get("joints")
+    if not isinstance(joints, dict) or not joints:
+        raise ForceobsError("friction file needs a non-empty 'joints' table keyed by joint name")
+    if joint_names is None:
+        return joints
+    missing = [n for n in joint_names if n not in joints]
+    if missing:
+        raise ForceobsError(
+            f"friction file has no entry for joints {missing}; it has {sorted(joints)}")
+    return {n: joints[n] for n in joint_names}
+
+
+def friction_from_dict(data: dict[str, Any], joint_names: Sequence[str] | None = None
+                       ) -> FrictionModel:
+    """Build any registered friction model from its dictionary (``kind`` picks the class)."""
+    kind = data.get("kind", CoulombViscous.kind)
+    cls = FrictionModel.registry.get(kind)
+    if cls is None:
+        kinds = ", ".join(sorted(FrictionModel.registry))
+        raise InvalidParameter("kind", kind, f"use one of {kinds}")
+    return cls.from_dict(data, joint_names)
+
+

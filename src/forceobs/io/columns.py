@@ -1,0 +1,323 @@
+"""Column maps: read header-less vendor CSVs (which column is t, q, v, tau, in which units).
+
+A column map is a small TOML or JSON file (docs/logs.md)::
+
+    delimiter = ","                 # or "whitespace"; default ","
+    skip_rows = 0                   # header lines to skip; default 0
+    joint_names = ["shoulder_pan_joint", ...]   # optional: matched to the robot by name
+
+    [columns]                       # 0-based indices: an integer, a list, or "start:stop"
+    t = 0                           # (stop excluded, as a Python slice)
+    q = "1:7"
+    v = "7:13"
+    current = "13:19"               # or tau = "25:31"
+
+    [units]                         # default SI: s, rad, rad/s, N m, A
+    t = "s"                         # s, ms, us, ns
+    q = "rad"                       # rad, deg, m, mm (a string, or one per joint)
+    v = "rad/s"                     # rad/s, deg/s, rpm, m/s, mm/s
+    current = "A"                   # A, mA (tau: N m, Nm, mN m, N)
+
+    torque_gain = [10.0, ...]       # N m per A, one per joint: tau = gain x current
+
+Errors name the map file, the key and the value.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from forceobs.errors import ForceobsError, LogError
+
+if TYPE_CHECKING:
+    from forceobs.io.log import JointLog
+
+SIGNALS = ("t", "q", "v", "tau", "current")
+UNITS: dict[str, dict[str, float]] = {
+    "t": {"s": 1.0, "ms": 1e-3, "us": 1e-6, "ns": 1e-9},
+    "q": {"rad": 1.0, "deg": math.pi / 180, "m": 1.0, "mm": 1e-3},
+    "v": {"rad/s": 1.0, "deg/s": math.pi / 180, "rpm": 2 * math.pi / 60, "m/s": 1.0,
+          "mm/s": 1e-3},
+    "tau": {"N m": 1.0, "Nm": 1.0, "N.m": 1.0, "mN m": 1e-3, "N": 1.0},
+    "current": {"A": 1.0, "mA": 1e-3},
+}
+_TOP_KEYS = ("delimiter", "skip_rows", "joint_names", "columns", "units", "torque_gain",
+             "description")
+
+
+class ColumnMapError(ForceobsError):
+    """A column map with a key or value that cannot be used.
+
+    Attributes:
+        path: The map file (or ``<dict>``).
+        key: The key at fault (``columns.q``).
+        value: Its value.
+    """
+
+    def __init__(self, path: object, key: str, value: object, hint: str) -> None:
+        self.path = path
+        self.key = key
+        self.value = value
+        super().__init__(f"{path}: key {key!r} = {value!r}: {hint}")
+
+
+@dataclass(frozen=True)
+class ColumnMap:
+    """Where the joint signals are in a header-less CSV and how to turn them into SI units.
+
+    Attributes:
+        columns: 0-based column indices per signal (``t`` one; ``q, v`` and ``tau`` or
+            ``current`` one per joint).
+        scale: Factor to SI per signal, per joint for ``q, v, tau, current`` (``t`` a scalar).
+        torque_gain: N m per A per joint when torque is current x gain, else ``None``.
+        joint_names: Names of the joints in column order, or empty (robot's order).
+        delimiter: Field separator (``None`` for any whitespace).
+        skip_rows: Lines to skip at the top of the file.
+        units: The unit names as given (for the log's ``source``).
+        origin: The map file, for messages.
+    """
+
+    columns: dict[str, tuple[int, ...]]
+    scale: dict[str, np.ndarray]
+    torque_gain: np.ndarray | None = None
+    joint_names: tuple[str, ...] = ()
+    delimiter: str | None = ","
+    skip_rows: int = 0
+    units: dict[str, Any] = field(default_factory=dict)
+    origin: str = "<dict>"
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], origin: object = "<dict>") -> ColumnMap:
+        """Check and build a map from its parsed TOML/JSON content.
+
+        Raises:
+            ColumnMapError: An unknown key, a bad index, range, unit or gain (named with its
+                value), or joint counts that disagree between q, v, tau/current, gains, names.
+        """
+        if not isinstance(data, dict):
+            raise ColumnMapError(origin, "<top>", type(data).__name__, "a column map is a table "
+                                 "(TOML) or object (JSON) with a [columns] section")
+        for key in data:
+            if key not in _TOP_KEYS:
+                raise ColumnMapError(origin, key, data[key],
+                                     f"unknown key; use {', '.join(_TOP_KEYS)}")
+        cols_in = data.get("columns")
+        if not isinstance(cols_in, dict):
+            raise ColumnMapError(origin, "columns", cols_in, "needs a [columns] table with t, q, "
+                                 "v and tau or current")
+        for key in cols_in:
+            if key not in SIGNALS:
+                raise ColumnMapError(origin, f"columns.{key}", cols_in[key],
+                                     f"unknown signal; use {', '.join(SIGNALS)}")
+        for key in ("t", "q", "v"):
+            if key not in cols_in:
+                raise ColumnMapError(origin, f"columns.{key}", None,
+                                     "missing; a log needs t, q, v and tau or current")
+        if ("tau" in cols_in) == ("current" in cols_in):
+            raise ColumnMapError(origin, "columns.tau", cols_in.get("tau"),
+                                 "give exactly one of tau (torque columns) or current (with "
+                                 "torque_gain)")
+        columns = {k: _indices(origin, f"columns.{k}", v) for k, v in cols_in.items()}
+        if len(columns["t"]) != 1:
+            raise ColumnMapError(origin, "columns.t", cols_in["t"], "time is one column")
+        nv = len(columns["v"])
+        effort = "tau" if "tau" in columns else "current"
+        if len(columns[effort]) != nv:
+            raise ColumnMapError(origin, f"columns.{effort}", cols_in[effort],
+                                 f"{len(columns[effort])} columns but v has {nv}; one per joint")
+        seen: dict[int, str] = {}
+        for key, idx in columns.items():
+            for i in idx:
+                if i in seen:
+                    raise ColumnMapError(origin, f"columns.{key}", cols_in[key],
+                                         f"column {i} is also columns.{seen[i]}")
+                seen[i] = key
+        units_in = data.get("units", {})
+        if not isinstance(units_in, dict):
+            raise ColumnMapError(origin, "units", units_in, "must be a table of unit names")
+        scale: dict[str, np.ndarray] = {}
+        for key in units_in:
+            if key not in columns:
+                raise ColumnMapError(origin, f"units.{key}", units_in[key],
+                                     f"no columns.{key} to apply it to")
+        for key, idx in columns.items():
+            scale[key] = _scale(origin, key, units_in.get(key), 1 if key == "t" else len(idx))
+        gain = None
+        if effort == "current":
+            g = data.get("torque_gain")
+            if g is None:
+                raise ColumnMapError(origin, "torque_gain", None, "columns.current needs one "
+                                     "torque gain per joint in N m/A (tau = gain x current)")
+            try:
+                gain = np.asarray(g, float).reshape(-1)
+            except (TypeError, ValueError):
+                raise ColumnMapError(origin, "torque_gain", g, "must be a list of numbers "
+                                     "(N m/A)") from None
+            if gain.size != nv or not np.isfinite(gain).all():
+                raise ColumnMapError(origin, "torque_gain", g,
+                                     f"needs {nv} finite numbers (N m/A), one per joint")
+        elif "torque_gain" in data:
+            raise ColumnMapError(origin, "torque_gain", data["torque_gain"],
+                                 "applies to columns.current only; drop it with columns.tau")
+        names = data.get("joint_names", [])
+        if not isinstance(names, list) or not all(isinstance(n, str) and n for n in names):
+            raise ColumnMapError(origin, "joint_names", names, "must be a list of joint names")
+        if names and len(names) != nv:
+            raise ColumnMapError(origin, "joint_names", names,
+                                 f"{len(names)} names for the {nv} columns of v")
+        delim = data.get("delimiter", ",")
+        if not isinstance(delim, str) or not delim or (len(delim) != 1 and delim != "whitespace"):
+            raise ColumnMapError(origin, "delimiter", delim,
+                                 "one character (',', ';', '\\t') or 'whitespace'")
+        skip = data.get("skip_rows", 0)
+        if not isinstance(skip, int) or isinstance(skip, bool) or skip < 0:
+            raise ColumnMapError(origin, "skip_rows", skip, "a whole number of lines >= 0")
+        return cls(columns=columns, scale=scale, torque_gain=gain, joint_names=tuple(names),
+                   delimiter=None if delim == "whitespace" else delim, skip_rows=skip,
+                   units={k: units_in.get(k, _default_unit(k)) for k in columns},
+                   origin=str(origin))
+
+    @property
+    def width(self) -> int:
+        """Columns a data row needs at least."""
+        return 1 + max(i for idx in self.columns.values() for i in idx)
+
+
+def _default_unit(key: str) -> str:
+    return next(iter(UNITS[key]))
+
+
+def _indices(origin: object, key: str, value: Any) -> tuple[int, ...]:
+    hint = ("0-based column indices: an integer, a list of integers, or 'start:stop' (stop "
+            "excluded, as a Python slice)")
+    if isinstance(value, bool):
+        raise ColumnMapError(origin, key, value, hint)
+    if isinstance(value, int):
+        idx: list[int] = [value]
+    elif isinstance(value, list) and value and all(
+            isinstance(i, int) and not isinstance(i, bool) for i in value):
+        idx = list(value)
+    elif isinstance(value, str):
+        parts = value.split(":")
+        try:
+            a, b = (int(p) for p in parts)
+        except ValueError:
+            raise ColumnMapError(origin, key, value, hint) from None
+        if b <= a:
+            raise ColumnMapError(origin, key, value, f"empty range; {hint}")
+        idx = list(range(a, b))
+    else:
+        raise ColumnMapError(origin, key, value, hint)
+    if min(idx) < 0:
+        raise ColumnMapError(origin, key, value, f"negative index; {hint}")
+    if len(set(idx)) != len(idx):
+        raise ColumnMapError(origin, key, value, "a column appears twice")
+    return tuple(idx)
+
+
+def _scale(origin: object, key: str, unit: Any, n: int) -> np.ndarray:
+    table = UNITS[key]
+    units = [_default_unit(key)] * n if unit is None else unit
+    if isinstance(units, str):
+        units = [units] * n
+    if not isinstance(units, list) or len(units) != n:
+        raise ColumnMapError(origin, f"units.{key}", unit,
+                             f"one unit name, or a list of {n} (one per column)")
+    out = []
+    for u in units:
+        if u not in table:
+            raise ColumnMapError(origin, f"units.{key}", unit,
+                                 f"unknown unit {u!r}; use {', '.join(table)}")
+        out.append(table[u])
+    return np.asarray(out, float)
+
+
+def load_column_map(path: str | Path) -> ColumnMap:
+    """Read a column map from a ``.toml`` or ``.json`` file.
+
+    Raises:
+        ColumnMapError: No such file, unreadable TOML/JSON, or a bad key (named with its value).
+    """
+    path = Path(path).expanduser()
+    if not path.is_file():
+        raise ColumnMapError(path, "<file>", str(path), "no such column map; give a .toml or "
+                             ".json file (docs/logs.md)")
+    suffix = path.suffix.lower()
+    try:
+        text = path.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ColumnMapError(path, "<file>", str(path), f"cannot be read ({exc})") from None
+    if suffix == ".toml":
+        try:
+            import tomllib
+        except ModuleNotFoundError:  # Python 3.10
+            raise ColumnMapError(path, "<file>", str(path), "TOML needs Python 3.11 (tomllib); "
+                                 "write the map as JSON") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ColumnMapError(path, "<file>", str(path), f"not valid TOML ({exc})") from None
+    elif suffix == ".json":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise ColumnMapError(path, "<file>", str(path), f"not valid JSON ({exc})") from None
+    else:
+        raise ColumnMapError(path, "<file>", str(path), "use a .toml or .json column map")
+    return ColumnMap.from_dict(data, origin=path)
+
+
+def read_mapped_csv(path: str | Path, columns: ColumnMap | str | Path | dict[str, Any]
+                    ) -> JointLog:
+    """Read a header-less CSV with a column map into a :class:`~forceobs.JointLog`.
+
+    Repeated time stamps are dropped (counted in ``source``), units converted to SI, torque taken
+    as current x gain when the map says so.
+
+    Raises:
+        ColumnMapError: A bad map.
+        LogError: The file has fewer columns than the map needs, non-numeric values, NaN, time
+            going back (1-based data rows).
+    """
+    from forceobs.io.log import from_raw
+
+    path = Path(path)
+    if isinstance(columns, ColumnMap):
+        cmap = columns
+    elif isinstance(columns, dict):
+        cmap = ColumnMap.from_dict(columns)
+    else:
+        cmap = load_column_map(columns)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # an empty body is reported below, in one line
+            data = np.loadtxt(path, delimiter=cmap.delimiter, skiprows=cmap.skip_rows, ndmin=2,
+                              comments="#")
+    except ValueError as exc:
+        raise LogError(f"non-numeric value ({exc}); with column map {cmap.origin}: a header "
+                       "needs skip_rows, another separator needs delimiter", path=path) from None
+    if data.size == 0:
+        raise LogError(f"no data rows (column map {cmap.origin}, skip_rows={cmap.skip_rows})",
+                       path=path)
+    if data.shape[1] < cmap.width:
+        key, idx = max(cmap.columns.items(), key=lambda kv: max(kv[1]))
+        raise LogError(f"{data.shape[1]} columns per row, but column map {cmap.origin} key "
+                       f"'columns.{key}' needs column {max(idx)} (0-based); check the map "
+                       "against the file", path=path)
+    get = {k: data[:, list(idx)] * cmap.scale[k] for k, idx in cmap.columns.items()}
+    if cmap.torque_gain is not None:
+        tau = get["current"] * cmap.torque_gain
+    else:
+        tau = get["tau"]
+    source = {"format": "csv+columns", "columns": cmap.origin, "units": cmap.units}
+    if cmap.torque_gain is not None:
+        source["torque"] = "current x torque_gain"
+    return from_raw({"t": get["t"][:, 0], "q": get["q"], "v": get["v"], "tau": tau},
+                    joint_names=list(cmap.joint_names), source=source)

@@ -1,0 +1,687 @@
+"""Joint logs: the time series every observer reads and the simulator writes (docs/logs.md).
+
+Formats read by :func:`load_log`:
+
+- NPZ: arrays ``t (N,)``, ``q (N, nq)``, ``v (N, nv)``, ``tau (N, nv)``; optional ground truth
+  ``tau_ext (N, nv)``, ``wrench (N, 6)``, ``contact (N,)``, ``phase (N,)``; strings
+  ``joint_names``, ``frame`` and ``settings`` (JSON).
+- CSV with a header ``t,q_0..,v_0..,tau_0..`` (columns in the robot's order) or with joint names
+  (``q_panda_joint1``, ...: matched to the robot by name), extra columns ``tau_ext_*``,
+  ``wrench_*``, ``contact``, ``phase``.
+- Header-less vendor CSVs through a column map (:mod:`forceobs.io.columns`, ``columns=``).
+- ROS 2 bags (a bag folder, ``.db3`` or ``.mcap``) with ``sensor_msgs/msg/JointState``
+  (:mod:`forceobs.io.bags`, ``topic=``).
+
+Logs come as they are recorded: exact repeats of a time stamp are dropped on loading (the first
+sample kept, the count in :attr:`JointLog.source`); time that goes back is an error naming the
+1-based data row. Joint names, when the log has them, are matched to the robot's by name.
+"""
+
+from __future__ import annotations
+
+import csv
+import difflib
+import json
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from forceobs.errors import LogError
+from forceobs.io.files import atomic_path, to_json
+
+if TYPE_CHECKING:
+    from forceobs.io.columns import ColumnMap
+    from forceobs.model.robot import Robot
+
+WRENCH_AXES = ("fx", "fy", "fz", "mx", "my", "mz")
+_OPTIONAL_2D = ("tau_ext", "wrench")
+_OPTIONAL_1D = ("contact", "phase")
+_SERIES = ("t", "q", "v", "tau") + _OPTIONAL_2D + _OPTIONAL_1D
+#: Suffixes read as bag folders / bag storage files.
+BAG_SUFFIXES = (".db3", ".mcap")
+
+
+@dataclass
+class JointLog:
+    """Measured joint signals of one run, with optional ground truth.
+
+    Attributes:
+        t: Time in s, shape (N,), strictly increasing (steps may be uneven).
+        q: Joint positions (rad or m), shape (N, nq).
+        v: Joint velocities (rad/s), shape (N, nv).
+        tau: Joint torques in N m applied by the actuators, shape (N, nv). Sample ``k`` is the
+            torque held over ``[t_k, t_k+1)`` when logged by a controller (``zoh``).
+        tau_ext: True external joint torque ``J^T w_ext`` in N m, shape (N, nv), or ``None``.
+        wrench: True contact wrench at :attr:`frame` in N, N m (world axes at the frame origin),
+            shape (N, 6), or ``None``.
+        contact: True contact flag, shape (N,), or ``None``.
+        phase: Trajectory phase index per sample, shape (N,), or ``None``.
+        joint_names: Names of the velocity coordinates, or empty (columns in the robot's order).
+        frame: Name of the contact frame of :attr:`wrench`, or empty.
+        settings: What produced the log (robot, trajectory, parameters), JSON-serialisable.
+        source: How the log was read (file, format, column map, bag topic and time base, repeated
+            time stamps dropped, joints matched by name), JSON-serialisable; not saved.
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    v: np.ndarray
+    tau: np.ndarray
+    tau_ext: np.ndarray | None = None
+    wrench: np.ndarray | None = None
+    contact: np.ndarray | None = None
+    phase: np.ndarray | None = None
+    joint_names: list[str] = field(default_factory=list)
+    frame: str = ""
+    settings: dict[str, Any] = field(default_factory=dict)
+    source: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.t = np.asarray(self.t, float)
+        self.q = np.atleast_2d(np.asarray(self.q, float))
+        self.v = np.atleast_2d(np.asarray(self.v, float))
+        self.tau = np.atleast_2d(np.asarray(self.tau, float))
+        for name in _OPTIONAL_2D:
+            val = getattr(self, name)
+            if val is not None:
+                setattr(self, name, np.atleast_2d(np.asarray(val, float)))
+        if self.contact is not None:
+            self.contact = np.asarray(self.contact).astype(bool)
+        if self.phase is not None:
+            self.phase = np.asarray(self.phase).astype(int)
+        self.joint_names = [str(n) for n in self.joint_names]
+        self.validate()
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @property
+    def dt(self) -> np.ndarray:
+        """Sample intervals in s, shape (N - 1,)."""
+        return np.diff(self.t)
+
+    @property
+    def repeats_dropped(self) -> int:
+        """Samples dropped on loading because they repeated the time stamp before them."""
+        return int(self.source.get("repeats_dropped", 0))
+
+    def validate(self, robot: Robot | None = None) -> None:
+        """Check shapes, finiteness and time; against ``robot``'s nq/nv when given.
+
+        Raises:
+            LogError: Names the column and the first offending row (counted from 1 in the
+                message; :attr:`LogError.row` is the 0-based sample index).
+        """
+        _check_arrays({k: getattr(self, k) for k in _SERIES}, robot, repeats_ok=False)
+        if self.joint_names and len(self.joint_names) != self.v.shape[1]:
+            raise LogError(f"{len(self.joint_names)} joint names for {self.v.shape[1]} columns "
+                           "of v; give one name per velocity coordinate", column="joint_names")
+
+    @classmethod
+    def without_repeats(cls, t: ArrayLike, q: ArrayLike, v: ArrayLike, tau: ArrayLike, *,
+                        tau_ext: ArrayLike | None = None, wrench: ArrayLike | None = None,
+                        contact: ArrayLike | None = None, phase: ArrayLike | None = None,
+                        joint_names: Sequence[str] = (), frame: str = "",
+                        settings: dict[str, Any] | None = None,
+                        source: dict[str, Any] | None = None) -> JointLog:
+        """Build a log from arrays whose time may repeat: exact repeats are dropped (first kept).
+
+        Takes the arguments of :class:`JointLog`; the counts go to ``source``
+        (``repeats_dropped``, ``repeats_differing``: repeats whose q, v or tau differ from the kept
+        sample).
+
+        Raises:
+            LogError: Time goes back, NaN, wrong shapes (rows of the arrays as given, 1-based).
+        """
+        given = {"t": t, "q": q, "v": v, "tau": tau, "tau_ext": tau_ext, "wrench": wrench,
+                 "contact": contact, "phase": phase}
+        arrays = {k: None if a is None else np.asarray(a) for k, a in given.items()}
+        arrays = {k: np.atleast_2d(a) if k in ("q", "v", "tau") + _OPTIONAL_2D and a is not None
+                  else a for k, a in arrays.items()}
+        _check_arrays({k: arrays.get(k) for k in _SERIES}, None, repeats_ok=True)
+        kept, info = drop_repeats(arrays)
+        source = dict(source or {})
+        source.update(info)
+        return cls(**kept, joint_names=list(joint_names), frame=frame,
+                   settings={} if settings is None else settings, source=source)
+
+    def slice(self, start: int, stop: int) -> JointLog:
+        """Samples ``start:stop`` as a new log (same settings)."""
+        sl = np.s_[start:stop]
+        pick = lambda a: None if a is None else a[sl]  # noqa: E731
+        return JointLog(self.t[sl], self.q[sl], self.v[sl], self.tau[sl], pick(self.tau_ext),
+                        pick(self.wrench), pick(self.contact), pick(self.phase),
+                        list(self.joint_names), self.frame, dict(self.settings),
+                        dict(self.source))
+
+    def for_robot(self, robot: Robot) -> JointLog:
+        """This log with its joint columns in ``robot``'s order, checked against the robot.
+
+        A log with joint names is matched by name (any column order; joints the robot locks,
+        such as gripper fingers, are left out and listed in ``source['ignored_joints']``). A log
+        without names must have the robot's number of joints, in its order.
+
+        Raises:
+            LogError: A joint name the robot does not have (with the closest of its joints), a
+                robot joint the log lacks, or another number of joints (both counts named).
+        """
+        dof = robot.dof_names
+        names = self.joint_names
+        source = dict(self.source)
+        if not names:
+            _check_counts(self, robot)
+            self.validate(robot)
+            source["joints"] = "column order (the log names no joints)"
+            out = self._replace(joint_names=list(dof), source=source)
+            return out
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise LogError(f"joint names {dup} appear more than once; each joint needs one column",
+                           column="joint_names")
+        locked = set(getattr(robot, "locked", ()))
+        unknown = [n for n in names if n not in dof and n not in locked]
+        missing = [n for n in dof if n not in names]
+        if unknown or missing:
+            raise LogError(_mismatch_message(robot, names, unknown, missing),
+                           column="joint_names")
+        idx = [names.index(n) for n in dof]
+        ignored = [n for n in names if n not in dof]
+        reorder = lambda a: None if a is None else a[:, idx]  # noqa: E731
+        if self.q.shape[1] == len(names) and robot.nq == robot.nv:
+            q = self.q[:, idx]
+        elif idx == list(range(len(names))) and not ignored:
+            q = self.q  # nq != nv: q is in the model's configuration order already
+        else:
+            raise LogError(f"q has {self.q.shape[1]} columns for the {len(names)} named joints; "
+                           f"robot {robot.name!r} has nq={robot.nq}, nv={robot.nv}: write q in "
+                           "the robot's configuration order with v, tau in its joint order",
+                           column="q")
+        source["joints"] = "matched by name"
+        if ignored:
+            source["ignored_joints"] = list(source.get("ignored_joints", [])) + ignored
+        out = self._replace(q=q, v=self.v[:, idx], tau=self.tau[:, idx],
+                            tau_ext=reorder(self.tau_ext), joint_names=list(dof), source=source)
+        out.validate(robot)
+        return out
+
+    def _replace(self, **kw: Any) -> JointLog:
+        fields = {k: getattr(self, k) for k in _SERIES}
+        fields.update(joint_names=list(self.joint_names), frame=self.frame,
+                      settings=dict(self.settings), source=dict(self.source))
+        fields.update(kw)
+        return JointLog(**fields)
+
+    # ------------------------------------------------------------------ files
+    def save(self, path: str | Path) -> Path:
+        """Write as ``.npz`` or ``.csv`` (by suffix), atomically. Returns the path."""
+        path = Path(path)
+        suffix = path.suffix.lower()
+        if suffix not in (".npz", ".csv"):
+            raise LogError(f"unknown log format {path.suffix!r}; use .npz or .csv", path=path)
+        with atomic_path(path) as tmp:
+            if suffix == ".npz":
+                arrays: dict[str, Any] = {"t": self.t, "q": self.q, "v": self.v, "tau": self.tau}
+                for name in _OPTIONAL_2D + _OPTIONAL_1D:
+                    if getattr(self, name) is not None:
+                        arrays[name] = getattr(self, name)
+                arrays["joint_names"] = np.array(self.joint_names, dtype=str)
+                arrays["frame"] = np.array(self.frame)
+                arrays["settings"] = np.array(to_json(self.settings))
+                with open(tmp, "wb") as fh:
+                    np.savez(fh, **arrays)
+            else:
+                self._write_csv(tmp)
+        return path
+
+    def _write_csv(self, path: Path) -> None:
+        cols: list[str] = ["t"]
+        blocks: list[np.ndarray] = [self.t[:, None]]
+        names = self.joint_names if len(self.joint_names) == self.v.shape[1] else None
+        qnames = names if names and self.q.shape[1] == len(names) else None
+        for key, arr, nm in (("q", self.q, qnames), ("v", self.v, names), ("tau", self.tau, names),
+                             ("tau_ext", self.tau_ext, names)):
+            if arr is None:
+                continue
+            cols += [f"{key}_{nm[i]}" if nm else f"{key}_{i}" for i in range(arr.shape[1])]
+            blocks.append(arr)
+        if self.wrench is not None:
+            cols += [f"wrench_{a}" for a in WRENCH_AXES]
+            blocks.append(self.wrench)
+        for key in _OPTIONAL_1D:
+            arr = getattr(self, key)
+            if arr is not None:
+                cols.append(key)
+                blocks.append(arr.astype(float)[:, None])
+        data = np.hstack(blocks)
+        with open(path, "w", newline="") as fh:
+            write_csv_settings(fh, {"joint_names": list(self.joint_names), "frame": self.frame,
+                                    "settings": self.settings})
+            fh.write(",".join(cols) + "\n")
+            np.savetxt(fh, data, delimiter=",", fmt="%.17g")
+
+
+
+
+# ---------------------------------------------------------------------- checks shared by readers
+def _check_arrays(arrays: dict[str, Any], robot: Robot | None, *, repeats_ok: bool) -> None:
+    """Shapes, finiteness and time of a log's arrays (``row=`` the 0-based sample index)."""
+    t = arrays["t"]
+    if t is None:
+        raise LogError("no time column", column="t")
+    t = np.asarray(t, float)
+    if t.ndim != 1:
+        raise LogError(f"must be 1-D, got shape {t.shape}", column="t")
+    n = len(t)
+    if n < 2:
+        raise LogError(f"needs at least 2 samples, got {n}", column="t")
+    if not np.isfinite(t).all():
+        raise LogError("NaN or infinite time", column="t",
+                       row=int(np.argmax(~np.isfinite(t))))
+    h = np.diff(t)
+    back = np.flatnonzero(h < 0)
+    if back.size:
+        k = int(back[0])
+        raise LogError(f"time goes back (t = {t[k + 1]:.9g} s after {t[k]:.9g} s in row {k + 1});"
+                       " sort the samples by time or cut the log there", column="t", row=k + 1)
+    if not repeats_ok:
+        rep = np.flatnonzero(h == 0)
+        if rep.size:
+            k = int(rep[0])
+            raise LogError(f"repeats the time stamp t = {t[k]:.9g} s of row {k + 1}; "
+                           "forceobs.load_log drops repeated samples, or build the log with "
+                           "JointLog.without_repeats(...)", column="t", row=k + 1)
+    widths = {"q": robot.nq if robot else None, "v": robot.nv if robot else None,
+              "tau": robot.nv if robot else None, "tau_ext": robot.nv if robot else None,
+              "wrench": 6}
+    for name, width in widths.items():
+        a = arrays.get(name)
+        if a is None:
+            if name in ("q", "v", "tau"):
+                raise LogError("missing; a log needs t, q, v, tau", column=name)
+            continue
+        a = np.asarray(a, float)
+        if a.ndim != 2 or a.shape[0] != n:
+            raise LogError(f"shape {a.shape} does not match {n} time samples", column=name)
+        if width is not None and a.shape[1] != width:
+            if name == "wrench":
+                raise LogError(f"has {a.shape[1]} columns, the format needs 6", column=name)
+            what = "joints" if name != "q" else "configuration coordinates"
+            owner = f"robot {robot.name!r}" if robot is not None else "the format"
+            raise LogError(f"the log has {a.shape[1]} {what}, {owner} has "
+                           f"{width}; is this log from another robot?", column=name)
+        finite = np.isfinite(a).all(axis=1)
+        if not finite.all():
+            raise LogError("NaN or infinite value; clean or drop those samples", column=name,
+                           row=int(np.argmax(~finite)))
+    if arrays["v"].shape[1] != arrays["tau"].shape[1]:
+        raise LogError(f"has {arrays['tau'].shape[1]} columns but v has {arrays['v'].shape[1]}",
+                       column="tau")
+    for name in _OPTIONAL_1D:
+        a = arrays.get(name)
+        if a is not None and np.shape(a) != (n,):
+            raise LogError(f"shape {np.shape(a)} does not match {n} time samples", column=name)
+
+
+def _check_counts(log: JointLog, robot: Robot) -> None:
+    if log.v.shape[1] != robot.nv:
+        raise LogError(f"the log has {log.v.shape[1]} joints, robot {robot.name!r} has "
+                       f"{robot.nv} ({', '.join(robot.dof_names)}); is this log from another "
+                       "robot?", column="v")
+
+
+def _mismatch_message(robot: Robot, names: list[str], unknown: list[str],
+                      missing: list[str]) -> str:
+    dof = robot.dof_names
+    parts = [f"joint names do not match robot {robot.name!r}"]
+    if len(names) != len(dof):
+        parts[0] += f" (the log has {len(names)} joints, the robot {len(dof)})"
+    if unknown:
+        hints = []
+        for n in unknown:
+            close = difflib.get_close_matches(n, dof, n=2, cutoff=0.3)
+            hints.append(f"{n!r} (closest: {', '.join(close)})" if close else repr(n))
+        parts.append("not joints of the robot: " + ", ".join(hints))
+    if missing:
+        parts.append("robot joints missing from the log: " + ", ".join(missing))
+    parts.append(f"the robot's joints are {', '.join(dof)}; rename the log's joints "
+                 "(CSV header, joint_names, column map) or pass the robot it was recorded on")
+    return "; ".join(parts)
+
+
+def drop_repeats(arrays: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Drop samples whose time stamp equals the one before (the first of a run is kept).
+
+    Args:
+        arrays: ``t`` and the per-sample arrays (``q, v, tau`` and any optional series; ``None``
+            values are passed through).
+
+    Returns:
+        The arrays without the repeats, and ``{"repeats_dropped": n, "repeats_differing": m}``
+        where ``m`` counts the dropped samples whose q, v or tau differ from the kept one.
+    """
+    t = np.asarray(arrays["t"], float)
+    rep = np.concatenate([[False], np.diff(t) == 0])
+    n_rep = int(rep.sum())
+    info: dict[str, Any] = {"repeats_dropped": n_rep, "repeats_differing": 0}
+    if not n_rep:
+        return dict(arrays), info
+    keep = ~rep
+    first = np.flatnonzero(keep)[np.cumsum(keep) - 1]  # index of the kept sample of each run
+    differ = np.zeros(len(t), bool)
+    for k in ("q", "v", "tau"):
+        a = np.asarray(arrays[k], float).reshape(len(t), -1)
+        differ |= (a != a[first]).any(axis=1)
+    info["repeats_differing"] = int((differ & rep).sum())
+    return {k: None if a is None else np.asarray(a)[keep] for k, a in arrays.items()}, info
+
+
+# --------------------------------------------------------------------------------- readers
+def load_log(path: str | Path, robot: Robot | None = None, *,
+             columns: ColumnMap | str | Path | dict[str, Any] | None = None,
+             topic: str | None = None, stamp: str = "header") -> JointLog:
+    """Read a joint log and check it (against ``robot`` when given: joints matched by name).
+
+    Args:
+        path: ``.npz``, ``.csv`` (with a header, or header-less with ``columns``), or a ROS 2
+            bag (folder, ``.db3`` or ``.mcap``).
+        robot: Check the log against this robot and put its columns in the robot's joint order.
+        columns: A column map (TOML/JSON path or :class:`~forceobs.io.columns.ColumnMap`) for
+            vendor CSVs without the forceobs header.
+        topic: The ``sensor_msgs/msg/JointState`` topic of a bag (needed when it has several).
+        stamp: Time base of a bag: ``header`` (the message's header stamp, default) or
+            ``receive`` (when the recorder received it).
+
+    Returns:
+        The log; exact repeats of a time stamp are dropped (counted in ``source``).
+
+    Raises:
+        LogError: Missing file, unknown format, missing column, wrong shape, NaN, time going
+            back, joint names or counts that do not match the robot; the message names the file,
+            the column and the 1-based data row.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise LogError("no such file", path=path)
+    suffix = path.suffix.lower()
+    is_bag = path.is_dir() or suffix in BAG_SUFFIXES
+    if topic is not None and not is_bag:
+        raise LogError(f"--topic {topic!r} is for ROS 2 bags (a bag folder, .db3 or .mcap); "
+                       "drop it for this file", path=path)
+    if columns is not None and suffix != ".csv":
+        raise LogError("a column map (--columns) reads .csv files only; drop it for this file",
+                       path=path)
+    try:
+        if is_bag:
+            from forceobs.io.bags import read_joint_states
+
+            log = read_joint_states(path, topic=topic, stamp=stamp,
+                                    drop=tuple(getattr(robot, "locked", ())) if robot else ())
+        elif columns is not None:
+            from forceobs.io.columns import read_mapped_csv
+
+            log = read_mapped_csv(path, columns)
+        elif suffix == ".npz":
+            log = _read_npz(path)
+        elif suffix == ".csv":
+            log = _read_csv(path)
+        else:
+            raise LogError(f"unknown log format {path.suffix!r}; use .npz, .csv (with --columns "
+                           "for vendor CSVs) or a ROS 2 bag (folder, .db3, .mcap)", path=path)
+        log.source = {"path": str(path), **log.source}
+        if robot is not None:
+            log = log.for_robot(robot)
+    except LogError as exc:
+        if exc.path is None:
+            raise LogError(getattr(exc, "message", str(exc)), column=exc.column, row=exc.row,
+                           path=path) from None
+        raise
+    return log
+
+
+def from_raw(arrays: dict[str, Any], *, joint_names: Sequence[str] = (), frame: str = "",
+             settings: dict[str, Any] | None = None,
+             source: dict[str, Any] | None = None) -> JointLog:
+    """A log from freshly read arrays (``t, q, v, tau`` and any optional series, by name):
+    checked with file rows, then repeats dropped."""
+    return JointLog.without_repeats(**arrays, joint_names=joint_names, frame=frame,
+                                    settings=settings, source=source)
+
+
+#: First line of a CSV file that carries its settings (``log.py`` and ``observe`` write it).
+CSV_SETTINGS_PREFIX = "# settings: "
+
+
+def write_csv_settings(fh: Any, settings: dict[str, Any]) -> None:
+    """Write the ``# settings: {json}`` comment line that :func:`read_csv_table` reads back."""
+    fh.write(CSV_SETTINGS_PREFIX + to_json(settings) + "\n")
+
+
+def open_npz(path: Path) -> Any:
+    """``np.load(path, allow_pickle=False)`` whose arrays raise :class:`LogError`, not ValueError.
+
+    An array saved as Python objects (``dtype=object``, e.g. a list of strings of unequal
+    lengths or a ragged list) cannot be read without unpickling, which forceobs never does: the
+    error names the array and says how to save it instead.
+    """
+    try:
+        npz = np.load(path, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as exc:
+        raise LogError(f"not a readable .npz file ({exc})", path=path) from None
+    if not hasattr(npz, "files"):
+        raise LogError("holds a single array, not named arrays; save it with np.savez(path, "
+                       "t=..., q=...)", path=path)
+    return _SafeNpz(npz, path)
+
+
+class _SafeNpz:
+    """An open NpzFile whose item access turns unreadable arrays into one-line LogErrors."""
+
+    def __init__(self, npz: Any, path: Path) -> None:
+        self._npz, self._path = npz, path
+        self.files = list(npz.files)
+
+    def __contains__(self, key: str) -> bool:
+        return key in self._npz.files
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        try:
+            return self._npz[key]
+        except ValueError as exc:
+            if "pickle" in str(exc) or "Object arrays" in str(exc):
+                raise LogError("is saved as Python objects (dtype object), which forceobs does "
+                               "not unpickle; save it as numbers (np.asarray(x, dtype=float)) "
+                               "or strings (dtype=str)", path=self._path, column=key) from None
+            raise LogError(f"cannot be read ({exc})", path=self._path, column=key) from None
+        except (OSError, EOFError) as exc:
+            raise LogError(f"cannot be read ({exc}); the file may be truncated",
+                           path=self._path, column=key) from None
+
+    def __enter__(self) -> _SafeNpz:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._npz.close()
+
+
+def _read_npz(path: Path) -> JointLog:
+    npz = open_npz(path)
+    with npz:
+        missing = [k for k in ("t", "q", "v", "tau") if k not in npz.files]
+        if missing:
+            raise LogError(f"missing arrays {missing}; a log needs t, q, v, tau", path=path,
+                           column=missing[0])
+        arrays = {k: _numeric(npz[k], k, path) for k in ("t", "q", "v", "tau")}
+        for k in _OPTIONAL_2D + _OPTIONAL_1D:
+            if k in npz.files:
+                arrays[k] = _numeric(npz[k], k, path)
+        names: list[str] = []
+        if "joint_names" in npz.files:
+            names = [str(s) for s in np.atleast_1d(npz["joint_names"])]
+        frame = str(npz["frame"]) if "frame" in npz.files else ""
+        settings: dict[str, Any] = {}
+        if "settings" in npz.files:
+            try:
+                settings = json.loads(str(npz["settings"]))
+            except json.JSONDecodeError:
+                settings = {}
+    return from_raw(arrays, joint_names=names, frame=frame, settings=settings,
+                    source={"format": "npz"})
+
+
+def _numeric(a: np.ndarray, name: str, path: Path) -> np.ndarray:
+    """``a`` as floats, or a LogError naming the array (strings where numbers belong)."""
+    try:
+        return np.asarray(a, dtype=float)
+    except (TypeError, ValueError):
+        raise LogError(f"is not numeric (dtype {a.dtype}); save numbers", path=path,
+                       column=name) from None
+
+
+def read_csv_table(path: str | Path, what: str = "a CSV log needs a header t,q_0..,v_0..,tau_0.."
+                   ) -> tuple[list[str], np.ndarray, dict[str, Any]]:
+    """A numeric CSV file with one header line, after optional ``#`` comment lines.
+
+    A first line ``# settings: {json}`` (written by ``forceobs simulate``/``observe`` and
+    :meth:`JointLog.save`) is returned as the settings; other comment lines are skipped.
+
+    Args:
+        path: The file.
+        what: What the header should be, for the messages.
+
+    Returns:
+        The header names, the data (N, columns) and the settings (``{}`` without the line).
+
+    Raises:
+        LogError: Empty file, no data, non-numeric value (with its row), ragged rows.
+    """
+    path = Path(path)
+    settings: dict[str, Any] = {}
+    skip = 0
+    header = None
+    with open(path, newline="") as fh:
+        for line in fh:
+            skip += 1
+            if line.startswith(CSV_SETTINGS_PREFIX) and skip == 1:
+                try:
+                    got = json.loads(line[len(CSV_SETTINGS_PREFIX):])
+                except json.JSONDecodeError:
+                    raise LogError("the '# settings:' line is not valid JSON; fix or delete it",
+                                   path=path) from None
+                settings = got if isinstance(got, dict) else {}
+                continue
+            if line.startswith("#") or not line.strip():
+                continue
+            header = next(csv.reader([line]))
+            break
+    if not header:
+        raise LogError(f"empty file; {what}", path=path)
+    header = [h.strip() for h in header]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # an empty body is reported below, in one line
+            data = np.loadtxt(path, delimiter=",", skiprows=skip, ndmin=2, comments="#")
+    except ValueError as exc:
+        raise _csv_value_error(str(exc), header, path) from None
+    if data.size == 0:
+        raise LogError("no data rows below the header", path=path)
+    if data.shape[1] != len(header):
+        raise LogError(f"{data.shape[1]} values per row but {len(header)} header columns",
+                       path=path)
+    return header, data, settings
+
+
+def _csv_value_error(msg: str, header: list[str], path: Path) -> LogError:
+    """numpy's loadtxt message as a LogError with the data row (from 1) and the column name."""
+    import re
+
+    m = re.search(r"could not convert string '(.*)' to \w+ at row (\d+), column (\d+)", msg, re.I)
+    if m:                                   # numpy: row 0-based, column 1-based
+        j = int(m.group(3)) - 1
+        name = header[j] if 0 <= j < len(header) else None
+        return LogError(f"non-numeric value {m.group(1)!r}; give numbers", path=path,
+                        column=name, row=int(m.group(2)))
+    m = re.search(r"number of columns changed from (\d+) to (\d+) at row (\d+)", msg)
+    if m:                                   # numpy: row 1-based
+        return LogError(f"{m.group(2)} values where the header has {len(header)} columns",
+                        path=path, row=int(m.group(3)) - 1)
+    return LogError(f"not a numeric CSV table ({msg})", path=path)
+
+
+def _read_csv(path: Path) -> JointLog:
+    header, data, meta = read_csv_table(path)
+    col = {h: i for i, h in enumerate(header)}
+    if "t" not in col:
+        raise LogError("no 't' column; the header needs t,q_0..,v_0..,tau_0.. (a header-less "
+                       "vendor CSV needs a column map: --columns MAP)", path=path, column="t")
+    groups: dict[str, list[tuple[str, int]]] = {k: [] for k in ("q", "v", "tau", "tau_ext")}
+    ignored = []
+    for i, h in enumerate(header):
+        for key in ("tau_ext", "tau", "q", "v"):
+            if h.startswith(key + "_"):
+                groups[key].append((h[len(key) + 1:], i))
+                break
+        else:
+            if h not in ("t", "contact", "phase") and not h.startswith("wrench_"):
+                ignored.append(h)
+    for key in ("q", "v", "tau"):
+        if not groups[key]:
+            raise LogError(f"no '{key}_*' columns; header needs t,q_0..,v_0..,tau_0..",
+                           path=path, column=f"{key}_0")
+    vnames, vidx = _column_group(path, "v", groups["v"])
+    blocks = {"v": data[:, vidx]}
+    for key in ("q", "tau", "tau_ext"):
+        if not groups[key]:
+            continue
+        names, idx = _column_group(path, key, groups[key])
+        if names is None and vnames is not None and key != "q":
+            raise LogError(f"'{key}_*' columns are numbered but 'v_*' are named; name both the "
+                           "same way", path=path, column=f"{key}_0")
+        if names is not None:
+            if vnames is None:
+                raise LogError(f"'{key}_*' columns are named but 'v_*' are numbered; name both "
+                               "the same way", path=path, column=f"{key}_{names[0]}")
+            if set(names) != set(vnames):
+                odd = [f"{key}_{n}" for n in names if n not in vnames]
+                lack = [f"{key}_{n}" for n in vnames if n not in names]
+                what = [f"{', '.join(odd)} without a matching v_ column" if odd else "",
+                        f"{', '.join(lack)} missing" if lack else ""]
+                raise LogError("joint names differ between the column groups: "
+                               + "; ".join(w for w in what if w)
+                               + "; spell each joint the same in its q_, v_ and tau_ columns",
+                               path=path, column=(odd or lack)[0])
+            idx = [idx[names.index(n)] for n in vnames]
+        blocks[key] = data[:, idx]
+    names = vnames
+    if names is None and len(meta.get("joint_names") or []) == blocks["v"].shape[1]:
+        names = [str(n) for n in meta["joint_names"]]  # numbered columns, names in the settings
+    wrench = None
+    if all(f"wrench_{a}" in col for a in WRENCH_AXES):
+        wrench = data[:, [col[f"wrench_{a}"] for a in WRENCH_AXES]]
+    arrays = {"t": data[:, col["t"]], "q": blocks["q"], "v": blocks["v"], "tau": blocks["tau"],
+              "tau_ext": blocks.get("tau_ext"), "wrench": wrench,
+              "contact": data[:, col["contact"]] if "contact" in col else None,
+              "phase": data[:, col["phase"]] if "phase" in col else None}
+    source: dict[str, Any] = {"format": "csv"}
+    if ignored:
+        source["ignored_columns"] = ignored
+    settings = meta.get("settings")
+    return from_raw(arrays, joint_names=names or [], frame=str(meta.get("frame") or ""),
+                    settings=settings if isinstance(settings, dict) else {}, source=source)
+
+
+def _column_group(path: Path, key: str,
+                  cols: list[tuple[str, int]]) -> tuple[list[str] | None, list[int]]:
+    """Joint names (``None`` when numbered ``_0, _1, ..``) and column indices of a group."""
+    suffixes = [s for s, _ in cols]
+    if all(s.isdigit() for s in suffixes):
+        if sorted(int(s) for s in suffixes) != list(range(len(cols))):
+            raise LogError(f"numbered columns {', '.join(key + '_' + s for s in suffixes)} must "
+                           f"run 0..{len(cols) - 1} without gaps or repeats", path=path,
+                           column=f"{key}_*")
+        return None, [i for _, i in sorted(cols, key=lambda c: int(c[0]))]
+    return suffixes, [i for _, i in cols]

@@ -1,0 +1,329 @@
+"""Rigid-body dynamics and frame kinematics of a :class:`~forceobs.Robot`, per sample and batched.
+
+Equation of motion (SI units, docs/design.md):
+``M(q) qdd + C(q, qd) qd + g(q) = tau + tau_ext - tau_f(qd)``, with ``tau_ext = J(q)^T w_ext``.
+
+The batched calls take ``Q (N, nq)`` and ``V (N, nv)`` and run the RNEA terms in C++ over the whole
+series (``pinocchio.rneaInParallel``). ``C(q, v)^T v`` of a series needs no Coriolis matrix: it is
+the gradient of the kinetic energy at fixed ``v``, ``C^T v = (dM/dt) v - C v``, where ``(dM/dt) v``
+is the directional derivative of ``M(q) v`` along ``v`` (a central difference of two RNEA calls at
+``q -/+ e v``, ``e |v|_inf = 1e-5``, whose mean is ``M(q) v``) and ``C v`` the velocity part of
+the RNEA: three RNEA passes a sample, O(n), no (N, nv, nv) array. Its error against
+``computeCoriolisMatrix(q, v)^T v`` is below ``1e-9`` of ``|M| |v|^2`` (``tests/test_dynamics.py``,
+docs/observer.md).
+
+The batched calls keep their own copies of the model (one per C++ thread, ``pinocchio.ModelPool``);
+a fingerprint of the model's dynamic parameters (inertias, joint placements, armature, rotor
+inertias, gravity) is checked on every batched call, so an in-place change of the model (e.g.
+``model.inertias[3] = ...``) reaches the batched terms as it reaches the single-sample ones.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from forceobs.errors import InvalidParameter
+
+if TYPE_CHECKING:
+    from forceobs.model.robot import Robot
+
+REFERENCES = {
+    "world": pin.ReferenceFrame.WORLD,
+    "local": pin.ReferenceFrame.LOCAL,
+    "local_world_aligned": pin.ReferenceFrame.LOCAL_WORLD_ALIGNED,
+}
+
+
+def reference_frame(ref: str | pin.ReferenceFrame) -> pin.ReferenceFrame:
+    """Pinocchio reference frame from ``world``/``local``/``local_world_aligned`` or the enum."""
+    if isinstance(ref, pin.ReferenceFrame):
+        return ref
+    try:
+        return REFERENCES[str(ref).lower()]
+    except KeyError:
+        raise InvalidParameter("reference", ref, f"use one of {', '.join(REFERENCES)}") from None
+
+
+def reference_name(ref: str | pin.ReferenceFrame) -> str:
+    """Lower-case name (``world``, ``local``, ``local_world_aligned``) of a reference frame."""
+    r = reference_frame(ref)
+    return next(k for k, v in REFERENCES.items() if v == r)
+
+
+_THREADS = max(1, min(2, os.cpu_count() or 1))
+# displacement |e v|_inf of the central difference for (dM/dt) v: truncation ~ 1e-10 / 6 and
+# rounding ~ 1e-16 / 1e-5 of |M| |v|^2 -- both far below any model or sensor error
+_FD_STEP = 1e-5
+
+
+def model_fingerprint(model: pin.Model) -> np.ndarray:
+    """The dynamic parameters of a model as one vector (what the batched RNEA terms depend on)."""
+    parts = [np.asarray(model.gravity.vector, float), np.asarray(model.armature, float),
+             np.asarray(model.rotorInertia, float), np.asarray(model.rotorGearRatio, float)]
+    parts += [I.toDynamicParameters() for I in model.inertias]
+    parts += [M.homogeneous[:3].ravel() for M in model.jointPlacements]
+    return np.concatenate(parts)
+
+
+class Dynamics:
+    """Dynamics and kinematics of one robot (reached as ``robot.dynamics``).
+
+    Single-sample methods take ``q (nq,)``, ``v (nv,)``; the ``*_batch`` methods take time series
+    ``Q (N, nq)``, ``V (N, nv)`` and return arrays with a leading ``N`` axis.
+    """
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        self.model = robot.model
+        self.data = self.model.createData()
+        self._pools: dict[bool, pin.ModelPool] = {}
+        self._fingerprint: np.ndarray | None = None
+        # q (+) e v is q + e v when every joint's configuration space is a vector space
+        q0 = pin.neutral(self.model)
+        dv = np.linspace(0.1, 0.7, self.model.nv)
+        self._euclidean = (self.model.nq == self.model.nv
+                           and np.allclose(pin.integrate(self.model, q0, dv), q0 + dv,
+                                           rtol=0.0, atol=1e-14))
+
+    # ---------------------------------------------------------------- single sample
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia ``M(q)`` in kg m^2, shape (nv, nv), symmetric."""
+        M = pin.crba(self.model, self.data, np.asarray(q, float))
+        return np.triu(M) + np.triu(M, 1).T
+
+    def coriolis_matrix(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Coriolis matrix ``C(q, v)`` with ``dM/dt = C + C^T``, shape (nv, nv)."""
+        return pin.computeCoriolisMatrix(self.model, self.data, np.asarray(q, float),
+                                         np.asarray(v, float)).copy()
+
+    def gravity(self, q: np.ndarray) -> np.ndarray:
+        """Generalized gravity ``g(q)`` in N m, shape (nv,)."""
+        return pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, float)).copy()
+
+    def coriolis_transpose_v(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``C(q, v)^T v`` in N m (the term of the momentum dynamics), shape (nv,)."""
+        return self.coriolis_matrix(q, v).T @ np.asarray(v, float)
+
+    def nonlinear_effects(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``C(q, v) v + g(q)`` in N m, shape (nv,)."""
+        return pin.nonLinearEffects(self.model, self.data, np.asarray(q, float),
+                                    np.asarray(v, float)).copy()
+
+    def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """``M a + C v + g`` in N m (RNEA), shape (nv,)."""
+        return pin.rnea(self.model, self.data, np.asarray(q, float), np.asarray(v, float),
+                        np.asarray(a, float)).copy()
+
+    def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Joint accelerations in rad/s^2 for the total joint torque ``tau`` (ABA), shape (nv,)."""
+        return pin.aba(self.model, self.data, np.asarray(q, float), np.asarray(v, float),
+                       np.asarray(tau, float)).copy()
+
+    def frame_placement(self, q: np.ndarray, frame: str | int | None = None) -> pin.SE3:
+        """World placement ``oMf`` of a frame (default: the tool frame)."""
+        fid = self.robot.frame_id(frame)
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, float))
+        return pin.SE3(self.data.oMf[fid])
+
+    def frame_jacobian(self, q: np.ndarray, frame: str | int | None = None,
+                       reference: str | pin.ReferenceFrame = "local_world_aligned") -> np.ndarray:
+        """Frame Jacobian (rows ``[v; omega]``) in the given reference, shape (6, nv)."""
+        fid = self.robot.frame_id(frame)
+        return pin.computeFrameJacobian(self.model, self.data, np.asarray(q, float), fid,
+                                        reference_frame(reference)).reshape(6, -1).copy()
+
+    def frame_velocity(self, q: np.ndarray, v: np.ndarray, frame: str | int | None = None,
+                       reference: str | pin.ReferenceFrame = "local_world_aligned") -> np.ndarray:
+        """Spatial velocity ``[v; omega]`` of a frame in m/s and rad/s, shape (6,)."""
+        fid = self.robot.frame_id(frame)
+        pin.forwardKinematics(self.model, self.data, np.asarray(q, float), np.asarray(v, float))
+        vel = pin.getFrameVelocity(self.model, self.data, fid, reference_frame(reference))
+        return vel.vector.copy()
+
+    def frame_acceleration(self, q: np.ndarray, v: np.ndarray, a: np.ndarray,
+                           frame: str | int | None = None,
+                           reference: str | pin.ReferenceFrame = "local_world_aligned",
+                           classical: bool = True) -> np.ndarray:
+        """Acceleration of a frame, shape (6,): ``[linear m/s^2; angular rad/s^2]``.
+
+        Args:
+            classical: The classical acceleration of the frame origin (what an accelerometer
+                without gravity reads); ``False`` gives Pinocchio's spatial acceleration.
+        """
+        fid = self.robot.frame_id(frame)
+        pin.forwardKinematics(self.model, self.data, np.asarray(q, float), np.asarray(v, float),
+                              np.asarray(a, float))
+        ref = reference_frame(reference)
+        if classical:
+            acc = pin.getFrameClassicalAcceleration(self.model, self.data, fid, ref)
+        else:
+            acc = pin.getFrameAcceleration(self.model, self.data, fid, ref)
+        return acc.vector.copy()
+
+    # ---------------------------------------------------------------- batched
+    def _pool(self, gravity: bool) -> pin.ModelPool:
+        fp = model_fingerprint(self.model)
+        if self._fingerprint is None or fp.shape != self._fingerprint.shape \
+                or not np.array_equal(fp, self._fingerprint):
+            self._pools.clear()            # the model changed in place since the pools were made
+            self._fingerprint = fp
+        pool = self._pools.get(gravity)
+        if pool is None:
+            model = self.model.copy()
+            if not gravity:
+                model.gravity = pin.Motion.Zero()
+            pool = pin.ModelPool(model, _THREADS)
+            self._pools[gravity] = pool
+        return pool
+
+    def invalidate(self) -> None:
+        """Forget cached pools and data (not needed after an in-place parameter change: the
+        batched calls notice it; kept for a change of the model's structure)."""
+        self._pools.clear()
+        self._fingerprint = None
+        self.data = self.model.createData()
+
+    def rnea_batch(self, Q: np.ndarray, V: np.ndarray, A: np.ndarray, *,
+                   gravity: bool = True) -> np.ndarray:
+        """``M(q) a + C(q, v) v (+ g(q))`` for a whole series, in C++ threads; shape (N, nv)."""
+        Q = np.asfortranarray(np.asarray(Q, float).T)
+        V = np.asfortranarray(np.asarray(V, float).T)
+        A = np.asfortranarray(np.asarray(A, float).T)
+        out = np.empty((self.model.nv, Q.shape[1]), order="F")
+        pin.rneaInParallel(_THREADS, self._pool(gravity), Q, V, A, out)
+        return out.T.copy()
+
+    def gravity_batch(self, Q: np.ndarray) -> np.ndarray:
+        """``g(q)`` for a series, shape (N, nv)."""
+        Z = np.zeros((len(Q), self.model.nv))
+        return self.rnea_batch(Q, Z, Z)
+
+    def momentum_batch(self, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+        """Generalized momentum ``p = M(q) v`` in kg m^2/s for a series, shape (N, nv)."""
+        return self.rnea_batch(Q, np.zeros_like(V, dtype=float), V, gravity=False)
+
+    def _displaced(self, Q: np.ndarray, V: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """``q (+) e v`` per sample, shape (N, nq)."""
+        if self._euclidean:
+            return Q + e[:, None] * V
+        out = np.empty_like(Q)
+        for i in range(len(Q)):
+            out[i] = pin.integrate(self.model, Q[i], e[i] * V[i])
+        return out
+
+    def momentum_terms_batch(self, Q: np.ndarray, V: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """``p = M(q) v`` and ``w = C(q, v)^T v - g(q)`` for a series, both (N, nv).
+
+        Three RNEA passes a sample, in C++ threads: ``M v`` at ``q -/+ e v`` gives ``(dM/dt) v``
+        (their central difference) and ``p`` (their mean, error ``e^2/2`` times the second
+        derivative: ~1e-10 relative, smooth in time), and ``C v + g`` at ``q``; no Coriolis
+        matrix (module docstring).
+        """
+        Q = np.asarray(Q, float)
+        V = np.asarray(V, float)
+        n = len(Q)
+        vmax = np.abs(V).max(axis=1) if n else np.zeros(0)
+        e = _FD_STEP / np.where(vmax > 0, vmax, 1.0)
+        QQ = np.concatenate([self._displaced(Q, V, e), self._displaced(Q, V, -e)])
+        VV = np.concatenate([V, V])
+        pm = self.rnea_batch(QQ, np.zeros_like(VV), VV, gravity=False)
+        p = 0.5 * (pm[:n] + pm[n:])
+        mdot_v = (pm[:n] - pm[n:]) / (2.0 * e[:, None])
+        nle = self.rnea_batch(Q, V, np.zeros_like(V))
+        return p, mdot_v - nle
+
+    def coriolis_transpose_v_batch(self, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
+        """``C(q, v)^T v`` for a series, shape (N, nv), O(n) a sample (module docstring)."""
+        _, w = self.momentum_terms_batch(Q, V)
+        return w + self.gravity_batch(Q)
+
+    def mass_matrix_batch(self, Q: np.ndarray) -> np.ndarray:
+        """``M(q)`` for a series, shape (N, nv, nv)."""
+        Q = np.asarray(Q, float)
+        out = np.empty((len(Q), self.model.nv, self.model.nv))
+        for i in range(len(Q)):
+            M = pin.crba(self.model, self.data, Q[i])
+            out[i] = np.triu(M) + np.triu(M, 1).T
+        return out
+
+    def frame_jacobian_batch(self, Q: np.ndarray, frame: str | int | None = None,
+                             reference: str | pin.ReferenceFrame = "local_world_aligned"
+                             ) -> np.ndarray:
+        """Frame Jacobians for a series, shape (N, 6, nv)."""
+        fid = self.robot.frame_id(frame)
+        ref = reference_frame(reference)
+        Q = np.asarray(Q, float)
+        out = np.empty((len(Q), 6, self.model.nv))
+        model, data = self.model, self.data
+        for i in range(len(Q)):
+            # reshape: for a single joint eigenpy hands the 6x1 matrix over as a (6,) vector
+            out[i] = pin.computeFrameJacobian(model, data, Q[i], fid, ref).reshape(6, -1)
+        return out
+
+    def frame_placement_batch(self, Q: np.ndarray, frame: str | int | None = None
+                              ) -> tuple[np.ndarray, np.ndarray]:
+        """World position (N, 3) in m and rotation (N, 3, 3) of a frame over a series."""
+        fid = self.robot.frame_id(frame)
+        Q = np.asarray(Q, float)
+        pos = np.empty((len(Q), 3))
+        rot = np.empty((len(Q), 3, 3))
+        model, data = self.model, self.data
+        for i in range(len(Q)):
+            pin.forwardKinematics(model, data, Q[i])
+            M = pin.updateFramePlacement(model, data, fid)
+            pos[i] = M.translation
+            rot[i] = M.rotation
+        return pos, rot
+
+    def frame_velocity_batch(self, Q: np.ndarray, V: np.ndarray, frame: str | int | None = None,
+                             reference: str | pin.ReferenceFrame = "local_world_aligned"
+                             ) -> np.ndarray:
+        """Spatial velocities ``[v; omega]`` of a frame over a series, shape (N, 6)."""
+        fid = self.robot.frame_id(frame)
+        ref = reference_frame(reference)
+        Q = np.asarray(Q, float)
+        V = np.asarray(V, float)
+        out = np.empty((len(Q), 6))
+        model, data = self.model, self.data
+        for i in range(len(Q)):
+            pin.forwardKinematics(model, data, Q[i], V[i])
+            out[i] = pin.getFrameVelocity(model, data, fid, ref).vector
+        return out
+
+    def frame_acceleration_batch(self, Q: np.ndarray, V: np.ndarray, A: np.ndarray,
+                                 frame: str | int | None = None,
+                                 reference: str | pin.ReferenceFrame = "local_world_aligned",
+                                 classical: bool = True) -> np.ndarray:
+        """Frame accelerations over a series, shape (N, 6) (see :meth:`frame_acceleration`)."""
+        fid = self.robot.frame_id(frame)
+        ref = reference_frame(reference)
+        get = pin.getFrameClassicalAcceleration if classical else pin.getFrameAcceleration
+        out = np.empty((len(Q), 6))
+        model, data = self.model, self.data
+        for i in range(len(Q)):
+            pin.forwardKinematics(model, data, np.asarray(Q[i], float), np.asarray(V[i], float),
+                                  np.asarray(A[i], float))
+            out[i] = get(model, data, fid, ref).vector
+        return out
+
+    # ---------------------------------------------------------------- snapshot
+    if TYPE_CHECKING:
+        from forceobs.model.snapshot import KinematicsSnapshot
+
+    def at(self, q: np.ndarray, *, jacobians: bool = False) -> KinematicsSnapshot:
+        """Kinematics at ``q`` computed once: then placements and Jacobians of any frames are
+        reads (:class:`~forceobs.model.snapshot.KinematicsSnapshot`, with its own
+        ``pinocchio.Data``).
+
+        Args:
+            q: Configuration, shape (nq,).
+            jacobians: Compute the joint Jacobians in the same pass (else on the first read).
+        """
+        from forceobs.model.snapshot import KinematicsSnapshot
+
+        return KinematicsSnapshot(self.robot, q, jacobians=jacobians)

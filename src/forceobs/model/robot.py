@@ -1,0 +1,815 @@
+"""Robot models: description files shipped here, your own, or any URDF on disk.
+
+``load_robot("panda")`` gives a :class:`Robot`: the Pinocchio model with its frames, the default
+tool frame, the default friction and the batched dynamics (:attr:`Robot.dynamics`). Every name is
+a robot description file in ``robots/`` (:mod:`forceobs.model.description`); a URDF path uses the
+description beside it that points at it, so a robot is the same by name and by path.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import importlib.metadata
+import os
+import re
+import sys
+import tempfile
+import tomllib
+import warnings
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from forceobs.errors import (
+    DescriptionError,
+    ForceobsError,
+    ForceobsWarning,
+    FrameNotFound,
+    InvalidParameter,
+    RobotModelError,
+    UnknownRobot,
+)
+from forceobs.model.description import (
+    LinkInertia,
+    RobotDescription,
+    close_names,
+    sym,
+    transform_parameters,
+)
+
+if TYPE_CHECKING:
+    from forceobs.friction.law import FrictionModel
+    from forceobs.model.dynamics import Dynamics
+
+
+def shipped_robots_dir() -> Path:
+    """The folder of the URDFs this project ships (in the wheel, or the checkout's ``robots/``)."""
+    package = Path(__file__).resolve().parents[1]          # src/forceobs (or site-packages)
+    inside = package / "robots"
+    if inside.is_dir():
+        return inside
+    return package.parents[1] / "robots"
+
+
+@functools.cache
+def erd_share_dir() -> Path | None:
+    """The ``share/example-robot-data`` folder of the installed example-robot-data, if any."""
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    share = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data")))
+    return share if share.is_dir() else None
+
+
+def _is_description(path: Path) -> bool:
+    """A TOML file with a top-level ``urdf`` key (a robot description, not a column map)."""
+    try:
+        return "urdf" in tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError):
+        return True          # let the loader name the broken file
+
+
+def _shipped_descriptions() -> dict[str, RobotDescription]:
+    """Every description file under the shipped robots folder, by robot name.
+
+    A description is a TOML file with a top-level ``urdf`` key; other TOML files there (column
+    maps such as ``robots/ur10e/ur10e_csv.toml``) are not robots.
+    """
+    out: dict[str, RobotDescription] = {}
+    root = shipped_robots_dir()
+    for path in sorted(root.rglob("*.toml")):
+        if not _is_description(path):
+            continue
+        desc = RobotDescription.load(path)
+        if desc.name in out:
+            raise DescriptionError(path, "name", desc.name, f"also used by {out[desc.name].path}")
+        out[desc.name] = desc
+    return out
+
+
+#: The robots known by name: their description files in ``robots/`` (name -> description).
+ROBOTS: dict[str, RobotDescription] = _shipped_descriptions()
+
+
+def available_robots() -> list[str]:
+    """Names :func:`load_robot` accepts besides description and URDF paths."""
+    return sorted(ROBOTS)
+
+
+def resolve_mesh_path(uri: str, urdf: Path, package_dirs: list[Path]) -> Path | None:
+    """File a URDF mesh URI points at, or ``None`` when it cannot be found.
+
+    Args:
+        uri: ``package://pkg/rel``, ``file://abs`` or a path relative to the URDF.
+        urdf: The URDF file the URI appears in.
+        package_dirs: Folders that contain packages (``pkg/...``).
+    """
+    if uri.startswith("package://"):
+        rel = uri[len("package://"):]
+        for base in package_dirs:
+            for cand in (base / rel, base / rel.split("/", 1)[-1]):
+                if cand.is_file():
+                    return cand
+        return None
+    if uri.startswith("file://"):
+        path = Path(uri[len("file://"):])
+    else:
+        path = Path(uri)
+        if not path.is_absolute():
+            path = urdf.parent / path
+    return path if path.is_file() else None
+
+
+def _urdf_package_dirs(urdf: Path, extra: list[Path]) -> list[Path]:
+    dirs = list(extra)
+    share = erd_share_dir()
+    if share is not None:
+        dirs += [share.parent, share / "robots"]
+    # a URDF inside <pkg>/urdf/x.urdf: the parent of <pkg> resolves package://<pkg>/...
+    dirs += [urdf.parent.parent.parent, urdf.parent.parent, shipped_robots_dir()]
+    return dirs
+
+
+class Robot:
+    """A Pinocchio model with its frames, default tool frame, friction and dynamics.
+
+    Attributes:
+        name: Robot name (the description's, or the URDF's file stem).
+        model: The Pinocchio model (locked joints removed, the description's inertias,
+            payload and armature applied).
+        data: A Pinocchio data for single-sample calls.
+        urdf_path: The URDF the model came from.
+        package_dirs: Folders used to resolve ``package://`` URIs.
+        tool_frame: Default contact frame name.
+        friction: Default joint friction (the robot's preset) or ``None``.
+        locked: Names of the joints removed from the model; ``locked_values`` their values.
+        description: The description it was built from (``None`` for a bare URDF).
+    """
+
+    def __init__(self, model: pin.Model, *, name: str, urdf_path: Path,
+                 package_dirs: list[Path], tool_frame: str | None,
+                 friction: FrictionModel | None = None,
+                 locked: tuple[str, ...] | Mapping[str, float | None] = (),
+                 description: RobotDescription | None = None) -> None:
+        self.model = model
+        self.data = model.createData()
+        self.name = name
+        self.urdf_path = Path(urdf_path)
+        self.package_dirs = list(package_dirs)
+        values: dict[str, float | None] = (dict(locked) if isinstance(locked, Mapping)
+                                           else {n: None for n in locked})
+        self.locked = tuple(values)
+        self.locked_values: dict[str, float | None] = values
+        self.description = description
+        self.tool_frame = tool_frame
+        self.friction = friction
+        self._dynamics: Dynamics | None = None
+
+    def __repr__(self) -> str:
+        src = (self.description.path if self.description is not None
+               and self.description.path is not None else self.urdf_path)
+        return (f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, tool_frame={self.tool_frame!r}"
+                f", from={str(src)!r})")
+
+    @property
+    def nq(self) -> int:
+        """Size of the configuration vector."""
+        return int(self.model.nq)
+
+    @property
+    def nv(self) -> int:
+        """Number of velocity coordinates (joints' degrees of freedom)."""
+        return int(self.model.nv)
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the model's joints in velocity order (one name per joint, not per DoF)."""
+        return list(self.model.names)[1:]
+
+    @property
+    def dof_names(self) -> list[str]:
+        """One name per velocity coordinate (the joint's name; multi-DoF joints get ``_k``)."""
+        names: list[str] = []
+        for jid in range(1, self.model.njoints):
+            nv = self.model.joints[jid].nv
+            jn = self.model.names[jid]
+            names += [jn] if nv == 1 else [f"{jn}_{k}" for k in range(nv)]
+        return names
+
+    @property
+    def frame_names(self) -> list[str]:
+        """Every frame of the model."""
+        return [f.name for f in self.model.frames]
+
+    @property
+    def dynamics(self) -> Dynamics:
+        """Batched and single-sample dynamics and kinematics (:class:`forceobs.Dynamics`)."""
+        if self._dynamics is None:
+            from forceobs.model.dynamics import Dynamics
+
+            self._dynamics = Dynamics(self)
+        return self._dynamics
+
+    @property
+    def lower_limits(self) -> np.ndarray:
+        """Lower joint position limits in rad (or m), shape (nq,)."""
+        return np.asarray(self.model.lowerPositionLimit, dtype=float).copy()
+
+    @property
+    def upper_limits(self) -> np.ndarray:
+        """Upper joint position limits, shape (nq,)."""
+        return np.asarray(self.model.upperPositionLimit, dtype=float).copy()
+
+    @property
+    def velocity_limits(self) -> np.ndarray:
+        """Joint velocity limits in rad/s, shape (nv,)."""
+        return np.asarray(self.model.velocityLimit, dtype=float).copy()
+
+    def neutral(self) -> np.ndarray:
+        """The neutral configuration, shape (nq,)."""
+        return np.asarray(pin.neutral(self.model), dtype=float)
+
+    def configuration(self, values: Sequence[float] | Mapping[str, float],
+                      base: np.ndarray | None = None) -> np.ndarray:
+        """Configuration ``q`` (nq,) from one value per joint (rad or m, velocity order) or a
+        ``{joint: value}`` table on top of ``base`` (default neutral); a continuous joint's angle
+        becomes its ``(cos, sin)`` pair.
+
+        Raises:
+            InvalidParameter: Wrong count, an unknown joint (close names listed), a joint with
+                more than one DoF.
+        """
+        q = self.neutral() if base is None else np.array(base, float)
+        if isinstance(values, Mapping):
+            table = dict(values)
+        else:
+            vals = np.asarray(values, float).ravel()
+            singles = [jid for jid in range(1, self.model.njoints)
+                       if self.model.joints[jid].nv == 1]
+            if vals.shape != (len(singles),):
+                raise InvalidParameter("posture", vals.tolist(), f"needs one value per joint "
+                                       f"({', '.join(self.model.names[j] for j in singles)})")
+            table = {self.model.names[j]: float(v) for j, v in zip(singles, vals, strict=True)}
+        for name, val in table.items():
+            if not self.model.existJointName(name):
+                close = close_names(name, self.joint_names)
+                raise InvalidParameter("posture", f"{name}={val}", "no such joint" + (
+                    f"; did you mean {', '.join(close)}?" if close
+                    else f"; joints: {', '.join(self.joint_names)}"))
+            j = self.model.joints[self.model.getJointId(name)]
+            if j.nq == 1:
+                q[j.idx_q] = val
+            elif j.nq == 2 and j.nv == 1:
+                q[j.idx_q:j.idx_q + 2] = np.cos(val), np.sin(val)
+            else:
+                raise InvalidParameter("posture", name, "only 1-DoF joints take a value")
+        return q
+
+    def frame_id(self, frame: str | int | None = None) -> int:
+        """Index of a frame by name (default: the tool frame).
+
+        Raises:
+            FrameNotFound: The model has no such frame; the message lists the closest names.
+        """
+        if frame is None:
+            frame = self.tool_frame
+        if frame is None:
+            raise FrameNotFound("<tool frame>", self.frame_names, self.name)
+        if isinstance(frame, (int, np.integer)):
+            if not 0 <= int(frame) < self.model.nframes:
+                raise FrameNotFound(str(frame), self.frame_names, self.name)
+            return int(frame)
+        matches = [i for i, f in enumerate(self.model.frames) if f.name == frame]
+        if not matches:
+            raise FrameNotFound(frame, self.frame_names, self.name)
+        bodies = [i for i in matches if self.model.frames[i].type == pin.FrameType.BODY]
+        return (bodies or matches)[0]
+
+    def visual_model(self) -> pin.GeometryModel:
+        """The URDF's visual geometry (meshes resolved through :attr:`package_dirs`).
+
+        Visuals whose mesh file cannot be found are left out (``load_robot`` warned about them);
+        the view draws the rest.
+        """
+        return self._geometry(pin.GeometryType.VISUAL)
+
+    def collision_model(self) -> pin.GeometryModel:
+        """The URDF's collision geometry (coal primitives and meshes), on this model's joints.
+
+        Collision meshes whose file cannot be found are left out, as for the visuals.
+        """
+        return self._geometry(pin.GeometryType.COLLISION)
+
+    def _geometry(self, kind: pin.GeometryType) -> pin.GeometryModel:
+        full = pin.buildModelFromUrdf(str(self.urdf_path))
+        xml = urdf_without_missing_meshes(self.urdf_path, self.package_dirs)
+        geom = pin.buildGeomFromUrdfString(full, xml, kind,
+                                           package_dirs=[str(p) for p in self.package_dirs])
+        if self.locked:
+            ids = [full.getJointId(n) for n in self.locked]
+            _, geom = pin.buildReducedModel(full, geom, ids, _lock_configuration(
+                full, self.locked_values))
+        return geom
+
+    def fingerprint(self) -> str:
+        """Short hash of what the dynamics depend on (joint placements and types, inertias,
+        armature, limits, friction), e.g. to key caches: editing a description changes it."""
+        import hashlib
+        import json
+
+        m = self.model
+        parts = [list(m.names), [m.joints[j].shortname() for j in range(1, m.njoints)],
+                 [m.jointPlacements[j].homogeneous.round(15).tolist() for j in range(m.njoints)],
+                 [m.inertias[j].toDynamicParameters().round(15).tolist()
+                  for j in range(m.njoints)],
+                 np.asarray(m.armature).round(15).tolist(), self.lower_limits.tolist(),
+                 self.upper_limits.tolist(), self.tool_frame,
+                 None if self.friction is None else self.friction.to_dict()]
+        text = json.dumps(parts, default=str, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+    def copy(self) -> Robot:
+        """An independent copy (its own model and data), e.g. to perturb parameters."""
+        return Robot(self.model.copy(), name=self.name, urdf_path=self.urdf_path,
+                     package_dirs=self.package_dirs, tool_frame=self.tool_frame,
+                     friction=self.friction, locked=dict(self.locked_values),
+                     description=self.description)
+
+
+
+
+# ------------------------------------------------------------------ URDF checks and meshes
+def _parse_urdf(urdf: Path) -> ET.Element:
+    try:
+        root = ET.parse(urdf).getroot()
+    except ET.ParseError as exc:
+        raise RobotModelError(urdf, f"not valid XML ({exc}); fix the file") from None
+    if root.tag != "robot":
+        raise RobotModelError(urdf, f"root element is <{root.tag}>, a URDF needs <robot>")
+    return root
+
+
+def missing_meshes(urdf: Path, package_dirs: list[Path]) -> list[str]:
+    """Mesh URIs of ``urdf`` that resolve to no file (in document order, unique)."""
+    root = _parse_urdf(urdf)
+    out: list[str] = []
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename", "")
+        if resolve_mesh_path(name, urdf, package_dirs) is None and name not in out:
+            out.append(name)
+    return out
+
+
+def urdf_without_missing_meshes(urdf: Path, package_dirs: list[Path]) -> str:
+    """The URDF's XML with every visual/collision whose mesh cannot be found removed."""
+    root = _parse_urdf(urdf)
+    for link in root.iter("link"):
+        for kind in ("visual", "collision"):
+            for el in list(link.findall(kind)):
+                mesh = el.find("geometry/mesh")
+                if mesh is not None and resolve_mesh_path(mesh.get("filename", ""), urdf,
+                                                          package_dirs) is None:
+                    link.remove(el)
+    return ET.tostring(root, encoding="unicode")
+
+
+def _link_inertias(urdf: Path) -> dict[str, LinkInertia]:
+    """The ``<inertial>`` of every URDF link, in the link frame (missing: zero)."""
+    out: dict[str, LinkInertia] = {}
+    for link in _parse_urdf(urdf).iter("link"):
+        el = link.find("inertial")
+        name = link.get("name", "")
+        if el is None:
+            out[name] = LinkInertia(0.0, np.zeros(3), np.zeros(6))
+            continue
+        mass_el, org, ine = el.find("mass"), el.find("origin"), el.find("inertia")
+        m = float(mass_el.get("value", 0.0)) if mass_el is not None else 0.0
+        xyz = np.fromstring(org.get("xyz", "0 0 0"), sep=" ") if org is not None else np.zeros(3)
+        rpy = np.fromstring(org.get("rpy", "0 0 0"), sep=" ") if org is not None else np.zeros(3)
+        keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+        six = [float(ine.get(k, 0.0)) for k in keys] if ine is not None else [0.0] * 6
+        R = pin.rpy.rpyToMatrix(*rpy)
+        Ic = R @ sym(six) @ R.T
+        out[name] = LinkInertia.about_com(m, xyz, [Ic[0, 0], Ic[0, 1], Ic[0, 2], Ic[1, 1],
+                                                   Ic[1, 2], Ic[2, 2]])
+    return out
+
+
+# ------------------------------------------------------------------ building a robot
+@contextlib.contextmanager
+def _stderr_captured() -> Iterator[list[str]]:
+    """Collect what C++ code (urdfdom) writes to file descriptor 2 inside the block.
+
+    The text is appended to the yielded list when the block ends, so that a parse error becomes
+    one line of forceobs instead of urdfdom's multi-line print followed by ours.
+    """
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        out: list[str] = []
+        try:
+            yield out
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            out.append(tmp.read().decode(errors="replace"))
+
+
+def _urdfdom_reason(text: str) -> str:
+    """The first ``Error:`` line of urdfdom's output, without its source location."""
+    for line in text.splitlines():
+        if line.strip().startswith("Error:"):
+            return line.split("Error:", 1)[1].strip()
+    return ""
+
+
+def _lock_configuration(model: pin.Model, values: Mapping[str, float | None]) -> np.ndarray:
+    """Neutral configuration with the locked joints at their values."""
+    q = pin.neutral(model)
+    for name, val in values.items():
+        if val is None:
+            continue
+        j = model.joints[model.getJointId(name)]
+        if j.nq == 1:
+            q[j.idx_q] = val
+        elif j.nq == 2:                       # continuous joint: (cos, sin)
+            q[j.idx_q:j.idx_q + 2] = np.cos(val), np.sin(val)
+    return q
+
+
+def _joint_error(desc: RobotDescription | None, key: str, name: str, value: object,
+                 names: Sequence[str], what: str) -> ForceobsError:
+    close = close_names(name, names)
+    hint = f"no joint {name!r} in the URDF" + (
+        f"; did you mean {', '.join(repr(c) for c in close)}?" if close
+        else f"; its joints: {', '.join(names)}")
+    if desc is not None and desc.path is not None:
+        return DescriptionError(desc.path, f"{key}.{name}", value, hint)
+    return InvalidParameter(key, f"{name}={value}", hint + f" ({what})")
+
+
+def _build_model(urdf: Path, desc: RobotDescription | None, locked: Mapping[str, float | None]
+                 ) -> pin.Model:
+    with _stderr_captured() as said:
+        try:
+            model = pin.buildModelFromUrdf(str(urdf))
+            exc = None
+        except (RuntimeError, ValueError) as err:
+            model, exc = None, err
+    if exc is not None:
+        reason = _urdfdom_reason(said[0]) if said else ""
+        raise RobotModelError(urdf, f"Pinocchio cannot parse it ({reason or exc}); fix the "
+                                    "file") from None
+    if said and said[0].strip():                  # warnings of a file that loaded: keep them
+        sys.stderr.write(said[0])
+    if not locked:
+        return model
+    names = list(model.names)[1:]
+    for n, val in locked.items():
+        if not model.existJointName(n):
+            raise _joint_error(desc if desc is not None and n in desc.locked else None,
+                               "locked", n, val, names, "joints to lock")
+        j = model.joints[model.getJointId(n)]
+        if val is not None and j.nq == 1:
+            lo, hi = model.lowerPositionLimit[j.idx_q], model.upperPositionLimit[j.idx_q]
+            if not lo - 1e-9 <= val <= hi + 1e-9:
+                hint = f"outside the joint's limits [{lo:g}, {hi:g}]"
+                if desc is not None and desc.path is not None and n in desc.locked:
+                    raise DescriptionError(desc.path, f"locked.{n}", val, hint)
+                raise InvalidParameter("locked", f"{n}={val}", hint)
+    ids = [model.getJointId(n) for n in locked]
+    return pin.buildReducedModel(model, ids, _lock_configuration(model, locked))
+
+
+def _body_frame(model: pin.Model, name: str) -> pin.Frame | None:
+    for f in model.frames:
+        if f.name == name and f.type == pin.FrameType.BODY:
+            return f
+    return None
+
+
+def _apply_inertias(model: pin.Model, urdf: Path, desc: RobotDescription) -> None:
+    """Replace the URDF's inertial parameters of the description's links (and add its payload).
+
+    A link's inertia sits in the body of the joint that moves it (fixed links merged): the body
+    gets ``- X old + X new`` with ``X`` the link's placement in that joint's frame.
+    """
+    if desc.links:
+        urdf_links = _link_inertias(urdf)
+        for name, new in desc.links.items():
+            frame = _body_frame(model, name)
+            if frame is None:
+                close = close_names(name, list(urdf_links))
+                raise DescriptionError(desc.path, f"inertia.links.{name}", None,
+                                       f"no link {name!r} in the URDF" + (
+                                           f"; did you mean {', '.join(map(repr, close))}?"
+                                           if close else ""))
+            jid = frame.parentJoint
+            if jid == 0:
+                raise DescriptionError(desc.path, f"inertia.links.{name}", None,
+                                       "this link is fixed to the base: no joint moves it, its "
+                                       "inertia has no effect; leave it out")
+            X = frame.placement
+            delta = new.dynamic_parameters() - urdf_links[name].dynamic_parameters()
+            p = model.inertias[jid].toDynamicParameters() + transform_parameters(
+                delta, X.rotation, X.translation)
+            if not abs(p[0]) > 1e-12:      # identified sets may be unphysical, not massless
+                raise DescriptionError(desc.path, f"inertia.links.{name}.mass", new.mass,
+                                       f"leaves the body moved by {model.names[jid]!r} without "
+                                       "mass; Pinocchio needs a non-zero body mass")
+            model.inertias[jid] = pin.Inertia.FromDynamicParameters(p)
+    if desc.payload is not None:
+        pl = desc.payload
+        matches = [f for f in model.frames if f.name == pl.frame]
+        if not matches:
+            close = close_names(pl.frame, [f.name for f in model.frames])
+            raise DescriptionError(desc.path, "payload.frame", pl.frame, "no such frame" + (
+                f"; did you mean {', '.join(map(repr, close))}?" if close else ""))
+        f = matches[0]
+        if f.parentJoint == 0:
+            raise DescriptionError(desc.path, "payload.frame", pl.frame,
+                                   "is fixed to the base; put the payload on a moving link")
+        inertia = pin.Inertia(pl.mass, np.asarray(pl.com, float), sym(pl.inertia))
+        model.inertias[f.parentJoint] = model.inertias[f.parentJoint] + f.placement.act(inertia)
+
+
+def _apply_armature(model: pin.Model, desc: RobotDescription | None,
+                    armature: Mapping[str, float], from_description: bool) -> None:
+    names = list(model.names)[1:]
+    arm = np.array(model.armature, dtype=float)
+    for n, val in armature.items():
+        if not model.existJointName(n):
+            raise _joint_error(desc if from_description else None, "armature", n, val, names,
+                               "rotor inertias")
+        if not (np.isfinite(val) and val >= 0):
+            raise InvalidParameter("armature", f"{n}={val}", "a rotor inertia is >= 0 kg m^2")
+        j = model.joints[model.getJointId(n)]
+        arm[j.idx_v:j.idx_v + j.nv] = val
+    model.armature = arm
+
+
+def _guess_tool_frame(model: pin.Model) -> str | None:
+    """Last frame of the kinematic chain: the deepest body frame of the last joint."""
+    last_joint = model.njoints - 1
+    best = None
+    for f in model.frames:
+        kinds = (pin.FrameType.BODY, pin.FrameType.FIXED_JOINT)
+        if f.parentJoint == last_joint and f.type in kinds:
+            best = f.name
+    return best
+
+
+def description_beside(urdf: Path) -> RobotDescription | None:
+    """The description file next to ``urdf`` whose ``urdf`` key points at it, if any.
+
+    With several, the one with the URDF's stem wins. Other TOML files there are ignored.
+    """
+    urdf = urdf.resolve()
+    found: list[Path] = []
+    for cand in sorted(urdf.parent.glob("*.toml")):
+        try:
+            data = tomllib.loads(cand.read_text(encoding="utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError):
+            continue
+        ref = data.get("urdf")
+        if isinstance(ref, str) and not ref.startswith("package://") and \
+                (cand.parent / Path(ref).expanduser()).resolve() == urdf:
+            found.append(cand)
+    if not found:
+        return None
+    found.sort(key=lambda p: p.stem != urdf.stem)
+    return RobotDescription.load(found[0])
+
+
+def _shipped_for(urdf: Path) -> RobotDescription | None:
+    """The shipped description whose URDF is this file (e.g. example-robot-data's panda)."""
+    urdf = urdf.resolve()
+    share = erd_share_dir()
+    dirs = [] if share is None else [share.parent, share / "robots"]
+    for desc in ROBOTS.values():
+        if desc.urdf.startswith("package://"):
+            found = resolve_mesh_path(desc.urdf, urdf, dirs)
+            if found is not None and found.resolve() == urdf:
+                return desc
+    return None
+
+
+def _resolve_urdf(desc: RobotDescription, dirs: list[Path]) -> Path:
+    if not desc.urdf.startswith("package://"):
+        urdf = Path(desc.urdf)
+        if not urdf.is_file():
+            if desc.path is not None:
+                raise DescriptionError(desc.path, "urdf", desc.urdf, "no such file")
+            raise RobotModelError(urdf, "no such file; give an existing URDF path or a robot "
+                                        f"name ({', '.join(available_robots())})")
+        return urdf
+    found = resolve_mesh_path(desc.urdf, Path(desc.path or "."), dirs)
+    if found is not None:
+        return found
+    if erd_share_dir() is None and desc.path is not None and \
+            desc.path.is_relative_to(shipped_robots_dir()):
+        raise UnknownRobot(desc.name, [n for n, d in ROBOTS.items()
+                                       if not d.urdf.startswith("package://")])
+    raise DescriptionError(desc.path or "<description>", "urdf", desc.urdf,
+                           "not found in the package folders; add the folder holding the "
+                           "package to package_dirs (CLI: --package-dir DIR)")
+
+
+def _as_lock_table(locked: Sequence[str] | Mapping[str, float] | None
+                   ) -> dict[str, float | None] | None:
+    if locked is None:
+        return None
+    if isinstance(locked, Mapping):
+        return {str(k): float(v) for k, v in locked.items()}
+    return {str(n): None for n in locked}
+
+
+def load_robot(name_or_path: str | Path | RobotDescription, *,
+               package_dirs: Sequence[str | Path] | None = None,
+               tool_frame: str | None = None,
+               locked: Sequence[str] | Mapping[str, float] | None = None,
+               armature: Mapping[str, float] | Sequence[float] | None = None,
+               extra_locked: Mapping[str, float] | None = None,
+               description: bool = True) -> Robot:
+    """Load a robot by name, description file (``.toml``) or URDF path.
+
+    Args:
+        name_or_path: A name from :func:`available_robots` (``ulna7``, ``ur10e``, ``panda``,
+            ...), a robot description file (:mod:`forceobs.model.description`), a URDF path, or a
+            :class:`~forceobs.model.description.RobotDescription`.
+        package_dirs: Extra folders to resolve ``package://`` URIs (meshes, the URDF itself).
+        tool_frame: Override the default tool (contact) frame.
+        locked: Joints to remove instead of the description's: names (held at neutral) or
+            ``{name: value}``.
+        armature: Rotor inertias in kg m^2 to set on top of the description's: ``{joint: value}``
+            or one value per DoF.
+        extra_locked: Joints to lock in addition to the description's (or ``locked``'s),
+            ``{name: value}`` (e.g. a gripper the URDF has and the log does not).
+        description: For a URDF path, use the description file beside it that points at it
+            (``False``: the bare URDF).
+
+    Returns:
+        The loaded :class:`Robot`. A URDF whose meshes are missing loads for dynamics with one
+        :class:`~forceobs.errors.ForceobsWarning` (the view draws what it has).
+
+    Raises:
+        UnknownRobot: ``name_or_path`` is neither a known name nor an existing file.
+        RobotModelError: The URDF is broken or missing.
+        DescriptionError: The description file has a bad key or value (named in the message).
+        FrameNotFound: ``tool_frame`` is not a frame of the model.
+    """
+    extra = [Path(p).expanduser() for p in (package_dirs or [])]
+    for d in extra:
+        if not d.is_dir():
+            raise InvalidParameter("package_dirs", str(d), "not a folder; give the folder that "
+                                   "holds the package (the parent of <package>/meshes)")
+    desc: RobotDescription | None
+    if isinstance(name_or_path, RobotDescription):
+        desc = name_or_path
+    else:
+        key = str(name_or_path)
+        path = Path(key).expanduser()
+        if path.suffix.lower() == ".toml":
+            desc = RobotDescription.load(path)
+        elif key in ROBOTS or key.lower() in ROBOTS:
+            desc = ROBOTS[key] if key in ROBOTS else ROBOTS[key.lower()]
+        else:
+            if not (path.suffix.lower() in (".urdf", ".xml") or path.exists()):
+                raise UnknownRobot(key, ROBOTS)
+            if not path.is_file():
+                raise RobotModelError(path, "no such file; give an existing URDF path or a robot "
+                                            f"name ({', '.join(available_robots())})")
+            desc = (description_beside(path) or _shipped_for(path)) if description else None
+            if desc is None:
+                desc = RobotDescription(name=re.sub(r"\W+", "_", path.stem),
+                                        urdf=str(path.resolve()))
+                bare = True
+            else:
+                bare = False
+            return _build(desc, extra, tool_frame, locked, armature, extra_locked, bare=bare)
+    return _build(desc, extra, tool_frame, locked, armature, extra_locked, bare=False)
+
+
+def _build(desc: RobotDescription, extra: list[Path], tool_frame: str | None,
+           locked: Sequence[str] | Mapping[str, float] | None,
+           armature: Mapping[str, float] | Sequence[float] | None,
+           extra_locked: Mapping[str, float] | None, *, bare: bool) -> Robot:
+    from forceobs.friction.presets import load_friction
+
+    dirs0 = list(desc.package_dirs) + extra
+    share = erd_share_dir()
+    if share is not None:
+        dirs0 += [share.parent, share / "robots"]
+    urdf = _resolve_urdf(desc, dirs0 + [shipped_robots_dir()])
+    dirs = _urdf_package_dirs(urdf, list(desc.package_dirs) + extra)
+    missing = missing_meshes(urdf, dirs)
+    if missing and desc.missing_meshes == "warn":
+        warnings.warn(
+            f"{urdf.name}: {len(missing)} mesh file(s) not found (first: {missing[0]}); the "
+            "dynamics do not need them, the view draws the rest. Pass the folder holding the "
+            "package with --package-dir DIR (package_dirs=)", ForceobsWarning, stacklevel=3)
+    lock = _as_lock_table(locked)
+    if lock is None:
+        lock = dict(desc.locked)
+    lock.update({str(k): float(v) for k, v in (extra_locked or {}).items()})
+    model = _build_model(urdf, desc, lock)
+    _apply_inertias(model, urdf, desc)
+    # a joint locked here has no rotor inertia left to set
+    _apply_armature(model, desc, {k: v for k, v in desc.armature.items() if k not in lock}, True)
+    if armature is not None:
+        if isinstance(armature, Mapping):
+            table = {str(k): float(v) for k, v in armature.items()}
+        else:
+            vals = np.asarray(armature, float).ravel()
+            if vals.shape != (model.nv,):
+                raise InvalidParameter("armature", list(vals), f"needs one value per DoF "
+                                       f"({model.nv}) or joint=value pairs")
+            table = {}
+            for jid in range(1, model.njoints):
+                j = model.joints[jid]
+                if j.nv == 1:
+                    table[model.names[jid]] = float(vals[j.idx_v])
+        _apply_armature(model, desc, table, False)
+    tool = tool_frame or desc.tool_frame
+    if tool is None:
+        tool = _guess_tool_frame(model)
+    robot = Robot(model, name=desc.name, urdf_path=urdf, package_dirs=dirs, tool_frame=tool,
+                  locked=lock, description=None if bare else desc)
+    if tool is not None:
+        try:
+            robot.frame_id(tool)  # raises FrameNotFound with close names
+        except FrameNotFound as exc:
+            if tool_frame is None and desc.path is not None:
+                raise DescriptionError(desc.path, "tool_frame", tool, str(exc)) from None
+            raise
+    if desc.friction is not None:
+        try:
+            robot.friction = load_friction(desc.friction, robot, check_robot=False)
+        except ForceobsError as exc:
+            if desc.path is None:
+                raise
+            raise DescriptionError(desc.path, "friction", desc.friction, str(exc)) from None
+    return robot
+
+
+def description_from_parameters(robot: Robot, parameters: np.ndarray, *,
+                                friction: str | Path | None = None, name: str | None = None,
+                                source: str = "") -> RobotDescription:
+    """A description of ``robot`` whose model has these inertial parameters.
+
+    Args:
+        robot: The robot the parameters belong to (its URDF, locks, tool frame, package dirs).
+        parameters: 10 per body (Pinocchio order, about each joint frame's origin), then one
+            armature per DoF: the layout of :func:`forceobs.identification.regressor.
+            inertial_parameters` (e.g. ``InertiaFit.full_parameters``).
+        friction: The friction to pair them with (a preset or a JSON path), or ``None``.
+        name: Robot name of the description (default: ``robot.name`` + ``-identified``).
+        source: Free text saved in the file.
+
+    Each body's parameters go to its joint's own link (the URDF link the joint moves): that
+    link gets the URDF's value plus the change of the whole body, so that loading the
+    description rebuilds exactly these bodies (links merged into a body keep their values). A
+    payload of ``robot``'s description is folded into the bodies, so it is not repeated.
+    """
+    model = robot.model
+    nb = 10 * (model.njoints - 1)
+    p = np.asarray(parameters, float)
+    if p.shape != (nb + model.nv,):
+        raise InvalidParameter("parameters", p.shape, f"needs {nb + model.nv} values (10 per "
+                               "body, then one armature per DoF)")
+    bare = _build_model(robot.urdf_path, None, dict(robot.locked_values))
+    urdf_links = _link_inertias(robot.urdf_path)
+    old = robot.description
+    links: dict[str, LinkInertia] = {}
+    for jid in range(1, model.njoints):
+        frame = next((f for f in model.frames
+                      if f.parentJoint == jid and f.type == pin.FrameType.BODY), None)
+        if frame is None:
+            raise RobotModelError(robot.urdf_path, f"joint {model.names[jid]!r} moves no link")
+        delta = p[10 * (jid - 1):10 * jid] - bare.inertias[jid].toDynamicParameters()
+        X = frame.placement
+        back = transform_parameters(delta, X.rotation.T, -X.rotation.T @ X.translation)
+        links[frame.name] = LinkInertia.from_dynamic_parameters(
+            urdf_links[frame.name].dynamic_parameters() + back)
+    armature = {}
+    for jid in range(1, model.njoints):
+        j = model.joints[jid]
+        if j.nv == 1:
+            armature[model.names[jid]] = float(p[nb + j.idx_v])
+    locked = {n: (0.0 if v is None else float(v)) for n, v in robot.locked_values.items()}
+    return RobotDescription(
+        name=name or f"{robot.name}-identified",
+        urdf=old.urdf if old is not None and old.urdf.startswith("package://")
+        else str(robot.urdf_path), path=None,
+        tool_frame=robot.tool_frame, friction=None if friction is None else str(friction),
+        package_dirs=list(old.package_dirs) if old is not None else [],
+        locked=locked, armature=armature, links=links, payload=None,
+        missing_meshes=old.missing_meshes if old is not None else "warn", source=source)

@@ -1,0 +1,208 @@
+"""Model errors the sweeps inject into the observer (thesis 001, ch. 4): what a level means.
+
+The true robot (the simulator's) never changes; only the observer's model does. A perturbation is
+``(parameter, target, level)``:
+
+- ``coulomb`` / ``viscous``: ``Fc_j`` / ``Fv_j`` times ``1 + level/100`` (level in %), per joint
+  or on all joints at once (thesis sec. 4.2.2).
+- ``mass``: the spatial inertia of link ``j`` times ``1 + level/100``: mass and rotational inertia
+  scaled together about the unchanged centre of mass (a payload carried by the link is left out;
+  it is the ``payload`` parameter).
+- ``payload``: the payload's spatial inertia times ``1 + level/100``. The payload is the inertia
+  of a frame named ``payload*`` (ulna7: 1 kg), else a point mass of ``payload_mass`` at the tool
+  frame origin (a payload the observer's model is missing or has in excess).
+- ``offset``: the contact frame moved by ``level`` mm along its own x, y or z axis (or along all
+  three: ``target="all"``): an error in the contact Jacobian. Not linear: brute force only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from forceobs.errors import InvalidParameter
+from forceobs.friction.law import CoulombViscous, FrictionModel
+from forceobs.model.robot import Robot
+
+PARAMETERS = ("coulomb", "viscous", "mass", "payload", "offset")
+#: Parameters whose effect on the observer is linear (evaluated by superposition).
+LINEAR = ("coulomb", "viscous", "mass", "payload")
+UNITS = {"coulomb": "%", "viscous": "%", "mass": "%", "payload": "%", "offset": "mm"}
+OFFSET_AXES = ("x", "y", "z")
+
+
+def check_parameter(name: str) -> str:
+    """The parameter name, or :class:`InvalidParameter` listing the choices."""
+    if name not in PARAMETERS:
+        raise InvalidParameter("parameter", name, f"use one of {', '.join(PARAMETERS)}")
+    return name
+
+
+def targets(robot: Robot, parameter: str) -> list[str]:
+    """What a parameter is perturbed on one at a time: joints, links, the payload or axes."""
+    check_parameter(parameter)
+    if parameter in ("coulomb", "viscous"):
+        return list(robot.dof_names)
+    if parameter == "mass":
+        return list(robot.joint_names)
+    if parameter == "payload":
+        return ["payload"]
+    return list(OFFSET_AXES)
+
+
+def coulomb_viscous(friction: FrictionModel | None, parameter: str) -> CoulombViscous:
+    """The observer's friction as :class:`CoulombViscous`, needed to perturb Fc or Fv."""
+    if not isinstance(friction, CoulombViscous):
+        kind = "none" if friction is None else friction.kind
+        raise InvalidParameter("friction", kind, f"perturbing {parameter} needs a coulomb-viscous "
+                               "friction model in the observer (e.g. --friction robot on ulna7)")
+    return friction
+
+
+def _pi(inertia: pin.Inertia) -> np.ndarray:
+    return np.asarray(inertia.toDynamicParameters(), float)
+
+
+def _inertia(pi: np.ndarray) -> pin.Inertia:
+    return pin.Inertia.FromDynamicParameters(np.asarray(pi, float))
+
+
+@dataclass
+class InertialPart:
+    """A spatial inertia attached to a joint's body, in that joint's frame.
+
+    Attributes:
+        name: Link or payload name.
+        joint: Pinocchio joint index (1..njoints-1) carrying it.
+        params: Dynamic parameters (10,) ``[m, m c, I]`` (Pinocchio's order), linear in the inertia.
+    """
+
+    name: str
+    joint: int
+    params: np.ndarray
+
+    @property
+    def mass(self) -> float:
+        """Mass in kg."""
+        return float(self.params[0])
+
+
+def payload_part(robot: Robot, payload_mass: float = 1.0) -> InertialPart:
+    """The payload: a ``payload*`` frame's inertia, else ``payload_mass`` kg at the tool frame."""
+    model = robot.model
+    for f in model.frames:
+        if f.name.lower().startswith("payload") and f.inertia.mass > 0:
+            return InertialPart(f.name, int(f.parentJoint), _pi(f.placement.act(f.inertia)))
+    if not (np.isfinite(payload_mass) and payload_mass > 0):
+        raise InvalidParameter("payload_mass", payload_mass, "must be > 0 kg")
+    fid = robot.frame_id()
+    f = model.frames[fid]
+    point = pin.Inertia(float(payload_mass), np.zeros(3), np.zeros((3, 3)))
+    return InertialPart("payload", int(f.parentJoint), _pi(f.placement.act(point)))
+
+
+def link_parts(robot: Robot, payload_mass: float = 1.0) -> list[InertialPart]:
+    """Each joint's body inertia without the payload, one part per joint (named as the joint)."""
+    model = robot.model
+    pay = payload_part(robot, payload_mass)
+    has_frame = any(f.name.lower().startswith("payload") and f.inertia.mass > 0
+                    for f in model.frames)
+    parts = []
+    for jid in range(1, model.njoints):
+        pi = _pi(model.inertias[jid])
+        if has_frame and jid == pay.joint:
+            pi = pi - pay.params
+        parts.append(InertialPart(str(model.names[jid]), jid, pi))
+    return parts
+
+
+def with_inertia_changes(robot: Robot, changes: list[tuple[InertialPart, float]]) -> Robot:
+    """A copy of ``robot`` whose bodies get ``factor * part`` added, for each ``(part, factor)``."""
+    r = robot.copy()
+    model = r.model
+    for part, factor in changes:
+        pi = _pi(model.inertias[part.joint]) + factor * part.params
+        model.inertias[part.joint] = _inertia(pi)
+    r.data = model.createData()
+    r._dynamics = None
+    return r
+
+
+def only_part(robot: Robot, part: InertialPart) -> Robot:
+    """A copy of ``robot`` with every inertia zero except ``part`` (for superposition bases)."""
+    r = robot.copy()
+    model = r.model
+    for jid in range(model.njoints):
+        model.inertias[jid] = pin.Inertia.Zero()
+    model.inertias[part.joint] = _inertia(part.params)
+    model.armature = np.zeros(model.nv)        # rotor inertias belong to no body part
+    model.rotorInertia = np.zeros(model.nv)
+    r.data = model.createData()
+    r._dynamics = None
+    return r
+
+
+def with_frame_offset(robot: Robot, frame: str | None, offset_m: np.ndarray) -> Robot:
+    """A copy of ``robot`` whose ``frame`` is moved by ``offset_m`` (m, in the frame's own axes)."""
+    r = robot.copy()
+    fid = r.frame_id(frame)
+    f = r.model.frames[fid]
+    f.placement = f.placement * pin.SE3(np.eye(3), np.asarray(offset_m, float))
+    r.model.frames[fid] = f
+    r.data = r.model.createData()
+    r._dynamics = None
+    return r
+
+
+def offset_vector(target: str, level_mm: float) -> np.ndarray:
+    """Offset in m in the frame's axes for a target axis (``x``, ``y``, ``z`` or ``all``)."""
+    if target == "all":
+        return np.full(3, level_mm * 1e-3)
+    if target not in OFFSET_AXES:
+        raise InvalidParameter("target", target, "use x, y, z or all")
+    o = np.zeros(3)
+    o[OFFSET_AXES.index(target)] = level_mm * 1e-3
+    return o
+
+
+def perturbed_observer(robot: Robot, friction: FrictionModel | None, parameter: str,
+                       target: str, level: float, *, frame: str | None = None,
+                       payload_mass: float = 1.0) -> tuple[Robot, FrictionModel | None, str]:
+    """The observer's model for one perturbation: ``(robot, friction, contact frame)``.
+
+    Used by the brute-force path (``--exact-rerun``, the ``offset`` parameter) and the tests.
+
+    Args:
+        robot: Nominal model (equal to the simulated one).
+        friction: Nominal friction of the observer.
+        parameter: One of :data:`PARAMETERS`.
+        target: A name from :func:`targets` or ``"all"``.
+        level: In % (mm for ``offset``).
+        frame: Contact frame (default: the tool frame).
+        payload_mass: Point payload in kg when the robot has no ``payload`` frame.
+    """
+    check_parameter(parameter)
+    frame = robot.model.frames[robot.frame_id(frame)].name
+    names = targets(robot, parameter)
+    if target != "all" and target not in names:
+        raise InvalidParameter("target", target, f"use all or one of {', '.join(names)}")
+    u = float(level) / 100.0
+    if parameter in ("coulomb", "viscous"):
+        fr = coulomb_viscous(friction, parameter)
+        factor = np.ones(robot.nv)
+        if target == "all":
+            factor[:] += u
+        else:
+            factor[names.index(target)] += u
+        scaled = fr.scaled(fc=factor) if parameter == "coulomb" else fr.scaled(fv=factor)
+        return robot, scaled, frame
+    if parameter == "mass":
+        parts = link_parts(robot, payload_mass)
+        chosen = parts if target == "all" else [parts[names.index(target)]]
+        return with_inertia_changes(robot, [(p, u) for p in chosen]), friction, frame
+    if parameter == "payload":
+        part = payload_part(robot, payload_mass)
+        return with_inertia_changes(robot, [(part, u)]), friction, frame
+    return with_frame_offset(robot, frame, offset_vector(target, level)), friction, frame

@@ -1,0 +1,133 @@
+"""What a sweep is: its settings, the levels, and the keys its cache files are named by."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from forceobs.errors import InvalidParameter
+from forceobs.sensitivity import perturb
+
+AXES = ("x", "y", "z")
+DEFAULT_LEVELS = tuple(float(x) for x in range(-10, 11))
+CACHE_VERSION = 1
+PART_VERSION = 2
+
+
+def parse_levels(text: str) -> tuple[float, ...]:
+    """Levels from ``START:STOP:STEP`` (inclusive, e.g. ``-10:10:1``) or ``a,b,c``."""
+    try:
+        if ":" in text:
+            a, b, s = (float(x) for x in text.split(":"))
+            if not s > 0 or b < a:
+                raise ValueError
+            n = int(round((b - a) / s))
+            vals = a + s * np.arange(n + 1)
+            vals = vals[vals <= b + 1e-9 * max(1.0, abs(b))]
+        else:
+            vals = np.array([float(x) for x in text.split(",") if x.strip()])
+    except ValueError:
+        raise InvalidParameter("--levels", text, "use START:STOP:STEP with STEP > 0 and "
+                               "START <= STOP (e.g. -10:10:1) or a list like -5,0,5") from None
+    vals = np.unique(np.round(vals, 12))
+    if len(vals) < 2 or not np.isfinite(vals).all():
+        raise InvalidParameter("--levels", text, "needs at least two finite levels")
+    return tuple(float(v) for v in vals)
+
+
+@dataclass
+class SweepSettings:
+    """Everything that defines a sweep (saved with every figure in summary.json).
+
+    Attributes:
+        robot: Robot name or URDF path (true robot and nominal observer model).
+        trajectories: Built-in trajectory names of the simulator (``wipe1``, ``wipe2``).
+        parameters: Parameters to perturb (:data:`~.perturb.PARAMETERS`).
+        levels: Uncertainty levels in % (in mm for ``offset``), both signs.
+        gain: Observer gain K in 1/s.
+        method: Observer discretisation ``exact`` or ``euler``.
+        torque_hold: ``zoh`` or ``linear``.
+        friction: True friction of the simulation and nominal friction of the observer.
+        window: MAPE window: ``"contact"`` or ``(t0, t1)`` in s.
+        window_margin: Trim in s of the ``"contact"`` window at both ends.
+        mape_limit: MAPE in % that defines the usable-uncertainty threshold (thesis: 10 %).
+        dt: Simulation step in s.
+        control_dt: Controller (logging) period in s.
+        force: Desired normal force in N.
+        frame: Contact frame (default: the tool frame).
+        payload_mass: Point payload in kg for robots without a payload frame.
+        joint: Target shown in the one-joint figures (default: the second, joint 2 as in the
+            thesis, or the first when there is one).
+        exact_rerun: Re-run the observer at every level instead of superposing (cross-check).
+        robot_model: :meth:`forceobs.Robot.fingerprint` of the loaded robot (set by
+            :func:`run_sweep`): cached simulations follow the model (an edited description,
+            ``--armature``, ``--lock``), not only the robot's name.
+    """
+
+    robot: str = "ulna7"
+    trajectories: tuple[str, ...] = ("wipe1", "wipe2")
+    parameters: tuple[str, ...] = ("coulomb",)
+    levels: tuple[float, ...] = DEFAULT_LEVELS
+    gain: float = 1000.0
+    method: str = "exact"
+    torque_hold: str = "zoh"
+    friction: str = "robot"
+    window: str | tuple[float, float] = "contact"
+    window_margin: float = 0.5
+    mape_limit: float = 10.0
+    dt: float = 1e-4
+    control_dt: float = 1e-3
+    force: float = 10.0
+    frame: str | None = None
+    payload_mass: float = 1.0
+    joint: str | None = None
+    exact_rerun: bool = False
+    robot_model: str = ""
+
+    def __post_init__(self) -> None:
+        self.trajectories = tuple(self.trajectories)
+        self.parameters = tuple(perturb.check_parameter(p) for p in self.parameters)
+        self.levels = tuple(float(x) for x in self.levels)
+        if isinstance(self.window, list):
+            self.window = tuple(self.window)
+        if not self.trajectories:
+            raise InvalidParameter("trajectories", self.trajectories, "give at least one")
+        if len(set(self.levels)) < 2:
+            raise InvalidParameter("levels", self.levels, "needs at least two distinct levels")
+        for name in ("gain", "dt", "control_dt", "mape_limit"):
+            val = getattr(self, name)
+            if not (np.isfinite(val) and val > 0):
+                raise InvalidParameter(name, val, "must be a positive number")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready settings."""
+        d = asdict(self)
+        d["trajectories"] = list(self.trajectories)
+        d["parameters"] = list(self.parameters)
+        d["levels"] = list(self.levels)
+        d["window"] = self.window if isinstance(self.window, str) else list(self.window)
+        return d
+
+    def sim_key(self, trajectory: str) -> dict[str, Any]:
+        """What the ground truth of one trajectory depends on."""
+        return {"robot": self.robot, "trajectory": trajectory, "dt": self.dt,
+                "control_dt": self.control_dt, "force": self.force, "friction": self.friction,
+                "v": CACHE_VERSION, **({"model": self.robot_model} if self.robot_model else {})}
+
+    def part_key(self, trajectory: str, parameter: str) -> dict[str, Any]:
+        """What the results of one trajectory and parameter depend on."""
+        d = self.to_dict()
+        for k in ("trajectories", "parameters", "mape_limit"):
+            d.pop(k)
+        d.update(trajectory=trajectory, parameter=parameter, sim=self.sim_key(trajectory),
+                 part_version=PART_VERSION)
+        return d
+
+
+def digest(obj: Any) -> str:
+    """Short stable hash of a JSON-ready object (cache keys)."""
+    return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:12]

@@ -1,0 +1,90 @@
+"""Inhibition of the evasive motion in point-surface contact (paper 002, eq. 28-30).
+
+With ``delta`` from :mod:`forceobs.sensors.flange.detect`, the desired pose computed by eq. (7)
+is pulled back towards the programmed reference ``T_r`` in the components the sensor cannot
+observe in point-surface contact: the orientation (eq. 28, or eq. 30 which also removes the
+rotational deflection so the real tool reaches the nominal orientation) and the position
+parallel to the surface (eq. 29). Orientation differences are rotation vectors in the reference
+frame, ``log3(R_r^T R)``; position differences are reference-frame coordinates.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from forceobs.errors import InvalidParameter
+
+
+def _check(name: str, v: float) -> float:
+    if not np.isfinite(v) or v <= 0:
+        raise InvalidParameter(name, v, "must be a positive finite number")
+    return float(v)
+
+
+def inhibition_weight(delta: float, residual: float, limit: float) -> float:
+    """``w = delta (1 - residual / limit)`` inside the band ``residual < limit``, else 0.
+
+    The desired pose keeps ``1 - w`` of its deviation from the reference (eq. 28-30).
+    """
+    limit = _check("limit", limit)
+    if not 0.0 <= delta <= 1.0:
+        raise InvalidParameter("delta", delta, "must lie in [0, 1]")
+    if not np.isfinite(residual) or residual >= limit:
+        return 0.0
+    return float(delta * (1.0 - residual / limit))
+
+
+def inhibit_rotation(desired: np.ndarray, reference: np.ndarray, delta: float,
+                     phi_measured: np.ndarray, phi_predicted: np.ndarray, phi_1: float, *,
+                     nominal: bool = False, tcp_rotation: np.ndarray | None = None) -> np.ndarray:
+    """Revised desired orientation (3, 3), world (eq. 28, or eq. 30 with ``nominal=True``).
+
+    Args:
+        desired: ``R_d`` from eq. (7).
+        reference: ``R_r``, the programmed orientation.
+        delta: Point-surface factor in [0, 1].
+        phi_measured: Measured rotational deflection at the TCP ``a_phi_a'`` (rad, TCP axes).
+        phi_predicted: ``phi_0`` of eq. (25)-(27) (rad, TCP axes).
+        phi_1: Band (rad) around ``phi_0`` treated as point-surface contact.
+        nominal: Eq. (30): also subtract the rotational deflection, so the real tool (not the
+            virtual TCP) reaches the reference orientation.
+        tcp_rotation: ``R_a`` (world) to express ``a_phi_a'`` in reference axes for eq. (30);
+            default: ``R_r``.
+    """
+    R_d, R_r = np.asarray(desired, float), np.asarray(reference, float)
+    phi_m = np.asarray(phi_measured, float)
+    res = float(np.linalg.norm(phi_m - np.asarray(phi_predicted, float)))
+    w = inhibition_weight(delta, res, phi_1)
+    e = pin.log3(R_r.T @ R_d) * (1.0 - w)
+    if nominal and w > 0.0:
+        R_a = R_r if tcp_rotation is None else np.asarray(tcp_rotation, float)
+        e = e - (R_r.T @ R_a @ phi_m) * w
+    return R_r @ pin.exp3(e)
+
+
+def inhibit_translation(desired: np.ndarray, reference: np.ndarray, reference_rotation: np.ndarray,
+                        delta: float, lateral_deflection: Sequence[float], x_1: float,
+                        axes: Sequence[int] = (0, 1)) -> np.ndarray:
+    """Revised desired position (3,) in m, world (eq. 29).
+
+    Args:
+        desired: ``p_d`` from eq. (7), m.
+        reference: ``p_r``, the programmed position, m.
+        reference_rotation: ``R_r``; ``axes`` are its columns (directions parallel to the surface).
+        delta: Point-surface factor in [0, 1].
+        lateral_deflection: Sensor deflections ``s_x_s'``, ``s_y_s'`` (m) that vanish without
+            lateral force.
+        x_1: Band (m) of lateral deflection treated as "no lateral force".
+        axes: Reference-frame components to inhibit (default x and y).
+    """
+    p_d, p_r = np.asarray(desired, float), np.asarray(reference, float)
+    R_r = np.asarray(reference_rotation, float)
+    lat = float(np.linalg.norm(np.asarray(lateral_deflection, float)))
+    w = inhibition_weight(delta, lat, x_1)
+    e = R_r.T @ (p_d - p_r)
+    idx = list(axes)
+    e[idx] *= 1.0 - w
+    return p_r + R_r @ e

@@ -1,0 +1,246 @@
+"""One sample of :class:`~.estimator.PairEstimator` in plain Python floats (the streaming path).
+
+:meth:`PairEstimator.update` runs here: the batch pipeline (:meth:`PairEstimator.estimate`) costs
+about a hundred numpy calls whatever the number of samples, i.e. 0.5-0.9 ms for one sample, far
+from a 500 Hz control loop's budget. This module evaluates the same equations on scalars. It is
+not an independent model: every step names the batch function it mirrors, the parts that depend
+only on the settings (the lever arms of eq. 19/23) are taken from the batch code itself, and the
+tests compare the two on every state, sense, friction direction, environment and angle.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from forceobs.errors import InvalidParameter
+from forceobs.sensors.pair.dynamic import moments_spatial
+from forceobs.sensors.pair.model import signed_geometry
+
+if TYPE_CHECKING:
+    from forceobs.sensors.pair.estimator import PairEstimator
+
+_NAN = float("nan")
+
+
+def _floats(name: str, value: ArrayLike, n: int) -> list[float]:
+    """``value`` as ``n`` finite Python floats (fast path for lists and numpy rows)."""
+    seq = value.tolist() if isinstance(value, (np.ndarray, np.generic)) else value
+    if (not isinstance(seq, Sequence) or isinstance(seq, (str, bytes)) or len(seq) != n
+            or any(isinstance(x, (list, tuple)) for x in seq)):
+        raise InvalidParameter(name, np.shape(value), f"give {n} numbers for one sample")
+    out = [float(x) for x in seq]
+    if not all(math.isfinite(x) for x in out):
+        raise InvalidParameter(name, out, f"{name} must be finite")
+    return out
+
+
+def _scalar(name: str, value: ArrayLike) -> float:
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        v = float(value)
+    else:
+        if np.size(value) != 1:
+            raise InvalidParameter(name, np.shape(value), "give one number for one sample")
+        v = float(np.asarray(value, float).reshape(-1)[0])
+    if not math.isfinite(v):
+        raise InvalidParameter(name, v, f"{name} must be finite")
+    return v
+
+
+def _rotation(value: ArrayLike) -> list[list[float]]:
+    """A (3, 3) rotation as nested floats, checked like :func:`.model.check_rotations`."""
+    R = value if isinstance(value, np.ndarray) else np.asarray(value, float)
+    if R.shape == (1, 3, 3):
+        R = R[0]
+    r = R.tolist() if R.shape == (3, 3) else None
+    if r is None or not all(math.isfinite(x) for row in r for x in row):
+        raise InvalidParameter("sensor_rotation", R.shape, "give one finite rotation (3, 3)")
+    err = 0.0
+    for i in range(3):
+        for j in range(3):
+            dot = r[0][i] * r[0][j] + r[1][i] * r[1][j] + r[2][i] * r[2][j]
+            err = max(err, abs(dot - (1.0 if i == j else 0.0)))
+    det = (r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1])
+           - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
+           + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]))
+    if err > 1e-6 or det < 0:
+        raise InvalidParameter("sensor_rotation[0]", np.round(R, 6).tolist(),
+                               "is not a rotation (R^T R = I, det R = +1); pass the sensor's "
+                               "world rotation, e.g. from robot.dynamics.frame_placement_batch")
+    return r
+
+
+class StreamState:
+    """What :meth:`PairEstimator.update` keeps between samples: the moving-average buffer, the
+    held friction direction and cached lever arms."""
+
+    def __init__(self) -> None:
+        self.buffer: list[list[float]] = []
+        self.last_motion = 1.0
+        self.moved = False
+        self.levers: dict[tuple[float, float, float], tuple[list[float], ...]] = {}
+
+    def reset(self) -> None:
+        self.buffer.clear()
+        self.last_motion = 1.0
+        self.moved = False
+
+
+def _levers(est: PairEstimator, st: StreamState, beta: float, motion: float
+            ) -> tuple[list[float], ...]:
+    """``M2, M3`` per unit ``f_a`` / ``f_b`` for both senses, from :func:`.moments_spatial`."""
+    key = (beta, motion, est.spin)
+    if key not in st.levers:
+        geo = signed_geometry(est.geometry, motion)
+        pa, ma = moments_spatial(1.0, 0.0, geo, beta=beta, spin=est.spin * motion)
+        pb, mb = moments_spatial(0.0, 1.0, geo, beta=beta, spin=est.spin * motion)
+        st.levers[key] = (pa[0, 1:].tolist(), pb[0, 1:].tolist(), ma[0, 1:].tolist(),
+                          mb[0, 1:].tolist())
+    return st.levers[key]
+
+
+def update_sample(est: PairEstimator, st: StreamState, reading: ArrayLike, *,
+                  platform_acc: ArrayLike | None, ee_z_acc: ArrayLike,
+                  sensor_rotation: ArrayLike | None, motion: ArrayLike | None,
+                  ee_z_vel: ArrayLike | None, alpha: ArrayLike | None, beta: ArrayLike | None
+                  ) -> dict[str, Any]:
+    """One sample, as :meth:`PairEstimate.sample` of the batch estimate."""
+    geo, b = est.geometry, est.bands
+    raw = _floats("reading", reading, 6)
+    al = est.alpha if alpha is None else _scalar("alpha", alpha)
+    be = est.beta if beta is None else _scalar("beta", beta)
+    ze = _scalar("ee_z_acc", ee_z_acc)
+    acc = [0.0, 0.0, 0.0] if platform_acc is None else _floats("platform_acc", platform_acc, 3)
+    # friction direction (estimator._motion)
+    moving = True
+    if ee_z_vel is not None:
+        v = _scalar("ee_z_vel", ee_z_vel)
+        moving = abs(v) >= est.min_speed
+        if moving:
+            mot = math.copysign(1.0, v)
+            st.moved = True
+        elif st.moved:
+            mot = st.last_motion                       # standstill: the last direction holds
+        else:
+            mot = 1.0 if motion is None else _scalar("motion", motion)
+    else:
+        mot = 1.0 if motion is None else _scalar("motion", motion)
+        if mot not in (1.0, -1.0):
+            raise InvalidParameter("motion", mot, "give +1 (sleeve moving up) or -1 (down) per "
+                                   "sample, or the axial velocity ee_z_vel")
+    st.last_motion = mot
+    sat = False
+    if est.ranges is not None:
+        lim = est.saturation
+        sat = any(abs(x) >= lim * r for x, r in zip(raw, est.ranges.tolist(), strict=True))
+    m, g, lg = geo.m, geo.g, geo.l_g
+    w = raw
+    sin_t, cos_t = 0.0, 1.0
+    if sensor_rotation is not None:
+        # model.level_readings: remove the weight seen at R, add it back along -F1
+        r = _rotation(sensor_rotation)
+        fw = [-m * g * r[2][0], -m * g * r[2][1], -m * g * r[2][2]]      # R^T (0, 0, -m g)
+        # moment of the weight at -l_g F1 about the origin, sensor axes: (-l_g, 0, 0) x fw
+        mw = [0.0, lg * fw[2], -lg * fw[1]]
+        w = [raw[0] - fw[0] - m * g, raw[1] - fw[1], raw[2] - fw[2],
+             raw[3] - mw[0], raw[4] - mw[1], raw[5] - mw[2]]
+        ca, sa = math.cos(al), math.sin(al)
+        sin_t = r[0][0] * ca + r[1][0] * sa
+        cos_t = r[2][0]
+    # moving average (estimator._smooth)
+    buf = st.buffer
+    buf.append(w)
+    if len(buf) > est.window:
+        del buf[0]
+    if len(buf) > 1:
+        k = len(buf)
+        w = [sum(x[i] for x in buf) / k for i in range(6)]
+    F1, F2, F3, _, M2, M3 = w
+    mu = mot * geo.mu
+    th = math.atan2(sin_t, cos_t)
+    s, c = math.sin(th), math.cos(th)
+    lt, lw, Rr = geo.l_t, geo.l_w, geo.R
+    if est.environment == "static":
+        F_R, M_R = F2, M3                                                   # eq. (9)-(10)
+        load = m * (g + ze)
+        f_a_eq = (F2 * s - mu * F2 * c - F1 * c - mu * F1 * s - load) / (2 * mu)   # eq. (1)
+        f_b_eq = (mu * F1 * s - F1 * c + mu * F2 * c + F2 * s - load) / (2 * mu)   # eq. (2)
+        muR = mu * Rr
+        plus = f_a_eq * lt - f_b_eq * (lt + lw) - muR * (f_a_eq - f_b_eq)         # eq. (5)
+        minus = f_a_eq * (lt + lw) - f_b_eq * lt - muR * (f_a_eq - f_b_eq)        # eq. (6)
+        ep, em = (M3 - plus) ** 2, (M3 - minus) ** 2
+        sep = abs(plus - minus)
+    else:
+        cb, sb = math.cos(be), math.sin(be)
+        a_lat = acc[0] * math.cos(al) + acc[1] * math.sin(al)
+        Fn = F2 * cb - F3 * sb
+        F_R = Fn + m * a_lat                                                # eq. (35)
+        M_R = M3 * cb + M2 * sb - m * a_lat * lg                            # eq. (36)
+        load = m * (g + acc[2] + ze)
+        f_a_eq = (Fn * (s - mu * c) - F1 * (c + mu * s) - mu * m * a_lat - load) / (2 * mu)
+        f_b_eq = (Fn * (s + mu * c) - F1 * (c - mu * s) + mu * m * a_lat - load) / (2 * mu)
+        la_p, lb_p, la_m, lb_m = _levers(est, st, be, mot)                  # eq. (19), (23)
+        inertial = m * a_lat * lg
+        meas = (M2 - inertial * sb, M3 - inertial * cb)
+        plus2 = [f_a_eq * la_p[i] + f_b_eq * lb_p[i] for i in range(2)]
+        minus2 = [f_a_eq * la_m[i] + f_b_eq * lb_m[i] for i in range(2)]
+        ep = sum((meas[i] - plus2[i]) ** 2 for i in range(2))
+        em = sum((meas[i] - minus2[i]) ** 2 for i in range(2))
+        sep = math.hypot(plus2[0] - minus2[0], plus2[1] - minus2[1])
+    ident = sep > est.min_separation                                        # static.sense_...
+    sense = (1 if ep <= em else -1) if ident else 0
+    d = mot * geo.mu * Rr - M_R / F_R if abs(F_R) > 1e-9 else _NAN          # static.d_value
+    # estimator.classify_d
+    f_in = b.a1 <= F_R <= b.a2
+    dd = d if math.isfinite(d) else math.inf
+    if f_in and b.b1 <= M_R <= b.b2:
+        state = "null"
+    elif f_in or dd < b.d1 - b.guard or dd > b.d4 + b.guard:
+        state = "two_point"
+    elif b.d2 < dd < b.d3:
+        state = "line"
+    elif b.d1 <= dd <= b.d2 or b.d3 <= dd <= b.d4:
+        state = "single"
+    else:
+        state = "ambiguous"
+    # estimator.classify_forces
+    on_a, on_b = f_a_eq > b.min_force, f_b_eq > b.min_force
+    force_state = "two_point" if on_a and on_b else ("single" if on_a or on_b else "null")
+    if state == "null" and force_state == "two_point" and sense != 0:
+        state = "two_point"
+    # static.forces_mu_free
+    lateral = F_R * cos_t + (F1 + load) * sin_t
+    if state == "null":
+        f_a = f_b = 0.0
+    elif state == "two_point" and sense != 0:
+        d_a, d_b = (lt, lt + lw) if sense > 0 else (lt + lw, lt)
+        A_a = d_a * cos_t - mu * d_a * sin_t - Rr * sin_t - mu * Rr * cos_t
+        A_b = -d_b * cos_t - mu * d_b * sin_t - Rr * sin_t + mu * Rr * cos_t
+        det = A_a + A_b
+        f_a = max((M_R - A_b * lateral) / det, 0.0)
+        f_b = max((M_R + A_a * lateral) / det, 0.0)
+    else:
+        f_a, f_b = max(-lateral, 0.0), max(lateral, 0.0)
+    if sat:
+        state = "saturated"
+    # estimator.controller_actions
+    if state == "null":
+        action, translation, rotation = "none", 0.0, 0.0
+    elif state in ("single", "line"):
+        action, translation, rotation = "translate", F_R, 0.0
+    elif state == "two_point" and sense != 0:
+        sign = (F_R > 0) - (F_R < 0)
+        lever = abs(d) if math.isfinite(d) else 0.0
+        action = "translate_rotate"
+        translation = sign * min(f_a, f_b)
+        rotation = -sense * abs(f_a - f_b) * lever
+    else:
+        action, translation, rotation = "translate_resultant", F_R, 0.0
+    return {"state": state, "d_value": d, "F_R": F_R, "M_R": M_R, "f_a": f_a, "f_b": f_b,
+            "sense": sense, "identifiable": ident, "force_state": force_state, "action": action,
+            "translation": translation, "rotation": rotation, "f_a_eq": f_a_eq,
+            "f_b_eq": f_b_eq, "theta": th, "motion": mot, "moving": moving, "saturated": sat}

@@ -1,0 +1,355 @@
+"""Force and contact point from the leg position errors of a pneumatic Stewart platform.
+
+Paper 003_601787e99828aefe: under position control each leg behaves like an impedance, so the
+applied wrench follows from the position errors (eq. (6)-(10)):
+
+* leg forces ``f_leg = I_mp (L - alpha Lr)`` (eq. (6), (17); :class:`LegImpedance`);
+* wrench at the shell centre ``w = J_c(h)^T f_leg`` (eq. (8)), with ``h`` from the measured legs
+  by Newton-Raphson and ``J_c`` the twist Jacobian from the attachment-point frame Jacobians
+  (``method="full"``), or the paper's eq. (10) ``F_m = I_mp diag(J^T J) (H - alpha Hr)`` with the
+  off-diagonal terms of ``J^T J`` dropped at the compliance centre (``method="diagonal"``).
+
+:func:`simulate_stewart` produces the legs' positions under an applied wrench with the pneumatic
+leg model of :mod:`.pneumatic` for the estimator to work on.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from forceobs.errors import InvalidParameter, require_finite
+from forceobs.model.spatial import change_reference
+from forceobs.sensors.stewart.impedance import (
+    LegImpedance,
+    RationalImpedance,
+    target_filter,
+    target_response,
+)
+from forceobs.sensors.stewart.platform import SingularPose, StewartPlatform
+from forceobs.sim.rigs.stewart import LegParameters, PneumaticLegs
+
+METHODS = ("full", "diagonal")
+
+
+@dataclass(frozen=True)
+class StewartRun:
+    """A simulated run (ground truth and sensor signals).
+
+    Attributes:
+        t: Time, s, (N,).
+        l: Measured piston displacements of legs a..f, m, (N, 6).
+        l_ref: Reference displacements, m, (N, 6).
+        pressure: Head-side pressure deviations, Pa, (N, 6).
+        h: True pose, m and rad, (N, 6).
+        wrench: Applied wrench at ``frame``, world axes (N, N m), (N, 6).
+        leg_force: True loads along the legs (N, positive pulling out), (N, 6).
+        frame: Frame the wrench is given at.
+        settings: Parameters of the run.
+    """
+
+    t: np.ndarray
+    l: np.ndarray
+    l_ref: np.ndarray
+    pressure: np.ndarray
+    h: np.ndarray
+    wrench: np.ndarray
+    leg_force: np.ndarray
+    frame: str
+    settings: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class StewartEstimate:
+    """Estimated wrench over time.
+
+    Attributes:
+        t: Time, s, (N,).
+        wrench: Estimated applied wrench at ``frame``, world axes (N, N m), (N, 6).
+        h: Pose from the measured legs, (N, 6).
+        leg_force: Estimated leg loads, N, (N, 6).
+        frame: Frame of the wrench (moment about its origin).
+        method: ``"full"`` or ``"diagonal"``.
+        reference: ``"local_world_aligned"``: world axes at the frame origin.
+        rotation: World rotation of ``frame`` per sample, (N, 3, 3) (plate axes -> world).
+    """
+
+    t: np.ndarray
+    wrench: np.ndarray
+    h: np.ndarray
+    leg_force: np.ndarray
+    frame: str
+    method: str
+    reference: str = "local_world_aligned"
+    rotation: np.ndarray | None = None
+
+    @property
+    def wrench_local(self) -> np.ndarray:
+        """The wrench in the axes of ``frame`` (plate axes), moment about its origin, (N, 6)."""
+        if self.rotation is None:
+            raise InvalidParameter("rotation", None, "this estimate carries no frame rotations")
+        # the frame's origin does not enter a change of axes at that origin
+        return change_reference(self.wrench, self.rotation, np.zeros((len(self.wrench), 3)),
+                                self.reference, "local")
+
+    @property
+    def force(self) -> np.ndarray:
+        """Estimated force (eq. (11)), N, (N, 3)."""
+        return self.wrench[:, :3]
+
+    @property
+    def magnitude(self) -> np.ndarray:
+        """``|f|``, N, (N,)."""
+        return np.linalg.norm(self.wrench[:, :3], axis=1)
+
+
+def _frame(platform: StewartPlatform, frame: str | None) -> str:
+    name = frame or platform.shell_frame or platform.platform_frame
+    platform.robot.frame_id(name)
+    return name
+
+
+def forward_kinematics_series(platform: StewartPlatform, l: np.ndarray,
+                              h0: np.ndarray | None = None) -> np.ndarray:
+    """Poses (N, 6) from displacements (N, 6), each Newton-Raphson warm-started at the last."""
+    out = np.empty_like(l)
+    h = h0
+    for k in range(len(l)):
+        h = platform.forward_kinematics(l[k], h)
+        out[k] = h
+    return out
+
+
+def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndarray,
+                            l_ref: np.ndarray, *,
+                            impedance: LegImpedance | RationalImpedance | None = None,
+                            frame: str | None = None, method: str = "full",
+                            omega_n: float = 8.0, zeta: float = 1.0, hold: str = "zoh"
+                            ) -> StewartEstimate:
+    """Applied wrench from the measured legs (eq. (6)-(10)).
+
+    Args:
+        platform: The platform.
+        t: Uniformly sampled time, s, (N,).
+        l: Measured piston displacements, m, (N, 6).
+        l_ref: Reference displacements given to the position controllers, m, (N, 6) or (6,).
+        impedance: Leg impedance, :class:`LegImpedance` (default: eq. (17), K = 6.0e4 N/m,
+            T1 = 0.13 s) or a :class:`~.impedance.RationalImpedance`.
+        frame: Plate frame to give the wrench at (default: the shell frame).
+        method: ``"full"`` (``J^T f_leg`` at the measured pose) or ``"diagonal"`` (eq. (10) with
+            only the diagonal of ``J^T J``, as the paper did).
+        omega_n: Natural frequency of the target response (eq. (4)), rad/s.
+        zeta: Damping ratio of the target response.
+        hold: How the controllers apply ``l_ref`` between samples (:func:`.target_response`):
+            ``zoh`` (default, held over each sample), ``linear`` or ``tustin`` (the paper's
+            discretisation; a moving reference then leaves a ghost force).
+
+    Raises:
+        InvalidParameter: Bad shapes, non-uniform time, unknown method, legs beyond the stroke.
+        LogError: NaN in the signals.
+        SingularPose, ConvergenceError: From the forward kinematics.
+    """
+    if method not in METHODS:
+        raise InvalidParameter("method", method, f"use one of {', '.join(METHODS)}")
+    t = np.asarray(t, float)
+    l = np.asarray(l, float)
+    if l.ndim != 2 or l.shape[1] != 6 or len(l) != len(t) or len(t) < 2:
+        raise InvalidParameter("l", l.shape, f"must have shape ({len(t)}, 6), one row per time")
+    l_ref = _reference(l_ref, l.shape)
+    require_finite("l", l)
+    require_finite("l_ref", l_ref)
+    dt = float(np.mean(np.diff(t)))
+    if not dt > 0 or np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt + 1e-12:
+        raise InvalidParameter("t", "non-uniform", "the impedance filter needs uniform sampling")
+    impedance = impedance or LegImpedance()
+    name = _frame(platform, frame)
+    h = forward_kinematics_series(platform, l)
+    err = l - target_response(l_ref, dt, omega_n, zeta, hold)                  # L - alpha Lr
+    f_leg = impedance.force(err, dt)                                      # eq. (6), (17)
+    W = np.empty_like(l)
+    rot = np.empty((len(t), 3, 3))
+    for k in range(len(t)):
+        W[k], rot[k] = _wrench(platform, h[k], f_leg[k], name, method)
+    return StewartEstimate(t, W, h, f_leg, name, method, rotation=rot)
+
+
+def _reference(l_ref: object, shape: tuple[int, ...]) -> np.ndarray:
+    """``l_ref`` as (N, 6): one reference (6,) for the whole log or one row per sample."""
+    r = np.asarray(l_ref, float)
+    if r.shape not in ((6,), (1, 6), shape):
+        raise InvalidParameter("l_ref", r.shape, f"give the six leg references (6,) in m, or one "
+                               f"row per sample {shape}")
+    return np.broadcast_to(r, shape)
+
+
+def _wrench(platform: StewartPlatform, h: np.ndarray, f_leg: np.ndarray, frame: str,
+            method: str) -> tuple[np.ndarray, np.ndarray]:
+    """Wrench at ``frame`` (world axes) and the frame's rotation at pose ``h``, one sample.
+
+    Raises:
+        SingularPose: The measured pose is singular (the legs do not determine the wrench).
+    """
+    pose = platform.at(h, frame)                        # one kinematics pass for all of it
+    if not pose.measure >= platform.singular_tol:
+        raise SingularPose(h, pose.measure, platform.singular_tol)
+    Jc = pose.twist_jacobian
+    if method == "full":
+        w = Jc.T @ f_leg                                                    # eq. (8)
+    else:
+        w = np.diag(Jc.T @ Jc) * np.linalg.solve(Jc, f_leg)                # eq. (10), diag J^T J
+    return w, pose.placement.rotation.copy()
+
+
+@dataclass
+class StewartSample:
+    """One sample of :class:`StewartStream` (same quantities as :class:`StewartEstimate`).
+
+    Attributes:
+        wrench: Applied wrench at the frame, world axes (N, N m), (6,).
+        wrench_local: The same in the frame's (plate) axes, (6,).
+        h: Pose from the measured legs, (6,).
+        leg_force: Estimated leg loads, N, (6,).
+    """
+
+    wrench: np.ndarray
+    wrench_local: np.ndarray
+    h: np.ndarray
+    leg_force: np.ndarray
+
+
+class _Recursion:
+    """``scipy.signal.lfilter(b, a, x)`` one sample at a time (transposed direct form II)."""
+
+    def __init__(self, b: np.ndarray, a: np.ndarray, n: int) -> None:
+        b, a = np.ravel(b).astype(float), np.ravel(a).astype(float)
+        m = max(len(a), len(b))
+        self.b = np.pad(b, (0, m - len(b))) / a[0]
+        self.a = np.pad(a, (0, m - len(a))) / a[0]
+        self.z = np.zeros((m - 1, n))
+
+    def step(self, x: np.ndarray) -> np.ndarray:
+        b, a, z = self.b, self.a, self.z
+        y = b[0] * x + (z[0] if len(z) else 0.0)
+        for i in range(len(z)):
+            z[i] = b[i + 1] * x - a[i + 1] * y + (z[i + 1] if i + 1 < len(z) else 0.0)
+        return y
+
+
+class StewartStream:
+    """Online version of :func:`estimate_stewart_wrench`: one sample per :meth:`update`, equal to
+    the batch estimate of the samples so far (to rounding).
+
+    Args:
+        platform: The platform.
+        dt: Sampling period of the legs, s.
+        impedance, frame, method, omega_n, zeta, hold: As :func:`estimate_stewart_wrench`.
+
+    The first update fixes the start: the plate must be unloaded there (the impedance's integral
+    starts at zero), as in the batch estimate.
+    """
+
+    def __init__(self, platform: StewartPlatform, dt: float, *,
+                 impedance: LegImpedance | RationalImpedance | None = None,
+                 frame: str | None = None, method: str = "full", omega_n: float = 8.0,
+                 zeta: float = 1.0, hold: str = "zoh") -> None:
+        if method not in METHODS:
+            raise InvalidParameter("method", method, f"use one of {', '.join(METHODS)}")
+        if not (np.isfinite(dt) and dt > 0):
+            raise InvalidParameter("dt", dt, "must be a positive sampling period in s")
+        self.platform = platform
+        self.dt = float(dt)
+        self.impedance = impedance or LegImpedance()
+        self.frame = _frame(platform, frame)
+        self.method = method
+        self._target = _Recursion(*target_filter(self.dt, omega_n, zeta, hold), 6)
+        self._leg = (None if isinstance(self.impedance, LegImpedance)
+                     else _Recursion(*self.impedance.filter(self.dt), 6))
+        self.reset()
+
+    def reset(self) -> None:
+        """Start again (the next sample is the unloaded start)."""
+        self._r0: np.ndarray | None = None
+        self._h: np.ndarray | None = None
+        self._e_prev = np.zeros(6)
+        self._integral = np.zeros(6)
+        self._target.z[:] = 0.0
+        if self._leg is not None:
+            self._leg.z[:] = 0.0
+
+    def update(self, l: object, l_ref: object) -> StewartSample:
+        """One sample: measured displacements ``l`` (6,) and references ``l_ref`` (6,), m."""
+        lm = np.asarray(l, float)
+        r = np.asarray(l_ref, float)
+        for name, v in (("l", lm), ("l_ref", r)):
+            if v.shape != (6,) or not np.isfinite(v).all():
+                raise InvalidParameter(name, np.round(v, 6).tolist() if v.size <= 6 else v.shape,
+                                       "give 6 finite leg displacements in m")
+        first = self._r0 is None
+        if first:
+            self._r0 = r.copy()
+        h = self.platform.forward_kinematics(lm, self._h)
+        self._h = h
+        e = lm - (self._target.step(r - self._r0) + self._r0)              # L - alpha Lr
+        if self._leg is None:                                              # eq. (17), trapezoid
+            if not first:
+                self._integral = self._integral + 0.5 * (e + self._e_prev) * self.dt
+            self._e_prev = e
+            f_leg = self.impedance.K * (self.impedance.T1 * e + self._integral)
+        else:
+            f_leg = self._leg.step(e)
+        w, R = _wrench(self.platform, h, f_leg, self.frame, self.method)
+        local = change_reference(w, R, np.zeros(3), "local_world_aligned", "local")
+        return StewartSample(w, local, h.copy(), np.asarray(f_leg, float).copy())
+
+
+def simulate_stewart(platform: StewartPlatform, t: np.ndarray, wrench: np.ndarray, *,
+                     params: LegParameters | None = None, h_ref: np.ndarray | None = None,
+                     frame: str | None = None) -> StewartRun:
+    """Legs under an applied wrench, each leg position-controlled (eq. (1)-(5)).
+
+    The plate is taken as massless (its inertia is lumped into each leg's ``m``; its weight is
+    balanced at rest), so the legs carry ``f_leg = J_c(h)^-T w`` at the current pose (the platform
+    is statically determinate) and each leg responds through its own pressure and position loops.
+
+    Args:
+        platform: The platform.
+        t: Time, s, (N,), uniformly sampled at ``params.dt``.
+        wrench: Applied wrench at ``frame``, world axes, (N, 6), held over each sample.
+        params: Leg parameters (default: :class:`LegParameters`, 2.5 ms sampling).
+        h_ref: Pose the controllers hold (default: home).
+        frame: Frame of the wrench (default: the shell frame).
+
+    Raises:
+        InvalidParameter: Bad shapes or sampling, or legs driven beyond the stroke.
+        SingularPose: The pose is singular.
+    """
+    params = params or LegParameters()
+    t = np.asarray(t, float)
+    W = np.asarray(wrench, float)
+    if W.shape != (len(t), 6):
+        raise InvalidParameter("wrench", W.shape, f"must have shape ({len(t)}, 6)")
+    require_finite("wrench", W)
+    if len(t) > 1 and np.max(np.abs(np.diff(t) - params.dt)) > 1e-9:
+        raise InvalidParameter("t", "sampling", f"must be sampled at params.dt = {params.dt} s")
+    h_ref = np.zeros(6) if h_ref is None else np.asarray(h_ref, float)
+    name = _frame(platform, frame)
+    platform.check_singular(h_ref)
+    l0 = platform.inverse_kinematics(h_ref)
+    legs = PneumaticLegs(params, 6)
+    n = len(t)
+    L = np.empty((n, 6))
+    P = np.empty((n, 6))
+    H = np.empty((n, 6))
+    F = np.empty((n, 6))
+    h = h_ref.copy()
+    for k in range(n):
+        l_meas, p_meas = legs.measure()
+        L[k], P[k] = l0 + l_meas, p_meas
+        h = platform.forward_kinematics(l0 + legs.displacement, h)
+        H[k] = h
+        F[k] = platform.leg_forces_from_wrench(h, W[k], name, check=False)
+        legs.step(np.zeros(6), F[k])
+    settings = {"params": asdict(params), "h_ref": h_ref.tolist(), "frame": name,
+                "robot": platform.robot.name}
+    return StewartRun(t, L, np.broadcast_to(l0, (n, 6)).copy(), P, H, W.copy(), F, name, settings)
