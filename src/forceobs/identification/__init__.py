@@ -14,7 +14,8 @@ from forceobs.identification.excitation import (
     design_excitation,
     excitation_log,
 )
-from forceobs.identification.friction_id import FrictionFit, InertiaFit, identify_friction
+from forceobs.identification.fit import FrictionFit, InertiaFit
+from forceobs.identification.friction_id import identify_friction
 from forceobs.identification.momentum_id import identify_friction_momentum
 from forceobs.identification.online import AdaptiveCoulomb, OnlineCoulombResult, adapt_coulomb
 

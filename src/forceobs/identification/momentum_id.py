@@ -22,7 +22,8 @@ from scipy.optimize import lsq_linear
 
 from forceobs.errors import InvalidParameter, LogError
 from forceobs.friction.law import CoulombViscous, smooth_sign
-from forceobs.identification.friction_id import MIN_SAMPLES, FrictionFit, assemble_fit, scale_spec
+from forceobs.identification.fit import FrictionFit, assemble_fit
+from forceobs.identification.friction_id import MIN_SAMPLES, scale_spec
 from forceobs.identification.lsq_stats import hac_covariance
 
 if TYPE_CHECKING:

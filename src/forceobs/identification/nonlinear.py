@@ -17,12 +17,12 @@ from scipy.optimize import lsq_linear
 from forceobs.errors import ConvergenceError, InvalidParameter
 from forceobs.friction.law import FrictionModel
 from forceobs.friction.models import GazSigmoid, StribeckFriction, TanhFriction
+from forceobs.identification.fit import FrictionFit, assemble_fit, excited_velocity_range
 from forceobs.identification.lsq_stats import hac_covariance
 
 if TYPE_CHECKING:
     import casadi
 
-    from forceobs.identification.friction_id import FrictionFit
     from forceobs.model.robot import Robot
 
 #: Largest number of samples per joint handed to IPOPT (the rest is thinned out evenly).
@@ -125,7 +125,6 @@ def fit_nonlinear(robot: Robot, model: str, v: np.ndarray, y: np.ndarray, mask: 
     The samples are thinned evenly to at most :data:`MAX_POINTS` per joint (the smoothing window
     already correlates neighbours, so little information is lost) and the HAC lags with them.
     """
-    from forceobs.identification.friction_id import assemble_fit, excited_velocity_range
 
     if model not in SHAPES:
         raise InvalidParameter("model", model, f"use one of {', '.join(SHAPES)}")
