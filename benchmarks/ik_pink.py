@@ -2,7 +2,8 @@
 our own solver, :func:`forceobs.kinematics.solve_ik`, in the same run.
 
 Run: `.venv/bin/python benchmarks/ik_pink.py` (needs `pip install pin-pink qpsolvers daqp`;
-without them the script says so and exits). On ulna7 and the Panda:
+without them the script says it is skipped and exits 0, so `make bench` goes on).
+On ulna7 and the Panda:
 
 (a) the wiping path: the knots ``plan_reference`` gives ``solve_ik`` for wipe1 (tool position +
     tool "down" orientation, the start posture as null-space posture), warm-started knot to
@@ -14,6 +15,11 @@ without them the script says so and exits). On ulna7 and the Panda:
 (b) single full-pose targets like the flange rig's (``solve_pose``): random reachable poses
     (FK of a random configuration inside the limits), started 0.01 rad (flange-like warm start)
     and 0.3 rad away.
+
+pink variants: its usual set-up (frame and posture tasks both weighted costs, posture cost 1e-2
+and 1e-4), no posture task, and the frame task as a hard equality constraint of each QP with the
+posture as the cost (our algorithm written as a QP), plain and with an infeasible step retried
+at a fifth of the task gain.
 
 Columns: steps (kinematics + Jacobian evaluations that moved q) and time per target, targets
 not reached to 1e-9, worst final task error, the largest joint distance to our null-space
@@ -41,8 +47,10 @@ try:
     import pink
     from pink.limits import ConfigurationLimit
     from pink.tasks import FrameTask, PostureTask
-except ImportError:  # pragma: no cover - optional peer
-    sys.exit("benchmarks/ik_pink.py needs the peer: pip install pin-pink qpsolvers daqp")
+except ImportError:  # pragma: no cover - optional peer, not a forceobs dependency
+    print("benchmarks/ik_pink.py skipped: the peer is not installed "
+          "(pip install pin-pink qpsolvers daqp)")
+    sys.exit(0)   # `make bench` goes on: pink is only measured, never required
 
 TOL = 1e-9
 DT = 1e-2
