@@ -1,5 +1,5 @@
 """Does pink (differential IK on a QP) fit forceobs' inverse-kinematics jobs? Measured against
-our own solver, :func:`forceobs.kinematics.solve_ik`, in the same run.
+our own solver, :func:`forceobs.model.kinematics.solve_ik`, in the same run.
 
 Run: `.venv/bin/python benchmarks/ik_pink.py` (needs `pip install pin-pink qpsolvers daqp`;
 without them the script says it is skipped and exits 0, so `make bench` goes on).
@@ -37,7 +37,7 @@ import numpy as np
 import pinocchio as pin
 
 import forceobs
-from forceobs.kinematics import solve_ik
+from forceobs.model.kinematics import solve_ik
 from forceobs.sim.ik import tool_rotation
 from forceobs.sim.setup import start_posture
 from forceobs.sim.simulate import default_table
@@ -69,7 +69,7 @@ def task_error(model: pin.Model, data: pin.Data, q: np.ndarray, frame: int, p: n
 
 
 class Counted:
-    """``forceobs.kinematics.pin`` stand-in counting the kinematics passes of ``solve_ik``."""
+    """``forceobs.model.kinematics.pin`` stand-in counting the kinematics passes of ``solve_ik``."""
 
     def __init__(self) -> None:
         self.calls = 0
@@ -85,7 +85,7 @@ class Counted:
 def ours(robot: forceobs.Robot, fid: int, P: np.ndarray, R: np.ndarray | None,
          q0: np.ndarray, posture: np.ndarray, **kw: object) -> tuple[np.ndarray, int]:
     """Our solver and its number of steps (kinematics passes minus the final check)."""
-    import forceobs.kinematics as kin
+    import forceobs.model.kinematics as kin
 
     counter = Counted()
     kin.pin = counter
