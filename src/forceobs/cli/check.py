@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from forceobs.cli.logopts import LOG_HELP, TORQUE_HOLD_HELP, add_log_options
+from forceobs.cli.logopts import LOG_HELP, add_log_options, add_torque_hold_option
 from forceobs.cli.robot_options import add_robot_options, robot_from_args
 
 
@@ -31,8 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="friction JSON or preset name; 'robot' = the robot's preset, 'none'")
     p.add_argument("--deadband", default="0", metavar="RAD_S|auto",
                    help="standstill deadband of the estimate (see observe)")
-    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh",
-                   help=TORQUE_HOLD_HELP)
+    add_torque_hold_option(p)
     p.add_argument("--max-ghost", type=float, default=None, metavar="N",
                    help="ghost force above this is a problem, N (5)")
     add_log_options(p)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from forceobs.cli.logopts import LOG_HELP, TORQUE_HOLD_HELP, add_log_options, read_log
+from forceobs.cli.logopts import LOG_HELP, add_log_options, add_torque_hold_option, read_log
 from forceobs.cli.robot_options import add_robot_options, robot_from_args, robot_reference
 from forceobs.errors import InvalidParameter
 
@@ -34,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gain", type=float, default=1000.0, help="observer gain K in 1/s (1000)")
     p.add_argument("--friction", default="robot",
                    help="friction JSON or preset the observer compensates ('robot', 'none')")
-    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh", help=TORQUE_HOLD_HELP)
+    add_torque_hold_option(p)
     p.add_argument("--method", choices=("exact", "euler"), default="exact")
     g = p.add_argument_group("model uncertainty (half-widths of the bands)")
     g.add_argument("--coulomb", type=float, default=10.0, help="Coulomb friction band in %% (10)")

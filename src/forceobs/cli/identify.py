@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from forceobs.cli.logopts import LOG_HELP, TORQUE_HOLD_HELP, add_log_options, read_log
+from forceobs.cli.logopts import LOG_HELP, add_log_options, add_torque_hold_option, read_log
 from forceobs.cli.robot_options import add_robot_options, robot_from_args
 from forceobs.errors import InvalidParameter
 
@@ -43,8 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="sign smoothing tanh(qd / vs) of the coulomb-viscous shape: 'robot' keeps "
                         "the robot's preset (the shape the observer compensates), 'fit' fits it, "
                         "or a number (0 = exact sign)")
-    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh",
-                   help=TORQUE_HOLD_HELP)
+    add_torque_hold_option(p)
     p.add_argument("--confidence", type=float, default=0.95, help="interval level (0.95)")
     p.add_argument("--out", type=Path, required=True, help="friction JSON to write")
     add_log_options(p)

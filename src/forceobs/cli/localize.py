@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from forceobs.cli.logopts import LOG_HELP, TORQUE_HOLD_HELP, add_log_options, read_log
+from forceobs.cli.logopts import LOG_HELP, add_log_options, add_torque_hold_option, read_log
 from forceobs.cli.robot_options import add_robot_options, robot_from_args
 from forceobs.errors import InvalidParameter
 
@@ -40,7 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gain", type=float, default=200.0, help="observer gain K in 1/s (200)")
     p.add_argument("--friction", default="robot",
                    help="friction JSON or preset name; 'robot' = the robot's preset, 'none'")
-    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh", help=TORQUE_HOLD_HELP)
+    add_torque_hold_option(p)
     p.add_argument("--detection", choices=("model", "constant"), default="model",
                    help="model: uncertainty-aware thresholds and isolation of forceobs detect "
                         "(default); constant: |r_j| > --threshold on some joint")

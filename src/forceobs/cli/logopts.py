@@ -24,6 +24,12 @@ LOG_HELP = ("joint log: .npz, .csv (with a header, or header-less with --columns
 TORQUE_HOLD_HELP = ("how torque sample k acts: held over [t_k, t_k+1) as controllers apply it "
                     "(zoh, the default) or a measured sample, linear between samples (linear)")
 
+def add_torque_hold_option(p: argparse.ArgumentParser) -> None:
+    """``--torque-hold zoh|linear``, the same in every command that reads torques."""
+    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh",
+                   help=TORQUE_HOLD_HELP)
+
+
 def add_log_options(p: argparse.ArgumentParser) -> None:
     """Add ``--columns``, ``--topic`` and ``--stamp`` to a sub-command's parser."""
     g = p.add_argument_group("reading the log (docs/logs.md)")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from forceobs.cli.logopts import LOG_HELP, TORQUE_HOLD_HELP, add_log_options, read_log
+from forceobs.cli.logopts import LOG_HELP, add_log_options, add_torque_hold_option, read_log
 from forceobs.cli.robot_options import add_robot_options, robot_from_args, robot_reference
 from forceobs.errors import InvalidParameter
 
@@ -39,8 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--components", choices=("force", "wrench"), default="force")
     p.add_argument("--reference", choices=("world", "local", "local_world_aligned"),
                    default="local_world_aligned")
-    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh",
-                   help=TORQUE_HOLD_HELP)
+    add_torque_hold_option(p)
     p.add_argument("--method", choices=("exact", "euler"), default="exact",
                    help="discretisation: exact first-order filter or the thesis' forward Euler")
     p.add_argument("--damping", type=float, default=0.0, help="pseudo-inverse damping (0)")

@@ -11,7 +11,7 @@ import re
 import time
 from pathlib import Path
 
-from forceobs.cli.logopts import TORQUE_HOLD_HELP, add_log_options, read_log
+from forceobs.cli.logopts import add_log_options, add_torque_hold_option, read_log
 from forceobs.cli.robot_options import add_robot_options, robot_from_args
 from forceobs.errors import InvalidParameter
 from forceobs.io.files import check_output_folder
@@ -41,8 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--gain", type=float, default=1000.0, help="observer gain K in 1/s (1000)")
     p.add_argument("--method", choices=("exact", "euler"), default="exact",
                    help="observer discretisation (exact)")
-    p.add_argument("--torque-hold", choices=("zoh", "linear"), default="zoh",
-                   help=TORQUE_HOLD_HELP)
+    add_torque_hold_option(p)
     p.add_argument("--friction", default="robot",
                    help="true friction of the simulation = nominal of the observer ('robot')")
     p.add_argument("--window", default="contact",
