@@ -31,6 +31,7 @@ import numpy as np
 from forceobs.errors import ForceobsError, InvalidParameter
 from forceobs.friction import load_friction
 from forceobs.friction.law import CoulombViscous, FrictionModel
+from forceobs.io.log import JointLog
 from forceobs.observers.momentum import (
     METHODS,
     FrictionSpec,
@@ -43,7 +44,6 @@ from forceobs.observers.momentum import (
 )
 
 if TYPE_CHECKING:
-    from forceobs.io.log import JointLog
     from forceobs.model.robot import Robot
 
 #: Normal-distribution factor turning a median absolute deviation into a standard deviation.
@@ -383,16 +383,16 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
         dy = momentum_increments(terms, log.t, log.v, np.zeros_like(r), None, torque_hold)
         armature = np.abs(filter_residual(dy, h, K, method))
     parts["armature"] = armature
-    model = sum(parts.values())
+    model = sum(parts.values(), np.zeros_like(r))
 
     if noise is None:
         sigma, source = noise_sigma(r, log.t, K), "residual"
-    elif isinstance(noise, np.ndarray) or np.ndim(noise) == 1:
-        sigma, source = _band("noise", noise, nv, "N m"), "given"
-    else:
+    elif isinstance(noise, JointLog):
         free = momentum_residual(robot, noise, gain=K, friction=fr, method=method,
                                  torque_hold=torque_hold)
         sigma, source = noise_sigma(free, noise.t, K), "free-motion log"
+    else:
+        sigma, source = _band("noise", noise, nv, "N m"), "given"
     margin = n_sigma * sigma
     settings = {"uncertainty": unc.to_dict(), "gain": K.tolist(), "method": method,
                 "torque_hold": torque_hold, "n_sigma": float(n_sigma), "noise_source": source,
@@ -424,10 +424,14 @@ def calibrate(robot: Robot, free: JointLog, *, uncertainty: Uncertainty | None =
         raise InvalidParameter("max_factor", max_factor, "must be a number > 0")
     r = momentum_residual(robot, free, gain=gain, friction=friction, method=method,
                           torque_hold=torque_hold)
-    kw = {"gain": gain, "friction": friction, "method": method, "torque_hold": torque_hold,
-          "n_sigma": n_sigma, "payload_mass": payload_mass, "noise": None}
-    th0 = thresholds(robot, free, r, uncertainty=unc.scaled(0.0), **kw)
-    th1 = thresholds(robot, free, r, uncertainty=unc, **kw)
+
+    def bounds(u: Uncertainty) -> Thresholds:
+        return thresholds(robot, free, r, uncertainty=u, gain=gain, friction=friction,
+                          method=method, torque_hold=torque_hold, n_sigma=n_sigma,
+                          payload_mass=payload_mass, noise=None)
+
+    th0 = bounds(unc.scaled(0.0))
+    th1 = bounds(unc)
     slope = th1.bound - th0.bound
 
     def clean(f: float) -> bool:
@@ -480,7 +484,7 @@ def detect(residual: np.ndarray, thresholds: Thresholds, *, min_samples: int = 2
     t = thresholds.t
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(B > 0, np.abs(r) / B, np.where(np.abs(r) > 0, np.inf, 0.0))
-    outside = (ratio > 1.0).any(axis=1)
+    outside = np.asarray((ratio > 1.0).any(axis=1))
     start, end = _runs(outside)
     keep = (end - start) >= min_samples
     start, end = start[keep], end[keep]

@@ -33,7 +33,10 @@ from forceobs.errors import InvalidParameter
 from forceobs.observers.contact.detect import Detection, Thresholds, _runs
 
 if TYPE_CHECKING:
+    from forceobs.io.log import JointLog
     from forceobs.model.robot import Robot
+    from forceobs.observers.contact.detect import Uncertainty
+    from forceobs.observers.momentum import FrictionSpec
 
 
 @dataclass
@@ -208,9 +211,10 @@ class ContactRun:
     isolation: Isolation
 
 
-def detect_log(robot: Robot, log, *, gain: float | np.ndarray = 1000.0,
-               friction: object = "robot", method: str = "exact", torque_hold: str = "zoh",
-               uncertainty: object = None, noise: object = None, n_sigma: float = 4.0,
+def detect_log(robot: Robot, log: JointLog, *, gain: float | np.ndarray = 1000.0,
+               friction: FrictionSpec = "robot", method: str = "exact", torque_hold: str = "zoh",
+               uncertainty: Uncertainty | None = None,
+               noise: JointLog | np.ndarray | None = None, n_sigma: float = 4.0,
                payload_mass: float = 1.0, min_samples: int = 2, merge: float = 0.2
                ) -> ContactRun:
     """Residual, thresholds, detection and isolation over ``log`` with one set of settings.

@@ -19,12 +19,12 @@ import numpy as np
 
 from forceobs.errors import InvalidParameter
 from forceobs.friction import load_friction
+from forceobs.io.log import JointLog
 from forceobs.observers.contact.detect import Uncertainty, _band, _FrictionBands, noise_sigma
 from forceobs.observers.contact.isolate import decide, link_misfits, link_names
 from forceobs.observers.momentum import METHODS, FrictionSpec, MomentumObserver, gains_vector
 
 if TYPE_CHECKING:
-    from forceobs.io.log import JointLog
     from forceobs.model.robot import Robot
 
 
@@ -90,12 +90,12 @@ class ContactDetector:
         self.isolate = isolate
         self.names = link_names(robot)
         self.observer = MomentumObserver(robot, self._K, self._friction, method, torque_hold)
-        if isinstance(noise, np.ndarray) or np.ndim(noise) == 1:
-            sigma = _band("noise", noise, nv, "N m")
-        else:
+        if isinstance(noise, JointLog):
             free = momentum_residual(robot, noise, gain=self._K, friction=self._friction,
                                      method=method, torque_hold=torque_hold)
             sigma = noise_sigma(free, noise.t, self._K)
+        else:
+            sigma = _band("noise", noise, nv, "N m")
         self.sigma = sigma
         self.margin = n_sigma * sigma
         links = perturb.link_parts(robot, payload_mass)
@@ -137,11 +137,12 @@ class ContactDetector:
         v = np.asarray(v, float)
         zero = np.zeros_like(v)
         model_bound = np.zeros_like(v)
-        for c, obs in self._parts:
-            model_bound += c * np.abs(obs.update(t, q, v, zero))
+        for weight, obs in self._parts:
+            model_bound += weight * np.abs(obs.update(t, q, v, zero))
         sliding, stuck = self._bands.errors(v)
         cur = np.stack([sliding, stuck, self._c_arm * v])
         if self._t is not None:
+            assert self._prev is not None      # set together with self._t
             h = float(t) - self._t
             a, c = self._coeffs(h, positive=True)
             self._filt[:2] = a * self._filt[:2] + c * 0.5 * h * (self._prev[:2] + cur[:2])
@@ -159,8 +160,8 @@ class ContactDetector:
         elif not outside:
             self._m = None
         if self.isolate and detected and self._m is not None:
-            best, c = decide(self.robot, self._m[None])
-            link, conf = int(best[0]), float(c[0])
+            best, confidence = decide(self.robot, self._m[None])
+            link, conf = int(best[0]), float(confidence[0])
         return ContactStatus(r, bound, outside, detected,
                              detected and self._count == self.min_samples, link, conf)
 
