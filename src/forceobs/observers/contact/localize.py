@@ -46,6 +46,7 @@ from forceobs.observers.contact.surface import DEFAULT_SPACING, Surface, surface
 from forceobs.observers.momentum import MomentumObserver
 
 if TYPE_CHECKING:
+    from forceobs.io.log import JointLog
     from forceobs.model.robot import Robot
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -364,7 +365,7 @@ class ContactLocalizer:
         self._var = np.zeros(self.robot.nv)
         self._nvar = 0
         self._t_prev: float | None = None
-        self._h = None
+        self._h: float | None = None
         self.last = ContactEstimate()
 
     # ------------------------------------------------------------------ core
@@ -502,6 +503,7 @@ class ContactLocalizer:
         else:
             decay = math.exp(-(self._h or 0.0) / self.memory) if self.memory else 1.0
             pool = self._pool
+            assert self.acc is not None           # set with the particles at the onset
             parts, acc = self.particles.copy(), self.acc.copy()
             # resampling on the evidence so far: particles of negligible weight, and always the
             # worst few (explorers), are replaced, half by copies of good particles, half by
@@ -547,6 +549,7 @@ class ContactLocalizer:
                   kin: tuple, r: np.ndarray, sigma: np.ndarray) -> ContactEstimate:
         """The link with the largest weight, its particle nearest the weighted mean."""
         S = self.surface
+        assert self.particles is not None         # called by step() after the particles moved
         links = S.link[self.particles]
         lw = np.bincount(links, weights=w, minlength=len(S.names))
         li = int(np.argmax(lw))
@@ -646,7 +649,7 @@ def _softmin(cost: np.ndarray, n_corr: float) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------- batch
-def localize(robot: Robot, log, links: list[str] | None = None, *,  # noqa: PLR0913
+def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # noqa: PLR0913
              residual: np.ndarray | None = None,
              detected: np.ndarray | None = None, record_particles: bool = False,
              refine_events: bool = True, force_smoothing: float = 0.02,
@@ -716,7 +719,7 @@ def localize(robot: Robot, log, links: list[str] | None = None, *,  # noqa: PLR0
         raise InvalidParameter("detected", detected.shape, f"needs shape ({n},)")
     # per event: the links the isolation finds consistent (union over the event), as the
     # candidates of the search (the batch knows the whole event at its onset)
-    cands = [None] * n
+    cands: list[list[int] | None] = [None] * n
     if iso is not None:
         joints = loc.surface.joints
         k = 0
@@ -728,9 +731,9 @@ def localize(robot: Robot, log, links: list[str] | None = None, *,  # noqa: PLR0
             while e < n and detected[e]:
                 e += 1
             allowed = sorted({int(j) for kk in range(k, e) for j in iso.candidates(kk)})
-            links = [li for li, j in enumerate(joints) if j in allowed]
+            event_links = [li for li, j in enumerate(joints) if j in allowed]
             for kk in range(k, e):
-                cands[kk] = links or None
+                cands[kk] = event_links or None
             k = e
     out = Localization(log.t.copy(), detected.copy(), np.full(n, -1), list(loc.names),
                        np.full((n, 3), np.nan), np.full((n, 3), np.nan), np.zeros((n, 3)),
@@ -748,23 +751,26 @@ def localize(robot: Robot, log, links: list[str] | None = None, *,  # noqa: PLR0
     events: list[tuple[int, int, np.ndarray, np.ndarray]] = []   # start, stop, seeds, sigma
     start = None
     for k in it:
-        e = loc.step(log.q[k], residual[k], detected=bool(detected[k]), candidates=cands[k],
-                     h=float(h[k - 1]) if k else (float(h[0]) if len(h) else None))
-        if not e.detected:
+        est = loc.step(log.q[k], residual[k], detected=bool(detected[k]), candidates=cands[k],
+                       h=float(h[k - 1]) if k else (float(h[0]) if len(h) else None))
+        if not est.detected:
             continue
         if start is None or not detected[k - 1]:
             start = k
         if k == n - 1 or not detected[k + 1]:
             # seeds: the particles, best first, then the grid's best (other regions the
             # evidence supports as well must enter the event's search and its spread)
+            assert loc.particles is not None and loc.acc is not None   # est.detected
             order = np.argsort(loc.acc)
             grid = loc._pool[np.argsort(loc._grid_acc)[:40]]
             events.append((start, k + 1, np.concatenate([loc.particles[order], grid]),
                            loc._sigma().copy()))
-        out.link[k] = e.link
-        out.point_link[k], out.point_world[k], out.force[k] = e.point_link, e.point_world, e.force
-        out.uncertainty[k], out.ambiguous[k], out.cost[k] = e.uncertainty, e.ambiguous, e.cost
-        if record_particles:
+        out.link[k] = est.link
+        out.point_link[k], out.point_world[k], out.force[k] = (est.point_link, est.point_world,
+                                                               est.force)
+        out.uncertainty[k], out.ambiguous[k], out.cost[k] = (est.uncertainty, est.ambiguous,
+                                                             est.cost)
+        if out.particles is not None:          # record_particles
             out.particles[k] = loc.particle_positions
     if refine_events:
         for a, b, seeds, sigma in events:
@@ -777,7 +783,7 @@ def localize(robot: Robot, log, links: list[str] | None = None, *,  # noqa: PLR0
     return out
 
 
-def _refine_event(loc: ContactLocalizer, log, residual: np.ndarray, out: Localization,  # noqa: PLR0913
+def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, out: Localization,  # noqa: PLR0913
                   a: int, b: int, seeds: np.ndarray, sigma: np.ndarray,
                   force_smoothing: float) -> None:
     """Batch answer for one event (samples ``a:b``): the surface point with the least misfit

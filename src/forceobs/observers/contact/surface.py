@@ -145,9 +145,9 @@ def surface_from_robot(robot: Robot, links: list[str] | None = None, *,
         names = list(objects)
     else:
         names = [str(n) for n in links]
-        for n in names:
-            if n not in objects:
-                raise InvalidParameter("links", n, "no collision geometry on this link; use "
+        for name in names:
+            if name not in objects:
+                raise InvalidParameter("links", name, "no collision geometry on this link; use "
                                        "some of " + ", ".join(objects))
     rng = np.random.default_rng(seed)
     frames, joints, L, P, N = [], [], [], [], []
