@@ -114,9 +114,10 @@ class ContactOverlay:
         f = self.loc.force[k] * m_per_n if self.detected[k] else np.zeros(3)
         p = self.loc.point_world[k] if self.detected[k] else np.zeros(3)
         out[f"{rel}/est_force"] = shapes.arrow_pose(p - f, f)
-        for i in range(self.n_true):
-            ft = self.truth.force[k, i] * m_per_n
-            out[f"{rel}/true_force{i}"] = shapes.arrow_pose(self.truth.point[k, i] - ft, ft)
+        if self.truth is not None:
+            for i in range(self.n_true):
+                ft = self.truth.force[k, i] * m_per_n
+                out[f"{rel}/true_force{i}"] = shapes.arrow_pose(self.truth.point[k, i] - ft, ft)
         return out
 
     def markers(self, k: int) -> dict[str, np.ndarray | None]:
@@ -127,9 +128,10 @@ class ContactOverlay:
         out: dict[str, np.ndarray | None] = {
             f"{NODE}/est_point": p if det and not amb else None,
             f"{NODE}/est_amb": p if amb else None}
-        for i in range(self.n_true):
-            out[f"{NODE}/true_point{i}"] = (self.truth.point[k, i] if self.truth.active[k, i]
-                                            else None)
+        if self.truth is not None:
+            for i in range(self.n_true):
+                out[f"{NODE}/true_point{i}"] = (self.truth.point[k, i]
+                                                if self.truth.active[k, i] else None)
         if self.particles is not None:
             for j in range(self.particles.shape[1]):
                 x = self.particles[k, j]
@@ -162,7 +164,7 @@ def show_localization(view, loc: Any, *, truth: bool = True, max_particles: int 
         view._extra_rows.append((color, text))
     k = np.flatnonzero(ov.detected)
     pts = [view._tool, np.zeros((1, 3)), ov.loc.point_world[ov.detected]]
-    if ov.n_true:
+    if ov.truth is not None and ov.n_true:
         pts.append(ov.truth.point[ov.truth.active])
     view.frame_points(np.vstack(pts))
     view.show_sample(int(k[len(k) // 2]) if k.size else 0)

@@ -40,10 +40,12 @@ class Keyframes:
     _extra_rows: list[tuple[int | None, str]]
     _contact: np.ndarray
     recorder: Any
-    # methods of the View (display, _visual_paths) and of Overlays (_arrow_keys, _legend)
+    # methods of the View (display, _visual_paths) and of Overlays (_arrow_keys, _marker_keys,
+    # _legend)
     display: Callable[[np.ndarray], None]
     _visual_paths: Callable[[], list[tuple[str, int]]]
     _arrow_keys: Callable[[int], dict[str, shapes.ArrowPose]]
+    _marker_keys: Callable[[int], dict[str, np.ndarray | None]]
     _legend: Callable[..., None]
 
     def show_sample(self, k: int) -> None:
