@@ -11,7 +11,7 @@ blue arrows). Everything follows the animation; markers hide while there is no c
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import meshcat.geometry as mg
 import numpy as np
@@ -19,12 +19,17 @@ import numpy as np
 from forceobs.viz import colors, shapes
 from forceobs.viz.errors import ViewerError
 
+if TYPE_CHECKING:
+    from forceobs.observers.contact.localize import Localization
+    from forceobs.sim.pushes import PushTruth
+    from forceobs.viz.view import View
+
 NODE = "overlay/contact"
 PARTICLE = 0xFF8C00
 AMBIGUOUS = 0xFFBF00
 
 
-def load_localization(path: str | Path):
+def load_localization(path: str | Path) -> Localization:
     """A :class:`~forceobs.observers.contact.localize.Localization` from ``forceobs localize``'s
     ``.npz`` output.
 
@@ -62,7 +67,8 @@ def load_localization(path: str | Path):
 class ContactOverlay:
     """The localizer's output and the pushes' truth as arrows and markers of a view."""
 
-    def __init__(self, view, loc, *, truth: bool = True, max_particles: int = 40) -> None:
+    def __init__(self, view: View, loc: Localization, *, truth: bool = True,
+                 max_particles: int = 40) -> None:
         if view.log is None or view.robot is None:
             raise ViewerError("show_log(log) must come before show_localization")
         log = view.log
@@ -73,7 +79,7 @@ class ContactOverlay:
         vis = view.vis[NODE]
         self.vis = vis
         self.detected = np.asarray(loc.detected, bool)
-        self.truth = None
+        self.truth: PushTruth | None = None
         if truth:
             from forceobs.sim.pushes import push_truth
 
@@ -89,7 +95,7 @@ class ContactOverlay:
                                  opacity=0.45)
                 vis[f"true_point{i}"].set_object(mg.Sphere(0.02),
                                                  shapes.material(colors.TRUE_FORCE, 0.45))
-        self.particles = None
+        self.particles: np.ndarray | None = None
         if loc.particles is not None:
             P = loc.particles.shape[1]
             self.pick = np.linspace(0, P - 1, min(P, max_particles)).round().astype(int)
@@ -139,8 +145,8 @@ class ContactOverlay:
         return out
 
 
-def show_localization(view, loc: Any, *, truth: bool = True, max_particles: int = 40
-                      ) -> ContactOverlay:
+def show_localization(view: View, loc: Localization | str | Path, *, truth: bool = True,
+                      max_particles: int = 40) -> ContactOverlay:
     """Add a localization (a ``Localization`` or the ``.npz`` of ``forceobs localize``) to a
     view that shows its log; returns the overlay.
 
@@ -150,7 +156,7 @@ def show_localization(view, loc: Any, *, truth: bool = True, max_particles: int 
         truth: Also draw the pushes recorded in the log's settings.
         max_particles: Particles drawn (an evenly spaced subset).
     """
-    if not hasattr(loc, "point_world"):
+    if isinstance(loc, (str, Path)):
         loc = load_localization(loc)
     ov = ContactOverlay(view, loc, truth=truth, max_particles=max_particles)
     view.overlays.append(ov)
