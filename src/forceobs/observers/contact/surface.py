@@ -17,7 +17,7 @@ in the frame of their parent *joint* (what the Jacobians need) and reported in t
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -25,6 +25,8 @@ import pinocchio as pin
 from forceobs.errors import InvalidParameter
 
 if TYPE_CHECKING:
+    import coal
+
     from forceobs.model.robot import Robot
 
 #: Default spacing of the sampled surface points in m.
@@ -327,10 +329,11 @@ def _inside(obj: pin.GeometryObject, pts: np.ndarray, margin: float) -> np.ndarr
     return np.zeros(len(pts), bool)
 
 
-_HULLS: dict[int, tuple] = {}
+#: Per mesh id: the mesh (to tell a reused id apart), normals, offsets, box low and high corners.
+_HULLS: dict[int, tuple[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
-def _hull_planes(g) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _hull_planes(g: coal.BVHModelBase) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Outward unit normals (T, 3), offsets (T,) of a convex mesh's faces and its bounding box
     (cached per mesh)."""
     hit = _HULLS.get(id(g))
