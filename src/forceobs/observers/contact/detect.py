@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from forceobs.errors import ForceobsError, InvalidParameter
 from forceobs.friction import load_friction
@@ -50,7 +51,7 @@ if TYPE_CHECKING:
 MAD_TO_SIGMA = 1.4826
 
 
-def _band(name: str, value: Any, n: int, unit: str) -> np.ndarray:
+def _band(name: str, value: ArrayLike, n: int, unit: str) -> np.ndarray:
     a = np.asarray(value, float)
     a = np.full(n, float(a)) if a.ndim == 0 else a.copy()
     if a.shape != (n,) or not np.isfinite(a).all() or (a < 0).any():
@@ -83,14 +84,14 @@ class Uncertainty:
         still_velocity: Speed in rad/s (m/s) under which a joint counts as stuck.
     """
 
-    coulomb: Any = 0.1
-    viscous: Any = 0.1
-    mass: Any = 0.05
-    armature: Any = 0.1
+    coulomb: ArrayLike = 0.1
+    viscous: ArrayLike = 0.1
+    mass: ArrayLike = 0.05
+    armature: ArrayLike = 0.1
     payload: float = 0.0
-    coulomb_abs: Any = 0.0
-    viscous_abs: Any = 0.0
-    offset: Any = 0.0
+    coulomb_abs: ArrayLike = 0.0
+    viscous_abs: ArrayLike = 0.0
+    offset: ArrayLike = 0.0
     stiction: bool = True
     still_velocity: float = 0.01
 
@@ -103,7 +104,8 @@ class Uncertainty:
 
     @classmethod
     def from_intervals(cls, friction_file: str | Path | dict, robot: Robot, *,
-                       mass: Any = 0.05, armature: Any = 0.1, **kw: Any) -> Uncertainty:
+                       mass: ArrayLike = 0.05, armature: ArrayLike = 0.1,
+                       **kw: Any) -> Uncertainty:
         """Friction bands from the 95 % intervals ``forceobs identify`` writes in its JSON.
 
         The half-width of each interval (the larger side) becomes the absolute band of that

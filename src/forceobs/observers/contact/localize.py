@@ -46,8 +46,13 @@ from forceobs.observers.contact.surface import DEFAULT_SPACING, Surface, surface
 from forceobs.observers.momentum import MomentumObserver
 
 if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
     from forceobs.io.log import JointLog
     from forceobs.model.robot import Robot
+    from forceobs.observers.contact.detect import Uncertainty
+    from forceobs.observers.contact.online import ContactDetector
+    from forceobs.observers.momentum import FrictionSpec
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -264,11 +269,13 @@ class ContactLocalizer:
     def __init__(self, robot: Robot, links: list[str] | None = None, *,  # noqa: PLR0913
                  surface: Surface | None = None, spacing: float = DEFAULT_SPACING,
                  mu: float = 0.5, n_facets: int = 8, n_particles: int = 100,
-                 noise_std: Any = None, threshold: Any = 2.0, gain: Any = 200.0,
-                 friction: Any = "robot", method: str = "exact", torque_hold: str = "zoh",
+                 noise_std: ArrayLike | None = None, threshold: ArrayLike = 2.0,
+                 gain: float | np.ndarray = 200.0,
+                 friction: FrictionSpec = "robot", method: str = "exact", torque_hold: str = "zoh",
                  n_corr: float | None = None, ambiguity_radius: float = 0.02,
                  ambiguity_cost: float = 4.0, n_init: int = 2000, memory: float | None = 1.0,
-                 grid_chunk: int = 40, refine: bool = True, detector: Any = None,
+                 grid_chunk: int = 40, refine: bool = True,
+                 detector: ContactDetector | None = None,
                  seed: int = 0) -> None:
         self.robot = robot
         self.model = robot.model
@@ -653,7 +660,8 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
              residual: np.ndarray | None = None,
              detected: np.ndarray | None = None, record_particles: bool = False,
              refine_events: bool = True, force_smoothing: float = 0.02,
-             detection: str = "model", uncertainty: Any = None, progress: bool = False,
+             detection: str = "model", uncertainty: Uncertainty | None = None,
+             progress: bool = False,
              **kw: Any) -> Localization:
     """Localize the contact at every sample of a log (the streaming filter run over it).
 
