@@ -17,7 +17,7 @@ in the frame of their parent *joint* (what the Jacobians need) and reported in t
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -25,6 +25,8 @@ import pinocchio as pin
 from forceobs.errors import InvalidParameter
 
 if TYPE_CHECKING:
+    import coal
+
     from forceobs.model.robot import Robot
 
 #: Default spacing of the sampled surface points in m.
@@ -145,9 +147,9 @@ def surface_from_robot(robot: Robot, links: list[str] | None = None, *,
         names = list(objects)
     else:
         names = [str(n) for n in links]
-        for n in names:
-            if n not in objects:
-                raise InvalidParameter("links", n, "no collision geometry on this link; use "
+        for name in names:
+            if name not in objects:
+                raise InvalidParameter("links", name, "no collision geometry on this link; use "
                                        "some of " + ", ".join(objects))
     rng = np.random.default_rng(seed)
     frames, joints, L, P, N = [], [], [], [], []
@@ -327,10 +329,11 @@ def _inside(obj: pin.GeometryObject, pts: np.ndarray, margin: float) -> np.ndarr
     return np.zeros(len(pts), bool)
 
 
-_HULLS: dict[int, tuple] = {}
+#: Per mesh id: the mesh (to tell a reused id apart), normals, offsets, box low and high corners.
+_HULLS: dict[int, tuple[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
-def _hull_planes(g) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _hull_planes(g: coal.BVHModelBase) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Outward unit normals (T, 3), offsets (T,) of a convex mesh's faces and its bounding box
     (cached per mesh)."""
     hit = _HULLS.get(id(g))
