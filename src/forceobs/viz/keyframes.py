@@ -7,39 +7,22 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from forceobs.io.log import JointLog
-from forceobs.model.robot import Robot
 from forceobs.viz import shapes
 from forceobs.viz.animation import SceneAnimation, SetSceneAnimation, sample_times
 from forceobs.viz.errors import ViewerError
+from forceobs.viz.state import ViewState
 
 ROOT = "/meshcat"
 CAMERA_DIRECTION = np.array([0.45, -1.0, 0.5])  # eye offset direction from the scene centre
 
 
-class Keyframes:
+class Keyframes(ViewState):
     """Stills, camera and animation of a :class:`~forceobs.viz.view.View`."""
 
-    # state the View keeps (set in View.__init__, show_log, show_estimate)
-    vis: Any
-    robot: Robot | None
-    log: JointLog | None
-    frame: str | None
-    title: str
-    _viz: Any
-    _est_force: np.ndarray | None
-    _est_residual: np.ndarray | None
-    _est_origin: np.ndarray | None
-    _tool: np.ndarray | None
-    _chunks: list[int]
-    _extra_rows: list[tuple[int | None, str]]
-    _contact: np.ndarray
-    recorder: Any
     # methods of the View (display, _visual_paths) and of Overlays (_arrow_keys, _marker_keys,
     # _legend)
     display: Callable[[np.ndarray], None]

@@ -6,15 +6,13 @@ A mixin of :class:`forceobs.viz.view.View` (the scene state lives there).
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from forceobs.io.log import JointLog
-from forceobs.model.robot import Robot
 from forceobs.viz import colors, shapes
 from forceobs.viz.page import LEGEND_PATH, legend_html
+from forceobs.viz.state import ViewState
 
 ARROW_TARGET = 0.25  # m: length of the largest force arrow
 RESIDUAL_TARGET = 0.15  # m: length of the largest residual arrow
@@ -33,24 +31,9 @@ def nice_step(x: float) -> float:
 
 
 
-class Overlays:
+class Overlays(ViewState):
     """Scales, legend and arrow poses of a :class:`~forceobs.viz.view.View`."""
 
-    # state the View keeps (set in View.__init__, show_log, show_estimate)
-    vis: Any
-    robot: Robot | None
-    log: JointLog | None
-    frame: str | None
-    title: str
-    _viz: Any
-    _est_force: np.ndarray | None
-    _est_residual: np.ndarray | None
-    _est_origin: np.ndarray | None
-    _tool: np.ndarray | None
-    _chunks: list[int]
-    _extra_rows: list[tuple[int | None, str]]
-    overlays: list[Any]
-    _contact: np.ndarray
 
     def _force_scale(self) -> tuple[float, float]:
         """(m per N, N per legend bar of 0.1 m) so the largest arrow is about ARROW_TARGET."""

@@ -28,6 +28,7 @@ from forceobs.viz.overlays import Overlays
 from forceobs.viz.page import static_page
 from forceobs.viz.recorder import SceneRecorder, ZmqLink
 from forceobs.viz.server import ViewerServer, start_server
+from forceobs.viz.state import Overlay
 
 ROBOT_NODE = "robot"
 TRAIL_CHUNKS = 60
@@ -90,7 +91,7 @@ class View(Overlays, Keyframes):
         self._rot: np.ndarray | None = None  # (N_log, 3, 3) tool rotations
         self._chunks: list[int] = []
         self._extra_rows: list[tuple[int | None, str]] = []
-        self.overlays: list[Any] = []   # e.g. viz.contact.ContactOverlay: arrows and markers
+        self.overlays: list[Overlay] = []   # e.g. viz.contact.ContactOverlay: arrows, markers
         self.title = "forceobs view"
         if robot is not None:
             self.set_robot(robot)
