@@ -42,7 +42,8 @@ def run(args: argparse.Namespace) -> int:
     out = check_output_folder(args.out or Path("results") / f"campaign-{stamp}")
     t0 = time.perf_counter()
     results = run_campaign(spec, scheduler=args.scheduler, workers=args.workers,
-                           in_process=args.in_process, progress=not args.quiet)
+                           in_process=args.in_process,
+                           progress=not args.quiet and sys.stderr.isatty())
     write_campaign(spec, results, out)
     where = "in-process" if args.in_process else (args.scheduler or "local Dask cluster")
     print(f"campaign: {len(results)} tasks x {spec.draws} draws of "

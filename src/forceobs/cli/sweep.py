@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
 import time
 from pathlib import Path
 
@@ -72,7 +73,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="processes for simulations and figures (2)")
     p.add_argument("--no-view", action="store_true",
                    help="skip the browser view of the nominal run")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar (there is none when stderr is not a terminal)")
     add_log_options(p)
     p.set_defaults(func=run)
 
@@ -168,7 +170,8 @@ def run(args: argparse.Namespace) -> int:
             settings.trajectories = tuple(logs)
     out = _out_dir(args, robot.name, settings)
     result = run_sweep(settings, out, resume=args.resume, logs=logs, robot=robot,
-                       progress=not args.quiet, jobs=args.jobs, warmup=_import_plotting)
+                       progress=not args.quiet and sys.stderr.isatty(), jobs=args.jobs,
+                       warmup=_import_plotting)
     # the report records (and we print) the same timings: study, report, command total
     summ = write_report(result, out, processes=args.jobs, run_html=not args.no_view,
                         started=t0)
