@@ -158,7 +158,7 @@ def test_a_link_near_the_base_is_reported_ambiguous(ulna7):
 def test_a_force_through_a_line_of_surface_points_is_ambiguous(tmp_path):
     """A plate beside link5: a push on it along -x has the same line of action as a push on the
     link's cylinder behind it (same link, same torques): both are reported, not one guessed."""
-    from forceobs.model.robot import shipped_robots_dir
+    from forceobs.model.sources import shipped_robots_dir
 
     text = (shipped_robots_dir() / "ulna7" / "ulna7.urdf").read_text()
     plate = ('<collision><origin xyz="0.12 0 0.14" rpy="0 0 0"/>'

@@ -9,7 +9,8 @@ import pytest
 import forceobs
 from forceobs.identification.regressor import inertial_parameters
 from forceobs.model.description import LinkInertia, RobotDescription, transform_parameters
-from forceobs.model.robot import description_from_parameters, shipped_robots_dir
+from forceobs.model.robot import description_from_parameters
+from forceobs.model.sources import shipped_robots_dir
 
 G = 9.81
 

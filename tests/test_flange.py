@@ -186,7 +186,8 @@ def test_tool_geometry_from_the_urdf(tool_robot, ulna7):
 
 
 def test_tool_mounted_on_ulna7_has_the_same_geometry():
-    from forceobs.model.robot import load_robot, shipped_robots_dir
+    from forceobs.model.robot import load_robot
+    from forceobs.model.sources import shipped_robots_dir
 
     r = load_robot(shipped_robots_dir() / "flange_tool" / "ulna7_flange.urdf", tool_frame="tcp")
     g = ToolGeometry.from_robot(r)

@@ -12,7 +12,8 @@ import pinocchio as pin
 import pytest
 
 from forceobs.errors import InvalidParameter, LogError
-from forceobs.model.robot import load_robot, shipped_robots_dir
+from forceobs.model.robot import load_robot
+from forceobs.model.sources import shipped_robots_dir
 from forceobs.sensors import ft
 
 G = 9.81

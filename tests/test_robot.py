@@ -7,7 +7,8 @@ import pytest
 import yourdfpy
 
 import forceobs
-from forceobs.model.robot import ROBOTS, shipped_robots_dir
+from forceobs.model.robot import ROBOTS
+from forceobs.model.sources import shipped_robots_dir
 
 
 @pytest.mark.parametrize("name", sorted(ROBOTS))

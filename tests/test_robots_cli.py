@@ -11,7 +11,7 @@ import pytest
 
 import forceobs
 from forceobs.cli import main
-from forceobs.model.robot import erd_share_dir
+from forceobs.model.sources import erd_share_dir
 
 ROBOT_COMMANDS = ("observe", "simulate", "identify", "excite", "view", "sweep")
 
@@ -72,7 +72,7 @@ def test_identify_with_inertia_writes_a_description_observe_loads(free_log, tmp_
     torques match the true robot's on random motion far better than the wrong model's, and the
     observer's free-motion residual on it is small."""
     wrong = tmp_path / "wrong.toml"
-    from forceobs.model.robot import shipped_robots_dir
+    from forceobs.model.sources import shipped_robots_dir
 
     wrong.write_text(WRONG.format(urdf=(shipped_robots_dir() / "ulna7" / "ulna7.urdf")
                                   .as_posix()))

@@ -13,7 +13,7 @@ from scipy.signal import savgol_filter
 
 import forceobs
 from forceobs.identification.regressor import regressor_batch
-from forceobs.model.robot import shipped_robots_dir
+from forceobs.model.sources import shipped_robots_dir
 
 #: drvGains of UR10E_parameters.txt, N m/A.
 GAINS = np.array([10.0000, 10.6956, 8.4566, 9.0029, 9.4800, 10.1232])

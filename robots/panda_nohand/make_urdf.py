@@ -18,7 +18,7 @@ HAND = ("panda_hand", "panda_leftfinger", "panda_rightfinger", "panda_hand_tcp")
 
 def main() -> int:
     sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "src"))
-    from forceobs.model.robot import erd_share_dir
+    from forceobs.model.sources import erd_share_dir
     from forceobs.model.urdf import without_links
 
     share = erd_share_dir()

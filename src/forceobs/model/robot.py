@@ -9,15 +9,12 @@ description beside it that points at it, so a robot is the same by name and by p
 from __future__ import annotations
 
 import contextlib
-import functools
-import importlib.metadata
 import os
 import re
 import sys
 import tempfile
 import tomllib
 import warnings
-import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -41,30 +38,19 @@ from forceobs.model.description import (
     sym,
     transform_parameters,
 )
+from forceobs.model.sources import (
+    erd_share_dir,
+    link_inertias,
+    missing_meshes,
+    resolve_mesh_path,
+    shipped_robots_dir,
+    urdf_package_dirs,
+    urdf_without_missing_meshes,
+)
 
 if TYPE_CHECKING:
     from forceobs.friction.law import FrictionModel
     from forceobs.model.dynamics import Dynamics
-
-
-def shipped_robots_dir() -> Path:
-    """The folder of the URDFs this project ships (in the wheel, or the checkout's ``robots/``)."""
-    package = Path(__file__).resolve().parents[1]          # src/forceobs (or site-packages)
-    inside = package / "robots"
-    if inside.is_dir():
-        return inside
-    return package.parents[1] / "robots"
-
-
-@functools.cache
-def erd_share_dir() -> Path | None:
-    """The ``share/example-robot-data`` folder of the installed example-robot-data, if any."""
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-    except importlib.metadata.PackageNotFoundError:
-        return None
-    share = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data")))
-    return share if share.is_dir() else None
 
 
 def _is_description(path: Path) -> bool:
@@ -100,40 +86,6 @@ ROBOTS: dict[str, RobotDescription] = _shipped_descriptions()
 def available_robots() -> list[str]:
     """Names :func:`load_robot` accepts besides description and URDF paths."""
     return sorted(ROBOTS)
-
-
-def resolve_mesh_path(uri: str, urdf: Path, package_dirs: list[Path]) -> Path | None:
-    """File a URDF mesh URI points at, or ``None`` when it cannot be found.
-
-    Args:
-        uri: ``package://pkg/rel``, ``file://abs`` or a path relative to the URDF.
-        urdf: The URDF file the URI appears in.
-        package_dirs: Folders that contain packages (``pkg/...``).
-    """
-    if uri.startswith("package://"):
-        rel = uri[len("package://"):]
-        for base in package_dirs:
-            for cand in (base / rel, base / rel.split("/", 1)[-1]):
-                if cand.is_file():
-                    return cand
-        return None
-    if uri.startswith("file://"):
-        path = Path(uri[len("file://"):])
-    else:
-        path = Path(uri)
-        if not path.is_absolute():
-            path = urdf.parent / path
-    return path if path.is_file() else None
-
-
-def _urdf_package_dirs(urdf: Path, extra: list[Path]) -> list[Path]:
-    dirs = list(extra)
-    share = erd_share_dir()
-    if share is not None:
-        dirs += [share.parent, share / "robots"]
-    # a URDF inside <pkg>/urdf/x.urdf: the parent of <pkg> resolves package://<pkg>/...
-    dirs += [urdf.parent.parent.parent, urdf.parent.parent, shipped_robots_dir()]
-    return dirs
 
 
 class Robot:
@@ -344,63 +296,6 @@ class Robot:
 
 
 
-# ------------------------------------------------------------------ URDF checks and meshes
-def _parse_urdf(urdf: Path) -> ET.Element:
-    try:
-        root = ET.parse(urdf).getroot()
-    except ET.ParseError as exc:
-        raise RobotModelError(urdf, f"not valid XML ({exc}); fix the file") from None
-    if root.tag != "robot":
-        raise RobotModelError(urdf, f"root element is <{root.tag}>, a URDF needs <robot>")
-    return root
-
-
-def missing_meshes(urdf: Path, package_dirs: list[Path]) -> list[str]:
-    """Mesh URIs of ``urdf`` that resolve to no file (in document order, unique)."""
-    root = _parse_urdf(urdf)
-    out: list[str] = []
-    for mesh in root.iter("mesh"):
-        name = mesh.get("filename", "")
-        if resolve_mesh_path(name, urdf, package_dirs) is None and name not in out:
-            out.append(name)
-    return out
-
-
-def urdf_without_missing_meshes(urdf: Path, package_dirs: list[Path]) -> str:
-    """The URDF's XML with every visual/collision whose mesh cannot be found removed."""
-    root = _parse_urdf(urdf)
-    for link in root.iter("link"):
-        for kind in ("visual", "collision"):
-            for el in list(link.findall(kind)):
-                mesh = el.find("geometry/mesh")
-                if mesh is not None and resolve_mesh_path(mesh.get("filename", ""), urdf,
-                                                          package_dirs) is None:
-                    link.remove(el)
-    return ET.tostring(root, encoding="unicode")
-
-
-def _link_inertias(urdf: Path) -> dict[str, LinkInertia]:
-    """The ``<inertial>`` of every URDF link, in the link frame (missing: zero)."""
-    out: dict[str, LinkInertia] = {}
-    for link in _parse_urdf(urdf).iter("link"):
-        el = link.find("inertial")
-        name = link.get("name", "")
-        if el is None:
-            out[name] = LinkInertia(0.0, np.zeros(3), np.zeros(6))
-            continue
-        mass_el, org, ine = el.find("mass"), el.find("origin"), el.find("inertia")
-        m = float(mass_el.get("value", 0.0)) if mass_el is not None else 0.0
-        xyz = np.fromstring(org.get("xyz", "0 0 0"), sep=" ") if org is not None else np.zeros(3)
-        rpy = np.fromstring(org.get("rpy", "0 0 0"), sep=" ") if org is not None else np.zeros(3)
-        keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
-        six = [float(ine.get(k, 0.0)) for k in keys] if ine is not None else [0.0] * 6
-        R = pin.rpy.rpyToMatrix(*rpy)
-        Ic = R @ sym(six) @ R.T
-        out[name] = LinkInertia.about_com(m, xyz, [Ic[0, 0], Ic[0, 1], Ic[0, 2], Ic[1, 1],
-                                                   Ic[1, 2], Ic[2, 2]])
-    return out
-
-
 # ------------------------------------------------------------------ building a robot
 @contextlib.contextmanager
 def _stderr_captured() -> Iterator[list[str]]:
@@ -503,7 +398,7 @@ def _apply_inertias(model: pin.Model, urdf: Path, desc: RobotDescription) -> Non
     gets ``- X old + X new`` with ``X`` the link's placement in that joint's frame.
     """
     if desc.links:
-        urdf_links = _link_inertias(urdf)
+        urdf_links = link_inertias(urdf)
         for name, new in desc.links.items():
             frame = _body_frame(model, name)
             if frame is None:
@@ -709,7 +604,7 @@ def _build(desc: RobotDescription, extra: list[Path], tool_frame: str | None,
     if share is not None:
         dirs0 += [share.parent, share / "robots"]
     urdf = _resolve_urdf(desc, dirs0 + [shipped_robots_dir()])
-    dirs = _urdf_package_dirs(urdf, list(desc.package_dirs) + extra)
+    dirs = urdf_package_dirs(urdf, list(desc.package_dirs) + extra)
     missing = missing_meshes(urdf, dirs)
     if missing and desc.missing_meshes == "warn":
         warnings.warn(
@@ -786,7 +681,7 @@ def description_from_parameters(robot: Robot, parameters: np.ndarray, *,
         raise InvalidParameter("parameters", p.shape, f"needs {nb + model.nv} values (10 per "
                                "body, then one armature per DoF)")
     bare = _build_model(robot.urdf_path, None, dict(robot.locked_values))
-    urdf_links = _link_inertias(robot.urdf_path)
+    urdf_links = link_inertias(robot.urdf_path)
     old = robot.description
     links: dict[str, LinkInertia] = {}
     for jid in range(1, model.njoints):

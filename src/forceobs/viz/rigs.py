@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from forceobs.model.robot import Robot, load_robot, shipped_robots_dir
+from forceobs.model.robot import Robot, load_robot
+from forceobs.model.sources import shipped_robots_dir
 from forceobs.viz import colors, shapes
 from forceobs.viz.view import ROOT, View, load_visuals
 

@@ -46,7 +46,8 @@ VARIANTS = {
 
 def default_robot() -> Robot:
     """The stand-alone tool on its ideal Cartesian carrier (``robots/flange_tool``)."""
-    from forceobs.model.robot import load_robot, shipped_robots_dir
+    from forceobs.model.robot import load_robot
+    from forceobs.model.sources import shipped_robots_dir
 
     return load_robot(shipped_robots_dir() / "flange_tool" / "flange_tool.urdf", tool_frame="tcp")
 

@@ -15,7 +15,8 @@ import numpy as np
 import pinocchio as pin
 
 from forceobs.errors import InvalidParameter
-from forceobs.model.robot import Robot, load_robot, shipped_robots_dir
+from forceobs.model.robot import Robot, load_robot
+from forceobs.model.sources import shipped_robots_dir
 
 SENSOR_FRAME = "ft_sensor"
 COM_FRAME = "tool_com"

@@ -1,0 +1,128 @@
+"""Where robots and their files come from: the shipped robots folder, example-robot-data,
+``package://`` lookups, meshes that are missing, the inertials a URDF writes."""
+
+from __future__ import annotations
+
+import functools
+import importlib.metadata
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from forceobs.errors import RobotModelError
+from forceobs.model.description import LinkInertia, sym
+
+
+def shipped_robots_dir() -> Path:
+    """The folder of the URDFs this project ships (in the wheel, or the checkout's ``robots/``)."""
+    package = Path(__file__).resolve().parents[1]          # src/forceobs (or site-packages)
+    inside = package / "robots"
+    if inside.is_dir():
+        return inside
+    return package.parents[1] / "robots"
+
+
+@functools.cache
+def erd_share_dir() -> Path | None:
+    """The ``share/example-robot-data`` folder of the installed example-robot-data, if any."""
+    try:
+        dist = importlib.metadata.distribution("example-robot-data")
+    except importlib.metadata.PackageNotFoundError:
+        return None
+    share = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data")))
+    return share if share.is_dir() else None
+
+
+def resolve_mesh_path(uri: str, urdf: Path, package_dirs: list[Path]) -> Path | None:
+    """File a URDF mesh URI points at, or ``None`` when it cannot be found.
+
+    Args:
+        uri: ``package://pkg/rel``, ``file://abs`` or a path relative to the URDF.
+        urdf: The URDF file the URI appears in.
+        package_dirs: Folders that contain packages (``pkg/...``).
+    """
+    if uri.startswith("package://"):
+        rel = uri[len("package://"):]
+        for base in package_dirs:
+            for cand in (base / rel, base / rel.split("/", 1)[-1]):
+                if cand.is_file():
+                    return cand
+        return None
+    if uri.startswith("file://"):
+        path = Path(uri[len("file://"):])
+    else:
+        path = Path(uri)
+        if not path.is_absolute():
+            path = urdf.parent / path
+    return path if path.is_file() else None
+
+
+def urdf_package_dirs(urdf: Path, extra: list[Path]) -> list[Path]:
+    """Where ``package://`` URIs of ``urdf`` are looked up: ``extra``, example-robot-data, the
+    folders around the URDF, the shipped robots."""
+    dirs = list(extra)
+    share = erd_share_dir()
+    if share is not None:
+        dirs += [share.parent, share / "robots"]
+    # a URDF inside <pkg>/urdf/x.urdf: the parent of <pkg> resolves package://<pkg>/...
+    dirs += [urdf.parent.parent.parent, urdf.parent.parent, shipped_robots_dir()]
+    return dirs
+
+
+def parse_urdf(urdf: Path) -> ET.Element:
+    """The URDF's XML root, with one-line errors for a broken file."""
+    try:
+        root = ET.parse(urdf).getroot()
+    except ET.ParseError as exc:
+        raise RobotModelError(urdf, f"not valid XML ({exc}); fix the file") from None
+    if root.tag != "robot":
+        raise RobotModelError(urdf, f"root element is <{root.tag}>, a URDF needs <robot>")
+    return root
+
+
+def missing_meshes(urdf: Path, package_dirs: list[Path]) -> list[str]:
+    """Mesh URIs of ``urdf`` that resolve to no file (in document order, unique)."""
+    root = parse_urdf(urdf)
+    out: list[str] = []
+    for mesh in root.iter("mesh"):
+        name = mesh.get("filename", "")
+        if resolve_mesh_path(name, urdf, package_dirs) is None and name not in out:
+            out.append(name)
+    return out
+
+
+def urdf_without_missing_meshes(urdf: Path, package_dirs: list[Path]) -> str:
+    """The URDF's XML with every visual/collision whose mesh cannot be found removed."""
+    root = parse_urdf(urdf)
+    for link in root.iter("link"):
+        for kind in ("visual", "collision"):
+            for el in list(link.findall(kind)):
+                mesh = el.find("geometry/mesh")
+                if mesh is not None and resolve_mesh_path(mesh.get("filename", ""), urdf,
+                                                          package_dirs) is None:
+                    link.remove(el)
+    return ET.tostring(root, encoding="unicode")
+
+
+def link_inertias(urdf: Path) -> dict[str, LinkInertia]:
+    """The ``<inertial>`` of every URDF link, in the link frame (missing: zero)."""
+    out: dict[str, LinkInertia] = {}
+    for link in parse_urdf(urdf).iter("link"):
+        el = link.find("inertial")
+        name = link.get("name", "")
+        if el is None:
+            out[name] = LinkInertia(0.0, np.zeros(3), np.zeros(6))
+            continue
+        mass_el, org, ine = el.find("mass"), el.find("origin"), el.find("inertia")
+        m = float(mass_el.get("value", 0.0)) if mass_el is not None else 0.0
+        xyz = np.fromstring(org.get("xyz", "0 0 0"), sep=" ") if org is not None else np.zeros(3)
+        rpy = np.fromstring(org.get("rpy", "0 0 0"), sep=" ") if org is not None else np.zeros(3)
+        keys = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+        six = [float(ine.get(k, 0.0)) for k in keys] if ine is not None else [0.0] * 6
+        R = pin.rpy.rpyToMatrix(*rpy)
+        Ic = R @ sym(six) @ R.T
+        out[name] = LinkInertia.about_com(m, xyz, [Ic[0, 0], Ic[0, 1], Ic[0, 2], Ic[1, 1],
+                                                   Ic[1, 2], Ic[2, 2]])
+    return out
