@@ -153,3 +153,20 @@ def test_observe_says_when_friction_compensation_is_off(logs, tmp_path, capsys):
     assert "friction compensation is off" in err and "no friction preset" in err
     assert main(["observe", str(logs["npz"]), "--robot", "ulna7", "--out", str(out)]) == 0
     assert "friction compensation is off" not in capsys.readouterr().err
+
+
+def test_a_frame_on_the_base_is_refused_not_a_zero_force(logs, tmp_path, capsys):
+    """No joint moves base_link: a force there never shows in the torques (was: all-zero force
+    with an infinite condition number, exit 0)."""
+    out = tmp_path / "o.npz"
+    for frame in ("base_link", "universe"):
+        assert main(["observe", str(logs["npz"]), "--robot", "ulna7", "--frame", frame,
+                     "--out", str(out)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "fixed to the base" in err[0] and not out.exists()
+
+
+def test_bandwidth_zero_is_refused_not_the_default(logs, tmp_path, capsys):
+    assert main(["observe", str(logs["npz"]), "--robot", "ulna7", "--gain", "auto",
+                 "--bandwidth", "0", "--out", str(tmp_path / "o.npz")]) == 2
+    assert "bandwidth" in capsys.readouterr().err

@@ -170,6 +170,11 @@ def test_errors_name_file_key_value_and_close_names(arm, text, key, close):
     ('urdf = "arm1.urdf"\n[payload]\nframe = "flange"\nmass = 1.0\ncom = [0, 0]\n',
      "payload.com"),
     ('urdf = "arm1.urdf"\ntool_frame = "flang"\n', "tool_frame"),
+    # principal moments 1, 1, 3: 3 > 1 + 1 breaks the triangle inequality of a rigid body
+    ('urdf = "arm1.urdf"\n[payload]\nframe = "flange"\nmass = 1.0\n'
+     'inertia = [1, 0, 0, 1, 0, 3]\n', "payload.inertia"),
+    ('urdf = "arm1.urdf"\n[payload]\nframe = "flange"\nmass = 1.0\n'
+     'inertia = [-1, 0, 0, -1, 0, -1]\n', "payload.inertia"),
 ])
 def test_bad_values_are_named(arm, text, key):
     path = _write(arm, text)

@@ -130,3 +130,20 @@ def test_friction_file_values_are_read_exactly(tmp_path, ulna7):
     assert f.Fc.tolist() == [1.0] * 6 + [2.5]
     assert f.Fv.tolist() == [0.5] * 6 + [0.0]
     assert f.velocity_scale == 0.02 and not f.F0.any()
+
+
+@pytest.mark.parametrize(("data", "word"), [
+    ({"kind": ["x"], "joints": {}}, "kind"),
+    ({"kind": "deadband", "deadband": "abc",
+      "model": {"kind": "coulomb-viscous", "joints": {"j": {"Fc": 1, "Fv": 1}}}}, "deadband"),
+    ({"kind": "deadband", "deadband": {"j": None},
+      "model": {"kind": "coulomb-viscous", "joints": {"j": {"Fc": 1, "Fv": 1}}}}, "deadband"),
+    ({"kind": "deadband", "deadbnd": 0.1,
+      "model": {"kind": "coulomb-viscous", "joints": {"j": {"Fc": 1, "Fv": 1}}}}, "deadbnd"),
+])
+def test_bad_friction_files_are_one_line_errors(data, word):
+    from forceobs.errors import ForceobsError
+    from forceobs.friction import friction_from_dict
+
+    with pytest.raises(ForceobsError, match=word):
+        friction_from_dict(data, ["j"])

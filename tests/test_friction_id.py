@@ -247,3 +247,22 @@ def test_cli_identify_options_name_the_real_cause(tmp_path, ulna_logs, capsys) -
                  "--out", str(out)]) == 0
     np.testing.assert_allclose(forceobs.load_friction(str(out), forceobs.load_robot("ulna7")).Fc,
                                3.0, rtol=0.02)
+
+
+def test_with_inertia_never_overwrites_a_description_it_did_not_write(tmp_path, capsys):
+    from forceobs.io.log import JointLog
+    from forceobs.model.sources import shipped_robots_dir
+
+    own = tmp_path / "arm.toml"
+    text = (shipped_robots_dir() / "ulna7" / "ulna7.toml").read_text()
+    own.write_text(text.replace('urdf = "', f'urdf = "{shipped_robots_dir() / "ulna7"}/'))
+    log = tmp_path / "free.npz"
+    n = 50
+    JointLog(t=np.arange(n) * 1e-3, q=np.zeros((n, 7)), v=np.zeros((n, 7)),
+             tau=np.zeros((n, 7))).save(log)
+    before = own.read_text()
+    for extra in ([], ["--description", str(own)]):      # beside --out, or named: both refused
+        assert main(["identify", str(log), "--robot", str(own), "--with-inertia",
+                     "--out", str(tmp_path / "arm.json"), *extra]) == 2
+        assert "description" in capsys.readouterr().err
+    assert own.read_text() == before and not (tmp_path / "arm.json").exists()

@@ -191,3 +191,19 @@ def test_file_commands_refuse_a_folder_and_leave_it_alone(tmp_path, ulna7, capsy
         assert rc == 2, argv
         assert _still_there(out) and sorted(p.name for p in out.iterdir()) == ["n.txt", "sub"]
     capsys.readouterr()
+
+
+def test_an_edited_marker_never_reaches_outside_the_folder(tmp_path):
+    """A marker naming '../x' or an absolute path must not make a later run delete those."""
+    out = tmp_path / "res"
+    out.mkdir()
+    (tmp_path / "victim.txt").write_text("keep")
+    (tmp_path / "abs.txt").write_text("keep")
+    (out / MARKER).write_text(json.dumps({"written_by": "forceobs",
+                                          "files": ["../victim.txt", str(tmp_path / "abs.txt")]}))
+    with output_folder(out) as tmp:
+        (tmp / "a.txt").write_text("ours")
+    assert (tmp_path / "victim.txt").read_text() == "keep"
+    assert (tmp_path / "abs.txt").read_text() == "keep"
+    assert (out / "a.txt").read_text() == "ours"
+

@@ -235,3 +235,29 @@ def test_sweep_refuses_a_diverging_forward_euler(tmp_path, capsys) -> None:
     assert main(["sweep", "--method", "euler", "--gain", "10000", "--quiet", "--no-view",
                  "--out", str(tmp_path / "x")]) == 2
     assert "K h = 10" in capsys.readouterr().err
+
+
+def test_an_unknown_trajectory_leaves_no_folder(tmp_path, monkeypatch, capsys):
+    """The name is checked before the output folder (and its cache) is made."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["sweep", "--trajectory", "wipe9", "--quiet"]) == 2
+    assert "wipe9" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_users_cache_folder_is_never_written_into(tmp_path, capsys):
+    """`--out` holding a cache/ of the user's: refused before any work, the file unchanged."""
+    out = tmp_path / "mine"
+    (out / "cache").mkdir(parents=True)
+    (out / "cache" / "settings.json").write_text("my precious")
+    assert main(["sweep", "--trajectory", "wipe1", *TINY, "--no-view", "--out", str(out)]) == 2
+    assert "cache/" in capsys.readouterr().err
+    assert (out / "cache" / "settings.json").read_text() == "my precious"
+    assert sorted(p.name for p in out.rglob("*")) == ["cache", "settings.json"]
+
+
+@pytest.mark.parametrize("levels", ["-200,-100,0", "-100:0:50"])
+def test_levels_at_or_below_minus_100_percent_are_refused(levels, capsys):
+    """-100 % of a link mass is no link; below it a negative mass (was: a normal-looking report)."""
+    assert main(["sweep", "--parameter", "mass", "--levels", levels, "--quiet"]) == 2
+    assert "-100" in capsys.readouterr().err

@@ -95,7 +95,7 @@ def _run_demo(args: argparse.Namespace) -> int:
     robot = default_robot()
     design = design_large_sensor(1200.0, 1200.0, 0.25)
     sensor = design.sensor()
-    runs = run_experiment(cfg, robot=robot, sensor=sensor, progress=True)
+    runs = run_experiment(cfg, robot=robot, sensor=sensor, progress=sys.stderr.isatty())
     full = simulate_flange(replace(cfg, scenario="full", offset="tcp"), "nominal", robot=robot,
                            sensor=sensor)
     rows = drift_table(runs)

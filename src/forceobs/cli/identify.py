@@ -120,6 +120,7 @@ def run(args: argparse.Namespace) -> int:
         description = args.description or args.out.with_suffix(".toml")
         if description.suffix.lower() != ".toml":
             raise InvalidParameter("--description", str(description), "use a .toml file name")
+        _check_description_target(description, args.robot)
     elif args.description is not None:
         raise InvalidParameter("--description", str(args.description),
                                "needs --with-inertia (only then are inertias identified)")
@@ -168,3 +169,19 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {args.out} (use: forceobs observe LOG --robot {args.robot} "
               f"--friction {args.out})", file=sys.stderr)
     return 0
+
+
+def _check_description_target(path: Path, robot: str) -> None:
+    """Never overwrite a description forceobs did not write, nor the one the robot came from."""
+    if Path(str(robot)).expanduser().resolve() == path.expanduser().resolve():
+        raise InvalidParameter("--description", str(path), "is the robot's own description; "
+                               "give another file name")
+    if path.exists():
+        try:
+            ours = "forceobs identify --with-inertia" in path.read_text(errors="replace")
+        except OSError:
+            ours = False
+        if not ours:
+            raise InvalidParameter("--description", str(path), "exists and was not written by "
+                                   "`forceobs identify`; move it or give --description NEW.toml")
+

@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
                    noise_std=per_joint("--noise-std", args.noise_std), mu=args.mu,
                    n_particles=args.particles, spacing=args.spacing, seed=args.seed,
                    record_particles=args.record_particles, detection=args.detection,
-                   progress=True)
+                   progress=sys.stderr.isatty())
     settings = {"log": str(args.log), "robot": args.robot, "gain": args.gain,
                 "friction": None if friction is None else friction.to_dict(),
                 "torque_hold": args.torque_hold, **res.settings}

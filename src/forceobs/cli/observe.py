@@ -109,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
     choice = None
     gain: float | np.ndarray
     if args.gain == "auto":
-        choice = choose_gain(robot, log, bandwidth=args.bandwidth or DEFAULT_BANDWIDTH, free=free,
+        bandwidth = DEFAULT_BANDWIDTH if args.bandwidth is None else args.bandwidth
+        choice = choose_gain(robot, log, bandwidth=bandwidth, free=free,
                              friction=friction, frame=frame, torque_hold=args.torque_hold)
         print(choice.summary(), file=sys.stderr)
         gain = choice.gain

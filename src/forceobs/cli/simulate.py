@@ -124,7 +124,8 @@ def run(args: argparse.Namespace) -> int:
     friction = None if str(args.friction).lower() == "none" else args.friction
     log = simulate(robot, trajectory, dt=args.dt, control_dt=args.control_dt, force=args.force,
                    friction=friction, table=table, integrator=args.integrator, noise=args.noise,
-                   seed=args.seed, progress=not args.no_progress, frame=args.frame,
+                   seed=args.seed, progress=not args.no_progress and sys.stderr.isatty(),
+                   frame=args.frame,
                    posture=posture)
     log.save(out)
     assert log.wrench is not None and log.contact is not None, \

@@ -12,6 +12,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from forceobs.cli.logopts import add_log_options, add_torque_hold_option, read_log
 from forceobs.cli.robot_options import add_robot_options, robot_from_args
 from forceobs.errors import InvalidParameter
@@ -168,6 +170,15 @@ def run(args: argparse.Namespace) -> int:
             logs[name] = log
         if args.trajectory is None:
             settings.trajectories = tuple(logs)
+        from forceobs.cli.observe import check_euler_gain
+
+        for log in logs.values():                     # the logs' own steps, not --control-dt
+            check_euler_gain(settings.gain, float(np.max(np.diff(log.t))), settings.method)
+    if logs is None:                                 # a bad name: an error before any folder
+        from forceobs.sim import builtin_task
+
+        for name in settings.trajectories:
+            builtin_task(name)                       # unknown names: InvalidParameter
     out = _out_dir(args, robot.name, settings)
     result = run_sweep(settings, out, resume=args.resume, logs=logs, robot=robot,
                        progress=not args.quiet and sys.stderr.isatty(), jobs=args.jobs,

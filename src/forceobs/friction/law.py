@@ -233,13 +233,21 @@ class Deadband(FrictionModel):
         if not isinstance(inner, dict):
             raise ForceobsError("a deadband friction file needs a 'model' table (the friction "
                                 "model outside the band)")
+        for key in data:
+            if key not in ("kind", "model", "deadband"):
+                raise _unknown_key(str(key), ["kind", "model", "deadband"], "deadband friction")
         base = friction_from_dict(inner, joint_names)
         band = data.get("deadband", 0.0)
         if isinstance(band, dict):
             missing = [n for n in base.joint_names if n not in band]
             if missing:
                 raise ForceobsError(f"deadband has no entry for joints {missing}")
-            band = [float(band[n]) for n in base.joint_names]
+            band = [_number(band[n], f"deadband of joint {n!r}", "deadband")
+                    for n in base.joint_names]
+        elif isinstance(band, list):
+            band = [_number(b, "deadband", "deadband") for b in band]
+        else:
+            band = _number(band, "deadband friction", "deadband")
         return cls(base, band)
 
 
@@ -369,6 +377,9 @@ def friction_from_dict(data: dict[str, Any], joint_names: Sequence[str] | None =
                        ) -> FrictionModel:
     """Build any registered friction model from its dictionary (``kind`` picks the class)."""
     kind = data.get("kind", CoulombViscous.kind)
+    if not isinstance(kind, str):
+        kinds = ", ".join(sorted(FrictionModel.registry))
+        raise InvalidParameter("kind", kind, f"give one of {kinds}")
     cls = FrictionModel.registry.get(kind)
     if cls is None:
         kinds = ", ".join(sorted(FrictionModel.registry))

@@ -68,7 +68,20 @@ def _our_files(folder: Path) -> set[str] | None:
     if not isinstance(data, dict) or data.get("written_by") != "forceobs":
         return None
     files = data.get("files", [])
-    return {f for f in files if isinstance(f, str)} if isinstance(files, list) else set()
+    if not isinstance(files, list):
+        return set()
+    # only plain relative paths inside the folder count: an edited marker must never make us
+    # remove a file elsewhere ("../x", "/abs")
+    return {f for f in files if isinstance(f, str) and _inside(folder, f)}
+
+
+def _inside(folder: Path, rel: str) -> bool:
+    """``rel`` is a relative path without ``..`` that stays inside ``folder``."""
+    p = Path(rel)
+    if p.is_absolute() or not rel or ".." in p.parts:
+        return False
+    root = folder.resolve()
+    return root in (root / p).resolve().parents
 
 
 def check_output_folder(path: str | Path, what: str = "--out") -> Path:

@@ -444,6 +444,11 @@ def _payload(err: Any, table: Any) -> Payload | None:
     com = _vector(err, "payload.com", table.get("com", [0.0, 0.0, 0.0]), 3, "m in the frame")
     inertia = _vector(err, "payload.inertia", table.get("inertia", [0.0] * 6), 6,
                       "Ixx Ixy Ixz Iyy Iyz Izz about the COM, kg m^2")
+    lam = np.linalg.eigvalsh(sym(inertia))
+    tol = 1e-9 * max(1.0, float(np.abs(lam).max()))
+    if lam[0] < -tol or 2 * lam.max() > lam.sum() + tol:   # positive, triangle inequality
+        raise err("payload.inertia", list(inertia), "no rigid body has this inertia (its "
+                  "principal moments must be >= 0 and each at most the sum of the other two)")
     return Payload(frame, m, com, inertia)
 
 

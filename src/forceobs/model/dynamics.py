@@ -228,12 +228,15 @@ class Dynamics:
         V = np.asarray(V, float)
         n = len(Q)
         vmax = np.abs(V).max(axis=1) if n else np.zeros(0)
-        e = _FD_STEP / np.where(vmax > 0, vmax, 1.0)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            # a non-finite log gives non-finite terms, which the callers report as one error
+            e = _FD_STEP / np.where(vmax > 0, vmax, 1.0)
         QQ = np.concatenate([self._displaced(Q, V, e), self._displaced(Q, V, -e)])
         VV = np.concatenate([V, V])
         pm = self.rnea_batch(QQ, np.zeros_like(VV), VV, gravity=False)
         p = 0.5 * (pm[:n] + pm[n:])
-        mdot_v = (pm[:n] - pm[n:]) / (2.0 * e[:, None])
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            mdot_v = (pm[:n] - pm[n:]) / (2.0 * e[:, None])
         nle = self.rnea_batch(Q, V, np.zeros_like(V))
         return p, mdot_v - nle
 

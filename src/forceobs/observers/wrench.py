@@ -104,6 +104,10 @@ class WrenchEstimator:
         self.robot = robot
         self.frame_id = robot.frame_id(frame)
         self.frame = robot.model.frames[self.frame_id].name
+        if robot.model.frames[self.frame_id].parentJoint == 0:
+            raise InvalidParameter("frame", self.frame, "is fixed to the base: no joint moves "
+                                   "it, so no force there shows in the joint torques; give a "
+                                   "frame on a moving link (the tool frame)")
         self.components = components
         self.reference = reference_name(reference)
         self.damping = float(damping)

@@ -30,6 +30,9 @@ from forceobs.sensitivity.sweep.results import (
 )
 from forceobs.sensitivity.sweep.settings import SweepSettings, digest
 
+#: Written into a sweep's ``cache/``: only such a folder is ours to write into.
+CACHE_MARKER = ".forceobs-cache"
+
 
 def _downsample(n: int, limit: int = 1000) -> np.ndarray:
     return np.arange(0, n, max(1, int(np.ceil(n / limit))))
@@ -165,9 +168,13 @@ def run_sweep(settings: SweepSettings, out: Path | None = None, *, resume: bool 
             perturb.coulomb_viscous(friction, p)
     cache = None if out is None else Path(out) / "cache"
     if cache is not None:
+        if cache.exists() and not (cache / CACHE_MARKER).is_file():
+            raise InvalidParameter("--out", str(out), "holds a cache/ folder that forceobs did "
+                                   "not write; move it or choose another folder")
         if resume:
             check_resume(cache.parent, settings)
         cache.mkdir(parents=True, exist_ok=True)
+        (cache / CACHE_MARKER).write_text("simulations and finished parts of forceobs sweep\n")
         with atomic_path(cache / SETTINGS_FILE) as tmp:
             tmp.write_text(json.dumps(settings.to_dict(), indent=1, default=str) + "\n")
     steps = len(settings.trajectories) * (1 + len(settings.parameters))

@@ -100,8 +100,15 @@ class SweepSettings:
             raise InvalidParameter("levels", self.levels, "needs at least two distinct levels")
         for name in ("gain", "dt", "control_dt", "mape_limit"):
             val = getattr(self, name)
-            if not (np.isfinite(val) and val > 0):
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not (
+                    np.isfinite(val) and val > 0):
                 raise InvalidParameter(name, val, "must be a positive number")
+        relative = [p for p in self.parameters if p != "offset"]
+        if relative and min(self.levels) <= -100.0:
+            # -100 % of a mass or a friction is none at all; below it a negative one
+            raise InvalidParameter("levels", min(self.levels), f"a level of "
+                                   f"{', '.join(relative)} is in % of the nominal value: give "
+                                   "levels above -100")
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready settings."""
