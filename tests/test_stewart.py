@@ -29,7 +29,7 @@ from forceobs.sensors.stewart.impedance import (
     impedance_experiment,
 )
 from forceobs.sensors.stewart.platform import SingularPose, StewartPlatform
-from forceobs.sim.rigs.stewart import LegParameters, simulate_legs
+from forceobs.sensors.stewart.pneumatic import LegParameters, simulate_legs
 
 
 @pytest.fixture(scope="module")

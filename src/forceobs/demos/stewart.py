@@ -36,7 +36,7 @@ from forceobs.sensors.stewart.impedance import (
     impedance_experiment,
 )
 from forceobs.sensors.stewart.platform import StewartPlatform
-from forceobs.sim.rigs.stewart import LegParameters
+from forceobs.sensors.stewart.pneumatic import LegParameters
 
 #: Impedance models the demo can use: identified eq. (7)-shaped model, identified eq. (17),
 #: eq. (17) with the paper's K and T1.

@@ -34,8 +34,12 @@ from forceobs.sensors.stewart.impedance import (
     target_response,
 )
 from forceobs.sensors.stewart.platform import LegState, PlatformPose, SingularPose, StewartPlatform
+from forceobs.sensors.stewart.pneumatic import LegParameters, PneumaticLegs, simulate_legs
 
 __all__ = [
+    "LegParameters",
+    "PneumaticLegs",
+    "simulate_legs",
     "ComplianceCentre",
     "ImpedanceFit",
     "LegImpedance",

@@ -28,7 +28,7 @@ from forceobs.sensors.stewart.impedance import (
     target_response,
 )
 from forceobs.sensors.stewart.platform import SingularPose, StewartPlatform
-from forceobs.sim.rigs.stewart import LegParameters, PneumaticLegs
+from forceobs.sensors.stewart.pneumatic import LegParameters, PneumaticLegs
 
 METHODS = ("full", "diagonal")
 

@@ -26,7 +26,7 @@ import numpy as np
 from scipy import signal
 
 from forceobs.errors import InvalidParameter
-from forceobs.sim.rigs.stewart import LegParameters, simulate_legs
+from forceobs.sensors.stewart.pneumatic import LegParameters, simulate_legs
 
 K_PAPER = 6.0e4
 T1_PAPER = 0.13

@@ -1,4 +1,6 @@
-"""The sensor rigs' simulators: ground truth for the estimators in :mod:`forceobs.sensors`."""
+"""The sensor rigs' simulators, ground truth for the estimators in :mod:`forceobs.sensors`: the
+pair stage and mounted tool, the flange pressing experiment. (The Stewart platform's pneumatic
+legs are part of its sensor model: :mod:`forceobs.sensors.stewart.pneumatic`.)"""
 
 from forceobs.sim.rigs.flange import (
     SCENARIOS,
@@ -12,13 +14,10 @@ from forceobs.sim.rigs.flange import (
     simulate_flange,
 )
 from forceobs.sim.rigs.pair_rig import load_stage, mount_tool, rig_accelerations
-from forceobs.sim.rigs.stewart import LegParameters, PneumaticLegs, simulate_legs
 
 __all__ = [
     "FlangeRun",
     "FlangeSimConfig",
-    "LegParameters",
-    "PneumaticLegs",
     "SCENARIOS",
     "VARIANTS",
     "default_robot",
@@ -29,5 +28,4 @@ __all__ = [
     "rig_accelerations",
     "run_experiment",
     "simulate_flange",
-    "simulate_legs",
 ]
