@@ -380,3 +380,19 @@ def test_view_killed_by_a_signal_stops_its_meshcat_server(ulna_log, tmp_path, si
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_an_estimate_of_another_run_is_refused(ulna7, ulna_log, tmp_path):
+    """Times that do not cover the log (another run, or a part of this one) are an error, not a
+    drawing with its ends held (which gave an 'RMS force error' for an unrelated estimate)."""
+    from forceobs.viz import ViewerError
+
+    view = View(ulna7)
+    view.show_log(ulna_log)
+    n = len(ulna_log.t)
+    for t in (ulna_log.t + 100.0, ulna_log.t[: n // 3]):
+        est = {"t": t, "force": np.zeros((len(t), 3))}
+        np.savez(tmp_path / "e.npz", t=t, force=est["force"], residual=np.zeros((len(t), 7)),
+                 condition=np.ones(len(t)), settings='{"frame": "tool"}')
+        with pytest.raises(ViewerError, match="give the estimate of this log"):
+            view.show_estimate(tmp_path / "e.npz")

@@ -173,4 +173,12 @@ def resample(values: np.ndarray, t_src: np.ndarray | None, t_dst: np.ndarray) ->
     if not (np.diff(t_src) > 0).all():
         raise ViewerError("estimate times must increase (they are interpolated on the log's); "
                           "sort the samples or drop repeated ones")
+    t_dst = np.asarray(t_dst, float)
+    if len(t_src) and len(t_dst):
+        # an estimate of another run (or of part of this one) must not be drawn as this run's
+        # (a decimated estimate may end up to one of its own steps before the log)
+        step = max(float(np.median(np.diff(t))) if len(t) > 1 else 0.0 for t in (t_src, t_dst))
+        if t_src[0] > t_dst[0] + step or t_src[-1] < t_dst[-1] - step:
+            raise ViewerError(f"the estimate covers {t_src[0]:.4g}..{t_src[-1]:.4g} s, the log "
+                              f"{t_dst[0]:.4g}..{t_dst[-1]:.4g} s: give the estimate of this log")
     return np.column_stack([np.interp(t_dst, t_src, values[:, j]) for j in range(values.shape[1])])
