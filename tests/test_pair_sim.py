@@ -220,3 +220,13 @@ def test_lowering_and_a_limited_sensor_in_the_simulated_adjustment():
         PairScenario(sensor="mini99")
     with pytest.raises(forceobs.errors.InvalidParameter, match="speed"):
         PairScenario(speed=0.0)
+
+
+def test_a_speed_the_arm_cannot_follow_is_an_error_not_a_traceback():
+    """1 m/s of sleeve travel: the simulated arm's pose error grows past 5 cm within 20 ms (was
+    an OverflowError deep in the estimator)."""
+    from forceobs.errors import InvalidParameter
+    from forceobs.sim.rigs.pair import PairScenario, simulate
+
+    with pytest.raises(InvalidParameter, match="does not follow"):
+        simulate(PairScenario(environment="static", phase_duration=0.4, speed=1000.0))

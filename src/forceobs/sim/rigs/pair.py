@@ -232,6 +232,11 @@ def simulate(scenario: PairScenario | None = None, geometry: PairGeometry | None
         kin.update(q, jacobians=True)
         M = kin.placement(sensor)
         e = pin.log6(M.actInv(target)).vector
+        if not np.linalg.norm(e) < 0.05:           # also NaN: the arm no longer follows
+            raise InvalidParameter("speed", sc.speed, f"the simulated arm does not follow the "
+                                   f"sleeve at this speed (pose error {np.linalg.norm(e):.3g} at "
+                                   f"t = {t[k]:.3f} s); give a slower one (the paper's: 0.0025 "
+                                   "m/s)")
         J = kin.jacobian(sensor, "local")
         v = dls_step(J, gain * e, 1e-6)           # resolved-rate control of the sensor pose
         a = (v - v_prev) / dt if k else np.zeros(robot.nv)
