@@ -92,3 +92,14 @@ def test_cli_view_with_localize_in_the_browser(ulna7, pushed):
     assert ma > mb + 30          # the estimated point and push arrow
     assert ba > bb + 100         # the true point and force (wide, translucent)
     assert oa > ob               # the particles (or the ambiguity marker)
+
+
+def test_a_malformed_localization_file_is_one_error(tmp_path):
+    """An object array or settings that are not JSON: a ForceobsError naming the file."""
+    from forceobs.errors import ForceobsError
+    from forceobs.viz.contact import load_localization
+
+    bad = tmp_path / "obj.npz"
+    np.savez(bad, links=np.array(["a", None], dtype=object))
+    with pytest.raises(ForceobsError, match="obj.npz"):
+        load_localization(bad)

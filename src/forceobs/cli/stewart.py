@@ -94,6 +94,9 @@ def _load(path: Path) -> dict[str, np.ndarray]:
 
     if not path.is_file():
         raise LogError("no such file; give an .npz log with t, l, l_ref", path=path)
+    if path.suffix.lower() != ".npz":
+        raise LogError("is not an .npz; give an .npz log with t, l, l_ref (leg lengths in m)",
+                       path=path)
     out = {}
     with open_npz(path) as z:           # object arrays are one-line LogErrors naming them
         for key in ("t", "l", "l_ref"):

@@ -10,8 +10,9 @@ blue arrows). Everything follows the animation; markers hide while there is no c
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import meshcat.geometry as mg
 import numpy as np
@@ -36,17 +37,15 @@ def load_localization(path: str | Path) -> Localization:
     Raises:
         ViewerError: Not such a file (missing arrays are named).
     """
-    import json
 
     from forceobs.observers.contact.localize import Localization
 
     path = Path(path)
     if not path.is_file():
         raise ViewerError(f"{path}: no such file; give the .npz of forceobs localize")
-    try:
-        z = np.load(path, allow_pickle=False)
-    except (ValueError, OSError) as exc:
-        raise ViewerError(f"{path}: not a readable .npz ({exc})") from None
+    from forceobs.io.log import open_npz
+
+    z = open_npz(path)                  # object arrays: a LogError naming them, not unpickling
     need = ("t", "detected", "link", "links", "point_link", "point_world", "force",
             "uncertainty", "ambiguous")
     with z:
@@ -61,7 +60,19 @@ def load_localization(path: str | Path) -> Localization:
             z["ambiguous"].astype(bool), z["cost"] if "cost" in z.files else
             np.full(len(z["t"]), np.nan), z["residual"] if "residual" in z.files else
             np.zeros((len(z["t"]), 0)), z["particles"] if "particles" in z.files else None,
-            json.loads(str(z["settings"])) if "settings" in z.files else {})
+            _settings(path, z))
+
+
+def _settings(path: Path, z: Any) -> dict:
+    if "settings" not in z.files:
+        return {}
+    try:
+        data = json.loads(str(z["settings"]))
+    except json.JSONDecodeError as exc:
+        raise ViewerError(f"{path}: its settings are not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise ViewerError(f"{path}: its settings are a JSON {type(data).__name__}, not an object")
+    return data
 
 
 class ContactOverlay:
