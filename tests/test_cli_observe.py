@@ -170,3 +170,18 @@ def test_bandwidth_zero_is_refused_not_the_default(logs, tmp_path, capsys):
     assert main(["observe", str(logs["npz"]), "--robot", "ulna7", "--gain", "auto",
                  "--bandwidth", "0", "--out", str(tmp_path / "o.npz")]) == 2
     assert "bandwidth" in capsys.readouterr().err
+
+
+def test_a_log_made_with_another_robot_warns(tmp_path, capsys):
+    """No joint names, the same joint count, settings naming ulna7: read with panda, a warning
+    says so (it used to be accepted without a word)."""
+    import json
+
+    n = 200
+    t = np.arange(n) * 1e-3
+    np.savez(tmp_path / "bare.npz", t=t, q=np.zeros((n, 7)), v=np.zeros((n, 7)),
+             tau=np.zeros((n, 7)), settings=json.dumps({"robot": "ulna7"}))
+    assert main(["observe", str(tmp_path / "bare.npz"), "--robot", "panda",
+                 "--out", str(tmp_path / "o.npz")]) == 0
+    err = capsys.readouterr().err
+    assert "recorded with robot 'ulna7'" in err and "--robot ulna7" in err

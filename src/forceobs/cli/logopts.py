@@ -50,7 +50,29 @@ def read_log(args: argparse.Namespace, path: str | Path, robot: Robot | None = N
     log = load_log(path, robot, columns=getattr(args, "columns", None),
                    topic=getattr(args, "topic", None), stamp=getattr(args, "stamp", "header"))
     report(log, path)
+    if robot is not None:
+        check_recorded_robot(log, robot, path)
     return log
+
+
+def check_recorded_robot(log: JointLog, robot: Robot, path: str | Path) -> None:
+    """Warn when the log's settings say it was made with another of the known robots.
+
+    A log without joint names is matched to the robot by count alone; the settings forceobs
+    writes (``simulate``, ``excite``) still name the robot, and a log of another arm with the
+    same number of joints gives forces that mean nothing. A warning, not an error: observing a
+    log with a deliberately different model (``panda`` vs ``panda-nohand``) is a study.
+    """
+    import warnings
+
+    from forceobs.errors import ForceobsWarning
+    from forceobs.model.robot import ROBOTS
+
+    made = log.settings.get("robot") if isinstance(log.settings, dict) else None
+    if isinstance(made, str) and made in ROBOTS and made != robot.name:
+        warnings.warn(f"{path}: recorded with robot {made!r} (its settings), read with "
+                      f"{robot.name!r}; pass --robot {made} unless the model is meant to differ",
+                      ForceobsWarning, stacklevel=2)
 
 
 def report(log: JointLog, path: str | Path) -> None:
