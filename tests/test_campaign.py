@@ -122,3 +122,17 @@ def test_existing_scheduler_address(spec, in_process) -> None:
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                       dashboard_address=None) as cluster:
         assert run_campaign(spec, scheduler=cluster.scheduler_address) == in_process
+
+
+def test_a_diverged_observer_writes_no_report(tmp_path) -> None:  # noqa: ANN001
+    """Forward Euler at K h = 10: NaN metrics are an error, not a campaign.csv of NaNs."""
+    from forceobs.sensitivity.campaign import write_campaign
+
+    spec = CampaignSpec(robots=["ulna7"], trajectories=["wipe1"], seeds=[0], draws=1,
+                        parameters=["coulomb"], cache=str(tmp_path / "c"))
+    bad = [{"robot": "ulna7", "trajectory": "wipe1", "seed": 0,
+            "force_mae": np.full((1, 3), np.nan), "force_rmse": np.full((1, 3), np.nan),
+            "force_mape": np.full((1, 3), np.nan)}]
+    with pytest.raises(ForceobsError, match="diverged"):
+        write_campaign(spec, bad, tmp_path / "out")
+    assert not (tmp_path / "out").exists()

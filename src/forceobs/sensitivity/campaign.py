@@ -302,6 +302,12 @@ def write_campaign(spec: CampaignSpec, results: list[dict[str, Any]], out: Path)
     """``campaign.csv`` (one row per draw) and ``campaign.json`` (spec, statistics), atomically."""
     from forceobs.io.files import output_folder, to_json
 
+    for r in results:               # a diverged observer (forward Euler, K h >= 2): no report
+        for key in ("force_mae", "force_rmse"):
+            if not np.isfinite(np.asarray(r[key], float)).all():
+                raise ForceobsError(f"campaign task {r['robot']}/{r['trajectory']}/seed "
+                                    f"{r['seed']}: non-finite {key} (the observer diverged; "
+                                    "with method 'euler' keep gain x control_dt below 2)")
     out = Path(out)
     cols = ["robot", "trajectory", "seed", "draw"] + [f"{m}_{a}" for m in ("mae", "rmse", "mape")
                                                       for a in "xyz"]
