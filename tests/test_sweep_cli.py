@@ -261,3 +261,21 @@ def test_levels_at_or_below_minus_100_percent_are_refused(levels, capsys):
     """-100 % of a link mass is no link; below it a negative mass (was: a normal-looking report)."""
     assert main(["sweep", "--parameter", "mass", "--levels", levels, "--quiet"]) == 2
     assert "-100" in capsys.readouterr().err
+
+
+def test_resume_refuses_the_study_of_another_log(sim_log, tmp_path, capsys) -> None:
+    """The same trajectory name, other signals (a 30 % heavier push): --resume must not reuse
+    the parts of the first log (it did: the settings held only the trajectory's name)."""
+    from forceobs.io.log import load_log
+
+    other = tmp_path / "b" / "wipe1.npz"
+    other.parent.mkdir()
+    log = load_log(sim_log)
+    log.tau = log.tau * 1.3
+    log.save(other)
+    out = tmp_path / "s"
+    base = ["--levels", "-1,1", "--quiet", "--no-view", "--jobs", "1", "--out", str(out)]
+    assert main(["sweep", "--log", str(sim_log), *base]) == 0
+    capsys.readouterr()
+    assert main(["sweep", "--log", str(other), *base, "--resume"]) == 2
+    assert "logs" in capsys.readouterr().err

@@ -170,6 +170,9 @@ def run(args: argparse.Namespace) -> int:
             logs[name] = log
         if args.trajectory is None:
             settings.trajectories = tuple(logs)
+        from forceobs.sensitivity.sweep.settings import log_digest
+
+        settings.logs = {name: log_digest(lg.t, lg.q, lg.v, lg.tau) for name, lg in logs.items()}
         from forceobs.cli.observe import check_euler_gain
 
         for log in logs.values():                     # the logs' own steps, not --control-dt

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -66,6 +66,8 @@ class SweepSettings:
         robot_model: :meth:`forceobs.Robot.fingerprint` of the loaded robot (set by
             :func:`run_sweep`): cached simulations follow the model (an edited description,
             ``--armature``, ``--lock``), not only the robot's name.
+        logs: For studies on given logs (``--log``): trajectory name -> :func:`log_digest` of
+            its log, so a cached part or ``--resume`` never mixes results of another log.
     """
 
     robot: str = "ulna7"
@@ -87,6 +89,7 @@ class SweepSettings:
     joint: str | None = None
     exact_rerun: bool = False
     robot_model: str = ""
+    logs: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.trajectories = tuple(self.trajectories)
@@ -138,3 +141,12 @@ class SweepSettings:
 def digest(obj: Any) -> str:
     """Short stable hash of a JSON-ready object (cache keys)."""
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def log_digest(t: np.ndarray, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> str:
+    """A short hash of a log's signals (what a study on that log depends on)."""
+    h = hashlib.sha256()
+    for a in (t, q, v, tau):
+        h.update(np.ascontiguousarray(a, dtype=float).tobytes())
+    return h.hexdigest()[:16]
+
