@@ -80,8 +80,10 @@ class Report:
 
 def _runs(mask: np.ndarray) -> np.ndarray:
     """Lengths of the runs of True in a 1-D boolean array."""
-    d = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
-    return np.flatnonzero(d == -1) - np.flatnonzero(d == 1)
+    from forceobs.observers.contact.detect import runs
+
+    starts, ends = runs(mask)
+    return ends - starts
 
 
 def _names(robot: Robot, js: list[int]) -> str:

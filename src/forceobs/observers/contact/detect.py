@@ -51,7 +51,7 @@ if TYPE_CHECKING:
 MAD_TO_SIGMA = 1.4826
 
 
-def _band(name: str, value: ArrayLike, n: int, unit: str) -> np.ndarray:
+def band_values(name: str, value: ArrayLike, n: int, unit: str) -> np.ndarray:
     a = np.asarray(value, float)
     a = np.full(n, float(a)) if a.ndim == 0 else a.copy()
     if a.shape != (n,) or not np.isfinite(a).all() or (a < 0).any():
@@ -213,7 +213,7 @@ class Detection:
 
 
 @dataclass
-class _FrictionBands:
+class FrictionBands:
     """The friction bands resolved per joint: nominal ``Fc, Fv`` and half-widths, N m (s/rad)."""
 
     model: CoulombViscous | None
@@ -227,9 +227,9 @@ class _FrictionBands:
 
     @classmethod
     def resolve(cls, friction: FrictionModel | None, nv: int, unc: Uncertainty
-                ) -> _FrictionBands:
-        rel_c = _band("coulomb", unc.coulomb, nv, "fraction")
-        rel_v = _band("viscous", unc.viscous, nv, "fraction")
+                ) -> FrictionBands:
+        rel_c = band_values("coulomb", unc.coulomb, nv, "fraction")
+        rel_v = band_values("viscous", unc.viscous, nv, "fraction")
         zeros = np.zeros(nv)
         if isinstance(friction, CoulombViscous):
             model, Fc, Fv = friction, np.abs(friction.Fc), np.abs(friction.Fv)
@@ -243,9 +243,9 @@ class _FrictionBands:
         else:
             model, Fc, Fv = None, zeros, zeros
         return cls(model, Fc, Fv,
-                   rel_c * Fc + _band("coulomb_abs", unc.coulomb_abs, nv, "N m"),
-                   rel_v * Fv + _band("viscous_abs", unc.viscous_abs, nv, "N m s/rad"),
-                   _band("offset", unc.offset, nv, "N m"), bool(unc.stiction),
+                   rel_c * Fc + band_values("coulomb_abs", unc.coulomb_abs, nv, "N m"),
+                   rel_v * Fv + band_values("viscous_abs", unc.viscous_abs, nv, "N m s/rad"),
+                   band_values("offset", unc.offset, nv, "N m"), bool(unc.stiction),
                    float(unc.still_velocity))
 
     def errors(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -359,12 +359,12 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
                                "gain, friction, method and torque_hold; pass the settings "
                                "it was computed with")
 
-    sliding, stuck = _FrictionBands.resolve(fr, nv, unc).errors(log.v)
+    sliding, stuck = FrictionBands.resolve(fr, nv, unc).errors(log.v)
     parts = {"friction": _positive_filter(sliding, h, K, method),
              "stiction": _positive_filter(stuck, h, K, method)}
 
     links = perturb.link_parts(robot, payload_mass)
-    c_mass = _band("mass", unc.mass, len(links), "fraction")
+    c_mass = band_values("mass", unc.mass, len(links), "fraction")
     mass = np.zeros_like(r)
     if (c_mass > 0).any():
         chosen = [p for p, c in zip(links, c_mass, strict=True) if c > 0]
@@ -377,7 +377,7 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
     parts["mass"] = mass
 
     arm = np.asarray(robot.model.armature, float)
-    c_arm = _band("armature", unc.armature, nv, "fraction") * arm
+    c_arm = band_values("armature", unc.armature, nv, "fraction") * arm
     armature = np.zeros_like(r)
     if (c_arm > 0).any():
         # rotor inertia enters only the momentum (p = I_a qd), on its own joint
@@ -394,7 +394,7 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
                                  torque_hold=torque_hold)
         sigma, source = noise_sigma(free, noise.t, K), "free-motion log"
     else:
-        sigma, source = _band("noise", noise, nv, "N m"), "given"
+        sigma, source = band_values("noise", noise, nv, "N m"), "given"
     margin = n_sigma * sigma
     settings = {"uncertainty": unc.to_dict(), "gain": K.tolist(), "method": method,
                 "torque_hold": torque_hold, "n_sigma": float(n_sigma), "noise_source": source,
@@ -455,7 +455,7 @@ def calibrate(robot: Robot, free: JointLog, *, uncertainty: Uncertainty | None =
     return unc.scaled(factor), factor
 
 
-def _runs(flag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def runs(flag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Start and end (exclusive) indices of the runs of True in ``flag``."""
     d = np.diff(np.concatenate([[0], flag.astype(np.int8), [0]]))
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
@@ -487,7 +487,7 @@ def detect(residual: np.ndarray, thresholds: Thresholds, *, min_samples: int = 2
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(B > 0, np.abs(r) / B, np.where(np.abs(r) > 0, np.inf, 0.0))
     outside = np.asarray((ratio > 1.0).any(axis=1))
-    start, end = _runs(outside)
+    start, end = runs(outside)
     keep = (end - start) >= min_samples
     start, end = start[keep], end[keep]
     if len(start) > 1:        # merge events closer than `merge`
@@ -545,7 +545,7 @@ def score(detection: Detection, contact: np.ndarray) -> Score:
     if truth.shape != detection.detected.shape:
         raise InvalidParameter("contact", truth.shape,
                                f"needs one flag per sample {detection.detected.shape}")
-    ts, te = _runs(truth)
+    ts, te = runs(truth)
     delays = np.full(len(ts), np.nan)
     releases = np.full(len(ts), np.nan)
     for i, (a, b) in enumerate(zip(ts, te, strict=True)):

@@ -30,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from forceobs.errors import InvalidParameter
-from forceobs.observers.contact.detect import Detection, Thresholds, _runs
+from forceobs.observers.contact.detect import Detection, Thresholds, runs
 
 if TYPE_CHECKING:
     from forceobs.io.log import JointLog
@@ -192,7 +192,7 @@ def isolate(robot: Robot, q: np.ndarray, residual: np.ndarray,
         return Isolation(link, conf, misfit, names)
     m = link_misfits(robot, Q[idx], r[idx], B[idx])
     if hold:          # evidence accumulates over an event: the worst misfit so far per link
-        starts, ends = _runs(flag)
+        starts, ends = runs(flag)
         for a, b in zip(starts, ends, strict=True):
             sel = slice(np.searchsorted(idx, a), np.searchsorted(idx, b))
             m[sel] = np.maximum.accumulate(m[sel], axis=0)

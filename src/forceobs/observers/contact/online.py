@@ -20,7 +20,7 @@ import numpy as np
 from forceobs.errors import InvalidParameter
 from forceobs.friction import load_friction
 from forceobs.io.log import JointLog
-from forceobs.observers.contact.detect import Uncertainty, _band, _FrictionBands, noise_sigma
+from forceobs.observers.contact.detect import FrictionBands, Uncertainty, band_values, noise_sigma
 from forceobs.observers.contact.isolate import decide, link_misfits, link_names
 from forceobs.observers.momentum import METHODS, FrictionSpec, MomentumObserver, gains_vector
 
@@ -95,19 +95,19 @@ class ContactDetector:
                                      method=method, torque_hold=torque_hold)
             sigma = noise_sigma(free, noise.t, self._K)
         else:
-            sigma = _band("noise", noise, nv, "N m")
+            sigma = band_values("noise", noise, nv, "N m")
         self.sigma = sigma
         self.margin = n_sigma * sigma
         links = perturb.link_parts(robot, payload_mass)
-        c_mass = _band("mass", self.unc.mass, len(links), "fraction")
+        c_mass = band_values("mass", self.unc.mass, len(links), "fraction")
         chosen = [(c, p) for c, p in zip(c_mass, links, strict=True) if c > 0]
         if self.unc.payload > 0:
             chosen.append((self.unc.payload, perturb.payload_part(robot, payload_mass)))
         self._parts = [(float(c), MomentumObserver(perturb.only_part(robot, p), self._K, None,
                                                    method, torque_hold)) for c, p in chosen]
-        self._c_arm = _band("armature", self.unc.armature, nv, "fraction") * \
+        self._c_arm = band_values("armature", self.unc.armature, nv, "fraction") * \
             np.asarray(robot.model.armature, float)
-        self._bands = _FrictionBands.resolve(self._friction, nv, self.unc)
+        self._bands = FrictionBands.resolve(self._friction, nv, self.unc)
         self.reset()
 
     def reset(self) -> None:

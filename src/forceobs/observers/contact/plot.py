@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from forceobs.observers.contact.detect import Detection, Thresholds, _runs
+from forceobs.observers.contact.detect import Detection, Thresholds, runs
 
 
 def plot_detection(path: str | Path, residual: np.ndarray, thresholds: Thresholds,
@@ -38,7 +38,7 @@ def plot_detection(path: str | Path, residual: np.ndarray, thresholds: Threshold
     spans = [(t[a], t[b - 1]) for a, b in zip(detection.onset, detection.end, strict=True)]
     truth = []
     if contact is not None:
-        s, e = _runs(np.asarray(contact, bool))
+        s, e = runs(np.asarray(contact, bool))
         truth = [(t[a], t[b - 1]) for a, b in zip(s, e, strict=True)]
     for j, ax in enumerate(axes[:, 0]):
         for a, b in list(truth) + list(windows):
