@@ -52,6 +52,7 @@ MAD_TO_SIGMA = 1.4826
 
 
 def band_values(name: str, value: ArrayLike, n: int, unit: str) -> np.ndarray:
+    """``value`` (one number, or one per joint) as ``n`` non-negative finite band values."""
     a = np.asarray(value, float)
     a = np.full(n, float(a)) if a.ndim == 0 else a.copy()
     if a.shape != (n,) or not np.isfinite(a).all() or (a < 0).any():
