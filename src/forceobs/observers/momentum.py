@@ -202,6 +202,18 @@ def iter_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str
     memory beyond itself. The log and the settings are checked when called (not on the first
     chunk).
     """
+    K, fr = _batch_setup(robot, log, gain, friction, deadband, method, torque_hold)
+    chunk = CHUNK if chunk is None else chunk
+    if int(chunk) < 2:
+        raise InvalidParameter("chunk", chunk, "needs at least 2 samples")
+    return _chunks(robot, log, K, fr, method, torque_hold, int(chunk))
+
+
+def _batch_setup(robot: Robot, log: JointLog, gain: float | np.ndarray | str,
+                 friction: FrictionSpec, deadband: float | np.ndarray, method: str,
+                 torque_hold: str) -> tuple[np.ndarray, FrictionModel | None]:
+    """Checks and settings shared by the batch paths: the gains K per joint and the friction
+    the observer compensates (with its deadband; ``gain="auto"`` chosen from the log)."""
     log.validate(robot)
     _check_choice("method", method, METHODS)
     _check_choice("torque_hold", torque_hold, TORQUE_HOLDS)
@@ -210,11 +222,7 @@ def iter_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str
         from forceobs.observers.gain import choose_gain
 
         gain = choose_gain(robot, log, friction=fr, torque_hold=torque_hold).gain
-    K = gains_vector(gain, robot.nv)
-    chunk = CHUNK if chunk is None else chunk
-    if int(chunk) < 2:
-        raise InvalidParameter("chunk", chunk, "needs at least 2 samples")
-    return _chunks(robot, log, K, fr, method, torque_hold, int(chunk))
+    return gains_vector(gain, robot.nv), fr
 
 
 def _chunks(robot: Robot, log: JointLog, K: np.ndarray, fr: FrictionModel | None, method: str,
@@ -263,14 +271,7 @@ def momentum_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray |
                                              method=method, torque_hold=torque_hold,
                                              deadband=deadband)]
         return parts[0] if len(parts) == 1 else np.concatenate(parts)
-    log.validate(robot)
-    _check_choice("method", method, METHODS)
-    fr = with_deadband(load_friction(friction, robot), deadband)
-    if isinstance(gain, str) and gain == "auto":
-        from forceobs.observers.gain import choose_gain
-
-        gain = choose_gain(robot, log, friction=fr, torque_hold=torque_hold).gain
-    K = gains_vector(gain, robot.nv)
+    K, fr = _batch_setup(robot, log, gain, friction, deadband, method, torque_hold)
     dy = momentum_increments(terms, log.t, log.v, log.tau, fr, torque_hold)
     return filter_residual(dy, np.diff(log.t), K, method)
 
