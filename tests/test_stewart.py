@@ -465,3 +465,20 @@ def test_cli_estimate_object_array_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1 and "column 'l'" in err and "dtype object" in err
     assert not (tmp_path / "e.npz").exists()
+
+
+def test_an_offset_between_legs_and_reference_at_the_start_is_the_unloaded_zero(
+        platform: StewartPlatform) -> None:
+    """The 20 N normal push with l_ref shifted by 2 mm (a constant calibration offset): the same
+    force, not a ramp (the integral of eq. (17) turned it into 3.5 kN within 7 s)."""
+    dt = 0.0025
+    t = np.arange(int(3.5 / dt)) * dt
+    n = shell_point(np.radians(120), np.radians(42), 1.0)
+    mag = 20 * smooth_bump(t, 0.5, 0.5, 2.0)
+    W = np.column_stack([-mag[:, None] * n, np.zeros((len(t), 3))])
+    run = simulate_stewart(platform, t, W)
+    ref = estimate_stewart_wrench(platform, run.t, run.l, run.l_ref)
+    shifted = estimate_stewart_wrench(platform, run.t, run.l, run.l_ref + 0.002)
+    np.testing.assert_allclose(shifted.wrench, ref.wrench, atol=1e-6)
+    settled = (t > 1.0 + 4 * 0.13) & (mag > 19.99)
+    assert np.max(np.abs(shifted.magnitude[settled] / mag[settled] - 1)) < 0.02

@@ -121,6 +121,10 @@ def forward_kinematics_series(platform: StewartPlatform, l: np.ndarray,
     return out
 
 
+#: Samples at the start of a log whose mean leg error is taken as the unloaded zero.
+START_SAMPLES = 5
+
+
 def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndarray,
                             l_ref: np.ndarray, *,
                             impedance: LegImpedance | RationalImpedance | None = None,
@@ -166,6 +170,9 @@ def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndar
     name = _frame(platform, frame)
     h = forward_kinematics_series(platform, l)
     err = l - target_response(l_ref, dt, omega_n, zeta, hold)                  # L - alpha Lr
+    # the log starts unloaded and at rest: its first leg errors are the zero of the estimate (an
+    # offset between l and l_ref there would otherwise be integrated by K / s into a ramp)
+    err -= err[: min(len(err), START_SAMPLES)].mean(axis=0)
     f_leg = impedance.force(err, dt)                                      # eq. (6), (17)
     W = np.empty_like(l)
     rot = np.empty((len(t), 3, 3))
