@@ -221,18 +221,14 @@ def push_truth(robot: Robot, log) -> PushTruth | None:
     if not spec:
         return None
     pushes = parse_pushes(spec)
-    model, data = robot.model, robot.model.createData()
     n, m = len(log.t), len(pushes)
     F, P = np.zeros((n, m, 3)), np.zeros((n, m, 3))
     S = np.stack([p.scale(log.t) for p in pushes], axis=1)
-    fids = [_link_frame(robot, p.link) for p in pushes]
-    for k in range(n):
-        pin.framesForwardKinematics(model, data, log.q[k])
-        for i, (p, fid) in enumerate(zip(pushes, fids, strict=True)):
-            oMf = data.oMf[fid]
-            P[k, i] = oMf.act(p.point)
-            f = oMf.rotation @ p.force if p.frame == "link" else p.force
-            F[k, i] = S[k, i] * f
+    for i, p in enumerate(pushes):        # placements of the link frame over the log, batched
+        pos, rot = robot.dynamics.frame_placement_batch(log.q, _link_frame(robot, p.link))
+        P[:, i] = pos + rot @ np.asarray(p.point, float)
+        f = rot @ np.asarray(p.force, float) if p.frame == "link" else np.asarray(p.force, float)
+        F[:, i] = S[:, i, None] * f
     return PushTruth(pushes, F, P, S > 0)
 
 
