@@ -3,8 +3,10 @@
 Run: ``.venv/bin/python benchmarks/observer.py [--samples 20000] [--no-kdl]``. Every figure is a
 ratio measured in the same run:
 
-- against the Pinocchio floor (the C++ calls the observer needs, timed here: the three RNEA
-  passes of ``M v`` at ``q -/+ e v`` and ``C v + g`` in threads, the frame Jacobian a sample);
+- against the Pinocchio floor (the C++ calls the observer needs, timed here: the two RNEA
+  passes at ``q -/+ e v`` in threads, and ``computeFrameJacobian`` a sample -- which the
+  vectorized chain kinematics of ``frame_jacobian_batch`` now beat, so the "+ force" rows can
+  fall below 1x their floor);
 - against orocos KDL's ``ChainExternalWrenchEstimator`` (C++, ``benchmarks/kdl/harness.cpp``,
   built with g++ against Debian's ``liborocos-kdl-dev``, apt-get installed when missing and
   possible, skipped otherwise) on the same Panda log, its chain written from the same Pinocchio
@@ -193,11 +195,9 @@ def main() -> None:
     us = lambda f, reps=5: cpu_best_of(f, reps) / n * 1e6  # noqa: E731
 
     # floors: the C++ work the observer needs, timed in this run
-    Z = np.zeros_like(V)
     QQ = np.concatenate([Q, Q])
     VV = np.concatenate([V, V])
-    floor_terms = us(lambda: (dyn.rnea_batch(QQ, np.zeros_like(VV), VV, gravity=False),
-                              dyn.rnea_batch(Q, V, Z)))
+    floor_terms = us(lambda: dyn.rnea_batch(QQ, VV, VV))     # two RNEA passes a sample
     floor_jac = us(lambda: [pin.computeFrameJacobian(m, d, Q[i], fid, pin.LOCAL_WORLD_ALIGNED)
                             for i in range(n)])
     nog = m.copy()

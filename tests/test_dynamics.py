@@ -7,6 +7,7 @@ import pinocchio as pin
 import pytest
 
 import forceobs
+from forceobs.model.dynamics import reference_frame
 from forceobs.model.spatial import change_reference, shift_wrench, transform_wrench
 
 
@@ -152,9 +153,13 @@ def test_batched_coriolis_transpose_v_against_the_coriolis_matrix(name, rng):
         tol = 1e-8 * scale + 1e-12 * np.abs(g).max()
         assert np.abs(ctv[i] - ref).max() <= tol
         assert np.abs(w[i] - (ref - g)).max() <= tol
-        # p is the mean of M v at q -/+ e v: error e^2/2 d2(M v), ~1e-10 of |M| |v|
+        # p from the two displaced passes: error e^2 of the derivatives along v (the displaced
+        # gravity's e^2 dg/dq v included), ~1e-10 of |M| |v|
         Mv = dyn_M(robot, Q[i]) @ V[i]
-        assert np.abs(p[i] - Mv).max() <= 1e-9 * np.abs(Mv).max() + 1e-300
+        # (+ the displaced gravity's e^2 dg/dq v, e <= 4e-6 s: what matters at creeping v)
+        vmax = np.abs(V[i]).max()
+        tol_p = 1e-9 * np.abs(Mv).max() + 1e-10 * vmax * np.abs(g).max() + 1e-300
+        assert np.abs(p[i] - Mv).max() <= tol_p
     assert np.abs(ctv[0]).max() <= 1e-12 * np.abs(robot.dynamics.gravity(Q[0])).max()
 
 
@@ -206,3 +211,73 @@ def test_one_joint_robot_jacobians_by_hand(tmp_path):
     np.testing.assert_allclose(robot.dynamics.frame_jacobian(Q[1], "tip"), expect[1], atol=1e-12)
     np.testing.assert_allclose(robot.dynamics.at(Q[2]).jacobian("tip", "local_world_aligned"),
                                expect[2], atol=1e-12)
+
+
+def _odd_chain(tmp_path):
+    """Every joint kind the vectorized chain handles, on two branches: revolute about a tilted
+    and a negative axis, continuous (nq = 2) about a tilted axis, prismatic about a tilted axis,
+    a frame axis with a rotated placement."""
+    from forceobs.model.urdf import UrdfBuilder
+
+    lim = (-2.5, 2.5, 10, 1)
+    b = UrdfBuilder("odd")
+    b.link("base")
+    body = pin.Inertia.FromBox(1.0, 0.1, 0.1, 0.3)
+    b.joint("a", "revolute", "base", "l1", xyz=(0.1, 0, 0.2), axis=(0.6, 0, 0.8), limit=lim)
+    b.link("l1", body)
+    b.joint("b", "continuous", "l1", "l2", xyz=(0, 0.2, 0.1), rpy=(0.3, -0.2, 0.5),
+            axis=(0, 0.8, -0.6))
+    b.link("l2", body)
+    b.joint("c", "prismatic", "l2", "l3", xyz=(0.2, 0, 0), axis=(0.48, 0.6, 0.64), limit=lim)
+    b.link("l3", body)
+    b.joint("d", "revolute", "l3", "l4", xyz=(0, 0, 0.3), rpy=(0.7, 0.1, -0.4), axis=(0, 0, -1),
+            limit=lim)
+    b.link("l4", body)
+    b.frame("tip", "l4", (0.05, -0.02, 0.15), (0.2, 0.3, 0.4))
+    b.joint("e", "revolute", "l1", "side", xyz=(0, -0.2, 0), axis=(1, 0, 0), limit=lim)
+    b.link("side", body)
+    b.frame("side_tip", "side", (0, 0, 0.2))
+    return forceobs.load_robot(b.write(tmp_path / "odd.urdf"), tool_frame="tip")
+
+
+@pytest.mark.parametrize("name", ["panda", "kinova", "stewart6", "odd"])
+def test_vectorized_frame_kinematics_equal_pinocchio(name, tmp_path, rng):
+    """frame_jacobian_batch and frame_placement_batch (numpy over the samples, model/chain.py)
+    against Pinocchio's computeFrameJacobian and framesForwardKinematics a sample at a time, in
+    the three reference frames, for the tool and for frames on other branches."""
+    from forceobs.model.chain import chain_of
+
+    robot = _odd_chain(tmp_path) if name == "odd" else forceobs.load_robot(name)
+    m, d = robot.model, robot.model.createData()
+    Q = np.array([_random_state(robot, rng)[0] for _ in range(3000)])   # two blocks and a bit
+    frames = [robot.frame_id()] + [k for k in range(1, m.nframes)
+                                   if m.frames[k].type == pin.FrameType.BODY][::3]
+    kinds = {j.shortname() for j in m.joints[1:]}
+    if name == "odd":
+        assert {"JointModelRevoluteUnaligned", "JointModelRevoluteUnboundedUnaligned",
+                "JointModelPrismaticUnaligned"} <= kinds
+        frames.append(robot.frame_id("side_tip"))
+    for fid in frames:
+        assert chain_of(m, m.frames[fid].parentJoint) is not None     # the vectorized path
+        pos, rot = robot.dynamics.frame_placement_batch(Q, fid)
+        for ref in ("world", "local", "local_world_aligned"):
+            J = robot.dynamics.frame_jacobian_batch(Q, fid, ref)
+            for i in range(0, len(Q), 97):
+                expect = pin.computeFrameJacobian(m, d, Q[i], fid, reference_frame(ref))
+                np.testing.assert_allclose(J[i], expect.reshape(6, -1), rtol=0, atol=1e-12)
+        for i in range(0, len(Q), 97):
+            pin.framesForwardKinematics(m, d, Q[i])
+            np.testing.assert_allclose(pos[i], d.oMf[fid].translation, rtol=0, atol=1e-12)
+            np.testing.assert_allclose(rot[i], d.oMf[fid].rotation, rtol=0, atol=1e-12)
+
+
+def test_joints_the_vectorized_chain_does_not_handle_fall_back():
+    """A spherical joint: chain_of says no, and the batch calls keep Pinocchio's loop."""
+    from forceobs.model.chain import chain_of
+
+    m = pin.Model()
+    j1 = m.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
+    m.appendBodyToJoint(j1, pin.Inertia.FromSphere(1.0, 0.1), pin.SE3.Identity())
+    j2 = m.addJoint(j1, pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([0, 0, 0.3])), "rz")
+    assert chain_of(m, j2) is None
+    assert chain_of(m, 0) == []

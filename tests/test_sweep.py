@@ -97,10 +97,10 @@ def test_superposition_equals_brute_force(ulna7, arm_log, sup, parameter, target
     for k, lv in enumerate(levels):
         rb, fb = rerun(ulna7, arm_log, parameter, target, lv)
         # relative to the change the perturbation makes (a much stricter scale than |F|); the
-        # rounding of C^T v's directional derivative (1e-11 of the whole arm's |M| |v|^2) is
-        # up to 2e-9 of a one-link change
-        assert _rel(R[k], rb, rb - sup.r0) < 1e-8
-        assert _rel(F[k], fb, fb - sup.f0) < 1e-8
+        # rounding of C^T v's directional derivative (1e-11 of the whole arm's |M| |v|^2, from
+        # two RNEA passes whose acceleration is v / e) is up to 1.5e-8 of a one-link change
+        assert _rel(R[k], rb, rb - sup.r0) < 3e-8
+        assert _rel(F[k], fb, fb - sup.f0) < 3e-8
 
 
 def test_nominal_superposition_is_the_observer(ulna7, arm_log, sup) -> None:

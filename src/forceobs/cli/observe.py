@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -72,7 +73,12 @@ def finite_output(t: np.ndarray, *, row0: int = 0, **arrays: np.ndarray) -> None
     from forceobs.errors import ForceobsError
 
     for name, a in arrays.items():
-        bad = ~np.isfinite(np.asarray(a, float).reshape(len(t), -1)).all(axis=1)
+        a = np.asarray(a, float)
+        with np.errstate(over="ignore", invalid="ignore"):
+            total = float(np.sum(a))
+        if math.isfinite(total):                 # NaN and inf propagate into the sum
+            continue
+        bad = ~np.isfinite(a.reshape(len(t), -1)).all(axis=1)
         if bad.any():
             k = int(np.argmax(bad))
             raise ForceobsError(

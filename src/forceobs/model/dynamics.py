@@ -6,9 +6,10 @@ Equation of motion (SI units, docs/design.md):
 The batched calls take ``Q (N, nq)`` and ``V (N, nv)`` and run the RNEA terms in C++ over the whole
 series (``pinocchio.rneaInParallel``). ``C(q, v)^T v`` of a series needs no Coriolis matrix: it is
 the gradient of the kinetic energy at fixed ``v``, ``C^T v = (dM/dt) v - C v``, where ``(dM/dt) v``
-is the directional derivative of ``M(q) v`` along ``v`` (a central difference of two RNEA calls at
-``q -/+ e v``, ``e |v|_inf = 1e-5``, whose mean is ``M(q) v``) and ``C v`` the velocity part of
-the RNEA: three RNEA passes a sample, O(n), no (N, nv, nv) array. Its error against
+is the directional derivative of ``M(q) v`` along ``v`` and ``C v`` the velocity part of the
+RNEA. Two RNEA passes at ``q -/+ e v`` (``e = 4e-6 s / max(|v|_inf, 1 rad/s)``), with velocity ``v`` and
+acceleration ``+/- v / e``, give both ``M(q) v`` (their scaled difference) and
+``C^T v - g`` (minus their mean): two passes a sample, O(n), no (N, nv, nv) array. Its error against
 ``computeCoriolisMatrix(q, v)^T v`` is below ``1e-9`` of ``|M| |v|^2`` (``tests/test_dynamics.py``,
 docs/observer.md).
 
@@ -27,6 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from forceobs.errors import InvalidParameter
+from forceobs.model.chain import chain_jacobian, chain_of, chain_placement
 
 if TYPE_CHECKING:
     from forceobs.model.robot import Robot
@@ -55,9 +57,10 @@ def reference_name(ref: str | pin.ReferenceFrame) -> str:
 
 
 _THREADS = max(1, min(2, os.cpu_count() or 1))
-# displacement |e v|_inf of the central difference for (dM/dt) v: truncation ~ 1e-10 / 6 and
-# rounding ~ 1e-16 / 1e-5 of |M| |v|^2 -- both far below any model or sensor error
-_FD_STEP = 1e-5
+# displacement |e v|_inf of the central difference for (dM/dt) v, and e <= 4e-6 s: truncation
+# ~ (4e-6)^2 / 6 and rounding ~ 1e-16 / 4e-6 of |M| |v|^2, and the displaced gravity's share
+# e^2 |dg/dq v| in p: all far below any model or sensor error (tests/test_dynamics.py)
+_FD_STEP = 4e-6
 
 
 def model_fingerprint(model: pin.Model) -> np.ndarray:
@@ -219,10 +222,16 @@ class Dynamics:
                              ) -> tuple[np.ndarray, np.ndarray]:
         """``p = M(q) v`` and ``w = C(q, v)^T v - g(q)`` for a series, both (N, nv).
 
-        Three RNEA passes a sample, in C++ threads: ``M v`` at ``q -/+ e v`` gives ``(dM/dt) v``
-        (their central difference) and ``p`` (their mean, error ``e^2/2`` times the second
-        derivative: ~1e-10 relative, smooth in time), and ``C v + g`` at ``q``; no Coriolis
-        matrix (module docstring).
+        Two RNEA passes a sample, in C++ threads, no Coriolis matrix (module docstring): at
+        ``q - e v`` with velocity ``v`` and acceleration ``v / e``, and at ``q + e v`` with
+        ``-v / e``,
+
+            f- = M(q - e v) v / e + C(q - e v, v) v + g(q - e v)
+            f+ = -M(q + e v) v / e + C(q + e v, v) v + g(q + e v)
+
+        so ``-(f- + f+) / 2 = (dM/dt) v - C v - g = C^T v - g`` and
+        ``e (f- - f+) / 2 = M(q) v``, both with an error ``O(e^2)`` of the derivatives along
+        ``v`` (``e = 4e-6 s / max(|v|_inf, 1 rad/s)``: ~1e-10 relative).
         """
         Q = np.asarray(Q, float)
         V = np.asarray(V, float)
@@ -230,15 +239,18 @@ class Dynamics:
         vmax = np.abs(V).max(axis=1) if n else np.zeros(0)
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             # a non-finite log gives non-finite terms, which the callers report as one error
-            e = _FD_STEP / np.where(vmax > 0, vmax, 1.0)
-        QQ = np.concatenate([self._displaced(Q, V, e), self._displaced(Q, V, -e)])
-        VV = np.concatenate([V, V])
-        pm = self.rnea_batch(QQ, np.zeros_like(VV), VV, gravity=False)
-        p = 0.5 * (pm[:n] + pm[n:])
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            mdot_v = (pm[:n] - pm[n:]) / (2.0 * e[:, None])
-        nle = self.rnea_batch(Q, V, np.zeros_like(V))
-        return p, mdot_v - nle
+            e = _FD_STEP / np.maximum(vmax, 1.0)      # e |v|_inf <= 4e-6 and e <= 4e-6 s
+            QQ = np.empty((2 * n, Q.shape[1]))
+            QQ[:n] = self._displaced(Q, V, -e)
+            QQ[n:] = self._displaced(Q, V, e)
+            AA = np.empty((2 * n, V.shape[1]))
+            np.divide(V, e[:, None], out=AA[:n])
+            np.negative(AA[:n], out=AA[n:])
+        f = self.rnea_batch(QQ, np.concatenate([V, V]), AA)
+        with np.errstate(over="ignore", invalid="ignore"):
+            p = (0.5 * e)[:, None] * (f[:n] - f[n:])
+            w = -0.5 * (f[:n] + f[n:])
+        return p, w
 
     def coriolis_transpose_v_batch(self, Q: np.ndarray, V: np.ndarray) -> np.ndarray:
         """``C(q, v)^T v`` for a series, shape (N, nv), O(n) a sample (module docstring)."""
@@ -257,12 +269,19 @@ class Dynamics:
     def frame_jacobian_batch(self, Q: np.ndarray, frame: str | int | None = None,
                              reference: str | pin.ReferenceFrame = "local_world_aligned"
                              ) -> np.ndarray:
-        """Frame Jacobians for a series, shape (N, 6, nv)."""
+        """Frame Jacobians for a series, shape (N, 6, nv).
+
+        Vectorized over the samples when the frame's chain is of 1-DoF joints
+        (:mod:`forceobs.model.chain`), else a Pinocchio call a sample."""
         fid = self.robot.frame_id(frame)
         ref = reference_frame(reference)
         Q = np.asarray(Q, float)
-        out = np.empty((len(Q), 6, self.model.nv))
         model, data = self.model, self.data
+        f = model.frames[fid]
+        chain = chain_of(model, f.parentJoint)
+        if chain is not None:
+            return chain_jacobian(chain, Q, f.placement, model.nv, ref)
+        out = np.empty((len(Q), 6, model.nv))
         for i in range(len(Q)):
             # reshape: for a single joint eigenpy hands the 6x1 matrix over as a (6,) vector
             out[i] = pin.computeFrameJacobian(model, data, Q[i], fid, ref).reshape(6, -1)
@@ -273,9 +292,13 @@ class Dynamics:
         """World position (N, 3) in m and rotation (N, 3, 3) of a frame over a series."""
         fid = self.robot.frame_id(frame)
         Q = np.asarray(Q, float)
+        model, data = self.model, self.data
+        f = model.frames[fid]
+        chain = chain_of(model, f.parentJoint)
+        if chain is not None:
+            return chain_placement(chain, Q, f.placement)
         pos = np.empty((len(Q), 3))
         rot = np.empty((len(Q), 3, 3))
-        model, data = self.model, self.data
         for i in range(len(Q)):
             pin.forwardKinematics(model, data, Q[i])
             M = pin.updateFramePlacement(model, data, fid)
