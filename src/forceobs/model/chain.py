@@ -39,7 +39,8 @@ class ChainJoint:
 
 def _joint(jm: pin.JointModel, placement: pin.SE3) -> ChainJoint | None:
     name = jm.shortname()
-    kind, axis = None, None
+    kind: str | None = None
+    axis = np.zeros(3)
     for prefix, k in (("JointModelRUB", "continuous"), ("JointModelR", "revolute"),
                       ("JointModelP", "prismatic")):
         tail = name[len(prefix):]
@@ -60,8 +61,9 @@ def _joint(jm: pin.JointModel, placement: pin.SE3) -> ChainJoint | None:
         S = np.asarray(jd.S, float).reshape(6)
         axis = S[:3] if kind == "prismatic" else S[3:]
         axis = axis / np.linalg.norm(axis)
-    plane = {(1.0, 0.0, 0.0): (1, 2), (0.0, 1.0, 0.0): (2, 0), (0.0, 0.0, 1.0): (0, 1)}.get(
-        tuple(float(x) for x in axis))
+    planes: dict[tuple[float, ...], tuple[int, int]] = {
+        (1.0, 0.0, 0.0): (1, 2), (0.0, 1.0, 0.0): (2, 0), (0.0, 0.0, 1.0): (0, 1)}
+    plane = planes.get(tuple(float(x) for x in axis))
     return ChainJoint(kind, jm.idx_q, jm.idx_v, axis, np.array(placement.rotation),
                       np.array(placement.translation), plane)
 

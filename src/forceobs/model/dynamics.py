@@ -7,11 +7,11 @@ The batched calls take ``Q (N, nq)`` and ``V (N, nv)`` and run the RNEA terms in
 series (``pinocchio.rneaInParallel``). ``C(q, v)^T v`` of a series needs no Coriolis matrix: it is
 the gradient of the kinetic energy at fixed ``v``, ``C^T v = (dM/dt) v - C v``, where ``(dM/dt) v``
 is the directional derivative of ``M(q) v`` along ``v`` and ``C v`` the velocity part of the
-RNEA. Two RNEA passes at ``q -/+ e v`` (``e = 4e-6 s / max(|v|_inf, 1 rad/s)``), with velocity ``v`` and
-acceleration ``+/- v / e``, give both ``M(q) v`` (their scaled difference) and
-``C^T v - g`` (minus their mean): two passes a sample, O(n), no (N, nv, nv) array. Its error against
-``computeCoriolisMatrix(q, v)^T v`` is below ``1e-9`` of ``|M| |v|^2`` (``tests/test_dynamics.py``,
-docs/observer.md).
+RNEA. Two RNEA passes at ``q -/+ e v`` (``e = 4e-6 s / max(|v|_inf, 1 rad/s)``), with velocity
+``v`` and acceleration ``+/- v / e``, give both ``M(q) v`` (their scaled difference) and
+``C^T v - g`` (minus their mean): two passes a sample, O(n), no (N, nv, nv) array. Its error
+against ``computeCoriolisMatrix(q, v)^T v`` is below ``1e-8`` of ``|M| |v|^2``
+(``tests/test_dynamics.py``, docs/observer.md).
 
 The batched calls keep their own copies of the model (one per C++ thread, ``pinocchio.ModelPool``);
 a fingerprint of the model's dynamic parameters (inertias, joint placements, armature, rotor
