@@ -12,7 +12,8 @@ ratio measured in the same run:
   possible, skipped otherwise) on the same Panda log, its chain written from the same Pinocchio
   model. Both estimate the same constant tool force; their errors are printed beside the times.
 - ``forceobs observe`` through the CLI: start-up removed by differencing a long and a short log.
-- uneven clock (0.7-8.8 ms jitter, as on a real Panda) against the uniform one.
+- uneven clock (0.7-8.8 ms jitter, as on a real Panda) against the uniform one, batch and
+  streaming.
 
 Targets (issue 16): CLI residual + force <= 0.5x KDL, streaming update <= 10 us and below KDL,
 uneven within 10 % of uniform.
@@ -226,11 +227,14 @@ def main() -> None:
                                                               friction=None)), 5) / n * 1e6
     t_wrench = us(lambda: est.batch(Q, momentum_residual(robot, log, gain=gain, friction=None)))
 
-    def stream() -> None:
+    def stream(run: forceobs.JointLog) -> None:
         obs = MomentumObserver(robot, gain=gain, friction=None)
-        for s in zip(log.t, Q, V, log.tau, strict=True):
+        for s in zip(run.t, run.q, run.v, run.tau, strict=True):
             obs.update(*s)
-    t_stream = us(stream, 3)
+    t_stream, t_stream_jit = np.inf, np.inf
+    for _ in range(3):                       # the two clocks alternately, as the batch above
+        t_stream = min(t_stream, us(lambda: stream(log), 1))
+        t_stream_jit = min(t_stream_jit, us(lambda: stream(jit), 1))
     t_floor_stream = us(floor_stream, 3)
 
     rows = []
@@ -271,6 +275,8 @@ def main() -> None:
     rows.append(("CLI observe, 6-D wrench (as KDL)", per["wrench"], floor_terms + floor_jac,
                  kdl, ""))
     rows.append(("streaming update", t_stream, t_floor_stream, kdl, "<= 10 us"))
+    rows.append(("streaming update, uneven clock", t_stream_jit, t_stream, np.nan,
+                 "<= uniform x 1.1"))
     print(f"{args.robot}, {n} samples at 1 kHz, K = {gain:g}/s, friction none; "
           f"CPU us per sample, ratios measured in this run")
     head = ("what", "us", "floor", "x floor", "KDL", "x KDL", "target")

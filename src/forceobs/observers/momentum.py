@@ -281,9 +281,12 @@ class MomentumObserver:
     """Streaming momentum observer: ``update(t, q, v, tau)`` returns the residual in N m.
 
     Gives the numbers of :func:`momentum_residual` on the same samples to 1e-9 of the residual's
-    scale: the update takes ``C^T v`` from Pinocchio's Coriolis matrix (exact; cheaper than four
-    RNEA passes for one sample), the batch from a directional derivative (error ~1e-10, see
-    :mod:`forceobs.model.dynamics`). The first update seeds the observer (residual zero, no kick
+    scale: the update takes ``C^T v`` from Pinocchio's Coriolis matrix (exact; for one sample
+    cheaper than the batch's two displaced RNEA passes and their set-up), the batch from a
+    directional derivative (error ~1e-10, see :mod:`forceobs.model.dynamics`). Each update is
+    the same few vector operations on any clock: a new sample interval costs two scalar
+    operations more (``e^{-K h} - 1`` and ``1 / h``), so jittered clocks run at the speed of
+    uniform ones. The first update seeds the observer (residual zero, no kick
     when the log starts while moving). The model is read at construction and by :meth:`reset`:
     after an in-place change of the robot's parameters call ``reset()``.
 
@@ -305,6 +308,8 @@ class MomentumObserver:
 
     def __post_init__(self) -> None:
         self._K = gains_vector(self.gain, self.robot.nv)
+        self._mK = -self._K
+        self._gain0 = float(self._K[0]) if np.all(self._K == self._K[0]) else None
         _check_choice("method", self.method, METHODS)
         _check_choice("torque_hold", self.torque_hold, TORQUE_HOLDS)
         self._friction = with_deadband(load_friction(self.friction, self.robot),
@@ -312,6 +317,7 @@ class MomentumObserver:
         self._zoh = self.torque_hold == "zoh"
         self._zero = np.zeros(self.robot.nv)
         self._ones = np.ones(self.robot.nv)
+        self._halves = np.full(self.robot.nv, 0.5)
         self._shape_q, self._shape_v = (self.robot.nq,), (self.robot.nv,)
         self.reset()
 
@@ -325,29 +331,25 @@ class MomentumObserver:
         self.residual = np.zeros(self.robot.nv)
         self._t: float | None = None
         self._h = -1.0
-        # the previous sample's p, w and tau (read only once _t is set) and its carry
-        nv = self.robot.nv
-        self._p, self._w, self._tau = np.zeros(nv), np.zeros(nv), np.zeros(nv)
-        self._z: np.ndarray | None = None
+        self._inv_h = np.array(0.0)
+        self._em1 = np.array(0.0) if self._gain0 is not None else np.zeros(self.robot.nv)
+        # the previous sample's p and what it leaves to the next interval (read once _t is set)
+        self._p = np.zeros(self.robot.nv)
+        self._carry = np.zeros(self.robot.nv)
 
-    def _coefficients(self, h: float) -> None:
-        """Per-interval constants of ``r+ = a r + c dy`` (and ``c h``, ``c h / 2``)."""
+    def _interval(self, h: float) -> None:
+        """``e^{-K h} - 1`` (``exact``) or ``-K h`` (``euler``) for a new sample interval.
+
+        Kept in 0-d arrays when the gain is one number (an array times a 0-d array is 1.5x
+        faster than times a float, and a new interval is then a few scalar operations).
+        """
         self._h = h
-        if self.method == "exact":
-            self._a = np.exp(-self._K * h)
-            self._c = (1.0 - self._a) / h
+        self._inv_h.fill(1.0 / h)
+        if self._gain0 is not None:
+            k = self._gain0 * h
+            self._em1.fill(math.expm1(-k) if self.method == "exact" else -k)
         else:
-            self._a = 1.0 - self._K * h
-            self._c = self._K.copy()
-        self._ch = self._c * h
-        self._ch2 = 0.5 * self._ch
-
-    def _carry(self, p: np.ndarray, w: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """What a sample leaves to the next step: ``c p + c h tau_held_part + c h/2 w``."""
-        z = self._c * p
-        z += self._ch2 * w
-        z += (self._ch if self._zoh else self._ch2) * tau
-        return z
+            self._em1 = np.expm1(self._mK * h) if self.method == "exact" else self._mK * h
 
     def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Feed one sample; returns the residual (nv,) in N m at time ``t`` (a new array).
@@ -372,41 +374,41 @@ class MomentumObserver:
         w -= pin.computeGeneralizedGravity(model, data, q)
         if self._friction is not None:
             w -= self._friction.torque(v)
+        # the interval's w (and tau, linear hold) by the trapezoid: half at each end; a zoh
+        # tau is the left end's alone
+        half = w
+        if not self._zoh:
+            half += tau
+        half *= self._halves
         if self._t is None:
-            if not math.isfinite(p.sum() + w.sum() + tau.sum()):
+            if not math.isfinite(p.dot(self._ones) + half.dot(self._ones)
+                                 + tau.dot(self._ones)):
                 self._not_finite(q, v, tau)
             r = self._zero.copy()
-            self._z = None
         else:
             h = t - self._t
             if not h > 0:
                 raise InvalidParameter("t", t, f"must increase (previous sample at {self._t})")
-            # r+ = a r + c (p+ - p) - c h tau_held - c h/2 (w + w+); the previous sample's part
-            # is carried; a step within 1e-12 of the last one reuses its constants (clock
-            # rounding), another recomputes them and the carry
+            # r+ = e^{-K h} r + (1 - e^{-K h}) y, the exact first-order filter of
+            # y = (p+ - p) / h - tau_held - (w + w+) / 2 (forward Euler: 1 - K h for e^{-K h}),
+            # as r+ = r - (e^{-K h} - 1) (y - r): the same few operations on every clock; a
+            # step within 1e-12 of the last one reuses its e^{-K h} - 1 (clock rounding)
             if abs(h - self._h) > 1e-12 * h:
-                self._coefficients(h)
-                self._z = None
-            if self._z is None:
-                self._z = self._carry(self._p, self._w, self._tau)
-            cp = self._c * p
-            u = self._ch2 * w
-            if not self._zoh:
-                u += self._ch2 * tau
-            r = self._a * self.residual
-            r += cp
-            r -= u
-            r -= self._z
-            z = cp
-            z += u
-            if self._zoh:
-                z += self._ch * tau
-            # NaN/inf in q, v reach p or w; in tau, the carry
-            if not math.isfinite(z.dot(self._ones)):
+                self._interval(h)
+            y = p - self._p
+            y *= self._inv_h
+            y -= self._carry
+            y -= half
+            r = self.residual
+            y -= r
+            y *= self._em1
+            r = r - y
+            # NaN/inf in q, v reach p or w, so r; tau the carry
+            if not math.isfinite(r.dot(self._ones) + tau.dot(self._ones)):
                 self._not_finite(q, v, tau)
-            self._z = z
+        self._carry = half + tau if self._zoh else half
         self.residual = r
-        self._t, self._p, self._w, self._tau = t, p, w, tau
+        self._t, self._p = t, p
         return r.copy()
 
     @staticmethod
