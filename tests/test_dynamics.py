@@ -156,7 +156,7 @@ def test_batched_coriolis_transpose_v_against_the_coriolis_matrix(name, rng):
         # p from the two displaced passes: error e^2 of the derivatives along v (the displaced
         # gravity's e^2 dg/dq v included), ~1e-10 of |M| |v|
         Mv = dyn_M(robot, Q[i]) @ V[i]
-        # (+ the displaced gravity's e^2 dg/dq v, e <= 4e-6 s: what matters at creeping v)
+        # (+ the displaced gravity's e^2 dg/dq v, e <= 3e-6 s: what matters at creeping v)
         vmax = np.abs(V[i]).max()
         tol_p = 1e-9 * np.abs(Mv).max() + 1e-10 * vmax * np.abs(g).max() + 1e-300
         assert np.abs(p[i] - Mv).max() <= tol_p

@@ -225,7 +225,13 @@ def test_uneven_clock_batch_equals_the_streaming_observer(ulna7, pushed_run, rng
     keep = np.sort(rng.choice(len(pushed_run), size=len(pushed_run) // 2, replace=False))
     log = pushed_run.slice(0, len(pushed_run))
     log = forceobs.JointLog(log.t[keep], log.q[keep], log.v[keep], log.tau[keep])
-    batch = momentum_residual(ulna7, log, gain=500.0, friction=None)
-    obs = MomentumObserver(ulna7, gain=500.0, friction=None)
-    stream = np.array([obs.update(*s) for s in zip(log.t, log.q, log.v, log.tau, strict=True)])
-    assert np.abs(stream - batch).max() <= 1e-9 * np.abs(batch).max()
+    per_joint = np.linspace(150.0, 600.0, ulna7.nv)   # a gain vector takes the other path
+    for gain, method in ((500.0, "exact"), (per_joint, "exact"), (per_joint, "euler")):
+        if method == "euler":                          # K h < 2 on the longest interval
+            gain = gain * (1.9 / (gain.max() * np.diff(log.t).max()))
+        batch = momentum_residual(ulna7, log, gain=gain, friction=None, method=method)
+        obs = MomentumObserver(ulna7, gain=gain, friction=None, method=method)
+        stream = np.array([obs.update(*s)
+                           for s in zip(log.t, log.q, log.v, log.tau, strict=True)])
+        # the batch's directional derivative: e^2 of the derivatives along v, ~6e-10 here
+        assert np.abs(stream - batch).max() <= 2e-9 * np.abs(batch).max()

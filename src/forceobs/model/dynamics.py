@@ -7,7 +7,7 @@ The batched calls take ``Q (N, nq)`` and ``V (N, nv)`` and run the RNEA terms in
 series (``pinocchio.rneaInParallel``). ``C(q, v)^T v`` of a series needs no Coriolis matrix: it is
 the gradient of the kinetic energy at fixed ``v``, ``C^T v = (dM/dt) v - C v``, where ``(dM/dt) v``
 is the directional derivative of ``M(q) v`` along ``v`` and ``C v`` the velocity part of the
-RNEA. Two RNEA passes at ``q -/+ e v`` (``e = 4e-6 s / max(|v|_inf, 1 rad/s)``), with velocity
+RNEA. Two RNEA passes at ``q -/+ e v`` (``e = 3e-6 s / max(|v|_inf, 1 rad/s)``), with velocity
 ``v`` and acceleration ``+/- v / e``, give both ``M(q) v`` (their scaled difference) and
 ``C^T v - g`` (minus their mean): two passes a sample, O(n), no (N, nv, nv) array. Its error
 against ``computeCoriolisMatrix(q, v)^T v`` is below ``1e-8`` of ``|M| |v|^2``
@@ -57,10 +57,10 @@ def reference_name(ref: str | pin.ReferenceFrame) -> str:
 
 
 _THREADS = max(1, min(2, os.cpu_count() or 1))
-# displacement |e v|_inf of the central difference for (dM/dt) v, and e <= 4e-6 s: truncation
-# ~ (4e-6)^2 / 6 and rounding ~ 1e-16 / 4e-6 of |M| |v|^2, and the displaced gravity's share
+# displacement |e v|_inf of the central difference for (dM/dt) v, and e <= 3e-6 s: truncation
+# ~ (3e-6)^2 / 6 and rounding ~ 1e-16 / 3e-6 of |M| |v|^2, and the displaced gravity's share
 # e^2 |dg/dq v| in p: all far below any model or sensor error (tests/test_dynamics.py)
-_FD_STEP = 4e-6
+_FD_STEP = 3e-6
 
 
 def model_fingerprint(model: pin.Model) -> np.ndarray:
@@ -231,7 +231,7 @@ class Dynamics:
 
         so ``-(f- + f+) / 2 = (dM/dt) v - C v - g = C^T v - g`` and
         ``e (f- - f+) / 2 = M(q) v``, both with an error ``O(e^2)`` of the derivatives along
-        ``v`` (``e = 4e-6 s / max(|v|_inf, 1 rad/s)``: ~1e-10 relative).
+        ``v`` (``e = 3e-6 s / max(|v|_inf, 1 rad/s)``: ~1e-10 relative).
         """
         Q = np.asarray(Q, float)
         V = np.asarray(V, float)
@@ -239,7 +239,7 @@ class Dynamics:
         vmax = np.abs(V).max(axis=1) if n else np.zeros(0)
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
             # a non-finite log gives non-finite terms, which the callers report as one error
-            e = _FD_STEP / np.maximum(vmax, 1.0)      # e |v|_inf <= 4e-6 and e <= 4e-6 s
+            e = _FD_STEP / np.maximum(vmax, 1.0)      # e |v|_inf <= 3e-6 and e <= 3e-6 s
             QQ = np.empty((2 * n, Q.shape[1]))
             QQ[:n] = self._displaced(Q, V, -e)
             QQ[n:] = self._displaced(Q, V, e)
