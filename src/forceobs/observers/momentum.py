@@ -360,7 +360,7 @@ class MomentumObserver:
         """
         q = np.asarray(q, float)
         v = np.asarray(v, float)
-        tau = np.array(tau, float)
+        tau = np.asarray(tau, float)             # not kept: it only enters new arrays
         if q.shape != self._shape_q or v.shape != self._shape_v or tau.shape != self._shape_v:
             for name, x, shape in (("q", q, self._shape_q), ("v", v, self._shape_v),
                                    ("tau", tau, self._shape_v)):
