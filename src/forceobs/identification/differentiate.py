@@ -151,11 +151,20 @@ def local_polynomial(x: np.ndarray, t: np.ndarray, window: int, order: int, *,
     if deriv not in (0, 1):
         raise InvalidParameter("deriv", deriv, "use 0 (value) or 1 (first derivative)")
     start, weights = _weights(t, window, order, deriv, chunk)
-    out = np.empty_like(flat)
-    for a in range(0, n, chunk):
-        b = min(a + chunk, n)
-        idx = start[a:b, None] + np.arange(window)
-        out[a:b] = np.einsum("bw,bwn->bn", weights[a:b], flat[idx])
+    # sum over the window's offsets: away from the log's ends sample k's window starts at
+    # k - window // 2, so offset j reads the signal shifted by j (one multiply-add over the
+    # whole log per offset, no (N, window, n) gather); the few end samples, whose windows are
+    # shifted inwards, by their own gather
+    out = np.zeros_like(flat)
+    half = window // 2
+    lo, hi = half, n - (window - 1 - half)              # samples with a centred window
+    if hi > lo:
+        for j in range(window):
+            out[lo:hi] += weights[lo:hi, j, None] * flat[lo - half + j:hi - half + j]
+    ends = np.r_[0:min(lo, n), max(hi, lo):n]
+    if ends.size:
+        idx = start[ends, None] + np.arange(window)
+        out[ends] = np.einsum("bw,bwn->bn", weights[ends], flat[idx])
     return out.reshape(x.shape)
 
 
