@@ -176,6 +176,16 @@ def test_bad_observer_settings_raise(ulna7, pushed_run):
         obs.update(0.0, pushed_run.q[1], pushed_run.v[1], pushed_run.tau[1])
     with pytest.raises(forceobs.LogError, match="row"):
         obs.update(1.0, pushed_run.q[1] * np.nan, pushed_run.v[1], pushed_run.tau[1])
+    # a bad torque or velocity in a later sample is named in that sample, on both holds
+    for hold in ("zoh", "linear"):
+        for k, bad in ((1, np.nan), (2, np.inf), (2, -np.inf)):
+            obs = MomentumObserver(ulna7, torque_hold=hold)
+            for i in range(3):
+                obs.update(pushed_run.t[i], pushed_run.q[i], pushed_run.v[i], pushed_run.tau[i])
+            sig = [pushed_run.q[3].copy(), pushed_run.v[3].copy(), pushed_run.tau[3].copy()]
+            sig[k][4] = bad
+            with pytest.raises(forceobs.LogError, match=("v", "tau")[k - 1]):
+                obs.update(pushed_run.t[3], *sig)
 
 
 def _recursion_by_hand(a, x, r0):

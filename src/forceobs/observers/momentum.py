@@ -381,8 +381,8 @@ class MomentumObserver:
             half += tau
         half *= self._halves
         if self._t is None:
-            if not math.isfinite(p.dot(self._ones) + half.dot(self._ones)
-                                 + tau.dot(self._ones)):
+            if not math.isfinite(float(p.dot(self._ones)) + float(half.dot(self._ones))
+                                 + float(tau.dot(self._ones))):
                 self._not_finite(q, v, tau)
             r = self._zero.copy()
         else:
@@ -403,10 +403,13 @@ class MomentumObserver:
             y -= r
             y *= self._em1
             r = r - y
-            # NaN/inf in q, v reach p or w, so r; tau the carry
-            if not math.isfinite(r.dot(self._ones) + tau.dot(self._ones)):
+        carry = half + tau if self._zoh else half
+        if self._t is not None:
+            # NaN/inf in q, v reach p or w, so r; in tau, the carry (sums with ones, added as
+            # Python floats: numpy warns on inf - inf, and r . carry on 0 x inf, before the error)
+            if not math.isfinite(float(r.dot(self._ones)) + float(carry.dot(self._ones))):
                 self._not_finite(q, v, tau)
-        self._carry = half + tau if self._zoh else half
+        self._carry = carry
         self.residual = r
         self._t, self._p = t, p
         return r.copy()
