@@ -198,7 +198,7 @@ class Dynamics:
         A = np.asfortranarray(np.asarray(A, float).T)
         out = np.empty((self.model.nv, Q.shape[1]), order="F")
         pin.rneaInParallel(_THREADS, self._pool(gravity), Q, V, A, out)
-        return out.T.copy()
+        return out.T                    # (nv, N) in Fortran order is (N, nv) in C order: no copy
 
     def gravity_batch(self, Q: np.ndarray) -> np.ndarray:
         """``g(q)`` for a series, shape (N, nv)."""
