@@ -12,6 +12,11 @@ motion unchanged (the logged torque carries ``-tau_ext``: a controller that hold
 per push detected or not, delay, the isolated link.
 
     python benchmarks/detection.py [--pushes 100] [--seed 0] [--robot NAME] [--surface]
+                                   [--streaming]
+
+The streaming ``ContactDetector.update`` is timed in CPU time on 2 s of the calibration run,
+contact-free and with a 40 N push added, against ``MomentumObserver.update`` and against the
+former design of its inertia bounds (one observer per part); ``--streaming`` does only that.
 
 With ``--surface`` each push is also simulated in the plant at a collision-surface point (the
 cases of benchmarks/localize.py, whose ``make_case`` it imports).
@@ -77,6 +82,55 @@ def push_torque(robot, Q, joint, point, force):
     return out
 
 
+def cpu_per_sample(fn, n: int, repeat: int = 3) -> float:
+    """Best CPU time (process time: the machine is shared) of ``fn`` in us per sample of ``n``."""
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.process_time()
+        fn()
+        best = min(best, time.process_time() - t0)
+    return 1e6 * best / n
+
+
+def streaming(robot, part: JointLog, sigma: np.ndarray, rng) -> None:
+    """CPU time of ``ContactDetector.update`` on contact-free samples and on a push (alarm and
+    isolation every sample), against the observer's update and against the former design (one
+    ``MomentumObserver`` per inertia part on the model holding that part alone)."""
+    online = ContactDetector(robot, sigma, uncertainty=BANDS, gain=GAIN)
+    obs = MomentumObserver(robot, GAIN)
+    chosen = perturb.link_parts(robot)
+    former = [MomentumObserver(perturb.only_part(robot, p), GAIN, None) for p in chosen]
+    zero = np.zeros(robot.nv)
+    n = len(part)
+
+    def feed(observers, log) -> None:
+        for o in observers:
+            o.reset()
+        for k in range(n):
+            t, q, v, tau = log.t[k], log.q[k], log.v[k], log.tau[k]
+            observers[0].update(t, q, v, tau)
+            for o in observers[1:]:
+                o.update(t, q, v, zero)
+
+    joint = robot.model.njoints - 2
+    f = rng.normal(size=3)
+    f *= 40.0 / np.linalg.norm(f)
+    tau_ext = push_torque(robot, part.q, joint, np.array([0.0, 0.03, 0.04]), f)
+    pushed = JointLog(part.t, part.q, part.v, part.tau - tau_ext)
+    alarms = online.run(pushed)["detected"].mean()
+    t_free = t_push = t_obs = t_old = float("inf")
+    for _ in range(2):                       # alternated, so that a load change hits all
+        t_free = min(t_free, cpu_per_sample(lambda: online.run(part), n, 1))
+        t_push = min(t_push, cpu_per_sample(lambda: online.run(pushed), n, 1))
+        t_obs = min(t_obs, cpu_per_sample(lambda: feed([obs], part), n, 1))
+        t_old = min(t_old, cpu_per_sample(lambda: feed([obs, *former], part), n, 1))
+    print(f"  streaming ContactDetector.update, CPU: {t_free:.0f} us contact-free, "
+          f"{t_push:.0f} us during a 40 N push (alarm + isolation, {100 * alarms:.0f} % of the "
+          f"samples); MomentumObserver.update {t_obs:.1f} us: ratio {t_free / t_obs:.1f} / "
+          f"{t_push / t_obs:.1f}; the observers of the former design (one per inertia part) "
+          f"{t_old:.0f} us alone, {t_old / t_free:.1f}x the whole detector now")
+
+
 def study(name: str, n_pushes: int, seed: int) -> None:
     robot = forceobs.load_robot(name)
     rng = np.random.default_rng(seed)
@@ -99,19 +153,7 @@ def study(name: str, n_pushes: int, seed: int) -> None:
     print(f"\n{name}: {len(free)} samples ({free.t[-1] - free.t[0]:.0f} s) simulated in "
           f"{t_sim:.1f} s; thresholds {1e6 * t_th / len(free):.1f} us/sample, one observer run "
           f"(the floor) {1e6 * floor / len(free):.1f} us/sample: ratio {t_th / floor:.1f}")
-    part = calib.slice(0, 2000)
-    online = ContactDetector(robot, th.sigma, uncertainty=BANDS, gain=GAIN)
-    obs = MomentumObserver(robot, GAIN)
-    t_on = best_of(lambda: online.run(part), 2)
-
-    def observe() -> None:
-        obs.reset()
-        for k in range(len(part)):
-            obs.update(part.t[k], part.q[k], part.v[k], part.tau[k])
-
-    t_obs = best_of(observe, 2)
-    print(f"  streaming: ContactDetector.update {1e6 * t_on / len(part):.0f} us, "
-          f"MomentumObserver.update {1e6 * t_obs / len(part):.0f} us: ratio {t_on / t_obs:.1f}")
+    streaming(robot, calib.slice(0, 2000), th.sigma, rng)
     print(f"  contact-free: {len(det.onset)} alarm event(s) ({len(det.onset) / minutes:.2f} per "
           f"minute), {100 * det.detected.mean():.3f} % of the samples, largest |r|/bound "
           f"{det.ratio.max():.2f}; noise sigma {np.round(th.sigma, 3)} N m")
@@ -166,6 +208,20 @@ def study(name: str, n_pushes: int, seed: int) -> None:
         print(f"  missed pushes: largest |tau_ext| / bound in their window "
               f"{np.round(sorted(missed_small), 2)} (a push is only seen where its torque "
               "clears the model's uncertainty, through the observer's lag)")
+
+
+def study_streaming(name: str, seed: int) -> None:
+    """Only the streaming timing, on a 3 s run (``--streaming``)."""
+    robot = forceobs.load_robot(name)
+    rng = np.random.default_rng(seed)
+    arm, fr = true_arm(robot, rng)
+    lg = simulate_reference(arm, *reference(robot, start_posture(robot), 3.0, seed), friction=fr,
+                            noise="encoder", seed=seed)
+    calib = JointLog(lg.t, lg.q, lg.v, lg.tau)
+    sigma = thresholds(robot, calib, momentum_residual(robot, calib, gain=GAIN),
+                       uncertainty=BANDS, gain=GAIN).sigma
+    print(f"\n{name}:")
+    streaming(robot, calib.slice(0, 2000), sigma, rng)
 
 
 def study_surface(name: str, n_pushes: int, seed: int) -> None:
@@ -231,8 +287,13 @@ def main() -> int:
     ap.add_argument("--robot", action="append", default=None)
     ap.add_argument("--surface", action="store_true",
                     help="also simulate each push in the plant at a collision-surface point")
+    ap.add_argument("--streaming", action="store_true",
+                    help="only time the streaming detector (a 3 s run per robot)")
     args = ap.parse_args()
     for name in args.robot or ["panda", "ulna7"]:
+        if args.streaming:
+            study_streaming(name, args.seed)
+            continue
         study(name, args.pushes, args.seed)
         if args.surface:
             study_surface(name, args.pushes, args.seed)

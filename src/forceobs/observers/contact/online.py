@@ -1,10 +1,11 @@
 """Streaming detection and isolation: ``ContactDetector.update(t, q, v, tau)`` like the observer.
 
 Every part of the bound is causal (docs/detection.md), so it runs sample by sample: the residual
-from a :class:`~forceobs.observers.momentum.MomentumObserver`, the inertia parts from one
-observer per uncertain part (the model holding that part alone, no torque, no friction), the
-rotor inertias and the friction bands through the observer's recursion. The bounds equal the
-batch :func:`~forceobs.observers.contact.detect.thresholds` to rounding. An alarm is raised at
+from a :class:`~forceobs.observers.momentum.MomentumObserver`, the inertia parts all together
+from one kinematics pass (:class:`PartObservers`: the observer of the model holding each
+uncertain part alone, no torque, no friction), the rotor inertias and the friction bands through
+the observer's recursion. The bounds equal the batch
+:func:`~forceobs.observers.contact.detect.thresholds` to rounding. An alarm is raised at
 the ``min_samples``-th consecutive sample outside the bounds (the batch flags the whole run back
 to its first sample, and merges close events, which a causal detector cannot); the link is
 isolated as the batch ``isolate(hold=True)`` does, accumulating from the run's first sample.
@@ -12,10 +13,12 @@ isolated as the batch ``isolate(hold=True)`` does, accumulating from the run's f
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import pinocchio as pin
 
 from forceobs.errors import InvalidParameter
 from forceobs.friction import load_friction
@@ -26,6 +29,118 @@ from forceobs.observers.momentum import METHODS, FrictionSpec, MomentumObserver,
 
 if TYPE_CHECKING:
     from forceobs.model.robot import Robot
+    from forceobs.sensitivity.perturb import InertialPart
+
+
+class PartObservers:
+    """The observer's response to each inertia part alone, all parts in one kinematics pass.
+
+    For a spatial inertia ``I`` on the body of joint ``j`` the momentum and the state term of the
+    observer are linear in ``I`` and read from the joint Jacobians: with ``h = I V_j`` the body's
+    spatial momentum (world axes) and ``f = I a_g`` its weight, ``p = J_j^T h`` and
+    ``w = C^T v - g = dJ_j^T h + J_j^T f`` (``C^T v = dT/dq``, and the time derivative of a
+    world Jacobian column is ``V_i x S_i``), where ``J_j`` keeps the columns of the joints that
+    support ``j``. One ``computeJointJacobiansTimeVariation`` gives ``J``, ``dJ``, the placements
+    and the body velocities; every part is then two small products, and the observer recursion
+    (no torque, no friction) runs on all parts as one array. Equal, to rounding, to a
+    :class:`~forceobs.observers.momentum.MomentumObserver` on the model holding that part alone
+    (``perturb.only_part``): the per-part observers cost one Pinocchio pass each.
+
+    Args:
+        robot: The observer's model (its kinematics; the inertias come from ``parts``).
+        parts: The inertia parts (:class:`~forceobs.sensitivity.perturb.InertialPart`).
+        gain: K in 1/s (nv,).
+        method: ``exact`` or ``euler`` (as the observer).
+    """
+
+    def __init__(self, robot: Robot, parts: Sequence[InertialPart], gain: np.ndarray,
+                 method: str) -> None:
+        model = robot.model
+        self.model, self.data = model, model.createData()
+        self._K = np.asarray(gain, float)
+        self.method = method
+        self._joints = sorted({int(p.joint) for p in parts})
+        slot = {j: i for i, j in enumerate(self._joints)}
+        self._slot = np.array([slot[int(p.joint)] for p in parts], dtype=int)
+        self._inertia = np.array([pin.Inertia.FromDynamicParameters(
+            np.asarray(p.params, float)).matrix() for p in parts]).reshape(len(parts), 6, 6)
+        self._support = np.zeros((len(parts), robot.nv))
+        for k, p in enumerate(parts):
+            for i in model.supports[int(p.joint)]:
+                jm = model.joints[i]
+                self._support[k, jm.idx_v:jm.idx_v + jm.nv] = 1.0
+        # per joint carrying a part: the columns of its supporting joints (its world velocity
+        # is J (support * v)), and the gravity as a spatial acceleration (world)
+        self._jsupport = self._support[[list(self._slot).index(i) for i in
+                                        range(len(self._joints))]]
+        self._vg = np.zeros((len(self._joints), 6, 2))
+        self._vg[:, :3, 1] = np.asarray(model.gravity.linear, float)
+        self.reset()
+
+    def __len__(self) -> int:
+        return len(self._slot)
+
+    def reset(self) -> None:
+        """Forget all samples (the next update seeds the responses at zero)."""
+        n = (len(self._slot), self.model.nv)
+        self.residual = np.zeros(n)
+        self._t: float | None = None
+        self._h = -1.0
+        self._z: np.ndarray | None = None
+        self._p, self._w = np.zeros(n), np.zeros(n)
+
+    def terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``p`` and ``w = C^T v - g`` of every part (len(parts), nv) at one sample."""
+        model, data = self.model, self.data
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        J = data.J
+        oMi = data.oMi
+        # force action X* of each joint's placement; its transpose is the inverse motion action
+        xd = np.array([oMi[j].toDualActionMatrix() for j in self._joints])
+        vg = self._vg
+        vg[:, :, 0] = (self._jsupport * v) @ J.T                 # body velocities, world
+        local = xd.transpose(0, 2, 1) @ vg                       # in the joint frames
+        hf = xd[self._slot] @ (self._inertia @ local[self._slot])   # (P, 6, 2), world
+        h, f = hf[:, :, 0], hf[:, :, 1]
+        p = h @ J
+        p *= self._support
+        w = h @ data.dJ
+        w += f @ J
+        w *= self._support
+        return p, w
+
+    def update(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Feed one sample (``t`` increasing, checked by the caller); the responses
+        (len(parts), nv) in N m, the array is kept (copy it to store it)."""
+        p, w = self.terms(q, v)
+        if self._t is None:
+            r = np.zeros_like(p)
+            self._z = None
+        else:
+            h = t - self._t
+            if abs(h - self._h) > 1e-12 * h:           # as MomentumObserver: clock rounding
+                self._h = h
+                if self.method == "exact":
+                    self._a = np.exp(-self._K * h)
+                    self._c = (1.0 - self._a) / h
+                else:
+                    self._a = 1.0 - self._K * h
+                    self._c = self._K.copy()
+                self._ch2 = 0.5 * self._c * h
+                self._z = None
+            if self._z is None:
+                self._z = self._c * self._p + self._ch2 * self._w
+            cp = self._c * p
+            u = self._ch2 * w
+            r = self._a * self.residual
+            r += cp
+            r -= u
+            r -= self._z
+            cp += u
+            self._z = cp
+        self.residual = r
+        self._t, self._p, self._w = t, p, w
+        return r
 
 
 @dataclass
@@ -103,8 +218,9 @@ class ContactDetector:
         chosen = [(c, p) for c, p in zip(c_mass, links, strict=True) if c > 0]
         if self.unc.payload > 0:
             chosen.append((self.unc.payload, perturb.payload_part(robot, payload_mass)))
-        self._parts = [(float(c), MomentumObserver(perturb.only_part(robot, p), self._K, None,
-                                                   method, torque_hold)) for c, p in chosen]
+        self._weights = np.array([float(c) for c, _ in chosen])
+        self._parts = PartObservers(robot, [p for _, p in chosen], self._K, method) \
+            if chosen else None
         self._c_arm = band_values("armature", self.unc.armature, nv, "fraction") * \
             np.asarray(robot.model.armature, float)
         self._bands = FrictionBands.resolve(self._friction, nv, self.unc)
@@ -113,49 +229,63 @@ class ContactDetector:
     def reset(self) -> None:
         """Forget all samples (the next update seeds every observer)."""
         self.observer.reset()
-        for _, obs in self._parts:
-            obs.reset()
+        if self._parts is not None:
+            self._parts.reset()
         nv = self.robot.nv
         self._t: float | None = None
+        self._h = -1.0
         self._filt = np.zeros((3, nv))      # sliding friction, stuck friction, rotor inertia
-        self._prev: np.ndarray | None = None
+        self._prev = np.zeros((3, nv))      # read only once _t is set
         self._count = 0
         self._m: np.ndarray | None = None
 
-    def _coeffs(self, h: float, positive: bool) -> tuple[np.ndarray, np.ndarray]:
-        """``r+ = a r + c dy``; ``positive``: the bound of a band (``|a|``, see the batch)."""
+    def _coeffs(self, h: float) -> None:
+        """``r+ = a r + c dy`` for a step ``h``: ``a`` of the rotor-inertia response, ``|a|``
+        for the bound of a band (see the batch), and ``c``, ``c h / 2``."""
         K = self._K
+        self._h = h
         if self.method == "euler":
-            a = 1.0 - K * h
-            return (np.abs(a) if positive else a), K.copy()
-        a = np.exp(-K * h)
-        return a, (1.0 - a) / h
+            self._a = 1.0 - K * h
+            self._c = K.copy()
+        else:
+            self._a = np.exp(-K * h)
+            self._c = (1.0 - self._a) / h
+        self._a_pos = np.abs(self._a)[None]
+        self._ch2 = (self._c * 0.5 * h)[None]
 
     def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> ContactStatus:
         """Feed one sample; returns the residual, its bound, the alarm and the link."""
-        r = self.observer.update(t, q, v, tau)
+        r = self.observer.update(t, q, v, tau)      # checks t, the shapes and finiteness
+        t = float(t)
         v = np.asarray(v, float)
-        zero = np.zeros_like(v)
-        model_bound = np.zeros_like(v)
-        for weight, obs in self._parts:
-            model_bound += weight * np.abs(obs.update(t, q, v, zero))
-        sliding, stuck = self._bands.errors(v)
-        cur = np.stack([sliding, stuck, self._c_arm * v])
+        q = np.asarray(q, float)
+        if self._parts is not None:
+            bound = self._weights @ np.abs(self._parts.update(t, q, v))
+        else:
+            bound = np.zeros_like(v)
+        cur = np.empty_like(self._prev)
+        cur[0], cur[1] = self._bands.errors(v)
+        np.multiply(self._c_arm, v, out=cur[2])
         if self._t is not None:
-            assert self._prev is not None      # set together with self._t
-            h = float(t) - self._t
-            a, c = self._coeffs(h, positive=True)
-            self._filt[:2] = a * self._filt[:2] + c * 0.5 * h * (self._prev[:2] + cur[:2])
-            a, c = self._coeffs(h, positive=False)
-            self._filt[2] = a * self._filt[2] + c * (cur[2] - self._prev[2])
-        self._t, self._prev = float(t), cur
-        bound = model_bound + self._filt[0] + self._filt[1] + np.abs(self._filt[2]) + self.margin
+            h = t - self._t
+            if abs(h - self._h) > 1e-12 * h:          # as the observer: clock rounding
+                self._coeffs(h)
+            f = self._filt
+            f[:2] *= self._a_pos
+            f[:2] += self._ch2 * (self._prev[:2] + cur[:2])
+            f[2] *= self._a
+            f[2] += self._c * (cur[2] - self._prev[2])
+        self._t, self._prev = t, cur
+        bound += self._filt[0]
+        bound += self._filt[1]
+        bound += np.abs(self._filt[2])
+        bound += self.margin
         outside = bool((np.abs(r) > bound).any())
         self._count = self._count + 1 if outside else 0
         detected = self._count >= self.min_samples
         link, conf = -1, 0.0
         if self.isolate and outside:
-            m = link_misfits(self.robot, np.asarray(q, float)[None], r[None], bound[None])[0]
+            m = link_misfits(self.robot, q[None], r[None], bound[None])[0]
             self._m = m if self._m is None or self._count == 1 else np.maximum(self._m, m)
         elif not outside:
             self._m = None
