@@ -36,7 +36,7 @@ import forceobs
 from forceobs.observers import momentum_residual
 from forceobs.observers.contact.localize import ContactLocalizer, localize
 from forceobs.observers.contact.surface import surface_from_robot
-from forceobs.sim.pushes import Push, push_truth, simulate_pushes
+from forceobs.sim.pushes import Push, push_links, push_truth, random_push, simulate_pushes
 
 MU = 0.5
 GAIN = 200.0
@@ -46,24 +46,14 @@ START, DURATION, RISE, RUN = 0.3, 0.6, 0.05, 1.0
 
 def _links(surface, model):
     """Links whose parent joint is the third or later (velocity index >= 2)."""
-    return [n for li, n in enumerate(surface.names)
-            if model.joints[int(surface.joints[li])].idx_v >= 2]
+    return push_links(surface, model, first_dof=2)
 
 
 def make_case(robot, surf, links, rng):
-    li = surf.names.index(links[rng.integers(len(links))])
-    idx = rng.choice(np.flatnonzero(surf.link == li))
-    point = surf.in_link_frame(robot.model, idx)[0]
-    jMb = robot.model.frames[int(surf.frames[li])].placement
-    n = jMb.rotation.T @ surf.normals[idx]             # outward normal, link frame
-    t = np.cross(n, rng.normal(size=3))
-    t /= np.linalg.norm(t)
-    tilt = rng.uniform(0, 0.8 * math.atan(MU))
-    u = -math.cos(tilt) * n + math.sin(tilt) * t
-    mag = rng.uniform(10, 50)
+    push = random_push(robot, surf, links, rng, start=START, duration=DURATION, rise=RISE,
+                       mu=MU)
     lo, hi = robot.lower_limits, robot.upper_limits
     q0 = lo + (hi - lo) * rng.uniform(0.25, 0.75, robot.nq)
-    push = Push(surf.names[li], point, mag * u, start=START, duration=DURATION, rise=RISE)
     motion = {"amplitude": rng.uniform(0.1, 0.25, robot.nq),
               "frequency": rng.uniform(0.3, 0.6, robot.nq),
               "phase": rng.uniform(0, 2 * np.pi, robot.nq)}

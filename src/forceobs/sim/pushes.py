@@ -22,12 +22,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
-from forceobs.errors import InvalidParameter
+from forceobs.errors import ForceobsError, InvalidParameter
 
 if TYPE_CHECKING:
     from forceobs.model.robot import Robot
@@ -61,14 +62,22 @@ class Push:
     def __post_init__(self) -> None:
         self.link = str(self.link)
         for name in ("point", "force"):
-            val = np.asarray(getattr(self, name), float)
+            try:
+                val = np.asarray(getattr(self, name), float)
+            except (TypeError, ValueError):
+                val = np.full(1, np.nan)
             if val.shape != (3,) or not np.isfinite(val).all():
                 raise InvalidParameter(name, getattr(self, name), "needs 3 finite numbers "
                                        "(m for point, N for force)")
             setattr(self, name, val)
+        if not np.linalg.norm(self.force) > 0:
+            raise InvalidParameter("force", self.force.tolist(), "a push needs a non-zero force "
+                                   "(N); give a force vector or a magnitude > 0 and a direction")
         for name in ("start", "duration", "rise"):
             val = getattr(self, name)
-            if not (isinstance(val, (int, float, np.floating)) and math.isfinite(val)):
+            if isinstance(val, bool) or not (isinstance(val, (int, float, np.integer,
+                                                              np.floating))
+                                             and math.isfinite(val)):
                 raise InvalidParameter(name, val, "must be a finite time in s")
             setattr(self, name, float(val))
         if self.duration <= 0:
@@ -108,15 +117,40 @@ class Push:
             InvalidParameter: Missing or unknown keys.
         """
         if not isinstance(d, dict):
-            raise InvalidParameter("push", d, "a push is an object with link, point, force, "
-                                   "start, duration (rise, frame optional)")
+            raise InvalidParameter("push", d, "a push is an object with link, point, force (or "
+                                   "magnitude and direction), start, duration (rise, frame "
+                                   "optional)")
+        d = dict(d)
         keys = {"link", "point", "force", "start", "duration", "rise", "frame"}
+        by_size = {"magnitude", "direction"} & set(d)
+        if by_size:
+            if "force" in d or len(by_size) < 2:
+                raise InvalidParameter("push", d, "give either force [fx, fy, fz] in N or both "
+                                       "magnitude (N) and direction [x, y, z]")
+            d["force"] = _force_from(d.pop("magnitude"), d.pop("direction"))
         missing = sorted({"link", "point", "force", "start", "duration"} - set(d))
         unknown = sorted(set(d) - keys)
         if missing or unknown:
             raise InvalidParameter("push", d, f"missing keys {missing}, unknown keys {unknown}; "
-                                   f"use {sorted(keys)}")
+                                   f"use {sorted(keys | {'magnitude', 'direction'})} (force, or "
+                                   "magnitude and direction)")
         return cls(**d)
+
+
+def _force_from(magnitude: Any, direction: Any) -> np.ndarray:
+    """``magnitude * direction / |direction|`` with the two checked."""
+    try:
+        mag = float(magnitude)
+        u = np.asarray(direction, float)
+    except (TypeError, ValueError):
+        raise InvalidParameter("magnitude, direction", (magnitude, direction),
+                               "a number in N and 3 numbers") from None
+    if not (math.isfinite(mag) and mag > 0):
+        raise InvalidParameter("magnitude", magnitude, "must be a finite force > 0 N")
+    norm = float(np.linalg.norm(u)) if u.shape == (3,) and np.isfinite(u).all() else 0.0
+    if not norm > 0:
+        raise InvalidParameter("direction", direction, "needs 3 finite numbers, not all zero")
+    return mag * u / norm
 
 
 class PushLoad:
@@ -196,6 +230,170 @@ def parse_pushes(spec: Any) -> list[Push]:
     if not isinstance(spec, (list, tuple)):
         raise InvalidParameter("pushes", spec, "give a list of pushes")
     return [p if isinstance(p, Push) else Push.from_dict(p) for p in spec]
+
+
+def load_pushes(path: str | Path) -> list[Push]:
+    """Pushes from a JSON file (a list of push objects, or ``{"pushes": [...]}``) or a TOML file
+    (``[[push]]`` tables); each push as :meth:`Push.from_dict` (force, or magnitude and
+    direction).
+
+    Raises:
+        InvalidParameter: No such file, another suffix, or a bad push (named by its number,
+            counted from 1, and the file).
+        ForceobsError: The file does not parse.
+    """
+    import json
+    import tomllib
+
+    file = Path(path).expanduser()
+    suffix = file.suffix.lower()
+    if suffix not in (".json", ".toml"):
+        raise InvalidParameter("--pushes", str(path), "give a .json or .toml file of pushes, or "
+                               "random:N")
+    if not file.is_file():
+        raise InvalidParameter("--pushes", str(path), "no such file; give a .json or .toml "
+                               "file of pushes, or random:N")
+    try:
+        text = file.read_text(encoding="utf-8")
+        data: Any = json.loads(text) if suffix == ".json" else tomllib.loads(text)
+    except (json.JSONDecodeError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ForceobsError(f"{file}: not valid {suffix[1:].upper()} ({exc})") from None
+    if isinstance(data, dict):
+        keys = [k for k in ("pushes", "push") if k in data]
+        if len(keys) != 1 or set(data) != set(keys):
+            raise ForceobsError(f"{file}: expected one list 'pushes' (JSON) or [[push]] tables "
+                                f"(TOML) and nothing else, got keys {sorted(data)}")
+        data = data[keys[0]]
+    if not isinstance(data, list) or not data:
+        raise ForceobsError(f"{file}: no pushes; give a list of push objects with link, point, "
+                            "force (or magnitude and direction), start, duration")
+    out = []
+    for i, d in enumerate(data, 1):
+        try:
+            out.append(Push.from_dict(d))
+        except InvalidParameter as exc:
+            raise ForceobsError(f"{file}, push {i}: {exc}") from None
+    return out
+
+
+def check_pushes(robot: Robot, pushes: Sequence[Push], t_end: float, *, surface: Any = None,
+                 max_distance: float = 0.01) -> list[str]:
+    """Refuse pushes that do not fit the run; returns warnings (links without a surface).
+
+    Args:
+        robot: The simulated robot.
+        pushes: The pushes.
+        t_end: End of the log in s (it starts at 0).
+        surface: The robot's sampled collision surface
+            (:func:`forceobs.observers.contact.surface_from_robot`), or ``None``: the points
+            are then not checked.
+        max_distance: Largest distance in m from a point to its link's sampled surface.
+
+    Raises:
+        FrameNotFound: A link the robot does not have (with the closest names).
+        InvalidParameter: A link fixed to the world, a window outside ``[0, t_end]``, a point
+            farther than ``max_distance`` from its link's collision surface (how far, and the
+            nearest surface point).
+    """
+    warnings = []
+    model = robot.model
+    for i, p in enumerate(pushes, 1):
+        fid = _link_frame(robot, p.link)
+        if int(model.frames[fid].parentJoint) == 0:
+            raise InvalidParameter(f"push {i} link", p.link, "is fixed to the world; a push "
+                                   "there reaches no joint")
+        if p.start < 0 or p.end > t_end + 1e-9:
+            raise InvalidParameter(f"push {i} window", f"{p.start:g}-{p.end:g} s",
+                                   f"is outside the log's time 0-{t_end:g} s; give a later "
+                                   "start, a shorter duration or a longer --duration")
+        if surface is None:
+            continue
+        if p.link not in surface.names:
+            warnings.append(f"push {i}: link {p.link!r} has no collision surface; its point "
+                            f"{p.point.tolist()} is not checked")
+            continue
+        li = surface.names.index(p.link)
+        idx = np.flatnonzero(surface.link == li)
+        pts = surface.in_link_frame(model, idx)
+        d = np.linalg.norm(pts - p.point, axis=1)
+        k = int(np.argmin(d))
+        if d[k] > max_distance:
+            near = np.round(pts[k], 4).tolist()
+            raise InvalidParameter(f"push {i} point", p.point.tolist(),
+                                   f"is {d[k]:.3f} m from the collision surface of {p.link!r} "
+                                   f"(nearest surface point {near} m, link frame); give a point "
+                                   f"within {max_distance:g} m of it")
+    return warnings
+
+
+def push_links(surface: Any, model: pin.Model, first_dof: int = 2) -> list[str]:
+    """Links of ``surface`` whose parent joint has velocity index ``>= first_dof`` (2: the
+    links from the third joint outward)."""
+    return [n for li, n in enumerate(surface.names)
+            if model.joints[int(surface.joints[li])].idx_v >= first_dof]
+
+
+def random_push(robot: Robot, surface: Any, links: Sequence[str], rng: np.random.Generator, *,
+                start: float, duration: float, rise: float = 0.05, mu: float = 0.5,
+                force: tuple[float, float] = (10.0, 50.0)) -> Push:
+    """One push at a random sampled surface point of a random link among ``links``, into the
+    surface inside the friction cone: tilted from the inward normal by up to 0.8 ``atan(mu)``
+    towards a random tangent, its magnitude uniform in ``force`` N.
+
+    Args:
+        robot: The robot.
+        surface: Its sampled collision surface (``surface_from_robot``).
+        links: Link names to choose from (:func:`push_links`).
+        rng: The random generator.
+        start, duration, rise: The push's window and ramps in s.
+        mu: Friction coefficient of the cone.
+        force: Range of the force magnitude in N.
+    """
+    li = surface.names.index(links[rng.integers(len(links))])
+    idx = rng.choice(np.flatnonzero(surface.link == li))
+    point = surface.in_link_frame(robot.model, idx)[0]
+    jMb = robot.model.frames[int(surface.frames[li])].placement
+    n = jMb.rotation.T @ surface.normals[idx]             # outward normal, link frame
+    t = np.cross(n, rng.normal(size=3))
+    t /= np.linalg.norm(t)
+    tilt = rng.uniform(0, 0.8 * math.atan(mu))
+    u = -math.cos(tilt) * n + math.sin(tilt) * t
+    mag = rng.uniform(*force)
+    return Push(surface.names[li], point, mag * u, start=start, duration=duration, rise=rise)
+
+
+def random_pushes(robot: Robot, surface: Any, n: int, rng: np.random.Generator, *,
+                  t_end: float, t_start: float = 0.3, duration: float = 0.6,
+                  rise: float = 0.05, mu: float = 0.5, force: tuple[float, float] = (10.0, 50.0),
+                  first_dof: int = 2) -> list[Push]:
+    """``n`` pushes one after the other (:func:`random_push` each): the span ``[t_start,
+    t_end - 0.2 s]`` cut into ``n`` equal slots, each push ``min(duration, 0.6 slot)`` long at a
+    random start in its slot (no two overlap; a free stretch before the first).
+
+    Raises:
+        InvalidParameter: ``n < 1``, no link from joint ``first_dof`` outward with a surface, or
+            slots shorter than 0.2 s (the minimum run length is named).
+    """
+    if int(n) != n or n < 1:
+        raise InvalidParameter("pushes", n, "random:N needs a whole number N >= 1")
+    links = push_links(surface, robot.model, first_dof)
+    if not links:
+        raise InvalidParameter("robot", robot.name, "has no link with collision geometry from "
+                               f"joint {first_dof + 1} outward to push at random; give a pushes "
+                               "file")
+    slot = (t_end - 0.2 - t_start) / n
+    if slot < 0.2:
+        raise InvalidParameter("--duration", t_end, f"is too short for {n} random pushes (0.2 s "
+                               f"each at least, after {t_start:g} s free): give at least "
+                               f"{t_start + 0.2 + 0.2 * n:g} s")
+    length = min(duration, 0.6 * slot)
+    r = min(rise, 0.5 * length)
+    out = []
+    for i in range(int(n)):
+        start = t_start + i * slot + rng.uniform(0.0, slot - length)
+        out.append(random_push(robot, surface, links, rng, start=start, duration=length,
+                               rise=r, mu=mu, force=force))
+    return out
 
 
 @dataclass
@@ -282,4 +480,26 @@ def simulate_pushes(robot: Robot, pushes: Sequence[Push | dict], *, q0: np.ndarr
     from forceobs.sim.simulate import simulate_reference
 
     t, q, v, a = sinusoid_reference(q0, amplitude, frequency, duration, control_dt, phase)
+    check_limits(robot, q)
     return simulate_reference(robot, t, q, v, a, dt=dt, pushes=list(pushes), **kw)
+
+
+def check_limits(robot: Robot, q: np.ndarray) -> None:
+    """Refuse a joint reference ``q (N, nq)`` that leaves a joint's position limits.
+
+    Raises:
+        InvalidParameter: Names the joint, the range the reference spans and the limits.
+    """
+    lo, hi = robot.lower_limits, robot.upper_limits
+    model = robot.model
+    qmin, qmax = q.min(axis=0), q.max(axis=0)
+    for jid in range(1, model.njoints):
+        j = model.joints[jid]
+        if j.nq != 1:
+            continue
+        k = j.idx_q
+        if qmin[k] < lo[k] - 1e-9 or qmax[k] > hi[k] + 1e-9:
+            raise InvalidParameter(f"joint {model.names[jid]}", f"{qmin[k]:.3f}..{qmax[k]:.3f}",
+                                   f"the motion leaves the joint limits [{lo[k]:.3f}, "
+                                   f"{hi[k]:.3f}]; lower the amplitude or move the start "
+                                   "posture")
