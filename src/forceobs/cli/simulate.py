@@ -16,14 +16,34 @@ from forceobs.io.files import read_json_object
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "simulate", help="simulate the wiping task and write a joint log with ground truth",
+        "simulate", help="simulate the wiping task, or pushes anywhere on the arm, and write a "
+                         "joint log with ground truth",
         description="Forward simulation of the 5-phase wiping task (thesis 001, sec. 4.1): "
                     "computed-torque control at --control-dt, ABA plant at --dt, Hunt-Crossley "
-                    "table. Writes t, q, v, tau and the true tau_ext, wrench, contact, phase.")
+                    "table. Writes t, q, v, tau and the true tau_ext, wrench, contact, phase. "
+                    "With --pushes: point forces on any links (no table) while the arm holds "
+                    "its posture (--hold) or moves q0 + a sin(2 pi f t); the log carries the "
+                    "pushes (link, point, force, window) in its settings, tau_ext and contact.")
     add_robot_options(p)
-    p.add_argument("--trajectory", default="wipe1",
-                   help="wipe1, wipe2, or a JSON file {\"waypoints\": [[x, y], ...], "
+    p.add_argument("--trajectory", default=None,
+                   help="wipe1 (default), wipe2, or a JSON file {\"waypoints\": [[x, y], ...], "
                         "\"height\": m, \"durations\": [5 x s]} in the table frame")
+    p.add_argument("--pushes", default=None, metavar="FILE|random:N",
+                   help="simulate pushes instead of the wiping task: a .json or .toml file (a "
+                        "list of pushes: link, point [m, link frame], force [N] or magnitude + "
+                        "direction, start, duration [s], rise [s, 0.05], frame link|world), or "
+                        "random:N (N pushes of 10-50 N into random collision-surface points of "
+                        "the links from the third joint outward, one after the other; --seed)")
+    p.add_argument("--hold", action="store_true",
+                   help="with --pushes: hold the start posture (default: move)")
+    p.add_argument("--amplitude", default="0.15", metavar="RAD",
+                   help="with --pushes: joint amplitude of the motion about the start posture, "
+                        "one value or one per joint (rad or m; 0.15)")
+    p.add_argument("--frequency", default="0.3", metavar="HZ",
+                   help="with --pushes: joint frequency, one value or one per joint (0.3 Hz)")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="with --pushes: length of the log in s (default: the last push's end "
+                        "+ 0.5 s; random:N: 0.5 + N s)")
     p.add_argument("--table", default=None,
                    help="JSON file with the table you place: origin [x, y, z] m (world), "
                         "rotation (3x3), size [lx, ly], stiffness, exponent, damping, mu_s, mu_k "
@@ -33,14 +53,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "comma-separated) or joint=value pairs (the rest mid-range)")
     p.add_argument("--dt", type=float, default=1e-4, help="plant step in s (1e-4)")
     p.add_argument("--control-dt", type=float, default=1e-3, help="control/log period in s (1e-3)")
-    p.add_argument("--force", type=float, default=10.0, help="requested normal force in N (10)")
+    p.add_argument("--force", type=float, default=None,
+                   help="requested normal force of the wiping task in N (10)")
     p.add_argument("--friction", default="robot",
                    help="joint friction JSON or preset; 'robot' = the robot's preset, 'none'")
     p.add_argument("--integrator", choices=("euler", "rk4"), default="euler")
     p.add_argument("--noise", default=None,
                    help="measurement noise: preset (encoder) or q_std=..,v_std=..,tau_std=..,"
                         "q_step=..,v_step=..,tau_step=..")
-    p.add_argument("--seed", type=int, default=0, help="noise seed (0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the noise and of random:N (0)")
     p.add_argument("--frame", default=None, help="contact frame (default: the tool frame)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", type=Path, required=True, help="output log (.npz or .csv)")
@@ -96,12 +117,29 @@ def parse_posture(text: str | None, robot) -> np.ndarray | None:
     return q
 
 
+PUSH_ONLY = ("hold", "duration")
+
+
 def run(args: argparse.Namespace) -> int:
     from forceobs.sim import BUILTIN_TASKS, Table, simulate
 
     out = Path(args.out)
     if out.suffix.lower() not in (".npz", ".csv"):
         raise InvalidParameter("--out", str(out), "use a .npz or .csv file name")
+    if args.pushes is not None:
+        return run_pushes(args, out)
+    for name in PUSH_ONLY:
+        if getattr(args, name) not in (None, False):
+            raise InvalidParameter(f"--{name}", getattr(args, name),
+                                   "only applies with --pushes (the wiping task sets its own "
+                                   "motion and length)")
+    for name, default in (("amplitude", "0.15"), ("frequency", "0.3")):
+        if getattr(args, name) != default:
+            raise InvalidParameter(f"--{name}", getattr(args, name),
+                                   "only applies with --pushes (the wiping task sets its own "
+                                   "motion)")
+    args.trajectory = "wipe1" if args.trajectory is None else args.trajectory
+    args.force = 10.0 if args.force is None else args.force
     robot = robot_from_args(args)
     posture = parse_posture(args.posture, robot)
     if args.trajectory.lower() in BUILTIN_TASKS:
@@ -135,3 +173,120 @@ def run(args: argparse.Namespace) -> int:
           f" of the time, wipe normal force {fz.mean():.3f} N (asked {args.force:g})",
           file=sys.stderr)
     return 0
+
+
+def _per_joint(text: str, name: str, n: int, unit: str) -> np.ndarray:
+    """``--amplitude`` / ``--frequency``: one finite number >= 0 or ``n`` of them."""
+    try:
+        vals = np.array([float(x) for x in str(text).split(",") if x.strip()])
+    except ValueError:
+        vals = np.array([np.nan])
+    if vals.size == 1:
+        vals = np.full(n, vals[0])
+    if vals.shape != (n,) or not np.isfinite(vals).all() or (vals < 0).any():
+        raise InvalidParameter(f"--{name}", text, f"give one number >= 0 or {n} of them, "
+                                                  f"comma-separated ({unit})")
+    return vals
+
+
+def parse_push_spec(spec: str) -> int | None:
+    """``random:N`` -> N; a file name -> ``None``."""
+    if not spec.lower().startswith("random"):
+        return None
+    _, _, count = spec.partition(":")
+    try:
+        n = int(count)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise InvalidParameter("--pushes", spec, "random pushes are random:N with a whole "
+                                                 "number N >= 1, e.g. random:5")
+    return n
+
+
+def run_pushes(args: argparse.Namespace, out: Path) -> int:
+    """``forceobs simulate --pushes``: everything checked before the simulation starts."""
+    from forceobs.observers.contact.surface import surface_from_robot
+    from forceobs.sim.pushes import (
+        check_pushes,
+        load_pushes,
+        push_truth,
+        random_pushes,
+        simulate_pushes,
+    )
+    from forceobs.sim.setup import start_guess
+
+    for name, given in (("--trajectory", args.trajectory), ("--table", args.table),
+                        ("--force", args.force)):
+        if given is not None:
+            raise InvalidParameter(name, given, "belongs to the wiping task; with --pushes the "
+                                   "arm holds (--hold) or moves (--amplitude, --frequency), "
+                                   "without a table")
+    if args.hold and args.amplitude != "0.15":
+        raise InvalidParameter("--amplitude", args.amplitude, "contradicts --hold (the arm "
+                                                              "holds its posture); give one")
+    if args.duration is not None and not (np.isfinite(args.duration) and args.duration > 0):
+        raise InvalidParameter("--duration", args.duration, "must be a time > 0 s")
+    n_random = parse_push_spec(args.pushes)
+    pushes = load_pushes(args.pushes) if n_random is None else None
+    robot = robot_from_args(args)
+    q0 = parse_posture(args.posture, robot)
+    q0 = start_guess(robot) if q0 is None else q0
+    amplitude = np.zeros(robot.nv) if args.hold else \
+        _per_joint(args.amplitude, "amplitude", robot.nv, "rad or m")
+    frequency = _per_joint(args.frequency, "frequency", robot.nv, "Hz")
+    if robot.nq != robot.nv:
+        raise InvalidParameter("--robot", robot.name, "pushes need a robot whose joints are "
+                               "all 1-DoF (nq = nv) for the sinusoid about the posture")
+    if n_random is not None:
+        duration = 0.5 + n_random if args.duration is None else float(args.duration)
+        surface = surface_from_robot(robot, seed=99)
+        pushes = random_pushes(robot, surface, n_random, np.random.default_rng(args.seed),
+                               t_end=duration)
+        warnings: list[str] = []
+    else:
+        assert pushes is not None
+        duration = max(p.end for p in pushes) + 0.5 if args.duration is None \
+            else float(args.duration)
+        check_pushes(robot, pushes, duration)              # names, windows: before the surface
+        with_geometry = _links_with_geometry(robot, [p.link for p in pushes])
+        surface = surface_from_robot(robot, links=with_geometry, seed=99) if with_geometry \
+            else None
+        warnings = check_pushes(robot, pushes, duration, surface=surface)
+        missing = sorted({p.link for p in pushes} - set(with_geometry))
+        warnings += [f"link {name!r} has no collision geometry: its push point is not checked "
+                     "against a surface" for name in missing]
+    for w in warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    friction = None if str(args.friction).lower() == "none" else args.friction
+    log = simulate_pushes(robot, pushes, q0=q0, duration=duration, amplitude=amplitude,
+                          frequency=frequency, control_dt=args.control_dt, dt=args.dt,
+                          friction=friction, integrator=args.integrator, noise=args.noise,
+                          seed=args.seed, frame=args.frame,
+                          progress=not args.no_progress and sys.stderr.isatty())
+    for name in ("q", "v", "tau", "tau_ext"):
+        if not np.isfinite(getattr(log, name)).all():
+            raise ForceobsError(f"the simulation gave non-finite {name}; use a smaller --dt "
+                                "or the rk4 integrator")
+    log.settings["motion"] = {"q0": q0.tolist(), "amplitude": amplitude.tolist(),
+                              "frequency": frequency.tolist(), "hold": bool(args.hold)}
+    log.save(out)
+    truth = push_truth(robot, log)
+    assert truth is not None and log.contact is not None, "the log records its pushes"
+    lines = [f"  {i}. {p.link} at {np.round(p.point, 4).tolist()} m (link frame): "
+             f"{np.linalg.norm(p.force):.1f} N, {p.start:.3f}-{p.end:.3f} s"
+             for i, p in enumerate(truth.pushes, 1)]
+    motion = "holding its posture" if args.hold else "moving"
+    print(f"wrote {out}: {len(log)} samples, {log.t[-1]:.2f} s, the arm {motion}, "
+          f"{len(truth.pushes)} push(es), contact {log.contact.mean():.0%} of the time",
+          *lines, sep="\n", file=sys.stderr)
+    return 0
+
+
+def _links_with_geometry(robot, links: list[str]) -> list[str]:
+    """Those of ``links`` that carry collision geometry (on a moving joint)."""
+    model = robot.model
+    geom = robot.collision_model()
+    have = {model.frames[o.parentFrame].name for o in geom.geometryObjects
+            if o.parentJoint != 0 and o.parentFrame < model.nframes}
+    return sorted(set(links) & have)

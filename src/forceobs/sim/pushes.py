@@ -349,7 +349,7 @@ def random_push(robot: Robot, surface: Any, links: Sequence[str], rng: np.random
         mu: Friction coefficient of the cone.
         force: Range of the force magnitude in N.
     """
-    li = surface.names.index(links[rng.integers(len(links))])
+    li = surface.names.index(links[int(rng.integers(len(links)))])
     idx = rng.choice(np.flatnonzero(surface.link == li))
     point = surface.in_link_frame(robot.model, idx)[0]
     jMb = robot.model.frames[int(surface.frames[li])].placement
