@@ -250,12 +250,12 @@ def run_pushes(args: argparse.Namespace, out: Path) -> int:
             else float(args.duration)
         check_pushes(robot, pushes, duration)              # names, windows: before the surface
         with_geometry = _links_with_geometry(robot, [p.link for p in pushes])
-        surface = surface_from_robot(robot, links=with_geometry, seed=99) if with_geometry \
-            else None
-        warnings = check_pushes(robot, pushes, duration, surface=surface)
-        missing = sorted({p.link for p in pushes} - set(with_geometry))
-        warnings += [f"link {name!r} has no collision geometry: its push point is not checked "
-                     "against a surface" for name in missing]
+        if with_geometry:
+            warnings = check_pushes(robot, pushes, duration, surface=surface_from_robot(
+                robot, links=with_geometry, seed=99))
+        else:
+            warnings = [f"push {i}: link {p.link!r} has no collision surface; its point "
+                        f"{p.point.tolist()} is not checked" for i, p in enumerate(pushes, 1)]
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
     friction = None if str(args.friction).lower() == "none" else args.friction

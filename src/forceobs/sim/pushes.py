@@ -367,8 +367,9 @@ def random_pushes(robot: Robot, surface: Any, n: int, rng: np.random.Generator, 
                   rise: float = 0.05, mu: float = 0.5, force: tuple[float, float] = (10.0, 50.0),
                   first_dof: int = 2) -> list[Push]:
     """``n`` pushes one after the other (:func:`random_push` each): the span ``[t_start,
-    t_end - 0.2 s]`` cut into ``n`` equal slots, each push ``min(duration, 0.6 slot)`` long at a
-    random start in its slot (no two overlap; a free stretch before the first).
+    t_end - 0.2 s]`` cut into ``n`` equal slots, each push ``min(duration, 0.6 slot)`` long,
+    starting at a random time in the first part of its slot, so that at least a fifth of a
+    slot stays free between two pushes (and ``t_start`` before the first).
 
     Raises:
         InvalidParameter: ``n < 1``, no link from joint ``first_dof`` outward with a surface, or
@@ -390,7 +391,7 @@ def random_pushes(robot: Robot, surface: Any, n: int, rng: np.random.Generator, 
     r = min(rise, 0.5 * length)
     out = []
     for i in range(int(n)):
-        start = t_start + i * slot + rng.uniform(0.0, slot - length)
+        start = t_start + i * slot + rng.uniform(0.0, 0.5 * (slot - length))
         out.append(random_push(robot, surface, links, rng, start=start, duration=length,
                                rise=r, mu=mu, force=force))
     return out
