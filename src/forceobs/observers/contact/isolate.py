@@ -87,12 +87,30 @@ def link_names(robot: Robot) -> list[str]:
     return names
 
 
-def _joint_frame(robot: Robot, j: int) -> int:
+def _joint_frames(robot: Robot) -> list[int]:
+    """The joint frame of every joint 1..njoints-1: Pinocchio's frame named as the joint, else
+    the first joint frame on it (one pass over the frames, slow in Python)."""
     model = robot.model
-    for i, f in enumerate(model.frames):
-        if f.type == pin.FrameType.JOINT and int(f.parentJoint) == j:
-            return i
-    raise InvalidParameter("robot", robot.name, f"joint {model.names[j]!r} has no joint frame")
+    ids: dict[int, int] = {}
+    for j in range(1, model.njoints):
+        name = model.names[j]
+        if model.existFrame(name, pin.FrameType.JOINT):
+            fid = model.getFrameId(name, pin.FrameType.JOINT)
+            if int(model.frames[fid].parentJoint) == j:
+                ids[j] = fid
+    if len(ids) < model.njoints - 1:
+        for i, f in enumerate(model.frames):
+            if f.type == pin.FrameType.JOINT:
+                ids.setdefault(int(f.parentJoint), i)
+    for j in range(1, model.njoints):
+        if j not in ids:
+            raise InvalidParameter("robot", robot.name,
+                                   f"joint {model.names[j]!r} has no joint frame")
+    return [ids[j] for j in range(1, model.njoints)]
+
+
+#: Samples per batch of link Jacobians in :func:`link_misfits` (bounds its memory).
+_CHUNK = 2048
 
 
 def _misfit(J: np.ndarray, r: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -116,9 +134,18 @@ def link_misfits(robot: Robot, Q: np.ndarray, r: np.ndarray, B: np.ndarray) -> n
     Bd = np.maximum(B, 1e-12)
     m = np.empty((len(r), nj))
     m[:, 0] = (np.abs(r) / Bd).max(axis=1)                   # no contact: w = 0
-    for j in range(1, nj):
-        J = robot.dynamics.frame_jacobian_batch(Q, _joint_frame(robot, j), "local_world_aligned")
-        m[:, j] = _misfit(J, r, Bd)
+    frames = _joint_frames(robot)
+    L = len(frames)
+    for a in range(0, len(r), _CHUNK):
+        b = min(a + _CHUNK, len(r))
+        if b - a == 1:        # one sample (streaming): one kinematics pass for every link
+            J = robot.dynamics.at(Q[a], jacobians=True).jacobians(frames, "local_world_aligned")
+        else:
+            J = np.stack([robot.dynamics.frame_jacobian_batch(Q[a:b], f, "local_world_aligned")
+                          for f in frames], axis=1).reshape((b - a) * L, 6, -1)
+        # every link hypothesis of every sample in one batch of least squares
+        m[a:b, 1:] = _misfit(J, np.repeat(r[a:b], L, axis=0),
+                             np.repeat(Bd[a:b], L, axis=0)).reshape(b - a, L)
     return m
 
 
