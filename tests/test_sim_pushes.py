@@ -97,3 +97,20 @@ def test_bad_pushes_are_named(ulna7):
     with pytest.raises(InvalidParameter, match="fixed to the world"):
         simulate_pushes(ulna7, [Push("base_link", [0, 0, 0], [1, 0, 0], 0.0, 0.1)], q0=Q0,
                         duration=0.1)
+
+
+def test_two_pushes_on_one_link_at_once_add_up(ulna7):
+    """Overlapping pushes on the same link are supported: the plant feels the sum of both."""
+    a = Push("link5", [0.03, -0.02, 0.15], [-20.0, 5.0, 3.0], start=0.05, duration=0.2)
+    b = Push("link5", [0.0, 0.038, 0.1], [0.0, 0.0, -12.0], start=0.1, duration=0.2,
+             frame="world")
+    log = simulate_pushes(ulna7, [a, b], q0=Q0, duration=0.35, amplitude=0.2, frequency=0.5,
+                          friction=None)
+    k = 200                                                  # both held
+    fid = ulna7.model.getFrameId("link5", pin.FrameType.BODY)
+    R = ulna7.dynamics.frame_placement(log.q[k], fid).rotation
+    expect = point_jacobian_fd(ulna7, log.q[k], "link5", a.point).T @ (R @ a.force) \
+        + point_jacobian_fd(ulna7, log.q[k], "link5", b.point).T @ b.force
+    np.testing.assert_allclose(log.tau_ext[k], expect, atol=1e-6)
+    truth = push_truth(ulna7, log)
+    assert truth.active[k].all() and not truth.active[260, 0] and truth.active[260, 1]
