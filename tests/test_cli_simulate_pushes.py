@@ -199,6 +199,7 @@ def test_bad_pushes_exit_2_without_output(tmp_path, capsys, change, needle) -> N
     (["--pushes", "random:2", "--duration", "-1"], "--duration"),
     (["--hold"], "only applies with --pushes"),
     (["--duration", "3"], "only applies with --pushes"),
+    (["--frequency", "0.5"], "only applies with --pushes"),
 ])
 def test_bad_options_exit_2_without_output(tmp_path, capsys, args, needle) -> None:
     out = tmp_path / "x.npz"

@@ -36,10 +36,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "the links from the third joint outward, one after the other; --seed)")
     p.add_argument("--hold", action="store_true",
                    help="with --pushes: hold the start posture (default: move)")
-    p.add_argument("--amplitude", default="0.15", metavar="RAD",
+    p.add_argument("--amplitude", default=None, metavar="RAD",
                    help="with --pushes: joint amplitude of the motion about the start posture, "
                         "one value or one per joint (rad or m; 0.15)")
-    p.add_argument("--frequency", default="0.3", metavar="HZ",
+    p.add_argument("--frequency", default=None, metavar="HZ",
                    help="with --pushes: joint frequency, one value or one per joint (0.3 Hz)")
     p.add_argument("--duration", type=float, default=None, metavar="S",
                    help="with --pushes: length of the log in s (default: the last push's end "
@@ -117,7 +117,7 @@ def parse_posture(text: str | None, robot) -> np.ndarray | None:
     return q
 
 
-PUSH_ONLY = ("hold", "duration")
+PUSH_ONLY = ("hold", "duration", "amplitude", "frequency")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -133,11 +133,6 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidParameter(f"--{name}", getattr(args, name),
                                    "only applies with --pushes (the wiping task sets its own "
                                    "motion and length)")
-    for name, default in (("amplitude", "0.15"), ("frequency", "0.3")):
-        if getattr(args, name) != default:
-            raise InvalidParameter(f"--{name}", getattr(args, name),
-                                   "only applies with --pushes (the wiping task sets its own "
-                                   "motion)")
     args.trajectory = "wipe1" if args.trajectory is None else args.trajectory
     args.force = 10.0 if args.force is None else args.force
     robot = robot_from_args(args)
@@ -222,7 +217,7 @@ def run_pushes(args: argparse.Namespace, out: Path) -> int:
             raise InvalidParameter(name, given, "belongs to the wiping task; with --pushes the "
                                    "arm holds (--hold) or moves (--amplitude, --frequency), "
                                    "without a table")
-    if args.hold and args.amplitude != "0.15":
+    if args.hold and args.amplitude is not None:
         raise InvalidParameter("--amplitude", args.amplitude, "contradicts --hold (the arm "
                                                               "holds its posture); give one")
     if args.duration is not None and not (np.isfinite(args.duration) and args.duration > 0):
@@ -233,8 +228,8 @@ def run_pushes(args: argparse.Namespace, out: Path) -> int:
     q0 = parse_posture(args.posture, robot)
     q0 = start_guess(robot) if q0 is None else q0
     amplitude = np.zeros(robot.nv) if args.hold else \
-        _per_joint(args.amplitude, "amplitude", robot.nv, "rad or m")
-    frequency = _per_joint(args.frequency, "frequency", robot.nv, "Hz")
+        _per_joint(args.amplitude or "0.15", "amplitude", robot.nv, "rad or m")
+    frequency = _per_joint(args.frequency or "0.3", "frequency", robot.nv, "Hz")
     if robot.nq != robot.nv:
         raise InvalidParameter("--robot", robot.name, "pushes need a robot whose joints are "
                                "all 1-DoF (nq = nv) for the sinusoid about the posture")
