@@ -41,6 +41,7 @@ from forceobs.observers.contact import (
     score,
     thresholds,
 )
+from forceobs.observers.contact.online import PartObservers
 from forceobs.observers.momentum import MomentumObserver, MomentumTerms, momentum_residual
 from forceobs.sensitivity import perturb
 from forceobs.sim.ik import start_posture
@@ -94,11 +95,14 @@ def cpu_per_sample(fn, n: int, repeat: int = 3) -> float:
 
 def streaming(robot, part: JointLog, sigma: np.ndarray, rng) -> None:
     """CPU time of ``ContactDetector.update`` on contact-free samples and on a push (alarm and
-    isolation every sample), against the observer's update and against the former design (one
-    ``MomentumObserver`` per inertia part on the model holding that part alone)."""
+    isolation every sample), against the observer's update (the floor: the detector runs it),
+    and the former design: one ``MomentumObserver`` per inertia part on the model holding that
+    part alone in place of the one-pass ``PartObservers`` (the detector's time minus its parts'
+    plus the per-part observers', all measured here)."""
     online = ContactDetector(robot, sigma, uncertainty=BANDS, gain=GAIN)
     obs = MomentumObserver(robot, GAIN)
     chosen = perturb.link_parts(robot)
+    parts = PartObservers(robot, chosen, np.full(robot.nv, GAIN), "exact")
     former = [MomentumObserver(perturb.only_part(robot, p), GAIN, None) for p in chosen]
     zero = np.zeros(robot.nv)
     n = len(part)
@@ -106,11 +110,15 @@ def streaming(robot, part: JointLog, sigma: np.ndarray, rng) -> None:
     def feed(observers, log) -> None:
         for o in observers:
             o.reset()
-        for k in range(n):
-            t, q, v, tau = log.t[k], log.q[k], log.v[k], log.tau[k]
-            observers[0].update(t, q, v, tau)
-            for o in observers[1:]:
+        for k in range(n):        # the torque does not change the cost: zero for all
+            t, q, v = log.t[k], log.q[k], log.v[k]
+            for o in observers:
                 o.update(t, q, v, zero)
+
+    def one_pass() -> None:
+        parts.reset()
+        for k in range(n):
+            parts.update(float(part.t[k]), part.q[k], part.v[k])
 
     joint = robot.model.njoints - 2
     f = rng.normal(size=3)
@@ -118,17 +126,21 @@ def streaming(robot, part: JointLog, sigma: np.ndarray, rng) -> None:
     tau_ext = push_torque(robot, part.q, joint, np.array([0.0, 0.03, 0.04]), f)
     pushed = JointLog(part.t, part.q, part.v, part.tau - tau_ext)
     alarms = online.run(pushed)["detected"].mean()
-    t_free = t_push = t_obs = t_old = float("inf")
-    for _ in range(2):                       # alternated, so that a load change hits all
-        t_free = min(t_free, cpu_per_sample(lambda: online.run(part), n, 1))
-        t_push = min(t_push, cpu_per_sample(lambda: online.run(pushed), n, 1))
-        t_obs = min(t_obs, cpu_per_sample(lambda: feed([obs], part), n, 1))
-        t_old = min(t_old, cpu_per_sample(lambda: feed([obs, *former], part), n, 1))
-    print(f"  streaming ContactDetector.update, CPU: {t_free:.0f} us contact-free, "
-          f"{t_push:.0f} us during a 40 N push (alarm + isolation, {100 * alarms:.0f} % of the "
-          f"samples); MomentumObserver.update {t_obs:.1f} us: ratio {t_free / t_obs:.1f} / "
-          f"{t_push / t_obs:.1f}; the observers of the former design (one per inertia part) "
-          f"{t_old:.0f} us alone, {t_old / t_free:.1f}x the whole detector now")
+    best = dict.fromkeys(("free", "push", "obs", "parts", "former"), float("inf"))
+    runs = {"free": lambda: online.run(part), "push": lambda: online.run(pushed),
+            "obs": lambda: feed([obs], part), "parts": one_pass,
+            "former": lambda: feed(former, part)}
+    for _ in range(3):                       # alternated, so that a load change hits all
+        for key, fn in runs.items():
+            best[key] = min(best[key], cpu_per_sample(fn, n, 1))
+    old = best["free"] - best["parts"] + best["former"]
+    print(f"  streaming ContactDetector.update, CPU: {best['free']:.0f} us contact-free, "
+          f"{best['push']:.0f} us during a 40 N push (alarm + isolation, {100 * alarms:.0f} % "
+          f"of the samples); MomentumObserver.update {best['obs']:.1f} us: ratio "
+          f"{best['free'] / best['obs']:.1f} / {best['push'] / best['obs']:.1f}")
+    print(f"  its inertia bounds: {len(chosen)} parts in one pass {best['parts']:.0f} us, one "
+          f"observer per part (the former design) {best['former']:.0f} us; the former detector "
+          f"{old:.0f} us contact-free, {old / best['free']:.1f}x")
 
 
 def study(name: str, n_pushes: int, seed: int) -> None:
@@ -153,7 +165,7 @@ def study(name: str, n_pushes: int, seed: int) -> None:
     print(f"\n{name}: {len(free)} samples ({free.t[-1] - free.t[0]:.0f} s) simulated in "
           f"{t_sim:.1f} s; thresholds {1e6 * t_th / len(free):.1f} us/sample, one observer run "
           f"(the floor) {1e6 * floor / len(free):.1f} us/sample: ratio {t_th / floor:.1f}")
-    streaming(robot, calib.slice(0, 2000), th.sigma, rng)
+    streaming(robot, calib.slice(0, 2000), th.sigma, np.random.default_rng(seed + 7))
     print(f"  contact-free: {len(det.onset)} alarm event(s) ({len(det.onset) / minutes:.2f} per "
           f"minute), {100 * det.detected.mean():.3f} % of the samples, largest |r|/bound "
           f"{det.ratio.max():.2f}; noise sigma {np.round(th.sigma, 3)} N m")
