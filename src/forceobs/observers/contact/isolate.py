@@ -87,26 +87,27 @@ def link_names(robot: Robot) -> list[str]:
     return names
 
 
-def _joint_frames(robot: Robot) -> list[int]:
-    """The joint frame of every joint 1..njoints-1: Pinocchio's frame named as the joint, else
-    the first joint frame on it (one pass over the frames, slow in Python)."""
+def joint_frame(robot: Robot, j: int) -> int:
+    """Index of the JOINT frame of joint ``j`` (its origin and axes)."""
     model = robot.model
-    ids: dict[int, int] = {}
+    for i, f in enumerate(model.frames):
+        if f.type == pin.FrameType.JOINT and int(f.parentJoint) == j:
+            return i
+    raise InvalidParameter("robot", robot.name, f"joint {model.names[j]!r} has no joint frame")
+
+
+def _joint_frames(robot: Robot) -> list[int]:
+    """:func:`joint_frame` of every joint 1..njoints-1: Pinocchio's frame named as the joint
+    when it is one (a lookup; the scan over ``model.frames`` costs ~20 us a joint in Python)."""
+    model = robot.model
+    out = []
     for j in range(1, model.njoints):
         name = model.names[j]
-        if model.existFrame(name, pin.FrameType.JOINT):
-            fid = model.getFrameId(name, pin.FrameType.JOINT)
-            if int(model.frames[fid].parentJoint) == j:
-                ids[j] = fid
-    if len(ids) < model.njoints - 1:
-        for i, f in enumerate(model.frames):
-            if f.type == pin.FrameType.JOINT:
-                ids.setdefault(int(f.parentJoint), i)
-    for j in range(1, model.njoints):
-        if j not in ids:
-            raise InvalidParameter("robot", robot.name,
-                                   f"joint {model.names[j]!r} has no joint frame")
-    return [ids[j] for j in range(1, model.njoints)]
+        fid = model.getFrameId(name, pin.FrameType.JOINT) \
+            if model.existFrame(name, pin.FrameType.JOINT) else -1
+        out.append(fid if fid >= 0 and int(model.frames[fid].parentJoint) == j
+                   else joint_frame(robot, j))
+    return out
 
 
 #: Samples per batch of link Jacobians in :func:`link_misfits` (bounds its memory).
