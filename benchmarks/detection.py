@@ -29,7 +29,6 @@ import time
 
 import numpy as np
 import pinocchio as pin
-from _timing import best_of
 
 import forceobs
 from forceobs.io.log import JointLog
@@ -156,15 +155,19 @@ def study(name: str, n_pushes: int, seed: int) -> None:
     t_sim = time.perf_counter() - t0
     terms = MomentumTerms.compute(robot, free.q, free.v)
     r = momentum_residual(robot, free, gain=GAIN, terms=terms)
-    t1 = time.perf_counter()
     th = thresholds(robot, free, r, uncertainty=BANDS, gain=GAIN, noise=calib)
-    t_th = time.perf_counter() - t1
-    floor = best_of(lambda: momentum_residual(robot, free, gain=GAIN), 2)
+    # CPU time (both RNEA threads counted), best of two, alternated with the floor
+    t_th = floor = float("inf")
+    for _ in range(2):
+        t_th = min(t_th, cpu_per_sample(lambda: thresholds(
+            robot, free, r, uncertainty=BANDS, gain=GAIN, noise=calib), len(free), 1))
+        floor = min(floor, cpu_per_sample(lambda: momentum_residual(robot, free, gain=GAIN),
+                                          len(free), 1))
     det = detect(r, th)
     minutes = (free.t[-1] - free.t[0]) / 60
     print(f"\n{name}: {len(free)} samples ({free.t[-1] - free.t[0]:.0f} s) simulated in "
-          f"{t_sim:.1f} s; thresholds {1e6 * t_th / len(free):.1f} us/sample, one observer run "
-          f"(the floor) {1e6 * floor / len(free):.1f} us/sample: ratio {t_th / floor:.1f}")
+          f"{t_sim:.1f} s; thresholds {t_th:.1f} us/sample of CPU, one observer run (the floor) "
+          f"{floor:.1f} us/sample: ratio {t_th / floor:.1f}")
     streaming(robot, calib.slice(0, 2000), th.sigma, np.random.default_rng(seed + 7))
     print(f"  contact-free: {len(det.onset)} alarm event(s) ({len(det.onset) / minutes:.2f} per "
           f"minute), {100 * det.detected.mean():.3f} % of the samples, largest |r|/bound "
