@@ -1,0 +1,808 @@
+"""Two simultaneous contacts: when one push does not explain the residual, and where the two are.
+
+Two pushes ``f1`` at ``p1`` and ``f2`` at ``p2`` (on two different rigid bodies) give
+``tau_ext = J_1(q)^T f1 + J_2(q)^T f2``: per sample ``nv`` equations (7 on an arm) for 6 force
+components, and the two points add 4 surface coordinates. One sample cannot tell; over an event
+in which the arm moves while the points stay fixed on their links it can, because the one
+equation per sample that the forces leave free changes direction with the configuration, and
+because both forces must point into the surface (the friction cones). docs/two-contacts.md says
+when the pair is identifiable and what the numbers are.
+
+:func:`localize_two` works on a log, in windows of ``window`` s inside each detected event:
+
+1. **One or two?** In each window the best single contact that stays at one surface point (the
+   coarse surface, then a local search, with the cell refinement of
+   :meth:`ContactLocalizer.event_point`; the force free per sample inside its cone) leaves the
+   misfit ``T = sum_k c_k / n_corr`` (``c_k`` the noise-normalised squared residual misfit,
+   ``n_corr = 1 / (K h)`` samples per independent measurement of the observer's filtered
+   residual). With one contact ``T`` is chi-square with ``(nv - 3) m / n_corr - 2`` degrees of
+   freedom (``m`` samples). A window whose ``T`` exceeds its ``1 - alpha`` quantile, inflated by
+   ``misfit_floor`` (what the surface sampling and an imperfect search leave), is "two";
+   ``min_windows`` such windows in a row make a two-contact segment.
+2. **Sequential.** Every single-contact segment of the event (the first push alone before the
+   second begins, the one left after the other ended) is localized by itself: the surface point
+   with the least misfit summed over the segment.
+3. **The pair.** On a two-contact segment the neighbouring single segments give the starting
+   points; the second is searched over the whole surface (the other bodies) with the first held,
+   then each point is searched near itself with the other held, until neither moves: the
+   misfit of a pair is the sum over the segment of the per-sample least squares of both forces,
+   each in its cone (:func:`pair_lsq`).
+4. **What cannot be told apart** is said (``ambiguous`` per contact): a point whose evidence
+   spreads over more than ``ambiguity_radius``, or another body that explains the segment as
+   well (within ``ambiguity_chi2`` of -2 log-likelihood), a point on a body moved by fewer than
+   four joints, and both contacts of a pair whose best fit is still not consistent with the
+   noise (more than two contacts, a sliding one, or a model error).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from forceobs.errors import InvalidParameter
+from forceobs.observers.contact.detect import band_values, runs
+from forceobs.observers.contact.localize import ContactLocalizer, Localization, cone_lsq
+from forceobs.observers.contact.surface import DEFAULT_SPACING, Surface
+
+if TYPE_CHECKING:
+    from forceobs.io.log import JointLog
+    from forceobs.model.robot import Robot
+    from forceobs.model.snapshot import KinematicsSnapshot
+    from forceobs.observers.contact.detect import Uncertainty
+
+__all__ = ["PairScorer", "TwoContactLocalization", "localize_two", "pair_lsq"]
+
+
+# ---------------------------------------------------------------------- the pair least squares
+def pair_lsq(A1: np.ndarray, D1: np.ndarray, A2: np.ndarray, D2: np.ndarray, rw: np.ndarray,
+             iterations: int = 12) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Both forces of two contacts, each in its friction cone, for many pairs at once.
+
+    ``min || A1^T f1 + A2^T f2 - rw ||^2`` over ``f1 = D1^T l1, f2 = D2^T l2, l >= 0``.
+    The unconstrained optimum (a 6x6 system) is the answer where both forces lie in their cones;
+    elsewhere the blocks are solved in turn with :func:`cone_lsq` (exact per block, a convex
+    problem, so the cost falls to the optimum; ``iterations`` rounds; the cost is then an upper
+    bound of the optimum, within 1e-3 relative of it in the tests).
+
+    Args:
+        A1, A2: Noise-weighted point Jacobians transposed, ``(P, 3, nv)`` (``A^T f`` is the
+            weighted torque), broadcast against each other.
+        D1, D2: Cone edges ``(P, m, 3)``, ordered around each cone's axis.
+        rw: Noise-weighted residual ``(nv,)``.
+        iterations: Block rounds for the pairs whose unconstrained optimum leaves a cone.
+
+    Returns:
+        ``f1 (P, 3)``, ``f2 (P, 3)`` and the cost ``(P,)``.
+    """
+    P = max(len(A1), len(A2))
+    A1 = np.broadcast_to(A1, (P, *A1.shape[1:]))
+    A2 = np.broadcast_to(A2, (P, *A2.shape[1:]))
+    D1 = np.broadcast_to(D1, (P, *D1.shape[1:]))
+    D2 = np.broadcast_to(D2, (P, *D2.shape[1:]))
+    M = np.concatenate([A1, A2], axis=1)                          # (P, 6, nv)
+    H = M @ M.transpose(0, 2, 1)
+    b = M @ rw
+    tr = np.trace(H, axis1=1, axis2=2)
+    f = np.linalg.solve(H + (1e-12 * tr + 1e-300)[:, None, None] * np.eye(6),
+                        b[..., None])[..., 0]
+    f1, f2 = f[:, :3].copy(), f[:, 3:].copy()
+    out = ~(_in_cone(D1, f1) & _in_cone(D2, f2))
+    if out.any():
+        i = np.flatnonzero(out)
+        H11, H22, H12 = H[i, :3, :3], H[i, 3:, 3:], H[i, :3, 3:]
+        b1, b2 = b[i, :3], b[i, 3:]
+        c0 = float(rw @ rw)
+        g2 = np.zeros((len(i), 3))
+        for _ in range(max(1, int(iterations))):
+            g1, _ = cone_lsq(H11, b1 - (H12 @ g2[..., None])[..., 0], c0, D1[i])
+            g2, _ = cone_lsq(H22, b2 - (g1[:, None, :] @ H12)[:, 0], c0, D2[i])
+        f1[i], f2[i] = g1, g2
+    e = (f1[:, None, :] @ A1)[:, 0] + (f2[:, None, :] @ A2)[:, 0] - rw
+    return f1, f2, np.sum(e * e, axis=1)
+
+
+def _in_cone(D: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """Whether each force lies in its polyhedral cone (edges ``D (P, m, 3)``, ordered)."""
+    m = D.shape[1]
+    k1 = (np.arange(m) + 1) % m
+    fn = np.cross(D, D[:, k1])                                    # inward facet normals
+    tol = 1e-9 * np.linalg.norm(f, axis=1)
+    return ((fn @ f[:, :, None])[..., 0] >= -tol[:, None]).all(axis=1)
+
+
+# ---------------------------------------------------------------------- scoring surface points
+class PairScorer:
+    """Point Jacobians, cones and misfits of surface points at one configuration at a time.
+
+    The kinematics come from the robot (``robot.dynamics.at(q)``: the link frames' placements
+    and ``LOCAL_WORLD_ALIGNED`` Jacobians); a point ``p`` of a link frame at ``o`` has the linear
+    Jacobian ``J_lin - [p - o]x J_ang``.
+
+    Args:
+        robot: The observer's model.
+        surface: The candidate points.
+        sigma: Residual noise per joint in N m (the misfits are normalised by it).
+        mu: Friction coefficient of the cones (pushes only).
+        n_facets: Edges of the polyhedral cones.
+    """
+
+    def __init__(self, robot: Robot, surface: Surface, sigma: np.ndarray, mu: float,
+                 n_facets: int = 8) -> None:
+        from forceobs.observers.contact.localize import cone_generators
+
+        self.robot = robot
+        self.surface = S = surface
+        self.sigma = np.asarray(sigma, float)
+        model = robot.model
+        # points, normals and cone edges in their link frames (the snapshot reads link frames)
+        self.points = S.in_link_frame(model, np.arange(len(S)))
+        nrm = np.empty_like(S.normals)
+        for li in range(len(S.names)):
+            sel = S.link == li
+            nrm[sel] = S.normals[sel] @ model.frames[int(S.frames[li])].placement.rotation
+        self.normals = nrm
+        self.edges = cone_generators(nrm, mu, n_facets)            # (S, m, 3) link frame
+        t1 = np.cross(nrm, np.where((np.abs(nrm[:, 0]) < 0.9)[:, None], [[1.0, 0, 0]],
+                                    [[0, 1.0, 0]]))
+        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+        self.tangents = np.stack([t1, np.cross(nrm, t1)], axis=2)  # (S, 3, 2) link frame
+        self.frames = [int(f) for f in S.frames]
+        self._snap: KinematicsSnapshot | None = None
+
+    def at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Kinematics of the links at ``q``: rotations (L, 3, 3), origins (L, 3), Jacobians
+        (L, 6, nv) in ``LOCAL_WORLD_ALIGNED`` axes."""
+        if self._snap is None:
+            self._snap = self.robot.dynamics.at(q, jacobians=True)
+        else:
+            self._snap.update(q, jacobians=True)
+        s = self._snap
+        return s.rotations(self.frames), s.translations(self.frames), s.jacobians(self.frames)
+
+    def terms(self, idx: np.ndarray, kin: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Weighted ``A = (S^-1 J_p)^T`` (P, 3, nv), world cone edges (P, m, 3) and world
+        positions (P, 3) of surface points ``idx``."""
+        R, o, J = kin
+        li = self.surface.link[idx]
+        Rp = R[li]
+        d = (Rp @ self.points[idx][:, :, None])[..., 0]
+        JL = J[li, :3] / self.sigma
+        JA = J[li, 3:] / self.sigma
+        d0, d1, d2 = d[:, 0, None], d[:, 1, None], d[:, 2, None]
+        A = np.stack([JL[:, 0] - (d1 * JA[:, 2] - d2 * JA[:, 1]),
+                      JL[:, 1] - (d2 * JA[:, 0] - d0 * JA[:, 2]),
+                      JL[:, 2] - (d0 * JA[:, 1] - d1 * JA[:, 0])], axis=1)
+        D = self.edges[idx] @ Rp.transpose(0, 2, 1)
+        return A, D, d + o[li]
+
+    def single(self, idx: np.ndarray, kin: tuple, r: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Best single push at each point: force (P, 3), cost (P,), world position (P, 3)."""
+        A, D, pos = self.terms(idx, kin)
+        rw = r / self.sigma
+        f, c = cone_lsq(A @ A.transpose(0, 2, 1), A @ rw, float(rw @ rw), D)
+        return f, c, pos
+
+    def pair(self, i1: np.ndarray | int, i2: np.ndarray | int, kin: tuple, r: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Best pair of pushes for point pairs ``(i1, i2)`` (broadcast): ``f1, f2 (P, 3)``,
+        cost (P,), world positions ``p1, p2 (P, 3)``."""
+        a1 = np.atleast_1d(np.asarray(i1, int))
+        a2 = np.atleast_1d(np.asarray(i2, int))
+        A1, D1, p1 = self.terms(a1, kin)
+        A2, D2, p2 = self.terms(a2, kin)
+        f1, f2, c = pair_lsq(A1, D1, A2, D2, r / self.sigma)
+        P = len(c)
+        return f1, f2, c, np.broadcast_to(p1, (P, 3)), np.broadcast_to(p2, (P, 3))
+
+
+# ---------------------------------------------------------------------- results
+@dataclass
+class TwoContactLocalization:
+    """Up to two contacts per sample of a log.
+
+    Slot 0 is the contact that was there first (or the only one); slot 1 the second.
+
+    Attributes:
+        t: Time in s (N,).
+        detected: A contact is detected (N,).
+        n_contacts: 0, 1 or 2 contacts reported (N,).
+        links: Link names (``link`` indexes into it).
+        link: (N, 2) link index per contact, -1 when none.
+        point_link: (N, 2, 3) m in each link's frame (NaN when none).
+        point_world: (N, 2, 3) m, world.
+        force: (N, 2, 3) N, world axes (zero when none).
+        uncertainty: (N, 2) m: evidence-weighted RMS distance around each point (at least the
+            link's RMS radius on a body moved by fewer than four joints).
+        ambiguous: (N, 2) the contact cannot be told apart (see the module doc).
+        single_misfit: (N,) the window's single-contact misfit over its chi-square threshold
+            (> 1: one contact does not explain the residual).
+        cost: (N,) noise-normalised misfit of the answer reported at the sample.
+        residual: (N, nv) N m.
+        alternatives: Per two-contact segment (start, stop, slot) -> world points (at the
+            segment's middle sample) of other bodies that explain it as well.
+        settings: How it was made.
+    """
+
+    t: np.ndarray
+    detected: np.ndarray
+    n_contacts: np.ndarray
+    links: list[str]
+    link: np.ndarray
+    point_link: np.ndarray
+    point_world: np.ndarray
+    force: np.ndarray
+    uncertainty: np.ndarray
+    ambiguous: np.ndarray
+    single_misfit: np.ndarray
+    cost: np.ndarray
+    residual: np.ndarray
+    alternatives: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict)
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    def contact(self, slot: int) -> Localization:
+        """One contact slot (0 or 1) as a single-contact :class:`Localization`."""
+        if slot not in (0, 1):
+            raise InvalidParameter("slot", slot, "use 0 (the first contact) or 1 (the second)")
+        has = self.link[:, slot] >= 0
+        return Localization(self.t, has, self.link[:, slot].copy(), list(self.links),
+                            self.point_link[:, slot].copy(), self.point_world[:, slot].copy(),
+                            self.force[:, slot].copy(), self.uncertainty[:, slot].copy(),
+                            self.ambiguous[:, slot].copy(), self.cost.copy(), self.residual,
+                            settings=dict(self.settings))
+
+    def link_names(self, slot: int) -> list[str]:
+        """Per-sample link name of a slot (``""`` when none)."""
+        return [self.links[i] if i >= 0 else "" for i in self.link[:, slot]]
+
+
+# ---------------------------------------------------------------------- the batch
+@dataclass
+class _Fit:
+    """A segment's answer: surface points (one or two), their evidence and the misfit."""
+
+    idx: list[int]
+    spread: list[float]
+    alternatives: list[np.ndarray]
+    cost: float = math.nan
+    ambiguous: list[bool] = field(default_factory=lambda: [False, False])
+
+
+class _TwoSearch:
+    """The searches of :func:`localize_two` over one log (shared kinematics per sample)."""
+
+    def __init__(self, robot: Robot, loc: ContactLocalizer, scorer: PairScorer,
+                 Q: np.ndarray, R: np.ndarray, n_corr: float, *, stride: int, n_coarse: int,
+                 radius: float, ambiguity_radius: float, ambiguity_chi2: float,
+                 rng: np.random.Generator) -> None:
+        self.robot, self.loc, self.scorer = robot, loc, scorer
+        self.Q, self.R, self.n_corr = Q, R, n_corr
+        self.stride, self.radius = stride, radius
+        self.ambiguity_radius, self.ambiguity_chi2 = ambiguity_radius, ambiguity_chi2
+        S = scorer.surface
+        self.S = S
+        self.coarse = (np.arange(len(S)) if len(S) <= n_coarse else
+                       np.sort(rng.choice(len(S), n_coarse, replace=False)))
+        self._kin: dict[int, tuple] = {}
+        from scipy.spatial import cKDTree
+
+        self._tree = [cKDTree(S.points[S.link == li]) for li in range(len(S.names))]
+        self._index = [np.flatnonzero(S.link == li) for li in range(len(S.names))]
+        model = robot.model
+        self.body = np.asarray(S.joints)                  # links of one joint: one rigid body
+        self.moving = np.array([model.joints[int(j)].idx_v + model.joints[int(j)].nv
+                                for j in S.joints])
+        self.extent = np.array([np.sqrt(np.mean(np.sum((S.points[S.link == li]
+                                                        - S.points[S.link == li].mean(0)) ** 2,
+                                                       axis=1))) for li in range(len(S.names))])
+
+    # ------------------------------------------------------------------ helpers
+    def kin(self, k: int) -> tuple:
+        if k not in self._kin:
+            self._kin[k] = self.scorer.at(self.Q[k])
+        return self._kin[k]
+
+    def samples(self, a: int, b: int) -> np.ndarray:
+        return np.arange(a, b, self.stride)
+
+    def near(self, seeds: np.ndarray, radius: float) -> np.ndarray:
+        """Surface points within ``radius`` of the seeds on the seeds' links."""
+        S = self.S
+        out: set[int] = set()
+        for i in np.unique(seeds):
+            li = int(S.link[i])
+            out.update(int(x) for x in self._index[li][self._tree[li].query_ball_point(
+                S.points[i], radius)])
+        return np.array(sorted(out), int)
+
+    def distinct(self, idx: np.ndarray, acc: np.ndarray, n: int, d: float = 0.02) -> np.ndarray:
+        """The best ``n`` of ``idx`` at least ``d`` apart (on one link)."""
+        S = self.S
+        picked: list[int] = []
+        for i in idx[np.argsort(acc)]:
+            if all(S.link[i] != S.link[j] or np.linalg.norm(S.points[i] - S.points[j]) > d
+                   for j in picked):
+                picked.append(int(i))
+                if len(picked) >= n:
+                    break
+        return np.array(picked, int)
+
+    def _scale(self, a: int, b: int) -> float:
+        return (b - a) / max(1, len(self.samples(a, b)))
+
+    # ------------------------------------------------------------------ single contact
+    def grower(self) -> _Grower:
+        return _Grower(self)
+
+    def single(self, a: int, b: int) -> tuple[int, np.ndarray, np.ndarray]:
+        """The best fixed single point on samples ``a:b``: its index, and the candidates with
+        their misfits summed over the samples."""
+        g = _Grower(self)
+        g.add(a, b)
+        return g.best, g.cand, g.cand_acc
+
+    def refined_misfit(self, points: np.ndarray, a: int, b: int) -> tuple[int, float]:
+        """The least misfit over ``a:b`` of ``points`` with each sample standing for its cell
+        (:meth:`ContactLocalizer.event_point`), and that point."""
+        idx, acc = self.loc.event_point(self.Q[a:b], self.R[a:b], points, self.scorer.sigma,
+                                        radius=1e-9, stride=self.stride)
+        i = int(np.argmin(acc))
+        return int(idx[i]), float(acc[i])
+
+    # ------------------------------------------------------------------ the pair
+    def pair_acc(self, fixed: int, cand: np.ndarray, a: int, b: int, fixed_first: bool,
+                 coarse: bool = False) -> np.ndarray:
+        """Misfit summed over ``a:b`` of the pairs (fixed, each candidate) (every second
+        strided sample when ``coarse``)."""
+        acc = np.zeros(len(cand))
+        ks = self.samples(a, b)[::2 if coarse else 1]
+        for k in ks:
+            kin = self.kin(int(k))
+            i1, i2 = (fixed, cand) if fixed_first else (cand, fixed)
+            acc += self.scorer.pair(i1, i2, kin, self.R[k])[2]
+        return acc * (b - a) / max(1, len(ks))
+
+    def single_acc(self, cand: np.ndarray, segs: list[tuple[int, int]]) -> np.ndarray:
+        """Single-contact misfit of each candidate summed over the segments ``segs``."""
+        acc = np.zeros(len(cand))
+        for a, b in segs:
+            ks = self.samples(a, b)
+            part = np.zeros(len(cand))
+            for k in ks:
+                part += self.scorer.single(cand, self.kin(int(k)), self.R[k])[1]
+            acc += part * (b - a) / max(1, len(ks))
+        return acc
+
+    def other_bodies(self, i: int, cand: np.ndarray) -> np.ndarray:
+        return cand[self.body[self.S.link[cand]] != self.body[self.S.link[i]]]
+
+    def search_global(self, fixed: int, a: int, b: int) -> tuple[int, np.ndarray, np.ndarray]:
+        """The best partner of ``fixed`` on ``a:b`` over the coarse surface of the other
+        bodies, then near the best few; the candidates and their misfits."""
+        cand = self.other_bodies(fixed, self.coarse[::2])
+        acc = self.pair_acc(fixed, cand, a, b, True, coarse=True)
+        seeds = self.distinct(cand, acc, 8)
+        fine = self.other_bodies(fixed, self.near(seeds, self.radius))
+        acc2 = self.pair_acc(fixed, fine, a, b, True)
+        return int(fine[np.argmin(acc2)]), np.concatenate([cand, fine]), np.concatenate(
+            [acc, acc2])
+
+    def search_local(self, moving: int, fixed: int, a: int, b: int, moving_first: bool,
+                     prior: list[tuple[int, int]]) -> tuple[int, np.ndarray, np.ndarray]:
+        """The point near ``moving`` that pairs best with ``fixed`` on ``a:b``, its misfit
+        over the segment ``prior`` where it was alone added (the point stays put)."""
+        cand = self.other_bodies(fixed, self.near(np.array([moving]), self.radius))
+        if not len(cand):
+            return moving, np.array([moving]), np.zeros(1)
+        acc = self.pair_acc(fixed, cand, a, b, not moving_first) + self.single_acc(cand, prior)
+        return int(cand[np.argmin(acc)]), cand, acc
+
+    def fit_pair(self, a: int, b: int, first: int | None, second: int | None,
+                 prior_first: list[tuple[int, int]], prior_second: list[tuple[int, int]],
+                 evidence_second: tuple[np.ndarray, np.ndarray] | None) -> _Fit:
+        """Both points on ``a:b`` from what the neighbouring single segments found (their
+        segments ``prior_*`` and the end segment's evidence)."""
+        priors = [prior_first, prior_second]
+        swap = False
+        if first is None and second is None:       # both began together: the dominant first
+            first, _, _ = self.single(a, b)
+        elif first is None:
+            first, second, swap = second, None, True
+            priors = priors[::-1]
+            evidence_second = None
+        assert first is not None
+        glob = evidence_second
+        if second is None or self.body[self.S.link[second]] == self.body[self.S.link[first]]:
+            second, ig, ag = self.search_global(first, a, b)
+            glob = (ig, ag)
+            if second is not None:           # the end segment's contact is the first one's
+                priors[0] = priors[0] + priors[1]
+            priors[1] = []
+        ev: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        for _ in range(3):                         # each near itself with the other held
+            f_new, i1, a1 = self.search_local(first, second, a, b, True, priors[0])
+            s_new, i2, a2 = self.search_local(second, f_new, a, b, False, priors[1])
+            ev = {0: (i1, a1), 1: (i2, a2)}
+            if (f_new, s_new) == (first, second):
+                break
+            first, second = f_new, s_new
+        pts = [first, second]
+        spreads, alts, amb = [], [], []
+        for s in (0, 1):
+            sp, _ = self.evidence(pts[s], *ev[s], a, b)
+            al = np.zeros((0, 3))
+            if s == 1 and glob is not None:
+                _, al = self.evidence(int(glob[0][np.argmin(glob[1])]), *glob, a, b)
+            li = int(self.S.link[pts[s]])
+            if self.moving[li] < 4:
+                sp = max(sp, float(self.extent[li]))
+            amb.append(sp > self.ambiguity_radius or len(al) > 0)
+            spreads.append(sp)
+            alts.append(al)
+        cost = float(self.pair_acc(first, np.array([second]), a, b, True)[0])
+        order = [1, 0] if swap else [0, 1]
+        return _Fit([pts[i] for i in order], [spreads[i] for i in order],
+                    [alts[i] for i in order], cost, [amb[i] for i in order])
+
+    def evidence(self, best: int, idx: np.ndarray, acc: np.ndarray, a: int, b: int
+                 ) -> tuple[float, np.ndarray]:
+        """Evidence-weighted RMS distance around ``best`` (another link counts as 1 m) and the
+        world points of other bodies that explain the samples as well."""
+        S = self.S
+        idx, first = np.unique(idx, return_index=True)
+        acc = acc[first]
+        ll = acc / self.n_corr                        # -2 log-likelihood (up to a constant)
+        w = np.exp(-0.5 * (ll - ll.min()))
+        w /= w.sum()
+        same = S.link[idx] == S.link[best]
+        d2 = np.sum((S.points[idx] - S.points[best]) ** 2, axis=1)
+        spread = float(np.sqrt(np.sum(w * np.where(same, d2, 1.0))))
+        li = int(S.link[best])
+        if self.moving[li] < 4:
+            spread = max(spread, float(self.extent[li]))
+        i0 = int(np.flatnonzero(idx == best)[0]) if (idx == best).any() else None
+        ref = ll[i0] if i0 is not None else ll.min()
+        other = (self.body[S.link[idx]] != self.body[li]) & (ll <= ref + self.ambiguity_chi2)
+        alts = np.zeros((0, 3))
+        if other.any():
+            k = (a + b) // 2
+            _, _, pos = self.scorer.single(idx[other], self.kin(int(k)), self.R[k])
+            alts = pos[np.argsort(ll[other])][:5]
+        return spread, alts
+
+
+class _Grower:
+    """The best fixed single point over a growing set of samples (added in any order): the
+    coarse surface and the neighbourhoods of its best points, with their misfits accumulated."""
+
+    def __init__(self, search: _TwoSearch) -> None:
+        self.s = search
+        self.coarse_acc = np.zeros(len(search.coarse))
+        self.cand = np.zeros(0, int)
+        self.cand_acc = np.zeros(0)
+        self.ks: list[int] = []
+        self.best = -1
+
+    def add(self, a: int, b: int) -> None:
+        s = self.s
+        sc = s.scorer
+        st = s.stride
+        ks = [k for k in range(a, b) if k % st == 0] or [a]
+        for k in ks:
+            kin = s.kin(k)
+            self.coarse_acc += sc.single(s.coarse, kin, s.R[k])[1] * st
+            if len(self.cand):
+                self.cand_acc += sc.single(self.cand, kin, s.R[k])[1] * st
+        self.ks += ks
+        seeds = s.distinct(np.concatenate([s.coarse, self.cand]),
+                           np.concatenate([self.coarse_acc, self.cand_acc]), 8)
+        new = np.setdiff1d(s.near(seeds, s.radius), self.cand)
+        if len(new):
+            acc = np.zeros(len(new))
+            for k in self.ks:
+                acc += sc.single(new, s.kin(k), s.R[k])[1] * st
+            self.cand = np.concatenate([self.cand, new])
+            self.cand_acc = np.concatenate([self.cand_acc, acc])
+        self.best = int(self.cand[np.argmin(self.cand_acc)])
+
+    def top(self, n: int = 3) -> np.ndarray:
+        return self.s.distinct(self.cand, self.cand_acc, n, d=0.004)
+
+    def evidence(self) -> tuple[np.ndarray, np.ndarray]:
+        return (np.concatenate([self.s.coarse, self.cand]),
+                np.concatenate([self.coarse_acc, self.cand_acc]))
+
+
+def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # noqa: PLR0913
+                 residual: np.ndarray | None = None, detected: np.ndarray | None = None,
+                 detection: str = "model", uncertainty: Uncertainty | None = None,
+                 threshold: Any = 2.0, noise_std: Any = None, gain: float = 200.0,
+                 friction: Any = "robot", method: str = "exact", torque_hold: str = "zoh",
+                 mu: float = 0.5, spacing: float = DEFAULT_SPACING,
+                 surface: Surface | None = None, window: float = 0.05,
+                 alpha: float = 1e-4, misfit_floor: float = 1.5, min_windows: int = 2,
+                 stride: int = 5, n_coarse: int = 2000, radius: float = 0.03,
+                 ambiguity_radius: float = 0.02, ambiguity_chi2: float = 9.0,
+                 force_smoothing: float = 0.02, seed: int = 0,
+                 progress: bool = False) -> TwoContactLocalization:
+    """Up to two simultaneous contacts at every sample of a log (the module doc has the method).
+
+    Args:
+        robot: The observer's model.
+        log: The :class:`~forceobs.JointLog`.
+        links: Candidate links (default every link with collision geometry).
+        residual: The momentum residual (N, nv) (default: computed with ``gain``/``friction``).
+        detected: Contact flags (N,); default from ``detection`` as in
+            :func:`~forceobs.observers.contact.localize.localize`.
+        detection, uncertainty, threshold: ``"model"`` (uncertainty-aware thresholds) or
+            ``"constant"`` (``max_j |r_j| > threshold``, N m).
+        noise_std: Residual noise per joint in N m; default the thresholds' (``"model"``) or
+            measured on the residual (:func:`~forceobs.observers.contact.detect.noise_sigma`).
+        gain, friction, method, torque_hold: The momentum observer.
+        mu: Friction coefficient of the cones.
+        spacing, surface: The candidate surface (sampled at ``spacing`` unless given).
+        window: Length in s of the windows of the one-or-two test.
+        alpha: Probability of a false "two" per window with the noise alone.
+        misfit_floor: Factor on the chi-square quantile: the misfit one contact leaves beyond
+            the noise (surface sampling, the search) in units of the quantile.
+        min_windows: Consecutive "two" windows that make a two-contact segment.
+        stride: Every ``stride``-th sample enters the searches (scaled back).
+        n_coarse: Surface points of the global searches.
+        radius: Local search radius in m.
+        ambiguity_radius: Evidence spread in m above which a contact is ambiguous.
+        ambiguity_chi2: -2 log-likelihood margin under which another body explains as well.
+        force_smoothing: Zero-phase moving average of the forces in s (0: none).
+        seed: Seed of the coarse surface sample.
+        progress: Progress bar on stderr (only on a terminal).
+
+    Returns:
+        A :class:`TwoContactLocalization`.
+
+    Raises:
+        InvalidParameter: A bad option (named with what to pass instead).
+    """
+    from scipy.stats import chi2
+
+    from forceobs.observers import momentum_residual
+    from forceobs.observers.contact.detect import detect as detect_alarms
+    from forceobs.observers.contact.detect import noise_sigma
+    from forceobs.observers.contact.detect import thresholds as model_thresholds
+
+    log.validate(robot)
+    n, nv = len(log.t), robot.nv
+    if detection not in ("model", "constant"):
+        raise InvalidParameter("detection", detection, "use 'model' (uncertainty-aware "
+                               "thresholds) or 'constant' (max |r| > threshold)")
+    for name, val, hint in (("window", window, "a window > 0 s, e.g. 0.05"),
+                            ("alpha", alpha, "a probability in (0, 1), e.g. 1e-4"),
+                            ("misfit_floor", misfit_floor, "a factor >= 1, e.g. 1.5"),
+                            ("radius", radius, "a distance > 0 m, e.g. 0.03"),
+                            ("ambiguity_radius", ambiguity_radius, "a distance > 0 m"),
+                            ("ambiguity_chi2", ambiguity_chi2, "a margin > 0, e.g. 9"),):
+        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
+            raise InvalidParameter(name, val, hint)
+    if not alpha < 1:
+        raise InvalidParameter("alpha", alpha, "a probability in (0, 1), e.g. 1e-4")
+    if misfit_floor < 1:
+        raise InvalidParameter("misfit_floor", misfit_floor, "a factor >= 1, e.g. 1.5")
+    for name, ival in (("min_windows", min_windows), ("stride", stride),
+                       ("n_coarse", n_coarse)):
+        if not (isinstance(ival, (int, np.integer)) and ival >= 1):
+            raise InvalidParameter(name, ival, "an integer >= 1")
+    if not (isinstance(force_smoothing, (int, float)) and force_smoothing >= 0):
+        raise InvalidParameter("force_smoothing", force_smoothing, "a window >= 0 s, e.g. 0.02")
+    if n < 2:
+        raise InvalidParameter("log", n, "needs at least 2 samples")
+    if residual is None:
+        residual = momentum_residual(robot, log, gain=gain, friction=friction, method=method,
+                                     torque_hold=torque_hold)
+    residual = np.asarray(residual, float)
+    if residual.shape != (n, nv):
+        raise InvalidParameter("residual", residual.shape, f"needs shape ({n}, {nv})")
+    sigma = None if noise_std is None else _positive("noise_std", noise_std, nv)
+    if detected is None and detection == "model":
+        th = model_thresholds(robot, log, residual, gain=gain, friction=friction,
+                              method=method, torque_hold=torque_hold, uncertainty=uncertainty)
+        detected = detect_alarms(residual, th).detected
+        if sigma is None:
+            sigma = np.asarray(th.sigma, float)
+    elif detected is None:
+        thr = _positive("threshold", threshold, nv)
+        detected = (np.abs(residual) > thr).any(axis=1)
+    if sigma is None:
+        sigma = noise_sigma(residual, log.t, gain)
+    sigma = np.maximum(np.asarray(sigma, float), 1e-6)
+    detected = np.asarray(detected, bool)
+    if detected.shape != (n,):
+        raise InvalidParameter("detected", detected.shape, f"needs shape ({n},)")
+    loc = ContactLocalizer(robot, links, surface=surface, spacing=spacing, mu=mu,
+                           noise_std=sigma, gain=gain, friction=friction, method=method,
+                           torque_hold=torque_hold, seed=seed)
+    S = loc.surface
+    scorer = PairScorer(robot, S, sigma, loc.mu)
+    h = float(np.median(np.diff(log.t)))
+    K = float(np.min(np.atleast_1d(gain)))
+    n_corr = max(1.0, 1.0 / (K * h))
+    search = _TwoSearch(robot, loc, scorer, log.q, residual, n_corr, stride=int(stride),
+                        n_coarse=int(n_coarse), radius=float(radius),
+                        ambiguity_radius=float(ambiguity_radius),
+                        ambiguity_chi2=float(ambiguity_chi2),
+                        rng=np.random.default_rng(seed))
+    out = TwoContactLocalization(
+        log.t.copy(), detected.copy(), np.zeros(n, int), list(S.names), np.full((n, 2), -1),
+        np.full((n, 2, 3), np.nan), np.full((n, 2, 3), np.nan), np.zeros((n, 2, 3)),
+        np.full((n, 2), np.nan), np.zeros((n, 2), bool), np.full(n, np.nan), np.full(n, np.nan),
+        residual)
+    m = max(int(round(window / h)), 2 * int(stride))
+    starts, stops = runs(detected)
+    events = list(zip(starts.tolist(), stops.tolist(), strict=True))
+    it: Any = events
+    if progress:
+        import sys
+
+        from tqdm import tqdm
+
+        it = tqdm(events, file=sys.stderr, unit="event", desc="localize --contacts 2",
+                  disable=not sys.stderr.isatty())
+    def limit(n_samples: int, n_free: int, n_point: int) -> float:
+        """The misfit one (two) contact(s) stay under with probability 1 - alpha."""
+        dof = max(1.0, (nv - n_free) * n_samples / n_corr - n_point)
+        return misfit_floor * float(chi2.ppf(1 - alpha, dof))
+
+    for a, b in it:
+        # 1. one or two: a single point held since the event began, grown window by window,
+        # until it no longer explains the residual; the same from the event's end backwards
+        fwd = search.grower()
+        c = b
+        k = a
+        while k < b:
+            e = min(b, k + m)
+            fwd.add(k, e)
+            _, T = search.refined_misfit(fwd.top(), a, e)
+            out.single_misfit[k:e] = T / n_corr / limit(e - a, 3, 2)
+            if T / n_corr > limit(e - a, 3, 2) and k > a:
+                c = k
+                break
+            if T / n_corr > limit(e - a, 3, 2):       # the first window already fails
+                c = a
+                break
+            k = e
+        if c == b:                                   # one contact over the whole event
+            _write_single(out, search, a, b, fwd, slot=0)
+            continue
+        bwd = search.grower()
+        d = a
+        k = b
+        while k > c:
+            s0 = max(c, k - m)
+            bwd.add(s0, k)
+            _, T = search.refined_misfit(bwd.top(), s0, b)
+            out.single_misfit[s0:k] = T / n_corr / limit(b - s0, 3, 2)
+            if T / n_corr > limit(b - s0, 3, 2):
+                d = k
+                break
+            k = s0
+        if d <= c:                # the single one of the end reaches back to the failure
+            d = c
+        mid = search.grower()
+        mid.add(c, d)
+        _, T = search.refined_misfit(mid.top(), c, d) if d > c else (0, 0.0)
+        if d > c:
+            out.single_misfit[c:d] = T / n_corr / limit(d - c, 3, 2)
+        if d - c < min_windows * m or T / n_corr <= limit(d - c, 3, 2):
+            # the middle is one contact by itself (it moved, or a short second one): three
+            # single segments
+            for s0, s1 in ((a, c), (c, d), (d, b)):
+                if s1 > s0:
+                    g = fwd if s0 == a else (mid if s0 == c else bwd)
+                    _write_single(out, search, s0, s1, g, slot=0)
+            continue
+        first = search.refined_misfit(fwd.top(), a, c)[0] if c > a else None
+        second = search.refined_misfit(bwd.top(), d, b)[0] if d < b else None
+        fit = search.fit_pair(c, d, first, second, [(a, c)] if c > a else [],
+                              [(d, b)] if d < b else [],
+                              bwd.evidence() if d < b else None)
+        if fit.cost / n_corr > limit(d - c, 6, 4):
+            fit.ambiguous = [True, True]          # two do not explain it either
+        _write_pair(out, search, c, d, fit)
+        for s in (0, 1):
+            if len(fit.alternatives[s]):
+                out.alternatives[(c, d, s)] = fit.alternatives[s]
+        bodies = [search.body[S.link[i]] for i in fit.idx]
+        if c > a:
+            same = search.body[S.link[first]] == bodies[0] if first is not None else False
+            _write_single(out, search, a, c, fwd, slot=0, point=fit.idx[0] if same else None,
+                          fit=(fit.spread[0], fit.ambiguous[0]) if same else None)
+        if d < b:
+            # the contact left at the end: the slot of the pair's point on its body
+            assert second is not None
+            body = search.body[S.link[second]]
+            slot = 1 if (body == bodies[1] and body != bodies[0]) else 0
+            _write_single(out, search, d, b, bwd, slot=slot,
+                          point=fit.idx[slot] if body == bodies[slot] else None,
+                          fit=(fit.spread[slot], fit.ambiguous[slot]) if body == bodies[slot]
+                          else None)
+    if force_smoothing > 0:
+        _smooth(out, int(round(force_smoothing / h)) | 1)
+    out.settings = {"contacts": 2, "links": list(S.names), "mu": loc.mu, "detection": detection,
+                    "spacing": S.spacing, "noise_std": sigma.tolist(), "window": window,
+                    "alpha": alpha, "misfit_floor": misfit_floor, "min_windows": int(min_windows),
+                    "n_corr": n_corr, "ambiguity_radius": ambiguity_radius,
+                    "ambiguity_chi2": ambiguity_chi2}
+    return out
+
+
+def _positive(name: str, value: Any, nv: int) -> np.ndarray:
+    """One value or one per joint, each > 0 (N m)."""
+    a = band_values(name, value, nv, "N m")
+    if (a <= 0).any():
+        raise InvalidParameter(name, value, f"give one value > 0 or {nv} values > 0 (N m)")
+    return a
+
+
+def _dist(out: TwoContactLocalization, k0: int, slot: int, k1: int) -> float:
+    return float(np.linalg.norm(out.point_link[k0, slot] - out.point_link[k1, 0]))
+
+
+def _write_single(out: TwoContactLocalization, search: _TwoSearch, a: int, b: int,
+                  g: _Grower, slot: int, point: int | None = None,
+                  fit: tuple[float, bool] | None = None) -> None:
+    """One contact on ``a:b`` at the grower's best point (refined to its cell), or at
+    ``point`` (the pair's estimate of the same contact, from all the event's evidence), in
+    ``slot``, with the pair's uncertainty and flag (``fit``)."""
+    S, sc = search.S, search.scorer
+    best = search.refined_misfit(g.top(), a, b)[0] if point is None else int(point)
+    li = int(S.link[best])
+    if fit is None:
+        idx, acc = g.evidence()
+        unc, alts = search.evidence(best, idx, acc, a, b)
+        amb = unc > search.ambiguity_radius or len(alts) > 0
+    else:
+        unc, amb = fit
+    for k in range(a, b):
+        f, c, p = sc.single(np.array([best]), sc.at(search.Q[k]), search.R[k])
+        out.link[k, slot] = li
+        out.point_link[k, slot] = sc.points[best]
+        out.point_world[k, slot] = p[0]
+        out.force[k, slot] = f[0]
+        out.cost[k] = c[0]
+        out.uncertainty[k, slot] = unc
+        out.ambiguous[k, slot] = amb
+        out.n_contacts[k] = 1
+
+
+def _write_pair(out: TwoContactLocalization, search: _TwoSearch, a: int, b: int, fit: _Fit
+                ) -> None:
+    S, sc = search.S, search.scorer
+    i1, i2 = fit.idx
+    for k in range(a, b):
+        f1, f2, c, p1, p2 = sc.pair(i1, i2, sc.at(search.Q[k]), search.R[k])
+        for s, (i, f, p) in enumerate(((i1, f1, p1), (i2, f2, p2))):
+            out.link[k, s] = int(S.link[i])
+            out.point_link[k, s] = sc.points[i]
+            out.point_world[k, s] = p[0]
+            out.force[k, s] = f[0]
+            out.uncertainty[k, s] = fit.spread[s]
+            out.ambiguous[k, s] = fit.ambiguous[s]
+        out.cost[k] = c[0]
+        out.n_contacts[k] = 2
+
+
+def _smooth(out: TwoContactLocalization, n_win: int) -> None:
+    """Zero-phase moving average of each slot's force over its runs of one link."""
+    if n_win <= 1:
+        return
+    ker = np.ones(n_win)
+    for s in (0, 1):
+        lk = out.link[:, s]
+        change = np.flatnonzero(np.diff(lk) != 0) + 1
+        for a, b in zip(np.r_[0, change], np.r_[change, len(lk)], strict=True):
+            if lk[a] < 0 or b - a <= n_win:
+                continue
+            norm = np.convolve(np.ones(b - a), ker, mode="same")
+            out.force[a:b, s] = np.column_stack([np.convolve(out.force[a:b, s, i], ker,
+                                                             mode="same")
+                                                 for i in range(3)]) / norm[:, None]
