@@ -431,10 +431,12 @@ class _TwoSearch:
             first, second = f_new, s_new
         pts = [first, second]
         spreads, alts, amb = [], [], []
+        if glob is not None and not priors[1]:
+            # the global search of the second (no segment of its own): comparable evidence
+            ev[1] = (np.concatenate([ev[1][0], glob[0]]), np.concatenate([ev[1][1], glob[1]]))
         for s in (0, 1):
-            sp, _ = self.evidence(pts[s], *ev[s], a, b)
-            al = np.zeros((0, 3))
-            if s == 1 and glob is not None:
+            sp, al = self.evidence(pts[s], *ev[s], a, b)
+            if s == 1 and glob is not None and priors[1]:
                 _, al = self.evidence(int(glob[0][np.argmin(glob[1])]), *glob, a, b)
             li = int(self.S.link[pts[s]])
             if self.moving[li] < 4:
@@ -450,7 +452,8 @@ class _TwoSearch:
     def evidence(self, best: int, idx: np.ndarray, acc: np.ndarray, a: int, b: int
                  ) -> tuple[float, np.ndarray]:
         """Evidence-weighted RMS distance around ``best`` (another link counts as 1 m) and the
-        world points of other bodies that explain the samples as well."""
+        world points of other bodies, or of the same link more than twice
+        ``ambiguity_radius`` away, that explain the samples as well."""
         S = self.S
         idx, first = np.unique(idx, return_index=True)
         acc = acc[first]
@@ -465,7 +468,9 @@ class _TwoSearch:
             spread = max(spread, float(self.extent[li]))
         i0 = int(np.flatnonzero(idx == best)[0]) if (idx == best).any() else None
         ref = ll[i0] if i0 is not None else ll.min()
-        other = (self.body[S.link[idx]] != self.body[li]) & (ll <= ref + self.ambiguity_chi2)
+        far = ~same | (d2 > (2 * self.ambiguity_radius) ** 2)
+        other = ((self.body[S.link[idx]] != self.body[li]) | (same & far)) & \
+            (ll <= ref + self.ambiguity_chi2)
         alts = np.zeros((0, 3))
         if other.any():
             k = (a + b) // 2
@@ -687,6 +692,12 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
             k = s0
         if d <= c:                # the single one of the end reaches back to the failure
             d = c
+        # the growers saw the window that failed: the single segments by themselves again
+        fwd, bwd = search.grower(), search.grower()
+        if c > a:
+            fwd.add(a, c)
+        if d < b:
+            bwd.add(d, b)
         mid = search.grower()
         mid.add(c, d)
         _, T = search.refined_misfit(mid.top(), c, d) if d > c else (0, 0.0)
