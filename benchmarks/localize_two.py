@@ -1,4 +1,4 @@
-"""Two simultaneous contacts on simulated pushes: one or two, which pair, where, how hard (issue 15).
+"""Two simultaneous contacts on simulated pushes: one or two, which pair, where, how hard.
 
 Run: ``.venv/bin/python benchmarks/localize_two.py [--cases 30] [--singles 10]
 [--robots panda,ulna7] [--figures docs/two-contacts]``. Each two-push case: a random posture,
@@ -20,8 +20,9 @@ its median relative force-magnitude error.
 
 **Identifiability is decided from the truth**, not by the estimator: with the first push at its
 true point, every surface point of the other bodies (a coarse sample) and of the second's link
-(within 3 cm excluded: a point whose standard deviation along the surface is below 1 cm) is paired with it and the pair's misfit (both forces free per sample in
-their cones) summed over the overlap on the simulated residual; the second is identifiable when
+(within 3 cm excluded: a point whose standard deviation along the surface is below 1 cm) is
+paired with it and the pair's misfit (both forces free per sample in their cones) summed over
+the overlap on the simulated residual; the second is identifiable when
 no such point explains the residual within 9 of -2 log-likelihood of the true point; the same
 for the first with the second held. Unidentifiable pairs are counted and reported.
 
@@ -50,6 +51,7 @@ from forceobs.observers.contact.surface import Surface, surface_from_robot
 from forceobs.sim.pushes import push_truth, simulate_pushes
 
 GAIN = 200.0
+OPTIONS: dict[str, object] = {}      # extra localize_two() options (--block)
 RUN = 1.5
 A_START, A_DURATION, RISE = 0.2, 1.0, 0.05
 
@@ -132,7 +134,7 @@ def run_case(robot, surf, links, seed, kind):
     c0 = time.process_time()
     one = localize(robot, log, mu=0.5, **opts)
     c1 = time.process_time()
-    two = localize_two(robot, log, mu=0.5, **opts)
+    two = localize_two(robot, log, mu=0.5, **opts, **OPTIONS)
     c2 = time.process_time()
     n_det = max(1, int(two.detected.sum()))
     row = {"kind": kind, "links": [p.link for p in pushes], "t_one": (c1 - c0) / n_det,
@@ -284,7 +286,11 @@ def main() -> None:
     ap.add_argument("--setting", choices=("general", "distal"), default="general",
                     help="general: both pushes from the third joint outward; distal: from the "
                          "fifth joint outward (links moved by at least five joints)")
+    ap.add_argument("--block", type=float, default=0.0,
+                    help="localize_two's block: forces held in their link frames over this "
+                         "many s in the pair search (0: free per sample, the default)")
     args = ap.parse_args()
+    OPTIONS["block"] = args.block
     results: dict[str, list[dict]] = {}
     for name in args.robots.split(","):
         robot = forceobs.load_robot(name)

@@ -56,6 +56,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the filter (0)")
     p.add_argument("--record-particles", action="store_true",
                    help="also store the particles per sample (.npz only; for forceobs view)")
+    p.add_argument("--contacts", type=int, choices=(1, 2), default=1,
+                   help="1: one contact (default); 2: up to two simultaneous contacts "
+                        "(docs/two-contacts.md): also writes the second contact's columns "
+                        "(link2, point_link2, point_world2, force2, uncertainty2, ambiguous2) "
+                        "and n_contacts, single_misfit")
     p.add_argument("--out", type=Path, required=True, help="output .npz or .csv")
     p.set_defaults(func=run)
 
@@ -72,6 +77,9 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameter("--out", str(out), "use a .npz or .csv file name")
     if args.record_particles and suffix != ".npz":
         raise InvalidParameter("--record-particles", str(out), "particles go into .npz only")
+    if args.record_particles and args.contacts == 2:
+        raise InvalidParameter("--record-particles", "--contacts 2", "the two-contact search "
+                               "keeps no particles; drop one of the two options")
     if not args.gain > 0:
         raise InvalidParameter("--gain", args.gain, "the observer gain must be > 0 1/s")
     robot = robot_from_args(args)
@@ -90,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
 
     residual = momentum_residual(robot, log, gain=args.gain, friction=friction,
                                  torque_hold=args.torque_hold)
+    if args.contacts == 2:
+        return _run_two(args, robot, log, links, residual, friction, per_joint, out)
     res = localize(robot, log, links, residual=residual, gain=args.gain, friction=friction,
                    torque_hold=args.torque_hold, threshold=per_joint("--threshold",
                                                                      args.threshold),
@@ -110,9 +120,42 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_two(args: argparse.Namespace, robot, log, links, residual, friction, per_joint,
+             out: Path) -> int:
+    """``--contacts 2``: :func:`~forceobs.observers.contact.multi.localize_two`."""
+    from forceobs.io.files import atomic_path
+    from forceobs.observers.contact.multi import localize_two
+
+    res = localize_two(robot, log, links, residual=residual, gain=args.gain, friction=friction,
+                       torque_hold=args.torque_hold,
+                       threshold=per_joint("--threshold", args.threshold),
+                       noise_std=per_joint("--noise-std", args.noise_std), mu=args.mu,
+                       spacing=args.spacing, seed=args.seed, detection=args.detection,
+                       progress=sys.stderr.isatty())
+    first = res.contact(0)
+    first.detected = res.detected
+    second = res.contact(1)
+    extra = {"n_contacts": res.n_contacts, "link2": second.link,
+             "ambiguous2": second.ambiguous, "point_link2": second.point_link,
+             "point_world2": second.point_world, "force2": second.force,
+             "uncertainty2": second.uncertainty, "single_misfit": res.single_misfit}
+    settings = {"log": str(args.log), "robot": args.robot, "gain": args.gain,
+                "friction": None if friction is None else friction.to_dict(),
+                "torque_hold": args.torque_hold, **res.settings}
+    write_localization(out, first, settings, robot.dof_names, atomic_path, extra=extra)
+    found = sorted({n for s in (0, 1) for n in res.link_names(s) if n})
+    print(f"wrote {out}: {len(res.t)} samples, contact detected in {int(res.detected.sum())}, "
+          f"two contacts in {int((res.n_contacts == 2).sum())}"
+          + (f", on {', '.join(found)}" if found else "")
+          + f", ambiguous in {int(res.ambiguous.any(axis=1).sum())}", file=sys.stderr)
+    return 0
+
+
 def write_localization(out: Path, res, settings: dict, dof_names: list[str],
-                       atomic_path) -> None:
-    """Write a :class:`~forceobs.observers.contact.localize.Localization` as .npz or .csv."""
+                       atomic_path, extra: dict[str, np.ndarray] | None = None) -> None:
+    """Write a :class:`~forceobs.observers.contact.localize.Localization` as .npz or .csv
+    (``extra``: more per-sample columns, (N,) or (N, 3), after the others)."""
+    extra = extra or {}
     with atomic_path(out) as tmp:
         if out.suffix.lower() == ".npz":
             arrays = {"t": res.t, "detected": res.detected, "link": res.link,
@@ -123,6 +166,7 @@ def write_localization(out: Path, res, settings: dict, dof_names: list[str],
                       "settings": np.array(json.dumps(settings))}
             if res.particles is not None:
                 arrays["particles"] = res.particles
+            arrays.update(extra)
             with open(tmp, "wb") as fh:
                 np.savez(fh, **arrays)
         else:
@@ -132,7 +176,10 @@ def write_localization(out: Path, res, settings: dict, dof_names: list[str],
                     + [f"residual_{n}" for n in dof_names])
             data = np.column_stack([res.t, res.detected, res.link, res.ambiguous,
                                     res.point_link, res.point_world, res.force,
-                                    res.uncertainty, res.cost, res.residual])
+                                    res.uncertainty, res.cost, res.residual,
+                                    *extra.values()])
+            for key, val in extra.items():
+                cols += [f"{key}_{a}" for a in "xyz"] if np.ndim(val) == 2 else [key]
             with open(tmp, "w") as fh:
                 fh.write("# settings: " + json.dumps({**settings, "links": res.links}) + "\n")
                 fh.write(",".join(cols) + "\n")

@@ -1,6 +1,7 @@
 """Contact anywhere on the arm: detection (:mod:`.detect`), isolation (:mod:`.isolate`), and
 both streaming (:mod:`.online`); the contact point on the surface and its force
-(:mod:`.localize`, candidate points from :mod:`.surface`)."""
+(:mod:`.localize`, candidate points from :mod:`.surface`); two simultaneous contacts
+(:mod:`.multi`)."""
 
 from forceobs.observers.contact.detect import (
     Detection,
@@ -27,6 +28,7 @@ from forceobs.observers.contact.localize import (
     cone_lsq,
     localize,
 )
+from forceobs.observers.contact.multi import TwoContactLocalization, localize_two
 from forceobs.observers.contact.online import ContactDetector, ContactStatus
 from forceobs.observers.contact.surface import Surface, surface_from_robot
 
@@ -42,6 +44,7 @@ __all__ = [
     "Score",
     "Surface",
     "Thresholds",
+    "TwoContactLocalization",
     "Uncertainty",
     "calibrate",
     "cone_lsq",
@@ -50,6 +53,7 @@ __all__ = [
     "isolate",
     "link_names",
     "localize",
+    "localize_two",
     "noise_sigma",
     "score",
     "surface_from_robot",

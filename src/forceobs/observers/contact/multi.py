@@ -277,10 +277,11 @@ class _TwoSearch:
     def __init__(self, robot: Robot, loc: ContactLocalizer, scorer: PairScorer,
                  Q: np.ndarray, R: np.ndarray, n_corr: float, *, stride: int, n_coarse: int,
                  radius: float, ambiguity_radius: float, ambiguity_chi2: float,
-                 rng: np.random.Generator) -> None:
+                 block: int, rng: np.random.Generator) -> None:
         self.robot, self.loc, self.scorer = robot, loc, scorer
         self.Q, self.R, self.n_corr = Q, R, n_corr
         self.stride, self.radius = stride, radius
+        self.block = block
         self.ambiguity_radius, self.ambiguity_chi2 = ambiguity_radius, ambiguity_chi2
         S = scorer.surface
         self.S = S
@@ -354,15 +355,36 @@ class _TwoSearch:
 
     # ------------------------------------------------------------------ the pair
     def pair_acc(self, fixed: int, cand: np.ndarray, a: int, b: int, fixed_first: bool,
-                 coarse: bool = False) -> np.ndarray:
+                 coarse: bool = False, free: bool = False) -> np.ndarray:
         """Misfit summed over ``a:b`` of the pairs (fixed, each candidate) (every second
-        strided sample when ``coarse``)."""
+        strided sample when ``coarse``); with ``block`` samples per block, each force held in
+        its link's frame over a block (unless ``free``)."""
         acc = np.zeros(len(cand))
         ks = self.samples(a, b)[::2 if coarse else 1]
-        for k in ks:
-            kin = self.kin(int(k))
-            i1, i2 = (fixed, cand) if fixed_first else (cand, fixed)
-            acc += self.scorer.pair(i1, i2, kin, self.R[k])[2]
+        i1, i2 = (fixed, cand) if fixed_first else (cand, fixed)
+        if self.block <= 1 or free:
+            for k in ks:
+                acc += self.scorer.pair(i1, i2, self.kin(int(k)), self.R[k])[2]
+            return acc * (b - a) / max(1, len(ks))
+        sc = self.scorer
+        a1 = np.atleast_1d(np.asarray(i1, int))
+        a2 = np.atleast_1d(np.asarray(i2, int))
+        for k0 in range(a, b, self.block):
+            kb = ks[(ks >= k0) & (ks < k0 + self.block)]
+            if not len(kb):
+                continue
+            A1: list[np.ndarray] = []
+            A2: list[np.ndarray] = []
+            rw: list[np.ndarray] = []
+            for k in kb:
+                kin = self.kin(int(k))
+                for idx, out in ((a1, A1), (a2, A2)):
+                    A, _, _ = sc.terms(idx, kin)
+                    out.append(kin[0][self.S.link[idx]].transpose(0, 2, 1) @ A)  # link axes
+                rw.append(self.R[k] / sc.sigma)
+            _, _, c = pair_lsq(np.concatenate(A1, axis=2), sc.edges[a1],
+                               np.concatenate(A2, axis=2), sc.edges[a2], np.concatenate(rw))
+            acc += c
         return acc * (b - a) / max(1, len(ks))
 
     def single_acc(self, cand: np.ndarray, segs: list[tuple[int, int]]) -> np.ndarray:
@@ -444,7 +466,7 @@ class _TwoSearch:
             amb.append(sp > self.ambiguity_radius or len(al) > 0)
             spreads.append(sp)
             alts.append(al)
-        cost = float(self.pair_acc(first, np.array([second]), a, b, True)[0])
+        cost = float(self.pair_acc(first, np.array([second]), a, b, True, free=True)[0])
         order = [1, 0] if swap else [0, 1]
         return _Fit([pts[i] for i in order], [spreads[i] for i in order],
                     [alts[i] for i in order], cost, [amb[i] for i in order])
@@ -531,6 +553,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
                  alpha: float = 1e-4, misfit_floor: float = 1.5, min_windows: int = 2,
                  stride: int = 5, n_coarse: int = 2000, radius: float = 0.03,
                  ambiguity_radius: float = 0.02, ambiguity_chi2: float = 9.0,
+                 block: float = 0.0,
                  force_smoothing: float = 0.02, seed: int = 0,
                  progress: bool = False) -> TwoContactLocalization:
     """Up to two simultaneous contacts at every sample of a log (the module doc has the method).
@@ -559,6 +582,9 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
         radius: Local search radius in m.
         ambiguity_radius: Evidence spread in m above which a contact is ambiguous.
         ambiguity_chi2: -2 log-likelihood margin under which another body explains as well.
+        block: The pair search holds each force in its link's frame over blocks of ``block``
+            s (a push held, not a tap: its force changes little in that time); 0: both forces
+            free at every sample (the weakest assumption, rarely identifiable).
         force_smoothing: Zero-phase moving average of the forces in s (0: none).
         seed: Seed of the coarse surface sample.
         progress: Progress bar on stderr (only on a terminal).
@@ -597,6 +623,9 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
                        ("n_coarse", n_coarse)):
         if not (isinstance(ival, (int, np.integer)) and ival >= 1):
             raise InvalidParameter(name, ival, "an integer >= 1")
+    if not (isinstance(block, (int, float)) and math.isfinite(block) and block >= 0):
+        raise InvalidParameter("block", block, "a time >= 0 s, e.g. 0.1 (0: forces free per "
+                               "sample)")
     if not (isinstance(force_smoothing, (int, float)) and force_smoothing >= 0):
         raise InvalidParameter("force_smoothing", force_smoothing, "a window >= 0 s, e.g. 0.02")
     if n < 2:
@@ -635,6 +664,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
                         n_coarse=int(n_coarse), radius=float(radius),
                         ambiguity_radius=float(ambiguity_radius),
                         ambiguity_chi2=float(ambiguity_chi2),
+                        block=int(round(block / h)) if block > 0 else 0,
                         rng=np.random.default_rng(seed))
     out = TwoContactLocalization(
         log.t.copy(), detected.copy(), np.zeros(n, int), list(S.names), np.full((n, 2), -1),
@@ -741,7 +771,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
     out.settings = {"contacts": 2, "links": list(S.names), "mu": loc.mu, "detection": detection,
                     "spacing": S.spacing, "noise_std": sigma.tolist(), "window": window,
                     "alpha": alpha, "misfit_floor": misfit_floor, "min_windows": int(min_windows),
-                    "n_corr": n_corr, "ambiguity_radius": ambiguity_radius,
+                    "n_corr": n_corr, "ambiguity_radius": ambiguity_radius, "block": block,
                     "ambiguity_chi2": ambiguity_chi2}
     return out
 
