@@ -18,13 +18,14 @@ ramp to its ramp down): two detected (reported at more than half of them), the p
 right (the most frequent pair, matched to the truth), the median point error of each contact and
 its median relative force-magnitude error.
 
-**Identifiability is decided from the truth**, not by the estimator: with the first push at its
-true point, every surface point of the other bodies (a coarse sample) and of the second's link
-(within 3 cm excluded: a point whose standard deviation along the surface is below 1 cm) is
-paired with it and the pair's misfit (both forces free per sample in their cones) summed over
-the overlap on the simulated residual; the second is identifiable when
-no such point explains the residual within 9 of -2 log-likelihood of the true point; the same
-for the first with the second held. Unidentifiable pairs are counted and reported.
+**Identifiability is decided from the truth**, not by the estimator: every surface point of the
+other bodies (a coarse sample) and of the second push's link (within 3 cm of the true point
+excluded: a point whose standard deviation along the surface is below 1 cm) stands in for the
+second push; its misfit on the simulated residual is summed over the event: paired with the
+first push at its true point (both forces free per sample in their cones) while both push, alone
+(a single contact) while the second pushes alone. The second is identifiable when no such point
+explains the residual within 9 of -2 log-likelihood of the true point; the same for the first.
+Unidentifiable pairs are counted and reported.
 
 ``--setting distal``: the restricted setting in which pairs are mostly identifiable: both
 pushes on links moved by at least five joints (the fifth joint outward).
@@ -89,27 +90,33 @@ def truth_surface(surf: Surface, robot, pushes, coarse: np.ndarray) -> Surface:
                    np.vstack(pts), np.vstack(nrm), surf.spacing)
 
 
-def identifiable(robot, surf, pushes, log, r, sigma, ks, n_corr, rng) -> tuple[bool, bool]:
+def identifiable(robot, surf, pushes, log, r, sigma, n_corr, rng) -> tuple[bool, bool]:
     """(first, second) identifiable from the truth (see the module doc)."""
     coarse = np.sort(rng.choice(len(surf), min(len(surf), 1500), replace=False))
     S = truth_surface(surf, robot, pushes, coarse)
     sc = PairScorer(robot, S, sigma, 0.5)
     n = len(coarse)
     iA, iB = n, n + 1
+    t = log.t
+    on = [(t >= p.start + 0.01) & (t <= p.end - 0.01) for p in pushes]
+    both = np.flatnonzero(on[0] & on[1])[::10]
+    alone = [np.flatnonzero(on[0] & ~on[1])[::10], np.flatnonzero(on[1] & ~on[0])[::10]]
     out = []
-    for moving, fixed in ((iA, iB), (iB, iA)):
+    for which, (moving, fixed) in enumerate(((iA, iB), (iB, iA))):
         li = S.link[moving]
         far = np.linalg.norm(S.points[:n] - S.points[moving], axis=1) > 0.03
         body = S.joints[S.link[:n]] != S.joints[S.link[fixed]]
         cand = np.concatenate([np.flatnonzero(body & ((S.link[:n] != li) | far)), [moving]])
         acc = np.zeros(len(cand))
-        for k in ks:
+        for k in both:                   # together: the pair, the other at its true point
             kin = sc.at(log.q[k])
             if moving == iA:
                 acc += sc.pair(cand, fixed, kin, r[k])[2]
             else:
                 acc += sc.pair(fixed, cand, kin, r[k])[2]
-        acc *= 5.0 * 2 / n_corr          # every 10th sample, in -2 log-likelihood
+        for k in alone[which]:           # alone: the single contact
+            acc += sc.single(cand, sc.at(log.q[k]), r[k])[1]
+        acc *= 10.0 / n_corr             # every 10th sample, in -2 log-likelihood
         out.append(bool(acc[:-1].min() > acc[-1] + 9.0))
     return out[0], out[1]
 
@@ -180,8 +187,8 @@ def run_case(robot, surf, links, seed, kind):
     e2 = np.linalg.norm(one.point_world[ev] - truth.point[ev, 1], axis=1)
     row["single_err"] = float(np.nanmedian(np.minimum(e1, e2)))
     n_corr = 1.0 / (GAIN * float(np.median(np.diff(t))))
-    row["ident"] = identifiable(robot, loc_surface(robot), pushes, log, r, sigma, ev[::10],
-                                n_corr, np.random.default_rng(seed + 7))
+    row["ident"] = identifiable(robot, loc_surface(robot), pushes, log, r, sigma, n_corr,
+                                np.random.default_rng(seed + 7))
     return row
 
 

@@ -8,30 +8,33 @@ equation per sample that the forces leave free changes direction with the config
 because both forces must point into the surface (the friction cones). docs/two-contacts.md says
 when the pair is identifiable and what the numbers are.
 
-:func:`localize_two` works on a log, in windows of ``window`` s inside each detected event:
+:func:`localize_two` works on a log, per detected event:
 
-1. **One or two?** In each window the best single contact that stays at one surface point (the
-   coarse surface, then a local search, with the cell refinement of
-   :meth:`ContactLocalizer.event_point`; the force free per sample inside its cone) leaves the
-   misfit ``T = sum_k c_k / n_corr`` (``c_k`` the noise-normalised squared residual misfit,
-   ``n_corr = 1 / (K h)`` samples per independent measurement of the observer's filtered
-   residual). With one contact ``T`` is chi-square with ``(nv - 3) m / n_corr - 2`` degrees of
-   freedom (``m`` samples). A window whose ``T`` exceeds its ``1 - alpha`` quantile, inflated by
-   ``misfit_floor`` (what the surface sampling and an imperfect search leave), is "two";
-   ``min_windows`` such windows in a row make a two-contact segment.
-2. **Sequential.** Every single-contact segment of the event (the first push alone before the
-   second begins, the one left after the other ended) is localized by itself: the surface point
-   with the least misfit summed over the segment.
-3. **The pair.** On a two-contact segment the neighbouring single segments give the starting
-   points; the second is searched over the whole surface (the other bodies) with the first held,
-   then each point is searched near itself with the other held, until neither moves: the
-   misfit of a pair is the sum over the segment of the per-sample least squares of both forces,
-   each in its cone (:func:`pair_lsq`).
+1. **One or two?** A single contact that stays at one surface point (the best of a coarse sample
+   of the surface and of the neighbourhoods of its best few, each sample standing for its cell
+   as in :meth:`ContactLocalizer.event_point`; the force free per sample inside its cone) is
+   grown from the event's start ``window`` s at a time. Its misfit ``T = sum_k c_k / n_corr``
+   (``c_k`` the noise-normalised squared residual misfit, ``n_corr = 1 / (K h)`` samples per
+   independent measurement of the observer's filtered residual) is chi-square with about
+   ``(nv - 3) m / n_corr - 2`` degrees of freedom over ``m`` samples of one contact. The first
+   window that takes ``T`` over ``misfit_floor`` times its ``1 - alpha`` quantile (what the
+   surface sampling and the search leave beyond the noise) ends the first single segment; the
+   same backwards from the event's end gives the last one. The middle is two contacts when one
+   fixed contact does not explain it either and it lasts ``min_windows`` windows.
+2. **Sequential.** Each single segment (the first push alone before the second begins, the one
+   left after the other ended) is localized by itself: the surface point with the least misfit
+   summed over the segment.
+3. **The pair.** On the two-contact segment the single segments give the starting points (the
+   second, when the end segment's contact is on the first's body, is searched over the whole
+   surface of the other bodies with the first held); then each point is searched near itself
+   with the other held and its misfit on its own single segments added (the point stays put),
+   until neither moves. The misfit of a pair is the sum over the segment of the per-sample least
+   squares of both forces, each in its cone (:func:`pair_lsq`).
 4. **What cannot be told apart** is said (``ambiguous`` per contact): a point whose evidence
-   spreads over more than ``ambiguity_radius``, or another body that explains the segment as
-   well (within ``ambiguity_chi2`` of -2 log-likelihood), a point on a body moved by fewer than
-   four joints, and both contacts of a pair whose best fit is still not consistent with the
-   noise (more than two contacts, a sliding one, or a model error).
+   spreads over more than ``ambiguity_radius``, another body or a far point of the same link
+   that explains the event as well (within ``ambiguity_chi2`` of -2 log-likelihood), a point on
+   a link moved by fewer than four joints, and both contacts of a pair whose best fit is still
+   not consistent with the noise (more than two contacts, a sliding one, or a model error).
 """
 
 from __future__ import annotations
@@ -301,6 +304,10 @@ class _TwoSearch:
                                                        axis=1))) for li in range(len(S.names))])
 
     # ------------------------------------------------------------------ helpers
+    def forget(self) -> None:
+        """Drop the kinematics kept for the event's samples (the next event needs others)."""
+        self._kin.clear()
+
     def kin(self, k: int) -> tuple:
         if k not in self._kin:
             self._kin[k] = self.scorer.at(self.Q[k])
@@ -336,6 +343,7 @@ class _TwoSearch:
 
     # ------------------------------------------------------------------ single contact
     def grower(self) -> _Grower:
+        """A fresh :class:`_Grower` on this log."""
         return _Grower(self)
 
     def single(self, a: int, b: int) -> tuple[int, np.ndarray, np.ndarray]:
@@ -707,6 +715,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
             k = e
         if c == b:                                   # one contact over the whole event
             _write_single(out, search, a, b, fwd, slot=0)
+            search.forget()
             continue
         bwd = search.grower()
         d = a
@@ -740,6 +749,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
                 if s1 > s0:
                     g = fwd if s0 == a else (mid if s0 == c else bwd)
                     _write_single(out, search, s0, s1, g, slot=0)
+            search.forget()
             continue
         first = search.refined_misfit(fwd.top(), a, c)[0] if c > a else None
         second = search.refined_misfit(bwd.top(), d, b)[0] if d < b else None
@@ -766,6 +776,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
                           point=fit.idx[slot] if body == bodies[slot] else None,
                           fit=(fit.spread[slot], fit.ambiguous[slot]) if body == bodies[slot]
                           else None)
+        search.forget()
     if force_smoothing > 0:
         _smooth(out, int(round(force_smoothing / h)) | 1)
     out.settings = {"contacts": 2, "links": list(S.names), "mu": loc.mu, "detection": detection,
