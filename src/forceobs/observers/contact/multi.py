@@ -745,9 +745,8 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
         if d - c < min_windows * m or T / n_corr <= limit(d - c, 3, 2):
             # the middle is one contact by itself (it moved, or a short second one): three
             # single segments
-            for s0, s1 in ((a, c), (c, d), (d, b)):
+            for g, s0, s1 in ((fwd, a, c), (mid, c, d), (bwd, d, b)):
                 if s1 > s0:
-                    g = fwd if s0 == a else (mid if s0 == c else bwd)
                     _write_single(out, search, s0, s1, g, slot=0)
             search.forget()
             continue
