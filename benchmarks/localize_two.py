@@ -256,28 +256,30 @@ def report(s: dict) -> None:
         f"{k} {v[0]}/{v[1]}" for k, v in sorted(s["by_pair"].items())))
 
 
-def figures(results: dict[str, list[dict]], folder: Path, name: str) -> None:
+def figures(results: dict[str, list[dict]], folder: Path, filename: str) -> None:
+    """Point errors of the identifiable, detected pairs: staggered and nested seconds."""
+    from matplotlib.ticker import NullFormatter
+
     from forceobs.plotting import pyplot
 
     plt = pyplot()
     folder.mkdir(parents=True, exist_ok=True)
-    fig, ax = plt.subplots(1, 2, figsize=(10, 3.8))
-    for name, rows in results.items():
-        det = [r for r in rows if r["kind"] != "single" and all(r["ident"]) and r["two"]]
-        for i, (lab, ls) in enumerate((("first", "-"), ("second", "--"))):
-            e = np.sort([r["err"][i] * 1000 for r in det])
-            f = np.sort([r["force_err"][i] * 100 for r in det])
-            y = (np.arange(len(e)) + 1) / max(1, len(e))
-            ax[0].step(e, y, ls=ls, where="post", label=f"{name}, {lab} ({len(det)} pairs)")
-            ax[1].step(f, y, ls=ls, where="post", label=f"{name}, {lab}")
-    ax[0].axvline(10, ls=":", c="k")
-    ax[1].axvline(5, ls=":", c="k")
-    ax[0].set(xlabel="point error (mm)", ylabel="fraction of pairs", xscale="log",
-              title="two contacts: identifiable pairs, detected")
-    ax[1].set(xlabel="force magnitude error (%)", xscale="log", title="force")
-    ax[0].legend(fontsize=8)
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
+    for a, kind in zip(ax, ("staggered", "nested"), strict=True):
+        for name, rows in results.items():
+            det = [r for r in rows if r["kind"] == kind and all(r["ident"]) and r["two"]]
+            for i, (lab, ls) in enumerate((("first", "-"), ("second", "--"))):
+                e = np.sort([r["err"][i] * 1000 for r in det])
+                y = (np.arange(len(e)) + 1) / max(1, len(e))
+                a.step(e, y, ls=ls, where="post", label=f"{name}, {lab} ({len(det)} pairs)")
+        a.axvline(10, ls=":", c="k")
+        a.set(xlabel="point error (mm)", xscale="log",
+              title=f"{kind} second push: identifiable pairs")
+        a.xaxis.set_minor_formatter(NullFormatter())
+        a.legend(fontsize=8)
+    ax[0].set(ylabel="fraction of pairs")
     fig.tight_layout()
-    fig.savefig(folder / name, dpi=110)
+    fig.savefig(folder / filename, dpi=110)
     plt.close(fig)
 
 
