@@ -208,6 +208,13 @@ def summary(name: str, rows: list[dict]) -> dict:
         s[f"pair_{label}"] = 100 * np.mean([r["pair_ok"] for r in sel])
         s[f"body_{label}"] = 100 * np.mean([r["body_ok"] for r in sel])
         s[f"amb_{label}"] = 100 * np.mean([any(r["ambiguous"]) for r in sel])
+    for kind in ("nested", "staggered"):
+        sel = [r for r in twos if r["kind"] == kind]
+        ok = [r for r in sel if all(r["ident"]) and r["two"]]
+        s[f"kind_{kind}"] = (len(sel), sum(all(r["ident"]) for r in sel),
+                             sum(r["pair_ok"] for r in ok), len(ok),
+                             [float(np.median([r["err"][i] for r in ok]) * 1000) if ok else
+                              math.nan for i in range(2)])
     det = [r for r in idn if r["two"]]
     if det:
         e = np.array([r["err"] for r in det]) * 1000
@@ -247,6 +254,11 @@ def report(s: dict) -> None:
                   f"{s['force'][i][1]:.1f} %")
         print(f"  (the single-contact localizer on the same overlap: median distance to the "
               f"nearer push {s['single_err']:.0f} mm)")
+    for kind in ("nested", "staggered"):
+        n, n_id, n_ok, n_det, med = s[f"kind_{kind}"]
+        print(f"  {kind}: identifiable {n_id} of {n}; of those detected as two, link pair right "
+              f"{n_ok} of {n_det}, point error median first {med[0]:.1f} mm, second "
+              f"{med[1]:.1f} mm")
     if "false_two" in s:
         print(f"  single pushes reported as two: {s['false_two']} of {s['n_single']} "
               f"(point error of the one reported: median {s['err_single']:.1f} mm)")
