@@ -25,12 +25,12 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
-from _timing import best_of
 
 import forceobs
 from forceobs.observers import momentum_residual
@@ -113,10 +113,25 @@ def observability(robot, log, truth, sigma, surf, eval_k):
     pos, nrm = surf.world(data)
     rel = pos - p
     along = rel @ u
+    # pushed by the same force: it must lie in that point's friction cone (mu = MU)
     near = (np.linalg.norm(rel - along[:, None] * u, axis=1) < 0.005) & \
-        (np.abs(along) > 0.02) & (nrm @ u < 0)
+        (np.abs(along) > 0.02) & (-(nrm @ u) >= math.cos(math.atan(MU)))
     tau = log.tau_ext[k]
     unique = True
+    # global, any point: another surface point more than 2 cm away whose best pushes (free per
+    # sample, in the cone) explain the noise-free torques over the hold within 2 standard
+    # deviations (chi^2 <= 4 in independent samples): the residual cannot tell them apart
+    truth_fit = _truth_localizer(robot, surf)
+    ks = eval_k[::20]
+    acc = np.zeros(len(surf))
+    for kk in ks:
+        acc += truth_fit.fit(log.q[kk], log.tau_ext[kk], sigma)[1]
+    acc *= len(eval_k) / len(ks) / n_corr
+    pos, _ = surf.world(data)
+    dist = np.linalg.norm(pos - p, axis=1)
+    chi = acc - acc[dist < 0.01].min() if (dist < 0.01).any() else acc - acc.min()
+    rival = (dist > 0.02) & (chi <= 4.0)
+    rival_dist = float(dist[rival].max()) if rival.any() else 0.0
     for i in np.flatnonzero(near):
         jj = int(surf.joints[surf.link[i]])
         J = pin.getJointJacobian(model, data, jj, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
@@ -126,7 +141,17 @@ def observability(robot, log, truth, sigma, surf, eval_k):
         if np.linalg.norm((tau_i - tau) / sigma) < 3.0:
             unique = False
             break
-    return std, unique
+    return std, unique, not rival.any(), rival_dist
+
+
+_TRUTH: dict[str, object] = {}
+
+
+def _truth_localizer(robot, surf):
+    """The cone least squares on the push points' surface (seed 99), for the truth's check."""
+    if robot.name not in _TRUTH:
+        _TRUTH[robot.name] = ContactLocalizer(robot, surface=surf, mu=MU, noise_std=1.0)
+    return _TRUTH[robot.name]
 
 
 _SURFACES: dict[str, object] = {}
@@ -164,20 +189,25 @@ def run_case(robot, surf, links, seed):
     err = np.linalg.norm(res.point_world[ev] - truth.point[ev, 0], axis=1)
     fe = np.abs(np.linalg.norm(res.force[ev], axis=1) / np.linalg.norm(truth.force[ev, 0],
                                                                        axis=1) - 1)
-    std, unique = observability(robot, log, truth, sigma, surf, ev)
+    std, unique, alone, rival_dist = observability(robot, log, truth, sigma, surf, ev)
     err_med = float(np.median(err[ok])) if ok.any() else math.inf
     return {"link": push.link, "link_ok": link_mode == link_true, "body_ok": bool(body_ok),
             "near_ok": link_mode == link_true or err_med < 0.005,
             "detected": float(ok.mean()), "err": float(np.median(err[ok])) if ok.any() else
             math.inf, "force_err": float(np.median(fe[ok])) if ok.any() else math.inf,
             "ambiguous": float(res.ambiguous[ev].mean()) > 0.5, "std": std, "unique": unique,
-            "observable": std <= 0.01 and unique,
+            "alone": alone, "rival_dist": rival_dist,
+            "observable_line": std <= 0.01 and unique,
+            "observable": std <= 0.01 and unique and alone,
+            "est_link": res.links[link_mode] if link_mode >= 0 else "",
             "false_alarms": int((res.detected & ~truth.active[:, 0]).sum()),
             "magnitude": float(np.linalg.norm(push.force))}
 
 
-def speed(robot, n: int = 600) -> tuple[float, float]:
-    """(us per update during a contact, floor us) on one simulated push."""
+def speed(robot, n: int = 600) -> tuple[float, float, float, float]:
+    """CPU time (process time) per ``ContactLocalizer.update`` during a contact on one simulated
+    push: (mean us, 99th percentile us, max us, floor us); the floor is the Pinocchio calls the
+    update needs (the observer's three, the joint Jacobians), timed in the same run."""
     surf = surface_from_robot(robot, seed=99)
     links = _links(surf, robot.model)
     rng = np.random.default_rng(3)
@@ -188,16 +218,13 @@ def speed(robot, n: int = 600) -> tuple[float, float]:
     k0 = 150
     for k in range(k0):
         loc.update(log.t[k], log.q[k], log.v[k], log.tau[k])
-
-    state = {"k": k0}
-
-    def stream() -> None:          # every repeat continues the same contact (time increases)
-        k1 = state["k"]
-        for k in range(k1, k1 + n // 3):
-            loc.update(log.t[k], log.q[k], log.v[k], log.tau[k])
-        state["k"] = k1 + n // 3
-
-    t_upd = best_of(stream, 3) / (n // 3)
+    per = []
+    t_all = time.process_time()
+    for k in range(k0, k0 + n):
+        t0 = time.process_time()
+        loc.update(log.t[k], log.q[k], log.v[k], log.tau[k])
+        per.append(time.process_time() - t0)
+    mean = (time.process_time() - t_all) / n
     model, data = robot.model, robot.model.createData()
     nog = model.copy()
     nog.gravity = pin.Motion.Zero()
@@ -215,7 +242,15 @@ def speed(robot, n: int = 600) -> tuple[float, float]:
             for j in joints:
                 pin.getJointJacobian(model, data, j, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
 
-    return t_upd * 1e6, best_of(floor, 3) / n * 1e6
+    fl = min(_cpu(floor) for _ in range(3)) / n
+    per_us = np.array(per) * 1e6
+    return mean * 1e6, float(np.percentile(per_us, 99)), float(per_us.max()), fl * 1e6
+
+
+def _cpu(fn) -> float:
+    t0 = time.process_time()
+    fn()
+    return time.process_time() - t0
 
 
 def figures(results: dict[str, list[dict]], folder: Path) -> None:
@@ -289,6 +324,53 @@ def picture(out: Path, link: str = "panda_link6") -> None:
           f"estimate {err:.1f} mm from it, force {np.linalg.norm(res.force[k]):.1f} N")
 
 
+def summary(name: str, rows: list[dict], links: list[str], seconds: float) -> None:
+    """Print the table's numbers for one arm (and every miss)."""
+    obs = [r for r in rows if r["observable"]]
+    un = [r for r in rows if not r["observable"]]
+    pct = lambda sel, key: np.mean([r[key] for r in sel]) * 100 if sel else math.nan  # noqa: E731
+    print(f"{name}: {len(rows)} pushes on {', '.join(links)} in {seconds:.0f} s")
+    print(f"  observable {len(obs)}, unobservable {len(un)} (local std > 1 cm: "
+          f"{sum(r['std'] > 0.01 for r in un)}, same torques on the line of action: "
+          f"{sum(not r['unique'] for r in un)}, another point within chi^2 4 more than 2 cm "
+          f"away: {sum(not r['alone'] for r in un)})")
+    obs_line = [r for r in rows if r["observable_line"]]
+    print("  body right (the links fixed to one joint are one rigid body): "
+          f"{pct(obs, 'body_ok'):.1f} % of observable, {pct(rows, 'body_ok'):.1f} % of all; "
+          f"link name right {pct(obs, 'link_ok'):.1f} % / {pct(rows, 'link_ok'):.1f} %")
+    print(f"  with the former criterion (line of action only, {len(obs_line)} observable): body "
+          f"right {pct(obs_line, 'body_ok'):.1f} %, link {pct(obs_line, 'link_ok'):.1f} %")
+    for label, sel in (("observable", obs), ("former criterion", obs_line)):
+        e = np.array([r["err"] for r in sel]) * 1000
+        fe = np.array([r["force_err"] for r in sel]) * 100
+        if len(e):
+            print(f"  {label}: point error median {np.median(e):.1f} mm, 95th pct "
+                  f"{np.percentile(e, 95):.1f} mm, max {e.max():.1f} mm; force magnitude error "
+                  f"median {np.median(fe):.2f} %, 95th pct {np.percentile(fe, 95):.2f} %, "
+                  f"max {fe.max():.1f} %")
+    fe_un = np.array([r["force_err"] for r in un if np.isfinite(r["force_err"])]) * 100
+    if len(fe_un):
+        print(f"  unobservable: force magnitude error median {np.median(fe_un):.1f} %, 95th pct "
+              f"{np.percentile(fe_un, 95):.1f} %")
+    print(f"  flagged ambiguous: {pct(un, 'ambiguous'):.0f} % of unobservable, "
+          f"{pct(obs, 'ambiguous'):.0f} % of observable; false alarms "
+          f"{sum(r['false_alarms'] for r in rows)} samples")
+    by_link: dict[str, list[int]] = {}
+    for r in rows:
+        by_link.setdefault(r["link"], [0, 0])
+        by_link[r["link"]][0 if r["observable"] else 1] += 1
+    print("  observable / unobservable per link: " + ", ".join(
+        f"{k} {v[0]}/{v[1]}" for k, v in by_link.items()))
+    for r in rows:
+        if r["observable"] and (not r["body_ok"] or r["err"] > 0.03 or r["force_err"] > 0.05) \
+                or r["observable"] == r["ambiguous"]:
+            print(f"    case {r['case']}: {r['link']} -> {r['est_link']}, {r['magnitude']:.0f} N,"
+                  f" observable {r['observable']} (std {r['std'] * 1000:.1f} mm, line "
+                  f"{r['unique']}, rival {r['rival_dist'] * 1000:.0f} mm), error "
+                  f"{r['err'] * 1000:.1f} mm, force {r['force_err'] * 100:.1f} %, ambiguous "
+                  f"{r['ambiguous']}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=100, help="pushes per robot (100)")
@@ -297,6 +379,7 @@ def main() -> None:
                     help="folder for errors.png and push.png (the view, needs chromium)")
     ap.add_argument("--picture-only", action="store_true", help="only write push.png")
     ap.add_argument("--verbose", action="store_true", help="one line per push")
+    ap.add_argument("--seed", type=int, default=1000, help="seed of the first case (1000)")
     ap.add_argument("--detection", choices=("constant", "model"), default="constant",
                     help="constant: 6 x the free-motion noise; model: forceobs detect's "
                          "thresholds and isolation")
@@ -317,7 +400,8 @@ def main() -> None:
         rows = []
         t0 = time.perf_counter()
         for c in range(args.cases):
-            rows.append(run_case(robot, surf, links, 1000 + c))
+            rows.append(run_case(robot, surf, links, args.seed + c))
+            rows[-1]["case"] = c
             if args.verbose:
                 r = rows[-1]
                 print(f"  case {c}: {r['link']} {r['magnitude']:.0f} N, observable "
@@ -325,47 +409,13 @@ def main() -> None:
                       f" link {r['link_ok']}, error {r['err'] * 1000:.1f} mm, force "
                       f"{r['force_err'] * 100:.1f} %, ambiguous {r['ambiguous']}", flush=True)
         results[name] = rows
-        obs = [r for r in rows if r["observable"]]
-        un = [r for r in rows if not r["observable"]]
-        iso = np.mean([r["link_ok"] for r in rows]) * 100
-        iso_obs = np.mean([r["link_ok"] for r in obs]) * 100 if obs else math.nan
-        near = np.mean([r["near_ok"] for r in rows]) * 100
-        near_obs = np.mean([r["near_ok"] for r in obs]) * 100 if obs else math.nan
-        body = np.mean([r["body_ok"] for r in rows]) * 100
-        body_obs = np.mean([r["body_ok"] for r in obs]) * 100 if obs else math.nan
-        e = np.array([r["err"] for r in obs]) * 1000
-        fe = np.array([r["force_err"] for r in obs]) * 100
-        amb_un = np.mean([r["ambiguous"] for r in un]) * 100 if un else math.nan
-        amb_obs = np.mean([r["ambiguous"] for r in obs]) * 100 if obs else math.nan
-        fa = sum(r["false_alarms"] for r in rows)
-        print(f"{name}: {len(rows)} pushes on {', '.join(links)} in "
-              f"{time.perf_counter() - t0:.0f} s")
-        print(f"  observable {len(obs)}, unobservable {len(un)} (local std > 1 cm: "
-              f"{sum(r['std'] > 0.01 for r in un)}, not unique on the line of action: "
-              f"{sum(not r['unique'] for r in un)})")
-        print(f"  link right: {iso:.1f} % of all, {iso_obs:.1f} % of observable; body right "
-              f"(a link of the same joint, one rigid body for the residual): {body:.1f} % of "
-              f"all, {body_obs:.1f} % of observable; link right or the point within 5 mm "
-              f"(on the boundary of two links): {near:.1f} % of all, {near_obs:.1f} % of "
-              "observable")
-        if len(e):
-            print(f"  point error (observable): median {np.median(e):.1f} mm, "
-                  f"95th pct {np.percentile(e, 95):.1f} mm, max {e.max():.1f} mm")
-            print(f"  force magnitude error (observable): median {np.median(fe):.2f} %, "
-                  f"95th pct {np.percentile(fe, 95):.2f} %")
-        print(f"  flagged ambiguous by the localizer: {amb_un:.0f} % of unobservable, "
-              f"{amb_obs:.0f} % of observable; false alarms {fa} samples")
-        by_link: dict[str, list[int]] = {}
-        for r in rows:
-            by_link.setdefault(r["link"], [0, 0])
-            by_link[r["link"]][0 if r["observable"] else 1] += 1
-        print("  observable / unobservable per link: " + ", ".join(
-            f"{k} {v[0]}/{v[1]}" for k, v in by_link.items()))
+        summary(name, rows, links, time.perf_counter() - t0)
     for name in ("panda", "ulna7"):
         if name in results:
-            us, fl = speed(forceobs.load_robot(name))
-            print(f"{name} single-contact update: {us:.0f} us ({1e3 / us:.2f} kHz), "
-                  f"floor {fl:.0f} us, ratio {us / fl:.1f}")
+            us, p99, mx, fl = speed(forceobs.load_robot(name))
+            print(f"{name} single-contact update, CPU time: mean {us:.0f} us ({1e3 / us:.2f} "
+                  f"kHz), 99th pct {p99:.0f} us, max {mx:.0f} us; floor {fl:.0f} us, ratio "
+                  f"{us / fl:.1f}; load {os.getloadavg()[0]:.1f}")
     if args.figures is not None:
         figures(results, args.figures)
         print(f"wrote {args.figures / 'errors.png'}")

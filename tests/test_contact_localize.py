@@ -282,3 +282,51 @@ def test_streaming_with_a_contact_detector(ulna7, ulna7_push):
         if log.t[k] < 0.09:
             assert not e.detected
     assert np.median(errs) < 0.01
+
+
+# ---------------------------------------------------------------------- accuracy (issue 15)
+@pytest.fixture(scope="module")
+def panda_hand_push(panda):
+    """A push on the Panda's hand 3.3 mm from the nearest surface sample of the localizer
+    (seed 0, 5 mm), on a face where the point is determined to 0.3 mm (benchmark case 10)."""
+    push = Push("panda_hand", [-0.0297, 0.0058, 0.0138], [37.46, -11.99, -6.41], start=0.1,
+                duration=0.5, rise=0.05)
+    q0 = np.array([-0.2624, 0.1144, -1.2055, -1.3503, -0.692, 2.5716, -1.3323])
+    log = simulate_pushes(panda, [push], q0=q0, duration=0.7, noise="encoder", seed=1010,
+                          amplitude=np.array([0.25, 0.2, 0.23, 0.21, 0.11, 0.12, 0.13]),
+                          frequency=np.array([0.59, 0.57, 0.33, 0.31, 0.4, 0.42, 0.38]),
+                          phase=np.array([0.72, 0.56, 2.63, 4.92, 4.49, 2.49, 2.74]))
+    return push, log
+
+
+def test_a_push_between_surface_samples_is_found_to_the_millimetre(panda, panda_hand_push):
+    """The event's point slides along the surface to the least misfit with the force re-solved
+    (variable projection): before, the best sample 3 mm away was kept and its force was 13.6 %
+    off; link 7, the hand and its locked fingers are one rigid body, reported with all names."""
+    push, log = panda_hand_push
+    res = localize(panda, log, gain=200.0, detection="constant", threshold=1.5, seed=1)
+    truth = push_truth(panda, log)
+    hold = (log.t > 0.25) & (log.t < 0.55)
+    assert res.detected[hold].all()
+    err = np.linalg.norm(res.point_world[hold] - truth.point[hold, 0], axis=1)
+    assert np.median(err) < 0.0015
+    fe = np.linalg.norm(res.force[hold], axis=1) / np.linalg.norm(truth.force[hold, 0], axis=1)
+    assert abs(np.median(fe) - 1) < 0.03
+    assert res.body is not None
+    body = set(res.bodies[int(np.median(res.body[hold]))])
+    assert body == {"panda_link7", "panda_hand", "panda_leftfinger", "panda_rightfinger"}
+    assert not res.ambiguous[hold].mean() > 0.5
+
+
+def test_streaming_update_reports_the_rigid_body(panda, panda_hand_push):
+    push, log = panda_hand_push
+    loc = ContactLocalizer(panda, gain=200.0, threshold=1.5, noise_std=0.3, seed=2)
+    names = []
+    for k in range(len(log.t)):
+        e = loc.update(log.t[k], log.q[k], log.v[k], log.tau[k])
+        if 0.3 < log.t[k] < 0.55:
+            assert e.detected
+            names.append(set(e.body_links))
+            assert e.link_name in e.body_links
+    assert all(n == {"panda_link7", "panda_hand", "panda_leftfinger", "panda_rightfinger"}
+               for n in names)

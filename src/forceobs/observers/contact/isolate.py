@@ -87,7 +87,8 @@ def link_names(robot: Robot) -> list[str]:
     return names
 
 
-def _joint_frame(robot: Robot, j: int) -> int:
+def joint_frame(robot: Robot, j: int) -> int:
+    """Index of the JOINT frame of joint ``j`` (its origin and axes)."""
     model = robot.model
     for i, f in enumerate(model.frames):
         if f.type == pin.FrameType.JOINT and int(f.parentJoint) == j:
@@ -117,7 +118,7 @@ def link_misfits(robot: Robot, Q: np.ndarray, r: np.ndarray, B: np.ndarray) -> n
     m = np.empty((len(r), nj))
     m[:, 0] = (np.abs(r) / Bd).max(axis=1)                   # no contact: w = 0
     for j in range(1, nj):
-        J = robot.dynamics.frame_jacobian_batch(Q, _joint_frame(robot, j), "local_world_aligned")
+        J = robot.dynamics.frame_jacobian_batch(Q, joint_frame(robot, j), "local_world_aligned")
         m[:, j] = _misfit(J, r, Bd)
     return m
 

@@ -42,6 +42,7 @@ import numpy as np
 import pinocchio as pin
 
 from forceobs.errors import InvalidParameter
+from forceobs.observers.contact.isolate import joint_frame
 from forceobs.observers.contact.surface import DEFAULT_SPACING, Surface, surface_from_robot
 from forceobs.observers.momentum import MomentumObserver
 
@@ -64,6 +65,86 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
+
+#: The Levi-Civita symbol: ``(a x b)_i = eps_ijk a_j b_k``.
+_EPS = np.zeros((3, 3, 3))
+for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+    _EPS[_i, _j, _k], _EPS[_i, _k, _j] = 1.0, -1.0
+#: The quadratic monomials ``d_m d_n`` after ``[1, d0, d1, d2]``.
+_PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
+
+
+def _monomials(d: np.ndarray) -> np.ndarray:
+    """``[1, d0, d1, d2, d0^2, d1^2, d2^2, d0 d1, d0 d2, d1 d2]`` per row of ``d`` (P, 3)."""
+    d0, d1, d2 = d[:, 0], d[:, 1], d[:, 2]
+    return np.column_stack([np.ones(len(d)), d0, d1, d2, d0 * d0, d1 * d1, d2 * d2,
+                            d0 * d1, d0 * d2, d1 * d2])
+
+
+def _rot(R: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``R_p x_p`` for rotations (P, 3, 3) and vectors (P, 3)."""
+    return np.einsum("pij,pj->pi", R, x)
+
+
+def _rot_edges(R: np.ndarray, E: np.ndarray) -> np.ndarray:
+    """Rows of ``E`` (P, m, 3) rotated by ``R`` (P, 3, 3): ``E_p R_p^T``."""
+    return E @ R.transpose(0, 2, 1)
+
+
+def _crossmat(d: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``[d]x M`` for vectors (P, 3) and matrices (P, 3, 3): ``d`` crossed with each column."""
+    return _cross(d[:, None, :], M.transpose(0, 2, 1)).transpose(0, 2, 1)
+
+
+def _solve3(H: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``H^-1 b`` for many symmetric 3x3 systems (P, 3, 3), (P, 3), by the adjugate (a batched
+    LAPACK call costs about a microsecond per system; this is a few vector operations),
+    regularised by ``1e-12 trace(H)`` as the least squares of a rank-deficient Jacobian."""
+    tr = H[:, 0, 0] + H[:, 1, 1] + H[:, 2, 2]
+    reg = 1e-12 * tr + 1e-300
+    a, b_, c = H[:, 0, 0] + reg, H[:, 0, 1], H[:, 0, 2]
+    e, f_, i = H[:, 1, 1] + reg, H[:, 1, 2], H[:, 2, 2] + reg
+    A00, A01, A02 = e * i - f_ * f_, c * f_ - b_ * i, b_ * f_ - c * e
+    A11, A12, A22 = a * i - c * c, b_ * c - a * f_, a * e - b_ * b_
+    det = a * A00 + b_ * A01 + c * A02
+    det = np.where(np.abs(det) > 1e-300, det, 1e-300)
+    x0, x1, x2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([A00 * x0 + A01 * x1 + A02 * x2, A01 * x0 + A11 * x1 + A12 * x2,
+                     A02 * x0 + A12 * x1 + A22 * x2], axis=1) / det[:, None]
+
+
+def _tangent_system(T: np.ndarray, d: np.ndarray, f: np.ndarray, LA: np.ndarray,  # noqa: PLR0913
+                    AA: np.ndarray, ba: np.ndarray, H: np.ndarray | None = None,
+                    inside: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Normal equations ``(H2 (P, 2, 2), b2 (P, 2))`` of a tangent shift ``delta`` of points
+    ``d`` (joint frame, tangent rows ``T`` (P, 2, 3)) from their best forces ``f``: the torque
+    changes by ``G^T delta = -Ja^T [f]x T delta``, so ``G G^T = (f x T) AA (f x T)^T`` and ``b2 =
+    G e = -(f x T) Ja e`` with ``Ja e = ba - LA^T f - AA (d x f)`` (blocks of :meth:`_blocks`).
+
+    With ``H = A A^T`` the force is re-solved along (variable projection): the part of the
+    torque change a change of force absorbs is projected out, ``H2 = G G^T - (G A^T) H^-1 (A
+    G^T)`` where the force is inside its cone (``inside``), and only its magnitude's part
+    ``(G A^T f)(G A^T f)^T / f^T H f`` where the cone binds; ``G A^T = -(f x T)(LA^T + AA
+    [d]x)``. Without it the valley of a contact along its line of action is missed."""
+    fxT = _cross(f[:, None, :], T)                                       # (P, 2, 3)
+    H2 = (fxT @ AA) @ fxT.transpose(0, 2, 1)
+    Jae = ba - np.einsum("pk,pki->pi", f, LA) - np.einsum("pij,pj->pi", AA, _cross(d, f))
+    b2 = -np.einsum("pki,pi->pk", fxT, Jae)
+    if H is None:
+        return H2, b2
+    M = LA.transpose(0, 2, 1) - _crossmat(d, AA).transpose(0, 2, 1)     # Ja A^T
+    GA = -(fxT @ M)                                                      # (P, 2, 3)
+    X0 = _solve3(H, GA[:, 0])
+    X1 = _solve3(H, GA[:, 1])
+    full = np.stack([np.stack([np.sum(GA[:, 0] * X0, axis=1), np.sum(GA[:, 0] * X1, axis=1)],
+                              axis=1),
+                     np.stack([np.sum(GA[:, 1] * X0, axis=1), np.sum(GA[:, 1] * X1, axis=1)],
+                              axis=1)], axis=1)
+    g = np.einsum("pki,pi->pk", GA, f)
+    fHf = np.maximum(np.einsum("pi,pij,pj->p", f, H, f), 1e-300)
+    mag = g[:, :, None] * g[:, None, :] / fHf[:, None, None]
+    sel = np.ones(len(f), bool) if inside is None else inside
+    return H2 - np.where(sel[:, None, None], full, mag), b2
 
 def cone_generators(normals: np.ndarray, mu: float, m: int) -> np.ndarray:
     """Edges of the polyhedral friction cones about the inward normals ``-normals``.
@@ -105,9 +186,7 @@ def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray
     P, m, _ = D.shape
     c0 = np.broadcast_to(np.asarray(c0, float), (P,))
     # interior: the unconstrained optimum, which is the answer wherever it lies in the cone
-    tr = np.trace(H, axis1=1, axis2=2)
-    f = np.linalg.solve(H + (1e-12 * tr + 1e-300)[:, None, None] * np.eye(3),
-                        b[..., None])[..., 0]
+    f = _solve3(H, b)
     cost = c0 - np.sum(b * f, axis=1)
     k0 = np.arange(m)
     k1 = (k0 + 1) % m
@@ -178,6 +257,9 @@ class ContactEstimate:
         ambiguous: The contact cannot be told apart from other surface points (see module doc).
         alternatives: World points that explain the residual as well (line of action), (n, 3).
         cost: Normalised squared residual misfit at the estimate.
+        body: Index into :attr:`ContactLocalizer.bodies` of the rigid body touched (the links
+            fixed to one joint move as one body: the residual cannot tell them apart), or -1.
+        body_links: The names of that body's links (the estimated link is one of them).
     """
 
     detected: bool = False
@@ -190,6 +272,8 @@ class ContactEstimate:
     ambiguous: bool = False
     alternatives: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     cost: float = math.nan
+    body: int = -1
+    body_links: tuple[str, ...] = ()
 
 
 @dataclass
@@ -210,6 +294,9 @@ class Localization:
         residual: (N, nv) the residual used, N m.
         particles: (N, n_particles, 3) world positions of the particles when recorded, else None.
         settings: How it was made.
+        body: (N,) index into ``bodies`` of the rigid body touched (the links fixed to one
+            joint, which the residual cannot tell apart), -1 when none.
+        bodies: Per rigid body, the names of its links.
     """
 
     t: np.ndarray
@@ -225,6 +312,8 @@ class Localization:
     residual: np.ndarray
     particles: np.ndarray | None = None
     settings: dict[str, Any] = field(default_factory=dict)
+    body: np.ndarray | None = None
+    bodies: list[tuple[str, ...]] = field(default_factory=list)
 
     def link_names(self) -> list[str]:
         """Per-sample link name (``""`` when none)."""
@@ -264,6 +353,11 @@ class ContactLocalizer:
             friction) whose uncertainty-aware alarm, isolation and noise :meth:`update` uses
             instead of the constant ``threshold`` (it runs its own observer).
         seed: Seed of the particle moves and resampling.
+        score_every: Score the particles every this many samples (default ``n_corr``: the
+            residual's samples are correlated over that many, so the evidence per second is
+            the same; in between, the estimate's force is re-solved at its point).
+        model_noise: With a ``detector``: widen the residual's uncertainty per sample by its
+            model-error bound (:func:`model_sigma`).
     """
 
     def __init__(self, robot: Robot, links: list[str] | None = None, *,  # noqa: PLR0913
@@ -276,7 +370,8 @@ class ContactLocalizer:
                  ambiguity_cost: float = 4.0, n_init: int = 2000, memory: float | None = 1.0,
                  grid_chunk: int = 40, refine: bool = True,
                  detector: ContactDetector | None = None,
-                 seed: int = 0) -> None:
+                 seed: int = 0, score_every: int | None = None,
+                 model_noise: bool = True) -> None:
         self.robot = robot
         self.model = robot.model
         self.data = self.model.createData()
@@ -308,6 +403,10 @@ class ContactLocalizer:
         # each candidate link's joint, in a compact index over the joints used
         self._joint_ids = np.unique(S.joints)
         self._jslot = np.searchsorted(self._joint_ids, S.joints)     # per link -> joint slot
+        # kinematics through the Robot: one snapshot, updated per sample, read at the joints'
+        # own frames (origin and axes of the joint: LOCAL_WORLD_ALIGNED there is the joint's)
+        self._joint_frames = [joint_frame(robot, int(j)) for j in self._joint_ids]
+        self._snap = robot.dynamics.at(robot.neutral(), jacobians=True)
         self._pslot = self._jslot[S.link]                             # per point
         self._D = cone_generators(S.normals, self.mu, int(n_facets))   # joint frame
         k1 = (np.arange(int(n_facets)) + 1) % int(n_facets)
@@ -317,6 +416,8 @@ class ContactLocalizer:
                                           [[1.0, 0, 0]], [[0, 1.0, 0]]))
         t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
         self._tangent = np.stack([t1, np.cross(S.normals, t1)], axis=2)   # (S, 3, 2)
+        self._tangent_rows = np.ascontiguousarray(self._tangent.transpose(0, 2, 1))
+        self._mono = _monomials(S.points)
         self.cell = 0.6 * S.spacing if refine else 0.0
         self._neighbours = self._neighbour_table(S, k=8)
         self._rng = np.random.default_rng(seed)
@@ -336,7 +437,15 @@ class ContactLocalizer:
                                                          - S.points[S.link == li].mean(0)) ** 2,
                                                         axis=1)))
                                  for li in range(len(S.names))])
-        self.ambiguity_every = 25
+        self.ambiguity_every = 5
+        if score_every is not None and not (isinstance(score_every, (int, np.integer))
+                                            and score_every >= 1):
+            raise InvalidParameter("score_every", score_every, "samples between scorings, >= 1")
+        self.score_every = None if score_every is None else int(score_every)
+        self.model_noise = bool(model_noise)
+        #: The rigid bodies: per joint used, the names of its links (fixed to each other).
+        self.bodies = [tuple(S.names[li] for li in range(len(S.names)) if self._jslot[li] == s)
+                       for s in range(len(self._joint_ids))]
         self.detector = detector
         self.observer = MomentumObserver(robot, gain=gain, friction=friction, method=method,
                                          torque_hold=torque_hold)
@@ -373,66 +482,103 @@ class ContactLocalizer:
         self._nvar = 0
         self._t_prev: float | None = None
         self._h: float | None = None
+        self._since = 0
         self.last = ContactEstimate()
 
     # ------------------------------------------------------------------ core
     def _kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
                                                   np.ndarray]:
-        """Per used joint: rotation (J,3,3), origin (J,3), linear and angular Jacobians."""
-        model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, q)
-        ids = self._joint_ids
-        R = np.empty((len(ids), 3, 3))
-        o = np.empty((len(ids), 3))
-        J = np.empty((len(ids), 6, model.nv))
-        for s, j in enumerate(ids):
-            M = data.oMi[int(j)]
-            R[s], o[s] = M.rotation, M.translation
-            J[s] = pin.getJointJacobian(model, data, int(j), LWA)
-        return R, o, J[:, :3], J[:, 3:]
+        """Per used joint: rotation (J,3,3), origin (J,3), linear and angular Jacobians
+        (``LOCAL_WORLD_ALIGNED`` at the joint's origin), from one kinematics pass of the
+        Robot's snapshot (``robot.dynamics.at``)."""
+        snap = self._snap.update(q, jacobians=True)
+        J = snap.jacobians(self._joint_frames, LWA)
+        return snap.rotations(self._joint_frames), snap.translations(self._joint_frames), \
+            J[:, :3], J[:, 3:]
+
+    @staticmethod
+    def _blocks(kin: tuple, r: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Per joint slot, in the joint's own axes, the weighted normal equations of a point
+        ``d`` (joint frame) as polynomials in ``d``: ``C (J, 10, 12)`` maps the monomials
+        ``[1, d0, d1, d2, d0^2, d1^2, d2^2, d0 d1, d0 d2, d1 d2]`` to ``H`` (9, row-major) and
+        ``b`` (3); and the blocks ``LA = Jl Ja^T``, ``AA = Ja Ja^T``, ``ba = Ja r`` (``Jl, Ja``:
+        the joint-frame linear and angular Jacobian rows over ``sigma``; ``r`` over ``sigma``),
+        and ``r . r``.
+
+        With ``A = Jl - [d]x Ja``: ``H = A A^T = LL + LA X - X LA^T - X AA X`` (``X = [d]x``,
+        ``X_kj = -eps_kjm d_m``) and ``b = A r = bl - d x ba``."""
+        R = kin[0]
+        RT = R.transpose(0, 2, 1)
+        JL, JA = RT @ (kin[2] / sigma), RT @ (kin[3] / sigma)
+        rw = r / sigma
+        LL = JL @ JL.transpose(0, 2, 1)
+        LA = JL @ JA.transpose(0, 2, 1)
+        AA = JA @ JA.transpose(0, 2, 1)
+        bl, ba = JL @ rw, JA @ rw
+        lin = -np.einsum("sik,kjm->sijm", LA, _EPS)                 # LA X, per d_m
+        lin = lin + lin.transpose(0, 2, 1, 3)                          # - X LA^T = (LA X)^T
+        quad = -np.einsum("ikm,skl,ljn->sijmn", _EPS, AA, _EPS)        # - X AA X, per d_m d_n
+        nJ = len(R)
+        C = np.zeros((nJ, 10, 12))
+        C[:, 0, :9] = LL.reshape(nJ, 9)
+        C[:, 0, 9:] = bl
+        C[:, 1:4, :9] = lin.reshape(nJ, 9, 3).transpose(0, 2, 1)
+        C[:, 1:4, 9:] = -np.einsum("imn,sn->smi", _EPS, ba)           # - d x ba
+        q = quad.reshape(nJ, 9, 3, 3)
+        for row, (m, n) in enumerate(_PAIRS):
+            C[:, 4 + row, :9] = q[:, :, m, n] if m == n else q[:, :, m, n] + q[:, :, n, m]
+        return C, LA, AA, ba, float(rw @ rw)
 
     def _scores(self, idx: np.ndarray, kin: tuple, r: np.ndarray, sigma: np.ndarray,
                 at: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Best push force (P, 3), normalised cost (P,) and world positions (P, 3) of points
-        ``idx`` (or of the world points ``at`` with the links and normals of ``idx``)."""
-        R, o, JL, JA = kin
+        ``idx`` (or of the world points ``at`` with the links and normals of ``idx``).
+
+        Solved in each point's joint frame, where the point, its cone and its tangents are
+        constant: the normal equations are one product of the point's monomials with its
+        joint's polynomial coefficients (:meth:`_blocks`); no (P, 3, nv) array is formed."""
+        R, o = kin[0], kin[1]
+        C, LA, AA, ba, c0 = self._blocks(kin, r, sigma)
+        idx = np.asarray(idx)
         slot = self._pslot[idx]
-        Rp = R[slot]
         if at is None:
-            d = (Rp @ self.surface.points[idx][:, :, None])[..., 0]  # offset from the joint
+            d = self.surface.points[idx]
+            mono = self._mono[idx]
         else:
-            d = at - o[slot]
-        # J_p = JL - [d]x JA, weighted by 1/sigma (columns): row i of [d]x JA is d x (JA col)
-        Jl, Ja = (JL / sigma)[slot], (JA / sigma)[slot]                # (P, 3, nv)
-        d0, d1, d2 = d[:, 0, None], d[:, 1, None], d[:, 2, None]
-        A = np.stack([Jl[:, 0] - (d1 * Ja[:, 2] - d2 * Ja[:, 1]),
-                      Jl[:, 1] - (d2 * Ja[:, 0] - d0 * Ja[:, 2]),
-                      Jl[:, 2] - (d0 * Ja[:, 1] - d1 * Ja[:, 0])], axis=1)
-        rw = r / sigma
-        H = A @ A.transpose(0, 2, 1)
-        b = A @ rw
-        RpT = Rp.transpose(0, 2, 1)
-        D = self._D[idx] @ RpT                                        # cone edges, world
-        f, cost = cone_lsq(H, b, float(rw @ rw), D, self._facets[idx] @ RpT)
-        pos = d + o[slot]
-        if at is not None or self.cell == 0:
-            return f, cost, pos
-        # each sample stands for its cell: the best tangent shift |delta| <= cell with the
-        # force held (linearised: d tau = -J_ang^T [f]x T delta), and the cost there
-        Tw = Rp @ self._tangent[idx]                                  # (P, 3, 2)
-        e = rw - (f[:, None, :] @ A)[:, 0]                            # (P, nv)
-        fxT = _cross(f[:, None, :], Tw.transpose(0, 2, 1))            # (P, 2, 3)
-        G = -(fxT @ Ja)                                               # (P, 2, nv) = G^T
-        H2 = G @ G.transpose(0, 2, 1)
-        b2 = (G @ e[:, :, None])[..., 0]
-        tr = H2[:, 0, 0] + H2[:, 1, 1]
-        delta = np.linalg.solve(H2 + (1e-9 * tr + 1e-300)[:, None, None] * np.eye(2),
-                                b2[..., None])[..., 0]
-        n = np.sqrt(np.sum(delta * delta, axis=1))
-        delta *= np.minimum(1.0, self.cell / np.maximum(n, 1e-300))[:, None]
-        cost = cost - 2.0 * np.sum(delta * b2, axis=1) + np.einsum("pi,pij,pj->p", delta, H2,
-                                                                     delta)
-        return f, np.maximum(cost, 0.0), pos + (Tw @ delta[:, :, None])[..., 0]
+            d = np.einsum("pji,pj->pi", R[slot], at - o[slot])          # joint frame
+            mono = _monomials(d)
+        P = len(idx)
+        if P > 4000:                                   # big sets: one product per joint
+            HB = np.empty((P, 12))
+            for s in np.unique(slot):
+                sel = slot == s
+                HB[sel] = mono[sel] @ C[s]
+        else:
+            HB = np.einsum("pm,pmk->pk", mono, C[slot])
+        H = HB[:, :9].reshape(P, 3, 3)
+        b = HB[:, 9:]
+        f, cost = cone_lsq(H, b, c0, self._D[idx], self._facets[idx])
+        if at is None and self.cell > 0:
+            # each sample stands for its cell: the best tangent shift |delta| <= cell with the
+            # force re-solved (linearised, :func:`_tangent_system`), and the cost there
+            T = self._tangent_rows[idx]                                  # (P, 2, 3)
+            inside = (np.einsum("pki,pi->pk", self._facets[idx], f) > 0).all(axis=1)
+            H2, b2 = _tangent_system(T, d, f, LA[slot], AA[slot], ba[slot], H, inside)
+            h00, h01, h11 = H2[:, 0, 0], H2[:, 0, 1], H2[:, 1, 1]
+            reg = 1e-9 * (np.abs(h00) + np.abs(h11)) + 1e-300
+            h00, h11 = np.maximum(h00, 0.0) + reg, np.maximum(h11, 0.0) + reg
+            det = np.maximum(h00 * h11 - h01 * h01, 1e-9 * h00 * h11 + 1e-300)
+            delta = np.stack([h11 * b2[:, 0] - h01 * b2[:, 1],
+                              h00 * b2[:, 1] - h01 * b2[:, 0]], axis=1) / det[:, None]
+            delta = np.nan_to_num(delta, nan=0.0, posinf=0.0, neginf=0.0)
+            n = np.hypot(delta[:, 0], delta[:, 1])
+            delta *= np.minimum(1.0, self.cell / np.maximum(n, 1e-300))[:, None]
+            cost = np.maximum(cost - 2.0 * np.sum(delta * b2, axis=1)
+                              + np.einsum("pi,pij,pj->p", delta, H2, delta), 0.0)
+            d = d + np.einsum("pk,pki->pi", delta, T)
+        Rs = R[slot]
+        return (np.einsum("pij,pj->pi", Rs, f), cost,
+                np.einsum("pij,pj->pi", Rs, d) + o[slot])
 
     def _sigma(self) -> np.ndarray:
         if self.noise_std is not None:
@@ -449,8 +595,11 @@ class ContactLocalizer:
 
         With a ``detector`` (:class:`~forceobs.observers.contact.online.ContactDetector`) its
         residual, alarm and isolated link are used: the search starts on that link and the
-        deeper ones (a push through the deeper joints' axes loads only up to it).
+        deeper ones (a push through the deeper joints' axes loads only up to it); its
+        model-error bound widens the residual's uncertainty per sample (a joint that stands
+        still may hold any friction in its band: its equation then weighs little).
         """
+        sigma = None
         if self.detector is not None:
             st = self.detector.update(t, q, v, tau)
             r = st.residual
@@ -460,21 +609,27 @@ class ContactLocalizer:
                 candidates = [li for li, j in enumerate(self.surface.joints) if j >= st.link]
             if self.noise_std is None:
                 self.noise_std = np.maximum(np.asarray(self.detector.sigma, float), 1e-6)
+            if self.model_noise:
+                sigma = model_sigma(self.noise_std, st.bound - self.detector.margin)
         else:
             r = self.observer.update(t, q, v, tau)
         if self._t_prev is not None:
             self._h = float(t) - self._t_prev
         self._t_prev = float(t)
-        return self.step(np.asarray(q, float), r, detected=detected, candidates=candidates)
+        return self.step(np.asarray(q, float), r, detected=detected, candidates=candidates,
+                         sigma=sigma)
 
-    def step(self, q: np.ndarray, residual: np.ndarray, detected: bool | None = None,
-             candidates: list[int] | None = None, h: float | None = None) -> ContactEstimate:
+    def step(self, q: np.ndarray, residual: np.ndarray, detected: bool | None = None,  # noqa: PLR0913
+             candidates: list[int] | None = None, h: float | None = None,
+             sigma: np.ndarray | None = None) -> ContactEstimate:
         """One localization step from a residual ``(nv,)`` N m at configuration ``q``.
 
         Args:
             detected: Contact detected at this sample (default ``max |r| > threshold``).
             candidates: Link indices allowed (e.g. from an isolation), default all.
             h: Sample interval in s (for the residual's correlation), default the last seen.
+            sigma: The residual's uncertainty per joint at this sample (nv,) in N m (default
+                ``noise_std`` or the running estimate).
         """
         r = np.asarray(residual, float)
         if detected is None:
@@ -489,10 +644,16 @@ class ContactLocalizer:
             self.particles = None
             self.last = ContactEstimate()
             return self.last
-        sigma = self._sigma()
+        sigma = self._sigma() if sigma is None else np.asarray(sigma, float)
         kin = self._kinematics(q)
-        S = self.surface
+        self._kin = kin
         nc = self._ncorr()
+        every = self.score_every if self.score_every is not None else max(1, int(nc))
+        self._since += 1
+        if self.particles is not None and self._since < every:
+            return self._carry(kin, r, sigma)
+        elapsed, self._since = max(1, self._since), 0
+        S = self.surface
         P = self.n_particles
         rng = self._rng
         if self.particles is None:            # onset: score the whole coarse grid once
@@ -508,7 +669,10 @@ class ContactLocalizer:
             self.particles, self.acc = pool[pick], cost[pick]
             f, cost, pw = f_all[pick], cost[pick], pw_all[pick]
         else:
-            decay = math.exp(-(self._h or 0.0) / self.memory) if self.memory else 1.0
+            # the residual is correlated over n_corr samples (the observer's filter): the
+            # particles are scored every `every` samples, each score counting for the samples
+            # since the last one (the same evidence per second as scoring every sample)
+            decay = math.exp(-(self._h or 0.0) * elapsed / self.memory) if self.memory else 1.0
             pool = self._pool
             assert self.acc is not None           # set with the particles at the onset
             parts, acc = self.particles.copy(), self.acc.copy()
@@ -532,18 +696,53 @@ class ContactLocalizer:
             parts[move] = self._neighbours[parts[move],
                                            rng.integers(0, self._neighbours.shape[1],
                                                         int(move.sum()))]
-            m = min(self.grid_chunk, len(pool))
+            m = min(self.grid_chunk * elapsed, len(pool))
             chunk = (self._rr + np.arange(m)) % len(pool)
             self._rr = int((self._rr + m) % len(pool))
-            f, cost, pw = self._scores(np.concatenate([parts, pool[chunk]]), kin, r, sigma)
+            # copies share a point: each distinct point is scored once
+            uniq, inv = np.unique(parts, return_inverse=True)
+            f, cost, pw = self._scores(np.concatenate([uniq, pool[chunk]]), kin, r, sigma)
+            nu = len(uniq)
             ga *= decay
-            ga[chunk] += cost[P:] * (len(pool) / m)
-            f, cost, pw = f[:P], cost[:P], pw[:P]
-            self.particles, self.acc = parts, acc * decay + cost
+            ga[chunk] += cost[nu:] * (len(pool) / m)
+            f, cost, pw = f[inv], cost[inv], pw[inv]
+            self.particles, self.acc = parts, acc * decay + cost * elapsed
         w = _softmin(self.acc, nc)
         self.last = self._estimate(w, pw, f, cost, kin, r, sigma)
         self._pw = pw
         return self.last
+
+    def _carry(self, kin: tuple, r: np.ndarray, sigma: np.ndarray) -> ContactEstimate:
+        """Between two scorings: the estimate's point (fixed on its link) with its force
+        re-solved at this sample; link, uncertainty and alternatives carried."""
+        last = self.last
+        f, c, p = self._point_fit(self._best, self._best_joint, kin, r, sigma)
+        self.last = ContactEstimate(True, last.link, last.link_name, last.point_link, p, f,
+                                    last.uncertainty, last.ambiguous, last.alternatives, c,
+                                    last.body, last.body_links)
+        return self.last
+
+    def _point_fit(self, i: int, d_joint: np.ndarray, kin: tuple, r: np.ndarray,
+                   sigma: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
+        """Force (3,), cost and world point (3,) at one point ``d_joint`` (its joint's frame)
+        with surface point ``i``'s cone: the 3x3 normal equations directly (the batched
+        solver's fixed cost is for hundreds of points)."""
+        s = int(self._pslot[i])
+        R, o = kin[0][s], kin[1][s]
+        d = R @ d_joint
+        A = (kin[2][s] - pin.skew(d) @ kin[3][s]) / sigma              # J_p, (3, nv)
+        rw = r / sigma
+        H, b = A @ A.T, A @ rw
+        c0 = float(rw @ rw)
+        try:
+            f = np.linalg.solve(H, b)
+        except np.linalg.LinAlgError:
+            f = None
+        facets = self._facets[i] @ R.T
+        if f is None or (facets @ f < 0).any():
+            fv, cv = cone_lsq(H[None], b[None], c0, (self._D[i] @ R.T)[None], facets[None])
+            return fv[0], float(cv[0]), d + o
+        return f, max(c0 - float(b @ f), 0.0), d + o
 
     def _ncorr(self) -> float:
         if self.n_corr is not None:
@@ -554,16 +753,19 @@ class ContactLocalizer:
 
     def _estimate(self, w: np.ndarray, pw: np.ndarray, f: np.ndarray, cost: np.ndarray,
                   kin: tuple, r: np.ndarray, sigma: np.ndarray) -> ContactEstimate:
-        """The link with the largest weight, its particle nearest the weighted mean."""
+        """The rigid body (the links of one joint: the residual cannot tell them apart) with
+        the largest weight, its particle nearest the weighted mean, and that particle's link."""
         S = self.surface
         assert self.particles is not None         # called by step() after the particles moved
-        links = S.link[self.particles]
-        lw = np.bincount(links, weights=w, minlength=len(S.names))
-        li = int(np.argmax(lw))
-        sel = np.flatnonzero(links == li)
+        slots = self._pslot[self.particles]
+        bw = np.bincount(slots, weights=w, minlength=len(self._joint_ids))
+        body = int(np.argmax(bw))
+        sel = np.flatnonzero(slots == body)
         wl = w[sel] / w[sel].sum()
         mean = wl @ pw[sel]
         i = int(sel[np.argmin(np.sum((pw[sel] - mean) ** 2, axis=1))])
+        best = int(self.particles[i])
+        li = int(S.link[best])
         p, fi, ci = pw[i], f[i], float(cost[i])
         spread = float(np.sqrt(w @ np.sum((pw - p) ** 2, axis=1)))
         self._since_alt = getattr(self, "_since_alt", 0) + 1
@@ -575,9 +777,11 @@ class ContactLocalizer:
         ambiguous = spread > self.ambiguity_radius or len(alts) > 0 or few
         if few:                        # anywhere on the link: its RMS radius, not the particles'
             spread = max(spread, float(self._extent[li]))
-        best = int(self.particles[i])
+        self._best = best
+        self._best_joint = kin[0][body].T @ (p - kin[1][body])
         return ContactEstimate(True, li, S.names[li], self._link_pts[best].copy(), p.copy(),
-                               fi.copy(), spread, ambiguous, alts, ci)
+                               fi.copy(), spread, ambiguous, alts, ci, body,
+                               self.bodies[body])
 
     def _alternatives(self, f: np.ndarray, p: np.ndarray, cost: float, kin: tuple,
                       r: np.ndarray, sigma: np.ndarray) -> np.ndarray:
@@ -629,16 +833,161 @@ class ContactLocalizer:
         idx = np.array(sorted(cand))
         acc = np.zeros(len(idx))
         ks = range(0, len(Q), max(1, int(stride)))
+        Sig = np.broadcast_to(np.asarray(sigma, float), np.shape(Rr))
         for k in ks:
-            _, c, _ = self._scores(idx, self._kinematics(Q[k]), Rr[k], sigma)
+            _, c, _ = self._scores(idx, self._kinematics(Q[k]), Rr[k], Sig[k])
             acc += c
         return idx, acc * (len(Q) / max(1, len(ks)))
+
+    def fit(self, q: np.ndarray, residual: np.ndarray, sigma: ArrayLike,
+            idx: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The best push through each surface point ``idx`` (default all) at configuration
+        ``q``: forces (P, 3) in N (world axes), normalised misfits (P,) and world points
+        (P, 3) (each sample moved within its cell, see ``refine``)."""
+        idx = np.arange(len(self.surface)) if idx is None else np.asarray(idx, int)
+        sig = self._per_joint("sigma", sigma, self.robot.nv)
+        return self._scores(idx, self._kinematics(np.asarray(q, float)),
+                            np.asarray(residual, float), sig)
+
+    def event_search(self, Q: np.ndarray, Rr: np.ndarray, sigma: np.ndarray,  # noqa: PLR0913
+                     links: list[int] | None = None, seeds: np.ndarray | None = None,
+                     stride: int = 5, n_screen: int = 8, keep: int = 2000
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """The misfit summed over a whole event of every surface point of ``links`` (default
+        all): the batch search for a contact that stays put, over the whole consistent set.
+
+        Every point is scored on ``n_screen`` samples spread over the event (scaled to the
+        event's length); the ``keep`` best of them, the points near ``seeds`` and any point
+        whose screened evidence is within 40 (in independent samples) of the best are then
+        scored on every ``stride``-th sample (scaled back).
+
+        Args:
+            Q: Joint positions (n, nq) of the event's samples.
+            Rr: Residuals (n, nv) in N m.
+            sigma: The residual's uncertainty (nv,) or per sample (n, nv) in N m.
+
+        Returns:
+            Surface point indices and their summed normalised misfit (same length).
+        """
+        S = self.surface
+        n = len(Q)
+        Sig = np.broadcast_to(np.asarray(sigma, float), Rr.shape)
+        allowed = np.ones(len(S), bool) if links is None else np.isin(S.link, links)
+        idx = np.flatnonzero(allowed)
+        if len(idx) == 0:
+            idx = np.arange(len(S))
+        screen = np.unique(np.linspace(0, n - 1, min(n, max(1, int(n_screen)))).astype(int))
+        kins = {}
+        acc = np.zeros(len(idx))
+        for k in screen:
+            kins[int(k)] = self._kinematics(Q[k])
+            acc += self._scores(idx, kins[int(k)], Rr[k], Sig[k])[1]
+        acc *= n / len(screen)
+        nc = self._ncorr()
+        order = np.argsort(acc)
+        chosen = set(order[:keep].tolist())
+        chosen.update(np.flatnonzero(acc - acc[order[0]] <= 40.0 * nc).tolist())
+        sub = idx[sorted(chosen)]
+        if seeds is not None and len(seeds):
+            near: set[int] = set(sub.tolist())
+            for i in np.unique(seeds):
+                li = int(S.link[i])
+                hit = self._tree[li].query_ball_point(S.points[i], 0.03)
+                near.update(int(x) for x in self._index[li][hit])
+            sub = np.array(sorted(near))
+        ks = range(0, n, max(1, int(stride)))
+        acc2 = np.zeros(len(sub))
+        for k in ks:
+            kin = kins.get(k) or self._kinematics(Q[k])
+            acc2 += self._scores(sub, kin, Rr[k], Sig[k])[1]
+        return sub, acc2 * (n / max(1, len(ks)))
+
+    def event_refine(self, Q: np.ndarray, Rr: np.ndarray, sigma: np.ndarray, i: int,  # noqa: PLR0913
+                     stride: int = 5, iterations: int = 4, kins: list | None = None
+                     ) -> tuple[np.ndarray, float, np.ndarray]:
+        """Move surface point ``i`` along its tangent plane to the least misfit summed over an
+        event (Gauss-Newton with each sample's force re-solved; steps of at most one
+        ``spacing``, 3 ``spacing`` in all): a contact found between two samples of the surface.
+
+        Args:
+            kins: The kinematics of every ``stride``-th sample (to share between starts).
+
+        Returns:
+            The point in its joint's frame (3,), its summed misfit (every ``stride``-th
+            sample, scaled to the event's length) and the Gauss-Newton information of its two
+            tangent coordinates (2, 2) on the same scale (the misfit's half Hessian, in 1/m^2).
+        """
+        S = self.surface
+        Sig = np.broadcast_to(np.asarray(sigma, float), np.shape(Rr))
+        ks = list(range(0, len(Q), max(1, int(stride))))
+        if kins is None or len(kins) != len(ks):
+            kins = [self._kinematics(Q[k]) for k in ks]
+        T = self._tangent_rows[[i]]
+        s = int(self._pslot[i])
+        d0 = S.points[i].copy()
+
+        def misfit(dj: np.ndarray, grad: bool) -> tuple[float, np.ndarray, np.ndarray]:
+            """Summed misfit at ``dj`` and the Gauss-Newton system of a tangent step with the
+            forces re-solved (variable projection: the torque change the force can absorb is
+            projected out; the force's span, or its direction when the cone binds)."""
+            total, H2s, b2s = 0.0, np.zeros((2, 2)), np.zeros(2)
+            for kin, k in zip(kins, ks, strict=True):
+                R, o = kin[0][s], kin[1][s]
+                f, c, _ = self._scores(np.array([i]), kin, Rr[k], Sig[k],
+                                       at=(R @ dj + o)[None])
+                total += float(c[0])
+                if grad:
+                    sg = Sig[k]
+                    dw, fw = R @ dj, f[0]
+                    A = (kin[2][s] - pin.skew(dw) @ kin[3][s]) / sg          # (3, nv)
+                    e = Rr[k] / sg - A.T @ fw
+                    Gt = -(kin[3][s] / sg).T @ (pin.skew(fw) @ (R @ T[0].T))  # (nv, 2)
+                    inside = float(np.linalg.norm(A @ e)) <= 1e-6 * (1.0 + float(
+                        np.linalg.norm(A) * np.linalg.norm(e)))
+                    span = A.T if inside else (A.T @ fw)[:, None]
+                    Qm, _ = np.linalg.qr(span)
+                    Gp = Gt - Qm @ (Qm.T @ Gt)
+                    H2s += Gp.T @ Gp
+                    b2s += Gp.T @ e
+            return total, H2s, b2s
+
+        d, (cost, H2, b2) = d0, misfit(d0, True)
+        for _ in range(int(iterations)):
+            reg = 1e-9 * np.trace(H2) + 1e-300
+            step = np.linalg.solve(H2 + reg * np.eye(2), b2)
+            nrm = float(np.linalg.norm(step))
+            step *= min(1.0, S.spacing / max(nrm, 1e-300))
+            for _half in range(6):                # backtracking: the valley is narrow
+                trial = d + step @ T[0]
+                c_new = misfit(trial, False)[0] if np.linalg.norm(trial - d0) <= \
+                    3 * S.spacing else math.inf
+                if c_new < cost:
+                    break
+                step *= 0.5
+            else:
+                break
+            d = trial
+            cost, H2, b2 = misfit(d, True)
+            if nrm < 1e-4:
+                break
+        scale = len(Q) / len(ks)
+        return d, cost * scale, H2 * scale
 
     @property
     def particle_positions(self) -> np.ndarray:
         """World positions (P, 3) of the particles at the last step (empty when none)."""
-        return getattr(self, "_pw", np.zeros((0, 3))) if self.particles is not None else \
-            np.zeros((0, 3))
+        if self.particles is None:
+            return np.zeros((0, 3))
+        R, o = self._kin[0], self._kin[1]
+        slot = self._pslot[self.particles]
+        return np.einsum("pij,pj->pi", R[slot], self.surface.points[self.particles]) + o[slot]
+
+
+def model_sigma(noise: np.ndarray, model_bound: np.ndarray) -> np.ndarray:
+    """The residual's uncertainty per joint (and sample): its noise and the model-error bound
+    of :mod:`.detect` (friction, a stuck joint's static friction, inertia; ``(..., nv)`` N m)
+    taken as an error uniform within the bound (standard deviation ``bound / sqrt(3)``)."""
+    return np.sqrt(np.asarray(noise, float) ** 2 + np.asarray(model_bound, float) ** 2 / 3.0)
 
 
 def _loaded_joints(r: np.ndarray, sigma: np.ndarray, n_sigma: float = 3.0) -> int:
@@ -707,21 +1056,31 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
     if residual.shape != (n, nv):
         raise InvalidParameter("residual", residual.shape, f"needs shape ({n}, {nv})")
     iso = None
-    if detected is None and detection == "model":
-        from forceobs.observers.contact.detect import detect as _detect
-        from forceobs.observers.contact.detect import thresholds as _thresholds
-        from forceobs.observers.contact.isolate import isolate as _isolate
+    th = None
+    if (detected is None and detection == "model") or loc.model_noise:
+        from forceobs.observers.contact.detect import thresholds
 
-        th = _thresholds(robot, log, residual, gain=kw.get("gain", 200.0),
-                         friction=kw.get("friction", "robot"), method=kw.get("method", "exact"),
-                         torque_hold=kw.get("torque_hold", "zoh"), uncertainty=uncertainty)
-        det = _detect(residual, th)
+        th = thresholds(robot, log, residual, gain=kw.get("gain", 200.0),
+                        friction=kw.get("friction", "robot"), method=kw.get("method", "exact"),
+                        torque_hold=kw.get("torque_hold", "zoh"), uncertainty=uncertainty)
+    if detected is None and detection == "model":
+        from forceobs.observers.contact.detect import detect as run_detect
+        from forceobs.observers.contact.isolate import isolate
+
+        assert th is not None
+        det = run_detect(residual, th)
         detected = det.detected
-        iso = _isolate(robot, log.q, residual, det)
+        iso = isolate(robot, log.q, residual, det)
         if loc.noise_std is None:
             loc.noise_std = np.maximum(np.asarray(th.sigma, float), 1e-6)
     elif detected is None:
         detected = (np.abs(residual) > loc.threshold).any(axis=1)
+    # the residual's uncertainty per sample: its noise and, with model_noise, the model-error
+    # bound (a joint standing still holds any friction in its band: its equation weighs little)
+    sig_k: np.ndarray | None = None
+    if th is not None and loc.model_noise:
+        base = loc.noise_std if loc.noise_std is not None else np.maximum(th.sigma, 1e-6)
+        sig_k = model_sigma(base, th.model)
     detected = np.asarray(detected, bool)
     if detected.shape != (n,):
         raise InvalidParameter("detected", detected.shape, f"needs shape ({n},)")
@@ -746,7 +1105,8 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
     out = Localization(log.t.copy(), detected.copy(), np.full(n, -1), list(loc.names),
                        np.full((n, 3), np.nan), np.full((n, 3), np.nan), np.zeros((n, 3)),
                        np.full(n, np.nan), np.zeros(n, bool), np.full(n, np.nan), residual,
-                       np.full((n, loc.n_particles, 3), np.nan) if record_particles else None)
+                       np.full((n, loc.n_particles, 3), np.nan) if record_particles else None,
+                       body=np.full(n, -1), bodies=list(loc.bodies))
     h = np.diff(log.t)
     it = range(n)
     if progress:
@@ -756,11 +1116,16 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
 
         it = tqdm(it, file=sys.stderr, unit="sample", desc="localize", mininterval=0.5,
                   disable=not sys.stderr.isatty())
-    events: list[tuple[int, int, np.ndarray, np.ndarray]] = []   # start, stop, seeds, sigma
+    events: list[tuple[int, int, np.ndarray, np.ndarray, list[int] | None]] = []
     start = None
+    sig_rows = np.zeros((n, nv))
     for k in it:
         est = loc.step(log.q[k], residual[k], detected=bool(detected[k]), candidates=cands[k],
-                       h=float(h[k - 1]) if k else (float(h[0]) if len(h) else None))
+                       h=float(h[k - 1]) if k else (float(h[0]) if len(h) else None),
+                       sigma=None if sig_k is None else sig_k[k])
+        if not est.detected:
+            continue
+        sig_rows[k] = loc._sigma() if sig_k is None else sig_k[k]
         if not est.detected:
             continue
         if start is None or not detected[k - 1]:
@@ -772,71 +1137,110 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
             order = np.argsort(loc.acc)
             grid = loc._pool[np.argsort(loc._grid_acc)[:40]]
             events.append((start, k + 1, np.concatenate([loc.particles[order], grid]),
-                           loc._sigma().copy()))
+                           sig_rows[start:k + 1].copy(), cands[k]))
         out.link[k] = est.link
         out.point_link[k], out.point_world[k], out.force[k] = (est.point_link, est.point_world,
                                                                est.force)
         out.uncertainty[k], out.ambiguous[k], out.cost[k] = (est.uncertainty, est.ambiguous,
                                                              est.cost)
+        out.body[k] = est.body
         if out.particles is not None:          # record_particles
             out.particles[k] = loc.particle_positions
     if refine_events:
-        for a, b, seeds, sigma in events:
-            _refine_event(loc, log, residual, out, a, b, seeds, sigma, force_smoothing)
+        for a, b, seeds, sigma, event_links in events:
+            _refine_event(loc, log, residual, out, a, b, seeds, sigma, force_smoothing,
+                          event_links)
     out.settings = {"links": list(loc.names), "mu": loc.mu, "n_particles": loc.n_particles,
                     "refine_events": bool(refine_events), "detection": detection,
                     "spacing": loc.surface.spacing, "threshold": loc.threshold.tolist(),
                     "noise_std": None if loc.noise_std is None else loc.noise_std.tolist(),
-                    "ambiguity_radius": loc.ambiguity_radius}
+                    "ambiguity_radius": loc.ambiguity_radius,
+                    "ambiguity_cost": loc.ambiguity_cost, "model_noise": loc.model_noise}
     return out
 
 
 def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, out: Localization,  # noqa: PLR0913
                   a: int, b: int, seeds: np.ndarray, sigma: np.ndarray,
-                  force_smoothing: float) -> None:
+                  force_smoothing: float, links: list[int] | None = None) -> None:
     """Batch answer for one event (samples ``a:b``): the surface point with the least misfit
-    summed over the event, searched around the filter's best particles; per sample its force
-    (and cell shift); the uncertainty from the event's evidence around it."""
+    summed over the event, searched over every point of the event's candidate links
+    (:meth:`ContactLocalizer.event_search`); per sample its force (and cell shift). The
+    consistent set (points whose evidence is within ``ambiguity_cost`` of the best) decides
+    ``ambiguous`` (a part of it farther than ``ambiguity_radius``) and the uncertainty (its
+    evidence-weighted RMS distance); the force is the evidence-weighted mean over it."""
     S = loc.surface
     if b - a < 5:
         return
-    # a handful of distinct seeds, best first
-    picked: list[int] = []
-    n_part = loc.n_particles
-    for n, i in enumerate(seeds):
-        if len(picked) >= (8 if n < n_part else 16):
-            if n < n_part:
-                continue
-            break
-        if all(S.link[i] != S.link[j] or np.linalg.norm(S.points[i] - S.points[j]) > 0.02
-               for j in picked):
-            picked.append(int(i))
     Q, Rr = log.q[a:b], residual[a:b]
-    idx, acc = loc.event_point(Q, Rr, np.array(picked), sigma)
-    best = int(idx[np.argmin(acc)])
+    sig = np.broadcast_to(np.asarray(sigma, float), Rr.shape)
     h = float(np.median(np.diff(log.t[a:b]))) if b - a > 1 else 1e-3
     nc = loc.n_corr if loc.n_corr is not None else max(1.0, 1.0 / (loc._gain * h))
-    w = _softmin(acc, nc)
-    d = S.points[idx] - S.points[best]           # same joint frame within one link
-    same = S.link[idx] == S.link[best]
-    spread = float(np.sqrt(np.sum(w * np.where(same, np.sum(d * d, axis=1), 1.0))))
+    # every 2 n_corr-th sample: two correlation times of the residual apart
+    stride = max(1, int(round(2 * nc)))
+    idx, acc = loc.event_search(Q, Rr, sig, links, seeds, stride=stride)
+    # the best few distinct samples, each moved within the surface to its least misfit (a
+    # sharp optimum between the samples may rank a few places down): the least wins
+    kins = [loc._kinematics(Q[k]) for k in range(0, len(Q), stride)]
+    starts: list[int] = []
+    for j in np.argsort(acc)[:60]:
+        if all(np.linalg.norm(S.points[idx[j]] - S.points[idx[m]]) > 0.005
+               or S.link[idx[j]] != S.link[idx[m]] for m in starts):
+            starts.append(int(j))
+        if len(starts) >= 4:
+            break
+    refined = [loc.event_refine(Q, Rr, sig, int(idx[j]), stride=stride, kins=kins)
+               for j in starts]
+    pick = int(np.argmin([r[1] for r in refined]))
+    ib = starts[pick]
+    best = int(idx[ib])
+    p_joint, best_cost, info = refined[pick]    # on the same samples as the search's
+    acc = acc.copy()
+    acc[ib] = min(acc[ib], best_cost)
+    chi = np.maximum(acc - acc[ib], 0.0) / nc    # evidence against each point, in chi^2
+    # distances to the best at the event's middle sample (any link: world positions)
+    kin = loc._kinematics(Q[len(Q) // 2])
+    slot = loc._pslot[idx]
+    pw = np.einsum("pij,pj->pi", kin[0][slot], S.points[idx]) + kin[1][slot]
+    dist = np.linalg.norm(pw - pw[ib], axis=1)
+    consistent = chi <= loc.ambiguity_cost
+    far = consistent & (dist > loc.ambiguity_radius)
+    # uncertainty: the local standard deviation of the point (the misfit's curvature along
+    # the surface, in independent samples); where the consistent set reaches beyond
+    # ambiguity_radius, its evidence-weighted RMS distance when larger
+    lam = float(np.linalg.eigvalsh(info / nc)[0])
+    spread = 1.0 / math.sqrt(lam) if lam > 0 else math.inf
+    if far.any():
+        wc = np.exp(-0.5 * chi[consistent])
+        spread = max(spread, float(np.sqrt(np.sum(wc * dist[consistent] ** 2) / wc.sum())))
     li = int(S.link[best])
-    few = min(loc._moving[li], _loaded_joints(np.mean(np.abs(Rr), axis=0), sigma)) < 4
+    few = min(loc._moving[li], _loaded_joints(np.mean(np.abs(Rr), axis=0),
+                                              np.median(sig, axis=0))) < 4
+    ambiguous = bool(far.any()) or few
     if few:
         spread = max(spread, float(loc._extent[li]))
-    alts = np.zeros((0, 3))
-    for j, k in enumerate(range(a, b)):
+    # the force: at the point; where the point is not determined (a consistent set beyond
+    # ambiguity_radius), evidence-weighted over the consistent set (its 32 best points)
+    others = np.flatnonzero(consistent & (np.arange(len(idx)) != ib)) if far.any() else \
+        np.zeros(0, int)
+    cset = np.concatenate([[ib], others[np.argsort(chi[others])][:31]]).astype(int)
+    wc = np.exp(-0.5 * chi[cset])
+    wc /= wc.sum()
+    body = int(loc._pslot[best])
+    p_link = S.in_link_frame(loc.model, np.array([best]), p_joint[None])[0]
+    for k in range(a, b):
         kin = loc._kinematics(log.q[k])
-        f, c, p = loc._scores(np.array([best]), kin, residual[k], sigma)
-        if j % loc.ambiguity_every == 0:
-            alts = loc._alternatives(f[0], p[0], float(c[0]), kin, residual[k], sigma)
-        jMi = kin[0][loc._pslot[best]], kin[1][loc._pslot[best]]
-        p_joint = jMi[0].T @ (p[0] - jMi[1])
+        f0, c0, p0 = loc._point_fit(best, p_joint, kin, residual[k], sig[k - a])
+        if len(cset) > 1:
+            f = loc._scores(idx[cset], kin, residual[k], sig[k - a])[0]
+            f[0] = f0                             # the best point is the refined one
+            f0 = wc @ f
         out.link[k] = li
-        out.point_world[k], out.force[k], out.cost[k] = p[0], f[0], float(c[0])
-        out.point_link[k] = S.in_link_frame(loc.model, np.array([best]), p_joint[None])[0]
+        out.body[k] = body                       # type: ignore[index]
+        out.point_world[k], out.cost[k] = p0, c0
+        out.force[k] = f0
+        out.point_link[k] = p_link
         out.uncertainty[k] = spread
-        out.ambiguous[k] = spread > loc.ambiguity_radius or len(alts) > 0 or few
+        out.ambiguous[k] = ambiguous
     # zero-phase moving average of the force over force_smoothing s (batch: past and future)
     n_win = int(round(force_smoothing / h)) | 1
     if n_win > 1 and b - a > n_win:
