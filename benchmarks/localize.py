@@ -195,7 +195,8 @@ def run_case(robot, surf, links, seed):
             "near_ok": link_mode == link_true or err_med < 0.005,
             "detected": float(ok.mean()), "err": float(np.median(err[ok])) if ok.any() else
             math.inf, "force_err": float(np.median(fe[ok])) if ok.any() else math.inf,
-            "ambiguous": float(res.ambiguous[ev].mean()) > 0.5, "std": std, "unique": unique,
+            "ambiguous": bool(ok.any()) and float(res.ambiguous[ev][ok].mean()) > 0.5,
+            "std": std, "unique": unique,
             "alone": alone, "rival_dist": rival_dist,
             "observable_line": std <= 0.01 and unique,
             "observable": std <= 0.01 and unique and alone,
@@ -353,8 +354,9 @@ def summary(name: str, rows: list[dict], links: list[str], seconds: float) -> No
         print(f"  unobservable: force magnitude error median {np.median(fe_un):.1f} %, 95th pct "
               f"{np.percentile(fe_un, 95):.1f} %")
     print(f"  flagged ambiguous: {pct(un, 'ambiguous'):.0f} % of unobservable, "
-          f"{pct(obs, 'ambiguous'):.0f} % of observable; false alarms "
-          f"{sum(r['false_alarms'] for r in rows)} samples")
+          f"{pct(obs, 'ambiguous'):.0f} % of observable; pushes never detected in the hold: "
+          f"{sum(r['detected'] == 0 for r in rows)} ({sum(r['detected'] == 0 for r in obs)} "
+          f"observable); false alarms {sum(r['false_alarms'] for r in rows)} samples")
     by_link: dict[str, list[int]] = {}
     for r in rows:
         by_link.setdefault(r["link"], [0, 0])

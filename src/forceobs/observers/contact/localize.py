@@ -202,13 +202,17 @@ def _cone_boundary(H: np.ndarray, b: np.ndarray, c0: np.ndarray, D: np.ndarray
     """The best of the cone's edges, facets and apex (the optimum when the unconstrained one
     is outside the cone)."""
     P, m, _ = D.shape
-    G = (D @ H) @ D.transpose(0, 2, 1)                    # (P, m, m)
-    g = (D @ b[:, :, None])[..., 0]                       # (P, m)
+    k0 = np.arange(m)
+    k1 = (k0 + 1) % m
+    # only the diagonal and the adjacent entries of G = D H D^T are needed (edges, facets)
+    DH = D @ H                                            # (P, m, 3)
+    Gd = np.einsum("pki,pki->pk", DH, D)                  # G_kk
+    G01 = np.einsum("pki,pki->pk", DH, D[:, k1])          # G_k,k+1
+    g = np.einsum("pki,pi->pk", D, b)                     # (P, m)
     best_cost = c0.copy()                                 # the apex, f = 0
     best_lam = np.zeros((P, m))
     rows = np.arange(P)
     # edges: lambda_k = max(0, g_k / G_kk), cost c0 - 2 s g + s^2 G = c0 - s g
-    Gd = np.diagonal(G, axis1=1, axis2=2)
     s = np.where(Gd > 1e-300, np.maximum(g, 0.0) / np.maximum(Gd, 1e-300), 0.0)
     cost = c0[:, None] - s * g
     k = np.argmin(cost, axis=1)
@@ -217,9 +221,7 @@ def _cone_boundary(H: np.ndarray, b: np.ndarray, c0: np.ndarray, D: np.ndarray
     best_cost = np.where(better, ck, best_cost)
     best_lam[better, k[better]] = s[better, k[better]]
     # facets {k, k+1}: a 2x2 least squares, kept where both multipliers are >= 0
-    k0 = np.arange(m)
-    k1 = (k0 + 1) % m
-    a11, a22, a12 = Gd, Gd[:, k1], G[:, k0, k1]
+    a11, a22, a12 = Gd, Gd[:, k1], G01
     g1, g2 = g, g[:, k1]
     det = a11 * a22 - a12 * a12
     ok = det > 1e-12 * (a11 * a22 + 1e-300)
@@ -497,7 +499,8 @@ class ContactLocalizer:
             J[:, :3], J[:, 3:]
 
     @staticmethod
-    def _blocks(kin: tuple, r: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, ...]:
+    def _blocks(kin: tuple, r: np.ndarray, sigma: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
         """Per joint slot, in the joint's own axes, the weighted normal equations of a point
         ``d`` (joint frame) as polynomials in ``d``: ``C (J, 10, 12)`` maps the monomials
         ``[1, d0, d1, d2, d0^2, d1^2, d2^2, d0 d1, d0 d2, d1 d2]`` to ``H`` (9, row-major) and
@@ -1079,8 +1082,9 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
     # bound (a joint standing still holds any friction in its band: its equation weighs little)
     sig_k: np.ndarray | None = None
     if th is not None and loc.model_noise:
-        base = loc.noise_std if loc.noise_std is not None else np.maximum(th.sigma, 1e-6)
-        sig_k = model_sigma(base, th.model)
+        if loc.noise_std is None:
+            loc.noise_std = np.maximum(np.asarray(th.sigma, float), 1e-6)
+        sig_k = model_sigma(loc.noise_std, th.model)
     detected = np.asarray(detected, bool)
     if detected.shape != (n,):
         raise InvalidParameter("detected", detected.shape, f"needs shape ({n},)")
@@ -1117,6 +1121,8 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
         it = tqdm(it, file=sys.stderr, unit="sample", desc="localize", mininterval=0.5,
                   disable=not sys.stderr.isatty())
     events: list[tuple[int, int, np.ndarray, np.ndarray, list[int] | None]] = []
+    body_rows = np.full(n, -1)
+    out.body = body_rows
     start = None
     sig_rows = np.zeros((n, nv))
     for k in it:
@@ -1143,14 +1149,15 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
                                                                est.force)
         out.uncertainty[k], out.ambiguous[k], out.cost[k] = (est.uncertainty, est.ambiguous,
                                                              est.cost)
-        out.body[k] = est.body
+        body_rows[k] = est.body
         if out.particles is not None:          # record_particles
             out.particles[k] = loc.particle_positions
     if refine_events:
-        for a, b, seeds, sigma, event_links in events:
+        for a, b, seeds, sigma, ev_links in events:
             _refine_event(loc, log, residual, out, a, b, seeds, sigma, force_smoothing,
-                          event_links)
+                          ev_links)
     out.settings = {"links": list(loc.names), "mu": loc.mu, "n_particles": loc.n_particles,
+                    "events": out.settings.get("events", []),
                     "refine_events": bool(refine_events), "detection": detection,
                     "spacing": loc.surface.spacing, "threshold": loc.threshold.tolist(),
                     "noise_std": None if loc.noise_std is None else loc.noise_std.tolist(),
@@ -1162,6 +1169,7 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
 def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, out: Localization,  # noqa: PLR0913
                   a: int, b: int, seeds: np.ndarray, sigma: np.ndarray,
                   force_smoothing: float, links: list[int] | None = None) -> None:
+    body_rows = out.body if out.body is not None else np.full(len(out.t), -1)
     """Batch answer for one event (samples ``a:b``): the surface point with the least misfit
     summed over the event, searched over every point of the event's candidate links
     (:meth:`ContactLocalizer.event_search`); per sample its force (and cell shift). The
@@ -1213,9 +1221,25 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
         wc = np.exp(-0.5 * chi[consistent])
         spread = max(spread, float(np.sqrt(np.sum(wc * dist[consistent] ** 2) / wc.sum())))
     li = int(S.link[best])
-    few = min(loc._moving[li], _loaded_joints(np.mean(np.abs(Rr), axis=0),
-                                              np.median(sig, axis=0))) < 4
-    ambiguous = bool(far.any()) or few
+    # fewer than four joints move the link, or the residual stands out of its noise on fewer
+    # than four joints from the base: fewer equations than a force and a point have unknowns
+    # (a deeper link also fits the noise of its extra joints: it wins by chance, not evidence)
+    noise = loc.noise_std if loc.noise_std is not None else np.median(sig, axis=0)
+    few = min(loc._moving[li], _loaded_joints(np.mean(np.abs(Rr), axis=0), noise)) < 4
+    # and points on the line of action of the force at the middle of the event, into which
+    # it pushes within their cones, with the same torques (the same rigid body, or a plate
+    # in front of a link): the residual cannot tell them apart however long the event
+    km = len(Q) // 2
+    kin_m = loc._kinematics(Q[km])
+    f_m, c_m, p_m = loc._point_fit(best, p_joint, kin_m, Rr[km], sig[km])
+    line = loc._alternatives(f_m, p_m, c_m, kin_m, Rr[km], sig[km])
+    # a local standard deviation above half the radius: its 2-sigma region reaches beyond it
+    ambiguous = bool(far.any()) or few or len(line) > 0 or spread > 0.5 * loc.ambiguity_radius
+    out.settings.setdefault("events", []).append(
+        {"start": float(log.t[a]), "end": float(log.t[b - 1]), "link": S.names[li],
+         "body": list(loc.bodies[int(loc._pslot[best])]), "ambiguous": ambiguous,
+         "far_consistent": int(far.sum()), "few_joints": bool(few),
+         "line_of_action": int(len(line)), "uncertainty": float(spread)})
     if few:
         spread = max(spread, float(loc._extent[li]))
     # the force: at the point; where the point is not determined (a consistent set beyond
@@ -1235,7 +1259,7 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
             f[0] = f0                             # the best point is the refined one
             f0 = wc @ f
         out.link[k] = li
-        out.body[k] = body                       # type: ignore[index]
+        body_rows[k] = body
         out.point_world[k], out.cost[k] = p0, c0
         out.force[k] = f0
         out.point_link[k] = p_link
