@@ -380,6 +380,7 @@ def main() -> None:
     ap.add_argument("--figures", type=Path, default=None,
                     help="folder for errors.png and push.png (the view, needs chromium)")
     ap.add_argument("--picture-only", action="store_true", help="only write push.png")
+    ap.add_argument("--speed-only", action="store_true", help="only time the update")
     ap.add_argument("--verbose", action="store_true", help="one line per push")
     ap.add_argument("--seed", type=int, default=1000, help="seed of the first case (1000)")
     ap.add_argument("--detection", choices=("constant", "model"), default="constant",
@@ -395,7 +396,7 @@ def main() -> None:
         picture((args.figures or Path(".")) / "push.png")
         return
     results: dict[str, list[dict]] = {}
-    for name in args.robots.split(","):
+    for name in args.robots.split(",") if not args.speed_only else []:
         robot = forceobs.load_robot(name)
         surf = surface_from_robot(robot, seed=99)      # push points: not the localizer's samples
         links = _links(surf, robot.model)
@@ -413,7 +414,7 @@ def main() -> None:
         results[name] = rows
         summary(name, rows, links, time.perf_counter() - t0)
     for name in ("panda", "ulna7"):
-        if name in results:
+        if name in results or (args.speed_only and name in args.robots.split(",")):
             us, p99, mx, fl = speed(forceobs.load_robot(name))
             print(f"{name} single-contact update, CPU time: mean {us:.0f} us ({1e3 / us:.2f} "
                   f"kHz), 99th pct {p99:.0f} us, max {mx:.0f} us; floor {fl:.0f} us, ratio "

@@ -430,6 +430,10 @@ class ContactLocalizer:
 
         self._tree = [cKDTree(S.points[S.link == li]) for li in range(len(S.names))]
         self._index = [np.flatnonzero(S.link == li) for li in range(len(S.names))]
+        # bounding sphere of each link's points (its joint's frame)
+        self._centre = np.array([S.points[i].mean(axis=0) for i in self._index])
+        self._radius = np.array([np.sqrt(np.max(np.sum((S.points[i] - c) ** 2, axis=1)))
+                                 for i, c in zip(self._index, self._centre, strict=True)])
         self._link_pts = S.in_link_frame(self.model, np.arange(len(S)))
         # joints that move each link: with fewer than 4 the residual's equations cannot fix the
         # three force components and a point on the surface (always ambiguous)
@@ -797,20 +801,29 @@ class ContactLocalizer:
         u = f / fn
         R, o = kin[0], kin[1]
         S = self.surface
-        slot = self._pslot
-        # the line in each joint's frame (no per-point rotation of the whole surface)
-        p_j = np.einsum("sji,sj->si", R, p - o)[slot]
-        u_j = np.einsum("sji,j->si", R, u)[slot]
-        rel = S.points - p_j
-        along = np.sum(rel * u_j, axis=1)
+        # the line in each joint's frame (no per-point rotation of the whole surface); only
+        # the links whose bounding sphere it passes through are looked at
+        pl = np.einsum("sji,sj->si", R, p - o)[self._jslot]            # per link
+        ul = np.einsum("sji,j->si", R, u)[self._jslot]
+        rc = self._centre - pl
+        ac = np.sum(rc * ul, axis=1)
+        reach = self._radius + 1.5 * S.spacing
+        hit = np.flatnonzero(np.sum(rc * rc, axis=1) - ac * ac < reach * reach)
+        if len(hit) == 0:
+            return np.zeros((0, 3))
+        pts_i = np.concatenate([self._index[li] for li in hit])
+        lk = S.link[pts_i]
+        rel = S.points[pts_i] - pl[lk]
+        along = np.sum(rel * ul[lk], axis=1)
         off2 = np.sum(rel * rel, axis=1) - along * along
         near = ((off2 < (1.5 * S.spacing) ** 2) & (np.abs(along) > self.ambiguity_radius)
-                & (np.sum(S.normals * u_j, axis=1) < 0))
+                & (np.sum(S.normals[pts_i] * ul[lk], axis=1) < 0))
         if not near.any():
             return np.zeros((0, 3))
-        cand = np.flatnonzero(near)
+        cand = pts_i[near]
+        along = along[near]
         # each candidate moved onto the line (the surface crosses it within the sampling)
-        on_line = p + along[cand, None] * u
+        on_line = p + along[:, None] * u
         _, c, pc = self._scores(cand, kin, r, sigma, at=on_line)
         good = c <= cost + self.ambiguity_cost
         if not good.any():
