@@ -1250,9 +1250,10 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     ambiguous = bool(far.any()) or few or len(line) > 0 or spread > 0.5 * loc.ambiguity_radius
     out.settings.setdefault("events", []).append(
         {"start": float(log.t[a]), "end": float(log.t[b - 1]), "link": S.names[li],
-         "body": list(loc.bodies[int(loc._pslot[best])]), "ambiguous": ambiguous,
+         "body": list(loc.bodies[int(loc._pslot[best])]), "ambiguous": bool(ambiguous),
          "far_consistent": int(far.sum()), "few_joints": bool(few),
-         "line_of_action": int(len(line)), "uncertainty": float(spread)})
+         "line_of_action": int(len(line)),
+         "uncertainty": float(spread) if math.isfinite(spread) else None})
     if few:
         spread = max(spread, float(loc._extent[li]))
     # the force: at the point; where the point is not determined (a consistent set beyond
