@@ -793,8 +793,9 @@ class ContactLocalizer:
     def _alternatives(self, f: np.ndarray, p: np.ndarray, cost: float, kin: tuple,
                       r: np.ndarray, sigma: np.ndarray) -> np.ndarray:
         """Surface points on the line of action of ``f`` through ``p`` (more than
-        ``ambiguity_radius`` away, within the sampling) into which ``f`` also pushes and whose
-        best push explains the residual within ``ambiguity_cost``."""
+        ``ambiguity_radius`` away, within the sampling) into which ``f`` also pushes inside
+        their friction cone and whose best push explains the residual within
+        ``ambiguity_cost``."""
         fn = float(np.linalg.norm(f))
         if fn < 1e-9:
             return np.zeros((0, 3))
@@ -816,8 +817,10 @@ class ContactLocalizer:
         rel = S.points[pts_i] - pl[lk]
         along = np.sum(rel * ul[lk], axis=1)
         off2 = np.sum(rel * rel, axis=1) - along * along
+        # ... into which the same force pushes within the friction cone
+        inward = -np.sum(S.normals[pts_i] * ul[lk], axis=1)
         near = ((off2 < (1.5 * S.spacing) ** 2) & (np.abs(along) > self.ambiguity_radius)
-                & (np.sum(S.normals[pts_i] * ul[lk], axis=1) < 0))
+                & (inward >= 1.0 / math.sqrt(1.0 + self.mu * self.mu)))
         if not near.any():
             return np.zeros((0, 3))
         cand = pts_i[near]
