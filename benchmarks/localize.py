@@ -290,7 +290,7 @@ def picture(out: Path, link: str = "panda_link6") -> None:
 
     from forceobs.viz import View
     from forceobs.viz.contact import show_localization
-    from forceobs.viz.view import CAMERA_DIRECTION
+    from forceobs.viz.keyframes import CAMERA_DIRECTION
 
     robot = forceobs.load_robot("panda")
     q0 = np.array([0.2, -0.3, 0.1, -2.0, 0.1, 1.9, 0.6])
