@@ -11,14 +11,19 @@ Per case, over the hold part of the push from 0.1 s after its ramp: the link (th
 estimate), the median point error and the median relative force-magnitude error. Observability
 is decided from the truth, not by the estimator: the point is locally identifiable when the
 Fisher information of its two tangential coordinates (the force free at every sample, the
-residual noise measured on the free-motion part) gives a standard deviation below 1 cm; and it
-is globally unique unless another surface point on the true line of action, pushed by the same
-force, gives the same joint torques (to the noise). Unobservable cases are counted and reported;
-the localizer's own ``ambiguous`` flag is compared with that classification.
+residual noise measured on the free-motion part) gives a standard deviation below 1 cm; it is
+unique on its line of action unless another surface point on it, pushed by the same force inside
+that point's friction cone, gives the same joint torques (to the noise); and it is globally
+unique unless a surface point more than 2 cm away, on any link, explains the noise-free torques
+over the hold within chi^2 = 4 with its best push per sample (the cone least squares on the push
+points' own surface). Unobservable cases are counted and reported; the localizer's own
+``ambiguous`` flag is compared with that classification. Isolation is scored by rigid body (the
+links fixed to one joint give the same torques) and by link name.
 
-Speed: ``ContactLocalizer.update`` (observer + filter) per sample during a contact on a 7-DoF
-arm, against the floor of the Pinocchio calls it needs (the observer's three, the joint
-Jacobians) measured in the same run.
+Speed: CPU time (``time.process_time``) of ``ContactLocalizer.update`` (observer + filter) per
+sample during a contact on a 7-DoF arm, mean, 99th percentile and max, against the floor of the
+Pinocchio calls it needs (the observer's three, the joint Jacobians) measured in the same run
+(``--speed-only`` times only that).
 """
 
 from __future__ import annotations
