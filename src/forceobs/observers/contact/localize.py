@@ -16,20 +16,28 @@ tests check it against ``scipy.optimize.nnls`` on the same cone).
 
 The particle filter (after Manuelli & Tedrake, IROS 2016) keeps ``n_particles`` surface points.
 At the onset of a contact it scores a coarse sample of the candidate links' surfaces and keeps
-the best; at every sample each particle may move to a neighbouring surface point, its log weight
-gains ``-cost / (2 n_corr)`` (``n_corr`` samples of the residual are correlated through the
-observer's filter, ``n_corr = 1 / (K h)``), and the set is resampled when its effective size
-falls below half. The estimate is the link with the largest weight and the weighted mean of its
-particles, put back on the surface; the force is re-solved there. Its uncertainty is the
-weighted RMS distance of the particles to it.
+the best; every ``n_corr`` samples (the residual's samples are correlated through the observer's
+filter, ``n_corr = 1 / (K h)``) the particles are resampled, moved to neighbouring surface points
+and scored, each log weight gaining ``-cost / (2 n_corr)`` per sample since the last scoring; in
+between the estimate's force is re-solved at its point. The estimate is the rigid body (the
+links of one joint) with the largest weight, its particle nearest the weighted mean and that
+particle's link; its uncertainty is the weighted RMS distance of the particles to it. The
+residual's uncertainty per joint may vary per sample (:func:`model_sigma`: noise and the
+model-error bound of :mod:`.detect`).
+
+Over a log (:func:`localize`) each event is settled with all its samples: the summed misfit of
+every point of the candidate links (:meth:`ContactLocalizer.event_search`), the best few moved
+along the surface with the forces re-solved (:meth:`ContactLocalizer.event_refine`), and the
+consistent set (points within ``ambiguity_cost`` of the best) for the flag and the uncertainty.
 
 What cannot be told apart is said, not guessed (``ambiguous``): a link moved by fewer than four
 joints, or a residual that stands out of its noise on fewer than four joints from the base (a
 force and a point have more unknowns than the residual has equations); surface points
-on the line of action of the estimated force into which that force also pushes, when their best
-push explains the residual within ``ambiguity_cost`` of the estimate's (``alternatives``: on one
-link they give the same torques exactly); a spread of the particles over more than
-``ambiguity_radius``.
+on the line of action of the estimated force into which that force also pushes inside their
+cones, when their best push explains the residual within ``ambiguity_cost`` of the estimate's
+(``alternatives``: on one rigid body they give the same torques exactly); a spread of the
+particles over more than ``ambiguity_radius``; over an event, consistent points farther than
+``ambiguity_radius``, or a local standard deviation above half of it.
 """
 
 from __future__ import annotations
