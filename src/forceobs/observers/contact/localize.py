@@ -366,8 +366,9 @@ class ContactLocalizer:
         score_every: Score the particles every this many samples (default ``n_corr``: the
             residual's samples are correlated over that many, so the evidence per second is
             the same; in between, the estimate's force is re-solved at its point).
-        model_noise: With a ``detector``: widen the residual's uncertainty per sample by its
-            model-error bound (:func:`model_sigma`).
+        model_noise: Widen the residual's uncertainty per sample by its model-error bound
+            (:func:`model_sigma`): online from the ``detector``'s bound, in :func:`localize`
+            from :func:`~.detect.thresholds`.
     """
 
     def __init__(self, robot: Robot, links: list[str] | None = None, *,  # noqa: PLR0913
@@ -1055,14 +1056,18 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
             ``"model"`` detection (default its defaults).
         record_particles: Keep the particles' world positions per sample (for the view).
         refine_events: Batch answer per event (a run of detected samples): the surface point
-            with the least misfit summed over the whole event, searched within 3 cm of the
-            filter's best particles at its end, then its force per sample. For a contact that
-            stays at one point (a push); ``False`` keeps the filter's causal answer per sample.
+            with the least misfit summed over the whole event, searched over every point of
+            the event's candidate links and moved along the surface to its optimum, then its
+            force per sample; ``ambiguous`` and the uncertainty from the event's consistent set
+            (``settings["events"]`` says why). For a contact that stays at one point (a push);
+            ``False`` keeps the filter's causal answer per sample.
         force_smoothing: With ``refine_events``: window in s of a zero-phase moving average of
             the event's force (0: none).
         progress: Progress bar on stderr (only on a terminal).
         **kw: :class:`ContactLocalizer` options (``gain``, ``friction``, ``mu``, ``noise_std``,
-            ``threshold``, ``n_particles``, ``spacing``, ``seed``, ...).
+            ``threshold``, ``n_particles``, ``spacing``, ``seed``, ...); ``model_noise`` (default
+            True) adds the model-error bound of :func:`~.detect.thresholds` (with
+            ``uncertainty``) to the residual's uncertainty per sample, with either detection.
     """
     from forceobs.observers import momentum_residual
 
