@@ -1244,12 +1244,14 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     # uncertainty: the local standard deviation of the point (the misfit's curvature along
     # the surface, in independent samples); where the consistent set reaches beyond
     # ambiguity_radius, its evidence-weighted RMS distance when larger
+    li = int(S.link[best])
     lam = float(np.linalg.eigvalsh(info / nc)[0])
     spread = 1.0 / math.sqrt(lam) if lam > 0 else math.inf
+    if not spread <= loc._extent[li]:        # flat along the surface: anywhere on the link
+        spread = float(loc._extent[li])
     if far.any():
         wc = np.exp(-0.5 * chi[consistent])
         spread = max(spread, float(np.sqrt(np.sum(wc * dist[consistent] ** 2) / wc.sum())))
-    li = int(S.link[best])
     # fewer than four joints move the link, or the residual stands out of its noise on fewer
     # than four joints from the base: fewer equations than a force and a point have unknowns
     # (a deeper link also fits the noise of its extra joints: it wins by chance, not evidence)
@@ -1263,7 +1265,8 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     f_m, c_m, p_m = loc._point_fit(best, p_joint, kin_m, Rr[km], sig[km])
     line = loc._alternatives(f_m, p_m, c_m, kin_m, Rr[km], sig[km])
     # a local standard deviation above half the radius: its 2-sigma region reaches beyond it
-    ambiguous = bool(far.any()) or few or len(line) > 0 or spread > 0.5 * loc.ambiguity_radius
+    ambiguous = bool(far.any()) or few or len(line) > 0 or spread > 0.5 * loc.ambiguity_radius \
+        or not lam > 0
     out.settings.setdefault("events", []).append(
         {"start": float(log.t[a]), "end": float(log.t[b - 1]), "link": S.names[li],
          "body": list(loc.bodies[int(loc._pslot[best])]), "ambiguous": bool(ambiguous),
