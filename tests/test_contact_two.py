@@ -11,7 +11,7 @@ from scipy.optimize import nnls
 from forceobs.cli import main
 from forceobs.errors import InvalidParameter
 from forceobs.observers.contact import localize_two
-from forceobs.observers.contact.localize import cone_generators
+from forceobs.observers.contact.localize import cone_generators, localize
 from forceobs.observers.contact.multi import pair_lsq
 from forceobs.sim.pushes import Push, push_truth, simulate_pushes
 
@@ -110,6 +110,14 @@ def test_a_single_push_is_not_reported_as_two(panda):
     err = np.linalg.norm(res.point_world[hold, 0] - truth.point[hold, 0], axis=1)
     assert np.median(err) < 0.01
     assert np.nanmax(res.single_misfit) < 1
+    # the push's event, one contact throughout, is answered as the single-contact localizer
+    # answers it
+    one = localize(panda, log, detection="constant", threshold=1.0, seed=1,
+                   force_smoothing=0.0)
+    ev = hold
+    np.testing.assert_array_equal(res.link[ev, 0], one.link[ev])
+    np.testing.assert_array_equal(res.ambiguous[ev, 0], one.ambiguous[ev])
+    np.testing.assert_allclose(res.point_world[ev, 0], one.point_world[ev], atol=1e-12)
 
 
 def test_options_are_checked(panda, two_pushes):

@@ -47,7 +47,7 @@ import numpy as np
 
 from forceobs.errors import InvalidParameter
 from forceobs.observers.contact.detect import band_values, runs
-from forceobs.observers.contact.localize import ContactLocalizer, Localization, cone_lsq
+from forceobs.observers.contact.localize import ContactLocalizer, Localization, cone_lsq, localize
 from forceobs.observers.contact.surface import DEFAULT_SPACING, Surface
 
 if TYPE_CHECKING:
@@ -645,6 +645,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
     if residual.shape != (n, nv):
         raise InvalidParameter("residual", residual.shape, f"needs shape ({n}, {nv})")
     sigma = None if noise_std is None else _positive("noise_std", noise_std, nv)
+    detected_in = detected
     if detected is None and detection == "model":
         th = model_thresholds(robot, log, residual, gain=gain, friction=friction,
                               method=method, torque_hold=torque_hold, uncertainty=uncertainty)
@@ -695,6 +696,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
         dof = max(1.0, (nv - n_free) * n_samples / n_corr - n_point)
         return misfit_floor * float(chi2.ppf(1 - alpha, dof))
 
+    singles: list[tuple[int, int]] = []
     for a, b in it:
         # 1. one or two: a single point held since the event began, grown window by window,
         # until it no longer explains the residual; the same from the event's end backwards
@@ -714,7 +716,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
                 break
             k = e
         if c == b:                                   # one contact over the whole event
-            _write_single(out, search, a, b, fwd, slot=0)
+            singles.append((a, b))
             search.forget()
             continue
         bwd = search.grower()
@@ -776,6 +778,23 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
                           fit=(fit.spread[slot], fit.ambiguous[slot]) if body == bodies[slot]
                           else None)
         search.forget()
+    if singles:
+        # an event that is one contact throughout gets the single-contact localizer's answer
+        # (its event search, refinement and ambiguity), exactly what `localize` gives it
+        one = localize(robot, log, links, residual=residual, detected=detected_in,
+                       detection=detection, uncertainty=uncertainty, surface=S, mu=loc.mu,
+                       noise_std=noise_std, threshold=threshold,
+                       gain=gain, friction=friction, method=method, torque_hold=torque_hold,
+                       seed=seed, force_smoothing=0.0)
+        for a, b in singles:
+            out.link[a:b, 0] = one.link[a:b]
+            out.point_link[a:b, 0] = one.point_link[a:b]
+            out.point_world[a:b, 0] = one.point_world[a:b]
+            out.force[a:b, 0] = one.force[a:b]
+            out.uncertainty[a:b, 0] = one.uncertainty[a:b]
+            out.ambiguous[a:b, 0] = one.ambiguous[a:b]
+            out.cost[a:b] = one.cost[a:b]
+            out.n_contacts[a:b] = np.where(one.link[a:b] >= 0, 1, 0)
     if force_smoothing > 0:
         _smooth(out, int(round(force_smoothing / h)) | 1)
     out.settings = {"contacts": 2, "links": list(S.names), "mu": loc.mu, "detection": detection,
