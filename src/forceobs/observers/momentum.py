@@ -315,6 +315,7 @@ class MomentumObserver:
         self._friction = with_deadband(load_friction(self.friction, self.robot),
                                        self.deadband)
         self._zoh = self.torque_hold == "zoh"
+        self._exact = self.method == "exact"
         self._zero = np.zeros(self.robot.nv)
         self._ones = np.ones(self.robot.nv)
         self._halves = np.full(self.robot.nv, 0.5)
@@ -344,10 +345,10 @@ class MomentumObserver:
         faster than times a float, and a new interval is then a few scalar operations).
         """
         self._h = h
-        self._inv_h.fill(1.0 / h)
+        self._inv_h[()] = 1.0 / h
         if self._gain0 is not None:
             k = self._gain0 * h
-            self._em1.fill(math.expm1(-k) if self.method == "exact" else -k)
+            self._em1[()] = math.expm1(-k) if self._exact else -k
         else:
             self._em1 = np.expm1(self._mK * h) if self.method == "exact" else self._mK * h
 
