@@ -61,6 +61,9 @@ _THREADS = max(1, min(2, os.cpu_count() or 1))
 # ~ (3e-6)^2 / 6 and rounding ~ 1e-16 / 3e-6 of |M| |v|^2, and the displaced gravity's share
 # e^2 |dg/dq v| in p: all far below any model or sensor error (tests/test_dynamics.py)
 _FD_STEP = 3e-6
+# series at least this long take the numpy chain kinematics (model/chain.py): its fixed cost of
+# ~170 us (a few hundred small numpy calls) beats Pinocchio's ~1.3 us a sample from ~200 samples
+_VECTOR_MIN = 256
 
 
 def model_fingerprint(model: pin.Model) -> np.ndarray:
@@ -271,14 +274,15 @@ class Dynamics:
                              ) -> np.ndarray:
         """Frame Jacobians for a series, shape (N, 6, nv).
 
-        Vectorized over the samples when the frame's chain is of 1-DoF joints
-        (:mod:`forceobs.model.chain`), else a Pinocchio call a sample."""
+        Vectorized over the samples when the frame's chain is of 1-DoF joints and the series
+        has at least 256 samples (:mod:`forceobs.model.chain`), else a Pinocchio call a
+        sample."""
         fid = self.robot.frame_id(frame)
         ref = reference_frame(reference)
         Q = np.asarray(Q, float)
         model, data = self.model, self.data
         f = model.frames[fid]
-        chain = chain_of(model, f.parentJoint)
+        chain = chain_of(model, f.parentJoint) if len(Q) >= _VECTOR_MIN else None
         if chain is not None:
             return chain_jacobian(chain, Q, f.placement, model.nv, ref)
         out = np.empty((len(Q), 6, model.nv))
@@ -294,7 +298,7 @@ class Dynamics:
         Q = np.asarray(Q, float)
         model, data = self.model, self.data
         f = model.frames[fid]
-        chain = chain_of(model, f.parentJoint)
+        chain = chain_of(model, f.parentJoint) if len(Q) >= _VECTOR_MIN else None
         if chain is not None:
             return chain_placement(chain, Q, f.placement)
         pos = np.empty((len(Q), 3))
