@@ -3,6 +3,7 @@ particle filter against simulated pushes, ambiguity along a line of action, the 
 
 from __future__ import annotations
 
+import json
 import math
 import re
 
@@ -225,6 +226,10 @@ def test_cli_localize_writes_per_sample_results(tmp_path, ulna7, ulna7_push, cap
             assert z[key].shape == shape
         hold = (z["t"] > 0.25) & (z["t"] < 0.45)
         assert (z["link"][hold] == 2).all()
+        # the body per sample: on ulna7 every link is its own joint's only body
+        bodies = json.loads(str(z["settings"]))["bodies"]
+        assert [bodies[b] for b in z["body"][hold]] == [["link6"]] * int(hold.sum())
+        assert (z["body"][~z["detected"]] == -1).all()
     csv = tmp_path / "loc.csv"
     assert main(["localize", str(run), "--robot", "ulna7", "--links", "link6",
                  "--detection", "constant", "--threshold", "1.0", "--out", str(csv)]) == 0

@@ -110,7 +110,13 @@ def run(args: argparse.Namespace) -> int:
     settings = {"log": str(args.log), "robot": args.robot, "gain": args.gain,
                 "friction": None if friction is None else friction.to_dict(),
                 "torque_hold": args.torque_hold, **res.settings}
-    write_localization(out, res, settings, robot.dof_names, atomic_path)
+    extra = {}
+    if res.body is not None:
+        # the rigid body per sample (index into settings["bodies"], -1 none): the links fixed
+        # to one joint, which the residual cannot tell apart
+        extra["body"] = np.asarray(res.body)
+        settings["bodies"] = [list(b) for b in res.bodies]
+    write_localization(out, res, settings, robot.dof_names, atomic_path, extra=extra)
     n_det = int(res.detected.sum())
     names = res.link_names()
     found = sorted({n for n, d in zip(names, res.detected, strict=True) if d and n})
