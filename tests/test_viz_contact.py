@@ -103,3 +103,8 @@ def test_a_malformed_localization_file_is_one_error(tmp_path):
     np.savez(bad, links=np.array(["a", None], dtype=object))
     with pytest.raises(ForceobsError, match="obj.npz"):
         load_localization(bad)
+    # the CSV output of forceobs localize: told to write the .npz, not "not a readable .npz"
+    csv = tmp_path / "loc.csv"
+    csv.write_text("# settings: {}\nt,detected,link\n0,0,-1\n")
+    with pytest.raises(ForceobsError, match=r"loc\.csv.*--out LOC\.npz"):
+        load_localization(csv)

@@ -43,6 +43,9 @@ def load_localization(path: str | Path) -> Localization:
     path = Path(path)
     if not path.is_file():
         raise ViewerError(f"{path}: no such file; give the .npz of forceobs localize")
+    if path.suffix.lower() != ".npz":
+        raise ViewerError(f"{path}: the view reads forceobs localize's .npz output (it keeps "
+                          "the links and the particles); run it with --out LOC.npz")
     from forceobs.io.log import open_npz
 
     z = open_npz(path)                  # object arrays: a LogError naming them, not unpickling
