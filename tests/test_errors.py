@@ -55,3 +55,15 @@ def test_unwritable_output_is_a_clear_error(tmp_path):
     with pytest.raises(InvalidParameter, match="is a folder"):
         with atomic_path(tmp_path):
             pass
+
+
+def test_first_nonfinite_row_by_hand():
+    """The row of the first NaN or infinity; a sum that overflows on finite values is no error."""
+    import numpy as np
+
+    from forceobs.errors import first_nonfinite_row
+
+    assert first_nonfinite_row(np.full((4, 3), 1e308)) is None         # the sum overflows
+    assert first_nonfinite_row([[1.0, 2.0], [3.0, np.nan], [np.inf, 0.0]]) == 1
+    assert first_nonfinite_row([[np.inf, -np.inf]]) == 0               # inf - inf in the sum
+    assert first_nonfinite_row(np.zeros((5, 2, 3))) is None

@@ -175,6 +175,23 @@ def finite_array(name: str, a: object) -> np.ndarray:
     return arr
 
 
+def first_nonfinite_row(array: object) -> int | None:
+    """Index of the first row (first axis) of ``array`` holding a NaN or an infinity, or None.
+
+    A sum first: it is finite unless a value is NaN or infinite (or the sum overflows), so the
+    row-wise test (10x the sum's time on a long log) runs only then.
+    """
+    import math
+
+    a = np.asarray(array, dtype=float)
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = float(np.sum(a))
+    if math.isfinite(total):
+        return None
+    bad = ~np.isfinite(a.reshape(a.shape[0], -1)).all(axis=1)
+    return int(np.argmax(bad)) if bad.any() else None
+
+
 def require_finite(name: str, array: object) -> None:
     """Raise :class:`LogError` naming the first non-finite row of ``array``.
 
@@ -189,7 +206,7 @@ def require_finite(name: str, array: object) -> None:
         if not np.isfinite(a):
             raise InvalidParameter(name, float(a), "must be a finite number")
         return
-    bad = ~np.isfinite(a.reshape(a.shape[0], -1)).all(axis=1)
-    if bad.any():
+    row = first_nonfinite_row(a)
+    if row is not None:
         raise LogError("contains NaN or infinite values; clean or drop those samples",
-                       column=name, row=int(np.argmax(bad)))
+                       column=name, row=row)

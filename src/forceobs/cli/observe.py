@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -12,7 +11,7 @@ import numpy as np
 
 from forceobs.cli.logopts import LOG_HELP, add_log_options, add_torque_hold_option, read_log
 from forceobs.cli.robot_options import add_robot_options, robot_from_args, robot_reference
-from forceobs.errors import InvalidParameter
+from forceobs.errors import InvalidParameter, first_nonfinite_row
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -73,14 +72,8 @@ def finite_output(t: np.ndarray, *, row0: int = 0, **arrays: np.ndarray) -> None
     from forceobs.errors import ForceobsError
 
     for name, a in arrays.items():
-        a = np.asarray(a, float)
-        with np.errstate(over="ignore", invalid="ignore"):
-            total = float(np.sum(a))
-        if math.isfinite(total):                 # NaN and inf propagate into the sum
-            continue
-        bad = ~np.isfinite(a.reshape(len(t), -1)).all(axis=1)
-        if bad.any():
-            k = int(np.argmax(bad))
+        k = first_nonfinite_row(a)
+        if k is not None:
             raise ForceobsError(
                 f"the {name} is not finite from row {row0 + k + 1} (t = {t[k]:.6g} s) on: nothing "
                 "written; check the log's torques and velocities there, the gain and the "

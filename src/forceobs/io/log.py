@@ -22,7 +22,6 @@ from __future__ import annotations
 import csv
 import difflib
 import json
-import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -32,7 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from forceobs.errors import LogError
+from forceobs.errors import LogError, first_nonfinite_row
 from forceobs.io.files import atomic_path, to_json
 
 if TYPE_CHECKING:
@@ -315,15 +314,10 @@ def _check_arrays(arrays: dict[str, Any], robot: Robot | None, *, repeats_ok: bo
             owner = f"robot {robot.name!r}" if robot is not None else "the format"
             raise LogError(f"the log has {a.shape[1]} {what}, {owner} has "
                            f"{width}; is this log from another robot?", column=name)
-        # a sum is finite unless a value is NaN or infinite (or it overflows): the row-wise
-        # check only then (it is 10x the sum's time on a long log)
-        with np.errstate(over="ignore", invalid="ignore"):
-            total = float(np.sum(a))
-        if not math.isfinite(total):
-            finite = np.isfinite(a).all(axis=1)
-            if not finite.all():
-                raise LogError("NaN or infinite value; clean or drop those samples",
-                               column=name, row=int(np.argmax(~finite)))
+        row = first_nonfinite_row(a)
+        if row is not None:
+            raise LogError("NaN or infinite value; clean or drop those samples", column=name,
+                           row=row)
     if arrays["v"].shape[1] != arrays["tau"].shape[1]:
         raise LogError(f"has {arrays['tau'].shape[1]} columns but v has {arrays['v'].shape[1]}",
                        column="tau")
