@@ -276,6 +276,14 @@ def momentum_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray |
     return filter_residual(dy, np.diff(log.t), K, method)
 
 
+def interval_factor(gain: np.ndarray, h: float, method: str) -> np.ndarray:
+    """The streaming filter's factor over one sample interval ``h``: ``e^{-K h} - 1``
+    (``exact``) or ``-K h`` (``euler``), in ``r+ = r - factor (y - r)`` with
+    ``y = (p+ - p) / h - tau_held - (w + w+) / 2`` (:class:`MomentumObserver`)."""
+    K = np.asarray(gain, float)
+    return np.expm1(-K * h) if method == "exact" else -K * h
+
+
 @dataclass
 class MomentumObserver:
     """Streaming momentum observer: ``update(t, q, v, tau)`` returns the residual in N m.
@@ -308,7 +316,6 @@ class MomentumObserver:
 
     def __post_init__(self) -> None:
         self._K = gains_vector(self.gain, self.robot.nv)
-        self._mK = -self._K
         self._gain0 = float(self._K[0]) if np.all(self._K == self._K[0]) else None
         _check_choice("method", self.method, METHODS)
         _check_choice("torque_hold", self.torque_hold, TORQUE_HOLDS)
@@ -350,7 +357,7 @@ class MomentumObserver:
             k = self._gain0 * h
             self._em1[()] = math.expm1(-k) if self._exact else -k
         else:
-            self._em1 = np.expm1(self._mK * h) if self.method == "exact" else self._mK * h
+            self._em1 = interval_factor(self._K, h, self.method)
 
     def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Feed one sample; returns the residual (nv,) in N m at time ``t`` (a new array).

@@ -25,7 +25,13 @@ from forceobs.friction import load_friction
 from forceobs.io.log import JointLog
 from forceobs.observers.contact.detect import FrictionBands, Uncertainty, band_values, noise_sigma
 from forceobs.observers.contact.isolate import decide, link_misfits, link_names
-from forceobs.observers.momentum import METHODS, FrictionSpec, MomentumObserver, gains_vector
+from forceobs.observers.momentum import (
+    METHODS,
+    FrictionSpec,
+    MomentumObserver,
+    gains_vector,
+    interval_factor,
+)
 
 if TYPE_CHECKING:
     from forceobs.model.robot import Robot
@@ -86,8 +92,9 @@ class PartObservers:
         self.residual = np.zeros(n)
         self._t: float | None = None
         self._h = -1.0
-        self._z: np.ndarray | None = None
-        self._p, self._w = np.zeros(n), np.zeros(n)
+        self._inv_h = 0.0
+        self._em1 = np.zeros(self.model.nv)
+        self._p, self._half = np.zeros(n), np.zeros(n)
 
     def terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``p`` and ``w = C^T v - g`` of every part (len(parts), nv) at one sample."""
@@ -113,33 +120,25 @@ class PartObservers:
         """Feed one sample (``t`` increasing, checked by the caller); the responses
         (len(parts), nv) in N m, the array is kept (copy it to store it)."""
         p, w = self.terms(q, v)
+        half = w
+        half *= 0.5
         if self._t is None:
             r = np.zeros_like(p)
-            self._z = None
         else:
+            # the observer's filter (MomentumObserver.update) with no torque, on all parts
             h = t - self._t
             if abs(h - self._h) > 1e-12 * h:           # as MomentumObserver: clock rounding
-                self._h = h
-                if self.method == "exact":
-                    self._a = np.exp(-self._K * h)
-                    self._c = (1.0 - self._a) / h
-                else:
-                    self._a = 1.0 - self._K * h
-                    self._c = self._K.copy()
-                self._ch2 = 0.5 * self._c * h
-                self._z = None
-            if self._z is None:
-                self._z = self._c * self._p + self._ch2 * self._w
-            cp = self._c * p
-            u = self._ch2 * w
-            r = self._a * self.residual
-            r += cp
-            r -= u
-            r -= self._z
-            cp += u
-            self._z = cp
+                self._h, self._inv_h = h, 1.0 / h
+                self._em1 = interval_factor(self._K, h, self.method)
+            y = p - self._p
+            y *= self._inv_h
+            y -= self._half
+            y -= half
+            y -= self.residual
+            y *= self._em1
+            r = self.residual - y
         self.residual = r
-        self._t, self._p, self._w = t, p, w
+        self._t, self._p, self._half = t, p, half
         return r
 
 
