@@ -271,13 +271,32 @@ def test_vectorized_frame_kinematics_equal_pinocchio(name, tmp_path, rng):
             np.testing.assert_allclose(rot[i], d.oMf[fid].rotation, rtol=0, atol=1e-12)
 
 
-def test_joints_the_vectorized_chain_does_not_handle_fall_back():
-    """A spherical joint: chain_of says no, and the batch calls keep Pinocchio's loop."""
+def test_joints_the_vectorized_chain_does_not_handle_fall_back(tmp_path):
+    """A free-flying base: chain_of says no, and frame_jacobian_batch / frame_placement_batch
+    on a long series (the vectorized length) still equal Pinocchio a sample at a time."""
     from forceobs.model.chain import chain_of
+    from forceobs.model.urdf import UrdfBuilder
 
-    m = pin.Model()
-    j1 = m.addJoint(0, pin.JointModelSpherical(), pin.SE3.Identity(), "ball")
-    m.appendBodyToJoint(j1, pin.Inertia.FromSphere(1.0, 0.1), pin.SE3.Identity())
-    j2 = m.addJoint(j1, pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([0, 0, 0.3])), "rz")
-    assert chain_of(m, j2) is None
+    b = UrdfBuilder("floating")
+    b.link("base")
+    body = pin.Inertia.FromBox(1.0, 0.1, 0.1, 0.3)
+    b.joint("free", "floating", "base", "l1")
+    b.link("l1", body)
+    b.joint("a", "revolute", "l1", "l2", xyz=(0, 0, 0.3), axis=(0, 1, 0), limit=(-2, 2, 10, 1))
+    b.link("l2", body)
+    b.frame("tip", "l2", (0, 0, 0.2))
+    robot = forceobs.load_robot(b.write(tmp_path / "floating.urdf"), tool_frame="tip")
+    m, d = robot.model, robot.model.createData()
+    fid = robot.frame_id()
+    assert chain_of(m, m.frames[fid].parentJoint) is None
     assert chain_of(m, 0) == []
+    lo, hi = np.full(m.nq, -1.0), np.full(m.nq, 1.0)
+    Q = np.array([pin.randomConfiguration(m, lo, hi) for _ in range(300)])
+    J = robot.dynamics.frame_jacobian_batch(Q, fid, "world")
+    pos, rot = robot.dynamics.frame_placement_batch(Q, fid)
+    for i in range(0, 300, 37):
+        np.testing.assert_allclose(J[i], pin.computeFrameJacobian(m, d, Q[i], fid, pin.WORLD),
+                                   rtol=0, atol=1e-12)
+        pin.framesForwardKinematics(m, d, Q[i])
+        np.testing.assert_allclose(pos[i], d.oMf[fid].translation, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(rot[i], d.oMf[fid].rotation, rtol=0, atol=1e-12)
