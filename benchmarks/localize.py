@@ -200,10 +200,12 @@ def run_case(robot, surf, links, seed):
             "magnitude": float(np.linalg.norm(push.force))}
 
 
-def speed(robot, n: int = 600) -> tuple[float, float, float, float]:
-    """CPU time (process time) per ``ContactLocalizer.update`` during a contact on one simulated
-    push: (mean us, 99th percentile us, max us, floor us); the floor is the Pinocchio calls the
-    update needs (the observer's three, the joint Jacobians), timed in the same run."""
+def speed(robot, n: int = 1000) -> dict[str, float]:
+    """CPU time (process time) per ``ContactLocalizer.update`` on one simulated push, every
+    update of the run timed (contact-free samples, the onsets, the contact), summarised over
+    the samples where a contact is detected: mean, 99th percentile and max in us, the onsets'
+    max, the updates over 1 ms; and the floor (the Pinocchio calls the update needs: the
+    observer's three, the joint Jacobians) timed in the same run."""
     surf = surface_from_robot(robot, seed=99)
     links = _links(surf, robot.model)
     rng = np.random.default_rng(3)
@@ -211,16 +213,12 @@ def speed(robot, n: int = 600) -> tuple[float, float, float, float]:
     push.start, push.duration = 0.05, 0.9
     log = simulate_pushes(robot, [push], q0=q0, duration=RUN, noise="encoder", seed=3, **motion)
     loc = ContactLocalizer(robot, gain=GAIN, threshold=0.5, noise_std=0.05, mu=MU)
-    k0 = 150
-    for k in range(k0):
-        loc.update(log.t[k], log.q[k], log.v[k], log.tau[k])
-    per = []
-    t_all = time.process_time()
-    for k in range(k0, k0 + n):
+    n = min(n, len(log.t))
+    per, det = np.zeros(n), np.zeros(n, bool)
+    for k in range(n):
         t0 = time.process_time()
-        loc.update(log.t[k], log.q[k], log.v[k], log.tau[k])
-        per.append(time.process_time() - t0)
-    mean = (time.process_time() - t_all) / n
+        det[k] = loc.update(log.t[k], log.q[k], log.v[k], log.tau[k]).detected
+        per[k] = time.process_time() - t0
     model, data = robot.model, robot.model.createData()
     nog = model.copy()
     nog.gravity = pin.Motion.Zero()
@@ -229,7 +227,7 @@ def speed(robot, n: int = 600) -> tuple[float, float, float, float]:
     joints = [int(j) for j in np.unique(surf.joints)]
 
     def floor() -> None:
-        for k in range(k0, k0 + n):
+        for k in range(n):
             q, v = log.q[k], log.v[k]
             pin.rnea(nog, nd, q, z, v)
             pin.computeCoriolisMatrix(model, data, q, v)
@@ -239,8 +237,12 @@ def speed(robot, n: int = 600) -> tuple[float, float, float, float]:
                 pin.getJointJacobian(model, data, j, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
 
     fl = min(_cpu(floor) for _ in range(3)) / n
-    per_us = np.array(per) * 1e6
-    return mean * 1e6, float(np.percentile(per_us, 99)), float(per_us.max()), fl * 1e6
+    us = per[det] * 1e6
+    onset = np.flatnonzero(det & ~np.concatenate([[False], det[:-1]]))
+    return {"mean": float(us.mean()), "p99": float(np.percentile(us, 99)),
+            "max": float(us.max()), "onset_max": float(per[onset].max() * 1e6),
+            "onsets": len(onset), "over_1ms": int((us > 1000).sum()), "detected": len(us),
+            "floor": fl * 1e6}
 
 
 def _cpu(fn) -> float:
@@ -410,10 +412,13 @@ def main() -> None:
         summary(name, rows, links, time.perf_counter() - t0)
     for name in ("panda", "ulna7"):
         if name in results or (args.speed_only and name in args.robots.split(",")):
-            us, p99, mx, fl = speed(forceobs.load_robot(name))
-            print(f"{name} single-contact update, CPU time: mean {us:.0f} us ({1e3 / us:.2f} "
-                  f"kHz), 99th pct {p99:.0f} us, max {mx:.0f} us; floor {fl:.0f} us, ratio "
-                  f"{us / fl:.1f}; load {os.getloadavg()[0]:.1f}")
+            sp = speed(forceobs.load_robot(name))
+            print(f"{name} single-contact update, CPU time over {sp['detected']} updates in "
+                  f"contact: mean {sp['mean']:.0f} us ({1e3 / sp['mean']:.2f} kHz), 99th pct "
+                  f"{sp['p99']:.0f} us, max {sp['max']:.0f} us, {sp['over_1ms']} over 1 ms; "
+                  f"{sp['onsets']} onsets, slowest {sp['onset_max']:.0f} us; floor "
+                  f"{sp['floor']:.0f} us, mean / floor {sp['mean'] / sp['floor']:.0f}; load "
+                  f"{os.getloadavg()[0]:.1f}")
     if args.figures is not None:
         figures(results, args.figures)
         print(f"wrote {args.figures / 'errors.png'}")

@@ -51,6 +51,12 @@ import pinocchio as pin
 
 from forceobs.errors import InvalidParameter
 from forceobs.observers.contact.isolate import joint_frame
+from forceobs.observers.contact.kernel import (
+    cone_lsq_many,
+    greedy_representatives,
+    points_near_line,
+    score_points,
+)
 from forceobs.observers.contact.surface import DEFAULT_SPACING, Surface, surface_from_robot
 from forceobs.observers.momentum import MomentumObserver
 
@@ -73,86 +79,6 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
-
-#: The Levi-Civita symbol: ``(a x b)_i = eps_ijk a_j b_k``.
-_EPS = np.zeros((3, 3, 3))
-for _i, _j, _k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
-    _EPS[_i, _j, _k], _EPS[_i, _k, _j] = 1.0, -1.0
-#: The quadratic monomials ``d_m d_n`` after ``[1, d0, d1, d2]``.
-_PAIRS = ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))
-
-
-def _monomials(d: np.ndarray) -> np.ndarray:
-    """``[1, d0, d1, d2, d0^2, d1^2, d2^2, d0 d1, d0 d2, d1 d2]`` per row of ``d`` (P, 3)."""
-    d0, d1, d2 = d[:, 0], d[:, 1], d[:, 2]
-    return np.column_stack([np.ones(len(d)), d0, d1, d2, d0 * d0, d1 * d1, d2 * d2,
-                            d0 * d1, d0 * d2, d1 * d2])
-
-
-def _rot(R: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``R_p x_p`` for rotations (P, 3, 3) and vectors (P, 3)."""
-    return np.einsum("pij,pj->pi", R, x)
-
-
-def _rot_edges(R: np.ndarray, E: np.ndarray) -> np.ndarray:
-    """Rows of ``E`` (P, m, 3) rotated by ``R`` (P, 3, 3): ``E_p R_p^T``."""
-    return E @ R.transpose(0, 2, 1)
-
-
-def _crossmat(d: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """``[d]x M`` for vectors (P, 3) and matrices (P, 3, 3): ``d`` crossed with each column."""
-    return _cross(d[:, None, :], M.transpose(0, 2, 1)).transpose(0, 2, 1)
-
-
-def _solve3(H: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``H^-1 b`` for many symmetric 3x3 systems (P, 3, 3), (P, 3), by the adjugate (a batched
-    LAPACK call costs about a microsecond per system; this is a few vector operations),
-    regularised by ``1e-12 trace(H)`` as the least squares of a rank-deficient Jacobian."""
-    tr = H[:, 0, 0] + H[:, 1, 1] + H[:, 2, 2]
-    reg = 1e-12 * tr + 1e-300
-    a, b_, c = H[:, 0, 0] + reg, H[:, 0, 1], H[:, 0, 2]
-    e, f_, i = H[:, 1, 1] + reg, H[:, 1, 2], H[:, 2, 2] + reg
-    A00, A01, A02 = e * i - f_ * f_, c * f_ - b_ * i, b_ * f_ - c * e
-    A11, A12, A22 = a * i - c * c, b_ * c - a * f_, a * e - b_ * b_
-    det = a * A00 + b_ * A01 + c * A02
-    det = np.where(np.abs(det) > 1e-300, det, 1e-300)
-    x0, x1, x2 = b[:, 0], b[:, 1], b[:, 2]
-    return np.stack([A00 * x0 + A01 * x1 + A02 * x2, A01 * x0 + A11 * x1 + A12 * x2,
-                     A02 * x0 + A12 * x1 + A22 * x2], axis=1) / det[:, None]
-
-
-def _tangent_system(T: np.ndarray, d: np.ndarray, f: np.ndarray, LA: np.ndarray,  # noqa: PLR0913
-                    AA: np.ndarray, ba: np.ndarray, H: np.ndarray | None = None,
-                    inside: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Normal equations ``(H2 (P, 2, 2), b2 (P, 2))`` of a tangent shift ``delta`` of points
-    ``d`` (joint frame, tangent rows ``T`` (P, 2, 3)) from their best forces ``f``: the torque
-    changes by ``G^T delta = -Ja^T [f]x T delta``, so ``G G^T = (f x T) AA (f x T)^T`` and ``b2 =
-    G e = -(f x T) Ja e`` with ``Ja e = ba - LA^T f - AA (d x f)`` (blocks of :meth:`_blocks`).
-
-    With ``H = A A^T`` the force is re-solved along (variable projection): the part of the
-    torque change a change of force absorbs is projected out, ``H2 = G G^T - (G A^T) H^-1 (A
-    G^T)`` where the force is inside its cone (``inside``), and only its magnitude's part
-    ``(G A^T f)(G A^T f)^T / f^T H f`` where the cone binds; ``G A^T = -(f x T)(LA^T + AA
-    [d]x)``. Without it the valley of a contact along its line of action is missed."""
-    fxT = _cross(f[:, None, :], T)                                       # (P, 2, 3)
-    H2 = (fxT @ AA) @ fxT.transpose(0, 2, 1)
-    Jae = ba - np.einsum("pk,pki->pi", f, LA) - np.einsum("pij,pj->pi", AA, _cross(d, f))
-    b2 = -np.einsum("pki,pi->pk", fxT, Jae)
-    if H is None:
-        return H2, b2
-    M = LA.transpose(0, 2, 1) - _crossmat(d, AA).transpose(0, 2, 1)     # Ja A^T
-    GA = -(fxT @ M)                                                      # (P, 2, 3)
-    X0 = _solve3(H, GA[:, 0])
-    X1 = _solve3(H, GA[:, 1])
-    full = np.stack([np.stack([np.sum(GA[:, 0] * X0, axis=1), np.sum(GA[:, 0] * X1, axis=1)],
-                              axis=1),
-                     np.stack([np.sum(GA[:, 1] * X0, axis=1), np.sum(GA[:, 1] * X1, axis=1)],
-                              axis=1)], axis=1)
-    g = np.einsum("pki,pi->pk", GA, f)
-    fHf = np.maximum(np.einsum("pi,pij,pj->p", f, H, f), 1e-300)
-    mag = g[:, :, None] * g[:, None, :] / fHf[:, None, None]
-    sel = np.ones(len(f), bool) if inside is None else inside
-    return H2 - np.where(sel[:, None, None], full, mag), b2
 
 def cone_generators(normals: np.ndarray, mu: float, m: int) -> np.ndarray:
     """Edges of the polyhedral friction cones about the inward normals ``-normals``.
@@ -181,9 +107,15 @@ def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray
              facet_normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``min_f f^T H f - 2 b^T f + c0`` over ``f = D^T lambda, lambda >= 0``, for many problems.
 
+    Exact: the optimum of this convex problem is the unconstrained one where it lies in the
+    cone, else the best of the facets ``{d_k, d_k+1}``, the edges and the apex ``f = 0``
+    (compiled, :func:`.kernel.cone_lsq_many`). Where several edges or facets give the same
+    cost to rounding (a point whose Jacobian reaches fewer than three directions) the one of
+    least force is kept.
+
     Args:
         H: (P, 3, 3) symmetric positive semi-definite.
-        b: (P, 3).
+        b: (P, 3), in the range of ``H`` (normal equations ``A A^T f = A r``).
         c0: Constant term, scalar or (P,).
         D: Cone edges (P, m, 3), ordered around the axis (adjacent edges span the facets).
         facet_normals: ``d_k x d_k+1`` (P, m, 3) when known (they turn with the edges).
@@ -191,63 +123,13 @@ def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray
     Returns:
         ``f`` (P, 3) and the minimum cost (P,) (>= 0 when the cost is a sum of squares).
     """
+    D = np.ascontiguousarray(D, float)
     P, m, _ = D.shape
-    c0 = np.broadcast_to(np.asarray(c0, float), (P,))
-    # interior: the unconstrained optimum, which is the answer wherever it lies in the cone
-    f = _solve3(H, b)
-    cost = c0 - np.sum(b * f, axis=1)
-    k0 = np.arange(m)
-    k1 = (k0 + 1) % m
-    facet_n = _cross(D[:, k0], D[:, k1]) if facet_normals is None else facet_normals
-    out = np.flatnonzero(((facet_n @ f[:, :, None])[..., 0] < 0).any(axis=1))   # inward normals
-    if len(out):
-        f[out], cost[out] = _cone_boundary(H[out], b[out], c0[out], D[out])
-    return f, np.maximum(cost, 0.0)
-
-
-def _cone_boundary(H: np.ndarray, b: np.ndarray, c0: np.ndarray, D: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """The best of the cone's edges, facets and apex (the optimum when the unconstrained one
-    is outside the cone)."""
-    P, m, _ = D.shape
-    k0 = np.arange(m)
-    k1 = (k0 + 1) % m
-    # only the diagonal and the adjacent entries of G = D H D^T are needed (edges, facets)
-    DH = D @ H                                            # (P, m, 3)
-    Gd = np.einsum("pki,pki->pk", DH, D)                  # G_kk
-    G01 = np.einsum("pki,pki->pk", DH, D[:, k1])          # G_k,k+1
-    g = np.einsum("pki,pi->pk", D, b)                     # (P, m)
-    best_cost = c0.copy()                                 # the apex, f = 0
-    best_lam = np.zeros((P, m))
-    rows = np.arange(P)
-    # edges: lambda_k = max(0, g_k / G_kk), cost c0 - 2 s g + s^2 G = c0 - s g
-    s = np.where(Gd > 1e-300, np.maximum(g, 0.0) / np.maximum(Gd, 1e-300), 0.0)
-    cost = c0[:, None] - s * g
-    k = np.argmin(cost, axis=1)
-    ck = cost[rows, k]
-    better = ck < best_cost
-    best_cost = np.where(better, ck, best_cost)
-    best_lam[better, k[better]] = s[better, k[better]]
-    # facets {k, k+1}: a 2x2 least squares, kept where both multipliers are >= 0
-    a11, a22, a12 = Gd, Gd[:, k1], G01
-    g1, g2 = g, g[:, k1]
-    det = a11 * a22 - a12 * a12
-    ok = det > 1e-12 * (a11 * a22 + 1e-300)
-    safe = np.where(ok, det, 1.0)
-    l1 = (a22 * g1 - a12 * g2) / safe
-    l2 = (a11 * g2 - a12 * g1) / safe
-    feas = ok & (l1 >= 0) & (l2 >= 0)
-    cost = np.where(feas, c0[:, None] - (l1 * g1 + l2 * g2), np.inf)
-    k = np.argmin(cost, axis=1)
-    ck = cost[rows, k]
-    better = np.flatnonzero(ck < best_cost)
-    if len(better):
-        kb = k[better]
-        best_lam[better] = 0.0
-        best_lam[better, k0[kb]] = l1[better, kb]
-        best_lam[better, k1[kb]] = l2[better, kb]
-        best_cost[better] = ck[better]
-    return (best_lam[:, None, :] @ D)[:, 0], best_cost
+    k1 = (np.arange(m) + 1) % m
+    F = _cross(D, D[:, k1]) if facet_normals is None else facet_normals
+    return cone_lsq_many(np.ascontiguousarray(H, float), np.ascontiguousarray(b, float),
+                         np.ascontiguousarray(np.broadcast_to(np.asarray(c0, float), (P,))), D,
+                         np.ascontiguousarray(F, float))
 
 
 # ---------------------------------------------------------------------- results
@@ -357,6 +239,12 @@ class ContactLocalizer:
         n_corr: Residual samples per independent measurement (default ``1 / (K h)``, at least 1).
         ambiguity_radius: Particle spread in m above which the contact is called ambiguous.
         ambiguity_cost: Cost margin under which a point on the line of action is as good.
+        n_init: Points of the coarse grid scored at a contact's onset (and drawn from later).
+        grid_chunk: Grid points re-scored per sample while the contact lasts.
+        onset_chunk: Grid points scored per update at the onset: the grid is scored over the
+            first ``ceil(n_init / onset_chunk)`` updates, in interleaved parts, so that no
+            update does more than about ``onset_chunk`` points' work.
+        memory: Time constant in s over which the particles' and the grid's evidence decays.
         refine: Score each surface sample by the best point of its cell (a linearised shift
             along the surface of at most 0.6 ``spacing``), and report that point.
         detector: A :class:`~forceobs.observers.contact.online.ContactDetector` (same gain and
@@ -379,7 +267,7 @@ class ContactLocalizer:
                  friction: FrictionSpec = "robot", method: str = "exact", torque_hold: str = "zoh",
                  n_corr: float | None = None, ambiguity_radius: float = 0.02,
                  ambiguity_cost: float = 4.0, n_init: int = 2000, memory: float | None = 1.0,
-                 grid_chunk: int = 40, refine: bool = True,
+                 grid_chunk: int = 40, onset_chunk: int = 300, refine: bool = True,
                  detector: ContactDetector | None = None,
                  seed: int = 0, score_every: int | None = None,
                  model_noise: bool = True) -> None:
@@ -398,6 +286,9 @@ class ContactLocalizer:
         if not (isinstance(grid_chunk, (int, np.integer)) and grid_chunk >= 1):
             raise InvalidParameter("grid_chunk", grid_chunk, "grid points per step, >= 1")
         self.grid_chunk = int(grid_chunk)
+        if not (isinstance(onset_chunk, (int, np.integer)) and onset_chunk >= 1):
+            raise InvalidParameter("onset_chunk", onset_chunk, "grid points per update, >= 1")
+        self.onset_chunk = int(onset_chunk)
         self.n_explore = max(2, self.n_particles // 20)
         self.ambiguity_radius = _check_positive("ambiguity_radius", ambiguity_radius,
                                                 "a distance > 0 m, e.g. 0.02")
@@ -428,7 +319,6 @@ class ContactLocalizer:
         t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
         self._tangent = np.stack([t1, np.cross(S.normals, t1)], axis=2)   # (S, 3, 2)
         self._tangent_rows = np.ascontiguousarray(self._tangent.transpose(0, 2, 1))
-        self._mono = _monomials(S.points)
         self.cell = 0.6 * S.spacing if refine else 0.0
         self._neighbours = self._neighbour_table(S, k=8)
         self._rng = np.random.default_rng(seed)
@@ -439,6 +329,8 @@ class ContactLocalizer:
 
         self._tree = [cKDTree(S.points[S.link == li]) for li in range(len(S.names))]
         self._index = [np.flatnonzero(S.link == li) for li in range(len(S.names))]
+        self._order = np.argsort(S.link, kind="stable")        # the same, as one array
+        self._start = np.searchsorted(S.link[self._order], np.arange(len(S.names) + 1))
         # bounding sphere of each link's points (its joint's frame)
         self._centre = np.array([S.points[i].mean(axis=0) for i in self._index])
         self._radius = np.array([np.sqrt(np.max(np.sum((S.points[i] - c) ** 2, axis=1)))
@@ -466,6 +358,7 @@ class ContactLocalizer:
                                          torque_hold=torque_hold)
         self._gain = float(np.min(np.atleast_1d(gain)))
         self.reset()
+        self._warm_up()
 
     # ------------------------------------------------------------------ set-up
     @staticmethod
@@ -493,12 +386,25 @@ class ContactLocalizer:
             self.detector.reset()
         self.particles: np.ndarray | None = None
         self.acc: np.ndarray | None = None
+        self._stages: list[np.ndarray] = []
         self._var = np.zeros(self.robot.nv)
         self._nvar = 0
         self._t_prev: float | None = None
         self._h: float | None = None
         self._since = 0
         self.last = ContactEstimate()
+
+    def _warm_up(self) -> None:
+        """Load the compiled kernels now (from numba's cache, or compiled on this machine's
+        first use), not at the first contact of an online loop, where it would cost 0.1-10 s."""
+        kin = self._kinematics(self.robot.neutral())
+        z = np.zeros(self.robot.nv)
+        self._scores(np.array([0]), kin, z, np.ones_like(z))
+        self._scores(np.array([0]), kin, z, np.ones_like(z), at=kin[1][[self._pslot[0]]])
+        points_near_line(self.surface.points, self.surface.normals, self._start, self._order,
+                         np.array([0]), self._centre, self._centre, 0.0, 0.0, 0.0)
+        greedy_representatives(np.zeros((1, 3)), 1.0)
+        cone_lsq(np.eye(3)[None], np.zeros((1, 3)), 0.0, self._D[:1])
 
     # ------------------------------------------------------------------ core
     def _kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
@@ -508,42 +414,9 @@ class ContactLocalizer:
         Robot's snapshot (``robot.dynamics.at``)."""
         snap = self._snap.update(q, jacobians=True)
         J = snap.jacobians(self._joint_frames, LWA)
-        return snap.rotations(self._joint_frames), snap.translations(self._joint_frames), \
-            J[:, :3], J[:, 3:]
-
-    @staticmethod
-    def _blocks(kin: tuple, r: np.ndarray, sigma: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
-        """Per joint slot, in the joint's own axes, the weighted normal equations of a point
-        ``d`` (joint frame) as polynomials in ``d``: ``C (J, 10, 12)`` maps the monomials
-        ``[1, d0, d1, d2, d0^2, d1^2, d2^2, d0 d1, d0 d2, d1 d2]`` to ``H`` (9, row-major) and
-        ``b`` (3); and the blocks ``LA = Jl Ja^T``, ``AA = Ja Ja^T``, ``ba = Ja r`` (``Jl, Ja``:
-        the joint-frame linear and angular Jacobian rows over ``sigma``; ``r`` over ``sigma``),
-        and ``r . r``.
-
-        With ``A = Jl - [d]x Ja``: ``H = A A^T = LL + LA X - X LA^T - X AA X`` (``X = [d]x``,
-        ``X_kj = -eps_kjm d_m``) and ``b = A r = bl - d x ba``."""
-        R = kin[0]
-        RT = R.transpose(0, 2, 1)
-        JL, JA = RT @ (kin[2] / sigma), RT @ (kin[3] / sigma)
-        rw = r / sigma
-        LL = JL @ JL.transpose(0, 2, 1)
-        LA = JL @ JA.transpose(0, 2, 1)
-        AA = JA @ JA.transpose(0, 2, 1)
-        bl, ba = JL @ rw, JA @ rw
-        lin = -np.einsum("sik,kjm->sijm", LA, _EPS)                 # LA X, per d_m
-        lin = lin + lin.transpose(0, 2, 1, 3)                          # - X LA^T = (LA X)^T
-        quad = -np.einsum("ikm,skl,ljn->sijmn", _EPS, AA, _EPS)        # - X AA X, per d_m d_n
-        nJ = len(R)
-        C = np.zeros((nJ, 10, 12))
-        C[:, 0, :9] = LL.reshape(nJ, 9)
-        C[:, 0, 9:] = bl
-        C[:, 1:4, :9] = lin.reshape(nJ, 9, 3).transpose(0, 2, 1)
-        C[:, 1:4, 9:] = -np.einsum("imn,sn->smi", _EPS, ba)           # - d x ba
-        q = quad.reshape(nJ, 9, 3, 3)
-        for row, (m, n) in enumerate(_PAIRS):
-            C[:, 4 + row, :9] = q[:, :, m, n] if m == n else q[:, :, m, n] + q[:, :, n, m]
-        return C, LA, AA, ba, float(rw @ rw)
+        return (np.ascontiguousarray(snap.rotations(self._joint_frames)),
+                np.ascontiguousarray(snap.translations(self._joint_frames)),
+                np.ascontiguousarray(J[:, :3]), np.ascontiguousarray(J[:, 3:]))
 
     def _scores(self, idx: np.ndarray, kin: tuple, r: np.ndarray, sigma: np.ndarray,
                 at: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -551,50 +424,20 @@ class ContactLocalizer:
         ``idx`` (or of the world points ``at`` with the links and normals of ``idx``).
 
         Solved in each point's joint frame, where the point, its cone and its tangents are
-        constant: the normal equations are one product of the point's monomials with its
-        joint's polynomial coefficients (:meth:`_blocks`); no (P, 3, nv) array is formed."""
-        R, o = kin[0], kin[1]
-        C, LA, AA, ba, c0 = self._blocks(kin, r, sigma)
-        idx = np.asarray(idx)
+        constant (:func:`.kernel.score_points`). Surface samples (``at`` not given) stand for
+        their cells when ``refine``: each is moved along its tangent plane, at most ``cell``,
+        to its cell's best point (linearised, the force re-solved), and reported there."""
+        idx = np.asarray(idx, np.int64)
         slot = self._pslot[idx]
         if at is None:
             d = self.surface.points[idx]
-            mono = self._mono[idx]
         else:
+            R, o = kin[0], kin[1]
             d = np.einsum("pji,pj->pi", R[slot], at - o[slot])          # joint frame
-            mono = _monomials(d)
-        P = len(idx)
-        if P > 4000:                                   # big sets: one product per joint
-            HB = np.empty((P, 12))
-            for s in np.unique(slot):
-                sel = slot == s
-                HB[sel] = mono[sel] @ C[s]
-        else:
-            HB = np.einsum("pm,pmk->pk", mono, C[slot])
-        H = HB[:, :9].reshape(P, 3, 3)
-        b = HB[:, 9:]
-        f, cost = cone_lsq(H, b, c0, self._D[idx], self._facets[idx])
-        if at is None and self.cell > 0:
-            # each sample stands for its cell: the best tangent shift |delta| <= cell with the
-            # force re-solved (linearised, :func:`_tangent_system`), and the cost there
-            T = self._tangent_rows[idx]                                  # (P, 2, 3)
-            inside = (np.einsum("pki,pi->pk", self._facets[idx], f) > 0).all(axis=1)
-            H2, b2 = _tangent_system(T, d, f, LA[slot], AA[slot], ba[slot], H, inside)
-            h00, h01, h11 = H2[:, 0, 0], H2[:, 0, 1], H2[:, 1, 1]
-            reg = 1e-9 * (np.abs(h00) + np.abs(h11)) + 1e-300
-            h00, h11 = np.maximum(h00, 0.0) + reg, np.maximum(h11, 0.0) + reg
-            det = np.maximum(h00 * h11 - h01 * h01, 1e-9 * h00 * h11 + 1e-300)
-            delta = np.stack([h11 * b2[:, 0] - h01 * b2[:, 1],
-                              h00 * b2[:, 1] - h01 * b2[:, 0]], axis=1) / det[:, None]
-            delta = np.nan_to_num(delta, nan=0.0, posinf=0.0, neginf=0.0)
-            n = np.hypot(delta[:, 0], delta[:, 1])
-            delta *= np.minimum(1.0, self.cell / np.maximum(n, 1e-300))[:, None]
-            cost = np.maximum(cost - 2.0 * np.sum(delta * b2, axis=1)
-                              + np.einsum("pi,pij,pj->p", delta, H2, delta), 0.0)
-            d = d + np.einsum("pk,pki->pi", delta, T)
-        Rs = R[slot]
-        return (np.einsum("pij,pj->pi", Rs, f), cost,
-                np.einsum("pij,pj->pi", Rs, d) + o[slot])
+        return score_points(d, idx, slot, kin[0], kin[1], kin[2], kin[3],
+                            np.ascontiguousarray(r, float), np.ascontiguousarray(sigma, float),
+                            self._D, self._facets, self._tangent_rows,
+                            self.cell if at is None else 0.0)
 
     def _sigma(self) -> np.ndarray:
         if self.noise_std is not None:
@@ -658,6 +501,7 @@ class ContactLocalizer:
                 a = 1.0 / min(self._nvar, 2000)
                 self._var += a * (r * r - self._var)
             self.particles = None
+            self._stages = []
             self.last = ContactEstimate()
             return self.last
         sigma = self._sigma() if sigma is None else np.asarray(sigma, float)
@@ -666,31 +510,43 @@ class ContactLocalizer:
         nc = self._ncorr()
         every = self.score_every if self.score_every is not None else max(1, int(nc))
         self._since += 1
-        if self.particles is not None and self._since < every:
+        if self.particles is not None and self._since < every and not self._stages:
             return self._carry(kin, r, sigma)
         elapsed, self._since = max(1, self._since), 0
         S = self.surface
         P = self.n_particles
         rng = self._rng
-        if self.particles is None:            # onset: score the whole coarse grid once
+        if self.particles is None:            # onset: the coarse grid, in interleaved parts
             pool = self._coarse
             if candidates is not None:
                 allowed = np.isin(S.link[pool], np.asarray(candidates, int))
                 pool = pool[allowed] if allowed.any() else pool
             self._pool = pool
-            f_all, cost, pw_all = self._scores(pool, kin, r, sigma)
-            self._grid_acc = cost.copy()
+            self._grid_acc = np.full(len(pool), np.inf)
             self._rr = 0
-            pick = rng.choice(len(pool), P, p=_softmin(cost, nc))
-            self.particles, self.acc = pool[pick], cost[pick]
-            f, cost, pw = f_all[pick], cost[pick], pw_all[pick]
+            n_parts = -(-len(pool) // self.onset_chunk)
+            self._stages = [np.arange(j, len(pool), n_parts) for j in range(n_parts)]
+        if self._stages:
+            # one part of the grid per update (the update's work stays bounded), scored with
+            # the best points of the parts before, all at this sample (the residual grows over
+            # a push's ramp: costs of different samples do not compare); the particles are
+            # drawn from them
+            pool, ga = self._pool, self._grid_acc
+            seen = np.flatnonzero(np.isfinite(ga))
+            cand = np.concatenate([self._stages.pop(0), seen[np.argsort(ga[seen])[:P]]])
+            f_c, c_c, pw_c = self._scores(pool[cand], kin, r, sigma)
+            ga[cand] = c_c
+            pick = rng.choice(len(cand), P, p=_softmin(c_c, nc))
+            self.particles, self.acc = pool[cand[pick]], c_c[pick]
+            f, cost, pw = f_c[pick], c_c[pick], pw_c[pick]
         else:
             # the residual is correlated over n_corr samples (the observer's filter): the
             # particles are scored every `every` samples, each score counting for the samples
             # since the last one (the same evidence per second as scoring every sample)
             decay = math.exp(-(self._h or 0.0) * elapsed / self.memory) if self.memory else 1.0
             pool = self._pool
-            assert self.acc is not None           # set with the particles at the onset
+            # set with the particles at the onset
+            assert self.acc is not None and self.particles is not None
             parts, acc = self.particles.copy(), self.acc.copy()
             # resampling on the evidence so far: particles of negligible weight, and always the
             # worst few (explorers), are replaced, half by copies of good particles, half by
@@ -741,24 +597,13 @@ class ContactLocalizer:
     def _point_fit(self, i: int, d_joint: np.ndarray, kin: tuple, r: np.ndarray,
                    sigma: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
         """Force (3,), cost and world point (3,) at one point ``d_joint`` (its joint's frame)
-        with surface point ``i``'s cone: the 3x3 normal equations directly (the batched
-        solver's fixed cost is for hundreds of points)."""
-        s = int(self._pslot[i])
-        R, o = kin[0][s], kin[1][s]
-        d = R @ d_joint
-        A = (kin[2][s] - pin.skew(d) @ kin[3][s]) / sigma              # J_p, (3, nv)
-        rw = r / sigma
-        H, b = A @ A.T, A @ rw
-        c0 = float(rw @ rw)
-        try:
-            f = np.linalg.solve(H, b)
-        except np.linalg.LinAlgError:
-            f = None
-        facets = self._facets[i] @ R.T
-        if f is None or (facets @ f < 0).any():
-            fv, cv = cone_lsq(H[None], b[None], c0, (self._D[i] @ R.T)[None], facets[None])
-            return fv[0], float(cv[0]), d + o
-        return f, max(c0 - float(b @ f), 0.0), d + o
+        with surface point ``i``'s cone."""
+        f, c, p = score_points(np.asarray(d_joint, float).reshape(1, 3),
+                               np.array([i], np.int64), self._pslot[[i]], kin[0], kin[1],
+                               kin[2], kin[3], np.ascontiguousarray(r, float),
+                               np.ascontiguousarray(sigma, float), self._D, self._facets,
+                               self._tangent_rows, 0.0)
+        return f[0], float(c[0]), p[0]
 
     def _ncorr(self) -> float:
         if self.n_corr is not None:
@@ -821,19 +666,12 @@ class ContactLocalizer:
         hit = np.flatnonzero(np.sum(rc * rc, axis=1) - ac * ac < reach * reach)
         if len(hit) == 0:
             return np.zeros((0, 3))
-        pts_i = np.concatenate([self._index[li] for li in hit])
-        lk = S.link[pts_i]
-        rel = S.points[pts_i] - pl[lk]
-        along = np.sum(rel * ul[lk], axis=1)
-        off2 = np.sum(rel * rel, axis=1) - along * along
-        # ... into which the same force pushes within the friction cone
-        inward = -np.sum(S.normals[pts_i] * ul[lk], axis=1)
-        near = ((off2 < (1.5 * S.spacing) ** 2) & (np.abs(along) > self.ambiguity_radius)
-                & (inward >= 1.0 / math.sqrt(1.0 + self.mu * self.mu)))
-        if not near.any():
+        # ... near it, into which the same force pushes within the friction cone
+        cand, along = points_near_line(S.points, S.normals, self._start, self._order, hit, pl,
+                                       ul, 1.5 * S.spacing, self.ambiguity_radius,
+                                       1.0 / math.sqrt(1.0 + self.mu * self.mu))
+        if len(cand) == 0:
             return np.zeros((0, 3))
-        cand = pts_i[near]
-        along = along[near]
         # each candidate moved onto the line (the surface crosses it within the sampling)
         on_line = p + along[:, None] * u
         _, c, pc = self._scores(cand, kin, r, sigma, at=on_line)
@@ -841,11 +679,8 @@ class ContactLocalizer:
         if not good.any():
             return np.zeros((0, 3))
         # one representative per cluster (within ambiguity_radius)
-        out: list[np.ndarray] = []
-        for x in pc[good][np.argsort(c[good])]:
-            if all(np.linalg.norm(x - y) > self.ambiguity_radius for y in out):
-                out.append(x)
-        return np.array(out)
+        x = pc[good][np.argsort(c[good])]
+        return x[greedy_representatives(x, self.ambiguity_radius)]
 
     def event_point(self, Q: np.ndarray, Rr: np.ndarray, seeds: np.ndarray, sigma: np.ndarray,
                     radius: float = 0.03, stride: int = 5) -> tuple[np.ndarray, np.ndarray]:
