@@ -100,3 +100,23 @@ def test_panda_default_is_the_least_squares_fit_of_gaz(panda: forceobs.Robot) ->
         np.testing.assert_allclose([f.Fc[j], f.Fv[j], f.F0[j]], x, rtol=1e-6, atol=1e-9)
         # the Coulomb level of a sigmoid that saturates at about phi1 / 2
         assert 0.2 * PHI1[j] < f.Fc[j] < 0.75 * PHI1[j]
+
+
+def test_a_file_identified_on_another_robot_warns(tmp_path) -> None:
+    """`forceobs identify` records its robot; the UR10e's identified friction loaded for the
+    UR10 (the same joint names, other drives) warns, on its own robot it does not."""
+    import json
+    import warnings
+
+    ur10e, ur10 = forceobs.load_robot("ur10e"), forceobs.load_robot("ur10")
+    data = ur10e.friction.to_dict()
+    data["identification"] = {"settings": {"robot": "ur10e"}}
+    path = tmp_path / "ur10e_friction.json"
+    path.write_text(json.dumps(data))
+    with pytest.warns(forceobs.ForceobsWarning, match="identified on robot 'ur10e', not 'ur10'"):
+        f = load_friction(str(path), ur10)
+    np.testing.assert_allclose(f.Fc, [12.548, 13.266, 4.994, 1.998, 2.690, 2.298], atol=6e-4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", forceobs.ForceobsWarning)
+        load_friction(str(path), ur10e)
+        load_friction(str(path), ur10, check_robot=False)

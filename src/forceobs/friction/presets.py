@@ -123,8 +123,9 @@ def load_friction(spec: str | Path | dict | FrictionModel | None, robot: Robot, 
     """Friction for ``robot`` from a preset name, a JSON path, a dictionary or a model;
     ``"robot"`` is the robot's own friction (its preset, or ``None``).
 
-    A preset meant for another robot (:data:`PRESET_ROBOTS`) is loaded with a
-    :class:`~forceobs.errors.ForceobsWarning` unless ``check_robot`` is false.
+    A preset meant for another robot (:data:`PRESET_ROBOTS`), or a file that `forceobs
+    identify` wrote for another robot (its ``identification.settings.robot``), is loaded with
+    a :class:`~forceobs.errors.ForceobsWarning` unless ``check_robot`` is false.
 
     Raises:
         InvalidParameter: Neither a preset nor an existing JSON file; lists the presets.
@@ -155,6 +156,19 @@ def load_friction(spec: str | Path | dict | FrictionModel | None, robot: Robot, 
                                                 f"({', '.join(sorted(PRESETS))})")
     data = read_json_object(path, "friction file")
     try:
-        return friction_from_dict(data, robot.dof_names)
+        model = friction_from_dict(data, robot.dof_names)
     except ForceobsError as exc:
         raise ForceobsError(f"{path}: {exc}") from None
+    ident = data.get("identification")
+    settings = ident.get("settings") if isinstance(ident, dict) else None
+    owner = settings.get("robot") if isinstance(settings, dict) else None
+    if check_robot and isinstance(owner, str) and owner != robot.name:
+        import warnings
+
+        from forceobs.errors import ForceobsWarning
+
+        warnings.warn(f"friction file {str(path)!r} was identified on robot {owner!r}, not "
+                      f"{robot.name!r} (the joint names match, the drives may not); identify "
+                      "this robot's friction with `forceobs identify`", ForceobsWarning,
+                      stacklevel=2)
+    return model
