@@ -21,7 +21,7 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _solve3(H: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover (jit)
     """``out = H^+ x`` for a symmetric positive semi-definite 3x3 ``H`` and ``x`` in its range
     (normal equations ``A A^T f = A r``): an LDL^T factorisation, the largest diagonal first,
@@ -63,7 +63,7 @@ def _solve3(H: np.ndarray, x: np.ndarray, out: np.ndarray) -> None:  # pragma: n
     out[i2] = z2
 
 
-@numba.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@numba.njit(cache=True, nogil=True, error_model="numpy")
 def _cone_one(H: np.ndarray, b: np.ndarray, c0: float, D: np.ndarray,  # noqa: PLR0913
               F: np.ndarray, q: int, f: np.ndarray, work: np.ndarray) -> float:  # pragma: no cover
     """The cone least squares of one point: ``f`` (3,) is written, the cost returned.
