@@ -56,6 +56,32 @@ def test_arrows_end_at_the_points_and_markers_follow(ulna7, pushed):
     assert "visible" in anim.clips[f"/meshcat/{NODE}/particle0"]
 
 
+def test_the_true_pushes_alone_follow_the_truth(ulna7, pushed):
+    """``forceobs view`` of a push log without a localization draws the pushes: the arrow ends
+    at the true point with the true force; nothing before the push; a log without pushes gets
+    no overlay."""
+    from forceobs.viz.contact import show_pushes
+
+    view = View(ulna7)
+    view.show_log(pushed["log"])
+    ov = show_pushes(view)
+    assert ov is not None
+    truth = pushed["truth"]
+    m_per_n, _ = view._force_scale()
+    k = int(np.argmin(np.abs(pushed["log"].t - 0.3)))
+    a = ov.arrows(k, m_per_n)[f"{NODE}/true_force0"]
+    np.testing.assert_allclose(truth.point[k, 0] - a.group[:3, 3], truth.force[k, 0] * m_per_n,
+                               atol=1e-9)
+    assert set(ov.markers(k)) == {f"{NODE}/true_point0"}
+    np.testing.assert_allclose(ov.markers(k)[f"{NODE}/true_point0"], truth.point[k, 0])
+    assert ov.markers(5)[f"{NODE}/true_point0"] is None
+    plain = pushed["log"].slice(0, 100)
+    plain.settings = {}
+    bare = View(ulna7)
+    bare.show_log(plain)
+    assert show_pushes(bare) is None and not bare.overlays
+
+
 def test_a_localization_of_another_log_is_refused(ulna7, pushed):
     view = View(ulna7)
     view.show_log(pushed["log"].slice(0, 100))
@@ -90,8 +116,8 @@ def test_cli_view_with_localize_in_the_browser(ulna7, pushed):
 
     (ma, ba, oa), (mb, bb, ob) = counts(a), counts(b)
     assert ma > mb + 30          # the estimated point and push arrow
-    assert ba > bb + 100         # the true point and force (wide, translucent)
     assert oa > ob               # the particles (or the ambiguity marker)
+    assert ba > 100 and bb > 100     # the true point and force (wide, translucent): both
 
 
 def test_a_malformed_localization_file_is_one_error(tmp_path):

@@ -27,7 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="output of `forceobs observe` (.npz or .csv) to draw beside the truth")
     p.add_argument("--localize", type=Path, default=None, metavar="LOC",
                    help="output of `forceobs localize` (.npz): particles, estimated contact "
-                        "point and force, and the log's true pushes")
+                        "point and force (the log's true pushes are drawn with or "
+                        "without it)")
     add_robot_options(p, required=False, help_suffix=" (default: the log's settings['robot'])")
     p.add_argument("--frame", default=None, help="contact frame (default: the log's frame)")
     p.add_argument("--html", type=Path, default=None, metavar="OUT.html",
@@ -88,6 +89,10 @@ def _show(args: argparse.Namespace, log: JointLog, robot: Robot, serve: bool) ->
             from forceobs.viz.contact import show_localization
 
             show_localization(view, args.localize)
+        else:                          # a simulated push log: its true pushes
+            from forceobs.viz.contact import show_pushes
+
+            show_pushes(view)
         view.animate(speed=args.speed, fps=args.fps, play=not args.no_play)
         if args.html is not None:
             view.save_html(args.html)

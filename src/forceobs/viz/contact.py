@@ -6,6 +6,8 @@ recorded), the estimated contact point (magenta ball, orange when ``ambiguous``)
 force as an arrow ending at the point, and, when the log carries pushes
 (``settings["pushes"]``), the true points (translucent blue balls) and forces (wide translucent
 blue arrows). Everything follows the animation; markers hide while there is no contact.
+``show_pushes(view)`` draws the true pushes alone (``forceobs view`` of a simulated push log
+without ``--localize``).
 """
 
 from __future__ import annotations
@@ -79,28 +81,32 @@ def _settings(path: Path, z: Any) -> dict:
 
 
 class ContactOverlay:
-    """The localizer's output and the pushes' truth as arrows and markers of a view."""
+    """The localizer's output (``loc``; ``None``: the truth alone) and the pushes' truth as
+    arrows and markers of a view."""
 
-    def __init__(self, view: View, loc: Localization, *, truth: bool = True,
+    def __init__(self, view: View, loc: Localization | None, *, truth: bool = True,
                  max_particles: int = 40) -> None:
         if view.log is None or view.robot is None:
             raise ViewerError("show_log(log) must come before show_localization")
         log = view.log
-        if len(loc.t) != len(log.t) or not np.allclose(loc.t, log.t, atol=1e-9):
+        if loc is not None and (len(loc.t) != len(log.t)
+                                or not np.allclose(loc.t, log.t, atol=1e-9)):
             raise ViewerError(f"the localization has {len(loc.t)} samples, the log "
                               f"{len(log.t)}; give the localization of this log")
         self.view, self.loc = view, loc
         vis = view.vis[NODE]
         self.vis = vis
-        self.detected = np.asarray(loc.detected, bool)
+        self.detected = (np.zeros(len(log.t), bool) if loc is None
+                         else np.asarray(loc.detected, bool))
         self.truth: PushTruth | None = None
         if truth:
             from forceobs.sim.pushes import push_truth
 
             self.truth = push_truth(view.robot, log)
-        shapes.set_arrow(vis["est_force"], colors.ESTIMATE, radius=0.006)
-        vis["est_point"].set_object(mg.Sphere(0.014), shapes.material(colors.ESTIMATE))
-        vis["est_amb"].set_object(mg.Sphere(0.016), shapes.material(AMBIGUOUS))
+        if loc is not None:
+            shapes.set_arrow(vis["est_force"], colors.ESTIMATE, radius=0.006)
+            vis["est_point"].set_object(mg.Sphere(0.014), shapes.material(colors.ESTIMATE))
+            vis["est_amb"].set_object(mg.Sphere(0.016), shapes.material(AMBIGUOUS))
         self.n_true = 0
         if self.truth is not None:
             self.n_true = self.truth.force.shape[1]
@@ -110,7 +116,7 @@ class ContactOverlay:
                 vis[f"true_point{i}"].set_object(mg.Sphere(0.02),
                                                  shapes.material(colors.TRUE_FORCE, 0.45))
         self.particles: np.ndarray | None = None
-        if loc.particles is not None:
+        if loc is not None and loc.particles is not None:
             P = loc.particles.shape[1]
             self.pick = np.linspace(0, P - 1, min(P, max_particles)).round().astype(int)
             self.particles = loc.particles[:, self.pick]
@@ -120,7 +126,7 @@ class ContactOverlay:
     def force_peak(self) -> float:
         """Largest force drawn in N (for the view's arrow scale)."""
         peaks = [0.0]
-        if self.detected.any():
+        if self.loc is not None and self.detected.any():
             peaks.append(float(np.percentile(np.linalg.norm(self.loc.force[self.detected],
                                                             axis=1), 99.5)))
         if self.truth is not None:
@@ -131,9 +137,10 @@ class ContactOverlay:
         """Arrow poses at sample ``k``; each force arrow ends at its point (a push)."""
         out = {}
         rel = NODE
-        f = self.loc.force[k] * m_per_n if self.detected[k] else np.zeros(3)
-        p = self.loc.point_world[k] if self.detected[k] else np.zeros(3)
-        out[f"{rel}/est_force"] = shapes.arrow_pose(p - f, f)
+        if self.loc is not None:
+            f = self.loc.force[k] * m_per_n if self.detected[k] else np.zeros(3)
+            p = self.loc.point_world[k] if self.detected[k] else np.zeros(3)
+            out[f"{rel}/est_force"] = shapes.arrow_pose(p - f, f)
         if self.truth is not None:
             for i in range(self.n_true):
                 ft = self.truth.force[k, i] * m_per_n
@@ -142,12 +149,13 @@ class ContactOverlay:
 
     def markers(self, k: int) -> dict[str, np.ndarray | None]:
         """Marker positions at sample ``k`` (None: hidden)."""
-        det = bool(self.detected[k])
-        amb = det and bool(self.loc.ambiguous[k])
-        p = self.loc.point_world[k]
-        out: dict[str, np.ndarray | None] = {
-            f"{NODE}/est_point": p if det and not amb else None,
-            f"{NODE}/est_amb": p if amb else None}
+        out: dict[str, np.ndarray | None] = {}
+        if self.loc is not None:
+            det = bool(self.detected[k])
+            amb = det and bool(self.loc.ambiguous[k])
+            p = self.loc.point_world[k]
+            out[f"{NODE}/est_point"] = p if det and not amb else None
+            out[f"{NODE}/est_amb"] = p if amb else None
         if self.truth is not None:
             for i in range(self.n_true):
                 out[f"{NODE}/true_point{i}"] = (self.truth.point[k, i]
@@ -155,7 +163,8 @@ class ContactOverlay:
         if self.particles is not None:
             for j in range(self.particles.shape[1]):
                 x = self.particles[k, j]
-                out[f"{NODE}/particle{j}"] = x if det and np.isfinite(x).all() else None
+                out[f"{NODE}/particle{j}"] = (x if self.detected[k] and np.isfinite(x).all()
+                                              else None)
         return out
 
 
@@ -187,5 +196,23 @@ def show_localization(view: View, loc: Localization | str | Path, *, truth: bool
     if ov.truth is not None and ov.n_true:
         pts.append(ov.truth.point[ov.truth.active])
     view.frame_points(np.vstack(pts))
+    view.show_sample(int(k[len(k) // 2]) if k.size else 0)
+    return ov
+
+
+def show_pushes(view: View) -> ContactOverlay | None:
+    """Draw the true pushes of the view's log (``settings["pushes"]`` of ``forceobs simulate
+    --pushes``): their points and forces, while they act. ``None`` when the log has none."""
+    if view.log is None or view.robot is None:
+        raise ViewerError("show_log(log) must come before show_pushes")
+    if not (view.log.settings or {}).get("pushes"):
+        return None
+    ov = ContactOverlay(view, None, truth=True)
+    view.overlays.append(ov)
+    view._extra_rows.append((colors.TRUE_FORCE, "true push point and force (log)"))
+    assert ov.truth is not None
+    view.frame_points(np.vstack([view._tool, np.zeros((1, 3)),
+                                 ov.truth.point[ov.truth.active]]))
+    k = np.flatnonzero(ov.truth.active.any(axis=1))
     view.show_sample(int(k[len(k) // 2]) if k.size else 0)
     return ov
