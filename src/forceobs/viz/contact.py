@@ -192,7 +192,8 @@ def show_localization(view: View, loc: Localization | str | Path, *, truth: bool
     for color, text in rows:
         view._extra_rows.append((color, text))
     k = np.flatnonzero(ov.detected)
-    pts = [view._tool, np.zeros((1, 3)), ov.loc.point_world[ov.detected]]
+    assert view._tool is not None               # set by show_log
+    pts = [view._tool, np.zeros((1, 3)), loc.point_world[ov.detected]]
     if ov.truth is not None and ov.n_true:
         pts.append(ov.truth.point[ov.truth.active])
     view.frame_points(np.vstack(pts))
@@ -210,7 +211,7 @@ def show_pushes(view: View) -> ContactOverlay | None:
     ov = ContactOverlay(view, None, truth=True)
     view.overlays.append(ov)
     view._extra_rows.append((colors.TRUE_FORCE, "true push point and force (log)"))
-    assert ov.truth is not None
+    assert ov.truth is not None and view._tool is not None
     view.frame_points(np.vstack([view._tool, np.zeros((1, 3)),
                                  ov.truth.point[ov.truth.active]]))
     k = np.flatnonzero(ov.truth.active.any(axis=1))
