@@ -243,7 +243,8 @@ class ContactLocalizer:
         grid_chunk: Grid points re-scored per sample while the contact lasts.
         onset_chunk: Grid points scored per update at the onset: the grid is scored over the
             first ``ceil(n_init / onset_chunk)`` updates, in interleaved parts, so that no
-            update does more than about ``onset_chunk`` points' work.
+            update does more than about ``onset_chunk`` points' work. Until the last part the
+            estimate is provisional: flagged ``ambiguous``, its alternatives not searched.
         memory: Time constant in s over which the particles' and the grid's evidence decays.
         refine: Score each surface sample by the best point of its cell (a linearised shift
             along the surface of at most 0.6 ``spacing``), and report that point.
@@ -536,7 +537,7 @@ class ContactLocalizer:
             cand = np.concatenate([self._stages.pop(0), seen[np.argsort(ga[seen])[:P]]])
             f_c, c_c, pw_c = self._scores(pool[cand], kin, r, sigma)
             ga[cand] = c_c
-            pick = rng.choice(len(cand), P, p=_softmin(c_c, nc))
+            pick = _draw(rng, _softmin(c_c, nc), P)
             self.particles, self.acc = pool[cand[pick]], c_c[pick]
             f, cost, pw = f_c[pick], c_c[pick], pw_c[pick]
         else:
@@ -558,9 +559,9 @@ class ContactLocalizer:
                              np.argsort(acc)[-self.n_explore:])
             nb = len(bad)
             half = max(nb // 2, min(nb, self.n_explore))
-            src = rng.choice(P, nb - half, p=w)
+            src = _draw(rng, w, nb - half)
             ga = self._grid_acc
-            g = rng.choice(len(pool), half, p=_softmin(ga, nc))
+            g = _draw(rng, _softmin(ga, nc), half)
             parts[bad] = np.concatenate([parts[src], pool[g]])
             acc[bad] = np.concatenate([acc[src], acc.min() + (ga[g] - ga.min())])
             # a step to a neighbouring surface point
@@ -630,12 +631,14 @@ class ContactLocalizer:
         p, fi, ci = pw[i], f[i], float(cost[i])
         spread = float(np.sqrt(w @ np.sum((pw - p) ** 2, axis=1)))
         self._since_alt = getattr(self, "_since_alt", 0) + 1
-        if self.last.link != li or self._since_alt >= self.ambiguity_every:
+        if self._stages:               # the onset's grid not all seen yet: provisional
+            self._alts, self._since_alt = np.zeros((0, 3)), self.ambiguity_every
+        elif self.last.link != li or self._since_alt >= self.ambiguity_every:
             self._alts = self._alternatives(fi, p, ci, kin, r, sigma)
             self._since_alt = 0
         alts = self._alts
         few = min(self._moving[li], _loaded_joints(r, sigma)) < 4
-        ambiguous = spread > self.ambiguity_radius or len(alts) > 0 or few
+        ambiguous = spread > self.ambiguity_radius or len(alts) > 0 or few or bool(self._stages)
         if few:                        # anywhere on the link: its RMS radius, not the particles'
             spread = max(spread, float(self._extent[li]))
         self._best = best
@@ -859,6 +862,14 @@ def _loaded_joints(r: np.ndarray, sigma: np.ndarray, n_sigma: float = 3.0) -> in
     its link loads only up to it, and a deeper point on that line explains it as well)."""
     loud = np.flatnonzero(np.abs(r) > n_sigma * sigma)
     return int(loud[-1]) + 1 if len(loud) else 0
+
+
+def _draw(rng: np.random.Generator, w: np.ndarray, k: int) -> np.ndarray:
+    """``k`` indices drawn with replacement with probabilities ``w`` (summing to 1), by the
+    inverse of the cumulative sum (``Generator.choice(p=w)`` checks ``w`` first: 50-100 us
+    on a grid of 2000, a tenth of a real-time update)."""
+    c = np.cumsum(w)
+    return np.minimum(np.searchsorted(c, rng.random(k) * c[-1], side="right"), len(w) - 1)
 
 
 def _softmin(cost: np.ndarray, n_corr: float) -> np.ndarray:
