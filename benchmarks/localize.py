@@ -200,19 +200,27 @@ def run_case(robot, surf, links, seed):
             "magnitude": float(np.linalg.norm(push.force))}
 
 
-def speed(robot, n: int = 1000) -> dict[str, float]:
+def speed(robot, n: int = 1000, detector: bool = False) -> dict[str, float]:
     """CPU time (process time) per ``ContactLocalizer.update`` on one simulated push, every
     update of the run timed (contact-free samples, the onsets, the contact), summarised over
     the samples where a contact is detected: mean, 99th percentile and max in us, the onsets'
     max, the updates over 1 ms; and the floor (the Pinocchio calls the update needs: the
-    observer's three, the joint Jacobians) timed in the same run."""
+    observer's three, the joint Jacobians) timed in the same run. ``detector``: with the
+    uncertainty-aware streaming ``ContactDetector`` (its bounds and isolation every sample;
+    its noise measured on the first 0.3 s, before the push)."""
     surf = surface_from_robot(robot, seed=99)
     links = _links(surf, robot.model)
     rng = np.random.default_rng(3)
     push, q0, motion = make_case(robot, surf, links, rng)
-    push.start, push.duration = 0.05, 0.9
+    push.start, push.duration = (0.3, 0.6) if detector else (0.05, 0.9)
     log = simulate_pushes(robot, [push], q0=q0, duration=RUN, noise="encoder", seed=3, **motion)
-    loc = ContactLocalizer(robot, gain=GAIN, threshold=0.5, noise_std=0.05, mu=MU)
+    if detector:
+        from forceobs.observers.contact import ContactDetector
+
+        det = ContactDetector(robot, log.slice(0, 250), gain=GAIN)
+        loc = ContactLocalizer(robot, gain=GAIN, detector=det, mu=MU, seed=3)
+    else:
+        loc = ContactLocalizer(robot, gain=GAIN, threshold=0.5, noise_std=0.05, mu=MU)
     n = min(n, len(log.t))
     per, det = np.zeros(n), np.zeros(n, bool)
     for k in range(n):
@@ -412,13 +420,16 @@ def main() -> None:
         summary(name, rows, links, time.perf_counter() - t0)
     for name in ("panda", "ulna7"):
         if name in results or (args.speed_only and name in args.robots.split(",")):
-            sp = speed(forceobs.load_robot(name))
-            print(f"{name} single-contact update, CPU time over {sp['detected']} updates in "
-                  f"contact: mean {sp['mean']:.0f} us ({1e3 / sp['mean']:.2f} kHz), 99th pct "
-                  f"{sp['p99']:.0f} us, max {sp['max']:.0f} us, {sp['over_1ms']} over 1 ms; "
-                  f"{sp['onsets']} onsets, slowest {sp['onset_max']:.0f} us; floor "
-                  f"{sp['floor']:.0f} us, mean / floor {sp['mean'] / sp['floor']:.0f}; load "
-                  f"{os.getloadavg()[0]:.1f}")
+            for det in (False, True):
+                sp = speed(forceobs.load_robot(name), detector=det)
+                how = " with the uncertainty-aware detector" if det else ""
+                print(f"{name} single-contact update{how}, CPU time over {sp['detected']} "
+                      f"updates in contact: mean {sp['mean']:.0f} us ({1e3 / sp['mean']:.2f} "
+                      f"kHz), 99th pct "
+                      f"{sp['p99']:.0f} us, max {sp['max']:.0f} us, {sp['over_1ms']} over 1 ms; "
+                      f"{sp['onsets']} onsets, slowest {sp['onset_max']:.0f} us; floor "
+                      f"{sp['floor']:.0f} us, mean / floor {sp['mean'] / sp['floor']:.0f}; load "
+                      f"{os.getloadavg()[0]:.1f}")
     if args.figures is not None:
         figures(results, args.figures)
         print(f"wrote {args.figures / 'errors.png'}")

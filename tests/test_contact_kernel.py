@@ -12,7 +12,11 @@ import pytest
 from scipy.optimize import minimize, nnls
 
 from forceobs.errors import InvalidParameter
-from forceobs.observers.contact.kernel import greedy_representatives, points_near_line
+from forceobs.observers.contact.kernel import (
+    greedy_representatives,
+    points_near_line,
+    wrench_misfits,
+)
 from forceobs.observers.contact.localize import ContactLocalizer, cone_generators, cone_lsq
 
 Q0 = np.array([0.3, 0.5, 0.2, -1.0, 0.3, 0.6, 0.0])
@@ -156,3 +160,24 @@ def test_the_onset_is_spread_and_its_option_checked(ulna7):
         if k == n_parts:            # the whole grid seen
             assert est.link_name == "link6"
             assert np.linalg.norm(est.point_world - data.oMf[fid].translation) < 0.01
+
+
+def test_the_isolation_misfit_equals_numpy_least_squares(rng):
+    """The wrench misfit of a link hypothesis against ``numpy.linalg.lstsq`` on the same
+    bound-weighted system, for full-rank links and links moved by 1-3 joints (zero columns
+    beyond them: rank 1-3 wrenches), and a residual a wrench explains exactly (misfit 0)."""
+    n, nv = 60, 7
+    J = rng.normal(size=(n, 6, nv))
+    for s in range(0, n, 4):
+        J[s, :, 1 + s % 3:] = 0.0                    # a link moved by the first joints only
+    r = rng.normal(size=(n, nv))
+    B = rng.uniform(0.05, 2.0, size=(n, nv))
+    got = wrench_misfits(J, r, B, 1e-10)
+    for s in range(n):
+        A = J[s].T / B[s][:, None]
+        b = r[s] / B[s]
+        w = np.linalg.lstsq(A, b, rcond=1e-10)[0]
+        assert got[s] == pytest.approx(np.abs(b - A @ w).max(), rel=1e-9, abs=1e-12)
+    w_true = rng.normal(size=6)
+    exact = (J[1].T @ w_true)[None]
+    assert wrench_misfits(J[1:2], exact, B[1:2], 1e-10)[0] < 1e-12

@@ -31,6 +31,7 @@ import pinocchio as pin
 
 from forceobs.errors import InvalidParameter
 from forceobs.observers.contact.detect import Detection, Thresholds, runs
+from forceobs.observers.contact.kernel import wrench_misfits
 
 if TYPE_CHECKING:
     from forceobs.io.log import JointLog
@@ -115,11 +116,11 @@ _CHUNK = 2048
 
 
 def _misfit(J: np.ndarray, r: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """``max_j |r - J^T w|_j / B_j`` for the bound-weighted least-squares ``w``; (n,)."""
-    A = np.swapaxes(J, 1, 2) / B[:, :, None]                  # (n, nv, 6)
-    b = r / B
-    w = np.einsum("nij,nj->ni", np.linalg.pinv(A, rcond=1e-10), b)
-    return np.abs(b - np.einsum("nij,nj->ni", A, w)).max(axis=1)
+    """``max_j |r - J^T w|_j / B_j`` for the bound-weighted least-squares ``w``; (n,)
+    (compiled: :func:`.kernel.wrench_misfits`, a pivoted QR that drops the wrench directions
+    under ``1e-10`` of the largest, as a pseudo-inverse with that ``rcond``)."""
+    return wrench_misfits(np.ascontiguousarray(J, float), np.ascontiguousarray(r, float),
+                          np.ascontiguousarray(B, float), 1e-10)
 
 
 def link_misfits(robot: Robot, Q: np.ndarray, r: np.ndarray, B: np.ndarray) -> np.ndarray:
@@ -152,11 +153,21 @@ def link_misfits(robot: Robot, Q: np.ndarray, r: np.ndarray, B: np.ndarray) -> n
 
 def decide(robot: Robot, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The most proximal link that fits (``m_k <= 1``) and its confidence, per row of ``m``."""
+    return _decide(*_chain_order(robot), m)
+
+
+def _chain_order(robot: Robot) -> tuple[np.ndarray, np.ndarray]:
+    """The links most proximal first, and each joint's parent."""
     model = robot.model
     nj = model.njoints
     depth = np.array([len(model.supports[j]) for j in range(nj)])
-    order = np.lexsort((np.arange(nj), depth))[1:]           # links, most proximal first
+    order = np.lexsort((np.arange(nj), depth))[1:]
     parent = np.array([int(model.parents[j]) for j in range(nj)])
+    return order, parent
+
+
+def _decide(order: np.ndarray, parent: np.ndarray, m: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray]:
     fits = m[:, order] <= 1.0
     first = np.where(fits.any(axis=1), np.argmax(fits, axis=1), -1)
     best = np.where(first >= 0, order[np.maximum(first, 0)], order[np.argmin(m[:, order], axis=1)])
@@ -166,6 +177,35 @@ def decide(robot: Robot, m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     c = np.clip(1.0 - 1.0 / np.maximum(mp, 1e-12), 0.0, 1.0)
     c[(first < 0) | (mk > 1.0)] = 0.0                        # no single link explains it
     return best, c
+
+
+class SampleIsolation:
+    """:func:`link_misfits` and :func:`decide` for one sample at a time (the streaming
+    detector): the robot's frames, chain order and a kinematics snapshot kept between
+    samples."""
+
+    def __init__(self, robot: Robot) -> None:
+        self.robot = robot
+        self._frames = _joint_frames(robot)
+        self._snap = robot.dynamics.at(robot.neutral(), jacobians=True)
+        self._order, self._parent = _chain_order(robot)
+        z = np.zeros(robot.nv)                     # the compiled misfit loaded now
+        self.misfits(robot.neutral(), z, np.ones_like(z))
+
+    def misfits(self, q: np.ndarray, r: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """Misfit of every link hypothesis at one sample, (njoints,); 0 is "no contact"."""
+        J = self._snap.update(q, jacobians=True).jacobians(self._frames, "local_world_aligned")
+        Bd = np.maximum(B, 1e-12)
+        out = np.empty(len(self._frames) + 1)
+        out[0] = float(np.max(np.abs(r) / Bd))
+        out[1:] = _misfit(J, np.broadcast_to(r, (len(J), len(r))),
+                          np.broadcast_to(Bd, (len(J), len(r))))
+        return out
+
+    def decide(self, m: np.ndarray) -> tuple[int, float]:
+        """Link and confidence of one row of misfits (:func:`decide`)."""
+        best, c = _decide(self._order, self._parent, m[None])
+        return int(best[0]), float(c[0])
 
 
 def isolate(robot: Robot, q: np.ndarray, residual: np.ndarray,

@@ -386,3 +386,88 @@ def greedy_representatives(X: np.ndarray, radius: float) -> np.ndarray:  # pragm
             keep[k] = i
             k += 1
     return keep[:k]
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def wrench_misfits(J: np.ndarray, r: np.ndarray, B: np.ndarray,
+                   rcond: float) -> np.ndarray:  # pragma: no cover (jit)
+    """``max_j |b - A w|_j`` for the least-squares wrench ``w`` of each hypothesis, where
+    ``A = J^T / B`` (nv, 6) and ``b = r / B`` (the link isolation's misfit, :mod:`.isolate`).
+
+    ``J`` (n, 6, nv), ``r`` and ``B`` (n, nv). A Householder QR with column pivoting: the
+    columns whose remaining norm falls under ``rcond`` times the first pivot's count as none
+    (a wrench direction the link's joints cannot feel), and the misfit is the largest entry
+    of the residual, the part of ``b`` outside the span of the others."""
+    n, m, nv = J.shape
+    out = np.empty(n)
+    R = np.empty((nv, m))
+    V = np.zeros((m, nv))
+    c = np.empty(nv)
+    for s in range(n):
+        for i in range(nv):
+            w = 1.0 / B[s, i]
+            c[i] = r[s, i] * w
+            for k in range(m):
+                R[i, k] = J[s, k, i] * w
+        rank = 0
+        first = 0.0
+        for k in range(min(nv, m)):
+            # the column of largest remaining norm first
+            p, best = k, -1.0
+            for j in range(k, m):
+                acc = 0.0
+                for i in range(k, nv):
+                    acc += R[i, j] * R[i, j]
+                if acc > best:
+                    p, best = j, acc
+            if p != k:
+                for i in range(nv):
+                    R[i, k], R[i, p] = R[i, p], R[i, k]
+            alpha = math.sqrt(best)
+            if k == 0:
+                first = alpha
+            if not alpha > rcond * first:
+                break
+            # the reflector v that maps R[k:, k] onto -sign(R[k, k]) alpha e_k
+            s_k = -alpha if R[k, k] >= 0.0 else alpha
+            vn = 0.0
+            for i in range(nv):
+                V[k, i] = R[i, k] if i >= k else 0.0
+            V[k, k] -= s_k
+            for i in range(k, nv):
+                vn += V[k, i] * V[k, i]
+            rank = k + 1
+            if vn == 0.0:
+                continue
+            for j in range(k, m):
+                d = 0.0
+                for i in range(k, nv):
+                    d += V[k, i] * R[i, j]
+                d *= 2.0 / vn
+                for i in range(k, nv):
+                    R[i, j] -= d * V[k, i]
+            d = 0.0
+            for i in range(k, nv):
+                d += V[k, i] * c[i]
+            d *= 2.0 / vn
+            for i in range(k, nv):
+                c[i] -= d * V[k, i]
+        # c = Q^T b: drop its part in the span, map the rest back
+        for i in range(rank):
+            c[i] = 0.0
+        for k in range(rank - 1, -1, -1):
+            vn = 0.0
+            d = 0.0
+            for i in range(k, nv):
+                vn += V[k, i] * V[k, i]
+                d += V[k, i] * c[i]
+            if vn == 0.0:
+                continue
+            d *= 2.0 / vn
+            for i in range(k, nv):
+                c[i] -= d * V[k, i]
+        mx = 0.0
+        for i in range(nv):
+            mx = max(mx, abs(c[i]))
+        out[s] = mx
+    return out

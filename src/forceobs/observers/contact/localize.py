@@ -268,7 +268,7 @@ class ContactLocalizer:
                  friction: FrictionSpec = "robot", method: str = "exact", torque_hold: str = "zoh",
                  n_corr: float | None = None, ambiguity_radius: float = 0.02,
                  ambiguity_cost: float = 4.0, n_init: int = 2000, memory: float | None = 1.0,
-                 grid_chunk: int = 40, onset_chunk: int = 300, refine: bool = True,
+                 grid_chunk: int = 40, onset_chunk: int = 200, refine: bool = True,
                  detector: ContactDetector | None = None,
                  seed: int = 0, score_every: int | None = None,
                  model_noise: bool = True) -> None:

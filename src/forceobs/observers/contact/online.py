@@ -24,7 +24,7 @@ from forceobs.errors import InvalidParameter
 from forceobs.friction import load_friction
 from forceobs.io.log import JointLog
 from forceobs.observers.contact.detect import FrictionBands, Uncertainty, band_values, noise_sigma
-from forceobs.observers.contact.isolate import decide, link_misfits, link_names
+from forceobs.observers.contact.isolate import SampleIsolation, link_names
 from forceobs.observers.momentum import (
     METHODS,
     FrictionSpec,
@@ -203,6 +203,7 @@ class ContactDetector:
         self.min_samples = int(min_samples)
         self.isolate = isolate
         self.names = link_names(robot)
+        self._isolation = SampleIsolation(robot) if isolate else None
         self.observer = MomentumObserver(robot, self._K, self._friction, method, torque_hold)
         if isinstance(noise, JointLog):
             free = momentum_residual(robot, noise, gain=self._K, friction=self._friction,
@@ -283,14 +284,14 @@ class ContactDetector:
         self._count = self._count + 1 if outside else 0
         detected = self._count >= self.min_samples
         link, conf = -1, 0.0
-        if self.isolate and outside:
-            m = link_misfits(self.robot, q[None], r[None], bound[None])[0]
+        iso = self._isolation
+        if iso is not None and outside:
+            m = iso.misfits(q, r, bound)
             self._m = m if self._m is None or self._count == 1 else np.maximum(self._m, m)
         elif not outside:
             self._m = None
-        if self.isolate and detected and self._m is not None:
-            best, confidence = decide(self.robot, self._m[None])
-            link, conf = int(best[0]), float(confidence[0])
+        if iso is not None and detected and self._m is not None:
+            link, conf = iso.decide(self._m)
         return ContactStatus(r, bound, outside, detected,
                              detected and self._count == self.min_samples, link, conf)
 
