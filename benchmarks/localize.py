@@ -205,7 +205,9 @@ def speed(robot, n: int = 1000, detector: bool = False) -> dict[str, float]:
     update of the run timed (contact-free samples, the onsets, the contact), summarised over
     the samples where a contact is detected: mean, 99th percentile and max in us, the onsets'
     max, the updates over 1 ms; and the floor (the Pinocchio calls the update needs: the
-    observer's three, the joint Jacobians) timed in the same run. ``detector``: with the
+    observer's three, the joint Jacobians) timed in the same run. The constant threshold (0.5
+    N m) is at the Panda's residual noise, so the run has many onsets (noise bursts before the
+    push), each timed: the onset is the costliest update. ``detector``: with the
     uncertainty-aware streaming ``ContactDetector`` (its bounds and isolation every sample;
     its noise measured on the first 0.3 s, before the push)."""
     surf = surface_from_robot(robot, seed=99)
