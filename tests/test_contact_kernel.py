@@ -181,3 +181,17 @@ def test_the_isolation_misfit_equals_numpy_least_squares(rng):
     w_true = rng.normal(size=6)
     exact = (J[1].T @ w_true)[None]
     assert wrench_misfits(J[1:2], exact, B[1:2], 1e-10)[0] < 1e-12
+
+
+def test_a_residual_the_kernels_cannot_score_is_refused_by_name(ulna7):
+    """NaN would become weights of NaN in the compiled scoring (and the particles be drawn
+    from nothing): the step names the value instead."""
+    loc = ContactLocalizer(ulna7, noise_std=0.01)
+    r = np.full(7, 5.0)
+    with pytest.raises(InvalidParameter, match="residual"):
+        loc.step(Q0, np.where(np.arange(7) == 3, np.nan, r), detected=True)
+    with pytest.raises(InvalidParameter, match="residual"):
+        loc.step(Q0, r[:6], detected=True)
+    with pytest.raises(InvalidParameter, match="sigma"):
+        loc.step(Q0, r, detected=True, sigma=np.zeros(7))
+    assert loc.step(Q0, r, detected=True, sigma=np.full(7, 0.01)).detected

@@ -490,8 +490,21 @@ class ContactLocalizer:
             h: Sample interval in s (for the residual's correlation), default the last seen.
             sigma: The residual's uncertainty per joint at this sample (nv,) in N m (default
                 ``noise_std`` or the running estimate).
+
+        Raises:
+            InvalidParameter: A residual or ``sigma`` of the wrong size or not finite (or a
+                ``sigma`` not > 0): the compiled scoring would turn it into weights of NaN.
         """
         r = np.asarray(residual, float)
+        nv = self.robot.nv
+        if r.shape != (nv,) or not math.isfinite(float(r.sum())):
+            raise InvalidParameter("residual", r.tolist() if r.size <= 32 else r.shape,
+                                   f"give {nv} finite joint torques in N m")
+        if sigma is not None:
+            sg = np.asarray(sigma, float)
+            if sg.shape != (nv,) or not math.isfinite(float(sg.sum())) or (sg <= 0).any():
+                raise InvalidParameter("sigma", sg.tolist() if sg.size <= 32 else sg.shape,
+                                       f"give {nv} finite uncertainties > 0 in N m")
         if detected is None:
             detected = bool((np.abs(r) > self.threshold).any())
         if h is not None:
