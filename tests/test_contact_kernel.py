@@ -195,3 +195,9 @@ def test_a_residual_the_kernels_cannot_score_is_refused_by_name(ulna7):
     with pytest.raises(InvalidParameter, match="sigma"):
         loc.step(Q0, r, detected=True, sigma=np.zeros(7))
     assert loc.step(Q0, r, detected=True, sigma=np.full(7, 0.01)).detected
+    with pytest.raises(InvalidParameter, match="idx"):
+        loc.fit(Q0, r, 0.01, np.array([0, len(loc.surface)]))
+    with pytest.raises(InvalidParameter, match="idx"):
+        loc.fit(Q0, r, 0.01, np.array([-1]))
+    with pytest.raises(InvalidParameter, match="residual"):
+        loc.fit(Q0, np.full(7, np.inf), 0.01)

@@ -440,6 +440,14 @@ class ContactLocalizer:
                             self._D, self._facets, self._tangent_rows,
                             self.cell if at is None else 0.0)
 
+    def _residual(self, residual: ArrayLike) -> np.ndarray:
+        r = np.asarray(residual, float)
+        nv = self.robot.nv
+        if r.shape != (nv,) or not math.isfinite(float(r.sum())):
+            raise InvalidParameter("residual", r.tolist() if r.size <= 32 else r.shape,
+                                   f"give {nv} finite joint torques in N m")
+        return r
+
     def _sigma(self) -> np.ndarray:
         if self.noise_std is not None:
             return self.noise_std
@@ -495,11 +503,8 @@ class ContactLocalizer:
             InvalidParameter: A residual or ``sigma`` of the wrong size or not finite (or a
                 ``sigma`` not > 0): the compiled scoring would turn it into weights of NaN.
         """
-        r = np.asarray(residual, float)
+        r = self._residual(residual)
         nv = self.robot.nv
-        if r.shape != (nv,) or not math.isfinite(float(r.sum())):
-            raise InvalidParameter("residual", r.tolist() if r.size <= 32 else r.shape,
-                                   f"give {nv} finite joint torques in N m")
         if sigma is not None:
             sg = np.asarray(sigma, float)
             if sg.shape != (nv,) or not math.isfinite(float(sg.sum())) or (sg <= 0).any():
@@ -723,10 +728,14 @@ class ContactLocalizer:
         """The best push through each surface point ``idx`` (default all) at configuration
         ``q``: forces (P, 3) in N (world axes), normalised misfits (P,) and world points
         (P, 3) (each sample moved within its cell, see ``refine``)."""
-        idx = np.arange(len(self.surface)) if idx is None else np.asarray(idx, int)
+        n = len(self.surface)
+        idx = np.arange(n) if idx is None else np.asarray(idx, int).reshape(-1)
+        if len(idx) and not (0 <= int(idx.min()) and int(idx.max()) < n):
+            raise InvalidParameter("idx", [int(idx.min()), int(idx.max())],
+                                   f"surface point indices in 0..{n - 1}")
         sig = self._per_joint("sigma", sigma, self.robot.nv)
         return self._scores(idx, self._kinematics(np.asarray(q, float)),
-                            np.asarray(residual, float), sig)
+                            self._residual(residual), sig)
 
     def event_search(self, Q: np.ndarray, Rr: np.ndarray, sigma: np.ndarray,  # noqa: PLR0913
                      links: list[int] | None = None, seeds: np.ndarray | None = None,
