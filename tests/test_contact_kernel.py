@@ -201,3 +201,13 @@ def test_a_residual_the_kernels_cannot_score_is_refused_by_name(ulna7):
         loc.fit(Q0, r, 0.01, np.array([-1]))
     with pytest.raises(InvalidParameter, match="residual"):
         loc.fit(Q0, np.full(7, np.inf), 0.01)
+
+
+def test_cone_lsq_refuses_arrays_that_do_not_match_by_name():
+    D = cone_generators(np.array([[0.0, 0.0, 1.0]] * 4), 0.5, 6)
+    with pytest.raises(InvalidParameter, match=r"^H="):
+        cone_lsq(np.zeros((3, 3, 3)), np.zeros((4, 3)), 0.0, D)
+    with pytest.raises(InvalidParameter, match=r"^b="):
+        cone_lsq(np.zeros((4, 3, 3)), np.zeros((5, 3)), 0.0, D)
+    with pytest.raises(InvalidParameter, match=r"^D="):
+        cone_lsq(np.zeros((4, 3, 3)), np.zeros((4, 3)), 0.0, D[:, :2])

@@ -7,6 +7,10 @@ surface), so in numpy the cost is the calls, not the arithmetic: about sixty arr
 2-10 us each, whatever the number of points. Here each point is one pass of a compiled loop
 (numba, compiled on first use and cached beside this file).
 
+The kernels check no shapes (a compiled loop reads out of bounds silently): their callers in
+:mod:`.localize` and :mod:`.isolate` pass consistent arrays, and the public
+:func:`~.localize.cone_lsq` checks its inputs.
+
 The mathematics is described where it is used (:mod:`.localize`): for a point ``d`` in its
 joint's frame, with the joint-frame Jacobian rows ``Jl, Ja`` over the residual's uncertainty
 ``sigma``, ``A = Jl - [d]x Ja`` and the best push ``f`` minimises ``|r / sigma - A^T f|^2`` over

@@ -124,9 +124,15 @@ def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray
         ``f`` (P, 3) and the minimum cost (P,) (>= 0 when the cost is a sum of squares).
     """
     D = np.ascontiguousarray(D, float)
+    H, b = np.asarray(H, float), np.asarray(b, float)
+    if D.ndim != 3 or D.shape[2] != 3 or D.shape[1] < 3:
+        raise InvalidParameter("D", D.shape, "cone edges of shape (P, m >= 3, 3)")
     P, m, _ = D.shape
     k1 = (np.arange(m) + 1) % m
-    F = _cross(D, D[:, k1]) if facet_normals is None else facet_normals
+    F = _cross(D, D[:, k1]) if facet_normals is None else np.asarray(facet_normals, float)
+    for name, a, want in (("H", H, (P, 3, 3)), ("b", b, (P, 3)), ("facet_normals", F, D.shape)):
+        if a.shape != want:                  # the compiled loop reads them without checks
+            raise InvalidParameter(name, a.shape, f"shape {want} to match the edges {D.shape}")
     return cone_lsq_many(np.ascontiguousarray(H, float), np.ascontiguousarray(b, float),
                          np.ascontiguousarray(np.broadcast_to(np.asarray(c0, float), (P,))), D,
                          np.ascontiguousarray(F, float))
