@@ -103,10 +103,12 @@ def identifiable(robot, surf, pushes, log, r, sigma, n_corr, rng) -> tuple[bool,
     alone = [np.flatnonzero(on[0] & ~on[1])[::10], np.flatnonzero(on[1] & ~on[0])[::10]]
     out = []
     for which, (moving, fixed) in enumerate(((iA, iB), (iB, iA))):
-        li = S.link[moving]
+        # points of its own body (the links of one joint, whose frame holds the points) count
+        # beyond 3 cm only: nearer, the local standard deviation is what tells
+        own = S.joints[S.link[:n]] == S.joints[S.link[moving]]
         far = np.linalg.norm(S.points[:n] - S.points[moving], axis=1) > 0.03
         body = S.joints[S.link[:n]] != S.joints[S.link[fixed]]
-        cand = np.concatenate([np.flatnonzero(body & ((S.link[:n] != li) | far)), [moving]])
+        cand = np.concatenate([np.flatnonzero(body & (~own | far)), [moving]])
         acc = np.zeros(len(cand))
         for k in both:                   # together: the pair, the other at its true point
             kin = sc.at(log.q[k])
@@ -180,6 +182,7 @@ def run_case(robot, surf, links, seed, kind):
                      / np.linalg.norm(truth.force[ok, i], axis=1) - 1) for i in range(2)]
         row["force_err"] = [float(np.median(f)) for f in fe]
         row["ambiguous"] = [bool(two.ambiguous[ok, perm[i]].mean() > 0.5) for i in range(2)]
+        row["pairs"] = two.settings["pairs"]
     else:
         row.update(pair_ok=False, body_ok=False, err=[math.inf, math.inf],
                    force_err=[math.inf, math.inf], ambiguous=[False, False])
@@ -208,6 +211,14 @@ def summary(name: str, rows: list[dict]) -> dict:
         s[f"pair_{label}"] = 100 * np.mean([r["pair_ok"] for r in sel])
         s[f"body_{label}"] = 100 * np.mean([r["body_ok"] for r in sel])
         s[f"amb_{label}"] = 100 * np.mean([any(r["ambiguous"]) for r in sel])
+        det2 = [r for r in sel if r["two"]]
+        s[f"amb2_{label}"] = (sum(any(r["ambiguous"]) for r in det2), len(det2))
+    # force tails: a pair detected as two whose force magnitude is off by half or more on
+    # either contact (the identifiable ones: the point found, the forces not)
+    tails = [r for r in idn if r["two"] and max(r["force_err"]) >= 0.5]
+    good = [r for r in idn if r["two"] and max(r["force_err"]) < 0.5]
+    s["tails"] = (sum(any(r["ambiguous"]) for r in tails), len(tails))
+    s["amb_good"] = (sum(any(r["ambiguous"]) for r in good), len(good))
     for kind in ("nested", "staggered"):
         sel = [r for r in twos if r["kind"] == kind]
         ok = [r for r in sel if all(r["ident"]) and r["two"]]
@@ -246,6 +257,12 @@ def report(s: dict) -> None:
             print(f"  {what}: two detected {s[f'two_{label}']:.0f} %, link pair right "
                   f"{s[f'pair_{label}']:.0f} %, body pair right {s[f'body_{label}']:.0f} %, "
                   f"flagged ambiguous {s[f'amb_{label}']:.0f} %")
+    a_id, n_id = s.get("amb2_id", (0, 0))
+    a_un, n_un = s.get("amb2_un", (0, 0))
+    print(f"  flagged ambiguous, pairs detected as two: identifiable {a_id} of {n_id}, "
+          f"unidentifiable {a_un} of {n_un}; identifiable with both forces within 50 %: "
+          f"{s['amb_good'][0]} of {s['amb_good'][1]}, force tails (>= 50 %): "
+          f"{s['tails'][0]} of {s['tails'][1]}")
     if "err" in s:
         for i, lab in enumerate(("first", "second")):
             print(f"  identifiable and detected, {lab} contact: point error median "
@@ -338,6 +355,11 @@ def main() -> None:
                           f"errors {r['err'][0] * 1000:.0f} / {r['err'][1] * 1000:.0f} mm, "
                           f"force {r['force_err'][0] * 100:.0f} / {r['force_err'][1] * 100:.0f}"
                           f" %, ambiguous {r['ambiguous']}", flush=True)
+                    for p in r.get("pairs", []):
+                        print(f"      {p['start']:.2f}-{p['end']:.2f} s, misfit "
+                              f"{p['misfit']:.2f} of its limit: " + " | ".join(", ".join(
+                                  f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
+                                  for k, v in x.items()) for x in p["why"]), flush=True)
         results[name] = rows
         print(f"({name}, {args.setting} setting, links {', '.join(links)}: "
               f"{time.perf_counter() - t0:.0f} s)")

@@ -1038,7 +1038,7 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
              detected: np.ndarray | None = None, record_particles: bool = False,
              refine_events: bool = True, force_smoothing: float = 0.02,
              detection: str = "model", uncertainty: Uncertainty | None = None,
-             progress: bool = False,
+             progress: bool = False, refine_only: list[tuple[int, int]] | None = None,
              **kw: Any) -> Localization:
     """Localize the contact at every sample of a log (the streaming filter run over it).
 
@@ -1064,6 +1064,9 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
         force_smoothing: With ``refine_events``: window in s of a zero-phase moving average of
             the event's force (0: none).
         progress: Progress bar on stderr (only on a terminal).
+        refine_only: With ``refine_events``: settle only the events that lie within one of
+            these sample ranges ``(start, stop)`` (the others keep the filter's answer; each
+            settled event gets the same answer as without it). Default all.
         **kw: :class:`ContactLocalizer` options (``gain``, ``friction``, ``mu``, ``noise_std``,
             ``threshold``, ``n_particles``, ``spacing``, ``seed``, ...); ``model_noise`` (default
             True) adds the model-error bound of :func:`~.detect.thresholds` (with
@@ -1183,6 +1186,9 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
             out.particles[k] = loc.particle_positions
     if refine_events:
         for a, b, seeds, sigma, ev_links in events:
+            if refine_only is not None and not any(s0 <= a and b <= s1
+                                                   for s0, s1 in refine_only):
+                continue
             _refine_event(loc, log, residual, out, a, b, seeds, sigma, force_smoothing,
                           ev_links)
     out.settings = {"links": list(loc.names), "mu": loc.mu, "n_particles": loc.n_particles,

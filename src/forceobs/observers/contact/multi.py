@@ -74,20 +74,21 @@ def pair_lsq(A1: np.ndarray, D1: np.ndarray, A2: np.ndarray, D2: np.ndarray, rw:
         A1, A2: Noise-weighted point Jacobians transposed, ``(P, 3, nv)`` (``A^T f`` is the
             weighted torque), broadcast against each other.
         D1, D2: Cone edges ``(P, m, 3)``, ordered around each cone's axis.
-        rw: Noise-weighted residual ``(nv,)``.
+        rw: Noise-weighted residual ``(nv,)``, or one per pair ``(P, nv)``.
         iterations: Block rounds for the pairs whose unconstrained optimum leaves a cone.
 
     Returns:
         ``f1 (P, 3)``, ``f2 (P, 3)`` and the cost ``(P,)``.
     """
-    P = max(len(A1), len(A2))
+    P = max(len(A1), len(A2), len(rw) if np.ndim(rw) == 2 else 1)
     A1 = np.broadcast_to(A1, (P, *A1.shape[1:]))
     A2 = np.broadcast_to(A2, (P, *A2.shape[1:]))
     D1 = np.broadcast_to(D1, (P, *D1.shape[1:]))
     D2 = np.broadcast_to(D2, (P, *D2.shape[1:]))
     M = np.concatenate([A1, A2], axis=1)                          # (P, 6, nv)
     H = M @ M.transpose(0, 2, 1)
-    b = M @ rw
+    rw = np.broadcast_to(rw, (P, M.shape[2]))
+    b = (M @ rw[..., None])[..., 0]
     tr = np.trace(H, axis1=1, axis2=2)
     f = np.linalg.solve(H + (1e-12 * tr + 1e-300)[:, None, None] * np.eye(6),
                         b[..., None])[..., 0]
@@ -97,11 +98,30 @@ def pair_lsq(A1: np.ndarray, D1: np.ndarray, A2: np.ndarray, D2: np.ndarray, rw:
         i = np.flatnonzero(out)
         H11, H22, H12 = H[i, :3, :3], H[i, 3:, 3:], H[i, :3, 3:]
         b1, b2 = b[i, :3], b[i, 3:]
-        c0 = float(rw @ rw)
+        c0 = np.sum(rw[i] * rw[i], axis=1)
+        g1 = np.zeros((len(i), 3))
         g2 = np.zeros((len(i), 3))
+        live = np.arange(len(i))               # pairs still descending
+        prev = np.full(len(i), c0)
         for _ in range(max(1, int(iterations))):
-            g1, _ = cone_lsq(H11, b1 - (H12 @ g2[..., None])[..., 0], c0, D1[i])
-            g2, _ = cone_lsq(H22, b2 - (g1[:, None, :] @ H12)[:, 0], c0, D2[i])
+            L = live
+            h12 = H12[L]
+            g1[L], _ = cone_lsq(H11[L], b1[L] - (h12 @ g2[L][..., None])[..., 0], c0[L],
+                                D1[i[L]])
+            g2[L], _ = cone_lsq(H22[L], b2[L] - (g1[L][:, None, :] @ h12)[:, 0], c0[L],
+                                D2[i[L]])
+            x1, x2 = g1[L], g2[L]
+            whole = (c0[L] - 2 * np.sum(b1[L] * x1 + b2[L] * x2, axis=1)
+                     + np.einsum("pi,pij,pj->p", x1, H11[L], x1)
+                     + 2 * np.einsum("pi,pij,pj->p", x1, h12, x2)
+                     + np.einsum("pi,pij,pj->p", x2, H22[L], x2))
+            # a pair whose cost no longer falls has converged (block descent on a convex
+            # problem): it leaves the loop
+            moving = prev[L] - whole > 1e-9 * c0[L]
+            prev[L] = whole
+            live = L[moving]
+            if not len(live):
+                break
         f1[i], f2[i] = g1, g2
     e = (f1[:, None, :] @ A1)[:, 0] + (f2[:, None, :] @ A2)[:, 0] - rw
     return f1, f2, np.sum(e * e, axis=1)
@@ -114,6 +134,36 @@ def _in_cone(D: np.ndarray, f: np.ndarray) -> np.ndarray:
     fn = np.cross(D, D[:, k1])                                    # inward facet normals
     tol = 1e-9 * np.linalg.norm(f, axis=1)
     return ((fn @ f[:, :, None])[..., 0] >= -tol[:, None]).all(axis=1)
+
+
+def free_directions(D: np.ndarray, f: np.ndarray, tol: float = 1e-7) -> np.ndarray:
+    """The directions a cone-constrained optimum ``f`` can move along without leaving the face
+    of its cone it lies on: an orthonormal basis ``(3, k)``, ``k`` = 3 inside the cone, 2 on a
+    facet, 1 on an edge, 0 at the apex (the local Fisher information of a constrained least
+    squares counts only these: an active face holds the other directions).
+
+    Args:
+        D: Cone edges ``(m, 3)``, ordered around its axis.
+        f: The force ``(3,)`` (N).
+        tol: Relative distance to a face under which it is active.
+    """
+    nf = float(np.linalg.norm(f))
+    if nf <= 1e-9:
+        return np.zeros((3, 0))
+    Dn = D / np.linalg.norm(D, axis=1, keepdims=True)
+    cos = Dn @ f / nf
+    k = int(np.argmax(cos))
+    if cos[k] > 1.0 - tol:                                        # along an edge
+        return Dn[k][:, None]
+    m = len(D)
+    fn = np.cross(Dn, Dn[(np.arange(m) + 1) % m])                 # inward facet normals
+    side = fn @ f / (np.linalg.norm(fn, axis=1) * nf)
+    act = np.flatnonzero(side < tol)
+    if not len(act):
+        return np.eye(3)
+    j = int(act[np.argmin(side[act])])
+    basis, _ = np.linalg.qr(np.stack([Dn[j], Dn[(j + 1) % m]], axis=1))
+    return basis
 
 
 # ---------------------------------------------------------------------- scoring surface points
@@ -272,6 +322,7 @@ class _Fit:
     alternatives: list[np.ndarray]
     cost: float = math.nan
     ambiguous: list[bool] = field(default_factory=lambda: [False, False])
+    why: list[dict[str, Any]] = field(default_factory=lambda: [{}, {}])
 
 
 class _TwoSearch:
@@ -280,12 +331,18 @@ class _TwoSearch:
     def __init__(self, robot: Robot, loc: ContactLocalizer, scorer: PairScorer,
                  Q: np.ndarray, R: np.ndarray, n_corr: float, *, stride: int, n_coarse: int,
                  radius: float, ambiguity_radius: float, ambiguity_chi2: float,
-                 block: int, rng: np.random.Generator) -> None:
+                 block: int, rng: np.random.Generator, force_sd_max: float = 0.5,
+                 n_smooth: int = 1) -> None:
         self.robot, self.loc, self.scorer = robot, loc, scorer
         self.Q, self.R, self.n_corr = Q, R, n_corr
         self.stride, self.radius = stride, radius
         self.block = block
         self.ambiguity_radius, self.ambiguity_chi2 = ambiguity_radius, ambiguity_chi2
+        # a point standard deviation of ambiguity_radius / 2 puts a point this far at
+        # ambiguity_chi2: a rival nearer than that is the local uncertainty's business
+        self.far_distance = 0.5 * ambiguity_radius * math.sqrt(ambiguity_chi2)
+        self.force_sd_max = force_sd_max
+        self.n_smooth = n_smooth
         S = scorer.surface
         self.S = S
         self.coarse = (np.arange(len(S)) if len(S) <= n_coarse else
@@ -367,13 +424,11 @@ class _TwoSearch:
         """Misfit summed over ``a:b`` of the pairs (fixed, each candidate) (every second
         strided sample when ``coarse``); with ``block`` samples per block, each force held in
         its link's frame over a block (unless ``free``)."""
-        acc = np.zeros(len(cand))
         ks = self.samples(a, b)[::2 if coarse else 1]
-        i1, i2 = (fixed, cand) if fixed_first else (cand, fixed)
         if self.block <= 1 or free:
-            for k in ks:
-                acc += self.scorer.pair(i1, i2, self.kin(int(k)), self.R[k])[2]
-            return acc * (b - a) / max(1, len(ks))
+            return self.pair_forces(fixed, cand, a, b, fixed_first, ks)[0]
+        acc = np.zeros(len(cand))
+        i1, i2 = (fixed, cand) if fixed_first else (cand, fixed)
         sc = self.scorer
         a1 = np.atleast_1d(np.asarray(i1, int))
         a2 = np.atleast_1d(np.asarray(i2, int))
@@ -394,6 +449,40 @@ class _TwoSearch:
                                np.concatenate(A2, axis=2), sc.edges[a2], np.concatenate(rw))
             acc += c
         return acc * (b - a) / max(1, len(ks))
+
+    def pair_forces(self, fixed: int, cand: np.ndarray, a: int, b: int, fixed_first: bool,
+                    ks: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Misfit summed over ``a:b`` of the pairs (fixed, each candidate), both forces free
+        per sample in their cones, and the mean force magnitude of each of the pair (P, 2) in
+        N (first, second)."""
+        ks = self.samples(a, b) if ks is None else ks
+        acc = np.zeros(len(cand))
+        mag = np.zeros((len(cand), 2))
+        i1, i2 = (fixed, cand) if fixed_first else (cand, fixed)
+        for k in ks:
+            f1, f2, c, _, _ = self.scorer.pair(i1, i2, self.kin(int(k)), self.R[k])
+            acc += c
+            mag[:, 0] += np.linalg.norm(f1, axis=1)
+            mag[:, 1] += np.linalg.norm(f2, axis=1)
+        return acc * (b - a) / max(1, len(ks)), mag / max(1, len(ks))
+
+    def profile(self, moving: int, cand: np.ndarray, acc: np.ndarray, mag: np.ndarray
+                ) -> tuple[float, np.ndarray]:
+        """The evidence around a point of the pair with the other held (:meth:`search_local`'s
+        candidates ``cand``: its link within ``radius``, their misfits ``acc`` and the pair's
+        mean force magnitudes ``mag (P, 2)``), each weighted by its likelihood relative to the
+        best. Returns the evidence-weighted RMS distance to the point (m) and the
+        evidence-weighted RMS relative change of each force's mean magnitude, ``(2,)``."""
+        S = self.S
+        if not (cand == moving).any():
+            return 0.0, np.zeros(2)
+        i0 = int(np.flatnonzero(cand == moving)[0])
+        w = np.exp(-0.5 * (acc - acc.min()) / self.n_corr)
+        w /= w.sum()
+        d2 = np.sum((S.points[cand] - S.points[moving]) ** 2, axis=1)
+        m0 = np.maximum(mag[i0], 1e-9)
+        rel = mag / m0 - 1.0
+        return float(np.sqrt(w @ d2)), np.sqrt(w @ (rel * rel))
 
     def single_acc(self, cand: np.ndarray, segs: list[tuple[int, int]]) -> np.ndarray:
         """Single-contact misfit of each candidate summed over the segments ``segs``."""
@@ -421,20 +510,29 @@ class _TwoSearch:
             [acc, acc2])
 
     def search_local(self, moving: int, fixed: int, a: int, b: int, moving_first: bool,
-                     prior: list[tuple[int, int]]) -> tuple[int, np.ndarray, np.ndarray]:
+                     prior: list[tuple[int, int]], free: bool = False
+                     ) -> tuple[int, np.ndarray, np.ndarray, np.ndarray | None]:
         """The point near ``moving`` that pairs best with ``fixed`` on ``a:b``, its misfit
-        over the segment ``prior`` where it was alone added (the point stays put)."""
+        over the segment ``prior`` where it was alone added (the point stays put): the best,
+        the candidates, their misfits and (forces free per sample: no ``block``, or ``free``)
+        the pairs' mean force magnitudes (P, 2)."""
         cand = self.other_bodies(fixed, self.near(np.array([moving]), self.radius))
         if not len(cand):
-            return moving, np.array([moving]), np.zeros(1)
-        acc = self.pair_acc(fixed, cand, a, b, not moving_first) + self.single_acc(cand, prior)
-        return int(cand[np.argmin(acc)]), cand, acc
+            return moving, np.array([moving]), np.zeros(1), None
+        mag = None
+        if self.block <= 1 or free:
+            acc, mag = self.pair_forces(fixed, cand, a, b, not moving_first)
+        else:
+            acc = self.pair_acc(fixed, cand, a, b, not moving_first)
+        acc = acc + self.single_acc(cand, prior)
+        return int(cand[np.argmin(acc)]), cand, acc, mag
 
     def fit_pair(self, a: int, b: int, first: int | None, second: int | None,
-                 prior_first: list[tuple[int, int]], prior_second: list[tuple[int, int]],
-                 evidence_second: tuple[np.ndarray, np.ndarray] | None) -> _Fit:
-        """Both points on ``a:b`` from what the neighbouring single segments found (their
-        segments ``prior_*`` and the end segment's evidence)."""
+                 prior_first: list[tuple[int, int]], prior_second: list[tuple[int, int]]
+                 ) -> _Fit:
+        """Both points on ``a:b`` from what the neighbouring single segments found (on their
+        segments ``prior_*``), and what cannot be told apart (:meth:`information`,
+        :meth:`rivals`)."""
         priors = [prior_first, prior_second]
         swap = False
         if first is None and second is None:       # both began together: the dominant first
@@ -442,42 +540,193 @@ class _TwoSearch:
         elif first is None:
             first, second, swap = second, None, True
             priors = priors[::-1]
-            evidence_second = None
         assert first is not None
-        glob = evidence_second
         if second is None or self.body[self.S.link[second]] == self.body[self.S.link[first]]:
-            second, ig, ag = self.search_global(first, a, b)
-            glob = (ig, ag)
             if second is not None:           # the end segment's contact is the first one's
                 priors[0] = priors[0] + priors[1]
+            second, _, _ = self.search_global(first, a, b)
             priors[1] = []
-        ev: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        done = False
         for _ in range(3):                         # each near itself with the other held
-            f_new, i1, a1 = self.search_local(first, second, a, b, True, priors[0])
-            s_new, i2, a2 = self.search_local(second, f_new, a, b, False, priors[1])
-            ev = {0: (i1, a1), 1: (i2, a2)}
+            f_new, *near0 = self.search_local(first, second, a, b, True, priors[0])
+            s_new, *near1 = self.search_local(second, f_new, a, b, False, priors[1])
             if (f_new, s_new) == (first, second):
+                done = True
                 break
             first, second = f_new, s_new
         pts = [first, second]
-        spreads, alts, amb = [], [], []
-        if glob is not None and not priors[1]:
-            # the global search of the second (no segment of its own): comparable evidence
-            ev[1] = (np.concatenate([ev[1][0], glob[0]]), np.concatenate([ev[1][1], glob[1]]))
+        info, force_noise, _ = self.information(pts, a, b, priors)
+        cov = _inverse(info)
+        # the evidence around each point with the other held at its final place (the last
+        # round's candidates when it moved neither)
+        if not done or near0[2] is None or near1[2] is None:
+            near0 = self.search_local(first, second, a, b, True, priors[0], free=True)[1:]
+            near1 = self.search_local(second, first, a, b, False, priors[1], free=True)[1:]
+        assert near0[2] is not None and near1[2] is not None
+        prof = [self.profile(first, near0[0], near0[1], near0[2]),
+                self.profile(second, near1[0], near1[1], near1[2])]
+        spreads, alts, amb, why = [], [], [], []
         for s in (0, 1):
-            sp, al = self.evidence(pts[s], *ev[s], a, b)
-            if s == 1 and glob is not None and priors[1]:
-                _, al = self.evidence(int(glob[0][np.argmin(glob[1])]), *glob, a, b)
             li = int(self.S.link[pts[s]])
-            if self.moving[li] < 4:
+            blk = cov[2 * s:2 * s + 2, 2 * s:2 * s + 2]
+            sd_lin = float(np.sqrt(np.max(np.linalg.eigvalsh(blk)))) \
+                if np.isfinite(blk).all() else math.inf
+            sd = prof[s][0]
+            # the force magnitude: the noise over the smoothing window, and how it changes
+            # with either point over its evidence
+            f_sd = math.sqrt(force_noise[s] ** 2 + prof[0][1][s] ** 2 + prof[1][1][s] ** 2)
+            margin, al, far_sd = self.rivals(s, pts, a, b, priors[s])
+            few = bool(self.moving[li] < 4)
+            reasons = {"point_sd": sd, "point_sd_linear": sd_lin if math.isfinite(sd_lin)
+                       else None, "force_sd": f_sd if math.isfinite(f_sd) else None,
+                       "rival_chi2": margin if math.isfinite(margin) else None,
+                       "few_joints": few}
+            flag = (sd > 0.5 * self.ambiguity_radius or not f_sd <= self.force_sd_max
+                    or margin < self.ambiguity_chi2 or few)
+            # the uncertainty: the evidence's spread, the rivals' when they explain as well,
+            # at least the link's RMS radius where few joints move it
+            sp = max(sd, far_sd)
+            if few:
                 sp = max(sp, float(self.extent[li]))
-            amb.append(sp > self.ambiguity_radius or len(al) > 0)
+            amb.append(bool(flag))
             spreads.append(sp)
             alts.append(al)
+            why.append(reasons)
         cost = float(self.pair_acc(first, np.array([second]), a, b, True, free=True)[0])
         order = [1, 0] if swap else [0, 1]
         return _Fit([pts[i] for i in order], [spreads[i] for i in order],
-                    [alts[i] for i in order], cost, [amb[i] for i in order])
+                    [alts[i] for i in order], cost, [amb[i] for i in order],
+                    [why[i] for i in order])
+
+    def information(self, pts: list[int], a: int, b: int,
+                    priors: list[list[tuple[int, int]]]) -> tuple[np.ndarray, list[float], int]:
+        """The pair's own information: the Fisher information of the two points' tangent
+        coordinates over the event, and how well each force magnitude is determined.
+
+        Per sample of ``a:b`` the weighted residual is ``A1^T f1 + A2^T f2`` plus unit noise
+        (``n_corr`` samples per independent measurement); on a segment of ``priors[s]`` point
+        ``s`` is alone. Moving a point by ``u`` along its tangents ``t`` changes its torque by
+        ``J_ang^T (t u x f)``. The forces are nuisance parameters per sample, free only along
+        the face of their cone they lie on (:func:`free_directions`: a push at the edge of its
+        cone cannot turn further out), and profiled out:
+        ``I = sum_k G_k^T (1 - F_k F_k^+) G_k / n_corr``.
+
+        Returns:
+            ``I (4, 4)`` (point 0's two coordinates, then point 1's, in m^-2); per slot the
+            median over ``a:b`` of the noise's standard deviation of the force magnitude over
+            the magnitude (averaged over the force smoothing window: the force-difference
+            direction the two Jacobians hardly tell apart shows here); the number of samples
+            used. The linear information ignores the cones that are not active at the
+            optimum, which bound the points' valleys (the pair's points are mostly pinned by
+            them): :meth:`profile` gives the evidence itself.
+        """
+        sc, S = self.scorer, self.S
+
+        def grads(i: int, kin: tuple, f: np.ndarray) -> np.ndarray:
+            R, _, J = kin
+            li = int(S.link[i])
+            T = R[li] @ sc.tangents[i]                              # (3, 2) world tangents
+            return (J[li, 3:] / sc.sigma[None, :]).T @ np.cross(T.T, f).T     # (nv, 2)
+
+        def profiled(G: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            Fp = np.linalg.pinv(F) if F.shape[1] else np.zeros((0, len(G)))
+            PG = G - F @ (Fp @ G)
+            return PG.T @ PG, Fp
+
+        info = np.zeros((4, 4))
+        rows: list[tuple[np.ndarray, ...]] = []
+        ks = self.samples(a, b)
+        w = self._scale(a, b) / self.n_corr
+        one = [np.array([pts[0]]), np.array([pts[1]])]
+        for k in ks:
+            kin = self.kin(int(k))
+            A1, D1, _ = sc.terms(one[0], kin)
+            A2, D2, _ = sc.terms(one[1], kin)
+            f1, f2, _ = pair_lsq(A1, D1, A2, D2, self.R[k] / sc.sigma)
+            G = np.hstack([grads(pts[0], kin, f1[0]), grads(pts[1], kin, f2[0])])
+            E1, E2 = free_directions(D1[0], f1[0]), free_directions(D2[0], f2[0])
+            I_k, Fp = profiled(G, np.hstack([A1[0].T @ E1, A2[0].T @ E2]))
+            info += w * I_k
+            rows.append((G, Fp, E1, E2, f1[0], f2[0]))
+        for s in (0, 1):
+            for a0, b0 in priors[s]:
+                w0 = self._scale(a0, b0) / self.n_corr
+                for k in self.samples(a0, b0):
+                    kin = self.kin(int(k))
+                    A, D, _ = sc.terms(one[s], kin)
+                    rw = self.R[k] / sc.sigma
+                    f, _ = cone_lsq(A @ A.transpose(0, 2, 1), A @ rw, float(rw @ rw), D)
+                    I_k, _ = profiled(grads(pts[s], kin, f[0]),
+                                      A[0].T @ free_directions(D[0], f[0]))
+                    info[2 * s:2 * s + 2, 2 * s:2 * s + 2] += w0 * I_k
+        noise = min(1.0, self.n_corr / max(1, self.n_smooth))    # the smoothing's average
+        ratio: list[list[float]] = [[], []]
+        for _, Fp, E1, E2, f1, f2 in rows:
+            C = noise * (Fp @ Fp.T)
+            k1 = E1.shape[1]
+            for s, (E, f, sl) in enumerate(((E1, f1, slice(0, k1)), (E2, f2, slice(k1, None)))):
+                nf = float(np.linalg.norm(f))
+                if nf <= 1e-9:
+                    continue
+                v = E.T @ (f / nf)
+                ratio[s].append(float(np.sqrt(max(v @ C[sl, sl] @ v, 0.0))) / nf)
+        med = [float(np.median(x)) if x else math.inf for x in ratio]
+        return info, med, len(rows)
+
+    def rivals(self, s: int, pts: list[int], a: int, b: int, prior: list[tuple[int, int]]
+               ) -> tuple[float, np.ndarray, float]:
+        """How much worse the best far rival of point ``s`` explains the event: the least
+        misfit (in -2 log-likelihood over the estimate's) of a point of another body, or of its
+        own beyond ``far_distance``, paired with the other point held on ``a:b`` and alone on
+        ``prior``; over the coarse surface (every fourth search sample: a ranking), then near
+        its best few (every second: two correlation times apart, as the single-contact
+        event search). Also the world points of
+        the rivals within ``ambiguity_chi2`` (at the middle sample, best first, at most 5) and
+        their evidence-weighted RMS distance to the estimate (0 when none)."""
+        S = self.S
+        fixed, moving = pts[1 - s], pts[s]
+        km = (a + b) // 2
+        kin = self.kin(int(km))
+
+        def far_of(cand: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            R, o, _ = kin
+            li = S.link[cand]
+            pw = (R[li] @ self.scorer.points[cand][:, :, None])[..., 0] + o[li]
+            lm = int(S.link[moving])
+            p0 = R[lm] @ self.scorer.points[moving] + o[lm]
+            d = np.linalg.norm(pw - p0, axis=1)
+            other = self.body[li] != self.body[lm]
+            return other | (d > self.far_distance), d
+
+        def acc_of(cand: np.ndarray, every: int) -> np.ndarray:
+            cand = np.concatenate([cand, [moving]])
+            acc = self.pair_forces(fixed, cand, a, b, s == 1, self.samples(a, b)[::every])[0]
+            return acc + self.single_acc(cand, prior)
+
+        cand = self.other_bodies(fixed, self.coarse)
+        far, _ = far_of(cand)
+        cand = cand[far]
+        if not len(cand):
+            return math.inf, np.zeros((0, 3)), 0.0
+        acc = acc_of(cand, 4)
+        seeds = self.distinct(cand, acc[:-1], 6)
+        fine = self.other_bodies(fixed, self.near(seeds, self.radius))
+        far, _ = far_of(fine)
+        fine = np.union1d(fine[far], seeds)
+        acc = acc_of(fine, 2)
+        chi = (acc[:-1] - acc[-1]) / self.n_corr
+        good = chi < self.ambiguity_chi2
+        alts = np.zeros((0, 3))
+        spread = 0.0
+        if good.any():
+            _, d = far_of(fine[good])
+            wgt = np.exp(-0.5 * np.maximum(chi[good], 0.0))
+            spread = float(np.sqrt(np.sum(wgt * d * d) / wgt.sum()))
+            order = np.argsort(chi[good])[:5]
+            R, o, _ = kin
+            li = S.link[fine[good][order]]
+            alts = (R[li] @ self.scorer.points[fine[good][order]][:, :, None])[..., 0] + o[li]
+        return float(chi.min()), alts, spread
 
     def evidence(self, best: int, idx: np.ndarray, acc: np.ndarray, a: int, b: int
                  ) -> tuple[float, np.ndarray]:
@@ -507,6 +756,15 @@ class _TwoSearch:
             _, _, pos = self.scorer.single(idx[other], self.kin(int(k)), self.R[k])
             alts = pos[np.argsort(ll[other])][:5]
         return spread, alts
+
+
+def _inverse(info: np.ndarray) -> np.ndarray:
+    """The inverse of an information matrix; infinite where it is singular (a direction the
+    data do not determine)."""
+    lam, V = np.linalg.eigh(info)
+    if not lam[0] > 1e-12 * max(lam[-1], 1e-300):
+        return np.full_like(info, math.inf)
+    return (V / lam) @ V.T
 
 
 class _Grower:
@@ -561,7 +819,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
                  alpha: float = 1e-4, misfit_floor: float = 1.5, min_windows: int = 2,
                  stride: int = 5, n_coarse: int = 2000, radius: float = 0.03,
                  ambiguity_radius: float = 0.02, ambiguity_chi2: float = 9.0,
-                 block: float = 0.0,
+                 force_sd_max: float = 0.5, block: float = 0.0,
                  force_smoothing: float = 0.02, seed: int = 0,
                  progress: bool = False) -> TwoContactLocalization:
     """Up to two simultaneous contacts at every sample of a log (the module doc has the method).
@@ -620,7 +878,8 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
                             ("misfit_floor", misfit_floor, "a factor >= 1, e.g. 1.5"),
                             ("radius", radius, "a distance > 0 m, e.g. 0.03"),
                             ("ambiguity_radius", ambiguity_radius, "a distance > 0 m"),
-                            ("ambiguity_chi2", ambiguity_chi2, "a margin > 0, e.g. 9"),):
+                            ("ambiguity_chi2", ambiguity_chi2, "a margin > 0, e.g. 9"),
+                            ("force_sd_max", force_sd_max, "a fraction > 0, e.g. 0.5"),):
         if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
             raise InvalidParameter(name, val, hint)
     if not alpha < 1:
@@ -674,7 +933,8 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
                         ambiguity_radius=float(ambiguity_radius),
                         ambiguity_chi2=float(ambiguity_chi2),
                         block=int(round(block / h)) if block > 0 else 0,
-                        rng=np.random.default_rng(seed))
+                        rng=np.random.default_rng(seed), force_sd_max=float(force_sd_max),
+                        n_smooth=int(round(force_smoothing / h)) | 1)
     out = TwoContactLocalization(
         log.t.copy(), detected.copy(), np.zeros(n, int), list(S.names), np.full((n, 2), -1),
         np.full((n, 2, 3), np.nan), np.full((n, 2, 3), np.nan), np.zeros((n, 2, 3)),
@@ -697,6 +957,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
         return misfit_floor * float(chi2.ppf(1 - alpha, dof))
 
     singles: list[tuple[int, int]] = []
+    pairs: list[dict[str, Any]] = []
     for a, b in it:
         # 1. one or two: a single point held since the event began, grown window by window,
         # until it no longer explains the residual; the same from the event's end backwards
@@ -755,11 +1016,14 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
         first = search.refined_misfit(fwd.top(), a, c)[0] if c > a else None
         second = search.refined_misfit(bwd.top(), d, b)[0] if d < b else None
         fit = search.fit_pair(c, d, first, second, [(a, c)] if c > a else [],
-                              [(d, b)] if d < b else [],
-                              bwd.evidence() if d < b else None)
+                              [(d, b)] if d < b else [])
         if fit.cost / n_corr > limit(d - c, 6, 4):
             fit.ambiguous = [True, True]          # two do not explain it either
         _write_pair(out, search, c, d, fit)
+        pairs.append({"start": float(log.t[c]), "end": float(log.t[d - 1]),
+                      "links": [S.names[int(S.link[i])] for i in fit.idx],
+                      "ambiguous": [bool(x) for x in fit.ambiguous],
+                      "misfit": fit.cost / n_corr / limit(d - c, 6, 4), "why": fit.why})
         for s in (0, 1):
             if len(fit.alternatives[s]):
                 out.alternatives[(c, d, s)] = fit.alternatives[s]
@@ -785,7 +1049,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
                        detection=detection, uncertainty=uncertainty, surface=S, mu=loc.mu,
                        noise_std=noise_std, threshold=threshold,
                        gain=gain, friction=friction, method=method, torque_hold=torque_hold,
-                       seed=seed, force_smoothing=0.0)
+                       seed=seed, force_smoothing=0.0, refine_only=singles)
         for a, b in singles:
             out.link[a:b, 0] = one.link[a:b]
             out.point_link[a:b, 0] = one.point_link[a:b]
@@ -801,7 +1065,8 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
                     "spacing": S.spacing, "noise_std": sigma.tolist(), "window": window,
                     "alpha": alpha, "misfit_floor": misfit_floor, "min_windows": int(min_windows),
                     "n_corr": n_corr, "ambiguity_radius": ambiguity_radius, "block": block,
-                    "ambiguity_chi2": ambiguity_chi2}
+                    "ambiguity_chi2": ambiguity_chi2, "force_sd_max": force_sd_max,
+                    "pairs": pairs}
     return out
 
 
@@ -848,17 +1113,20 @@ def _write_pair(out: TwoContactLocalization, search: _TwoSearch, a: int, b: int,
                 ) -> None:
     S, sc = search.S, search.scorer
     i1, i2 = fit.idx
-    for k in range(a, b):
-        f1, f2, c, p1, p2 = sc.pair(i1, i2, sc.at(search.Q[k]), search.R[k])
-        for s, (i, f, p) in enumerate(((i1, f1, p1), (i2, f2, p2))):
-            out.link[k, s] = int(S.link[i])
-            out.point_link[k, s] = sc.points[i]
-            out.point_world[k, s] = p[0]
-            out.force[k, s] = f[0]
-            out.uncertainty[k, s] = fit.spread[s]
-            out.ambiguous[k, s] = fit.ambiguous[s]
-        out.cost[k] = c[0]
-        out.n_contacts[k] = 2
+    terms = [[sc.terms(np.array([i]), sc.at(search.Q[k])) for i in (i1, i2)]
+             for k in range(a, b)]                   # per sample: (A, D, world point) each
+    A1, D1, p1 = (np.concatenate([t[0][j] for t in terms]) for j in range(3))
+    A2, D2, p2 = (np.concatenate([t[1][j] for t in terms]) for j in range(3))
+    f1, f2, c = pair_lsq(A1, D1, A2, D2, search.R[a:b] / sc.sigma)   # all samples at once
+    for s, (i, f, p) in enumerate(((i1, f1, p1), (i2, f2, p2))):
+        out.link[a:b, s] = int(S.link[i])
+        out.point_link[a:b, s] = sc.points[i]
+        out.point_world[a:b, s] = p
+        out.force[a:b, s] = f
+        out.uncertainty[a:b, s] = fit.spread[s]
+        out.ambiguous[a:b, s] = fit.ambiguous[s]
+    out.cost[a:b] = c
+    out.n_contacts[a:b] = 2
 
 
 def _smooth(out: TwoContactLocalization, n_win: int) -> None:
