@@ -1,6 +1,8 @@
 """Two simultaneous contacts (observers/contact/multi.py): the pair least squares against NNLS,
-two pushes on the Panda found against the simulation's truth, one push never reported as two,
-options and the CLI's second-contact columns."""
+the cone faces of a constrained optimum by hand, two pushes on the Panda found against the
+simulation's truth (and not flagged), a second push the residual cannot place flagged, one push
+never reported as two and answered as the single-contact localizer answers it, options and the
+CLI's second-contact columns."""
 
 from __future__ import annotations
 
@@ -12,7 +14,7 @@ from forceobs.cli import main
 from forceobs.errors import InvalidParameter
 from forceobs.observers.contact import localize_two
 from forceobs.observers.contact.localize import cone_generators, localize
-from forceobs.observers.contact.multi import pair_lsq
+from forceobs.observers.contact.multi import free_directions, pair_lsq
 from forceobs.sim.pushes import Push, push_truth, simulate_pushes
 
 Q0 = np.array([0.2, -0.3, 0.1, -2.0, 0.1, 1.9, 0.6])
@@ -24,6 +26,12 @@ HAND = Push("panda_hand", [0.0292, 0.0031, 0.0158], [-29.1, 0.0, -7.4], start=0.
             duration=0.45, rise=0.05)
 LINK5 = Push("panda_link5", [-0.0354, -0.042, -0.2556], [14.5, 20.4, 0.6], start=0.3,
              duration=0.55, rise=0.05)
+# later in the same log, the hand pushed alone: an event of one contact
+ALONE = Push("panda_hand", HAND.point, HAND.force, start=1.05, duration=0.45, rise=0.05)
+# a push on link 4 (joints 1-4 only) nested in a push on the hand: its few equations are shared
+# with the hand's force, so the residual cannot place it (surface point and inward normal)
+LINK4 = Push("panda_link4", [-0.0903, 0.0896, 0.0622], [14.81, 0.13, -20.14], start=0.3,
+             duration=0.3, rise=0.05)
 
 
 # ---------------------------------------------------------------------- pair least squares
@@ -58,12 +66,34 @@ def test_pair_lsq_matches_nnls_on_both_cones(rng):
             if np.linalg.norm(f) > 1e-9:
                 assert -f @ n / np.linalg.norm(f) >= np.cos(np.arctan(0.5)) - 1e-6
     assert interior == P // 2
+    # all the pairs at once, one residual each: the same optima
+    R = np.array([A1[p].T @ (D1[p].T @ rng.random(m)) + A2[p].T @ (D2[p].T @ rng.random(m))
+                  if p % 2 else rng.normal(size=nv) * 3 for p in range(P)])
+    _, _, c = pair_lsq(A1, D1, A2, D2, R)
+    for p in range(P):
+        G = np.hstack([A1[p].T @ D1[p].T, A2[p].T @ D2[p].T])
+        _, res = nnls(G, R[p])
+        assert res ** 2 - 1e-9 <= c[p] <= res ** 2 + 1e-3 * (R[p] @ R[p])
+
+
+def test_free_directions_are_the_active_face_of_the_cone():
+    D = cone_generators(np.array([[0.0, 0.0, 1.0]]), 0.5, 8)[0]       # about -z
+    assert free_directions(D, np.array([0.0, 0.0, -10.0])).shape == (3, 3)   # inside
+    assert free_directions(D, np.zeros(3)).shape == (3, 0)                   # the apex
+    E = free_directions(D, 7.0 * D[2])                                       # an edge
+    assert E.shape == (3, 1) and abs(abs(E[:, 0] @ D[2]) - 1) < 1e-12
+    F = free_directions(D, 3.0 * D[4] + 2.0 * D[5])                          # a facet
+    assert F.shape == (3, 2)
+    # the facet's plane: both edges in the span, its normal orthogonal to it
+    for d in (D[4], D[5]):
+        assert np.linalg.norm(d - F @ (F.T @ d)) < 1e-12
+    assert np.linalg.norm(F.T @ np.cross(D[4], D[5])) < 1e-12
 
 
 # ---------------------------------------------------------------------- against the truth
 @pytest.fixture(scope="module")
 def two_pushes(panda):
-    log = simulate_pushes(panda, [HAND, LINK5], q0=Q0, duration=0.95, noise="encoder",
+    log = simulate_pushes(panda, [HAND, LINK5, ALONE], q0=Q0, duration=1.6, noise="encoder",
                           seed=3, **MOTION)
     return log, localize_two(panda, log, detection="constant", threshold=1.0, seed=1)
 
@@ -95,23 +125,46 @@ def test_two_pushes_on_links_far_apart_are_both_found(panda, two_pushes):
     # the second contact as a single-contact Localization
     loc = res.contact(1)
     assert loc.detected[both].all() and not loc.detected[alone1].any()
+    # both are located (the hand alone first, link 5 alone after): neither is flagged, and
+    # the reasons say why (each point's evidence within 1 cm, no far rival, the forces'
+    # magnitudes determined)
+    assert not res.ambiguous[both].any()
+    (pair,) = [p for p in res.settings["pairs"] if p["start"] < 0.45 < p["end"]]
+    for why in pair["why"]:
+        assert why["point_sd"] < 0.01 and why["rival_chi2"] > 9 and why["force_sd"] < 0.5
 
 
-def test_a_single_push_is_not_reported_as_two(panda):
-    push = Push("panda_hand", HAND.point, HAND.force, start=0.1, duration=0.6, rise=0.05)
-    log = simulate_pushes(panda, [push], q0=Q0, duration=0.8, noise="encoder", seed=4,
-                          **MOTION)
+def test_a_second_push_the_residual_cannot_place_is_flagged(panda):
+    hand = Push("panda_hand", HAND.point, HAND.force, start=0.1, duration=0.6, rise=0.05)
+    log = simulate_pushes(panda, [hand, LINK4], q0=Q0, duration=0.8, noise="encoder",
+                          seed=3, **MOTION)
     res = localize_two(panda, log, detection="constant", threshold=1.0, seed=1)
     truth = push_truth(panda, log)
-    hold = (log.t > 0.2) & (log.t < 0.6)
-    assert (res.n_contacts <= 1).all() and (res.n_contacts[hold] == 1).all()
-    assert (res.link[:, 1] == -1).all()
+    both = (log.t > 0.4) & (log.t < 0.55)
+    assert (res.n_contacts[both] == 2).mean() > 0.8
+    two = both & (res.n_contacts == 2)
+    # the hand, alone before: found and not flagged; the second, flagged on every sample
+    e1 = np.linalg.norm(res.point_world[two, 0] - truth.point[two, 0], axis=1)
+    assert np.median(e1) < 0.01 and not res.ambiguous[two, 0].any()
+    assert res.ambiguous[two, 1].all()
+    # and why: other points explain the overlap as well as the one reported
+    (pair,) = [p for p in res.settings["pairs"] if p["start"] < 0.45 < p["end"]]
+    assert pair["why"][1]["rival_chi2"] < 9 or pair["why"][1]["point_sd"] > 0.01
+
+
+def test_a_single_push_is_not_reported_as_two(panda, two_pushes):
+    log, res = two_pushes
+    truth = push_truth(panda, log)
+    later = log.t > 1.0                       # the hand pushed alone, after the pair
+    hold = (log.t > 1.15) & (log.t < 1.45)
+    assert (res.n_contacts[later] <= 1).all() and (res.n_contacts[hold] == 1).all()
+    assert (res.link[later, 1] == -1).all()
     assert set(np.array(res.link_names(0))[hold]) == {"panda_hand"}
-    err = np.linalg.norm(res.point_world[hold, 0] - truth.point[hold, 0], axis=1)
+    err = np.linalg.norm(res.point_world[hold, 0] - truth.point[hold, 2], axis=1)
     assert np.median(err) < 0.01
-    assert np.nanmax(res.single_misfit) < 1
+    assert np.nanmax(res.single_misfit[later]) < 1
     # the push's event, one contact throughout, is answered as the single-contact localizer
-    # answers it
+    # answers it (localize_two asks it to settle that event only)
     one = localize(panda, log, detection="constant", threshold=1.0, seed=1,
                    force_smoothing=0.0)
     ev = hold
@@ -136,6 +189,7 @@ def test_options_are_checked(panda, two_pushes):
 
 def test_cli_writes_the_second_contact(panda, two_pushes, tmp_path, capsys):
     log, _ = two_pushes
+    log = log.slice(0, int(np.searchsorted(log.t, 0.95)))        # the pair only
     path = tmp_path / "run.npz"
     log.save(path)
     out = tmp_path / "loc.csv"
