@@ -312,6 +312,56 @@ def figures(results: dict[str, list[dict]], folder: Path, filename: str) -> None
     plt.close(fig)
 
 
+def waste(robot_name: str = "panda", seed: int = 7) -> None:
+    """CPU of ``localize_two`` on a log with a single push and, later, a pair (a staggered
+    second): now the single-contact ``localize`` settles only the single push's event
+    (``refine_only``); formerly it settled the pair's event too and the answer was dropped
+    (measured here by calling it without ``refine_only``). Ratios to ``localize`` on the same
+    log, all in the same run."""
+    import forceobs.observers.contact.multi as multi
+
+    robot = forceobs.load_robot(robot_name)
+    surf = surface_from_robot(robot, seed=99)
+    links = [n for n in _links(surf, robot.model)
+             if robot.model.joints[int(surf.joints[surf.names.index(n)])].idx_v >= 4]
+    rng = np.random.default_rng(seed)
+    (pA, pB), q0, motion = make_two(robot, surf, links, rng, "staggered")
+    alone, _, _ = make_case(robot, surf, links, rng)
+    alone.start, alone.duration, alone.rise = 0.2, 0.6, RISE
+    pA.start += 1.0
+    pB.start += 1.0
+    log = simulate_pushes(robot, [alone, pA, pB], q0=q0, duration=RUN + 1.0, noise="encoder",
+                          seed=seed, **motion)
+    r = momentum_residual(robot, log, gain=GAIN)
+    free = log.t < 0.18
+    sigma = np.maximum(r[free][20:].std(axis=0), 1e-3)
+    opts = {"residual": r, "detection": "constant", "threshold": np.maximum(6.0 * sigma, 0.3),
+            "noise_std": sigma, "gain": GAIN, "seed": seed, "surface": loc_surface(robot),
+            "mu": 0.5}
+    former = multi.localize
+
+    def settle_all(*a, **kw):
+        kw.pop("refine_only", None)
+        return former(*a, **kw)
+
+    times = {}
+    for label in ("localize", "localize_two", "localize_two, former", "localize again"):
+        c0 = time.process_time()
+        if label.startswith("localize_two"):
+            multi.localize = settle_all if "former" in label else former
+            two = localize_two(robot, log, **opts)
+        else:
+            localize(robot, log, **opts)
+        times[label] = time.process_time() - c0
+    multi.localize = former
+    base = 0.5 * (times["localize"] + times["localize again"])
+    print(f"{robot_name}: a single push ({alone.link}), then {pA.link} + {pB.link}; "
+          f"{int(two.detected.sum())} detected samples, {int((two.n_contacts == 2).sum())} "
+          f"of them two contacts")
+    for label, tcpu in times.items():
+        print(f"  {label}: {tcpu:.1f} s CPU ({tcpu / base:.2f} x localize)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=30, help="two-push cases per robot (30)")
@@ -324,11 +374,18 @@ def main() -> None:
     ap.add_argument("--setting", choices=("general", "distal"), default="general",
                     help="general: both pushes from the third joint outward; distal: from the "
                          "fifth joint outward (links moved by at least five joints)")
+    ap.add_argument("--waste", action="store_true",
+                    help="only the CPU of localize_two on a log with a single push and a pair, "
+                         "now and in the former way (the pair's event settled by localize too)")
     ap.add_argument("--block", type=float, default=0.0,
                     help="localize_two's block: forces held in their link frames over this "
                          "many s in the pair search (0: free per sample, the default)")
     args = ap.parse_args()
     OPTIONS["block"] = args.block
+    if args.waste:
+        for name in args.robots.split(","):
+            waste(name, args.seed)
+        return
     results: dict[str, list[dict]] = {}
     for name in args.robots.split(","):
         robot = forceobs.load_robot(name)

@@ -30,11 +30,16 @@ when the pair is identifiable and what the numbers are.
    with the other held and its misfit on its own single segments added (the point stays put),
    until neither moves. The misfit of a pair is the sum over the segment of the per-sample least
    squares of both forces, each in its cone (:func:`pair_lsq`).
-4. **What cannot be told apart** is said (``ambiguous`` per contact): a point whose evidence
-   spreads over more than ``ambiguity_radius``, another body or a far point of the same link
-   that explains the event as well (within ``ambiguity_chi2`` of -2 log-likelihood), a point on
-   a link moved by fewer than four joints, and both contacts of a pair whose best fit is still
+4. **What cannot be told apart** is said (``ambiguous`` per contact), from the pair's own
+   evidence over the event: a point whose evidence (its neighbours within ``radius``, each
+   paired with the other point held and alone on its own segments) spreads over more than
+   ``ambiguity_radius / 2`` (RMS), a point of another body or a far one of its own that
+   explains the event as well (within ``ambiguity_chi2`` of -2 log-likelihood), a force
+   magnitude whose standard deviation (the noise along the force-difference directions the
+   cones leave free, and the points' evidence) exceeds ``force_sd_max`` of it, a point on a
+   link moved by fewer than four joints, and both contacts of a pair whose best fit is still
    not consistent with the noise (more than two contacts, a sliding one, or a model error).
+   ``settings["pairs"]`` gives the reasons per two-contact segment.
 """
 
 from __future__ import annotations
@@ -547,9 +552,11 @@ class _TwoSearch:
             second, _, _ = self.search_global(first, a, b)
             priors[1] = []
         done = False
+        near: list[tuple[np.ndarray, np.ndarray, np.ndarray | None]] = []
         for _ in range(3):                         # each near itself with the other held
-            f_new, *near0 = self.search_local(first, second, a, b, True, priors[0])
-            s_new, *near1 = self.search_local(second, f_new, a, b, False, priors[1])
+            f_new, c1, a1, m1 = self.search_local(first, second, a, b, True, priors[0])
+            s_new, c2, a2, m2 = self.search_local(second, f_new, a, b, False, priors[1])
+            near = [(c1, a1, m1), (c2, a2, m2)]
             if (f_new, s_new) == (first, second):
                 done = True
                 break
@@ -559,12 +566,13 @@ class _TwoSearch:
         cov = _inverse(info)
         # the evidence around each point with the other held at its final place (the last
         # round's candidates when it moved neither)
-        if not done or near0[2] is None or near1[2] is None:
-            near0 = self.search_local(first, second, a, b, True, priors[0], free=True)[1:]
-            near1 = self.search_local(second, first, a, b, False, priors[1], free=True)[1:]
-        assert near0[2] is not None and near1[2] is not None
-        prof = [self.profile(first, near0[0], near0[1], near0[2]),
-                self.profile(second, near1[0], near1[1], near1[2])]
+        if not done or any(m is None for _, _, m in near):
+            near = [self.search_local(first, second, a, b, True, priors[0], free=True)[1:],
+                    self.search_local(second, first, a, b, False, priors[1], free=True)[1:]]
+        prof = []
+        for s, (c, acc, mag) in enumerate(near):
+            assert mag is not None
+            prof.append(self.profile(pts[s], c, acc, mag))
         spreads, alts, amb, why = [], [], [], []
         for s in (0, 1):
             li = int(self.S.link[pts[s]])
@@ -846,8 +854,12 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
         stride: Every ``stride``-th sample enters the searches (scaled back).
         n_coarse: Surface points of the global searches.
         radius: Local search radius in m.
-        ambiguity_radius: Evidence spread in m above which a contact is ambiguous.
-        ambiguity_chi2: -2 log-likelihood margin under which another body explains as well.
+        ambiguity_radius: A contact whose evidence spreads (RMS) over more than half of this
+            (m) is ambiguous.
+        ambiguity_chi2: -2 log-likelihood margin under which another body (or a point of its
+            own beyond ``ambiguity_radius * sqrt(ambiguity_chi2) / 2``) explains as well.
+        force_sd_max: A contact's force magnitude whose standard deviation exceeds this
+            fraction of it is flagged (0.5: not two standard deviations from zero).
         block: The pair search holds each force in its link's frame over blocks of ``block``
             s (a push held, not a tap: its force changes little in that time); 0: both forces
             free at every sample (the weakest assumption, rarely identifiable).
