@@ -19,8 +19,9 @@ right (the most frequent pair, matched to the truth), the median point error of 
 its median relative force-magnitude error.
 
 **Identifiability is decided from the truth**, not by the estimator: every surface point of the
-other bodies (a coarse sample) and of the second push's link (within 3 cm of the true point
-excluded: a point whose standard deviation along the surface is below 1 cm) stands in for the
+other bodies (a coarse sample) and of the second push's body (the links of its joint; within
+3 cm of the true point excluded: a point whose standard deviation along the surface is below
+1 cm) stands in for the
 second push; its misfit on the simulated residual is summed over the event: paired with the
 first push at its true point (both forces free per sample in their cones) while both push, alone
 (a single contact) while the second pushes alone. The second is identifiable when no such point
@@ -29,6 +30,12 @@ Unidentifiable pairs are counted and reported.
 
 ``--setting distal``: the restricted setting in which pairs are mostly identifiable: both
 pushes on links moved by at least five joints (the fifth joint outward).
+
+``ambiguous`` against the truth: the pairs detected as two, identifiable or not, flagged or not
+(either contact, on most of the overlap), and the force tails (an identifiable pair with a force
+magnitude off by half or more) flagged or not. ``--waste``: the CPU of ``localize_two`` on a log
+with a single push and then a pair, against the former way (the single-contact ``localize``
+settling the pair's event too).
 
 Speed: CPU time (``time.process_time``) of ``localize_two`` per detected sample, as a ratio to
 the single-contact ``localize`` on the same log in the same run.
