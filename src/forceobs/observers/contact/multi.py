@@ -61,7 +61,7 @@ if TYPE_CHECKING:
     from forceobs.model.snapshot import KinematicsSnapshot
     from forceobs.observers.contact.detect import Uncertainty
 
-__all__ = ["PairScorer", "TwoContactLocalization", "localize_two", "pair_lsq"]
+__all__ = ["PairScorer", "TwoContactLocalization", "free_directions", "localize_two", "pair_lsq"]
 
 
 # ---------------------------------------------------------------------- the pair least squares
