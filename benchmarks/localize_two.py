@@ -202,6 +202,18 @@ def run_case(robot, surf, links, seed, kind):
     return row
 
 
+def _misfit_only(r: dict) -> bool:
+    """The pair flagged only because even the best pair leaves a misfit beyond its limit."""
+    pairs = r.get("pairs", [])
+    if not pairs:
+        return False
+    p = max(pairs, key=lambda x: x["end"] - x["start"])
+    other = any((w["point_sd"] or 0) > 0.01 or w["force_sd"] is None or w["force_sd"] > 0.5
+                or (w["rival_chi2"] is not None and w["rival_chi2"] < 9) or w["few_joints"]
+                for w in p["why"])
+    return p["misfit"] > 1 and not other
+
+
 def summary(name: str, rows: list[dict]) -> dict:
     twos = [r for r in rows if r["kind"] != "single"]
     singles = [r for r in rows if r["kind"] == "single"]
@@ -225,6 +237,10 @@ def summary(name: str, rows: list[dict]) -> dict:
     tails = [r for r in idn if r["two"] and max(r["force_err"]) >= 0.5]
     good = [r for r in idn if r["two"] and max(r["force_err"]) < 0.5]
     s["tails"] = (sum(any(r["ambiguous"]) for r in tails), len(tails))
+    # flagged by the pair's misfit beyond its limit alone (no point, rival or force reason):
+    # the residual is not that of two fixed pushes (ulna7: its unmodelled stiction)
+    s["misfit_only"] = (sum(any(r["ambiguous"]) and _misfit_only(r) for r in idn if r["two"]),
+                        sum(any(r["ambiguous"]) and _misfit_only(r) for r in un if r["two"]))
     s["amb_good"] = (sum(any(r["ambiguous"]) for r in good), len(good))
     for kind in ("nested", "staggered"):
         sel = [r for r in twos if r["kind"] == kind]
@@ -269,7 +285,8 @@ def report(s: dict) -> None:
     print(f"  flagged ambiguous, pairs detected as two: identifiable {a_id} of {n_id}, "
           f"unidentifiable {a_un} of {n_un}; identifiable with both forces within 50 %: "
           f"{s['amb_good'][0]} of {s['amb_good'][1]}, force tails (>= 50 %): "
-          f"{s['tails'][0]} of {s['tails'][1]}")
+          f"{s['tails'][0]} of {s['tails'][1]}; by the pair's misfit alone: "
+          f"{s['misfit_only'][0]} identifiable, {s['misfit_only'][1]} unidentifiable")
     if "err" in s:
         for i, lab in enumerate(("first", "second")):
             print(f"  identifiable and detected, {lab} contact: point error median "
