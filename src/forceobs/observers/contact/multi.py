@@ -281,8 +281,13 @@ class TwoContactLocalization:
         cost: (N,) noise-normalised misfit of the answer reported at the sample.
         residual: (N, nv) N m.
         alternatives: Per two-contact segment (start, stop, slot) -> world points (at the
-            segment's middle sample) of other bodies that explain it as well.
-        settings: How it was made.
+            segment's middle sample) of other bodies, or of its own beyond 3 cm, that explain
+            it as well (within ``ambiguity_chi2``, the other contact held), best first.
+        settings: How it was made; ``settings["pairs"]`` lists per two-contact segment its
+            time span, links, ``ambiguous``, ``misfit`` (the best pair's over its chi-square
+            limit: > 1, two fixed pushes do not explain it) and per contact the reasons
+            (``point_sd`` m, ``point_sd_linear`` m, ``force_sd`` relative, ``rival_chi2``,
+            ``few_joints``).
     """
 
     t: np.ndarray
