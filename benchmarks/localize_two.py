@@ -19,8 +19,9 @@ right (the most frequent pair, matched to the truth), the median point error of 
 its median relative force-magnitude error.
 
 **Identifiability is decided from the truth**, not by the estimator: every surface point of the
-other bodies (a coarse sample) and of the second push's link (within 3 cm of the true point
-excluded: a point whose standard deviation along the surface is below 1 cm) stands in for the
+other bodies (a coarse sample) and of the second push's body (the links of its joint; within
+3 cm of the true point excluded: a point whose standard deviation along the surface is below
+1 cm) stands in for the
 second push; its misfit on the simulated residual is summed over the event: paired with the
 first push at its true point (both forces free per sample in their cones) while both push, alone
 (a single contact) while the second pushes alone. The second is identifiable when no such point
@@ -29,6 +30,12 @@ Unidentifiable pairs are counted and reported.
 
 ``--setting distal``: the restricted setting in which pairs are mostly identifiable: both
 pushes on links moved by at least five joints (the fifth joint outward).
+
+``ambiguous`` against the truth: the pairs detected as two, identifiable or not, flagged or not
+(either contact, on most of the overlap), and the force tails (an identifiable pair with a force
+magnitude off by half or more) flagged or not. ``--waste``: the CPU of ``localize_two`` on a log
+with a single push and then a pair, against the former way (the single-contact ``localize``
+settling the pair's event too).
 
 Speed: CPU time (``time.process_time``) of ``localize_two`` per detected sample, as a ratio to
 the single-contact ``localize`` on the same log in the same run.
@@ -103,10 +110,12 @@ def identifiable(robot, surf, pushes, log, r, sigma, n_corr, rng) -> tuple[bool,
     alone = [np.flatnonzero(on[0] & ~on[1])[::10], np.flatnonzero(on[1] & ~on[0])[::10]]
     out = []
     for which, (moving, fixed) in enumerate(((iA, iB), (iB, iA))):
-        li = S.link[moving]
+        # points of its own body (the links of one joint, whose frame holds the points) count
+        # beyond 3 cm only: nearer, the local standard deviation is what tells
+        own = S.joints[S.link[:n]] == S.joints[S.link[moving]]
         far = np.linalg.norm(S.points[:n] - S.points[moving], axis=1) > 0.03
         body = S.joints[S.link[:n]] != S.joints[S.link[fixed]]
-        cand = np.concatenate([np.flatnonzero(body & ((S.link[:n] != li) | far)), [moving]])
+        cand = np.concatenate([np.flatnonzero(body & (~own | far)), [moving]])
         acc = np.zeros(len(cand))
         for k in both:                   # together: the pair, the other at its true point
             kin = sc.at(log.q[k])
@@ -180,6 +189,7 @@ def run_case(robot, surf, links, seed, kind):
                      / np.linalg.norm(truth.force[ok, i], axis=1) - 1) for i in range(2)]
         row["force_err"] = [float(np.median(f)) for f in fe]
         row["ambiguous"] = [bool(two.ambiguous[ok, perm[i]].mean() > 0.5) for i in range(2)]
+        row["pairs"] = two.settings["pairs"]
     else:
         row.update(pair_ok=False, body_ok=False, err=[math.inf, math.inf],
                    force_err=[math.inf, math.inf], ambiguous=[False, False])
@@ -190,6 +200,18 @@ def run_case(robot, surf, links, seed, kind):
     row["ident"] = identifiable(robot, loc_surface(robot), pushes, log, r, sigma, n_corr,
                                 np.random.default_rng(seed + 7))
     return row
+
+
+def _misfit_only(r: dict) -> bool:
+    """The pair flagged only because even the best pair leaves a misfit beyond its limit."""
+    pairs = r.get("pairs", [])
+    if not pairs:
+        return False
+    p = max(pairs, key=lambda x: x["end"] - x["start"])
+    other = any((w["point_sd"] or 0) > 0.01 or w["force_sd"] is None or w["force_sd"] > 0.5
+                or (w["rival_chi2"] is not None and w["rival_chi2"] < 9) or w["few_joints"]
+                for w in p["why"])
+    return p["misfit"] > 1 and not other
 
 
 def summary(name: str, rows: list[dict]) -> dict:
@@ -208,6 +230,18 @@ def summary(name: str, rows: list[dict]) -> dict:
         s[f"pair_{label}"] = 100 * np.mean([r["pair_ok"] for r in sel])
         s[f"body_{label}"] = 100 * np.mean([r["body_ok"] for r in sel])
         s[f"amb_{label}"] = 100 * np.mean([any(r["ambiguous"]) for r in sel])
+        det2 = [r for r in sel if r["two"]]
+        s[f"amb2_{label}"] = (sum(any(r["ambiguous"]) for r in det2), len(det2))
+    # force tails: a pair detected as two whose force magnitude is off by half or more on
+    # either contact (the identifiable ones: the point found, the forces not)
+    tails = [r for r in idn if r["two"] and max(r["force_err"]) >= 0.5]
+    good = [r for r in idn if r["two"] and max(r["force_err"]) < 0.5]
+    s["tails"] = (sum(any(r["ambiguous"]) for r in tails), len(tails))
+    # flagged by the pair's misfit beyond its limit alone (no point, rival or force reason):
+    # the residual is not that of two fixed pushes (ulna7: its unmodelled stiction)
+    s["misfit_only"] = (sum(any(r["ambiguous"]) and _misfit_only(r) for r in idn if r["two"]),
+                        sum(any(r["ambiguous"]) and _misfit_only(r) for r in un if r["two"]))
+    s["amb_good"] = (sum(any(r["ambiguous"]) for r in good), len(good))
     for kind in ("nested", "staggered"):
         sel = [r for r in twos if r["kind"] == kind]
         ok = [r for r in sel if all(r["ident"]) and r["two"]]
@@ -246,6 +280,13 @@ def report(s: dict) -> None:
             print(f"  {what}: two detected {s[f'two_{label}']:.0f} %, link pair right "
                   f"{s[f'pair_{label}']:.0f} %, body pair right {s[f'body_{label}']:.0f} %, "
                   f"flagged ambiguous {s[f'amb_{label}']:.0f} %")
+    a_id, n_id = s.get("amb2_id", (0, 0))
+    a_un, n_un = s.get("amb2_un", (0, 0))
+    print(f"  flagged ambiguous, pairs detected as two: identifiable {a_id} of {n_id}, "
+          f"unidentifiable {a_un} of {n_un}; identifiable with both forces within 50 %: "
+          f"{s['amb_good'][0]} of {s['amb_good'][1]}, force tails (>= 50 %): "
+          f"{s['tails'][0]} of {s['tails'][1]}; by the pair's misfit alone: "
+          f"{s['misfit_only'][0]} identifiable, {s['misfit_only'][1]} unidentifiable")
     if "err" in s:
         for i, lab in enumerate(("first", "second")):
             print(f"  identifiable and detected, {lab} contact: point error median "
@@ -295,6 +336,56 @@ def figures(results: dict[str, list[dict]], folder: Path, filename: str) -> None
     plt.close(fig)
 
 
+def waste(robot_name: str = "panda", seed: int = 7) -> None:
+    """CPU of ``localize_two`` on a log with a single push and, later, a pair (a staggered
+    second): now the single-contact ``localize`` settles only the single push's event
+    (``refine_only``); formerly it settled the pair's event too and the answer was dropped
+    (measured here by calling it without ``refine_only``). Ratios to ``localize`` on the same
+    log, all in the same run."""
+    import forceobs.observers.contact.multi as multi
+
+    robot = forceobs.load_robot(robot_name)
+    surf = surface_from_robot(robot, seed=99)
+    links = [n for n in _links(surf, robot.model)
+             if robot.model.joints[int(surf.joints[surf.names.index(n)])].idx_v >= 4]
+    rng = np.random.default_rng(seed)
+    (pA, pB), q0, motion = make_two(robot, surf, links, rng, "staggered")
+    alone, _, _ = make_case(robot, surf, links, rng)
+    alone.start, alone.duration, alone.rise = 0.2, 0.6, RISE
+    pA.start += 1.0
+    pB.start += 1.0
+    log = simulate_pushes(robot, [alone, pA, pB], q0=q0, duration=RUN + 1.0, noise="encoder",
+                          seed=seed, **motion)
+    r = momentum_residual(robot, log, gain=GAIN)
+    free = log.t < 0.18
+    sigma = np.maximum(r[free][20:].std(axis=0), 1e-3)
+    opts = {"residual": r, "detection": "constant", "threshold": np.maximum(6.0 * sigma, 0.3),
+            "noise_std": sigma, "gain": GAIN, "seed": seed, "surface": loc_surface(robot),
+            "mu": 0.5}
+    former = multi.localize
+
+    def settle_all(*a, **kw):
+        kw.pop("refine_only", None)
+        return former(*a, **kw)
+
+    times = {}
+    for label in ("localize", "localize_two", "localize_two, former", "localize again"):
+        c0 = time.process_time()
+        if label.startswith("localize_two"):
+            multi.localize = settle_all if "former" in label else former
+            two = localize_two(robot, log, **opts)
+        else:
+            localize(robot, log, **opts)
+        times[label] = time.process_time() - c0
+    multi.localize = former
+    base = 0.5 * (times["localize"] + times["localize again"])
+    print(f"{robot_name}: a single push ({alone.link}), then {pA.link} + {pB.link}; "
+          f"{int(two.detected.sum())} detected samples, {int((two.n_contacts == 2).sum())} "
+          f"of them two contacts")
+    for label, tcpu in times.items():
+        print(f"  {label}: {tcpu:.1f} s CPU ({tcpu / base:.2f} x localize)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", type=int, default=30, help="two-push cases per robot (30)")
@@ -307,11 +398,18 @@ def main() -> None:
     ap.add_argument("--setting", choices=("general", "distal"), default="general",
                     help="general: both pushes from the third joint outward; distal: from the "
                          "fifth joint outward (links moved by at least five joints)")
+    ap.add_argument("--waste", action="store_true",
+                    help="only the CPU of localize_two on a log with a single push and a pair, "
+                         "now and in the former way (the pair's event settled by localize too)")
     ap.add_argument("--block", type=float, default=0.0,
                     help="localize_two's block: forces held in their link frames over this "
                          "many s in the pair search (0: free per sample, the default)")
     args = ap.parse_args()
     OPTIONS["block"] = args.block
+    if args.waste:
+        for name in args.robots.split(","):
+            waste(name, args.seed)
+        return
     results: dict[str, list[dict]] = {}
     for name in args.robots.split(","):
         robot = forceobs.load_robot(name)
@@ -338,6 +436,11 @@ def main() -> None:
                           f"errors {r['err'][0] * 1000:.0f} / {r['err'][1] * 1000:.0f} mm, "
                           f"force {r['force_err'][0] * 100:.0f} / {r['force_err'][1] * 100:.0f}"
                           f" %, ambiguous {r['ambiguous']}", flush=True)
+                    for p in r.get("pairs", []):
+                        print(f"      {p['start']:.2f}-{p['end']:.2f} s, misfit "
+                              f"{p['misfit']:.2f} of its limit: " + " | ".join(", ".join(
+                                  f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
+                                  for k, v in x.items()) for x in p["why"]), flush=True)
         results[name] = rows
         print(f"({name}, {args.setting} setting, links {', '.join(links)}: "
               f"{time.perf_counter() - t0:.0f} s)")
