@@ -29,6 +29,7 @@ Pinocchio calls it needs (the observer's three, the joint Jacobians) measured in
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import os
 import time
@@ -200,7 +201,7 @@ def run_case(robot, surf, links, seed):
             "magnitude": float(np.linalg.norm(push.force))}
 
 
-def speed(robot, n: int = 1000, detector: bool = False) -> dict[str, float]:
+def speed(robot, n: int = 1000, detector: bool = False, freeze: bool = True) -> dict[str, float]:
     """CPU time (process time) per ``ContactLocalizer.update`` on one simulated push, every
     update of the run timed (contact-free samples, the onsets, the contact), summarised over
     the samples where a contact is detected: mean, 99th percentile and max in us, the onsets'
@@ -209,7 +210,8 @@ def speed(robot, n: int = 1000, detector: bool = False) -> dict[str, float]:
     N m) is at the Panda's residual noise, so the run has many onsets (noise bursts before the
     push), each timed: the onset is the costliest update. ``detector``: with the
     uncertainty-aware streaming ``ContactDetector`` (its bounds and isolation every sample;
-    its noise measured on the first 0.3 s, before the push)."""
+    its noise measured on the first 0.3 s, before the push). ``freeze``: ``gc.freeze()`` after
+    the set-up, as a real-time loop should (docs/contact.md)."""
     surf = surface_from_robot(robot, seed=99)
     links = _links(surf, robot.model)
     rng = np.random.default_rng(3)
@@ -225,10 +227,17 @@ def speed(robot, n: int = 1000, detector: bool = False) -> dict[str, float]:
         loc = ContactLocalizer(robot, gain=GAIN, threshold=0.5, noise_std=0.05, mu=MU)
     n = min(n, len(log.t))
     per, det = np.zeros(n), np.zeros(n, bool)
+    # what a real-time loop in Python does once set up: the objects that exist now (Pinocchio's,
+    # numba's, the surface's) leave the garbage collector's scans; a full scan of them costs
+    # 0.5-2 ms and lands in whichever update triggers it
+    gc.collect()
+    if freeze:
+        gc.freeze()
     for k in range(n):
         t0 = time.process_time()
         det[k] = loc.update(log.t[k], log.q[k], log.v[k], log.tau[k]).detected
         per[k] = time.process_time() - t0
+    gc.unfreeze()
     model, data = robot.model, robot.model.createData()
     nog = model.copy()
     nog.gravity = pin.Motion.Zero()
@@ -422,9 +431,10 @@ def main() -> None:
         summary(name, rows, links, time.perf_counter() - t0)
     for name in ("panda", "ulna7"):
         if name in results or (args.speed_only and name in args.robots.split(",")):
-            for det in (False, True):
-                sp = speed(forceobs.load_robot(name), detector=det)
-                how = " with the uncertainty-aware detector" if det else ""
+            for det, freeze in ((False, True), (True, True), (True, False)):
+                sp = speed(forceobs.load_robot(name), detector=det, freeze=freeze)
+                how = (" with the uncertainty-aware detector" if det else "") + \
+                    ("" if freeze else ", the garbage collector not frozen")
                 print(f"{name} single-contact update{how}, CPU time over {sp['detected']} "
                       f"updates in contact: mean {sp['mean']:.0f} us ({1e3 / sp['mean']:.2f} "
                       f"kHz), 99th pct "
