@@ -39,6 +39,7 @@ import pinocchio as pin
 
 import forceobs
 from forceobs.observers import momentum_residual
+from forceobs.observers.contact.detect import Uncertainty
 from forceobs.observers.contact.localize import ContactLocalizer, localize
 from forceobs.observers.contact.surface import surface_from_robot
 from forceobs.sim.pushes import Push, push_links, push_truth, random_push, simulate_pushes
@@ -47,6 +48,9 @@ MU = 0.5
 GAIN = 200.0
 OPTIONS: dict[str, object] = {}      # extra localize() options (--causal)
 START, DURATION, RISE, RUN = 0.3, 0.6, 0.05, 1.0
+#: The plant's actual model error: the simulator uses the robot's own inertia and friction law,
+#: so only a stuck joint's static friction (stick/slip) differs from what the observer models.
+PLANT_BANDS = Uncertainty(coulomb=0.0, viscous=0.0, mass=0.0, armature=0.0, stiction=True)
 
 
 def _links(surface, model):
@@ -185,6 +189,8 @@ def run_case(robot, surf, links, seed):
     fe = np.abs(np.linalg.norm(res.force[ev], axis=1) / np.linalg.norm(truth.force[ev, 0],
                                                                        axis=1) - 1)
     std, unique, alone, rival_dist = observability(robot, log, truth, sigma, surf, ev)
+    t_mid = t[ev[len(ev) // 2]]
+    events = [e for e in res.settings.get("events", []) if e["start"] <= t_mid <= e["end"]]
     err_med = float(np.median(err[ok])) if ok.any() else math.inf
     return {"link": push.link, "link_ok": link_mode == link_true, "body_ok": bool(body_ok),
             "near_ok": link_mode == link_true or err_med < 0.005,
@@ -197,7 +203,21 @@ def run_case(robot, surf, links, seed):
             "observable": std <= 0.01 and unique and alone,
             "est_link": res.links[link_mode] if link_mode >= 0 else "",
             "false_alarms": int((res.detected & ~truth.active[:, 0]).sum()),
-            "magnitude": float(np.linalg.norm(push.force))}
+            "magnitude": float(np.linalg.norm(push.force)),
+            "reasons": _reasons(events[0]) if events else ""}
+
+
+def _reasons(e: dict) -> str:
+    """Why the localizer flagged the event holding the hold's middle (its settings["events"])."""
+    std = e.get("local_std")
+    out = [f"std {std * 1000:.1f} mm" if std is not None else "std inf"]
+    if e.get("far_consistent"):
+        out.append(f"far {e['far_consistent']} up to {e.get('far_distance', 0) * 1000:.0f} mm")
+    if e.get("line_of_action"):
+        out.append(f"line {e['line_of_action']}")
+    if e.get("few_joints"):
+        out.append(f"few joints ({e.get('loaded_joints')} loaded)")
+    return ", ".join(out)
 
 
 def speed(robot, n: int = 600) -> tuple[float, float, float, float]:
@@ -365,7 +385,7 @@ def summary(name: str, rows: list[dict], links: list[str], seconds: float) -> No
                   f" observable {r['observable']} (std {r['std'] * 1000:.1f} mm, line "
                   f"{r['unique']}, rival {r['rival_dist'] * 1000:.0f} mm), error "
                   f"{r['err'] * 1000:.1f} mm, force {r['force_err'] * 100:.1f} %, ambiguous "
-                  f"{r['ambiguous']}")
+                  f"{r['ambiguous']} ({r['reasons']})")
 
 
 def main() -> None:
@@ -381,12 +401,18 @@ def main() -> None:
     ap.add_argument("--detection", choices=("constant", "model"), default="constant",
                     help="constant: 6 x the free-motion noise; model: forceobs detect's "
                          "thresholds and isolation")
+    ap.add_argument("--bands", choices=("default", "plant"), default="default",
+                    help="model-error bands the localizer is told: default (forceobs detect's: "
+                         "10 %% friction, 5 %% mass, 10 %% rotor inertia) or plant (the "
+                         "simulated plant's actual error: a stuck joint's static friction only)")
     ap.add_argument("--causal", action="store_true",
                     help="the streaming filter's answer (no per-event batch search)")
     args = ap.parse_args()
     if args.causal:
         OPTIONS["refine_events"] = False
     OPTIONS["detection"] = args.detection
+    if args.bands == "plant":
+        OPTIONS["uncertainty"] = PLANT_BANDS
     if args.picture_only:
         picture((args.figures or Path(".")) / "push.png")
         return
@@ -405,7 +431,8 @@ def main() -> None:
                 print(f"  case {c}: {r['link']} {r['magnitude']:.0f} N, observable "
                       f"{r['observable']} (std {r['std'] * 1000:.1f} mm, unique {r['unique']}),"
                       f" link {r['link_ok']}, error {r['err'] * 1000:.1f} mm, force "
-                      f"{r['force_err'] * 100:.1f} %, ambiguous {r['ambiguous']}", flush=True)
+                      f"{r['force_err'] * 100:.1f} %, ambiguous {r['ambiguous']} "
+                      f"({r['reasons']})", flush=True)
         results[name] = rows
         summary(name, rows, links, time.perf_counter() - t0)
     for name in ("panda", "ulna7"):

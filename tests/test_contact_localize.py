@@ -335,3 +335,58 @@ def test_streaming_update_reports_the_rigid_body(panda, panda_hand_push):
             assert e.link_name in e.body_links
     assert all(n == {"panda_link7", "panda_hand", "panda_leftfinger", "panda_rightfinger"}
                for n in names)
+
+
+# ---------------------------------------------------------------------- the ambiguous flag
+@pytest.fixture(scope="module")
+def ulna7_link5_push(ulna7):
+    """A radial push on ulna7's forearm (link5), benchmark case 12 shortened: the noise alone
+    fixes its point to about 3 mm (the benchmark's truth), but its joints 4-5 carry only a few
+    tenths of a N m, the size of a 10 % error of ulna7's 3 N m Coulomb friction."""
+    push = Push("link5", [0.0379, 0.0028, 0.174], [-36.3, 2.88, 3.74], start=0.1,
+                duration=0.45, rise=0.05)
+    q0 = np.array([0.2307, -0.7691, 1.4573, 0.4698, 0.6908, -0.613, -0.5085])
+    motion = {"amplitude": np.array([0.2, 0.23, 0.17, 0.15, 0.15, 0.12, 0.23]),
+              "frequency": np.array([0.51, 0.48, 0.46, 0.37, 0.54, 0.39, 0.4]),
+              "phase": np.array([5.89, 1.07, 2.33, 2.66, 5.58, 2.51, 3.15])}
+    return push, q0, motion
+
+
+def _hold_error(robot, log, res):
+    truth = push_truth(robot, log)
+    hold = (log.t > 0.2) & (log.t < 0.5)
+    err = np.linalg.norm(res.point_world[hold] - truth.point[hold, 0], axis=1)
+    return float(np.median(err)), float(res.ambiguous[hold].mean()), hold
+
+
+def test_ambiguous_says_what_the_declared_model_error_can_do(ulna7, ulna7_link5_push):
+    """Told the plant's actual error (only a stuck joint's static friction), the observable
+    link5 push is found and not flagged; told the default bands (10 % friction...), it is
+    flagged, and rightly: a plant whose Coulomb friction is 10 % above the model's (inside the
+    band) moves the estimate by more than 1 cm."""
+    from dataclasses import replace
+
+    from forceobs.friction.presets import load_friction
+    from forceobs.observers.contact.detect import Uncertainty
+
+    push, q0, motion = ulna7_link5_push
+    log = simulate_pushes(ulna7, [push], q0=q0, duration=0.65, noise="encoder", seed=1012,
+                          **motion)
+    plant = Uncertainty(coulomb=0.0, viscous=0.0, mass=0.0, armature=0.0)
+    kw = {"gain": 200.0, "detection": "constant", "threshold": 1.0, "seed": 1}
+    res = localize(ulna7, log, uncertainty=plant, **kw)
+    err, amb, hold = _hold_error(ulna7, log, res)
+    assert set(np.array(res.link_names())[hold]) == {"link5"}
+    assert err < 0.005 and amb == 0.0
+    (ev,) = [e for e in res.settings["events"] if e["start"] < 0.3 < e["end"]]
+    assert ev["local_std"] < 0.01 and not ev["far_consistent"]
+    # the default bands: the same log is flagged (the estimate itself stays where it was)
+    res = localize(ulna7, log, **kw)
+    err_d, amb, _ = _hold_error(ulna7, log, res)
+    assert amb == 1.0 and err_d < 0.005
+    # ground truth for that flag: friction 10 % above the model's in the plant
+    fr = load_friction("robot", ulna7)
+    log = simulate_pushes(ulna7, [push], q0=q0, duration=0.65, noise="encoder", seed=1012,
+                          friction=replace(fr, Fc=1.1 * fr.Fc), **motion)
+    err_w, _, _ = _hold_error(ulna7, log, localize(ulna7, log, **kw))
+    assert err_w > 0.01

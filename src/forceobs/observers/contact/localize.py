@@ -1032,6 +1032,131 @@ def _softmin(cost: np.ndarray, n_corr: float) -> np.ndarray:
     return w / w.sum()
 
 
+# ---------------------------------------------------------------------- the event's flag
+@dataclass
+class _Nuisance:
+    """The slowly varying part of the model error over one event, as per-joint offsets.
+
+    A wrong Coulomb friction is a constant times the sign of the joint's velocity, a wrong mass
+    or rotor inertia a constant times a torque that changes little over an event: per joint the
+    error is modelled as ``b0 + b1 tau + b2 s(v)`` (``tau`` the time across the event scaled to
+    [-1, 1], ``s`` the velocity's sign, 0 while the joint stands still), each coefficient with a
+    prior standard deviation of the joint's band over the event / sqrt(3) (uniform in the band).
+    ``basis`` (n, nv, 3) holds the regressors per sample and joint, ``precision`` (m,) the prior
+    precision of the ``m`` active coefficients and ``cols`` their (joint, regressor) pairs."""
+
+    basis: np.ndarray
+    precision: np.ndarray
+    cols: np.ndarray
+
+    @classmethod
+    def over(cls, t: np.ndarray, v: np.ndarray, band: np.ndarray | None,
+             still: float) -> _Nuisance:
+        n, nv = v.shape
+        tau = (t - 0.5 * (t[0] + t[-1])) / max(0.5 * (t[-1] - t[0]), 1e-12)
+        sgn = np.where(np.abs(v) > still, np.sign(v), 0.0)
+        basis = np.stack([np.ones((n, nv)), np.broadcast_to(tau[:, None], (n, nv)), sgn],
+                         axis=2)
+        B = np.zeros(nv) if band is None else np.max(np.asarray(band, float), axis=0)
+        joints = np.flatnonzero(B > 0)
+        cols = np.array([(j, c) for j in joints for c in range(3)], int).reshape(-1, 2)
+        return cls(basis, 3.0 / B[cols[:, 0]] ** 2 if len(cols) else np.zeros(0), cols)
+
+    def columns(self, k: int, w: np.ndarray) -> np.ndarray:
+        """The whitened regressors at sample ``k`` (nv, m): row ``j`` is joint ``j``'s."""
+        N = np.zeros((len(w), len(self.cols)))
+        j, c = self.cols[:, 0], self.cols[:, 1]
+        N[j, np.arange(len(j))] = self.basis[k, j, c] / w[j]
+        return N
+
+
+def _point_information(loc: ContactLocalizer, best: int, p_joint: np.ndarray, kins: list,
+                       ks: list[int], Rr: np.ndarray, white: np.ndarray, nuis: _Nuisance,
+                       scale: float) -> np.ndarray:
+    """Fisher information (2, 2) in 1/m^2 of the point's two tangent coordinates over an event,
+    the force free at every sample and the model's slow error (``nuis``) profiled out.
+
+    ``white`` (n, nv) is the residual's uncorrelated uncertainty per sample (noise, a stuck
+    joint's static friction), ``scale`` the independent samples each of ``ks`` stands for. The
+    tangent derivative of the torques with the force's span projected out (variable projection,
+    as the truth's Fisher information of ``benchmarks/localize.py``), and the offsets' columns
+    likewise; their Schur
+    complement is the point's information when the offsets are unknown within their bands."""
+    s = int(loc._pslot[best])
+    T = loc._tangent_rows[best]                                     # (2, 3) joint frame
+    m = len(nuis.cols)
+    M = np.zeros((2 + m, 2 + m))
+    for kin, k in zip(kins, ks, strict=True):
+        w = white[k]
+        R = kin[0][s]
+        f, _, _ = loc._point_fit(best, p_joint, kin, Rr[k], w)
+        dw = R @ p_joint
+        A = (kin[2][s] - pin.skew(dw) @ kin[3][s]) / w                # (3, nv) whitened
+        G = -(kin[3][s] / w).T @ (pin.skew(f) @ (R @ T.T))            # (nv, 2)
+        # the force's whole span (a cone constraint gives no local information: a force on
+        # its boundary may still turn within a facet)
+        Qm, _ = np.linalg.qr(A.T)
+        X = np.hstack([G, nuis.columns(k, w)])
+        Xp = X - Qm @ (Qm.T @ X)
+        M += Xp.T @ Xp
+    M *= scale
+    if m == 0:
+        return M
+    M[2:, 2:] += np.diag(nuis.precision)
+    return M[:2, :2] - M[:2, 2:] @ np.linalg.solve(M[2:, 2:], M[2:, :2])
+
+
+def _profiled_misfit(loc: ContactLocalizer, idx: np.ndarray, kins: list, ks: list[int],
+                     Rr: np.ndarray, white: np.ndarray, nuis: _Nuisance, scale: float
+                     ) -> np.ndarray:
+    """Each surface point's misfit over an event in independent samples (chi^2): the best push
+    per sample with the residual's uncorrelated uncertainty ``white`` (n, nv), then the model's
+    slow error (``nuis``: per-joint offsets within their bands) fitted to what is left, its
+    prior included (linearised: the offsets move the force by the projection of the push's
+    span). ``scale``: the independent samples each of ``ks`` stands for."""
+    idx = np.asarray(idx, int)
+    P, m = len(idx), len(nuis.cols)
+    slot = loc._pslot[idx]
+    cost = np.zeros(P)
+    g = np.zeros((P, m))
+    M = np.zeros((P, m, m))
+    ci, cc = (nuis.cols[:, 0], nuis.cols[:, 1]) if m else (np.zeros(0, int), np.zeros(0, int))
+    eye = np.eye(Rr.shape[1])
+    for kin, k in zip(kins, ks, strict=True):
+        w = white[k]
+        f_sc, _, pos = loc._scores(idx, kin, Rr[k], w)
+        R, o = kin[0][slot], kin[1][slot]
+        d = pos - o
+        A = (kin[2][slot] - _crossmat(d, kin[3][slot])) / w                # (P, 3, nv)
+        rt = Rr[k] / w
+        H = A @ A.transpose(0, 2, 1)
+        b = A @ rt
+        Hinv = np.linalg.inv(H + 1e-12 * np.trace(H, axis1=1, axis2=2)[:, None, None]
+                             * np.eye(3))
+        f_ls = np.einsum("pij,pj->pi", Hinv, b)
+        f_joint = np.einsum("pji,pj->pi", R, f_ls)
+        inside = (np.einsum("pki,pi->pk", loc._facets[idx], f_joint) >= 0).all(axis=1)
+        f = np.where(inside[:, None], f_ls, f_sc)
+        e = rt - np.einsum("pin,pi->pn", A, f)
+        cost += np.sum(e * e, axis=1)
+        if m == 0:
+            continue
+        # what the force absorbs of an offset: the projection onto its span (the whole span:
+        # a force on the cone's boundary may still turn within a facet)
+        X = eye - A.transpose(0, 2, 1) @ Hinv @ A
+        Xe = np.einsum("pij,pj->pi", X, e)
+        nb = nuis.basis[k]                                               # (nv, 3)
+        g += Xe[:, ci] * (nb[ci, cc] / w[ci])
+        wn = nb[ci, cc] / w[ci]                                          # (m,)
+        M += X[:, ci][:, :, ci] * np.outer(wn, wn)
+    cost *= scale
+    if m == 0:
+        return cost
+    g *= scale
+    M = M * scale + np.diag(nuis.precision)
+    return cost - np.einsum("pi,pi->p", g, np.linalg.solve(M, g[..., None])[..., 0])
+
+
 # ---------------------------------------------------------------------- batch
 def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # noqa: PLR0913
              residual: np.ndarray | None = None,
@@ -1110,10 +1235,19 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
     # the residual's uncertainty per sample: its noise and, with model_noise, the model-error
     # bound (a joint standing still holds any friction in its band: its equation weighs little)
     sig_k: np.ndarray | None = None
+    # for the flag (``_refine_event``): the uncorrelated part of that uncertainty (noise, a stuck
+    # joint's static friction) and the slow part's band (friction, inertia: per-joint offsets)
+    white_k: np.ndarray | None = None
+    band_k: np.ndarray | None = None
+    still = 0.01
     if th is not None and loc.model_noise:
         if loc.noise_std is None:
             loc.noise_std = np.maximum(np.asarray(th.sigma, float), 1e-6)
         sig_k = model_sigma(loc.noise_std, th.model)
+        stiction = th.parts.get("stiction", np.zeros_like(th.model))
+        white_k = model_sigma(loc.noise_std, stiction)
+        band_k = np.maximum(th.model - stiction, 0.0)
+        still = float(th.settings.get("uncertainty", {}).get("still_velocity", still))
     detected = np.asarray(detected, bool)
     if detected.shape != (n,):
         raise InvalidParameter("detected", detected.shape, f"needs shape ({n},)")
@@ -1150,6 +1284,7 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
         it = tqdm(it, file=sys.stderr, unit="sample", desc="localize", mininterval=0.5,
                   disable=not sys.stderr.isatty())
     events: list[tuple[int, int, np.ndarray, np.ndarray, list[int] | None]] = []
+    white_rows = np.zeros((n, nv))
     body_rows = np.full(n, -1)
     out.body = body_rows
     start = None
@@ -1161,8 +1296,7 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
         if not est.detected:
             continue
         sig_rows[k] = loc._sigma() if sig_k is None else sig_k[k]
-        if not est.detected:
-            continue
+        white_rows[k] = sig_rows[k] if white_k is None else white_k[k]
         if start is None or not detected[k - 1]:
             start = k
         if k == n - 1 or not detected[k + 1]:
@@ -1184,7 +1318,8 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
     if refine_events:
         for a, b, seeds, sigma, ev_links in events:
             _refine_event(loc, log, residual, out, a, b, seeds, sigma, force_smoothing,
-                          ev_links)
+                          ev_links, white=white_rows[a:b],
+                          band=None if band_k is None else band_k[a:b], still=still)
     out.settings = {"links": list(loc.names), "mu": loc.mu, "n_particles": loc.n_particles,
                     "events": out.settings.get("events", []),
                     "refine_events": bool(refine_events), "detection": detection,
@@ -1197,14 +1332,23 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
 
 def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, out: Localization,  # noqa: PLR0913
                   a: int, b: int, seeds: np.ndarray, sigma: np.ndarray,
-                  force_smoothing: float, links: list[int] | None = None) -> None:
-    body_rows = out.body if out.body is not None else np.full(len(out.t), -1)
+                  force_smoothing: float, links: list[int] | None = None, *,
+                  white: np.ndarray | None = None, band: np.ndarray | None = None,
+                  still: float = 0.01) -> None:
     """Batch answer for one event (samples ``a:b``): the surface point with the least misfit
     summed over the event, searched over every point of the event's candidate links
     (:meth:`ContactLocalizer.event_search`); per sample its force (and cell shift). The
     consistent set (points whose evidence is within ``ambiguity_cost`` of the best) decides
     ``ambiguous`` (a part of it farther than ``ambiguity_radius``) and the uncertainty (its
-    evidence-weighted RMS distance); the force is the evidence-weighted mean over it."""
+    evidence-weighted RMS distance); the force is the evidence-weighted mean over it.
+
+    The search weighs each sample by ``sigma`` (noise and the whole model-error band, per
+    sample); the flag's evidence (the consistent set, the point's local standard deviation)
+    weighs it by ``white`` (its uncorrelated part: noise, a stuck joint's static friction) and
+    profiles the slow part of the model error (``band``: per-joint offsets, :class:`_Nuisance`)
+    out, an error that is the same over the event does not average down like noise.
+    ``still``: speed under which a joint counts as stuck (rad/s)."""
+    body_rows = out.body if out.body is not None else np.full(len(out.t), -1)
     S = loc.surface
     if b - a < 5:
         return
@@ -1217,7 +1361,8 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     idx, acc = loc.event_search(Q, Rr, sig, links, seeds, stride=stride)
     # the best few distinct samples, each moved within the surface to its least misfit (a
     # sharp optimum between the samples may rank a few places down): the least wins
-    kins = [loc._kinematics(Q[k]) for k in range(0, len(Q), stride)]
+    ks = list(range(0, len(Q), stride))
+    kins = [loc._kinematics(Q[k]) for k in ks]
     starts: list[int] = []
     for j in np.argsort(acc)[:60]:
         if all(np.linalg.norm(S.points[idx[j]] - S.points[idx[m]]) > 0.005
@@ -1233,7 +1378,19 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     p_joint, best_cost, info = refined[pick]    # on the same samples as the search's
     acc = acc.copy()
     acc[ib] = min(acc[ib], best_cost)
-    chi = np.maximum(acc - acc[ib], 0.0) / nc    # evidence against each point, in chi^2
+    # evidence against each point in chi^2, with the search's weights (for the force below)
+    chi_est = np.maximum(acc - acc[ib], 0.0) / nc
+    if white is None and band is None:           # the search's weights are the flag's
+        chi = chi_est
+        info = info / nc
+    else:
+        # the flag's evidence: the uncorrelated uncertainty, the slow model error profiled out
+        wv = sig if white is None else np.broadcast_to(np.asarray(white, float), Rr.shape)
+        nuis = _Nuisance.over(log.t[a:b], log.v[a:b], band, still)
+        scale = len(Q) / len(ks) / nc
+        prof = _profiled_misfit(loc, idx, kins, ks, Rr, wv, nuis, scale)
+        chi = np.maximum(prof - prof.min(), 0.0)
+        info = _point_information(loc, best, p_joint, kins, ks, Rr, wv, nuis, scale)
     # distances to the best at the event's middle sample (any link: world positions)
     kin = loc._kinematics(Q[len(Q) // 2])
     slot = loc._pslot[idx]
@@ -1245,7 +1402,7 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     # the surface, in independent samples); where the consistent set reaches beyond
     # ambiguity_radius, its evidence-weighted RMS distance when larger
     li = int(S.link[best])
-    lam = float(np.linalg.eigvalsh(info / nc)[0])
+    lam = float(np.linalg.eigvalsh(info)[0])
     spread = 1.0 / math.sqrt(lam) if lam > 0 else math.inf
     if not spread <= loc._extent[li]:        # flat along the surface: anywhere on the link
         spread = float(loc._extent[li])
@@ -1256,7 +1413,8 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     # than four joints from the base: fewer equations than a force and a point have unknowns
     # (a deeper link also fits the noise of its extra joints: it wins by chance, not evidence)
     noise = loc.noise_std if loc.noise_std is not None else np.median(sig, axis=0)
-    few = min(loc._moving[li], _loaded_joints(np.mean(np.abs(Rr), axis=0), noise)) < 4
+    loaded = _loaded_joints(np.mean(np.abs(Rr), axis=0), noise)
+    few = min(loc._moving[li], loaded) < 4
     # and points on the line of action of the force at the middle of the event, into which
     # it pushes within their cones, with the same torques (the same rigid body, or a plate
     # in front of a link): the residual cannot tell them apart however long the event
@@ -1272,15 +1430,21 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
          "body": list(loc.bodies[int(loc._pslot[best])]), "ambiguous": bool(ambiguous),
          "far_consistent": int(far.sum()), "few_joints": bool(few),
          "line_of_action": int(len(line)),
-         "uncertainty": float(spread) if math.isfinite(spread) else None})
+         "uncertainty": float(spread) if math.isfinite(spread) else None,
+         "local_std": 1.0 / math.sqrt(lam) if lam > 0 else None,
+         "far_distance": float(dist[far].max()) if far.any() else 0.0,
+         "loaded_joints": int(loaded)})
     if few:
         spread = max(spread, float(loc._extent[li]))
     # the force: at the point; where the point is not determined (a consistent set beyond
     # ambiguity_radius), evidence-weighted over the consistent set (its 32 best points)
-    others = np.flatnonzero(consistent & (np.arange(len(idx)) != ib)) if far.any() else \
-        np.zeros(0, int)
-    cset = np.concatenate([[ib], others[np.argsort(chi[others])][:31]]).astype(int)
-    wc = np.exp(-0.5 * chi[cset])
+    # (the estimate's own evidence: the flag's says what the model error may do, the force is
+    # the best one under the weights the search used)
+    cons_est = chi_est <= loc.ambiguity_cost
+    others = np.flatnonzero(cons_est & (np.arange(len(idx)) != ib)) \
+        if (cons_est & (dist > loc.ambiguity_radius)).any() else np.zeros(0, int)
+    cset = np.concatenate([[ib], others[np.argsort(chi_est[others])][:31]]).astype(int)
+    wc = np.exp(-0.5 * chi_est[cset])
     wc /= wc.sum()
     body = int(loc._pslot[best])
     p_link = S.in_link_frame(loc.model, np.array([best]), p_joint[None])[0]
