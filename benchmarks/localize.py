@@ -176,7 +176,7 @@ def run_case(robot, surf, links, seed):
     res = localize(robot, log, residual=r, detection=OPTIONS.get("detection", "constant"),
                    threshold=thr, gain=GAIN, mu=MU, seed=seed,
                    surface=loc_surface(robot),
-                   **{k: v for k, v in OPTIONS.items() if k != "detection"})
+                   **{k: v for k, v in OPTIONS.items() if k not in ("detection", "perturbed")})
     t = log.t
     ev = np.flatnonzero((t >= START + RISE + 0.1) & (t <= START + DURATION - RISE))
     ok = res.detected[ev]
@@ -189,6 +189,8 @@ def run_case(robot, surf, links, seed):
     fe = np.abs(np.linalg.norm(res.force[ev], axis=1) / np.linalg.norm(truth.force[ev, 0],
                                                                        axis=1) - 1)
     std, unique, alone, rival_dist = observability(robot, log, truth, sigma, surf, ev)
+    robust, moved = (_within_bands(robot, log, truth, thr, seed, ev, link_true)
+                     if OPTIONS.get("perturbed") else (None, math.nan))
     t_mid = t[ev[len(ev) // 2]]
     events = [e for e in res.settings.get("events", []) if e["start"] <= t_mid <= e["end"]]
     err_med = float(np.median(err[ok])) if ok.any() else math.inf
@@ -204,7 +206,42 @@ def run_case(robot, surf, links, seed):
             "est_link": res.links[link_mode] if link_mode >= 0 else "",
             "false_alarms": int((res.detected & ~truth.active[:, 0]).sum()),
             "magnitude": float(np.linalg.norm(push.force)),
-            "reasons": _reasons(events[0]) if events else ""}
+            "reasons": _reasons(events[0]) if events else "",
+            "robust": robust, "moved": moved}
+
+
+def _within_bands(robot, log, truth, thr, seed, ev, link_true):
+    """Whether the estimate stays put when the observer's model is off by its default bands (the
+    independent check of what ``ambiguous`` claims under them): the observer's Coulomb and
+    viscous friction 10 % higher and every link inertia 5 % higher, then both 10 % / 5 % lower
+    (the plant stays nominal). Returns (every estimate within 1 cm on the right body, the largest
+    median point error in m)."""
+    from dataclasses import replace
+
+    from forceobs.friction.presets import load_friction
+    from forceobs.sensitivity import perturb
+
+    fr = load_friction("robot", robot)
+    worst, ok = 0.0, True
+    joints = loc_surface(robot).joints
+    for sgn in (1.0, -1.0):
+        rp = perturb.with_inertia_changes(robot, [(part, 0.05 * sgn)
+                                                  for part in perturb.link_parts(robot)])
+        fp = replace(fr, Fc=fr.Fc * (1 + 0.1 * sgn), Fv=fr.Fv * (1 + 0.1 * sgn))
+        r = momentum_residual(rp, log, gain=GAIN, friction=fp)
+        res = localize(rp, log, residual=r, friction=fp, detection="constant", threshold=thr,
+                       gain=GAIN, mu=MU, seed=seed, surface=loc_surface(robot),
+                       **{k: v for k, v in OPTIONS.items()
+                          if k not in ("detection", "perturbed", "uncertainty")})
+        det = res.detected[ev]
+        if not det.any():
+            return False, math.inf
+        err = float(np.median(np.linalg.norm(res.point_world[ev][det]
+                                              - truth.point[ev, 0][det], axis=1)))
+        mode = int(np.bincount(res.link[ev][det]).argmax())
+        worst = max(worst, err)
+        ok = ok and err < 0.01 and joints[mode] == joints[link_true]
+    return ok, worst
 
 
 def _reasons(e: dict) -> str:
@@ -372,6 +409,15 @@ def summary(name: str, rows: list[dict], links: list[str], seconds: float) -> No
           f"{pct(obs, 'ambiguous'):.0f} % of observable; pushes never detected in the hold: "
           f"{sum(r['detected'] == 0 for r in rows)} ({sum(r['detected'] == 0 for r in obs)} "
           f"observable); false alarms {sum(r['false_alarms'] for r in rows)} samples")
+    if rows and rows[0].get("robust") is not None:
+        rob = [r for r in rows if r["robust"]]
+        frail = [r for r in rows if not r["robust"]]
+        n_ro, n_fo = sum(r["observable"] for r in rob), sum(r["observable"] for r in frail)
+        print(f"  within the default bands (observer friction +-10 %, link inertias +-5 %): "
+              f"{len(rob)} pushes stay within 1 cm on the right body ({n_ro} of them "
+              f"observable), {len(frail)} do not ({n_fo} observable); flagged ambiguous: "
+              f"{pct(frail, 'ambiguous'):.0f} % of those that move, "
+              f"{pct(rob, 'ambiguous'):.0f} % of those that stay")
     by_link: dict[str, list[int]] = {}
     for r in rows:
         by_link.setdefault(r["link"], [0, 0])
@@ -385,7 +431,9 @@ def summary(name: str, rows: list[dict], links: list[str], seconds: float) -> No
                   f" observable {r['observable']} (std {r['std'] * 1000:.1f} mm, line "
                   f"{r['unique']}, rival {r['rival_dist'] * 1000:.0f} mm), error "
                   f"{r['err'] * 1000:.1f} mm, force {r['force_err'] * 100:.1f} %, ambiguous "
-                  f"{r['ambiguous']} ({r['reasons']})")
+                  f"{r['ambiguous']} ({r['reasons']})"
+                  + (f", moved {r['moved'] * 1000:.1f} mm in the bands"
+                     if r.get("robust") is not None else ""))
 
 
 def main() -> None:
@@ -405,12 +453,17 @@ def main() -> None:
                     help="model-error bands the localizer is told: default (forceobs detect's: "
                          "10 %% friction, 5 %% mass, 10 %% rotor inertia) or plant (the "
                          "simulated plant's actual error: a stuck joint's static friction only)")
+    ap.add_argument("--perturbed", action="store_true",
+                    help="also localize each push with the observer's model off by the default "
+                         "bands (both signs): does the estimate stay within 1 cm? (3x the time)")
     ap.add_argument("--causal", action="store_true",
                     help="the streaming filter's answer (no per-event batch search)")
     args = ap.parse_args()
     if args.causal:
         OPTIONS["refine_events"] = False
     OPTIONS["detection"] = args.detection
+    if args.perturbed:
+        OPTIONS["perturbed"] = True
     if args.bands == "plant":
         OPTIONS["uncertainty"] = PLANT_BANDS
     if args.picture_only:
@@ -432,7 +485,9 @@ def main() -> None:
                       f"{r['observable']} (std {r['std'] * 1000:.1f} mm, unique {r['unique']}),"
                       f" link {r['link_ok']}, error {r['err'] * 1000:.1f} mm, force "
                       f"{r['force_err'] * 100:.1f} %, ambiguous {r['ambiguous']} "
-                      f"({r['reasons']})", flush=True)
+                      f"({r['reasons']})" + (f", moved {r['moved'] * 1000:.1f} mm in the bands"
+                                             if r.get("robust") is not None else ""),
+                      flush=True)
         results[name] = rows
         summary(name, rows, links, time.perf_counter() - t0)
     for name in ("panda", "ulna7"):

@@ -1388,8 +1388,16 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
         wv = sig if white is None else np.broadcast_to(np.asarray(white, float), Rr.shape)
         nuis = _Nuisance.over(log.t[a:b], log.v[a:b], band, still)
         scale = len(Q) / len(ks) / nc
-        prof = _profiled_misfit(loc, idx, kins, ks, Rr, wv, nuis, scale)
-        chi = np.maximum(prof - prof.min(), 0.0)
+        # screened on 8 of the samples first (as the search): the points within 40 of the
+        # best there, and the 500 best, are then summed over all of them
+        sk = sorted(set(np.linspace(0, len(ks) - 1, min(len(ks), 8)).astype(int).tolist()))
+        prof = _profiled_misfit(loc, idx, [kins[j] for j in sk], [ks[j] for j in sk], Rr, wv,
+                                nuis, scale * len(ks) / len(sk))
+        keep = np.union1d(np.flatnonzero(prof - prof.min() <= 40.0),
+                          np.append(np.argsort(prof)[:500], ib))
+        prof_all = np.full(len(idx), np.inf)
+        prof_all[keep] = _profiled_misfit(loc, idx[keep], kins, ks, Rr, wv, nuis, scale)
+        chi = np.maximum(prof_all - prof_all.min(), 0.0)
         info = _point_information(loc, best, p_joint, kins, ks, Rr, wv, nuis, scale)
     # distances to the best at the event's middle sample (any link: world positions)
     kin = loc._kinematics(Q[len(Q) // 2])
