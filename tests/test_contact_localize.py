@@ -190,6 +190,16 @@ def test_a_force_through_a_line_of_surface_points_is_ambiguous(tmp_path):
             # the force is the same for both: the push (to the surface sampling off the line)
             assert np.linalg.norm(e.force - truth.force[k, 0]) < 0.08 * 25
     assert hits >= 100
+    # the batch says so too, with the reason: the plate and the cylinder on one line of action
+    from forceobs.observers.contact.detect import Uncertainty
+
+    res = localize(robot, log, ["link4", "link5", "link6"], gain=200.0, friction=None,
+                   detection="constant", threshold=1.0, noise_std=0.05, seed=0,
+                   uncertainty=Uncertainty(coulomb=0.0, viscous=0.0, mass=0.0, armature=0.0))
+    hold = (log.t > 0.15) & (log.t < 0.3)
+    assert res.ambiguous[hold].all()
+    (ev,) = [e for e in res.settings["events"] if e["start"] < 0.2 < e["end"]]
+    assert ev["line_of_action"] >= 1 or ev["far_consistent"] >= 1
 
 
 def test_localizer_options_are_checked(ulna7, ulna7_push):
