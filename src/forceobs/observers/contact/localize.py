@@ -37,7 +37,11 @@ on the line of action of the estimated force into which that force also pushes i
 cones, when their best push explains the residual within ``ambiguity_cost`` of the estimate's
 (``alternatives``: on one rigid body they give the same torques exactly); a spread of the
 particles over more than ``ambiguity_radius``; over an event, consistent points farther than
-``ambiguity_radius``, or a local standard deviation above half of it.
+``ambiguity_radius``, or a local standard deviation above half of it. Over an event the flag's
+evidence weighs the residual by its uncorrelated uncertainty (noise, a stuck joint's static
+friction) and profiles the slow part of the model error (friction, inertia: per-joint offsets
+within their bands, :class:`_Nuisance`) out: an offset that stays over the event does not
+average down as noise does, and the flag says what the bands it is given allow.
 """
 
 from __future__ import annotations
