@@ -1182,7 +1182,11 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
             :mod:`.isolate` (its candidate links bound the search, its noise weights the
             misfit); ``"constant"``: ``max_j |r_j| > threshold``.
         uncertainty: The :class:`~forceobs.observers.contact.detect.Uncertainty` bands of the
-            ``"model"`` detection (default its defaults).
+            ``"model"`` detection (default its defaults); with ``model_noise`` they also weigh
+            the search and decide what ``ambiguous`` allows for (their stiction part as
+            uncorrelated error, the rest as per-joint offsets over an event): give the bands
+            your model actually has (e.g. ``Uncertainty.from_intervals``), wider ones flag
+            contacts the noise alone would determine.
         record_particles: Keep the particles' world positions per sample (for the view).
         refine_events: Batch answer per event (a run of detected samples): the surface point
             with the least misfit summed over the whole event, searched over every point of
