@@ -84,6 +84,11 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
+def _crossmat(d: np.ndarray, M: np.ndarray) -> np.ndarray:
+    """``[d]x M`` for vectors (P, 3) and matrices (P, 3, k): ``d`` crossed with each column."""
+    return _cross(d[:, None, :], M.transpose(0, 2, 1)).transpose(0, 2, 1)
+
+
 def cone_generators(normals: np.ndarray, mu: float, m: int) -> np.ndarray:
     """Edges of the polyhedral friction cones about the inward normals ``-normals``.
 
