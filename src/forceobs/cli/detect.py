@@ -11,13 +11,8 @@ import numpy as np
 
 from forceobs.cli.logopts import LOG_HELP, add_log_options, add_torque_hold_option, read_log
 from forceobs.cli.robot_options import add_robot_options, robot_from_args, robot_reference
+from forceobs.cli.uncertainty_options import add_uncertainty_options, uncertainty_from_args
 from forceobs.errors import InvalidParameter
-
-
-def _percent(name: str, value: float) -> float:
-    if not (np.isfinite(value) and 0 <= value <= 1000):
-        raise InvalidParameter(name, value, "give a band in % between 0 and 1000")
-    return value / 100.0
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -36,27 +31,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="friction JSON or preset the observer compensates ('robot', 'none')")
     add_torque_hold_option(p)
     p.add_argument("--method", choices=("exact", "euler"), default="exact")
-    g = p.add_argument_group("model uncertainty (half-widths of the bands)")
-    g.add_argument("--coulomb", type=float, default=10.0, help="Coulomb friction band in %% (10)")
-    g.add_argument("--viscous", type=float, default=10.0, help="viscous friction band in %% (10)")
-    g.add_argument("--mass", type=float, default=5.0,
-                   help="each link's inertia (mass, first moment, rotational) band in %% (5)")
-    g.add_argument("--rotor", type=float, default=10.0,
-                   help="rotor inertia (model armature) band in %% (10)")
-    g.add_argument("--payload", type=float, default=0.0,
-                   help="payload band in %% of the payload frame's inertia, or of a "
-                        "--payload-mass point mass at the tool frame the model may miss (0)")
-    g.add_argument("--payload-mass", type=float, default=1.0,
-                   help="point payload in kg for robots without a payload frame (1)")
-    g.add_argument("--offset", type=float, default=0.0,
-                   help="friction offset F0 band in N m (0)")
-    g.add_argument("--intervals", type=Path, default=None,
-                   help="friction JSON from `forceobs identify`: its 95 %% intervals replace "
-                        "--coulomb/--viscous/--offset")
-    g.add_argument("--no-stiction", action="store_true",
-                   help="do not let a joint at rest hold any friction up to Fc")
-    g.add_argument("--still-velocity", type=float, default=0.01,
-                   help="speed in rad/s under which a joint counts as at rest (0.01)")
+    add_uncertainty_options(p)
     n = p.add_argument_group("noise and alarms")
     n.add_argument("--free", type=Path, default=None,
                    help="contact-free log of the same robot to measure the noise on (default: "
@@ -73,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from forceobs.io.files import atomic_path
-    from forceobs.observers.contact import Uncertainty, detect_log, score
+    from forceobs.observers.contact import detect_log, score
     from forceobs.plotting import plots_available
 
     out = Path(args.out)
@@ -85,29 +60,16 @@ def run(args: argparse.Namespace) -> int:
         if not plots_available():
             raise InvalidParameter("--plot", str(args.plot),
                                    "needs matplotlib: pip install 'forceobs[plots]'")
-    if not (np.isfinite(args.still_velocity) and args.still_velocity >= 0):
-        raise InvalidParameter("--still-velocity", args.still_velocity, "give a speed >= 0 rad/s")
-    if not (np.isfinite(args.offset) and args.offset >= 0):
-        raise InvalidParameter("--offset", args.offset, "give a band >= 0 N m")
     if not (np.isfinite(args.n_sigma) and args.n_sigma >= 0):
         raise InvalidParameter("--n-sigma", args.n_sigma, "give a number >= 0")
     if args.min_samples < 1:
         raise InvalidParameter("--min-samples", args.min_samples, "give an integer >= 1")
     if not (np.isfinite(args.merge) and args.merge >= 0):
         raise InvalidParameter("--merge", args.merge, "give a time >= 0 s")
-    mass, armature = _percent("--mass", args.mass), _percent("--rotor", args.rotor)
     robot = robot_from_args(args)
     if not (np.isfinite(args.payload_mass) and args.payload_mass > 0):
         raise InvalidParameter("--payload-mass", args.payload_mass, "give a mass > 0 kg")
-    common = {"stiction": not args.no_stiction, "still_velocity": args.still_velocity,
-              "payload": _percent("--payload", args.payload)}
-    if args.intervals is not None:
-        unc = Uncertainty.from_intervals(args.intervals, robot, mass=mass, armature=armature,
-                                         **common)
-    else:
-        unc = Uncertainty(coulomb=_percent("--coulomb", args.coulomb),
-                          viscous=_percent("--viscous", args.viscous), mass=mass,
-                          armature=armature, offset=args.offset, **common)
+    unc = uncertainty_from_args(args, robot)
     log = read_log(args, args.log, robot)
     free = read_log(args, args.free, robot) if args.free is not None else None
     run = detect_log(robot, log, gain=args.gain, friction=args.friction, method=args.method,

@@ -11,6 +11,7 @@ import numpy as np
 
 from forceobs.cli.logopts import LOG_HELP, add_log_options, add_torque_hold_option, read_log
 from forceobs.cli.robot_options import add_robot_options, robot_from_args
+from forceobs.cli.uncertainty_options import add_uncertainty_options, uncertainty_from_args
 from forceobs.errors import InvalidParameter
 
 
@@ -62,6 +63,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "(link2, point_link2, point_world2, force2, uncertainty2, ambiguous2) "
                         "and n_contacts, single_misfit")
     p.add_argument("--out", type=Path, required=True, help="output .npz or .csv")
+    add_uncertainty_options(p, payload=False)
     p.set_defaults(func=run)
 
 
@@ -83,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.gain > 0:
         raise InvalidParameter("--gain", args.gain, "the observer gain must be > 0 1/s")
     robot = robot_from_args(args)
+    unc = uncertainty_from_args(args, robot)
     links = [s.strip() for s in args.links.split(",") if s.strip()] if args.links else None
     if links is not None and not links:
         raise InvalidParameter("--links", args.links, "give link names separated by commas")
@@ -99,14 +102,14 @@ def run(args: argparse.Namespace) -> int:
     residual = momentum_residual(robot, log, gain=args.gain, friction=friction,
                                  torque_hold=args.torque_hold)
     if args.contacts == 2:
-        return _run_two(args, robot, log, links, residual, friction, per_joint, out)
+        return _run_two(args, robot, log, links, residual, friction, per_joint, out, unc)
     res = localize(robot, log, links, residual=residual, gain=args.gain, friction=friction,
                    torque_hold=args.torque_hold, threshold=per_joint("--threshold",
                                                                      args.threshold),
                    noise_std=per_joint("--noise-std", args.noise_std), mu=args.mu,
                    n_particles=args.particles, spacing=args.spacing, seed=args.seed,
                    record_particles=args.record_particles, detection=args.detection,
-                   progress=sys.stderr.isatty())
+                   uncertainty=unc, progress=sys.stderr.isatty())
     settings = {"log": str(args.log), "robot": args.robot, "gain": args.gain,
                 "friction": None if friction is None else friction.to_dict(),
                 "torque_hold": args.torque_hold, **res.settings}
@@ -126,8 +129,8 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_two(args: argparse.Namespace, robot, log, links, residual, friction, per_joint,
-             out: Path) -> int:
+def _run_two(args: argparse.Namespace, robot, log, links, residual, friction, per_joint,  # noqa: PLR0913
+             out: Path, unc) -> int:
     """``--contacts 2``: :func:`~forceobs.observers.contact.multi.localize_two`."""
     from forceobs.io.files import atomic_path
     from forceobs.observers.contact.multi import localize_two
@@ -137,7 +140,7 @@ def _run_two(args: argparse.Namespace, robot, log, links, residual, friction, pe
                        threshold=per_joint("--threshold", args.threshold),
                        noise_std=per_joint("--noise-std", args.noise_std), mu=args.mu,
                        spacing=args.spacing, seed=args.seed, detection=args.detection,
-                       progress=sys.stderr.isatty())
+                       uncertainty=unc, progress=sys.stderr.isatty())
     first = res.contact(0)
     first.detected = res.detected
     second = res.contact(1)
