@@ -56,30 +56,6 @@ def test_a_jacobian_of_rank_one_gets_the_optimal_cost_with_the_least_force(rng):
         assert float(e @ f[0]) == pytest.approx(tq, rel=1e-7, abs=1e-9)
 
 
-def test_cone_lsq_equals_nnls_where_the_jacobian_has_rank_two(rng):
-    """Jacobians of rank two (a link moved by two joints) and nearly two (a point near an axis):
-    the cost equals nnls's, and the force gives it. (Directions whose curvature is under
-    1e-11 of the largest count as none: there nnls buys a rounding-sized gain with a force of
-    millions of newtons.)"""
-    P = 300
-    U = rng.normal(size=(P, 7, 2))
-    V = rng.normal(size=(P, 2, 3))
-    A = U @ V                                                     # rank 2
-    A[: P // 2] += 1e-3 * rng.normal(size=(P // 2, 7, 3))         # nearly rank 2
-    r = rng.normal(size=(P, 7)) * 3
-    n = rng.normal(size=(P, 3))
-    n /= np.linalg.norm(n, axis=1, keepdims=True)
-    D = cone_generators(n, 0.5, 8)
-    H = np.einsum("pni,pnj->pij", A, A)
-    b = np.einsum("pni,pn->pi", A, r)
-    f, cost = cone_lsq(H, b, np.sum(r * r, axis=1), D)
-    for p in range(P):
-        _, res = nnls(A[p] @ D[p].T, r[p])
-        assert cost[p] == pytest.approx(res ** 2, rel=1e-7, abs=1e-7)
-        assert np.linalg.norm(A[p] @ f[p] - r[p]) ** 2 == pytest.approx(cost[p], rel=1e-6,
-                                                                          abs=1e-6)
-
-
 @pytest.mark.parametrize("shift", [0.0, 0.0015, 0.0025])
 def test_a_push_between_two_samples_is_found_within_a_tenth_of_a_millimetre(ulna7, shift):
     """The slide along the surface: a push at a point ``shift`` from a surface sample, its

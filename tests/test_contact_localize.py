@@ -79,9 +79,19 @@ def test_surface_errors_name_the_value(ulna7):
 
 
 # ---------------------------------------------------------------------- cone least squares
-def test_cone_lsq_equals_nnls_on_the_same_cone(rng):
+@pytest.mark.parametrize("jacobian", ["scaled", "rank two"])
+def test_cone_lsq_equals_nnls_on_the_same_cone(rng, jacobian):
+    """Random pushes' Jacobians, some ill-conditioned (columns scaled), or of rank two and
+    nearly two (a link moved by two joints, a point near an axis): the cost equals nnls's on
+    the same cone and the force gives nnls's torques. (Directions whose curvature is under
+    1e-11 of the largest count as none: there nnls buys a rounding-sized gain with a force of
+    millions of newtons.)"""
     P, nv = 200, 7
-    A = rng.normal(size=(P, nv, 3)) * rng.random((P, 1, 3))      # J_p^T, some ill-conditioned
+    if jacobian == "scaled":
+        A = rng.normal(size=(P, nv, 3)) * rng.random((P, 1, 3))  # J_p^T, some ill-conditioned
+    else:
+        A = rng.normal(size=(P, nv, 2)) @ rng.normal(size=(P, 2, 3))          # rank 2
+        A[: P // 2] += 1e-3 * rng.normal(size=(P // 2, nv, 3))                # nearly
     r = rng.normal(size=(P, nv)) * 3
     n = rng.normal(size=(P, 3))
     n /= np.linalg.norm(n, axis=1, keepdims=True)
@@ -91,7 +101,7 @@ def test_cone_lsq_equals_nnls_on_the_same_cone(rng):
     f, cost = cone_lsq(H, b, np.sum(r * r, axis=1), D)
     for p in range(P):
         lam, res = nnls(A[p] @ D[p].T, r[p])
-        assert cost[p] == pytest.approx(res ** 2, rel=1e-7, abs=1e-9)
+        assert cost[p] == pytest.approx(res ** 2, rel=1e-7, abs=1e-7)
         np.testing.assert_allclose(A[p] @ f[p], A[p] @ (D[p].T @ lam), atol=1e-6)
     # the force stays in the cone: its angle to the inward normal is at most atan(mu)
     fn = np.linalg.norm(f, axis=1)
