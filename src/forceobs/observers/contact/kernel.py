@@ -1,4 +1,5 @@
-"""Compiled kernels of the contact localizer: the cone least squares and a point's score.
+"""Compiled kernels of contact localization and isolation: the cone least squares, a point's
+score, the line-of-action search, and the link test's wrench least squares.
 
 A streaming localizer at 1 kHz scores a few hundred surface points per update, and at a
 contact's onset a coarse grid of about two thousand. Each point is a few hundred floating-point
