@@ -140,11 +140,8 @@ def link_misfits(robot: Robot, Q: np.ndarray, r: np.ndarray, B: np.ndarray) -> n
     L = len(frames)
     for a in range(0, len(r), _CHUNK):
         b = min(a + _CHUNK, len(r))
-        if b - a == 1:        # one sample (streaming): one kinematics pass for every link
-            J = robot.dynamics.at(Q[a], jacobians=True).jacobians(frames, "local_world_aligned")
-        else:
-            J = np.stack([robot.dynamics.frame_jacobian_batch(Q[a:b], f, "local_world_aligned")
-                          for f in frames], axis=1).reshape((b - a) * L, 6, -1)
+        J = np.stack([robot.dynamics.frame_jacobian_batch(Q[a:b], f, "local_world_aligned")
+                      for f in frames], axis=1).reshape((b - a) * L, 6, -1)
         # every link hypothesis of every sample in one batch of least squares
         m[a:b, 1:] = _misfit(J, np.repeat(r[a:b], L, axis=0),
                              np.repeat(Bd[a:b], L, axis=0)).reshape(b - a, L)
