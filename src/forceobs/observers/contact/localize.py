@@ -615,7 +615,6 @@ class ContactLocalizer:
             self.particles, self.acc = parts, acc * decay + cost * elapsed
         w = _softmin(self.acc, nc)
         self.last = self._estimate(w, pw, f, cost, kin, r, sigma)
-        self._pw = pw
         return self.last
 
     def _carry(self, kin: tuple, r: np.ndarray, sigma: np.ndarray) -> ContactEstimate:
