@@ -289,7 +289,6 @@ class ContactLocalizer:
                  model_noise: bool = True) -> None:
         self.robot = robot
         self.model = robot.model
-        self.data = self.model.createData()
         nv = robot.nv
         self.mu = _check_positive("mu", mu, "friction coefficient must be > 0 (e.g. 0.5)")
         if not (isinstance(n_facets, (int, np.integer)) and n_facets >= 3):
@@ -333,8 +332,8 @@ class ContactLocalizer:
         t1 = np.cross(S.normals, np.where((np.abs(S.normals[:, 0]) < 0.9)[:, None],
                                           [[1.0, 0, 0]], [[0, 1.0, 0]]))
         t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-        self._tangent = np.stack([t1, np.cross(S.normals, t1)], axis=2)   # (S, 3, 2)
-        self._tangent_rows = np.ascontiguousarray(self._tangent.transpose(0, 2, 1))
+        self._tangent_rows = np.ascontiguousarray(np.stack([t1, np.cross(S.normals, t1)],
+                                                           axis=1))  # (S, 2, 3)
         self.cell = 0.6 * S.spacing if refine else 0.0
         self._neighbours = self._neighbour_table(S, k=8)
         self._rng = np.random.default_rng(seed)
