@@ -482,3 +482,30 @@ def test_an_offset_between_legs_and_reference_at_the_start_is_the_unloaded_zero(
     np.testing.assert_allclose(shifted.wrench, ref.wrench, atol=1e-6)
     settled = (t > 1.0 + 4 * 0.13) & (mag > 19.99)
     assert np.max(np.abs(shifted.magnitude[settled] / mag[settled] - 1)) < 0.02
+    # the stream takes the same zero
+    from forceobs.sensors.stewart.estimate import StewartStream
+
+    stream = StewartStream(platform, dt)
+    S = np.array([stream.update(run.l[k], run.l_ref[k] + 0.002).wrench for k in range(len(t))])
+    np.testing.assert_allclose(S, shifted.wrench, atol=1e-9)
+
+
+def test_a_push_that_begins_with_the_log_is_measured_by_batch_and_stream(
+        platform: StewartPlatform) -> None:
+    """20 N rising from the first sample (zero there): both estimators read 20 N once settled
+    (a mean over the first samples as the zero read 30.5 N)."""
+    from forceobs.sensors.stewart.estimate import StewartStream
+
+    dt = 0.0025
+    t = np.arange(int(2.5 / dt)) * dt
+    n = shell_point(np.radians(120), np.radians(42), 1.0)
+    mag = 20 * smooth_bump(t, 0.0, 0.3, 2.0)
+    W = np.column_stack([-mag[:, None] * n, np.zeros((len(t), 3))])
+    run = simulate_stewart(platform, t, W)
+    est = estimate_stewart_wrench(platform, run.t, run.l, run.l_ref)
+    stream = StewartStream(platform, dt)
+    S = np.array([stream.update(run.l[k], run.l_ref[k]).wrench for k in range(len(t))])
+    np.testing.assert_allclose(S, est.wrench, atol=1e-9)
+    settled = (t > 0.3 + 4 * 0.13) & (mag > 19.99)
+    assert settled.sum() > 100
+    assert np.max(np.abs(est.magnitude[settled] / mag[settled] - 1)) < 0.02

@@ -121,10 +121,6 @@ def forward_kinematics_series(platform: StewartPlatform, l: np.ndarray,
     return out
 
 
-#: Samples at the start of a log whose mean leg error is taken as the unloaded zero.
-START_SAMPLES = 5
-
-
 def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndarray,
                             l_ref: np.ndarray, *,
                             impedance: LegImpedance | RationalImpedance | None = None,
@@ -170,9 +166,10 @@ def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndar
     name = _frame(platform, frame)
     h = forward_kinematics_series(platform, l)
     err = l - target_response(l_ref, dt, omega_n, zeta, hold)                  # L - alpha Lr
-    # the log starts unloaded and at rest: its first leg errors are the zero of the estimate (an
-    # offset between l and l_ref there would otherwise be integrated by K / s into a ramp)
-    err -= err[: min(len(err), START_SAMPLES)].mean(axis=0)
+    # the log starts unloaded: its first leg error is the zero of the estimate (an offset between
+    # l and l_ref there would otherwise be integrated by K / s into a ramp); the first sample
+    # alone, so that the stream (which knows no later sample) gives the same
+    err -= err[0]
     f_leg = impedance.force(err, dt)                                      # eq. (6), (17)
     W = np.empty_like(l)
     rot = np.empty((len(t), 3, 3))
@@ -252,8 +249,8 @@ class StewartStream:
         dt: Sampling period of the legs, s.
         impedance, frame, method, omega_n, zeta, hold: As :func:`estimate_stewart_wrench`.
 
-    The first update fixes the start: the plate must be unloaded there (the impedance's integral
-    starts at zero), as in the batch estimate.
+    The first update fixes the start: the plate must be unloaded there (its leg error is the
+    zero, the impedance's integral starts at zero), as in the batch estimate.
     """
 
     def __init__(self, platform: StewartPlatform, dt: float, *,
@@ -277,6 +274,7 @@ class StewartStream:
     def reset(self) -> None:
         """Start again (the next sample is the unloaded start)."""
         self._r0: np.ndarray | None = None
+        self._e0 = np.zeros(6)
         self._h: np.ndarray | None = None
         self._e_prev = np.zeros(6)
         self._integral = np.zeros(6)
@@ -298,6 +296,9 @@ class StewartStream:
         h = self.platform.forward_kinematics(lm, self._h)
         self._h = h
         e = lm - (self._target.step(r - self._r0) + self._r0)              # L - alpha Lr
+        if first:                      # the unloaded zero, as the batch: the first leg error
+            self._e0 = e.copy()
+        e = e - self._e0
         if self._leg is None:                                              # eq. (17), trapezoid
             if not first:
                 self._integral = self._integral + 0.5 * (e + self._e_prev) * self.dt
