@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from forceobs.errors import InvalidParameter
 from forceobs.io.log import JointLog
 from forceobs.sensitivity import metrics, perturb
 from forceobs.sensitivity.report import write_report
@@ -163,7 +164,6 @@ def test_mass_inertia_scales_consistently(ulna7) -> None:
 
 
 def test_perturbation_errors(ulna7) -> None:
-    from forceobs.errors import InvalidParameter
 
     with pytest.raises(InvalidParameter, match="parameter"):
         perturb.check_parameter("stiffness")
@@ -237,6 +237,18 @@ def test_resume_reuses_parts(study, ulna7, arm_log, monkeypatch) -> None:
     np.testing.assert_array_equal(a.force_mape, b.force_mape)
     assert ParameterResult.load(next((out / "cache").glob("part-mine-coulomb-*.npz")),
                                 "other settings") is None
+
+
+def test_resume_from_python_refuses_another_log(study, ulna7, arm_log) -> None:
+    """run_sweep records the given logs itself (not only the CLI does): resuming the study with
+    a log whose torques differ is refused, not answered from the other log's parts."""
+    out, _, _ = study
+    other = type(arm_log)(arm_log.t, arm_log.q, arm_log.v, arm_log.tau + 0.01,
+                          settings=dict(arm_log.settings))
+    s = SweepSettings(trajectories=("mine",), parameters=("coulomb",),
+                      levels=(-4.0, -2.0, 0.0, 2.0, 4.0), window_margin=0.05)
+    with pytest.raises(InvalidParameter, match="other settings.*logs"):
+        run_sweep(s, out, resume=True, logs={"mine": other}, robot=ulna7)
 
 
 def test_interrupted_report_leaves_nothing(study, tmp_path, monkeypatch) -> None:

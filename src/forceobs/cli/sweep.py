@@ -170,9 +170,9 @@ def run(args: argparse.Namespace) -> int:
             logs[name] = log
         if args.trajectory is None:
             settings.trajectories = tuple(logs)
-        from forceobs.sensitivity.sweep.settings import log_digest
+        from forceobs.sensitivity.sweep.settings import logs_digests
 
-        settings.logs = {name: log_digest(lg.t, lg.q, lg.v, lg.tau) for name, lg in logs.items()}
+        settings.logs = logs_digests(logs)           # for --resume's match, before any folder
         from forceobs.cli.observe import check_euler_gain
 
         for log in logs.values():                     # the logs' own steps, not --control-dt

@@ -28,7 +28,7 @@ from forceobs.sensitivity.sweep.results import (
     coulomb_presets_for,
     observer_friction,
 )
-from forceobs.sensitivity.sweep.settings import SweepSettings, digest
+from forceobs.sensitivity.sweep.settings import SweepSettings, digest, logs_digests
 
 #: Written into a sweep's ``cache/``: only such a folder is ours to write into.
 CACHE_MARKER = ".forceobs-cache"
@@ -166,6 +166,8 @@ def run_sweep(settings: SweepSettings, out: Path | None = None, *, resume: bool 
                     f"coulomb-viscous JSON for its joints (from `forceobs identify`){also}, or "
                     "sweep --parameter mass, payload or offset, which need no friction model")
             perturb.coulomb_viscous(friction, p)
+    if logs is not None:               # a study of given logs follows them (resume, cache)
+        settings.logs = logs_digests(logs)
     cache = None if out is None else Path(out) / "cache"
     if cache is not None:
         if cache.exists() and not (cache / CACHE_MARKER).is_file():

@@ -134,13 +134,18 @@ class SweepSettings:
         for k in ("trajectories", "parameters", "mape_limit"):
             d.pop(k)
         d.update(trajectory=trajectory, parameter=parameter, sim=self.sim_key(trajectory),
-                 part_version=PART_VERSION)
+                 part_version=PART_VERSION, logs=self.logs.get(trajectory))
         return d
 
 
 def digest(obj: Any) -> str:
     """Short stable hash of a JSON-ready object (cache keys)."""
     return hashlib.sha256(json.dumps(obj, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def logs_digests(logs: dict[str, Any]) -> dict[str, str]:
+    """:func:`log_digest` of each given log by trajectory name (``SweepSettings.logs``)."""
+    return {name: log_digest(lg.t, lg.q, lg.v, lg.tau) for name, lg in logs.items()}
 
 
 def log_digest(t: np.ndarray, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> str:
