@@ -164,7 +164,6 @@ def test_mass_inertia_scales_consistently(ulna7) -> None:
 
 
 def test_perturbation_errors(ulna7) -> None:
-
     with pytest.raises(InvalidParameter, match="parameter"):
         perturb.check_parameter("stiffness")
     with pytest.raises(InvalidParameter, match="target"):
