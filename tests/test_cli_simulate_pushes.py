@@ -199,6 +199,7 @@ def test_bad_pushes_exit_2_without_output(tmp_path, capsys, change, needle) -> N
     (["--pushes", "random:2", "--duration", "-1"], "--duration"),
     (["--hold"], "only applies with --pushes"),
     (["--duration", "3"], "only applies with --pushes"),
+    (["--duration", "0"], "only applies with --pushes"),        # 0 is an option given too
     (["--frequency", "0.5"], "only applies with --pushes"),
 ])
 def test_bad_options_exit_2_without_output(tmp_path, capsys, args, needle) -> None:
@@ -207,8 +208,21 @@ def test_bad_options_exit_2_without_output(tmp_path, capsys, args, needle) -> No
                   needle)
 
 
-def test_bad_files(tmp_path, capsys) -> None:
+def test_bad_files(tmp_path, capsys, monkeypatch) -> None:
     out = tmp_path / "x.npz"
+    locked = tmp_path / "locked.json"
+    locked.write_text(json.dumps(PUSHES))
+    real = type(locked).read_text
+
+    def denied(self, *a, **k):        # what a file without read permission gives (not as root)
+        if self.name == "locked.json":
+            raise PermissionError(13, "Permission denied", str(self))
+        return real(self, *a, **k)
+
+    with monkeypatch.context() as m:
+        m.setattr(type(locked), "read_text", denied)
+        _expect_error(capsys, ["simulate", "--robot", "ulna7", "--pushes", str(locked), "--out",
+                               str(out)], out, "cannot be read (Permission denied)")
     bad = tmp_path / "bad.toml"
     bad.write_text("[[push]\nlink = 3")
     _expect_error(capsys, ["simulate", "--robot", "ulna7", "--pushes", str(bad), "--out",

@@ -129,7 +129,8 @@ def run(args: argparse.Namespace) -> int:
     if args.pushes is not None:
         return run_pushes(args, out)
     for name in PUSH_ONLY:
-        if getattr(args, name) not in (None, False):
+        value = getattr(args, name)
+        if (value is True) if name == "hold" else (value is not None):   # 0 is given too
             raise InvalidParameter(f"--{name}", getattr(args, name),
                                    "only applies with --pushes (the wiping task sets its own "
                                    "motion and length)")

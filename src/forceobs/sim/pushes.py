@@ -255,6 +255,9 @@ def load_pushes(path: str | Path) -> list[Push]:
                                "file of pushes, or random:N")
     try:
         text = file.read_text(encoding="utf-8")
+    except OSError as exc:                         # unreadable (permissions, a folder, ...)
+        raise ForceobsError(f"{file}: cannot be read ({exc.strerror or exc})") from None
+    try:
         data: Any = json.loads(text) if suffix == ".json" else tomllib.loads(text)
     except (json.JSONDecodeError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ForceobsError(f"{file}: not valid {suffix[1:].upper()} ({exc})") from None
