@@ -44,7 +44,6 @@ def test_pair_lsq_matches_nnls_on_both_cones(rng):
     n1 /= np.linalg.norm(n1, axis=1, keepdims=True)
     n2 /= np.linalg.norm(n2, axis=1, keepdims=True)
     D1, D2 = cone_generators(n1, 0.5, m), cone_generators(n2, 0.5, m)
-    interior = 0
     for p in range(P):
         # half the residuals made by two pushes inside the cones (the optimum is interior)
         if p % 2:
@@ -58,14 +57,12 @@ def test_pair_lsq_matches_nnls_on_both_cones(rng):
         # never below the exact optimum, and at it to 1e-3 of |r|^2
         assert c[0] >= res ** 2 - 1e-9
         assert c[0] <= res ** 2 + 1e-3 * (r @ r)
-        if p % 2:
-            interior += 1
+        if p % 2:               # a residual the two cones produce: explained exactly
             assert c[0] == pytest.approx(0.0, abs=1e-9)
         # the forces lie in their cones: angle to the inward normal at most atan(mu)
         for f, n in ((f1[0], n1[p]), (f2[0], n2[p])):
             if np.linalg.norm(f) > 1e-9:
                 assert -f @ n / np.linalg.norm(f) >= np.cos(np.arctan(0.5)) - 1e-6
-    assert interior == P // 2
     # all the pairs at once, one residual each: the same optima
     R = np.array([A1[p].T @ (D1[p].T @ rng.random(m)) + A2[p].T @ (D2[p].T @ rng.random(m))
                   if p % 2 else rng.normal(size=nv) * 3 for p in range(P)])
@@ -114,6 +111,9 @@ def test_two_pushes_on_links_far_apart_are_both_found(panda, two_pushes):
     f1 = np.linalg.norm(res.force[both, 0], axis=1) / np.linalg.norm(truth.force[both, 0],
                                                                       axis=1)
     assert abs(np.median(f1) - 1) < 0.1
+    f2 = np.linalg.norm(res.force[both, 1], axis=1) / np.linalg.norm(truth.force[both, 1],
+                                                                      axis=1)
+    assert abs(np.median(f2) - 1) < 0.1
     # alone before and after: one contact, in the slot of the push that is there
     alone1 = (t > 0.15) & (t < 0.28)
     alone2 = (t > 0.62) & (t < 0.8)
@@ -207,7 +207,6 @@ def test_cli_writes_the_second_contact(panda, two_pushes, tmp_path, capsys):
     t = data[:, cols.index("t")]
     both = (t > 0.4) & (t < 0.5)
     assert (data[both, cols.index("n_contacts")] == 2).all()
-    assert not (tmp_path / "bad.npz").exists()
     assert main(["localize", str(path), "--robot", "panda", "--contacts", "2",
                  "--record-particles", "--out", str(tmp_path / "bad.npz")]) == 2
     assert "--record-particles" in capsys.readouterr().err
