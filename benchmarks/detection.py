@@ -243,10 +243,10 @@ def study_surface(name: str, n_pushes: int, seed: int) -> None:
     """Pushes simulated by the plant (sim/pushes.py: the arm yields, the controller does not
     know them) at random points of the links' collision surfaces, into the surface inside a
     friction cone (the cases of benchmarks/localize.py), on the true arm off inside the bands."""
-    from localize import DURATION, RISE, RUN, START, _links, make_case
+    from localize import DURATION, RISE, RUN, START, make_case
 
     from forceobs.observers.contact.surface import surface_from_robot
-    from forceobs.sim.pushes import simulate_pushes
+    from forceobs.sim.pushes import push_links, simulate_pushes
 
     robot = forceobs.load_robot(name)
     rng = np.random.default_rng(seed)
@@ -257,7 +257,7 @@ def study_surface(name: str, n_pushes: int, seed: int) -> None:
     sigma = thresholds(robot, calib, momentum_residual(robot, calib, gain=GAIN),
                        uncertainty=BANDS, gain=GAIN).sigma
     surf = surface_from_robot(robot, seed=99)
-    links = _links(surf, robot.model)
+    links = push_links(surf, robot.model)
     delays, missed, false, right, cand, n_iso, proximal, deeper = [], 0, 0, 0, 0, 0, 0, 0
     for i in range(n_pushes):
         push, q0, motion = make_case(robot, surf, links, np.random.default_rng(seed + 1000 + i))

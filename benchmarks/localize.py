@@ -54,11 +54,6 @@ START, DURATION, RISE, RUN = 0.3, 0.6, 0.05, 1.0
 PLANT_BANDS = Uncertainty(coulomb=0.0, viscous=0.0, mass=0.0, armature=0.0, stiction=True)
 
 
-def _links(surface, model):
-    """Links whose parent joint is the third or later (velocity index >= 2)."""
-    return push_links(surface, model, first_dof=2)
-
-
 def make_case(robot, surf, links, rng):
     push = random_push(robot, surf, links, rng, start=START, duration=DURATION, rise=RISE,
                        mu=MU)
@@ -270,7 +265,7 @@ def speed(robot, n: int = 1000, detector: bool = False, freeze: bool = True) -> 
     its noise measured on the first 0.3 s, before the push). ``freeze``: ``gc.freeze()`` after
     the set-up, as a real-time loop should (docs/contact.md)."""
     surf = surface_from_robot(robot, seed=99)
-    links = _links(surf, robot.model)
+    links = push_links(surf, robot.model)
     rng = np.random.default_rng(3)
     push, q0, motion = make_case(robot, surf, links, rng)
     push.start, push.duration = (0.3, 0.6) if detector else (0.05, 0.9)
@@ -494,7 +489,7 @@ def main() -> None:
     for name in args.robots.split(",") if not args.speed_only else []:
         robot = forceobs.load_robot(name)
         surf = surface_from_robot(robot, seed=99)      # push points: not the localizer's samples
-        links = _links(surf, robot.model)
+        links = push_links(surf, robot.model)
         rows = []
         t0 = time.perf_counter()
         for c in range(args.cases):

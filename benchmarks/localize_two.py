@@ -49,14 +49,14 @@ import time
 from pathlib import Path
 
 import numpy as np
-from localize import _links, loc_surface, make_case
+from localize import loc_surface, make_case
 
 import forceobs
 from forceobs.observers import momentum_residual
 from forceobs.observers.contact.localize import localize
 from forceobs.observers.contact.multi import PairScorer, localize_two
 from forceobs.observers.contact.surface import Surface, surface_from_robot
-from forceobs.sim.pushes import push_truth, simulate_pushes
+from forceobs.sim.pushes import push_links, push_truth, simulate_pushes
 
 GAIN = 200.0
 OPTIONS: dict[str, object] = {}      # extra localize_two() options (--block)
@@ -346,7 +346,7 @@ def waste(robot_name: str = "panda", seed: int = 7) -> None:
 
     robot = forceobs.load_robot(robot_name)
     surf = surface_from_robot(robot, seed=99)
-    links = [n for n in _links(surf, robot.model)
+    links = [n for n in push_links(surf, robot.model)
              if robot.model.joints[int(surf.joints[surf.names.index(n)])].idx_v >= 4]
     rng = np.random.default_rng(seed)
     (pA, pB), q0, motion = make_two(robot, surf, links, rng, "staggered")
@@ -414,7 +414,7 @@ def main() -> None:
     for name in args.robots.split(","):
         robot = forceobs.load_robot(name)
         surf = surface_from_robot(robot, seed=99)      # push points: not the localizer's samples
-        links = _links(surf, robot.model)
+        links = push_links(surf, robot.model)
         if args.setting == "distal":
             links = [n for n in links if robot.model.joints[int(surf.joints[
                 surf.names.index(n)])].idx_v >= 4]

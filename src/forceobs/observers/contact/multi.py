@@ -1095,10 +1095,6 @@ def _positive(name: str, value: Any, nv: int) -> np.ndarray:
     return a
 
 
-def _dist(out: TwoContactLocalization, k0: int, slot: int, k1: int) -> float:
-    return float(np.linalg.norm(out.point_link[k0, slot] - out.point_link[k1, 0]))
-
-
 def _write_single(out: TwoContactLocalization, search: _TwoSearch, a: int, b: int,
                   g: _Grower, slot: int, point: int | None = None,
                   fit: tuple[float, bool] | None = None) -> None:
