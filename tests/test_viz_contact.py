@@ -66,14 +66,22 @@ def test_the_true_pushes_alone_follow_the_truth(ulna7, pushed):
     view.show_log(pushed["log"])
     ov = show_pushes(view)
     assert ov is not None
-    truth = pushed["truth"]
+    import pinocchio as pin
+
+    log = pushed["log"]
     m_per_n, _ = view._force_scale()
-    k = int(np.argmin(np.abs(pushed["log"].t - 0.3)))
+    k = int(np.argmin(np.abs(log.t - 0.3)))
+    # the push as the fixture declared it, placed by Pinocchio at that sample (link frame)
+    model = ulna7.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, log.q[k])
+    oMl = data.oMf[model.getFrameId("link6")]
+    point = oMl.act(np.array([0.0331, 0.0114, 0.03]))
+    force = oMl.rotation @ np.array([-30.0, -4.0, 5.0])          # full force at 0.3 s
     a = ov.arrows(k, m_per_n)[f"{NODE}/true_force0"]
-    np.testing.assert_allclose(truth.point[k, 0] - a.group[:3, 3], truth.force[k, 0] * m_per_n,
-                               atol=1e-9)
+    np.testing.assert_allclose(point - a.group[:3, 3], force * m_per_n, atol=1e-9)
     assert set(ov.markers(k)) == {f"{NODE}/true_point0"}
-    np.testing.assert_allclose(ov.markers(k)[f"{NODE}/true_point0"], truth.point[k, 0])
+    np.testing.assert_allclose(ov.markers(k)[f"{NODE}/true_point0"], point, atol=1e-12)
     assert ov.markers(5)[f"{NODE}/true_point0"] is None
     plain = pushed["log"].slice(0, 100)
     plain.settings = {}
