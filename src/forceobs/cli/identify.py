@@ -10,6 +10,10 @@ from forceobs.cli.logopts import LOG_HELP, add_log_options, add_torque_hold_opti
 from forceobs.cli.robot_options import add_robot_options, robot_from_args
 from forceobs.errors import InvalidParameter
 
+#: What a robot description written by `--with-inertia` says of its source (and how a later run
+#: knows the file is its own to replace).
+WRITTEN_BY = "forceobs identify --with-inertia"
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -152,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
         desc = description_from_parameters(
             robot, fit.inertia.full_parameters(robot), friction=args.out.resolve(),
             name=description.stem,
-            source=f"forceobs identify --with-inertia on {args.log} (robot {args.robot}): "
+            source=f"{WRITTEN_BY} on {args.log} (robot {args.robot}): "
                    f"{fit.inertia.rank} base parameters and the friction of {args.out.name}")
     fit.save(args.out)
     if desc is not None and description is not None:
@@ -178,7 +182,7 @@ def _check_description_target(path: Path, robot: str) -> None:
                                "give another file name")
     if path.exists():
         try:
-            ours = "forceobs identify --with-inertia" in path.read_text(errors="replace")
+            ours = WRITTEN_BY in path.read_text(errors="replace")
         except OSError:
             ours = False
         if not ours:

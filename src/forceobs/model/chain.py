@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from forceobs.model.spatial import skew
+
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
 
@@ -80,10 +82,6 @@ def chain_of(model: pin.Model, joint_id: int) -> list[ChainJoint] | None:
     return chain
 
 
-def _skew(a: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-
-
 def chain_kinematics(chain: list[ChainJoint], Q: np.ndarray, frame: pin.SE3
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """World rotation (3, 3, N) and position (3, N) of the frame, and every chain joint's world
@@ -124,7 +122,7 @@ def chain_kinematics(chain: list[ChainJoint], Q: np.ndarray, frame: pin.SE3
                 R[:, a] = c * A[:, a] + s * A[:, b]
                 R[:, b] = c * A[:, b] - s * A[:, a]
             else:
-                K = _skew(j.axis)
+                K = skew(j.axis)
                 # Rodrigues: exp(K q) = I + s K + (1 - c) K^2
                 AK = np.matmul(np.vstack([K.T, (K @ K).T]), A)
                 R = A + s * AK[:, :3] + (1.0 - c) * AK[:, 3:]
