@@ -91,6 +91,7 @@ def parse_posture(text: str | None, robot) -> np.ndarray | None:
     if text is None:
         return None
     from forceobs.cli.robot_options import parse_joint_values
+    from forceobs.sim.pushes import outside_limits
     from forceobs.sim.setup import start_guess
 
     items = [x.strip() for x in text.split(",") if x.strip()]
@@ -107,13 +108,12 @@ def parse_posture(text: str | None, robot) -> np.ndarray | None:
             q = robot.configuration(vals)
     except InvalidParameter as exc:
         raise InvalidParameter("--posture", text, str(exc)) from None
-    lo, hi = robot.lower_limits, robot.upper_limits
-    for jid in range(1, robot.model.njoints):
-        j = robot.model.joints[jid]
-        k = j.idx_q
-        if j.nq == 1 and not lo[k] - 1e-9 <= q[k] <= hi[k] + 1e-9:
-            raise InvalidParameter("--posture", f"{robot.model.names[jid]}={q[k]:g}",
-                                   f"outside the joint limits [{lo[k]:g}, {hi[k]:g}]")
+    out = outside_limits(robot, q)
+    if out is not None:
+        name, k = out
+        lo, hi = robot.lower_limits, robot.upper_limits
+        raise InvalidParameter("--posture", f"{name}={q[k]:g}",
+                               f"outside the joint limits [{lo[k]:g}, {hi[k]:g}]")
     return q
 
 

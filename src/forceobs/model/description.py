@@ -116,10 +116,16 @@ class LinkInertia:
         if not self.mass > 0:
             return False
         c = self.com()
-        Ic = sym(self.inertia) - self.mass * (c @ c * np.eye(3) - np.outer(c, c))
-        lam = np.linalg.eigvalsh(Ic)
-        tol = 1e-9 * max(1.0, float(np.abs(lam).max()))
-        return bool(lam[0] >= -tol and 2 * lam.max() <= lam.sum() + tol)
+        return rigid_body_inertia(sym(self.inertia)
+                                  - self.mass * (c @ c * np.eye(3) - np.outer(c, c)))
+
+
+def rigid_body_inertia(Ic: np.ndarray) -> bool:
+    """Whether a 3x3 inertia about the centre of mass is one a rigid body can have: principal
+    moments >= 0, each at most the sum of the other two (to 1e-9 of the largest)."""
+    lam = np.linalg.eigvalsh(Ic)
+    tol = 1e-9 * max(1.0, float(np.abs(lam).max()))
+    return bool(lam[0] >= -tol and 2 * lam.max() <= lam.sum() + tol)
 
 
 def _skew(v: np.ndarray) -> np.ndarray:
@@ -444,9 +450,7 @@ def _payload(err: Any, table: Any) -> Payload | None:
     com = _vector(err, "payload.com", table.get("com", [0.0, 0.0, 0.0]), 3, "m in the frame")
     inertia = _vector(err, "payload.inertia", table.get("inertia", [0.0] * 6), 6,
                       "Ixx Ixy Ixz Iyy Iyz Izz about the COM, kg m^2")
-    lam = np.linalg.eigvalsh(sym(inertia))
-    tol = 1e-9 * max(1.0, float(np.abs(lam).max()))
-    if lam[0] < -tol or 2 * lam.max() > lam.sum() + tol:   # positive, triangle inequality
+    if not rigid_body_inertia(sym(inertia)):
         raise err("payload.inertia", list(inertia), "no rigid body has this inertia (its "
                   "principal moments must be >= 0 and each at most the sum of the other two)")
     return Payload(frame, m, com, inertia)

@@ -494,16 +494,25 @@ def check_limits(robot: Robot, q: np.ndarray) -> None:
     Raises:
         InvalidParameter: Names the joint, the range the reference spans and the limits.
     """
+    out = outside_limits(robot, q)
+    if out is not None:
+        name, k = out
+        lo, hi, qmin, qmax = robot.lower_limits, robot.upper_limits, q.min(axis=0), q.max(axis=0)
+        raise InvalidParameter(f"joint {name}", f"{qmin[k]:.3f}..{qmax[k]:.3f}",
+                               f"the motion leaves the joint limits [{lo[k]:.3f}, "
+                               f"{hi[k]:.3f}]; lower the amplitude or move the start posture")
+
+
+def outside_limits(robot: Robot, q: np.ndarray) -> tuple[str, int] | None:
+    """The first 1-DoF joint (name, configuration index) that configurations ``q (..., nq)``
+    take outside its position limits (1e-9 of slack), or ``None``."""
     lo, hi = robot.lower_limits, robot.upper_limits
-    model = robot.model
+    q = np.atleast_2d(np.asarray(q, float))
     qmin, qmax = q.min(axis=0), q.max(axis=0)
+    model = robot.model
     for jid in range(1, model.njoints):
         j = model.joints[jid]
-        if j.nq != 1:
-            continue
         k = j.idx_q
-        if qmin[k] < lo[k] - 1e-9 or qmax[k] > hi[k] + 1e-9:
-            raise InvalidParameter(f"joint {model.names[jid]}", f"{qmin[k]:.3f}..{qmax[k]:.3f}",
-                                   f"the motion leaves the joint limits [{lo[k]:.3f}, "
-                                   f"{hi[k]:.3f}]; lower the amplitude or move the start "
-                                   "posture")
+        if j.nq == 1 and (qmin[k] < lo[k] - 1e-9 or qmax[k] > hi[k] + 1e-9):
+            return str(model.names[jid]), k
+    return None
