@@ -200,6 +200,8 @@ def test_bad_pushes_exit_2_without_output(tmp_path, capsys, change, needle) -> N
     (["--hold"], "only applies with --pushes"),
     (["--duration", "3"], "only applies with --pushes"),
     (["--duration", "0"], "only applies with --pushes"),        # 0 is an option given too
+    (["--pushes", "random:2", "--hold", "--posture", "joint1=9"],
+     "outside the joint limits [-2.97, 2.97]"),
     (["--frequency", "0.5"], "only applies with --pushes"),
 ])
 def test_bad_options_exit_2_without_output(tmp_path, capsys, args, needle) -> None:
