@@ -899,6 +899,17 @@ def _loaded_joints(r: np.ndarray, sigma: np.ndarray, n_sigma: float = 3.0) -> in
     return int(loud[-1]) + 1 if len(loud) else 0
 
 
+def moving_average(x: np.ndarray, n_win: int) -> np.ndarray:
+    """Zero-phase moving average of each column of ``x (n, k)`` over ``n_win`` samples (the
+    edges over the samples they have); ``x`` itself when ``n_win <= 1`` or ``n <= n_win``."""
+    if n_win <= 1 or len(x) <= n_win:
+        return x
+    ker = np.ones(n_win)
+    norm = np.convolve(np.ones(len(x)), ker, mode="same")
+    return np.column_stack([np.convolve(x[:, i], ker, mode="same")
+                            for i in range(x.shape[1])]) / norm[:, None]
+
+
 def _draw(rng: np.random.Generator, w: np.ndarray, k: int) -> np.ndarray:
     """``k`` indices drawn with replacement with probabilities ``w`` (summing to 1), by the
     inverse of the cumulative sum (``Generator.choice(p=w)`` checks ``w`` first: 50-100 us
@@ -1362,9 +1373,4 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
         out.uncertainty[k] = spread
         out.ambiguous[k] = ambiguous
     # zero-phase moving average of the force over force_smoothing s (batch: past and future)
-    n_win = int(round(force_smoothing / h)) | 1
-    if n_win > 1 and b - a > n_win:
-        ker = np.ones(n_win)
-        norm = np.convolve(np.ones(b - a), ker, mode="same")
-        out.force[a:b] = np.column_stack([np.convolve(out.force[a:b, i], ker, mode="same")
-                                          for i in range(3)]) / norm[:, None]
+    out.force[a:b] = moving_average(out.force[a:b], int(round(force_smoothing / h)) | 1)

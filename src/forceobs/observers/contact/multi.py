@@ -52,7 +52,13 @@ import numpy as np
 
 from forceobs.errors import InvalidParameter
 from forceobs.observers.contact.detect import band_values, runs
-from forceobs.observers.contact.localize import ContactLocalizer, Localization, cone_lsq, localize
+from forceobs.observers.contact.localize import (
+    ContactLocalizer,
+    Localization,
+    cone_lsq,
+    localize,
+    moving_average,
+)
 from forceobs.observers.contact.surface import DEFAULT_SPACING, Surface
 
 if TYPE_CHECKING:
@@ -1146,14 +1152,9 @@ def _smooth(out: TwoContactLocalization, n_win: int) -> None:
     """Zero-phase moving average of each slot's force over its runs of one link."""
     if n_win <= 1:
         return
-    ker = np.ones(n_win)
     for s in (0, 1):
         lk = out.link[:, s]
         change = np.flatnonzero(np.diff(lk) != 0) + 1
         for a, b in zip(np.r_[0, change], np.r_[change, len(lk)], strict=True):
-            if lk[a] < 0 or b - a <= n_win:
-                continue
-            norm = np.convolve(np.ones(b - a), ker, mode="same")
-            out.force[a:b, s] = np.column_stack([np.convolve(out.force[a:b, s, i], ker,
-                                                             mode="same")
-                                                 for i in range(3)]) / norm[:, None]
+            if lk[a] >= 0:
+                out.force[a:b, s] = moving_average(out.force[a:b, s], n_win)
