@@ -29,6 +29,7 @@ import time
 
 import numpy as np
 import pinocchio as pin
+from _timing import best_cpu
 
 import forceobs
 from forceobs.io.log import JointLog
@@ -84,12 +85,7 @@ def push_torque(robot, Q, joint, point, force):
 
 def cpu_per_sample(fn, n: int, repeat: int = 3) -> float:
     """Best CPU time (process time: the machine is shared) of ``fn`` in us per sample of ``n``."""
-    best = float("inf")
-    for _ in range(repeat):
-        t0 = time.process_time()
-        fn()
-        best = min(best, time.process_time() - t0)
-    return 1e6 * best / n
+    return 1e6 * best_cpu(fn, repeat) / n
 
 
 def streaming(robot, part: JointLog, sigma: np.ndarray, rng) -> None:

@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from _timing import best_cpu
 
 import forceobs
 from forceobs.observers import momentum_residual
@@ -307,19 +308,13 @@ def speed(robot, n: int = 1000, detector: bool = False, freeze: bool = True) -> 
             for j in joints:
                 pin.getJointJacobian(model, data, j, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
 
-    fl = min(_cpu(floor) for _ in range(3)) / n
+    fl = best_cpu(floor, 3) / n
     us = per[det] * 1e6
     onset = np.flatnonzero(det & ~np.concatenate([[False], det[:-1]]))
     return {"mean": float(us.mean()), "p99": float(np.percentile(us, 99)),
             "max": float(us.max()), "onset_max": float(per[onset].max() * 1e6),
             "onsets": len(onset), "over_1ms": int((us > 1000).sum()), "detected": len(us),
             "floor": fl * 1e6}
-
-
-def _cpu(fn) -> float:
-    t0 = time.process_time()
-    fn()
-    return time.process_time() - t0
 
 
 def figures(results: dict[str, list[dict]], folder: Path) -> None:
