@@ -201,18 +201,26 @@ class PairScorer:
         self.surface = S = surface
         self.sigma = np.asarray(sigma, float)
         model = robot.model
-        # points, normals and cone edges in their link frames (the snapshot reads link frames)
+        # points, normals, cone edges and tangents in their link frames (the snapshot reads
+        # link frames); the cones and tangents built in the joint frames as the single-contact
+        # localizer builds them, then turned: the same polyhedral cone for the same point
         self.points = S.in_link_frame(model, np.arange(len(S)))
-        nrm = np.empty_like(S.normals)
-        for li in range(len(S.names)):
-            sel = S.link == li
-            nrm[sel] = S.normals[sel] @ model.frames[int(S.frames[li])].placement.rotation
-        self.normals = nrm
-        self.edges = cone_generators(nrm, mu, n_facets)            # (S, m, 3) link frame
-        t1 = np.cross(nrm, np.where((np.abs(nrm[:, 0]) < 0.9)[:, None], [[1.0, 0, 0]],
+        n_j = S.normals
+        edges = cone_generators(n_j, mu, n_facets)                  # (S, m, 3) joint frame
+        t1 = np.cross(n_j, np.where((np.abs(n_j[:, 0]) < 0.9)[:, None], [[1.0, 0, 0]],
                                     [[0, 1.0, 0]]))
         t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-        self.tangents = np.stack([t1, np.cross(nrm, t1)], axis=2)  # (S, 3, 2) link frame
+        tangents = np.stack([t1, np.cross(n_j, t1)], axis=2)       # (S, 3, 2) joint frame
+        nrm = n_j.copy()
+        for li in range(len(S.names)):
+            sel = S.link == li
+            Rf = model.frames[int(S.frames[li])].placement.rotation  # link axes in the joint's
+            nrm[sel] = n_j[sel] @ Rf
+            edges[sel] = edges[sel] @ Rf
+            tangents[sel] = Rf.T @ tangents[sel]
+        self.normals = nrm
+        self.edges = edges                                          # (S, m, 3) link frame
+        self.tangents = tangents                                    # (S, 3, 2) link frame
         self.frames = [int(f) for f in S.frames]
         self._snap: KinematicsSnapshot | None = None
 
