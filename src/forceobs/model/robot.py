@@ -39,6 +39,7 @@ from forceobs.model.description import (
     transform_parameters,
 )
 from forceobs.model.sources import (
+    erd_package_dirs,
     erd_share_dir,
     link_inertias,
     missing_meshes,
@@ -487,8 +488,7 @@ def description_beside(urdf: Path) -> RobotDescription | None:
 def _shipped_for(urdf: Path) -> RobotDescription | None:
     """The shipped description whose URDF is this file (e.g. example-robot-data's panda)."""
     urdf = urdf.resolve()
-    share = erd_share_dir()
-    dirs = [] if share is None else [share.parent, share / "robots"]
+    dirs = erd_package_dirs()
     for desc in ROBOTS.values():
         if desc.urdf.startswith("package://"):
             found = resolve_mesh_path(desc.urdf, urdf, dirs)
@@ -599,10 +599,7 @@ def _build(desc: RobotDescription, extra: list[Path], tool_frame: str | None,
            extra_locked: Mapping[str, float] | None, *, bare: bool) -> Robot:
     from forceobs.friction.presets import load_friction
 
-    dirs0 = list(desc.package_dirs) + extra
-    share = erd_share_dir()
-    if share is not None:
-        dirs0 += [share.parent, share / "robots"]
+    dirs0 = list(desc.package_dirs) + extra + erd_package_dirs()
     urdf = _resolve_urdf(desc, dirs0 + [shipped_robots_dir()])
     dirs = urdf_package_dirs(urdf, list(desc.package_dirs) + extra)
     missing = missing_meshes(urdf, dirs)

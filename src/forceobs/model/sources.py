@@ -35,6 +35,12 @@ def erd_share_dir() -> Path | None:
     return share if share.is_dir() else None
 
 
+def erd_package_dirs() -> list[Path]:
+    """The folders that resolve example-robot-data's ``package://`` URIs (none without it)."""
+    share = erd_share_dir()
+    return [] if share is None else [share.parent, share / "robots"]
+
+
 def resolve_mesh_path(uri: str, urdf: Path, package_dirs: list[Path]) -> Path | None:
     """File a URDF mesh URI points at, or ``None`` when it cannot be found.
 
@@ -62,10 +68,7 @@ def resolve_mesh_path(uri: str, urdf: Path, package_dirs: list[Path]) -> Path | 
 def urdf_package_dirs(urdf: Path, extra: list[Path]) -> list[Path]:
     """Where ``package://`` URIs of ``urdf`` are looked up: ``extra``, example-robot-data, the
     folders around the URDF, the shipped robots."""
-    dirs = list(extra)
-    share = erd_share_dir()
-    if share is not None:
-        dirs += [share.parent, share / "robots"]
+    dirs = list(extra) + erd_package_dirs()
     # a URDF inside <pkg>/urdf/x.urdf: the parent of <pkg> resolves package://<pkg>/...
     dirs += [urdf.parent.parent.parent, urdf.parent.parent, shipped_robots_dir()]
     return dirs
