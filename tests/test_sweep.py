@@ -288,3 +288,12 @@ def test_report_without_matplotlib_says_how_to_get_the_figures(monkeypatch, tmp_
     names, page = figures.render_figures(res, tmp_path)
     assert names == [] and page is None
     assert any("forceobs[plots]" in n for n in res.notes)
+
+
+def test_settings_take_numpy_numbers_and_refuse_non_numbers() -> None:
+    s = SweepSettings(gain=np.int64(500), dt=np.float32(1e-4))
+    assert s.gain == 500.0 and isinstance(s.gain, float)
+    assert json.loads(json.dumps(s.to_dict()))["gain"] == 500.0
+    for bad in ("500", True, np.nan, -1):
+        with pytest.raises(InvalidParameter, match="gain"):
+            SweepSettings(gain=bad)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import numbers
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -103,9 +104,10 @@ class SweepSettings:
             raise InvalidParameter("levels", self.levels, "needs at least two distinct levels")
         for name in ("gain", "dt", "control_dt", "mape_limit"):
             val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, (int, float)) or not (
+            if isinstance(val, bool) or not isinstance(val, numbers.Real) or not (
                     np.isfinite(val) and val > 0):
                 raise InvalidParameter(name, val, "must be a positive number")
+            setattr(self, name, float(val))          # numpy numbers too, JSON-ready
         relative = [p for p in self.parameters if p != "offset"]
         if relative and min(self.levels) <= -100.0:
             # -100 % of a mass or a friction is none at all; below it a negative one
