@@ -241,3 +241,17 @@ def test_bad_files(tmp_path, capsys, monkeypatch) -> None:
     missing.write_text(json.dumps([{"link": "link5"}]))
     _expect_error(capsys, ["simulate", "--robot", "ulna7", "--pushes", str(missing), "--out",
                            str(out)], out, "push 1")
+
+
+def test_a_pull_is_named_in_a_warning(ulna7) -> None:
+    """A force that points out of the surface (link frame, at the nearest surface point) is
+    simulated as given, with a warning; the file's push into the surface gets none."""
+    from forceobs.observers.contact.surface import surface_from_robot
+    from forceobs.sim.pushes import Push, check_pushes
+
+    surf = surface_from_robot(ulna7, links=["link5"], seed=99)
+    into = Push("link5", [0.0, 0.038, 0.1], [4.0, -20.0, 3.0], start=0.2, duration=0.5)
+    pull = Push("link5", [0.0, 0.038, 0.1], [-4.0, 20.0, -3.0], start=0.2, duration=0.5)
+    assert check_pushes(ulna7, [into], 1.0, surface=surf) == []
+    (w,) = check_pushes(ulna7, [pull], 1.0, surface=surf)
+    assert "push 1" in w and "points out of 'link5'" in w and "a pull" in w

@@ -326,6 +326,13 @@ def check_pushes(robot: Robot, pushes: Sequence[Push], t_end: float, *, surface:
                                    f"is {d[k]:.3f} m from the collision surface of {p.link!r} "
                                    f"(nearest surface point {near} m, link frame); give a point "
                                    f"within {max_distance:g} m of it")
+        if p.frame == "link":        # a push points into the surface: along -n (link frame)
+            R = model.frames[int(surface.frames[li])].placement.rotation
+            n_link = surface.normals[idx[k]] @ R
+            if float(-p.force @ n_link) < 0.0:
+                warnings.append(f"push {i}: its force {np.round(p.force, 3).tolist()} N points "
+                                f"out of {p.link!r}'s surface at {p.point.tolist()} (a pull; "
+                                "the localizer assumes pushes into the surface)")
     return warnings
 
 
