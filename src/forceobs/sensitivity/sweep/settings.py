@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import numbers
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -105,7 +106,7 @@ class SweepSettings:
         for name in ("gain", "dt", "control_dt", "mape_limit"):
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, numbers.Real) or not (
-                    np.isfinite(val) and val > 0):
+                    math.isfinite(float(val)) and float(val) > 0):
                 raise InvalidParameter(name, val, "must be a positive number")
             setattr(self, name, float(val))          # numpy numbers too, JSON-ready
         relative = [p for p in self.parameters if p != "offset"]
