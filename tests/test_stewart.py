@@ -467,45 +467,29 @@ def test_cli_estimate_object_array_is_one_line(tmp_path, capsys):
     assert not (tmp_path / "e.npz").exists()
 
 
-def test_an_offset_between_legs_and_reference_at_the_start_is_the_unloaded_zero(
-        platform: StewartPlatform) -> None:
-    """The 20 N normal push with l_ref shifted by 2 mm (a constant calibration offset): the same
-    force, not a ramp (the integral of eq. (17) turned it into 3.5 kN within 7 s)."""
-    dt = 0.0025
-    t = np.arange(int(3.5 / dt)) * dt
-    n = shell_point(np.radians(120), np.radians(42), 1.0)
-    mag = 20 * smooth_bump(t, 0.5, 0.5, 2.0)
-    W = np.column_stack([-mag[:, None] * n, np.zeros((len(t), 3))])
-    run = simulate_stewart(platform, t, W)
-    ref = estimate_stewart_wrench(platform, run.t, run.l, run.l_ref)
-    shifted = estimate_stewart_wrench(platform, run.t, run.l, run.l_ref + 0.002)
-    np.testing.assert_allclose(shifted.wrench, ref.wrench, atol=1e-6)
-    settled = (t > 1.0 + 4 * 0.13) & (mag > 19.99)
-    assert np.max(np.abs(shifted.magnitude[settled] / mag[settled] - 1)) < 0.02
-    # the stream takes the same zero
-    from forceobs.sensors.stewart.estimate import StewartStream
-
-    stream = StewartStream(platform, dt)
-    S = np.array([stream.update(run.l[k], run.l_ref[k] + 0.002).wrench for k in range(len(t))])
-    np.testing.assert_allclose(S, shifted.wrench, atol=1e-9)
-
-
-def test_a_push_that_begins_with_the_log_is_measured_by_batch_and_stream(
-        platform: StewartPlatform) -> None:
-    """20 N rising from the first sample (zero there): both estimators read 20 N once settled
-    (a mean over the first samples as the zero read 30.5 N)."""
+@pytest.mark.parametrize(("start", "rise", "length", "offset"), [
+    (0.5, 0.5, 3.5, 0.002),       # l_ref shifted by 2 mm: a constant calibration offset
+    (0.0, 0.3, 2.5, 0.0),         # a push rising from the log's first sample
+])
+def test_the_first_sample_is_the_unloaded_zero_of_batch_and_stream(
+        platform: StewartPlatform, start: float, rise: float, length: float,
+        offset: float) -> None:
+    """A 20 N normal push: batch and stream read 20 N once settled, and the same numbers. An
+    offset of l_ref is no force (the integral of eq. (17) turned 2 mm into 3.5 kN within 7 s);
+    a push from t = 0 is measured (a mean over the first 5 samples as the zero read 30.5 N)."""
     from forceobs.sensors.stewart.estimate import StewartStream
 
     dt = 0.0025
-    t = np.arange(int(2.5 / dt)) * dt
+    t = np.arange(int(length / dt)) * dt
     n = shell_point(np.radians(120), np.radians(42), 1.0)
-    mag = 20 * smooth_bump(t, 0.0, 0.3, 2.0)
+    mag = 20 * smooth_bump(t, start, rise, 2.0)
     W = np.column_stack([-mag[:, None] * n, np.zeros((len(t), 3))])
     run = simulate_stewart(platform, t, W)
-    est = estimate_stewart_wrench(platform, run.t, run.l, run.l_ref)
+    est = estimate_stewart_wrench(platform, run.t, run.l, run.l_ref + offset)
     stream = StewartStream(platform, dt)
-    S = np.array([stream.update(run.l[k], run.l_ref[k]).wrench for k in range(len(t))])
+    S = np.array([stream.update(run.l[k], run.l_ref[k] + offset).wrench
+                  for k in range(len(t))])
     np.testing.assert_allclose(S, est.wrench, atol=1e-9)
-    settled = (t > 0.3 + 4 * 0.13) & (mag > 19.99)
+    settled = (t > start + rise + 4 * 0.13) & (mag > 19.99)
     assert settled.sum() > 100
     assert np.max(np.abs(est.magnitude[settled] / mag[settled] - 1)) < 0.02
