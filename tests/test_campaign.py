@@ -84,6 +84,7 @@ def test_draws_follow_the_seed(spec, in_process) -> None:
     np.testing.assert_array_equal(u, task_rng(0, "ulna7", "wipe1").uniform(-5, 5, (4, 7)))
 
 
+@pytest.mark.slow
 def test_local_cluster_gives_the_in_process_results(spec, in_process) -> None:
     on_dask = run_campaign(spec, workers=2)
     assert on_dask == in_process
@@ -116,6 +117,7 @@ def test_cli_campaign_errors(argv, word, spec, tmp_path, capsys) -> None:
     assert err.count("\n") == 1 and word in err
 
 
+@pytest.mark.slow
 def test_existing_scheduler_address(spec, in_process) -> None:
     from dask.distributed import LocalCluster
 
@@ -136,3 +138,33 @@ def test_a_diverged_observer_writes_no_report(tmp_path) -> None:  # noqa: ANN001
     with pytest.raises(ForceobsError, match="diverged"):
         write_campaign(spec, bad, tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_an_edited_description_is_simulated_again(tmp_path) -> None:
+    """The campaign cache follows the robot's contents, not its path (issue 22): after editing
+    ``[armature]`` in place, the rerun equals a run on a fresh cache."""
+    import shutil
+
+    from forceobs.model.robot import load_robot
+
+    src = Path(load_robot("ulna7").description.path).parent
+    for name in ("ulna7.toml", "ulna7.urdf"):
+        shutil.copy(src / name, tmp_path / name)
+    desc = tmp_path / "ulna7.toml"
+
+    def campaign(cache: str) -> list[dict]:
+        spec = CampaignSpec(robots=[str(desc)], trajectories=["wipe1"], seeds=[0], draws=3,
+                            parameters=["payload"], spread=5.0, sim={"dt": 1e-3},
+                            cache=str(tmp_path / cache))
+        return run_campaign(spec, in_process=True)
+
+    campaign("shared")
+    text = desc.read_text()
+    assert "joint2 = 0.4\n" in text
+    desc.write_text(text.replace("joint2 = 0.4\n", "joint2 = 1.6\n"))   # 4x the rotor inertia
+    again, fresh = campaign("shared"), campaign("fresh")
+    # the observer's model is the simulated one: a few per cent MAPE (a stale truth: > 100 %)
+    assert np.nanmax(fresh[0]["force_mape"]) < 20.0
+    for key in ("force_mae", "force_mape"):
+        np.testing.assert_allclose(again[0][key], fresh[0][key], rtol=1e-9)
+    assert len(list((tmp_path / "shared").glob("sim-*.npz"))) == 2

@@ -239,3 +239,30 @@ def test_fingerprint_follows_the_model_not_the_name():
     keys = {digest(SweepSettings(robot="ulna7", robot_model=r.fingerprint()).sim_key("wipe1"))
             for r in (a, b)}
     assert len(keys) == 2
+
+
+def test_fingerprint_follows_the_tool_frame_of_the_urdf(tmp_path):
+    """A fixed joint becomes a frame, not a joint: moving the tool 5 cm changes the key."""
+    import shutil
+
+    src = shipped_robots_dir() / "ulna7"
+    for name in ("ulna7.toml", "ulna7.urdf"):
+        shutil.copy(src / name, tmp_path / name)
+    a = forceobs.load_robot(tmp_path / "ulna7.toml")
+    urdf = tmp_path / "ulna7.urdf"
+    text = urdf.read_text()
+    # the tool 5 cm further out, the payload (an inertia of the model) where it was
+    edits = (('<child link="tool" />\n    <origin xyz="0 0 0.1"',
+              '<child link="tool" />\n    <origin xyz="0 0 0.15"'),
+             ('<child link="payload" />\n    <origin xyz="0 0 0"',
+              '<child link="payload" />\n    <origin xyz="0 0 -0.05"'))
+    for old, new in edits:
+        assert old in text
+        text = text.replace(old, new)
+    urdf.write_text(text)
+    b = forceobs.load_robot(tmp_path / "ulna7.toml")
+    za, zb = (r.model.frames[r.frame_id()].placement.translation[2] for r in (a, b))
+    assert zb == pytest.approx(za + 0.05, abs=1e-12)        # in the last joint's frame
+    np.testing.assert_allclose(b.model.inertias[7].toDynamicParameters(),
+                               a.model.inertias[7].toDynamicParameters(), atol=1e-12)
+    assert a.fingerprint() != b.fingerprint()

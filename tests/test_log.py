@@ -255,3 +255,86 @@ def test_locked_joints_in_the_log_are_left_out(tmp_path, panda):
     back = log.for_robot(panda)
     assert np.array_equal(back.q, q[:, :7]) and np.array_equal(back.tau, q[:, :7] + 200)
     assert back.source["ignored_joints"] == list(panda.locked)
+
+
+def _still(n=50, nv=7):
+    """A still ulna7 log (every joint limit in robots/ulna7/ulna7.urdf: velocity 2 rad/s; the
+    effort limit of joint1 is 60 N m)."""
+    z = np.zeros((n, nv))
+    return np.arange(n) * 1e-3, z.copy(), z.copy(), z.copy()
+
+
+@pytest.mark.parametrize("key, joint, value, ok, needle", [
+    ("q", 2, 8 * np.pi + 0.01, 8 * np.pi - 0.01, "4 turns (25.13 rad)"),
+    ("v", 2, 20.01, 19.99, "20 rad/s (10 x the URDF's velocity limit 2)"),
+    ("tau", 0, 600.5, 599.5, "600 N m (10 x the URDF's effort limit 60)")])
+def test_values_no_arm_reaches_are_named(tmp_path, ulna7, key, joint, value, ok, needle):
+    """Issue 23: thresholds from the URDF's limits (hand-read from ulna7.urdf), the column, the
+    1-based row and the value in the message; just below each threshold the log loads."""
+    t, q, v, tau = _still()
+    arrays = {"q": q, "v": v, "tau": tau}
+    arrays[key][12, joint] = ok
+    JointLog(t, **arrays).save(tmp_path / "ok.npz")
+    load_log(tmp_path / "ok.npz", ulna7)
+    arrays[key][30, joint] = value
+    JointLog(t, **arrays).save(tmp_path / "bad.npz")
+    name = ulna7.dof_names[joint]
+    with pytest.raises(LogError, match=rf"column '{key}_{name}', row 31: .* is beyond "
+                                       + needle.replace("(", r"\(").replace(")", r"\)")):
+        load_log(tmp_path / "bad.npz", ulna7)
+
+
+def test_a_shifted_vendor_csv_is_named_not_observed(tmp_path, ur10e_data, capsys):
+    """Issue 23: the real UR10e log with a sample counter in front (32 columns) under the UR10e
+    map without its row_width: t is the counter, q the time stamps (1141 rad)."""
+    from pathlib import Path
+
+    from forceobs.cli import main
+
+    shipped = Path(__file__).resolve().parents[1] / "robots" / "ur10e" / "ur10e_csv.toml"
+    cmap = tmp_path / "map.toml"
+    cmap.write_text("\n".join(x for x in shipped.read_text().splitlines()
+                              if not x.startswith("row_width")))
+    lines = (ur10e_data / "ur-20_01_17-ptp_10_points.csv").read_text().splitlines()[:500]
+    path = tmp_path / "counted.csv"
+    path.write_text("\n".join(f"{k + 1},{x}" for k, x in enumerate(lines)) + "\n")
+    out = tmp_path / "est.npz"
+    rc = main(["observe", str(path), "--columns", str(cmap), "--robot", "ur10e", "--out",
+               str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and not out.exists() and err.count("\n") == 1
+    assert "column 'q_shoulder_pan_joint', row 1: 1141.59 rad" in err
+    assert "columns.q (file column 1, 0-based)" in err
+def _tiny(n: int = 4, **extra) -> dict:
+    t = np.arange(n) * 0.01
+    return {"t": t, "q": np.zeros((n, 1)), "v": np.zeros((n, 1)), "tau": np.zeros((n, 1)),
+            **extra}
+
+
+def test_complex_arrays_in_an_npz_are_refused(tmp_path):
+    """Casting to float dropped the imaginary part silently (issue 22)."""
+    arrays = _tiny()
+    arrays["tau"] = arrays["tau"] + 1j
+    np.savez(tmp_path / "c.npz", **arrays)
+    with pytest.raises(LogError, match="'tau'.*complex"):
+        load_log(tmp_path / "c.npz")
+    arrays = _tiny(wrench=np.zeros((4, 6), complex))
+    np.savez(tmp_path / "w.npz", **arrays)
+    with pytest.raises(LogError, match="'wrench'.*complex"):
+        load_log(tmp_path / "w.npz")
+
+
+@pytest.mark.parametrize("name, values, row", [
+    ("phase", [0, 1, np.nan, 2], 3), ("phase", [0, 1.5, 1, 2], 2), ("phase", [0, np.inf, 1, 2], 2),
+    ("contact", [0, 1, np.nan, 1], 3), ("contact", [0, 0.5, 1, 1], 2),
+])
+def test_a_phase_or_contact_that_is_no_whole_number_is_refused(tmp_path, name, values, row):
+    """NaN cast to int is a huge negative phase and to bool a contact: refused naming the row."""
+    np.savez(tmp_path / "p.npz", **_tiny(**{name: np.array(values, float)}))
+    with pytest.raises(LogError, match=rf"'{name}', row {row}:") as exc:
+        load_log(tmp_path / "p.npz")
+    assert exc.value.row == row - 1
+    good = _tiny(**{name: np.array([0.0, 1.0, 1.0, 0.0])})
+    log = JointLog(**good)
+    assert getattr(log, name).tolist() == ([0, 1, 1, 0] if name == "phase"
+                                           else [False, True, True, False])

@@ -4,6 +4,7 @@ write. A user's file and sub-folder in ``--out`` survive every command; a file g
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 
@@ -36,7 +37,10 @@ def test_new_folder_appears_whole_with_a_marker(tmp_path):
         assert not (tmp_path / "new").exists()          # nothing visible before the end
     assert sorted(p.name for p in (tmp_path / "new").iterdir()) == [MARKER, "a.json", "figs"]
     marker = json.loads((tmp_path / "new" / MARKER).read_text())
-    assert marker == {"written_by": "forceobs", "files": ["a.json", "figs/f.png"]}
+    sha = {f: hashlib.sha256(data).hexdigest() for f, data in (("a.json", b"{}"),
+                                                              ("figs/f.png", b"png"))}
+    assert marker["written_by"] == "forceobs" and marker["files"] == sha
+    assert marker["command"] is None
 
 
 def test_existing_folder_keeps_the_users_files_and_loses_only_our_stale_ones(tmp_path):
@@ -127,6 +131,7 @@ FOLDER_COMMANDS = {
 }
 
 
+@pytest.mark.slow                       # each runs a whole demo or sweep
 @pytest.mark.parametrize("name", sorted(FOLDER_COMMANDS))
 def test_folder_commands_keep_the_users_files(name, tmp_path):
     argv, _ = FOLDER_COMMANDS[name]
@@ -193,17 +198,24 @@ def test_file_commands_refuse_a_folder_and_leave_it_alone(tmp_path, ulna7, capsy
     capsys.readouterr()
 
 
-def test_an_edited_marker_never_reaches_outside_the_folder(tmp_path):
-    """A marker naming '../x' or an absolute path must not make a later run delete those."""
+@pytest.mark.parametrize("with_check", [False, True])
+def test_an_edited_marker_never_reaches_outside_the_folder(tmp_path, with_check):
+    """A marker naming '../x' or an absolute path must not make a later run delete those: the
+    marker is refused, also when its check sum was recomputed to match the edit."""
     out = tmp_path / "res"
     out.mkdir()
     (tmp_path / "victim.txt").write_text("keep")
     (tmp_path / "abs.txt").write_text("keep")
-    (out / MARKER).write_text(json.dumps({"written_by": "forceobs",
-                                          "files": ["../victim.txt", str(tmp_path / "abs.txt")]}))
-    with output_folder(out) as tmp:
-        (tmp / "a.txt").write_text("ours")
+    sha = hashlib.sha256(b"keep").hexdigest()
+    marker = {"written_by": "forceobs", "format": 2, "command": None,
+              "files": {"../victim.txt": sha, str(tmp_path / "abs.txt"): sha}}
+    if with_check:      # the check sum: SHA-256 of the rest, as sorted-key JSON
+        marker["check"] = hashlib.sha256(json.dumps(marker, sort_keys=True).encode()).hexdigest()
+    (out / MARKER).write_text(json.dumps(marker))
+    with pytest.raises(InvalidParameter, match="will not trust"):
+        with output_folder(out) as tmp:
+            (tmp / "a.txt").write_text("ours")
     assert (tmp_path / "victim.txt").read_text() == "keep"
     assert (tmp_path / "abs.txt").read_text() == "keep"
-    assert (out / "a.txt").read_text() == "ours"
+    assert not (out / "a.txt").exists()
 

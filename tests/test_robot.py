@@ -124,3 +124,95 @@ def test_broken_urdf_is_one_line_with_urdfdoms_reason(tmp_path):
     # urdfdom's own "Error: ... at line N in joint.cpp" lines no longer precede ours
     assert proc.stderr.count("\n") == 1 and proc.stderr.startswith("forceobs: error:")
     assert "nolimits.urdf" in proc.stderr and "does not specify limits" in proc.stderr
+
+
+def _arm_urdf(inertial: str) -> str:
+    """A one-joint arm whose moving link ``b`` has the given ``<inertial>`` body."""
+    return ('<robot name="x"><link name="a"/><link name="b"><inertial>' + inertial +
+            '</inertial></link><link name="tip"/>'
+            '<joint name="j" type="revolute"><parent link="a"/><child link="b"/>'
+            '<axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="10" velocity="2"/></joint>'
+            '<joint name="t" type="fixed"><parent link="b"/><child link="tip"/>'
+            '<origin xyz="0.5 0 0"/></joint></robot>')
+
+
+GOOD_INERTIA = '<inertia ixx="0.02" ixy="0" ixz="0" iyy="0.03" iyz="0" izz="0.04"/>'
+
+
+@pytest.mark.parametrize("inertial,words", [
+    ('<mass value="heavy"/>' + GOOD_INERTIA, ["'b'", "'heavy'", "not a finite number"]),
+    ('<mass value="nan"/>' + GOOD_INERTIA, ["'b'", "'nan'"]),
+    ('<mass value="-2"/>' + GOOD_INERTIA, ["'b'", "'-2'", "negative"]),
+    ('<mass value="2"/><inertia ixx="0.02" ixy="0" ixz="0" iyy="inf" iyz="0" izz="0.04"/>',
+     ["'b'", "iyy", "'inf'"]),
+    # principal moments 0.01, 0.01, 0.05: 0.05 > 0.01 + 0.01
+    ('<mass value="2"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.05"/>',
+     ["'b'", "izz=0.05", "sum of the other two"]),
+    # eigenvalues 0.03 +- 0.05: one negative
+    ('<mass value="2"/><inertia ixx="0.03" ixy="0.05" ixz="0" iyy="0.03" iyz="0" izz="0.04"/>',
+     ["'b'", "ixy=0.05", "-0.02"]),
+    ('<origin xyz="0 0 x"/><mass value="2"/>' + GOOD_INERTIA, ["'b'", "xyz", "'0 0 x'"]),
+])
+def test_a_bad_urdf_inertial_is_refused_naming_the_link(tmp_path, capfd, inertial, words):
+    """urdfdom drops an <inertial> it cannot parse (the link weighs nothing) or takes an
+    impossible one as given: refused before Pinocchio reads the file (issue 22)."""
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_arm_urdf(inertial))
+    with pytest.raises(forceobs.RobotModelError) as exc:
+        forceobs.load_robot(urdf, description=False)
+    for w in words:
+        assert w in str(exc.value)
+    assert "Error:" not in capfd.readouterr().err
+
+
+def test_a_good_urdf_inertial_loads_its_numbers(tmp_path):
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_arm_urdf('<origin xyz="0.25 0 0"/><mass value="2.5e0"/>' + GOOD_INERTIA))
+    robot = forceobs.load_robot(urdf, description=False)
+    inertia = robot.model.inertias[1]
+    assert inertia.mass == pytest.approx(2.5) and inertia.lever[0] == pytest.approx(0.25)
+    assert inertia.inertia[2, 2] == pytest.approx(0.04)      # about the COM
+
+
+def test_an_impossible_urdf_inertia_replaced_by_the_description_loads(tmp_path):
+    """The way out the message names: the link's identified inertia in a description."""
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_arm_urdf('<mass value="2"/><inertia ixx="0.01" ixy="0" ixz="0" '
+                              'iyy="0.01" iyz="0" izz="0.05"/>'))
+    (tmp_path / "arm.toml").write_text(
+        'urdf = "arm.urdf"\ntool_frame = "tip"\n[inertia]\nreference = "com"\n'
+        '[inertia.links.b]\nmass = 3.0\ncom = [0.1, 0.0, 0.0]\n'
+        'inertia = [0.02, 0.0, 0.0, 0.03, 0.0, 0.04]\n')
+    robot = forceobs.load_robot(tmp_path / "arm.toml")
+    assert robot.model.inertias[1].mass == pytest.approx(3.0)
+    assert robot.model.inertias[1].lever[0] == pytest.approx(0.1)
+
+
+def test_a_bad_urdf_mass_is_one_line_from_the_cli(tmp_path):
+    import subprocess
+    import sys
+
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(_arm_urdf('<mass value="heavy"/>' + GOOD_INERTIA))
+    log = tmp_path / "run.npz"
+    forceobs.JointLog(np.arange(3.0), np.zeros((3, 1)), np.zeros((3, 1)),
+                      np.zeros((3, 1))).save(log)
+    proc = subprocess.run([sys.executable, "-m", "forceobs", "observe", str(log), "--robot",
+                           str(urdf), "--frame", "tip", "--out", str(tmp_path / "e.npz")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and not (tmp_path / "e.npz").exists()
+    assert proc.stderr.count("\n") == 1 and "link 'b'" in proc.stderr
+    assert "'heavy'" in proc.stderr
+
+
+def test_a_part_urdfdom_skips_is_refused_with_its_reason(tmp_path, capfd):
+    """urdfdom drops a <visual> whose origin does not parse and loads the rest: refused, its
+    reason in our one line, none of its raw "Error:" lines on stderr."""
+    urdf = tmp_path / "arm.urdf"
+    text = _arm_urdf('<mass value="2"/>' + GOOD_INERTIA).replace(
+        "</inertial>", '</inertial><visual><origin xyz="q 0 0"/><geometry><box size="0.1 0.1 '
+        '0.1"/></geometry></visual>')
+    urdf.write_text(text)
+    with pytest.raises(forceobs.RobotModelError, match=r"skipped.*\[q\]"):
+        forceobs.load_robot(urdf, description=False)
+    assert "Error:" not in capfd.readouterr().err

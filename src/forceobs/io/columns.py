@@ -4,6 +4,7 @@ A column map is a small TOML or JSON file (docs/logs.md)::
 
     delimiter = ","                 # or "whitespace"; default ","
     skip_rows = 0                   # header lines to skip; default 0
+    row_width = 31                  # optional: values per row the format has (checked)
     joint_names = ["shoulder_pan_joint", ...]   # optional: matched to the robot by name
 
     [columns]                       # 0-based indices: an integer, a list, or "start:stop"
@@ -20,7 +21,9 @@ A column map is a small TOML or JSON file (docs/logs.md)::
 
     torque_gain = [10.0, ...]       # N m per A, one per joint: tau = gain x current
 
-Errors name the map file, the key and the value.
+Errors name the map file, the key and the value. A last row cut short (a log stopped
+mid-write) is dropped and counted in the log's ``source`` (``truncated_rows``); a bad row
+anywhere else is an error naming its row.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from forceobs.errors import ForceobsError, LogError
+from forceobs.limits import MAX_COLUMNS
 
 if TYPE_CHECKING:
     from forceobs.io.log import JointLog
@@ -49,7 +53,7 @@ UNITS: dict[str, dict[str, float]] = {
     "current": {"A": 1.0, "mA": 1e-3},
 }
 _TOP_KEYS = ("delimiter", "skip_rows", "joint_names", "columns", "units", "torque_gain",
-             "description")
+             "description", "row_width")
 
 
 class ColumnMapError(ForceobsError):
@@ -80,6 +84,7 @@ class ColumnMap:
         joint_names: Names of the joints in column order, or empty (robot's order).
         delimiter: Field separator (``None`` for any whitespace).
         skip_rows: Lines to skip at the top of the file.
+        row_width: Values per row the file must have, or ``None`` (at least :attr:`width`).
         units: The unit names as given (for the log's ``source``).
         origin: The map file, for messages.
     """
@@ -91,6 +96,7 @@ class ColumnMap:
     delimiter: str | None = ","
     skip_rows: int = 0
     units: dict[str, Any] = field(default_factory=dict)
+    row_width: int | None = None
     origin: str = "<dict>"
 
     @classmethod
@@ -163,6 +169,12 @@ class ColumnMap:
             if gain.size != nv or not np.isfinite(gain).all():
                 raise ColumnMapError(origin, "torque_gain", g,
                                      f"needs {nv} finite numbers (N m/A), one per joint")
+            if not (gain > 0).all():
+                j = int(np.flatnonzero(~(gain > 0))[0])
+                raise ColumnMapError(origin, "torque_gain", g,
+                                     f"joint {j + 1}'s gain {gain[j]:g} is not > 0: a torque "
+                                     "constant is positive N m/A (zero would make every torque "
+                                     "zero, a negative one flips its sign)")
         elif "torque_gain" in data:
             raise ColumnMapError(origin, "torque_gain", data["torque_gain"],
                                  "applies to columns.current only; drop it with columns.tau")
@@ -179,7 +191,16 @@ class ColumnMap:
         skip = data.get("skip_rows", 0)
         if not isinstance(skip, int) or isinstance(skip, bool) or skip < 0:
             raise ColumnMapError(origin, "skip_rows", skip, "a whole number of lines >= 0")
+        row_width = data.get("row_width")
+        if row_width is not None:
+            need = 1 + max(i for idx in columns.values() for i in idx)
+            if not isinstance(row_width, int) or isinstance(row_width, bool) or \
+                    row_width < need:
+                raise ColumnMapError(origin, "row_width", row_width,
+                                     f"the number of values per row, a whole number >= {need} "
+                                     "(the columns the map uses)")
         return cls(columns=columns, scale=scale, torque_gain=gain, joint_names=tuple(names),
+                   row_width=row_width,
                    delimiter=None if delim == "whitespace" else delim, skip_rows=skip,
                    units={k: units_in.get(k, _default_unit(k)) for k in columns},
                    origin=str(origin))
@@ -212,6 +233,9 @@ def _indices(origin: object, key: str, value: Any) -> tuple[int, ...]:
             raise ColumnMapError(origin, key, value, hint) from None
         if b <= a:
             raise ColumnMapError(origin, key, value, f"empty range; {hint}")
+        if b - a > MAX_COLUMNS:
+            raise ColumnMapError(origin, key, value, f"spans {b - a} columns, more than the "
+                                 f"limit of {MAX_COLUMNS}; give the joints' columns")
         idx = list(range(a, b))
     else:
         raise ColumnMapError(origin, key, value, hint)
@@ -264,11 +288,17 @@ def load_column_map(path: str | Path) -> ColumnMap:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
             raise ColumnMapError(path, "<file>", str(path), f"not valid TOML ({exc})") from None
+        except RecursionError:
+            raise ColumnMapError(path, "<file>", str(path), "nested too deeply to read; a "
+                                 "column map is a few flat tables") from None
     elif suffix == ".json":
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise ColumnMapError(path, "<file>", str(path), f"not valid JSON ({exc})") from None
+        except RecursionError:
+            raise ColumnMapError(path, "<file>", str(path), "nested too deeply to read; a "
+                                 "column map is a few flat tables") from None
     else:
         raise ColumnMapError(path, "<file>", str(path), "use a .toml or .json column map")
     return ColumnMap.from_dict(data, origin=path)
@@ -278,13 +308,14 @@ def read_mapped_csv(path: str | Path, columns: ColumnMap | str | Path | dict[str
                     ) -> JointLog:
     """Read a header-less CSV with a column map into a :class:`~forceobs.JointLog`.
 
-    Repeated time stamps are dropped (counted in ``source``), units converted to SI, torque taken
-    as current x gain when the map says so.
+    Repeated time stamps and a last row cut short are dropped (counted in ``source``), units
+    converted to SI, torque taken as current x gain when the map says so.
 
     Raises:
         ColumnMapError: A bad map.
-        LogError: The file has fewer columns than the map needs, non-numeric values, NaN, time
-            going back (1-based data rows).
+        LogError: The file has fewer columns than the map needs (or not its ``row_width``),
+            a non-numeric value or a short row other than the last, NaN, time going back
+            (1-based data rows).
     """
     from forceobs.io.log import from_raw
 
@@ -295,17 +326,17 @@ def read_mapped_csv(path: str | Path, columns: ColumnMap | str | Path | dict[str
         cmap = ColumnMap.from_dict(columns)
     else:
         cmap = load_column_map(columns)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # an empty body is reported below, in one line
-            data = np.loadtxt(path, delimiter=cmap.delimiter, skiprows=cmap.skip_rows, ndmin=2,
-                              comments="#")
-    except ValueError as exc:
-        raise LogError(f"non-numeric value ({exc}); with column map {cmap.origin}: a header "
-                       "needs skip_rows, another separator needs delimiter", path=path) from None
+    from forceobs.io.log import check_text_table
+
+    check_text_table(path)
+    data, truncated = read_rows(path, cmap)
     if data.size == 0:
         raise LogError(f"no data rows (column map {cmap.origin}, skip_rows={cmap.skip_rows})",
                        path=path)
+    if cmap.row_width is not None and data.shape[1] != cmap.row_width:
+        raise LogError(f"{data.shape[1]} values per row, but column map {cmap.origin} says "
+                       f"row_width = {cmap.row_width}: this file is not in the map's format; "
+                       "give the map written for it", path=path)
     if data.shape[1] < cmap.width:
         key, idx = max(cmap.columns.items(), key=lambda kv: max(kv[1]))
         raise LogError(f"{data.shape[1]} columns per row, but column map {cmap.origin} key "
@@ -316,8 +347,73 @@ def read_mapped_csv(path: str | Path, columns: ColumnMap | str | Path | dict[str
         tau = get["current"] * cmap.torque_gain
     else:
         tau = get["tau"]
-    source = {"format": "csv+columns", "columns": cmap.origin, "units": cmap.units}
+    source: dict[str, Any] = {"format": "csv+columns", "columns": cmap.origin,
+                              "units": cmap.units,
+                              "file_columns": {k: list(idx) for k, idx in cmap.columns.items()}}
+    if cmap.joint_names:
+        source["map_joint_names"] = list(cmap.joint_names)
+    if truncated:
+        source["truncated_rows"] = truncated
     if cmap.torque_gain is not None:
         source["torque"] = "current x torque_gain"
     return from_raw({"t": get["t"][:, 0], "q": get["q"], "v": get["v"], "tau": tau},
                     joint_names=list(cmap.joint_names), source=source)
+
+
+def read_rows(path: Path, cmap: ColumnMap) -> tuple[np.ndarray, int]:
+    """The numeric rows of a header-less CSV, (N, values per row), and how many were dropped.
+
+    A last data row with fewer values than the first, or whose last value is not a number (a
+    log stopped mid-write), is dropped (1 is returned). A short, long or non-numeric row anywhere
+    else raises :class:`LogError` with its 1-based data row and file line.
+    """
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # an empty body is reported by the caller
+            return np.loadtxt(path, delimiter=cmap.delimiter, skiprows=cmap.skip_rows, ndmin=2,
+                              comments="#"), 0
+    except ValueError:
+        pass                                 # find the row below, in the same terms as numpy
+    except UnicodeDecodeError as exc:
+        raise LogError(f"not a text file ({exc.reason} at byte {exc.start})", path=path) from None
+    lines: list[tuple[int, str]] = []
+    with open(path, newline="", errors="replace") as fh:
+        for number, line in enumerate(fh, 1):
+            text = line.split("#", 1)[0].strip()
+            if number > cmap.skip_rows and text:
+                lines.append((number, text))
+    if not lines:
+        return np.zeros((0, 0)), 0
+    rows = [text.split(cmap.delimiter) for _, text in lines]
+    width = len(rows[0])
+    bad = None
+    for k, fields in enumerate(rows):
+        problem = _row_problem(fields, width)
+        if problem is not None:
+            bad = (k, problem)
+            break
+    if bad is None:                          # numpy refused something we accept: say so
+        raise LogError(f"not a numeric table (column map {cmap.origin})", path=path)
+    k, problem = bad
+    last = k == len(rows) - 1
+    head = rows[k][:-1]
+    cut = last and len(rows[k]) <= width and _row_problem(head, len(head)) is None
+    if not cut:
+        where = "; a header needs skip_rows, another separator needs delimiter" \
+            if k == 0 else ""
+        raise LogError(f"{problem} (file line {lines[k][0]}, column map {cmap.origin}){where}",
+                       path=path, row=k)
+    data = np.array([[float(x) for x in fields] for fields in rows[:-1]], float)
+    return data.reshape(len(rows) - 1, width), 1
+
+
+def _row_problem(fields: list[str], width: int) -> str | None:
+    """What is wrong with one row's values, or ``None``."""
+    if len(fields) != width:
+        return f"{len(fields)} values where the rows above have {width}"
+    for j, x in enumerate(fields):
+        try:
+            float(x)
+        except ValueError:
+            return f"value {x.strip()!r} in column {j} (0-based) is not a number"
+    return None

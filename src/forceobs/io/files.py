@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import math
 import os
 import shutil
@@ -14,9 +15,12 @@ from typing import Any
 import numpy as np
 
 from forceobs.errors import ForceobsError, InvalidParameter
+from forceobs.signals import check_stopped
 
 #: The file forceobs writes into every output folder: which files in it are ours.
 MARKER = ".forceobs-output.json"
+#: errno values of a full disk or quota: the write fails whole, its temporary file removed.
+DISK_FULL = tuple(getattr(errno, n) for n in ("ENOSPC", "EDQUOT", "EFBIG") if hasattr(errno, n))
 
 
 @contextlib.contextmanager
@@ -41,10 +45,13 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         raise _unwritable("output", path, exc) from None
     try:
         yield tmp
+        check_stopped()                     # a stop signal some library swallowed: no output
         _public_mode(tmp)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         tmp.unlink(missing_ok=True)
+        if isinstance(exc, OSError) and exc.errno in DISK_FULL:
+            raise _unwritable("output", path, exc) from None
         raise
 
 
@@ -54,74 +61,320 @@ def _unwritable(what: str, path: Path, exc: OSError) -> InvalidParameter:
                             f"cannot be written here ({why}); choose a writable location")
 
 
-def _our_files(folder: Path) -> set[str] | None:
-    """The files (relative POSIX paths) the marker of ``folder`` lists, or None if unmarked."""
+#: The file forceobs writes beside the single files it writes (``--out run.npz``): their digests.
+FILES_MARKER = ".forceobs-files.json"
+
+#: Version of both markers' format.
+MARKER_FORMAT = 2
+
+_HEX = frozenset("0123456789abcdef")
+
+
+def resolve_output(path: str | Path) -> Path:
+    """``path`` with ``~`` expanded, made absolute (a symlink at the end is not followed)."""
+    return Path(os.path.abspath(os.path.expanduser(str(path))))
+
+
+def file_digest(path: str | Path) -> str:
+    """SHA-256 (hex) of a file's bytes."""
+    import hashlib
+
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _check_sum(payload: dict) -> str:
+    import hashlib
     import json
 
-    marker = folder / MARKER
-    if not marker.is_file():
-        return None
+    body = {k: v for k, v in payload.items() if k != "check"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()
+
+
+def _is_digest(x: object) -> bool:
+    return isinstance(x, str) and len(x) == 64 and set(x) <= _HEX
+
+
+def _read_marker(marker: Path) -> dict | None:
+    """The marker's content if forceobs wrote it and nobody edited it, else None."""
+    import json
+
     try:
         data = json.loads(marker.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError):
         return None
-    if not isinstance(data, dict) or data.get("written_by") != "forceobs":
+    if (not isinstance(data, dict) or data.get("written_by") != "forceobs"
+            or data.get("format") != MARKER_FORMAT or not isinstance(data.get("files"), dict)
+            or data.get("check") != _check_sum(data)):
         return None
-    files = data.get("files", [])
-    if not isinstance(files, list):
-        return set()
-    # only plain relative paths inside the folder count: an edited marker must never make us
-    # remove a file elsewhere ("../x", "/abs")
-    return {f for f in files if isinstance(f, str) and _inside(folder, f)}
+    return data
+
+
+def _write_marker(marker: Path, payload: dict) -> None:
+    import json
+
+    body = {"written_by": "forceobs", "format": MARKER_FORMAT, **payload}
+    body["check"] = _check_sum(body)
+    marker.write_text(json.dumps(body, indent=1, sort_keys=True) + "\n")
+
+
+def _unchanged(path: Path, sha: str) -> bool:
+    """``path`` is a plain file (no symlink) whose bytes have digest ``sha``."""
+    try:
+        return path.is_file() and not path.is_symlink() and file_digest(path) == sha
+    except OSError:
+        return False
+
+
+def _our_folder(folder: Path, what: str) -> tuple[str | None, dict[str, str]] | None:
+    """(command, {relative file: sha256}) of the folder marker of ``folder``; None if unmarked.
+
+    Raises:
+        InvalidParameter: a marker that forceobs did not write, an edited one, or one listing a
+            path outside the folder: it is never trusted to replace or delete anything.
+    """
+    marker = folder / MARKER
+    if not (marker.exists() or marker.is_symlink()):
+        return None
+    data = None if marker.is_symlink() else _read_marker(marker)
+    files: dict[str, str] = {} if data is None else data["files"]
+    if (data is None or not all(_inside(folder, f) and _is_digest(d) for f, d in files.items())
+            or not (data.get("command") is None or isinstance(data.get("command"), str))):
+        why = ("was written by an older forceobs (without the files' digests)"
+               if _old_marker(marker) else "forceobs did not write or which was edited since")
+        raise InvalidParameter(what, str(folder), f"holds {MARKER}, which {why}; forceobs "
+                               "will not trust it to replace or remove anything: move the "
+                               "folder's files away or choose another folder")
+    return data.get("command"), dict(files)
+
+
+def _old_marker(marker: Path) -> bool:
+    """The marker of forceobs before digests: ``{"written_by": "forceobs", "files": [...]}``."""
+    import json
+
+    try:
+        data = json.loads(marker.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    return (isinstance(data, dict) and set(data) == {"written_by", "files"}
+            and data["written_by"] == "forceobs" and isinstance(data["files"], list))
 
 
 def _inside(folder: Path, rel: str) -> bool:
     """``rel`` is a relative path without ``..`` that stays inside ``folder``."""
     p = Path(rel)
-    if p.is_absolute() or not rel or ".." in p.parts:
+    if p.is_absolute() or not rel or ".." in p.parts or p.name in (MARKER, FILES_MARKER):
         return False
     root = folder.resolve()
     return root in (root / p).resolve().parents
 
 
-def check_output_folder(path: str | Path, what: str = "--out") -> Path:
-    """Check before any work that ``path`` can receive an output folder.
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return resolve_output(a).resolve() == resolve_output(b).resolve()
 
-    A folder that does not exist yet, or an existing folder: the files forceobs writes go into it
-    one by one and everything else in it stays. Only a file (not a folder) there is refused.
+
+def _check_inputs(out: Path, inputs, what: str) -> None:
+    """Refuse an output that is the same file as an input (also through links)."""
+    for name, inp in inputs:
+        if inp is None:
+            continue
+        inp = Path(os.path.expanduser(str(inp)))
+        if (out.exists() or out.is_symlink()) and inp.exists() and _same_file(out, inp):
+            raise InvalidParameter(what, str(out), f"is the same file as the input {name} "
+                                   f"({inp}); writing it would destroy the input: give another "
+                                   "output name")
+
+
+def check_location(path: Path, what: str) -> None:
+    """Check before any work that ``path`` (a file or folder to create) can be written.
+
+    The nearest existing folder above it must be a folder we may write in; a dangling symlink or
+    a file on the way is refused.
 
     Raises:
-        InvalidParameter: ``path`` is a file, or its location cannot be written.
+        InvalidParameter: naming ``path`` and why it cannot be written.
     """
-    path = Path(path).expanduser()
-    if path.exists() and not path.is_dir():
+    for p in path.parents:
+        if p.is_symlink() and not p.exists():
+            raise InvalidParameter(what, str(path), f"lies under {p}, a symlink to nothing; "
+                                   "fix the link or choose another location")
+        if p.exists():
+            if not p.is_dir():
+                raise InvalidParameter(what, str(path), f"lies under {p}, which is a file; "
+                                       "choose a location in a folder")
+            try:
+                fd, probe = tempfile.mkstemp(dir=p, prefix=".forceobs-probe.")
+            except OSError as exc:
+                raise _unwritable(what, path, exc) from None
+            os.close(fd)
+            os.unlink(probe)
+            return
+
+
+def check_output_file(path: str | Path, *, what: str = "--out", inputs=(),
+                      force: bool = False) -> Path:
+    """Check before any work that forceobs may write the single file ``path``; return it resolved.
+
+    The rule for single files: a new name is written; an existing file is replaced only if
+    forceobs wrote it there (its digest is in the folder's :data:`FILES_MARKER`) and nobody has
+    changed it since, or with ``force``. An output that is the same file as an input is refused
+    even with ``force``.
+
+    Args:
+        path: The output file (``~`` is expanded).
+        what: The option named in messages.
+        inputs: ``(option, path)`` pairs of the command's input files (``None`` paths skipped).
+        force: Replace an existing file that is not ours.
+
+    Raises:
+        InvalidParameter: a folder, an input, an unwritable location, or a file not ours.
+    """
+    out = resolve_output(path)
+    if out.is_dir():
+        raise InvalidParameter(what, str(path), "is a folder; give a file name")
+    if out.name in (MARKER, FILES_MARKER):
+        raise InvalidParameter(what, str(path), "is the name of forceobs' marker file; give "
+                               "another file name")
+    _check_inputs(out, inputs, what)
+    check_location(out, what)
+    if (out.exists() or out.is_symlink()) and not force and not _ours_unchanged(out):
+        raise InvalidParameter(what, str(path), "exists and forceobs did not write it (or it "
+                               "was changed since); move it away, give another name, or pass "
+                               "--overwrite to replace it")
+    return out
+
+
+def _ours_unchanged(out: Path) -> bool:
+    data = _read_marker(out.parent / FILES_MARKER)
+    entry = None if data is None else data["files"].get(out.name)
+    return isinstance(entry, dict) and _is_digest(entry.get("sha256")) and _unchanged(
+        out, entry["sha256"])
+
+
+def record_output_file(path: str | Path, command: str) -> None:
+    """Note in the folder's :data:`FILES_MARKER` that ``command`` wrote ``path`` (its digest),
+    so that a later run may replace it. A marker file that is not ours is left alone (a
+    warning: the file then counts as the user's)."""
+    import warnings
+
+    from forceobs.errors import ForceobsWarning
+
+    out = resolve_output(path)
+    marker = out.parent / FILES_MARKER
+    exists = marker.exists() or marker.is_symlink()
+    data = None if marker.is_symlink() else _read_marker(marker)
+    if exists and data is None:
+        warnings.warn(f"{marker} was not written by forceobs (or was edited): left as it is, so "
+                      f"{out.name} counts as a file of yours (a later run needs --overwrite)",
+                      ForceobsWarning, stacklevel=2)
+        return
+    files = {} if data is None else {
+        k: v for k, v in data["files"].items()
+        if isinstance(v, dict) and (out.parent / k).is_file()}      # forget removed files
+    files[out.name] = {"command": command, "sha256": file_digest(out)}
+    try:
+        with atomic_path(marker) as tmp:
+            _write_marker(tmp, {"files": files})
+    except ForceobsError:
+        warnings.warn(f"could not record {out.name} in {marker}; a later run needs --overwrite to "
+                      "replace it", ForceobsWarning, stacklevel=2)
+
+
+def check_output_folder(path: str | Path, what: str = "--out", *, command: str | None = None,
+                        expect=(), inputs=()) -> Path:
+    """Check before any work that ``path`` can receive the output folder of ``command``.
+
+    A new folder, or an existing one: the files forceobs writes go into it one by one and
+    everything else in it stays. Refused: a file there; an unwritable location; a marker that
+    forceobs did not write or that was edited; a folder another command wrote; a file of ours
+    changed since; a file of the user's named like one in ``expect``; an input in the way.
+
+    Args:
+        path: The folder (``~`` is expanded).
+        what: The option named in messages.
+        command: The command writing it (``"sweep"``, ``"pair demo"``).
+        expect: Relative names the command surely writes.
+        inputs: ``(option, path)`` pairs of the command's input files.
+
+    Raises:
+        InvalidParameter: naming the folder or the file at fault.
+
+    Returns:
+        The resolved folder.
+    """
+    out = resolve_output(path)
+    if out.exists() and not out.is_dir():
         raise InvalidParameter(what, str(path), "is a file; give a folder")
-    if path.is_dir() and not os.access(path, os.W_OK | os.X_OK):
-        raise InvalidParameter(what, str(path), "is not writable; choose a writable folder")
-    return path
+    if out.is_symlink() and not out.exists():
+        raise InvalidParameter(what, str(path), "is a symlink to nothing; fix the link or "
+                               "choose another folder")
+    check_location(out / "x", what)
+    if out.is_dir():
+        _check_folder(out, what, command, set(expect), inputs)
+    return out
+
+
+def _check_folder(out: Path, what: str, command: str | None, names: set[str], inputs) -> dict:
+    """The checks of :func:`check_output_folder` on an existing folder; returns our files."""
+    marked = _our_folder(out, what)
+    ours: dict[str, str] = {}
+    if marked is not None:
+        by, ours = marked
+        if by != command:
+            who = f"`forceobs {by}`" if by else "another forceobs run"
+            raise InvalidParameter(what, str(out), f"holds the output of {who}, not of "
+                                   f"`forceobs {command}`; choose another folder")
+        for f, sha in sorted(ours.items()):
+            p = out / f
+            if (p.exists() or p.is_symlink()) and not _unchanged(p, sha):
+                raise InvalidParameter(what, str(out), f"holds '{f}', which forceobs wrote and "
+                                       "which was changed since; it is not replaced nor "
+                                       "removed: move it away or choose another folder")
+    for f in sorted(names):
+        if _blocked(out, f, ours):
+            raise InvalidParameter(what, str(out), f"already holds '{f}', which forceobs did "
+                                   "not write; move it away or choose another folder (nothing "
+                                   "was written)")
+    for name, inp in inputs:
+        if inp is None or not Path(inp).exists():
+            continue
+        for f in sorted(set(ours) | names):
+            if (out / f).exists() and _same_file(out / f, Path(inp)):
+                raise InvalidParameter(what, str(out), f"holds '{f}', the input {name}: this "
+                                       "run would replace or remove it; choose another folder")
+    return ours
 
 
 @contextlib.contextmanager
-def output_folder(path: str | Path, what: str = "--out") -> Iterator[Path]:
+def output_folder(path: str | Path, what: str = "--out", *, command: str | None = None,
+                  inputs=()) -> Iterator[Path]:
     """Yield an empty temporary folder; on success move its files into ``path``.
 
     The one rule for every command that writes a folder: **no file we did not write is ever
     removed or overwritten**. ``path`` may be new (it then appears whole, in one rename) or an
     existing folder holding anything of the user's: our files are moved in one by one, each
-    atomically, beside the user's. A marker file (:data:`MARKER`) lists what we wrote, so a later
-    run into the same folder may replace those files and remove the ones it no longer writes
-    (stale figures), and nothing else. A file of ours whose name a user file already takes is an
-    error before anything is moved (the folder is left as it was). On failure nothing is moved.
+    atomically, beside the user's. A marker file (:data:`MARKER`) records which command wrote
+    the folder and the digest of each file, so a later run of the same command may replace those
+    files and remove the ones it no longer writes (stale figures), and nothing else: a file of
+    ours that was changed since is neither replaced nor removed. Any clash is an error before
+    anything is moved (the folder is left as it was). On failure nothing is moved.
 
     Args:
         path: The output folder.
         what: The option named in messages.
+        command: The command writing it, recorded in the marker.
+        inputs: ``(option, path)`` pairs of the command's input files.
 
     Raises:
-        InvalidParameter: ``path`` is a file, cannot be written, or holds a file of the user's
-            with the name of one of ours.
+        InvalidParameter: see :func:`check_output_folder`.
     """
-    path = check_output_folder(path, what)
+    path = check_output_folder(path, what, command=command, inputs=inputs)
     fresh = not path.exists()
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -131,28 +384,36 @@ def output_folder(path: str | Path, what: str = "--out") -> Iterator[Path]:
         raise _unwritable(what, path, exc) from None
     try:
         yield tmp
-        _commit_folder(tmp, path, what, fresh)
+        check_stopped()
+        _commit_folder(tmp, path, what, fresh, command, inputs)
+    except OSError as exc:
+        if exc.errno in DISK_FULL:
+            raise _unwritable(what, path, exc) from None
+        raise
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
 
 
-def _blocked(path: Path, rel: str, ours: set[str]) -> bool:
+def _blocked(path: Path, rel: str, ours) -> bool:
     """True if writing ``rel`` into ``path`` would replace something that is not ours."""
     target = path / rel
-    if target.is_dir() or (target.exists() and rel not in ours):
+    if target.is_dir() or ((target.exists() or target.is_symlink()) and rel not in ours):
         return True
     return any(p.exists() and not p.is_dir() for p in target.parents if p != path
                and path in p.parents)
 
 
-def _commit_folder(tmp: Path, path: Path, what: str, fresh: bool) -> None:
-    import json
-
+def _commit_folder(tmp: Path, path: Path, what: str, fresh: bool, command: str | None,
+                   inputs) -> None:
     new = sorted(p.relative_to(tmp).as_posix() for p in tmp.rglob("*")
                  if p.is_file() and p.name != MARKER)
-    marker = {"written_by": "forceobs", "files": new}
-    (tmp / MARKER).write_text(json.dumps(marker, indent=1) + "\n")
+    if MARKER in (p.name for p in tmp.rglob("*")) or FILES_MARKER in (p.name for p in
+                                                                      tmp.rglob("*")):
+        raise InvalidParameter(what, str(path), "a command wrote a file named like forceobs' "
+                               "marker; this is a bug of forceobs, please report it")
+    _write_marker(tmp / MARKER, {"command": command,
+                                 "files": {f: file_digest(tmp / f) for f in new}})
     _public_mode(tmp)
     if fresh and not path.exists():
         try:
@@ -160,18 +421,13 @@ def _commit_folder(tmp: Path, path: Path, what: str, fresh: bool) -> None:
             return
         except OSError:                     # appeared meanwhile: merge into it as below
             pass
-    ours = _our_files(path) or set()
-    clash = [f for f in new if _blocked(path, f, ours)]
-    if clash:
-        raise InvalidParameter(what, str(path),
-                               f"already holds '{clash[0]}', which forceobs did not write; move "
-                               "it away or choose another folder (nothing was written)")
+    ours = _check_folder(path, what, command, set(new), inputs)   # again: all before any move
     for f in new:
         (path / f).parent.mkdir(parents=True, exist_ok=True)
         os.replace(tmp / f, path / f)
-    for f in sorted(ours - set(new)):       # what an earlier run of ours wrote and this one not
+    for f in sorted(set(ours) - set(new)):  # what an earlier run of ours wrote and this one not
         stale = path / f
-        if stale.is_file() and not stale.is_symlink():
+        if stale.is_file() and not stale.is_symlink() and _unchanged(stale, ours[f]):
             stale.unlink()
             with contextlib.suppress(OSError):  # only empty folders go
                 if stale.parent != path:
@@ -217,6 +473,9 @@ def read_json_object(path: str | Path, what: str) -> dict:
         data = json.loads(file.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ForceobsError(f"{file}: not valid JSON ({exc})") from None
+    except RecursionError:
+        raise ForceobsError(f"{file}: nested too deeply to read; a {what} is a flat JSON "
+                            "object") from None
     if not isinstance(data, dict):
         raise ForceobsError(f"{file}: a {what} is a JSON object, got {type(data).__name__}")
     return data
@@ -249,3 +508,4 @@ def to_json(obj: Any, *, indent: int | None = None) -> str:
     import json
 
     return json.dumps(jsonable(obj), allow_nan=False, indent=indent)
+

@@ -23,6 +23,7 @@ import csv
 import difflib
 import json
 import warnings
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -91,9 +92,10 @@ class JointLog:
             if val is not None:
                 setattr(self, name, np.atleast_2d(np.asarray(val, float)))
         if self.contact is not None:
-            self.contact = np.asarray(self.contact).astype(bool)
+            self.contact = _flags(self.contact, "contact", "0 or 1 (no contact / contact)")
         if self.phase is not None:
-            self.phase = np.asarray(self.phase).astype(int)
+            self.phase = _flags(self.phase, "phase", "a whole number (the phase index)").astype(
+                int)
         self.joint_names = [str(n) for n in self.joint_names]
         self.validate()
 
@@ -401,12 +403,16 @@ def load_log(path: str | Path, robot: Robot | None = None, *,
 
     Raises:
         LogError: Missing file, unknown format, missing column, wrong shape, NaN, time going
-            back, joint names or counts that do not match the robot; the message names the file,
-            the column and the 1-based data row.
+            back, joint names or counts that do not match the robot, angles, speeds or torques
+            no arm reaches (:func:`check_ranges`); the message names the file, the column and
+            the 1-based data row.
     """
     path = Path(path)
     if not path.exists():
         raise LogError("no such file", path=path)
+    if not path.is_dir() and not path.is_file():
+        raise LogError("is not a regular file (a FIFO, a device or a socket would block or never "
+                       "end); give a log file or a bag folder", path=path)
     suffix = path.suffix.lower()
     is_bag = path.is_dir() or suffix in BAG_SUFFIXES
     if topic is not None and not is_bag:
@@ -433,14 +439,112 @@ def load_log(path: str | Path, robot: Robot | None = None, *,
             raise LogError(f"unknown log format {path.suffix!r}; use .npz, .csv (with --columns "
                            "for vendor CSVs) or a ROS 2 bag (folder, .db3, .mcap)", path=path)
         log.source = {"path": str(path), **log.source}
+        from_first_sample(log)
         if robot is not None:
             log = log.for_robot(robot)
+            check_ranges(log, robot)
     except LogError as exc:
         if exc.path is None:
             raise LogError(getattr(exc, "message", str(exc)), column=exc.column, row=exc.row,
                            path=path) from None
         raise
     return log
+
+
+def from_first_sample(log: JointLog) -> None:
+    """One time convention for every command: ``log.t`` counts from the log's first sample, in s.
+
+    A log whose clock starts elsewhere (a controller's, 200.53 s) is shifted; that clock's value
+    at the first sample is kept in ``log.source["t0"]`` (s) and outputs carry it as ``t_log``. A
+    bag's header stamps start at 0 already (``t0_ns``).
+    """
+    if "t0_ns" in log.source:
+        log.source.setdefault("t0", int(log.source["t0_ns"]) * 1e-9)
+    if len(log.t) and log.t[0] != 0.0:
+        t0 = float(log.t[0])
+        log.t = log.t - t0
+        log.source["t0"] = float(log.source.get("t0", 0.0)) + t0
+
+
+def log_clock(log: JointLog, t: np.ndarray) -> dict[str, np.ndarray]:
+    """``{"t_log": t + t0}``, the times in the log's own clock, when it does not start at 0."""
+    t0 = log.source.get("t0") if isinstance(log.source, dict) else None
+    return {} if not t0 else {"t_log": np.asarray(t, float) + float(t0)}
+
+
+#: A revolute joint's angle beyond this many turns is not an angle an arm reports.
+MAX_TURNS = 4.0
+#: Speeds and torques beyond this multiple of the URDF's limits are not measurements.
+LIMIT_FACTOR = 10.0
+#: The smallest thresholds (rad/s or m/s, N m or N), whatever small limits a URDF declares.
+MIN_SPEED, MIN_EFFORT = 10.0, 100.0
+#: The thresholds of a joint whose URDF declares no limit.
+NO_LIMIT_SPEED, NO_LIMIT_EFFORT = 100.0, 1e5
+
+
+def check_ranges(log: JointLog, robot: Robot) -> None:
+    """Refuse angles, speeds and torques no arm reaches: a log read with the wrong columns or
+    units (a column map shifted by one, degrees read as radians, raw encoder counts).
+
+    Thresholds, per joint: ``|q| > 4`` turns (revolute joints with one coordinate); ``|v| >
+    10 x`` the URDF's velocity limit (at least 10 rad/s; 100 rad/s without a limit); ``|tau| >
+    10 x`` its effort limit (at least 100 N m; 1e5 without a limit).
+
+    Raises:
+        LogError: Names the column, the first row beyond and the value, and for a column-mapped
+            CSV the map's keys and the file column to check.
+    """
+    model = robot.model
+    names = list(robot.dof_names)
+    vel = np.asarray(model.velocityLimit, float)
+    eff = np.asarray(model.effortLimit, float)
+    files = log.source.get("file_columns") if isinstance(log.source, dict) else None
+    checks = []
+
+    def limit(kind: str, lim: float, floor: float, none: float, unit: str) -> tuple[float, str]:
+        if not (np.isfinite(lim) and lim > 0):
+            return none, f"{none:g} {unit} (the URDF declares no {kind} limit)"
+        top = max(LIMIT_FACTOR * lim, floor)
+        return top, (f"{top:g} {unit} ({LIMIT_FACTOR:g} x the URDF's {kind} limit {lim:g})"
+                     if top > floor else f"{top:g} {unit}")
+
+    for jid in range(1, model.njoints):
+        j = model.joints[jid]
+        if j.nv != 1:
+            continue
+        name, iv = model.names[jid], j.idx_v
+        if j.nq == 1 and j.shortname().startswith("JointModelR"):   # RX, RY, RZ, unaligned
+            top = 2 * np.pi * MAX_TURNS
+            checks.append(("q", j.idx_q, name, top, "rad", f"{MAX_TURNS:g} turns ({top:.4g} rad)"))
+        linear = j.shortname().startswith("JointModelP")              # prismatic: m/s, N
+        speed, force = ("m/s", "N") if linear else ("rad/s", "N m")
+        top, what = limit("velocity", vel[iv], MIN_SPEED, NO_LIMIT_SPEED, speed)
+        checks.append(("v", iv, name, top, speed, what))
+        top, what = limit("effort", eff[iv], MIN_EFFORT, NO_LIMIT_EFFORT, force)
+        checks.append(("tau", iv, name, top, force, what))
+    word = {"q": "an angle", "v": "a speed", "tau": "a torque"}
+    for key, col, name, top, unit, what in checks:
+        a = getattr(log, key)[:, col]
+        over = np.flatnonzero(np.abs(a) > top)
+        if not over.size:
+            continue
+        k = int(over[0])
+        hint = "check how the file was read"
+        if files:
+            sig = "current" if key == "tau" and "current" in files else key
+            idx = files.get(sig, [])
+            pos = names.index(name) if name in names else -1
+            if isinstance(log.source.get("map_joint_names"), list) and \
+                    name in log.source["map_joint_names"]:
+                pos = log.source["map_joint_names"].index(name)
+            file_col = f" (file column {idx[pos]}, 0-based)" if 0 <= pos < len(idx) else ""
+            gain = ", torque_gain" if sig == "current" else ""
+            hint = (f"check the column map's columns.{sig}{file_col}, units.{sig}{gain} against "
+                    "the file (a shifted column, degrees read as radians)")
+        exact = not log.source.get("repeats_dropped")
+        raise LogError(f"{a[k]:.6g} {unit} at t = {log.t[k]:.6g} s is beyond {what}, as are "
+                       f"{over.size - 1} more samples: not {word[key]} joint {name!r} can have; "
+                       f"{hint}", column=f"{key}_{name}", row=k if exact else None)
 
 
 def from_raw(arrays: dict[str, Any], *, joint_names: Sequence[str] = (), frame: str = "",
@@ -468,14 +572,77 @@ def open_npz(path: Path) -> Any:
     lengths or a ragged list) cannot be read without unpickling, which forceobs never does: the
     error names the array and says how to save it instead.
     """
+    if zipfile.is_zipfile(path):
+        check_npz_sizes(path)
+    else:
+        try:
+            with open(path, "rb") as fh:
+                magic = fh.read(6)
+        except OSError as exc:
+            raise LogError(f"cannot be read ({exc.strerror or exc})", path=path) from None
+        if magic == b"\x93NUMPY":           # refused before numpy allocates what it claims
+            raise LogError("holds a single array (.npy), not named arrays; save it with "
+                           "np.savez(path, t=..., q=...)", path=path)
+        if magic.startswith(b"PK") or not magic:
+            raise LogError("not a readable .npz file (a damaged or truncated zip archive); "
+                           "write it again", path=path)
+        raise LogError("not an .npz file (no zip archive inside); save logs with "
+                       "np.savez(path, t=..., q=...) or forceobs", path=path)
     try:
         npz = np.load(path, allow_pickle=False)
-    except (ValueError, OSError, EOFError) as exc:
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as exc:
         raise LogError(f"not a readable .npz file ({exc})", path=path) from None
     if not hasattr(npz, "files"):
         raise LogError("holds a single array, not named arrays; save it with np.savez(path, "
                        "t=..., q=...)", path=path)
     return _SafeNpz(npz, path)
+
+
+def check_npz_sizes(path: Path) -> None:
+    """Before loading: every array's header against the bytes its member holds, and the
+    decompressed total against :func:`forceobs.limits.memory_limit` (a small file whose header
+    claims a huge shape, or a zip bomb, is refused instead of allocated).
+
+    Raises:
+        LogError: A damaged archive or header, or arrays larger than the limit (the figure named).
+    """
+    from forceobs.limits import human, memory_limit
+
+    try:
+        with zipfile.ZipFile(path) as zf:
+            infos = zf.infolist()
+            total = sum(i.file_size for i in infos)
+            limit = memory_limit()
+            if total > limit:
+                raise LogError(f"its arrays take {human(total)} once decompressed, more than the "
+                               f"limit of {human(limit)} (half the memory; "
+                               "FORCEOBS_MEMORY_LIMIT sets it); cut the log into parts",
+                               path=path)
+            for info in infos:
+                if not info.filename.endswith(".npy"):
+                    continue
+                name = info.filename[:-4]
+                with zf.open(info) as fh:
+                    try:
+                        version = np.lib.format.read_magic(fh)
+                        read = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                                else np.lib.format.read_array_header_2_0)
+                        shape, _, dtype = read(fh)
+                    except (ValueError, OSError, EOFError, SyntaxError, TypeError) as exc:
+                        raise LogError(f"array header cannot be read ({exc}); the file is "
+                                       "damaged", path=path, column=name) from None
+                    if dtype.hasobject:
+                        continue                    # refused by name when it is read
+                    need = int(np.prod(shape, dtype=object)) * dtype.itemsize
+                    if need > info.file_size:
+                        raise LogError(f"header claims shape {tuple(shape)} ({human(need)}) but "
+                                       f"the file holds {human(info.file_size)}; the file is "
+                                       "damaged or truncated", path=path, column=name)
+    except zipfile.BadZipFile as exc:
+        raise LogError(f"not a readable .npz file ({exc}); the file is damaged or truncated",
+                       path=path) from None
+    except (OSError, EOFError) as exc:
+        raise LogError(f"cannot be read ({exc}); the file may be truncated", path=path) from None
 
 
 class _SafeNpz:
@@ -497,7 +664,7 @@ class _SafeNpz:
                                "not unpickle; save it as numbers (np.asarray(x, dtype=float)) "
                                "or strings (dtype=str)", path=self._path, column=key) from None
             raise LogError(f"cannot be read ({exc})", path=self._path, column=key) from None
-        except (OSError, EOFError) as exc:
+        except (OSError, EOFError, zipfile.BadZipFile) as exc:
             raise LogError(f"cannot be read ({exc}); the file may be truncated",
                            path=self._path, column=key) from None
 
@@ -529,12 +696,38 @@ def _read_npz(path: Path) -> JointLog:
                 settings = json.loads(str(npz["settings"]))
             except json.JSONDecodeError:
                 settings = {}
+            except RecursionError:
+                raise LogError("is nested too deeply to read; save the settings as a flat JSON "
+                               "object", path=path, column="settings") from None
+            if not isinstance(settings, dict):
+                raise LogError(f"holds a JSON {type(settings).__name__}, not an object; save "
+                               "settings as a JSON object ({...}) or leave the array out",
+                               path=path, column="settings")
     return from_raw(arrays, joint_names=names, frame=frame, settings=settings,
                     source={"format": "npz"})
 
 
+def _flags(values: ArrayLike, name: str, what: str) -> np.ndarray:
+    """A per-sample column of whole numbers (``contact``, ``phase``): NaN, an infinity or a
+    fraction would cast to a wrong flag or index silently; a LogError names its first row."""
+    a = np.asarray(values)
+    if a.dtype == bool:
+        return a
+    if a.dtype.kind not in "iuf":
+        raise LogError(f"is not numeric (dtype {a.dtype}); each value is {what}", column=name)
+    bad = (np.flatnonzero(~np.isfinite(a) | (a != np.round(a))) if a.dtype.kind == "f"
+           else np.zeros(0, int))
+    if len(bad):
+        k = int(bad[0])
+        raise LogError(f"holds {float(a.flat[k]):g}; each value is {what}", column=name, row=k)
+    return a.astype(bool) if name == "contact" else a
+
+
 def _numeric(a: np.ndarray, name: str, path: Path) -> np.ndarray:
     """``a`` as floats, or a LogError naming the array (strings where numbers belong)."""
+    if np.iscomplexobj(a):           # the cast would drop the imaginary part silently
+        raise LogError("holds complex numbers; a log holds real numbers (save x.real if the "
+                       "imaginary parts are zero)", path=path, column=name)
     try:
         return np.asarray(a, dtype=float)
     except (TypeError, ValueError):
@@ -560,6 +753,7 @@ def read_csv_table(path: str | Path, what: str = "a CSV log needs a header t,q_0
         LogError: Empty file, no data, non-numeric value (with its row), ragged rows.
     """
     path = Path(path)
+    check_text_table(path)
     settings: dict[str, Any] = {}
     skip = 0
     header = None
@@ -572,6 +766,9 @@ def read_csv_table(path: str | Path, what: str = "a CSV log needs a header t,q_0
                 except json.JSONDecodeError:
                     raise LogError("the '# settings:' line is not valid JSON; fix or delete it",
                                    path=path) from None
+                except RecursionError:
+                    raise LogError("the '# settings:' line is nested too deeply to read; fix or "
+                                   "delete it", path=path) from None
                 settings = got if isinstance(got, dict) else {}
                 continue
             if line.startswith("#") or not line.strip():
@@ -585,6 +782,9 @@ def read_csv_table(path: str | Path, what: str = "a CSV log needs a header t,q_0
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # an empty body is reported below, in one line
             data = np.loadtxt(path, delimiter=",", skiprows=skip, ndmin=2, comments="#")
+    except UnicodeDecodeError as exc:
+        raise LogError(f"is not UTF-8 text ({exc.reason} at byte {exc.start + 1}); save it as "
+                       "UTF-8 text", path=path) from None
     except ValueError as exc:
         raise _csv_value_error(str(exc), header, path) from None
     if data.size == 0:
@@ -593,6 +793,38 @@ def read_csv_table(path: str | Path, what: str = "a CSV log needs a header t,q_0
         raise LogError(f"{data.shape[1]} values per row but {len(header)} header columns",
                        path=path)
     return header, data, settings
+
+
+def check_text_table(path: Path) -> None:
+    """Before parsing a CSV: a regular file, UTF-8 text (no NUL byte, no UTF-16), and small
+    enough that its numbers (up to 4 bytes of memory per byte of text) fit the memory limit.
+
+    Raises:
+        LogError: Naming what the file is instead.
+    """
+    from forceobs.limits import human, memory_limit
+
+    if not path.is_file():
+        raise LogError("is not a regular file (a FIFO or a device would block or never end); "
+                       "give a CSV file", path=path)
+    size = path.stat().st_size
+    limit = memory_limit()
+    if 4 * size > limit:
+        raise LogError(f"holds {human(size)} of text, whose numbers take up to {human(4 * size)},"
+                       f" more than the limit of {human(limit)} (half the memory; "
+                       "FORCEOBS_MEMORY_LIMIT sets it); cut the log into parts", path=path)
+    with open(path, "rb") as fh:
+        head = fh.read(1 << 16)
+    if head.startswith((b"\xff\xfe", b"\xfe\xff")) or b"\0" in head:
+        what = "UTF-16 text" if head[:2] in (b"\xff\xfe", b"\xfe\xff") else "binary data"
+        raise LogError(f"holds {what}, not a UTF-8 CSV table; save it as UTF-8 text",
+                       path=path)
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        if exc.start < len(head) - 4:               # not a character cut at the 64 kB mark
+            raise LogError(f"is not UTF-8 text (byte {exc.start + 1}); save it as UTF-8 text",
+                           path=path) from None
 
 
 def _csv_value_error(msg: str, header: list[str], path: Path) -> LogError:

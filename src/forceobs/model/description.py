@@ -31,9 +31,10 @@ the inertial parameters someone identified. ``my_arm.toml``::
     inertia = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # about the COM, frame axes
 
 Every robot forceobs knows by name is such a file in ``robots/`` (``ulna7``, ``ur10e``, the
-example-robot-data arms...), so a robot is the same by name and by path. Loading a URDF by path
-uses the description beside it that points at it (``robots/ulna7/ulna7.toml`` for
-``robots/ulna7/ulna7.urdf``); ``load_robot(urdf, description=False)`` gives the bare URDF.
+example-robot-data arms...), so a robot is the same by name and by path: a shipped URDF's path
+uses its shipped description (``robots/ulna7/ulna7.toml`` for ``robots/ulna7/ulna7.urdf``). Any
+other URDF path is that URDF alone; a description of your own is used when it is named;
+``load_robot(urdf, description=False)`` gives the bare URDF.
 """
 
 from __future__ import annotations
@@ -52,8 +53,8 @@ from numpy.typing import ArrayLike
 from forceobs.errors import DescriptionError
 
 #: Top-level keys of a description file.
-KEYS = ("name", "urdf", "tool_frame", "friction", "package_dirs", "locked", "armature",
-        "inertia", "payload", "missing_meshes", "source")
+KEYS = ("name", "urdf", "extends", "tool_frame", "friction", "package_dirs", "locked",
+        "armature", "inertia", "payload", "missing_meshes", "source")
 #: Keys of one ``[inertia.links.NAME]`` table.
 LINK_KEYS = ("mass", "first_moment", "com", "inertia", "reference")
 PAYLOAD_KEYS = ("frame", "link", "mass", "com", "inertia")
@@ -239,6 +240,9 @@ class RobotDescription:
         for key in data:
             if key not in KEYS:
                 raise err(key, data[key], _hint_close(key, KEYS, "description key"))
+        parent = _extended(err, data["extends"], base, where) if "extends" in data else None
+        if parent is not None:
+            data = _merged(parent, data)
         urdf = data.get("urdf")
         if not isinstance(urdf, str) or not urdf:
             raise err("urdf", urdf, "needed: the URDF file (relative to this file) or "
@@ -269,10 +273,12 @@ class RobotDescription:
         dirs = data.get("package_dirs", [])
         if isinstance(dirs, str):
             dirs = [dirs]
-        if not isinstance(dirs, list) or not all(isinstance(d, str) for d in dirs):
+        if not isinstance(dirs, list) or not all(isinstance(d, (str, Path)) for d in dirs):
             raise err("package_dirs", dirs, "a list of folders (strings)")
         package_dirs = [(base / Path(d).expanduser()).resolve() for d in dirs]
         for d, raw in zip(package_dirs, dirs, strict=True):
+            if isinstance(raw, Path):           # the extended description's, checked there
+                continue
             if not d.is_dir():
                 raise err("package_dirs", raw, f"{d} is not a folder")
         locked = data.get("locked", {})
@@ -286,8 +292,11 @@ class RobotDescription:
         for j, a in armature.items():
             if a < 0:
                 raise err(f"armature.{j}", a, "a rotor inertia is >= 0 kg m^2")
-        links = _inertia_table(err, data.get("inertia"))
+        links = {**(parent.links if parent is not None else {}),
+                 **_inertia_table(err, data.get("inertia"))}
         payload = _payload(err, data.get("payload"))
+        if payload is None and parent is not None:
+            payload = parent.payload
         meshes = data.get("missing_meshes", "warn")
         if meshes not in ("warn", "ignore"):
             raise err("missing_meshes", meshes, "use 'warn' or 'ignore'")
@@ -358,6 +367,71 @@ class RobotDescription:
 
         path = Path(path)
         write_text_atomic(path, self.to_toml(path.resolve().parent))
+
+
+#: Description files being read through ``extends`` (a file may not extend itself).
+_EXTENDING: list[Path] = []
+
+
+def shipped_description(name: str) -> Path | None:
+    """The shipped description file of the robot called ``name`` (``robots/**/*.toml``)."""
+    from forceobs.model.sources import shipped_robots_dir
+
+    for path in sorted(shipped_robots_dir().rglob("*.toml")):
+        try:
+            data = tomllib.loads(path.read_text(encoding="utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError):
+            continue
+        if "urdf" in data or "extends" in data:
+            if data.get("name", path.stem) == name:
+                return path
+    return None
+
+
+def _extended(err: Any, value: Any, base: Path, where: Path) -> RobotDescription:
+    """The description named by ``extends``: a shipped robot's name or a .toml file (relative to
+    the extending file)."""
+    if not isinstance(value, str) or not value:
+        raise err("extends", value, "a robot name (ur10e, panda, ...) or a description file")
+    path = shipped_description(value)
+    if path is None:
+        path = (base / Path(value).expanduser()).resolve()
+        if not path.is_file():
+            from forceobs.model.sources import shipped_robots_dir
+
+            names = sorted(p.stem for p in shipped_robots_dir().rglob("*.toml"))
+            raise err("extends", value, "neither a shipped robot nor a description file next "
+                      "to this one" + _did_you_mean(value, names))
+    if path.resolve() in _EXTENDING or path.resolve() == Path(where).resolve():
+        raise err("extends", value, "extends itself (directly or through another file)")
+    _EXTENDING.append(Path(where).resolve())
+    try:
+        return RobotDescription.load(path)
+    finally:
+        _EXTENDING.pop()
+
+
+def _merged(parent: RobotDescription, data: Mapping[str, Any]) -> dict[str, Any]:
+    """``data`` on top of the extended description: its keys replace the parent's, its tables
+    (locked, armature) add to the parent's, its package dirs come first. The inertia links and
+    the payload are merged by :meth:`RobotDescription.from_dict`."""
+    out: dict[str, Any] = {k: v for k, v in data.items() if k != "extends"}
+    out.setdefault("urdf", parent.urdf)
+    out.setdefault("source", parent.source)
+    if "tool_frame" not in out and parent.tool_frame is not None:
+        out["tool_frame"] = parent.tool_frame
+    if "friction" not in out:
+        out["friction"] = parent.friction if parent.friction is not None else "none"
+    if "missing_meshes" not in out:
+        out["missing_meshes"] = parent.missing_meshes
+    own_dirs = out.get("package_dirs", [])
+    out["package_dirs"] = [*([own_dirs] if isinstance(own_dirs, str) else own_dirs),
+                           *parent.package_dirs]
+    for key in ("locked", "armature"):
+        own = out.get(key, {})
+        if isinstance(own, dict):
+            out[key] = {**getattr(parent, key), **own}
+    return out
 
 
 def _did_you_mean(word: str, names: Sequence[str]) -> str:

@@ -2,8 +2,9 @@
 
 ``load_robot("panda")`` gives a :class:`Robot`: the Pinocchio model with its frames, the default
 tool frame, the default friction and the batched dynamics (:attr:`Robot.dynamics`). Every name is
-a robot description file in ``robots/`` (:mod:`forceobs.model.description`); a URDF path uses the
-description beside it that points at it, so a robot is the same by name and by path.
+a robot description file in ``robots/`` (:mod:`forceobs.model.description`); the path of a shipped
+URDF uses its shipped description, so a robot is the same by name and by path. Any other URDF
+path is that URDF alone: a description is used when it is named.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ from forceobs.model.description import (
     transform_parameters,
 )
 from forceobs.model.sources import (
+    check_inertials,
     erd_package_dirs,
     erd_share_dir,
     link_inertias,
@@ -272,7 +274,8 @@ class Robot:
 
     def fingerprint(self) -> str:
         """Short hash of what the dynamics depend on (joint placements and types, inertias,
-        armature, limits, friction), e.g. to key caches: editing a description changes it."""
+        frame placements, armature, limits, friction), e.g. to key caches: editing a URDF or
+        a description changes it."""
         import hashlib
         import json
 
@@ -281,6 +284,8 @@ class Robot:
                  [m.jointPlacements[j].homogeneous.round(15).tolist() for j in range(m.njoints)],
                  [m.inertias[j].toDynamicParameters().round(15).tolist()
                   for j in range(m.njoints)],
+                 [[f.name, f.parentJoint, f.placement.homogeneous.round(15).tolist()]
+                  for f in m.frames],              # the tool and payload frames' offsets
                  np.asarray(m.armature).round(15).tolist(), self.lower_limits.tolist(),
                  self.upper_limits.tolist(), self.tool_frame,
                  None if self.friction is None else self.friction.to_dict()]
@@ -354,6 +359,8 @@ def _joint_error(desc: RobotDescription | None, key: str, name: str, value: obje
 
 def _build_model(urdf: Path, desc: RobotDescription | None, locked: Mapping[str, float | None]
                  ) -> pin.Model:
+    # urdfdom drops a bad <inertial> with only a printed line; identified links replace theirs
+    check_inertials(urdf, () if desc is None else tuple(desc.links))
     with _stderr_captured() as said:
         try:
             model = pin.buildModelFromUrdf(str(urdf))
@@ -364,6 +371,9 @@ def _build_model(urdf: Path, desc: RobotDescription | None, locked: Mapping[str,
         reason = _urdfdom_reason(said[0]) if said else ""
         raise RobotModelError(urdf, f"Pinocchio cannot parse it ({reason or exc}); fix the "
                                     "file") from None
+    reason = _urdfdom_reason(said[0]) if said else ""
+    if reason:                                    # loaded, but urdfdom dropped something
+        raise RobotModelError(urdf, f"urdfdom skipped part of it ({reason}); fix the file")
     if said and said[0].strip():                  # warnings of a file that loaded: keep them
         sys.stderr.write(said[0])
     if not locked:
@@ -463,37 +473,25 @@ def _guess_tool_frame(model: pin.Model) -> str | None:
     return best
 
 
-def description_beside(urdf: Path) -> RobotDescription | None:
-    """The description file next to ``urdf`` whose ``urdf`` key points at it, if any.
+def shipped_description_for(urdf: Path) -> RobotDescription | None:
+    """The shipped description whose URDF is this very file, if any.
 
-    With several, the one with the URDF's stem wins. Other TOML files there are ignored.
+    ``robots/ulna7/ulna7.urdf`` is ``ulna7``, example-robot-data's ``panda.urdf`` is ``panda``.
+    Only the shipped descriptions count: other TOML files in the URDF's folder (a user's, or one
+    a command wrote there) never change what a URDF path means; name them with ``--robot``.
     """
     urdf = urdf.resolve()
-    found: list[Path] = []
-    for cand in sorted(urdf.parent.glob("*.toml")):
-        try:
-            data = tomllib.loads(cand.read_text(encoding="utf-8"))
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError):
-            continue
-        ref = data.get("urdf")
-        if isinstance(ref, str) and not ref.startswith("package://") and \
-                (cand.parent / Path(ref).expanduser()).resolve() == urdf:
-            found.append(cand)
-    if not found:
-        return None
-    found.sort(key=lambda p: p.stem != urdf.stem)
-    return RobotDescription.load(found[0])
-
-
-def _shipped_for(urdf: Path) -> RobotDescription | None:
-    """The shipped description whose URDF is this file (e.g. example-robot-data's panda)."""
-    urdf = urdf.resolve()
-    dirs = erd_package_dirs()
+    dirs: list[Path] | None = None
     for desc in ROBOTS.values():
-        if desc.urdf.startswith("package://"):
-            found = resolve_mesh_path(desc.urdf, urdf, dirs)
-            if found is not None and found.resolve() == urdf:
+        if not desc.urdf.startswith("package://"):
+            if Path(desc.urdf).resolve() == urdf:
                 return desc
+            continue
+        if dirs is None:
+            dirs = erd_package_dirs()
+        found = resolve_mesh_path(desc.urdf, urdf, dirs)
+        if found is not None and found.resolve() == urdf:
+            return desc
     return None
 
 
@@ -548,8 +546,9 @@ def load_robot(name_or_path: str | Path | RobotDescription, *,
             or one value per DoF.
         extra_locked: Joints to lock in addition to the description's (or ``locked``'s),
             ``{name: value}`` (e.g. a gripper the URDF has and the log does not).
-        description: For a URDF path, use the description file beside it that points at it
-            (``False``: the bare URDF).
+        description: For a shipped URDF path, use its shipped description (``False``: the
+            bare URDF). Any other URDF path is that URDF alone; a description of your own is
+            used when it is named (``my_arm.toml``).
 
     Returns:
         The loaded :class:`Robot`. A URDF whose meshes are missing loads for dynamics with one
@@ -582,7 +581,7 @@ def load_robot(name_or_path: str | Path | RobotDescription, *,
             if not path.is_file():
                 raise RobotModelError(path, "no such file; give an existing URDF path or a robot "
                                             f"name ({', '.join(available_robots())})")
-            desc = (description_beside(path) or _shipped_for(path)) if description else None
+            desc = shipped_description_for(path) if description else None
             if desc is None:
                 desc = RobotDescription(name=re.sub(r"\W+", "_", path.stem),
                                         urdf=str(path.resolve()))

@@ -6,13 +6,14 @@ from __future__ import annotations
 import functools
 import importlib.metadata
 import xml.etree.ElementTree as ET
+from collections.abc import Collection
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from forceobs.errors import RobotModelError
-from forceobs.model.description import LinkInertia, sym
+from forceobs.model.description import LinkInertia, rigid_body_inertia, sym
 
 
 def shipped_robots_dir() -> Path:
@@ -129,3 +130,101 @@ def link_inertias(urdf: Path) -> dict[str, LinkInertia]:
         out[name] = LinkInertia.about_com(m, xyz, [Ic[0, 0], Ic[0, 1], Ic[0, 2], Ic[1, 1],
                                                    Ic[1, 2], Ic[2, 2]])
     return out
+
+
+_INERTIA_KEYS = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+
+
+def _finite(text: str | None) -> float | None:
+    try:
+        val = float(text) if text is not None else None
+    except ValueError:
+        return None
+    return val if val is not None and np.isfinite(val) else None
+
+
+def _fixed_to_the_base(root: ET.Element) -> set[str]:
+    """Links that no joint moves: the root link and what hangs on it by fixed joints."""
+    children: dict[str, list[tuple[str, str]]] = {}
+    child_links = set()
+    for j in root.iter("joint"):
+        parent, child = j.find("parent"), j.find("child")
+        if parent is None or child is None:
+            continue
+        children.setdefault(parent.get("link", ""), []).append((child.get("link", ""),
+                                                                j.get("type", "")))
+        child_links.add(child.get("link", ""))
+    todo = [lk.get("name", "") for lk in root.iter("link") if lk.get("name") not in child_links]
+    out: set[str] = set()
+    while todo:
+        name = todo.pop()
+        out.add(name)
+        todo += [c for c, kind in children.get(name, []) if kind == "fixed" and c not in out]
+    return out
+
+
+def check_inertials(urdf: Path, overridden: Collection[str] = ()) -> None:
+    """Refuse a URDF ``<inertial>`` that urdfdom would drop or that no body can have.
+
+    urdfdom discards an ``<inertial>`` whose ``<mass>`` or ``<inertia>`` does not parse (the
+    link then weighs nothing) and takes ``nan`` or a negative mass as given; this reads the XML
+    first. Checked per link: the mass a finite number, the six inertia values and the origin
+    finite; then, for links that a joint moves and whose inertia ``overridden`` (a
+    description's identified links) does not replace, the mass >= 0 kg, the inertia about the
+    COM positive semi-definite and each principal moment at most the sum of the other two.
+
+    Raises:
+        RobotModelError: Names the link, the element and its value.
+    """
+    root = parse_urdf(urdf)
+    static = _fixed_to_the_base(root)
+    for link in root.iter("link"):
+        el = link.find("inertial")
+        if el is not None:
+            name = link.get("name", "")
+            _check_inertial(urdf, name, el, name not in static and name not in overridden)
+
+
+def _check_inertial(urdf: Path, name: str, el: ET.Element, physical: bool) -> None:
+    """One link's ``<inertial>`` (see :func:`check_inertials`)."""
+
+    def bad(what: str, value: object, hint: str) -> RobotModelError:
+        return RobotModelError(urdf, f"link {name!r}: {what} {value!r} {hint}; fix the "
+                                     "<inertial> of this link" + (
+                                         ", or give its identified inertia in a robot "
+                                         f"description's [inertia.links.{name}]"
+                                         if physical else ""))
+
+    mass_el = el.find("mass")
+    if mass_el is None:
+        raise bad("<mass>", None, "is missing (urdfdom would drop the inertial)")
+    text = mass_el.get("value")
+    m = _finite(text)
+    if m is None:
+        raise bad("<mass value>", text, "is not a finite number in kg")
+    if m < 0 and physical:
+        raise bad("<mass value>", text, "is negative; a mass is >= 0 kg")
+    org = el.find("origin")
+    for attr in ("xyz", "rpy"):
+        text = None if org is None else org.get(attr)
+        if text is None:
+            continue
+        parts = text.split()
+        if len(parts) != 3 or any(_finite(x) is None for x in parts):
+            raise bad(f"<origin {attr}>", text, "is not three finite numbers")
+    ine = el.find("inertia")
+    if ine is None:
+        raise bad("<inertia>", None, "is missing (urdfdom would drop the inertial)")
+    six = []
+    for k in _INERTIA_KEYS:
+        text = ine.get(k)
+        val = _finite(text)
+        if val is None:
+            raise bad(f"<inertia {k}>", text, "is not a finite number in kg m^2")
+        six.append(val)
+    if physical and not rigid_body_inertia(sym(six)):
+        lam = np.linalg.eigvalsh(sym(six))
+        raise bad("<inertia>", " ".join(f"{k}={v:g}" for k, v in zip(_INERTIA_KEYS, six,
+                                                                      strict=True)),
+                  f"is no rigid body's (principal moments {', '.join(f'{x:.4g}' for x in lam)}"
+                  " kg m^2: each must be >= 0 and at most the sum of the other two)")

@@ -41,6 +41,7 @@ from forceobs.errors import ForceobsError, InvalidParameter
 from forceobs.sensitivity import metrics, perturb
 
 if TYPE_CHECKING:
+    from forceobs.model.robot import Robot
     from forceobs.sensitivity.sweep import SweepSettings
 
 DISTRIBUTIONS = ("uniform", "normal")
@@ -82,7 +83,8 @@ class CampaignSpec:
         for name in ("robots", "trajectories", "seeds", "parameters"):
             val = getattr(self, name)
             if not isinstance(val, (list, tuple)) or not all(
-                    isinstance(x, int if name == "seeds" else str) for x in val):
+                    isinstance(x, int if name == "seeds" else str) and not isinstance(x, bool)
+                    for x in val):
                 kind = "whole numbers" if name == "seeds" else "names"
                 raise InvalidParameter(name, val, f"must be a list of {kind}, e.g. "
                                        + ("[0, 1]" if name == "seeds" else '["ulna7"]'))
@@ -91,8 +93,16 @@ class CampaignSpec:
         if self.distribution not in DISTRIBUTIONS:
             raise InvalidParameter("distribution", self.distribution,
                                    f"use one of {', '.join(DISTRIBUTIONS)}")
-        if not (isinstance(self.draws, int) and self.draws >= 1):
+        bad = [x for x in self.seeds if not 0 <= x < 2 ** 63]
+        if bad:
+            raise InvalidParameter("seeds", bad[0], "a seed is a whole number >= 0")
+        if not (isinstance(self.draws, int) and not isinstance(self.draws, bool)
+                and self.draws >= 1):
             raise InvalidParameter("draws", self.draws, "must be a whole number >= 1")
+        cache = Path(self.cache).expanduser()
+        if cache.exists() and not cache.is_dir():
+            raise InvalidParameter("cache", self.cache, "is a file; give a folder for the "
+                                   "simulated ground truth")
         if not (np.isfinite(self.spread) and self.spread > 0):
             raise InvalidParameter("spread", self.spread, "must be > 0 (% or mm)")
         for name in ("robots", "trajectories", "seeds", "parameters"):
@@ -147,13 +157,16 @@ class CampaignSpec:
                 for r in self.robots for t in self.trajectories for s in self.seeds]
 
 
-def _settings(spec: CampaignSpec, robot: str, trajectory: str) -> SweepSettings:
-    from forceobs.sensitivity.sweep import SweepSettings
+def _settings(spec: CampaignSpec, name: str, trajectory: str, robot: Robot) -> SweepSettings:
+    """The sweep settings of one task, keyed by the loaded robot's and friction's contents."""
+    from forceobs.sensitivity.sweep import SweepSettings, content_keys
 
     window = spec.window if isinstance(spec.window, str) else tuple(spec.window)
-    return SweepSettings(robot=robot, trajectories=(trajectory,), parameters=("coulomb",),
-                         window=window, window_margin=spec.window_margin,
-                         mape_limit=spec.mape_limit, **spec.sim, **spec.observer)
+    settings = SweepSettings(robot=name, trajectories=(trajectory,), parameters=("coulomb",),
+                             window=window, window_margin=spec.window_margin,
+                             mape_limit=spec.mape_limit, **spec.sim, **spec.observer)
+    content_keys(settings, robot)          # an edited description or friction file: new truth
+    return settings
 
 
 def task_rng(seed: int, robot: str, trajectory: str) -> np.random.Generator:
@@ -169,7 +182,8 @@ def prepare_truth(task: dict[str, Any]) -> str:
 
     spec = CampaignSpec(**task["spec"])
     robot = load_robot(task["robot"])
-    ground_truth(_settings(spec, task["robot"], task["trajectory"]), Path(spec.cache), robot)
+    ground_truth(_settings(spec, task["robot"], task["trajectory"], robot), Path(spec.cache),
+                 robot)
     return robot.name
 
 
@@ -189,7 +203,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
 
     spec = CampaignSpec(**task["spec"])
     robot = load_robot(task["robot"])
-    settings = _settings(spec, task["robot"], task["trajectory"])
+    settings = _settings(spec, task["robot"], task["trajectory"], robot)
     log = ground_truth(settings, Path(spec.cache), robot)[task["trajectory"]]
     window = metrics.contact_window(log.t, log.contact, settings.window,
                                     margin=settings.window_margin)
@@ -197,6 +211,11 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
                         method=settings.method, torque_hold=settings.torque_hold)
     rng = task_rng(task["seed"], task["robot"], task["trajectory"])
     D = spec.draws
+    from forceobs.limits import FLOAT, check_bytes
+
+    check_bytes("draws", D, 2.0 * D * (sup.r0.size + sup.f0.size) * FLOAT,
+                f"{D} draws x {len(log)} samples x {sup.r0.shape[1] + sup.f0.shape[1]} values "
+                "x 2 x 8 B", "lower draws, or run more seeds of fewer draws")
     draw = (lambda n: rng.uniform(-spec.spread, spec.spread, (D, n))) \
         if spec.distribution == "uniform" else (lambda n: rng.normal(0.0, spec.spread, (D, n)))
     coeffs: dict[str, np.ndarray] = {}
@@ -313,7 +332,7 @@ def write_campaign(spec: CampaignSpec, results: list[dict[str, Any]], out: Path)
                                                       for a in "xyz"]
     summary = {"spec": asdict(spec), "statistics": aggregate(spec, results),
                "units": {"mae": "N", "mape": "%", "spread": "% (mm for offset)"}}
-    with output_folder(out) as tmp:
+    with output_folder(out, command="campaign") as tmp:
         with open(tmp / "campaign.csv", "w") as fh:
             fh.write(",".join(cols) + "\n")
             for r in results:

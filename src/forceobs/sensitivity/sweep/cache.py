@@ -8,7 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from forceobs.errors import InvalidParameter
+from forceobs.errors import InvalidParameter, LogError
 from forceobs.io.log import JointLog, load_log
 from forceobs.model.robot import Robot, load_robot
 from forceobs.sensitivity.sweep.settings import SweepSettings, digest
@@ -55,17 +55,18 @@ def ground_truth(settings: SweepSettings, cache_dir: Path | None, robot: Robot, 
         if cache_dir is not None:
             path = cache_dir / f"sim-{safe_name(traj)}-{digest(settings.sim_key(traj))}.npz"
             if path.is_file():
-                logs[traj] = load_log(path, robot)
-                continue
+                try:
+                    logs[traj] = load_log(path, robot)
+                    continue
+                except LogError:            # a truncated or damaged cache file: simulate again
+                    pass
         todo.append((traj, path))
     if jobs > 1 and len(todo) > 1 and all(p is not None for _, p in todo):
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor
+        from forceobs.sensitivity.pool import fork_available, forked_pool
 
         # fork: the workers start with everything imported (no second import of pinocchio)
-        ctx = mp.get_context("fork") if "fork" in mp.get_all_start_methods() else None
-        _FORK_ROBOT[:] = [robot] if ctx is not None else []
-        with ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=ctx) as pool:
+        _FORK_ROBOT[:] = [robot] if fork_available() else []
+        with forked_pool(min(jobs, len(todo))) as pool:
             futs = {traj: pool.submit(_simulate_to, settings, traj, str(p)) for traj, p in todo}
             if warmup is not None:
                 warmup()                                   # while the workers simulate
@@ -101,26 +102,41 @@ def trajectory_name(setting: Any, fallback: str) -> str:
 
 SETTINGS_FILE = "settings.json"
 
+#: The settings of a study that started and has not written its report yet (an interrupted
+#: one); renamed to :data:`SETTINGS_FILE` once the report is written, so that ``settings.json``
+#: always describes the report beside it.
+RUNNING_FILE = "running.json"
+
 
 def _canonical(obj: Any) -> Any:
     return json.loads(json.dumps(obj, sort_keys=True, default=str))
 
 
 def stored_settings(folder: Path) -> dict[str, Any] | None:
-    """The sweep settings a report folder was made with (``cache/settings.json``, written when
-    the run starts, else ``summary.json``); ``None`` when the folder holds neither."""
+    """The sweep settings a report folder was made with (``cache/settings.json``, written with
+    the report, else ``summary.json``); ``None`` when the folder holds neither."""
+    found = stored_studies(folder, running=False)
+    return found[0] if found else None
+
+
+def stored_studies(folder: Path, *, running: bool = True) -> list[dict[str, Any]]:
+    """The settings of the studies in ``folder`` that ``--resume`` may continue: an interrupted
+    one (``cache/running.json``) first, then the one the report shows."""
     folder = Path(folder)
-    for path, key in ((folder / "cache" / SETTINGS_FILE, None), (folder / "summary.json",
-                                                                 "settings")):
+    out = []
+    places = [(folder / "cache" / SETTINGS_FILE, None), (folder / "summary.json", "settings")]
+    if running:
+        places.insert(0, (folder / "cache" / RUNNING_FILE, None))
+    for path, key in places:
         if path.is_file():
             try:
                 data = json.loads(path.read_text())
             except (OSError, json.JSONDecodeError, UnicodeDecodeError):
                 continue
-            data = data.get(key) if key else data
-            if isinstance(data, dict):
-                return data
-    return None
+            data = data.get(key) if key and isinstance(data, dict) else data
+            if isinstance(data, dict) and data not in out:
+                out.append(data)
+    return out
 
 
 def settings_difference(settings: SweepSettings, stored: dict[str, Any]) -> list[str]:
@@ -130,8 +146,14 @@ def settings_difference(settings: SweepSettings, stored: dict[str, Any]) -> list
     out = []
     for key in sorted(set(here) | set(there)):
         if here.get(key) != there.get(key):
-            out.append(f"{key} {_short(there.get(key))} there, {_short(here.get(key))} here")
+            label = _CONTENT_KEYS.get(key, key)
+            out.append(f"{label} {_short(there.get(key))} there, {_short(here.get(key))} here")
     return out
+
+
+#: Settings that are digests of contents, named for the message of a refused ``--resume``.
+_CONTENT_KEYS = {"robot_model": "robot model (URDF, description) digest",
+                 "friction_model": "friction numbers digest", "logs": "logs (signal digests)"}
 
 
 def _short(value: Any) -> str:
@@ -148,11 +170,12 @@ def check_resume(folder: Path, settings: SweepSettings) -> None:
     Raises:
         InvalidParameter: No earlier study there, or one made with other settings (named).
     """
-    stored = stored_settings(folder)
-    if stored is None:
+    studies = stored_studies(folder)
+    if not studies:
         raise InvalidParameter("--resume", str(folder), "holds no earlier sweep (no "
                                "cache/settings.json or summary.json); drop --resume to start one")
-    diff = settings_difference(settings, stored)
+    diffs = [settings_difference(settings, s) for s in studies]
+    diff = min(diffs, key=len)
     if diff:
         raise InvalidParameter("--resume", str(folder), "holds a study with other settings ("
                                + "; ".join(diff[:3]) + (f"; {len(diff) - 3} more" if len(diff) > 3
@@ -166,10 +189,10 @@ def newest_matching(base: Path, stem: str, settings: SweepSettings) -> Path:
                    key=lambda d: d.stat().st_mtime, reverse=True)
     others = 0
     for d in found:
-        stored = stored_settings(d)
-        if stored is None:
+        studies = stored_studies(d)
+        if not studies:
             continue
-        if not settings_difference(settings, stored):
+        if any(not settings_difference(settings, s) for s in studies):
             return d
         others += 1
     why = (f"{others} earlier {base / (stem + '*')} folders hold studies with other settings"
