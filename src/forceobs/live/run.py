@@ -1,0 +1,119 @@
+"""The live loop: one process, samples taken from a source without blocking on it, the estimate
+of each sent to the sinks, a status once a second, a clean stop on Ctrl-C and SIGTERM."""
+
+from __future__ import annotations
+
+import gc
+import signal
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from forceobs.live.stream import Event, LiveEstimator, Output
+
+
+class Sink(Protocol):
+    def write(self, out: Output) -> None: ...
+    def event(self, ev: Event) -> None: ...
+    def status(self, status: Status) -> None: ...
+
+
+@dataclass
+class Status:
+    """The diagnostic status: level 0 OK / 1 WARN, a one-line message and key-value pairs."""
+
+    level: int
+    message: str
+    values: dict[str, str] = field(default_factory=dict)
+
+
+def status_of(est: LiveEstimator, rate: float, delays: Sequence[float], model: str,
+              gain: Any) -> Status:
+    """The status of ``est``'s stream: rate in Hz over the last second, the counters, the
+    processing delay (median, max, ms), the gain and the model."""
+    c = est.counters
+    lost = c.dropped + c.late + c.repeated + c.rejected + c.missing
+    level = 1 if lost or c.gaps else 0
+    msg = "ok" if not level else (f"{c.dropped} dropped, {c.missing} missing, {c.late} late, "
+                                  f"{c.repeated} repeated, {c.rejected} rejected samples, "
+                                  f"{c.gaps} gaps")
+    d = np.asarray(delays) * 1e3
+    values = {"rate_hz": f"{rate:.6g}", **{k: str(v) for k, v in c.as_dict().items()},
+              "delay_median_ms": f"{np.median(d):.4g}" if d.size else "nan",
+              "delay_max_ms": f"{d.max():.4g}" if d.size else "nan",
+              "gain": str(gain), "model": model, "frame": est.frame}
+    return Status(level, msg, values)
+
+
+class Stop:
+    """Set by SIGINT/SIGTERM (installed by :meth:`install`, restored by :meth:`restore`)."""
+
+    def __init__(self) -> None:
+        self.flag = False
+        self._old: dict[int, Any] = {}
+
+    def __call__(self, signum, frame) -> None:
+        self.flag = True
+
+    def install(self) -> None:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._old[sig] = signal.signal(sig, self)
+
+    def restore(self) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+def run_live(est: LiveEstimator, source, sinks: Sequence[Sink], *, model: str, gain: Any,
+             duration: float | None = None, idle: float | None = None,
+             stop: Stop | None = None) -> Status:
+    """Feed ``source`` through ``est`` into ``sinks`` until the source ends, ``duration`` s
+    pass, no sample comes for ``idle`` s (after the first), or ``stop`` is set. Returns the
+    final status."""
+    stop = stop if stop is not None else Stop()
+    gc.collect()
+    gc.freeze()                      # no collection pass over the start-up objects mid-stream
+    start = time.monotonic()
+    last_status, last_sample = start, None
+    n_at_status = 0
+    delays: list[float] = []
+    rate = 0.0
+    try:
+        while not stop.flag and not source.done:
+            now = time.monotonic()
+            if duration is not None and now - start >= duration:
+                break
+            if idle is not None and last_sample is not None and now - last_sample > idle:
+                break
+            batch = source.take(0.05)
+            for s in batch:
+                out, ev = est.process(s)
+                if out is None:
+                    continue
+                for k in sinks:
+                    k.write(out)
+                if ev is not None:
+                    for k in sinks:
+                        k.event(ev)
+                delays.append(time.monotonic() - s.received)
+            if batch:
+                last_sample = time.monotonic()
+            now = time.monotonic()
+            if now - last_status >= 1.0:
+                rate = (est.counters.accepted - n_at_status) / (now - last_status)
+                st = status_of(est, rate, delays[-10000:], model, gain)
+                for k in sinks:
+                    k.status(st)
+                last_status, n_at_status = now, est.counters.accepted
+                delays = delays[-10000:]
+    finally:
+        gc.unfreeze()
+    elapsed = time.monotonic() - start
+    rate = est.counters.accepted / elapsed if elapsed > 0 else 0.0
+    st = status_of(est, rate, delays, model, gain)
+    for k in sinks:
+        k.status(st)
+    return st

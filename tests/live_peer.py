@@ -1,0 +1,195 @@
+"""A second and third DDS process for the live tests and benchmark: a JointState publisher and a
+receiver of forceobs' outputs. Its message types are written here from the ROS 2 ``.msg``
+definitions, apart from forceobs.live.messages (the check shares no code with what it checks).
+
+    python live_peer.py publish LOG.npz SPEED [shuffle]   t, q, v, tau, joint_names of the NPZ
+    python live_peer.py receive OUT.npz PREFIX SECONDS     until SECONDS of silence after data
+    python live_peer.py stream LOG.npz RATE SECONDS        the log's samples (cycled) at RATE Hz
+                                                           stamped with the wall clock
+"""
+
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from cyclonedds.core import Policy, Qos
+from cyclonedds.domain import DomainParticipant
+from cyclonedds.idl import IdlStruct
+from cyclonedds.idl.types import float64, int32, sequence, uint8, uint32
+from cyclonedds.pub import DataWriter
+from cyclonedds.sub import DataReader
+from cyclonedds.topic import Topic
+
+
+@dataclass
+class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
+    sec: int32 = 0
+    nanosec: uint32 = 0
+
+
+@dataclass
+class Header(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
+    stamp: Time = field(default_factory=Time)
+    frame_id: str = ""
+
+
+@dataclass
+class JointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
+    header: Header = field(default_factory=Header)
+    name: sequence[str] = field(default_factory=list)
+    position: sequence[float64] = field(default_factory=list)
+    velocity: sequence[float64] = field(default_factory=list)
+    effort: sequence[float64] = field(default_factory=list)
+
+
+@dataclass
+class Vector3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
+    x: float64 = 0.0
+    y: float64 = 0.0
+    z: float64 = 0.0
+
+
+@dataclass
+class Wrench(IdlStruct, typename="geometry_msgs::msg::dds_::Wrench_"):
+    force: Vector3 = field(default_factory=Vector3)
+    torque: Vector3 = field(default_factory=Vector3)
+
+
+@dataclass
+class WrenchStamped(IdlStruct, typename="geometry_msgs::msg::dds_::WrenchStamped_"):
+    header: Header = field(default_factory=Header)
+    wrench: Wrench = field(default_factory=Wrench)
+
+
+@dataclass
+class KeyValue(IdlStruct, typename="diagnostic_msgs::msg::dds_::KeyValue_"):
+    key: str = ""
+    value: str = ""
+
+
+@dataclass
+class DiagnosticStatus(IdlStruct, typename="diagnostic_msgs::msg::dds_::DiagnosticStatus_"):
+    level: uint8 = 0
+    name: str = ""
+    message: str = ""
+    hardware_id: str = ""
+    values: sequence[KeyValue] = field(default_factory=list)
+
+
+QOS = Qos(Policy.Reliability.Reliable(max_blocking_time=0), Policy.History.KeepLast(10),
+          Policy.DataRepresentation(use_cdrv0_representation=True))
+RQOS = Qos(Policy.Reliability.Reliable(max_blocking_time=0), Policy.History.KeepAll,
+           Policy.DataRepresentation(use_cdrv0_representation=True))
+
+
+def publish(path, speed, shuffle):
+    d = np.load(path)
+    t, q, v, tau = d["t"], d["q"], d["v"], d["tau"]
+    names = [str(n) for n in d["joint_names"]]
+    order = np.arange(len(names))[::-1] if shuffle else np.arange(len(names))
+    dp = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
+    w = DataWriter(dp, Topic(dp, "rt/joint_states", JointState), qos=QOS)
+    t_end = time.monotonic() + 20
+    while w.get_publication_matched_status().current_count < 1 and time.monotonic() < t_end:
+        time.sleep(0.05)
+    time.sleep(0.5)
+    start = time.monotonic()
+    for k in range(len(t)):
+        due = start + (t[k] - t[0]) / speed if speed > 0 else time.monotonic()
+        while time.monotonic() < due:
+            if due - time.monotonic() > 2e-4:
+                time.sleep(1e-4)
+        stamp = t[k]
+        sec = int(np.floor(stamp))
+        msg = JointState(Header(Time(sec, int(round((stamp - sec) * 1e9)) % 1_000_000_000), ""),
+                         [names[i] for i in order], [float(x) for x in q[k, order]],
+                         [float(x) for x in v[k, order]], [float(x) for x in tau[k, order]])
+        w.write(msg)
+    time.sleep(1.0)
+
+
+def stream(path, rate, seconds):
+    d = np.load(path)
+    q, v, tau = d["q"], d["v"], d["tau"]
+    names = [str(n) for n in d["joint_names"]]
+    dp = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
+    w = DataWriter(dp, Topic(dp, "rt/joint_states", JointState), qos=QOS)
+    t_end = time.monotonic() + 30
+    while w.get_publication_matched_status().current_count < 1 and time.monotonic() < t_end:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    n = int(rate * seconds)
+    start = time.monotonic()
+    for k in range(n):
+        due = start + k / rate
+        left = due - time.monotonic()
+        if left > 0:
+            time.sleep(left)
+        i = k % len(q)
+        stamp = time.time()
+        sec = int(stamp)
+        msg = JointState(Header(Time(sec, int((stamp - sec) * 1e9)), ""), names,
+                         [float(x) for x in q[i]], [float(x) for x in v[i]],
+                         [float(x) for x in tau[i]])
+        w.write(msg)
+    print(n, flush=True)
+    time.sleep(1.0)
+
+
+def receive(out, prefix, silence):
+    dp = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
+    base = "rt/" + prefix.strip("/")
+    rw = DataReader(dp, Topic(dp, base + "/wrench", WrenchStamped), qos=RQOS)
+    rr = DataReader(dp, Topic(dp, base + "/residual", JointState), qos=RQOS)
+    rc = DataReader(dp, Topic(dp, base + "/contact", DiagnosticStatus), qos=RQOS)
+    from cyclonedds.core import ReadCondition, SampleState, WaitSet
+    from cyclonedds.util import duration
+
+    ws = WaitSet(dp)
+    ws.attach(ReadCondition(rw, SampleState.Any))
+    print("ready", flush=True)
+    tw, wrench, arrival, tr, residual, events = [], [], [], [], [], []
+    last, t0 = None, time.monotonic()
+    while True:
+        got = False
+        ws.wait(duration(milliseconds=20))
+        now = time.time()           # before the batch's deserialization: its wake-up time
+        for m in rw.take(N=1000):
+            if not isinstance(m, WrenchStamped):
+                continue
+            tw.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
+            f, tq = m.wrench.force, m.wrench.torque
+            wrench.append([f.x, f.y, f.z, tq.x, tq.y, tq.z])
+            arrival.append(now)
+            got = True
+        for m in rr.take(N=1000):
+            if not isinstance(m, JointState):
+                continue
+            tr.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
+            residual.append(list(m.effort))
+            got = True
+        for m in rc.take(N=100):
+            if not isinstance(m, DiagnosticStatus):
+                continue
+            kv = {x.key: x.value for x in m.values}
+            events.append([float(kv["t"]), 1.0 if kv["event"] == "detected" else 0.0])
+        if got:
+            last = time.monotonic()
+        if last is not None and time.monotonic() - last > silence:
+            break
+        if last is None and time.monotonic() - t0 > 60:
+            break
+    np.savez(out, t=np.array(tw), wrench=np.array(wrench).reshape(-1, 6),
+             arrival=np.array(arrival), t_residual=np.array(tr), residual=np.array(residual),
+             events=np.array(events).reshape(-1, 2))
+
+
+if __name__ == "__main__":
+    if sys.argv[1] == "publish":
+        publish(sys.argv[2], float(sys.argv[3]), len(sys.argv) > 4)
+    elif sys.argv[1] == "stream":
+        stream(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]))
+    else:
+        receive(sys.argv[2], sys.argv[3], float(sys.argv[4]))
