@@ -266,3 +266,85 @@ def test_with_inertia_never_overwrites_a_description_it_did_not_write(tmp_path, 
                      "--out", str(tmp_path / "arm.json"), *extra]) == 2
         assert "description" in capsys.readouterr().err
     assert own.read_text() == before and not (tmp_path / "arm.json").exists()
+
+
+@pytest.fixture(scope="module")
+def mismatched_runs(ulna7):
+    """Two excitation runs of a plant whose friction is Stribeck (a static peak the
+    Coulomb-viscous model cannot follow), identified with a URDF whose masses are 20 % off:
+    the fit residual is model error, correlated along each trajectory."""
+    from forceobs.friction.models import StribeckFriction
+
+    fr = ulna7.friction
+    plant = StribeckFriction(ulna7.dof_names, Fc=fr.Fc, Fs=2.0 * fr.Fc,
+                             vs=np.full(7, 0.3), Fv=fr.Fv, F0=fr.F0)
+    wrong = ulna7.copy()
+    for j in range(1, wrong.model.njoints):
+        inertia = wrong.model.inertias[j]
+        wrong.model.inertias[j] = pin.Inertia(1.2 * inertia.mass, inertia.lever,
+                                              1.2 * inertia.inertia)
+    runs = [simulate_free(ulna7, excitation(ulna7, seed), 4.0, plant, noise=NOISE, seed=seed)
+            for seed in (0, 1)]
+    return wrong, runs
+
+
+@pytest.mark.parametrize("intervals, at_least", [("blocks", 0.9), ("hac", None)])
+def test_intervals_hold_on_another_run_despite_model_error(mismatched_runs, intervals,
+                                                           at_least):
+    """Identify on one run, check on the other: >= 90 % of the other run's Fc and Fv inside
+    the stated 95 % intervals with the model-error (blocks) intervals (26 of 28; the nearest
+    inside is at 0.8 of its half-width, the nearest outside at 1.03); the noise-only (hac)
+    ones hold 19 of 28."""
+    robot, runs = mismatched_runs
+    fits = [identify_friction(robot, log, intervals=intervals) for log in runs]
+    inside = []
+    for a, b in ((0, 1), (1, 0)):
+        for p in ("Fc", "Fv"):
+            x = fits[b].params[p]
+            inside.append((fits[a].ci_low[p] <= x) & (x <= fits[a].ci_high[p]))
+    share = np.concatenate(inside).mean()
+    if at_least is not None:
+        assert share >= at_least, share
+    else:
+        assert share < 0.8, share      # 68 %: the other run's values outside the noise band
+
+
+class _SlowSine:
+    """q_j = q0_j + A_j sin(w_j t + phi_j): every joint slower than ``peak`` rad/s."""
+
+    def __init__(self, nv: int, peak: float, seed: int = 3):
+        rng = np.random.default_rng(seed)
+        self.w = rng.uniform(1.5, 3.0, nv)
+        self.phi = rng.uniform(0, 2 * np.pi, nv)
+        self.A = peak / self.w
+        self.q0 = rng.uniform(-0.5, 0.5, nv)
+
+    def sample(self, t):
+        x = t[:, None] * self.w + self.phi
+        return (self.q0 + self.A * np.sin(x), self.A * self.w * np.cos(x),
+                -self.A * self.w ** 2 * np.sin(x))
+
+
+def test_default_v_min_is_three_sigma_of_the_logs_velocity_noise(ulna7, ulna_logs) -> None:
+    _, noisy = ulna_logs
+    # the log's velocity noise is the 2e-3 rad/s simulated above; with the exact sign nothing
+    # else sets the threshold
+    fit = identify_friction(ulna7, noisy, velocity_scale=0)
+    np.testing.assert_allclose(fit.settings["v_min"], 3 * NOISE[1], rtol=0.15)
+    assert fit.settings["v_min_rule"] == "3 x velocity noise"
+    assert "left out: samples slower than 0.00" in fit.table()
+    # ulna7's preset smooths the sign over 0.01 rad/s: not below twice that
+    fit = identify_friction(ulna7, noisy)
+    np.testing.assert_allclose(fit.settings["v_min"], 0.02)
+
+
+def test_slow_motion_well_above_the_noise_is_identified(ulna7) -> None:
+    # every joint slower than 0.04 rad/s (below the 0.05 rad/s a fixed threshold would need),
+    # 20 times its 2e-3 rad/s velocity noise: the friction of this slow sliding is in the fit
+    # (a stiff PD keeps the light joints sliding: Fc = 0.5 N m, wn = 60 rad/s)
+    exact = forceobs.CoulombViscous(ulna7.dof_names, 0.5, 0.5)
+    log = simulate_free(ulna7, _SlowSine(ulna7.nv, 0.04), 6.0, exact, noise=NOISE, seed=4,
+                        wn=60.0)
+    fit = identify_friction(ulna7, log, velocity_scale=0)
+    assert (fit.samples > 3000).all()
+    assert np.abs(fit.params["Fc"] / 0.5 - 1).max() < 0.03, fit.params["Fc"]   # 0.4 % measured

@@ -16,8 +16,9 @@ def test_fourier_derivatives_by_finite_differences() -> None:
     t = np.linspace(0, 5, 20001)
     q, v, a = traj.sample(t)
     h = t[1] - t[0]
-    np.testing.assert_allclose(np.gradient(q, h, axis=0)[1:-1], v[1:-1], atol=1e-6)
-    np.testing.assert_allclose(np.gradient(v, h, axis=0)[1:-1], a[1:-1], atol=1e-5)
+    # central differences' truncation h^2/6 |x'''|: measured 7.5e-7 and 5.3e-6; 10x margin
+    np.testing.assert_allclose(np.gradient(q, h, axis=0)[1:-1], v[1:-1], atol=1e-5)
+    np.testing.assert_allclose(np.gradient(v, h, axis=0)[1:-1], a[1:-1], atol=1e-4)
     # periodic, centred on q0
     np.testing.assert_allclose(traj.sample([0.0])[0], traj.sample([2.5])[0], atol=1e-12)
     np.testing.assert_allclose(q[t < 2.5].mean(0), [0.1, -0.2], atol=1e-3)

@@ -122,7 +122,8 @@ def test_streaming_equals_batch(ulna7, pushed_run):
                                        strict=True)])
             # the stream takes C^T v from the Coriolis matrix, the batch from a directional
             # derivative of M(q) v (error ~1e-10 of |M| |v|^2): equal to far below any noise
-            assert np.abs(stream - batch).max() <= 1e-9 * max(1.0, np.abs(batch).max())
+            # measured 2.2e-9 against |batch| 8.3 on every OpenBLAS kernel: 10x margin
+            assert np.abs(stream - batch).max() <= 3e-9 * max(1.0, np.abs(batch).max())
 
 
 @pytest.mark.parametrize("kh", [0.1, 1.0, 10.0, 100.0])
@@ -244,4 +245,5 @@ def test_uneven_clock_batch_equals_the_streaming_observer(ulna7, pushed_run, rng
         stream = np.array([obs.update(*s)
                            for s in zip(log.t, log.q, log.v, log.tau, strict=True)])
         # the batch's directional derivative: e^2 of the derivatives along v, ~6e-10 here
-        assert np.abs(stream - batch).max() <= 2e-9 * np.abs(batch).max()
+        # measured 2.2e-9 against |batch| 3.95 (5.6e-10 relative) on every kernel: 10x margin
+        assert np.abs(stream - batch).max() <= 6e-9 * np.abs(batch).max()

@@ -4,6 +4,9 @@ and the sensitivity sweeps of the force estimate to model errors (thesis 001, ch
 Friction: :mod:`.friction_id` (linear least squares with intervals, optional base parameters),
 :mod:`.nonlinear` (tanh, Stribeck, Gaz with CasADi), :mod:`.momentum_id` (acceleration-free),
 :mod:`.online` (adaptive Coulomb from the residual), :mod:`.excitation` (Fourier trajectories).
+Inertia: :mod:`.physical_fit` (every link a physical body, log-Cholesky with CasADi),
+:mod:`.physical` (projection onto physical bodies), :mod:`.payload` (a load at the tool frame),
+:mod:`.validate` (the ghost force on a held-out run).
 Sweeps: :mod:`.metrics`, :mod:`.perturb`, :mod:`.superposition`, :mod:`.sweep`, :mod:`.report`,
 :mod:`.campaign` (Dask). Heavy optional parts (CasADi, Dask, matplotlib) load on use.
 """

@@ -429,10 +429,14 @@ def design_excitation(robot: Robot, *, period: float = 10.0, harmonics: int = 5,
                 break
             prob.set_penalty_times(np.concatenate([prob.t_pen, prob.t_check[close]]))
             prob.weight *= 4.0
+            if bar is not None:             # a round more: its iterations join the bar
+                bar.total += max(10, maxiter // 3)
+                bar.set_postfix_str("clearing the links")
             res = minimize(prob.value_and_grad, x, jac=True, method="L-BFGS-B", callback=step,
                            options={"maxiter": max(10, maxiter // 3)})
             x, it = res.x, it + int(res.nit)
-        if bar is not None:
+        if bar is not None:             # converged early: the bar ends full, not at 78 %
+            bar.update(max(0, bar.total - bar.n))
             bar.close()
     traj = prob.trajectory(x)
     alpha, report = 1.0, None

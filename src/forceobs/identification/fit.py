@@ -88,6 +88,11 @@ class FrictionFit:
         correlation: Correlation of the Fc and Fv estimates per joint (NaN when not linear):
             close to -1 means the interval of each alone says little about how another method,
             weighting the velocities differently, will split the same level.
+        dof: Degrees of freedom of the intervals' t quantile (blocks - 1 for the block
+            intervals; None: samples - parameters).
+        spread: Half-width of the intervals in ``t`` standard errors over the t quantile:
+            ``sqrt(2)`` when they are where another identification falls (the difference of
+            two estimates), 1 for a confidence interval of the parameter.
     """
 
     model: FrictionModel
@@ -105,6 +110,8 @@ class FrictionFit:
     level_stderr: np.ndarray | None = None
     level_velocity: np.ndarray | None = None
     correlation: np.ndarray | None = None
+    dof: int | None = None
+    spread: float = 1.0
 
     def set_level(self, v: np.ndarray, mask: np.ndarray,
                   covariances: list[np.ndarray] | None = None) -> None:
@@ -138,6 +145,14 @@ class FrictionFit:
             return None
         return self.level, self.level_stderr, self.level_velocity, self.correlation
 
+    def level_half_width(self) -> np.ndarray:
+        """Half-width of the level's interval per joint, N m (NaN without its standard error)."""
+        if self.level_stderr is None:
+            return np.full(len(self.joint_names), np.nan)
+        return self.spread * t_quantile(self.confidence, self.dof if self.dof is not None
+                                        else int(np.min(self.samples)) - len(self.params)) \
+            * self.level_stderr
+
     def level_table(self) -> str:
         """The friction level per joint beside Fc, Fv and their correlation (plain text)."""
         arrays = self.level_arrays()
@@ -145,12 +160,12 @@ class FrictionFit:
             return ""
         level, level_stderr, level_velocity, correlation = arrays
         pct = int(round(100 * self.confidence))
-        k = t_quantile(self.confidence, int(np.min(self.samples)) - len(self.params))
+        half = self.level_half_width()
         rows = [f"{'joint':<22}{f'level N m [{pct}% CI]':<30}{'at mean |v| rad/s':>18}"
                 f"{'corr(Fc, Fv)':>14}"]
         for j, jn in enumerate(self.joint_names):
             lv, se = level[j], level_stderr[j]
-            ci = f"[{lv - k * se:.4g}, {lv + k * se:.4g}]" if np.isfinite(se) else ""
+            ci = f"[{lv - half[j]:.4g}, {lv + half[j]:.4g}]" if np.isfinite(se) else ""
             rows.append(f"{jn:<22}{f'{lv:.4g}  {ci}':<30}{level_velocity[j]:>18.3g}"
                         f"{correlation[j]:>14.3f}")
         return "\n".join(rows)
@@ -188,6 +203,12 @@ class FrictionFit:
                 how = "the robot's preset"
             rows.append("sign: exact (velocity_scale 0)" if vs == 0 else
                         f"sign: tanh(qd / {vs:.4g} rad/s), {how}")
+        v_min, rule = self.settings.get("v_min"), self.settings.get("v_min_rule")
+        if v_min is not None and rule not in (None, "given", "none"):
+            lo, hi = float(np.min(v_min)), float(np.max(v_min))
+            rows.append(f"left out: samples slower than {lo:.3g}" +
+                        (f"..{hi:.3g}" if hi > lo else "") + f" rad/s per joint ({rule}: "
+                        "where a joint may be stuck), and near velocity sign changes")
         if self.inertia is not None:
             i = self.inertia
             rows.append(f"rigid body: {i.rank} of {i.structural_rank} base parameters excited "
@@ -200,6 +221,8 @@ class FrictionFit:
         arrays = self.level_arrays()
         ident: dict[str, Any] = {
             "confidence": self.confidence,
+            "dof": self.dof,
+            "spread": self.spread,
             "joints": {jn: {
                 **{f"{p}_stderr": float(self.stderr[p][j]) for p in self.params},
                 **{f"{p}_ci": [float(self.ci_low[p][j]), float(self.ci_high[p][j])]
@@ -236,12 +259,12 @@ def excited_velocity_range(v: np.ndarray, mask: np.ndarray) -> np.ndarray:
 
 def assemble_fit(model: FrictionModel, names: list[str], est: np.ndarray, se: np.ndarray,
               confidence: float, dof: int, rms: np.ndarray, vrange: np.ndarray,
-              samples: np.ndarray) -> FrictionFit:
+              samples: np.ndarray, spread: float = 1.0) -> FrictionFit:
     """The :class:`FrictionFit` of per-joint estimates and standard errors (shared by the
-    linear, acceleration-free and nonlinear identifiers)."""
-    k = t_quantile(confidence, dof)
+    linear, acceleration-free and nonlinear identifiers); intervals ``+- spread t se``."""
+    k = spread * t_quantile(confidence, dof)
     params = {p: est[:, i].copy() for i, p in enumerate(names)}
     stderr = {p: se[:, i].copy() for i, p in enumerate(names)}
     return FrictionFit(model, params, stderr, {p: params[p] - k * stderr[p] for p in names},
                        {p: params[p] + k * stderr[p] for p in names}, confidence, rms, vrange,
-                       np.asarray(samples, int))
+                       np.asarray(samples, int), spread=spread)

@@ -7,15 +7,32 @@ With the equation of motion of docs/design.md and no contact (``tau_ext = 0``),
 
 so each joint's friction is a small least-squares problem in ``(Fc, Fv, F0)`` once the rigid-body
 torque is known (Pinocchio RNEA on the logged ``q``, the smoothed ``qd`` and ``qdd`` from a
-zero-phase differentiator). ``Fc, Fv >= 0`` is enforced (bounded least squares). Samples slower
-than ``v_min`` and within half a differentiator window of a velocity reversal are left out: the
-Coulomb term is ill-posed there and the smoothed acceleration is biased by the friction jump.
+zero-phase differentiator). ``Fc, Fv >= 0`` is enforced (bounded least squares). Samples where
+a joint may be stuck are left out: within half a differentiator window of a change of the logged
+velocity's sign (a reversal, or a stop at exactly 0), and slower than ``v_min``, by default
+:data:`STUCK_SIGMAS` times the white noise of the log's own velocity per joint
+(:func:`stuck_speed`): below it the measured speed does not tell a slowly sliding joint (friction
+``Fc sign(qd)``) from a stuck one (any torque in ``F0 +- Fc``). Above it every speed the observer
+compensates is in the fit. With a smoothed sign ``tanh(qd / vs)`` the default is at least
+``2 vs``: below it the friction changes by most of ``2 Fc`` over a speed the differentiator's
+window does not resolve, as at a reversal of the exact sign.
 
 With ``with_inertia`` the rigid-body torque is not trusted: ``tau = Y(q, qd, qdd) beta + tau_f``
 is solved for the base parameters ``beta`` (see :mod:`.regressor`) and the friction together.
 
-Standard errors are Newey-West (HAC) so that the correlation the smoothing window puts between
-neighbouring samples does not make the intervals falsely narrow (:mod:`.lsq_stats`).
+The intervals of the ``coulomb-viscous`` fit carry the model error (``intervals="blocks"``, the
+default). The fit residual is mostly misfit of the model, not white noise: misfit of the
+rigid-body model follows the trajectory (correlated over seconds), misfit of the friction shape
+follows the velocity, and another run of the same arm weights both differently. The covariance
+is the sum of two delete-a-block jackknife ones (:func:`.lsq_stats.jackknife_block_covariance`,
+which counts each block's leverage): over :data:`BLOCKS` contiguous time blocks of the run and
+over as many velocity bins (quantiles of the joint's velocity: leaving out a speed range is
+what another run's other velocities do to the Coulomb-viscous split), with ``B - 1`` degrees of
+freedom; the interval is the one of the
+*difference* to another identification of the same kind, ``+- t sqrt(2) se``: where the value
+another run or stretch gives falls. ``intervals="hac"`` gives the Newey-West confidence
+intervals of the noise alone (lags of a few differentiator windows), which identifications on
+other runs fall outside of.
 """
 
 from __future__ import annotations
@@ -35,11 +52,18 @@ from forceobs.identification.fit import (
     assemble_fit,
     excited_velocity_range,
 )
-from forceobs.identification.lsq_stats import hac_covariance, long_run_scores, t_quantile
+from forceobs.identification.lsq_stats import (
+    hac_covariance,
+    jackknife_block_covariance,
+    long_run_scores,
+    t_quantile,
+)
 from forceobs.identification.regressor import (
+    BaseColumns,
     base_columns,
     condition_number,
     inertial_parameters,
+    parameter_names,
     regressor_batch,
     structural_base_columns,
 )
@@ -50,6 +74,13 @@ if TYPE_CHECKING:
 
 MODELS = ("coulomb-viscous", "tanh", "stribeck", "gaz")
 MIN_SAMPLES = 30
+INTERVALS = ("blocks", "hac")
+#: Contiguous blocks of the run the ``blocks`` intervals take the model error from.
+BLOCKS = 8
+#: A joint slower than this many standard deviations of its velocity noise may be stuck.
+STUCK_SIGMAS = 3.0
+#: Samples of the local cubic fit of the velocity noise estimate (:func:`stuck_speed`).
+NOISE_WINDOW = 11
 
 
 @dataclass
@@ -67,7 +98,32 @@ class Prepared:
     clock: dict = field(default_factory=dict)  # even or not, median/min/max step
 
 
-def prepare(robot: Robot, log: JointLog, *, v_min: float, differentiator: Differentiator,
+def stuck_speed(log: JointLog) -> np.ndarray:
+    """Per joint, the speed in rad/s below which a joint of ``log`` may be stuck:
+    :data:`STUCK_SIGMAS` x the white noise of its logged velocity.
+
+    The noise is the residual of a local cubic fit over :data:`NOISE_WINDOW` samples, its
+    scale taken robustly (1.4826 x the median absolute residual, over the samples whose logged
+    velocity is not exactly 0) and divided by ``sqrt(1 - S_ii)`` (the fit's leverage): the few
+    places where the velocity is not locally cubic (reversals, where friction switches, and
+    stops) do not count as noise, samples resting at an exact 0 do not make it vanish.
+    """
+    from scipy.signal import savgol_coeffs, savgol_filter
+
+    v = np.asarray(log.v, float)
+    if len(v) < 3 * NOISE_WINDOW or not np.isfinite(v).all():
+        return np.zeros(v.shape[1])       # prepare() says what is wrong with the log
+    leverage = float(savgol_coeffs(NOISE_WINDOW, 3)[NOISE_WINDOW // 2])
+    h = NOISE_WINDOW // 2
+    e = (v - savgol_filter(v, NOISE_WINDOW, 3, axis=0, mode="interp"))[h:-h]
+    moving = v[h:-h] != 0
+    sigma = np.array([1.4826 * np.median(np.abs(e[moving[:, k], k])) if moving[:, k].any()
+                      else 0.0 for k in range(v.shape[1])])
+    return STUCK_SIGMAS * sigma / np.sqrt(1.0 - leverage)
+
+
+def prepare(robot: Robot, log: JointLog, *, v_min: float | np.ndarray,
+            differentiator: Differentiator,
             reversal_guard: bool = True, torque_hold: str = "zoh") -> Prepared:
     """Validate a contact-free log and return smoothed signals and the per-joint sample mask.
 
@@ -105,6 +161,7 @@ def prepare(robot: Robot, log: JointLog, *, v_min: float, differentiator: Differ
     else:
         a = differentiator.derivative(log.v, ck)
         v, q, raw_v = vs, qs, log.v
+    v_min = np.broadcast_to(np.asarray(v_min, float), (robot.nv,))
     mask = np.abs(v) > v_min
     half = w // 2 + 1
     mask[:half] = False
@@ -124,9 +181,15 @@ def prepare(robot: Robot, log: JointLog, *, v_min: float, differentiator: Differ
     if log.contact is not None:
         mask &= ~log.contact[:n, None]
     if not (np.abs(log.v) > v_min).any():
-        raise LogError(f"the robot never moves faster than v_min={v_min} rad/s; friction needs "
+        raise LogError(f"the robot never moves faster than v_min={_speeds(v_min)} rad/s; "
+                       "friction needs "
                        "motion (record an excitation run: forceobs excite)", column="v")
     return Prepared(t, q, v, a, tau, mask, dt, w, clock)
+
+
+def _speeds(v_min: np.ndarray) -> str:
+    v = np.asarray(v_min, float)
+    return f"{v.flat[0]:g}" if np.all(v == v.flat[0]) else ", ".join(f"{x:.3g}" for x in v)
 
 
 def _check_coverage(robot: Robot, prep: Prepared, offset: bool) -> None:
@@ -146,11 +209,12 @@ def _check_coverage(robot: Robot, prep: Prepared, offset: bool) -> None:
 
 
 def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-viscous",
-                      offset: bool = True, with_inertia: bool = False, v_min: float | None = None,
+                      offset: bool = True, with_inertia: bool = False,
+                      v_min: float | np.ndarray | None = None,
                       differentiator: Differentiator | None = None, confidence: float = 0.95,
                       hac_lags: int | None = None, decimate: int | None = None,
-                      torque_hold: str = "zoh", velocity_scale: float | str = "robot"
-                      ) -> FrictionFit:
+                      torque_hold: str = "zoh", velocity_scale: float | str = "robot",
+                      intervals: str = "blocks", blocks: int = BLOCKS) -> FrictionFit:
     """Identify joint friction (and optionally base inertial parameters) from a contact-free log.
 
     Args:
@@ -163,8 +227,10 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
             (nonlinear least squares with CasADi, :mod:`.nonlinear`).
         offset: Fit a constant torque offset ``F0`` per joint.
         with_inertia: Identify the rigid-body base parameters together with friction.
-        v_min: Samples slower than this (rad/s) are left out; default 0.05 for
-            ``coulomb-viscous`` and ``stribeck``, 0.0 for the continuous ``tanh``/``gaz``.
+        v_min: Samples slower than this (rad/s, one value or one per joint) are left out;
+            default for ``coulomb-viscous`` and ``stribeck`` the speed below which the joint may
+            be stuck (:func:`stuck_speed`: 3 x the log's velocity noise; at least twice a
+            sign smoothing), 0.0 for the continuous ``tanh``/``gaz``.
         differentiator: How ``qdd`` is obtained (default Savitzky-Golay, 50 ms, order 3).
         confidence: Level of the reported intervals.
         hac_lags: Lags of the Newey-West covariance, samples (default: twice the window).
@@ -180,6 +246,9 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
             and F0 are then fitted with it on the usual samples), or a number in rad/s. The
             fitted model uses the same shape the regression used, so the observer compensates
             what was identified.
+        intervals: ``blocks`` (model error included, module docstring) or ``hac`` (noise
+            only); the nonlinear shapes and ``with_inertia`` use ``hac``.
+        blocks: Number of contiguous blocks of ``blocks`` intervals (at least 3).
 
     Returns:
         The :class:`FrictionFit`.
@@ -193,12 +262,25 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
         raise InvalidParameter("model", model, f"use one of {', '.join(MODELS)}")
     if not 0 < confidence < 1:
         raise InvalidParameter("confidence", confidence, "must be in (0, 1), e.g. 0.95")
+    if intervals not in INTERVALS:
+        raise InvalidParameter("intervals", intervals, f"use one of {', '.join(INTERVALS)}")
+    if not (isinstance(blocks, (int, np.integer)) and blocks >= 3):
+        raise InvalidParameter("blocks", blocks, "give an integer >= 3 (8 by default)")
     shape = scale_spec(robot, velocity_scale, model)
     smooth_model = model in ("tanh", "gaz")
+    v_min_rule = "given"
     if v_min is None:
-        v_min = 0.0 if smooth_model else 0.05
-    if not (np.isfinite(v_min) and v_min >= 0):
-        raise InvalidParameter("v_min", v_min, "must be >= 0 rad/s")
+        v_min_rule = "none" if smooth_model else f"{STUCK_SIGMAS:g} x velocity noise"
+        v_min = 0.0 if smooth_model else stuck_speed(log)
+        if not smooth_model and shape != "fit" and float(shape) > 0:
+            v_min = np.maximum(v_min, 2.0 * float(shape))
+            v_min_rule += f", at least 2 x the sign smoothing {float(shape):g} rad/s"
+    vm = np.asarray(v_min, float)
+    if vm.ndim > 1 or vm.size not in (1, robot.nv) or not (np.isfinite(vm).all()
+                                                           and (vm >= 0).all()):
+        raise InvalidParameter("v_min", v_min, f"give a speed >= 0 rad/s, or {robot.nv} of them "
+                               "(one per joint)")
+    v_min = float(vm) if vm.ndim == 0 else vm.copy()
     diff = differentiator or Differentiator()
     prep = prepare(robot, log, v_min=v_min, differentiator=diff,
                    reversal_guard=not smooth_model, torque_hold=torque_hold)
@@ -210,12 +292,18 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
         raise InvalidParameter("decimate", decimate, "must be a positive integer")
     sel = np.arange(0, n, decimate)
     lags = hac_lags if hac_lags is not None else max(1, (2 * prep.window) // decimate)
-    settings = {"model": model, "offset": offset, "with_inertia": with_inertia, "v_min": v_min,
+    settings = {"model": model, "offset": offset, "with_inertia": with_inertia,
+                "v_min": v_min if np.ndim(v_min) == 0 else [float(x) for x in np.ravel(v_min)],
+                "v_min_rule": v_min_rule,
                 "differentiator": {"method": diff.method, "window": diff.window,
                                    "order": diff.order},
                 "confidence": confidence, "hac_lags": lags, "decimate": decimate,
                 "torque_hold": torque_hold, "clock": prep.clock,
-                "robot": robot.name}
+                "robot": robot.name,
+                "intervals": intervals if model == "coulomb-viscous" and not with_inertia
+                else "hac"}
+    if settings["intervals"] == "blocks":
+        settings["blocks"] = int(blocks)
     if model == "coulomb-viscous":
         settings["velocity_scale"] = shape
         settings["velocity_scale_source"] = velocity_scale if isinstance(velocity_scale, str) \
@@ -230,16 +318,31 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
         low = prepare(robot, log, v_min=0.0, differentiator=diff, reversal_guard=False,
                       torque_hold=torque_hold)
         vs = fit_velocity_scale(robot, low, sel, offset)
+        if settings["v_min_rule"] != "given":
+            # the default's floor of twice the sign smoothing, now that it is known
+            v_min = np.maximum(v_min, 2.0 * vs)
+            settings["v_min"] = [float(x) for x in v_min]
+            settings["v_min_rule"] = (f"{settings['v_min_rule']}, at least 2 x the fitted sign "
+                                      f"smoothing {vs:.4g} rad/s")
+            prep.mask &= np.abs(prep.v) > v_min
+            _check_coverage(robot, prep, offset)
+            mask = prep.mask[sel]
     else:
         vs = 0.0 if model != "coulomb-viscous" else float(shape)
     if with_inertia:
         y, inertia, inertia_friction_se, Yb = _fit_rigid_body(robot, prep, sel, offset, lags, vs)
+        assert inertia.index is not None and inertia.nominal is not None
+        beta_lb = armature_bounds(robot, inertia.index, inertia.nominal)
     else:
         rb = robot.dynamics.rnea_batch(prep.q[sel], prep.v[sel], prep.a[sel])
         y = prep.tau[sel] - rb
     if model == "coulomb-viscous":
         settings["velocity_scale_value"] = vs
-        fit = _fit_linear(robot, v, y, mask, offset, confidence, lags, vs)
+        block = None
+        if settings["intervals"] == "blocks":
+            block = block_index(prep.t[sel], mask, int(blocks))
+        fit = _fit_linear(robot, v, y, mask, offset, confidence, lags, vs, block,
+                          int(blocks))
     else:
         from forceobs.identification.nonlinear import fit_nonlinear
 
@@ -252,7 +355,7 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
 
             tau = prep.tau[sel]
             fm, beta = fit_shape_with_base(robot, model, v, tau, Yb, mask, fit.model,
-                                           offset=offset)
+                                           offset=offset, beta_lb=beta_lb)
             y = tau - np.einsum("nja,a->nj", Yb, beta)
             fit = fit_nonlinear(robot, model, v, y, mask, offset=offset, confidence=confidence,
                                 lags=lags)
@@ -339,16 +442,28 @@ def fit_velocity_scale(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bo
     return float(np.exp(res.x if res.fun <= costs[i] else grid[i]))
 
 
+def block_index(t: np.ndarray, mask: np.ndarray, blocks: int) -> np.ndarray:
+    """Block of each sample (N,): ``blocks`` contiguous blocks of equal duration over the span
+    where some joint is used (``mask`` (N, nv))."""
+    used = np.flatnonzero(mask.any(axis=1))
+    t0, t1 = t[used[0]], t[used[-1]]
+    width = max((t1 - t0) / blocks, np.finfo(float).tiny)
+    return np.clip(((t - t0) // width).astype(int), 0, blocks - 1)
+
+
 def _fit_linear(robot: Robot, v: np.ndarray, y: np.ndarray, mask: np.ndarray, offset: bool,
-                confidence: float, lags: int, velocity_scale: float = 0.0) -> FrictionFit:
-    """Per-joint bounded LS of ``y_j = Fc s(v_j) + Fv v_j (+ F0)`` with HAC errors
-    (``s = sign`` or ``tanh(v / velocity_scale)``)."""
+                confidence: float, lags: int, velocity_scale: float = 0.0,
+                block: np.ndarray | None = None, blocks: int = BLOCKS) -> FrictionFit:
+    """Per-joint bounded LS of ``y_j = Fc s(v_j) + Fv v_j (+ F0)`` (``s = sign`` or
+    ``tanh(v / velocity_scale)``); errors from the time blocks ``block`` (N,) of the run and
+    ``blocks`` velocity bins (module docstring), or HAC without them."""
     nv = robot.nv
     p = 3 if offset else 2
     est = np.zeros((nv, 3))
     se = np.zeros((nv, 3))
     rms = np.zeros(nv)
     covs = []
+    dofs: list[int] = []
     for j in range(nv):
         m = mask[:, j]
         A = _coulomb_columns(v[:, j], offset, velocity_scale)
@@ -357,9 +472,16 @@ def _fit_linear(robot: Robot, v: np.ndarray, y: np.ndarray, mask: np.ndarray, of
         lb = [0.0, 0.0] + ([-np.inf] if offset else [])
         x = lsq_linear(A[m], b[m], bounds=(lb, np.inf), method="bvls").x
         e = np.where(m, b - A @ x, 0.0)
-        cov = hac_covariance([(A, e)], lags)
-        dof = int(m.sum()) - p
-        cov *= m.sum() / max(dof, 1)
+        if block is None:
+            cov = hac_covariance([(A, e)], lags)
+            dof = int(m.sum()) - p
+            cov *= m.sum() / max(dof, 1)
+        else:
+            edges = np.quantile(v[m, j], np.linspace(0.0, 1.0, blocks + 1)[1:-1])
+            cov_t, used_t = jackknife_block_covariance(A, e, block)
+            cov_v, used_v = jackknife_block_covariance(A, e, np.searchsorted(edges, v[:, j]))
+            cov = cov_t + cov_v
+            dofs.append(min(used_t, used_v) - 1)
         covs.append(cov)
         est[j, :p] = x
         se[j, :p] = np.sqrt(np.clip(np.diag(cov), 0, None))
@@ -367,8 +489,11 @@ def _fit_linear(robot: Robot, v: np.ndarray, y: np.ndarray, mask: np.ndarray, of
     names = ["Fc", "Fv", "F0"][:p]
     model = CoulombViscous(robot.dof_names, est[:, 0], est[:, 1], est[:, 2],
                            velocity_scale=velocity_scale)
-    fit = assemble_fit(model, names, est, se, confidence, int(mask.sum(0).min()) - p, rms,
-                    excited_velocity_range(v, mask), mask.sum(0))
+    dof = min(dofs) if dofs else int(mask.sum(0).min()) - p
+    spread = np.sqrt(2.0) if dofs else 1.0
+    fit = assemble_fit(model, names, est, se, confidence, dof, rms,
+                    excited_velocity_range(v, mask), mask.sum(0), spread)
+    fit.dof = dof
     fit.set_level(v, mask, covs)
     return fit
 
@@ -378,6 +503,9 @@ def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool,
                     ) -> tuple[np.ndarray, InertiaFit, np.ndarray, np.ndarray]:
     """Joint LS of base parameters and Coulomb-viscous friction.
 
+    Bounded: ``Fc, Fv >= 0`` and every rotor inertia the written parameters carry (see
+    :meth:`InertiaFit.full_parameters`) ``>= 0`` (:func:`armature_bounds`).
+
     Returns ``tau - Y beta`` (n, nv), the base parameters, the friction standard errors and the
     base regressor (n, nv, n_base).
     """
@@ -386,10 +514,14 @@ def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool,
     mask = prep.mask[sel]
     n = len(sel)
     rows = Yfull[mask]  # (rows, P), only usable samples
-    base = base_columns(robot, rows)
+    base = prefer_link_columns(robot, base_columns(robot, rows), rows)
     structural = structural_base_columns(robot)
     Yb = Yfull[:, :, base.index]  # (n, nv, nb)
     nb = base.rank
+    # the starting model's base parameters on this data (dependent columns folded in)
+    Ybm = rows[:, base.index]
+    nominal = np.linalg.lstsq(Ybm, rows @ inertial_parameters(robot), rcond=None)[0]
+    beta_lb = armature_bounds(robot, base.index, nominal)
     pf = 3 if offset else 2
     F = np.zeros((n, nv, nv * pf))
     for j in range(nv):
@@ -399,6 +531,7 @@ def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool,
     # weight each joint by its residual level (first pass unweighted)
     Am, bm = A[mask], b[mask]
     lb = np.full(A.shape[2], -np.inf)
+    lb[:nb] = beta_lb
     for j in range(nv):
         lb[nb + j * pf: nb + j * pf + 2] = 0.0
     x = lsq_linear(Am, bm, bounds=(lb, np.inf), method="trf").x
@@ -413,10 +546,49 @@ def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool,
     cov = inv @ long_run_scores(scores, lags) @ inv
     se = np.sqrt(np.clip(np.diag(cov), 0, None))
     cond = condition_number(Am)
-    # the starting model's base parameters on this data (dependent columns folded in)
-    Ybm = rows[:, base.index]
-    nominal = np.linalg.lstsq(Ybm, rows @ inertial_parameters(robot), rcond=None)[0]
     inertia = InertiaFit(base.names, x[:nb].copy(), se[:nb].copy(), base.rank, structural.rank,
                          base.n_params, cond, base.index.copy(), nominal)
     y = b - np.einsum("nja,a->nj", Yb, x[:nb])
     return y, inertia, se[nb:].copy(), Yb
+
+
+def prefer_link_columns(robot: Robot, base: BaseColumns, rows: np.ndarray) -> BaseColumns:
+    """Swap each base column that is a rotor inertia for a link parameter whose column is the
+    same (parallel: the first joint's ``Izz`` and its armature), so that what the data cannot
+    tell apart is written on the link (which :mod:`.physical` can keep physical) and the rotor
+    inertia keeps its starting value."""
+    first = 10 * (robot.model.njoints - 1)
+    norms = np.linalg.norm(rows, axis=0)
+    index = list(base.index)
+    for k, i in enumerate(base.index):
+        if i < first or norms[i] == 0:
+            continue
+        u = rows[:, i] / norms[i]
+        for c in range(first):
+            if c in index or norms[c] == 0:
+                continue
+            if abs(float(u @ rows[:, c]) / norms[c]) > 1 - 1e-10:
+                index[k] = c
+                break
+    if index == list(base.index):
+        return base
+    order = np.argsort(index)
+    names = parameter_names(robot)
+    new = np.asarray(index)[order]
+    return BaseColumns(new, base.rank, base.n_params, [names[i] for i in new])
+
+
+def armature_bounds(robot: Robot, index: np.ndarray, nominal: np.ndarray) -> np.ndarray:
+    """Lower bounds of the base parameters that keep every rotor inertia ``>= 0`` (kg m^2).
+
+    A base column that is a DoF's armature is written as ``armature + (beta - nominal)``
+    (:meth:`InertiaFit.full_parameters`), so ``beta >= nominal - armature``; other columns are
+    unbounded (``-inf``).
+    """
+    lb = np.full(len(index), -np.inf)
+    first = 10 * (robot.model.njoints - 1)
+    arm = np.asarray(robot.model.armature, float)
+    for k, i in enumerate(index):
+        if i >= first:
+            lb[k] = nominal[k] - arm[i - first]
+    return lb

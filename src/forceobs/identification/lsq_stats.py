@@ -39,6 +39,79 @@ def hac_covariance(groups: Sequence[tuple[np.ndarray, np.ndarray]], lags: int) -
     return inv @ S @ inv
 
 
+def block_covariance(groups: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]]
+                     ) -> tuple[np.ndarray, int]:
+    """Cluster-robust covariance of LS parameters with contiguous blocks of samples as clusters.
+
+    A residual that is model error stays correlated over seconds (a misfit of the friction
+    shape or of the rigid-body model follows the trajectory); its scores summed over a block
+    of the motion vary from block to block as another run's would. With ``U_b`` the sum of the
+    scores ``a_k e_k`` over block ``b`` (``B`` blocks),
+
+        cov = B / (B - 1) (A^T A)^-1 (sum_b U_b U_b^T) (A^T A)^-1.
+
+    Args:
+        groups: ``(A_g, e_g, block_g)`` per series: rows (n_g, p), residuals (n_g,) (both zero
+            where masked) and the block index of each row (n_g,), ints from 0.
+
+    Returns:
+        The covariance (p, p) and the number of blocks with a usable row (use ``B - 1``
+        degrees of freedom for its intervals).
+    """
+    p = groups[0][0].shape[1]
+    AtA = np.zeros((p, p))
+    S = np.zeros((p, p))
+    total = 0
+    for A, e, block in groups:
+        AtA += A.T @ A
+        used = np.abs(A).sum(axis=1) > 0
+        ids = np.unique(block[used])
+        U = np.zeros((int(block.max()) + 1, p))
+        np.add.at(U, block, A * e[:, None])
+        U = U[ids]
+        S += U.T @ U
+        total += len(ids)
+    inv = np.linalg.pinv(AtA)
+    return inv @ S @ inv * total / max(total - 1, 1), total
+
+
+def jackknife_block_covariance(A: np.ndarray, e: np.ndarray, block: np.ndarray
+                               ) -> tuple[np.ndarray, int]:
+    """Delete-a-block jackknife covariance of LS parameters (the cluster jackknife, CV3).
+
+    Each block ``b`` left out in turn moves the estimate by ``d_b = -(A^T A - A_b^T A_b)^-1
+    A_b^T e_b`` (exact for least squares), and
+
+        cov = (B - 1) / B  sum_b d_b d_b^T.
+
+    Unlike :func:`block_covariance` (CV1) it accounts for each block's leverage: a block that
+    alone pins a parameter (the slowest speeds pinning the Coulomb-viscous split) moves the
+    estimate by all it carries when left out, so with few unbalanced blocks the intervals do
+    not come out too narrow (MacKinnon, Nielsen and Webb, "Cluster-robust inference: a guide
+    to empirical practice", J. Econometrics 2023).
+
+    Args:
+        A: Rows (n, p), zero where masked.
+        e: Residuals (n,) of the fit, zero where masked.
+        block: Block index of each row (n,), ints from 0.
+
+    Returns:
+        The covariance (p, p) and the number of blocks with a usable row.
+    """
+    p = A.shape[1]
+    AtA = A.T @ A
+    used = np.abs(A).sum(axis=1) > 0
+    ids = np.unique(block[used])
+    S = np.zeros((p, p))
+    for b in ids:
+        m = used & (block == b)
+        Ab = A[m]
+        d = -np.linalg.pinv(AtA - Ab.T @ Ab) @ (Ab.T @ e[m])
+        S += np.outer(d, d)
+    g = len(ids)
+    return S * (g - 1) / max(g, 1), g
+
+
 def long_run_scores(U: np.ndarray, lags: int) -> np.ndarray:
     """Bartlett-weighted long-run covariance ``S`` of time-ordered scores ``U`` (n, p).
 

@@ -69,6 +69,10 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
         raise InvalidParameter("window", window, "must be a positive duration in s")
     t = log.t
     h = np.diff(t)
+    if window < float(np.median(h)):     # empty windows, and t_span / window edges in memory
+        raise InvalidParameter("window", window, f"is shorter than the log's sample period "
+                               f"{float(np.median(h)):.3g} s; give a window of several samples "
+                               "(0.1 s)")
     edges = np.searchsorted(t, np.arange(t[0], t[-1] + 1e-12, window))
     edges = np.unique(np.append(edges, len(t) - 1))
     if len(edges) - 1 < MIN_SAMPLES // 3:

@@ -171,7 +171,8 @@ def make_model(model: str, names: list[str], est: np.ndarray) -> FrictionModel:
 
 def fit_shape_with_base(robot: Robot, model: str, v: np.ndarray, tau: np.ndarray,
                         Yb: np.ndarray, mask: np.ndarray, start: FrictionModel, *,
-                        offset: bool) -> tuple[FrictionModel, np.ndarray]:
+                        offset: bool, beta_lb: np.ndarray | None = None
+                        ) -> tuple[FrictionModel, np.ndarray]:
     """Nonlinear shape and rigid-body base parameters together, by variable projection.
 
     For fixed shape parameters ``theta`` the base parameters are linear, so the problem is
@@ -186,6 +187,7 @@ def fit_shape_with_base(robot: Robot, model: str, v: np.ndarray, tau: np.ndarray
         mask: Usable samples (n, nv).
         start: A model of the same shape to start from (e.g. the fit with beta held).
         offset: Fit ``F0`` (tanh/stribeck).
+        beta_lb: Lower bounds of ``beta`` (nb,), e.g. the rotor inertias' (``-inf``: none).
 
     Returns:
         The friction model and ``beta`` (nb,).
@@ -222,5 +224,10 @@ def fit_shape_with_base(robot: Robot, model: str, v: np.ndarray, tau: np.ndarray
     sol = least_squares(residual, x0.ravel()[free], bounds=(lb.ravel()[free], ub.ravel()[free]),
                         method="trf", x_scale="jac", max_nfev=200)
     fm = make_model(model, list(robot.dof_names), full(sol.x))
-    beta = np.linalg.lstsq(A, b - fm.torque(v)[mask], rcond=None)[0]
+    if beta_lb is None or not np.isfinite(beta_lb).any():
+        beta = np.linalg.lstsq(A, b - fm.torque(v)[mask], rcond=None)[0]
+    else:
+        from scipy.optimize import lsq_linear
+
+        beta = lsq_linear(A, b - fm.torque(v)[mask], bounds=(beta_lb, np.inf), method="bvls").x
     return fm, beta
