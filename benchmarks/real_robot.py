@@ -12,10 +12,13 @@ header-less CSVs of ``shamilmamedov/dynamic_calibration`` read through the colum
    ``ur10e`` (its published identified inertias and rotor inertias);
 3. ``forceobs observe`` on the point-to-point validation run ``ur-20_01_17-ptp_10_points.csv``
    with (a) the nominal URDF and the published friction, (b) the published model (``ur10e``),
-   (c) ``ur10e`` with the friction identified in 2; the ghost force is the RMS of ``|f|`` at
-   ``tool0`` over samples whose Jacobian condition is below 20 and where no joint is inside the
-   standstill deadband (``--deadband``; the standstill samples are reported separately with the
-   ``+-Fc`` band observe writes);
+   (c) ``ur10e`` with the friction identified in 2; the ghost force is
+   :func:`forceobs.observers.uncertainty.ghost_figure`, the one definition ``check`` and the
+   docs use: RMS of ``|f|`` at ``tool0`` over the samples where a joint is faster than
+   0.01 rad/s and the Jacobian condition is below 20 ("moving"); the other observable samples
+   ("standstill") are reported apart, with the share of them (and of the moving ones) where
+   the force lies inside the per-sample band observe writes (``+-Fc`` of slow joints plus the
+   model error of an identified friction file);
 4. the ghost force against the gain K (the published model), for docs/real-robots.md;
 5. ``forceobs observe`` on ``ur-20_01_22-push_pose_1.csv`` (a person pushes the held arm): the
    pushes are found from the joint velocities alone (the arm yields to a push), and each push's
@@ -36,6 +39,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from forceobs.io.log import load_log
+from forceobs.observers.uncertainty import ghost_figure
+from forceobs.observers.wrench import WrenchEstimate
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(os.environ.get("FORCEOBS_UR10E_DATA", ROOT.parent / "shared" / "data" / "ur10e"))
@@ -66,22 +73,21 @@ def _env() -> dict[str, str]:
     return env
 
 
-def ghost(est: Path) -> dict[str, float]:
-    """Ghost figures of an ``observe`` output: moving (outside the deadband) and standstill."""
+def ghost(est: Path, csv: Path) -> dict[str, float]:
+    """Ghost figures of an ``observe`` output (moving, standstill) and the band's coverage."""
     e = np.load(est, allow_pickle=False)
-    f, ok = e["force"], e["condition"] < 20
-    band = e["residual_uncertainty"] if "residual_uncertainty" in e else \
-        np.zeros_like(e["residual"])
-    still = (band > 0).any(axis=1)
-    rms = lambda m: float(np.sqrt(np.mean(np.sum(f[m] ** 2, axis=1)))) if m.any() else np.nan  # noqa: E731
-    out = {"moving": rms(ok & ~still), "all": rms(ok), "standstill": rms(ok & still),
-           "moving_share": float((ok & ~still).mean()), "observable_share": float(ok.mean())}
+    v = load_log(csv, None, columns=COLUMNS).v
+    w = WrenchEstimate(e["force"], e["condition"], "tool0", "local_world_aligned", "force")
+    moving, still = ghost_figure(w, v, "moving"), ghost_figure(w, v, "standstill")
+    out = {"moving": moving.value, "standstill": still.value, "mask": moving.mask_text,
+           "moving_samples": moving.samples, "standstill_samples": still.samples,
+           "total": moving.total}
     if "force_uncertainty" in e:
-        b = e["force_uncertainty"]
-        m = ok & still
-        out["standstill_inside_band"] = float((np.abs(f[m]) <= b[m] + 1e-9).all(axis=1).mean())
-        excess = np.maximum(np.abs(f) - b, 0.0)
-        out["unexplained_all"] = float(np.sqrt(np.mean(np.sum(excess[ok] ** 2, axis=1))))
+        inside = (np.abs(e["force"]) <= e["force_uncertainty"] + 1e-9).all(axis=1)
+        ok = e["condition"] < 20
+        fast = np.abs(v).max(axis=1) > 0.01
+        out["band_moving"] = float(inside[ok & fast].mean())
+        out["band_standstill"] = float(inside[ok & ~fast].mean())
     return out
 
 
@@ -161,8 +167,8 @@ def plot_gains(rows: list[dict], path: Path) -> None:
     plt = pyplot()
     fig, ax = plt.subplots(figsize=(6, 4))
     K = [r["K"] for r in rows]
-    ax.semilogx(K, [r["moving"] for r in rows], "o-", label="outside standstill")
-    ax.semilogx(K, [r["all"] for r in rows], "s--", label="all samples")
+    ax.semilogx(K, [r["moving"] for r in rows], "o-", label="moving")
+    ax.semilogx(K, [r["standstill"] for r in rows], "s--", label="standstill")
     ax.axhline(PUBLISHED_BOUND, color="0.5", lw=0.8, label=f"{PUBLISHED_BOUND} N (published)")
     ax.set_xlabel("observer gain K, 1/s")
     ax.set_ylabel("ghost force RMS |f|, N")
@@ -213,18 +219,18 @@ def main() -> None:
         est = out / f"ptp-{i}.npz"
         forceobs("observe", d / PTP, *cols, *robot, "--gain", "auto", "--deadband", DEADBAND,
                  "--out", est)
-        summary["ptp"][label] = g = ghost(est)
+        summary["ptp"][label] = g = ghost(est, d / PTP)
         plot_run(est, f"UR10e ptp run: {label}", out / f"ptp-{i}.png")
-        print(f"   ghost {g['moving']:.2f} N outside standstill ({g['moving_share']:.0%} of the "
-              f"samples), {g['all']:.2f} N over all, standstill {g['standstill']:.2f} N "
-              f"({g.get('standstill_inside_band', np.nan):.0%} inside the +-Fc band)")
+        print(f"   ghost {g['moving']:.2f} N moving ({g['moving_samples']} of {g['total']} "
+              f"samples: {g['mask']}), {g['standstill']:.2f} N at standstill "
+              f"({g['standstill_samples']} samples)")
 
     rows = []
     for K in GAINS:
         est = out / f"ptp-K{K}.npz"
         forceobs("observe", d / PTP, *cols, "--robot", "ur10e", "--gain", str(K),
                  "--deadband", DEADBAND, "--out", est)
-        rows.append({"K": K, **ghost(est)})
+        rows.append({"K": K, **ghost(est, d / PTP)})
         est.unlink()
     summary["ghost_vs_gain"] = rows
     plot_gains(rows, out / "ghost-vs-gain.png")
@@ -238,14 +244,17 @@ def main() -> None:
     summary["seconds"] = time.perf_counter() - t0
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
 
-    print("\nptp run, ghost force at tool0 (RMS |f|, Jacobian condition < 20), N:")
-    print(f"{'model':<38}{'outside standstill':>19}{'all samples':>13}{'standstill':>12}"
-          f"{'in +-Fc band':>14}")
+    first = next(iter(summary["ptp"].values()))
+    print(f"\nptp run, ghost force at tool0 (RMS |f|; {first['mask']}), N; band: share "
+          "of the observable samples inside the per-sample band")
+    print(f"{'model':<38}{'moving':>8}{'target':>8}{'standstill':>12}{'band moving':>13}"
+          f"{'band still':>12}{'target':>8}")
     for label, g in summary["ptp"].items():
-        print(f"{label:<38}{g['moving']:>19.2f}{g['all']:>13.2f}{g['standstill']:>12.2f}"
-              f"{g.get('standstill_inside_band', np.nan):>14.0%}")
-    print("\nghost against K (published model), N: " + ", ".join(
-        f"K={r['K']}: {r['moving']:.2f} / {r['all']:.2f}" for r in rows))
+        print(f"{label:<38}{g['moving']:>8.2f}{f'<= {PUBLISHED_BOUND}':>8}{g['standstill']:>12.2f}"
+              f"{g.get('band_moving', np.nan):>13.0%}{g.get('band_standstill', np.nan):>12.0%}"
+              f"{'>= 90%':>8}")
+    print("\nghost against K (published model), moving / standstill, N: " + ", ".join(
+        f"K={r['K']}: {r['moving']:.2f} / {r['standstill']:.2f}" for r in rows))
     print("\npushes (found from joint velocity): " + "; ".join(
         f"{p['start']:.1f}-{p['end']:.1f} s rise {p['rise']:.0f} N = {p['ratio']:.0f}x the quiet "
         f"{p['quiet_rms']:.2f} N" for p in found))

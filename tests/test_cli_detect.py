@@ -115,8 +115,8 @@ def test_cli_on_the_real_ur10e_logs(ur10e_data, tmp_path, capsys):
     out = tmp_path / "push.npz"
     assert main(["detect", str(ur10e_data / "ur-20_01_22-push_pose_1.csv"), *args,
                  "--out", str(out)]) == 0
-    with np.load(out) as z:
-        t, onset = z["t"], z["onset"].astype(bool)
+    with np.load(out) as z:        # the windows are on the log's own (controller) clock
+        t, onset = z["t_log"], z["onset"].astype(bool)
     starts = t[onset]
     assert len(starts) == 4
     assert all(lo <= s <= hi for s, (lo, hi) in zip(starts, windows, strict=True))

@@ -26,8 +26,9 @@ def test_declared_bands_reach_the_flag(ulna7, tmp_path, capsys):
     log.save(path)
     truth = push_truth(ulna7, log)
     hold = (log.t > 0.2) & (log.t < 0.5)
+    # K = 200 (the localizer's own default; the command's is the observer's, 1000)
     base = ["localize", str(path), "--robot", "ulna7", "--detection", "constant",
-            "--threshold", "1.0", "--seed", "1"]
+            "--threshold", "1.0", "--seed", "1", "--gain", "200"]
     flags = {}
     for key, bands in (("plant", ["--coulomb", "0", "--viscous", "0", "--mass", "0",
                                   "--rotor", "0"]), ("default", [])):

@@ -134,7 +134,9 @@ def test_non_finite_results_are_never_written(logs, tmp_path, capsys):
     out = tmp_path / "e.csv"
     rc = main(["observe", str(tmp_path / "huge.npz"), "--robot", "ulna7", "--out", str(out)])
     err = capsys.readouterr().err
-    assert rc == 2 and "not finite from row" in err and "nothing written" in err
+    # refused on reading: beyond 10 x joint3's effort limit (40 N m in ulna7.urdf)
+    assert rc == 2 and err.count("\n") == 1 and "column 'tau_joint3', row 41" in err
+    assert "400 N m" in err
     assert not out.exists() and not list(tmp_path.glob(".e*"))
 
 

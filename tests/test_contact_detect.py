@@ -113,10 +113,14 @@ def test_no_false_alarm_with_the_model_wrong_inside_its_bands(arm, wrong, rng) -
     assert det.detected.sum() == 0
     # the model error is real: a constant threshold at the noise level would alarm all along
     assert (np.abs(r) > 5 * th.sigma).mean() > 0.3
-    # the noise estimate recovers the torque noise mapped through the filter (sigma_r)
+    # the noise estimate recovers the torque noise mapped through the filter (sigma_r); the
+    # wrong arm's friction reversals (a step of 16 % of Fc each, spread by the smooth sign)
+    # leak into it, up to +30 % on one joint here (tests/test_contact_noise.py: without model
+    # error within 10 %)
     a = np.exp(-GAIN * 1e-3)
     expect = 0.05 * np.sqrt((1 - a) / (1 + a))
-    np.testing.assert_allclose(th.sigma, expect, rtol=0.25)
+    np.testing.assert_allclose(th.sigma, expect, rtol=0.4)
+    assert np.median(th.sigma) == pytest.approx(expect, rel=0.2)
 
 
 @pytest.mark.parametrize("joint", [3, 5, 7])

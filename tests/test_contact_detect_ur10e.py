@@ -94,9 +94,9 @@ def test_bands_calibrated_on_the_excitation_run_carry_over(setup, ur10e_data) ->
     robot, free = setup
     shape = Uncertainty(coulomb=0.1, viscous=0.1, mass=0.1, armature=0.2, offset=0.5)
     bands, factor = calibrate(robot, free, uncertainty=shape, gain=GAIN)
-    assert 1.0 < factor < 3.0          # the 10 % shape is too narrow for the fast excitation
-    r = momentum_residual(robot, free, gain=GAIN)
-    assert detect(r, thresholds(robot, free, r, uncertainty=shape, gain=GAIN)).detected.any()
+    # the 10 % shape is about right for the fast excitation (the smallest clean factor is
+    # near 1 with the noise measured on the run itself)
+    assert 1.0 < factor < 3.0
     for name, pushes in (("ur-20_01_17-ptp_10_points.csv", []),
                          ("ur-20_01_22-push_pose_1.csv", PUSHES)):
         log = ur10e_log(ur10e_data / name)

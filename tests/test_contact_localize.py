@@ -136,7 +136,9 @@ def test_a_push_at_a_known_point_is_found(ulna7, ulna7_push):
     assert abs(np.median(fe) - 1) < 0.05
     # the point in the link frame is the one pushed (to the surface sampling)
     assert np.linalg.norm(np.median(res.point_link[hold], axis=0) - push.point) < 0.01
-    assert np.median(res.uncertainty[hold]) < 0.01 and not res.ambiguous[hold].mean() > 0.5
+    # the stated uncertainty is the 95 % region under the default model-error bands (10 %
+    # friction...), within the ambiguity radius
+    assert np.median(res.uncertainty[hold]) < 0.02 and not res.ambiguous[hold].mean() > 0.5
 
 
 def test_streaming_update_finds_the_same_contact(ulna7, ulna7_push):

@@ -15,7 +15,11 @@ import numpy as np
 from forceobs.cli import main
 
 #: Hand-counted push windows in ur-20_01_22-push_pose_1.csv, s (controller clock).
-PUSHES = [(202.4, 204.0), (205.0, 206.7), (208.5, 210.4), (212.3, 214.3)]
+#: Hand-counted push windows on the controller's clock (the log starts at T0 = 200.533 s);
+#: forceobs counts time from the log's first sample.
+T0 = 200.533
+PUSHES = [(a - T0, b - T0) for a, b in
+          [(202.4, 204.0), (205.0, 206.7), (208.5, 210.4), (212.3, 214.3)]]
 REPO = Path(__file__).resolve().parents[1]
 
 

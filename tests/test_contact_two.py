@@ -173,6 +173,13 @@ def test_a_single_push_is_not_reported_as_two(panda, two_pushes):
     np.testing.assert_allclose(res.point_world[ev, 0], one.point_world[ev], atol=1e-12)
 
 
+def test_a_noisy_log_keeps_its_measured_noise(two_pushes):
+    """The resolution floor is for noise-free logs only: with the encoder noise it is 0."""
+    _, res = two_pushes
+    assert res.settings["resolution_noise"] == 0.0
+    assert min(res.settings["noise_std"]) < max(res.settings["noise_std"]) / 3
+
+
 def test_options_are_checked(panda, two_pushes):
     log, res = two_pushes
     with pytest.raises(InvalidParameter, match="detection"):
@@ -211,3 +218,38 @@ def test_cli_writes_the_second_contact(panda, two_pushes, tmp_path, capsys):
                  "--record-particles", "--out", str(tmp_path / "bad.npz")]) == 2
     assert "--record-particles" in capsys.readouterr().err
     assert not (tmp_path / "bad.npz").exists()
+
+
+# ---------------------------------------------------------------------- noise-free logs
+@pytest.mark.slow
+def test_sequential_pushes_on_a_noise_free_log_are_one_contact_each(panda):
+    """Without noise the measured residual noise is rounding (1e-6 N m): every push failed the
+    one-contact test and both pushes were reported as two contacts on every sample (issue 22).
+    The test's noise is at least what the surface's resolution leaves."""
+    later = Push("panda_link5", LINK5.point, LINK5.force, start=0.8, duration=0.5, rise=0.05)
+    log = simulate_pushes(panda, [HAND, later], q0=Q0, duration=1.5, **MOTION)
+    res = localize_two(panda, log, detection="constant", threshold=1.0, seed=1)
+    truth = push_truth(panda, log)
+    assert res.detected.sum() > 500
+    assert (res.n_contacts[res.detected] == 1).all()
+    assert (res.link[:, 1] == -1).all()
+    for k, (push, t0, t1) in enumerate(((HAND, 0.15, 0.55), (later, 0.85, 1.3))):
+        held = (log.t > t0) & (log.t < t1)
+        hold = held & res.detected
+        assert hold.sum() > 0.8 * held.sum()
+        assert set(np.array(res.link_names(0))[hold]) == {push.link}
+        err = np.linalg.norm(res.point_world[hold, 0] - truth.point[hold, k], axis=1)
+        assert np.median(err) < 0.01
+    assert res.settings["resolution_noise"] > 1e-3
+
+
+@pytest.mark.slow
+def test_overlapping_pushes_on_a_noise_free_log_are_still_two(panda):
+    log = simulate_pushes(panda, [HAND, LINK5], q0=Q0, duration=1.0, **MOTION)
+    res = localize_two(panda, log, detection="constant", threshold=1.0, seed=1)
+    truth = push_truth(panda, log)
+    both = (log.t > 0.4) & (log.t < 0.5)
+    assert (res.n_contacts[both] == 2).all()
+    assert set(np.array(res.link_names(1))[both]) == {"panda_link5"}
+    e2 = np.linalg.norm(res.point_world[both, 1] - truth.point[both, 1], axis=1)
+    assert np.median(e2) < 0.025

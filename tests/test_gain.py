@@ -111,3 +111,76 @@ def test_cli_gain_auto(ulna7, rng, tmp_path, capsys):
                    *bad])
         assert rc == 2 and word in capsys.readouterr().err
         assert not (tmp_path / "x.npz").exists()
+
+
+def test_predicted_ghost_includes_the_model_error_on_a_held_out_stretch(ulna7):
+    """A plant 15 % heavier than the model, a periodic motion (exact inverse dynamics of the
+    plant, no noise): --gain auto on the first half predicts the ghost of the second half from
+    the residual it measured (model error, not noise: the noise alone predicts ~0)."""
+    from forceobs.observers import WrenchEstimator
+    from forceobs.observers.gain import predicted_ghost
+
+    plant = ulna7.copy()
+    for j in range(1, plant.model.njoints):
+        inertia = plant.model.inertias[j]
+        plant.model.inertias[j] = pin.Inertia(1.15 * inertia.mass, inertia.lever,
+                                              1.15 * inertia.inertia)
+    dt = 2e-3
+    t = np.arange(4001) * dt
+    w = 2 * np.pi * np.array([0.5, 1.0, 0.5, 1.0, 1.5, 0.5, 1.0])   # all periodic in 2 s
+    q = ulna7.neutral() + Q0 + 0.4 * np.sin(np.outer(t, w))
+    v = 0.4 * w * np.cos(np.outer(t, w))
+    a = -0.4 * w ** 2 * np.sin(np.outer(t, w))
+    tau = plant.dynamics.rnea_batch(q, v, a)
+    log = forceobs.JointLog(t, q, v, tau)
+    choice = choose_gain(ulna7, log, free=(0.0, 4.0), friction=None, torque_hold="linear")
+    # the innovations' noise estimate reads a smooth model error as a little noise (0.6 % of
+    # the ghost here, measured): the noise alone is no prediction of the ghost
+    assert choice.ghost_noise < 0.05 * choice.ghost
+    r = momentum_residual(ulna7, log, gain=choice.gain, friction=None, torque_hold="linear")
+    est = WrenchEstimator(ulna7)
+    e = est.batch(q, r)
+    held = (t > 4.0) & (e.condition < 20) & (np.abs(v).max(axis=1) > 0.01)
+    measured = np.sqrt(np.mean(np.sum(e.values[held] ** 2, axis=1)))
+    second = t > 4.0
+    predicted = predicted_ghost(est, q[second], v[second], choice.model_error)
+    assert predicted == pytest.approx(measured, rel=0.15)
+
+
+def test_predicted_ghost_range_holds_the_ghost_of_another_stretch(ulna7):
+    """A residual whose level wanders along the run (AR(1), correlation time 20 samples, a
+    known covariance between joints): the range stated from one stretch holds the ghost
+    measured on another stretch as long, with another draw, in 35 of 40 draws (95 % stated),
+    and it is not vacuous (its half-width is about half the prediction)."""
+    from forceobs.observers import WrenchEstimator
+    from forceobs.observers.gain import predicted_ghost, predicted_ghost_range
+
+    est = WrenchEstimator(ulna7)
+    n = 240
+    t = np.arange(n) * 0.01
+    w = 2 * np.pi * np.array([0.5, 1.0, 0.5, 1.0, 1.5, 0.5, 1.0])
+    q = ulna7.neutral() + Q0 + 0.4 * np.sin(np.outer(t, w))
+    v = 0.4 * w * np.cos(np.outer(t, w))
+    L = np.tril(np.full((7, 7), 0.3)) + np.diag(np.linspace(1.0, 0.3, 7))   # joints correlated
+    rho = np.exp(-1 / 20)
+
+    def draw(rng):
+        e = rng.normal(size=(n, 7)) @ L.T
+        r = np.empty_like(e)
+        r[0] = e[0]
+        for k in range(1, n):
+            r[k] = rho * r[k - 1] + np.sqrt(1 - rho ** 2) * e[k]
+        return r
+
+    rng = np.random.default_rng(5)
+    inside, widths = 0, []
+    for _ in range(40):
+        r1, r2 = draw(rng), draw(rng)
+        lo, hi = predicted_ghost_range(est, q, v, r1)
+        e = est.batch(q, r2)
+        on = (e.condition < 20) & (np.abs(v).max(axis=1) > 0.01)
+        measured = np.sqrt(np.mean(np.sum(e.values[on, :3] ** 2, axis=1)))
+        inside += lo <= measured <= hi
+        widths.append((hi - lo) / 2 / predicted_ghost(est, q, v, r1.T @ r1 / n))
+    assert inside >= 33, inside                      # 35 measured
+    assert np.median(widths) < 0.7, np.median(widths)  # 0.48 measured

@@ -47,7 +47,8 @@ def test_chunked_output_equals_the_in_memory_estimate(ulna7, jittered_log, tmp_p
         res, force, cond = data[:, 1:8], data[:, 8:11], data[:, 11]
     assert np.array_equal(res, r)          # chunk seams change nothing, %.17g round-trips
     assert np.array_equal(force, f.values) and np.array_equal(cond, f.condition)
-    assert sorted(p.name for p in tmp_path.iterdir()) == [out.name]   # no scratch files left
+    # no scratch files left: the output and the marker that records its digest
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".forceobs-files.json", out.name]
 
 
 def test_a_failing_chunk_leaves_no_file(ulna7, jittered_log, tmp_path, monkeypatch):
@@ -84,20 +85,65 @@ def test_bounded_least_squares_by_hand():
     assert np.isclose(x[0], 2.0 - np.abs(v).mean(), atol=1e-12) and abs(x[2]) < 1e-12
 
 
+def _jacobi_eigenvalues_decimal(G: np.ndarray) -> list[float]:
+    """Eigenvalues of one symmetric 3x3 (as stored, in binary64) by cyclic Jacobi rotations in
+    60-digit decimal arithmetic: exact to ~1e-55 of the norm, independent of LAPACK and the cubic.
+    """
+    from decimal import Decimal, localcontext
+
+    with localcontext() as ctx:
+        ctx.prec = 60
+        A = [[Decimal(float(G[i, j])) for j in range(3)] for i in range(3)]
+        for _ in range(30):
+            off = sum(A[i][j] * A[i][j] for i in range(3) for j in range(3) if i != j)
+            if off <= Decimal(10) ** -110 * sum(A[i][i] * A[i][i] for i in range(3)) or off == 0:
+                break
+            for p, q in ((0, 1), (0, 2), (1, 2)):
+                if A[p][q] == 0:
+                    continue
+                th = (A[q][q] - A[p][p]) / (2 * A[p][q])
+                t = (1 if th >= 0 else -1) / (abs(th) + (th * th + 1).sqrt())
+                c = 1 / (t * t + 1).sqrt()
+                s = t * c
+                for k in range(3):
+                    A[k][p], A[k][q] = c * A[k][p] - s * A[k][q], s * A[k][p] + c * A[k][q]
+                for k in range(3):
+                    A[p][k], A[q][k] = c * A[p][k] - s * A[q][k], s * A[p][k] + c * A[q][k]
+        return sorted(float(A[i][i]) for i in range(3))
+
+
 def test_closed_form_eigenvalues_against_known_spectra(rng):
-    """R diag(l) R^T with chosen l (well and ill conditioned, repeated, zero) gives back l."""
+    """R diag(l) R^T with chosen l (well and ill conditioned, repeated, zero) gives back l.
+
+    The product needs the Jacobian condition sqrt(hi/lo) (gated at 20): the solver must be
+    backward stable, |error| <= a few eps * hi on every eigenvalue, so the condition is good to
+    ~eps * cond^2 relative. Ground truth is the exact spectrum of the stored (rounded) matrix.
+    Measured (numpy 2, OpenBLAS unset/Haswell/Prescott): |error| <= 3.6 eps hi, condition
+    error <= 2.0 eps cond^2; the bounds below are 10x that.
+    """
     from forceobs.observers.wrench import symmetric_eigenvalues
 
+    eps = np.finfo(float).eps
     spectra = np.array([[1.0, 2.0, 3.0], [1e-9, 1.0, 5.0], [2.0, 2.0, 2.0], [0.0, 0.0, 4.0],
-                        [0.0, 0.0, 0.0], [0.3, 7.0, 7.0], [1e-3, 1e-3, 10.0]])
-    lam = np.repeat(spectra, 40, axis=0) * rng.uniform(0.1, 10.0, (len(spectra) * 40, 1))
+                        [0.0, 0.0, 0.0], [0.3, 7.0, 7.0], [1e-3, 1e-3, 10.0], [1e-5, 1.0, 1.0],
+                        [2e-6, 0.5, 1.0], [1e-7, 1.0, 2.0], [1e-4, 1.0, 1.000001],
+                        [1 / 400, 0.1, 1.0]])
+    lam = np.repeat(spectra, 20, axis=0) * rng.uniform(0.1, 10.0, (len(spectra) * 20, 1))
     Rq, _ = np.linalg.qr(rng.normal(size=(len(lam), 3, 3)))
     G = Rq @ (lam[:, :, None] * np.swapaxes(Rq, 1, 2))
+    G = 0.5 * (G + np.swapaxes(G, 1, 2))
     ev = symmetric_eigenvalues(G)
-    assert np.abs(ev - lam).max(axis=1).max() <= 1e-12 * lam.max()
-    # the smallest eigenvalue (the condition number) to relative precision where it is > 0
-    pos = lam[:, 0] > 0
-    assert np.abs(ev[pos, 0] / lam[pos, 0] - 1).max() < 1e-6
+    exact = np.array([_jacobi_eigenvalues_decimal(g) for g in G])
+    hi = exact[:, 2]
+    # rounding G moves the intended spectrum by a few eps * hi as well
+    assert np.all(np.abs(exact - lam).max(axis=1) <= 40 * eps * lam[:, 2])
+    assert np.all(np.abs(ev - exact).max(axis=1) <= 40 * eps * hi)
+    pos = exact[:, 0] > 1e-12 * hi
+    cond, got = np.sqrt(hi[pos] / exact[pos, 0]), np.sqrt(ev[pos, 2] / ev[pos, 0])
+    assert np.all(np.abs(got / cond - 1) <= 20 * eps * cond ** 2)
+    # at the gate and well past it (cond <= 1e3) the condition is good to 1e-9 relative
+    near = cond <= 1e3
+    assert near.sum() >= 100 and np.abs(got[near] / cond[near] - 1).max() < 1e-9
 
 
 def test_a_non_finite_chunk_writes_nothing(ulna7, jittered_log, tmp_path, monkeypatch, capsys):

@@ -6,13 +6,19 @@ import argparse
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from forceobs.cli.logopts import LOG_HELP, add_log_options, add_torque_hold_option, read_log
+from forceobs.cli.observe import check_euler_gain
+from forceobs.cli.observer_options import add_gain_options, free_option, gain_from_args
+from forceobs.cli.outputs import add_overwrite_option, claim_file
 from forceobs.cli.robot_options import add_robot_options, robot_from_args, robot_reference
 from forceobs.cli.uncertainty_options import add_uncertainty_options, uncertainty_from_args
 from forceobs.errors import InvalidParameter
+from forceobs.io.files import record_output_file
+from forceobs.io.log import log_clock
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,16 +32,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_robot_options(p)
     add_log_options(p)
     p.add_argument("--out", type=Path, required=True, help="output .npz or .csv")
-    p.add_argument("--gain", type=float, default=1000.0, help="observer gain K in 1/s (1000)")
+    add_overwrite_option(p)
+    add_gain_options(p, free_log=True)
     p.add_argument("--friction", default="robot",
                    help="friction JSON or preset the observer compensates ('robot', 'none')")
     add_torque_hold_option(p)
-    p.add_argument("--method", choices=("exact", "euler"), default="exact")
+    p.add_argument("--method", choices=("exact", "euler"), default="exact",
+                   help="discretisation: exact first-order filter (stable for any gain) or the "
+                        "thesis' forward Euler (diverges for gain x step > 2)")
     add_uncertainty_options(p)
     n = p.add_argument_group("noise and alarms")
-    n.add_argument("--free", type=Path, default=None,
-                   help="contact-free log of the same robot to measure the noise on (default: "
-                        "measured on LOG itself, robust to contact)")
     n.add_argument("--n-sigma", type=float, default=4.0, help="noise margin in sigmas (4)")
     n.add_argument("--min-samples", type=int, default=2,
                    help="consecutive samples outside the bounds for an alarm (2)")
@@ -67,12 +73,19 @@ def run(args: argparse.Namespace) -> int:
     if not (np.isfinite(args.merge) and args.merge >= 0):
         raise InvalidParameter("--merge", args.merge, "give a time >= 0 s")
     robot = robot_from_args(args)
+    out = claim_file(args, out, robot=robot)
+    plot = None if args.plot is None else claim_file(args, args.plot, what="--plot", robot=robot)
+    if plot is not None and plot == out:
+        raise InvalidParameter("--plot", str(args.plot), "is the --out file; give another name")
     if not (np.isfinite(args.payload_mass) and args.payload_mass > 0):
         raise InvalidParameter("--payload-mass", args.payload_mass, "give a mass > 0 kg")
     unc = uncertainty_from_args(args, robot)
     log = read_log(args, args.log, robot)
-    free = read_log(args, args.free, robot) if args.free is not None else None
-    run = detect_log(robot, log, gain=args.gain, friction=args.friction, method=args.method,
+    span, free = free_option(args, robot, log, read_log)
+    gain, choice = gain_from_args(args, robot, log, friction=args.friction, free=span,
+                                  free_log=free, torque_hold=args.torque_hold)
+    check_euler_gain(float(np.max(gain)), float(np.max(log.dt)), args.method)
+    run = detect_log(robot, log, gain=gain, friction=args.friction, method=args.method,
                      torque_hold=args.torque_hold, uncertainty=unc, noise=free,
                      n_sigma=args.n_sigma, payload_mass=args.payload_mass,
                      min_samples=args.min_samples, merge=args.merge)
@@ -81,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
     onset[det.onset] = True
     settings = {"log": str(args.log), "robot": robot_reference(args, robot),
                 "free": None if free is None else str(args.free),
+                "gain_auto": None if choice is None else choice.to_dict(),
                 "min_samples": args.min_samples, "merge": args.merge, "link_names": iso.names,
                 **th.settings}
     truth = score(det, log.contact) if log.contact is not None else None
@@ -90,25 +104,32 @@ def run(args: argparse.Namespace) -> int:
     with atomic_path(out) as tmp:
         if out.suffix.lower() == ".npz":
             with open(tmp, "wb") as fh:
-                np.savez(fh, t=log.t, detected=det.detected, onset=onset, link=iso.link,
-                         confidence=iso.confidence, residual=residual, bound=th.bound,
-                         settings=np.array(json.dumps(settings)))
+                arrays: dict[str, Any] = {
+                    "t": log.t, **log_clock(log, log.t), "detected": det.detected,
+                    "onset": onset, "link": iso.link, "confidence": iso.confidence,
+                    "residual": residual, "bound": th.bound,
+                    "settings": np.array(json.dumps(settings))}
+                np.savez(fh, **arrays)
         else:
-            cols = (["t", "detected", "onset", "link", "confidence"]
+            clock = log_clock(log, log.t)
+            cols = (["t", *clock, "detected", "onset", "link", "confidence"]
                     + [f"residual_{n}" for n in robot.dof_names]
                     + [f"bound_{n}" for n in robot.dof_names])
-            data = np.column_stack([log.t, det.detected, onset, iso.link, iso.confidence,
-                                    residual, th.bound])
+            data = np.column_stack([log.t, *clock.values(), det.detected, onset, iso.link,
+                                    iso.confidence, residual, th.bound])
             with open(tmp, "w") as fh:
                 fh.write("# settings: " + json.dumps(settings) + "\n")
                 fh.write(",".join(cols) + "\n")
                 np.savetxt(fh, data, delimiter=",", fmt="%.10g")
-        if args.plot is not None:     # inside: a failed figure leaves no --out file either
+        if plot is not None:          # inside: a failed figure leaves no --out file either
             from forceobs.observers.contact.plot import plot_detection
 
-            plot_detection(args.plot, residual, th, det, joint_names=robot.dof_names,
+            plot_detection(plot, residual, th, det, joint_names=robot.dof_names,
                            contact=log.contact, title=f"{args.log.name} on {args.robot}")
 
+    record_output_file(out, "detect")
+    if plot is not None:
+        record_output_file(plot, "detect")
     print(f"{len(det.onset)} alarm event(s) in {log.t[-1] - log.t[0]:.2f} s, "
           f"{100 * det.detected.mean():.2f} % of the samples flagged")
     for a, b in zip(det.onset, det.end, strict=True):

@@ -10,9 +10,13 @@ from pathlib import Path
 import numpy as np
 
 from forceobs.cli.logopts import LOG_HELP, add_log_options, add_torque_hold_option, read_log
+from forceobs.cli.observer_options import add_gain_options, free_option, gain_from_args
+from forceobs.cli.outputs import add_overwrite_option, claim_file
 from forceobs.cli.robot_options import add_robot_options, robot_from_args
 from forceobs.cli.uncertainty_options import add_uncertainty_options, uncertainty_from_args
 from forceobs.errors import InvalidParameter
+from forceobs.io.files import record_output_file
+from forceobs.io.log import log_clock
 
 
 def _floats(text: str) -> list[float]:
@@ -38,7 +42,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_log_options(p)
     p.add_argument("--links", default=None,
                    help="comma-separated candidate links (default: all with collision geometry)")
-    p.add_argument("--gain", type=float, default=200.0, help="observer gain K in 1/s (200)")
+    add_gain_options(p, free_log=True)
+    p.add_argument("--n-sigma", type=float, default=4.0,
+                   help="noise margin of the model detection in sigmas (4)")
     p.add_argument("--friction", default="robot",
                    help="friction JSON or preset name; 'robot' = the robot's preset, 'none'")
     add_torque_hold_option(p)
@@ -63,6 +69,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "(link2, point_link2, point_world2, force2, uncertainty2, ambiguous2) "
                         "and n_contacts, single_misfit")
     p.add_argument("--out", type=Path, required=True, help="output .npz or .csv")
+    add_overwrite_option(p)
     add_uncertainty_options(p, payload=False)
     p.set_defaults(func=run)
 
@@ -82,9 +89,10 @@ def run(args: argparse.Namespace) -> int:
     if args.record_particles and args.contacts == 2:
         raise InvalidParameter("--record-particles", "--contacts 2", "the two-contact search "
                                "keeps no particles; drop one of the two options")
-    if not args.gain > 0:
-        raise InvalidParameter("--gain", args.gain, "the observer gain must be > 0 1/s")
+    if not (np.isfinite(args.n_sigma) and args.n_sigma >= 0):
+        raise InvalidParameter("--n-sigma", args.n_sigma, "give a number >= 0")
     robot = robot_from_args(args)
+    out = claim_file(args, out, robot=robot)
     unc = uncertainty_from_args(args, robot)
     links = [s.strip() for s in args.links.split(",") if s.strip()] if args.links else None
     if links is not None and not links:
@@ -99,34 +107,61 @@ def run(args: argparse.Namespace) -> int:
             raise InvalidParameter(name, vals, f"give one value or {robot.nv} (one per joint)")
         return vals[0] if len(vals) == 1 else np.array(vals)
 
-    residual = momentum_residual(robot, log, gain=args.gain, friction=friction,
+    span, free = free_option(args, robot, log, read_log)
+    gain, choice = gain_from_args(args, robot, log, friction=friction, free=span,
+                                  free_log=free, torque_hold=args.torque_hold)
+    args.gain_value = gain
+    args.free_log = free
+    residual = momentum_residual(robot, log, gain=gain, friction=friction,
                                  torque_hold=args.torque_hold)
     if args.contacts == 2:
         return _run_two(args, robot, log, links, residual, friction, per_joint, out, unc)
-    res = localize(robot, log, links, residual=residual, gain=args.gain, friction=friction,
+    res = localize(robot, log, links, residual=residual, gain=gain, friction=friction,
+                   noise=free, n_sigma=args.n_sigma,
                    torque_hold=args.torque_hold, threshold=per_joint("--threshold",
                                                                      args.threshold),
                    noise_std=per_joint("--noise-std", args.noise_std), mu=args.mu,
                    n_particles=args.particles, spacing=args.spacing, seed=args.seed,
                    record_particles=args.record_particles, detection=args.detection,
                    uncertainty=unc, progress=sys.stderr.isatty())
-    settings = {"log": str(args.log), "robot": args.robot, "gain": args.gain,
+    settings = {"log": str(args.log), "robot": args.robot, "gain": _jsonable_gain(gain),
+                "gain_auto": None if choice is None else choice.to_dict(),
+                "free": None if args.free is None else str(args.free),
+                "n_sigma": args.n_sigma,
                 "friction": None if friction is None else friction.to_dict(),
                 "torque_hold": args.torque_hold, **res.settings}
-    extra = {}
+    extra = dict(log_clock(log, res.t))
     if res.body is not None:
         # the rigid body per sample (index into settings["bodies"], -1 none): the links fixed
         # to one joint, which the residual cannot tell apart
         extra["body"] = np.asarray(res.body)
         settings["bodies"] = [list(b) for b in res.bodies]
     write_localization(out, res, settings, robot.dof_names, atomic_path, extra=extra)
+    record_output_file(out, "localize")
+    bare = res.settings.get("links_without_geometry") or []
+    if bare:
+        print(f"warning: {len(bare)} moving link(s) have no collision geometry and are never "
+              f"candidates: {', '.join(bare)} (give their meshes with --package-dir); an event "
+              "the isolation allows on one of them nearer the base is flagged ambiguous",
+              file=sys.stderr)
     n_det = int(res.detected.sum())
     names = res.link_names()
     found = sorted({n for n, d in zip(names, res.detected, strict=True) if d and n})
+    print_events(robot, log, res)
     print(f"wrote {out}: {len(res.t)} samples, contact detected in {n_det}"
           + (f", on {', '.join(found)}" if found else "")
           + f", ambiguous in {int(res.ambiguous.sum())}", file=sys.stderr)
     return 0
+
+
+def print_events(robot, log, res) -> None:
+    """The event table on stdout, against the log's simulated pushes when it has them."""
+    from forceobs.cli.contact_table import event_table
+    from forceobs.sim.pushes import push_truth
+
+    bodies = {name: tuple(b) for b in res.bodies for name in b}
+    for line in event_table(res, push_truth(robot, log), bodies):
+        print(line)
 
 
 def _run_two(args: argparse.Namespace, robot, log, links, residual, friction, per_joint,  # noqa: PLR0913
@@ -135,7 +170,8 @@ def _run_two(args: argparse.Namespace, robot, log, links, residual, friction, pe
     from forceobs.io.files import atomic_path
     from forceobs.observers.contact.multi import localize_two
 
-    res = localize_two(robot, log, links, residual=residual, gain=args.gain, friction=friction,
+    res = localize_two(robot, log, links, residual=residual, gain=args.gain_value,
+                       friction=friction, noise=args.free_log, n_sigma=args.n_sigma,
                        torque_hold=args.torque_hold,
                        threshold=per_joint("--threshold", args.threshold),
                        noise_std=per_joint("--noise-std", args.noise_std), mu=args.mu,
@@ -144,14 +180,16 @@ def _run_two(args: argparse.Namespace, robot, log, links, residual, friction, pe
     first = res.contact(0)
     first.detected = res.detected
     second = res.contact(1)
-    extra = {"n_contacts": res.n_contacts, "link2": second.link,
+    extra = {**log_clock(log, res.t), "n_contacts": res.n_contacts, "link2": second.link,
              "ambiguous2": second.ambiguous, "point_link2": second.point_link,
              "point_world2": second.point_world, "force2": second.force,
              "uncertainty2": second.uncertainty, "single_misfit": res.single_misfit}
-    settings = {"log": str(args.log), "robot": args.robot, "gain": args.gain,
+    settings = {"log": str(args.log), "robot": args.robot,
+                "gain": _jsonable_gain(args.gain_value), "n_sigma": args.n_sigma,
                 "friction": None if friction is None else friction.to_dict(),
                 "torque_hold": args.torque_hold, **res.settings}
     write_localization(out, first, settings, robot.dof_names, atomic_path, extra=extra)
+    record_output_file(out, "localize")
     found = sorted({n for s in (0, 1) for n in res.link_names(s) if n})
     print(f"wrote {out}: {len(res.t)} samples, contact detected in {int(res.detected.sum())}, "
           f"two contacts in {int((res.n_contacts == 2).sum())}"
@@ -160,11 +198,17 @@ def _run_two(args: argparse.Namespace, robot, log, links, residual, friction, pe
     return 0
 
 
+def _jsonable_gain(gain) -> float | list[float]:
+    return gain.tolist() if isinstance(gain, np.ndarray) and gain.ndim else float(gain)
+
+
 def write_localization(out: Path, res, settings: dict, dof_names: list[str],
                        atomic_path, extra: dict[str, np.ndarray] | None = None) -> None:
     """Write a :class:`~forceobs.observers.contact.localize.Localization` as .npz or .csv
     (``extra``: more per-sample columns, (N,) or (N, 3), after the others)."""
     extra = extra or {}
+    fu = getattr(res, "force_uncertainty", None)
+    fu = None if fu is None or np.ndim(fu) != 1 else fu
     with atomic_path(out) as tmp:
         if out.suffix.lower() == ".npz":
             arrays = {"t": res.t, "detected": res.detected, "link": res.link,
@@ -173,6 +217,8 @@ def write_localization(out: Path, res, settings: dict, dof_names: list[str],
                       "uncertainty": res.uncertainty, "ambiguous": res.ambiguous,
                       "cost": res.cost, "residual": res.residual,
                       "settings": np.array(json.dumps(settings))}
+            if fu is not None:
+                arrays["force_uncertainty"] = fu
             if res.particles is not None:
                 arrays["particles"] = res.particles
             arrays.update(extra)
@@ -182,10 +228,12 @@ def write_localization(out: Path, res, settings: dict, dof_names: list[str],
             cols = (["t", "detected", "link", "ambiguous"]
                     + [f"point_link_{a}" for a in "xyz"] + [f"point_world_{a}" for a in "xyz"]
                     + [f"force_{a}" for a in "xyz"] + ["uncertainty", "cost"]
+                    + ([] if fu is None else ["force_uncertainty"])
                     + [f"residual_{n}" for n in dof_names])
             data = np.column_stack([res.t, res.detected, res.link, res.ambiguous,
                                     res.point_link, res.point_world, res.force,
-                                    res.uncertainty, res.cost, res.residual,
+                                    res.uncertainty, res.cost,
+                                    *([] if fu is None else [fu]), res.residual,
                                     *extra.values()])
             for key, val in extra.items():
                 cols += [f"{key}_{a}" for a in "xyz"] if np.ndim(val) == 2 else [key]

@@ -16,9 +16,12 @@ shrink with ``K``: the residual's RMS at a low gain on a contact-free stretch is
 below ``noise_share`` (one half) of ``max(floor_j, sigma_tau,j)``: noise then adds at most 12 %
 to what is there anyway. A noise-free log gets ``K_max`` on every joint.
 
-The noise is measured on the stretch as the residual of a local cubic fit (Savitzky-Golay, 11
-samples), divided by ``1 - S_ii`` (the fit's leverage) so that it estimates the white part of
-the noise; coloured noise or a signal rougher than a cubic over 11 samples is not separated.
+The prediction takes the two terms' sizes from the observer's own innovations on the stretch
+(:class:`~forceobs.observers.contact.detect.InnovationNoise`: the white and the differenced
+part, measured at ``K_max`` and an eighth of it), so it needs no model of which signal is
+noisy. The signals' own white noise (reported, and ``--deadband auto``) is measured as the
+residual of a local cubic fit (Savitzky-Golay, 11 samples), divided by ``1 - S_ii`` (the fit's
+leverage); coloured noise or a signal rougher than a cubic over 11 samples is not separated.
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from forceobs.errors import InvalidParameter, LogError
 if TYPE_CHECKING:
     from forceobs.io.log import JointLog
     from forceobs.model.robot import Robot
+    from forceobs.observers.uncertainty import GhostFigure
 
 #: Default force bandwidth of ``--gain auto`` in Hz (K = 62.8 1/s).
 DEFAULT_BANDWIDTH = 10.0
@@ -44,6 +48,10 @@ NOISE_SHARE = 0.5
 #: Samples of the local cubic fit of the noise estimate.
 NOISE_WINDOW = 11
 MIN_STRETCH = 3 * NOISE_WINDOW
+#: Poses of the log (evenly spaced) the predicted ghost is taken over.
+PREDICT_SAMPLES = 2000
+#: Contiguous blocks of the stretch whose spread gives the predicted ghost's range.
+PREDICT_BLOCKS = 8
 
 
 @dataclass
@@ -128,12 +136,25 @@ class GainChoice:
         noise: The measured noise.
         floor: Residual RMS per joint at a tenth of the asked gain (the model floor), N m.
         predicted: Predicted residual noise per joint at :attr:`gain`, N m.
-        ghost: Measured ghost force (RMS |f|, Jacobian condition < 20) on the stretch at
-            :attr:`gain`, N.
+        ghost: Measured ghost force on the stretch at :attr:`gain`, N
+            (:func:`~forceobs.observers.uncertainty.ghost_figure`: the moving samples, or the
+            standstill ones when the arm rests all along; NaN when the stretch is singular).
         ghost_requested: The same at ``2 pi requested_hz`` on every joint, N.
-        ghost_noise: RMS force of the predicted residual noise at :attr:`gain`, N.
+        ghost_noise: RMS force of the predicted residual noise at :attr:`gain` over the same
+            samples, N.
         frame: Frame of the ghost figures.
         joint_names: Joint names.
+        ghost_detail: The ghost figure with its mask (what :attr:`ghost` is taken over).
+        model_error: Second moments ``E[r r^T]`` (nv, nv) of the residual at :attr:`gain` over
+            the ghost's samples of the stretch, N^2 m^2: model error and noise together, with
+            the correlation between joints.
+        ghost_predicted: The ghost force the whole log should show while it moves, N: the
+            :attr:`model_error` mapped to the force on the log's moving, observable poses
+            (:func:`predicted_ghost`); NaN without moving samples.
+        ghost_predicted_range: Where the ghost of another moving stretch as long as this one
+            should fall, N (95 %): the prediction from each of :data:`PREDICT_BLOCKS`
+            contiguous blocks of the stretch, their spread as that of a mean over as many
+            blocks, for the difference of two such means (:func:`predicted_ghost_range`).
     """
 
     gain: np.ndarray
@@ -146,6 +167,10 @@ class GainChoice:
     ghost_noise: float
     frame: str
     joint_names: list[str] = field(default_factory=list)
+    ghost_detail: GhostFigure | None = None
+    model_error: np.ndarray | None = None
+    ghost_predicted: float = float("nan")
+    ghost_predicted_range: tuple[float, float] = (float("nan"), float("nan"))
 
     @property
     def bandwidth_hz(self) -> np.ndarray:
@@ -164,9 +189,21 @@ class GainChoice:
             rows.append(f"{name:<22}{n.sigma_v[j]:>14.3g}{n.sigma_tau[j]:>15.3g}"
                         f"{self.floor[j]:>11.3g}{self.gain[j]:>9.3g}{self.bandwidth_hz[j]:>7.3g}"
                         f"{self.predicted[j]:>11.3g}")
-        rows.append(f"expected ghost force at {self.frame}: {self.ghost:.3g} N RMS on the stretch "
-                    f"(noise {self.ghost_noise:.3g} N); {self.ghost_requested:.3g} N at "
-                    f"K = {k_req:.3g} on every joint")
+        g = self.ghost_detail
+        if g is not None and g.samples == 0:
+            rows.append(f"expected ghost force: {g.text()} on the stretch; pick a --free "
+                        "stretch away from it to measure the ghost")
+        else:
+            over = f" ({g.mask_text}, {g.samples} samples)" if g is not None else ""
+            rows.append(f"expected ghost force at {self.frame}: {self.ghost:.3g} N RMS on the "
+                        f"stretch{over} (noise {self.ghost_noise:.3g} N); "
+                        f"{self.ghost_requested:.3g} N at K = {k_req:.3g} on every joint")
+            if np.isfinite(self.ghost_predicted):
+                lo, hi = self.ghost_predicted_range
+                rng = f", 95 % {lo:.3g}..{hi:.3g} N" if np.isfinite(hi) else ""
+                rows.append(f"predicted ghost force while the log moves: "
+                            f"{self.ghost_predicted:.3g} N RMS{rng} (the stretch's residual, "
+                            "model error included, on the log's moving poses)")
         return "\n".join(rows)
 
     def to_dict(self) -> dict[str, Any]:
@@ -176,14 +213,19 @@ class GainChoice:
                 "sigma_tau": self.noise.sigma_tau.tolist(), "floor": self.floor.tolist(),
                 "predicted_noise": self.predicted.tolist(), "ghost": self.ghost,
                 "ghost_requested": self.ghost_requested, "ghost_noise": self.ghost_noise,
+                "ghost_mask": None if self.ghost_detail is None else self.ghost_detail.mask_text,
+                "model_error": None if self.model_error is None else self.model_error.tolist(),
+                "ghost_predicted": self.ghost_predicted,
+                "ghost_predicted_range": list(self.ghost_predicted_range),
+                "ghost_samples": None if self.ghost_detail is None else self.ghost_detail.samples,
                 "frame": self.frame}
 
 
-def _largest_gain(noise: NoiseEstimate, m2: np.ndarray, budget: np.ndarray, k_max: float
-                  ) -> np.ndarray:
-    """Per joint, the largest K <= k_max whose predicted noise is within ``budget``."""
+def _largest_gain(predict, budget: np.ndarray, k_max: float) -> np.ndarray:
+    """Per joint, the largest K <= k_max whose predicted noise ``predict(K)`` is within
+    ``budget``."""
     grid = np.geomspace(k_max * 1e-3, k_max, 301)
-    pred = np.array([predicted_noise(noise, m2, np.full(len(budget), k)) for k in grid])
+    pred = np.array([predict(np.full(len(budget), k)) for k in grid])
     out = np.empty(len(budget))
     for j in range(len(budget)):
         ok = np.flatnonzero(pred[:, j] <= budget[j])
@@ -215,7 +257,12 @@ def choose_gain(robot: Robot, log: JointLog, *, bandwidth: float = DEFAULT_BANDW
     """
     from forceobs.friction import load_friction
     from forceobs.observers.momentum import MomentumTerms, filter_residual, momentum_increments
-    from forceobs.observers.uncertainty import force_noise_rms, ghost_force
+    from forceobs.observers.uncertainty import (
+        force_noise_rms,
+        ghost_figure,
+        ghost_force,
+        ghost_mask,
+    )
     from forceobs.observers.wrench import WrenchEstimator
 
     log.validate(robot)
@@ -246,16 +293,84 @@ def choose_gain(robot: Robot, log: JointLog, *, bandwidth: float = DEFAULT_BANDW
         raise InvalidParameter("free", free, "the stretch has no contact-free samples")
     r_low = filter_residual(dy, h, np.full(robot.nv, k_low))
     floor = np.sqrt(np.mean(r_low[use] ** 2, axis=0))
-    sub = np.linspace(0, len(q) - 1, min(len(q), 200)).astype(int)
-    m2 = np.mean(robot.dynamics.mass_matrix_batch(q[sub]) ** 2, axis=0)
     budget = noise_share * np.maximum(floor, noise.sigma_tau)
-    K = _largest_gain(noise, m2, budget, k_max)
+    # the residual's noise predicted from the innovations' own (velocity noise as a difference,
+    # torque noise white: forceobs.observers.contact.detect.InnovationNoise)
+    from forceobs.observers.contact.detect import InnovationNoise
+
+    measured = InnovationNoise.measure(dy / h[:, None], float(np.median(h)), k_max)
+    K = _largest_gain(measured.sigma, budget, k_max)
     est = WrenchEstimator(robot, frame)
     r = filter_residual(dy, h, K)
-    ghost = ghost_force(est.batch(q, r), use)
+    e = est.batch(q, r)
+    ghost = ghost_figure(e, v, "moving", use)
+    if ghost.samples == 0 and not ghost.singular:
+        ghost = ghost_figure(e, v, "standstill", use)      # the arm rests all along the stretch
+    on = ghost_mask(v, e.condition, ghost.phase) & use
     r_req = filter_residual(dy, h, np.full(robot.nv, k_max))
-    ghost_req = ghost_force(est.batch(q, r_req), use)
-    pred = predicted_noise(noise, m2, K)
-    noise_f = force_noise_rms(est, q[use], pred)
-    return GainChoice(K, float(bandwidth), noise, floor, pred, ghost, ghost_req,
-                      float(np.sqrt(np.mean(noise_f ** 2))), est.frame, list(robot.dof_names))
+    ghost_req = ghost_force(est.batch(q, r_req), on) if on.any() else float("nan")
+    pred = measured.sigma(K)
+    noise_f = force_noise_rms(est, q[on], pred) if on.any() else np.full(1, np.nan)
+    model_error = None
+    ghost_pred = float("nan")
+    ghost_range = (float("nan"), float("nan"))
+    if ghost.phase == "moving" and ghost.samples:
+        model_error = r[on].T @ r[on] / int(on.sum())
+        sub = np.linspace(0, len(log) - 1, min(len(log), PREDICT_SAMPLES)).astype(int)
+        ghost_pred = predicted_ghost(est, log.q[sub], log.v[sub], model_error)
+        ghost_range = predicted_ghost_range(est, log.q[sub], log.v[sub], r[on])
+    return GainChoice(K, float(bandwidth), noise, floor, pred, ghost.value, ghost_req,
+                      float(np.sqrt(np.mean(noise_f ** 2))), est.frame, list(robot.dof_names),
+                      ghost, model_error, ghost_pred, ghost_range)
+
+
+def predicted_ghost_range(estimator: Any, q: np.ndarray, v: np.ndarray, residual: np.ndarray,
+                          confidence: float = 0.95, blocks: int = PREDICT_BLOCKS
+                          ) -> tuple[float, float]:
+    """Where the ghost force (N) over the moving, observable poses ``q, v`` of another stretch
+    as long as the one of ``residual`` (N, nv, time order, N m) should fall.
+
+    The squared predicted ghost is linear in ``E[r r^T]``, so it is the mean of the predictions
+    ``g_b^2`` of ``blocks`` contiguous blocks of the residual. Another stretch of the same
+    length is another such mean; their difference has the standard deviation
+    ``sqrt(2 / B) sd(g_b^2)``, with a t quantile of ``B - 1`` degrees of freedom. (NaN, NaN)
+    with fewer than ``blocks`` samples per block or no pose that qualifies.
+    """
+    from scipy import stats
+
+    r = np.asarray(residual, float)
+    if len(r) < 2 * blocks:
+        return float("nan"), float("nan")
+    parts = np.array_split(r, blocks)
+    g2 = np.array([predicted_ghost(estimator, q, v, p.T @ p / len(p)) ** 2 for p in parts])
+    if not np.isfinite(g2).all():
+        return float("nan"), float("nan")
+    mean = float(np.sum([len(p) * g for p, g in zip(parts, g2, strict=True)]) / len(r))
+    k = float(stats.t.ppf(0.5 * (1 + confidence), blocks - 1))
+    half = k * np.sqrt(2.0 / blocks) * float(np.std(g2, ddof=1))
+    return float(np.sqrt(max(mean - half, 0.0))), float(np.sqrt(mean + half))
+
+
+def predicted_ghost(estimator: Any, q: np.ndarray, v: np.ndarray, model_error: np.ndarray
+                    ) -> float:
+    """Ghost force in N over the moving, observable samples of ``q, v``
+    (:func:`~forceobs.observers.uncertainty.ghost_mask`) of a residual with second moments
+    ``model_error``: ``(nv, nv)`` ``E[r r^T]`` in N^2 m^2 (joints correlated as measured), or
+    ``(nv,)`` RMS in N m (joints independent). NaN when no sample qualifies."""
+    from forceobs.observers.uncertainty import ghost_mask
+
+    q, v = np.asarray(q, float), np.asarray(v, float)
+    S = np.asarray(model_error, float)
+    if S.ndim == 1:
+        S = np.diag(S ** 2)
+    nv = estimator.robot.nv
+    cond = estimator.batch(q, np.zeros((len(q), nv))).condition
+    on = ghost_mask(v, cond)
+    if not on.any():
+        return float("nan")
+    qs = q[on]
+    # columns of the (linear) estimator: the estimate of a unit residual on each joint
+    maps = np.stack([estimator.batch(qs, np.tile(np.eye(nv)[j], (len(qs), 1))).values[:, :3]
+                     for j in range(nv)])                            # (nv, N, 3)
+    f2 = np.einsum("jnm,jk,knm->n", maps, S, maps)
+    return float(np.sqrt(np.mean(np.clip(f2, 0.0, None))))

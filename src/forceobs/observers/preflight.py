@@ -11,8 +11,12 @@ message naming the numbers. A log is fit for the observer when nothing is a ``pr
 - ``saturation``: a torque or velocity channel sitting at its extreme over runs of samples, or at
   the robot's effort/velocity limit;
 - ``frozen``: a channel that does not change for a long run while the arm moves;
-- ``ghost``: the ghost force (RMS ``|f|`` at the frame, Jacobian condition < 20) on the
-  contact-free stretch at the chosen gain, against ``max_ghost``;
+- ``ghost``: the ghost force on the contact-free stretch at the chosen gain, against
+  ``max_ghost`` (:func:`~.uncertainty.ghost_figure`: RMS ``|f|`` at the frame over the samples
+  where a joint is faster than 0.01 rad/s and the Jacobian condition is below 20); a stretch
+  near a singular pose is a problem, named with its condition;
+- ``standstill``: the same at standstill (no joint that fast), with a deadband also how much
+  of it the reported ``+-Fc`` band holds;
 - ``gain``: the gain ``--gain auto`` would pick there (:func:`.gain.choose_gain`).
 """
 
@@ -223,7 +227,7 @@ def preflight(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = "
     from forceobs.friction.law import Deadband, with_deadband
     from forceobs.observers.gain import DEFAULT_BANDWIDTH, choose_gain, stretch_indices
     from forceobs.observers.momentum import gains_vector, momentum_residual
-    from forceobs.observers.uncertainty import MAX_CONDITION, ghost_force
+    from forceobs.observers.uncertainty import ghost_figure, ghost_mask, settled_samples
     from forceobs.observers.wrench import estimate_wrench
 
     report = Report()
@@ -257,52 +261,49 @@ def preflight(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = "
     part = log.slice(sl.start, sl.stop)
     r = momentum_residual(robot, part, gain=K, friction=fr, torque_hold=torque_hold)
     t = part.t
-    settle = min(3.0 / float(np.min(K)), 0.5 * (t[-1] - t[0]))
-    use = t >= t[0] + settle
-    if part.contact is not None:
-        use &= ~part.contact
+    use = settled_samples(t, K, part.contact)
     est = estimate_wrench(robot, part.q, r, frame)
-    use &= est.condition < MAX_CONDITION
-    use_still = np.zeros_like(use)
-    if isinstance(fr, Deadband):
-        still = fr.inside(part.v).any(axis=1)
-        use_still, use = use & still, use & ~still
+    moving = ghost_figure(est, part.v, "moving", use)
+    resting = ghost_figure(est, part.v, "standstill", use)
     where = f"{t[0] - log.t[0]:.4g}..{t[-1] - log.t[0]:.4g} s from the start"
     k_text = ("the suggested gain" if isinstance(gain, str)
               else f"K = {', '.join(f'{k:.3g}' for k in np.atleast_1d(K))}")
-    if not (use | use_still).any():
-        report.add("ghost", "problem", f"no sample on {where} has a Jacobian condition below 20 "
-                   "at the frame: the force is not observable there; pick another --free")
-    elif use.any():
-        share_still = use_still.sum() / (use | use_still).sum()
-        ghost = ghost_force(est, use)
-        report.ghost = ghost
-        report.add("ghost", "problem" if ghost > max_ghost else "ok",
-                   f"{ghost:.3g} N RMS at {choice.frame} on the contact-free stretch {where} at "
-                   f"{k_text} (limit {max_ghost:g} N; predicted from noise alone "
-                   f"{choice.ghost_noise:.3g} N)"
-                   + ("" if not use_still.any() else
-                      f"; outside the standstill deadband ({share_still:.0%} of the stretch is "
-                      "at standstill: see the standstill line)"))
-    else:
+    if moving.samples:
+        report.ghost = moving.value
+        noise = ("" if not np.isfinite(choice.ghost_noise) else
+                 f"; predicted from noise alone {choice.ghost_noise:.3g} N")
+        report.add("ghost", "problem" if moving.value > max_ghost else "ok",
+                   f"{moving.text()} on the contact-free stretch {where} at {k_text} (limit "
+                   f"{max_ghost:g} N{noise})")
+    elif moving.singular:
+        report.add("ghost", "problem", f"{moving.text()} on {where}; pick another --free "
+                   "stretch")
+    elif resting.samples:
         report.add("ghost", "warning", f"the stretch {where} is all at standstill: no ghost "
-                   "force outside the deadband to measure (see the standstill line); give a "
-                   "--free stretch where the arm moves")
-    if isinstance(fr, Deadband) and use_still.any():   # only a deadband has standstill samples
-        from forceobs.observers.uncertainty import force_bound
-        from forceobs.observers.wrench import WrenchEstimator
+                   "force while moving to measure (see the standstill line); give a --free "
+                   "stretch where the arm moves")
+    else:
+        report.add("ghost", "problem", f"{resting.text()} on {where}; pick another --free "
+                   "stretch")
+    if resting.samples:
+        message = f"{resting.text()}"
+        level = "ok"
+        still = ghost_mask(part.v, est.condition, "standstill") & use
+        if isinstance(fr, Deadband):   # a deadband reports the static friction it cannot know
+            from forceobs.observers.uncertainty import force_bound
+            from forceobs.observers.wrench import WrenchEstimator
 
-        band = fr.uncertainty(part.v)
-        bound = force_bound(WrenchEstimator(robot, frame), part.q, band)
-        f = est.values[use_still]
-        inside = (np.abs(f) <= bound[use_still] + 1e-9).all(axis=1).mean()
-        stuck = band > 0
-        joints_in = np.all((np.abs(r) <= band + 1e-9) | ~stuck, axis=1)[use_still].mean()
-        report.add("standstill", "ok" if joints_in >= 0.9 else "warning",
-                   f"{ghost_force(est, use_still):.3g} N RMS at standstill; the stuck joints' "
-                   f"residuals are inside their +-Fc band on {joints_in:.0%} of those samples, "
-                   f"the force inside its band (reported per sample by observe) on {inside:.0%}"
-                   " (the moving joints' model error is not in the band)")
+            band = fr.uncertainty(part.v)
+            bound = force_bound(WrenchEstimator(robot, frame), part.q, band)
+            f = est.values[still]
+            inside = (np.abs(f) <= bound[still] + 1e-9).all(axis=1).mean()
+            stuck = band > 0
+            joints_in = np.all((np.abs(r) <= band + 1e-9) | ~stuck, axis=1)[still].mean()
+            level = "ok" if joints_in >= 0.9 else "warning"
+            message += (f"; the slow joints' residuals are inside their +-Fc band on "
+                        f"{joints_in:.0%} of those samples, the force inside its band "
+                        f"(reported per sample by observe) on {inside:.0%}")
+        report.add("standstill", level, message)
     slow = (np.abs(choice.gain - 2 * np.pi * choice.requested_hz) > 1e-9)
     report.add("gain", "ok", "suggested --gain " + ",".join(f"{k:.4g}" for k in choice.gain)
                + f" ({choice.requested_hz:g} Hz asked"

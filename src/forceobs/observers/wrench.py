@@ -32,7 +32,10 @@ def symmetric_eigenvalues(G: np.ndarray) -> np.ndarray:
     For ``m = 3`` in closed form (the trigonometric solution of the characteristic cubic,
     vectorised: ~10x faster than LAPACK a matrix), with LAPACK for the matrices whose closed form
     loses digits (smallest eigenvalue below 1e-6 of the largest, or a near double root);
-    ``numpy.linalg.eigvalsh`` otherwise.
+    ``numpy.linalg.eigvalsh`` otherwise. Backward stable: every eigenvalue is within a few
+    ``eps`` of the largest, so ``sqrt(hi / lo)`` (the Jacobian condition) is good to about
+    ``eps * cond**2`` relative (1e-13 at a condition of 20); a smallest eigenvalue far below
+    ``eps * hi`` has no correct digits (nor has that of the rounded ``G`` itself).
     """
     if G.shape[-1] != 3 or len(G) == 0:
         return np.linalg.eigvalsh(G)

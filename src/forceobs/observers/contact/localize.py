@@ -204,6 +204,10 @@ class Localization:
         body: (N,) index into ``bodies`` of the rigid body touched (the links fixed to one
             joint, which the residual cannot tell apart), -1 when none.
         bodies: Per rigid body, the names of its links.
+        force_uncertainty: (N,) N: radius about ``force`` holding the true force at 95 % (the
+            residual's uncertainty at the sample through the point's Jacobian, and the spread
+            of the forces of the event's consistent points); NaN when not detected, inf when
+            the point lies on a link that was not searched.
     """
 
     t: np.ndarray
@@ -221,6 +225,7 @@ class Localization:
     settings: dict[str, Any] = field(default_factory=dict)
     body: np.ndarray | None = None
     bodies: list[tuple[str, ...]] = field(default_factory=list)
+    force_uncertainty: np.ndarray | None = None
 
     def link_names(self) -> list[str]:
         """Per-sample link name (``""`` when none)."""
@@ -637,6 +642,20 @@ class ContactLocalizer:
                                self._tangent_rows, 0.0)
         return f[0], float(c[0]), p[0]
 
+    def _force_cov(self, link: int, d_joint: np.ndarray, kin: tuple, sigma: np.ndarray
+                   ) -> np.ndarray:
+        """Covariance (3, 3) in N^2 of the least-squares force at point ``d_joint`` (its joint's
+        frame) of link ``link`` from a residual of standard deviation ``sigma`` (nv,) N m per
+        joint: ``(A A^T)^-1`` with ``A = J_p^T`` whitened; inf where the point's Jacobian does
+        not reach all three force directions."""
+        s = int(self._jslot[link])
+        J = kin[2][s] - pin.skew(kin[0][s] @ np.asarray(d_joint, float)) @ kin[3][s]
+        A = J / np.asarray(sigma, float)
+        G = A @ A.T
+        if np.linalg.matrix_rank(G) < 3:
+            return np.full((3, 3), np.inf)
+        return np.linalg.inv(G)
+
     def _ncorr(self) -> float:
         if self.n_corr is not None:
             return self.n_corr
@@ -884,6 +903,21 @@ class ContactLocalizer:
         return np.einsum("pij,pj->pi", R[slot], self.surface.points[self.particles]) + o[slot]
 
 
+def uncovered_links(robot: Robot) -> list[tuple[int, str]]:
+    """The moving bodies without collision geometry: ``(joint index, link name)`` for each
+    joint none of whose links has a collision shape (a push on them is never a candidate)."""
+    model = robot.model
+    have = {int(o.parentJoint) for o in robot.collision_model().geometryObjects}
+    out = []
+    for j in range(1, model.njoints):
+        if j in have:
+            continue
+        names = [f.name for f in model.frames
+                 if f.parentJoint == j and f.type == pin.FrameType.BODY]
+        out.append((j, names[0] if names else model.names[j]))
+    return out
+
+
 def model_sigma(noise: np.ndarray, model_bound: np.ndarray) -> np.ndarray:
     """The residual's uncertainty per joint (and sample): its noise and the model-error bound
     of :mod:`.detect` (friction, a stuck joint's static friction, inertia; ``(..., nv)`` N m)
@@ -1056,6 +1090,7 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
              refine_events: bool = True, force_smoothing: float = 0.02,
              detection: str = "model", uncertainty: Uncertainty | None = None,
              progress: bool = False, refine_only: list[tuple[int, int]] | None = None,
+             noise: JointLog | np.ndarray | None = None, n_sigma: float = 4.0,
              **kw: Any) -> Localization:
     """Localize the contact at every sample of a log (the streaming filter run over it).
 
@@ -1085,6 +1120,9 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
         force_smoothing: With ``refine_events``: window in s of a zero-phase moving average of
             the event's force (0: none).
         progress: Progress bar on stderr (only on a terminal).
+        noise, n_sigma: Where the model detection's noise comes from and its margin in
+            sigmas (as :func:`~.detect.thresholds`: a contact-free log, levels per joint, or
+            ``None``: measured on the residual).
         refine_only: With ``refine_events``: settle only the events that lie within one of
             these sample ranges ``(start, stop)`` (the others keep the filter's answer; each
             settled event gets the same answer as without it). Default all.
@@ -1118,7 +1156,8 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
 
         th = thresholds(robot, log, residual, gain=kw.get("gain", 200.0),
                         friction=kw.get("friction", "robot"), method=kw.get("method", "exact"),
-                        torque_hold=kw.get("torque_hold", "zoh"), uncertainty=uncertainty)
+                        torque_hold=kw.get("torque_hold", "zoh"), uncertainty=uncertainty,
+                        noise=noise, n_sigma=n_sigma)
     if detected is None and detection == "model":
         from forceobs.observers.contact.detect import detect as run_detect
         from forceobs.observers.contact.isolate import isolate
@@ -1153,6 +1192,7 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
     # per event: the links the isolation finds consistent (union over the event), as the
     # candidates of the search (the batch knows the whole event at its onset)
     cands: list[list[int] | None] = [None] * n
+    event_joints: dict[int, list[int]] = {}
     if iso is not None:
         joints = loc.surface.joints
         k = 0
@@ -1164,6 +1204,7 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
             while e < n and detected[e]:
                 e += 1
             allowed = sorted({int(j) for kk in range(k, e) for j in iso.candidates(kk)})
+            event_joints[k] = allowed
             event_links = [li for li, j in enumerate(joints) if j in allowed]
             for kk in range(k, e):
                 cands[kk] = event_links or None
@@ -1172,7 +1213,8 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
                        np.full((n, 3), np.nan), np.full((n, 3), np.nan), np.zeros((n, 3)),
                        np.full(n, np.nan), np.zeros(n, bool), np.full(n, np.nan), residual,
                        np.full((n, loc.n_particles, 3), np.nan) if record_particles else None,
-                       body=np.full(n, -1), bodies=list(loc.bodies))
+                       body=np.full(n, -1), bodies=list(loc.bodies),
+                       force_uncertainty=np.full(n, np.nan))
     h = np.diff(log.t)
     it = range(n)
     if progress:
@@ -1180,7 +1222,7 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
 
         from tqdm import tqdm
 
-        it = tqdm(it, file=sys.stderr, unit="sample", desc="localize", mininterval=0.5,
+        it = tqdm(it, file=sys.stderr, unit="sample", desc="localize: filter", mininterval=0.5,
                   disable=not sys.stderr.isatty())
     events: list[tuple[int, int, np.ndarray, np.ndarray, list[int] | None]] = []
     white_rows = np.zeros((n, nv))
@@ -1215,14 +1257,69 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
         if out.particles is not None:          # record_particles
             out.particles[k] = loc.particle_positions
     if refine_events:
-        for a, b, seeds, sigma, ev_links in events:
-            if refine_only is not None and not any(s0 <= a and b <= s1
-                                                   for s0, s1 in refine_only):
-                continue
+        todo = [e for e in events if refine_only is None
+                or any(s0 <= e[0] and e[1] <= s1 for s0, s1 in refine_only)]
+        bar = None
+        if progress and todo:
+            import sys
+
+            from tqdm import tqdm
+
+            bar = tqdm(total=sum(b - a for a, b, *_ in todo), file=sys.stderr, unit="sample",
+                       desc="localize: settling events", mininterval=0.5,
+                       disable=not sys.stderr.isatty())
+        for a, b, seeds, sigma, ev_links in todo:
             _refine_event(loc, log, residual, out, a, b, seeds, sigma, force_smoothing,
                           ev_links, white=white_rows[a:b],
                           band=None if band_k is None else band_k[a:b], still=still)
+            if bar is not None:
+                bar.update(b - a)
+        if bar is not None:
+            bar.close()
+    # the force's uncertainty where no event search set it (short events): the residual's
+    # uncertainty through the estimated point's Jacobian
+    assert out.force_uncertainty is not None
+    for k in map(int, np.flatnonzero(out.detected & (out.link >= 0)
+                                     & np.isnan(out.force_uncertainty))):
+        li = int(out.link[k])
+        d = loc.surface.to_joint_frame(loc.model, li, out.point_link[k])
+        cov = loc._force_cov(li, d, loc._kinematics(log.q[k]), sig_rows[k])
+        out.force_uncertainty[k] = _force_radius(cov)
+    # links that move but carry no collision geometry: a contact on one nearer the base that
+    # the isolation finds consistent (the residual then stands out on its joints only, and a
+    # force on the estimated link through the axes beyond gives the same torques) is not
+    # among the candidates: the estimated link is not determined because it is the only one
+    bare = uncovered_links(robot)
+    for a, b, _seeds, _sigma, _links in events:
+        joints_ok = event_joints.get(a)
+        li = int(out.link[b - 1])
+        j_est = int(loc.surface.joints[li]) if li >= 0 else robot.model.njoints
+        near = [name for j, name in bare
+                if j < j_est and (joints_ok is None or j in joints_ok)]
+        reach = 0.0
+        if near:
+            # the point may be on any of them: at least as far as their joints' origins
+            out.ambiguous[a:b] = True
+            km = (a + b) // 2
+            snap = robot.dynamics.at(log.q[km])
+            origins = snap.translations([joint_frame(robot, j) for j, name in bare
+                                         if name in near])
+            p = out.point_world[km]
+            if np.isfinite(p).all():
+                reach = float(np.max(np.linalg.norm(origins - p, axis=1)))
+                out.uncertainty[a:b] = np.maximum(out.uncertainty[a:b], reach)
+            out.force_uncertainty[a:b] = np.where(out.detected[a:b], np.inf, np.nan)
+        for ev in out.settings.get("events", []):
+            if ev.get("start") == float(log.t[a]):
+                ev["uncovered_candidates"] = near
+                ev["ambiguous"] = bool(ev["ambiguous"] or near)
+                if near and ev.get("uncertainty") is not None:
+                    ev["uncertainty"] = max(float(ev["uncertainty"]), reach)
+                if near:                  # shares among the candidates only: not a confidence
+                    ev["link_confidence"] = None
+                    ev["force_uncertainty"] = None     # the force of a point not searched
     out.settings = {"links": list(loc.names), "mu": loc.mu, "n_particles": loc.n_particles,
+                    "links_without_geometry": [name for _, name in bare],
                     "events": out.settings.get("events", []),
                     "refine_events": bool(refine_events), "detection": detection,
                     "spacing": loc.surface.spacing, "threshold": loc.threshold.tolist(),
@@ -1230,6 +1327,22 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
                     "ambiguity_radius": loc.ambiguity_radius,
                     "ambiguity_cost": loc.ambiguity_cost, "model_noise": loc.model_noise}
     return out
+
+
+#: chi^2 of the point's 95 % region (two tangential coordinates: chi^2_2(0.95)) and its radius
+#: in standard deviations.
+_POINT_CHI2 = 5.9915
+_POINT_Z = 2.4477
+#: Radius in standard deviations of a 95 % region of a 3-D Gaussian (sqrt of chi^2_3(0.95)).
+_FORCE_Z = 2.7955
+
+
+def _force_radius(cov: np.ndarray) -> float:
+    """Radius in N of a sphere holding 95 % of a force error of covariance ``cov`` (3, 3): the
+    95 % chi^2_3 radius along its largest axis (inf when not finite)."""
+    if not np.isfinite(cov).all():
+        return math.inf
+    return _FORCE_Z * math.sqrt(max(float(np.linalg.eigvalsh(cov)[-1]), 0.0))
 
 
 def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, out: Localization,  # noqa: PLR0913
@@ -1316,6 +1429,12 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     spread = 1.0 / math.sqrt(lam) if lam > 0 else math.inf
     if not spread <= loc._extent[li]:        # flat along the surface: anywhere on the link
         spread = float(loc._extent[li])
+    # the stated uncertainty: the radius of the point's 95 % region, the surface points whose
+    # evidence is within chi^2_2(0.95) of the best (farthest of them, any link), and at least
+    # the local standard deviation's 95 % radius (a region inside the sampling's cells)
+    region = chi <= _POINT_CHI2
+    stated = max(min(_POINT_Z * spread, float(loc._extent[li])),
+                 float(dist[region].max()) if region.any() else 0.0)
     if far.any():
         wc = np.exp(-0.5 * chi[consistent])
         spread = max(spread, float(np.sqrt(np.sum(wc * dist[consistent] ** 2) / wc.sum())))
@@ -1332,20 +1451,40 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     kin_m = loc._kinematics(Q[km])
     f_m, c_m, p_m = loc._point_fit(best, p_joint, kin_m, Rr[km], sig[km])
     line = loc._alternatives(f_m, p_m, c_m, kin_m, Rr[km], sig[km])
+    # the force's uncertainty at the middle sample: the residual's noise through the point's
+    # Jacobian ((A A^T)^-1, A whitened), and the spread of the consistent set's forces
+    s_b = int(loc._pslot[best])
+    A = (kin_m[2][s_b] - pin.skew(kin_m[0][s_b] @ p_joint) @ kin_m[3][s_b]) / sig[km]
+    ev_cov = np.linalg.pinv(A @ A.T)
+    f_noise = math.sqrt(max(float(np.trace(ev_cov)), 0.0)) \
+        if np.linalg.matrix_rank(A @ A.T) == 3 else math.inf
+    cons_i = np.flatnonzero(consistent)
+    f_cons = loc._scores(idx[cons_i], kin_m, Rr[km], sig[km])[0]
+    w_cons = np.exp(-0.5 * chi[cons_i])
+    f_spread = math.sqrt(float(np.sum(w_cons * np.sum((f_cons - f_m) ** 2, axis=1))
+                               / max(float(w_cons.sum()), 1e-300)))
+    force_unc = math.hypot(f_noise, f_spread)
     # a local standard deviation above half the radius: its 2-sigma region reaches beyond it
     ambiguous = bool(far.any()) or few or len(line) > 0 or spread > 0.5 * loc.ambiguity_radius \
         or not lam > 0
+    # the link's confidence: its share of the consistent set's evidence (exp(-chi / 2))
+    wcon = np.exp(-0.5 * chi[consistent])
+    share = np.bincount(S.link[idx[consistent]], weights=wcon,
+                        minlength=len(S.names)) / max(float(wcon.sum()), 1e-300)
     out.settings.setdefault("events", []).append(
         {"start": float(log.t[a]), "end": float(log.t[b - 1]), "link": S.names[li],
+         "link_confidence": {S.names[k]: round(float(share[k]), 3)
+                             for k in np.argsort(-share) if share[k] >= 1e-3},
          "body": list(loc.bodies[int(loc._pslot[best])]), "ambiguous": bool(ambiguous),
          "far_consistent": int(far.sum()), "few_joints": bool(few),
          "line_of_action": int(len(line)),
-         "uncertainty": float(spread) if math.isfinite(spread) else None,
+         "uncertainty": float(stated) if math.isfinite(stated) else None,
          "local_std": 1.0 / math.sqrt(lam) if lam > 0 else None,
          "far_distance": float(dist[far].max()) if far.any() else 0.0,
+         "force_uncertainty": force_unc if math.isfinite(force_unc) else None,
          "loaded_joints": int(loaded)})
     if few:
-        spread = max(spread, float(loc._extent[li]))
+        stated = max(stated, float(loc._extent[li]))
     # the force: at the point; where the point is not determined (a consistent set beyond
     # ambiguity_radius), evidence-weighted over the consistent set (its 32 best points)
     # (the estimate's own evidence: the flag's says what the model error may do, the force is
@@ -1361,6 +1500,9 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     for k in range(a, b):
         kin = loc._kinematics(log.q[k])
         f0, c0, p0 = loc._point_fit(best, p_joint, kin, residual[k], sig[k - a])
+        if out.force_uncertainty is not None:
+            out.force_uncertainty[k] = math.hypot(_force_radius(loc._force_cov(
+                li, p_joint, kin, sig[k - a])), _FORCE_Z * f_spread)
         if len(cset) > 1:
             f = loc._scores(idx[cset], kin, residual[k], sig[k - a])[0]
             f[0] = f0                             # the best point is the refined one
@@ -1370,7 +1512,7 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
         out.point_world[k], out.cost[k] = p0, c0
         out.force[k] = f0
         out.point_link[k] = p_link
-        out.uncertainty[k] = spread
+        out.uncertainty[k] = stated
         out.ambiguous[k] = ambiguous
     # zero-phase moving average of the force over force_smoothing s (batch: past and future)
     out.force[a:b] = moving_average(out.force[a:b], int(round(force_smoothing / h)) | 1)

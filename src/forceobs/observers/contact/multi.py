@@ -848,7 +848,8 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
                  ambiguity_radius: float = 0.02, ambiguity_chi2: float = 9.0,
                  force_sd_max: float = 0.5, block: float = 0.0,
                  force_smoothing: float = 0.02, seed: int = 0,
-                 progress: bool = False) -> TwoContactLocalization:
+                 progress: bool = False, noise: Any = None,
+                 n_sigma: float = 4.0) -> TwoContactLocalization:
     """Up to two simultaneous contacts at every sample of a log (the module doc has the method).
 
     Args:
@@ -861,7 +862,9 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
         detection, uncertainty, threshold: ``"model"`` (uncertainty-aware thresholds) or
             ``"constant"`` (``max_j |r_j| > threshold``, N m).
         noise_std: Residual noise per joint in N m; default the thresholds' (``"model"``) or
-            measured on the residual (:func:`~forceobs.observers.contact.detect.noise_sigma`).
+            measured on the residual (:func:`~forceobs.observers.contact.detect.noise_sigma`);
+            :func:`resolution_noise` on every joint when each is below it (a noise-free
+            log).
         gain, friction, method, torque_hold: The momentum observer.
         mu: Friction coefficient of the cones.
         spacing, surface: The candidate surface (sampled at ``spacing`` unless given).
@@ -938,7 +941,8 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
     detected_in = detected
     if detected is None and detection == "model":
         th = model_thresholds(robot, log, residual, gain=gain, friction=friction,
-                              method=method, torque_hold=torque_hold, uncertainty=uncertainty)
+                              method=method, torque_hold=torque_hold, uncertainty=uncertainty,
+                              noise=noise, n_sigma=n_sigma)
         detected = detect_alarms(residual, th).detected
         if sigma is None:
             sigma = np.asarray(th.sigma, float)
@@ -946,11 +950,20 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
         thr = _positive("threshold", threshold, nv)
         detected = (np.abs(residual) > thr).any(axis=1)
     if sigma is None:
-        sigma = noise_sigma(residual, log.t, gain)
+        sigma = noise_sigma(residual, log.t, gain, method)
     sigma = np.maximum(np.asarray(sigma, float), 1e-6)
     detected = np.asarray(detected, bool)
     if detected.shape != (n,):
         raise InvalidParameter("detected", detected.shape, f"needs shape ({n},)")
+    # the misfit the surface's resolution leaves: on a noise-free log the measured noise is
+    # rounding, and every push would fail the one-contact test. Only there: where a joint's
+    # noise is above it the noise is real, and the test's floor of 1.5 holds the resolution
+    floor = resolution_noise(residual[detected], surface.spacing if surface is not None
+                             else spacing)
+    if (sigma < floor).all():
+        sigma = np.full_like(sigma, floor)
+    else:
+        floor = 0.0
     loc = ContactLocalizer(robot, links, surface=surface, spacing=spacing, mu=mu,
                            noise_std=sigma, gain=gain, friction=friction, method=method,
                            torque_hold=torque_hold, seed=seed)
@@ -1093,12 +1106,30 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
     if force_smoothing > 0:
         _smooth(out, int(round(force_smoothing / h)) | 1)
     out.settings = {"contacts": 2, "links": list(S.names), "mu": loc.mu, "detection": detection,
-                    "spacing": S.spacing, "noise_std": sigma.tolist(), "window": window,
+                    "spacing": S.spacing, "noise_std": sigma.tolist(),
+                    "resolution_noise": floor, "window": window,
                     "alpha": alpha, "misfit_floor": misfit_floor, "min_windows": int(min_windows),
                     "n_corr": n_corr, "ambiguity_radius": ambiguity_radius, "block": block,
                     "ambiguity_chi2": ambiguity_chi2, "force_sd_max": force_sd_max,
                     "pairs": pairs}
     return out
+
+
+#: Lever in m that turns the residual into the force of :func:`resolution_noise`: a point known
+#: to half a surface cell ``d`` moves the moment of a force ``f`` by ``d |f|``, taken as
+#: ``d |r| / RESOLUTION_LEVER`` (docs/two-contacts.md: 1 m left a 0.5 s Panda push at 0.94 of
+#: the one-contact limit on a noise-free log).
+RESOLUTION_LEVER = 0.5
+
+
+def resolution_noise(residual: np.ndarray, spacing: float) -> float:
+    """The residual misfit in N m that a single push leaves at the surface's resolution:
+    ``spacing / 2 / RESOLUTION_LEVER`` of the largest ``|r_j|`` of the detected samples
+    ``residual (m, nv)`` (0 when none). :func:`localize_two` takes it as the noise of every
+    joint when the noise of each is below it (a noise-free log)."""
+    if not len(residual):
+        return 0.0
+    return 0.5 * float(spacing) / RESOLUTION_LEVER * float(np.max(np.abs(residual)))
 
 
 def _positive(name: str, value: Any, nv: int) -> np.ndarray:

@@ -208,7 +208,7 @@ class ContactDetector:
         if isinstance(noise, JointLog):
             free = momentum_residual(robot, noise, gain=self._K, friction=self._friction,
                                      method=method, torque_hold=torque_hold)
-            sigma = noise_sigma(free, noise.t, self._K)
+            sigma = noise_sigma(free, noise.t, self._K, method)
         else:
             sigma = band_values("noise", noise, nv, "N m")
         self.sigma = sigma

@@ -6,10 +6,12 @@ simulator (:mod:`forceobs.sim.pushes`) come from here. The collision geometry is
 are sampled uniformly by area; the normals of a mesh are its triangles' normals turned away from
 the mesh's centre (the URDF collision meshes of arms are convex hulls). Points that lie inside
 another collision body of the same joint (the hand inside the flange, overlapping primitives) are
-dropped: nothing can touch them; so are points inside the bodies of other joints at a reference
-posture (a link turning inside its neighbour's shell, the overlap at a joint), and points whose
-face another body covers within 1 mm along the normal (caps touching at a joint); a link left
-without points is left out. Points are stored
+dropped: nothing can touch them; so are points inside a neighbouring joint's bodies at every
+angle of the joint between them (a link turning inside its neighbour's shell, the overlap at a
+joint), and points on the boundary of another joint's body whose face it covers within 1 mm
+along the normal at a reference posture (caps touching at a joint); a point inside another
+body at some postures only is kept (it is exposed at others). A link left without points is
+left out. Points are stored
 in the frame of their parent *joint* (what the Jacobians need) and reported in the frame of their
 *link* (the URDF link = Pinocchio body frame).
 """
@@ -123,7 +125,7 @@ def surface_from_robot(robot: Robot, links: list[str] | None = None, *,
         spacing: Mean spacing of the points in m (one point per ``spacing**2`` of area).
         seed: Seed of the sampling.
         geometry: A collision ``GeometryModel`` to use instead of the URDF's.
-        q_ref: Posture at which points inside other links' bodies are dropped (default the
+        q_ref: Posture at which faces touching another link's body are dropped (default the
             neutral one).
 
     Raises:
@@ -176,8 +178,11 @@ def surface_from_robot(robot: Robot, links: list[str] | None = None, *,
     pts = np.concatenate(P) if P else np.zeros((0, 3))
     lnk = np.concatenate(L) if L else np.zeros(0, int)
     nrm = np.concatenate(N) if N else np.zeros((0, 3))
-    # drop points inside the bodies of other joints at the reference posture (a link turning
-    # inside its neighbour's shell, the overlap at a joint): nothing can touch them there
+    # drop points inside a neighbouring joint's bodies (parent or child) at every angle of the
+    # joint between them (a link turning inside its neighbour's shell, the overlap at a joint):
+    # nothing can touch them at any posture; a point inside another body at some postures only
+    # is exposed at others and kept. And faces another joint's body covers within COVER at the
+    # reference posture (caps touching at a joint: the gap a bend opens there is a seam)
     data = model.createData()
     pin.forwardKinematics(model, data, robot.neutral() if q_ref is None
                           else np.asarray(q_ref, float))
@@ -191,7 +196,10 @@ def surface_from_robot(robot: Robot, links: list[str] | None = None, *,
             M = data.oMi[jo].actInv(data.oMi[j])
             x = pts[sel] @ M.rotation.T + M.translation
             lift = (pts[sel] + COVER * nrm[sel]) @ M.rotation.T + M.translation
-            keep[sel] &= ~(_inside(obj, x, margin=1e-4) | _inside(obj, lift, margin=0.0))
+            keep[sel] &= ~(_inside(obj, lift, margin=0.0) & ~_inside(obj, x, margin=COVER))
+            if jo == model.parents[j] or model.parents[jo] == j:
+                i = sel[keep[sel]]
+                keep[i] = ~_hidden_over_range(model, obj, j, jo, pts[i], nrm[i])
     pts, nrm, lnk = pts[keep], nrm[keep], lnk[keep]
     # links left without a point: covered by their neighbours, nothing can touch them
     counts = np.bincount(lnk, minlength=len(names))
@@ -212,6 +220,42 @@ def surface_from_robot(robot: Robot, links: list[str] | None = None, *,
                                "smaller spacing")
     nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
     return Surface(names, np.array(frames), np.array(joints), lnk, pts, nrm, float(spacing))
+
+
+#: Angles sampled over a joint's range (10 degrees apart on a full turn) to find the points its
+#: neighbour always covers.
+RANGE_SAMPLES = 37
+
+
+def _hidden_over_range(model: pin.Model, obj: pin.GeometryObject, j: int, jo: int,
+                       pts: np.ndarray, nrm: np.ndarray) -> np.ndarray:
+    """Which points (joint ``j``'s frame) lie inside ``obj`` (on the adjacent joint ``jo``), or
+    have their face covered by it within :data:`COVER`, at every sampled angle of the joint
+    between the two (its position range; a full turn when unbounded). A joint of more than one
+    coordinate between them: none (its range is not sampled)."""
+    c = j if jo == model.parents[j] else jo          # the joint whose angle moves one in the other
+    jm = model.joints[c]
+    if jm.nq != 1 or jm.nv != 1:
+        return np.zeros(len(pts), bool)
+    iq = jm.idx_q
+    lo, hi = float(model.lowerPositionLimit[iq]), float(model.upperPositionLimit[iq])
+    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo) or hi - lo > 2 * np.pi:
+        lo, hi = -np.pi, np.pi
+    data = model.createData()
+    q = pin.neutral(model)
+    hidden = np.ones(len(pts), bool)
+    lift = pts + COVER * nrm
+    for a in np.linspace(lo, hi, RANGE_SAMPLES):
+        q[iq] = a
+        pin.forwardKinematics(model, data, q)
+        M = data.oMi[jo].actInv(data.oMi[j])
+        i = np.flatnonzero(hidden)
+        if len(i) == 0:
+            break
+        x = pts[i] @ M.rotation.T + M.translation
+        y = lift[i] @ M.rotation.T + M.translation
+        hidden[i] = _inside(obj, x, margin=1e-4) | _inside(obj, y, margin=0.0)
+    return hidden
 
 
 # ---------------------------------------------------------------------- shapes
@@ -239,7 +283,13 @@ def _sample_object(obj: pin.GeometryObject, spacing: float, rng: np.random.Gener
 
 
 def _count(area: float, spacing: float) -> int:
-    return max(1, int(np.ceil(area / spacing ** 2)))
+    from forceobs.limits import check_bytes
+
+    n = area / spacing ** 2
+    # each point: position, normal, link and the filters' work arrays, about 16 floats
+    check_bytes("spacing", spacing, n * 16 * 8, f"{n:.3g} surface points x 16 values x 8 B",
+                "raise --spacing (0.005 m)")
+    return max(1, int(np.ceil(n)))
 
 
 def _sample_mesh(V: np.ndarray, T: np.ndarray, spacing: float, rng: np.random.Generator

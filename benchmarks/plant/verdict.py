@@ -1,0 +1,277 @@
+"""Which pushes the log determines: decided from the truth with MuJoCo's Jacobians and this
+module's own least squares, sharing nothing with forceobs's estimators.
+
+The noise is the log's. The external joint torque averaged over a window of ``w`` s is, at best,
+``(p(t + w/2) - p(t - w/2)) / w`` minus the model's torques, with ``p = M v``: white velocity
+noise ``v_std`` gives it a standard deviation ``sqrt(2) |M_j| v_std / w`` on joint j (``|M_j|``
+the norm of row j of the mass matrix), white torque noise ``tau_std / sqrt(w rate)``. Windows
+of ``w`` cover the hold of the push, each an independent measurement ``tau_k = J_p(q_k)^T f_k``
+of the point p (fixed on its link) and a force ``f_k`` free per window.
+
+- **Point and force, locally**: the Fisher information of the point's two tangential
+  coordinates and the forces gives their Cramer-Rao standard deviations. They are *determined*
+  when an efficient estimator's error on this push stays within the 95th-percentile targets
+  (point 1 cm, force 5 %): the point's largest std <= 1 cm / 2.45 (95 % of a 2-D Gaussian
+  error's norms lie within 2.45 sigma), the force's relative std per window <= 5 % / 1.54 (the
+  median of a 3-D Gaussian error's norm is 1.54 sigma), median over the windows. They are *fine*
+  when the median targets (2 mm, 1 %) are within reach: std <= 2 mm / 1.18 (the 2-D median) and
+  <= 1 % / 1.54.
+- **Rivals**: a surface point (sampled from every link's collision surface) with a push inside
+  its own friction cone per window whose torques differ from the truth's by a Mahalanobis
+  distance ``d`` over the hold with ``d < 2 z_0.99`` (a likelihood-ratio test between the two
+  would err more than 1 % of the time) cannot be told apart. A rival on another rigid body makes
+  the push not isolable; one more than 1 cm (the point's 95th-percentile target) from the
+  truth makes it not observable.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from scipy.optimize import nnls
+from scipy.stats import norm
+
+from .model import Plant
+from .run import PushSpec, Run, Sensors
+
+#: Mahalanobis distance under which two explanations cannot be told apart (1 % error).
+SEPARATION = 2.0 * float(norm.ppf(0.99))
+POINT_STD = 1e-2 / 2.45
+FORCE_STD = 0.05 / 1.54
+POINT_STD_FINE = 2e-3 / 1.18
+FORCE_STD_FINE = 0.01 / 1.54
+RIVAL_DISTANCE = 0.01
+WINDOW = 0.01
+
+
+@dataclass
+class Verdict:
+    """The truth's view of one push."""
+
+    point_std: float          # m, largest Cramer-Rao std of the point
+    force_std: float          # relative, median over the windows
+    rival_distance: float     # Mahalanobis distance of the best rival > 1 cm away (inf: none)
+    rival_body: str           # that rival's body
+    other_body_distance: float  # ... of the best rival on another rigid body
+    isolable: bool
+    observable: bool
+    reason: str               # why not observable ("" when it is)
+    fine: bool                # observable, and the median targets within the noise's reach
+
+
+@dataclass
+class Candidates:
+    """Surface points of every link: body index, point and outward normal in the link frame."""
+
+    body: np.ndarray
+    point: np.ndarray
+    normal: np.ndarray
+    names: list[str]
+
+
+def surface_candidates(plant: Plant, spacing: float, seed: int) -> Candidates:
+    """Points drawn by area from each link's collision surface, one per ``spacing``^2 of it."""
+    rng = np.random.default_rng(seed)
+    bodies, points, normals = [], [], []
+    for i, name in enumerate(plant.bodies):
+        mesh = plant.surfaces[name]
+        n = max(20, int(mesh.area / spacing ** 2))
+        areas = mesh.area_faces
+        faces = rng.choice(len(areas), size=n, p=areas / areas.sum())
+        a, b = rng.uniform(size=(2, n))
+        flip = a + b > 1
+        a[flip], b[flip] = 1 - a[flip], 1 - b[flip]
+        tri = mesh.vertices[mesh.faces[faces]]
+        points.append(tri[:, 0] + a[:, None] * (tri[:, 1] - tri[:, 0])
+                      + b[:, None] * (tri[:, 2] - tri[:, 0]))
+        normals.append(mesh.face_normals[faces])
+        bodies.append(np.full(n, i))
+    return Candidates(np.concatenate(bodies), np.concatenate(points), np.concatenate(normals),
+                      list(plant.bodies))
+
+
+def _cone_edges(normal: np.ndarray, mu: float, n_edges: int = 8) -> np.ndarray:
+    """(n_edges, 3) unit generators of the friction pyramid around -normal (inscribed)."""
+    t1 = np.cross(normal, [1.0, 0, 0] if abs(normal[0]) < 0.9 else [0, 1.0, 0])
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(normal, t1)
+    ang = 2 * np.pi * np.arange(n_edges) / n_edges
+    e = -normal[None] + mu * (np.cos(ang)[:, None] * t1 + np.sin(ang)[:, None] * t2)
+    return e / np.linalg.norm(e, axis=1, keepdims=True)
+
+
+class Judge:
+    """The verdict for pushes of one plant (MuJoCo kinematics on its own MjData)."""
+
+    def __init__(self, plant: Plant, sensors: Sensors, rate: float, *, mu: float = 0.5,
+                 spacing: float = 0.007, seed: int = 987):
+        self.plant, self.sensors, self.rate, self.mu = plant, sensors, rate, mu
+        self.m = plant.model
+        self.d = mujoco.MjData(self.m)
+        self.cand = surface_candidates(plant, spacing, seed)
+        self.cand_root = np.array([plant.rigid[n] for n in self.cand.names])[self.cand.body]
+
+    def _state(self, q: np.ndarray) -> None:
+        self.d.qpos[:] = q
+        mujoco.mj_kinematics(self.m, self.d)
+        mujoco.mj_comPos(self.m, self.d)
+
+    def _point_jac(self, body: str, p_link: np.ndarray) -> np.ndarray:
+        """(3, nv) translational Jacobian of a point fixed on ``body`` (link frame coords)."""
+        bid = self.plant.body_id(body)
+        pw = self.d.xpos[bid] + self.d.xmat[bid].reshape(3, 3) @ p_link
+        jac = np.zeros((3, self.m.nv))
+        mujoco.mj_jac(self.m, self.d, jac, None, pw, bid)
+        return jac
+
+    def sigma(self, q: np.ndarray) -> np.ndarray:
+        """(nv,) std in N m of a window-average external torque estimated from the log."""
+        self.d.qpos[:] = q
+        mujoco.mj_forward(self.m, self.d)
+        mass = np.zeros((self.m.nv, self.m.nv))
+        mujoco.mj_fullM(self.m, self.d, mass)
+        s = self.sensors
+        return np.hypot(np.sqrt(2.0) * np.linalg.norm(mass, axis=1) * s.v_std / WINDOW,
+                        s.tau_std / np.sqrt(WINDOW * self.rate))
+
+    def windows(self, run: Run, push: PushSpec) -> np.ndarray:
+        """Sample indices of the window centres over the push's hold (full force)."""
+        t0 = push.start + push.rise + WINDOW / 2
+        t1 = push.start + push.duration - push.rise - WINDOW / 2
+        centres = np.arange(t0, t1 + 1e-9, WINDOW)
+        return np.clip(np.round(centres * self.rate).astype(int), 0, len(run.t) - 1)
+
+    def judge(self, run: Run, i: int) -> Verdict:
+        push = run.pushes[i]
+        ks = self.windows(run, push)
+        p_link = np.asarray(push.point)
+        n_link = np.asarray(push.normal)
+        f_link = np.asarray(push.force)
+        t1 = np.cross(n_link, [1.0, 0, 0] if abs(n_link[0]) < 0.9 else [0, 1.0, 0])
+        t1 /= np.linalg.norm(t1)
+        tangents = np.stack([t1, np.cross(n_link, t1)])
+        h = 1e-4
+        f_ss = np.zeros((2, 2))
+        blocks = []
+        taus, ws = [], []
+        rank_ok = True
+        bid = self.plant.body_id(push.body)
+        for k in ks:
+            q = run.q_true[k]
+            sig = self.sigma(q)
+            self._state(q)
+            rot = self.d.xmat[bid].reshape(3, 3)
+            f = rot @ f_link
+            jac = self._point_jac(push.body, p_link)
+            bmat = np.stack([(self._point_jac(push.body, p_link + h * tg) - jac).T @ f / h
+                             for tg in tangents], axis=1)            # (nv, 2)
+            w = 1.0 / sig ** 2
+            taus.append(jac.T @ f)
+            ws.append(w)
+            jwj = (jac * w) @ jac.T
+            jwb = (jac * w) @ bmat
+            if np.linalg.cond(jwj) > 1e12:          # the force is not determined at all
+                rank_ok = False
+                continue
+            f_ss += bmat.T @ (w[:, None] * bmat) - jwb.T @ np.linalg.solve(jwj, jwb)
+            blocks.append((jwj, jwb, float(np.linalg.norm(f))))
+        if rank_ok and np.linalg.cond(f_ss) < 1e12:
+            cov_s = np.linalg.inv(f_ss)
+            point_std = float(np.sqrt(max(np.linalg.eigvalsh(cov_s).max(), 0.0)))
+            rel = []
+            for jwj, jwb, fn in blocks:
+                inv = np.linalg.inv(jwj)
+                g = inv @ jwb
+                rel.append(np.sqrt(np.trace(inv + g @ cov_s @ g.T)) / fn)
+            force_std = float(np.median(rel))
+        else:
+            point_std = force_std = np.inf
+        far, far_body, other = self._rivals(run, ks, push, np.array(taus), np.array(ws))
+        isolable = other >= SEPARATION
+        reasons = []
+        if not isolable:
+            reasons.append("rival on another body")
+        elif far < SEPARATION:
+            reasons.append("rival > 1 cm")
+        if point_std > POINT_STD:
+            reasons.append("point std")
+        if force_std > FORCE_STD:
+            reasons.append("force std")
+        fine = not reasons and point_std <= POINT_STD_FINE and force_std <= FORCE_STD_FINE
+        return Verdict(point_std, force_std, far, far_body, other, isolable, not reasons,
+                       ", ".join(reasons), fine)
+
+    def _rivals(self, run: Run, ks: np.ndarray, push: PushSpec, taus: np.ndarray,
+                ws: np.ndarray) -> tuple[float, str, float]:
+        """Mahalanobis distances of the best rival > 1 cm away and on another rigid body."""
+        c = self.cand
+        nc = len(c.body)
+        nv = self.m.nv
+        bid_true = self.plant.body_id(push.body)
+        root_true = self.plant.rigid[push.body]
+        misfit = np.zeros(nc)
+        dist = None
+        jacs, rots = [], []
+        for idx, k in enumerate(ks):
+            self._state(run.q_true[k])
+            rots.append(self.d.xmat.reshape(-1, 3, 3).copy())
+            jac_all = np.empty((nc, 3, nv))
+            pw_all = np.empty((nc, 3))
+            for bi, name in enumerate(c.names):
+                sel = c.body == bi
+                b = self.plant.body_id(name)
+                rot = self.d.xmat[b].reshape(3, 3)
+                x = self.d.xpos[b]
+                jp, jr = np.zeros((3, nv)), np.zeros((3, nv))
+                mujoco.mj_jac(self.m, self.d, jp, jr, x, b)
+                r = c.point[sel] @ rot.T            # from the body origin, world axes
+                pw_all[sel] = x + r
+                # v_p = v_x + w x r  ->  J_p = J_x - [r]x J_r
+                jac_all[sel] = jp[None] - np.cross(r[:, :, None], jr[None], axis=1)
+            if dist is None:
+                rot_t = self.d.xmat[bid_true].reshape(3, 3)
+                p_true = self.d.xpos[bid_true] + rot_t @ np.asarray(push.point)
+                dist = np.linalg.norm(pw_all - p_true, axis=1)
+            sw = np.sqrt(ws[idx])
+            a = np.transpose(jac_all, (0, 2, 1)) * sw[None, :, None]   # (nc, nv, 3)
+            b = taus[idx] * sw
+            ata = np.einsum("cij,cik->cjk", a, a)
+            atb = np.einsum("cij,i->cj", a, b)
+            sol = np.linalg.solve(ata + 1e-12 * np.eye(3), atb[..., None])[..., 0]
+            misfit += b @ b - np.einsum("cj,cj->c", atb, sol)
+            jacs.append(jac_all)
+        thr = SEPARATION ** 2
+        # unconstrained misfits are lower bounds; the cone-constrained one for those that pass
+        far = dist > RIVAL_DISTANCE
+        other = self.cand_root != root_true
+        best = {"far": np.inf, "other": np.inf}
+        best_body = ""
+        order = np.argsort(misfit)
+        for ci in order:
+            if misfit[ci] >= thr:
+                break
+            if not (far[ci] or other[ci]):
+                continue
+            if best["far"] < thr and (best["other"] < thr or not other[ci]):
+                continue          # the verdict is settled for this kind of rival
+            b = self.plant.body_id(c.names[c.body[ci]])
+            total = 0.0
+            for idx in range(len(ks)):
+                rot = rots[idx][b]
+                edges = _cone_edges(rot @ c.normal[ci], self.mu)          # (8, 3) world
+                sw = np.sqrt(ws[idx])
+                amat = (jacs[idx][ci].T @ edges.T) * sw[:, None]           # (nv, 8)
+                _, res = nnls(amat, taus[idx] * sw)
+                total += res * res
+                if total >= thr:
+                    break
+            if far[ci] and total < best["far"]:
+                best["far"] = total
+                best_body = c.names[c.body[ci]]
+            if other[ci]:
+                best["other"] = min(best["other"], total)
+            if best["far"] < thr and best["other"] < thr:
+                break
+        return float(np.sqrt(best["far"])), best_body, float(np.sqrt(best["other"]))
