@@ -109,3 +109,47 @@ def test_usage_errors_exit_2(good, tmp_path, capsys):
                 ["--bandwidth", "900"]):
         assert main(["check", str(path), "--robot", "ulna7", *bad]) == 2
         assert "error" in capsys.readouterr().err
+
+
+def singular_start_log(rng):
+    """UR10e stretched straight up (force condition ~1e4 at tool0) for the first 4 s while the
+    base turns, then the elbow bends away from the singularity; exact inverse dynamics."""
+    robot = forceobs.load_robot("ur10e")
+    dt = 0.01
+    t = np.arange(801) * dt
+    q = np.tile([0.0, -np.pi / 2, 1e-3, -np.pi / 2, 1e-3, 0.0], (len(t), 1))
+    v, a = np.zeros_like(q), np.zeros_like(q)
+    q[:, 0], v[:, 0], a[:, 0] = 0.3 * np.sin(t), 0.3 * np.cos(t), -0.3 * np.sin(t)
+    for j in (1, 3, 4, 5):                 # small motions: no channel is frozen
+        q[:, j] += 1e-3 * np.sin(t + j)
+        v[:, j], a[:, j] = 1e-3 * np.cos(t + j), -1e-3 * np.sin(t + j)
+    s = np.clip(t - 4.0, 0, None)
+    q[:, 2] += 0.1 * s ** 2
+    v[:, 2], a[:, 2] = 0.2 * s, np.where(t > 4.0, 0.2, 0.0)
+    tau = robot.dynamics.rnea_batch(q, v, a)
+    log = forceobs.JointLog(t, q, v + 1e-3 * rng.standard_normal(v.shape),
+                            tau + 1e-2 * rng.standard_normal(v.shape),
+                            joint_names=robot.dof_names)
+    return robot, log
+
+
+def test_a_singular_stretch_is_named_not_nan(tmp_path, capsys):
+    """Issue 23: a stretch whose every sample is near a singular pose has no ghost figure:
+    check says so with the condition (exit 1), --gain auto says so too; no 'nan N'."""
+    robot, log = singular_start_log(np.random.default_rng(5))
+    path = log.save(tmp_path / "sing.npz")
+    assert main(["check", str(path), "--robot", "ur10e", "--friction", "none"]) == 1
+    out = capsys.readouterr().out
+    ghost = [ln for ln in out.splitlines() if ln.split()[1] == "ghost"][0]
+    assert ghost.startswith("problem") and "singular" in ghost and "nan" not in ghost
+    cond = float(ghost.split("condition >= ")[1].split(",")[0])
+    assert cond > 1e3                              # the stretched-up arm, not a rounding
+    assert main(["observe", str(path), "--robot", "ur10e", "--friction", "none", "--gain",
+                 "auto", "--out", str(tmp_path / "est.npz")]) == 0
+    err = capsys.readouterr().err
+    assert "singular" in err and "nan" not in err
+    # away from the singularity (the elbow bent after 4 s) the figure is there
+    assert main(["check", str(path), "--robot", "ur10e", "--friction", "none",
+                 "--free", "5:8"]) == 0
+    ghost = [ln for ln in capsys.readouterr().out.splitlines() if ln.split()[1] == "ghost"][0]
+    assert ghost.startswith("ok") and "a joint faster than 0.01 rad/s" in ghost

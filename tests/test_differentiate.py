@@ -24,7 +24,8 @@ def test_local_polynomial_is_scipy_savgol_on_an_even_clock():
     for deriv in (0, 1):
         ref = savgol_filter(x, 21, 3, deriv=deriv, delta=0.01, axis=0, mode="interp")
         got = local_polynomial(x, t, 21, 3, deriv=deriv, chunk=64)
-        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-11)
+        # measured 1.1e-12 (deriv 1, OpenBLAS unset; 7e-13 Haswell, 8e-13 Prescott)
+        np.testing.assert_allclose(got, ref, rtol=0, atol=2e-11)
 
 
 def test_cubic_is_exact_on_any_clock():

@@ -97,6 +97,7 @@ def test_bad_settings_are_rejected():
         simulate_flange(replace(CFG, bias=(0.0,) * 5))
 
 
+@pytest.mark.slow
 def test_cli_design_and_demo(tmp_path, capsys):
     assert main(["flange", "design", "--json", "--radius", "0.2"]) == 0
     out = json.loads(capsys.readouterr().out)

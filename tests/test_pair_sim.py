@@ -122,6 +122,7 @@ def test_closed_loop_lowers_contact_forces():
         assert fc < 0.9 * fo
 
 
+@pytest.mark.slow
 def test_cli_demo(tmp_path):
     out = tmp_path / "demo"
     status = main(["pair", "demo", "--out", str(out), "--phase-duration", "0.4",

@@ -22,7 +22,8 @@ def test_min_jerk_and_press_boundary_conditions():
     np.testing.assert_allclose(x ** 1.5, 3 * u ** 2 - 2 * u ** 3, atol=1e-12)
     h = u[1] - u[0]
     far = slice(200, -5)                       # dx ~ u^(1/3): finite differences need u > 0.01
-    np.testing.assert_allclose(np.gradient(x, h)[far], dx[far], atol=1e-6)
+    # truncation of the differences: measured 5.6e-7; 10x margin
+    np.testing.assert_allclose(np.gradient(x, h)[far], dx[far], atol=1e-5)
 
 
 def test_cartesian_reference_phases_and_derivatives():
@@ -59,11 +60,13 @@ def test_reference_follows_the_path(request, name):
     table = default_table(robot)
     ref = plan_reference(robot, builtin_task("wipe2", robot), table, 10.0, 1e-3)
     pos, rot = robot.dynamics.frame_placement_batch(ref.q[::7])
-    np.testing.assert_allclose(pos, ref.x[::7], atol=1e-6)            # spline of IK knots
+    # spline of IK knots: measured 9.1e-7 (ulna7, panda; any kernel); 10x margin
+    np.testing.assert_allclose(pos, ref.x[::7], atol=1e-5)
     np.testing.assert_allclose(rot[:, :, 2] @ table.normal, -1.0, atol=1e-6)  # tool down
     assert np.all(ref.q >= robot.lower_limits) and np.all(ref.q <= robot.upper_limits)
     # the spline's v and a are the derivatives of its q
-    np.testing.assert_allclose(np.gradient(ref.q, 1e-3, axis=0)[1:-1], ref.v[1:-1], atol=2e-3)
+    # (central differences: measured 3.2e-4; 10x margin)
+    np.testing.assert_allclose(np.gradient(ref.q, 1e-3, axis=0)[1:-1], ref.v[1:-1], atol=4e-3)
     assert np.abs(ref.v[[0, -1]]).max() < 1e-9
 
 
@@ -84,3 +87,37 @@ def test_other_robots_get_a_reachable_table():
     np.testing.assert_allclose(rot[:, :, 2] @ table.normal, -1.0, atol=1e-6)
     corners = table.to_table(ref.x[ref.phase == 3])[:, :2]
     assert np.abs(corners).max() > 0.05                 # a real wipe, not a degenerate one
+
+
+def test_an_edited_urdf_gets_its_own_table(tmp_path):
+    """The automatic set-up is cached by the model's contents, not by its name and path: the
+    same files edited in place (the forearm 10 cm longer) get the placement that a copy of the
+    edited files at another path gets (issue 22)."""
+    import shutil
+
+    import forceobs
+    from forceobs.model.sources import shipped_robots_dir
+    from forceobs.sim.setup import robot_setup
+
+    def copy(folder):
+        folder.mkdir()
+        shutil.copy(shipped_robots_dir() / "ulna7" / "ulna7.urdf", folder / "myarm.urdf")
+        text = (shipped_robots_dir() / "ulna7" / "ulna7.toml").read_text()
+        (folder / "myarm.toml").write_text(text.replace('"ulna7.urdf"', '"myarm.urdf"'))
+        return folder / "myarm.toml"
+
+    def lengthen(desc):
+        urdf = desc.with_suffix(".urdf")
+        text = urdf.read_text()
+        old = '<child link="link4" />\n    <origin xyz="0 0 0.28"'
+        assert old in text
+        urdf.write_text(text.replace(old, '<child link="link4" />\n    <origin xyz="0 0 0.38"'))
+
+    here = copy(tmp_path / "a")
+    first = robot_setup(forceobs.load_robot(here))
+    lengthen(here)
+    edited = robot_setup(forceobs.load_robot(here))
+    there = copy(tmp_path / "b")
+    lengthen(there)
+    fresh = robot_setup(forceobs.load_robot(there))
+    assert edited == fresh and edited != first

@@ -267,6 +267,7 @@ def test_normal_push_gives_magnitude_and_contact_point(platform: StewartPlatform
         estimate_stewart_wrench(platform, run.t, run.l, run.l_ref, method="nope")
 
 
+@pytest.mark.slow
 def test_registry_and_cli(tmp_path) -> None:
     assert "stewart6" in forceobs.available_robots()
     out = tmp_path / "demo"
@@ -315,7 +316,9 @@ def test_moving_reference_makes_no_ghost_force_with_a_held_reference(platform) -
     legs = _follow_eq4(l0, l_ref, dt)                       # no load at all
     zoh = estimate_stewart_wrench(platform, t, legs, l_ref)            # default: held
     assert np.max(zoh.magnitude) < 1e-6
-    tustin = estimate_stewart_wrench(platform, t, legs, l_ref, hold="tustin")
+    # the reference moves from the first sample: only that sample is the zero (the lag of a
+    # longer stretch would be taken as the zero)
+    tustin = estimate_stewart_wrench(platform, t, legs, l_ref, hold="tustin", zero_time=0.0)
     # the half-sample lag integrated by K / s: K dt / 2 per metre on each leg (7 mm -> 0.525 N)
     # (the Tustin target runs half a sample ahead of the legs: they seem pushed in)
     np.testing.assert_allclose(tustin.leg_force[-1], -6.0e4 * dt / 2 * 0.007, rtol=0.01)
@@ -439,6 +442,10 @@ def test_cli_estimate_on_a_user_log(platform, tmp_path) -> None:
                  ["stewart", "estimate", str(log), "--robot", _vertical_legs_urdf(tmp_path),
                   "--out", str(tmp_path / "v.npz")],
                  ["stewart", "estimate", str(log), "--K", "-1", "--out", str(tmp_path / "v.npz")],
+                 ["stewart", "estimate", str(log), "--zero-time", "-1", "--out",
+                  str(tmp_path / "v.npz")],
+                 ["stewart", "estimate", str(log), "--zero-time", "3", "--out",
+                  str(tmp_path / "v.npz")],
                  ["stewart", "demo", "--beta-deg", "120", "--out", str(tmp_path / "d")],
                  ["stewart", "demo", "--radius", "0", "--out", str(tmp_path / "d")]):
         assert main(argv) == 2
@@ -452,7 +459,7 @@ def test_a_singular_measured_pose_stops_both_methods(platform) -> None:
     t = np.arange(3) * 0.0025
     for method in ("full", "diagonal"):
         with pytest.raises(SingularPose, match="move the plate back"):
-            estimate_stewart_wrench(strict, t, l, l[0], method=method)
+            estimate_stewart_wrench(strict, t, l, l[0], method=method, zero_time=0.0)
 
 
 def test_cli_estimate_object_array_is_one_line(tmp_path, capsys):
@@ -467,16 +474,17 @@ def test_cli_estimate_object_array_is_one_line(tmp_path, capsys):
     assert not (tmp_path / "e.npz").exists()
 
 
-@pytest.mark.parametrize(("start", "rise", "length", "offset"), [
-    (0.5, 0.5, 3.5, 0.002),       # l_ref shifted by 2 mm: a constant calibration offset
-    (0.0, 0.3, 2.5, 0.0),         # a push rising from the log's first sample
+@pytest.mark.parametrize(("start", "rise", "length", "offset", "zero_time"), [
+    (0.5, 0.5, 3.5, 0.002, None),     # l_ref shifted by 2 mm: a constant calibration offset
+    (0.0, 0.3, 2.5, 0.0, 0.0),        # a push rising from the log's first sample
 ])
-def test_the_first_sample_is_the_unloaded_zero_of_batch_and_stream(
+def test_the_unloaded_zero_of_batch_and_stream(
         platform: StewartPlatform, start: float, rise: float, length: float,
-        offset: float) -> None:
+        offset: float, zero_time: float | None) -> None:
     """A 20 N normal push: batch and stream read 20 N once settled, and the same numbers. An
     offset of l_ref is no force (the integral of eq. (17) turned 2 mm into 3.5 kN within 7 s);
-    a push from t = 0 is measured (a mean over the first 5 samples as the zero read 30.5 N)."""
+    a push from t = 0 is measured with ``zero_time=0`` (a mean over the first 5 samples as the
+    zero read 30.5 N)."""
     from forceobs.sensors.stewart.estimate import StewartStream
 
     dt = 0.0025
@@ -485,11 +493,49 @@ def test_the_first_sample_is_the_unloaded_zero_of_batch_and_stream(
     mag = 20 * smooth_bump(t, start, rise, 2.0)
     W = np.column_stack([-mag[:, None] * n, np.zeros((len(t), 3))])
     run = simulate_stewart(platform, t, W)
-    est = estimate_stewart_wrench(platform, run.t, run.l, run.l_ref + offset)
-    stream = StewartStream(platform, dt)
+    zero = {} if zero_time is None else {"zero_time": zero_time}
+    est = estimate_stewart_wrench(platform, run.t, run.l, run.l_ref + offset, **zero)
+    stream = StewartStream(platform, dt, **zero)
     S = np.array([stream.update(run.l[k], run.l_ref[k] + offset).wrench
                   for k in range(len(t))])
     np.testing.assert_allclose(S, est.wrench, atol=1e-9)
     settled = (t > start + rise + 4 * 0.13) & (mag > 19.99)
     assert settled.sum() > 100
     assert np.max(np.abs(est.magnitude[settled] / mag[settled] - 1)) < 0.02
+
+
+def test_noisy_potentiometers_on_an_independent_platform(tmp_path) -> None:
+    """The paper's potentiometers (6.1 um rms noise, 12.2 um steps) on a platform, legs and
+    sensors written in tests/stewart_truth.py: 5 N pushes keep a contact-angle error of a degree
+    or two (measured: median 1.10 deg, p95 2.49 deg; noise-free max 0.0024 deg), where one noisy
+    sample as the zero read 14.1 deg median, 37.9 deg p95 (a mean of 5 samples: 5.2, 8.3 deg);
+    the stream takes the same zero as the batch."""
+    import stewart_truth as truth
+
+    from forceobs.sensors.stewart.estimate import StewartStream
+
+    path = tmp_path / "truth.urdf"
+    path.write_text(truth.urdf())
+    plat = StewartPlatform(str(path), stroke=truth.STROKE)
+    imp = LegImpedance(truth.K, truth.T1)
+    dt = 0.0025
+    t = np.arange(int(round(1.2 / dt))) * dt
+    shape = smooth_bump(t, 0.4, 0.2, 1.0)
+    hold = np.flatnonzero(shape > 0.999)[::4]
+    rng = np.random.default_rng(23)
+    ang = {"noisy": [], "noise-free": []}
+    for a, b in ((0.3, 0.4), (2.2, 0.9), (4.0, 0.25), (5.5, 1.1)):
+        normal = np.array([np.cos(b) * np.cos(a), np.cos(b) * np.sin(a), np.sin(b)])
+        F = -5.0 * shape[:, None] * normal
+        for kind, gen in (("noisy", rng), ("noise-free", None)):
+            l, l0 = truth.push_run(t, F, a, b, gen)
+            est = estimate_stewart_wrench(plat, t, l, l0, impedance=imp)
+            for k in hold:
+                cp = shell_contact(est.wrench_local[k], truth.RADIUS)
+                ang[kind].append(float(truth.shell_angle_deg(
+                    np.radians(cp.alpha_deg), np.radians(cp.beta_deg), a, b)))
+    assert np.max(ang["noise-free"]) < 0.05
+    assert np.median(ang["noisy"]) < 3.0 and np.percentile(ang["noisy"], 95) < 6.0
+    stream = StewartStream(plat, dt, impedance=imp)
+    S = np.array([stream.update(l[k], l0).wrench for k in range(len(t))])
+    np.testing.assert_allclose(S, est.wrench, atol=1e-9)

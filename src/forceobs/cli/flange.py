@@ -84,7 +84,8 @@ def _run_demo(args: argparse.Namespace) -> int:
         simulate_flange,
     )
 
-    check_output_folder(args.out)
+    args.out = check_output_folder(args.out, command="flange demo",
+                                   expect=["runs.npz", "summary.json", "report.md"])
     if not args.no_plots:
         from forceobs.plotting import require_plots
 
@@ -123,7 +124,7 @@ def _run_demo(args: argparse.Namespace) -> int:
               "## Force plate calibration (thesis Tables 3.3-3.5, simulated ideal sensor)", ""]
     for m, tab in tables.items():
         report.append(ft.format_calibration_table(tab, m, ft.THESIS_TABLES.get(m)))
-    with output_folder(args.out) as tmp:
+    with output_folder(args.out, command="flange demo") as tmp:
         if not args.no_plots:
             for s in ("surface", "hole"):
                 plot_scenario(runs, s, tmp / f"flange_{s}.png")

@@ -10,8 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from forceobs.cli.outputs import add_overwrite_option, claim_file
 from forceobs.errors import InvalidParameter
-from forceobs.io.files import atomic_path, check_output_folder, output_folder
+from forceobs.io.files import atomic_path, check_output_folder, output_folder, record_output_file
 from forceobs.plotting import pyplot
 
 
@@ -23,7 +24,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--out", default="results/pair-demo", help="output folder")
     d.add_argument("--phase-duration", type=float, default=2.0, help="seconds per contact phase")
     d.add_argument("--seed", type=int, default=0, help="seed of the sensor noise")
-    d.add_argument("--environment", choices=("static", "dynamic", "both"), default="both")
+    d.add_argument("--environment", choices=("static", "dynamic", "both"), default="both",
+                   help="the stage holding the shaft: static, dynamic (moving) or both runs "
+                        "(both)")
     d.add_argument("--speed", type=float, default=0.0025,
                    help="height-adjustment speed in m/s; negative lowers the sleeve (0.0025)")
     d.add_argument("--sensor", choices=tuple(_ranges()), default=None,
@@ -38,6 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "reading_0..5, platform_acc_0..2, ee_z_acc, ee_z_vel, sensor_rotation_0..8 "
                    "(row-major)")
     e.add_argument("--out", required=True, help="output .npz")
+    add_overwrite_option(e)
     e.add_argument("--prefix", default="", help="key prefix in the log (e.g. open_ for a demo npz)")
     e.add_argument("--environment", choices=("static", "dynamic"), default=None,
                    help="static or moving stage (default: the log's settings, else static)")
@@ -128,14 +132,14 @@ def _run_demo(args: argparse.Namespace) -> int:
 
     if not 0.4 <= args.phase_duration <= 600:       # also rejects NaN
         raise InvalidParameter("--phase-duration", args.phase_duration, "give 0.4 to 600 s")
-    check_output_folder(args.out)
+    out = check_output_folder(args.out, command="pair demo", expect=["summary.json"])
     if not args.no_plots:
         from forceobs.plotting import require_plots
 
         require_plots("--no-plots")
     envs = ("static", "dynamic") if args.environment == "both" else (args.environment,)
     summary: dict[str, Any] = {}
-    with output_folder(args.out) as tmp:
+    with output_folder(out, command="pair demo") as tmp:
         for env in envs:
             sc = PairScenario(environment=env, phase_duration=args.phase_duration, seed=args.seed,
                               speed=args.speed, sensor=args.sensor)
@@ -264,6 +268,7 @@ def _run_estimate(args: argparse.Namespace) -> int:
     path = Path(args.log)
     if not path.is_file():
         raise LogError("no such file; give an .npz or .csv F/T log", path=path)
+    out_path = claim_file(args, args.out)
     data, stored = read_pair_log(path, args.prefix)
     key = f"{args.prefix}reading"
     shape = data["reading"].shape
@@ -297,9 +302,10 @@ def _run_estimate(args: argparse.Namespace) -> int:
                        sensor_rotation=data.get("sensor_rotation"), motion=motion,
                        ee_z_vel=data.get("ee_z_vel"))
     t = data.get("t", np.arange(n, dtype=float))
-    with atomic_path(args.out) as tmp, open(tmp, "wb") as fh:
+    with atomic_path(out_path) as tmp, open(tmp, "wb") as fh:
         saved: dict[str, Any] = {"t": t, **out.arrays(), "settings": json.dumps(out.settings)}
         np.savez(fh, **saved)
+    record_output_file(out_path, "pair estimate")
     states, counts = np.unique(out.state, return_counts=True)
     print(f"{n} samples: " + ", ".join(f"{s} {c}" for s, c in zip(states, counts, strict=True)))
     print(f"wrote {args.out}", file=sys.stderr)

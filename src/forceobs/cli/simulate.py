@@ -9,9 +9,10 @@ from typing import Any
 
 import numpy as np
 
+from forceobs.cli.outputs import add_overwrite_option, claim_file
 from forceobs.cli.robot_options import add_robot_options, robot_from_args
 from forceobs.errors import ForceobsError, InvalidParameter
-from forceobs.io.files import read_json_object
+from forceobs.io.files import read_json_object, record_output_file
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -57,7 +58,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="requested normal force of the wiping task in N (10)")
     p.add_argument("--friction", default="robot",
                    help="joint friction JSON or preset; 'robot' = the robot's preset, 'none'")
-    p.add_argument("--integrator", choices=("euler", "rk4"), default="euler")
+    p.add_argument("--integrator", choices=("euler", "rk4"), default="euler",
+                   help="plant integrator at --dt: semi-implicit euler (stick/slip friction "
+                        "exact at each step; default) or rk4")
     p.add_argument("--noise", default=None,
                    help="measurement noise: preset (encoder) or q_std=..,v_std=..,tau_std=..,"
                         "q_step=..,v_step=..,tau_step=..")
@@ -65,6 +68,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--frame", default=None, help="contact frame (default: the tool frame)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", type=Path, required=True, help="output log (.npz or .csv)")
+    add_overwrite_option(p)
     p.set_defaults(func=run)
 
 
@@ -105,9 +109,13 @@ def parse_posture(text: str | None, robot) -> np.ndarray | None:
             except ValueError:
                 raise InvalidParameter("--posture", text, "numbers in rad (or m), "
                                        "comma-separated, or joint=value pairs") from None
+            if not np.isfinite(vals).all():
+                raise InvalidParameter("--posture", text, "finite numbers in rad (or m)")
             q = robot.configuration(vals)
     except InvalidParameter as exc:
         raise InvalidParameter("--posture", text, str(exc)) from None
+    if not np.isfinite(q).all():
+        raise InvalidParameter("--posture", text, "finite numbers in rad (or m)")
     out = outside_limits(robot, q)
     if out is not None:
         name, k = out
@@ -126,6 +134,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if out.suffix.lower() not in (".npz", ".csv"):
         raise InvalidParameter("--out", str(out), "use a .npz or .csv file name")
+    out = claim_file(args, out)
     if args.pushes is not None:
         return run_pushes(args, out)
     for name in PUSH_ONLY:
@@ -162,6 +171,7 @@ def run(args: argparse.Namespace) -> int:
                    frame=args.frame,
                    posture=posture)
     log.save(out)
+    record_output_file(out, "simulate")
     assert log.wrench is not None and log.contact is not None, \
         "simulate records the true wrench and contact"
     fz = log.wrench[log.phase == 3, 2] if log.phase is not None else log.wrench[:, 2]
@@ -252,6 +262,13 @@ def run_pushes(args: argparse.Namespace, out: Path) -> int:
         else:
             warnings = [f"push {i}: link {p.link!r} has no collision surface; its point "
                         f"{p.point.tolist()} is not checked" for i, p in enumerate(pushes, 1)]
+    from forceobs.limits import check_count, samples
+
+    # the log: t, q, v, tau, tau_ext and the wrench per control sample; the plant's steps
+    samples("--duration", duration, duration, args.control_dt, 4 * robot.nv + 8,
+            "shorten --duration or raise --control-dt")
+    check_count("--dt", args.dt, duration / args.dt, 1e9, "plant steps",
+                "raise --dt or shorten --duration")
     for w in warnings:
         print(f"warning: {w}", file=sys.stderr)
     friction = None if str(args.friction).lower() == "none" else args.friction
@@ -267,6 +284,7 @@ def run_pushes(args: argparse.Namespace, out: Path) -> int:
     log.settings["motion"] = {"q0": q0.tolist(), "amplitude": amplitude.tolist(),
                               "frequency": frequency.tolist(), "hold": bool(args.hold)}
     log.save(out)
+    record_output_file(out, "simulate")
     truth = push_truth(robot, log)
     assert truth is not None and log.contact is not None, "the log records its pushes"
     lines = [f"  {i}. {p.link} at {np.round(p.point, 4).tolist()} m (link frame): "

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from forceobs.cli.outputs import add_overwrite_option, claim_file
 from forceobs.cli.robot_options import add_robot_options, robot_from_args
 from forceobs.errors import InvalidParameter, LogError
 
@@ -38,11 +39,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                                       "displacements on your platform")
     e.add_argument("log", help=".npz with 't' (N,) in s (uniform), 'l' (N, 6) measured piston "
                    "displacements in m, 'l_ref' (N, 6) or (6,) their references; the log must "
-                   "start unloaded")
+                   "start with an unloaded stretch (--zero-time)")
     add_robot_options(e, default="stewart6",
                       help_suffix=" of the platform, with frames base_a..f, plate_a..f, platform "
                                   "and optionally shell (default stewart6)")
     e.add_argument("--out", required=True, help="output .npz")
+    add_overwrite_option(e)
     e.add_argument("--stroke", type=float, default=0.035, help="piston stroke in m (0.035)")
     e.add_argument("--K", type=float, default=6.0e4, help="leg integral stiffness K, N/m (eq. 17)")
     e.add_argument("--T1", type=float, default=0.13, help="leg time constant T1, s (eq. 17)")
@@ -50,6 +52,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--zeta", type=float, default=1.0, help="target response damping")
     e.add_argument("--hold", choices=("zoh", "linear", "tustin"), default="zoh",
                    help="how the controllers apply l_ref between samples (zoh: held)")
+    e.add_argument("--zero-time", type=float, default=0.25,
+                   help="length in s of the unloaded stretch the log starts with; its mean leg "
+                        "error is the zero (default 0.25; 0 = the first sample)")
     e.add_argument("--method", choices=("full", "diagonal"), default="full",
                    help="J^T f at the measured pose, or the paper's eq. 10 (diagonal J^T J)")
     e.add_argument("--frame", default=None, help="plate frame of the wrench (default: shell, "
@@ -112,7 +117,7 @@ def _load(path: Path) -> dict[str, np.ndarray]:
 
 
 def _run_estimate(args: argparse.Namespace) -> int:
-    from forceobs.io.files import atomic_path
+    from forceobs.io.files import atomic_path, record_output_file
     from forceobs.sensors.stewart.contact import shell_contact
     from forceobs.sensors.stewart.estimate import estimate_stewart_wrench
     from forceobs.sensors.stewart.impedance import LegImpedance
@@ -125,9 +130,14 @@ def _run_estimate(args: argparse.Namespace) -> int:
             raise InvalidParameter(name, v, "must be a positive finite number (SI units)")
     if args.radius is not None and not (np.isfinite(args.radius) and 0 < args.radius <= 1.0):
         raise InvalidParameter("--radius", args.radius, "give the shell radius in m, 0 < r <= 1")
+    if not (np.isfinite(args.zero_time) and args.zero_time >= 0):
+        raise InvalidParameter("--zero-time", args.zero_time, "give the length in s (>= 0) of "
+                               "the unloaded stretch the log starts with")
     path = Path(args.log)
+    robot = robot_from_args(args)
+    out = claim_file(args, args.out, robot=robot)
     data = _load(path)
-    platform = StewartPlatform(robot_from_args(args), stroke=args.stroke)
+    platform = StewartPlatform(robot, stroke=args.stroke)
     t, l = data["t"], data["l"]
     if t.ndim != 1 or len(t) < 2:
         raise LogError(f"shape {t.shape}: give (N,) times, N >= 2", path=path, column="t")
@@ -137,7 +147,7 @@ def _run_estimate(args: argparse.Namespace) -> int:
     est = estimate_stewart_wrench(platform, t, l, data["l_ref"],
                                   impedance=LegImpedance(args.K, args.T1), frame=args.frame,
                                   method=args.method, omega_n=args.omega_n, zeta=args.zeta,
-                                  hold=args.hold)
+                                  hold=args.hold, zero_time=args.zero_time)
     arrays: dict[str, Any] = {"t": t, "wrench": est.wrench, "wrench_plate": est.wrench_local,
                               "h": est.h, "leg_force": est.leg_force}
     if args.radius is not None:
@@ -153,11 +163,13 @@ def _run_estimate(args: argparse.Namespace) -> int:
     where = est.frame
     settings = {"robot": platform.robot.name, "frame": where, "method": args.method,
                 "impedance": {"K": args.K, "T1": args.T1}, "hold": args.hold,
+                "zero_time": args.zero_time,
                 "omega_n": args.omega_n, "zeta": args.zeta, "radius": args.radius,
                 "reference": "wrench: world axes at the frame origin; wrench_plate: the frame's "
                              "axes; contact_point: world axes from the frame origin"}
-    with atomic_path(args.out) as tmp, open(tmp, "wb") as fh:
+    with atomic_path(out) as tmp, open(tmp, "wb") as fh:
         np.savez(fh, **arrays, settings=json.dumps(settings))
+    record_output_file(out, "stewart estimate")
     k = int(np.argmax(est.magnitude))
     print(f"{len(t)} samples on {platform.robot.name}, wrench at frame {where!r}"
           + ("" if platform.shell_frame else " (the model has no 'shell' frame: the wrench is "

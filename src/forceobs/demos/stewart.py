@@ -93,7 +93,8 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
         if not np.isfinite(value):
             raise InvalidParameter(name, value, "give a finite angle in deg")
     if out is not None:
-        out = check_output_folder(out)
+        out = check_output_folder(out, command="stewart demo", expect=["summary.json",
+                                                                       "runs.npz"])
     if impedance not in IMPEDANCES:
         raise InvalidParameter("impedance", impedance, f"use one of {', '.join(IMPEDANCES)}")
     from tqdm import tqdm
@@ -228,7 +229,7 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
     }
     if out is not None:
         out = Path(out)
-        with output_folder(out) as tmp:
+        with output_folder(out, command="stewart demo") as tmp:
             (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
             np.savez(tmp / "runs.npz", t8=t8, true_force8=mag8, est_wrench8=est8.wrench,
                      l8=run8.l, t9=t9, true_force9=mag9, true_wrench9=W9,

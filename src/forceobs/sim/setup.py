@@ -5,7 +5,8 @@ any other robot (a registry name or a URDF) :func:`robot_setup` places the table
 estimates the reach from sampled configurations, tries a small grid of table positions in front
 of the arm and below its shoulder, and keeps the one where the tool reaches the wipe square's
 corners (pointing into the table when the arm has 6 or more joints) with the best-conditioned
-Jacobian and a margin to the joint limits. The result is cached per robot and frame.
+Jacobian and a margin to the joint limits. The result is cached per robot model (its
+fingerprint) and frame.
 """
 
 from __future__ import annotations
@@ -98,7 +99,8 @@ def robot_setup(robot: Robot, frame: str | int | None = None) -> BuiltinSetup:
     if fixed is not None and len(fixed.posture) == robot.nq:
         return fixed
     fid = robot.frame_id(frame)
-    key = (robot.name, str(robot.urdf_path), fid, robot.nq)
+    # the kinematics and limits, not the name or path: a URDF edited in place is placed anew
+    key = (robot.fingerprint(), fid, robot.nq)
     if key not in _CACHE:
         _CACHE[key] = _auto_setup(robot, fid)
     return _CACHE[key]

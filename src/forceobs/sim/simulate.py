@@ -89,7 +89,7 @@ def _robot_extras(robot: Robot) -> dict[str, Any]:
     return out
 
 
-def _check_steps(dt: float, control_dt: float) -> int:
+def check_steps(dt: float, control_dt: float) -> int:
     for name, val in (("dt", dt), ("control_dt", control_dt)):
         if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
             raise InvalidParameter(name, val, "must be a step > 0 s, e.g. 1e-4")
@@ -112,7 +112,7 @@ def run_simulation(robot: Robot, trajectory: str | WipingTask = "wipe1", *,  # n
     """Simulate a wiping task; see :func:`simulate` (this also returns the reference, the
     ideal-filter residuals for ``ideal_filter_gains`` and, with ``record_friction``, the true
     friction impulse per log interval; both take the slower, per-step path)."""
-    sub = _check_steps(dt, control_dt)
+    sub = check_steps(dt, control_dt)
     if not (math.isfinite(force) and force > 0):
         raise InvalidParameter("force", force, "the requested normal force must be > 0 N")
     fid = robot.frame_id(frame)          # first: a typo is FrameNotFound, not "no table"
@@ -200,7 +200,7 @@ def simulate_reference(robot: Robot, t: np.ndarray, q_ref: np.ndarray, v_ref: np
     control_dt = float(steps.mean())
     if np.abs(steps - control_dt).max() > 1e-9 * max(1.0, control_dt) + 1e-12:
         raise InvalidParameter("t", "non-uniform", "control instants must be evenly spaced")
-    sub = _check_steps(dt, control_dt)
+    sub = check_steps(dt, control_dt)
     q_ref, v_ref, a_ref = (np.asarray(x, float) for x in (q_ref, v_ref, a_ref))
     for name, x, w in (("q_ref", q_ref, robot.nq), ("v_ref", v_ref, robot.nv),
                        ("a_ref", a_ref, robot.nv)):

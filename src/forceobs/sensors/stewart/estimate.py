@@ -32,6 +32,26 @@ from forceobs.sensors.stewart.pneumatic import LegParameters, PneumaticLegs
 
 METHODS = ("full", "diagonal")
 
+#: Default length in s of the unloaded stretch at the start of a log whose mean leg error is the
+#: estimate's zero (``zero_time``).
+ZERO_TIME = 0.25
+
+
+def zero_samples(zero_time: float, dt: float) -> int:
+    """Samples in the unloaded stretch: ``round(zero_time / dt)``, at least 1 (the first sample).
+
+    Raises:
+        InvalidParameter: ``zero_time`` is not a finite number >= 0.
+    """
+    try:
+        z = float(zero_time)
+    except (TypeError, ValueError):
+        z = float("nan")
+    if not (np.isfinite(z) and z >= 0):
+        raise InvalidParameter("zero_time", zero_time, "give the length in s (>= 0) of the "
+                               "unloaded stretch at the start of the log; 0 = the first sample")
+    return max(1, int(round(z / dt)))
+
 
 @dataclass(frozen=True)
 class StewartRun:
@@ -125,8 +145,8 @@ def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndar
                             l_ref: np.ndarray, *,
                             impedance: LegImpedance | RationalImpedance | None = None,
                             frame: str | None = None, method: str = "full",
-                            omega_n: float = 8.0, zeta: float = 1.0, hold: str = "zoh"
-                            ) -> StewartEstimate:
+                            omega_n: float = 8.0, zeta: float = 1.0, hold: str = "zoh",
+                            zero_time: float = ZERO_TIME) -> StewartEstimate:
     """Applied wrench from the measured legs (eq. (6)-(10)).
 
     Args:
@@ -144,9 +164,14 @@ def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndar
         hold: How the controllers apply ``l_ref`` between samples (:func:`.target_response`):
             ``zoh`` (default, held over each sample), ``linear`` or ``tustin`` (the paper's
             discretisation; a moving reference then leaves a ghost force).
+        zero_time: Length in s of the unloaded stretch the log starts with (default 0.25 s):
+            the mean leg error over its ``round(zero_time / dt)`` samples is the zero of the
+            estimate; 0 takes the first sample alone. Within the stretch each sample uses the
+            mean so far, as :class:`StewartStream` does.
 
     Raises:
-        InvalidParameter: Bad shapes, non-uniform time, unknown method, legs beyond the stroke.
+        InvalidParameter: Bad shapes, non-uniform time, unknown method, legs beyond the stroke,
+            a log shorter than ``zero_time``.
         LogError: NaN in the signals.
         SingularPose, ConvergenceError: From the forward kinematics.
     """
@@ -162,15 +187,23 @@ def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndar
     dt = float(np.mean(np.diff(t)))
     if not dt > 0 or np.max(np.abs(np.diff(t) - dt)) > 1e-6 * dt + 1e-12:
         raise InvalidParameter("t", "non-uniform", "the impedance filter needs uniform sampling")
+    n0 = zero_samples(zero_time, dt)
+    if n0 > len(t):
+        raise InvalidParameter("zero_time", zero_time, f"is longer than the log ({len(t)} "
+                               f"samples of {dt:.6g} s); give a shorter unloaded stretch")
     impedance = impedance or LegImpedance()
     name = _frame(platform, frame)
     h = forward_kinematics_series(platform, l)
     err = l - target_response(l_ref, dt, omega_n, zeta, hold)                  # L - alpha Lr
-    # the log starts unloaded: its first leg error is the zero of the estimate (an offset between
-    # l and l_ref there would otherwise be integrated by K / s into a ramp); the first sample
-    # alone, so that the stream (which knows no later sample) gives the same
-    err -= err[0]
-    f_leg = impedance.force(err, dt)                                      # eq. (6), (17)
+    # the log starts with an unloaded stretch: its mean leg error is the zero of the estimate (an
+    # offset between l and l_ref would otherwise be integrated by K / s into a ramp; one noisy
+    # sample as the zero is a ramp of K * noise). Inside the stretch sample k uses the mean of
+    # samples 0..k, as the stream must: the impedance is linear, F(e - m_k) at k equals
+    # F(e - e0) - (m_k - e0) F(1) at k.
+    mean = np.cumsum(err[:n0], axis=0) / np.arange(1, n0 + 1)[:, None]
+    e0 = mean[-1].copy()
+    f_leg = impedance.force(err - e0, dt)                                 # eq. (6), (17)
+    f_leg[:n0] -= (mean - e0) * impedance.force(np.ones((n0, 1)), dt)
     W = np.empty_like(l)
     rot = np.empty((len(t), 3, 3))
     for k in range(len(t)):
@@ -247,16 +280,17 @@ class StewartStream:
     Args:
         platform: The platform.
         dt: Sampling period of the legs, s.
-        impedance, frame, method, omega_n, zeta, hold: As :func:`estimate_stewart_wrench`.
+        impedance, frame, method, omega_n, zeta, hold, zero_time: As
+            :func:`estimate_stewart_wrench`.
 
-    The first update fixes the start: the plate must be unloaded there (its leg error is the
-    zero, the impedance's integral starts at zero), as in the batch estimate.
+    The first ``round(zero_time / dt)`` updates are the unloaded stretch: their mean leg error is
+    the zero (each of them uses the mean so far), as in the batch estimate.
     """
 
     def __init__(self, platform: StewartPlatform, dt: float, *,
                  impedance: LegImpedance | RationalImpedance | None = None,
                  frame: str | None = None, method: str = "full", omega_n: float = 8.0,
-                 zeta: float = 1.0, hold: str = "zoh") -> None:
+                 zeta: float = 1.0, hold: str = "zoh", zero_time: float = ZERO_TIME) -> None:
         if method not in METHODS:
             raise InvalidParameter("method", method, f"use one of {', '.join(METHODS)}")
         if not (np.isfinite(dt) and dt > 0):
@@ -266,21 +300,27 @@ class StewartStream:
         self.impedance = impedance or LegImpedance()
         self.frame = _frame(platform, frame)
         self.method = method
+        self.zero_samples = zero_samples(zero_time, self.dt)
         self._target = _Recursion(*target_filter(self.dt, omega_n, zeta, hold), 6)
-        self._leg = (None if isinstance(self.impedance, LegImpedance)
-                     else _Recursion(*self.impedance.filter(self.dt), 6))
+        imp = self.impedance
+        self._leg = None if isinstance(imp, LegImpedance) else _Recursion(*imp.filter(self.dt), 6)
+        # its step response, for the zero of the unloaded stretch
+        self._ones = None if isinstance(imp, LegImpedance) else _Recursion(*imp.filter(self.dt), 1)
         self.reset()
 
     def reset(self) -> None:
         """Start again (the next sample is the unloaded start)."""
         self._r0: np.ndarray | None = None
-        self._e0 = np.zeros(6)
+        self._k = 0                      # samples so far
+        self._e_sum = np.zeros(6)        # sum of the leg errors of the unloaded stretch so far
+        self._e0 = np.zeros(6)           # the unloaded zero, set at the stretch's last sample
         self._h: np.ndarray | None = None
         self._e_prev = np.zeros(6)
-        self._integral = np.zeros(6)
+        self._integral = np.zeros(6)     # of e, raw inside the stretch, of e - e0 after it
         self._target.z[:] = 0.0
-        if self._leg is not None:
-            self._leg.z[:] = 0.0
+        for rec in (self._leg, self._ones):
+            if rec is not None:
+                rec.z[:] = 0.0
 
     def update(self, l: object, l_ref: object) -> StewartSample:
         """One sample: measured displacements ``l`` (6,) and references ``l_ref`` (6,), m."""
@@ -296,16 +336,36 @@ class StewartStream:
         h = self.platform.forward_kinematics(lm, self._h)
         self._h = h
         e = lm - (self._target.step(r - self._r0) + self._r0)              # L - alpha Lr
-        if first:                      # the unloaded zero, as the batch: the first leg error
-            self._e0 = e.copy()
-        e = e - self._e0
-        if self._leg is None:                                              # eq. (17), trapezoid
-            if not first:
-                self._integral = self._integral + 0.5 * (e + self._e_prev) * self.dt
-            self._e_prev = e
-            f_leg = self.impedance.K * (self.impedance.T1 * e + self._integral)
+        k, n0 = self._k, self.zero_samples
+        self._k += 1
+        if k < n0:
+            # the unloaded stretch: filter the raw error and subtract the mean so far times the
+            # filter's step response (linear: the batch's F(e - e0) - (m_k - e0) F(1))
+            self._e_sum += e
+            m = self._e_sum / (k + 1)
+            if self._leg is None:                                          # eq. (17), trapezoid
+                if k:
+                    self._integral = self._integral + 0.5 * (e + self._e_prev) * self.dt
+                f_leg = self.impedance.K * (self.impedance.T1 * (e - m) + self._integral
+                                            - m * k * self.dt)
+                if k == n0 - 1:          # from here on integrate e - e0
+                    self._integral = self._integral - m * k * self.dt
+            else:
+                assert self._ones is not None
+                f_leg = self._leg.step(e) - m * self._ones.step(np.ones(1))
+                if k == n0 - 1:          # the filter's state for the input e - e0
+                    self._leg.z -= self._ones.z * m
+            self._e_prev = e - m if k == n0 - 1 else e
+            if k == n0 - 1:
+                self._e0 = m
         else:
-            f_leg = self._leg.step(e)
+            e = e - self._e0
+            if self._leg is None:
+                self._integral = self._integral + 0.5 * (e + self._e_prev) * self.dt
+                self._e_prev = e
+                f_leg = self.impedance.K * (self.impedance.T1 * e + self._integral)
+            else:
+                f_leg = self._leg.step(e)
         w, R = _wrench(self.platform, h, f_leg, self.frame, self.method)
         local = change_reference(w, R, np.zeros(3), "local_world_aligned", "local")
         return StewartSample(w, local, h.copy(), np.asarray(f_leg, float).copy())

@@ -130,6 +130,14 @@ class FlangeSimConfig:
         if self.dt * 10 > self.duration:
             raise InvalidParameter("duration", self.duration,
                                    f"needs at least 10 steps of {self.dt} s")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) \
+                or not 0 <= self.seed < 2 ** 63:
+            raise InvalidParameter("seed", self.seed, "a seed is a whole number >= 0")
+        from forceobs.limits import samples
+
+        # a run keeps about 40 values per step (poses, forces, sensor readings, errors)
+        samples("duration", self.duration, self.duration, self.dt, 40,
+                "shorten the run (5 s)")
 
 
 @dataclass
