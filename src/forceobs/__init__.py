@@ -4,7 +4,6 @@ Estimate the forces a robot feels from its own model and joint signals, measure 
 estimate can be trusted when the model is wrong, and show it in the browser.
 """
 
-from forceobs import _threads  # noqa: F401  (first: one BLAS thread before numpy loads)
 from forceobs.errors import (
     ConvergenceError,
     DescriptionError,

@@ -9,6 +9,8 @@ stderr and exit with status 2; no traceback and no half-written output.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import importlib
 import sys
 import warnings
@@ -16,6 +18,7 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from forceobs.errors import ForceobsError, ForceobsWarning
+from forceobs.signals import Stopped, check_stopped, stop_on_signals
 
 #: Modules of forceobs.cli, one per sub-command (or group), in help order.
 COMMAND_MODULES: tuple[str, ...] = (
@@ -32,11 +35,22 @@ COMMAND_MODULES: tuple[str, ...] = (
     "pair",
     "flange",
     "stewart",
+    "robot",
+    "live",
 )
 
 
 class UsageError(ForceobsError):
     """A command-line option that cannot be used (exit status 2)."""
+
+
+class _Formatter(argparse.HelpFormatter):
+    """Wraps descriptions as usual; an ``examples:`` block keeps its lines."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        if text.startswith("examples:\n"):
+            return "\n".join(indent + line for line in text.splitlines())
+        return super()._fill_text(text, width, indent)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -53,6 +67,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMAND_MODULES:
         importlib.import_module(f"forceobs.cli.{name}").register(sub)
+    from forceobs.cli.examples import epilog
+
+    for name, command in sub.choices.items():
+        if command.epilog is None and epilog(name) is not None:
+            command.epilog = epilog(name)
+            command.formatter_class = _Formatter
     return parser
 
 
@@ -67,11 +87,48 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
 _python_showwarning = warnings.showwarning
 
 
+#: Environment variables by which a user sets the BLAS threads; the CLI leaves them alone.
+BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS")
+
+
+def blas_threads_limited() -> contextlib.AbstractContextManager:
+    """One BLAS thread for the command (its dense algebra is on small matrices, where OpenBLAS
+    threads cost 100x more than they give on a loaded machine: docs/observer.md), unless the user
+    set the threads in the environment. Only the command's process: ``import forceobs`` changes
+    nothing."""
+    import os
+
+    if any(v in os.environ for v in BLAS_THREAD_VARS):
+        return contextlib.nullcontext()
+    import numpy  # noqa: F401  (loaded first: the limit applies to the libraries in memory)
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; returns the exit status (0 ok, 2 user error)."""
-    with warnings.catch_warnings():
+    """Run the CLI; returns the exit status (0 ok, 2 user error, 130 Ctrl-C, 128 + the signal
+    number for SIGTERM/SIGHUP)."""
+    # first, before the commands' heavy imports: a kill or a closed terminal stops like Ctrl-C
+    with warnings.catch_warnings(), stop_on_signals(), blas_threads_limited():
         warnings.showwarning = _show_warning
-        return _main(argv)
+        hook = sys.unraisablehook
+        sys.unraisablehook = functools.partial(_quiet_disk_full, hook)
+        try:
+            return _main(argv)
+        finally:
+            sys.unraisablehook = hook
+
+
+def _quiet_disk_full(previous, unraisable) -> None:
+    """A writer left open by a failed write (numpy.savez's ZipFile) that fails to close on a
+    full disk again: the error was reported in one line already; anything else as Python does."""
+    from forceobs.io.files import DISK_FULL
+
+    exc = unraisable.exc_value
+    if isinstance(exc, OSError) and exc.errno in DISK_FULL:
+        return
+    previous(unraisable)
 
 
 def _main(argv: Sequence[str] | None) -> int:
@@ -84,10 +141,34 @@ def _main(argv: Sequence[str] | None) -> int:
                 return 0
             parser.print_help(sys.stderr)
             return 2
-        return int(args.func(args) or 0)
+        status = int(args.func(args) or 0)
+        check_stopped()                     # a stop signal some library swallowed
+        return status
     except ForceobsError as exc:
         print(f"forceobs: error: {exc}", file=sys.stderr)
         return 2
+    except RecursionError:                  # a file nested deeper than any reader recurses
+        print("forceobs: error: an input file is nested too deeply to read (JSON/TOML "
+              "thousands of levels deep); give a flat file", file=sys.stderr)
+        return 2
+    except BrokenPipeError:  # `forceobs robot ur10e | head`: the reader left; no traceback
+        import os
+
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
+    except OSError as exc:                  # a full disk met outside forceobs' own writers
+        from forceobs.io.files import DISK_FULL
+
+        if exc.errno not in DISK_FULL:
+            raise
+        where = f": {exc.filename}" if exc.filename else ""
+        print(f"forceobs: error: {exc.strerror or exc}{where}; free space or write elsewhere "
+              "(nothing was written)", file=sys.stderr)
+        return 2
+    except Stopped as stop:
+        print(f"forceobs: stopped ({stop})", file=sys.stderr)
+        return 128 + stop.signum
     except KeyboardInterrupt:
         print("forceobs: interrupted", file=sys.stderr)
         return 130
