@@ -37,6 +37,7 @@ def test_flange_demo_runs_without_plots(no_matplotlib, tmp_path, capsys):
     assert ".png" not in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_stewart_demo_lists_the_figures_it_wrote(tmp_path, capsys):
     pytest.importorskip("matplotlib")
     out = tmp_path / "st"

@@ -197,3 +197,32 @@ def test_simulate_a_talos_arm_with_its_gripper_locked(tmp_path, capsys):
     assert log.settings["robot_locked"] == {"gripper_left_joint": 0.0}
     page = tmp_path / "t.html"                     # the view rebuilds the same 6-joint model
     assert main(["view", str(out), "--html", str(page)]) == 0 and page.stat().st_size > 1000
+
+
+def test_a_urdf_path_is_that_urdf_whatever_toml_lies_beside_it(free_log, tmp_path, capsys):
+    """Issue 23: a description someone wrote beside a URDF (here one with a negative rotor
+    inertia, as `identify --with-inertia` once wrote) never changes what the URDF path means;
+    stderr says what the robot was loaded with."""
+    from forceobs.model.sources import shipped_robots_dir
+
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text((shipped_robots_dir() / "ulna7" / "ulna7.urdf").read_text())
+    (tmp_path / "fr_with-inertia.toml").write_text('urdf = "arm.urdf"\n[armature]\n'
+                                                   'joint6 = -6.15e-07\n')
+    (tmp_path / "arm.toml").write_text('urdf = "arm.urdf"\nfriction = "ulna7"\n[armature]\n'
+                                       'joint2 = 0.4\n')
+    robot = forceobs.load_robot(urdf)
+    assert robot.description is None and robot.friction is None
+    assert not np.any(robot.model.armature)              # the URDF has no rotor inertias
+    named = forceobs.load_robot(tmp_path / "arm.toml")   # a description is used when named
+    assert named.model.armature[1] == 0.4 and named.friction is not None
+    capsys.readouterr()
+    out = tmp_path / "est.npz"
+    assert main(["observe", str(free_log), "--robot", str(urdf), "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    assert f"robot {urdf}: the URDF alone" in err and out.is_file()
+    shipped = shipped_robots_dir() / "ulna7" / "ulna7.urdf"
+    assert main(["observe", str(free_log), "--robot", str(shipped), "--out",
+                 str(tmp_path / "est2.npz")]) == 0
+    err = capsys.readouterr().err
+    assert "shipped description 'ulna7'" in err and "ulna7.toml" in err

@@ -101,7 +101,8 @@ def test_superposition_equals_brute_force(ulna7, arm_log, sup, parameter, target
         # rounding of C^T v's directional derivative (1e-11 of the whole arm's |M| |v|^2, from
         # two RNEA passes whose acceleration is v / e) is up to 1.5e-8 of a one-link change
         assert _rel(R[k], rb, rb - sup.r0) < 3e-8
-        assert _rel(F[k], fb, fb - sup.f0) < 3e-8
+        # F: measured up to 7.3e-9 (OpenBLAS unset/Haswell/Prescott alike): 10x margin
+        assert _rel(F[k], fb, fb - sup.f0) < 1e-7
 
 
 def test_nominal_superposition_is_the_observer(ulna7, arm_log, sup) -> None:
@@ -297,3 +298,63 @@ def test_settings_take_numpy_numbers_and_refuse_non_numbers() -> None:
     for bad in ("500", True, np.nan, -1):
         with pytest.raises(InvalidParameter, match="gain"):
             SweepSettings(gain=bad)
+
+
+def test_two_symmetric_levels_give_the_slope_through_the_ideal_case(ulna7, arm_log, tmp_path):
+    """``--levels=-5,5``: |u| is 5 at both levels, so the fit takes the ideal case (level 0)
+    as its third point; S is the hand-derived slope of brute-force observer runs (issue 22:
+    all S and E0 were null)."""
+    s = SweepSettings(trajectories=("mine",), parameters=("coulomb",), levels=(-5.0, 5.0),
+                      window_margin=0.05)
+    res = run_sweep(s, tmp_path / "sym", logs={"mine": arm_log}, robot=ulna7)
+    truth = arm_log.wrench[:, :3]
+    E = {lv: np.mean(np.abs(rerun(ulna7, arm_log, "coulomb", "all", lv)[1] - truth), axis=0)
+         for lv in (-5.0, 0.0, 5.0)}
+    rows = {r["axis"]: r for r in res.sensitivities()
+            if r["target"] == "all" and r["metric"] == "mae"}
+    for a, axis in enumerate("xyz"):
+        row = rows[axis]
+        # least squares through (0, E0), (5, E-5), (5, E+5): the mean of the two minus E0
+        assert row["S"] == pytest.approx(((E[-5.0][a] + E[5.0][a]) / 2 - E[0.0][a]) / 5,
+                                         rel=1e-6)
+        assert row["S_neg"] == pytest.approx((E[-5.0][a] - E[0.0][a]) / 5, rel=1e-6)
+        assert row["S_pos"] == pytest.approx((E[5.0][a] - E[0.0][a]) / 5, rel=1e-6)
+        assert row["S"] > 0 and "undefined" not in row
+    summ = write_report(res, tmp_path / "sym", processes=1, run_html=False)
+    for row in summ["sensitivity"]:
+        assert row["S"] is not None and row["E0"] is not None
+        for key in ("r2", "S_neg", "S_pos"):          # null only with the reason in words
+            assert row[key] is not None or key in row.get("undefined", {})
+
+
+def test_one_sided_levels_say_why_the_other_slope_is_undefined(ulna7, arm_log) -> None:
+    s = SweepSettings(trajectories=("mine",), parameters=("coulomb",), levels=(2.0, 4.0),
+                      window_margin=0.05)
+    res = run_sweep(s, None, logs={"mine": arm_log}, robot=ulna7)
+    row = next(r for r in res.sensitivities() if r["target"] == "all")
+    assert np.isnan(row["S_neg"]) and row["undefined"]["S_neg"] == "no level below 0"
+    assert np.isfinite(row["S_pos"])
+
+
+def test_offset_levels_beyond_a_metre_are_refused() -> None:
+    with pytest.raises(InvalidParameter, match="-1000000.*within \\+-1000 mm"):
+        SweepSettings(parameters=("offset",), levels=(-1e6, 1e6))
+    SweepSettings(parameters=("offset",), levels=(-1000.0, 1000.0))
+    SweepSettings(parameters=("mass",), levels=(-50.0, 1e4))   # % of a linear parameter
+
+
+def test_two_symmetric_levels_interpolate_the_threshold_from_the_ideal_case(ulna7, arm_log):
+    """With levels -5, 5 the MAPE limit is reached between the ideal case (level 0) and 5 %:
+    halfway between their MAPEs it is at 2.5 % (it was 5 %, the innermost level, on any
+    limit below the MAPE at 5 %)."""
+    base = SweepSettings(trajectories=("mine",), parameters=("coulomb",), levels=(-5.0, 5.0),
+                         window_margin=0.05)
+    res = run_sweep(base, None, logs={"mine": arm_log}, robot=ulna7)
+    tr = res.trajectories["mine"]
+    pr = tr.parameters["coulomb"]
+    at5 = pr.force_mape[pr.targets.index("all"), 1, 2]            # z, level +5 %
+    ideal = tr.ideal.force_mape[2]
+    assert at5 > 2 * ideal
+    res.settings.mape_limit = (at5 + ideal) / 2
+    (z,) = [r for r in res.thresholds() if r["axis"] == "z"]
+    assert z["level_pos"] == pytest.approx(2.5, rel=1e-9)

@@ -75,6 +75,7 @@ def test_cli_simulates_and_reports(simulated_run) -> None:
         assert row["residual_error"] == pytest.approx(0.06, abs=0.005)
 
 
+@pytest.mark.slow
 def test_cli_resume_reuses_simulation_and_parts(simulated_run, monkeypatch, capsys) -> None:  # noqa: E501
     from forceobs.sensitivity import sweep as sweep_mod
 
@@ -139,6 +140,7 @@ def test_cli_subprocess(sim_log, tmp_path) -> None:
     assert "report:" in p.stdout and (out / "index.html").is_file()
 
 
+@pytest.mark.slow
 def test_cli_default_out_and_resume_without_out(sim_log, tmp_path, monkeypatch, capsys) -> None:  # noqa: E501
     monkeypatch.chdir(tmp_path)
     args = ["sweep", "--log", str(sim_log), "--levels", "-1,1", "--quiet", "--no-view"]
@@ -151,6 +153,7 @@ def test_cli_default_out_and_resume_without_out(sim_log, tmp_path, monkeypatch, 
     assert sorted(Path("results").glob("sweep-ulna7-*")) == made
 
 
+@pytest.mark.slow
 def test_resume_refuses_a_study_with_other_settings(sim_log, tmp_path, capsys) -> None:  # noqa: E501
     out = tmp_path / "s1"
     base = ["sweep", "--log", str(sim_log), "--quiet", "--no-view", "--jobs", "1"]
@@ -167,6 +170,7 @@ def test_resume_refuses_a_study_with_other_settings(sim_log, tmp_path, capsys) -
     assert main([*base, "--levels", "-1,1", "--out", str(out), "--resume"]) == 0
 
 
+@pytest.mark.slow
 def test_resume_without_out_takes_the_newest_matching_folder(sim_log, tmp_path, monkeypatch,
                                                              capsys) -> None:
     import os
@@ -279,3 +283,34 @@ def test_resume_refuses_the_study_of_another_log(sim_log, tmp_path, capsys) -> N
     capsys.readouterr()
     assert main(["sweep", "--log", str(other), *base, "--resume"]) == 2
     assert "logs" in capsys.readouterr().err
+
+
+def _ideal_force_mae(out: Path) -> list[float]:
+    force = json.loads((out / "summary.json").read_text())["ideal"]["wipe1"]["table_4_2_force"]
+    return [force[a]["mae"] for a in "xyz"]
+
+
+def test_a_friction_file_edited_in_place_is_simulated_again(ulna7, tmp_path, capsys) -> None:
+    """The cache follows the friction's numbers, not the file's name (issue 22)."""
+    friction = tmp_path / "f.json"
+    data = ulna7.friction.to_dict()
+    friction.write_text(json.dumps(data))
+    argv = ["sweep", "--trajectory", "wipe1", *TINY, "--no-view", "--friction", str(friction)]
+    out = tmp_path / "D"
+    assert main([*argv, "--out", str(out)]) == 0
+    for joint in data["joints"].values():         # twice the friction, same file name
+        joint["Fc"] *= 2.0
+        joint["Fv"] *= 2.0
+    friction.write_text(json.dumps(data))
+    # --resume continues only the same study: the friction's numbers differ, refused
+    assert main([*argv, "--out", str(out), "--resume"]) == 2
+    assert "friction" in capsys.readouterr().err
+    assert main([*argv, "--out", str(out)]) == 0
+    assert len(list((out / "cache").glob("sim-wipe1-*.npz"))) == 2
+    fresh = tmp_path / "E"
+    assert main([*argv, "--out", str(fresh)]) == 0
+    # the observer's friction is the simulation's: the ideal case tracks within centinewtons
+    # (a stale simulation with half the friction: errors of several newtons)
+    again, new = _ideal_force_mae(out), _ideal_force_mae(fresh)
+    assert max(new) < 0.1
+    assert again == pytest.approx(new, rel=1e-9, abs=1e-12)

@@ -396,3 +396,50 @@ def test_an_estimate_of_another_run_is_refused(ulna7, ulna_log, tmp_path):
                  condition=np.ones(len(t)), settings='{"frame": "tool"}')
         with pytest.raises(ViewerError, match="give the estimate of this log"):
             view.show_estimate(tmp_path / "e.npz")
+
+
+def test_a_robot_without_meshes_is_drawn_along_its_chain(ur10e_data, recwarn):
+    """The shipped UR10e has no meshes: each moving link becomes a capsule from its joint to
+    the next joint, whose length is that joint's offset in the URDF (read here as XML)."""
+    import xml.etree.ElementTree as ET
+
+    from forceobs.viz.shapes import stand_in_visuals
+
+    robot = forceobs.load_robot("ur10e")
+    empty = pin.GeometryModel()
+    objects, links = stand_in_visuals(robot.model, empty)
+    moving = ["shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link",
+              "wrist_2_link", "wrist_3_link"]
+    assert links == moving
+    root = ET.parse(ur10e_data / "ur10e.urdf").getroot()
+    offset = {j.find("parent").get("link"): np.array(j.find("origin").get("xyz").split(), float)
+              for j in root.iter("joint") if j.get("type") == "revolute"}
+    caps = {robot.model.names[o.parentJoint]: o for o in objects}
+    for joint, link in (("shoulder_lift_joint", "upper_arm_link"),
+                        ("elbow_joint", "forearm_link")):
+        length = 2.0 * caps[joint].geometry.halfLength
+        assert length == pytest.approx(np.linalg.norm(offset[link]), abs=1e-9)
+        # centred half-way along the offset, in the joint frame
+        centre = caps[joint].placement.translation
+        end = robot.model.jointPlacements[robot.model.getJointId(joint) + 1].translation
+        np.testing.assert_allclose(centre, 0.5 * end, atol=1e-12)
+    # the view draws them and says so; a robot with its meshes gets none
+    view = View(robot)
+    paths = {c["path"] for c in _decoded(view) if c["type"] == "set_object"}
+    assert sum("stand_in_" in p for p in paths) == len(objects)
+    assert any("drawn as grey capsules" in str(w.message) and "upper_arm_link" in str(w.message)
+               for w in recwarn)
+    panda = forceobs.load_robot("panda")
+    assert stand_in_visuals(panda.model, panda.visual_model())[1] == []
+def test_a_log_given_as_the_estimate_is_refused(ulna_log, tmp_path, capsys):
+    """A simulated log's 'wrench' is the true force: drawn as the estimate it showed a perfect
+    estimator (issue 22). Refused, as .npz and .csv, in one line."""
+    ulna_log.save(tmp_path / "run.npz")
+    ulna_log.save(tmp_path / "run.csv")
+    for name in ("run.npz", "run.csv"):
+        assert main(["view", str(tmp_path / "run.npz"), "--estimate", str(tmp_path / name),
+                     "--html", str(tmp_path / "v.html")]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and name in err[0] and "is a joint log" in err[0]
+        assert "forceobs observe" in err[0]
+    assert not (tmp_path / "v.html").exists()

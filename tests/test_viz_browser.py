@@ -21,8 +21,9 @@ import forceobs
 from forceobs.cli import main
 from forceobs.viz import View
 
-pytestmark = pytest.mark.skipif(chromium_path() is None,
-                                reason="chromium missing and apt-get not usable")
+pytestmark = [pytest.mark.skipif(chromium_path() is None,
+                                 reason="chromium missing and apt-get not usable"),
+              pytest.mark.slow]
 
 
 def _masks(img: np.ndarray) -> tuple[int, int]:

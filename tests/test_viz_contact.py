@@ -99,6 +99,7 @@ def test_a_localization_of_another_log_is_refused(ulna7, pushed):
         show_localization(view, pushed["dir"] / "nothing.npz")
 
 
+@pytest.mark.slow
 def test_cli_view_with_localize_in_the_browser(ulna7, pushed):
     from browser import chromium_path, screenshot
 

@@ -39,7 +39,9 @@ def run(args: argparse.Namespace) -> int:
     from forceobs.io.files import check_output_folder
 
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    out = check_output_folder(args.out or Path("results") / f"campaign-{stamp}")
+    out = check_output_folder(args.out or Path("results") / f"campaign-{stamp}",
+                              command="campaign", expect=["campaign.csv", "campaign.json"],
+                              inputs=[("SPEC", args.spec)])
     t0 = time.perf_counter()
     results = run_campaign(spec, scheduler=args.scheduler, workers=args.workers,
                            in_process=args.in_process,

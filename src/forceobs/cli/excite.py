@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, TypedDict
 
+from forceobs.cli.outputs import add_overwrite_option, claim_file
 from forceobs.cli.robot_options import add_robot_options, robot_from_args
 from forceobs.errors import InvalidParameter
 
@@ -74,6 +75,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "semi-implicit Euler)")
     p.add_argument("--sim-dt", type=float, default=1e-4, help="simulator plant step in s")
     p.add_argument("--noise", default=None, help="simulator measurement noise (see simulate)")
+    add_overwrite_option(p)
     p.set_defaults(func=run)
 
 
@@ -116,6 +118,48 @@ def check_args(args: argparse.Namespace) -> None:
         raise InvalidParameter("--floor", args.floor, "give the floor height in m (0: base plane)")
 
 
+def check_simulation_options(args: argparse.Namespace, robot: Robot) -> None:
+    """The friction, noise and steps the trajectory and ``--simulate`` use, before any work."""
+    from forceobs.friction import load_friction
+
+    if args.friction is not None:
+        load_friction(args.friction, robot)
+    if args.simulate is None:
+        return
+    from forceobs.sim.noise import parse_noise
+    from forceobs.sim.simulate import check_steps
+
+    try:
+        check_steps(args.sim_dt, args.dt)
+    except InvalidParameter:
+        raise InvalidParameter("--sim-dt", args.sim_dt, f"the log step --dt {args.dt:g} s must "
+                               "be a whole multiple of the simulator step") from None
+    load_friction(args.sim_friction, robot)
+    parse_noise(args.noise)
+def check_sizes(args: argparse.Namespace, nv: int) -> None:
+    """Refuse, before any work, options whose arrays would not fit in memory (the figure named).
+
+    The log has ``duration / dt`` samples of t, q, v, a, tau; the design evaluates a Fourier
+    basis of ``2 harmonics + 1`` terms for q, v and a at ``max(8 samples, 256 harmonics)``
+    points; the simulator steps ``duration / sim_dt`` times.
+    """
+    from forceobs.limits import FLOAT, check_bytes, check_count, samples
+
+    duration = args.period if args.duration is None else args.duration
+    samples("--dt", args.dt, duration, args.dt, 5 * nv,
+            "raise --dt or shorten --duration")
+    terms = 2 * float(args.harmonics) + 1
+    points = max(8.0 * args.samples, 256.0 * args.harmonics)   # where the limits are checked
+    name, value = (("--samples", args.samples) if 8.0 * args.samples > 256.0 * args.harmonics
+                   else ("--harmonics", args.harmonics))
+    check_bytes(name, value, 3.0 * points * (terms + nv) * FLOAT,
+                f"{points:.3g} check points x ({terms:g} terms + {nv} joints) x 3 (q, v, a) "
+                "x 8 B", "lower --samples or --harmonics")
+    if args.simulate is not None:
+        check_count("--sim-dt", args.sim_dt, duration / args.sim_dt, 1e9, "simulator steps",
+                    "raise --sim-dt or shorten --duration")
+
+
 def check_excites(robot: Robot, condition: float, q, v) -> None:
     """Refuse a trajectory that cannot identify friction: still joints or a singular regressor."""
     import numpy as np
@@ -141,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from forceobs.identification.excitation import design_excitation, excitation_log
-    from forceobs.io.files import atomic_path
+    from forceobs.io.files import atomic_path, record_output_file
 
     if args.out.suffix.lower() not in (".npz", ".csv"):
         raise InvalidParameter("--out", str(args.out), "use a .npz or .csv file name")
@@ -149,6 +193,15 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameter("--simulate", str(args.simulate), "use a .npz or .csv name")
     check_args(args)
     robot = robot_from_args(args)
+    out = claim_file(args, args.out, robot=robot)
+    sim_out = None
+    if args.simulate is not None:
+        sim_out = claim_file(args, args.simulate, what="--simulate", robot=robot)
+        if sim_out == out:
+            raise InvalidParameter("--simulate", str(args.simulate), "is the --out file; give "
+                                   "another name for the simulated log")
+    check_simulation_options(args, robot)
+    check_sizes(args, robot.nv)
     if not (robot.upper_limits > robot.lower_limits).all():      # no motion possible: say so
         still = np.zeros((2, robot.nv))                          # before any clearance check
         check_excites(robot, float("inf"), still, still)
@@ -166,17 +219,8 @@ def run(args: argparse.Namespace) -> int:
                          "base_rank": ex.base_rank, "margin": args.margin, "a_max": args.a_max,
                          "floor": None if args.no_floor else args.floor,
                          "clearance_required": args.clearance, "design": ex.summary()})
-    if args.out.suffix.lower() == ".npz":
-        _, _, acc = ex.trajectory.sample(log.t)
-        arrays = ExcitationArrays(t=log.t, q=log.q, v=log.v, tau=log.tau, a=acc,
-                                  joint_names=np.array(log.joint_names, dtype=str),
-                                  frame=np.array(""),
-                                  settings=np.array(json.dumps(log.settings)))
-        with atomic_path(args.out) as tmp, open(tmp, "wb") as fh:
-            np.savez(fh, **arrays)
-    else:
-        log.save(args.out)
-    if args.simulate is not None:
+    meas = None
+    if sim_out is not None:           # before writing --out: a failure leaves no file
         from forceobs.sim import simulate_reference
 
         _, _, acc = ex.trajectory.sample(log.t)
@@ -184,7 +228,20 @@ def run(args: argparse.Namespace) -> int:
                                   friction=args.sim_friction, integrator=args.integrator,
                                   noise=args.noise, seed=args.seed)
         meas.settings["trajectory"] = ex.trajectory.to_dict()
-        meas.save(args.simulate)
+    if out.suffix.lower() == ".npz":
+        _, _, acc = ex.trajectory.sample(log.t)
+        arrays = ExcitationArrays(t=log.t, q=log.q, v=log.v, tau=log.tau, a=acc,
+                                  joint_names=np.array(log.joint_names, dtype=str),
+                                  frame=np.array(""),
+                                  settings=np.array(json.dumps(log.settings)))
+        with atomic_path(out) as tmp, open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)
+    else:
+        log.save(out)
+    record_output_file(out, "excite")
+    if meas is not None and sim_out is not None:
+        meas.save(sim_out)
+        record_output_file(sim_out, "excite")
         print(f"wrote {args.simulate} (simulated, {args.integrator}, friction "
               f"{args.sim_friction})", file=sys.stderr)
     q, v = log.q, log.v

@@ -76,13 +76,17 @@ def check_recorded_robot(log: JointLog, robot: Robot, path: str | Path) -> None:
 
 
 def report(log: JointLog, path: str | Path) -> None:
-    """One line on stderr when loading dropped repeated time stamps or ignored joints."""
+    """One line on stderr when loading dropped repeated time stamps, a last row cut short or
+    ignored joints."""
     n = log.repeats_dropped
     if n:
         m = int(log.source.get("repeats_differing", 0))
         differ = f"; {m} of them with other q, v or tau than the kept sample" if m else ""
         print(f"{path}: dropped {n} of {n + len(log)} samples repeating the time stamp before "
               f"them (first kept{differ})", file=sys.stderr)
+    if log.source.get("truncated_rows"):
+        print(f"{path}: dropped the last row, cut short (a log stopped mid-write)",
+              file=sys.stderr)
     ignored = log.source.get("ignored_joints")
     if ignored:
         print(f"{path}: left out the joints the robot locks: {', '.join(ignored)}",

@@ -7,6 +7,7 @@ same names, description files (``my_arm.toml``) and URDF paths.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -79,9 +80,25 @@ def robot_from_args(args: argparse.Namespace, name: str | None = None) -> Robot:
     from forceobs.model.robot import load_robot
 
     target = name if name is not None else args.robot
-    return load_robot(str(target), package_dirs=getattr(args, "package_dir", None),
-                      armature=parse_armature(getattr(args, "armature", None)),
-                      extra_locked=parse_joint_values(getattr(args, "lock", None), "--lock"))
+    robot = load_robot(str(target), package_dirs=getattr(args, "package_dir", None),
+                       armature=parse_armature(getattr(args, "armature", None)),
+                       extra_locked=parse_joint_values(getattr(args, "lock", None), "--lock"))
+    note = description_note(str(target), robot)
+    if note:
+        print(f"forceobs: {note}", file=sys.stderr)
+    return robot
+
+
+def description_note(target: str, robot: Robot) -> str | None:
+    """For a URDF path, one line saying which description the robot was loaded with (a shipped
+    one, or none: the URDF alone); ``None`` for a name or a named description file."""
+    if Path(target).suffix.lower() not in (".urdf", ".xml"):
+        return None
+    desc = robot.description
+    if desc is None or desc.path is None:
+        return (f"robot {target}: the URDF alone, no description (name a description with "
+                "--robot FILE.toml to add rotor inertias, friction, identified inertias)")
+    return f"robot {target}: with the shipped description {robot.name!r} ({desc.path})"
 
 
 def robot_reference(args: argparse.Namespace, robot: Robot) -> str:

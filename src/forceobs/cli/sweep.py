@@ -16,8 +16,12 @@ import numpy as np
 
 from forceobs.cli.logopts import add_log_options, add_torque_hold_option, read_log
 from forceobs.cli.robot_options import add_robot_options, robot_from_args
-from forceobs.errors import InvalidParameter
+from forceobs.errors import ForceobsError, InvalidParameter
 from forceobs.io.files import check_output_folder
+
+#: Files every sweep report holds (a user's file with one of these names is refused before the
+#: study).
+REPORT_FILES = ("metrics.csv", "summary.json", "index.html")
 
 
 def _list(text: str) -> list[str]:
@@ -83,9 +87,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _out_dir(args: argparse.Namespace, robot_name: str, settings) -> Path:
     from forceobs.sensitivity.sweep import check_resume, newest_matching
+    from forceobs.sensitivity.sweep.run import CACHE_MARKER
 
     if args.out is not None:
-        out = check_output_folder(args.out)
+        out = check_output_folder(args.out, command="sweep", expect=REPORT_FILES,
+                                  inputs=[("--log", p) for p in args.log or ()])
+        cache = out / "cache"
+        if cache.exists() and not (cache / CACHE_MARKER).is_file():
+            raise InvalidParameter("--out", str(out), "holds a cache/ folder that forceobs did "
+                                   "not write; move it or choose another folder")
         if args.resume:
             check_resume(out, settings)             # before any work
         return out
@@ -94,6 +104,31 @@ def _out_dir(args: argparse.Namespace, robot_name: str, settings) -> Path:
     if args.resume:
         return newest_matching(base, stem, settings)
     return base / (stem + time.strftime("%Y%m%d-%H%M%S"))
+
+
+def _first_missing(out: Path) -> Path | None:
+    """What a failing sweep would leave behind: ``out`` if it does not exist yet, else
+    ``out/cache`` if that does not exist yet, else ``None``."""
+    out = Path(out)
+    if not out.exists():
+        return out
+    return None if (out / "cache").exists() else out / "cache"
+
+
+def _remove_made(out: Path, made: Path | None) -> None:
+    """Remove what a failed sweep created: its cache (marked ours) and ``out`` if it made it
+    and nothing else is in it."""
+    import shutil
+
+    from forceobs.sensitivity.sweep.run import CACHE_MARKER
+
+    if made is None:
+        return
+    cache = Path(out) / "cache"
+    if (cache / CACHE_MARKER).is_file():
+        shutil.rmtree(cache, ignore_errors=True)
+    if made == Path(out) and made.is_dir() and not any(made.iterdir()):
+        made.rmdir()
 
 
 def settings_from_args(args: argparse.Namespace):
@@ -114,13 +149,20 @@ def settings_from_args(args: argparse.Namespace):
         val = getattr(args, name)
         if not val > 0:
             raise InvalidParameter(f"--{name.replace('_', '-')}", val, "must be > 0")
-    if args.window_margin < 0:
+    if not (np.isfinite(args.window_margin) and args.window_margin >= 0):
         raise InvalidParameter("--window-margin", args.window_margin, "must be >= 0 s")
     if args.jobs < 1:
         raise InvalidParameter("--jobs", args.jobs, "must be >= 1")
     from forceobs.cli.observe import check_euler_gain
 
     check_euler_gain(args.gain, args.control_dt, args.method)
+    from forceobs.sim.simulate import check_steps
+
+    try:
+        check_steps(args.dt, args.control_dt)
+    except InvalidParameter:
+        raise InvalidParameter("--dt", args.dt, f"--control-dt {args.control_dt:g} s must be a "
+                               "whole multiple of the simulation step --dt") from None
     kw = dict(robot=args.robot, parameters=tuple(dict.fromkeys(params)),
               levels=parse_levels(args.levels), gain=args.gain, method=args.method,
               torque_hold=args.torque_hold, friction=args.friction,
@@ -147,7 +189,9 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     settings = settings_from_args(args)
     robot = robot_from_args(args, settings.robot)
-    settings.robot_model = robot.fingerprint()     # --resume needs the same model, not only name
+    from forceobs.sensitivity.sweep import content_keys
+
+    content_keys(settings, robot)                  # --resume needs the same model and friction
     if settings.joint is not None:
         from forceobs.sensitivity import perturb
 
@@ -166,6 +210,10 @@ def run(args: argparse.Namespace) -> int:
             if name in logs:
                 raise InvalidParameter("--log", str(path), f"is a second log of trajectory "
                                        f"{name!r}; give one log per trajectory")
+            for column in ("wrench", "tau_ext"):
+                if getattr(log, column) is None:
+                    raise InvalidParameter("--log", str(path), f"has no ground-truth {column!r}; "
+                                           "a sweep needs a simulated log (forceobs simulate)")
             log.settings["trajectory"] = name
             logs[name] = log
         if args.trajectory is None:
@@ -183,11 +231,16 @@ def run(args: argparse.Namespace) -> int:
         for name in settings.trajectories:
             builtin_task(name)                       # unknown names: InvalidParameter
     out = _out_dir(args, robot.name, settings)
-    result = run_sweep(settings, out, resume=args.resume, logs=logs, robot=robot,
-                       progress=not args.quiet and sys.stderr.isatty(), jobs=args.jobs,
-                       warmup=_import_plotting)
-    # the report records (and we print) the same timings: study, report, command total
-    summ = write_report(result, out, processes=args.jobs, run_html=not args.no_view,
-                        started=t0)
+    made = _first_missing(out)
+    try:
+        result = run_sweep(settings, out, resume=args.resume, logs=logs, robot=robot,
+                           progress=not args.quiet and sys.stderr.isatty(), jobs=args.jobs,
+                           warmup=_import_plotting)
+        # the report records (and we print) the same timings: study, report, command total
+        summ = write_report(result, out, processes=args.jobs, run_html=not args.no_view,
+                            started=t0, progress=not args.quiet and sys.stderr.isatty())
+    except ForceobsError:
+        _remove_made(out, made)
+        raise
     print(console_summary(summ, out))
     return 0

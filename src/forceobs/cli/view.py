@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from forceobs.cli.logopts import LOG_HELP, add_log_options, read_log
+from forceobs.cli.outputs import add_overwrite_option, claim_file
 from forceobs.cli.robot_options import add_robot_options, robot_from_args
 
 if TYPE_CHECKING:
@@ -44,6 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--residual", action="store_true",
                    help="also draw the estimate's residual as arrows along the joint axes")
     p.add_argument("--no-play", action="store_true", help="load the animation paused")
+    add_overwrite_option(p)
     add_log_options(p)
     p.set_defaults(func=run)
 
@@ -57,6 +59,10 @@ def run(args: argparse.Namespace) -> int:
                                "writes a page without a server; drop --zmq-url/--port")
     if args.html is not None and args.html.is_dir():
         raise InvalidParameter("--html", str(args.html), "is a folder; give a file name OUT.html")
+    if args.html is not None and args.html.suffix.lower() not in (".html", ".htm"):
+        raise InvalidParameter("--html", str(args.html), "use a .html file name")
+    if args.html is not None:
+        args.html = claim_file(args, args.html, what="--html")
     log = read_log(args, args.log)
     name = args.robot or log.settings.get("robot")
     if not name:
@@ -64,8 +70,15 @@ def run(args: argparse.Namespace) -> int:
                                                 "pass --robot NAME or a URDF path")
     if args.robot is None and args.lock is None and log.settings.get("robot_locked"):
         # a simulated log of a robot with joints locked at the CLI (--lock): the same model
-        args.lock = [f"{k}={v}" for k, v in dict(log.settings["robot_locked"]).items()]
+        locked = log.settings["robot_locked"]
+        if not isinstance(locked, dict):
+            raise InvalidParameter("settings robot_locked", locked, f"{args.log}: must map "
+                                   "joint names to values ({\"joint3\": 0.0}); fix the log's "
+                                   "settings or pass --robot/--lock")
+        args.lock = [f"{k}={v}" for k, v in locked.items()]
     robot = robot_from_args(args, str(name))
+    if args.html is not None:
+        claim_file(args, args.html, what="--html", robot=robot)
     log = log.for_robot(robot)
     serve = args.html is None and args.zmq_url is None
     with stop_on_signals():                # kill / closed terminal stop the server like Ctrl-C
@@ -77,11 +90,14 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace, log: JointLog, robot: Robot, serve: bool) -> int:
+    from forceobs.signals import check_stopped
     from forceobs.viz import View
     from forceobs.viz.server import Stopped
 
+    check_stopped()                    # a signal an import swallowed (trimesh catches them all)
     view = View(robot, serve=serve, zmq_url=args.zmq_url, port=args.port)
     try:
+        check_stopped()
         view.show_log(log, frame=args.frame)
         if args.estimate is not None:
             view.show_estimate(args.estimate, residual_arrows=args.residual)
@@ -96,6 +112,9 @@ def _show(args: argparse.Namespace, log: JointLog, robot: Robot, serve: bool) ->
         view.animate(speed=args.speed, fps=args.fps, play=not args.no_play)
         if args.html is not None:
             view.save_html(args.html)
+            from forceobs.io.files import record_output_file
+
+            record_output_file(args.html, "view")
             print(f"wrote {args.html}")
             return 0
         print(f"open {view.url}", flush=True)
@@ -103,6 +122,7 @@ def _show(args: argparse.Namespace, log: JointLog, robot: Robot, serve: bool) ->
             return 0
         print("serving on 127.0.0.1 only; Ctrl-C to stop", file=sys.stderr, flush=True)
         try:
+            check_stopped()
             view.server.wait()
         except Stopped:
             raise

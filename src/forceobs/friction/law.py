@@ -174,12 +174,15 @@ class CoulombViscous(FrictionModel):
 
 
 class Deadband(FrictionModel):
-    """A friction model that compensates nothing velocity-dependent at standstill.
+    """A friction model that compensates nothing velocity-dependent while the arm rests.
 
-    Inside ``|qd_j| < deadband_j`` Coulomb friction is undefined (the joint sticks and holds any
-    torque in ``tau_f(0) +- Fc``): the torque there is the base model's ``tau_f(0)`` (its offset
-    F0), and :meth:`uncertainty` gives the ``+- level`` the residual cannot be blamed for.
-    Outside the band it is the base model. ``deadband`` in rad/s, one value or one per joint.
+    The arm rests when every joint is inside its band, ``|qd_j| < deadband_j``: Coulomb friction
+    is then undefined (each joint sticks and holds any torque in ``tau_f(0) +- Fc``), the torque
+    is the base model's ``tau_f(0)`` (its offset F0), and :meth:`uncertainty` gives the
+    ``+- level`` the residual cannot be blamed for. While any joint moves, every joint keeps the
+    base model's compensation (a joint creeping inside its band is moving); a slow joint then
+    carries ``level + |tau_f(qd) - tau_f(0)|``, what separates the compensation from any torque
+    it could hold if it stuck. ``deadband`` in rad/s, one value or one per joint.
     """
 
     kind: ClassVar[str] = "deadband"
@@ -204,18 +207,26 @@ class Deadband(FrictionModel):
     def __repr__(self) -> str:
         return f"Deadband({self.base!r}, deadband={self.deadband.tolist()})"
 
-    def inside(self, v: np.ndarray) -> np.ndarray:
-        """Where a joint is inside its deadband, boolean like ``v``."""
+    def slow(self, v: np.ndarray) -> np.ndarray:
+        """Where a joint is inside its band, boolean like ``v`` (the arm may still move)."""
         return np.abs(np.asarray(v, float)) < self.deadband
+
+    def inside(self, v: np.ndarray) -> np.ndarray:
+        """Where a joint is at standstill (the whole arm inside its bands), boolean like ``v``."""
+        slow = self.slow(v)
+        return slow & slow.all(axis=-1, keepdims=True)
 
     def torque(self, v: np.ndarray) -> np.ndarray:
         v = np.asarray(v, float)
         return np.where(self.inside(v), self._rest, self.base.torque(v))
 
     def uncertainty(self, v: np.ndarray) -> np.ndarray:
-        """``+-`` half-width in N m of the friction the model cannot know, like ``v``: the
-        static level inside the deadband, 0 outside."""
-        return np.where(self.inside(v), self._level, 0.0)
+        """``+-`` half-width in N m of the friction the model cannot know, like ``v``: for a
+        joint inside its band the static level plus the distance of the compensation from
+        ``tau_f(0)`` (0 while the arm rests), 0 outside the band."""
+        v = np.asarray(v, float)
+        gap = np.abs(self.torque(v) - self._rest)
+        return np.where(self.slow(v), self._level + gap, 0.0)
 
     def static_level(self) -> np.ndarray:
         return self._level.copy()

@@ -161,7 +161,8 @@ def linear_fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float, float]:
     return float(slope), float(icpt), float(r2)
 
 
-def sensitivity(levels_pct: np.ndarray, errors: np.ndarray) -> dict[str, float]:
+def sensitivity(levels_pct: np.ndarray, errors: np.ndarray, nominal: float | None = None
+                ) -> dict[str, float]:
     """Sensitivity S: slope of the error against the size of the uncertainty (thesis sec. 4.2.2).
 
     The fit is ``E = S |u| + E0`` over all levels of both signs (``u`` in %), so S is the error
@@ -171,9 +172,13 @@ def sensitivity(levels_pct: np.ndarray, errors: np.ndarray) -> dict[str, float]:
     Args:
         levels_pct: Levels in %, (L,).
         errors: Error at each level, (L,).
+        nominal: The error with the exact model (level 0, the ideal case): a point of the fit
+            when the levels do not include 0, so that symmetric levels (``-5,5``) give a slope.
     """
     u = np.asarray(levels_pct, float)
     e = np.asarray(errors, float)
+    if nominal is not None and not np.any(u == 0):
+        u, e = np.append(u, 0.0), np.append(e, float(nominal))
     s, e0, r2 = linear_fit(np.abs(u), e)
     neg, pos = u <= 0, u >= 0
     s_neg = linear_fit(np.abs(u[neg]), e[neg])[0] if neg.sum() >= 2 else float("nan")
@@ -181,13 +186,17 @@ def sensitivity(levels_pct: np.ndarray, errors: np.ndarray) -> dict[str, float]:
     return {"S": s, "E0": e0, "r2": r2, "S_neg": s_neg, "S_pos": s_pos}
 
 
-def threshold_level(levels_pct: np.ndarray, values: np.ndarray, limit: float = 10.0
-                    ) -> dict[str, float]:
+def threshold_level(levels_pct: np.ndarray, values: np.ndarray, limit: float = 10.0,
+                    nominal: float | None = None) -> dict[str, float]:
     """Smallest uncertainty (in %) at which ``values`` reaches ``limit``, on each side of zero.
 
     Walks outwards from the level nearest 0 and interpolates linearly between the last level
     below the limit and the first at or above it (thesis Fig. 4.23/4.24: the all-joint Coulomb
     uncertainty at which MAPE reaches 10 %).
+
+    ``nominal``, the value with the exact model (level 0, the ideal case), is the innermost
+    point when the levels leave out 0, so the first level at or above the limit is
+    interpolated from it too.
 
     Returns:
         ``{"neg": |u|, "pos": u, "min": the smaller}``; NaN on a side that never reaches it (or
@@ -195,6 +204,8 @@ def threshold_level(levels_pct: np.ndarray, values: np.ndarray, limit: float = 1
     """
     u = np.asarray(levels_pct, float)
     y = np.asarray(values, float)
+    if nominal is not None and not np.any(u == 0):
+        u, y = np.append(u, 0.0), np.append(y, float(nominal))
     out: dict[str, float] = {}
     for side, sel in (("neg", u <= 0), ("pos", u >= 0)):
         uu, yy = np.abs(u[sel]), y[sel]

@@ -53,6 +53,11 @@ def load_estimate(path: str | Path) -> EstimateTrack:
         arrays, settings = _read_csv_estimate(path)
     else:
         arrays, settings = _read_npz_estimate(path)
+    if arrays.pop("_joint_log", None) is not None:
+        # a simulated log's 'wrench' is the true force: drawn as the estimate it would be wrong
+        raise LogError("is a joint log (it has q and tau), not an estimate: give it as the "
+                       "view's LOG, and as --estimate the --out file of `forceobs observe` "
+                       "or `forceobs localize` run on it", path=path)
     force = None
     if "force" in arrays:
         force = _columns(arrays["force"], (3,), "force", path)
@@ -73,6 +78,8 @@ def _read_npz_estimate(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any
 
     with open_npz(path) as npz:
         arrays = {k: npz[k] for k in ("t", "force", "wrench", "residual") if k in npz}
+        if "q" in npz and "tau" in npz:
+            arrays["_joint_log"] = np.zeros(0)
         settings: dict[str, Any] = {}
         if "settings" in npz:
             try:
@@ -100,6 +107,8 @@ def _read_csv_estimate(path: Path) -> tuple[dict[str, np.ndarray], dict[str, Any
     res = [i for i, h in enumerate(header) if h.startswith("residual_")]
     if res:
         arrays["residual"] = data[:, res]
+    if any(h.startswith("q_") for h in header) and any(h.startswith("tau_") for h in header):
+        arrays["_joint_log"] = np.zeros(0)
     return arrays, settings
 
 

@@ -7,20 +7,20 @@ for explicitly, or the next free port when it was left to the default.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import queue
-import signal
 import subprocess
 import sys
 import tempfile
 import threading
 import time
-from collections.abc import Iterator
 from pathlib import Path
 from typing import IO
 
+from forceobs.signals import STOP_SIGNALS, Stopped, stop_on_signals
 from forceobs.viz.errors import PortInUse, ViewerError
+
+__all__ = ["STOP_SIGNALS", "Stopped", "ViewerServer", "start_server", "stop_on_signals"]
 
 DEFAULT_PORT = 7000
 DEFAULT_ZMQ_PORT = 6000
@@ -97,11 +97,29 @@ def start_server(port: int | None = None, zmq_port: int | None = None,
 
             raise InvalidParameter(name, value, "a TCP port is 1..65535")
     args = _bridge_command(port, zmq_port)
-    fd, name = tempfile.mkstemp(prefix="forceobs-meshcat-", suffix=".log")
-    log = Path(name)
-    with os.fdopen(fd, "w") as err:
-        proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=err, stdin=subprocess.DEVNULL,
-                                start_new_session=True, text=True)
+    log: Path | None = None
+    proc = None
+    try:
+        fd, name = tempfile.mkstemp(prefix="forceobs-meshcat-", suffix=".log")
+        log = Path(name)
+        with os.fdopen(fd, "w") as err:
+            proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=err,
+                                    stdin=subprocess.DEVNULL, start_new_session=True, text=True)
+        return _await_addresses(proc, log, timeout)
+    except BaseException:                    # Ctrl-C, kill: no server and no log left behind
+        if proc is not None:
+            if proc.poll() is None:
+                proc.kill()
+            proc.wait()
+            if proc.stdout is not None:
+                proc.stdout.close()
+        if log is not None:
+            log.unlink(missing_ok=True)
+        raise
+
+
+def _await_addresses(proc: subprocess.Popen, log: Path, timeout: float) -> ViewerServer:
+    """Read the server's two addresses from its stdout (or its error) within ``timeout``."""
     urls: dict[str, str] = {}
     deadline = time.monotonic() + timeout
     assert proc.stdout is not None
@@ -138,53 +156,6 @@ def start_server(port: int | None = None, zmq_port: int | None = None,
             key, val = line.split("=", 1)
             urls[key] = val
     return ViewerServer(proc, urls["zmq_url"], urls["web_url"], log)
-
-
-class Stopped(KeyboardInterrupt):
-    """SIGTERM or SIGHUP arrived (``kill``, the terminal closed): stop like Ctrl-C.
-
-    Attributes:
-        signum: The signal number.
-    """
-
-    def __init__(self, signum: int) -> None:
-        self.signum = signum
-        super().__init__(signal.Signals(signum).name)
-
-
-#: Signals that end a viewer session the way Ctrl-C does.
-STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGTERM", "SIGHUP") if hasattr(signal, n))
-
-
-@contextlib.contextmanager
-def stop_on_signals() -> Iterator[None]:
-    """Within the block, SIGTERM and SIGHUP raise :class:`Stopped` (a KeyboardInterrupt).
-
-    The server child runs in its own session (Ctrl-C in the terminal does not reach it), so it
-    is the parent that must stop it: with this, ``finally: server.close()`` runs on a ``kill`` or
-    when the terminal closes, as it does on Ctrl-C. The previous handlers come back at the end.
-    Outside the main thread (where Python cannot install handlers) it does nothing.
-    """
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    fired: list[int] = []
-
-    def handler(signum: int, frame: object) -> None:
-        if fired:                            # a second signal must not interrupt the clean-up
-            return
-        fired.append(signum)
-        raise Stopped(signum)
-
-    old = {s: signal.signal(s, handler) for s in STOP_SIGNALS}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 def _bridge_command(port: int | None, zmq_port: int | None) -> list[str]:

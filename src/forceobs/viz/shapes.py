@@ -171,3 +171,45 @@ def set_cylinder_between(vis: meshcat.Visualizer, a: ArrayLike, b: ArrayLike, ra
     L = max(float(np.linalg.norm(pb - pa)), 1e-6)
     vis.set_object(mg.Cylinder(L, radius), material(color, opacity))
     vis.set_transform(homogeneous(rotation_y_to(pb - pa), (pa + pb) / 2))
+
+
+def stand_in_visuals(model: pin.Model, visual: pin.GeometryModel,
+                     only: set[str] | None = None
+                     ) -> tuple[list[pin.GeometryObject], list[str]]:
+    """Capsules for the moving bodies that carry mass but have no visual geometry (a URDF
+    whose meshes are missing): one from each such joint to each of its child joints, and a
+    sphere at the body's centre of mass where it has no child. Sized by the body's mass.
+
+    ``only``: stand in only for bodies with one of these links (``None``: any body).
+
+    Returns the geometry objects (on the bodies' joints, placements in the joint frame) and the
+    names of the links they stand in for.
+    """
+    import coal
+
+    drawn = {g.parentJoint for g in visual.geometryObjects}
+    objects: list[pin.GeometryObject] = []
+    names: list[str] = []
+    for j in range(1, model.njoints):
+        mass = float(model.inertias[j].mass)
+        body = [f.name for f in model.frames
+                if f.type == pin.FrameType.BODY and f.parentJoint == j]
+        if j in drawn or mass <= 0.0 or (only is not None and not set(body) & only):
+            continue
+        radius = float(np.clip(0.03 * mass ** (1.0 / 3.0), 0.015, 0.07))
+        ends = [np.asarray(model.jointPlacements[c].translation)
+                for c in range(j + 1, model.njoints) if model.parents[c] == j]
+        ends = [e for e in ends if np.linalg.norm(e) > 2.0 * radius] or [
+            2.0 * np.asarray(model.inertias[j].lever)]
+        for k, end in enumerate(ends):
+            length = float(np.linalg.norm(end))
+            if length < 1e-6:  # the mass sits on the joint axis: a sphere
+                geom, place = coal.Sphere(radius), pin.SE3.Identity()
+            else:
+                rot = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), end).matrix()
+                geom, place = coal.Capsule(radius, length), pin.SE3(rot, 0.5 * end)
+            obj = pin.GeometryObject(f"stand_in_{model.names[j]}_{k}", j, place, geom)
+            obj.meshColor = np.array([0.62, 0.64, 0.68, 1.0])
+            objects.append(obj)
+        names.append(body[0] if body else model.names[j])
+    return objects, names

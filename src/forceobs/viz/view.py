@@ -17,6 +17,7 @@ import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 
+from forceobs.errors import ForceobsWarning
 from forceobs.io.files import write_text_atomic
 from forceobs.io.log import JointLog
 from forceobs.model.robot import Robot, load_robot
@@ -39,9 +40,24 @@ def load_visuals(vis: meshcat.Visualizer, robot: Robot, node: str) -> Any:
     """Pinocchio's ``MeshcatVisualizer`` of ``robot`` with its URDF visuals under ``node``."""
     from pinocchio.visualize import MeshcatVisualizer
 
+    from forceobs.model.sources import parse_urdf
+
+    visual = robot.visual_model()
+    # links whose declared visuals were not found (missing meshes), or every link when nothing
+    # is drawn at all; a link the URDF gives no visual on purpose (a rig's virtual joints) stays
+    declared = {str(el.get("name")) for el in parse_urdf(robot.urdf_path).iter("link")
+                if el.find("visual") is not None}
+    stand_ins, links = shapes.stand_in_visuals(robot.model, visual,
+                                               None if visual.ngeoms == 0 else declared)
+    for obj in stand_ins:
+        visual.addGeometryObject(obj)
+    if links:
+        warnings.warn(f"{robot.name}: no visual geometry on {', '.join(links)} "
+                      "(meshes missing or none in the URDF; --package-dir finds them): drawn as "
+                      "grey capsules along the kinematic chain", ForceobsWarning, stacklevel=2)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        viz = MeshcatVisualizer(robot.model, None, robot.visual_model())
+        viz = MeshcatVisualizer(robot.model, None, visual)
         viz.initViewer(viewer=vis)
         viz.loadViewerModel(rootNodeName=node)
     return viz
@@ -75,6 +91,14 @@ class View(Overlays, Keyframes):
             except BaseException:
                 self.server.close()
                 raise
+        try:
+            self._start_scene(link, robot)
+        except BaseException:               # Ctrl-C, kill, an error: no server left running
+            if self.server is not None:
+                self.server.close()
+            raise
+
+    def _start_scene(self, link: ZmqLink | None, robot: Robot | str | None) -> None:
         self.recorder = SceneRecorder(link)
         self.vis = meshcat.Visualizer(window=self.recorder)
         self.vis.delete()

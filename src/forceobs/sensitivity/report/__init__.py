@@ -35,7 +35,8 @@ __all__ = [
 
 
 def write_report(result: SweepResult, out: Path, *, processes: int = 1,
-                 run_html: bool = True, started: float | None = None) -> dict[str, Any]:
+                 run_html: bool = True, started: float | None = None,
+                 progress: bool = False) -> dict[str, Any]:
     """Write metrics.csv, summary.json, the PNGs and index.html into ``out`` atomically.
 
     Everything is built in a temporary folder and moved in at the end through
@@ -49,11 +50,13 @@ def write_report(result: SweepResult, out: Path, *, processes: int = 1,
         started: ``time.perf_counter()`` at the start of the command: the timings then get
             ``report_s`` (figures and files) and ``total_s`` (whole command, up to writing
             summary.json), the same numbers in summary.json, index.html and on the console.
+        progress: A bar on stderr over the figures.
     """
     t_report = time.perf_counter()
-    with output_folder(out) as tmp:
+    with output_folder(out, command="sweep") as tmp:
         write_metrics_csv(result, tmp / "metrics.csv")
-        images, view = render_figures(result, tmp, processes=processes, run_html=run_html)
+        images, view = render_figures(result, tmp, processes=processes, run_html=run_html,
+                                      progress=progress)
         extra: list[str] = []
         files = ["metrics.csv", *images]
         if view:
@@ -70,4 +73,7 @@ def write_report(result: SweepResult, out: Path, *, processes: int = 1,
         summ = summary(result, files)
         (tmp / "summary.json").write_text(json.dumps(summ, indent=1) + "\n")
         (tmp / "index.html").write_text(index_html(summ, images, extra))
+    from forceobs.sensitivity.sweep.run import finish_cache
+
+    finish_cache(out)
     return summ

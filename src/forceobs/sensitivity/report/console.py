@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from forceobs.sensitivity.report.html import answer_lines
 from forceobs.sensitivity.sweep import AXES
 
 
@@ -62,6 +63,10 @@ def console_summary(summ: dict[str, Any], out: Path | None = None) -> str:
         lines.append(f"\nresidual error while moving = injected Coulomb error "
                      f"{rc[0]['injected']:.3g} N m (level {rc[0]['level_pct']:+g} %) within "
                      f"{worst:.2g} N m on every joint")
+    answer = answer_lines(summ)
+    if answer:
+        lines.append("\nanswer:")
+        lines += [f"  {line}" for line in answer]
     for n in summ.get("notes", []):
         lines.append(f"note: {n}")
     t = summ.get("timings", {})

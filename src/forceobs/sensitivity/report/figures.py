@@ -141,11 +141,12 @@ def plot_error_vs_uncertainty(result: SweepResult, parameter: str, path: Path) -
         pr = tr.parameters[parameter]
         i = pr.targets.index(pr.featured)
         u = pr.levels
-        for r, (name, arr) in enumerate((("MAE", pr.force_mae), ("RMSE", pr.force_rmse))):
+        for r, (name, arr, ideal) in enumerate((("MAE", pr.force_mae, tr.ideal.force_mae),
+                                                 ("RMSE", pr.force_rmse, tr.ideal.force_rmse))):
             ax = axs[r, c]
             for a, ax_name in enumerate(AXES):
                 y = arr[i, :, a]
-                fit = metrics.sensitivity(u, y)
+                fit = metrics.sensitivity(u, y, ideal[a])
                 ax.plot(u, y, "o", ms=3.5, color=COLORS[ax_name])
                 uu = np.linspace(u.min(), u.max(), 101)
                 ax.plot(uu, fit["S"] * np.abs(uu) + fit["E0"], "-", lw=1, color=COLORS[ax_name],
@@ -273,12 +274,18 @@ def _draw(func: Callable[..., None], extra: tuple, path: Path) -> None:
 
 
 def render_figures(result: SweepResult, folder: Path, *, processes: int = 1,
-                   run_html: bool = False) -> tuple[list[str], str | None]:
+                   run_html: bool = False, progress: bool = False
+                   ) -> tuple[list[str], str | None]:
     """Draw every figure (and the run's browser page) into ``folder``.
 
     With ``processes > 1`` the figures are drawn by a pool of forked workers. Returns the figure
     names and the page's name (``None`` when skipped; the reason goes to ``result.notes``).
+    ``progress``: a bar on stderr over the figures.
     """
+    import sys
+
+    from tqdm import tqdm
+
     jobs = figure_jobs(result) if plots_available() else []
     if not jobs:
         result.notes.append("figures skipped: matplotlib is not installed "
@@ -288,18 +295,24 @@ def render_figures(result: SweepResult, folder: Path, *, processes: int = 1,
         page = f"run_{next(iter(result.trajectories))}.html"
         jobs.append((page, view_job, (), 1.6))
     fork = "fork" in mp.get_all_start_methods()
+    bar = tqdm(total=len(jobs), desc="report", unit="figure", file=sys.stderr,
+               disable=not progress, leave=False)
     if processes > 1 and len(jobs) > 2 and fork:
-        from concurrent.futures import ProcessPoolExecutor
+        from concurrent.futures import as_completed
 
-        with ProcessPoolExecutor(max_workers=processes, mp_context=mp.get_context("fork"),
-                                 initializer=_hold, initargs=(result,)) as pool:
+        from forceobs.sensitivity.pool import forked_pool
+
+        with forked_pool(processes, initializer=_hold, initargs=(result,)) as pool:
             done = [pool.submit(_draw, func, extra, Path(folder) / name)
                     for name, func, extra, _ in sorted(jobs, key=lambda j: -j[3])]
-            for future in done:
+            for future in as_completed(done):
                 future.result()                   # a worker's error is raised here
+                bar.update(1)
     else:
         for name, func, extra, _ in jobs:
             func(result, *extra, Path(folder) / name)
+            bar.update(1)
+    bar.close()
     names = [j[0] for j in jobs if j[1] is not view_job]
     if page is not None:
         skipped = (Path(folder) / page).with_suffix(".skipped")

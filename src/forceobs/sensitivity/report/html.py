@@ -1,9 +1,8 @@
-"""The sweep report's index.html: settings, tables, figures."""
+"""The sweep report's index.html: the answer and its figure, the figures, tables, settings."""
 
 from __future__ import annotations
 
 import html
-import json
 import math
 from typing import Any
 
@@ -24,16 +23,109 @@ def _table(header: list[str], rows: list[list[Any]]) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
+#: What each figure shows, by the part of its file name after ``fig_4_NN_``.
+CAPTIONS = {
+    "estimate": "Estimated and true contact force along the run with the exact model (the "
+                "ideal case; thesis Fig. 4.10).",
+    "residual": "Residual error r - tau_ext per joint with the {p} error on all joints at the "
+                "largest level: the error the observer inherits (thesis Fig. 4.12).",
+    "all": "The force estimate with the {p} error on all joints at each level (thesis Fig. "
+           "4.15).",
+    "one": "The force estimate with the {p} error on one joint only (thesis Fig. 4.17).",
+    "error": "Force error against the {p} uncertainty on one joint: how it grows (thesis Fig. "
+             "4.19).",
+    "sensitivity": "Sensitivity S per joint and force axis: the force error per unit of {p} "
+                   "uncertainty on that joint; the tallest bar is the joint to know best "
+                   "(thesis Fig. 4.21).",
+    "mape": "Force error (MAPE in the contact window) against the {p} uncertainty on all "
+            "joints; the dashed line is the limit the answer above is read at (thesis Fig. "
+            "4.23).",
+}
+
+#: Units of the settings shown in the report (others are plain values).
+SETTING_UNITS = {"gain": "1/s", "dt": "s", "control_dt": "s", "force": "N",
+                 "window_margin": "s", "mape_limit": "%", "payload_mass": "kg"}
+
+
+def caption(image: str) -> str:
+    """The words under a figure of the report (its file name when it is not one we know)."""
+    stem = image.rsplit(".", 1)[0]
+    parts = stem.split("_")
+    kind, param = parts[-1], "_".join(parts[3:-1]) or "model"
+    text = CAPTIONS.get(kind)
+    return text.format(p=param) if text else stem
+
+
+def _setting(key: str, value: Any) -> str:
+    if isinstance(value, list):
+        text = ", ".join(str(v) for v in value)
+    elif isinstance(value, dict):
+        text = ", ".join(f"{k} = {v}" for k, v in value.items())
+    elif value is None:
+        text = "none"
+    else:
+        text = f"{value:g}" if isinstance(value, float) else str(value)
+    unit = SETTING_UNITS.get(key)
+    return f"{text} {unit}" if unit and value is not None else text
+
+
+def answer_lines(summ: dict[str, Any]) -> list[str]:
+    """The report's answer in words: per trajectory and parameter, the uncertainty on all
+    joints at which the force error reaches the MAPE limit, and the joint that matters most."""
+    limit = summ["settings"]["mape_limit"]
+    out = []
+    keyed: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in summ["thresholds"]:
+        keyed.setdefault((r["trajectory"], r["parameter"]), []).append(r)
+    for (traj, param), rows in keyed.items():
+        rows = [r for r in rows if r.get("mape_defined", True)]  # an axis with no force: none
+        if not rows:
+            continue
+        reached = [r for r in rows if r["level"] is not None and math.isfinite(r["level"])]
+        if reached:
+            worst = min(reached, key=lambda r: r["level"])
+            others = ", ".join(f"{r['level']:.3g} {r['unit']} for {r['axis']}"
+                               for r in reached if r is not worst)
+            text = (f"{traj}: know {param} within {worst['level']:.3g} {worst['unit']} on all "
+                    f"joints to keep the force error under {limit:g} % on {worst['axis']}"
+                    + (f" ({others})" if others else ""))
+            missing = [r["axis"] for r in rows if r not in reached]
+            if missing:
+                verb = "stays" if len(missing) == 1 else "stay"
+                text += f"; {', '.join(missing)} {verb} under it over the whole swept range"
+        else:
+            text = (f"{traj}: the force error stays under {limit:g} % on every axis over the "
+                    f"whole swept {param} range")
+        sens = [r for r in summ["sensitivity"] if r["trajectory"] == traj
+                and r["parameter"] == param and r["metric"] == "mae"
+                and r["target"] != "all" and r["S"] is not None and math.isfinite(r["S"])]
+        if sens:
+            top = max(sens, key=lambda r: abs(r["S"]))
+            text += (f". The joint that matters most: {top['target']} "
+                     f"({abs(top['S']):.3g} {top['unit']} on {top['axis']})")
+        out.append(text + ".")
+    return out
+
+
 def index_html(summ: dict[str, Any], images: list[str], extra: list[str]) -> str:
-    """The report page: settings, ideal tables, thresholds, sensitivities, figures."""
+    """The report page: the answer and its figure first, then the figures with captions, the
+    tables, and the settings."""
     s = summ["settings"]
     parts = []
     parts.append(f"<h1>Sensitivity sweep: {html.escape(str(s['robot']))}</h1>")
     parts.append("<p>How wrong the momentum observer's contact-force estimate gets when its model "
                  "is wrong (thesis 001, ch. 4). The simulated robot never changes; only the "
                  "observer's model does.</p>")
-    parts.append("<h2>Settings</h2>" + _table(["setting", "value"],
-                                              [[k, json.dumps(v)] for k, v in s.items()]))
+    parts.append("<h2>Answer</h2><ul>" + "".join(f"<li>{html.escape(line)}</li>"
+                                                for line in answer_lines(summ)) + "</ul>")
+    lead = [im for im in images if im.endswith("_mape.png")][:1]
+    for im in lead:
+        parts.append(f"<figure><img src='{html.escape(im)}' alt='{html.escape(caption(im))}'>"
+                     f"<figcaption>{html.escape(caption(im))}</figcaption></figure>")
+    parts.append("<h2>Figures</h2>" + "".join(
+        f"<figure><img src='{html.escape(im)}' alt='{html.escape(caption(im))}'>"
+        f"<figcaption>{html.escape(caption(im))}</figcaption></figure>"
+        for im in images if im not in lead))
     for traj, ic in summ["ideal"].items():
         t41 = [[j, d["mae"], d["rmse"]] for j, d in ic["table_4_1_residual"].items()]
         t42 = [[a, d["mae"], d["rmse"], d["mape"]] for a, d in ic["table_4_2_force"].items()]
@@ -85,10 +177,9 @@ def index_html(summ: dict[str, Any], images: list[str], extra: list[str]) -> str
                  + "</div><details><summary>all fits (MAE and RMSE, one-sided slopes)</summary>"
                  + _table(["trajectory", "parameter", "target", "axis", "metric", "S", "R²",
                            "S (neg)", "S (pos)", "unit"], sens) + "</details>")
-    parts.append("<h2>Figures</h2>" + "".join(
-        f"<figure><img src='{html.escape(im)}' alt='{html.escape(im)}'>"
-        f"<figcaption>{html.escape(im)}</figcaption></figure>" for im in images))
     parts += extra
+    parts.append("<h2>Settings</h2>" + _table(["setting", "value"],
+                                              [[k, _setting(k, v)] for k, v in s.items()]))
     if summ.get("notes"):
         parts.append("<h2>Notes</h2><ul>" + "".join(f"<li>{html.escape(n)}</li>"
                                                     for n in summ["notes"]) + "</ul>")

@@ -17,6 +17,7 @@ Modules: :mod:`.settings` (what a study is), :mod:`.cache` (ground truth and res
 from __future__ import annotations
 
 from forceobs.sensitivity.sweep.cache import (
+    RUNNING_FILE,
     SETTINGS_FILE,
     check_resume,
     ground_truth,
@@ -24,6 +25,7 @@ from forceobs.sensitivity.sweep.cache import (
     settings_difference,
     simulate_ground_truth,
     stored_settings,
+    stored_studies,
     trajectory_name,
 )
 from forceobs.sensitivity.sweep.results import (
@@ -37,6 +39,7 @@ from forceobs.sensitivity.sweep.settings import (
     AXES,
     DEFAULT_LEVELS,
     SweepSettings,
+    content_keys,
     digest,
     parse_levels,
 )
@@ -44,6 +47,7 @@ from forceobs.sensitivity.sweep.settings import (
 __all__ = [
     "AXES",
     "DEFAULT_LEVELS",
+    "RUNNING_FILE",
     "SETTINGS_FILE",
     "IdealCase",
     "ParameterResult",
@@ -51,6 +55,7 @@ __all__ = [
     "SweepSettings",
     "TrajectoryResult",
     "check_resume",
+    "content_keys",
     "digest",
     "ground_truth",
     "ideal_case",
@@ -60,6 +65,7 @@ __all__ = [
     "settings_difference",
     "simulate_ground_truth",
     "stored_settings",
+    "stored_studies",
     "sweep_parameter",
     "trajectory_name",
 ]

@@ -4,6 +4,7 @@ per part (``part-*.npz``) for ``--resume``."""
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -97,7 +98,8 @@ class ParameterResult:
                     return None
                 arrays = {k: z[k] for k in cls._ARRAYS}
                 series = {k[7:]: z[k] for k in z.files if k.startswith("series_")}
-        except (OSError, ValueError, KeyError, json.JSONDecodeError):
+        except (OSError, EOFError, ValueError, KeyError, RecursionError,
+                zipfile.BadZipFile):        # a damaged part is computed again
             return None
         return cls(series=series, **meta, **arrays)
 
@@ -135,11 +137,17 @@ class SweepResult:
             for pr in tr.parameters.values():
                 for i, target in enumerate(pr.targets):
                     for a, axis in enumerate(AXES):
-                        for name, arr in (("mae", pr.force_mae), ("rmse", pr.force_rmse)):
-                            fit = metrics.sensitivity(pr.levels, arr[i, :, a])
-                            rows.append({"trajectory": tr.name, "parameter": pr.parameter,
-                                         "target": target, "axis": axis, "metric": name,
-                                         "unit": f"N/{pr.unit}", **fit})
+                        for name, arr, ideal in (
+                                ("mae", pr.force_mae, tr.ideal.force_mae),
+                                ("rmse", pr.force_rmse, tr.ideal.force_rmse)):
+                            fit = metrics.sensitivity(pr.levels, arr[i, :, a], ideal[a])
+                            row = {"trajectory": tr.name, "parameter": pr.parameter,
+                                   "target": target, "axis": axis, "metric": name,
+                                   "unit": f"N/{pr.unit}", **fit}
+                            why = undefined_fit(fit, pr.levels)
+                            if why:
+                                row["undefined"] = why
+                            rows.append(row)
         return rows
 
     def thresholds(self) -> list[dict[str, Any]]:
@@ -150,7 +158,8 @@ class SweepResult:
             for pr in tr.parameters.values():
                 i = pr.targets.index("all")
                 for a, axis in enumerate(AXES):
-                    th = metrics.threshold_level(pr.levels, pr.force_mape[i, :, a], lim)
+                    th = metrics.threshold_level(pr.levels, pr.force_mape[i, :, a], lim,
+                                                 tr.ideal.force_mape[a])
                     rows.append({"trajectory": tr.name, "parameter": pr.parameter,
                                  "axis": axis, "limit_pct": lim, "unit": pr.unit,
                                  "level": th["min"], "level_neg": th["neg"],
@@ -180,6 +189,22 @@ class SweepResult:
                              "injected": float(abs(u) * friction.Fc[j]),
                              "residual_error": float(pr.residual_moving[i, k, j])})
         return rows
+
+
+def undefined_fit(fit: dict[str, float], levels: np.ndarray) -> dict[str, str]:
+    """Why each value of a :func:`~forceobs.sensitivity.metrics.sensitivity` fit that is NaN
+    has none, in words (the summary's ``null`` values)."""
+    out = {}
+    if not np.isfinite(fit["S"]):
+        out["S"] = out["E0"] = "the error is not finite at two levels (a diverged observer)"
+    elif not np.isfinite(fit["r2"]):
+        out["r2"] = "the error does not change with the level: a flat line has no fit quality"
+    for key, side, has in (("S_neg", "below", np.any(np.asarray(levels) < 0)),
+                           ("S_pos", "above", np.any(np.asarray(levels) > 0))):
+        if not np.isfinite(fit[key]):
+            out[key] = (f"no level {side} 0" if not has else
+                        f"the error is not finite at two levels {side} or at 0")
+    return out
 
 
 def coulomb_presets_for(robot: Robot) -> list[str]:

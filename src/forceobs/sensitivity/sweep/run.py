@@ -3,6 +3,7 @@ cached per part."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 import time
@@ -13,13 +14,19 @@ from typing import Any, TypedDict
 import numpy as np
 
 from forceobs.errors import InvalidParameter, LogError
-from forceobs.io.files import atomic_path
+from forceobs.io.files import atomic_path, write_text_atomic
 from forceobs.io.log import JointLog
 from forceobs.model.robot import Robot, load_robot
 from forceobs.observers.momentum import FrictionSpec, MomentumTerms
 from forceobs.sensitivity import metrics, perturb
 from forceobs.sensitivity.superposition import Superposition, rerun
-from forceobs.sensitivity.sweep.cache import SETTINGS_FILE, check_resume, ground_truth, safe_name
+from forceobs.sensitivity.sweep.cache import (
+    RUNNING_FILE,
+    SETTINGS_FILE,
+    check_resume,
+    ground_truth,
+    safe_name,
+)
 from forceobs.sensitivity.sweep.results import (
     IdealCase,
     ParameterResult,
@@ -28,10 +35,25 @@ from forceobs.sensitivity.sweep.results import (
     coulomb_presets_for,
     observer_friction,
 )
-from forceobs.sensitivity.sweep.settings import SweepSettings, digest, logs_digests
+from forceobs.sensitivity.sweep.settings import (
+    SweepSettings,
+    content_keys,
+    digest,
+    logs_digests,
+)
 
 #: Written into a sweep's ``cache/``: only such a folder is ours to write into.
 CACHE_MARKER = ".forceobs-cache"
+
+
+def finish_cache(out: Path) -> None:
+    """After the report of a study is written into ``out``: its settings become
+    ``cache/settings.json`` (they describe that report)."""
+    import os
+
+    running = Path(out) / "cache" / RUNNING_FILE
+    if running.is_file() and (running.parent / CACHE_MARKER).is_file():
+        os.replace(running, running.parent / SETTINGS_FILE)
 
 
 def _downsample(n: int, limit: int = 1000) -> np.ndarray:
@@ -150,8 +172,7 @@ def run_sweep(settings: SweepSettings, out: Path | None = None, *, resume: bool 
 
     t_start = time.perf_counter()
     robot = robot or load_robot(settings.robot)
-    if not settings.robot_model:       # the cache follows the model, not only the robot's name
-        settings.robot_model = robot.fingerprint()
+    content_keys(settings, robot)      # the cache follows the model and friction, not names
     if settings.frame is not None:
         robot.frame_id(settings.frame)
     for p in settings.parameters:
@@ -175,23 +196,42 @@ def run_sweep(settings: SweepSettings, out: Path | None = None, *, resume: bool 
                                    "not write; move it or choose another folder")
         if resume:
             check_resume(cache.parent, settings)
-        cache.mkdir(parents=True, exist_ok=True)
-        (cache / CACHE_MARKER).write_text("simulations and finished parts of forceobs sweep\n")
-        with atomic_path(cache / SETTINGS_FILE) as tmp:
-            tmp.write_text(json.dumps(settings.to_dict(), indent=1, default=str) + "\n")
-    steps = len(settings.trajectories) * (1 + len(settings.parameters))
+        made = [d for d in (cache.parent, cache) if not d.exists()]
+        try:
+            cache.mkdir(parents=True, exist_ok=True)
+            write_text_atomic(cache / CACHE_MARKER,
+                              "simulations and finished parts of forceobs sweep\n")
+            with atomic_path(cache / RUNNING_FILE) as tmp:   # settings.json: with the report
+                tmp.write_text(json.dumps(settings.to_dict(), indent=1, default=str) + "\n")
+        except BaseException:           # e.g. a full disk: the folders this run made go again
+            if made:
+                (cache / CACHE_MARKER).unlink(missing_ok=True)
+                (cache / RUNNING_FILE).unlink(missing_ok=True)
+                for d in reversed(made):
+                    with contextlib.suppress(OSError):
+                        d.rmdir()
+            raise
+    # a step: each trajectory's simulation, its ideal case, each of its parameters
+    steps = len(settings.trajectories) * (2 + len(settings.parameters))
     bar = tqdm(total=steps, desc="sweep", unit="step", file=sys.stderr, disable=not progress,
                leave=False)
+    bar.set_postfix_str("simulating" if logs is None else "")
     timings: dict[str, float] = {}
     t_sim = time.perf_counter()
+
+    def simulated(text: str) -> None:
+        bar.update(1)
+        bar.set_postfix_str(text)
+
     if logs is None:
         logs = ground_truth(settings, cache, robot, jobs=jobs, warmup=warmup,
-                            progress=lambda s: bar.set_postfix_str(s))
+                            progress=simulated)
     else:
         missing = [t for t in settings.trajectories if t not in logs]
         if missing:
             raise InvalidParameter("trajectories", missing, f"no log given for them; logs are "
                                    f"for {', '.join(logs)}")
+    bar.update(len(settings.trajectories) - bar.n)   # the ones read from the cache
     timings["ground_truth_s"] = time.perf_counter() - t_sim
     results: dict[str, TrajectoryResult] = {}
     first: tuple[JointLog, np.ndarray] | None = None

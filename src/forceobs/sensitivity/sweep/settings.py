@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
 import numbers
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -18,6 +20,12 @@ AXES = ("x", "y", "z")
 DEFAULT_LEVELS = tuple(float(x) for x in range(-10, 11))
 CACHE_VERSION = 1
 PART_VERSION = 2
+#: Largest contact-frame offset level in mm (1 m: beyond any tool of an arm).
+MAX_OFFSET_MM = 1000.0
+
+
+#: Most levels of one sweep (the thesis studies use 21).
+MAX_LEVELS = 1000
 
 
 def parse_levels(text: str) -> tuple[float, ...]:
@@ -27,15 +35,25 @@ def parse_levels(text: str) -> tuple[float, ...]:
             a, b, s = (float(x) for x in text.split(":"))
             if not s > 0 or b < a:
                 raise ValueError
+            from forceobs.limits import check_count
+
+            check_count("--levels", text, (b - a) / s + 1, MAX_LEVELS, "levels",
+                        "raise STEP (each level is a run of the observer per target)")
             n = int(round((b - a) / s))
             vals = a + s * np.arange(n + 1)
             vals = vals[vals <= b + 1e-9 * max(1.0, abs(b))]
         else:
             vals = np.array([float(x) for x in text.split(",") if x.strip()])
+    except InvalidParameter:
+        raise
     except ValueError:
         raise InvalidParameter("--levels", text, "use START:STOP:STEP with STEP > 0 and "
                                "START <= STOP (e.g. -10:10:1) or a list like -5,0,5") from None
     vals = np.unique(np.round(vals, 12))
+    if len(vals) > MAX_LEVELS:
+        from forceobs.limits import check_count
+
+        check_count("--levels", text, len(vals), MAX_LEVELS, "levels", "give fewer levels")
     if len(vals) < 2 or not np.isfinite(vals).all():
         raise InvalidParameter("--levels", text, "needs at least two finite levels")
     return tuple(float(v) for v in vals)
@@ -70,6 +88,8 @@ class SweepSettings:
             ``--armature``, ``--lock``), not only the robot's name.
         logs: For studies on given logs (``--log``): trajectory name -> :func:`log_digest` of
             its log, so a cached part or ``--resume`` never mixes results of another log.
+        friction_model: Digest of the friction's numbers (set by :func:`content_keys`): a
+            friction file edited in place keys a new simulation, its name does not.
     """
 
     robot: str = "ulna7"
@@ -92,6 +112,7 @@ class SweepSettings:
     exact_rerun: bool = False
     robot_model: str = ""
     logs: dict[str, str] = field(default_factory=dict)
+    friction_model: str = ""
 
     def __post_init__(self) -> None:
         self.trajectories = tuple(self.trajectories)
@@ -109,6 +130,11 @@ class SweepSettings:
                     math.isfinite(float(val)) and float(val) > 0):
                 raise InvalidParameter(name, val, "must be a positive number")
             setattr(self, name, float(val))          # numpy numbers too, JSON-ready
+        if "offset" in self.parameters and max(abs(x) for x in self.levels) > MAX_OFFSET_MM:
+            # a contact-frame error, not a point kilometres away whose force no longer varies
+            raise InvalidParameter("levels", max(self.levels, key=abs), f"an offset level is "
+                                   f"the contact frame's position error in mm: give levels "
+                                   f"within +-{MAX_OFFSET_MM:g} mm")
         relative = [p for p in self.parameters if p != "offset"]
         if relative and min(self.levels) <= -100.0:
             # -100 % of a mass or a friction is none at all; below it a negative one
@@ -127,9 +153,14 @@ class SweepSettings:
 
     def sim_key(self, trajectory: str) -> dict[str, Any]:
         """What the ground truth of one trajectory depends on."""
+        import forceobs
+
+        # the friction by its numbers when known (a file is edited in place), else its name
         return {"robot": self.robot, "trajectory": trajectory, "dt": self.dt,
-                "control_dt": self.control_dt, "force": self.force, "friction": self.friction,
-                "v": CACHE_VERSION, **({"model": self.robot_model} if self.robot_model else {})}
+                "control_dt": self.control_dt, "force": self.force,
+                "friction": self.friction_model or self.friction, "v": CACHE_VERSION,
+                "code": f"{forceobs.__version__}+{code_digest()}",
+                **({"model": self.robot_model} if self.robot_model else {})}
 
     def part_key(self, trajectory: str, parameter: str) -> dict[str, Any]:
         """What the results of one trajectory and parameter depend on."""
@@ -139,6 +170,34 @@ class SweepSettings:
         d.update(trajectory=trajectory, parameter=parameter, sim=self.sim_key(trajectory),
                  part_version=PART_VERSION, logs=self.logs.get(trajectory))
         return d
+
+
+def content_keys(settings: SweepSettings, robot: Any) -> None:
+    """Set ``robot_model`` and ``friction_model`` from the loaded robot and the friction's
+    numbers, so that every cache key follows the contents, never a file's name."""
+    from forceobs.friction import load_friction
+
+    settings.robot_model = robot.fingerprint()
+    friction = load_friction(settings.friction, robot, check_robot=False)
+    settings.friction_model = digest(None if friction is None else friction.to_dict())
+
+
+#: The packages whose code a cached simulation or part follows (the simulator, the model, the
+#: friction law, the observer, the sweep): editing any of them keys new cache files.
+CODE_PACKAGES = ("friction", "io", "model", "observers", "sensitivity", "sim")
+
+
+@functools.cache
+def code_digest() -> str:
+    """Short hash of the source of :data:`CODE_PACKAGES` (a development tree's version stays
+    while its code changes)."""
+    root = Path(__file__).resolve().parents[2]                       # src/forceobs
+    h = hashlib.sha256()
+    for pkg in CODE_PACKAGES:
+        for f in sorted((root / pkg).rglob("*.py")):
+            h.update(str(f.relative_to(root)).encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:12]
 
 
 def digest(obj: Any) -> str:
