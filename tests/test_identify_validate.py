@@ -121,3 +121,31 @@ def test_validate_log_of_another_robot_is_a_user_error(runs, tmp_path, capsys):
     assert "Traceback" not in err and "6" in err
     assert not out.exists()
 
+
+def test_validate_run_without_a_moving_sample_is_refused_before_any_output(runs, tmp_path,
+                                                                          capsys):
+    """A validation run at standstill has no sample for the ghost: one line, exit 2, no file
+    (its figure would be the mean over nothing)."""
+    log = forceobs.load_log(runs / "b.npz")
+    still = tmp_path / "still.npz"
+    forceobs.JointLog(log.t[:400], np.repeat(log.q[:1], 400, axis=0), np.zeros((400, 7)),
+                      np.repeat(log.tau[:1], 400, axis=0)).save(still)
+    out = tmp_path / "fi.json"
+    assert main(["identify", str(runs / "a.npz"), "--robot", "ulna7", "--out", str(out),
+                 "--validate", str(still), "--validate-gain", str(K)]) == 2
+    err = capsys.readouterr().err
+    assert "--validate" in err and "none of its 400 samples" in err and "Traceback" not in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("extra", [["--inertia-fit", "projection"],
+                                   ["--inertia-fit", "log-cholesky", "--with-inertia",
+                                    "--model", "tanh"]])
+def test_inertia_fit_without_its_fit_is_refused(runs, tmp_path, capsys, extra):
+    """--inertia-fit chooses how inertias are fitted: without --with-inertia, or with a model
+    the log-Cholesky fit does not take, it would be silently ignored."""
+    out = tmp_path / "fi.json"
+    assert main(["identify", str(runs / "a.npz"), "--robot", "ulna7", "--out", str(out),
+                 *extra]) == 2
+    assert "--inertia-fit" in capsys.readouterr().err
+    assert not out.exists()

@@ -46,11 +46,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--payload-frame", default=None, metavar="FRAME",
                    help="with --payload: the frame the load is fixed to (the tool frame)")
     p.add_argument("--inertia-fit", choices=("log-cholesky", "projection"),
-                   default="log-cholesky",
-                   help="with --with-inertia: 'log-cholesky' fits every link as a real body "
-                        "(CasADi/IPOPT, pulled toward the URDF where the log does not excite "
-                        "it; coulomb-viscous only), 'projection' fits base parameters and then "
-                        "projects the links onto physical bodies")
+                   default=None,
+                   help="with --with-inertia: 'log-cholesky' (the default) fits every link "
+                        "as a real body (CasADi/IPOPT, pulled toward the URDF where the log "
+                        "does not excite it; coulomb-viscous only), 'projection' fits base "
+                        "parameters and then projects the links onto physical bodies")
     p.add_argument("--description", type=Path, default=None, metavar="ROBOT.toml",
                    help="with --with-inertia: the robot description to write (default: OUT "
                         "with .toml); load it with --robot ROBOT.toml in observe, sweep, "
@@ -168,6 +168,13 @@ def run(args: argparse.Namespace) -> int:
     elif args.description is not None:
         raise InvalidParameter("--description", str(args.description),
                                "needs --with-inertia (only then are inertias identified)")
+    if args.inertia_fit is not None and not args.with_inertia:
+        raise InvalidParameter("--inertia-fit", args.inertia_fit,
+                               "needs --with-inertia (only then are inertias identified)")
+    if args.inertia_fit == "log-cholesky" and args.model != "coulomb-viscous":
+        raise InvalidParameter("--inertia-fit", "log-cholesky",
+                               f"fits --model coulomb-viscous only (not {args.model}); use "
+                               "--inertia-fit projection with this model")
     robot = robot_from_args(args)
     out = claim_file(args, args.out, robot=robot)
     if description is not None:
@@ -214,7 +221,7 @@ def run(args: argparse.Namespace) -> int:
             name=description.stem,
             source=f"{WRITTEN_BY} on {args.log} (robot {args.robot}): "
                    f"{fit.inertia.rank} base parameters and the friction of {args.out.name}")
-        if args.inertia_fit == "log-cholesky" and args.model == "coulomb-viscous":
+        if args.inertia_fit != "projection" and args.model == "coulomb-viscous":
             desc, note = physical_fit_description(args, robot, log, fit, diff, out, description)
         else:
             desc, note = make_physical(desc, robot, log)
@@ -395,6 +402,11 @@ def validation_lines(args, robot, fit, desc, log_b, gain) -> list[str]:
     out = []
     for label, r, fr in rows:
         g = validation_ghost(r, log_b, fr, K, torque_hold=args.torque_hold)
+        if g.samples == 0:
+            raise InvalidParameter(
+                "--validate", str(args.validate),
+                f"none of its {g.total} samples counts for the ghost force ({g.mask_text}, "
+                "after the observer settles); give a contact-free run in which the arm moves")
         if head is None:
             head = (f"validation on {args.validate}: ghost force at {g.frame}, RMS |f| over "
                     f"{g.samples} of {g.total} samples ({g.mask_text}), K = {k_text} 1/s")
