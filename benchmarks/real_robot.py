@@ -25,7 +25,9 @@ header-less CSVs of ``shamilmamedov/dynamic_calibration`` read through the colum
    force rise is compared with the force fluctuation in the quiet stretches.
 
 Writes ``summary.json`` and the figures (residual and force against time, ghost against K) to
-``--out`` (default ``results/real-robot``) and prints the table of docs/real-robots.md.
+``--out`` (default ``results/real-robot``) and prints the table of docs/real-robots.md. With
+``--figures docs/figures/real-robot`` it also writes the docs' figures there, each with the JSON
+beside it that the docs quote (``ptp-published``, ``ghost-vs-gain``, ``push``).
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _figures import write as write_figure
 
 from forceobs.io.log import load_log
 from forceobs.observers.uncertainty import ghost_figure
@@ -183,6 +186,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=DATA)
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "real-robot")
+    ap.add_argument("--figures", type=Path, default=None, metavar="DIR",
+                    help="also write the docs' figures and their JSON there "
+                         "(docs/figures/real-robot)")
     args = ap.parse_args()
     d, out = args.data, args.out
     if not (d / PTP).is_file():
@@ -259,6 +265,59 @@ def main() -> None:
         f"{p['start']:.1f}-{p['end']:.1f} s rise {p['rise']:.0f} N = {p['ratio']:.0f}x the quiet "
         f"{p['quiet_rms']:.2f} N" for p in found))
     print(f"\n{summary['seconds']:.0f} s; figures and summary.json in {out}")
+    if args.figures is not None:
+        docs_figures(summary, out, args.figures)
+
+
+def docs_figures(summary: dict, out: Path, where: Path) -> None:
+    """The docs' figures of this run and, beside each, the JSON of the numbers they quote."""
+    import shutil
+
+    where.mkdir(parents=True, exist_ok=True)
+    for src, dst in (("ptp-1.png", "ptp-published.png"), ("ghost-vs-gain.png", None),
+                     ("push.png", None)):
+        if (out / src).is_file():
+            shutil.copyfile(out / src, where / (dst or src))
+    gauge = "moving: a joint faster than 0.01 rad/s, Jacobian condition < 20 (ghost_figure)"
+    keys = dict(zip(("nominal", "published", "identified"), summary["ptp"].values(),
+                    strict=True))
+    first = keys["published"]
+    samples = {"mask": first["mask"], "moving": first["moving_samples"],
+               "standstill": first["standstill_samples"], "total": first["total"],
+               "definition": gauge}
+
+    def pct(x: float | None) -> float | None:
+        return None if x is None else 100.0 * x
+
+    write_figure(where / "ptp-published.json", {
+        k: {"moving_N": g["moving"], "standstill_N": g["standstill"],
+            "band_moving_pct": pct(g.get("band_moving")),
+            "band_standstill_pct": pct(g.get("band_standstill"))} for k, g in keys.items()
+    } | {"moving_samples": first["moving_samples"],
+         "standstill_samples": first["standstill_samples"], "total_samples": first["total"],
+         "nominal_over_published": keys["nominal"]["moving"] / first["moving"]},
+        data={"log": PTP, "columns": "robots/ur10e/ur10e_csv.toml",
+              "models": {"nominal": "the bare URDF + --friction ur10e",
+                         "published": "--robot ur10e",
+                         "identified": f"--robot ur10e --friction (identify on {IDENT})"},
+              "observe": f"--gain auto --deadband {DEADBAND}"}, samples=samples)
+    rows = summary["ghost_vs_gain"]
+    write_figure(where / "ghost-vs-gain.json", {
+        "K": [r["K"] for r in rows], "moving_N": [r["moving"] for r in rows],
+        "standstill_N": [r["standstill"] for r in rows],
+        "growth_pct": 100.0 * (rows[-1]["moving"] / rows[0]["moving"] - 1.0)},
+        data={"log": PTP, "model": "--robot ur10e", "observe": f"--deadband {DEADBAND}"},
+        samples=samples)
+    found = summary["push"]
+    write_figure(where / "push.json", {
+        "start_s": [p["start"] for p in found], "end_s": [p["end"] for p in found],
+        "rise_N": [p["rise"] for p in found], "ratio": [p["ratio"] for p in found],
+        "quiet_rms_N": found[0]["quiet_rms"] if found else None},
+        data={"log": PUSH, "model": "--robot ur10e --friction (identify on the excitation)",
+              "observe": f"--gain auto --free 14:18 --deadband {DEADBAND}"},
+        samples="pushes: joint speed above 1e-3 rad/s, merged within 0.3 s, longer than 0.2 s; "
+                "rise: largest |f - f0| from 1.1 s before to the end, f0 the mean 1.6-1.1 s "
+                "before; quiet: RMS distance from the mean of each quiet stretch")
 
 
 if __name__ == "__main__":
