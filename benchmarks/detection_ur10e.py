@@ -5,7 +5,9 @@ The shipped ``ur10e`` (published identified parameters), its friction's sign smo
 10 % link inertia, 20 % rotor inertia, 0.5 N m friction offset, noise measured on the 30 s
 excitation run. Prints per log the alarm events, the largest |r|/bound per joint, the range of
 the bounds, the events of one constant threshold per joint (the excitation run's largest |r|),
-the isolated links, and the factor `calibrate` finds; writes the figures.
+the isolated links, and the factor `calibrate` finds; writes the figures and, beside each, the
+JSON of the numbers docs/detection.md quotes (the excitation run and the calibration factor in
+``numbers/detection-ur10e-excitation.json`` under ``--figures``).
 
     python benchmarks/detection_ur10e.py [--data ../shared/data/ur10e] [--figures docs/figures]
 """
@@ -17,6 +19,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+from _figures import write as write_figure
 
 import forceobs
 from forceobs.friction.law import CoulombViscous
@@ -64,6 +67,7 @@ def main() -> int:
     free = read(args.data / LOGS[0])
     r_free = momentum_residual(robot, free, gain=GAIN)
     constant = np.abs(r_free).max(axis=0)
+    quoted: dict[str, dict] = {}
     print(f"constant thresholds (largest |r| of the excitation run): {np.round(constant, 1)} N m")
     for name in LOGS:
         log = read(args.data / name)
@@ -81,11 +85,26 @@ def main() -> int:
               f"{np.round(th.bound.max(axis=0), 1)} N m; noise sigma {np.round(th.sigma, 2)}")
         print(f"  constant thresholds: {len(const.onset)} event(s) "
               f"{[(round(a, 2), round(b, 2)) for a, b in const.events]}")
+        events = []
         for a, b in zip(det.onset, det.end, strict=True):
             links, counts = np.unique(iso.link[a:b], return_counts=True)
             k = int(links[np.argmax(counts)])
             print(f"  event at {log.t[a]:.2f} s: link {iso.names[k]}, confidence up to "
                   f"{iso.confidence[a:b].max():.2f}, first joint {det.joint[a] + 1}")
+            events.append({"start_s": float(log.t[a] - log.t[0]), "link": iso.names[k],
+                           "confidence": float(iso.confidence[a:b].max()),
+                           "first_joint": int(det.joint[a] + 1)})
+        quoted[name] = {
+            "duration_s": float(log.t[-1] - log.t[0]), "events": len(det.onset),
+            "event_start_s": [e["start_s"] for e in events],
+            "event_confidence": [e["confidence"] for e in events],
+            "event_link": [e["link"] for e in events],
+            "largest_ratio": det.ratio.max(axis=0).tolist(),
+            "bound_min_Nm": th.bound.min(axis=0).tolist(),
+            "bound_max_Nm": th.bound.max(axis=0).tolist(), "noise_sigma_Nm": th.sigma.tolist(),
+            "noise_sigma_range_Nm": [float(th.sigma.min()), float(th.sigma.max())],
+            "constant_events": len(const.onset),
+            "constant_event_s": [[float(a), float(b)] for a, b in const.events]}
         if name != LOGS[0]:
             stem = "push" if "push" in name else "ptp"
             path = args.figures / f"detection_ur10e_{stem}.png"
@@ -94,11 +113,26 @@ def main() -> int:
                            windows=PUSHES if stem == "push" else (),
                            title=f"UR10e, {name} (K = {GAIN:g} 1/s)")
             print(f"  wrote {path}")
+            write_figure(path.with_suffix(".json"), quoted[name],
+                         data=_data(name), samples="every sample of the log")
     shape = Uncertainty(coulomb=0.1, viscous=0.1, mass=0.1, armature=0.2, offset=0.5)
     _, factor = calibrate(robot, free, uncertainty=shape, gain=GAIN)
     print(f"\ncalibrate on the excitation run (shape 10 % friction, 10 % inertia, 20 % rotor, "
           f"0.5 N m offset): factor {factor:.3f} (margin x 1.1 included)")
+    write_figure(args.figures / "numbers" / "detection-ur10e-excitation.json",
+                 quoted[LOGS[0]] | {"constant_threshold_Nm": constant.tolist(),
+                                    "calibrate_factor": float(factor)},
+                 data=_data(LOGS[0]) | {"calibrate_shape": "10 % friction, 10 % inertia, "
+                                                           "20 % rotor, 0.5 N m offset"},
+                 samples="every sample of the log")
     return 0
+
+
+def _data(name: str) -> dict:
+    return {"log": name, "robot": "ur10e, friction sign smoothed over 0.01 rad/s",
+            "gain_per_s": GAIN, "torque": "drive gain x current",
+            "bands": "20 % friction, 10 % link inertia, 20 % rotor, 0.5 N m offset",
+            "noise": LOGS[0]}
 
 
 if __name__ == "__main__":
