@@ -92,10 +92,8 @@ BLAS_THREAD_VARS = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS"
 
 
 def blas_threads_limited() -> contextlib.AbstractContextManager:
-    """One BLAS thread for the command (its dense algebra is on small matrices, where OpenBLAS
-    threads cost 100x more than they give on a loaded machine: docs/observer.md), unless the user
-    set the threads in the environment. Only the command's process: ``import forceobs`` changes
-    nothing."""
+    """One BLAS thread for the command (small matrices: docs/observer.md) unless the environment
+    sets the threads; only the command's process (``import forceobs`` changes nothing)."""
     import os
 
     if any(v in os.environ for v in BLAS_THREAD_VARS):

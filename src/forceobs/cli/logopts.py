@@ -58,10 +58,8 @@ def read_log(args: argparse.Namespace, path: str | Path, robot: Robot | None = N
 def check_recorded_robot(log: JointLog, robot: Robot, path: str | Path) -> None:
     """Warn when the log's settings say it was made with another of the known robots.
 
-    A log without joint names is matched to the robot by count alone; the settings forceobs
-    writes (``simulate``, ``excite``) still name the robot, and a log of another arm with the
-    same number of joints gives forces that mean nothing. A warning, not an error: observing a
-    log with a deliberately different model (``panda`` vs ``panda-nohand``) is a study.
+    A log without joint names is matched by joint count alone. A warning, not an error: a
+    deliberately different model (``panda`` vs ``panda-nohand``) is a study.
     """
     import warnings
 

@@ -1,9 +1,6 @@
 """The observer options that ``forceobs observe``, ``detect`` and ``localize`` share: one gain
 default, ``--gain auto`` with its ``--bandwidth``, and the contact-free stretch ``--free``.
-
-``auto`` is not the default: it measures the noise on a contact-free stretch (the first 3 s
-unless ``--free`` says otherwise), which a default cannot promise (the UR10e's pushes start
-2.5 s into their log)."""
+``auto`` is not the default: it needs a contact-free stretch (docs/observer.md)."""
 
 from __future__ import annotations
 

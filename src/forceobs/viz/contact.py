@@ -1,13 +1,9 @@
 """Contact localization in the browser view: particles, estimated point and force, the truth.
 
-``show_localization(view, loc)`` adds to a :class:`~forceobs.viz.view.View` that shows the run
-(``view.show_log(log)`` first): the particles of the filter (small orange dots, when they were
-recorded), the estimated contact point (magenta ball, orange when ``ambiguous``) with its push
-force as an arrow ending at the point, and, when the log carries pushes
-(``settings["pushes"]``), the true points (translucent blue balls) and forces (wide translucent
-blue arrows). Everything follows the animation; markers hide while there is no contact.
-``show_pushes(view)`` draws the true pushes alone (``forceobs view`` of a simulated push log
-without ``--localize``).
+``show_localization`` draws the filter's particles, the estimated point (magenta, orange when
+``ambiguous``) with its force arrow ending there and, from ``settings["pushes"]``, the true
+points and forces (translucent blue); ``show_pushes`` the truth alone. Positions in m, world
+axes; markers follow the animation and hide without contact (docs/view.md).
 """
 
 from __future__ import annotations

@@ -87,12 +87,8 @@ def _page(title: str, script_tag: str, loader: str) -> str:
 
 
 def static_page(commands_b64: list[str], title: str = "forceobs view") -> str:
-    """A self-contained page: Meshcat's viewer script inlined and the scene's commands embedded.
-
-    Args:
-        commands_b64: msgpack-encoded Meshcat commands, base64, in replay order.
-        title: The page title.
-    """
+    """A self-contained page: Meshcat's viewer inlined, ``commands_b64`` (msgpack Meshcat
+    commands, base64, in replay order) embedded."""
     js = (VIEWER_DIST / "main.min.js").read_text(encoding="utf-8")
     js = js.replace("</script", "<\\/script")
     loader = _STATIC_LOADER % {"commands": json.dumps(commands_b64)}

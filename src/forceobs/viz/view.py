@@ -305,18 +305,10 @@ class View(Overlays, Keyframes):
 
 def save_run_html(robot: Robot | str | None, log: JointLog, estimate: EstimateInput = None, *,
                   path: str | Path, speed: float = 1.0, residual_arrows: bool = False) -> Path:
-    """Write the animated scene of one run as a self-contained HTML page (for reports).
+    """Write one run's animated scene as a self-contained HTML page (atomically); the path.
 
-    Args:
-        robot: The robot (default: ``log.settings["robot"]``).
-        log: The run.
-        estimate: Optional estimate (see :meth:`View.show_estimate`).
-        path: Output ``.html`` file (written atomically).
-        speed: Playback speed (1 = real time).
-        residual_arrows: Also draw the residual per joint axis.
-
-    Returns:
-        The path written.
+    ``robot`` defaults to ``log.settings["robot"]``; ``estimate`` as :meth:`View.show_estimate`;
+    ``speed`` 1 is real time.
     """
     view = View(robot)
     view.show_log(log)
