@@ -24,7 +24,8 @@ measured there at that gain; target: within 15 %. Beside it the prediction's own
 range (:func:`forceobs.observers.gain.predicted_ghost_range`, from the spread over 8 blocks of
 the stretch) and whether the measured ghost lies inside it.
 
-Each figure is printed beside its target.
+Each figure is printed beside its target; ``--figures docs/figures`` also writes them to
+``numbers/ur10e-coverage.json`` there, the JSON the docs quote.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
+from _figures import write as write_figure
 
 import forceobs
 from forceobs.identification.differentiate import Differentiator
@@ -165,7 +167,10 @@ def gain_prediction(robot, d: Path) -> list[tuple[str, float, float, tuple[float
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=DATA)
+    ap.add_argument("--figures", type=Path, default=None, metavar="DIR",
+                    help="also write numbers/ur10e-coverage.json there (docs/figures)")
     args = ap.parse_args()
+    quoted: dict = {"friction_pct": {}}
     if not (args.data / PTP).is_file():
         print(f"skipped: the UR10e logs are not at {args.data} (pass --data or set "
               "FORCEOBS_UR10E_DATA)")
@@ -180,6 +185,8 @@ def main() -> None:
         label = {"blocks": "blocks (model error, the default)",
                  "hac": "hac (noise only)"}[intervals]
         print(f"{label:<34}" + "".join(f"{a / b:>8.0%}" for a, b in cov.values()))
+        quoted["friction_pct"][intervals] = {k: 100.0 * a / b for k, (a, b) in cov.items()}
+        quoted["friction_cases"] = {k: b for k, (a, b) in cov.items()}
         if intervals == "blocks":
             print("  per pair (Fc, Fv inside of 6 joints each):")
             for a, b in PAIRS:
@@ -196,9 +203,23 @@ def main() -> None:
     print("\n--gain auto on one half (published model), ghost predicted for the other half:")
     print(f"  {'run, stretch -> held out':<40}{'predicted N':>12}{'measured N':>12}{'ratio':>8}"
           f"{'target':>14}{'stated 95 % N':>16}{'measured inside':>17}")
+    quoted["gain_prediction"] = []
     for label, pred, meas, (lo, hi) in gain_prediction(robot, args.data):
         print(f"  {label:<40}{pred:>12.2f}{meas:>12.2f}{pred / meas:>8.2f}{'0.85..1.15':>14}"
               f"{f'{lo:.2f}..{hi:.2f}':>16}{'yes' if lo <= meas <= hi else 'no':>17}")
+        quoted["gain_prediction"].append({"run": label, "predicted_N": pred, "measured_N": meas,
+                                          "ratio": pred / meas, "stated_95_N": [lo, hi]})
+    if args.figures is not None:
+        quoted["band_pct"] = {"moving": 100.0 * band["moving"],
+                              "standstill": 100.0 * band["standstill"]}
+        ratios = [abs(r["ratio"] - 1.0) for r in quoted["gain_prediction"]]
+        quoted["gain_prediction_worst_pct"] = 100.0 * max(ratios) if ratios else None
+        write_figure(args.figures / "numbers" / "ur10e-coverage.json", quoted,
+                     data={"excitation": IDENT, "ptp": PTP, "robot": "ur10e",
+                           "pairs": [list(p) for p in PAIRS]},
+                     samples="friction: each ordered pair of fits on disjoint data, 6 joints; "
+                             "band: the ptp run's observable moving / standstill samples "
+                             "(ghost_figure's masks)")
 
 
 if __name__ == "__main__":

@@ -12,7 +12,8 @@ reruns the fast ones and compares. Topics:
 - ``ur10e-pairing``: the ghost force at K = 50 1/s with ``ur10e``, its bare URDF and
   example-robot-data's ``ur10``, both with the ``ur10e`` friction (docs/robots.md);
 - ``ur10e-validate``: ``identify --with-inertia --validate`` from the bare URDF, and the
-  published model (docs/robots.md, docs/friction.md, docs/overview.md).
+  published model (docs/robots.md, docs/friction.md, docs/overview.md);
+- ``ur10e-detect``: ``forceobs detect`` on the push and ptp runs (docs/detection.md).
 
 The UR10e topics are skipped when the logs are absent.
 """
@@ -168,12 +169,44 @@ def ur10e_validate(data: Path) -> dict[str, Any]:
             "values": values}
 
 
+#: ``detect`` as docs/detection.md gives it (sign smoothed, K = 10 1/s, the bands in %)
+DETECT = (f"{C} --robot ur10e --friction robots/ur10e/ur10e_friction_smooth.json --gain 10 "
+          "--coulomb 20 --viscous 20 --mass 10 --rotor 20 --offset 0.5")
+DETECT_RUNS = {"push": f"forceobs detect {D}/{PUSH} {DETECT} --out {{tmp}}/det.npz",
+               "ptp": f"forceobs detect {D}/{PTP} {DETECT} --out {{tmp}}/det.npz"}
+
+
+def parse_detect(out: str) -> dict[str, Any]:
+    """The events of a ``forceobs detect`` summary: start, end, peak, link, confidence."""
+    m = re.search(r"^(\d+) alarm event\(s\) in", out, re.M)
+    if not m:
+        raise RuntimeError(f"unexpected output of detect:\n{out}")
+    rows = re.findall(rf"^\s+{_NUM} - {_NUM} s: .*?peak {_NUM} x, link (\S+) \(confidence up "
+                      rf"to {_NUM}\)", out, re.M)
+    return {"events": int(m[1]), "start_s": [float(r[0]) for r in rows],
+            "end_s": [float(r[1]) for r in rows], "peak_ratio": [float(r[2]) for r in rows],
+            "link": [r[3] for r in rows], "confidence": [float(r[4]) for r in rows]}
+
+
+def ur10e_detect(data: Path, only: list[str] | None = None) -> dict[str, Any]:
+    names = [n for n in DETECT_RUNS if only is None or n in only]
+    values = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in names:
+            values[n] = parse_detect(run(DETECT_RUNS[n].format(tmp=tmp), data))
+    return {"command": {n: DETECT_RUNS[n].format(tmp="TMP").replace("TMP/", "") for n in names},
+            "data": f"{D} (Mamedov & Mikhel 2020), torque = drive gain x current",
+            "samples": "every sample of the log; times from its first sample",
+            "values": values}
+
+
 TOPICS: dict[str, tuple[Callable[..., dict[str, Any]], bool]] = {
     # name: (measure, needs the UR10e logs)
     "excite-panda": (excite_panda, False),
     "ur10e-check": (ur10e_check, True),
     "ur10e-pairing": (ur10e_pairing, True),
     "ur10e-validate": (ur10e_validate, True),
+    "ur10e-detect": (ur10e_detect, True),
 }
 
 

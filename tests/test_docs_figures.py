@@ -40,32 +40,35 @@ def matches(quoted: str, value: Any) -> bool:
 
 
 def problems(text: str, page: str, figures: Path = FIGURES) -> list[str]:
-    """Every marker of ``text`` whose file or key is missing or whose quote is not the value."""
+    """Every marker of ``text`` whose file or key is missing or whose quote is not the value
+    (the quote: the numbers before it, after the previous marker, in its paragraph)."""
     out, cache = [], {}
-    for line_no, line in enumerate(text.splitlines(), 1):
-        start = 0
-        for m in MARKER.finditer(line):
-            where = f"{page}:{line_no} {m[1]} {m[2]}"
-            before, start = line[start:m.start()], m.end()
-            path = figures / m[1]
-            if not path.is_file():
-                out.append(f"{where}: no such file")
-                continue
-            doc = cache.setdefault(path, json.loads(path.read_text()))
-            try:
-                values = [lookup(doc, key) for key in m[2].split()]
-            except (KeyError, IndexError, ValueError, TypeError):
-                out.append(f"{where}: no such key")
-                continue
-            if len(values) == 1 and isinstance(values[0], str):
-                if not before.rstrip(" `*").endswith(values[0]):
-                    out.append(f"{where}: the text before it is not {values[0]!r}")
-                continue
-            flat = [x for v in values for x in (v if isinstance(v, list) else [v])]
-            numbers = NUMBER.findall(before)[-len(flat):] if flat else []
-            if len(numbers) < len(flat) or not all(
-                    matches(q, v) for q, v in zip(numbers, flat, strict=True)):
-                out.append(f"{where}: quotes {numbers}, the JSON holds {flat}")
+    start = 0
+    for m in MARKER.finditer(text):
+        # the quote: the text since the previous marker, within the paragraph
+        where = f"{page}:{text.count(chr(10), 0, m.start()) + 1} {m[1]} {m[2]}"
+        para = text.rfind("\n\n", 0, m.start())
+        before = text[max(start, para + 2 if para >= 0 else 0):m.start()]
+        start = m.end()
+        path = figures / m[1]
+        if not path.is_file():
+            out.append(f"{where}: no such file")
+            continue
+        doc = cache.setdefault(path, json.loads(path.read_text()))
+        try:
+            values = [lookup(doc, key) for key in m[2].split()]
+        except (KeyError, IndexError, ValueError, TypeError):
+            out.append(f"{where}: no such key")
+            continue
+        if len(values) == 1 and isinstance(values[0], str):
+            if not before.rstrip(" `*").endswith(values[0]):
+                out.append(f"{where}: the text before it is not {values[0]!r}")
+            continue
+        flat = [x for v in values for x in (v if isinstance(v, list) else [v])]
+        numbers = NUMBER.findall(before)[-len(flat):] if flat else []
+        if len(numbers) < len(flat) or not all(
+                matches(q, v) for q, v in zip(numbers, flat, strict=True)):
+            out.append(f"{where}: quotes {numbers}, the JSON holds {flat}")
     return out
 
 
@@ -82,7 +85,7 @@ def test_every_quoted_figure_is_its_json_value():
 def test_a_changed_number_or_key_is_caught():
     text = (ROOT / "docs" / "real-robots.md").read_text()
     m = next(m for m in re.finditer(
-        r"(\d+)\.(\d+)( N)?\s*<!--\s*figure:\s*(\S+)\s+([\w.]+)\s*-->", text)
+        r"(?<![\d.])(\d+)\.(\d+)( N)?\s*<!--\s*figure:\s*(\S+)\s+([\w.]+)\s*-->", text)
         if isinstance(lookup(json.loads((FIGURES / m[4]).read_text()), m[5]), float))
     assert problems(m[0], "page") == []
     # the last printed digit one up, and a wrong key: both reported
