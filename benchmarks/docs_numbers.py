@@ -13,7 +13,9 @@ reruns the fast ones and compares. Topics:
   example-robot-data's ``ur10``, both with the ``ur10e`` friction (docs/robots.md);
 - ``ur10e-validate``: ``identify --with-inertia --validate`` from the bare URDF, and the
   published model (docs/robots.md, docs/friction.md, docs/overview.md);
-- ``ur10e-detect``: ``forceobs detect`` on the push and ptp runs (docs/detection.md).
+- ``ur10e-detect``: ``forceobs detect`` on the push and ptp runs (docs/detection.md);
+- ``ur10e-localize``: ``forceobs localize`` on the push run, with and without the arm's
+  meshes (docs/real-robots.md).
 
 The UR10e topics are skipped when the logs are absent.
 """
@@ -200,6 +202,50 @@ def ur10e_detect(data: Path, only: list[str] | None = None) -> dict[str, Any]:
             "values": values}
 
 
+#: ``localize`` as docs/real-robots.md gives it, with and without the arm's meshes
+LOCALIZE = f"{C} --robot ur10e --friction robots/ur10e/ur10e_friction_smooth.json"
+LOCALIZE_RUNS = {
+    "meshes": f"forceobs localize {D}/{PUSH} {LOCALIZE} --package-dir {D} --out {{tmp}}/loc.npz",
+    "no_meshes": f"forceobs localize {D}/{PUSH} {LOCALIZE} --out {{tmp}}/loc.npz"}
+
+
+def parse_localize(out: str) -> dict[str, Any]:
+    """The event table of a ``forceobs localize`` summary, column by column."""
+    rows = re.findall(rf"^\s+{_NUM} - {_NUM}\s+(\S+)\s+(\S+)\s+\(([^)]*)\)\s+(\S+)\s+{_NUM}"
+                      rf"\s+(\S+)\s+(yes|no)\s*$", out, re.M)
+    if not rows:
+        raise RuntimeError(f"unexpected output of localize:\n{out}")
+
+    def num(x: str) -> float | None:
+        return None if x in ("-", "n/a", "None") else float(x)
+    cols = {"start_s": [float(r[0]) for r in rows], "end_s": [float(r[1]) for r in rows],
+            "link": [r[2] for r in rows], "confidence": [num(r[3]) for r in rows],
+            "point_mm": [[float(x) for x in r[4].split(",")] for r in rows],
+            "point_uncertainty_mm": [num(r[5]) for r in rows],
+            "force_N": [float(r[6]) for r in rows],
+            "force_uncertainty_N": [num(r[7]) for r in rows],
+            "ambiguous": [r[8] == "yes" for r in rows]}
+    for key in ("point_uncertainty_mm", "force_uncertainty_N"):
+        known = [x for x in cols[key] if x is not None]
+        cols[key.replace("_mm", "_range_mm").replace("_N", "_range_N")] = (
+            [min(known), max(known)] if known else None)
+    return cols
+
+
+def ur10e_localize(data: Path, only: list[str] | None = None) -> dict[str, Any]:
+    names = [n for n in LOCALIZE_RUNS if only is None or n in only]
+    values = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in names:
+            values[n] = parse_localize(run(LOCALIZE_RUNS[n].format(tmp=tmp), data))
+    return {"command": {n: LOCALIZE_RUNS[n].format(tmp="TMP").replace("TMP/", "")
+                        for n in names},
+            "data": f"{D}/{PUSH} (a person pushes the held arm four times; no force sensor)",
+            "samples": "per detected event; the point in the link frame and the uncertainties "
+                       "at the event's middle, |f| the median while detected",
+            "values": values}
+
+
 TOPICS: dict[str, tuple[Callable[..., dict[str, Any]], bool]] = {
     # name: (measure, needs the UR10e logs)
     "excite-panda": (excite_panda, False),
@@ -207,6 +253,7 @@ TOPICS: dict[str, tuple[Callable[..., dict[str, Any]], bool]] = {
     "ur10e-pairing": (ur10e_pairing, True),
     "ur10e-validate": (ur10e_validate, True),
     "ur10e-detect": (ur10e_detect, True),
+    "ur10e-localize": (ur10e_localize, True),
 }
 
 

@@ -17,7 +17,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ROOT / "docs" / "figures"
-PAGES = sorted((ROOT / "docs").glob("*.md")) + [ROOT / "README.md"]
+PAGES = (sorted((ROOT / "docs").glob("*.md")) + [ROOT / "README.md"]
+         + sorted((ROOT / "robots").glob("*/README.md")))
 MARKER = re.compile(r"<!--\s*figure:\s*(\S+)\s+(.+?)\s*-->")
 #: a number not inside a word (``tool0``, ``wrist_1``); a sign only after a space or bracket
 NUMBER = re.compile(r"(?<![\w.])(?:(?<=[\s(|*`])-)?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
