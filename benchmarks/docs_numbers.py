@@ -7,6 +7,7 @@ data, the samples and the values; docs/design.md, Conventions). ``tests/test_doc
 reruns the fast ones and compares. Topics:
 
 - ``excite-panda``: ``forceobs excite --robot panda`` (docs/friction.md);
+- ``sweep-ulna7``: ``forceobs sweep`` with its defaults (docs/overview.md, docs/sweep.md);
 - ``ur10e-check``: ``forceobs check`` on the three UR10e logs and on the nominal URDF
   (docs/real-robots.md);
 - ``ur10e-pairing``: the ghost force at K = 50 1/s with ``ur10e``, its bare URDF and
@@ -246,9 +247,52 @@ def ur10e_localize(data: Path, only: list[str] | None = None) -> dict[str, Any]:
             "values": values}
 
 
+SWEEP = "forceobs sweep --no-view --out {tmp}/sweep1"
+
+
+def sweep_ulna7(data: Path) -> dict[str, Any]:
+    """``forceobs sweep`` with its defaults (ulna7, wipe1 + wipe2, Coulomb -10..+10 %): the
+    figures of its ``summary.json`` that docs/overview.md and docs/sweep.md quote."""
+    import json
+
+    with tempfile.TemporaryDirectory() as tmp:
+        run(SWEEP.format(tmp=tmp), data)
+        summary = json.loads((Path(tmp) / "sweep1" / "summary.json").read_text())
+    values: dict[str, Any] = {}
+    for traj, ideal in summary["ideal"].items():
+        force = ideal["table_4_2_force"]
+        values[traj] = {f"ideal_{m}_N": [force[a][m] for a in "xyz"] for m in ("mae", "rmse")}
+        values[traj]["ideal_mape_pct"] = [force[a]["mape"] for a in "xyz"]
+        values[traj]["S_all"] = [next(
+            r["S"] for r in summary["sensitivity"] if r["trajectory"] == traj
+            and r["metric"] == "mae" and r["target"] == "all" and r["axis"] == a) for a in "xyz"]
+        rows = [r for r in summary["sensitivity"] if r["trajectory"] == traj
+                and r["metric"] == "mae" and r["target"] != "all"]
+        for axis in "xyz":
+            best = max((r for r in rows if r["axis"] == axis), key=lambda r: r["S"])
+            values[traj][f"S_max_{axis}"] = best["S"]
+            values[traj][f"S_max_{axis}_target"] = best["target"]
+            values[traj][f"mape10_level_{axis}_pct"] = next(
+                t["level"] for t in summary["thresholds"]
+                if t["trajectory"] == traj and t["axis"] == axis)
+        checks = [r for r in summary["residual_check"] if r["trajectory"] == traj]
+        values[traj]["residual_injected_Nm"] = checks[0]["injected"]
+        values[traj]["residual_deviation_max_Nm"] = max(
+            abs(r["residual_error"] - r["injected"]) for r in checks)
+    res = [v["mae"] for ideal in summary["ideal"].values()
+           for v in ideal["table_4_1_residual"].values()]
+    values["both"] = {"ideal_residual_mae_range_Nm": [min(res), max(res)]}
+    return {"command": SWEEP.format(tmp="TMP").replace("TMP/", ""),
+            "data": "simulated: ulna7, wipe1 and wipe2, the exact model's run as the truth",
+            "samples": "the contact window of each trajectory (MAE, RMSE), MAPE in "
+                       "its mape_window_s; S = slope of MAE against the level, per target",
+            "values": values}
+
+
 TOPICS: dict[str, tuple[Callable[..., dict[str, Any]], bool]] = {
     # name: (measure, needs the UR10e logs)
     "excite-panda": (excite_panda, False),
+    "sweep-ulna7": (sweep_ulna7, False),
     "ur10e-check": (ur10e_check, True),
     "ur10e-pairing": (ur10e_pairing, True),
     "ur10e-validate": (ur10e_validate, True),
