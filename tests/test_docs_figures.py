@@ -121,8 +121,8 @@ def test_every_figure_has_its_json():
 # (b) the fast commands rerun ------------------------------------------------------------------
 
 def _load(name: str):
-    """A module of benchmarks/ by its file: that folder never goes on ``sys.path`` (its
-    ``coverage.py`` would shadow the package numba probes for)."""
+    """A module of benchmarks/ by its file: that folder never goes on ``sys.path`` (a script's
+    name there could shadow a package)."""
     if name in sys.modules:
         return sys.modules[name]
     spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")

@@ -1,6 +1,6 @@
 """Do the stated uncertainties cover the error on data held out from the fit? (real UR10e)
 
-Run: ``.venv/bin/python benchmarks/coverage.py [--data DIR]`` (data: ``--data``, else
+Run: ``.venv/bin/python benchmarks/held_out.py [--data DIR]`` (data: ``--data``, else
 ``$FORCEOBS_UR10E_DATA``, else ``../shared/data/ur10e`` beside the checkout; skips without it).
 
 Friction: ``identify_friction`` (Coulomb-viscous, default ``blocks`` intervals) on each half of
