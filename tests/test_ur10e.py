@@ -112,10 +112,11 @@ def test_identified_parameters_explain_the_real_torques(ur10e_data, models):
 
 
 def test_ghost_force_on_the_validation_run_needs_the_ur10e_model(ur10e_data, models):
-    """Contact-free point-to-point run, observer K = 50 1/s, force at tool0 where the Jacobian
-    condition is below 20, after 200 samples of start-up: RMS |f| is 15.0 N with the shipped
-    ur10e, 24.4 N with its bare URDF (same friction) and 26.5 N with example-robot-data's UR10
-    carrying the ur10e friction (the pairing the preset had before)."""
+    """Contact-free point-to-point run, observer K = 50 1/s, force at tool0 on this test's own
+    mask: every sample after 200 of start-up where the Jacobian condition is below 20, moving or
+    not (not the moving-only ghost of `forceobs check` the docs quote). RMS |f| there is 15.0 N
+    with the shipped ur10e, 24.4 N with its bare URDF (same friction) and 26.5 N with
+    example-robot-data's UR10 carrying the ur10e friction."""
     import warnings
 
     from forceobs.observers import estimate_wrench, momentum_residual
@@ -141,9 +142,10 @@ def test_ghost_force_on_the_validation_run_needs_the_ur10e_model(ur10e_data, mod
 
 def test_identify_with_inertia_on_the_real_excitation_keeps_the_better_model(ur10e_data,
                                                                              tmp_path):
-    """From the bare nominal URDF, CLI only: friction alone leaves a 25.1 N ghost force on the
-    validation run; `identify --with-inertia` writes a description whose model leaves 15.4 N,
-    as good as the published identified model (15.0 N)."""
+    """From the bare nominal URDF, CLI only, on the mask of the test above (settled samples,
+    condition < 20, moving or not): friction alone leaves a 25.1 N ghost force on the validation
+    run; `identify --with-inertia` writes a description whose model leaves 15.4 N, as good as
+    the published identified model (15.0 N)."""
     from forceobs.cli import main
     from forceobs.observers import estimate_wrench, momentum_residual
 
