@@ -75,6 +75,42 @@ def model_fingerprint(model: pin.Model) -> np.ndarray:
     return np.concatenate(parts)
 
 
+def coriolis_transpose_v(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray
+                         ) -> np.ndarray:
+    """``C(q, v)^T v`` in N m at one sample, shape (nv,), from Pinocchio's Coriolis matrix (with
+    ``dM/dt = C + C^T``): the one per-sample ``C^T v`` of forceobs (the series:
+    :meth:`Dynamics.momentum_terms_batch`, checked against it in tests/test_dynamics.py)."""
+    return v.dot(pin.computeCoriolisMatrix(model, data, q, v))
+
+
+class SampleTerms:
+    """The momentum observer's terms at one sample on a model read once (docs/observer.md).
+
+    ``terms(q, v)`` returns new arrays ``p = M(q) v`` in kg m^2/s (an RNEA pass with zero
+    gravity and velocity) and ``w = C(q, v)^T v - g(q)`` in N m (:func:`coriolis_transpose_v`),
+    both (nv,). Three Pinocchio calls: for one sample cheaper than the batch's two displaced
+    RNEA passes and their set-up. The model's parameters are copied at construction (build a
+    new one after an in-place change).
+
+    Args:
+        model: The Pinocchio model.
+    """
+
+    def __init__(self, model: pin.Model) -> None:
+        self.model = model.copy()
+        self.data = self.model.createData()
+        self._nog = model.copy()
+        self._nog.gravity = pin.Motion.Zero()
+        self._nog_data = self._nog.createData()
+        self._zero = np.zeros(model.nv)
+
+    def __call__(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p = pin.rnea(self._nog, self._nog_data, q, self._zero, v)
+        w = coriolis_transpose_v(self.model, self.data, q, v)
+        w -= pin.computeGeneralizedGravity(self.model, self.data, q)
+        return p, w
+
+
 class Dynamics:
     """Dynamics and kinematics of one robot (reached as ``robot.dynamics``).
 
@@ -112,7 +148,13 @@ class Dynamics:
 
     def coriolis_transpose_v(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``C(q, v)^T v`` in N m (the term of the momentum dynamics), shape (nv,)."""
-        return self.coriolis_matrix(q, v).T @ np.asarray(v, float)
+        return coriolis_transpose_v(self.model, self.data, np.asarray(q, float),
+                                    np.asarray(v, float))
+
+    def momentum_terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``p = M(q) v`` (kg m^2/s) and ``w = C(q, v)^T v - g(q)`` (N m) at one sample, (nv,)
+        each (:class:`SampleTerms`; the series: :meth:`momentum_terms_batch`)."""
+        return SampleTerms(self.model)(np.asarray(q, float), np.asarray(v, float))
 
     def nonlinear_effects(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``C(q, v) v + g(q)`` in N m, shape (nv,)."""

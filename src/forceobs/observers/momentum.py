@@ -28,11 +28,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pinocchio as pin
 
 from forceobs.errors import InvalidParameter, require_finite
 from forceobs.friction.law import FrictionModel, with_deadband
 from forceobs.friction.presets import load_friction
+from forceobs.model.dynamics import SampleTerms
 
 if TYPE_CHECKING:
     from forceobs.io.log import JointLog
@@ -164,27 +164,97 @@ def first_order_scan(a: np.ndarray, x: np.ndarray, r0: np.ndarray) -> np.ndarray
     return r
 
 
+def interval_factor(gain: np.ndarray, h: float | np.ndarray, method: str = "exact") -> np.ndarray:
+    """The observer's filter over sample intervals ``h`` (s): the factor ``f`` of its one step
+
+        r_k+1 = r_k - f_k (y_k - r_k),    f = e^{-K h} - 1 (``exact``) or -K h (``euler``),
+
+    with ``y_k = dy_k / h_k`` the mean torque mismatch over the interval (docs/observer.md,
+    "Discretisation"). Every path of the observer (batch, stream, the inertia parts, the bounds)
+    takes its step from here.
+
+    Args:
+        gain: K in 1/s, (nv,).
+        h: One interval (scalar: returns (nv,)) or intervals (M,) (returns (M, nv)), in s.
+        method: ``exact`` or ``euler``.
+    """
+    _check_choice("method", method, METHODS)
+    kh = np.multiply.outer(np.asarray(h, float), np.asarray(gain, float))
+    return np.expm1(-kh) if method == "exact" else -kh
+
+
 def filter_coefficients(h: np.ndarray, gain: np.ndarray, method: str = "exact"
                         ) -> tuple[np.ndarray, np.ndarray]:
-    """Per-interval ``a (N - 1, nv)`` and ``b`` with ``r_k+1 = a_k r_k + b_k dy_k``."""
-    _check_choice("method", method, METHODS)
-    K = np.asarray(gain, float)
-    if method == "exact":
-        a = np.exp(-np.outer(h, K))
-        return a, (1.0 - a) / h[:, None]
-    return 1.0 - np.outer(h, K), np.broadcast_to(K, (len(h), len(K)))
+    """Per-interval ``a (N - 1, nv)`` and ``b`` with ``r_k+1 = a_k r_k + b_k dy_k``: the step of
+    :func:`interval_factor` as ``a = 1 + f``, ``b = -f / h`` (``e^{-K h}`` and
+    ``(1 - e^{-K h}) / h``, or ``1 - K h`` and ``K``)."""
+    h = np.asarray(h, float)
+    f = interval_factor(gain, h, method)
+    return 1.0 + f, -f / h[:, None]
 
 
 def filter_residual(dy: np.ndarray, h: np.ndarray, gain: np.ndarray, method: str = "exact",
-                    r0: np.ndarray | None = None) -> np.ndarray:
+                    r0: np.ndarray | None = None, *, bound: bool = False) -> np.ndarray:
     """Run the residual recursion over increments ``dy (N - 1, nv)``; returns ``r (N, nv)``.
 
     Linear in ``dy`` (and in ``r0``). ``h`` are the intervals in s (uniform or not: the same
     vectorised recursion, :func:`first_order_scan`), ``gain`` K per joint in 1/s.
+
+    Args:
+        bound: Run ``|a|`` for ``a``: with ``dy >= 0`` the result bounds ``|r|`` of any input
+            within ``+-dy`` (``b > 0`` always; ``a < 0`` only for forward Euler with
+            ``K h > 1``, where the impulse response alternates in sign).
     """
-    a, b = filter_coefficients(np.asarray(h, float), gain, method)
+    a, b = filter_coefficients(h, gain, method)
+    if bound:
+        a = np.abs(a)
     r0 = np.zeros(dy.shape[1]) if r0 is None else np.asarray(r0, float)
     return first_order_scan(a, b * dy, r0)
+
+
+class FilterStep:
+    """The observer's filter one sample interval at a time (the streaming paths).
+
+    ``step(r, y)`` is ``r - f (y - r)`` with ``f`` of :func:`interval_factor` for the interval
+    last given to :meth:`interval`; ``y`` may be (nv,) or stacked (..., nv). A step within 1e-12
+    of the last one reuses its factor (clock rounding). A gain that is one number keeps ``f`` in
+    a 0-d array (an array times a 0-d array is 1.5x faster than times an (nv,) one).
+
+    Args:
+        gain: K in 1/s, (nv,).
+        method: ``exact`` or ``euler``.
+    """
+
+    def __init__(self, gain: np.ndarray, method: str = "exact") -> None:
+        self.K = np.asarray(gain, float)
+        self.method = _check_choice("method", method, METHODS)
+        self._gain0 = float(self.K[0]) if np.all(self.K == self.K[0]) else None
+        self._exact = method == "exact"
+        self.h = -1.0
+        self.inv_h = np.array(0.0)
+        self.f = np.array(0.0) if self._gain0 is not None else np.zeros(len(self.K))
+
+    def interval(self, h: float) -> None:
+        """Set the interval ``h`` in s of the next steps (kept when within 1e-12 of the last)."""
+        if abs(h - self.h) <= 1e-12 * h:
+            return
+        self.h = h
+        self.inv_h[()] = 1.0 / h
+        if self._gain0 is not None:
+            k = self._gain0 * h
+            self.f[()] = math.expm1(-k) if self._exact else -k
+        else:
+            self.f = interval_factor(self.K, h, self.method)
+
+    def step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """``r+ = r - f (y - r)`` (a new array; ``y`` is overwritten)."""
+        y -= r
+        y *= self.f
+        return r - y
+
+    def bound_step(self, r: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The step of :func:`filter_residual` with ``bound=True``: ``|1 + f| r - f y``."""
+        return np.abs(1.0 + self.f) * r - self.f * y
 
 
 CHUNK = 65536     # samples per chunk of the batch observer: memory O(CHUNK nv) beyond the log
@@ -276,27 +346,19 @@ def momentum_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray |
     return filter_residual(dy, np.diff(log.t), K, method)
 
 
-def interval_factor(gain: np.ndarray, h: float, method: str) -> np.ndarray:
-    """The streaming filter's factor over one sample interval ``h``: ``e^{-K h} - 1``
-    (``exact``) or ``-K h`` (``euler``), in ``r+ = r - factor (y - r)`` with
-    ``y = (p+ - p) / h - tau_held - (w + w+) / 2`` (:class:`MomentumObserver`)."""
-    K = np.asarray(gain, float)
-    return np.expm1(-K * h) if method == "exact" else -K * h
-
-
 @dataclass
 class MomentumObserver:
     """Streaming momentum observer: ``update(t, q, v, tau)`` returns the residual in N m.
 
-    Gives the numbers of :func:`momentum_residual` on the same samples to 1e-9 of the residual's
-    scale: the update takes ``C^T v`` from Pinocchio's Coriolis matrix (exact; for one sample
-    cheaper than the batch's two displaced RNEA passes and their set-up), the batch from a
-    directional derivative (error ~1e-10, see :mod:`forceobs.model.dynamics`). Each update is
-    the same few vector operations on any clock: a new sample interval costs two scalar
-    operations more (``e^{-K h} - 1`` and ``1 / h``), so jittered clocks run at the speed of
-    uniform ones. The first update seeds the observer (residual zero, no kick
-    when the log starts while moving). The model is read at construction and by :meth:`reset`:
-    after an in-place change of the robot's parameters call ``reset()``.
+    The terms of a sample (``p``, ``C^T v - g``) come from
+    :class:`~forceobs.model.dynamics.SampleTerms` (exact ``C^T v``), the filter step from
+    :class:`FilterStep`; the batch :func:`momentum_residual` takes ``C^T v`` by a directional
+    derivative (error ~1e-10 relative, docs/observer.md), so the two agree to ~1e-9 of the
+    residual's scale. A new sample interval costs two scalar operations (``e^{-K h} - 1`` and
+    ``1 / h``): jittered clocks run at the speed of uniform ones. The first update seeds the
+    observer (residual zero, no kick when the log starts while moving). The model is read at
+    construction and by :meth:`reset`: after an in-place change of the robot's parameters call
+    ``reset()``.
 
     Attributes:
         robot: The observer's model.
@@ -316,14 +378,11 @@ class MomentumObserver:
 
     def __post_init__(self) -> None:
         self._K = gains_vector(self.gain, self.robot.nv)
-        self._gain0 = float(self._K[0]) if np.all(self._K == self._K[0]) else None
         _check_choice("method", self.method, METHODS)
         _check_choice("torque_hold", self.torque_hold, TORQUE_HOLDS)
         self._friction = with_deadband(load_friction(self.friction, self.robot),
                                        self.deadband)
         self._zoh = self.torque_hold == "zoh"
-        self._exact = self.method == "exact"
-        self._zero = np.zeros(self.robot.nv)
         self._ones = np.ones(self.robot.nv)
         self._halves = np.full(self.robot.nv, 0.5)
         self._shape_q, self._shape_v = (self.robot.nq,), (self.robot.nv,)
@@ -331,33 +390,13 @@ class MomentumObserver:
 
     def reset(self) -> None:
         """Forget all samples (the next update seeds the observer again) and re-read the model."""
-        self._model = self.robot.model
-        self._data = self._model.createData()
-        self._nog = self._model.copy()
-        self._nog.gravity = pin.Motion.Zero()
-        self._nog_data = self._nog.createData()
+        self._terms = SampleTerms(self.robot.model)
+        self._filter = FilterStep(self._K, self.method)
         self.residual = np.zeros(self.robot.nv)
         self._t: float | None = None
-        self._h = -1.0
-        self._inv_h = np.array(0.0)
-        self._em1 = np.array(0.0) if self._gain0 is not None else np.zeros(self.robot.nv)
         # the previous sample's p and what it leaves to the next interval (read once _t is set)
         self._p = np.zeros(self.robot.nv)
         self._carry = np.zeros(self.robot.nv)
-
-    def _interval(self, h: float) -> None:
-        """``e^{-K h} - 1`` (``exact``) or ``-K h`` (``euler``) for a new sample interval.
-
-        Kept in 0-d arrays when the gain is one number (an array times a 0-d array is 1.5x
-        faster than times a float, and a new interval is then a few scalar operations).
-        """
-        self._h = h
-        self._inv_h[()] = 1.0 / h
-        if self._gain0 is not None:
-            k = self._gain0 * h
-            self._em1[()] = math.expm1(-k) if self._exact else -k
-        else:
-            self._em1 = interval_factor(self._K, h, self.method)
 
     def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Feed one sample; returns the residual (nv,) in N m at time ``t`` (a new array).
@@ -375,11 +414,7 @@ class MomentumObserver:
                 if x.shape != shape:
                     raise InvalidParameter(name, x.shape, f"needs shape {shape}")
         t = float(t)
-        # the model terms of one sample: p = M v, w = C^T v - g (- tau_f)
-        model, data = self._model, self._data
-        p = pin.rnea(self._nog, self._nog_data, q, self._zero, v)
-        w = v.dot(pin.computeCoriolisMatrix(model, data, q, v))       # C^T v
-        w -= pin.computeGeneralizedGravity(model, data, q)
+        p, w = self._terms(q, v)                  # p = M v, w = C^T v - g (new arrays)
         if self._friction is not None:
             w -= self._friction.torque(v)
         # the interval's w (and tau, linear hold) by the trapezoid: half at each end; a zoh
@@ -392,25 +427,19 @@ class MomentumObserver:
             if not math.isfinite(float(p.dot(self._ones)) + float(half.dot(self._ones))
                                  + float(tau.dot(self._ones))):
                 self._not_finite(q, v, tau)
-            r = self._zero.copy()
+            r = np.zeros(self.robot.nv)
         else:
             h = t - self._t
             if not h > 0:
                 raise InvalidParameter("t", t, f"must increase (previous sample at {self._t})")
-            # r+ = e^{-K h} r + (1 - e^{-K h}) y, the exact first-order filter of
-            # y = (p+ - p) / h - tau_held - (w + w+) / 2 (forward Euler: 1 - K h for e^{-K h}),
-            # as r+ = r - (e^{-K h} - 1) (y - r): the same few operations on every clock; a
-            # step within 1e-12 of the last one reuses its e^{-K h} - 1 (clock rounding)
-            if abs(h - self._h) > 1e-12 * h:
-                self._interval(h)
+            # the filter's step on y = (p+ - p) / h - tau_held - (w + w+) / 2
+            flt = self._filter
+            flt.interval(h)
             y = p - self._p
-            y *= self._inv_h
+            y *= flt.inv_h
             y -= self._carry
             y -= half
-            r = self.residual
-            y -= r
-            y *= self._em1
-            r = r - y
+            r = flt.step(self.residual, y)
         carry = half + tau if self._zoh else half
         if self._t is not None:
             # NaN/inf in q, v reach p or w, so r; in tau, the carry (sums with ones, added as

@@ -17,14 +17,13 @@ The true robot (the simulator's) never changes; only the observer's model does. 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pinocchio as pin
 
 from forceobs.errors import InvalidParameter
 from forceobs.friction.law import CoulombViscous, FrictionModel
 from forceobs.model.robot import Robot
+from forceobs.observers.parts import InertialPart, dynamic_parameters, link_parts, payload_part
 
 PARAMETERS = ("coulomb", "viscous", "mass", "payload", "offset")
 #: Parameters whose effect on the observer is linear (evaluated by superposition).
@@ -61,61 +60,8 @@ def coulomb_viscous(friction: FrictionModel | None, parameter: str) -> CoulombVi
     return friction
 
 
-def _pi(inertia: pin.Inertia) -> np.ndarray:
-    return np.asarray(inertia.toDynamicParameters(), float)
-
-
 def _inertia(pi: np.ndarray) -> pin.Inertia:
     return pin.Inertia.FromDynamicParameters(np.asarray(pi, float))
-
-
-@dataclass
-class InertialPart:
-    """A spatial inertia attached to a joint's body, in that joint's frame.
-
-    Attributes:
-        name: Link or payload name.
-        joint: Pinocchio joint index (1..njoints-1) carrying it.
-        params: Dynamic parameters (10,) ``[m, m c, I]`` (Pinocchio's order), linear in the inertia.
-    """
-
-    name: str
-    joint: int
-    params: np.ndarray
-
-    @property
-    def mass(self) -> float:
-        """Mass in kg."""
-        return float(self.params[0])
-
-
-def payload_part(robot: Robot, payload_mass: float = 1.0) -> InertialPart:
-    """The payload: a ``payload*`` frame's inertia, else ``payload_mass`` kg at the tool frame."""
-    model = robot.model
-    for f in model.frames:
-        if f.name.lower().startswith("payload") and f.inertia.mass > 0:
-            return InertialPart(f.name, int(f.parentJoint), _pi(f.placement.act(f.inertia)))
-    if not (np.isfinite(payload_mass) and payload_mass > 0):
-        raise InvalidParameter("payload_mass", payload_mass, "must be > 0 kg")
-    fid = robot.frame_id()
-    f = model.frames[fid]
-    point = pin.Inertia(float(payload_mass), np.zeros(3), np.zeros((3, 3)))
-    return InertialPart("payload", int(f.parentJoint), _pi(f.placement.act(point)))
-
-
-def link_parts(robot: Robot, payload_mass: float = 1.0) -> list[InertialPart]:
-    """Each joint's body inertia without the payload, one part per joint (named as the joint)."""
-    model = robot.model
-    pay = payload_part(robot, payload_mass)
-    has_frame = any(f.name.lower().startswith("payload") and f.inertia.mass > 0
-                    for f in model.frames)
-    parts = []
-    for jid in range(1, model.njoints):
-        pi = _pi(model.inertias[jid])
-        if has_frame and jid == pay.joint:
-            pi = pi - pay.params
-        parts.append(InertialPart(str(model.names[jid]), jid, pi))
-    return parts
 
 
 def with_inertia_changes(robot: Robot, changes: list[tuple[InertialPart, float]]) -> Robot:
@@ -123,7 +69,7 @@ def with_inertia_changes(robot: Robot, changes: list[tuple[InertialPart, float]]
     r = robot.copy()
     model = r.model
     for part, factor in changes:
-        pi = _pi(model.inertias[part.joint]) + factor * part.params
+        pi = dynamic_parameters(model.inertias[part.joint]) + factor * part.params
         model.inertias[part.joint] = _inertia(pi)
     r.data = model.createData()
     r._dynamics = None

@@ -12,8 +12,9 @@ parameters (fractions of their nominal value)
 with one observer run per basis ``k`` instead of one per level. The bases:
 
 - Coulomb (viscous) of joint j: ``dy_k = trapz(Fc_j s(qd_j))`` (``trapz(Fv_j qd_j)``) in column j;
-- body inertia part ``k``: ``dy_k`` of a model whose only non-zero inertia is that part (gravity,
-  momentum and Coriolis terms of that part alone, no torque and no friction).
+- body inertia part ``k``: the observer's response to that part alone (gravity, momentum and
+  Coriolis terms of that part, no torque and no friction:
+  :func:`forceobs.observers.parts.part_responses`).
 
 :func:`rerun` is the brute force: the full observer with the perturbed model.
 """
@@ -34,6 +35,7 @@ from forceobs.observers.momentum import (
     momentum_residual,
     trapezoid,
 )
+from forceobs.observers.parts import part_responses
 from forceobs.observers.wrench import WrenchEstimator
 from forceobs.sensitivity import perturb
 
@@ -132,25 +134,6 @@ class Superposition:
         else:
             c[:, unit] = np.asarray(levels_pct, float) / 100.0
         return self.evaluate(parameter, c)
-
-
-def part_responses(robot: Robot, log: JointLog, parts: list[perturb.InertialPart],
-                   gain: np.ndarray, method: str = "exact", torque_hold: str = "zoh"
-                   ) -> np.ndarray:
-    """Residual responses ``(len(parts), N, nv)`` in N m to a +100 % change of each inertia part.
-
-    Each is the observer run on a model whose only non-zero inertia is that part (no torque, no
-    friction, no rotor inertia): the residual change when the part's spatial inertia is added.
-    """
-    zero_tau = np.zeros_like(log.tau)
-    h = np.diff(log.t)
-    dr = np.empty((len(parts), len(log), robot.nv))
-    for k, part in enumerate(parts):
-        sub = perturb.only_part(robot, part)
-        terms = MomentumTerms.compute(sub, log.q, log.v)
-        dy = momentum_increments(terms, log.t, log.v, zero_tau, None, torque_hold)
-        dr[k] = filter_residual(dy, h, gain, method)
-    return dr
 
 
 def rerun(robot: Robot, log: JointLog, parameter: str, target: str, level: float, *,

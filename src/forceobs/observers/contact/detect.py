@@ -8,8 +8,8 @@ false alarms during fast ones. :func:`thresholds` bounds the model error sample 
 
 - inertial parameters (each link's spatial inertia within ``+-mass``, the rotor inertias within
   ``+-armature``): the residual is linear in them, so the error is ``sum_k c_k dr_k(t)`` with
-  ``dr_k`` the observer's response to that part alone (:func:`~forceobs.identification.
-  superposition.part_responses`); ``|sum c_k dr_k| <= sum |c_k| |dr_k|``;
+  ``dr_k`` the observer's response to that part alone (:func:`~forceobs.observers.parts.
+  part_responses`); ``|sum c_k dr_k| <= sum |c_k| |dr_k|``;
 - friction (``Fc``, ``Fv``, ``F0`` within their bands, and a stuck joint holding any friction in
   ``[-(Fc + dFc), Fc + dFc]``): a per-sample bound ``b(t) >= 0`` of the friction torque error. The
   observer's filter has a positive impulse response, so the residual error is at most the
@@ -37,12 +37,14 @@ from forceobs.observers.momentum import (
     METHODS,
     FrictionSpec,
     MomentumTerms,
+    filter_coefficients,
     filter_residual,
     gains_vector,
     momentum_increments,
     momentum_residual,
     trapezoid,
 )
+from forceobs.observers.parts import link_parts, part_responses, payload_part
 
 if TYPE_CHECKING:
     from forceobs.model.robot import Robot
@@ -265,20 +267,10 @@ class FrictionBands:
 
 
 def _positive_filter(b: np.ndarray, h: np.ndarray, K: np.ndarray, method: str) -> np.ndarray:
-    """A bound of the observer's recursion driven by an input within ``+-b`` (trapezoid inputs).
-
-    The exact recursion (and forward Euler with ``K h <= 1``) has a positive impulse response:
-    the bound is the recursion of ``b`` itself. Forward Euler with ``1 < K h < 2`` alternates in
-    sign; ``|r+| <= |1 - K h| |r| + K |dy|`` bounds it.
-    """
-    dy = trapezoid(b, h)
-    if method != "euler" or not (np.outer(h, K) > 1).any():
-        return filter_residual(dy, h, K, method)
-    a = np.abs(1.0 - np.outer(h, K))
-    out = np.zeros((len(b), b.shape[1]))
-    for k in range(len(dy)):
-        out[k + 1] = a[k] * out[k] + K * dy[k]
-    return out
+    """A bound of the observer's recursion driven by an input within ``+-b`` (trapezoid inputs):
+    the recursion of ``b`` itself with ``|a|`` (:func:`~forceobs.observers.momentum.
+    filter_residual` with ``bound=True``; ``a >= 0`` but for forward Euler with ``K h > 1``)."""
+    return filter_residual(trapezoid(b, h), h, K, method, bound=True)
 
 
 #: Clip of the robust spread (in its own standard deviations) of :func:`clipped_sigma`.
@@ -444,8 +436,8 @@ def noise_sigma(residual: np.ndarray, t: np.ndarray, gain: float | np.ndarray,
     K = gains_vector(gain, r.shape[1])
     if method not in METHODS:
         raise InvalidParameter("method", method, f"use one of {', '.join(METHODS)}")
-    a = np.exp(-np.outer(h, K)) if method == "exact" else 1.0 - np.outer(h, K)
-    e = (r[1:] - a * r[:-1]) / (1.0 - a)
+    a, b = filter_coefficients(h, K, method)      # r_k+1 = a r_k + b h e_k
+    e = (r[1:] - a * r[:-1]) / (b * h[:, None])
     return innovation_noise(e, float(np.median(h)), K, method)
 
 
@@ -474,9 +466,6 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
     Raises:
         InvalidParameter: A band, the gain, ``n_sigma`` or the residual's shape is unusable.
     """
-    from forceobs.sensitivity import perturb
-    from forceobs.sensitivity.superposition import part_responses
-
     log.validate(robot)
     unc = Uncertainty() if uncertainty is None else uncertainty
     nv = robot.nv
@@ -504,7 +493,7 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
     parts = {"friction": _positive_filter(sliding, h, K, method),
              "stiction": _positive_filter(stuck, h, K, method)}
 
-    links = perturb.link_parts(robot, payload_mass)
+    links = link_parts(robot, payload_mass)
     c_mass = band_values("mass", unc.mass, len(links), "fraction")
     mass = np.zeros_like(r)
     if (c_mass > 0).any():
@@ -512,7 +501,7 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
         dr = part_responses(robot, log, chosen, K, method, torque_hold)
         mass = np.einsum("k,kni->ni", c_mass[c_mass > 0], np.abs(dr))
     if unc.payload > 0:
-        dr = part_responses(robot, log, [perturb.payload_part(robot, payload_mass)], K, method,
+        dr = part_responses(robot, log, [payload_part(robot, payload_mass)], K, method,
                             torque_hold)
         mass = mass + unc.payload * np.abs(dr[0])
     parts["mass"] = mass

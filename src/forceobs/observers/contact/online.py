@@ -13,12 +13,10 @@ isolated as the batch ``isolate(hold=True)`` does, accumulating from the run's f
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pinocchio as pin
 
 from forceobs.errors import InvalidParameter
 from forceobs.friction import load_friction
@@ -27,119 +25,16 @@ from forceobs.observers.contact.detect import FrictionBands, Uncertainty, band_v
 from forceobs.observers.contact.isolate import SampleIsolation, link_names
 from forceobs.observers.momentum import (
     METHODS,
+    FilterStep,
     FrictionSpec,
     MomentumObserver,
     gains_vector,
-    interval_factor,
+    momentum_residual,
 )
+from forceobs.observers.parts import PartResponses, link_parts, payload_part
 
 if TYPE_CHECKING:
     from forceobs.model.robot import Robot
-    from forceobs.sensitivity.perturb import InertialPart
-
-
-class PartObservers:
-    """The observer's response to each inertia part alone, all parts in one kinematics pass.
-
-    For a spatial inertia ``I`` on the body of joint ``j`` the momentum and the state term of the
-    observer are linear in ``I`` and read from the joint Jacobians: with ``h = I V_j`` the body's
-    spatial momentum (world axes) and ``f = I a_g`` its weight, ``p = J_j^T h`` and
-    ``w = C^T v - g = dJ_j^T h + J_j^T f`` (``C^T v = dT/dq``, and the time derivative of a
-    world Jacobian column is ``V_i x S_i``), where ``J_j`` keeps the columns of the joints that
-    support ``j``. One ``computeJointJacobiansTimeVariation`` gives ``J``, ``dJ``, the placements
-    and the body velocities; every part is then two small products, and the observer recursion
-    (no torque, no friction) runs on all parts as one array. Equal, to rounding, to a
-    :class:`~forceobs.observers.momentum.MomentumObserver` on the model holding that part alone
-    (``perturb.only_part``): the per-part observers cost one Pinocchio pass each.
-
-    Args:
-        robot: The observer's model (its kinematics; the inertias come from ``parts``).
-        parts: The inertia parts (:class:`~forceobs.sensitivity.perturb.InertialPart`).
-        gain: K in 1/s (nv,).
-        method: ``exact`` or ``euler`` (as the observer).
-    """
-
-    def __init__(self, robot: Robot, parts: Sequence[InertialPart], gain: np.ndarray,
-                 method: str) -> None:
-        model = robot.model
-        self.model, self.data = model, model.createData()
-        self._K = np.asarray(gain, float)
-        self.method = method
-        self._joints = sorted({int(p.joint) for p in parts})
-        slot = {j: i for i, j in enumerate(self._joints)}
-        self._slot = np.array([slot[int(p.joint)] for p in parts], dtype=int)
-        self._inertia = np.array([pin.Inertia.FromDynamicParameters(
-            np.asarray(p.params, float)).matrix() for p in parts]).reshape(len(parts), 6, 6)
-        self._support = np.zeros((len(parts), robot.nv))
-        for k, p in enumerate(parts):
-            for i in model.supports[int(p.joint)]:
-                jm = model.joints[i]
-                self._support[k, jm.idx_v:jm.idx_v + jm.nv] = 1.0
-        # per joint carrying a part: the columns of its supporting joints (its world velocity
-        # is J (support * v)), and the gravity as a spatial acceleration (world)
-        self._jsupport = self._support[[list(self._slot).index(i) for i in
-                                        range(len(self._joints))]]
-        self._vg = np.zeros((len(self._joints), 6, 2))
-        self._vg[:, :3, 1] = np.asarray(model.gravity.linear, float)
-        self.reset()
-
-    def __len__(self) -> int:
-        return len(self._slot)
-
-    def reset(self) -> None:
-        """Forget all samples (the next update seeds the responses at zero)."""
-        n = (len(self._slot), self.model.nv)
-        self.residual = np.zeros(n)
-        self._t: float | None = None
-        self._h = -1.0
-        self._inv_h = 0.0
-        self._em1 = np.zeros(self.model.nv)
-        self._p, self._half = np.zeros(n), np.zeros(n)
-
-    def terms(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``p`` and ``w = C^T v - g`` of every part (len(parts), nv) at one sample."""
-        model, data = self.model, self.data
-        pin.computeJointJacobiansTimeVariation(model, data, q, v)
-        J = data.J
-        oMi = data.oMi
-        # force action X* of each joint's placement; its transpose is the inverse motion action
-        xd = np.array([oMi[j].toDualActionMatrix() for j in self._joints])
-        vg = self._vg
-        vg[:, :, 0] = (self._jsupport * v) @ J.T                 # body velocities, world
-        local = xd.transpose(0, 2, 1) @ vg                       # in the joint frames
-        hf = xd[self._slot] @ (self._inertia @ local[self._slot])   # (P, 6, 2), world
-        h, f = hf[:, :, 0], hf[:, :, 1]
-        p = h @ J
-        p *= self._support
-        w = h @ data.dJ
-        w += f @ J
-        w *= self._support
-        return p, w
-
-    def update(self, t: float, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Feed one sample (``t`` increasing, checked by the caller); the responses
-        (len(parts), nv) in N m, the array is kept (copy it to store it)."""
-        p, w = self.terms(q, v)
-        half = w
-        half *= 0.5
-        if self._t is None:
-            r = np.zeros_like(p)
-        else:
-            # the observer's filter (MomentumObserver.update) with no torque, on all parts
-            h = t - self._t
-            if abs(h - self._h) > 1e-12 * h:           # as MomentumObserver: clock rounding
-                self._h, self._inv_h = h, 1.0 / h
-                self._em1 = interval_factor(self._K, h, self.method)
-            y = p - self._p
-            y *= self._inv_h
-            y -= self._half
-            y -= half
-            y -= self.residual
-            y *= self._em1
-            r = self.residual - y
-        self.residual = r
-        self._t, self._p, self._half = t, p, half
-        return r
 
 
 @dataclass
@@ -185,9 +80,6 @@ class ContactDetector:
                  friction: FrictionSpec = "robot", method: str = "exact",
                  torque_hold: str = "zoh", n_sigma: float = 4.0, min_samples: int = 2,
                  payload_mass: float = 1.0, isolate: bool = True) -> None:
-        from forceobs.observers.momentum import momentum_residual
-        from forceobs.sensitivity import perturb
-
         if method not in METHODS:
             raise InvalidParameter("method", method, f"use one of {', '.join(METHODS)}")
         if int(min_samples) != min_samples or min_samples < 1:
@@ -213,13 +105,13 @@ class ContactDetector:
             sigma = band_values("noise", noise, nv, "N m")
         self.sigma = sigma
         self.margin = n_sigma * sigma
-        links = perturb.link_parts(robot, payload_mass)
+        links = link_parts(robot, payload_mass)
         c_mass = band_values("mass", self.unc.mass, len(links), "fraction")
         chosen = [(c, p) for c, p in zip(c_mass, links, strict=True) if c > 0]
         if self.unc.payload > 0:
-            chosen.append((self.unc.payload, perturb.payload_part(robot, payload_mass)))
+            chosen.append((self.unc.payload, payload_part(robot, payload_mass)))
         self._weights = np.array([float(c) for c, _ in chosen])
-        self._parts = PartObservers(robot, [p for _, p in chosen], self._K, method) \
+        self._parts = PartResponses(robot, [p for _, p in chosen], self._K, method) \
             if chosen else None
         self._c_arm = band_values("armature", self.unc.armature, nv, "fraction") * \
             np.asarray(robot.model.armature, float)
@@ -233,25 +125,11 @@ class ContactDetector:
             self._parts.reset()
         nv = self.robot.nv
         self._t: float | None = None
-        self._h = -1.0
+        self._filter = FilterStep(self._K, self.method)
         self._filt = np.zeros((3, nv))      # sliding friction, stuck friction, rotor inertia
         self._prev = np.zeros((3, nv))      # read only once _t is set
         self._count = 0
         self._m: np.ndarray | None = None
-
-    def _coeffs(self, h: float) -> None:
-        """``r+ = a r + c dy`` for a step ``h``: ``a`` of the rotor-inertia response, ``|a|``
-        for the bound of a band (see the batch), and ``c``, ``c h / 2``."""
-        K = self._K
-        self._h = h
-        if self.method == "euler":
-            self._a = 1.0 - K * h
-            self._c = K.copy()
-        else:
-            self._a = np.exp(-K * h)
-            self._c = (1.0 - self._a) / h
-        self._a_pos = np.abs(self._a)[None]
-        self._ch2 = (self._c * 0.5 * h)[None]
 
     def update(self, t: float, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> ContactStatus:
         """Feed one sample; returns the residual, its bound, the alarm and the link."""
@@ -267,14 +145,13 @@ class ContactDetector:
         cur[0], cur[1] = self._bands.errors(v)
         np.multiply(self._c_arm, v, out=cur[2])
         if self._t is not None:
-            h = t - self._t
-            if abs(h - self._h) > 1e-12 * h:          # as the observer: clock rounding
-                self._coeffs(h)
+            # the friction bands' bound (input +-b, trapezoid) and the rotor inertia's response
+            # (p = c_arm v, no w), through the observer's filter step
+            flt = self._filter
+            flt.interval(t - self._t)
             f = self._filt
-            f[:2] *= self._a_pos
-            f[:2] += self._ch2 * (self._prev[:2] + cur[:2])
-            f[2] *= self._a
-            f[2] += self._c * (cur[2] - self._prev[2])
+            f[:2] = flt.bound_step(f[:2], 0.5 * (self._prev[:2] + cur[:2]))
+            f[2] = flt.step(f[2], (cur[2] - self._prev[2]) * flt.inv_h)
         self._t, self._prev = t, cur
         bound += self._filt[0]
         bound += self._filt[1]
