@@ -41,8 +41,8 @@ from forceobs.observers.contact import (
     score,
     thresholds,
 )
-from forceobs.observers.contact.online import PartObservers
 from forceobs.observers.momentum import MomentumObserver, MomentumTerms, momentum_residual
+from forceobs.observers.parts import PartResponses
 from forceobs.sensitivity import perturb
 from forceobs.sim.ik import start_posture
 from forceobs.sim.simulate import simulate_reference
@@ -92,12 +92,12 @@ def streaming(robot, part: JointLog, sigma: np.ndarray, rng) -> None:
     """CPU time of ``ContactDetector.update`` on contact-free samples and on a push (alarm and
     isolation every sample), against the observer's update (the floor: the detector runs it),
     and the former design: one ``MomentumObserver`` per inertia part on the model holding that
-    part alone in place of the one-pass ``PartObservers`` (the detector's time minus its parts'
+    part alone in place of the one-pass ``PartResponses`` (the detector's time minus its parts'
     plus the per-part observers', all measured here)."""
     online = ContactDetector(robot, sigma, uncertainty=BANDS, gain=GAIN)
     obs = MomentumObserver(robot, GAIN)
     chosen = perturb.link_parts(robot)
-    parts = PartObservers(robot, chosen, np.full(robot.nv, GAIN), "exact")
+    parts = PartResponses(robot, chosen, np.full(robot.nv, GAIN), "exact")
     former = [MomentumObserver(perturb.only_part(robot, p), GAIN, None) for p in chosen]
     zero = np.zeros(robot.nv)
     n = len(part)

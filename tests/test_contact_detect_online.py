@@ -1,30 +1,24 @@
 """The streaming detector's inertia bounds from one kinematics pass (observers/contact/online.py).
 
-``PartObservers`` gives the observer's response to every inertia part alone from the joint
-Jacobians and their time variation. The references here do not go through it: one
-:class:`MomentumObserver` per part on the model holding that part alone (RNEA for ``M v``, the
-Coriolis matrix for ``C^T v``), and the batch thresholds with their inertia part recomputed from
-the exact per-sample terms (Pinocchio's CRBA and Coriolis matrix; the batch's own ``C^T v`` is a
-directional derivative, 1e-10 off).
+``observers.parts`` gives the observer's response to every inertia part alone from the joint
+Jacobians and their time variation (``PartResponses`` a sample at a time, ``part_responses``
+over a log). The references here do not go through it nor through the product's filter: the
+observer of tests/reference_observer.py (CRBA and Coriolis matrix a sample, the recursion as a
+loop) on the model holding that part alone, and the streaming bounds rebuilt from that
+reference filter (friction bands with ``|a|``, rotor inertias, inertia parts, noise).
 """
 
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 import pytest
+import reference_observer as reference
 
 import forceobs
 from forceobs.observers.contact import ContactDetector, Uncertainty, thresholds
-from forceobs.observers.contact.online import PartObservers
-from forceobs.observers.momentum import (
-    MomentumObserver,
-    MomentumTerms,
-    filter_residual,
-    momentum_increments,
-    momentum_residual,
-)
-from forceobs.sensitivity import perturb
+from forceobs.observers.contact.detect import FrictionBands
+from forceobs.observers.momentum import momentum_residual
+from forceobs.observers.parts import PartResponses, link_parts, part_responses, payload_part
 from forceobs.sim.pushes import Push, simulate_pushes
 
 GAIN = 50.0
@@ -47,59 +41,49 @@ def case(request):
     return robot, _log(robot, request.param)
 
 
-def _exact_part_response(robot: forceobs.Robot, part, log) -> np.ndarray:
-    """The observer's residual on the model holding ``part`` alone, from exact terms."""
-    sub = perturb.only_part(robot, part)
-    model, data = sub.model, sub.model.createData()
-    p = np.empty_like(log.v)
-    w = np.empty_like(log.v)
-    for k in range(len(log)):
-        q, v = log.q[k], log.v[k]
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
-        p[k] = M @ v
-        w[k] = v @ pin.computeCoriolisMatrix(model, data, q, v) \
-            - pin.computeGeneralizedGravity(model, data, q)
-    dy = momentum_increments(MomentumTerms(p, w), log.t, log.v, np.zeros_like(log.v), None)
-    return filter_residual(dy, np.diff(log.t), np.full(robot.nv, GAIN))
-
-
-def test_part_responses_equal_one_observer_per_part(case) -> None:
+def test_part_responses_against_the_reference_observer(case) -> None:
     """Every link part and the payload (ulna7: its payload frame; Panda: a point mass at the
-    tool), at every sample, to 1e-12 of the responses' scale."""
+    tool), at every sample, streaming and batch, to 1e-12 of the responses' scale."""
     robot, log = case
-    parts = perturb.link_parts(robot) + [perturb.payload_part(robot)]
-    fast = PartObservers(robot, parts, np.full(robot.nv, GAIN), "exact")
-    ref = [MomentumObserver(perturb.only_part(robot, p), GAIN, None) for p in parts]
-    zero = np.zeros(robot.nv)
-    got = np.array([fast.update(float(log.t[k]), log.q[k], log.v[k]).copy()
-                    for k in range(len(log))])
-    want = np.array([[o.update(log.t[k], log.q[k], log.v[k], zero) for o in ref]
-                     for k in range(len(log))])
+    parts = link_parts(robot) + [payload_part(robot)]
+    want = np.array([reference.part_response(robot.model, p, log.t, log.q, log.v, GAIN)
+                     for p in parts])
+    stream = PartResponses(robot, parts, np.full(robot.nv, GAIN), "exact")
+    got = np.array([stream.update(float(log.t[k]), log.q[k], log.v[k]).copy()
+                    for k in range(len(log))]).transpose(1, 0, 2)
+    batch = part_responses(robot, log, parts, np.full(robot.nv, GAIN))
     scale = np.abs(want).max()
     assert scale > 1.0                       # the parts are felt: N m, not rounding
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(batch, want, rtol=0, atol=1e-12 * scale)
 
 
-def test_streaming_bounds_equal_the_batch_to_1e_12(case) -> None:
-    """The detector's bound per sample is the batch thresholds' (friction, stiction, rotor
-    inertia, noise) plus the inertia bound sum_k c_k |dr_k| of the exact part responses."""
+def test_streaming_bounds_against_the_reference_filter(case) -> None:
+    """The detector's bound per sample: the friction bands' bound (the reference recursion of
+    the band with |a|), the rotor inertias' response, the inertia parts' sum_k c_k |dr_k| and
+    the noise margin, each from tests/reference_observer.py; and the batch thresholds."""
     robot, log = case
     unc = Uncertainty(coulomb=0.1, viscous=0.1, mass=0.05, armature=0.1, payload=0.2)
     sigma = np.full(robot.nv, 0.02)
-    r = momentum_residual(robot, log, gain=GAIN)
-    no_inertia = Uncertainty(coulomb=0.1, viscous=0.1, mass=0.0, armature=0.1)
-    rest = thresholds(robot, log, r, uncertainty=no_inertia, gain=GAIN, noise=sigma).bound
-    parts = perturb.link_parts(robot)
-    mass = sum(0.05 * np.abs(_exact_part_response(robot, p, log)) for p in parts)
-    mass = mass + 0.2 * np.abs(_exact_part_response(robot, perturb.payload_part(robot), log))
-    want = rest + mass
+    nv, zero = robot.nv, np.zeros_like(log.v)
+    sliding, stuck = FrictionBands.resolve(robot.friction, nv, unc).errors(log.v)
+    bands = sum(reference.filter_loop(log.t, zero, -b, None, GAIN, absolute=True)
+                for b in (sliding, stuck))
+    rotor = 0.1 * np.asarray(robot.model.armature, float) * log.v
+    armature = np.abs(reference.filter_loop(log.t, rotor, zero, None, GAIN))
+    mass = sum(0.05 * np.abs(reference.part_response(robot.model, p, log.t, log.q, log.v, GAIN))
+               for p in link_parts(robot))
+    mass = mass + 0.2 * np.abs(reference.part_response(robot.model, payload_part(robot), log.t,
+                                                       log.q, log.v, GAIN))
+    want = bands + armature + mass + 4.0 * sigma
+    assert bands.max() > 0.1                  # felt: N m
+    assert (armature.max() > 1e-3) == (np.asarray(robot.model.armature) > 0).any()  # ulna7 only
     online = ContactDetector(robot, sigma, uncertainty=unc, gain=GAIN).run(log)
     np.testing.assert_allclose(online["bound"], want, rtol=0, atol=1e-12 * np.abs(want).max())
-    # and the batch detector itself, whose C^T v is a directional derivative (1e-10)
+    # and the batch detector, whose residual takes C^T v from a directional derivative
+    r = momentum_residual(robot, log, gain=GAIN)
     th = thresholds(robot, log, r, uncertainty=unc, gain=GAIN, noise=sigma)
-    np.testing.assert_allclose(online["bound"], th.bound, rtol=0,
-                               atol=1e-9 * np.abs(want).max())
+    np.testing.assert_allclose(th.bound, want, rtol=0, atol=1e-12 * np.abs(want).max())
     # the push is seen, on its link or a more proximal one that explains it as well
     assert online["detected"][(log.t > 0.2) & (log.t < 0.35)].mean() > 0.5
     assert not online["detected"][log.t < 0.15].any()

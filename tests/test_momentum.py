@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import reference_observer as reference
 from groundtruth import moving_torque, simulate_rk4
 
 import forceobs
@@ -109,21 +110,27 @@ def test_variable_sample_time(ulna7, viscous, free_run):
     assert np.abs(r).max() < 5e-4
 
 
-def test_streaming_equals_batch(ulna7, pushed_run):
+def test_batch_and_stream_against_the_reference_observer(ulna7, pushed_run):
+    """Both paths against the observer written out in tests/reference_observer.py (CRBA and
+    the Coriolis matrix a sample, the recursion as a loop), for each method and hold."""
     fr = CoulombViscous(ulna7.dof_names, 3.0, 3.0, velocity_scale=0.01)
+    log = pushed_run
     for method in ("exact", "euler"):
         for hold in ("zoh", "linear"):
-            batch = momentum_residual(ulna7, pushed_run, gain=300.0, friction=fr, method=method,
+            ref = reference.residual(ulna7.model, log.t, log.q, log.v, log.tau, 300.0,
+                                     fr.torque(log.v), method, hold)
+            scale = max(1.0, np.abs(ref).max())
+            batch = momentum_residual(ulna7, log, gain=300.0, friction=fr, method=method,
                                       torque_hold=hold)
             obs = MomentumObserver(ulna7, gain=300.0, friction=fr, method=method,
                                    torque_hold=hold)
             stream = np.array([obs.update(*s) for s in
-                               zip(pushed_run.t, pushed_run.q, pushed_run.v, pushed_run.tau,
-                                       strict=True)])
-            # the stream takes C^T v from the Coriolis matrix, the batch from a directional
-            # derivative of M(q) v (error ~1e-10 of |M| |v|^2): equal to far below any noise
-            # measured 2.2e-9 against |batch| 8.3 on every OpenBLAS kernel: 10x margin
-            assert np.abs(stream - batch).max() <= 3e-9 * max(1.0, np.abs(batch).max())
+                               zip(log.t, log.q, log.v, log.tau, strict=True)])
+            # the stream's terms are exact: rounding only
+            assert np.abs(stream - ref).max() <= 1e-12 * scale      # measured 7e-14
+            # the batch takes C^T v from a directional derivative of M(q) v (error ~1e-10 of
+            # |M| |v|^2): measured 2.2e-9 against |r| 8.3 on every OpenBLAS kernel: 10x margin
+            assert np.abs(batch - ref).max() <= 3e-9 * scale
 
 
 @pytest.mark.parametrize("kh", [0.1, 1.0, 10.0, 100.0])
@@ -231,19 +238,23 @@ def test_chunked_residual_equals_one_pass(ulna7, pushed_run):
     assert np.abs(chunked - whole).max() <= 1e-12 * np.abs(whole).max()
 
 
-def test_uneven_clock_batch_equals_the_streaming_observer(ulna7, pushed_run, rng):
-    """On a jittered, resampled log the batch and the per-sample observer agree."""
+def test_uneven_clock_batch_and_stream_against_the_reference(ulna7, pushed_run, rng):
+    """On a jittered, resampled log the batch and the per-sample observer equal the observer
+    written out in tests/reference_observer.py."""
     keep = np.sort(rng.choice(len(pushed_run), size=len(pushed_run) // 2, replace=False))
     log = pushed_run.slice(0, len(pushed_run))
     log = forceobs.JointLog(log.t[keep], log.q[keep], log.v[keep], log.tau[keep])
     per_joint = np.linspace(150.0, 600.0, ulna7.nv)   # a gain vector takes the other path
+    p, w = reference.exact_terms(ulna7.model, log.q, log.v)
     for gain, method in ((500.0, "exact"), (per_joint, "exact"), (per_joint, "euler")):
         if method == "euler":                          # K h < 2 on the longest interval
             gain = gain * (1.9 / (gain.max() * np.diff(log.t).max()))
+        ref = reference.filter_loop(log.t, p, w, log.tau, gain, method)
         batch = momentum_residual(ulna7, log, gain=gain, friction=None, method=method)
         obs = MomentumObserver(ulna7, gain=gain, friction=None, method=method)
         stream = np.array([obs.update(*s)
                            for s in zip(log.t, log.q, log.v, log.tau, strict=True)])
+        assert np.abs(stream - ref).max() <= 1e-12 * np.abs(ref).max()
         # the batch's directional derivative: e^2 of the derivatives along v, ~6e-10 here
-        # measured 2.2e-9 against |batch| 3.95 (5.6e-10 relative) on every kernel: 10x margin
-        assert np.abs(stream - batch).max() <= 6e-9 * np.abs(batch).max()
+        # measured 2.2e-9 against |r| 3.95 (5.6e-10 relative) on every kernel: 10x margin
+        assert np.abs(batch - ref).max() <= 6e-9 * np.abs(ref).max()

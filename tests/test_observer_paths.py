@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import reference_observer as reference
 
 import forceobs
 from forceobs.cli import main
 from forceobs.friction.models import _bounded_lsq
 from forceobs.observers import estimate_wrench, momentum_residual
+from forceobs.observers.momentum import MomentumTerms
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +36,13 @@ def test_chunked_output_equals_the_in_memory_estimate(ulna7, jittered_log, tmp_p
     out = tmp_path / f"est{suffix}"
     assert main(["observe", str(path), "--robot", "ulna7", "--gain", "200",
                  "--out", str(out)]) == 0
-    r = momentum_residual(ulna7, log, gain=200.0)
+    # the truth: the observer written out sample by sample (tests/reference_observer.py), with
+    # ulna7's friction preset, no chunks
+    fr = ulna7.friction
+    ref = reference.residual(ulna7.model, log.t, log.q, log.v, log.tau, 200.0,
+                             None if fr is None else fr.torque(log.v))
+    # and the one pass of the product over the whole log (terms given: no chunks)
+    r = momentum_residual(ulna7, log, gain=200.0, terms=MomentumTerms.compute(ulna7, log.q, log.v))
     f = estimate_wrench(ulna7, log.q, r, ulna7.tool_frame)
     if suffix == ".npz":
         with np.load(out, allow_pickle=False) as z:
@@ -45,8 +53,12 @@ def test_chunked_output_equals_the_in_memory_estimate(ulna7, jittered_log, tmp_p
         data = np.loadtxt(out, delimiter=",", skiprows=2)
         assert data.shape == (len(log), 1 + ulna7.nv + 3 + 1)
         res, force, cond = data[:, 1:8], data[:, 8:11], data[:, 11]
-    assert np.array_equal(res, r)          # chunk seams change nothing, %.17g round-trips
-    assert np.array_equal(force, f.values) and np.array_equal(cond, f.condition)
+    scale = np.abs(ref).max()
+    # chunk seams change nothing: the batch's directional-derivative C^T v (~1e-9) is all
+    assert np.abs(res - ref).max() <= 3e-9 * scale
+    assert np.abs(res - r).max() <= 1e-12 * scale                  # %.17g round-trips
+    np.testing.assert_allclose(force, f.values, rtol=0, atol=1e-11 * np.abs(f.values).max())
+    np.testing.assert_allclose(cond, f.condition, rtol=1e-12)
     # no scratch files left: the output and the marker that records its digest
     assert sorted(p.name for p in tmp_path.iterdir()) == [".forceobs-files.json", out.name]
 
