@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 import forceobs
-from forceobs.model.dynamics import reference_frame
+from forceobs.model.dynamics import SampleTerms, reference_frame
 from forceobs.model.spatial import change_reference, shift_wrench, transform_wrench
 
 
@@ -42,6 +42,31 @@ def test_coriolis_identities_by_finite_differences(name, rng):
             Tm = 0.5 * v @ dyn.mass_matrix(pin.integrate(robot.model, q, -e)) @ v
             grad[i] = (Tp - Tm) / (2 * eps)
         assert np.allclose(ctv, grad, atol=1e-6 * scale)
+
+
+@pytest.mark.parametrize("name", ["ulna7", "kinova"])
+def test_sample_terms_are_the_momentum_and_the_kinetic_energy_gradient(name, rng):
+    """The streaming observer's terms (SampleTerms): p = M v from CRBA, and
+    C^T v - g with C^T v = d/dq (v^T M v / 2) by central differences of CRBA."""
+    robot = forceobs.load_robot(name)
+    dyn = robot.dynamics
+    terms = SampleTerms(robot.model)
+    for _ in range(3):
+        q, v = _random_state(robot, rng)
+        p, w = terms(q, v)
+        assert np.allclose(p, dyn.mass_matrix(q) @ v, rtol=0, atol=1e-12 * np.abs(p).max())
+        eps = 1e-6
+        grad = np.zeros(robot.nv)
+        for i in range(robot.nv):
+            e = np.zeros(robot.nv)
+            e[i] = eps
+            Tp = 0.5 * v @ dyn.mass_matrix(pin.integrate(robot.model, q, e)) @ v
+            Tm = 0.5 * v @ dyn.mass_matrix(pin.integrate(robot.model, q, -e)) @ v
+            grad[i] = (Tp - Tm) / (2 * eps)
+        scale = max(1.0, np.abs(grad).max())
+        assert np.allclose(w + dyn.gravity(q), grad, rtol=0, atol=1e-6 * scale)
+        p2, w2 = dyn.momentum_terms(q, v)
+        assert np.array_equal(p2, p) and np.array_equal(w2, w)
 
 
 def test_batched_terms_equal_single_sample(ulna7, rng):
