@@ -434,7 +434,8 @@ class MomentumObserver:
                 raise InvalidParameter("t", t, f"must increase (previous sample at {self._t})")
             # the filter's step on y = (p+ - p) / h - tau_held - (w + w+) / 2
             flt = self._filter
-            flt.interval(h)
+            if abs(h - flt.h) > 1e-12 * h:            # else clock rounding: keep the factor
+                flt.interval(h)
             y = p - self._p
             y *= flt.inv_h
             y -= self._carry

@@ -130,19 +130,19 @@ class PartTerms:
         first = [list(self._slot).index(i) for i in range(len(self._joints))]
         self._jsupport = self._support[first]
         self._gravity = np.asarray(model.gravity.linear, float)
+        self._xd1 = np.empty((1, len(self._joints), 6, 6))      # one sample's placements
 
     def __len__(self) -> int:
         return len(self._slot)
 
-    def _kinematics(self, q: np.ndarray, v: np.ndarray, J: np.ndarray, dJ: np.ndarray,
-                    xd: np.ndarray) -> None:
-        model, data = self.model, self.data
-        pin.computeJointJacobiansTimeVariation(model, data, q, v)
-        J[:] = data.J
-        dJ[:] = data.dJ
+    def _kinematics(self, q: np.ndarray, v: np.ndarray, xd: np.ndarray) -> None:
+        """One Pinocchio pass at ``(q, v)``: ``J``, ``dJ`` in ``self.data``, and the force
+        action ``X*`` of each carrying joint's placement in ``xd (nj, 6, 6)`` (its transpose
+        is the inverse motion action)."""
+        data = self.data
+        pin.computeJointJacobiansTimeVariation(self.model, data, q, v)
         oMi = data.oMi
         for i, j in enumerate(self._joints):
-            # force action X* of each joint's placement; its transpose the inverse motion action
             xd[i] = oMi[j].toDualActionMatrix()
 
     def _terms(self, V: np.ndarray, J: np.ndarray, dJ: np.ndarray, xd: np.ndarray
@@ -152,7 +152,7 @@ class PartTerms:
         S, nj = len(V), len(self._joints)
         vg = np.zeros((S, nj, 6, 2))
         # body velocities (world): J (support * v); the gravity as a spatial acceleration
-        vg[:, :, :, 0] = np.einsum("snk,sik->sni", self._jsupport[None] * V[:, None], J)
+        vg[:, :, :, 0] = (self._jsupport * V[:, None]) @ J.transpose(0, 2, 1)
         vg[:, :, :3, 1] = self._gravity
         local = xd.transpose(0, 1, 3, 2) @ vg                       # in the joint frames
         hf = xd[:, self._slot] @ (self._inertia @ local[:, self._slot])   # (S, P, 6, 2), world
@@ -166,10 +166,9 @@ class PartTerms:
 
     def at(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``p`` in kg m^2/s and ``w`` in N m of every part at one sample, (len(parts), nv)."""
-        nv, nj = self.nv, len(self._joints)
-        J, dJ, xd = np.empty((1, 6, nv)), np.empty((1, 6, nv)), np.empty((1, nj, 6, 6))
-        self._kinematics(q, v, J[0], dJ[0], xd[0])
-        p, w = self._terms(np.asarray(v, float)[None], J, dJ, xd)
+        self._kinematics(q, v, self._xd1[0])
+        p, w = self._terms(np.asarray(v, float)[None], self.data.J[None], self.data.dJ[None],
+                           self._xd1)
         return p[0], w[0]
 
     def series(self, Q: np.ndarray, V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -182,7 +181,8 @@ class PartTerms:
             S = stop - start
             J, dJ, xd = np.empty((S, 6, nv)), np.empty((S, 6, nv)), np.empty((S, nj, 6, 6))
             for s in range(S):
-                self._kinematics(Q[start + s], V[start + s], J[s], dJ[s], xd[s])
+                self._kinematics(Q[start + s], V[start + s], xd[s])
+                J[s], dJ[s] = self.data.J, self.data.dJ
             pb, wb = self._terms(V[start:stop], J, dJ, xd)
             p[:, start:stop], w[:, start:stop] = pb.transpose(1, 0, 2), wb.transpose(1, 0, 2)
         return p, w
