@@ -25,6 +25,38 @@ def test_smooth_sign_is_tanh():
     assert f.torque(np.array([1.0]))[0] == pytest.approx(3.0, rel=1e-12)
 
 
+def test_one_law_for_the_tanh_shapes():
+    """CoulombViscous with a scale and TanhFriction with the same vs per joint are one law; a
+    per-joint scale of 0 is that joint's exact sign (by hand: 2 tanh(1) + 0.5 * 0.02 + 0.1)."""
+    from forceobs.friction.law import coulomb_viscous_law, smooth_sign
+    from forceobs.friction.models import TanhFriction
+
+    v = np.array([[0.02, -0.5], [0.0, 3e-4]])
+    cv = CoulombViscous(["a", "b"], [2.0, 1.0], [0.5, 0.25], [0.1, 0.0], velocity_scale=0.02)
+    th = TanhFriction(["a", "b"], [2.0, 1.0], [0.5, 0.25], [0.02, 0.02], [0.1, 0.0])
+    assert np.array_equal(cv.torque(v), th.torque(v))
+    assert cv.torque(v)[0, 0] == pytest.approx(2 * np.tanh(1.0) + 0.01 + 0.1, rel=1e-15)
+    assert smooth_sign(v, np.array([0.0, 1e-3])).tolist() == [
+        [1.0, np.tanh(-500.0)], [0.0, np.tanh(0.3)]]
+    assert np.array_equal(cv.dissipative()(v), cv.torque(v) - cv.F0)
+    assert coulomb_viscous_law(-1.0, 2.0, 0.5) == -2.5
+
+
+def test_the_regressor_of_the_law():
+    from forceobs.friction.law import coulomb_viscous_columns
+
+    v = np.array([[0.5, -2.0], [0.0, 1.0], [-0.1, 0.0]])
+    A = coulomb_viscous_columns(v[:, 0], 0.0)
+    assert A.tolist() == [[1.0, 0.5, 1.0], [0.0, 0.0, 1.0], [-1.0, -0.1, 1.0]]
+    B = coulomb_viscous_columns(v, 0.0, offset=False)                 # (N, nv, nv * 2)
+    assert B.shape == (3, 2, 4)
+    assert B[0].tolist() == [[1.0, 0.5, 0.0, 0.0], [0.0, 0.0, -1.0, -2.0]]
+    f = CoulombViscous(["a", "b"], [3.0, 1.0], [2.0, 0.5], [0.1, -0.2], velocity_scale=0.3)
+    theta = np.array([3.0, 2.0, 0.1, 1.0, 0.5, -0.2])
+    assert np.allclose(coulomb_viscous_columns(v, 0.3) @ theta, f.torque(v), rtol=0,
+                       atol=1e-14)
+
+
 def test_json_round_trip_by_joint_name(tmp_path, ulna7):
     f = CoulombViscous(ulna7.dof_names, np.arange(7.0), 2 * np.arange(7.0), velocity_scale=0.02)
     path = tmp_path / "fr.json"

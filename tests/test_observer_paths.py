@@ -7,7 +7,7 @@ import pytest
 
 import forceobs
 from forceobs.cli import main
-from forceobs.friction.models import _bounded_lsq
+from forceobs.friction.models import bounded_lstsq
 from forceobs.observers import estimate_wrench, momentum_residual
 
 
@@ -76,11 +76,11 @@ def test_bounded_least_squares_by_hand():
     v = np.linspace(-1.0, 1.0, 201)
     v = v[v != 0]
     A = np.column_stack([np.sign(v), v, np.ones_like(v)])
-    free = _bounded_lsq(A, 2.0 * np.sign(v) + 0.5 * v + 0.1, 2)
+    free = bounded_lstsq(A, 2.0 * np.sign(v) + 0.5 * v + 0.1, 2)
     assert np.allclose(free, [2.0, 0.5, 0.1], atol=1e-12)
     # y = 2 sign(v) - v: the viscous bound is active; by hand (sign(v), v correlated on the
     # grid) the best Fc with Fv = 0 is mean(|y|) = 2 - mean(|v|), F0 = 0
-    x = _bounded_lsq(A, 2.0 * np.sign(v) - v, 2)
+    x = bounded_lstsq(A, 2.0 * np.sign(v) - v, 2)
     assert x[1] == 0.0
     assert np.isclose(x[0], 2.0 - np.abs(v).mean(), atol=1e-12) and abs(x[2]) < 1e-12
 

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from forceobs.checks import per_joint
 from forceobs.cli.outputs import add_overwrite_option, claim_file
 from forceobs.cli.robot_options import add_robot_options, robot_from_args
 from forceobs.errors import ForceobsError, InvalidParameter
@@ -187,12 +188,8 @@ def _per_joint(text: str, name: str, n: int, unit: str) -> np.ndarray:
         vals = np.array([float(x) for x in str(text).split(",") if x.strip()])
     except ValueError:
         vals = np.array([np.nan])
-    if vals.size == 1:
-        vals = np.full(n, vals[0])
-    if vals.shape != (n,) or not np.isfinite(vals).all() or (vals < 0).any():
-        raise InvalidParameter(f"--{name}", text, f"give one number >= 0 or {n} of them, "
-                                                  f"comma-separated ({unit})")
-    return vals
+    return per_joint(f"--{name}", vals[0] if vals.size == 1 else vals, n, bound=">= 0",
+                     hint=f"give one number >= 0 or {n} of them, comma-separated ({unit})")
 
 
 def parse_push_spec(spec: str) -> int | None:

@@ -1,12 +1,9 @@
-"""Joint friction models, presets and their JSON files.
+"""Joint friction: the Coulomb-viscous law, its regressor, the model classes and their files.
 
-Convention (docs/design.md): friction dissipates,
-``M qdd + C qd + g = tau + tau_ext - tau_f(qd)`` with
-``tau_f = Fc sign(qd) + Fv qd (+ F0)`` (thesis 001, eq. 3.4). The sign can be smoothed with
-``tanh(qd / v_s)``. Models are looked up by ``kind`` in JSON files keyed by joint name::
-
-    {"kind": "coulomb-viscous", "velocity_scale": 0.0,
-     "joints": {"joint1": {"Fc": 3.0, "Fv": 3.0, "F0": 0.0}, ...}}
+Convention (docs/design.md, docs/friction.md): friction dissipates,
+``M qdd + C qd + g = tau + tau_ext - tau_f(qd)`` with ``tau_f = Fc s(qd) + Fv qd + F0``
+(thesis 001, eq. 3.4), ``s = sign`` or ``tanh(qd / v_s)`` (:func:`smooth_sign`). Models are
+looked up by ``kind`` in JSON files keyed by joint name.
 """
 
 from __future__ import annotations
@@ -14,22 +11,61 @@ from __future__ import annotations
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
+from forceobs.checks import per_joint
 from forceobs.errors import ForceobsError, InvalidParameter
 from forceobs.io.files import write_text_atomic
 
-if TYPE_CHECKING:
-    pass
 
+def smooth_sign(v: Any, velocity_scale: Any, xp: Any = np) -> Any:
+    """``sign(v)``, or ``tanh(v / velocity_scale)`` where ``velocity_scale > 0`` (rad/s).
 
-def smooth_sign(v: np.ndarray, velocity_scale: float) -> np.ndarray:
-    """``sign(v)``, or ``tanh(v / velocity_scale)`` when ``velocity_scale > 0`` (rad/s)."""
+    ``velocity_scale``: one number, or one per joint (0 on a joint: its exact sign). ``xp``:
+    numpy, or the CasADi functions of :data:`forceobs.friction.models.CASADI_MATH` (a symbolic
+    scale is smoothed).
+    """
+    if xp is not np:
+        numeric = isinstance(velocity_scale, (int, float, np.number))
+        return xp.sign(v) if numeric and not velocity_scale > 0 else xp.tanh(v / velocity_scale)
     v = np.asarray(v, float)
-    return np.tanh(v / velocity_scale) if velocity_scale > 0 else np.sign(v)
+    if np.ndim(velocity_scale) == 0:
+        return np.tanh(v / velocity_scale) if velocity_scale > 0 else np.sign(v)
+    vs = np.asarray(velocity_scale, float)
+    on = vs > 0
+    return np.where(on, np.tanh(v / np.where(on, vs, 1.0)), np.sign(v))
+
+
+def coulomb_viscous_law(v: Any, Fc: Any, Fv: Any, F0: Any = 0.0, velocity_scale: Any = 0.0,
+                        xp: Any = np) -> Any:
+    """``tau_f = Fc s(v) + Fv v + F0`` in N m (:func:`smooth_sign`), on numbers or symbols: the
+    one law of :class:`CoulombViscous` and :class:`~forceobs.friction.models.TanhFriction`."""
+    return Fc * smooth_sign(v, velocity_scale, xp) + Fv * v + F0
+
+
+def coulomb_viscous_columns(v: np.ndarray, velocity_scale: float = 0.0, offset: bool = True
+                            ) -> np.ndarray:
+    """The regressor of :func:`coulomb_viscous_law`, linear in ``(Fc, Fv[, F0])``.
+
+    ``v (N,)`` (one joint) gives ``(N, p)`` with columns ``s(v), v[, 1]``; ``v (N, nv)`` gives
+    the block-diagonal ``(N, nv, nv p)``: row ``(k, j)`` holds joint ``j``'s columns at
+    ``j p .. j p + p - 1`` (parameters ordered joint by joint).
+    """
+    v = np.asarray(v, float)
+    cols = [smooth_sign(v, velocity_scale), v] + ([np.ones_like(v)] if offset else [])
+    if v.ndim == 1:
+        return np.column_stack(cols)
+    n, nv = v.shape
+    p = len(cols)
+    out = np.zeros((n, nv, nv * p))
+    for j in range(nv):
+        for c, col in enumerate(cols):
+            out[:, j, j * p + c] = col[:, j]
+    return out
 
 
 _UNSET = np.empty(0)
@@ -116,33 +152,29 @@ class CoulombViscous(FrictionModel):
 
     def __post_init__(self) -> None:
         n = len(self.joint_names)
-        self.Fc = per_joint_array("Fc", self.Fc, n)
-        self.Fv = per_joint_array("Fv", self.Fv, n)
-        self.F0 = np.zeros(n) if is_unset(self.F0) else per_joint_array("F0", self.F0, n)
+        self.Fc = per_joint("Fc", self.Fc, n)
+        self.Fv = per_joint("Fv", self.Fv, n)
+        self.F0 = np.zeros(n) if is_unset(self.F0) else per_joint("F0", self.F0, n)
         if self.velocity_scale < 0 or not np.isfinite(self.velocity_scale):
             raise InvalidParameter("velocity_scale", self.velocity_scale,
                                    "must be >= 0 rad/s (0 = exact sign)")
 
     def sign(self, v: np.ndarray) -> np.ndarray:
-        """``sign(v)``, or ``tanh(v / velocity_scale)`` when smoothing is on."""
+        """``s(v)``: :func:`smooth_sign` with this model's ``velocity_scale``."""
         return smooth_sign(v, self.velocity_scale)
 
     def torque(self, v: np.ndarray) -> np.ndarray:
-        v = np.asarray(v, float)
-        return self.Fc * self.sign(v) + self.Fv * v + self.F0
+        return coulomb_viscous_law(np.asarray(v, float), self.Fc, self.Fv, self.F0,
+                                   self.velocity_scale)
 
     def static_level(self) -> np.ndarray:
         return np.abs(self.Fc).copy()
 
     def dissipative(self) -> Callable[[np.ndarray], np.ndarray]:
-        """``v -> Fc s(v) + Fv v`` (no offset) with the parameters bound once: the same law as
-        :meth:`torque`, for the simulator's inner loop (no attribute lookups per call)."""
-        Fc, Fv = self.Fc.copy(), self.Fv.copy()
-        if self.velocity_scale > 0:
-            tanh, inv = np.tanh, np.full(len(Fc), 1.0 / self.velocity_scale)
-            return lambda v: Fc * tanh(v * inv) + Fv * v
-        sign = np.sign
-        return lambda v: Fc * sign(v) + Fv * v
+        """``v -> Fc s(v) + Fv v`` (no offset): :func:`coulomb_viscous_law` with the parameters
+        bound once, for the simulator's inner loop."""
+        return partial(coulomb_viscous_law, Fc=self.Fc.copy(), Fv=self.Fv.copy(), F0=0.0,
+                       velocity_scale=float(self.velocity_scale))
 
     def regressor(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The columns of ``tau_f`` linear in Fc and Fv: ``(s(v), v)``, each shaped like ``v``."""
@@ -194,13 +226,9 @@ class Deadband(FrictionModel):
             base = base.base
         self.base = base
         self.joint_names = list(base.joint_names)
-        band = np.asarray(deadband, float)
         n = len(self.joint_names)
-        band = np.full(n, float(band)) if band.ndim == 0 else band.copy()
-        if band.shape != (n,) or not np.isfinite(band).all() or (band < 0).any():
-            raise InvalidParameter("deadband", deadband,
-                                   f"give one or {n} velocities >= 0 in rad/s (0 = off)")
-        self.deadband = band
+        self.deadband = per_joint("deadband", deadband, n, bound=">= 0", hint=f"give one or {n} "
+                                  "velocities >= 0 in rad/s (0 = off)")
         self._rest = base.torque(np.zeros(n))
         self._level = base.static_level()
 
@@ -270,17 +298,6 @@ def with_deadband(friction: FrictionModel | None, deadband: float | np.ndarray |
             raise InvalidParameter("deadband", deadband, "must be >= 0 rad/s (0 = off)")
         return friction
     return Deadband(friction, deadband)
-
-
-def per_joint_array(name: str, value: Any, n: int) -> np.ndarray:
-    """``value`` (a scalar or one number per joint) as a float array of ``n`` joints."""
-    a = np.broadcast_to(np.asarray(value, float), (n,)).copy() if np.ndim(value) == 0 else \
-        np.asarray(value, float).copy()
-    if a.shape != (n,):
-        raise InvalidParameter(name, value, f"needs one value per joint ({n})")
-    if not np.isfinite(a).all():
-        raise InvalidParameter(name, value, "must be finite")
-    return a
 
 
 #: Top-level keys of a friction file besides the model's scalars (``identification`` is written

@@ -19,22 +19,22 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields, is_dataclass
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
+from forceobs.checks import per_joint
 from forceobs.errors import InvalidParameter
 from forceobs.friction.law import (
     CoulombViscous,
     FrictionModel,
+    coulomb_viscous_columns,
+    coulomb_viscous_law,
     is_unset,
     joint_parameters,
-    per_joint_array,
+    smooth_sign,
     unset_array,
 )
-
-if TYPE_CHECKING:
-    pass
 
 
 class PerJointModel(FrictionModel):
@@ -55,7 +55,7 @@ class PerJointModel(FrictionModel):
             value = getattr(self, name)
             if is_unset(value):
                 value = self.DEFAULTS.get(name, 0.0)
-            setattr(self, name, per_joint_array(name, value, n))
+            setattr(self, name, per_joint(name, value, n))
         for name in self.POSITIVE:
             a = getattr(self, name)
             if (a <= 0).any():
@@ -117,8 +117,9 @@ class TanhFriction(PerJointModel):
 
     @staticmethod
     def law(v: Any, Fc: Any, Fv: Any, vs: Any, F0: Any, xp: Any = np) -> Any:
-        """The shape on numbers or symbols (``xp``: numpy, or :data:`CASADI_MATH`)."""
-        return Fc * xp.tanh(v / vs) + Fv * v + F0
+        """:func:`~forceobs.friction.law.coulomb_viscous_law` with ``vs`` per joint (``xp``:
+        numpy, or :data:`CASADI_MATH`)."""
+        return coulomb_viscous_law(v, Fc, Fv, F0, vs, xp)
 
     def torque(self, v: np.ndarray) -> np.ndarray:
         return self.law(np.asarray(v, float), self.Fc, self.Fv, self.vs, self.F0)
@@ -171,7 +172,7 @@ class StribeckFriction(PerJointModel):
     def law(v: Any, Fc: Any, Fs: Any, vs: Any, Fv: Any, F0: Any, delta: float = 2.0,
             velocity_scale: float = 0.0, xp: Any = np) -> Any:
         """The shape on numbers or symbols (``xp``: numpy, or :data:`CASADI_MATH`)."""
-        s = xp.tanh(v / velocity_scale) if velocity_scale > 0 else xp.sign(v)
+        s = smooth_sign(v, velocity_scale, xp)
         level = Fc + (Fs - Fc) * xp.exp(-xp.abs(v / vs) ** delta)
         return level * s + Fv * v + F0
 
@@ -245,12 +246,13 @@ CASADI_MATH = _CasadiMath()
 SHAPE_MODELS: dict[str, type[PerJointModel]] = {}
 
 
-def _bounded_lsq(A: np.ndarray, y: np.ndarray, n_nonneg: int) -> np.ndarray:
-    """``min |A x - y|`` with ``x[:n_nonneg] >= 0`` (the rest free), exactly, for a few columns.
+def bounded_lstsq(A: np.ndarray, y: np.ndarray, n_nonneg: int) -> np.ndarray:
+    """``min |A x - y|`` with ``x[:n_nonneg] >= 0`` (the rest free), exactly: the bounded fit of
+    every Coulomb-viscous regression (``Fc, Fv >= 0``, ``F0`` free).
 
-    A convex problem with bounds: the optimum is the unconstrained optimum on one face (a subset
-    of the bounded variables held at 0); every face is solved and the best feasible one kept.
-    (No scipy.optimize: its import is a third of the CLI's start-up.)
+    The optimum of this convex problem is the free optimum on one face (a subset of the bounded
+    variables held at 0): every face is solved (``2 ** n_nonneg`` small ``lstsq``) and the best
+    feasible one kept. Meant for a few bounded columns; no scipy.optimize import.
     """
     best, best_cost = np.zeros(A.shape[1]), np.inf
     for mask in range(2 ** n_nonneg):
@@ -280,7 +282,7 @@ def fit_coulomb_viscous(model: FrictionModel, v_max: np.ndarray, *, v_min: float
         n: Grid points per joint.
         offset: Fit the constant ``F0`` too.
     """
-    v_max = per_joint_array("v_max", v_max, len(model.joint_names))
+    v_max = per_joint("v_max", v_max, len(model.joint_names), bound="> 0", unit="rad/s")
     Fc, Fv, F0 = (np.zeros(len(v_max)) for _ in range(3))
     u = np.linspace(-1.0, 1.0, n)
     for j, vm in enumerate(v_max):
@@ -289,8 +291,7 @@ def fit_coulomb_viscous(model: FrictionModel, v_max: np.ndarray, *, v_min: float
         V = np.zeros((len(v), len(v_max)))
         V[:, j] = v
         y = model.torque(V)[:, j]
-        A = np.column_stack([np.sign(v), v] + ([np.ones_like(v)] if offset else []))
-        sol = _bounded_lsq(A, y, 2)
+        sol = bounded_lstsq(coulomb_viscous_columns(v, 0.0, offset), y, 2)
         Fc[j], Fv[j] = sol[0], sol[1]
         F0[j] = sol[2] if offset else 0.0
     return CoulombViscous(list(model.joint_names), Fc, Fv, F0)

@@ -38,11 +38,13 @@ import numpy as np
 import pinocchio as pin
 
 from forceobs.errors import ForceobsError, InvalidParameter
+from forceobs.friction.law import coulomb_viscous_columns
 from forceobs.identification.regressor import (
     condition_number,
     regressor_batch,
     structural_base_columns,
 )
+from forceobs.model.joints import limited_coordinates
 
 if TYPE_CHECKING:
     from forceobs.io.log import JointLog
@@ -130,7 +132,7 @@ class Excitation:
 
 def _limits(robot: Robot, margin: float, a_max: float | np.ndarray):
     lo, hi = robot.lower_limits, robot.upper_limits
-    finite = np.isfinite(lo) & np.isfinite(hi) & (hi - lo < 1e3)
+    finite = limited_coordinates(robot.model)
     lo = np.where(finite, lo, -np.pi)
     hi = np.where(finite, hi, np.pi)
     center = 0.5 * (lo + hi)
@@ -213,13 +215,7 @@ class _Design:
         """``A (N nv, p)``: base regressor and friction columns, rows (sample, joint)."""
         n, nv = len(q), self.nv
         Y = regressor_batch(self.robot, q, v, acc)[:, :, self.base.index]
-        nc = 3 if self.offset else 2
-        F = np.zeros((n, nv, nv * nc))
-        for j in range(nv):
-            F[:, j, j * nc] = np.sign(v[:, j])
-            F[:, j, j * nc + 1] = v[:, j]
-            if self.offset:
-                F[:, j, j * nc + 2] = 1.0
+        F = coulomb_viscous_columns(v, 0.0, self.offset)
         return np.concatenate([Y, F], axis=2).reshape(n * nv, -1)
 
     @staticmethod

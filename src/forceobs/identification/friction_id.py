@@ -41,10 +41,11 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
+from forceobs.checks import per_joint
 from forceobs.errors import InvalidParameter, LogError
-from forceobs.friction.law import CoulombViscous, smooth_sign
+from forceobs.friction.law import CoulombViscous, coulomb_viscous_columns
+from forceobs.friction.models import bounded_lstsq
 from forceobs.identification.differentiate import Differentiator, clock_summary
 from forceobs.identification.fit import (
     FrictionFit,
@@ -53,7 +54,7 @@ from forceobs.identification.fit import (
     excited_velocity_range,
 )
 from forceobs.identification.lsq_stats import (
-    hac_covariance,
+    bounded_fit,
     jackknife_block_covariance,
     long_run_scores,
     t_quantile,
@@ -275,12 +276,10 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
         if not smooth_model and shape != "fit" and float(shape) > 0:
             v_min = np.maximum(v_min, 2.0 * float(shape))
             v_min_rule += f", at least 2 x the sign smoothing {float(shape):g} rad/s"
-    vm = np.asarray(v_min, float)
-    if vm.ndim > 1 or vm.size not in (1, robot.nv) or not (np.isfinite(vm).all()
-                                                           and (vm >= 0).all()):
-        raise InvalidParameter("v_min", v_min, f"give a speed >= 0 rad/s, or {robot.nv} of them "
-                               "(one per joint)")
-    v_min = float(vm) if vm.ndim == 0 else vm.copy()
+    one = np.size(v_min) == 1
+    vm = per_joint("v_min", np.ravel(v_min)[0] if one else v_min, robot.nv, bound=">= 0",
+                   hint=f"give a speed >= 0 rad/s, or {robot.nv} of them (one per joint)")
+    v_min = float(vm[0]) if one else vm
     diff = differentiator or Differentiator()
     prep = prepare(robot, log, v_min=v_min, differentiator=diff,
                    reversal_guard=not smooth_model, torque_hold=torque_hold)
@@ -396,11 +395,6 @@ def scale_spec(robot: Robot, velocity_scale: float | str, model: str) -> float |
     return vs
 
 
-def _coulomb_columns(v: np.ndarray, offset: bool, velocity_scale: float = 0.0) -> np.ndarray:
-    cols = [smooth_sign(v, velocity_scale), v] + ([np.ones_like(v)] if offset else [])
-    return np.column_stack(cols)
-
-
 #: Search range of a fitted sign smoothing, rad/s.
 SCALE_RANGE = (1e-4, 0.5)
 
@@ -425,9 +419,8 @@ def fit_velocity_scale(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bo
         total = 0.0
         for j in range(robot.nv):
             m = mask[:, j]
-            A = _coulomb_columns(v[m, j], offset, vs)
-            lb = [0.0, 0.0] + ([-np.inf] if offset else [])
-            x = lsq_linear(A, y[m, j], bounds=(lb, np.inf), method="bvls").x
+            A = coulomb_viscous_columns(v[m, j], vs, offset)
+            x = bounded_lstsq(A, y[m, j], 2)
             total += float(np.mean((y[m, j] - A @ x) ** 2)) / scale[j] ** 2
         return total
 
@@ -466,17 +459,10 @@ def _fit_linear(robot: Robot, v: np.ndarray, y: np.ndarray, mask: np.ndarray, of
     dofs: list[int] = []
     for j in range(nv):
         m = mask[:, j]
-        A = _coulomb_columns(v[:, j], offset, velocity_scale)
-        A[~m] = 0.0
-        b = np.where(m, y[:, j], 0.0)
-        lb = [0.0, 0.0] + ([-np.inf] if offset else [])
-        x = lsq_linear(A[m], b[m], bounds=(lb, np.inf), method="bvls").x
-        e = np.where(m, b - A @ x, 0.0)
-        if block is None:
-            cov = hac_covariance([(A, e)], lags)
-            dof = int(m.sum()) - p
-            cov *= m.sum() / max(dof, 1)
-        else:
+        A = np.where(m[:, None], coulomb_viscous_columns(v[:, j], velocity_scale, offset), 0.0)
+        x, e, cov = bounded_fit(A, y[:, j], m, lags=lags if block is None else None)
+        if cov is None:
+            assert block is not None
             edges = np.quantile(v[m, j], np.linspace(0.0, 1.0, blocks + 1)[1:-1])
             cov_t, used_t = jackknife_block_covariance(A, e, block)
             cov_v, used_v = jackknife_block_covariance(A, e, np.searchsorted(edges, v[:, j]))
@@ -512,7 +498,6 @@ def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool,
     nv = robot.nv
     Yfull = regressor_batch(robot, prep.q[sel], prep.v[sel], prep.a[sel])  # (n, nv, P)
     mask = prep.mask[sel]
-    n = len(sel)
     rows = Yfull[mask]  # (rows, P), only usable samples
     base = prefer_link_columns(robot, base_columns(robot, rows), rows)
     structural = structural_base_columns(robot)
@@ -523,9 +508,7 @@ def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool,
     nominal = np.linalg.lstsq(Ybm, rows @ inertial_parameters(robot), rcond=None)[0]
     beta_lb = armature_bounds(robot, base.index, nominal)
     pf = 3 if offset else 2
-    F = np.zeros((n, nv, nv * pf))
-    for j in range(nv):
-        F[:, j, j * pf:(j + 1) * pf] = _coulomb_columns(prep.v[sel, j], offset, velocity_scale)
+    F = coulomb_viscous_columns(prep.v[sel], velocity_scale, offset)
     A = np.concatenate([Yb, F], axis=2)  # (n, nv, nb + nv pf)
     b = prep.tau[sel]
     # weight each joint by its residual level (first pass unweighted)
@@ -534,6 +517,8 @@ def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool,
     lb[:nb] = beta_lb
     for j in range(nv):
         lb[nb + j * pf: nb + j * pf + 2] = 0.0
+    from scipy.optimize import lsq_linear
+
     x = lsq_linear(Am, bm, bounds=(lb, np.inf), method="trf").x
     e = np.where(mask, b - A @ x, 0.0)
     sigma = np.array([np.sqrt(np.mean(e[mask[:, j], j] ** 2)) + 1e-12 for j in range(nv)])

@@ -15,7 +15,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import stats
+
+from forceobs.friction.models import bounded_lstsq
 
 
 def hac_covariance(groups: Sequence[tuple[np.ndarray, np.ndarray]], lags: int) -> np.ndarray:
@@ -37,6 +38,32 @@ def hac_covariance(groups: Sequence[tuple[np.ndarray, np.ndarray]], lags: int) -
         S += long_run_scores(A * e[:, None], lags)
     inv = np.linalg.pinv(AtA)
     return inv @ S @ inv
+
+
+def bounded_fit(A: np.ndarray, b: np.ndarray, used: np.ndarray, *, n_nonneg: int = 2,
+                lags: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """The per-joint bounded fit of friction regressions: ``min |A x - b|`` over the ``used``
+    rows with ``x[:n_nonneg] >= 0`` (``Fc, Fv``), and its Newey-West covariance.
+
+    Args:
+        A: Rows (n, p) in time order.
+        b: Targets (n,).
+        used: Rows in the fit (n,) bool; the others count as zero rows (they keep the time
+            order of the lags).
+        n_nonneg: Leading columns bounded ``>= 0``.
+        lags: Newey-West lags in rows; ``None``: no covariance.
+
+    Returns:
+        ``x (p,)``, the residual ``e (n,)`` (0 on unused rows) and the covariance (p, p) scaled
+        by ``n / (n - p)`` over the used rows, or ``None``.
+    """
+    x = bounded_lstsq(A[used], b[used], n_nonneg)
+    e = np.where(used, b - A @ x, 0.0)
+    if lags is None:
+        return x, e, None
+    m = int(used.sum())
+    cov = hac_covariance([(np.where(used[:, None], A, 0.0), e)], lags)
+    return x, e, cov * m / max(m - A.shape[1], 1)
 
 
 def block_covariance(groups: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]]
@@ -129,4 +156,6 @@ def long_run_scores(U: np.ndarray, lags: int) -> np.ndarray:
 def t_quantile(confidence: float, dof: int) -> float:
     """Two-sided Student-t quantile for a ``confidence`` interval with ``dof`` degrees of
     freedom."""
+    from scipy import stats
+
     return float(stats.t.ppf(0.5 * (1.0 + confidence), max(dof, 1)))

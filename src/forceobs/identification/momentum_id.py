@@ -18,13 +18,12 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
 from forceobs.errors import InvalidParameter, LogError
-from forceobs.friction.law import CoulombViscous, smooth_sign
+from forceobs.friction.law import CoulombViscous, coulomb_viscous_columns
 from forceobs.identification.fit import FrictionFit, assemble_fit
 from forceobs.identification.friction_id import MIN_SAMPLES, scale_spec
-from forceobs.identification.lsq_stats import hac_covariance
+from forceobs.identification.lsq_stats import bounded_fit
 
 if TYPE_CHECKING:
     from forceobs.io.log import JointLog
@@ -82,8 +81,8 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
         raise LogError("the robot never moves; friction needs motion (forceobs excite)", column="v")
     terms = MomentumTerms.compute(robot, log.q, log.v)
     dy = momentum_increments(terms, t, log.v, log.tau, None, torque_hold)  # (N-1, nv)
-    sgn = trapezoid(smooth_sign(log.v, vs), h)
-    vel = trapezoid(log.v, h)
+    cols = coulomb_viscous_columns(log.v.ravel(), vs, offset=False).reshape(*log.v.shape, 2)
+    sgn, vel = trapezoid(cols[..., 0], h), trapezoid(cols[..., 1], h)
     starts, stops = edges[:-1], edges[1:]
     csum = lambda a: np.vstack([np.zeros((1, a.shape[1])), np.cumsum(a, axis=0)])  # noqa: E731
     Y, S, V = csum(dy), csum(sgn), csum(vel)
@@ -113,10 +112,8 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
         kj = used[:, j]
         A = np.column_stack([s_int[:, j], v_int[:, j]] + ([T] if offset else []))[kj]
         b = y[kj, j]
-        lb = [0.0, 0.0] + ([-np.inf] if offset else [])
-        x = lsq_linear(A, b, bounds=(lb, np.inf), method="bvls").x
-        e = b - A @ x
-        cov = hac_covariance([(A, e)], hac_lags) * len(b) / max(len(b) - p, 1)
+        x, e, cov = bounded_fit(A, b, np.ones(len(b), bool), lags=hac_lags)
+        assert cov is not None
         covs.append(cov)
         est[j, :p] = x
         se[j, :p] = np.sqrt(np.clip(np.diag(cov), 0, None))

@@ -12,11 +12,10 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
 from forceobs.errors import ConvergenceError, InvalidParameter
-from forceobs.friction.law import FrictionModel
-from forceobs.friction.models import GazSigmoid, StribeckFriction, TanhFriction
+from forceobs.friction.law import FrictionModel, coulomb_viscous_columns
+from forceobs.friction.models import GazSigmoid, StribeckFriction, TanhFriction, bounded_lstsq
 from forceobs.identification.fit import FrictionFit, assemble_fit, excited_velocity_range
 from forceobs.identification.lsq_stats import hac_covariance
 
@@ -56,8 +55,7 @@ def _expression(model: str, x: casadi.SX, v: casadi.SX) -> casadi.SX:
 
 
 def _start(model: str, v: np.ndarray, y: np.ndarray) -> np.ndarray:
-    A = np.column_stack([np.sign(v), v, np.ones_like(v)])
-    Fc, Fv, F0 = lsq_linear(A, y, bounds=([0, 0, -np.inf], np.inf)).x
+    Fc, Fv, F0 = bounded_lstsq(coulomb_viscous_columns(v), y, 2)
     if model == "tanh":
         return np.array([Fc, Fv, 0.02, F0])
     if model == "stribeck":

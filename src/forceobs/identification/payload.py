@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from forceobs.errors import InvalidParameter, LogError
+from forceobs.friction.law import coulomb_viscous_columns
 from forceobs.identification.lsq_stats import block_covariance, t_quantile
 from forceobs.model.description import rigid_body_inertia
 
@@ -207,12 +208,7 @@ def identify_payload(robot: Robot, log: JointLog, frame: str | None = None, *,
         vu = vs[use]
         slow = (np.abs(vu) < SLOW_SPEED) & ~still[use][:, None]
         live &= ~slow
-        nv = robot.nv
-        Fn = np.zeros((len(y), nv, 2 * nv))
-        for j in range(nv):
-            Fn[:, j, 2 * j] = np.sign(vu[:, j])
-            Fn[:, j, 2 * j + 1] = vu[:, j]
-        A = np.concatenate([A, Fn], axis=2)
+        A = np.concatenate([A, coulomb_viscous_columns(vu, 0.0, offset=False)], axis=2)
     A = np.where(live[:, :, None], A, 0.0)
     y = np.where(live, y, 0.0)
     # weights: each joint's rows by its residual spread (first an unweighted pass)

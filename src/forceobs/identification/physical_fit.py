@@ -23,6 +23,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from forceobs.friction.law import coulomb_viscous_columns
+
 if TYPE_CHECKING:
     from forceobs.identification.fit import FrictionFit
     from forceobs.identification.friction_id import Prepared
@@ -131,12 +133,9 @@ def fit_physical(robot: Robot, prep: Prepared, fit: FrictionFit, sel: np.ndarray
     P = Y.shape[2]
     vs = float(getattr(fit.model, "velocity_scale", 0.0) or 0.0)
     offset = "F0" in fit.params
-    s = np.tanh(v / vs) if vs > 0 else np.sign(v)
-    F = np.zeros((len(sel), nv, 3 * nv))
-    for j in range(nv):
-        F[:, j, 3 * j] = s[:, j]
-        F[:, j, 3 * j + 1] = v[:, j]
-        F[:, j, 3 * j + 2] = 1.0 if offset else 0.0
+    F = coulomb_viscous_columns(v, vs)                        # (n, nv, 3 nv): s, qd, 1
+    if not offset:
+        F[:, :, 2::3] = 0.0
     A = np.concatenate([Y, F], axis=2)
     sigma = np.maximum(np.asarray(fit.residual_rms, float), 1e-9)
     w = np.where(mask, 1.0 / sigma, 0.0)                      # unused rows weigh nothing

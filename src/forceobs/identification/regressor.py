@@ -18,6 +18,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import qr
 
+from forceobs.model.joints import limited_coordinates
+
 if TYPE_CHECKING:
     from forceobs.model.robot import Robot
 
@@ -96,7 +98,7 @@ def structural_base_columns(robot: Robot, n: int = 200, seed: int = 0) -> BaseCo
     """Base columns for generic motion: random ``q, qd, qdd`` within the joint limits."""
     rng = np.random.default_rng(seed)
     lo, hi = robot.lower_limits, robot.upper_limits
-    finite = np.isfinite(lo) & np.isfinite(hi)
+    finite = limited_coordinates(robot.model)
     lo = np.where(finite, lo, -np.pi)
     hi = np.where(finite, hi, np.pi)
     Q = rng.uniform(lo, hi, (n, robot.nq))

@@ -18,6 +18,7 @@ from statistics import NormalDist
 import numpy as np
 
 from forceobs.errors import ForceobsWarning, InvalidParameter
+from forceobs.model.joints import limited_coordinates
 from forceobs.model.robot import Robot
 
 
@@ -205,7 +206,7 @@ class LiveEstimator:
         first real sample: three samples at mid-range, then the state of a new estimator."""
         model = self.robot.model
         lo, hi = model.lowerPositionLimit, model.upperPositionLimit
-        q = np.where(np.isfinite(lo) & np.isfinite(hi), 0.5 * (lo + hi), 0.0)
+        q = np.where(limited_coordinates(model), 0.5 * (lo + hi), 0.0)
         z = np.zeros(self.robot.nv)
         period = self.period
         for k in range(3):

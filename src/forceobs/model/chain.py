@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from forceobs.model.spatial import skew
+from forceobs.model.spatial import cross, skew
 
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 
@@ -132,13 +132,6 @@ def chain_kinematics(chain: list[ChainJoint], Q: np.ndarray, frame: pin.SE3
     return rot, pos, axes, origins
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product along axis 1 of (k, 3, N) arrays."""
-    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
-                     a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
-                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
-
-
 # samples per block: the (k, 3, block) work arrays stay in the cache (a whole 65536-sample chunk
 # at once is 3x slower, most of it the final transpose)
 _BLOCK = 2048
@@ -173,7 +166,7 @@ def chain_jacobian(chain: list[ChainJoint], Q: np.ndarray, frame: pin.SE3, nv: i
             lever = -origins                   # the point at the world origin
         else:
             lever = pos[None] - origins
-        lin = _cross(axes, lever)
+        lin = cross(axes, lever, axis=1)
         ang = axes
         if prismatic:
             lin[prismatic] = axes[prismatic]

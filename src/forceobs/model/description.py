@@ -51,6 +51,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from forceobs.errors import DescriptionError
+from forceobs.model.spatial import skew
 
 #: Top-level keys of a description file.
 KEYS = ("name", "urdf", "extends", "tool_frame", "friction", "package_dirs", "locked",
@@ -129,10 +130,6 @@ def rigid_body_inertia(Ic: np.ndarray) -> bool:
     return bool(lam[0] >= -tol and 2 * lam.max() <= lam.sum() + tol)
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
 def transform_parameters(p: ArrayLike, rotation: ArrayLike, translation: ArrayLike
                          ) -> np.ndarray:
     """Dynamic parameters (Pinocchio order, about the origin) of a body moved by ``(R, t)``.
@@ -146,8 +143,8 @@ def transform_parameters(p: ArrayLike, rotation: ArrayLike, translation: ArrayLi
     R, t = np.asarray(rotation, float), np.asarray(translation, float)
     m, h = p[0], p[1:4]
     Io = np.array([[p[4], p[5], p[7]], [p[5], p[6], p[8]], [p[7], p[8], p[9]]])
-    Rh, T = R @ h, _skew(t)
-    I2 = R @ Io @ R.T - _skew(Rh) @ T - T @ _skew(Rh) - m * T @ T
+    Rh, T = R @ h, skew(t)
+    I2 = R @ Io @ R.T - skew(Rh) @ T - T @ skew(Rh) - m * T @ T
     return np.array([m, *(Rh + m * t), I2[0, 0], I2[0, 1], I2[1, 1], I2[0, 2], I2[1, 2],
                      I2[2, 2]])
 

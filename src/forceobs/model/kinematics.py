@@ -22,6 +22,7 @@ import numpy as np
 import pinocchio as pin
 
 from forceobs.errors import ConvergenceError
+from forceobs.model.joints import limited_coordinates
 
 if TYPE_CHECKING:
     from forceobs.model.robot import Robot
@@ -38,7 +39,7 @@ def _bounded(model: pin.Model) -> tuple[np.ndarray, np.ndarray] | None:
     if model.nq != model.nv:
         return None
     lo, hi = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
-    finite = np.isfinite(lo) & np.isfinite(hi) & (hi > lo) & (np.abs(hi - lo) < 1e6)
+    finite = limited_coordinates(model) & (hi > lo)
     if not finite.any():
         return None
     return np.where(finite, lo, -np.inf), np.where(finite, hi, np.inf)

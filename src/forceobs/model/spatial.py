@@ -12,13 +12,26 @@ import pinocchio as pin
 
 
 def skew(v: np.ndarray) -> np.ndarray:
-    """Cross-product matrix ``[v]x`` of a vector (3,) or of a series (N, 3) -> (N, 3, 3)."""
+    """Cross-product matrix ``[v]x`` of a vector (3,) or of a series (N, 3) -> (N, 3, 3)
+    (``[v]x w = v x w``; the same matrix as ``pinocchio.skew``)."""
     v = np.asarray(v, float)
+    if v.shape == (3,):
+        x, y, z = v
+        return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
     S = np.zeros(v.shape[:-1] + (3, 3))
     S[..., 0, 1], S[..., 0, 2] = -v[..., 2], v[..., 1]
     S[..., 1, 0], S[..., 1, 2] = v[..., 2], -v[..., 0]
     S[..., 2, 0], S[..., 2, 1] = -v[..., 1], v[..., 0]
     return S
+
+
+def cross(a: np.ndarray, b: np.ndarray, axis: int = -1) -> np.ndarray:
+    """``a x b`` along ``axis`` (length 3) of broadcasting arrays: ``numpy.cross`` without its
+    axis bookkeeping. ``cross(d[:, :, None], M, axis=1)`` is ``[d]x M`` for (P, 3) and
+    (P, 3, k)."""
+    a, b = np.moveaxis(np.asarray(a, float), axis, 0), np.moveaxis(np.asarray(b, float), axis, 0)
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]], axis=axis)
 
 
 def se3(rotation: np.ndarray | None = None, translation: np.ndarray | None = None) -> pin.SE3:

@@ -17,6 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from forceobs.errors import ForceobsError, InvalidParameter
+from forceobs.model.joints import limited_coordinates
 from forceobs.sim.contact import Table
 from forceobs.sim.trajectory import SETUPS, BuiltinSetup
 
@@ -28,13 +29,7 @@ _CACHE: dict[tuple, BuiltinSetup] = {}
 
 def _bounded_coordinates(robot: Robot) -> np.ndarray:
     """Mask over ``q`` of the coordinates of 1-DoF joints with finite limits."""
-    lo, hi = robot.lower_limits, robot.upper_limits
-    mask = np.isfinite(lo) & np.isfinite(hi)
-    for jid in range(1, robot.model.njoints):
-        j = robot.model.joints[jid]
-        if j.nq != 1:
-            mask[j.idx_q:j.idx_q + j.nq] = False
-    return mask
+    return limited_coordinates(robot.model)
 
 
 def _tool_down_postures(robot: Robot, fid: int, rng: np.random.Generator, base: np.ndarray,

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from forceobs.checks import per_joint
 from forceobs.errors import ForceobsError, InvalidParameter
 from forceobs.friction import load_friction
 from forceobs.friction.law import CoulombViscous, FrictionModel
@@ -49,15 +50,6 @@ if TYPE_CHECKING:
 
 #: Normal-distribution factor turning a median absolute deviation into a standard deviation.
 MAD_TO_SIGMA = 1.4826
-
-
-def band_values(name: str, value: ArrayLike, n: int, unit: str) -> np.ndarray:
-    """``value`` (one number, or one per joint) as ``n`` non-negative finite band values."""
-    a = np.asarray(value, float)
-    a = np.full(n, float(a)) if a.ndim == 0 else a.copy()
-    if a.shape != (n,) or not np.isfinite(a).all() or (a < 0).any():
-        raise InvalidParameter(name, value, f"give one number >= 0 or {n} of them ({unit})")
-    return a
 
 
 @dataclass
@@ -230,8 +222,8 @@ class FrictionBands:
     @classmethod
     def resolve(cls, friction: FrictionModel | None, nv: int, unc: Uncertainty
                 ) -> FrictionBands:
-        rel_c = band_values("coulomb", unc.coulomb, nv, "fraction")
-        rel_v = band_values("viscous", unc.viscous, nv, "fraction")
+        rel_c = per_joint("coulomb", unc.coulomb, nv, bound=">= 0", unit="fraction")
+        rel_v = per_joint("viscous", unc.viscous, nv, bound=">= 0", unit="fraction")
         zeros = np.zeros(nv)
         if isinstance(friction, CoulombViscous):
             model, Fc, Fv = friction, np.abs(friction.Fc), np.abs(friction.Fv)
@@ -244,11 +236,11 @@ class FrictionBands:
                                    "stiction=False, or identify a coulomb-viscous model")
         else:
             model, Fc, Fv = None, zeros, zeros
-        return cls(model, Fc, Fv,
-                   rel_c * Fc + band_values("coulomb_abs", unc.coulomb_abs, nv, "N m"),
-                   rel_v * Fv + band_values("viscous_abs", unc.viscous_abs, nv, "N m s/rad"),
-                   band_values("offset", unc.offset, nv, "N m"), bool(unc.stiction),
-                   float(unc.still_velocity))
+        c_abs = per_joint("coulomb_abs", unc.coulomb_abs, nv, bound=">= 0", unit="N m")
+        v_abs = per_joint("viscous_abs", unc.viscous_abs, nv, bound=">= 0", unit="N m s/rad")
+        offset = per_joint("offset", unc.offset, nv, bound=">= 0", unit="N m")
+        return cls(model, Fc, Fv, rel_c * Fc + c_abs, rel_v * Fv + v_abs, offset,
+                   bool(unc.stiction), float(unc.still_velocity))
 
     def errors(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per-sample friction error bounds ``(sliding, stuck)`` shaped like ``v``, in N m."""
@@ -505,7 +497,7 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
              "stiction": _positive_filter(stuck, h, K, method)}
 
     links = perturb.link_parts(robot, payload_mass)
-    c_mass = band_values("mass", unc.mass, len(links), "fraction")
+    c_mass = per_joint("mass", unc.mass, len(links), bound=">= 0", unit="fraction")
     mass = np.zeros_like(r)
     if (c_mass > 0).any():
         chosen = [p for p, c in zip(links, c_mass, strict=True) if c > 0]
@@ -518,7 +510,7 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
     parts["mass"] = mass
 
     arm = np.asarray(robot.model.armature, float)
-    c_arm = band_values("armature", unc.armature, nv, "fraction") * arm
+    c_arm = per_joint("armature", unc.armature, nv, bound=">= 0", unit="fraction") * arm
     armature = np.zeros_like(r)
     if (c_arm > 0).any():
         # rotor inertia enters only the momentum (p = I_a qd), on its own joint
@@ -535,7 +527,7 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
                                  torque_hold=torque_hold)
         sigma, source = noise_sigma(free, noise.t, K, method), "free-motion log"
     else:
-        sigma, source = band_values("noise", noise, nv, "N m"), "given"
+        sigma, source = per_joint("noise", noise, nv, bound=">= 0", unit="N m"), "given"
     margin = n_sigma * sigma
     settings = {"uncertainty": unc.to_dict(), "gain": K.tolist(), "method": method,
                 "torque_hold": torque_hold, "n_sigma": float(n_sigma), "noise_source": source,

@@ -53,7 +53,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
+from forceobs.checks import per_joint, positive
 from forceobs.errors import InvalidParameter
+from forceobs.model.spatial import cross, skew
 from forceobs.observers.contact.isolate import joint_frame
 from forceobs.observers.contact.kernel import (
     cone_lsq_many,
@@ -77,18 +79,6 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 # ---------------------------------------------------------------------- the cone least squares
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product over the last axis (numpy.cross without its axis bookkeeping)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-def _crossmat(d: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """``[d]x M`` for vectors (P, 3) and matrices (P, 3, k): ``d`` crossed with each column."""
-    return _cross(d[:, None, :], M.transpose(0, 2, 1)).transpose(0, 2, 1)
-
-
 def cone_generators(normals: np.ndarray, mu: float, m: int) -> np.ndarray:
     """Edges of the polyhedral friction cones about the inward normals ``-normals``.
 
@@ -138,7 +128,7 @@ def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray
         raise InvalidParameter("D", D.shape, "cone edges of shape (P, m >= 3, 3)")
     P, m, _ = D.shape
     k1 = (np.arange(m) + 1) % m
-    F = _cross(D, D[:, k1]) if facet_normals is None else np.asarray(facet_normals, float)
+    F = cross(D, D[:, k1]) if facet_normals is None else np.asarray(facet_normals, float)
     for name, a, want in (("H", H, (P, 3, 3)), ("b", b, (P, 3)), ("facet_normals", F, D.shape)):
         if a.shape != want:                  # the compiled loop reads them without checks
             raise InvalidParameter(name, a.shape, f"shape {want} to match the edges {D.shape}")
@@ -233,12 +223,6 @@ class Localization:
 
 
 # ---------------------------------------------------------------------- the filter
-def _check_positive(name: str, value: Any, hint: str) -> float:
-    if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value > 0):
-        raise InvalidParameter(name, value, hint)
-    return float(value)
-
-
 class ContactLocalizer:
     """Streaming single-contact localizer: :meth:`update` ``(t, q, v, tau)`` like the observer,
     or :meth:`step` ``(q, residual)`` when the residual comes from elsewhere.
@@ -295,13 +279,13 @@ class ContactLocalizer:
         self.robot = robot
         self.model = robot.model
         nv = robot.nv
-        self.mu = _check_positive("mu", mu, "friction coefficient must be > 0 (e.g. 0.5)")
+        self.mu = positive("mu", mu, "friction coefficient must be > 0 (e.g. 0.5)")
         if not (isinstance(n_facets, (int, np.integer)) and n_facets >= 3):
             raise InvalidParameter("n_facets", n_facets, "the cone needs >= 3 edges")
         if not (isinstance(n_particles, (int, np.integer)) and n_particles >= 4):
             raise InvalidParameter("n_particles", n_particles, "use at least 4 particles")
         self.n_particles = int(n_particles)
-        self.memory = None if memory is None else _check_positive(
+        self.memory = None if memory is None else positive(
             "memory", memory, "the evidence time constant in s must be > 0 (or None)")
         if not (isinstance(grid_chunk, (int, np.integer)) and grid_chunk >= 1):
             raise InvalidParameter("grid_chunk", grid_chunk, "grid points per step, >= 1")
@@ -310,14 +294,14 @@ class ContactLocalizer:
             raise InvalidParameter("onset_chunk", onset_chunk, "grid points per update, >= 1")
         self.onset_chunk = int(onset_chunk)
         self.n_explore = max(2, self.n_particles // 20)
-        self.ambiguity_radius = _check_positive("ambiguity_radius", ambiguity_radius,
+        self.ambiguity_radius = positive("ambiguity_radius", ambiguity_radius,
                                                 "a distance > 0 m, e.g. 0.02")
-        self.ambiguity_cost = _check_positive("ambiguity_cost", ambiguity_cost,
+        self.ambiguity_cost = positive("ambiguity_cost", ambiguity_cost,
                                               "a cost margin > 0, e.g. 4")
-        self.threshold = self._per_joint("threshold", threshold, nv)
-        self.noise_std = None if noise_std is None else self._per_joint("noise_std",
-                                                                        noise_std, nv)
-        self.n_corr = None if n_corr is None else _check_positive("n_corr", n_corr, "> 0")
+        self.threshold = per_joint("threshold", threshold, nv, bound="> 0", unit="N m")
+        self.noise_std = None if noise_std is None else per_joint("noise_std", noise_std, nv,
+                                                                  bound="> 0", unit="N m")
+        self.n_corr = None if n_corr is None else positive("n_corr", n_corr, "> 0")
         self.surface = surface if surface is not None else surface_from_robot(
             robot, links, spacing=spacing, seed=seed)
         S = self.surface
@@ -332,7 +316,7 @@ class ContactLocalizer:
         self._pslot = self._jslot[S.link]                             # per point
         self._D = cone_generators(S.normals, self.mu, int(n_facets))   # joint frame
         k1 = (np.arange(int(n_facets)) + 1) % int(n_facets)
-        self._facets = _cross(self._D, self._D[:, k1])                    # their facet normals
+        self._facets = cross(self._D, self._D[:, k1])                    # their facet normals
         # tangent basis per point (joint frame) and the half-size of a sample's cell
         t1 = np.cross(S.normals, np.where((np.abs(S.normals[:, 0]) < 0.9)[:, None],
                                           [[1.0, 0, 0]], [[0, 1.0, 0]]))
@@ -381,14 +365,6 @@ class ContactLocalizer:
         self._warm_up()
 
     # ------------------------------------------------------------------ set-up
-    @staticmethod
-    def _per_joint(name: str, value: Any, nv: int) -> np.ndarray:
-        a = np.asarray(value, float)
-        a = np.full(nv, float(a)) if a.ndim == 0 else a
-        if a.shape != (nv,) or not np.isfinite(a).all() or (a <= 0).any():
-            raise InvalidParameter(name, value, f"give one value > 0 or {nv} values > 0 (N m)")
-        return a
-
     @staticmethod
     def _neighbour_table(S: Surface, k: int) -> np.ndarray:
         """Indices of the ``k`` nearest points of the same link, shape (S, k)."""
@@ -649,7 +625,7 @@ class ContactLocalizer:
         joint: ``(A A^T)^-1`` with ``A = J_p^T`` whitened; inf where the point's Jacobian does
         not reach all three force directions."""
         s = int(self._jslot[link])
-        J = kin[2][s] - pin.skew(kin[0][s] @ np.asarray(d_joint, float)) @ kin[3][s]
+        J = kin[2][s] - skew(kin[0][s] @ np.asarray(d_joint, float)) @ kin[3][s]
         A = J / np.asarray(sigma, float)
         G = A @ A.T
         if np.linalg.matrix_rank(G) < 3:
@@ -765,7 +741,7 @@ class ContactLocalizer:
         if len(idx) and not (0 <= int(idx.min()) and int(idx.max()) < n):
             raise InvalidParameter("idx", [int(idx.min()), int(idx.max())],
                                    f"surface point indices in 0..{n - 1}")
-        sig = self._per_joint("sigma", sigma, self.robot.nv)
+        sig = per_joint("sigma", sigma, self.robot.nv, bound="> 0", unit="N m")
         return self._scores(idx, self._kinematics(np.asarray(q, float)),
                             self._residual(residual), sig)
 
@@ -859,9 +835,9 @@ class ContactLocalizer:
                 if grad:
                     sg = Sig[k]
                     dw, fw = R @ dj, f[0]
-                    A = (kin[2][s] - pin.skew(dw) @ kin[3][s]) / sg          # (3, nv)
+                    A = (kin[2][s] - skew(dw) @ kin[3][s]) / sg          # (3, nv)
                     e = Rr[k] / sg - A.T @ fw
-                    Gt = -(kin[3][s] / sg).T @ (pin.skew(fw) @ (R @ T[0].T))  # (nv, 2)
+                    Gt = -(kin[3][s] / sg).T @ (skew(fw) @ (R @ T[0].T))  # (nv, 2)
                     inside = float(np.linalg.norm(A @ e)) <= 1e-6 * (1.0 + float(
                         np.linalg.norm(A) * np.linalg.norm(e)))
                     span = A.T if inside else (A.T @ fw)[:, None]
@@ -1017,8 +993,8 @@ def _point_information(loc: ContactLocalizer, best: int, p_joint: np.ndarray, ki
         R = kin[0][s]
         f, _, _ = loc._point_fit(best, p_joint, kin, Rr[k], w)
         dw = R @ p_joint
-        A = (kin[2][s] - pin.skew(dw) @ kin[3][s]) / w                # (3, nv) whitened
-        G = -(kin[3][s] / w).T @ (pin.skew(f) @ (R @ T.T))            # (nv, 2)
+        A = (kin[2][s] - skew(dw) @ kin[3][s]) / w                # (3, nv) whitened
+        G = -(kin[3][s] / w).T @ (skew(f) @ (R @ T.T))            # (nv, 2)
         # the force's whole span (a cone constraint gives no local information: a force on
         # its boundary may still turn within a facet)
         Qm, _ = np.linalg.qr(A.T)
@@ -1053,7 +1029,7 @@ def _profiled_misfit(loc: ContactLocalizer, idx: np.ndarray, kins: list, ks: lis
         f_sc, _, pos = loc._scores(idx, kin, Rr[k], w)
         R, o = kin[0][slot], kin[1][slot]
         d = pos - o
-        A = (kin[2][slot] - _crossmat(d, kin[3][slot])) / w                # (P, 3, nv)
+        A = (kin[2][slot] - cross(d[:, :, None], kin[3][slot], axis=1)) / w   # (P, 3, nv)
         rt = Rr[k] / w
         H = A @ A.transpose(0, 2, 1)
         b = A @ rt
@@ -1454,7 +1430,7 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     # the force's uncertainty at the middle sample: the residual's noise through the point's
     # Jacobian ((A A^T)^-1, A whitened), and the spread of the consistent set's forces
     s_b = int(loc._pslot[best])
-    A = (kin_m[2][s_b] - pin.skew(kin_m[0][s_b] @ p_joint) @ kin_m[3][s_b]) / sig[km]
+    A = (kin_m[2][s_b] - skew(kin_m[0][s_b] @ p_joint) @ kin_m[3][s_b]) / sig[km]
     ev_cov = np.linalg.pinv(A @ A.T)
     f_noise = math.sqrt(max(float(np.trace(ev_cov)), 0.0)) \
         if np.linalg.matrix_rank(A @ A.T) == 3 else math.inf

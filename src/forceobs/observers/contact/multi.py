@@ -50,8 +50,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from forceobs.checks import per_joint, positive
 from forceobs.errors import InvalidParameter
-from forceobs.observers.contact.detect import band_values, runs
+from forceobs.observers.contact.detect import runs
 from forceobs.observers.contact.localize import (
     ContactLocalizer,
     Localization,
@@ -914,8 +915,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
                             ("ambiguity_radius", ambiguity_radius, "a distance > 0 m"),
                             ("ambiguity_chi2", ambiguity_chi2, "a margin > 0, e.g. 9"),
                             ("force_sd_max", force_sd_max, "a fraction > 0, e.g. 0.5"),):
-        if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
-            raise InvalidParameter(name, val, hint)
+        positive(name, val, hint)
     if not alpha < 1:
         raise InvalidParameter("alpha", alpha, "a probability in (0, 1), e.g. 1e-4")
     if misfit_floor < 1:
@@ -937,7 +937,8 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
     residual = np.asarray(residual, float)
     if residual.shape != (n, nv):
         raise InvalidParameter("residual", residual.shape, f"needs shape ({n}, {nv})")
-    sigma = None if noise_std is None else _positive("noise_std", noise_std, nv)
+    sigma = None if noise_std is None else per_joint("noise_std", noise_std, nv, bound="> 0",
+                                                     unit="N m")
     detected_in = detected
     if detected is None and detection == "model":
         th = model_thresholds(robot, log, residual, gain=gain, friction=friction,
@@ -947,7 +948,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
         if sigma is None:
             sigma = np.asarray(th.sigma, float)
     elif detected is None:
-        thr = _positive("threshold", threshold, nv)
+        thr = per_joint("threshold", threshold, nv, bound="> 0", unit="N m")
         detected = (np.abs(residual) > thr).any(axis=1)
     if sigma is None:
         sigma = noise_sigma(residual, log.t, gain, method)
@@ -1130,14 +1131,6 @@ def resolution_noise(residual: np.ndarray, spacing: float) -> float:
     if not len(residual):
         return 0.0
     return 0.5 * float(spacing) / RESOLUTION_LEVER * float(np.max(np.abs(residual)))
-
-
-def _positive(name: str, value: Any, nv: int) -> np.ndarray:
-    """One value or one per joint, each > 0 (N m)."""
-    a = band_values(name, value, nv, "N m")
-    if (a <= 0).any():
-        raise InvalidParameter(name, value, f"give one value > 0 or {nv} values > 0 (N m)")
-    return a
 
 
 def _write_single(out: TwoContactLocalization, search: _TwoSearch, a: int, b: int,

@@ -20,10 +20,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
+from forceobs.checks import per_joint
 from forceobs.errors import InvalidParameter
 from forceobs.friction import load_friction
 from forceobs.io.log import JointLog
-from forceobs.observers.contact.detect import FrictionBands, Uncertainty, band_values, noise_sigma
+from forceobs.observers.contact.detect import FrictionBands, Uncertainty, noise_sigma
 from forceobs.observers.contact.isolate import SampleIsolation, link_names
 from forceobs.observers.momentum import (
     METHODS,
@@ -210,19 +211,19 @@ class ContactDetector:
                                      method=method, torque_hold=torque_hold)
             sigma = noise_sigma(free, noise.t, self._K, method)
         else:
-            sigma = band_values("noise", noise, nv, "N m")
+            sigma = per_joint("noise", noise, nv, bound=">= 0", unit="N m")
         self.sigma = sigma
         self.margin = n_sigma * sigma
         links = perturb.link_parts(robot, payload_mass)
-        c_mass = band_values("mass", self.unc.mass, len(links), "fraction")
+        c_mass = per_joint("mass", self.unc.mass, len(links), bound=">= 0", unit="fraction")
         chosen = [(c, p) for c, p in zip(c_mass, links, strict=True) if c > 0]
         if self.unc.payload > 0:
             chosen.append((self.unc.payload, perturb.payload_part(robot, payload_mass)))
         self._weights = np.array([float(c) for c, _ in chosen])
         self._parts = PartObservers(robot, [p for _, p in chosen], self._K, method) \
             if chosen else None
-        self._c_arm = band_values("armature", self.unc.armature, nv, "fraction") * \
-            np.asarray(robot.model.armature, float)
+        self._c_arm = per_joint("armature", self.unc.armature, nv, bound=">= 0",
+                                unit="fraction") * np.asarray(robot.model.armature, float)
         self._bands = FrictionBands.resolve(self._friction, nv, self.unc)
         self.reset()
 

@@ -25,6 +25,7 @@ import numpy as np
 import pinocchio as pin
 
 from forceobs.errors import InvalidParameter
+from forceobs.model.joints import limited_coordinates
 
 if TYPE_CHECKING:
     import coal
@@ -239,7 +240,7 @@ def _hidden_over_range(model: pin.Model, obj: pin.GeometryObject, j: int, jo: in
         return np.zeros(len(pts), bool)
     iq = jm.idx_q
     lo, hi = float(model.lowerPositionLimit[iq]), float(model.upperPositionLimit[iq])
-    if not (np.isfinite(lo) and np.isfinite(hi) and hi > lo) or hi - lo > 2 * np.pi:
+    if not (limited_coordinates(model)[iq] and hi > lo) or hi - lo > 2 * np.pi:
         lo, hi = -np.pi, np.pi
     data = model.createData()
     q = pin.neutral(model)
