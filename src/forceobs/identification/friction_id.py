@@ -1,38 +1,10 @@
-"""Joint friction identification from a contact-free robot log.
+"""Joint friction (and optionally base inertial parameters) from a contact-free log.
 
-With the equation of motion of docs/design.md and no contact (``tau_ext = 0``),
-
-    y = tau - (M(q) qdd + C(q, qd) qd + g(q)) = tau_f(qd) = Fc sign(qd) + Fv qd + F0     (eq. 3.4,
-                                                                                 thesis 001)
-
-so each joint's friction is a small least-squares problem in ``(Fc, Fv, F0)`` once the rigid-body
-torque is known (Pinocchio RNEA on the logged ``q``, the smoothed ``qd`` and ``qdd`` from a
-zero-phase differentiator). ``Fc, Fv >= 0`` is enforced (bounded least squares). Samples where
-a joint may be stuck are left out: within half a differentiator window of a change of the logged
-velocity's sign (a reversal, or a stop at exactly 0), and slower than ``v_min``, by default
-:data:`STUCK_SIGMAS` times the white noise of the log's own velocity per joint
-(:func:`stuck_speed`): below it the measured speed does not tell a slowly sliding joint (friction
-``Fc sign(qd)``) from a stuck one (any torque in ``F0 +- Fc``). Above it every speed the observer
-compensates is in the fit. With a smoothed sign ``tanh(qd / vs)`` the default is at least
-``2 vs``: below it the friction changes by most of ``2 Fc`` over a speed the differentiator's
-window does not resolve, as at a reversal of the exact sign.
-
-With ``with_inertia`` the rigid-body torque is not trusted: ``tau = Y(q, qd, qdd) beta + tau_f``
-is solved for the base parameters ``beta`` (see :mod:`.regressor`) and the friction together.
-
-The intervals of the ``coulomb-viscous`` fit carry the model error (``intervals="blocks"``, the
-default). The fit residual is mostly misfit of the model, not white noise: misfit of the
-rigid-body model follows the trajectory (correlated over seconds), misfit of the friction shape
-follows the velocity, and another run of the same arm weights both differently. The covariance
-is the sum of two delete-a-block jackknife ones (:func:`.lsq_stats.jackknife_block_covariance`,
-which counts each block's leverage): over :data:`BLOCKS` contiguous time blocks of the run and
-over as many velocity bins (quantiles of the joint's velocity: leaving out a speed range is
-what another run's other velocities do to the Coulomb-viscous split), with ``B - 1`` degrees of
-freedom; the interval is the one of the
-*difference* to another identification of the same kind, ``+- t sqrt(2) se``: where the value
-another run or stretch gives falls. ``intervals="hac"`` gives the Newey-West confidence
-intervals of the noise alone (lags of a few differentiator windows), which identifications on
-other runs fall outside of.
+Without contact ``y = tau - (M qdd + C qd + g) = tau_f(qd) = Fc s(qd) + Fv qd + F0`` (N m,
+thesis 001 eq. 3.4): per joint a bounded least squares (``Fc, Fv >= 0``) on the samples where
+the joint slides (above ``v_min``, away from reversals). ``with_inertia`` fits the base
+parameters too (:mod:`.regressor`). Intervals: ``blocks`` (model error, the default) or ``hac``
+(noise only). The rules, their reasons and the figures: docs/friction.md.
 """
 
 from __future__ import annotations

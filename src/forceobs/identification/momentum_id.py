@@ -1,16 +1,13 @@
-"""Acceleration-free friction identification from the momentum form of the dynamics.
+"""Acceleration-free friction identification from window-integrated momentum.
 
-The generalized momentum ``p = M(q) qd`` obeys ``dp/dt = tau + tau_ext - tau_f + C^T qd - g``
-(thesis 001, eq. 2.5/3.3 with ``C^T`` -> ``C^T qd``). Integrated over a window ``[t_a, t_b]``
-without contact:
+Over a window ``[t_a, t_b]`` without contact (thesis 001, eq. 2.5/3.3):
 
-    p(t_b) - p(t_a) - int (tau + C^T qd - g) dt = - Fc int sign(qd) dt - Fv (q(t_b) - q(t_a))
+    p(t_b) - p(t_a) - int (tau + C^T qd - g) dt = - Fc int s(qd) dt - Fv (q(t_b) - q(t_a))
                                                  - F0 (t_b - t_a)
 
-No acceleration appears, so velocity noise is integrated instead of differentiated; the left side
-is the sum of the observer's increments (:func:`forceobs.observers.momentum_increments`), and each
-window gives one regression row per joint. The integrals of ``sign(qd)`` and ``qd`` use the same
-trapezoid as the observer.
+(N m s). The left side is the sum of the observer's increments
+(:func:`forceobs.observers.momentum_increments`); one row per window and joint. See
+docs/friction.md.
 """
 
 from __future__ import annotations
