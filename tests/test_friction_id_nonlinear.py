@@ -80,3 +80,21 @@ def test_gaz_with_inertia_on_a_wrong_urdf(panda, gaz_logs) -> None:
     np.testing.assert_allclose(fit.params["phi1"], truth.phi1, rtol=0.01)
     np.testing.assert_allclose(fit.params["phi3"], truth.phi3, atol=2e-3)
     assert fit.inertia.rank == 48
+
+
+def test_stribeck_velocity_stays_where_the_data_is() -> None:
+    """A joint seen only above 0.05 rad/s whose slowest samples (below 0.052 rad/s) carry 0.5
+    N m more (Fc 3, Fv 2): an unbounded Stribeck fit explains them with the far tail of a
+    rise below every sample (on the real UR10e excitation Fs = 9e4 N m at vs = 1.3 mrad/s).
+    The fitted Stribeck velocity is kept >= the slowest sample, so the torque predicted at
+    1 mrad/s stays near the levels the data shows (3 to 3.5 N m), not an unseen 1e4."""
+    from forceobs.identification.nonlinear import fit_shape
+
+    rng = np.random.default_rng(4)
+    v = rng.uniform(0.05, 1.0, 3000) * rng.choice([-1.0, 1.0], 3000)
+    y = (3.0 + 0.5 * (np.abs(v) < 0.052)) * np.sign(v) + 2.0 * v + rng.normal(0.0, 0.05, v.size)
+    x, _, _ = fit_shape("stribeck", v, y)
+    Fc, Fs, vs, Fv, F0 = x
+    assert vs >= np.abs(v).min() * (1 - 1e-6)          # IPOPT keeps bounds to ~1e-8
+    law = StribeckFriction(["j"], [Fc], [max(Fs, 0.0)], [vs], [Fv], [F0])
+    assert 2.5 < law.torque(np.array([[1e-3]]))[0, 0] < 4.0

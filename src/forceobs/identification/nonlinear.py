@@ -90,6 +90,11 @@ def fit_shape(model: str, v: np.ndarray, y: np.ndarray, *, offset: bool = True,
     if not offset and "F0" in shape["params"]:
         k = shape["params"].index("F0")
         lb[k] = ub[k] = 0.0
+    if model == "stribeck" and len(v):
+        # a Stribeck velocity below the slowest sample is not seen by the data: any Fs fits
+        # there (a rise of 1e5 N m within 1 mrad/s was the fit of a real log); keep it >= that
+        k = shape["params"].index("vs")
+        lb[k] = min(max(lb[k], float(np.abs(v).min())), ub[k])
     x0 = np.clip(_start(model, v, y), lb, ub)
     scale = max(float(np.std(y)), 1e-6)
     xs_ = cs.SX.sym("x", p)
