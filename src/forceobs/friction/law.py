@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from functools import partial
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -33,18 +32,20 @@ def smooth_sign(v: Any, velocity_scale: Any, xp: Any = np) -> Any:
         numeric = isinstance(velocity_scale, (int, float, np.number))
         return xp.sign(v) if numeric and not velocity_scale > 0 else xp.tanh(v / velocity_scale)
     v = np.asarray(v, float)
-    if np.ndim(velocity_scale) == 0:
+    if isinstance(velocity_scale, (int, float)) or np.ndim(velocity_scale) == 0:
         return np.tanh(v / velocity_scale) if velocity_scale > 0 else np.sign(v)
     vs = np.asarray(velocity_scale, float)
     on = vs > 0
     return np.where(on, np.tanh(v / np.where(on, vs, 1.0)), np.sign(v))
 
 
-def coulomb_viscous_law(v: Any, Fc: Any, Fv: Any, F0: Any = 0.0, velocity_scale: Any = 0.0,
+def coulomb_viscous_law(v: Any, Fc: Any, Fv: Any, F0: Any = None, velocity_scale: Any = 0.0,
                         xp: Any = np) -> Any:
-    """``tau_f = Fc s(v) + Fv v + F0`` in N m (:func:`smooth_sign`), on numbers or symbols: the
-    one law of :class:`CoulombViscous` and :class:`~forceobs.friction.models.TanhFriction`."""
-    return Fc * smooth_sign(v, velocity_scale, xp) + Fv * v + F0
+    """``tau_f = Fc s(v) + Fv v + F0`` in N m (:func:`smooth_sign`; ``F0=None``: no offset), on
+    numbers or symbols: the one law of :class:`CoulombViscous` and
+    :class:`~forceobs.friction.models.TanhFriction`."""
+    tau = Fc * smooth_sign(v, velocity_scale, xp) + Fv * v
+    return tau if F0 is None else tau + F0
 
 
 def coulomb_viscous_columns(v: np.ndarray, velocity_scale: float = 0.0, offset: bool = True
@@ -173,8 +174,9 @@ class CoulombViscous(FrictionModel):
     def dissipative(self) -> Callable[[np.ndarray], np.ndarray]:
         """``v -> Fc s(v) + Fv v`` (no offset): :func:`coulomb_viscous_law` with the parameters
         bound once, for the simulator's inner loop."""
-        return partial(coulomb_viscous_law, Fc=self.Fc.copy(), Fv=self.Fv.copy(), F0=0.0,
-                       velocity_scale=float(self.velocity_scale))
+        Fc, Fv, vs, law = self.Fc.copy(), self.Fv.copy(), float(self.velocity_scale), \
+            coulomb_viscous_law
+        return lambda v: law(v, Fc, Fv, None, vs)
 
     def regressor(self, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The columns of ``tau_f`` linear in Fc and Fv: ``(s(v), v)``, each shaped like ``v``."""
