@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
+from forceobs.checks import per_joint
 from forceobs.errors import ForceobsError, InvalidParameter
 from forceobs.friction.law import coulomb_viscous_columns
 from forceobs.identification.regressor import (
@@ -139,7 +140,7 @@ def _limits(robot: Robot, margin: float, a_max: float | np.ndarray):
     half = margin * 0.5 * (hi - lo)
     vlim = robot.velocity_limits
     vlim = np.where(np.isfinite(vlim) & (vlim > 0), vlim, 2.0) * margin
-    alim = np.broadcast_to(np.asarray(a_max, float), (robot.nv,)).astype(float)
+    alim = per_joint("a_max", a_max, robot.nv, bound="> 0", unit="rad/s^2")
     return center, half, vlim, alim
 
 

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from forceobs.checks import per_joint
 from forceobs.errors import InvalidParameter
 from forceobs.friction.law import CoulombViscous, FrictionModel
 from forceobs.friction.presets import load_friction
@@ -105,7 +106,7 @@ class AdaptiveCoulomb:
         self.model = CoulombViscous(list(base.joint_names), base.Fc.copy(), base.Fv.copy(),
                                     base.F0.copy(), base.velocity_scale)
         if self.fc0 is not None:
-            self.model.Fc = np.broadcast_to(np.asarray(self.fc0, float), (nv,)).copy()
+            self.model.Fc = per_joint("fc0", self.fc0, nv, bound=">= 0", unit="N m")
         if self.settle is None:
             self.settle = 5.0 / self.gain
         self._settle = float(self.settle)
