@@ -37,12 +37,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
+from forceobs.checks import per_joint
 from forceobs.errors import ForceobsError, InvalidParameter
+from forceobs.friction.law import coulomb_viscous_columns
 from forceobs.identification.regressor import (
     condition_number,
     regressor_batch,
     structural_base_columns,
 )
+from forceobs.model.joints import limited_coordinates
 
 if TYPE_CHECKING:
     from forceobs.io.log import JointLog
@@ -130,14 +133,14 @@ class Excitation:
 
 def _limits(robot: Robot, margin: float, a_max: float | np.ndarray):
     lo, hi = robot.lower_limits, robot.upper_limits
-    finite = np.isfinite(lo) & np.isfinite(hi) & (hi - lo < 1e3)
+    finite = limited_coordinates(robot.model)
     lo = np.where(finite, lo, -np.pi)
     hi = np.where(finite, hi, np.pi)
     center = 0.5 * (lo + hi)
     half = margin * 0.5 * (hi - lo)
     vlim = robot.velocity_limits
     vlim = np.where(np.isfinite(vlim) & (vlim > 0), vlim, 2.0) * margin
-    alim = np.broadcast_to(np.asarray(a_max, float), (robot.nv,)).astype(float)
+    alim = per_joint("a_max", a_max, robot.nv, bound="> 0", unit="rad/s^2")
     return center, half, vlim, alim
 
 
@@ -213,13 +216,7 @@ class _Design:
         """``A (N nv, p)``: base regressor and friction columns, rows (sample, joint)."""
         n, nv = len(q), self.nv
         Y = regressor_batch(self.robot, q, v, acc)[:, :, self.base.index]
-        nc = 3 if self.offset else 2
-        F = np.zeros((n, nv, nv * nc))
-        for j in range(nv):
-            F[:, j, j * nc] = np.sign(v[:, j])
-            F[:, j, j * nc + 1] = v[:, j]
-            if self.offset:
-                F[:, j, j * nc + 2] = 1.0
+        F = coulomb_viscous_columns(v, 0.0, self.offset)
         return np.concatenate([Y, F], axis=2).reshape(n * nv, -1)
 
     @staticmethod

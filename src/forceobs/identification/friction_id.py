@@ -1,38 +1,10 @@
-"""Joint friction identification from a contact-free robot log.
+"""Joint friction (and optionally base inertial parameters) from a contact-free log.
 
-With the equation of motion of docs/design.md and no contact (``tau_ext = 0``),
-
-    y = tau - (M(q) qdd + C(q, qd) qd + g(q)) = tau_f(qd) = Fc sign(qd) + Fv qd + F0     (eq. 3.4,
-                                                                                 thesis 001)
-
-so each joint's friction is a small least-squares problem in ``(Fc, Fv, F0)`` once the rigid-body
-torque is known (Pinocchio RNEA on the logged ``q``, the smoothed ``qd`` and ``qdd`` from a
-zero-phase differentiator). ``Fc, Fv >= 0`` is enforced (bounded least squares). Samples where
-a joint may be stuck are left out: within half a differentiator window of a change of the logged
-velocity's sign (a reversal, or a stop at exactly 0), and slower than ``v_min``, by default
-:data:`STUCK_SIGMAS` times the white noise of the log's own velocity per joint
-(:func:`stuck_speed`): below it the measured speed does not tell a slowly sliding joint (friction
-``Fc sign(qd)``) from a stuck one (any torque in ``F0 +- Fc``). Above it every speed the observer
-compensates is in the fit. With a smoothed sign ``tanh(qd / vs)`` the default is at least
-``2 vs``: below it the friction changes by most of ``2 Fc`` over a speed the differentiator's
-window does not resolve, as at a reversal of the exact sign.
-
-With ``with_inertia`` the rigid-body torque is not trusted: ``tau = Y(q, qd, qdd) beta + tau_f``
-is solved for the base parameters ``beta`` (see :mod:`.regressor`) and the friction together.
-
-The intervals of the ``coulomb-viscous`` fit carry the model error (``intervals="blocks"``, the
-default). The fit residual is mostly misfit of the model, not white noise: misfit of the
-rigid-body model follows the trajectory (correlated over seconds), misfit of the friction shape
-follows the velocity, and another run of the same arm weights both differently. The covariance
-is the sum of two delete-a-block jackknife ones (:func:`.lsq_stats.jackknife_block_covariance`,
-which counts each block's leverage): over :data:`BLOCKS` contiguous time blocks of the run and
-over as many velocity bins (quantiles of the joint's velocity: leaving out a speed range is
-what another run's other velocities do to the Coulomb-viscous split), with ``B - 1`` degrees of
-freedom; the interval is the one of the
-*difference* to another identification of the same kind, ``+- t sqrt(2) se``: where the value
-another run or stretch gives falls. ``intervals="hac"`` gives the Newey-West confidence
-intervals of the noise alone (lags of a few differentiator windows), which identifications on
-other runs fall outside of.
+Without contact ``y = tau - (M qdd + C qd + g) = tau_f(qd) = Fc s(qd) + Fv qd + F0`` (N m,
+thesis 001 eq. 3.4): per joint a bounded least squares (``Fc, Fv >= 0``) on the samples where
+the joint slides (above ``v_min``, away from reversals). ``with_inertia`` fits the base
+parameters too (:mod:`.regressor`). Intervals: ``blocks`` (model error, the default) or ``hac``
+(noise only). The rules, their reasons and the figures: docs/friction.md.
 """
 
 from __future__ import annotations
@@ -41,10 +13,11 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
+from forceobs.checks import per_joint
 from forceobs.errors import InvalidParameter, LogError
-from forceobs.friction.law import CoulombViscous, smooth_sign
+from forceobs.friction.law import CoulombViscous, coulomb_viscous_columns
+from forceobs.friction.models import bounded_lstsq
 from forceobs.identification.differentiate import Differentiator, clock_summary
 from forceobs.identification.fit import (
     FrictionFit,
@@ -53,7 +26,7 @@ from forceobs.identification.fit import (
     excited_velocity_range,
 )
 from forceobs.identification.lsq_stats import (
-    hac_covariance,
+    bounded_fit,
     jackknife_block_covariance,
     long_run_scores,
     t_quantile,
@@ -275,12 +248,10 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
         if not smooth_model and shape != "fit" and float(shape) > 0:
             v_min = np.maximum(v_min, 2.0 * float(shape))
             v_min_rule += f", at least 2 x the sign smoothing {float(shape):g} rad/s"
-    vm = np.asarray(v_min, float)
-    if vm.ndim > 1 or vm.size not in (1, robot.nv) or not (np.isfinite(vm).all()
-                                                           and (vm >= 0).all()):
-        raise InvalidParameter("v_min", v_min, f"give a speed >= 0 rad/s, or {robot.nv} of them "
-                               "(one per joint)")
-    v_min = float(vm) if vm.ndim == 0 else vm.copy()
+    one = np.size(v_min) == 1
+    vm = per_joint("v_min", np.ravel(v_min)[0] if one else v_min, robot.nv, bound=">= 0",
+                   hint=f"give a speed >= 0 rad/s, or {robot.nv} of them (one per joint)")
+    v_min = float(vm[0]) if one else vm
     diff = differentiator or Differentiator()
     prep = prepare(robot, log, v_min=v_min, differentiator=diff,
                    reversal_guard=not smooth_model, torque_hold=torque_hold)
@@ -396,11 +367,6 @@ def scale_spec(robot: Robot, velocity_scale: float | str, model: str) -> float |
     return vs
 
 
-def _coulomb_columns(v: np.ndarray, offset: bool, velocity_scale: float = 0.0) -> np.ndarray:
-    cols = [smooth_sign(v, velocity_scale), v] + ([np.ones_like(v)] if offset else [])
-    return np.column_stack(cols)
-
-
 #: Search range of a fitted sign smoothing, rad/s.
 SCALE_RANGE = (1e-4, 0.5)
 
@@ -425,9 +391,8 @@ def fit_velocity_scale(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bo
         total = 0.0
         for j in range(robot.nv):
             m = mask[:, j]
-            A = _coulomb_columns(v[m, j], offset, vs)
-            lb = [0.0, 0.0] + ([-np.inf] if offset else [])
-            x = lsq_linear(A, y[m, j], bounds=(lb, np.inf), method="bvls").x
+            A = coulomb_viscous_columns(v[m, j], vs, offset)
+            x = bounded_lstsq(A, y[m, j], 2)
             total += float(np.mean((y[m, j] - A @ x) ** 2)) / scale[j] ** 2
         return total
 
@@ -466,17 +431,10 @@ def _fit_linear(robot: Robot, v: np.ndarray, y: np.ndarray, mask: np.ndarray, of
     dofs: list[int] = []
     for j in range(nv):
         m = mask[:, j]
-        A = _coulomb_columns(v[:, j], offset, velocity_scale)
-        A[~m] = 0.0
-        b = np.where(m, y[:, j], 0.0)
-        lb = [0.0, 0.0] + ([-np.inf] if offset else [])
-        x = lsq_linear(A[m], b[m], bounds=(lb, np.inf), method="bvls").x
-        e = np.where(m, b - A @ x, 0.0)
-        if block is None:
-            cov = hac_covariance([(A, e)], lags)
-            dof = int(m.sum()) - p
-            cov *= m.sum() / max(dof, 1)
-        else:
+        A = np.where(m[:, None], coulomb_viscous_columns(v[:, j], velocity_scale, offset), 0.0)
+        x, e, cov = bounded_fit(A, y[:, j], m, lags=lags if block is None else None)
+        if cov is None:
+            assert block is not None
             edges = np.quantile(v[m, j], np.linspace(0.0, 1.0, blocks + 1)[1:-1])
             cov_t, used_t = jackknife_block_covariance(A, e, block)
             cov_v, used_v = jackknife_block_covariance(A, e, np.searchsorted(edges, v[:, j]))
@@ -512,7 +470,6 @@ def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool,
     nv = robot.nv
     Yfull = regressor_batch(robot, prep.q[sel], prep.v[sel], prep.a[sel])  # (n, nv, P)
     mask = prep.mask[sel]
-    n = len(sel)
     rows = Yfull[mask]  # (rows, P), only usable samples
     base = prefer_link_columns(robot, base_columns(robot, rows), rows)
     structural = structural_base_columns(robot)
@@ -523,9 +480,7 @@ def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool,
     nominal = np.linalg.lstsq(Ybm, rows @ inertial_parameters(robot), rcond=None)[0]
     beta_lb = armature_bounds(robot, base.index, nominal)
     pf = 3 if offset else 2
-    F = np.zeros((n, nv, nv * pf))
-    for j in range(nv):
-        F[:, j, j * pf:(j + 1) * pf] = _coulomb_columns(prep.v[sel, j], offset, velocity_scale)
+    F = coulomb_viscous_columns(prep.v[sel], velocity_scale, offset)
     A = np.concatenate([Yb, F], axis=2)  # (n, nv, nb + nv pf)
     b = prep.tau[sel]
     # weight each joint by its residual level (first pass unweighted)
@@ -534,6 +489,8 @@ def _fit_rigid_body(robot: Robot, prep: Prepared, sel: np.ndarray, offset: bool,
     lb[:nb] = beta_lb
     for j in range(nv):
         lb[nb + j * pf: nb + j * pf + 2] = 0.0
+    from scipy.optimize import lsq_linear
+
     x = lsq_linear(Am, bm, bounds=(lb, np.inf), method="trf").x
     e = np.where(mask, b - A @ x, 0.0)
     sigma = np.array([np.sqrt(np.mean(e[mask[:, j], j] ** 2)) + 1e-12 for j in range(nv)])

@@ -1,16 +1,13 @@
-"""Acceleration-free friction identification from the momentum form of the dynamics.
+"""Acceleration-free friction identification from window-integrated momentum.
 
-The generalized momentum ``p = M(q) qd`` obeys ``dp/dt = tau + tau_ext - tau_f + C^T qd - g``
-(thesis 001, eq. 2.5/3.3 with ``C^T`` -> ``C^T qd``). Integrated over a window ``[t_a, t_b]``
-without contact:
+Over a window ``[t_a, t_b]`` without contact (thesis 001, eq. 2.5/3.3):
 
-    p(t_b) - p(t_a) - int (tau + C^T qd - g) dt = - Fc int sign(qd) dt - Fv (q(t_b) - q(t_a))
+    p(t_b) - p(t_a) - int (tau + C^T qd - g) dt = - Fc int s(qd) dt - Fv (q(t_b) - q(t_a))
                                                  - F0 (t_b - t_a)
 
-No acceleration appears, so velocity noise is integrated instead of differentiated; the left side
-is the sum of the observer's increments (:func:`forceobs.observers.momentum_increments`), and each
-window gives one regression row per joint. The integrals of ``sign(qd)`` and ``qd`` use the same
-trapezoid as the observer.
+(N m s). The left side is the sum of the observer's increments
+(:func:`forceobs.observers.momentum_increments`); one row per window and joint. See
+docs/friction.md.
 """
 
 from __future__ import annotations
@@ -18,13 +15,12 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
 from forceobs.errors import InvalidParameter, LogError
-from forceobs.friction.law import CoulombViscous, smooth_sign
+from forceobs.friction.law import CoulombViscous, coulomb_viscous_columns
 from forceobs.identification.fit import FrictionFit, assemble_fit
 from forceobs.identification.friction_id import MIN_SAMPLES, scale_spec
-from forceobs.identification.lsq_stats import hac_covariance
+from forceobs.identification.lsq_stats import bounded_fit
 
 if TYPE_CHECKING:
     from forceobs.io.log import JointLog
@@ -82,8 +78,8 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
         raise LogError("the robot never moves; friction needs motion (forceobs excite)", column="v")
     terms = MomentumTerms.compute(robot, log.q, log.v)
     dy = momentum_increments(terms, t, log.v, log.tau, None, torque_hold)  # (N-1, nv)
-    sgn = trapezoid(smooth_sign(log.v, vs), h)
-    vel = trapezoid(log.v, h)
+    cols = coulomb_viscous_columns(log.v.ravel(), vs, offset=False).reshape(*log.v.shape, 2)
+    sgn, vel = trapezoid(cols[..., 0], h), trapezoid(cols[..., 1], h)
     starts, stops = edges[:-1], edges[1:]
     csum = lambda a: np.vstack([np.zeros((1, a.shape[1])), np.cumsum(a, axis=0)])  # noqa: E731
     Y, S, V = csum(dy), csum(sgn), csum(vel)
@@ -113,10 +109,8 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
         kj = used[:, j]
         A = np.column_stack([s_int[:, j], v_int[:, j]] + ([T] if offset else []))[kj]
         b = y[kj, j]
-        lb = [0.0, 0.0] + ([-np.inf] if offset else [])
-        x = lsq_linear(A, b, bounds=(lb, np.inf), method="bvls").x
-        e = b - A @ x
-        cov = hac_covariance([(A, e)], hac_lags) * len(b) / max(len(b) - p, 1)
+        x, e, cov = bounded_fit(A, b, np.ones(len(b), bool), lags=hac_lags)
+        assert cov is not None
         covs.append(cov)
         est[j, :p] = x
         se[j, :p] = np.sqrt(np.clip(np.diag(cov), 0, None))

@@ -12,11 +12,10 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
 from forceobs.errors import ConvergenceError, InvalidParameter
-from forceobs.friction.law import FrictionModel
-from forceobs.friction.models import GazSigmoid, StribeckFriction, TanhFriction
+from forceobs.friction.law import FrictionModel, coulomb_viscous_columns
+from forceobs.friction.models import GazSigmoid, StribeckFriction, TanhFriction, bounded_lstsq
 from forceobs.identification.fit import FrictionFit, assemble_fit, excited_velocity_range
 from forceobs.identification.lsq_stats import hac_covariance
 
@@ -56,8 +55,7 @@ def _expression(model: str, x: casadi.SX, v: casadi.SX) -> casadi.SX:
 
 
 def _start(model: str, v: np.ndarray, y: np.ndarray) -> np.ndarray:
-    A = np.column_stack([np.sign(v), v, np.ones_like(v)])
-    Fc, Fv, F0 = lsq_linear(A, y, bounds=([0, 0, -np.inf], np.inf)).x
+    Fc, Fv, F0 = bounded_lstsq(coulomb_viscous_columns(v), y, 2)
     if model == "tanh":
         return np.array([Fc, Fv, 0.02, F0])
     if model == "stribeck":
@@ -92,6 +90,11 @@ def fit_shape(model: str, v: np.ndarray, y: np.ndarray, *, offset: bool = True,
     if not offset and "F0" in shape["params"]:
         k = shape["params"].index("F0")
         lb[k] = ub[k] = 0.0
+    if model == "stribeck" and len(v):
+        # a Stribeck velocity below the slowest sample is not seen by the data: any Fs fits
+        # there (a rise of 1e5 N m within 1 mrad/s was the fit of a real log); keep it >= that
+        k = shape["params"].index("vs")
+        lb[k] = min(max(lb[k], float(np.abs(v).min())), ub[k])
     x0 = np.clip(_start(model, v, y), lb, ub)
     scale = max(float(np.std(y)), 1e-6)
     xs_ = cs.SX.sym("x", p)
