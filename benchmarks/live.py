@@ -9,6 +9,7 @@ Prints the median and 99th percentile of that latency and the share of samples t
 back (lost on the wire, in live's queue, or skipped), with live's own counters.
 
     python benchmarks/live.py [--seconds 60] [--rate 1000] [--no-detect] [--detect-only]
+                              [--priority N] [--queue N]
 
 Goals (issue 28): p99 <= 1 ms without the localizer, no sample dropped at 1 kHz over 60 s on a
 2-core machine. The latency includes the receiver's wake-up; both clocks are this machine's.
@@ -43,9 +44,13 @@ def panda_log(path: Path) -> None:
              joint_names=np.array(list(robot.dof_names)))
 
 
-def run(tmp: Path, rate: float, seconds: float, detect: bool) -> None:
-    env = dict(os.environ, CYCLONEDDS_URI="file://" + str(CONFIG), ROS_DOMAIN_ID="91",
-               OPENBLAS_NUM_THREADS="1")
+def run(tmp: Path, rate: float, seconds: float, detect: bool, priority: int | None = None,
+        queue: int | None = None) -> None:
+    # a domain of this run's own (the tests take 10..209 from their pid)
+    env = dict(os.environ, CYCLONEDDS_URI="file://" + str(CONFIG),
+               ROS_DOMAIN_ID=str(210 + os.getpid() % 20), OPENBLAS_NUM_THREADS="1")
+    if priority is not None:                  # the sender and receiver too, as a robot's are
+        env["FORCEOBS_PEER_PRIORITY"] = str(priority)
     py = sys.executable
     rx = tmp / f"rx_{int(detect)}.npz"
     recv = subprocess.Popen([py, str(PEER), "receive", str(rx), "/forceobs", "3"], env=env,
@@ -56,12 +61,16 @@ def run(tmp: Path, rate: float, seconds: float, detect: bool) -> None:
         cmd = [py, "-m", "forceobs", "live", "ros2:/joint_states", "--robot", "panda",
                "--idle", "2", "--quiet", "--rate", str(rate), "--out",
                str(tmp / f"live_{int(detect)}.npz")]
+        if priority is not None:
+            cmd += ["--priority", str(priority)]
+        if queue is not None:
+            cmd += ["--queue", str(queue)]
         if detect:
             cmd += ["--detect", "--free", str(tmp / "panda.npz")]   # contact-free: no alarms
         live = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
         pub = subprocess.run([py, str(PEER), "stream", str(tmp / "panda.npz"), str(rate),
                               str(seconds)], env=env, capture_output=True, text=True, check=True)
-        sent = int(pub.stdout.split()[0])
+        sent, behind = int(pub.stdout.split()[0]), float(pub.stdout.split()[1])
         err = live.stderr.read()
         _, status, usage = os.wait4(live.pid, 0)
         live.returncode = os.waitstatus_to_exitcode(status)
@@ -79,6 +88,8 @@ def run(tmp: Path, rate: float, seconds: float, detect: bool) -> None:
           f"ms, p99 {np.percentile(lat, 99):.3f} ms, p99.9 {np.percentile(lat, 99.9):.3f} ms, "
           f"max {lat.max():.3f} ms")
     print("  " + err.strip().splitlines()[-1])
+    print(f"  the sender's worst lateness behind its 1/rate clock: {1e3 * behind:.3g} ms; "
+          f"load average at the end {os.getloadavg()[0]:.2f}")
     t = np.load(tmp / f"live_{int(detect)}.npz")["t"]
     print(f"  live's samples span {t[-1] - t[0]:.3f} s of stamps (the sender's run: "
           f"{sent / rate:.3f} s), longest step {1e3 * np.diff(t).max():.3g} ms")
@@ -93,6 +104,9 @@ def main() -> None:
     ap.add_argument("--rate", type=float, default=1000.0)
     ap.add_argument("--no-detect", action="store_true", help="only the run without detection")
     ap.add_argument("--detect-only", action="store_true", help="only the run with detection")
+    ap.add_argument("--priority", type=int, default=None, metavar="1..99",
+                    help="run the three processes under SCHED_FIFO at this priority")
+    ap.add_argument("--queue", type=int, default=None, help="live's --queue")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -100,7 +114,7 @@ def main() -> None:
         for detect in (False, True):
             if (detect and a.no_detect) or (not detect and a.detect_only):
                 continue
-            run(tmp, a.rate, a.seconds, detect)
+            run(tmp, a.rate, a.seconds, detect, a.priority, a.queue)
 
 
 if __name__ == "__main__":

@@ -6,6 +6,9 @@ definitions, apart from forceobs.live.messages (the check shares no code with wh
     python live_peer.py receive OUT.npz PREFIX SECONDS     until SECONDS of silence after data
     python live_peer.py stream LOG.npz RATE SECONDS        the log's samples (cycled) at RATE Hz
                                                            stamped with the wall clock
+
+With FORCEOBS_PEER_PRIORITY=N in the environment the peer runs under SCHED_FIFO at N (as a
+robot's driver does), for the benchmark's real-time runs.
 """
 
 import os
@@ -17,7 +20,7 @@ import numpy as np
 from cyclonedds.core import Policy, Qos
 from cyclonedds.domain import DomainParticipant
 from cyclonedds.idl import IdlStruct
-from cyclonedds.idl.types import float64, int32, sequence, uint8, uint32
+from cyclonedds.idl.types import array, float64, int32, sequence, uint8, uint32
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
@@ -78,6 +81,31 @@ class DiagnosticStatus(IdlStruct, typename="diagnostic_msgs::msg::dds_::Diagnost
     values: sequence[KeyValue] = field(default_factory=list)
 
 
+# rmw_dds_common/msg (ROS 2 Humble): Gid is char[24] (one byte each, read here as uint8)
+@dataclass
+class Gid(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
+    data: array[uint8, 24] = field(default_factory=lambda: [0] * 24)
+
+
+@dataclass
+class NodeEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::NodeEntitiesInfo_"):
+    node_namespace: str = ""
+    node_name: str = ""
+    reader_gid_seq: sequence[Gid] = field(default_factory=list)
+    writer_gid_seq: sequence[Gid] = field(default_factory=list)
+
+
+@dataclass
+class ParticipantEntitiesInfo(IdlStruct,
+                              typename="rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"):
+    gid: Gid = field(default_factory=Gid)
+    node_entities_info_seq: sequence[NodeEntitiesInfo] = field(default_factory=list)
+
+
+if os.environ.get("FORCEOBS_PEER_PRIORITY"):
+    os.sched_setscheduler(0, os.SCHED_FIFO,
+                          os.sched_param(int(os.environ["FORCEOBS_PEER_PRIORITY"])))
+
 QOS = Qos(Policy.Reliability.Reliable(max_blocking_time=0), Policy.History.KeepLast(10),
           Policy.DataRepresentation(use_cdrv0_representation=True))
 RQOS = Qos(Policy.Reliability.Reliable(max_blocking_time=0), Policy.History.KeepAll,
@@ -122,11 +150,14 @@ def stream(path, rate, seconds):
     time.sleep(1.0)
     n = int(rate * seconds)
     start = time.monotonic()
+    behind = 0.0                    # the sender's own worst lateness, s
     for k in range(n):
         due = start + k / rate
         left = due - time.monotonic()
         if left > 0:
             time.sleep(left)
+        else:
+            behind = max(behind, -left)
         i = k % len(q)
         stamp = time.time()
         sec = int(stamp)
@@ -134,7 +165,7 @@ def stream(path, rate, seconds):
                          [float(x) for x in q[i]], [float(x) for x in v[i]],
                          [float(x) for x in tau[i]])
         w.write(msg)
-    print(n, flush=True)
+    print(n, behind, flush=True)
     time.sleep(1.0)
 
 

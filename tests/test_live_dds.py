@@ -132,3 +132,75 @@ def test_full_queue_drops_are_counted(monkeypatch):
     np.testing.assert_array_equal(got[0].q, np.arange(6.0)[::-1])
     assert counters.dropped == 45
     src.close()
+
+
+def test_node_announced_on_ros_discovery_info(monkeypatch):
+    """The participant announces the node ``forceobs`` as rmw does (topic ros_discovery_info,
+    transient local: a reader joining later still gets it); its Gids are the GUIDs that DDS'
+    own discovery reports for the participant, the JointState reader and the five writers."""
+    for k, v in loopback_env().items():
+        monkeypatch.setenv(k, v)
+    sys.path.insert(0, str(HERE))
+    import time
+
+    import live_peer as peer
+    from cyclonedds.builtin import (BuiltinDataReader, BuiltinTopicDcpsParticipant,
+                                    BuiltinTopicDcpsPublication, BuiltinTopicDcpsSubscription)
+    from cyclonedds.core import Policy, Qos
+    from cyclonedds.domain import DomainParticipant
+    from cyclonedds.sub import DataReader
+    from cyclonedds.topic import Topic
+
+    from forceobs.live.dds import DdsSink, JointStateSource, NodeAnnouncement, participant
+
+    robot = forceobs.load_robot("ur10e")
+    dp = participant()
+    src = JointStateSource(dp, "/joint_states", robot)
+    sink = DdsSink(dp, "/forceobs", robot, "tool0")
+    ann = NodeAnnouncement(dp, "/arm", "forceobs", [src.reader], sink.writers, distro="humble")
+    other = DomainParticipant(DOMAIN)
+    qos = Qos(Policy.Reliability.Reliable(max_blocking_time=0),
+              Policy.Durability.TransientLocal, Policy.History.KeepLast(1))
+    rd = DataReader(other, Topic(other, "ros_discovery_info", peer.ParticipantEntitiesInfo),
+                    qos=qos)
+    parts = BuiltinDataReader(other, BuiltinTopicDcpsParticipant)
+    pubs = BuiltinDataReader(other, BuiltinTopicDcpsPublication)
+    subs = BuiltinDataReader(other, BuiltinTopicDcpsSubscription)
+    infos, part_keys, endpoints = [], set(), {}
+    t_end = time.monotonic() + 20
+    while time.monotonic() < t_end and not (infos and len(endpoints) >= 7):
+        infos += [m for m in rd.take(N=10) if isinstance(m, peer.ParticipantEntitiesInfo)]
+        part_keys |= {p.key.bytes for p in parts.take(N=100)}
+        for e in pubs.take(N=100) + subs.take(N=100):
+            endpoints[e.key.bytes] = (e.participant_key.bytes, e.topic_name)
+        time.sleep(0.05)
+    assert infos, "no announcement received"
+    info = infos[-1]
+    gid = bytes(info.gid.data)
+    assert gid[:16] in part_keys and gid[16:] == bytes(8)
+    (node,) = info.node_entities_info_seq
+    assert (node.node_namespace, node.node_name) == ("/arm", "forceobs")
+
+    def topics(seq):
+        out = set()
+        for g in seq:
+            g = bytes(g.data)
+            assert g[16:] == bytes(8)
+            owner, topic = endpoints[g[:16]]
+            assert owner == gid[:16]
+            out.add(topic)
+        return out
+
+    assert topics(node.reader_gid_seq) == {"rt/joint_states"}
+    assert topics(node.writer_gid_seq) == {"rt/forceobs/wrench", "rt/forceobs/wrench_uncertainty",
+                                           "rt/forceobs/residual", "rt/forceobs/contact",
+                                           "rt/diagnostics"}
+    ann.close()                          # the node leaves: the participant lists no node
+    t_end = time.monotonic() + 10
+    last = info
+    while time.monotonic() < t_end and last.node_entities_info_seq:
+        got = [m for m in rd.take(N=10) if isinstance(m, peer.ParticipantEntitiesInfo)]
+        last = got[-1] if got else last
+        time.sleep(0.05)
+    assert last.node_entities_info_seq == [] and bytes(last.gid.data) == gid
+    src.close()

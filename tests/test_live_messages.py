@@ -135,3 +135,26 @@ def test_parse_joint_state_of_ros_bytes(little):
     np.testing.assert_array_equal(got.effort, -2 * pos)
     with pytest.raises(ValueError):
         m.parse_joint_state(data[:-8])
+
+
+@pytest.mark.parametrize("store, n", [(Stores.ROS2_HUMBLE, 24), (Stores.ROS2_JAZZY, 16)])
+def test_participant_entities_info_bytes(store, n):
+    """The node announcement (ros_discovery_info) in the layout of rmw_dds_common's .msg
+    definitions: the Gid has 24 bytes up to Humble and 16 from Iron."""
+    ts = get_typestore(store)
+    T = ts.types
+    Gid, Node, Info = m.discovery_types(n)
+    assert m.GID_BYTES["humble"] == 24 and m.GID_BYTES["jazzy"] == 16
+    assert Info.__idl_typename__ == "rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"
+    g = list(range(1, 17)) + [0] * (n - 16)
+    ours = Info(Gid(g), [Node("/arm", "forceobs", [Gid([7] * n)],
+                              [Gid([9] * n), Gid([250] * n)])]).serialize()
+
+    def gid(x):
+        return T["rmw_dds_common/msg/Gid"](data=np.array(x, np.uint8))
+
+    ros = T["rmw_dds_common/msg/ParticipantEntitiesInfo"](
+        gid=gid(g), node_entities_info_seq=[T["rmw_dds_common/msg/NodeEntitiesInfo"](
+            node_namespace="/arm", node_name="forceobs", reader_gid_seq=[gid([7] * n)],
+            writer_gid_seq=[gid([9] * n), gid([250] * n)])])
+    assert ours == bytes(ts.serialize_cdr(ros, "rmw_dds_common/msg/ParticipantEntitiesInfo"))

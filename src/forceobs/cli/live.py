@@ -55,9 +55,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="a stamp interval longer than this resets the observer (0.1 s)")
     s.add_argument("--on-gap", choices=("reset", "warn"), default="reset",
                    help="reset: reseed the observer after a gap (default); warn: carry on")
-    s.add_argument("--queue", type=int, default=256,
-                   help="ros2: samples the reader holds (256); more are dropped by DDS and "
-                        "counted")
+    s.add_argument("--queue", type=int, default=1000,
+                   help="ros2: samples the reader holds (1000: 1 s at 1 kHz); more are "
+                        "dropped by DDS and counted")
+    s.add_argument("--priority", type=int, default=None, metavar="1..99",
+                   help="run under SCHED_FIFO at this real-time priority (Linux; root, "
+                        "CAP_SYS_NICE or ulimit -r): no sample waits for other processes")
     s.add_argument("--duration", type=float, default=None, metavar="S",
                    help="stop after this many s (default: at the end of a replay, Ctrl-C)")
     s.add_argument("--idle", type=float, default=None, metavar="S",
@@ -74,6 +77,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "default with a ros2: source: /forceobs")
     o.add_argument("--domain", type=int, default=None,
                    help="DDS domain id (default: ROS_DOMAIN_ID or 0)")
+    o.add_argument("--node", default="forceobs", metavar="[/NS/]NAME",
+                   help="the ROS 2 node name announced on ros_discovery_info (ros2 node list "
+                        "shows it; default forceobs)")
+    o.add_argument("--ros-distro", default=None, metavar="DISTRO",
+                   help="ROS 2 distribution of the announcement's layout (default: "
+                        "ROS_DISTRO, else humble; the node id has 24 bytes up to humble, 16 "
+                        "from iron)")
     o.add_argument("--view", action="store_true",
                    help="draw the arm and the force live in a Meshcat view served on 127.0.0.1 "
                         "(its address printed on stderr)")
@@ -171,9 +181,16 @@ def run(args: argparse.Namespace) -> int:
     participant = None
     publish = args.publish if args.publish is not None else ("/forceobs" if kind == "ros2"
                                                              else None)
+    if args.priority is not None:
+        from forceobs.live.run import realtime
+
+        realtime(args.priority)        # before the participant: DDS' threads inherit it
+    announce = None
     if kind == "ros2" or publish is not None:
+        from forceobs.live.dds import node_name, ros_distro
         from forceobs.live.dds import participant as make_participant
 
+        node, distro = node_name(args.node), ros_distro(args.ros_distro)
         participant = make_participant(args.domain)
     source: Any = None
     if kind == "replay":
@@ -212,6 +229,13 @@ def run(args: argparse.Namespace) -> int:
             gc.collect()
             source = JointStateSource(participant, where, robot, depth=args.queue,
                                       counters=est.counters)
+        if participant is not None:
+            from forceobs.live.dds import DdsSink, NodeAnnouncement
+
+            dds = [k for k in sinks if isinstance(k, DdsSink)]
+            announce = NodeAnnouncement(
+                participant, *node, readers=[source.reader] if kind == "ros2" else [],
+                writers=dds[0].writers if dds else [], distro=distro)
         if out is None:
             st = run_live(est, source, sinks, model=robot.name, gain=settings["gain"],
                           duration=args.duration, idle=args.idle, stop=stop)
@@ -231,6 +255,8 @@ def run(args: argparse.Namespace) -> int:
             record_output_file(out, "live")
     finally:
         stop.restore()
+        if announce is not None:
+            announce.close()
         if source is not None:
             source.close()
         for k in sinks:

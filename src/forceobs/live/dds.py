@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import time
+from typing import Any
 
 import numpy as np
 
@@ -46,7 +47,10 @@ def participant(domain: int | None = None):
             raise InvalidParameter("ROS_DOMAIN_ID", text, "give an integer 0..232") from None
     if not 0 <= int(domain) <= 232:
         raise InvalidParameter("--domain", domain, "give a DDS domain id 0..232")
-    return DomainParticipant(int(domain))
+    from cyclonedds.core import Policy, Qos
+
+    # a ROS 2 participant's user data names its security enclave (rmw_cyclonedds: "enclave=/;")
+    return DomainParticipant(int(domain), qos=Qos(Policy.Userdata(b"enclave=/;")))
 
 
 def reader_qos(depth: int):
@@ -178,6 +182,7 @@ class DdsSink:
         self.residual = writer(base + "/residual", m.JointState)
         self.contact = writer(base + "/contact", m.DiagnosticStatus)
         self.diagnostics = writer("/diagnostics", m.DiagnosticArray)
+        self.writers = [self.wrench, self.band, self.residual, self.contact, self.diagnostics]
         self._m = m
         zero = m.Time(0, 0)
         self._wrench = m.Packed(m.wrench_message(0.0, frame, [0.0] * 6, zero), 6)
@@ -223,3 +228,73 @@ class DdsSink:
         """Nothing beyond the participant's own clean-up."""
 
 
+
+
+def ros_distro(text: str | None = None) -> str:
+    """The ROS 2 distribution whose discovery layout to use: ``text``, else ``ROS_DISTRO`` (set
+    by every ROS 2 set-up script), else ``humble``."""
+    from forceobs.live.messages import GID_BYTES
+
+    name = (text or os.environ.get("ROS_DISTRO") or "humble").strip().lower()
+    if name not in GID_BYTES:
+        raise InvalidParameter("--ros-distro", name, "give one of " + ", ".join(GID_BYTES))
+    return name
+
+
+def node_name(text: str) -> tuple[str, str]:
+    """``/ns/name`` -> (``/ns``, ``name``); ``name`` -> (``/``, ``name``): ROS 2's rules (letters,
+    digits, underscores; not starting with a digit)."""
+    import re
+
+    ns, _, name = ("/" + str(text).strip().strip("/")).rpartition("/")
+    ok = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+    if not ok.fullmatch(name) or not all(ok.fullmatch(p) for p in ns.split("/")[1:]):
+        raise InvalidParameter("--node", text, "give a ROS 2 node name such as forceobs or "
+                               "/robot/forceobs (letters, digits, _)")
+    return ns or "/", name
+
+
+class NodeAnnouncement:
+    """This participant as the ROS 2 node ``name`` in namespace ``namespace``: what every ROS 2
+    node publishes on the DDS topic ``ros_discovery_info`` (type
+    ``rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_``; reliable, transient local, keep
+    last 1, as rmw's graph cache reads it), listing its readers' and writers' GUIDs, so that
+    ``ros2 node list`` shows it and ``ros2 node info`` its topics.
+
+    Args:
+        dp: The participant.
+        readers, writers: Its DDS readers and writers (their GUIDs are sent).
+        distro: ROS 2 distribution (:func:`ros_distro`: the Gid has 24 bytes up to Humble, 16
+            from Iron).
+    """
+
+    TOPIC = "ros_discovery_info"
+
+    def __init__(self, dp, namespace: str, name: str, readers=(), writers=(),
+                 distro: str = "humble") -> None:
+        from cyclonedds.core import Policy, Qos
+        from cyclonedds.pub import DataWriter
+        from cyclonedds.topic import Topic
+
+        from forceobs.live.messages import GID_BYTES, discovery_types
+
+        self.n = GID_BYTES[distro]
+        self._Gid, self._Node, self._Info = discovery_types(self.n)
+        qos = Qos(Policy.Reliability.Reliable(max_blocking_time=0),
+                  Policy.Durability.TransientLocal, Policy.History.KeepLast(1),
+                  Policy.DataRepresentation(use_cdrv0_representation=True))
+        self.writer: Any = DataWriter(dp, Topic(dp, self.TOPIC, self._Info), qos=qos)
+        self.gid = self._gid(dp)
+        self.node = self._Node(namespace, name, [self._gid(r) for r in readers],
+                               [self._gid(w) for w in writers])
+        self.writer.write(self._Info(self.gid, [self.node]))
+
+    def _gid(self, entity):
+        """The entity's DDS GUID (16 bytes, network order as ``dds_get_guid`` gives it),
+        zero-padded to the Gid's size, as rmw_cyclonedds converts it."""
+        return self._Gid(list(entity.guid.bytes) + [0] * (self.n - 16))
+
+    def close(self) -> None:
+        """Announce that the node is gone (no nodes on this participant), as a node's
+        destruction does."""
+        self.writer.write(self._Info(self.gid, []))

@@ -6,7 +6,8 @@ the wire are those of a ROS 2 node (checked against rosbags' CDR in tests/test_l
 """
 
 
-import math  # noqa: I001  (no __future__ annotations: cyclonedds reads them at class creation)
+import functools  # noqa: I001  (no __future__ annotations: cyclonedds reads them at class creation)
+import math
 from dataclasses import dataclass, field
 from struct import error as struct_error
 
@@ -20,8 +21,9 @@ if TYPE_CHECKING:                 # what the IDL annotations hold, for the type 
     from builtins import int as uint8
     from builtins import int as uint32
     from builtins import list as sequence
+    from typing import Annotated as array  # noqa: F401
 else:
-    from cyclonedds.idl.types import float64, int32, sequence, uint8, uint32
+    from cyclonedds.idl.types import array, float64, int32, sequence, uint8, uint32
 
 
 @dataclass
@@ -101,6 +103,47 @@ class DiagnosticArray(IdlStruct, typename="diagnostic_msgs::msg::dds_::Diagnosti
 
     header: Header = field(default_factory=Header)
     status: sequence[DiagnosticStatus] = field(default_factory=list)
+
+
+#: Bytes of ``rmw_dds_common/msg/Gid``: ``char[24] data`` up to Humble, ``char[16]`` from Iron.
+GID_BYTES = {"foxy": 24, "galactic": 24, "humble": 24, "iron": 16, "jazzy": 16, "kilted": 16,
+             "rolling": 16}
+
+
+@functools.cache
+def discovery_types(gid_bytes: int) -> tuple[type, type, type]:
+    """``rmw_dds_common/msg/Gid``, ``NodeEntitiesInfo`` and ``ParticipantEntitiesInfo`` (the
+    ``ros_discovery_info`` topic through which ROS 2 nodes announce themselves) with a Gid of
+    ``gid_bytes`` (:data:`GID_BYTES`: the layout changed in Iron, the type name did not).
+    ``char`` travels as one byte, as ``uint8`` (the bytes are the same)."""
+    if gid_bytes not in (16, 24):
+        raise ValueError("a ROS 2 Gid has 16 or 24 bytes")
+
+    @dataclass
+    class Gid(IdlStruct, typename="rmw_dds_common::msg::dds_::Gid_"):
+        """rmw_dds_common/msg/Gid: a DDS GUID (16 bytes), zero-padded."""
+
+        data: array[uint8, gid_bytes] = field(  # type: ignore[assignment]
+            default_factory=lambda: [0] * gid_bytes)
+
+    @dataclass
+    class NodeEntitiesInfo(IdlStruct, typename="rmw_dds_common::msg::dds_::NodeEntitiesInfo_"):
+        """rmw_dds_common/msg/NodeEntitiesInfo: a node's name and its readers and writers."""
+
+        node_namespace: str = "/"
+        node_name: str = ""
+        reader_gid_seq: sequence[Gid] = field(default_factory=list)
+        writer_gid_seq: sequence[Gid] = field(default_factory=list)
+
+    @dataclass
+    class ParticipantEntitiesInfo(
+            IdlStruct, typename="rmw_dds_common::msg::dds_::ParticipantEntitiesInfo_"):
+        """rmw_dds_common/msg/ParticipantEntitiesInfo: a participant's nodes."""
+
+        gid: Gid = field(default_factory=Gid)
+        node_entities_info_seq: sequence[NodeEntitiesInfo] = field(default_factory=list)
+
+    return Gid, NodeEntitiesInfo, ParticipantEntitiesInfo
 
 
 def stamp(t: float) -> Time:

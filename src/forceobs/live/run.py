@@ -48,6 +48,32 @@ def status_of(est: LiveEstimator, rate: float, delays: Sequence[float], model: s
     return Status(level, msg, values)
 
 
+def realtime(priority: int) -> None:
+    """Run this process under ``SCHED_FIFO`` at ``priority`` (1..99), Linux's real-time policy
+    as ros2_control's loops use it: a runnable sample is served before any ordinary process,
+    whatever the machine's load. Threads started afterwards (Cyclone DDS' receive threads, the
+    view's) inherit it, so call it before the DDS participant is made.
+
+    Raises:
+        InvalidParameter: ``priority`` outside 1..99, or not permitted (needs root,
+            ``CAP_SYS_NICE`` or an ``rtprio`` limit, ``ulimit -r``).
+    """
+    import os
+
+    from forceobs.errors import InvalidParameter
+
+    if not hasattr(os, "sched_setscheduler"):
+        raise InvalidParameter("--priority", priority, "needs Linux (SCHED_FIFO)")
+    if not 1 <= int(priority) <= 99:
+        raise InvalidParameter("--priority", priority, "give a real-time priority 1..99")
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(int(priority)))
+    except PermissionError:
+        raise InvalidParameter("--priority", priority, "not permitted: run as root, grant "
+                               "CAP_SYS_NICE or raise the rtprio limit (ulimit -r, "
+                               "/etc/security/limits.conf)") from None
+
+
 class Stop:
     """Set by SIGINT/SIGTERM (installed by :meth:`install`, restored by :meth:`restore`)."""
 
