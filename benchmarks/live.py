@@ -53,8 +53,8 @@ def run(tmp: Path, rate: float, seconds: float, detect: bool, priority: int | No
         env["FORCEOBS_PEER_PRIORITY"] = str(priority)
     py = sys.executable
     rx = tmp / f"rx_{int(detect)}.npz"
-    recv = subprocess.Popen([py, str(PEER), "receive", str(rx), "/forceobs", "3"], env=env,
-                            stdout=subprocess.PIPE, text=True)
+    recv = subprocess.Popen([py, str(PEER), "receive", str(rx), "/forceobs", "3", "fast"],
+                            env=env, stdout=subprocess.PIPE, text=True)
     live = None
     try:
         recv.stdout.readline()
@@ -90,7 +90,10 @@ def run(tmp: Path, rate: float, seconds: float, detect: bool, priority: int | No
     print("  " + err.strip().splitlines()[-1])
     print(f"  the sender's worst lateness behind its 1/rate clock: {1e3 * behind:.3g} ms; "
           f"load average at the end {os.getloadavg()[0]:.2f}")
-    t = np.load(tmp / f"live_{int(detect)}.npz")["t"]
+    mine = np.load(tmp / f"live_{int(detect)}.npz")
+    t, delay = mine["t"], 1e3 * mine["delay"]
+    print(f"  in live, arrival to the end of processing: median {np.median(delay):.3f} ms, "
+          f"p99 {np.percentile(delay, 99):.3f} ms, max {delay.max():.3f} ms")
     print(f"  live's samples span {t[-1] - t[0]:.3f} s of stamps (the sender's run: "
           f"{sent / rate:.3f} s), longest step {1e3 * np.diff(t).max():.3g} ms")
     n = int(err.strip().splitlines()[-1].split()[1])

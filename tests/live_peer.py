@@ -3,7 +3,8 @@ receiver of forceobs' outputs. Its message types are written here from the ROS 2
 definitions, apart from forceobs.live.messages (the check shares no code with what it checks).
 
     python live_peer.py publish LOG.npz SPEED [shuffle]   t, q, v, tau, joint_names of the NPZ
-    python live_peer.py receive OUT.npz PREFIX SECONDS     until SECONDS of silence after data
+    python live_peer.py receive OUT.npz PREFIX SECONDS [fast]  until SECONDS of silence after
+                                                           data (fast: residuals counted, not read)
     python live_peer.py stream LOG.npz RATE SECONDS        the log's samples (cycled) at RATE Hz
                                                            stamped with the wall clock
 
@@ -112,6 +113,87 @@ RQOS = Qos(Policy.Reliability.Reliable(max_blocking_time=0), Policy.History.Keep
            Policy.DataRepresentation(use_cdrv0_representation=True))
 
 
+class PackedJointState:
+    """JointState bytes for the stream, packed with struct: the generic serializer costs
+    ~130 us, which a robot's driver does not spend between its stamp and its write. The layout
+    is taken from (and checked against) the generic serializer's bytes."""
+
+    def __init__(self, names):
+        import struct
+
+        n = len(names)
+        self.n = n
+        msg = JointState(Header(Time(1, 2), ""), names, [0.25] * n, [0.5] * n, [0.75] * n)
+        raw = msg.serialize()
+        tail = 3 * 8 * n + 2 * 8                   # the arrays, each later one after n and pad
+        k = len(raw) - tail
+        self.head, self.mid = raw[12:k], raw[k + 8 * n:k + 8 * n + 8]
+        self.enc = raw[:4]
+        self.st = struct.Struct("<iI")
+        self.arr = struct.Struct(f"<{n}d")
+        self.message = msg
+        self.payload = raw
+        msg.serialize = lambda *a, **kw: self.payload
+        self.set(Time(1, 2), [0.25] * n, [0.5] * n, [0.75] * n)
+        if self.payload != raw:
+            raise RuntimeError("the packed JointState is not the serializer's")
+
+    def set(self, t, q, v, tau):
+        a = self.arr
+        self.payload = (self.enc + self.st.pack(t.sec, t.nanosec) + self.head + a.pack(*q)
+                        + self.mid + a.pack(*v) + self.mid + a.pack(*tau))
+
+
+class Got:
+    """What the fast readers return: a stamp ``t`` (s) and values ``w``."""
+
+    __slots__ = ("t", "w", "sample_info")
+
+    def __init__(self, t, w=None):
+        self.t, self.w = t, w
+
+
+@dataclass
+class WrenchIn(IdlStruct, typename="geometry_msgs::msg::dds_::WrenchStamped_"):
+    """WrenchStamped for the receiver, read with struct: (stamp in s, 6 values)."""
+
+    header: Header = field(default_factory=Header)
+    wrench: Wrench = field(default_factory=Wrench)
+
+    @classmethod
+    def deserialize(cls, data, has_header=True, use_version_2=None):
+        import struct
+
+        data = bytes(data)
+        if data[:2] != b"\x00\x01" or not has_header:
+            m = WrenchStamped.deserialize(data, has_header=has_header)
+            f, tq = m.wrench.force, m.wrench.torque
+            return Got(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9,
+                       [f.x, f.y, f.z, tq.x, tq.y, tq.z])
+        sec, nsec, n = struct.unpack_from("<iII", data, 4)
+        pos = 16 + n                              # past the frame's characters and its 0
+        pos = 4 + ((pos - 4 + 7) & ~7)            # doubles align to 8 past the encapsulation
+        return Got(sec + nsec * 1e-9, list(struct.unpack_from("<6d", data, pos)))
+
+
+@dataclass
+class JointStateCount(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
+    """JointState for the receiver's fast mode: its stamp only (struct)."""
+
+    header: Header = field(default_factory=Header)
+    name: sequence[str] = field(default_factory=list)
+    position: sequence[float64] = field(default_factory=list)
+    velocity: sequence[float64] = field(default_factory=list)
+    effort: sequence[float64] = field(default_factory=list)
+
+    @classmethod
+    def deserialize(cls, data, has_header=True, use_version_2=None):
+        import struct
+
+        sec, nsec = struct.unpack_from("<iI", bytes(data[:12]), 4)
+        return Got(sec + nsec * 1e-9)
+
+
 def publish(path, speed, shuffle):
     d = np.load(path)
     t, q, v, tau = d["t"], d["q"], d["v"], d["tau"]
@@ -148,6 +230,7 @@ def stream(path, rate, seconds):
     while w.get_publication_matched_status().current_count < 1 and time.monotonic() < t_end:
         time.sleep(0.05)
     time.sleep(1.0)
+    packed = PackedJointState(names)
     n = int(rate * seconds)
     start = time.monotonic()
     behind = 0.0                    # the sender's own worst lateness, s
@@ -161,19 +244,18 @@ def stream(path, rate, seconds):
         i = k % len(q)
         stamp = time.time()
         sec = int(stamp)
-        msg = JointState(Header(Time(sec, int((stamp - sec) * 1e9)), ""), names,
-                         [float(x) for x in q[i]], [float(x) for x in v[i]],
-                         [float(x) for x in tau[i]])
-        w.write(msg)
+        packed.set(Time(sec, int((stamp - sec) * 1e9)), q[i], v[i], tau[i])
+        w.write(packed.message)
     print(n, behind, flush=True)
     time.sleep(1.0)
 
 
-def receive(out, prefix, silence):
+def receive(out, prefix, silence, fast=False):
     dp = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
     base = "rt/" + prefix.strip("/")
-    rw = DataReader(dp, Topic(dp, base + "/wrench", WrenchStamped), qos=RQOS)
-    rr = DataReader(dp, Topic(dp, base + "/residual", JointState), qos=RQOS)
+    rw = DataReader(dp, Topic(dp, base + "/wrench", WrenchIn), qos=RQOS)
+    rr = DataReader(dp, Topic(dp, base + "/residual", JointStateCount if fast else JointState),
+                    qos=RQOS)
     rc = DataReader(dp, Topic(dp, base + "/contact", DiagnosticStatus), qos=RQOS)
     from cyclonedds.core import ReadCondition, SampleState, WaitSet
     from cyclonedds.util import duration
@@ -188,14 +270,17 @@ def receive(out, prefix, silence):
         ws.wait(duration(milliseconds=20))
         now = time.time()           # before the batch's deserialization: its wake-up time
         for m in rw.take(N=1000):
-            if not isinstance(m, WrenchStamped):
+            if not isinstance(m, Got):
                 continue
-            tw.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
-            f, tq = m.wrench.force, m.wrench.torque
-            wrench.append([f.x, f.y, f.z, tq.x, tq.y, tq.z])
+            tw.append(m.t)
+            wrench.append(m.w)
             arrival.append(now)
             got = True
         for m in rr.take(N=1000):
+            if fast and isinstance(m, Got):
+                tr.append(m.t)
+                got = True
+                continue
             if not isinstance(m, JointState):
                 continue
             tr.append(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9)
@@ -223,4 +308,4 @@ if __name__ == "__main__":
     elif sys.argv[1] == "stream":
         stream(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]))
     else:
-        receive(sys.argv[2], sys.argv[3], float(sys.argv[4]))
+        receive(sys.argv[2], sys.argv[3], float(sys.argv[4]), len(sys.argv) > 5)

@@ -102,6 +102,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--n-sigma", type=float, default=4.0, help="noise margin in sigmas (4)")
     d.add_argument("--min-samples", type=int, default=2,
                    help="consecutive samples outside the bounds for an alarm (2)")
+    d.add_argument("--localize", action="store_true",
+                   help="with --detect: the contact point by the localizer (docs/contact.md) "
+                        "in a worker process, at the rate it sustains (PREFIX/contact "
+                        "'localized' events, the file's point and point_t)")
     add_uncertainty_options(p)
     add_log_options(p)
     p.set_defaults(func=run)
@@ -149,6 +153,9 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameter("--view-rate", args.view_rate, "give a rate > 0 Hz")
     if not args.queue >= 1:
         raise InvalidParameter("--queue", args.queue, "give a number of samples >= 1")
+    if args.localize and not args.detect:
+        raise InvalidParameter("--localize", "on", "needs --detect (it localizes the contacts "
+                               "the detector raises)")
     if args.detect and args.free is None and args.noise is None:
         raise InvalidParameter("--detect", "on", "needs the residual's noise: --free "
                                "CONTACT_FREE_LOG or --noise S (N m per joint)")
@@ -178,6 +185,14 @@ def run(args: argparse.Namespace) -> int:
                         model_error=model_error, detector=detector, rate=args.rate,
                         gap=args.gap, on_gap=args.on_gap)
     est.warm()
+    localizer = None
+    if args.localize and detector is not None:
+        from forceobs.live.localize import LocalizerWorker
+
+        print("live: starting the localizer's worker", file=sys.stderr)
+        below = args.priority - 1 if args.priority is not None and args.priority > 1 else None
+        localizer = LocalizerWorker(robot.copy(), detector.sigma, gain=gain,
+                                    friction=args.friction, priority=below)
     participant = None
     publish = args.publish if args.publish is not None else ("/forceobs" if kind == "ros2"
                                                              else None)
@@ -209,7 +224,8 @@ def run(args: argparse.Namespace) -> int:
                 "gain": gain.tolist() if isinstance(gain, np.ndarray) else float(gain),
                 "friction": str(args.friction), "method": args.method,
                 "torque_hold": args.torque_hold, "detect": bool(args.detect),
-                "link_names": est.link_names, "gap": args.gap, "on_gap": args.on_gap}
+                "link_names": est.link_names, "gap": args.gap, "on_gap": args.on_gap,
+                "localize": bool(args.localize)}
     stop = Stop()
     stop.install()
     try:
@@ -238,7 +254,8 @@ def run(args: argparse.Namespace) -> int:
                 writers=dds[0].writers if dds else [], distro=distro)
         if out is None:
             st = run_live(est, source, sinks, model=robot.name, gain=settings["gain"],
-                          duration=args.duration, idle=args.idle, stop=stop)
+                          duration=args.duration, idle=args.idle, stop=stop,
+                          localizer=localizer)
         else:
             from forceobs.live.writer import StreamWriter
 
@@ -247,7 +264,8 @@ def run(args: argparse.Namespace) -> int:
                 sinks.append(FileSink(writer))
                 try:
                     st = run_live(est, source, sinks, model=robot.name, gain=settings["gain"],
-                                  duration=args.duration, idle=args.idle, stop=stop)
+                                  duration=args.duration, idle=args.idle, stop=stop,
+                                  localizer=localizer)
                     writer.close({"counters": est.counters.as_dict()})
                 except BaseException:
                     writer.abort()
@@ -257,6 +275,8 @@ def run(args: argparse.Namespace) -> int:
         stop.restore()
         if announce is not None:
             announce.close()
+        if localizer is not None:
+            localizer.close()
         if source is not None:
             source.close()
         for k in sinks:
@@ -268,6 +288,11 @@ def run(args: argparse.Namespace) -> int:
           f"{c.missing} missing, {c.late} late, {c.repeated} repeated, {c.rejected} rejected, "
           f"{c.gaps} gaps, {c.resets} resets)" + (f"; wrote {out}" if out is not None else ""),
           file=sys.stderr)
+    if localizer is not None:
+        v = st.values
+        print(f"localizer: {v['localizer_done']} of {v['localizer_offered']} detected samples "
+              f"localized, {v['localizer_compute_ms']} ms each on average (the others came "
+              "while it was busy)", file=sys.stderr)
     del st
     return 0
 
@@ -277,11 +302,20 @@ class ConsoleSink:
 
     def __init__(self, robot, quiet: bool = False) -> None:
         self.quiet = quiet
+        self._told = False
 
     def write(self, out) -> None:
         pass
 
     def event(self, ev) -> None:
+        if ev.kind == "localized":
+            if not self._told:            # the first answer of a contact; the rest in the file
+                self._told = True
+                p = ", ".join(f"{x:.3f}" for x in ev.point)
+                print(f"contact at t = {ev.t:.3f} s localized: link {ev.link or '?'}, point "
+                      f"[{p}] m{' (ambiguous)' if ev.ambiguous else ''}", file=sys.stderr)
+            return
+        self._told = False
         if ev.kind == "detected":
             f = np.linalg.norm(ev.force)
             print(f"contact at t = {ev.t:.3f} s: link {ev.link or '?'} (confidence "

@@ -95,10 +95,12 @@ class Stop:
 
 def run_live(est: LiveEstimator, source, sinks: Sequence[Sink], *, model: str, gain: Any,
              duration: float | None = None, idle: float | None = None,
-             stop: Stop | None = None) -> Status:
+             stop: Stop | None = None, localizer=None) -> Status:
     """Feed ``source`` through ``est`` into ``sinks`` until the source ends, ``duration`` s
-    pass, no sample comes for ``idle`` s (after the first), or ``stop`` is set. Returns the
-    final status."""
+    pass, no sample comes for ``idle`` s (after the first), or ``stop`` is set. With a
+    ``localizer`` (:class:`~forceobs.live.localize.LocalizerWorker`) the detected samples are
+    offered to it and its answers sent as ``localized`` events, the latest in each output's
+    ``point``. Returns the final status."""
     stop = stop if stop is not None else Stop()
     gc.collect()
     gc.freeze()                      # no collection pass over the start-up objects mid-stream
@@ -107,6 +109,9 @@ def run_live(est: LiveEstimator, source, sinks: Sequence[Sink], *, model: str, g
     n_at_status = 0
     delays: list[float] = []
     rate = 0.0
+    point, point_t = np.full(3, np.nan), float("nan")
+    loc_lag: list[float] = []
+    n_loc, contact_t, in_contact = 0, float("inf"), False
     try:
         while not stop.flag and not source.done:
             now = time.monotonic()
@@ -115,10 +120,32 @@ def run_live(est: LiveEstimator, source, sinks: Sequence[Sink], *, model: str, g
             if idle is not None and last_sample is not None and now - last_sample > idle:
                 break
             batch = source.take(0.05)
+            if localizer is not None:
+                got = localizer.poll()
+                if got is not None and in_contact and got.t >= contact_t:
+                    point, point_t = got.point, got.t
+                    n_loc += 1
+                    loc_lag.append(got.lag)
+                    lev = Event("localized", got.t, got.link, got.force, got.point,
+                                1.0, got.ambiguous)
+                    for k in sinks:
+                        k.event(lev)
             for s in batch:
                 out, ev = est.process(s)
                 if out is None:
                     continue
+                if localizer is not None:
+                    if out.detected:
+                        if not in_contact:
+                            contact_t, in_contact = out.t, True
+                            point, point_t = np.full(3, np.nan), float("nan")
+                        localizer.offer(out.t, out.q, out.residual, out.link,
+                                        contact_t == out.t, est.period, s.received)
+                        out.point, out.point_t = point, point_t
+                    elif in_contact:
+                        localizer.release()
+                        in_contact = False
+                        point, point_t = np.full(3, np.nan), float("nan")
                 for k in sinks:
                     k.write(out)
                 if ev is not None:
@@ -131,6 +158,9 @@ def run_live(est: LiveEstimator, source, sinks: Sequence[Sink], *, model: str, g
             if now - last_status >= 1.0:
                 rate = (est.counters.accepted - n_at_status) / (now - last_status)
                 st = status_of(est, rate, delays[-10000:], model, gain)
+                if localizer is not None:
+                    _localizer_status(st, localizer, n_loc, loc_lag, now - last_status)
+                    n_loc, loc_lag = 0, []
                 for k in sinks:
                     k.status(st)
                 last_status, n_at_status = now, est.counters.accepted
@@ -140,6 +170,19 @@ def run_live(est: LiveEstimator, source, sinks: Sequence[Sink], *, model: str, g
     elapsed = time.monotonic() - start
     rate = est.counters.accepted / elapsed if elapsed > 0 else 0.0
     st = status_of(est, rate, delays, model, gain)
+    if localizer is not None:
+        _localizer_status(st, localizer, localizer.done, [], elapsed)
     for k in sinks:
         k.status(st)
     return st
+
+
+def _localizer_status(st: Status, localizer, n: int, lag: Sequence[float], over: float) -> None:
+    """The localizer's rate (answers a second over ``over`` s), its answers' lag behind the
+    sample (the answer's arrival minus the sample's, median ms), its mean computing
+    time, the detected samples offered to it and those it answered."""
+    st.values["localizer_hz"] = f"{n / over:.4g}" if over > 0 else "nan"
+    st.values["localizer_lag_ms"] = f"{1e3 * float(np.median(lag)):.4g}" if len(lag) else "nan"
+    st.values["localizer_compute_ms"] = f"{1e3 * localizer.mean_compute:.4g}"
+    st.values["localizer_offered"] = str(localizer.offered)
+    st.values["localizer_done"] = str(localizer.done)

@@ -107,6 +107,9 @@ class Output:
         delay: Processing end minus arrival, s.
         stamp: The message's own stamp (passed through), or None.
         q: The sample's joint positions (nq,).
+        point: The localizer's latest contact point for this contact, m, world (NaN: none
+            yet, no contact, or no localizer); ``point_t``: the stamp of the sample it was
+            computed from (NaN: none): the localizer runs at its own rate, behind the input.
     """
 
     t: float
@@ -121,13 +124,17 @@ class Output:
     delay: float = 0.0
     stamp: object = None
     q: np.ndarray | None = None
+    point: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    point_t: float = math.nan
 
 
 @dataclass
 class Event:
-    """A contact event: ``kind`` ``detected`` or ``released`` at ``t`` (s), the link name, the
-    force at the frame (N), the contact point (m, world; NaN without the localizer) and whether
-    the link is ambiguous (isolation confidence below one half)."""
+    """A contact event: ``kind`` ``detected`` or ``released`` at ``t`` (s), or ``localized``
+    (the localizer's answer for the sample at ``t``, at its own rate); the link name, the force
+    (N: at the frame for ``detected``, at the point for ``localized``), the contact point (m,
+    world; NaN but for ``localized``) and whether the link (the point) is ambiguous (isolation
+    confidence below one half; the localizer's flag)."""
 
     kind: str
     t: float

@@ -16,9 +16,9 @@ AXES = ("fx", "fy", "fz", "mx", "my", "mz")
 
 class StreamWriter:
     """Rows ``t, residual (nv), wrench (6), wrench_uncertainty (6), detected, onset, link,
-    confidence, reset, delay`` appended ``chunk`` at a time to ``tmp`` (``.csv``) or to a spool
-    beside it (``.npz``, assembled by :meth:`close`). The caller renames ``tmp``
-    (:func:`forceobs.io.files.atomic_path`).
+    confidence, reset, delay, point (3), point_t`` appended ``chunk`` at a time to ``tmp``
+    (``.csv``) or to a spool beside it (``.npz``, assembled by :meth:`close`). The caller
+    renames ``tmp`` (:func:`forceobs.io.files.atomic_path`).
     """
 
     def __init__(self, tmp: Path, suffix: str, dof_names: list[str], settings: dict,
@@ -29,13 +29,14 @@ class StreamWriter:
         self.chunk = int(chunk)
         self._rows: list[np.ndarray] = []
         self.n = 0
-        self.width = 1 + self.nv + 12 + 6
+        self.width = 1 + self.nv + 12 + 6 + 4
         self._fh: IO[Any]
         if self.csv:
             self._fh = open(self.tmp, "w")
             cols = (["t"] + [f"residual_{d}" for d in dof_names]
                     + [f"wrench_{a}" for a in AXES] + [f"wrench_uncertainty_{a}" for a in AXES]
-                    + ["detected", "onset", "link", "confidence", "reset", "delay"])
+                    + ["detected", "onset", "link", "confidence", "reset", "delay",
+                       "point_x", "point_y", "point_z", "point_t"])
             self._fh.write("# settings: " + json.dumps(settings) + "\n" + ",".join(cols) + "\n")
         else:
             self._fh = tempfile.TemporaryFile(dir=self.tmp.parent, prefix=".spool-")
@@ -48,7 +49,9 @@ class StreamWriter:
         row[1:1 + nv] = o.residual
         row[1 + nv:7 + nv] = o.wrench
         row[7 + nv:13 + nv] = o.uncertainty
-        row[13 + nv:] = (o.detected, o.onset, o.link, o.confidence, o.reset, o.delay)
+        row[13 + nv:19 + nv] = (o.detected, o.onset, o.link, o.confidence, o.reset, o.delay)
+        row[19 + nv:22 + nv] = o.point
+        row[22 + nv] = o.point_t
         self._rows.append(row)
         if len(self._rows) >= self.chunk:
             self.flush()
@@ -82,6 +85,7 @@ class StreamWriter:
                      detected=data[:, 13 + nv] > 0, onset=data[:, 14 + nv] > 0,
                      link=data[:, 15 + nv].astype(int), confidence=data[:, 16 + nv],
                      reset=data[:, 17 + nv] > 0, delay=data[:, 18 + nv],
+                     point=data[:, 19 + nv:22 + nv], point_t=data[:, 22 + nv],
                      settings=np.array(json.dumps(settings)))
 
     def abort(self) -> None:
