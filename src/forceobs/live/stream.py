@@ -193,6 +193,9 @@ class LiveEstimator:
         self._jac_ref = "local_world_aligned" if world_force else est.reference
         self._rows = est.width
         self._z = NormalDist().inv_cdf(0.975)
+        from scipy.linalg.lapack import dposv
+
+        self._posv = dposv
         self.period = None if rate is None else 1.0 / rate
         self._intervals: list[float] = []
         self.gap, self.on_gap = float(gap), on_gap
@@ -231,16 +234,17 @@ class LiveEstimator:
         J = self.robot.dynamics.frame_jacobian(q, self.estimator.frame_id, self._jac_ref)
         J = J[:self._rows]
         G = J @ J.T
-        try:
-            w = np.linalg.solve(G, J @ r)
-        except np.linalg.LinAlgError:                  # singular: the estimator's pseudo-inverse
-            w = self.estimator(q, r)
+        # Cholesky of the symmetric positive definite G straight through LAPACK (dposv): the
+        # same solution as numpy.linalg.solve to rounding, without its ~20 us of checks
+        need_p = bound is not None or self.model_error is not None
+        rhs = np.column_stack([J @ r, J]) if need_p else (J @ r)[:, None]
+        _, x, info = self._posv(G, rhs, lower=1, overwrite_a=1, overwrite_b=1)
+        if info == 0:
+            w, P = x[:, 0], x[:, 1:]
+        else:                            # singular (info > 0): the estimator's pseudo-inverse
+            w, P = self.estimator(q, r), np.linalg.pinv(J.T)
         band = np.zeros(self._rows)
-        if bound is not None or self.model_error is not None:
-            try:
-                P = np.linalg.solve(G, J)
-            except np.linalg.LinAlgError:
-                P = np.linalg.pinv(J.T)
+        if need_p:
             if bound is not None:
                 band += np.abs(P) @ bound
             if self.model_error is not None:
