@@ -97,6 +97,10 @@ def test_counters_on_a_faulty_stream(ur, tmp_path):
     (["replay:x.csv", "--out", "x.txt"], "--out"),
     (["replay:x.csv", "--detect"], "--detect"),
     (["replay:x.csv", "--gap", "0"], "--gap"),
+    (["replay:x.csv", "--localize"], "--localize"),
+    (["replay:x.csv", "--priority", "0"], "--priority"),
+    (["replay:x.csv", "--publish", "/f", "--node", "9lives"], "--node"),
+    (["replay:x.csv", "--publish", "/f", "--ros-distro", "noetic"], "--ros-distro"),
 ])
 def test_bad_options_one_line(tmp_path, args, needle):
     (tmp_path / "x.csv").write_text("t,q_0\n")
@@ -229,3 +233,17 @@ def test_localizer_beside_the_loop_finds_a_simulated_push(tmp_path):
     late = log.t[k] > 0.25                        # once the push is established
     assert late.any() and np.median(err[late]) < 0.01
     assert "localizer:" in with_loc.stderr
+
+
+def test_node_names_split_as_ros2_does():
+    from forceobs.errors import InvalidParameter
+    from forceobs.live.dds import node_name
+
+    assert node_name("forceobs") == ("/", "forceobs")
+    assert node_name("/robot/arm/forceobs") == ("/robot/arm", "forceobs")
+    for bad in ("", "/", "a-b", "/1ns/x", "x/"):
+        if bad == "x/":                         # a trailing slash is stripped: name x
+            assert node_name(bad) == ("/", "x")
+            continue
+        with pytest.raises(InvalidParameter):
+            node_name(bad)

@@ -144,8 +144,12 @@ def test_node_announced_on_ros_discovery_info(monkeypatch):
     import time
 
     import live_peer as peer
-    from cyclonedds.builtin import (BuiltinDataReader, BuiltinTopicDcpsParticipant,
-                                    BuiltinTopicDcpsPublication, BuiltinTopicDcpsSubscription)
+    from cyclonedds.builtin import (
+        BuiltinDataReader,
+        BuiltinTopicDcpsParticipant,
+        BuiltinTopicDcpsPublication,
+        BuiltinTopicDcpsSubscription,
+    )
     from cyclonedds.core import Policy, Qos
     from cyclonedds.domain import DomainParticipant
     from cyclonedds.sub import DataReader

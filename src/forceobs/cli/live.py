@@ -153,6 +153,14 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameter("--view-rate", args.view_rate, "give a rate > 0 Hz")
     if not args.queue >= 1:
         raise InvalidParameter("--queue", args.queue, "give a number of samples >= 1")
+    if args.priority is not None and not 1 <= args.priority <= 99:
+        raise InvalidParameter("--priority", args.priority, "give a real-time priority 1..99")
+    publish = args.publish if args.publish is not None else ("/forceobs" if kind == "ros2"
+                                                             else None)
+    if kind == "ros2" or publish is not None:
+        from forceobs.live.dds import node_name, ros_distro
+
+        node, distro = node_name(args.node), ros_distro(args.ros_distro)
     if args.localize and not args.detect:
         raise InvalidParameter("--localize", "on", "needs --detect (it localizes the contacts "
                                "the detector raises)")
@@ -194,18 +202,14 @@ def run(args: argparse.Namespace) -> int:
         localizer = LocalizerWorker(robot.copy(), detector.sigma, gain=gain,
                                     friction=args.friction, priority=below)
     participant = None
-    publish = args.publish if args.publish is not None else ("/forceobs" if kind == "ros2"
-                                                             else None)
     if args.priority is not None:
         from forceobs.live.run import realtime
 
         realtime(args.priority)        # before the participant: DDS' threads inherit it
     announce = None
     if kind == "ros2" or publish is not None:
-        from forceobs.live.dds import node_name, ros_distro
         from forceobs.live.dds import participant as make_participant
 
-        node, distro = node_name(args.node), ros_distro(args.ros_distro)
         participant = make_participant(args.domain)
     source: Any = None
     if kind == "replay":
