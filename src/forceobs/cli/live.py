@@ -238,6 +238,10 @@ def run(args: argparse.Namespace) -> int:
             from forceobs.viz import View
 
             view = View(robot, serve=True)
+            if view.server is not None and args.priority is not None:
+                from forceobs.live.run import ordinary
+
+                ordinary(view.server.proc.pid)      # the server: below the loop's priority
             print(f"live view: {view.url}", file=sys.stderr)
             sinks.append(ViewSink(view, est.frame, est.estimator.reference, args.view_rate))
         if source is None:

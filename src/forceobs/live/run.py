@@ -74,6 +74,27 @@ def realtime(priority: int) -> None:
                                "/etc/security/limits.conf)") from None
 
 
+def ordinary(pid: int = 0) -> None:
+    """Put process ``pid`` (0: the calling thread) back under the ordinary policy: the helpers
+    of the loop (the view's thread and its server) must not compete with it at its real-time
+    priority. Does nothing where it cannot."""
+    import os
+
+    if not hasattr(os, "sched_setscheduler"):
+        return
+    tids = [pid]
+    if pid:                            # every thread of it (Linux: the policy is per thread)
+        try:
+            tids = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+        except OSError:
+            pass
+    for tid in tids:
+        try:
+            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+        except OSError:
+            pass
+
+
 class Stop:
     """Set by SIGINT/SIGTERM (installed by :meth:`install`, restored by :meth:`restore`)."""
 

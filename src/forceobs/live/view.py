@@ -66,6 +66,9 @@ class ViewSink:
         return M.translation.copy(), self.m_per_n * f
 
     def _loop(self) -> None:
+        from forceobs.live.run import ordinary
+
+        ordinary()                     # this thread: below the loop's --priority
         period = 1.0 / self.rate
         while not self._stop.is_set():
             latest, self._latest = self._latest, None
