@@ -55,9 +55,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="a stamp interval longer than this resets the observer (0.1 s)")
     s.add_argument("--on-gap", choices=("reset", "warn"), default="reset",
                    help="reset: reseed the observer after a gap (default); warn: carry on")
-    s.add_argument("--queue", type=int, default=256,
-                   help="ros2: samples the reader holds (256); more are dropped by DDS and "
-                        "counted")
+    s.add_argument("--queue", type=int, default=1000,
+                   help="ros2: samples the reader holds (1000: 1 s at 1 kHz); more are "
+                        "dropped by DDS and counted")
+    s.add_argument("--priority", type=int, default=None, metavar="1..99",
+                   help="run under SCHED_FIFO at this real-time priority (Linux; root, "
+                        "CAP_SYS_NICE or ulimit -r): no sample waits for other processes")
     s.add_argument("--duration", type=float, default=None, metavar="S",
                    help="stop after this many s (default: at the end of a replay, Ctrl-C)")
     s.add_argument("--idle", type=float, default=None, metavar="S",
@@ -74,6 +77,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "default with a ros2: source: /forceobs")
     o.add_argument("--domain", type=int, default=None,
                    help="DDS domain id (default: ROS_DOMAIN_ID or 0)")
+    o.add_argument("--node", default="forceobs", metavar="[/NS/]NAME",
+                   help="the ROS 2 node name announced on ros_discovery_info (ros2 node list "
+                        "shows it; default forceobs)")
+    o.add_argument("--ros-distro", default=None, metavar="DISTRO",
+                   help="ROS 2 distribution of the announcement's layout (default: "
+                        "ROS_DISTRO, else humble; the node id has 24 bytes up to humble, 16 "
+                        "from iron)")
     o.add_argument("--view", action="store_true",
                    help="draw the arm and the force live in a Meshcat view served on 127.0.0.1 "
                         "(its address printed on stderr)")
@@ -92,6 +102,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     d.add_argument("--n-sigma", type=float, default=4.0, help="noise margin in sigmas (4)")
     d.add_argument("--min-samples", type=int, default=2,
                    help="consecutive samples outside the bounds for an alarm (2)")
+    d.add_argument("--localize", action="store_true",
+                   help="with --detect: the contact point by the localizer (docs/contact.md) "
+                        "in a worker process, at the rate it sustains (PREFIX/contact "
+                        "'localized' events, the file's point and point_t)")
     add_uncertainty_options(p)
     add_log_options(p)
     p.set_defaults(func=run)
@@ -139,6 +153,17 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameter("--view-rate", args.view_rate, "give a rate > 0 Hz")
     if not args.queue >= 1:
         raise InvalidParameter("--queue", args.queue, "give a number of samples >= 1")
+    if args.priority is not None and not 1 <= args.priority <= 99:
+        raise InvalidParameter("--priority", args.priority, "give a real-time priority 1..99")
+    publish = args.publish if args.publish is not None else ("/forceobs" if kind == "ros2"
+                                                             else None)
+    if kind == "ros2" or publish is not None:
+        from forceobs.live.dds import node_name, ros_distro
+
+        node, distro = node_name(args.node), ros_distro(args.ros_distro)
+    if args.localize and not args.detect:
+        raise InvalidParameter("--localize", "on", "needs --detect (it localizes the contacts "
+                               "the detector raises)")
     if args.detect and args.free is None and args.noise is None:
         raise InvalidParameter("--detect", "on", "needs the residual's noise: --free "
                                "CONTACT_FREE_LOG or --noise S (N m per joint)")
@@ -168,9 +193,20 @@ def run(args: argparse.Namespace) -> int:
                         model_error=model_error, detector=detector, rate=args.rate,
                         gap=args.gap, on_gap=args.on_gap)
     est.warm()
+    localizer = None
+    if args.localize and detector is not None:
+        from forceobs.live.localize import LocalizerWorker
+
+        print("live: starting the localizer's worker", file=sys.stderr)
+        below = args.priority - 1 if args.priority is not None and args.priority > 1 else None
+        localizer = LocalizerWorker(robot.copy(), detector.sigma, gain=gain,
+                                    friction=args.friction, priority=below)
     participant = None
-    publish = args.publish if args.publish is not None else ("/forceobs" if kind == "ros2"
-                                                             else None)
+    if args.priority is not None:
+        from forceobs.live.run import realtime
+
+        realtime(args.priority)        # before the participant: DDS' threads inherit it
+    announce = None
     if kind == "ros2" or publish is not None:
         from forceobs.live.dds import participant as make_participant
 
@@ -192,7 +228,8 @@ def run(args: argparse.Namespace) -> int:
                 "gain": gain.tolist() if isinstance(gain, np.ndarray) else float(gain),
                 "friction": str(args.friction), "method": args.method,
                 "torque_hold": args.torque_hold, "detect": bool(args.detect),
-                "link_names": est.link_names, "gap": args.gap, "on_gap": args.on_gap}
+                "link_names": est.link_names, "gap": args.gap, "on_gap": args.on_gap,
+                "localize": bool(args.localize)}
     stop = Stop()
     stop.install()
     try:
@@ -201,6 +238,10 @@ def run(args: argparse.Namespace) -> int:
             from forceobs.viz import View
 
             view = View(robot, serve=True)
+            if view.server is not None and args.priority is not None:
+                from forceobs.live.run import ordinary
+
+                ordinary(view.server.proc.pid)      # the server: below the loop's priority
             print(f"live view: {view.url}", file=sys.stderr)
             sinks.append(ViewSink(view, est.frame, est.estimator.reference, args.view_rate))
         if source is None:
@@ -212,9 +253,17 @@ def run(args: argparse.Namespace) -> int:
             gc.collect()
             source = JointStateSource(participant, where, robot, depth=args.queue,
                                       counters=est.counters)
+        if participant is not None:
+            from forceobs.live.dds import DdsSink, NodeAnnouncement
+
+            dds = [k for k in sinks if isinstance(k, DdsSink)]
+            announce = NodeAnnouncement(
+                participant, *node, readers=[source.reader] if kind == "ros2" else [],
+                writers=dds[0].writers if dds else [], distro=distro)
         if out is None:
             st = run_live(est, source, sinks, model=robot.name, gain=settings["gain"],
-                          duration=args.duration, idle=args.idle, stop=stop)
+                          duration=args.duration, idle=args.idle, stop=stop,
+                          localizer=localizer)
         else:
             from forceobs.live.writer import StreamWriter
 
@@ -223,7 +272,8 @@ def run(args: argparse.Namespace) -> int:
                 sinks.append(FileSink(writer))
                 try:
                     st = run_live(est, source, sinks, model=robot.name, gain=settings["gain"],
-                                  duration=args.duration, idle=args.idle, stop=stop)
+                                  duration=args.duration, idle=args.idle, stop=stop,
+                                  localizer=localizer)
                     writer.close({"counters": est.counters.as_dict()})
                 except BaseException:
                     writer.abort()
@@ -231,6 +281,10 @@ def run(args: argparse.Namespace) -> int:
             record_output_file(out, "live")
     finally:
         stop.restore()
+        if announce is not None:
+            announce.close()
+        if localizer is not None:
+            localizer.close()
         if source is not None:
             source.close()
         for k in sinks:
@@ -242,6 +296,11 @@ def run(args: argparse.Namespace) -> int:
           f"{c.missing} missing, {c.late} late, {c.repeated} repeated, {c.rejected} rejected, "
           f"{c.gaps} gaps, {c.resets} resets)" + (f"; wrote {out}" if out is not None else ""),
           file=sys.stderr)
+    if localizer is not None:
+        v = st.values
+        print(f"localizer: {v['localizer_done']} of {v['localizer_offered']} detected samples "
+              f"localized, {v['localizer_compute_ms']} ms each on average (the others came "
+              "while it was busy)", file=sys.stderr)
     del st
     return 0
 
@@ -251,11 +310,20 @@ class ConsoleSink:
 
     def __init__(self, robot, quiet: bool = False) -> None:
         self.quiet = quiet
+        self._told = False
 
     def write(self, out) -> None:
         pass
 
     def event(self, ev) -> None:
+        if ev.kind == "localized":
+            if not self._told:            # the first answer of a contact; the rest in the file
+                self._told = True
+                p = ", ".join(f"{x:.3f}" for x in ev.point)
+                print(f"contact at t = {ev.t:.3f} s localized: link {ev.link or '?'}, point "
+                      f"[{p}] m{' (ambiguous)' if ev.ambiguous else ''}", file=sys.stderr)
+            return
+        self._told = False
         if ev.kind == "detected":
             f = np.linalg.norm(ev.force)
             print(f"contact at t = {ev.t:.3f} s: link {ev.link or '?'} (confidence "

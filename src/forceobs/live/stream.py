@@ -108,6 +108,9 @@ class Output:
         delay: Processing end minus arrival, s.
         stamp: The message's own stamp (passed through), or None.
         q: The sample's joint positions (nq,).
+        point: The localizer's latest contact point for this contact, m, world (NaN: none
+            yet, no contact, or no localizer); ``point_t``: the stamp of the sample it was
+            computed from (NaN: none): the localizer runs at its own rate, behind the input.
     """
 
     t: float
@@ -122,13 +125,17 @@ class Output:
     delay: float = 0.0
     stamp: object = None
     q: np.ndarray | None = None
+    point: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    point_t: float = math.nan
 
 
 @dataclass
 class Event:
-    """A contact event: ``kind`` ``detected`` or ``released`` at ``t`` (s), the link name, the
-    force at the frame (N), the contact point (m, world; NaN without the localizer) and whether
-    the link is ambiguous (isolation confidence below one half)."""
+    """A contact event: ``kind`` ``detected`` or ``released`` at ``t`` (s), or ``localized``
+    (the localizer's answer for the sample at ``t``, at its own rate); the link name, the force
+    (N: at the frame for ``detected``, at the point for ``localized``), the contact point (m,
+    world; NaN but for ``localized``) and whether the link (the point) is ambiguous (isolation
+    confidence below one half; the localizer's flag)."""
 
     kind: str
     t: float
@@ -187,6 +194,9 @@ class LiveEstimator:
         self._jac_ref = "local_world_aligned" if world_force else est.reference
         self._rows = est.width
         self._z = NormalDist().inv_cdf(0.975)
+        from scipy.linalg.lapack import dposv
+
+        self._posv = dposv
         self.period = None if rate is None else 1.0 / rate
         self._intervals: list[float] = []
         self.gap, self.on_gap = float(gap), on_gap
@@ -225,16 +235,17 @@ class LiveEstimator:
         J = self.robot.dynamics.frame_jacobian(q, self.estimator.frame_id, self._jac_ref)
         J = J[:self._rows]
         G = J @ J.T
-        try:
-            w = np.linalg.solve(G, J @ r)
-        except np.linalg.LinAlgError:                  # singular: the estimator's pseudo-inverse
-            w = self.estimator(q, r)
+        # Cholesky of the symmetric positive definite G straight through LAPACK (dposv): the
+        # same solution as numpy.linalg.solve to rounding, without its ~20 us of checks
+        need_p = bound is not None or self.model_error is not None
+        rhs = np.column_stack([J @ r, J]) if need_p else (J @ r)[:, None]
+        _, x, info = self._posv(G, rhs, lower=1, overwrite_a=1, overwrite_b=1)
+        if info == 0:
+            w, P = x[:, 0], x[:, 1:]
+        else:                            # singular (info > 0): the estimator's pseudo-inverse
+            w, P = self.estimator(q, r), np.linalg.pinv(J.T)
         band = np.zeros(self._rows)
-        if bound is not None or self.model_error is not None:
-            try:
-                P = np.linalg.solve(G, J)
-            except np.linalg.LinAlgError:
-                P = np.linalg.pinv(J.T)
+        if need_p:
             if bound is not None:
                 band += np.abs(P) @ bound
             if self.model_error is not None:
