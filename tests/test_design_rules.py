@@ -68,8 +68,9 @@ that have rows of their own (``io/`` brings ``io/files``). A sentence
         for key in keys:
             rules[key] = set(allowed)
     every = set(rules)
-    for allowed in rules.values():  # a folder brings its parts that have rows of their own
-        allowed |= {k for k in every for a in list(allowed) if a.endswith("/") and k.startswith(a)}
+    for key, allowed in rules.items():  # a folder brings its parts that have rows of their own
+        allowed |= {k for k in every - {key} for a in list(allowed)
+                    if a.endswith("/") and k.startswith(a)}
     below = re.search(r"\n((?:`[^`]+`(?:, | and )?)+) sit below every folder", section)
     base = set(re.findall(r"`([^`]+)`", below.group(1))) if below else set()
     for key, allowed in rules.items():
@@ -343,7 +344,7 @@ def test_the_checker_finds_each_broken_rule(tmp_path: Path) -> None:
                      "    from .b import _hidden\n"),  # private name, relative import
         "low/b.py": ("from typing import TYPE_CHECKING\n"
                      "if TYPE_CHECKING:\n    from pkg.top.a import T\n"
-                      "def g():\n    from . import c\n"),
+                     "def g():\n    from . import c\n"),
         "low/c.py": "import pkg.low.b\n",  # b -> c -> b: a cycle through a function
         "low/sub/x.py": "from ..a import f\nfrom pkg.low.sub import _y\n",
         "low/sub/_y.py": "",
