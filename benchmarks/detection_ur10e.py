@@ -33,7 +33,7 @@ from forceobs.observers.contact import (
     isolate,
     thresholds,
 )
-from forceobs.observers.contact.plot import plot_detection
+from forceobs.viz.detection import plot_detection
 
 #: Drive gains in N m/A (UR10E_parameters.txt, drvGains): torque = gain x current.
 DRIVE_GAINS = np.array([10.0, 10.6956, 8.4566, 9.0029, 9.4800, 10.1232])

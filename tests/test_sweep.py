@@ -180,7 +180,7 @@ def study(ulna7, arm_log, tmp_path_factory):
     s = SweepSettings(trajectories=("mine",), parameters=("coulomb",),
                       levels=(-4.0, -2.0, 0.0, 2.0, 4.0), window_margin=0.05)
     res = run_sweep(s, out, logs={"mine": arm_log}, robot=ulna7)
-    summ = write_report(res, out, processes=2, run_html=False)
+    summ = write_report(res, out, processes=2, run_page=None)
     return out, res, summ
 
 
@@ -261,7 +261,7 @@ def test_interrupted_report_leaves_nothing(study, tmp_path, monkeypatch) -> None
 
     monkeypatch.setattr(figures, "plot_estimate", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        write_report(res, tmp_path, processes=1, run_html=False)
+        write_report(res, tmp_path, processes=1, run_page=None)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -320,7 +320,7 @@ def test_two_symmetric_levels_give_the_slope_through_the_ideal_case(ulna7, arm_l
         assert row["S_neg"] == pytest.approx((E[-5.0][a] - E[0.0][a]) / 5, rel=1e-6)
         assert row["S_pos"] == pytest.approx((E[5.0][a] - E[0.0][a]) / 5, rel=1e-6)
         assert row["S"] > 0 and "undefined" not in row
-    summ = write_report(res, tmp_path / "sym", processes=1, run_html=False)
+    summ = write_report(res, tmp_path / "sym", processes=1, run_page=None)
     for row in summ["sensitivity"]:
         assert row["S"] is not None and row["E0"] is not None
         for key in ("r2", "S_neg", "S_pos"):          # null only with the reason in words

@@ -28,8 +28,7 @@ from forceobs.observers import (
     estimate_wrench,
     momentum_residual,
 )
-
-__version__ = "0.1.0"
+from forceobs.version import __version__
 
 #: Public names of the heavier parts, imported on first use (``forceobs.simulate`` loads the
 #: simulator, ``forceobs.View`` loads Meshcat) so that ``import forceobs`` stays light.

@@ -122,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
                 fh.write(",".join(cols) + "\n")
                 np.savetxt(fh, data, delimiter=",", fmt="%.10g")
         if plot is not None:          # inside: a failed figure leaves no --out file either
-            from forceobs.observers.contact.plot import plot_detection
+            from forceobs.viz.detection import plot_detection
 
             plot_detection(plot, residual, th, det, joint_names=robot.dof_names,
                            contact=log.contact, title=f"{args.log.name} on {args.robot}")

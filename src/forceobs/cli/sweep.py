@@ -237,8 +237,13 @@ def run(args: argparse.Namespace) -> int:
                            progress=not args.quiet and sys.stderr.isatty(), jobs=args.jobs,
                            warmup=_import_plotting)
         # the report records (and we print) the same timings: study, report, command total
-        summ = write_report(result, out, processes=args.jobs, run_html=not args.no_view,
-                            started=t0, progress=not args.quiet and sys.stderr.isatty())
+        run_page = None
+        if not args.no_view:
+            from forceobs.viz import save_run_html
+
+            run_page = save_run_html
+        summ = write_report(result, out, processes=args.jobs, run_page=run_page, started=t0,
+                            progress=not args.quiet and sys.stderr.isatty())
     except ForceobsError:
         _remove_made(out, made)
         raise

@@ -15,7 +15,7 @@ from forceobs.friction.models import GazSigmoid, fit_coulomb_viscous
 from forceobs.io.files import read_json_object
 
 if TYPE_CHECKING:
-    from forceobs.model.robot import Robot
+    from forceobs.friction.joints import RobotJoints as Robot
 
 
 def _uniform(fc: float, fv: float, velocity_scale: float = 0.0

@@ -1,25 +1,14 @@
-"""The sweep's report: metrics.csv, summary.json, PNG figures and index.html.
-
-:mod:`.tables` (the numbers), :mod:`.figures` (thesis-style plots), :mod:`.html` (the page),
-:mod:`.console` (the printed summary). The whole report is built in a temporary folder and moved
-in at the end through :func:`forceobs.io.files.output_folder`: an interrupted sweep leaves no
-half-written file (finished parts stay in ``cache/`` for ``--resume``), and files of the user's in
-the folder stay.
-"""
+"""The sweep's report: :mod:`.tables` (the numbers), :mod:`.figures` (thesis-style plots),
+:mod:`.html` (the page), :mod:`.console` (the printed summary), :mod:`.write` (the folder, whole
+or not at all)."""
 
 from __future__ import annotations
 
-import json
-import time
-from pathlib import Path
-from typing import Any
-
-from forceobs.io.files import output_folder
 from forceobs.sensitivity.report.console import console_summary
 from forceobs.sensitivity.report.figures import figure_jobs, render_figures
 from forceobs.sensitivity.report.html import index_html
 from forceobs.sensitivity.report.tables import THESIS, metric_rows, summary, write_metrics_csv
-from forceobs.sensitivity.sweep import SweepResult
+from forceobs.sensitivity.report.write import write_report
 
 __all__ = [
     "THESIS",
@@ -32,48 +21,3 @@ __all__ = [
     "write_metrics_csv",
     "write_report",
 ]
-
-
-def write_report(result: SweepResult, out: Path, *, processes: int = 1,
-                 run_html: bool = True, started: float | None = None,
-                 progress: bool = False) -> dict[str, Any]:
-    """Write metrics.csv, summary.json, the PNGs and index.html into ``out`` atomically.
-
-    Everything is built in a temporary folder and moved in at the end through
-    :func:`forceobs.io.files.output_folder` (files of the user's in ``out`` stay; figures an earlier
-    report wrote and this one does not are removed). Returns the summary.
-
-    Args:
-        processes: Forked processes drawing the figures.
-        run_html: Also write the browser view of the nominal run (first trajectory) when
-            :func:`forceobs.viz.save_run_html` is available.
-        started: ``time.perf_counter()`` at the start of the command: the timings then get
-            ``report_s`` (figures and files) and ``total_s`` (whole command, up to writing
-            summary.json), the same numbers in summary.json, index.html and on the console.
-        progress: A bar on stderr over the figures.
-    """
-    t_report = time.perf_counter()
-    with output_folder(out, command="sweep") as tmp:
-        write_metrics_csv(result, tmp / "metrics.csv")
-        images, view = render_figures(result, tmp, processes=processes, run_html=run_html,
-                                      progress=progress)
-        extra: list[str] = []
-        files = ["metrics.csv", *images]
-        if view:
-            files.append(view)
-            extra.append(f"<h2>Nominal run in the browser</h2><p><a href='{view}'>{view}</a>"
-                         " (robot, contact trail, true and estimated force).</p>")
-        files += ["summary.json", "index.html"]
-        if started is not None:
-            now = time.perf_counter()
-            result.timings["sweep_s"] = result.timings.pop("total_s",
-                                                           result.timings.get("sweep_s", 0.0))
-            result.timings["report_s"] = now - t_report
-            result.timings["total_s"] = now - started
-        summ = summary(result, files)
-        (tmp / "summary.json").write_text(json.dumps(summ, indent=1) + "\n")
-        (tmp / "index.html").write_text(index_html(summ, images, extra))
-    from forceobs.sensitivity.sweep.run import finish_cache
-
-    finish_cache(out)
-    return summ

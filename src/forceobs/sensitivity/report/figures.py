@@ -244,19 +244,19 @@ def figure_jobs(result: SweepResult) -> list[FigureJob]:
     return jobs
 
 
-def view_job(result: SweepResult, path: Path) -> None:
-    """The nominal run's browser page (``forceobs.viz.save_run_html``), or a ``.skipped`` note."""
+#: Writes the browser page of a run: ``page(robot, log, estimate, path=...)``, a module-level
+#: function (the forked workers get it by name), e.g. :func:`forceobs.viz.save_run_html`.
+RunPage = Callable[..., object]
+
+
+def view_job(result: SweepResult, page: RunPage, path: Path) -> None:
+    """The nominal run's browser page drawn by ``page``, or a ``.skipped`` note."""
     note = path.with_suffix(".skipped")
-    try:
-        from forceobs.viz import save_run_html
-    except ImportError:
-        note.write_text("forceobs.viz.save_run_html is not available")
-        return
     if result.nominal_log is None:
         note.write_text("no nominal run")
         return
     try:
-        save_run_html(result.robot, result.nominal_log, result.nominal_estimate, path=path)
+        page(result.robot, result.nominal_log, result.nominal_estimate, path=path)
     except Exception as exc:  # noqa: BLE001 - the view is optional, the report is not
         note.write_text(f"{type(exc).__name__}: {exc}")
 
@@ -274,9 +274,9 @@ def _draw(func: Callable[..., None], extra: tuple, path: Path) -> None:
 
 
 def render_figures(result: SweepResult, folder: Path, *, processes: int = 1,
-                   run_html: bool = False, progress: bool = False
+                   run_page: RunPage | None = None, progress: bool = False
                    ) -> tuple[list[str], str | None]:
-    """Draw every figure (and the run's browser page) into ``folder``.
+    """Draw every figure (and, with ``run_page``, the nominal run's browser page) into ``folder``.
 
     With ``processes > 1`` the figures are drawn by a pool of forked workers. Returns the figure
     names and the page's name (``None`` when skipped; the reason goes to ``result.notes``).
@@ -291,9 +291,9 @@ def render_figures(result: SweepResult, folder: Path, *, processes: int = 1,
         result.notes.append("figures skipped: matplotlib is not installed "
                             "(pip install 'forceobs[plots]')")
     page = None
-    if run_html and result.trajectories:
+    if run_page is not None and result.trajectories:
         page = f"run_{next(iter(result.trajectories))}.html"
-        jobs.append((page, view_job, (), 1.6))
+        jobs.append((page, view_job, (run_page,), 1.6))
     fork = "fork" in mp.get_all_start_methods()
     bar = tqdm(total=len(jobs), desc="report", unit="figure", file=sys.stderr,
                disable=not progress, leave=False)

@@ -10,6 +10,7 @@ import numpy as np
 
 from forceobs.io.files import jsonable
 from forceobs.sensitivity.sweep import AXES, SweepResult
+from forceobs.version import __version__
 
 #: The thesis' findings (001, sec. 4.2) to print beside ours.
 THESIS = {
@@ -74,8 +75,6 @@ def write_metrics_csv(result: SweepResult, path: Path) -> None:
 
 def summary(result: SweepResult, files: list[str]) -> dict[str, Any]:
     """summary.json content: settings, ideal tables, S, thresholds, residual check, timings."""
-    from forceobs import __version__
-
     s = result.settings
     names = result.robot.dof_names
     ideal = {}

@@ -15,6 +15,7 @@ import numpy as np
 
 from forceobs.errors import InvalidParameter
 from forceobs.sensitivity import perturb
+from forceobs.version import __version__
 
 AXES = ("x", "y", "z")
 DEFAULT_LEVELS = tuple(float(x) for x in range(-10, 11))
@@ -153,13 +154,11 @@ class SweepSettings:
 
     def sim_key(self, trajectory: str) -> dict[str, Any]:
         """What the ground truth of one trajectory depends on."""
-        import forceobs
-
         # the friction by its numbers when known (a file is edited in place), else its name
         return {"robot": self.robot, "trajectory": trajectory, "dt": self.dt,
                 "control_dt": self.control_dt, "force": self.force,
                 "friction": self.friction_model or self.friction, "v": CACHE_VERSION,
-                "code": f"{forceobs.__version__}+{code_digest()}",
+                "code": f"{__version__}+{code_digest()}",
                 **({"model": self.robot_model} if self.robot_model else {})}
 
     def part_key(self, trajectory: str, parameter: str) -> dict[str, Any]:

@@ -7,7 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
+from forceobs.io.files import atomic_path
 from forceobs.observers.contact.detect import Detection, Thresholds, runs
+from forceobs.plotting import pyplot
 
 
 def plot_detection(path: str | Path, residual: np.ndarray, thresholds: Thresholds,
@@ -26,9 +28,6 @@ def plot_detection(path: str | Path, residual: np.ndarray, thresholds: Threshold
         title: Figure title.
         windows: Extra ``(start, end)`` spans in s to mark (e.g. hand-counted pushes).
     """
-    from forceobs.io.files import atomic_path
-    from forceobs.plotting import pyplot
-
     plt = pyplot()
     r = np.asarray(residual, float)
     t = thresholds.t
