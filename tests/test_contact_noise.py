@@ -16,7 +16,7 @@ import pytest
 from forceobs.errors import InvalidParameter
 from forceobs.io.log import JointLog
 from forceobs.observers import momentum_residual
-from forceobs.observers.contact.detect import clipped_sigma, noise_sigma
+from forceobs.observers.noise import clipped_sigma, noise_sigma
 
 STEP = 2 * np.pi / 2 ** 14          # an encoder count (14 bit), rad
 V_STD, TAU_STD = 1e-3, 0.05         # rad/s, N m
@@ -127,8 +127,8 @@ def test_too_short_for_the_gain(ulna7, clean) -> None:
 def test_innovation_noise_predicts_other_gains(ulna7, clean) -> None:
     """Measured once (at K = 100 and an eighth of it), the white and differenced parts give
     the residual's noise at other gains (``--gain auto`` picks among them)."""
-    from forceobs.observers.contact.detect import InnovationNoise
     from forceobs.observers.momentum import MomentumTerms, momentum_increments
+    from forceobs.observers.noise import InnovationNoise
 
     t = clean[0]
     log = _noisy(clean, "all", seed=8)

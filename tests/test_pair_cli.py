@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from forceobs.cli import main
-from forceobs.io.log import write_csv_settings
+from forceobs.io.series import write_csv_settings
 
 
 @pytest.fixture(scope="module")

@@ -285,7 +285,7 @@ def test_a_second_run_does_not_keep_the_first_runs_estimate(ulna7, ulna_log):
 
 def test_view_reads_the_csv_estimates_and_logs_the_cli_writes(ulna7, ulna_log, tmp_path):
     # an observe-format CSV written here by hand: the force the view draws is the file's
-    from forceobs.io.log import write_csv_settings
+    from forceobs.io.series import write_csv_settings
 
     t2 = ulna_log.t[::2]
     force = np.column_stack([t2, 2 * t2, np.ones_like(t2)])

@@ -39,7 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from forceobs.cli.observe import deadband_option, gain_option, parse_span
+    from forceobs.cli.observe import deadband_option
+    from forceobs.cli.observer_options import gain_option, parse_span
     from forceobs.errors import ForceobsError, InvalidParameter, LogError
     from forceobs.io.log import load_log
     from forceobs.observers.preflight import MAX_GHOST, Finding, preflight

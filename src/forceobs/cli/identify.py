@@ -182,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
     log = read_log(args, args.log, robot)
     check_log = None
     if args.validate is not None:
-        from forceobs.cli.observe import gain_option
+        from forceobs.cli.observer_options import gain_option
 
         gain_b = "auto" if args.validate_gain == "auto" else \
             gain_option(args.validate_gain, robot.nv)

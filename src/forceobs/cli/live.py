@@ -118,7 +118,7 @@ def _source_kind(text: str) -> tuple[str, str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from forceobs.cli.observe import gain_option
+    from forceobs.cli.observer_options import gain_option
     from forceobs.io.files import atomic_path, record_output_file
     from forceobs.live.replay import ReplaySource
     from forceobs.live.run import Stop, run_live

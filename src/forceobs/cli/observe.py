@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from forceobs.cli.logopts import LOG_HELP, add_log_options, add_torque_hold_option, read_log
-from forceobs.cli.observer_options import DEFAULT_GAIN, GAIN_HELP
+from forceobs.cli.observer_options import DEFAULT_GAIN, GAIN_HELP, gain_option, parse_span
 from forceobs.cli.outputs import add_overwrite_option, claim_file
 from forceobs.cli.robot_options import add_robot_options, robot_from_args, robot_reference
 from forceobs.errors import InvalidParameter, first_nonfinite_row
@@ -272,35 +272,6 @@ def write_figures(args: argparse.Namespace, out: Path, log, robot, estimator, ke
         page = report_page(png, rows, f"forceobs observe: {Path(args.log).name}")
         write_bytes(args.report, page.encode("utf-8"))
         record_output_file(args.report, "observe")
-
-
-def parse_span(text: str | None, option: str) -> tuple[float, float] | None:
-    """``START:END`` in s as two floats (``None`` stays ``None``)."""
-    if text is None:
-        return None
-    parts = str(text).split(":")
-    try:
-        t0, t1 = (float(x) for x in parts)
-    except ValueError:
-        raise InvalidParameter(option, text, "give START:END in seconds, e.g. 0:3") from None
-    if not t0 < t1:
-        raise InvalidParameter(option, text, "START must be before END")
-    return t0, t1
-
-
-def gain_option(text: str, nv: int) -> float | np.ndarray:
-    """``--gain``: one number or one per joint (comma separated), in 1/s."""
-    from forceobs.observers.momentum import gains_vector
-
-    try:
-        values = [float(x) for x in str(text).split(",")]
-    except ValueError:
-        raise InvalidParameter("--gain", text, f"give K in 1/s, {nv} comma-separated values, "
-                                               "or auto") from None
-    if len(values) == 1:
-        gains_vector(values[0], nv)  # validates
-        return values[0]
-    return gains_vector(np.array(values), nv)
 
 
 def deadband_option(text: str, log, free: tuple[float, float] | None, nv: int

@@ -40,7 +40,6 @@ def free_option(args: argparse.Namespace, robot: Robot, log: JointLog, read_log
                 ) -> tuple[tuple[float, float] | None, JointLog | None]:
     """``--free`` as a stretch ``(t0, t1)`` of LOG or a separate log, and the contact-free log
     the thresholds' noise is measured on (the stretch's samples, the file, or ``None``)."""
-    from forceobs.cli.observe import parse_span
     from forceobs.observers.gain import stretch_indices
 
     text = args.free
@@ -62,7 +61,6 @@ def gain_from_args(args: argparse.Namespace, robot: Robot, log: JointLog, *, fri
     :class:`~forceobs.observers.gain.GainChoice` (``None`` for a given gain)."""
     import sys
 
-    from forceobs.cli.observe import gain_option
     from forceobs.observers.gain import DEFAULT_BANDWIDTH, choose_gain
 
     if args.bandwidth is not None and args.gain != "auto":
@@ -75,3 +73,32 @@ def gain_from_args(args: argparse.Namespace, robot: Robot, log: JointLog, *, fri
                          frame=frame, torque_hold=torque_hold)
     print(choice.summary(), file=sys.stderr)
     return choice.gain, choice
+
+
+def parse_span(text: str | None, option: str) -> tuple[float, float] | None:
+    """``START:END`` in s as two floats (``None`` stays ``None``)."""
+    if text is None:
+        return None
+    parts = str(text).split(":")
+    try:
+        t0, t1 = (float(x) for x in parts)
+    except ValueError:
+        raise InvalidParameter(option, text, "give START:END in seconds, e.g. 0:3") from None
+    if not t0 < t1:
+        raise InvalidParameter(option, text, "START must be before END")
+    return t0, t1
+
+
+def gain_option(text: str, nv: int) -> float | np.ndarray:
+    """``--gain``: one number or one per joint (comma separated), in 1/s."""
+    from forceobs.observers.momentum import gains_vector
+
+    try:
+        values = [float(x) for x in str(text).split(",")]
+    except ValueError:
+        raise InvalidParameter("--gain", text, f"give K in 1/s, {nv} comma-separated values, "
+                                               "or auto") from None
+    if len(values) == 1:
+        gains_vector(values[0], nv)  # validates
+        return values[0]
+    return gains_vector(np.array(values), nv)

@@ -57,7 +57,8 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
     Raises:
         LogError: The log is too short for a handful of windows, NaN, or never moves.
     """
-    from forceobs.observers.momentum import MomentumTerms, momentum_increments, trapezoid
+    from forceobs.observers.momentum import MomentumTerms, momentum_increments
+    from forceobs.observers.residual import trapezoid
 
     log.validate(robot)
     spec = scale_spec(robot, velocity_scale, "coulomb-viscous")

@@ -27,7 +27,7 @@ from forceobs.errors import LogError
 if TYPE_CHECKING:
     from rosbags.highlevel import AnyReader
 
-    from forceobs.io.log import JointLog
+    from forceobs.io.series import JointLog
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 STAMPS = ("header", "receive")
@@ -112,7 +112,7 @@ def read_joint_states(path: str | Path, *, topic: str | None = None, stamp: str 
             (with the closest), messages without velocity or effort, or with another set of
             joints than the first, time going back (1-based message number).
     """
-    from forceobs.io.log import from_raw
+    from forceobs.io.series import from_raw
 
     path = Path(path)
     if stamp not in STAMPS:

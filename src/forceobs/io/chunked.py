@@ -105,7 +105,7 @@ class ChunkedCsv:
     """
 
     def __init__(self, path: str | Path, columns: list[str], settings: dict[str, Any]) -> None:
-        from forceobs.io.log import write_csv_settings
+        from forceobs.io.series import write_csv_settings
 
         self._fh = open(path, "w")  # noqa: SIM115 -- closed by close()/abort()
         write_csv_settings(self._fh, settings)

@@ -41,7 +41,7 @@ from forceobs.errors import ForceobsError, LogError
 from forceobs.limits import MAX_COLUMNS
 
 if TYPE_CHECKING:
-    from forceobs.io.log import JointLog
+    from forceobs.io.series import JointLog
 
 SIGNALS = ("t", "q", "v", "tau", "current")
 UNITS: dict[str, dict[str, float]] = {
@@ -317,7 +317,7 @@ def read_mapped_csv(path: str | Path, columns: ColumnMap | str | Path | dict[str
             a non-numeric value or a short row other than the last, NaN, time going back
             (1-based data rows).
     """
-    from forceobs.io.log import from_raw
+    from forceobs.io.series import from_raw
 
     path = Path(path)
     if isinstance(columns, ColumnMap):
@@ -326,7 +326,7 @@ def read_mapped_csv(path: str | Path, columns: ColumnMap | str | Path | dict[str
         cmap = ColumnMap.from_dict(columns)
     else:
         cmap = load_column_map(columns)
-    from forceobs.io.log import check_text_table
+    from forceobs.io.series import check_text_table
 
     check_text_table(path)
     data, truncated = read_rows(path, cmap)

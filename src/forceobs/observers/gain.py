@@ -1,27 +1,10 @@
 """Observer gain from the measured noise of a log (``--gain auto``).
 
-The residual is a first-order low-pass of ``tau_ext`` with bandwidth ``K / 2 pi`` (exact
-discretisation), so the bandwidth a user asks fixes the largest useful gain ``K_max = 2 pi f``.
-On measured signals the gain also sets how much noise reaches the residual. With white velocity
-noise ``sigma_v`` and torque noise ``sigma_tau`` per joint, a step ``h`` and ``a = exp(-K h)``,
-the recursion ``r+ = a r + (1 - a) / h (p+ - p - h tau - ...)`` gives (derivation in
-docs/observer.md)
-
-    var r_j = ((1 - a) / h)^2 * 2 / (1 + a) * sum_k <M_jk^2> sigma_v,k^2      (p = M v)
-            + (1 - a) / (1 + a) * sigma_tau,j^2
-
-which grows like ``K^2`` (velocity) and ``K`` (torque). What the model gets wrong does not
-shrink with ``K``: the residual's RMS at a low gain on a contact-free stretch is the joint's
-*model floor*. Each joint's gain is the largest ``K <= K_max`` at which the predicted noise stays
-below ``noise_share`` (one half) of ``max(floor_j, sigma_tau,j)``: noise then adds at most 12 %
-to what is there anyway. A noise-free log gets ``K_max`` on every joint.
-
-The prediction takes the two terms' sizes from the observer's own innovations on the stretch
-(:class:`~forceobs.observers.contact.detect.InnovationNoise`: the white and the differenced
-part, measured at ``K_max`` and an eighth of it), so it needs no model of which signal is
-noisy. The signals' own white noise (reported, and ``--deadband auto``) is measured as the
-residual of a local cubic fit (Savitzky-Golay, 11 samples), divided by ``1 - S_ii`` (the fit's
-leverage); coloured noise or a signal rougher than a cubic over 11 samples is not separated.
+Each joint's gain ``K`` in 1/s is the largest ``K <= 2 pi f`` (``f`` the force bandwidth in Hz)
+at which the residual's predicted noise (:class:`~forceobs.observers.noise.InnovationNoise`,
+measured on the log's own innovations) stays below ``noise_share`` of the joint's model floor
+(the residual's RMS at a low gain on a contact-free stretch), in N m. The signals' white noise is
+the residual of a local cubic fit (Savitzky-Golay, 11 samples). Derivation in docs/observer.md.
 """
 
 from __future__ import annotations
@@ -33,6 +16,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from forceobs.errors import InvalidParameter, LogError
+from forceobs.observers.noise import InnovationNoise
+from forceobs.observers.residual import MomentumTerms, filter_residual, momentum_increments
 
 if TYPE_CHECKING:
     from forceobs.io.log import JointLog
@@ -256,7 +241,6 @@ def choose_gain(robot: Robot, log: JointLog, *, bandwidth: float = DEFAULT_BANDW
             stretch too short.
     """
     from forceobs.friction import load_friction
-    from forceobs.observers.momentum import MomentumTerms, filter_residual, momentum_increments
     from forceobs.observers.uncertainty import (
         force_noise_rms,
         ghost_figure,
@@ -295,9 +279,7 @@ def choose_gain(robot: Robot, log: JointLog, *, bandwidth: float = DEFAULT_BANDW
     floor = np.sqrt(np.mean(r_low[use] ** 2, axis=0))
     budget = noise_share * np.maximum(floor, noise.sigma_tau)
     # the residual's noise predicted from the innovations' own (velocity noise as a difference,
-    # torque noise white: forceobs.observers.contact.detect.InnovationNoise)
-    from forceobs.observers.contact.detect import InnovationNoise
-
+    # torque noise white: forceobs.observers.noise.InnovationNoise)
     measured = InnovationNoise.measure(dy / h[:, None], float(np.median(h)), k_max)
     K = _largest_gain(measured.sigma, budget, k_max)
     est = WrenchEstimator(robot, frame)

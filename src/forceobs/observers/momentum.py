@@ -33,158 +33,23 @@ import pinocchio as pin
 from forceobs.errors import InvalidParameter, require_finite
 from forceobs.friction.law import FrictionModel, with_deadband
 from forceobs.friction.presets import load_friction
+from forceobs.observers.residual import (
+    METHODS,
+    TORQUE_HOLDS,
+    MomentumTerms,
+    filter_residual,
+    gains_vector,
+    momentum_increments,
+)
+from forceobs.observers.residual import check_choice as _check_choice
 
 if TYPE_CHECKING:
     from forceobs.io.log import JointLog
     from forceobs.model.robot import Robot
 
-METHODS = ("exact", "euler")
-TORQUE_HOLDS = ("zoh", "linear")
-
 FrictionSpec = FrictionModel | str | Path | dict | None
 
 
-
-
-def gains_vector(gain: float | np.ndarray | str, nv: int) -> np.ndarray:
-    """Per-joint observer gains K in 1/s, shape (nv,); positive and finite (any other value,
-    a string included, is an InvalidParameter naming it)."""
-    try:
-        K = np.asarray(gain, float)
-    except (TypeError, ValueError):
-        raise InvalidParameter("gain", gain, f"give a positive number or {nv} positive numbers "
-                                             "(1/s), or 'auto' for momentum_residual") from None
-    K = np.full(nv, float(K)) if K.ndim == 0 else K.copy()
-    if K.shape != (nv,) or not np.isfinite(K).all() or (K <= 0).any():
-        raise InvalidParameter("gain", gain,
-                               f"give a positive number or {nv} positive numbers (1/s)")
-    return K
-
-
-def _check_choice(name: str, value: str, choices: tuple[str, ...]) -> str:
-    if value not in choices:
-        raise InvalidParameter(name, value, f"use one of {', '.join(choices)}")
-    return value
-
-
-def integrate_torque(tau: np.ndarray, h: np.ndarray, torque_hold: str) -> np.ndarray:
-    """``int tau dt`` over each interval, shape (N - 1, nv), for the hold ``zoh`` or ``linear``."""
-    _check_choice("torque_hold", torque_hold, TORQUE_HOLDS)
-    if torque_hold == "zoh":
-        return tau[:-1] * h[:, None]
-    return 0.5 * (tau[:-1] + tau[1:]) * h[:, None]
-
-
-def trapezoid(w: np.ndarray, h: np.ndarray) -> np.ndarray:
-    """Trapezoidal integral of samples ``w (N, n)`` over each interval, shape (N - 1, n)."""
-    return 0.5 * (w[:-1] + w[1:]) * h[:, None]
-
-
-@dataclass
-class MomentumTerms:
-    """The model terms of the observer over a log (both shape (N, nv)).
-
-    Attributes:
-        p: Generalized momentum ``M(q) qd`` in kg m^2/s.
-        w: ``C(q, qd)^T qd - g(q)`` in N m (Coriolis-transpose term minus gravity).
-    """
-
-    p: np.ndarray
-    w: np.ndarray
-
-    @classmethod
-    def compute(cls, robot: Robot, q: np.ndarray, v: np.ndarray) -> MomentumTerms:
-        """Evaluate the terms for a whole series with the batched dynamics (O(N nv) memory)."""
-        return cls(*robot.dynamics.momentum_terms_batch(q, v))
-
-
-def momentum_increments(terms: MomentumTerms, t: np.ndarray, v: np.ndarray, tau: np.ndarray,
-                        friction: FrictionModel | None, torque_hold: str = "zoh") -> np.ndarray:
-    """Per-interval increments ``dy_k`` of the residual's bracket, shape (N - 1, nv), in N m s.
-
-    Args:
-        terms: Model terms over the log (:class:`MomentumTerms`).
-        t: Time in s, (N,).
-        v: Joint velocities, (N, nv) (for the friction model).
-        tau: Actuator torques in N m, (N, nv).
-        friction: Friction the observer compensates, or ``None``.
-        torque_hold: ``zoh`` or ``linear``.
-    """
-    h = np.diff(t)
-    w = terms.w
-    if friction is not None:
-        w = w - friction.torque(v)
-    return np.diff(terms.p, axis=0) - integrate_torque(tau, h, torque_hold) - trapezoid(w, h)
-
-
-_SCAN_BLOCK = 32
-
-
-def first_order_scan(a: np.ndarray, x: np.ndarray, r0: np.ndarray) -> np.ndarray:
-    """``r[k+1] = a[k] r[k] + x[k]`` for ``a, x (n, m)`` with per-sample coefficients.
-
-    Vectorised (no loop over samples): blocks of 32 samples are composed by recursive doubling,
-    ``(a2, x2) o (a1, x1) = (a2 a1, a2 x1 + x2)``, and the states at the block starts by the same
-    recursion one level up. Products of decaying coefficients underflow to 0, which is exact for
-    the terms they weight; a diverging recursion (forward Euler with ``K h > 2``) ends in inf/NaN.
-
-    Returns:
-        ``r (n + 1, m)`` with ``r[0] = r0``.
-    """
-    n, m = x.shape
-    r = np.empty((n + 1, m))
-    r[0] = r0
-    if n <= _SCAN_BLOCK:
-        s = np.array(r[0])
-        for k in range(n):
-            s = a[k] * s + x[k]
-            r[k + 1] = s
-        return r
-    L = _SCAN_BLOCK
-    nb = -(-n // L)
-    A = np.empty((nb * L, m))
-    X = np.empty((nb * L, m))
-    A[:n], X[:n] = a, x
-    A[n:], X[n:] = 1.0, 0.0
-    A, X = A.reshape(nb, L, m), X.reshape(nb, L, m)
-    tmp = np.empty((nb, L, m))
-    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
-        d = 1
-        while d < L:
-            t = tmp[:, d:]
-            np.multiply(A[:, d:], X[:, :-d], out=t)
-            X[:, d:] += t
-            np.multiply(A[:, d:], A[:, :-d], out=t)
-            A[:, d:] = t
-            d *= 2
-        c = first_order_scan(A[:, -1], X[:, -1], r[0])      # state at each block's start
-        A *= c[:-1, None, :]
-        X += A
-    r[1:] = X.reshape(nb * L, m)[:n]
-    return r
-
-
-def filter_coefficients(h: np.ndarray, gain: np.ndarray, method: str = "exact"
-                        ) -> tuple[np.ndarray, np.ndarray]:
-    """Per-interval ``a (N - 1, nv)`` and ``b`` with ``r_k+1 = a_k r_k + b_k dy_k``."""
-    _check_choice("method", method, METHODS)
-    K = np.asarray(gain, float)
-    if method == "exact":
-        a = np.exp(-np.outer(h, K))
-        return a, (1.0 - a) / h[:, None]
-    return 1.0 - np.outer(h, K), np.broadcast_to(K, (len(h), len(K)))
-
-
-def filter_residual(dy: np.ndarray, h: np.ndarray, gain: np.ndarray, method: str = "exact",
-                    r0: np.ndarray | None = None) -> np.ndarray:
-    """Run the residual recursion over increments ``dy (N - 1, nv)``; returns ``r (N, nv)``.
-
-    Linear in ``dy`` (and in ``r0``). ``h`` are the intervals in s (uniform or not: the same
-    vectorised recursion, :func:`first_order_scan`), ``gain`` K per joint in 1/s.
-    """
-    a, b = filter_coefficients(np.asarray(h, float), gain, method)
-    r0 = np.zeros(dy.shape[1]) if r0 is None else np.asarray(r0, float)
-    return first_order_scan(a, b * dy, r0)
 
 
 CHUNK = 65536     # samples per chunk of the batch observer: memory O(CHUNK nv) beyond the log

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from forceobs.errors import InvalidParameter
+from forceobs.observers.noise import runs
 
 if TYPE_CHECKING:
     from forceobs.io.log import JointLog
@@ -84,8 +85,6 @@ class Report:
 
 def _runs(mask: np.ndarray) -> np.ndarray:
     """Lengths of the runs of True in a 1-D boolean array."""
-    from forceobs.observers.contact.detect import runs
-
     starts, ends = runs(mask)
     return ends - starts
 

@@ -32,8 +32,8 @@ from forceobs.observers.momentum import (
     gains_vector,
     momentum_increments,
     momentum_residual,
-    trapezoid,
 )
+from forceobs.observers.residual import trapezoid
 from forceobs.observers.wrench import WrenchEstimator
 from forceobs.sensitivity import perturb
 

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from forceobs.io.files import atomic_path
-from forceobs.observers.contact.detect import Detection, Thresholds, runs
+from forceobs.observers.contact.detect import Detection, Thresholds
+from forceobs.observers.noise import runs
 from forceobs.plotting import pyplot
 
 
