@@ -7,8 +7,7 @@ import pinocchio as pin
 import pytest
 
 import forceobs
-from forceobs.model.dynamics import reference_frame
-from forceobs.model.spatial import change_reference, shift_wrench, transform_wrench
+from forceobs.model.spatial import change_reference, reference_frame, shift_wrench, transform_wrench
 
 
 def _random_state(robot, rng):

@@ -1,15 +1,7 @@
-"""ROS 2 bags: joint logs from ``sensor_msgs/msg/JointState`` messages (sqlite3 and MCAP storage).
-
-Read with the pure-Python ``rosbags`` library (no ROS install). A bag is a bag folder (with
-``metadata.yaml``) or a single ``.db3``/``.mcap`` storage file. Joints are taken by name from each
-message (``name``, ``position``, ``velocity``, ``effort``), so the order a driver publishes them in
-does not matter; :meth:`forceobs.JointLog.for_robot` then matches them to the robot.
-
-Time base: the message's ``header.stamp`` by default, the time the driver sampled the joints (what
-the observer needs: the controller's clock, free of transport and recorder delays). ``receive``
-uses the recorder's receive time instead (for drivers that leave the header stamp at zero, which
-is detected and then used automatically, with a note in ``source``). Time starts at 0 at the first
-message; the absolute start is kept in ``source['t0_ns']``.
+"""ROS 2 bags (a bag folder, ``.db3`` or ``.mcap``) of ``sensor_msgs/msg/JointState`` as joint logs,
+read with ``rosbags`` (no ROS install). Joints are taken by name from each message; time in s from
+the first message, by ``header.stamp`` (the driver's clock) or the receive time (``receive``, or
+automatically when the stamps are zero); the absolute start in ``source['t0_ns']``. docs/logs.md.
 """
 
 from __future__ import annotations

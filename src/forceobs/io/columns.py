@@ -1,29 +1,7 @@
-"""Column maps: read header-less vendor CSVs (which column is t, q, v, tau, in which units).
-
-A column map is a small TOML or JSON file (docs/logs.md)::
-
-    delimiter = ","                 # or "whitespace"; default ","
-    skip_rows = 0                   # header lines to skip; default 0
-    row_width = 31                  # optional: values per row the format has (checked)
-    joint_names = ["shoulder_pan_joint", ...]   # optional: matched to the robot by name
-
-    [columns]                       # 0-based indices: an integer, a list, or "start:stop"
-    t = 0                           # (stop excluded, as a Python slice)
-    q = "1:7"
-    v = "7:13"
-    current = "13:19"               # or tau = "25:31"
-
-    [units]                         # default SI: s, rad, rad/s, N m, A
-    t = "s"                         # s, ms, us, ns
-    q = "rad"                       # rad, deg, m, mm (a string, or one per joint)
-    v = "rad/s"                     # rad/s, deg/s, rpm, m/s, mm/s
-    current = "A"                   # A, mA (tau: N m, Nm, mN m, N)
-
-    torque_gain = [10.0, ...]       # N m per A, one per joint: tau = gain x current
-
-Errors name the map file, the key and the value. A last row cut short (a log stopped
-mid-write) is dropped and counted in the log's ``source`` (``truncated_rows``); a bad row
-anywhere else is an error naming its row.
+"""Column maps: header-less vendor CSVs read through a small TOML or JSON file saying which
+columns are t, q, v, tau (or current and a torque gain in N m/A) and in which units (converted to
+SI). The format is in docs/logs.md. Errors name the map file, the key and the value; a last row cut
+short is dropped and counted (``source['truncated_rows']``).
 """
 
 from __future__ import annotations

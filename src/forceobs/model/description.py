@@ -369,14 +369,21 @@ class RobotDescription:
         write_text_atomic(path, self.to_toml(path.resolve().parent))
 
 
+def shipped_robots_dir() -> Path:
+    """The folder of the URDFs this project ships (in the wheel, or the checkout's ``robots/``)."""
+    package = Path(__file__).resolve().parents[1]          # src/forceobs (or site-packages)
+    inside = package / "robots"
+    if inside.is_dir():
+        return inside
+    return package.parents[1] / "robots"
+
+
 #: Description files being read through ``extends`` (a file may not extend itself).
 _EXTENDING: list[Path] = []
 
 
 def shipped_description(name: str) -> Path | None:
     """The shipped description file of the robot called ``name`` (``robots/**/*.toml``)."""
-    from forceobs.model.sources import shipped_robots_dir
-
     for path in sorted(shipped_robots_dir().rglob("*.toml")):
         try:
             data = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -397,8 +404,6 @@ def _extended(err: Any, value: Any, base: Path, where: Path) -> RobotDescription
     if path is None:
         path = (base / Path(value).expanduser()).resolve()
         if not path.is_file():
-            from forceobs.model.sources import shipped_robots_dir
-
             names = sorted(p.stem for p in shipped_robots_dir().rglob("*.toml"))
             raise err("extends", value, "neither a shipped robot nor a description file next "
                       "to this one" + _did_you_mean(value, names))

@@ -27,34 +27,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from forceobs.errors import InvalidParameter
 from forceobs.model.chain import chain_jacobian, chain_of, chain_placement
+from forceobs.model.spatial import reference_frame
 
 if TYPE_CHECKING:
     from forceobs.model.robot import Robot
-
-REFERENCES = {
-    "world": pin.ReferenceFrame.WORLD,
-    "local": pin.ReferenceFrame.LOCAL,
-    "local_world_aligned": pin.ReferenceFrame.LOCAL_WORLD_ALIGNED,
-}
-
-
-def reference_frame(ref: str | pin.ReferenceFrame) -> pin.ReferenceFrame:
-    """Pinocchio reference frame from ``world``/``local``/``local_world_aligned`` or the enum."""
-    if isinstance(ref, pin.ReferenceFrame):
-        return ref
-    try:
-        return REFERENCES[str(ref).lower()]
-    except KeyError:
-        raise InvalidParameter("reference", ref, f"use one of {', '.join(REFERENCES)}") from None
-
-
-def reference_name(ref: str | pin.ReferenceFrame) -> str:
-    """Lower-case name (``world``, ``local``, ``local_world_aligned``) of a reference frame."""
-    r = reference_frame(ref)
-    return next(k for k, v in REFERENCES.items() if v == r)
-
 
 _THREADS = max(1, min(2, os.cpu_count() or 1))
 # displacement |e v|_inf of the central difference for (dM/dt) v, and e <= 3e-6 s: truncation

@@ -28,7 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from forceobs.errors import InvalidParameter
-from forceobs.model.dynamics import reference_frame
+from forceobs.model.spatial import reference_frame
 
 if TYPE_CHECKING:
     from forceobs.model.robot import Robot

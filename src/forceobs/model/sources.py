@@ -13,16 +13,7 @@ import numpy as np
 import pinocchio as pin
 
 from forceobs.errors import RobotModelError
-from forceobs.model.description import LinkInertia, rigid_body_inertia, sym
-
-
-def shipped_robots_dir() -> Path:
-    """The folder of the URDFs this project ships (in the wheel, or the checkout's ``robots/``)."""
-    package = Path(__file__).resolve().parents[1]          # src/forceobs (or site-packages)
-    inside = package / "robots"
-    if inside.is_dir():
-        return inside
-    return package.parents[1] / "robots"
+from forceobs.model.description import LinkInertia, rigid_body_inertia, shipped_robots_dir, sym
 
 
 @functools.cache

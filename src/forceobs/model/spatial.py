@@ -10,6 +10,32 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from forceobs.errors import InvalidParameter
+
+#: The reference frames of a wrench, a velocity or a Jacobian, by name (Pinocchio's enum).
+REFERENCES = {
+    "world": pin.ReferenceFrame.WORLD,
+    "local": pin.ReferenceFrame.LOCAL,
+    "local_world_aligned": pin.ReferenceFrame.LOCAL_WORLD_ALIGNED,
+}
+
+
+def reference_frame(ref: str | pin.ReferenceFrame) -> pin.ReferenceFrame:
+    """Pinocchio reference frame from ``world``/``local``/``local_world_aligned`` or the enum."""
+    if isinstance(ref, pin.ReferenceFrame):
+        return ref
+    try:
+        return REFERENCES[str(ref).lower()]
+    except KeyError:
+        raise InvalidParameter("reference", ref, f"use one of {', '.join(REFERENCES)}") from None
+
+
+def reference_name(ref: str | pin.ReferenceFrame) -> str:
+    """Lower-case name (``world``, ``local``, ``local_world_aligned``) of a reference frame."""
+    r = reference_frame(ref)
+    return next(k for k, v in REFERENCES.items() if v == r)
+
+
 
 def skew(v: np.ndarray) -> np.ndarray:
     """Cross-product matrix ``[v]x`` of a vector (3,) or of a series (N, 3) -> (N, 3, 3)."""
@@ -85,8 +111,6 @@ def change_reference(wrench: np.ndarray, rotation: np.ndarray, translation: np.n
         source: ``world``, ``local`` or ``local_world_aligned``.
         target: Same choices.
     """
-    from forceobs.model.dynamics import reference_name
-
     src, dst = reference_name(source), reference_name(target)
     w = np.asarray(wrench, float)
     if src == dst:
@@ -121,7 +145,7 @@ def line_of_action(wrench: np.ndarray, min_force: float = 0.5
     Raises:
         InvalidParameter: NaN, or a force below ``min_force`` (no line can be located).
     """
-    from forceobs.errors import InvalidParameter, finite_array
+    from forceobs.errors import finite_array
 
     w = finite_array("wrench", wrench)
     f, m = w[..., :3], w[..., 3:]

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from forceobs.errors import InvalidParameter
-from forceobs.model.dynamics import reference_name
+from forceobs.model.spatial import reference_name
 
 if TYPE_CHECKING:
     from forceobs.model.robot import Robot

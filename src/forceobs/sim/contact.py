@@ -1,19 +1,7 @@
-"""Flat table contact: Hunt-Crossley normal force and Coulomb + viscous surface friction.
-
-The table frame ``R_T`` (thesis 001, fig. 3.3) has its origin at the centre of the table top and
-its z-axis along the outward surface normal. A point of the robot (the tool frame origin) that
-goes below the surface by ``x > 0`` feels (thesis 001, eq. 3.1)::
-
-    F_n = k x^alpha + lambda x^alpha xdot      (clipped at 0: the table never pulls)
-
-along the normal, where ``xdot`` is the penetration rate, and the surface friction of eq. 3.2
-with its slip corrected (papers/README.md): the Coulomb part follows the tangential sliding
-direction, not the sign of the normal velocity::
-
-    F_t = -(mu_s F_n s(v_t) + mu_k v_t),    s(v_t) = v_t / sqrt(|v_t|^2 + v_slip^2)
-
-``s`` is the unit sliding direction, regularised below ``v_slip`` so that a point at rest on the
-surface does not chatter. ``mu_k`` multiplies the sliding velocity, as in the thesis (N s/m).
+"""Flat table contact: Hunt-Crossley normal force ``F_n = k x^alpha + lambda x^alpha xdot`` (N,
+clipped at 0) and Coulomb + viscous surface friction along the sliding direction (thesis 001,
+eq. 3.1-3.2, slip corrected), in the table frame (origin at the centre of the top, z along the
+outward normal). docs/simulator.md.
 """
 
 from __future__ import annotations

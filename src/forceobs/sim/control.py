@@ -1,16 +1,7 @@
-"""Computed-torque control with joint PD feedback (thesis 001, eq. 2.4, plus feedback).
-
-At every control instant ``t_k`` the controller measures ``q, v`` and the contact torque
-``tau_ext`` (known in simulation, as eq. 2.4 assumes) and holds::
-
-    tau = M(q) (a_ref + Kp (q_ref - q) + Kd (v_ref - v)) + C(q, v) v + g(q)
-          + tau_f(v) - tau_ext
-
-over ``[t_k, t_k+1)`` (zero-order hold), ``Kp = w^2``, ``Kd = 2 zeta w``. The friction model
-is evaluated on the measured velocity by default (a joint at rest gets no Coulomb push; this
-gave the smallest observer error of the three variants tried on the wiping task with
-exact-sign friction); ``"reference"`` uses ``v_ref``, ``"hybrid"`` the measured velocity but
-``sign(v_ref)`` for a joint at rest.
+"""Computed-torque control with joint PD feedback (thesis 001, eq. 2.4): ``tau = M (a_ref + Kp e +
+Kd de) + C v + g + tau_f - tau_ext`` in N m, held over each control interval, ``Kp = w^2``,
+``Kd = 2 zeta w``. Friction on the measured velocity by default (``"reference"``: on ``v_ref``;
+``"hybrid"``: ``sign(v_ref)`` for a joint at rest). docs/simulator.md.
 """
 
 from __future__ import annotations

@@ -1,19 +1,7 @@
-"""The plant: ABA forward dynamics with joint friction and the table contact, one step at a time.
-
-Equation of motion (docs/design.md): ``M qdd + C qd + g = tau + tau_ext - tau_f(qd)``, solved for
-``qdd`` by Pinocchio's ABA with the contact force passed as an external force on the tool's
-parent joint. Integrators:
-
-- ``euler``: semi-implicit (symplectic) Euler, ``v+ = v + h a(q, v)``, ``q+ = q (+) h v+``;
-- ``rk4``: classical Runge-Kutta 4 on ``(q, v)``, the contact recomputed at every stage.
-
-Exact-sign Coulomb friction (``CoulombViscous`` with ``velocity_scale = 0``) is treated as a
-set-valued force in each Euler step: the Coulomb torque ``f`` in ``[-Fc, Fc]`` is chosen so that
-joints which would change direction within the step stop instead (maximal dissipation; the box
-problem ``v+ = v_free - h M^-1 f`` is solved with an active set). This removes the step-size
-chatter of ``Fc sign(v)``. RK4 holds that Coulomb torque over the step; viscous and offset parts
-are evaluated at every stage, and joints that torque holds end the step at rest. Any other
-friction model is evaluated explicitly.
+"""The plant: ABA forward dynamics with joint friction and the table contact (an external force on
+the tool's parent joint), one step at a time; ``euler`` (semi-implicit) or ``rk4``. Exact-sign
+Coulomb friction is set-valued in each step (joints that would reverse stop: maximal
+dissipation). Equation of motion in docs/design.md, integrators in docs/simulator.md.
 """
 
 from __future__ import annotations

@@ -1,16 +1,12 @@
-"""Where the built-in tasks put the table, and the start posture, for any robot.
-
-``ulna7`` and ``panda`` have hand-picked set-ups (:data:`~forceobs.sim.trajectory.SETUPS`). For
-any other robot (a registry name or a URDF) :func:`robot_setup` places the table itself: it
-estimates the reach from sampled configurations, tries a small grid of table positions in front
-of the arm and below its shoulder, and keeps the one where the tool reaches the wipe square's
-corners (pointing into the table when the arm has 6 or more joints) with the best-conditioned
-Jacobian and a margin to the joint limits. The result is cached per robot model (its
-fingerprint) and frame.
+"""Where the built-in tasks put the table (origin in m, yaw in rad, world frame) and the start
+posture, for any robot: hand-picked for ``ulna7`` and ``panda`` (:data:`SETUPS`), otherwise
+placed by :func:`robot_setup` (reach sampled, a grid of table positions tried for the best
+conditioned Jacobian and joint-limit margin), cached per robot fingerprint and frame.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -18,10 +14,28 @@ import pinocchio as pin
 
 from forceobs.errors import ForceobsError, InvalidParameter
 from forceobs.sim.contact import Table
-from forceobs.sim.trajectory import SETUPS, BuiltinSetup
 
 if TYPE_CHECKING:
     from forceobs.model.robot import Robot
+
+@dataclass(frozen=True)
+class BuiltinSetup:
+    """Table placement and start posture used by the built-in tasks for one robot."""
+
+    table_origin: tuple[float, float, float]
+    table_yaw: float
+    posture: tuple[float, ...]
+    table_size: tuple[float, float] = (0.6, 0.6)
+    half_span: float = 0.10
+    height: float = 0.10
+
+
+#: Hand-picked set-ups: tables well inside the workspace, away from singularities (other robots
+#: get one placed automatically by :func:`robot_setup`).
+SETUPS: dict[str, BuiltinSetup] = {
+    "ulna7": BuiltinSetup((0.36, 0.0, 0.25), 0.0, (0.0, 0.5, 0.0, 1.6, 0.0, 1.04, 0.0)),
+    "panda": BuiltinSetup((0.50, 0.0, 0.20), 0.0, (0.0, -0.2, 0.0, -2.2, 0.0, 2.0, 0.785)),
+}
 
 _CACHE: dict[tuple, BuiltinSetup] = {}
 

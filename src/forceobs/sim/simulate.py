@@ -27,6 +27,7 @@ from forceobs.sim.control import ComputedTorque
 from forceobs.sim.ik import plan_reference
 from forceobs.sim.integrate import INTEGRATORS, Plant
 from forceobs.sim.noise import Noise, parse_noise
+from forceobs.sim.push import PushLoad, parse_pushes
 from forceobs.sim.trajectory import PHASES, Reference, WipingTask, builtin_task
 
 if TYPE_CHECKING:
@@ -211,8 +212,6 @@ def simulate_reference(robot: Robot, t: np.ndarray, q_ref: np.ndarray, v_ref: np
     settings: dict[str, Any] = {"trajectory": "reference", "force": 0.0,
                                 "table": table.to_dict() if table is not None else None}
     if pushes:
-        from forceobs.sim.pushes import parse_pushes
-
         pushes = parse_pushes(pushes)
         settings["pushes"] = [p.to_dict() for p in pushes]
         # the run's clock starts at 0; the pushes' times are on the reference's clock
@@ -237,8 +236,6 @@ def _run(robot: Robot, ref: Reference, table: Table | None, fid: int, *, dt: flo
     plant = Plant(robot, fid, table, fr)
     load = None
     if pushes:
-        from forceobs.sim.pushes import PushLoad
-
         load = PushLoad(robot, pushes, plant.joint if table is not None else None)
     ctrl = ComputedTorque(robot.model, fr, bandwidth=bandwidth)
     step = plant.euler if integrator == "euler" else plant.rk4

@@ -1,18 +1,6 @@
-"""The 5-phase wiping task of thesis 001, sec. 4.1, as a smooth Cartesian reference.
-
-Phases (numbered 1-5 as the thesis' parts, fig. 4.2), defaults 1 + 0.5 + 2 + 0.5 + 1 = 5 s:
-
-1. descend from ``height`` above the first waypoint to the surface (no contact yet);
-2. penetrate to the depth that gives the requested normal force, ``x_p = (F/k)^(1/alpha)``
-   (eq. 4.2), along ``x(t) = x_p c(u)^(2/3)`` so that the force itself ramps as a cubic
-   smoothstep (:func:`press`);
-3. wipe along the straight segments through the waypoints at that depth (stopping at each);
-4. leave: rise back to the surface height (the press profile reversed);
-5. rise to ``height`` and stop.
-
-Every other segment follows a minimum-jerk time law ``s = 10 u^3 - 15 u^4 + 6 u^5``, so position,
-velocity and acceleration are continuous and the task starts and ends at rest. Points are in the
-table frame (x, y on the surface, z along its outward normal).
+"""The 5-phase wiping task of thesis 001, sec. 4.1 (descend, penetrate, wipe, leave, rise; 5 s by
+default) as a smooth Cartesian reference in the table frame (x, y on the surface, z along its
+normal, m): minimum-jerk segments, the press ramping the force as a smoothstep. docs/simulator.md.
 """
 
 from __future__ import annotations
@@ -23,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from forceobs.errors import InvalidParameter
+from forceobs.sim.setup import robot_setup
 
 if TYPE_CHECKING:
     from forceobs.model.robot import Robot
@@ -179,25 +168,6 @@ class WipingTask:
         return p, v, a, phase.astype(int)
 
 
-@dataclass(frozen=True)
-class BuiltinSetup:
-    """Table placement and start posture used by the built-in tasks for one robot."""
-
-    table_origin: tuple[float, float, float]
-    table_yaw: float
-    posture: tuple[float, ...]
-    table_size: tuple[float, float] = (0.6, 0.6)
-    half_span: float = 0.10
-    height: float = 0.10
-
-
-#: Hand-picked set-ups: tables well inside the workspace, away from singularities (other robots
-#: get one placed automatically by :func:`forceobs.sim.setup.robot_setup`).
-SETUPS: dict[str, BuiltinSetup] = {
-    "ulna7": BuiltinSetup((0.36, 0.0, 0.25), 0.0, (0.0, 0.5, 0.0, 1.6, 0.0, 1.04, 0.0)),
-    "panda": BuiltinSetup((0.50, 0.0, 0.20), 0.0, (0.0, -0.2, 0.0, -2.2, 0.0, 2.0, 0.785)),
-}
-
 BUILTIN_TASKS = ("wipe1", "wipe2")
 
 
@@ -226,8 +196,6 @@ def builtin_task(name: str, robot: Robot | None = None, frame: str | int | None 
             raise InvalidParameter("half_span", half_span, "must be > 0 m")
         s = height = float(half_span)
     elif robot is not None:
-        from forceobs.sim.setup import robot_setup
-
         setup = robot_setup(robot, frame)
         s, height = setup.half_span, setup.height
     pts = [[-s, -s], [s, s]] if key == "wipe1" else [[0.5 * s, -s], [-1.5 * s, s]]

@@ -14,8 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from forceobs.errors import InvalidParameter, LogError, require_finite
-from forceobs.model.dynamics import reference_name
-from forceobs.model.spatial import change_reference, transform_wrench
+from forceobs.model.spatial import change_reference, reference_name, transform_wrench
 
 if TYPE_CHECKING:
     from forceobs.model.robot import Robot
