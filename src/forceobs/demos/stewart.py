@@ -1,14 +1,7 @@
-"""The experiments of paper 003_601787e99828aefe (figs. 7-9), in simulation.
-
-* fig. 7: random force on one leg, impedance by FFT, fit of ``K`` and ``T1`` (eq. (17));
-* fig. 8: a push normal to the shell at ``alpha = 120 deg``, ``beta = 42 deg``; magnitude from
-  eq. (11) and contact point from eq. (16);
-* fig. 9: three impulses at the same point, in the vertical plane through it, 20, 40 and 60 deg
-  above the x-y plane; contact point from eq. (12)-(14) with the shell radius fixed, and with the
-  radius free from the three peaks together (CasADi).
-
-:func:`run_demo` returns a JSON-able summary and, given a folder, writes ``summary.json``,
-``runs.npz`` and three PNGs there.
+"""The experiments of paper 003 (figs. 7-9) in simulation: a leg's impedance fit (fig. 7), a push on
+the shell located by eq. (11)/(16) (fig. 8), three impulses at one point located by eq. (12)-(14)
+(fig. 9). :func:`run_demo` returns a JSON-able summary and can write ``summary.json``,
+``runs.npz`` and three PNGs. docs/stewart.md.
 """
 
 from __future__ import annotations

@@ -1,40 +1,7 @@
-"""Robot description files: one TOML file that says everything forceobs needs about an arm.
-
-A URDF carries kinematics and nominal inertias; a real arm needs more: which frame is the tool,
-which joints are held (a gripper), the reflected rotor inertias (armature), the joint friction and
-the inertial parameters someone identified. ``my_arm.toml``::
-
-    urdf = "my_arm.urdf"                 # relative to this file, absolute, or package://pkg/...
-    tool_frame = "tool0"
-    friction = "friction.json"           # a preset name or a JSON file (relative to this file)
-    package_dirs = ["../meshes"]         # folders holding the URDF's package:// meshes
-    missing_meshes = "warn"              # or "ignore": meshes known to be absent, no warning
-
-    [locked]                             # joints removed from the model, held at this value
-    finger_joint = 0.0
-
-    [armature]                           # reflected rotor inertia, kg m^2, by joint name
-    shoulder_lift_joint = 3.7434
-
-    [inertia]                            # identified inertial parameters, per URDF link
-    reference = "origin"                 # "origin": first moment and inertia about the link
-                                         # frame's origin; "com": COM and inertia about the COM
-    [inertia.links.upper_arm_link]
-    mass = 7.93
-    first_moment = [0.05, -0.28, 3.26]   # m c in kg m  (with reference "com": com = [x, y, z] m)
-    inertia = [3.93, 0.85, 0.15, 3.72, -0.59, 1.90]   # Ixx Ixy Ixz Iyy Iyz Izz, kg m^2
-
-    [payload]                            # a rigid load on a link or frame
-    frame = "tool0"
-    mass = 1.0
-    com = [0.0, 0.0, 0.05]               # in that frame, m
-    inertia = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]   # about the COM, frame axes
-
-Every robot forceobs knows by name is such a file in ``robots/`` (``ulna7``, ``ur10e``, the
-example-robot-data arms...), so a robot is the same by name and by path: a shipped URDF's path
-uses its shipped description (``robots/ulna7/ulna7.toml`` for ``robots/ulna7/ulna7.urdf``). Any
-other URDF path is that URDF alone; a description of your own is used when it is named;
-``load_robot(urdf, description=False)`` gives the bare URDF.
+"""Robot description files: one TOML file with what a URDF lacks (the tool frame, locked joints,
+armature in kg m^2, friction, identified inertial parameters in SI units, a payload, mesh folders).
+Every robot known by name is such a file in ``robots/``, so a robot is the same by name and by
+path; ``load_robot(urdf, description=False)`` gives the bare URDF. The format: docs/robots.md.
 """
 
 from __future__ import annotations

@@ -1,22 +1,8 @@
-"""Rigid-body dynamics and frame kinematics of a :class:`~forceobs.Robot`, per sample and batched.
-
-Equation of motion (SI units, docs/design.md):
-``M(q) qdd + C(q, qd) qd + g(q) = tau + tau_ext - tau_f(qd)``, with ``tau_ext = J(q)^T w_ext``.
-
-The batched calls take ``Q (N, nq)`` and ``V (N, nv)`` and run the RNEA terms in C++ over the whole
-series (``pinocchio.rneaInParallel``). ``C(q, v)^T v`` of a series needs no Coriolis matrix: it is
-the gradient of the kinetic energy at fixed ``v``, ``C^T v = (dM/dt) v - C v``, where ``(dM/dt) v``
-is the directional derivative of ``M(q) v`` along ``v`` and ``C v`` the velocity part of the
-RNEA. Two RNEA passes at ``q -/+ e v`` (``e = 3e-6 s / max(|v|_inf, 1 rad/s)``), with velocity
-``v`` and acceleration ``+/- v / e``, give both ``M(q) v`` (their scaled difference) and
-``C^T v - g`` (minus their mean): two passes a sample, O(n), no (N, nv, nv) array. Its error
-against ``computeCoriolisMatrix(q, v)^T v`` is below ``1e-8`` of ``|M| |v|^2``
-(``tests/test_dynamics.py``, docs/observer.md).
-
-The batched calls keep their own copies of the model (one per C++ thread, ``pinocchio.ModelPool``);
-a fingerprint of the model's dynamic parameters (inertias, joint placements, armature, rotor
-inertias, gravity) is checked on every batched call, so an in-place change of the model (e.g.
-``model.inertias[3] = ...``) reaches the batched terms as it reaches the single-sample ones.
+"""Rigid-body dynamics and frame kinematics of a :class:`~forceobs.Robot`, per sample and batched:
+``M(q) qdd + C(q, qd) qd + g(q) = tau + tau_ext - tau_f(qd)`` in SI units (docs/design.md).
+Batched calls take ``Q (N, nq)``, ``V (N, nv)`` and run the RNEA terms in C++ threads
+(``C^T v`` from two RNEA passes, no Coriolis matrix: docs/observer.md); their model copies are
+checked against the model's fingerprint on every call, so in-place edits reach them.
 """
 
 from __future__ import annotations

@@ -1,22 +1,12 @@
-"""Kinematics of one configuration, computed once (``robot.dynamics.at(q)``).
-
-An estimator that needs the placements or Jacobians of several frames at the same configuration
-(the sensor and the TCP of a flange tool, the twelve attachment points of a Stewart platform)
-should not run Pinocchio's forward kinematics once per frame. A :class:`KinematicsSnapshot` runs
-it once (``forwardKinematics`` + ``updateFramePlacements``, and ``computeJointJacobians`` when
-Jacobians are asked for) on its own ``pinocchio.Data``; every placement and frame Jacobian after
-that is a read of that data::
+"""Kinematics of one configuration computed once (``robot.dynamics.at(q)``): one forward
+kinematics pass (and the joint Jacobians when asked) on its own ``pinocchio.Data``; every
+placement (m) and frame Jacobian after that is a read, returned as a copy::
 
     kin = robot.dynamics.at(q, jacobians=True)
-    oMs, oMa = kin.placement("ft_sensor"), kin.placement("tcp")
-    J = kin.jacobian("tcp", "local")              # any reference, no further kinematics pass
-    P = kin.translations(["base_a", "base_b"])    # (k, 3)
+    J = kin.jacobian("tcp", "local")              # any reference, no further pass
 
-Reads return copies, so they stay valid after :meth:`KinematicsSnapshot.update`, which redoes
-the pass for another configuration on the same data (creating a ``pinocchio.Data`` costs tens
-of microseconds, more than the pass itself: a loop should keep one snapshot and update it).
-The model is read at each pass: after changing its kinematic parameters in place, update the
-snapshot (or take a new one) before reading.
+:meth:`KinematicsSnapshot.update` redoes the pass at another ``q`` on the same data (keep one in
+a loop: a new ``Data`` costs more than the pass).
 """
 
 from __future__ import annotations

@@ -1,23 +1,8 @@
-"""Pre-flight check of a joint log before trusting a force estimate (``forceobs check``).
-
-Each check gives one :class:`Finding` (``ok``, ``warning`` or ``problem``) with a one-line
-message naming the numbers. A log is fit for the observer when nothing is a ``problem``:
-
-- ``joints``: the log's joint names match the robot (or, without names, its joint count);
-- ``clock``: sample rate, jitter, gaps (an interval over twice the median is a problem);
-- ``repeats``: repeated time stamps the reader dropped;
-- ``velocity``: ``v`` agrees with the time derivative of ``q`` (slope 1 within 10 %, correlation
-  above 0.9: catches degrees, swapped or frozen velocity columns), and its white noise;
-- ``saturation``: a torque or velocity channel sitting at its extreme over runs of samples, or at
-  the robot's effort/velocity limit;
-- ``frozen``: a channel that does not change for a long run while the arm moves;
-- ``ghost``: the ghost force on the contact-free stretch at the chosen gain, against
-  ``max_ghost`` (:func:`~.uncertainty.ghost_figure`: RMS ``|f|`` at the frame over the samples
-  where a joint is faster than 0.01 rad/s and the Jacobian condition is below 20); a stretch
-  near a singular pose is a problem, named with its condition;
-- ``standstill``: the same at standstill (no joint that fast), with a deadband also how much
-  of it the reported ``+-Fc`` band holds;
-- ``gain``: the gain ``--gain auto`` would pick there (:func:`.gain.choose_gain`).
+"""Pre-flight check of a joint log before trusting a force estimate (``forceobs check``): joints,
+clock, repeats, velocity against the derivative of q, saturation, frozen channels, the ghost force
+(N) on the contact-free stretch and at standstill, and the gain ``--gain auto`` would pick; each a
+:class:`Finding` (``ok``, ``warning`` or ``problem``) naming its numbers. The checks and their
+limits: docs/observer.md.
 """
 
 from __future__ import annotations

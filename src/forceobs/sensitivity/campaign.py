@@ -1,30 +1,8 @@
-"""Campaigns: Monte-Carlo model errors over many robots x trajectories x seeds, on Dask.
-
-A campaign draws all parameters at once (every joint's Coulomb and viscous friction, every link's
-inertia, the payload, optionally the contact-frame offset) for many runs and reports the spread
-of the force-estimate error. Each task is one ``(robot, trajectory, seed)``: it simulates (or
-reads from the cache) the ground truth once, evaluates its draws by superposition
-(:class:`~.superposition.Superposition`) and returns per-draw metrics. Tasks run on Dask
-distributed -- a :class:`~dask.distributed.LocalCluster` when no scheduler address is given --
-or in-process; results are identical because each task seeds its own generator from
-``(seed, robot, trajectory)``.
-
-Spec (TOML or JSON)::
-
-    robots = ["ulna7"]
-    trajectories = ["wipe1", "wipe2"]
-    seeds = [0, 1, 2]
-    draws = 200                       # per (robot, trajectory, seed)
-    parameters = ["coulomb", "viscous", "mass", "payload"]
-    spread = 10.0                     # % (mm for offset): uniform half-width or normal sigma
-    distribution = "uniform"          # or "normal"
-    cache = "results/campaign-cache"  # simulated ground truth, shared by the workers
-    [sim]
-    dt = 1e-4
-    control_dt = 1e-3
-    force = 10.0
-    [observer]
-    gain = 1000.0
+"""Campaigns: Monte-Carlo model errors (all parameters drawn at once) over robots x trajectories x
+seeds, on Dask (a local cluster without a scheduler address) or in-process, with the same
+numbers either way (each task seeds from ``(seed, robot, trajectory)``). A task simulates (or
+reads) its ground truth once and evaluates its draws by superposition. Spec and outputs:
+docs/sweep.md.
 """
 
 from __future__ import annotations

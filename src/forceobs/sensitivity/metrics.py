@@ -1,15 +1,6 @@
-"""Error metrics against ground truth (thesis 001, eq. 4.3-4.5) and the contact window.
-
-For an error series ``e(t) = estimate(t) - truth(t)`` over ``n`` samples:
-
-- ``E_mae  = 1/n sum |e|``                       (eq. 4.3, 001_7b8cd3cf7e739ed9)
-- ``E_rms  = sqrt(1/n sum e^2)``                 (eq. 4.4)
-- ``E_mape = 100/n sum |e / truth|``  in %       (eq. 4.5), only inside the contact window, where
-  the true force is non-zero; samples whose true value is (almost) zero are left out per axis so
-  the ratio stays finite.
-
-All functions reduce over the time axis (axis ``-2`` of ``(..., N, m)`` arrays, so a stack of
-levels ``(L, N, m)`` gives ``(L, m)``).
+"""Error metrics against ground truth (thesis 001, eq. 4.3-4.5): MAE, RMSE (units of the signal, N
+or N m) and MAPE in % inside the contact window (samples with a near-zero truth left out per
+axis), reduced over the time axis ``-2`` of ``(..., N, m)`` arrays. docs/sweep.md.
 """
 
 from __future__ import annotations

@@ -1,18 +1,7 @@
-"""Model errors the sweeps inject into the observer (thesis 001, ch. 4): what a level means.
-
-The true robot (the simulator's) never changes; only the observer's model does. A perturbation is
-``(parameter, target, level)``:
-
-- ``coulomb`` / ``viscous``: ``Fc_j`` / ``Fv_j`` times ``1 + level/100`` (level in %), per joint
-  or on all joints at once (thesis sec. 4.2.2).
-- ``mass``: the spatial inertia of link ``j`` times ``1 + level/100``: mass and rotational inertia
-  scaled together about the unchanged centre of mass (a payload carried by the link is left out;
-  it is the ``payload`` parameter).
-- ``payload``: the payload's spatial inertia times ``1 + level/100``. The payload is the inertia
-  of a frame named ``payload*`` (ulna7: 1 kg), else a point mass of ``payload_mass`` at the tool
-  frame origin (a payload the observer's model is missing or has in excess).
-- ``offset``: the contact frame moved by ``level`` mm along its own x, y or z axis (or along all
-  three: ``target="all"``): an error in the contact Jacobian. Not linear: brute force only.
+"""Model errors the sweeps inject into the observer's model (never the simulator's), as
+``(parameter, target, level)``: ``coulomb``, ``viscous``, ``mass``, ``payload`` scaled by ``1 +
+level/100`` (level in %), ``offset`` moving the contact frame by ``level`` mm. The table of what
+each means is in docs/sweep.md (thesis 001, ch. 4).
 """
 
 from __future__ import annotations

@@ -1,17 +1,7 @@
-"""Sensitivity sweeps: how wrong the force estimate gets when the observer's model is wrong.
-
-The study of thesis 001, ch. 4, on any robot with a tool frame: simulate the true robot along a
-trajectory once (ground truth), then run the momentum observer with a perturbed model at each
-level of each parameter, one joint at a time and on all joints at once, and measure the error of
-the contact-force estimate (eq. 4.3-4.5). Linear parameters are evaluated by superposition
-(:mod:`..superposition`), the contact-frame offset and ``exact_rerun`` by re-running the observer.
-
-Products (see :func:`run_sweep`): the ideal case (Tables 4.1, 4.2), per level metrics, the
-sensitivity S (slope of MAE/RMSE against the size of the uncertainty, with its fit quality) per
-target, parameter and axis, and the all-joint uncertainty at which MAPE reaches 10 % per axis.
-
-Modules: :mod:`.settings` (what a study is), :mod:`.cache` (ground truth and resume),
-:mod:`.results` (what it finds), :mod:`.run` (how it runs).
+"""Sensitivity sweeps (thesis 001, ch. 4): the force estimate's error (eq. 4.3-4.5) when the
+observer's model is wrong, level by level, per joint and on all joints; linear parameters by
+superposition, the rest by re-running. :mod:`.settings` (what a study is), :mod:`.cache` (ground
+truth, resume), :mod:`.results` (what it finds), :mod:`.run` (how it runs). docs/sweep.md.
 """
 
 from __future__ import annotations

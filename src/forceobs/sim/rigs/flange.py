@@ -1,16 +1,8 @@
-"""Simulation of paper 002's experiment: a heavy tool with a long lever on a compliant sensor
-pressing a pin against a surface (point-surface contact, figs. 9-10) or into a hole (figs. 11-12).
-
-The robot is the paper's position-controlled "ideal robot" (fig. 2) with a first-order lag:
-every interface period ``dt`` the desired TCP pose of eq. (7) is computed from the forward
-kinematics of the Robot (``flange_tool.urdf``) and the measured sensor deflection, optionally
-revised by eq. (28), (29) or (30), and the robot moves a fraction ``1 - exp(-dt / robot_lag)``
-towards it (Pinocchio CLIK on the TCP frame). The tool hangs on the compliant sensor; at every
-step its deflection is the quasi-static equilibrium ``xi = C w(xi)`` with the environment:
-
-* ``surface``: frictionless plane, unilateral normal stiffness (point-surface contact);
-* ``hole``: the same plus a lateral stop with backlash (the screws met the threaded holes);
-* ``full``: a 6-DoF contact with a misaligned object (full contact: torques are measured).
+"""Paper 002's experiment in simulation: a heavy tool on a compliant sensor pressing a pin against
+a surface (figs. 9-10) or into a hole (figs. 11-12), moved by a position-controlled robot with a
+first-order lag towards the pose of eq. (7) (optionally revised by eq. (28)-(30)); the sensor's
+deflection is the quasi-static equilibrium with the environment (``surface``, ``hole``,
+``full``). Poses in m and rad at the TCP frame. docs/flange.md.
 """
 
 from __future__ import annotations

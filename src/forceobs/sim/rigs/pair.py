@@ -1,14 +1,7 @@
-"""Simulated height adjustment of the cylindrical pair (the ``forceobs pair demo`` ground truth).
-
-The sleeve rides on ulna7 (``mount_tool``) and is driven by resolved-rate tracking at 500 Hz
-while its height rises at 2.5 mm/s (sec. 6 of paper 000); in the dynamic environment the inner
-link moves with the 3-axis stage. A scripted relative pose (lateral offset ``u`` at the sensor
-origin, tilt ``theta``) walks through null, single-point, line and two-point contact. Contacts are
-four springs (A/B wall x near/far edge) on the penetration ``c(d) = u - d sin(theta)`` beyond the
-clearance; the F/T reading comes from :func:`.model.ft_reading` with the tool's acceleration
-from the arm model plus Gaussian sensor noise. With ``closed_loop`` the estimator's actions
-(:mod:`.estimator`) are integrated into corrections of ``u`` and ``theta``; rotations turn the tool
-about the middle of the sleeve (depth ``l_t + l_w / 2``, where a compliance centre would sit).
+"""The cylindrical pair's height adjustment in simulation (paper 000, sec. 6; the ground truth of
+``forceobs pair demo``): the sleeve on ulna7 rises at 2.5 mm/s through null, single-point, line
+and two-point contact (four edge springs), the F/T reading with the tool's acceleration and
+sensor noise; ``closed_loop`` feeds the estimator's corrections back. docs/pair.md.
 """
 
 from __future__ import annotations
