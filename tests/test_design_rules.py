@@ -217,15 +217,25 @@ def private_attributes(modules: dict[str, Path], package: str = "forceobs") -> l
 
 
 def init_definitions(modules: dict[str, Path]) -> list[str]:
-    """Functions and classes defined in a package's ``__init__.py`` (beyond lazy import)."""
+    """What a package's ``__init__.py`` does beyond re-exporting: a class, a function other than
+    the lazy import's, or any statement but imports, name assignments and the docstring."""
     out = []
     for module, path in modules.items():
         if path.name != "__init__.py":
             continue
-        for node in ast.parse(path.read_text(), str(path)).body:
-            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)) and (
-                    node.name not in INIT_ALLOWED_DEFS or isinstance(node, ast.ClassDef)):
-                out.append(f"{module}:{node.lineno} defines {node.name}")
+        for i, node in enumerate(ast.parse(path.read_text(), str(path)).body):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+                if node.name not in INIT_ALLOWED_DEFS or isinstance(node, ast.ClassDef):
+                    out.append(f"{module}:{node.lineno} defines {node.name}")
+            elif isinstance(node, (ast.Assign, ast.AnnAssign)):
+                targets = node.targets if isinstance(node, ast.Assign) else [node.target]
+                if not all(isinstance(t, ast.Name) for t in targets):
+                    out.append(f"{module}:{node.lineno} assigns to more than a name")
+            elif isinstance(node, ast.If) and _is_type_checking(node.test):
+                continue
+            elif not (isinstance(node, (ast.Import, ast.ImportFrom)) or (i == 0 and isinstance(
+                    node, ast.Expr) and isinstance(node.value, ast.Constant))):
+                out.append(f"{module}:{node.lineno} runs a {type(node).__name__} statement")
     return out
 
 
@@ -338,7 +348,7 @@ def test_the_checker_finds_each_broken_rule(tmp_path: Path) -> None:
     _write(src, {
         "__init__.py": "from pkg.top.a import run\n",
         "errors.py": "",
-        "low/__init__.py": "def helper():\n    pass\n",
+        "low/__init__.py": "def helper():\n    pass\nimport os\nos.getcwd()\n",
         "low/a.py": ("from pkg import errors\n"
                      "def f():\n    from pkg.top import a\n"  # upward, inside a function
                      "    from .b import _hidden\n"),  # private name, relative import
@@ -367,7 +377,8 @@ def test_the_checker_finds_each_broken_rule(tmp_path: Path) -> None:
         "pkg.top.a:2 imports private module pkg.low.sub._y",
     ]
     assert private_attributes(modules, "pkg") == ["pkg.top.a:4 uses pkg.low.b._secret"]
-    assert init_definitions(modules) == ["pkg.low:1 defines helper"]
+    assert init_definitions(modules) == ["pkg.low:1 defines helper",
+                                         "pkg.low:4 runs a Expr statement"]
     graph = graph_of(imports)
     # a <-> top.a through a function-level import; b <-> c; b -> top.a is TYPE_CHECKING only
     assert cycles(graph) == [["pkg.low.a", "pkg.top.a"], ["pkg.low.b", "pkg.low.c"]]
