@@ -1,22 +1,8 @@
-"""Rigid-body dynamics and frame kinematics of a :class:`~forceobs.Robot`, per sample and batched.
-
-Equation of motion (SI units, docs/design.md):
-``M(q) qdd + C(q, qd) qd + g(q) = tau + tau_ext - tau_f(qd)``, with ``tau_ext = J(q)^T w_ext``.
-
-The batched calls take ``Q (N, nq)`` and ``V (N, nv)`` and run the RNEA terms in C++ over the whole
-series (``pinocchio.rneaInParallel``). ``C(q, v)^T v`` of a series needs no Coriolis matrix: it is
-the gradient of the kinetic energy at fixed ``v``, ``C^T v = (dM/dt) v - C v``, where ``(dM/dt) v``
-is the directional derivative of ``M(q) v`` along ``v`` and ``C v`` the velocity part of the
-RNEA. Two RNEA passes at ``q -/+ e v`` (``e = 3e-6 s / max(|v|_inf, 1 rad/s)``), with velocity
-``v`` and acceleration ``+/- v / e``, give both ``M(q) v`` (their scaled difference) and
-``C^T v - g`` (minus their mean): two passes a sample, O(n), no (N, nv, nv) array. Its error
-against ``computeCoriolisMatrix(q, v)^T v`` is below ``1e-8`` of ``|M| |v|^2``
-(``tests/test_dynamics.py``, docs/observer.md).
-
-The batched calls keep their own copies of the model (one per C++ thread, ``pinocchio.ModelPool``);
-a fingerprint of the model's dynamic parameters (inertias, joint placements, armature, rotor
-inertias, gravity) is checked on every batched call, so an in-place change of the model (e.g.
-``model.inertias[3] = ...``) reaches the batched terms as it reaches the single-sample ones.
+"""Rigid-body dynamics and frame kinematics of a :class:`~forceobs.Robot`, per sample and batched:
+``M(q) qdd + C(q, qd) qd + g(q) = tau + tau_ext - tau_f(qd)`` in SI units (docs/design.md).
+Batched calls take ``Q (N, nq)``, ``V (N, nv)`` and run the RNEA terms in C++ threads
+(``C^T v`` from two RNEA passes, no Coriolis matrix: docs/observer.md); their model copies are
+checked against the model's fingerprint on every call, so in-place edits reach them.
 """
 
 from __future__ import annotations
@@ -27,34 +13,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pinocchio as pin
 
-from forceobs.errors import InvalidParameter
 from forceobs.model.chain import chain_jacobian, chain_of, chain_placement
+from forceobs.model.spatial import reference_frame
 
 if TYPE_CHECKING:
     from forceobs.model.robot import Robot
-
-REFERENCES = {
-    "world": pin.ReferenceFrame.WORLD,
-    "local": pin.ReferenceFrame.LOCAL,
-    "local_world_aligned": pin.ReferenceFrame.LOCAL_WORLD_ALIGNED,
-}
-
-
-def reference_frame(ref: str | pin.ReferenceFrame) -> pin.ReferenceFrame:
-    """Pinocchio reference frame from ``world``/``local``/``local_world_aligned`` or the enum."""
-    if isinstance(ref, pin.ReferenceFrame):
-        return ref
-    try:
-        return REFERENCES[str(ref).lower()]
-    except KeyError:
-        raise InvalidParameter("reference", ref, f"use one of {', '.join(REFERENCES)}") from None
-
-
-def reference_name(ref: str | pin.ReferenceFrame) -> str:
-    """Lower-case name (``world``, ``local``, ``local_world_aligned``) of a reference frame."""
-    r = reference_frame(ref)
-    return next(k for k, v in REFERENCES.items() if v == r)
-
 
 _THREADS = max(1, min(2, os.cpu_count() or 1))
 # displacement |e v|_inf of the central difference for (dM/dt) v, and e <= 3e-6 s: truncation
