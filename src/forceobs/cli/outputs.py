@@ -44,8 +44,9 @@ def inputs_of(args: argparse.Namespace, robot: Robot | None = None) -> list[tupl
         desc = getattr(robot, "description", None)
         if desc is not None and getattr(desc, "path", None) is not None:
             found.append(("--robot (description)", Path(desc.path)))
-        if getattr(robot, "urdf_path", None) is not None:
-            found.append(("--robot (URDF)", Path(robot.urdf_path)))
+        urdf = getattr(robot, "urdf_path", None)
+        if urdf is not None:
+            found.append(("--robot (URDF)", Path(urdf)))
     return found
 
 

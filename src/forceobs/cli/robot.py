@@ -76,7 +76,8 @@ def robot_summary(robot: Robot) -> dict[str, Any]:
     # the URDF's own links: a link with neither mass nor visual is a pure frame (tool0)
     from forceobs.model.sources import parse_urdf
 
-    urdf_links = {el.get("name"): el for el in parse_urdf(robot.urdf_path).iter("link")}
+    urdf_links = ({} if robot.urdf_path is None else
+                  {el.get("name"): el for el in parse_urdf(robot.urdf_path).iter("link")})
     links = []
     for f in m.frames:
         if f.type != pin.FrameType.BODY or f.parentJoint == 0:

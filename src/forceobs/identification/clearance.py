@@ -74,12 +74,15 @@ class Clearance:
         if not np.isfinite(floor):
             raise InvalidParameter("floor", floor, "give the floor height in m (0: base plane)")
         self.robot = robot
-        full = pin.buildModelFromUrdf(str(robot.urdf_path))
-        geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.GeometryType.COLLISION,
-                                     package_dirs=[str(p) for p in robot.package_dirs])
-        if robot.locked:
-            ids = [full.getJointId(n) for n in robot.locked]
-            _, geom = pin.buildReducedModel(full, geom, ids, pin.neutral(full))
+        if robot.urdf_path is None:                 # Robot.from_model: the geometry given
+            geom = robot.collision_model()
+        else:
+            full = pin.buildModelFromUrdf(str(robot.urdf_path))
+            geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.GeometryType.COLLISION,
+                                         package_dirs=[str(p) for p in robot.package_dirs])
+            if robot.locked:
+                ids = [full.getJointId(n) for n in robot.locked]
+                _, geom = pin.buildReducedModel(full, geom, ids, pin.neutral(full))
         self.model = robot.model
         for g in geom.geometryObjects:
             if isinstance(g.geometry, coal.BVHModelBase):
@@ -88,7 +91,8 @@ class Clearance:
         self.n_links = geom.ngeoms
         if self.n_links and self_pairs:
             geom.addAllCollisionPairs()
-            self.srdf = Path(srdf) if srdf is not None else find_srdf(robot.urdf_path)
+            self.srdf = Path(srdf) if srdf is not None else (
+                None if robot.urdf_path is None else find_srdf(robot.urdf_path))
             if self.srdf is not None:
                 pin.removeCollisionPairs(self.model, geom, str(self.srdf))
             else:

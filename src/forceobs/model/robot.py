@@ -1,10 +1,13 @@
-"""Robot models: description files shipped here, your own, or any URDF on disk.
+"""Robot models: description files shipped here, your own, any URDF on disk, or a
+``pin.Model`` you already have.
 
 ``load_robot("panda")`` gives a :class:`Robot`: the Pinocchio model with its frames, the default
 tool frame, the default friction and the batched dynamics (:attr:`Robot.dynamics`). Every name is
 a robot description file in ``robots/`` (:mod:`forceobs.model.description`); the path of a shipped
 URDF uses its shipped description, so a robot is the same by name and by path. Any other URDF
-path is that URDF alone: a description is used when it is named.
+path is that URDF alone: a description is used when it is named. :meth:`Robot.from_model` wraps
+a model built elsewhere (example-robot-data's loaders, a model built in code), checked as
+``load_robot`` checks a URDF's.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from forceobs.model.description import (
     LinkInertia,
     RobotDescription,
     close_names,
+    rigid_body_inertia,
     sym,
     transform_parameters,
 )
@@ -54,6 +58,14 @@ from forceobs.model.sources import (
 if TYPE_CHECKING:
     from forceobs.friction.law import FrictionModel
     from forceobs.model.dynamics import Dynamics
+
+#: The joints a URDF gives Pinocchio (revolute, continuous, prismatic about an axis; floating;
+#: planar): what ``load_robot`` builds and every part of forceobs handles. ``from_model`` takes
+#: the same kinds.
+URDF_JOINTS = frozenset(
+    [f"JointModel{k}{a}" for k in ("R", "RUB", "P") for a in "XYZ"]
+    + ["JointModelRevoluteUnaligned", "JointModelRevoluteUnboundedUnaligned",
+       "JointModelPrismaticUnaligned", "JointModelFreeFlyer", "JointModelPlanar"])
 
 
 def _is_description(path: Path) -> bool:
@@ -99,7 +111,7 @@ class Robot:
         model: The Pinocchio model (locked joints removed, the description's inertias,
             payload and armature applied).
         data: A Pinocchio data for single-sample calls.
-        urdf_path: The URDF the model came from.
+        urdf_path: The URDF the model came from (``None`` for :meth:`from_model`).
         package_dirs: Folders used to resolve ``package://`` URIs.
         tool_frame: Default contact frame name.
         friction: Default joint friction (the robot's preset) or ``None``.
@@ -107,15 +119,20 @@ class Robot:
         description: The description it was built from (``None`` for a bare URDF).
     """
 
-    def __init__(self, model: pin.Model, *, name: str, urdf_path: Path,
+    def __init__(self, model: pin.Model, *, name: str, urdf_path: Path | None,
                  package_dirs: list[Path], tool_frame: str | None,
                  friction: FrictionModel | None = None,
                  locked: tuple[str, ...] | Mapping[str, float | None] = (),
-                 description: RobotDescription | None = None) -> None:
+                 description: RobotDescription | None = None,
+                 collision: pin.GeometryModel | None = None,
+                 visual: pin.GeometryModel | None = None) -> None:
         self.model = model
         self.data = model.createData()
         self.name = name
-        self.urdf_path = Path(urdf_path)
+        self.urdf_path = None if urdf_path is None else Path(urdf_path)
+        # geometry given with the model (from_model); None: read from the URDF when asked
+        self._given: dict[pin.GeometryType, pin.GeometryModel | None] = {
+            pin.GeometryType.COLLISION: collision, pin.GeometryType.VISUAL: visual}
         self.package_dirs = list(package_dirs)
         values: dict[str, float | None] = (dict(locked) if isinstance(locked, Mapping)
                                            else {n: None for n in locked})
@@ -126,9 +143,82 @@ class Robot:
         self.friction = friction
         self._dynamics: Dynamics | None = None
 
+    @classmethod
+    def from_model(cls, model: pin.Model, collision_model: pin.GeometryModel | None = None,
+                   visual_model: pin.GeometryModel | None = None, *, name: str | None = None,
+                   tool_frame: str | None = None,
+                   frames: Mapping[str, tuple[str, pin.SE3]] | None = None,
+                   friction: str | Path | dict | FrictionModel | None = None,
+                   package_dirs: Sequence[str | Path] = ()) -> Robot:
+        """A Robot from a Pinocchio model you already have, with its geometry if you have it.
+
+        ``Robot.from_model(r.model, r.collision_model, r.visual_model)`` for what
+        example-robot-data's loaders return; any ``pin.Model`` built in code. The model and
+        the geometry are copied (yours are left as they are) and checked as :func:`load_robot`
+        checks a URDF: every body moved by a joint a rigid body (finite mass >= 0, finite
+        centre of mass, an inertia about it with principal moments >= 0, each at most the sum
+        of the other two), rotor inertias finite and >= 0, and only the joints a URDF gives
+        (:data:`URDF_JOINTS`: revolute, continuous, prismatic, floating, planar).
+
+        Args:
+            model: The Pinocchio model (fixed joints already merged, as Pinocchio does).
+            collision_model: Its collision geometry (contact localization needs it), or None.
+            visual_model: Its visual geometry (the view draws it), or None.
+            name: Robot name (default: ``model.name``, else ``"robot"``).
+            tool_frame: Default contact frame (default: the deepest frame of the last joint).
+            frames: Extra frames to add, ``{name: (parent frame, placement in it)}`` (SE3 or a
+                4x4 matrix, m), e.g. a tool centre point the model lacks.
+            friction: A :class:`~forceobs.friction.law.FrictionModel`, a preset name, a JSON
+                path, a dictionary, or None (no friction).
+            package_dirs: Folders meshes are resolved from, kept for the view.
+
+        Raises:
+            RobotModelError: A body, rotor inertia or joint the rest of forceobs cannot take
+                (named), or geometry attached to joints or frames the model does not have.
+            FrameNotFound: ``tool_frame`` or a parent in ``frames`` is not a frame of the model.
+        """
+        if not isinstance(model, pin.Model):
+            raise InvalidParameter("model", type(model).__name__, "needs a pinocchio.Model "
+                                   "(example-robot-data's loaders: pass their .model, "
+                                   ".collision_model and .visual_model)")
+        label = name or str(model.name) or "robot"
+        model = model.copy()
+        check_model(model, label)
+        for fname, (parent, placement) in (frames or {}).items():
+            if model.existFrame(fname):
+                raise InvalidParameter("frames", fname, "the model already has a frame of "
+                                       "this name")
+            if not model.existFrame(parent):
+                raise FrameNotFound(parent, [f.name for f in model.frames], label)
+            pid = model.getFrameId(parent)
+            X = placement if isinstance(placement, pin.SE3) else pin.SE3(
+                np.asarray(placement, float))
+            if not np.isfinite(X.homogeneous).all():
+                raise InvalidParameter("frames", fname, "needs a finite placement")
+            pf = model.frames[pid]
+            model.addFrame(pin.Frame(fname, pf.parentJoint, pid, pf.placement * X,
+                                     pin.FrameType.OP_FRAME))
+        geoms = {}
+        for key, geom in (("collision_model", collision_model), ("visual_model", visual_model)):
+            if geom is not None:
+                geoms[key] = geom.copy()
+                check_geometry(geoms[key], model, label, key)
+        tool = tool_frame or _guess_tool_frame(model)
+        robot = cls(model, name=label, urdf_path=None,
+                    package_dirs=[Path(p).expanduser() for p in package_dirs], tool_frame=tool,
+                    collision=geoms.get("collision_model"), visual=geoms.get("visual_model"))
+        if tool is not None:
+            robot.frame_id(tool)          # raises FrameNotFound with close names
+        if friction is not None:
+            from forceobs.friction.presets import load_friction
+
+            robot.friction = load_friction(friction, robot)
+        return robot
+
     def __repr__(self) -> str:
         src = (self.description.path if self.description is not None
-               and self.description.path is not None else self.urdf_path)
+               and self.description.path is not None
+               else self.urdf_path if self.urdf_path is not None else "pin.Model")
         return (f"Robot({self.name!r}, nq={self.nq}, nv={self.nv}, tool_frame={self.tool_frame!r}"
                 f", from={str(src)!r})")
 
@@ -247,7 +337,8 @@ class Robot:
         return (bodies or matches)[0]
 
     def visual_model(self) -> pin.GeometryModel:
-        """The URDF's visual geometry (meshes resolved through :attr:`package_dirs`).
+        """The URDF's visual geometry (meshes resolved through :attr:`package_dirs`), or a copy
+        of the one given to :meth:`from_model` (empty if none was).
 
         Visuals whose mesh file cannot be found are left out (``load_robot`` warned about them);
         the view draws the rest.
@@ -255,13 +346,19 @@ class Robot:
         return self._geometry(pin.GeometryType.VISUAL)
 
     def collision_model(self) -> pin.GeometryModel:
-        """The URDF's collision geometry (coal primitives and meshes), on this model's joints.
+        """The URDF's collision geometry (coal primitives and meshes), on this model's joints,
+        or a copy of the one given to :meth:`from_model` (empty if none was).
 
         Collision meshes whose file cannot be found are left out, as for the visuals.
         """
         return self._geometry(pin.GeometryType.COLLISION)
 
     def _geometry(self, kind: pin.GeometryType) -> pin.GeometryModel:
+        given = self._given[kind]
+        if given is not None:
+            return given.copy()
+        if self.urdf_path is None:
+            return pin.GeometryModel()
         full = pin.buildModelFromUrdf(str(self.urdf_path))
         xml = urdf_without_missing_meshes(self.urdf_path, self.package_dirs)
         geom = pin.buildGeomFromUrdfString(full, xml, kind,
@@ -297,9 +394,68 @@ class Robot:
         return Robot(self.model.copy(), name=self.name, urdf_path=self.urdf_path,
                      package_dirs=self.package_dirs, tool_frame=self.tool_frame,
                      friction=self.friction, locked=dict(self.locked_values),
-                     description=self.description)
+                     description=self.description,
+                     collision=self._given[pin.GeometryType.COLLISION],
+                     visual=self._given[pin.GeometryType.VISUAL])
 
 
+# ------------------------------------------------------------------ checking a model
+def check_model(model: pin.Model, name: str) -> None:
+    """Refuse a model the rest of forceobs cannot take, as :func:`load_robot` refuses a URDF.
+
+    Per joint: its kind one of :data:`URDF_JOINTS`. Per body moved by a joint: the mass finite
+    and >= 0, the centre of mass finite, the inertia about it finite and a rigid body's
+    (:func:`~forceobs.model.description.rigid_body_inertia`). Rotor inertias finite, >= 0.
+
+    Raises:
+        RobotModelError: Names the joint and what is wrong with it or its body.
+    """
+    src = Path(f"<pin.Model {name}>")
+    for jid in range(1, model.njoints):
+        jn = model.names[jid]
+        kind = model.joints[jid].shortname()
+        if kind not in URDF_JOINTS:
+            raise RobotModelError(src, f"joint {jn!r} is a {kind}; forceobs takes the joints a "
+                                       "URDF gives (revolute, continuous, prismatic, floating, "
+                                       "planar): lock it (pin.buildReducedModel) or model it "
+                                       "as a series of those")
+        body = model.inertias[jid]
+        mass, com, ic = float(body.mass), np.asarray(body.lever, float), np.asarray(
+            body.inertia, float)
+        where = f"the body moved by joint {jn!r}"
+        if not (np.isfinite(mass) and mass >= 0):
+            raise RobotModelError(src, f"{where} has mass {mass!r}; a mass is a finite number "
+                                       ">= 0 kg")
+        if not np.isfinite(com).all():
+            raise RobotModelError(src, f"{where} has its centre of mass at {com.tolist()}; "
+                                       "give finite coordinates in m")
+        if not np.isfinite(ic).all() or not rigid_body_inertia(ic):
+            lam = np.linalg.eigvalsh(ic) if np.isfinite(ic).all() else ic.diagonal()
+            raise RobotModelError(src, f"{where} has an inertia no rigid body has (principal "
+                                       f"moments {', '.join(f'{x:.4g}' for x in lam)} kg m^2: "
+                                       "each must be >= 0 and at most the sum of the other "
+                                       "two)")
+    arm = np.asarray(model.armature, float)
+    bad = np.flatnonzero(~(np.isfinite(arm) & (arm >= 0)))
+    if bad.size:
+        raise RobotModelError(src, f"rotor inertia (armature) {arm[bad[0]]!r} at DoF "
+                                   f"{int(bad[0])}; a rotor inertia is finite and >= 0 kg m^2")
+
+
+def check_geometry(geom: pin.GeometryModel, model: pin.Model, name: str, what: str) -> None:
+    """Every geometry object attached to a joint of ``model`` (Pinocchio places geometry by its
+    parent joint).
+
+    Raises:
+        RobotModelError: Names the object and its joint index.
+    """
+    src = Path(f"<pin.Model {name}>")
+    for obj in geom.geometryObjects:
+        j = int(obj.parentJoint)
+        if not 0 <= j < model.njoints:
+            raise RobotModelError(src, f"{what}: {obj.name!r} hangs on joint {j}, the model has "
+                                       f"{model.njoints} (with the universe); build the "
+                                       "geometry on this model")
 
 
 # ------------------------------------------------------------------ building a robot
@@ -676,6 +832,9 @@ def description_from_parameters(robot: Robot, parameters: np.ndarray, *,
     if p.shape != (nb + model.nv,):
         raise InvalidParameter("parameters", p.shape, f"needs {nb + model.nv} values (10 per "
                                "body, then one armature per DoF)")
+    if robot.urdf_path is None:
+        raise InvalidParameter("robot", robot.name, "a description names a URDF; this robot "
+                               "came from a pin.Model (Robot.from_model) and has none")
     bare = _build_model(robot.urdf_path, None, dict(robot.locked_values))
     urdf_links = link_inertias(robot.urdf_path)
     old = robot.description

@@ -72,7 +72,7 @@ def _robot_id(robot: Robot) -> str:
         return robot.name
     if desc is not None and desc.path is not None:
         return str(desc.path)
-    return str(robot.urdf_path)
+    return robot.name if robot.urdf_path is None else str(robot.urdf_path)
 
 
 def _robot_extras(robot: Robot) -> dict[str, Any]:

@@ -45,8 +45,9 @@ def load_visuals(vis: meshcat.Visualizer, robot: Robot, node: str) -> Any:
     visual = robot.visual_model()
     # links whose declared visuals were not found (missing meshes), or every link when nothing
     # is drawn at all; a link the URDF gives no visual on purpose (a rig's virtual joints) stays
-    declared = {str(el.get("name")) for el in parse_urdf(robot.urdf_path).iter("link")
-                if el.find("visual") is not None}
+    declared = None if robot.urdf_path is None else {      # from_model: none declared
+        str(el.get("name")) for el in parse_urdf(robot.urdf_path).iter("link")
+        if el.find("visual") is not None}
     stand_ins, links = shapes.stand_in_visuals(robot.model, visual,
                                                None if visual.ngeoms == 0 else declared)
     for obj in stand_ins:
