@@ -136,7 +136,7 @@ def gain_prediction(robot, d: Path) -> list[tuple[str, float, float, tuple[float
     """(label, predicted, measured, stated 95 % range) ghost on the held-out half of each run,
     N."""
     from forceobs.observers.gain import choose_gain, predicted_ghost, predicted_ghost_range
-    from forceobs.observers.momentum import momentum_residual
+    from forceobs.observers.momentum import estimate_residual
     from forceobs.observers.uncertainty import ghost_mask
     from forceobs.observers.wrench import WrenchEstimator
 
@@ -148,7 +148,7 @@ def gain_prediction(robot, d: Path) -> list[tuple[str, float, float, tuple[float
         for a, b in (((6.0, mid), (mid, t[-1])), ((mid, t[-1]), (6.0, mid))):
             choice = choose_gain(robot, log, free=a)
             est = WrenchEstimator(robot)
-            r = momentum_residual(robot, log, gain=choice.gain)
+            r = estimate_residual(robot, log, gain=choice.gain)
             held = (t >= b[0]) & (t <= b[1])
             measured = ghost_figure(est.batch(log.q, r), log.v, mask=held).value
             predicted = predicted_ghost(est, log.q[held], log.v[held], choice.model_error)

@@ -36,13 +36,13 @@ from forceobs.io.log import JointLog
 from forceobs.observers.contact import (
     ContactDetector,
     Uncertainty,
-    detect,
+    detect_in_residual,
     isolate,
     score,
     thresholds,
 )
 from forceobs.observers.contact.online import PartObservers
-from forceobs.observers.momentum import MomentumObserver, MomentumTerms, momentum_residual
+from forceobs.observers.momentum import MomentumObserver, MomentumTerms, estimate_residual
 from forceobs.sensitivity import perturb
 from forceobs.sim.ik import start_posture
 from forceobs.sim.simulate import simulate_reference
@@ -150,16 +150,16 @@ def study(name: str, n_pushes: int, seed: int) -> None:
     calib, free = (JointLog(lg.t, lg.q, lg.v, lg.tau) for lg in logs)
     t_sim = time.perf_counter() - t0
     terms = MomentumTerms.compute(robot, free.q, free.v)
-    r = momentum_residual(robot, free, gain=GAIN, terms=terms)
+    r = estimate_residual(robot, free, gain=GAIN, terms=terms)
     th = thresholds(robot, free, r, uncertainty=BANDS, gain=GAIN, noise=calib)
     # CPU time (both RNEA threads counted), best of two, alternated with the floor
     t_th = floor = float("inf")
     for _ in range(2):
         t_th = min(t_th, cpu_per_sample(lambda: thresholds(
             robot, free, r, uncertainty=BANDS, gain=GAIN, noise=calib), len(free), 1))
-        floor = min(floor, cpu_per_sample(lambda: momentum_residual(robot, free, gain=GAIN),
+        floor = min(floor, cpu_per_sample(lambda: estimate_residual(robot, free, gain=GAIN),
                                           len(free), 1))
-    det = detect(r, th)
+    det = detect_in_residual(r, th)
     minutes = (free.t[-1] - free.t[0]) / 60
     print(f"\n{name}: {len(free)} samples ({free.t[-1] - free.t[0]:.0f} s) simulated in "
           f"{t_sim:.1f} s; thresholds {t_th:.1f} us/sample of CPU, one observer run (the floor) "
@@ -182,8 +182,8 @@ def study(name: str, n_pushes: int, seed: int) -> None:
         tau_ext = np.zeros_like(free.tau)
         tau_ext[win] = push_torque(robot, free.q[win], joint, point, f)
         log = JointLog(free.t, free.q, free.v, free.tau - tau_ext, tau_ext=tau_ext, contact=win)
-        rp = momentum_residual(robot, log, gain=GAIN, terms=terms)
-        d = detect(rp, th)
+        rp = estimate_residual(robot, log, gain=GAIN, terms=terms)
+        d = detect_in_residual(rp, th)
         sc = score(d, win)
         false += sc.false_events
         if sc.missed:
@@ -229,7 +229,7 @@ def study_streaming(name: str, seed: int) -> None:
     lg = simulate_reference(arm, *reference(robot, start_posture(robot), 3.0, seed), friction=fr,
                             noise="encoder", seed=seed)
     calib = JointLog(lg.t, lg.q, lg.v, lg.tau)
-    sigma = thresholds(robot, calib, momentum_residual(robot, calib, gain=GAIN),
+    sigma = thresholds(robot, calib, estimate_residual(robot, calib, gain=GAIN),
                        uncertainty=BANDS, gain=GAIN).sigma
     print(f"\n{name}:")
     streaming(robot, calib.slice(0, 2000), sigma, rng)
@@ -250,7 +250,7 @@ def study_surface(name: str, n_pushes: int, seed: int) -> None:
     calib = simulate_reference(arm, *reference(robot, start_posture(robot), 8.0, seed),
                                friction=fr, noise="encoder", seed=seed)
     calib = JointLog(calib.t, calib.q, calib.v, calib.tau)
-    sigma = thresholds(robot, calib, momentum_residual(robot, calib, gain=GAIN),
+    sigma = thresholds(robot, calib, estimate_residual(robot, calib, gain=GAIN),
                        uncertainty=BANDS, gain=GAIN).sigma
     surf = surface_from_robot(robot, seed=99)
     links = push_links(surf, robot.model)
@@ -259,9 +259,9 @@ def study_surface(name: str, n_pushes: int, seed: int) -> None:
         push, q0, motion = make_case(robot, surf, links, np.random.default_rng(seed + 1000 + i))
         log = simulate_pushes(arm, [push], q0=q0, duration=RUN, noise="encoder",
                               seed=seed + i, friction=fr, **motion)
-        r = momentum_residual(robot, log, gain=GAIN)
+        r = estimate_residual(robot, log, gain=GAIN)
         th = thresholds(robot, log, r, uncertainty=BANDS, gain=GAIN, noise=sigma)
-        d = detect(r, th)
+        d = detect_in_residual(r, th)
         win = (log.t >= START) & (log.t < START + DURATION)
         sc = score(d, win)
         false += sc.false_events

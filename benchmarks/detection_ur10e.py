@@ -21,12 +21,12 @@ import numpy as np
 import forceobs
 from forceobs.friction.law import CoulombViscous
 from forceobs.io.log import JointLog
-from forceobs.observers import momentum_residual
+from forceobs.observers import estimate_residual
 from forceobs.observers.contact import (
     Thresholds,
     Uncertainty,
     calibrate,
-    detect,
+    detect_in_residual,
     isolate,
     thresholds,
 )
@@ -62,18 +62,18 @@ def main() -> int:
     fr = robot.friction
     robot.friction = CoulombViscous(fr.joint_names, fr.Fc, fr.Fv, fr.F0, velocity_scale=0.01)
     free = read(args.data / LOGS[0])
-    r_free = momentum_residual(robot, free, gain=GAIN)
+    r_free = estimate_residual(robot, free, gain=GAIN)
     constant = np.abs(r_free).max(axis=0)
     print(f"constant thresholds (largest |r| of the excitation run): {np.round(constant, 1)} N m")
     for name in LOGS:
         log = read(args.data / name)
-        r = momentum_residual(robot, log, gain=GAIN)
+        r = estimate_residual(robot, log, gain=GAIN)
         th = thresholds(robot, log, r, uncertainty=BANDS, gain=GAIN, noise=free)
-        det = detect(r, th)
+        det = detect_in_residual(r, th)
         iso = isolate(robot, log.q, r, det)
         flat = Thresholds(np.tile(constant, (len(log), 1)), th.model, th.parts, th.noise,
                           th.sigma, log.t)
-        const = detect(r, flat)
+        const = detect_in_residual(r, flat)
         print(f"\n{name}: {log.t[-1] - log.t[0]:.1f} s, {len(det.onset)} alarm event(s) "
               f"{[(round(a, 2), round(b, 2)) for a, b in det.events]}")
         print(f"  largest |r|/bound per joint: {np.round(det.ratio.max(axis=0), 2)}")

@@ -24,7 +24,7 @@ import numpy as np
 import forceobs
 from forceobs.errors import ForceobsError
 from forceobs.friction.law import CoulombViscous
-from forceobs.observers import estimate_wrench, momentum_residual
+from forceobs.observers import estimate_residual, estimate_wrench
 from forceobs.sim import simulate
 
 STEPS = (1e-2, 1e-3, 1e-4)
@@ -33,7 +33,7 @@ GAINS = (100.0, 1000.0, 10000.0)
 
 def fz_errors(robot, log, friction, K: float, method: str) -> tuple[float, float]:
     with np.errstate(all="ignore"):
-        r = momentum_residual(robot, log, gain=K, friction=friction, method=method)
+        r = estimate_residual(robot, log, gain=K, friction=friction, method=method)
         if not np.all(np.isfinite(r)) or np.abs(r).max() > 1e6:
             return np.inf, np.inf
         fz = estimate_wrench(robot, log.q, r).values[:, 2]

@@ -40,15 +40,15 @@ import pinocchio as pin
 from _timing import best_cpu
 
 import forceobs
-from forceobs.observers import momentum_residual
+from forceobs.observers import estimate_residual
 from forceobs.observers.contact.detect import Uncertainty
-from forceobs.observers.contact.localize import ContactLocalizer, localize
+from forceobs.observers.contact.localize import ContactLocalizer, localize_contact
 from forceobs.observers.contact.surface import surface_from_robot
 from forceobs.sim.pushes import Push, push_links, push_truth, random_push, simulate_pushes
 
 MU = 0.5
 GAIN = 200.0
-OPTIONS: dict[str, object] = {}      # extra localize() options (--causal)
+OPTIONS: dict[str, object] = {}      # extra localize_contact() options (--causal)
 START, DURATION, RISE, RUN = 0.3, 0.6, 0.05, 1.0
 #: The plant's actual model error: the simulator uses the robot's own inertia and friction law,
 #: so only a stuck joint's static friction (stick/slip) differs from what the observer models.
@@ -166,14 +166,15 @@ def run_case(robot, surf, links, seed):
     log = simulate_pushes(robot, [push], q0=q0, duration=RUN, noise="encoder", seed=seed,
                           **motion)
     truth = push_truth(robot, log)
-    r = momentum_residual(robot, log, gain=GAIN)
+    r = estimate_residual(robot, log, gain=GAIN)
     free = log.t < START - 0.02
     sigma = np.maximum(r[free][20:].std(axis=0), 1e-3)
     thr = np.maximum(6.0 * sigma, 0.3)
-    res = localize(robot, log, residual=r, detection=OPTIONS.get("detection", "constant"),
-                   threshold=thr, gain=GAIN, mu=MU, seed=seed,
-                   surface=loc_surface(robot),
-                   **{k: v for k, v in OPTIONS.items() if k not in ("detection", "perturbed")})
+    res = localize_contact(robot, log, residual=r, detection=OPTIONS.get("detection", "constant"),
+                           threshold=thr, gain=GAIN, mu=MU, seed=seed,
+                           surface=loc_surface(robot),
+                           **{k: v for k, v in OPTIONS.items()
+                              if k not in ("detection", "perturbed")})
     t = log.t
     ev = np.flatnonzero((t >= START + RISE + 0.1) & (t <= START + DURATION - RISE))
     ok = res.detected[ev]
@@ -225,11 +226,12 @@ def _within_bands(robot, log, truth, thr, seed, ev, link_true):
         rp = perturb.with_inertia_changes(robot, [(part, 0.05 * sgn)
                                                   for part in perturb.link_parts(robot)])
         fp = replace(fr, Fc=fr.Fc * (1 + 0.1 * sgn), Fv=fr.Fv * (1 + 0.1 * sgn))
-        r = momentum_residual(rp, log, gain=GAIN, friction=fp)
-        res = localize(rp, log, residual=r, friction=fp, detection="constant", threshold=thr,
-                       gain=GAIN, mu=MU, seed=seed, surface=loc_surface(robot),
-                       **{k: v for k, v in OPTIONS.items()
-                          if k not in ("detection", "perturbed", "uncertainty")})
+        r = estimate_residual(rp, log, gain=GAIN, friction=fp)
+        res = localize_contact(rp, log, residual=r, friction=fp, detection="constant",
+                               threshold=thr, gain=GAIN, mu=MU, seed=seed,
+                               surface=loc_surface(robot),
+                               **{k: v for k, v in OPTIONS.items()
+                                  if k not in ("detection", "perturbed", "uncertainty")})
         det = res.detected[ev]
         if not det.any():
             return False, math.inf
@@ -369,8 +371,8 @@ def picture(out: Path, link: str = "panda_link6") -> None:
     push = Push(link, point, -35.0 * n, start=0.2, duration=0.8, rise=0.05)
     log = simulate_pushes(robot, [push], q0=q0, duration=1.2, amplitude=0.1, frequency=0.4,
                           noise="encoder", seed=2)
-    res = localize(robot, log, gain=GAIN, detection="constant", threshold=1.5,
-                   record_particles=True, seed=1)
+    res = localize_contact(robot, log, gain=GAIN, detection="constant", threshold=1.5,
+                           record_particles=True, seed=1)
     view = View(robot)
     view.show_log(log)
     show_localization(view, res)

@@ -11,7 +11,8 @@ second overlapping it: alternately *nested* (it begins 0.25-0.35 s later and end
 first, 0.4-0.5 s) and *staggered* (it begins 0.3-0.4 s later and outlasts the first, 0.8 s).
 The single-push cases (the first push alone) count how often one push is reported as two.
 Observer K = 200 1/s; detection at 6 times the residual's free-motion noise (as
-benchmarks/localize.py); ``localize_two`` and, on the same log, the single-contact ``localize``.
+benchmarks/localize.py); ``localize_two_contacts`` and, on the same log, the single-contact
+``localize_contact``.
 
 Per case, over the samples where both pushes are at full force (from 0.05 s after the second's
 ramp to its ramp down): two detected (reported at more than half of them), the pair of links
@@ -33,12 +34,13 @@ pushes on links moved by at least five joints (the fifth joint outward).
 
 ``ambiguous`` against the truth: the pairs detected as two, identifiable or not, flagged or not
 (either contact, on most of the overlap), and the force tails (an identifiable pair with a force
-magnitude off by half or more) flagged or not. ``--waste``: the CPU of ``localize_two`` on a log
-with a single push and then a pair, against the former way (the single-contact ``localize``
+magnitude off by half or more) flagged or not. ``--waste``: the CPU of ``localize_two_contacts``
+on a log with a single push and then a pair, against the former way (the single-contact
+``localize_contact``
 settling the pair's event too).
 
-Speed: CPU time (``time.process_time``) of ``localize_two`` per detected sample, as a ratio to
-the single-contact ``localize`` on the same log in the same run.
+Speed: CPU time (``time.process_time``) of ``localize_two_contacts`` per detected sample, as a
+ratio to the single-contact ``localize_contact`` on the same log in the same run.
 """
 
 from __future__ import annotations
@@ -52,14 +54,14 @@ import numpy as np
 from localize import loc_surface, make_case
 
 import forceobs
-from forceobs.observers import momentum_residual
-from forceobs.observers.contact.localize import localize
-from forceobs.observers.contact.multi import PairScorer, localize_two
+from forceobs.observers import estimate_residual
+from forceobs.observers.contact.localize import localize_contact
+from forceobs.observers.contact.multi import PairScorer, localize_two_contacts
 from forceobs.observers.contact.surface import Surface, surface_from_robot
 from forceobs.sim.pushes import push_links, push_truth, simulate_pushes
 
 GAIN = 200.0
-OPTIONS: dict[str, object] = {}      # extra localize_two() options (--block)
+OPTIONS: dict[str, object] = {}      # extra localize_two_contacts() options (--block)
 RUN = 1.5
 A_START, A_DURATION, RISE = 0.2, 1.0, 0.05
 
@@ -141,16 +143,16 @@ def run_case(robot, surf, links, seed, kind):
     log = simulate_pushes(robot, pushes, q0=q0, duration=RUN, noise="encoder", seed=seed,
                           **motion)
     truth = push_truth(robot, log)
-    r = momentum_residual(robot, log, gain=GAIN)
+    r = estimate_residual(robot, log, gain=GAIN)
     free = log.t < A_START - 0.02
     sigma = np.maximum(r[free][20:].std(axis=0), 1e-3)
     thr = np.maximum(6.0 * sigma, 0.3)
     opts = {"residual": r, "detection": "constant", "threshold": thr, "noise_std": sigma,
             "gain": GAIN, "seed": seed, "surface": loc_surface(robot)}
     c0 = time.process_time()
-    one = localize(robot, log, mu=0.5, **opts)
+    one = localize_contact(robot, log, mu=0.5, **opts)
     c1 = time.process_time()
-    two = localize_two(robot, log, mu=0.5, **opts, **OPTIONS)
+    two = localize_two_contacts(robot, log, mu=0.5, **opts, **OPTIONS)
     c2 = time.process_time()
     n_det = max(1, int(two.detected.sum()))
     row = {"kind": kind, "links": [p.link for p in pushes], "t_one": (c1 - c0) / n_det,
@@ -303,7 +305,7 @@ def report(s: dict) -> None:
     if "false_two" in s:
         print(f"  single pushes reported as two: {s['false_two']} of {s['n_single']} "
               f"(point error of the one reported: median {s['err_single']:.1f} mm)")
-    print(f"  CPU per detected sample: localize_two {s['t_two']:.2f} ms, localize "
+    print(f"  CPU per detected sample: localize_two_contacts {s['t_two']:.2f} ms, localize "
           f"{s['t_one']:.2f} ms, ratio {s['ratio']:.1f}")
     print("  identifiable / unidentifiable per link pair: " + ", ".join(
         f"{k} {v[0]}/{v[1]}" for k, v in sorted(s["by_pair"].items())))
@@ -337,7 +339,7 @@ def figures(results: dict[str, list[dict]], folder: Path, filename: str) -> None
 
 
 def waste(robot_name: str = "panda", seed: int = 7) -> None:
-    """CPU of ``localize_two`` on a log with a single push and, later, a pair (a staggered
+    """CPU of ``localize_two_contacts`` on a log with a single push and, later, a pair (a staggered
     second): now the single-contact ``localize`` settles only the single push's event
     (``refine_only``); formerly it settled the pair's event too and the answer was dropped
     (measured here by calling it without ``refine_only``). Ratios to ``localize`` on the same
@@ -356,7 +358,7 @@ def waste(robot_name: str = "panda", seed: int = 7) -> None:
     pB.start += 1.0
     log = simulate_pushes(robot, [alone, pA, pB], q0=q0, duration=RUN + 1.0, noise="encoder",
                           seed=seed, **motion)
-    r = momentum_residual(robot, log, gain=GAIN)
+    r = estimate_residual(robot, log, gain=GAIN)
     free = log.t < 0.18
     sigma = np.maximum(r[free][20:].std(axis=0), 1e-3)
     opts = {"residual": r, "detection": "constant", "threshold": np.maximum(6.0 * sigma, 0.3),
@@ -369,13 +371,14 @@ def waste(robot_name: str = "panda", seed: int = 7) -> None:
         return former(*a, **kw)
 
     times = {}
-    for label in ("localize", "localize_two", "localize_two, former", "localize again"):
+    for label in ("localize", "localize_two_contacts", "localize_two_contacts, former",
+                  "localize again"):
         c0 = time.process_time()
-        if label.startswith("localize_two"):
+        if label.startswith("localize_two_contacts"):
             multi.localize = settle_all if "former" in label else former
-            two = localize_two(robot, log, **opts)
+            two = localize_two_contacts(robot, log, **opts)
         else:
-            localize(robot, log, **opts)
+            localize_contact(robot, log, **opts)
         times[label] = time.process_time() - c0
     multi.localize = former
     base = 0.5 * (times["localize"] + times["localize again"])
@@ -399,11 +402,12 @@ def main() -> None:
                     help="general: both pushes from the third joint outward; distal: from the "
                          "fifth joint outward (links moved by at least five joints)")
     ap.add_argument("--waste", action="store_true",
-                    help="only the CPU of localize_two on a log with a single push and a pair, "
-                         "now and in the former way (the pair's event settled by localize too)")
+                    help="only the CPU of localize_two_contacts on a log with a single push and a "
+                         "pair, now and in the former way (the pair's event settled by "
+                         "localize too)")
     ap.add_argument("--block", type=float, default=0.0,
-                    help="localize_two's block: forces held in their link frames over this "
-                         "many s in the pair search (0: free per sample, the default)")
+                    help="localize_two_contacts's block: forces held in their link frames over "
+                         "this many s in the pair search (0: free per sample, the default)")
     args = ap.parse_args()
     OPTIONS["block"] = args.block
     if args.waste:

@@ -40,7 +40,7 @@ import pinocchio as pin
 from _timing import best_of
 
 import forceobs
-from forceobs.observers import MomentumObserver, WrenchEstimator, momentum_residual
+from forceobs.observers import MomentumObserver, WrenchEstimator, estimate_residual
 
 HERE = Path(__file__).resolve().parent
 SRC = str(HERE.parent / "src")
@@ -218,14 +218,14 @@ def main() -> None:
     # uniform and jittered clocks timed alternately (the same load for both)
     t_batch, t_batch_jit = np.inf, np.inf
     for _ in range(7):
-        t_batch = min(t_batch, us(lambda: momentum_residual(robot, log, gain=gain,
+        t_batch = min(t_batch, us(lambda: estimate_residual(robot, log, gain=gain,
                                                             friction=None), 1))
-        t_batch_jit = min(t_batch_jit, us(lambda: momentum_residual(robot, jit, gain=gain,
+        t_batch_jit = min(t_batch_jit, us(lambda: estimate_residual(robot, jit, gain=gain,
                                                                     friction=None), 1))
-    t_force = us(lambda: est3.batch(Q, momentum_residual(robot, log, gain=gain, friction=None)))
-    w_force = best_of(lambda: est3.batch(Q, momentum_residual(robot, log, gain=gain,
+    t_force = us(lambda: est3.batch(Q, estimate_residual(robot, log, gain=gain, friction=None)))
+    w_force = best_of(lambda: est3.batch(Q, estimate_residual(robot, log, gain=gain,
                                                               friction=None)), 5) / n * 1e6
-    t_wrench = us(lambda: est.batch(Q, momentum_residual(robot, log, gain=gain, friction=None)))
+    t_wrench = us(lambda: est.batch(Q, estimate_residual(robot, log, gain=gain, friction=None)))
 
     def stream(run: forceobs.JointLog) -> None:
         obs = MomentumObserver(robot, gain=gain, friction=None)
@@ -258,7 +258,7 @@ def main() -> None:
             if exe is not None:
                 kdl, kdl_wall, kdl_w = run_kdl(exe, robot, log, gain, work)
 
-    r = momentum_residual(robot, log, gain=gain, friction=None)
+    r = estimate_residual(robot, log, gain=gain, friction=None)
     f = est.batch(Q, r).values[:, :3]
     _, rot = dyn.frame_placement_batch(Q)
     true_local = np.einsum("nji,j->ni", rot, FORCE)          # R^T F: the force in tool axes

@@ -9,9 +9,9 @@ the URDF, the measured legs and the reference, with the eq. (17) impedance.
 Each case: 0.6 s unloaded, a push at a random shell point (alpha uniform, beta 10-70 deg), into
 the shell within 30 deg of the normal, 5-30 N (a third of the cases at 5 N), 0.3 s rise, 1.0 s
 hold. Scored over the hold: the great-circle angle between the estimated contact point
-(``shell_contact``, r = 0.15 m) and the true one, and the relative force-magnitude error; pooled
-over all cases (median, 95th percentile) and over the 5 N cases. One line per ``zero_time``
-(0 = the first sample as the zero; 0.0125 s = 5 samples), plus the noise-free line.
+(``estimate_shell_contact``, r = 0.15 m) and the true one, and the relative force-magnitude
+error; pooled over all cases (median, 95th percentile) and over the 5 N cases. One line per
+``zero_time`` (0 = the first sample as the zero; 0.0125 s = 5 samples), plus the noise-free line.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 import stewart_truth as truth  # noqa: E402
 
-from forceobs.sensors.stewart.contact import shell_contact  # noqa: E402
+from forceobs.sensors.stewart.contact import estimate_shell_contact  # noqa: E402
 from forceobs.sensors.stewart.estimate import estimate_stewart_wrench  # noqa: E402
 from forceobs.sensors.stewart.impedance import LegImpedance  # noqa: E402
 from forceobs.sensors.stewart.platform import StewartPlatform  # noqa: E402
@@ -78,7 +78,7 @@ def run(n: int, seed: int, zero_times: list[float]) -> dict[str, dict[str, float
                 est = estimate_stewart_wrench(plat, t, l, l0, impedance=imp, zero_time=z)
                 ang, rel = [], []
                 for k in np.flatnonzero(hold):
-                    cp = shell_contact(est.wrench_local[k], truth.RADIUS)
+                    cp = estimate_shell_contact(est.wrench_local[k], truth.RADIUS)
                     ang.append(float(truth.shell_angle_deg(np.radians(cp.alpha_deg),
                                                            np.radians(cp.beta_deg), a, b)))
                     rel.append(abs(est.magnitude[k] / (mag * shape[k]) - 1))

@@ -23,7 +23,7 @@ import numpy as np
 from _timing import best_of
 
 import forceobs
-from forceobs.observers import WrenchEstimator, momentum_residual
+from forceobs.observers import WrenchEstimator, estimate_residual
 from forceobs.sensitivity.superposition import Superposition, rerun
 from forceobs.sensitivity.sweep import SweepSettings, ground_truth
 
@@ -46,7 +46,7 @@ def main() -> int:
         est = WrenchEstimator(robot, log.frame or None, components="force")
 
         def floor(log=log, est=est) -> None:
-            r = momentum_residual(robot, log)
+            r = estimate_residual(robot, log)
             est.solve(est.jacobians(log.q), r)
 
         t_floor = best_of(floor)

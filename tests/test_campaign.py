@@ -55,7 +55,7 @@ def test_draw_equals_brute_force_observer(spec, in_process) -> None:
     """Re-run the observer with every parameter of one draw perturbed at once."""
     from forceobs.io.log import load_log
     from forceobs.model.robot import load_robot
-    from forceobs.observers import estimate_wrench, momentum_residual
+    from forceobs.observers import estimate_residual, estimate_wrench
     from forceobs.sensitivity import metrics, perturb
 
     robot = load_robot("ulna7")
@@ -67,7 +67,7 @@ def test_draw_equals_brute_force_observer(spec, in_process) -> None:
     model = perturb.with_inertia_changes(robot, changes)
     fr = robot.friction.scaled(fc=1 + c["coulomb"][d] / 100, fv=1 + c["viscous"][d] / 100)
     log = load_log(next(Path(spec.cache).glob("sim-wipe1-*.npz")), robot)
-    r = momentum_residual(model, log, friction=fr)
+    r = estimate_residual(model, log, friction=fr)
     f = estimate_wrench(model, log.q, r).values
     np.testing.assert_allclose(res["force_mae"][d], metrics.mae(f - log.wrench[:, :3]),
                                rtol=1e-9)

@@ -16,8 +16,14 @@ import forceobs
 from forceobs.errors import ForceobsError, InvalidParameter
 from forceobs.friction.law import CoulombViscous
 from forceobs.io.log import JointLog
-from forceobs.observers import momentum_residual
-from forceobs.observers.contact import Uncertainty, calibrate, detect, isolate, thresholds
+from forceobs.observers import estimate_residual
+from forceobs.observers.contact import (
+    Uncertainty,
+    calibrate,
+    detect_in_residual,
+    isolate,
+    thresholds,
+)
 from forceobs.sensitivity import perturb
 
 GAIN = 50.0
@@ -93,23 +99,23 @@ def test_bound_holds_and_is_tight_for_a_friction_error(arm) -> None:
     fc = np.ones(arm.nv)
     fc[1] = 1.1
     log = make_log(arm, arm, fr.scaled(fc=fc), T=3.0)
-    r = momentum_residual(arm, log, gain=GAIN, torque_hold="linear")
+    r = estimate_residual(arm, log, gain=GAIN, torque_hold="linear")
     unc = Uncertainty(coulomb=0.1, viscous=0.0, mass=0.0, armature=0.0, stiction=False)
     th = thresholds(arm, log, r, uncertainty=unc, gain=GAIN, torque_hold="linear",
                     noise=np.full(arm.nv, 1e-4))
     ratio = np.abs(r[:, 1]) / th.bound[:, 1]
     assert ratio.max() < 1.0
     assert ratio.max() > 0.95          # the bound is the worst case, not a loose envelope
-    assert not detect(r, th).detected.any()
+    assert not detect_in_residual(r, th).detected.any()
 
 
 def test_no_false_alarm_with_the_model_wrong_inside_its_bands(arm, wrong, rng) -> None:
     true_robot, true_fr = wrong
     log = make_log(arm, true_robot, true_fr, rng=rng, tau_std=0.05)
-    r = momentum_residual(arm, log, gain=GAIN, torque_hold="linear")
+    r = estimate_residual(arm, log, gain=GAIN, torque_hold="linear")
     th = thresholds(arm, log, r, gain=GAIN, torque_hold="linear",
                     uncertainty=Uncertainty(coulomb=0.1, viscous=0.1, mass=0.05, armature=0.0))
-    det = detect(r, th)
+    det = detect_in_residual(r, th)
     assert det.detected.sum() == 0
     # the model error is real: a constant threshold at the noise level would alarm all along
     assert (np.abs(r) > 5 * th.sigma).mean() > 0.3
@@ -130,10 +136,10 @@ def test_push_detected_quickly_and_isolated(arm, wrong, rng, joint) -> None:
     force = 30.0 * np.array([0.6, -0.48, 0.64])
     push = (joint, np.array([0.02, 0.03, 0.05]), force, 1.5, 2.5)
     log = make_log(arm, true_robot, true_fr, push=push, rng=rng, tau_std=0.05)
-    r = momentum_residual(arm, log, gain=GAIN, torque_hold="linear")
+    r = estimate_residual(arm, log, gain=GAIN, torque_hold="linear")
     th = thresholds(arm, log, r, gain=GAIN, torque_hold="linear",
                     uncertainty=Uncertainty(coulomb=0.1, viscous=0.1, mass=0.05, armature=0.0))
-    det = detect(r, th)
+    det = detect_in_residual(r, th)
     assert len(det.onset) == 1
     delay = log.t[det.onset[0]] - 1.5
     assert 0.0 <= delay < 0.1               # K = 50 1/s: about one time constant at most
@@ -164,15 +170,15 @@ def test_stuck_joint_band(arm) -> None:
     fr = arm.friction
     tau = np.tile(g + 0.9 * fr.Fc, (len(t), 1))          # static friction holds 0.9 Fc
     log = JointLog(t, q, v, tau)
-    r = momentum_residual(arm, log, gain=GAIN)
+    r = estimate_residual(arm, log, gain=GAIN)
     th = thresholds(arm, log, r, gain=GAIN, noise=np.zeros(arm.nv),
                     uncertainty=Uncertainty(coulomb=0.1, viscous=0.0, mass=0.0, armature=0.0))
-    assert not detect(r, th).detected.any()
+    assert not detect_in_residual(r, th).detected.any()
     np.testing.assert_allclose(th.bound[-1], 1.1 * fr.Fc, rtol=1e-6)
     th0 = thresholds(arm, log, r, gain=GAIN, noise=np.zeros(arm.nv),
                      uncertainty=Uncertainty(coulomb=0.1, viscous=0.0, mass=0.0, armature=0.0,
                                              stiction=False))
-    assert detect(r, th0).detected.any()
+    assert detect_in_residual(r, th0).detected.any()
 
 
 def test_bad_input_is_named(arm) -> None:
@@ -185,14 +191,14 @@ def test_bad_input_is_named(arm) -> None:
     with pytest.raises(InvalidParameter, match="residual"):
         thresholds(arm, log, r[:, :3])
     moving = make_log(arm, arm, arm.friction, T=0.3)
-    r50 = momentum_residual(arm, moving, gain=50.0)
+    r50 = estimate_residual(arm, moving, gain=50.0)
     with pytest.raises(InvalidParameter, match="gain, friction"):
         thresholds(arm, moving, r50, gain=200.0)          # bounds of another filter
     with pytest.raises(InvalidParameter, match="still_velocity"):
         Uncertainty(still_velocity=float("nan"))
     th = thresholds(arm, log, r, noise=np.ones(arm.nv))
     with pytest.raises(InvalidParameter, match="min_samples"):
-        detect(r, th, min_samples=0)
+        detect_in_residual(r, th, min_samples=0)
     with pytest.raises(InvalidParameter, match="thresholds"):
         isolate(arm, q, r, np.zeros(len(t), bool))
 
@@ -225,13 +231,14 @@ def test_missing_payload_band(panda) -> None:
     true_robot.model.inertias[f.parentJoint] = true_robot.model.inertias[f.parentJoint] + tool
     log = make_log(panda, true_robot, panda.friction, T=2.0, rng=np.random.default_rng(2),
                    tau_std=0.02)
-    r = momentum_residual(panda, log, gain=GAIN, torque_hold="linear")
+    r = estimate_residual(panda, log, gain=GAIN, torque_hold="linear")
     kw = {"gain": GAIN, "torque_hold": "linear", "payload_mass": 2.0}
     none = Uncertainty(coulomb=0.0, viscous=0.0, mass=0.0, armature=0.0, payload=0.0)
-    assert detect(r, thresholds(panda, log, r, uncertainty=none, **kw)).detected.mean() > 0.5
+    th = thresholds(panda, log, r, uncertainty=none, **kw)
+    assert detect_in_residual(r, th).detected.mean() > 0.5
     band = Uncertainty(coulomb=0.0, viscous=0.0, mass=0.0, armature=0.0, payload=1.0)
     th = thresholds(panda, log, r, uncertainty=band, **kw)
-    assert not detect(r, th).detected.any()
+    assert not detect_in_residual(r, th).detected.any()
     assert (np.abs(r) / th.bound).max() > 0.9       # the whole band is used: it is the error
 
 
@@ -247,9 +254,9 @@ def test_streaming_detector_equals_the_batch(arm, wrong) -> None:
     unc = Uncertainty(coulomb=0.1, viscous=0.1, mass=0.05, armature=0.1, payload=0.1)
     sigma = np.full(arm.nv, 0.01)
     kw = {"gain": GAIN, "torque_hold": "linear", "uncertainty": unc}
-    r = momentum_residual(arm, log, gain=GAIN, torque_hold="linear")
+    r = estimate_residual(arm, log, gain=GAIN, torque_hold="linear")
     th = thresholds(arm, log, r, noise=sigma, **kw)
-    det = detect(r, th, merge=0.0)
+    det = detect_in_residual(r, th, merge=0.0)
     iso = isolate(arm, log.q, r, det)
     online = ContactDetector(arm, sigma, **kw).run(log)
     np.testing.assert_allclose(online["residual"], r, atol=1e-9)
@@ -301,7 +308,7 @@ def test_euler_observer_bound_with_an_alternating_pole(arm) -> None:
     kw = {"gain": K, "method": "euler", "torque_hold": "linear",
           "uncertainty": Uncertainty(coulomb=0.1, viscous=0.0, mass=0.0, armature=0.0,
                                      stiction=False)}
-    r = momentum_residual(arm, log, gain=K, method="euler", torque_hold="linear")
+    r = estimate_residual(arm, log, gain=K, method="euler", torque_hold="linear")
     th = thresholds(arm, log, r, noise=np.full(arm.nv, 1e-5), **kw)
     assert (np.abs(r[:, 3]) <= th.bound[:, 3]).all()
     online = ContactDetector(arm, np.full(arm.nv, 1e-5), **kw).run(log)

@@ -20,9 +20,9 @@ from forceobs.observers.contact.online import PartObservers
 from forceobs.observers.momentum import (
     MomentumObserver,
     MomentumTerms,
+    estimate_residual,
     filter_residual,
     momentum_increments,
-    momentum_residual,
 )
 from forceobs.sensitivity import perturb
 from forceobs.sim.pushes import Push, simulate_pushes
@@ -87,7 +87,7 @@ def test_streaming_bounds_equal_the_batch_to_1e_12(case) -> None:
     robot, log = case
     unc = Uncertainty(coulomb=0.1, viscous=0.1, mass=0.05, armature=0.1, payload=0.2)
     sigma = np.full(robot.nv, 0.02)
-    r = momentum_residual(robot, log, gain=GAIN)
+    r = estimate_residual(robot, log, gain=GAIN)
     no_inertia = Uncertainty(coulomb=0.1, viscous=0.1, mass=0.0, armature=0.1)
     rest = thresholds(robot, log, r, uncertainty=no_inertia, gain=GAIN, noise=sigma).bound
     parts = perturb.link_parts(robot)

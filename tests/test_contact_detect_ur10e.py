@@ -18,8 +18,14 @@ import pytest
 import forceobs
 from forceobs.friction.law import CoulombViscous
 from forceobs.io.log import JointLog
-from forceobs.observers import momentum_residual
-from forceobs.observers.contact import Uncertainty, calibrate, detect, isolate, thresholds
+from forceobs.observers import estimate_residual
+from forceobs.observers.contact import (
+    Uncertainty,
+    calibrate,
+    detect_in_residual,
+    isolate,
+    thresholds,
+)
 
 DRIVE_GAINS = np.array([10.0, 10.6956, 8.4566, 9.0029, 9.4800, 10.1232])
 GAIN = 10.0
@@ -53,9 +59,9 @@ def setup(ur10e_data):
 
 
 def _run(robot, free, log):
-    r = momentum_residual(robot, log, gain=GAIN)
+    r = estimate_residual(robot, log, gain=GAIN)
     th = thresholds(robot, log, r, uncertainty=BANDS, gain=GAIN, noise=free)
-    return r, th, detect(r, th)
+    return r, th, detect_in_residual(r, th)
 
 
 def test_no_alarm_on_contact_free_motion(setup, ur10e_data) -> None:
@@ -100,8 +106,9 @@ def test_bands_calibrated_on_the_excitation_run_carry_over(setup, ur10e_data) ->
     for name, pushes in (("ur-20_01_17-ptp_10_points.csv", []),
                          ("ur-20_01_22-push_pose_1.csv", PUSHES)):
         log = ur10e_log(ur10e_data / name)
-        r = momentum_residual(robot, log, gain=GAIN)
-        det = detect(r, thresholds(robot, log, r, uncertainty=bands, gain=GAIN, noise=free))
+        r = estimate_residual(robot, log, gain=GAIN)
+        th = thresholds(robot, log, r, uncertainty=bands, gain=GAIN, noise=free)
+        det = detect_in_residual(r, th)
         onsets = log.t[det.onset]
         assert len(onsets) == len(pushes)
         for a, b in pushes:
@@ -114,6 +121,6 @@ def test_noise_measured_on_the_log_itself(setup, ur10e_data) -> None:
     robot, _ = setup
     for name, n in (("ur-20_01_17-ptp_10_points.csv", 0), ("ur-20_01_22-push_pose_1.csv", 4)):
         log = ur10e_log(ur10e_data / name)
-        r = momentum_residual(robot, log, gain=GAIN)
-        det = detect(r, thresholds(robot, log, r, uncertainty=BANDS, gain=GAIN))
+        r = estimate_residual(robot, log, gain=GAIN)
+        det = detect_in_residual(r, thresholds(robot, log, r, uncertainty=BANDS, gain=GAIN))
         assert len(det.onset) == n, (name, det.events)

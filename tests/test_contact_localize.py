@@ -18,7 +18,7 @@ from forceobs.observers.contact.localize import (
     ContactLocalizer,
     cone_generators,
     cone_lsq,
-    localize,
+    localize_contact,
 )
 from forceobs.observers.contact.surface import surface_from_robot
 from forceobs.sim.pushes import Push, push_truth, simulate_pushes
@@ -122,8 +122,8 @@ def ulna7_push(ulna7):
 
 def test_a_push_at_a_known_point_is_found(ulna7, ulna7_push):
     push, log = ulna7_push
-    res = localize(ulna7, log, gain=200.0, detection="constant", threshold=1.0, noise_std=0.2,
-                   seed=1)
+    res = localize_contact(ulna7, log, gain=200.0, detection="constant", threshold=1.0,
+                           noise_std=0.2, seed=1)
     truth = push_truth(ulna7, log)
     t = log.t
     hold = (t > 0.25) & (t < 0.45)
@@ -161,8 +161,8 @@ def test_a_link_near_the_base_is_reported_ambiguous(ulna7):
     push = Push("link3", [0.045, 0.0, 0.2], [-40.0, 8.0, 0.0], start=0.05, duration=0.25)
     log = simulate_pushes(ulna7, [push], q0=Q0, duration=0.35, noise="encoder", seed=4,
                           **MOTION)
-    res = localize(ulna7, log, gain=200.0, detection="constant", threshold=1.0, noise_std=0.2,
-                   seed=1)
+    res = localize_contact(ulna7, log, gain=200.0, detection="constant", threshold=1.0,
+                           noise_std=0.2, seed=1)
     hold = (log.t > 0.12) & (log.t < 0.25)
     assert res.detected[hold].all() and res.ambiguous[hold].mean() > 0.9
     assert np.median(res.uncertainty[hold]) > 0.02
@@ -205,9 +205,10 @@ def test_a_force_through_a_line_of_surface_points_is_ambiguous(tmp_path):
     # the batch says so too, with the reason: the plate and the cylinder on one line of action
     from forceobs.observers.contact.detect import Uncertainty
 
-    res = localize(robot, log, ["link4", "link5", "link6"], gain=200.0, friction=None,
-                   detection="constant", threshold=1.0, noise_std=0.05, seed=0,
-                   uncertainty=Uncertainty(coulomb=0.0, viscous=0.0, mass=0.0, armature=0.0))
+    res = localize_contact(robot, log, ["link4", "link5", "link6"], gain=200.0, friction=None,
+                           detection="constant", threshold=1.0, noise_std=0.05, seed=0,
+                           uncertainty=Uncertainty(coulomb=0.0, viscous=0.0, mass=0.0,
+                                                   armature=0.0))
     hold = (log.t > 0.15) & (log.t < 0.3)
     assert res.ambiguous[hold].all()
     (ev,) = [e for e in res.settings["events"] if e["start"] < 0.2 < e["end"]]
@@ -217,11 +218,11 @@ def test_a_force_through_a_line_of_surface_points_is_ambiguous(tmp_path):
 def test_localizer_options_are_checked(ulna7, ulna7_push):
     _, log = ulna7_push
     with pytest.raises(InvalidParameter, match="detection"):
-        localize(ulna7, log, detection="sometimes")
+        localize_contact(ulna7, log, detection="sometimes")
     with pytest.raises(InvalidParameter, match="force_smoothing"):
-        localize(ulna7, log, force_smoothing=-1.0)
+        localize_contact(ulna7, log, force_smoothing=-1.0)
     with pytest.raises(InvalidParameter, match="residual"):
-        localize(ulna7, log, residual=np.zeros((3, 7)), detection="constant")
+        localize_contact(ulna7, log, residual=np.zeros((3, 7)), detection="constant")
     with pytest.raises(InvalidParameter, match="mu"):
         ContactLocalizer(ulna7, ["link6"], mu=0.0)
     with pytest.raises(InvalidParameter, match="n_particles"):
@@ -281,7 +282,7 @@ def test_model_detection_and_isolation_bound_the_search(ulna7, ulna7_push):
     """The default batch: the uncertainty-aware thresholds of detect flag the push (and nothing
     before it), their isolation's candidate links bound the search, the point is found."""
     push, log = ulna7_push
-    res = localize(ulna7, log, gain=200.0, seed=1)
+    res = localize_contact(ulna7, log, gain=200.0, seed=1)
     truth = push_truth(ulna7, log)
     t = log.t
     hold = (t > 0.25) & (t < 0.45)
@@ -331,7 +332,7 @@ def test_a_push_between_surface_samples_is_found_to_the_millimetre(panda, panda_
     (variable projection): before, the best sample 3 mm away was kept and its force was 13.6 %
     off; link 7, the hand and its locked fingers are one rigid body, reported with all names."""
     push, log = panda_hand_push
-    res = localize(panda, log, gain=200.0, detection="constant", threshold=1.5, seed=1)
+    res = localize_contact(panda, log, gain=200.0, detection="constant", threshold=1.5, seed=1)
     truth = push_truth(panda, log)
     hold = (log.t > 0.25) & (log.t < 0.55)
     assert res.detected[hold].all()
@@ -396,19 +397,19 @@ def test_ambiguous_says_what_the_declared_model_error_can_do(ulna7, ulna7_link5_
                           **motion)
     plant = Uncertainty(coulomb=0.0, viscous=0.0, mass=0.0, armature=0.0)
     kw = {"gain": 200.0, "detection": "constant", "threshold": 1.0, "seed": 1}
-    res = localize(ulna7, log, uncertainty=plant, **kw)
+    res = localize_contact(ulna7, log, uncertainty=plant, **kw)
     err, amb, hold = _hold_error(ulna7, log, res)
     assert set(np.array(res.link_names())[hold]) == {"link5"}
     assert err < 0.005 and amb == 0.0
     (ev,) = [e for e in res.settings["events"] if e["start"] < 0.3 < e["end"]]
     assert ev["local_std"] < 0.01 and not ev["far_consistent"]
     # the default bands: the same log is flagged (the estimate itself stays where it was)
-    res = localize(ulna7, log, **kw)
+    res = localize_contact(ulna7, log, **kw)
     err_d, amb, _ = _hold_error(ulna7, log, res)
     assert amb == 1.0 and err_d < 0.005
     # ground truth for that flag: friction 10 % above the model's in the plant
     fr = load_friction("robot", ulna7)
     log = simulate_pushes(ulna7, [push], q0=q0, duration=0.65, noise="encoder", seed=1012,
                           friction=replace(fr, Fc=1.1 * fr.Fc), **motion)
-    err_w, _, _ = _hold_error(ulna7, log, localize(ulna7, log, **kw))
+    err_w, _, _ = _hold_error(ulna7, log, localize_contact(ulna7, log, **kw))
     assert err_w > 0.01

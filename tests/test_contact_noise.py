@@ -15,7 +15,7 @@ import pytest
 
 from forceobs.errors import InvalidParameter
 from forceobs.io.log import JointLog
-from forceobs.observers import momentum_residual
+from forceobs.observers import estimate_residual
 from forceobs.observers.contact.detect import clipped_sigma, noise_sigma
 
 STEP = 2 * np.pi / 2 ** 14          # an encoder count (14 bit), rad
@@ -53,9 +53,9 @@ def _noisy(clean, case: str, seed: int):
 @pytest.mark.parametrize("case", ["velocity", "torque", "position", "all"])
 def test_noise_estimate_is_the_residuals_noise(ulna7, clean, case, gain) -> None:
     t = clean[0]
-    r0 = momentum_residual(ulna7, JointLog(*clean), gain=gain, friction=None)
+    r0 = estimate_residual(ulna7, JointLog(*clean), gain=gain, friction=None)
     log = _noisy(clean, case, seed=11)
-    r = momentum_residual(ulna7, log, gain=gain, friction=None)
+    r = estimate_residual(ulna7, log, gain=gain, friction=None)
     start = int(10.0 / (gain * 1e-3)) + 1            # ten time constants
     actual = np.std((r - r0)[start:], axis=0)
     est = noise_sigma(r, t, gain)
@@ -68,7 +68,7 @@ def test_velocity_noise_reaches_the_residual_as_a_difference(ulna7, clean) -> No
     t = clean[0]
     gain, h = 50.0, 1e-3
     log = _noisy(clean, "velocity", seed=5)
-    r = momentum_residual(ulna7, log, gain=gain, friction=None)
+    r = estimate_residual(ulna7, log, gain=gain, friction=None)
     a = np.exp(-gain * h)
     M = np.array([pin.crba(ulna7.model, ulna7.model.createData(), q) for q in clean[1][::50]])
     M = 0.5 * (M + M.transpose(0, 2, 1))
@@ -82,8 +82,8 @@ def test_velocity_noise_reaches_the_residual_as_a_difference(ulna7, clean) -> No
 def test_forward_euler_observer(ulna7, clean) -> None:
     t = clean[0]
     gain = 1500.0                                    # K h = 1.5: the alternating pole
-    r0 = momentum_residual(ulna7, JointLog(*clean), gain=gain, friction=None, method="euler")
-    r = momentum_residual(ulna7, _noisy(clean, "all", seed=2), gain=gain, friction=None,
+    r0 = estimate_residual(ulna7, JointLog(*clean), gain=gain, friction=None, method="euler")
+    r = estimate_residual(ulna7, _noisy(clean, "all", seed=2), gain=gain, friction=None,
                           method="euler")
     actual = np.std((r - r0)[50:], axis=0)
     np.testing.assert_allclose(noise_sigma(r, t, gain, method="euler") / actual, 1.0, atol=0.1)
@@ -97,8 +97,8 @@ def test_contact_does_not_move_the_estimate(ulna7, clean) -> None:
     push = np.clip(np.minimum(t - 2.0, 3.0 - t) / 0.1, 0.0, 1.0)[:, None] * 20.0
     pushed = JointLog(t, log.q, log.v, log.tau - push)
     gain = 50.0
-    s0 = noise_sigma(momentum_residual(ulna7, log, gain=gain, friction=None), t, gain)
-    s1 = noise_sigma(momentum_residual(ulna7, pushed, gain=gain, friction=None), t, gain)
+    s0 = noise_sigma(estimate_residual(ulna7, log, gain=gain, friction=None), t, gain)
+    s1 = noise_sigma(estimate_residual(ulna7, pushed, gain=gain, friction=None), t, gain)
     np.testing.assert_allclose(s1 / s0, 1.0, atol=0.05)
 
 
@@ -137,7 +137,7 @@ def test_innovation_noise_predicts_other_gains(ulna7, clean) -> None:
     measured = InnovationNoise.measure(dy / 1e-3, 1e-3, 100.0)
     assert (measured.white > 0).all() and (measured.differenced > 0).all()
     for gain in (20.0, 100.0, 400.0):
-        r0 = momentum_residual(ulna7, JointLog(*clean), gain=gain, friction=None)
-        r = momentum_residual(ulna7, log, gain=gain, friction=None)
+        r0 = estimate_residual(ulna7, JointLog(*clean), gain=gain, friction=None)
+        r = estimate_residual(ulna7, log, gain=gain, friction=None)
         actual = np.std((r - r0)[int(10.0 / (gain * 1e-3)) + 1:], axis=0)
         np.testing.assert_allclose(measured.sigma(gain) / actual, 1.0, atol=0.15)

@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial import ConvexHull
 
 from forceobs.cli import main
-from forceobs.observers.contact.localize import localize
+from forceobs.observers.contact.localize import localize_contact
 from forceobs.observers.contact.surface import surface_from_robot
 from forceobs.sim.pushes import Push, push_truth, simulate_pushes
 
@@ -49,8 +49,8 @@ def test_localize_states_a_force_uncertainty_per_sample(tmp_path, ulna7, ulna7_p
     force lies within it on the hold."""
     push, log = ulna7_push
     sigma = 0.2
-    res = localize(ulna7, log, gain=200.0, detection="constant", threshold=1.0,
-                   noise_std=sigma, seed=1)
+    res = localize_contact(ulna7, log, gain=200.0, detection="constant", threshold=1.0,
+                           noise_std=sigma, seed=1)
     truth = push_truth(ulna7, log)
     fu = res.force_uncertainty
     assert fu is not None and fu.shape == (len(log),)
@@ -203,8 +203,8 @@ def test_the_point_uncertainty_is_a_95_percent_region(ulna7, ulna7_push):
     exact = Uncertainty(coulomb=0.0, viscous=0.0, mass=0.0, armature=0.0)   # the plant's
     inside = []
     for log in logs:
-        res = localize(ulna7, log, gain=200.0, detection="constant", threshold=1.0, seed=1,
-                       uncertainty=exact)
+        res = localize_contact(ulna7, log, gain=200.0, detection="constant", threshold=1.0, seed=1,
+                               uncertainty=exact)
         truth = push_truth(ulna7, log)
         hold = (log.t > 0.25) & (log.t < 0.45)
         err = np.linalg.norm(res.point_world[hold] - truth.point[hold, 0], axis=1)

@@ -12,8 +12,8 @@ from scipy.optimize import nnls
 
 from forceobs.cli import main
 from forceobs.errors import InvalidParameter
-from forceobs.observers.contact import localize_two
-from forceobs.observers.contact.localize import cone_generators, localize
+from forceobs.observers.contact import localize_two_contacts
+from forceobs.observers.contact.localize import cone_generators, localize_contact
 from forceobs.observers.contact.multi import free_directions, pair_lsq
 from forceobs.sim.pushes import Push, push_truth, simulate_pushes
 
@@ -92,7 +92,7 @@ def test_free_directions_are_the_active_face_of_the_cone():
 def two_pushes(panda):
     log = simulate_pushes(panda, [HAND, LINK5, ALONE], q0=Q0, duration=1.6, noise="encoder",
                           seed=3, **MOTION)
-    return log, localize_two(panda, log, detection="constant", threshold=1.0, seed=1)
+    return log, localize_two_contacts(panda, log, detection="constant", threshold=1.0, seed=1)
 
 
 def test_two_pushes_on_links_far_apart_are_both_found(panda, two_pushes):
@@ -138,7 +138,7 @@ def test_a_second_push_the_residual_cannot_place_is_flagged(panda):
     hand = Push("panda_hand", HAND.point, HAND.force, start=0.1, duration=0.6, rise=0.05)
     log = simulate_pushes(panda, [hand, LINK4], q0=Q0, duration=0.8, noise="encoder",
                           seed=3, **MOTION)
-    res = localize_two(panda, log, detection="constant", threshold=1.0, seed=1)
+    res = localize_two_contacts(panda, log, detection="constant", threshold=1.0, seed=1)
     truth = push_truth(panda, log)
     both = (log.t > 0.4) & (log.t < 0.55)
     assert (res.n_contacts[both] == 2).mean() > 0.8
@@ -164,9 +164,9 @@ def test_a_single_push_is_not_reported_as_two(panda, two_pushes):
     assert np.median(err) < 0.01
     assert np.nanmax(res.single_misfit[later]) < 1
     # the push's event, one contact throughout, is answered as the single-contact localizer
-    # answers it (localize_two asks it to settle that event only)
-    one = localize(panda, log, detection="constant", threshold=1.0, seed=1,
-                   force_smoothing=0.0)
+    # answers it (localize_two_contacts asks it to settle that event only)
+    one = localize_contact(panda, log, detection="constant", threshold=1.0, seed=1,
+                           force_smoothing=0.0)
     ev = hold
     np.testing.assert_array_equal(res.link[ev, 0], one.link[ev])
     np.testing.assert_array_equal(res.ambiguous[ev, 0], one.ambiguous[ev])
@@ -183,13 +183,13 @@ def test_a_noisy_log_keeps_its_measured_noise(two_pushes):
 def test_options_are_checked(panda, two_pushes):
     log, res = two_pushes
     with pytest.raises(InvalidParameter, match="detection"):
-        localize_two(panda, log, detection="often")
+        localize_two_contacts(panda, log, detection="often")
     with pytest.raises(InvalidParameter, match="alpha"):
-        localize_two(panda, log, alpha=1.5)
+        localize_two_contacts(panda, log, alpha=1.5)
     with pytest.raises(InvalidParameter, match="window"):
-        localize_two(panda, log, window=0.0)
+        localize_two_contacts(panda, log, window=0.0)
     with pytest.raises(InvalidParameter, match="noise_std"):
-        localize_two(panda, log, noise_std=[0.1, 0.2])
+        localize_two_contacts(panda, log, noise_std=[0.1, 0.2])
     with pytest.raises(InvalidParameter, match="slot"):
         res.contact(2)
 
@@ -228,7 +228,7 @@ def test_sequential_pushes_on_a_noise_free_log_are_one_contact_each(panda):
     The test's noise is at least what the surface's resolution leaves."""
     later = Push("panda_link5", LINK5.point, LINK5.force, start=0.8, duration=0.5, rise=0.05)
     log = simulate_pushes(panda, [HAND, later], q0=Q0, duration=1.5, **MOTION)
-    res = localize_two(panda, log, detection="constant", threshold=1.0, seed=1)
+    res = localize_two_contacts(panda, log, detection="constant", threshold=1.0, seed=1)
     truth = push_truth(panda, log)
     assert res.detected.sum() > 500
     assert (res.n_contacts[res.detected] == 1).all()
@@ -246,7 +246,7 @@ def test_sequential_pushes_on_a_noise_free_log_are_one_contact_each(panda):
 @pytest.mark.slow
 def test_overlapping_pushes_on_a_noise_free_log_are_still_two(panda):
     log = simulate_pushes(panda, [HAND, LINK5], q0=Q0, duration=1.0, **MOTION)
-    res = localize_two(panda, log, detection="constant", threshold=1.0, seed=1)
+    res = localize_two_contacts(panda, log, detection="constant", threshold=1.0, seed=1)
     truth = push_truth(panda, log)
     both = (log.t > 0.4) & (log.t < 0.5)
     assert (res.n_contacts[both] == 2).all()

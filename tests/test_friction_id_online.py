@@ -8,7 +8,7 @@ from test_friction_id import NOISE, excitation, simulate_free
 
 from forceobs.identification.friction_id import identify_friction
 from forceobs.identification.online import AdaptiveCoulomb, adapt_coulomb
-from forceobs.observers import estimate_wrench, momentum_residual
+from forceobs.observers import estimate_residual, estimate_wrench
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +59,7 @@ def test_identified_friction_removes_the_ghost_force(ulna7) -> None:
     run = simulate_free(ulna7, excitation(ulna7), 4.0, ulna7.friction)
     ghost = {}
     for name, fr in (("none", None), ("identified", ident.model)):
-        r = momentum_residual(ulna7, run, gain=1000.0, friction=fr)
+        r = estimate_residual(ulna7, run, gain=1000.0, friction=fr)
         est = estimate_wrench(ulna7, run.q, r, components="force")
         ok = (run.t > 0.05) & (est.condition < 1e3)  # away from the start and singularities
         ghost[name] = float(np.sqrt(np.mean(np.sum(est.values[ok] ** 2, axis=1))))

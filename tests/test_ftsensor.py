@@ -217,7 +217,7 @@ def test_compare_with_sensor_on_the_same_run(arm, rng):
 
 def test_observer_against_a_force_plate_on_a_simulated_wipe(ulna7, rng):
     """The thesis' verification use: momentum observer vs the force plate on one run."""
-    from forceobs.observers import estimate_wrench, momentum_residual
+    from forceobs.observers import estimate_residual, estimate_wrench
     from forceobs.sim.simulate import simulate
 
     log = simulate(ulna7, "wipe1", dt=5e-4, control_dt=1e-3)
@@ -236,7 +236,7 @@ def test_observer_against_a_force_plate_on_a_simulated_wipe(ulna7, rng):
     p_tool, _ = ulna7.dynamics.frame_placement_batch(log.q[on], log.frame)
     p_plate = (p_tool - plate_M.translation) @ plate_M.rotation
     assert np.median(np.linalg.norm(cp.points[:, :2] - p_plate[:, :2], axis=1)) < 1e-3
-    r = momentum_residual(ulna7, log, gain=1000.0)
+    r = estimate_residual(ulna7, log, gain=1000.0)
     est = estimate_wrench(ulna7, log.q, r, frame=log.frame)
     cmp_ = ft.compare_with_sensor(ulna7, log.q, est.values, readings, t=log.t, frame=log.frame,
                                   sensor_placement=plate_M, sign=-1.0)

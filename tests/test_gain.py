@@ -12,7 +12,7 @@ import pytest
 
 import forceobs
 from forceobs.cli import main
-from forceobs.observers import momentum_residual
+from forceobs.observers import estimate_residual
 from forceobs.observers.gain import choose_gain, estimate_noise, predicted_noise
 
 Q0 = np.array([0.2, 0.5, -0.3, 0.9, 0.2, 0.4, 0.1])
@@ -50,7 +50,7 @@ def test_noise_estimate_recovers_white_noise_on_a_moving_log(ulna7, rng):
 @pytest.mark.parametrize("K", [20.0, 300.0])
 def test_predicted_noise_matches_the_observer(ulna7, rng, K):
     log = rest_log(ulna7, rng, 2e-3, 0.05)
-    r = momentum_residual(ulna7, log, gain=K, friction=None)
+    r = estimate_residual(ulna7, log, gain=K, friction=None)
     measured = r[len(r) // 4:].std(axis=0)          # after the start-up
     noise = estimate_noise(log, (0.0, 4.0))
     m = pin.crba(ulna7.model, ulna7.model.createData(), log.q[0])
@@ -73,12 +73,12 @@ def test_noisy_log_lowers_the_gain_until_noise_is_half_the_floor(ulna7, rng):
     low = choice.gain < k_max
     assert low[:4].all()                   # velocity noise through the heavy joints' M dominates
     # independent check: the observer's own residual at the chosen gains
-    r = momentum_residual(ulna7, log, gain=choice.gain, friction=None)
+    r = estimate_residual(ulna7, log, gain=choice.gain, friction=None)
     measured = r[len(r) // 3:].std(axis=0)
     budget = 0.5 * np.maximum(choice.floor, choice.noise.sigma_tau)
     assert (measured < 1.15 * budget).all(), (measured, budget)
     # and at twice the gain the budget is exceeded: the choice is the largest one that fits
-    r2 = momentum_residual(ulna7, log, gain=np.minimum(2 * choice.gain, k_max), friction=None)
+    r2 = estimate_residual(ulna7, log, gain=np.minimum(2 * choice.gain, k_max), friction=None)
     assert (r2[len(r2) // 3:].std(axis=0) > budget)[low].all()
     assert choice.ghost_requested > choice.ghost > 0
     assert "expected ghost force at tool" in choice.summary()
@@ -91,7 +91,7 @@ def test_bad_bandwidth_and_short_stretch(ulna7, rng):
     with pytest.raises(forceobs.InvalidParameter, match="free"):
         choose_gain(ulna7, log, free=(0.0, 0.01))
     with pytest.raises(forceobs.InvalidParameter, match="gain"):
-        momentum_residual(ulna7, log, gain="fast")
+        estimate_residual(ulna7, log, gain="fast")
 
 
 def test_cli_gain_auto(ulna7, rng, tmp_path, capsys):
@@ -137,7 +137,7 @@ def test_predicted_ghost_includes_the_model_error_on_a_held_out_stretch(ulna7):
     # the innovations' noise estimate reads a smooth model error as a little noise (0.6 % of
     # the ghost here, measured): the noise alone is no prediction of the ghost
     assert choice.ghost_noise < 0.05 * choice.ghost
-    r = momentum_residual(ulna7, log, gain=choice.gain, friction=None, torque_hold="linear")
+    r = estimate_residual(ulna7, log, gain=choice.gain, friction=None, torque_hold="linear")
     est = WrenchEstimator(ulna7)
     e = est.batch(q, r)
     held = (t > 4.0) & (e.condition < 20) & (np.abs(v).max(axis=1) > 0.01)

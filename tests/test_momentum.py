@@ -10,9 +10,9 @@ import forceobs
 from forceobs.friction.law import CoulombViscous
 from forceobs.observers import (
     MomentumObserver,
+    estimate_residual,
     estimate_wrench,
     filter_residual,
-    momentum_residual,
 )
 
 WRENCH = np.array([4.0, -3.0, 6.0, 0.0, 0.0, 0.0])
@@ -47,7 +47,7 @@ def free_run(ulna7, viscous):
 
 def test_constant_wrench_is_recovered(ulna7, viscous, pushed_run):
     assert np.ptp(pushed_run.q, axis=0).max() > 0.1  # the arm really moves
-    r = momentum_residual(ulna7, pushed_run, gain=1000.0, friction=viscous)
+    r = estimate_residual(ulna7, pushed_run, gain=1000.0, friction=viscous)
     est = estimate_wrench(ulna7, pushed_run.q, r, "tool")
     late = est.values[-100:]
     rel = np.abs(late - WRENCH[:3]).max() / np.linalg.norm(WRENCH[:3])
@@ -58,27 +58,27 @@ def test_constant_wrench_is_recovered(ulna7, viscous, pushed_run):
 
 
 def test_residual_tracks_tau_ext_in_joint_space(ulna7, viscous, pushed_run):
-    r = momentum_residual(ulna7, pushed_run, gain=1000.0, friction=viscous)
+    r = estimate_residual(ulna7, pushed_run, gain=1000.0, friction=viscous)
     err = np.abs(r[-100:] - pushed_run.tau_ext[-100:]).max()
     assert err < 1e-3 * np.abs(pushed_run.tau_ext).max()
 
 
 def test_free_motion_residual_is_tiny(ulna7, viscous, free_run):
     assert np.abs(free_run.v).max() > 0.3
-    r = momentum_residual(ulna7, free_run, gain=1000.0, friction=viscous)
+    r = estimate_residual(ulna7, free_run, gain=1000.0, friction=viscous)
     assert np.abs(r).max() < 1e-4
 
 
 def test_missing_friction_model_shows_up_in_the_residual(ulna7, viscous, free_run):
     """Without compensation the residual is minus the (viscous) friction torque, low-passed."""
-    r = momentum_residual(ulna7, free_run, gain=1000.0, friction=None)
+    r = estimate_residual(ulna7, free_run, gain=1000.0, friction=None)
     truth = -viscous.torque(free_run.v)
     assert np.abs(r[50:] - truth[50:]).max() < 0.01 * np.abs(truth).max()
 
 
 def test_linear_hold_on_zoh_torque_leaves_a_ghost_force(ulna7, viscous, free_run):
-    zoh = momentum_residual(ulna7, free_run, gain=1000.0, friction=viscous, torque_hold="zoh")
-    lin = momentum_residual(ulna7, free_run, gain=1000.0, friction=viscous, torque_hold="linear")
+    zoh = estimate_residual(ulna7, free_run, gain=1000.0, friction=viscous, torque_hold="zoh")
+    lin = estimate_residual(ulna7, free_run, gain=1000.0, friction=viscous, torque_hold="linear")
     f_zoh = estimate_wrench(ulna7, free_run.q, zoh).values
     f_lin = estimate_wrench(ulna7, free_run.q, lin).values
     assert np.abs(f_zoh).max() < 1e-3
@@ -88,7 +88,7 @@ def test_linear_hold_on_zoh_torque_leaves_a_ghost_force(ulna7, viscous, free_run
 def test_log_starting_while_moving_gives_no_kick(ulna7, viscous, free_run):
     part = free_run.slice(300, len(free_run))
     assert np.abs(part.v[0]).max() > 0.05
-    r = momentum_residual(ulna7, part, gain=1000.0, friction=viscous)
+    r = estimate_residual(ulna7, part, gain=1000.0, friction=viscous)
     assert np.abs(r).max() < 1e-4
 
 
@@ -105,7 +105,7 @@ def test_variable_sample_time(ulna7, viscous, free_run):
         tau[j] = free_run.tau[a:b].mean(axis=0)
     tau[-1] = free_run.tau[idx[-1]]
     sub = forceobs.JointLog(sub.t, sub.q, sub.v, tau)
-    r = momentum_residual(ulna7, sub, gain=1000.0, friction=viscous)
+    r = estimate_residual(ulna7, sub, gain=1000.0, friction=viscous)
     assert np.abs(r).max() < 5e-4
 
 
@@ -113,7 +113,7 @@ def test_streaming_equals_batch(ulna7, pushed_run):
     fr = CoulombViscous(ulna7.dof_names, 3.0, 3.0, velocity_scale=0.01)
     for method in ("exact", "euler"):
         for hold in ("zoh", "linear"):
-            batch = momentum_residual(ulna7, pushed_run, gain=300.0, friction=fr, method=method,
+            batch = estimate_residual(ulna7, pushed_run, gain=300.0, friction=fr, method=method,
                                       torque_hold=hold)
             obs = MomentumObserver(ulna7, gain=300.0, friction=fr, method=method,
                                    torque_hold=hold)
@@ -152,23 +152,23 @@ def test_euler_diverges_where_theory_says(kh, diverges):
 
 @pytest.mark.parametrize("gain", [100.0, 1000.0, 10000.0, 100000.0])
 def test_exact_observer_stable_for_large_gain_times_step(ulna7, viscous, pushed_run, gain):
-    r = momentum_residual(ulna7, pushed_run, gain=gain, friction=viscous)
+    r = estimate_residual(ulna7, pushed_run, gain=gain, friction=viscous)
     assert np.isfinite(r).all()
     late = slice(-50, None)
     scale = np.abs(pushed_run.tau_ext).max()
     assert np.abs(r[late] - pushed_run.tau_ext[late]).max() < 2e-3 * scale
     if gain >= 10000.0:
-        euler = momentum_residual(ulna7, pushed_run, gain=gain, friction=viscous, method="euler")
+        euler = estimate_residual(ulna7, pushed_run, gain=gain, friction=viscous, method="euler")
         assert not np.isfinite(euler).all() or np.abs(euler).max() > 1e6
 
 
 def test_bad_observer_settings_raise(ulna7, pushed_run):
     with pytest.raises(forceobs.InvalidParameter, match="gain"):
-        momentum_residual(ulna7, pushed_run, gain=-1.0)
+        estimate_residual(ulna7, pushed_run, gain=-1.0)
     with pytest.raises(forceobs.InvalidParameter, match="method"):
-        momentum_residual(ulna7, pushed_run, method="rk4")
+        estimate_residual(ulna7, pushed_run, method="rk4")
     with pytest.raises(forceobs.InvalidParameter, match="torque_hold"):
-        momentum_residual(ulna7, pushed_run, torque_hold="foh")
+        estimate_residual(ulna7, pushed_run, torque_hold="foh")
     with pytest.raises(forceobs.FrameNotFound, match="tool"):
         estimate_wrench(ulna7, pushed_run.q, np.zeros((len(pushed_run), 7)), "tol")
     obs = MomentumObserver(ulna7)
@@ -223,7 +223,7 @@ def test_chunked_residual_equals_one_pass(ulna7, pushed_run):
     """The chunked batch observer (state carried across chunk seams) equals a single chunk."""
     from forceobs.observers.momentum import iter_residual
 
-    whole = momentum_residual(ulna7, pushed_run, gain=300.0)
+    whole = estimate_residual(ulna7, pushed_run, gain=300.0)
     parts = list(iter_residual(ulna7, pushed_run, gain=300.0, chunk=97))
     assert [s for s, _ in parts][:3] == [0, 97, 193]
     chunked = np.concatenate([r for _, r in parts])
@@ -240,7 +240,7 @@ def test_uneven_clock_batch_equals_the_streaming_observer(ulna7, pushed_run, rng
     for gain, method in ((500.0, "exact"), (per_joint, "exact"), (per_joint, "euler")):
         if method == "euler":                          # K h < 2 on the longest interval
             gain = gain * (1.9 / (gain.max() * np.diff(log.t).max()))
-        batch = momentum_residual(ulna7, log, gain=gain, friction=None, method=method)
+        batch = estimate_residual(ulna7, log, gain=gain, friction=None, method=method)
         obs = MomentumObserver(ulna7, gain=gain, friction=None, method=method)
         stream = np.array([obs.update(*s)
                            for s in zip(log.t, log.q, log.v, log.tau, strict=True)])

@@ -8,7 +8,7 @@ import pytest
 import forceobs
 from forceobs.cli import main
 from forceobs.friction.models import _bounded_lsq
-from forceobs.observers import estimate_wrench, momentum_residual
+from forceobs.observers import estimate_residual, estimate_wrench
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +34,7 @@ def test_chunked_output_equals_the_in_memory_estimate(ulna7, jittered_log, tmp_p
     out = tmp_path / f"est{suffix}"
     assert main(["observe", str(path), "--robot", "ulna7", "--gain", "200",
                  "--out", str(out)]) == 0
-    r = momentum_residual(ulna7, log, gain=200.0)
+    r = estimate_residual(ulna7, log, gain=200.0)
     f = estimate_wrench(ulna7, log.q, r, ulna7.tool_frame)
     if suffix == ".npz":
         with np.load(out, allow_pickle=False) as z:

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from forceobs.friction.law import CoulombViscous
-from forceobs.observers import estimate_wrench, momentum_residual
+from forceobs.observers import estimate_residual, estimate_wrench
 from forceobs.sim import run_simulation
 
 #: Thesis 001, Table 4.2: E_rms of F_x, F_y, F_z in N (K = 1000, h = 1 ms, forward Euler).
@@ -30,7 +30,7 @@ def test_residual_is_the_ideal_first_order_filter(run, ulna7):
     log, c = res.log, res.log.contact
     rms_ext = np.sqrt(np.mean(log.tau_ext[c] ** 2, axis=0))
     for K in (1000.0, 1e4):
-        r = momentum_residual(ulna7, log, gain=K, friction=fr)
+        r = estimate_residual(ulna7, log, gain=K, friction=fr)
         diff = np.sqrt(np.mean((r - res.ideal_residual[K])[c] ** 2, axis=0))
         carries = rms_ext > 1e-3 * rms_ext.max()
         # below 1 % of the joint's RMS tau_ext in contact, on every joint that carries it ...
@@ -44,12 +44,12 @@ def test_force_rmse_meets_table_4_2_and_k10000_is_stable(run, ulna7):
     log = res.log
     rmse = {}
     for K in (1000.0, 1e4):
-        r = momentum_residual(ulna7, log, gain=K, friction=fr)
+        r = estimate_residual(ulna7, log, gain=K, friction=fr)
         est = estimate_wrench(ulna7, log.q, r)
         rmse[K] = np.sqrt(np.mean((est.values - log.wrench[:, :3]) ** 2, axis=0))
     assert np.all(rmse[1000.0] <= np.array(TABLE_4_2[name])), rmse[1000.0]
     assert np.all(np.isfinite(rmse[1e4])) and np.all(rmse[1e4] < rmse[1000.0])
     # the thesis' forward Euler diverges at K = 10000, h = 1 ms (K h = 10 > 2)
     with np.errstate(all="ignore"):
-        r_euler = momentum_residual(ulna7, log, gain=1e4, friction=fr, method="euler")
+        r_euler = estimate_residual(ulna7, log, gain=1e4, friction=fr, method="euler")
     assert not np.all(np.abs(r_euler[-100:]) < 1e3)

@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 from forceobs.errors import FrameNotFound, InvalidParameter
-from forceobs.observers import momentum_residual
+from forceobs.observers import estimate_residual
 from forceobs.sim.pushes import Push, push_truth, simulate_pushes
 
 Q0 = np.array([0.3, 0.5, 0.2, -1.0, 0.3, 0.6, 0.0])
@@ -52,7 +52,7 @@ def test_the_plant_feels_the_push(ulna7):
     push = Push("link6", [0.0, 0.035, 0.03], [0.0, -25.0, 0.0], start=0.1, duration=0.4,
                 rise=0.05)
     log = simulate_pushes(ulna7, [push], q0=Q0, duration=0.6, friction=None)   # holds the pose
-    r = momentum_residual(ulna7, log, gain=1000.0, friction=None)
+    r = estimate_residual(ulna7, log, gain=1000.0, friction=None)
     hold = (log.t > 0.2) & (log.t < 0.44)
     scale = np.abs(log.tau_ext[hold]).max()
     assert scale > 1.0

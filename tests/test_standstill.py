@@ -12,7 +12,7 @@ import pytest
 
 import forceobs
 from forceobs.friction.law import CoulombViscous, Deadband, friction_from_dict, with_deadband
-from forceobs.observers import WrenchEstimator, momentum_residual
+from forceobs.observers import WrenchEstimator, estimate_residual
 from forceobs.observers.uncertainty import force_bound, force_noise_rms, ghost_force
 
 FC = np.array([3.0, 2.5, 2.0, 1.5, 1.0, 0.8, 0.5])
@@ -65,8 +65,8 @@ def held(ulna7):
 
 def test_residual_at_standstill_stays_inside_the_reported_band(ulna7, held):
     log, fr = held
-    r_exact = momentum_residual(ulna7, log, gain=100.0, friction=fr)
-    r_dead = momentum_residual(ulna7, log, gain=100.0, friction=fr, deadband=2e-3)
+    r_exact = estimate_residual(ulna7, log, gain=100.0, friction=fr)
+    r_dead = estimate_residual(ulna7, log, gain=100.0, friction=fr, deadband=2e-3)
     band = Deadband(fr, 2e-3).uncertainty(log.v)
     k = 300                                           # after the start-up (3 / K)
     assert np.all(band[k:] == FC)                     # every sample is inside the deadband
@@ -125,7 +125,7 @@ def test_a_joint_creeping_while_the_arm_moves_keeps_its_compensation(ulna7):
     tau = ulna7.dynamics.rnea_batch(q, v, a) + fc * np.sign(v) + fv * v
     log = forceobs.JointLog(t, q, v, tau)
     fr = CoulombViscous(ulna7.dof_names, fc, fv)
-    r = momentum_residual(ulna7, log, gain=50.0, friction=fr, deadband=3e-3,
+    r = estimate_residual(ulna7, log, gain=50.0, friction=fr, deadband=3e-3,
                           torque_hold="linear")
     k = 300
     moving = np.abs(v[k:, 0]) > 3e-3

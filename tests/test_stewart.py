@@ -16,9 +16,9 @@ from forceobs.demos.stewart import smooth_bump
 from forceobs.errors import ConvergenceError, InvalidParameter
 from forceobs.sensors.stewart.centre import compliance_centre
 from forceobs.sensors.stewart.contact import (
-    shell_contact,
-    shell_contact_free,
-    shell_contact_normal,
+    estimate_shell_contact,
+    estimate_shell_contact_free,
+    estimate_shell_contact_normal,
     shell_point,
 )
 from forceobs.sensors.stewart.estimate import estimate_stewart_wrench, simulate_stewart
@@ -154,28 +154,28 @@ def test_contact_point_from_a_known_force(rng) -> None:
         g = np.radians(g)
         f = -15 * np.array([np.cos(g) * np.cos(np.radians(120)),
                             np.cos(g) * np.sin(np.radians(120)), np.sin(g)])
-        cp = shell_contact(np.hstack([f, np.cross(R, f)]), r)
+        cp = estimate_shell_contact(np.hstack([f, np.cross(R, f)]), r)
         assert abs(cp.alpha_deg - 120) < 1e-6 and abs(cp.beta_deg - 42) < 1e-6
     n = R / r
-    cp = shell_contact_normal(np.hstack([-10 * n, 0, 0, 0]), r)
+    cp = estimate_shell_contact_normal(np.hstack([-10 * n, 0, 0, 0]), r)
     assert abs(cp.alpha_deg - 120) < 1e-9 and abs(cp.beta_deg - 42) < 1e-9
     with pytest.raises(InvalidParameter, match="no contact point"):
-        shell_contact(np.zeros(6), r)
+        estimate_shell_contact(np.zeros(6), r)
     with pytest.raises(InvalidParameter):
-        shell_contact_normal(np.array([0.1, 0, 0, 0, 0, 0]), r)
+        estimate_shell_contact_normal(np.array([0.1, 0, 0, 0, 0, 0]), r)
 
 
 def test_free_radius_least_squares_and_ill_posed_cases() -> None:
     P = shell_point(np.radians(-30), np.radians(25), 0.12)
     dirs = [np.array([-1.0, 0.3, -0.4]), np.array([-0.5, 0.6, -0.9]), np.array([-0.8, -0.2, -1.0])]
     W = np.array([np.hstack([d, np.cross(P, d)]) * 10 for d in dirs])
-    cp = shell_contact_free(W, radius_bounds=(0.0, 0.3))
+    cp = estimate_shell_contact_free(W, radius_bounds=(0.0, 0.3))
     assert cp.well_posed
     np.testing.assert_allclose(cp.point, P, atol=1e-6)
-    one = shell_contact_free(W[0], radius_bounds=(0.0, 0.3))
+    one = estimate_shell_contact_free(W[0], radius_bounds=(0.0, 0.3))
     assert not one.well_posed
     centre = np.array([np.hstack([d, 0, 0, 0]) * 10 for d in dirs])   # forces through the centre
-    assert not shell_contact_free(centre, radius_bounds=(0.0, 0.3)).well_posed
+    assert not estimate_shell_contact_free(centre, radius_bounds=(0.0, 0.3)).well_posed
 
 
 def test_impedance_force_and_identification_on_synthetic_data(rng) -> None:
@@ -241,7 +241,7 @@ def test_normal_push_gives_magnitude_and_contact_point(platform: StewartPlatform
     settled = (t > 1.0 + 4 * 0.13) & (mag > 19.99)
     assert np.max(np.abs(est.magnitude[settled] / mag[settled] - 1)) < 0.02
     k = int(np.argmax(mag))
-    cp = shell_contact_normal(est.wrench[k], r)
+    cp = estimate_shell_contact_normal(est.wrench[k], r)
     assert abs(cp.alpha_deg - 120) < 1 and abs(cp.beta_deg - 42) < 1
     # a push at 20 deg elevation, same point: beta from eq. (12)-(14) with r fixed
     g = np.radians(20)
@@ -249,12 +249,12 @@ def test_normal_push_gives_magnitude_and_contact_point(platform: StewartPlatform
     W2 = np.column_stack([mag[:, None] * u, np.cross(r * n, mag[:, None] * u)])
     run2 = simulate_stewart(platform, t, W2)
     est2 = estimate_stewart_wrench(platform, t, run2.l, run.l_ref)
-    cp2 = shell_contact(est2.wrench[k], r)
+    cp2 = estimate_shell_contact(est2.wrench[k], r)
     assert abs(cp2.alpha_deg - 120) < 1 and abs(cp2.beta_deg - 42) < 1
     # eq. (10): dropping the off-diagonal of J^T J at the compliance centre costs little but not 0
     dia = estimate_stewart_wrench(platform, t, run2.l, run.l_ref, method="diagonal")
     assert np.max(np.abs(dia.magnitude[settled] / mag[settled] - 1)) < 0.02
-    cpd = shell_contact(dia.wrench[k], r)
+    cpd = estimate_shell_contact(dia.wrench[k], r)
     assert abs(cpd.alpha_deg - 120) < 0.5 and abs(cpd.beta_deg - 42) < 0.5
     assert not np.allclose(dia.wrench[k], est2.wrench[k], rtol=1e-6, atol=1e-9)
     # the leg model identified on the simulated leg (fig. 7, eq. (7) shape): whole push within 2 %
@@ -351,7 +351,7 @@ def test_singular_user_platform_and_bad_inputs_are_refused(platform, tmp_path) -
     with pytest.raises(InvalidParameter, match="l_ref"):
         estimate_stewart_wrench(platform, t, l, np.zeros(5))
     nan = np.array([np.nan, 1.23456789e-3, 2.0, 3.0, 4.0, 5.0])
-    for call in (lambda: shell_contact(nan, 0.15),
+    for call in (lambda: estimate_shell_contact(nan, 0.15),
                  lambda: platform.leg_forces_from_wrench(np.zeros(6), nan)):
         with pytest.raises(InvalidParameter) as exc:
             call()
@@ -367,18 +367,18 @@ def test_shell_contact_validity_from_the_residual_and_pulls() -> None:
     p = shell_point(np.radians(120), np.radians(42), r)
     n = p / r
     f = -20 * n + 5 * np.cross(n, [0, 0, 1])
-    push = shell_contact(np.r_[f, np.cross(p, f)], r)
+    push = estimate_shell_contact(np.r_[f, np.cross(p, f)], r)
     assert push.well_posed and not push.pull and abs(push.beta_deg - 42) < 1e-6
     # a line of action 0.3 m from the centre misses the 0.15 m shell: 3 N m cannot be explained
     f = np.array([0.0, 0.0, -20.0])
-    miss = shell_contact(np.r_[f, np.cross([0.3, 0.0, 0.0], f)], r)
+    miss = estimate_shell_contact(np.r_[f, np.cross([0.3, 0.0, 0.0], f)], r)
     assert miss.residual > 1.0 and not miss.well_posed
     # a pull on the dome: without the dome's extent it reads as a push low on the far side
     f = 20 * n + 5 * np.cross(n, [0, 0, 1])
     w = np.r_[f, np.cross(p, f)]
-    assert shell_contact(w, r).beta_deg < 0
+    assert estimate_shell_contact(w, r).beta_deg < 0
     with pytest.warns(PullWarning):
-        pull = shell_contact(w, r, min_beta=0.0)
+        pull = estimate_shell_contact(w, r, min_beta=0.0)
     assert pull.pull and not pull.well_posed and abs(pull.beta_deg - 42) < 1e-6
     # three outward pulls at one point 10 mm from the centre: not well posed, warned
     p2 = shell_point(0.3, 0.2, 0.01)
@@ -387,11 +387,11 @@ def test_shell_contact_validity_from_the_residual_and_pulls() -> None:
         f = 10 * np.array([np.cos(g), 0.3, np.sin(g)])
         pulls.append(np.r_[f, np.cross(p2, f)])
     with pytest.warns(PullWarning):
-        c = shell_contact_free(np.array(pulls), radius_bounds=(0.0, 0.3))
+        c = estimate_shell_contact_free(np.array(pulls), radius_bounds=(0.0, 0.3))
     assert c.pull and not c.well_posed
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        c = shell_contact_free(-np.array(pulls), radius_bounds=(0.0, 0.3))
+        c = estimate_shell_contact_free(-np.array(pulls), radius_bounds=(0.0, 0.3))
     assert c.well_posed and abs(c.radius - 0.01) < 1e-6
 
 
@@ -531,7 +531,7 @@ def test_noisy_potentiometers_on_an_independent_platform(tmp_path) -> None:
             l, l0 = truth.push_run(t, F, a, b, gen)
             est = estimate_stewart_wrench(plat, t, l, l0, impedance=imp)
             for k in hold:
-                cp = shell_contact(est.wrench_local[k], truth.RADIUS)
+                cp = estimate_shell_contact(est.wrench_local[k], truth.RADIUS)
                 ang[kind].append(float(truth.shell_angle_deg(
                     np.radians(cp.alpha_deg), np.radians(cp.beta_deg), a, b)))
     assert np.max(ang["noise-free"]) < 0.05

@@ -106,9 +106,9 @@ def test_superposition_equals_brute_force(ulna7, arm_log, sup, parameter, target
 
 
 def test_nominal_superposition_is_the_observer(ulna7, arm_log, sup) -> None:
-    from forceobs.observers import estimate_wrench, momentum_residual
+    from forceobs.observers import estimate_residual, estimate_wrench
 
-    r = momentum_residual(ulna7, arm_log)
+    r = estimate_residual(ulna7, arm_log)
     np.testing.assert_allclose(sup.r0, r, atol=1e-12)
     np.testing.assert_allclose(sup.f0, estimate_wrench(ulna7, arm_log.q, r).values, atol=1e-9)
 

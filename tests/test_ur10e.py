@@ -118,7 +118,7 @@ def test_ghost_force_on_the_validation_run_needs_the_ur10e_model(ur10e_data, mod
     carrying the ur10e friction (the pairing the preset had before)."""
     import warnings
 
-    from forceobs.observers import estimate_wrench, momentum_residual
+    from forceobs.observers import estimate_residual, estimate_wrench
 
     ident, nominal = models
     t, q, qd, tau = _read(ur10e_data, "ur-20_01_17-ptp_10_points.csv")
@@ -130,7 +130,7 @@ def test_ghost_force_on_the_validation_run_needs_the_ur10e_model(ur10e_data, mod
     ghost = {}
     for key, robot, fr in (("ur10e", ident, ident.friction), ("bare", nominal, ident.friction),
                            ("ur10", ur10, ur10_friction)):
-        r = momentum_residual(robot, log, gain=50.0, friction=fr)
+        r = estimate_residual(robot, log, gain=50.0, friction=fr)
         est = estimate_wrench(robot, log.q, r, "tool0")
         f = np.linalg.norm(est.values, axis=1)[200:]
         ok = est.condition[200:] < 20
@@ -145,7 +145,7 @@ def test_identify_with_inertia_on_the_real_excitation_keeps_the_better_model(ur1
     validation run; `identify --with-inertia` writes a description whose model leaves 15.4 N,
     as good as the published identified model (15.0 N)."""
     from forceobs.cli import main
-    from forceobs.observers import estimate_wrench, momentum_residual
+    from forceobs.observers import estimate_residual, estimate_wrench
 
     bare = tmp_path / "bare.toml"
     bare.write_text(f'urdf = "{(shipped_robots_dir() / "ur10e" / "ur10e.urdf").as_posix()}"\n'
@@ -162,7 +162,7 @@ def test_identify_with_inertia_on_the_real_excitation_keeps_the_better_model(ur1
                                  ("with inertia", tmp_path / "fi.toml", None)):
         r = forceobs.load_robot(robot)
         fr = r.friction if friction is None else forceobs.load_friction(str(friction), r)
-        est = estimate_wrench(r, log.q, momentum_residual(r, log, gain=50.0, friction=fr),
+        est = estimate_wrench(r, log.q, estimate_residual(r, log, gain=50.0, friction=fr),
                               "tool0")
         f = np.linalg.norm(est.values, axis=1)[200:]
         ghost[key] = float(np.sqrt(np.mean(f[est.condition[200:] < 20] ** 2)))

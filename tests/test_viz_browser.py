@@ -53,7 +53,7 @@ def _first_line(proc: subprocess.Popen, timeout: float = 60.0) -> str:
 @pytest.fixture(scope="module")
 def run(ulna7, tmp_path_factory):
     """A short simulated wipe of ulna7 with the momentum observer's estimate."""
-    from forceobs.observers import estimate_wrench, momentum_residual
+    from forceobs.observers import estimate_residual, estimate_wrench
 
     d = tmp_path_factory.mktemp("browser")
     try:
@@ -64,7 +64,7 @@ def run(ulna7, tmp_path_factory):
         log = synthetic_log(ulna7, duration=3.0, dt=1e-3)
     else:
         log = simulate(ulna7, "wipe1", dt=1e-3, control_dt=1e-3)
-    r = momentum_residual(ulna7, log, gain=1000.0)
+    r = estimate_residual(ulna7, log, gain=1000.0)
     est = estimate_wrench(ulna7, log.q, r)
     log.save(d / "run.npz")
     np.savez(d / "est.npz", t=log.t, residual=r, force=est.values, condition=est.condition,

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from forceobs.cli import main
-from forceobs.observers.contact.localize import localize
+from forceobs.observers.contact.localize import localize_contact
 from forceobs.sim.pushes import Push, push_truth, simulate_pushes
 from forceobs.viz import View
 from forceobs.viz.contact import NODE, show_localization
@@ -22,8 +22,9 @@ def pushed(ulna7, tmp_path_factory):
     push = Push("link6", [0.0331, 0.0114, 0.03], [-30.0, -4.0, 5.0], start=0.1, duration=0.4)
     log = simulate_pushes(ulna7, [push], q0=Q0, duration=0.6, noise="encoder", seed=3,
                           amplitude=0.2, frequency=0.5)
-    res = localize(ulna7, log, ["link4", "link5", "link6"], gain=200.0, detection="constant",
-                   threshold=1.0, noise_std=0.2, record_particles=True, seed=1)
+    res = localize_contact(ulna7, log, ["link4", "link5", "link6"], gain=200.0,
+                           detection="constant", threshold=1.0, noise_std=0.2,
+                           record_particles=True, seed=1)
     log.save(d / "push.npz")
     return {"dir": d, "log": log, "loc": res, "truth": push_truth(ulna7, log)}
 

@@ -2,6 +2,20 @@
 
 Estimate the forces a robot feels from its own model and joint signals, measure how far the
 estimate can be trusted when the model is wrong, and show it in the browser.
+
+The top level is the arm observer and the contact API (``docs/api.md``): a :class:`Robot`
+(``load_robot``, ``Robot.from_model``), a :class:`JointLog` (``load_log``), the momentum
+residual and the wrench it means (``estimate_residual``, ``estimate_wrench`` and their
+streaming classes), contact detection and localization (``detect_contact``,
+``localize_contact``, ``ContactDetector``, ``ContactLocalizer``), friction, the simulator, the
+sweeps, friction identification and the view. The rest is in the subpackages:
+``forceobs.observers.contact`` (thresholds, isolation, two contacts), ``forceobs.sensors.ft``,
+``.pair``, ``.flange`` and ``.stewart`` (the sensor-based estimators of the papers),
+``forceobs.sim``, ``forceobs.identification``, ``forceobs.sensitivity``, ``forceobs.viz``.
+
+Verbs: classes are nouns and run sample by sample; functions run over a whole series and are
+``verb_object``, the verb saying what comes back: ``estimate_*`` a quantity with units,
+``detect_*`` events and flags, ``localize_*`` points on the surface; ``load_*`` read files.
 """
 
 from forceobs.errors import (
@@ -16,7 +30,7 @@ from forceobs.errors import (
     UnknownRobot,
 )
 from forceobs.friction.law import CoulombViscous, FrictionModel
-from forceobs.friction.presets import PRESETS, load_friction
+from forceobs.friction.presets import load_friction
 from forceobs.io.log import JointLog, load_log
 from forceobs.model.description import RobotDescription
 from forceobs.model.dynamics import Dynamics
@@ -25,35 +39,53 @@ from forceobs.observers import (
     MomentumObserver,
     WrenchEstimate,
     WrenchEstimator,
+    estimate_residual,
     estimate_wrench,
-    momentum_residual,
 )
 
 __version__ = "0.1.0"
 
 #: Public names of the heavier parts, imported on first use (``forceobs.simulate`` loads the
-#: simulator, ``forceobs.View`` loads Meshcat) so that ``import forceobs`` stays light.
+#: simulator, ``forceobs.View`` loads Meshcat, the contact API numba and scipy) so that
+#: ``import forceobs`` stays light.
 _LAZY = {
-    "simulate": "sim", "simulate_reference": "sim", "Table": "sim", "WipingTask": "sim",
-    "builtin_task": "sim",
-    "run_sweep": "sensitivity", "SweepSettings": "sensitivity",
-    "SweepResult": "sensitivity", "identify_friction": "identification",
-    "FrictionFit": "identification", "design_excitation": "identification",
-    "adapt_coulomb": "identification",
+    "ContactDetector": "observers.contact", "ContactLocalizer": "observers.contact",
+    "detect_contact": "observers.contact", "localize_contact": "observers.contact",
+    "simulate": "sim",
+    "run_sweep": "sensitivity", "SweepSettings": "sensitivity", "SweepResult": "sensitivity",
+    "identify_friction": "identification", "FrictionFit": "identification",
     "View": "viz", "save_run_html": "viz",
-    "PairEstimator": "sensors.pair", "PairGeometry": "sensors.pair",
-    "CompliantSensor": "sensors.flange", "PointSurfaceDetector": "sensors.flange",
-    "design_large_sensor": "sensors.flange",
-    "ForcePlate": "sensors.ft", "compare_with_sensor": "sensors.ft",
-    "identify_tool_load": "sensors.ft",
-    "StewartPlatform": "sensors.stewart", "estimate_stewart_wrench": "sensors.stewart",
-    "shell_contact": "sensors.stewart",
+}
+
+#: Names the top level had before 0.2 (issue #26), and where they are now. Asking for one is an
+#: AttributeError that says so (no alias: one name per function).
+MOVED = {
+    "momentum_residual": "forceobs.estimate_residual",
+    "PRESETS": "forceobs.friction.PRESETS",
+    "simulate_reference": "forceobs.sim.simulate_reference",
+    "Table": "forceobs.sim.Table", "WipingTask": "forceobs.sim.WipingTask",
+    "builtin_task": "forceobs.sim.builtin_task",
+    "design_excitation": "forceobs.identification.design_excitation",
+    "adapt_coulomb": "forceobs.identification.adapt_coulomb",
+    "PairEstimator": "forceobs.sensors.pair.PairEstimator",
+    "PairGeometry": "forceobs.sensors.pair.PairGeometry",
+    "CompliantSensor": "forceobs.sensors.flange.CompliantSensor",
+    "PointSurfaceDetector": "forceobs.sensors.flange.PointSurfaceDetector",
+    "design_large_sensor": "forceobs.sensors.flange.design_large_sensor",
+    "ForcePlate": "forceobs.sensors.ft.ForcePlate",
+    "compare_with_sensor": "forceobs.sensors.ft.compare_with_sensor",
+    "identify_tool_load": "forceobs.sensors.ft.identify_tool_load",
+    "StewartPlatform": "forceobs.sensors.stewart.StewartPlatform",
+    "estimate_stewart_wrench": "forceobs.sensors.stewart.estimate_stewart_wrench",
+    "shell_contact": "forceobs.sensors.stewart.estimate_shell_contact",
 }
 
 
 def __getattr__(name: str) -> object:
     module = _LAZY.get(name)
     if module is None:
+        if name in MOVED:
+            raise AttributeError(f"forceobs.{name} is now {MOVED[name]} (see CHANGELOG.md)")
         raise AttributeError(f"module 'forceobs' has no attribute {name!r}")
     import importlib
 
@@ -67,12 +99,12 @@ def __dir__() -> list[str]:
 
 
 __all__ = [
-    "CompliantSensor",
+    "ContactDetector",
+    "ContactLocalizer",
     "ConvergenceError",
     "CoulombViscous",
     "DescriptionError",
     "Dynamics",
-    "ForcePlate",
     "ForceobsError",
     "ForceobsWarning",
     "FrameNotFound",
@@ -82,40 +114,26 @@ __all__ = [
     "JointLog",
     "LogError",
     "MomentumObserver",
-    "PRESETS",
-    "PairEstimator",
-    "PairGeometry",
-    "PointSurfaceDetector",
     "Robot",
     "RobotDescription",
     "RobotModelError",
-    "StewartPlatform",
     "SweepResult",
     "SweepSettings",
-    "Table",
     "UnknownRobot",
     "View",
-    "WipingTask",
     "WrenchEstimate",
     "WrenchEstimator",
     "__version__",
-    "adapt_coulomb",
     "available_robots",
-    "builtin_task",
-    "compare_with_sensor",
-    "design_excitation",
-    "design_large_sensor",
-    "estimate_stewart_wrench",
+    "detect_contact",
+    "estimate_residual",
     "estimate_wrench",
     "identify_friction",
-    "identify_tool_load",
     "load_friction",
     "load_log",
     "load_robot",
-    "momentum_residual",
+    "localize_contact",
     "run_sweep",
     "save_run_html",
-    "shell_contact",
     "simulate",
-    "simulate_reference",
 ]

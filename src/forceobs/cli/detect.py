@@ -54,7 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from forceobs.io.files import atomic_path
-    from forceobs.observers.contact import detect_log, score
+    from forceobs.observers.contact import detect_contact, score
     from forceobs.plotting import plots_available
 
     out = Path(args.out)
@@ -85,10 +85,10 @@ def run(args: argparse.Namespace) -> int:
     gain, choice = gain_from_args(args, robot, log, friction=args.friction, free=span,
                                   free_log=free, torque_hold=args.torque_hold)
     check_euler_gain(float(np.max(gain)), float(np.max(log.dt)), args.method)
-    run = detect_log(robot, log, gain=gain, friction=args.friction, method=args.method,
-                     torque_hold=args.torque_hold, uncertainty=unc, noise=free,
-                     n_sigma=args.n_sigma, payload_mass=args.payload_mass,
-                     min_samples=args.min_samples, merge=args.merge)
+    run = detect_contact(robot, log, gain=gain, friction=args.friction, method=args.method,
+                         torque_hold=args.torque_hold, uncertainty=unc, noise=free,
+                         n_sigma=args.n_sigma, payload_mass=args.payload_mass,
+                         min_samples=args.min_samples, merge=args.merge)
     residual, th, det, iso = run.residual, run.thresholds, run.detection, run.isolation
     onset = np.zeros(len(log), bool)
     onset[det.onset] = True

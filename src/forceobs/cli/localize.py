@@ -77,8 +77,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from forceobs.friction import load_friction
     from forceobs.io.files import atomic_path
-    from forceobs.observers import momentum_residual
-    from forceobs.observers.contact.localize import localize
+    from forceobs.observers import estimate_residual
+    from forceobs.observers.contact.localize import localize_contact
 
     out = Path(args.out)
     suffix = out.suffix.lower()
@@ -112,18 +112,18 @@ def run(args: argparse.Namespace) -> int:
                                   free_log=free, torque_hold=args.torque_hold)
     args.gain_value = gain
     args.free_log = free
-    residual = momentum_residual(robot, log, gain=gain, friction=friction,
+    residual = estimate_residual(robot, log, gain=gain, friction=friction,
                                  torque_hold=args.torque_hold)
     if args.contacts == 2:
         return _run_two(args, robot, log, links, residual, friction, per_joint, out, unc)
-    res = localize(robot, log, links, residual=residual, gain=gain, friction=friction,
-                   noise=free, n_sigma=args.n_sigma,
-                   torque_hold=args.torque_hold, threshold=per_joint("--threshold",
-                                                                     args.threshold),
-                   noise_std=per_joint("--noise-std", args.noise_std), mu=args.mu,
-                   n_particles=args.particles, spacing=args.spacing, seed=args.seed,
-                   record_particles=args.record_particles, detection=args.detection,
-                   uncertainty=unc, progress=sys.stderr.isatty())
+    res = localize_contact(robot, log, links, residual=residual, gain=gain, friction=friction,
+                           noise=free, n_sigma=args.n_sigma,
+                           torque_hold=args.torque_hold, threshold=per_joint("--threshold",
+                                                                             args.threshold),
+                           noise_std=per_joint("--noise-std", args.noise_std), mu=args.mu,
+                           n_particles=args.particles, spacing=args.spacing, seed=args.seed,
+                           record_particles=args.record_particles, detection=args.detection,
+                           uncertainty=unc, progress=sys.stderr.isatty())
     settings = {"log": str(args.log), "robot": args.robot, "gain": _jsonable_gain(gain),
                 "gain_auto": None if choice is None else choice.to_dict(),
                 "free": None if args.free is None else str(args.free),
@@ -166,17 +166,17 @@ def print_events(robot, log, res) -> None:
 
 def _run_two(args: argparse.Namespace, robot, log, links, residual, friction, per_joint,  # noqa: PLR0913
              out: Path, unc) -> int:
-    """``--contacts 2``: :func:`~forceobs.observers.contact.multi.localize_two`."""
+    """``--contacts 2``: :func:`~forceobs.observers.contact.multi.localize_two_contacts`."""
     from forceobs.io.files import atomic_path
-    from forceobs.observers.contact.multi import localize_two
+    from forceobs.observers.contact.multi import localize_two_contacts
 
-    res = localize_two(robot, log, links, residual=residual, gain=args.gain_value,
-                       friction=friction, noise=args.free_log, n_sigma=args.n_sigma,
-                       torque_hold=args.torque_hold,
-                       threshold=per_joint("--threshold", args.threshold),
-                       noise_std=per_joint("--noise-std", args.noise_std), mu=args.mu,
-                       spacing=args.spacing, seed=args.seed, detection=args.detection,
-                       uncertainty=unc, progress=sys.stderr.isatty())
+    res = localize_two_contacts(robot, log, links, residual=residual, gain=args.gain_value,
+                                friction=friction, noise=args.free_log, n_sigma=args.n_sigma,
+                                torque_hold=args.torque_hold,
+                                threshold=per_joint("--threshold", args.threshold),
+                                noise_std=per_joint("--noise-std", args.noise_std), mu=args.mu,
+                                spacing=args.spacing, seed=args.seed, detection=args.detection,
+                                uncertainty=unc, progress=sys.stderr.isatty())
     first = res.contact(0)
     first.detected = res.detected
     second = res.contact(1)

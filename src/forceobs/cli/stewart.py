@@ -118,7 +118,7 @@ def _load(path: Path) -> dict[str, np.ndarray]:
 
 def _run_estimate(args: argparse.Namespace) -> int:
     from forceobs.io.files import atomic_path, record_output_file
-    from forceobs.sensors.stewart.contact import shell_contact
+    from forceobs.sensors.stewart.contact import estimate_shell_contact
     from forceobs.sensors.stewart.estimate import estimate_stewart_wrench
     from forceobs.sensors.stewart.impedance import LegImpedance
     from forceobs.sensors.stewart.platform import StewartPlatform
@@ -154,7 +154,7 @@ def _run_estimate(args: argparse.Namespace) -> int:
         point = np.full((len(t), 3), np.nan)
         valid = np.zeros(len(t), bool)
         for i in np.flatnonzero(est.magnitude > args.min_force):
-            c = shell_contact(est.wrench[i], args.radius, min_force=args.min_force)
+            c = estimate_shell_contact(est.wrench[i], args.radius, min_force=args.min_force)
             point[i], valid[i] = c.point, c.well_posed
         R = est.rotation
         assert R is not None  # est.wrench_local above has checked it

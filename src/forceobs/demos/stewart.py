@@ -23,9 +23,9 @@ from forceobs.errors import InvalidParameter
 from forceobs.io.files import check_output_folder, output_folder
 from forceobs.model.spatial import shift_wrench
 from forceobs.sensors.stewart.contact import (
-    shell_contact,
-    shell_contact_free,
-    shell_contact_normal,
+    estimate_shell_contact,
+    estimate_shell_contact_free,
+    estimate_shell_contact_normal,
     shell_point,
 )
 from forceobs.sensors.stewart.estimate import estimate_stewart_wrench, simulate_stewart
@@ -141,13 +141,13 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
                           "error_pct_max_during_hold": float(100 * np.max(np.abs(rel[hold]))),
                           "error_pct_max_above_half_force": float(
                               100 * np.max(np.abs(rel[pushing8])))}
-    cp8 = shell_contact_normal(est8.wrench[k8], radius)
-    gn8 = shell_contact(est8.wrench[k8], radius)
+    cp8 = estimate_shell_contact_normal(est8.wrench[k8], radius)
+    gn8 = estimate_shell_contact(est8.wrench[k8], radius)
     pushing = est8.magnitude > 0.1 * force
     a8 = np.full(len(t8), np.nan)
     b8 = np.full(len(t8), np.nan)
     for i in np.flatnonzero(pushing):
-        c = shell_contact_normal(est8.wrench[i], radius)
+        c = estimate_shell_contact_normal(est8.wrench[i], radius)
         a8[i], b8[i] = c.alpha_deg, c.beta_deg
     fig8 = {
         "true_force_N": float(mag8[k8]),
@@ -187,9 +187,9 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
         win = (t9 >= s) & (t9 < s + 0.6)
         k = int(np.flatnonzero(win)[np.argmax(mag9[win])])
         peaks.append(k)
-        ours = shell_contact(est9.wrench[k], radius)
-        diag = shell_contact(dia9.wrench[k], radius)
-        eq16 = shell_contact_normal(est9.wrench[k], radius)
+        ours = estimate_shell_contact(est9.wrench[k], radius)
+        diag = estimate_shell_contact(dia9.wrench[k], radius)
+        eq16 = estimate_shell_contact_normal(est9.wrench[k], radius)
         fdir = est9.force[k] / np.linalg.norm(est9.force[k])
         pa, pb = PAPER_FIG9.get(int(round(g)), (float("nan"), float("nan")))
         rows.append({
@@ -202,8 +202,8 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
             "alpha_deg_eq16": eq16.alpha_deg, "beta_deg_eq16": eq16.beta_deg,
             "alpha_deg_paper": pa, "beta_deg_paper": pb,
         })
-    free = shell_contact_free(est9.wrench[peaks], radius_bounds=(0.0, 2 * radius))
-    single = shell_contact_free(est9.wrench[peaks[0]], radius_bounds=(0.0, 2 * radius))
+    free = estimate_shell_contact_free(est9.wrench[peaks], radius_bounds=(0.0, 2 * radius))
+    single = estimate_shell_contact_free(est9.wrench[peaks[0]], radius_bounds=(0.0, 2 * radius))
     bar.update()
     bar.close()
     summary = {

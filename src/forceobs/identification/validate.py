@@ -42,13 +42,13 @@ def validation_ghost(robot: Robot, log: JointLog, friction: Any, gain: float | n
     """
     from forceobs.friction import load_friction
     from forceobs.friction.law import with_deadband
-    from forceobs.observers.momentum import gains_vector, momentum_residual
+    from forceobs.observers.momentum import estimate_residual, gains_vector
     from forceobs.observers.uncertainty import ghost_figure, settled_samples
     from forceobs.observers.wrench import estimate_wrench
 
     K = gains_vector(gain, robot.nv)
     fr = with_deadband(load_friction(friction, robot), deadband)
-    r = momentum_residual(robot, log, gain=K, friction=fr, torque_hold=torque_hold)
+    r = estimate_residual(robot, log, gain=K, friction=fr, torque_hold=torque_hold)
     t = log.t
     use = settled_samples(t, K, log.contact)
     est = estimate_wrench(robot, log.q, r, frame)

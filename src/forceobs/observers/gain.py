@@ -246,7 +246,7 @@ def choose_gain(robot: Robot, log: JointLog, *, bandwidth: float = DEFAULT_BANDW
         bandwidth: Force bandwidth asked, Hz (the largest gain is ``2 pi bandwidth``).
         free: Contact-free stretch ``(t0, t1)`` in s from the log's first sample; default the
             first :data:`FIRST_SECONDS`.
-        friction: Friction the observer compensates (as in ``momentum_residual``).
+        friction: Friction the observer compensates (as in ``estimate_residual``).
         frame: Frame of the ghost force (default: the tool frame).
         torque_hold: ``zoh`` or ``linear``.
         noise_share: Share of ``max(floor, sigma_tau)`` the residual noise may take.

@@ -53,7 +53,7 @@ def gains_vector(gain: float | np.ndarray | str, nv: int) -> np.ndarray:
         K = np.asarray(gain, float)
     except (TypeError, ValueError):
         raise InvalidParameter("gain", gain, f"give a positive number or {nv} positive numbers "
-                                             "(1/s), or 'auto' for momentum_residual") from None
+                                             "(1/s), or 'auto' for estimate_residual") from None
     K = np.full(nv, float(K)) if K.ndim == 0 else K.copy()
     if K.shape != (nv,) or not np.isfinite(K).all() or (K <= 0).any():
         raise InvalidParameter("gain", gain,
@@ -197,7 +197,7 @@ def iter_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str
     """The batch residual in consecutive chunks: yields ``(start, r)``, ``r`` the rows of samples
     ``start .. start + len(r) - 1``.
 
-    The same numbers as :func:`momentum_residual` (which concatenates them); the model terms,
+    The same numbers as :func:`estimate_residual` (which concatenates them); the model terms,
     increments and filter state live one chunk at a time, so a long log costs O(chunk nv)
     memory beyond itself. The log and the settings are checked when called (not on the first
     chunk).
@@ -243,7 +243,7 @@ def _chunks(robot: Robot, log: JointLog, K: np.ndarray, fr: FrictionModel | None
         start = stop - 1
 
 
-def momentum_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = 1000.0,
+def estimate_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = 1000.0,
                       friction: FrictionSpec = "robot", method: str = "exact",
                       torque_hold: str = "zoh", terms: MomentumTerms | None = None,
                       deadband: float | np.ndarray = 0.0) -> np.ndarray:
@@ -288,7 +288,7 @@ def interval_factor(gain: np.ndarray, h: float, method: str) -> np.ndarray:
 class MomentumObserver:
     """Streaming momentum observer: ``update(t, q, v, tau)`` returns the residual in N m.
 
-    Gives the numbers of :func:`momentum_residual` on the same samples to 1e-9 of the residual's
+    Gives the numbers of :func:`estimate_residual` on the same samples to 1e-9 of the residual's
     scale: the update takes ``C^T v`` from Pinocchio's Coriolis matrix (exact; for one sample
     cheaper than the batch's two displaced RNEA passes and their set-up), the batch from a
     directional derivative (error ~1e-10, see :mod:`forceobs.model.dynamics`). Each update is
@@ -301,7 +301,7 @@ class MomentumObserver:
     Attributes:
         robot: The observer's model.
         gain: K in 1/s (scalar or per joint).
-        friction: Friction spec as in :func:`momentum_residual`.
+        friction: Friction spec as in :func:`estimate_residual`.
         method: ``exact`` or ``euler``.
         torque_hold: ``zoh`` or ``linear``.
         deadband: No friction compensation below this velocity, rad/s (0 = off).

@@ -226,7 +226,7 @@ def preflight(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = "
     from forceobs.friction import load_friction
     from forceobs.friction.law import Deadband, with_deadband
     from forceobs.observers.gain import DEFAULT_BANDWIDTH, choose_gain, stretch_indices
-    from forceobs.observers.momentum import gains_vector, momentum_residual
+    from forceobs.observers.momentum import estimate_residual, gains_vector
     from forceobs.observers.uncertainty import ghost_figure, ghost_mask, settled_samples
     from forceobs.observers.wrench import estimate_wrench
 
@@ -259,7 +259,7 @@ def preflight(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = "
     K = choice.gain if isinstance(gain, str) and gain == "auto" else gains_vector(gain, robot.nv)
     sl = stretch_indices(log, free)
     part = log.slice(sl.start, sl.stop)
-    r = momentum_residual(robot, part, gain=K, friction=fr, torque_hold=torque_hold)
+    r = estimate_residual(robot, part, gain=K, friction=fr, torque_hold=torque_hold)
     t = part.t
     use = settled_samples(t, K, part.contact)
     est = estimate_wrench(robot, part.q, r, frame)

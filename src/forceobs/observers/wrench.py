@@ -183,7 +183,7 @@ def estimate_wrench(robot: Robot, q: np.ndarray, residual: np.ndarray, frame: st
     Args:
         robot: The observer's model.
         q: Joint positions (N, nq).
-        residual: Residuals (N, nv) in N m (e.g. from :func:`momentum_residual`).
+        residual: Residuals (N, nv) in N m (e.g. from :func:`estimate_residual`).
         frame: Contact frame (default: the tool frame).
         components: ``force`` or ``wrench``.
         reference: ``world``, ``local`` or ``local_world_aligned`` (default).

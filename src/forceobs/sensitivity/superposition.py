@@ -28,10 +28,10 @@ from forceobs.friction import load_friction
 from forceobs.observers.momentum import (
     FrictionSpec,
     MomentumTerms,
+    estimate_residual,
     filter_residual,
     gains_vector,
     momentum_increments,
-    momentum_residual,
     trapezoid,
 )
 from forceobs.observers.wrench import WrenchEstimator
@@ -49,7 +49,7 @@ class Superposition:
         robot: The observer's nominal model (the simulated robot).
         log: Joint log with ground truth.
         gain: Observer gain K in 1/s.
-        friction: Nominal friction of the observer (as :func:`momentum_residual`).
+        friction: Nominal friction of the observer (as :func:`estimate_residual`).
         method: ``exact`` or ``euler``.
         torque_hold: ``zoh`` or ``linear``.
         frame: Contact frame (default: the log's frame, else the tool frame).
@@ -169,7 +169,7 @@ def rerun(robot: Robot, log: JointLog, parameter: str, target: str, level: float
     model, fr, fname = perturb.perturbed_observer(robot, nominal, parameter, target, level,
                                                   frame=frame, payload_mass=payload_mass)
     reuse = terms if model is robot or parameter == "offset" else None
-    r = momentum_residual(model, log, gain=gain, friction=fr, method=method,
+    r = estimate_residual(model, log, gain=gain, friction=fr, method=method,
                           torque_hold=torque_hold, terms=reuse)
     est = WrenchEstimator(model, fname, components="force")
     f, _ = est.solve(est.jacobians(log.q), r)

@@ -9,7 +9,7 @@ from forceobs.observers.contact.detect import (
     Thresholds,
     Uncertainty,
     calibrate,
-    detect,
+    detect_in_residual,
     noise_sigma,
     score,
     thresholds,
@@ -17,7 +17,7 @@ from forceobs.observers.contact.detect import (
 from forceobs.observers.contact.isolate import (
     ContactRun,
     Isolation,
-    detect_log,
+    detect_contact,
     isolate,
     link_names,
 )
@@ -26,9 +26,9 @@ from forceobs.observers.contact.localize import (
     ContactLocalizer,
     Localization,
     cone_lsq,
-    localize,
+    localize_contact,
 )
-from forceobs.observers.contact.multi import TwoContactLocalization, localize_two
+from forceobs.observers.contact.multi import TwoContactLocalization, localize_two_contacts
 from forceobs.observers.contact.online import ContactDetector, ContactStatus
 from forceobs.observers.contact.surface import Surface, surface_from_robot
 
@@ -48,12 +48,12 @@ __all__ = [
     "Uncertainty",
     "calibrate",
     "cone_lsq",
-    "detect",
-    "detect_log",
+    "detect_contact",
+    "detect_in_residual",
     "isolate",
     "link_names",
-    "localize",
-    "localize_two",
+    "localize_contact",
+    "localize_two_contacts",
     "noise_sigma",
     "score",
     "surface_from_robot",

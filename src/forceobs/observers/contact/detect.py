@@ -16,8 +16,8 @@ false alarms during fast ones. :func:`thresholds` bounds the model error sample 
   filtered ``b`` (the same recursion as the residual);
 - noise measured on free motion: the per-joint noise of the residual times ``n_sigma``.
 
-:func:`detect` raises an alarm where any joint's residual leaves its bound for ``min_samples``
-consecutive samples; alarms closer than ``merge`` s are one event.
+:func:`detect_in_residual` raises an alarm where any joint's residual leaves its bound for
+``min_samples`` consecutive samples; alarms closer than ``merge`` s are one event.
 """
 
 from __future__ import annotations
@@ -37,10 +37,10 @@ from forceobs.observers.momentum import (
     METHODS,
     FrictionSpec,
     MomentumTerms,
+    estimate_residual,
     filter_residual,
     gains_vector,
     momentum_increments,
-    momentum_residual,
     trapezoid,
 )
 
@@ -462,7 +462,7 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
         residual: The observer's residual (N, nv) in N m.
         uncertainty: Parameter bands (default :class:`Uncertainty`()).
         gain: Observer gain K in 1/s used for the residual.
-        friction: The friction the observer compensated (as :func:`momentum_residual`).
+        friction: The friction the observer compensated (as :func:`estimate_residual`).
         method: Observer discretisation (``exact`` or ``euler``).
         torque_hold: ``zoh`` or ``linear``.
         noise: Where the noise level comes from: a contact-free :class:`JointLog` (the observer
@@ -491,7 +491,7 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
     fr = load_friction(friction, robot)
     h = np.diff(log.t)
     # the bounds are only valid for the residual of these settings: check it is that residual
-    own = momentum_residual(robot, log, gain=K, friction=fr, method=method,
+    own = estimate_residual(robot, log, gain=K, friction=fr, method=method,
                             torque_hold=torque_hold)
     gap = float(np.abs(own - r).max())
     if gap > 1e-6 * max(1.0, float(np.abs(own).max())):
@@ -531,7 +531,7 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
     if noise is None:
         sigma, source = noise_sigma(r, log.t, K, method), "residual"
     elif isinstance(noise, JointLog):
-        free = momentum_residual(robot, noise, gain=K, friction=fr, method=method,
+        free = estimate_residual(robot, noise, gain=K, friction=fr, method=method,
                                  torque_hold=torque_hold)
         sigma, source = noise_sigma(free, noise.t, K, method), "free-motion log"
     else:
@@ -565,7 +565,7 @@ def calibrate(robot: Robot, free: JointLog, *, uncertainty: Uncertainty | None =
         raise InvalidParameter("margin", margin, "must be a number >= 1")
     if not (np.isfinite(max_factor) and max_factor > 0):
         raise InvalidParameter("max_factor", max_factor, "must be a number > 0")
-    r = momentum_residual(robot, free, gain=gain, friction=friction, method=method,
+    r = estimate_residual(robot, free, gain=gain, friction=friction, method=method,
                           torque_hold=torque_hold)
 
     def bounds(u: Uncertainty) -> Thresholds:
@@ -580,7 +580,7 @@ def calibrate(robot: Robot, free: JointLog, *, uncertainty: Uncertainty | None =
     def clean(f: float) -> bool:
         trial = Thresholds(th0.bound + f * slope, th0.model, th0.parts, th0.noise, th0.sigma,
                            th0.t)
-        return not detect(r, trial, min_samples=min_samples, merge=0.0).detected.any()
+        return not detect_in_residual(r, trial, min_samples=min_samples, merge=0.0).detected.any()
 
     if clean(0.0):
         return unc.scaled(0.0), 0.0
@@ -602,8 +602,8 @@ def runs(flag: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(d == 1), np.flatnonzero(d == -1)
 
 
-def detect(residual: np.ndarray, thresholds: Thresholds, *, min_samples: int = 2,
-           merge: float = 0.2) -> Detection:
+def detect_in_residual(residual: np.ndarray, thresholds: Thresholds, *, min_samples: int = 2,
+                       merge: float = 0.2) -> Detection:
     """Contact where any joint's residual leaves its bound.
 
     Args:

@@ -234,7 +234,7 @@ def isolate(robot: Robot, q: np.ndarray, residual: np.ndarray,
     if thresholds is None:
         if not isinstance(detected, Detection):
             raise InvalidParameter("thresholds", None, "pass the Thresholds with a contact flag "
-                                   "(or pass the Detection from detect())")
+                                   "(or pass the Detection from detect_in_residual())")
         B = detected.bound
         if B.shape != r.shape:
             raise InvalidParameter("detected", B.shape, f"needs the residual's shape {r.shape}")
@@ -268,7 +268,7 @@ def isolate(robot: Robot, q: np.ndarray, residual: np.ndarray,
 
 @dataclass
 class ContactRun:
-    """The whole pipeline over one log: residual, bounds, alarms, links (:func:`detect_log`)."""
+    """The whole pipeline over one log: residual, bounds, alarms, links (:func:`detect_contact`)."""
 
     residual: np.ndarray
     thresholds: Thresholds
@@ -276,27 +276,28 @@ class ContactRun:
     isolation: Isolation
 
 
-def detect_log(robot: Robot, log: JointLog, *, gain: float | np.ndarray = 1000.0,
-               friction: FrictionSpec = "robot", method: str = "exact", torque_hold: str = "zoh",
-               uncertainty: Uncertainty | None = None,
-               noise: JointLog | np.ndarray | None = None, n_sigma: float = 4.0,
-               payload_mass: float = 1.0, min_samples: int = 2, merge: float = 0.2
-               ) -> ContactRun:
+def detect_contact(robot: Robot, log: JointLog, *, gain: float | np.ndarray = 1000.0,
+                   friction: FrictionSpec = "robot", method: str = "exact",
+                   torque_hold: str = "zoh",
+                   uncertainty: Uncertainty | None = None,
+                   noise: JointLog | np.ndarray | None = None, n_sigma: float = 4.0,
+                   payload_mass: float = 1.0, min_samples: int = 2, merge: float = 0.2
+                   ) -> ContactRun:
     """Residual, thresholds, detection and isolation over ``log`` with one set of settings.
 
     The observer settings (``gain``, ``friction``, ``method``, ``torque_hold``) are used for the
     residual and for its bounds alike; the rest as :func:`~.detect.thresholds` and
-    :func:`~.detect.detect`.
+    :func:`~.detect.detect_in_residual`.
     """
     from forceobs.friction import load_friction
-    from forceobs.observers.contact.detect import detect, thresholds
-    from forceobs.observers.momentum import momentum_residual
+    from forceobs.observers.contact.detect import detect_in_residual, thresholds
+    from forceobs.observers.momentum import estimate_residual
 
     fr = load_friction(friction, robot)
-    r = momentum_residual(robot, log, gain=gain, friction=fr, method=method,
+    r = estimate_residual(robot, log, gain=gain, friction=fr, method=method,
                           torque_hold=torque_hold)
     th = thresholds(robot, log, r, uncertainty=uncertainty, gain=gain, friction=fr,
                     method=method, torque_hold=torque_hold, noise=noise, n_sigma=n_sigma,
                     payload_mass=payload_mass)
-    det = detect(r, th, min_samples=min_samples, merge=merge)
+    det = detect_in_residual(r, th, min_samples=min_samples, merge=merge)
     return ContactRun(r, th, det, isolate(robot, log.q, r, det))

@@ -25,9 +25,9 @@ particle's link; its uncertainty is the weighted RMS distance of the particles t
 residual's uncertainty per joint may vary per sample (:func:`model_sigma`: noise and the
 model-error bound of :mod:`.detect`).
 
-Over a log (:func:`localize`) each event is settled with all its samples: the summed misfit of
-every point of the candidate links (:meth:`ContactLocalizer.event_search`), the best few moved
-along the surface with the forces re-solved (:meth:`ContactLocalizer.event_refine`), and the
+Over a log (:func:`localize_contact`) each event is settled with all its samples: the summed
+misfit of every point of the candidate links (:meth:`ContactLocalizer.event_search`), the best few
+moved along the surface with the forces re-solved (:meth:`ContactLocalizer.event_refine`), and the
 consistent set (points within ``ambiguity_cost`` of the best) for the flag and the uncertainty.
 
 What cannot be told apart is said, not guessed (``ambiguous``): a link moved by fewer than four
@@ -276,7 +276,7 @@ class ContactLocalizer:
             residual's samples are correlated over that many, so the evidence per second is
             the same; in between, the estimate's force is re-solved at its point).
         model_noise: Widen the residual's uncertainty per sample by its model-error bound
-            (:func:`model_sigma`): online from the ``detector``'s bound, in :func:`localize`
+            (:func:`model_sigma`): online from the ``detector``'s bound, in :func:`localize_contact`
             from :func:`~.detect.thresholds`.
     """
 
@@ -1084,14 +1084,14 @@ def _profiled_misfit(loc: ContactLocalizer, idx: np.ndarray, kins: list, ks: lis
 
 
 # ---------------------------------------------------------------------- batch
-def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # noqa: PLR0913
-             residual: np.ndarray | None = None,
-             detected: np.ndarray | None = None, record_particles: bool = False,
-             refine_events: bool = True, force_smoothing: float = 0.02,
-             detection: str = "model", uncertainty: Uncertainty | None = None,
-             progress: bool = False, refine_only: list[tuple[int, int]] | None = None,
-             noise: JointLog | np.ndarray | None = None, n_sigma: float = 4.0,
-             **kw: Any) -> Localization:
+def localize_contact(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # noqa: PLR0913
+                     residual: np.ndarray | None = None,
+                     detected: np.ndarray | None = None, record_particles: bool = False,
+                     refine_events: bool = True, force_smoothing: float = 0.02,
+                     detection: str = "model", uncertainty: Uncertainty | None = None,
+                     progress: bool = False, refine_only: list[tuple[int, int]] | None = None,
+                     noise: JointLog | np.ndarray | None = None, n_sigma: float = 4.0,
+                     **kw: Any) -> Localization:
     """Localize the contact at every sample of a log (the streaming filter run over it).
 
     Args:
@@ -1131,7 +1131,7 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
             True) adds the model-error bound of :func:`~.detect.thresholds` (with
             ``uncertainty``) to the residual's uncertainty per sample, with either detection.
     """
-    from forceobs.observers import momentum_residual
+    from forceobs.observers import estimate_residual
 
     log.validate(robot)
     if detection not in ("model", "constant"):
@@ -1141,7 +1141,7 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
         raise InvalidParameter("force_smoothing", force_smoothing, "a window >= 0 s, e.g. 0.02")
     loc = ContactLocalizer(robot, links, **kw)
     if residual is None:
-        residual = momentum_residual(robot, log, gain=kw.get("gain", 200.0),
+        residual = estimate_residual(robot, log, gain=kw.get("gain", 200.0),
                                      friction=kw.get("friction", "robot"),
                                      method=kw.get("method", "exact"),
                                      torque_hold=kw.get("torque_hold", "zoh"))
@@ -1159,7 +1159,7 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
                         torque_hold=kw.get("torque_hold", "zoh"), uncertainty=uncertainty,
                         noise=noise, n_sigma=n_sigma)
     if detected is None and detection == "model":
-        from forceobs.observers.contact.detect import detect as run_detect
+        from forceobs.observers.contact.detect import detect_in_residual as run_detect
         from forceobs.observers.contact.isolate import isolate
 
         assert th is not None

@@ -8,7 +8,7 @@ equation per sample that the forces leave free changes direction with the config
 because both forces must point into the surface (the friction cones). docs/two-contacts.md says
 when the pair is identifiable and what the numbers are.
 
-:func:`localize_two` works on a log, per detected event:
+:func:`localize_two_contacts` works on a log, per detected event:
 
 1. **One or two?** A single contact that stays at one surface point (the best of a coarse sample
    of the surface and of the neighbourhoods of its best few, each sample standing for its cell
@@ -56,7 +56,7 @@ from forceobs.observers.contact.localize import (
     ContactLocalizer,
     Localization,
     cone_lsq,
-    localize,
+    localize_contact,
     moving_average,
 )
 from forceobs.observers.contact.surface import DEFAULT_SPACING, Surface
@@ -67,7 +67,8 @@ if TYPE_CHECKING:
     from forceobs.model.snapshot import KinematicsSnapshot
     from forceobs.observers.contact.detect import Uncertainty
 
-__all__ = ["PairScorer", "TwoContactLocalization", "free_directions", "localize_two", "pair_lsq"]
+__all__ = ["PairScorer", "TwoContactLocalization", "free_directions", "localize_two_contacts",
+           "pair_lsq"]
 
 
 # ---------------------------------------------------------------------- the pair least squares
@@ -350,7 +351,7 @@ class _Fit:
 
 
 class _TwoSearch:
-    """The searches of :func:`localize_two` over one log (shared kinematics per sample)."""
+    """The searches of :func:`localize_two_contacts` over one log (shared kinematics per sample)."""
 
     def __init__(self, robot: Robot, loc: ContactLocalizer, scorer: PairScorer,
                  Q: np.ndarray, R: np.ndarray, n_corr: float, *, stride: int, n_coarse: int,
@@ -836,20 +837,20 @@ class _Grower:
                 np.concatenate([self.coarse_acc, self.cand_acc]))
 
 
-def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # noqa: PLR0913
-                 residual: np.ndarray | None = None, detected: np.ndarray | None = None,
-                 detection: str = "model", uncertainty: Uncertainty | None = None,
-                 threshold: Any = 2.0, noise_std: Any = None, gain: float = 200.0,
-                 friction: Any = "robot", method: str = "exact", torque_hold: str = "zoh",
-                 mu: float = 0.5, spacing: float = DEFAULT_SPACING,
-                 surface: Surface | None = None, window: float = 0.05,
-                 alpha: float = 1e-4, misfit_floor: float = 1.5, min_windows: int = 2,
-                 stride: int = 5, n_coarse: int = 2000, radius: float = 0.03,
-                 ambiguity_radius: float = 0.02, ambiguity_chi2: float = 9.0,
-                 force_sd_max: float = 0.5, block: float = 0.0,
-                 force_smoothing: float = 0.02, seed: int = 0,
-                 progress: bool = False, noise: Any = None,
-                 n_sigma: float = 4.0) -> TwoContactLocalization:
+def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # noqa: PLR0913
+                          residual: np.ndarray | None = None, detected: np.ndarray | None = None,
+                          detection: str = "model", uncertainty: Uncertainty | None = None,
+                          threshold: Any = 2.0, noise_std: Any = None, gain: float = 200.0,
+                          friction: Any = "robot", method: str = "exact", torque_hold: str = "zoh",
+                          mu: float = 0.5, spacing: float = DEFAULT_SPACING,
+                          surface: Surface | None = None, window: float = 0.05,
+                          alpha: float = 1e-4, misfit_floor: float = 1.5, min_windows: int = 2,
+                          stride: int = 5, n_coarse: int = 2000, radius: float = 0.03,
+                          ambiguity_radius: float = 0.02, ambiguity_chi2: float = 9.0,
+                          force_sd_max: float = 0.5, block: float = 0.0,
+                          force_smoothing: float = 0.02, seed: int = 0,
+                          progress: bool = False, noise: Any = None,
+                          n_sigma: float = 4.0) -> TwoContactLocalization:
     """Up to two simultaneous contacts at every sample of a log (the module doc has the method).
 
     Args:
@@ -858,7 +859,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
         links: Candidate links (default every link with collision geometry).
         residual: The momentum residual (N, nv) (default: computed with ``gain``/``friction``).
         detected: Contact flags (N,); default from ``detection`` as in
-            :func:`~forceobs.observers.contact.localize.localize`.
+            :func:`~forceobs.observers.contact.localize.localize_contact`.
         detection, uncertainty, threshold: ``"model"`` (uncertainty-aware thresholds) or
             ``"constant"`` (``max_j |r_j| > threshold``, N m).
         noise_std: Residual noise per joint in N m; default the thresholds' (``"model"``) or
@@ -897,8 +898,8 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
     """
     from scipy.stats import chi2
 
-    from forceobs.observers import momentum_residual
-    from forceobs.observers.contact.detect import detect as detect_alarms
+    from forceobs.observers import estimate_residual
+    from forceobs.observers.contact.detect import detect_in_residual as detect_alarms
     from forceobs.observers.contact.detect import noise_sigma
     from forceobs.observers.contact.detect import thresholds as model_thresholds
 
@@ -932,7 +933,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
     if n < 2:
         raise InvalidParameter("log", n, "needs at least 2 samples")
     if residual is None:
-        residual = momentum_residual(robot, log, gain=gain, friction=friction, method=method,
+        residual = estimate_residual(robot, log, gain=gain, friction=friction, method=method,
                                      torque_hold=torque_hold)
     residual = np.asarray(residual, float)
     if residual.shape != (n, nv):
@@ -1089,11 +1090,11 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
     if singles:
         # an event that is one contact throughout gets the single-contact localizer's answer
         # (its event search, refinement and ambiguity), exactly what `localize` gives it
-        one = localize(robot, log, links, residual=residual, detected=detected_in,
-                       detection=detection, uncertainty=uncertainty, surface=S, mu=loc.mu,
-                       noise_std=noise_std, threshold=threshold,
-                       gain=gain, friction=friction, method=method, torque_hold=torque_hold,
-                       seed=seed, force_smoothing=0.0, refine_only=singles)
+        one = localize_contact(robot, log, links, residual=residual, detected=detected_in,
+                               detection=detection, uncertainty=uncertainty, surface=S, mu=loc.mu,
+                               noise_std=noise_std, threshold=threshold,
+                               gain=gain, friction=friction, method=method, torque_hold=torque_hold,
+                               seed=seed, force_smoothing=0.0, refine_only=singles)
         for a, b in singles:
             out.link[a:b, 0] = one.link[a:b]
             out.point_link[a:b, 0] = one.point_link[a:b]
@@ -1125,7 +1126,7 @@ RESOLUTION_LEVER = 0.5
 def resolution_noise(residual: np.ndarray, spacing: float) -> float:
     """The residual misfit in N m that a single push leaves at the surface's resolution:
     ``spacing / 2 / RESOLUTION_LEVER`` of the largest ``|r_j|`` of the detected samples
-    ``residual (m, nv)`` (0 when none). :func:`localize_two` takes it as the noise of every
+    ``residual (m, nv)`` (0 when none). :func:`localize_two_contacts` takes it as the noise of every
     joint when the noise of each is below it (a noise-free log)."""
     if not len(residual):
         return 0.0

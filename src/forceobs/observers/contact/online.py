@@ -185,7 +185,7 @@ class ContactDetector:
                  friction: FrictionSpec = "robot", method: str = "exact",
                  torque_hold: str = "zoh", n_sigma: float = 4.0, min_samples: int = 2,
                  payload_mass: float = 1.0, isolate: bool = True) -> None:
-        from forceobs.observers.momentum import momentum_residual
+        from forceobs.observers.momentum import estimate_residual
         from forceobs.sensitivity import perturb
 
         if method not in METHODS:
@@ -206,7 +206,7 @@ class ContactDetector:
         self._isolation = SampleIsolation(robot) if isolate else None
         self.observer = MomentumObserver(robot, self._K, self._friction, method, torque_hold)
         if isinstance(noise, JointLog):
-            free = momentum_residual(robot, noise, gain=self._K, friction=self._friction,
+            free = estimate_residual(robot, noise, gain=self._K, friction=self._friction,
                                      method=method, torque_hold=torque_hold)
             sigma = noise_sigma(free, noise.t, self._K, method)
         else:

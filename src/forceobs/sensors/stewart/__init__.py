@@ -11,9 +11,9 @@ from forceobs.sensors.stewart.centre import ComplianceCentre, compliance_centre
 from forceobs.sensors.stewart.contact import (
     PullWarning,
     ShellContact,
-    shell_contact,
-    shell_contact_free,
-    shell_contact_normal,
+    estimate_shell_contact,
+    estimate_shell_contact_free,
+    estimate_shell_contact_normal,
     shell_point,
 )
 from forceobs.sensors.stewart.estimate import (
@@ -58,9 +58,9 @@ __all__ = [
     "estimate_stewart_wrench",
     "identify_impedance",
     "impedance_experiment",
-    "shell_contact",
-    "shell_contact_free",
-    "shell_contact_normal",
+    "estimate_shell_contact",
+    "estimate_shell_contact_free",
+    "estimate_shell_contact_normal",
     "shell_point",
     "simulate_stewart",
     "target_filter",

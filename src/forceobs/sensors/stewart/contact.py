@@ -5,17 +5,18 @@ comes from one force ``f`` at the contact point ``R = r [cos(b) cos(a), cos(b) s
 (azimuth ``a`` = alpha, elevation ``b`` = beta), so ``m = R x f`` (eq. (12)). Three ways to get the
 point:
 
-* :func:`shell_contact_normal`: the force is normal to the shell, so it passes through the
+* :func:`estimate_shell_contact_normal`: the force is normal to the shell, so it passes through the
   centre and the direction alone gives ``(alpha, beta)`` (eq. (16)). Our ``f`` is the force
   *applied* (pointing into the shell), the outward normal is ``-f / |f|``;
-* :func:`shell_contact`: fixed ``r``, Gauss-Newton with the pseudo-inverse of the 3x2 Jacobian
-  ``J_e = d(R x f)/d(alpha, beta)`` (eq. (13)-(14), with the slip of eq. (14) fixed), started from
-  both points where the line of action meets the shell; the entry point (``R . f < 0``) wins;
-* :func:`shell_contact_free`: ``r`` free too, a constrained least squares in CasADi over one or more
-  wrenches. One wrench only fixes the line of action (the 3x3 problem of eq. (12) has rank 2, the
-  "irregular" Jacobian of the paper), so it needs wrenches with different directions applied at
-  the same point; it reports when the problem is ill-posed (parallel forces, or forces through
-  the centre, where the angles are undefined).
+* :func:`estimate_shell_contact`: fixed ``r``, Gauss-Newton with the pseudo-inverse of the 3x2
+  Jacobian ``J_e = d(R x f)/d(alpha, beta)`` (eq. (13)-(14), with the slip of eq. (14) fixed),
+  started from both points where the line of action meets the shell; the entry point (``R . f < 0``)
+  wins;
+* :func:`estimate_shell_contact_free`: ``r`` free too, a constrained least squares in CasADi over
+  one or more wrenches. One wrench only fixes the line of action (the 3x3 problem of eq. (12) has
+  rank 2, the "irregular" Jacobian of the paper), so it needs wrenches with different directions
+  applied at the same point; it reports when the problem is ill-posed (parallel forces, or forces
+  through the centre, where the angles are undefined).
 """
 
 from __future__ import annotations
@@ -104,8 +105,8 @@ def _angles(p: np.ndarray) -> tuple[float, float]:
     return float(np.arctan2(p[1], p[0])), float(np.arctan2(p[2], np.hypot(p[0], p[1])))
 
 
-def shell_contact_normal(wrench: np.ndarray, radius: float, *, min_force: float = 0.5
-                         ) -> ShellContact:
+def estimate_shell_contact_normal(wrench: np.ndarray, radius: float, *, min_force: float = 0.5
+                                  ) -> ShellContact:
     """Contact point for a force normal to the shell, eq. (16), from the force alone.
 
     Args:
@@ -145,9 +146,10 @@ def _gauss_newton(alpha: float, beta: float, radius: float, f: np.ndarray, m: np
     return alpha, beta, res, max_iter
 
 
-def shell_contact(wrench: np.ndarray, radius: float, *, guess: tuple[float, float] | None = None,
-                  min_force: float = 0.5, tol: float = 1e-12, max_iter: int = 50,
-                  max_residual: float = 0.02, min_beta: float | None = None) -> ShellContact:
+def estimate_shell_contact(wrench: np.ndarray, radius: float, *,
+                           guess: tuple[float, float] | None = None, min_force: float = 0.5,
+                           tol: float = 1e-12, max_iter: int = 50, max_residual: float = 0.02,
+                           min_beta: float | None = None) -> ShellContact:
     """Contact point on a shell of fixed radius from force and moment, eq. (12)-(14).
 
     Gauss-Newton ``[a, b] <- [a, b] - J_e^+ (R(a, b) x f - m)``. Without ``guess`` it starts from
@@ -157,8 +159,8 @@ def shell_contact(wrench: np.ndarray, radius: float, *, guess: tuple[float, floa
     Args:
         wrench: Applied wrench at the shell centre, world axes (N, N m), shape (6,).
         radius: Shell radius, m.
-        guess: Initial ``(alpha, beta)`` in rad (e.g. from :func:`shell_contact_normal`), one
-            start only.
+        guess: Initial ``(alpha, beta)`` in rad (e.g. from
+            :func:`estimate_shell_contact_normal`), one start only.
         min_force: Forces not above this (N) have no contact point.
         tol: Step size (rad) that ends the iteration.
         max_iter: Iterations before :class:`ConvergenceError`.
@@ -205,16 +207,17 @@ def shell_contact(wrench: np.ndarray, radius: float, *, guess: tuple[float, floa
     Je = _moment_jacobian(a, b, radius, f)
     s = np.linalg.svd(Je, compute_uv=False)
     if pull:
-        _warn_pull("shell_contact")
+        _warn_pull("estimate_shell_contact")
     ok = res <= max_residual * np.linalg.norm(f) * radius and not pull
     return ShellContact(a, float(b), float(radius), p, res, it, bool(ok),
                         float(s[-1] / s[0]) if s[0] > 0 else 0.0, bool(pull))
 
 
-def shell_contact_free(wrenches: np.ndarray, *,
-                       radius_bounds: tuple[float, float] = (0.0, 1.0), min_force: float = 0.5,
-                       min_condition: float = 0.05, min_radius: float = 1e-3,
-                       max_residual: float = 0.02, min_beta: float | None = None) -> ShellContact:
+def estimate_shell_contact_free(wrenches: np.ndarray, *,
+                                radius_bounds: tuple[float, float] = (0.0, 1.0),
+                                min_force: float = 0.5, min_condition: float = 0.05,
+                                min_radius: float = 1e-3, max_residual: float = 0.02,
+                                min_beta: float | None = None) -> ShellContact:
     """Contact point with the radius free: constrained least squares over wrenches (CasADi).
 
     Solves ``min_p sum_k |p x f_k - m_k|^2`` subject to ``r_lo <= |p| <= r_hi`` and
@@ -282,7 +285,7 @@ def shell_contact_free(wrenches: np.ndarray, *,
     pull = bool(condition >= min_condition and np.any(F @ x0_free > 1e-9 * np.linalg.norm(
         F, axis=1) * max(np.linalg.norm(x0_free), 1e-300)))
     if pull:
-        _warn_pull("shell_contact_free")
+        _warn_pull("estimate_shell_contact_free")
     fit = bool(np.all(res_k <= max_residual * np.linalg.norm(F, axis=1) * max(r, min_radius)))
     ok = condition >= min_condition and r >= min_radius and fit and not pull
     return ShellContact(a, bb, r, pt, res, int(solver.stats().get("iter_count", 0)), bool(ok),
