@@ -6,6 +6,7 @@ from __future__ import annotations
 import importlib
 import inspect
 import re
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -62,6 +63,15 @@ def test_the_top_level_is_the_documented_one():
     assert set(forceobs.__all__) == DOCUMENTED
     assert forceobs.__all__ == sorted(forceobs.__all__)
     assert len(forceobs.__all__) == 37          # was 51 names besides __version__
+
+
+def test_docs_api_lists_the_top_level():
+    """The table under "What to import" in docs/api.md names every top-level name, no other."""
+    text = (Path(__file__).parents[1] / "docs" / "api.md").read_text(encoding="utf-8")
+    section = text.split("## What to import", 1)[1].split("```", 1)[0]
+    rows = [line for line in section.splitlines() if line.startswith("| ") and "---" not in line]
+    named = {n for line in rows[1:] for n in re.findall(r"`([A-Za-z_]\w*)`", line)}
+    assert named == DOCUMENTED - {"__version__"}
 
 
 def test_the_contact_api_at_the_top_is_the_subpackages():
