@@ -2,13 +2,15 @@
 
 One import for the pieces, each in its own module:
 
-* :mod:`.flange_compliance`: sensor model, deflection <-> wrench (eq. 19-20);
-* :mod:`.flange_pose`: displaced TCP, object and desired poses (eq. 4-16, 23-24);
-* :mod:`.flange_detect`: point-surface detection and the surface-orientation Kalman filter
+* :mod:`.compliance`: sensor model, deflection <-> wrench (eq. 19-20);
+* :mod:`.pose`: displaced TCP, object and desired poses (eq. 4-16, 23-24);
+* :mod:`.detect`: point-surface detection and the surface-orientation Kalman filter
   (eq. 17-27);
-* :mod:`.flange_inhibit`: inhibition of the evasive motion (eq. 28-30);
-* :mod:`.flange_design`: large-scale sensor from two units and three spring pairs (eq. 31-36);
-* :mod:`.flange_sim`: the pressing experiment (figs. 9-12), :mod:`.flange_plot` its figures.
+* :mod:`.inhibit`: inhibition of the evasive motion (eq. 28-30);
+* :mod:`.design`: large-scale sensor from two units and three spring pairs (eq. 31-36).
+
+The pressing experiment (figs. 9-12) is :mod:`forceobs.sim.rigs.flange`, its figures
+:mod:`forceobs.demos.flange_plots`.
 """
 
 from __future__ import annotations

@@ -3,8 +3,10 @@ a shaft on a stage are in, from a wrist F/T sensor, and which correction lowers 
 
 Modules: :mod:`.model` (geometry, forward model), :mod:`.static` (eq. 1-14), :mod:`.dynamic`
 (eq. 15-36), :mod:`.bands` (tolerance bands), :mod:`.estimator` (hybrid classifier, Table 1
-actions, streaming and batch), :mod:`.rig` (Pinocchio models of the rig), :mod:`.sim` (simulated
-height adjustment), :mod:`.evaluation` (accuracy grid, the paper's sensitivity curves).
+actions, streaming and batch), :mod:`.stream` (one sample in plain floats). The rig's Pinocchio
+models and the simulated height adjustment are :mod:`forceobs.sim.rigs.pair_rig` and
+:mod:`forceobs.sim.rigs.pair`, the accuracy grid and the paper's sensitivity curves
+:mod:`forceobs.demos.pair_evaluation`.
 """
 
 from forceobs.sensors.pair.bands import PairBands, calibrate_bands

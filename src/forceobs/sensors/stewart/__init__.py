@@ -4,7 +4,7 @@ errors of the six pneumatic legs, with the platform as a Pinocchio robot model.
 Modules: :mod:`.platform` (kinematics, leg Jacobian from frame Jacobians), :mod:`.centre`
 (compliance centre), :mod:`.pneumatic` (leg and position control, eq. 1-5), :mod:`.impedance`
 (leg impedance, eq. 17, and its identification), :mod:`.estimate` (wrench estimate, eq. 6-10),
-:mod:`.contact` (contact point on the shell, eq. 11-16), :mod:`.demo` (figs. 7-9).
+:mod:`.contact` (contact point on the shell, eq. 11-16). Figs. 7-9: :mod:`forceobs.demos.stewart`.
 """
 
 from forceobs.sensors.stewart.centre import ComplianceCentre, compliance_centre
@@ -37,14 +37,13 @@ from forceobs.sensors.stewart.platform import LegState, PlatformPose, SingularPo
 from forceobs.sensors.stewart.pneumatic import LegParameters, PneumaticLegs, simulate_legs
 
 __all__ = [
-    "LegParameters",
-    "PneumaticLegs",
-    "simulate_legs",
     "ComplianceCentre",
     "ImpedanceFit",
     "LegImpedance",
+    "LegParameters",
     "LegState",
     "PlatformPose",
+    "PneumaticLegs",
     "PullWarning",
     "RationalImpedance",
     "ShellContact",
@@ -62,6 +61,7 @@ __all__ = [
     "estimate_shell_contact_free",
     "estimate_shell_contact_normal",
     "shell_point",
+    "simulate_legs",
     "simulate_stewart",
     "target_filter",
     "target_response",
