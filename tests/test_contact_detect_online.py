@@ -17,7 +17,7 @@ import reference_observer as reference
 import forceobs
 from forceobs.observers.contact import ContactDetector, Uncertainty, thresholds
 from forceobs.observers.contact.detect import FrictionBands
-from forceobs.observers.momentum import momentum_residual
+from forceobs.observers.momentum import estimate_residual
 from forceobs.observers.parts import PartResponses, link_parts, part_responses, payload_part
 from forceobs.sim.pushes import Push, simulate_pushes
 
@@ -81,7 +81,7 @@ def test_streaming_bounds_against_the_reference_filter(case) -> None:
     online = ContactDetector(robot, sigma, uncertainty=unc, gain=GAIN).run(log)
     np.testing.assert_allclose(online["bound"], want, rtol=0, atol=1e-12 * np.abs(want).max())
     # and the batch detector, whose residual takes C^T v from a directional derivative
-    r = momentum_residual(robot, log, gain=GAIN)
+    r = estimate_residual(robot, log, gain=GAIN)
     th = thresholds(robot, log, r, uncertainty=unc, gain=GAIN, noise=sigma)
     np.testing.assert_allclose(th.bound, want, rtol=0, atol=1e-12 * np.abs(want).max())
     # the push is seen, on its link or a more proximal one that explains it as well

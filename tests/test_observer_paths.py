@@ -9,7 +9,7 @@ import reference_observer as reference
 import forceobs
 from forceobs.cli import main
 from forceobs.friction.models import bounded_lstsq
-from forceobs.observers import estimate_wrench, momentum_residual
+from forceobs.observers import estimate_residual, estimate_wrench
 from forceobs.observers.momentum import MomentumTerms
 
 
@@ -42,7 +42,7 @@ def test_chunked_output_equals_the_in_memory_estimate(ulna7, jittered_log, tmp_p
     ref = reference.residual(ulna7.model, log.t, log.q, log.v, log.tau, 200.0,
                              None if fr is None else fr.torque(log.v))
     # and the one pass of the product over the whole log (terms given: no chunks)
-    r = momentum_residual(ulna7, log, gain=200.0, terms=MomentumTerms.compute(ulna7, log.q, log.v))
+    r = estimate_residual(ulna7, log, gain=200.0, terms=MomentumTerms.compute(ulna7, log.q, log.v))
     f = estimate_wrench(ulna7, log.q, r, ulna7.tool_frame)
     if suffix == ".npz":
         with np.load(out, allow_pickle=False) as z:

@@ -63,7 +63,7 @@ def iter_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str
     """The batch residual in consecutive chunks: yields ``(start, r)``, ``r`` the rows of samples
     ``start .. start + len(r) - 1``.
 
-    The same numbers as :func:`momentum_residual` (which concatenates them); the model terms,
+    The same numbers as :func:`estimate_residual` (which concatenates them); the model terms,
     increments and filter state live one chunk at a time, so a long log costs O(chunk nv)
     memory beyond itself. The log and the settings are checked when called (not on the first
     chunk).
@@ -109,7 +109,7 @@ def _chunks(robot: Robot, log: JointLog, K: np.ndarray, fr: FrictionModel | None
         start = stop - 1
 
 
-def momentum_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = 1000.0,
+def estimate_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = 1000.0,
                       friction: FrictionSpec = "robot", method: str = "exact",
                       torque_hold: str = "zoh", terms: MomentumTerms | None = None,
                       deadband: float | np.ndarray = 0.0) -> np.ndarray:
@@ -148,7 +148,7 @@ class MomentumObserver:
 
     The terms of a sample (``p``, ``C^T v - g``) come from
     :class:`~forceobs.model.dynamics.SampleTerms` (exact ``C^T v``), the filter step from
-    :class:`FilterStep`; the batch :func:`momentum_residual` takes ``C^T v`` by a directional
+    :class:`FilterStep`; the batch :func:`estimate_residual` takes ``C^T v`` by a directional
     derivative (error ~1e-10 relative, docs/observer.md), so the two agree to ~1e-9 of the
     residual's scale. A new sample interval costs two scalar operations (``e^{-K h} - 1`` and
     ``1 / h``): jittered clocks run at the speed of uniform ones. The first update seeds the
@@ -159,7 +159,7 @@ class MomentumObserver:
     Attributes:
         robot: The observer's model.
         gain: K in 1/s (scalar or per joint).
-        friction: Friction spec as in :func:`momentum_residual`.
+        friction: Friction spec as in :func:`estimate_residual`.
         method: ``exact`` or ``euler``.
         torque_hold: ``zoh`` or ``linear``.
         deadband: No friction compensation below this velocity, rad/s (0 = off).

@@ -28,7 +28,7 @@ def gains_vector(gain: float | np.ndarray | str, nv: int) -> np.ndarray:
         K = np.asarray(gain, float)
     except (TypeError, ValueError):
         raise InvalidParameter("gain", gain, f"give a positive number or {nv} positive numbers "
-                                             "(1/s), or 'auto' for momentum_residual") from None
+                                             "(1/s), or 'auto' for estimate_residual") from None
     K = np.full(nv, float(K)) if K.ndim == 0 else K.copy()
     if K.shape != (nv,) or not np.isfinite(K).all() or (K <= 0).any():
         raise InvalidParameter("gain", gain,

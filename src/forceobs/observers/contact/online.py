@@ -29,8 +29,8 @@ from forceobs.observers.momentum import (
     FilterStep,
     FrictionSpec,
     MomentumObserver,
+    estimate_residual,
     gains_vector,
-    momentum_residual,
 )
 from forceobs.observers.parts import PartResponses, link_parts, payload_part
 
@@ -99,7 +99,7 @@ class ContactDetector:
         self._isolation = SampleIsolation(robot) if isolate else None
         self.observer = MomentumObserver(robot, self._K, self._friction, method, torque_hold)
         if isinstance(noise, JointLog):
-            free = momentum_residual(robot, noise, gain=self._K, friction=self._friction,
+            free = estimate_residual(robot, noise, gain=self._K, friction=self._friction,
                                      method=method, torque_hold=torque_hold)
             sigma = noise_sigma(free, noise.t, self._K, method)
         else:
