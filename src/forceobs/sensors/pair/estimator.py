@@ -28,32 +28,36 @@ from numpy.typing import ArrayLike
 
 from forceobs.errors import InvalidParameter
 from forceobs.sensors.pair.bands import PairBands
-from forceobs.sensors.pair.dynamic import forces_spatial, resultant_spatial, sense_moments_spatial
 from forceobs.sensors.pair.model import (
     AMBIGUOUS,
     STATES,
     PairGeometry,
     broadcast_acceleration,
     check_rotations,
-    contact_frame,
-    level_readings,
-    signed_geometry,
 )
 from forceobs.sensors.pair.static import (
     as_readings,
     broadcast_series,
-    d_value,
-    forces_mu_free,
-    forces_planar,
-    moments_planar,
-    sense_from_moments,
 )
-from forceobs.sensors.pair.stream import StreamState, update_sample
+from forceobs.sensors.pair.stream import (
+    StreamState,
+    action_of,
+    estimate_sample,
+    state_from_d,
+    state_from_forces,
+    update_sample,
+)
 
 ENVIRONMENTS = ("static", "dynamic")
 #: State of a sample whose reading reached the sensor's range (its numbers are clipped).
 SATURATED = "saturated"
-_LABELS = np.array((*STATES, AMBIGUOUS))
+_LABELS = np.array((*STATES, AMBIGUOUS, SATURATED))
+_FIELDS = ("state", "d_value", "F_R", "M_R", "f_a", "f_b", "sense", "identifiable",
+           "force_state", "action", "translation", "rotation", "f_a_eq", "f_b_eq", "theta",
+           "motion", "moving", "saturated")
+_DTYPES: dict[str, Any] = {**dict.fromkeys(_FIELDS, float), "state": _LABELS.dtype,
+                           "force_state": _LABELS.dtype, "action": "<U19", "sense": int,
+                           "identifiable": bool, "moving": bool, "saturated": bool}
 ACTIONS = ("none", "translate", "translate_rotate", "translate_resultant")
 
 
@@ -108,62 +112,45 @@ class PairEstimate:
 
     def sample(self, k: int) -> dict[str, Any]:
         """One sample as a dict of scalars."""
-        names = ("state", "d_value", "F_R", "M_R", "f_a", "f_b", "sense", "identifiable",
-                 "force_state", "action", "translation", "rotation", "f_a_eq", "f_b_eq",
-                 "theta", "motion", "moving", "saturated")
-        return {n: getattr(self, n)[k].item() for n in names}
+        return {n: getattr(self, n)[k].item() for n in _FIELDS}
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The per-sample arrays by name (for ``numpy.savez``)."""
         return {k: v for k, v in self.__dict__.items() if isinstance(v, np.ndarray)}
 
 
-def classify_d(F_R: np.ndarray, M_R: np.ndarray, d_value: np.ndarray, bands: PairBands
+def classify_d(F_R: ArrayLike, M_R: ArrayLike, d_value: ArrayLike, bands: PairBands
                ) -> np.ndarray:
-    """Contact type from the resultant and the d_value (sec. 3; bands: :class:`PairBands`)."""
-    F, M, d = (np.asarray(x, float) for x in (F_R, M_R, d_value))
-    f_in = (F >= bands.a1) & (F <= bands.a2)
-    m_in = (M >= bands.b1) & (M <= bands.b2)
-    dd = np.where(np.isfinite(d), d, np.inf)
-    # first match wins: null (eq. 13-14, no division), a couple without a net force (f_a = f_b,
-    # d -> infinity) or d beyond the guards: two-point, line, single-point, else ambiguous
-    two = f_in | (dd < bands.d1 - bands.guard) | (dd > bands.d4 + bands.guard)
-    line = (dd > bands.d2) & (dd < bands.d3)
-    single = ((dd >= bands.d1) & (dd <= bands.d2)) | ((dd >= bands.d3) & (dd <= bands.d4))
-    code = np.where(f_in & m_in, 0, np.where(two, 3, np.where(line, 2, np.where(single, 1, 4))))
-    return _LABELS[code]
+    """Contact type (N,) from the resultant (N, N m) and the d_value (m), sec. 3
+    (:func:`.stream.state_from_d` on each sample)."""
+    F, M, d = (np.atleast_1d(np.asarray(x, float)) for x in (F_R, M_R, d_value))
+    return np.array([state_from_d(*x, bands) for x in zip(F.tolist(), M.tolist(), d.tolist(),
+                                                           strict=True)], dtype=_LABELS.dtype)
 
 
-def classify_forces(f_a: np.ndarray, f_b: np.ndarray, min_force: float) -> np.ndarray:
+def classify_forces(f_a: ArrayLike, f_b: ArrayLike, min_force: float) -> np.ndarray:
     """Force-based contact type alone (sec. 2.2): both small -> null, one -> single, both -> two."""
-    a = np.asarray(f_a, float) > min_force
-    b = np.asarray(f_b, float) > min_force
-    return np.where(a & b, "two_point", np.where(a | b, "single", "null")).astype(str)
+    a, b = (np.atleast_1d(np.asarray(x, float)).tolist() for x in (f_a, f_b))
+    return np.array([state_from_forces(x, y, min_force) for x, y in zip(a, b, strict=True)],
+                    dtype=_LABELS.dtype)
 
 
-def controller_actions(state: np.ndarray, F_R: np.ndarray, f_a: np.ndarray, f_b: np.ndarray,
-                       d_value: np.ndarray, sense: np.ndarray
+def controller_actions(state: ArrayLike, F_R: ArrayLike, f_a: ArrayLike, f_b: ArrayLike,
+                       d_value: ArrayLike, sense: ArrayLike
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Controller actions of Table 1 (paper 000).
+    """Controller actions of Table 1 (paper 000), :func:`.stream.action_of` on each sample.
 
     Returns:
         ``action`` (N,) names, ``translation`` (N,) in N along ``n``, ``rotation`` (N,) in N m
         about ``m``. Two-point contact without an identified sense is treated as ambiguous.
     """
-    state = np.asarray(state, dtype=str)
-    F, fa, fb, d = (np.asarray(x, float) for x in (F_R, f_a, f_b, d_value))
-    sense = np.asarray(sense, int)
-    null = state == "null"
-    one = (state == "single") | (state == "line")
-    two = (state == "two_point") & (sense != 0)
-    action = np.where(null, "none", np.where(one, "translate", np.where(
-        two, "translate_rotate", "translate_resultant")))
-    # ambiguous and saturated samples: along the resultant (clipping keeps its sign)
-    fmin = np.minimum(np.clip(fa, 0, None), np.clip(fb, 0, None))
-    translation = np.where(null, 0.0, np.where(two, np.sign(F) * fmin, F))
-    lever = np.where(np.isfinite(d), np.abs(d), 0.0)
-    rotation = np.where(two, -sense * np.abs(fa - fb) * lever, 0.0)
-    return action, translation, rotation
+    st = np.atleast_1d(np.asarray(state, dtype=str)).tolist()
+    F, fa, fb, d = (np.atleast_1d(np.asarray(x, float)).tolist()
+                    for x in (F_R, f_a, f_b, d_value))
+    se = np.atleast_1d(np.asarray(sense, int)).tolist()
+    rows = [action_of(*x) for x in zip(st, F, fa, fb, d, se, strict=True)]
+    action = np.array([r[0] for r in rows], dtype="<U19")
+    return action, np.array([r[1] for r in rows], float), np.array([r[2] for r in rows], float)
 
 
 #: Full-scale ranges ``[F1, F2, F3, M1, M2, M3]`` (N, N m) of common sensors, ``F1`` being the
@@ -172,32 +159,6 @@ SENSOR_RANGES = {
     "mini45": (1160.0, 580.0, 580.0, 20.0, 20.0, 20.0),
     "mini45-si-290-10": (580.0, 290.0, 290.0, 10.0, 10.0, 10.0),
 }
-
-
-def _motion(motion: ArrayLike | None, velocity: ArrayLike | None, n: int, min_speed: float
-            ) -> tuple[np.ndarray, np.ndarray]:
-    """Signs of the sleeve's axial motion (N,) and whether it moves (N,).
-
-    ``velocity`` (the sleeve's speed along the shaft relative to it, m/s, up positive) wins over
-    ``motion``; below ``min_speed`` the last moving sign is held (friction keeps its direction
-    until the motion reverses) and ``moving`` is False.
-    """
-    if velocity is None:
-        m = broadcast_series("motion", 1.0 if motion is None else motion, n)
-        if not np.isin(m, (-1.0, 1.0)).all():
-            raise InvalidParameter("motion", float(m[~np.isin(m, (-1.0, 1.0))][0]),
-                                   "give +1 (sleeve moving up) or -1 (down) per sample, or the "
-                                   "axial velocity ee_z_vel")
-        return m, np.ones(n, bool)
-    v = broadcast_series("ee_z_vel", velocity, n)
-    moving = np.abs(v) >= min_speed
-    sign = np.where(moving, np.sign(v), 0.0)
-    first = 1.0 if motion is None else float(np.atleast_1d(motion)[0])
-    # hold the last non-zero sign (forward fill)
-    idx = np.where(sign != 0, np.arange(n), -1)
-    np.maximum.accumulate(idx, out=idx)
-    held = np.where(idx >= 0, sign[np.maximum(idx, 0)], first)
-    return held, moving
 
 
 class PairEstimator:
@@ -274,118 +235,6 @@ class PairEstimator:
         """Forget the streaming filter's past readings and the held friction direction."""
         self._stream.reset()
 
-    def _smooth(self, w: np.ndarray) -> np.ndarray:
-        if self.window == 1:
-            return w
-        c = np.cumsum(np.vstack([np.zeros((1, 6)), w]), axis=0)
-        k = np.arange(1, len(w) + 1)
-        lo = np.maximum(k - self.window, 0)
-        return (c[k] - c[lo]) / (k - lo)[:, None]
-
-    def _saturated(self, raw: np.ndarray) -> np.ndarray:
-        if self.ranges is None:
-            return np.zeros(len(raw), bool)
-        return (np.abs(raw) >= self.saturation * self.ranges).any(axis=1)
-
-    def _linear(self, w: np.ndarray, platform_acc: ArrayLike | None, ee_z_acc: ArrayLike,
-                alpha: ArrayLike, beta: ArrayLike, motion: float) -> dict[str, Any]:
-        """Forces of the paper (eq. 3-4 / 17-18 with the tilt), resultant and sense moments, for
-        one friction direction."""
-        geo = signed_geometry(self.geometry, motion)
-        n = len(w)
-        if self.environment == "static":
-            ze = broadcast_series("ee_z_acc", ee_z_acc, n)
-            F_R, M_R = w[:, 1], w[:, 5]                                            # eq. (9)-(10)
-            load = geo.m * (geo.g + ze)
-        else:
-            F_R, M_R = resultant_spatial(w, geo, alpha=alpha, beta=beta,           # eq. (35)-(36)
-                                         platform_acc=platform_acc)
-            zp = broadcast_acceleration("platform_acc", platform_acc, n)[:, 2]
-            load = geo.m * (geo.g + zp + broadcast_series("ee_z_acc", ee_z_acc, n))
-        return {"geo": geo, "F_R": F_R, "M_R": M_R, "load": load}
-
-    def _paper_forces(self, w: np.ndarray, geo: PairGeometry, theta: np.ndarray,
-                      platform_acc: ArrayLike | None, ee_z_acc: ArrayLike, alpha: ArrayLike,
-                      beta: ArrayLike, motion: float) -> tuple[np.ndarray, ...]:
-        if self.environment == "static":
-            f_a, f_b = forces_planar(w, geo, theta=theta, z_acc=ee_z_acc)          # eq. (1)-(4)
-            plus, minus = moments_planar(f_a, f_b, geo)                            # eq. (5)-(6)
-            return f_a, f_b, w[:, 5], plus, minus
-        f_a, f_b = forces_spatial(w, geo, theta=theta, ee_z_acc=ee_z_acc,          # (15)-(18)
-                                  alpha=alpha, beta=beta, platform_acc=platform_acc)
-        measured, plus, minus = sense_moments_spatial(w, f_a, f_b, geo,            # (21)-(26)
-                                                      spin=self.spin * motion, alpha=alpha,
-                                                      beta=beta, platform_acc=platform_acc)
-        return f_a, f_b, measured, plus, minus
-
-    def _run(self, w_raw: np.ndarray, *, platform_acc: ArrayLike | None, ee_z_acc: ArrayLike,
-             sensor_rotation: ArrayLike | None, motion: ArrayLike | None,
-             ee_z_vel: ArrayLike | None, alpha: ArrayLike | None, beta: ArrayLike | None,
-             smooth: Any, settings: dict[str, Any] | None) -> PairEstimate:
-        geo0 = self.geometry
-        n = len(w_raw)
-        al = self.alpha if alpha is None else broadcast_series("alpha", alpha, n)
-        be = self.beta if beta is None else broadcast_series("beta", beta, n)
-        mot, moving = _motion(motion, ee_z_vel, n, self.min_speed)
-        sat = self._saturated(w_raw)
-        w = w_raw
-        sin_t, cos_t = np.zeros(n), np.ones(n)
-        if sensor_rotation is not None:
-            Rs = check_rotations(sensor_rotation)
-            if len(Rs) not in (1, n):
-                raise InvalidParameter("sensor_rotation", Rs.shape,
-                                       f"give one rotation or {n} of them")
-            w = level_readings(w, geo0, Rs)
-            # tilt of the sleeve axis F1 towards the contact-plane lateral n (rotation about m)
-            n0, _ = contact_frame(np.broadcast_to(al, (n,)))
-            e1 = np.broadcast_to(Rs[:, :, 0], (n, 3))
-            sin_t, cos_t = np.einsum("ni,ni->n", e1, n0), e1[:, 2]
-        w = smooth(w)
-        theta = np.arctan2(sin_t, cos_t)
-        parts = {}
-        for sign in np.unique(mot):
-            lin = self._linear(w, platform_acc, ee_z_acc, al, be, float(sign))
-            paper = self._paper_forces(w, lin["geo"], theta, platform_acc, ee_z_acc, al, be,
-                                       float(sign))
-            parts[float(sign)] = (lin, paper)
-
-        def pick(get: Any) -> np.ndarray:
-            if len(parts) == 1:
-                return get(next(iter(parts.values())))
-            up, down = get(parts[1.0]), get(parts[-1.0])
-            sel = (mot > 0).reshape((n,) + (1,) * (np.ndim(up) - 1))
-            return np.where(sel, up, down)
-
-        F_R, M_R = pick(lambda p: p[0]["F_R"]), pick(lambda p: p[0]["M_R"])
-        load = pick(lambda p: p[0]["load"])
-        f_a_eq, f_b_eq = pick(lambda p: p[1][0]), pick(lambda p: p[1][1])
-        measured, plus, minus = (pick(lambda p, i=i: p[1][i]) for i in (2, 3, 4))
-        if np.ndim(measured) == 1:
-            sep = np.abs(plus - minus)
-        else:
-            sep = np.linalg.norm(plus - minus, axis=1)
-        sense, ident = sense_from_moments(measured, plus, minus, sep,              # eq. (7)-(8),
-                                          min_separation=self.min_separation)      # (27)-(33)
-        d = d_value(F_R, M_R, geo0, motion=mot)                                    # eq. (12), (34)
-        b = self.bands
-        state = classify_d(F_R, M_R, d, b)
-        force_state = classify_forces(f_a_eq, f_b_eq, b.min_force)
-        # a two-point contact near eq. 14's ratio puts F_R and M_R inside the null bands, but
-        # the friction it makes (F1) does not vanish: the force-based approach sees it
-        state = np.where((state == "null") & (force_state == "two_point") & (sense != 0),
-                         "two_point", state)
-        # lateral contact force along n in world axes (mu-free): F2 c + (F1 + load) s, tilted
-        lateral = F_R * cos_t + (w[:, 0] + load) * sin_t
-        f_a, f_b = forces_mu_free(lateral, M_R, state, sense, geo0, sin_theta=sin_t,
-                                  cos_theta=cos_t, motion=mot)
-        state = np.where(sat, SATURATED, state)
-        action, translation, rotation = controller_actions(state, F_R, f_a, f_b, d, sense)
-        return PairEstimate(state=state, d_value=d, F_R=F_R, M_R=M_R, f_a=f_a, f_b=f_b,
-                            sense=sense, identifiable=ident, force_state=force_state,
-                            action=action, translation=translation, rotation=rotation,
-                            f_a_eq=f_a_eq, f_b_eq=f_b_eq, theta=theta, motion=mot,
-                            moving=moving, saturated=sat, settings=settings or {})
-
     def estimate(self, readings: ArrayLike, *, platform_acc: ArrayLike | None = None,
                  ee_z_acc: ArrayLike = 0.0, sensor_rotation: ArrayLike | None = None,
                  motion: ArrayLike | None = None, ee_z_vel: ArrayLike | None = None,
@@ -408,9 +257,35 @@ class PairEstimator:
             alpha, beta: Per-sample contact-plane angle and sensor turn (N,), rad (dynamic).
         """
         w = as_readings(readings, "readings")
-        return self._run(w, platform_acc=platform_acc, ee_z_acc=ee_z_acc,
-                         sensor_rotation=sensor_rotation, motion=motion, ee_z_vel=ee_z_vel,
-                         alpha=alpha, beta=beta, smooth=self._smooth, settings=self.settings())
+        n = len(w)
+        al = broadcast_series("alpha", self.alpha if alpha is None else alpha, n).tolist()
+        be = broadcast_series("beta", self.beta if beta is None else beta, n).tolist()
+        ze = broadcast_series("ee_z_acc", ee_z_acc, n).tolist()
+        acc = (np.zeros((n, 3)) if platform_acc is None
+               else broadcast_acceleration("platform_acc", platform_acc, n)).tolist()
+        if ee_z_vel is None:
+            mot = broadcast_series("motion", 1.0 if motion is None else motion, n)
+            if not np.isin(mot, (-1.0, 1.0)).all():
+                raise InvalidParameter("motion", float(mot[~np.isin(mot, (-1.0, 1.0))][0]),
+                                       "give +1 (sleeve moving up) or -1 (down) per sample, or "
+                                       "the axial velocity ee_z_vel")
+            mots, vel = mot.tolist(), [None] * n
+        else:
+            # the velocity decides; before the first motion the first given direction holds
+            first = 1.0 if motion is None else float(np.atleast_1d(motion)[0])
+            mots, vel = [first] * n, broadcast_series("ee_z_vel", ee_z_vel, n).tolist()
+        rot: list[Any] = [None] * n
+        if sensor_rotation is not None:
+            Rs = check_rotations(sensor_rotation)
+            if len(Rs) not in (1, n):
+                raise InvalidParameter("sensor_rotation", Rs.shape,
+                                       f"give one rotation or {n} of them")
+            rot = np.broadcast_to(Rs, (n, 3, 3)).tolist()
+        st = StreamState()                 # the batch is the stream run over the samples
+        rows = [estimate_sample(self, st, *x) for x in zip(
+            w.tolist(), al, be, ze, acc, rot, vel, mots, strict=True)]
+        return PairEstimate(**{k: np.array([r[k] for r in rows], dtype=_DTYPES[k])
+                               for k in _FIELDS}, settings=self.settings())
 
     def update(self, reading: ArrayLike, *, platform_acc: ArrayLike | None = None,
                ee_z_acc: float = 0.0, sensor_rotation: ArrayLike | None = None,
@@ -419,8 +294,8 @@ class PairEstimator:
         """Estimate one new sample of a stream; returns :meth:`PairEstimate.sample` of it.
 
         Arguments as :meth:`estimate`, for one sample (``reading`` (6,), rotation (3, 3)).
-        Evaluated in plain floats (:mod:`.stream`, about 50x faster than the batch code on one
-        sample); equal to the batch estimate of the same samples.
+        The batch :meth:`estimate` runs the same code (:func:`.stream.estimate_sample`) over
+        its samples.
         """
         return update_sample(self, self._stream, reading, platform_acc=platform_acc,
                              ee_z_acc=ee_z_acc, sensor_rotation=sensor_rotation, motion=motion,

@@ -1,11 +1,9 @@
-"""One sample of :class:`~.estimator.PairEstimator` in plain Python floats (the streaming path).
+"""The cylindrical-pair estimator on one sample, in plain Python floats (paper 000, docs/pair.md).
 
-:meth:`PairEstimator.update` runs here: the batch pipeline (:meth:`PairEstimator.estimate`) costs
-about a hundred numpy calls whatever the number of samples, i.e. 0.5-0.9 ms for one sample, far
-from a 500 Hz control loop's budget. This module evaluates the same equations on scalars. It is
-not an independent model: every step names the batch function it mirrors, the parts that depend
-only on the settings (the lever arms of eq. 19/23) are taken from the batch code itself, and the
-tests compare the two on every state, sense, friction direction, environment and angle.
+This is the one implementation of :class:`~.estimator.PairEstimator`: :meth:`~.PairEstimator.update`
+checks one sample and calls :func:`estimate_sample`; :meth:`~.PairEstimator.estimate` checks a
+whole log and runs :func:`estimate_sample` over its samples. Readings in sensor axes (N, N m),
+angles in rad, accelerations in world axes (m/s^2).
 """
 
 from __future__ import annotations
@@ -22,6 +20,7 @@ from forceobs.sensors.pair.dynamic import moments_spatial
 from forceobs.sensors.pair.model import signed_geometry
 
 if TYPE_CHECKING:
+    from forceobs.sensors.pair.bands import PairBands
     from forceobs.sensors.pair.estimator import PairEstimator
 
 _NAN = float("nan")
@@ -108,50 +107,97 @@ def update_sample(est: PairEstimator, st: StreamState, reading: ArrayLike, *,
                   sensor_rotation: ArrayLike | None, motion: ArrayLike | None,
                   ee_z_vel: ArrayLike | None, alpha: ArrayLike | None, beta: ArrayLike | None
                   ) -> dict[str, Any]:
-    """One sample, as :meth:`PairEstimate.sample` of the batch estimate."""
-    geo, b = est.geometry, est.bands
+    """Check one sample's inputs and estimate it (:func:`estimate_sample`)."""
     raw = _floats("reading", reading, 6)
     al = est.alpha if alpha is None else _scalar("alpha", alpha)
     be = est.beta if beta is None else _scalar("beta", beta)
     ze = _scalar("ee_z_acc", ee_z_acc)
     acc = [0.0, 0.0, 0.0] if platform_acc is None else _floats("platform_acc", platform_acc, 3)
-    # friction direction (estimator._motion)
+    r = None if sensor_rotation is None else _rotation(sensor_rotation)
+    v = None if ee_z_vel is None else _scalar("ee_z_vel", ee_z_vel)
+    mot = 1.0 if motion is None else _scalar("motion", motion)
+    if v is None and mot not in (1.0, -1.0):
+        raise InvalidParameter("motion", mot, "give +1 (sleeve moving up) or -1 (down) per "
+                               "sample, or the axial velocity ee_z_vel")
+    return estimate_sample(est, st, raw, al, be, ze, acc, r, v, mot)
+
+
+def state_from_d(F_R: float, M_R: float, d: float, b: PairBands) -> str:
+    """Contact type from the resultant (N, N m) and the d_value (m), sec. 3: the first match of
+    null (eq. 13-14, no division), two-point (a couple without a net force, or d beyond the
+    guards), line, single-point, else ambiguous."""
+    f_in = b.a1 <= F_R <= b.a2
+    dd = d if math.isfinite(d) else math.inf
+    if f_in and b.b1 <= M_R <= b.b2:
+        return "null"
+    if f_in or dd < b.d1 - b.guard or dd > b.d4 + b.guard:
+        return "two_point"
+    if b.d2 < dd < b.d3:
+        return "line"
+    if b.d1 <= dd <= b.d2 or b.d3 <= dd <= b.d4:
+        return "single"
+    return "ambiguous"
+
+
+def state_from_forces(f_a: float, f_b: float, min_force: float) -> str:
+    """Force-based contact type alone (sec. 2.2): ``single`` stands for single or line."""
+    on_a, on_b = f_a > min_force, f_b > min_force
+    return "two_point" if on_a and on_b else ("single" if on_a or on_b else "null")
+
+
+def action_of(state: str, F_R: float, f_a: float, f_b: float, d: float, sense: int
+              ) -> tuple[str, float, float]:
+    """Table 1: action, translation (N along ``n``), rotation (N m about ``m``). Two-point contact
+    without a sense, ambiguous and saturated samples: a translation along the resultant."""
+    if state == "null":
+        return "none", 0.0, 0.0
+    if state in ("single", "line"):
+        return "translate", F_R, 0.0
+    if state == "two_point" and sense != 0:
+        sign = (F_R > 0) - (F_R < 0)
+        lever = abs(d) if math.isfinite(d) else 0.0
+        return ("translate_rotate", sign * min(max(f_a, 0.0), max(f_b, 0.0)),
+                -sense * abs(f_a - f_b) * lever)
+    return "translate_resultant", F_R, 0.0
+
+
+def estimate_sample(est: PairEstimator, st: StreamState, raw: list[float], al: float, be: float,
+                    ze: float, acc: list[float], r: list[list[float]] | None, v: float | None,
+                    motion: float) -> dict[str, Any]:
+    """One checked sample: the reading (6 floats, sensor axes), ``alpha``, ``beta`` (rad), ``Z_e''``
+    and the platform acceleration (world axes, m/s^2), the sensor's world rotation (nested floats
+    or None), the axial velocity (m/s or None) and the friction direction (+1/-1) to use when
+    there is no velocity or it has not moved yet. Returns :meth:`PairEstimate.sample`'s dict."""
+    geo, b = est.geometry, est.bands
+    # friction direction: the velocity's sign; below min_speed the last direction holds
     moving = True
-    if ee_z_vel is not None:
-        v = _scalar("ee_z_vel", ee_z_vel)
+    mot = motion
+    if v is not None:
         moving = abs(v) >= est.min_speed
         if moving:
             mot = math.copysign(1.0, v)
             st.moved = True
         elif st.moved:
-            mot = st.last_motion                       # standstill: the last direction holds
-        else:
-            mot = 1.0 if motion is None else _scalar("motion", motion)
-    else:
-        mot = 1.0 if motion is None else _scalar("motion", motion)
-        if mot not in (1.0, -1.0):
-            raise InvalidParameter("motion", mot, "give +1 (sleeve moving up) or -1 (down) per "
-                                   "sample, or the axial velocity ee_z_vel")
+            mot = st.last_motion
     st.last_motion = mot
     sat = False
     if est.ranges is not None:
         lim = est.saturation
-        sat = any(abs(x) >= lim * r for x, r in zip(raw, est.ranges.tolist(), strict=True))
+        sat = any(abs(x) >= lim * rg for x, rg in zip(raw, est.ranges.tolist(), strict=True))
     m, g, lg = geo.m, geo.g, geo.l_g
     w = raw
     sin_t, cos_t = 0.0, 1.0
-    if sensor_rotation is not None:
+    if r is not None:
         # model.level_readings: remove the weight seen at R, add it back along -F1
-        r = _rotation(sensor_rotation)
         fw = [-m * g * r[2][0], -m * g * r[2][1], -m * g * r[2][2]]      # R^T (0, 0, -m g)
         # moment of the weight at -l_g F1 about the origin, sensor axes: (-l_g, 0, 0) x fw
         mw = [0.0, lg * fw[2], -lg * fw[1]]
         w = [raw[0] - fw[0] - m * g, raw[1] - fw[1], raw[2] - fw[2],
              raw[3] - mw[0], raw[4] - mw[1], raw[5] - mw[2]]
-        ca, sa = math.cos(al), math.sin(al)
-        sin_t = r[0][0] * ca + r[1][0] * sa
+        # tilt of the sleeve axis F1 towards the contact-plane lateral n (rotation about m)
+        sin_t = r[0][0] * math.cos(al) + r[1][0] * math.sin(al)
         cos_t = r[2][0]
-    # moving average (estimator._smooth)
+    # causal moving average over est.window readings
     buf = st.buffer
     buf.append(w)
     if len(buf) > est.window:
@@ -191,28 +237,17 @@ def update_sample(est: PairEstimator, st: StreamState, reading: ArrayLike, *,
         ep = sum((meas[i] - plus2[i]) ** 2 for i in range(2))
         em = sum((meas[i] - minus2[i]) ** 2 for i in range(2))
         sep = math.hypot(plus2[0] - minus2[0], plus2[1] - minus2[1])
-    ident = sep > est.min_separation                                        # static.sense_...
-    sense = (1 if ep <= em else -1) if ident else 0
-    d = mot * geo.mu * Rr - M_R / F_R if abs(F_R) > 1e-9 else _NAN          # static.d_value
-    # estimator.classify_d
-    f_in = b.a1 <= F_R <= b.a2
-    dd = d if math.isfinite(d) else math.inf
-    if f_in and b.b1 <= M_R <= b.b2:
-        state = "null"
-    elif f_in or dd < b.d1 - b.guard or dd > b.d4 + b.guard:
-        state = "two_point"
-    elif b.d2 < dd < b.d3:
-        state = "line"
-    elif b.d1 <= dd <= b.d2 or b.d3 <= dd <= b.d4:
-        state = "single"
-    else:
-        state = "ambiguous"
-    # estimator.classify_forces
-    on_a, on_b = f_a_eq > b.min_force, f_b_eq > b.min_force
-    force_state = "two_point" if on_a and on_b else ("single" if on_a or on_b else "null")
+    ident = sep > est.min_separation                                        # eq. (8), (33)
+    sense = (1 if ep <= em else -1) if ident else 0                         # eq. (7), (27)-(30)
+    d = mot * geo.mu * Rr - M_R / F_R if abs(F_R) > 1e-9 else _NAN          # eq. (12), (34)
+    state = state_from_d(F_R, M_R, d, b)
+    force_state = state_from_forces(f_a_eq, f_b_eq, b.min_force)
+    # a two-point contact near eq. 14's ratio puts F_R and M_R inside the null bands, but the
+    # friction it makes (F1) does not vanish: the force-based approach sees it
     if state == "null" and force_state == "two_point" and sense != 0:
         state = "two_point"
-    # static.forces_mu_free
+    # contact forces without mu (ours, static.forces_mu_free): the force along n in world axes is
+    # f_b - f_a; for two-point contact the moment about m gives the second equation
     lateral = F_R * cos_t + (F1 + load) * sin_t
     if state == "null":
         f_a = f_b = 0.0
@@ -227,19 +262,7 @@ def update_sample(est: PairEstimator, st: StreamState, reading: ArrayLike, *,
         f_a, f_b = max(-lateral, 0.0), max(lateral, 0.0)
     if sat:
         state = "saturated"
-    # estimator.controller_actions
-    if state == "null":
-        action, translation, rotation = "none", 0.0, 0.0
-    elif state in ("single", "line"):
-        action, translation, rotation = "translate", F_R, 0.0
-    elif state == "two_point" and sense != 0:
-        sign = (F_R > 0) - (F_R < 0)
-        lever = abs(d) if math.isfinite(d) else 0.0
-        action = "translate_rotate"
-        translation = sign * min(f_a, f_b)
-        rotation = -sense * abs(f_a - f_b) * lever
-    else:
-        action, translation, rotation = "translate_resultant", F_R, 0.0
+    action, translation, rotation = action_of(state, F_R, f_a, f_b, d, sense)
     return {"state": state, "d_value": d, "F_R": F_R, "M_R": M_R, "f_a": f_a, "f_b": f_b,
             "sense": sense, "identifiable": ident, "force_state": force_state, "action": action,
             "translation": translation, "rotation": rotation, "f_a_eq": f_a_eq,
