@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pair_truth as truth
 import pytest
 
 from forceobs.demos.pair_evaluation import (
@@ -47,13 +48,27 @@ def test_eq3_eq4_hand_values():
     assert f_b[0] == pytest.approx(-(F1 - MU * F2 + M * G + M * 0.3) / (2 * MU))
 
 
-def test_eq1_eq2_exact_roundtrip_with_tilt():
-    fa, fb = np.array([60.0, 0.0, 25.0]), np.array([20.0, 40.0, 80.0])
-    for th in (0.02, -0.015):
-        w = ft_reading(GEO, fa, fb, LT, LT + LW, theta=th)
+def test_the_forward_model_is_the_statics_written_here():
+    cases = [(60.0, 20.0, LT, LT + LW, 0.02, 0.0, 0.0, (0, 0, 0), 0.0),
+             (0.0, 45.0, LT + 0.01, LT + LW, -0.015, 0.7, -0.3, (0.4, -1.1, 0.6), 1.0),
+             (30.0, 30.0, LT + LW, LT, 0.01, -1.2, 0.5, (0, 0, -2.0), -1.0)]
+    for fa, fb, da, db, th, al, be, acc, spin in cases:
+        np.testing.assert_allclose(
+            ft_reading(GEO, fa, fb, da, db, theta=th, alpha=al, beta=be, tool_acceleration=acc,
+                       spin=spin)[0],
+            truth.reading(fa, fb, da, db, theta=th, alpha=al, beta=be, acc=acc, spin=spin),
+            atol=1e-9)
+
+
+def test_eq1_eq2_exact_with_tilt():
+    for fa, fb, th in ((60.0, 20.0, 0.02), (0.0, 40.0, -0.015), (25.0, 80.0, 0.01)):
+        w = truth.reading(fa, fb, LT, LT + LW, theta=th)
+        # by hand: F1 = (f_b - f_a) s - (mu (f_a + f_b) + m g) c, F2 = (f_b - f_a) c + (...) s
+        s, c = np.sin(th), np.cos(th)
+        assert w[0] == pytest.approx((fb - fa) * s - (MU * (fa + fb) + M * G) * c)
+        assert w[1] == pytest.approx((fb - fa) * c + (MU * (fa + fb) + M * G) * s)
         ea, eb = forces_planar(w, GEO, theta=th)
-        np.testing.assert_allclose(ea, fa, atol=1e-9)
-        np.testing.assert_allclose(eb, fb, atol=1e-9)
+        assert ea[0] == pytest.approx(fa, abs=1e-9) and eb[0] == pytest.approx(fb, abs=1e-9)
 
 
 def test_eq5_eq6_hand_values_and_reading():
@@ -148,15 +163,17 @@ def test_spatial_roundtrip_with_stage_accelerations():
     tool = plat + np.c_[np.zeros((n, 2)), ze]
     al, be = 0.6, -0.25
     for sense in (1, -1):
-        lay = layout(["two_point"] * n, sense, 90.0, ratio=0.4)
-        w = ft_reading(GEO, **lay, theta=0.0, alpha=al, beta=be, tool_acceleration=tool, spin=1)
+        # two-point contact: A at the near edge and B at the far one for a positive sense
+        d_a, d_b = (LT, LT + LW) if sense > 0 else (LT + LW, LT)
+        w = np.array([truth.reading(36.0, 90.0, d_a, d_b, alpha=al, beta=be, acc=tool[k], spin=1.0)
+                      for k in range(n)])
         fa, fb = forces_spatial(w, GEO, alpha=al, beta=be, platform_acc=plat, ee_z_acc=ze)
-        np.testing.assert_allclose(fa, lay["f_a"], atol=1e-9)       # eq. (17)
-        np.testing.assert_allclose(fb, lay["f_b"], atol=1e-9)       # eq. (18)
+        np.testing.assert_allclose(fa, 36.0, atol=1e-9)       # eq. (17)
+        np.testing.assert_allclose(fb, 90.0, atol=1e-9)       # eq. (18)
         s, ok = sense_spatial(w, fa, fb, GEO, alpha=al, beta=be, platform_acc=plat)
         assert (s == sense).all() and ok.all()
-    single = ft_reading(GEO, **layout(["single"] * n, 1, 60.0, side=1), theta=0.0, alpha=al,
-                        beta=be, tool_acceleration=tool)
+    single = np.array([truth.reading(0.0, 60.0, LT, LT + LW, alpha=al, beta=be, acc=tool[k])
+                       for k in range(n)])                 # 60 N at B, the far edge
     F_R, M_R = resultant_spatial(single, GEO, alpha=al, beta=be, platform_acc=plat)
     np.testing.assert_allclose(F_R, 60.0, atol=1e-9)                   # eq. (35), fixed
     np.testing.assert_allclose(d_value_spatial(F_R, M_R, GEO), LT + LW, atol=1e-12)  # eq. (34)
@@ -173,31 +190,41 @@ def test_grid_accuracy_table():
     assert rows[0.20]["force_based"] < rows[0.20]["d_value"] - 0.2
 
 
-def test_stream_equals_batch(rng):
-    grid = state_grid(GEO)
-    idx = rng.choice(len(grid["state"]), 60, replace=False)
-    w = ft_reading(GEO, grid["f_a"][idx], grid["f_b"][idx], grid["d_a"][idx], grid["d_b"][idx],
-                   theta=grid["theta"][idx]) + rng.normal(0, 0.05, (60, 6))
-    rot = sensor_rotation(grid["theta"][idx])
-    plat, ze = rng.normal(0, 0.5, (60, 3)), rng.normal(0, 0.2, 60)
-    for env in ("static", "dynamic"):
-        est = PairEstimator(environment=env, window=4, alpha=0.2, beta=0.1)
-        batch = est.estimate(w, sensor_rotation=rot, platform_acc=plat, ee_z_acc=ze)
-        stream = [est.update(w[k], sensor_rotation=rot[k], platform_acc=plat[k], ee_z_acc=ze[k])
-                  for k in range(len(w))]
-        assert [s["state"] for s in stream] == list(batch.state)
-        for key in ("f_a", "f_b", "F_R", "M_R", "translation", "rotation"):
-            np.testing.assert_allclose([s[key] for s in stream], getattr(batch, key),
-                                       rtol=1e-9, atol=1e-9)
-        np.testing.assert_allclose([s["d_value"] for s in stream], batch.d_value, rtol=1e-9)
-        for key in ("action", "sense", "identifiable", "force_state"):
-            assert [s[key] for s in stream] == getattr(batch, key).tolist()
-        # a changed angle is picked up by the streaming path too
-        est.reset()
-        est.beta = -0.3
-        first = est.update(w[0], platform_acc=plat[0], ee_z_acc=ze[0])
-        ref = est.estimate(w[:1], platform_acc=plat[:1], ee_z_acc=ze[:1])
-        assert first["f_a"] == pytest.approx(ref.f_a[0], rel=1e-9)
+def test_update_with_a_window_and_a_changed_angle():
+    """The causal moving average by hand: after a switch of contact the window of 2 holds one old
+    and one new reading, so F_R is the mean of the two cases' F_R; once the window is full of the
+    new case the sample is that case's truth. A sensor turn set between updates is used."""
+    tilt = 0.6 * GEO.theta_max
+    cases = [("single", 50.0, 0.0, LT, LT + LW, tilt), ("line", 50.0, 0.0, LT + 0.3 * LW, LT, 0.0),
+             ("two_point", 60.0, 25.0, LT, LT + LW, tilt),
+             ("two_point", 30.0, 70.0, LT + LW, LT, -tilt), ("null", 0.0, 0.0, LT, LT, tilt)]
+    est = PairEstimator(window=2)
+    prev = None
+    for state, fa, fb, da, db, th in cases:
+        w, rot = truth.reading(fa, fb, da, db, theta=th), truth.axes(th)
+        # F_R: the levelled F2, the lateral forces and the friction the tilt turns into it
+        F_R = (fb - fa) * np.cos(th) + MU * (fa + fb) * np.sin(th)
+        first = est.update(w, sensor_rotation=rot)
+        if prev is not None:
+            assert first["F_R"] == pytest.approx((prev + F_R) / 2, abs=1e-9)
+        for _ in range(2):
+            s = est.update(w, sensor_rotation=rot)
+            assert s["state"] == state and s["F_R"] == pytest.approx(F_R, abs=1e-9)
+            if state != "null":
+                assert s["f_a"] == pytest.approx(fa, abs=1e-9)
+                assert s["f_b"] == pytest.approx(fb, abs=1e-9)
+            if state == "two_point":
+                assert s["sense"] == np.sign(th)
+        prev = F_R
+    # dynamic: the sensor turned by -0.3 rad after the estimator was built
+    est = PairEstimator(environment="dynamic", beta=0.2)
+    w = truth.reading(60.0, 25.0, LT, LT + LW, beta=-0.3)
+    assert abs(est.update(w)["f_a"] - 60.0) > 1.0          # read with the wrong turn
+    est.reset()
+    est.beta = -0.3
+    s = est.update(w)
+    assert s["state"] == "two_point" and s["f_a"] == pytest.approx(60.0, abs=1e-9)
+    assert s["f_a_eq"] == pytest.approx(60.0, abs=1e-9) and s["sense"] == 1
 
 
 def test_classify_d_every_branch():

@@ -12,7 +12,7 @@ import pytest
 
 from forceobs.errors import InvalidParameter
 from forceobs.sensors.pair.estimator import PairEstimator
-from forceobs.sensors.pair.model import PairGeometry, ft_reading, sensor_rotation
+from forceobs.sensors.pair.model import PairGeometry, ft_reading
 
 GEO = PairGeometry()
 LT, LW, MU, R, M, G, LG = 0.287, 0.050, 0.145, 0.015, 9.513, 9.81, 0.10
@@ -150,51 +150,91 @@ def test_rotations_are_checked_and_angles_vary_per_sample():
         PairEstimator().estimate(w[None], sensor_rotation=np.diag([1.0, 1.0, -1.0]))
     with pytest.raises(InvalidParameter, match="per-sample"):
         PairEstimator(alpha=np.array([0.1, 0.2]))
+    import pair_truth as truth
+
+    # 40 N at A's near edge, the sleeve tilted by 0.01 rad, another contact plane and sensor turn
+    # per sample (readings from the statics in tests/pair_truth.py)
     al, be = np.array([0.1, 0.4, -0.3]), np.array([0.2, -0.1, 0.3])
-    W = ft_reading(GEO, 40.0, 0.0, LT, LT + LW, theta=0.01, alpha=al, beta=be)
-    rot = sensor_rotation(0.01, al, be)
+    W = np.array([truth.reading(40.0, 0.0, LT, LT + LW, theta=0.01, alpha=a, beta=b)
+                  for a, b in zip(al, be, strict=True)])
+    rot = np.array([truth.axes(0.01, a, b) for a, b in zip(al, be, strict=True)])
     est = PairEstimator(environment="dynamic")
     both = est.estimate(W, sensor_rotation=rot, alpha=al, beta=be)
+    assert both.state.tolist() == ["single"] * 3
+    np.testing.assert_allclose(both.f_a, 40.0, atol=1e-9)
+    fixed = PairEstimator(environment="dynamic", alpha=al[0], beta=be[0]).estimate(
+        W, sensor_rotation=rot)                        # the first angles for all: wrong after
+    assert abs(fixed.f_a[0] - 40.0) < 1e-9 and np.abs(fixed.f_a[1:] - 40.0).min() > 0.1
     for k in range(3):
-        one = PairEstimator(environment="dynamic", alpha=al[k], beta=be[k]).estimate(
-            W[k:k + 1], sensor_rotation=rot[k])
-        assert one.state[0] == both.state[k] == "single"
-        assert abs(one.f_a[0] - both.f_a[k]) < 1e-9 and abs(both.f_a[k] - 40.0) < 1.0
         s = est.update(W[k], sensor_rotation=rot[k], alpha=al[k], beta=be[k])
-        assert abs(s["f_a"] - both.f_a[k]) < 1e-9
+        assert s["state"] == "single" and abs(s["f_a"] - 40.0) < 1e-9
 
 
-def test_stream_equals_batch_on_every_branch(rng):
+def test_update_and_estimate_on_every_branch_against_the_statics(rng):
+    """Every state, both senses, a friction direction held through standstills, saturation, per
+    sample angles and stage accelerations: each sample's state, sense, direction and forces are
+    the truth of the case (readings from tests/pair_truth.py), by update and by estimate."""
+    import pair_truth as truth
+
     from forceobs.demos.pair_evaluation import state_grid
 
     grid = state_grid(GEO)
     n = len(grid["state"])
-    mot = rng.choice([-1.0, 1.0], n)
-    al, be = rng.uniform(-0.5, 0.5, n), rng.uniform(-0.4, 0.4, n)
-    vel = np.where(rng.random(n) < 0.2, 0.0, mot * 0.002)       # standstills hold the direction
-    plat, ze = rng.normal(0, 0.5, (n, 3)), rng.normal(0, 0.2, n)
+    vel = rng.choice([-0.002, 0.0, 0.002], n, p=[0.4, 0.2, 0.4])
+    held = np.maximum.accumulate(np.where(vel != 0, np.arange(n), -1))
+    motion = np.where(held >= 0, np.sign(vel[np.maximum(held, 0)]), 1.0)   # standstill: the last
+    ranges = np.array([120.0, 100.0, 400.0, 25.0, 25.0, 25.0])
     for env in ("static", "dynamic"):
-        a_ = al if env == "dynamic" else np.zeros(n)
-        b_ = be if env == "dynamic" else np.zeros(n)
-        w = ft_reading(GEO, grid["f_a"], grid["f_b"], grid["d_a"], grid["d_b"],
-                       theta=grid["theta"], alpha=a_, beta=b_, motion=mot)
-        w += rng.normal(0, 0.05, w.shape)
-        rot = sensor_rotation(grid["theta"], a_, b_)
-        for window in (1, 3):
-            est = PairEstimator(environment=env, window=window, ranges=(900, 400, 400, 25, 25, 25))
-            kw = {"platform_acc": plat, "ee_z_acc": ze} if env == "dynamic" else {}
-            batch = est.estimate(w, sensor_rotation=rot, ee_z_vel=vel, alpha=a_, beta=b_, **kw)
-            stream = [est.update(w[k], sensor_rotation=rot[k], ee_z_vel=vel[k], alpha=a_[k],
-                                 beta=b_[k], **{k_: v[k] for k_, v in kw.items()})
-                      for k in range(n)]
-            assert {"saturated", "two_point", "single", "line", "null"} <= set(batch.state)
-            for key in ("state", "action", "sense", "identifiable", "force_state", "motion",
-                        "moving", "saturated"):
-                assert [s[key] for s in stream] == getattr(batch, key).tolist(), key
-            for key in ("f_a", "f_b", "F_R", "M_R", "translation", "rotation", "f_a_eq",
-                        "f_b_eq", "theta", "d_value"):
-                np.testing.assert_allclose([s[key] for s in stream], getattr(batch, key),
-                                           rtol=1e-9, atol=1e-9, err_msg=key)
+        dyn = env == "dynamic"
+        al = rng.uniform(-0.5, 0.5, n) if dyn else np.zeros(n)
+        be = rng.uniform(-0.4, 0.4, n) if dyn else np.zeros(n)
+        plat = rng.normal(0, 0.5, (n, 3)) if dyn else np.zeros((n, 3))
+        ze = rng.normal(0, 0.2, n) if dyn else np.zeros(n)
+        # the planar case is tilted and levelled; the spatial equations assume theta ~ 0
+        th = np.zeros(n) if dyn else grid["theta"]
+        tool = plat + np.c_[np.zeros((n, 2)), ze]
+        w = np.array([truth.reading(grid["f_a"][k], grid["f_b"][k], grid["d_a"][k],
+                                    grid["d_b"][k], theta=th[k], alpha=al[k], beta=be[k],
+                                    acc=tool[k], motion=motion[k]) for k in range(n)])
+        rot = np.array([truth.axes(th[k], al[k], be[k]) for k in range(n)])
+        sat = (np.abs(w) >= 0.98 * ranges).any(axis=1)
+        assert 0 < sat.sum() < n / 4
+        est = PairEstimator(environment=env, spin=0.0, ranges=ranges)
+        stream = [est.update(w[k], sensor_rotation=rot[k], ee_z_vel=vel[k], alpha=al[k],
+                             beta=be[k], ee_z_acc=ze[k], platform_acc=plat[k] if dyn else None)
+                  for k in range(n)]
+        batch = est.estimate(w, sensor_rotation=rot, ee_z_vel=vel, alpha=al, beta=be,
+                             ee_z_acc=ze, platform_acc=plat if dyn else None)
+        state = np.where(sat, "saturated", grid["state"])
+        action = np.select([state == "null", state == "two_point", state == "saturated"],
+                           ["none", "translate_rotate", "translate_resultant"], "translate")
+        two = grid["state"] == "two_point"
+        for out in ({k: np.array([s[k] for s in stream]) for k in stream[0]}, batch.arrays()):
+            assert out["state"].tolist() == state.tolist()
+            assert out["action"].tolist() == action.tolist()
+            np.testing.assert_array_equal(out["sense"][two], grid["sense"][two])
+            np.testing.assert_array_equal(out["motion"], motion)
+            np.testing.assert_array_equal(out["moving"], vel != 0)
+            np.testing.assert_array_equal(out["saturated"], sat)
+            ok = ~sat & (grid["state"] != "null")
+            np.testing.assert_allclose(out["f_a"][ok], grid["f_a"][ok], atol=1e-9)
+            np.testing.assert_allclose(out["f_b"][ok], grid["f_b"][ok], atol=1e-9)
+            np.testing.assert_allclose(out["theta"], th, atol=1e-12)
+            if dyn:                       # eq. (17)-(18) hold exactly at theta = 0
+                np.testing.assert_allclose(out["f_a_eq"][ok], grid["f_a"][ok], atol=1e-9)
+            # the resultant on the contact plane, by hand: the lateral forces and the friction
+            # the tilt turns into the sensor's F2 (levelled: no weight)
+            fa, fb = grid["f_a"], grid["f_b"]
+            F_R = (fb - fa) * np.cos(th) + motion * MU * (fa + fb) * np.sin(th)
+            np.testing.assert_allclose(out["F_R"][~sat], F_R[~sat], atol=1e-9)
+            # Table 1: translate by the smaller force along the resultant, rotate by
+            # |f_a - f_b| d against the sense
+            k2 = two & ~sat & (np.abs(F_R) > 1e-6)
+            np.testing.assert_allclose(out["translation"][k2],
+                                       (np.sign(F_R) * np.minimum(fa, fb))[k2], atol=1e-9)
+            np.testing.assert_allclose(
+                out["rotation"][k2], -grid["sense"][k2] * np.abs(grid["f_a"] - grid["f_b"])[k2]
+                * np.abs(out["d_value"][k2]), atol=1e-9)
     with pytest.raises(InvalidParameter, match="not a rotation"):
         PairEstimator().update(w[0], sensor_rotation=np.zeros((3, 3)))
     with pytest.raises(InvalidParameter, match="reading"):

@@ -156,7 +156,6 @@ def test_cli_table_subprocess():
 
 
 def test_cli_estimate_roundtrip(tmp_path):
-    from forceobs.sensors.pair.estimator import PairEstimator
     from forceobs.sensors.pair.model import state_reading
 
     states = np.array(["null"] * 5 + ["single"] * 5 + ["line"] * 5 + ["two_point"] * 5)
@@ -172,8 +171,10 @@ def test_cli_estimate_roundtrip(tmp_path):
         assert list(z["state"]) == list(states)
         two = states == "two_point"
         np.testing.assert_array_equal(z["sense"][two], sense[two])
-        ref = PairEstimator().estimate(w, sensor_rotation=rot)
-        np.testing.assert_allclose(z["d_value"], ref.d_value, equal_nan=True)
+        # d_value: undefined without contact; the aligned line contact 0.4 l_w into the sleeve
+        assert np.isnan(z["d_value"][states == "null"]).all()
+        assert np.isfinite(z["d_value"][states != "null"]).all()
+        np.testing.assert_allclose(z["d_value"][states == "line"], 0.287 + 0.4 * 0.05, atol=1e-9)
     np.savez(log, wrench=w)
     assert main(["pair", "estimate", str(log), "--out", str(tmp_path / "x.npz")]) == 2
     assert not (tmp_path / "x.npz").exists()
