@@ -1,16 +1,10 @@
-"""Force and contact point from the leg position errors of a pneumatic Stewart platform.
+"""Wrench on a pneumatic Stewart platform from its leg position errors (paper 003, eq. 6-10).
 
-Paper 003_601787e99828aefe: under position control each leg behaves like an impedance, so the
-applied wrench follows from the position errors (eq. (6)-(10)):
-
-* leg forces ``f_leg = I_mp (L - alpha Lr)`` (eq. (6), (17); :class:`LegImpedance`);
-* wrench at the shell centre ``w = J_c(h)^T f_leg`` (eq. (8)), with ``h`` from the measured legs
-  by Newton-Raphson and ``J_c`` the twist Jacobian from the attachment-point frame Jacobians
-  (``method="full"``), or the paper's eq. (10) ``F_m = I_mp diag(J^T J) (H - alpha Hr)`` with the
-  off-diagonal terms of ``J^T J`` dropped at the compliance centre (``method="diagonal"``).
-
-:func:`simulate_stewart` produces the legs' positions under an applied wrench with the pneumatic
-leg model of :mod:`.pneumatic` for the estimator to work on.
+Leg forces ``f_leg = I_mp (L - alpha Lr)`` (eq. 6, 17), wrench ``w = J_c(h)^T f_leg`` at the
+shell frame in world axes (eq. 8, ``method="full"``) or eq. (10) with the diagonal of ``J^T J``
+(``method="diagonal"``). One implementation: :class:`StewartStream` is the estimator, and
+:func:`estimate_stewart_wrench` runs it over a log. :func:`simulate_stewart` makes legs under an
+applied wrench for it to work on. Conventions and numbers: docs/stewart.md.
 """
 
 from __future__ import annotations
@@ -25,7 +19,6 @@ from forceobs.sensors.stewart.impedance import (
     LegImpedance,
     RationalImpedance,
     target_filter,
-    target_response,
 )
 from forceobs.sensors.stewart.platform import SingularPose, StewartPlatform
 from forceobs.sensors.stewart.pneumatic import LegParameters, PneumaticLegs
@@ -130,17 +123,6 @@ def _frame(platform: StewartPlatform, frame: str | None) -> str:
     return name
 
 
-def forward_kinematics_series(platform: StewartPlatform, l: np.ndarray,
-                              h0: np.ndarray | None = None) -> np.ndarray:
-    """Poses (N, 6) from displacements (N, 6), each Newton-Raphson warm-started at the last."""
-    out = np.empty_like(l)
-    h = h0
-    for k in range(len(l)):
-        h = platform.forward_kinematics(l[k], h)
-        out[k] = h
-    return out
-
-
 def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndarray,
                             l_ref: np.ndarray, *,
                             impedance: LegImpedance | RationalImpedance | None = None,
@@ -167,7 +149,7 @@ def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndar
         zero_time: Length in s of the unloaded stretch the log starts with (default 0.25 s):
             the mean leg error over its ``round(zero_time / dt)`` samples is the zero of the
             estimate; 0 takes the first sample alone. Within the stretch each sample uses the
-            mean so far, as :class:`StewartStream` does.
+            mean so far (the batch is :class:`StewartStream` run over the samples).
 
     Raises:
         InvalidParameter: Bad shapes, non-uniform time, unknown method, legs beyond the stroke,
@@ -191,24 +173,13 @@ def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndar
     if n0 > len(t):
         raise InvalidParameter("zero_time", zero_time, f"is longer than the log ({len(t)} "
                                f"samples of {dt:.6g} s); give a shorter unloaded stretch")
-    impedance = impedance or LegImpedance()
-    name = _frame(platform, frame)
-    h = forward_kinematics_series(platform, l)
-    err = l - target_response(l_ref, dt, omega_n, zeta, hold)                  # L - alpha Lr
-    # the log starts with an unloaded stretch: its mean leg error is the zero of the estimate (an
-    # offset between l and l_ref would otherwise be integrated by K / s into a ramp; one noisy
-    # sample as the zero is a ramp of K * noise). Inside the stretch sample k uses the mean of
-    # samples 0..k, as the stream must: the impedance is linear, F(e - m_k) at k equals
-    # F(e - e0) - (m_k - e0) F(1) at k.
-    mean = np.cumsum(err[:n0], axis=0) / np.arange(1, n0 + 1)[:, None]
-    e0 = mean[-1].copy()
-    f_leg = impedance.force(err - e0, dt)                                 # eq. (6), (17)
-    f_leg[:n0] -= (mean - e0) * impedance.force(np.ones((n0, 1)), dt)
-    W = np.empty_like(l)
-    rot = np.empty((len(t), 3, 3))
-    for k in range(len(t)):
-        W[k], rot[k] = _wrench(platform, h[k], f_leg[k], name, method)
-    return StewartEstimate(t, W, h, f_leg, name, method, rotation=rot)
+    stream = StewartStream(platform, dt, impedance=impedance, frame=frame, method=method,
+                           omega_n=omega_n, zeta=zeta, hold=hold, zero_time=zero_time)
+    n = len(t)
+    W, h, f_leg, rot = np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 3, 3))
+    for k in range(n):                      # the batch is the stream run over the samples
+        W[k], rot[k], h[k], f_leg[k] = stream.step(l[k], l_ref[k])
+    return StewartEstimate(t, W, h, f_leg, stream.frame, method, rotation=rot)
 
 
 def _reference(l_ref: object, shape: tuple[int, ...]) -> np.ndarray:
@@ -274,8 +245,8 @@ class _Recursion:
 
 
 class StewartStream:
-    """Online version of :func:`estimate_stewart_wrench`: one sample per :meth:`update`, equal to
-    the batch estimate of the samples so far (to rounding).
+    """The estimator, one sample per :meth:`update` (:func:`estimate_stewart_wrench` runs it
+    over a log).
 
     Args:
         platform: The platform.
@@ -284,7 +255,7 @@ class StewartStream:
             :func:`estimate_stewart_wrench`.
 
     The first ``round(zero_time / dt)`` updates are the unloaded stretch: their mean leg error is
-    the zero (each of them uses the mean so far), as in the batch estimate.
+    the zero, each of them using the mean so far.
     """
 
     def __init__(self, platform: StewartPlatform, dt: float, *,
@@ -330,8 +301,15 @@ class StewartStream:
             if v.shape != (6,) or not np.isfinite(v).all():
                 raise InvalidParameter(name, np.round(v, 6).tolist() if v.size <= 6 else v.shape,
                                        "give 6 finite leg displacements in m")
-        first = self._r0 is None
-        if first:
+        w, R, h, f_leg = self.step(lm, r)
+        local = change_reference(w, R, np.zeros(3), "local_world_aligned", "local")
+        return StewartSample(w, local, h, f_leg)
+
+    def step(self, lm: np.ndarray, r: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`update` on checked (6,) floats; returns the wrench (world axes), the frame's
+        rotation, the pose and the leg forces (new arrays)."""
+        if self._r0 is None:
             self._r0 = r.copy()
         h = self.platform.forward_kinematics(lm, self._h)
         self._h = h
@@ -367,8 +345,7 @@ class StewartStream:
             else:
                 f_leg = self._leg.step(e)
         w, R = _wrench(self.platform, h, f_leg, self.frame, self.method)
-        local = change_reference(w, R, np.zeros(3), "local_world_aligned", "local")
-        return StewartSample(w, local, h.copy(), np.asarray(f_leg, float).copy())
+        return w, R, h.copy(), np.asarray(f_leg, float).copy()
 
 
 def simulate_stewart(platform: StewartPlatform, t: np.ndarray, wrench: np.ndarray, *,
