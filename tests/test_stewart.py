@@ -395,28 +395,71 @@ def test_shell_contact_validity_from_the_residual_and_pulls() -> None:
     assert c.well_posed and abs(c.radius - 0.01) < 1e-6
 
 
-def test_streaming_estimator_equals_the_batch_and_gives_plate_axes(platform) -> None:
+def test_streaming_leg_forces_by_hand(platform) -> None:
+    """The leg forces of one update after another, worked out here: eq. (17) is
+    ``K (T1 e + int e dt)`` with the trapezoidal integral, each sample of the unloaded stretch using
+    the mean error so far as its zero (``f_k = F(e - m_k)`` at k), the stretch's mean after it; the
+    rational model's response to a step of the leg error is ``A + c0 t + (C / a1) e^(-t / a1)``
+    with ``A = c1 - c0 a1``, ``C = c2 - a1 A`` (partial fractions, continuous time)."""
     from forceobs.sensors.stewart.estimate import StewartStream
 
+    dt, n0, n = 0.0025, 8, 60
+    K, T1 = 6.0e4, 0.13
+    l0 = platform.inverse_kinematics(np.zeros(6))
+    rng = np.random.default_rng(4)
+    e = np.zeros((n, 6))
+    e[:n0] = 2e-4 + rng.normal(0, 1e-5, (n0, 6))        # an offset and noise: the zero
+    e[n0:] = 2e-4 + np.array([3e-4, -1e-4, 0.0, 2e-4, 0.0, -2e-4])
+    stream = StewartStream(platform, dt, impedance=LegImpedance(K, T1), zero_time=n0 * dt)
+    f = np.array([stream.update(l0 + e[k], l0).leg_force for k in range(n)])
+    want = np.empty((n, 6))
+    for k in range(n):
+        zero = e[:min(k, n0 - 1) + 1].mean(axis=0)
+        x = e[:k + 1] - zero
+        want[k] = K * (T1 * x[-1] + dt * (x.sum(axis=0) - (x[0] + x[-1]) / 2))
+    np.testing.assert_allclose(f, want, rtol=1e-9, atol=1e-6)
+    # the rational model: a 0.2 mm step on leg a after the stretch
+    c2, c1, c0, a1 = 2.0e3, 1.0e4, 6.0e4, 0.05
+    stream = StewartStream(platform, dt, impedance=RationalImpedance(c2, c1, c0, a1),
+                           zero_time=n0 * dt)
+    step = np.zeros(6)
+    step[0] = 2e-4
+    f = np.array([stream.update(l0 + (step if k >= n0 else 0.0), l0).leg_force
+                  for k in range(n0 + 400)])
+    # Tustin's trapezoid sees the sampled step half a sample early
+    t = (np.arange(n0 + 400) - n0 + 0.5) * dt
+    A, C = c1 - c0 * a1, c2 - a1 * (c1 - c0 * a1)
+    cont = 2e-4 * (A + c0 * t + C / a1 * np.exp(-t / a1))
+    late = t > 4 * a1                      # and differs by O(dt^2) while the exponential lasts
+    np.testing.assert_allclose(f[late, 0], cont[late], rtol=1e-4)
+    np.testing.assert_allclose(f[:, 1:], 0.0, atol=1e-9)
+    np.testing.assert_allclose(f[:n0, 0], 0.0, atol=1e-9)
+
+
+def test_streaming_wrench_against_the_push_and_in_plate_axes(platform) -> None:
     dt = 0.0025
     t = np.arange(int(1.5 / dt)) * dt
     a, b = np.radians(120), np.radians(42)
     n = shell_point(a, b, 1.0)
-    mag = 20 * smooth_bump(t, 0.2, 0.3, 0.4)
+    mag = 20 * smooth_bump(t, 0.3, 0.3, 0.8)
     W = np.column_stack([-mag[:, None] * n, np.zeros((len(t), 3))])
     run = simulate_stewart(platform, t, W, h_ref=np.array([0.002, -0.001, 0.003, 0.05, 0.03,
                                                            -0.04]))
-    model = RationalImpedance(2.0e3, 1.0e4, 6.0e4, 0.05)
-    for imp in (None, model):
-        est = estimate_stewart_wrench(platform, t, run.l, run.l_ref, impedance=imp)
-        stream = StewartStream(platform, dt, impedance=imp)
-        S = [stream.update(run.l[k], run.l_ref[k]) for k in range(len(t))]
-        np.testing.assert_allclose([s.wrench for s in S], est.wrench, atol=1e-9)
-        np.testing.assert_allclose([s.wrench_local for s in S], est.wrench_local, atol=1e-9)
+    from forceobs.sensors.stewart.estimate import StewartStream
+
+    stream = StewartStream(platform, dt)
+    S = [stream.update(run.l[k], run.l_ref[k]) for k in range(len(t))]
+    settled = (t > 0.6 + 4 * 0.13) & (mag > 19.99)
+    assert settled.sum() > 50
+    got = np.array([s.wrench for s in S])
+    # eq. (17) with the paper's K, T1 on the simulated legs: within 2 % once settled (the
+    # identified model is exact, test_the_unloaded_zero...), pointing along the push
+    np.testing.assert_allclose(got[settled, :3], W[settled, :3], atol=0.02 * 20)
     # plate axes: the tilted plate's own rotation, written out here (Rz Ry Rx of h)
     k = int(np.argmax(mag))
-    R = _rpy(*run.h[k, 3:])
-    np.testing.assert_allclose(est.wrench_local[k, :3], R.T @ est.wrench[k, :3], atol=1e-6)
+    Rk = _rpy(*S[k].h[3:])
+    np.testing.assert_allclose(S[k].wrench_local[:3], Rk.T @ S[k].wrench[:3], atol=1e-9)
+    np.testing.assert_allclose(S[k].h, run.h[k], atol=1e-9)
 
 
 def test_cli_estimate_on_a_user_log(platform, tmp_path) -> None:
@@ -478,15 +521,12 @@ def test_cli_estimate_object_array_is_one_line(tmp_path, capsys):
     (0.5, 0.5, 3.5, 0.002, None),     # l_ref shifted by 2 mm: a constant calibration offset
     (0.0, 0.3, 2.5, 0.0, 0.0),        # a push rising from the log's first sample
 ])
-def test_the_unloaded_zero_of_batch_and_stream(
+def test_the_unloaded_zero(
         platform: StewartPlatform, start: float, rise: float, length: float,
         offset: float, zero_time: float | None) -> None:
-    """A 20 N normal push: batch and stream read 20 N once settled, and the same numbers. An
-    offset of l_ref is no force (the integral of eq. (17) turned 2 mm into 3.5 kN within 7 s);
-    a push from t = 0 is measured with ``zero_time=0`` (a mean over the first 5 samples as the
-    zero read 30.5 N)."""
-    from forceobs.sensors.stewart.estimate import StewartStream
-
+    """A 20 N normal push reads 20 N once settled. An offset of l_ref is no force (the integral
+    of eq. (17) turned 2 mm into 3.5 kN within 7 s); a push from t = 0 is measured with
+    ``zero_time=0`` (a mean over the first 5 samples as the zero read 30.5 N)."""
     dt = 0.0025
     t = np.arange(int(length / dt)) * dt
     n = shell_point(np.radians(120), np.radians(42), 1.0)
@@ -495,10 +535,6 @@ def test_the_unloaded_zero_of_batch_and_stream(
     run = simulate_stewart(platform, t, W)
     zero = {} if zero_time is None else {"zero_time": zero_time}
     est = estimate_stewart_wrench(platform, run.t, run.l, run.l_ref + offset, **zero)
-    stream = StewartStream(platform, dt, **zero)
-    S = np.array([stream.update(run.l[k], run.l_ref[k] + offset).wrench
-                  for k in range(len(t))])
-    np.testing.assert_allclose(S, est.wrench, atol=1e-9)
     settled = (t > start + rise + 4 * 0.13) & (mag > 19.99)
     assert settled.sum() > 100
     assert np.max(np.abs(est.magnitude[settled] / mag[settled] - 1)) < 0.02
@@ -508,11 +544,9 @@ def test_noisy_potentiometers_on_an_independent_platform(tmp_path) -> None:
     """The paper's potentiometers (6.1 um rms noise, 12.2 um steps) on a platform, legs and
     sensors written in tests/stewart_truth.py: 5 N pushes keep a contact-angle error of a degree
     or two (measured: median 1.10 deg, p95 2.49 deg; noise-free max 0.0024 deg), where one noisy
-    sample as the zero read 14.1 deg median, 37.9 deg p95 (a mean of 5 samples: 5.2, 8.3 deg);
-    the stream takes the same zero as the batch."""
+    sample as the zero read 14.1 deg median, 37.9 deg p95 (a mean of 5 samples: 5.2, 8.3 deg)."""
     import stewart_truth as truth
 
-    from forceobs.sensors.stewart.estimate import StewartStream
 
     path = tmp_path / "truth.urdf"
     path.write_text(truth.urdf())
@@ -536,6 +570,3 @@ def test_noisy_potentiometers_on_an_independent_platform(tmp_path) -> None:
                     np.radians(cp.alpha_deg), np.radians(cp.beta_deg), a, b)))
     assert np.max(ang["noise-free"]) < 0.05
     assert np.median(ang["noisy"]) < 3.0 and np.percentile(ang["noisy"], 95) < 6.0
-    stream = StewartStream(plat, dt, impedance=imp)
-    S = np.array([stream.update(l[k], l0).wrench for k in range(len(t))])
-    np.testing.assert_allclose(S, est.wrench, atol=1e-9)
