@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import forceobs
 from forceobs import JointLog, LogError, load_log
 
 
@@ -84,7 +83,6 @@ def test_failed_save_leaves_no_file(tmp_path):
     with pytest.raises(TypeError):
         log.save(tmp_path / "run.npz")
     assert list(tmp_path.iterdir()) == []
-    assert isinstance(forceobs.JointLog, type)
 
 
 def test_npz_with_an_object_array_is_a_log_error(tmp_path, capsys):

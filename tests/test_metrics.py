@@ -115,7 +115,7 @@ def test_threshold_interpolates_between_levels() -> None:
     th = metrics.threshold_level(u, m, 10.0)
     assert th["neg"] == pytest.approx(2 + 2 * (10 - 8) / (20 - 8))
     assert th["pos"] == pytest.approx(2 + 2 * (10 - 6) / (14 - 6))
-    assert th["min"] == pytest.approx(min(th["neg"], th["pos"]))
+    assert th["min"] == pytest.approx(2 + 2 * 2 / 12)       # the nearer of the two: 2.33 %
     never = metrics.threshold_level(u, np.ones(5), 10.0)
     assert np.isnan(never["min"])
 

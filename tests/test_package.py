@@ -7,12 +7,45 @@ import sys
 
 import forceobs
 
+#: Where each public name lives, by the layout of docs/design.md (written here, not read from the
+#: package's lazy table).
+HOME = {
+    "errors": ["ConvergenceError", "DescriptionError", "ForceobsError", "ForceobsWarning",
+               "FrameNotFound", "InvalidParameter", "LogError", "RobotModelError",
+               "UnknownRobot"],
+    "friction": ["CoulombViscous", "FrictionModel", "load_friction"],
+    "io": ["JointLog", "load_log"],
+    "model": ["Dynamics", "Robot", "RobotDescription", "available_robots", "load_robot"],
+    "observers": ["MomentumObserver", "WrenchEstimate", "WrenchEstimator", "estimate_wrench",
+                  "momentum_residual"],
+    "identification": ["FrictionFit", "adapt_coulomb", "design_excitation", "identify_friction"],
+    "sensitivity": ["SweepResult", "SweepSettings", "run_sweep"],
+    "sim": ["Table", "WipingTask", "builtin_task", "simulate", "simulate_reference"],
+    "viz": ["View", "save_run_html"],
+    "sensors.pair": ["PairEstimator", "PairGeometry"],
+    "sensors.flange": ["CompliantSensor", "PointSurfaceDetector", "design_large_sensor"],
+    "sensors.ft": ["ForcePlate", "compare_with_sensor", "identify_tool_load"],
+    "sensors.stewart": ["StewartPlatform", "estimate_stewart_wrench", "shell_contact"],
+}
 
-def test_all_names_resolve_and_are_sorted():
+
+def test_all_names_resolve_to_their_homes_and_are_sorted():
     assert forceobs.__all__ == sorted(forceobs.__all__)
-    for name in forceobs.__all__:
-        assert getattr(forceobs, name) is not None, name
+    named = sorted(n for names in HOME.values() for n in names)
+    assert sorted(set(forceobs.__all__) - {"PRESETS", "__version__"}) == named
+    for folder, names in HOME.items():
+        for name in names:
+            obj = getattr(forceobs, name)
+            assert obj.__name__ == name, name
+            assert obj.__module__.startswith(f"forceobs.{folder}"), (name, obj.__module__)
     assert set(forceobs.__all__) <= set(dir(forceobs))
+    assert {"ulna7", "panda"} <= set(forceobs.PRESETS)       # the thesis' arm, the Panda
+    # the version is the one of pyproject.toml
+    import re
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "pyproject.toml").read_text()
+    assert forceobs.__version__ == re.search(r'^version = "(.+)"', text, re.M).group(1)
 
 
 def test_plain_import_does_not_load_the_heavy_parts():

@@ -105,12 +105,34 @@ def test_superposition_equals_brute_force(ulna7, arm_log, sup, parameter, target
         assert _rel(F[k], fb, fb - sup.f0) < 1e-7
 
 
-def test_nominal_superposition_is_the_observer(ulna7, arm_log, sup) -> None:
-    from forceobs.observers import estimate_wrench, momentum_residual
-
-    r = momentum_residual(ulna7, arm_log)
-    np.testing.assert_allclose(sup.r0, r, atol=1e-12)
-    np.testing.assert_allclose(sup.f0, estimate_wrench(ulna7, arm_log.q, r).values, atol=1e-9)
+def test_nominal_superposition_is_the_momentum_observer_written_here(ulna7, arm_log, sup) -> None:
+    """The unperturbed residual and force against the momentum observer written here with
+    Pinocchio (thesis 001, eq. 2.5-2.13): ``p = M v``, ``w = C^T v - g - tau_f`` (the preset's
+    Coulomb law with its tanh, viscous), the bracket ``p+ - p - tau h - (w + w+) h / 2`` (torque
+    held), the exact first-order filter ``r+ = e^(-K h) r + (1 - e^(-K h)) bracket / h``, and
+    the force by least squares on the tool's linear Jacobian rows."""
+    model, data = ulna7.model, ulna7.model.createData()
+    fr, fid, K = ulna7.friction, ulna7.frame_id(), 1000.0
+    P, W, J = [], [], []
+    for q, v in zip(arm_log.q, arm_log.v, strict=True):
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        C = pin.computeCoriolisMatrix(model, data, q, v)
+        g = pin.computeGeneralizedGravity(model, data, q)
+        tau_f = fr.Fc * np.tanh(v / fr.velocity_scale) + fr.Fv * v + fr.F0
+        P.append(M @ v)
+        W.append(C.T @ v - g - tau_f)
+        J.append(pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)[:3])
+    r = np.zeros_like(arm_log.v)
+    for k in range(len(arm_log.t) - 1):
+        h = arm_log.t[k + 1] - arm_log.t[k]
+        y = (P[k + 1] - P[k]) / h - arm_log.tau[k] - (W[k] + W[k + 1]) / 2
+        a = np.exp(-K * h)
+        r[k + 1] = a * r[k] + (1 - a) * y
+    # C^T v of the batch is a directional derivative (1e-10 of the arm's scale)
+    np.testing.assert_allclose(sup.r0, r, atol=1e-8 * np.abs(r).max())
+    f = np.array([np.linalg.lstsq(Jk.T, rk, rcond=None)[0] for Jk, rk in zip(J, r, strict=True)])
+    np.testing.assert_allclose(sup.f0, f, atol=1e-7 * np.abs(f).max())
 
 
 def test_ideal_case_tracks_the_true_force(arm_log, sup) -> None:
