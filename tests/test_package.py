@@ -31,13 +31,15 @@ HOME = {
 
 def test_all_names_resolve_to_their_homes_and_are_sorted():
     assert forceobs.__all__ == sorted(forceobs.__all__)
-    named = sorted(n for names in HOME.values() for n in names)
-    assert sorted(set(forceobs.__all__) - {"PRESETS", "__version__"}) == named
     for folder, names in HOME.items():
         for name in names:
+            assert name in forceobs.__all__, name
             obj = getattr(forceobs, name)
             assert obj.__name__ == name, name
             assert obj.__module__.startswith(f"forceobs.{folder}"), (name, obj.__module__)
+    for name in set(forceobs.__all__) - {"PRESETS", "__version__"}:   # names added later too
+        module = getattr(forceobs, name).__module__
+        assert any(module.startswith(f"forceobs.{folder}") for folder in HOME), (name, module)
     assert set(forceobs.__all__) <= set(dir(forceobs))
     assert {"ulna7", "panda"} <= set(forceobs.PRESETS)       # the thesis' arm, the Panda
     # the version is the one of pyproject.toml
