@@ -1,9 +1,9 @@
 """Speed of the cylindrical-pair estimator: microseconds per sample, batch and streaming.
 
-Run: `.venv/bin/python benchmarks/pair.py`. Floors measured in the same run: for the batch, one
-numpy pass over the same readings (a copy plus a (N, 6) @ (6, 6) product); for the streaming
-update, the batch pipeline applied to one sample (what ``update`` cost before it had its own
-float path) and a bare Python call that converts the reading to six floats.
+Run: `.venv/bin/python benchmarks/pair.py`. One implementation (``pair/stream.py``): the batch
+runs the per-sample code over the log, ``update`` checks one sample and runs it. Floors measured
+in the same run: one numpy pass over the same readings (a copy plus a (N, 6) @ (6, 6) product)
+and a bare Python call that converts a reading to six floats.
 """
 
 from __future__ import annotations
@@ -36,13 +36,10 @@ def main() -> None:
         level = best_of(lambda est=est: est.estimate(w, sensor_rotation=rot)) / n
         stream = best_of(lambda est=est: [est.update(w[k], sensor_rotation=rot[k])
                                           for k in range(m)], repeat=3) / m
-        one = best_of(lambda est=est: [est.estimate(w[k:k + 1], sensor_rotation=rot[k])
-                                       for k in range(100)], repeat=3) / 100
         print(f"{env:8s} batch {batch * 1e6:6.2f} us/sample ({batch / floor:4.0f} x floor), "
-              f"with leveling {level * 1e6:6.2f} us; stream with leveling "
-              f"{stream * 1e6:6.1f} us/update ({stream / call:4.1f} x the call floor, "
-              f"{one / stream:4.0f} x faster than the batch code on one sample: "
-              f"{one * 1e3:.2f} ms)")
+              f"with leveling {level * 1e6:6.2f} us ({level / call:4.1f} x the call floor); "
+              f"stream with leveling {stream * 1e6:6.1f} us/update "
+              f"({stream / call:4.1f} x the call floor)")
 
 
 if __name__ == "__main__":

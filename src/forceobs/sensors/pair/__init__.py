@@ -2,9 +2,9 @@
 a shaft on a stage are in, from a wrist F/T sensor, and which correction lowers the forces.
 
 Modules: :mod:`.model` (geometry, forward model), :mod:`.static` (eq. 1-14), :mod:`.dynamic`
-(eq. 15-36), :mod:`.bands` (tolerance bands), :mod:`.estimator` (hybrid classifier, Table 1
-actions, streaming and batch), :mod:`.rig` (Pinocchio models of the rig), :mod:`.sim` (simulated
-height adjustment), :mod:`.evaluation` (accuracy grid, the paper's sensitivity curves).
+(eq. 15-36), :mod:`.bands` (tolerance bands), :mod:`.estimator` (the estimator, Table 1 actions),
+:mod:`.stream` (its per-sample code). The rig and its simulation: :mod:`forceobs.sim.rigs`;
+the paper's figures: :mod:`forceobs.demos.pair_evaluation`. See docs/pair.md.
 """
 
 from forceobs.sensors.pair.bands import PairBands, calibrate_bands

@@ -1,16 +1,6 @@
-"""Tolerance bands of the hybrid classifier (the a1-a2, b1-b2, d1-d4 of fig. 10, paper 000).
-
-The paper's flowchart is not in the text; the bands are ours:
-
-* null contact when ``a1 <= F_R <= a2`` **and** ``b1 <= M_R <= b2`` (eq. 13-14: no division);
-* single-point contact when ``d1 <= d <= d2`` (near edge, ``l_t``) or ``d3 <= d <= d4`` (far edge,
-  ``l_t + l_w``);
-* line contact when ``d2 < d < d3``;
-* two-point contact when ``d < d1 - guard`` or ``d > d4 + guard`` (also ``F_R ~ 0`` with a moment:
-  equal opposite forces, ``d -> infinity``);
-* otherwise (inside a guard zone) the state is *ambiguous*.
-
-:func:`calibrate_bands` sets them from labelled samples.
+"""Tolerance bands of the hybrid classifier: ``a1-a2`` (N) and ``b1-b2`` (N m) for null contact,
+``d1-d4`` (m) and ``guard`` for the d_value windows (fig. 10 of paper 000, not in its text: ours).
+The rules: docs/pair.md; :func:`calibrate_bands` sets them from labelled samples.
 """
 
 from __future__ import annotations

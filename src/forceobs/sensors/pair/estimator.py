@@ -1,21 +1,9 @@
 """Hybrid contact-state estimator of a cylindrical pair (paper 000, sec. 4-6, Table 1).
 
-The d_value approach decides the contact type (robust to friction errors, sec. 4); for two-point
-contact the force-based approach adds the contact forces and the sense of the misalignment.
-Controller actions follow Table 1: none / translational / translational + rotational, with the
-translational correction from the smaller of ``f_a, f_b`` and the rotational one from
-``|f_a - f_b| d`` (sec. 6); ambiguous states get a translational correction along the resultant.
-
-Sign conventions of the outputs (contact plane, see :mod:`.model`): ``translation`` is a
-force in N along the contact-plane lateral ``n`` (move the tool along it to relieve the contact);
-``rotation`` is a moment in N m about the contact-plane normal ``m`` (turn the tool about it; it
-always opposes the identified misalignment).
-
-Example::
-
-    est = PairEstimator(environment="static")
-    out = est.estimate(readings)             # whole log, (N, 6) -> PairEstimate
-    for w in readings: s = est.update(w)     # streaming, same numbers sample by sample
+The d_value decides the contact type, the force-based approach adds the contact forces and the
+misalignment's sense; Table 1 gives the correction: ``translation`` in N along the contact-plane
+lateral ``n``, ``rotation`` in N m about its normal ``m``. Bands, conventions: docs/pair.md.
+The per-sample code is :mod:`.stream`; :meth:`PairEstimator.estimate` runs it over a log.
 """
 
 from __future__ import annotations

@@ -1,26 +1,11 @@
-"""Cylindrical pair: geometry, contact states and the forward model of the F/T reading.
+"""Cylindrical pair of paper 000: geometry, contact states and the forward model of the F/T reading.
 
-Paper 000 (Shirinzadeh et al., hybrid contact-state analysis for robotic height adjustment of a
-cylindrical pair). The outer link (a sleeve of inner radius ``R`` and length ``l_w``) hangs below a
-wrist F/T sensor, its near edge ``l_t`` and its far edge ``l_t + l_w`` from the sensor origin along
-the sleeve axis; the inner link (a shaft) stands vertical (world / platform ``Z``) inside it, and
-the sleeve slides up (``+Z``), so sliding friction on the sleeve points down.
-
-Conventions (chosen so that eq. (1)-(8) and (15)-(33) hold exactly as printed, see docs/pair.md):
-
-* Sensor axes ``F1, F2, F3``: ``F1`` along the sleeve axis pointing from the sleeve to the robot
-  (up), ``F2`` in the contact plane, ``F3 = F1 x F2``. The *reading* is the wrench the tool (sleeve,
-  mass ``m`` with its centre ``l_g`` below the sensor origin) exerts on the sensor, in sensor axes,
-  moment about the sensor origin: contact + gravity - inertia of the tool.
-* Contact plane: contains the shaft axis ``Z``; ``n = (cos alpha, sin alpha, 0)`` is its lateral
-  direction, ``m = Z x n`` its normal. Point ``A`` lies on the ``-n`` wall, point ``B`` on the
-  ``+n`` wall; the shaft pushes the sleeve with ``-f_a n`` at A and ``+f_b n`` at B.
-* Misalignment: the sleeve is rotated by ``theta`` about ``m``. For ``theta > 0`` ("positive
-  sense") A touches at the near edge (depth ``l_t``) and B at the far edge (``l_t + l_w``); for
-  ``theta < 0`` the other way round (eq. (5)-(6)).
-* ``beta``: the sensor is turned about its own ``F1`` axis so that
-  ``n = cos(beta) F2 - sin(beta) F3``
-  (eq. (35)-(36)).
+A sleeve (bore ``R``, length ``l_w``, near edge ``l_t`` below the wrist sensor) on the robot and a
+vertical shaft on a stage. Readings ``[F1, F2, F3, M1, M2, M3]`` (N, N m) are the wrench the tool
+puts on the sensor, in sensor axes (``F1`` up along the sleeve), moment about the sensor origin;
+the contact plane has lateral ``n = (cos alpha, sin alpha, 0)`` and normal ``m = Z x n``, the
+sleeve is tilted by ``theta`` about ``m`` and the sensor turned by ``beta`` about ``F1``.
+Conventions in full: docs/pair.md.
 """
 
 from __future__ import annotations

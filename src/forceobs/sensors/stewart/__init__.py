@@ -4,7 +4,8 @@ errors of the six pneumatic legs, with the platform as a Pinocchio robot model.
 Modules: :mod:`.platform` (kinematics, leg Jacobian from frame Jacobians), :mod:`.centre`
 (compliance centre), :mod:`.pneumatic` (leg and position control, eq. 1-5), :mod:`.impedance`
 (leg impedance, eq. 17, and its identification), :mod:`.estimate` (wrench estimate, eq. 6-10),
-:mod:`.contact` (contact point on the shell, eq. 11-16), :mod:`.demo` (figs. 7-9).
+:mod:`.contact` (contact point on the shell, eq. 11-16); figs. 7-9: :mod:`forceobs.demos.stewart`.
+See docs/stewart.md.
 """
 
 from forceobs.sensors.stewart.centre import ComplianceCentre, compliance_centre

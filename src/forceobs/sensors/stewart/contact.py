@@ -1,21 +1,10 @@
-"""Contact point on a spherical shell from a wrench (paper 003_601787e99828aefe, eq. (11)-(16)).
+"""Contact point on a spherical shell from a wrench (paper 003, eq. 11-16).
 
-The wrench ``[f; m]`` applied to the plate (N, N m; world axes, moment about the shell centre)
-comes from one force ``f`` at the contact point ``R = r [cos(b) cos(a), cos(b) sin(a), sin(b)]``
-(azimuth ``a`` = alpha, elevation ``b`` = beta), so ``m = R x f`` (eq. (12)). Three ways to get the
-point:
-
-* :func:`shell_contact_normal`: the force is normal to the shell, so it passes through the
-  centre and the direction alone gives ``(alpha, beta)`` (eq. (16)). Our ``f`` is the force
-  *applied* (pointing into the shell), the outward normal is ``-f / |f|``;
-* :func:`shell_contact`: fixed ``r``, Gauss-Newton with the pseudo-inverse of the 3x2 Jacobian
-  ``J_e = d(R x f)/d(alpha, beta)`` (eq. (13)-(14), with the slip of eq. (14) fixed), started from
-  both points where the line of action meets the shell; the entry point (``R . f < 0``) wins;
-* :func:`shell_contact_free`: ``r`` free too, a constrained least squares in CasADi over one or more
-  wrenches. One wrench only fixes the line of action (the 3x3 problem of eq. (12) has rank 2, the
-  "irregular" Jacobian of the paper), so it needs wrenches with different directions applied at
-  the same point; it reports when the problem is ill-posed (parallel forces, or forces through
-  the centre, where the angles are undefined).
+The wrench ``[f; m]`` (N, N m) applied to the plate, world or plate axes, moment about the shell
+centre, is one force at ``R = r [cos b cos a, cos b sin a, sin b]`` (alpha ``a``, beta ``b``).
+:func:`shell_contact_normal`: eq. (16), a normal force; :func:`shell_contact`: ``r`` known,
+Gauss-Newton on ``m = R x f``; :func:`shell_contact_free`: ``r`` free, CasADi over several wrenches.
+Well-posedness, pulls and the paper's slips: docs/stewart.md.
 """
 
 from __future__ import annotations

@@ -1,21 +1,10 @@
-"""Mechanical impedance of a position-controlled pneumatic leg (003_601787e99828aefe, eq. 6, 17).
+"""Mechanical impedance of a position-controlled pneumatic leg (paper 003, eq. 4, 6, 17).
 
-Under position control a leg obeys eq. (6), ``L = alpha Lr - I_mp^-1 F``: the applied load follows
-from the position error through the leg's mechanical impedance. The paper identifies eq. (17),
-``I_mp = K (1 + T1 s) / s`` with ``K = 6.0e4 N/m`` and ``T1 = 0.13 s``, from the frequency response
-of a leg under a random force (its fig. 7). Here:
-
-* :class:`LegImpedance` turns displacement errors into leg forces, ``f = K T1 e + K int(e) dt``,
-  discretised with the trapezoidal (Tustin) rule, the exact discretisation of the integral for a
-  piecewise linear error;
-* :func:`target_response` is ``alpha Lr`` (eq. (4)), discretised the same way;
-* :func:`identify_impedance` fits ``K`` and ``T1`` to a measured force/displacement record (Welch
-  cross-spectra via FFT, then a linear least squares on the relative error);
-* :func:`impedance_experiment` produces such a record from the simulated leg (fig. 7 in silico).
-
-Sign convention: ``f`` is the load applied along the leg, positive pulling it out, and
-``e = L - alpha Lr``, so pulling a leg out gives ``e > 0`` and ``f > 0`` (the paper's ``F_e`` of
-eq. (2) is ``-f``).
+:class:`LegImpedance` (eq. 17, ``K (1 + T1 s) / s``) and :class:`RationalImpedance` turn the leg
+error ``e = L - alpha Lr`` (m) into the load along the leg (N, positive pulling it out; the
+paper's ``F_e`` is ``-f``); :func:`target_response` is ``alpha Lr`` (eq. 4) for a hold;
+:func:`identify_impedance` fits them to a force/displacement record (fig. 7) made by
+:func:`impedance_experiment`. Discretisations and fits: docs/stewart.md.
 """
 
 from __future__ import annotations

@@ -1,17 +1,10 @@
-"""Stewart platform kinematics from a robot model (paper 003_601787e99828aefe, sec. II and IV).
+"""Stewart platform kinematics from a robot model (paper 003, sec. II and IV).
 
-The platform is a :class:`~forceobs.Robot` whose moving plate hangs on a 6-DoF chain with joint
-vector ``h = [x, y, z, phi, theta, psi]`` (m, rad; ``R = Rz(phi) Ry(theta) Rx(psi)``, the order of
-eq. (12)) and that has frames at the six base (``base_a..f``) and six plate (``plate_a..f``)
-attachment points. A leg's piston displacement is ``l_i = |p_i - b_i| - l_min`` (m), between 0 and
-the stroke. Everything (placements, Jacobians) comes from Pinocchio on the robot's model:
-
-* inverse kinematics: ``l(h)`` from the attachment frames' placements;
-* leg Jacobian ``dl/dt = J dh/dt`` (eq. (9)): row i is ``u_i^T (J_p_i - J_b_i)`` with the linear
-  rows of the frames' LOCAL_WORLD_ALIGNED Jacobians and the unit leg vector ``u_i``;
-* forward kinematics by Newton-Raphson on ``l(h) = l`` (sec. IV), with convergence checks;
-* the twist Jacobian at any frame or point of the plate, ``dl/dt = J_c [v_c; omega]``, which maps
-  leg forces to the wrench at that point (eq. (8)).
+The platform is a :class:`~forceobs.Robot` whose plate hangs on a chain with ``h = [x, y, z, phi,
+theta, psi]`` (m, rad; ``R = Rz(phi) Ry(theta) Rx(psi)``) and frames at the base and plate
+attachment points. Piston displacements ``l`` (m), the leg Jacobian (eq. 9), forward kinematics
+by Newton-Raphson and the twist Jacobian ``J_c`` at a plate frame (eq. 8), all from Pinocchio.
+Frames, singular poses: docs/stewart.md.
 """
 
 from __future__ import annotations

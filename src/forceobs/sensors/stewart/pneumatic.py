@@ -1,23 +1,9 @@
-"""Pneumatic legs under position control (paper 003_601787e99828aefe, sec. II-III, eq. (1)-(5)).
+"""Pneumatic legs under position control, linear about the operating point (paper 003, eq. 1-5).
 
-Each leg is simulated as a linear system about its operating point (deviations of the head-side
-pressure ``p1`` and of the valve voltage ``u``; the constant rod-side force ``p2 A2`` and the
-plate's weight are balanced at rest):
-
-* chamber pressure, eq. (1): ``Tp dp1/dt = -p1 + Kp u - Kv dl/dt``;
-* piston, eq. (2): ``m d2l/dt2 + b dl/dt = A1 p1 - fe`` with ``fe = -f_leg`` (``f_leg`` is the
-  applied load along the leg, positive pulling it out, N);
-* pressure loop: a disturbance observer on the pressure plant (filter ``Qp = gp/(s + gp)``) that
-  makes ``P1 / P1ref = 1 / (1 + Tpn s)``;
-* mechanical disturbance observer from ``P1`` to ``sL`` (filter ``Qk = gk^2 / (s + gk)^2``) whose
-  estimate ``D`` is added to the pressure reference, eq. (3);
-* position controller eq. (5.b) ``C = wn^2 bn (1 + Tpn s) / (A1 (s + 2 zeta wn))`` for the target
-  response eq. (4) ``L / Lr = wn^2 / (s^2 + 2 zeta wn s + wn^2)``.
-
-The plant is advanced exactly (zero-order hold, matrix exponential) over each 2.5 ms sample; the
-controller filters are Tustin-discretised; sensors can be quantised like the paper's (12.2 um
-potentiometer, 29.4 Pa pressure sensor). The defaults give a leg whose identified impedance is
-close to eq. (17) (``K = 6.0e4 N/m``, ``T1 = 0.13 s``).
+Pressure (eq. 1), piston (eq. 2, load ``f_leg`` in N along the leg, positive pulling it out),
+pressure and mechanical disturbance observers (eq. 3), position controller (eq. 5.b) for the
+target response (eq. 4); the plant advanced exactly over each 2.5 ms sample, the controller by
+Tustin, sensors optionally quantised like the paper's. Parameters and numbers: docs/stewart.md.
 """
 
 from __future__ import annotations
