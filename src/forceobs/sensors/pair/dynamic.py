@@ -14,11 +14,28 @@ and ``d = mu R - M_R / F_R`` (the ``M3`` sign of eq. 12, see :mod:`.static`).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike
 
 from forceobs.sensors.pair.model import PairGeometry, broadcast_acceleration
-from forceobs.sensors.pair.static import as_readings, broadcast_series, d_value, sense_from_moments
+from forceobs.sensors.pair.static import (
+    as_readings,
+    broadcast_series,
+    contact_forces,
+    d_value,
+    sense_from_moments,
+)
+
+
+def resultant(F2: Any, F3: Any, M2: Any, M3: Any, cb: Any, sb: Any, inertia: Any, l_g: float
+              ) -> tuple[Any, Any]:
+    """``F_R`` (N) and ``M_R`` (N m) on the contact plane, eq. (35)-(36) with the slips fixed, on
+    floats or arrays: ``cb, sb`` cos and sin of beta, ``inertia`` the tool's ``m a`` along ``n``."""
+    F_R = F2 * cb - F3 * sb + inertia                   # eq. (35)
+    M_R = M3 * cb + M2 * sb - inertia * l_g             # eq. (36)
+    return F_R, M_R
 
 
 def lateral_acceleration(acc: ArrayLike | None, alpha: ArrayLike, n: int) -> np.ndarray:
@@ -57,14 +74,9 @@ def forces_spatial(reading: ArrayLike, geometry: PairGeometry, *, theta: ArrayLi
     a_lat = lateral_acceleration(platform_acc, alpha, n)
     zp = broadcast_acceleration("platform_acc", platform_acc, n)[:, 2]
     ze = broadcast_series("ee_z_acc", ee_z_acc, n)
-    mu, m, g = geometry.mu, geometry.m, geometry.g
-    Fn = in_plane_force(w, beta)
-    F1 = w[:, 0]
-    s, c = np.sin(th), np.cos(th)
-    rest = m * g + m * zp + m * ze
-    f_a = (Fn * (s - mu * c) - F1 * (c + mu * s) - mu * m * a_lat - rest) / (2 * mu)   # eq. (15)
-    f_b = (Fn * (s + mu * c) - F1 * (c - mu * s) + mu * m * a_lat - rest) / (2 * mu)   # eq. (16)
-    return f_a, f_b
+    m, g = geometry.m, geometry.g
+    return contact_forces(in_plane_force(w, beta), w[:, 0], np.sin(th), np.cos(th),  # (15)-(16)
+                          geometry.mu, m * a_lat, m * (g + zp + ze))
 
 
 def moments_spatial(f_a: ArrayLike, f_b: ArrayLike, geometry: PairGeometry, *,
@@ -146,10 +158,8 @@ def resultant_spatial(reading: ArrayLike, geometry: PairGeometry, *, alpha: Arra
     n = len(w)
     be = broadcast_series("beta", beta, n)
     a_lat = lateral_acceleration(platform_acc, alpha, n)
-    m = geometry.m
-    F_R = w[:, 1] * np.cos(be) - w[:, 2] * np.sin(be) + m * a_lat            # eq. (35)
-    M_R = w[:, 5] * np.cos(be) + w[:, 4] * np.sin(be) - m * a_lat * geometry.l_g  # eq. (36)
-    return F_R, M_R
+    return resultant(w[:, 1], w[:, 2], w[:, 4], w[:, 5], np.cos(be), np.sin(be),
+                     geometry.m * a_lat, geometry.l_g)
 
 
 def d_value_spatial(F_R: np.ndarray, M_R: np.ndarray, geometry: PairGeometry, *,

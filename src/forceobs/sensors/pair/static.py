@@ -14,6 +14,8 @@ one sensor convention cannot satisfy both, see docs/pair.md).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -50,6 +52,41 @@ def broadcast_series(name: str, value: ArrayLike, n: int) -> np.ndarray:
     return np.broadcast_to(a, (n,)).astype(float)
 
 
+def contact_forces(F_n: Any, F1: Any, s: Any, c: Any, mu: Any, inertia: Any, load: Any
+                   ) -> tuple[Any, Any]:
+    """``f_a, f_b`` (N) of eq. (1)-(2) / (15)-(16), on floats or arrays alike: ``F_n`` the sensor
+    force along the contact-plane lateral (``F2`` in the plane), ``F1`` along the sleeve,
+    ``s, c`` sin and cos of the tilt, ``mu`` signed by the motion, ``inertia`` the tool's
+    ``m a`` along ``n`` (0 in the static case), ``load`` ``m (g + Z'')``."""
+    f_a = (F_n * (s - mu * c) - F1 * (c + mu * s) - mu * inertia - load) / (2 * mu)
+    f_b = (F_n * (s + mu * c) - F1 * (c - mu * s) + mu * inertia - load) / (2 * mu)
+    return f_a, f_b
+
+
+def sense_moments(f_a: Any, f_b: Any, l_t: float, l_w: float, muR: Any) -> tuple[Any, Any]:
+    """``M3`` (N m) computed for a positive and a negative misalignment, eq. (5)-(6), on floats or
+    arrays; ``muR`` is ``mu R`` signed by the motion."""
+    plus = f_a * l_t - f_b * (l_t + l_w) - muR * (f_a - f_b)        # eq. (5)
+    minus = f_a * (l_t + l_w) - f_b * l_t - muR * (f_a - f_b)       # eq. (6)
+    return plus, minus
+
+
+def line_of_action(F_R: Any, M_R: Any, muR: Any) -> Any:
+    """``d = mu R - M_R / F_R`` (m), eq. (12) / (34) with this package's sign of the moment."""
+    return muR - M_R / F_R
+
+
+def split_two_point(lateral: Any, moment: Any, d_a: Any, d_b: Any, s: Any, c: Any, mu: Any,
+                    R: float) -> tuple[Any, Any]:
+    """Two-point contact forces without the friction coefficient's weight (ours): from the force
+    along ``n`` (``f_b - f_a``) and the moment about ``m`` with contacts at depths ``d_a, d_b``;
+    on floats or arrays, not clipped (:func:`forces_mu_free`)."""
+    A_a = d_a * c - mu * d_a * s - R * s - mu * R * c
+    A_b = -d_b * c - mu * d_b * s - R * s + mu * R * c
+    det = A_a + A_b                       # lateral = f_b - f_a, moment = A_a f_a + A_b f_b
+    return (moment - A_b * lateral) / det, (moment + A_a * lateral) / det
+
+
 def forces_planar(reading: ArrayLike, geometry: PairGeometry, *, theta: ArrayLike = 0.0,
                   z_acc: ArrayLike = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Contact forces from ``F1, F2`` (eq. 1-2; with ``theta = 0`` exactly eq. 3-4).
@@ -67,23 +104,16 @@ def forces_planar(reading: ArrayLike, geometry: PairGeometry, *, theta: ArrayLik
     n = len(w)
     th = broadcast_series("theta", theta, n)
     za = broadcast_series("z_acc", z_acc, n)
-    F1, F2 = w[:, 0], w[:, 1]
-    mu, m, g = geometry.mu, geometry.m, geometry.g
-    s, c = np.sin(th), np.cos(th)
-    load = m * g + m * za
-    f_a = (F2 * s - mu * F2 * c - F1 * c - mu * F1 * s - load) / (2 * mu)   # eq. (1), (3)
-    f_b = (mu * F1 * s - F1 * c + mu * F2 * c + F2 * s - load) / (2 * mu)   # eq. (2), (4)
-    return f_a, f_b
+    m, g = geometry.m, geometry.g
+    return contact_forces(w[:, 1], w[:, 0], np.sin(th), np.cos(th), geometry.mu, 0.0,
+                          m * (g + za))                                      # eq. (1)-(4)
 
 
 def moments_planar(f_a: ArrayLike, f_b: ArrayLike, geometry: PairGeometry
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Moments ``M3`` expected for a positive and a negative misalignment (eq. 5-6), N m."""
-    fa, fb = np.asarray(f_a, float), np.asarray(f_b, float)
-    lt, lw, muR = geometry.l_t, geometry.l_w, geometry.mu * geometry.R
-    plus = fa * lt - fb * (lt + lw) - muR * (fa - fb)        # eq. (5)
-    minus = fa * (lt + lw) - fb * lt - muR * (fa - fb)       # eq. (6)
-    return plus, minus
+    return sense_moments(np.asarray(f_a, float), np.asarray(f_b, float), geometry.l_t,
+                         geometry.l_w, geometry.mu * geometry.R)
 
 
 def sense_from_moments(measured: np.ndarray, plus: np.ndarray, minus: np.ndarray,
@@ -138,7 +168,7 @@ def d_value(F_R: ArrayLike, M_R: ArrayLike, geometry: PairGeometry, *, min_force
     mo = np.broadcast_to(np.asarray(motion, float), F.shape)
     out = np.full(F.shape, np.nan)
     ok = np.abs(F) > min_force
-    out[ok] = mo[ok] * geometry.mu * geometry.R - M[ok] / F[ok]
+    out[ok] = line_of_action(F[ok], M[ok], mo[ok] * geometry.mu * geometry.R)
     return out
 
 
@@ -180,12 +210,8 @@ def forces_mu_free(lateral: ArrayLike, moment: ArrayLike, state: ArrayLike, sens
     R, lt, lf = geometry.R, geometry.l_t, geometry.l_t + geometry.l_w
     d_a = np.where(se >= 0, lt, lf)
     d_b = np.where(se >= 0, lf, lt)
-    A_a = d_a * c - mu * d_a * s - R * s - mu * R * c
-    A_b = -d_b * c - mu * d_b * s - R * s + mu * R * c
-    det = A_a + A_b                       # L = f_b - f_a, M = A_a f_a + A_b f_b
     with np.errstate(divide="ignore", invalid="ignore"):
-        fa2 = (M - A_b * L) / det
-        fb2 = (M + A_a * L) / det
+        fa2, fb2 = split_two_point(L, M, d_a, d_b, s, c, mu, R)
     two = (st == "two_point") & (se != 0)
     null = st == "null"
     f_a = np.where(two, fa2, np.where(L < 0, -L, 0.0))

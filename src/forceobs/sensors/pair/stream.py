@@ -16,8 +16,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from forceobs.errors import InvalidParameter
-from forceobs.sensors.pair.dynamic import moments_spatial
+from forceobs.sensors.pair.dynamic import moments_spatial, resultant
 from forceobs.sensors.pair.model import signed_geometry
+from forceobs.sensors.pair.static import (
+    contact_forces,
+    line_of_action,
+    sense_moments,
+    split_two_point,
+)
 
 if TYPE_CHECKING:
     from forceobs.sensors.pair.bands import PairBands
@@ -213,22 +219,17 @@ def estimate_sample(est: PairEstimator, st: StreamState, raw: list[float], al: f
     if est.environment == "static":
         F_R, M_R = F2, M3                                                   # eq. (9)-(10)
         load = m * (g + ze)
-        f_a_eq = (F2 * s - mu * F2 * c - F1 * c - mu * F1 * s - load) / (2 * mu)   # eq. (1)
-        f_b_eq = (mu * F1 * s - F1 * c + mu * F2 * c + F2 * s - load) / (2 * mu)   # eq. (2)
-        muR = mu * Rr
-        plus = f_a_eq * lt - f_b_eq * (lt + lw) - muR * (f_a_eq - f_b_eq)         # eq. (5)
-        minus = f_a_eq * (lt + lw) - f_b_eq * lt - muR * (f_a_eq - f_b_eq)        # eq. (6)
+        f_a_eq, f_b_eq = contact_forces(F2, F1, s, c, mu, 0.0, load)       # eq. (1)-(2)
+        plus, minus = sense_moments(f_a_eq, f_b_eq, lt, lw, mu * Rr)        # eq. (5)-(6)
         ep, em = (M3 - plus) ** 2, (M3 - minus) ** 2
         sep = abs(plus - minus)
     else:
         cb, sb = math.cos(be), math.sin(be)
         a_lat = acc[0] * math.cos(al) + acc[1] * math.sin(al)
-        Fn = F2 * cb - F3 * sb
-        F_R = Fn + m * a_lat                                                # eq. (35)
-        M_R = M3 * cb + M2 * sb - m * a_lat * lg                            # eq. (36)
+        F_R, M_R = resultant(F2, F3, M2, M3, cb, sb, m * a_lat, lg)         # eq. (35)-(36)
         load = m * (g + acc[2] + ze)
-        f_a_eq = (Fn * (s - mu * c) - F1 * (c + mu * s) - mu * m * a_lat - load) / (2 * mu)
-        f_b_eq = (Fn * (s + mu * c) - F1 * (c - mu * s) + mu * m * a_lat - load) / (2 * mu)
+        f_a_eq, f_b_eq = contact_forces(F2 * cb - F3 * sb, F1, s, c, mu, m * a_lat,
+                                        load)                               # eq. (15)-(16)
         la_p, lb_p, la_m, lb_m = _levers(est, st, be, mot)                  # eq. (19), (23)
         inertial = m * a_lat * lg
         meas = (M2 - inertial * sb, M3 - inertial * cb)
@@ -239,7 +240,7 @@ def estimate_sample(est: PairEstimator, st: StreamState, raw: list[float], al: f
         sep = math.hypot(plus2[0] - minus2[0], plus2[1] - minus2[1])
     ident = sep > est.min_separation                                        # eq. (8), (33)
     sense = (1 if ep <= em else -1) if ident else 0                         # eq. (7), (27)-(30)
-    d = mot * geo.mu * Rr - M_R / F_R if abs(F_R) > 1e-9 else _NAN          # eq. (12), (34)
+    d = line_of_action(F_R, M_R, mot * geo.mu * Rr) if abs(F_R) > 1e-9 else _NAN  # (12), (34)
     state = state_from_d(F_R, M_R, d, b)
     force_state = state_from_forces(f_a_eq, f_b_eq, b.min_force)
     # a two-point contact near eq. 14's ratio puts F_R and M_R inside the null bands, but the
@@ -253,11 +254,8 @@ def estimate_sample(est: PairEstimator, st: StreamState, raw: list[float], al: f
         f_a = f_b = 0.0
     elif state == "two_point" and sense != 0:
         d_a, d_b = (lt, lt + lw) if sense > 0 else (lt + lw, lt)
-        A_a = d_a * cos_t - mu * d_a * sin_t - Rr * sin_t - mu * Rr * cos_t
-        A_b = -d_b * cos_t - mu * d_b * sin_t - Rr * sin_t + mu * Rr * cos_t
-        det = A_a + A_b
-        f_a = max((M_R - A_b * lateral) / det, 0.0)
-        f_b = max((M_R + A_a * lateral) / det, 0.0)
+        f_a, f_b = split_two_point(lateral, M_R, d_a, d_b, sin_t, cos_t, mu, Rr)
+        f_a, f_b = max(f_a, 0.0), max(f_b, 0.0)
     else:
         f_a, f_b = max(-lateral, 0.0), max(lateral, 0.0)
     if sat:
