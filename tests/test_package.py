@@ -17,15 +17,12 @@ HOME = {
     "io": ["JointLog", "load_log"],
     "model": ["Dynamics", "Robot", "RobotDescription", "available_robots", "load_robot"],
     "observers": ["MomentumObserver", "WrenchEstimate", "WrenchEstimator", "estimate_wrench",
-                  "estimate_residual"],
-    "identification": ["FrictionFit", "adapt_coulomb", "design_excitation", "identify_friction"],
+                  "estimate_residual", "ContactDetector", "ContactLocalizer", "detect_contact",
+                  "localize_contact"],
+    "identification": ["FrictionFit", "identify_friction"],
     "sensitivity": ["SweepResult", "SweepSettings", "run_sweep"],
-    "sim": ["Table", "WipingTask", "builtin_task", "simulate", "simulate_reference"],
+    "sim": ["simulate"],
     "viz": ["View", "save_run_html"],
-    "sensors.pair": ["PairEstimator", "PairGeometry"],
-    "sensors.flange": ["CompliantSensor", "PointSurfaceDetector", "design_large_sensor"],
-    "sensors.ft": ["ForcePlate", "compare_with_sensor", "identify_tool_load"],
-    "sensors.stewart": ["StewartPlatform", "estimate_stewart_wrench", "estimate_shell_contact"],
 }
 
 
@@ -37,11 +34,13 @@ def test_all_names_resolve_to_their_homes_and_are_sorted():
             obj = getattr(forceobs, name)
             assert obj.__name__ == name, name
             assert obj.__module__.startswith(f"forceobs.{folder}"), (name, obj.__module__)
-    for name in set(forceobs.__all__) - {"PRESETS", "__version__"}:   # names added later too
+    for name in set(forceobs.__all__) - {"__version__"}:   # names added later too
         module = getattr(forceobs, name).__module__
         assert any(module.startswith(f"forceobs.{folder}") for folder in HOME), (name, module)
     assert set(forceobs.__all__) <= set(dir(forceobs))
-    assert {"ulna7", "panda"} <= set(forceobs.PRESETS)       # the thesis' arm, the Panda
+    from forceobs.friction import PRESETS
+
+    assert {"ulna7", "panda"} <= set(PRESETS)       # the thesis' arm, the Panda
     # the version is the one of pyproject.toml
     import re
     from pathlib import Path
