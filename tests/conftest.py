@@ -68,6 +68,6 @@ def _contact_kernels(request: pytest.FixtureRequest) -> None:
     nv = robot.nv
     bands = np.ones(nv)
     bands.flags.writeable = False                        # the batch path's read-only bands:
-    loc._scores(np.array([0]), loc._kinematics(robot.neutral()), np.zeros(nv), bands)  # 2nd type
+    loc._scores(np.array([0]), loc.core.kinematics(robot.neutral()), np.zeros(nv), bands)  # 2nd
     isolate = importlib.import_module("forceobs.observers.contact.isolate")
     isolate._misfit(np.zeros((1, 6, nv)), np.zeros((1, nv)), np.ones((1, nv)))   # and the link's

@@ -12,12 +12,13 @@ import pytest
 from scipy.optimize import minimize, nnls
 
 from forceobs.errors import InvalidParameter
+from forceobs.observers.contact.core import cone_generators
 from forceobs.observers.contact.kernel import (
     greedy_representatives,
     points_near_line,
     wrench_misfits,
 )
-from forceobs.observers.contact.localize import ContactLocalizer, cone_generators, cone_lsq
+from forceobs.observers.contact.localize import ContactLocalizer, cone_lsq
 
 Q0 = np.array([0.3, 0.5, 0.2, -1.0, 0.3, 0.6, 0.0])
 

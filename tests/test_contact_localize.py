@@ -14,9 +14,9 @@ from scipy.optimize import nnls
 import forceobs
 from forceobs.cli import main
 from forceobs.errors import InvalidParameter
+from forceobs.observers.contact.core import cone_generators
 from forceobs.observers.contact.localize import (
     ContactLocalizer,
-    cone_generators,
     cone_lsq,
     localize,
 )

@@ -1,8 +1,8 @@
 """Two simultaneous contacts (observers/contact/multi.py): the pair least squares against NNLS,
 the cone faces of a constrained optimum by hand, two pushes on the Panda found against the
 simulation's truth (and not flagged), a second push the residual cannot place flagged, one push
-never reported as two and answered as the single-contact localizer answers it, options and the
-CLI's second-contact columns."""
+never reported as two and its point the least misfit over the event (by brute force), options
+and the CLI's second-contact columns."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from scipy.optimize import nnls
 from forceobs.cli import main
 from forceobs.errors import InvalidParameter
 from forceobs.observers.contact import localize_two
-from forceobs.observers.contact.localize import cone_generators, localize
+from forceobs.observers.contact.core import cone_generators
 from forceobs.observers.contact.multi import free_directions, pair_lsq
 from forceobs.sim.pushes import Push, push_truth, simulate_pushes
 
@@ -163,14 +163,62 @@ def test_a_single_push_is_not_reported_as_two(panda, two_pushes):
     err = np.linalg.norm(res.point_world[hold, 0] - truth.point[hold, 2], axis=1)
     assert np.median(err) < 0.01
     assert np.nanmax(res.single_misfit[later]) < 1
-    # the push's event, one contact throughout, is answered as the single-contact localizer
-    # answers it (localize_two asks it to settle that event only)
-    one = localize(panda, log, detection="constant", threshold=1.0, seed=1,
-                   force_smoothing=0.0)
-    ev = hold
-    np.testing.assert_array_equal(res.link[ev, 0], one.link[ev])
-    np.testing.assert_array_equal(res.ambiguous[ev, 0], one.ambiguous[ev])
-    np.testing.assert_allclose(res.point_world[ev, 0], one.point_world[ev], atol=1e-12)
+    # the push's event, one contact throughout: the point of the least misfit summed over the
+    # hold, found here by brute force (every surface sample of the hand, the force per sample
+    # by NNLS in the friction cone, the point Jacobian from Pinocchio's), and the force there
+    ref, f_ref = _brute_force_single(panda, log, res, hold, "panda_hand")
+    mid = np.flatnonzero(hold)[len(np.flatnonzero(hold)) // 2]
+    assert np.linalg.norm(res.point_world[mid, 0] - ref) < 0.005        # one surface cell
+    rel = np.linalg.norm(res.force[hold, 0] - f_ref, axis=1) / np.linalg.norm(f_ref, axis=1)
+    assert np.median(rel) < 0.03
+    assert not res.ambiguous[hold, 0].any()     # seven joints move the hand: determined
+
+
+def _brute_force_single(robot, log, res, hold, link, mu=0.5, m=8, stride=15):
+    """The surface sample of ``link`` whose best push (NNLS in an ``m``-edge cone, per sample)
+    explains the residual over ``hold`` best, with the residual weighted by the reported noise:
+    its world position at the middle sample of ``hold``, and per hold sample the NNLS force at
+    the point ``res`` reports (world axes, N)."""
+    import pinocchio as pin
+
+    from forceobs.observers.contact.surface import surface_from_robot
+
+    model, data = robot.model, robot.model.createData()
+    S = surface_from_robot(robot, [link], seed=1)
+    j = int(S.joints[0])
+    sigma = np.asarray(res.settings["noise_std"])
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+    def at(k):
+        pin.computeJointJacobians(model, data, log.q[k])
+        return pin.getJointJacobian(model, data, j, lwa), data.oMi[j].translation.copy()
+
+    def nnls_push(J, o, p, n, r):
+        """Best push at world point ``p`` (normal ``n``): force, squared weighted misfit."""
+        A = (J[:3] - pin.skew(p - o) @ J[3:]).T / sigma[:, None]            # (nv, 3)
+        t1 = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.5 else [0, 1.0, 0])
+        t1 /= np.linalg.norm(t1)
+        t2 = np.cross(n, t1)
+        th = 2 * np.pi * np.arange(m) / m
+        E = (-n[:, None] + mu * (np.cos(th) * t1[:, None] + np.sin(th) * t2[:, None]))
+        lam, rn = nnls(A @ E, r / sigma)
+        return E @ lam, rn * rn
+
+    ks = np.flatnonzero(hold)
+    cost = np.zeros(len(S))
+    for k in ks[::stride]:
+        J, o = at(k)
+        pos, nrm = S.world(data)
+        cost += [nnls_push(J, o, p, n, res.residual[k])[1] for p, n in zip(pos, nrm, strict=True)]
+    best = int(np.argmin(cost))
+    J, o = at(ks[len(ks) // 2])
+    ref = S.world(data, np.array([best]))[0][0]
+    forces = []
+    for k in ks:
+        J, o = at(k)
+        n = S.world(data, np.array([best]))[1][0]
+        forces.append(nnls_push(J, o, res.point_world[k, 0], n, res.residual[k])[0])
+    return ref, np.array(forces)
 
 
 def test_a_noisy_log_keeps_its_measured_noise(two_pushes):

@@ -21,6 +21,17 @@ def skew(v: np.ndarray) -> np.ndarray:
     return S
 
 
+def tangent_basis(normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit tangents ``t1, t2`` of unit normals ``n`` (3,) or (N, 3), each of that shape:
+    ``t1`` along ``n x e`` (``e`` the x axis, or the y axis where ``|n_x| >= 0.9``) and
+    ``t2 = n x t1``, so that ``(t1, t2, n)`` is right-handed."""
+    n = np.asarray(normals, float)
+    e = np.where((np.abs(n[..., 0]) < 0.9)[..., None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    t1 = np.cross(n, e)
+    t1 /= np.linalg.norm(t1, axis=-1, keepdims=True)
+    return t1, np.cross(n, t1)
+
+
 def se3(rotation: np.ndarray | None = None, translation: np.ndarray | None = None) -> pin.SE3:
     """``pinocchio.SE3`` from a rotation (3, 3) and a translation (3,) (default identity, zero)."""
     R = np.eye(3) if rotation is None else np.asarray(rotation, float)

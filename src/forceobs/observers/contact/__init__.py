@@ -1,8 +1,10 @@
 """Contact anywhere on the arm: detection (:mod:`.detect`), isolation (:mod:`.isolate`), and
 both streaming (:mod:`.online`); the contact point on the surface and its force
-(:mod:`.localize`, candidate points from :mod:`.surface`); two simultaneous contacts
+(:mod:`.localize`, candidate points from :mod:`.surface`, the point-contact core both searches
+share from :mod:`.core`, their options in :mod:`.settings`); two simultaneous contacts
 (:mod:`.multi`)."""
 
+from forceobs.observers.contact.core import ContactSurface, Kinematics
 from forceobs.observers.contact.detect import (
     Detection,
     Score,
@@ -30,6 +32,7 @@ from forceobs.observers.contact.localize import (
 )
 from forceobs.observers.contact.multi import TwoContactLocalization, localize_two
 from forceobs.observers.contact.online import ContactDetector, ContactStatus
+from forceobs.observers.contact.settings import LocalizerSettings, TwoContactSettings
 from forceobs.observers.contact.surface import Surface, surface_from_robot
 
 __all__ = [
@@ -38,13 +41,17 @@ __all__ = [
     "ContactLocalizer",
     "ContactRun",
     "ContactStatus",
+    "ContactSurface",
     "Detection",
     "Isolation",
+    "Kinematics",
     "Localization",
+    "LocalizerSettings",
     "Score",
     "Surface",
     "Thresholds",
     "TwoContactLocalization",
+    "TwoContactSettings",
     "Uncertainty",
     "calibrate",
     "cone_lsq",

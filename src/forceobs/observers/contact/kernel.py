@@ -1,5 +1,5 @@
 """Compiled kernels of contact localization and isolation: the cone least squares, a point's
-score, the line-of-action search, and the link test's wrench least squares.
+score, the point Jacobian, the line-of-action search, and the link test's wrench least squares.
 
 A streaming localizer at 1 kHz scores a few hundred surface points per update, and at a
 contact's onset a coarse grid of about two thousand. Each point is a few hundred floating-point
@@ -336,6 +336,25 @@ def score_points(d: np.ndarray, idx: np.ndarray, slot: np.ndarray,  # noqa: PLR0
             pw[p, i] = (R[s, i, 0] * dd[0] + R[s, i, 1] * dd[1] + R[s, i, 2] * dd[2]
                         + o[s, i])
     return fw, cost, pw
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def point_jacobians(dw: np.ndarray, slot: np.ndarray, Jl: np.ndarray,
+                    Ja: np.ndarray) -> np.ndarray:  # pragma: no cover (jit)
+    """Linear Jacobians (P, 3, nv) of points at world offsets ``dw`` (P, 3) from the origins of
+    their joints ``slot`` (P,): ``J_p = J_lin - [dw]x J_ang`` with the joints'
+    ``LOCAL_WORLD_ALIGNED`` rows ``Jl``, ``Ja`` (J, 3, nv) (world axes, 1/s per rad/s)."""
+    P, nv = dw.shape[0], Jl.shape[2]
+    out = np.empty((P, 3, nv))
+    for p in range(P):
+        s = slot[p]
+        d0, d1, d2 = dw[p, 0], dw[p, 1], dw[p, 2]
+        for j in range(nv):
+            a0, a1, a2 = Ja[s, 0, j], Ja[s, 1, j], Ja[s, 2, j]
+            out[p, 0, j] = Jl[s, 0, j] - (d1 * a2 - d2 * a1)
+            out[p, 1, j] = Jl[s, 1, j] - (d2 * a0 - d0 * a2)
+            out[p, 2, j] = Jl[s, 2, j] - (d0 * a1 - d1 * a0)
+    return out
 
 
 @numba.njit(cache=True, nogil=True, error_model="numpy")

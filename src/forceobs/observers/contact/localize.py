@@ -1,47 +1,12 @@
-"""Where on the arm, and how hard: a contact particle filter on the momentum residual.
+"""Where on the arm, and how hard: one point contact from the momentum residual.
 
-A single point force ``f`` (world axes) at a point ``p`` of a link gives the joint torque
-``tau_ext = J_p(q)^T f`` with the point's linear Jacobian ``J_p = J_lin - [p - o]x J_ang`` (the
-link's parent joint ``o``, Pinocchio ``LOCAL_WORLD_ALIGNED`` joint Jacobian). The residual ``r``
-of the momentum observer estimates ``tau_ext``. For each candidate point on the collision surface
-(:mod:`.surface`) the best push through it is the small constrained least squares
-
-    min_f  || S^-1 (J_p^T f - r) ||^2   with  f in the friction cone about the inward normal,
-
-(``S``: the residual's noise per joint), the cone a polyhedron of ``m`` edges ``d_k`` (``f = sum
-lambda_k d_k, lambda >= 0``). :func:`cone_lsq` solves it for many points at once and exactly: the
-optimum of this convex problem is the unconstrained one, or the optimum on one facet
-``{d_k, d_k+1}``, or on one edge, or zero; the least cost feasible candidate is the answer (the
-tests check it against ``scipy.optimize.nnls`` on the same cone).
-
-The particle filter (after Manuelli & Tedrake, IROS 2016) keeps ``n_particles`` surface points.
-At the onset of a contact it scores a coarse sample of the candidate links' surfaces and keeps
-the best; every ``n_corr`` samples (the residual's samples are correlated through the observer's
-filter, ``n_corr = 1 / (K h)``) the particles are resampled, moved to neighbouring surface points
-and scored, each log weight gaining ``-cost / (2 n_corr)`` per sample since the last scoring; in
-between the estimate's force is re-solved at its point. The estimate is the rigid body (the
-links of one joint) with the largest weight, its particle nearest the weighted mean and that
-particle's link; its uncertainty is the weighted RMS distance of the particles to it. The
-residual's uncertainty per joint may vary per sample (:func:`model_sigma`: noise and the
-model-error bound of :mod:`.detect`).
-
-Over a log (:func:`localize`) each event is settled with all its samples: the summed misfit of
-every point of the candidate links (:meth:`ContactLocalizer.event_search`), the best few moved
-along the surface with the forces re-solved (:meth:`ContactLocalizer.event_refine`), and the
-consistent set (points within ``ambiguity_cost`` of the best) for the flag and the uncertainty.
-
-What cannot be told apart is said, not guessed (``ambiguous``): a link moved by fewer than four
-joints, or a residual that stands out of its noise on fewer than four joints from the base (a
-force and a point have more unknowns than the residual has equations); surface points
-on the line of action of the estimated force into which that force also pushes inside their
-cones, when their best push explains the residual within ``ambiguity_cost`` of the estimate's
-(``alternatives``: on one rigid body they give the same torques exactly); a spread of the
-particles over more than ``ambiguity_radius``; over an event, consistent points farther than
-``ambiguity_radius``, or a local standard deviation above half of it. Over an event the flag's
-evidence weighs the residual by its uncorrelated uncertainty (noise, a stuck joint's static
-friction) and profiles the slow part of the model error (friction, inertia: per-joint offsets
-within their bands, :class:`_Nuisance`) out: an offset that stays over the event does not
-average down as noise does, and the flag says what the bands it is given allow.
+A push ``f`` (N, world axes) at a surface point ``p`` (m) gives ``tau_ext = J_p(q)^T f``; per
+candidate point the best push in its friction cone is a small least squares weighted by the
+residual's uncertainty per joint (:func:`cone_lsq`, scored by :mod:`.core`). Online,
+:class:`ContactLocalizer` is a particle filter over the surface (after Manuelli & Tedrake, IROS
+2016); over a log, :func:`localize` runs it and then settles each event with all its samples
+(search, refinement along the surface, the consistent set). ``ambiguous`` says what the residual
+cannot tell apart. docs/contact.md has the method, its evidence and the numbers.
 """
 
 from __future__ import annotations
@@ -54,14 +19,20 @@ import numpy as np
 import pinocchio as pin
 
 from forceobs.errors import InvalidParameter
+from forceobs.observers.contact.core import (
+    ContactSurface,
+    Kinematics,
+    coarse_sample,
+    cross,
+)
 from forceobs.observers.contact.isolate import joint_frame
 from forceobs.observers.contact.kernel import (
     cone_lsq_many,
     greedy_representatives,
     points_near_line,
-    score_points,
 )
-from forceobs.observers.contact.surface import DEFAULT_SPACING, Surface, surface_from_robot
+from forceobs.observers.contact.settings import LocalizerSettings, with_options
+from forceobs.observers.contact.surface import Surface, surface_from_robot
 from forceobs.observers.momentum import MomentumObserver
 
 if TYPE_CHECKING:
@@ -71,47 +42,8 @@ if TYPE_CHECKING:
     from forceobs.model.robot import Robot
     from forceobs.observers.contact.detect import Uncertainty
     from forceobs.observers.contact.online import ContactDetector
-    from forceobs.observers.momentum import FrictionSpec
-
-LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
 
 # ---------------------------------------------------------------------- the cone least squares
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cross product over the last axis (numpy.cross without its axis bookkeeping)."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
-
-
-def _crossmat(d: np.ndarray, M: np.ndarray) -> np.ndarray:
-    """``[d]x M`` for vectors (P, 3) and matrices (P, 3, k): ``d`` crossed with each column."""
-    return _cross(d[:, None, :], M.transpose(0, 2, 1)).transpose(0, 2, 1)
-
-
-def cone_generators(normals: np.ndarray, mu: float, m: int) -> np.ndarray:
-    """Edges of the polyhedral friction cones about the inward normals ``-normals``.
-
-    Args:
-        normals: Outward unit normals, shape (P, 3).
-        mu: Friction coefficient (the edges lie on the circular cone of half-angle atan(mu)).
-        m: Number of edges (>= 3).
-
-    Returns:
-        Unit edge directions, shape (P, m, 3), counter-clockwise about ``-n``.
-    """
-    n = np.asarray(normals, float)
-    # a tangent basis per normal
-    a = np.where((np.abs(n[:, 0]) < 0.9)[:, None], [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    t1 = np.cross(n, a)
-    t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-    t2 = np.cross(-n, t1)
-    th = 2 * np.pi * np.arange(m) / m
-    D = (-n[:, None, :] + mu * (np.cos(th)[None, :, None] * t1[:, None, :]
-                                + np.sin(th)[None, :, None] * t2[:, None, :]))
-    return D / math.sqrt(1.0 + mu * mu)
-
-
 def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray,
              facet_normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """``min_f f^T H f - 2 b^T f + c0`` over ``f = D^T lambda, lambda >= 0``, for many problems.
@@ -138,7 +70,7 @@ def cone_lsq(H: np.ndarray, b: np.ndarray, c0: np.ndarray | float, D: np.ndarray
         raise InvalidParameter("D", D.shape, "cone edges of shape (P, m >= 3, 3)")
     P, m, _ = D.shape
     k1 = (np.arange(m) + 1) % m
-    F = _cross(D, D[:, k1]) if facet_normals is None else np.asarray(facet_normals, float)
+    F = cross(D, D[:, k1]) if facet_normals is None else np.asarray(facet_normals, float)
     for name, a, want in (("H", H, (P, 3, 3)), ("b", b, (P, 3)), ("facet_normals", F, D.shape)):
         if a.shape != want:                  # the compiled loop reads them without checks
             raise InvalidParameter(name, a.shape, f"shape {want} to match the edges {D.shape}")
@@ -246,52 +178,21 @@ class ContactLocalizer:
     Args:
         robot: The observer's model.
         links: Candidate links (default: every link with collision geometry).
+        settings: The :class:`~.settings.LocalizerSettings` (default its defaults); keyword
+            ``options`` replace single fields (``mu=0.3``).
         surface: A sampled :class:`Surface` (default: sampled from the URDF at ``spacing``).
-        spacing: Surface sampling in m.
-        mu: Friction coefficient of the cone (pushes only: the force points into the surface).
-        n_facets: Edges of the polyhedral cone.
-        n_particles: Particles kept.
-        noise_std: Residual noise per joint in N m (scalar or (nv,)); the cost is normalised by
-            it. ``None``: estimated from the residual while no contact is detected.
-        threshold: Detection by :meth:`step` when no flag is given and no ``detector``:
-            ``max_j |r_j| > threshold`` (N m; scalar or (nv,)).
-        gain, friction, method, torque_hold: The momentum observer of :meth:`update`.
-        n_corr: Residual samples per independent measurement (default ``1 / (K h)``, at least 1).
-        ambiguity_radius: Particle spread in m above which the contact is called ambiguous.
-        ambiguity_cost: Cost margin under which a point on the line of action is as good.
-        n_init: Points of the coarse grid scored at a contact's onset (and drawn from later).
-        grid_chunk: Grid points re-scored per sample while the contact lasts.
-        onset_chunk: Grid points scored per update at the onset: the grid is scored over the
-            first ``ceil(n_init / onset_chunk)`` updates, in interleaved parts, so that no
-            update does more than about ``onset_chunk`` points' work. Until the last part the
-            estimate is provisional: flagged ``ambiguous``, its alternatives not searched.
-        memory: Time constant in s over which the particles' and the grid's evidence decays.
-        refine: Score each surface sample by the best point of its cell (a linearised shift
-            along the surface of at most 0.6 ``spacing``), and report that point.
         detector: A :class:`~forceobs.observers.contact.online.ContactDetector` (same gain and
             friction) whose uncertainty-aware alarm, isolation and noise :meth:`update` uses
             instead of the constant ``threshold`` (it runs its own observer).
-        seed: Seed of the particle moves and resampling.
-        score_every: Score the particles every this many samples (default ``n_corr``: the
-            residual's samples are correlated over that many, so the evidence per second is
-            the same; in between, the estimate's force is re-solved at its point).
-        model_noise: Widen the residual's uncertainty per sample by its model-error bound
-            (:func:`model_sigma`): online from the ``detector``'s bound, in :func:`localize`
-            from :func:`~.detect.thresholds`.
     """
 
-    def __init__(self, robot: Robot, links: list[str] | None = None, *,  # noqa: PLR0913
-                 surface: Surface | None = None, spacing: float = DEFAULT_SPACING,
-                 mu: float = 0.5, n_facets: int = 8, n_particles: int = 100,
-                 noise_std: ArrayLike | None = None, threshold: ArrayLike = 2.0,
-                 gain: float | np.ndarray = 200.0,
-                 friction: FrictionSpec = "robot", method: str = "exact", torque_hold: str = "zoh",
-                 n_corr: float | None = None, ambiguity_radius: float = 0.02,
-                 ambiguity_cost: float = 4.0, n_init: int = 2000, memory: float | None = 1.0,
-                 grid_chunk: int = 40, onset_chunk: int = 200, refine: bool = True,
-                 detector: ContactDetector | None = None,
-                 seed: int = 0, score_every: int | None = None,
-                 model_noise: bool = True) -> None:
+    def __init__(self, robot: Robot, links: list[str] | None = None,
+                 settings: LocalizerSettings | None = None, *, surface: Surface | None = None,
+                 detector: ContactDetector | None = None, **options: Any) -> None:
+        self.settings = st = with_options(settings or LocalizerSettings(), options)
+        mu, n_facets, n_particles, memory = st.mu, st.n_facets, st.n_particles, st.memory
+        grid_chunk, onset_chunk, n_corr, score_every = (st.grid_chunk, st.onset_chunk,
+                                                        st.n_corr, st.score_every)
         self.robot = robot
         self.model = robot.model
         nv = robot.nv
@@ -310,73 +211,35 @@ class ContactLocalizer:
             raise InvalidParameter("onset_chunk", onset_chunk, "grid points per update, >= 1")
         self.onset_chunk = int(onset_chunk)
         self.n_explore = max(2, self.n_particles // 20)
-        self.ambiguity_radius = _check_positive("ambiguity_radius", ambiguity_radius,
+        self.ambiguity_radius = _check_positive("ambiguity_radius", st.ambiguity_radius,
                                                 "a distance > 0 m, e.g. 0.02")
-        self.ambiguity_cost = _check_positive("ambiguity_cost", ambiguity_cost,
+        self.ambiguity_cost = _check_positive("ambiguity_cost", st.ambiguity_cost,
                                               "a cost margin > 0, e.g. 4")
-        self.threshold = self._per_joint("threshold", threshold, nv)
-        self.noise_std = None if noise_std is None else self._per_joint("noise_std",
-                                                                        noise_std, nv)
+        self.threshold = self._per_joint("threshold", st.threshold, nv)
+        self.noise_std = None if st.noise_std is None else self._per_joint("noise_std",
+                                                                           st.noise_std, nv)
         self.n_corr = None if n_corr is None else _check_positive("n_corr", n_corr, "> 0")
         self.surface = surface if surface is not None else surface_from_robot(
-            robot, links, spacing=spacing, seed=seed)
+            robot, links, spacing=st.spacing, seed=st.seed)
+        #: The point-contact core: cones, tangents, per-link index, kinematics, Jacobians.
+        self.core = core = ContactSurface(robot, self.surface, self.mu, n_facets)
         S = self.surface
         self.names = S.names
-        # each candidate link's joint, in a compact index over the joints used
-        self._joint_ids = np.unique(S.joints)
-        self._jslot = np.searchsorted(self._joint_ids, S.joints)     # per link -> joint slot
-        # kinematics through the Robot: one snapshot, updated per sample, read at the joints'
-        # own frames (origin and axes of the joint: LOCAL_WORLD_ALIGNED there is the joint's)
-        self._joint_frames = [joint_frame(robot, int(j)) for j in self._joint_ids]
-        self._snap = robot.dynamics.at(robot.neutral(), jacobians=True)
-        self._pslot = self._jslot[S.link]                             # per point
-        self._D = cone_generators(S.normals, self.mu, int(n_facets))   # joint frame
-        k1 = (np.arange(int(n_facets)) + 1) % int(n_facets)
-        self._facets = _cross(self._D, self._D[:, k1])                    # their facet normals
-        # tangent basis per point (joint frame) and the half-size of a sample's cell
-        t1 = np.cross(S.normals, np.where((np.abs(S.normals[:, 0]) < 0.9)[:, None],
-                                          [[1.0, 0, 0]], [[0, 1.0, 0]]))
-        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-        self._tangent_rows = np.ascontiguousarray(np.stack([t1, np.cross(S.normals, t1)],
-                                                           axis=1))  # (S, 2, 3)
-        self.cell = 0.6 * S.spacing if refine else 0.0
+        self.bodies = core.bodies
+        self.cell = 0.6 * S.spacing if st.refine else 0.0
         self._neighbours = self._neighbour_table(S, k=8)
-        self._rng = np.random.default_rng(seed)
-        n_init = max(self.n_particles, int(n_init))
-        self._coarse = (np.arange(len(S)) if len(S) <= n_init else
-                        np.sort(self._rng.choice(len(S), n_init, replace=False)))
-        from scipy.spatial import cKDTree
-
-        self._tree = [cKDTree(S.points[S.link == li]) for li in range(len(S.names))]
-        self._index = [np.flatnonzero(S.link == li) for li in range(len(S.names))]
-        self._order = np.argsort(S.link, kind="stable")        # the same, as one array
-        self._start = np.searchsorted(S.link[self._order], np.arange(len(S.names) + 1))
-        # bounding sphere of each link's points (its joint's frame)
-        self._centre = np.array([S.points[i].mean(axis=0) for i in self._index])
-        self._radius = np.array([np.sqrt(np.max(np.sum((S.points[i] - c) ** 2, axis=1)))
-                                 for i, c in zip(self._index, self._centre, strict=True)])
-        self._link_pts = S.in_link_frame(self.model, np.arange(len(S)))
-        # joints that move each link: with fewer than 4 the residual's equations cannot fix the
-        # three force components and a point on the surface (always ambiguous)
-        self._moving = np.array([self.model.joints[int(j)].idx_v + self.model.joints[int(j)].nv
-                                 for j in S.joints])
-        self._extent = np.array([np.sqrt(np.mean(np.sum((S.points[S.link == li]
-                                                         - S.points[S.link == li].mean(0)) ** 2,
-                                                        axis=1)))
-                                 for li in range(len(S.names))])
+        self._rng = np.random.default_rng(st.seed)
+        self._coarse = coarse_sample(len(S), max(self.n_particles, int(st.n_init)), self._rng)
         self.ambiguity_every = 5
         if score_every is not None and not (isinstance(score_every, (int, np.integer))
                                             and score_every >= 1):
             raise InvalidParameter("score_every", score_every, "samples between scorings, >= 1")
         self.score_every = None if score_every is None else int(score_every)
-        self.model_noise = bool(model_noise)
-        #: The rigid bodies: per joint used, the names of its links (fixed to each other).
-        self.bodies = [tuple(S.names[li] for li in range(len(S.names)) if self._jslot[li] == s)
-                       for s in range(len(self._joint_ids))]
+        self.model_noise = bool(st.model_noise)
         self.detector = detector
-        self.observer = MomentumObserver(robot, gain=gain, friction=friction, method=method,
-                                         torque_hold=torque_hold)
-        self._gain = float(np.min(np.atleast_1d(gain)))
+        self.observer = MomentumObserver(robot, gain=st.gain, friction=st.friction,
+                                         method=st.method, torque_hold=st.torque_hold)
+        self._gain = float(np.min(np.atleast_1d(st.gain)))
         self.reset()
         self._warm_up()
 
@@ -417,47 +280,22 @@ class ContactLocalizer:
     def _warm_up(self) -> None:
         """Load the compiled kernels now (from numba's cache, or compiled on this machine's
         first use), not at the first contact of an online loop, where it would cost 0.1-10 s."""
-        kin = self._kinematics(self.robot.neutral())
+        kin = self.core.kinematics(self.robot.neutral())
         z = np.zeros(self.robot.nv)
         self._scores(np.array([0]), kin, z, np.ones_like(z))
-        self._scores(np.array([0]), kin, z, np.ones_like(z), at=kin[1][[self._pslot[0]]])
-        points_near_line(self.surface.points, self.surface.normals, self._start, self._order,
-                         np.array([0]), self._centre, self._centre, 0.0, 0.0, 0.0)
+        self._scores(np.array([0]), kin, z, np.ones_like(z), at=kin.o[[self.core.pslot[0]]])
+        c = self.core
+        points_near_line(self.surface.points, self.surface.normals, c.start, c.order,
+                         np.array([0]), c.centre, c.centre, 0.0, 0.0, 0.0)
         greedy_representatives(np.zeros((1, 3)), 1.0)
-        cone_lsq(np.eye(3)[None], np.zeros((1, 3)), 0.0, self._D[:1])
+        cone_lsq(np.eye(3)[None], np.zeros((1, 3)), 0.0, self.core.edges[:1])
+        self.core.jacobians([0], kin, d=np.zeros((1, 3)))
 
     # ------------------------------------------------------------------ core
-    def _kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                  np.ndarray]:
-        """Per used joint: rotation (J,3,3), origin (J,3), linear and angular Jacobians
-        (``LOCAL_WORLD_ALIGNED`` at the joint's origin), from one kinematics pass of the
-        Robot's snapshot (``robot.dynamics.at``)."""
-        snap = self._snap.update(q, jacobians=True)
-        J = snap.jacobians(self._joint_frames, LWA)
-        return (np.ascontiguousarray(snap.rotations(self._joint_frames)),
-                np.ascontiguousarray(snap.translations(self._joint_frames)),
-                np.ascontiguousarray(J[:, :3]), np.ascontiguousarray(J[:, 3:]))
-
-    def _scores(self, idx: np.ndarray, kin: tuple, r: np.ndarray, sigma: np.ndarray,
+    def _scores(self, idx: np.ndarray, kin: Kinematics, r: np.ndarray, sigma: np.ndarray,
                 at: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Best push force (P, 3), normalised cost (P,) and world positions (P, 3) of points
-        ``idx`` (or of the world points ``at`` with the links and normals of ``idx``).
-
-        Solved in each point's joint frame, where the point, its cone and its tangents are
-        constant (:func:`.kernel.score_points`). Surface samples (``at`` not given) stand for
-        their cells when ``refine``: each is moved along its tangent plane, at most ``cell``,
-        to its cell's best point (linearised, the force re-solved), and reported there."""
-        idx = np.asarray(idx, np.int64)
-        slot = self._pslot[idx]
-        if at is None:
-            d = self.surface.points[idx]
-        else:
-            R, o = kin[0], kin[1]
-            d = np.einsum("pji,pj->pi", R[slot], at - o[slot])          # joint frame
-        return score_points(d, idx, slot, kin[0], kin[1], kin[2], kin[3],
-                            np.ascontiguousarray(r, float), np.ascontiguousarray(sigma, float),
-                            self._D, self._facets, self._tangent_rows,
-                            self.cell if at is None else 0.0)
+        """:meth:`.ContactSurface.scores` with this localizer's cell (``refine``)."""
+        return self.core.scores(idx, kin, r, sigma, at, self.cell)
 
     def _residual(self, residual: ArrayLike) -> np.ndarray:
         r = np.asarray(residual, float)
@@ -543,7 +381,7 @@ class ContactLocalizer:
             self.last = ContactEstimate()
             return self.last
         sigma = self._sigma() if sigma is None else np.asarray(sigma, float)
-        kin = self._kinematics(q)
+        kin = self.core.kinematics(q)
         self._kin = kin
         nc = self._ncorr()
         every = self.score_every if self.score_every is not None else max(1, int(nc))
@@ -621,36 +459,23 @@ class ContactLocalizer:
         self.last = self._estimate(w, pw, f, cost, kin, r, sigma)
         return self.last
 
-    def _carry(self, kin: tuple, r: np.ndarray, sigma: np.ndarray) -> ContactEstimate:
+    def _carry(self, kin: Kinematics, r: np.ndarray, sigma: np.ndarray) -> ContactEstimate:
         """Between two scorings: the estimate's point (fixed on its link) with its force
         re-solved at this sample; link, uncertainty and alternatives carried."""
         last = self.last
-        f, c, p = self._point_fit(self._best, self._best_joint, kin, r, sigma)
+        f, c, p = self.core.point_fit(self._best, self._best_joint, kin, r, sigma)
         self.last = ContactEstimate(True, last.link, last.link_name, last.point_link, p, f,
                                     last.uncertainty, last.ambiguous, last.alternatives, c,
                                     last.body, last.body_links)
         return self.last
 
-    def _point_fit(self, i: int, d_joint: np.ndarray, kin: tuple, r: np.ndarray,
-                   sigma: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
-        """Force (3,), cost and world point (3,) at one point ``d_joint`` (its joint's frame)
-        with surface point ``i``'s cone."""
-        f, c, p = score_points(np.asarray(d_joint, float).reshape(1, 3),
-                               np.array([i], np.int64), self._pslot[[i]], kin[0], kin[1],
-                               kin[2], kin[3], np.ascontiguousarray(r, float),
-                               np.ascontiguousarray(sigma, float), self._D, self._facets,
-                               self._tangent_rows, 0.0)
-        return f[0], float(c[0]), p[0]
-
-    def _force_cov(self, link: int, d_joint: np.ndarray, kin: tuple, sigma: np.ndarray
+    def _force_cov(self, link: int, d_joint: np.ndarray, kin: Kinematics, sigma: np.ndarray
                    ) -> np.ndarray:
         """Covariance (3, 3) in N^2 of the least-squares force at point ``d_joint`` (its joint's
         frame) of link ``link`` from a residual of standard deviation ``sigma`` (nv,) N m per
         joint: ``(A A^T)^-1`` with ``A = J_p^T`` whitened; inf where the point's Jacobian does
         not reach all three force directions."""
-        s = int(self._jslot[link])
-        J = kin[2][s] - pin.skew(kin[0][s] @ np.asarray(d_joint, float)) @ kin[3][s]
-        A = J / np.asarray(sigma, float)
+        A = self.core.jacobians([self.core.jslot[link]], kin, d=d_joint, sigma=sigma)[0]
         G = A @ A.T
         if np.linalg.matrix_rank(G) < 3:
             return np.full((3, 3), np.inf)
@@ -664,13 +489,13 @@ class ContactLocalizer:
         return max(1.0, 1.0 / (self._gain * self._h))
 
     def _estimate(self, w: np.ndarray, pw: np.ndarray, f: np.ndarray, cost: np.ndarray,
-                  kin: tuple, r: np.ndarray, sigma: np.ndarray) -> ContactEstimate:
+                  kin: Kinematics, r: np.ndarray, sigma: np.ndarray) -> ContactEstimate:
         """The rigid body (the links of one joint: the residual cannot tell them apart) with
         the largest weight, its particle nearest the weighted mean, and that particle's link."""
         S = self.surface
         assert self.particles is not None         # called by step() after the particles moved
-        slots = self._pslot[self.particles]
-        bw = np.bincount(slots, weights=w, minlength=len(self._joint_ids))
+        slots = self.core.pslot[self.particles]
+        bw = np.bincount(slots, weights=w, minlength=len(self.core.joint_ids))
         body = int(np.argmax(bw))
         sel = np.flatnonzero(slots == body)
         wl = w[sel] / w[sel].sum()
@@ -687,17 +512,17 @@ class ContactLocalizer:
             self._alts = self._alternatives(fi, p, ci, kin, r, sigma)
             self._since_alt = 0
         alts = self._alts
-        few = min(self._moving[li], _loaded_joints(r, sigma)) < 4
+        few = min(self.core.moving[li], _loaded_joints(r, sigma)) < 4
         ambiguous = spread > self.ambiguity_radius or len(alts) > 0 or few or bool(self._stages)
         if few:                        # anywhere on the link: its RMS radius, not the particles'
-            spread = max(spread, float(self._extent[li]))
+            spread = max(spread, float(self.core.extent[li]))
         self._best = best
-        self._best_joint = kin[0][body].T @ (p - kin[1][body])
-        return ContactEstimate(True, li, S.names[li], self._link_pts[best].copy(), p.copy(),
+        self._best_joint = kin.R[body].T @ (p - kin.o[body])
+        return ContactEstimate(True, li, S.names[li], self.core.link_points[best].copy(), p.copy(),
                                fi.copy(), spread, ambiguous, alts, ci, body,
                                self.bodies[body])
 
-    def _alternatives(self, f: np.ndarray, p: np.ndarray, cost: float, kin: tuple,
+    def _alternatives(self, f: np.ndarray, p: np.ndarray, cost: float, kin: Kinematics,
                       r: np.ndarray, sigma: np.ndarray) -> np.ndarray:
         """Surface points on the line of action of ``f`` through ``p`` (more than
         ``ambiguity_radius`` away, within the sampling) into which ``f`` also pushes inside
@@ -707,21 +532,21 @@ class ContactLocalizer:
         if fn < 1e-9:
             return np.zeros((0, 3))
         u = f / fn
-        R, o = kin[0], kin[1]
+        R, o = kin.R, kin.o
         S = self.surface
         # the line in each joint's frame (no per-point rotation of the whole surface); only
         # the links whose bounding sphere it passes through are looked at
-        pl = np.einsum("sji,sj->si", R, p - o)[self._jslot]            # per link
-        ul = np.einsum("sji,j->si", R, u)[self._jslot]
-        rc = self._centre - pl
+        pl = np.einsum("sji,sj->si", R, p - o)[self.core.jslot]            # per link
+        ul = np.einsum("sji,j->si", R, u)[self.core.jslot]
+        rc = self.core.centre - pl
         ac = np.sum(rc * ul, axis=1)
-        reach = self._radius + 1.5 * S.spacing
+        reach = self.core.radius + 1.5 * S.spacing
         hit = np.flatnonzero(np.sum(rc * rc, axis=1) - ac * ac < reach * reach)
         if len(hit) == 0:
             return np.zeros((0, 3))
         # ... near it, into which the same force pushes within the friction cone
-        cand, along = points_near_line(S.points, S.normals, self._start, self._order, hit, pl,
-                                       ul, 1.5 * S.spacing, self.ambiguity_radius,
+        cand, along = points_near_line(S.points, S.normals, self.core.start, self.core.order,
+                                       hit, pl, ul, 1.5 * S.spacing, self.ambiguity_radius,
                                        1.0 / math.sqrt(1.0 + self.mu * self.mu))
         if len(cand) == 0:
             return np.zeros((0, 3))
@@ -740,18 +565,12 @@ class ContactLocalizer:
         """Surface points near ``seeds`` (within ``radius`` on the same link) and their misfit
         summed over a whole event (samples ``Q (n, nq)``, residuals ``Rr (n, nv)``; every
         ``stride``-th sample, scaled back): the batch search for a contact that stays put."""
-        S = self.surface
-        cand: set[int] = set()
-        for i in np.unique(seeds):
-            li = int(S.link[i])
-            near = self._tree[li].query_ball_point(S.points[i], radius)
-            cand.update(int(x) for x in self._index[li][near])
-        idx = np.array(sorted(cand))
+        idx = self.core.near(seeds, radius)
         acc = np.zeros(len(idx))
         ks = range(0, len(Q), max(1, int(stride)))
         Sig = np.broadcast_to(np.asarray(sigma, float), np.shape(Rr))
         for k in ks:
-            _, c, _ = self._scores(idx, self._kinematics(Q[k]), Rr[k], Sig[k])
+            _, c, _ = self._scores(idx, self.core.kinematics(Q[k]), Rr[k], Sig[k])
             acc += c
         return idx, acc * (len(Q) / max(1, len(ks)))
 
@@ -766,7 +585,7 @@ class ContactLocalizer:
             raise InvalidParameter("idx", [int(idx.min()), int(idx.max())],
                                    f"surface point indices in 0..{n - 1}")
         sig = self._per_joint("sigma", sigma, self.robot.nv)
-        return self._scores(idx, self._kinematics(np.asarray(q, float)),
+        return self._scores(idx, self.core.kinematics(np.asarray(q, float)),
                             self._residual(residual), sig)
 
     def event_search(self, Q: np.ndarray, Rr: np.ndarray, sigma: np.ndarray,  # noqa: PLR0913
@@ -800,7 +619,7 @@ class ContactLocalizer:
         kins = {}
         acc = np.zeros(len(idx))
         for k in screen:
-            kins[int(k)] = self._kinematics(Q[k])
+            kins[int(k)] = self.core.kinematics(Q[k])
             acc += self._scores(idx, kins[int(k)], Rr[k], Sig[k])[1]
         acc *= n / len(screen)
         nc = self._ncorr()
@@ -809,16 +628,11 @@ class ContactLocalizer:
         chosen.update(np.flatnonzero(acc - acc[order[0]] <= 40.0 * nc).tolist())
         sub = idx[sorted(chosen)]
         if seeds is not None and len(seeds):
-            near: set[int] = set(sub.tolist())
-            for i in np.unique(seeds):
-                li = int(S.link[i])
-                hit = self._tree[li].query_ball_point(S.points[i], 0.03)
-                near.update(int(x) for x in self._index[li][hit])
-            sub = np.array(sorted(near))
+            sub = np.union1d(sub, self.core.near(seeds, 0.03))
         ks = range(0, n, max(1, int(stride)))
         acc2 = np.zeros(len(sub))
         for k in ks:
-            kin = kins.get(k) or self._kinematics(Q[k])
+            kin = kins.get(k) or self.core.kinematics(Q[k])
             acc2 += self._scores(sub, kin, Rr[k], Sig[k])[1]
         return sub, acc2 * (n / max(1, len(ks)))
 
@@ -841,9 +655,9 @@ class ContactLocalizer:
         Sig = np.broadcast_to(np.asarray(sigma, float), np.shape(Rr))
         ks = list(range(0, len(Q), max(1, int(stride))))
         if kins is None or len(kins) != len(ks):
-            kins = [self._kinematics(Q[k]) for k in ks]
-        T = self._tangent_rows[[i]]
-        s = int(self._pslot[i])
+            kins = [self.core.kinematics(Q[k]) for k in ks]
+        T = self.core.tangents[[i]]
+        s = int(self.core.pslot[i])
         d0 = S.points[i].copy()
 
         def misfit(dj: np.ndarray, grad: bool) -> tuple[float, np.ndarray, np.ndarray]:
@@ -852,16 +666,16 @@ class ContactLocalizer:
             projected out; the force's span, or its direction when the cone binds)."""
             total, H2s, b2s = 0.0, np.zeros((2, 2)), np.zeros(2)
             for kin, k in zip(kins, ks, strict=True):
-                R, o = kin[0][s], kin[1][s]
+                R, o = kin.R[s], kin.o[s]
                 f, c, _ = self._scores(np.array([i]), kin, Rr[k], Sig[k],
                                        at=(R @ dj + o)[None])
                 total += float(c[0])
                 if grad:
                     sg = Sig[k]
                     dw, fw = R @ dj, f[0]
-                    A = (kin[2][s] - pin.skew(dw) @ kin[3][s]) / sg          # (3, nv)
+                    A = self.core.jacobians([s], kin, offset=dw, sigma=sg)[0]   # (3, nv)
                     e = Rr[k] / sg - A.T @ fw
-                    Gt = -(kin[3][s] / sg).T @ (pin.skew(fw) @ (R @ T[0].T))  # (nv, 2)
+                    Gt = -(kin.J_ang[s] / sg).T @ (pin.skew(fw) @ (R @ T[0].T))  # (nv, 2)
                     inside = float(np.linalg.norm(A @ e)) <= 1e-6 * (1.0 + float(
                         np.linalg.norm(A) * np.linalg.norm(e)))
                     span = A.T if inside else (A.T @ fw)[:, None]
@@ -898,8 +712,8 @@ class ContactLocalizer:
         """World positions (P, 3) of the particles at the last step (empty when none)."""
         if self.particles is None:
             return np.zeros((0, 3))
-        R, o = self._kin[0], self._kin[1]
-        slot = self._pslot[self.particles]
+        R, o = self._kin.R, self._kin.o
+        slot = self.core.pslot[self.particles]
         return np.einsum("pij,pj->pi", R[slot], self.surface.points[self.particles]) + o[slot]
 
 
@@ -1008,17 +822,17 @@ def _point_information(loc: ContactLocalizer, best: int, p_joint: np.ndarray, ki
     as the truth's Fisher information of ``benchmarks/localize.py``), and the offsets' columns
     likewise; their Schur
     complement is the point's information when the offsets are unknown within their bands."""
-    s = int(loc._pslot[best])
-    T = loc._tangent_rows[best]                                     # (2, 3) joint frame
+    s = int(loc.core.pslot[best])
+    T = loc.core.tangents[best]                                     # (2, 3) joint frame
     m = len(nuis.cols)
     M = np.zeros((2 + m, 2 + m))
     for kin, k in zip(kins, ks, strict=True):
         w = white[k]
-        R = kin[0][s]
-        f, _, _ = loc._point_fit(best, p_joint, kin, Rr[k], w)
+        R = kin.R[s]
+        f, _, _ = loc.core.point_fit(best, p_joint, kin, Rr[k], w)
         dw = R @ p_joint
-        A = (kin[2][s] - pin.skew(dw) @ kin[3][s]) / w                # (3, nv) whitened
-        G = -(kin[3][s] / w).T @ (pin.skew(f) @ (R @ T.T))            # (nv, 2)
+        A = loc.core.jacobians([s], kin, offset=dw, sigma=w)[0]       # (3, nv) whitened
+        G = -(kin.J_ang[s] / w).T @ (pin.skew(f) @ (R @ T.T))            # (nv, 2)
         # the force's whole span (a cone constraint gives no local information: a force on
         # its boundary may still turn within a facet)
         Qm, _ = np.linalg.qr(A.T)
@@ -1042,7 +856,7 @@ def _profiled_misfit(loc: ContactLocalizer, idx: np.ndarray, kins: list, ks: lis
     span). ``scale``: the independent samples each of ``ks`` stands for."""
     idx = np.asarray(idx, int)
     P, m = len(idx), len(nuis.cols)
-    slot = loc._pslot[idx]
+    slot = loc.core.pslot[idx]
     cost = np.zeros(P)
     g = np.zeros((P, m))
     M = np.zeros((P, m, m))
@@ -1051,9 +865,9 @@ def _profiled_misfit(loc: ContactLocalizer, idx: np.ndarray, kins: list, ks: lis
     for kin, k in zip(kins, ks, strict=True):
         w = white[k]
         f_sc, _, pos = loc._scores(idx, kin, Rr[k], w)
-        R, o = kin[0][slot], kin[1][slot]
+        R, o = kin.R[slot], kin.o[slot]
         d = pos - o
-        A = (kin[2][slot] - _crossmat(d, kin[3][slot])) / w                # (P, 3, nv)
+        A = loc.core.jacobians(slot, kin, offset=d, sigma=w)               # (P, 3, nv)
         rt = Rr[k] / w
         H = A @ A.transpose(0, 2, 1)
         b = A @ rt
@@ -1061,7 +875,7 @@ def _profiled_misfit(loc: ContactLocalizer, idx: np.ndarray, kins: list, ks: lis
                              * np.eye(3))
         f_ls = np.einsum("pij,pj->pi", Hinv, b)
         f_joint = np.einsum("pji,pj->pi", R, f_ls)
-        inside = (np.einsum("pki,pi->pk", loc._facets[idx], f_joint) >= 0).all(axis=1)
+        inside = (np.einsum("pki,pi->pk", loc.core.facets[idx], f_joint) >= 0).all(axis=1)
         f = np.where(inside[:, None], f_ls, f_sc)
         e = rt - np.einsum("pin,pi->pn", A, f)
         cost += np.sum(e * e, axis=1)
@@ -1084,8 +898,8 @@ def _profiled_misfit(loc: ContactLocalizer, idx: np.ndarray, kins: list, ks: lis
 
 
 # ---------------------------------------------------------------------- batch
-def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # noqa: PLR0913
-             residual: np.ndarray | None = None,
+def localize(robot: Robot, log: JointLog, links: list[str] | None = None,  # noqa: PLR0913
+             settings: LocalizerSettings | None = None, *, residual: np.ndarray | None = None,
              detected: np.ndarray | None = None, record_particles: bool = False,
              refine_events: bool = True, force_smoothing: float = 0.02,
              detection: str = "model", uncertainty: Uncertainty | None = None,
@@ -1126,8 +940,9 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
         refine_only: With ``refine_events``: settle only the events that lie within one of
             these sample ranges ``(start, stop)`` (the others keep the filter's answer; each
             settled event gets the same answer as without it). Default all.
-        **kw: :class:`ContactLocalizer` options (``gain``, ``friction``, ``mu``, ``noise_std``,
-            ``threshold``, ``n_particles``, ``spacing``, ``seed``, ...); ``model_noise`` (default
+        settings, **kw: The :class:`~.settings.LocalizerSettings` and keyword overrides of
+            its fields (``gain``, ``friction``, ``mu``, ``noise_std``, ``threshold``,
+            ``n_particles``, ``spacing``, ``seed``, ...) or ``surface``; ``model_noise`` (default
             True) adds the model-error bound of :func:`~.detect.thresholds` (with
             ``uncertainty``) to the residual's uncertainty per sample, with either detection.
     """
@@ -1139,12 +954,11 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
                                "thresholds) or 'constant' (max |r| > threshold)")
     if not (isinstance(force_smoothing, (int, float)) and force_smoothing >= 0):
         raise InvalidParameter("force_smoothing", force_smoothing, "a window >= 0 s, e.g. 0.02")
-    loc = ContactLocalizer(robot, links, **kw)
+    loc = ContactLocalizer(robot, links, settings, **kw)
+    st = loc.settings
     if residual is None:
-        residual = momentum_residual(robot, log, gain=kw.get("gain", 200.0),
-                                     friction=kw.get("friction", "robot"),
-                                     method=kw.get("method", "exact"),
-                                     torque_hold=kw.get("torque_hold", "zoh"))
+        residual = momentum_residual(robot, log, gain=st.gain, friction=st.friction,
+                                     method=st.method, torque_hold=st.torque_hold)
     residual = np.asarray(residual, float)
     n, nv = len(log.t), robot.nv
     if residual.shape != (n, nv):
@@ -1154,9 +968,8 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
     if (detected is None and detection == "model") or loc.model_noise:
         from forceobs.observers.contact.detect import thresholds
 
-        th = thresholds(robot, log, residual, gain=kw.get("gain", 200.0),
-                        friction=kw.get("friction", "robot"), method=kw.get("method", "exact"),
-                        torque_hold=kw.get("torque_hold", "zoh"), uncertainty=uncertainty,
+        th = thresholds(robot, log, residual, gain=st.gain, friction=st.friction,
+                        method=st.method, torque_hold=st.torque_hold, uncertainty=uncertainty,
                         noise=noise, n_sigma=n_sigma)
     if detected is None and detection == "model":
         from forceobs.observers.contact.detect import detect as run_detect
@@ -1283,7 +1096,7 @@ def localize(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # 
                                      & np.isnan(out.force_uncertainty))):
         li = int(out.link[k])
         d = loc.surface.to_joint_frame(loc.model, li, out.point_link[k])
-        cov = loc._force_cov(li, d, loc._kinematics(log.q[k]), sig_rows[k])
+        cov = loc._force_cov(li, d, loc.core.kinematics(log.q[k]), sig_rows[k])
         out.force_uncertainty[k] = _force_radius(cov)
     # links that move but carry no collision geometry: a contact on one nearer the base that
     # the isolation finds consistent (the residual then stands out on its joints only, and a
@@ -1377,7 +1190,7 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     # the best few distinct samples, each moved within the surface to its least misfit (a
     # sharp optimum between the samples may rank a few places down): the least wins
     ks = list(range(0, len(Q), stride))
-    kins = [loc._kinematics(Q[k]) for k in ks]
+    kins = [loc.core.kinematics(Q[k]) for k in ks]
     starts: list[int] = []
     for j in np.argsort(acc)[:60]:
         if all(np.linalg.norm(S.points[idx[j]] - S.points[idx[m]]) > 0.005
@@ -1415,9 +1228,9 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
         chi = np.maximum(prof_all - prof_all.min(), 0.0)
         info = _point_information(loc, best, p_joint, kins, ks, Rr, wv, nuis, scale)
     # distances to the best at the event's middle sample (any link: world positions)
-    kin = loc._kinematics(Q[len(Q) // 2])
-    slot = loc._pslot[idx]
-    pw = np.einsum("pij,pj->pi", kin[0][slot], S.points[idx]) + kin[1][slot]
+    kin = loc.core.kinematics(Q[len(Q) // 2])
+    slot = loc.core.pslot[idx]
+    pw = np.einsum("pij,pj->pi", kin.R[slot], S.points[idx]) + kin.o[slot]
     dist = np.linalg.norm(pw - pw[ib], axis=1)
     consistent = chi <= loc.ambiguity_cost
     far = consistent & (dist > loc.ambiguity_radius)
@@ -1427,13 +1240,13 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     li = int(S.link[best])
     lam = float(np.linalg.eigvalsh(info)[0])
     spread = 1.0 / math.sqrt(lam) if lam > 0 else math.inf
-    if not spread <= loc._extent[li]:        # flat along the surface: anywhere on the link
-        spread = float(loc._extent[li])
+    if not spread <= loc.core.extent[li]:        # flat along the surface: anywhere on the link
+        spread = float(loc.core.extent[li])
     # the stated uncertainty: the radius of the point's 95 % region, the surface points whose
     # evidence is within chi^2_2(0.95) of the best (farthest of them, any link), and at least
     # the local standard deviation's 95 % radius (a region inside the sampling's cells)
     region = chi <= _POINT_CHI2
-    stated = max(min(_POINT_Z * spread, float(loc._extent[li])),
+    stated = max(min(_POINT_Z * spread, float(loc.core.extent[li])),
                  float(dist[region].max()) if region.any() else 0.0)
     if far.any():
         wc = np.exp(-0.5 * chi[consistent])
@@ -1443,18 +1256,18 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     # (a deeper link also fits the noise of its extra joints: it wins by chance, not evidence)
     noise = loc.noise_std if loc.noise_std is not None else np.median(sig, axis=0)
     loaded = _loaded_joints(np.mean(np.abs(Rr), axis=0), noise)
-    few = min(loc._moving[li], loaded) < 4
+    few = min(loc.core.moving[li], loaded) < 4
     # and points on the line of action of the force at the middle of the event, into which
     # it pushes within their cones, with the same torques (the same rigid body, or a plate
     # in front of a link): the residual cannot tell them apart however long the event
     km = len(Q) // 2
-    kin_m = loc._kinematics(Q[km])
-    f_m, c_m, p_m = loc._point_fit(best, p_joint, kin_m, Rr[km], sig[km])
+    kin_m = loc.core.kinematics(Q[km])
+    f_m, c_m, p_m = loc.core.point_fit(best, p_joint, kin_m, Rr[km], sig[km])
     line = loc._alternatives(f_m, p_m, c_m, kin_m, Rr[km], sig[km])
     # the force's uncertainty at the middle sample: the residual's noise through the point's
     # Jacobian ((A A^T)^-1, A whitened), and the spread of the consistent set's forces
-    s_b = int(loc._pslot[best])
-    A = (kin_m[2][s_b] - pin.skew(kin_m[0][s_b] @ p_joint) @ kin_m[3][s_b]) / sig[km]
+    s_b = int(loc.core.pslot[best])
+    A = loc.core.jacobians([s_b], kin_m, d=p_joint, sigma=sig[km])[0]
     ev_cov = np.linalg.pinv(A @ A.T)
     f_noise = math.sqrt(max(float(np.trace(ev_cov)), 0.0)) \
         if np.linalg.matrix_rank(A @ A.T) == 3 else math.inf
@@ -1475,7 +1288,7 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
         {"start": float(log.t[a]), "end": float(log.t[b - 1]), "link": S.names[li],
          "link_confidence": {S.names[k]: round(float(share[k]), 3)
                              for k in np.argsort(-share) if share[k] >= 1e-3},
-         "body": list(loc.bodies[int(loc._pslot[best])]), "ambiguous": bool(ambiguous),
+         "body": list(loc.bodies[int(loc.core.pslot[best])]), "ambiguous": bool(ambiguous),
          "far_consistent": int(far.sum()), "few_joints": bool(few),
          "line_of_action": int(len(line)),
          "uncertainty": float(stated) if math.isfinite(stated) else None,
@@ -1484,7 +1297,7 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
          "force_uncertainty": force_unc if math.isfinite(force_unc) else None,
          "loaded_joints": int(loaded)})
     if few:
-        stated = max(stated, float(loc._extent[li]))
+        stated = max(stated, float(loc.core.extent[li]))
     # the force: at the point; where the point is not determined (a consistent set beyond
     # ambiguity_radius), evidence-weighted over the consistent set (its 32 best points)
     # (the estimate's own evidence: the flag's says what the model error may do, the force is
@@ -1495,11 +1308,11 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     cset = np.concatenate([[ib], others[np.argsort(chi_est[others])][:31]]).astype(int)
     wc = np.exp(-0.5 * chi_est[cset])
     wc /= wc.sum()
-    body = int(loc._pslot[best])
+    body = int(loc.core.pslot[best])
     p_link = S.in_link_frame(loc.model, np.array([best]), p_joint[None])[0]
     for k in range(a, b):
-        kin = loc._kinematics(log.q[k])
-        f0, c0, p0 = loc._point_fit(best, p_joint, kin, residual[k], sig[k - a])
+        kin = loc.core.kinematics(log.q[k])
+        f0, c0, p0 = loc.core.point_fit(best, p_joint, kin, residual[k], sig[k - a])
         if out.force_uncertainty is not None:
             out.force_uncertainty[k] = math.hypot(_force_radius(loc._force_cov(
                 li, p_joint, kin, sig[k - a])), _FORCE_Z * f_spread)

@@ -1,56 +1,23 @@
 """Two simultaneous contacts: when one push does not explain the residual, and where the two are.
 
-Two pushes ``f1`` at ``p1`` and ``f2`` at ``p2`` (on two different rigid bodies) give
-``tau_ext = J_1(q)^T f1 + J_2(q)^T f2``: per sample ``nv`` equations (7 on an arm) for 6 force
-components, and the two points add 4 surface coordinates. One sample cannot tell; over an event
-in which the arm moves while the points stay fixed on their links it can, because the one
-equation per sample that the forces leave free changes direction with the configuration, and
-because both forces must point into the surface (the friction cones). docs/two-contacts.md says
-when the pair is identifiable and what the numbers are.
-
-:func:`localize_two` works on a log, per detected event:
-
-1. **One or two?** A single contact that stays at one surface point (the best of a coarse sample
-   of the surface and of the neighbourhoods of its best few, each sample standing for its cell
-   as in :meth:`ContactLocalizer.event_point`; the force free per sample inside its cone) is
-   grown from the event's start ``window`` s at a time. Its misfit ``T = sum_k c_k / n_corr``
-   (``c_k`` the noise-normalised squared residual misfit, ``n_corr = 1 / (K h)`` samples per
-   independent measurement of the observer's filtered residual) is chi-square with about
-   ``(nv - 3) m / n_corr - 2`` degrees of freedom over ``m`` samples of one contact. The first
-   window that takes ``T`` over ``misfit_floor`` times its ``1 - alpha`` quantile (what the
-   surface sampling and the search leave beyond the noise) ends the first single segment; the
-   same backwards from the event's end gives the last one. The middle is two contacts when one
-   fixed contact does not explain it either and it lasts ``min_windows`` windows.
-2. **Sequential.** Each single segment (the first push alone before the second begins, the one
-   left after the other ended) is localized by itself: the surface point with the least misfit
-   summed over the segment.
-3. **The pair.** On the two-contact segment the single segments give the starting points (the
-   second, when the end segment's contact is on the first's body, is searched over the whole
-   surface of the other bodies with the first held); then each point is searched near itself
-   with the other held and its misfit on its own single segments added (the point stays put),
-   until neither moves. The misfit of a pair is the sum over the segment of the per-sample least
-   squares of both forces, each in its cone (:func:`pair_lsq`).
-4. **What cannot be told apart** is said (``ambiguous`` per contact), from the pair's own
-   evidence over the event: a point whose evidence (its neighbours within ``radius``, each
-   paired with the other point held and alone on its own segments) spreads over more than
-   ``ambiguity_radius / 2`` (RMS), a point of another body or a far one of its own that
-   explains the event as well (within ``ambiguity_chi2`` of -2 log-likelihood), a force
-   magnitude whose standard deviation (the noise along the force-difference directions the
-   cones leave free, and the points' evidence) exceeds ``force_sd_max`` of it, a point on a
-   link moved by fewer than four joints, and both contacts of a pair whose best fit is still
-   not consistent with the noise (more than two contacts, a sliding one, or a model error).
-   ``settings["pairs"]`` gives the reasons per two-contact segment.
+Two pushes ``f1`` at ``p1`` and ``f2`` at ``p2`` (N and m, world; on two rigid bodies) give
+``tau_ext = J_1^T f1 + J_2^T f2``. Per event :func:`localize_two` tests one contact against the
+noise (chi-square, window by window from both ends), localizes the single segments, then the
+pair (:func:`pair_lsq`: both forces in their cones per sample), and flags what the event's own
+evidence leaves open (``settings["pairs"]`` says why). docs/two-contacts.md has the method, when
+a pair is identifiable, and the numbers.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from forceobs.errors import InvalidParameter
+from forceobs.observers.contact.core import ContactSurface, Kinematics, coarse_sample
 from forceobs.observers.contact.detect import band_values, runs
 from forceobs.observers.contact.localize import (
     ContactLocalizer,
@@ -59,12 +26,12 @@ from forceobs.observers.contact.localize import (
     localize,
     moving_average,
 )
-from forceobs.observers.contact.surface import DEFAULT_SPACING, Surface
+from forceobs.observers.contact.settings import TwoContactSettings, with_options
+from forceobs.observers.contact.surface import Surface
 
 if TYPE_CHECKING:
     from forceobs.io.log import JointLog
     from forceobs.model.robot import Robot
-    from forceobs.model.snapshot import KinematicsSnapshot
     from forceobs.observers.contact.detect import Uncertainty
 
 __all__ = ["PairScorer", "TwoContactLocalization", "free_directions", "localize_two", "pair_lsq"]
@@ -179,11 +146,7 @@ def free_directions(D: np.ndarray, f: np.ndarray, tol: float = 1e-7) -> np.ndarr
 
 # ---------------------------------------------------------------------- scoring surface points
 class PairScorer:
-    """Point Jacobians, cones and misfits of surface points at one configuration at a time.
-
-    The kinematics come from the robot (``robot.dynamics.at(q)``: the link frames' placements
-    and ``LOCAL_WORLD_ALIGNED`` Jacobians); a point ``p`` of a link frame at ``o`` has the linear
-    Jacobian ``J_lin - [p - o]x J_ang``.
+    """Whitened point Jacobians, cones and misfits of surface points at one configuration.
 
     Args:
         robot: The observer's model.
@@ -191,66 +154,31 @@ class PairScorer:
         sigma: Residual noise per joint in N m (the misfits are normalised by it).
         mu: Friction coefficient of the cones (pushes only).
         n_facets: Edges of the polyhedral cones.
+        core: The :class:`~.core.ContactSurface` of ``surface`` when one exists (shared).
     """
 
     def __init__(self, robot: Robot, surface: Surface, sigma: np.ndarray, mu: float,
-                 n_facets: int = 8) -> None:
-        from forceobs.observers.contact.localize import cone_generators
-
+                 n_facets: int = 8, core: ContactSurface | None = None) -> None:
         self.robot = robot
-        self.surface = S = surface
+        self.surface = surface
         self.sigma = np.asarray(sigma, float)
-        model = robot.model
-        # points, normals, cone edges and tangents in their link frames (the snapshot reads
-        # link frames); the cones and tangents built in the joint frames as the single-contact
-        # localizer builds them, then turned: the same polyhedral cone for the same point
-        self.points = S.in_link_frame(model, np.arange(len(S)))
-        n_j = S.normals
-        edges = cone_generators(n_j, mu, n_facets)                  # (S, m, 3) joint frame
-        t1 = np.cross(n_j, np.where((np.abs(n_j[:, 0]) < 0.9)[:, None], [[1.0, 0, 0]],
-                                    [[0, 1.0, 0]]))
-        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-        tangents = np.stack([t1, np.cross(n_j, t1)], axis=2)       # (S, 3, 2) joint frame
-        nrm = n_j.copy()
-        for li in range(len(S.names)):
-            sel = S.link == li
-            Rf = model.frames[int(S.frames[li])].placement.rotation  # link axes in the joint's
-            nrm[sel] = n_j[sel] @ Rf
-            edges[sel] = edges[sel] @ Rf
-            tangents[sel] = Rf.T @ tangents[sel]
-        self.normals = nrm
-        self.edges = edges                                          # (S, m, 3) link frame
-        self.tangents = tangents                                    # (S, 3, 2) link frame
-        self.frames = [int(f) for f in S.frames]
-        self._snap: KinematicsSnapshot | None = None
+        self.core = core if core is not None else ContactSurface(robot, surface, mu, n_facets)
 
-    def at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Kinematics of the links at ``q``: rotations (L, 3, 3), origins (L, 3), Jacobians
-        (L, 6, nv) in ``LOCAL_WORLD_ALIGNED`` axes."""
-        if self._snap is None:
-            self._snap = self.robot.dynamics.at(q, jacobians=True)
-        else:
-            self._snap.update(q, jacobians=True)
-        s = self._snap
-        return s.rotations(self.frames), s.translations(self.frames), s.jacobians(self.frames)
+    def at(self, q: np.ndarray) -> Kinematics:
+        """The used joints' kinematics at ``q`` (:meth:`.ContactSurface.kinematics`)."""
+        return self.core.kinematics(q)
 
-    def terms(self, idx: np.ndarray, kin: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Weighted ``A = (S^-1 J_p)^T`` (P, 3, nv), world cone edges (P, m, 3) and world
+    def terms(self, idx: np.ndarray, kin: Kinematics
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Whitened ``A = (S^-1 J_p)^T`` (P, 3, nv), world cone edges (P, m, 3) and world
         positions (P, 3) of surface points ``idx``."""
-        R, o, J = kin
-        li = self.surface.link[idx]
-        Rp = R[li]
-        d = (Rp @ self.points[idx][:, :, None])[..., 0]
-        JL = J[li, :3] / self.sigma
-        JA = J[li, 3:] / self.sigma
-        d0, d1, d2 = d[:, 0, None], d[:, 1, None], d[:, 2, None]
-        A = np.stack([JL[:, 0] - (d1 * JA[:, 2] - d2 * JA[:, 1]),
-                      JL[:, 1] - (d2 * JA[:, 0] - d0 * JA[:, 2]),
-                      JL[:, 2] - (d0 * JA[:, 1] - d1 * JA[:, 0])], axis=1)
-        D = self.edges[idx] @ Rp.transpose(0, 2, 1)
-        return A, D, d + o[li]
+        c = self.core
+        slot = c.pslot[idx]
+        dw = np.einsum("pij,pj->pi", kin.R[slot], self.surface.points[idx])
+        A = c.jacobians(slot, kin, offset=dw, sigma=self.sigma)
+        return A, c.world_edges(idx, kin), dw + kin.o[slot]
 
-    def single(self, idx: np.ndarray, kin: tuple, r: np.ndarray
+    def single(self, idx: np.ndarray, kin: Kinematics, r: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Best single push at each point: force (P, 3), cost (P,), world position (P, 3)."""
         A, D, pos = self.terms(idx, kin)
@@ -258,7 +186,7 @@ class PairScorer:
         f, c = cone_lsq(A @ A.transpose(0, 2, 1), A @ rw, float(rw @ rw), D)
         return f, c, pos
 
-    def pair(self, i1: np.ndarray | int, i2: np.ndarray | int, kin: tuple, r: np.ndarray
+    def pair(self, i1: np.ndarray | int, i2: np.ndarray | int, kin: Kinematics, r: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Best pair of pushes for point pairs ``(i1, i2)`` (broadcast): ``f1, f2 (P, 3)``,
         cost (P,), world positions ``p1, p2 (P, 3)``."""
@@ -369,43 +297,24 @@ class _TwoSearch:
         self.n_smooth = n_smooth
         S = scorer.surface
         self.S = S
-        self.coarse = (np.arange(len(S)) if len(S) <= n_coarse else
-                       np.sort(rng.choice(len(S), n_coarse, replace=False)))
-        self._kin: dict[int, tuple] = {}
-        from scipy.spatial import cKDTree
-
-        self._tree = [cKDTree(S.points[S.link == li]) for li in range(len(S.names))]
-        self._index = [np.flatnonzero(S.link == li) for li in range(len(S.names))]
-        model = robot.model
+        self.core = core = scorer.core
+        self.coarse = coarse_sample(len(S), n_coarse, rng)
+        self._kin: dict[int, Kinematics] = {}
         self.body = np.asarray(S.joints)                  # links of one joint: one rigid body
-        self.moving = np.array([model.joints[int(j)].idx_v + model.joints[int(j)].nv
-                                for j in S.joints])
-        self.extent = np.array([np.sqrt(np.mean(np.sum((S.points[S.link == li]
-                                                        - S.points[S.link == li].mean(0)) ** 2,
-                                                       axis=1))) for li in range(len(S.names))])
+        self.moving, self.extent = core.moving, core.extent
 
     # ------------------------------------------------------------------ helpers
     def forget(self) -> None:
         """Drop the kinematics kept for the event's samples (the next event needs others)."""
         self._kin.clear()
 
-    def kin(self, k: int) -> tuple:
+    def kin(self, k: int) -> Kinematics:
         if k not in self._kin:
             self._kin[k] = self.scorer.at(self.Q[k])
         return self._kin[k]
 
     def samples(self, a: int, b: int) -> np.ndarray:
         return np.arange(a, b, self.stride)
-
-    def near(self, seeds: np.ndarray, radius: float) -> np.ndarray:
-        """Surface points within ``radius`` of the seeds on the seeds' links."""
-        S = self.S
-        out: set[int] = set()
-        for i in np.unique(seeds):
-            li = int(S.link[i])
-            out.update(int(x) for x in self._index[li][self._tree[li].query_ball_point(
-                S.points[i], radius)])
-        return np.array(sorted(out), int)
 
     def distinct(self, idx: np.ndarray, acc: np.ndarray, n: int, d: float = 0.02) -> np.ndarray:
         """The best ``n`` of ``idx`` at least ``d`` apart (on one link)."""
@@ -467,10 +376,11 @@ class _TwoSearch:
                 kin = self.kin(int(k))
                 for idx, out in ((a1, A1), (a2, A2)):
                     A, _, _ = sc.terms(idx, kin)
-                    out.append(kin[0][self.S.link[idx]].transpose(0, 2, 1) @ A)  # link axes
+                    out.append(kin.R[self.core.pslot[idx]].transpose(0, 2, 1) @ A)  # body axes
                 rw.append(self.R[k] / sc.sigma)
-            _, _, c = pair_lsq(np.concatenate(A1, axis=2), sc.edges[a1],
-                               np.concatenate(A2, axis=2), sc.edges[a2], np.concatenate(rw))
+            _, _, c = pair_lsq(np.concatenate(A1, axis=2), self.core.edges[a1],
+                               np.concatenate(A2, axis=2), self.core.edges[a2],
+                               np.concatenate(rw))
             acc += c
         return acc * (b - a) / max(1, len(ks))
 
@@ -528,7 +438,7 @@ class _TwoSearch:
         cand = self.other_bodies(fixed, self.coarse[::2])
         acc = self.pair_acc(fixed, cand, a, b, True, coarse=True)
         seeds = self.distinct(cand, acc, 8)
-        fine = self.other_bodies(fixed, self.near(seeds, self.radius))
+        fine = self.other_bodies(fixed, self.core.near(seeds, self.radius))
         acc2 = self.pair_acc(fixed, fine, a, b, True)
         return int(fine[np.argmin(acc2)]), np.concatenate([cand, fine]), np.concatenate(
             [acc, acc2])
@@ -540,7 +450,7 @@ class _TwoSearch:
         over the segment ``prior`` where it was alone added (the point stays put): the best,
         the candidates, their misfits and (forces free per sample: no ``block``, or ``free``)
         the pairs' mean force magnitudes (P, 2)."""
-        cand = self.other_bodies(fixed, self.near(np.array([moving]), self.radius))
+        cand = self.other_bodies(fixed, self.core.near(np.array([moving]), self.radius))
         if not len(cand):
             return moving, np.array([moving]), np.zeros(1), None
         mag = None
@@ -647,13 +557,12 @@ class _TwoSearch:
             optimum, which bound the points' valleys (the pair's points are mostly pinned by
             them): :meth:`profile` gives the evidence itself.
         """
-        sc, S = self.scorer, self.S
+        sc = self.scorer
 
-        def grads(i: int, kin: tuple, f: np.ndarray) -> np.ndarray:
-            R, _, J = kin
-            li = int(S.link[i])
-            T = R[li] @ sc.tangents[i]                              # (3, 2) world tangents
-            return (J[li, 3:] / sc.sigma[None, :]).T @ np.cross(T.T, f).T     # (nv, 2)
+        def grads(i: int, kin: Kinematics, f: np.ndarray) -> np.ndarray:
+            s = int(self.core.pslot[i])
+            T = kin.R[s] @ self.core.tangents[i].T                  # (3, 2) world tangents
+            return (kin.J_ang[s] / sc.sigma[None, :]).T @ np.cross(T.T, f).T  # (nv, 2)
 
         def profiled(G: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             Fp = np.linalg.pinv(F) if F.shape[1] else np.zeros((0, len(G)))
@@ -716,13 +625,10 @@ class _TwoSearch:
         kin = self.kin(int(km))
 
         def far_of(cand: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            R, o, _ = kin
-            li = S.link[cand]
-            pw = (R[li] @ self.scorer.points[cand][:, :, None])[..., 0] + o[li]
-            lm = int(S.link[moving])
-            p0 = R[lm] @ self.scorer.points[moving] + o[lm]
+            pw = self.core.world(cand, kin)
+            p0 = self.core.world(np.array([moving]), kin)[0]
             d = np.linalg.norm(pw - p0, axis=1)
-            other = self.body[li] != self.body[lm]
+            other = self.body[S.link[cand]] != self.body[S.link[moving]]
             return other | (d > self.far_distance), d
 
         def acc_of(cand: np.ndarray, every: int) -> np.ndarray:
@@ -737,7 +643,7 @@ class _TwoSearch:
             return math.inf, np.zeros((0, 3)), 0.0
         acc = acc_of(cand, 4)
         seeds = self.distinct(cand, acc[:-1], 6)
-        fine = self.other_bodies(fixed, self.near(seeds, self.radius))
+        fine = self.other_bodies(fixed, self.core.near(seeds, self.radius))
         far, _ = far_of(fine)
         fine = np.union1d(fine[far], seeds)
         acc = acc_of(fine, 2)
@@ -750,9 +656,7 @@ class _TwoSearch:
             wgt = np.exp(-0.5 * np.maximum(chi[good], 0.0))
             spread = float(np.sqrt(np.sum(wgt * d * d) / wgt.sum()))
             order = np.argsort(chi[good])[:5]
-            R, o, _ = kin
-            li = S.link[fine[good][order]]
-            alts = (R[li] @ self.scorer.points[fine[good][order]][:, :, None])[..., 0] + o[li]
+            alts = self.core.world(fine[good][order], kin)
         return float(chi.min()), alts, spread
 
     def evidence(self, best: int, idx: np.ndarray, acc: np.ndarray, a: int, b: int
@@ -819,7 +723,7 @@ class _Grower:
         self.ks += ks
         seeds = s.distinct(np.concatenate([s.coarse, self.cand]),
                            np.concatenate([self.coarse_acc, self.cand_acc]), 8)
-        new = np.setdiff1d(s.near(seeds, s.radius), self.cand)
+        new = np.setdiff1d(s.core.near(seeds, s.radius), self.cand)
         if len(new):
             acc = np.zeros(len(new))
             for k in self.ks:
@@ -836,20 +740,12 @@ class _Grower:
                 np.concatenate([self.coarse_acc, self.cand_acc]))
 
 
-def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # noqa: PLR0913
+def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None,  # noqa: PLR0913
+                 settings: TwoContactSettings | None = None, *,
                  residual: np.ndarray | None = None, detected: np.ndarray | None = None,
                  detection: str = "model", uncertainty: Uncertainty | None = None,
-                 threshold: Any = 2.0, noise_std: Any = None, gain: float = 200.0,
-                 friction: Any = "robot", method: str = "exact", torque_hold: str = "zoh",
-                 mu: float = 0.5, spacing: float = DEFAULT_SPACING,
-                 surface: Surface | None = None, window: float = 0.05,
-                 alpha: float = 1e-4, misfit_floor: float = 1.5, min_windows: int = 2,
-                 stride: int = 5, n_coarse: int = 2000, radius: float = 0.03,
-                 ambiguity_radius: float = 0.02, ambiguity_chi2: float = 9.0,
-                 force_sd_max: float = 0.5, block: float = 0.0,
-                 force_smoothing: float = 0.02, seed: int = 0,
-                 progress: bool = False, noise: Any = None,
-                 n_sigma: float = 4.0) -> TwoContactLocalization:
+                 surface: Surface | None = None, progress: bool = False, noise: Any = None,
+                 n_sigma: float = 4.0, **options: Any) -> TwoContactLocalization:
     """Up to two simultaneous contacts at every sample of a log (the module doc has the method).
 
     Args:
@@ -859,34 +755,13 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
         residual: The momentum residual (N, nv) (default: computed with ``gain``/``friction``).
         detected: Contact flags (N,); default from ``detection`` as in
             :func:`~forceobs.observers.contact.localize.localize`.
-        detection, uncertainty, threshold: ``"model"`` (uncertainty-aware thresholds) or
-            ``"constant"`` (``max_j |r_j| > threshold``, N m).
-        noise_std: Residual noise per joint in N m; default the thresholds' (``"model"``) or
-            measured on the residual (:func:`~forceobs.observers.contact.detect.noise_sigma`);
-            :func:`resolution_noise` on every joint when each is below it (a noise-free
-            log).
-        gain, friction, method, torque_hold: The momentum observer.
-        mu: Friction coefficient of the cones.
-        spacing, surface: The candidate surface (sampled at ``spacing`` unless given).
-        window: Length in s of the windows of the one-or-two test.
-        alpha: Probability of a false "two" per window with the noise alone.
-        misfit_floor: Factor on the chi-square quantile: the misfit one contact leaves beyond
-            the noise (surface sampling, the search) in units of the quantile.
-        min_windows: Consecutive "two" windows that make a two-contact segment.
-        stride: Every ``stride``-th sample enters the searches (scaled back).
-        n_coarse: Surface points of the global searches.
-        radius: Local search radius in m.
-        ambiguity_radius: A contact whose evidence spreads (RMS) over more than half of this
-            (m) is ambiguous.
-        ambiguity_chi2: -2 log-likelihood margin under which another body (or a point of its
-            own beyond ``ambiguity_radius * sqrt(ambiguity_chi2) / 2``) explains as well.
-        force_sd_max: A contact's force magnitude whose standard deviation exceeds this
-            fraction of it is flagged (0.5: not two standard deviations from zero).
-        block: The pair search holds each force in its link's frame over blocks of ``block``
-            s (a push held, not a tap: its force changes little in that time); 0: both forces
-            free at every sample (the weakest assumption, rarely identifiable).
-        force_smoothing: Zero-phase moving average of the forces in s (0: none).
-        seed: Seed of the coarse surface sample.
+        settings: The :class:`~.settings.TwoContactSettings` (default its defaults); keyword
+            ``options`` replace single fields (``window=0.1``).
+        detection, uncertainty: ``"model"`` (uncertainty-aware thresholds) or ``"constant"``
+            (``max_j |r_j| > threshold``, N m).
+        surface: The candidate surface (sampled at ``spacing`` unless given).
+        noise, n_sigma: The model detection's noise and margin (as for
+            :func:`~.localize.localize`).
         progress: Progress bar on stderr (only on a terminal).
 
     Returns:
@@ -902,6 +777,10 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
     from forceobs.observers.contact.detect import noise_sigma
     from forceobs.observers.contact.detect import thresholds as model_thresholds
 
+    st = with_options(settings or TwoContactSettings(), options)
+    (threshold, noise_std, gain, friction, method, torque_hold, mu, spacing, window, alpha,
+     misfit_floor, min_windows, stride, n_coarse, radius, ambiguity_radius, ambiguity_chi2,
+     force_sd_max, block, force_smoothing, seed) = (getattr(st, f.name) for f in fields(st))
     log.validate(robot)
     n, nv = len(log.t), robot.nv
     if detection not in ("model", "constant"):
@@ -968,7 +847,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None, *,
                            noise_std=sigma, gain=gain, friction=friction, method=method,
                            torque_hold=torque_hold, seed=seed)
     S = loc.surface
-    scorer = PairScorer(robot, S, sigma, loc.mu)
+    scorer = PairScorer(robot, S, sigma, loc.mu, core=loc.core)
     h = float(np.median(np.diff(log.t)))
     K = float(np.min(np.atleast_1d(gain)))
     n_corr = max(1.0, 1.0 / (K * h))
@@ -1158,7 +1037,7 @@ def _write_single(out: TwoContactLocalization, search: _TwoSearch, a: int, b: in
     for k in range(a, b):
         f, c, p = sc.single(np.array([best]), sc.at(search.Q[k]), search.R[k])
         out.link[k, slot] = li
-        out.point_link[k, slot] = sc.points[best]
+        out.point_link[k, slot] = sc.core.link_points[best]
         out.point_world[k, slot] = p[0]
         out.force[k, slot] = f[0]
         out.cost[k] = c[0]
@@ -1178,7 +1057,7 @@ def _write_pair(out: TwoContactLocalization, search: _TwoSearch, a: int, b: int,
     f1, f2, c = pair_lsq(A1, D1, A2, D2, search.R[a:b] / sc.sigma)   # all samples at once
     for s, (i, f, p) in enumerate(((i1, f1, p1), (i2, f2, p2))):
         out.link[a:b, s] = int(S.link[i])
-        out.point_link[a:b, s] = sc.points[i]
+        out.point_link[a:b, s] = sc.core.link_points[i]
         out.point_world[a:b, s] = p
         out.force[a:b, s] = f
         out.uncertainty[a:b, s] = fit.spread[s]

@@ -17,7 +17,13 @@ import pinocchio as pin
 from numpy.typing import ArrayLike
 
 from forceobs.errors import InvalidParameter, finite_array
-from forceobs.model.spatial import line_of_action, se3, shift_wrench, transform_wrench
+from forceobs.model.spatial import (
+    line_of_action,
+    se3,
+    shift_wrench,
+    tangent_basis,
+    transform_wrench,
+)
 
 
 def sensor_matrix(r: np.ndarray) -> np.ndarray:
@@ -87,9 +93,7 @@ def contact_point_on_plane(wrench: np.ndarray, plane_point: ArrayLike, plane_nor
     if np.linalg.norm(n) == 0:
         raise InvalidParameter("plane_normal", n.tolist(), "must be a non-zero vector")
     n = n / np.linalg.norm(n)
-    a = np.cross(n, [1.0, 0.0, 0.0] if abs(n[0]) < 0.9 else [0.0, 1.0, 0.0])
-    a /= np.linalg.norm(a)
-    b = np.cross(n, a)
+    a, b = tangent_basis(n)
     Wp = shift_wrench(W, p0)          # moments about the plane point
     f, m = Wp[:, :3], Wp[:, 3:]
     fn = f @ n
