@@ -164,22 +164,24 @@ def test_a_single_push_is_not_reported_as_two(panda, two_pushes):
     assert np.median(err) < 0.01
     assert np.nanmax(res.single_misfit[later]) < 1
     # the push's event, one contact throughout: the point of the least misfit summed over the
-    # hold, found here by brute force (every surface sample of the hand, the force per sample
-    # by NNLS in the friction cone, the point Jacobian from Pinocchio's), and the force there
-    ref, f_ref = _brute_force_single(panda, log, res, hold, "panda_hand")
+    # hold, found here independently (every surface sample of the hand, each force by NNLS in
+    # its friction cone, Pinocchio's joint Jacobian; the best few samples then moved along
+    # their tangent planes by Nelder-Mead), and the NNLS force at the reported point
+    ref, f_ref = _least_misfit_point(panda, log, res, hold, "panda_hand")
     mid = np.flatnonzero(hold)[len(np.flatnonzero(hold)) // 2]
-    assert np.linalg.norm(res.point_world[mid, 0] - ref) < 0.005        # one surface cell
+    assert np.linalg.norm(res.point_world[mid, 0] - ref) < 0.001
     rel = np.linalg.norm(res.force[hold, 0] - f_ref, axis=1) / np.linalg.norm(f_ref, axis=1)
     assert np.median(rel) < 0.03
     assert not res.ambiguous[hold, 0].any()     # seven joints move the hand: determined
 
 
-def _brute_force_single(robot, log, res, hold, link, mu=0.5, m=8, stride=15):
-    """The surface sample of ``link`` whose best push (NNLS in an ``m``-edge cone, per sample)
-    explains the residual over ``hold`` best, with the residual weighted by the reported noise:
-    its world position at the middle sample of ``hold``, and per hold sample the NNLS force at
-    the point ``res`` reports (world axes, N)."""
+def _least_misfit_point(robot, log, res, hold, link, mu=0.5, m=8, stride=15):
+    """World point (at the middle sample of ``hold``) on ``link`` whose best push per sample
+    (NNLS in an ``m``-edge cone about the inward normal) explains the residual summed over every
+    ``stride``-th sample of ``hold`` best, weighted by the reported noise; and the NNLS force
+    (N, world axes) at the reported point per sample of ``hold``."""
     import pinocchio as pin
+    from scipy.optimize import minimize
 
     from forceobs.observers.contact.surface import surface_from_robot
 
@@ -187,37 +189,47 @@ def _brute_force_single(robot, log, res, hold, link, mu=0.5, m=8, stride=15):
     S = surface_from_robot(robot, [link], seed=1)
     j = int(S.joints[0])
     sigma = np.asarray(res.settings["noise_std"])
-    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
     def at(k):
         pin.computeJointJacobians(model, data, log.q[k])
-        return pin.getJointJacobian(model, data, j, lwa), data.oMi[j].translation.copy()
+        J = pin.getJointJacobian(model, data, j, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        return J, data.oMi[j].rotation.copy(), data.oMi[j].translation.copy()
 
-    def nnls_push(J, o, p, n, r):
-        """Best push at world point ``p`` (normal ``n``): force, squared weighted misfit."""
-        A = (J[:3] - pin.skew(p - o) @ J[3:]).T / sigma[:, None]            # (nv, 3)
+    def tangents(n):
         t1 = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.5 else [0, 1.0, 0])
         t1 /= np.linalg.norm(t1)
-        t2 = np.cross(n, t1)
+        return t1, np.cross(n, t1)
+
+    def push(kin, p, n, r):
+        """Best push at joint-frame point ``p`` (normal ``n``): world force, weighted misfit."""
+        J, R, o = kin
+        A = (J[:3] - pin.skew(R @ p) @ J[3:]).T / sigma[:, None]             # (nv, 3)
+        t1, t2 = tangents(R @ n)
         th = 2 * np.pi * np.arange(m) / m
-        E = (-n[:, None] + mu * (np.cos(th) * t1[:, None] + np.sin(th) * t2[:, None]))
+        E = -(R @ n)[:, None] + mu * (np.cos(th) * t1[:, None] + np.sin(th) * t2[:, None])
         lam, rn = nnls(A @ E, r / sigma)
         return E @ lam, rn * rn
 
     ks = np.flatnonzero(hold)
-    cost = np.zeros(len(S))
-    for k in ks[::stride]:
-        J, o = at(k)
-        pos, nrm = S.world(data)
-        cost += [nnls_push(J, o, p, n, res.residual[k])[1] for p, n in zip(pos, nrm, strict=True)]
-    best = int(np.argmin(cost))
-    J, o = at(ks[len(ks) // 2])
-    ref = S.world(data, np.array([best]))[0][0]
+    kins = {k: at(k) for k in ks[::stride]}
+
+    def summed(i, uv):
+        t1, t2 = tangents(S.normals[i])
+        p = S.points[i] + uv[0] * t1 + uv[1] * t2
+        return sum(push(kin, p, S.normals[i], res.residual[k])[1] for k, kin in kins.items())
+
+    cost = np.array([summed(i, np.zeros(2)) for i in range(len(S))])
+    fits = [(minimize(lambda uv, i=i: summed(i, uv), np.zeros(2), method="Nelder-Mead",
+                      options={"xatol": 1e-5, "fatol": 1e-6}), i) for i in np.argsort(cost)[:4]]
+    fit, i = min(fits, key=lambda x: x[0].fun)
+    t1, t2 = tangents(S.normals[i])
+    J, R, o = at(ks[len(ks) // 2])
+    ref = R @ (S.points[i] + fit.x[0] * t1 + fit.x[1] * t2) + o
     forces = []
     for k in ks:
-        J, o = at(k)
-        n = S.world(data, np.array([best]))[1][0]
-        forces.append(nnls_push(J, o, res.point_world[k, 0], n, res.residual[k])[0])
+        kin = at(k)
+        p = kin[1].T @ (res.point_world[k, 0] - kin[2])                     # joint frame
+        forces.append(push(kin, p, S.normals[i], res.residual[k])[0])
     return ref, np.array(forces)
 
 
@@ -301,3 +313,28 @@ def test_overlapping_pushes_on_a_noise_free_log_are_still_two(panda):
     assert set(np.array(res.link_names(1))[both]) == {"panda_link5"}
     e2 = np.linalg.norm(res.point_world[both, 1] - truth.point[both, 1], axis=1)
     assert np.median(e2) < 0.025
+
+
+def test_one_result_type_with_a_contacts_axis():
+    """A hand-built two-slot result: a slot without the axis, its link names, its flags; a
+    one-contact result is its own slot 0 and has no slot 1."""
+    from forceobs.observers.contact import Localization
+
+    n = 3
+    link = np.array([[0, -1], [0, 1], [-1, -1]])
+    pw = np.arange(n * 2 * 3, dtype=float).reshape(n, 2, 3)
+    two = Localization(np.arange(n) * 1e-3, np.array([True, True, False]), link, ["a", "b"],
+                       pw, pw + 1, pw + 2, np.ones((n, 2)), np.array([[0, 0], [0, 1], [0, 0]],
+                                                                      bool),
+                       np.zeros(n), np.zeros((n, 7)), n_contacts=np.array([1, 2, 0]))
+    assert two.n_slots == 2
+    second = two.contact(1)
+    assert second.n_slots == 1
+    assert second.detected.tolist() == [False, True, False]
+    assert second.point_link[1].tolist() == [9.0, 10.0, 11.0]
+    assert second.ambiguous.tolist() == [False, True, False]
+    assert two.link_names(0) == ["a", "a", ""] and two.link_names(1) == ["", "b", ""]
+    one = two.contact(0)
+    assert one.contact(0) is one
+    with pytest.raises(InvalidParameter, match="slot"):
+        one.contact(1)

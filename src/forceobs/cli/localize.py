@@ -114,30 +114,38 @@ def run(args: argparse.Namespace) -> int:
     args.free_log = free
     residual = momentum_residual(robot, log, gain=gain, friction=friction,
                                  torque_hold=args.torque_hold)
+    common = {"residual": residual, "gain": gain, "friction": friction, "noise": free,
+              "n_sigma": args.n_sigma, "torque_hold": args.torque_hold,
+              "threshold": per_joint("--threshold", args.threshold),
+              "noise_std": per_joint("--noise-std", args.noise_std), "mu": args.mu,
+              "spacing": args.spacing, "seed": args.seed, "detection": args.detection,
+              "uncertainty": unc, "progress": sys.stderr.isatty()}
     if args.contacts == 2:
-        return _run_two(args, robot, log, links, residual, friction, per_joint, out, unc)
-    res = localize(robot, log, links, residual=residual, gain=gain, friction=friction,
-                   noise=free, n_sigma=args.n_sigma,
-                   torque_hold=args.torque_hold, threshold=per_joint("--threshold",
-                                                                     args.threshold),
-                   noise_std=per_joint("--noise-std", args.noise_std), mu=args.mu,
-                   n_particles=args.particles, spacing=args.spacing, seed=args.seed,
-                   record_particles=args.record_particles, detection=args.detection,
-                   uncertainty=unc, progress=sys.stderr.isatty())
+        from forceobs.observers.contact.multi import localize_two
+
+        res = localize_two(robot, log, links, **common)
+    else:
+        res = localize(robot, log, links, n_particles=args.particles,
+                       record_particles=args.record_particles, **common)
     settings = {"log": str(args.log), "robot": args.robot, "gain": _jsonable_gain(gain),
                 "gain_auto": None if choice is None else choice.to_dict(),
                 "free": None if args.free is None else str(args.free),
                 "n_sigma": args.n_sigma,
                 "friction": None if friction is None else friction.to_dict(),
                 "torque_hold": args.torque_hold, **res.settings}
-    extra = dict(log_clock(log, res.t))
     if res.body is not None:
-        # the rigid body per sample (index into settings["bodies"], -1 none): the links fixed
-        # to one joint, which the residual cannot tell apart
-        extra["body"] = np.asarray(res.body)
         settings["bodies"] = [list(b) for b in res.bodies]
-    write_localization(out, res, settings, robot.dof_names, atomic_path, extra=extra)
+    write_localization(out, res, settings, robot.dof_names, atomic_path,
+                       extra=dict(log_clock(log, res.t)))
     record_output_file(out, "localize")
+    if res.n_slots > 1:
+        found = sorted({n for s in range(res.n_slots) for n in res.link_names(s) if n})
+        assert res.n_contacts is not None
+        print(f"wrote {out}: {len(res.t)} samples, contact detected in "
+              f"{int(res.detected.sum())}, two contacts in {int((res.n_contacts == 2).sum())}"
+              + (f", on {', '.join(found)}" if found else "")
+              + f", ambiguous in {int(res.ambiguous.any(axis=1).sum())}", file=sys.stderr)
+        return 0
     bare = res.settings.get("links_without_geometry") or []
     if bare:
         print(f"warning: {len(bare)} moving link(s) have no collision geometry and are never "
@@ -164,49 +172,30 @@ def print_events(robot, log, res) -> None:
         print(line)
 
 
-def _run_two(args: argparse.Namespace, robot, log, links, residual, friction, per_joint,  # noqa: PLR0913
-             out: Path, unc) -> int:
-    """``--contacts 2``: :func:`~forceobs.observers.contact.multi.localize_two`."""
-    from forceobs.io.files import atomic_path
-    from forceobs.observers.contact.multi import localize_two
-
-    res = localize_two(robot, log, links, residual=residual, gain=args.gain_value,
-                       friction=friction, noise=args.free_log, n_sigma=args.n_sigma,
-                       torque_hold=args.torque_hold,
-                       threshold=per_joint("--threshold", args.threshold),
-                       noise_std=per_joint("--noise-std", args.noise_std), mu=args.mu,
-                       spacing=args.spacing, seed=args.seed, detection=args.detection,
-                       uncertainty=unc, progress=sys.stderr.isatty())
-    first = res.contact(0)
-    first.detected = res.detected
-    second = res.contact(1)
-    extra = {**log_clock(log, res.t), "n_contacts": res.n_contacts, "link2": second.link,
-             "ambiguous2": second.ambiguous, "point_link2": second.point_link,
-             "point_world2": second.point_world, "force2": second.force,
-             "uncertainty2": second.uncertainty, "single_misfit": res.single_misfit}
-    settings = {"log": str(args.log), "robot": args.robot,
-                "gain": _jsonable_gain(args.gain_value), "n_sigma": args.n_sigma,
-                "friction": None if friction is None else friction.to_dict(),
-                "torque_hold": args.torque_hold, **res.settings}
-    write_localization(out, first, settings, robot.dof_names, atomic_path, extra=extra)
-    record_output_file(out, "localize")
-    found = sorted({n for s in (0, 1) for n in res.link_names(s) if n})
-    print(f"wrote {out}: {len(res.t)} samples, contact detected in {int(res.detected.sum())}, "
-          f"two contacts in {int((res.n_contacts == 2).sum())}"
-          + (f", on {', '.join(found)}" if found else "")
-          + f", ambiguous in {int(res.ambiguous.any(axis=1).sum())}", file=sys.stderr)
-    return 0
-
-
 def _jsonable_gain(gain) -> float | list[float]:
     return gain.tolist() if isinstance(gain, np.ndarray) and gain.ndim else float(gain)
 
 
 def write_localization(out: Path, res, settings: dict, dof_names: list[str],
                        atomic_path, extra: dict[str, np.ndarray] | None = None) -> None:
-    """Write a :class:`~forceobs.observers.contact.localize.Localization` as .npz or .csv
-    (``extra``: more per-sample columns, (N,) or (N, 3), after the others)."""
-    extra = extra or {}
+    """Write a :class:`~forceobs.observers.contact.localize.Localization` as .npz or .csv:
+    the first contact's columns, then ``extra`` (more per-sample columns, (N,) or (N, 3)), then
+    the rigid body, or with a contacts axis each further slot's columns (suffixed ``2``) with
+    ``n_contacts`` and ``single_misfit``."""
+    extra = dict(extra or {})
+    if res.n_slots > 1:
+        second = res.contact(1)
+        extra.update({"n_contacts": res.n_contacts, "link2": second.link,
+                      "ambiguous2": second.ambiguous, "point_link2": second.point_link,
+                      "point_world2": second.point_world, "force2": second.force,
+                      "uncertainty2": second.uncertainty, "single_misfit": res.single_misfit})
+        detected = res.detected
+        res = res.contact(0)
+        res.detected = detected
+    elif res.body is not None:
+        # the rigid body per sample (index into settings["bodies"], -1 none): the links fixed
+        # to one joint, which the residual cannot tell apart
+        extra["body"] = np.asarray(res.body)
     fu = getattr(res, "force_uncertainty", None)
     fu = None if fu is None or np.ndim(fu) != 1 else fu
     with atomic_path(out) as tmp:

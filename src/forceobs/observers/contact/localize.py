@@ -117,29 +117,33 @@ class ContactEstimate:
 
 @dataclass
 class Localization:
-    """The localizer over a log (one row per sample).
+    """Contacts over a log, one row per sample: of :func:`localize` (one contact: per-contact
+    arrays without a contacts axis) or of :func:`~.multi.localize_two` (a contacts axis of 2:
+    slot 0 the contact that was there first, slot 1 the second).
 
     Attributes:
         t: Time in s (N,).
         detected: (N,) bool.
-        link: (N,) link index into ``links`` or -1.
+        link: (N,) or (N, C) link index into ``links``, -1 when none.
         links: Link names.
-        point_link: (N, 3) m in the link frame (NaN when not detected).
-        point_world: (N, 3) m, world.
-        force: (N, 3) N, world axes.
-        uncertainty: (N,) m.
-        ambiguous: (N,) bool.
-        cost: (N,) normalised misfit.
+        point_link: (N, 3) or (N, C, 3) m in the link frame (NaN when none).
+        point_world: The same in m, world.
+        force: (N, 3) or (N, C, 3) N, world axes (zero when none).
+        uncertainty: (N,) or (N, C) m.
+        ambiguous: (N,) or (N, C) bool: cannot be told apart (docs/contact.md).
+        cost: (N,) noise-normalised misfit of the answer at the sample.
         residual: (N, nv) the residual used, N m.
         particles: (N, n_particles, 3) world positions of the particles when recorded, else None.
-        settings: How it was made.
+        settings: How it was made (``settings["events"]``, ``settings["pairs"]``: why flagged).
         body: (N,) index into ``bodies`` of the rigid body touched (the links fixed to one
             joint, which the residual cannot tell apart), -1 when none.
         bodies: Per rigid body, the names of its links.
-        force_uncertainty: (N,) N: radius about ``force`` holding the true force at 95 % (the
-            residual's uncertainty at the sample through the point's Jacobian, and the spread
-            of the forces of the event's consistent points); NaN when not detected, inf when
-            the point lies on a link that was not searched.
+        force_uncertainty: (N,) N: radius about ``force`` holding the true force at 95 %; NaN
+            when not detected, inf when the point lies on a link that was not searched.
+        n_contacts: (N,) contacts reported (two-contact search, else None).
+        single_misfit: (N,) one contact's misfit over its chi-square limit (two-contact search).
+        alternatives: Per two-contact segment ``(start, stop, slot)``: world points (its middle
+            sample) that explain it as well, best first.
     """
 
     t: np.ndarray
@@ -158,10 +162,32 @@ class Localization:
     body: np.ndarray | None = None
     bodies: list[tuple[str, ...]] = field(default_factory=list)
     force_uncertainty: np.ndarray | None = None
+    n_contacts: np.ndarray | None = None
+    single_misfit: np.ndarray | None = None
+    alternatives: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict)
 
-    def link_names(self) -> list[str]:
-        """Per-sample link name (``""`` when none)."""
-        return [self.links[i] if i >= 0 else "" for i in self.link]
+    @property
+    def n_slots(self) -> int:
+        """Contacts per sample the arrays hold: 1 without a contacts axis."""
+        return 1 if np.ndim(self.link) == 1 else int(np.shape(self.link)[1])
+
+    def contact(self, slot: int) -> Localization:
+        """One contact slot as a result without a contacts axis (``detected``: the slot holds
+        a contact)."""
+        if not (isinstance(slot, (int, np.integer)) and 0 <= slot < self.n_slots):
+            raise InvalidParameter("slot", slot, "use 0 (the first contact)"
+                                   + (" or 1 (the second)" if self.n_slots > 1 else ""))
+        if self.n_slots == 1:
+            return self
+        return Localization(self.t, self.link[:, slot] >= 0, self.link[:, slot].copy(),
+                            list(self.links), self.point_link[:, slot].copy(),
+                            self.point_world[:, slot].copy(), self.force[:, slot].copy(),
+                            self.uncertainty[:, slot].copy(), self.ambiguous[:, slot].copy(),
+                            self.cost.copy(), self.residual, settings=dict(self.settings))
+
+    def link_names(self, slot: int = 0) -> list[str]:
+        """Per-sample link name of a slot (``""`` when none)."""
+        return [self.links[i] if i >= 0 else "" for i in self.contact(slot).link]
 
 
 # ---------------------------------------------------------------------- the filter

@@ -181,10 +181,7 @@ class PairScorer:
     def single(self, idx: np.ndarray, kin: Kinematics, r: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Best single push at each point: force (P, 3), cost (P,), world position (P, 3)."""
-        A, D, pos = self.terms(idx, kin)
-        rw = r / self.sigma
-        f, c = cone_lsq(A @ A.transpose(0, 2, 1), A @ rw, float(rw @ rw), D)
-        return f, c, pos
+        return self.core.scores(np.atleast_1d(idx), kin, r, self.sigma)
 
     def pair(self, i1: np.ndarray | int, i2: np.ndarray | int, kin: Kinematics, r: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -199,69 +196,8 @@ class PairScorer:
         return f1, f2, c, np.broadcast_to(p1, (P, 3)), np.broadcast_to(p2, (P, 3))
 
 
-# ---------------------------------------------------------------------- results
-@dataclass
-class TwoContactLocalization:
-    """Up to two contacts per sample of a log.
-
-    Slot 0 is the contact that was there first (or the only one); slot 1 the second.
-
-    Attributes:
-        t: Time in s (N,).
-        detected: A contact is detected (N,).
-        n_contacts: 0, 1 or 2 contacts reported (N,).
-        links: Link names (``link`` indexes into it).
-        link: (N, 2) link index per contact, -1 when none.
-        point_link: (N, 2, 3) m in each link's frame (NaN when none).
-        point_world: (N, 2, 3) m, world.
-        force: (N, 2, 3) N, world axes (zero when none).
-        uncertainty: (N, 2) m: evidence-weighted RMS distance around each point (at least the
-            link's RMS radius on a body moved by fewer than four joints).
-        ambiguous: (N, 2) the contact cannot be told apart (see the module doc).
-        single_misfit: (N,) the window's single-contact misfit over its chi-square threshold
-            (> 1: one contact does not explain the residual).
-        cost: (N,) noise-normalised misfit of the answer reported at the sample.
-        residual: (N, nv) N m.
-        alternatives: Per two-contact segment (start, stop, slot) -> world points (at the
-            segment's middle sample) of other bodies, or of its own beyond 3 cm, that explain
-            it as well (within ``ambiguity_chi2``, the other contact held), best first.
-        settings: How it was made; ``settings["pairs"]`` lists per two-contact segment its
-            time span, links, ``ambiguous``, ``misfit`` (the best pair's over its chi-square
-            limit: > 1, two fixed pushes do not explain it) and per contact the reasons
-            (``point_sd`` m, ``point_sd_linear`` m, ``force_sd`` relative, ``rival_chi2``,
-            ``few_joints``).
-    """
-
-    t: np.ndarray
-    detected: np.ndarray
-    n_contacts: np.ndarray
-    links: list[str]
-    link: np.ndarray
-    point_link: np.ndarray
-    point_world: np.ndarray
-    force: np.ndarray
-    uncertainty: np.ndarray
-    ambiguous: np.ndarray
-    single_misfit: np.ndarray
-    cost: np.ndarray
-    residual: np.ndarray
-    alternatives: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict)
-    settings: dict[str, Any] = field(default_factory=dict)
-
-    def contact(self, slot: int) -> Localization:
-        """One contact slot (0 or 1) as a single-contact :class:`Localization`."""
-        if slot not in (0, 1):
-            raise InvalidParameter("slot", slot, "use 0 (the first contact) or 1 (the second)")
-        has = self.link[:, slot] >= 0
-        return Localization(self.t, has, self.link[:, slot].copy(), list(self.links),
-                            self.point_link[:, slot].copy(), self.point_world[:, slot].copy(),
-                            self.force[:, slot].copy(), self.uncertainty[:, slot].copy(),
-                            self.ambiguous[:, slot].copy(), self.cost.copy(), self.residual,
-                            settings=dict(self.settings))
-
-    def link_names(self, slot: int) -> list[str]:
-        """Per-sample link name of a slot (``""`` when none)."""
-        return [self.links[i] if i >= 0 else "" for i in self.link[:, slot]]
+#: The two-contact search's result is a :class:`~.localize.Localization` with a contacts axis.
+TwoContactLocalization = Localization
 
 
 # ---------------------------------------------------------------------- the batch
@@ -537,26 +473,12 @@ class _TwoSearch:
 
     def information(self, pts: list[int], a: int, b: int,
                     priors: list[list[tuple[int, int]]]) -> tuple[np.ndarray, list[float], int]:
-        """The pair's own information: the Fisher information of the two points' tangent
-        coordinates over the event, and how well each force magnitude is determined.
-
-        Per sample of ``a:b`` the weighted residual is ``A1^T f1 + A2^T f2`` plus unit noise
-        (``n_corr`` samples per independent measurement); on a segment of ``priors[s]`` point
-        ``s`` is alone. Moving a point by ``u`` along its tangents ``t`` changes its torque by
-        ``J_ang^T (t u x f)``. The forces are nuisance parameters per sample, free only along
-        the face of their cone they lie on (:func:`free_directions`: a push at the edge of its
-        cone cannot turn further out), and profiled out:
-        ``I = sum_k G_k^T (1 - F_k F_k^+) G_k / n_corr``.
-
-        Returns:
-            ``I (4, 4)`` (point 0's two coordinates, then point 1's, in m^-2); per slot the
-            median over ``a:b`` of the noise's standard deviation of the force magnitude over
-            the magnitude (averaged over the force smoothing window: the force-difference
-            direction the two Jacobians hardly tell apart shows here); the number of samples
-            used. The linear information ignores the cones that are not active at the
-            optimum, which bound the points' valleys (the pair's points are mostly pinned by
-            them): :meth:`profile` gives the evidence itself.
-        """
+        """The Fisher information of the pair's four tangent coordinates over ``a:b`` (each
+        point also alone on its segments ``priors[s]``), the forces profiled out per sample along
+        the cone faces they lie on (:func:`free_directions`): ``I (4, 4)`` in 1/m^2, per slot
+        the median relative noise of the force magnitude, and the samples used. The linear
+        information misses the inactive cones that bound the valleys: :meth:`profile` gives
+        the evidence (docs/two-contacts.md, "The linear information is not enough")."""
         sc = self.scorer
 
         def grads(i: int, kin: Kinematics, f: np.ndarray) -> np.ndarray:
@@ -611,14 +533,10 @@ class _TwoSearch:
 
     def rivals(self, s: int, pts: list[int], a: int, b: int, prior: list[tuple[int, int]]
                ) -> tuple[float, np.ndarray, float]:
-        """How much worse the best far rival of point ``s`` explains the event: the least
-        misfit (in -2 log-likelihood over the estimate's) of a point of another body, or of its
-        own beyond ``far_distance``, paired with the other point held on ``a:b`` and alone on
-        ``prior``; over the coarse surface (every fourth search sample: a ranking), then near
-        its best few (every second: two correlation times apart, as the single-contact
-        event search). Also the world points of
-        the rivals within ``ambiguity_chi2`` (at the middle sample, best first, at most 5) and
-        their evidence-weighted RMS distance to the estimate (0 when none)."""
+        """The best far rival of point ``s`` (another body, or its own beyond
+        ``far_distance``; the other point held on ``a:b``, alone on ``prior``): its misfit over
+        the estimate's in -2 log-likelihood, the world points (middle sample) of the rivals
+        within ``ambiguity_chi2`` (best first, at most 5) and their weighted RMS distance (m)."""
         S = self.S
         fixed, moving = pts[1 - s], pts[s]
         km = (a + b) // 2
@@ -745,7 +663,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None,  #
                  residual: np.ndarray | None = None, detected: np.ndarray | None = None,
                  detection: str = "model", uncertainty: Uncertainty | None = None,
                  surface: Surface | None = None, progress: bool = False, noise: Any = None,
-                 n_sigma: float = 4.0, **options: Any) -> TwoContactLocalization:
+                 n_sigma: float = 4.0, **options: Any) -> Localization:
     """Up to two simultaneous contacts at every sample of a log (the module doc has the method).
 
     Args:
@@ -765,7 +683,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None,  #
         progress: Progress bar on stderr (only on a terminal).
 
     Returns:
-        A :class:`TwoContactLocalization`.
+        A :class:`~.localize.Localization` with a contacts axis of 2.
 
     Raises:
         InvalidParameter: A bad option (named with what to pass instead).
@@ -858,11 +776,12 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None,  #
                         block=int(round(block / h)) if block > 0 else 0,
                         rng=np.random.default_rng(seed), force_sd_max=float(force_sd_max),
                         n_smooth=int(round(force_smoothing / h)) | 1)
-    out = TwoContactLocalization(
-        log.t.copy(), detected.copy(), np.zeros(n, int), list(S.names), np.full((n, 2), -1),
+    n_contacts, single_misfit = np.zeros(n, int), np.full(n, np.nan)
+    out = Localization(
+        log.t.copy(), detected.copy(), np.full((n, 2), -1), list(S.names),
         np.full((n, 2, 3), np.nan), np.full((n, 2, 3), np.nan), np.zeros((n, 2, 3)),
-        np.full((n, 2), np.nan), np.zeros((n, 2), bool), np.full(n, np.nan), np.full(n, np.nan),
-        residual)
+        np.full((n, 2), np.nan), np.zeros((n, 2), bool), np.full(n, np.nan), residual,
+        n_contacts=n_contacts, single_misfit=single_misfit)
     m = max(int(round(window / h)), 2 * int(stride))
     starts, stops = runs(detected)
     events = list(zip(starts.tolist(), stops.tolist(), strict=True))
@@ -891,7 +810,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None,  #
             e = min(b, k + m)
             fwd.add(k, e)
             _, T = search.refined_misfit(fwd.top(), a, e)
-            out.single_misfit[k:e] = T / n_corr / limit(e - a, 3, 2)
+            single_misfit[k:e] = T / n_corr / limit(e - a, 3, 2)
             if T / n_corr > limit(e - a, 3, 2) and k > a:
                 c = k
                 break
@@ -910,7 +829,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None,  #
             s0 = max(c, k - m)
             bwd.add(s0, k)
             _, T = search.refined_misfit(bwd.top(), s0, b)
-            out.single_misfit[s0:k] = T / n_corr / limit(b - s0, 3, 2)
+            single_misfit[s0:k] = T / n_corr / limit(b - s0, 3, 2)
             if T / n_corr > limit(b - s0, 3, 2):
                 d = k
                 break
@@ -927,7 +846,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None,  #
         mid.add(c, d)
         _, T = search.refined_misfit(mid.top(), c, d) if d > c else (0, 0.0)
         if d > c:
-            out.single_misfit[c:d] = T / n_corr / limit(d - c, 3, 2)
+            single_misfit[c:d] = T / n_corr / limit(d - c, 3, 2)
         if d - c < min_windows * m or T / n_corr <= limit(d - c, 3, 2):
             # the middle is one contact by itself (it moved, or a short second one): three
             # single segments
@@ -981,7 +900,7 @@ def localize_two(robot: Robot, log: JointLog, links: list[str] | None = None,  #
             out.uncertainty[a:b, 0] = one.uncertainty[a:b]
             out.ambiguous[a:b, 0] = one.ambiguous[a:b]
             out.cost[a:b] = one.cost[a:b]
-            out.n_contacts[a:b] = np.where(one.link[a:b] >= 0, 1, 0)
+            n_contacts[a:b] = np.where(one.link[a:b] >= 0, 1, 0)
     if force_smoothing > 0:
         _smooth(out, int(round(force_smoothing / h)) | 1)
     out.settings = {"contacts": 2, "links": list(S.names), "mu": loc.mu, "detection": detection,
@@ -1019,13 +938,14 @@ def _positive(name: str, value: Any, nv: int) -> np.ndarray:
     return a
 
 
-def _write_single(out: TwoContactLocalization, search: _TwoSearch, a: int, b: int,
+def _write_single(out: Localization, search: _TwoSearch, a: int, b: int,
                   g: _Grower, slot: int, point: int | None = None,
                   fit: tuple[float, bool] | None = None) -> None:
     """One contact on ``a:b`` at the grower's best point (refined to its cell), or at
     ``point`` (the pair's estimate of the same contact, from all the event's evidence), in
     ``slot``, with the pair's uncertainty and flag (``fit``)."""
     S, sc = search.S, search.scorer
+    assert out.n_contacts is not None                # a two-contact result
     best = search.refined_misfit(g.top(), a, b)[0] if point is None else int(point)
     li = int(S.link[best])
     if fit is None:
@@ -1046,9 +966,10 @@ def _write_single(out: TwoContactLocalization, search: _TwoSearch, a: int, b: in
         out.n_contacts[k] = 1
 
 
-def _write_pair(out: TwoContactLocalization, search: _TwoSearch, a: int, b: int, fit: _Fit
+def _write_pair(out: Localization, search: _TwoSearch, a: int, b: int, fit: _Fit
                 ) -> None:
     S, sc = search.S, search.scorer
+    assert out.n_contacts is not None                # a two-contact result
     i1, i2 = fit.idx
     terms = [[sc.terms(np.array([i]), sc.at(search.Q[k])) for i in (i1, i2)]
              for k in range(a, b)]                   # per sample: (A, D, world point) each
@@ -1066,7 +987,7 @@ def _write_pair(out: TwoContactLocalization, search: _TwoSearch, a: int, b: int,
     out.n_contacts[a:b] = 2
 
 
-def _smooth(out: TwoContactLocalization, n_win: int) -> None:
+def _smooth(out: Localization, n_win: int) -> None:
     """Zero-phase moving average of each slot's force over its runs of one link."""
     if n_win <= 1:
         return
