@@ -1,8 +1,8 @@
 """Two simultaneous contacts (observers/contact/multi.py): the pair least squares against NNLS,
 the cone faces of a constrained optimum by hand, two pushes on the Panda found against the
 simulation's truth (and not flagged), a second push the residual cannot place flagged, one push
-never reported as two and answered as the single-contact localizer answers it, options and the
-CLI's second-contact columns."""
+never reported as two and its point the least misfit over the event (by brute force), options
+and the CLI's second-contact columns."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from scipy.optimize import nnls
 from forceobs.cli import main
 from forceobs.errors import InvalidParameter
 from forceobs.observers.contact import localize_two_contacts
-from forceobs.observers.contact.localize import cone_generators, localize_contact
+from forceobs.observers.contact.core import cone_generators
 from forceobs.observers.contact.multi import free_directions, pair_lsq
 from forceobs.sim.pushes import Push, push_truth, simulate_pushes
 
@@ -163,14 +163,74 @@ def test_a_single_push_is_not_reported_as_two(panda, two_pushes):
     err = np.linalg.norm(res.point_world[hold, 0] - truth.point[hold, 2], axis=1)
     assert np.median(err) < 0.01
     assert np.nanmax(res.single_misfit[later]) < 1
-    # the push's event, one contact throughout, is answered as the single-contact localizer
-    # answers it (localize_two_contacts asks it to settle that event only)
-    one = localize_contact(panda, log, detection="constant", threshold=1.0, seed=1,
-                           force_smoothing=0.0)
-    ev = hold
-    np.testing.assert_array_equal(res.link[ev, 0], one.link[ev])
-    np.testing.assert_array_equal(res.ambiguous[ev, 0], one.ambiguous[ev])
-    np.testing.assert_allclose(res.point_world[ev, 0], one.point_world[ev], atol=1e-12)
+    # the push's event, one contact throughout: the point of the least misfit summed over the
+    # hold, found here independently (every surface sample of the hand, each force by NNLS in
+    # its friction cone, Pinocchio's joint Jacobian; the best few samples then moved along
+    # their tangent planes by Nelder-Mead), and the NNLS force at the reported point
+    ref, f_ref = _least_misfit_point(panda, log, res, hold, "panda_hand")
+    mid = np.flatnonzero(hold)[len(np.flatnonzero(hold)) // 2]
+    assert np.linalg.norm(res.point_world[mid, 0] - ref) < 0.001
+    rel = np.linalg.norm(res.force[hold, 0] - f_ref, axis=1) / np.linalg.norm(f_ref, axis=1)
+    assert np.median(rel) < 0.03
+    assert not res.ambiguous[hold, 0].any()     # seven joints move the hand: determined
+
+
+def _least_misfit_point(robot, log, res, hold, link, mu=0.5, m=8, stride=15):
+    """World point (at the middle sample of ``hold``) on ``link`` whose best push per sample
+    (NNLS in an ``m``-edge cone about the inward normal) explains the residual summed over every
+    ``stride``-th sample of ``hold`` best, weighted by the reported noise; and the NNLS force
+    (N, world axes) at the reported point per sample of ``hold``."""
+    import pinocchio as pin
+    from scipy.optimize import minimize
+
+    from forceobs.observers.contact.surface import surface_from_robot
+
+    model, data = robot.model, robot.model.createData()
+    S = surface_from_robot(robot, [link], seed=1)
+    j = int(S.joints[0])
+    sigma = np.asarray(res.settings["noise_std"])
+
+    def at(k):
+        pin.computeJointJacobians(model, data, log.q[k])
+        J = pin.getJointJacobian(model, data, j, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        return J, data.oMi[j].rotation.copy(), data.oMi[j].translation.copy()
+
+    def tangents(n):
+        t1 = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.5 else [0, 1.0, 0])
+        t1 /= np.linalg.norm(t1)
+        return t1, np.cross(n, t1)
+
+    def push(kin, p, n, r):
+        """Best push at joint-frame point ``p`` (normal ``n``): world force, weighted misfit."""
+        J, R, o = kin
+        A = (J[:3] - pin.skew(R @ p) @ J[3:]).T / sigma[:, None]             # (nv, 3)
+        t1, t2 = tangents(R @ n)
+        th = 2 * np.pi * np.arange(m) / m
+        E = -(R @ n)[:, None] + mu * (np.cos(th) * t1[:, None] + np.sin(th) * t2[:, None])
+        lam, rn = nnls(A @ E, r / sigma)
+        return E @ lam, rn * rn
+
+    ks = np.flatnonzero(hold)
+    kins = {k: at(k) for k in ks[::stride]}
+
+    def summed(i, uv):
+        t1, t2 = tangents(S.normals[i])
+        p = S.points[i] + uv[0] * t1 + uv[1] * t2
+        return sum(push(kin, p, S.normals[i], res.residual[k])[1] for k, kin in kins.items())
+
+    cost = np.array([summed(i, np.zeros(2)) for i in range(len(S))])
+    fits = [(minimize(lambda uv, i=i: summed(i, uv), np.zeros(2), method="Nelder-Mead",
+                      options={"xatol": 1e-5, "fatol": 1e-6}), i) for i in np.argsort(cost)[:4]]
+    fit, i = min(fits, key=lambda x: x[0].fun)
+    t1, t2 = tangents(S.normals[i])
+    J, R, o = at(ks[len(ks) // 2])
+    ref = R @ (S.points[i] + fit.x[0] * t1 + fit.x[1] * t2) + o
+    forces = []
+    for k in ks:
+        kin = at(k)
+        p = kin[1].T @ (res.point_world[k, 0] - kin[2])                     # joint frame
+        forces.append(push(kin, p, S.normals[i], res.residual[k])[0])
+    return ref, np.array(forces)
 
 
 def test_a_noisy_log_keeps_its_measured_noise(two_pushes):
@@ -253,3 +313,28 @@ def test_overlapping_pushes_on_a_noise_free_log_are_still_two(panda):
     assert set(np.array(res.link_names(1))[both]) == {"panda_link5"}
     e2 = np.linalg.norm(res.point_world[both, 1] - truth.point[both, 1], axis=1)
     assert np.median(e2) < 0.025
+
+
+def test_one_result_type_with_a_contacts_axis():
+    """A hand-built two-slot result: a slot without the axis, its link names, its flags; a
+    one-contact result is its own slot 0 and has no slot 1."""
+    from forceobs.observers.contact import Localization
+
+    n = 3
+    link = np.array([[0, -1], [0, 1], [-1, -1]])
+    pw = np.arange(n * 2 * 3, dtype=float).reshape(n, 2, 3)
+    two = Localization(np.arange(n) * 1e-3, np.array([True, True, False]), link, ["a", "b"],
+                       pw, pw + 1, pw + 2, np.ones((n, 2)), np.array([[0, 0], [0, 1], [0, 0]],
+                                                                      bool),
+                       np.zeros(n), np.zeros((n, 7)), n_contacts=np.array([1, 2, 0]))
+    assert two.n_slots == 2
+    second = two.contact(1)
+    assert second.n_slots == 1
+    assert second.detected.tolist() == [False, True, False]
+    assert second.point_link[1].tolist() == [9.0, 10.0, 11.0]
+    assert second.ambiguous.tolist() == [False, True, False]
+    assert two.link_names(0) == ["a", "a", ""] and two.link_names(1) == ["", "b", ""]
+    one = two.contact(0)
+    assert one.contact(0) is one
+    with pytest.raises(InvalidParameter, match="slot"):
+        one.contact(1)

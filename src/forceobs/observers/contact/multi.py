@@ -1,57 +1,24 @@
 """Two simultaneous contacts: when one push does not explain the residual, and where the two are.
 
-Two pushes ``f1`` at ``p1`` and ``f2`` at ``p2`` (on two different rigid bodies) give
-``tau_ext = J_1(q)^T f1 + J_2(q)^T f2``: per sample ``nv`` equations (7 on an arm) for 6 force
-components, and the two points add 4 surface coordinates. One sample cannot tell; over an event
-in which the arm moves while the points stay fixed on their links it can, because the one
-equation per sample that the forces leave free changes direction with the configuration, and
-because both forces must point into the surface (the friction cones). docs/two-contacts.md says
-when the pair is identifiable and what the numbers are.
-
-:func:`localize_two_contacts` works on a log, per detected event:
-
-1. **One or two?** A single contact that stays at one surface point (the best of a coarse sample
-   of the surface and of the neighbourhoods of its best few, each sample standing for its cell
-   as in :meth:`ContactLocalizer.event_point`; the force free per sample inside its cone) is
-   grown from the event's start ``window`` s at a time. Its misfit ``T = sum_k c_k / n_corr``
-   (``c_k`` the noise-normalised squared residual misfit, ``n_corr = 1 / (K h)`` samples per
-   independent measurement of the observer's filtered residual) is chi-square with about
-   ``(nv - 3) m / n_corr - 2`` degrees of freedom over ``m`` samples of one contact. The first
-   window that takes ``T`` over ``misfit_floor`` times its ``1 - alpha`` quantile (what the
-   surface sampling and the search leave beyond the noise) ends the first single segment; the
-   same backwards from the event's end gives the last one. The middle is two contacts when one
-   fixed contact does not explain it either and it lasts ``min_windows`` windows.
-2. **Sequential.** Each single segment (the first push alone before the second begins, the one
-   left after the other ended) is localized by itself: the surface point with the least misfit
-   summed over the segment.
-3. **The pair.** On the two-contact segment the single segments give the starting points (the
-   second, when the end segment's contact is on the first's body, is searched over the whole
-   surface of the other bodies with the first held); then each point is searched near itself
-   with the other held and its misfit on its own single segments added (the point stays put),
-   until neither moves. The misfit of a pair is the sum over the segment of the per-sample least
-   squares of both forces, each in its cone (:func:`pair_lsq`).
-4. **What cannot be told apart** is said (``ambiguous`` per contact), from the pair's own
-   evidence over the event: a point whose evidence (its neighbours within ``radius``, each
-   paired with the other point held and alone on its own segments) spreads over more than
-   ``ambiguity_radius / 2`` (RMS), a point of another body or a far one of its own that
-   explains the event as well (within ``ambiguity_chi2`` of -2 log-likelihood), a force
-   magnitude whose standard deviation (the noise along the force-difference directions the
-   cones leave free, and the points' evidence) exceeds ``force_sd_max`` of it, a point on a
-   link moved by fewer than four joints, and both contacts of a pair whose best fit is still
-   not consistent with the noise (more than two contacts, a sliding one, or a model error).
-   ``settings["pairs"]`` gives the reasons per two-contact segment.
+Two pushes ``f1`` at ``p1`` and ``f2`` at ``p2`` (N and m, world; on two rigid bodies) give
+``tau_ext = J_1^T f1 + J_2^T f2``. Per event :func:`localize_two_contacts` tests one contact
+against the noise (chi-square, window by window from both ends), localizes the single segments,
+then the pair (:func:`pair_lsq`: both forces in their cones per sample), and flags what the
+event's own evidence leaves open (``settings["pairs"]`` says why). docs/two-contacts.md has the
+method, when a pair is identifiable, and the numbers.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from forceobs.checks import per_joint, positive
 from forceobs.errors import InvalidParameter
+from forceobs.observers.contact.core import ContactSurface, Kinematics, coarse_sample
 from forceobs.observers.contact.detect import runs
 from forceobs.observers.contact.localize import (
     ContactLocalizer,
@@ -60,12 +27,12 @@ from forceobs.observers.contact.localize import (
     localize_contact,
     moving_average,
 )
-from forceobs.observers.contact.surface import DEFAULT_SPACING, Surface
+from forceobs.observers.contact.settings import TwoContactSettings, with_options
+from forceobs.observers.contact.surface import Surface
 
 if TYPE_CHECKING:
     from forceobs.io.log import JointLog
     from forceobs.model.robot import Robot
-    from forceobs.model.snapshot import KinematicsSnapshot
     from forceobs.observers.contact.detect import Uncertainty
 
 __all__ = ["PairScorer", "TwoContactLocalization", "free_directions", "localize_two_contacts",
@@ -181,11 +148,7 @@ def free_directions(D: np.ndarray, f: np.ndarray, tol: float = 1e-7) -> np.ndarr
 
 # ---------------------------------------------------------------------- scoring surface points
 class PairScorer:
-    """Point Jacobians, cones and misfits of surface points at one configuration at a time.
-
-    The kinematics come from the robot (``robot.dynamics.at(q)``: the link frames' placements
-    and ``LOCAL_WORLD_ALIGNED`` Jacobians); a point ``p`` of a link frame at ``o`` has the linear
-    Jacobian ``J_lin - [p - o]x J_ang``.
+    """Whitened point Jacobians, cones and misfits of surface points at one configuration.
 
     Args:
         robot: The observer's model.
@@ -193,74 +156,36 @@ class PairScorer:
         sigma: Residual noise per joint in N m (the misfits are normalised by it).
         mu: Friction coefficient of the cones (pushes only).
         n_facets: Edges of the polyhedral cones.
+        core: The :class:`~.core.ContactSurface` of ``surface`` when one exists (shared).
     """
 
     def __init__(self, robot: Robot, surface: Surface, sigma: np.ndarray, mu: float,
-                 n_facets: int = 8) -> None:
-        from forceobs.observers.contact.localize import cone_generators
-
+                 n_facets: int = 8, core: ContactSurface | None = None) -> None:
         self.robot = robot
-        self.surface = S = surface
+        self.surface = surface
         self.sigma = np.asarray(sigma, float)
-        model = robot.model
-        # points, normals, cone edges and tangents in their link frames (the snapshot reads
-        # link frames); the cones and tangents built in the joint frames as the single-contact
-        # localizer builds them, then turned: the same polyhedral cone for the same point
-        self.points = S.in_link_frame(model, np.arange(len(S)))
-        n_j = S.normals
-        edges = cone_generators(n_j, mu, n_facets)                  # (S, m, 3) joint frame
-        t1 = np.cross(n_j, np.where((np.abs(n_j[:, 0]) < 0.9)[:, None], [[1.0, 0, 0]],
-                                    [[0, 1.0, 0]]))
-        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-        tangents = np.stack([t1, np.cross(n_j, t1)], axis=2)       # (S, 3, 2) joint frame
-        nrm = n_j.copy()
-        for li in range(len(S.names)):
-            sel = S.link == li
-            Rf = model.frames[int(S.frames[li])].placement.rotation  # link axes in the joint's
-            nrm[sel] = n_j[sel] @ Rf
-            edges[sel] = edges[sel] @ Rf
-            tangents[sel] = Rf.T @ tangents[sel]
-        self.normals = nrm
-        self.edges = edges                                          # (S, m, 3) link frame
-        self.tangents = tangents                                    # (S, 3, 2) link frame
-        self.frames = [int(f) for f in S.frames]
-        self._snap: KinematicsSnapshot | None = None
+        self.core = core if core is not None else ContactSurface(robot, surface, mu, n_facets)
 
-    def at(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Kinematics of the links at ``q``: rotations (L, 3, 3), origins (L, 3), Jacobians
-        (L, 6, nv) in ``LOCAL_WORLD_ALIGNED`` axes."""
-        if self._snap is None:
-            self._snap = self.robot.dynamics.at(q, jacobians=True)
-        else:
-            self._snap.update(q, jacobians=True)
-        s = self._snap
-        return s.rotations(self.frames), s.translations(self.frames), s.jacobians(self.frames)
+    def at(self, q: np.ndarray) -> Kinematics:
+        """The used joints' kinematics at ``q`` (:meth:`.ContactSurface.kinematics`)."""
+        return self.core.kinematics(q)
 
-    def terms(self, idx: np.ndarray, kin: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Weighted ``A = (S^-1 J_p)^T`` (P, 3, nv), world cone edges (P, m, 3) and world
+    def terms(self, idx: np.ndarray, kin: Kinematics
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Whitened ``A = (S^-1 J_p)^T`` (P, 3, nv), world cone edges (P, m, 3) and world
         positions (P, 3) of surface points ``idx``."""
-        R, o, J = kin
-        li = self.surface.link[idx]
-        Rp = R[li]
-        d = (Rp @ self.points[idx][:, :, None])[..., 0]
-        JL = J[li, :3] / self.sigma
-        JA = J[li, 3:] / self.sigma
-        d0, d1, d2 = d[:, 0, None], d[:, 1, None], d[:, 2, None]
-        A = np.stack([JL[:, 0] - (d1 * JA[:, 2] - d2 * JA[:, 1]),
-                      JL[:, 1] - (d2 * JA[:, 0] - d0 * JA[:, 2]),
-                      JL[:, 2] - (d0 * JA[:, 1] - d1 * JA[:, 0])], axis=1)
-        D = self.edges[idx] @ Rp.transpose(0, 2, 1)
-        return A, D, d + o[li]
+        c = self.core
+        slot = c.pslot[idx]
+        dw = np.einsum("pij,pj->pi", kin.R[slot], self.surface.points[idx])
+        A = c.jacobians(slot, kin, offset=dw, sigma=self.sigma)
+        return A, c.world_edges(idx, kin), dw + kin.o[slot]
 
-    def single(self, idx: np.ndarray, kin: tuple, r: np.ndarray
+    def single(self, idx: np.ndarray, kin: Kinematics, r: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Best single push at each point: force (P, 3), cost (P,), world position (P, 3)."""
-        A, D, pos = self.terms(idx, kin)
-        rw = r / self.sigma
-        f, c = cone_lsq(A @ A.transpose(0, 2, 1), A @ rw, float(rw @ rw), D)
-        return f, c, pos
+        return self.core.scores(np.atleast_1d(idx), kin, r, self.sigma)
 
-    def pair(self, i1: np.ndarray | int, i2: np.ndarray | int, kin: tuple, r: np.ndarray
+    def pair(self, i1: np.ndarray | int, i2: np.ndarray | int, kin: Kinematics, r: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Best pair of pushes for point pairs ``(i1, i2)`` (broadcast): ``f1, f2 (P, 3)``,
         cost (P,), world positions ``p1, p2 (P, 3)``."""
@@ -273,69 +198,8 @@ class PairScorer:
         return f1, f2, c, np.broadcast_to(p1, (P, 3)), np.broadcast_to(p2, (P, 3))
 
 
-# ---------------------------------------------------------------------- results
-@dataclass
-class TwoContactLocalization:
-    """Up to two contacts per sample of a log.
-
-    Slot 0 is the contact that was there first (or the only one); slot 1 the second.
-
-    Attributes:
-        t: Time in s (N,).
-        detected: A contact is detected (N,).
-        n_contacts: 0, 1 or 2 contacts reported (N,).
-        links: Link names (``link`` indexes into it).
-        link: (N, 2) link index per contact, -1 when none.
-        point_link: (N, 2, 3) m in each link's frame (NaN when none).
-        point_world: (N, 2, 3) m, world.
-        force: (N, 2, 3) N, world axes (zero when none).
-        uncertainty: (N, 2) m: evidence-weighted RMS distance around each point (at least the
-            link's RMS radius on a body moved by fewer than four joints).
-        ambiguous: (N, 2) the contact cannot be told apart (see the module doc).
-        single_misfit: (N,) the window's single-contact misfit over its chi-square threshold
-            (> 1: one contact does not explain the residual).
-        cost: (N,) noise-normalised misfit of the answer reported at the sample.
-        residual: (N, nv) N m.
-        alternatives: Per two-contact segment (start, stop, slot) -> world points (at the
-            segment's middle sample) of other bodies, or of its own beyond 3 cm, that explain
-            it as well (within ``ambiguity_chi2``, the other contact held), best first.
-        settings: How it was made; ``settings["pairs"]`` lists per two-contact segment its
-            time span, links, ``ambiguous``, ``misfit`` (the best pair's over its chi-square
-            limit: > 1, two fixed pushes do not explain it) and per contact the reasons
-            (``point_sd`` m, ``point_sd_linear`` m, ``force_sd`` relative, ``rival_chi2``,
-            ``few_joints``).
-    """
-
-    t: np.ndarray
-    detected: np.ndarray
-    n_contacts: np.ndarray
-    links: list[str]
-    link: np.ndarray
-    point_link: np.ndarray
-    point_world: np.ndarray
-    force: np.ndarray
-    uncertainty: np.ndarray
-    ambiguous: np.ndarray
-    single_misfit: np.ndarray
-    cost: np.ndarray
-    residual: np.ndarray
-    alternatives: dict[tuple[int, int, int], np.ndarray] = field(default_factory=dict)
-    settings: dict[str, Any] = field(default_factory=dict)
-
-    def contact(self, slot: int) -> Localization:
-        """One contact slot (0 or 1) as a single-contact :class:`Localization`."""
-        if slot not in (0, 1):
-            raise InvalidParameter("slot", slot, "use 0 (the first contact) or 1 (the second)")
-        has = self.link[:, slot] >= 0
-        return Localization(self.t, has, self.link[:, slot].copy(), list(self.links),
-                            self.point_link[:, slot].copy(), self.point_world[:, slot].copy(),
-                            self.force[:, slot].copy(), self.uncertainty[:, slot].copy(),
-                            self.ambiguous[:, slot].copy(), self.cost.copy(), self.residual,
-                            settings=dict(self.settings))
-
-    def link_names(self, slot: int) -> list[str]:
-        """Per-sample link name of a slot (``""`` when none)."""
-        return [self.links[i] if i >= 0 else "" for i in self.link[:, slot]]
+#: The two-contact search's result is a :class:`~.localize.Localization` with a contacts axis.
+TwoContactLocalization = Localization
 
 
 # ---------------------------------------------------------------------- the batch
@@ -371,43 +235,24 @@ class _TwoSearch:
         self.n_smooth = n_smooth
         S = scorer.surface
         self.S = S
-        self.coarse = (np.arange(len(S)) if len(S) <= n_coarse else
-                       np.sort(rng.choice(len(S), n_coarse, replace=False)))
-        self._kin: dict[int, tuple] = {}
-        from scipy.spatial import cKDTree
-
-        self._tree = [cKDTree(S.points[S.link == li]) for li in range(len(S.names))]
-        self._index = [np.flatnonzero(S.link == li) for li in range(len(S.names))]
-        model = robot.model
+        self.core = core = scorer.core
+        self.coarse = coarse_sample(len(S), n_coarse, rng)
+        self._kin: dict[int, Kinematics] = {}
         self.body = np.asarray(S.joints)                  # links of one joint: one rigid body
-        self.moving = np.array([model.joints[int(j)].idx_v + model.joints[int(j)].nv
-                                for j in S.joints])
-        self.extent = np.array([np.sqrt(np.mean(np.sum((S.points[S.link == li]
-                                                        - S.points[S.link == li].mean(0)) ** 2,
-                                                       axis=1))) for li in range(len(S.names))])
+        self.moving, self.extent = core.moving, core.extent
 
     # ------------------------------------------------------------------ helpers
     def forget(self) -> None:
         """Drop the kinematics kept for the event's samples (the next event needs others)."""
         self._kin.clear()
 
-    def kin(self, k: int) -> tuple:
+    def kin(self, k: int) -> Kinematics:
         if k not in self._kin:
             self._kin[k] = self.scorer.at(self.Q[k])
         return self._kin[k]
 
     def samples(self, a: int, b: int) -> np.ndarray:
         return np.arange(a, b, self.stride)
-
-    def near(self, seeds: np.ndarray, radius: float) -> np.ndarray:
-        """Surface points within ``radius`` of the seeds on the seeds' links."""
-        S = self.S
-        out: set[int] = set()
-        for i in np.unique(seeds):
-            li = int(S.link[i])
-            out.update(int(x) for x in self._index[li][self._tree[li].query_ball_point(
-                S.points[i], radius)])
-        return np.array(sorted(out), int)
 
     def distinct(self, idx: np.ndarray, acc: np.ndarray, n: int, d: float = 0.02) -> np.ndarray:
         """The best ``n`` of ``idx`` at least ``d`` apart (on one link)."""
@@ -469,10 +314,11 @@ class _TwoSearch:
                 kin = self.kin(int(k))
                 for idx, out in ((a1, A1), (a2, A2)):
                     A, _, _ = sc.terms(idx, kin)
-                    out.append(kin[0][self.S.link[idx]].transpose(0, 2, 1) @ A)  # link axes
+                    out.append(kin.R[self.core.pslot[idx]].transpose(0, 2, 1) @ A)  # body axes
                 rw.append(self.R[k] / sc.sigma)
-            _, _, c = pair_lsq(np.concatenate(A1, axis=2), sc.edges[a1],
-                               np.concatenate(A2, axis=2), sc.edges[a2], np.concatenate(rw))
+            _, _, c = pair_lsq(np.concatenate(A1, axis=2), self.core.edges[a1],
+                               np.concatenate(A2, axis=2), self.core.edges[a2],
+                               np.concatenate(rw))
             acc += c
         return acc * (b - a) / max(1, len(ks))
 
@@ -530,7 +376,7 @@ class _TwoSearch:
         cand = self.other_bodies(fixed, self.coarse[::2])
         acc = self.pair_acc(fixed, cand, a, b, True, coarse=True)
         seeds = self.distinct(cand, acc, 8)
-        fine = self.other_bodies(fixed, self.near(seeds, self.radius))
+        fine = self.other_bodies(fixed, self.core.near(seeds, self.radius))
         acc2 = self.pair_acc(fixed, fine, a, b, True)
         return int(fine[np.argmin(acc2)]), np.concatenate([cand, fine]), np.concatenate(
             [acc, acc2])
@@ -542,7 +388,7 @@ class _TwoSearch:
         over the segment ``prior`` where it was alone added (the point stays put): the best,
         the candidates, their misfits and (forces free per sample: no ``block``, or ``free``)
         the pairs' mean force magnitudes (P, 2)."""
-        cand = self.other_bodies(fixed, self.near(np.array([moving]), self.radius))
+        cand = self.other_bodies(fixed, self.core.near(np.array([moving]), self.radius))
         if not len(cand):
             return moving, np.array([moving]), np.zeros(1), None
         mag = None
@@ -629,33 +475,18 @@ class _TwoSearch:
 
     def information(self, pts: list[int], a: int, b: int,
                     priors: list[list[tuple[int, int]]]) -> tuple[np.ndarray, list[float], int]:
-        """The pair's own information: the Fisher information of the two points' tangent
-        coordinates over the event, and how well each force magnitude is determined.
+        """The Fisher information of the pair's four tangent coordinates over ``a:b`` (each
+        point also alone on its segments ``priors[s]``), the forces profiled out per sample along
+        the cone faces they lie on (:func:`free_directions`): ``I (4, 4)`` in 1/m^2, per slot
+        the median relative noise of the force magnitude, and the samples used. The linear
+        information misses the inactive cones that bound the valleys: :meth:`profile` gives
+        the evidence (docs/two-contacts.md, "The linear information is not enough")."""
+        sc = self.scorer
 
-        Per sample of ``a:b`` the weighted residual is ``A1^T f1 + A2^T f2`` plus unit noise
-        (``n_corr`` samples per independent measurement); on a segment of ``priors[s]`` point
-        ``s`` is alone. Moving a point by ``u`` along its tangents ``t`` changes its torque by
-        ``J_ang^T (t u x f)``. The forces are nuisance parameters per sample, free only along
-        the face of their cone they lie on (:func:`free_directions`: a push at the edge of its
-        cone cannot turn further out), and profiled out:
-        ``I = sum_k G_k^T (1 - F_k F_k^+) G_k / n_corr``.
-
-        Returns:
-            ``I (4, 4)`` (point 0's two coordinates, then point 1's, in m^-2); per slot the
-            median over ``a:b`` of the noise's standard deviation of the force magnitude over
-            the magnitude (averaged over the force smoothing window: the force-difference
-            direction the two Jacobians hardly tell apart shows here); the number of samples
-            used. The linear information ignores the cones that are not active at the
-            optimum, which bound the points' valleys (the pair's points are mostly pinned by
-            them): :meth:`profile` gives the evidence itself.
-        """
-        sc, S = self.scorer, self.S
-
-        def grads(i: int, kin: tuple, f: np.ndarray) -> np.ndarray:
-            R, _, J = kin
-            li = int(S.link[i])
-            T = R[li] @ sc.tangents[i]                              # (3, 2) world tangents
-            return (J[li, 3:] / sc.sigma[None, :]).T @ np.cross(T.T, f).T     # (nv, 2)
+        def grads(i: int, kin: Kinematics, f: np.ndarray) -> np.ndarray:
+            s = int(self.core.pslot[i])
+            T = kin.R[s] @ self.core.tangents[i].T                  # (3, 2) world tangents
+            return (kin.J_ang[s] / sc.sigma[None, :]).T @ np.cross(T.T, f).T  # (nv, 2)
 
         def profiled(G: np.ndarray, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             Fp = np.linalg.pinv(F) if F.shape[1] else np.zeros((0, len(G)))
@@ -704,27 +535,20 @@ class _TwoSearch:
 
     def rivals(self, s: int, pts: list[int], a: int, b: int, prior: list[tuple[int, int]]
                ) -> tuple[float, np.ndarray, float]:
-        """How much worse the best far rival of point ``s`` explains the event: the least
-        misfit (in -2 log-likelihood over the estimate's) of a point of another body, or of its
-        own beyond ``far_distance``, paired with the other point held on ``a:b`` and alone on
-        ``prior``; over the coarse surface (every fourth search sample: a ranking), then near
-        its best few (every second: two correlation times apart, as the single-contact
-        event search). Also the world points of
-        the rivals within ``ambiguity_chi2`` (at the middle sample, best first, at most 5) and
-        their evidence-weighted RMS distance to the estimate (0 when none)."""
+        """The best far rival of point ``s`` (another body, or its own beyond
+        ``far_distance``; the other point held on ``a:b``, alone on ``prior``): its misfit over
+        the estimate's in -2 log-likelihood, the world points (middle sample) of the rivals
+        within ``ambiguity_chi2`` (best first, at most 5) and their weighted RMS distance (m)."""
         S = self.S
         fixed, moving = pts[1 - s], pts[s]
         km = (a + b) // 2
         kin = self.kin(int(km))
 
         def far_of(cand: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            R, o, _ = kin
-            li = S.link[cand]
-            pw = (R[li] @ self.scorer.points[cand][:, :, None])[..., 0] + o[li]
-            lm = int(S.link[moving])
-            p0 = R[lm] @ self.scorer.points[moving] + o[lm]
+            pw = self.core.world(cand, kin)
+            p0 = self.core.world(np.array([moving]), kin)[0]
             d = np.linalg.norm(pw - p0, axis=1)
-            other = self.body[li] != self.body[lm]
+            other = self.body[S.link[cand]] != self.body[S.link[moving]]
             return other | (d > self.far_distance), d
 
         def acc_of(cand: np.ndarray, every: int) -> np.ndarray:
@@ -739,7 +563,7 @@ class _TwoSearch:
             return math.inf, np.zeros((0, 3)), 0.0
         acc = acc_of(cand, 4)
         seeds = self.distinct(cand, acc[:-1], 6)
-        fine = self.other_bodies(fixed, self.near(seeds, self.radius))
+        fine = self.other_bodies(fixed, self.core.near(seeds, self.radius))
         far, _ = far_of(fine)
         fine = np.union1d(fine[far], seeds)
         acc = acc_of(fine, 2)
@@ -752,9 +576,7 @@ class _TwoSearch:
             wgt = np.exp(-0.5 * np.maximum(chi[good], 0.0))
             spread = float(np.sqrt(np.sum(wgt * d * d) / wgt.sum()))
             order = np.argsort(chi[good])[:5]
-            R, o, _ = kin
-            li = S.link[fine[good][order]]
-            alts = (R[li] @ self.scorer.points[fine[good][order]][:, :, None])[..., 0] + o[li]
+            alts = self.core.world(fine[good][order], kin)
         return float(chi.min()), alts, spread
 
     def evidence(self, best: int, idx: np.ndarray, acc: np.ndarray, a: int, b: int
@@ -821,7 +643,7 @@ class _Grower:
         self.ks += ks
         seeds = s.distinct(np.concatenate([s.coarse, self.cand]),
                            np.concatenate([self.coarse_acc, self.cand_acc]), 8)
-        new = np.setdiff1d(s.near(seeds, s.radius), self.cand)
+        new = np.setdiff1d(s.core.near(seeds, s.radius), self.cand)
         if len(new):
             acc = np.zeros(len(new))
             for k in self.ks:
@@ -838,20 +660,12 @@ class _Grower:
                 np.concatenate([self.coarse_acc, self.cand_acc]))
 
 
-def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None = None, *,  # noqa: PLR0913
+def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None = None,  # noqa: PLR0913
+                          settings: TwoContactSettings | None = None, *,
                           residual: np.ndarray | None = None, detected: np.ndarray | None = None,
                           detection: str = "model", uncertainty: Uncertainty | None = None,
-                          threshold: Any = 2.0, noise_std: Any = None, gain: float = 200.0,
-                          friction: Any = "robot", method: str = "exact", torque_hold: str = "zoh",
-                          mu: float = 0.5, spacing: float = DEFAULT_SPACING,
-                          surface: Surface | None = None, window: float = 0.05,
-                          alpha: float = 1e-4, misfit_floor: float = 1.5, min_windows: int = 2,
-                          stride: int = 5, n_coarse: int = 2000, radius: float = 0.03,
-                          ambiguity_radius: float = 0.02, ambiguity_chi2: float = 9.0,
-                          force_sd_max: float = 0.5, block: float = 0.0,
-                          force_smoothing: float = 0.02, seed: int = 0,
-                          progress: bool = False, noise: Any = None,
-                          n_sigma: float = 4.0) -> TwoContactLocalization:
+                          surface: Surface | None = None, progress: bool = False, noise: Any = None,
+                          n_sigma: float = 4.0, **options: Any) -> Localization:
     """Up to two simultaneous contacts at every sample of a log (the module doc has the method).
 
     Args:
@@ -861,38 +675,17 @@ def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None =
         residual: The momentum residual (N, nv) (default: computed with ``gain``/``friction``).
         detected: Contact flags (N,); default from ``detection`` as in
             :func:`~forceobs.observers.contact.localize.localize_contact`.
-        detection, uncertainty, threshold: ``"model"`` (uncertainty-aware thresholds) or
-            ``"constant"`` (``max_j |r_j| > threshold``, N m).
-        noise_std: Residual noise per joint in N m; default the thresholds' (``"model"``) or
-            measured on the residual (:func:`~forceobs.observers.contact.detect.noise_sigma`);
-            :func:`resolution_noise` on every joint when each is below it (a noise-free
-            log).
-        gain, friction, method, torque_hold: The momentum observer.
-        mu: Friction coefficient of the cones.
-        spacing, surface: The candidate surface (sampled at ``spacing`` unless given).
-        window: Length in s of the windows of the one-or-two test.
-        alpha: Probability of a false "two" per window with the noise alone.
-        misfit_floor: Factor on the chi-square quantile: the misfit one contact leaves beyond
-            the noise (surface sampling, the search) in units of the quantile.
-        min_windows: Consecutive "two" windows that make a two-contact segment.
-        stride: Every ``stride``-th sample enters the searches (scaled back).
-        n_coarse: Surface points of the global searches.
-        radius: Local search radius in m.
-        ambiguity_radius: A contact whose evidence spreads (RMS) over more than half of this
-            (m) is ambiguous.
-        ambiguity_chi2: -2 log-likelihood margin under which another body (or a point of its
-            own beyond ``ambiguity_radius * sqrt(ambiguity_chi2) / 2``) explains as well.
-        force_sd_max: A contact's force magnitude whose standard deviation exceeds this
-            fraction of it is flagged (0.5: not two standard deviations from zero).
-        block: The pair search holds each force in its link's frame over blocks of ``block``
-            s (a push held, not a tap: its force changes little in that time); 0: both forces
-            free at every sample (the weakest assumption, rarely identifiable).
-        force_smoothing: Zero-phase moving average of the forces in s (0: none).
-        seed: Seed of the coarse surface sample.
+        settings: The :class:`~.settings.TwoContactSettings` (default its defaults); keyword
+            ``options`` replace single fields (``window=0.1``).
+        detection, uncertainty: ``"model"`` (uncertainty-aware thresholds) or ``"constant"``
+            (``max_j |r_j| > threshold``, N m).
+        surface: The candidate surface (sampled at ``spacing`` unless given).
+        noise, n_sigma: The model detection's noise and margin (as for
+            :func:`~.localize.localize_contact`).
         progress: Progress bar on stderr (only on a terminal).
 
     Returns:
-        A :class:`TwoContactLocalization`.
+        A :class:`~.localize.Localization` with a contacts axis of 2.
 
     Raises:
         InvalidParameter: A bad option (named with what to pass instead).
@@ -904,6 +697,10 @@ def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None =
     from forceobs.observers.contact.detect import noise_sigma
     from forceobs.observers.contact.detect import thresholds as model_thresholds
 
+    st = with_options(settings or TwoContactSettings(), options)
+    (threshold, noise_std, gain, friction, method, torque_hold, mu, spacing, window, alpha,
+     misfit_floor, min_windows, stride, n_coarse, radius, ambiguity_radius, ambiguity_chi2,
+     force_sd_max, block, force_smoothing, seed) = (getattr(st, f.name) for f in fields(st))
     log.validate(robot)
     n, nv = len(log.t), robot.nv
     if detection not in ("model", "constant"):
@@ -970,7 +767,7 @@ def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None =
                            noise_std=sigma, gain=gain, friction=friction, method=method,
                            torque_hold=torque_hold, seed=seed)
     S = loc.surface
-    scorer = PairScorer(robot, S, sigma, loc.mu)
+    scorer = PairScorer(robot, S, sigma, loc.mu, core=loc.core)
     h = float(np.median(np.diff(log.t)))
     K = float(np.min(np.atleast_1d(gain)))
     n_corr = max(1.0, 1.0 / (K * h))
@@ -981,11 +778,12 @@ def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None =
                         block=int(round(block / h)) if block > 0 else 0,
                         rng=np.random.default_rng(seed), force_sd_max=float(force_sd_max),
                         n_smooth=int(round(force_smoothing / h)) | 1)
-    out = TwoContactLocalization(
-        log.t.copy(), detected.copy(), np.zeros(n, int), list(S.names), np.full((n, 2), -1),
+    n_contacts, single_misfit = np.zeros(n, int), np.full(n, np.nan)
+    out = Localization(
+        log.t.copy(), detected.copy(), np.full((n, 2), -1), list(S.names),
         np.full((n, 2, 3), np.nan), np.full((n, 2, 3), np.nan), np.zeros((n, 2, 3)),
-        np.full((n, 2), np.nan), np.zeros((n, 2), bool), np.full(n, np.nan), np.full(n, np.nan),
-        residual)
+        np.full((n, 2), np.nan), np.zeros((n, 2), bool), np.full(n, np.nan), residual,
+        n_contacts=n_contacts, single_misfit=single_misfit)
     m = max(int(round(window / h)), 2 * int(stride))
     starts, stops = runs(detected)
     events = list(zip(starts.tolist(), stops.tolist(), strict=True))
@@ -1014,7 +812,7 @@ def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None =
             e = min(b, k + m)
             fwd.add(k, e)
             _, T = search.refined_misfit(fwd.top(), a, e)
-            out.single_misfit[k:e] = T / n_corr / limit(e - a, 3, 2)
+            single_misfit[k:e] = T / n_corr / limit(e - a, 3, 2)
             if T / n_corr > limit(e - a, 3, 2) and k > a:
                 c = k
                 break
@@ -1033,7 +831,7 @@ def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None =
             s0 = max(c, k - m)
             bwd.add(s0, k)
             _, T = search.refined_misfit(bwd.top(), s0, b)
-            out.single_misfit[s0:k] = T / n_corr / limit(b - s0, 3, 2)
+            single_misfit[s0:k] = T / n_corr / limit(b - s0, 3, 2)
             if T / n_corr > limit(b - s0, 3, 2):
                 d = k
                 break
@@ -1050,7 +848,7 @@ def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None =
         mid.add(c, d)
         _, T = search.refined_misfit(mid.top(), c, d) if d > c else (0, 0.0)
         if d > c:
-            out.single_misfit[c:d] = T / n_corr / limit(d - c, 3, 2)
+            single_misfit[c:d] = T / n_corr / limit(d - c, 3, 2)
         if d - c < min_windows * m or T / n_corr <= limit(d - c, 3, 2):
             # the middle is one contact by itself (it moved, or a short second one): three
             # single segments
@@ -1104,7 +902,7 @@ def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None =
             out.uncertainty[a:b, 0] = one.uncertainty[a:b]
             out.ambiguous[a:b, 0] = one.ambiguous[a:b]
             out.cost[a:b] = one.cost[a:b]
-            out.n_contacts[a:b] = np.where(one.link[a:b] >= 0, 1, 0)
+            n_contacts[a:b] = np.where(one.link[a:b] >= 0, 1, 0)
     if force_smoothing > 0:
         _smooth(out, int(round(force_smoothing / h)) | 1)
     out.settings = {"contacts": 2, "links": list(S.names), "mu": loc.mu, "detection": detection,
@@ -1134,13 +932,14 @@ def resolution_noise(residual: np.ndarray, spacing: float) -> float:
     return 0.5 * float(spacing) / RESOLUTION_LEVER * float(np.max(np.abs(residual)))
 
 
-def _write_single(out: TwoContactLocalization, search: _TwoSearch, a: int, b: int,
+def _write_single(out: Localization, search: _TwoSearch, a: int, b: int,
                   g: _Grower, slot: int, point: int | None = None,
                   fit: tuple[float, bool] | None = None) -> None:
     """One contact on ``a:b`` at the grower's best point (refined to its cell), or at
     ``point`` (the pair's estimate of the same contact, from all the event's evidence), in
     ``slot``, with the pair's uncertainty and flag (``fit``)."""
     S, sc = search.S, search.scorer
+    assert out.n_contacts is not None                # a two-contact result
     best = search.refined_misfit(g.top(), a, b)[0] if point is None else int(point)
     li = int(S.link[best])
     if fit is None:
@@ -1152,7 +951,7 @@ def _write_single(out: TwoContactLocalization, search: _TwoSearch, a: int, b: in
     for k in range(a, b):
         f, c, p = sc.single(np.array([best]), sc.at(search.Q[k]), search.R[k])
         out.link[k, slot] = li
-        out.point_link[k, slot] = sc.points[best]
+        out.point_link[k, slot] = sc.core.link_points[best]
         out.point_world[k, slot] = p[0]
         out.force[k, slot] = f[0]
         out.cost[k] = c[0]
@@ -1161,9 +960,10 @@ def _write_single(out: TwoContactLocalization, search: _TwoSearch, a: int, b: in
         out.n_contacts[k] = 1
 
 
-def _write_pair(out: TwoContactLocalization, search: _TwoSearch, a: int, b: int, fit: _Fit
+def _write_pair(out: Localization, search: _TwoSearch, a: int, b: int, fit: _Fit
                 ) -> None:
     S, sc = search.S, search.scorer
+    assert out.n_contacts is not None                # a two-contact result
     i1, i2 = fit.idx
     terms = [[sc.terms(np.array([i]), sc.at(search.Q[k])) for i in (i1, i2)]
              for k in range(a, b)]                   # per sample: (A, D, world point) each
@@ -1172,7 +972,7 @@ def _write_pair(out: TwoContactLocalization, search: _TwoSearch, a: int, b: int,
     f1, f2, c = pair_lsq(A1, D1, A2, D2, search.R[a:b] / sc.sigma)   # all samples at once
     for s, (i, f, p) in enumerate(((i1, f1, p1), (i2, f2, p2))):
         out.link[a:b, s] = int(S.link[i])
-        out.point_link[a:b, s] = sc.points[i]
+        out.point_link[a:b, s] = sc.core.link_points[i]
         out.point_world[a:b, s] = p
         out.force[a:b, s] = f
         out.uncertainty[a:b, s] = fit.spread[s]
@@ -1181,7 +981,7 @@ def _write_pair(out: TwoContactLocalization, search: _TwoSearch, a: int, b: int,
     out.n_contacts[a:b] = 2
 
 
-def _smooth(out: TwoContactLocalization, n_win: int) -> None:
+def _smooth(out: Localization, n_win: int) -> None:
     """Zero-phase moving average of each slot's force over its runs of one link."""
     if n_win <= 1:
         return
