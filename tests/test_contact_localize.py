@@ -313,20 +313,6 @@ def test_streaming_with_a_contact_detector(ulna7, ulna7_push):
 
 
 # ---------------------------------------------------------------------- accuracy (issue 15)
-@pytest.fixture(scope="module")
-def panda_hand_push(panda):
-    """A push on the Panda's hand 3.3 mm from the nearest surface sample of the localizer
-    (seed 0, 5 mm), on a face where the point is determined to 0.3 mm (benchmark case 10)."""
-    push = Push("panda_hand", [-0.0297, 0.0058, 0.0138], [37.46, -11.99, -6.41], start=0.1,
-                duration=0.5, rise=0.05)
-    q0 = np.array([-0.2624, 0.1144, -1.2055, -1.3503, -0.692, 2.5716, -1.3323])
-    log = simulate_pushes(panda, [push], q0=q0, duration=0.7, noise="encoder", seed=1010,
-                          amplitude=np.array([0.25, 0.2, 0.23, 0.21, 0.11, 0.12, 0.13]),
-                          frequency=np.array([0.59, 0.57, 0.33, 0.31, 0.4, 0.42, 0.38]),
-                          phase=np.array([0.72, 0.56, 2.63, 4.92, 4.49, 2.49, 2.74]))
-    return push, log
-
-
 def test_a_push_between_surface_samples_is_found_to_the_millimetre(panda, panda_hand_push):
     """The event's point slides along the surface to the least misfit with the force re-solved
     (variable projection): before, the best sample 3 mm away was kept and its force was 13.6 %

@@ -16,6 +16,19 @@ from forceobs.model.spatial import (
 )
 
 
+def _kinetic_energy_gradient(robot, q, v, eps):
+    """``d/dq (v^T M(q) v / 2)`` by central differences of CRBA (it is ``C^T v``)."""
+    dyn = robot.dynamics
+    grad = np.zeros(robot.nv)
+    for i in range(robot.nv):
+        e = np.zeros(robot.nv)
+        e[i] = eps
+        Tp = 0.5 * v @ dyn.mass_matrix(pin.integrate(robot.model, q, e)) @ v
+        Tm = 0.5 * v @ dyn.mass_matrix(pin.integrate(robot.model, q, -e)) @ v
+        grad[i] = (Tp - Tm) / (2 * eps)
+    return grad
+
+
 def _random_state(robot, rng):
     q = pin.randomConfiguration(robot.model, -np.ones(robot.nq) * 1.5, np.ones(robot.nq) * 1.5) \
         if robot.nq == robot.nv else pin.randomConfiguration(robot.model)
@@ -39,13 +52,7 @@ def test_coriolis_identities_by_finite_differences(name, rng):
         ctv = dyn.coriolis_transpose_v(q, v)
         assert np.allclose(ctv, Mdot @ v - C @ v, atol=1e-6 * scale)
         # kinetic-energy gradient: C^T v = d/dq (v^T M v / 2)
-        grad = np.zeros(robot.nv)
-        for i in range(robot.nv):
-            e = np.zeros(robot.nv)
-            e[i] = eps
-            Tp = 0.5 * v @ dyn.mass_matrix(pin.integrate(robot.model, q, e)) @ v
-            Tm = 0.5 * v @ dyn.mass_matrix(pin.integrate(robot.model, q, -e)) @ v
-            grad[i] = (Tp - Tm) / (2 * eps)
+        grad = _kinetic_energy_gradient(robot, q, v, eps)
         assert np.allclose(ctv, grad, atol=1e-6 * scale)
 
 
@@ -61,13 +68,7 @@ def test_sample_terms_are_the_momentum_and_the_kinetic_energy_gradient(name, rng
         p, w = terms(q, v)
         assert np.allclose(p, dyn.mass_matrix(q) @ v, rtol=0, atol=1e-12 * np.abs(p).max())
         eps = 1e-6
-        grad = np.zeros(robot.nv)
-        for i in range(robot.nv):
-            e = np.zeros(robot.nv)
-            e[i] = eps
-            Tp = 0.5 * v @ dyn.mass_matrix(pin.integrate(robot.model, q, e)) @ v
-            Tm = 0.5 * v @ dyn.mass_matrix(pin.integrate(robot.model, q, -e)) @ v
-            grad[i] = (Tp - Tm) / (2 * eps)
+        grad = _kinetic_energy_gradient(robot, q, v, eps)
         scale = max(1.0, np.abs(grad).max())
         assert np.allclose(w + dyn.gravity(q), grad, rtol=0, atol=1e-6 * scale)
         p2, w2 = dyn.momentum_terms(q, v)

@@ -195,22 +195,15 @@ def test_signal_stops_cleanly_with_the_stream_so_far(tmp_path, sig):
     assert np.abs(a["residual"] - ref["residual"][:n]).max() <= 1e-9 * 100
 
 
-def test_localizer_beside_the_loop_finds_a_simulated_push(tmp_path):
+def test_localizer_beside_the_loop_finds_a_simulated_push(tmp_path, panda, panda_hand_push):
     """A push simulated on the Panda's hand (docs/contact.md's accuracy case) replayed at half
     its clock with --localize: the localizer's points, each tagged with the stamp of the sample
     it was computed from (never later than the row's), lie within 1 cm of the simulated point
     at that stamp; no point outside a contact; the estimate itself is the one without the
     localizer (the worker changes no number of the loop)."""
-    from forceobs.sim.pushes import Push, push_truth, simulate_pushes
+    from forceobs.sim.pushes import push_truth
 
-    panda = forceobs.load_robot("panda")
-    push = Push("panda_hand", [-0.0297, 0.0058, 0.0138], [37.46, -11.99, -6.41], start=0.1,
-                duration=0.5, rise=0.05)
-    q0 = np.array([-0.2624, 0.1144, -1.2055, -1.3503, -0.692, 2.5716, -1.3323])
-    log = simulate_pushes(panda, [push], q0=q0, duration=0.7, noise="encoder", seed=1010,
-                          amplitude=np.array([0.25, 0.2, 0.23, 0.21, 0.11, 0.12, 0.13]),
-                          frequency=np.array([0.59, 0.57, 0.33, 0.31, 0.4, 0.42, 0.38]),
-                          phase=np.array([0.72, 0.56, 2.63, 4.92, 4.49, 2.49, 2.74]))
+    push, log = panda_hand_push
     truth = push_truth(panda, log)
     np.savez(tmp_path / "push.npz", t=log.t, q=log.q, v=log.v, tau=log.tau,
              joint_names=np.array(list(panda.dof_names)))
