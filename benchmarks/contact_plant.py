@@ -2,8 +2,13 @@
 CLI with its defaults (issue 24, items 1 and 3).
 
 Run: ``.venv/bin/python benchmarks/contact_plant.py [--robots panda-nohand,ulna7] [--logs 4]
-[--pushes 8] [--free 2] [--seed 0] [--quick] [--keep DIR] [--json FILE]``. Needs the ``bench``
-extra (mujoco, trimesh).
+[--pushes 8] [--free 2] [--seed 0] [--quick] [--keep DIR] [--json FILE] [--figures
+docs/figures]``. Needs the ``bench`` extra (mujoco, trimesh). ``--figures`` writes the figures
+docs/contact.md quotes to ``numbers/contact-plant-A.json`` (``--seed 0``; ``-B``: ``--seed
+5000``). ``--reuse DIR`` scores the outputs a ``--keep DIR`` run left (the logs made again);
+``--relocalize DIR`` runs the CLI again on the logs a ``--keep DIR`` run left, with the code of
+``$FORCEOBS_SRC`` (default this checkout's ``src``), and scores it without simulating: another
+tree's code on identical logs.
 
 Per robot: ``--logs`` logs of the arm moving (every joint a sinusoid of 0.1-0.25 rad at
 0.3-0.6 Hz around a posture in the middle half of its range) with ``--pushes`` pushes each, 1.5 s
@@ -32,11 +37,12 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import mujoco
 import numpy as np
 from plant.model import build_plant
-from plant.run import Sensors, random_motion, sample_push, settings_of, simulate
+from plant.run import PushSpec, Run, Sensors, random_motion, sample_push, settings_of, simulate
 from plant.verdict import Judge
 
 RATE = 1000.0
@@ -45,14 +51,38 @@ FREE_DURATION = 10.0
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def forceobs_src() -> Path:
+    """The ``src`` folder the CLI runs from: this checkout's, or ``$FORCEOBS_SRC`` (another tree's
+    code on the same logs, e.g. a branch checked against ``--relocalize``)."""
+    return Path(os.environ.get("FORCEOBS_SRC") or ROOT / "src").resolve()
+
+
+def cli_env() -> dict[str, str]:
+    return dict(os.environ, PYTHONPATH=str(forceobs_src()) + os.pathsep
+                + os.environ.get("PYTHONPATH", ""), OPENBLAS_NUM_THREADS="1")
+
+
 def forceobs_cli(*args: str) -> None:
-    """``python -m forceobs ARGS`` with this checkout first on the path; raise on failure."""
-    env = dict(os.environ, PYTHONPATH=str(ROOT / "src") + os.pathsep
-               + os.environ.get("PYTHONPATH", ""), OPENBLAS_NUM_THREADS="1")
-    res = subprocess.run([sys.executable, "-m", "forceobs", *args], env=env,
+    """``python -m forceobs ARGS`` with ``forceobs_src()`` first on the path; raise on failure."""
+    res = subprocess.run([sys.executable, "-m", "forceobs", *args], env=cli_env(),
                          capture_output=True, text=True)
     if res.returncode:
         raise RuntimeError(f"forceobs {' '.join(args)} failed ({res.returncode}):\n{res.stderr}")
+
+
+def cli_code() -> dict[str, str]:
+    """Which forceobs the CLI subprocess really imports, and that tree's commit."""
+    res = subprocess.run([sys.executable, "-c", "import forceobs; print(forceobs.__file__)"],
+                         env=cli_env(), capture_output=True, text=True, check=True)
+    where = Path(res.stdout.strip()).resolve()
+    if forceobs_src() not in where.parents:
+        raise RuntimeError(f"the CLI imports {where}, not the code under {forceobs_src()}")
+    git = ["git", "-C", str(forceobs_src())]
+    head = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+    dirty = subprocess.run([*git, "status", "--porcelain", "--", "."], capture_output=True,
+                           text=True)
+    return {"forceobs": str(where.parent), "commit": head.stdout.strip() or "?",
+            "src_modified": bool(dirty.stdout.strip())}
 
 
 def push_bodies(plant) -> list[str]:
@@ -96,6 +126,66 @@ def force_uncertainty_key(loc) -> str | None:
     return None
 
 
+def write_truth(path: Path, run) -> None:
+    """What scoring needs beside the log and is not in it (the true joint states, the pushes'
+    surface normals): ``--relocalize`` scores a kept run from these without simulating."""
+    with open(path, "wb") as fh:
+        np.savez(fh, q_true=run.q_true, v_true=run.v_true,
+                 push_normal=np.array([p.normal for p in run.pushes]).reshape(-1, 3),
+                 push_rise=np.array([p.rise for p in run.pushes]))
+
+
+def run_cli(log: Path, robot: str) -> float:
+    """``forceobs detect`` and ``forceobs localize`` on ``log`` with their defaults, the outputs
+    beside it; the wall time."""
+    w0 = time.perf_counter()
+    forceobs_cli("detect", str(log), "--robot", robot, "--out", str(log.with_suffix(".det.npz")))
+    forceobs_cli("localize", str(log), "--robot", robot, "--out",
+                 str(log.with_suffix(".loc.npz")))
+    return time.perf_counter() - w0
+
+
+def kept_run(log: Path, pushes_per_log: int):
+    """The Run of a log an earlier ``--keep`` run left (with its ``.truth.npz``), no simulation:
+    the pushes as ``run_robot`` drew them (their times from the constants, checked against the
+    log's ``push_window``)."""
+    truth = log.with_suffix(".truth.npz")
+    if not truth.exists():
+        raise RuntimeError(f"{truth}: missing (kept by an older version?); rescore with --reuse")
+    with np.load(log, allow_pickle=False) as f, np.load(truth, allow_pickle=False) as g:
+        n = len(f["push_window"])
+        if n not in (0, pushes_per_log):
+            raise RuntimeError(f"{log}: {n} pushes, not {pushes_per_log}: give the kept run's "
+                               "--logs/--pushes/--free")
+        pushes = [PushSpec(str(f["push_body"][i]), tuple(f["push_point"][i]),
+                           tuple(g["push_normal"][i]), tuple(f["push_force"][i]),
+                           START + PERIOD * i, DURATION, float(g["push_rise"][i]))
+                  for i in range(n)]
+        for p, w in zip(pushes, f["push_window"], strict=True):
+            if not np.allclose([p.start, p.start + p.duration, p.rise], w, rtol=0, atol=1e-9):
+                raise RuntimeError(f"{log}: push window {w} is not this script's")
+        run = Run(f["t"], f["q"], f["v"], f["tau"], g["q_true"], g["v_true"], f["tau_ext"],
+                  f["push_index"], pushes)
+        seed = json.loads(str(f["settings"]))["seed"]
+    return run, seed
+
+
+def cached_verdict(judge, run, i: int, cache: dict, path: Path | None) -> dict:
+    """The verdict of push i as the fields scoring reads; from ``cache`` (a kept run's
+    ``.verdict.json``, written by the first ``--relocalize`` of it) when there."""
+    key = str(i)
+    if key not in cache:
+        v = judge.judge(run, i)
+        cache[key] = {"point_std": float(v.point_std), "force_std": float(v.force_std),
+                      "isolable": bool(v.isolable), "observable": bool(v.observable),
+                      "reason": v.reason, "fine": bool(v.fine)}
+        if path is not None:
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(json.dumps(cache))
+            tmp.replace(path)
+    return cache[key]
+
+
 def run_robot(name: str, args, workdir: Path) -> dict:
     plant = build_plant(name)
     sensors = Sensors(v_std=args.v_std, tau_std=args.tau_std)
@@ -110,32 +200,53 @@ def run_robot(name: str, args, workdir: Path) -> dict:
     for li in range(n_logs):
         free = li >= args.logs
         seed = args.seed + 1000 * li
-        rng = np.random.default_rng(seed)
-        motion = random_motion(plant, rng)
-        if free:
-            pushes, duration = [], FREE_DURATION if not args.quick else 3.0
+        verdicts: dict = {}
+        vpath = None
+        if args.relocalize:
+            # a kept run's log, the CLI of forceobs_src() on it again, into workdir
+            src = args.relocalize / f"{name}_{li}.npz"
+            run, kept_seed = kept_run(src, 0 if free else args.pushes)
+            if kept_seed != seed or (len(run.pushes) == 0) != free:
+                raise RuntimeError(f"{src}: seed {kept_seed}, {len(run.pushes)} pushes; give "
+                                   "the kept run's --seed/--logs/--pushes/--free")
+            pushes = run.pushes
+            vpath = src.with_suffix(".verdict.json")
+            if vpath.exists():
+                verdicts = json.loads(vpath.read_text())
+            log = workdir / src.name
+            if log != src:
+                log.write_bytes(src.read_bytes())
+            clock["cli"] += run_cli(log, name)
         else:
-            pushes = [sample_push(plant, rng, start=START + PERIOD * j, duration=DURATION,
-                                  bodies=bodies, rise=RISE) for j in range(args.pushes)]
-            duration = START + PERIOD * args.pushes
-        c0 = time.process_time()
-        run = simulate(plant, motion, pushes, duration=duration, rate=RATE, sensors=sensors,
-                       rng=rng)
-        clock["simulate"] += time.process_time() - c0
-        log = workdir / f"{name}_{li}.npz"
-        if args.reuse:
-            # the outputs of an earlier run of the same logs: the log must be this one
-            with np.load(log, allow_pickle=False) as old:
-                if not (np.array_equal(old["q"], run.q) and np.array_equal(old["tau"], run.tau)):
-                    raise RuntimeError(f"{log}: not the log these settings make; run afresh")
-        else:
-            run.write(log, plant, settings_of(plant, motion, sensors, seed))
-            w0 = time.perf_counter()
-            forceobs_cli("detect", str(log), "--robot", name, "--out",
-                         str(log.with_suffix(".det.npz")))
-            forceobs_cli("localize", str(log), "--robot", name, "--out",
-                         str(log.with_suffix(".loc.npz")))
-            clock["cli"] += time.perf_counter() - w0
+            rng = np.random.default_rng(seed)
+            motion = random_motion(plant, rng)
+            if free:
+                pushes, duration = [], FREE_DURATION if not args.quick else 3.0
+            else:
+                pushes = [sample_push(plant, rng, start=START + PERIOD * j, duration=DURATION,
+                                      bodies=bodies, rise=RISE) for j in range(args.pushes)]
+                duration = START + PERIOD * args.pushes
+            c0 = time.process_time()
+            run = simulate(plant, motion, pushes, duration=duration, rate=RATE,
+                           sensors=sensors, rng=rng)
+            clock["simulate"] += time.process_time() - c0
+            log = workdir / f"{name}_{li}.npz"
+            if args.keep or args.reuse:
+                vpath = log.with_suffix(".verdict.json")
+                if args.reuse and vpath.exists():
+                    verdicts = json.loads(vpath.read_text())
+            if args.reuse:
+                # the outputs of an earlier run of the same logs: the log must be this one
+                with np.load(log, allow_pickle=False) as old:
+                    if not (np.array_equal(old["q"], run.q)
+                            and np.array_equal(old["tau"], run.tau)):
+                        raise RuntimeError(f"{log}: not the log these settings make; run afresh")
+            else:
+                run.write(log, plant, settings_of(plant, motion, sensors, seed))
+            if args.reuse is None or not log.with_suffix(".truth.npz").exists():
+                write_truth(log.with_suffix(".truth.npz"), run)
+            if args.reuse is None:
+                clock["cli"] += run_cli(log, name)
         det = np.load(log.with_suffix(".det.npz"), allow_pickle=False)
         loc = np.load(log.with_suffix(".loc.npz"), allow_pickle=False)
         det_links = json.loads(str(det["settings"]))["link_names"]
@@ -155,7 +266,7 @@ def run_robot(name: str, args, workdir: Path) -> dict:
         outside["localize"] += int(np.sum(~inside[alarm_events(loc["detected"])]))
         for i, p in enumerate(pushes):
             c0 = time.process_time()
-            v = judge.judge(run, i)
+            v = SimpleNamespace(**cached_verdict(judge, run, i, verdicts, vpath))
             clock["verdict"] += time.process_time() - c0
             win = (t >= p.start) & (t <= p.start + p.duration + 0.2)
             hold = np.flatnonzero((t >= p.start + RISE + SETTLE)
@@ -289,6 +400,101 @@ def summary(res: dict) -> list[tuple[str, str, str, str]]:
     return out
 
 
+def figures(res: dict) -> dict:
+    """The figures docs/contact.md quotes for one robot (the units it prints: %, mm, s), counted
+    as ``summary`` and ``verdict_counts`` print them."""
+    rows = res["rows"]
+    iso = [r for r in rows if r["isolable"]]
+    obs = [r for r in rows if r["observable"]]
+    big = [r for r in obs if r["force"] >= 10.0]
+
+    def count(sel, key):
+        return sum(1 for r in sel if key(r))
+
+    def pct_of(n, sel):
+        return 100 * n / len(sel) if sel else float("nan")
+
+    right = count(iso, lambda r: r["loc_body"] == r["root"])
+    right_obs = count(obs, lambda r: r["loc_body"] == r["root"])
+    pe = np.array([r["point_err"] for r in obs if np.isfinite(r["point_err"])]) * 1e3
+    fe = np.array([r["force_err"] for r in obs if np.isfinite(r["force_err"])]) * 100
+    fine = [r for r in obs if r["fine"] and np.isfinite(r["point_err"])]
+    pf = np.array([r["point_err"] for r in fine]) * 1e3
+    ff = np.array([r["force_err"] for r in fine]) * 100
+    loc_rows = [r for r in rows if np.isfinite(r["point_err"])]
+    n_un = sum(r["n_unflagged"] for r in rows)
+    n_w = sum(r["n_within"] for r in rows)
+    n_pw = sum(r["n_point_within"] for r in rows)
+
+    def flagged(sel):
+        x = [r["flagged"] for r in sel if np.isfinite(r["flagged"])]
+        return 100 * float(np.mean(x)) if x else float("nan")
+
+    wrong_obs = [r for r in obs if np.isfinite(r["point_err"]) and r["loc_body"] != r["root"]]
+    return {
+        "pushes": len(rows), "observable": len(obs), "fine": sum(r["fine"] for r in rows),
+        "isolable": len(iso),
+        "isolation_pct": pct_of(right, iso), "isolated": right,
+        "observable_isolation_pct": pct_of(right_obs, obs), "observable_isolated": right_obs,
+        "observable_wrong_body": len(wrong_obs),
+        "observable_wrong_body_unflagged": count(wrong_obs, lambda r: r["flagged"] < 0.5),
+        "detect_isolation_pct": pct_of(count(iso, lambda r: r["detect_body"] == r["root"]), iso),
+        "observable_10N": len(big),
+        "missed_detect": count(big, lambda r: not r["detected"]),
+        "missed_localize": count(big, lambda r: not r["detected_localize"]),
+        "free_s": res["free"]["seconds"],
+        "free_alarms_detect": res["free"]["detect"],
+        "free_alarms_localize": res["free"]["localize"],
+        "outside_alarms_detect": res["outside"]["detect"],
+        "outside_alarms_localize": res["outside"]["localize"],
+        "point_median_mm": pct(pe, 50), "point_p95_mm": pct(pe, 95),
+        "force_median_pct": pct(fe, 50), "force_p95_pct": pct(fe, 95),
+        "observable_localized": len(pe),
+        "observable_never_localized": count(obs, lambda r: not np.isfinite(r["point_err"])),
+        "fine_point_median_mm": pct(pf, 50), "fine_point_p95_mm": pct(pf, 95),
+        "fine_force_median_pct": pct(ff, 50), "fine_force_p95_pct": pct(ff, 95),
+        "localized_pushes": len(loc_rows),
+        "inf_force_uncertainty": count(loc_rows, lambda r: not r["has_func"]),
+        "inf_point_uncertainty": count(loc_rows, lambda r: not r["has_unc"]),
+        "unflagged_samples": n_un,
+        "within_pct": 100 * n_w / max(n_un, 1),
+        "point_within_pct": 100 * n_pw / max(n_un, 1),
+        "max_unflagged_mm": max([r["max_unflagged_err"] for r in rows] or [0.0]) * 1e3,
+        "flagged_observable_pct": flagged(obs),
+        "flagged_unobservable_pct": flagged([r for r in rows if not r["observable"]]),
+    }
+
+
+def write_figures(args, results: list[dict], code: dict) -> Path:
+    """``FIGURES/numbers/contact-plant-SAMPLE.json`` (docs/design.md, quoted figures)."""
+    from _figures import write
+
+    default = {"robots": "panda-nohand,ulna7", "logs": 4, "pushes": 8, "free": 2, "seed": 0,
+               "v_std": Sensors.v_std, "tau_std": Sensors.tau_std}
+    opts = [f"--{k.replace('_', '-')} {getattr(args, k)}" for k in default
+            if getattr(args, k) != default[k]]
+    if args.quick:
+        opts = ["--quick"] + [o for o in opts if o.split()[0] not in
+                              ("--logs", "--pushes", "--free")]
+    sample = args.sample or {0: "A", 5000: "B"}.get(args.seed, f"seed{args.seed}")
+    if args.quick and not args.sample:
+        sample += "-quick"
+    how = (f"the CLI run again on the logs kept in {args.relocalize} (--relocalize)"
+           if args.relocalize else "simulated and run through the CLI")
+    seeds = [args.seed + 1000 * li for li in range(args.logs + args.free)]
+    data = {"plant": f"MuJoCo {mujoco.__version__} (benchmarks/plant)", "how": how,
+            "seeds": seeds, "push_log_seeds": seeds[:args.logs],
+            "free_log_seeds": seeds[args.logs:], "cli": code}
+    samples = (f"per robot {args.logs} logs of {args.pushes} pushes (10-50 N, 0.6 s) while "
+               f"moving and {args.free} contact-free logs; per push its hold")
+    values = {res["robot"]: {k: None if isinstance(v, float) and not np.isfinite(v) else v
+                             for k, v in figures(res).items()} for res in results}
+    command = " ".join(["python benchmarks/contact_plant.py", *opts,
+                        "--figures docs/figures"])
+    return write(args.figures / "numbers" / f"contact-plant-{sample}.json", values, data=data,
+                 samples=samples, command=command)
+
+
 def verdict_counts(res: dict) -> str:
     rows = res["rows"]
     reasons: dict[str, int] = {}
@@ -318,9 +524,26 @@ def main() -> int:
     ap.add_argument("--reuse", type=Path, default=None,
                     help="score the CLI outputs an earlier --keep run left in this folder "
                          "(the logs are made again and must be the same)")
+    ap.add_argument("--relocalize", type=Path, default=None,
+                    help="run the CLI (of $FORCEOBS_SRC, default this checkout's src) again on "
+                         "the logs an earlier --keep run left in this folder and score it, "
+                         "without simulating (give that run's --seed etc.; outputs to --keep "
+                         "or a temporary folder)")
+    ap.add_argument("--figures", type=Path, default=None,
+                    help="write the figures docs/contact.md quotes to "
+                         "FIGURES/numbers/contact-plant-SAMPLE.json (docs/figures)")
+    ap.add_argument("--sample", default=None,
+                    help="the sample's name in that file (A: --seed 0, B: --seed 5000)")
     args = ap.parse_args()
     if args.quick:
         args.logs, args.pushes, args.free = 1, 2, 1
+    if args.relocalize and args.reuse:
+        ap.error("--relocalize and --reuse: one or the other")
+    if args.relocalize and args.keep and args.keep.resolve() == args.relocalize.resolve():
+        ap.error("--keep must not be the --relocalize folder (its outputs are the reference)")
+    code = cli_code()
+    print(f"forceobs CLI from {code['forceobs']} ({code['commit']}"
+          f"{', modified' if code['src_modified'] else ''})")
     results = []
     with tempfile.TemporaryDirectory() as tmp:
         workdir = args.reuse or args.keep or Path(tmp)
@@ -346,6 +569,8 @@ def main() -> int:
                   f"CLI wall {c['cli']:.0f} s)")
     if args.json:
         args.json.write_text(json.dumps(results, indent=1, default=float))
+    if args.figures:
+        write_figures(args, results, code)
     return 0
 
 
