@@ -81,7 +81,11 @@ def cli_code() -> dict[str, str]:
     head = subprocess.run([*git, "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
     dirty = subprocess.run([*git, "status", "--porcelain", "--", "."], capture_output=True,
                            text=True)
-    return {"forceobs": str(where.parent), "commit": head.stdout.strip() or "?",
+    try:
+        shown = where.parent.relative_to(ROOT).as_posix()
+    except ValueError:
+        shown = str(where.parent)
+    return {"forceobs": shown, "commit": head.stdout.strip() or "?",
             "src_modified": bool(dirty.stdout.strip())}
 
 
@@ -480,7 +484,8 @@ def write_figures(args, results: list[dict], code: dict) -> Path:
     if args.quick and not args.sample:
         sample += "-quick"
     how = (f"the CLI run again on the logs kept in {args.relocalize} (--relocalize)"
-           if args.relocalize else "simulated and run through the CLI")
+           if args.relocalize else "simulated; the CLI's outputs of an earlier --keep run of "
+           "the same logs scored (--reuse)" if args.reuse else "simulated, run through the CLI")
     seeds = [args.seed + 1000 * li for li in range(args.logs + args.free)]
     data = {"plant": f"MuJoCo {mujoco.__version__} (benchmarks/plant)", "how": how,
             "seeds": seeds, "push_log_seeds": seeds[:args.logs],
