@@ -441,6 +441,7 @@ def figures(res: dict) -> dict:
         "isolation_pct": pct_of(right, iso), "isolated": right,
         "observable_isolation_pct": pct_of(right_obs, obs), "observable_isolated": right_obs,
         "observable_wrong_body": len(wrong_obs),
+        # unflagged: flagged ambiguous on fewer than half of its samples
         "observable_wrong_body_unflagged": count(wrong_obs, lambda r: r["flagged"] < 0.5),
         "detect_isolation_pct": pct_of(count(iso, lambda r: r["detect_body"] == r["root"]), iso),
         "observable_10N": len(big),
