@@ -175,8 +175,9 @@ def kept_run(log: Path, pushes_per_log: int):
 
 
 def cached_verdict(judge, run, i: int, cache: dict, path: Path | None) -> dict:
-    """The verdict of push i as the fields scoring reads; from ``cache`` (a kept run's
-    ``.verdict.json``, written by the first ``--relocalize`` of it) when there."""
+    """The verdict of push i as the fields scoring reads; from ``cache`` (the ``.verdict.json``
+    beside a kept log, written by ``--keep``, ``--reuse`` or the first ``--relocalize``) when
+    there, else judged and written to ``path``."""
     key = str(i)
     if key not in cache:
         v = judge.judge(run, i)
