@@ -56,7 +56,7 @@ _LAZY = {
     "View": "viz", "save_run_html": "viz",
 }
 
-#: Names the top level had before 0.2 (issue #26), and where they are now. Asking for one is an
+#: Names the top level had before 0.2, and where they are now. Asking for one is an
 #: AttributeError that says so (no alias: one name per function).
 MOVED = {
     "momentum_residual": "forceobs.estimate_residual",
