@@ -125,18 +125,14 @@ def clock_summary(t: np.ndarray) -> dict[str, float | bool]:
 
 def local_polynomial(x: np.ndarray, t: np.ndarray, window: int, order: int, *,
                      deriv: int = 0, chunk: int = 1024) -> np.ndarray:
-    """Savitzky-Golay on an uneven clock: a least-squares polynomial in time per sample.
+    """Savitzky-Golay on an uneven clock: per sample, a least-squares polynomial in time.
 
-    At sample ``k`` the polynomial of degree ``order`` is fitted to the ``window`` samples
-    centred on ``k`` (shifted inwards at the log's ends) and its value (``deriv=0``) or first
-    derivative (``deriv=1``) at ``t_k`` returned.
+    The degree-``order`` fit over the ``window`` samples centred on ``k`` (shifted inwards at the
+    ends) gives its value (``deriv=0``) or first derivative (``deriv=1``) at ``t_k``.
 
     Args:
-        x: Samples, (N,) or (N, n).
-        t: Time stamps in s, (N,), strictly increasing.
+        x: Samples, (N,) or (N, n); ``t``: time stamps in s, (N,), strictly increasing.
         window: Samples per fit (``order + 1 <= window <= N``).
-        order: Polynomial degree.
-        deriv: 0 or 1.
         chunk: Samples per vectorised block (memory ~ chunk x window x (order + 1)).
 
     Returns:

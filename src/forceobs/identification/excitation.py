@@ -1,30 +1,10 @@
 """Periodic excitation trajectories for friction and base-parameter identification.
 
-Each joint follows a finite Fourier series (Swevers et al. 1997) with fundamental ``w = 2 pi / T``:
-
-    q_j(t) = q0_j + sum_l [ a_jl / (w l) sin(w l t) - b_jl / (w l) cos(w l t) ]
-    qd_j   =        sum_l [ a_jl cos(w l t) + b_jl sin(w l t) ]
-    qdd_j  =        sum_l [ -a_jl w l sin(w l t) + b_jl w l cos(w l t) ]
-
-``q0`` is the middle of the joint range; the coefficients minimise (L-BFGS-B with exact
-gradients) the log condition number of the column-normalised regressor ``[Y_base | sign(qd) | qd
-| 1]`` over one period plus a penalty on the robot's clearance. Limits are met by construction:
-each joint's series is rescaled so that the tightest of position (``margin`` of the half range),
-velocity and acceleration limits is just reached.
-
-Gradients. The cost depends on the trajectory through ``q, qd, qdd`` at the samples; its
-sensitivity to each is exact for ``qdd`` (the regressor is linear in it) and ``qd`` (quadratic:
-a central difference is exact), a central difference of the regressor for ``q``; the eigenvalue
-derivatives of the Gram matrix (with the column normalisation) and the rescaling (its active
-limit) are differentiated in closed form. One gradient costs ~5 nv regressor evaluations a sample
-instead of the 2 nv H + 1 cost evaluations of a finite-difference gradient.
-
-Clearance (:mod:`.clearance`): the robot's collision geometry (convex hulls, coal) is kept
-``clearance`` away from a floor plane (default: the base plane) and between links (pairs from
-the SRDF, else all but adjacent links and pairs already touching at the middle posture). The
-optimiser sees a quadratic penalty below ``2 x clearance``; the final trajectory is checked on a
-dense grid and, if it still comes closer than ``clearance``, shrunk towards the (checked) middle
-posture until it does not. The limits are checked again on the same grid.
+A finite Fourier series per joint (Swevers et al. 1997) around the middle of its range, whose
+coefficients minimise (L-BFGS-B, exact gradients) the log condition number of ``[Y_base |
+sign(qd) | qd | 1]`` plus a clearance penalty (:mod:`.clearance`); each joint rescaled to just
+reach its tightest limit, then checked and shrunk towards the middle posture on a dense grid.
+The series, the gradient and the clearance rules: docs/friction.md ("Excitation").
 """
 
 from __future__ import annotations
@@ -344,19 +324,15 @@ def design_excitation(robot: Robot, *, period: float = 10.0, harmonics: int = 5,
 
     Args:
         robot: The robot (limits from its URDF).
-        period: Period in s.
-        harmonics: Number of harmonics per joint.
-        samples: Time samples per period in the condition number.
+        period: Period in s; ``harmonics`` per joint; ``samples`` per period in the cost.
         margin: Fraction of the position half range and velocity limits to use.
         a_max: Acceleration limit in rad/s^2 (scalar or per joint).
         offset: Include the constant-offset friction columns.
         maxiter: L-BFGS-B iterations (0 keeps the seeded random start).
-        seed: Seed of the random start.
-        floor: Height in m (world z) of the floor plane the robot must keep clear of; 0 is the
-            base's mounting plane; ``None``: no floor.
+        floor: Height in m (world z) of the floor plane to keep clear of; 0 is the base's mounting
+            plane; ``None``: no floor.
         self_collision: Keep the links apart (the robot's collision geometry).
         clearance: Smallest distance in m to keep to the floor and between links.
-        progress: Show a progress bar (tqdm) over the iterations.
 
     Raises:
         InvalidParameter: A setting out of range.

@@ -65,34 +65,24 @@ class InertiaFit:
 
 @dataclass
 class FrictionFit:
-    """Identified joint friction with its uncertainty.
+    """Identified joint friction with its uncertainty (docs/friction.md).
 
     Attributes:
         model: The identified friction model (loads into the observer).
-        params: Parameter arrays (nv,) by name (``Fc``, ``Fv``, ``F0`` or the model's names).
-        stderr: Standard errors by name, (nv,).
-        ci_low: Lower bounds of the ``confidence`` intervals, (nv,) by name.
-        ci_high: Upper bounds, (nv,) by name.
-        confidence: Confidence level of the intervals (0.95).
+        params, stderr, ci_low, ci_high: (nv,) arrays by name (``Fc``, ``Fv``, ``F0`` or the
+            model's names): values, standard errors, ``confidence`` interval bounds.
         residual_rms: RMS of the fit residual per joint in N m, (nv,).
         velocity_range: Smallest and largest velocity used per joint in rad/s, (nv, 2).
         samples: Samples used per joint, (nv,).
         inertia: Base parameters when identified together with friction, else ``None``.
-        settings: The options of the fit.
-        level: Mean friction magnitude over the excited velocity range per joint, N m:
-            ``mean |tau_f(qd) - tau_f(0)|`` over the samples used. The data pin this down far
-            better than Fc and Fv apart, which trade off against each other (see
-            :attr:`correlation`).
+        level: ``mean |tau_f(qd) - tau_f(0)|`` over the samples used per joint, N m: pinned down far
+            better than Fc and Fv apart, which trade off (:attr:`correlation`).
         level_stderr: Its standard error (NaN for the nonlinear shapes), N m.
         level_velocity: Mean ``|qd|`` of the samples used per joint, rad/s.
-        correlation: Correlation of the Fc and Fv estimates per joint (NaN when not linear):
-            close to -1 means the interval of each alone says little about how another method,
-            weighting the velocities differently, will split the same level.
-        dof: Degrees of freedom of the intervals' t quantile (blocks - 1 for the block
-            intervals; None: samples - parameters).
-        spread: Half-width of the intervals in ``t`` standard errors over the t quantile:
-            ``sqrt(2)`` when they are where another identification falls (the difference of
-            two estimates), 1 for a confidence interval of the parameter.
+        correlation: Correlation of the Fc and Fv estimates per joint (NaN when not linear).
+        dof: Degrees of freedom of the t quantile (blocks - 1; None: samples - parameters).
+        spread: Half-width in ``t`` standard errors over the t quantile: ``sqrt(2)`` for where
+            another identification falls (a difference of two estimates), 1 for a parameter's CI.
     """
 
     model: FrictionModel

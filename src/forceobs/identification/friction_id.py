@@ -191,45 +191,28 @@ def identify_friction(robot: Robot, log: JointLog, *, model: str = "coulomb-visc
     """Identify joint friction (and optionally base inertial parameters) from a contact-free log.
 
     Args:
-        robot: The robot model (its URDF inertias give the rigid-body torque unless
-            ``with_inertia``).
-        log: Contact-free log with ``t, q, v, tau``; the clock may be uneven (the
-            Savitzky-Golay fits are then taken in time, see :mod:`.differentiate`). Samples
-            flagged in ``log.contact`` are left out.
-        model: ``coulomb-viscous`` (linear, no CasADi), or ``tanh``, ``stribeck``, ``gaz``
-            (nonlinear least squares with CasADi, :mod:`.nonlinear`).
+        log: Contact-free ``t, q, v, tau``, the clock may be uneven; samples flagged in
+            ``log.contact`` are left out.
+        model: ``coulomb-viscous`` (linear), or ``tanh``, ``stribeck``, ``gaz`` (CasADi,
+            :mod:`.nonlinear`).
         offset: Fit a constant torque offset ``F0`` per joint.
-        with_inertia: Identify the rigid-body base parameters together with friction.
-        v_min: Samples slower than this (rad/s, one value or one per joint) are left out;
-            default for ``coulomb-viscous`` and ``stribeck`` the speed below which the joint may
-            be stuck (:func:`stuck_speed`: 3 x the log's velocity noise; at least twice a
-            sign smoothing), 0.0 for the continuous ``tanh``/``gaz``.
+        with_inertia: Identify the rigid-body base parameters too (else the URDF's are used).
+        v_min: Samples slower than this (rad/s, scalar or per joint) are left out; default for
+            ``coulomb-viscous`` and ``stribeck`` :func:`stuck_speed`, 0.0 for ``tanh``/``gaz``.
         differentiator: How ``qdd`` is obtained (default Savitzky-Golay, 50 ms, order 3).
-        confidence: Level of the reported intervals.
-        hac_lags: Lags of the Newey-West covariance, samples (default: twice the window).
-        decimate: Use every n-th sample in the regression (default: 1, or about 2000 samples
-            per joint with ``with_inertia``).
-        torque_hold: ``zoh`` when ``tau[k]`` is the torque held over ``[t_k, t_k+1)`` (as a
-            controller logs it, and the simulator does): the regression is then done at the
-            interval midpoints. ``linear`` for instantaneous torque samples.
-        velocity_scale: Sign smoothing of the ``coulomb-viscous`` shape, ``tanh(qd / vs)``:
-            ``"robot"`` keeps the robot's preset (0, the exact sign, when the robot has none or a
-            preset of another kind), ``"fit"`` fits one scale shared by all joints (searched on
-            all samples, reversals and low speeds included, where the smoothing lives; Fc, Fv
-            and F0 are then fitted with it on the usual samples), or a number in rad/s. The
-            fitted model uses the same shape the regression used, so the observer compensates
-            what was identified.
-        intervals: ``blocks`` (model error included, module docstring) or ``hac`` (noise
-            only); the nonlinear shapes and ``with_inertia`` use ``hac``.
-        blocks: Number of contiguous blocks of ``blocks`` intervals (at least 3).
-
-    Returns:
-        The :class:`FrictionFit`.
+        hac_lags: Newey-West lags, samples (default: twice the window).
+        decimate: Use every n-th sample (default: 1, or about 2000 per joint with inertia).
+        torque_hold: ``zoh`` (``tau[k]`` held over ``[t_k, t_k+1)``: regression at the interval
+            midpoints) or ``linear`` (instantaneous samples).
+        velocity_scale: ``tanh(qd / vs)`` smoothing of ``coulomb-viscous``: ``"robot"`` (the preset,
+            else 0, the exact sign), ``"fit"`` (one scale for all joints) or a number in rad/s; the
+            fitted model keeps the shape the regression used.
+        intervals: ``blocks`` (model error included) or ``hac`` (noise only; forced for the
+            nonlinear shapes and ``with_inertia``); ``blocks``: number of blocks (>= 3).
 
     Raises:
         InvalidParameter: Unknown model or bad option.
-        LogError: The log is too short, contains NaN, or does not move
-            the joints enough (the message says which).
+        LogError: The log is too short, contains NaN, or does not move the joints enough.
     """
     if model not in MODELS:
         raise InvalidParameter("model", model, f"use one of {', '.join(MODELS)}")

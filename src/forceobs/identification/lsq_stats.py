@@ -42,15 +42,11 @@ def hac_covariance(groups: Sequence[tuple[np.ndarray, np.ndarray]], lags: int) -
 
 def bounded_fit(A: np.ndarray, b: np.ndarray, used: np.ndarray, *, n_nonneg: int = 2,
                 lags: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """The per-joint bounded fit of friction regressions: ``min |A x - b|`` over the ``used``
-    rows with ``x[:n_nonneg] >= 0`` (``Fc, Fv``), and its Newey-West covariance.
+    """Bounded fit ``min |A x - b|`` over the ``used`` rows, ``x[:n_nonneg] >= 0`` (``Fc, Fv``).
 
     Args:
-        A: Rows (n, p) in time order.
-        b: Targets (n,).
-        used: Rows in the fit (n,) bool; the others count as zero rows (they keep the time
-            order of the lags).
-        n_nonneg: Leading columns bounded ``>= 0``.
+        A, b: Rows (n, p) in time order; targets (n,).
+        used: Rows in the fit (n,) bool; the others count as zero rows (keeping the lags' order).
         lags: Newey-West lags in rows; ``None``: no covariance.
 
     Returns:
@@ -68,22 +64,17 @@ def bounded_fit(A: np.ndarray, b: np.ndarray, used: np.ndarray, *, n_nonneg: int
 
 def block_covariance(groups: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]]
                      ) -> tuple[np.ndarray, int]:
-    """Cluster-robust covariance of LS parameters with contiguous blocks of samples as clusters.
+    """Cluster-robust covariance (CV1) of LS parameters, contiguous blocks of samples as clusters.
 
-    A residual that is model error stays correlated over seconds (a misfit of the friction
-    shape or of the rigid-body model follows the trajectory); its scores summed over a block
-    of the motion vary from block to block as another run's would. With ``U_b`` the sum of the
-    scores ``a_k e_k`` over block ``b`` (``B`` blocks),
-
-        cov = B / (B - 1) (A^T A)^-1 (sum_b U_b U_b^T) (A^T A)^-1.
+    ``cov = B / (B - 1) (A^T A)^-1 (sum_b U_b U_b^T) (A^T A)^-1``, ``U_b`` the sum of the scores
+    ``a_k e_k`` over block ``b``: model error stays correlated over seconds, block sums do not.
 
     Args:
         groups: ``(A_g, e_g, block_g)`` per series: rows (n_g, p), residuals (n_g,) (both zero
             where masked) and the block index of each row (n_g,), ints from 0.
 
     Returns:
-        The covariance (p, p) and the number of blocks with a usable row (use ``B - 1``
-        degrees of freedom for its intervals).
+        The covariance (p, p) and the number of blocks with a usable row (``B - 1`` dof).
     """
     p = groups[0][0].shape[1]
     AtA = np.zeros((p, p))
@@ -104,22 +95,13 @@ def block_covariance(groups: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]]
 
 def jackknife_block_covariance(A: np.ndarray, e: np.ndarray, block: np.ndarray
                                ) -> tuple[np.ndarray, int]:
-    """Delete-a-block jackknife covariance of LS parameters (the cluster jackknife, CV3).
+    """Delete-a-block jackknife covariance of LS parameters (CV3; MacKinnon, Nielsen & Webb 2023).
 
-    Each block ``b`` left out in turn moves the estimate by ``d_b = -(A^T A - A_b^T A_b)^-1
-    A_b^T e_b`` (exact for least squares), and
-
-        cov = (B - 1) / B  sum_b d_b d_b^T.
-
-    Unlike :func:`block_covariance` (CV1) it accounts for each block's leverage: a block that
-    alone pins a parameter (the slowest speeds pinning the Coulomb-viscous split) moves the
-    estimate by all it carries when left out, so with few unbalanced blocks the intervals do
-    not come out too narrow (MacKinnon, Nielsen and Webb, "Cluster-robust inference: a guide
-    to empirical practice", J. Econometrics 2023).
+    ``cov = (B - 1) / B sum_b d_b d_b^T`` with ``d_b = -(A^T A - A_b^T A_b)^-1 A_b^T e_b``. Unlike
+    :func:`block_covariance` it accounts for each block's leverage (docs/friction.md).
 
     Args:
-        A: Rows (n, p), zero where masked.
-        e: Residuals (n,) of the fit, zero where masked.
+        A, e: Rows (n, p) and residuals (n,), zero where masked.
         block: Block index of each row (n,), ints from 0.
 
     Returns:

@@ -36,19 +36,15 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
 
     Args:
         robot: The robot model (its URDF inertias are trusted).
-        log: Contact-free log ``t, q, v, tau``; windows touching ``log.contact`` are left out.
+        log: Contact-free ``t, q, v, tau``; windows touching ``log.contact`` are left out.
         window: Window length in s (rows of the regression).
-        offset: Fit a constant offset ``F0`` per joint.
-        v_min: A joint's window is left out when the joint is slower than this (rad/s) anywhere
-            in it: around reversals the joint may stick, and stiction is not ``Fc sign(qd)``.
-        confidence: Level of the reported intervals.
+        v_min: Leave out a joint's window where it is slower than this (rad/s) anywhere (stiction).
         torque_hold: ``zoh`` (``tau[k]`` held over ``[t_k, t_k+1)``) or ``linear``.
         hac_lags: Newey-West lags in windows.
-        velocity_scale: Sign smoothing of the fitted shape: ``"robot"`` (the robot's preset) or
-            a number in rad/s, as in :func:`~.friction_id.identify_friction` (no ``"fit"``).
+        velocity_scale: ``"robot"`` or rad/s (not ``"fit"``), as in ``identify_friction``.
 
     Returns:
-        A :class:`~forceobs.identification.friction_id.FrictionFit` (``samples`` counts windows).
+        A :class:`~forceobs.identification.fit.FrictionFit` (``samples`` counts windows).
 
     Raises:
         LogError: The log is too short for a handful of windows, NaN, or never moves.

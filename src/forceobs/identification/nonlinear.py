@@ -67,14 +67,11 @@ def _start(model: str, v: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 def fit_shape(model: str, v: np.ndarray, y: np.ndarray, *, offset: bool = True,
               max_iter: int = 300) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Fit one joint's friction shape.
+    """Fit one joint's friction shape (``tanh``, ``stribeck`` or ``gaz``) with IPOPT.
 
     Args:
-        model: ``tanh``, ``stribeck`` or ``gaz``.
-        v: Velocities in rad/s, (n,).
-        y: Friction torques in N m, (n,).
+        v, y: Velocities in rad/s and friction torques in N m, (n,).
         offset: Fit ``F0`` (``tanh``/``stribeck``); otherwise it is held at zero.
-        max_iter: IPOPT iterations.
 
     Returns:
         The parameters (p,), the residual (n,), and the Jacobian of the model (n, p).
@@ -178,18 +175,13 @@ def fit_shape_with_base(robot: Robot, model: str, v: np.ndarray, tau: np.ndarray
                         ) -> tuple[FrictionModel, np.ndarray]:
     """Nonlinear shape and rigid-body base parameters together, by variable projection.
 
-    For fixed shape parameters ``theta`` the base parameters are linear, so the problem is
-    ``min_theta |(I - Q Q^T)(tau - tau_f(theta))|^2`` over the usable rows (``Q`` an orthonormal
-    basis of the base regressor's columns), solved with bounds by SciPy's trust-region least
-    squares; then ``beta`` follows by linear least squares.
+    ``min_theta |(I - Q Q^T)(tau - tau_f(theta))|^2`` (``Q`` an orthonormal basis of the base
+    regressor) by SciPy's bounded trust-region least squares, then ``beta`` by linear LS.
 
     Args:
-        robot: The robot.
-        model: ``tanh``, ``stribeck`` or ``gaz``.
-        v: Velocities (n, nv); tau: torques (n, nv); Yb: base regressor (n, nv, nb).
+        v, tau, Yb: Velocities (n, nv), torques (n, nv), base regressor (n, nv, nb).
         mask: Usable samples (n, nv).
         start: A model of the same shape to start from (e.g. the fit with beta held).
-        offset: Fit ``F0`` (tanh/stribeck).
         beta_lb: Lower bounds of ``beta`` (nb,), e.g. the rotor inertias' (``-inf``: none).
 
     Returns:

@@ -1,21 +1,8 @@
-"""Online (adaptive) Coulomb friction estimate driven by the momentum residual.
+"""Online (adaptive) Coulomb friction from the momentum residual (thesis 001, sec. 5.2).
 
-The thesis (001, sec. 5.2) notes that "the residual method directly returns the error in the
-Coulomb joint friction": in free motion, with the observer compensating ``Fc_hat sign(qd) + Fv qd
-+ F0``, the residual settles at ``r = (Fc_hat - Fc) sign(qd)`` (eq. 2.11 with ``tau_ext = 0``; a
-10 % error on ``Fc = 3`` shows as 0.3 N m). A gradient law drives that to zero:
-
-    d Fc_hat_j / dt = - gamma r_j sign(qd_j),        Fc_hat_j >= 0,
-
-held still where it would learn the wrong thing: joints slower than ``v_min`` or within
-``settle`` s of a velocity reversal (the sign is ill-defined and the joint may stick), and samples
-in contact (a mask, or any ``|r_j|`` above ``contact_threshold``, kept held for ``settle`` s after
-the condition clears).
-
-The observer is Pinocchio-based (:class:`forceobs.observers.MomentumObserver`) and runs without
-friction compensation; the compensation by the *changing* estimate is added exactly by linearity:
-the observer maps the compensated friction through the same first-order filter, so
-``r = r_nofriction + z`` with
+``d Fc_hat_j / dt = -gamma r_j sign(qd_j)``, ``Fc_hat_j >= 0``, held at low speed, near
+reversals and in contact (docs/friction.md). The observer runs without friction; the changing
+compensation is added by linearity, ``r = r_nofriction + z`` with
 ``z_k+1 = e^{-K h} z_k + (1 - e^{-K h}) (tau_f_hat,k + tau_f_hat,k+1) / 2``.
 """
 
@@ -62,17 +49,13 @@ class AdaptiveCoulomb:
     """Streaming adaptive Coulomb estimator: ``update(t, q, v, tau)`` returns ``Fc_hat`` (nv,).
 
     Attributes:
-        robot: The observer's model.
-        base: Friction the estimate starts from (``Fv``, ``F0`` and the initial ``Fc``): a model,
-            a preset name, a JSON path, or ``"robot"`` for the robot's default.
-        gain: Observer gain K in 1/s. Lower than for force estimation (50 by default): the
-            residual's noise grows with K, and the adaptation averages over ``1 / rate`` anyway.
-        rate: Adaptation rate gamma in 1/s (``Fc`` error decays about as ``exp(-gamma t)`` while
-            moving).
+        base: Friction to start from (``Fv``, ``F0``, initial ``Fc``): a model, a preset name, a
+            JSON path, or ``"robot"``.
+        gain: Observer gain K in 1/s (50 by default: the residual's noise grows with K).
+        rate: Adaptation rate gamma in 1/s (``Fc`` error decays about as ``exp(-gamma t)``).
         v_min: Hold joints slower than this, rad/s.
         contact_threshold: Hold all joints while any ``|r_j|`` exceeds this (N m); ``None`` off.
-        settle: Keep holding this long (s) after contact ends or a joint reverses (default
-            ``5 / gain``, the observer's settling time).
+        settle: Hold this long (s) after contact ends or a joint reverses (default ``5 / gain``).
         fc0: Initial Coulomb values (scalar or per joint) overriding ``base``'s.
     """
 

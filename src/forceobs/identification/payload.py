@@ -1,20 +1,9 @@
 """A load at a frame of a known robot: its mass, centre of mass and (where excited) inertia.
 
-With the robot's model known, what a rigid load adds to the joint torques is linear in its 10
-parameters ``phi = [m, m c, I about the frame origin]`` (frame axes, Pinocchio's order)::
-
-    tau - (M qdd + C qd + g)(q, qd, qdd) - tau_f(qd) = J(q)^T Y_b(v_f, a_f) phi
-
-``J`` the frame's Jacobian in its own axes, ``Y_b`` the body regressor of the frame's spatial
-velocity and acceleration (gravity included). Least squares over the log, each joint's rows
-scaled by its residual's spread, and while moving a correction of each joint's Coulomb and
-viscous friction fitted with the load; intervals from contiguous blocks of the log (1 s, or one
-held pose each) as clusters, ``t`` with blocks - 1 degrees of freedom.
-
-At rest only gravity acts: the mass and the first moment are excited when the poses turn the
-frame against gravity about two axes (at least two poses whose frame's z axes differ by some
-tens of degrees; three or more give intervals). The inertia needs motion that accelerates the
-load; it is left at zero (a point mass) when the log does not excite it.
+Linear in ``phi = [m, m c, I about the frame origin]`` (frame axes, Pinocchio's order):
+``tau - (M qdd + C qd + g) - tau_f = J^T Y_b(v_f, a_f) phi``, by weighted least squares with a
+friction correction while moving, block intervals (docs/robots.md, "payload"). At rest the mass
+and first moment need two poses turning the frame about two axes; an unexcited inertia is zero.
 """
 
 from __future__ import annotations

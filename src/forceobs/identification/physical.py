@@ -1,18 +1,9 @@
-"""Identified inertial parameters made physical before they are written.
+"""Identified inertial parameters made physical before they are written (docs/robots.md).
 
-A least-squares fit of base parameters leaves each link's own share (``nominal + change``)
-unconstrained, so a link may come out with a negative mass or an inertia no body can have. A
-link's ``(m, h = m c, I about the origin)`` is a body that can exist exactly when its 4x4
-pseudo-inertia ``J = [[tr(I)/2 1 - I, h], [h^T, m]]`` is positive semi-definite (Wensing,
-Kim & Slotine 2017, "Linear matrix inequalities for physically consistent inertial parameter
-identification"). :func:`project_link` replaces a link whose ``J`` is not by the nearest
-(Frobenius norm on ``J``) one whose eigenvalues are at least a small floor, so the body has
-a positive mass and principal moments that keep the triangle inequality.
-
-What a log cannot tell apart is free: :func:`physical_description` moves the links only along
-the directions that leave the rigid-body torques on the log unchanged (the regressor's null
-space) until every link is physical (alternating projections between that affine set and the
-physical sets, both convex), and falls back to the plain projection of what is left.
+A link is a body that can exist when its pseudo-inertia ``J = [[tr(I)/2 1 - I, h], [h^T, m]]``
+is positive semi-definite (Wensing, Kim & Slotine 2017). :func:`project_link` takes the nearest
+(Frobenius on ``J``) with eigenvalues above a floor; :func:`physical_description` first moves
+the links along the regressor's null space (alternating projections).
 """
 
 from __future__ import annotations

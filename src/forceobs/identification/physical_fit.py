@@ -1,19 +1,8 @@
 """Physically consistent inertial identification: every link a real body, by construction.
 
-Each body's 4x4 pseudo-inertia ``J = [[tr(I)/2 1 - I, h], [h^T, m]]`` (about its joint frame's
-origin) is written ``J = U U^T`` with ``U`` upper triangular, ``exp`` on its diagonal: the
-log-Cholesky parametrisation (Rucker & Wensing 2022, "Smooth parameterization of rigid-body
-inertia"), 10 free numbers per body that always give a positive definite ``J``, i.e. a body
-that can exist. Rotor inertias and ``Fc, Fv`` are bounded ``>= 0``. CasADi/IPOPT minimises
-
-    sum_rows ((tau - Y pi - F phi) / sigma_j)^2 + sum_bodies sum_k ((pi_k - pi0_k) / s_k)^2
-
-over the rows of the identification log (``sigma_j`` each joint's residual level from the
-unconstrained fit); the second term pulls toward the URDF's values ``pi0`` with a spread
-``s_k`` of :data:`PRIOR_SHARE` of each body's mass, first moment and inertia: it decides the
-directions the data do not excite, so every written link parameter is readable, not only the
-base combinations. The data term enters through its normal equations (a fixed quadratic), so
-the solve costs little beyond the regressor.
+Log-Cholesky pseudo-inertias (Rucker & Wensing 2022), rotor inertias and ``Fc, Fv >= 0``;
+CasADi/IPOPT minimises the weighted torque misfit plus a prior pulling toward the URDF with a
+spread of :data:`PRIOR_SHARE` (the directions the data do not excite). docs/robots.md.
 """
 
 from __future__ import annotations

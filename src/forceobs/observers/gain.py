@@ -113,33 +113,25 @@ def predicted_noise(noise: NoiseEstimate, m2: np.ndarray, gain: np.ndarray) -> n
 
 @dataclass
 class GainChoice:
-    """The gains ``--gain auto`` picked, and why.
+    """The gains ``--gain auto`` picked, and why (docs/observer.md).
 
     Attributes:
-        gain: K per joint, 1/s, (nv,).
-        requested_hz: The bandwidth asked, Hz.
+        gain: K per joint, 1/s, (nv,); ``requested_hz``: the bandwidth asked, Hz.
         noise: The measured noise.
         floor: Residual RMS per joint at a tenth of the asked gain (the model floor), N m.
         predicted: Predicted residual noise per joint at :attr:`gain`, N m.
-        ghost: Measured ghost force on the stretch at :attr:`gain`, N
-            (:func:`~forceobs.observers.uncertainty.ghost_figure`: the moving samples, or the
-            standstill ones when the arm rests all along; NaN when the stretch is singular).
+        ghost: Ghost force on the stretch at :attr:`gain`, N
+            (:func:`~.uncertainty.ghost_figure`; NaN when the stretch is singular).
         ghost_requested: The same at ``2 pi requested_hz`` on every joint, N.
-        ghost_noise: RMS force of the predicted residual noise at :attr:`gain` over the same
-            samples, N.
-        frame: Frame of the ghost figures.
-        joint_names: Joint names.
-        ghost_detail: The ghost figure with its mask (what :attr:`ghost` is taken over).
-        model_error: Second moments ``E[r r^T]`` (nv, nv) of the residual at :attr:`gain` over
-            the ghost's samples of the stretch, N^2 m^2: model error and noise together, with
-            the correlation between joints.
-        ghost_predicted: The ghost force the whole log should show while it moves, N: the
-            :attr:`model_error` mapped to the force on the log's moving, observable poses
+        ghost_noise: RMS force of the predicted residual noise over the same samples, N.
+        frame, joint_names: Frame of the ghost figures; joint names.
+        ghost_detail: The ghost figure with its mask.
+        model_error: ``E[r r^T]`` (nv, nv) of the residual at :attr:`gain` over the ghost's samples,
+            N^2 m^2 (model error and noise, with the correlation between joints).
+        ghost_predicted: Ghost force the whole log should show while it moves, N
             (:func:`predicted_ghost`); NaN without moving samples.
-        ghost_predicted_range: Where the ghost of another moving stretch as long as this one
-            should fall, N (95 %): the prediction from each of :data:`PREDICT_BLOCKS`
-            contiguous blocks of the stretch, their spread as that of a mean over as many
-            blocks, for the difference of two such means (:func:`predicted_ghost_range`).
+        ghost_predicted_range: 95 % range of the ghost of another moving stretch as long as this
+            one, N, from :data:`PREDICT_BLOCKS` blocks (:func:`predicted_ghost_range`).
     """
 
     gain: np.ndarray
@@ -225,15 +217,11 @@ def choose_gain(robot: Robot, log: JointLog, *, bandwidth: float = DEFAULT_BANDW
     """Pick the observer gain per joint from the noise of a contact-free stretch of ``log``.
 
     Args:
-        robot: The observer's model.
-        log: The log (the stretch must be free of contact; samples flagged in ``log.contact``
-            are left out of the floor and ghost figures).
+        log: Samples flagged in ``log.contact`` are left out of the floor and ghost figures.
         bandwidth: Force bandwidth asked, Hz (the largest gain is ``2 pi bandwidth``).
-        free: Contact-free stretch ``(t0, t1)`` in s from the log's first sample; default the
-            first :data:`FIRST_SECONDS`.
-        friction: Friction the observer compensates (as in ``estimate_residual``).
+        free: Contact-free stretch ``(t0, t1)`` in s from the first sample; default the first
+            :data:`FIRST_SECONDS`.
         frame: Frame of the ghost force (default: the tool frame).
-        torque_hold: ``zoh`` or ``linear``.
         noise_share: Share of ``max(floor, sigma_tau)`` the residual noise may take.
 
     Raises:

@@ -1,23 +1,9 @@
-"""Generalized-momentum residual observer (thesis 001, eq. 2.5-2.11 and 3.3).
+"""Generalized-momentum residual observer (thesis 001, eq. 2.5-2.11 and 3.3; docs/observer.md).
 
-With ``p = M(q) qd`` and the equation of motion of docs/design.md, ``dp/dt = tau + tau_ext - tau_f +
-C(q, qd)^T qd - g(q)`` (eq. 2.5/3.3 with the slip ``C^T`` -> ``C^T qd`` fixed). The residual
-
-    r(t) = K [ p(t) - p(0) - int_0^t (tau - tau_f + C^T qd - g + r) ds ]
-
-obeys ``dr/dt = K (tau_ext - r)`` (eq. 2.11): a first-order low-pass of the external torque.
-
-Discretisation. Over ``[t_k, t_k+1]`` (``h = t_k+1 - t_k``) the increment of the bracket without
-``r`` is ``dy_k = p_k+1 - p_k - int (tau - tau_f + C^T qd - g) ds`` (``tau`` by its hold, the
-state terms by the trapezoid). Taking ``tau_ext`` constant over the interval:
-
-- ``exact``: ``r_k+1 = e^{-K h} r_k + (1 - e^{-K h}) dy_k / h`` -- stable for any ``K h``;
-- ``euler`` (the thesis' forward Euler, App. A.1): ``r_k+1 = (1 - K h) r_k + K dy_k``, which
-  diverges for ``K h > 2``.
-
-The residual is linear in ``dy``, and ``dy`` is linear in the friction and inertial parameters:
-:func:`momentum_increments` and :func:`filter_residual` are public so that the sensitivity sweeps
-can superpose contributions instead of re-running the observer.
+``r = K [p - p(0) - int (tau - tau_f + C^T qd - g + r) ds]`` obeys ``dr/dt = K (tau_ext - r)``
+(eq. 2.11; eq. 2.5/3.3 with the slip ``C^T`` -> ``C^T qd`` fixed). Discretisations ``exact`` and
+``euler`` (App. A.1, diverges for ``K h > 2``). :func:`momentum_increments` and
+:func:`filter_residual` are public so that the sensitivity sweeps can superpose contributions.
 """
 
 from __future__ import annotations
@@ -116,21 +102,16 @@ def estimate_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray |
     """Residual ``r (N, nv)`` in N m of the momentum observer over a whole log.
 
     Args:
-        robot: The observer's model.
-        log: Joint log (``t, q, v, tau``); validated against the robot.
-        gain: Observer gain K in 1/s, one value or one per joint, or ``"auto"``: picked from the
-            noise of the first seconds (:func:`forceobs.observers.gain.choose_gain`, 10 Hz;
-            call it yourself for another bandwidth or stretch).
+        gain: K in 1/s, one value or one per joint, or ``"auto"`` (:func:`~.gain.choose_gain`,
+            10 Hz, first seconds).
         friction: ``"robot"`` (the robot's preset), ``None``, a model, a preset name or a JSON path.
-        deadband: No friction compensation for joints slower than this, rad/s (one value or
-            per joint; 0 = off): Coulomb friction is undefined at standstill
-            (:class:`~forceobs.friction.law.Deadband`).
-        method: ``exact`` (exact first-order filter) or ``euler`` (thesis' forward Euler).
+        deadband: No friction compensation for joints slower than this, rad/s (0 = off).
+        method: ``exact`` or ``euler`` (thesis' forward Euler).
         torque_hold: ``zoh`` (``tau[k]`` held over ``[t_k, t_k+1)``) or ``linear``.
         terms: Precomputed :class:`MomentumTerms` for this log (reuse across gains).
 
     Returns:
-        The residual, an estimate of ``tau_ext`` low-passed at K; ``r[0] = 0``.
+        An estimate of ``tau_ext`` low-passed at K; ``r[0] = 0``.
     """
     if terms is None:
         parts = [r for _, r in iter_residual(robot, log, gain=gain, friction=friction,
@@ -146,22 +127,13 @@ def estimate_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray |
 class MomentumObserver:
     """Streaming momentum observer: ``update(t, q, v, tau)`` returns the residual in N m.
 
-    The terms of a sample (``p``, ``C^T v - g``) come from
-    :class:`~forceobs.model.dynamics.SampleTerms` (exact ``C^T v``), the filter step from
-    :class:`FilterStep`; the batch :func:`estimate_residual` takes ``C^T v`` by a directional
-    derivative (error ~1e-10 relative, docs/observer.md), so the two agree to ~1e-9 of the
-    residual's scale. A new sample interval costs two scalar operations (``e^{-K h} - 1`` and
-    ``1 / h``): jittered clocks run at the speed of uniform ones. The first update seeds the
-    observer (residual zero, no kick when the log starts while moving). The model is read at
-    construction and by :meth:`reset`: after an in-place change of the robot's parameters call
-    ``reset()``.
+    Agrees with :func:`estimate_residual` to ~1e-9 of the residual's scale (docs/observer.md). The
+    first update seeds it (residual zero). The model is read at construction and by :meth:`reset`:
+    after an in-place change of the robot's parameters call ``reset()``.
 
     Attributes:
-        robot: The observer's model.
         gain: K in 1/s (scalar or per joint).
-        friction: Friction spec as in :func:`estimate_residual`.
-        method: ``exact`` or ``euler``.
-        torque_hold: ``zoh`` or ``linear``.
+        friction, method, torque_hold: As in :func:`estimate_residual`.
         deadband: No friction compensation below this velocity, rad/s (0 = off).
     """
 

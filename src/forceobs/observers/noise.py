@@ -66,17 +66,12 @@ def innovation_noise(e: np.ndarray, h: float, gain: float | np.ndarray, method: 
     """Standard deviation (nv,) in N m of the residual's noise, from its innovations.
 
     ``e (N - 1, nv)`` is the per-interval torque mismatch the observer filters
-    (``r+ = a r + (1 - a) e``, ``e = dy / h``), ``h`` the median sample step in s. Noise reaches
-    ``e`` in two ways: torque noise (and a position's through ``g(q)``) as itself, white with
-    variance ``A``; velocity noise (and a position's through ``M(q)``) as a difference,
-    ``e = d+ - d`` with ``var d = B``, because ``p = M v`` enters as ``p+ - p``. Their residual
-    variances are ``A (1 - a) / (1 + a)`` and ``2 B (1 - a)^2 / (1 + a)``. Third differences of
-    means of ``m`` samples have variance ``20 A / m + 70 B / m^2`` (blind to quadratic trends:
-    model error, contact): at ``m = 1.75 / (1 - a)`` that is the residual's variance times
-    ``20 (1 + a) / 1.75`` for both kinds and any mix. It is read at the two whole block
-    lengths around that ``m``, each by :func:`clipped_sigma` (robust to contact), and
-    interpolated in ``1/m``. Noise correlated over more than ``m`` samples
-    is not separated.
+    (``r+ = a r + (1 - a) e``), ``h`` the median sample step in s. Torque noise (variance ``A``)
+    and velocity noise (``var d = B``, entering as ``d+ - d``) give residual variances
+    ``A (1 - a) / (1 + a)`` and ``2 B (1 - a)^2 / (1 + a)``; third differences of means of
+    ``m = 1.75 / (1 - a)`` samples (variance ``20 A / m + 70 B / m^2``) read both as the residual's
+    variance times ``20 (1 + a) / 1.75``, by :func:`clipped_sigma` at the two whole ``m`` around it,
+    interpolated in ``1/m``. Noise correlated over more than ``m`` samples is not separated.
 
     Raises:
         InvalidParameter: Fewer than ``4 m + 20`` samples at the needed block length.

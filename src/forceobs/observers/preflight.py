@@ -192,19 +192,14 @@ def preflight(robot: Robot, log: JointLog, *, gain: float | np.ndarray | str = "
               friction: Any = "robot", deadband: float | np.ndarray = 0.0,
               frame: str | None = None, torque_hold: str = "zoh",
               max_ghost: float = MAX_GHOST) -> Report:
-    """Check ``log`` (already matched to ``robot``) and return the :class:`Report`.
+    """Check ``log`` (matched by ``JointLog.for_robot``) and return the :class:`Report`.
 
     Args:
-        robot: The observer's model.
-        log: The log, its joints in the robot's order (``JointLog.for_robot``).
         gain: The gain the estimate will use (``auto``: the suggested one).
         bandwidth: Bandwidth for the suggested gain, Hz (default of :mod:`.gain`).
-        free: Contact-free stretch ``(t0, t1)`` s from the log's first sample (default: the
-            first seconds).
-        friction: Friction the observer compensates.
+        free: Contact-free stretch ``(t0, t1)`` s from the first sample (default: first seconds).
         deadband: Standstill deadband of the observer, rad/s.
         frame: Frame of the ghost force (default: the tool frame).
-        torque_hold: ``zoh`` or ``linear``.
         max_ghost: Ghost force above this (N) is a problem.
     """
     from forceobs.friction import load_friction

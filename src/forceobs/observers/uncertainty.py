@@ -1,23 +1,10 @@
-"""What a residual cannot be trusted for, in forces: ghost force, bounds and noise at a frame.
+"""What a residual cannot be trusted for, in forces (docs/observer.md, "ghost force" and bands).
 
-- :func:`ghost_figure`: the ghost force, the one definition every command, benchmark and page
-  uses: RMS of ``|f|`` over the samples of a contact-free estimate where the arm moves (a joint
-  faster than :data:`MOVING_SPEED`) and the Jacobian condition is below :data:`MAX_CONDITION`;
-  the force the observer "sees" where there is none, with its mask in words
-  (:meth:`GhostFigure.text`). At standstill (no joint that fast) it is reported apart.
-  :func:`ghost_force` is the RMS alone over any mask.
-- :func:`force_bound`: a per-sample, per-joint residual band ``+- b_j`` (e.g. the Coulomb level
-  of a joint at standstill, :class:`~forceobs.friction.law.Deadband`) mapped to a worst-case band
-  per force axis, ``sum_j |P_ij| b_j`` with ``P`` the estimator's (pseudo-)inverse.
-- :func:`force_noise_rms`: independent per-joint residual noise ``sigma_j`` mapped to the RMS of
-  the force noise, ``sqrt(sum_ij P_ij^2 sigma_j^2)`` per sample.
-- :func:`force_band`: the band ``observe`` writes per sample and axis: the worst case of a
-  bound (the standstill friction) plus ``z sqrt(sum_j P_ij^2 sigma_j^2)`` of a per-joint model
-  error ``sigma_j`` (the residual RMS of the friction fit on its own run), ``z`` the two-sided
-  normal quantile of ``confidence``.
-
-The map ``P`` is never formed twice: the estimator is linear in the residual, so ``P e_j`` is the
-estimate of a unit residual on joint ``j`` (:class:`~forceobs.observers.wrench.WrenchEstimator`).
+:func:`ghost_figure` (the one ghost-force definition: RMS ``|f|`` of a contact-free estimate
+where a joint is faster than :data:`MOVING_SPEED` and the condition below :data:`MAX_CONDITION`),
+:func:`force_bound` (``sum_j |P_ij| b_j``), :func:`force_noise_rms`
+(``sqrt(sum_ij P_ij^2 sigma_j^2)``) and :func:`force_band`, with ``P e_j`` the estimate of a unit
+residual on joint ``j`` (:class:`~forceobs.observers.wrench.WrenchEstimator`).
 """
 
 from __future__ import annotations

@@ -77,21 +77,18 @@ class ContactSurface:
     """A sampled :class:`~.surface.Surface` made ready for point contacts on a robot.
 
     Args:
-        robot: The model whose joints move the surface.
         surface: The candidate points (in their joints' frames, m).
         mu: Friction coefficient of the cones (> 0; pushes only).
         n_facets: Edges of each polyhedral cone (>= 3).
 
     Attributes:
-        surface, names: The points and their link names.
         joint_ids: The joints used (sorted), one *slot* each; ``jslot`` per link, ``pslot`` per
             point: the slot of the rigid body it moves with.
         edges, facets: Cone edges (S, m, 3) and facet normals ``d_k x d_k+1``, joint frames.
-        tangents: Two unit tangents per point as rows (S, 2, 3), joint frames.
+        tangents: Two unit tangents per point (S, 2, 3), joint frames.
         link_points: The points in their links' frames (S, 3), m.
         moving: Per link, the joints that move it (fewer than 4: always ambiguous).
-        extent: Per link, the RMS distance of its points to their mean, m.
-        centre, radius: Per link, its points' bounding sphere (joint frame), m.
+        extent, centre, radius: Per link, RMS spread and bounding sphere (joint frame), m.
         bodies: Per slot, the names of its links.
     """
 

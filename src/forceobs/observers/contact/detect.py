@@ -1,23 +1,8 @@
 """Contact detection with residual thresholds that know the model is wrong (docs/detection.md).
 
-On contact-free motion the momentum residual of a perfect model is only noise. A real model is
-wrong, and the residual then carries the model error, which moves with the motion: large when the
-arm accelerates through its heavy joints, or when a joint stands still and holds any friction
-between ``-Fc`` and ``Fc``. A constant threshold is either blind during quiet phases or raises
-false alarms during fast ones. :func:`thresholds` bounds the model error sample by sample:
-
-- inertial parameters (each link's spatial inertia within ``+-mass``, the rotor inertias within
-  ``+-armature``): the residual is linear in them, so the error is ``sum_k c_k dr_k(t)`` with
-  ``dr_k`` the observer's response to that part alone (:func:`~forceobs.observers.parts.
-  part_responses`); ``|sum c_k dr_k| <= sum |c_k| |dr_k|``;
-- friction (``Fc``, ``Fv``, ``F0`` within their bands, and a stuck joint holding any friction in
-  ``[-(Fc + dFc), Fc + dFc]``): a per-sample bound ``b(t) >= 0`` of the friction torque error. The
-  observer's filter has a positive impulse response, so the residual error is at most the
-  filtered ``b`` (the same recursion as the residual);
-- noise measured on free motion: the per-joint noise of the residual times ``n_sigma``.
-
-:func:`detect_in_residual` raises an alarm where any joint's residual leaves its bound for
-``min_samples`` consecutive samples; alarms closer than ``merge`` s are one event.
+:func:`thresholds` bounds the contact-free residual sample by sample (inertial parts,
+friction and stiction, noise); :func:`detect_in_residual` raises an alarm where a joint's
+residual leaves its bound for ``min_samples`` samples, alarms closer than ``merge`` s merged.
 """
 
 from __future__ import annotations
@@ -55,26 +40,17 @@ if TYPE_CHECKING:
 class Uncertainty:
     """How wrong the observer's model may be: half-widths of the parameter bands.
 
-    Relative bands are fractions of the model's value (0.1 = +-10 %); absolute ones are in the
-    parameter's unit and add to the relative ones. Scalars apply to every joint (or link).
+    Relative bands are fractions (0.1 = +-10 %); absolute ones, in the parameter's unit, add to
+    them. Scalars apply to every joint (or link).
 
     Attributes:
-        coulomb: Coulomb friction ``Fc`` band, fraction.
-        viscous: Viscous friction ``Fv`` band, fraction.
-        mass: Each link's spatial inertia (mass, first moment and rotational inertia scaled
-            together), fraction, one value or one per joint body.
-        armature: Rotor inertias (``model.armature``), fraction.
-        payload: The payload's spatial inertia, fraction: the inertia of a ``payload*`` frame
-            (e.g. ulna7's 1 kg, not part of ``mass``), else a point mass of ``payload_mass`` kg
-            at the tool frame that the model may miss (``payload=1`` with ``payload_mass=2``:
-            up to 2 kg unknown at the tool).
-        coulomb_abs: Absolute ``Fc`` band in N m (e.g. an identification interval).
-        viscous_abs: Absolute ``Fv`` band in N m s/rad.
-        offset: Absolute band of the constant friction offset ``F0`` in N m.
-        stiction: A joint slower than ``still_velocity`` may hold any friction in
-            ``[-(Fc + dFc), Fc + dFc]`` (static friction is not a function of the velocity);
-            a faster one feels the full ``Fc`` where a smoothed sign gives ``Fc |s(v)|``.
-        still_velocity: Speed in rad/s (m/s) under which a joint counts as stuck.
+        coulomb, viscous, armature: ``Fc``, ``Fv`` and rotor-inertia bands, fractions.
+        mass: Each link's spatial inertia, fraction (one value or one per joint body).
+        payload: The payload's spatial inertia, fraction: a ``payload*`` frame's, else a point mass
+            of ``payload_mass`` kg at the tool frame the model may miss.
+        coulomb_abs, viscous_abs, offset: Absolute ``Fc`` (N m), ``Fv`` (N m s/rad), ``F0`` (N m).
+        stiction: A joint slower than ``still_velocity`` (rad/s or m/s) may hold any friction in
+            ``[-(Fc + dFc), Fc + dFc]``; a faster one feels the full ``Fc``.
     """
 
     coulomb: ArrayLike = 0.1
@@ -267,22 +243,15 @@ def thresholds(robot: Robot, log: JointLog, residual: np.ndarray, *,
                friction: FrictionSpec = "robot", method: str = "exact",
                torque_hold: str = "zoh", noise: JointLog | np.ndarray | None = None,
                n_sigma: float = 4.0, payload_mass: float = 1.0) -> Thresholds:
-    """Bounds of the contact-free residual along the motion of ``log``.
+    """Bounds of the contact-free residual along the motion of ``log`` (docs/detection.md).
 
     Args:
-        robot: The observer's model (the same one that produced ``residual``).
-        log: The joint log the residual was computed on.
-        residual: The observer's residual (N, nv) in N m.
-        uncertainty: Parameter bands (default :class:`Uncertainty`()).
-        gain: Observer gain K in 1/s used for the residual.
-        friction: The friction the observer compensated (as :func:`estimate_residual`).
-        method: Observer discretisation (``exact`` or ``euler``).
-        torque_hold: ``zoh`` or ``linear``.
-        noise: Where the noise level comes from: a contact-free :class:`JointLog` (the observer
-            is run on it), per-joint residual standard deviations (nv,) in N m, or ``None`` to
-            measure it on ``residual`` itself (robust to contact, see :func:`noise_sigma`).
+        robot, log, residual: The model, log and residual (N, nv) in N m it produced.
+        gain, friction, method, torque_hold: As the observer used (K in 1/s).
+        noise: A contact-free :class:`JointLog`, per-joint residual standard deviations (nv,)
+            in N m, or ``None`` to measure it on ``residual`` (robust to contact).
         n_sigma: Noise margin in standard deviations.
-        payload_mass: Point payload in kg for the mass parts of robots without a payload frame.
+        payload_mass: Point payload in kg for robots without a payload frame.
 
     Raises:
         InvalidParameter: A band, the gain, ``n_sigma`` or the residual's shape is unusable.

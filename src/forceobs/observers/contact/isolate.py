@@ -1,24 +1,8 @@
 """Contact isolation: which link is touched, from the residual's support along the chain.
 
-A contact wrench ``w`` on the body of joint ``k`` reaches the joints as ``tau_ext = J_k(q)^T w``,
-where ``J_k`` (6 x nv, at the joint's origin, world axes) has non-zero columns only for the joints
-that support body ``k`` (the path from the base to joint ``k``): the joints beyond ``k`` feel
-nothing. The hypothesis "link ``k``" is tested by the best wrench through ``J_k``, weighted by the
-residual's bounds (:class:`~forceobs.observers.contact.detect.Thresholds`):
-
-    w_k = argmin_w sum_j ((r_j - (J_k^T w)_j) / B_j)^2,    m_k = max_j |r_j - (J_k^T w_k)_j| / B_j
-
-``m_k <= 1`` means link ``k`` explains the residual within the bounds of the model error. Deeper
-links explain at least as much (their support is larger), so the answer is the most proximal link
-that fits. On a serial arm of up to six joints this is the deepest joint whose residual leaves its
-bound. The confidence is how clearly the next more proximal explanation, the parent link, fails:
-``1 - 1 / m_parent``, the fraction by which the residual could shrink before the parent fits too
-(the parent of the first link is "no contact", ``w = 0``, whose misfit is the largest ``|r| / B``);
-0 when no single link fits (``m_k > 1``: two contacts, or a model error beyond its bands).
-
-What no residual can tell: a force whose torque vanishes on the joints beyond link ``k`` (a push
-along their axes, or through them) excites only up to ``k`` although it acts on a deeper link; the
-isolation then names ``k``, the most proximal link consistent with the residual.
+The answer is the most proximal link ``k`` whose bound-weighted wrench ``J_k^T w`` explains the
+residual (``m_k <= 1``), confidence ``1 - 1 / m_parent``; docs/detection.md gives the test and
+its limit (a force with no torque on the joints beyond ``k`` is named ``k``).
 """
 
 from __future__ import annotations
@@ -211,14 +195,9 @@ def isolate(robot: Robot, q: np.ndarray, residual: np.ndarray,
     """Which link is touched, per sample where contact is detected.
 
     Args:
-        robot: The observer's model.
-        q: Joint positions (N, nq).
-        residual: Residual (N, nv) in N m.
+        q, residual: Joint positions (N, nq) and residual (N, nv) in N m.
         detected: A :class:`Detection`, or a contact flag (N,) with ``thresholds``.
-        thresholds: The residual's bounds (from :func:`~.detect.thresholds`); needed with a flag.
-        hold: Within one run of detected samples (an event), test each link against every
-            sample of the event so far (causal, usable online): the answer only moves outward as
-            the residual of the deeper joints builds up through the observer's lag. ``False``
+        hold: Test each link against every sample of the event so far (causal); ``False``
             decides each sample alone.
 
     Raises:

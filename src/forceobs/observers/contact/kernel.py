@@ -1,21 +1,8 @@
-"""Compiled kernels of contact localization and isolation: the cone least squares, a point's
-score, the point Jacobian, the line-of-action search, and the link test's wrench least squares.
+"""Compiled (numba, cached) kernels of contact localization and isolation (docs/contact.md).
 
-A streaming localizer at 1 kHz scores a few hundred surface points per update, and at a
-contact's onset a coarse grid of about two thousand. Each point is a few hundred floating-point
-operations (its 3x3 normal equations, the friction cone's facets and edges, the slide along the
-surface), so in numpy the cost is the calls, not the arithmetic: about sixty array calls of
-2-10 us each, whatever the number of points. Here each point is one pass of a compiled loop
-(numba, compiled on first use and cached beside this file).
-
-The kernels check no shapes (a compiled loop reads out of bounds silently): their callers in
-:mod:`.localize` and :mod:`.isolate` pass consistent arrays, and the public
-:func:`~.localize.cone_lsq` checks its inputs.
-
-The mathematics is described where it is used (:mod:`.localize`): for a point ``d`` in its
-joint's frame, with the joint-frame Jacobian rows ``Jl, Ja`` over the residual's uncertainty
-``sigma``, ``A = Jl - [d]x Ja`` and the best push ``f`` minimises ``|r / sigma - A^T f|^2`` over
-the friction cone ``f = D^T lambda, lambda >= 0``; the cost is that minimum.
+The cone least squares, a point's score, the point Jacobian, the line-of-action search and the
+link test's wrench least squares. They check no shapes (a compiled loop reads out of bounds
+silently): the callers in :mod:`.localize` and :mod:`.isolate` pass consistent arrays.
 """
 
 from __future__ import annotations

@@ -31,34 +31,26 @@ def with_options(settings: _T, options: dict[str, Any]) -> _T:
 
 @dataclass(frozen=True)
 class LocalizerSettings:
-    """Options of the single-contact localizer (SI units, torques in N m).
+    """Options of the single-contact localizer (SI units, torques in N m; docs/contact.md).
 
     Attributes:
         spacing: Surface sampling in m (when no surface is given).
-        mu: Friction coefficient of the cone (pushes only: the force points into the surface).
-        n_facets: Edges of the polyhedral cone.
-        n_particles: Particles kept.
-        noise_std: Residual noise per joint in N m (scalar or (nv,)); the cost is normalised by
-            it. ``None``: estimated from the residual while no contact is detected.
-        threshold: Detection by ``step`` when no flag is given and no detector:
-            ``max_j |r_j| > threshold`` (N m; scalar or (nv,)).
+        mu, n_facets: Friction coefficient and edges of the cone (pushes only).
+        noise_std: Residual noise per joint in N m (scalar or (nv,)) normalising the cost;
+            ``None``: estimated from the residual while no contact is detected.
+        threshold: ``step`` detection without flag or detector: ``max_j |r_j| > threshold`` (N m).
         gain, friction, method, torque_hold: The momentum observer.
         n_corr: Residual samples per independent measurement (default ``1 / (K h)``, >= 1).
         ambiguity_radius: Particle spread in m above which the contact is called ambiguous.
         ambiguity_cost: Cost margin under which a point on the line of action is as good.
-        n_init: Points of the coarse grid scored at a contact's onset (and drawn from later).
-        grid_chunk: Grid points re-scored per sample while the contact lasts.
-        onset_chunk: Grid points scored per update at the onset: the grid is scored over the
-            first ``ceil(n_init / onset_chunk)`` updates, in interleaved parts; until the last
-            part the estimate is provisional (flagged ``ambiguous``, no alternatives searched).
-        memory: Time constant in s over which the particles' and the grid's evidence decays.
-        refine: Score each surface sample by the best point of its cell (a linearised shift
-            along the surface of at most 0.6 ``spacing``), and report that point.
+        n_init, grid_chunk: Coarse-grid points scored at an onset; re-scored per sample after.
+        onset_chunk: Grid points scored per update at the onset; until the grid is done the
+            estimate is provisional (``ambiguous``, no alternatives searched).
+        memory: Decay time constant of the particles' and the grid's evidence, s.
+        refine: Score each sample by the best point of its cell (a shift of <= 0.6 ``spacing``).
         seed: Seed of the surface sampling, the particle moves and resampling.
-        score_every: Score the particles every this many samples (default ``n_corr``; in
-            between, the estimate's force is re-solved at its point).
-        model_noise: Widen the residual's uncertainty per sample by its model-error bound
-            (online from the detector's bound, over a log from the detection thresholds).
+        score_every: Score the particles every this many samples (default ``n_corr``).
+        model_noise: Widen the residual's uncertainty per sample by its model-error bound.
     """
 
     spacing: float = DEFAULT_SPACING
@@ -91,27 +83,19 @@ class TwoContactSettings:
     Attributes:
         threshold: ``detection="constant"``: ``max_j |r_j| > threshold`` (N m).
         noise_std: Residual noise per joint in N m; default the thresholds' (``"model"``) or
-            measured on the residual; the resolution floor on every joint when each is below
-            it (a noise-free log).
+            measured on the residual.
         gain, friction, method, torque_hold: The momentum observer.
-        mu: Friction coefficient of the cones.
-        spacing: Surface sampling in m (when no surface is given).
+        mu, spacing: Friction coefficient of the cones; surface sampling in m.
         window: Length in s of the windows of the one-or-two test.
         alpha: Probability of a false "two" per window with the noise alone.
-        misfit_floor: Factor on the chi-square quantile: the misfit one contact leaves beyond
-            the noise (surface sampling, the search) in units of the quantile.
+        misfit_floor: Misfit one contact leaves beyond the noise, in chi-square quantiles.
         min_windows: Consecutive "two" windows that make a two-contact segment.
         stride: Every ``stride``-th sample enters the searches (scaled back).
-        n_coarse: Surface points of the global searches.
-        radius: Local search radius in m.
-        ambiguity_radius: A contact whose evidence spreads (RMS) over more than half of this
-            (m) is ambiguous.
-        ambiguity_chi2: -2 log-likelihood margin under which another body (or a point of its
-            own beyond ``ambiguity_radius * sqrt(ambiguity_chi2) / 2``) explains as well.
-        force_sd_max: A force magnitude whose standard deviation exceeds this fraction of it is
-            flagged (0.5: not two standard deviations from zero).
-        block: The pair search holds each force in its body's frame over blocks of ``block`` s;
-            0: both forces free at every sample.
+        n_coarse, radius: Surface points of the global searches; local search radius in m.
+        ambiguity_radius: Evidence spreading (RMS) over more than half of this (m) is ambiguous.
+        ambiguity_chi2: -2 log-likelihood margin under which another explanation is as good.
+        force_sd_max: Flag a force whose standard deviation exceeds this fraction of it.
+        block: Forces held in their body's frame over blocks of ``block`` s (0: free each sample).
         force_smoothing: Zero-phase moving average of the forces in s (0: none).
         seed: Seed of the surface sampling and the coarse sample.
     """

@@ -1,19 +1,8 @@
-"""Surface points with outward normals sampled from a robot's URDF collision geometry.
+"""Surface points with outward normals from a robot's URDF collision geometry (docs/contact.md).
 
-The candidate contact points of the localizer (:mod:`.localize`) and the push points of the
-simulator (:mod:`forceobs.sim.pushes`) come from here. The collision geometry is the robot's
-``pinocchio.GeometryModel`` (coal shapes): boxes, cylinders, spheres, capsules and triangle meshes
-are sampled uniformly by area; the normals of a mesh are its triangles' normals turned away from
-the mesh's centre (the URDF collision meshes of arms are convex hulls). Points that lie inside
-another collision body of the same joint (the hand inside the flange, overlapping primitives) are
-dropped: nothing can touch them; so are points inside a neighbouring joint's bodies at every
-angle of the joint between them (a link turning inside its neighbour's shell, the overlap at a
-joint), and points on the boundary of another joint's body whose face it covers within 1 mm
-along the normal at a reference posture (caps touching at a joint); a point inside another
-body at some postures only is kept (it is exposed at others). A link left without points is
-left out. Points are stored
-in the frame of their parent *joint* (what the Jacobians need) and reported in the frame of their
-*link* (the URDF link = Pinocchio body frame).
+Points hidden inside other bodies are dropped (docs/contact.md lists the rules); a link left
+without points is left out. Points are stored in their parent *joint*'s frame and reported in
+their *link*'s (the Pinocchio body frame).
 """
 
 from __future__ import annotations
@@ -121,17 +110,13 @@ def surface_from_robot(robot: Robot, links: list[str] | None = None, *,
     """Sample the collision surface of ``links`` (default: every link with collision geometry).
 
     Args:
-        robot: The :class:`~forceobs.Robot`.
         links: Link (body frame) names, e.g. ``["panda_link5", "panda_link6"]``.
         spacing: Mean spacing of the points in m (one point per ``spacing**2`` of area).
-        seed: Seed of the sampling.
         geometry: A collision ``GeometryModel`` to use instead of the URDF's.
-        q_ref: Posture at which faces touching another link's body are dropped (default the
-            neutral one).
+        q_ref: Posture at which faces touching another link's body are dropped (default neutral).
 
     Raises:
-        InvalidParameter: A bad spacing, a link without collision geometry (the message lists
-            the links that have some), or a shape this sampler does not know.
+        InvalidParameter: A bad spacing, a link without collision geometry, or an unknown shape.
     """
     if not (isinstance(spacing, (int, float)) and np.isfinite(spacing) and spacing > 0):
         raise InvalidParameter("spacing", spacing, "must be a distance > 0 m, e.g. 0.005")
