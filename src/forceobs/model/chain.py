@@ -1,19 +1,10 @@
 """Frame placements and Jacobians over a whole series, vectorized over the samples.
 
-A per-sample loop of ``pin.computeFrameJacobian`` costs ~1.4 us a sample for a 7-DoF arm, almost
-all of it the Python call; the observer's force step needs one Jacobian a sample. For the joints
-of most arms (1-DoF revolute, continuous or prismatic, about an axis in the joint frame) the
-forward kinematics of the chain from the base to a frame is a few numpy operations per joint over
-all samples at once:
-
-    oMj = oMparent * jointPlacement_j * exp(axis_j q_j)
-
-and the Jacobian column of a revolute joint ``j`` at a frame at ``p_f`` in the world-aligned frame
-is ``[z_j x (p_f - p_j); z_j]``, of a prismatic one ``[z_j; 0]``, where ``z_j`` is the joint axis
-and ``p_j`` the joint origin in the world. :func:`chain_of` returns ``None`` for a model with any
-other joint in the frame's support (free flyers, spherical, planar, mimic...): the callers then
-keep Pinocchio's per-sample loop. Its results equal Pinocchio's to rounding
-(``tests/test_dynamics.py``).
+For 1-DoF revolute/continuous/prismatic chains, ``oMj = oMparent * jointPlacement_j *
+exp(axis_j q_j)`` and columns ``[z_j x (p_f - p_j); z_j]`` (revolute) or ``[z_j; 0]``
+(prismatic), world-aligned, in numpy over all samples (a Pinocchio call a sample costs ~1.4 us).
+:func:`chain_of` returns ``None`` for any other joint: the callers then loop with Pinocchio.
+Equal to Pinocchio's to rounding (``tests/test_dynamics.py``).
 """
 
 from __future__ import annotations

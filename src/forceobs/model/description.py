@@ -149,18 +149,14 @@ class RobotDescription:
     """The contents of a robot description file (see the module docstring).
 
     Attributes:
-        name: Robot name (the file's stem unless ``name`` is given).
-        urdf: URDF path (absolute) or a ``package://`` URI.
-        path: The description file, or ``None`` for one made in code.
+        urdf: URDF path (absolute) or a ``package://`` URI; ``path``: the file, or ``None``.
         tool_frame: Default contact frame (``None``: the last frame of the chain).
         friction: Preset name, absolute JSON path, or ``None`` for none.
         package_dirs: Extra folders for ``package://`` URIs (absolute).
         locked: Joint name -> value it is held at (rad or m).
         armature: Joint name -> reflected rotor inertia in kg m^2.
         links: Link name -> identified :class:`LinkInertia` (replaces the URDF's).
-        payload: A rigid load, or ``None``.
-        missing_meshes: ``"warn"`` (one warning when URDF meshes are not found) or
-            ``"ignore"`` (they are known to be absent).
+        missing_meshes: ``"warn"`` (once, when URDF meshes are missing) or ``"ignore"``.
         source: Free text: where the numbers come from.
     """
 

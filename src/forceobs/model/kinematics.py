@@ -1,17 +1,10 @@
 """Inverse kinematics: the one damped-least-squares solver every part of forceobs uses.
 
-Thesis Alg. 1 (001, sec. 3.1.5) iterates ``q += J^+ (x_d - FK(q))``. Here the pseudo-inverse is
-damped (``J^T (J J^T + lambda^2 I)^-1``, :func:`dls_step`) so it stays bounded near singular
-poses; the task is a frame's position and, when asked, its orientation (error
-``R log3(R^T R_d)`` in world axes, with the LOCAL_WORLD_ALIGNED Jacobian); a redundant arm follows
-a posture in the null space of the task::
-
-    dq = J# e + (I - J# J) k_n (q_posture - q)
-
-Joint position limits are constraints of the iteration, not a check afterwards: every iterate is
-projected back into ``[lower, upper]``, and a target that can only be reached past a limit is a
-:class:`~forceobs.errors.ConvergenceError` naming the joint. Placements and Jacobians come from
-Pinocchio on the robot's own model.
+Thesis Alg. 1 (001, sec. 3.1.5) with a damped pseudo-inverse ``J# = J^T (J J^T + lambda^2
+I)^-1`` (:func:`dls_step`), orientation error ``R log3(R^T R_d)`` (world axes,
+LOCAL_WORLD_ALIGNED), and a null-space posture ``dq = J# e + (I - J# J) k_n (q_posture - q)``.
+Every iterate is projected into the joint limits; a target reachable only past one is a
+:class:`~forceobs.errors.ConvergenceError` naming the joint.
 """
 
 from __future__ import annotations
@@ -49,25 +42,18 @@ def solve_ik(robot: Robot, frame: int, positions: np.ndarray, rotation: np.ndarr
              q_init: np.ndarray, posture: np.ndarray | None = None, *, damping: float = 1e-4,
              null_gain: float = 1.0, tol: float = 1e-9, max_iter: int = 200,
              times: np.ndarray | None = None, respect_limits: bool = True) -> np.ndarray:
-    """Joint positions that put ``frame`` at each target, warm-started along the path.
+    """Joint positions (N, nq) that put ``frame`` at each target, warm-started along the path.
 
     Args:
-        robot: The :class:`~forceobs.Robot`.
         frame: Frame index of the tool.
-        positions: Targets in m, world frame, shape (N, 3).
-        rotation: Target orientation (3, 3) in world, or ``None`` for a position-only task.
-        q_init: Start guess for the first target, shape (nq,).
-        posture: Null-space posture (nq,), default ``q_init``.
+        positions: Targets in m, world frame, (N, 3); ``rotation``: (3, 3) in world, or ``None``.
+        q_init: Start guess for the first target (nq,); ``posture``: null-space posture (nq,),
+            default ``q_init``.
         damping: Damping ``lambda`` of the pseudo-inverse.
-        null_gain: Gain of the posture task per iteration (1: Newton step on
-            ``min |q - posture|^2`` in the task's null space).
+        null_gain: Posture gain per iteration (1: a Newton step on ``min |q - posture|^2``).
         tol: Stop when the task error norm is below this (m, rad).
         max_iter: Iterations per target (the first one gets 10x more).
         times: Time of each target in s, for error messages.
-        respect_limits: Keep every iterate inside the joint position limits.
-
-    Returns:
-        Joint positions, shape (N, nq).
 
     Raises:
         ConvergenceError: A target was not reached (out of reach, singular, or only past a

@@ -152,29 +152,22 @@ class Robot:
                    package_dirs: Sequence[str | Path] = ()) -> Robot:
         """A Robot from a Pinocchio model you already have, with its geometry if you have it.
 
-        ``Robot.from_model(r.model, r.collision_model, r.visual_model)`` for what
-        example-robot-data's loaders return; any ``pin.Model`` built in code. The model and
-        the geometry are copied (yours are left as they are) and checked as :func:`load_robot`
-        checks a URDF: every body moved by a joint a rigid body (finite mass >= 0, finite
-        centre of mass, an inertia about it with principal moments >= 0, each at most the sum
-        of the other two), rotor inertias finite and >= 0, and only the joints a URDF gives
-        (:data:`URDF_JOINTS`: revolute, continuous, prismatic, floating, planar).
+        E.g. ``Robot.from_model(r.model, r.collision_model, r.visual_model)`` (example-robot-data).
+        Model and geometry are copied and checked as :func:`load_robot` checks a URDF (rigid
+        bodies, rotor inertias >= 0, only :data:`URDF_JOINTS`).
 
         Args:
-            model: The Pinocchio model (fixed joints already merged, as Pinocchio does).
-            collision_model: Its collision geometry (contact localization needs it), or None.
-            visual_model: Its visual geometry (the view draws it), or None.
+            model: The Pinocchio model (fixed joints already merged).
+            collision_model, visual_model: Geometry (contact localization, the view), or None.
             name: Robot name (default: ``model.name``, else ``"robot"``).
             tool_frame: Default contact frame (default: the deepest frame of the last joint).
-            frames: Extra frames to add, ``{name: (parent frame, placement in it)}`` (SE3 or a
-                4x4 matrix, m), e.g. a tool centre point the model lacks.
-            friction: A :class:`~forceobs.friction.law.FrictionModel`, a preset name, a JSON
-                path, a dictionary, or None (no friction).
+            frames: Extra frames ``{name: (parent frame, placement in it)}`` (SE3 or 4x4, m).
+            friction: A ``FrictionModel``, a preset name, a JSON path, a dictionary, or None.
             package_dirs: Folders meshes are resolved from, kept for the view.
 
         Raises:
-            RobotModelError: A body, rotor inertia or joint the rest of forceobs cannot take
-                (named), or geometry attached to joints or frames the model does not have.
+            RobotModelError: A body, rotor inertia or joint forceobs cannot take (named), or
+                geometry on joints or frames the model does not have.
             FrameNotFound: ``tool_frame`` or a parent in ``frames`` is not a frame of the model.
         """
         if not isinstance(model, pin.Model):
@@ -688,27 +681,20 @@ def load_robot(name_or_path: str | Path | RobotDescription, *,
                armature: Mapping[str, float] | Sequence[float] | None = None,
                extra_locked: Mapping[str, float] | None = None,
                description: bool = True) -> Robot:
-    """Load a robot by name, description file (``.toml``) or URDF path.
+    """Load a robot by name, description file (``.toml``) or URDF path (docs/robots.md).
 
     Args:
-        name_or_path: A name from :func:`available_robots` (``ulna7``, ``ur10e``, ``panda``,
-            ...), a robot description file (:mod:`forceobs.model.description`), a URDF path, or a
+        name_or_path: A name from :func:`available_robots`, a description file, a URDF path, or a
             :class:`~forceobs.model.description.RobotDescription`.
-        package_dirs: Extra folders to resolve ``package://`` URIs (meshes, the URDF itself).
-        tool_frame: Override the default tool (contact) frame.
-        locked: Joints to remove instead of the description's: names (held at neutral) or
-            ``{name: value}``.
-        armature: Rotor inertias in kg m^2 to set on top of the description's: ``{joint: value}``
-            or one value per DoF.
-        extra_locked: Joints to lock in addition to the description's (or ``locked``'s),
-            ``{name: value}`` (e.g. a gripper the URDF has and the log does not).
-        description: For a shipped URDF path, use its shipped description (``False``: the
-            bare URDF). Any other URDF path is that URDF alone; a description of your own is
-            used when it is named (``my_arm.toml``).
+        package_dirs: Extra folders to resolve ``package://`` URIs.
+        locked: Joints to remove instead of the description's: names (at neutral) or
+            ``{name: value}``; ``extra_locked``: in addition to them.
+        armature: Rotor inertias in kg m^2 on top of the description's: ``{joint: value}`` or one
+            value per DoF.
+        description: For a shipped URDF path, use its shipped description (``False``: bare URDF).
 
     Returns:
-        The loaded :class:`Robot`. A URDF whose meshes are missing loads for dynamics with one
-        :class:`~forceobs.errors.ForceobsWarning` (the view draws what it has).
+        The :class:`Robot`; missing meshes give one :class:`~forceobs.errors.ForceobsWarning`.
 
     Raises:
         UnknownRobot: ``name_or_path`` is neither a known name nor an existing file.
@@ -813,18 +799,13 @@ def description_from_parameters(robot: Robot, parameters: np.ndarray, *,
     """A description of ``robot`` whose model has these inertial parameters.
 
     Args:
-        robot: The robot the parameters belong to (its URDF, locks, tool frame, package dirs).
         parameters: 10 per body (Pinocchio order, about each joint frame's origin), then one
-            armature per DoF: the layout of :func:`forceobs.identification.regressor.
-            inertial_parameters` (e.g. ``InertiaFit.full_parameters``).
+            armature per DoF (:func:`forceobs.identification.regressor.inertial_parameters`).
         friction: The friction to pair them with (a preset or a JSON path), or ``None``.
-        name: Robot name of the description (default: ``robot.name`` + ``-identified``).
-        source: Free text saved in the file.
+        name: Default ``robot.name`` + ``-identified``; ``source``: free text saved in the file.
 
-    Each body's parameters go to its joint's own link (the URDF link the joint moves): that
-    link gets the URDF's value plus the change of the whole body, so that loading the
-    description rebuilds exactly these bodies (links merged into a body keep their values). A
-    payload of ``robot``'s description is folded into the bodies, so it is not repeated.
+    Each body's change goes to its joint's own link (URDF value plus the whole body's change), so
+    loading rebuilds exactly these bodies; a payload of ``robot``'s description is folded in.
     """
     model = robot.model
     nb = 10 * (model.njoints - 1)

@@ -62,14 +62,11 @@ def plan_reference(robot: Robot, task: WipingTask, table: Table, force: float,
     """Joint reference of a wiping task at the control rate (IK on knots + cubic spline).
 
     Args:
-        robot: The robot.
         task: The wiping task (waypoints in the table frame).
         table: The table (its pose and stiffness set the penetration depth, eq. 4.2).
-        force: Requested normal force in N.
-        control_dt: Control (and log) period in s.
+        force: Requested normal force in N; ``control_dt``, ``knot_dt``: periods in s.
         frame: Tool frame (default the robot's tool frame).
         posture: Start guess and null-space posture, default :func:`start_posture`.
-        knot_dt: Spacing of the IK knots in s.
 
     Raises:
         ConvergenceError: IK failed at some time.

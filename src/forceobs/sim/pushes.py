@@ -76,19 +76,15 @@ def check_pushes(robot: Robot, pushes: Sequence[Push], t_end: float, *, surface:
     """Refuse pushes that do not fit the run; returns warnings (links without a surface).
 
     Args:
-        robot: The simulated robot.
-        pushes: The pushes.
         t_end: End of the log in s (it starts at 0).
-        surface: The robot's sampled collision surface
-            (:func:`forceobs.observers.contact.surface_from_robot`), or ``None``: the points
-            are then not checked.
+        surface: The sampled collision surface (:func:`~forceobs.observers.contact.
+            surface_from_robot`), or ``None``: the points are then not checked.
         max_distance: Largest distance in m from a point to its link's sampled surface.
 
     Raises:
         FrameNotFound: A link the robot does not have (with the closest names).
-        InvalidParameter: A link fixed to the world, a window outside ``[0, t_end]``, a point
-            farther than ``max_distance`` from its link's collision surface (how far, and the
-            nearest surface point).
+        InvalidParameter: A link fixed to the world, a window outside ``[0, t_end]``, or a point
+            farther than ``max_distance`` from its link's surface (how far, the nearest point).
     """
     warnings = []
     model = robot.model
@@ -264,21 +260,9 @@ def simulate_pushes(robot: Robot, pushes: Sequence[Push | dict], *, q0: np.ndarr
                     dt: float = 1e-4, **kw: Any):
     """Simulate pushes while the arm holds ``q0`` (``amplitude = 0``) or moves sinusoidally.
 
-    Args:
-        robot: The simulated robot.
-        pushes: The pushes.
-        q0: Start posture (nq,).
-        duration: Length of the run in s.
-        amplitude: Joint amplitude(s) in rad of the motion about ``q0``.
-        frequency: Joint frequency(ies) in Hz.
-        phase: Joint phases in rad (default 0).
-        control_dt: Control and log period in s.
-        dt: Plant step in s.
-        **kw: Passed to :func:`~forceobs.sim.simulate.simulate_reference` (friction, noise,
-            seed, integrator, bandwidth, ...).
-
-    Returns:
-        The :class:`~forceobs.JointLog`; ``settings["pushes"]`` holds the truth.
+    Amplitudes in rad, frequencies in Hz, phases in rad (per joint or one), periods in s; ``**kw``
+    go to :func:`~forceobs.sim.simulate.simulate_reference`. Returns the
+    :class:`~forceobs.JointLog`; ``settings["pushes"]`` holds the truth.
     """
     t, q, v, a = sinusoid_reference(q0, amplitude, frequency, duration, control_dt, phase)
     check_limits(robot, q)

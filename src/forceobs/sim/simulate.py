@@ -142,34 +142,28 @@ def run_simulation(robot: Robot, trajectory: str | WipingTask = "wipe1", *,  # n
 
 
 def simulate(robot: Robot, trajectory: str | WipingTask = "wipe1", **kw: Any) -> JointLog:
-    """Simulate a wiping task and return its :class:`~forceobs.JointLog` (ground truth included).
+    """Simulate a wiping task and return its :class:`~forceobs.JointLog` (docs/simulator.md).
 
     Args:
-        robot: The :class:`~forceobs.Robot` (its model is the true plant and the control model).
+        robot: The true plant and the control model.
         trajectory: ``"wipe1"``, ``"wipe2"`` or a :class:`WipingTask` with your waypoints.
-        dt: Plant integration step in s (1e-2, 1e-3, 1e-4 in thesis app. A.1).
-        control_dt: Control and log period in s, a whole multiple of ``dt``.
+        dt: Plant step in s (1e-2, 1e-3, 1e-4 in thesis app. A.1); ``control_dt``: control and
+            log period in s, a whole multiple of ``dt``.
         force: Requested normal force in N (sets the penetration depth, eq. 4.2).
-        friction: True joint friction: ``"robot"`` (the robot's preset; ulna7: Fc = 3 N m,
+        friction: True joint friction: ``"robot"`` (the preset; ulna7: Fc = 3 N m,
             Fv = 3 N m s/rad), ``None``, a FrictionModel, a preset name or a JSON path.
-        table: The :class:`Table`; default the robot's built-in one.
         integrator: ``"euler"`` (semi-implicit) or ``"rk4"``.
-        noise: Measurement noise on the logged q, v, tau: ``None``, a :class:`Noise`, a dict,
-            a preset name (``"encoder"``) or ``"q_std=1e-4,tau_std=0.01"``.
-        seed: Seed of the noise generator.
-        progress: Show a progress bar on stderr.
-        frame: Contact (tool) frame, default the robot's tool frame.
-        posture: IK start guess and null-space posture (nq,).
+        noise: On the logged q, v, tau: ``None``, a :class:`Noise`, a dict, a preset name
+            (``"encoder"``) or ``"q_std=1e-4,tau_std=0.01"``.
         bandwidth: PD bandwidth in rad/s of the tracking controller.
 
     Returns:
         The log at the control rate: ``t, q, v, tau`` (``tau[k]`` held over ``[t_k, t_k+1)``),
-        ``tau_ext``, ``wrench`` (tool frame origin, world axes), ``contact``, ``phase`` (1..5),
-        ``frame`` and ``settings``.
+        ``tau_ext``, ``wrench`` (tool frame origin, world axes), ``contact``, ``phase`` (1..5).
 
     Raises:
-        InvalidParameter: Bad step sizes, force, trajectory name, friction, noise, or a reference
-            that leaves the joint limits.
+        InvalidParameter: Bad step sizes, force, trajectory, friction, noise, or a reference
+            leaving the joint limits.
         ConvergenceError: The inverse kinematics could not reach the path.
     """
     return run_simulation(robot, trajectory, **kw).log

@@ -51,33 +51,25 @@ def default_sensor() -> CompliantSensor:
 
 @dataclass
 class FlangeSimConfig:
-    """Settings of one simulated run (SI units).
+    """Settings of one simulated run (SI units; equations of the flange paper, docs/flange.md).
 
     Attributes:
         scenario: ``surface``, ``hole`` or ``full``.
-        force: Desired pressing force ``f_td`` along the TCP z axis, N.
-        torque: Desired TCP torque ``m_td`` (3,), N m.
-        duration: Simulated time, s.
-        dt: Interface (control) period ``T_0``, s.
-        robot_lag: Time constant of the position-controlled robot, s.
+        force, torque: Desired ``f_td`` along the TCP z axis, N, and ``m_td`` (3,), N m.
+        dt: Interface (control) period ``T_0``, s; ``robot_lag``: robot time constant, s.
         gap: Initial distance of the pin tip from the surface, m.
-        env_stiffness: Normal (and lateral) contact stiffness, N/m.
-        env_rot_stiffness: Rotational stiffness of the ``full`` contact, N m/rad.
+        env_stiffness, env_rot_stiffness: Contact stiffness, N/m, and of ``full``, N m/rad.
         backlash: Lateral play of the pin in the hole, m (``hole``).
         misalignment: Rotation vector of the object against the reference, rad (``full``).
         noise: Standard deviations of the measured deflection ``(translation m, rotation rad)``.
         bias: Bias of the measured deflection (6,), m and rad.
-        phi_1: Band of eq. (28)/(30), rad.
-        x_1: Band of eq. (29), m.
+        phi_1, x_1: Bands of eq. (28)/(30), rad, and eq. (29), m.
         method: TCP displacement ``exact`` (eq. 11) or ``twist`` (eq. 23-24).
-        offset: Compliance of the desired offset (eq. 5-6), see
-            :func:`~forceobs.sensors.flange.pose.desired_offset`; ``tcp_diagonal`` (default)
-            reaches the desired force at the TCP, ``paper`` uses the sensor's own blocks (with a
-            long lever the force then falls short), ``tcp`` removes the drift by itself when
-            the compliance is exact.
-        detector: Keyword arguments of :class:`PointSurfaceDetector` (the torque floor and
-            threshold default to :func:`~.detect.detector_thresholds` of ``noise``).
-        seed: Seed of the measurement noise.
+        offset: Compliance of the desired offset (eq. 5-6, :func:`~forceobs.sensors.flange.pose.
+            desired_offset`): ``tcp_diagonal`` (default), ``paper`` (falls short on a long lever)
+            or ``tcp``.
+        detector: Keyword arguments of :class:`PointSurfaceDetector` (thresholds default to
+            :func:`~.detect.detector_thresholds` of ``noise``).
     """
 
     scenario: str = "surface"
@@ -138,16 +130,13 @@ class FlangeRun:
 
     Attributes:
         t: Time, s (N,).
-        desired_position: ``p_d - p_r`` in m (N, 3).
-        desired_rotation: ``log3(R_r^T R_d)`` in rad (N, 3); component 1 is beta.
-        real_position: Real (displaced) TCP position minus ``p_r``, m (N, 3).
-        real_rotation: ``log3(R_r^T R_a')`` of the real tool, rad (N, 3).
+        desired_position, desired_rotation: ``p_d - p_r``, m, and ``log3(R_r^T R_d)``, rad
+            (N, 3); rotation component 1 is beta.
+        real_position, real_rotation: The same of the real (displaced) TCP, m and rad (N, 3).
         delta: Point-surface factor (N,).
         force: Contact force on the tool at the TCP, N (N, 3).
-        torque: ``|m_t|`` computed from the measured deflection, N m (N,).
-        contact: Whether the pin touches the object (N,).
+        torque: ``|m_t|`` from the measured deflection, N m (N,).
         deflection: Measured sensor deflection (N, 6), m and rad.
-        scenario: Scenario name.
         variant: Compensation variant (key of :data:`VARIANTS`).
     """
 

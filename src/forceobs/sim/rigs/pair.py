@@ -30,24 +30,21 @@ PHASES = ("null", "single", "line", "two_point")
 
 @dataclass(frozen=True)
 class PairScenario:
-    """Settings of a simulated height adjustment (SI units).
+    """Settings of a simulated height adjustment (SI units; sec. numbers of the pair paper).
 
     Attributes:
         environment: ``static`` or ``dynamic`` (inner link on the moving stage).
         phase_duration: Seconds per contact phase (four phases).
         rate: F/T sample rate, Hz (500, sec. 6).
-        speed: Height-adjustment speed, m/s (2.5 mm/s, sec. 6); negative lowers the sleeve
-            (the sliding friction then points up; the estimator is given the axial velocity).
+        speed: Height-adjustment speed, m/s (2.5 mm/s, sec. 6); negative lowers the sleeve.
         stiffness: Contact stiffness per edge spring, N/m.
         noise_force, noise_moment: Sensor noise (standard deviation), N and N m.
         stage_amplitude, stage_frequency: Stage motion (dynamic), m and Hz.
         alpha, beta: Contact-plane angle and sensor turn, rad (dynamic; static uses 0).
-        gain_translation: Closed loop: m/s of lateral correction per N of ``translation``.
-        gain_rotation: Closed loop: rad/s of tilt correction per N m of ``rotation``.
-        seed: Seed of the noise generator.
-        sensor: Name of the F/T sensor's ranges (:data:`.estimator.SENSOR_RANGES`, e.g.
-            ``mini45``) or None (unlimited): readings are clipped at its range, as a real sensor
-            does, and the estimator flags them.
+        gain_translation, gain_rotation: Closed loop: m/s per N of ``translation``, rad/s per N m
+            of ``rotation``.
+        sensor: F/T sensor ranges (:data:`.estimator.SENSOR_RANGES`, e.g. ``mini45``) or None:
+            readings are clipped at its range and flagged.
     """
 
     environment: str = "static"

@@ -41,14 +41,11 @@ def load_stage() -> Robot:
 def mount_tool(arm: Robot, tool: Robot | None = None, flange: str | None = None) -> Robot:
     """A new Robot: ``arm`` with the (joint-less) ``tool`` fixed on its ``flange`` frame.
 
-    ``pinocchio.appendModel`` puts the tool's frames under the flange's joint and adds its inertia
-    to that joint's body, so the combined model's dynamics include the tool. Tool frames whose
-    names the arm already has become ``tool_<name>``; the arm's armature is kept.
+    ``pinocchio.appendModel`` adds the tool's inertia to the flange joint's body; tool frames whose
+    names the arm has become ``tool_<name>``; the arm's armature is kept.
 
     Args:
-        arm: The carrying robot.
-        tool: A robot without joints whose root link is the mounting face (default: the shipped
-            pair tool).
+        tool: A robot without joints, root link the mounting face (default: the shipped pair tool).
         flange: Frame of ``arm`` to mount on (default: the arm's tool frame).
 
     Returns:
