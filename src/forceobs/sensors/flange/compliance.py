@@ -1,19 +1,10 @@
 """Compliant force-torque sensor: deflection <-> wrench through the calibrated compliance.
 
-Paper 002, eq. (19)-(20): ``s_p_s' = C_p f_s`` and ``s_phi_s' = C_phi m_s``, uncoupled (diagonal)
-by default; a full, symmetric positive-definite 6x6 compliance is allowed too. The deflection
-``xi = [p; phi]`` (m, rad) is the pose of the tool-side flange ``s'`` in the robot-side sensor
-frame ``s``: translation ``p`` and rotation vector ``phi`` (``s_R_s' = exp(phi)``).
-
-Sign convention: ``wrench`` is what the environment exerts on the tool, in N and N m, in sensor
-axes with the moment about the sensor origin; the tool side yields along it (``xi = C w``).
-
-Which flange the calibration ``w = K xi`` refers to (``frame``): ``robot`` (default) is the
-robot-side frame ``s``, the ``ft_sensor`` frame of the URDF that the forward kinematics knows: the
-wrench is in ``s`` axes about ``s``'s origin, so a force at the TCP has the lever of the
-*displaced* TCP, ``p + R(phi) d``. ``tool`` is the deflected tool-side flange ``s'``: the lever is
-the rigid tool's ``d``. The two differ by terms of order ``|xi| |w|`` (for a 600 N push on a 0.4 m
-lever, about 1.7 N m); name the one the sensor was calibrated in.
+Paper 002, eq. (19)-(20): ``s_p_s' = C_p f_s``, ``s_phi_s' = C_phi m_s`` (diagonal by default,
+or a full SPD 6x6). ``xi = [p; phi]`` (m, rad) is the pose of the tool-side flange ``s'`` in the
+robot-side frame ``s`` (``s_R_s' = exp(phi)``); ``wrench`` is what the environment exerts on the
+tool (N, N m, sensor axes, about the sensor origin), ``xi = C w``. The calibration ``frame``
+(``robot`` or ``tool``) and what it changes: docs/flange.md.
 """
 
 from __future__ import annotations

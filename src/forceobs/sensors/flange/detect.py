@@ -246,21 +246,16 @@ class PointSurfaceDetector:
                  contact_force: float = 5.0) -> None:
         """Args:
             geometry: Sensor-to-TCP placement (from the URDF).
-            sensor: The compliant sensor.
-            torque_threshold: TCP torque (N m) above which the contact is a full one.
-            torque_floor: TCP torque (N m) below which the torque counts as zero (noise).
-            sigma_certain: Kalman sigma (rad) below which the surface orientation is known.
-            sigma_uncertain: Kalman sigma (rad) above which it is unknown.
-            deviation_threshold: Deviation (rad) of the TCP from the estimated surface
-                orientation that counts as "big".
+            torque_threshold, torque_floor: TCP torque (N m) above which the contact is full, below
+                which it counts as zero (noise).
+            sigma_certain, sigma_uncertain: Kalman sigma (rad) below which the surface orientation
+                is known, above which it is unknown.
+            deviation_threshold: TCP deviation (rad) from the estimated surface that is "big".
             method: ``exact`` (eq. 11) or ``twist`` (eq. 23-24) TCP displacement.
-            kalman: Prior of the orientation filter (default: :class:`SurfaceOrientationKF`
-                with ``torque_min = torque_threshold``). The detector works on a copy, so one
-                prior can start many runs; the running filter is :attr:`kalman`.
-            contact_force: TCP force (N) above which the tool touches. While it touches and
-                its orientation stays within ``deviation_threshold`` of the estimated surface,
-                the surface cannot have turned away from it (the pad is held flush), so the
-                filter's random walk is paused: a full contact at zero torque is not forgotten.
+            kalman: Prior of the orientation filter (default :class:`SurfaceOrientationKF` with
+                ``torque_min = torque_threshold``), copied; the running one is :attr:`kalman`.
+            contact_force: TCP force (N) above which the tool touches; touching within
+                ``deviation_threshold`` pauses the filter's random walk (the pad is held flush).
 
         Thresholds from the sensor's noise: :func:`detector_thresholds`.
         """

@@ -90,22 +90,10 @@ def simulate_calibration(plate: ForcePlate, rng: np.random.Generator, *,
                          crosstalk: np.ndarray | None = None) -> list[CalibrationRecord]:
     """Synthetic calibration records: each weight on each grid position, placed at ``place_time``.
 
-    The reading is ``bias + drift t + X A^-1 c_w + noise`` plus a damped vibration after the
-    placement, with ``X`` an optional 6x6 crosstalk (a sensor in need of recalibration, which is
-    how the thesis explains its growing ``cf_x``, ``cf_y`` errors).
-
-    Args:
-        plate: Plate geometry.
-        rng: Seeded generator.
-        masses: Weights, kg.
-        grid: Positions (k, 2), m.
-        rate: Sensor rate, Hz.
-        duration: Record length, s.
-        place_time: When the weight lands, s.
-        noise: Standard deviations (6,), N and N m.
-        bias: Constant bias (6,).
-        bias_drift: Drift of ``f_z`` bias, N/s.
-        crosstalk: 6x6 matrix multiplying the true reading (default identity).
+    Reading ``bias + drift t + X A^-1 c_w + noise`` plus a damped vibration after the placement;
+    ``X`` an optional 6x6 crosstalk (a sensor needing recalibration: the thesis' growing ``cf_x``,
+    ``cf_y`` errors). Units: masses kg, grid (k, 2) m, rate Hz, times s, noise (6,) N and N m,
+    ``bias_drift`` of ``f_z`` N/s.
     """
     t = np.arange(0.0, duration + 0.5 / rate, 1.0 / rate)
     X = np.eye(6) if crosstalk is None else np.asarray(crosstalk, float)

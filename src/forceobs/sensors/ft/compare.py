@@ -90,18 +90,13 @@ def compare_with_sensor(robot: Robot, q: np.ndarray, estimate: np.ndarray,
     """Aligned errors of an observer estimate against an F/T sensor.
 
     Args:
-        robot: The robot.
         q: Configurations (N, nq) of the estimate's samples.
-        estimate: Estimate (N, 3) force or (N, 6) wrench at ``frame`` in ``reference``.
+        estimate: Force (N, 3) or wrench (N, 6) at ``frame`` (default tool frame) in ``reference``.
         sensor_wrench: Sensor readings (M, 6), sensor axes; bias and tool already removed.
-        t: Estimate time (N,); needed when the sensor has its own time axis.
-        t_sensor: Sensor time (M,); ``None``: same samples as the estimate.
-        frame: Frame of the estimate (default: the tool frame).
-        sensor_frame: The sensor's frame on the robot, or
-        sensor_placement: its fixed world placement (force plate).
-        reference: Reference of the estimate.
-        sign: ``-1`` when the sensor measures the reaction (a force plate under the tool:
-            the robot pushes the plate, the plate pushes the robot).
+        t, t_sensor: Estimate (N,) and sensor (M,) times; ``None``: the same samples.
+        sensor_frame: The sensor's frame on the robot, or ``sensor_placement``: its fixed world
+            placement (force plate).
+        sign: ``-1`` when the sensor measures the reaction (a force plate under the tool).
     """
     E = np.atleast_2d(np.asarray(estimate, float))
     S = np.atleast_2d(np.asarray(sensor_wrench, float))
@@ -147,19 +142,14 @@ def plate_readings(robot: Robot, q: np.ndarray, wrench: np.ndarray, plate_placem
                    noise: np.ndarray | None = None, bias: np.ndarray | None = None) -> np.ndarray:
     """What a force plate under the tool reads for a known contact wrench on the robot.
 
-    Turns a simulated log's ground truth (``log.wrench``: on the robot, world axes at the tool
-    frame origin) into plate readings (plate axes, moment about the plate sensor origin): the
-    plate feels the reaction ``-w`` (Newton's third law).
+    The plate feels the reaction ``-w``, in plate axes about its sensor origin.
 
     Args:
-        robot: The robot.
-        q: Configurations (N, nq).
-        wrench: Contact wrench on the robot (N, 6), world axes at ``frame``'s origin.
+        wrench: Contact wrench on the robot (N, 6), world axes at ``frame``'s origin (default:
+            the tool frame; a simulated log's ``log.wrench``).
         plate_placement: World placement of the plate's sensor frame.
-        frame: The contact frame (default: the tool frame).
         rng: Generator for ``noise`` (needed when ``noise`` is given).
-        noise: Standard deviations (6,) of white sensor noise.
-        bias: Constant sensor bias (6,).
+        noise, bias: White-noise standard deviations and constant bias (6,), N and N m.
     """
     W = np.atleast_2d(np.asarray(wrench, float))
     pF, _ = robot.dynamics.frame_placement_batch(np.atleast_2d(q), frame)

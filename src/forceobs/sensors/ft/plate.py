@@ -65,15 +65,12 @@ def contact_point_on_plane(wrench: np.ndarray, plane_point: ArrayLike, plane_nor
                            strict: bool = True) -> ContactPoints:
     """Where the force of a (pure) contact wrench meets a known plane (eq. 3.12).
 
-    With ``free_torque`` the contact may also apply a torque about the plane normal (a wiping
-    pad, the plate's T_z): ``s_tau = r x f + tau n`` is solved for the point ``r`` in the plane
-    and ``tau``. Without it, the line of action of a pure force is intersected with the plane.
+    With ``free_torque`` the contact may also apply a torque about the normal (a wiping pad's
+    T_z): ``s_tau = r x f + tau n`` is solved for ``r`` in the plane and ``tau``.
 
     Args:
         wrench: Sensor wrench(es) (6,) or (N, 6), N and N m, about the sensor origin.
-        plane_point: A point of the plane, m, sensor axes.
-        plane_normal: The plane normal (need not be unit).
-        free_torque: Allow a contact torque about the normal.
+        plane_point, plane_normal: Plane point, m, and its normal (any norm), sensor axes.
         min_force: Smallest force (N) that is located.
         strict: Raise for an unlocatable sample instead of marking it invalid.
 

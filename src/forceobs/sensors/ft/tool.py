@@ -89,14 +89,10 @@ def identify_tool_load(robot: Robot, Q: np.ndarray, wrench: np.ndarray, sensor_f
     """Least-squares tool mass, centre of mass and sensor offsets from static poses.
 
     Args:
-        robot: The robot carrying the sensor.
         Q: Static configurations (K, nq).
         wrench: Mean sensor reading at each pose (K, 6), sensor axes.
-        sensor_frame: The sensor's frame in the model.
-
-        max_condition: Refuse pose sets whose (column-scaled) least-squares problems have a
-            larger condition number: the fit would trade the centre of mass for the offsets
-            with a small residual (poses within a degree of each other).
+        max_condition: Refuse pose sets whose column-scaled problem has a larger condition number
+            (poses within a degree: the centre of mass trades for the offsets).
 
     Raises:
         InvalidParameter: Wrong shapes, too few or too similar poses (the gravity directions in

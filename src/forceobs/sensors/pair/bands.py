@@ -99,20 +99,18 @@ def calibrate_bands(labels: ArrayLike, F_R: ArrayLike, M_R: ArrayLike, d_value: 
                     margin: float = 1.5) -> PairBands:
     """Tolerance bands from labelled samples (e.g. a run with known contact phases).
 
-    The null band is the ``coverage`` span of ``F_R``, ``M_R`` over null samples, widened by
-    ``margin``. Each d window edge is the threshold with the fewest misclassified samples between
-    the single-point samples and their neighbours (line inside, two-point outside); without
-    neighbours it lies ``margin`` times the single span's half-width beyond that span.
+    The null band is the ``coverage`` span of ``F_R``, ``M_R`` over null samples widened by
+    ``margin``; each d window edge is the threshold with the fewest misclassified samples (else
+    ``margin`` times the single span's half-width beyond it).
 
     Args:
         labels: (N,) true states (``null``, ``single``, ``line``, ``two_point``).
         F_R, M_R, d_value: (N,) resultant force (N), moment (N m) and d_value (m).
-        geometry: The pair (to split near and far single-point samples at ``l_t + l_w / 2``).
         coverage: Fraction of the null (and lone single) samples kept inside their span.
         margin: Widening factor (>= 1).
 
     Returns:
-        The calibrated :class:`PairBands` (defaults for classes with fewer than 10 samples).
+        The :class:`PairBands` (defaults for classes with fewer than 10 samples).
     """
     geo = geometry or PairGeometry()
     lab = np.asarray(labels, dtype=str)

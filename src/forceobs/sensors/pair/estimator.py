@@ -51,23 +51,19 @@ ACTIONS = ("none", "translate", "translate_rotate", "translate_resultant")
 
 @dataclass
 class PairEstimate:
-    """Per-sample output of the hybrid estimator (arrays of length N).
+    """Per-sample output of the hybrid estimator (arrays of length N; docs/pair.md).
 
     Attributes:
-        state: Contact type: ``null``, ``single``, ``line``, ``two_point`` or ``ambiguous``.
+        state: ``null``, ``single``, ``line``, ``two_point`` or ``ambiguous``.
         d_value: Line of action of the resultant below the sensor origin, m (NaN when undefined).
         F_R, M_R: Resultant contact force (N) and moment (N m) on the contact plane.
-        f_a, f_b: Contact forces at A and B, N, split from the resultant without the friction
-            coefficient (ours: ``F_R`` for single and line contact, ``F_R``, ``M_R`` and the
-            sense for two-point contact; :func:`.static.forces_mu_free`).
+        f_a, f_b: Contact forces at A and B, N, without mu (:func:`.static.forces_mu_free`).
         sense: Misalignment sense from the moments, +1/-1, 0 when not identifiable.
         identifiable: False where the computed moments coincide (``f_a = -f_b``, eq. 8, 33).
-        force_state: Contact type of the force-based approach alone (``single`` = single or line).
+        force_state: State of the force-based approach alone (``single`` = single or line).
         action: ``none``, ``translate``, ``translate_rotate`` or ``translate_resultant``.
-        translation: Translational correction, N along the contact-plane lateral ``n``.
-        rotation: Rotational correction, N m about the contact-plane normal ``m``.
-        f_a_eq, f_b_eq: The paper's force-based contact forces, N (eq. 1-4 or 15-18, with the
-            tilt from the sensor rotation when given); they need the friction coefficient.
+        translation, rotation: Corrections, N along the lateral ``n``, N m about the normal ``m``.
+        f_a_eq, f_b_eq: The paper's force-based forces, N (eq. 1-4 or 15-18; they need mu).
         theta: Tilt of the sleeve used, rad (0 without a sensor rotation).
         motion: Friction direction used, +1 sleeve moving up, -1 down.
         moving: False where ``ee_z_vel`` was below ``min_speed`` (direction held).
@@ -153,19 +149,15 @@ class PairEstimator:
     """Hybrid contact-state estimator, on whole logs (:meth:`estimate`) or streams (:meth:`update`).
 
     Args:
-        geometry: The pair (default: the paper's rig).
         bands: Classifier tolerances (default :meth:`PairBands.default`).
-        environment: ``static`` (planar, eq. 3-6 and 12) or ``dynamic`` (spatial, eq. 17-18,
-            21-30, 34-36).
-        alpha, beta: Contact-plane angle and sensor turn, rad (the planar case uses 0); per-sample
-            values go to :meth:`estimate` / :meth:`update`.
+        environment: ``static`` (planar, eq. 3-6, 12) or ``dynamic`` (spatial, eq. 17-18, 21-30,
+            34-36).
+        alpha, beta: Contact-plane angle and sensor turn, rad (planar: 0).
         spin: Sign of the tool's axial rotation in the tangential friction (dynamic, eq. 20-26).
-        window: Causal moving average over this many readings before estimating (1: raw data).
+        window: Causal moving average over this many readings (1: raw data).
         min_separation: Sense identification margin ``|M(+) - M(-)|`` in N m.
-        ranges: The sensor's full-scale ranges ``[F1, F2, F3, M1, M2, M3]`` (N, N m) or a name of
-            :data:`SENSOR_RANGES`; readings at or beyond ``saturation`` of a range are flagged and
-            get the state ``saturated`` (their numbers are clipped, not measured).
-        saturation: Fraction of the range that counts as saturated (0.98).
+        ranges: Full-scale ranges ``[F1, F2, F3, M1, M2, M3]`` (N, N m) or a :data:`SENSOR_RANGES`
+            name; readings beyond ``saturation`` (0.98) of a range get the state ``saturated``.
         min_speed: With ``ee_z_vel``: slower than this (m/s) the friction direction is held.
     """
 
@@ -230,18 +222,14 @@ class PairEstimator:
         """Estimate a whole log (the streaming filter state is neither used nor changed).
 
         Args:
-            readings: F/T readings ``[F1, F2, F3, M1, M2, M3]``, (N, 6), sensor axes (N, N m).
+            readings: ``[F1, F2, F3, M1, M2, M3]``, (N, 6), sensor axes (N, N m).
             platform_acc: Platform accelerations (N, 3) or (3,), world axes, m/s^2 (dynamic).
             ee_z_acc: End-effector height acceleration ``Z_e''`` relative to the platform, m/s^2.
-            sensor_rotation: World rotation of the sensor axes (N, 3, 3) or (3, 3), e.g. from
-                ``robot.dynamics.frame_placement_batch``. Given, the weight a tilt leaks into
-                ``F2, F3, M1..M3`` is removed first (:func:`.model.level_readings`; ours, the
-                paper neglects it with ``theta ~ 0``) and the tilt ``theta`` enters eq. (1)-(2),
-                (15)-(16) and the split of the forces.
-            motion: Sign of the sleeve's axial motion, +1 up (default, the paper's) or -1 down,
-                scalar or (N,): it sets the direction of the sliding friction.
-            ee_z_vel: Instead of ``motion``: the sleeve's axial velocity relative to the shaft
-                (N,), m/s; below ``min_speed`` the last direction is held.
+            sensor_rotation: World rotation of the sensor axes (N, 3, 3) or (3, 3): the weight a
+                tilt leaks is removed first (:func:`.model.level_readings`; ours) and ``theta``
+                enters eq. (1)-(2), (15)-(16) and the force split.
+            motion: Axial motion, +1 up (default, the paper's) or -1 down, scalar or (N,).
+            ee_z_vel: Instead of ``motion``: axial velocity relative to the shaft (N,), m/s.
             alpha, beta: Per-sample contact-plane angle and sensor turn (N,), rad (dynamic).
         """
         w = as_readings(readings, "readings")

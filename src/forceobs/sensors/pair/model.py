@@ -205,24 +205,18 @@ def ft_reading(geometry: PairGeometry, f_a: ArrayLike, f_b: ArrayLike, d_a: Arra
                mu: float | None = None, motion: ArrayLike = 1.0) -> np.ndarray:
     """F/T reading ``[F1, F2, F3, M1, M2, M3]`` produced by given contact forces (ground truth).
 
-    Exact rigid-body statics plus the tool's inertia; no small-angle approximation: contact normals
-    are horizontal (perpendicular to the vertical shaft), sliding friction ``mu f`` points down,
-    the tangential friction of an axial rotation (``spin`` = sign of the sleeve's rotation rate
-    about ``F1``, the paper's sec. 5 model: ``mu f`` per contact) lies along ``m``, gravity acts
-    at the centre of mass ``l_g`` below the sensor on the tilted axis.
+    Exact statics plus the tool's inertia: horizontal contact normals, sliding friction ``mu f``
+    against ``motion``, axial-spin friction ``mu f`` along ``m`` (sec. 5), gravity at ``l_g``.
 
     Args:
-        geometry: The pair.
         f_a, f_b: Normal contact forces at A and B, N, (N,) or scalars, >= 0.
         d_a, d_b: Depth of each force below the sensor origin along the sleeve axis, m.
         theta: Signed misalignment, rad (its sign is the sense).
-        alpha: Contact-plane angle from the platform's ``X_p`` axis, rad.
-        beta: Sensor turn about ``F1`` from the contact plane, rad.
-        tool_acceleration: Linear acceleration of the tool (world, m/s^2), (3,) or (N, 3).
-        spin: Sign (or any factor in [-1, 1]) of the sleeve's rotation about its axis.
+        alpha, beta: Contact-plane angle from ``X_p`` and sensor turn about ``F1``, rad.
+        tool_acceleration: Tool linear acceleration (world, m/s^2), (3,) or (N, 3).
+        spin: Sign (or factor in [-1, 1]) of the sleeve's rotation about its axis.
         mu: True friction coefficient, scalar or (N,) (default ``geometry.mu``).
-        motion: Sign of the sleeve's axial motion along the shaft, ``+1`` up (the paper's case,
-            friction points down on the sleeve) or ``-1`` down (friction points up).
+        motion: Axial motion, ``+1`` up (the paper's, friction down) or ``-1`` down.
 
     Returns:
         The reading, (N, 6), in N and N m, sensor axes, about the sensor origin.

@@ -178,23 +178,15 @@ def forces_mu_free(lateral: ArrayLike, moment: ArrayLike, state: ArrayLike, sens
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Contact forces ``f_a, f_b`` from the lateral balance, without the friction coefficient.
 
-    Ours, beyond the paper. The normal forces are horizontal, so the contact force along the
-    contact-plane lateral ``n`` (world axes) is exactly ``f_b - f_a``: it carries no friction.
-    Single and line contact: the one force is ``|lateral|``, at A when ``lateral < 0``. Two-point
-    contact: the moment about the contact-plane normal ``m`` at the sensor origin,
-    ``M = f_a (d_a c - mu d_a s - R s - mu R c) + f_b (-d_b c - mu d_b s - R s + mu R c)``
-    (contact points at depths ``d_a, d_b`` from the identified sense, tilt ``theta``), gives the
-    second equation; ``mu`` enters only through the ``R`` and ``s`` terms (millimetre levers), so a
-    wrong ``mu`` hardly matters. Null contact gives zeros; two-point without a sense and
-    ambiguous samples are treated as single.
+    Ours, beyond the paper (docs/pair.md): the lateral force is exactly ``f_b - f_a``; for
+    two-point contact the moment about ``m``, ``M = f_a (d_a c - mu d_a s - R s - mu R c) + f_b
+    (-d_b c - mu d_b s - R s + mu R c)``, is the second equation (``mu`` only in millimetre levers).
+    Null gives zeros; two-point without a sense and ambiguous samples are treated as single.
 
     Args:
-        lateral: Contact force along ``n`` in world axes, N (N,) (``F_R`` when ``theta = 0``).
+        lateral: Contact force along ``n``, world axes, N (N,) (``F_R`` when ``theta = 0``).
         moment: Contact moment about ``m`` at the sensor origin, N m (N,) (``M_R``).
-        state: Contact states (N,).
         sense: Misalignment sense (N,), +1/-1 (0: unknown).
-        geometry: The pair.
-        sin_theta, cos_theta: The tilt (N,) or scalars.
         motion: Friction direction, +1 up, -1 down.
 
     Returns:

@@ -24,19 +24,17 @@ class ShellContact:
     """A contact point on (or near) the shell.
 
     Attributes:
-        alpha: Azimuth, rad (``atan2(y, x)`` of the point, world axes at the shell centre).
-        beta: Elevation above the x-y plane, rad.
-        radius: Distance from the shell centre, m.
-        point: The point, m, world axes relative to the shell centre, shape (3,).
+        alpha, beta: Azimuth (``atan2(y, x)``, world axes at the shell centre) and elevation above
+            the x-y plane, rad.
+        radius: Distance from the shell centre, m; ``point``: (3,), m, from the shell centre.
         residual: ``|R x f - m|`` (N m) left over (largest over the wrenches used).
         iterations: Solver iterations (0 for the direct formula).
-        well_posed: False when the data do not determine the point: the equations are
-            ill-conditioned, the residual is above the tolerance (no point of the shell explains
-            the moment: the line of action misses the shell), or the force pulls.
-        condition: Ratio of the smallest to the largest singular value of the moment equations
-            that determine the point (1 best, 0 undetermined); ``nan`` where not used.
-        pull: The force points out of the body (nobody can pull on a shell they push; the point
-            returned is where that force would leave it). A :class:`PullWarning` is issued.
+        well_posed: False when the equations are ill-conditioned, the residual is above the
+            tolerance (the line of action misses the shell), or the force pulls.
+        condition: Smallest over largest singular value of the moment equations (1 best, 0
+            undetermined); ``nan`` where not used.
+        pull: The force points out of the body (the point is where it would leave it); a
+            :class:`PullWarning` is issued.
     """
 
     alpha: float
@@ -141,26 +139,18 @@ def estimate_shell_contact(wrench: np.ndarray, radius: float, *,
                            min_beta: float | None = None) -> ShellContact:
     """Contact point on a shell of fixed radius from force and moment, eq. (12)-(14).
 
-    Gauss-Newton ``[a, b] <- [a, b] - J_e^+ (R(a, b) x f - m)``. Without ``guess`` it starts from
-    both points where the line of action meets the shell (or its closest point, if the line misses
-    the shell) and keeps the point where the force enters the shell (``R . f < 0``).
+    Gauss-Newton on ``R(a, b) x f - m``, from ``guess`` or from both points where the line of action
+    meets the shell (or its closest point), keeping the one where the force enters (``R . f < 0``).
 
     Args:
-        wrench: Applied wrench at the shell centre, world axes (N, N m), shape (6,).
-        radius: Shell radius, m.
-        guess: Initial ``(alpha, beta)`` in rad (e.g. from
-            :func:`estimate_shell_contact_normal`), one start only.
+        wrench: Applied wrench at the shell centre, world axes (N, N m), (6,).
+        radius: Shell radius, m; ``guess``: one start ``(alpha, beta)``, rad.
         min_force: Forces not above this (N) have no contact point.
         tol: Step size (rad) that ends the iteration.
-        max_iter: Iterations before :class:`ConvergenceError`.
-        max_residual: ``well_posed`` is False when the moment left over exceeds this fraction of
-            ``|f| r`` (the largest moment a force on the shell can have): the line of action
-            misses the shell, or the wrench is not one force on it.
-        min_beta: Lowest elevation of the shell's surface, rad (e.g. 0 for a dome on the
-            plate). A pull at a point of the dome and a push where its line enters the sphere
-            give the same wrench; with ``min_beta`` the entry point below the surface is ruled
-            out, so a pull is recognised. Without it the whole sphere counts (a pull then reads
-            as a push on the opposite side; nothing can tell them apart).
+        max_residual: ``well_posed`` False when the moment left exceeds this fraction of ``|f| r``.
+        min_beta: Lowest elevation of the shell's surface, rad (0 for a dome on the plate): rules
+            out an entry below it, so a pull is recognised; without it a pull reads as a push on
+            the opposite side (the wrenches are the same).
 
     Raises:
         InvalidParameter: Zero force or a non-positive radius.
@@ -209,30 +199,23 @@ def estimate_shell_contact_free(wrenches: np.ndarray, *,
                                 min_beta: float | None = None) -> ShellContact:
     """Contact point with the radius free: constrained least squares over wrenches (CasADi).
 
-    Solves ``min_p sum_k |p x f_k - m_k|^2`` subject to ``r_lo <= |p| <= r_hi`` and
-    ``p . f_k <= 0`` (every force pushes into the body) with IPOPT. The moment equations stacked
-    over the wrenches, ``-[f_k]x p = m_k``, determine ``p`` only if the forces are not all
-    parallel; one wrench leaves the line of action (``well_posed`` False, the point returned is the
-    one of the line closest to the centre within the bounds).
+    ``min_p sum_k |p x f_k - m_k|^2`` with ``r_lo <= |p| <= r_hi`` and ``p . f_k <= 0`` (IPOPT).
+    Parallel forces (one wrench) leave the line of action: not ``well_posed``, the point the one of
+    the line closest to the centre within the bounds.
 
     Args:
-        wrenches: Applied wrenches at the shell centre, world axes, shape (K, 6) or (6,), all from
-            the same contact point (e.g. the peaks of successive pushes).
+        wrenches: (K, 6) or (6,) at the shell centre, world axes, all from one contact point.
         radius_bounds: Allowed distance of the point from the centre, m.
         min_force: Wrenches whose force is not above this (N) are rejected.
-        min_condition: Below this ratio of the smallest to the largest singular value of the
-            stacked equations, the point is reported as ill-posed.
-        min_radius: A point closer to the centre than this (m) has no defined angles (forces
-            through the centre): ill-posed.
-        max_residual: Ill-posed when the largest moment left over exceeds this fraction of
-            ``|f_k| |p|`` (no single point explains every wrench).
+        min_condition: Smallest over largest singular value below which the point is ill-posed.
+        min_radius: Closer to the centre than this (m): no defined angles, ill-posed.
+        max_residual: Ill-posed when the largest moment left exceeds this fraction of ``|f_k| |p|``.
 
     Raises:
         InvalidParameter: A zero force, or bounds that are not ``0 <= lo < hi``.
 
     Warns:
-        PullWarning: The unconstrained least-squares point has ``p . f_k > 0`` for a wrench
-            (the force pulls out of the body; ``pull`` True, not well posed).
+        PullWarning: The unconstrained point has ``p . f_k > 0`` for a wrench (``pull`` True).
     """
     import casadi as ca
 

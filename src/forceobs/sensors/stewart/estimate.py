@@ -132,24 +132,18 @@ def estimate_stewart_wrench(platform: StewartPlatform, t: np.ndarray, l: np.ndar
     """Applied wrench from the measured legs (eq. (6)-(10)).
 
     Args:
-        platform: The platform.
         t: Uniformly sampled time, s, (N,).
-        l: Measured piston displacements, m, (N, 6).
-        l_ref: Reference displacements given to the position controllers, m, (N, 6) or (6,).
-        impedance: Leg impedance, :class:`LegImpedance` (default: eq. (17), K = 6.0e4 N/m,
-            T1 = 0.13 s) or a :class:`~.impedance.RationalImpedance`.
+        l, l_ref: Measured and reference piston displacements, m, (N, 6) (``l_ref`` also (6,)).
+        impedance: :class:`LegImpedance` (default eq. (17), K = 6.0e4 N/m, T1 = 0.13 s) or a
+            :class:`~.impedance.RationalImpedance`.
         frame: Plate frame to give the wrench at (default: the shell frame).
-        method: ``"full"`` (``J^T f_leg`` at the measured pose) or ``"diagonal"`` (eq. (10) with
-            only the diagonal of ``J^T J``, as the paper did).
-        omega_n: Natural frequency of the target response (eq. (4)), rad/s.
-        zeta: Damping ratio of the target response.
-        hold: How the controllers apply ``l_ref`` between samples (:func:`.target_response`):
-            ``zoh`` (default, held over each sample), ``linear`` or ``tustin`` (the paper's
-            discretisation; a moving reference then leaves a ghost force).
-        zero_time: Length in s of the unloaded stretch the log starts with (default 0.25 s):
-            the mean leg error over its ``round(zero_time / dt)`` samples is the zero of the
-            estimate; 0 takes the first sample alone. Within the stretch each sample uses the
-            mean so far (the batch is :class:`StewartStream` run over the samples).
+        method: ``"full"`` (``J^T f_leg`` at the measured pose) or ``"diagonal"`` (eq. (10), the
+            paper's diagonal of ``J^T J``).
+        omega_n, zeta: Target response (eq. (4)), rad/s and damping ratio.
+        hold: ``l_ref`` between samples: ``zoh`` (default), ``linear`` or ``tustin`` (the paper's;
+            a moving reference then leaves a ghost force).
+        zero_time: Unloaded stretch at the start, s (default 0.25): its mean leg error is the zero
+            (0: the first sample; within it, the mean so far).
 
     Raises:
         InvalidParameter: Bad shapes, non-uniform time, unknown method, legs beyond the stroke,
@@ -351,19 +345,13 @@ class StewartStream:
 def simulate_stewart(platform: StewartPlatform, t: np.ndarray, wrench: np.ndarray, *,
                      params: LegParameters | None = None, h_ref: np.ndarray | None = None,
                      frame: str | None = None) -> StewartRun:
-    """Legs under an applied wrench, each leg position-controlled (eq. (1)-(5)).
-
-    The plate is taken as massless (its inertia is lumped into each leg's ``m``; its weight is
-    balanced at rest), so the legs carry ``f_leg = J_c(h)^-T w`` at the current pose (the platform
-    is statically determinate) and each leg responds through its own pressure and position loops.
+    """Legs under an applied wrench, each leg position-controlled (eq. (1)-(5); massless plate).
 
     Args:
-        platform: The platform.
         t: Time, s, (N,), uniformly sampled at ``params.dt``.
-        wrench: Applied wrench at ``frame``, world axes, (N, 6), held over each sample.
+        wrench: Applied wrench at ``frame`` (default shell frame), world axes, (N, 6), held.
         params: Leg parameters (default: :class:`LegParameters`, 2.5 ms sampling).
         h_ref: Pose the controllers hold (default: home).
-        frame: Frame of the wrench (default: the shell frame).
 
     Raises:
         InvalidParameter: Bad shapes or sampling, or legs driven beyond the stroke.

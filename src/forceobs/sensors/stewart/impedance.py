@@ -174,21 +174,15 @@ class ImpedanceFit:
 def identify_impedance(force: np.ndarray, displacement: np.ndarray, dt: float, *,
                        band: tuple[float, float] | None = None, nperseg: int = 32768,
                        order: int = 1) -> ImpedanceFit:
-    """Fit an impedance model to a force/displacement record (fig. 7).
+    """Fit an impedance model to a force/displacement record (fig. 7; docs/stewart.md).
 
-    The impedance ``F(jw) / L(jw) = S_ff / S_fl`` (Welch, FFT segments of ``nperseg`` samples) is
-    fitted in ``band`` by linear least squares on the relative error, each bin weighted by
-    ``1 / f`` (every octave counts the same). ``order=1``: ``K`` and ``T1`` of eq. (17), on
-    ``|(K / jw + K T1) / I_meas - 1|^2``. ``order=2``: :class:`RationalImpedance` by Levy's
-    linearisation with Sanathanan-Koerner reweighting.
+    ``S_ff / S_fl`` (Welch, ``nperseg``) fitted in ``band`` on the relative error, bins weighted
+    ``1 / f``: ``order=1`` ``K`` and ``T1`` of eq. (17); ``order=2`` a :class:`RationalImpedance`.
 
     Args:
-        force: Applied load along the leg, N (positive pulling out), shape (N,).
-        displacement: Piston displacement deviation, m, shape (N,).
-        dt: Sampling period, s.
+        force: Applied load along the leg, N (positive pulling out), (N,).
+        displacement: Piston displacement deviation, m, (N,); ``dt``: sampling period, s.
         band: Frequencies (Hz) to fit (default 0.04-0.4 for order 1, 0.04-2 for order 2).
-        nperseg: FFT segment length.
-        order: 1 (eq. (17)) or 2 (:class:`RationalImpedance`).
 
     Raises:
         InvalidParameter: Too short a record for the band, or a fit that is not physical.

@@ -93,12 +93,10 @@ class StewartPlatform:
     Args:
         robot: A :class:`~forceobs.Robot`, a registry name (``"stewart6"``) or a URDF path.
         stroke: Piston stroke in m (paper: 35 mm).
-        retracted_length: Leg length (joint to joint) at zero piston displacement, m; default:
-            the home (``h = 0``) length minus half the stroke (home at mid-stroke).
-        platform_frame: Frame of the origin of ``h`` on the plate.
-        shell_frame: Frame of the spherical shell's centre (the compliance centre).
-        singular_tol: Poses whose scaled leg Jacobian has ``sigma_min / sigma_max`` below this
-            are singular.
+        retracted_length: Leg length (joint to joint) at zero piston displacement, m; default
+            home length minus half the stroke.
+        platform_frame, shell_frame: Origin of ``h`` on the plate; the shell's centre.
+        singular_tol: Singular below this ``sigma_min / sigma_max`` of the scaled leg Jacobian.
 
     Raises:
         FrameNotFound: The model lacks one of the attachment frames.

@@ -19,25 +19,19 @@ from forceobs.errors import InvalidParameter
 
 @dataclass(frozen=True)
 class LegParameters:
-    """One pneumatic leg and its position control (SI units).
+    """One pneumatic leg and its position control (SI units; paper values).
 
     Attributes:
-        bore: Cylinder bore, m (paper: 31.5 mm).
-        stroke: Piston stroke, m (paper: 35 mm).
-        p2: Rod-side pressure, Pa (paper: 236 kPa; it only sets the operating point).
-        Kp: Static gain from valve voltage to p1, Pa/V.
-        Tp: Time constant of p1, s.
-        Kv: Static gain from piston velocity to p1 (air compressibility), Pa s/m.
-        m: Equivalent moving mass (piston, rod and share of the plate), kg.
-        b: Damping coefficient, N s/m.
+        bore, stroke: Cylinder bore and piston stroke, m (31.5 mm, 35 mm).
+        p2: Rod-side pressure, Pa (236 kPa; only the operating point).
+        Kp, Tp: Static gain valve voltage -> p1, Pa/V, and time constant of p1, s.
+        Kv: Static gain piston velocity -> p1 (air compressibility), Pa s/m.
+        m, b: Equivalent moving mass, kg, and damping, N s/m.
         Kpn, Tpn, mn, bn: Nominal values the controller and the observers use.
-        gp: Bandwidth of the pressure disturbance observer, rad/s.
-        gk: Bandwidth of the mechanical disturbance observer, rad/s.
-        omega_n: Natural frequency of the target response eq. (4), rad/s (paper: 8).
-        zeta: Damping ratio of the target response (paper: 1).
-        dt: Sampling period, s (paper: 2.5 ms).
-        position_resolution: Potentiometer resolution, m (0: exact; paper: 12.2 um).
-        pressure_resolution: Pressure-sensor resolution, Pa (0: exact; paper: 29.4 Pa).
+        gp, gk: Bandwidths of the pressure and mechanical disturbance observers, rad/s.
+        omega_n, zeta: Target response eq. (4), rad/s (8) and damping ratio (1).
+        dt: Sampling period, s (2.5 ms).
+        position_resolution, pressure_resolution: m (12.2 um) and Pa (29.4 Pa); 0: exact.
     """
 
     bore: float = 0.0315
