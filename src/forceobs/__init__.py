@@ -1,21 +1,9 @@
 """forceobs: model-based force observers on Pinocchio.
 
 Estimate the forces a robot feels from its own model and joint signals, measure how far the
-estimate can be trusted when the model is wrong, and show it in the browser.
-
-The top level is the arm observer and the contact API (``docs/api.md``): a :class:`Robot`
-(``load_robot``, ``Robot.from_model``), a :class:`JointLog` (``load_log``), the momentum
-residual and the wrench it means (``estimate_residual``, ``estimate_wrench`` and their
-streaming classes), contact detection and localization (``detect_contact``,
-``localize_contact``, ``ContactDetector``, ``ContactLocalizer``), friction, the simulator, the
-sweeps, friction identification and the view. The rest is in the subpackages:
-``forceobs.observers.contact`` (thresholds, isolation, two contacts), ``forceobs.sensors.ft``,
-``.pair``, ``.flange`` and ``.stewart`` (the sensor-based estimators of the papers),
-``forceobs.sim``, ``forceobs.identification``, ``forceobs.sensitivity``, ``forceobs.viz``.
-
-Verbs: classes are nouns and run sample by sample; functions run over a whole series and are
-``verb_object``, the verb saying what comes back: ``estimate_*`` a quantity with units,
-``detect_*`` events and flags, ``localize_*`` points on the surface; ``load_*`` read files.
+estimate can be trusted when the model is wrong, and show it in the browser. The top level is
+the arm observer and the contact API (docs/api.md, which also gives the naming rules); the
+sensor estimators, simulator, identification, sweeps and view are in the subpackages.
 """
 
 from forceobs.errors import (

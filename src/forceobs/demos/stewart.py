@@ -60,21 +60,15 @@ def run_demo(out: str | Path | None = None, *, radius: float = 0.15, force: floa
              angles_deg: tuple[float, ...] = (20.0, 40.0, 60.0), quantize: bool = False,
              impedance: str = "rational", seed: int = 0, plots: bool = True,
              progress: bool = False) -> dict:
-    """Run the fig. 7-9 experiments on the shipped platform.
+    """Run the fig. 7-9 experiments on the shipped platform (docs/stewart.md).
 
     Args:
         out: Folder for the results (nothing written if ``None``).
-        radius: Shell radius, m.
-        force: Peak force of each push, N.
-        alpha_deg, beta_deg: Contact point, deg.
-        angles_deg: Elevations of the fig. 9 impulses above the x-y plane, deg.
+        radius, force: Shell radius, m; peak force of each push, N.
+        alpha_deg, beta_deg, angles_deg: Contact point and fig. 9 elevations, deg.
         quantize: Quantise the sensors like the paper's (12.2 um, 29.4 Pa).
-        impedance: Leg model of the estimate: ``"rational"`` (identified on the simulated leg,
-            fig. 7, with the shape of eq. (7)), ``"eq17-fit"`` (eq. (17) with identified ``K``,
-            ``T1``) or ``"eq17"`` (the paper's ``K = 6.0e4 N/m``, ``T1 = 0.13 s``).
-        seed: Seed of the identification's random force.
-        plots: Write the PNGs (with ``out``).
-        progress: Show a progress bar on stderr.
+        impedance: ``"rational"`` (identified, fig. 7, shape of eq. (7)), ``"eq17-fit"`` (eq. (17),
+            identified ``K``, ``T1``) or ``"eq17"`` (``K = 6.0e4 N/m``, ``T1 = 0.13 s``).
     """
     for name, value in (("radius", radius), ("force", force)):
         if not (np.isfinite(value) and value > 0):

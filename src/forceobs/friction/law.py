@@ -333,17 +333,14 @@ def joint_parameters(data: Any, joint_names: Sequence[str] | None, params: Seque
                      ) -> tuple[list[str], dict[str, np.ndarray], dict[str, float]]:
     """Validated per-joint parameters and scalars of a friction dictionary.
 
-    Every problem is one line naming the joint and the key: a joint entry that is not an object,
-    a value that is not a finite number, a negative value of a ``nonnegative`` parameter, a
-    misspelt key (with the closest valid one), a missing parameter without a default.
+    Each problem is one line naming the joint and the key (not an object, not finite, negative
+    ``nonnegative``, misspelt with the closest valid key, missing without a default).
 
     Args:
-        data: The friction dictionary (``{"kind": ..., "joints": {name: {param: value}}}``).
+        data: ``{"kind": ..., "joints": {name: {param: value}}}``.
         joint_names: Order (and required set) of the joints, or ``None`` for the file's order.
-        params: Per-joint parameter names.
         defaults: Values of optional parameters; the others are required.
-        nonnegative: Parameters that must be >= 0 (friction dissipates).
-        positive: Parameters that must be > 0.
+        nonnegative, positive: Parameters that must be >= 0 (friction dissipates), > 0.
         scalars: Top-level numbers with their defaults (``velocity_scale``: >= 0).
 
     Returns:

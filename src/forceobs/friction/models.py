@@ -1,18 +1,8 @@
-"""Nonlinear joint friction shapes and the published presets (Panda, UR10e).
+"""Nonlinear joint friction shapes (``tanh``, ``stribeck``, ``gaz``) and their registration.
 
-Same convention as :mod:`forceobs.friction.law`: ``tau_f(qd)`` is the friction torque in N m
-that the actuators must overcome, ``M qdd + C qd + g = tau + tau_ext - tau_f(qd)``; every model
-here is zero-mean dissipative (``tau_f qd >= 0`` up to the offset ``F0``).
-
-- :class:`TanhFriction` (``kind="tanh"``): ``Fc tanh(qd / vs) + Fv qd + F0``, ``vs`` per joint.
-- :class:`StribeckFriction` (``kind="stribeck"``):
-  ``(Fc + (Fs - Fc) exp(-|qd / vs|^delta)) s(qd) + Fv qd + F0``.
-- :class:`GazSigmoid` (``kind="gaz"``), Gaz, Cognetti, Oliva, Robuffo Giordano, De Luca, RA-L 2019:
-  ``phi1 / (1 + exp(-phi2 (qd + phi3))) - phi1 / (1 + exp(-phi2 phi3))``.
-
-Subclassing :class:`~forceobs.friction.law.FrictionModel` with a ``kind`` registers the class,
-so their JSON files load through :func:`forceobs.load_friction`. The published presets are in
-:mod:`forceobs.friction.presets`; their sources in docs/friction.md.
+Convention of :mod:`forceobs.friction.law`: ``tau_f(qd)`` in N m, ``M qdd + C qd + g = tau +
+tau_ext - tau_f(qd)``. A :class:`~forceobs.friction.law.FrictionModel` subclass with a ``kind``
+registers for :func:`forceobs.load_friction`. Formulas and preset sources: docs/friction.md.
 """
 
 from __future__ import annotations
@@ -132,17 +122,13 @@ class TanhFriction(PerJointModel):
 class StribeckFriction(PerJointModel):
     """Stribeck friction: Coulomb level rising to a static level ``Fs`` near zero velocity.
 
-    ``tau_f = (Fc + (Fs - Fc) exp(-|qd / vs|^delta)) s(qd) + Fv qd + F0`` with ``s = sign`` or
+    ``tau_f = (Fc + (Fs - Fc) exp(-|qd / vs|^delta)) s(qd) + Fv qd + F0``, ``s = sign`` or
     ``tanh(qd / velocity_scale)``.
 
     Attributes:
-        joint_names: One name per joint.
-        Fc: Coulomb (kinetic) level in N m.
-        Fs: Static (breakaway) level in N m.
-        vs: Stribeck velocity in rad/s, > 0.
-        Fv: Viscous coefficient in N m s/rad.
-        F0: Constant offset in N m.
-        delta: Stribeck exponent (2 is the Gaussian shape).
+        Fc, Fs: Coulomb (kinetic) and static (breakaway) levels in N m.
+        vs: Stribeck velocity in rad/s, > 0; ``delta``: exponent (2: Gaussian).
+        Fv: Viscous coefficient in N m s/rad; ``F0``: constant offset in N m.
         velocity_scale: Smoothing of the sign in rad/s; 0 for the exact sign.
     """
 

@@ -90,19 +90,18 @@ def read_joint_states(path: str | Path, *, topic: str | None = None, stamp: str 
 
     Args:
         path: Bag folder, ``.db3`` or ``.mcap`` file.
-        topic: The topic; may be left out when the bag has one JointState topic.
+        topic: The topic; optional when the bag has one JointState topic.
         stamp: ``header`` (``header.stamp``, default) or ``receive`` (recorder time).
-        drop: Joints to leave out (those the robot locks, such as gripper fingers, whose
-            JointState entries may be NaN); listed in ``source['ignored_joints']``.
+        drop: Joints to leave out (locked ones, e.g. NaN gripper fingers); listed in
+            ``source['ignored_joints']``.
 
     Returns:
-        The log (``t`` from 0 s, joints in the first message's order with their names; repeated
-        stamps dropped and counted in ``source``).
+        The log (``t`` from 0 s, joints in the first message's order; repeated stamps dropped and
+        counted in ``source``).
 
     Raises:
-        LogError: No JointState topic, several without ``topic`` (all listed), an unknown topic
-            (with the closest), messages without velocity or effort, or with another set of
-            joints than the first, time going back (1-based message number).
+        LogError: No JointState topic, several without ``topic``, an unknown topic, messages
+            without velocity or effort, another joint set than the first, time going back.
     """
     from forceobs.io.series import from_raw
 

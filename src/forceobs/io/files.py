@@ -221,16 +221,12 @@ def check_output_file(path: str | Path, *, what: str = "--out", inputs=(),
                       force: bool = False) -> Path:
     """Check before any work that forceobs may write the single file ``path``; return it resolved.
 
-    The rule for single files: a new name is written; an existing file is replaced only if
-    forceobs wrote it there (its digest is in the folder's :data:`FILES_MARKER`) and nobody has
-    changed it since, or with ``force``. An output that is the same file as an input is refused
-    even with ``force``.
+    A new name is written; an existing file is replaced only if forceobs wrote it (its digest in
+    :data:`FILES_MARKER`) and it is unchanged, or with ``force``. An input is refused even with
+    ``force``.
 
     Args:
-        path: The output file (``~`` is expanded).
-        what: The option named in messages.
         inputs: ``(option, path)`` pairs of the command's input files (``None`` paths skipped).
-        force: Replace an existing file that is not ours.
 
     Raises:
         InvalidParameter: a folder, an input, an unwritable location, or a file not ours.
@@ -288,25 +284,14 @@ def record_output_file(path: str | Path, command: str) -> None:
 
 def check_output_folder(path: str | Path, what: str = "--out", *, command: str | None = None,
                         expect=(), inputs=()) -> Path:
-    """Check before any work that ``path`` can receive the output folder of ``command``.
+    """Check before any work that ``path`` can receive the output folder of ``command``; resolve it.
 
-    A new folder, or an existing one: the files forceobs writes go into it one by one and
-    everything else in it stays. Refused: a file there; an unwritable location; a marker that
-    forceobs did not write or that was edited; a folder another command wrote; a file of ours
-    changed since; a file of the user's named like one in ``expect``; an input in the way.
-
-    Args:
-        path: The folder (``~`` is expanded).
-        what: The option named in messages.
-        command: The command writing it (``"sweep"``, ``"pair demo"``).
-        expect: Relative names the command surely writes.
-        inputs: ``(option, path)`` pairs of the command's input files.
+    Refused: a file there; an unwritable location; a marker forceobs did not write or that was
+    edited; a folder another command wrote; a file of ours changed since; a user's file named like
+    one in ``expect`` (relative names the command surely writes); an input in the way.
 
     Raises:
         InvalidParameter: naming the folder or the file at fault.
-
-    Returns:
-        The resolved folder.
     """
     out = resolve_output(path)
     if out.exists() and not out.is_dir():
@@ -356,20 +341,11 @@ def output_folder(path: str | Path, what: str = "--out", *, command: str | None 
                   inputs=()) -> Iterator[Path]:
     """Yield an empty temporary folder; on success move its files into ``path``.
 
-    The one rule for every command that writes a folder: **no file we did not write is ever
-    removed or overwritten**. ``path`` may be new (it then appears whole, in one rename) or an
-    existing folder holding anything of the user's: our files are moved in one by one, each
-    atomically, beside the user's. A marker file (:data:`MARKER`) records which command wrote
-    the folder and the digest of each file, so a later run of the same command may replace those
-    files and remove the ones it no longer writes (stale figures), and nothing else: a file of
-    ours that was changed since is neither replaced nor removed. Any clash is an error before
-    anything is moved (the folder is left as it was). On failure nothing is moved.
-
-    Args:
-        path: The output folder.
-        what: The option named in messages.
-        command: The command writing it, recorded in the marker.
-        inputs: ``(option, path)`` pairs of the command's input files.
+    **No file we did not write is ever removed or overwritten**: a new ``path`` appears whole, in
+    one rename; into an existing one our files move one by one, each atomically. The marker
+    (:data:`MARKER`: command, digest per file) lets a later run of the same command replace and
+    remove (stale) its own unchanged files, nothing else. Clashes are errors before anything moves;
+    on failure nothing is moved.
 
     Raises:
         InvalidParameter: see :func:`check_output_folder`.

@@ -43,21 +43,16 @@ def load_log(path: str | Path, robot: Robot | None = None, *,
     Args:
         path: ``.npz``, ``.csv`` (with a header, or header-less with ``columns``), or a ROS 2
             bag (folder, ``.db3`` or ``.mcap``).
-        robot: Check the log against this robot and put its columns in the robot's joint order.
-        columns: A column map (TOML/JSON path or :class:`~forceobs.io.columns.ColumnMap`) for
-            vendor CSVs without the forceobs header.
-        topic: The ``sensor_msgs/msg/JointState`` topic of a bag (needed when it has several).
-        stamp: Time base of a bag: ``header`` (the message's header stamp, default) or
-            ``receive`` (when the recorder received it).
+        columns: A column map (TOML/JSON path or :class:`~forceobs.io.columns.ColumnMap`).
+        topic, stamp: For a bag, as :func:`~forceobs.io.bags.read_joint_states`.
 
     Returns:
         The log; exact repeats of a time stamp are dropped (counted in ``source``).
 
     Raises:
-        LogError: Missing file, unknown format, missing column, wrong shape, NaN, time going
-            back, joint names or counts that do not match the robot, angles, speeds or torques
-            no arm reaches (:func:`check_ranges`); the message names the file, the column and
-            the 1-based data row.
+        LogError: Missing file, unknown format or column, wrong shape, NaN, time going back,
+            joints that do not match the robot, values no arm reaches (:func:`check_ranges`);
+            naming the file, the column and the 1-based data row.
     """
     path = Path(path)
     if not path.exists():
@@ -357,15 +352,9 @@ def read_csv_table(path: str | Path, what: str = "a CSV log needs a header t,q_0
                    ) -> tuple[list[str], np.ndarray, dict[str, Any]]:
     """A numeric CSV file with one header line, after optional ``#`` comment lines.
 
-    A first line ``# settings: {json}`` (written by ``forceobs simulate``/``observe`` and
-    :meth:`JointLog.save`) is returned as the settings; other comment lines are skipped.
-
-    Args:
-        path: The file.
-        what: What the header should be, for the messages.
-
-    Returns:
-        The header names, the data (N, columns) and the settings (``{}`` without the line).
+    A first line ``# settings: {json}`` (``forceobs simulate``/``observe``, :meth:`JointLog.save`)
+    is returned as the settings (``{}`` without it); other comments are skipped. Returns the
+    header names, the data (N, columns) and the settings.
 
     Raises:
         LogError: Empty file, no data, non-numeric value (with its row), ragged rows.

@@ -33,21 +33,18 @@ class JointLog:
     """Measured joint signals of one run, with optional ground truth.
 
     Attributes:
-        t: Time in s, shape (N,), strictly increasing (steps may be uneven).
-        q: Joint positions (rad or m), shape (N, nq).
-        v: Joint velocities (rad/s), shape (N, nv).
-        tau: Joint torques in N m applied by the actuators, shape (N, nv). Sample ``k`` is the
-            torque held over ``[t_k, t_k+1)`` when logged by a controller (``zoh``).
-        tau_ext: True external joint torque ``J^T w_ext`` in N m, shape (N, nv), or ``None``.
-        wrench: True contact wrench at :attr:`frame` in N, N m (world axes at the frame origin),
-            shape (N, 6), or ``None``.
-        contact: True contact flag, shape (N,), or ``None``.
-        phase: Trajectory phase index per sample, shape (N,), or ``None``.
-        joint_names: Names of the velocity coordinates, or empty (columns in the robot's order).
-        frame: Name of the contact frame of :attr:`wrench`, or empty.
-        settings: What produced the log (robot, trajectory, parameters), JSON-serialisable.
-        source: How the log was read (file, format, column map, bag topic and time base, repeated
-            time stamps dropped, joints matched by name), JSON-serialisable; not saved.
+        t: Time in s, (N,), strictly increasing (steps may be uneven).
+        q, v: Joint positions (rad or m), (N, nq), and velocities (rad/s), (N, nv).
+        tau: Actuator torques in N m, (N, nv); sample ``k`` held over ``[t_k, t_k+1)`` when a
+            controller logged it (``zoh``).
+        tau_ext: True external joint torque ``J^T w_ext`` in N m, (N, nv), or ``None``.
+        wrench: True contact wrench at :attr:`frame`, N, N m (world axes at the frame origin),
+            (N, 6), or ``None``.
+        contact, phase: True contact flag and trajectory phase per sample, (N,), or ``None``.
+        joint_names: Names of the velocity coordinates, or empty (the robot's order).
+        settings: What produced the log, JSON-serialisable.
+        source: How the log was read (file, format, column map, bag, dropped stamps, joint
+            matching), JSON-serialisable; not saved.
     """
 
     t: np.ndarray

@@ -104,17 +104,16 @@ def _worker(conn, robot: Robot, noise: np.ndarray, gain, friction, nice: int,
 
 
 class LocalizerWorker:
-    """The localizer (:class:`~forceobs.observers.contact.localize.ContactLocalizer`, its
-    defaults) in a process: :meth:`offer` a detected sample (sent at once when the worker is
-    free, else kept as the next one, replacing an older one), :meth:`poll` its answers.
+    """The localizer (:class:`~forceobs.observers.contact.localize.ContactLocalizer`) in a process.
+
+    :meth:`offer` a detected sample (sent when the worker is free, else kept, replacing an older
+    one), :meth:`poll` its answers.
 
     Args:
-        robot: The model (sent to the worker).
         noise: The residual's noise standard deviation per joint, N m (the detector's).
         gain, friction: The observer's (the localizer's correlation time and model).
         nice: Niceness added in the worker.
-        priority: ``SCHED_FIFO`` priority of the worker (give one below the loop's
-            ``--priority``: the loop preempts it); None: an ordinary process.
+        priority: ``SCHED_FIFO`` priority (below the loop's ``--priority``); None: ordinary.
         timeout: Seconds to wait for the worker's set-up (surface sampling, kernels).
 
     Raises:

@@ -94,23 +94,19 @@ class Counters:
 
 @dataclass
 class Output:
-    """The estimate at one accepted sample.
+    """The estimate at one accepted sample (docs/live.md).
 
     Attributes:
-        t: The sample's stamp, s.
-        residual: Residual (nv,) in N m.
-        wrench: ``[fx, fy, fz, mx, my, mz]`` in N, N m at the frame (NaN moments with
-            ``components="force"``).
+        t: The sample's stamp, s; ``stamp``: the message's own (passed through), or None.
+        residual: Residual (nv,) in N m; ``q``: joint positions (nq,).
+        wrench: ``[fx, fy, fz, mx, my, mz]`` in N, N m at the frame (NaN moments for ``force``).
         uncertainty: Half-width of ``wrench`` per axis (95 % of ``model_error`` plus, with
             detection, the worst case of a residual inside its bound).
         detected, onset, link, confidence: The detector's state (False, False, -1, 0 without).
         reset: The observer was reseeded at this sample (first sample or after a gap).
         delay: Processing end minus arrival, s.
-        stamp: The message's own stamp (passed through), or None.
-        q: The sample's joint positions (nq,).
-        point: The localizer's latest contact point for this contact, m, world (NaN: none
-            yet, no contact, or no localizer); ``point_t``: the stamp of the sample it was
-            computed from (NaN: none): the localizer runs at its own rate, behind the input.
+        point: The localizer's latest point for this contact, m, world (NaN: none);
+            ``point_t``: the stamp it was computed from (the localizer lags the input).
     """
 
     t: float
@@ -150,20 +146,15 @@ class LiveEstimator:
     """Observer, wrench and (optionally) detector at the input rate, one sample at a time.
 
     Args:
-        robot: The model.
         frame: Frame of the wrench (default: the tool frame).
-        gain: Observer gain K in 1/s (one or per joint).
-        friction: Friction spec as :class:`~forceobs.observers.momentum.MomentumObserver`.
-        method, torque_hold: As :class:`MomentumObserver`.
+        gain, friction, method, torque_hold: As :class:`MomentumObserver` (K in 1/s).
         reference: Axes and point of the wrench (``local_world_aligned``).
         components: ``wrench`` (6) or ``force`` (3; moments NaN).
         model_error: RMS model error per joint in N m for the band (None: none).
-        detector: A :class:`~forceobs.observers.contact.ContactDetector` with the same gain
-            and friction, or None (no detection).
-        rate: Nominal input rate in Hz for the missing count (None: the mean step of the first
-            100 intervals; a bursty sender's steps average out there).
-        gap: A stamp interval longer than this (s) resets the observer (``on_gap="reset"``) or
-            warns (``"warn"``).
+        detector: A :class:`~forceobs.observers.contact.ContactDetector` with the same gain and
+            friction, or None.
+        rate: Nominal input rate in Hz for the missing count (None: mean of the first 100 steps).
+        gap: A stamp interval longer than this (s) resets (``on_gap="reset"``) or warns.
     """
 
     def __init__(self, robot: Robot, frame: str | None = None, *, gain=1000.0,

@@ -1,22 +1,11 @@
 """The observer evaluated by superposition in its model parameters, and the brute-force re-run.
 
-The momentum residual is linear in the increments ``dy`` (:func:`~forceobs.observers.momentum.
-filter_residual`), and ``dy`` is affine in the friction parameters (``tau_f = Fc s(qd) + Fv qd``,
-thesis 001 eq. 3.4) and in the inertial parameters (``p = M qd``, ``C^T qd`` and ``g`` are linear
-in each body's spatial inertia, eq. 2.5-2.11). For a fixed contact Jacobian the force estimate
-``w = (J J^T)^-1 J r`` (eq. 2.13) is linear in ``r``. So for a perturbation ``c_k`` of the
-parameters (fractions of their nominal value)
-
-    r(c) = r_0 + sum_k c_k dr_k,        F(c) = F_0 + sum_k c_k dF_k
-
-with one observer run per basis ``k`` instead of one per level. The bases:
-
-- Coulomb (viscous) of joint j: ``dy_k = trapz(Fc_j s(qd_j))`` (``trapz(Fv_j qd_j)``) in column j;
-- body inertia part ``k``: the observer's response to that part alone (gravity, momentum and
-  Coriolis terms of that part, no torque and no friction:
-  :func:`forceobs.observers.parts.part_responses`).
-
-:func:`rerun` is the brute force: the full observer with the perturbed model.
+The residual is linear in ``dy`` (:func:`~forceobs.observers.momentum.filter_residual`), ``dy``
+affine in the friction (eq. 3.4) and inertial parameters (eq. 2.5-2.11), and for a fixed
+Jacobian the force (eq. 2.13) linear in ``r``: ``r(c) = r_0 + sum_k c_k dr_k``, ``F(c) = F_0 +
+sum_k c_k dF_k`` for fractions ``c_k`` of the nominal values, one observer run per basis
+(Coulomb or viscous per joint; inertia parts, :func:`forceobs.observers.parts.part_responses`).
+:func:`rerun` is the brute force. docs/sweep.md.
 """
 
 from __future__ import annotations
@@ -50,10 +39,7 @@ class Superposition:
     Args:
         robot: The observer's nominal model (the simulated robot).
         log: Joint log with ground truth.
-        gain: Observer gain K in 1/s.
-        friction: Nominal friction of the observer (as :func:`estimate_residual`).
-        method: ``exact`` or ``euler``.
-        torque_hold: ``zoh`` or ``linear``.
+        gain, friction, method, torque_hold: As :func:`estimate_residual` (K in 1/s).
         frame: Contact frame (default: the log's frame, else the tool frame).
         payload_mass: Point payload in kg for robots without a ``payload`` frame.
 

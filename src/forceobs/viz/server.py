@@ -76,16 +76,12 @@ class ViewerServer:
 
 def start_server(port: int | None = None, zmq_port: int | None = None,
                  timeout: float = 20.0) -> ViewerServer:
-    """Start a Meshcat server on 127.0.0.1.
+    """Start a Meshcat server on 127.0.0.1; close the :class:`ViewerServer` with its ``close()``.
 
     Args:
-        port: Web port. ``None``: the first free port from 7000 on; a number: exactly that port
-            (:class:`PortInUse` if it is taken).
+        port: Web port; ``None``: the first free from 7000 on; a number: exactly that port.
         zmq_port: ZMQ port, same rule (default search from 6000).
         timeout: Seconds to wait for the server to come up.
-
-    Returns:
-        The running :class:`ViewerServer` (close it with :meth:`ViewerServer.close`).
 
     Raises:
         PortInUse: An explicitly requested port is taken.

@@ -19,20 +19,17 @@ from forceobs.sensitivity.sweep.run import finish_cache
 def write_report(result: SweepResult, out: Path, *, processes: int = 1,
                  run_page: RunPage | None = None, started: float | None = None,
                  progress: bool = False) -> dict[str, Any]:
-    """Write metrics.csv, summary.json, the PNGs and index.html into ``out`` atomically.
+    """Write metrics.csv, summary.json, the PNGs and index.html into ``out``; return the summary.
 
-    Everything is built in a temporary folder and moved in at the end through
-    :func:`forceobs.io.files.output_folder` (files of the user's in ``out`` stay; figures an earlier
-    report wrote and this one does not are removed). Returns the summary.
+    Through :func:`forceobs.io.files.output_folder` (the user's files stay; figures an earlier
+    report wrote and this one does not are removed).
 
     Args:
         processes: Forked processes drawing the figures.
-        run_page: Writes the browser view of the nominal run (first trajectory), e.g.
-            :func:`forceobs.viz.save_run_html` (the CLI passes it); ``None``: no view.
-        started: ``time.perf_counter()`` at the start of the command: the timings then get
-            ``report_s`` (figures and files) and ``total_s`` (whole command, up to writing
-            summary.json), the same numbers in summary.json, index.html and on the console.
-        progress: A bar on stderr over the figures.
+        run_page: Writes the browser view of the nominal run (e.g.
+            :func:`forceobs.viz.save_run_html`); ``None``: no view.
+        started: ``time.perf_counter()`` at the command's start: adds ``report_s`` and ``total_s``
+            to the timings (summary.json, index.html and the console).
     """
     t_report = time.perf_counter()
     with output_folder(out, command="sweep") as tmp:

@@ -42,16 +42,13 @@ class ParameterResult:
     """Metrics of one parameter on one trajectory, for every target and level.
 
     Attributes:
-        trajectory, parameter: What was swept.
-        unit: ``%`` or ``mm``.
+        unit: ``%`` or ``mm``; ``levels``: (L,).
         targets: Joint/link/axis names, then ``all``.
-        levels: (L,) levels.
         force_mae, force_rmse, force_mape: (T, L, 3) in N, N and %.
         residual_mae, residual_rmse: (T, L, nv) in N m.
         residual_moving: (T, L, nv) median ``|r - tau_ext|`` while each joint moves, N m.
-        series: Downsampled time series for the plots (``t``; ``all_lo/all_hi``, ``one_lo/
-            one_hi``: force estimates (n, 3) at the extreme levels, all targets / the featured one;
-            ``res_lo/res_hi``: residual errors (n, nv) at the extreme levels, all targets).
+        series: Downsampled plot series: ``t``; force estimates (n, 3) ``all_lo/all_hi`` and
+            ``one_lo/one_hi`` at the extreme levels; residual errors (n, nv) ``res_lo/res_hi``.
         featured: The target of the one-joint figures.
         how: ``superposition`` or ``brute-force``.
         rerun_deviation: Largest relative deviation superposition vs brute force (exact_rerun).

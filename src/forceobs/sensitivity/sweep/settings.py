@@ -62,35 +62,24 @@ def parse_levels(text: str) -> tuple[float, ...]:
 
 @dataclass
 class SweepSettings:
-    """Everything that defines a sweep (saved with every figure in summary.json).
+    """Everything that defines a sweep (saved with every figure in summary.json; docs/sweep.md).
 
     Attributes:
         robot: Robot name or URDF path (true robot and nominal observer model).
         trajectories: Built-in trajectory names of the simulator (``wipe1``, ``wipe2``).
         parameters: Parameters to perturb (:data:`~.perturb.PARAMETERS`).
         levels: Uncertainty levels in % (in mm for ``offset``), both signs.
-        gain: Observer gain K in 1/s.
-        method: Observer discretisation ``exact`` or ``euler``.
-        torque_hold: ``zoh`` or ``linear``.
+        gain, method, torque_hold: The observer (K in 1/s).
         friction: True friction of the simulation and nominal friction of the observer.
-        window: MAPE window: ``"contact"`` or ``(t0, t1)`` in s.
-        window_margin: Trim in s of the ``"contact"`` window at both ends.
+        window: MAPE window: ``"contact"`` (trimmed by ``window_margin`` s) or ``(t0, t1)`` in s.
         mape_limit: MAPE in % that defines the usable-uncertainty threshold (thesis: 10 %).
-        dt: Simulation step in s.
-        control_dt: Controller (logging) period in s.
-        force: Desired normal force in N.
-        frame: Contact frame (default: the tool frame).
+        dt, control_dt: Simulation step and controller (logging) period, s; ``force``: N.
         payload_mass: Point payload in kg for robots without a payload frame.
-        joint: Target shown in the one-joint figures (default: the second, joint 2 as in the
-            thesis, or the first when there is one).
+        joint: Target of the one-joint figures (default the second joint, as in the thesis).
         exact_rerun: Re-run the observer at every level instead of superposing (cross-check).
-        robot_model: :meth:`forceobs.Robot.fingerprint` of the loaded robot (set by
-            :func:`run_sweep`): cached simulations follow the model (an edited description,
-            ``--armature``, ``--lock``), not only the robot's name.
-        logs: For studies on given logs (``--log``): trajectory name -> :func:`log_digest` of
-            its log, so a cached part or ``--resume`` never mixes results of another log.
-        friction_model: Digest of the friction's numbers (set by :func:`content_keys`): a
-            friction file edited in place keys a new simulation, its name does not.
+        robot_model: :meth:`forceobs.Robot.fingerprint` of the loaded robot (cache key).
+        logs: With ``--log``: trajectory name -> :func:`log_digest` of its log (cache key).
+        friction_model: Digest of the friction's numbers (cache key, :func:`content_keys`).
     """
 
     robot: str = "ulna7"
