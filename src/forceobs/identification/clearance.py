@@ -1,14 +1,9 @@
 """Clearance of a joint trajectory: distances to a floor plane and between the robot's links.
 
-The robot's collision geometry (its URDF's ``<collision>`` elements, through Pinocchio's
-``GeometryModel`` and coal) with every mesh replaced by its convex hull (conservative: the hull
-contains the mesh). Self-collision pairs: all pairs, minus those an SRDF next to the URDF disables
-(``../srdf/<name>.srdf`` or ``<name>.srdf`` beside it), or, without an SRDF, minus the pairs on the
-same or on adjacent joints (links that touch at their joint by design). The floor is the
-half-space ``z < floor`` in world axes (default 0: the base's mounting plane); every geometry not
-fixed to the base is checked against it. Distances are signed (negative: penetration depth).
-Pairs closer than the clearance at a reference posture (links overlapping by design, e.g. simple
-cylinders meeting at a joint) can be dropped (:meth:`Clearance.drop_pairs_closer_than`).
+Collision geometry with meshes as convex hulls (conservative), self-collision pairs from an SRDF
+beside the URDF (``../srdf/<name>.srdf`` or ``<name>.srdf``) or all but same/adjacent joints; the
+floor is ``z < floor`` in world axes (0: the base's mounting plane). Distances are signed
+(negative: penetration). docs/friction.md ("Excitation").
 """
 
 from __future__ import annotations

@@ -1,16 +1,9 @@
 """Zero-phase smoothing and differentiation of logged joint signals, on even or uneven clocks.
 
-Joint accelerations are not logged; the identifier takes them from the velocities with a
-Savitzky-Golay differentiator (a local least-squares polynomial, symmetric, hence zero phase) or,
-for clean data, central differences. The same window smooths ``v`` and ``tau`` so that every
-column of the regression sees the same filter.
-
-Real controller clocks jitter (8-12 ms around 10 ms on a UR10e). Given the time stamps instead of
-a step, the Savitzky-Golay filter becomes what it is by definition: at each sample a polynomial
-of the given order is fitted by least squares, in time, to the window's samples (the same number
-of samples as on the even clock, centred where the log allows, one-sided at its ends as scipy's
-``mode="interp"``), and its value or slope at the sample is taken. On an even clock this is the
-scipy filter (to round-off); on an uneven one nothing is resampled.
+Savitzky-Golay (or central differences for clean data); the same window smooths ``v`` and
+``tau``. On an uneven clock the polynomial is fitted in time (no resampling; ends one-sided as
+scipy's ``mode="interp"``); on an even one it equals scipy's filter to round-off.
+docs/friction.md.
 """
 
 from __future__ import annotations

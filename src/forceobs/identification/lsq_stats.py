@@ -1,13 +1,8 @@
 """Standard errors and confidence intervals of least-squares parameters from time series.
 
-Regression rows of a smoothed, densely sampled log are not independent: the smoothing window and
-any unmodelled dynamics correlate neighbouring residuals, and the textbook covariance
-``sigma^2 (A^T A)^-1`` is then far too optimistic. :func:`hac_covariance` gives the
-heteroscedasticity and autocorrelation consistent (Newey-West, Bartlett weights) covariance
-
-    cov = (A^T A)^-1  S  (A^T A)^-1,   S = sum_{|l| <= L} (1 - |l| / (L + 1)) sum_k u_k u_{k-l}^T,
-
-with ``u_k = a_k e_k`` the score of row ``k`` (rows ordered in time, one group per series).
+Rows of a smoothed log are correlated, so ``sigma^2 (A^T A)^-1`` is too optimistic:
+:func:`hac_covariance` (Newey-West, Bartlett weights, scores ``u_k = a_k e_k`` in time order)
+and the block covariances over contiguous blocks. docs/friction.md.
 """
 
 from __future__ import annotations

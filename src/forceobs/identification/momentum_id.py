@@ -1,13 +1,8 @@
-"""Acceleration-free friction identification from window-integrated momentum.
+"""Acceleration-free friction identification from window-integrated momentum (docs/friction.md).
 
-Over a window ``[t_a, t_b]`` without contact (thesis 001, eq. 2.5/3.3):
-
-    p(t_b) - p(t_a) - int (tau + C^T qd - g) dt = - Fc int s(qd) dt - Fv (q(t_b) - q(t_a))
-                                                 - F0 (t_b - t_a)
-
-(N m s). The left side is the sum of the observer's increments
-(:func:`forceobs.observers.momentum_increments`); one row per window and joint. See
-docs/friction.md.
+Per contact-free window and joint (thesis 001, eq. 2.5/3.3), in N m s:
+``p(t_b) - p(t_a) - int (tau + C^T qd - g) dt = -Fc int s(qd) dt - Fv (q(t_b) - q(t_a)) - F0
+(t_b - t_a)``, the left side from :func:`forceobs.observers.momentum_increments`.
 """
 
 from __future__ import annotations

@@ -1,12 +1,8 @@
 """Rigid-body joint torque regressor and its base (identifiable) parameters.
 
-Pinocchio's ``computeJointTorqueRegressor`` gives ``Y(q, qd, qdd)`` with ``M qdd + C qd + g =
-Y pi``, where ``pi`` stacks 10 parameters per body ``[m, m c_x, m c_y, m c_z, Ixx, Ixy, Iyy, Ixz,
-Iyz, Izz]`` (inertia about the joint frame origin); we append one column per DoF for the rotor
-inertia (``model.armature``, which RNEA adds as ``armature * qdd``). Many columns are zero or
-linearly dependent for a fixed-base chain; a column-pivoted QR of the stacked regressor picks an
-independent subset, the *base* columns, whose coefficients are the identifiable combinations of
-``pi``.
+``M qdd + C qd + g = Y pi`` (Pinocchio's ``computeJointTorqueRegressor``), ``pi`` 10 per body
+``[m, m c_x, m c_y, m c_z, Ixx, Ixy, Iyy, Ixz, Iyz, Izz]`` about the joint frame origin, plus one
+rotor-inertia column per DoF (``armature * qdd``). The base columns: a column-pivoted QR.
 """
 
 from __future__ import annotations

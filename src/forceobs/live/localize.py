@@ -1,14 +1,9 @@
-"""The contact localizer beside the live loop: a worker process of its own, fed the latest
-detected sample whenever it is free, so that it runs at the rate it can sustain and never
-delays the observer and the detector (which run at the input rate in the loop's process).
+"""The contact localizer beside the live loop, in a worker process fed the latest detected sample.
 
-Under ``--priority P`` the worker runs at real-time priority ``P - 1`` (``P = 1``: an ordinary
-process): the loop preempts it whenever a sample comes, and on a loaded machine the worker still
-gets the processor before ordinary processes (as an ordinary process it waits for them: round
-trips of up to a second were measured on the loaded test machine). While a contact lasts it is
-always busy: it takes one core. The loop pays
-a ``poll`` of the pipe per batch and, while a contact lasts, one small message per localized
-sample (~20 us).
+It runs at the rate it can sustain and never delays the observer and detector. Under
+``--priority P`` it runs at ``SCHED_FIFO`` ``P - 1`` (``P = 1``: ordinary; as an ordinary process
+it waited up to a second on a loaded machine). While a contact lasts it takes one core; the
+loop pays a ``poll`` per batch and ~20 us per localized sample.
 """
 
 from __future__ import annotations

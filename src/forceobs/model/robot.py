@@ -1,13 +1,8 @@
-"""Robot models: description files shipped here, your own, any URDF on disk, or a
-``pin.Model`` you already have.
+"""Robot models: shipped descriptions, your own, any URDF on disk, or a ``pin.Model`` you have.
 
-``load_robot("panda")`` gives a :class:`Robot`: the Pinocchio model with its frames, the default
-tool frame, the default friction and the batched dynamics (:attr:`Robot.dynamics`). Every name is
-a robot description file in ``robots/`` (:mod:`forceobs.model.description`); the path of a shipped
-URDF uses its shipped description, so a robot is the same by name and by path. Any other URDF
-path is that URDF alone: a description is used when it is named. :meth:`Robot.from_model` wraps
-a model built elsewhere (example-robot-data's loaders, a model built in code), checked as
-``load_robot`` checks a URDF's.
+``load_robot("panda")`` gives a :class:`Robot` (model, frames, tool frame, friction, batched
+:attr:`Robot.dynamics`); a shipped URDF's path uses its description; :meth:`Robot.from_model`
+wraps a model built elsewhere. docs/robots.md.
 """
 
 from __future__ import annotations

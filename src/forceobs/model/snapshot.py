@@ -1,12 +1,8 @@
-"""Kinematics of one configuration computed once (``robot.dynamics.at(q)``): one forward
-kinematics pass (and the joint Jacobians when asked) on its own ``pinocchio.Data``; every
-placement (m) and frame Jacobian after that is a read, returned as a copy::
+"""Kinematics of one configuration computed once: ``kin = robot.dynamics.at(q, jacobians=True)``.
 
-    kin = robot.dynamics.at(q, jacobians=True)
-    J = kin.jacobian("tcp", "local")              # any reference, no further pass
-
-:meth:`KinematicsSnapshot.update` redoes the pass at another ``q`` on the same data (keep one in
-a loop: a new ``Data`` costs more than the pass).
+One forward-kinematics pass on its own ``pinocchio.Data``; placements (m) and frame Jacobians
+(``kin.jacobian("tcp", "local")``, any reference) are then copies read from it.
+:meth:`KinematicsSnapshot.update` redoes the pass at another ``q`` (cheaper than a new ``Data``).
 """
 
 from __future__ import annotations

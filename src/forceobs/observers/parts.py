@@ -1,13 +1,9 @@
-"""Inertia parts and the observer's response to each (docs/detection.md, docs/sensitivity.md).
+"""Inertia parts and the observer's response to each (docs/detection.md, docs/sweep.md).
 
-An inertia part is a spatial inertia on one joint's body (a link, the payload). The momentum
-residual is linear in every body's inertia, so a model error ``sum_k c_k part_k`` moves the
-residual by ``sum_k c_k dr_k``, ``dr_k`` the residual of the observer on a model holding part
-``k`` alone, with no torque, no friction and no rotor inertia. The detection bounds
-(``observers/contact``, batch and streaming) and the sensitivity sweeps' superposition bases
-(``sensitivity/superposition``) take ``dr_k`` from here: :class:`PartTerms` gives the parts'
-observer terms, :func:`part_responses` filters them over a log, :class:`PartResponses` one
-sample at a time, both with the observer's filter (:mod:`forceobs.observers.momentum`).
+A part is a spatial inertia on one joint's body; ``dr_k`` is the residual of the observer on a
+model holding part ``k`` alone (no torque, friction or rotor inertia), so a model error
+``sum_k c_k part_k`` moves the residual by ``sum_k c_k dr_k``. :class:`PartTerms`,
+:func:`part_responses` (a log), :class:`PartResponses` (a sample at a time).
 """
 
 from __future__ import annotations

@@ -1,13 +1,8 @@
 """Contact wrench at a frame from the joint-space residual (thesis 001, eq. 2.12-2.13).
 
-``tau_ext = J(q)^T w`` with ``J`` the frame Jacobian in a Pinocchio reference and ``w`` the wrench
-in the dual reference (``LOCAL_WORLD_ALIGNED``: world axes, moment about the frame origin). The
-estimate solves it in the least-squares sense with optional damping ``lambda``:
-
-    w = (J J^T + lambda^2 I)^{-1} J r            (eq. 2.13 for lambda = 0)
-
-For ``components="force"`` only the linear rows of the frame-origin Jacobian are used (a pure
-force at the frame origin). The condition number of the rows used is reported per sample.
+``w = (J J^T + lambda^2 I)^-1 J r`` solves ``tau_ext = J^T w`` (``w`` in the dual reference:
+``LOCAL_WORLD_ALIGNED`` is world axes, moment about the frame origin); ``components="force"``
+uses the linear rows only. The condition number of the rows used is reported per sample.
 """
 
 from __future__ import annotations

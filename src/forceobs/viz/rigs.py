@@ -1,13 +1,8 @@
-"""Scenes of the other rigs on generic primitives: any URDF, points, arrows, legs, state colours.
+"""Scenes of the other rigs on generic primitives (SI units, world axes) in a :class:`~.View`.
 
-* cylindrical pair (paper 000): the stage with the inner link and the outer-link tool, contact
-  points coloured by the hybrid classifier's state;
-* Stewart platform (paper 003): base and plate, the six legs between the ``base_*`` and
-  ``plate_*`` attachment frames, the shell, the estimated contact point and force;
-* flange tool (paper 002): the compliant tool at the flange with its contact point and wrench.
-
-Each function draws into a :class:`~forceobs.viz.View` (then ``save_html`` or serve it) and
-loads the rig's URDF from ``robots/`` when it is there; every input is in SI units, world axes.
+The cylindrical pair (paper 000, points coloured by state), the Stewart platform (paper 003:
+legs between ``base_*`` and ``plate_*`` frames, shell, contact and force) and the flange tool
+(paper 002); each loads its URDF from ``robots/`` when there.
 """
 
 from __future__ import annotations

@@ -1,13 +1,9 @@
-"""The point-contact core that the single- and the two-contact searches share.
+"""The point-contact core that the single- and the two-contact searches share (docs/contact.md).
 
-A candidate contact is a surface point (:mod:`.surface`) fixed on its link, with an outward
-normal and a polyhedral friction cone about the inward one. Everything that does not change with
-the configuration is kept here in the frame of the point's joint (the links fixed to one joint
-move as one rigid body, a *body*): the points, the cones' edges and facets, two tangents per
-point, the per-link search index. :meth:`ContactSurface.kinematics` reads the joints'
-placements and ``LOCAL_WORLD_ALIGNED`` Jacobians at ``q`` once (:class:`Kinematics`); the point
-Jacobian ``J_p = J_lin - [p - o]x J_ang`` and a point's best push come from the compiled kernels
-(:mod:`.kernel`): there is one implementation. docs/contact.md has the theory.
+Surface points fixed on their links with outward normals and polyhedral friction cones, kept in
+their joint's frame (the links on one joint are one *body*); :meth:`ContactSurface.kinematics`
+reads placements and ``LOCAL_WORLD_ALIGNED`` Jacobians at ``q`` once; point Jacobians
+``J_p = J_lin - [p - o]x J_ang`` and best pushes come from :mod:`.kernel`.
 """
 
 from __future__ import annotations

@@ -1,14 +1,8 @@
 """Streaming detection and isolation: ``ContactDetector.update(t, q, v, tau)`` like the observer.
 
-Every part of the bound is causal (docs/detection.md), so it runs sample by sample: the residual
-from a :class:`~forceobs.observers.momentum.MomentumObserver`, the inertia parts all together
-from one kinematics pass (:class:`PartObservers`: the observer of the model holding each
-uncertain part alone, no torque, no friction), the rotor inertias and the friction bands through
-the observer's recursion. The bounds equal the batch
-:func:`~forceobs.observers.contact.detect.thresholds` to rounding. An alarm is raised at
-the ``min_samples``-th consecutive sample outside the bounds (the batch flags the whole run back
-to its first sample, and merges close events, which a causal detector cannot); the link is
-isolated as the batch ``isolate(hold=True)`` does, accumulating from the run's first sample.
+The bounds equal the batch :func:`~.detect.thresholds` to rounding (docs/detection.md). An alarm
+comes at the ``min_samples``-th sample outside them (the batch also flags the run back to its
+start and merges close events); isolation as ``isolate(hold=True)``.
 """
 
 from __future__ import annotations

@@ -1,12 +1,7 @@
-"""The options of the contact localizers, one frozen dataclass each (defaults as documented).
+"""Options of the contact localizers, a frozen dataclass each (docs/contact.md, two-contacts.md).
 
-:class:`LocalizerSettings` configures :class:`~.localize.ContactLocalizer` (and so
-:func:`~.localize.localize_contact`); :class:`TwoContactSettings` configures
-:func:`~.multi.localize_two_contacts`.
-Both take keyword overrides the same way (``ContactLocalizer(robot, mu=0.3)`` is
-``ContactLocalizer(robot, LocalizerSettings(mu=0.3))``); the values are checked where they are
-used, with errors that name the option. docs/contact.md and docs/two-contacts.md say what each
-does to the answer.
+``ContactLocalizer(robot, mu=0.3)`` is ``ContactLocalizer(robot, LocalizerSettings(mu=0.3))``;
+values are checked where they are used, with errors that name the option.
 """
 
 from __future__ import annotations

@@ -1,15 +1,8 @@
 """Large-scale compliant sensor from two small units and three spring pairs (paper 002, sec. 5).
 
-Two small measuring units in series (each ``+-1 mm``, ``+-1 deg``) double the measurable
-deflection; ``2 x 3`` external springs at radius ``r`` (angles 0, 120, 240 deg in the yz-plane,
-main axis x) carry the load. The stiffness matrix is assembled here from the spring layout
-(each spring: axial stiffness ``s_x`` along x, lateral ``s_yz`` in the yz-plane), so eq. (31)-(36)
-are results, not inputs:
-
-``f_x = 6 s_x x`` (31), ``f_y = 6 s_yz y`` (32), ``f_z = 6 s_yz z`` (33),
-``m_x = 6 r^2 s_yz alpha`` (34), ``m_y = (2 + 4 cos^2 60) r^2 s_x beta`` (35),
-``m_z = 4 sin^2 60 r^2 s_x gamma`` (36); the factors of (35) and (36) are both 3, so the rotational
-stiffness in the yz-plane does not depend on the axis of rotation.
+Two units in series (each ``+-1 mm``, ``+-1 deg``); ``2 x 3`` springs at radius ``r`` (0, 120,
+240 deg in the yz-plane, main axis x; axial ``s_x``, lateral ``s_yz``) carry the load. The
+stiffness is assembled from the layout, so eq. (31)-(36) are results (docs/flange.md).
 """
 
 from __future__ import annotations

@@ -1,16 +1,9 @@
 """Point-surface contact detection for a compliant sensor at the flange (paper 002, sec. 4.1).
 
-Two conditions (eq. 17-27): the torque at the TCP vanishes, and the measured rotational
-deflection at the TCP is the one a *pure force* at the TCP would cause. The latter is derived
-here numerically for any sensor offset ``d``, any TCP orientation and any (full) compliance:
-a force ``f`` at the TCP loads the sensor with ``X f`` (eq. 17-18), deflects it by ``C X f``
-(eq. 19-20) and displaces the TCP by ``Ad(a_T_s) C X f`` (eq. 23-24), so the measured translation
-``a_p_a'`` fixes ``f`` and therefore the rotation ``phi_0`` (the paper's eq. 25-27 are the
-special case ``d_y = 0``, ``C`` diagonal, ``s_R_a = I``).
-
-A Kalman filter tracks the object (surface) orientation from the poses measured while a torque
-is present (full contact); its covariance says how certain that orientation is. The detector
-combines both into ``delta`` in [0, 1] (1: point-surface contact).
+Eq. 17-27 for any sensor offset, TCP orientation and full compliance (the paper's eq. 25-27 are
+``d_y = 0``, ``C`` diagonal, ``s_R_a = I``): zero TCP torque, and the rotation a pure TCP force
+would cause. A Kalman filter tracks the surface orientation; ``delta`` in [0, 1] (1:
+point-surface contact) combines both. docs/flange.md.
 """
 
 from __future__ import annotations

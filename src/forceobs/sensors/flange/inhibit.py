@@ -1,11 +1,8 @@
 """Inhibition of the evasive motion in point-surface contact (paper 002, eq. 28-30).
 
-With ``delta`` from :mod:`forceobs.sensors.flange.detect`, the desired pose computed by eq. (7)
-is pulled back towards the programmed reference ``T_r`` in the components the sensor cannot
-observe in point-surface contact: the orientation (eq. 28, or eq. 30 which also removes the
-rotational deflection so the real tool reaches the nominal orientation) and the position
-parallel to the surface (eq. 29). Orientation differences are rotation vectors in the reference
-frame, ``log3(R_r^T R)``; position differences are reference-frame coordinates.
+The desired pose is pulled back towards ``T_r`` by ``delta`` in what the sensor cannot observe:
+orientation (eq. 28; eq. 30 also removes the rotational deflection) and position along the
+surface (eq. 29). Rotations as ``log3(R_r^T R)``, positions in reference-frame coordinates.
 """
 
 from __future__ import annotations

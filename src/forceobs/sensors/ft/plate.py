@@ -1,11 +1,8 @@
 """Sensor matrix, wrench shift and contact point of a 6-axis F/T sensor (thesis 001, sec. 3.2.3).
 
-The sensor measures ``s_w = [s_f; s_tau]`` (N, N m) about its origin. A contact at ``r`` (m,
-sensor axes) with contact wrench ``c_w = [c_f; c_tau]`` gives ``s_f = c_f`` and
-``s_tau = c_tau + r x c_f`` (eq. 3.9-3.10). Hence ``c_w = A_s s_w`` with
-``A_s = [[I, 0], [-R, I]]``, ``R = [r]x`` (eq. 3.11). The thesis prints ``+R`` in eq. (3.8) and
-(3.12); with its own eq. (3.9) the sign must be minus (the test of this module checks it on
-loads built by hand). ``A_s`` is Pinocchio's dual action of ``c_M_s = SE3(I, r)^-1``.
+``s_w = [s_f; s_tau]`` (N, N m) about the sensor origin; a contact at ``r`` (m, sensor axes)
+gives ``c_w = A_s s_w``, ``A_s = [[I, 0], [-R, I]]``, ``R = [r]x`` (eq. 3.11; the thesis prints
+``+R`` in eq. 3.8 and 3.12, a slip: docs/flange.md), Pinocchio's dual action of ``SE3(I, r)^-1``.
 """
 
 from __future__ import annotations

@@ -1,15 +1,9 @@
 """Spatial analysis of the cylindrical pair in a dynamic environment, eq. (15)-(36) of paper 000.
 
-The inner link rides a 3-axis Cartesian stage (accelerations ``X_p'', Y_p'', Z_p''``); the end
-effector follows it laterally and adjusts the height (``Z_e''``, relative to the platform). The
-contact plane makes the angle ``alpha`` with ``X_p``; the sensor is turned by ``beta`` about its
-axis from it (see :mod:`forceobs.sensors.pair.model`).
-
-Slips of the printed text fixed here (docs/pair.md): eq. (35) adds ``m a l_g`` to a force; the
-resultant contact force is ``F_R = F2 cos(beta) - F3 sin(beta) + m a`` with
-``a = X'' cos(alpha) + Y'' sin(alpha)``; its moment is
-``M_R = M3 cos(beta) + M2 sin(beta) - m a l_g``
-and ``d = mu R - M_R / F_R`` (the ``M3`` sign of eq. 12, see :mod:`.static`).
+Stage accelerations ``X_p'', Y_p'', Z_p''``, height ``Z_e''`` relative to the platform, contact
+plane at ``alpha`` from ``X_p``, sensor turned by ``beta`` (:mod:`.model`). Fixed slips
+(docs/pair.md): ``F_R = F2 cos(beta) - F3 sin(beta) + m a``, ``M_R = M3 cos(beta) + M2 sin(beta)
+- m a l_g``, ``a = X'' cos(alpha) + Y'' sin(alpha)``, ``d = mu R - M_R / F_R``.
 """
 
 from __future__ import annotations

@@ -1,15 +1,8 @@
 """Planar analysis of the cylindrical pair in a static environment, eq. (1)-(14) of paper 000.
 
-Force-based approach (sec. 2): contact forces ``f_a, f_b`` from ``F1, F2`` (eq. 1-4), the sense of
-the misalignment from ``M3`` against the moments computed for both senses (eq. 5-6), failing only
-when ``f_a = -f_b`` (eq. 7-8). d_value approach (sec. 3): the distance from the sensor origin to
-the line of action of the resultant contact force (eq. 9-12), null contact from ``F2 ~ 0`` and
-``M3 ~ 0`` without dividing (eq. 13-14).
-
-Readings follow :mod:`forceobs.sensors.pair.model` (sensor axes, the wrench the tool puts on the
-sensor). With that convention eq. (5)-(6) hold as printed and eq. (11)-(12) need ``M3 -> -M3``:
-``d = mu R - M3 / F2`` (the printed eq. 12 and eq. 13 use the opposite sign of ``M3`` from eq. 5;
-one sensor convention cannot satisfy both, see docs/pair.md).
+Force-based approach (sec. 2, eq. 1-8: ``f_a, f_b`` and the sense, failing at ``f_a = -f_b``)
+and d_value approach (sec. 3, eq. 9-14). With the readings of :mod:`.model`, eq. (5)-(6) hold
+as printed and eq. (11)-(12) need ``M3 -> -M3``: ``d = mu R - M3 / F2`` (docs/pair.md).
 """
 
 from __future__ import annotations
