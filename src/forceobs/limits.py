@@ -49,17 +49,10 @@ def human(nbytes: float) -> str:
 
 
 def check_bytes(name: str, value: object, nbytes: float, what: str, hint: str) -> None:
-    """Refuse ``nbytes`` (estimated for ``what``) above :func:`memory_limit`.
-
-    Args:
-        name: The option or key that sets the size (``--dt``).
-        value: Its value.
-        nbytes: The estimate in bytes.
-        what: What would be allocated (``"2e9 samples x 7 joints"``).
-        hint: What to pass instead.
+    """Refuse ``nbytes`` (for ``what``: ``"2e9 samples x 7 joints"``) above :func:`memory_limit`.
 
     Raises:
-        TooLarge: Naming the estimate, the limit and ``hint``.
+        TooLarge: Naming the option ``name`` = ``value``, the estimate, the limit and ``hint``.
     """
     limit = memory_limit()
     if not nbytes <= limit:                               # also NaN
@@ -82,15 +75,10 @@ def check_count(name: str, value: object, count: float, limit: float, what: str,
 
 def samples(name: str, value: object, duration: float, dt: float, width: int,
             hint: str) -> int:
-    """The sample count ``duration / dt + 1``, refused when ``count x width`` floats (and a few
-    such arrays) exceed the memory limit.
+    """Sample count ``duration / dt + 1``; refused when ``count x width`` floats exceed the limit.
 
-    Args:
-        name, value: The option that sets the size, for the message.
-        duration: Seconds.
-        dt: Seconds per sample.
-        width: Floats per sample over all arrays of the result (e.g. 4 x joints for t, q, v, tau).
-        hint: What to pass instead.
+    ``width``: floats per sample over the result's arrays (e.g. 4 x joints for t, q, v, tau);
+    ``name``, ``value``, ``hint`` for the message.
     """
     count = duration / dt + 1.0
     check_bytes(name, value, count * max(width, 1) * FLOAT,

@@ -20,15 +20,7 @@ def _missing(skip: str | None) -> ForceobsError:
 
 
 def require_plots(skip: str | None = None) -> None:
-    """Check up front (before any work) that figures can be drawn.
-
-    Args:
-        skip: The command's option that skips the figures (``"--no-plots"``), named in the
-            message; ``None`` when the command has none.
-
-    Raises:
-        ForceobsError: matplotlib is missing.
-    """
+    """Check before any work that matplotlib is there (:class:`ForceobsError` naming ``skip``)."""
     if not plots_available():
         raise _missing(skip)
 

@@ -142,19 +142,9 @@ def adapt_coulomb(robot: Robot, log: JointLog, *, base: FrictionModel | str | Pa
                   contact_threshold: float | None = None,
                   settle: float | None = None, fc0: float | np.ndarray | None = None,
                   use_log_contact: bool = False) -> OnlineCoulombResult:
-    """Run :class:`AdaptiveCoulomb` over a log.
+    """Run :class:`AdaptiveCoulomb` over a log (the options as its attributes).
 
-    Args:
-        robot: The observer's model.
-        log: The joint log (``t, q, v, tau``).
-        base: Starting friction (``Fv``, ``F0``, initial ``Fc``); see :class:`AdaptiveCoulomb`.
-        gain: Observer gain K in 1/s.
-        rate: Adaptation rate gamma in 1/s.
-        v_min: Hold joints slower than this (rad/s).
-        contact_threshold: Hold while any ``|r_j|`` exceeds this (N m), or ``None``.
-        settle: Hold time after contact or a reversal (s); default ``5 / gain``.
-        fc0: Initial Coulomb values overriding ``base``.
-        use_log_contact: Hold where ``log.contact`` is true (ground truth of a simulated log).
+    ``use_log_contact``: also hold where ``log.contact`` is true (a simulated log's ground truth).
     """
     log.validate(robot)
     est = AdaptiveCoulomb(robot, base=base, gain=gain, rate=rate, v_min=v_min,

@@ -157,12 +157,9 @@ def _fixed_to_the_base(root: ET.Element) -> set[str]:
 def check_inertials(urdf: Path, overridden: Collection[str] = ()) -> None:
     """Refuse a URDF ``<inertial>`` that urdfdom would drop or that no body can have.
 
-    urdfdom discards an ``<inertial>`` whose ``<mass>`` or ``<inertia>`` does not parse (the
-    link then weighs nothing) and takes ``nan`` or a negative mass as given; this reads the XML
-    first. Checked per link: the mass a finite number, the six inertia values and the origin
-    finite; then, for links that a joint moves and whose inertia ``overridden`` (a
-    description's identified links) does not replace, the mass >= 0 kg, the inertia about the
-    COM positive semi-definite and each principal moment at most the sum of the other two.
+    urdfdom drops an unparsable one (the link weighs nothing) and takes ``nan`` or a negative mass;
+    so the XML is read first: finite mass, inertia and origin; for moved links not ``overridden``,
+    mass >= 0, COM inertia PSD, each principal moment at most the sum of the other two.
 
     Raises:
         RobotModelError: Names the link, the element and its value.

@@ -99,19 +99,15 @@ def estimate_residual(robot: Robot, log: JointLog, *, gain: float | np.ndarray |
                       friction: FrictionSpec = "robot", method: str = "exact",
                       torque_hold: str = "zoh", terms: MomentumTerms | None = None,
                       deadband: float | np.ndarray = 0.0) -> np.ndarray:
-    """Residual ``r (N, nv)`` in N m of the momentum observer over a whole log.
+    """Residual ``r (N, nv)`` in N m over a whole log: ``tau_ext`` low-passed at K, ``r[0] = 0``.
 
     Args:
-        gain: K in 1/s, one value or one per joint, or ``"auto"`` (:func:`~.gain.choose_gain`,
-            10 Hz, first seconds).
+        gain: K in 1/s (scalar or per joint) or ``"auto"`` (:func:`~.gain.choose_gain`, 10 Hz).
         friction: ``"robot"`` (the robot's preset), ``None``, a model, a preset name or a JSON path.
         deadband: No friction compensation for joints slower than this, rad/s (0 = off).
-        method: ``exact`` or ``euler`` (thesis' forward Euler).
-        torque_hold: ``zoh`` (``tau[k]`` held over ``[t_k, t_k+1)``) or ``linear``.
+        method: ``exact`` or ``euler``; ``torque_hold``: ``zoh`` (``tau[k]`` over
+            ``[t_k, t_k+1)``) or ``linear``.
         terms: Precomputed :class:`MomentumTerms` for this log (reuse across gains).
-
-    Returns:
-        An estimate of ``tau_ext`` low-passed at K; ``r[0] = 0``.
     """
     if terms is None:
         parts = [r for _, r in iter_residual(robot, log, gain=gain, friction=friction,

@@ -189,16 +189,8 @@ def part_responses(robot: Robot, log: JointLog, parts: Sequence[InertialPart],
                    ) -> np.ndarray:
     """Residual responses ``(len(parts), N, nv)`` in N m to a +100 % change of each part.
 
-    Each is the observer over ``log`` on a model whose only inertia is that part (no torque, no
-    friction, no rotor inertia): the residual change when the part's spatial inertia is added.
-
-    Args:
-        robot: The observer's model (its kinematics).
-        log: The joint log (``t, q, v``; the torque does not enter).
-        parts: The inertia parts.
-        gain: K in 1/s (nv,).
-        method: ``exact`` or ``euler``.
-        torque_hold: ``zoh`` or ``linear`` (no torque: the same responses).
+    Each is the observer over ``log`` (``t, q, v``) on a model holding only that part (no torque,
+    friction or rotor inertia). ``gain`` K in 1/s (nv,).
     """
     P, N, nv = len(parts), len(log), robot.nv
     if P == 0:

@@ -76,15 +76,10 @@ class MomentumTerms:
 
 def momentum_increments(terms: MomentumTerms, t: np.ndarray, v: np.ndarray, tau: np.ndarray,
                         friction: FrictionModel | None, torque_hold: str = "zoh") -> np.ndarray:
-    """Per-interval increments ``dy_k`` of the residual's bracket, shape (N - 1, nv), in N m s.
+    """Per-interval increments ``dy_k`` of the residual's bracket, (N - 1, nv), in N m s.
 
-    Args:
-        terms: Model terms over the log (:class:`MomentumTerms`).
-        t: Time in s, (N,).
-        v: Joint velocities, (N, nv) (for the friction model).
-        tau: Actuator torques in N m, (N, nv).
-        friction: Friction the observer compensates, or ``None``.
-        torque_hold: ``zoh`` or ``linear``.
+    ``t`` in s (N,), ``v`` (N, nv) for the friction, ``tau`` in N m (N, nv); ``friction`` the
+    observer compensates (or ``None``).
     """
     h = np.diff(t)
     w = terms.w
@@ -141,18 +136,11 @@ def first_order_scan(a: np.ndarray, x: np.ndarray, r0: np.ndarray) -> np.ndarray
 
 
 def interval_factor(gain: np.ndarray, h: float | np.ndarray, method: str = "exact") -> np.ndarray:
-    """The observer's filter over sample intervals ``h`` (s): the factor ``f`` of its one step
+    """Factor ``f`` of the observer's step ``r_k+1 = r_k - f_k (y_k - r_k)``, intervals ``h`` in s.
 
-        r_k+1 = r_k - f_k (y_k - r_k),    f = e^{-K h} - 1 (``exact``) or -K h (``euler``),
-
-    with ``y_k = dy_k / h_k`` the mean torque mismatch over the interval (docs/observer.md,
-    "Discretisation"). Every path of the observer (batch, stream, the inertia parts, the bounds)
-    takes its step from here.
-
-    Args:
-        gain: K in 1/s, (nv,).
-        h: One interval (scalar: returns (nv,)) or intervals (M,) (returns (M, nv)), in s.
-        method: ``exact`` or ``euler``.
+    ``f = e^{-K h} - 1`` (``exact``) or ``-K h`` (``euler``), ``y_k = dy_k / h_k``; every path of
+    the observer takes its step from here (docs/observer.md). ``h`` scalar: returns (nv,); (M,):
+    returns (M, nv).
     """
     check_choice("method", method, METHODS)
     kh = np.multiply.outer(np.asarray(h, float), np.asarray(gain, float))
@@ -173,13 +161,9 @@ def filter_residual(dy: np.ndarray, h: np.ndarray, gain: np.ndarray, method: str
                     r0: np.ndarray | None = None, *, bound: bool = False) -> np.ndarray:
     """Run the residual recursion over increments ``dy (N - 1, nv)``; returns ``r (N, nv)``.
 
-    Linear in ``dy`` (and in ``r0``). ``h`` are the intervals in s (uniform or not: the same
-    vectorised recursion, :func:`first_order_scan`), ``gain`` K per joint in 1/s.
-
-    Args:
-        bound: Run ``|a|`` for ``a``: with ``dy >= 0`` the result bounds ``|r|`` of any input
-            within ``+-dy`` (``b > 0`` always; ``a < 0`` only for forward Euler with
-            ``K h > 1``, where the impulse response alternates in sign).
+    Linear in ``dy`` and ``r0``; ``h`` intervals in s (any spacing), ``gain`` K in 1/s. ``bound``:
+    run ``|a|`` for ``a``, so with ``dy >= 0`` the result bounds ``|r|`` of any input within
+    ``+-dy`` (``a < 0`` only for Euler with ``K h > 1``).
     """
     a, b = filter_coefficients(h, gain, method)
     if bound:

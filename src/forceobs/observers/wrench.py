@@ -173,16 +173,10 @@ class WrenchEstimator:
 def estimate_wrench(robot: Robot, q: np.ndarray, residual: np.ndarray, frame: str | None = None,
                     *, components: str = "force", reference: str = "local_world_aligned",
                     damping: float = 0.0) -> WrenchEstimate:
-    """Contact force/wrench at ``frame`` from residuals over a series (:class:`WrenchEstimator`).
+    """Contact force/wrench at ``frame`` from residuals (N, nv) in N m (:class:`WrenchEstimator`).
 
-    Args:
-        robot: The observer's model.
-        q: Joint positions (N, nq).
-        residual: Residuals (N, nv) in N m (e.g. from :func:`estimate_residual`).
-        frame: Contact frame (default: the tool frame).
-        components: ``force`` or ``wrench``.
-        reference: ``world``, ``local`` or ``local_world_aligned`` (default).
-        damping: Pseudo-inverse damping (0 = Moore-Penrose).
+    ``components``: ``force`` or ``wrench``; ``reference``: ``world``, ``local`` or
+    ``local_world_aligned`` (default); ``damping``: pseudo-inverse damping (0 = Moore-Penrose).
     """
     return WrenchEstimator(robot, frame, components=components, reference=reference,
                            damping=damping).batch(q, residual)

@@ -156,15 +156,9 @@ def sensitivity(levels_pct: np.ndarray, errors: np.ndarray, nominal: float | Non
                 ) -> dict[str, float]:
     """Sensitivity S: slope of the error against the size of the uncertainty (thesis sec. 4.2.2).
 
-    The fit is ``E = S |u| + E0`` over all levels of both signs (``u`` in %), so S is the error
-    per percent of uncertainty (N/% for a force). The one-sided slopes ``S_neg`` (levels <= 0,
-    against ``|u|``) and ``S_pos`` (levels >= 0) show an asymmetry; ``r2`` is the fit quality.
-
-    Args:
-        levels_pct: Levels in %, (L,).
-        errors: Error at each level, (L,).
-        nominal: The error with the exact model (level 0, the ideal case): a point of the fit
-            when the levels do not include 0, so that symmetric levels (``-5,5``) give a slope.
+    Fit ``E = S |u| + E0`` over both signs (``u`` in %: S per percent, N/% for a force), with the
+    one-sided ``S_neg``, ``S_pos`` and ``r2``. ``nominal``: the error at level 0, a point of the fit
+    when the levels lack 0 (so ``-5,5`` give a slope).
     """
     u = np.asarray(levels_pct, float)
     e = np.asarray(errors, float)

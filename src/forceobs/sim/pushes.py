@@ -134,18 +134,10 @@ def push_links(surface: Any, model: pin.Model, first_dof: int = 2) -> list[str]:
 def random_push(robot: Robot, surface: Any, links: Sequence[str], rng: np.random.Generator, *,
                 start: float, duration: float, rise: float = 0.05, mu: float = 0.5,
                 force: tuple[float, float] = (10.0, 50.0)) -> Push:
-    """One push at a random sampled surface point of a random link among ``links``, into the
-    surface inside the friction cone: tilted from the inward normal by up to 0.8 ``atan(mu)``
-    towards a random tangent, its magnitude uniform in ``force`` N.
+    """One push at a random surface point of a random one of ``links``, inside the friction cone.
 
-    Args:
-        robot: The robot.
-        surface: Its sampled collision surface (``surface_from_robot``).
-        links: Link names to choose from (:func:`push_links`).
-        rng: The random generator.
-        start, duration, rise: The push's window and ramps in s.
-        mu: Friction coefficient of the cone.
-        force: Range of the force magnitude in N.
+    Tilted from the inward normal by up to 0.8 ``atan(mu)`` towards a random tangent, magnitude
+    uniform in ``force`` N; ``start``, ``duration``, ``rise`` in s.
     """
     li = surface.names.index(links[int(rng.integers(len(links)))])
     idx = rng.choice(np.flatnonzero(surface.link == li))

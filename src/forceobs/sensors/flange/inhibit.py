@@ -40,16 +40,12 @@ def inhibit_rotation(desired: np.ndarray, reference: np.ndarray, delta: float,
     """Revised desired orientation (3, 3), world (eq. 28, or eq. 30 with ``nominal=True``).
 
     Args:
-        desired: ``R_d`` from eq. (7).
-        reference: ``R_r``, the programmed orientation.
+        desired, reference: ``R_d`` from eq. (7); ``R_r``, the programmed orientation.
         delta: Point-surface factor in [0, 1].
-        phi_measured: Measured rotational deflection at the TCP ``a_phi_a'`` (rad, TCP axes).
-        phi_predicted: ``phi_0`` of eq. (25)-(27) (rad, TCP axes).
-        phi_1: Band (rad) around ``phi_0`` treated as point-surface contact.
-        nominal: Eq. (30): also subtract the rotational deflection, so the real tool (not the
-            virtual TCP) reaches the reference orientation.
-        tcp_rotation: ``R_a`` (world) to express ``a_phi_a'`` in reference axes for eq. (30);
-            default: ``R_r``.
+        phi_measured, phi_predicted: ``a_phi_a'`` measured and ``phi_0`` of eq. (25)-(27), rad,
+            TCP axes; ``phi_1``: band (rad) around ``phi_0`` taken as point-surface contact.
+        nominal: Eq. (30): the real tool (not the virtual TCP) reaches the reference orientation.
+        tcp_rotation: ``R_a`` (world) for eq. (30); default ``R_r``.
     """
     R_d, R_r = np.asarray(desired, float), np.asarray(reference, float)
     phi_m = np.asarray(phi_measured, float)
@@ -68,14 +64,11 @@ def inhibit_translation(desired: np.ndarray, reference: np.ndarray, reference_ro
     """Revised desired position (3,) in m, world (eq. 29).
 
     Args:
-        desired: ``p_d`` from eq. (7), m.
-        reference: ``p_r``, the programmed position, m.
-        reference_rotation: ``R_r``; ``axes`` are its columns (directions parallel to the surface).
+        desired, reference: ``p_d`` from eq. (7) and ``p_r``, m.
+        reference_rotation: ``R_r``; ``axes`` (default x, y) are its columns along the surface.
         delta: Point-surface factor in [0, 1].
-        lateral_deflection: Sensor deflections ``s_x_s'``, ``s_y_s'`` (m) that vanish without
-            lateral force.
-        x_1: Band (m) of lateral deflection treated as "no lateral force".
-        axes: Reference-frame components to inhibit (default x and y).
+        lateral_deflection: ``s_x_s'``, ``s_y_s'`` (m), zero without lateral force; ``x_1``: the
+            band (m) taken as no lateral force.
     """
     p_d, p_r = np.asarray(desired, float), np.asarray(reference, float)
     R_r = np.asarray(reference_rotation, float)

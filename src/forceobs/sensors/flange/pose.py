@@ -102,17 +102,11 @@ def _method(method: str) -> str:
 
 
 def displaced_tcp(sensor_T_tcp: pin.SE3, deflection: np.ndarray, method: str = "exact") -> pin.SE3:
-    """Displacement ``a_T_a' = a_T_o`` of the TCP caused by the sensor deflection.
+    """Displacement ``a_T_a' = a_T_o`` of the TCP by the sensor deflection ``[p; phi]`` (m, rad).
 
-    ``exact``: ``s_T_a^-1 . s_T_s' . s_T_a`` (eq. 11, the homogeneous transform);
-    ``twist``: the first-order twist of eq. (23)-(24), ``a_p_a' = R^T(s_p_s' - d x s_phi_s')``,
-    ``a_phi_a' = R^T s_phi_s'`` (``R = s_R_a``; the paper writes ``s_R_s'`` for the rotation
-    vector in eq. 23), returned as ``(exp3(a_phi_a'), a_p_a')``.
-
-    Args:
-        sensor_T_tcp: ``s_T_a`` (see :class:`ToolGeometry`).
-        deflection: ``[p; phi]`` of the sensor (m, rad), shape (6,).
-        method: ``exact`` or ``twist``.
+    ``exact``: ``s_T_a^-1 . s_T_s' . s_T_a`` (eq. 11); ``twist``: eq. (23)-(24), ``a_p_a' =
+    R^T(s_p_s' - d x s_phi_s')``, ``a_phi_a' = R^T s_phi_s'`` (``R = s_R_a``; the paper writes
+    ``s_R_s'`` for the rotation vector in eq. 23), as ``(exp3(a_phi_a'), a_p_a')``.
     """
     xi = one_deflection(deflection)
     sensor_T_tcp = as_pose("sensor_T_tcp", sensor_T_tcp)

@@ -50,17 +50,10 @@ def forces_spatial(reading: ArrayLike, geometry: PairGeometry, *, theta: ArrayLi
                    alpha: ArrayLike = 0.0, beta: ArrayLike = 0.0,
                    platform_acc: ArrayLike | None = None, ee_z_acc: ArrayLike = 0.0
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """Contact forces in a dynamic environment (eq. 15-16; ``theta = 0`` gives eq. 17-18).
+    """Contact forces ``f_a, f_b`` in N, (N,) each, in a dynamic environment (eq. 15-16; 17-18).
 
-    Args:
-        reading: F/T readings (N, 6).
-        geometry: The pair.
-        theta, alpha, beta: Angles in rad (scalars or (N,)).
-        platform_acc: Platform acceleration ``(X_p'', Y_p'', Z_p'')`` in world axes, (3,) / (N, 3).
-        ee_z_acc: End-effector height acceleration relative to the platform, ``Z_e''`` (m/s^2).
-
-    Returns:
-        ``f_a, f_b`` in N, (N,) each.
+    Angles in rad (scalars or (N,)); ``platform_acc`` ``(X_p'', Y_p'', Z_p'')`` world, (3,) or
+    (N, 3); ``ee_z_acc`` ``Z_e''`` relative to the platform, m/s^2.
     """
     w = as_readings(reading)
     n = len(w)

@@ -96,10 +96,8 @@ def estimate_shell_contact_normal(wrench: np.ndarray, radius: float, *, min_forc
                                   ) -> ShellContact:
     """Contact point for a force normal to the shell, eq. (16), from the force alone.
 
-    Args:
-        wrench: Applied wrench at the shell centre, world axes (N, N m), shape (6,).
-        radius: Shell radius, m (only places the point).
-        min_force: Forces not above this (N) have no contact point.
+    ``wrench`` (6,) at the shell centre, world axes; ``radius`` m (only places the point); forces
+    not above ``min_force`` N have none.
 
     Raises:
         InvalidParameter: The force is (close to) zero.

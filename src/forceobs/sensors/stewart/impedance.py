@@ -115,19 +115,11 @@ HOLDS = ("zoh", "linear", "tustin")
 
 def target_response(l_ref: np.ndarray, dt: float, omega_n: float = 8.0, zeta: float = 1.0,
                     hold: str = "zoh") -> np.ndarray:
-    """``alpha Lr``: the references through ``wn^2 / (s^2 + 2 zeta wn s + wn^2)`` (eq. (4)).
+    """``alpha Lr``: the references (m, deviations from a start at rest) through eq. (4).
 
-    Args:
-        l_ref: Reference displacements (deviations from the start, which is taken as at rest),
-            m, shape (N,) or (N, n).
-        dt: Sampling period, s.
-        omega_n: Natural frequency, rad/s.
-        zeta: Damping ratio.
-        hold: How the reference acts between samples: ``zoh`` (default: sample ``k`` held over
-            ``[t_k, t_k+1)``, what a digital position controller does; exact for it), ``linear``
-            (piecewise linear between samples, a first-order hold) or ``tustin`` (the bilinear
-            rule; with a held reference it lags by half a sample, which the leg's integral
-            ``K / s`` turns into a ghost force of about ``K dt / 2`` per metre of reference travel).
+    ``wn^2 / (s^2 + 2 zeta wn s + wn^2)`` sampled at ``dt`` s; ``hold``: ``zoh`` (default, exact for
+    a digital position controller), ``linear`` or ``tustin`` (lags a held reference by half a
+    sample: a ghost force of about ``K dt / 2`` per metre of reference travel).
     """
     r = np.asarray(l_ref, float)
     r0 = r[:1]
@@ -248,17 +240,9 @@ def _fit_rational(w: np.ndarray, m: np.ndarray, wt: np.ndarray) -> RationalImped
 def impedance_experiment(params: LegParameters | None = None, *, duration: float = 330.0,
                          force_rms: float = 10.0, cutoff: float = 3.0, seed: int = 0
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Random force on one simulated leg held in position (the experiment of fig. 7).
+    """Random force on one simulated leg held in position (fig. 7): ``(t, force, displacement)``.
 
-    Args:
-        params: Leg parameters.
-        duration: Record length, s.
-        force_rms: RMS of the random force, N.
-        cutoff: Corner of the 2nd-order low-pass that shapes the white noise, Hz.
-        seed: Seed of the noise.
-
-    Returns:
-        ``(t, force, displacement)``: s, N, m; shape (N,) each.
+    Units s, N, m, (N,) each; ``force_rms`` N, ``cutoff`` Hz of the 2nd-order shaping low-pass.
     """
     p = params or LegParameters()
     n = int(round(duration / p.dt))
