@@ -433,7 +433,6 @@ def read_json_object(path: str | Path, what: str) -> dict:
     """A JSON file holding an object (dictionary), with one-line errors.
 
     Args:
-        path: The file.
         what: What the file is for, in the messages (``"friction file"``, ``"--table"``).
 
     Raises:

@@ -111,7 +111,6 @@ def link_misfits(robot: Robot, Q: np.ndarray, r: np.ndarray, B: np.ndarray) -> n
     """Misfit ``m_k`` of every link hypothesis, (n, njoints); column 0 is "no contact".
 
     Args:
-        robot: The observer's model.
         Q: Joint positions (n, nq).
         r: Residuals (n, nv) in N m.
         B: Their bounds (n, nv) in N m.

@@ -59,7 +59,6 @@ class ContactDetector:
     """Residual, bounds, alarm and touched link, one sample at a time.
 
     Args:
-        robot: The observer's model.
         noise: The residual's noise level: a contact-free :class:`JointLog` to measure it on
             (:func:`~.detect.noise_sigma`), or standard deviations (nv,) in N m.
         uncertainty: Parameter bands (default :class:`Uncertainty`()).

@@ -54,7 +54,6 @@ def sensor_wrench_at_frame(robot: Robot, q: np.ndarray, sensor_wrench: np.ndarra
     """Sensor wrenches (N, 6) expressed at ``frame`` of the robot in ``reference``.
 
     Args:
-        robot: The robot.
         q: Configurations (N, nq).
         sensor_wrench: Readings (N, 6) in sensor axes, moment about the sensor origin.
         frame: Target frame (default: the robot's tool frame).

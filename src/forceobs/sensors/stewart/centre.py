@@ -64,7 +64,6 @@ def compliance_centre(platform: StewartPlatform, h: np.ndarray | None = None, *,
     """Point of the plate where ``J^T J`` is (closest to) diagonal, eq. (15).
 
     Args:
-        platform: The platform.
         h: Pose (default: home, ``h = 0``).
         frame: Plate frame to search around (default: the plate frame of ``h``'s origin).
         start: Initial offset in that frame, m (default: its origin).

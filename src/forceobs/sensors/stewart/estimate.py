@@ -243,7 +243,6 @@ class StewartStream:
     over a log).
 
     Args:
-        platform: The platform.
         dt: Sampling period of the legs, s.
         impedance, frame, method, omega_n, zeta, hold, zero_time: As
             :func:`estimate_stewart_wrench`.
