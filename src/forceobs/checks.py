@@ -23,12 +23,8 @@ def per_joint(name: str, value: Any, n: int, *, bound: str = "", unit: str = "",
     """``value`` (one number, or ``n`` of them) as a new float array of shape ``(n,)``.
 
     Args:
-        name: The argument's name, for the message.
-        value: A number (repeated on every joint) or a sequence of ``n`` numbers.
-        n: The number of joints (or links).
+        name, unit: For the message (``"N m"``); ``hint``: its advice instead of the default.
         bound: ``""`` (any finite number), ``">= 0"`` or ``"> 0"``.
-        unit: The unit, for the message (``"N m"``).
-        hint: The message's advice instead of the default ``give one number ... or n of them``.
 
     Raises:
         InvalidParameter: Wrong length, not finite, or outside the bound.

@@ -65,13 +65,9 @@ def contact_window(t: np.ndarray, contact: np.ndarray | None = None,
     """Samples over which MAPE is taken, boolean (N,).
 
     Args:
-        t: Time in s, (N,).
-        contact: Ground-truth contact flag (N,), or ``None``.
-        window: ``"contact"``: the span of the contact flag shrunk by ``margin`` at both ends (the
-            thesis' 1.5-3.5 s for its 1-4 s contact, which leaves out the press-in and lift-off
-            ramps where the force crosses zero); ``(t0, t1)`` in s: that interval, and of it only
-            the samples in contact when a flag is given; ``None``: the thesis' 1.5-3.5 s.
-        margin: Trim in s of the ``"contact"`` window.
+        window: ``"contact"``: the contact flag's span shrunk by ``margin`` s at both ends (the
+            thesis' 1.5-3.5 s of its 1-4 s contact, without the press-in and lift-off ramps);
+            ``(t0, t1)`` in s: that interval (in contact only, with a flag); ``None``: 1.5-3.5 s.
 
     Raises:
         InvalidParameter: The window holds no sample, or ``"contact"`` without a contact flag.

@@ -107,16 +107,10 @@ def perturbed_observer(robot: Robot, friction: FrictionModel | None, parameter: 
                        payload_mass: float = 1.0) -> tuple[Robot, FrictionModel | None, str]:
     """The observer's model for one perturbation: ``(robot, friction, contact frame)``.
 
-    Used by the brute-force path (``--exact-rerun``, the ``offset`` parameter) and the tests.
-
-    Args:
-        robot: Nominal model (equal to the simulated one).
-        friction: Nominal friction of the observer.
-        parameter: One of :data:`PARAMETERS`.
-        target: A name from :func:`targets` or ``"all"``.
-        level: In % (mm for ``offset``).
-        frame: Contact frame (default: the tool frame).
-        payload_mass: Point payload in kg when the robot has no ``payload`` frame.
+    For the brute-force path (``--exact-rerun``, ``offset``) and the tests. ``robot`` and
+    ``friction`` are the nominal ones; ``parameter`` of :data:`PARAMETERS`, ``target`` of
+    :func:`targets` or ``"all"``, ``level`` in % (mm for ``offset``), ``payload_mass`` in kg for a
+    robot without a ``payload`` frame.
     """
     check_parameter(parameter)
     frame = robot.model.frames[robot.frame_id(frame)].name

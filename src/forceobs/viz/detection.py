@@ -17,17 +17,9 @@ def plot_detection(path: str | Path, residual: np.ndarray, thresholds: Threshold
                    detection: Detection, *, joint_names: Sequence[str] | None = None,
                    contact: np.ndarray | None = None, title: str = "",
                    windows: Sequence[tuple[float, float]] = ()) -> Path:
-    """Write a PNG: per joint the residual (N m), +-bound (model part and total), alarms.
+    """Write a PNG (atomically): per joint the residual (N m), its +-bounds (model, total), alarms.
 
-    Args:
-        path: Output PNG (written atomically).
-        residual: Residual (N, nv) in N m.
-        thresholds: Its bounds.
-        detection: Its detection.
-        joint_names: One label per joint.
-        contact: True contact flag (N,), drawn as a grey band when given.
-        title: Figure title.
-        windows: Extra ``(start, end)`` spans in s to mark (e.g. hand-counted pushes).
+    ``contact``: true flag (N,), a grey band; ``windows``: extra ``(start, end)`` spans in s.
     """
     plt = pyplot()
     r = np.asarray(residual, float)

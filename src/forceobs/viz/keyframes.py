@@ -94,17 +94,10 @@ class Keyframes(ViewState):
 
     def animate(self, speed: float = 1.0, fps: float = 30.0, *, play: bool = True,
                 repetitions: int = 1, max_frames: int = 1500) -> SceneAnimation:
-        """Load the whole run as a Meshcat animation (play, pause, scrub, time scale in the page).
+        """Load the whole run as a Meshcat animation; returns the keyframes sent.
 
-        Args:
-            speed: Playback speed; 1 is real time, 0.25 four times slower.
-            fps: Animation frames per second (fewer frames when ``max_frames`` would be exceeded).
-            play: Start playing when the page loads.
-            repetitions: How many times to play.
-            max_frames: Cap on frames (keeps the HTML small).
-
-        Returns:
-            The keyframes that were sent.
+        ``speed``: 1 real time, 0.25 four times slower; ``fps`` is lowered to stay under
+        ``max_frames`` (keeps the HTML small).
         """
         if self.log is None or self._tool is None or self.robot is None:
             raise ViewerError("show_log(log) must come before animate")

@@ -159,12 +159,10 @@ def run_sweep(settings: SweepSettings, out: Path | None = None, *, resume: bool 
     """Run the study; cache the ground truth and finished parts under ``out/cache``.
 
     Args:
-        settings: What to sweep.
         out: Output folder (its ``cache/`` keeps simulations and finished parts), or ``None``.
         resume: Reuse finished parts from ``out/cache`` (simulations are always reused).
         logs: Ground-truth logs by trajectory name instead of simulating.
         robot: The loaded robot (default: load ``settings.robot``).
-        progress: Show a progress bar on stderr.
         jobs: Processes for simulating several trajectories.
         warmup: Called while the simulations run elsewhere (e.g. to import the plotting).
     """
