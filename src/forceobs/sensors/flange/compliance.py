@@ -47,7 +47,7 @@ class CompliantSensor:
             compliance: In m/N (translation) and rad/(N m) (rotation).
             ranges: Optional deflection ranges (6,) in m and rad, used by :meth:`saturation`.
             frame: The flange the calibration refers to: ``robot`` (``s``, the URDF's sensor
-                frame) or ``tool`` (the deflected ``s'``); see the module docstring.
+                frame) or ``tool`` (the deflected ``s'``); see docs/flange.md.
 
         Raises:
             InvalidParameter: Not finite, wrong shape, not symmetric or not positive definite.
