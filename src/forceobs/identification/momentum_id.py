@@ -1,13 +1,8 @@
-"""Acceleration-free friction identification from window-integrated momentum.
+"""Acceleration-free friction identification from window-integrated momentum (docs/friction.md).
 
-Over a window ``[t_a, t_b]`` without contact (thesis 001, eq. 2.5/3.3):
-
-    p(t_b) - p(t_a) - int (tau + C^T qd - g) dt = - Fc int s(qd) dt - Fv (q(t_b) - q(t_a))
-                                                 - F0 (t_b - t_a)
-
-(N m s). The left side is the sum of the observer's increments
-(:func:`forceobs.observers.momentum_increments`); one row per window and joint. See
-docs/friction.md.
+Per contact-free window and joint (thesis 001, eq. 2.5/3.3), in N m s:
+``p(t_b) - p(t_a) - int (tau + C^T qd - g) dt = -Fc int s(qd) dt - Fv (q(t_b) - q(t_a)) - F0
+(t_b - t_a)``, the left side from :func:`forceobs.observers.momentum_increments`.
 """
 
 from __future__ import annotations
@@ -36,19 +31,15 @@ def identify_friction_momentum(robot: Robot, log: JointLog, *, window: float = 0
 
     Args:
         robot: The robot model (its URDF inertias are trusted).
-        log: Contact-free log ``t, q, v, tau``; windows touching ``log.contact`` are left out.
+        log: Contact-free ``t, q, v, tau``; windows touching ``log.contact`` are left out.
         window: Window length in s (rows of the regression).
-        offset: Fit a constant offset ``F0`` per joint.
-        v_min: A joint's window is left out when the joint is slower than this (rad/s) anywhere
-            in it: around reversals the joint may stick, and stiction is not ``Fc sign(qd)``.
-        confidence: Level of the reported intervals.
+        v_min: Leave out a joint's window where it is slower than this (rad/s) anywhere (stiction).
         torque_hold: ``zoh`` (``tau[k]`` held over ``[t_k, t_k+1)``) or ``linear``.
         hac_lags: Newey-West lags in windows.
-        velocity_scale: Sign smoothing of the fitted shape: ``"robot"`` (the robot's preset) or
-            a number in rad/s, as in :func:`~.friction_id.identify_friction` (no ``"fit"``).
+        velocity_scale: ``"robot"`` or rad/s (not ``"fit"``), as in ``identify_friction``.
 
     Returns:
-        A :class:`~forceobs.identification.friction_id.FrictionFit` (``samples`` counts windows).
+        A :class:`~forceobs.identification.fit.FrictionFit` (``samples`` counts windows).
 
     Raises:
         LogError: The log is too short for a handful of windows, NaN, or never moves.

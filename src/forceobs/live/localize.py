@@ -1,14 +1,9 @@
-"""The contact localizer beside the live loop: a worker process of its own, fed the latest
-detected sample whenever it is free, so that it runs at the rate it can sustain and never
-delays the observer and the detector (which run at the input rate in the loop's process).
+"""The contact localizer beside the live loop, in a worker process fed the latest detected sample.
 
-Under ``--priority P`` the worker runs at real-time priority ``P - 1`` (``P = 1``: an ordinary
-process): the loop preempts it whenever a sample comes, and on a loaded machine the worker still
-gets the processor before ordinary processes (as an ordinary process it waits for them: round
-trips of up to a second were measured on the loaded test machine). While a contact lasts it is
-always busy: it takes one core. The loop pays
-a ``poll`` of the pipe per batch and, while a contact lasts, one small message per localized
-sample (~20 us).
+It runs at the rate it can sustain and never delays the observer and detector. Under
+``--priority P`` it runs at ``SCHED_FIFO`` ``P - 1`` (``P = 1``: ordinary; as an ordinary process
+it waited up to a second on a loaded machine). While a contact lasts it takes one core; the
+loop pays a ``poll`` per batch and ~20 us per localized sample.
 """
 
 from __future__ import annotations
@@ -104,17 +99,16 @@ def _worker(conn, robot: Robot, noise: np.ndarray, gain, friction, nice: int,
 
 
 class LocalizerWorker:
-    """The localizer (:class:`~forceobs.observers.contact.localize.ContactLocalizer`, its
-    defaults) in a process: :meth:`offer` a detected sample (sent at once when the worker is
-    free, else kept as the next one, replacing an older one), :meth:`poll` its answers.
+    """The localizer (:class:`~forceobs.observers.contact.localize.ContactLocalizer`) in a process.
+
+    :meth:`offer` a detected sample (sent when the worker is free, else kept, replacing an older
+    one), :meth:`poll` its answers.
 
     Args:
-        robot: The model (sent to the worker).
         noise: The residual's noise standard deviation per joint, N m (the detector's).
         gain, friction: The observer's (the localizer's correlation time and model).
         nice: Niceness added in the worker.
-        priority: ``SCHED_FIFO`` priority of the worker (give one below the loop's
-            ``--priority``: the loop preempts it); None: an ordinary process.
+        priority: ``SCHED_FIFO`` priority (below the loop's ``--priority``); None: ordinary.
         timeout: Seconds to wait for the worker's set-up (surface sampling, kernels).
 
     Raises:

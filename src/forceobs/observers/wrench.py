@@ -1,13 +1,8 @@
 """Contact wrench at a frame from the joint-space residual (thesis 001, eq. 2.12-2.13).
 
-``tau_ext = J(q)^T w`` with ``J`` the frame Jacobian in a Pinocchio reference and ``w`` the wrench
-in the dual reference (``LOCAL_WORLD_ALIGNED``: world axes, moment about the frame origin). The
-estimate solves it in the least-squares sense with optional damping ``lambda``:
-
-    w = (J J^T + lambda^2 I)^{-1} J r            (eq. 2.13 for lambda = 0)
-
-For ``components="force"`` only the linear rows of the frame-origin Jacobian are used (a pure
-force at the frame origin). The condition number of the rows used is reported per sample.
+``w = (J J^T + lambda^2 I)^-1 J r`` solves ``tau_ext = J^T w`` (``w`` in the dual reference:
+``LOCAL_WORLD_ALIGNED`` is world axes, moment about the frame origin); ``components="force"``
+uses the linear rows only. The condition number of the rows used is reported per sample.
 """
 
 from __future__ import annotations
@@ -178,16 +173,10 @@ class WrenchEstimator:
 def estimate_wrench(robot: Robot, q: np.ndarray, residual: np.ndarray, frame: str | None = None,
                     *, components: str = "force", reference: str = "local_world_aligned",
                     damping: float = 0.0) -> WrenchEstimate:
-    """Contact force/wrench at ``frame`` from residuals over a series (:class:`WrenchEstimator`).
+    """Contact force/wrench at ``frame`` from residuals (N, nv) in N m (:class:`WrenchEstimator`).
 
-    Args:
-        robot: The observer's model.
-        q: Joint positions (N, nq).
-        residual: Residuals (N, nv) in N m (e.g. from :func:`estimate_residual`).
-        frame: Contact frame (default: the tool frame).
-        components: ``force`` or ``wrench``.
-        reference: ``world``, ``local`` or ``local_world_aligned`` (default).
-        damping: Pseudo-inverse damping (0 = Moore-Penrose).
+    ``components``: ``force`` or ``wrench``; ``reference``: ``world``, ``local`` or
+    ``local_world_aligned`` (default); ``damping``: pseudo-inverse damping (0 = Moore-Penrose).
     """
     return WrenchEstimator(robot, frame, components=components, reference=reference,
                            damping=damping).batch(q, residual)

@@ -1,13 +1,9 @@
-"""The point-contact core that the single- and the two-contact searches share.
+"""The point-contact core that the single- and the two-contact searches share (docs/contact.md).
 
-A candidate contact is a surface point (:mod:`.surface`) fixed on its link, with an outward
-normal and a polyhedral friction cone about the inward one. Everything that does not change with
-the configuration is kept here in the frame of the point's joint (the links fixed to one joint
-move as one rigid body, a *body*): the points, the cones' edges and facets, two tangents per
-point, the per-link search index. :meth:`ContactSurface.kinematics` reads the joints'
-placements and ``LOCAL_WORLD_ALIGNED`` Jacobians at ``q`` once (:class:`Kinematics`); the point
-Jacobian ``J_p = J_lin - [p - o]x J_ang`` and a point's best push come from the compiled kernels
-(:mod:`.kernel`): there is one implementation. docs/contact.md has the theory.
+Surface points fixed on their links with outward normals and polyhedral friction cones, kept in
+their joint's frame (the links on one joint are one *body*); :meth:`ContactSurface.kinematics`
+reads placements and ``LOCAL_WORLD_ALIGNED`` Jacobians at ``q`` once; point Jacobians
+``J_p = J_lin - [p - o]x J_ang`` and best pushes come from :mod:`.kernel`.
 """
 
 from __future__ import annotations
@@ -77,21 +73,18 @@ class ContactSurface:
     """A sampled :class:`~.surface.Surface` made ready for point contacts on a robot.
 
     Args:
-        robot: The model whose joints move the surface.
         surface: The candidate points (in their joints' frames, m).
         mu: Friction coefficient of the cones (> 0; pushes only).
         n_facets: Edges of each polyhedral cone (>= 3).
 
     Attributes:
-        surface, names: The points and their link names.
         joint_ids: The joints used (sorted), one *slot* each; ``jslot`` per link, ``pslot`` per
             point: the slot of the rigid body it moves with.
         edges, facets: Cone edges (S, m, 3) and facet normals ``d_k x d_k+1``, joint frames.
-        tangents: Two unit tangents per point as rows (S, 2, 3), joint frames.
+        tangents: Two unit tangents per point (S, 2, 3), joint frames.
         link_points: The points in their links' frames (S, 3), m.
         moving: Per link, the joints that move it (fewer than 4: always ambiguous).
-        extent: Per link, the RMS distance of its points to their mean, m.
-        centre, radius: Per link, its points' bounding sphere (joint frame), m.
+        extent, centre, radius: Per link, RMS spread and bounding sphere (joint frame), m.
         bodies: Per slot, the names of its links.
     """
 

@@ -1,16 +1,9 @@
 """Point-surface contact detection for a compliant sensor at the flange (paper 002, sec. 4.1).
 
-Two conditions (eq. 17-27): the torque at the TCP vanishes, and the measured rotational
-deflection at the TCP is the one a *pure force* at the TCP would cause. The latter is derived
-here numerically for any sensor offset ``d``, any TCP orientation and any (full) compliance:
-a force ``f`` at the TCP loads the sensor with ``X f`` (eq. 17-18), deflects it by ``C X f``
-(eq. 19-20) and displaces the TCP by ``Ad(a_T_s) C X f`` (eq. 23-24), so the measured translation
-``a_p_a'`` fixes ``f`` and therefore the rotation ``phi_0`` (the paper's eq. 25-27 are the
-special case ``d_y = 0``, ``C`` diagonal, ``s_R_a = I``).
-
-A Kalman filter tracks the object (surface) orientation from the poses measured while a torque
-is present (full contact); its covariance says how certain that orientation is. The detector
-combines both into ``delta`` in [0, 1] (1: point-surface contact).
+Eq. 17-27 for any sensor offset, TCP orientation and full compliance (the paper's eq. 25-27 are
+``d_y = 0``, ``C`` diagonal, ``s_R_a = I``): zero TCP torque, and the rotation a pure TCP force
+would cause. A Kalman filter tracks the surface orientation; ``delta`` in [0, 1] (1:
+point-surface contact) combines both. docs/flange.md.
 """
 
 from __future__ import annotations
@@ -246,21 +239,16 @@ class PointSurfaceDetector:
                  contact_force: float = 5.0) -> None:
         """Args:
             geometry: Sensor-to-TCP placement (from the URDF).
-            sensor: The compliant sensor.
-            torque_threshold: TCP torque (N m) above which the contact is a full one.
-            torque_floor: TCP torque (N m) below which the torque counts as zero (noise).
-            sigma_certain: Kalman sigma (rad) below which the surface orientation is known.
-            sigma_uncertain: Kalman sigma (rad) above which it is unknown.
-            deviation_threshold: Deviation (rad) of the TCP from the estimated surface
-                orientation that counts as "big".
+            torque_threshold, torque_floor: TCP torque (N m) above which the contact is full, below
+                which it counts as zero (noise).
+            sigma_certain, sigma_uncertain: Kalman sigma (rad) below which the surface orientation
+                is known, above which it is unknown.
+            deviation_threshold: TCP deviation (rad) from the estimated surface that is "big".
             method: ``exact`` (eq. 11) or ``twist`` (eq. 23-24) TCP displacement.
-            kalman: Prior of the orientation filter (default: :class:`SurfaceOrientationKF`
-                with ``torque_min = torque_threshold``). The detector works on a copy, so one
-                prior can start many runs; the running filter is :attr:`kalman`.
-            contact_force: TCP force (N) above which the tool touches. While it touches and
-                its orientation stays within ``deviation_threshold`` of the estimated surface,
-                the surface cannot have turned away from it (the pad is held flush), so the
-                filter's random walk is paused: a full contact at zero torque is not forgotten.
+            kalman: Prior of the orientation filter (default :class:`SurfaceOrientationKF` with
+                ``torque_min = torque_threshold``), copied; the running one is :attr:`kalman`.
+            contact_force: TCP force (N) above which the tool touches; touching within
+                ``deviation_threshold`` pauses the filter's random walk (the pad is held flush).
 
         Thresholds from the sensor's noise: :func:`detector_thresholds`.
         """

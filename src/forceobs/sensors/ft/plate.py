@@ -1,11 +1,8 @@
 """Sensor matrix, wrench shift and contact point of a 6-axis F/T sensor (thesis 001, sec. 3.2.3).
 
-The sensor measures ``s_w = [s_f; s_tau]`` (N, N m) about its origin. A contact at ``r`` (m,
-sensor axes) with contact wrench ``c_w = [c_f; c_tau]`` gives ``s_f = c_f`` and
-``s_tau = c_tau + r x c_f`` (eq. 3.9-3.10). Hence ``c_w = A_s s_w`` with
-``A_s = [[I, 0], [-R, I]]``, ``R = [r]x`` (eq. 3.11). The thesis prints ``+R`` in eq. (3.8) and
-(3.12); with its own eq. (3.9) the sign must be minus (the test of this module checks it on
-loads built by hand). ``A_s`` is Pinocchio's dual action of ``c_M_s = SE3(I, r)^-1``.
+``s_w = [s_f; s_tau]`` (N, N m) about the sensor origin; a contact at ``r`` (m, sensor axes)
+gives ``c_w = A_s s_w``, ``A_s = [[I, 0], [-R, I]]``, ``R = [r]x`` (eq. 3.11; the thesis prints
+``+R`` in eq. 3.8 and 3.12, a slip: docs/flange.md), Pinocchio's dual action of ``SE3(I, r)^-1``.
 """
 
 from __future__ import annotations
@@ -65,15 +62,12 @@ def contact_point_on_plane(wrench: np.ndarray, plane_point: ArrayLike, plane_nor
                            strict: bool = True) -> ContactPoints:
     """Where the force of a (pure) contact wrench meets a known plane (eq. 3.12).
 
-    With ``free_torque`` the contact may also apply a torque about the plane normal (a wiping
-    pad, the plate's T_z): ``s_tau = r x f + tau n`` is solved for the point ``r`` in the plane
-    and ``tau``. Without it, the line of action of a pure force is intersected with the plane.
+    With ``free_torque`` the contact may also apply a torque about the normal (a wiping pad's
+    T_z): ``s_tau = r x f + tau n`` is solved for ``r`` in the plane and ``tau``.
 
     Args:
         wrench: Sensor wrench(es) (6,) or (N, 6), N and N m, about the sensor origin.
-        plane_point: A point of the plane, m, sensor axes.
-        plane_normal: The plane normal (need not be unit).
-        free_torque: Allow a contact torque about the normal.
+        plane_point, plane_normal: Plane point, m, and its normal (any norm), sensor axes.
         min_force: Smallest force (N) that is located.
         strict: Raise for an unlocatable sample instead of marking it invalid.
 

@@ -1,15 +1,9 @@
 """Spatial analysis of the cylindrical pair in a dynamic environment, eq. (15)-(36) of paper 000.
 
-The inner link rides a 3-axis Cartesian stage (accelerations ``X_p'', Y_p'', Z_p''``); the end
-effector follows it laterally and adjusts the height (``Z_e''``, relative to the platform). The
-contact plane makes the angle ``alpha`` with ``X_p``; the sensor is turned by ``beta`` about its
-axis from it (see :mod:`forceobs.sensors.pair.model`).
-
-Slips of the printed text fixed here (docs/pair.md): eq. (35) adds ``m a l_g`` to a force; the
-resultant contact force is ``F_R = F2 cos(beta) - F3 sin(beta) + m a`` with
-``a = X'' cos(alpha) + Y'' sin(alpha)``; its moment is
-``M_R = M3 cos(beta) + M2 sin(beta) - m a l_g``
-and ``d = mu R - M_R / F_R`` (the ``M3`` sign of eq. 12, see :mod:`.static`).
+Stage accelerations ``X_p'', Y_p'', Z_p''``, height ``Z_e''`` relative to the platform, contact
+plane at ``alpha`` from ``X_p``, sensor turned by ``beta`` (:mod:`.model`). Fixed slips
+(docs/pair.md): ``F_R = F2 cos(beta) - F3 sin(beta) + m a``, ``M_R = M3 cos(beta) + M2 sin(beta)
+- m a l_g``, ``a = X'' cos(alpha) + Y'' sin(alpha)``, ``d = mu R - M_R / F_R``.
 """
 
 from __future__ import annotations
@@ -56,17 +50,10 @@ def forces_spatial(reading: ArrayLike, geometry: PairGeometry, *, theta: ArrayLi
                    alpha: ArrayLike = 0.0, beta: ArrayLike = 0.0,
                    platform_acc: ArrayLike | None = None, ee_z_acc: ArrayLike = 0.0
                    ) -> tuple[np.ndarray, np.ndarray]:
-    """Contact forces in a dynamic environment (eq. 15-16; ``theta = 0`` gives eq. 17-18).
+    """Contact forces ``f_a, f_b`` in N, (N,) each, in a dynamic environment (eq. 15-16; 17-18).
 
-    Args:
-        reading: F/T readings (N, 6).
-        geometry: The pair.
-        theta, alpha, beta: Angles in rad (scalars or (N,)).
-        platform_acc: Platform acceleration ``(X_p'', Y_p'', Z_p'')`` in world axes, (3,) / (N, 3).
-        ee_z_acc: End-effector height acceleration relative to the platform, ``Z_e''`` (m/s^2).
-
-    Returns:
-        ``f_a, f_b`` in N, (N,) each.
+    Angles in rad (scalars or (N,)); ``platform_acc`` ``(X_p'', Y_p'', Z_p'')`` world, (3,) or
+    (N, 3); ``ee_z_acc`` ``Z_e''`` relative to the platform, m/s^2.
     """
     w = as_readings(reading)
     n = len(w)

@@ -1,15 +1,8 @@
 """Planar analysis of the cylindrical pair in a static environment, eq. (1)-(14) of paper 000.
 
-Force-based approach (sec. 2): contact forces ``f_a, f_b`` from ``F1, F2`` (eq. 1-4), the sense of
-the misalignment from ``M3`` against the moments computed for both senses (eq. 5-6), failing only
-when ``f_a = -f_b`` (eq. 7-8). d_value approach (sec. 3): the distance from the sensor origin to
-the line of action of the resultant contact force (eq. 9-12), null contact from ``F2 ~ 0`` and
-``M3 ~ 0`` without dividing (eq. 13-14).
-
-Readings follow :mod:`forceobs.sensors.pair.model` (sensor axes, the wrench the tool puts on the
-sensor). With that convention eq. (5)-(6) hold as printed and eq. (11)-(12) need ``M3 -> -M3``:
-``d = mu R - M3 / F2`` (the printed eq. 12 and eq. 13 use the opposite sign of ``M3`` from eq. 5;
-one sensor convention cannot satisfy both, see docs/pair.md).
+Force-based approach (sec. 2, eq. 1-8: ``f_a, f_b`` and the sense, failing at ``f_a = -f_b``)
+and d_value approach (sec. 3, eq. 9-14). With the readings of :mod:`.model`, eq. (5)-(6) hold
+as printed and eq. (11)-(12) need ``M3 -> -M3``: ``d = mu R - M3 / F2`` (docs/pair.md).
 """
 
 from __future__ import annotations
@@ -178,23 +171,15 @@ def forces_mu_free(lateral: ArrayLike, moment: ArrayLike, state: ArrayLike, sens
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Contact forces ``f_a, f_b`` from the lateral balance, without the friction coefficient.
 
-    Ours, beyond the paper. The normal forces are horizontal, so the contact force along the
-    contact-plane lateral ``n`` (world axes) is exactly ``f_b - f_a``: it carries no friction.
-    Single and line contact: the one force is ``|lateral|``, at A when ``lateral < 0``. Two-point
-    contact: the moment about the contact-plane normal ``m`` at the sensor origin,
-    ``M = f_a (d_a c - mu d_a s - R s - mu R c) + f_b (-d_b c - mu d_b s - R s + mu R c)``
-    (contact points at depths ``d_a, d_b`` from the identified sense, tilt ``theta``), gives the
-    second equation; ``mu`` enters only through the ``R`` and ``s`` terms (millimetre levers), so a
-    wrong ``mu`` hardly matters. Null contact gives zeros; two-point without a sense and
-    ambiguous samples are treated as single.
+    Ours, beyond the paper (docs/pair.md): the lateral force is exactly ``f_b - f_a``; for
+    two-point contact the moment about ``m``, ``M = f_a (d_a c - mu d_a s - R s - mu R c) + f_b
+    (-d_b c - mu d_b s - R s + mu R c)``, is the second equation (``mu`` only in millimetre levers).
+    Null gives zeros; two-point without a sense and ambiguous samples are treated as single.
 
     Args:
-        lateral: Contact force along ``n`` in world axes, N (N,) (``F_R`` when ``theta = 0``).
+        lateral: Contact force along ``n``, world axes, N (N,) (``F_R`` when ``theta = 0``).
         moment: Contact moment about ``m`` at the sensor origin, N m (N,) (``M_R``).
-        state: Contact states (N,).
         sense: Misalignment sense (N,), +1/-1 (0: unknown).
-        geometry: The pair.
-        sin_theta, cos_theta: The tilt (N,) or scalars.
         motion: Friction direction, +1 up, -1 down.
 
     Returns:

@@ -115,19 +115,11 @@ HOLDS = ("zoh", "linear", "tustin")
 
 def target_response(l_ref: np.ndarray, dt: float, omega_n: float = 8.0, zeta: float = 1.0,
                     hold: str = "zoh") -> np.ndarray:
-    """``alpha Lr``: the references through ``wn^2 / (s^2 + 2 zeta wn s + wn^2)`` (eq. (4)).
+    """``alpha Lr``: the references (m, deviations from a start at rest) through eq. (4).
 
-    Args:
-        l_ref: Reference displacements (deviations from the start, which is taken as at rest),
-            m, shape (N,) or (N, n).
-        dt: Sampling period, s.
-        omega_n: Natural frequency, rad/s.
-        zeta: Damping ratio.
-        hold: How the reference acts between samples: ``zoh`` (default: sample ``k`` held over
-            ``[t_k, t_k+1)``, what a digital position controller does; exact for it), ``linear``
-            (piecewise linear between samples, a first-order hold) or ``tustin`` (the bilinear
-            rule; with a held reference it lags by half a sample, which the leg's integral
-            ``K / s`` turns into a ghost force of about ``K dt / 2`` per metre of reference travel).
+    ``wn^2 / (s^2 + 2 zeta wn s + wn^2)`` sampled at ``dt`` s; ``hold``: ``zoh`` (default, exact for
+    a digital position controller), ``linear`` or ``tustin`` (lags a held reference by half a
+    sample: a ghost force of about ``K dt / 2`` per metre of reference travel).
     """
     r = np.asarray(l_ref, float)
     r0 = r[:1]
@@ -174,21 +166,15 @@ class ImpedanceFit:
 def identify_impedance(force: np.ndarray, displacement: np.ndarray, dt: float, *,
                        band: tuple[float, float] | None = None, nperseg: int = 32768,
                        order: int = 1) -> ImpedanceFit:
-    """Fit an impedance model to a force/displacement record (fig. 7).
+    """Fit an impedance model to a force/displacement record (fig. 7; docs/stewart.md).
 
-    The impedance ``F(jw) / L(jw) = S_ff / S_fl`` (Welch, FFT segments of ``nperseg`` samples) is
-    fitted in ``band`` by linear least squares on the relative error, each bin weighted by
-    ``1 / f`` (every octave counts the same). ``order=1``: ``K`` and ``T1`` of eq. (17), on
-    ``|(K / jw + K T1) / I_meas - 1|^2``. ``order=2``: :class:`RationalImpedance` by Levy's
-    linearisation with Sanathanan-Koerner reweighting.
+    ``S_ff / S_fl`` (Welch, ``nperseg``) fitted in ``band`` on the relative error, bins weighted
+    ``1 / f``: ``order=1`` ``K`` and ``T1`` of eq. (17); ``order=2`` a :class:`RationalImpedance`.
 
     Args:
-        force: Applied load along the leg, N (positive pulling out), shape (N,).
-        displacement: Piston displacement deviation, m, shape (N,).
-        dt: Sampling period, s.
+        force: Applied load along the leg, N (positive pulling out), (N,).
+        displacement: Piston displacement deviation, m, (N,); ``dt``: sampling period, s.
         band: Frequencies (Hz) to fit (default 0.04-0.4 for order 1, 0.04-2 for order 2).
-        nperseg: FFT segment length.
-        order: 1 (eq. (17)) or 2 (:class:`RationalImpedance`).
 
     Raises:
         InvalidParameter: Too short a record for the band, or a fit that is not physical.
@@ -254,17 +240,9 @@ def _fit_rational(w: np.ndarray, m: np.ndarray, wt: np.ndarray) -> RationalImped
 def impedance_experiment(params: LegParameters | None = None, *, duration: float = 330.0,
                          force_rms: float = 10.0, cutoff: float = 3.0, seed: int = 0
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Random force on one simulated leg held in position (the experiment of fig. 7).
+    """Random force on one simulated leg held in position (fig. 7): ``(t, force, displacement)``.
 
-    Args:
-        params: Leg parameters.
-        duration: Record length, s.
-        force_rms: RMS of the random force, N.
-        cutoff: Corner of the 2nd-order low-pass that shapes the white noise, Hz.
-        seed: Seed of the noise.
-
-    Returns:
-        ``(t, force, displacement)``: s, N, m; shape (N,) each.
+    Units s, N, m, (N,) each; ``force_rms`` N, ``cutoff`` Hz of the 2nd-order shaping low-pass.
     """
     p = params or LegParameters()
     n = int(round(duration / p.dt))
