@@ -911,27 +911,98 @@ def _profiled_misfit(loc: ContactLocalizer, idx: np.ndarray, kins: list, ks: lis
 
 
 # ---------------------------------------------------------------------- batch
+@dataclass
+class FilterPass:
+    """The streaming filter run over a log (:func:`filter_log`), before its events are settled:
+    the state :func:`settle_events` and :func:`finish_localization` work on.
+
+    Attributes:
+        loc: The :class:`ContactLocalizer` after the last sample.
+        log: The log.
+        residual: (N, nv) N m, the residual used.
+        out: The filter's causal answer per sample (settled events overwrite their rows).
+        events: Per event (a run of detected samples) ``(start, stop, seeds, sigma, links)``:
+            its samples ``start:stop``, the search's seed points (surface indices), the
+            residual's uncertainty per sample (stop - start, nv) N m, its candidate links.
+        sigma: (N, nv) N m, the residual's uncertainty per detected sample (0 elsewhere).
+        white: (N, nv) N m, its uncorrelated part (noise, a stuck joint's static friction).
+        band: (N, nv) N m, the slow part of the model-error band, or None without model noise.
+        still: Speed in rad/s under which a joint counts as stuck.
+        event_joints: Per event start, the joints the isolation finds consistent.
+        detection: ``"model"`` or ``"constant"``.
+        settled: Some event was settled (:func:`settle_events` ran).
+    """
+
+    loc: ContactLocalizer
+    log: JointLog
+    residual: np.ndarray
+    out: Localization
+    events: list[tuple[int, int, np.ndarray, np.ndarray, list[int] | None]]
+    sigma: np.ndarray
+    white: np.ndarray
+    band: np.ndarray | None
+    still: float
+    event_joints: dict[int, list[int]]
+    detection: str
+    settled: bool = False
+
+
 def localize_contact(robot: Robot, log: JointLog, links: list[str] | None = None,  # noqa: PLR0913
                      settings: LocalizerSettings | None = None, *,
                      residual: np.ndarray | None = None,
                      detected: np.ndarray | None = None, record_particles: bool = False,
                      refine_events: bool = True, force_smoothing: float = 0.02,
                      detection: str = "model", uncertainty: Uncertainty | None = None,
-                     progress: bool = False, refine_only: list[tuple[int, int]] | None = None,
+                     progress: bool = False,
                      noise: JointLog | np.ndarray | None = None, n_sigma: float = 4.0,
                      **kw: Any) -> Localization:
-    """Localize the contact at every sample of a log (the streaming filter run over it).
+    """Localize the contact at every sample of a log: :func:`filter_log`, then (with
+    ``refine_events``) :func:`settle_events` on every event, then :func:`finish_localization`.
+
+    Args:
+        robot, log, links, settings, residual, detected, record_particles, detection,
+            uncertainty, progress, noise, n_sigma, **kw: As :func:`filter_log`.
+        refine_events: Batch answer per event (a run of detected samples,
+            :func:`settle_events`: for a contact that stays at one point, a push); ``False``
+            keeps the filter's causal answer per sample.
+        force_smoothing: With ``refine_events``: window in s of a zero-phase moving average of
+            the event's force (0: none).
+    """
+    _check_smoothing(force_smoothing)
+    run = filter_log(robot, log, links, settings, residual=residual, detected=detected,
+                     record_particles=record_particles, detection=detection,
+                     uncertainty=uncertainty, progress=progress, noise=noise, n_sigma=n_sigma,
+                     **kw)
+    if refine_events:
+        settle_events(run, force_smoothing=force_smoothing, progress=progress)
+    return finish_localization(run)
+
+
+def _check_smoothing(force_smoothing: float) -> None:
+    if not (isinstance(force_smoothing, (int, float)) and force_smoothing >= 0):
+        raise InvalidParameter("force_smoothing", force_smoothing, "a window >= 0 s, e.g. 0.02")
+
+
+def filter_log(robot: Robot, log: JointLog, links: list[str] | None = None,  # noqa: PLR0913
+               settings: LocalizerSettings | None = None, *,
+               residual: np.ndarray | None = None,
+               detected: np.ndarray | None = None, record_particles: bool = False,
+               detection: str = "model", uncertainty: Uncertainty | None = None,
+               progress: bool = False, noise: JointLog | np.ndarray | None = None,
+               n_sigma: float = 4.0, **kw: Any) -> FilterPass:
+    """The first stage of :func:`localize_contact`: detection, isolation and the streaming
+    filter over the whole log, with its events (runs of detected samples) noted for
+    :func:`settle_events`.
 
     Args:
         robot: The observer's model.
         log: The :class:`~forceobs.JointLog`.
         links: Candidate links (default every link with collision geometry).
-        residual: The momentum residual (N, nv) (default: computed with ``gain``/``friction``).
+        residual: The momentum residual (N, nv) N m (default: computed with ``gain``/``friction``).
         detected: Contact flags (N,); default from ``detection``.
-        detection: ``"model"``: the uncertainty-aware thresholds of :mod:`.detect` (friction
-            and mass bands, noise measured on the residual) and the isolation of
-            :mod:`.isolate` (its candidate links bound the search, its noise weights the
-            misfit); ``"constant"``: ``max_j |r_j| > threshold``.
+        detection: ``"model"``: the uncertainty-aware thresholds of :mod:`.detect` and the
+            isolation of :mod:`.isolate` (its candidate links bound the search, its noise
+            weights the misfit); ``"constant"``: ``max_j |r_j| > threshold``.
         uncertainty: The :class:`~forceobs.observers.contact.detect.Uncertainty` bands of the
             ``"model"`` detection (default its defaults); with ``model_noise`` they also weigh
             the search and decide what ``ambiguous`` allows for (their stiction part as
@@ -939,21 +1010,10 @@ def localize_contact(robot: Robot, log: JointLog, links: list[str] | None = None
             your model actually has (e.g. ``Uncertainty.from_intervals``), wider ones flag
             contacts the noise alone would determine.
         record_particles: Keep the particles' world positions per sample (for the view).
-        refine_events: Batch answer per event (a run of detected samples): the surface point
-            with the least misfit summed over the whole event, searched over every point of
-            the event's candidate links and moved along the surface to its optimum, then its
-            force per sample; ``ambiguous`` and the uncertainty from the event's consistent set
-            (``settings["events"]`` says why). For a contact that stays at one point (a push);
-            ``False`` keeps the filter's causal answer per sample.
-        force_smoothing: With ``refine_events``: window in s of a zero-phase moving average of
-            the event's force (0: none).
         progress: Progress bar on stderr (only on a terminal).
         noise, n_sigma: Where the model detection's noise comes from and its margin in
             sigmas (as :func:`~.detect.thresholds`: a contact-free log, levels per joint, or
             ``None``: measured on the residual).
-        refine_only: With ``refine_events``: settle only the events that lie within one of
-            these sample ranges ``(start, stop)`` (the others keep the filter's answer; each
-            settled event gets the same answer as without it). Default all.
         settings, **kw: The :class:`~.settings.LocalizerSettings` and keyword overrides of
             its fields (``gain``, ``friction``, ``mu``, ``noise_std``, ``threshold``,
             ``n_particles``, ``spacing``, ``seed``, ...) or ``surface``; ``model_noise`` (default
@@ -966,8 +1026,6 @@ def localize_contact(robot: Robot, log: JointLog, links: list[str] | None = None
     if detection not in ("model", "constant"):
         raise InvalidParameter("detection", detection, "use 'model' (uncertainty-aware "
                                "thresholds) or 'constant' (max |r| > threshold)")
-    if not (isinstance(force_smoothing, (int, float)) and force_smoothing >= 0):
-        raise InvalidParameter("force_smoothing", force_smoothing, "a window >= 0 s, e.g. 0.02")
     loc = ContactLocalizer(robot, links, settings, **kw)
     st = loc.settings
     if residual is None:
@@ -1083,26 +1141,54 @@ def localize_contact(robot: Robot, log: JointLog, links: list[str] | None = None
         body_rows[k] = est.body
         if out.particles is not None:          # record_particles
             out.particles[k] = loc.particle_positions
-    if refine_events:
-        todo = [e for e in events if refine_only is None
-                or any(s0 <= e[0] and e[1] <= s1 for s0, s1 in refine_only)]
-        bar = None
-        if progress and todo:
-            import sys
+    return FilterPass(loc, log, residual, out, events, sig_rows, white_rows, band_k, still,
+                      event_joints, detection)
 
-            from tqdm import tqdm
 
-            bar = tqdm(total=sum(b - a for a, b, *_ in todo), file=sys.stderr, unit="sample",
-                       desc="localize: settling events", mininterval=0.5,
-                       disable=not sys.stderr.isatty())
-        for a, b, seeds, sigma, ev_links in todo:
-            _refine_event(loc, log, residual, out, a, b, seeds, sigma, force_smoothing,
-                          ev_links, white=white_rows[a:b],
-                          band=None if band_k is None else band_k[a:b], still=still)
-            if bar is not None:
-                bar.update(b - a)
+def settle_events(run: FilterPass, within: list[tuple[int, int]] | None = None, *,
+                  force_smoothing: float = 0.02, progress: bool = False) -> None:
+    """The second stage of :func:`localize_contact`: the batch answer of each event of ``run``
+    (in place on ``run.out``), or of those that lie within one of the sample ranges
+    ``within`` (``(start, stop)``; the others keep the filter's answer, each settled event
+    gets the same answer as when all are).
+
+    Per event: the surface point with the least misfit summed over the whole event, searched
+    over every point of the event's candidate links and moved along the surface to its
+    optimum, then its force per sample, smoothed over ``force_smoothing`` s (zero-phase, 0:
+    none); ``ambiguous`` and the uncertainty from the event's consistent set
+    (``settings["events"]`` says why). docs/contact.md has the method.
+    """
+    _check_smoothing(force_smoothing)
+    loc, log, residual, out = run.loc, run.log, run.residual, run.out
+    todo = [e for e in run.events if within is None
+            or any(s0 <= e[0] and e[1] <= s1 for s0, s1 in within)]
+    run.settled = True
+    bar = None
+    if progress and todo:
+        import sys
+
+        from tqdm import tqdm
+
+        bar = tqdm(total=sum(b - a for a, b, *_ in todo), file=sys.stderr, unit="sample",
+                   desc="localize: settling events", mininterval=0.5,
+                   disable=not sys.stderr.isatty())
+    for a, b, seeds, sigma, ev_links in todo:
+        _refine_event(loc, log, residual, out, a, b, seeds, sigma, force_smoothing,
+                      ev_links, white=run.white[a:b],
+                      band=None if run.band is None else run.band[a:b], still=run.still)
         if bar is not None:
-            bar.close()
+            bar.update(b - a)
+    if bar is not None:
+        bar.close()
+
+
+def finish_localization(run: FilterPass) -> Localization:
+    """The last stage of :func:`localize_contact`: the force's uncertainty where no event
+    search set it, the flags of contacts that may lie on links without collision geometry,
+    and ``settings``; returns ``run.out``."""
+    loc, log, out, robot = run.loc, run.log, run.out, run.loc.robot
+    events, event_joints, sig_rows = run.events, run.event_joints, run.sigma
+    refine_events, detection = run.settled, run.detection
     # the force's uncertainty where no event search set it (short events): the residual's
     # uncertainty through the estimated point's Jacobian
     assert out.force_uncertainty is not None

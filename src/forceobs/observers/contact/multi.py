@@ -24,8 +24,10 @@ from forceobs.observers.contact.localize import (
     ContactLocalizer,
     Localization,
     cone_lsq,
-    localize_contact,
+    filter_log,
+    finish_localization,
     moving_average,
+    settle_events,
 )
 from forceobs.observers.contact.settings import TwoContactSettings, with_options
 from forceobs.observers.contact.surface import Surface
@@ -889,11 +891,12 @@ def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None =
     if singles:
         # an event that is one contact throughout gets the single-contact localizer's answer
         # (its event search, refinement and ambiguity), exactly what `localize` gives it
-        one = localize_contact(robot, log, links, residual=residual, detected=detected_in,
-                               detection=detection, uncertainty=uncertainty, surface=S, mu=loc.mu,
-                               noise_std=noise_std, threshold=threshold,
-                               gain=gain, friction=friction, method=method, torque_hold=torque_hold,
-                               seed=seed, force_smoothing=0.0, refine_only=singles)
+        run = filter_log(robot, log, links, residual=residual, detected=detected_in,
+                         detection=detection, uncertainty=uncertainty, surface=S, mu=loc.mu,
+                         noise_std=noise_std, threshold=threshold, gain=gain, friction=friction,
+                         method=method, torque_hold=torque_hold, seed=seed)
+        settle_events(run, singles, force_smoothing=0.0)
+        one = finish_localization(run)
         for a, b in singles:
             out.link[a:b, 0] = one.link[a:b]
             out.point_link[a:b, 0] = one.point_link[a:b]
