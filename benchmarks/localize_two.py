@@ -341,9 +341,9 @@ def figures(results: dict[str, list[dict]], folder: Path, filename: str) -> None
 def waste(robot_name: str = "panda", seed: int = 7) -> None:
     """CPU of ``localize_two_contacts`` on a log with a single push and, later, a pair (a staggered
     second): now the single-contact ``localize`` settles only the single push's event
-    (``refine_only``); formerly it settled the pair's event too and the answer was dropped
-    (measured here by calling it without ``refine_only``). Ratios to ``localize`` on the same
-    log, all in the same run."""
+    (``settle_events`` with their sample ranges); formerly it settled the pair's event too and
+    the answer was dropped (measured here by settling every event). Ratios to ``localize`` on
+    the same log, all in the same run."""
     import forceobs.observers.contact.multi as multi
 
     robot = forceobs.load_robot(robot_name)
@@ -364,23 +364,22 @@ def waste(robot_name: str = "panda", seed: int = 7) -> None:
     opts = {"residual": r, "detection": "constant", "threshold": np.maximum(6.0 * sigma, 0.3),
             "noise_std": sigma, "gain": GAIN, "seed": seed, "surface": loc_surface(robot),
             "mu": 0.5}
-    former = multi.localize
+    former = multi.settle_events
 
-    def settle_all(*a, **kw):
-        kw.pop("refine_only", None)
-        return former(*a, **kw)
+    def settle_all(run, within=None, **kw):
+        return former(run, None, **kw)
 
     times = {}
     for label in ("localize", "localize_two_contacts", "localize_two_contacts, former",
                   "localize again"):
         c0 = time.process_time()
         if label.startswith("localize_two_contacts"):
-            multi.localize = settle_all if "former" in label else former
+            multi.settle_events = settle_all if "former" in label else former
             two = localize_two_contacts(robot, log, **opts)
         else:
             localize_contact(robot, log, **opts)
         times[label] = time.process_time() - c0
-    multi.localize = former
+    multi.settle_events = former
     base = 0.5 * (times["localize"] + times["localize again"])
     print(f"{robot_name}: a single push ({alone.link}), then {pA.link} + {pB.link}; "
           f"{int(two.detected.sum())} detected samples, {int((two.n_contacts == 2).sum())} "
