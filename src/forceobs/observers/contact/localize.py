@@ -4,10 +4,10 @@ A push ``f`` (N, world axes) at a surface point ``p`` (m) gives ``tau_ext = J_p(
 candidate point the best push in its friction cone is a small least squares weighted by the
 residual's uncertainty per joint (:func:`cone_lsq`, scored by :mod:`.core`). Online,
 :class:`ContactLocalizer` is a particle filter over the surface (after Manuelli & Tedrake, IROS
-2016); over a log, :func:`localize_contact` runs it and then settles each event with all its samples
-(search, refinement along the surface, the consistent set). ``ambiguous`` says what the residual
-cannot tell apart. docs/contact.md has the method, its evidence and the numbers.
-"""
+2016); over a log, :func:`localize_contact` runs it (:func:`filter_log`), settles each event with
+all its samples (:func:`settle_events`: search, refinement along the surface, the consistent set)
+and finishes the result (:func:`finish_localization`). ``ambiguous`` says what the residual
+cannot tell apart. docs/contact.md has the method, its evidence and the numbers."""
 
 from __future__ import annotations
 
@@ -606,12 +606,9 @@ class ContactLocalizer:
                      stride: int = 5, n_screen: int = 8, keep: int = 2000
                      ) -> tuple[np.ndarray, np.ndarray]:
         """The misfit summed over a whole event of every surface point of ``links`` (default
-        all): the batch search for a contact that stays put, over the whole consistent set.
-
-        Every point is scored on ``n_screen`` samples spread over the event (scaled to the
-        event's length); the ``keep`` best of them, the points near ``seeds`` and any point
-        whose screened evidence is within 40 (in independent samples) of the best are then
-        scored on every ``stride``-th sample (scaled back).
+        all): screened on ``n_screen`` samples, then the ``keep`` best, those within 40 of the
+        best (in independent samples) and the points within 3 cm of ``seeds`` on every
+        ``stride``-th sample, scaled to the event's length (docs/contact.md, "Per event").
 
         Args:
             Q: Joint positions (n, nq) of the event's samples.
@@ -788,15 +785,10 @@ def _softmin(cost: np.ndarray, n_corr: float) -> np.ndarray:
 # ---------------------------------------------------------------------- the event's flag
 @dataclass
 class _Nuisance:
-    """The slowly varying part of the model error over one event, as per-joint offsets.
-
-    A wrong Coulomb friction is a constant times the sign of the joint's velocity, a wrong mass
-    or rotor inertia a constant times a torque that changes little over an event: per joint the
-    error is modelled as ``b0 + b1 tau + b2 s(v)`` (``tau`` the time across the event scaled to
-    [-1, 1], ``s`` the velocity's sign, 0 while the joint stands still), each coefficient with a
-    prior standard deviation of the joint's band over the event / sqrt(3) (uniform in the band).
-    ``basis`` (n, nv, 3) holds the regressors per sample and joint, ``precision`` (m,) the prior
-    precision of the ``m`` active coefficients and ``cols`` their (joint, regressor) pairs."""
+    """The slow part of the model error over one event: per joint ``b0 + b1 tau + b2 s(v)`` in
+    N m, each coefficient's prior SD the joint's band / sqrt(3) (docs/contact.md, "The flag's
+    evidence"). ``basis`` (n, nv, 3): the regressors per sample and joint; ``precision`` (m,):
+    the prior precision of the ``m`` active coefficients; ``cols``: their (joint, regressor)."""
 
     basis: np.ndarray
     precision: np.ndarray
@@ -826,15 +818,11 @@ class _Nuisance:
 def _point_information(loc: ContactLocalizer, best: int, p_joint: np.ndarray, kins: list,
                        ks: list[int], Rr: np.ndarray, white: np.ndarray, nuis: _Nuisance,
                        scale: float) -> np.ndarray:
-    """Fisher information (2, 2) in 1/m^2 of the point's two tangent coordinates over an event,
-    the force free at every sample and the model's slow error (``nuis``) profiled out.
-
-    ``white`` (n, nv) is the residual's uncorrelated uncertainty per sample (noise, a stuck
-    joint's static friction), ``scale`` the independent samples each of ``ks`` stands for. The
-    tangent derivative of the torques with the force's span projected out (variable projection,
-    as the truth's Fisher information of ``benchmarks/localize.py``), and the offsets' columns
-    likewise; their Schur
-    complement is the point's information when the offsets are unknown within their bands."""
+    """Fisher information (2, 2) in 1/m^2 of the point's two tangent coordinates over an event:
+    the force free at every sample (its span projected out of the tangent derivative, as the
+    truth's of ``benchmarks/localize.py``), the slow error ``nuis`` profiled out (Schur
+    complement). ``white`` (n, nv) N m: the uncorrelated uncertainty per sample; ``scale``: the
+    independent samples each of ``ks`` stands for."""
     s = int(loc.core.pslot[best])
     T = loc.core.tangents[best]                                     # (2, 3) joint frame
     m = len(nuis.cols)
@@ -1263,19 +1251,11 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
                   force_smoothing: float, links: list[int] | None = None, *,
                   white: np.ndarray | None = None, band: np.ndarray | None = None,
                   still: float = 0.01) -> None:
-    """Batch answer for one event (samples ``a:b``): the surface point with the least misfit
-    summed over the event, searched over every point of the event's candidate links
-    (:meth:`ContactLocalizer.event_search`); per sample its force (and cell shift). The
-    consistent set (points whose evidence is within ``ambiguity_cost`` of the best) decides
-    ``ambiguous`` (a part of it farther than ``ambiguity_radius``) and the uncertainty (its
-    evidence-weighted RMS distance); the force is the evidence-weighted mean over it.
-
-    The search weighs each sample by ``sigma`` (noise and the whole model-error band, per
-    sample); the flag's evidence (the consistent set, the point's local standard deviation)
-    weighs it by ``white`` (its uncorrelated part: noise, a stuck joint's static friction) and
-    profiles the slow part of the model error (``band``: per-joint offsets, :class:`_Nuisance`)
-    out, an error that is the same over the event does not average down like noise.
-    ``still``: speed under which a joint counts as stuck (rad/s)."""
+    """Settle one event (samples ``a:b``, in place on ``out``; :func:`settle_events`, method in
+    docs/contact.md "Per event"). The search weighs each sample by ``sigma`` (n, nv) N m (noise
+    and the whole model-error band); the flag's evidence by ``white`` (its uncorrelated part)
+    with the slow part ``band`` profiled out (:class:`_Nuisance`); ``still``: speed in rad/s
+    under which a joint counts as stuck."""
     body_rows = out.body if out.body is not None else np.full(len(out.t), -1)
     S = loc.surface
     if b - a < 5:

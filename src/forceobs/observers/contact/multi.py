@@ -668,7 +668,8 @@ def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None =
                           detection: str = "model", uncertainty: Uncertainty | None = None,
                           surface: Surface | None = None, progress: bool = False, noise: Any = None,
                           n_sigma: float = 4.0, **options: Any) -> Localization:
-    """Up to two simultaneous contacts at every sample of a log (the module doc has the method).
+    """Up to two simultaneous contacts at every sample of a log (method: the module doc and
+    docs/two-contacts.md).
 
     Args:
         robot: The observer's model.
@@ -676,14 +677,14 @@ def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None =
         links: Candidate links (default every link with collision geometry).
         residual: The momentum residual (N, nv) (default: computed with ``gain``/``friction``).
         detected: Contact flags (N,); default from ``detection`` as in
-            :func:`~forceobs.observers.contact.localize.localize_contact`.
+            :func:`~forceobs.observers.contact.localize.filter_log`.
         settings: The :class:`~.settings.TwoContactSettings` (default its defaults); keyword
             ``options`` replace single fields (``window=0.1``).
         detection, uncertainty: ``"model"`` (uncertainty-aware thresholds) or ``"constant"``
             (``max_j |r_j| > threshold``, N m).
         surface: The candidate surface (sampled at ``spacing`` unless given).
         noise, n_sigma: The model detection's noise and margin (as for
-            :func:`~.localize.localize_contact`).
+            :func:`~.localize.filter_log`).
         progress: Progress bar on stderr (only on a terminal).
 
     Returns:
