@@ -18,7 +18,10 @@ from forceobs.observers.contact.core import cone_generators
 from forceobs.observers.contact.localize import (
     ContactLocalizer,
     cone_lsq,
+    filter_log,
+    finish_localization,
     localize_contact,
+    settle_events,
 )
 from forceobs.observers.contact.surface import surface_from_robot
 from forceobs.sim.pushes import Push, push_truth, simulate_pushes
@@ -139,6 +142,31 @@ def test_a_push_at_a_known_point_is_found(ulna7, ulna7_push):
     # the stated uncertainty is the 95 % region under the default model-error bands (10 %
     # friction...), within the ambiguity radius
     assert np.median(res.uncertainty[hold]) < 0.02 and not res.ambiguous[hold].mean() > 0.5
+
+
+def test_the_stages_settle_only_the_events_asked_for(ulna7, ulna7_push):
+    """localize_contact's stages: an event outside the ranges given keeps the filter's answer
+    (nothing settled, no event report); one inside is settled, at the pushed point."""
+    push, log = ulna7_push
+    run = filter_log(ulna7, log, gain=200.0, detection="constant", threshold=1.0,
+                     noise_std=0.2, seed=1)
+    (a, b, *_), = [e for e in run.events if e[1] - e[0] > 50]       # the push: 0.1-0.5 s
+    assert 0.09 < log.t[a] < 0.15 and 0.45 < log.t[b - 1] < 0.56
+    before = run.out.point_world[a:b].copy()
+    settle_events(run, [(0, a)], force_smoothing=0.0)
+    assert np.array_equal(run.out.point_world[a:b], before, equal_nan=True)
+    settle_events(run, [(a, b)], force_smoothing=0.0)
+    res = finish_localization(run)
+    (ev,) = res.settings["events"]
+    assert ev["link"] == "link6" and ev["start"] == log.t[a] and res.settings["refine_events"]
+    truth = push_truth(ulna7, log)
+    hold = (log.t > 0.25) & (log.t < 0.45)
+    err = np.linalg.norm(res.point_world[hold] - truth.point[hold, 0], axis=1)
+    assert np.median(err) < 0.01
+    fe = np.linalg.norm(res.force[hold], axis=1) / np.linalg.norm(truth.force[hold, 0], axis=1)
+    assert abs(np.median(fe) - 1) < 0.05
+    with pytest.raises(InvalidParameter, match="force_smoothing"):
+        settle_events(run, force_smoothing=-1.0)
 
 
 def test_streaming_update_finds_the_same_contact(ulna7, ulna7_push):
