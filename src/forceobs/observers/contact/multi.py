@@ -24,8 +24,10 @@ from forceobs.observers.contact.localize import (
     ContactLocalizer,
     Localization,
     cone_lsq,
-    localize_contact,
+    filter_log,
+    finish_localization,
     moving_average,
+    settle_events,
 )
 from forceobs.observers.contact.settings import TwoContactSettings, with_options
 from forceobs.observers.contact.surface import Surface
@@ -666,7 +668,8 @@ def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None =
                           detection: str = "model", uncertainty: Uncertainty | None = None,
                           surface: Surface | None = None, progress: bool = False, noise: Any = None,
                           n_sigma: float = 4.0, **options: Any) -> Localization:
-    """Up to two simultaneous contacts at every sample of a log (the module doc has the method).
+    """Up to two simultaneous contacts at every sample of a log (method: the module doc and
+    docs/two-contacts.md).
 
     Args:
         robot: The observer's model.
@@ -674,14 +677,14 @@ def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None =
         links: Candidate links (default every link with collision geometry).
         residual: The momentum residual (N, nv) (default: computed with ``gain``/``friction``).
         detected: Contact flags (N,); default from ``detection`` as in
-            :func:`~forceobs.observers.contact.localize.localize_contact`.
+            :func:`~forceobs.observers.contact.localize.filter_log`.
         settings: The :class:`~.settings.TwoContactSettings` (default its defaults); keyword
             ``options`` replace single fields (``window=0.1``).
         detection, uncertainty: ``"model"`` (uncertainty-aware thresholds) or ``"constant"``
             (``max_j |r_j| > threshold``, N m).
         surface: The candidate surface (sampled at ``spacing`` unless given).
         noise, n_sigma: The model detection's noise and margin (as for
-            :func:`~.localize.localize_contact`).
+            :func:`~.localize.filter_log`).
         progress: Progress bar on stderr (only on a terminal).
 
     Returns:
@@ -889,11 +892,12 @@ def localize_two_contacts(robot: Robot, log: JointLog, links: list[str] | None =
     if singles:
         # an event that is one contact throughout gets the single-contact localizer's answer
         # (its event search, refinement and ambiguity), exactly what `localize` gives it
-        one = localize_contact(robot, log, links, residual=residual, detected=detected_in,
-                               detection=detection, uncertainty=uncertainty, surface=S, mu=loc.mu,
-                               noise_std=noise_std, threshold=threshold,
-                               gain=gain, friction=friction, method=method, torque_hold=torque_hold,
-                               seed=seed, force_smoothing=0.0, refine_only=singles)
+        run = filter_log(robot, log, links, residual=residual, detected=detected_in,
+                         detection=detection, uncertainty=uncertainty, surface=S, mu=loc.mu,
+                         noise_std=noise_std, threshold=threshold, gain=gain, friction=friction,
+                         method=method, torque_hold=torque_hold, seed=seed)
+        settle_events(run, singles, force_smoothing=0.0)
+        one = finish_localization(run)
         for a, b in singles:
             out.link[a:b, 0] = one.link[a:b]
             out.point_link[a:b, 0] = one.point_link[a:b]
