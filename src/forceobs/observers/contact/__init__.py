@@ -26,9 +26,13 @@ from forceobs.observers.contact.isolate import (
 from forceobs.observers.contact.localize import (
     ContactEstimate,
     ContactLocalizer,
+    FilterPass,
     Localization,
     cone_lsq,
+    filter_log,
+    finish_localization,
     localize_contact,
+    settle_events,
 )
 from forceobs.observers.contact.multi import TwoContactLocalization, localize_two_contacts
 from forceobs.observers.contact.online import ContactDetector, ContactStatus
@@ -43,6 +47,7 @@ __all__ = [
     "ContactStatus",
     "ContactSurface",
     "Detection",
+    "FilterPass",
     "Isolation",
     "Kinematics",
     "Localization",
@@ -57,12 +62,15 @@ __all__ = [
     "cone_lsq",
     "detect_contact",
     "detect_in_residual",
+    "filter_log",
+    "finish_localization",
     "isolate",
     "link_names",
     "localize_contact",
     "localize_two_contacts",
     "noise_sigma",
     "score",
+    "settle_events",
     "surface_from_robot",
     "thresholds",
 ]
