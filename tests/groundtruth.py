@@ -89,3 +89,27 @@ def moving_torque(model: pin.Model, amplitude: float = 0.4, freq: float = 0.7,
         e = pin.difference(model, q, qd)
         return pin.rnea(model, data, q, v, ad + 100.0 * e + 20.0 * (vd - v))
     return torque
+
+
+#: The ulna7 excitation of the identification tests: per joint two or three sines (Hz), their
+#: amplitudes (rad, the k-th harmonic divided by k) and the posture they swing about.
+ULNA7_HZ = np.array([[0.5, 0.9, 1.4], [0.7, 1.3, 0.4], [0.6, 1.1, 1.7], [0.8, 1.7, 0.3],
+                     [0.9, 1.5, 0.5], [1.1, 1.9, 0.6], [1.2, 2.1, 0.45]])
+ULNA7_POSTURE = np.array([0, 0.3, 0, 0.8, 0, 0.4, 0])
+
+
+def sum_of_sines(seconds: float, hz: np.ndarray, amp: np.ndarray, offset: np.ndarray,
+                 phase: float = 0.0, dt: float = 1e-3):
+    """``t, q, v, a`` of ``q_j = offset_j + sum_k amp_j / (k + 1) sin(2 pi hz_jk t + phase
+    (k + 1))`` sampled every ``dt`` s over ``seconds``, with its exact derivatives."""
+    t = np.arange(0, seconds, dt)
+    w = 2 * np.pi * np.asarray(hz, float)
+    q = np.zeros((len(t), len(amp)))
+    v = np.zeros_like(q)
+    a = np.zeros_like(q)
+    for k in range(w.shape[1]):
+        arg = w[:, k][None, :] * t[:, None] + phase * (k + 1)
+        q += amp / (k + 1) * np.sin(arg)
+        v += amp / (k + 1) * w[:, k] * np.cos(arg)
+        a -= amp / (k + 1) * w[:, k] ** 2 * np.sin(arg)
+    return t, q + offset, v, a

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from groundtruth import ULNA7_HZ, ULNA7_POSTURE, sum_of_sines
 
 import forceobs
 from forceobs.cli import main
@@ -36,19 +37,8 @@ def loaded_robot():
 
 
 def multisine(seconds: float):
-    t = np.arange(0, seconds, 1e-3)
-    w = 2 * np.pi * np.array([[0.5, 0.9], [0.7, 1.3], [0.6, 1.1], [0.8, 1.7], [0.9, 1.5],
-                              [1.1, 1.9], [1.2, 2.1]])
-    amp = np.array([0.8, 0.6, 0.8, 0.7, 0.8, 0.9, 1.2])
-    q = np.zeros((len(t), 7))
-    v = np.zeros_like(q)
-    a = np.zeros_like(q)
-    for k in range(2):
-        arg = w[:, k][None, :] * t[:, None]
-        q += amp / (k + 1) * np.sin(arg)
-        v += amp / (k + 1) * w[:, k] * np.cos(arg)
-        a -= amp / (k + 1) * w[:, k] ** 2 * np.sin(arg)
-    return t, q + np.array([0, 0.3, 0, 0.8, 0, 0.4, 0]), v, a
+    return sum_of_sines(seconds, ULNA7_HZ[:, :2], np.array([0.8, 0.6, 0.8, 0.7, 0.8, 0.9, 1.2]),
+                        ULNA7_POSTURE)
 
 
 def test_payload_regressor_is_the_torque_of_the_load():

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from groundtruth import ULNA7_HZ, ULNA7_POSTURE, sum_of_sines
 
 import forceobs
 from forceobs.cli import main
@@ -45,20 +46,8 @@ def wrong_description(seed: int = 3) -> str:
 
 
 def multisine(seconds: float, scale: float, phase: float):
-    t = np.arange(0, seconds, 1e-3)
-    w = 2 * np.pi * scale * np.array([[0.5, 0.9, 1.4], [0.7, 1.3, 0.4], [0.6, 1.1, 1.7],
-                                      [0.8, 1.7, 0.3], [0.9, 1.5, 0.5], [1.1, 1.9, 0.6],
-                                      [1.2, 2.1, 0.45]])
-    amp = np.array([0.8, 0.6, 0.8, 0.7, 0.8, 0.7, 0.8])
-    q = np.zeros((len(t), 7))
-    v = np.zeros_like(q)
-    a = np.zeros_like(q)
-    for k in range(3):
-        arg = w[:, k][None, :] * t[:, None] + phase * (k + 1)
-        q += amp / (k + 1) * np.sin(arg)
-        v += amp / (k + 1) * w[:, k] * np.cos(arg)
-        a -= amp / (k + 1) * w[:, k] ** 2 * np.sin(arg)
-    return t, q + np.array([0, 0.3, 0, 0.8, 0, 0.4, 0]), v, a
+    return sum_of_sines(seconds, scale * ULNA7_HZ, np.array([0.8, 0.6, 0.8, 0.7, 0.8, 0.7, 0.8]),
+                        ULNA7_POSTURE, phase)
 
 
 @pytest.fixture(scope="module")
