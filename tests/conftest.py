@@ -41,6 +41,21 @@ def panda_hand_push(panda):
 
 
 @pytest.fixture(scope="session")
+def ulna7_push(ulna7):
+    """A 30 N push on ulna7's link6 at a known point while the arm moves: ``(push, log)``, the
+    log with encoder noise."""
+    from groundtruth import ULNA7_MOTION, ULNA7_Q0
+
+    from forceobs.sim.pushes import Push, simulate_pushes
+
+    push = Push("link6", [0.0331, 0.0114, 0.03], [-30.0, -4.0, 5.0], start=0.1, duration=0.4,
+                rise=0.05)
+    log = simulate_pushes(ulna7, [push], q0=ULNA7_Q0, duration=0.6, noise="encoder", seed=3,
+                          **ULNA7_MOTION)
+    return push, log
+
+
+@pytest.fixture(scope="session")
 def pendulum() -> forceobs.Robot:
     return forceobs.load_robot("double_pendulum")
 

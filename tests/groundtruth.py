@@ -113,3 +113,8 @@ def sum_of_sines(seconds: float, hz: np.ndarray, amp: np.ndarray, offset: np.nda
         v += amp / (k + 1) * w[:, k] * np.cos(arg)
         a -= amp / (k + 1) * w[:, k] ** 2 * np.sin(arg)
     return t, q + offset, v, a
+
+
+#: Posture and motion of the ulna7 contact tests (every joint 0.2 rad at 0.5 Hz about it).
+ULNA7_Q0 = np.array([0.3, 0.5, 0.2, -1.0, 0.3, 0.6, 0.0])
+ULNA7_MOTION = {"amplitude": 0.2, "frequency": 0.5}

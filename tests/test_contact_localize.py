@@ -9,6 +9,8 @@ import re
 
 import numpy as np
 import pytest
+from groundtruth import ULNA7_MOTION as MOTION
+from groundtruth import ULNA7_Q0 as Q0
 from scipy.optimize import nnls
 
 import forceobs
@@ -25,9 +27,6 @@ from forceobs.observers.contact.localize import (
 )
 from forceobs.observers.contact.surface import surface_from_robot
 from forceobs.sim.pushes import Push, push_truth, simulate_pushes
-
-Q0 = np.array([0.3, 0.5, 0.2, -1.0, 0.3, 0.6, 0.0])
-MOTION = {"amplitude": 0.2, "frequency": 0.5}
 
 
 # ---------------------------------------------------------------------- surface
@@ -114,15 +113,6 @@ def test_cone_lsq_equals_nnls_on_the_same_cone(rng, jacobian):
 
 
 # ---------------------------------------------------------------------- the filter
-@pytest.fixture(scope="module")
-def ulna7_push(ulna7):
-    push = Push("link6", [0.0331, 0.0114, 0.03], [-30.0, -4.0, 5.0], start=0.1, duration=0.4,
-                rise=0.05)
-    log = simulate_pushes(ulna7, [push], q0=Q0, duration=0.6, noise="encoder", seed=3,
-                          **MOTION)
-    return push, log
-
-
 def test_a_push_at_a_known_point_is_found(ulna7, ulna7_push):
     push, log = ulna7_push
     res = localize_contact(ulna7, log, gain=200.0, detection="constant", threshold=1.0,

@@ -13,18 +13,6 @@ from forceobs.observers.contact.localize import localize_contact
 from forceobs.observers.contact.surface import surface_from_robot
 from forceobs.sim.pushes import Push, push_truth, simulate_pushes
 
-Q0 = np.array([0.3, 0.5, 0.2, -1.0, 0.3, 0.6, 0.0])
-MOTION = {"amplitude": 0.2, "frequency": 0.5}
-
-
-@pytest.fixture(scope="module")
-def ulna7_push(ulna7):
-    push = Push("link6", [0.0331, 0.0114, 0.03], [-30.0, -4.0, 5.0], start=0.1, duration=0.4,
-                rise=0.05)
-    log = simulate_pushes(ulna7, [push], q0=Q0, duration=0.6, noise="encoder", seed=3,
-                          **MOTION)
-    return push, log
-
 
 def _point_jacobian_fd(robot, q, frame, p_local, eps=1e-6):
     """d(world point)/dq (3, nv) of a point fixed in a frame, by central differences of the
