@@ -169,7 +169,8 @@ def test_a_single_push_is_not_reported_as_two(panda, two_pushes):
     # their tangent planes by Nelder-Mead), and the NNLS force at the reported point
     ref, f_ref = _least_misfit_point(panda, log, res, hold, "panda_hand")
     mid = np.flatnonzero(hold)[len(np.flatnonzero(hold)) // 2]
-    assert np.linalg.norm(res.point_world[mid, 0] - ref) < 0.0015      # measured 0.15 mm; 5 mm off fails
+    # measured 0.15 mm; a point 5 mm off fails
+    assert np.linalg.norm(res.point_world[mid, 0] - ref) < 0.0015
     rel = np.linalg.norm(res.force[hold, 0] - f_ref, axis=1) / np.linalg.norm(f_ref, axis=1)
     assert np.median(rel) < 0.03
     assert not res.ambiguous[hold, 0].any()     # seven joints move the hand: determined
