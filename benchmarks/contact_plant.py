@@ -13,7 +13,8 @@ tree's code on identical logs.
 Per robot: ``--logs`` logs of the arm moving (every joint a sinusoid of 0.1-0.25 rad at
 0.3-0.6 Hz around a posture in the middle half of its range) with ``--pushes`` pushes each, 1.5 s
 apart (0.6 s, 50 ms ramps, 10-50 N into the surface inside the friction cone mu = 0.5, at a point
-drawn by area from the collision surface of a link from the third joint outward), and ``--free``
+drawn by area from the collision surface of a link from the third joint outward, where a probe
+can touch it throughout the push), and ``--free``
 contact-free logs of 10 s. The plant is MuJoCo (``benchmarks/plant``): its own dynamics and
 integrator, friction as constraints, the controller at 1 kHz with zero-order hold, drive noise.
 Each log is handed to ``forceobs detect LOG --robot R --out ...`` and ``forceobs localize LOG
@@ -134,7 +135,7 @@ def write_truth(path: Path, run) -> None:
     """What scoring needs beside the log and is not in it (the true joint states, the pushes'
     surface normals): ``--relocalize`` scores a kept run from these without simulating."""
     with open(path, "wb") as fh:
-        np.savez(fh, q_true=run.q_true, v_true=run.v_true,
+        np.savez(fh, q_true=run.q_true, v_true=run.v_true, stuck=run.stuck,
                  push_normal=np.array([p.normal for p in run.pushes]).reshape(-1, 3),
                  push_rise=np.array([p.rise for p in run.pushes]))
 
@@ -168,8 +169,10 @@ def kept_run(log: Path, pushes_per_log: int):
         for p, w in zip(pushes, f["push_window"], strict=True):
             if not np.allclose([p.start, p.start + p.duration, p.rise], w, rtol=0, atol=1e-9):
                 raise RuntimeError(f"{log}: push window {w} is not this script's")
+        if "stuck" not in g.files:
+            raise RuntimeError(f"{truth}: no 'stuck' (kept by an older version); run afresh")
         run = Run(f["t"], f["q"], f["v"], f["tau"], g["q_true"], g["v_true"], f["tau_ext"],
-                  f["push_index"], pushes)
+                  f["push_index"], pushes, g["stuck"])
         seed = json.loads(str(f["settings"]))["seed"]
     return run, seed
 
@@ -229,7 +232,8 @@ def run_robot(name: str, args, workdir: Path) -> dict:
                 pushes, duration = [], FREE_DURATION if not args.quick else 3.0
             else:
                 pushes = [sample_push(plant, rng, start=START + PERIOD * j, duration=DURATION,
-                                      bodies=bodies, rise=RISE) for j in range(args.pushes)]
+                                      bodies=bodies, rise=RISE, motion=motion)
+                          for j in range(args.pushes)]
                 duration = START + PERIOD * args.pushes
             c0 = time.process_time()
             run = simulate(plant, motion, pushes, duration=duration, rate=RATE,

@@ -205,3 +205,79 @@ def test_verdict_a_push_on_the_first_link_is_not_observable():
     assert np.all(run.tau_ext[:, 1:] == 0) and np.abs(run.tau_ext[:, 0]).max() > 0
     v = Judge(plant, Sensors(), 1000.0, spacing=0.02).judge(run, 0)
     assert not v.observable and v.point_std == np.inf and v.force_std == np.inf
+
+
+def _two_bodies(xml_geoms: str) -> Plant:
+    """A hinge arm with the given geoms (MJCF), for the exposure tests."""
+    xml = f"""<mujoco><worldbody>{xml_geoms}</worldbody></mujoco>"""
+    m = mujoco.MjModel.from_xml_string(xml)
+    return Plant("bodies", m, [m.joint(i).name for i in range(m.njnt)], np.zeros(m.nv),
+                 np.zeros(m.nv), np.zeros(m.nv))
+
+
+def test_exposure_hides_what_a_probe_cannot_touch():
+    """A sphere inside a box is hidden everywhere; of two cylinders end to end (radius 0.05 on
+    one of 0.04), the smaller one's cap where they meet is hidden, the larger one's cap is
+    exposed outside radius 0.04 and hidden inside it; the sides are exposed."""
+    plant = _two_bodies("""
+      <body name="a"><joint name="ja" type="hinge" axis="0 0 1"/>
+        <geom type="cylinder" size="0.05 0.1" pos="0 0 0.1"/>
+        <geom type="box" size="0.2 0.2 0.2" pos="1 0 0"/>
+        <body name="b" pos="0 0 0.2"><joint name="jb" type="hinge" axis="0 0 1"/>
+          <geom type="cylinder" size="0.04 0.1" pos="0 0 0.1"/>
+          <geom type="sphere" size="0.05" pos="1 0 -0.2"/>
+        </body></body>""")
+    m = plant.model
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    exp = plant.exposure()
+    a, b = plant.body_id("a"), plant.body_id("b")
+    down, up, side = np.array([0, 0, -1.0]), np.array([0, 0, 1.0]), np.array([1.0, 0, 0])
+    # b's sphere inside a's box (body b's frame: the sphere at (1, 0, -0.2))
+    sphere = np.array([[1.05, 0, -0.2], [1, 0, -0.15], [0.95, 0, -0.2]])
+    assert exp.hidden(d, b, sphere, sphere - [1, 0, -0.2]).all()
+    # b's bottom cap (z = 0 in b) lies on a's top cap: hidden; b's side exposed
+    assert exp.hidden(d, b, np.array([[0.02, 0, 0.0]]), down[None]).all()
+    assert not exp.hidden(d, b, np.array([[0.04, 0, 0.1]]), side[None]).any()
+    # a's top cap (z = 0.2 in a): under b inside r 0.04, open beyond it
+    top = np.array([[0.01, 0, 0.2], [0.035, 0, 0.2], [0.045, 0, 0.2], [0.049, 0, 0.2]])
+    np.testing.assert_array_equal(exp.hidden(d, a, top, np.tile(up, (4, 1))),
+                                  [True, True, False, False])
+
+
+def test_ulna7_link7_is_never_pushed():
+    """ulna7's link7 (radius 32 mm, 0-50 mm along its axis) turns inside link6's cylinder
+    (35 mm, 0-60 mm, the same origin: its URDF): a probe touches none of it, so the plant puts
+    no push there; the pushes it draws on link6 and link7 all land on link6, where exposed."""
+    from plant.run import random_motion, sample_push
+
+    plant = build_plant("ulna7")
+    rng = np.random.default_rng(3)
+    motion = random_motion(plant, rng)
+    pushes = [sample_push(plant, rng, start=0.5, duration=0.6, bodies=["link6", "link7"],
+                          motion=motion) for _ in range(20)]
+    assert {p.body for p in pushes} == {"link6"}
+    d = mujoco.MjData(plant.model)
+    d.qpos[:] = motion.at(0.8)[0]
+    mujoco.mj_kinematics(plant.model, d)
+    mesh = plant.surfaces["link7"]
+    pts = mesh.triangles_center
+    assert plant.exposure().hidden(d, plant.body_id("link7"), pts, mesh.face_normals).all()
+    pts6 = np.array([p.point for p in pushes])
+    assert not plant.exposure().hidden(d, plant.body_id("link6"), pts6,
+                                       np.array([p.normal for p in pushes])).any()
+
+
+def test_stuck_is_the_plant_holding_the_joint():
+    """A pendulum held by the controller at rest sticks at every sample (its friction below
+    Fc); one swung fast slips wherever it moves faster than 0.05 rad/s, and sticks only near
+    its turning points."""
+    plant = pendulum(True, fc=0.5)
+    rest = Motion(np.array([0.3]), np.array([0.0]), np.array([0.5]), np.array([0.0]))
+    run = simulate(plant, rest, [], duration=0.5, sensors=EXACT, rng=np.random.default_rng(0))
+    assert run.stuck[5:].all()
+    swing = Motion(np.array([0.0]), np.array([0.5]), np.array([1.0]), np.array([0.0]))
+    run = simulate(plant, swing, [], duration=2.0, sensors=EXACT, rng=np.random.default_rng(0))
+    fast = np.abs(run.v_true[:, 0]) > 0.05
+    assert fast.mean() > 0.9 and not run.stuck[fast, 0].any()
+    assert run.stuck[:, 0].mean() < 0.05

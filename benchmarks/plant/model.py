@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 import pinocchio as pin
 import trimesh
+from scipy.spatial import ConvexHull
 
 import forceobs
 from forceobs.model.sources import resolve_mesh_path, urdf_package_dirs
@@ -54,10 +55,17 @@ class Plant:
     bodies: list[str] = field(default_factory=list)
     rigid: dict[str, str] = field(default_factory=dict)
     surfaces: dict[str, trimesh.Trimesh] = field(default_factory=dict)
+    _exposure: Exposure | None = field(default=None, repr=False)
 
     @property
     def nv(self) -> int:
         return int(self.model.nv)
+
+    def exposure(self) -> Exposure:
+        """The test of which surface points a probe can reach (built once)."""
+        if self._exposure is None:
+            self._exposure = Exposure.of(self.model)
+        return self._exposure
 
     def body_id(self, name: str) -> int:
         return int(mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, name))
@@ -114,6 +122,46 @@ def _geom_surface(m: mujoco.MjModel, gid: int) -> trimesh.Trimesh:
     tf[:3, 3] = m.geom_pos[gid]
     mesh.apply_transform(tf)
     return mesh
+
+
+@dataclass
+class Exposure:
+    """Which points of the arm's collision surface a probe can touch: a point is hidden when it
+    lies inside or on another link's geom (within 0.2 mm), or when moved ``probe`` m out along
+    its normal it lies inside any geom by more than 0.2 mm (a face another body covers, caps
+    meeting at a joint). Every geom is taken as MuJoCo's collision takes it, its convex
+    hull (primitives: their sampled surfaces), as half-spaces in its body's frame."""
+
+    body: np.ndarray                  # (G,) body id of each geom
+    planes: list[np.ndarray]          # per geom (F, 4): n . x + c <= 0 inside, body frame
+
+    @classmethod
+    def of(cls, m: mujoco.MjModel) -> Exposure:
+        body, planes = [], []
+        for g in range(m.ngeom):
+            if m.geom_bodyid[g] == 0:
+                continue
+            hull = ConvexHull(np.asarray(_geom_surface(m, g).vertices))
+            body.append(int(m.geom_bodyid[g]))
+            planes.append(np.asarray(hull.equations))
+        return cls(np.array(body, int), planes)
+
+    def hidden(self, d: mujoco.MjData, body: int, points: np.ndarray, normals: np.ndarray,
+               probe: float = 0.002, depth: float = 2e-4) -> np.ndarray:
+        """(n,) True where the points (n, 3) of ``body`` (link frame, outward ``normals``)
+        cannot be touched at ``d``'s posture (its kinematics computed)."""
+        rot, pos = d.xmat[body].reshape(3, 3), d.xpos[body]
+        pts = np.asarray(points, float)
+        out = np.zeros(len(pts), bool)
+        for offset in (0.0, probe):
+            world = pos + (pts + offset * np.asarray(normals, float)) @ rot.T
+            for b, eq in zip(self.body, self.planes, strict=True):
+                local = (world - d.xpos[b]) @ d.xmat[b].reshape(3, 3)
+                # on the surface itself: inside, or on another body's surface too (a face
+                # that meets another's: touching it touches both)
+                lim = depth if offset == 0 and b != body else -depth
+                out |= (local @ eq[:, :3].T + eq[:, 3]).max(axis=1) < lim
+        return out
 
 
 def set_joint_terms(m: mujoco.MjModel, fc: np.ndarray, fv: np.ndarray,

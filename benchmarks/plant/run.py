@@ -16,6 +16,7 @@ from __future__ import annotations
 import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from types import SimpleNamespace
 
 import mujoco
 import numpy as np
@@ -58,20 +59,35 @@ class PushSpec:
 
 def sample_push(plant: Plant, rng: np.random.Generator, *, start: float, duration: float,
                 bodies: list[str] | None = None, force_range=(10.0, 50.0), mu: float = 0.5,
-                rise: float = 0.05) -> PushSpec:
+                rise: float = 0.05, motion: Motion | None = None) -> PushSpec:
     """A push on a random link (uniform over ``bodies``), at a point drawn by area from its
-    collision surface, the force into the surface at a uniform angle inside the cone ``mu``."""
+    collision surface, the force into the surface at a uniform angle inside the cone ``mu``.
+    With ``motion``: only at a point a probe can touch (:class:`~plant.model.Exposure`) at every
+    25 ms of the push along that motion (a link inside another's shell is never pushed)."""
     bodies = bodies or plant.bodies
-    body = bodies[int(rng.integers(len(bodies)))]
-    mesh = plant.surfaces[body]
-    areas = mesh.area_faces
-    face = int(rng.choice(len(areas), p=areas / areas.sum()))
-    a, b = rng.uniform(size=2)
-    if a + b > 1:
-        a, b = 1 - a, 1 - b
-    tri = mesh.vertices[mesh.faces[face]]
-    point = tri[0] + a * (tri[1] - tri[0]) + b * (tri[2] - tri[0])
-    normal = np.asarray(mesh.face_normals[face])
+    check = None
+    if motion is not None:
+        d = mujoco.MjData(plant.model)
+        check = []
+        for t in np.arange(start, start + duration + 1e-9, 0.025):
+            d.qpos[:] = motion.at(float(t))[0]
+            mujoco.mj_kinematics(plant.model, d)
+            check.append((d.xpos.copy(), d.xmat.copy()))
+    for _ in range(1000):
+        body = bodies[int(rng.integers(len(bodies)))]
+        mesh = plant.surfaces[body]
+        areas = mesh.area_faces
+        face = int(rng.choice(len(areas), p=areas / areas.sum()))
+        a, b = rng.uniform(size=2)
+        if a + b > 1:
+            a, b = 1 - a, 1 - b
+        tri = mesh.vertices[mesh.faces[face]]
+        point = tri[0] + a * (tri[1] - tri[0]) + b * (tri[2] - tri[0])
+        normal = np.asarray(mesh.face_normals[face])
+        if check is None or not _hidden_along(plant, body, point, normal, check):
+            break
+    else:
+        raise RuntimeError(f"no point a probe can touch on {bodies} in 1000 draws")
     # a direction inside the cone around -normal, uniform in solid angle
     cos_max = 1.0 / np.sqrt(1.0 + mu * mu)
     cz = rng.uniform(cos_max, 1.0)
@@ -83,6 +99,19 @@ def sample_push(plant: Plant, rng: np.random.Generator, *, start: float, duratio
     direction = -cz * normal + sz * (np.cos(phi) * t1 + np.sin(phi) * t2)
     force = rng.uniform(*force_range) * direction
     return PushSpec(body, tuple(point), tuple(normal), tuple(force), start, duration, rise)
+
+
+def _hidden_along(plant: Plant, body: str, point: np.ndarray, normal: np.ndarray,
+                  poses: list[tuple[np.ndarray, np.ndarray]]) -> bool:
+    """Whether ``point`` of ``body`` is hidden at any of ``poses`` (MuJoCo's xpos, xmat)."""
+    exp = plant.exposure()
+    d = SimpleNamespace()
+    bid = plant.body_id(body)
+    for xpos, xmat in poses:
+        d.xpos, d.xmat = xpos, xmat
+        if exp.hidden(d, bid, point[None], normal[None])[0]:
+            return True
+    return False
 
 
 @dataclass(frozen=True)
@@ -123,6 +152,7 @@ class Run:
     tau_ext: np.ndarray          # (N, nv) J^T f at the samples (the push at t_k)
     push_index: np.ndarray       # (N,) index of the active push, -1 none
     pushes: list[PushSpec]
+    stuck: np.ndarray | None = None   # (N, nv) the joint stuck (static friction) after t_k
 
     def write(self, path: Path, plant: Plant, settings: dict) -> None:
         """The log as forceobs reads it (docs/logs.md) plus the pushes' truth."""
@@ -161,6 +191,8 @@ def simulate(plant: Plant, motion: Motion, pushes: list[PushSpec], *, duration: 
     step_q = 2 * np.pi / sensors.counts
     ids = [plant.body_id(p.body) for p in pushes]
     out = {k: np.zeros((n, nv)) for k in ("q", "v", "tau", "qt", "vt", "ext")}
+    stuck = np.zeros((n, nv), bool)
+    full = 0.99 * np.asarray(plant.fc, float)
     push_index = np.full(n, -1)
     mass = np.zeros((nv, nv))
     jacp = np.zeros((3, nv))
@@ -200,6 +232,7 @@ def simulate(plant: Plant, motion: Motion, pushes: list[PushSpec], *, duration: 
         out["tau"][k] = tau
         out["qt"][k], out["vt"][k] = d.qpos, d.qvel
         out["ext"][k] = ext
+        lo, hi = np.full(nv, np.inf), np.full(nv, -np.inf)
         for j in range(sub):
             ts = t + j * m.opt.timestep
             applied = tau - plant.f0
@@ -209,11 +242,16 @@ def simulate(plant: Plant, motion: Motion, pushes: list[PushSpec], *, duration: 
             push_qfrc(ts + 0.5 * m.opt.timestep, d, applied)
             d.qfrc_applied[:] = applied
             mujoco.mj_step(m, d)
+            # the friction torque (the only constraint: no contacts, no limits)
+            lo, hi = np.minimum(lo, d.qfrc_constraint), np.maximum(hi, d.qfrc_constraint)
+        # static friction holds the joint: its friction below the full Fc at some step, or both
+        # signs within the sample (a slipping joint feels -Fc sign(v) throughout)
+        stuck[k] = (full > 0) & ~((lo >= full) | (hi <= -full))
     tau_log = out["tau"] + rng.normal(0.0, sensors.tau_std, (n, nv))
     if sensors.tau_step > 0:
         tau_log = np.round(tau_log / sensors.tau_step) * sensors.tau_step
     return Run(np.arange(n) * dt, out["q"], out["v"], tau_log, out["qt"], out["vt"], out["ext"],
-               push_index, list(pushes))
+               push_index, list(pushes), stuck)
 
 
 def settings_of(plant: Plant, motion: Motion, sensors: Sensors, seed: int) -> dict:

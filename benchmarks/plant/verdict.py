@@ -6,7 +6,9 @@ The noise is the log's. The external joint torque averaged over a window of ``w`
 noise ``v_std`` gives it a standard deviation ``sqrt(2) |M_j| v_std / w`` on joint j (``|M_j|``
 the norm of row j of the mass matrix), white torque noise ``tau_std / sqrt(w rate)``. Windows
 of ``w`` cover the hold of the push, each an independent measurement ``tau_k = J_p(q_k)^T f_k``
-of the point p (fixed on its link) and a force ``f_k`` free per window.
+of the point p (fixed on its link) and a force ``f_k`` free per window. A joint that static
+friction holds during a window (``Run.stuck``, the plant's own friction state) measures nothing
+there: its friction is anything in +-Fc, so its equation has zero weight in that window.
 
 - **Point and force, locally**: the Fisher information of the point's two tangential
   coordinates and the forces gives their Cramer-Rao standard deviations. They are *determined*
@@ -16,7 +18,8 @@ of the point p (fixed on its link) and a force ``f_k`` free per window.
   median of a 3-D Gaussian error's norm is 1.54 sigma), median over the windows. They are *fine*
   when the median targets (2 mm, 1 %) are within reach: std <= 2 mm / 1.18 (the 2-D median) and
   <= 1 % / 1.54.
-- **Rivals**: a surface point (sampled from every link's collision surface) with a push inside
+- **Rivals**: a surface point (sampled from every link's collision surface, where a probe can
+  touch it over the hold: :class:`~plant.model.Exposure`) with a push inside
   its own friction cone per window whose torques differ from the truth's by a Mahalanobis
   distance ``d`` over the hold with ``d < 2 z_0.99`` (a likelihood-ratio test between the two
   would err more than 1 % of the time) cannot be told apart. A rival on another rigid body makes
@@ -156,36 +159,40 @@ class Judge:
         f_ss = np.zeros((2, 2))
         blocks = []
         taus, ws = [], []
-        rank_ok = True
+        rels = []
         bid = self.plant.body_id(push.body)
+        half = int(round(WINDOW * self.rate / 2))
         for k in ks:
             q = run.q_true[k]
             sig = self.sigma(q)
+            # a joint that static friction holds in the window says nothing of the push (its
+            # friction takes any value in +-Fc): its equation counts zero there
+            void = np.zeros(self.m.nv, bool) if run.stuck is None else \
+                run.stuck[max(k - half, 0):k + half + 1].any(axis=0)
             self._state(q)
             rot = self.d.xmat[bid].reshape(3, 3)
             f = rot @ f_link
             jac = self._point_jac(push.body, p_link)
             bmat = np.stack([(self._point_jac(push.body, p_link + h * tg) - jac).T @ f / h
                              for tg in tangents], axis=1)            # (nv, 2)
-            w = 1.0 / sig ** 2
+            w = np.where(void, 0.0, 1.0 / sig ** 2)
             taus.append(jac.T @ f)
             ws.append(w)
             jwj = (jac * w) @ jac.T
             jwb = (jac * w) @ bmat
-            if np.linalg.cond(jwj) > 1e12:          # the force is not determined at all
-                rank_ok = False
+            if np.linalg.cond(jwj) > 1e12:          # the force is not determined in this window
+                rels.append(np.inf)
                 continue
             f_ss += bmat.T @ (w[:, None] * bmat) - jwb.T @ np.linalg.solve(jwj, jwb)
             blocks.append((jwj, jwb, float(np.linalg.norm(f))))
-        if rank_ok and np.linalg.cond(f_ss) < 1e12:
+        if blocks and np.linalg.cond(f_ss) < 1e12:
             cov_s = np.linalg.inv(f_ss)
             point_std = float(np.sqrt(max(np.linalg.eigvalsh(cov_s).max(), 0.0)))
-            rel = []
             for jwj, jwb, fn in blocks:
                 inv = np.linalg.inv(jwj)
                 g = inv @ jwb
-                rel.append(np.sqrt(np.trace(inv + g @ cov_s @ g.T)) / fn)
-            force_std = float(np.median(rel))
+                rels.append(np.sqrt(np.trace(inv + g @ cov_s @ g.T)) / fn)
+            force_std = float(np.median(rels))
         else:
             point_std = force_std = np.inf
         far, far_body, other = self._rivals(run, ks, push, np.array(taus), np.array(ws))
@@ -214,9 +221,18 @@ class Judge:
         misfit = np.zeros(nc)
         dist = None
         jacs, rots = [], []
+        # a rival is a point a probe could touch over the hold (first, middle, last window)
+        hidden = np.zeros(nc, bool)
+        exposure = self.plant.exposure()
+        looks = {0, len(ks) // 2, len(ks) - 1}
         for idx, k in enumerate(ks):
             self._state(run.q_true[k])
             rots.append(self.d.xmat.reshape(-1, 3, 3).copy())
+            if idx in looks:
+                for bi, name in enumerate(c.names):
+                    sel = c.body == bi
+                    hidden[sel] |= exposure.hidden(self.d, self.plant.body_id(name),
+                                                   c.point[sel], c.normal[sel])
             jac_all = np.empty((nc, 3, nv))
             pw_all = np.empty((nc, 3))
             for bi, name in enumerate(c.names):
@@ -244,8 +260,8 @@ class Judge:
             jacs.append(jac_all)
         thr = SEPARATION ** 2
         # unconstrained misfits are lower bounds; the cone-constrained one for those that pass
-        far = dist > RIVAL_DISTANCE
-        other = self.cand_root != root_true
+        far = (dist > RIVAL_DISTANCE) & ~hidden
+        other = (self.cand_root != root_true) & ~hidden
         best = {"far": np.inf, "other": np.inf}
         best_body = ""
         order = np.argsort(misfit)
