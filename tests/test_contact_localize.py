@@ -417,3 +417,63 @@ def test_ambiguous_says_what_the_declared_model_error_can_do(ulna7, ulna7_link5_
                           friction=replace(fr, Fc=1.1 * fr.Fc), **motion)
     err_w, _, _ = _hold_error(ulna7, log, localize_contact(ulna7, log, **kw))
     assert err_w > 0.01
+
+
+
+def test_the_refined_point_stays_on_the_surface(ulna7):
+    """ulna7's link4 is a collar (radius 42 mm, 0-80 mm) that link5 (38 mm) leaves through its
+    top cap: of that cap only the ring from 38 to 42 mm can be touched. A residual made (here,
+    with Pinocchio's joint Jacobian, J_p = J_lin - [p - o]x J_ang) by a push at 28 mm on the
+    cap's plane, inside link5, pulls a start on the ring towards it along the cap's tangent
+    plane; the refined point stays within 0.75 spacing of the link's surface samples."""
+    import pinocchio as pin
+
+    loc = ContactLocalizer(ulna7)
+    S = loc.surface
+    li = S.names.index("link4")
+    pts = S.points[S.link == li]
+    ring = np.flatnonzero((S.link == li) & (np.abs(S.points[:, 2] - 0.08) < 1e-4))
+    assert len(ring) and np.all(np.hypot(*S.points[ring, :2].T) > 0.0375)
+    target = np.array([0.028, 0.0, 0.08])
+    start = int(ring[np.argmin(np.linalg.norm(S.points[ring] - target, axis=1))])
+    assert np.min(np.linalg.norm(pts - target, axis=1)) > 0.008   # nothing to touch there
+    model, data = ulna7.model, ulna7.model.createData()
+    j4 = model.getJointId("joint4")
+    w = 2 * np.pi * MOTION["frequency"]
+    Q = np.array([Q0 + MOTION["amplitude"] * np.sin(w * t + np.arange(model.nq))
+                  for t in np.arange(0.0, 0.5, 0.005)])
+    f_joint = np.array([0.0, 0.0, -20.0])                         # into the cap, joint axes
+    Rr = np.zeros((len(Q), model.nv))
+    for k, q in enumerate(Q):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        J = pin.getJointJacobian(model, data, j4, pin.LOCAL_WORLD_ALIGNED)
+        R = data.oMi[j4].rotation
+        r = R @ target                          # from the joint's origin, world axes
+        Jp = J[:3] - np.cross(r[:, None], J[3:], axis=0)
+        Rr[k] = Jp.T @ (R @ f_joint)
+    p, cost, _ = loc.event_refine(Q, Rr, np.full(model.nv, 0.02), start, stride=1)
+    _, cost0, _ = loc.event_refine(Q, Rr, np.full(model.nv, 0.02), start, stride=1,
+                                   iterations=0)
+    assert cost < cost0                                            # it moved towards the push
+    assert np.min(np.linalg.norm(pts - p, axis=1)) <= 0.75 * S.spacing + 1e-12
+
+
+def test_stick_weight_counts_a_stick_of_a_moving_arm_once():
+    """Joint 0 sticks for 100 samples while joint 1 moves, with a residual correlation of 4
+    samples: one friction error for 25 correlation times, its band weighs sqrt(25) = 5 over the
+    stick and after it until it sticks again (2 samples: sqrt(0.5) < 1, so 1). With the arm at
+    rest (joint 1 stuck too) nothing changes: 1; a joint that never sticks: 1."""
+    from forceobs.observers.contact.localize import stick_weight
+
+    v = np.full((400, 2), 0.5)
+    v[50:150, 0] = 0.001                    # below still = 0.01
+    v[300:302, 0] = -0.002
+    w = stick_weight(v, 0.01, 4.0)
+    np.testing.assert_array_equal(w[:50, 0], 1.0)
+    np.testing.assert_array_equal(w[50:300, 0], 5.0)
+    np.testing.assert_array_equal(w[300:, 0], 1.0)
+    np.testing.assert_array_equal(w[:, 1], 1.0)
+    rest = v.copy()
+    rest[40:160, 1] = 0.0                   # the other joint at rest over the stick
+    np.testing.assert_array_equal(stick_weight(rest, 0.01, 4.0)[:, 0], 1.0)

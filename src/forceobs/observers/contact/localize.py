@@ -669,6 +669,12 @@ class ContactLocalizer:
         T = self.core.tangents[[i]]
         s = int(self.core.pslot[i])
         d0 = S.points[i].copy()
+        # the surface the samples cover (the link's, where a contact can be: not past an edge
+        # of the tangent plane's face, not into a part a neighbour covers)
+        own = S.points[S.link == S.link[i]]
+
+        def on_surface(x: np.ndarray) -> bool:
+            return bool(np.min(np.linalg.norm(own - x, axis=1)) <= 0.75 * S.spacing)
 
         def misfit(dj: np.ndarray, grad: bool) -> tuple[float, np.ndarray, np.ndarray]:
             """Summed misfit at ``dj`` and the Gauss-Newton system of a tangent step with the
@@ -704,7 +710,7 @@ class ContactLocalizer:
             for _half in range(6):                # backtracking: the valley is narrow
                 trial = d + step @ T[0]
                 c_new = misfit(trial, False)[0] if np.linalg.norm(trial - d0) <= \
-                    3 * S.spacing else math.inf
+                    3 * S.spacing and on_surface(trial) else math.inf
                 if c_new < cost:
                     break
                 step *= 0.5
@@ -747,6 +753,32 @@ def model_sigma(noise: np.ndarray, model_bound: np.ndarray) -> np.ndarray:
     of :mod:`.detect` (friction, a stuck joint's static friction, inertia; ``(..., nv)`` N m)
     taken as an error uniform within the bound (standard deviation ``bound / sqrt(3)``)."""
     return np.sqrt(np.asarray(noise, float) ** 2 + np.asarray(model_bound, float) ** 2 / 3.0)
+
+
+def stick_weight(v: np.ndarray, still: float, n_corr: float) -> np.ndarray:
+    """How many times each sample's static-friction band counts (shaped like ``v``, >= 1).
+
+    A joint that sticks (slower than ``still``) while the arm moves (another joint faster than
+    ``still`` over most of the stick) is one the controller pulls through a reversal: its
+    friction error ramps over the stick, one error for all of its ``L`` samples, not one per
+    correlation time of the residual (``n_corr`` samples). Its band then weighs
+    ``sqrt(L / n_corr)`` times over the stick and the residual's decay after it (until the joint
+    sticks again). A joint that sticks with the arm at rest holds the arm's load steadily: 1.
+    """
+    v = np.abs(np.asarray(v, float))
+    n, nv = v.shape
+    out = np.ones_like(v)
+    moving = v > still
+    for j in range(nv):
+        others = np.delete(moving, j, axis=1).any(axis=1)
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], (~moving[:, j]).astype(int), [0]])))
+        starts, stops = edges[::2], edges[1::2]
+        for i, (a, b) in enumerate(zip(starts, stops, strict=True)):
+            if others[a:b].mean() < 0.5:
+                continue
+            nxt = starts[i + 1] if i + 1 < len(starts) else n
+            out[a:nxt, j] = max(1.0, math.sqrt((b - a) / n_corr))
+    return out
 
 
 def _loaded_joints(r: np.ndarray, sigma: np.ndarray, n_sigma: float = 3.0) -> int:
@@ -916,6 +948,8 @@ class FilterPass:
         white: (N, nv) N m, its uncorrelated part (noise, a stuck joint's static friction).
         band: (N, nv) N m, the slow part of the model-error band, or None without model noise.
         still: Speed in rad/s under which a joint counts as stuck.
+        held: (N, nv) N m, the part of ``white`` a joint stuck while the arm moves adds to its
+            static-friction band (:func:`stick_weight`), or None without model noise.
         event_joints: Per event start, the joints the isolation finds consistent.
         detection: ``"model"`` or ``"constant"``.
         settled: Some event was settled (:func:`settle_events` ran).
@@ -933,6 +967,7 @@ class FilterPass:
     event_joints: dict[int, list[int]]
     detection: str
     settled: bool = False
+    held: np.ndarray | None = None
 
 
 def localize_contact(robot: Robot, log: JointLog, links: list[str] | None = None,  # noqa: PLR0913
@@ -1050,15 +1085,19 @@ def filter_log(robot: Robot, log: JointLog, links: list[str] | None = None,  # n
     # joint's static friction) and the slow part's band (friction, inertia: per-joint offsets)
     white_k: np.ndarray | None = None
     band_k: np.ndarray | None = None
+    held: np.ndarray | None = None
     still = 0.01
     if th is not None and loc.model_noise:
         if loc.noise_std is None:
             loc.noise_std = np.maximum(np.asarray(th.sigma, float), 1e-6)
-        sig_k = model_sigma(loc.noise_std, th.model)
-        stiction = th.parts.get("stiction", np.zeros_like(th.model))
-        white_k = model_sigma(loc.noise_std, stiction)
-        band_k = np.maximum(th.model - stiction, 0.0)
         still = float(th.settings.get("uncertainty", {}).get("still_velocity", still))
+        stiction = th.parts.get("stiction", np.zeros_like(th.model))
+        h_med = float(np.median(np.diff(log.t))) if n > 1 else 1e-3
+        nc = loc.n_corr if loc.n_corr is not None else max(1.0, 1.0 / (loc._gain * h_med))
+        held = stiction * (stick_weight(log.v, still, nc) - 1.0)
+        sig_k = model_sigma(loc.noise_std, th.model + held)
+        white_k = model_sigma(loc.noise_std, stiction + held)
+        band_k = np.maximum(th.model - stiction, 0.0)
     detected = np.asarray(detected, bool)
     if detected.shape != (n,):
         raise InvalidParameter("detected", detected.shape, f"needs shape ({n},)")
@@ -1130,7 +1169,7 @@ def filter_log(robot: Robot, log: JointLog, links: list[str] | None = None,  # n
         if out.particles is not None:          # record_particles
             out.particles[k] = loc.particle_positions
     return FilterPass(loc, log, residual, out, events, sig_rows, white_rows, band_k, still,
-                      event_joints, detection)
+                      event_joints, detection, held=held)
 
 
 def settle_events(run: FilterPass, within: list[tuple[int, int]] | None = None, *,
@@ -1163,6 +1202,7 @@ def settle_events(run: FilterPass, within: list[tuple[int, int]] | None = None, 
     for a, b, seeds, sigma, ev_links in todo:
         _refine_event(loc, log, residual, out, a, b, seeds, sigma, force_smoothing,
                       ev_links, white=run.white[a:b],
+                      held=None if run.held is None else run.held[a:b],
                       band=None if run.band is None else run.band[a:b], still=run.still)
         if bar is not None:
             bar.update(b - a)
@@ -1250,12 +1290,13 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
                   a: int, b: int, seeds: np.ndarray, sigma: np.ndarray,
                   force_smoothing: float, links: list[int] | None = None, *,
                   white: np.ndarray | None = None, band: np.ndarray | None = None,
-                  still: float = 0.01) -> None:
+                  still: float = 0.01, held: np.ndarray | None = None) -> None:
     """Settle one event (samples ``a:b``, in place on ``out``; :func:`settle_events`, method in
     docs/contact.md "Per event"). The search weighs each sample by ``sigma`` (n, nv) N m (noise
     and the whole model-error band); the flag's evidence by ``white`` (its uncorrelated part)
     with the slow part ``band`` profiled out (:class:`_Nuisance`); ``still``: speed in rad/s
-    under which a joint counts as stuck."""
+    under which a joint counts as stuck; ``held``: what a joint stuck while the arm moves adds
+    to its band (its friction error is no load)."""
     body_rows = out.body if out.body is not None else np.full(len(out.t), -1)
     S = loc.surface
     if b - a < 5:
@@ -1334,8 +1375,11 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     # fewer than four joints move the link, or the residual stands out of its noise on fewer
     # than four joints from the base: fewer equations than a force and a point have unknowns
     # (a deeper link also fits the noise of its extra joints: it wins by chance, not evidence)
+    # (against the noise, and where a joint sticks while the arm moves, its held friction: that
+    # error is no load)
     noise = loc.noise_std if loc.noise_std is not None else np.median(sig, axis=0)
-    loaded = _loaded_joints(np.mean(np.abs(Rr), axis=0), noise)
+    unc = np.broadcast_to(noise, Rr.shape) if held is None else model_sigma(noise, held)
+    loaded = _loaded_joints(np.mean(np.abs(Rr) / unc, axis=0), np.ones(Rr.shape[1]))
     few = min(loc.core.moving[li], loaded) < 4
     # and points on the line of action of the force at the middle of the event, into which
     # it pushes within their cones, with the same torques (the same rigid body, or a plate
@@ -1357,9 +1401,10 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     f_spread = math.sqrt(float(np.sum(w_cons * np.sum((f_cons - f_m) ** 2, axis=1))
                                / max(float(w_cons.sum()), 1e-300)))
     force_unc = math.hypot(f_noise, f_spread)
-    # a local standard deviation above half the radius: its 2-sigma region reaches beyond it
+    # a local standard deviation above half the radius: its 2-sigma region reaches beyond it;
+    # a force whose 95 % radius exceeds its magnitude is not determined either
     ambiguous = bool(far.any()) or few or len(line) > 0 or spread > 0.5 * loc.ambiguity_radius \
-        or not lam > 0
+        or not lam > 0 or not force_unc <= float(np.linalg.norm(f_m))
     # the link's confidence: its share of the consistent set's evidence (exp(-chi / 2))
     wcon = np.exp(-0.5 * chi[consistent])
     share = np.bincount(S.link[idx[consistent]], weights=wcon,
