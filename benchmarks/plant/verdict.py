@@ -30,10 +30,11 @@ there: its friction is anything in +-Fc, so its equation has zero weight in that
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import mujoco
 import numpy as np
-from scipy.optimize import nnls
+from scipy.optimize import minimize, nnls
 from scipy.stats import norm
 
 from .model import Plant
@@ -225,23 +226,28 @@ class Judge:
         hidden = np.zeros(nc, bool)
         exposure = self.plant.exposure()
         looks = {0, len(ks) // 2, len(ks) - 1}
+        poses: list[SimpleNamespace] = []          # the looks' xpos, xmat (exposure)
+        frames: list[list[tuple]] = []             # per window, per body: x, rot, jp, jr
         for idx, k in enumerate(ks):
             self._state(run.q_true[k])
             rots.append(self.d.xmat.reshape(-1, 3, 3).copy())
             if idx in looks:
+                poses.append(SimpleNamespace(xpos=self.d.xpos.copy(), xmat=self.d.xmat.copy()))
                 for bi, name in enumerate(c.names):
                     sel = c.body == bi
                     hidden[sel] |= exposure.hidden(self.d, self.plant.body_id(name),
                                                    c.point[sel], c.normal[sel])
             jac_all = np.empty((nc, 3, nv))
             pw_all = np.empty((nc, 3))
+            frames.append([])
             for bi, name in enumerate(c.names):
                 sel = c.body == bi
                 b = self.plant.body_id(name)
-                rot = self.d.xmat[b].reshape(3, 3)
-                x = self.d.xpos[b]
+                rot = self.d.xmat[b].reshape(3, 3).copy()
+                x = self.d.xpos[b].copy()
                 jp, jr = np.zeros((3, nv)), np.zeros((3, nv))
                 mujoco.mj_jac(self.m, self.d, jp, jr, x, b)
+                frames[-1].append((x, rot, jp, jr))
                 r = c.point[sel] @ rot.T            # from the body origin, world axes
                 pw_all[sel] = x + r
                 # v_p = v_x + w x r  ->  J_p = J_x - [r]x J_r
@@ -290,4 +296,66 @@ class Judge:
                 best["other"] = min(best["other"], total)
             if best["far"] < thr and best["other"] < thr:
                 break
+        # the grid's best rivals moved along their surface to their least misfit (a narrow
+        # valley between the samples: the estimator searches the surface continuously too)
+        for kind, mask in (("other", other), ("far", far)):
+            if best[kind] < thr:
+                continue
+            for ci in np.flatnonzero(mask)[np.argsort(misfit[mask])][:3]:
+                total, pw = self._refine_rival(int(c.body[ci]), c.point[ci], c.normal[ci],
+                                               frames, taus, ws, poses)
+                if kind == "far" and np.linalg.norm(pw - p_true) <= RIVAL_DISTANCE:
+                    continue
+                if total < best[kind]:
+                    best[kind] = total
+                    if kind == "far":
+                        best_body = c.names[c.body[ci]]
         return float(np.sqrt(best["far"])), best_body, float(np.sqrt(best["other"]))
+
+    def _cone_misfit(self, bi: int, p: np.ndarray, n: np.ndarray, frames: list, taus: np.ndarray,
+                     ws: np.ndarray) -> float:
+        """The Mahalanobis misfit (squared) over the windows of a push at ``p`` on candidate
+        body ``bi`` (link frame, outward normal ``n``) inside its cone, by NNLS per window."""
+        total = 0.0
+        for idx, fr in enumerate(frames):
+            x, rot, jp, jr = fr[bi]
+            r = rot @ p
+            jac = jp - np.cross(r[:, None], jr, axis=0)
+            edges = _cone_edges(rot @ n, self.mu)
+            sw = np.sqrt(ws[idx])
+            _, res = nnls((jac.T @ edges.T) * sw[:, None], taus[idx] * sw)
+            total += res * res
+        return total
+
+    def _refine_rival(self, bi: int, p0: np.ndarray, n0: np.ndarray, frames: list,
+                      taus: np.ndarray, ws: np.ndarray, poses: list) -> tuple[float, np.ndarray]:
+        """A rival candidate moved within 15 mm over its link's surface (Nelder-Mead on two
+        tangent coordinates, each trial put back on the surface) to its least cone misfit,
+        among points a probe can touch at the looks; the misfit and the world point at the
+        first window."""
+        name = self.cand.names[bi]
+        mesh = self.plant.surfaces[name]
+        body = self.plant.body_id(name)
+        t1 = np.cross(n0, [1.0, 0, 0] if abs(n0[0]) < 0.9 else [0, 1.0, 0])
+        t1 /= np.linalg.norm(t1)
+        t2 = np.cross(n0, t1)
+        exposure = self.plant.exposure()
+
+        def place(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            pts, _, tri = mesh.nearest.on_surface((p0 + u[0] * t1 + u[1] * t2)[None])
+            return pts[0], np.asarray(mesh.face_normals[tri[0]])
+
+        def cost(u: np.ndarray) -> float:
+            if np.hypot(*u) > 0.015:
+                return np.inf
+            p, n = place(u)
+            if any(exposure.hidden(d, body, p[None], n[None])[0] for d in poses):
+                return np.inf
+            return self._cone_misfit(bi, p, n, frames, taus, ws)
+
+        res = minimize(cost, np.zeros(2), method="Nelder-Mead",
+                       options={"initial_simplex": [[0, 0], [0.003, 0], [0, 0.003]],
+                                "xatol": 2e-4, "fatol": 0.05, "maxfev": 80})
+        p, _ = place(res.x)
+        x, rot = frames[0][bi][:2]
+        return float(min(res.fun, cost(np.zeros(2)))), x + rot @ p
