@@ -477,3 +477,53 @@ def test_stick_weight_counts_a_stick_of_a_moving_arm_once():
     rest = v.copy()
     rest[40:160, 1] = 0.0                   # the other joint at rest over the stick
     np.testing.assert_array_equal(stick_weight(rest, 0.01, 4.0)[:, 0], 1.0)
+
+
+def test_cone_reach_by_hand():
+    """A push of 10 N along +z inside a cone of mu = 0.5 around +z (outward normal -z): along x
+    it may go 10 mu = 5 N either way; in the whole x-y plane, 5 N; along (1, 0, 1) / sqrt(2)
+    until f_z = f_x / mu, s = 10 sqrt(2) (the other way 10 sqrt(2) / 3); along z for ever."""
+    from forceobs.observers.contact.localize import cone_reach
+
+    f0, n = np.array([0.0, 0, 10]), np.array([0.0, 0, -1])
+    assert cone_reach(f0, np.array([[1.0], [0], [0]]), n, 0.5) == pytest.approx(5.0, rel=1e-12)
+    plane = np.array([[1.0, 0], [0, 1], [0, 0]])
+    assert cone_reach(f0, plane, n, 0.5) == pytest.approx(5.0, rel=1e-12)
+    tilt = np.array([[1.0], [0], [1]]) / np.sqrt(2)
+    assert cone_reach(f0, tilt, n, 0.5) == pytest.approx(10 * np.sqrt(2), rel=1e-12)
+    assert cone_reach(f0, np.array([[0.0], [0], [1]]), n, 0.5) == math.inf
+    assert cone_reach(f0, np.eye(3), n, 0.5) == math.inf
+
+
+def test_a_force_through_the_shoulder_has_a_finite_uncertainty(ulna7):
+    """ulna7's first three axes meet at one point: a force on link3 along the line through it
+    gives no torque, so the point's Jacobian reaches two force directions; the friction cone
+    (mu = 0.5) bounds the third: the force's 95 % radius is finite, and at least how far the
+    cone lets the force go along that line (hand: the cone_reach of the force along it)."""
+    import pinocchio as pin
+
+    from forceobs.observers.contact.localize import cone_reach
+
+    loc = ContactLocalizer(ulna7)
+    S = loc.surface
+    li = S.names.index("link3")
+    side = np.flatnonzero((S.link == li) & (np.abs(S.normals[:, 2]) < 1e-6)
+                          & (S.points[:, 2] > 0.15))
+    i = int(side[0])
+    q = Q0.copy()
+    kin = loc.core.kinematics(q)
+    model, data = ulna7.model, ulna7.model.createData()
+    pin.forwardKinematics(model, data, q)
+    j3 = model.getJointId("joint3")
+    R, o = data.oMi[j3].rotation, data.oMi[j3].translation
+    centre = data.oMi[model.getJointId("joint1")].translation      # where the axes meet
+    p = o + R @ S.points[i]
+    f = 20.0 * -(R @ S.normals[i])                                  # straight into the surface
+    A = loc.core.jacobians([loc.core.jslot[li]], kin, d=S.points[i],
+                           sigma=np.full(model.nv, 0.02))[0]
+    assert np.linalg.matrix_rank(A @ A.T) == 2                       # the line through it
+    np.testing.assert_allclose(A.T @ ((p - centre) / 0.02), 0.0, atol=1e-9)
+    radius = loc._force_extent(li, S.points[i], kin, np.full(model.nv, 0.02), f)
+    along = (p - centre) / np.linalg.norm(p - centre)
+    assert math.isfinite(radius)
+    assert radius >= cone_reach(f, along[:, None], R @ S.normals[i], 0.5) - 1e-9

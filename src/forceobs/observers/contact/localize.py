@@ -494,6 +494,28 @@ class ContactLocalizer:
             return np.full((3, 3), np.inf)
         return np.linalg.inv(G)
 
+    def _force_extent(self, link: int, d_joint: np.ndarray, kin: Kinematics, sigma: np.ndarray,
+                      force: np.ndarray) -> float:
+        """Radius in N of the force's 95 % region at point ``d_joint`` of link ``link``: the
+        noise's along the directions the point's Jacobian reaches, and along those it does not
+        (a force through a spherical shoulder's centre gives no torque), how far the force
+        ``force`` (world axes) can go and stay inside the point's friction cone (the normal of
+        the link's nearest surface sample); inf where the cone does not bound it."""
+        A = self.core.jacobians([self.core.jslot[link]], kin, d=d_joint, sigma=sigma)[0]
+        G = A @ A.T
+        rank = int(np.linalg.matrix_rank(G))
+        if rank == 3:
+            return _force_radius(np.linalg.inv(G))
+        if rank == 0:
+            return math.inf
+        lam, V = np.linalg.eigh(G)
+        S = self.surface
+        own = np.flatnonzero(S.link == link)
+        near = own[np.argmin(np.linalg.norm(S.points[own] - d_joint, axis=1))]
+        normal = kin.R[self.core.jslot[link]] @ S.normals[near]
+        reach = cone_reach(force, V[:, :3 - rank], normal, self.mu)
+        return math.hypot(_FORCE_Z * math.sqrt(1.0 / lam[3 - rank]), reach)
+
     def _ncorr(self) -> float:
         if self.n_corr is not None:
             return self.n_corr
@@ -1224,8 +1246,8 @@ def finish_localization(run: FilterPass) -> Localization:
                                      & np.isnan(out.force_uncertainty))):
         li = int(out.link[k])
         d = loc.surface.to_joint_frame(loc.model, li, out.point_link[k])
-        cov = loc._force_cov(li, d, loc.core.kinematics(log.q[k]), sig_rows[k])
-        out.force_uncertainty[k] = _force_radius(cov)
+        out.force_uncertainty[k] = loc._force_extent(li, d, loc.core.kinematics(log.q[k]),
+                                                     sig_rows[k], out.force[k])
     # links that move but carry no collision geometry: a contact on one nearer the base that
     # the isolation finds consistent (the residual then stands out on its joints only, and a
     # force on the estimated link through the axes beyond gives the same torques) is not
@@ -1276,6 +1298,45 @@ _POINT_CHI2 = 5.9915
 _POINT_Z = 2.4477
 #: Radius in standard deviations of a 95 % region of a 3-D Gaussian (sqrt of chi^2_3(0.95)).
 _FORCE_Z = 2.7955
+
+
+def cone_reach(force: np.ndarray, null: np.ndarray, normal: np.ndarray, mu: float) -> float:
+    """How far in N ``force`` (3,) can move along the directions ``null`` (3, k), k = 1 or 2
+    (columns: unit, orthogonal), and stay inside the friction cone of half-angle ``atan(mu)``
+    around ``-normal`` (``-normal . f >= |f| / sqrt(1 + mu^2)``): the largest over the
+    directions (both signs; 72 of the plane for k = 2); inf when one of them stays inside for
+    ever (it lies in the cone) or k = 3."""
+    f0 = np.asarray(force, float)
+    N = np.asarray(null, float).reshape(3, -1)
+    if N.shape[1] >= 3:
+        return math.inf
+    if N.shape[1] == 1:
+        dirs = np.stack([N[:, 0], -N[:, 0]])
+    else:
+        ang = np.linspace(0.0, 2 * np.pi, 72, endpoint=False)
+        dirs = np.cos(ang)[:, None] * N[:, 0] + np.sin(ang)[:, None] * N[:, 1]
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    c2 = 1.0 / (1.0 + mu * mu)
+    a0 = max(float(-n @ f0), 0.0)
+    cq = max(a0 * a0 - c2 * float(f0 @ f0), 0.0)     # >= 0: the force is in its cone
+    out = 0.0
+    for d in dirs:
+        # inside at f0 + s d: a(s) = a0 + a1 s >= 0 and q(s) = aq s^2 + bq s + cq >= 0
+        a1 = float(-n @ d)
+        aq = a1 * a1 - c2 * float(d @ d)
+        bq = 2.0 * (a0 * a1 - c2 * float(f0 @ d))
+        if a1 > 0 and aq >= 0:
+            return math.inf                        # d lies in the cone: no bound
+        s_a = a0 / -a1 if a1 < 0 else math.inf
+        disc = bq * bq - 4.0 * aq * cq
+        if aq < 0:
+            s_q = (-bq - math.sqrt(max(disc, 0.0))) / (2.0 * aq)
+        elif disc > 0 and bq < 0:
+            s_q = (-bq - math.sqrt(disc)) / (2.0 * aq) if aq > 0 else -cq / bq
+        else:
+            s_q = math.inf
+        out = max(out, min(s_a, max(s_q, 0.0)))
+    return out
 
 
 def _force_radius(cov: np.ndarray) -> float:
@@ -1393,8 +1454,10 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     s_b = int(loc.core.pslot[best])
     A = loc.core.jacobians([s_b], kin_m, d=p_joint, sigma=sig[km])[0]
     ev_cov = np.linalg.pinv(A @ A.T)
+    # (where the Jacobian misses a direction, how far the friction cone lets the force go)
     f_noise = math.sqrt(max(float(np.trace(ev_cov)), 0.0)) \
-        if np.linalg.matrix_rank(A @ A.T) == 3 else math.inf
+        if np.linalg.matrix_rank(A @ A.T) == 3 else \
+        loc._force_extent(li, p_joint, kin_m, sig[km], f_m)
     cons_i = np.flatnonzero(consistent)
     f_cons = loc._scores(idx[cons_i], kin_m, Rr[km], sig[km])[0]
     w_cons = np.exp(-0.5 * chi[cons_i])
@@ -1439,8 +1502,8 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
         kin = loc.core.kinematics(log.q[k])
         f0, c0, p0 = loc.core.point_fit(best, p_joint, kin, residual[k], sig[k - a])
         if out.force_uncertainty is not None:
-            out.force_uncertainty[k] = math.hypot(_force_radius(loc._force_cov(
-                li, p_joint, kin, sig[k - a])), _FORCE_Z * f_spread)
+            out.force_uncertainty[k] = math.hypot(loc._force_extent(
+                li, p_joint, kin, sig[k - a], f0), _FORCE_Z * f_spread)
         if len(cset) > 1:
             f = loc._scores(idx[cset], kin, residual[k], sig[k - a])[0]
             f[0] = f0                             # the best point is the refined one
