@@ -219,3 +219,30 @@ def test_observe_killed_while_writing_leaves_no_hidden_file(long_log, tmp_path, 
         assert sorted(p.name for p in tmp_path.iterdir()) == []
     finally:
         _finish(proc)
+
+
+@pytest.mark.parametrize("wrapped", ["SIGTERM", "ctrl-c"])
+def test_a_stop_python_wrapped_on_its_way_up_is_still_a_stop(monkeypatch, capsys, wrapped):
+    """A SIGTERM that lands while an import creates a class (matplotlib's, in a sweep) reaches
+    the CLI as "RuntimeError: Error calling __set_name__", raised from the Stopped: it exits
+    with 128 + 15 (130 for Ctrl-C) and one line, not a traceback and status 1."""
+    import argparse
+
+    from forceobs.cli import app
+    from forceobs.signals import Stopped
+
+    def command(args):
+        class Descriptor:
+            def __set_name__(self, owner, name):
+                raise Stopped(signal.SIGTERM) if wrapped == "SIGTERM" else KeyboardInterrupt
+
+        type("Tfm", (), {"height": Descriptor()})         # what a class body does on import
+        return 0
+
+    parser = argparse.ArgumentParser()
+    parser.set_defaults(func=command, command="x")
+    monkeypatch.setattr(app, "build_parser", lambda: parser)
+    status = app.main([])
+    err = capsys.readouterr().err
+    assert status == (128 + signal.SIGTERM if wrapped == "SIGTERM" else 130)
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1

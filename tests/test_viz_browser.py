@@ -129,9 +129,9 @@ def test_live_server_page_shows_robot_and_arrows(run):
         assert magenta > 40 and blue > 200
     finally:
         proc.send_signal(signal.SIGINT)
-        try:
-            rc = proc.wait(timeout=20)
+        try:                            # a hang guard, not a time limit (loaded machines)
+            rc = proc.wait(timeout=60)
         except subprocess.TimeoutExpired:
             proc.kill()
             rc = proc.wait()
-    assert rc == 0
+    assert rc == 0, proc.stderr.read()

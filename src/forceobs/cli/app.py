@@ -170,3 +170,26 @@ def _main(argv: Sequence[str] | None) -> int:
     except KeyboardInterrupt:
         print("forceobs: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:
+        # a stop or Ctrl-C that Python wrapped on its way up (raised while a class body was
+        # created during an import: "Error calling __set_name__"): still a stop
+        cause = _interrupt_in(exc)
+        if cause is None:
+            raise
+        if isinstance(cause, Stopped):
+            print(f"forceobs: stopped ({cause})", file=sys.stderr)
+            return 128 + cause.signum
+        print("forceobs: interrupted", file=sys.stderr)
+        return 130
+
+
+def _interrupt_in(exc: BaseException) -> KeyboardInterrupt | None:
+    """The KeyboardInterrupt (or :class:`Stopped`) an exception was raised from, if any."""
+    seen: set[int] = set()
+    cur: BaseException | None = exc
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, KeyboardInterrupt):
+            return cur
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return None
