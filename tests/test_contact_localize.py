@@ -425,7 +425,7 @@ def test_the_refined_point_stays_on_the_surface(ulna7):
     top cap: of that cap only the ring from 38 to 42 mm can be touched. A residual made (here,
     with Pinocchio's joint Jacobian, J_p = J_lin - [p - o]x J_ang) by a push at 28 mm on the
     cap's plane, inside link5, pulls a start on the ring towards it along the cap's tangent
-    plane; the refined point stays within 0.75 spacing of the link's surface samples."""
+    plane; the refined point stays within one spacing of the link's surface samples."""
     import pinocchio as pin
 
     loc = ContactLocalizer(ulna7)
@@ -456,7 +456,7 @@ def test_the_refined_point_stays_on_the_surface(ulna7):
     _, cost0, _ = loc.event_refine(Q, Rr, np.full(model.nv, 0.02), start, stride=1,
                                    iterations=0)
     assert cost < cost0                                            # it moved towards the push
-    assert np.min(np.linalg.norm(pts - p, axis=1)) <= 0.75 * S.spacing + 1e-12
+    assert np.min(np.linalg.norm(pts - p, axis=1)) <= S.spacing + 1e-12
 
 
 def test_stick_weight_counts_a_stick_of_a_moving_arm_once():

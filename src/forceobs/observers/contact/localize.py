@@ -696,7 +696,7 @@ class ContactLocalizer:
         own = S.points[S.link == S.link[i]]
 
         def on_surface(x: np.ndarray) -> bool:
-            return bool(np.min(np.linalg.norm(own - x, axis=1)) <= 0.75 * S.spacing)
+            return bool(np.min(np.linalg.norm(own - x, axis=1)) <= S.spacing)
 
         def misfit(dj: np.ndarray, grad: bool) -> tuple[float, np.ndarray, np.ndarray]:
             """Summed misfit at ``dj`` and the Gauss-Newton system of a tangent step with the
