@@ -482,18 +482,6 @@ class ContactLocalizer:
                                     last.body, last.body_links)
         return self.last
 
-    def _force_cov(self, link: int, d_joint: np.ndarray, kin: Kinematics, sigma: np.ndarray
-                   ) -> np.ndarray:
-        """Covariance (3, 3) in N^2 of the least-squares force at point ``d_joint`` (its joint's
-        frame) of link ``link`` from a residual of standard deviation ``sigma`` (nv,) N m per
-        joint: ``(A A^T)^-1`` with ``A = J_p^T`` whitened; inf where the point's Jacobian does
-        not reach all three force directions."""
-        A = self.core.jacobians([self.core.jslot[link]], kin, d=d_joint, sigma=sigma)[0]
-        G = A @ A.T
-        if np.linalg.matrix_rank(G) < 3:
-            return np.full((3, 3), np.inf)
-        return np.linalg.inv(G)
-
     def _force_extent(self, link: int, d_joint: np.ndarray, kin: Kinematics, sigma: np.ndarray,
                       force: np.ndarray) -> float:
         """Radius in N of the force's 95 % region at point ``d_joint`` of link ``link``: the
@@ -1454,7 +1442,8 @@ def _refine_event(loc: ContactLocalizer, log: JointLog, residual: np.ndarray, ou
     s_b = int(loc.core.pslot[best])
     A = loc.core.jacobians([s_b], kin_m, d=p_joint, sigma=sig[km])[0]
     ev_cov = np.linalg.pinv(A @ A.T)
-    # (where the Jacobian misses a direction, how far the friction cone lets the force go)
+    # (where the Jacobian misses a direction, how far the friction cone lets the force go: a
+    # 95 % radius there, the larger measure)
     f_noise = math.sqrt(max(float(np.trace(ev_cov)), 0.0)) \
         if np.linalg.matrix_rank(A @ A.T) == 3 else \
         loc._force_extent(li, p_joint, kin_m, sig[km], f_m)
