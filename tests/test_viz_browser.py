@@ -115,9 +115,12 @@ def test_static_html_true_force_arrow(ulna7, run):
 
 def test_live_server_page_shows_robot_and_arrows(run):
     d = run["dir"]
+    # Ctrl-C as at a terminal, even when the suite runs in the background (a shell without job
+    # control starts background jobs with SIGINT ignored, and the view would inherit that)
     proc = subprocess.Popen([sys.executable, "-m", "forceobs", "view", str(d / "run.npz"),
                              "--estimate", str(d / "est.npz")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         line = _first_line(proc)
         assert line.startswith("open http://127.0.0.1:"), (line, proc.stderr.read()
