@@ -124,6 +124,15 @@ def _geom_surface(m: mujoco.MjModel, gid: int) -> trimesh.Trimesh:
     return mesh
 
 
+def tangent_pair(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors orthogonal to the unit ``normal`` and to each other (right-handed with
+    it)."""
+    n = np.asarray(normal, float)
+    t1 = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
+    t1 /= np.linalg.norm(t1)
+    return t1, np.cross(n, t1)
+
+
 @dataclass
 class Exposure:
     """Which points of the arm's collision surface a probe can touch: a point is hidden when it

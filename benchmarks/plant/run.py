@@ -21,7 +21,7 @@ from types import SimpleNamespace
 import mujoco
 import numpy as np
 
-from .model import Plant
+from .model import Plant, tangent_pair
 
 
 @dataclass(frozen=True)
@@ -92,9 +92,7 @@ def sample_push(plant: Plant, rng: np.random.Generator, *, start: float, duratio
     cos_max = 1.0 / np.sqrt(1.0 + mu * mu)
     cz = rng.uniform(cos_max, 1.0)
     phi = rng.uniform(0.0, 2 * np.pi)
-    t1 = np.cross(normal, [1.0, 0, 0] if abs(normal[0]) < 0.9 else [0, 1.0, 0])
-    t1 /= np.linalg.norm(t1)
-    t2 = np.cross(normal, t1)
+    t1, t2 = tangent_pair(normal)
     sz = np.sqrt(1 - cz * cz)
     direction = -cz * normal + sz * (np.cos(phi) * t1 + np.sin(phi) * t2)
     force = rng.uniform(*force_range) * direction

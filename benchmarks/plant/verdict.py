@@ -37,7 +37,7 @@ import numpy as np
 from scipy.optimize import minimize, nnls
 from scipy.stats import norm
 
-from .model import Plant
+from .model import Plant, tangent_pair
 from .run import PushSpec, Run, Sensors
 
 #: Mahalanobis distance under which two explanations cannot be told apart (1 % error).
@@ -98,9 +98,7 @@ def surface_candidates(plant: Plant, spacing: float, seed: int) -> Candidates:
 
 def _cone_edges(normal: np.ndarray, mu: float, n_edges: int = 8) -> np.ndarray:
     """(n_edges, 3) unit generators of the friction pyramid around -normal (inscribed)."""
-    t1 = np.cross(normal, [1.0, 0, 0] if abs(normal[0]) < 0.9 else [0, 1.0, 0])
-    t1 /= np.linalg.norm(t1)
-    t2 = np.cross(normal, t1)
+    t1, t2 = tangent_pair(normal)
     ang = 2 * np.pi * np.arange(n_edges) / n_edges
     e = -normal[None] + mu * (np.cos(ang)[:, None] * t1 + np.sin(ang)[:, None] * t2)
     return e / np.linalg.norm(e, axis=1, keepdims=True)
@@ -153,9 +151,7 @@ class Judge:
         p_link = np.asarray(push.point)
         n_link = np.asarray(push.normal)
         f_link = np.asarray(push.force)
-        t1 = np.cross(n_link, [1.0, 0, 0] if abs(n_link[0]) < 0.9 else [0, 1.0, 0])
-        t1 /= np.linalg.norm(t1)
-        tangents = np.stack([t1, np.cross(n_link, t1)])
+        tangents = np.stack(tangent_pair(n_link))
         h = 1e-4
         f_ss = np.zeros((2, 2))
         blocks = []
@@ -221,7 +217,6 @@ class Judge:
         root_true = self.plant.rigid[push.body]
         misfit = np.zeros(nc)
         dist = None
-        jacs, rots = [], []
         # a rival is a point a probe could touch over the hold (first, middle, last window)
         hidden = np.zeros(nc, bool)
         exposure = self.plant.exposure()
@@ -230,7 +225,6 @@ class Judge:
         frames: list[list[tuple]] = []             # per window, per body: x, rot, jp, jr
         for idx, k in enumerate(ks):
             self._state(run.q_true[k])
-            rots.append(self.d.xmat.reshape(-1, 3, 3).copy())
             if idx in looks:
                 poses.append(SimpleNamespace(xpos=self.d.xpos.copy(), xmat=self.d.xmat.copy()))
                 for bi, name in enumerate(c.names):
@@ -263,7 +257,6 @@ class Judge:
             atb = np.einsum("cij,i->cj", a, b)
             sol = np.linalg.solve(ata + 1e-12 * np.eye(3), atb[..., None])[..., 0]
             misfit += b @ b - np.einsum("cj,cj->c", atb, sol)
-            jacs.append(jac_all)
         thr = SEPARATION ** 2
         # unconstrained misfits are lower bounds; the cone-constrained one for those that pass
         far = (dist > RIVAL_DISTANCE) & ~hidden
@@ -278,17 +271,8 @@ class Judge:
                 continue
             if best["far"] < thr and (best["other"] < thr or not other[ci]):
                 continue          # the verdict is settled for this kind of rival
-            b = self.plant.body_id(c.names[c.body[ci]])
-            total = 0.0
-            for idx in range(len(ks)):
-                rot = rots[idx][b]
-                edges = _cone_edges(rot @ c.normal[ci], self.mu)          # (8, 3) world
-                sw = np.sqrt(ws[idx])
-                amat = (jacs[idx][ci].T @ edges.T) * sw[:, None]           # (nv, 8)
-                _, res = nnls(amat, taus[idx] * sw)
-                total += res * res
-                if total >= thr:
-                    break
+            total = self._cone_misfit(int(c.body[ci]), c.point[ci], c.normal[ci], frames, taus,
+                                      ws, stop=thr)
             if far[ci] and total < best["far"]:
                 best["far"] = total
                 best_body = c.names[c.body[ci]]
@@ -313,9 +297,10 @@ class Judge:
         return float(np.sqrt(best["far"])), best_body, float(np.sqrt(best["other"]))
 
     def _cone_misfit(self, bi: int, p: np.ndarray, n: np.ndarray, frames: list, taus: np.ndarray,
-                     ws: np.ndarray) -> float:
+                     ws: np.ndarray, stop: float = np.inf) -> float:
         """The Mahalanobis misfit (squared) over the windows of a push at ``p`` on candidate
-        body ``bi`` (link frame, outward normal ``n``) inside its cone, by NNLS per window."""
+        body ``bi`` (link frame, outward normal ``n``) inside its cone, by NNLS per window
+        (summed until it reaches ``stop``)."""
         total = 0.0
         for idx, fr in enumerate(frames):
             x, rot, jp, jr = fr[bi]
@@ -325,6 +310,8 @@ class Judge:
             sw = np.sqrt(ws[idx])
             _, res = nnls((jac.T @ edges.T) * sw[:, None], taus[idx] * sw)
             total += res * res
+            if total >= stop:
+                break
         return total
 
     def _refine_rival(self, bi: int, p0: np.ndarray, n0: np.ndarray, frames: list,
@@ -336,9 +323,7 @@ class Judge:
         name = self.cand.names[bi]
         mesh = self.plant.surfaces[name]
         body = self.plant.body_id(name)
-        t1 = np.cross(n0, [1.0, 0, 0] if abs(n0[0]) < 0.9 else [0, 1.0, 0])
-        t1 /= np.linalg.norm(t1)
-        t2 = np.cross(n0, t1)
+        t1, t2 = tangent_pair(n0)
         exposure = self.plant.exposure()
 
         def place(u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -358,4 +343,4 @@ class Judge:
                                 "xatol": 2e-4, "fatol": 0.05, "maxfev": 80})
         p, _ = place(res.x)
         x, rot = frames[0][bi][:2]
-        return float(min(res.fun, cost(np.zeros(2)))), x + rot @ p
+        return float(res.fun), x + rot @ p
